@@ -1,0 +1,69 @@
+"""The project's exception hierarchy.
+
+Every failure a user can cause (bad input, impossible request) raises a subclass of
+:class:`UascollabError`; the command line turns these into a message and exit code 2.
+Anything else escaping is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+
+class UascollabError(Exception):
+    """Base class of every error the project raises on purpose."""
+
+
+class ScenarioError(UascollabError):
+    """A scenario file or document is malformed or inconsistent.
+
+    Parameters
+    ----------
+    messages : list of str
+        One line per problem found, each naming the file, the field path and, where
+        known, the line.
+    """
+
+    def __init__(self, messages: list[str] | str) -> None:
+        if isinstance(messages, str):
+            messages = [messages]
+        self.messages: list[str] = list(messages)
+        super().__init__("\n".join(self.messages))
+
+
+class NoPathError(UascollabError):
+    """No collision-free grid path joins two cells."""
+
+    def __init__(self, start: tuple[int, int], goal: tuple[int, int], detail: str = "") -> None:
+        self.start = start
+        self.goal = goal
+        msg = f"no path from cell {start} to cell {goal}"
+        if detail:
+            msg += f": {detail}"
+        super().__init__(msg)
+
+
+class RuleViolation(UascollabError):
+    """A Petri-net firing would break one of the paper's firing rules 1-5."""
+
+
+class PetriNetError(UascollabError):
+    """A Petri net (or PNML file) is malformed."""
+
+
+class ObservationError(UascollabError):
+    """An observation handed to perception is invalid (NaN, off the grid, wrong shape)."""
+
+
+class PlanningError(UascollabError):
+    """The planner cannot produce an action (for example, the goal is unreachable)."""
+
+
+class ControlError(UascollabError):
+    """The tracking controller cannot continue (for example, near-singular decoupling)."""
+
+
+class OutputDirError(UascollabError):
+    """An output folder cannot be used (exists and is non-empty without --force)."""
+
+
+class SweepError(UascollabError):
+    """A Monte Carlo sweep cannot start or continue (for example, the folder is locked)."""

@@ -1,0 +1,1 @@
+"""uascollab.sim."""
