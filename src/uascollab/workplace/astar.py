@@ -1,0 +1,101 @@
+"""A* search over the 8-connected grid (used for the humans' desired paths, Section IV).
+
+A binary heap with a tie-break counter, as in networkx's ``astar_path``; the octile
+heuristic is admissible and consistent for unit straight and √2 diagonal steps, so the
+first time the goal is popped its cost is optimal.
+"""
+
+from __future__ import annotations
+
+import heapq
+from itertools import count
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import NoPathError
+from uascollab.workplace.grid import ACTION_DELTAS, SQRT2, Grid
+
+_DELTAS: tuple[tuple[int, int], ...] = tuple((int(dx), int(dy)) for dx, dy in ACTION_DELTAS[:8])
+
+
+def _octile(ax: int, ay: int, bx: int, by: int) -> float:
+    dx = abs(ax - bx)
+    dy = abs(ay - by)
+    return (dx + dy) + (SQRT2 - 2.0) * min(dx, dy)
+
+
+def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[np.int64]:
+    """Shortest 8-connected path between two free cells.
+
+    Ties are broken deterministically: among equal ``f = g + h`` the node pushed first
+    (by the fixed neighbour order of :data:`~uascollab.workplace.grid.ACTIONS`) wins.
+
+    Parameters
+    ----------
+    grid : Grid
+        The workplace.
+    start, goal : tuple of int
+        0-based cells.
+
+    Returns
+    -------
+    ndarray of int64, shape (L, 2)
+        The cells of the path, ``start`` first and ``goal`` last.
+
+    Raises
+    ------
+    NoPathError
+        If either end is off the grid or an obstacle, or no path joins them.
+    """
+    s = (int(start[0]), int(start[1]))
+    g = (int(goal[0]), int(goal[1]))
+    for name, c in (("start", s), ("goal", g)):
+        if not bool(grid.in_bounds(np.asarray(c))):
+            raise NoPathError(s, g, f"{name} cell {c} is off the {grid.n_x}x{grid.n_y} grid")
+        if grid.obstacles[c]:
+            raise NoPathError(s, g, f"{name} cell {c} is an obstacle")
+    obstacles = grid.obstacles
+    nx, ny = grid.n_x, grid.n_y
+
+    def free(x: int, y: int) -> bool:
+        return 0 <= x < nx and 0 <= y < ny and not obstacles[x, y]
+
+    tie = count()
+    queue: list[tuple[float, int, float, tuple[int, int], tuple[int, int] | None]] = [
+        (_octile(*s, *g), next(tie), 0.0, s, None)
+    ]
+    parent: dict[tuple[int, int], tuple[int, int] | None] = {}
+    best: dict[tuple[int, int], float] = {s: 0.0}
+    while queue:
+        _, _, cost, node, par = heapq.heappop(queue)
+        if node in parent:
+            continue
+        parent[node] = par
+        if node == g:
+            path = [node]
+            while (p := parent[path[-1]]) is not None:
+                path.append(p)
+            return np.array(path[::-1], dtype=np.int64)
+        x, y = node
+        for dx, dy in _DELTAS:
+            nxt = (x + dx, y + dy)
+            if not free(*nxt):
+                continue
+            if dx and dy and not (free(x + dx, y) and free(x, y + dy)):
+                continue
+            ncost = cost + (SQRT2 if dx and dy else 1.0)
+            if nxt in parent or ncost >= best.get(nxt, np.inf):
+                continue
+            best[nxt] = ncost
+            heapq.heappush(queue, (ncost + _octile(*nxt, *g), next(tie), ncost, nxt, node))
+    raise NoPathError(s, g, "the goal is not connected to the start")
+
+
+def path_length(path: NDArray[np.int64]) -> float:
+    """Length of a cell path in cells (1 per straight step, √2 per diagonal)."""
+    if len(path) < 2:
+        return 0.0
+    steps = np.abs(np.diff(path, axis=0))
+    diag = (steps[:, 0] > 0) & (steps[:, 1] > 0)
+    return float(np.sum(np.where(diag, SQRT2, steps.sum(axis=1).astype(float))))
