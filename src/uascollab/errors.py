@@ -67,3 +67,8 @@ class OutputDirError(UascollabError):
 
 class SweepError(UascollabError):
     """A Monte Carlo sweep cannot start or continue (for example, the folder is locked)."""
+
+
+class ReportError(UascollabError):
+    """Figures, animation or the HTML report cannot be made from the data given
+    (for example, arrays of inconsistent shapes or a missing figure file)."""
