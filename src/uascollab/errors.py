@@ -72,3 +72,10 @@ class SweepError(UascollabError):
 class ReportError(UascollabError):
     """Figures, animation or the HTML report cannot be made from the data given
     (for example, arrays of inconsistent shapes or a missing figure file)."""
+
+
+class DataError(UascollabError):
+    """A recorded-data file (for example ETH/UCY pedestrian trajectories) is malformed.
+
+    The message names the file, the line and the offending value where known.
+    """
