@@ -79,3 +79,9 @@ class DataError(UascollabError):
 
     The message names the file, the line and the offending value where known.
     """
+
+
+class HumanMotionError(UascollabError):
+    """A human motion model is misconfigured or misused (for example, a distraction
+    outside [0, 1], stepping before a leg is started, or a leg that does not match a
+    recorded trajectory)."""
