@@ -85,3 +85,7 @@ class HumanMotionError(UascollabError):
     """A human motion model is misconfigured or misused (for example, a distraction
     outside [0, 1], stepping before a leg is started, or a leg that does not match a
     recorded trajectory)."""
+
+
+class PerceptionError(UascollabError):
+    """Perception is misconfigured or misused (bad parameter, unknown human or model)."""
