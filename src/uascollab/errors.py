@@ -89,3 +89,7 @@ class HumanMotionError(UascollabError):
 
 class PerceptionError(UascollabError):
     """Perception is misconfigured or misused (bad parameter, unknown human or model)."""
+
+
+class TrajectoryError(UascollabError):
+    """A desired trajectory cannot be built or evaluated (bad waypoints, Δt, or time)."""
