@@ -1,1 +1,35 @@
-"""uascollab.humans."""
+"""Human motion models for the simulation (Section IV-A) and recorded pedestrians.
+
+- :class:`HumanMotion`, the protocol the simulation drives;
+- :class:`PaperWalker`, the paper-like walker: the A* path one cell per step with a
+  bounded random offset inside the MNS of Eq. 14;
+- :func:`load_eth_ucy`, :func:`resample_track`, :func:`place_scene` and
+  :class:`RecordedWalker`, the replay of ETH/UCY recordings on the grid.
+"""
+
+from uascollab.humans.paper_walker import PaperWalker, mns_offsets
+from uascollab.humans.protocol import HumanMotion
+from uascollab.humans.recordings import (
+    ETH_UCY_FPS,
+    Recording,
+    Track,
+    load_eth_ucy,
+    resample_track,
+)
+from uascollab.humans.replay import RecordedWalker
+from uascollab.humans.scene import SceneMapping, place_scene, resampled_cells
+
+__all__ = [
+    "ETH_UCY_FPS",
+    "HumanMotion",
+    "PaperWalker",
+    "RecordedWalker",
+    "Recording",
+    "SceneMapping",
+    "Track",
+    "load_eth_ucy",
+    "mns_offsets",
+    "place_scene",
+    "resample_track",
+    "resampled_cells",
+]

@@ -1,0 +1,223 @@
+"""Recorded pedestrian trajectories in the ETH/UCY text format, and their resampling.
+
+The format (BIWI "ETH" and UCY "Crowds by Example" as redistributed by Trajectron++)
+is one observation per line, four whitespace-separated numbers::
+
+    frame  pedestrian_id  x  y
+
+with ``x, y`` in metres in a world frame. A pedestrian's rows need not be contiguous;
+they are grouped by id and sorted by frame. Blank lines and lines starting with ``#``
+are skipped. Frames are converted to seconds with ``fps`` (25 frames/s for both shared
+scenes, whose frames advance by 10, so a pedestrian is sampled every 0.4 s).
+
+Resampling to the planner's step ``Δt`` (:func:`resample_track`) interpolates ``x`` and
+``y`` linearly in time at ``t_0, t_0 + Δt, t_0 + 2Δt, ... ≤ t_end`` (``t_0`` the first
+observation); across a gap in the frames the motion is taken as straight and uniform.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import DataError
+
+#: Frame rate of the shared ETH/UCY scenes, frames per second.
+ETH_UCY_FPS: float = 25.0
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """One pedestrian's recorded trajectory, sorted by frame.
+
+    Parameters
+    ----------
+    pid : int
+        Pedestrian id from the file.
+    frames : ndarray of int64, shape (T,)
+        Frame numbers, strictly increasing.
+    t : ndarray of float64, shape (T,)
+        Times, seconds (``frames / fps``).
+    xy : ndarray of float64, shape (T, 2)
+        Positions, metres, world frame.
+    """
+
+    pid: int
+    frames: NDArray[np.int64]
+    t: NDArray[np.float64]
+    xy: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def duration(self) -> float:
+        """``t[-1] - t[0]``, seconds."""
+        return float(self.t[-1] - self.t[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Recording(Mapping[int, Track]):
+    """All tracks of one recorded scene, a read-only mapping ``pid -> Track``.
+
+    Parameters
+    ----------
+    source : str
+        Where the data came from (the file path).
+    fps : float
+        Frames per second used to convert frames to seconds.
+    tracks : dict of int to Track
+        By pedestrian id, in increasing id order.
+    """
+
+    source: str
+    fps: float
+    tracks: dict[int, Track] = field(default_factory=dict)
+
+    def __getitem__(self, pid: int) -> Track:
+        return self.tracks[pid]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self.tracks)
+
+    def __len__(self) -> int:
+        return len(self.tracks)
+
+    def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Bounding box of every observation: ``(xy_min, xy_max)``, each shape (2,), metres."""
+        allxy = np.concatenate([tr.xy for tr in self.tracks.values()], axis=0)
+        return allxy.min(axis=0), allxy.max(axis=0)
+
+
+def _parse_int(token: str, what: str, where: str) -> int:
+    try:
+        value = float(token)
+    except ValueError:
+        raise DataError(f"{where}: {what} {token!r} is not a number") from None
+    if not math.isfinite(value) or value != math.floor(value):
+        raise DataError(f"{where}: {what} {token!r} is not an integer")
+    return int(value)
+
+
+def _parse_float(token: str, what: str, where: str) -> float:
+    try:
+        value = float(token)
+    except ValueError:
+        raise DataError(f"{where}: {what} {token!r} is not a number") from None
+    if not math.isfinite(value):
+        raise DataError(f"{where}: {what} {token!r} is not finite")
+    return value
+
+
+def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
+    """Read an ETH/UCY trajectory file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The text file (``frame id x y`` per line, tabs or spaces).
+    fps : float, default 25
+        Frames per second, to turn frame numbers into seconds.
+
+    Returns
+    -------
+    Recording
+        The tracks by pedestrian id, each sorted by frame.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or unreadable, has no observation, or a row is malformed:
+        not four fields, a field that is not a finite number, a frame or id that is not
+        an integer, or the same pedestrian twice in one frame. The message names the
+        file, the line (1-based) and the value.
+    """
+    p = Path(path)
+    if not fps > 0:
+        raise DataError(f"fps must be positive, got {fps!r}")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DataError(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"{p}: cannot read the file ({exc})") from None
+    rows: list[tuple[int, int, float, float, int]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        where = f"{p}:{lineno}"
+        tokens = stripped.split()
+        if len(tokens) != 4:
+            raise DataError(
+                f"{where}: expected 4 fields 'frame id x y', got {len(tokens)}: {stripped!r}"
+            )
+        rows.append(
+            (
+                _parse_int(tokens[0], "frame", where),
+                _parse_int(tokens[1], "pedestrian id", where),
+                _parse_float(tokens[2], "x", where),
+                _parse_float(tokens[3], "y", where),
+                lineno,
+            )
+        )
+    if not rows:
+        raise DataError(f"{p}: no observations (empty file)")
+    frames = np.array([r[0] for r in rows], dtype=np.int64)
+    pids = np.array([r[1] for r in rows], dtype=np.int64)
+    xy = np.array([(r[2], r[3]) for r in rows], dtype=np.float64)
+    order = np.lexsort((frames, pids))
+    frames, pids, xy = frames[order], pids[order], xy[order]
+    lines = np.array([r[4] for r in rows], dtype=np.int64)[order]
+    dup = np.flatnonzero((np.diff(pids) == 0) & (np.diff(frames) == 0))
+    if len(dup):
+        i = int(dup[0])
+        raise DataError(
+            f"{p}:{int(lines[i + 1])}: pedestrian {int(pids[i])} appears twice in frame "
+            f"{int(frames[i])} (first on line {int(lines[i])})"
+        )
+    starts = np.flatnonzero(np.r_[True, np.diff(pids) != 0])
+    ends = np.r_[starts[1:], len(pids)]
+    tracks: dict[int, Track] = {}
+    for a, b in zip(starts, ends, strict=True):
+        fr = frames[a:b].copy()
+        tracks[int(pids[a])] = Track(
+            pid=int(pids[a]), frames=fr, t=fr.astype(np.float64) / fps, xy=xy[a:b].copy()
+        )
+    return Recording(source=str(p), fps=float(fps), tracks=tracks)
+
+
+def resample_track(track: Track, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Resample a track to the planner's step by linear interpolation in time.
+
+    Parameters
+    ----------
+    track : Track
+        The recorded trajectory.
+    dt : float
+        The planner's step ``Δt``, seconds.
+
+    Returns
+    -------
+    t : ndarray of float64, shape (n,)
+        ``t_0 + j Δt`` for ``j = 0 .. floor((t_end - t_0) / Δt)``, seconds.
+    xy : ndarray of float64, shape (n, 2)
+        Interpolated positions, metres.
+
+    Raises
+    ------
+    DataError
+        If ``dt`` is not positive.
+    """
+    if not dt > 0:
+        raise DataError(f"dt must be positive, got {dt!r}")
+    n = math.floor(track.duration / dt + 1e-9) + 1
+    t = track.t[0] + dt * np.arange(n, dtype=np.float64)
+    x = np.interp(t, track.t, track.xy[:, 0])
+    y = np.interp(t, track.t, track.xy[:, 1])
+    return t, np.stack([x, y], axis=1)

@@ -1,0 +1,125 @@
+"""Replay of a recorded pedestrian as a :class:`~uascollab.humans.HumanMotion`."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.errors import HumanMotionError
+from uascollab.humans.recordings import Recording, resample_track
+from uascollab.humans.scene import SceneMapping
+from uascollab.workplace import Grid
+
+
+class RecordedWalker:
+    """Serves one recorded pedestrian's cells, one per discrete step.
+
+    The leg of a recorded walker is the recording itself: :meth:`start_leg` accepts
+    only the recording's first cell as ``origin`` and its last cell as ``destination``
+    (read them from :attr:`origin` and :attr:`destination`), so a scenario cannot
+    silently teleport a replayed person.
+
+    Parameters
+    ----------
+    cells : array_like of int, shape (n, 2)
+        The pedestrian's cell at each planner step from departure (``n >= 1``), for
+        example ``SceneMapping.to_cells`` of a resampled track
+        (:meth:`from_recording`).
+    grid : Grid, optional
+        If given, every cell must be on it and free of obstacles.
+
+    Raises
+    ------
+    HumanMotionError
+        If ``cells`` is empty or not of shape (n, 2), or a cell is off the grid or on
+        an obstacle.
+    """
+
+    def __init__(self, cells: ArrayLike, grid: Grid | None = None) -> None:
+        c = np.array(cells, dtype=np.int64, copy=True)
+        if c.ndim != 2 or c.shape[1] != 2 or len(c) == 0:
+            raise HumanMotionError(f"cells must have shape (n, 2) with n >= 1, got {c.shape}")
+        if grid is not None:
+            bad = np.flatnonzero(~grid.is_free(c))
+            if len(bad):
+                i = int(bad[0])
+                raise HumanMotionError(
+                    f"recorded cell {tuple(int(v) for v in c[i])} at step {i} is off the "
+                    f"{grid.n_x}x{grid.n_y} grid or on an obstacle"
+                )
+        c.setflags(write=False)
+        self.cells: NDArray[np.int64] = c
+        self._j = 0
+        self._k = 0
+        self._steps = 0
+        self._started = False
+
+    @classmethod
+    def from_recording(
+        cls, recording: Recording, pid: int, mapping: SceneMapping, dt: float
+    ) -> RecordedWalker:
+        """The walker of pedestrian ``pid``, resampled to ``dt`` seconds, on ``mapping.grid``.
+
+        Raises
+        ------
+        HumanMotionError
+            If ``pid`` is not in the recording.
+        """
+        if pid not in recording:
+            raise HumanMotionError(f"pedestrian id {pid} is not in {recording.source}")
+        _, xy = resample_track(recording[pid], dt)
+        return cls(mapping.to_cells(xy), grid=mapping.grid)
+
+    @property
+    def origin(self) -> NDArray[np.int64]:
+        """First recorded cell, shape (2,)."""
+        return self.cells[0].copy()
+
+    @property
+    def destination(self) -> NDArray[np.int64]:
+        """Last recorded cell, shape (2,)."""
+        return self.cells[-1].copy()
+
+    @property
+    def k(self) -> int:
+        """The discrete step of the cell last returned."""
+        return self._k + self._steps
+
+    def start_leg(self, origin: ArrayLike, destination: ArrayLike, k: int) -> None:
+        """Start the replay at step ``k`` (the first :meth:`step` gives ``cells[1]``).
+
+        Raises
+        ------
+        HumanMotionError
+            If ``origin`` or ``destination`` differ from the recording's first or last cell.
+        """
+        o = np.asarray(origin, dtype=np.int64).reshape(2)
+        g = np.asarray(destination, dtype=np.int64).reshape(2)
+        for name, given, rec in (("origin", o, self.cells[0]), ("destination", g, self.cells[-1])):
+            if not np.array_equal(given, rec):
+                raise HumanMotionError(
+                    f"{name} {tuple(int(v) for v in given)} does not match the recording's "
+                    f"{name} cell {tuple(int(v) for v in rec)}"
+                )
+        self._j = 0
+        self._steps = 0
+        self._k = int(k)
+        self._started = True
+
+    @property
+    def arrived(self) -> bool:
+        """Whether the whole recording has been served (``True`` before :meth:`start_leg`)."""
+        if not self._started:
+            return True
+        return self._j >= len(self.cells) - 1
+
+    def step(self) -> NDArray[np.int64]:
+        """The next recorded cell, shape (2,); the last one is held after the end."""
+        self._require_leg()
+        self._steps += 1
+        self._j = min(self._j + 1, len(self.cells) - 1)
+        return self.cells[self._j].copy()
+
+    def _require_leg(self) -> None:
+        if not self._started:
+            raise HumanMotionError("start_leg() must be called before using the walker")
