@@ -69,7 +69,6 @@ def test_resampling_constant_velocity_closed_form(tmp_path: Path) -> None:
         f"{f} 3 {float(1 + 1.2 * s)!r} {float(-2 + 0.5 * s)!r}\n"
         for f, s in zip(frames, t, strict=True)
     )
-    )
     tr = load_eth_ucy(_write(tmp_path, rows))[3]
     ts, xy = resample_track(tr, 0.7)
     n = int(np.floor(6.0 / 0.7)) + 1
