@@ -1,0 +1,181 @@
+"""Map figures of the paper: Fig. 8 (desired and actual human paths) and Fig. 11 (UAS path).
+
+Axes are the paper's 1-based cell numbers; inputs are 0-based cells (docs/CONVENTIONS.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.errors import ReportError
+from uascollab.report._series import ws_label
+from uascollab.report._style import (
+    CANDIDATE_COLOURS,
+    HUMAN_COLOUR,
+    UAS_COLOUR,
+    check_cells,
+    check_obstacles,
+    check_workstations,
+    draw_map,
+    finish,
+    new_figure,
+    plot_xy,
+    style,
+)
+
+START_COLOUR = "#2ca02c"
+GOAL_COLOUR = "#9467bd"
+
+
+@dataclass(frozen=True, eq=False)
+class HumanPaths:
+    """One human's desired and actual paths for Fig. 8.
+
+    Parameters
+    ----------
+    name : str
+        The human's name (subplot title).
+    origin : str
+        Name of the workstation the human departs from.
+    candidate_paths : dict of str to ndarray of int, shape (L, 2)
+        Candidate next workstation name -> desired A* path, 0-based cells, origin first.
+    actual : ndarray of int, shape (T, 2)
+        The human's observed cells, 0-based.
+    """
+
+    name: str
+    origin: str
+    candidate_paths: dict[str, NDArray[np.int64]] = field(default_factory=dict)
+    actual: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+
+
+def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
+                         humans: Sequence[HumanPaths], *,
+                         path: Path | str | None = None) -> Figure:
+    """Fig. 8: per human, dashed desired A* paths to each candidate and black actual dots.
+
+    Parameters
+    ----------
+    obstacles : ndarray of bool, shape (n_x, n_y)
+        Obstacle mask, 0-based ``[ix, iy]``.
+    workstations : dict of str to ndarray of int, shape (2,)
+        Workstation name -> 0-based cell.
+    humans : list of HumanPaths
+        One subplot each, in order, titled ``(a)``, ``(b)``, ...
+    path : path-like, optional
+        Where to save the PNG.
+
+    Returns
+    -------
+    Figure
+        One map axes per human; each holds one dashed line per candidate (labelled with the
+        candidate's workstation) and one line of black dots for the actual positions.
+    """
+    obs = check_obstacles(obstacles)
+    n_x, n_y = obs.shape
+    ws = check_workstations(workstations, n_x, n_y)
+    if not humans:
+        raise ReportError("humans must list at least one HumanPaths")
+    checked = []
+    for h in humans:
+        if h.origin not in ws:
+            raise ReportError(f"human {h.name!r}: origin {h.origin!r} is not a workstation")
+        cands = {}
+        for c, p in h.candidate_paths.items():
+            if c not in ws:
+                raise ReportError(f"human {h.name!r}: candidate {c!r} is not a workstation")
+            cells = check_cells(p, f"human {h.name!r} candidate_paths[{c!r}]", n_x, n_y)
+            if cells.ndim != 2 or cells.shape[0] < 1:
+                raise ReportError(f"human {h.name!r} candidate_paths[{c!r}] must have shape (L, 2)")
+            cands[c] = cells
+        actual = check_cells(h.actual, f"human {h.name!r} actual", n_x, n_y).reshape(-1, 2)
+        checked.append((h, cands, actual))
+    n = len(checked)
+    ncols = min(n, 3)
+    nrows = -(-n // ncols)
+    with style():
+        fig, axes = new_figure(nrows, ncols, width=3.5 * ncols, height=3.5 * nrows + 0.3)
+        for i, (h, cands, actual) in enumerate(checked):
+            ax = axes[i // ncols, i % ncols]
+            hl = {h.origin: START_COLOUR}
+            hl.update({c: CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)]
+                       for j, c in enumerate(cands)})
+            draw_map(ax, obs, ws, highlight=hl, label_all=False)
+            for j, (c, cells) in enumerate(cands.items()):
+                x, y = plot_xy(cells)
+                ax.plot(x, y, ls="--", lw=1.3, color=CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)],
+                        label=f"desired to {ws_label(c)}", zorder=4)
+            x, y = plot_xy(actual)
+            ax.plot(x, y, ls="none", marker="o", ms=2.6, color=HUMAN_COLOUR,
+                    label="actual", zorder=5)
+            ax.set_title(f"({chr(ord('a') + i)}) {h.name} from {ws_label(h.origin)}"
+                         if i < 26 else h.name)
+            ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
+        for j in range(n, nrows * ncols):
+            axes[j // ncols, j % ncols].set_visible(False)
+        fig.suptitle("Fig. 8: desired A* paths (dashed) and actual positions (dots)")
+    return finish(fig, path)
+
+
+def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
+                    uas_path: ArrayLike, start: str, goal: str,
+                    human_tracks: Sequence[ArrayLike] | None = None, *,
+                    path: Path | str | None = None) -> Figure:
+    """Fig. 11: the UAS's path on the map with obstacles and workstations.
+
+    Parameters
+    ----------
+    obstacles : ndarray of bool, shape (n_x, n_y)
+        Obstacle mask, 0-based ``[ix, iy]``.
+    workstations : dict of str to ndarray of int, shape (2,)
+        Workstation name -> 0-based cell.
+    uas_path : ndarray of int, shape (T, 2)
+        The UAS's cell at each step ``k``, 0-based.
+    start, goal : str
+        Names of the UAS's start and goal workstations (highlighted).
+    human_tracks : list of ndarray of int, shape (T_h, 2), optional
+        Human cells over time, drawn as faint grey dotted lines.
+    path : path-like, optional
+        Where to save the PNG.
+
+    Returns
+    -------
+    Figure
+        One map axes; the UAS path is the line labelled ``"UAS path"``.
+    """
+    obs = check_obstacles(obstacles)
+    n_x, n_y = obs.shape
+    ws = check_workstations(workstations, n_x, n_y)
+    for role, name in (("start", start), ("goal", goal)):
+        if name not in ws:
+            raise ReportError(f"{role} workstation {name!r} is not in workstations")
+    up = check_cells(uas_path, "uas_path", n_x, n_y)
+    if up.ndim != 2 or up.shape[0] < 1:
+        raise ReportError(f"uas_path must have shape (T, 2) with T >= 1, got {up.shape}")
+    tracks = [check_cells(tr, f"human_tracks[{i}]", n_x, n_y).reshape(-1, 2)
+              for i, tr in enumerate(human_tracks or [])]
+    with style():
+        fig, axes = new_figure(1, 1, width=5.6, height=5.4)
+        ax = axes[0, 0]
+        draw_map(ax, obs, ws, highlight={start: START_COLOUR, goal: GOAL_COLOUR})
+        for i, tr in enumerate(tracks):
+            x, y = plot_xy(tr)
+            ax.plot(x, y, ls=":", lw=0.9, color="grey", alpha=0.7,
+                    label="humans" if i == 0 else "_human", zorder=3)
+        x, y = plot_xy(up)
+        ax.plot(x, y, marker="o", ms=3, color=UAS_COLOUR, lw=1.6, label="UAS path", zorder=5)
+        sx, sy = plot_xy(ws[start])
+        gx, gy = plot_xy(ws[goal])
+        ax.scatter([sx], [sy], marker="^", s=70, color=START_COLOUR, zorder=6,
+                   label=f"start {ws_label(start)}")
+        ax.scatter([gx], [gy], marker="*", s=110, color=GOAL_COLOUR, zorder=6,
+                   label=f"goal {ws_label(goal)}")
+        ax.legend(loc="best", fontsize=7, framealpha=0.85)
+        ax.set_title("Fig. 11: UAS path in the workplace")
+    return finish(fig, path)

@@ -1,0 +1,149 @@
+"""Animation of a run: the map with obstacles and workstations, the predicted heat map,
+the humans and the UAS, one frame per discrete step ``k``.
+
+Frames are produced by updating the artists in place (``set_data`` / ``set_offsets``),
+never by re-plotting, and written with matplotlib's :class:`~matplotlib.animation.PillowWriter`
+(GIF) or, where an ``ffmpeg`` executable exists, :class:`~matplotlib.animation.FFMpegWriter`
+(MP4). Map axes are the paper's 1-based cell numbers.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from matplotlib.animation import FFMpegWriter, PillowWriter
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+from uascollab.errors import ReportError
+from uascollab.report._style import (
+    HUMAN_COLOUR,
+    UAS_COLOUR,
+    as_array,
+    check_cells,
+    check_obstacles,
+    check_workstations,
+    draw_map,
+    style,
+)
+
+#: Heat-map colours: transparent at zero occupancy, opaque purple at the maximum.
+HEAT_CMAP = ListedColormap(
+    np.column_stack([np.full(256, 0.45), np.full(256, 0.1), np.full(256, 0.65),
+                     np.linspace(0.0, 0.8, 256)]), name="uascollab_heat")
+
+Progress = Callable[[int, int], None]
+
+
+def ffmpeg_available() -> bool:
+    """Whether an ``ffmpeg`` executable is on ``PATH`` (MP4 output possible)."""
+    return shutil.which("ffmpeg") is not None
+
+
+def write_animation(path_stem: Path | str, obstacles: ArrayLike,
+                    workstations: Mapping[str, ArrayLike], uas_cells: ArrayLike,
+                    human_cells: ArrayLike, heat: ArrayLike | None, fps: float = 4, *,
+                    fmt: Literal["gif", "mp4", "auto"] = "gif", dpi: float = 72,
+                    trail: int = 10, progress: Progress | None = None) -> Path:
+    """Write the run's animation and return the file written.
+
+    Parameters
+    ----------
+    path_stem : path-like
+        Output path without extension; any suffix is replaced by ``.gif`` or ``.mp4``.
+    obstacles : ndarray of bool, shape (n_x, n_y)
+        Obstacle mask, 0-based ``[ix, iy]``.
+    workstations : dict of str to ndarray of int, shape (2,)
+        Workstation name -> 0-based cell.
+    uas_cells : ndarray of int, shape (T, 2)
+        The UAS's cell at each step ``k = 0..T-1``, 0-based.
+    human_cells : ndarray of int, shape (T, n_h, 2)
+        Every human's cell at each step, 0-based (``n_h`` may be 0).
+    heat : ndarray, shape (T, n_x, n_y), optional
+        Predicted occupancy drawn under the co-workers (for instance the intention-weighted
+        occupancy of Eq. 22 summed over the horizon), any non-negative scale; the colour
+        scale is fixed over the whole animation (``0..max(heat)``).
+    fps : float
+        Frames (steps) per second.
+    fmt : {"gif", "mp4", "auto"}
+        ``"mp4"`` needs ``ffmpeg`` on ``PATH`` (else :class:`ReportError`); ``"auto"``
+        writes MP4 where ffmpeg exists and GIF otherwise. GIF is the default because it
+        embeds in any browser as an ``<img>``.
+    dpi : float
+        Resolution; the frame is 5.2 x 5.2 inches.
+    trail : int
+        Number of past UAS cells drawn as a trail (0 for none).
+    progress : callable(done, total), optional
+        Called after each frame with the number of frames written and ``T``.
+
+    Returns
+    -------
+    Path
+        The file written (``path_stem`` with suffix ``.gif`` or ``.mp4``), ``T`` frames.
+    """
+    obs = check_obstacles(obstacles)
+    n_x, n_y = obs.shape
+    ws = check_workstations(workstations, n_x, n_y)
+    uas = check_cells(uas_cells, "uas_cells", n_x, n_y)
+    if uas.ndim != 2 or uas.shape[0] < 1:
+        raise ReportError(f"uas_cells must have shape (T, 2) with T >= 1, got {uas.shape}")
+    n_t = uas.shape[0]
+    hum_raw = np.asarray(human_cells)
+    if hum_raw.ndim != 3 or hum_raw.shape[0] != n_t or hum_raw.shape[2] != 2:
+        raise ReportError(f"human_cells must have shape ({n_t}, n_h, 2), got {hum_raw.shape}")
+    hum = check_cells(hum_raw, "human_cells", n_x, n_y) if hum_raw.size else \
+        hum_raw.astype(np.int64)
+    hm = None
+    if heat is not None:
+        hm = as_array(heat, "heat", ndim=3, shape=(n_t, n_x, n_y))
+        if np.any(hm < 0):
+            raise ReportError("heat must be non-negative")
+    if not fps > 0:
+        raise ReportError(f"fps must be positive, got {fps!r}")
+    if fmt not in ("gif", "mp4", "auto"):
+        raise ReportError(f"fmt must be 'gif', 'mp4' or 'auto', got {fmt!r}")
+    if fmt == "mp4" and not ffmpeg_available():
+        raise ReportError("fmt='mp4' needs an ffmpeg executable on PATH; none was found")
+    use_mp4 = fmt == "mp4" or (fmt == "auto" and ffmpeg_available())
+    out = Path(path_stem).with_suffix(".mp4" if use_mp4 else ".gif")
+    if not out.parent.exists():
+        raise ReportError(f"cannot write animation: folder {str(out.parent)!r} does not exist")
+
+    with style():
+        fig = Figure(figsize=(5.2, 5.2))
+        fig.subplots_adjust(left=0.11, right=0.97, bottom=0.09, top=0.93)
+        ax = fig.add_subplot()
+        draw_map(ax, obs, ws, label_all=False)
+        heat_img = None
+        if hm is not None:
+            vmax = float(hm.max()) or 1.0
+            heat_img = ax.imshow(hm[0].T, origin="lower", cmap=HEAT_CMAP, vmin=0.0, vmax=vmax,
+                                 extent=(0.5, n_x + 0.5, 0.5, n_y + 0.5),
+                                 interpolation="nearest", zorder=1)
+        humans_art = ax.scatter(hum[0, :, 0] + 1, hum[0, :, 1] + 1, s=28, c=HUMAN_COLOUR,
+                                zorder=4, label="humans")
+        (trail_art,) = ax.plot([], [], color=UAS_COLOUR, lw=1.2, alpha=0.6, zorder=4)
+        (uas_art,) = ax.plot([uas[0, 0] + 1], [uas[0, 1] + 1], marker="o", ms=8, ls="none",
+                             color=UAS_COLOUR, markeredgecolor="black", zorder=5, label="UAS")
+        title = ax.set_title("")
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+
+        writer = FFMpegWriter(fps=fps) if use_mp4 else PillowWriter(fps=fps)
+        with writer.saving(fig, str(out), dpi):
+            for k in range(n_t):
+                if heat_img is not None and hm is not None:
+                    heat_img.set_data(hm[k].T)
+                humans_art.set_offsets(hum[k] + 1)
+                lo = max(0, k - trail)
+                trail_art.set_data(uas[lo:k + 1, 0] + 1, uas[lo:k + 1, 1] + 1)
+                uas_art.set_data([uas[k, 0] + 1], [uas[k, 1] + 1])
+                title.set_text(f"step k = {k}   (cells, 1-based)")
+                writer.grab_frame()
+                if progress is not None:
+                    progress(k + 1, n_t)
+    return out

@@ -1,0 +1,172 @@
+"""``report.html``: one self-contained page with a run's metrics, figures and animation.
+
+Every image and the animation are embedded as base64 ``data:`` URIs and the style sheet
+is inline, so the page loads no external resource (no network, no sibling files) and
+can be mailed or archived as one file. All text is HTML-escaped.
+"""
+
+from __future__ import annotations
+
+import base64
+import html as _html
+import json
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from uascollab.errors import ReportError
+
+_CSS = """
+body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 2em auto;
+       max-width: 1100px; color: #222; padding: 0 1em; }
+h1 { font-size: 1.6em; border-bottom: 2px solid #1f77b4; padding-bottom: .2em; }
+h2 { font-size: 1.2em; margin-top: 1.6em; color: #1f4e79; }
+table.metrics { border-collapse: collapse; font-size: .92em; }
+table.metrics th, table.metrics td { border: 1px solid #ccc; padding: .25em .8em; text-align: left; }
+table.metrics th { background: #eef3f8; }
+table.metrics td.num { text-align: right; font-variant-numeric: tabular-nums; }
+figure { margin: 1em 0; }
+figure img, figure video { max-width: 100%; border: 1px solid #ddd; }
+figcaption { font-size: .9em; color: #555; }
+ul.notes li { margin: .2em 0; }
+footer { margin-top: 2em; font-size: .8em; color: #888; }
+"""
+
+#: Media types recognised from a file's leading bytes.
+_MAGIC: tuple[tuple[bytes, str], ...] = (
+    (b"\x89PNG\r\n\x1a\n", "image/png"),
+    (b"GIF87a", "image/gif"),
+    (b"GIF89a", "image/gif"),
+    (b"\xff\xd8\xff", "image/jpeg"),
+)
+
+
+def media_type(data: bytes) -> str:
+    """The media type of PNG, GIF, JPEG, SVG or MP4 bytes; :class:`ReportError` otherwise."""
+    for magic, mime in _MAGIC:
+        if data.startswith(magic):
+            return mime
+    if len(data) >= 12 and data[4:8] == b"ftyp":
+        return "video/mp4"
+    head = data[:512].lstrip().lower()
+    if head.startswith(b"<svg") or (head.startswith(b"<?xml") and b"<svg" in head):
+        return "image/svg+xml"
+    raise ReportError("unrecognised media: expected PNG, GIF, JPEG, SVG or MP4 bytes")
+
+
+def data_uri(path: Path | str) -> tuple[str, str]:
+    """Read ``path`` and return ``(media_type, "data:<type>;base64,...")``."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise ReportError(f"cannot read media file {str(p)!r}: {exc.strerror}") from exc
+    try:
+        mime = media_type(data)
+    except ReportError as exc:
+        raise ReportError(f"{str(p)!r}: {exc}") from exc
+    return mime, f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def format_value(value: Any) -> str:
+    """A metric value as display text: floats with 4 significant digits, others as JSON."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "n/a"
+        if math.isinf(value):
+            return "∞" if value > 0 else "−∞"
+        return f"{value:.4g}"
+    if isinstance(value, str):
+        return value
+    try:
+        return json.dumps(value, default=str, ensure_ascii=False)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def _metrics_table(metrics: Mapping[str, Any]) -> str:
+    rows = []
+    for key, value in metrics.items():
+        num = isinstance(value, int | float) and not isinstance(value, bool)
+        cls = ' class="num"' if num else ""
+        rows.append(f"<tr><th scope=\"row\">{_html.escape(str(key))}</th>"
+                    f"<td{cls}>{_html.escape(format_value(value))}</td></tr>")
+    return ("<table class=\"metrics\"><thead><tr><th>metric</th><th>value</th></tr></thead>"
+            "<tbody>\n" + "\n".join(rows) + "\n</tbody></table>")
+
+
+def _media(caption: str, path: Path | str) -> str:
+    mime, uri = data_uri(path)
+    cap = _html.escape(caption)
+    if mime.startswith("video/"):
+        body = (f'<video controls autoplay loop muted playsinline src="{uri}" '
+                f'title="{cap}"></video>')
+    else:
+        body = f'<img src="{uri}" alt="{cap}">'
+    return f"<figure>{body}<figcaption>{cap}</figcaption></figure>"
+
+
+def render_report(*, title: str, metrics: Mapping[str, Any], figures: Mapping[str, Path | str],
+                  animation: Path | str | None, notes: Iterable[str] = ()) -> str:
+    """The report page as a string; see :func:`write_report`."""
+    t = _html.escape(title)
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             '<meta name="viewport" content="width=device-width, initial-scale=1">',
+             f"<title>{t}</title><style>{_CSS}</style></head><body>", f"<h1>{t}</h1>"]
+    notes = [str(n) for n in notes]
+    if notes:
+        parts.append("<h2>Notes</h2><ul class=\"notes\">")
+        parts.extend(f"<li>{_html.escape(n)}</li>" for n in notes)
+        parts.append("</ul>")
+    parts.append("<h2>Metrics</h2>")
+    parts.append(_metrics_table(metrics) if metrics else "<p>No metrics.</p>")
+    if figures:
+        parts.append("<h2>Figures</h2>")
+        parts.extend(_media(str(name), p) for name, p in figures.items())
+    if animation is not None:
+        parts.append("<h2>Animation</h2>")
+        parts.append(_media("Map with humans (black), predicted heat map and the UAS (orange)",
+                            animation))
+    parts.append("<footer>Generated by uascollab; this page embeds all its images and "
+                 "loads no external resource.</footer></body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(path: Path | str, *, title: str, metrics: Mapping[str, Any],
+                 figures: Mapping[str, Path | str], animation: Path | str | None = None,
+                 notes: Iterable[str] = ()) -> Path:
+    """Write one self-contained HTML page with the metrics, the figures and the animation.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.html`` file to write (its folder must exist).
+    title : str
+        Page title and heading.
+    metrics : dict of str to value
+        Shown as a two-column table in the given order (numbers to 4 significant digits,
+        ``NaN`` as ``n/a``, other values as JSON).
+    figures : dict of str to path-like
+        Caption -> image file (PNG, GIF, JPEG or SVG), embedded as ``data:`` URIs in order.
+    animation : path-like, optional
+        GIF (as an ``<img>``) or MP4 (as a ``<video>``), embedded as a ``data:`` URI.
+    notes : list of str
+        Free-text remarks listed above the metrics.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    p = Path(path)
+    if not p.parent.exists():
+        raise ReportError(f"cannot write report: folder {str(p.parent)!r} does not exist")
+    page = render_report(title=title, metrics=metrics, figures=figures, animation=animation,
+                         notes=notes)
+    p.write_text(page, encoding="utf-8")
+    return p
