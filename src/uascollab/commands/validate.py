@@ -1,0 +1,35 @@
+"""``uascollab validate FILE``: check a scenario file and list every problem."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from uascollab.errors import ScenarioError
+from uascollab.scenario import load_any
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("validate", help="check a scenario file; list every problem found")
+    p.add_argument("file", help="scenario file (YAML or TOML) or embedded name")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        s = load_any(args.file)
+    except ScenarioError as exc:
+        n = len(exc.messages)
+        print(f"{args.file}: {n} problem{'s' if n != 1 else ''} found", file=sys.stderr)
+        for m in exc.messages:
+            print(f"  {m}", file=sys.stderr)
+        return 2
+    n_obs = int(s.build_grid().obstacles.sum())
+    print(
+        f"{args.file}: valid scenario {s.name!r}: {s.grid.n_x}x{s.grid.n_y} grid, "
+        f"{n_obs} obstacle cells, {len(s.workstations)} workstations, "
+        f"{len(s.petri.transitions)} transitions, {len(s.humans)} humans, "
+        f"UAS {s.uas.start} -> {s.uas.goal}"
+    )
+    return 0

@@ -1,0 +1,149 @@
+"""Cross-field checks of a scenario that the schema alone cannot express.
+
+Each check appends ``(loc, message, value)``; all problems are collected, not just the
+first. Checks that need a consistent net or grid run only when those are consistent.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+from uascollab.errors import NoPathError, PetriNetError
+from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
+from uascollab.scenario.schema import Scenario
+from uascollab.workplace import astar
+
+Problem = tuple[tuple[int | str, ...], str, Any]
+
+
+def _duplicates(values: list[str]) -> set[str]:
+    return {v for v, n in Counter(values).items() if n > 1}
+
+
+def cross_field_errors(s: Scenario) -> list[Problem]:
+    """Every cross-field problem of a schema-valid scenario."""
+    out: list[Problem] = []
+    grid = build_grid(s)
+    ws_ids = [w.id for w in s.workstations]
+    places = set(ws_ids)
+    dup_ws = _duplicates(ws_ids)
+
+    # Workstations: unique ids, on the grid, not on an obstacle, one per cell.
+    seen_cells: dict[tuple[int, int], str] = {}
+    for i, w in enumerate(s.workstations):
+        if w.id in dup_ws:
+            out.append((("workstations", i, "id"), "duplicate workstation id", w.id))
+        x, y = w.cell
+        if not (1 <= x <= s.grid.n_x and 1 <= y <= s.grid.n_y):
+            out.append(
+                (("workstations", i, "cell"),
+                 f"workstation {w.id} is off the {s.grid.n_x}x{s.grid.n_y} grid", list(w.cell))
+            )
+        elif grid.obstacles[x - 1, y - 1]:
+            out.append((("workstations", i, "cell"), f"workstation {w.id} is inside an obstacle",
+                        list(w.cell)))
+        if w.cell in seen_cells:
+            out.append((("workstations", i, "cell"),
+                        f"workstation {w.id} shares its cell with workstation {seen_cells[w.cell]}",
+                        list(w.cell)))
+        seen_cells.setdefault(w.cell, w.id)
+
+    # Transitions and arcs.
+    trs = list(s.petri.transitions)
+    for t in sorted(_duplicates(trs)):
+        out.append((("petri", "transitions", trs.index(t)), "duplicate transition id", t))
+    for i, t in enumerate(trs):
+        if t in places:
+            out.append((("petri", "transitions", i), "transition id equals a workstation id", t))
+    transitions = set(trs)
+    arcs_ok = not (dup_ws or _duplicates(trs) or places & transitions)
+    for kind in ("human_arcs", "uas_arcs"):
+        for i, arc in enumerate(getattr(s.petri, kind)):
+            ends = []
+            for end in ("source", "target"):
+                node = getattr(arc, end)
+                if node in places:
+                    ends.append("place")
+                elif node in transitions:
+                    ends.append("transition")
+                else:
+                    ends.append("?")
+                    out.append((("petri", kind, i, end),
+                                "names neither a workstation (place) nor a transition", node))
+                    arcs_ok = False
+            if ends[0] == ends[1] and "?" not in ends:
+                out.append((("petri", kind, i),
+                            f"an arc must join a place and a transition, not two {ends[0]}s",
+                            f"{arc.source} -> {arc.target}"))
+                arcs_ok = False
+    for kind in ("human", "uas"):
+        for p in getattr(s.petri.marking, kind):
+            if p not in places:
+                out.append((("petri", "marking", kind, p), "marking of an unknown workstation", p))
+                arcs_ok = False
+
+    # Humans and the UAS against the net.
+    names = [h.name for h in s.humans]
+    for i, h in enumerate(s.humans):
+        if h.name in _duplicates(names):
+            out.append((("humans", i, "name"), "duplicate human name", h.name))
+        if h.start not in places:
+            out.append((("humans", i, "start"), "unknown workstation", h.start))
+            arcs_ok = False
+        if h.destination is not None and h.destination not in places:
+            out.append((("humans", i, "destination"), "unknown workstation", h.destination))
+            arcs_ok = False
+    for field in ("start", "goal"):
+        if getattr(s.uas, field) not in places:
+            out.append((("uas", field), "unknown workstation", getattr(s.uas, field)))
+            arcs_ok = False
+    if not arcs_ok:
+        return out
+
+    try:
+        net = build_petri_net(s)
+    except PetriNetError as exc:
+        out.append((("petri",), str(exc), None))
+        return out
+
+    starts = Counter(h.start for h in s.humans)
+    for p in sorted(places):
+        m = s.petri.marking.human.get(p, 0)
+        if m != starts.get(p, 0):
+            out.append((("petri", "marking", "human", p),
+                        f"M_H({p}) = {m} but {starts.get(p, 0)} human(s) start there", m))
+    if s.petri.marking.uas.get(s.uas.start, 0) < 1:
+        out.append((("petri", "marking", "uas"),
+                    f"the UAS starts at {s.uas.start} but M_U({s.uas.start}) = 0", None))
+
+    cells = workstation_cells(s)
+    for i, h in enumerate(s.humans):
+        candidates = net.R_H(h.start)
+        if h.motion.model == "paper" and not candidates:
+            out.append((("humans", i, "start"),
+                        f"R_H({h.start}) is empty: the paper's walker needs a possible next "
+                        "workstation", h.start))
+            continue
+        if h.destination is not None and h.destination not in candidates:
+            out.append((("humans", i, "destination"),
+                        f"not in R_H({h.start}) = {{{', '.join(candidates)}}}", h.destination))
+        for c in candidates:
+            try:
+                astar(grid, cells[h.start], cells[c])
+            except NoPathError:
+                out.append((("humans", i, "start"),
+                            f"workstation {c} in R_H({h.start}) is unreachable from {h.start}",
+                            h.start))
+    r_u = net.R_U(s.uas.start)
+    if s.uas.goal not in r_u:
+        out.append((("uas", "goal"),
+                    f"not in R_U({s.uas.start}) = {{{', '.join(r_u)}}}", s.uas.goal))
+    else:
+        try:
+            astar(grid, cells[s.uas.start], cells[s.uas.goal])
+        except NoPathError:
+            out.append((("uas", "goal"),
+                        f"the goal workstation is unreachable from {s.uas.start} on the grid",
+                        s.uas.goal))
+    return out

@@ -1,0 +1,33 @@
+"""Scenarios shipped with the package (``uascollab scenario list``)."""
+
+from __future__ import annotations
+
+from importlib import resources
+
+from uascollab.errors import ScenarioError
+from uascollab.scenario.loader import parse_text, scenario_from_document
+from uascollab.scenario.schema import Scenario
+
+_DATA = "uascollab.scenario.data"
+
+
+def embedded_names() -> list[str]:
+    """Names of the embedded scenarios, sorted."""
+    files = resources.files(_DATA).iterdir()
+    return sorted(f.name.removesuffix(".yaml") for f in files if f.name.endswith(".yaml"))
+
+
+def embedded_text(name: str) -> str:
+    """The YAML text of an embedded scenario, comments included."""
+    if name not in embedded_names():
+        raise ScenarioError(
+            [f"no embedded scenario named {name!r}; available: {', '.join(embedded_names())}"]
+        )
+    return resources.files(_DATA).joinpath(f"{name}.yaml").read_text(encoding="utf-8")
+
+
+def load_embedded(name: str = "paper") -> Scenario:
+    """Load and validate an embedded scenario by name (default: the paper's Section V)."""
+    source = f"<embedded:{name}>"
+    doc, root = parse_text(embedded_text(name), source)
+    return scenario_from_document(doc, source, root)

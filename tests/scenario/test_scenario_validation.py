@@ -1,0 +1,222 @@
+"""Scenario validation: valid documents load and round-trip, invalid ones name the field."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uascollab.errors import ScenarioError
+from uascollab.scenario import (
+    apply_overrides,
+    dump_yaml,
+    load_embedded,
+    load_scenario,
+    scenario_from_document,
+    scenario_to_document,
+)
+
+
+def small_doc() -> dict[str, Any]:
+    """A tiny valid scenario: 8x6 grid, a human at A choosing B or C, the UAS U -> G."""
+    return {
+        "name": "tiny",
+        "grid": {"n_x": 8, "n_y": 6, "cell_size": 0.5},
+        "obstacles": {"cells": [[4, 3]], "rectangles": [], "discs": []},
+        "workstations": [
+            {"id": "A", "cell": [1, 1]},
+            {"id": "B", "cell": [8, 1]},
+            {"id": "C", "cell": [8, 6]},
+            {"id": "U", "cell": [1, 6]},
+            {"id": "G", "cell": [6, 3]},
+        ],
+        "petri": {
+            "transitions": ["tAB", "tAC", "tUG"],
+            "human_arcs": [["A", "tAB"], ["tAB", "B"], ["A", "tAC"], ["tAC", "C"]],
+            "uas_arcs": [["U", "tUG"], ["tUG", "G"]],
+            "marking": {"human": {"A": 1}, "uas": {"U": 1}},
+        },
+        "humans": [{"name": "h1", "start": "A", "destination": "C"}],
+        "uas": {"start": "U", "goal": "G"},
+        "planner": {"n_tau": 4},
+    }
+
+
+@st.composite
+def valid_docs(draw: st.DrawFn) -> dict[str, Any]:
+    doc = small_doc()
+    doc["seed"] = draw(st.integers(0, 2**31))
+    doc["grid"]["cell_size"] = draw(st.floats(0.05, 10.0))
+    doc["planner"]["gamma"] = draw(st.floats(0.0, 0.999))
+    doc["planner"]["n_tau"] = draw(st.integers(1, 60))
+    doc["planner"]["dt"] = draw(st.floats(0.01, 60.0))
+    doc["humans"][0]["destination"] = draw(st.sampled_from(["B", "C", None]))
+    doc["humans"][0]["motion"] = {"model": "paper", "distraction": draw(st.floats(0, 1))}
+    doc["obstacles"]["discs"] = [{"centre": [4.0, 4.0], "radius": draw(st.floats(0.1, 0.9))}]
+    return doc
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(doc=valid_docs())
+def test_valid_documents_round_trip(doc: dict[str, Any], tmp_path_factory: Any) -> None:
+    s = scenario_from_document(doc, "<test>")
+    path = Path(tmp_path_factory.mktemp("rt")) / "s.yaml"
+    path.write_text(dump_yaml(s))
+    again = load_scenario(path)
+    assert again == s
+    assert scenario_to_document(again) == scenario_to_document(s)
+
+
+# (mutation, expected field path in the message)
+MUTATIONS: list[tuple[str, Any, str]] = [
+    ("grid.n_x", 0, "grid.n_x"),
+    ("grid.cell_size", -1.0, "grid.cell_size"),
+    ("planner.n_tau", 0, "planner.n_tau"),
+    ("planner.gamma", 1.0, "planner.gamma"),
+    ("planner.gamma", -0.1, "planner.gamma"),
+    ("planner.dt", 0.0, "planner.dt"),
+    ("planner.colour", "red", "planner.colour"),
+    ("workstations.0.cell", [9, 1], "workstations[0].cell"),
+    ("workstations.1.cell", [4, 3], "workstations[1].cell"),
+    ("workstations.1.id", "A", "workstations[1].id"),
+    ("petri.human_arcs.1.target", "Z", "petri.human_arcs[1].target"),
+    ("petri.marking.human.A", -1, "petri.marking.human.A"),
+    ("uas.goal", "B", "uas.goal"),
+    ("humans.0.destination", "G", "humans[0].destination"),
+    ("humans.0.start", "B", "humans[0].start"),
+]
+
+
+def _mutate(doc: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
+    doc = copy.deepcopy(doc)
+    node: Any = doc
+    parts = path.split(".")
+    for p in parts[:-1]:
+        node = node[int(p)] if isinstance(node, list) else node[p]
+    last = parts[-1]
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+    return doc
+
+
+@pytest.mark.parametrize(("path", "value", "field"), MUTATIONS)
+def test_invalid_documents_name_the_field(path: str, value: Any, field: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_document(_mutate(small_doc(), path, value), "<test>")
+    assert any(field in m for m in info.value.messages), info.value.messages
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    path=st.sampled_from([m[0] for m in MUTATIONS]),
+    value=st.one_of(st.none(), st.integers(-5, 100), st.floats(allow_nan=True), st.text(max_size=5),
+                    st.lists(st.integers(-3, 12), max_size=3)),
+)
+def test_random_corruptions_raise_only_scenario_error(path: str, value: Any) -> None:
+    doc = _mutate(small_doc(), path, value)
+    try:
+        scenario_from_document(doc, "<test>")
+    except ScenarioError as exc:
+        assert exc.messages and all("<test>" in m for m in exc.messages)
+
+
+def test_every_error_is_reported_with_lines(tmp_path: Path) -> None:
+    doc = _mutate(_mutate(small_doc(), "planner.gamma", 2.0), "grid.cell_size", 0)
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(p)
+    msgs = info.value.messages
+    assert len(msgs) == 2
+    lines = p.read_text().splitlines()
+    for m, key in zip(sorted(msgs), ["cell_size", "gamma"], strict=True):
+        assert m.startswith(f"{p}:")
+        line_no = int(m.split(":")[1])
+        assert key in lines[line_no - 1]
+
+
+def test_cross_field_errors_are_all_listed() -> None:
+    doc = _mutate(small_doc(), "workstations.0.cell", [9, 9])
+    doc = _mutate(doc, "uas.goal", "B")
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_document(doc, "<test>")
+    text = "\n".join(info.value.messages)
+    assert "off the 8x6 grid" in text and "R_U(U)" in text
+
+
+def test_unreachable_goal() -> None:
+    doc = small_doc()
+    doc["obstacles"]["rectangles"] = [{"x_min": 5, "y_min": 1, "x_max": 5, "y_max": 6}]
+    doc["workstations"][1]["cell"] = [3, 1]
+    doc["workstations"][2]["cell"] = [3, 6]
+    with pytest.raises(ScenarioError, match="unreachable"):
+        scenario_from_document(doc, "<test>")
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [("", "empty"), ("a: [1, 2", "not valid YAML"), ("- 1\n- 2\n", "not a mapping")],
+)
+def test_bad_files(tmp_path: Path, content: str, expected: str) -> None:
+    p = tmp_path / "x.yaml"
+    p.write_text(content)
+    with pytest.raises(ScenarioError, match=expected):
+        load_scenario(p)
+
+
+def test_directory_and_missing(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match="directory"):
+        load_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match="no such file"):
+        load_scenario(tmp_path / "nope.yaml")
+
+
+def test_toml(tmp_path: Path) -> None:
+    import tomllib
+
+    doc = small_doc()
+    # TOML has no null: drop None fields.
+    text = "\n".join(
+        [
+            'name = "tiny"',
+            "[grid]\nn_x = 8\nn_y = 6\ncell_size = 0.5",
+        ]
+    )
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError, match="workstations"):
+        load_scenario(p)
+    assert tomllib.loads(text)["grid"]["n_x"] == doc["grid"]["n_x"]
+
+
+def test_paper_scenario() -> None:
+    s = load_embedded("paper")
+    assert (s.grid.n_x, s.grid.n_y, len(s.workstations)) == (50, 50, 33)
+    assert s.cell(21) == (5, 14) and s.cell(22) == (20, 5)
+    net = s.petri_net()
+    expected = {"1": {"6", "11", "16"}, "2": {"7", "12", "17"}, "3": {"8", "13", "18"},
+                "4": {"9", "14", "19"}, "5": {"10", "15", "20"}}
+    for p, r in expected.items():
+        assert set(net.R_H(p)) == r
+    assert "22" in net.R_U("21")
+    assert s.build_grid().obstacles.sum() > 0
+
+
+def test_overrides() -> None:
+    s = load_embedded("paper")
+    s2 = apply_overrides(s, {"planner.c0": 7.5, "humans.*.motion.distraction": 0.0,
+                             "humans.0.destination": 11})
+    assert s2.planner.c0 == 7.5
+    assert all(h.motion.distraction == 0.0 for h in s2.humans)  # type: ignore[union-attr]
+    assert s2.humans[0].destination == "11" and s.humans[0].destination == "6"
+    with pytest.raises(ScenarioError, match="R_H"):
+        apply_overrides(s, {"humans.0.destination": 7})
+    with pytest.raises(ScenarioError, match="out of range"):
+        apply_overrides(s, {"humans.9.destination": 7})
