@@ -1,1 +1,45 @@
-"""uascollab.perception."""
+"""Perception of the human co-workers (Section IV-A, IV-B).
+
+Desired paths (Eq. 13), distraction ``α`` (Eqs. 14-15), intention ``Pr(p'|p)``
+(Eqs. 16-17) and a Boltzmann-rational alternative, plus :class:`HumanPerception`, the
+online estimator for many humans that produces the human part of the heat map (Eq. 22).
+See ``docs/perception.md``.
+"""
+
+from uascollab.perception.boltzmann import BoltzmannIntention, DistanceFields
+from uascollab.perception.factory import MODEL_NAMES, make_intention_model
+from uascollab.perception.intention import (
+    IntentionModel,
+    NearestPointIntention,
+    PaperIntention,
+    normalise_log,
+)
+from uascollab.perception.paths import (
+    DIAGONAL,
+    SPEED_CLASSES,
+    STAY,
+    STRAIGHT,
+    DesiredPath,
+    PathCache,
+    speed_class,
+    stack_paths,
+)
+
+__all__ = [
+    "DIAGONAL",
+    "MODEL_NAMES",
+    "SPEED_CLASSES",
+    "STAY",
+    "STRAIGHT",
+    "BoltzmannIntention",
+    "DesiredPath",
+    "DistanceFields",
+    "IntentionModel",
+    "NearestPointIntention",
+    "PaperIntention",
+    "PathCache",
+    "make_intention_model",
+    "normalise_log",
+    "speed_class",
+    "stack_paths",
+]
