@@ -1,0 +1,109 @@
+"""Goal regions of a recorded scene: clusters of the pedestrians' start and end points.
+
+Method
+------
+The first and last positions of every pedestrian (``2 n`` points, metres) are pooled
+and clustered by k-means (scikit-learn ``KMeans``, ``n_init=10``, fixed
+``random_state``), for every ``k`` in ``k_range`` with ``k`` below the number of
+distinct points. The ``k`` with the highest mean silhouette coefficient
+(``sklearn.metrics.silhouette_score``, Euclidean) is kept; ties go to the smaller ``k``.
+A region is identified by its label; its centre is the k-means centroid. A
+pedestrian's start region is the label of its first point, its goal region the label
+of its last point. Clustering is done in metres, so it does not depend on the cell size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.cluster import KMeans
+from sklearn.metrics import silhouette_score
+
+from uascollab.errors import DataError
+
+
+@dataclass(frozen=True, eq=False)
+class GoalRegions:
+    """The clustering of start and end points (see the module docstring).
+
+    Attributes
+    ----------
+    centres : ndarray of float64, shape (k, 2)
+        Region centres, metres (same frame as the input points).
+    start_labels, end_labels : ndarray of int64, shape (n,)
+        Region of each pedestrian's first and last point.
+    silhouette : dict of int to float
+        Mean silhouette coefficient of every ``k`` tried.
+    """
+
+    centres: NDArray[np.float64]
+    start_labels: NDArray[np.int64]
+    end_labels: NDArray[np.int64]
+    silhouette: dict[int, float]
+
+    @property
+    def k(self) -> int:
+        """Number of regions."""
+        return int(self.centres.shape[0])
+
+
+def cluster_endpoints(
+    starts: ArrayLike,
+    ends: ArrayLike,
+    *,
+    k_range: tuple[int, int] = (2, 8),
+    seed: int = 0,
+) -> GoalRegions:
+    """Cluster start and end points into goal regions, ``k`` chosen by silhouette.
+
+    Parameters
+    ----------
+    starts, ends : array_like, shape (n, 2)
+        First and last position of each pedestrian, metres.
+    k_range : tuple of int, default (2, 8)
+        Smallest and largest ``k`` tried, inclusive.
+    seed : int, default 0
+        ``random_state`` of k-means.
+
+    Returns
+    -------
+    GoalRegions
+
+    Raises
+    ------
+    DataError
+        If the shapes differ or are not (n, 2), ``k_range`` is not ``2 <= lo <= hi``,
+        or there are fewer than 3 distinct points (no ``k >= 2`` can be scored).
+    """
+    s = np.asarray(starts, dtype=np.float64)
+    e = np.asarray(ends, dtype=np.float64)
+    if s.ndim != 2 or s.shape[1] != 2 or s.shape != e.shape:
+        raise DataError(f"starts and ends must both have shape (n, 2), got {s.shape} and {e.shape}")
+    lo, hi = int(k_range[0]), int(k_range[1])
+    if not 2 <= lo <= hi:
+        raise DataError(f"k_range must satisfy 2 <= lo <= hi, got {k_range}")
+    pts = np.concatenate([s, e], axis=0)
+    n_distinct = len(np.unique(pts, axis=0))
+    ks = [k for k in range(lo, hi + 1) if k < n_distinct]
+    if not ks:
+        raise DataError(
+            f"cannot cluster {n_distinct} distinct start/end points with k in {k_range}"
+        )
+    scores: dict[int, float] = {}
+    fits: dict[int, KMeans] = {}
+    for k in ks:
+        km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(pts)
+        fits[k] = km
+        scores[k] = float(silhouette_score(pts, km.labels_))
+    best = max(ks, key=lambda k: (scores[k], -k))
+    km = fits[best]
+    labels = km.labels_.astype(np.int64)
+    n = s.shape[0]
+    return GoalRegions(
+        centres=np.asarray(km.cluster_centers_, dtype=np.float64),
+        start_labels=labels[:n],
+        end_labels=labels[n:],
+        silhouette=scores,
+    )
