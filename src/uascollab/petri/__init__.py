@@ -1,1 +1,43 @@
-"""uascollab.petri."""
+"""The Petri-net workplace model of Section II.
+
+Places are workstations, transitions are displacements or task steps, and tokens are
+co-workers of two kinds (:class:`Kind`: human, UAS) with separate arcs, weights and
+markings. The package provides the net (:class:`PetriNet`, incidence matrices, the
+derived sets ``N_H, N_U, E', R_H, R_U``), the five constructs of Fig. 1, firing
+Rules 1-5, breadth-first safety verification with the Rule-5 supervisor and PNML
+import/export.
+
+>>> from uascollab.petri import PetriNet, Kind, check_safety
+>>> net = PetriNet(["a", "b"], ["go"], [("a", "go", 1), ("go", "b", 1)], [],
+...                {"a": 1}, {})
+>>> net.R_H("a")
+('b',)
+>>> net.fire(net.initial_marking, "go", Kind.HUMAN).as_dict(net.places)
+{'human': {'b': 1}, 'uas': {}}
+>>> check_safety(net).n_markings
+2
+"""
+
+from uascollab.petri.constructs import CONSTRUCT_NAMES, Construct, classify_constructs
+from uascollab.petri.marking import KINDS, Kind, Marking, rule5_mask
+from uascollab.petri.net import Arc, PetriNet
+from uascollab.petri.pnml import read_pnml, write_pnml
+from uascollab.petri.reachability import ReachabilityGraph, SafetyReport, check_safety, explore
+
+__all__ = [
+    "CONSTRUCT_NAMES",
+    "KINDS",
+    "Arc",
+    "Construct",
+    "Kind",
+    "Marking",
+    "PetriNet",
+    "ReachabilityGraph",
+    "SafetyReport",
+    "check_safety",
+    "classify_constructs",
+    "explore",
+    "read_pnml",
+    "rule5_mask",
+    "write_pnml",
+]

@@ -1,0 +1,299 @@
+"""Breadth-first reachability and Rule-5 safety verification (Section II, Eq. 10).
+
+The exploration is vectorised over the frontier: each breadth-first level is one
+integer array of stacked markings ``[M_H, M_U]`` (shape (n, 2 n_places), dtype
+int16), every firing mode is applied to the whole level at once
+(:func:`uascollab.petri.firing.apply_mode`), and new markings are recognised by the
+raw bytes of their rows in a set, which is exact (no hash collisions can merge two
+markings). Parent pointers give a shortest firing sequence to any marking.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import PetriNetError
+from uascollab.petri.firing import apply_mode
+from uascollab.petri.marking import Kind, Marking, rule5_mask
+from uascollab.petri.net import PetriNet
+
+__all__ = ["ReachabilityGraph", "SafetyReport", "check_safety", "explore"]
+
+_DTYPE = np.int16
+_MAX_TOKENS = int(np.iinfo(_DTYPE).max)
+
+
+@dataclass(frozen=True, eq=False)
+class ReachabilityGraph:
+    """The reachable markings of a net, as a breadth-first spanning tree.
+
+    Attributes
+    ----------
+    net : PetriNet
+        The net explored.
+    states : ndarray of int16, shape (n_markings, 2 n_places)
+        Stacked markings ``[M_H, M_U]`` in breadth-first order; row 0 is the initial
+        marking.
+    parent : ndarray of int64, shape (n_markings,)
+        Row of the marking each one was first reached from (-1 for row 0).
+    via : ndarray of int64, shape (n_markings,)
+        Index into ``net.modes`` of the firing that reached it (-1 for row 0).
+    depth : ndarray of int64, shape (n_markings,)
+        Length of a shortest firing sequence from the initial marking.
+    truncated : bool
+        True when the net has more than ``limit`` reachable markings; only the first
+        ``limit`` (in breadth-first order) are kept.
+    supervised : bool
+        Whether the Rule-5 supervisor was applied.
+    limit : int
+        The limit used.
+    """
+
+    net: PetriNet
+    states: NDArray[np.int16]
+    parent: NDArray[np.int64]
+    via: NDArray[np.int64]
+    depth: NDArray[np.int64]
+    truncated: bool
+    supervised: bool
+    limit: int
+
+    @property
+    def n_markings(self) -> int:
+        """Number of markings found."""
+        return int(self.states.shape[0])
+
+    def marking(self, i: int) -> Marking:
+        """Row ``i`` as a :class:`Marking`."""
+        n = self.net.n_places
+        return Marking(self.states[i, :n], self.states[i, n:])
+
+    def path_to(self, i: int) -> list[tuple[str, Kind]]:
+        """A shortest firing sequence ``[(transition, kind), ...]`` to row ``i``."""
+        seq = []
+        modes = self.net.modes
+        while self.parent[i] >= 0:
+            m = modes[int(self.via[i])]
+            seq.append((self.net.transitions[m.transition], m.kind))
+            i = int(self.parent[i])
+        return seq[::-1]
+
+    def rule5_violating(self) -> NDArray[np.bool_]:
+        """Which markings break Rule 5, shape (n_markings,)."""
+        n = self.net.n_places
+        return np.any(rule5_mask(self.states[:, :n], self.states[:, n:]), axis=1)
+
+
+def explore(net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False) -> ReachabilityGraph:
+    """Explore the reachable markings breadth-first.
+
+    Parameters
+    ----------
+    net : PetriNet
+        The net.
+    limit : int, optional
+        Keep at most this many markings (the exploration stops once more exist).
+    supervised : bool, optional
+        Apply the Rule-5 supervisor (:meth:`PetriNet.would_violate_rule5`): a firing
+        whose result breaks Rule 5 at a place it adds co-workers to is disabled.
+
+    Returns
+    -------
+    ReachabilityGraph
+
+    Raises
+    ------
+    PetriNetError
+        If ``limit < 1`` or a token count would pass 32767 (the net is then almost
+        surely unbounded: lower ``limit``).
+    """
+    if isinstance(limit, bool) or not isinstance(limit, int | np.integer) or limit < 1:
+        raise PetriNetError(f"reachability limit must be an integer >= 1, got {limit!r}")
+    n = net.n_places
+    init = net.initial_marking.stacked()
+    if init.size and int(init.max()) > _MAX_TOKENS:
+        raise PetriNetError(f"initial marking holds more than {_MAX_TOKENS} tokens at a place")
+    modes = net.modes
+    max_post = max((int(m.post_vals.max()) for m in modes if m.post_vals.size), default=0)
+    row_dtype = np.dtype((np.void, 2 * n * np.dtype(_DTYPE).itemsize))
+
+    frontier = init.astype(_DTYPE)[None, :]
+    levels: list[NDArray[np.int16]] = [frontier]
+    parents: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
+    vias: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
+    depths: list[NDArray[np.int64]] = [np.zeros(1, dtype=np.int64)]
+    seen: set[bytes] = {np.ascontiguousarray(frontier).view(row_dtype).ravel().tolist()[0]}
+    count, offset, level, truncated = 1, 0, 0, False
+    while frontier.shape[0] and not truncated:
+        if n and int(frontier.max()) + max_post > _MAX_TOKENS:
+            col = int(np.argmax(frontier.max(axis=0)))
+            who = "human" if col < n else "UAS"
+            raise PetriNetError(
+                f"{who} token count at place {net.places[col % n]!r} exceeds {_MAX_TOKENS} "
+                f"after {count} markings; the net looks unbounded, lower the limit"
+            )
+        succ_parts, parent_parts, via_parts = [], [], []
+        for mode_id, mode in enumerate(modes):
+            rows, succ = apply_mode(frontier, mode, n)
+            if rows.size == 0:
+                continue
+            if supervised:
+                before = frontier[rows]
+                bad = rule5_mask(succ[:, :n], succ[:, n:])
+                added = (succ[:, :n] > before[:, :n]) | (succ[:, n:] > before[:, n:])
+                keep = ~np.any(bad & added, axis=1)
+                rows, succ = rows[keep], succ[keep]
+            succ_parts.append(succ)
+            parent_parts.append(rows.astype(np.int64) + offset)
+            via_parts.append(np.full(rows.size, mode_id, dtype=np.int64))
+        if not succ_parts:
+            break
+        cand = np.ascontiguousarray(np.concatenate(succ_parts))
+        keys = cand.view(row_dtype).ravel().tolist()
+        add = seen.add
+        fresh = [i for i, k in enumerate(keys) if not (k in seen or add(k))]
+        if count + len(fresh) > limit:
+            fresh = fresh[: limit - count]
+            truncated = True
+        if not fresh:
+            break
+        idx = np.asarray(fresh, dtype=np.intp)
+        offset += frontier.shape[0]
+        level += 1
+        frontier = cand[idx]
+        levels.append(frontier)
+        parents.append(np.concatenate(parent_parts)[idx])
+        vias.append(np.concatenate(via_parts)[idx])
+        depths.append(np.full(idx.size, level, dtype=np.int64))
+        count += idx.size
+    return ReachabilityGraph(
+        net=net,
+        states=np.concatenate(levels),
+        parent=np.concatenate(parents),
+        via=np.concatenate(vias),
+        depth=np.concatenate(depths),
+        truncated=truncated,
+        supervised=supervised,
+        limit=int(limit),
+    )
+
+
+@dataclass(frozen=True)
+class SafetyReport:
+    """The Rule-5 verdict of a reachability analysis.
+
+    Attributes
+    ----------
+    n_markings : int
+        Reachable markings found (at most ``limit``).
+    safe : bool or None
+        False when a reachable marking breaks Rule 5; True when none does and the
+        exploration was complete; None when the limit was hit before a violation was
+        found (safety unknown).
+    counterexample : list of (str, Kind) or None
+        A shortest firing sequence from the initial marking to a Rule-5 violation.
+    violation_marking : Marking or None
+        The marking the counterexample reaches.
+    violation_places : list of str
+        The places where that marking breaks Rule 5.
+    truncated : bool
+        Whether the limit was hit.
+    supervised : bool
+        Whether the Rule-5 supervisor was applied.
+    limit : int
+        The limit used.
+    """
+
+    n_markings: int
+    safe: bool | None
+    counterexample: list[tuple[str, Kind]] | None
+    violation_marking: Marking | None
+    violation_places: list[str]
+    truncated: bool
+    supervised: bool
+    limit: int
+    graph: ReachabilityGraph | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def message(self) -> str:
+        """A one-paragraph verdict for people."""
+        who = "supervised" if self.supervised else "unsupervised"
+        head = f"{who} net: {self.n_markings} reachable marking(s)"
+        if self.safe is False:
+            steps = ", ".join(f"{t} ({k.value})" for t, k in self.counterexample or [])
+            return (
+                f"{head}; UNSAFE: Rule 5 broken at place(s) {self.violation_places} after "
+                f"{len(self.counterexample or [])} firing(s): [{steps}]"
+            )
+        if self.safe is None:
+            return (
+                f"{head}; limit of {self.limit} markings reached before the exploration "
+                "finished and no Rule-5 violation among them: safety UNKNOWN (raise --limit)"
+            )
+        return f"{head}; safe: no reachable marking breaks Rule 5"
+
+    def as_dict(self) -> dict[str, object]:
+        """A JSON-friendly view."""
+        return {
+            "supervised": self.supervised,
+            "n_markings": self.n_markings,
+            "truncated": self.truncated,
+            "limit": self.limit,
+            "safe": self.safe,
+            "counterexample": None
+            if self.counterexample is None
+            else [{"transition": t, "kind": k.value} for t, k in self.counterexample],
+            "violation_places": list(self.violation_places),
+        }
+
+
+def check_safety(
+    net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False
+) -> SafetyReport:
+    """Decide whether a reachable marking breaks Rule 5 (Eq. 10).
+
+    Parameters
+    ----------
+    net : PetriNet
+        The net, from its initial marking.
+    limit : int, optional
+        Maximum number of markings to explore.
+    supervised : bool, optional
+        Verify the net under the Rule-5 supervisor instead.
+
+    Returns
+    -------
+    SafetyReport
+        With a shortest counterexample when the net is unsafe (breadth-first order
+        reaches a violation first along a shortest sequence).
+    """
+    graph = explore(net, limit=limit, supervised=supervised)
+    bad = np.flatnonzero(graph.rule5_violating())
+    if bad.size:
+        i = int(bad[0])
+        marking = graph.marking(i)
+        return SafetyReport(
+            n_markings=graph.n_markings,
+            safe=False,
+            counterexample=graph.path_to(i),
+            violation_marking=marking,
+            violation_places=net.rule5_violations(marking),
+            truncated=graph.truncated,
+            supervised=supervised,
+            limit=int(limit),
+            graph=graph,
+        )
+    return SafetyReport(
+        n_markings=graph.n_markings,
+        safe=None if graph.truncated else True,
+        counterexample=None,
+        violation_marking=None,
+        violation_places=[],
+        truncated=graph.truncated,
+        supervised=supervised,
+        limit=int(limit),
+        graph=graph,
+    )
