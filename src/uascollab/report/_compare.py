@@ -95,8 +95,8 @@ def _as_summary(table: Any, metrics: Sequence[str]) -> dict[str, dict[str, float
             raise ReportError("table has no column 'planner'")
         return {str(r.pop("planner")): {k: float(np.nan if x is None else x)
                                         for k, x in r.items()} for r in rows}
-    raise ReportError(
-        f"table must be a dict of planner -> metrics or a pyarrow Table, got {type(table).__name__}")
+    raise ReportError("table must be a dict of planner -> metrics or a pyarrow Table, "
+                      f"got {type(table).__name__}")
 
 
 def comparison_figure(table: Any, metrics: Sequence[str], *,
@@ -156,7 +156,10 @@ def comparison_figure(table: Any, metrics: Sequence[str], *,
                               hatch="//" if lab == "worst" else None, edgecolor="white")
                 ax.bar_label(bars, fmt="%.3g", fontsize=6.5, padding=1)
                 for px in pos[~ok]:
-                    ax.annotate("n/a", (px, 0.0), ha="center", va="bottom", fontsize=6.5)
+                    ax.annotate("n/a", (px, 0.0), xytext=(0, 2), textcoords="offset points",
+                                ha="center", va="bottom", fontsize=6.5, color=colour,
+                                annotation_clip=False)
+            ax.set_xlim(-0.6, len(planners) - 0.4)
             ax.set_xticks(x)
             ax.set_xticklabels(planners, rotation=20, ha="right")
             ax.set_title(m)

@@ -17,12 +17,12 @@ import sys
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.colors import ListedColormap
+from matplotlib.colors import ListedColormap, to_rgba
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
@@ -56,13 +56,13 @@ HUMAN_COLOUR = "black"
 #: Line styles cycled for candidate paths / candidate probabilities.
 CANDIDATE_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 
-_OBSTACLE_CMAP = ListedColormap([(1.0, 1.0, 1.0, 0.0), OBSTACLE_COLOUR])
+_OBSTACLE_CMAP = ListedColormap(np.array([(1.0, 1.0, 1.0, 0.0), to_rgba(OBSTACLE_COLOUR)]))
 
 
 @contextmanager
 def style() -> Iterator[None]:
     """Apply :data:`RC` for the duration of a figure's construction."""
-    with matplotlib.rc_context(RC):
+    with matplotlib.rc_context(cast(Any, RC)):
         yield
 
 
@@ -166,7 +166,8 @@ def draw_map(ax: Axes, obstacles: NDArray[np.bool_],
     highlight : dict of str to str, optional
         Workstation name -> colour for workstations to emphasise (start, goal, candidates).
     label_all : bool
-        Write every workstation's name; otherwise only the highlighted ones.
+        Write every workstation's name; otherwise only the highlighted ones are named and
+        the others drawn faint.
     """
     n_x, n_y = obstacles.shape
     ax.imshow(obstacles.T.astype(float), origin="lower", cmap=_OBSTACLE_CMAP, vmin=0.0,
@@ -176,7 +177,8 @@ def draw_map(ax: Axes, obstacles: NDArray[np.bool_],
     if workstations:
         names = list(workstations)
         xy = np.array([workstations[n] for n in names], dtype=np.int64) + 1
-        colours = [highlight.get(n, WORKSTATION_COLOUR) for n in names]
+        faint = to_rgba(WORKSTATION_COLOUR, 1.0 if label_all else 0.35)
+        colours = [to_rgba(highlight[n]) if n in highlight else faint for n in names]
         ax.scatter(xy[:, 0], xy[:, 1], marker="s", s=22, c=colours, edgecolors="none",
                    zorder=2, label="_workstations")
         for n, (x, y) in zip(names, xy, strict=True):

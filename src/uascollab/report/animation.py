@@ -16,9 +16,12 @@ from typing import Literal
 
 import numpy as np
 from matplotlib.animation import FFMpegWriter, PillowWriter
+from matplotlib.artist import Artist
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
+from PIL import Image
 
 from uascollab.errors import ReportError
 from uascollab.report._style import (
@@ -40,6 +43,19 @@ HEAT_CMAP = ListedColormap(
 Progress = Callable[[int, int], None]
 
 
+class _BlitPillowWriter(PillowWriter):
+    """:class:`PillowWriter` that takes each frame from the figure's already drawn Agg
+    buffer (the caller blits) instead of re-rendering the whole figure per frame, and
+    quantizes it to a 256-colour palette with Pillow's fast octree."""
+
+    _frames: list[Image.Image]
+
+    def grab_frame(self, **savefig_kwargs: object) -> None:
+        rgba = np.asarray(self.fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+        img = Image.fromarray(rgba[..., :3].copy(), "RGB")
+        self._frames.append(img.quantize(colors=256, method=Image.Quantize.FASTOCTREE))
+
+
 def ffmpeg_available() -> bool:
     """Whether an ``ffmpeg`` executable is on ``PATH`` (MP4 output possible)."""
     return shutil.which("ffmpeg") is not None
@@ -47,9 +63,10 @@ def ffmpeg_available() -> bool:
 
 def write_animation(path_stem: Path | str, obstacles: ArrayLike,
                     workstations: Mapping[str, ArrayLike], uas_cells: ArrayLike,
-                    human_cells: ArrayLike, heat: ArrayLike | None, fps: float = 4, *,
+                    human_cells: ArrayLike, heat: ArrayLike | None, fps: int = 4, *,
                     fmt: Literal["gif", "mp4", "auto"] = "gif", dpi: float = 72,
-                    trail: int = 10, progress: Progress | None = None) -> Path:
+                    trail: int = 10, blit: bool = True,
+                    progress: Progress | None = None) -> Path:
     """Write the run's animation and return the file written.
 
     Parameters
@@ -68,7 +85,7 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         Predicted occupancy drawn under the co-workers (for instance the intention-weighted
         occupancy of Eq. 22 summed over the horizon), any non-negative scale; the colour
         scale is fixed over the whole animation (``0..max(heat)``).
-    fps : float
+    fps : int
         Frames (steps) per second.
     fmt : {"gif", "mp4", "auto"}
         ``"mp4"`` needs ``ffmpeg`` on ``PATH`` (else :class:`ReportError`); ``"auto"``
@@ -78,6 +95,10 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         Resolution; the frame is 5.2 x 5.2 inches.
     trail : int
         Number of past UAS cells drawn as a trail (0 for none).
+    blit : bool
+        GIF only: draw the static map (axes, ticks, obstacles) once and per frame redraw
+        only the moving artists (about 2x faster). ``False`` re-renders every frame with
+        the stock :class:`PillowWriter`; MP4 always re-renders.
     progress : callable(done, total), optional
         Called after each frame with the number of frames written and ``T``.
 
@@ -131,9 +152,28 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         (uas_art,) = ax.plot([uas[0, 0] + 1], [uas[0, 1] + 1], marker="o", ms=8, ls="none",
                              color=UAS_COLOUR, markeredgecolor="black", zorder=5, label="UAS")
         title = ax.set_title("")
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+        legend = ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
 
-        writer = FFMpegWriter(fps=fps) if use_mp4 else PillowWriter(fps=fps)
+        moving: list[Artist] = [a for a in (heat_img, humans_art, trail_art, uas_art, title)
+                                if a is not None]
+        use_blit = blit and not use_mp4
+        if use_blit:
+            fig.set_dpi(dpi)
+            canvas = FigureCanvasAgg(fig)
+            # the workstation markers and the legend are redrawn too so that the heat map
+            # stays beneath them
+            moving += [c for c in ax.collections if c.get_label() == "_workstations"]
+            moving.append(legend)
+            moving.sort(key=lambda a: a.get_zorder())
+            for a in moving:
+                a.set_animated(True)
+            canvas.draw()
+            background = canvas.copy_from_bbox(fig.bbox)
+        writer: PillowWriter | FFMpegWriter
+        if use_mp4:
+            writer = FFMpegWriter(fps=fps)
+        else:
+            writer = _BlitPillowWriter(fps=fps) if use_blit else PillowWriter(fps=fps)
         with writer.saving(fig, str(out), dpi):
             for k in range(n_t):
                 if heat_img is not None and hm is not None:
@@ -143,6 +183,10 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
                 trail_art.set_data(uas[lo:k + 1, 0] + 1, uas[lo:k + 1, 1] + 1)
                 uas_art.set_data([uas[k, 0] + 1], [uas[k, 1] + 1])
                 title.set_text(f"step k = {k}   (cells, 1-based)")
+                if use_blit:
+                    canvas.restore_region(background)
+                    for a in moving:
+                        ax.draw_artist(a)
                 writer.grab_frame()
                 if progress is not None:
                     progress(k + 1, n_t)

@@ -23,7 +23,8 @@ body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; mar
 h1 { font-size: 1.6em; border-bottom: 2px solid #1f77b4; padding-bottom: .2em; }
 h2 { font-size: 1.2em; margin-top: 1.6em; color: #1f4e79; }
 table.metrics { border-collapse: collapse; font-size: .92em; }
-table.metrics th, table.metrics td { border: 1px solid #ccc; padding: .25em .8em; text-align: left; }
+table.metrics th, table.metrics td { border: 1px solid #ccc; padding: .25em .8em;
+                                     text-align: left; }
 table.metrics th { background: #eef3f8; }
 table.metrics td.num { text-align: right; font-variant-numeric: tabular-nums; }
 figure { margin: 1em 0; }
