@@ -1,0 +1,343 @@
+"""Summaries of a sweep: outcome rates and safety percentiles, per planner and factor.
+
+Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results`):
+
+- **success**: ``status == "reached_goal"``;
+- **timeout**: ``status == "step_budget_exhausted"``;
+- **failure**: the run raised (``error`` set) or ``status == "numerical_failure"``;
+- **collision**: ``status == "unsafe"`` or ``min_separation_m`` (closest UAS-human
+  distance over the run, metres) below the *collision distance*, by default
+  :data:`DEFAULT_COLLISION_DISTANCE_M` = 1 m: one cell of the paper's scenario, so two
+  co-workers in the same cell, or closer than adjacent cell centres, count. Collision
+  is a safety flag, not an outcome: a run can reach its goal and still collide.
+
+Rates are fractions of all runs of the group (runs that raised included). Minimum
+separation percentiles are over the runs that report a finite value; planner time
+percentiles are over the runs' ``planner_ms_median`` (milliseconds per planning step),
+and its maximum over their ``planner_ms_max``.
+
+Groups: each planner over all its runs (factor ``None``), then each planner at each
+level of each varied option. An option with at most ``max_levels`` distinct values is
+grouped by value; a continuous one (a distribution) is cut into ``bins`` equal-count
+bins labelled ``[lo, hi]``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+from numpy.typing import NDArray
+from rich.table import Table
+
+from uascollab.errors import SweepError
+
+#: Default collision distance, metres (see the module docstring).
+DEFAULT_COLLISION_DISTANCE_M = 1.0
+#: Percentiles of minimum separation reported, percent.
+SEPARATION_PERCENTILES: tuple[int, ...] = (5, 25, 50, 75, 95)
+
+
+@dataclass(frozen=True)
+class GroupSummary:
+    """Rates and percentiles of one group of runs.
+
+    Parameters
+    ----------
+    planner : str
+    factor : str or None
+        Varied option (dotted name) or ``None`` for all runs of the planner.
+    level : str or None
+        The option's value or bin label.
+    n : int
+        Runs in the group.
+    success_rate, collision_rate, timeout_rate, failure_rate : float
+        Fractions in [0, 1].
+    min_separation_m : dict
+        ``{percent: metres}`` for :data:`SEPARATION_PERCENTILES` (NaN if no value).
+    min_separation_min_m : float
+        Smallest minimum separation, metres.
+    mns_intrusions_mean, mns_intrusions_p95 : float
+        MNS intrusions per run: mean and 95th percentile.
+    planner_ms_p50, planner_ms_p95, planner_ms_max : float
+        Planner time per step, milliseconds.
+    """
+
+    planner: str
+    factor: str | None
+    level: str | None
+    n: int
+    success_rate: float
+    collision_rate: float
+    timeout_rate: float
+    failure_rate: float
+    min_separation_m: dict[int, float] = field(default_factory=dict)
+    min_separation_min_m: float = math.nan
+    mns_intrusions_mean: float = math.nan
+    mns_intrusions_p95: float = math.nan
+    planner_ms_p50: float = math.nan
+    planner_ms_p95: float = math.nan
+    planner_ms_max: float = math.nan
+
+
+def _col(table: pa.Table, name: str, dtype: Any = float) -> NDArray[Any]:
+    """A column as a numpy array; a missing column is all-NaN (or None for objects)."""
+    n = table.num_rows
+    if name not in table.column_names:
+        return np.full(n, np.nan) if dtype is float else np.full(n, None, dtype=object)
+    values = table[name].to_pylist()
+    if dtype is float:
+        return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
+    return np.array(values, dtype=object)
+
+
+def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[Any]]:
+    """Per-run flags and values used by the summary, each of shape (n_rows,)."""
+    if not collision_distance > 0:
+        raise SweepError(f"collision distance must be > 0 m, got {collision_distance}")
+    status = _col(table, "status", object)
+    error = _col(table, "error", object)
+    min_sep = _col(table, "min_separation_m")
+    with np.errstate(invalid="ignore"):
+        close = min_sep < collision_distance
+    return {
+        "planner": _col(table, "planner", object),
+        "success": status == "reached_goal",
+        "timeout": status == "step_budget_exhausted",
+        "failure": (error != None) | (status == "numerical_failure"),  # noqa: E711
+        "collision": (status == "unsafe") | close,
+        "min_sep": min_sep,
+        "mns": _col(table, "mns_intrusions"),
+        "pms": _col(table, "planner_ms_median"),
+        "pmax": _col(table, "planner_ms_max"),
+    }
+
+
+def _pct(x: NDArray[np.float64], q: float) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.percentile(x, q)) if x.size else math.nan
+
+
+def _max(x: NDArray[np.float64]) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.max()) if x.size else math.nan
+
+
+def _group(o: dict[str, NDArray[Any]], mask: NDArray[np.bool_], planner: str,
+           factor: str | None, level: str | None) -> GroupSummary:
+    n = int(mask.sum())
+    sep = o["min_sep"][mask]
+    mns = o["mns"][mask]
+    finite_mns = mns[np.isfinite(mns)]
+    return GroupSummary(
+        planner=planner,
+        factor=factor,
+        level=level,
+        n=n,
+        success_rate=float(o["success"][mask].mean()),
+        collision_rate=float(o["collision"][mask].mean()),
+        timeout_rate=float(o["timeout"][mask].mean()),
+        failure_rate=float(o["failure"][mask].mean()),
+        min_separation_m={q: _pct(sep, q) for q in SEPARATION_PERCENTILES},
+        min_separation_min_m=-_max(-sep),
+        mns_intrusions_mean=float(finite_mns.mean()) if finite_mns.size else math.nan,
+        mns_intrusions_p95=_pct(mns, 95),
+        planner_ms_p50=_pct(o["pms"][mask], 50),
+        planner_ms_p95=_pct(o["pms"][mask], 95),
+        planner_ms_max=_max(o["pmax"][mask]),
+    )
+
+
+def factor_levels(
+    values: Sequence[Any], max_levels: int = 12, bins: int = 4
+) -> tuple[NDArray[np.int64], list[str]]:
+    """Assign each run to a level of a varied option.
+
+    Parameters
+    ----------
+    values : sequence
+        The option's value for each run, length n.
+    max_levels : int
+        At most this many distinct values are kept as levels; more are binned.
+    bins : int
+        Equal-count bins of a numeric option with too many distinct values.
+
+    Returns
+    -------
+    index : ndarray of int64, shape (n,)
+        Level of each run.
+    labels : list of str
+        Label of each level.
+    """
+    vals = list(values)
+    distinct = sorted(set(vals), key=lambda v: (str(type(v)), v if v is not None else 0))
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals)
+    if len(distinct) <= max_levels or not numeric:
+        pos = {v: i for i, v in enumerate(distinct)}
+        return np.array([pos[v] for v in vals], dtype=np.int64), [str(v) for v in distinct]
+    x = np.asarray(vals, dtype=float)
+    edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, bins + 1)))
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+    labels = [f"[{edges[i]:.3g}, {edges[i + 1]:.3g}]" for i in range(len(edges) - 1)]
+    return idx.astype(np.int64), labels
+
+
+def vary_columns(table: pa.Table) -> list[str]:
+    """Names of the ``vary.*`` columns of a results table."""
+    return [c for c in table.column_names if c.startswith("vary.")]
+
+
+def summarise(
+    table: pa.Table,
+    collision_distance: float = DEFAULT_COLLISION_DISTANCE_M,
+    max_levels: int = 12,
+    bins: int = 4,
+) -> list[GroupSummary]:
+    """Summarise a results table per planner, then per planner and varied value.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        From :func:`~uascollab.sweep.store.read_results`.
+    collision_distance : float
+        Metres, see the module docstring.
+    max_levels, bins : int
+        See :func:`factor_levels`.
+
+    Returns
+    -------
+    list of GroupSummary
+    """
+    if table.num_rows == 0:
+        raise SweepError("the sweep has no recorded runs yet")
+    o = outcomes(table, collision_distance)
+    planners = sorted(set(o["planner"].tolist()))
+    out = [_group(o, o["planner"] == p, p, None, None) for p in planners]
+    for col in vary_columns(table):
+        idx, labels = factor_levels(table[col].to_pylist(), max_levels, bins)
+        for p in planners:
+            for j, label in enumerate(labels):
+                mask = (o["planner"] == p) & (idx == j)
+                if mask.any():
+                    out.append(_group(o, mask, p, col[len("vary."):], label))
+    return out
+
+
+def _f(x: float, fmt: str = "{:.2f}") -> str:
+    return "–" if math.isnan(x) else fmt.format(x)
+
+
+def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> list[Table]:
+    """Two rich tables of the summaries: outcome rates (percent), then separation
+    (metres), MNS intrusions and planner time (milliseconds per step)."""
+    rates = Table(title=f"{title}: outcomes (% of runs)")
+    safety = Table(title=f"{title}: minimum separation (m), MNS intrusions, planner time (ms)")
+    for t, names in (
+        (rates, ("runs", "success", "collision", "timeout", "failure")),
+        (safety, ("sep p5", "p25", "p50", "p75", "p95", "min", "MNS mean", "MNS p95",
+                  "plan p50", "p95", "max")),
+    ):
+        t.add_column("planner")
+        t.add_column("group")
+        for name in names:
+            t.add_column(name, justify="right")
+    for s in summaries:
+        group = "all" if s.factor is None else f"{s.factor}={s.level}"
+        rates.add_row(
+            s.planner, group, str(s.n),
+            *(_f(100 * r, "{:.1f}") for r in (s.success_rate, s.collision_rate,
+                                               s.timeout_rate, s.failure_rate)),
+        )
+        safety.add_row(
+            s.planner, group,
+            *(_f(s.min_separation_m.get(q, math.nan)) for q in SEPARATION_PERCENTILES),
+            _f(s.min_separation_min_m), _f(s.mns_intrusions_mean), _f(s.mns_intrusions_p95),
+            _f(s.planner_ms_p50, "{:.1f}"), _f(s.planner_ms_p95, "{:.1f}"),
+            _f(s.planner_ms_max, "{:.1f}"),
+        )
+    return [rates, safety]
+
+
+def plot_report(
+    table: pa.Table,
+    summaries: Sequence[GroupSummary],
+    path: str | Path,
+    collision_distance: float = DEFAULT_COLLISION_DISTANCE_M,
+) -> Path:
+    """Save the sweep's figure: rates, separation histogram, planner time, factors.
+
+    Panels: outcome rates per planner; histogram of minimum separation per planner
+    with the collision distance marked; MNS intrusions histogram; planner time per
+    step (box plot over runs); then, for each varied option, success and collision
+    rates against its levels per planner.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    from matplotlib.figure import Figure
+
+    o = outcomes(table, collision_distance)
+    planners = [s.planner for s in summaries if s.factor is None]
+    factors = list(dict.fromkeys(s.factor for s in summaries if s.factor is not None))
+    n_rows = 1 + math.ceil(len(factors) / 4)
+    fig = Figure(figsize=(18, 4.2 * n_rows), layout="constrained")
+    axes = fig.subplots(n_rows, 4, squeeze=False)
+    overall = {s.planner: s for s in summaries if s.factor is None}
+    ax = axes[0, 0]
+    kinds = ("success", "collision", "timeout", "failure")
+    width = 0.8 / len(kinds)
+    xs = np.arange(len(planners))
+    for k, kind in enumerate(kinds):
+        ys = [100 * getattr(overall[p], f"{kind}_rate") for p in planners]
+        ax.bar(xs + (k - 1.5) * width, ys, width, label=kind)
+    ax.set_xticks(xs, planners)
+    ax.set_ylabel("runs (%)")
+    ax.set_title("outcome rates")
+    ax.legend(fontsize=8)
+    for ax, key, xlabel, title in (
+        (axes[0, 1], "min_sep", "minimum separation (m)", "minimum UAS-human separation"),
+        (axes[0, 2], "mns", "MNS intrusions per run", "MNS intrusions"),
+    ):
+        finite = o[key][np.isfinite(o[key])]
+        edges = np.histogram_bin_edges(finite, bins=30) if finite.size else 30
+        for p in planners:
+            x = o[key][(o["planner"] == p) & np.isfinite(o[key])]
+            if x.size:
+                ax.hist(x, bins=edges, histtype="step", label=p)
+        if key == "min_sep":
+            ax.axvline(collision_distance, color="k", ls="--", lw=1, label="collision distance")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("runs")
+        ax.set_title(title)
+        ax.legend(fontsize=8)
+    ax = axes[0, 3]
+    data = [o["pms"][(o["planner"] == p) & np.isfinite(o["pms"])] for p in planners]
+    if any(d.size for d in data):
+        ax.boxplot([d if d.size else np.array([np.nan]) for d in data])
+        ax.set_xticks(np.arange(1, len(planners) + 1), planners)
+    ax.set_ylabel("planner time per step, median of run (ms)")
+    ax.set_title("planner time")
+    for f_i, factor in enumerate(factors):
+        ax = axes[1 + f_i // 4, f_i % 4]
+        for p in planners:
+            rows = [s for s in summaries if s.factor == factor and s.planner == p]
+            labels = [str(s.level) for s in rows]
+            ax.plot(labels, [100 * s.success_rate for s in rows], "o-", label=f"{p} success")
+            ax.plot(labels, [100 * s.collision_rate for s in rows], "x--",
+                    label=f"{p} collision")
+        ax.set_xlabel(factor)
+        ax.set_ylabel("runs (%)")
+        ax.tick_params(axis="x", labelrotation=30)
+        ax.legend(fontsize=7)
+    for j in range(len(factors), 4 * (n_rows - 1)):
+        axes[1 + j // 4, j % 4].set_visible(False)
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    return path
