@@ -84,7 +84,7 @@ MUTATIONS: list[tuple[str, Any, str]] = [
     ("workstations.0.cell", [9, 1], "workstations[0].cell"),
     ("workstations.1.cell", [4, 3], "workstations[1].cell"),
     ("workstations.1.id", "A", "workstations[1].id"),
-    ("petri.human_arcs.1.target", "Z", "petri.human_arcs[1].target"),
+    ("petri.human_arcs.1.1", "Z", "petri.human_arcs[1].target"),
     ("petri.marking.human.A", -1, "petri.marking.human.A"),
     ("uas.goal", "B", "uas.goal"),
     ("humans.0.destination", "G", "humans[0].destination"),

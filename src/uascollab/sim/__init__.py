@@ -1,1 +1,6 @@
-"""uascollab.sim."""
+"""The closed loop of Section V, its safety monitor and result types."""
+
+from uascollab.sim.loop import PLANNERS, scenario_sha256, simulate
+from uascollab.sim.result import STATUSES, HumanLeg, SimResult
+
+__all__ = ["PLANNERS", "STATUSES", "HumanLeg", "SimResult", "scenario_sha256", "simulate"]

@@ -1,0 +1,105 @@
+"""The safety monitor: separation, obstacle entries, Rule 5, MNS intrusions, tracking.
+
+Pure functions over arrays, applied per discrete step and along the continuous flight.
+
+Reading taken for *MNS intrusions*: the UAS intrudes into human ``h``'s MNS at step ``k``
+when its cell lies in ``I_d(r̄_h(k))`` (Eq. 14 centred on the human's observed cell), i.e.
+within Chebyshev distance ``d`` of the human.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.workplace import Grid
+
+
+@dataclass(frozen=True)
+class StepSafety:
+    """Discrete-time safety figures of a run.
+
+    Attributes
+    ----------
+    separation_cells : ndarray, shape (T,)
+        Smallest UAS-to-human distance at each step, cells (``inf`` with no humans).
+    mns_intrusions : int
+        Number of (step, human) pairs with the UAS inside the human's MNS.
+    obstacle_entries : int
+        Steps at which the UAS's cell is an obstacle.
+    """
+
+    separation_cells: NDArray[np.float64]
+    mns_intrusions: int
+    obstacle_entries: int
+
+
+def step_safety(
+    grid: Grid, uas_cells: NDArray[np.int64], human_cells: NDArray[np.int64], d: int
+) -> StepSafety:
+    """Safety figures over the discrete trajectory.
+
+    Parameters
+    ----------
+    grid : Grid
+    uas_cells : ndarray of int, shape (T, 2)
+    human_cells : ndarray of int, shape (T, n_h, 2)
+    d : int
+        MNS degree.
+    """
+    uas = np.asarray(uas_cells, dtype=np.int64)
+    hum = np.asarray(human_cells, dtype=np.int64)
+    if hum.shape[1] == 0:
+        sep = np.full(len(uas), np.inf)
+        intrusions = 0
+    else:
+        diff = hum - uas[:, None, :]
+        sep = np.sqrt((diff.astype(np.float64) ** 2).sum(axis=2)).min(axis=1)
+        intrusions = int((np.abs(diff).max(axis=2) <= d).sum())
+    entries = int((~grid.is_free(uas)).sum())
+    return StepSafety(sep, intrusions, entries)
+
+
+def continuous_separation_m(
+    t: NDArray[np.float64],
+    r_xy: NDArray[np.float64],
+    step_times: NDArray[np.float64],
+    human_xy: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """UAS-to-nearest-human horizontal distance along the flight, metres.
+
+    Humans move between their step positions linearly in time (the simulation knows them
+    only at the steps).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Control-tick times, s.
+    r_xy : ndarray, shape (N, 2)
+        UAS horizontal position, m.
+    step_times : ndarray, shape (T,)
+        Times of the discrete steps, s.
+    human_xy : ndarray, shape (T, n_h, 2)
+        Human positions at the steps, m.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    n_h = human_xy.shape[1]
+    if n_h == 0:
+        return np.full(len(t), np.inf)
+    tt = np.clip(t, step_times[0], step_times[-1])
+    hx = np.empty((len(t), n_h, 2))
+    for j in range(2):
+        for h in range(n_h):
+            hx[:, h, j] = np.interp(tt, step_times, human_xy[:, h, j])
+    return np.sqrt(((hx - r_xy[:, None, :]) ** 2).sum(axis=2)).min(axis=1)
+
+
+def obstacle_ticks(grid: Grid, r_xy: NDArray[np.float64]) -> int:
+    """Number of control ticks at which the UAS is over an obstacle cell (or off the grid)."""
+    cells = grid.to_cell(r_xy)
+    return int((~grid.is_free(cells)).sum())

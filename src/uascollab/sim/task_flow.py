@@ -1,0 +1,133 @@
+"""The humans' task flow, driven by the Petri net (Section II) in the closed loop.
+
+A human waits at its start workstation until its departure step, fires the transition
+to its next workstation (the scenario's true destination on the first leg, otherwise a
+seeded draw from ``R_H(p)``), walks there with its motion model, dwells for
+``dwell_steps`` doing cyclic tasks, then fires its next transition, if any.
+
+Reading taken: a human's transition fires at **departure** (its token moves to the
+destination place at once), so the UAS's Rule-5 supervisor already counts a human who is
+on the way to the UAS's goal. Humans are not supervised; a human whose firing would
+break a rule (Rule 4's inputs missing, Rule 5 at a UAS's place) waits and tries again
+at the next step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import RuleViolation
+from uascollab.humans import HumanMotion
+from uascollab.petri import Kind, Marking, PetriNet
+
+
+class Phase(str, Enum):
+    """What a human is doing at a step."""
+
+    WAITING = "waiting"  # at a workstation, before its departure step
+    WALKING = "walking"
+    DWELLING = "dwelling"  # at a workstation doing its cyclic tasks
+
+
+@dataclass
+class HumanAgent:
+    """The simulation's bookkeeping for one human co-worker."""
+
+    index: int
+    name: str
+    place: str  # origin workstation while walking, current one otherwise
+    cell: NDArray[np.int64]
+    motion: HumanMotion
+    depart_at: int
+    dwell_steps: int
+    first_destination: str | None
+    phase: Phase = Phase.WAITING
+    destination: str | None = None
+    candidates: tuple[str, ...] = ()
+    legs: list[tuple[int, str, str, tuple[str, ...]]] = field(default_factory=list)
+
+
+class TaskFlow:
+    """Advances every human by one discrete step and keeps the Petri marking.
+
+    Parameters
+    ----------
+    net : PetriNet
+        The scenario's net.
+    cells : dict of str to (int, int)
+        Workstation id -> 0-based cell.
+    agents : list of HumanAgent
+        The humans, in scenario order.
+    rng : numpy.random.Generator
+        Draws the destinations not fixed by the scenario.
+    """
+
+    def __init__(
+        self,
+        net: PetriNet,
+        cells: dict[str, tuple[int, int]],
+        agents: list[HumanAgent],
+        rng: np.random.Generator,
+    ) -> None:
+        self.net = net
+        self.cells = cells
+        self.agents = agents
+        self.rng = rng
+        self.marking: Marking = net.initial_marking
+
+    def positions(self) -> NDArray[np.int64]:
+        """Every human's cell, shape (n_h, 2)."""
+        if not self.agents:
+            return np.zeros((0, 2), dtype=np.int64)
+        return np.stack([a.cell for a in self.agents]).astype(np.int64)
+
+    def _try_depart(self, a: HumanAgent, k: int) -> bool:
+        candidates = tuple(self.net.R_H(a.place))
+        if not candidates:
+            return False
+        if a.first_destination is not None and not a.legs:
+            dest = a.first_destination
+        else:
+            dest = candidates[int(self.rng.integers(len(candidates)))]
+        transition = self.net.transition_to(a.place, dest, Kind.HUMAN)
+        try:
+            self.marking = self.net.fire(self.marking, transition, Kind.HUMAN)
+        except RuleViolation:
+            return False
+        a.legs.append((k, a.place, dest, candidates))
+        a.destination = dest
+        a.candidates = candidates
+        a.phase = Phase.WALKING
+        a.motion.start_leg(np.asarray(self.cells[a.place]), np.asarray(self.cells[dest]), k)
+        return True
+
+    def begin_step(self, k: int) -> list[int]:
+        """Departures at step ``k``; returns the indices of humans who departed."""
+        departed = []
+        for a in self.agents:
+            if a.phase is Phase.WAITING and k >= a.depart_at or (
+                a.phase is Phase.DWELLING and k >= a.depart_at
+            ):
+                if self._try_depart(a, k):
+                    departed.append(a.index)
+        return departed
+
+    def end_step(self, k: int) -> list[int]:
+        """Move the walking humans to their cells at ``k + 1``; returns who arrived."""
+        arrived = []
+        for a in self.agents:
+            if a.phase is not Phase.WALKING:
+                continue
+            a.cell = np.asarray(a.motion.step(), dtype=np.int64)
+            if a.motion.arrived:
+                assert a.destination is not None
+                a.place = a.destination
+                a.phase = Phase.DWELLING
+                a.depart_at = k + 1 + a.dwell_steps
+                a.candidates = ()
+                arrived.append(a.index)
+        return arrived
