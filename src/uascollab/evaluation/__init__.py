@@ -15,7 +15,7 @@ from uascollab.evaluation.intentions import (
     summarise,
     top1_score,
 )
-from uascollab.evaluation.output import plot_evaluation, write_evaluation
+from uascollab.evaluation.output import check_output_dir, plot_evaluation, write_evaluation
 
 __all__ = [
     "DEFAULT_FRACTIONS",
@@ -23,6 +23,7 @@ __all__ = [
     "EvaluationResult",
     "GoalModel",
     "GoalRegions",
+    "check_output_dir",
     "cluster_endpoints",
     "evaluate_intentions",
     "plot_evaluation",

@@ -108,6 +108,26 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
     (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
 
 
+def check_output_dir(out_dir: str | Path, *, force: bool = False) -> Path:
+    """Check that ``out_dir`` may be written (see :func:`write_evaluation`).
+
+    Raises
+    ------
+    OutputDirError
+        If ``out_dir`` is a file, is non-empty without ``force``, or its parent does not
+        exist.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OutputDirError(f"--out {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise OutputDirError(f"--out {out} is not empty; use --force to replace it")
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise OutputDirError(f"the parent folder of --out {out} does not exist: {parent}")
+    return out
+
+
 def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bool = False) -> Path:
     """Write the evaluation's tables, plot and metadata into ``out_dir``.
 
@@ -130,16 +150,13 @@ def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bo
         If ``out_dir`` is a file, is non-empty without ``force``, or its parent does not
         exist.
     """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise OutputDirError(f"--out {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise OutputDirError(f"--out {out} is not empty; use --force to replace it")
+    out = check_output_dir(out_dir, force=force)
     parent = out.resolve().parent
-    if not parent.is_dir():
-        raise OutputDirError(f"the parent folder of --out {out} does not exist: {parent}")
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
     try:
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.chmod(tmp, 0o777 & ~mask)  # mkdtemp makes it private; give it normal rights
         _write_all(result, tmp)
         if out.is_dir():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
