@@ -114,7 +114,9 @@ class MinSnapTrajectory:
             raise TrajectoryError(f"yaw must be finite, got {yaw!r}")
         if wp.shape[1] == 2:
             if z0 is None or not np.isfinite(z0):
-                raise TrajectoryError(f"z0 must be a finite altitude with 2-column waypoints, got {z0!r}")
+                raise TrajectoryError(
+                    f"z0 must be a finite altitude with 2-column waypoints, got {z0!r}"
+                )
             wp = np.column_stack([wp, np.full(wp.shape[0], float(z0))])
         elif z0 is not None:
             raise TrajectoryError("z0 must be omitted when waypoints_m has an altitude column")

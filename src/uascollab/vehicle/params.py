@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,7 +40,7 @@ class VehicleParams:
     """
 
     mass: float
-    inertia: NDArray[np.float64] = field(default=None)  # type: ignore[assignment]
+    inertia: NDArray[np.float64]
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
@@ -48,8 +48,6 @@ class VehicleParams:
             raise ScenarioError(f"vehicle.mass must be positive, got {self.mass!r}")
         if not (np.isfinite(self.gravity) and self.gravity > 0):
             raise ScenarioError(f"vehicle.gravity must be positive, got {self.gravity!r}")
-        if self.inertia is None:
-            raise ScenarioError("vehicle.inertia is required (3x3, kg m^2)")
         j = np.array(self.inertia, dtype=float, copy=True)
         if j.shape != (3, 3):
             raise ScenarioError(f"vehicle.inertia must have shape (3, 3), got {j.shape}")
@@ -71,7 +69,9 @@ class VehicleParams:
         return cls(mass=CRAZYFLIE_MASS_KG, inertia=np.diag(CRAZYFLIE_INERTIA_KGM2), gravity=gravity)
 
     @classmethod
-    def from_principal(cls, mass: float, inertia_diag: ArrayLike, gravity: float = 9.81) -> VehicleParams:
+    def from_principal(
+        cls, mass: float, inertia_diag: ArrayLike, gravity: float = 9.81
+    ) -> VehicleParams:
         """Parameters from a mass and the three principal moments ``(Ixx, Iyy, Izz)``."""
         d = np.asarray(inertia_diag, dtype=float)
         if d.shape != (3,):

@@ -76,7 +76,7 @@ class Quadcopter:
         self._g = input_matrix()
 
     @property
-    def G(self) -> FloatArray:  # noqa: N802 - the paper's symbol
+    def G(self) -> FloatArray:
         """Input matrix ``G``, shape (14, 4)."""
         return self._g.copy()
 

@@ -1,0 +1,227 @@
+"""Closed-loop tracking of a desired trajectory by the nonlinear 14-state model.
+
+The controller runs at ``control_rate_hz``; between samples its input is held
+(zero-order hold) and the model of Eqs. 27-29 is integrated either by fixed-step RK4
+(default, chosen by ``uascollab bench tracking``: it is the faster of the two at the
+same accuracy, see ``docs/tracking.md``) or by scipy's adaptive ``DOP853``
+(``integrator="adaptive"``). The run stops with ``status="singular"`` when ``M₁`` is
+near-singular and with ``status="diverged"`` when the position error exceeds
+``divergence_m`` or the state stops being finite; histories never contain NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import fsum, isfinite, sqrt
+from typing import Literal
+
+import numpy as np
+import scipy.integrate
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
+from uascollab.control.kernel import derivative, rk4_step
+from uascollab.errors import ControlError
+from uascollab.trajectory.minsnap import MinSnapTrajectory
+from uascollab.vehicle.params import VehicleParams
+from uascollab.vehicle.quadcopter import Quadcopter, hover_state
+
+FloatArray = NDArray[np.float64]
+Status = Literal["ok", "diverged", "singular"]
+Integrator = Literal["rk4", "adaptive"]
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """Histories and summary of one closed-loop flight.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Control sample times, seconds.
+    r, r_d : ndarray, shape (N, 3)
+        Actual and desired positions, metres.
+    x : ndarray, shape (N, 14)
+        Model states.
+    u : ndarray, shape (N, 4)
+        Inputs ``[f̈ φ̈ θ̈ ψ̈]`` applied from each sample to the next.
+    thrust : ndarray, shape (N,)
+        Thrust ``f``, newtons.
+    moments : ndarray, shape (N, 3)
+        Body moments ``M_q`` of Eq. 32, N m.
+    status : {"ok", "diverged", "singular"}
+    rms_error_m, max_error_m : float
+        RMS and maximum of ``‖r - r_d‖`` over the samples, metres.
+    message : str
+        Human-readable outcome.
+    integrator : str
+        ``"rk4"`` or ``"adaptive"``.
+    """
+
+    t: FloatArray
+    r: FloatArray
+    r_d: FloatArray
+    x: FloatArray
+    u: FloatArray
+    thrust: FloatArray
+    moments: FloatArray
+    status: Status
+    rms_error_m: float
+    max_error_m: float
+    message: str
+    integrator: str
+
+    @property
+    def error_m(self) -> FloatArray:
+        """Position error ``‖r - r_d‖`` per sample, shape (N,), metres."""
+        return np.linalg.norm(self.r - self.r_d, axis=-1)
+
+
+def track(
+    traj: MinSnapTrajectory,
+    params: VehicleParams | None = None,
+    control_rate_hz: float = 100.0,
+    x0: ArrayLike | None = None,
+    *,
+    controller: FeedbackLinearizationController | None = None,
+    integrator: Integrator = "rk4",
+    rk4_substeps: int = 1,
+    divergence_m: float = 2.0,
+    t_final: float | None = None,
+) -> TrackingResult:
+    """Fly ``traj`` with the feedback-linearization controller on the 14-state model.
+
+    Parameters
+    ----------
+    traj : MinSnapTrajectory
+        Desired trajectory (metres, seconds).
+    params : VehicleParams, optional
+        Vehicle; default :meth:`VehicleParams.crazyflie`. Ignored if ``controller`` is
+        given (its parameters are used for both model and controller).
+    control_rate_hz : float, default 100.0
+        Controller rate, Hz.
+    x0 : array_like, shape (14,), optional
+        Initial state; default hover at ``r_d(t0)`` with ``f = m g``.
+    controller : FeedbackLinearizationController, optional
+        Default: one built from ``params`` with the default gains.
+    integrator : {"rk4", "adaptive"}, default "rk4"
+        Fixed-step RK4 (``rk4_substeps`` steps per control period) or
+        ``scipy.integrate.solve_ivp(method="DOP853", rtol=1e-10, atol=1e-12)`` per period.
+    rk4_substeps : int, default 1
+    divergence_m : float, default 2.0
+        Position error (metres) beyond which the run stops as ``"diverged"``.
+    t_final : float, optional
+        End time, seconds; default ``traj.t_end``.
+
+    Returns
+    -------
+    TrackingResult
+
+    Raises
+    ------
+    ControlError
+        On invalid arguments, or if the initial state is already singular.
+    """
+    if controller is None:
+        controller = FeedbackLinearizationController(
+            params if params is not None else VehicleParams.crazyflie()
+        )
+    prm = controller.params
+    if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
+        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
+    if integrator not in ("rk4", "adaptive"):
+        raise ControlError(f"integrator must be 'rk4' or 'adaptive', got {integrator!r}")
+    if int(rk4_substeps) != rk4_substeps or rk4_substeps < 1:
+        raise ControlError(f"rk4_substeps must be a positive integer, got {rk4_substeps!r}")
+    if not divergence_m > 0:
+        raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
+    t_end = traj.t_end if t_final is None else float(t_final)
+    if not (np.isfinite(t_end) and t_end >= traj.t0):
+        raise ControlError(f"t_final must be finite and >= t0 = {traj.t0}, got {t_final!r}")
+    h = 1.0 / float(control_rate_hz)
+    n_steps = int(np.floor((t_end - traj.t0) / h + 1e-9))
+    times = traj.t0 + h * np.arange(n_steps + 1, dtype=float)
+    ref = traj.evaluate(times)
+    z_d_all, w_d_all = reference_vectors(ref)  # vectorised over all samples
+    z_d_list, w_d_list = z_d_all.tolist(), w_d_all.tolist()
+    pos_d = ref.pos.tolist()
+
+    if x0 is None:
+        x_start = hover_state(ref.pos[0], float(ref.yaw[0]), prm)
+    else:
+        x_start = np.array(x0, dtype=float)
+        if x_start.shape != (14,) or not np.all(np.isfinite(x_start)):
+            raise ControlError(f"x0 must be 14 finite numbers, got shape {x_start.shape}")
+    reason = controller.singularity(x_start)
+    if reason is not None:
+        raise ControlError(f"initial state is singular: {reason}")
+
+    m, g = prm.mass, prm.gravity
+    sub = int(rk4_substeps)
+    hs = h / sub
+    xs: list[list[float]] = []
+    us: list[tuple[float, float, float, float]] = []
+    status: Status = "ok"
+    message = f"tracked {n_steps * h:.3f} s at {control_rate_hz:g} Hz"
+    x = x_start.tolist()
+    law = controller.input_from_vectors
+    for j in range(n_steps + 1):
+        if not isfinite(fsum(x)):  # NaN or inf anywhere (or overflow) makes the sum non-finite
+            status, message = "diverged", f"state became non-finite at t = {times[j]:.3f} s"
+            break
+        u = law(x, z_d_list[j], w_d_list[j])
+        if u is None:
+            status = "singular"
+            message = (
+                f"stopped at t = {times[j]:.3f} s: "
+                f"{controller.singularity(np.array(x)) or 'singular M1'}"
+            )
+            break
+        xs.append(x)
+        us.append(u)
+        pd = pos_d[j]
+        err = sqrt((x[0] - pd[0]) ** 2 + (x[1] - pd[1]) ** 2 + (x[2] - pd[2]) ** 2)
+        if err > divergence_m:
+            status = "diverged"
+            message = f"position error {err:.3f} m > {divergence_m} m at t = {times[j]:.3f} s"
+            break
+        if j == n_steps:
+            break
+        if integrator == "rk4":
+            for _ in range(sub):
+                x = rk4_step(x, u, hs, m, g)
+        else:
+            x = _adaptive_step(x, u, h, m, g)
+
+    n = len(xs)
+    x_hist = np.array(xs, dtype=float).reshape(n, 14)
+    u_hist = np.array(us, dtype=float).reshape(n, 4)
+    r = x_hist[:, 0:3]
+    r_d = ref.pos[:n]
+    err_all = np.linalg.norm(r - r_d, axis=-1)
+    model = Quadcopter(prm)
+    return TrackingResult(
+        t=times[:n],
+        r=r,
+        r_d=r_d,
+        x=x_hist,
+        u=u_hist,
+        thrust=x_hist[:, 12].copy(),
+        moments=model.moments(x_hist, u_hist),
+        status=status,
+        rms_error_m=float(np.sqrt(np.mean(err_all**2))),
+        max_error_m=float(np.max(err_all)),
+        message=message,
+        integrator=integrator,
+    )
+
+
+def _adaptive_step(
+    x: list[float], u: tuple[float, ...], h: float, m: float, g: float
+) -> list[float]:
+    sol = scipy.integrate.solve_ivp(
+        lambda _t, s: derivative(s, u, m, g), (0.0, h), x, method="DOP853", rtol=1e-10, atol=1e-12
+    )
+    if not sol.success:
+        return [float("nan")] * 14
+    return [float(v) for v in sol.y[:, -1]]
