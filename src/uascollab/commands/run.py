@@ -12,8 +12,9 @@ from rich.table import Table
 
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.scenario import load_any
-from uascollab.sim import PLANNERS, SimResult, simulate
-from uascollab.sim.artifacts import write_run_outputs
+
+#: The planners ``--planner`` accepts (the simulation checks the same list).
+PLANNER_CHOICES = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
 SUMMARY_KEYS = (
     "status", "steps", "time_to_goal_s", "path_length_m", "min_separation_m", "mns_intrusions",
@@ -30,7 +31,7 @@ def register(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder")
-    p.add_argument("--planner", choices=PLANNERS, default="mdp", help="UAS planner")
+    p.add_argument("--planner", choices=PLANNER_CHOICES, default="mdp", help="UAS planner")
     p.add_argument("--seed", type=int, default=None, help="seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip figures, animation and report (metrics and trace only)")
@@ -51,6 +52,9 @@ def summary_table(metrics: dict[str, Any], title: str) -> Table:
 
 
 def run(args: argparse.Namespace) -> int:
+    from uascollab.sim import SimResult, simulate
+    from uascollab.sim.artifacts import write_run_outputs
+
     console = Console(stderr=False)
     scenario = load_any(args.scenario)
     out: Path = args.out if args.out is not None else default_run_dir()
