@@ -141,7 +141,9 @@ class PetriNet:
             )
         for node in (source, target):
             if node not in self._p and node not in self._t:
-                raise PetriNetError(f"{kind.value} arc {source!r}->{target!r}: unknown node {node!r}")
+                raise PetriNetError(
+                    f"{kind.value} arc {source!r}->{target!r}: unknown node {node!r}"
+                )
         if source in self._p and target in self._p:
             raise PetriNetError(f"{kind.value} arc {source!r}->{target!r} joins two places")
         if source in self._t and target in self._t:
@@ -456,7 +458,10 @@ class PetriNet:
         return not self.rule5_violations(marking)
 
     def constructs(self) -> list[Construct]:
-        """The net's constructs (Fig. 1); see :func:`~uascollab.petri.constructs.classify_constructs`."""
+        """The net's constructs (Fig. 1).
+
+        See :func:`uascollab.petri.constructs.classify_constructs`.
+        """
         from uascollab.petri.constructs import classify_constructs
 
         return classify_constructs(self)

@@ -164,7 +164,7 @@ def read_pnml(source: str | os.PathLike[str], *, default_kind: Kind = Kind.HUMAN
         tool = _tool(el)
         tokens = None if tool is None else _child(tool, "tokens")
         if tokens is None:
-            counts = {default_kind: total, Kind.UAS if default_kind is Kind.HUMAN else Kind.HUMAN: 0}
+            counts = {k: (total if k is default_kind else 0) for k in (Kind.HUMAN, Kind.UAS)}
         else:
             counts = {
                 k: _int(tokens.get(k.value, "0"), f"{k.value} tokens of place {pid!r}", 0)

@@ -11,6 +11,7 @@ markings). Parent pointers give a shortest firing sequence to any marking.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -87,7 +88,14 @@ class ReachabilityGraph:
         return np.any(rule5_mask(self.states[:, :n], self.states[:, n:]), axis=1)
 
 
-def explore(net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False) -> ReachabilityGraph:
+def _row_keys(rows: NDArray[np.int16], row_dtype: np.dtype[np.void]) -> list[bytes]:
+    """The raw bytes of each row of a C-contiguous 2-D array (exact hashing keys)."""
+    return cast(list[bytes], np.ascontiguousarray(rows).view(row_dtype).ravel().tolist())
+
+
+def explore(
+    net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False
+) -> ReachabilityGraph:
     """Explore the reachable markings breadth-first.
 
     Parameters
@@ -125,7 +133,7 @@ def explore(net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False) 
     parents: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
     vias: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
     depths: list[NDArray[np.int64]] = [np.zeros(1, dtype=np.int64)]
-    seen: set[bytes] = {np.ascontiguousarray(frontier).view(row_dtype).ravel().tolist()[0]}
+    seen: set[bytes] = set(_row_keys(frontier, row_dtype))
     count, offset, level, truncated = 1, 0, 0, False
     while frontier.shape[0] and not truncated:
         if n and int(frontier.max()) + max_post > _MAX_TOKENS:
@@ -152,7 +160,7 @@ def explore(net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False) 
         if not succ_parts:
             break
         cand = np.ascontiguousarray(np.concatenate(succ_parts))
-        keys = cand.view(row_dtype).ravel().tolist()
+        keys = _row_keys(cand, row_dtype)
         add = seen.add
         fresh = [i for i, k in enumerate(keys) if not (k in seen or add(k))]
         if count + len(fresh) > limit:
