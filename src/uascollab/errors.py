@@ -93,3 +93,7 @@ class PerceptionError(UascollabError):
 
 class TrajectoryError(UascollabError):
     """A desired trajectory cannot be built or evaluated (bad waypoints, Δt, or time)."""
+
+
+class MissingDependencyError(UascollabError):
+    """An optional dependency (an extra such as ``uascollab[rotorpy]``) is not installed."""
