@@ -1,0 +1,108 @@
+"""The closed loop on the paper scenario and on small hand-made cases."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from uascollab.scenario import apply_overrides, load_embedded, scenario_from_document
+from uascollab.sim import simulate
+
+TIMING_KEYS = {"planner_ms_median", "planner_ms_max", "perception_ms_total",
+               "planning_ms_total", "tracking_ms_total", "wall_s"}
+
+#: Bound on the tracking error on the paper scenario: a tenth of a cell.
+TRACKING_BOUND_M = 0.1
+
+
+@pytest.fixture(scope="module")
+def paper_run() -> Any:
+    return simulate(load_embedded("paper"))
+
+
+def test_paper_scenario_is_safe_and_reaches_goal(paper_run: Any) -> None:
+    s = load_embedded("paper")
+    m = paper_run.metrics
+    assert m["status"] == "reached_goal", m
+    assert tuple(paper_run.uas_cells[-1]) == s.cell(s.uas.goal)
+    assert tuple(paper_run.uas_cells[0]) == s.cell(s.uas.start)
+    assert m["obstacle_entries"] == 0 and m["obstacle_ticks"] == 0
+    assert m["rule5_violations"] == 0
+    assert m["tracking_status"] == "ok"
+    assert m["tracking_max_m"] < TRACKING_BOUND_M
+    # Consecutive UAS cells are one legal move apart (Eq. 19, Algorithm 1 reading).
+    grid = paper_run.grid
+    steps = np.diff(paper_run.uas_cells, axis=0)
+    assert np.abs(steps).max() <= 1
+    assert np.all(grid.move_allowed(paper_run.uas_cells[:-1], steps))
+    # Every recorded intention distribution sums to one.
+    for row in paper_run.probabilities:
+        for p in row:
+            if len(p):
+                assert p.sum() == pytest.approx(1.0)
+    # The continuous minimum separation never exceeds the discrete one.
+    assert m["min_separation_m"] <= m["min_separation_cells"] * grid.cell_size + 1e-9
+
+
+def test_same_seed_same_trace() -> None:
+    s = load_embedded("paper")
+    a = simulate(s, seed=3, track=False)
+    b = simulate(s, seed=3, track=False)
+    assert np.array_equal(a.uas_cells, b.uas_cells)
+    assert np.array_equal(a.human_cells, b.human_cells)
+    assert np.array_equal(a.actions, b.actions)
+    for ra, rb in zip(a.probabilities, b.probabilities, strict=True):
+        for pa, pb in zip(ra, rb, strict=True):
+            assert np.array_equal(pa, pb)
+    strip = lambda m: {k: v for k, v in m.items() if k not in TIMING_KEYS}  # noqa: E731
+    assert strip(a.metrics) == strip(b.metrics)
+    assert a.trace_table().drop(["t"]).equals(b.trace_table().drop(["t"]))
+
+
+def test_other_seed_other_humans() -> None:
+    s = apply_overrides(load_embedded("paper"), {"humans.*.destination": None})
+    a = simulate(s, seed=1, track=False)
+    b = simulate(s, seed=2, track=False)
+    assert not np.array_equal(a.human_cells, b.human_cells)
+
+
+def _supervisor_doc(departure: int) -> dict[str, Any]:
+    """Two humans sit at the UAS's goal G until `departure`; then they walk to F."""
+    return {
+        "name": "rule5",
+        "grid": {"n_x": 12, "n_y": 6},
+        "workstations": [{"id": "U", "cell": [1, 3]}, {"id": "G", "cell": [8, 3]},
+                         {"id": "F", "cell": [12, 6]}],
+        "petri": {
+            "transitions": ["tGF", "tUG"],
+            "human_arcs": [["G", "tGF"], ["tGF", "F"]],
+            "uas_arcs": [["U", "tUG"], ["tUG", "G"]],
+            "marking": {"human": {"G": 2}, "uas": {"U": 1}},
+        },
+        "humans": [{"name": f"h{i}", "start": "G", "destination": "F",
+                    "departure_step": departure, "motion": {"distraction": 0.0}}
+                   for i in range(2)],
+        "uas": {"start": "U", "goal": "G"},
+        "planner": {"n_tau": 10, "max_steps": 25, "c0": 1.0},
+    }
+
+
+def test_rule5_supervisor_holds_the_uas_outside_the_goal() -> None:
+    s = scenario_from_document(_supervisor_doc(departure=1000), "<test>")
+    res = simulate(s, track=False)
+    goal = s.cell("G")
+    assert res.status == "step_budget_exhausted"
+    assert res.metrics["rule5_violations"] == 0
+    assert res.metrics["supervisor_holds"] > 0
+    assert not any(tuple(c) == goal for c in res.uas_cells)
+
+
+def test_uas_enters_once_the_humans_leave() -> None:
+    s = scenario_from_document(_supervisor_doc(departure=12), "<test>")
+    res = simulate(s, track=False)
+    assert res.status == "reached_goal"
+    assert res.metrics["rule5_violations"] == 0
+    arrival = int(res.metrics["steps"])
+    assert arrival > 12  # not before the humans' transition fired
