@@ -7,6 +7,7 @@ See ``docs/perception.md``.
 """
 
 from uascollab.perception.boltzmann import BoltzmannIntention, DistanceFields
+from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
 from uascollab.perception.factory import MODEL_NAMES, make_intention_model
 from uascollab.perception.intention import (
     IntentionModel,
@@ -14,6 +15,7 @@ from uascollab.perception.intention import (
     PaperIntention,
     normalise_log,
 )
+from uascollab.perception.online import HumanPerception, PerceptionParams
 from uascollab.perception.paths import (
     DIAGONAL,
     SPEED_CLASSES,
@@ -34,12 +36,17 @@ __all__ = [
     "BoltzmannIntention",
     "DesiredPath",
     "DistanceFields",
+    "HumanPerception",
     "IntentionModel",
     "NearestPointIntention",
     "PaperIntention",
     "PathCache",
+    "PerceptionParams",
+    "VisitCounts",
     "make_intention_model",
+    "mns_offsets",
     "normalise_log",
+    "prior_histogram",
     "speed_class",
     "stack_paths",
 ]
