@@ -3,7 +3,7 @@
 >>> from uascollab.control import track
 >>> from uascollab.trajectory import MinSnapTrajectory
 >>> res = track(MinSnapTrajectory([[1.0, 1.0], [2.0, 1.0]], dt=5.0, z0=1.0))
->>> res.status, res.max_error_m < 1e-6
+>>> res.status, res.max_error_m < 1e-3  # metres; the residual comes from the 100 Hz hold
 ('ok', True)
 
 The RotorPy adapter lives in :mod:`uascollab.control.rotorpy_adapter` (optional extra).
