@@ -20,6 +20,8 @@ from uascollab.errors import PlanningError
 
 STATE_BIT = 256
 
+numba: Any
+_bi_kernel: Any
 try:  # pragma: no cover - exercised only where numba is installed
     import numba
 

@@ -22,6 +22,7 @@ from the mask itself (Fig. 4).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -84,7 +85,7 @@ class StateRegion:
         nx, ny = self.shape
         return 0 <= bx < nx and 0 <= by < ny and bool(self.mask[bx, by])
 
-    def crop(self, array: NDArray[np.generic]) -> NDArray[np.generic]:
+    def crop(self, array: NDArray[Any]) -> NDArray[Any]:
         """View of the box of a ``(..., n_x, n_y)`` array, shape ``(..., *self.shape)``."""
         return array[..., self.x0 : self.x1, self.y0 : self.y1]
 

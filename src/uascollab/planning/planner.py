@@ -1,0 +1,357 @@
+"""Receding-horizon planning (Algorithm 2 with the fix of PAPER-NOTES.md, Eq. 26).
+
+At every step ``k`` the caller hands in the perception's predicted occupancy ``heat``
+(and, optionally, the cells a Rule-5 supervisor forbids to enter); the planner rebuilds
+the cost (Eq. 23), solves the MDP once (Eq. 24, inside the loop: Algorithm 2's
+misplaced ``end for`` fixed) and returns the first action ``a*(k) = π(r̄_U(k), 1)``. The
+object holds no simulator state: a real UAS can drive it with its own observations.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import PlanningError
+from uascollab.planning.cost import CostModel
+from uascollab.planning.solve import backward_induction, check_gamma, q_values
+from uascollab.planning.states import StateRegion, state_region
+from uascollab.planning.transitions import STAY, allowed_moves
+from uascollab.workplace.grid import ACTION_DELTAS, ACTIONS, Grid
+
+Cell = tuple[int, int]
+HeatFn = Callable[[int, Cell], "NDArray[np.floating] | None"]
+BlockedFn = Callable[[int, Cell], "NDArray[np.bool_] | None"]
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Parameters of the MDP planner and its baselines.
+
+    Attributes
+    ----------
+    n_tau : int
+        Horizon layers ``n_τ = |K|`` (>= 2), steps.
+    gamma : float
+        Discount factor in (0, 1) (PAPER-NOTES.md, Eq. 24).
+    c0 : float
+        Weight of the occupancy heat map (Eq. 22), cost per unit occupancy.
+    c_g : float
+        Cost at the goal cell (``c_g ≪ 0``, Eq. 23).
+    c_obs : float
+        Cost at obstacle cells (``c_obs ≫ 0``, Eq. 23).
+    region : {"box", "full"}
+        State set ``S_{i,g}``: the start-goal rectangle grown by ``region_margin`` cells
+        (grown further if the goal is not reachable), or the whole of ``D \\ O``.
+    region_margin : int
+        Margin of the ``"box"`` region, cells.
+    dtype : {"float64", "float32"}
+        Floating type of the cost and values.
+    backend : {"auto", "numpy", "numba"}
+        Backward-induction implementation (``"auto"``: numba when installed).
+    slip : float
+        Slip probability of the ``"stochastic-mdp"`` baseline, in [0, 1].
+    """
+
+    n_tau: int = 30
+    gamma: float = 0.95
+    c0: float = 20.0
+    c_g: float = -100.0
+    c_obs: float = 1.0e4
+    region: Literal["box", "full"] = "box"
+    region_margin: int = 5
+    dtype: Literal["float64", "float32"] = "float64"
+    backend: Literal["auto", "numpy", "numba"] = "auto"
+    slip: float = 0.1
+
+    def __post_init__(self) -> None:
+        if int(self.n_tau) < 2:
+            raise PlanningError(f"n_tau must be >= 2, got {self.n_tau}")
+        check_gamma(self.gamma)
+        if self.dtype not in ("float64", "float32"):
+            raise PlanningError(f"dtype must be 'float64' or 'float32', got {self.dtype!r}")
+        if self.region not in ("box", "full"):
+            raise PlanningError(f"region must be 'box' or 'full', got {self.region!r}")
+        if int(self.region_margin) < 0:
+            raise PlanningError(f"region_margin must be >= 0, got {self.region_margin}")
+        if self.backend not in ("auto", "numpy", "numba"):
+            raise PlanningError(f"backend must be auto, numpy or numba, got {self.backend!r}")
+        if not 0.0 <= float(self.slip) <= 1.0:
+            raise PlanningError(f"slip must lie in [0, 1], got {self.slip}")
+        for name in ("c0", "c_g", "c_obs"):
+            if not np.isfinite(getattr(self, name)):
+                raise PlanningError(f"{name} must be finite, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One receding-horizon decision.
+
+    Attributes
+    ----------
+    k : int
+        Discrete time step the decision is for.
+    action : int
+        Index into :data:`~uascollab.workplace.grid.ACTIONS` (0..8).
+    action_name : str
+        ``"E"`` ... ``"O"``.
+    next_cell : tuple of int
+        Cell reached by the action (grid coordinates, 0-based).
+    cost_ms, solve_ms : float
+        Wall time of the cost build and of the solve, milliseconds.
+    value : float
+        The planner's optimal cost at ``(uas_cell, τ = 1)`` (for A*: remaining length).
+    held : bool
+        ``True`` when ``blocked`` changed the choice.
+    """
+
+    k: int
+    action: int
+    action_name: str
+    next_cell: Cell
+    cost_ms: float
+    solve_ms: float
+    value: float
+    held: bool
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A planner-only run driven by :meth:`BasePlanner.run`.
+
+    Attributes
+    ----------
+    status : {"reached_goal", "step_budget_exhausted"}
+    cells : ndarray of int64, shape (n_steps + 1, 2)
+        Visited cells, start first.
+    steps : list of PlanStep
+    """
+
+    status: Literal["reached_goal", "step_budget_exhausted"]
+    cells: NDArray[np.int64]
+    steps: list[PlanStep] = field(default_factory=list)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of decisions taken."""
+        return len(self.steps)
+
+
+class Planner(Protocol):
+    """What the simulator needs from a planner."""
+
+    goal: Cell
+
+    def plan(
+        self,
+        k: int,
+        uas_cell: Cell,
+        heat: NDArray[np.floating] | None,
+        blocked: NDArray[np.bool_] | None = None,
+    ) -> PlanStep:
+        """The action at step ``k`` from ``uas_cell``."""
+        ...
+
+
+def _cell(c: Cell) -> Cell:
+    return (int(c[0]), int(c[1]))
+
+
+def choose(
+    q: NDArray[np.float64], next_cells: list[Cell], blocked: NDArray[np.bool_] | None
+) -> tuple[int, bool]:
+    """Argmin of ``q`` (ties: first in ACTIONS order) avoiding ``blocked`` cells.
+
+    Moves whose target is blocked are excluded; ``O`` always remains.
+
+    Returns
+    -------
+    action : int
+    held : bool
+        Whether the exclusion changed the action.
+    """
+    free_choice = int(np.argmin(q))
+    if blocked is None:
+        return free_choice, False
+    qq = q.copy()
+    here = next_cells[STAY]
+    for a, c in enumerate(next_cells):
+        if a != STAY and c != here and blocked[c]:
+            qq[a] = np.inf
+    a = int(np.argmin(qq))
+    return a, a != free_choice
+
+
+class BasePlanner:
+    """Shared driving loop (:meth:`run`) and argument checks."""
+
+    grid: Grid
+    start: Cell
+    goal: Cell
+    params: PlannerParams
+
+    def plan(
+        self,
+        k: int,
+        uas_cell: Cell,
+        heat: NDArray[np.floating] | None,
+        blocked: NDArray[np.bool_] | None = None,
+    ) -> PlanStep:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _check_blocked(self, blocked: NDArray[np.bool_] | None) -> NDArray[np.bool_] | None:
+        if blocked is None:
+            return None
+        b = np.asarray(blocked)
+        if b.shape != self.grid.shape or b.dtype != np.bool_:
+            raise PlanningError(
+                f"blocked must be bool of shape {self.grid.shape}, got {b.dtype} {b.shape}"
+            )
+        return b
+
+    def run(
+        self,
+        heat_fn: HeatFn | None = None,
+        max_steps: int = 1000,
+        blocked_fn: BlockedFn | None = None,
+    ) -> RunResult:
+        """Drive the planner from ``start`` until the goal or the step budget.
+
+        The UAS is assumed to reach the planned ``next_cell`` each step (no vehicle).
+
+        Parameters
+        ----------
+        heat_fn : callable ``(k, uas_cell) -> heat or None``, optional
+            The perception; ``None`` means no humans.
+        max_steps : int
+            Step budget.
+        blocked_fn : callable ``(k, uas_cell) -> bool (n_x, n_y) or None``, optional
+            The Rule-5 supervisor.
+
+        Returns
+        -------
+        RunResult
+        """
+        cell = self.start
+        cells = [cell]
+        steps: list[PlanStep] = []
+        for k in range(int(max_steps)):
+            if cell == self.goal:
+                break
+            heat = heat_fn(k, cell) if heat_fn is not None else None
+            blocked = blocked_fn(k, cell) if blocked_fn is not None else None
+            step = self.plan(k, cell, heat, blocked)
+            steps.append(step)
+            cell = step.next_cell
+            cells.append(cell)
+        status: Literal["reached_goal", "step_budget_exhausted"] = (
+            "reached_goal" if cell == self.goal else "step_budget_exhausted"
+        )
+        return RunResult(status, np.array(cells, dtype=np.int64), steps)
+
+
+class MDPPlanner(BasePlanner):
+    """The paper's non-stationary MDP planner (Section IV-C, Algorithms 1-2).
+
+    Parameters
+    ----------
+    grid : Grid
+    start, goal : tuple of int
+        0-based cells ``r̄_i`` and ``r̄_g``.
+    params : PlannerParams, optional
+
+    Raises
+    ------
+    PlanningError
+        If a cell is invalid or the goal is unreachable (both cells named).
+
+    Examples
+    --------
+    >>> from uascollab.workplace import Grid
+    >>> p = MDPPlanner(Grid(6, 4), (0, 0), (5, 3), PlannerParams(n_tau=8))
+    >>> p.run(max_steps=20).status
+    'reached_goal'
+    """
+
+    def __init__(
+        self, grid: Grid, start: Cell, goal: Cell, params: PlannerParams | None = None
+    ) -> None:
+        self.grid = grid
+        self.start = _cell(start)
+        self.goal = _cell(goal)
+        self.params = params if params is not None else PlannerParams()
+        p = self.params
+        self.region: StateRegion = state_region(
+            grid, self.start, self.goal, p.region, p.region_margin
+        )
+        allowed = allowed_moves(self.region.mask, self.region.crop(grid.obstacles))
+        allowed.setflags(write=False)
+        self.allowed = allowed
+        self.cost_model = CostModel(
+            grid, self.region, self.goal, p.n_tau, p.c0, p.c_g, p.c_obs, p.dtype
+        )
+        shape = (p.n_tau, *self.region.shape)
+        self.cost = np.empty(shape, dtype=p.dtype)
+        self.values = np.empty(shape, dtype=p.dtype)
+
+    def solve(self, heat: NDArray[np.floating] | None) -> tuple[float, float]:
+        """Rebuild the cost and solve; returns (cost_ms, solve_ms). Results in attributes."""
+        t0 = time.perf_counter()
+        self.cost_model.build(heat, out=self.cost)
+        t1 = time.perf_counter()
+        self._solve_values()
+        t2 = time.perf_counter()
+        return (t1 - t0) * 1e3, (t2 - t1) * 1e3
+
+    def _solve_values(self) -> None:
+        backward_induction(
+            self.cost, self.allowed, self.params.gamma, out=self.values,
+            backend=self.params.backend,
+        )
+
+    def _q(self, box: Cell) -> NDArray[np.float64]:
+        return q_values(self.cost, self.values, self.allowed, self.params.gamma, box, 0)
+
+    def plan(
+        self,
+        k: int,
+        uas_cell: Cell,
+        heat: NDArray[np.floating] | None,
+        blocked: NDArray[np.bool_] | None = None,
+    ) -> PlanStep:
+        """Replan at step ``k`` and return ``a*(k) = π(r̄_U(k), 1)`` (Eq. 26).
+
+        Parameters
+        ----------
+        k : int
+            Discrete time step (recorded in the result).
+        uas_cell : tuple of int
+            Current cell ``r̄_U(k)``; must belong to the state set.
+        heat : ndarray, shape (n_tau, n_x, n_y), or None
+            Predicted occupancy (Eq. 22 without ``c0``), layer ``t`` for ``τ = t + 1``.
+        blocked : ndarray of bool, shape (n_x, n_y), optional
+            Cells the UAS must not enter at this step (Rule-5 supervisor); the best
+            allowed action by its Q-value is taken, ``O`` always being allowed.
+        """
+        cell = _cell(uas_cell)
+        if not self.region.contains(cell):
+            raise PlanningError(f"uas_cell {cell} is not in the planner's state set")
+        b = self._check_blocked(blocked)
+        cost_ms, solve_ms = self.solve(heat)
+        box = self.region.to_box(cell)
+        q = self._q(box)
+        ok = self.allowed[:, box[0], box[1]]
+        nxt = [
+            (cell[0] + int(d[0]), cell[1] + int(d[1])) if ok[a] else cell
+            for a, d in enumerate(ACTION_DELTAS)
+        ]
+        a, held = choose(q, nxt, b)
+        return PlanStep(
+            int(k), a, ACTIONS[a], nxt[a], cost_ms, solve_ms,
+            float(self.values[0, box[0], box[1]]), held,
+        )
