@@ -316,14 +316,15 @@ def fly_rotorpy(
     wp = traj.waypoints
     lo, hi = wp.min(axis=0) - 10.0, wp.max(axis=0) + 10.0
     world = world_mod.World.empty((lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
-    hover_speed = np.sqrt(quad_params["mass"] * 9.81 / (quad_params["num_rotors"] * quad_params["k_eta"]))
+    n_rotors = int(quad_params["num_rotors"])
+    hover_speed = np.sqrt(quad_params["mass"] * 9.81 / (n_rotors * quad_params["k_eta"]))
     x0 = {
         "x": wp[0].copy(),
         "v": np.zeros(3),
         "q": np.array([0.0, 0.0, 0.0, 1.0]),
         "w": np.zeros(3),
         "wind": np.zeros(3),
-        "rotor_speeds": np.full(quad_params["num_rotors"], hover_speed),
+        "rotor_speeds": np.full(n_rotors, hover_speed),
     }
     vehicle = multirotor.Multirotor(
         quad_params, initial_state=x0, control_abstraction="cmd_ctbm", aero=aero
