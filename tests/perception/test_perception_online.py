@@ -183,8 +183,8 @@ def _heat_loop(perc, grid, k, n_tau, legs):
     d = perc.params.d
     heat = np.zeros((n_tau, grid.n_x, grid.n_y))
     for h, (k_dep, paths) in legs.items():
-        pr = perc.probabilities(h) if len(paths) > 1 or perc.probabilities(h).size else [1.0]
-        if perc.probabilities(h).size == 0:
+        pr = perc.probabilities(h)
+        if pr.size == 0:  # idle: one "candidate", the workstation itself
             pr = [1.0]
         alpha = perc.alpha(h)
         for c, path in enumerate(paths):

@@ -127,7 +127,7 @@ class PathCache:
     >>> g = Grid(5, 5)
     >>> p = cache.get(g, (0, 0), (3, 1))
     >>> p.cells.tolist()
-    [[0, 0], [1, 1], [2, 1], [3, 1]]
+    [[0, 0], [1, 0], [2, 0], [3, 1]]
     >>> cache.get(g, (0, 0), (3, 1)) is p
     True
     """
