@@ -17,10 +17,11 @@ from typing import Any
 from uascollab.errors import SweepError
 from uascollab.sweep.spec import Scalar, VarySpec, values_for_run
 
-#: The planners of :func:`uascollab.sim.simulate`.
+#: The planners of :func:`uascollab.sim.simulate` (fallback of :func:`known_planners`).
 KNOWN_PLANNERS: tuple[str, ...] = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
-#: Embedded scenario names accepted in place of a path.
+#: Embedded scenario names accepted in place of a path (fallback of
+#: :func:`embedded_scenarios`).
 EMBEDDED_SCENARIOS: tuple[str, ...] = ("paper",)
 
 
@@ -82,12 +83,32 @@ def resolve_scenario(scenario: str) -> tuple[str, str | None]:
     path = Path(scenario).expanduser()
     if path.is_file():
         return str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest()
-    if scenario in EMBEDDED_SCENARIOS:
+    names = embedded_scenarios()
+    if scenario in names:
         return scenario, None
     raise SweepError(
         f"scenario {scenario!r} is neither an existing file nor an embedded scenario "
-        f"({', '.join(EMBEDDED_SCENARIOS)})"
+        f"({', '.join(names)})"
     )
+
+
+def embedded_scenarios() -> tuple[str, ...]:
+    """Names of the embedded scenarios (from :mod:`uascollab.scenario` when importable)."""
+    try:
+        from uascollab.scenario import embedded_names
+    except ImportError:
+        return EMBEDDED_SCENARIOS
+    return tuple(embedded_names())
+
+
+def known_planners() -> tuple[str, ...]:
+    """Planner names of :func:`uascollab.sim.simulate` (:data:`KNOWN_PLANNERS` if the
+    simulation cannot be imported)."""
+    try:
+        from uascollab.sim import PLANNERS
+    except ImportError:
+        return KNOWN_PLANNERS
+    return tuple(PLANNERS)
 
 
 def callable_name(fn: Callable[..., Any]) -> str:
@@ -179,6 +200,7 @@ def vary_column(name: str) -> str:
 
 def check_planners(planners: Sequence[str]) -> None:
     """Raise :class:`SweepError` for a planner the simulation does not know."""
+    known = known_planners()
     for p in planners:
-        if p not in KNOWN_PLANNERS:
-            raise SweepError(f"--planner {p!r}: unknown planner (choose from {KNOWN_PLANNERS})")
+        if p not in known:
+            raise SweepError(f"--planner {p!r}: unknown planner (choose from {list(known)})")

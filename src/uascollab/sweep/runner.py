@@ -166,6 +166,8 @@ def run_sweep(
                 f"run function {config.run_fn} cannot be sent to worker processes "
                 f"(it must be a module-level function): {exc}"
             ) from None
+    if run_fn is None:
+        check_simulation(config.run_specs()[0])
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1:
         raise SweepError(f"--workers must be >= 1, got {n_workers}")
@@ -178,8 +180,6 @@ def run_sweep(
             done_keys = store.open()
             todo = [s for s in config.run_specs() if s.key not in done_keys]
             skipped = config.total - len(todo)
-            if todo and run_fn is None:
-                check_simulation(todo[0])
             counts = {"done": skipped, "completed": 0, "errors": 0}
             if progress is not None:
                 progress(skipped, config.total, None)

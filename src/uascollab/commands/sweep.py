@@ -1,0 +1,208 @@
+"""``uascollab sweep`` and ``uascollab sweep-report``: Monte Carlo safety sweeps."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from uascollab.sweep.plan import KNOWN_PLANNERS
+from uascollab.sweep.report import (
+    DEFAULT_COLLISION_DISTANCE_M,
+    plot_report,
+    render_table,
+    summarise,
+)
+from uascollab.sweep.runner import run_sweep
+from uascollab.sweep.store import read_manifest, read_results
+from uascollab.sweep.worker import load_run_fn
+
+SPEC_HELP = (
+    "NAME is a dotted override path into the scenario (planner.c0, humans.1.destination, "
+    "humans.*.motion.distraction, humans.*.departure_step); SPEC is a list [a,b,c] or "
+    "a,b,c, range(start,stop[,step]), linspace(a,b,n) (enumerated as a full-factorial "
+    "grid over the run index), or uniform(a,b), normal(mu,sigma), choice(a,b,c), "
+    "randint(a,b) (sampled per run from a generator seeded by the base seed and run index)"
+)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``sweep`` and ``sweep-report`` sub-commands."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="run many seeded closed-loop simulations (resumable, Parquet results)",
+        description=(
+            "Run RUNS seeded simulations of SCENARIO with each --planner, varying scenario "
+            "fields, on a local process pool (every core) or a Dask cluster. One row per "
+            "run goes to a Parquet dataset under --out; re-running the same command "
+            "resumes and skips finished runs."
+        ),
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file or embedded name (paper)")
+    p.add_argument("--runs", type=_positive_int, required=True, metavar="N",
+                   help="number of run indices; seeds are SEED..SEED+N-1")
+    p.add_argument("--vary", action="append", default=[], metavar="NAME=SPEC", help=SPEC_HELP)
+    p.add_argument("--planner", action="append", default=None, metavar="P",
+                   help=f"planner, repeatable; every seed runs with each ({', '.join(KNOWN_PLANNERS)};"
+                   " default mdp)")
+    p.add_argument("--seed", type=_non_negative_int, default=0, metavar="S0",
+                   help="base seed (default 0)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+                   help="worker processes (default: every core) or LocalCluster workers")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS|local-dask",
+                   help="run on a Dask cluster: a scheduler address, or local-dask to start a "
+                   "LocalCluster (needs the dask extra)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="sweep folder")
+    p.add_argument("--batch-size", type=_positive_int, default=64, metavar="ROWS",
+                   help="rows per Parquet part file (default 64)")
+    p.add_argument("--max-retries", type=_non_negative_int, default=2, metavar="K",
+                   help="resubmissions of a run whose worker died (default 2)")
+    p.add_argument("--run-fn", default=None, metavar="MODULE:FUNC",
+                   help="advanced: a module-level run function RunSpec -> metrics dict to use "
+                   "instead of the closed-loop simulation")
+    p.add_argument("--no-progress", action="store_true", help="do not show the progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+    r = subparsers.add_parser(
+        "sweep-report",
+        help="summarise a sweep: outcome rates, separation, MNS intrusions, planner time",
+        description=(
+            "Print and plot success, collision and timeout rates, minimum-separation "
+            "percentiles and histogram, MNS intrusions and planner time percentiles, per "
+            "planner and per varied value. A run collides when its status is 'unsafe' or "
+            "its minimum separation is below --collision-distance."
+        ),
+    )
+    r.add_argument("dir", metavar="DIR", type=Path, help="sweep folder")
+    r.add_argument("--out", type=Path, default=None, metavar="FILE.png",
+                   help="figure file (default DIR/report.png)")
+    r.add_argument("--no-plot", action="store_true", help="print the tables only")
+    r.add_argument("--collision-distance", type=float, default=DEFAULT_COLLISION_DISTANCE_M,
+                   metavar="M", help="metres (default 1.0, one cell of the paper scenario)")
+    r.add_argument("--max-levels", type=_positive_int, default=12, metavar="K",
+                   help="a varied option with more distinct values is binned (default 12)")
+    r.add_argument("--bins", type=_positive_int, default=4, metavar="B",
+                   help="equal-count bins of a continuous varied option (default 4)")
+    r.set_defaults(func=cmd_sweep_report)
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run the ``sweep`` command; returns 0 (runs that raised are recorded, not fatal)."""
+    run_fn = load_run_fn(args.run_fn) if args.run_fn else None
+    console = Console(stderr=True)
+    bar = Progress(
+        TextColumn("[bold]sweep"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[errors]} errors"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=args.no_progress,
+    )
+    task = bar.add_task("sweep", total=None, errors=0)
+    errors = 0
+
+    def progress(done: int, total: int, row: Mapping[str, Any] | None) -> None:
+        nonlocal errors
+        if row is None:
+            bar.start()
+        if row is not None and row.get("error"):
+            errors += 1
+        bar.update(task, completed=done, total=total, errors=errors)
+
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        try:
+            outcome = run_sweep(
+                args.scenario,
+                args.out,
+                runs=args.runs,
+                vary=args.vary,
+                planners=args.planner or ["mdp"],
+                seed=args.seed,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                run_fn=run_fn,
+                batch_size=args.batch_size,
+                max_retries=args.max_retries,
+                progress=progress,
+            )
+        finally:
+            bar.stop()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    out = Console()
+    verb = "resumed" if outcome.resumed else "ran"
+    out.print(
+        f"{verb} sweep in {outcome.out}: {outcome.skipped + outcome.completed}/{outcome.total} "
+        f"runs recorded ({outcome.completed} now, {outcome.skipped} earlier), "
+        f"{outcome.errors} raised, {outcome.worker_deaths} worker deaths, "
+        f"{outcome.elapsed_s:.1f} s"
+    )
+    return 0
+
+
+def cmd_sweep_report(args: argparse.Namespace) -> int:
+    """Run the ``sweep-report`` command; returns 0."""
+    manifest = read_manifest(args.dir)
+    table = read_results(args.dir)
+    summaries = summarise(
+        table,
+        collision_distance=args.collision_distance,
+        max_levels=args.max_levels,
+        bins=args.bins,
+    )
+    console = Console(width=max(120, Console().width))
+    cmd = manifest.get("command", {})
+    console.print(
+        f"sweep {args.dir}: scenario {cmd.get('scenario')}, {table.num_rows} of "
+        f"{cmd.get('runs', 0) * len(cmd.get('planners', [])) or '?'} runs recorded; "
+        f"collision = status 'unsafe' or min separation < {args.collision_distance:g} m"
+    )
+    for t in render_table(summaries, title=str(args.dir.name)):
+        console.print(t)
+    if not args.no_plot:
+        path = plot_report(table, summaries, args.out or args.dir / "report.png",
+                           collision_distance=args.collision_distance)
+        console.print(f"figure: {path}")
+    sys.stdout.flush()
+    return 0

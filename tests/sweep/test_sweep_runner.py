@@ -1,0 +1,147 @@
+"""Running sweeps on the local pool and on Dask, against run functions known in closed form."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+import sweep_workloads as wl
+
+from uascollab.errors import SweepError
+from uascollab.sweep import read_results, run_sweep, values_for_run
+from uascollab.sweep.spec import parse_varies
+
+VARY = ["planner.c0=[0,0.5]", "humans.*.motion.distraction=uniform(0,0.4)"]
+
+
+def _check_rows(out: Path, runs: int, planners: list[str], seed: int = 0) -> list[dict]:
+    """Every (seed, planner) once, with the metrics and values computed independently."""
+    rows = read_results(out).to_pylist()
+    keys = [(r["seed"], r["planner"]) for r in rows]
+    assert sorted(keys) == sorted((seed + i, p) for i in range(runs) for p in planners)
+    specs = parse_varies(VARY)
+    for r in rows:
+        values = values_for_run(specs, seed, r["run_index"])
+        assert r["seed"] == seed + r["run_index"]
+        assert {k: r[f"vary.{k}"] for k in values} == values
+        if r["error"] is None:
+            expected = wl.expected_metrics(r["seed"], r["planner"], values)
+            expected["metrics.seed"] = expected.pop("seed")
+            assert {k: r[k] for k in expected} == pytest.approx(expected)
+    return rows
+
+
+def test_local_pool_sweep_records_every_run(tmp_path: Path) -> None:
+    seen: list[int] = []
+    outcome = run_sweep(
+        "paper", tmp_path / "s", runs=9, vary=VARY, planners=["mdp", "astar"], seed=4,
+        workers=2, run_fn=wl.det_run, batch_size=4, progress=lambda d, t, r: seen.append(d),
+    )
+    assert (outcome.total, outcome.completed, outcome.skipped, outcome.errors) == (18, 18, 0, 0)
+    assert seen == list(range(19))
+    rows = _check_rows(tmp_path / "s", 9, ["mdp", "astar"], seed=4)
+    assert all(r["attempts"] == 1 for r in rows)
+    assert len({r["worker"] for r in rows}) <= 2
+
+
+def test_run_that_raises_is_recorded_not_fatal(tmp_path: Path) -> None:
+    outcome = run_sweep("paper", tmp_path, runs=7, vary=VARY, workers=2, run_fn=wl.raising_run)
+    assert outcome.completed == 7
+    rows = _check_rows(tmp_path, 7, ["mdp"])
+    failed = sorted(r["seed"] for r in rows if r["error"] is not None)
+    assert failed == [0, 3, 6]
+    for r in rows:
+        if r["error"] is not None:
+            assert r["error"] == f"ValueError: synthetic failure for seed {r['seed']}"
+            assert "raising_run" in r["traceback"]
+            assert r["status"] is None
+    assert outcome.errors == 3
+
+
+def test_resume_skips_finished_and_refuses_other_commands(tmp_path: Path) -> None:
+    first = run_sweep("paper", tmp_path, runs=5, vary=VARY, workers=1, run_fn=wl.det_run)
+    again = run_sweep("paper", tmp_path, runs=5, vary=VARY, workers=2, run_fn=wl.det_run)
+    assert (first.resumed, again.resumed) == (False, True)
+    assert (again.skipped, again.completed) == (5, 0)
+    _check_rows(tmp_path, 5, ["mdp"])
+    for kwargs, field in (
+        ({"runs": 6}, "runs"),
+        ({"seed": 1}, "seed"),
+        ({"vary": VARY[:1]}, "vary"),
+        ({"planners": ["astar"]}, "planners"),
+        ({"run_fn": wl.raising_run}, "run_fn"),
+    ):
+        args = {"runs": 5, "vary": VARY, "run_fn": wl.det_run, **kwargs}
+        with pytest.raises(SweepError, match=f"different sweep.*{field}"):
+            run_sweep("paper", tmp_path, workers=1, **args)  # type: ignore[arg-type]
+
+
+def test_dead_worker_runs_are_retried(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    monkeypatch.setenv("SWEEP_TEST_DIE_SEED", "3")
+    monkeypatch.setenv("SWEEP_TEST_MARKERS", str(markers))
+    outcome = run_sweep("paper", tmp_path / "s", runs=6, vary=VARY, workers=2,
+                        run_fn=wl.dies_once_run)
+    assert outcome.worker_deaths >= 1
+    rows = _check_rows(tmp_path / "s", 6, ["mdp"])
+    assert all(r["error"] is None for r in rows)
+    assert {r["seed"]: r["attempts"] for r in rows}[3] == 2
+
+
+def test_run_killing_every_worker_is_recorded_after_retries(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("SWEEP_TEST_DIE_SEED", "1")
+    outcome = run_sweep("paper", tmp_path, runs=3, workers=1, max_retries=1,
+                        run_fn=wl.always_dies_run)
+    rows = {r["seed"]: r for r in read_results(tmp_path).to_pylist()}
+    assert sorted(rows) == [0, 1, 2]
+    assert rows[1]["error"].startswith("WorkerDied")
+    assert rows[1]["attempts"] == 2
+    assert rows[0]["error"] is None and rows[2]["error"] is None
+    assert outcome.worker_deaths == 2
+
+
+def test_dask_local_cluster_sweep_matches_the_local_pool(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            outcome = run_sweep("paper", tmp_path / "dask", runs=8, vary=VARY,
+                                planners=["mdp", "tdastar"], scheduler=client,
+                                run_fn=wl.raising_run, batch_size=5)
+    assert outcome.completed == 16
+    run_sweep("paper", tmp_path / "pool", runs=8, vary=VARY, planners=["mdp", "tdastar"],
+              workers=2, run_fn=wl.raising_run)
+    a = _check_rows(tmp_path / "dask", 8, ["mdp", "tdastar"])
+    b = _check_rows(tmp_path / "pool", 8, ["mdp", "tdastar"])
+    drop = ("wall_s", "worker", "traceback")
+    assert [{k: v for k, v in r.items() if k not in drop} for r in a] == [
+        {k: v for k, v in r.items() if k not in drop} for r in b
+    ]
+
+
+def test_scheduler_without_dask_gives_a_clear_message(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(SweepError, match=r"needs Dask.*uascollab\[dask\]"):
+        run_sweep("paper", tmp_path, runs=2, scheduler="local-dask", run_fn=wl.det_run)
+
+
+def test_unpicklable_run_function_refused(tmp_path: Path) -> None:
+    with pytest.raises(SweepError, match="module-level"):
+        run_sweep("paper", tmp_path, runs=2, run_fn=lambda spec: {"x": 1})
+
+
+def test_bad_parameters_refused(tmp_path: Path) -> None:
+    with pytest.raises(SweepError, match="--runs"):
+        run_sweep("paper", tmp_path, runs=0, run_fn=wl.det_run)
+    with pytest.raises(SweepError, match="--planner 'warp'"):
+        run_sweep("paper", tmp_path, runs=2, planners=["warp"])
+    with pytest.raises(SweepError, match="given twice"):
+        run_sweep("paper", tmp_path, runs=2, planners=["mdp", "mdp"], run_fn=wl.det_run)
+    with pytest.raises(SweepError, match="neither an existing file"):
+        run_sweep("no-such-scenario.yaml", tmp_path, runs=2, run_fn=wl.det_run)
