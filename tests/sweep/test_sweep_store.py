@@ -74,7 +74,7 @@ def test_manifest_resume_and_refusal(tmp_path: Path) -> None:
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("mine")
-    with pytest.raises(SweepError, match="has no manifest.json"):
+    with pytest.raises(SweepError, match=r"has no manifest\.json"):
         check_manifest(other, ident, {})
 
 

@@ -77,8 +77,8 @@ def register(subparsers: Any) -> None:
                    help="number of run indices; seeds are SEED..SEED+N-1")
     p.add_argument("--vary", action="append", default=[], metavar="NAME=SPEC", help=SPEC_HELP)
     p.add_argument("--planner", action="append", default=None, metavar="P",
-                   help=f"planner, repeatable; every seed runs with each ({', '.join(KNOWN_PLANNERS)};"
-                   " default mdp)")
+                   help="planner, repeatable; every seed runs with each "
+                   f"({', '.join(KNOWN_PLANNERS)}; default mdp)")
     p.add_argument("--seed", type=_non_negative_int, default=0, metavar="S0",
                    help="base seed (default 0)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
