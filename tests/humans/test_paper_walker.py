@@ -117,3 +117,8 @@ def test_step_counter() -> None:
     walker.step()
     walker.step()
     assert walker.k == 14
+
+
+def test_rng_is_required_and_typed() -> None:
+    with pytest.raises(HumanMotionError, match="rng"):
+        PaperWalker(Grid(5, 5), None)  # type: ignore[arg-type]

@@ -59,7 +59,8 @@ class PaperWalker:
     grid : Grid
         The workplace; the walker is never off it or on an obstacle.
     rng : numpy.random.Generator or int
-        Source of randomness, or a seed for :func:`numpy.random.default_rng`.
+        Source of randomness, or a seed for :func:`numpy.random.default_rng`. Required,
+        so every walk is reproducible.
     distraction : float, default 0.2
         Probability in ``[0, 1]`` that, at a step while walking, the human is off the
         desired cell (see the module docstring).
@@ -75,7 +76,7 @@ class PaperWalker:
     def __init__(
         self,
         grid: Grid,
-        rng: np.random.Generator | int | None = None,
+        rng: np.random.Generator | int,
         *,
         distraction: float = 0.2,
         d: int = 1,
@@ -87,7 +88,12 @@ class PaperWalker:
                 f"d (degree of the MNS) must be a non-negative integer, got {d!r}"
             )
         self.grid = grid
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        if isinstance(rng, np.random.Generator):
+            self.rng = rng
+        elif isinstance(rng, int | np.integer) and not isinstance(rng, bool):
+            self.rng = np.random.default_rng(int(rng))
+        else:
+            raise HumanMotionError(f"rng must be a numpy Generator or an int seed, got {rng!r}")
         self.distraction = float(distraction)
         self.d = int(d)
         offsets = mns_offsets(self.d)
