@@ -64,3 +64,16 @@ def test_cache_computes_each_pair_once_per_grid() -> None:
 
 def test_docstring_examples() -> None:
     assert doctest.testmod(paths_mod).failed == 0
+
+
+def test_benchmark_runs_and_reports_ratios(capsys) -> None:
+    import argparse
+
+    from uascollab.perception import benchmark
+
+    parser = argparse.ArgumentParser()
+    benchmark.add_arguments(parser)
+    assert benchmark.main(parser.parse_args(["--humans", "2", "--steps", "5", "--repeat",
+                                             "1", "--n-tau", "2"])) == 0
+    out = capsys.readouterr().out
+    assert "speed-up" in out and "heatmap (n_tau=2)" in out
