@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +46,7 @@ def test_gif_has_one_frame_per_step_and_reports_progress(tmp_path: Path) -> None
     assert len(fr) == T
     assert calls == [(i + 1, T) for i in range(T)]
     # the UAS moves, so consecutive frames differ
-    assert all(np.any(a != b) for a, b in zip(fr[:-1], fr[1:], strict=True))
+    assert all(np.any(a != b) for a, b in itertools.pairwise(fr))
     with Image.open(out) as im:
         assert im.info["duration"] == 200  # 5 frames per second
 

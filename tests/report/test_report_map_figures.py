@@ -110,7 +110,7 @@ def test_map_figures_differ_for_different_paths(tmp_path: Path) -> None:
 
 
 def test_map_inputs_are_checked() -> None:
-    obs, ws, grid = scene()
+    obs, ws, _grid = scene()
     with pytest.raises(ReportError, match="uas_path"):
         figures.uas_path_figure(obs, ws, np.array([[0, N]]), "21", "22")
     with pytest.raises(ReportError, match="goal"):

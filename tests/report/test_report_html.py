@@ -1,0 +1,168 @@
+"""report.html: self-contained (every img a data: URI of a valid image), escaped, and it
+renders in headless Chromium."""
+
+from __future__ import annotations
+
+import base64
+import io
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image, ImageSequence
+
+from uascollab.errors import ReportError
+from uascollab.report import animation, figures, html
+
+MAGENTA = (255, 0, 255)
+
+
+class Collector(HTMLParser):
+    """Every start tag with its attributes, and the page's text."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tags: list[tuple[str, dict[str, str | None]]] = []
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.tags.append((tag, dict(attrs)))
+
+    def handle_data(self, data: str) -> None:
+        self.text.append(data)
+
+
+def parse(page: str) -> Collector:
+    c = Collector()
+    c.feed(page)
+    c.close()
+    return c
+
+
+def decode_data_uri(uri: str) -> tuple[str, bytes]:
+    assert uri.startswith("data:")
+    head, _, payload = uri.partition(",")
+    assert head.endswith(";base64")
+    return head[5:-7], base64.b64decode(payload, validate=True)
+
+
+def make_inputs(tmp_path: Path) -> tuple[dict[str, Path], Path]:
+    k = np.arange(8)
+    figs = {
+        "Fig. 10: actions": tmp_path / "f10.png",
+        "Fig. 4: |S|": tmp_path / "f4.png",
+        "Solid magenta": tmp_path / "magenta.png",
+    }
+    figures.actions_figure(k, np.array([0, 0, 1, 1, 2, 8, 8, 8]), path=figs["Fig. 10: actions"])
+    figures.state_count_figure([10, 20, 30], [5, 10], [[500, 2000, 4500], [1000, 4000, 9000]],
+                               path=figs["Fig. 4: |S|"])
+    Image.new("RGB", (600, 300), MAGENTA).save(figs["Solid magenta"])
+    obs = np.zeros((15, 15), dtype=bool)
+    obs[5:8, 5:8] = True
+    uas = np.column_stack([k, k])
+    hum = np.stack([np.column_stack([14 - k, k])], axis=1)
+    anim = animation.write_animation(tmp_path / "anim", obs, {"1": np.array([0, 0])}, uas, hum,
+                                     None)
+    return figs, anim
+
+
+METRICS = {"status": "reached_goal", "reached_goal": True, "steps": 23,
+           "min_separation_m": 2.3456789, "time_to_goal_s": float("nan"),
+           "note<&>": "a < b & c"}
+
+
+def test_page_is_self_contained_and_images_decode(tmp_path: Path) -> None:
+    figs, anim = make_inputs(tmp_path)
+    out = html.write_report(tmp_path / "report.html", title="Run <1> & co", metrics=METRICS,
+                            figures=figs, animation=anim, notes=["seed 0", "<b>bold?</b>"])
+    page = out.read_text(encoding="utf-8")
+    low = page.lower()
+    assert "http://" not in low and "https://" not in low
+    assert 'src="file' not in low and "url(" not in low and "<link" not in low
+    doc = parse(page)
+    assert not [t for t, _ in doc.tags if t in ("script", "iframe", "object", "embed", "link")]
+    assert not [a for _, a in doc.tags if "href" in a]
+    imgs = [a for t, a in doc.tags if t == "img"]
+    assert len(imgs) == len(figs) + 1  # the figures and the GIF animation
+    for a in imgs:
+        mime, data = decode_data_uri(a["src"] or "")
+        with Image.open(io.BytesIO(data)) as im:
+            assert im.format.lower() == mime.split("/")[1]
+            im.verify()
+    _, gif = decode_data_uri(imgs[-1]["src"] or "")
+    with Image.open(io.BytesIO(gif)) as im:
+        assert sum(1 for _ in ImageSequence.Iterator(im)) == 8
+    # the embedded bytes are exactly the files' bytes, in order
+    for a, p in zip(imgs, [*figs.values(), anim], strict=True):
+        assert decode_data_uri(a["src"] or "")[1] == p.read_bytes()
+    # text is escaped: it reads back verbatim and adds no tags
+    text = "".join(doc.text)
+    assert "Run <1> & co" in text and "<b>bold?</b>" in text and "a < b & c" in text
+    assert "b" not in [t for t, _ in doc.tags]
+    assert [t for t, _ in doc.tags].count("title") == 1
+
+
+def test_metric_values_are_formatted() -> None:
+    page = html.render_report(title="t", metrics=METRICS, figures={}, animation=None)
+    cells = []
+
+    class Cells(HTMLParser):
+        inside = False
+
+        def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+            self.inside = tag == "td"
+
+        def handle_data(self, data: str) -> None:
+            if self.inside:
+                cells.append(data)
+                self.inside = False
+
+    Cells().feed(page)
+    assert cells == ["reached_goal", "true", "23", "2.346", "n/a", "a < b & c"]
+
+
+def test_missing_or_unknown_media_are_report_errors(tmp_path: Path) -> None:
+    with pytest.raises(ReportError, match=r"nope\.png"):
+        html.write_report(tmp_path / "r.html", title="t", metrics={},
+                          figures={"x": tmp_path / "nope.png"}, animation=None)
+    (tmp_path / "x.txt").write_text("not an image")
+    with pytest.raises(ReportError, match=r"x\.txt"):
+        html.write_report(tmp_path / "r.html", title="t", metrics={},
+                          figures={"x": tmp_path / "x.txt"}, animation=None)
+    assert html.media_type(b"\x00\x00\x00\x18ftypmp42") == "video/mp4"
+
+
+def chromium_screenshot(page: Path, shot: Path, profile: Path) -> np.ndarray:
+    exe = shutil.which("chromium")
+    assert exe is not None
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={profile}", f"--screenshot={shot}",
+           "--window-size=1200,2000", page.resolve().as_uri()]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    with Image.open(shot) as im:
+        return np.asarray(im.convert("RGB"), dtype=float)
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None,
+                    reason="chromium not found on PATH (Debian: apt-get install chromium)")
+def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
+    figs, anim = make_inputs(tmp_path)
+    # the magenta figure first so that it lies inside the 1200 x 2000 viewport
+    figs = {"Solid magenta": figs.pop("Solid magenta"), **figs}
+    page = html.write_report(tmp_path / "report.html", title="Render check", metrics=METRICS,
+                             figures=figs, animation=anim)
+    px = chromium_screenshot(page, tmp_path / "shot.png", tmp_path / "profile")
+    assert px.shape[:2] == (2000, 1200)
+    assert px.std() > 10.0  # not blank
+    # the embedded magenta image was decoded and painted (a broken image would not be)
+    magenta = np.all(np.abs(px - np.array(MAGENTA)) < 8, axis=-1)
+    assert magenta.sum() > 0.8 * 600 * 300
+    # a page without the image has no magenta: the colour comes from the data URI
+    empty = html.write_report(tmp_path / "empty.html", title="Render check", metrics=METRICS,
+                              figures={}, animation=None)
+    px0 = chromium_screenshot(empty, tmp_path / "shot0.png", tmp_path / "profile0")
+    assert np.all(np.abs(px0 - np.array(MAGENTA)) < 8, axis=-1).sum() == 0
