@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import signal
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 from types import FrameType
@@ -170,9 +169,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             bar.stop()
     finally:
         signal.signal(signal.SIGTERM, previous)
-    out = Console()
     verb = "resumed" if outcome.resumed else "ran"
-    out.print(
+    print(
         f"{verb} sweep in {outcome.out}: {outcome.skipped + outcome.completed}/{outcome.total} "
         f"runs recorded ({outcome.completed} now, {outcome.skipped} earlier), "
         f"{outcome.errors} raised, {outcome.worker_deaths} worker deaths, "
@@ -193,7 +191,7 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     )
     console = Console(width=max(120, Console().width))
     cmd = manifest.get("command", {})
-    console.print(
+    print(
         f"sweep {args.dir}: scenario {cmd.get('scenario')}, {table.num_rows} of "
         f"{cmd.get('runs', 0) * len(cmd.get('planners', [])) or '?'} runs recorded; "
         f"collision = status 'unsafe' or min separation < {args.collision_distance:g} m"
@@ -203,6 +201,5 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     if not args.no_plot:
         path = plot_report(table, summaries, args.out or args.dir / "report.png",
                            collision_distance=args.collision_distance)
-        console.print(f"figure: {path}")
-    sys.stdout.flush()
+        print(f"figure: {path}")
     return 0

@@ -1,0 +1,78 @@
+"""Kill a running ``uascollab sweep`` with SIGKILL, run it again: no run lost or repeated."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import sweep_workloads as wl
+
+from uascollab.cli import main
+from uascollab.sweep import read_results, values_for_run
+from uascollab.sweep.spec import parse_varies
+
+HERE = Path(__file__).resolve().parent
+VARY = ["planner.c0=[0,0.5,1]", "humans.*.departure_step=randint(0,4)"]
+RUNS = 40
+
+
+def _argv(out: Path) -> list[str]:
+    args = ["sweep", "paper", "--runs", str(RUNS), "--planner", "mdp", "--planner", "astar",
+            "--seed", "7", "--run-fn", "sweep_workloads:sleepy_run", "--workers", "2",
+            "--batch-size", "4", "--out", str(out), "--no-progress"]
+    for v in VARY:
+        args += ["--vary", v]
+    return args
+
+
+def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
+    env["SWEEP_TEST_SLEEP"] = "0.1"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uascollab.cli", *_argv(out)], env=env,
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.joinpath("manifest.json").exists() and read_results(out).num_rows >= 14:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        if proc.stderr:
+            proc.stderr.close()
+    before = read_results(out).to_pylist()
+    assert 14 <= len(before) < 2 * RUNS
+    workers_before = {(r["seed"], r["planner"]): r["worker"] for r in before}
+
+    os.environ["SWEEP_TEST_SLEEP"] = "0.0"
+    try:
+        assert main(_argv(out)) == 0
+    finally:
+        del os.environ["SWEEP_TEST_SLEEP"]
+
+    rows = read_results(out).to_pylist()
+    keys = [(r["seed"], r["planner"]) for r in rows]
+    assert len(keys) == len(set(keys)) == 2 * RUNS
+    assert set(keys) == {(7 + i, p) for i in range(RUNS) for p in ("mdp", "astar")}
+    specs = parse_varies(VARY)
+    for r in rows:
+        assert r["error"] is None
+        values = values_for_run(specs, 7, r["run_index"])
+        expected = wl.expected_metrics(r["seed"], r["planner"], values)
+        assert r["min_separation_m"] == expected["min_separation_m"]
+        assert r["vary.humans.*.departure_step"] == values["humans.*.departure_step"]
+        if (r["seed"], r["planner"]) in workers_before:  # recorded before the kill: kept
+            assert r["worker"] == workers_before[(r["seed"], r["planner"])]
+    assert not list(out.joinpath("results").glob(".*.tmp"))
