@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from uascollab.errors import PerceptionError
 from uascollab.perception.intention import PaperIntention
 from uascollab.perception.online import HumanPerception, PerceptionParams
 from uascollab.perception.paths import PathCache
@@ -97,6 +98,9 @@ def main(args: argparse.Namespace) -> int:
     t_base = _median_time(loop_update, args.repeat)
     t_new = _median_time(vec_update, args.repeat)
     rows.append(("update (all humans, 1 step)", t_base, t_new))
+    if not np.allclose(_heat_loop(perc, grid, legs, k_last, args.n_tau),
+                       perc.heatmap(k_last, args.n_tau), atol=1e-12):
+        raise PerceptionError("vectorised heat map disagrees with the loop baseline")
     t_base = _median_time(lambda: _heat_loop(perc, grid, legs, k_last, args.n_tau), args.repeat)
     t_new = _median_time(lambda: perc.heatmap(k_last, args.n_tau), args.repeat)
     rows.append((f"heatmap (n_tau={args.n_tau})", t_base, t_new))
