@@ -132,7 +132,9 @@ class AStarPlanner(BasePlanner):
         cell = _cell(uas_cell)
         b = self._check_blocked(blocked)
         t0 = time.perf_counter()
-        here = tuple(self.path[self._index]) if self._index < len(self.path) else None
+        here = None
+        if self._index < len(self.path):
+            here = (int(self.path[self._index][0]), int(self.path[self._index][1]))
         if here != cell:
             self.path = astar(self.grid, cell, self.goal)
             self._index = 0
@@ -140,7 +142,8 @@ class AStarPlanner(BasePlanner):
         if cell == self.goal:
             a = STAY
         else:
-            nxt = (int(self.path[1][0]), int(self.path[1][1]))
+            i = self._index + 1
+            nxt = (int(self.path[i][0]), int(self.path[i][1]))
             if b is not None and b[nxt]:
                 held = True
                 mask = self.grid.obstacles | b
