@@ -297,3 +297,15 @@ def test_misuse_raises_perception_errors() -> None:
     obs[10, :] = True
     with pytest.raises(NoPathError):
         HumanPerception(Grid(24, 24, obstacles=obs)).set_leg(0, 0, (2, 2), [(20, 2)])
+
+
+def test_model_instance_keeps_its_window() -> None:
+    rng = np.random.default_rng(4)
+    model = NearestPointIntention(GRID, window=2, scale=2.0)
+    perc = HumanPerception(GRID, PerceptionParams(N_p=7), model=model)
+    perc.set_leg(0, 0, (12, 3), [(3, 12), (20, 12)])
+    obs = np.clip(_walk(rng, astar(GRID, (12, 3), (3, 12)), 6, 1.0), 0, 23)
+    for k in range(6):
+        perc.update(k, obs[k][None])
+    want = model.goal_probabilities(obs, np.array([12, 3]), np.array([[3, 12], [20, 12]]))
+    np.testing.assert_allclose(perc.probabilities(0), want, rtol=1e-12)

@@ -98,7 +98,10 @@ class HumanPerception:
     params : PerceptionParams, optional
         Defaults to ``PerceptionParams()``.
     model : str or IntentionModel
-        ``"paper"`` (default), ``"nearest"``, ``"boltzmann"``, or a model instance.
+        ``"paper"`` (default), ``"nearest"``, ``"boltzmann"`` (built with
+        ``window=params.N_p`` for the Eq. 17 models), or a model instance (a
+        :class:`PaperIntention` or :class:`NearestPointIntention` instance keeps its own
+        ``window``).
 
     Notes
     -----
@@ -124,6 +127,8 @@ class HumanPerception:
         else:
             self.model = model
         self._windowed = isinstance(self.model, _WindowedDelta)
+        # An Eq. 17 model instance brings its own window; a name uses params.N_p.
+        self._window = self.model.window if isinstance(self.model, _WindowedDelta) else 1
         p = self.params
         self._prior = prior_histogram(p.d, p.prior, p.prior_sigma)
         self._offsets = mns_offsets(p.d)
@@ -135,7 +140,7 @@ class HumanPerception:
         self._legs: list[list[NDArray[np.int64]]] = []  # per human: path cells per candidate
         self._paths = np.zeros((0, 1, 1, 2), dtype=np.int64)
         self._valid = np.zeros((0, 1), dtype=bool)
-        self._logd = np.zeros((0, 1, p.N_p))
+        self._logd = np.zeros((0, 1, self._window))
         self._nobs = np.zeros(0, dtype=np.int64)
         self._prob = np.zeros((0, 1))
         self._history: list[list[NDArray[np.float64]]] = []
@@ -175,7 +180,7 @@ class HumanPerception:
             paths[h, : len(legs)] = stacked
             paths[h, len(legs) :] = stacked[-1]
             valid[h, : len(legs)] = True
-        logd = np.full((n_h, c_max, self.params.N_p), -np.inf)
+        logd = np.full((n_h, c_max, self._window), -np.inf)
         prob = np.zeros((n_h, c_max))
         old_n, old_c = self._prob.shape
         keep = min(old_c, c_max)
@@ -298,7 +303,7 @@ class HumanPerception:
             model = self.model
             assert isinstance(model, _WindowedDelta)
             new = model.log_delta(okpos, steps, self._paths)  # (n_h, C)
-            slot = self._nobs % self.params.N_p
+            slot = self._nobs % self._window
             upd = np.flatnonzero(ok & (steps >= 0))  # evidence only from departure on
             self._logd[upd, :, slot[upd]] = np.where(self._valid[upd], new[upd], -np.inf)
             self._nobs[upd] += 1
