@@ -5,7 +5,10 @@ Imported by the test modules as a plain module (its basename is unique in tests/
 
 from __future__ import annotations
 
+import functools
 import itertools
+
+import numpy as np
 
 from uascollab.petri import PetriNet
 
@@ -78,3 +81,136 @@ def build_token_ring(n_places: int, n_tokens: int, kind: str = "human") -> Petri
     if kind == "human":
         return PetriNet(places, transitions, arcs, [], marking, {}, name="ring")
     return PetriNet(places, transitions, [], arcs, {}, marking, name="ring")
+
+
+def random_net(
+    rng: np.random.Generator,
+    *,
+    n_places: int = 4,
+    n_transitions: int = 4,
+    max_weight: int = 2,
+    max_tokens: int = 2,
+    single_input: bool = False,
+    uas: bool = True,
+) -> PetriNet:
+    """A random two-kind net; with ``single_input`` every transition has <= 1 input place."""
+    places = [f"p{i}" for i in range(n_places)]
+    transitions = [f"t{j}" for j in range(n_transitions)]
+    arcs: dict[str, dict[tuple[str, str], int]] = {"human": {}, "uas": {}}
+    kinds = ["human", "uas"] if uas else ["human"]
+    for t in transitions:
+        inputs = (
+            [places[int(rng.integers(n_places))]]
+            if single_input
+            else [p for p in places if rng.random() < 0.35]
+        )
+        for p in inputs:
+            for k in kinds:
+                if rng.random() < 0.6:
+                    arcs[k][(p, t)] = int(rng.integers(1, max_weight + 1))
+        for p in places:
+            for k in kinds:
+                if rng.random() < 0.3:
+                    arcs[k][(t, p)] = int(rng.integers(1, max_weight + 1))
+    mh = {p: int(rng.integers(0, max_tokens + 1)) for p in places}
+    mu = {p: int(rng.integers(0, 2)) for p in places} if uas else {}
+    return PetriNet(
+        places,
+        transitions,
+        [(s, d, w) for (s, d), w in arcs["human"].items()],
+        [(s, d, w) for (s, d), w in arcs["uas"].items()],
+        mh,
+        mu,
+        name="random",
+    )
+
+
+def _naive_compile(net: PetriNet) -> list[tuple]:
+    """Per (transition, kind): Rule-4 inputs, pre and post lists, written from the arcs."""
+    n = len(net.places)
+    idx = {p: i for i, p in enumerate(net.places)}
+    w = {k: {(s, d): wt for s, d, wt in net.arcs(k)} for k in ("human", "uas")}
+    out = []
+    for t in net.transitions:
+        inputs: dict[int, int] = {}
+        for k in ("human", "uas"):
+            for (s, d), wt in w[k].items():
+                if d == t:
+                    inputs[idx[s]] = max(inputs.get(idx[s], 0), wt)
+        for k, off, other in (("human", 0, n), ("uas", n, 0)):
+            if not any(t in arc for arc in w[k]):
+                continue
+            pre = [(idx[s], wt) for (s, d), wt in w[k].items() if d == t]
+            post = [(idx[d], wt) for (s, d), wt in w[k].items() if s == t]
+            out.append((t, k, off, other, len(inputs) >= 2, list(inputs.items()), pre, post))
+    return out
+
+
+def naive_successors(
+    net: PetriNet, state: tuple[int, ...], supervised: bool = False, compiled: list | None = None
+) -> list[tuple[tuple[str, str], tuple[int, ...]]]:
+    """Successors by a direct, loop-by-loop transcription of Rules 2-5 (independent code)."""
+    n = len(net.places)
+    out = []
+    for t, k, off, other, dependency, inputs, pre, post in compiled or _naive_compile(net):
+        new = list(state)
+        if dependency:  # Rule 4
+            if not all(state[i] + state[n + i] >= need for i, need in inputs):
+                continue
+            if not any(state[off + i] > 0 for i, _ in inputs):
+                continue
+            for i, need in inputs:
+                own = min(state[off + i], need)
+                new[off + i] -= own
+                new[other + i] -= need - own
+        else:  # Rules 2-3
+            if not all(state[off + i] >= wt for i, wt in pre):
+                continue
+            for i, wt in pre:
+                new[off + i] -= wt
+        for i, wt in post:
+            new[off + i] += wt
+        if supervised:
+            broken = False
+            for i in range(n):
+                grew = new[i] > state[i] or new[n + i] > state[n + i]
+                if grew and new[n + i] > 0 and new[n + i] + new[i] > 2:
+                    broken = True
+            if broken:
+                continue
+        out.append(((t, k), tuple(new)))
+    return out
+
+
+def naive_reachable(
+    net: PetriNet, supervised: bool = False, cap: int = 10**6
+) -> dict[tuple[int, ...], int] | None:
+    """All reachable stacked markings with their BFS depth (plain Python); None past ``cap``."""
+    start = tuple(int(x) for x in net.initial_marking.stacked())
+    depth = {start: 0}
+    frontier = [start]
+    compiled = _naive_compile(net)
+    while frontier:
+        nxt = []
+        for s in frontier:
+            for _, s2 in naive_successors(net, s, supervised, compiled):
+                if s2 not in depth:
+                    depth[s2] = depth[s] + 1
+                    nxt.append(s2)
+                    if len(depth) > cap:
+                        return None
+        frontier = nxt
+    return depth
+
+
+def violates_rule5(state: tuple[int, ...], n: int) -> bool:
+    """Eq. 10 written out: a UAS at p and more than 2 co-workers there."""
+    return any(state[n + i] > 0 and state[n + i] + state[i] > 2 for i in range(n))
+
+
+@functools.cache
+def paper_naive(supervised: bool) -> dict[tuple[int, ...], int]:
+    """The naive reachable set of the paper net, computed once per test session."""
+    result = naive_reachable(build_paper_net(), supervised)
+    assert result is not None
+    return result
