@@ -1,0 +1,159 @@
+"""``uascollab bench sweep``: sweep throughput against a plain loop, measured in one run.
+
+Measures runs per second of the same runs executed
+
+1. by a plain in-process loop calling the run function (the baseline),
+2. by :func:`uascollab.sweep.run_sweep` on the local process pool with 1 worker,
+3. the same with 2 workers,
+4. on a 2-worker Dask ``LocalCluster`` (processes, one thread each; the cluster's
+   start-up is timed separately and excluded),
+
+each repeated ``--repeats`` times into a fresh folder (medians reported), and derives
+the scaling ``rps(2 workers) / rps(1 worker)`` and the per-run overhead of the sweep
+machinery ``(t_pool1 - t_loop) / runs`` (process start, pickling, Parquet writes).
+
+The workload is the paper scenario's closed loop without plots (``simulate_run``). If
+that simulation cannot complete a run, the benchmark says so and falls back to
+:func:`synthetic_run`, a fixed amount of numpy work per run, so the scheduler can
+still be measured (``--workload`` forces either).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uascollab.sweep.plan import RunSpec
+from uascollab.sweep.runner import run_sweep
+from uascollab.sweep.worker import RunFn, simulate_run
+
+
+def synthetic_run(spec: RunSpec) -> dict[str, Any]:
+    """Scheduler workload: 300 element-wise updates of 20 000 floats seeded by the seed.
+
+    Element-wise numpy only (no BLAS, so no hidden threads): single-core work of
+    roughly the duration of a short simulation step loop.
+
+    Returns
+    -------
+    dict
+        ``{"checksum": float, "seed": int}``; a benchmark workload, not a simulation.
+    """
+    rng = np.random.default_rng(spec.seed)
+    x = rng.standard_normal(20_000)
+    for _ in range(300):
+        x = 0.9 * np.sin(x) + 0.1 * np.roll(x, 1)
+    return {"checksum": float(x.sum()), "seed": spec.seed}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``uascollab bench sweep``."""
+    parser.add_argument("--runs", type=int, default=8, help="runs per measurement (default 8)")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats per setting (default 3)")
+    parser.add_argument("--planner", default="mdp", help="planner of the simulated runs")
+    parser.add_argument("--workload", choices=("auto", "sim", "synthetic"), default="auto",
+                        help="auto: the paper simulation if it runs, else synthetic")
+    parser.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+
+
+def _median_time(fn: Callable[[], object], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _pick_workload(kind: str, planner: str) -> tuple[RunFn, str]:
+    if kind == "synthetic":
+        return synthetic_run, "synthetic (forced)"
+    try:
+        simulate_run(RunSpec(0, 0, planner, "paper"))
+    except Exception as exc:
+        if kind == "sim":
+            raise
+        return synthetic_run, f"synthetic: the paper simulation failed ({type(exc).__name__}: {exc})"
+    return simulate_run, f"paper scenario, planner {planner}, no plots"
+
+
+def measure(
+    runs: int = 8, repeats: int = 3, planner: str = "mdp", workload: str = "auto",
+    dask: bool = True,
+) -> dict[str, Any]:
+    """Run the measurements; returns the figures (seconds, runs per second, ratios)."""
+    fn, label = _pick_workload(workload, planner)
+    specs = [RunSpec(i, i, planner, "paper") for i in range(runs)]
+    res: dict[str, Any] = {"workload": label, "runs": runs, "repeats": repeats,
+                           "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
+    res["loop_s"] = _median_time(lambda: [fn(s) for s in specs], repeats)
+    with tempfile.TemporaryDirectory(prefix="uascollab-bench-sweep-") as tmp:
+        counter = iter(range(10**6))
+
+        def sweep(**kw: Any) -> None:
+            run_sweep("paper", Path(tmp) / f"s{next(counter)}", runs=runs, planners=[planner],
+                      run_fn=fn, **kw)
+
+        for w in (1, 2):
+            res[f"pool{w}_s"] = _median_time(lambda w=w: sweep(workers=w), repeats)
+        if dask:
+            try:
+                import distributed
+            except ImportError:
+                res["dask_error"] = "dask.distributed is not installed"
+            else:
+                t0 = time.perf_counter()
+                with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                              dashboard_address=None) as cluster:
+                    with distributed.Client(cluster) as client:
+                        res["dask_startup_s"] = time.perf_counter() - t0
+                        res["dask2_s"] = _median_time(lambda: sweep(scheduler=client), repeats)
+    for key in ("loop", "pool1", "pool2", "dask2"):
+        if f"{key}_s" in res:
+            res[f"{key}_runs_per_s"] = runs / res[f"{key}_s"]
+    res["scaling_pool2_over_pool1"] = res["pool2_runs_per_s"] / res["pool1_runs_per_s"]
+    res["overhead_per_run_s"] = (res["pool1_s"] - res["loop_s"]) / runs
+    res["pool1_over_loop_time_ratio"] = res["pool1_s"] / res["loop_s"]
+    if "dask2_s" in res:
+        res["scaling_dask2_over_pool1"] = res["dask2_runs_per_s"] / res["pool1_runs_per_s"]
+    return res
+
+
+def main(args: argparse.Namespace) -> int:
+    """Entry point of ``uascollab bench sweep``; prints medians and ratios."""
+    if args.runs < 1 or args.repeats < 1:
+        from uascollab.errors import SweepError
+
+        raise SweepError(f"--runs and --repeats must be >= 1, got {args.runs}, {args.repeats}")
+    res = measure(args.runs, args.repeats, args.planner, args.workload, dask=not args.no_dask)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(f"sweep benchmark: {res['runs']} runs, median of {res['repeats']} repeats")
+    print(f"workload: {res['workload']}")
+    print(f"machine: {res['cpu_count']} cores, 1-min load average at start "
+          f"{res['load_average_1min']:.2f} (scaling needs idle cores)")
+    for key, name in (("loop", "plain loop (baseline)"), ("pool1", "local pool, 1 worker"),
+                      ("pool2", "local pool, 2 workers"), ("dask2", "Dask LocalCluster, 2")):
+        if f"{key}_s" in res:
+            print(f"  {name:<26} {res[f'{key}_s']:8.3f} s  {res[f'{key}_runs_per_s']:8.2f} runs/s")
+    if "dask_startup_s" in res:
+        print(f"  Dask cluster start-up (excluded) {res['dask_startup_s']:.2f} s")
+    if "dask_error" in res:
+        print(f"  Dask: {res['dask_error']}")
+    print(f"scaling 2 vs 1 local workers: x{res['scaling_pool2_over_pool1']:.2f}")
+    if "scaling_dask2_over_pool1" in res:
+        print(f"scaling Dask 2 vs local 1:    x{res['scaling_dask2_over_pool1']:.2f}")
+    print(f"overhead per run vs plain loop: {1e3 * res['overhead_per_run_s']:.1f} ms "
+          f"(pool-1 time / loop time = {res['pool1_over_loop_time_ratio']:.2f})")
+    return 0
