@@ -83,7 +83,8 @@ def _pick_workload(kind: str, planner: str) -> tuple[RunFn, str]:
     except Exception as exc:
         if kind == "sim":
             raise
-        return synthetic_run, f"synthetic: the paper simulation failed ({type(exc).__name__}: {exc})"
+        reason = f"{type(exc).__name__}: {exc}"
+        return synthetic_run, f"synthetic: the paper simulation failed ({reason})"
     return simulate_run, f"paper scenario, planner {planner}, no plots"
 
 
