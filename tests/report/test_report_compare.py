@@ -99,3 +99,13 @@ def test_comparison_single_value_and_errors() -> None:
         figures.comparison_figure({"mdp": {"steps": 1.0}}, [])
     with pytest.raises(ReportError, match="column"):
         figures.summarise_runs(pa.table({"planner": ["mdp"]}), ["steps"])
+
+
+def test_comparison_from_summary_table_equals_dict() -> None:
+    summary = {"mdp": {"x_mean": 1.5, "x_worst": 4.0}, "astar": {"x_mean": 2.5, "x_worst": 6.0}}
+    table = pa.Table.from_pylist([{"planner": p, **v} for p, v in summary.items()])
+    fa = figures.comparison_figure(table, ["x"])
+    fb = figures.comparison_figure(summary, ["x"])
+    ha = [b.get_height() for b in fa.axes[0].patches]
+    hb = [b.get_height() for b in fb.axes[0].patches]
+    assert ha == hb == [1.5, 2.5, 4.0, 6.0]
