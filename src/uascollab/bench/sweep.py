@@ -105,8 +105,8 @@ def measure(
             run_sweep("paper", Path(tmp) / f"s{next(counter)}", runs=runs, planners=[planner],
                       run_fn=fn, **kw)
 
-        for w in (1, 2):
-            res[f"pool{w}_s"] = _median_time(lambda w=w: sweep(workers=w), repeats)
+        res["pool1_s"] = _median_time(lambda: sweep(workers=1), repeats)
+        res["pool2_s"] = _median_time(lambda: sweep(workers=2), repeats)
         if dask:
             try:
                 import distributed
