@@ -88,6 +88,7 @@ def track(
     rk4_substeps: int = 1,
     divergence_m: float = 2.0,
     t_final: float | None = None,
+    plant: VehicleParams | None = None,
 ) -> TrackingResult:
     """Fly ``traj`` with the feedback-linearization controller on the 14-state model.
 
@@ -112,6 +113,9 @@ def track(
         Position error (metres) beyond which the run stops as ``"diverged"``.
     t_final : float, optional
         End time, seconds; default ``traj.t_end``.
+    plant : VehicleParams, optional
+        Parameters of the simulated vehicle when they differ from the controller's
+        (robustness studies); default the controller's.
 
     Returns
     -------
@@ -156,7 +160,8 @@ def track(
     if reason is not None:
         raise ControlError(f"initial state is singular: {reason}")
 
-    m, g = prm.mass, prm.gravity
+    plant_prm = prm if plant is None else plant
+    m, g = plant_prm.mass, plant_prm.gravity
     sub = int(rk4_substeps)
     hs = h / sub
     xs: list[list[float]] = []
@@ -199,7 +204,7 @@ def track(
     r = x_hist[:, 0:3]
     r_d = ref.pos[:n]
     err_all = np.linalg.norm(r - r_d, axis=-1)
-    model = Quadcopter(prm)
+    model = Quadcopter(plant_prm)
     return TrackingResult(
         t=times[:n],
         r=r,

@@ -1,0 +1,128 @@
+"""Closed-loop tracking of the nonlinear model (Eqs. 27-43)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from uascollab.control import (
+    FeedbackLinearizationController,
+    decoupling_matrices,
+    linear_system,
+    linearizing_outputs,
+    pole_placement_gains,
+    reference_vectors,
+    track,
+)
+from uascollab.errors import ControlError
+from uascollab.trajectory import MinSnapTrajectory
+from uascollab.vehicle import Quadcopter, VehicleParams, hover_state
+
+WP = np.array([[6.0, 15.0], [7.0, 15.0], [8.0, 14.0], [9.0, 13.0]])
+PARAMS = VehicleParams.crazyflie()
+
+
+def test_tracks_waypoints_and_error_shrinks_with_rate() -> None:
+    traj = MinSnapTrajectory(WP, dt=5.0, z0=1.0)
+    res100 = track(traj, params=PARAMS, control_rate_hz=100.0)
+    res400 = track(traj, params=PARAMS, control_rate_hz=400.0)
+    assert res100.status == res400.status == "ok"
+    assert res100.max_error_m < 1e-3
+    # the residual error comes from the zero-order hold: first order in the period
+    assert res400.max_error_m < 0.4 * res100.max_error_m
+    assert res100.t.shape == (1501,) and res100.x.shape == (1501, 14)
+    np.testing.assert_allclose(res100.r_d, traj.evaluate(res100.t).pos)
+    err = np.linalg.norm(res100.r - res100.r_d, axis=1)
+    assert res100.rms_error_m == pytest.approx(np.sqrt(np.mean(err**2)))
+    assert res100.max_error_m == pytest.approx(err.max())
+    for arr in (res100.x, res100.u, res100.thrust, res100.moments):
+        assert np.all(np.isfinite(arr))
+
+
+def test_histories_consistent_with_model() -> None:
+    traj = MinSnapTrajectory(WP[:2], dt=2.0, z0=1.0)
+    res = track(traj, params=PARAMS, control_rate_hz=200.0)
+    np.testing.assert_array_equal(res.thrust, res.x[:, 12])
+    np.testing.assert_allclose(res.moments, Quadcopter(PARAMS).moments(res.x, res.u))
+    # at rest at both ends the thrust balances gravity
+    assert res.thrust[0] == pytest.approx(PARAMS.hover_thrust)
+    assert res.thrust[-1] == pytest.approx(PARAMS.hover_thrust, rel=1e-4)
+
+
+def test_error_follows_linear_error_dynamics() -> None:
+    # feedback linearization + feed-forward: ė = (A_U - B_U K_U) e exactly (up to the hold)
+    traj = MinSnapTrajectory(WP[:2], dt=5.0, z0=1.0)
+    x0 = hover_state(traj.evaluate(0.0).pos + np.array([0.2, -0.1, 0.05]), params=PARAMS)
+    res = track(traj, params=PARAMS, control_rate_hz=1000.0, x0=x0, t_final=2.0)
+    a, b = linear_system()
+    k = pole_placement_gains()
+    e0 = np.zeros(14)
+    e0[0:3] = [0.2, -0.1, 0.05]
+    t = np.array([0.5, 1.0, 2.0])
+    predicted = np.array([(scipy.linalg.expm((a - b @ k) * ti) @ e0)[0:3] for ti in t])
+    idx = np.searchsorted(res.t, t - 1e-9)
+    np.testing.assert_allclose(res.r[idx] - res.r_d[idx], predicted, atol=2e-4)
+
+
+def test_rk4_matches_adaptive_integrator() -> None:
+    traj = MinSnapTrajectory(WP[:2], dt=2.0, z0=1.0)
+    a = track(traj, params=PARAMS, integrator="rk4")
+    b = track(traj, params=PARAMS, integrator="adaptive")
+    np.testing.assert_allclose(a.x, b.x, atol=1e-8)
+
+
+def test_singular_thrust_stops_cleanly() -> None:
+    traj = MinSnapTrajectory(WP[:2], dt=2.0, z0=1.0)
+    x0 = hover_state(traj.evaluate(0.0).pos, params=PARAMS)
+    x0[12] = 0.06 * PARAMS.hover_thrust  # just above the 5 % limit ...
+    x0[13] = -10.0  # ... and falling fast: f < limit after one step
+    res = track(traj, params=PARAMS, x0=x0)
+    assert res.status == "singular"
+    assert "thrust" in res.message
+    assert len(res.t) == 1 and np.all(np.isfinite(res.x))
+
+
+def test_singular_initial_state_raises() -> None:
+    traj = MinSnapTrajectory(WP[:2], dt=2.0, z0=1.0)
+    x0 = hover_state(traj.evaluate(0.0).pos, params=PARAMS)
+    x0[6] = np.radians(85.0)
+    with pytest.raises(ControlError, match="roll"):
+        track(traj, params=PARAMS, x0=x0)
+    ctrl = FeedbackLinearizationController(PARAMS)
+    with pytest.raises(ControlError, match="singular"):
+        ctrl.control(x0, traj.evaluate(0.0))
+
+
+def test_divergence_reported_on_model_mismatch() -> None:
+    # the plant is twice as heavy as the controller believes: it sinks ~k2 d / k0 ≈ 4 m
+    traj = MinSnapTrajectory(WP, dt=5.0, z0=1.0)
+    heavy = VehicleParams(mass=2 * PARAMS.mass, inertia=PARAMS.inertia)
+    res = track(traj, params=PARAMS, plant=heavy, divergence_m=2.0)
+    assert res.status == "diverged"
+    assert "position error" in res.message
+    assert res.max_error_m > 2.0 and res.t[-1] < traj.t_end
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.moments))
+
+
+def test_offset_beyond_threshold_is_diverged() -> None:
+    traj = MinSnapTrajectory(WP[:2], dt=2.0, z0=1.0)
+    x0 = hover_state(traj.evaluate(0.0).pos + np.array([0.5, 0.0, 0.0]), params=PARAMS)
+    res = track(traj, params=PARAMS, x0=x0, divergence_m=0.3)
+    assert res.status == "diverged" and res.max_error_m == pytest.approx(0.5)
+
+
+def test_controller_control_is_eq43_with_feedforward() -> None:
+    traj = MinSnapTrajectory(WP, dt=5.0, z0=1.0)
+    ctrl = FeedbackLinearizationController(PARAMS)
+    x = hover_state([6.1, 15.0, 1.0], params=PARAMS)
+    x[9:12] = [0.1, -0.2, 0.05]
+    x[13] = 0.01
+    ref = traj.evaluate(1.0)
+    u = ctrl.control(x, ref)
+    z_d, w_d = reference_vectors(ref)
+    m1, m2 = decoupling_matrices(x, PARAMS)
+    w = w_d + ctrl.gains @ (z_d - linearizing_outputs(x, PARAMS))  # corrected Eq. 42
+    np.testing.assert_allclose(u, np.linalg.solve(m1, w - m2), rtol=1e-9, atol=1e-12)
+    with pytest.raises(ControlError, match="integrator"):
+        track(traj, integrator="euler")  # type: ignore[arg-type]
