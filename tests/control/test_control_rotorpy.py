@@ -59,7 +59,8 @@ def test_flies_astar_path_on_rotorpy_crazyflie_with_aero() -> None:
     grid = Grid(n_x=50, n_y=50, cell_size=1.0)
     # paper's cells (6, 15) -> (21, 6); 0-based (5, 14) -> (20, 5)
     path = astar(grid, (5, 14), (20, 5))
-    # shortened for test speed: first 6 of 15 segments (straight, diagonal and both turns), Δt = 2 s instead of 5 s
+    # shortened for test speed: first 6 of 15 segments (straight, diagonal and both
+    # turns), Δt = 2 s instead of 5 s
     # (faster, so harder, than the paper's flight); the benchmark flies all of it at 5 s
     wp = grid.to_metres(path[:7])
     traj = MinSnapTrajectory(wp, dt=2.0, z0=1.0)

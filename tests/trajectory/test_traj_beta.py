@@ -45,9 +45,10 @@ def test_beta_is_optimal_among_perturbations() -> None:
     snap = beta_closed_form(t, dt)[:, 4]
     j_opt = 0.5 * scipy.integrate.trapezoid(snap**2, t)
     # bump s^4 (1-s)^4: value and three derivatives vanish at s = 0 and s = 1
-    bump = np.polynomial.polynomial.Polynomial([0, 0, 0, 0, 1]) * np.polynomial.polynomial.Polynomial(
-        [1, -1]
-    ) ** 4
+    bump = (
+        np.polynomial.polynomial.Polynomial([0, 0, 0, 0, 1])
+        * np.polynomial.polynomial.Polynomial([1, -1]) ** 4
+    )
     bump4 = bump.deriv(4)(s) / dt**4
     for eps in (-0.5, -0.05, 0.05, 0.5):
         j = 0.5 * scipy.integrate.trapezoid((snap + eps * bump4) ** 2, t)

@@ -45,9 +45,9 @@ def test_derivatives_match_finite_differences() -> None:
     t = np.array([1.1, 6.7, 12.2, 17.9])
     h = 1e-4
     for order in range(4):
-        num = (
-            traj.evaluate(t + h).derivative(order) - traj.evaluate(t - h).derivative(order)
-        ) / (2 * h)
+        num = (traj.evaluate(t + h).derivative(order) - traj.evaluate(t - h).derivative(order)) / (
+            2 * h
+        )
         np.testing.assert_allclose(num, traj.evaluate(t).derivative(order + 1), atol=1e-6)
 
 

@@ -81,9 +81,7 @@ def pole_placement_gains(
     pp = np.asarray(position_poles, dtype=complex)
     yp = np.asarray(yaw_poles, dtype=complex)
     if pp.shape != (4,) or yp.shape != (2,):
-        raise ControlError(
-            f"need 4 position poles and 2 yaw poles, got {pp.shape} and {yp.shape}"
-        )
+        raise ControlError(f"need 4 position poles and 2 yaw poles, got {pp.shape} and {yp.shape}")
     for name, poles in (("position_poles", pp), ("yaw_poles", yp)):
         if not np.all(np.isfinite(poles)) or np.any(poles.real >= 0):
             raise ControlError(f"{name} must lie in the open left half-plane, got {poles.tolist()}")

@@ -21,9 +21,7 @@ SparseGain = tuple[tuple[int, int, float], ...]
 
 def sparse_gain(k: Sequence[Sequence[float]]) -> SparseGain:
     """Non-zero entries of a (4, 14) gain matrix as ``(row, column, value)`` triples."""
-    return tuple(
-        (i, j, float(v)) for i, row in enumerate(k) for j, v in enumerate(row) if v != 0.0
-    )
+    return tuple((i, j, float(v)) for i, row in enumerate(k) for j, v in enumerate(row) if v != 0.0)
 
 
 def derivative(x: Sequence[float], u: Sequence[float], m: float, g: float) -> list[float]:
