@@ -211,7 +211,8 @@ def simulate(
         holds += int(step.held)
         act_hist.append(int(step.action))
         held_hist.append(bool(step.held))
-        flow.end_step(k)
+        for h in flow.end_step(k):
+            perception.set_idle(h, agents[h].cell)
         uas = np.asarray(step.next_cell, dtype=np.int64)
         if on_step is not None:
             on_step(k)
