@@ -31,6 +31,7 @@ from uascollab.report._style import (
 
 START_COLOUR = "#2ca02c"
 GOAL_COLOUR = "#9467bd"
+ORIGIN_COLOUR = "#444444"  # Fig. 8: distinct from every candidate colour
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +104,7 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
         fig, axes = new_figure(nrows, ncols, width=3.5 * ncols, height=3.5 * nrows + 0.3)
         for i, (h, cands, actual) in enumerate(checked):
             ax = axes[i // ncols, i % ncols]
-            hl = {h.origin: START_COLOUR}
+            hl = {h.origin: ORIGIN_COLOUR}
             hl.update({c: CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)]
                        for j, c in enumerate(cands)})
             draw_map(ax, obs, ws, highlight=hl, label_all=False)
