@@ -53,7 +53,7 @@ def valid_docs(draw: st.DrawFn) -> dict[str, Any]:
     doc["seed"] = draw(st.integers(0, 2**31))
     doc["grid"]["cell_size"] = draw(st.floats(0.05, 10.0))
     doc["planner"]["gamma"] = draw(st.floats(0.0, 0.999))
-    doc["planner"]["n_tau"] = draw(st.integers(1, 60))
+    doc["planner"]["n_tau"] = draw(st.integers(2, 60))
     doc["planner"]["dt"] = draw(st.floats(0.01, 60.0))
     doc["humans"][0]["destination"] = draw(st.sampled_from(["B", "C", None]))
     doc["humans"][0]["motion"] = {"model": "paper", "distraction": draw(st.floats(0, 1))}

@@ -157,6 +157,14 @@ class Human(_Model):
 
     _ids = field_validator("start", "destination", "name", mode="before")(_to_id)
 
+    @field_validator("motion", mode="before")
+    @classmethod
+    def _default_model(cls, value: object) -> object:
+        """A motion block without ``model`` is the paper's walker."""
+        if isinstance(value, dict) and "model" not in value:
+            return {"model": "paper", **value}
+        return value
+
 
 class VehicleSpec(_Model):
     """Quadcopter mass and principal inertia; defaults: the Crazyflie 2.0 (RotorPy's values)."""
@@ -189,7 +197,7 @@ class UASSpec(_Model):
 class PlannerSpec(_Model):
     """Planner and perception parameters (Sections IV-A to IV-C)."""
 
-    n_tau: PosInt = Field(20, description="horizon length n_τ = |K|")
+    n_tau: int = Field(20, ge=2, description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)")
     gamma: float = Field(0.95, ge=0, lt=1, description="discount factor γ")
     c0: float = Field(50.0, gt=0, description="weight of the human occupancy heat map (Eq. 22)")
     c_g: float = Field(-100.0, lt=0, description="cost at the goal cell (Eq. 23), c_g << 0")

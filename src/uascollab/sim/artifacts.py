@@ -34,7 +34,7 @@ def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         free = np.argwhere(~obs)
         a, b = tuple(free[0]), tuple(free[-1])
         for i, nt in enumerate(n_tau_values):
-            counts[i, j] = state_count(g, a, b, int(nt), full=True)
+            counts[i, j] = state_count(g, a, b, int(nt), region="full")
     return n_x_values, n_tau_values, counts
 
 

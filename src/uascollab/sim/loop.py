@@ -150,7 +150,8 @@ def simulate(
     start, goal = cells[scenario.uas.start], cells[scenario.uas.goal]
     params = PlannerParams(
         n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
-        region_margin=pp.region_margin, full_state_set=pp.full_state_set, slip=pp.slip,
+        region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
+        slip=pp.slip,
     )
     uas_planner = make_planner(planner, grid, start, goal, params)
     uas_transition = net.transition_to(scenario.uas.start, scenario.uas.goal, Kind.UAS)
@@ -174,7 +175,11 @@ def simulate(
         positions = flow.positions()
         t0 = time.perf_counter()
         perception.update(k, positions)
-        heat = perception.heatmap(k, pp.n_tau)
+        # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
+        # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
+        # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
+        # reaches at k + 1 with the humans of k + 2: one step late.)
+        heat = perception.heatmap(k - 1, pp.n_tau)
         t_perc.append((time.perf_counter() - t0) * 1e3)
 
         here = cell_place.get((int(uas[0]), int(uas[1])))

@@ -184,7 +184,7 @@ uas:
 planner:
   n_tau: 20
   gamma: 0.95
-  c0: 50.0
+  c0: 200.0
   c_g: -100.0
   c_obs: 1000.0
   d: 1
