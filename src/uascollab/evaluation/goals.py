@@ -18,8 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from sklearn.cluster import KMeans
-from sklearn.metrics import silhouette_score
 
 from uascollab.errors import DataError
 
@@ -92,6 +90,11 @@ def cluster_endpoints(
             f"cannot cluster {n_distinct} distinct start/end points with k in {k_range}"
         )
     scores: dict[int, float] = {}
+    # scikit-learn is imported here, not at module level: it costs ~2 s and the CLI
+    # imports this module to build its parser.
+    from sklearn.cluster import KMeans
+    from sklearn.metrics import silhouette_score
+
     fits: dict[int, KMeans] = {}
     for k in ks:
         km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(pts)

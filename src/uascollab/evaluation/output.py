@@ -24,13 +24,12 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from uascollab.errors import OutputDirError
@@ -41,6 +40,10 @@ def _arrow(columns: dict[str, NDArray[Any]]) -> pa.Table:
     return pa.table({k: pa.array(v.tolist()) for k, v in columns.items()})
 
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
 def plot_evaluation(result: EvaluationResult) -> Figure:
     """Figure of top-1 accuracy and mean ``Pr(true goal)`` vs fraction observed.
 
@@ -49,6 +52,8 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
     matplotlib.figure.Figure
         Two panels; one line per model and a dashed ``uniform guess`` line.
     """
+    from matplotlib.figure import Figure  # lazily: the CLI imports this module
+
     fig = Figure(figsize=(10.0, 4.0), layout="constrained")
     axes = fig.subplots(1, 2, sharex=True)
     x = 100.0 * np.sort(result.fractions)
