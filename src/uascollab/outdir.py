@@ -7,6 +7,7 @@ target is left as it was.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -60,6 +61,10 @@ def atomic_output_dir(out: str | Path, *, force: bool = False) -> Iterator[Path]
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    # mkdtemp makes the folder private (0700); give it the permissions of a plain mkdir.
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)
     if target.exists():
         shutil.rmtree(target)
     tmp.rename(target)

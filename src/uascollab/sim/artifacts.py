@@ -90,9 +90,14 @@ def write_figures(result: SimResult, out: Path,
         if not legs:
             continue
         cands = list(legs[0].candidates)
-        rows = [p[h] if len(p[h]) == len(cands) and o[h] == legs[0].origin else
-                np.full(len(cands), np.nan)
-                for p, o in zip(result.probabilities, result.human_origin, strict=True)]
+        # Before departure the belief is the uniform prior; after arrival it holds the
+        # last estimate of the leg.
+        rows = []
+        last = np.full(len(cands), 1.0 / len(cands))
+        for p, o in zip(result.probabilities, result.human_origin, strict=True):
+            if len(p[h]) == len(cands) and o[h] == legs[0].origin:
+                last = p[h]
+            rows.append(last)
         probs.append((spec.name, cands, np.asarray(rows)))
     if probs:
         save("Fig. 9: intention probabilities", "fig09_intention.png",
