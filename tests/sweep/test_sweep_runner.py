@@ -94,13 +94,14 @@ def test_run_killing_every_worker_is_recorded_after_retries(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("SWEEP_TEST_DIE_SEED", "1")
-    outcome = run_sweep("paper", tmp_path, runs=3, workers=1, max_retries=1,
+    outcome = run_sweep("paper", tmp_path, runs=6, workers=2, max_retries=1,
                         run_fn=wl.always_dies_run)
     rows = {r["seed"]: r for r in read_results(tmp_path).to_pylist()}
-    assert sorted(rows) == [0, 1, 2]
+    assert sorted(rows) == list(range(6))
     assert rows[1]["error"].startswith("WorkerDied")
-    assert rows[1]["attempts"] == 2
-    assert rows[0]["error"] is None and rows[2]["error"] is None
+    assert rows[1]["attempts"] == 2  # died with company, then alone: retries exhausted
+    # the runs that shared the broken pool were rerun and are not blamed
+    assert all(rows[s]["error"] is None for s in (0, 2, 3, 4, 5))
     assert outcome.worker_deaths == 2
 
 

@@ -6,8 +6,9 @@ each finished run is handed to ``on_done(spec, outcome, attempts)`` in the paren
 
 *Local pool* (:func:`run_local`): a :class:`concurrent.futures.ProcessPoolExecutor`.
 A worker process that dies (segfault, out-of-memory kill) breaks the whole pool; the
-runs in flight are then resubmitted to a fresh pool, each at most ``max_retries``
-more times, after which the run is recorded with an error saying so.
+runs in flight are then resubmitted one at a time to a fresh pool, so that the run
+that kills its worker is found, and each at most ``max_retries`` times; a run whose
+worker died more often is recorded with an error saying so.
 
 *Dask* (:func:`run_dask`): ``dask.distributed`` is imported only here, lazily. The
 scheduler reschedules the tasks of a dead worker by itself (up to its
@@ -58,6 +59,12 @@ def run_local(
 ) -> int:
     """Execute runs on a local process pool.
 
+    A dead worker breaks the pool and fails every run in flight, guilty or not. The
+    runs in flight are therefore resubmitted *one at a time* on a fresh pool (so that
+    a further death is attributable to the run alone) before the other runs resume.
+    A run is recorded with a ``WorkerDied`` error once its worker died more than
+    ``max_retries`` times.
+
     Parameters
     ----------
     specs : sequence of RunSpec
@@ -79,8 +86,10 @@ def run_local(
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
     queue: deque[RunSpec] = deque(specs)
+    suspects: deque[RunSpec] = deque()  # in flight when a pool broke: rerun alone
     attempts: dict[tuple[int, str], int] = {}
-    deaths = 0
+    died: dict[tuple[int, str], int] = {}
+    pool_deaths = 0
     window = 2 * workers
 
     def settle(fut: Future[RunOutcome], spec: RunSpec) -> bool:
@@ -91,27 +100,29 @@ def run_local(
             on_done(spec, fut.result(), n)
             return False
         if isinstance(exc, BrokenProcessPool):
-            if n > max_retries:
+            died[spec.key] = died.get(spec.key, 0) + 1
+            if died[spec.key] > max_retries:
                 msg = f"WorkerDied: the worker process died while running this run ({n} attempts)"
                 on_done(spec, failed_outcome(msg), n)
             else:
-                queue.appendleft(spec)
+                suspects.append(spec)
             return True
         on_done(spec, failed_outcome(f"{type(exc).__name__}: {exc}"), n)
         return False
 
-    while queue:
+    while queue or suspects:
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
         inflight: dict[Future[RunOutcome], RunSpec] = {}
         broken = False
         try:
-            while (queue or inflight) and not broken:
-                while queue and len(inflight) < window:
-                    spec = queue.popleft()
+            while (queue or suspects or inflight) and not broken:
+                while (not inflight) if suspects else (queue and len(inflight) < window):
+                    source = suspects if suspects else queue
+                    spec = source.popleft()
                     try:
                         fut = pool.submit(run_one, run_fn, spec)
                     except BrokenProcessPool:
-                        queue.appendleft(spec)
+                        source.appendleft(spec)
                         broken = True
                         break
                     attempts[spec.key] = attempts.get(spec.key, 0) + 1
@@ -129,8 +140,8 @@ def run_local(
             _terminate(pool)
             raise
         pool.shutdown(wait=True)
-        deaths += int(broken)
-    return deaths
+        pool_deaths += int(broken)
+    return pool_deaths
 
 
 def _import_distributed() -> Any:
