@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from uascollab.errors import PetriNetError, RuleViolation
 from uascollab.petri.firing import Mode, apply_mode
 from uascollab.petri.marking import KINDS, Kind, Marking, rule5_mask
+from uascollab.petri.messages import describe, disabled_reason, rule5_reason
 
 if TYPE_CHECKING:
     from uascollab.petri.constructs import Construct
@@ -316,9 +317,6 @@ class PetriNet:
                 f"marking {marking!r} does not fit net {self.name!r} with {self.n_places} places"
             )
 
-    def _describe(self, marking: Marking) -> str:
-        return str(marking.as_dict(self.places))
-
     def enabled(self, marking: Marking, *, supervised: bool = False) -> list[tuple[str, Kind]]:
         """The firings ``(transition, kind)`` allowed at ``marking`` (Rules 2-4).
 
@@ -350,46 +348,14 @@ class PetriNet:
         if mode_id is None:
             raise RuleViolation(
                 f"{rule}: transition {transition!r} has no {kind.value} arcs, so no "
-                f"{kind.value} co-worker can fire it; marking {self._describe(marking)}"
+                f"{kind.value} co-worker can fire it; marking {describe(self.places, marking)}"
             )
         mode = self._modes[mode_id]
         state = marking.stacked()
         rows, succ = apply_mode(state[None, :], mode, self.n_places)
         if rows.size == 0:
-            raise RuleViolation(self._why_disabled(marking, mode, transition, rule))
+            raise RuleViolation(disabled_reason(self.places, marking, mode, transition, rule))
         return state, succ[0]
-
-    def _why_disabled(self, marking: Marking, mode: Mode, transition: str, rule: str) -> str:
-        kind = mode.kind
-        have = marking.of(kind)
-        if mode.dependency:
-            total = marking.human + marking.uas
-            for p, w in zip(mode.dep_places, mode.dep_weights, strict=True):
-                if total[p] < w:
-                    return (
-                        f"Rule 4: dependency transition {transition!r} needs {int(w)} "
-                        f"co-worker(s) of either kind at place {self.places[p]!r}, which holds "
-                        f"M_H={int(marking.human[p])}, M_U={int(marking.uas[p])}; "
-                        f"marking {self._describe(marking)}"
-                    )
-            names = [self.places[p] for p in mode.dep_places]
-            return (
-                f"Rule 4: dependency transition {transition!r} fired for a {kind.value} needs a "
-                f"{kind.value} co-worker at one of its input places {names}; "
-                f"marking {self._describe(marking)}"
-            )
-        sym = "M_H" if kind is Kind.HUMAN else "M_U"
-        wsym = "W_H" if kind is Kind.HUMAN else "W_U"
-        off = 0 if kind is Kind.HUMAN else self.n_places
-        for col, w in zip(mode.pre_cols, mode.pre_vals, strict=True):
-            p = int(col) - off
-            if have[p] < w:
-                return (
-                    f"{rule}: transition {transition!r} is not enabled for a {kind.value}: "
-                    f"place {self.places[p]!r} holds {sym}={int(have[p])} < "
-                    f"{wsym}={int(w)}; marking {self._describe(marking)}"
-                )
-        raise AssertionError("mode reported disabled but every input place suffices")
 
     def fire(
         self, marking: Marking, transition: str, kind: Kind, *, supervised: bool = False
@@ -416,22 +382,9 @@ class PetriNet:
         """
         before, after = self._fire_state(marking, transition, kind)
         if supervised and self._breaks_rule5(before, after):
-            raise RuleViolation(self._rule5_message(before, after, transition, Kind(kind)))
+            raise RuleViolation(rule5_reason(self.places, before, after, transition, Kind(kind)))
         n = self.n_places
         return Marking(after[:n], after[n:])
-
-    def _rule5_message(
-        self, before: NDArray[np.integer], after: NDArray[np.integer], transition: str, kind: Kind
-    ) -> str:
-        n = self.n_places
-        bad = rule5_mask(after[:n], after[n:])
-        added = (after[:n] > before[:n]) | (after[n:] > before[n:])
-        p = int(np.flatnonzero(bad & added)[0])
-        return (
-            f"Rule 5: firing {transition!r} for a {kind.value} would put M_H={int(after[p])}, "
-            f"M_U={int(after[n + p])} at place {self.places[p]!r} (at most 2 co-workers where a "
-            f"UAS is); marking {self._describe(Marking(before[:n], before[n:]))}"
-        )
 
     def would_violate_rule5(self, marking: Marking, transition: str, kind: Kind) -> bool:
         """The supervisor's test: would this (enabled) firing break Rule 5?
