@@ -1,7 +1,7 @@
 """The multicopter UAS: parameters, 3-2-1 Euler kinematics and the 14-state model.
 
 >>> from uascollab.vehicle import VehicleParams, hover_state
->>> hover_state([1.0, 2.0, 1.0], params=VehicleParams.crazyflie())[12]  # f = m g, N
+>>> float(hover_state([1.0, 2.0, 1.0], params=VehicleParams.crazyflie())[12])  # f = m g, N
 0.2943
 """
 
