@@ -35,7 +35,7 @@ import weakref
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage, sparse
+from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.special import logsumexp
 
@@ -116,6 +116,8 @@ class DistanceFields:
             penalty = float(raw[finite].max()) + grid.n_x + grid.n_y
             free = grid.free
             reach = np.where(free, np.where(finite, raw, penalty), 0.0)
+            from scipy import ndimage  # lazily: scipy.ndimage imports scipy.stats (~0.5 s)
+
             dist, (jx, jy) = ndimage.distance_transform_edt(~free, return_indices=True)
             out = np.where(free, reach, reach[jx, jy] + dist)
             out.setflags(write=False)
