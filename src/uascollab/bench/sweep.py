@@ -10,7 +10,8 @@ Measures runs per second of the same runs executed
 
 each repeated ``--repeats`` times into a fresh folder (medians reported), and derives
 the scaling ``rps(2 workers) / rps(1 worker)`` and the per-run overhead of the sweep
-machinery ``(t_pool1 - t_loop) / runs`` (process start, pickling, Parquet writes).
+machinery ``(t_pool1 - t_loop) / runs`` (process start, pickling, Parquet writes);
+the machinery alone is also timed on 64 empty runs (:func:`null_run`).
 
 The workload is the paper scenario's closed loop without plots (``simulate_run``). If
 that simulation cannot complete a run, the benchmark says so and falls back to
@@ -53,6 +54,11 @@ def synthetic_run(spec: RunSpec) -> dict[str, Any]:
     for _ in range(300):
         x = 0.9 * np.sin(x) + 0.1 * np.roll(x, 1)
     return {"checksum": float(x.sum()), "seed": spec.seed}
+
+
+def null_run(spec: RunSpec) -> dict[str, Any]:
+    """Empty workload: isolates the sweep machinery's own cost per run."""
+    return {"seed": spec.seed}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -119,6 +125,13 @@ def measure(
                     with distributed.Client(cluster) as client:
                         res["dask_startup_s"] = time.perf_counter() - t0
                         res["dask2_s"] = _median_time(lambda: sweep(scheduler=client), repeats)
+        # the machinery alone: 64 empty runs, 1 worker, against an empty loop
+        null_specs = [RunSpec(i, i, planner, "paper") for i in range(64)]
+        null_loop = _median_time(lambda: [null_run(s) for s in null_specs], repeats)
+        null_pool = _median_time(
+            lambda: run_sweep("paper", Path(tmp) / f"s{next(counter)}", runs=64,
+                              planners=[planner], run_fn=null_run, workers=1), repeats)
+        res["null_overhead_per_run_s"] = (null_pool - null_loop) / 64
     for key in ("loop", "pool1", "pool2", "dask2"):
         if f"{key}_s" in res:
             res[f"{key}_runs_per_s"] = runs / res[f"{key}_s"]
@@ -157,4 +170,6 @@ def main(args: argparse.Namespace) -> int:
         print(f"scaling Dask 2 vs local 1:    x{res['scaling_dask2_over_pool1']:.2f}")
     print(f"overhead per run vs plain loop: {1e3 * res['overhead_per_run_s']:.1f} ms "
           f"(pool-1 time / loop time = {res['pool1_over_loop_time_ratio']:.2f})")
+    print(f"machinery alone (64 empty runs, 1 worker): "
+          f"{1e3 * res['null_overhead_per_run_s']:.2f} ms per run")
     return 0
