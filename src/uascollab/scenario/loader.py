@@ -79,7 +79,9 @@ def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
     return out
 
 
-def scenario_from_document(doc: Any, source: str = "<document>", root: yaml.Node | None = None) -> Scenario:
+def scenario_from_document(
+    doc: Any, source: str = "<document>", root: yaml.Node | None = None
+) -> Scenario:
     """Validate a parsed document (schema and cross-field checks) into a :class:`Scenario`.
 
     Raises

@@ -46,7 +46,8 @@ def _set(node: Any, parts: list[str], value: Any, path: str) -> None:
         else:
             node[head] = copy.deepcopy(value)
         return
-    raise ScenarioError([f"override {path!r}: cannot descend into {type(node).__name__} at {head!r}"])
+    kind = type(node).__name__
+    raise ScenarioError([f"override {path!r}: cannot descend into {kind} at {head!r}"])
 
 
 def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:

@@ -153,7 +153,7 @@ class Human(_Model):
     )
     departure_step: int = Field(0, ge=0, description="discrete step at which the human departs")
     dwell_steps: int = Field(20, ge=0, description="steps spent at a workstation before moving on")
-    motion: PaperMotion | RecordedMotion = Field(default_factory=PaperMotion, discriminator="model")
+    motion: PaperMotion | RecordedMotion = Field(default_factory=lambda: PaperMotion(), discriminator="model")
 
     _ids = field_validator("start", "destination", "name", mode="before")(_to_id)
 
@@ -188,7 +188,7 @@ class UASSpec(_Model):
     start: NodeId
     goal: NodeId
     z0: float = Field(1.0, gt=0, description="flight altitude, metres")
-    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
+    vehicle: VehicleSpec = Field(default_factory=lambda: VehicleSpec())
     control_rate_hz: float = Field(100.0, gt=0, description="tracking controller rate, Hz")
 
     _ids = field_validator("start", "goal", mode="before")(_to_id)
@@ -197,7 +197,9 @@ class UASSpec(_Model):
 class PlannerSpec(_Model):
     """Planner and perception parameters (Sections IV-A to IV-C)."""
 
-    n_tau: int = Field(20, ge=2, description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)")
+    n_tau: int = Field(
+        20, ge=2, description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)"
+    )
     gamma: float = Field(0.95, ge=0, lt=1, description="discount factor γ")
     c0: float = Field(50.0, gt=0, description="weight of the human occupancy heat map (Eq. 22)")
     c_g: float = Field(-100.0, lt=0, description="cost at the goal cell (Eq. 23), c_g << 0")
@@ -220,12 +222,12 @@ class Scenario(_Model):
     description: str = ""
     seed: int = Field(0, ge=0)
     grid: GridSpec
-    obstacles: ObstacleSpec = Field(default_factory=ObstacleSpec)
+    obstacles: ObstacleSpec = Field(default_factory=lambda: ObstacleSpec())
     workstations: tuple[Workstation, ...] = Field(min_length=1)
     petri: PetriSpec
     humans: tuple[Human, ...] = ()
     uas: UASSpec
-    planner: PlannerSpec = Field(default_factory=PlannerSpec)
+    planner: PlannerSpec = Field(default_factory=lambda: PlannerSpec())
 
     # Convenience constructors of the library objects (see uascollab.scenario.build).
     def build_grid(self) -> Grid:

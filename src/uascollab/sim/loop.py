@@ -166,10 +166,10 @@ def simulate(
     reached = False
     k = 0
     while True:
-        for h in flow.begin_step(k):
-            a = agents[h]
+        for i in flow.begin_step(k):
+            a = agents[i]
             perception.set_leg(
-                h, k, np.asarray(cells[a.place]),
+                i, k, np.asarray(cells[a.place]),
                 np.asarray([cells[c] for c in a.candidates], dtype=np.int64),
             )
         positions = flow.positions()
@@ -216,8 +216,8 @@ def simulate(
         holds += int(step.held)
         act_hist.append(int(step.action))
         held_hist.append(bool(step.held))
-        for h in flow.end_step(k):
-            perception.set_idle(h, agents[h].cell)
+        for i in flow.end_step(k):
+            perception.set_idle(i, agents[i].cell)
         uas = np.asarray(step.next_cell, dtype=np.int64)
         if on_step is not None:
             on_step(k)
@@ -250,8 +250,10 @@ def simulate(
         tracking = {"tracking_rms_m": float(res.rms_error_m),
                     "tracking_max_m": float(res.max_error_m),
                     "tracking_status": str(res.status)}
-        step_t = np.arange(len(uas_cells)) * pp.dt
-        sep_c = continuous_separation_m(res.t, res.r[:, :2], step_t, grid.to_metres(human_cells))
+        step_t = np.arange(len(uas_cells), dtype=np.float64) * float(pp.dt)
+        sep_c = continuous_separation_m(
+            res.t, res.r[:, :2], step_t, np.asarray(grid.to_metres(human_cells), dtype=np.float64)
+        )
         if len(sep_c):
             min_sep_m = min(min_sep_m, float(sep_c.min()))
         obs_ticks = obstacle_ticks(grid, res.r[:, :2])

@@ -15,7 +15,7 @@ at the next step.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +25,7 @@ from uascollab.humans import HumanMotion
 from uascollab.petri import Kind, Marking, PetriNet
 
 
-class Phase(str, Enum):
+class Phase(StrEnum):
     """What a human is doing at a step."""
 
     WAITING = "waiting"  # at a workstation, before its departure step
@@ -109,11 +109,9 @@ class TaskFlow:
         """Departures at step ``k``; returns the indices of humans who departed."""
         departed = []
         for a in self.agents:
-            if a.phase is Phase.WAITING and k >= a.depart_at or (
-                a.phase is Phase.DWELLING and k >= a.depart_at
-            ):
-                if self._try_depart(a, k):
-                    departed.append(a.index)
+            idle = a.phase in (Phase.WAITING, Phase.DWELLING)
+            if idle and k >= a.depart_at and self._try_depart(a, k):
+                departed.append(a.index)
         return departed
 
     def end_step(self, k: int) -> list[int]:

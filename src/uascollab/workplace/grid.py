@@ -40,7 +40,7 @@ class Grid:
     n_x: int
     n_y: int
     cell_size: float = 1.0
-    obstacles: NDArray[np.bool_] = field(default=None)  # type: ignore[assignment]
+    obstacles: NDArray[np.bool_] = field(default=None)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         if self.n_x < 1 or self.n_y < 1:
