@@ -4,9 +4,12 @@ A sweep executes ``runs x planners`` simulations on a local process pool (every 
 default) or on a Dask cluster, writes one row per run under its folder as runs finish,
 and resumes where it stopped when the same command is run again.
 
->>> from uascollab.sweep import run_sweep, read_results, summarise  # doctest: +SKIP
->>> run_sweep("paper", "out/sweep", runs=100, vary=["humans.*.motion.distraction=uniform(0,0.5)"])
->>> summarise(read_results(Path("out/sweep")))
+Example (not run as a doctest: it simulates 100 runs)::
+
+    from uascollab.sweep import run_sweep, read_results, summarise
+    run_sweep("paper", "out/sweep", runs=100,
+              vary=["humans.*.motion.distraction=uniform(0,0.5)"])
+    summarise(read_results(Path("out/sweep")))
 
 See ``docs/sweep.md`` for the command line and the folder layout.
 """
