@@ -152,8 +152,12 @@ class Human(_Model):
         None, description="true next workstation; None: drawn from R_H(start) with the seed"
     )
     departure_step: int = Field(0, ge=0, description="discrete step at which the human departs")
-    dwell_steps: int = Field(20, ge=0, description="steps spent at a workstation before moving on")
-    motion: PaperMotion | RecordedMotion = Field(default_factory=lambda: PaperMotion(), discriminator="model")
+    dwell_steps: int = Field(
+        20, ge=0, description="steps spent at a workstation before moving on"
+    )
+    motion: PaperMotion | RecordedMotion = Field(
+        default_factory=lambda: PaperMotion(), discriminator="model"
+    )
 
     _ids = field_validator("start", "destination", "name", mode="before")(_to_id)
 
