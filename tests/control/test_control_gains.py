@@ -54,3 +54,21 @@ def test_rejects_unstable_poles_and_gains() -> None:
         pole_placement_gains((-1.0, -2.0, 0.5, -3.0))
     with pytest.raises(ControlError, match="Hurwitz"):
         FeedbackLinearizationController(VehicleParams.crazyflie(), gains=np.zeros((4, 14)))
+
+
+def test_closed_form_gains_equal_scipy_place_poles() -> None:
+    import scipy.signal
+
+    from uascollab.control.gains import pole_placement_gains
+
+    pos, yaw = (-1.5, -2.0, -2.5, -4.0), (-3.0, -5.0)
+    k = pole_placement_gains(pos, yaw)
+    a4 = np.diag(np.ones(3), 1)
+    b4 = np.array([[0.0], [0.0], [0.0], [1.0]])
+    a2 = np.diag(np.ones(1), 1)
+    b2 = np.array([[0.0], [1.0]])
+    k4 = scipy.signal.place_poles(a4, b4, pos).gain_matrix[0]
+    k2 = scipy.signal.place_poles(a2, b2, yaw).gain_matrix[0]
+    # K_U's x row acts on [x, ẋ, ẍ, x⃛] (state columns 0, 3, 6, 9) and its yaw row on ψ, ψ̇.
+    np.testing.assert_allclose(k[0, [0, 3, 6, 9]], k4, rtol=1e-10)
+    np.testing.assert_allclose(k[3, [12, 13]], k2, rtol=1e-10)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ControlError
@@ -63,7 +62,7 @@ def pole_placement_gains(
     ----------
     position_poles : array_like, shape (4,)
         Closed-loop poles of each of the x, y and z error chains, 1/s; real parts < 0,
-        distinct (``place_poles`` cannot repeat a pole on a single-input chain).
+        complex ones in conjugate pairs.
     yaw_poles : array_like, shape (2,)
         Closed-loop poles of the yaw error chain, 1/s.
 
@@ -85,13 +84,14 @@ def pole_placement_gains(
     for name, poles in (("position_poles", pp), ("yaw_poles", yp)):
         if not np.all(np.isfinite(poles)) or np.any(poles.real >= 0):
             raise ControlError(f"{name} must lie in the open left half-plane, got {poles.tolist()}")
-    try:
-        a4, b4 = _chain(4)
-        a2, b2 = _chain(2)
-        k_pos = scipy.signal.place_poles(a4, b4, pp).gain_matrix[0]
-        k_yaw = scipy.signal.place_poles(a2, b2, yp).gain_matrix[0]
-    except ValueError as exc:  # scipy's message, e.g. repeated poles
-        raise ControlError(f"pole placement failed: {exc}") from exc
+    # Each error chain is a chain of integrators (the Brunovsky form of Eq. 39), whose
+    # pole-placing gain is the closed form K = [a_n, ..., a_1] of the desired
+    # characteristic polynomial s^n + a_1 s^(n-1) + ... + a_n (Ackermann's formula for
+    # this chain); it equals scipy.signal.place_poles (tested) without its import cost.
+    k_pos = np.poly(pp)[1:][::-1]
+    k_yaw = np.poly(yp)[1:][::-1]
+    if np.max(np.abs(np.imag(k_pos))) > 1e-9 or np.max(np.abs(np.imag(k_yaw))) > 1e-9:
+        raise ControlError("complex poles must come in conjugate pairs")
     return _assemble(np.real(k_pos), np.real(k_yaw))
 
 

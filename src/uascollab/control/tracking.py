@@ -16,7 +16,6 @@ from math import fsum, isfinite, sqrt
 from typing import Literal
 
 import numpy as np
-import scipy.integrate
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
@@ -224,6 +223,8 @@ def track(
 def _adaptive_step(
     x: list[float], u: tuple[float, ...], h: float, m: float, g: float
 ) -> list[float]:
+    import scipy.integrate  # lazily: only the adaptive integrator needs it
+
     sol = scipy.integrate.solve_ivp(
         lambda _t, s: derivative(s, u, m, g), (0.0, h), x, method="DOP853", rtol=1e-10, atol=1e-12
     )
