@@ -114,7 +114,7 @@ def _pymdptoolbox_ms(planner: MDPPlanner) -> float | None:
     # real check on a small instance), so the check is bypassed for the timing only.
     import mdptoolbox.util as mdp_util
 
-    class _VI(mdp.ValueIteration):  # type: ignore[misc]
+    class _VI(mdp.ValueIteration):
         def _boundIter(self, epsilon: float) -> None:
             # the a-priori iteration bound loops over the states in Python (minutes at
             # 10^5 states); the span stopping rule of run() is unchanged
