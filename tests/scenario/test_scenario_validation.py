@@ -75,6 +75,7 @@ def test_valid_documents_round_trip(doc: dict[str, Any], tmp_path_factory: Any) 
 # (mutation, expected field path in the message)
 MUTATIONS: list[tuple[str, Any, str]] = [
     ("grid.n_x", 0, "grid.n_x"),
+    ("grid.n_y", 10**18, "grid.n_y"),
     ("grid.cell_size", -1.0, "grid.cell_size"),
     ("planner.n_tau", 0, "planner.n_tau"),
     ("planner.gamma", 1.0, "planner.gamma"),
@@ -220,3 +221,27 @@ def test_overrides() -> None:
         apply_overrides(s, {"humans.0.destination": 7})
     with pytest.raises(ScenarioError, match="out of range"):
         apply_overrides(s, {"humans.9.destination": 7})
+
+
+def test_obstacle_mask_against_direct_definition() -> None:
+    import numpy as np
+
+    from uascollab.scenario import obstacle_mask
+    from uascollab.scenario.schema import ObstacleSpec
+
+    spec = ObstacleSpec.model_validate({
+        "cells": [[1, 1], [30, 2]],
+        "rectangles": [{"x_min": 4, "y_min": 3, "x_max": 2, "y_max": 5}],
+        "discs": [{"centre": [7.5, 7.0], "radius": 2.2}, {"centre": [0.0, 9.0], "radius": 1.0}],
+    })
+    mask = obstacle_mask(spec, 10, 10)
+    expect = np.zeros((10, 10), dtype=bool)
+    for x in range(1, 11):
+        for y in range(1, 11):
+            expect[x - 1, y - 1] = (
+                (x, y) == (1, 1)
+                or (2 <= x <= 4 and 3 <= y <= 5)
+                or (x - 7.5) ** 2 + (y - 7.0) ** 2 <= 2.2**2
+                or x**2 + (y - 9.0) ** 2 <= 1.0
+            )
+    assert np.array_equal(mask, expect)

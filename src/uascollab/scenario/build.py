@@ -31,13 +31,16 @@ def obstacle_mask(spec: ObstacleSpec, n_x: int, n_y: int) -> NDArray[np.bool_]:
         y0, y1 = max(min(r.y_min, r.y_max), 1) - 1, min(max(r.y_min, r.y_max), n_y)
         if x0 < x1 and y0 < y1:
             mask[x0:x1, y0:y1] = True
-    if spec.discs:
-        xs = np.arange(1, n_x + 1, dtype=np.float64)[:, None, None]
-        ys = np.arange(1, n_y + 1, dtype=np.float64)[None, :, None]
-        centres = np.asarray([d.centre for d in spec.discs], dtype=np.float64)
-        radii = np.asarray([d.radius for d in spec.discs], dtype=np.float64)
-        inside = (xs - centres[:, 0]) ** 2 + (ys - centres[:, 1]) ** 2 <= radii**2
-        mask |= inside.any(axis=2)
+    for disc in spec.discs:
+        # Each disc touches only its bounding box: memory stays O(box), not O(grid x discs).
+        (cx, cy), r = disc.centre, disc.radius
+        x0, x1 = max(int(np.floor(cx - r)), 1), min(int(np.ceil(cx + r)), n_x)
+        y0, y1 = max(int(np.floor(cy - r)), 1), min(int(np.ceil(cy + r)), n_y)
+        if x0 > x1 or y0 > y1:
+            continue
+        xs = np.arange(x0, x1 + 1, dtype=np.float64)[:, None]
+        ys = np.arange(y0, y1 + 1, dtype=np.float64)[None, :]
+        mask[x0 - 1 : x1, y0 - 1 : y1] |= (xs - cx) ** 2 + (ys - cy) ** 2 <= r * r
     return mask
 
 

@@ -35,11 +35,15 @@ def _to_id(value: object) -> object:
     return value
 
 
+#: Largest grid side accepted, cells (a 10000 x 10000 grid's maps take ~100 MB each).
+MAX_CELLS_PER_AXIS = 10_000
+
+
 class GridSpec(_Model):
     """The workplace grid ``D = X × Y`` (Section III)."""
 
-    n_x: PosInt = Field(description="cells along x")
-    n_y: PosInt = Field(description="cells along y")
+    n_x: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along x")
+    n_y: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along y")
     cell_size: float = Field(1.0, gt=0, description="cell edge length, metres")
 
 
