@@ -33,14 +33,14 @@ def obstacle_mask(spec: ObstacleSpec, n_x: int, n_y: int) -> NDArray[np.bool_]:
             mask[x0:x1, y0:y1] = True
     for disc in spec.discs:
         # Each disc touches only its bounding box: memory stays O(box), not O(grid x discs).
-        (cx, cy), r = disc.centre, disc.radius
-        x0, x1 = max(int(np.floor(cx - r)), 1), min(int(np.ceil(cx + r)), n_x)
-        y0, y1 = max(int(np.floor(cy - r)), 1), min(int(np.ceil(cy + r)), n_y)
+        (cx, cy), rad = disc.centre, disc.radius
+        x0, x1 = max(int(np.floor(cx - rad)), 1), min(int(np.ceil(cx + rad)), n_x)
+        y0, y1 = max(int(np.floor(cy - rad)), 1), min(int(np.ceil(cy + rad)), n_y)
         if x0 > x1 or y0 > y1:
             continue
         xs = np.arange(x0, x1 + 1, dtype=np.float64)[:, None]
         ys = np.arange(y0, y1 + 1, dtype=np.float64)[None, :]
-        mask[x0 - 1 : x1, y0 - 1 : y1] |= (xs - cx) ** 2 + (ys - cy) ** 2 <= r * r
+        mask[x0 - 1 : x1, y0 - 1 : y1] |= (xs - cx) ** 2 + (ys - cy) ** 2 <= rad * rad
     return mask
 
 
