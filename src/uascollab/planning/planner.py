@@ -38,7 +38,7 @@ class PlannerParams:
     n_tau : int
         Horizon layers ``n_τ = |K|`` (>= 2), steps.
     gamma : float
-        Discount factor in (0, 1) (PAPER-NOTES.md, Eq. 24).
+        Discount factor in [0, 1) (PAPER-NOTES.md, Eq. 24).
     c0 : float
         Weight of the occupancy heat map (Eq. 22), cost per unit occupancy.
     c_g : float

@@ -11,7 +11,7 @@ move on it), the equation is solved exactly in one backward pass:
   operation per layer over the nine shifted views of ``V(·, τ + 1)``; a move that is not
   allowed leaves the UAS in place, which is the ``O`` view, so it is simply masked out.
 
-Cells that are not states hold ``+inf``. ``γ`` must lie in ``(0, 1)``: with ``γ = 1`` the
+Cells that are not states hold ``+inf``. ``γ`` must lie in ``[0, 1)``: with ``γ = 1`` the
 absorbing tail diverges (PAPER-NOTES.md, Eq. 24).
 
 :func:`value_iteration` is the plain reference: Jacobi sweeps of the same equation over
@@ -32,10 +32,14 @@ FloatArray = NDArray[np.floating]
 
 
 def check_gamma(gamma: float) -> float:
-    """Return ``gamma`` as float after checking ``0 < gamma < 1``."""
+    """Return ``gamma`` as float after checking ``0 <= gamma < 1``.
+
+    ``γ = 1`` would make the absorbing last layer's value ``C / (1 - γ)`` infinite;
+    ``γ = 0`` is the greedy one-step planner (every action ties on the current cell).
+    """
     g = float(gamma)
-    if not 0.0 < g < 1.0:
-        raise PlanningError(f"gamma must lie in (0, 1) with an absorbing last layer, got {gamma}")
+    if not 0.0 <= g < 1.0:
+        raise PlanningError(f"gamma must lie in [0, 1) with an absorbing last layer, got {gamma}")
     return g
 
 
@@ -106,7 +110,7 @@ def backward_induction(
         entry is the state set itself. Index tables derived from it are cached per
         array object, so pass the same (read-only) array between replans.
     gamma : float
-        Discount factor in (0, 1).
+        Discount factor in [0, 1).
     out : ndarray, shape (n_tau, n_x, n_y), optional
         C-contiguous buffer for the result, same dtype as ``cost`` (reuse it between
         replans).

@@ -85,7 +85,7 @@ def stochastic_backward_induction(
     allowed : ndarray of bool, shape (9, n_x, n_y)
         Move masks.
     gamma : float
-        Discount in (0, 1).
+        Discount in [0, 1).
     slip : float
         Slip probability in [0, 1].
     table : tuple, optional

@@ -103,7 +103,7 @@ def td_astar(
     allowed : ndarray of bool, shape (9, n_x, n_y)
         Move masks (Algorithm 1).
     gamma : float
-        Discount in (0, 1).
+        Discount in [0, 1).
     start, goal : tuple of int
         Cells in the arrays' coordinates; ``start`` is a state, ``goal`` steers the
         heuristic only.
