@@ -70,6 +70,36 @@ class RecordedWalker:
         _, xy = resample_track(recording[pid], dt)
         return cls(mapping.to_cells(xy), grid=mapping.grid)
 
+    @classmethod
+    def placed_at(
+        cls,
+        recording: Recording,
+        pid: int,
+        grid: Grid,
+        start: ArrayLike,
+        dt: float,
+        offset: ArrayLike = (0.0, 0.0),
+    ) -> RecordedWalker:
+        """Pedestrian ``pid`` replayed on a scenario's grid, starting at cell ``start``.
+
+        Placement (used by the closed loop): the track is resampled to ``dt`` seconds,
+        translated rigidly so that its first sample lies at the centre of ``start`` plus
+        ``offset`` metres, and mapped to the nearest cells (``Grid.to_cell``); metres
+        stay metres, so the grid's cell size sets the scale.
+
+        Raises
+        ------
+        HumanMotionError
+            If ``pid`` is not in the recording or a placed cell is off the grid or on an
+            obstacle.
+        """
+        if pid not in recording:
+            raise HumanMotionError(f"pedestrian id {pid} is not in {recording.source}")
+        _, xy = resample_track(recording[pid], dt)
+        anchor = grid.to_metres(np.asarray(start, dtype=np.int64)) + np.asarray(offset, float)
+        placed = xy - xy[0] + anchor
+        return cls(grid.to_cell(placed), grid=grid)
+
     @property
     def origin(self) -> NDArray[np.int64]:
         """First recorded cell, shape (2,)."""

@@ -9,10 +9,10 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from uascollab.errors import NoPathError, PetriNetError
+from uascollab.errors import NoPathError, PetriNetError, UascollabError
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
 from uascollab.scenario.schema import Scenario
-from uascollab.workplace import astar
+from uascollab.workplace import Grid, astar
 
 Problem = tuple[tuple[int | str, ...], str, Any]
 
@@ -135,6 +135,8 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                 out.append((("humans", i, "start"),
                             f"workstation {c} in R_H({h.start}) is unreachable from {h.start}",
                             h.start))
+        if h.motion.model == "recorded":
+            out.extend(_recorded_motion_problems(s, i, grid, cells[h.start]))
     r_u = net.R_U(s.uas.start)
     if s.uas.goal not in r_u:
         out.append((("uas", "goal"),
@@ -147,3 +149,28 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                         f"the goal workstation is unreachable from {s.uas.start} on the grid",
                         s.uas.goal))
     return out
+
+
+def _recorded_motion_problems(
+    s: Scenario, i: int, grid: Grid, start: tuple[int, int]
+) -> list[Problem]:
+    """A replayed pedestrian: the file loads, the id exists, the placed track fits."""
+    from uascollab.humans import RecordedWalker, load_eth_ucy
+
+    motion = s.humans[i].motion
+    assert motion.model == "recorded"
+    try:
+        recording = load_eth_ucy(motion.file)
+    except UascollabError as exc:
+        return [(("humans", i, "motion", "file"), str(exc), motion.file)]
+    if motion.pedestrian not in recording:
+        return [(("humans", i, "motion", "pedestrian"),
+                 f"no pedestrian with this id in {motion.file}", motion.pedestrian)]
+    try:
+        RecordedWalker.placed_at(recording, motion.pedestrian, grid, start, s.planner.dt,
+                                 motion.offset)
+    except UascollabError as exc:
+        return [(("humans", i, "motion"),
+                 f"the placed recording does not fit the grid: {exc} (move it with "
+                 "motion.offset, metres)", None)]
+    return []

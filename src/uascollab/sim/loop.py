@@ -28,11 +28,12 @@ from numpy.typing import NDArray
 
 from uascollab import __version__
 from uascollab.errors import UascollabError
-from uascollab.humans import PaperWalker
+from uascollab.humans import HumanMotion, PaperWalker, RecordedWalker, Recording, load_eth_ucy
 from uascollab.perception import HumanPerception, PerceptionParams
 from uascollab.petri import Kind, Marking, PetriNet
 from uascollab.planning import PlannerParams, make_planner
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
+from uascollab.scenario.schema import RecordedMotion
 from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
 from uascollab.sim.result import HumanLeg, SimResult
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
@@ -127,17 +128,24 @@ def simulate(
     pp = scenario.planner
 
     agents = []
+    recordings: dict[str, Recording] = {}
     for i, h in enumerate(scenario.humans):
-        if h.motion.model != "paper":
-            raise UascollabError(
-                f"humans[{i}].motion.model {h.motion.model!r} is not supported in the closed "
-                "loop yet; use 'paper'"
+        motion: HumanMotion
+        if isinstance(h.motion, RecordedMotion):
+            path = h.motion.file
+            if path not in recordings:
+                recordings[path] = load_eth_ucy(path)
+            motion = RecordedWalker.placed_at(
+                recordings[path], h.motion.pedestrian, grid, cells[h.start], pp.dt,
+                h.motion.offset,
             )
-        walker = PaperWalker(
-            grid, np.random.default_rng(human_seqs[i]), distraction=h.motion.distraction, d=pp.d
-        )
+        else:
+            motion = PaperWalker(
+                grid, np.random.default_rng(human_seqs[i]), distraction=h.motion.distraction,
+                d=pp.d,
+            )
         agents.append(
-            HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64), walker,
+            HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64), motion,
                        h.departure_step, h.dwell_steps, h.destination)
         )
     flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq))

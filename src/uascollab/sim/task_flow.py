@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import RuleViolation
-from uascollab.humans import HumanMotion
+from uascollab.humans import HumanMotion, RecordedWalker
 from uascollab.petri import Kind, Marking, PetriNet
 
 
@@ -89,7 +89,17 @@ class TaskFlow:
         candidates = tuple(self.net.R_H(a.place))
         if not candidates:
             return False
-        if a.first_destination is not None and not a.legs:
+        replay = isinstance(a.motion, RecordedWalker)
+        if replay and a.legs:
+            return False  # a recording is one leg: the person stays where it ended
+        if replay:
+            # The recorded person's Petri destination: the candidate nearest to where the
+            # recording ends (the UAS's perception is not told).
+            assert isinstance(a.motion, RecordedWalker)
+            end = a.motion.destination
+            dist = [float(np.hypot(*(np.asarray(self.cells[c]) - end))) for c in candidates]
+            dest = candidates[int(np.argmin(dist))]
+        elif a.first_destination is not None and not a.legs:
             dest = a.first_destination
         else:
             dest = candidates[int(self.rng.integers(len(candidates)))]
@@ -102,7 +112,11 @@ class TaskFlow:
         a.destination = dest
         a.candidates = candidates
         a.phase = Phase.WALKING
-        a.motion.start_leg(np.asarray(self.cells[a.place]), np.asarray(self.cells[dest]), k)
+        if replay:
+            assert isinstance(a.motion, RecordedWalker)
+            a.motion.start_leg(a.motion.origin, a.motion.destination, k)
+        else:
+            a.motion.start_leg(np.asarray(self.cells[a.place]), np.asarray(self.cells[dest]), k)
         return True
 
     def begin_step(self, k: int) -> list[int]:

@@ -1,0 +1,50 @@
+"""A recorded ETH/UCY pedestrian replayed in the closed loop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uascollab.errors import ScenarioError
+from uascollab.humans import load_eth_ucy, resample_track
+from uascollab.scenario import apply_overrides, load_embedded
+from uascollab.sim import simulate
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "pedestrians"
+ZARA = DATA / "crowds_zara01.txt"
+
+pytestmark = pytest.mark.skipif(not ZARA.exists(), reason=f"{ZARA} not found (../shared)")
+
+
+def _with_recording(pid: int, **extra: object) -> object:
+    motion = {"model": "recorded", "file": str(ZARA), "pedestrian": pid, **extra}
+    return apply_overrides(load_embedded("paper"), {"humans.0.motion": motion})
+
+
+def test_replayed_pedestrian_follows_the_recording() -> None:
+    s = _with_recording(8)
+    res = simulate(s, track=False)  # type: ignore[arg-type]
+    assert res.status == "reached_goal"
+    # Independent placement: resample, translate the first sample onto WS 1's centre,
+    # round to cells.
+    _, xy = resample_track(load_eth_ucy(ZARA)[8], s.planner.dt)  # type: ignore[attr-defined]
+    start = np.array(s.cell(s.humans[0].start), dtype=float)  # type: ignore[attr-defined]
+    expected = np.rint(xy - xy[0] + start).astype(int)
+    n = min(len(expected), len(res.human_cells))
+    assert np.array_equal(res.human_cells[:n, 0], expected[:n])
+    # The Petri destination is the candidate nearest the recording's end.
+    cands = res.legs[0].candidates
+    dist = [np.hypot(*(np.array(s.cell(c)) - expected[-1])) for c in cands]  # type: ignore[attr-defined]
+    assert res.legs[0].destination == cands[int(np.argmin(dist))]
+
+
+def test_recording_off_the_grid_is_a_scenario_error() -> None:
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion.*offset"):
+        _with_recording(90)
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.pedestrian"):
+        _with_recording(100000)
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.file"):
+        apply_overrides(load_embedded("paper"), {"humans.0.motion": {
+            "model": "recorded", "file": str(DATA / "nope.txt"), "pedestrian": 1}})
