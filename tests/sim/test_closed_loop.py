@@ -106,3 +106,33 @@ def test_uas_enters_once_the_humans_leave() -> None:
     assert res.metrics["rule5_violations"] == 0
     arrival = int(res.metrics["steps"])
     assert arrival > 12  # not before the humans' transition fired
+
+
+def test_mdp_is_safer_than_astar_ignoring_humans() -> None:
+    """Measured on 10 seeds of the paper scenario (deterministic): the MDP with its MNS
+    shield never shares a cell with a human and intrudes into MNSs less than A*."""
+    s = load_embedded("paper")
+    mdp = [simulate(s, planner="mdp", seed=i, track=False).metrics for i in range(10)]
+    ast = [simulate(s, planner="astar", seed=i, track=False).metrics for i in range(10)]
+    assert all(m["reached_goal"] for m in mdp + ast)
+    assert min(m["min_separation_cells"] for m in mdp) >= 1.0
+    assert np.mean([m["mns_intrusions"] for m in mdp]) < np.mean(
+        [m["mns_intrusions"] for m in ast])
+    assert np.mean([m["min_separation_cells"] for m in mdp]) > np.mean(
+        [m["min_separation_cells"] for m in ast])
+
+
+def test_shield_escapes_when_every_neighbour_may_be_occupied() -> None:
+    from uascollab.sim.loop import shield_cells
+    from uascollab.workplace import Grid
+
+    grid = Grid(5, 5)
+    heat = np.full((5, 5), 0.5)
+    heat[3, 1] = 0.1  # the least occupied reachable cell from (2, 2)
+    mask = shield_cells(grid, np.array([2, 2]), heat)
+    assert not mask[3, 1]
+    assert mask.sum() == 24
+    heat[3, 1] = 0.0
+    heat[0, 0] = 0.0  # unreachable in one move: stays irrelevant
+    mask = shield_cells(grid, np.array([2, 2]), heat)
+    assert not mask[3, 1] and not mask[0, 0] and mask.sum() == 23

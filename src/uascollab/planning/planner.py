@@ -167,7 +167,8 @@ def choose(
 ) -> tuple[int, bool]:
     """Argmin of ``q`` (ties: first in ACTIONS order) avoiding ``blocked`` cells.
 
-    Moves whose target is blocked are excluded; ``O`` always remains.
+    Moves whose target is blocked are excluded. ``O`` (or a move that stays) remains,
+    unless the current cell is blocked too and a move to an unblocked cell exists.
 
     Returns
     -------
@@ -183,6 +184,9 @@ def choose(
     for a, c in enumerate(next_cells):
         if a != STAY and c != here and blocked[c]:
             qq[a] = np.inf
+    if blocked[here] and np.isfinite(np.delete(qq, STAY)).any():
+        # Staying is itself unsafe and a safe move exists: leave.
+        qq[[a for a, c in enumerate(next_cells) if c == here]] = np.inf
     a = int(np.argmin(qq))
     return a, a != free_choice
 

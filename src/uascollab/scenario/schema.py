@@ -220,6 +220,11 @@ class PlannerSpec(_Model):
     full_state_set: bool = Field(False, description="use S = (D \\ O) × K instead of S_{i,g}")
     max_steps: PosInt = Field(200, description="step budget of a run")
     intention_model: Literal["paper", "nearest", "boltzmann"] = "paper"
+    mns_shield: bool = Field(
+        True,
+        description="never enter a cell a human may occupy at the next step (an addition to "
+        "the paper; the astar baseline ignores it)",
+    )
     slip: float = Field(0.1, ge=0, lt=1, description="slip probability (stochastic-mdp baseline)")
 
 

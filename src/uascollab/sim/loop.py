@@ -37,9 +37,12 @@ from uascollab.scenario.schema import RecordedMotion
 from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
 from uascollab.sim.result import HumanLeg, SimResult
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
-from uascollab.workplace import path_length
+from uascollab.workplace import ACTION_DELTAS, Grid, path_length
 
 PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
+
+#: Predicted occupancy above which the MNS shield keeps the UAS out of a cell.
+SHIELD_EPS = 1e-9
 
 
 def scenario_sha256(scenario: Scenario) -> str:
@@ -74,6 +77,35 @@ def rule5_blocked_cells(
             i = index[p]
             blocked[c] = int(marking.human[i]) + int(marking.uas[i]) + 1 > 2
     return blocked
+
+
+def shield_cells(
+    grid: Grid, uas: NDArray[np.int64], next_heat: NDArray[np.floating]
+) -> NDArray[np.bool_]:
+    """The MNS shield: cells a human may occupy at the next step (predicted occupancy > 0).
+
+    If every cell the UAS can reach in one move (staying included) may be occupied, the
+    least-occupied of them are left open, so the UAS escapes to the safest cell instead
+    of waiting for a human to walk into it.
+
+    Parameters
+    ----------
+    grid : Grid
+    uas : ndarray of int, shape (2,)
+        The UAS's cell.
+    next_heat : ndarray, shape (n_x, n_y)
+        Predicted human occupancy at ``k + 1`` (MDP layer 2).
+    """
+    mask = np.asarray(next_heat > SHIELD_EPS)
+    targets = uas[None, :] + ACTION_DELTAS
+    legal = grid.move_allowed(uas[None, :], ACTION_DELTAS)
+    t = targets[legal]
+    if mask[t[:, 0], t[:, 1]].all():
+        occ = next_heat[t[:, 0], t[:, 1]]
+        best = t[occ <= occ.min() + SHIELD_EPS]
+        mask = mask.copy()
+        mask[best[:, 0], best[:, 1]] = False
+    return mask
 
 
 def _rule5_broken(net: PetriNet, marking: Marking, place_at: str | None) -> bool:
@@ -216,6 +248,10 @@ def simulate(
             break
         blocked = rule5_blocked_cells(net, flow.marking, cells, grid.shape,
                                       scenario.uas.start, scenario.uas.goal, uas_transition)
+        if pp.mns_shield and planner != "astar":
+            # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
+            # arrives; its support is every cell of their predicted MNSs (Eq. 14).
+            blocked |= shield_cells(grid, uas, heat[1])
         t0 = time.perf_counter()
         step = uas_planner.plan(k, (int(uas[0]), int(uas[1])), heat, blocked)
         t_plan.append((time.perf_counter() - t0) * 1e3)

@@ -195,4 +195,7 @@ planner:
   full_state_set: false
   max_steps: 200
   intention_model: paper
+  # An addition to the paper (see docs/simulation.md): the UAS never enters a cell a
+  # human may occupy at the next step; false gives the paper's soft-cost planner alone.
+  mns_shield: true
   slip: 0.1
