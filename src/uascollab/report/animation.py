@@ -167,8 +167,14 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
             moving.sort(key=lambda a: a.get_zorder())
             for a in moving:
                 a.set_animated(True)
+            # matplotlib < 3.11 still draws an animated AxesImage in canvas.draw(); hide it
+            # so that the background holds only the static map
+            if heat_img is not None:
+                heat_img.set_visible(False)
             canvas.draw()
             background = canvas.copy_from_bbox(fig.bbox)
+            if heat_img is not None:
+                heat_img.set_visible(True)
         writer: PillowWriter | FFMpegWriter
         if use_mp4:
             writer = FFMpegWriter(fps=fps)

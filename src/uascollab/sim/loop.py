@@ -118,6 +118,289 @@ def _rule5_broken(net: PetriNet, marking: Marking, place_at: str | None) -> bool
     return int(marking.human[i]) + int(marking.uas[i]) + 1 > 2
 
 
+class ClosedLoop:
+    """The closed loop, one discrete step at a time.
+
+    :func:`simulate` drives it with one of the project's planners; a caller may drive it
+    with its own actions instead (a learning agent, a real UAS's pilot), see
+    :mod:`uascollab.sim.gym_env`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    planner : str
+        The planner whose supervisor rules apply (``"astar"`` ignores the MNS shield).
+    seed : int, optional
+        Default ``scenario.seed``.
+
+    Notes
+    -----
+    Use: ``while not loop.observe(): loop.act(action, ...)``, then :meth:`result`.
+    """
+
+    def __init__(self, scenario: Scenario, planner: str = "mdp", seed: int | None = None) -> None:
+        if planner not in PLANNERS:
+            raise UascollabError(
+                f"unknown planner {planner!r}; choose from {', '.join(PLANNERS)}"
+            )
+        self.wall0 = time.perf_counter()
+        self.scenario = scenario
+        self.planner_name = planner
+        self.seed = scenario.seed if seed is None else int(seed)
+        root = np.random.SeedSequence(self.seed)
+        flow_seq, *human_seqs = root.spawn(1 + len(scenario.humans))
+        self.grid = grid = scenario.build_grid()
+        self.net = net = scenario.petri_net()
+        self.cells = cells = workstation_cells(scenario)
+        self.pp = pp = scenario.planner
+
+        agents = []
+        recordings: dict[str, Recording] = {}
+        for i, h in enumerate(scenario.humans):
+            motion: HumanMotion
+            if isinstance(h.motion, RecordedMotion):
+                path = h.motion.file
+                if path not in recordings:
+                    recordings[path] = load_eth_ucy(path)
+                motion = RecordedWalker.placed_at(
+                    recordings[path], h.motion.pedestrian, grid, cells[h.start], pp.dt,
+                    h.motion.offset,
+                )
+            else:
+                motion = PaperWalker(
+                    grid, np.random.default_rng(human_seqs[i]),
+                    distraction=h.motion.distraction, d=pp.d,
+                )
+            agents.append(
+                HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64),
+                           motion, h.departure_step, h.dwell_steps, h.destination)
+            )
+        self.agents = agents
+        self.flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq))
+        self.perception = HumanPerception(
+            grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p),
+            model=pp.intention_model,
+        )
+        for a in agents:
+            self.perception.set_idle(a.index, a.cell)
+
+        self.start = cells[scenario.uas.start]
+        self.goal = cells[scenario.uas.goal]
+        self.uas_transition = net.transition_to(scenario.uas.start, scenario.uas.goal, Kind.UAS)
+        self._cell_place = {c: p for p, c in cells.items()}
+
+        self.k = 0
+        self.uas = np.asarray(self.start, dtype=np.int64)
+        self.heat = np.zeros((pp.n_tau, grid.n_x, grid.n_y))
+        self.blocked = np.zeros(grid.shape, dtype=bool)
+        self.reached = False
+        self.done = False
+        self.rule5_steps = 0
+        self.holds = 0
+        self.uas_hist: list[NDArray[np.int64]] = []
+        self.hum_hist: list[NDArray[np.int64]] = []
+        self.act_hist: list[int] = []
+        self.held_hist: list[bool] = []
+        self.orig_hist: list[list[str]] = []
+        self.dest_hist: list[list[str]] = []
+        self.cand_hist: list[list[tuple[str, ...]]] = []
+        self.prob_hist: list[list[NDArray[np.float64]]] = []
+        self.heat_hist: list[NDArray[np.float32]] = []
+        self.t_perc: list[float] = []
+        self.t_plan: list[float] = []
+        self.t_cost: list[float] = []
+        self.t_solve: list[float] = []
+
+    def planner_params(self) -> PlannerParams:
+        """The scenario's planner parameters for :func:`uascollab.planning.make_planner`."""
+        pp = self.pp
+        return PlannerParams(
+            n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
+            region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
+            slip=pp.slip,
+        )
+
+    def observe(self) -> bool:
+        """Start step ``k``: departures, perception, monitor, supervisor.
+
+        Sets :attr:`heat` (the predicted occupancy, shape (n_tau, n_x, n_y)) and
+        :attr:`blocked` (cells the UAS may not enter now). Returns whether the run is
+        over (goal reached, or the step budget spent).
+        """
+        k, pp, agents, cells = self.k, self.pp, self.agents, self.cells
+        perception, flow, net = self.perception, self.flow, self.net
+        for i in flow.begin_step(k):
+            a = agents[i]
+            perception.set_leg(
+                i, k, np.asarray(cells[a.place]),
+                np.asarray([cells[c] for c in a.candidates], dtype=np.int64),
+            )
+        positions = flow.positions()
+        t0 = time.perf_counter()
+        perception.update(k, positions)
+        # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
+        # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
+        # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
+        # reaches at k + 1 with the humans of k + 2: one step late.)
+        heat = perception.heatmap(k - 1, pp.n_tau)
+        self.heat = heat
+        self.t_perc.append((time.perf_counter() - t0) * 1e3)
+
+        uas = self.uas
+        start_goal = (self.scenario.uas.start, self.scenario.uas.goal)
+        here = self._cell_place.get((int(uas[0]), int(uas[1])))
+        if _rule5_broken(net, flow.marking, here if here not in start_goal else None):
+            self.rule5_steps += 1
+        self.uas_hist.append(uas.copy())
+        self.hum_hist.append(positions.copy())
+        self.heat_hist.append(heat[0].astype(np.float32))
+        walking = [a.phase is Phase.WALKING for a in agents]
+        self.orig_hist.append([a.place if w else "" for a, w in zip(agents, walking, strict=True)])
+        self.dest_hist.append(
+            [(a.destination or "") if w else "" for a, w in zip(agents, walking, strict=True)]
+        )
+        self.cand_hist.append([a.candidates if w else () for a, w in zip(agents, walking,
+                                                                          strict=True)])
+        self.prob_hist.append([
+            np.asarray(perception.probabilities(a.index), dtype=np.float64) if w
+            else np.zeros(0) for a, w in zip(agents, walking, strict=True)
+        ])
+        if (int(uas[0]), int(uas[1])) == self.goal:
+            flow.marking = net.fire(flow.marking, self.uas_transition, Kind.UAS, supervised=True)
+            self.reached = True
+        if self.reached or k >= pp.max_steps:
+            self.act_hist.append(-1)
+            self.held_hist.append(False)
+            self.done = True
+            return True
+        blocked = rule5_blocked_cells(net, flow.marking, cells, self.grid.shape,
+                                      *start_goal, self.uas_transition)
+        if pp.mns_shield and self.planner_name != "astar":
+            # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
+            # arrives; its support is every cell of their predicted MNSs (Eq. 14).
+            blocked |= shield_cells(self.grid, uas, heat[1])
+        self.blocked = blocked
+        return False
+
+    def act(self, action: int, next_cell: tuple[int, int], *, held: bool = False,
+            plan_ms: float = 0.0, cost_ms: float = 0.0, solve_ms: float = 0.0) -> None:
+        """End step ``k``: the UAS moves to ``next_cell`` by ``action``; humans move on.
+
+        Raises
+        ------
+        UascollabError
+            If the run is over, or ``next_cell`` is not one legal move away.
+        """
+        if self.done:
+            raise UascollabError("the run is over; no further action is accepted")
+        nxt = np.asarray(next_cell, dtype=np.int64).reshape(2)
+        delta = nxt - self.uas
+        if np.abs(delta).max() > 1 or not bool(self.grid.move_allowed(self.uas, delta)):
+            raise UascollabError(
+                f"step {self.k}: cell {tuple(int(v) for v in nxt)} is not one legal move "
+                f"from {tuple(int(v) for v in self.uas)}"
+            )
+        self.t_plan.append(float(plan_ms))
+        self.t_cost.append(float(cost_ms))
+        self.t_solve.append(float(solve_ms))
+        self.holds += int(held)
+        self.act_hist.append(int(action))
+        self.held_hist.append(bool(held))
+        for i in self.flow.end_step(self.k):
+            self.perception.set_idle(i, self.agents[i].cell)
+        self.uas = nxt
+        self.k += 1
+
+    def result(self, *, track: bool = True, record_ticks: bool = True) -> SimResult:
+        """The run's :class:`SimResult`, flying the waypoints first if ``track``."""
+        scenario, grid, pp, agents = self.scenario, self.grid, self.pp, self.agents
+        uas_cells = np.asarray(self.uas_hist, dtype=np.int64)
+        human_cells = (np.asarray(self.hum_hist, dtype=np.int64) if agents
+                       else np.zeros((len(self.uas_hist), 0, 2), dtype=np.int64))
+        safety = step_safety(grid, uas_cells, human_cells, pp.d)
+
+        t_arr = np.zeros(0)
+        r_arr = np.zeros((0, 3))
+        rd_arr = np.zeros((0, 3))
+        tracking: dict[str, Any] = {"tracking_rms_m": None, "tracking_max_m": None,
+                                    "tracking_status": "not_run"}
+        t_track = 0.0
+        min_sep_m = float(safety.separation_cells.min()) * grid.cell_size
+        obs_ticks = 0
+        if track and len(uas_cells) >= 2:
+            from uascollab.control import track as fly
+            from uascollab.trajectory import MinSnapTrajectory
+            from uascollab.vehicle import VehicleParams
+
+            t0 = time.perf_counter()
+            veh = scenario.uas.vehicle
+            vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
+            traj = MinSnapTrajectory(grid.to_metres(uas_cells), pp.dt, scenario.uas.z0)
+            res = fly(traj, params=vparams, control_rate_hz=scenario.uas.control_rate_hz)
+            t_track = (time.perf_counter() - t0) * 1e3
+            tracking = {"tracking_rms_m": float(res.rms_error_m),
+                        "tracking_max_m": float(res.max_error_m),
+                        "tracking_status": str(res.status)}
+            step_t = np.arange(len(uas_cells), dtype=np.float64) * float(pp.dt)
+            sep_c = continuous_separation_m(
+                res.t, res.r[:, :2], step_t,
+                np.asarray(grid.to_metres(human_cells), dtype=np.float64),
+            )
+            if len(sep_c):
+                min_sep_m = min(min_sep_m, float(sep_c.min()))
+            obs_ticks = obstacle_ticks(grid, res.r[:, :2])
+            if record_ticks:
+                t_arr, r_arr, rd_arr = res.t, res.r, res.r_d
+
+        status = "reached_goal" if self.reached else "step_budget_exhausted"
+        if safety.obstacle_entries or self.rule5_steps:
+            status = "unsafe"
+        if tracking["tracking_status"] not in ("ok", "not_run"):
+            status = "numerical_failure"
+        steps = len(uas_cells) - 1
+        plan_ms = np.asarray(self.t_plan) if self.t_plan else np.zeros(1)
+        sep_cells = float(safety.separation_cells.min())
+        metrics: dict[str, Any] = {
+            "status": status,
+            "reached_goal": self.reached,
+            "steps": steps,
+            "time_to_goal_s": steps * pp.dt if self.reached else None,
+            "path_length_m": path_length(uas_cells) * grid.cell_size,
+            "min_separation_m": min_sep_m if np.isfinite(min_sep_m) else None,
+            "min_separation_cells": sep_cells if np.isfinite(sep_cells) else None,
+            "mns_intrusions": safety.mns_intrusions,
+            "rule5_violations": self.rule5_steps,
+            "obstacle_entries": safety.obstacle_entries,
+            "obstacle_ticks": obs_ticks,
+            **tracking,
+            "planner": self.planner_name,
+            "planner_ms_median": float(np.median(plan_ms)),
+            "planner_ms_max": float(plan_ms.max()),
+            "supervisor_holds": self.holds,
+            "perception_ms_total": float(np.sum(self.t_perc)),
+            "planning_ms_total": float(np.sum(self.t_plan)),
+            "tracking_ms_total": t_track,
+            "wall_s": time.perf_counter() - self.wall0,
+            "seed": self.seed,
+            "scenario": scenario.name,
+            "scenario_sha256": scenario_sha256(scenario),
+            "version": __version__,
+        }
+        legs = [HumanLeg(a.index, k0, o, d, c) for a in agents for (k0, o, d, c) in a.legs]
+        return SimResult(
+            status=status, metrics=metrics, scenario=scenario, grid=grid,
+            k=np.arange(len(uas_cells), dtype=np.int64), uas_cells=uas_cells,
+            actions=np.asarray(self.act_hist, dtype=np.int64),
+            held=np.asarray(self.held_hist, dtype=bool),
+            human_cells=human_cells, human_origin=self.orig_hist,
+            human_destination=self.dest_hist, human_candidates=self.cand_hist,
+            probabilities=self.prob_hist, heat=np.asarray(self.heat_hist, dtype=np.float32),
+            t=t_arr, r=r_arr, r_d=rd_arr, legs=legs,
+            timings_ms={"perception": self.t_perc, "planning": self.t_plan,
+                        "cost": self.t_cost, "solve": self.t_solve},
+        )
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -148,203 +431,16 @@ def simulate(
     SimResult
         Deterministic for a given scenario, planner and seed.
     """
-    if planner not in PLANNERS:
-        raise UascollabError(f"unknown planner {planner!r}; choose from {', '.join(PLANNERS)}")
-    wall0 = time.perf_counter()
-    seed = scenario.seed if seed is None else int(seed)
-    root = np.random.SeedSequence(seed)
-    flow_seq, *human_seqs = root.spawn(1 + len(scenario.humans))
-    grid = scenario.build_grid()
-    net = scenario.petri_net()
-    cells = workstation_cells(scenario)
-    pp = scenario.planner
-
-    agents = []
-    recordings: dict[str, Recording] = {}
-    for i, h in enumerate(scenario.humans):
-        motion: HumanMotion
-        if isinstance(h.motion, RecordedMotion):
-            path = h.motion.file
-            if path not in recordings:
-                recordings[path] = load_eth_ucy(path)
-            motion = RecordedWalker.placed_at(
-                recordings[path], h.motion.pedestrian, grid, cells[h.start], pp.dt,
-                h.motion.offset,
-            )
-        else:
-            motion = PaperWalker(
-                grid, np.random.default_rng(human_seqs[i]), distraction=h.motion.distraction,
-                d=pp.d,
-            )
-        agents.append(
-            HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64), motion,
-                       h.departure_step, h.dwell_steps, h.destination)
-        )
-    flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq))
-    perception = HumanPerception(
-        grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p), model=pp.intention_model
-    )
-    for a in agents:
-        perception.set_idle(a.index, a.cell)
-
-    start, goal = cells[scenario.uas.start], cells[scenario.uas.goal]
-    params = PlannerParams(
-        n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
-        region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
-        slip=pp.slip,
-    )
-    uas_planner = make_planner(planner, grid, start, goal, params)
-    uas_transition = net.transition_to(scenario.uas.start, scenario.uas.goal, Kind.UAS)
-    cell_place = {c: p for p, c in cells.items()}
-
-    uas = np.asarray(start, dtype=np.int64)
-    uas_hist, act_hist, held_hist, hum_hist = [], [], [], []
-    orig_hist, dest_hist, cand_hist, prob_hist, heat_hist = [], [], [], [], []
-    t_perc, t_plan, t_cost, t_solve = [], [], [], []
-    rule5_steps = 0
-    holds = 0
-    reached = False
-    k = 0
-    while True:
-        for i in flow.begin_step(k):
-            a = agents[i]
-            perception.set_leg(
-                i, k, np.asarray(cells[a.place]),
-                np.asarray([cells[c] for c in a.candidates], dtype=np.int64),
-            )
-        positions = flow.positions()
+    loop = ClosedLoop(scenario, planner, seed)
+    uas_planner = make_planner(planner, loop.grid, loop.start, loop.goal, loop.planner_params())
+    while not loop.observe():
         t0 = time.perf_counter()
-        perception.update(k, positions)
-        # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
-        # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
-        # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
-        # reaches at k + 1 with the humans of k + 2: one step late.)
-        heat = perception.heatmap(k - 1, pp.n_tau)
-        t_perc.append((time.perf_counter() - t0) * 1e3)
-
-        here = cell_place.get((int(uas[0]), int(uas[1])))
-        if _rule5_broken(net, flow.marking, here if here not in (scenario.uas.start,
-                                                                  scenario.uas.goal) else None):
-            rule5_steps += 1
-        uas_hist.append(uas.copy())
-        hum_hist.append(positions.copy())
-        heat_hist.append(heat[0].astype(np.float32))
-        orig_hist.append([a.place if a.phase is Phase.WALKING else "" for a in agents])
-        dest_hist.append([a.destination or "" if a.phase is Phase.WALKING else "" for a in agents])
-        cand_hist.append([a.candidates if a.phase is Phase.WALKING else () for a in agents])
-        prob_hist.append([
-            np.asarray(perception.probabilities(a.index), dtype=np.float64)
-            if a.phase is Phase.WALKING else np.zeros(0) for a in agents
-        ])
-        if (int(uas[0]), int(uas[1])) == goal:
-            flow.marking = net.fire(flow.marking, uas_transition, Kind.UAS, supervised=True)
-            reached = True
-            act_hist.append(-1)
-            held_hist.append(False)
-            break
-        if k >= pp.max_steps:
-            act_hist.append(-1)
-            held_hist.append(False)
-            break
-        blocked = rule5_blocked_cells(net, flow.marking, cells, grid.shape,
-                                      scenario.uas.start, scenario.uas.goal, uas_transition)
-        if pp.mns_shield and planner != "astar":
-            # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
-            # arrives; its support is every cell of their predicted MNSs (Eq. 14).
-            blocked |= shield_cells(grid, uas, heat[1])
-        t0 = time.perf_counter()
-        step = uas_planner.plan(k, (int(uas[0]), int(uas[1])), heat, blocked)
-        t_plan.append((time.perf_counter() - t0) * 1e3)
-        t_cost.append(float(step.cost_ms))
-        t_solve.append(float(step.solve_ms))
-        holds += int(step.held)
-        act_hist.append(int(step.action))
-        held_hist.append(bool(step.held))
-        for i in flow.end_step(k):
-            perception.set_idle(i, agents[i].cell)
-        uas = np.asarray(step.next_cell, dtype=np.int64)
+        step = uas_planner.plan(loop.k, (int(loop.uas[0]), int(loop.uas[1])), loop.heat,
+                                loop.blocked)
+        plan_ms = (time.perf_counter() - t0) * 1e3
+        k = loop.k
+        loop.act(int(step.action), step.next_cell, held=bool(step.held), plan_ms=plan_ms,
+                 cost_ms=float(step.cost_ms), solve_ms=float(step.solve_ms))
         if on_step is not None:
             on_step(k)
-        k += 1
-
-    uas_cells = np.asarray(uas_hist, dtype=np.int64)
-    human_cells = (np.asarray(hum_hist, dtype=np.int64) if agents
-                   else np.zeros((len(uas_hist), 0, 2), dtype=np.int64))
-    safety = step_safety(grid, uas_cells, human_cells, pp.d)
-
-    t_arr = np.zeros(0)
-    r_arr = np.zeros((0, 3))
-    rd_arr = np.zeros((0, 3))
-    tracking: dict[str, Any] = {"tracking_rms_m": None, "tracking_max_m": None,
-                                "tracking_status": "not_run"}
-    t_track = 0.0
-    min_sep_m = float(safety.separation_cells.min()) * grid.cell_size
-    obs_ticks = 0
-    if track and len(uas_cells) >= 2:
-        from uascollab.control import track as fly
-        from uascollab.trajectory import MinSnapTrajectory
-        from uascollab.vehicle import VehicleParams
-
-        t0 = time.perf_counter()
-        veh = scenario.uas.vehicle
-        vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
-        traj = MinSnapTrajectory(grid.to_metres(uas_cells), pp.dt, scenario.uas.z0)
-        res = fly(traj, params=vparams, control_rate_hz=scenario.uas.control_rate_hz)
-        t_track = (time.perf_counter() - t0) * 1e3
-        tracking = {"tracking_rms_m": float(res.rms_error_m),
-                    "tracking_max_m": float(res.max_error_m),
-                    "tracking_status": str(res.status)}
-        step_t = np.arange(len(uas_cells), dtype=np.float64) * float(pp.dt)
-        sep_c = continuous_separation_m(
-            res.t, res.r[:, :2], step_t, np.asarray(grid.to_metres(human_cells), dtype=np.float64)
-        )
-        if len(sep_c):
-            min_sep_m = min(min_sep_m, float(sep_c.min()))
-        obs_ticks = obstacle_ticks(grid, res.r[:, :2])
-        if record_ticks:
-            t_arr, r_arr, rd_arr = res.t, res.r, res.r_d
-
-    status = "reached_goal" if reached else "step_budget_exhausted"
-    if safety.obstacle_entries or rule5_steps:
-        status = "unsafe"
-    if tracking["tracking_status"] not in ("ok", "not_run"):
-        status = "numerical_failure"
-    steps = len(uas_cells) - 1
-    plan_ms = np.asarray(t_plan) if t_plan else np.zeros(1)
-    metrics: dict[str, Any] = {
-        "status": status,
-        "reached_goal": reached,
-        "steps": steps,
-        "time_to_goal_s": steps * pp.dt if reached else None,
-        "path_length_m": path_length(uas_cells) * grid.cell_size,
-        "min_separation_m": min_sep_m if np.isfinite(min_sep_m) else None,
-        "min_separation_cells": (float(safety.separation_cells.min())
-                                 if np.isfinite(safety.separation_cells.min()) else None),
-        "mns_intrusions": safety.mns_intrusions,
-        "rule5_violations": rule5_steps,
-        "obstacle_entries": safety.obstacle_entries,
-        "obstacle_ticks": obs_ticks,
-        **tracking,
-        "planner": planner,
-        "planner_ms_median": float(np.median(plan_ms)),
-        "planner_ms_max": float(plan_ms.max()),
-        "supervisor_holds": holds,
-        "perception_ms_total": float(np.sum(t_perc)),
-        "planning_ms_total": float(np.sum(t_plan)),
-        "tracking_ms_total": t_track,
-        "wall_s": time.perf_counter() - wall0,
-        "seed": seed,
-        "scenario": scenario.name,
-        "scenario_sha256": scenario_sha256(scenario),
-        "version": __version__,
-    }
-    legs = [HumanLeg(a.index, k0, o, d, c) for a in agents for (k0, o, d, c) in a.legs]
-    return SimResult(
-        status=status, metrics=metrics, scenario=scenario, grid=grid,
-        k=np.arange(len(uas_cells), dtype=np.int64), uas_cells=uas_cells,
-        actions=np.asarray(act_hist, dtype=np.int64), held=np.asarray(held_hist, dtype=bool),
-        human_cells=human_cells, human_origin=orig_hist, human_destination=dest_hist,
-        human_candidates=cand_hist, probabilities=prob_hist,
-        heat=np.asarray(heat_hist, dtype=np.float32), t=t_arr, r=r_arr, r_d=rd_arr, legs=legs,
-        timings_ms={"perception": t_perc, "planning": t_plan, "cost": t_cost, "solve": t_solve},
-    )
+    return loop.result(track=track, record_ticks=record_ticks)

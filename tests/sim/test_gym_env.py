@@ -1,0 +1,57 @@
+"""The Gymnasium environment over the closed loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from uascollab.planning import make_planner  # noqa: E402
+from uascollab.scenario import load_embedded  # noqa: E402
+from uascollab.sim import simulate  # noqa: E402
+from uascollab.sim.gym_env import ENV_ID, UASCollabEnv  # noqa: E402
+
+
+def test_passes_gymnasium_env_checker() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(UASCollabEnv("paper"), skip_render_check=True)
+
+
+def test_mdp_actions_through_the_env_reproduce_simulate() -> None:
+    """A second method: the env driven by the MDP planner gives simulate()'s trace."""
+    s = load_embedded("paper")
+    env = UASCollabEnv(s)
+    obs, _ = env.reset(seed=4)
+    loop = env.loop
+    planner = make_planner("mdp", loop.grid, loop.start, loop.goal, loop.planner_params())
+    rewards = []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        step = planner.plan(loop.k, tuple(obs["uas"]), loop.heat, loop.blocked)
+        obs, reward, terminated, truncated, _ = env.step(step.action)
+        rewards.append(reward)
+    ref = simulate(s, seed=4, track=False)
+    got = env.result()
+    assert terminated and ref.reached_goal
+    assert np.array_equal(got.uas_cells, ref.uas_cells)
+    assert np.array_equal(got.human_cells, ref.human_cells)
+    assert rewards[-1] == -s.planner.c_g  # entering the goal pays |c_g| (Eq. 23)
+    # Off the goal the reward is minus the distance term at least (Eq. 21).
+    dist = np.hypot(*(ref.uas_cells[1:-1] - np.array(s.cell(s.uas.goal))).T)
+    assert np.all(np.array(rewards[:-1]) <= -dist + 1e-9)
+
+
+def test_illegal_and_blocked_moves_stay() -> None:
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=0)
+    start = obs["uas"].copy()
+    grid = env.unwrapped.loop.grid
+    # The paper's start (6, 15): find an action into an obstacle or off the grid, if any,
+    # else check that O stays.
+    obs, _, _, _, _ = env.step(8)
+    assert np.array_equal(obs["uas"], start)
+    assert grid.is_free(obs["uas"])
+    with pytest.raises(ValueError, match="0..8"):
+        env.step(9)
