@@ -53,5 +53,5 @@ def test_illegal_and_blocked_moves_stay() -> None:
     obs, _, _, _, _ = env.step(8)
     assert np.array_equal(obs["uas"], start)
     assert grid.is_free(obs["uas"])
-    with pytest.raises(ValueError, match="0..8"):
+    with pytest.raises(ValueError, match=r"0\.\.8"):
         env.step(9)
