@@ -432,7 +432,11 @@ def simulate(
         Deterministic for a given scenario, planner and seed.
     """
     loop = ClosedLoop(scenario, planner, seed)
-    uas_planner = make_planner(planner, loop.grid, loop.start, loop.goal, loop.planner_params())
+    params = loop.planner_params()
+    # Warm-up on a 3x3 grid, outside the timed steps: the first solve in a process loads
+    # (or compiles) the numba kernel, ~0.2-0.9 s, which is not a replan time.
+    make_planner(planner, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), None)
+    uas_planner = make_planner(planner, loop.grid, loop.start, loop.goal, params)
     while not loop.observe():
         t0 = time.perf_counter()
         step = uas_planner.plan(loop.k, (int(loop.uas[0]), int(loop.uas[1])), loop.heat,
