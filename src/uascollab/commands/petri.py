@@ -1,7 +1,9 @@
 """``uascollab petri check|export``: verify the Petri net of a scenario or PNML file.
 
 ``petri check FILE`` prints the constructs, the reachable-marking count and the Rule-5
-verdict of the unsupervised and of the supervised net, with a shortest counterexample.
+verdict of the unsupervised and of the supervised net, with a shortest counterexample,
+then the UAS-only supervisor synthesised with the humans uncontrollable
+(:func:`uascollab.petri.synthesize_uas_supervisor`).
 Exit code 0 when the unsupervised net is proven safe, 1 when it is unsafe or the
 limit stopped the exploration before safety was established, 2 on bad input.
 """
@@ -14,9 +16,18 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
-from uascollab.petri import Kind, PetriNet, check_safety, read_pnml, write_pnml
+from uascollab.petri import (
+    Kind,
+    PetriNet,
+    UasSupervisor,
+    check_safety,
+    read_pnml,
+    synthesize_uas_supervisor,
+    write_pnml,
+)
 from uascollab.petri.reachability import SafetyReport
 
 __all__ = ["load_net", "register"]
@@ -75,6 +86,8 @@ def run_check(args: argparse.Namespace) -> int:
     constructs = net.constructs()
     plain = check_safety(net, limit=args.limit)
     sup = check_safety(net, limit=args.limit, supervised=True)
+    assert plain.graph is not None
+    uas_sup = synthesize_uas_supervisor(net, graph=plain.graph)
     if args.json:
         doc = {
             "file": args.file,
@@ -84,6 +97,7 @@ def run_check(args: argparse.Namespace) -> int:
             "constructs": [c.as_dict() for c in constructs],
             "unsupervised": plain.as_dict(),
             "supervised": sup.as_dict(),
+            "uas_supervisor": uas_sup.as_dict(),
         }
         print(json.dumps(doc, indent=2))
         return 0 if plain.safe else 1
@@ -119,7 +133,49 @@ def run_check(args: argparse.Namespace) -> int:
                 console.print(f"  reached marking: {rep.violation_marking.as_dict(net.places)}")
         if rep.safe is None:
             console.print(f"  {rep.message}")
+    _print_uas_supervisor(console, net, uas_sup)
     return 0 if plain.safe else 1
+
+
+def _steps(seq: list[tuple[str, Kind]]) -> str:
+    return ", ".join(f"{t} ({k.value})" for t, k in seq)
+
+
+def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -> None:
+    """The third verdict block: the UAS-only supervisor, humans uncontrollable."""
+    verdict = {True: "EXISTS", False: "NONE EXISTS", None: "UNKNOWN (limit reached)"}
+    console.print(f"UAS-only supervisor (humans uncontrollable): {verdict[sup.exists]}")
+    console.print(
+        f"  safe markings: {sup.n_safe} of {sup.n_markings} reachable "
+        f"({sup.n_violating} break Rule 5, {sup.n_markings - sup.n_safe - sup.n_violating} "
+        "more lead there by human firings alone); initial marking "
+        f"{'safe' if not sup.bad[0] else 'NOT safe'}"
+    )
+    if sup.exists is False:
+        path = sup.uncontrollable_path or []
+        console.print(
+            f"  no UAS-only supervisor: {len(path)} human firing(s) from the initial marking "
+            f"break Rule 5 at place(s) {', '.join(sup.violation_places)} whatever the UAS "
+            f"does: {escape(f'[{_steps(path)}]')}"
+        )
+        return
+    if sup.exists is None:
+        console.print(f"  {sup.message}")
+    console.print(
+        f"  disabled (marking, UAS transition) pairs: {sup.n_disabled} over the safe "
+        f"markings, {sup.n_disabled_closed_loop} in the closed loop"
+    )
+    console.print(
+        f"  closed loop (UAS supervised, humans free): {sup.n_closed_loop} reachable "
+        f"marking(s); Rule 5: {'SAFE' if sup.verified else 'UNSAFE'}"
+    )
+    for row, transition, succ in sup.disabled_examples(1):
+        why = sup.human_path(succ) if succ >= 0 else None
+        console.print(
+            f"  e.g. at {sup.graph.marking(row).as_dict(net.places)} the UAS waits: "
+            f"{transition} is disabled"
+            + (f", since then {escape(f'[{_steps(why)}]')} could break Rule 5" if why else "")
+        )
 
 
 def run_export(args: argparse.Namespace) -> int:

@@ -1,0 +1,503 @@
+"""The UAS-only Rule-5 supervisor: supervisory-control synthesis with uncontrollable humans.
+
+Issue 3 asks for "the supervisor that disables exactly the transitions that would
+violate Rule 5 (the UAS waits)". The humans of the paper are non-cooperative: nothing
+stops them, so only the UAS's firings are *controllable* and every human firing is
+*uncontrollable* (Ramadge-Wonham). The supervisor may disable a UAS firing; it can
+neither disable a human firing nor force the UAS to fire (the humans may fire several
+times in a row, before the UAS moves).
+
+Synthesis runs on the reachable-marking graph of the unsupervised net
+(:func:`uascollab.petri.reachability.explore`):
+
+* ``bad_0`` = the markings that break Rule 5 (Eq. 10);
+* ``bad_{i+1} = bad_i ∪ {m : a human firing leads from m into bad_i}``, to a fixpoint;
+* the supervisor disables exactly the UAS firings that lead into ``bad``.
+
+Without forcing, the fixpoint is backward reachability over the human edges, which
+:func:`scipy.sparse.csgraph.breadth_first_order` computes in one pass from a virtual
+source joined to every violating marking. ``safe`` (the complement of ``bad``) is the
+largest set of reachable markings from which no sequence of human firings can break
+Rule 5 once UAS firings into ``bad`` are disabled; a UAS-only supervisor exists iff
+the initial marking is safe. Edges are found by applying each firing mode to all
+markings at once (:func:`uascollab.petri.firing.apply_mode`, so Rules 2-4 are the
+explorer's), and successors are matched to rows through sorted mixed-radix keys.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import cast
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import breadth_first_order
+
+from uascollab.errors import PetriNetError, RuleViolation
+from uascollab.petri.firing import Mode, apply_mode
+from uascollab.petri.marking import Kind, Marking
+from uascollab.petri.net import PetriNet
+from uascollab.petri.reachability import ReachabilityGraph, explore
+
+__all__ = ["UasSupervisor", "synthesize_uas_supervisor"]
+
+_CHUNK = 1 << 17  # markings per apply_mode call (bounds the temporary successor arrays)
+
+
+class _RowIndex:
+    """Exact lookup of stacked markings among the rows of a state array.
+
+    Each row gets the mixed-radix key ``sum_c x_c prod_{c' < c} (max_c' + 1)`` over
+    the columns that are not always 0; keys are unique, and sorted keys are searched
+    with :func:`numpy.searchsorted`. When the radix product passes ``2**62`` the
+    rows' raw bytes go into a dict instead.
+    """
+
+    def __init__(self, states: NDArray[np.int16]) -> None:
+        self.maxes = states.max(axis=0).astype(np.int64) if states.size else np.zeros(0, np.int64)
+        self.cols = np.flatnonzero(self.maxes > 0)
+        total = 1
+        mult = np.zeros(states.shape[1], dtype=np.int64)
+        for c in self.cols:
+            mult[c] = total
+            total *= int(self.maxes[c]) + 1
+        self.dense = total < (1 << 62)
+        self.mult = mult
+        if self.dense:
+            self.keys = self.row_keys(states)
+            self.order = np.argsort(self.keys, kind="stable")
+            self.sorted = self.keys[self.order]
+        else:  # too many columns and values for one int64 key: exact bytes, dict lookup
+            self.table = {k: i for i, k in enumerate(self._bytes(states))}
+
+    def row_keys(self, rows: NDArray[np.integer]) -> NDArray[np.int64]:
+        """Mixed-radix keys of ``rows``."""
+        keys = np.zeros(rows.shape[0], dtype=np.int64)
+        for c in self.cols:
+            keys += rows[:, c].astype(np.int64) * self.mult[c]
+        return keys
+
+    @staticmethod
+    def _bytes(rows: NDArray[np.integer]) -> list[bytes]:
+        rows = np.ascontiguousarray(rows, dtype=np.int16)
+        row_dtype = np.dtype((np.void, rows.shape[1] * rows.dtype.itemsize))
+        return cast(list[bytes], rows.view(row_dtype).ravel().tolist())
+
+    def find_keys(self, keys: NDArray[np.int64], inside: NDArray[np.bool_]) -> NDArray[np.int64]:
+        """Rows holding ``keys`` (-1 where absent or where ``inside`` is False)."""
+        out = np.full(keys.size, -1, dtype=np.int64)
+        if self.sorted.size == 0:
+            return out
+        pos = np.minimum(np.searchsorted(self.sorted, keys), self.sorted.size - 1)
+        hit = inside & (self.sorted[pos] == keys)
+        out[hit] = self.order[pos[hit]]
+        return out
+
+    def lookup(self, rows: NDArray[np.integer]) -> NDArray[np.int64]:
+        """Row index of each marking in ``rows`` (-1 where it is not among the states)."""
+        if rows.shape[0] == 0:
+            return np.full(0, -1, dtype=np.int64)
+        inside = np.all((rows >= 0) & (rows <= self.maxes), axis=1)
+        if not self.dense:
+            get = self.table.get
+            keys = self._bytes(rows)
+            found = np.fromiter((get(k, -1) for k in keys), dtype=np.int64, count=len(keys))
+            return np.where(inside, found, -1)
+        return self.find_keys(self.row_keys(rows), inside)
+
+
+@dataclass(frozen=True)
+class _Edges:
+    """Firing edges of the reachable-marking graph (any order); ``dst = -1`` outside it."""
+
+    src: NDArray[np.int64]
+    dst: NDArray[np.int64]
+    mode: NDArray[np.int64]
+
+
+def _mode_cols(mode: Mode, n: int) -> NDArray[np.intp]:
+    """The stacked columns a firing mode can change."""
+    dep = np.concatenate([mode.dep_places, n + mode.dep_places])
+    return np.unique(np.concatenate([mode.pre_cols, mode.post_cols, dep]).astype(np.intp))
+
+
+def _edges(graph: ReachabilityGraph, index: _RowIndex, kind: Kind) -> _Edges:
+    """Every kind-``kind`` firing of every marking, as (source row, target row, mode).
+
+    The markings are visited in key order, so that the successor keys of a mode
+    (the source key plus the change on the columns the mode touches) come nearly
+    sorted, which keeps :func:`numpy.searchsorted` cache-friendly.
+    """
+    net = graph.net
+    n = net.n_places
+    states = graph.states[index.order] if index.dense else graph.states
+    src_keys = index.sorted if index.dense else None
+    src_parts, dst_parts, mode_parts = [], [], []
+    for mode_id, mode in enumerate(net.modes):
+        if mode.kind is not kind:
+            continue
+        cols = _mode_cols(mode, n)
+        for start in range(0, graph.n_markings, _CHUNK):
+            block = states[start : start + _CHUNK]
+            rows, succ = apply_mode(block, mode, n)
+            if rows.size == 0:
+                continue
+            if src_keys is None:
+                dst = index.lookup(succ)
+                src = rows.astype(np.int64) + start
+            else:
+                new, old = succ[:, cols], block[rows][:, cols]
+                inside = np.all(new <= index.maxes[cols], axis=1)
+                delta = (new - old).astype(np.int64) @ index.mult[cols]
+                keys = src_keys[start + rows] + delta
+                dst = index.find_keys(keys, inside)
+                src = index.order[start + rows]
+            src_parts.append(src)
+            dst_parts.append(dst)
+            mode_parts.append(np.full(rows.size, mode_id, dtype=np.int64))
+    if not src_parts:
+        empty = np.zeros(0, dtype=np.int64)
+        return _Edges(empty, empty.copy(), empty.copy())
+    src, dst, modes = (np.concatenate(p) for p in (src_parts, dst_parts, mode_parts))
+    return _Edges(src, dst, modes)
+
+
+def _backward_bfs(
+    n: int, human: _Edges, seeds: NDArray[np.bool_]
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """Markings from which human firings reach a seed, and the next hop toward one.
+
+    One breadth-first search on the reversed human edges from a virtual node ``n``
+    joined to every seed. Returns ``(bad, next_row)``: ``next_row[i]`` is the marking a
+    human firing from ``i`` leads to on a shortest path to a seed (``n`` at a seed,
+    -1 outside ``bad``).
+    """
+    ok = human.dst >= 0
+    seed_rows = np.flatnonzero(seeds)
+    # reversed edges dst -> src, plus virtual -> seed
+    rows = np.concatenate([human.dst[ok], np.full(seed_rows.size, n, dtype=np.int64)])
+    cols = np.concatenate([human.src[ok], seed_rows.astype(np.int64)])
+    adj = sp.csr_matrix((np.ones(rows.size, dtype=np.int32), (rows, cols)), shape=(n + 1, n + 1))
+    order, pred = breadth_first_order(adj, n, directed=True, return_predecessors=True)
+    bad = np.zeros(n + 1, dtype=bool)
+    bad[order] = True
+    nxt = np.where(pred >= 0, pred, -1).astype(np.int64)
+    return bad[:n], nxt[:n]
+
+
+@dataclass(frozen=True, eq=False)
+class UasSupervisor:
+    """The maximally permissive UAS-only Rule-5 supervisor of a net.
+
+    Attributes
+    ----------
+    net : PetriNet
+        The net.
+    graph : ReachabilityGraph
+        Its unsupervised reachable markings; the supervisor is defined on them.
+    violating : ndarray of bool, shape (n_markings,)
+        Markings that break Rule 5.
+    bad : ndarray of bool, shape (n_markings,)
+        Markings from which human firings alone can break Rule 5 (``violating``
+        included). With a truncated graph, a marking with a human successor outside
+        the graph counts as bad too (conservative).
+    closed_loop : ndarray of bool, shape (n_markings,)
+        Markings reachable from the initial marking with the humans free and the UAS
+        firings filtered by the supervisor.
+    exists : bool or None
+        True when the initial marking is safe (a UAS-only supervisor exists); False
+        when a sequence of human firings alone breaks Rule 5 from it; None when the
+        graph was truncated and that is undecided.
+    uncontrollable_path : list of (str, Kind) or None
+        When ``exists`` is False: a shortest human-only firing sequence from the
+        initial marking to a Rule-5 violation.
+    violation_places : list of str
+        Where the marking that path reaches breaks Rule 5.
+    """
+
+    net: PetriNet
+    graph: ReachabilityGraph
+    violating: NDArray[np.bool_]
+    bad: NDArray[np.bool_]
+    closed_loop: NDArray[np.bool_]
+    exists: bool | None
+    uncontrollable_path: list[tuple[str, Kind]] | None
+    violation_places: list[str]
+    _index: _RowIndex
+    _human: _Edges
+    _uas: _Edges
+    _next: NDArray[np.int64]
+
+    # ---------------------------------------------------------------- figures
+    @property
+    def complete(self) -> bool:
+        """Whether the reachable-marking graph was explored in full."""
+        return not self.graph.truncated
+
+    @property
+    def n_markings(self) -> int:
+        """Reachable markings of the unsupervised net (the synthesis domain)."""
+        return self.graph.n_markings
+
+    @property
+    def n_safe(self) -> int:
+        """Markings from which no human firing sequence can break Rule 5."""
+        return int(self.n_markings - np.count_nonzero(self.bad))
+
+    @property
+    def n_violating(self) -> int:
+        """Reachable markings that break Rule 5."""
+        return int(np.count_nonzero(self.violating))
+
+    @property
+    def n_closed_loop(self) -> int:
+        """Markings the supervised closed loop reaches (humans free)."""
+        return int(np.count_nonzero(self.closed_loop))
+
+    def _disabled_mask(self) -> NDArray[np.bool_]:
+        """Per UAS edge: disabled (leads into ``bad`` or out of the graph)."""
+        dst = self._uas.dst
+        return cast(NDArray[np.bool_], (dst < 0) | self.bad[np.maximum(dst, 0)])
+
+    @property
+    def n_disabled(self) -> int:
+        """(marking, UAS transition) pairs disabled, over the safe markings."""
+        mask = self._disabled_mask() & ~self.bad[self._uas.src]
+        return int(np.count_nonzero(mask))
+
+    @property
+    def n_disabled_closed_loop(self) -> int:
+        """(marking, UAS transition) pairs disabled, over the closed-loop markings."""
+        mask = self._disabled_mask() & self.closed_loop[self._uas.src]
+        return int(np.count_nonzero(mask))
+
+    @property
+    def verified(self) -> bool:
+        """Whether the closed loop never reaches a Rule-5 violation."""
+        return not bool(np.any(self.closed_loop & self.violating))
+
+    # ---------------------------------------------------------------- queries
+    def _uas_transitions(self) -> set[str]:
+        return {self.net.transitions[m.transition] for m in self.net.modes if m.kind is Kind.UAS}
+
+    def row_of(self, marking: Marking) -> int:
+        """The row of ``marking`` in :attr:`graph` (-1 when it is not reachable)."""
+        return int(self._index.lookup(marking.stacked()[None, :])[0])
+
+    def allows(self, marking: Marking, transition: str, kind: Kind = Kind.UAS) -> bool:
+        """Whether the supervised net lets ``transition`` fire at ``marking``.
+
+        For the UAS: the firing is enabled (Rules 2-4) and leads to a safe marking.
+        For a human (``kind="human"``): the firing is enabled; humans are
+        uncontrollable and never disabled.
+
+        Raises
+        ------
+        PetriNetError
+            For an unknown transition, one without arcs of that kind, or a UAS firing
+            whose result is not a reachable marking of a fully explored net (the
+            supervisor is defined on the reachable markings).
+        """
+        kind = Kind(kind)
+        if transition not in self.net.transitions:
+            raise PetriNetError(f"unknown transition {transition!r}")
+        if kind is Kind.HUMAN:
+            return (transition, Kind.HUMAN) in self.net.enabled(marking)
+        if transition not in self._uas_transitions():
+            raise PetriNetError(
+                f"transition {transition!r} has no UAS arcs; the UAS-only supervisor "
+                "decides UAS firings only (human firings are uncontrollable)"
+            )
+        try:
+            after = self.net.fire(marking, transition, Kind.UAS)
+        except RuleViolation:
+            return False
+        j = self.row_of(after)
+        if j < 0:
+            if self.graph.truncated:
+                return False  # unexplored: disabled, conservatively
+            raise PetriNetError(
+                f"firing {transition!r} for the UAS at marking "
+                f"{marking.as_dict(self.net.places)} leads outside the reachable markings; "
+                "the supervisor is defined on the markings reachable from the initial one"
+            )
+        return not bool(self.bad[j])
+
+    def disabled(self, marking: Marking) -> list[str]:
+        """The enabled UAS transitions the supervisor disables at ``marking``."""
+        return [
+            t for t, k in self.net.enabled(marking) if k is Kind.UAS and not self.allows(marking, t)
+        ]
+
+    def human_path(self, row: int) -> list[tuple[str, Kind]] | None:
+        """A shortest human-only firing sequence from marking ``row`` to a violation.
+
+        None when the marking is safe (or bad only because a truncated graph hides its
+        successors).
+        """
+        walk = self._walk(int(row))
+        return None if walk is None else walk[0]
+
+    def _walk(self, i: int) -> tuple[list[tuple[str, Kind]], int] | None:
+        """Follow the shortest human path from row ``i``; the firings and the end row."""
+        if not self.bad[i]:
+            return None
+        seq: list[tuple[str, Kind]] = []
+        modes, n, human = self.net.modes, self.n_markings, self._human
+        while not self.violating[i]:
+            j = int(self._next[i])
+            if j < 0 or j >= n:
+                return None
+            k = int(np.flatnonzero((human.src == i) & (human.dst == j))[0])
+            mode = modes[int(human.mode[k])]
+            seq.append((self.net.transitions[mode.transition], mode.kind))
+            i = j
+        return seq, i
+
+    def disabled_examples(self, limit: int = 1) -> list[tuple[int, str, int]]:
+        """Disabled closed-loop pairs as ``(row, transition, successor row)``, BFS order."""
+        mask = self._disabled_mask() & self.closed_loop[self._uas.src]
+        ids = np.flatnonzero(mask)
+        ids = ids[np.argsort(self._uas.src[ids], kind="stable")[:limit]]
+        modes = self.net.modes
+        return [
+            (
+                int(self._uas.src[k]),
+                self.net.transitions[modes[int(self._uas.mode[k])].transition],
+                int(self._uas.dst[k]),
+            )
+            for k in ids
+        ]
+
+    # ---------------------------------------------------------------- reports
+    @property
+    def message(self) -> str:
+        """A one-paragraph verdict for people."""
+        head = (
+            f"UAS-only supervisor (humans uncontrollable): {self.n_safe} of "
+            f"{self.n_markings} reachable marking(s) safe"
+        )
+        if self.exists is False:
+            steps = ", ".join(f"{t} ({k.value})" for t, k in self.uncontrollable_path or [])
+            return (
+                f"{head}; NONE EXISTS: from the initial marking, human firings alone break "
+                f"Rule 5 at place(s) {self.violation_places}: [{steps}]"
+            )
+        if self.exists is None:
+            return (
+                f"{head}; UNKNOWN: the limit of {self.graph.limit} markings stopped the "
+                "exploration (raise --limit)"
+            )
+        return (
+            f"{head}; EXISTS: it disables {self.n_disabled} (marking, UAS transition) "
+            f"pair(s); the closed loop reaches {self.n_closed_loop} marking(s), "
+            f"{'none' if self.verified else 'SOME'} breaking Rule 5"
+        )
+
+    def as_dict(self) -> dict[str, object]:
+        """A JSON-friendly view."""
+        return {
+            "exists": self.exists,
+            "complete": self.complete,
+            "n_markings": self.n_markings,
+            "n_violating": self.n_violating,
+            "n_safe": self.n_safe,
+            "n_disabled": self.n_disabled,
+            "n_closed_loop": self.n_closed_loop,
+            "n_disabled_closed_loop": self.n_disabled_closed_loop,
+            "verified": self.verified,
+            "initial_safe": not bool(self.bad[0]),
+            "uncontrollable_path": None
+            if self.uncontrollable_path is None
+            else [{"transition": t, "kind": k.value} for t, k in self.uncontrollable_path],
+            "violation_places": list(self.violation_places),
+        }
+
+
+def synthesize_uas_supervisor(
+    net: PetriNet,
+    *,
+    limit: int = 1_000_000,
+    graph: ReachabilityGraph | None = None,
+) -> UasSupervisor:
+    """Synthesise the maximally permissive UAS-only Rule-5 supervisor.
+
+    Parameters
+    ----------
+    net : PetriNet
+        The net, from its initial marking.
+    limit : int, optional
+        Maximum number of markings to explore (ignored when ``graph`` is given).
+    graph : ReachabilityGraph, optional
+        The net's unsupervised reachability graph, when already explored (for example
+        ``check_safety(net).graph``).
+
+    Returns
+    -------
+    UasSupervisor
+
+    Raises
+    ------
+    PetriNetError
+        If ``graph`` is supervised or belongs to another net, or from :func:`explore`.
+    """
+    if graph is None:
+        graph = explore(net, limit=limit)
+    if graph.net is not net:
+        raise PetriNetError("the reachability graph belongs to another net")
+    if graph.supervised:
+        raise PetriNetError("synthesis needs the unsupervised reachability graph")
+    n = graph.n_markings
+    index = _RowIndex(graph.states)
+    human = _edges(graph, index, Kind.HUMAN)
+    uas = _edges(graph, index, Kind.UAS)
+    violating = graph.rule5_violating()
+
+    bad_known, nxt = _backward_bfs(n, human, violating)
+    if graph.truncated:  # human successors outside the graph: unknown, so bad
+        hidden = np.zeros(n, dtype=bool)
+        hidden[human.src[human.dst < 0]] = True
+        bad, _ = _backward_bfs(n, human, violating | hidden)
+        bad |= bad_known
+    else:
+        bad = bad_known
+
+    # closed loop: human edges free, UAS edges only into safe markings of the graph
+    h_ok = human.dst >= 0
+    u_ok = uas.dst >= 0
+    u_ok[u_ok] = ~bad[uas.dst[u_ok]]
+    src = np.concatenate([human.src[h_ok], uas.src[u_ok]])
+    dst = np.concatenate([human.dst[h_ok], uas.dst[u_ok]])
+    adj = sp.csr_matrix((np.ones(src.size, dtype=np.int32), (src, dst)), shape=(n, n))
+    reached = breadth_first_order(adj, 0, directed=True, return_predecessors=False)
+    closed_loop = np.zeros(n, dtype=bool)
+    closed_loop[reached] = True
+
+    exists: bool | None
+    if bad_known[0]:
+        exists = False
+    elif bad[0]:
+        exists = None
+    else:
+        exists = True
+    sup = UasSupervisor(
+        net=net,
+        graph=graph,
+        violating=violating,
+        bad=bad,
+        closed_loop=closed_loop,
+        exists=exists,
+        uncontrollable_path=None,
+        violation_places=[],
+        _index=index,
+        _human=human,
+        _uas=uas,
+        _next=nxt,
+    )
+    if exists is False:
+        walk = sup._walk(0)
+        assert walk is not None  # bad_known[0]: a human path to a violation exists
+        object.__setattr__(sup, "uncontrollable_path", walk[0])
+        object.__setattr__(sup, "violation_places", net.rule5_violations(graph.marking(walk[1])))
+    return sup
