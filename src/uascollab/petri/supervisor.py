@@ -43,6 +43,7 @@ from uascollab.petri.reachability import ReachabilityGraph, explore
 __all__ = ["UasSupervisor", "synthesize_uas_supervisor"]
 
 _CHUNK = 1 << 17  # markings per apply_mode call (bounds the temporary successor arrays)
+_KEY_LIMIT = 1 << 62  # largest radix product for int64 keys; past it, a dict of row bytes
 
 
 class _RowIndex:
@@ -62,7 +63,7 @@ class _RowIndex:
         for c in self.cols:
             mult[c] = total
             total *= int(self.maxes[c]) + 1
-        self.dense = total < (1 << 62)
+        self.dense = total < _KEY_LIMIT
         self.mult = mult
         if self.dense:
             self.keys = self.row_keys(states)
@@ -285,7 +286,7 @@ class UasSupervisor:
         """The row of ``marking`` in :attr:`graph` (-1 when it is not reachable)."""
         return int(self._index.lookup(marking.stacked()[None, :])[0])
 
-    def allows(self, marking: Marking, transition: str, kind: Kind = Kind.UAS) -> bool:
+    def allows(self, marking: Marking, transition: str, kind: Kind | str = Kind.UAS) -> bool:
         """Whether the supervised net lets ``transition`` fire at ``marking``.
 
         For the UAS: the firing is enabled (Rules 2-4) and leads to a safe marking.
