@@ -38,7 +38,9 @@ from rich.table import Table
 from uascollab.errors import SweepError
 
 #: Default collision distance, metres (see the module docstring).
-DEFAULT_COLLISION_DISTANCE_M = 1.0
+#: (0.5 m: closer than half a metre to a person counts; along the continuous flight the
+#: MDP keeps 0.67-0.97 m in the worst case on the paper scenario, see docs/simulation.md.)
+DEFAULT_COLLISION_DISTANCE_M = 0.5
 #: Percentiles of minimum separation reported, percent.
 SEPARATION_PERCENTILES: tuple[int, ...] = (5, 25, 50, 75, 95)
 
