@@ -7,9 +7,9 @@ Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results
 - **failure**: the run raised (``error`` set) or ``status == "numerical_failure"``;
 - **collision**: ``status == "unsafe"`` or ``min_separation_m`` (closest UAS-human
   distance over the run, metres) below the *collision distance*, by default
-  :data:`DEFAULT_COLLISION_DISTANCE_M` = 1 m: one cell of the paper's scenario, so two
-  co-workers in the same cell, or closer than adjacent cell centres, count. Collision
-  is a safety flag, not an outcome: a run can reach its goal and still collide.
+  :data:`DEFAULT_COLLISION_DISTANCE_M` = 0.5 m along the continuous flight (half a cell
+  of the paper's scenario). Collision is a safety flag, not an outcome: a run can reach
+  its goal and still collide.
 
 Rates are fractions of all runs of the group (runs that raised included). Minimum
 separation percentiles are over the runs that report a finite value; planner time
@@ -37,9 +37,8 @@ from rich.table import Table
 
 from uascollab.errors import SweepError
 
-#: Default collision distance, metres (see the module docstring).
-#: (0.5 m: closer than half a metre to a person counts; along the continuous flight the
-#: MDP keeps 0.67-0.97 m in the worst case on the paper scenario, see docs/simulation.md.)
+#: Default collision distance, metres (see the module docstring); along the continuous
+#: flight the MDP keeps 0.67-0.97 m in the worst case on the paper scenario.
 DEFAULT_COLLISION_DISTANCE_M = 0.5
 #: Percentiles of minimum separation reported, percent.
 SEPARATION_PERCENTILES: tuple[int, ...] = (5, 25, 50, 75, 95)
