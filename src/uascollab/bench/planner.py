@@ -4,8 +4,13 @@ For each size ``n_x × n_y × n_τ`` and dtype, on random obstacles (10 %) and a
 moving heat map, with the full state set (Eq. 18):
 
 * median cost build, solve and whole replan (:meth:`MDPPlanner.plan`), milliseconds;
-* the memory floor: the bytes one solve must move (read the cost, write the values, once
-  each) divided by the bandwidth of a large array copy measured in the same run;
+* the memory floor: the bytes one solve must move, once each, divided by the bandwidth of
+  a large array copy measured in the same run. With the fused numba kernel (the default)
+  the solve builds the cost itself: it reads the heat map over the box
+  (``n_tau · |box| · heat.itemsize``), writes the values (``n_tau · |box| · itemsize``) and
+  reads the per-cell tables once (``base``, ``weight``: ``itemsize`` each, flags: 2 bytes
+  per box cell). With the numpy backend the solve reads the cost array and writes the
+  values (the cost build is timed separately);
 * baselines measured in the same run: the numpy backend (when numba is the default),
   the plain iterative value iteration, pymdptoolbox's ``ValueIteration`` on the same MDP
   and the time-dependent A*, each where ``|S| <= --baseline-max-states`` (else null).
@@ -21,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from uascollab.planning import MDPPlanner, PlannerParams, td_astar, value_iteration
-from uascollab.planning._kernels import HAVE_NUMBA
+from uascollab.planning._kernels import HAVE_NUMBA, PARALLEL_MIN_CELLS
 from uascollab.planning.solve import backward_induction
 from uascollab.workplace.grid import ACTION_DELTAS, Grid
 
@@ -147,7 +152,7 @@ def measure(nx: int, ny: int, n_tau: int, dtype: str, repeats: int, max_states: 
         cost_ms.append(step.cost_ms)
         solve_ms.append(step.solve_ms)
     states = planner.region.n_cells * n_tau
-    touched = planner.cost.nbytes + planner.values.nbytes
+    touched = solve_bytes(planner, heat)
     row: dict[str, Any] = {
         "n_x": nx, "n_y": ny, "n_tau": n_tau, "dtype": dtype, "states": states,
         "cost_ms": float(np.median(cost_ms)), "solve_ms": float(np.median(solve_ms)),
@@ -155,12 +160,14 @@ def measure(nx: int, ny: int, n_tau: int, dtype: str, repeats: int, max_states: 
         "floor_ms": touched / (bw_gbs * 1e9) * 1e3,
         "numpy_solve_ms": None, "iterative_vi_ms": None, "pymdptoolbox_ms": None,
         "tdastar_ms": None, "backend": "numba" if HAVE_NUMBA else "numpy",
+        "fused": bool(planner._fuse), "threads": _threads(nx * ny),
     }
+    cost = planner.cost  # materialised here, outside every timed region
     if HAVE_NUMBA:
         times = []
         for _ in range(max(3, repeats // 3)):
             t0 = time.perf_counter()
-            backward_induction(planner.cost, planner.allowed, GAMMA, out=planner.values,
+            backward_induction(cost, planner.allowed, GAMMA, out=planner.values,
                                backend="numpy")
             times.append((time.perf_counter() - t0) * 1e3)
         row["numpy_solve_ms"] = float(np.median(times))
@@ -173,6 +180,25 @@ def measure(nx: int, ny: int, n_tau: int, dtype: str, repeats: int, max_states: 
         td_astar(planner.cost, planner.allowed, GAMMA, start, goal)
         row["tdastar_ms"] = (time.perf_counter() - t0) * 1e3
     return row
+
+
+def solve_bytes(planner: MDPPlanner, heat: np.ndarray) -> int:
+    """Bytes one solve must read and write once (see the module docstring)."""
+    n_tau = planner.params.n_tau
+    box = int(np.prod(planner.region.shape))
+    item = np.dtype(planner.params.dtype).itemsize
+    values = n_tau * box * item
+    if planner._fuse:
+        return n_tau * box * heat.itemsize + values + box * (2 * item + 2)
+    return 2 * values
+
+
+def _threads(cells: int) -> int:
+    if not HAVE_NUMBA:
+        return 1
+    import numba
+
+    return int(numba.get_num_threads()) if cells >= PARALLEL_MIN_CELLS else 1
 
 
 def _fmt(v: float | None, spec: str = ".2f") -> str:
@@ -191,7 +217,9 @@ def main(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
-    print(f"memory bandwidth (array copy): {bw:.1f} GB/s; solver backend: {rows[0]['backend']}")
+    print(f"memory bandwidth (array copy): {bw:.1f} GB/s; solver backend: {rows[0]['backend']}"
+          f" (fused cost: {rows[0]['fused']}; threads per size: "
+          f"{', '.join(str(r['threads']) for r in rows[::len(args.dtypes)])})")
     head = ("size", "dtype", "|S|", "cost", "solve", "replan", "floor", "solve/floor",
             "Mstates/s", "ns/state", "x numpy", "x VI", "x mdptoolbox", "x TD-A*")
     print(" | ".join(head))

@@ -96,13 +96,48 @@ class CostModel:
         if heat is None:
             out[...] = self.base
             return out
+        heat = self.check_heat(heat)
+        np.multiply(self.region.crop(heat), self.weight, out=out, casting="same_kind")
+        np.add(out, self.base, out=out)
+        return out
+
+
+    def check_heat(self, heat: NDArray[np.floating]) -> NDArray[np.floating]:
+        """``heat`` as an array after checking its shape ``(n_tau, n_x, n_y)`` (whole grid).
+
+        Raises
+        ------
+        PlanningError
+            On a wrong shape.
+        """
         heat = np.asarray(heat)
         want = (self.n_tau, self.grid.n_x, self.grid.n_y)
         if heat.shape != want:
             raise PlanningError(f"heat must have shape {want}, got {heat.shape}")
-        np.multiply(self.region.crop(heat), self.weight, out=out, casting="same_kind")
-        np.add(out, self.base, out=out)
-        return out
+        return heat
+
+    def cell_cost(self, heat: NDArray[np.floating] | None, layer: int,
+                  cell: tuple[int, int]) -> float:
+        """``C`` of Eq. 23 at one box cell and layer, rounded exactly as :meth:`build`.
+
+        Parameters
+        ----------
+        heat : ndarray, shape (n_tau, n_x, n_y), or None
+        layer : int
+            0-based layer ``t``.
+        cell : tuple of int
+            Cell in box coordinates.
+        """
+        bx, by = int(cell[0]), int(cell[1])
+        if heat is None:
+            return float(self.base[bx, by])
+        h = np.asarray(heat)[layer, self.region.x0 + bx, self.region.y0 + by :
+                              self.region.y0 + by + 1]
+        out = np.empty(1, dtype=self.dtype)
+        # the same two ufunc calls as build(), so the same roundings
+        np.multiply(h, self.weight[bx, by : by + 1], out=out, casting="same_kind")
+        np.add(out, self.base[bx, by : by + 1], out=out)
+        return float(out[0])
 
 
 def build_cost(

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import PlanningError
+from uascollab.planning import _kernels
 from uascollab.planning.cost import CostModel
 from uascollab.planning.solve import backward_induction, check_gamma, q_values
 from uascollab.planning.states import StateRegion, state_region
@@ -300,13 +301,62 @@ class MDPPlanner(BasePlanner):
             grid, self.region, self.goal, p.n_tau, p.c0, p.c_g, p.c_obs, p.dtype
         )
         shape = (p.n_tau, *self.region.shape)
-        self.cost = np.empty(shape, dtype=p.dtype)
+        self._cost = np.empty(shape, dtype=p.dtype)
+        self._cost_heat: NDArray[np.floating] | None = None
+        self._cost_stale = False
         self.values = np.empty(shape, dtype=p.dtype)
+        # The fused kernel (cost built inside the backward induction) serves the plain
+        # MDP on the numba backend; subclasses that solve otherwise keep build + solve.
+        self._fuse = (
+            type(self)._solve_values is MDPPlanner._solve_values
+            and (p.backend == "numba" or (p.backend == "auto" and _kernels.HAVE_NUMBA))
+        )
+        self._flags = _kernels.pack_flags(allowed) if self._fuse else None
+
+    @property
+    def cost(self) -> NDArray[np.floating]:
+        """The cost array of Eq. 23 of the last solve, shape ``(n_tau, *region.shape)``.
+
+        With the fused kernel the solve never writes it; it is built here on first access
+        from the heat map of the last solve (so do not modify that array in between).
+        """
+        if self._cost_stale:
+            self.cost_model.build(self._cost_heat, out=self._cost)
+            self._cost_stale = False
+        return self._cost
+
+    @cost.setter
+    def cost(self, value: NDArray[np.floating]) -> None:
+        self._cost = value
+        self._cost_stale = False
+
+    def _fusable(self, heat: NDArray[np.floating]) -> bool:
+        return bool(
+            heat.dtype in (np.float32, np.float64) and heat.flags.c_contiguous
+        )
 
     def solve(self, heat: NDArray[np.floating] | None) -> tuple[float, float]:
-        """Rebuild the cost and solve; returns (cost_ms, solve_ms). Results in attributes."""
+        """Rebuild the cost and solve; returns (cost_ms, solve_ms). Results in attributes.
+
+        On the numba backend the cost is built inside the solve (one fused pass), so
+        ``cost_ms`` only covers checking the heat map and ``solve_ms`` includes the cost.
+        """
         t0 = time.perf_counter()
-        self.cost_model.build(heat, out=self.cost)
+        if self._flags is not None and heat is not None:
+            h = self.cost_model.check_heat(heat)
+            if self._fusable(h):
+                t1 = time.perf_counter()
+                cm, reg = self.cost_model, self.region
+                _kernels.fused_backward_induction(
+                    h, (reg.x0, reg.y0), cm.base, cm.weight, self._flags, self.params.gamma,
+                    self.values,
+                )
+                t2 = time.perf_counter()
+                self._cost_heat = h
+                self._cost_stale = True
+                return (t1 - t0) * 1e3, (t2 - t1) * 1e3
+        self.cost_model.build(heat, out=self._cost)
+        self._cost_stale = False
         t1 = time.perf_counter()
         self._solve_values()
         t2 = time.perf_counter()
@@ -319,7 +369,16 @@ class MDPPlanner(BasePlanner):
         )
 
     def _q(self, box: Cell) -> NDArray[np.float64]:
-        return q_values(self.cost, self.values, self.allowed, self.params.gamma, box, 0)
+        if not self._cost_stale:
+            return q_values(self.cost, self.values, self.allowed, self.params.gamma, box, 0)
+        # fused solve: the cost of the one state needed, not the whole array; the same
+        # arithmetic as q_values (n_tau >= 2, so layer 0 is not the absorbing one)
+        c = self.cost_model.cell_cost(self._cost_heat, 0, box)
+        x, y = box
+        ok = self.allowed[:, x, y]
+        tx = np.where(ok, x + ACTION_DELTAS[:, 0], x)
+        ty = np.where(ok, y + ACTION_DELTAS[:, 1], y)
+        return c + float(self.params.gamma) * self.values[1, tx, ty].astype(np.float64)
 
     def plan(
         self,

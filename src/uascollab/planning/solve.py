@@ -115,8 +115,9 @@ def backward_induction(
         C-contiguous buffer for the result, same dtype as ``cost`` (reuse it between
         replans).
     backend : {"auto", "numpy", "numba"}
-        ``"numba"`` runs the fused kernel of :mod:`uascollab.planning._kernels` (numba
-        must be installed); ``"auto"`` uses it when available.
+        ``"numba"`` runs the kernel of :mod:`uascollab.planning._kernels` (numba must be
+        installed; multi-threaded on large layers, bit-identical to numpy); ``"auto"``
+        uses it when available.
 
     Returns
     -------
@@ -141,11 +142,17 @@ def backward_induction(
         if plan.flags is None:
             plan.flags = _kernels.pack_flags(allowed)
         return _kernels.backward_induction_numba(cost, plan.flags, g, out)
-    n_tau = cost.shape[0]
     kind = cost.dtype.type
     np.multiply(cost[-1], kind(1.0 / (1.0 - g)), out=out[-1])
     out[-1].ravel()[plan.off_states] = np.inf
     gam = kind(g)
+    with np.errstate(invalid="ignore"):  # γ = 0: 0 · inf off the set, overwritten below
+        _numpy_layers(cost, out, plan, gam)
+    return out
+
+
+def _numpy_layers(cost: FloatArray, out: FloatArray, plan: _Plan, gam: np.floating) -> None:
+    n_tau = cost.shape[0]
     for t in range(n_tau - 2, -1, -1):
         nxt = out[t + 1]
         acc = out[t]
@@ -154,10 +161,9 @@ def backward_induction(
             np.minimum(acc[src], nxt[tgt], out=acc[src])
         if plan.fix.size:
             acc.ravel()[plan.fix] = nxt.ravel()[plan.fix_succ].min(axis=0)
-        acc.ravel()[plan.off_states] = np.inf
         np.multiply(acc, gam, out=acc)
         np.add(acc, cost[t], out=acc)
-    return out
+        acc.ravel()[plan.off_states] = np.inf  # after: with γ = 0, 0 · inf would be nan
 
 
 def q_values(
