@@ -221,6 +221,20 @@ def test_paper_figures(paper_sup: UasSupervisor) -> None:
     assert doc["n_safe"] == 15280 and doc["n_disabled"] == 1440
     assert doc["n_closed_loop"] == 10960 and doc["n_disabled_closed_loop"] == 720
     assert doc["exists"] is True and doc["initial_safe"] is True
+    # only u21_22 is ever disabled in the closed loop; 80 markings leave the UAS at 21 for good
+    examples = paper_sup.disabled_examples(10_000)
+    assert len(examples) == 720 and {t for _, t, _ in examples} == {"u21_22"}
+    net = paper_sup.net
+    s = paper_sup.graph.states[paper_sup.closed_loop]
+    n, i21, i22 = net.n_places, net.places.index("21"), net.places.index("22")
+    assert int(np.count_nonzero((s[:, n + i21] == 1) & (s[:, i22] == 2))) == 80
+
+
+def test_embedded_paper_scenario_same_figures(paper_sup: UasSupervisor) -> None:
+    from uascollab.scenario import load_embedded
+
+    sup = synthesize_uas_supervisor(load_embedded("paper").petri_net())
+    assert sup.as_dict() == paper_sup.as_dict()
 
 
 # ------------------------------------------------------------------ no supervisor
@@ -383,3 +397,12 @@ def test_random_nets_cover_both_verdicts() -> None:
         for s in range(40)
     }
     assert verdicts == {True, False}
+
+
+def test_cli_limit_reached(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "paper.pnml"
+    write_pnml(build_paper_net(), path)
+    assert main(["petri", "check", str(path), "--limit", "300"]) == 1
+    out = " ".join(capsys.readouterr().out.split())
+    assert "UAS-only supervisor (humans uncontrollable): UNKNOWN (limit reached)" in out
+    assert "closed loop" not in out

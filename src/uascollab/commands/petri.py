@@ -145,10 +145,11 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
     """The third verdict block: the UAS-only supervisor, humans uncontrollable."""
     verdict = {True: "EXISTS", False: "NONE EXISTS", None: "UNKNOWN (limit reached)"}
     console.print(f"UAS-only supervisor (humans uncontrollable): {verdict[sup.exists]}")
+    rest = sup.n_markings - sup.n_safe - sup.n_violating
+    how = "human firings alone" if sup.complete else "human firings or out of the explored part"
     console.print(
         f"  safe markings: {sup.n_safe} of {sup.n_markings} reachable "
-        f"({sup.n_violating} break Rule 5, {sup.n_markings - sup.n_safe - sup.n_violating} "
-        "more lead there by human firings alone); initial marking "
+        f"({sup.n_violating} break Rule 5, {rest} more lead there by {how}); initial marking "
         f"{'safe' if not sup.bad[0] else 'NOT safe'}"
     )
     if sup.exists is False:
@@ -160,7 +161,11 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         )
         return
     if sup.exists is None:
-        console.print(f"  {sup.message}")
+        console.print(
+            f"  the limit of {sup.graph.limit} markings stopped the exploration before the "
+            "synthesis could decide (raise --limit)"
+        )
+        return
     console.print(
         f"  disabled (marking, UAS transition) pairs: {sup.n_disabled} over the safe "
         f"markings, {sup.n_disabled_closed_loop} in the closed loop"
