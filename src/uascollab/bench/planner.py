@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from uascollab.planning import MDPPlanner, PlannerParams, td_astar, value_iteration
-from uascollab.planning._kernels import HAVE_NUMBA, PARALLEL_MIN_CELLS
+from uascollab.planning._kernels import HAVE_NUMBA, default_threads
 from uascollab.planning.solve import backward_induction
 from uascollab.workplace.grid import ACTION_DELTAS, Grid
 
@@ -194,11 +194,7 @@ def solve_bytes(planner: MDPPlanner, heat: np.ndarray) -> int:
 
 
 def _threads(cells: int) -> int:
-    if not HAVE_NUMBA:
-        return 1
-    import numba
-
-    return int(numba.get_num_threads()) if cells >= PARALLEL_MIN_CELLS else 1
+    return default_threads(cells)
 
 
 def _fmt(v: float | None, spec: str = ".2f") -> str:

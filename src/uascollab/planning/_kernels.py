@@ -19,12 +19,9 @@ reads ``+inf`` through a select), then ``C + γ m`` (or ``+inf`` off the state s
 last column take the per-flag branches. Every operation, and its order, is the one of
 the numpy backend, so the results are bit-identical (tested).
 
-Threads split each layer into contiguous bands of rows (``prange`` over bands). A cell's
-value depends only on the previous layer, so the result does not depend on the number of
-threads or on the split (tested). The band count is :func:`numba.get_num_threads`, which
-honours ``NUMBA_NUM_THREADS`` and :func:`numba.set_num_threads`. Threads are used only
-for layers of at least :data:`PARALLEL_MIN_CELLS` cells (the per-layer fork/join costs
-more than it saves below that).
+Threads (opt-in, :func:`default_threads`) split each layer into contiguous bands of rows
+(``prange`` over bands). A cell's value depends only on the previous layer, so the
+result does not depend on the number of threads or on the split (tested).
 
 Move masks are packed into one ``uint16`` per cell: bit ``a`` (0..7) set when action
 ``a`` lands on its target, bit 8 (:data:`STATE_BIT`) set on cells of the state set.
@@ -32,6 +29,7 @@ Move masks are packed into one ``uint16`` per cell: bit ``a`` (0..7) set when ac
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
@@ -231,11 +229,26 @@ if HAVE_NUMBA:  # pragma: no cover - depends on the environment
     }
 
 
-def _n_bands(out: NDArray[np.floating], threads: int | None) -> int:
-    """Bands of rows per layer: 1 (serial) for small layers or a single thread."""
-    n = int(numba.get_num_threads()) if threads is None else int(threads)
-    if threads is None and out.shape[1] * out.shape[2] < PARALLEL_MIN_CELLS:
+def default_threads(cells_per_layer: int) -> int:
+    """Bands of rows per layer when the caller does not say: serial unless asked for.
+
+    Threads are used only when ``NUMBA_NUM_THREADS`` is set in the environment (then
+    :func:`numba.get_num_threads`, which :func:`numba.set_num_threads` can lower) and the
+    layer has at least :data:`PARALLEL_MIN_CELLS` cells. Serial by default because the
+    kernel joins its threads once per layer: on a shared 2-core machine a descheduled
+    thread stalls every layer (measured 20-30x slower with a busy co-tenant), and sweeps
+    already run one process per core.
+    """
+    if not HAVE_NUMBA or "NUMBA_NUM_THREADS" not in os.environ:
         return 1
+    if cells_per_layer < PARALLEL_MIN_CELLS:
+        return 1
+    return max(1, int(numba.get_num_threads()))
+
+
+def _n_bands(out: NDArray[np.floating], threads: int | None) -> int:
+    """Bands of rows per layer (1: the serial kernel)."""
+    n = default_threads(out.shape[1] * out.shape[2]) if threads is None else int(threads)
     return max(1, min(n, out.shape[1]))
 
 
@@ -261,8 +274,8 @@ def backward_induction_numba(
     Parameters
     ----------
     threads : int, optional
-        Bands of rows per layer (``1``: the serial kernel). Default: the numba thread
-        count for layers of at least :data:`PARALLEL_MIN_CELLS` cells, else 1.
+        Bands of rows per layer (``1``: the serial kernel). Default:
+        :func:`default_threads`.
 
     Raises
     ------
