@@ -245,3 +245,52 @@ def test_obstacle_mask_against_direct_definition() -> None:
                 or x**2 + (y - 9.0) ** 2 <= 1.0
             )
     assert np.array_equal(mask, expect)
+
+
+def test_toml_scenario_loads_like_yaml(tmp_path: Path) -> None:
+    text = """
+name = "tiny"
+[grid]
+n_x = 8
+n_y = 6
+cell_size = 0.5
+[obstacles]
+cells = [[4, 3]]
+[[workstations]]
+id = "A"
+cell = [1, 1]
+[[workstations]]
+id = "B"
+cell = [8, 1]
+[[workstations]]
+id = "C"
+cell = [8, 6]
+[[workstations]]
+id = "U"
+cell = [1, 6]
+[[workstations]]
+id = "G"
+cell = [6, 3]
+[petri]
+transitions = ["tAB", "tAC", "tUG"]
+human_arcs = [["A", "tAB"], ["tAB", "B"], ["A", "tAC"], ["tAC", "C"]]
+uas_arcs = [["U", "tUG"], ["tUG", "G"]]
+[petri.marking]
+human = {A = 1}
+uas = {U = 1}
+[[humans]]
+name = "h1"
+start = "A"
+destination = "C"
+[uas]
+start = "U"
+goal = "G"
+[planner]
+n_tau = 4
+"""
+    p = tmp_path / "tiny.toml"
+    p.write_text(text)
+    assert load_scenario(p) == scenario_from_document(small_doc(), "<test>")
+    p.write_text(text.replace("n_tau = 4", "n_tau = 4\ncolour = 1"))
+    with pytest.raises(ScenarioError, match=r"tiny.toml: planner.colour: unknown key"):
+        load_scenario(p)

@@ -1,0 +1,44 @@
+"""``uascollab compare``: every planner on the same seeds, table and figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow.csv as pacsv
+import pytest
+from PIL import Image
+
+from uascollab.cli import main
+from uascollab.scenario import load_embedded
+from uascollab.sim import simulate
+
+
+def test_compare_writes_runs_summary_and_figure(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "cmp"
+    assert main(["compare", "paper", "--seeds", "2", "--planners", "mdp,astar",
+                 "--out", str(out)]) == 0
+    runs = pacsv.read_csv(out / "runs.csv").to_pylist()
+    assert [(r["planner"], r["seed"]) for r in runs] == [
+        ("mdp", 0), ("mdp", 1), ("astar", 0), ("astar", 1)]
+    # Each row is the same as a direct simulate() call (second method).
+    s = load_embedded("paper")
+    for r in runs:
+        m = simulate(s, planner=r["planner"], seed=r["seed"], track=False).metrics
+        assert r["steps"] == m["steps"]
+        assert r["mns_intrusions"] == m["mns_intrusions"]
+    summary = {r["planner"]: r for r in pacsv.read_csv(out / "summary.csv").to_pylist()}
+    mdp_runs = [r for r in runs if r["planner"] == "mdp"]
+    assert summary["mdp"]["min_separation_m_worst"] == pytest.approx(
+        min(r["min_separation_m"] for r in mdp_runs))
+    assert summary["mdp"]["mns_intrusions_mean"] == pytest.approx(
+        sum(r["mns_intrusions"] for r in mdp_runs) / 2)
+    with Image.open(out / "comparison.png") as im:
+        assert im.format == "PNG"
+    assert "mdp" in capsys.readouterr().out
+
+
+def test_compare_rejects_bad_planners(tmp_path: Path) -> None:
+    assert main(["compare", "paper", "--planners", "mdp,nope", "--out", str(tmp_path / "x")]) == 2
+    assert main(["compare", "paper", "--seeds", "0", "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
