@@ -46,7 +46,7 @@ def summary_table(metrics: dict[str, Any], title: str) -> Table:
     table.add_column("value", justify="right")
     for key in SUMMARY_KEYS:
         v = metrics.get(key)
-        text = f"{v:.3f}" if isinstance(v, float) else str(v)
+        text = f"{v:.4g}" if isinstance(v, float) else str(v)
         table.add_row(key, text)
     return table
 
