@@ -30,92 +30,22 @@ from uascollab import __version__
 from uascollab.errors import UascollabError
 from uascollab.humans import HumanMotion, PaperWalker, RecordedWalker, Recording, load_eth_ucy
 from uascollab.perception import HumanPerception, PerceptionParams
-from uascollab.petri import Kind, Marking, PetriNet
+from uascollab.petri import Kind
 from uascollab.planning import PlannerParams, make_planner
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
 from uascollab.scenario.schema import RecordedMotion
 from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
 from uascollab.sim.result import HumanLeg, SimResult
+from uascollab.sim.supervisor import rule5_blocked_cells, rule5_broken, shield_cells
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
-from uascollab.workplace import ACTION_DELTAS, Grid, path_length
+from uascollab.workplace import Grid, path_length
 
 PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
-
-#: Predicted occupancy above which the MNS shield keeps the UAS out of a cell.
-SHIELD_EPS = 1e-9
-
 
 def scenario_sha256(scenario: Scenario) -> str:
     """SHA-256 of the scenario's canonical JSON document."""
     text = json.dumps(scenario_to_document(scenario), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def rule5_blocked_cells(
-    net: PetriNet,
-    marking: Marking,
-    cells: dict[str, tuple[int, int]],
-    shape: tuple[int, int],
-    current_place: str,
-    goal: str,
-    uas_transition: str,
-) -> NDArray[np.bool_]:
-    """The Rule-5 supervisor's map of workstation cells the UAS may not enter now.
-
-    The goal is blocked when firing the UAS's transition would break Rule 5 (Eq. 10);
-    any other workstation ``p`` the UAS would pass through is blocked when
-    ``M_U(p) + M_H(p) + 1 > 2``.
-    """
-    blocked = np.zeros(shape, dtype=bool)
-    index = {p: i for i, p in enumerate(net.places)}
-    for p, c in cells.items():
-        if p == current_place:
-            continue
-        if p == goal:
-            blocked[c] = net.would_violate_rule5(marking, uas_transition, Kind.UAS)
-        else:
-            i = index[p]
-            blocked[c] = int(marking.human[i]) + int(marking.uas[i]) + 1 > 2
-    return blocked
-
-
-def shield_cells(
-    grid: Grid, uas: NDArray[np.int64], next_heat: NDArray[np.floating]
-) -> NDArray[np.bool_]:
-    """The MNS shield: cells a human may occupy at the next step (predicted occupancy > 0).
-
-    If every cell the UAS can reach in one move (staying included) may be occupied, the
-    least-occupied of them are left open, so the UAS escapes to the safest cell instead
-    of waiting for a human to walk into it.
-
-    Parameters
-    ----------
-    grid : Grid
-    uas : ndarray of int, shape (2,)
-        The UAS's cell.
-    next_heat : ndarray, shape (n_x, n_y)
-        Predicted human occupancy at ``k + 1`` (MDP layer 2).
-    """
-    mask = np.asarray(next_heat > SHIELD_EPS)
-    targets = uas[None, :] + ACTION_DELTAS
-    legal = grid.move_allowed(uas[None, :], ACTION_DELTAS)
-    t = targets[legal]
-    if mask[t[:, 0], t[:, 1]].all():
-        occ = next_heat[t[:, 0], t[:, 1]]
-        best = t[occ <= occ.min() + SHIELD_EPS]
-        mask = mask.copy()
-        mask[best[:, 0], best[:, 1]] = False
-    return mask
-
-
-def _rule5_broken(net: PetriNet, marking: Marking, place_at: str | None) -> bool:
-    """Whether Rule 5 is broken now, counting the UAS as present at ``place_at``."""
-    if not net.rule5_ok(marking):
-        return True
-    if place_at is None:
-        return False
-    i = net.places.index(place_at)
-    return int(marking.human[i]) + int(marking.uas[i]) + 1 > 2
 
 
 class ClosedLoop:
@@ -249,7 +179,7 @@ class ClosedLoop:
         uas = self.uas
         start_goal = (self.scenario.uas.start, self.scenario.uas.goal)
         here = self._cell_place.get((int(uas[0]), int(uas[1])))
-        if _rule5_broken(net, flow.marking, here if here not in start_goal else None):
+        if rule5_broken(net, flow.marking, here if here not in start_goal else None):
             self.rule5_steps += 1
         self.uas_hist.append(uas.copy())
         self.hum_hist.append(positions.copy())
