@@ -24,7 +24,7 @@ def test_observations_from_a_simulated_run_give_its_actions() -> None:
                 op.human_departs(h, origin, ref.human_candidates[k][h])
                 departed[h] = True
             if departed[h] and not origin:
-                leg = [g for g in ref.legs if g.human == h][0]
+                leg = next(g for g in ref.legs if g.human == h)
                 op.human_arrives(h, leg.destination)
                 departed[h] = False
         step = op.step(ref.uas_cells[k], ref.human_cells[k])
