@@ -48,6 +48,24 @@ def scenario_sha256(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def planner_params(scenario: Scenario) -> PlannerParams:
+    """The planning stage's parameters from a scenario's ``planner`` block."""
+    pp = scenario.planner
+    return PlannerParams(
+        n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
+        region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
+        slip=pp.slip,
+    )
+
+
+def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
+    """The perception stage for a scenario's humans (MNS degree, windows, model)."""
+    pp = scenario.planner
+    return HumanPerception(
+        grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p), model=pp.intention_model
+    )
+
+
 class ClosedLoop:
     """The closed loop, one discrete step at a time.
 
@@ -107,10 +125,7 @@ class ClosedLoop:
             )
         self.agents = agents
         self.flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq))
-        self.perception = HumanPerception(
-            grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p),
-            model=pp.intention_model,
-        )
+        self.perception = make_perception(scenario, grid)
         for a in agents:
             self.perception.set_idle(a.index, a.cell)
 
@@ -143,12 +158,7 @@ class ClosedLoop:
 
     def planner_params(self) -> PlannerParams:
         """The scenario's planner parameters for :func:`uascollab.planning.make_planner`."""
-        pp = self.pp
-        return PlannerParams(
-            n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
-            region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
-            slip=pp.slip,
-        )
+        return planner_params(self.scenario)
 
     def observe(self) -> bool:
         """Start step ``k``: departures, perception, monitor, supervisor.

@@ -23,10 +23,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uascollab.errors import ObservationError, UascollabError
-from uascollab.perception import HumanPerception, PerceptionParams
 from uascollab.petri import Kind
-from uascollab.planning import PlannerParams, PlanStep, make_planner
+from uascollab.planning import PlanStep, make_planner
 from uascollab.scenario import Scenario, workstation_cells
+from uascollab.sim.loop import make_perception, planner_params
 from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
 
 
@@ -57,10 +57,7 @@ class OnlinePlanner:
         pp = scenario.planner
         self.pp = pp
         self.planner_name = planner
-        self.perception = HumanPerception(
-            self.grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p),
-            model=pp.intention_model,
-        )
+        self.perception = make_perception(scenario, self.grid)
         self.n_humans = len(scenario.humans)
         for i, h in enumerate(scenario.humans):
             self.perception.set_idle(i, self.cells[h.start])
@@ -68,12 +65,8 @@ class OnlinePlanner:
         self.goal = self.cells[scenario.uas.goal]
         self.uas_transition = self.net.transition_to(scenario.uas.start, scenario.uas.goal,
                                                      Kind.UAS)
-        params = PlannerParams(
-            n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
-            region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
-            slip=pp.slip,
-        )
-        self.planner = make_planner(planner, self.grid, self.start, self.goal, params)
+        self.planner = make_planner(planner, self.grid, self.start, self.goal,
+                                    planner_params(scenario))
         self.k = 0
 
     def human_departs(self, h: int, origin: str | int,
