@@ -136,3 +136,38 @@ def test_shield_escapes_when_every_neighbour_may_be_occupied() -> None:
     heat[0, 0] = 0.0  # unreachable in one move: stays irrelevant
     mask = shield_cells(grid, np.array([2, 2]), heat)
     assert not mask[3, 1] and not mask[0, 0] and mask.sum() == 23
+
+
+def _lookahead_doc(departure: int, supervisor: str) -> dict[str, Any]:
+    """Two humans at A may go to the UAS's goal G or to F; they choose F."""
+    return {
+        "name": "lookahead",
+        "grid": {"n_x": 12, "n_y": 6},
+        "workstations": [{"id": "U", "cell": [1, 3]}, {"id": "G", "cell": [8, 3]},
+                         {"id": "F", "cell": [12, 6]}, {"id": "A", "cell": [12, 1]}],
+        "petri": {
+            "transitions": ["tAG", "tAF", "tUG"],
+            "human_arcs": [["A", "tAG"], ["tAG", "G"], ["A", "tAF"], ["tAF", "F"]],
+            "uas_arcs": [["U", "tUG"], ["tUG", "G"]],
+            "marking": {"human": {"A": 2}, "uas": {"U": 1}},
+        },
+        "humans": [{"name": f"h{i}", "start": "A", "destination": "F",
+                    "departure_step": departure, "motion": {"distraction": 0.0}}
+                   for i in range(2)],
+        "uas": {"start": "U", "goal": "G"},
+        "planner": {"n_tau": 10, "max_steps": 25, "c0": 1.0, "rule5_supervisor": supervisor},
+    }
+
+
+def test_synthesized_supervisor_waits_while_humans_could_still_come() -> None:
+    goal = (7, 2)
+    now = simulate(scenario_from_document(_lookahead_doc(1000, "current"), "<t>"),
+                   track=False)
+    assert now.status == "reached_goal"  # nobody is at G now: Rule 5 holds at entry
+    ahead = simulate(scenario_from_document(_lookahead_doc(1000, "synthesized"), "<t>"),
+                     track=False)
+    assert ahead.status == "step_budget_exhausted"  # both could still walk into G
+    assert not any(tuple(c) == goal for c in ahead.uas_cells)
+    later = simulate(scenario_from_document(_lookahead_doc(6, "synthesized"), "<t>"),
+                     track=False)
+    assert later.status == "reached_goal" and later.metrics["steps"] > 6

@@ -220,6 +220,12 @@ class PlannerSpec(_Model):
     full_state_set: bool = Field(False, description="use S = (D \\ O) × K instead of S_{i,g}")
     max_steps: PosInt = Field(200, description="step budget of a run")
     intention_model: Literal["paper", "nearest", "boltzmann"] = "paper"
+    rule5_supervisor: Literal["current", "synthesized"] = Field(
+        "current",
+        description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
+        "now; 'synthesized': the UAS-only supervisor of the Petri net (humans "
+        "uncontrollable), which also holds it while humans could still break Rule 5 later",
+    )
     mns_shield: bool = Field(
         True,
         description="never enter a cell a human may occupy at the next step (an addition to "

@@ -30,7 +30,7 @@ from uascollab import __version__
 from uascollab.errors import UascollabError
 from uascollab.humans import HumanMotion, PaperWalker, RecordedWalker, Recording, load_eth_ucy
 from uascollab.perception import HumanPerception, PerceptionParams
-from uascollab.petri import Kind
+from uascollab.petri import Kind, UasSupervisor, synthesize_uas_supervisor
 from uascollab.planning import PlannerParams, make_planner
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
 from uascollab.scenario.schema import RecordedMotion
@@ -132,6 +132,9 @@ class ClosedLoop:
         self.start = cells[scenario.uas.start]
         self.goal = cells[scenario.uas.goal]
         self.uas_transition = net.transition_to(scenario.uas.start, scenario.uas.goal, Kind.UAS)
+        self.synthesized: UasSupervisor | None = None
+        if pp.rule5_supervisor == "synthesized":
+            self.synthesized = synthesize_uas_supervisor(net)
         self._cell_place = {c: p for p, c in cells.items()}
 
         self.k = 0
@@ -214,7 +217,7 @@ class ClosedLoop:
             self.done = True
             return True
         blocked = rule5_blocked_cells(net, flow.marking, cells, self.grid.shape,
-                                      *start_goal, self.uas_transition)
+                                      *start_goal, self.uas_transition, self.synthesized)
         if pp.mns_shield and self.planner_name != "astar":
             # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
             # arrives; its support is every cell of their predicted MNSs (Eq. 14).

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.petri import Kind, Marking, PetriNet
+from uascollab.petri import Kind, Marking, PetriNet, UasSupervisor
 from uascollab.workplace import ACTION_DELTAS, Grid
 
 #: Predicted occupancy above which the MNS shield keeps the UAS out of a cell.
@@ -25,6 +25,7 @@ def rule5_blocked_cells(
     current_place: str,
     goal: str,
     uas_transition: str,
+    synthesized: UasSupervisor | None = None,
 ) -> NDArray[np.bool_]:
     """The Rule-5 supervisor's map of workstation cells the UAS may not enter now.
 
@@ -38,7 +39,10 @@ def rule5_blocked_cells(
         if p == current_place:
             continue
         if p == goal:
-            blocked[c] = net.would_violate_rule5(marking, uas_transition, Kind.UAS)
+            if synthesized is not None:
+                blocked[c] = not synthesized.allows(marking, uas_transition, Kind.UAS)
+            else:
+                blocked[c] = net.would_violate_rule5(marking, uas_transition, Kind.UAS)
         else:
             i = index[p]
             blocked[c] = int(marking.human[i]) + int(marking.uas[i]) + 1 > 2

@@ -198,4 +198,6 @@ planner:
   # An addition to the paper (see docs/simulation.md): the UAS never enters a cell a
   # human may occupy at the next step; false gives the paper's soft-cost planner alone.
   mns_shield: true
+  # 'current' (Rule 5 at entry) or 'synthesized' (the Petri net's UAS-only supervisor).
+  rule5_supervisor: current
   slip: 0.1
