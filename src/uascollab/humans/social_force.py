@@ -1,0 +1,470 @@
+"""Social-force walkers: humans who avoid each other, simulated jointly (optional extra).
+
+:class:`SocialForceWalkers` moves a group of humans with the extended social force
+model of `PySocialForce <https://github.com/yuxiang-gao/PySocialForce>`_ (Helbing and
+Molnár 1998; Moussaïd et al. 2010): a desired force towards a goal, a repulsive
+*social* force between pedestrians and a repulsive force from obstacles. The model is
+joint (every pedestrian's force depends on the others), so the group holds one
+continuous state and each human is served by a small view, :class:`SocialForceWalker`,
+which implements :class:`uascollab.humans.HumanMotion`.
+
+Readings taken (the package gives none for a grid)
+--------------------------------------------------
+* **Metres.** Positions live in the grid's metres (:meth:`Grid.to_metres`: cell
+  ``(ix, iy)`` is centred at ``((ix+1)s, (iy+1)s)``); the cell of a position is
+  :meth:`Grid.to_cell`.
+* **Route.** A social-force pedestrian heads straight for its goal and gets stuck
+  behind walls, so a leg follows the A* path (:func:`uascollab.workplace.astar`) with
+  a *carrot*: the goal handed to PySocialForce is the path cell ``ahead`` cells past
+  the path cell nearest to the pedestrian (searched forward only), ``ahead =
+  max(2, ceil(lookahead / s))``; the last carrot is the destination.
+* **Obstacles.** The borders between an obstacle cell and a free cell, and the outer
+  border of the grid, sampled as points every ``min(0.1 m, s/4)``, are PySocialForce's
+  obstacles. PySocialForce sums a repulsion over every point within 3 m + 0.35 m,
+  which holds a pedestrian over a metre from a wall, so a workstation next to a
+  machine could never be reached; here each point repels only within
+  ``obstacle_range`` (default 0.5 m) of the pedestrian's centre (agent radius 0 for
+  obstacles), and the wall rule below keeps it out of obstacle cells.
+* **Time.** The planner's step ``dt`` is split into ``m = ceil(dt / h_max)`` equal
+  sub-steps of ``h = dt/m`` seconds (PySocialForce's ``step_width``), with
+  ``h_max = min(max_substep, 0.5 s / speed_max)`` (``speed_max`` the largest speed a
+  leg can draw), so no sub-step moves a pedestrian more than half a cell.
+* **Never on an obstacle, never off the grid.** After each sub-step, a pedestrian
+  whose new position falls in an obstacle or off-grid cell slides instead: it keeps
+  the x move alone if that lands in a free cell, else the y move alone, else stays;
+  the blocked velocity components are zeroed. Its continuous position is therefore
+  always in a free cell, and the cell returned is ``Grid.to_cell`` of it.
+* **Arrival.** PySocialForce stops a pedestrian within 0.5 m of its goal, so a walker
+  arrives when, heading for the destination, it is in the destination cell or within
+  0.5 m of its centre; it is then put exactly on the destination's centre, leaves the
+  joint simulation and reports the destination cell (like :class:`PaperWalker`).
+* **Who interacts.** Only humans walking a leg are simulated; a human before its
+  first leg or after arriving (dwelling at a workstation) is not an obstacle to the
+  others, so several humans may share a workstation cell.
+* **Speed.** Each leg draws a desired speed from ``N(speed, speed_std²)`` clipped to
+  ``[0.5 speed, 1.5 speed]`` with the walker's own generator (spawned from the group's),
+  so one walker's draws do not depend on the order of the others' calls. PySocialForce's
+  cap (1.3 × its "initial speed") is set to this speed, so the walker never exceeds it.
+* **Joint time.** The group keeps the step ``T`` of the positions it holds. The first
+  :meth:`SocialForceWalker.step` of a step advances every walking human from ``T`` to
+  ``T + 1``; the other walkers' calls of the same step read the result. Every walking
+  walker must therefore be stepped once per discrete step, and legs started at step
+  ``k`` must be started before any walker is stepped to ``k + 1``; otherwise
+  :class:`~uascollab.errors.HumanMotionError` is raised.
+
+PySocialForce is deterministic; the only randomness is the speed draw. It is imported
+lazily (first use), with its import-time side effects undone: it sets the root logger
+to DEBUG with a console handler (which floods stderr with numba's compiler log) and
+opens ``file.log`` in the working directory. PySocialForce internals are used
+(``Simulator.peds``, ``.env``), so the extra pins ``pysocialforce==1.1.2``; if it is
+missing, :class:`~uascollab.errors.MissingDependencyError` is raised.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import math
+import threading
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.errors import HumanMotionError, MissingDependencyError
+from uascollab.workplace import Grid, astar
+
+FloatArray = NDArray[np.float64]
+
+_INSTALL_HINT = "pysocialforce is not installed; install it with: pip install 'uascollab[social]'"
+#: PySocialForce's hard-coded stopping distance (``PedState.step``), metres.
+STOP_RADIUS = 0.5
+_IMPORT_LOCK = threading.Lock()
+
+
+class _NoFileHandler(logging.NullHandler):
+    """Stands in for ``logging.FileHandler`` while PySocialForce is imported."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__()
+
+
+def require_pysocialforce() -> ModuleType:
+    """Import ``pysocialforce`` without its logging side effects, or raise a clear error.
+
+    Raises
+    ------
+    MissingDependencyError
+        If PySocialForce cannot be imported; the message says how to install it.
+    """
+    with _IMPORT_LOCK:
+        root = logging.getLogger()
+        level, handlers = root.level, list(root.handlers)
+        file_handler = logging.FileHandler
+        disabled = logging.root.manager.disable
+        setattr(logging, "FileHandler", _NoFileHandler)  # noqa: B010
+        logging.disable(logging.CRITICAL)  # silence what is logged while it is imported
+        try:
+            return importlib.import_module("pysocialforce")
+        except ImportError as exc:
+            raise MissingDependencyError(
+                f"{_INSTALL_HINT} (import of 'pysocialforce' failed: {exc})"
+            ) from exc
+        finally:
+            setattr(logging, "FileHandler", file_handler)  # noqa: B010
+            logging.disable(disabled)
+            root.setLevel(level)
+            for h in list(root.handlers):
+                if h not in handlers:
+                    root.removeHandler(h)
+
+
+def obstacle_points(grid: Grid, spacing: float | None = None) -> FloatArray:
+    """Points sampled on every border between a blocked and a free cell, metres.
+
+    Off-grid cells count as blocked, so the grid's outer border is included.
+
+    Parameters
+    ----------
+    grid : Grid
+        The workplace.
+    spacing : float, optional
+        Largest distance between neighbouring points on a border, metres; default
+        ``min(0.1, cell_size / 4)``.
+
+    Returns
+    -------
+    ndarray, shape (n_points, 2)
+        Points in the grid's metres (:meth:`Grid.to_metres`), each unit border sampled
+        at its two ends and evenly in between (shared ends appear twice).
+    """
+    s = float(grid.cell_size)
+    spacing = min(0.1, s / 4.0) if spacing is None else float(spacing)
+    n = max(1, math.ceil(s / spacing))
+    frac = np.linspace(0.0, 1.0, n + 1)
+    blocked = np.pad(grid.obstacles, 1, constant_values=True)
+    # Vertical borders at x = (i + 0.5) s between columns i-1 and i (i = 0..n_x), rows j.
+    vi, vj = np.nonzero(blocked[:-1, 1:-1] != blocked[1:, 1:-1])
+    # Horizontal borders at y = (j + 0.5) s between rows j-1 and j, columns i.
+    hi, hj = np.nonzero(blocked[1:-1, :-1] != blocked[1:-1, 1:])
+    vx = np.repeat((vi + 0.5) * s, n + 1)
+    vy = ((vj[:, None] + 0.5 + frac[None, :]) * s).ravel()
+    hx = ((hi[:, None] + 0.5 + frac[None, :]) * s).ravel()
+    hy = np.repeat((hj + 0.5) * s, n + 1)
+    return np.concatenate([np.stack([vx, vy], axis=1), np.stack([hx, hy], axis=1)], axis=0).astype(
+        np.float64
+    )
+
+
+def _as_generator(rng: np.random.Generator | int) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise HumanMotionError(f"rng must be a numpy Generator or an int seed, got {rng!r}")
+
+
+class SocialForceWalkers:
+    """A group of humans moved jointly by the social force model (PySocialForce).
+
+    Parameters
+    ----------
+    grid : Grid
+        The workplace; no walker is ever off it or on an obstacle.
+    n : int
+        Number of humans; ``group[i]`` (or ``group.walkers[i]``) is human ``i``'s
+        :class:`SocialForceWalker`.
+    rng : numpy.random.Generator or int
+        Source of the per-leg speed draws (one child generator per walker is spawned
+        from it), or a seed.
+    dt : float
+        The planner's step Δt, seconds per discrete step.
+    speed : float, default 1.34
+        Mean desired walking speed, m/s (Helbing and Molnár's pedestrians).
+    speed_std : float, default 0.26
+        Standard deviation of the per-leg speed, m/s; 0 gives every leg ``speed``.
+    max_substep : float, default 0.4
+        Largest PySocialForce time step, seconds (its default ``step_width``).
+    lookahead : float, default 1.0
+        Distance of the carrot ahead along the A* path, metres (at least 2 cells).
+    obstacle_range : float, default 0.5
+        Distance from an obstacle border within which it repels, metres.
+
+    Notes
+    -----
+    See the module docstring for the readings taken. Requires ``pysocialforce``
+    (``pip install 'uascollab[social]'``); the constructor raises
+    :class:`~uascollab.errors.MissingDependencyError` if it is missing.
+    """
+
+    def __init__(
+        self,
+        grid: Grid,
+        n: int,
+        rng: np.random.Generator | int,
+        dt: float,
+        *,
+        speed: float = 1.34,
+        speed_std: float = 0.26,
+        max_substep: float = 0.4,
+        lookahead: float = 1.0,
+        obstacle_range: float = 0.5,
+    ) -> None:
+        if int(n) != n or n < 1:
+            raise HumanMotionError(f"n (number of humans) must be a positive integer, got {n!r}")
+        for name, value in (("dt", dt), ("speed", speed), ("max_substep", max_substep)):
+            if not (math.isfinite(float(value)) and float(value) > 0.0):
+                raise HumanMotionError(f"{name} must be a positive number, got {value!r}")
+        if not (math.isfinite(float(speed_std)) and float(speed_std) >= 0.0):
+            raise HumanMotionError(f"speed_std must be non-negative, got {speed_std!r}")
+        if not (math.isfinite(float(lookahead)) and float(lookahead) >= 0.0):
+            raise HumanMotionError(f"lookahead must be non-negative, got {lookahead!r}")
+        self._psf = require_pysocialforce()
+        self.grid = grid
+        self.n = int(n)
+        self.dt = float(dt)
+        self.speed = float(speed)
+        self.speed_std = float(speed_std)
+        s = float(grid.cell_size)
+        h_max = min(float(max_substep), 0.5 * s / (1.5 * self.speed))
+        #: Sub-steps per planner step and their length ``h = dt / m``, seconds.
+        self.substeps = max(1, math.ceil(self.dt / h_max - 1e-9))
+        self.h = self.dt / self.substeps
+        self.obstacle_range = float(obstacle_range)
+        self.ahead = max(2, math.ceil(float(lookahead) / s - 1e-9))
+        self._points = obstacle_points(grid)
+        self._rngs = _as_generator(rng).spawn(self.n)
+        self._pos = np.zeros((self.n, 2))
+        self._vel = np.zeros((self.n, 2))
+        self._cell = np.zeros((self.n, 2), dtype=np.int64)
+        self._speed = np.full(self.n, self.speed)
+        self._paths: list[FloatArray | None] = [None] * self.n
+        self._dest = np.zeros((self.n, 2), dtype=np.int64)
+        self._progress = np.zeros(self.n, dtype=np.int64)
+        self._walking = np.zeros(self.n, dtype=bool)
+        self._started = np.zeros(self.n, dtype=bool)
+        self._clock = np.zeros(self.n, dtype=np.int64)  # step of each walker's last cell
+        self._T: int | None = None  # step of the positions held
+        self.walkers: tuple[SocialForceWalker, ...] = tuple(
+            SocialForceWalker(self, i) for i in range(self.n)
+        )
+
+    def __getitem__(self, i: int) -> SocialForceWalker:
+        return self.walkers[i]
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def T(self) -> int | None:
+        """The discrete step of the positions held (``None`` before any leg)."""
+        return self._T
+
+    @property
+    def positions(self) -> FloatArray:
+        """Every human's position, metres, shape (n, 2) (zeros before its first leg)."""
+        return self._pos.copy()
+
+    # -- legs and time ---------------------------------------------------------------
+
+    def _start_leg(self, i: int, origin: ArrayLike, destination: ArrayLike, k: int) -> None:
+        o = np.asarray(origin, dtype=np.int64).reshape(2)
+        g = np.asarray(destination, dtype=np.int64).reshape(2)
+        k = int(k)
+        if self._T is not None and k < self._T:
+            raise HumanMotionError(
+                f"walker {i}: cannot start a leg at step {k}, the group has already "
+                f"simulated step {self._T} (start legs before stepping the walkers)"
+            )
+        path = astar(self.grid, (int(o[0]), int(o[1])), (int(g[0]), int(g[1])))
+        if self._T is None:
+            self._T = k
+        else:
+            self._advance_to(k)
+        self._paths[i] = self.grid.to_metres(path)
+        self._dest[i] = g
+        self._progress[i] = 0
+        self._pos[i] = self.grid.to_metres(o)
+        self._vel[i] = 0.0
+        self._cell[i] = o
+        draw = self._rngs[i].normal(self.speed, self.speed_std)
+        self._speed[i] = float(np.clip(draw, 0.5 * self.speed, 1.5 * self.speed))
+        self._started[i] = True
+        self._walking[i] = len(path) > 1
+        self._clock[i] = k
+
+    def _step(self, i: int) -> NDArray[np.int64]:
+        if not self._started[i]:
+            raise HumanMotionError(f"walker {i}: start_leg() must be called before step()")
+        assert self._T is not None
+        target = int(self._clock[i]) + 1
+        if self._walking[i] and target < self._T:
+            raise HumanMotionError(
+                f"walker {i} was not stepped at step {target}: the humans of a social-force "
+                f"group are simulated jointly, so every walking walker must be stepped once "
+                f"per discrete step (the group is at step {self._T})"
+            )
+        if target > self._T:
+            self._advance_to(target)
+        self._clock[i] = target
+        return self._cell[i].copy()
+
+    def _advance_to(self, k: int) -> None:
+        assert self._T is not None
+        while self._T < k:
+            if self._walking.any():
+                self._advance_one()
+            self._T += 1
+
+    def _advance_one(self) -> None:
+        """Move every walking human through one planner step of ``dt`` seconds."""
+        idx = np.flatnonzero(self._walking)
+        state = np.zeros((len(idx), 6))
+        state[:, 0:2] = self._pos[idx]
+        state[:, 2:4] = self._vel[idx]
+        state[:, 4:6] = self._carrots(idx)
+        sim: Any = self._psf.Simulator(state, groups=None, obstacles=None)
+        sim.env._obstacles = [self._points]  # points sampled by obstacle_points()
+        for force in sim.forces:
+            if type(force).__name__ == "ObstacleForce":
+                force.config = self._psf.utils.Config(
+                    {"sigma": 0.2, "threshold": self.obstacle_range}
+                )
+        peds = sim.peds
+        peds.step_width = self.h
+        peds.agent_radius = 0.0  # obstacle range measured from the centre (see Notes)
+        peds.initial_speeds = self._speed[idx] / peds.max_speed_multiplier
+        peds.max_speeds = self._speed[idx].copy()
+        active = np.ones(len(idx), dtype=bool)
+        for _ in range(self.substeps):
+            before = peds.state[:, 0:2].copy()
+            sim.step(1)
+            st = peds.state
+            st[:, 0:2], st[:, 2:4] = self._slide(before, st[:, 0:2], st[:, 2:4])
+            st[~active, 0:2] = before[~active]  # arrived humans stay put
+            st[~active, 2:4] = 0.0
+            self._pos[idx] = st[:, 0:2]
+            self._vel[idx] = st[:, 2:4]
+            for a, i in enumerate(idx):
+                if active[a] and self._update_progress(int(i)):
+                    active[a] = False
+                    st[a, 0:2] = self._pos[i]
+                    st[a, 2:4] = 0.0
+            st[:, 4:6] = self._carrots(idx)
+            del peds.ped_states[:-1], peds.group_states[:-1]
+            if not active.any():
+                break
+        self._cell[idx] = self.grid.to_cell(self._pos[idx])
+        self._cell[idx[~active]] = self._dest[idx[~active]]
+        self._walking[idx[~active]] = False
+
+    def _carrots(self, idx: NDArray[np.intp]) -> FloatArray:
+        out = np.empty((len(idx), 2))
+        for a, i in enumerate(idx):
+            path = self._paths[i]
+            assert path is not None
+            out[a] = path[min(int(self._progress[i]) + self.ahead, len(path) - 1)]
+        return out
+
+    def _update_progress(self, i: int) -> bool:
+        """Advance human ``i``'s nearest path index; return True (and snap) on arrival."""
+        path = self._paths[i]
+        assert path is not None
+        w = int(self._progress[i])
+        hi = min(len(path), w + 2 * self.ahead + 1)
+        d = np.linalg.norm(path[w:hi] - self._pos[i], axis=1)
+        self._progress[i] = w + int(np.argmin(d))
+        if int(self._progress[i]) + self.ahead < len(path) - 1:
+            return False
+        goal = path[-1]
+        at_cell = bool(np.all(self.grid.to_cell(self._pos[i]) == self._dest[i]))
+        if at_cell or float(np.linalg.norm(self._pos[i] - goal)) < STOP_RADIUS:
+            self._pos[i] = goal
+            self._vel[i] = 0.0
+            return True
+        return False
+
+    def _slide(
+        self, before: FloatArray, after: FloatArray, vel: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Apply the wall rule: undo the part of a move that ends in a blocked cell."""
+        pos = after.copy()
+        v = vel.copy()
+        ok = self.grid.is_free(self.grid.to_cell(pos))
+        if ok.all():
+            return pos, v
+        bad = ~ok
+        x_only = np.stack([after[:, 0], before[:, 1]], axis=1)
+        y_only = np.stack([before[:, 0], after[:, 1]], axis=1)
+        ok_x = bad & self.grid.is_free(self.grid.to_cell(x_only))
+        ok_y = bad & ~ok_x & self.grid.is_free(self.grid.to_cell(y_only))
+        stay = bad & ~ok_x & ~ok_y
+        pos[ok_x] = x_only[ok_x]
+        v[ok_x, 1] = 0.0
+        pos[ok_y] = y_only[ok_y]
+        v[ok_y, 0] = 0.0
+        pos[stay] = before[stay]
+        v[stay] = 0.0
+        return pos, v
+
+
+class SocialForceWalker:
+    """Human ``index`` of a :class:`SocialForceWalkers` group; a :class:`HumanMotion`.
+
+    Not built directly: use ``group[index]``.
+    """
+
+    def __init__(self, group: SocialForceWalkers, index: int) -> None:
+        self.group = group
+        self.index = index
+
+    def start_leg(self, origin: ArrayLike, destination: ArrayLike, k: int) -> None:
+        """Plan the A* route from ``origin`` to ``destination`` and depart at step ``k``.
+
+        Parameters
+        ----------
+        origin, destination : array_like of int, shape (2,)
+            Free cells.
+        k : int
+            The discrete step of departure; the first :meth:`step` returns the cell at
+            ``k + 1``. Not earlier than the group's current step.
+
+        Raises
+        ------
+        NoPathError
+            If either cell is off the grid or an obstacle, or they are not connected.
+        HumanMotionError
+            If the group has already simulated a step after ``k``.
+        """
+        self.group._start_leg(self.index, origin, destination, k)
+
+    def step(self) -> NDArray[np.int64]:
+        """Advance one discrete step; the human's cell, shape (2,), int64, always free."""
+        return self.group._step(self.index)
+
+    @property
+    def arrived(self) -> bool:
+        """Whether the human stands on the destination (``True`` before the first leg)."""
+        g = self.group
+        return not bool(g._walking[self.index])
+
+    @property
+    def position(self) -> FloatArray:
+        """The human's continuous position, metres, shape (2,)."""
+        return self.group._pos[self.index].copy()
+
+    @property
+    def cell(self) -> NDArray[np.int64]:
+        """The human's current cell, shape (2,)."""
+        if not self.group._started[self.index]:
+            raise HumanMotionError("start_leg() must be called before using the walker")
+        return self.group._cell[self.index].copy()
+
+    @property
+    def path(self) -> NDArray[np.int64]:
+        """The A* route of the current leg, cells, shape (L, 2)."""
+        p = self.group._paths[self.index]
+        if p is None:
+            raise HumanMotionError("start_leg() must be called before using the walker")
+        return self.group.grid.to_cell(p)
