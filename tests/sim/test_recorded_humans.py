@@ -48,3 +48,21 @@ def test_recording_off_the_grid_is_a_scenario_error() -> None:
     with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.file"):
         apply_overrides(load_embedded("paper"), {"humans.0.motion": {
             "model": "recorded", "file": str(DATA / "nope.txt"), "pedestrian": 1}})
+
+
+def test_social_force_humans_in_the_closed_loop() -> None:
+    pytest.importorskip("pysocialforce")
+    s = apply_overrides(load_embedded("paper"), {"humans.*.motion": {"model": "social_force"}})
+    a = simulate(s, seed=1, track=False)
+    b = simulate(s, seed=1, track=False)
+    assert a.status == "reached_goal"
+    assert np.array_equal(a.human_cells, b.human_cells)  # deterministic
+    grid = a.grid
+    assert grid.is_free(a.human_cells.reshape(-1, 2)).all()
+    # The humans walk from their start workstations (first leg) toward the destination.
+    starts = np.array([s.cell(h.start) for h in s.humans])
+    assert np.array_equal(a.human_cells[0], starts)
+    dest = np.array([s.cell(h.destination) for h in s.humans])  # type: ignore[arg-type]
+    d0 = np.abs(a.human_cells[0] - dest).sum()
+    d1 = np.abs(a.human_cells[-1] - dest).sum()
+    assert d1 < d0

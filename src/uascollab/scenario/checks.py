@@ -120,9 +120,9 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
     cells = workstation_cells(s)
     for i, h in enumerate(s.humans):
         candidates = net.R_H(h.start)
-        if h.motion.model == "paper" and not candidates:
+        if h.motion.model != "recorded" and not candidates:
             out.append((("humans", i, "start"),
-                        f"R_H({h.start}) is empty: the paper's walker needs a possible next "
+                        f"R_H({h.start}) is empty: a walking human needs a possible next "
                         "workstation", h.start))
             continue
         if h.destination is not None and h.destination not in candidates:

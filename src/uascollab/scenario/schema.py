@@ -147,6 +147,16 @@ class RecordedMotion(_Model):
     offset: tuple[float, float] = Field((0.0, 0.0), description="metres added after loading")
 
 
+class SocialForceMotion(_Model):
+    """Social-force walkers (pysocialforce, the ``social`` extra) along the A* path."""
+
+    model: Literal["social_force"] = "social_force"
+    speed: float | None = Field(
+        None, gt=0, description="desired speed, m/s; default cell_size / dt (one cell a step)"
+    )
+    speed_std: float = Field(0.0, ge=0, description="per-leg speed spread, m/s")
+
+
 class Human(_Model):
     """A human co-worker: start workstation, true destination and motion model."""
 
@@ -159,7 +169,7 @@ class Human(_Model):
     dwell_steps: int = Field(
         20, ge=0, description="steps spent at a workstation before moving on"
     )
-    motion: PaperMotion | RecordedMotion = Field(
+    motion: PaperMotion | RecordedMotion | SocialForceMotion = Field(
         default_factory=lambda: PaperMotion(), discriminator="model"
     )
 

@@ -33,7 +33,7 @@ from uascollab.perception import HumanPerception, PerceptionParams
 from uascollab.petri import Kind, UasSupervisor, synthesize_uas_supervisor
 from uascollab.planning import PlannerParams, make_planner
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
-from uascollab.scenario.schema import RecordedMotion
+from uascollab.scenario.schema import RecordedMotion, SocialForceMotion
 from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
 from uascollab.sim.result import HumanLeg, SimResult
 from uascollab.sim.supervisor import rule5_blocked_cells, rule5_broken, shield_cells
@@ -104,9 +104,25 @@ class ClosedLoop:
 
         agents = []
         recordings: dict[str, Recording] = {}
+        social = [i for i, h in enumerate(scenario.humans)
+                  if isinstance(h.motion, SocialForceMotion)]
+        crowd = None
+        if social:
+            from uascollab.humans.social_force import SocialForceWalkers
+
+            first = scenario.humans[social[0]].motion
+            assert isinstance(first, SocialForceMotion)
+            crowd = SocialForceWalkers(
+                grid, len(social), np.random.default_rng(human_seqs[social[0]]), pp.dt,
+                speed=first.speed or scenario.grid.cell_size / pp.dt,
+                speed_std=first.speed_std,
+            )
         for i, h in enumerate(scenario.humans):
             motion: HumanMotion
-            if isinstance(h.motion, RecordedMotion):
+            if isinstance(h.motion, SocialForceMotion):
+                assert crowd is not None
+                motion = crowd[social.index(i)]
+            elif isinstance(h.motion, RecordedMotion):
                 path = h.motion.file
                 if path not in recordings:
                     recordings[path] = load_eth_ucy(path)
