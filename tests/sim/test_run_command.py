@@ -61,3 +61,14 @@ def test_validate_and_export(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     err = capsys.readouterr().err
     assert "2 problems" in err and "planner.gamma" in err and "planner.n_tau" in err
     assert main(["run", "--planner", "nope"]) == 2
+
+
+def test_negative_seed_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from uascollab.errors import UascollabError
+    from uascollab.scenario import load_embedded
+    from uascollab.sim import simulate
+
+    assert main(["run", "paper", "--seed", "-1", "--out", str(tmp_path / "r")]) == 2
+    assert "integer >= 0" in capsys.readouterr().err
+    with pytest.raises(UascollabError, match="non-negative"):
+        simulate(load_embedded("paper"), seed=-3)

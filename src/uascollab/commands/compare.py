@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from uascollab.commands.run import non_negative_int
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 
@@ -27,7 +28,8 @@ def register(sub: Any) -> None:
     p = sub.add_parser("compare", help="run every planner on the same scenario and seeds")
     p.add_argument("scenario", nargs="?", default="paper", help="scenario file or embedded name")
     p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
-    p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--first-seed", type=non_negative_int, default=0,
+                   help="first seed (default 0)")
     p.add_argument("--planners", default=",".join(PLANNERS),
                    help="comma-separated planners (default: all)")
     p.add_argument("--track", action="store_true",

@@ -32,11 +32,23 @@ def register(sub: Any) -> None:
                    help="output folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder")
     p.add_argument("--planner", choices=PLANNER_CHOICES, default="mdp", help="UAS planner")
-    p.add_argument("--seed", type=int, default=None, help="seed (default: the scenario's)")
+    p.add_argument("--seed", type=non_negative_int, default=None,
+                   help="seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip figures, animation and report (metrics and trace only)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
 
 
 def summary_table(metrics: dict[str, Any], title: str) -> Table:

@@ -95,6 +95,8 @@ class ClosedLoop:
         self.scenario = scenario
         self.planner_name = planner
         self.seed = scenario.seed if seed is None else int(seed)
+        if self.seed < 0:
+            raise UascollabError(f"seed must be a non-negative integer, got {seed!r}")
         root = np.random.SeedSequence(self.seed)
         flow_seq, *human_seqs = root.spawn(1 + len(scenario.humans))
         self.grid = grid = scenario.build_grid()
