@@ -1,0 +1,27 @@
+"""The scripts in examples/ run from a fresh clone."""
+
+from __future__ import annotations
+
+import runpy
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
+
+
+@pytest.mark.parametrize("script", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_example_runs(script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                      capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [str(script), str(tmp_path / "out")])
+    runpy.run_path(str(script), run_name="__main__")
+    out = capsys.readouterr().out
+    assert out.strip()
+    if script.name == "online_planner.py":
+        assert out.strip().endswith("goal reached")
+    if script.name == "petri_safety.py":
+        assert "safe = False" in out and "exists: True" in out
+    if script.name == "quickstart.py":
+        assert (tmp_path / "out" / "uas_path.png").stat().st_size > 10_000
