@@ -127,7 +127,8 @@ def write_run_outputs(result: SimResult, out: Path, *, plots: bool = True,
     written += list(figs.values())
     ws = workstation_cells(result.scenario)
     anim = animation.write_animation(out / "animation", result.grid.obstacles, ws,
-                                     result.uas_cells, result.human_cells, result.heat)
+                                     result.uas_cells, result.human_cells, result.heat,
+                                     dpi=96)
     if progress:
         progress("animation")
     written.append(anim)
