@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from uascollab.commands.argtypes import non_negative_int
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.scenario import load_any
 
@@ -38,17 +39,6 @@ def register(sub: Any) -> None:
                    help="skip figures, animation and report (metrics and trace only)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
-
-
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
 
 
 def summary_table(metrics: dict[str, Any], title: str) -> Table:

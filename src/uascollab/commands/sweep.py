@@ -19,6 +19,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from uascollab.commands.argtypes import non_negative_int, positive_int
 from uascollab.sweep.plan import KNOWN_PLANNERS
 from uascollab.sweep.report import (
     DEFAULT_COLLISION_DISTANCE_M,
@@ -39,26 +40,6 @@ SPEC_HELP = (
 )
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
-
-
 def register(subparsers: Any) -> None:
     """Add the ``sweep`` and ``sweep-report`` sub-commands."""
     p = subparsers.add_parser(
@@ -72,23 +53,23 @@ def register(subparsers: Any) -> None:
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file or embedded name (paper)")
-    p.add_argument("--runs", type=_positive_int, required=True, metavar="N",
+    p.add_argument("--runs", type=positive_int, required=True, metavar="N",
                    help="number of run indices; seeds are SEED..SEED+N-1")
     p.add_argument("--vary", action="append", default=[], metavar="NAME=SPEC", help=SPEC_HELP)
     p.add_argument("--planner", action="append", default=None, metavar="P",
                    help="planner, repeatable; every seed runs with each "
                    f"({', '.join(KNOWN_PLANNERS)}; default mdp)")
-    p.add_argument("--seed", type=_non_negative_int, default=0, metavar="S0",
+    p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
                    help="base seed (default 0)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="W",
                    help="worker processes (default: every core) or LocalCluster workers")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS|local-dask",
                    help="run on a Dask cluster: a scheduler address, or local-dask to start a "
                    "LocalCluster (needs the dask extra)")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="sweep folder")
-    p.add_argument("--batch-size", type=_positive_int, default=64, metavar="ROWS",
+    p.add_argument("--batch-size", type=positive_int, default=64, metavar="ROWS",
                    help="rows per Parquet part file (default 64)")
-    p.add_argument("--max-retries", type=_non_negative_int, default=2, metavar="K",
+    p.add_argument("--max-retries", type=non_negative_int, default=2, metavar="K",
                    help="resubmissions of a run whose worker died (default 2)")
     p.add_argument("--run-fn", default=None, metavar="MODULE:FUNC",
                    help="advanced: a module-level run function RunSpec -> metrics dict to use "
@@ -112,9 +93,9 @@ def register(subparsers: Any) -> None:
     r.add_argument("--no-plot", action="store_true", help="print the tables only")
     r.add_argument("--collision-distance", type=float, default=DEFAULT_COLLISION_DISTANCE_M,
                    metavar="M", help="metres (default 1.0, one cell of the paper scenario)")
-    r.add_argument("--max-levels", type=_positive_int, default=12, metavar="K",
+    r.add_argument("--max-levels", type=positive_int, default=12, metavar="K",
                    help="a varied option with more distinct values is binned (default 12)")
-    r.add_argument("--bins", type=_positive_int, default=4, metavar="B",
+    r.add_argument("--bins", type=positive_int, default=4, metavar="B",
                    help="equal-count bins of a continuous varied option (default 4)")
     r.set_defaults(func=cmd_sweep_report)
 
