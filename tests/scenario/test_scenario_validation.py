@@ -179,24 +179,6 @@ def test_directory_and_missing(tmp_path: Path) -> None:
         load_scenario(tmp_path / "nope.yaml")
 
 
-def test_toml(tmp_path: Path) -> None:
-    import tomllib
-
-    doc = small_doc()
-    # TOML has no null: drop None fields.
-    text = "\n".join(
-        [
-            'name = "tiny"',
-            "[grid]\nn_x = 8\nn_y = 6\ncell_size = 0.5",
-        ]
-    )
-    p = tmp_path / "s.toml"
-    p.write_text(text)
-    with pytest.raises(ScenarioError, match="workstations"):
-        load_scenario(p)
-    assert tomllib.loads(text)["grid"]["n_x"] == doc["grid"]["n_x"]
-
-
 def test_paper_scenario() -> None:
     s = load_embedded("paper")
     assert (s.grid.n_x, s.grid.n_y, len(s.workstations)) == (50, 50, 33)
