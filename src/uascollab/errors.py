@@ -2,7 +2,8 @@
 
 Every failure a user can cause (bad input, impossible request) raises a subclass of
 :class:`UascollabError`; the command line turns these into a message and exit code 2.
-Anything else escaping is a bug and keeps its traceback.
+Anything else escaping is a bug: the command line writes its traceback to a log file and
+exits with code 3 (see :mod:`uascollab.cli`).
 """
 
 from __future__ import annotations
@@ -97,3 +98,16 @@ class TrajectoryError(UascollabError):
 
 class MissingDependencyError(UascollabError):
     """An optional dependency (an extra such as ``uascollab[rotorpy]``) is not installed."""
+
+
+class InputFileError(UascollabError):
+    """An input file cannot be read: missing, a device or other non-regular file, larger
+    than the input size cap, or not UTF-8 text (see :mod:`uascollab.inputs`)."""
+
+
+class ResourceError(UascollabError):
+    """A request would need more memory (or another resource) than the configured limit.
+
+    The message gives the estimate, the limit and how to change the limit (see
+    :mod:`uascollab.resources`).
+    """

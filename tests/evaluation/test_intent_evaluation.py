@@ -179,7 +179,7 @@ def test_cli_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     bad = tmp_path / "bad.txt"
     bad.write_text("0 1 0.0 0.0\n10 1 zero 1.0\n")
     args = _parser().parse_args(["intent-eval", str(bad), "--out", str(tmp_path / "b")])
-    with pytest.raises(DataError, match=r"bad\.txt:2: x 'zero'"):
+    with pytest.raises(DataError, match=r"bad\.txt:2: field 3 \(x\) is not a number"):
         args.func(args)
     assert not (tmp_path / "b").exists()
 

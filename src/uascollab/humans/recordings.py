@@ -26,6 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import DataError
+from uascollab.inputs import read_text_file
+from uascollab.resources import check_memory
 
 #: Frame rate of the shared ETH/UCY scenes, frames per second.
 ETH_UCY_FPS: float = 25.0
@@ -94,13 +96,21 @@ class Recording(Mapping[int, Track]):
         return allxy.min(axis=0), allxy.max(axis=0)
 
 
+#: Largest absolute frame number or pedestrian id accepted (fits int64 arithmetic).
+MAX_RECORDED_INT = 2**53
+
+
 def _parse_int(token: str, what: str, where: str) -> int:
+    # Messages name the line and field only: nothing of a file that failed to parse is
+    # quoted (it may not be a recording at all, say /etc/shadow given by mistake).
     try:
         value = float(token)
     except ValueError:
-        raise DataError(f"{where}: {what} {token!r} is not a number") from None
+        raise DataError(f"{where}: field {what} is not a number") from None
     if not math.isfinite(value) or value != math.floor(value):
-        raise DataError(f"{where}: {what} {token!r} is not an integer")
+        raise DataError(f"{where}: field {what} is not an integer")
+    if abs(value) > MAX_RECORDED_INT:
+        raise DataError(f"{where}: field {what} is larger than {MAX_RECORDED_INT} in magnitude")
     return int(value)
 
 
@@ -108,9 +118,9 @@ def _parse_float(token: str, what: str, where: str) -> float:
     try:
         value = float(token)
     except ValueError:
-        raise DataError(f"{where}: {what} {token!r} is not a number") from None
+        raise DataError(f"{where}: field {what} is not a number") from None
     if not math.isfinite(value):
-        raise DataError(f"{where}: {what} {token!r} is not finite")
+        raise DataError(f"{where}: field {what} is not finite")
     return value
 
 
@@ -132,20 +142,17 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     Raises
     ------
     DataError
-        If the file is missing or unreadable, has no observation, or a row is malformed:
+        If the file is missing, unreadable, not a regular file, larger than the input
+        size cap (:mod:`uascollab.inputs`), has no observation, or a row is malformed:
         not four fields, a field that is not a finite number, a frame or id that is not
-        an integer, or the same pedestrian twice in one frame. The message names the
-        file, the line (1-based) and the value.
+        an integer (or beyond ``2**53``), or the same pedestrian twice in one frame. The
+        message names the file, the line (1-based) and the field, and quotes nothing of
+        the file.
     """
     p = Path(path)
     if not fps > 0:
         raise DataError(f"fps must be positive, got {fps!r}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{p}: cannot read the file ({exc})") from None
+    text = read_text_file(p, what="recording", error=DataError)
     rows: list[tuple[int, int, float, float, int]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         stripped = line.strip()
@@ -154,15 +161,13 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         where = f"{p}:{lineno}"
         tokens = stripped.split()
         if len(tokens) != 4:
-            raise DataError(
-                f"{where}: expected 4 fields 'frame id x y', got {len(tokens)}: {stripped!r}"
-            )
+            raise DataError(f"{where}: expected 4 fields 'frame id x y', got {len(tokens)}")
         rows.append(
             (
-                _parse_int(tokens[0], "frame", where),
-                _parse_int(tokens[1], "pedestrian id", where),
-                _parse_float(tokens[2], "x", where),
-                _parse_float(tokens[3], "y", where),
+                _parse_int(tokens[0], "1 (frame)", where),
+                _parse_int(tokens[1], "2 (pedestrian id)", where),
+                _parse_float(tokens[2], "3 (x)", where),
+                _parse_float(tokens[3], "4 (y)", where),
                 lineno,
             )
         )
@@ -212,11 +217,16 @@ def resample_track(track: Track, dt: float) -> tuple[NDArray[np.float64], NDArra
     Raises
     ------
     DataError
-        If ``dt`` is not positive.
+        If ``dt`` is not a positive finite number.
+    ResourceError
+        If the resampled track would exceed the memory limit (:mod:`uascollab.resources`).
     """
-    if not dt > 0:
-        raise DataError(f"dt must be positive, got {dt!r}")
-    n = math.floor(track.duration / dt + 1e-9) + 1
+    if not (dt > 0 and math.isfinite(dt)):
+        raise DataError(f"dt must be a positive finite number, got {dt!r}")
+    n_f = track.duration / dt + 1e-9
+    check_memory(n_f * 48.0, f"resampling pedestrian {track.pid} ({track.duration:.6g} s "
+                 f"at dt={dt:g} s)")
+    n = math.floor(n_f) + 1
     t = track.t[0] + dt * np.arange(n, dtype=np.float64)
     x = np.interp(t, track.t, track.xy[:, 0])
     y = np.interp(t, track.t, track.xy[:, 1])

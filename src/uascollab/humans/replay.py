@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import require_finite
 from uascollab.errors import HumanMotionError
 from uascollab.humans.recordings import Recording, resample_track
 from uascollab.humans.scene import SceneMapping
@@ -90,11 +91,12 @@ class RecordedWalker:
         Raises
         ------
         HumanMotionError
-            If ``pid`` is not in the recording or a placed cell is off the grid or on an
-            obstacle.
+            If ``pid`` is not in the recording, ``offset`` is not finite, or a placed cell is
+            off the grid or on an obstacle.
         """
         if pid not in recording:
             raise HumanMotionError(f"pedestrian id {pid} is not in {recording.source}")
+        require_finite(np.asarray(offset, dtype=np.float64), "offset", HumanMotionError)
         _, xy = resample_track(recording[pid], dt)
         anchor = grid.to_metres(np.asarray(start, dtype=np.int64)) + np.asarray(offset, float)
         placed = xy - xy[0] + anchor

@@ -28,7 +28,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import DataError
 from uascollab.humans.recordings import Recording, resample_track
+from uascollab.resources import check_memory
 from uascollab.workplace import Grid
+
+#: Largest grid side a recorded scene may be placed on, cells (as for scenario grids).
+MAX_SCENE_CELLS_PER_AXIS = 10_000
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,10 @@ def place_scene(recording: Recording, cell_size: float, *, margin: int = 2) -> S
     Raises
     ------
     DataError
-        If ``cell_size`` is not positive, ``margin`` is negative or the scene is empty.
+        If ``cell_size`` is not positive, ``margin`` is negative, the scene is empty or
+        wider than :data:`MAX_SCENE_CELLS_PER_AXIS` cells.
+    ResourceError
+        If the grid's maps would exceed the memory limit (:mod:`uascollab.resources`).
     """
     if not cell_size > 0 or not math.isfinite(cell_size):
         raise DataError(f"cell_size must be a positive number of metres, got {cell_size!r}")
@@ -101,7 +108,16 @@ def place_scene(recording: Recording, cell_size: float, *, margin: int = 2) -> S
     if len(recording) == 0:
         raise DataError(f"{recording.source}: no pedestrians to place on a grid")
     lo, hi = recording.bounds()
-    n = np.ceil((hi - lo) / cell_size - 1e-9).astype(np.int64) + 2 * int(margin) + 1
+    span = np.ceil((hi - lo) / cell_size - 1e-9) + 2 * int(margin) + 1
+    if not np.all(span <= MAX_SCENE_CELLS_PER_AXIS):
+        raise DataError(
+            f"{recording.source}: the scene spans {hi[0] - lo[0]:.6g} x {hi[1] - lo[1]:.6g} m, "
+            f"{span[0]:.0f} x {span[1]:.0f} cells of {cell_size:g} m; at most "
+            f"{MAX_SCENE_CELLS_PER_AXIS} cells per axis are supported (use a larger cell size)"
+        )
+    n = span.astype(np.int64)
+    check_memory(float(n[0]) * float(n[1]) * 64.0,
+                 f"the {int(n[0])}x{int(n[1])} grid of {recording.source}")
     return SceneMapping(
         xy_min=(float(lo[0]), float(lo[1])),
         cell_size=float(cell_size),

@@ -266,6 +266,12 @@ class HumanPerception:
         unset = np.flatnonzero(self._kind == _UNSET)
         if unset.size:
             raise PerceptionError(f"human {int(unset[0])} has neither a leg nor an idle cell")
+        inf = np.flatnonzero(np.isinf(pos).any(axis=1))
+        if inf.size:  # never a "missing" observation: a broken one
+            h = int(inf[0])
+            raise ObservationError(
+                f"position of human {h} at step {k} is infinite: {pos[h].tolist()}"
+            )
         nan: NDArray[np.bool_] = np.asarray(np.isnan(pos).any(axis=1))
         cells = np.rint(np.where(np.isfinite(pos), pos, -1.0)).astype(np.int64)
         off = ~nan & ~self.grid.in_bounds(cells)
@@ -289,8 +295,8 @@ class HumanPerception:
         Raises
         ------
         ObservationError
-            For a wrong shape, or (with ``missing="raise"``) a NaN or off-grid position,
-            naming the human, the step and the value.
+            For a wrong shape, an infinite position, or (with ``missing="raise"``) a NaN or
+            off-grid position, naming the human, the step and the value.
         """
         pos, ok = self._check(k, positions)
         n_h = self.n_humans

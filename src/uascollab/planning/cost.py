@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
+from uascollab.arrays import require_finite
 from uascollab.errors import PlanningError
 from uascollab.planning.states import StateRegion
 from uascollab.workplace.grid import Grid
@@ -108,12 +109,14 @@ class CostModel:
         Raises
         ------
         PlanningError
-            On a wrong shape.
+            On a wrong shape, or a NaN or infinite entry (naming its index: a NaN cell
+            would otherwise win every ``argmin`` and steer the UAS into it).
         """
         heat = np.asarray(heat)
         want = (self.n_tau, self.grid.n_x, self.grid.n_y)
         if heat.shape != want:
             raise PlanningError(f"heat must have shape {want}, got {heat.shape}")
+        require_finite(heat, "heat", PlanningError)
         return heat
 
     def cell_cost(self, heat: NDArray[np.floating] | None, layer: int,

@@ -23,6 +23,7 @@ from uascollab.planning.cost import CostModel
 from uascollab.planning.solve import backward_induction, check_gamma, q_values
 from uascollab.planning.states import StateRegion, state_region
 from uascollab.planning.transitions import STAY, allowed_moves
+from uascollab.resources import check_memory, planner_bytes
 from uascollab.workplace.grid import ACTION_DELTAS, ACTIONS, Grid
 
 Cell = tuple[int, int]
@@ -274,6 +275,9 @@ class MDPPlanner(BasePlanner):
     ------
     PlanningError
         If a cell is invalid or the goal is unreachable (both cells named).
+    ResourceError
+        If the cost and value arrays would exceed the memory limit
+        (:mod:`uascollab.resources`).
 
     Examples
     --------
@@ -301,6 +305,12 @@ class MDPPlanner(BasePlanner):
             grid, self.region, self.goal, p.n_tau, p.c0, p.c_g, p.c_obs, p.dtype
         )
         shape = (p.n_tau, *self.region.shape)
+        check_memory(
+            planner_bytes(p.n_tau, self.region.shape[0] * self.region.shape[1],
+                          np.dtype(p.dtype).itemsize),
+            f"the MDP planner (n_tau={p.n_tau}, state box {self.region.shape[0]}x"
+            f"{self.region.shape[1]}, {p.dtype})",
+        )
         self._cost = np.empty(shape, dtype=p.dtype)
         self._cost_heat: NDArray[np.floating] | None = None
         self._cost_stale = False

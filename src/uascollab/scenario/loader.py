@@ -15,9 +15,17 @@ import yaml
 from pydantic import ValidationError
 
 from uascollab.errors import ScenarioError
+from uascollab.inputs import read_text_file
+from uascollab.resources import scenario_memory_problem
 from uascollab.scenario.schema import Scenario
 
 Loc = tuple[int | str, ...]
+
+#: Longest value quoted in a message, characters (longer ones are cut with "…").
+MAX_QUOTED_CHARS = 80
+#: Most nodes a scenario document may have once YAML aliases are expanded (a guard
+#: against "billion laughs" documents whose aliases multiply into billions of nodes).
+MAX_DOCUMENT_NODES = 1_000_000
 
 
 def format_loc(loc: Loc) -> str:
@@ -27,7 +35,10 @@ def format_loc(loc: Loc) -> str:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            out += ("." if out else "") + str(part)
+            text = str(part)
+            if len(text) > MAX_QUOTED_CHARS:
+                text = text[: MAX_QUOTED_CHARS - 1] + "…"
+            out += ("." if out else "") + text
     return out or "<document>"
 
 
@@ -64,7 +75,10 @@ class Located:
         where = f"{self.source}:{line}" if line is not None else self.source
         text = f"{where}: {format_loc(loc)}: {msg}"
         if show_value and value is not None and not isinstance(value, Mapping | list):
-            text += f" (got {value!r})"
+            shown = repr(value)
+            if len(shown) > MAX_QUOTED_CHARS:
+                shown = shown[: MAX_QUOTED_CHARS - 1] + "…"
+            text += f" (got {shown})"
         return text
 
 
@@ -95,6 +109,12 @@ def scenario_from_document(
     if not isinstance(doc, Mapping):
         kind = "empty" if doc is None else f"a {type(doc).__name__}, not a mapping"
         raise ScenarioError([f"{source}: the scenario document is {kind}"])
+    if doc and not any(str(k) in Scenario.model_fields for k in doc):
+        # Not a scenario at all (say, a system file given by mistake): quote none of it.
+        raise ScenarioError([
+            f"{source}: not a scenario document: none of its {len(doc)} top-level keys is a "
+            "scenario field (grid, workstations, petri, uas, ...)"
+        ])
     try:
         scenario = Scenario.model_validate(doc)
     except ValidationError as exc:
@@ -102,6 +122,9 @@ def scenario_from_document(
     problems = [where.message(loc, msg, value) for loc, msg, value in cross_field_errors(scenario)]
     if problems:
         raise ScenarioError(problems)
+    memory = scenario_memory_problem(scenario)
+    if memory is not None:
+        raise ScenarioError([where.message(("planner",), memory)])
     return scenario
 
 
@@ -112,15 +135,48 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
             return tomllib.loads(text), None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError([f"{source}: not valid TOML: {exc}"]) from None
+        except RecursionError:
+            raise ScenarioError([f"{source}: not valid TOML: nested too deeply"]) from None
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
+        if root is not None and _expanded_nodes(root) > MAX_DOCUMENT_NODES:
+            raise ScenarioError([
+                f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} nodes once its "
+                "aliases are expanded"
+            ])
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
+        problem = getattr(exc, "problem", None) or type(exc).__name__
         raise ScenarioError([f"{source}{line}: not valid YAML: {problem}"]) from None
+    except RecursionError:
+        raise ScenarioError([f"{source}: not valid YAML: nested too deeply"]) from None
     return doc, root
+
+
+def _expanded_nodes(root: yaml.Node) -> int:
+    """Number of nodes of a composed YAML tree with every alias expanded (iterative)."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in sizes:
+            continue
+        if isinstance(node, yaml.ScalarNode):
+            sizes[id(node)] = 1
+            continue
+        children: list[yaml.Node] = (
+            [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode)
+            else list(node.value)
+        )
+        if done:
+            sizes[id(node)] = min(1 + sum(sizes.get(id(c), 1) for c in children),
+                                  MAX_DOCUMENT_NODES + 1)
+            continue
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in sizes)
+    return sizes[id(root)]
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -134,18 +190,13 @@ def load_scenario(path: str | Path) -> Scenario:
     Raises
     ------
     ScenarioError
-        If the path is missing, a directory, unreadable, empty, not YAML/TOML, or the
-        document is invalid; every problem is listed.
+        If the path is missing, a folder, a device, unreadable, larger than the input
+        size cap (:mod:`uascollab.inputs`), empty, not YAML/TOML, nested too deeply, or
+        the document is invalid (a run would exceed the memory limit of
+        :mod:`uascollab.resources` included); every problem is listed.
     """
     p = Path(path)
-    if not p.exists():
-        raise ScenarioError([f"{p}: no such file"])
-    if p.is_dir():
-        raise ScenarioError([f"{p}: is a directory, not a scenario file"])
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([f"{p}: cannot be read: {exc}"]) from None
+    text = read_text_file(p, what="scenario file", error=ScenarioError)
     if not text.strip():
         raise ScenarioError([f"{p}: the file is empty"])
     doc, root = parse_text(text, str(p), toml=p.suffix.lower() == ".toml")

@@ -17,13 +17,24 @@ if TYPE_CHECKING:
     from uascollab.petri import PetriNet
     from uascollab.workplace import Grid
 
-PosInt = Annotated[int, Field(ge=1)]
-Cell = tuple[int, int]
+#: Largest integer accepted for counts, steps, weights and markings (fits every int64
+#: computation downstream; a larger value is an error at its line, not an overflow later).
+MAX_INT = 2**31 - 1
+#: Largest absolute cell coordinate accepted (cells off the grid are then reported as such).
+MAX_COORD = 10**9
+
+PosInt = Annotated[int, Field(ge=1, le=MAX_INT)]
+Count = Annotated[int, Field(ge=0, le=MAX_INT)]
+Coord = Annotated[int, Field(ge=-MAX_COORD, le=MAX_COORD)]
+Cell = tuple[Coord, Coord]
 NodeId = Annotated[str, Field(min_length=1)]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, str_strip_whitespace=True)
+    # allow_inf_nan=False: `.inf` / `.nan` in any float field is an error at its line.
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, str_strip_whitespace=True, allow_inf_nan=False
+    )
 
 
 def _to_id(value: object) -> object:
@@ -50,10 +61,10 @@ class GridSpec(_Model):
 class Rectangle(_Model):
     """An axis-aligned block of obstacle cells, bounds inclusive (1-based cells)."""
 
-    x_min: int
-    y_min: int
-    x_max: int
-    y_max: int
+    x_min: Coord
+    y_min: Coord
+    x_max: Coord
+    y_max: Coord
 
 
 class Disc(_Model):
@@ -103,8 +114,8 @@ class Arc(_Model):
 class Marking(_Model):
     """Initial markings ``M_H`` and ``M_U``: place id -> number of co-workers."""
 
-    human: dict[NodeId, Annotated[int, Field(ge=0)]] = Field(default_factory=dict)
-    uas: dict[NodeId, Annotated[int, Field(ge=0)]] = Field(default_factory=dict)
+    human: dict[NodeId, Count] = Field(default_factory=dict)
+    uas: dict[NodeId, Count] = Field(default_factory=dict)
 
     @field_validator("human", "uas", mode="before")
     @classmethod
@@ -143,7 +154,7 @@ class RecordedMotion(_Model):
 
     model: Literal["recorded"] = "recorded"
     file: str
-    pedestrian: int
+    pedestrian: Annotated[int, Field(ge=-MAX_INT, le=MAX_INT)]
     offset: tuple[float, float] = Field((0.0, 0.0), description="metres added after loading")
 
 
@@ -165,9 +176,9 @@ class Human(_Model):
     destination: NodeId | None = Field(
         None, description="true next workstation; None: drawn from R_H(start) with the seed"
     )
-    departure_step: int = Field(0, ge=0, description="discrete step at which the human departs")
-    dwell_steps: int = Field(
-        20, ge=0, description="steps spent at a workstation before moving on"
+    departure_step: Count = Field(0, description="discrete step at which the human departs")
+    dwell_steps: Count = Field(
+        20, description="steps spent at a workstation before moving on"
     )
     motion: PaperMotion | RecordedMotion | SocialForceMotion = Field(
         default_factory=lambda: PaperMotion(), discriminator="model"

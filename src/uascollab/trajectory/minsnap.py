@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import require_finite
 from uascollab.errors import TrajectoryError
 from uascollab.trajectory.beta import BETA_COEFFS
 
@@ -104,8 +105,7 @@ class MinSnapTrajectory:
             raise TrajectoryError(
                 f"waypoints_m must have shape (K+1, 2) or (K+1, 3), got {wp.shape}"
             )
-        if not np.all(np.isfinite(wp)):
-            raise TrajectoryError("waypoints_m contains NaN or inf")
+        require_finite(wp, "waypoints_m", TrajectoryError)
         if not (np.isfinite(dt) and dt > 0):
             raise TrajectoryError(f"dt must be positive and finite, got {dt!r}")
         if not np.isfinite(t0):

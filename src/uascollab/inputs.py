@@ -1,0 +1,125 @@
+"""Reading input files safely: regular files only, with a size cap, UTF-8 text.
+
+Every file the project reads on a user's behalf (scenario files, pedestrian recordings,
+the ``intent-eval`` input) goes through :func:`read_text_file`, which
+
+- refuses anything that is not a regular file (a folder, ``/dev/zero``,
+  ``/dev/urandom``, a named pipe, a socket), so a device can never be read until memory
+  runs out;
+- reads at most the size cap (:data:`DEFAULT_MAX_INPUT_MB` MiB, or the
+  ``UASCOLLAB_MAX_INPUT_MB`` environment variable) plus one byte, so a file that grows
+  or whose size the system does not report (``/proc`` files) is still bounded;
+- decodes UTF-8 and, when that fails, names the byte offset only: no part of a file
+  that could not be read is ever quoted in a message.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import stat
+from pathlib import Path
+
+from uascollab.errors import InputFileError, UascollabError
+
+log = logging.getLogger(__name__)
+
+#: Default size cap of an input file, MiB (override: ``UASCOLLAB_MAX_INPUT_MB``).
+DEFAULT_MAX_INPUT_MB: float = 64.0
+
+#: Environment variable overriding :data:`DEFAULT_MAX_INPUT_MB`.
+MAX_INPUT_ENV = "UASCOLLAB_MAX_INPUT_MB"
+
+
+def max_input_bytes() -> int:
+    """The input size cap in bytes (:data:`MAX_INPUT_ENV` or the default).
+
+    Raises
+    ------
+    InputFileError
+        If the environment variable is not a positive number.
+    """
+    text = os.environ.get(MAX_INPUT_ENV)
+    if text is None or not text.strip():
+        return int(DEFAULT_MAX_INPUT_MB * 2**20)
+    try:
+        mb = float(text)
+    except ValueError:
+        mb = float("nan")
+    if not (mb > 0 and mb < 2**43):
+        raise InputFileError(
+            f"environment variable {MAX_INPUT_ENV}={text!r}: expected a positive number of MiB"
+        )
+    return max(1, int(mb * 2**20))
+
+
+def read_text_file(
+    path: str | os.PathLike[str],
+    *,
+    what: str = "input file",
+    error: type[UascollabError] = InputFileError,
+    max_bytes: int | None = None,
+) -> str:
+    """The UTF-8 text of a regular file no larger than the input size cap.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    what : str
+        What the file is, for messages (``"scenario file"``, ``"recording"``).
+    error : type of UascollabError
+        Exception class raised (for example :class:`~uascollab.errors.ScenarioError`);
+        it is called with one message string.
+    max_bytes : int, optional
+        Size cap; default :func:`max_input_bytes`.
+
+    Returns
+    -------
+    str
+        The file's text.
+
+    Raises
+    ------
+    UascollabError
+        Of class ``error``: the file is missing, not a regular file, unreadable, larger
+        than the cap, or not UTF-8. The message names the file and never quotes it.
+    """
+    p = Path(path)
+    cap = max_input_bytes() if max_bytes is None else int(max_bytes)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise error(f"{p}: no such file") from None
+    except OSError as exc:
+        raise error(f"{p}: cannot read the {what} ({exc.strerror or type(exc).__name__})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{p}: is a folder, not a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{p}: is a device, pipe or socket, not a regular file; a {what} must be "
+                    "a regular file")
+    if st.st_size > cap:
+        raise error(_too_big(p, what, st.st_size, cap))
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read(cap + 1)
+    except OSError as exc:
+        raise error(f"{p}: cannot read the {what} ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > cap:
+        raise error(_too_big(p, what, None, cap))
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: the {what} is not UTF-8 text (invalid byte at offset {exc.start})") \
+            from None
+    if "\x00" in text:
+        raise error(f"{p}: the {what} is binary, not text (a NUL byte at offset "
+                    f"{data.index(0)})")
+    log.debug("read %s %s (%d bytes)", what, p, len(data))
+    return text
+
+
+def _too_big(p: Path, what: str, size: int | None, cap: int) -> str:
+    have = f"{size / 2**20:.1f} MiB" if size is not None else "more than the cap"
+    return (f"{p}: the {what} is too large ({have}; the limit is {cap / 2**20:g} MiB, "
+            f"set {MAX_INPUT_ENV} to change it)")
