@@ -4,19 +4,38 @@ Each command group lives in :mod:`uascollab.commands` as a module with a
 ``register(subparsers)`` function that adds its sub-command(s) and sets
 ``func`` on the parsed namespace. ``func(args)`` returns the exit code.
 
-Exit codes: 0 success, 1 a check found a problem (for example an unsafe net),
-2 bad input or an impossible request (any :class:`~uascollab.errors.UascollabError`).
+Exit codes:
+
+- 0 success;
+- 1 a check found a problem (for example an unsafe net);
+- 2 bad input or an impossible request (a usage error, or any
+  :class:`~uascollab.errors.UascollabError`: one message naming the file, field and
+  value);
+- 3 an internal error (a bug): one short message saying where the full traceback was
+  written (a ``uascollab-error-*.log`` file in the temporary folder) and how to report
+  it; the traceback itself is never printed on the terminal;
+- 130 interrupted (Ctrl-C), 143 terminated (SIGTERM); temporary folders are removed.
+
+Every command takes ``-v`` (``-vv``) for more log output on stderr (INFO, DEBUG) and
+``-q`` for errors only; the default shows warnings.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
+import os
+import platform
 import sys
-from collections.abc import Sequence
+import tempfile
+import traceback
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 from uascollab import __version__
 from uascollab.errors import UascollabError
+from uascollab.outdir import Terminated, sigterm_raises
 
 #: Command modules under :mod:`uascollab.commands`, in the order ``--help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -30,6 +49,21 @@ COMMAND_MODULES: tuple[str, ...] = (
     "bench",
 )
 
+#: Exit code of a check that found a problem.
+EXIT_PROBLEM = 1
+#: Exit code of bad input or an impossible request.
+EXIT_BAD_INPUT = 2
+#: Exit code of an internal error (a bug).
+EXIT_INTERNAL = 3
+
+#: Where to report an internal error.
+REPORT_HINT = (
+    "please report it on the uascollab issue tracker, attaching that file and the "
+    "input files (remove anything private first)"
+)
+
+log = logging.getLogger("uascollab")
+
 
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors exit with code 2 and a one-line hint."""
@@ -39,13 +73,41 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _add_verbosity(parser: argparse.ArgumentParser, *, top: bool = False) -> None:
+    """Add ``-v/--verbose`` and ``-q`` (``--quiet`` unless the command has its own)."""
+    default = None if not top else 0
+    taken = parser._option_string_actions
+    if "-v" not in taken:
+        parser.add_argument("-v", "--verbose", action="count", default=default,
+                            dest="verbose" if top else "sub_verbose",
+                            help="more log output on stderr (-vv: debug)")
+    if "-q" not in taken:
+        names = ("-q",) if "--quiet" in taken else ("-q", "--quiet")
+        parser.add_argument(*names, action="store_true", default=None if not top else False,
+                            dest="quiet" if "--quiet" in taken else ("log_quiet" if top
+                                                                     else "sub_quiet"),
+                            help="errors only on stderr" + (
+                                " (and what --quiet does)" if "--quiet" in taken else ""))
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                yield sub
+                yield from _subparsers(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the full argument parser with every available command."""
     parser = _Parser(
         prog="uascollab",
         description="Safe human-UAS collaboration: plan, simulate and check.",
+        epilog="Exit codes: 0 success, 1 a check found a problem, 2 bad input, "
+        "3 internal error (the traceback goes to a log file).",
     )
     parser.add_argument("--version", action="version", version=f"uascollab {__version__}")
+    _add_verbosity(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         try:
@@ -55,7 +117,49 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # command not built yet
             raise
         module.register(sub)
+    for p in _subparsers(parser):
+        _add_verbosity(p)
     return parser
+
+
+def _log_level(args: argparse.Namespace) -> int:
+    verbose = (getattr(args, "verbose", 0) or 0) + (getattr(args, "sub_verbose", 0) or 0)
+    quiet = bool(getattr(args, "log_quiet", False) or getattr(args, "sub_quiet", False)
+                 or getattr(args, "quiet", False))
+    if verbose >= 2:
+        return logging.DEBUG
+    if verbose == 1:
+        return logging.INFO
+    return logging.ERROR if quiet else logging.WARNING
+
+
+@contextmanager
+def _logging_to_stderr(level: int) -> Iterator[None]:
+    """The ``uascollab`` logger prints to stderr at ``level`` within the block."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("uascollab: %(levelname)s: %(message)s"))
+    old_level, old_propagate = log.level, log.propagate
+    log.addHandler(handler)
+    log.setLevel(level)
+    log.propagate = False
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(old_level)
+        log.propagate = old_propagate
+
+
+def write_crash_log(exc: BaseException, argv: Sequence[str] | None) -> str:
+    """Write the traceback of an internal error to a temporary log file; returns its path."""
+    fd, path = tempfile.mkstemp(prefix="uascollab-error-", suffix=".log")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(f"uascollab {__version__} internal error\n")
+        args = list(argv) if argv is not None else sys.argv[1:]
+        fh.write(f"command: uascollab {' '.join(args)}\n")
+        fh.write(f"python {platform.python_version()} on {platform.platform()}\n\n")
+        fh.write("".join(traceback.format_exception(exc)))
+    return path
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -64,18 +168,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
-        return int(exc.code) if isinstance(exc.code, int) else 2
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
     if not getattr(args, "func", None):
         parser.print_help()
-        return 2
-    try:
-        code = int(args.func(args))
-    except UascollabError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_BAD_INPUT
+    with _logging_to_stderr(_log_level(args)):
+        log.debug("uascollab %s: %s", __version__, args.command)
+        try:
+            with sigterm_raises():
+                code = int(args.func(args))
+        except UascollabError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except Terminated:
+            print("terminated", file=sys.stderr)
+            return 143
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        except Exception as exc:  # a bug: never a raw traceback on the terminal
+            try:
+                path = write_crash_log(exc, argv)
+                where = f"the full traceback is in {path}"
+            except OSError:
+                where = "the traceback could not be written to a log file"
+            print(f"internal error ({type(exc).__name__}): this is a bug in uascollab, not "
+                  f"in your input; {where}; {REPORT_HINT}", file=sys.stderr)
+            return EXIT_INTERNAL
     return code
 
 

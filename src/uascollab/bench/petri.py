@@ -94,15 +94,20 @@ def _median_seconds(fn: Callable[[], int], repeats: int) -> tuple[float, int]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench petri``."""
+    from uascollab.commands.argtypes import positive_int
+
     parser.add_argument("--json", action="store_true", help="print one JSON document")
-    parser.add_argument("--places", type=int, default=20, help="ring length L (default 20)")
+    parser.add_argument("--places", type=positive_int, default=20,
+                        help="ring length L (default 20)")
     parser.add_argument(
-        "--tokens", type=int, default=7, help="tokens k of the large ring (default 7: 657800)"
+        "--tokens", type=positive_int, default=7,
+        help="tokens k of the large ring (default 7: 657800)"
     )
     parser.add_argument(
-        "--snakes-tokens", type=int, default=4, help="tokens of the ring SNAKES explores"
+        "--snakes-tokens", type=positive_int, default=4, help="tokens of the ring SNAKES explores"
     )
-    parser.add_argument("--repeats", type=int, default=3, help="timed repetitions (median)")
+    parser.add_argument("--repeats", type=positive_int, default=3,
+                        help="timed repetitions (median)")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -46,15 +46,18 @@ def _size(text: str) -> tuple[int, int, int]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench planner``."""
+    from uascollab.commands.argtypes import non_negative_int, positive_int
+
     parser.add_argument("--json", action="store_true", help="print a JSON list")
     parser.add_argument("--sizes", nargs="+", type=_size, default=None,
                         metavar="NXxNYxNTAU", help=f"default: {' '.join(DEFAULT_SIZES)}")
-    parser.add_argument("--repeats", type=int, default=15, help="replans per size (median)")
+    parser.add_argument("--repeats", type=positive_int, default=15,
+                        help="replans per size (median)")
     parser.add_argument("--dtypes", nargs="+", choices=("float32", "float64"),
                         default=["float32", "float64"])
-    parser.add_argument("--baseline-max-states", type=int, default=200_000,
+    parser.add_argument("--baseline-max-states", type=non_negative_int, default=200_000,
                         help="run value iteration / pymdptoolbox / TD-A* up to this |S|")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=non_negative_int, default=0)
 
 
 def instance(nx: int, ny: int, n_tau: int, seed: int = 0) -> tuple[Grid, np.ndarray]:

@@ -63,8 +63,12 @@ def null_run(spec: RunSpec) -> dict[str, Any]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench sweep``."""
-    parser.add_argument("--runs", type=int, default=8, help="runs per measurement (default 8)")
-    parser.add_argument("--repeats", type=int, default=3, help="repeats per setting (default 3)")
+    from uascollab.commands.argtypes import positive_int
+
+    parser.add_argument("--runs", type=positive_int, default=8,
+                        help="runs per measurement (default 8)")
+    parser.add_argument("--repeats", type=positive_int, default=3,
+                        help="repeats per setting (default 3)")
     parser.add_argument("--planner", default="mdp", help="planner of the simulated runs")
     parser.add_argument("--workload", choices=("auto", "sim", "synthetic"), default="auto",
                         help="auto: the paper simulation if it runs, else synthetic")

@@ -118,13 +118,18 @@ def run_benchmark(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench tracking``."""
+    from uascollab.commands.argtypes import positive_float, positive_int
+
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--control-rate-hz", type=float, default=100.0, help="default 100")
-    parser.add_argument("--dt", type=float, default=5.0, help="seconds per segment (5)")
-    parser.add_argument("--segments", type=int, default=None, help="fly only the first N")
-    parser.add_argument("--repeats", type=int, default=5, help="runs of ours (median)")
+    parser.add_argument("--control-rate-hz", type=positive_float, default=100.0,
+                        help="default 100")
+    parser.add_argument("--dt", type=positive_float, default=5.0,
+                        help="seconds per segment (5)")
+    parser.add_argument("--segments", type=positive_int, default=None,
+                        help="fly only the first N")
+    parser.add_argument("--repeats", type=positive_int, default=5, help="runs of ours (median)")
     parser.add_argument(
-        "--rotorpy-repeats", type=int, default=1, help="runs of RotorPy (median; slow)"
+        "--rotorpy-repeats", type=positive_int, default=1, help="runs of RotorPy (median; slow)"
     )
 
 

@@ -74,9 +74,10 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(f"--seeds must be at least 1, got {args.seeds}")
     scenario = load_any(args.scenario)
     out: Path = args.out if args.out is not None else default_run_dir(prefix="compare")
-    check_output_dir(out, args.force)
+    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    check_output_dir(out, args.force, inputs=inputs)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    console = Console()
+    console = Console(markup=False, highlight=False)  # names in titles are user text
     with Progress(console=console, transient=True, disable=not console.is_terminal) as progress:
         rows = compare_planners(scenario, planners, seeds, track=args.track, progress=progress)
     metrics = [m for m in COMPARED if m != "tracking_max_m" or args.track]
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     columns["reached_goal"] = [float(bool(v)) for v in columns["reached_goal"]]
     table = pa.table(columns)
     summary = summarise_runs(table, metrics)
-    with atomic_output_dir(out, force=args.force) as tmp:
+    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         pacsv.write_csv(table, tmp / "runs.csv")
         summary_rows = [{"planner": p, **v} for p, v in summary.items()]
         pacsv.write_csv(pa.Table.from_pylist(summary_rows), tmp / "summary.csv")

@@ -13,6 +13,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from uascollab.commands.argtypes import non_negative_int, positive_float
 from uascollab.errors import DataError
 from uascollab.evaluation import (
     UNIFORM,
@@ -21,6 +22,7 @@ from uascollab.evaluation import (
     evaluate_intentions,
     write_evaluation,
 )
+from uascollab.outdir import check_output_dir as check_safe_output_dir
 
 _DEFAULT_MODELS = "paper,nearest,boltzmann"
 
@@ -32,21 +34,21 @@ def register(sub: Any) -> None:
         help="evaluate the intention models on an ETH/UCY pedestrian recording",
         description=(
             "Cluster the pedestrians' start and end points into goal regions, then score "
-            "each intention model's probability of the true goal at 10%%..90%% of each "
+            "each intention model's probability of the true goal at 10%..90% of each "
             "path observed. Writes tables (CSV, Parquet), a PNG plot and meta.json."
         ),
     )
     p.add_argument("file", type=Path, help="ETH/UCY text file: 'frame id x y' per line, metres")
     p.add_argument(
         "--cell-size",
-        type=float,
+        type=positive_float,
         default=0.5,
         metavar="M",
         help="grid cell edge in metres (default 0.5)",
     )
     p.add_argument(
         "--dt",
-        type=float,
+        type=positive_float,
         default=0.4,
         metavar="S",
         help="planner step in seconds for resampling (default 0.4)",
@@ -59,7 +61,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
     p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
-    p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
     p.add_argument(
         "--out",
         type=Path,
@@ -107,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the evaluation, write the folder, print the summary; returns the exit code."""
     out: Path = args.out if args.out is not None else Path(f"intent-eval-{args.file.stem}")
     check_output_dir(out, force=args.force)  # fail before the evaluation, not after
+    check_safe_output_dir(out, args.force, inputs=[args.file])
     result = evaluate_intentions(
         args.file,
         cell_size=args.cell_size,
@@ -116,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     write_evaluation(result, out, force=args.force)
-    console = Console()
+    console = Console(markup=False, highlight=False)  # names in titles are user text
     console.print(summary_table(result))
     console.print(f"wrote {out}/ (intentions.csv, intentions.parquet, summary.csv, "
                   f"goals.csv, intent_eval.png, meta.json)")  # fmt: skip

@@ -57,10 +57,11 @@ def run(args: argparse.Namespace) -> int:
     from uascollab.sim import SimResult, simulate
     from uascollab.sim.artifacts import write_run_outputs
 
-    console = Console(stderr=False)
+    console = Console(markup=False, highlight=False)  # names in titles are user text
     scenario = load_any(args.scenario)
     out: Path = args.out if args.out is not None else default_run_dir()
-    check_output_dir(out, args.force)
+    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    check_output_dir(out, args.force, inputs=inputs)
     disable = args.quiet or not console.is_terminal
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         progress.update(task, total=result.metrics["steps"], completed=result.metrics["steps"])
         n_out = 0 if args.no_plots else 9
         write_task = progress.add_task("writing outputs", total=n_out)
-        with atomic_output_dir(out, force=args.force) as tmp:
+        with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
             write_run_outputs(result, tmp, plots=not args.no_plots,
                               progress=lambda _: progress.advance(write_task))
     console.print(summary_table(result.metrics, f"{scenario.name} ({args.planner}): {out}"))

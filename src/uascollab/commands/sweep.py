@@ -20,6 +20,7 @@ from rich.progress import (
 )
 
 from uascollab.commands.argtypes import non_negative_int, positive_int
+from uascollab.outdir import check_output_location
 from uascollab.sweep.plan import KNOWN_PLANNERS
 from uascollab.sweep.report import (
     DEFAULT_COLLISION_DISTANCE_M,
@@ -107,6 +108,8 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run the ``sweep`` command; returns 0 (runs that raised are recorded, not fatal)."""
     run_fn = load_run_fn(args.run_fn) if args.run_fn else None
+    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    check_output_location(args.out, inputs=inputs)  # before any run starts
     console = Console(stderr=True)
     bar = Progress(
         TextColumn("[bold]sweep"),
@@ -170,7 +173,7 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
         max_levels=args.max_levels,
         bins=args.bins,
     )
-    console = Console(width=max(120, Console().width))
+    console = Console(width=max(120, Console().width), markup=False, highlight=False)
     cmd = manifest.get("command", {})
     print(
         f"sweep {args.dir}: scenario {cmd.get('scenario')}, {table.num_rows} of "

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from uascollab.errors import OutputDirError
 from uascollab.evaluation.intentions import UNIFORM, EvaluationResult
+from uascollab.outdir import unsafe_output_reason
 
 
 def _arrow(columns: dict[str, NDArray[Any]]) -> pa.Table:
@@ -119,10 +120,15 @@ def check_output_dir(out_dir: str | Path, *, force: bool = False) -> Path:
     Raises
     ------
     OutputDirError
-        If ``out_dir`` is a file, is non-empty without ``force``, or its parent does not
-        exist.
+        If ``out_dir`` is a file, is non-empty without ``force``, its parent does not
+        exist, or it is a folder never to be replaced
+        (:func:`uascollab.outdir.unsafe_output_reason`: the current folder, a folder
+        above it, the home folder, the root).
     """
     out = Path(out_dir)
+    unsafe = unsafe_output_reason(out)
+    if unsafe is not None:
+        raise OutputDirError(f"--out {out}: refused as an output folder: {unsafe}")
     if out.exists() and not out.is_dir():
         raise OutputDirError(f"--out {out} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not force:

@@ -68,10 +68,16 @@ def _heat_loop(perc: HumanPerception, grid: Grid, legs: list, k: int, n_tau: int
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench perception``."""
-    parser.add_argument("--humans", type=int, default=20, help="number of humans (20)")
-    parser.add_argument("--steps", type=int, default=30, help="steps walked first (30)")
-    parser.add_argument("--repeat", type=int, default=15, help="repetitions (15)")
-    parser.add_argument("--n-tau", type=int, default=10, help="horizon layers (10)")
+    from uascollab.commands.argtypes import bounded_int
+
+    parser.add_argument("--humans", type=bounded_int(1, 10_000), default=20,
+                        help="number of humans, 1..10000 (20)")
+    parser.add_argument("--steps", type=bounded_int(1, 100_000), default=30,
+                        help="steps walked first (30)")
+    parser.add_argument("--repeat", type=bounded_int(1, 10_000), default=15,
+                        help="repetitions (15)")
+    parser.add_argument("--n-tau", type=bounded_int(1, 10_000), default=10,
+                        help="horizon layers (10)")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -45,6 +45,16 @@ _CALL_RE = re.compile(r"^\s*([a-z]+)\s*\((.*)\)\s*$", re.DOTALL)
 _NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _INT_RE = re.compile(r"^[+-]?\d+$")
 
+#: Most values one enumerated option may have (a range or linspace is refused beyond,
+#: before its values are made).
+MAX_ENUMERATED_VALUES = 100_000
+
+#: Names that cannot be varied, with the reason given to the user.
+RESERVED_NAMES: dict[str, str] = {
+    "seed": "the seed of run i is always --seed + i (the scenario's seed is replaced); "
+    "choose the base seed with --seed and the number of seeds with --runs",
+}
+
 #: Spec kinds whose values are enumerated over the runs (the factorial grid).
 ENUMERATED_KINDS: tuple[str, ...] = ("list", "range", "linspace")
 #: Spec kinds whose values are drawn at random for each run.
@@ -158,6 +168,8 @@ def _split_args(body: str, option: str) -> list[str]:
             buf.append(ch)
     if quote:
         raise SweepError(f"--vary {option!r}: unterminated quote {quote}")
+    if len(parts) + 1 > MAX_ENUMERATED_VALUES:
+        raise SweepError(f"--vary {option!r}: more than {MAX_ENUMERATED_VALUES:,} values")
     parts.append("".join(buf))
     if any(not p.strip() for p in parts):
         raise SweepError(f"--vary {option!r}: empty value in {body!r}")
@@ -204,8 +216,10 @@ def parse_vary(option: str) -> VarySpec:
     Raises
     ------
     SweepError
-        The option has no ``=``, a malformed name, an unknown function, a wrong number
-        of arguments or an empty or invalid value; the message quotes the option.
+        The option has no ``=``, a malformed or reserved name (:data:`RESERVED_NAMES`:
+        ``seed``), an unknown function, a wrong number of arguments, an empty or invalid
+        value, or more than :data:`MAX_ENUMERATED_VALUES` values; the message quotes
+        the option.
 
     Examples
     --------
@@ -219,6 +233,8 @@ def parse_vary(option: str) -> VarySpec:
     name, spec = (s.strip() for s in option.split("=", 1))
     if not _NAME_RE.match(name):
         raise SweepError(f"--vary {option!r}: bad name {name!r} (a dotted path like planner.c0)")
+    if name in RESERVED_NAMES:
+        raise SweepError(f"--vary {option!r}: {name} cannot be varied: {RESERVED_NAMES[name]}")
     if not spec:
         raise SweepError(f"--vary {option!r}: empty SPEC")
     call = _CALL_RE.match(spec)
@@ -236,6 +252,11 @@ def parse_vary(option: str) -> VarySpec:
         ints = _integers(args, option, "range")
         if len(ints) == 3 and ints[2] == 0:
             raise SweepError(f"--vary {option!r}: range step must not be 0")
+        if len(range(*ints)) > MAX_ENUMERATED_VALUES:
+            raise SweepError(
+                f"--vary {option!r}: range has {len(range(*ints)):,} values, more than "
+                f"{MAX_ENUMERATED_VALUES:,} (use uniform(a,b) or randint(a,b) to sample)"
+            )
         rvalues = tuple(range(*ints))
         if not rvalues:
             raise SweepError(f"--vary {option!r}: range is empty")
@@ -247,6 +268,11 @@ def parse_vary(option: str) -> VarySpec:
         (n,) = _integers(args[2:], option, "linspace")
         if n < 1:
             raise SweepError(f"--vary {option!r}: linspace needs n >= 1, got {n}")
+        if n > MAX_ENUMERATED_VALUES:
+            raise SweepError(
+                f"--vary {option!r}: linspace has {n:,} values, more than "
+                f"{MAX_ENUMERATED_VALUES:,} (use uniform(a,b) to sample)"
+            )
         lvalues = tuple(float(v) for v in np.linspace(a, b, n))
         return VarySpec(name, "linspace", values=lvalues, text=option)
     if func in ("uniform", "normal"):
