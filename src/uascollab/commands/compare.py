@@ -55,6 +55,27 @@ def compare_planners(scenario: Any, planners: list[str], seeds: list[int], *, tr
     return rows
 
 
+def comparison_table(summary: dict[str, dict[str, float]], metrics: list[str],
+                     title: str) -> Table:
+    """The comparison as a rich table: one row per metric (mean above worst), one column
+    per planner, so that metric names stay whole in an 80-column terminal."""
+    t = Table(title=title)
+    t.add_column("metric", no_wrap=True)
+    t.add_column("", no_wrap=True)
+    for p in summary:
+        t.add_column(p, justify="right", no_wrap=True)
+    for m in metrics:
+        cells = []
+        for p in summary:
+            pair = []
+            for kind in ("mean", "worst"):
+                v = summary[p][f"{m}_{kind}"]
+                pair.append("n/a" if math.isnan(v) else f"{v:.3g}")
+            cells.append("\n".join(pair))
+        t.add_row(m, "mean\nworst", *cells)
+    return t
+
+
 def run(args: argparse.Namespace) -> int:
     import matplotlib
 
@@ -91,17 +112,6 @@ def run(args: argparse.Namespace) -> int:
         pacsv.write_csv(pa.Table.from_pylist(summary_rows), tmp / "summary.csv")
         fig = comparison_figure(summary, metrics, path=tmp / "comparison.png")
         plt.close(fig)
-    t = Table(title=f"{scenario.name}: {len(seeds)} seeds per planner ({out})")
-    t.add_column("metric")
-    for p in summary:
-        t.add_column(f"{p}\nmean", justify="right")
-        t.add_column(f"{p}\nworst", justify="right")
-    for m in metrics:
-        cells = []
-        for p in summary:
-            for kind in ("mean", "worst"):
-                v = summary[p][f"{m}_{kind}"]
-                cells.append("n/a" if math.isnan(v) else f"{v:.3g}")
-        t.add_row(m, *cells)
-    console.print(t)
+    console.print(comparison_table(summary, metrics,
+                                   f"{scenario.name}: {len(seeds)} seeds per planner ({out})"))
     return 0

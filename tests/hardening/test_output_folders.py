@@ -1,0 +1,158 @@
+"""Output folders: a user's files are never touched, whatever --out and --force say."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import pytest
+from hardening_helpers import cli, snapshot, tiny_doc, write_yaml
+
+from uascollab.errors import OutputDirError
+from uascollab.outdir import (
+    Terminated,
+    atomic_output_dir,
+    check_output_dir,
+    unsafe_output_reason,
+)
+
+
+@pytest.fixture
+def workdir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A user's folder holding notes and a scenario, made the current folder; HOME is a
+    sibling folder so that the home-folder rule is testable without touching ~."""
+    home = tmp_path / "home"
+    (home / "work").mkdir(parents=True)
+    (home / "diary.txt").write_text("private\n")
+    work = home / "work"
+    (work / "notes.txt").write_text("my notes\n")
+    (work / "sub").mkdir()
+    (work / "sub" / "keep.txt").write_text("keep me\n")
+    write_yaml(work / "tiny.yaml", tiny_doc())
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setenv("MPLCONFIGDIR", str(tmp_path / "mpl"))  # not matplotlib's ~/.config
+    monkeypatch.chdir(work)
+    return work
+
+
+def _commands(out: str, scenario: str = "tiny.yaml") -> list[list[str]]:
+    return [
+        ["run", scenario, "--no-plots", "--quiet", "--out", out, "--force"],
+        ["compare", scenario, "--seeds", "1", "--planners", "astar", "--out", out, "--force"],
+        ["intent-eval", "rec.txt", "--out", out, "--force"],
+        ["sweep", scenario, "--runs", "1", "--out", out, "--no-progress", "--workers", "1"],
+    ]
+
+
+@pytest.mark.parametrize("out", [".", "..", "~", "/", "../..", "./sub/.."])
+def test_unsafe_out_refused_and_nothing_touched(workdir: Path, out: str) -> None:
+    (workdir / "rec.txt").write_text("0 1 0 0\n10 1 1 1\n")
+    home = workdir.parent
+    before = snapshot(home)
+    target = str(Path(out).expanduser()) if out == "~" else out
+    for argv in _commands(target):
+        code, _, err = cli(argv)
+        assert code == 2, (argv, err)
+        assert "refused as an output folder" in err, err
+        assert "Traceback" not in err
+    assert snapshot(home) == before
+
+
+def test_folder_holding_the_input_refused(workdir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """--out naming the folder that holds the scenario, from elsewhere, with --force."""
+    elsewhere = workdir.parent.parent / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    before = snapshot(workdir)
+    for argv in _commands(str(workdir), str(workdir / "tiny.yaml"))[:2]:
+        code, _, err = cli(argv)
+        assert code == 2
+        assert "it holds the input file" in err
+    assert snapshot(workdir) == before
+
+
+def test_unsafe_reasons(workdir: Path) -> None:
+    assert unsafe_output_reason(".") == "it is the current folder"
+    assert unsafe_output_reason("..") == "it holds the current folder"
+    assert unsafe_output_reason("/") == "it is the filesystem root"
+    assert unsafe_output_reason(workdir.parent) in ("it holds the current folder",)
+    assert unsafe_output_reason("fresh") is None
+    assert unsafe_output_reason("sub", ["sub/keep.txt"]) == "it holds the input file sub/keep.txt"
+    assert unsafe_output_reason("sub", ["missing/file.yaml"]) is None
+
+
+@pytest.mark.parametrize("out", ["/proc/x", "notes.txt", "notes.txt/inner"])
+def test_unwritable_out_refused_before_any_computation(
+    workdir: Path, out: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import uascollab.sim
+
+    def boom(*a: object, **k: object) -> None:
+        raise AssertionError("the simulation started before the output folder was checked")
+
+    monkeypatch.setattr(uascollab.sim, "simulate", boom)
+    before = snapshot(workdir)
+    code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", out, "--force"])
+    assert code == 2, err
+    assert out.split("/")[0] in err or "/proc" in err
+    assert snapshot(workdir) == before
+
+
+def test_force_replaces_only_the_output_folder(workdir: Path) -> None:
+    out = workdir / "results"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    before = snapshot(workdir, exclude=out)
+    code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "results",
+                        "--force"])
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "trace.parquet"]
+    assert snapshot(workdir, exclude=out) == before
+    assert not [p for p in workdir.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+
+
+def test_non_empty_folder_kept_without_force(workdir: Path) -> None:
+    before = snapshot(workdir)
+    code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "sub"])
+    assert code == 2 and "use --force" in err
+    assert snapshot(workdir) == before
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_temporary_folder_removed_on_signal(workdir: Path, sig: signal.Signals) -> None:
+    before = snapshot(workdir)
+    previous = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt) as info, atomic_output_dir("fresh") as tmp:
+        (tmp / "partial.bin").write_bytes(b"x" * 100)
+        os.kill(os.getpid(), sig)
+    assert isinstance(info.value, Terminated) == (sig == signal.SIGTERM)
+    assert snapshot(workdir) == before  # no "fresh", no hidden .fresh.tmp-*
+    assert signal.getsignal(signal.SIGTERM) is previous  # handler restored
+
+
+def test_sigterm_during_run_exits_143_and_cleans(
+    workdir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import uascollab.sim.artifacts as artifacts
+
+    real = artifacts.write_run_outputs
+
+    def write_then_die(result: object, folder: Path, **kw: object) -> None:
+        real(result, folder, **kw)  # type: ignore[arg-type]
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(artifacts, "write_run_outputs", write_then_die)
+    before = snapshot(workdir)
+    code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "fresh"])
+    assert code == 143 and "terminated" in err
+    assert snapshot(workdir) == before
+
+
+def test_check_output_dir_library_errors(workdir: Path) -> None:
+    with pytest.raises(OutputDirError, match="current folder"):
+        check_output_dir(".", True)
+    with pytest.raises(OutputDirError, match="not a folder"):
+        check_output_dir("notes.txt/x", True)
+    check_output_dir("new/deeper", False)  # creatable: fine, and nothing created
+    assert not (workdir / "new").exists()
