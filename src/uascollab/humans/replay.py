@@ -100,6 +100,7 @@ class RecordedWalker:
         _, xy = resample_track(recording[pid], dt)
         anchor = grid.to_metres(np.asarray(start, dtype=np.int64)) + np.asarray(offset, float)
         placed = xy - xy[0] + anchor
+        require_finite(placed, "placed track (metres)", HumanMotionError)
         return cls(grid.to_cell(placed), grid=grid)
 
     @property
