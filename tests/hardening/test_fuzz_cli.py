@@ -94,15 +94,17 @@ def _fresh(box: Path, stem: str) -> Path:
     return box / f"{stem}-{next(_counter)}"
 
 
-def _checked(box: Path, argv: list[str], out: Path | None) -> tuple[int, str, str]:
-    """Run the CLI; assert the contract; remove ``out`` afterwards."""
+def _checked(
+    box: Path, argv: list[str], out: Path | None, *, remove: bool = True
+) -> tuple[int, str, str]:
+    """Run the CLI; assert the contract; remove ``out`` afterwards (if ``remove``)."""
     before = snapshot(box, exclude=out)
     code, stdout, stderr = cli(argv)
     event(f"{argv[0] if argv else '<none>'}: exit {code}")
     assert code in ALLOWED_CODES, (argv, code, stderr)
     assert "Traceback" not in stdout + stderr, (argv, stderr)
     assert snapshot(box, exclude=out) == before, ("files outside --out touched", argv)
-    if out is not None and out.exists():
+    if remove and out is not None and out.exists():
         shutil.rmtree(out)
     return code, stdout, stderr
 
@@ -142,16 +144,24 @@ def _parent(doc: Any, path: tuple[Any, ...]) -> Any:
 
 @st.composite
 def mutated_docs(draw: st.DrawFn) -> dict[str, Any]:
-    """The tiny scenario with one to three random edits (set, delete, add, duplicate)."""
+    """The tiny scenario with one or two random edits (set to a random value, change a
+    number by a factor, delete, add a key, duplicate a list item)."""
     doc = copy_doc(tiny_doc())
-    for _ in range(draw(st.integers(1, 3))):
+    for _ in range(draw(st.integers(1, 2))):
         paths = _paths(doc)
         if not paths:
             break
         path = draw(st.sampled_from(paths))
         parent, key = _parent(doc, path), path[-1]
-        op = draw(st.sampled_from(["set", "set", "set", "delete", "add", "dup"]))
-        if op == "set":
+        op = draw(st.sampled_from(["set", "set", "near", "near", "near", "delete", "add",
+                                   "dup"]))
+        old = parent[key]
+        if op == "near" and isinstance(old, int | float) and not isinstance(old, bool):
+            # a plausible change of a number: scaled or shifted, often still valid
+            factor = draw(st.sampled_from([0.5, 0.5, 2, 2, 3, 10, 0, -1, 1e-3, 1e3]))
+            new = old * factor + draw(st.sampled_from([0, 0, 1, -1, 2]))
+            parent[key] = type(old)(new) if isinstance(old, int) else float(new)
+        elif op in ("set", "near"):
             parent[key] = draw(VALUES)
         elif op == "delete":
             del parent[key]
@@ -165,7 +175,7 @@ def mutated_docs(draw: st.DrawFn) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------ the tests
 
-@fuzz_settings(ci_examples=200)
+@fuzz_settings(ci_examples=400)
 @given(doc=mutated_docs(), toml=st.booleans(),
        planner=st.sampled_from(["mdp", "astar", "tdastar", "stochastic-mdp"]))
 def test_mutated_scenarios_validate_accepts_run_runs(
@@ -216,37 +226,52 @@ TOKENS = st.one_of(
 
 @st.composite
 def recordings(draw: st.DrawFn) -> str:
-    """Mostly well-formed ``frame id x y`` lines, with random damage."""
+    """Well-formed ``frame id x y`` files (half of them), or ones with random damage."""
+    damaged = draw(st.booleans())
     lines = []
-    for _ in range(draw(st.integers(0, 25))):
-        kind = draw(st.sampled_from(["ok", "ok", "ok", "ok", "tokens", "blank", "comment"]))
-        if kind == "ok":
-            frame = draw(st.integers(0, 40)) * 10
-            pid = draw(st.integers(1, 5))
-            x, y = draw(st.floats(-20, 20)), draw(st.floats(-20, 20))
-            lines.append(f"{frame} {pid} {x:.3f} {y:.3f}")
-        elif kind == "tokens":
-            lines.append(" ".join(draw(st.lists(TOKENS, max_size=6))))
-        elif kind == "blank":
-            lines.append("")
-        else:
-            lines.append("# comment")
+    corners = [(0.0, 0.0), (12.0, 0.0), (0.0, 12.0), (12.0, 12.0)]
+    n_ped = draw(st.integers(0 if damaged else 6, 12))
+    for pid in range(1, n_ped + 1):  # walks between corners (goal regions), with noise
+        i, j = draw(st.sampled_from([(a, b) for a in range(4) for b in range(4) if a != b]))
+        n = draw(st.integers(1 if damaged else 4, 10))
+        noise = draw(st.floats(0, 0.5))
+        for f in range(n):
+            u = f / max(n - 1, 1)
+            x = corners[i][0] + u * (corners[j][0] - corners[i][0]) + noise * ((-1) ** f)
+            y = corners[i][1] + u * (corners[j][1] - corners[i][1]) - noise * ((-1) ** pid)
+            lines.append(f"{10 * f} {pid} {x:.3f} {y:.3f}")
+    if damaged:
+        for _ in range(draw(st.integers(1, 4))):
+            kind = draw(st.sampled_from(["tokens", "blank", "comment", "dup"]))
+            at = draw(st.integers(0, len(lines)))
+            if kind == "tokens":
+                new = " ".join(draw(st.lists(TOKENS, max_size=6)))
+            elif kind == "dup" and lines:
+                new = lines[min(at, len(lines) - 1)]
+            else:
+                new = "" if kind == "blank" else "# comment"
+            lines.insert(at, new)
     return "\n".join(lines) + "\n"
 
 
 @fuzz_settings(ci_examples=100)
-@given(text=recordings(), k_min=st.integers(-1, 5), cell=st.sampled_from(["0.5", "2", "0"]),
-       offset=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=2,
-                       max_size=2))
+@given(text=recordings(), k_min=st.sampled_from([3, 3, 3, -1, 0, 5]),
+       cell=st.sampled_from(["0.5", "1", "2", "0", "1e-9"]),
+       offset=st.lists(st.one_of(st.floats(-3, 3), st.floats(allow_nan=True,
+                                                             allow_infinity=True)),
+                       min_size=2, max_size=2),
+       evaluate=st.integers(0, 3).map(lambda i: i == 0))
 def test_recording_files(
-    sandbox: Path, text: str, k_min: int, cell: str, offset: list[float]
+    sandbox: Path, text: str, k_min: int, cell: str, offset: list[float], evaluate: bool
 ) -> None:
     with example(sandbox) as ex:
         rec = _fresh(ex, "rec").with_suffix(".txt")
         rec.write_text(text)
-        out = _fresh(ex, "eval")
-        _checked(sandbox, ["intent-eval", str(rec), "--out", str(out), "--k-min", str(k_min),
-                           "--k-max", "4", "--cell-size", cell, "--models", "nearest"], out)
+        if evaluate:  # intent-eval writes figures (slow): on a quarter of the examples
+            out = _fresh(ex, "eval")
+            _checked(sandbox, ["intent-eval", str(rec), "--out", str(out), "--k-min",
+                               str(k_min), "--k-max", "4", "--cell-size", cell, "--models",
+                               "nearest"], out)
         # the same file replayed by a scenario's human
         doc = copy_doc(tiny_doc())
         doc["humans"][0]["motion"] = {"model": "recorded", "file": str(rec),
@@ -297,10 +322,7 @@ def test_vary_specs(sandbox: Path, specs: list[str], runs: int, planner: str) ->
                 str(out), "--no-progress", "--workers", "1"]
         for s in specs:
             argv += ["--vary", s]
-        before = snapshot(sandbox, exclude=out)
-        code, _, err = cli(argv)
-        assert code in ALLOWED_CODES and "Traceback" not in err, (argv, err)
-        assert snapshot(sandbox, exclude=out) == before
+        code, _, _ = _checked(sandbox, argv, out, remove=False)
         if code == 0:
             table = pq.read_table(out / "results").to_pylist()
             assert len(table) == runs

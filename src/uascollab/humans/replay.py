@@ -101,6 +101,11 @@ class RecordedWalker:
         anchor = grid.to_metres(np.asarray(start, dtype=np.int64)) + np.asarray(offset, float)
         placed = xy - xy[0] + anchor
         require_finite(placed, "placed track (metres)", HumanMotionError)
+        reach = float(np.abs(placed).max())
+        if reach > 1e12:  # cells would not fit an int64: off any grid
+            raise HumanMotionError(
+                f"the placed track of pedestrian {pid} reaches {reach:.3g} m, off the grid"
+            )
         return cls(grid.to_cell(placed), grid=grid)
 
     @property
