@@ -201,3 +201,10 @@ def test_huge_recording_ids_and_nan_offset(tmp_path: Path) -> None:
     with pytest.raises(HumanMotionError, match=r"offset\[0\] is nan"):
         RecordedWalker.placed_at(load_eth_ucy(rec), 7, Grid(6, 6), (0, 0), 1.0,
                                  (float("nan"), 0.0))
+
+
+def test_sweep_run_count_bounded(tmp_path: Path) -> None:
+    p = write_yaml(tmp_path / "s.yaml", tiny_doc())
+    code, _, err = cli(["sweep", str(p), "--runs", str(10**12), "--out", str(tmp_path / "w"),
+                        "--no-progress"])
+    assert code == 2 and "more than 1,000,000 runs" in err

@@ -6,6 +6,7 @@ found are reported together in one :class:`~uascollab.errors.ScenarioError`.
 
 from __future__ import annotations
 
+import logging
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,6 +21,8 @@ from uascollab.resources import scenario_memory_problem
 from uascollab.scenario.schema import Scenario
 
 Loc = tuple[int | str, ...]
+
+log = logging.getLogger(__name__)
 
 #: Longest value quoted in a message, characters (longer ones are cut with "…").
 MAX_QUOTED_CHARS = 80
@@ -200,7 +203,9 @@ def load_scenario(path: str | Path) -> Scenario:
     if not text.strip():
         raise ScenarioError([f"{p}: the file is empty"])
     doc, root = parse_text(text, str(p), toml=p.suffix.lower() == ".toml")
-    return scenario_from_document(doc, str(p), root)
+    scenario = scenario_from_document(doc, str(p), root)
+    log.info("loaded scenario %r from %s", scenario.name, p)
+    return scenario
 
 
 def scenario_to_document(scenario: Scenario) -> dict[str, Any]:

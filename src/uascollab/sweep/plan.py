@@ -20,6 +20,9 @@ from uascollab.sweep.spec import Scalar, VarySpec, values_for_run
 #: The planners of :func:`uascollab.sim.simulate` (fallback of :func:`known_planners`).
 KNOWN_PLANNERS: tuple[str, ...] = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
+#: Most runs (run indices x planners) in one sweep: the run list is held in memory.
+MAX_SWEEP_RUNS = 1_000_000
+
 #: Embedded scenario names accepted in place of a path (fallback of
 #: :func:`embedded_scenarios`).
 EMBEDDED_SCENARIOS: tuple[str, ...] = ("paper",)
@@ -152,6 +155,11 @@ class SweepConfig:
     def __post_init__(self) -> None:
         if self.runs < 1:
             raise SweepError(f"--runs must be >= 1, got {self.runs}")
+        if self.runs * max(len(self.planners), 1) > MAX_SWEEP_RUNS:
+            raise SweepError(
+                f"--runs {self.runs} with {len(self.planners)} planner(s) is more than "
+                f"{MAX_SWEEP_RUNS:,} runs in one sweep (split it into several sweeps)"
+            )
         if self.seed < 0:
             raise SweepError(f"--seed must be >= 0, got {self.seed}")
         if not self.planners:
