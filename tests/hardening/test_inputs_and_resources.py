@@ -208,3 +208,14 @@ def test_sweep_run_count_bounded(tmp_path: Path) -> None:
     code, _, err = cli(["sweep", str(p), "--runs", str(10**12), "--out", str(tmp_path / "w"),
                         "--no-progress"])
     assert code == 2 and "more than 1,000,000 runs" in err
+
+
+def test_perception_refuses_a_huge_mns_before_allocating(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from uascollab.perception import PerceptionParams
+
+    monkeypatch.setenv(MAX_MEMORY_ENV, "100")
+    with pytest.raises(ResourceError, match=r"degree d=100000 .* more than the memory limit"):
+        PerceptionParams(d=100_000)
+    PerceptionParams(d=50)  # 101^2 x 64 B: well under the limit

@@ -34,6 +34,7 @@ from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_his
 from uascollab.perception.factory import make_intention_model
 from uascollab.perception.intention import IntentionModel, _WindowedDelta, normalise_log
 from uascollab.perception.paths import DesiredPath, PathCache, speed_class, stack_paths
+from uascollab.resources import check_memory
 from uascollab.workplace import Grid
 
 _UNSET, _LEG, _IDLE = 0, 1, 2
@@ -84,6 +85,10 @@ class PerceptionParams:
             raise PerceptionError(f"prior_weight must be >= 0, got {self.prior_weight}")
         if self.missing not in ("raise", "skip"):
             raise PerceptionError(f"missing must be 'raise' or 'skip', got {self.missing!r}")
+        # the MNS histograms are (2d+1)^2 per human and speed class; the heat map's
+        # intermediates hold several such blocks per layer (uascollab.resources)
+        check_memory(float(2 * self.d + 1) ** 2 * 64.0 + float(self.N_p) * 16.0,
+                     f"perception with an MNS of degree d={self.d} and N_p={self.N_p}")
         prior_histogram(self.d, self.prior, self.prior_sigma)  # validates prior, sigma
         VisitCounts(self.d, self.n_p, self.outside)  # validates outside
 
