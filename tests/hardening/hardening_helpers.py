@@ -68,7 +68,7 @@ def tiny_doc() -> dict[str, Any]:
     }
 
 
-def copy_doc(doc: dict[str, Any]) -> dict[str, Any]:
+def copy_doc(doc: Any) -> Any:
     """A deep copy of a document."""
     return copy.deepcopy(doc)
 

@@ -121,7 +121,7 @@ VALUES = st.one_of(
     st.integers(-(2**70), 2**70),
     st.sampled_from(SPECIAL),
     st.text(max_size=6),
-)
+).map(copy_doc)  # a fresh copy: a later edit must never change SPECIAL's lists
 
 
 def _paths(node: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
