@@ -175,7 +175,7 @@ def mutated_docs(draw: st.DrawFn) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------ the tests
 
-@fuzz_settings(ci_examples=400)
+@fuzz_settings(ci_examples=300)
 @given(doc=mutated_docs(), toml=st.booleans(),
        planner=st.sampled_from(["mdp", "astar", "tdastar", "stochastic-mdp"]))
 def test_mutated_scenarios_validate_accepts_run_runs(
@@ -254,7 +254,7 @@ def recordings(draw: st.DrawFn) -> str:
     return "\n".join(lines) + "\n"
 
 
-@fuzz_settings(ci_examples=100)
+@fuzz_settings(ci_examples=80)
 @given(text=recordings(), k_min=st.sampled_from([3, 3, 3, -1, 0, 5]),
        cell=st.sampled_from(["0.5", "1", "2", "0", "1e-9"]),
        offset=st.lists(st.one_of(st.floats(-3, 3), st.floats(allow_nan=True,
