@@ -32,7 +32,7 @@ def require_finite(
     >>> require_finite([1.0, float("nan")], "heat")
     Traceback (most recent call last):
     ...
-    uascollab.errors.UascollabError: heat[1] is nan (1 of 2 entries not finite)
+    uascollab.errors.UascollabError: heat[1] is NaN (1 of 2 entries not finite)
     """
     a = np.asarray(array)
     if a.dtype.kind not in "fc":
@@ -44,5 +44,5 @@ def require_finite(
     idx = tuple(int(i) for i in bad[0])
     where = "[" + ", ".join(str(i) for i in idx) + "]" if idx else ""
     value = a[idx]
-    text = "nan" if np.isnan(value) else ("inf" if np.real(value) > 0 else "-inf")
+    text = "NaN" if np.isnan(value) else ("inf" if np.real(value) > 0 else "-inf")
     raise error(f"{name}{where} is {text} ({len(bad)} of {a.size} entries not finite)")

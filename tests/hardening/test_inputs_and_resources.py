@@ -198,7 +198,7 @@ def test_huge_recording_ids_and_nan_offset(tmp_path: Path) -> None:
     from uascollab.errors import HumanMotionError
     from uascollab.humans import RecordedWalker
 
-    with pytest.raises(HumanMotionError, match=r"offset\[0\] is nan"):
+    with pytest.raises(HumanMotionError, match=r"offset\[0\] is NaN"):
         RecordedWalker.placed_at(load_eth_ucy(rec), 7, Grid(6, 6), (0, 0), 1.0,
                                  (float("nan"), 0.0))
 

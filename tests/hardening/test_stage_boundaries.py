@@ -21,7 +21,7 @@ def test_planner_refuses_a_non_finite_heat_cell(backend: str, bad: float) -> Non
     heat = np.zeros((4, 6, 6))
     free = p.plan(0, (0, 0), heat)
     heat[1, 1, 0] = bad  # a neighbour of the start, at the layer the UAS reaches it
-    with pytest.raises(PlanningError, match=r"heat\[1, 1, 0\] is -?(nan|inf) \(1 of 144"):
+    with pytest.raises(PlanningError, match=r"heat\[1, 1, 0\] is -?(NaN|inf) \(1 of 144"):
         p.plan(0, (0, 0), heat)
     heat[1, 1, 0] = 0.0
     assert p.plan(0, (0, 0), heat).next_cell == free.next_cell  # and it recovers
@@ -43,5 +43,5 @@ def test_perception_refuses_infinite_positions_always() -> None:
 
 def test_tracking_waypoints_name_the_bad_index() -> None:
     wp = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, np.nan]])
-    with pytest.raises(TrajectoryError, match=r"waypoints_m\[2, 1\] is nan \(1 of 6"):
+    with pytest.raises(TrajectoryError, match=r"waypoints_m\[2, 1\] is NaN \(1 of 6"):
         MinSnapTrajectory(wp, 1.0, 1.0)
