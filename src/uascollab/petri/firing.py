@@ -18,11 +18,18 @@ Rules implemented here (PAPER-NOTES.md readings):
   each input place, those of kind ``k`` first and then of the other kind, requires
   that at least one consumed co-worker is of kind ``k`` (the one who carries on), and
   adds tokens along the kind-``k`` output arcs.
+
+Extended arcs (inhibitor, read and reset arcs, as in TAPAAL, PIPE and SNAKES) belong
+to a transition and apply to each of its firing modes, with their standard semantics
+on the tokens of the arc's kind: an *inhibitor* arc of weight ``w`` from ``p`` allows
+the firing only while ``M_k(p) < w``; a *read* (test) arc needs ``M_k(p) >= w`` and
+moves nothing; a *reset* arc empties ``M_k(p)`` when the transition fires (after the
+input tokens are consumed and before the output tokens are added).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +57,12 @@ class Mode:
         Dependency modes: input place indices and the Rule-4 weights ``w(p)``.
     post_cols, post_vals : ndarray of int, shape (n_out,)
         Stacked columns and weights produced (kind ``kind`` only).
+    inhibit_cols, inhibit_vals : ndarray of int, shape (n_inh,)
+        Inhibitor arcs: the mode needs ``state[col] < val``.
+    read_cols, read_vals : ndarray of int, shape (n_read,)
+        Read arcs: the mode needs ``state[col] >= val`` and moves nothing there.
+    reset_cols : ndarray of int, shape (n_reset,)
+        Reset arcs: these stacked columns are set to 0 by the firing.
     """
 
     transition: int
@@ -61,6 +74,16 @@ class Mode:
     dep_weights: NDArray[np.int64]
     post_cols: NDArray[np.intp]
     post_vals: NDArray[np.int64]
+    inhibit_cols: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
+    inhibit_vals: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    read_cols: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
+    read_vals: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    reset_cols: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
+
+    @property
+    def extended(self) -> bool:
+        """Whether the mode has inhibitor, read or reset arcs."""
+        return bool(self.inhibit_cols.size or self.read_cols.size or self.reset_cols.size)
 
 
 def apply_mode(
@@ -109,6 +132,16 @@ def apply_mode(
         take_own = np.minimum(have_own[rows], w)
         succ[:, own_cols] -= take_own
         succ[:, other_cols] -= w - take_own
+    if mode.extended and rows.size:
+        ok = np.ones(rows.size, dtype=bool)
+        if mode.inhibit_cols.size:
+            ok &= np.all(states[rows][:, mode.inhibit_cols] < mode.inhibit_vals, axis=1)
+        if mode.read_cols.size:
+            ok &= np.all(states[rows][:, mode.read_cols] >= mode.read_vals, axis=1)
+        if not ok.all():
+            rows, succ = rows[ok], succ[ok]
+        if mode.reset_cols.size:
+            succ[:, mode.reset_cols] = 0
     if mode.post_cols.size:
         succ[:, mode.post_cols] += mode.post_vals.astype(succ.dtype)
     return rows, succ

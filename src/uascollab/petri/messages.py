@@ -24,6 +24,22 @@ def disabled_reason(
     """Why ``mode`` cannot fire at ``marking``: the rule, transition, place and marking."""
     kind = mode.kind
     have = marking.of(kind)
+    stacked = marking.stacked()
+    n = len(places)
+    for cols, vals, test, name in (
+        (mode.inhibit_cols, mode.inhibit_vals, "<", "inhibitor"),
+        (mode.read_cols, mode.read_vals, ">=", "read"),
+    ):
+        for col, w in zip(cols, vals, strict=True):
+            ok = stacked[col] < w if test == "<" else stacked[col] >= w
+            if not ok:
+                who = "M_H" if col < n else "M_U"
+                return (
+                    f"{rule}: transition {transition!r} is not enabled for a {kind.value}: "
+                    f"its {name} arc from place {places[int(col) % n]!r} needs "
+                    f"{who} {test} {int(w)}, the place holds {who}={int(stacked[col])}; "
+                    f"marking {describe(places, marking)}"
+                )
     if mode.dependency:
         total = marking.human + marking.uas
         for p, w in zip(mode.dep_places, mode.dep_weights, strict=True):

@@ -22,6 +22,7 @@ Readings of the paper taken here (see ``../shared/PAPER-NOTES.md``):
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,10 +36,44 @@ from uascollab.petri.messages import describe, disabled_reason, rule5_reason
 if TYPE_CHECKING:
     from uascollab.petri.constructs import Construct
 
-__all__ = ["Arc", "PetriNet"]
+__all__ = ["ARC_TYPES", "MAX_COUNT", "Arc", "ExtendedArc", "PetriNet"]
 
 #: An arc ``(source, target, weight)``; source and target are a place and a transition.
 Arc = tuple[str, str, int]
+
+#: The largest token count and arc weight the net accepts: the reachability analysis
+#: stores markings as int16 (:mod:`uascollab.petri.reachability`).
+MAX_COUNT = int(np.iinfo(np.int16).max)
+
+#: The arc types beyond ordinary arcs, with their standard semantics
+#: (:mod:`uascollab.petri.firing`).
+ARC_TYPES = ("inhibitor", "read", "reset")
+
+
+@dataclass(frozen=True)
+class ExtendedArc:
+    """An inhibitor, read (test) or reset arc from a place to a transition.
+
+    Attributes
+    ----------
+    type : {"inhibitor", "read", "reset"}
+        Inhibitor: the transition fires only while ``M_k(place) < weight``. Read: it
+        needs ``M_k(place) >= weight`` and moves nothing. Reset: firing empties
+        ``M_k(place)``.
+    place, transition : str
+        The arc's ends (always place -> transition).
+    weight : int
+        Its weight (1 for reset arcs, whose weight has no meaning).
+    kind : Kind
+        Whose tokens ``M_k`` the arc tests or empties. The arc applies to every firing
+        mode of the transition, whoever fires it.
+    """
+
+    type: str
+    place: str
+    transition: str
+    weight: int
+    kind: Kind
 
 
 def _check_ids(ids: Sequence[str], what: str) -> list[str]:
@@ -67,13 +102,20 @@ class PetriNet:
         Initial markings ``M_H`` and ``M_U``; absent places hold 0.
     name : str, optional
         A label, used by PNML export.
+    extended_arcs : sequence of ExtendedArc, optional
+        Inhibitor, read and reset arcs (TAPAAL, PIPE, SNAKES); ignored by the
+        constructs of Fig. 1, applied by firing and reachability.
+    final_markings : sequence of (mapping, mapping), optional
+        Final markings ``(M_H, M_U)`` as ``{place: count}`` pairs (pm4py/ProM nets
+        carry them); kept for reports and PNML export, unused by the firing rules.
 
     Raises
     ------
     PetriNetError
         For duplicate or empty ids, an arc to an unknown node, a place-place or
-        transition-transition arc, a repeated arc of one kind, a weight below 1, a
-        marking of an unknown place or a negative or non-integer count.
+        transition-transition arc, a repeated arc of one kind, a weight below 1 or
+        above :data:`MAX_COUNT`, a marking of an unknown place or a negative,
+        non-integer or too large count.
     """
 
     def __init__(
@@ -86,6 +128,8 @@ class PetriNet:
         marking_uas: Mapping[str, int],
         *,
         name: str = "net",
+        extended_arcs: Sequence[ExtendedArc] = (),
+        final_markings: Sequence[tuple[Mapping[str, int], Mapping[str, int]]] = (),
     ) -> None:
         self.name = str(name)
         self.places: tuple[str, ...] = tuple(_check_ids(places, "place"))
@@ -95,6 +139,7 @@ class PetriNet:
             if node in seen:
                 raise PetriNetError(f"duplicate node id {node!r} (places and transitions)")
             seen.add(node)
+        self._extended_seen: list[tuple[str, str, str, Kind]] = []
         self._p = {p: i for i, p in enumerate(self.places)}
         self._t = {t: j for j, t in enumerate(self.transitions)}
         n_p, n_t = len(self.places), len(self.transitions)
@@ -105,29 +150,64 @@ class PetriNet:
                 self._add_arc(kind, arc)
         for arr in (*self._pre.values(), *self._post.values()):
             arr.setflags(write=False)
-        init = []
-        for kind, mapping in ((Kind.HUMAN, marking_human), (Kind.UAS, marking_uas)):
-            vec = np.zeros(n_p, dtype=np.int64)
-            for place, count in mapping.items():
-                if place not in self._p:
-                    raise PetriNetError(f"{kind.value} marking names unknown place {place!r}")
-                if isinstance(count, bool) or not isinstance(count, int | np.integer):
-                    raise PetriNetError(
-                        f"{kind.value} marking of place {place!r} is {count!r}; "
-                        "it must be an integer"
-                    )
-                if count < 0:
-                    raise PetriNetError(
-                        f"{kind.value} marking of place {place!r} is {count}; "
-                        "markings are never negative (Rule 1)"
-                    )
-                vec[self._p[place]] = int(count)
-            init.append(vec)
-        self._initial = Marking(init[0], init[1])
+        self._extended = tuple(self._check_extended(a) for a in extended_arcs)
+        self._initial = self._build_marking(marking_human, marking_uas, "")
+        self._final = tuple(
+            self._build_marking(h, u, f"final marking {i + 1}: ")
+            for i, (h, u) in enumerate(final_markings)
+        )
         self._modes = self._compile_modes()
         self._mode_index = {(m.transition, m.kind): i for i, m in enumerate(self._modes)}
 
     # ------------------------------------------------------------------ building
+    def _build_marking(
+        self, marking_human: Mapping[str, int], marking_uas: Mapping[str, int], what: str
+    ) -> Marking:
+        init = []
+        for kind, mapping in ((Kind.HUMAN, marking_human), (Kind.UAS, marking_uas)):
+            vec = np.zeros(len(self.places), dtype=np.int64)
+            for place, count in mapping.items():
+                if place not in self._p:
+                    raise PetriNetError(
+                        f"{what}{kind.value} marking names unknown place {place!r}"
+                    )
+                if isinstance(count, bool) or not isinstance(count, int | np.integer):
+                    raise PetriNetError(
+                        f"{what}{kind.value} marking of place {place!r} is {count!r}; "
+                        "it must be an integer"
+                    )
+                if count < 0:
+                    raise PetriNetError(
+                        f"{what}{kind.value} marking of place {place!r} is {count}; "
+                        "markings are never negative (Rule 1)"
+                    )
+                if count > MAX_COUNT:
+                    raise PetriNetError(
+                        f"{what}{kind.value} marking of place {place!r} is {count}; at most "
+                        f"{MAX_COUNT} tokens per place are supported"
+                    )
+                vec[self._p[place]] = int(count)
+            init.append(vec)
+        return Marking(init[0], init[1])
+
+    def _check_extended(self, arc: ExtendedArc) -> ExtendedArc:
+        if not isinstance(arc, ExtendedArc):
+            raise PetriNetError(f"extended arc {arc!r} must be an ExtendedArc")
+        what = f"{arc.type} arc {arc.place!r}->{arc.transition!r}"
+        if arc.type not in ARC_TYPES:
+            raise PetriNetError(f"{what}: arc type must be one of {list(ARC_TYPES)}")
+        if arc.place not in self._p or arc.transition not in self._t:
+            raise PetriNetError(f"{what} must join a place of the net to a transition of it")
+        w = arc.weight
+        if isinstance(w, bool) or not isinstance(w, int | np.integer) or not 1 <= w <= MAX_COUNT:
+            raise PetriNetError(f"{what} has weight {w!r}; weights are integers in 1..{MAX_COUNT}")
+        kind = Kind(arc.kind)
+        same = [a for a in self._extended_seen if a == (arc.type, arc.place, arc.transition, kind)]
+        if same:
+            raise PetriNetError(f"{kind.value} {what} is given twice")
+        self._extended_seen.append((arc.type, arc.place, arc.transition, kind))
+        return ExtendedArc(arc.type, arc.place, arc.transition, int(w), kind)
+
     def _add_arc(self, kind: Kind, arc: Arc) -> None:
         try:
             source, target, weight = arc
@@ -135,10 +215,14 @@ class PetriNet:
             raise PetriNetError(
                 f"{kind.value} arc {arc!r} must be (source, target, weight)"
             ) from None
-        if isinstance(weight, bool) or not isinstance(weight, int | np.integer) or weight < 1:
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, int | np.integer)
+            or not 1 <= weight <= MAX_COUNT
+        ):
             raise PetriNetError(
                 f"{kind.value} arc {source!r}->{target!r} has weight {weight!r}; "
-                "weights are integers >= 1"
+                f"weights are integers in 1..{MAX_COUNT}"
             )
         for node in (source, target):
             if node not in self._p and node not in self._t:
@@ -161,13 +245,34 @@ class PetriNet:
         n_p = len(self.places)
         inputs = (self._pre[Kind.HUMAN] > 0) | (self._pre[Kind.UAS] > 0)
         dep_weight = np.maximum(self._pre[Kind.HUMAN], self._pre[Kind.UAS])
+        ext: dict[int, list[ExtendedArc]] = {}
+        for arc in self._extended:
+            ext.setdefault(self._t[arc.transition], []).append(arc)
+        empty_i, empty_v = np.zeros(0, np.intp), np.zeros(0, np.int64)
         modes = []
         for t in range(len(self.transitions)):
             dependency = int(inputs[:, t].sum()) >= 2
+            ordinary = [
+                k for k in KINDS if self._pre[k][:, t].any() or self._post[k][:, t].any()
+            ]
+            extra = ext.get(t, [])
+            firing_kinds = ordinary or [k for k in KINDS if any(a.kind is k for a in extra)]
+            cols: dict[str, tuple[NDArray[np.intp], NDArray[np.int64]]] = {}
+            for typ in ARC_TYPES:
+                chosen = [a for a in extra if a.type == typ]
+                cols[typ] = (
+                    np.array(
+                        [self._p[a.place] + (0 if a.kind is Kind.HUMAN else n_p) for a in chosen],
+                        dtype=np.intp,
+                    )
+                    if chosen
+                    else empty_i,
+                    np.array([a.weight for a in chosen], dtype=np.int64) if chosen else empty_v,
+                )
             for kind in KINDS:
-                pre, post = self._pre[kind][:, t], self._post[kind][:, t]
-                if not (pre.any() or post.any()):
+                if kind not in firing_kinds:
                     continue
+                pre, post = self._pre[kind][:, t], self._post[kind][:, t]
                 off = 0 if kind is Kind.HUMAN else n_p
                 pre_p, post_p = np.flatnonzero(pre), np.flatnonzero(post)
                 dep_p = np.flatnonzero(inputs[:, t]) if dependency else np.zeros(0, np.intp)
@@ -182,6 +287,11 @@ class PetriNet:
                         dep_weights=dep_weight[dep_p, t].astype(np.int64),
                         post_cols=(off + post_p).astype(np.intp),
                         post_vals=post[post_p].astype(np.int64),
+                        inhibit_cols=cols["inhibitor"][0],
+                        inhibit_vals=cols["inhibitor"][1],
+                        read_cols=cols["read"][0],
+                        read_vals=cols["read"][1],
+                        reset_cols=cols["reset"][0],
                     )
                 )
         return modes
@@ -196,6 +306,16 @@ class PetriNet:
     def initial_marking(self) -> Marking:
         """The initial marking ``(M_H, M_U)``."""
         return self._initial
+
+    @property
+    def extended_arcs(self) -> tuple[ExtendedArc, ...]:
+        """The inhibitor, read and reset arcs, in the order given."""
+        return self._extended
+
+    @property
+    def final_markings(self) -> tuple[Marking, ...]:
+        """The final markings (pm4py/ProM nets), possibly none."""
+        return self._final
 
     @property
     def modes(self) -> tuple[Mode, ...]:

@@ -58,9 +58,11 @@ class _RowIndex:
     def __init__(self, states: NDArray[np.int16]) -> None:
         self.maxes = states.max(axis=0).astype(np.int64) if states.size else np.zeros(0, np.int64)
         self.cols = np.flatnonzero(self.maxes > 0)
-        total = 1
+        total = 1  # a Python int: the radix product is checked before it is stored
         mult = np.zeros(states.shape[1], dtype=np.int64)
         for c in self.cols:
+            if total >= _KEY_LIMIT:
+                break
             mult[c] = total
             total *= int(self.maxes[c]) + 1
         self.dense = total < _KEY_LIMIT
