@@ -11,13 +11,14 @@ limit stopped the exploration before safety was established, 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
 from uascollab.petri import (
     Kind,
@@ -28,14 +29,44 @@ from uascollab.petri import (
     synthesize_uas_supervisor,
     write_pnml,
 )
-from uascollab.petri.reachability import SafetyReport
+from uascollab.petri.pnml import DEFAULT_MAX_PNML_BYTES
+from uascollab.petri.reachability import SafetyReport, default_max_bytes, format_bytes
+from uascollab.petri.supervisor import SYNTHESIS_BYTES_PER_EDGE, synthesis_bytes_per_marking
 
 __all__ = ["load_net", "register"]
 
 _PNML_SUFFIXES = {".pnml", ".xml"}
 
 
-def load_net(spec: str, *, default_kind: Kind = Kind.HUMAN) -> PetriNet:
+_UNITS = {"": 1, "b": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
+
+
+def byte_size(text: str) -> int:
+    """A size such as ``1500000``, ``512M``, ``2G`` or ``1.5GiB`` in bytes (binary units).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For anything else, or a size below 1 byte.
+    """
+    raw = text.strip().lower().removesuffix("ib").removesuffix("b")
+    unit = raw[-1:] if raw[-1:] in _UNITS and raw[-1:] else ""
+    number = raw[: len(raw) - len(unit)] if unit else raw
+    try:
+        value = float(number)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid size {text!r}: use a number of bytes with an optional K, M, G or T"
+        ) from None
+    size = value * _UNITS[unit]
+    if not size >= 1 or size > 1 << 50:
+        raise argparse.ArgumentTypeError(f"invalid size {text!r}: must be 1 byte to 1 PiB")
+    return int(size)
+
+
+def load_net(
+    spec: str, *, default_kind: Kind = Kind.HUMAN, max_bytes: int = DEFAULT_MAX_PNML_BYTES
+) -> PetriNet:
     """The net of a PNML file (``.pnml``/``.xml``), a scenario file or an embedded scenario.
 
     Raises
@@ -44,7 +75,7 @@ def load_net(spec: str, *, default_kind: Kind = Kind.HUMAN) -> PetriNet:
         For unreadable or malformed input.
     """
     if Path(spec).suffix.lower() in _PNML_SUFFIXES:
-        return read_pnml(Path(spec), default_kind=default_kind)
+        return read_pnml(Path(spec), default_kind=default_kind, max_bytes=max_bytes)
     from uascollab.scenario import load_any
 
     return load_any(spec).petri_net()
@@ -61,6 +92,14 @@ def register(sub: Any) -> None:
     c.add_argument(
         "--limit", type=int, default=1_000_000, help="maximum reachable markings to explore"
     )
+    c.add_argument(
+        "--max-memory",
+        type=byte_size,
+        default=None,
+        metavar="SIZE",
+        help="memory bound of the analysis, e.g. 512M or 4G (default: a quarter of the "
+        f"physical memory, at most 2 GiB; here {format_bytes(default_max_bytes())})",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON document instead")
     c.add_argument(
         "--default-kind",
@@ -68,12 +107,31 @@ def register(sub: Any) -> None:
         default=Kind.HUMAN.value,
         help="kind of the tokens of a plain PNML net without uascollab annotations",
     )
+    _max_input(c)
     c.set_defaults(func=run_check)
 
     e = psub.add_parser("export", help="write the net of a scenario or PNML file as PNML")
     e.add_argument("file", help="PNML file, scenario file or embedded scenario name")
     e.add_argument("-o", "--out", help="output file (default: standard output)")
+    e.add_argument(
+        "--default-kind",
+        choices=[k.value for k in Kind],
+        default=Kind.HUMAN.value,
+        help="kind of the tokens of a plain PNML net without uascollab annotations",
+    )
+    _max_input(e)
     e.set_defaults(func=run_export)
+
+
+def _max_input(parser: Any) -> None:
+    parser.add_argument(
+        "--max-input-size",
+        type=byte_size,
+        default=DEFAULT_MAX_PNML_BYTES,
+        metavar="SIZE",
+        help="largest PNML file read, e.g. 64M "
+        f"(default {format_bytes(DEFAULT_MAX_PNML_BYTES)})",
+    )
 
 
 def _verdict_text(report: SafetyReport) -> str:
@@ -82,12 +140,28 @@ def _verdict_text(report: SafetyReport) -> str:
 
 def run_check(args: argparse.Namespace) -> int:
     """Run ``petri check``; returns the exit code."""
-    net = load_net(args.file, default_kind=Kind(args.default_kind))
+    net = load_net(
+        args.file, default_kind=Kind(args.default_kind), max_bytes=args.max_input_size
+    )
     constructs = net.constructs()
-    plain = check_safety(net, limit=args.limit)
-    sup = check_safety(net, limit=args.limit, supervised=True)
+    budget = default_max_bytes() if args.max_memory is None else args.max_memory
+    # the first exploration reserves what the synthesis will need on its graph, so a
+    # net too large for the whole check is refused early
+    plain = check_safety(
+        net,
+        limit=args.limit,
+        max_bytes=budget,
+        reserve_per_marking=synthesis_bytes_per_marking(net.n_places),
+        reserve_per_edge=SYNTHESIS_BYTES_PER_EDGE,
+    )
     assert plain.graph is not None
-    uas_sup = synthesize_uas_supervisor(net, graph=plain.graph)
+    sup = check_safety(
+        net, limit=args.limit, supervised=True, max_bytes=max(budget - plain.graph.nbytes, 1)
+    )
+    sup = dataclasses.replace(sup, graph=None)  # only its verdict is used: free the graph
+    uas_sup = synthesize_uas_supervisor(
+        net, graph=plain.graph, max_bytes=max(budget - plain.graph.nbytes, 1)
+    )
     if args.json:
         doc = {
             "file": args.file,
@@ -101,10 +175,12 @@ def run_check(args: argparse.Namespace) -> int:
         }
         print(json.dumps(doc, indent=2))
         return 0 if plain.safe else 1
-    console = Console(highlight=False)
+    console = Console(highlight=False, markup=False)  # names are printed as given
     console.print(
-        f"[bold]{net.name}[/bold] ({args.file}): {len(net.places)} places, "
-        f"{len(net.transitions)} transitions"
+        Text.assemble(
+            (net.name, "bold"),
+            f" ({args.file}): {len(net.places)} places, {len(net.transitions)} transitions",
+        )
     )
     table = Table(title="Constructs")
     for col in ("construct", "kind", "transitions", "places"):
@@ -157,7 +233,7 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         console.print(
             f"  no UAS-only supervisor: {len(path)} human firing(s) from the initial marking "
             f"break Rule 5 at place(s) {', '.join(sup.violation_places)} whatever the UAS "
-            f"does: {escape(f'[{_steps(path)}]')}"
+            f"does: [{_steps(path)}]"
         )
         return
     if sup.exists is None:
@@ -179,13 +255,15 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         console.print(
             f"  e.g. at {sup.graph.marking(row).as_dict(net.places)} the UAS waits: "
             f"{transition} is disabled"
-            + (f", since then {escape(f'[{_steps(why)}]')} could break Rule 5" if why else "")
+            + (f", since then [{_steps(why)}] could break Rule 5" if why else "")
         )
 
 
 def run_export(args: argparse.Namespace) -> int:
     """Run ``petri export``; returns the exit code."""
-    net = load_net(args.file)
+    net = load_net(
+        args.file, default_kind=Kind(args.default_kind), max_bytes=args.max_input_size
+    )
     text = write_pnml(net, args.out)
     if args.out is None:
         print(text, end="")

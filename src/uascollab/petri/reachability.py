@@ -10,6 +10,7 @@ markings). Parent pointers give a shortest firing sequence to any marking.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -21,7 +22,14 @@ from uascollab.petri.firing import apply_mode
 from uascollab.petri.marking import Kind, Marking, rule5_mask
 from uascollab.petri.net import PetriNet
 
-__all__ = ["ReachabilityGraph", "SafetyReport", "check_safety", "explore"]
+__all__ = [
+    "ReachabilityGraph",
+    "SafetyReport",
+    "bytes_per_marking",
+    "check_safety",
+    "default_max_bytes",
+    "explore",
+]
 
 _DTYPE = np.int16
 _MAX_TOKENS = int(np.iinfo(_DTYPE).max)
@@ -67,6 +75,11 @@ class ReachabilityGraph:
         """Number of markings found."""
         return int(self.states.shape[0])
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the graph's arrays."""
+        return int(sum(a.nbytes for a in (self.states, self.parent, self.via, self.depth)))
+
     def marking(self, i: int) -> Marking:
         """Row ``i`` as a :class:`Marking`."""
         n = self.net.n_places
@@ -88,13 +101,76 @@ class ReachabilityGraph:
         return np.any(rule5_mask(self.states[:, :n], self.states[:, n:]), axis=1)
 
 
-def _row_keys(rows: NDArray[np.int16], row_dtype: np.dtype[np.void]) -> list[bytes]:
+def _row_keys(rows: NDArray[np.integer], row_dtype: np.dtype[np.void]) -> list[bytes]:
     """The raw bytes of each row of a C-contiguous 2-D array (exact hashing keys)."""
     return cast(list[bytes], np.ascontiguousarray(rows).view(row_dtype).ravel().tolist())
 
 
+def default_max_bytes() -> int:
+    """The default memory bound of a reachability analysis, in bytes.
+
+    A quarter of the machine's physical memory, at most 2 GiB (2 GiB when the
+    physical memory cannot be read).
+    """
+    cap = 2 << 30
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return cap
+    return int(min(cap, max(total // 4, 64 << 20)))
+
+
+def bytes_per_marking(n_places: int, key_columns: int | None = None) -> int:
+    """Estimated bytes one stored marking costs during and after exploration.
+
+    The stacked int16 row (kept in its level and again in the final array), its
+    bytes key in the set of seen markings (the ``key_columns`` columns a firing can
+    change, default all, as a ``bytes`` object: 33 bytes of header, plus about 40
+    bytes of hash-table slot), and the parent, firing and depth entries (8 bytes
+    each, twice while the levels are joined).
+    """
+    item = np.dtype(_DTYPE).itemsize
+    key = (2 * n_places if key_columns is None else key_columns) * item
+    return 2 * 2 * n_places * item + key + 33 + 40 + 48
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes for people (binary prefixes)."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if abs(n) < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _check_max_bytes(max_bytes: int | None) -> int:
+    if max_bytes is None:
+        return default_max_bytes()
+    if isinstance(max_bytes, bool) or not isinstance(max_bytes, int | np.integer) or max_bytes < 1:
+        raise PetriNetError(f"memory limit must be a number of bytes >= 1, got {max_bytes!r}")
+    return int(max_bytes)
+
+
+def _memory_error(net: PetriNet, count: int, need: int, max_bytes: int) -> PetriNetError:
+    per = max(need // max(count, 1), 1)
+    fit = max(max_bytes // per, 1)
+    return PetriNetError(
+        f"reachability of net {net.name!r} ({net.n_places} places) stopped after {count} "
+        f"markings: going on needs an estimated {format_bytes(need)} "
+        f"(about {format_bytes(per)} per marking), over the memory limit of "
+        f"{format_bytes(max_bytes)}; about {fit} markings fit: lower --limit to {fit} or "
+        "raise --max-memory"
+    )
+
+
 def explore(
-    net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False
+    net: PetriNet,
+    *,
+    limit: int = 1_000_000,
+    supervised: bool = False,
+    max_bytes: int | None = None,
+    reserve_per_marking: int = 0,
+    reserve_per_edge: int = 0,
 ) -> ReachabilityGraph:
     """Explore the reachable markings breadth-first.
 
@@ -107,6 +183,16 @@ def explore(
     supervised : bool, optional
         Apply the Rule-5 supervisor (:meth:`PetriNet.would_violate_rule5`): a firing
         whose result breaks Rule 5 at a place it adds co-workers to is disabled.
+    max_bytes : int, optional
+        Memory bound of the exploration, in bytes (default :func:`default_max_bytes`).
+        The estimate (:func:`bytes_per_marking` per stored marking, plus the
+        successors of one firing mode from one breadth-first level) is checked before
+        each level and after each firing mode.
+    reserve_per_marking, reserve_per_edge : int, optional
+        Bytes to reserve, per marking and per firing edge found, for a later analysis
+        of the graph (``petri check`` reserves what
+        :func:`~uascollab.petri.synthesize_uas_supervisor` will need), so that a net too
+        large for the whole analysis is refused early.
 
     Returns
     -------
@@ -115,26 +201,47 @@ def explore(
     Raises
     ------
     PetriNetError
-        If ``limit < 1`` or a token count would pass 32767 (the net is then almost
-        surely unbounded: lower ``limit``).
+        If ``limit < 1``, if a token count would pass 32767 (the net is then almost
+        surely unbounded: lower ``limit``), or if the estimated memory passes
+        ``max_bytes`` (the message gives the estimate, the limit and how many
+        markings fit).
     """
     if isinstance(limit, bool) or not isinstance(limit, int | np.integer) or limit < 1:
         raise PetriNetError(f"reachability limit must be an integer >= 1, got {limit!r}")
+    budget = _check_max_bytes(max_bytes)
     n = net.n_places
     init = net.initial_marking.stacked()
     if init.size and int(init.max()) > _MAX_TOKENS:
         raise PetriNetError(f"initial marking holds more than {_MAX_TOKENS} tokens at a place")
     modes = net.modes
     max_post = max((int(m.post_vals.max()) for m in modes if m.post_vals.size), default=0)
-    row_dtype = np.dtype((np.void, 2 * n * np.dtype(_DTYPE).itemsize))
+    # Columns some firing can change; the others keep their initial value, so the
+    # hashing keys leave them out (exact all the same).
+    touched = [m.pre_cols for m in modes] + [m.post_cols for m in modes]
+    touched += [m.dep_places for m in modes] + [n + m.dep_places for m in modes]
+    touched += [m.reset_cols for m in modes]
+    active = np.unique(np.concatenate([np.zeros(0, np.intp), *touched]).astype(np.intp))
+    every = active.size == 2 * n
+    key_dtype = np.dtype((np.void, max(active.size, 1) * np.dtype(_DTYPE).itemsize))
+    row_bytes = 2 * n * np.dtype(_DTYPE).itemsize
+    per = bytes_per_marking(n, active.size) + int(reserve_per_marking)
+    per_edge = int(reserve_per_edge)
+    transient_per = 2 * row_bytes + 33 + 8 + 8 + 8  # successor row, its key, index entries
+
+    def keys_of(rows: NDArray[np.integer]) -> list[bytes]:
+        if every:
+            return _row_keys(rows, key_dtype)
+        if active.size == 0:
+            return [b""] * rows.shape[0]
+        return _row_keys(np.ascontiguousarray(rows[:, active]), key_dtype)
 
     frontier = init.astype(_DTYPE)[None, :]
     levels: list[NDArray[np.int16]] = [frontier]
     parents: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
     vias: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
     depths: list[NDArray[np.int64]] = [np.zeros(1, dtype=np.int64)]
-    seen: set[bytes] = set(_row_keys(frontier, row_dtype))
-    count, offset, level, truncated = 1, 0, 0, False
+    seen: set[bytes] = set(keys_of(frontier))
+    count, offset, level, truncated, edges = 1, 0, 0, False, 0
     while frontier.shape[0] and not truncated:
         if n and int(frontier.max()) + max_post > _MAX_TOKENS:
             col = int(np.argmax(frontier.max(axis=0)))
@@ -143,7 +250,12 @@ def explore(
                 f"{who} token count at place {net.places[col % n]!r} exceeds {_MAX_TOKENS} "
                 f"after {count} markings; the net looks unbounded, lower the limit"
             )
-        succ_parts, parent_parts, via_parts = [], [], []
+        transient = frontier.shape[0] * transient_per
+        if count * per + edges * per_edge + transient > budget:
+            raise _memory_error(net, count, count * per + edges * per_edge + transient, budget)
+        new_parts, parent_parts, via_parts = [], [], []
+        found = 0
+        add = seen.add
         for mode_id, mode in enumerate(modes):
             rows, succ = apply_mode(frontier, mode, n)
             if rows.size == 0:
@@ -154,29 +266,39 @@ def explore(
                 added = (succ[:, :n] > before[:, :n]) | (succ[:, n:] > before[:, n:])
                 keep = ~np.any(bad & added, axis=1)
                 rows, succ = rows[keep], succ[keep]
-            succ_parts.append(succ)
-            parent_parts.append(rows.astype(np.int64) + offset)
-            via_parts.append(np.full(rows.size, mode_id, dtype=np.int64))
-        if not succ_parts:
+            edges += rows.size
+            # new markings of this mode, in order; the first occurrence wins, as when
+            # the successors of every mode are concatenated first
+            keys = keys_of(succ)
+            fresh = [i for i, k in enumerate(keys) if not (k in seen or add(k))]
+            del keys
+            if count + found + len(fresh) > limit:
+                fresh = fresh[: limit - count - found]
+                truncated = True
+            if fresh:
+                idx = np.asarray(fresh, dtype=np.intp)
+                new_parts.append(succ[idx])
+                parent_parts.append(rows[idx].astype(np.int64) + offset)
+                via_parts.append(np.full(idx.size, mode_id, dtype=np.int64))
+                found += idx.size
+            need = (count + found) * per + edges * per_edge + transient
+            if need > budget:
+                raise _memory_error(net, count + found, need, budget)
+            if truncated:
+                break
+        if not found:
             break
-        cand = np.ascontiguousarray(np.concatenate(succ_parts))
-        keys = _row_keys(cand, row_dtype)
-        add = seen.add
-        fresh = [i for i, k in enumerate(keys) if not (k in seen or add(k))]
-        if count + len(fresh) > limit:
-            fresh = fresh[: limit - count]
-            truncated = True
-        if not fresh:
-            break
-        idx = np.asarray(fresh, dtype=np.intp)
         offset += frontier.shape[0]
         level += 1
-        frontier = cand[idx]
+        frontier = cast(
+            NDArray[np.int16], np.concatenate(new_parts) if len(new_parts) > 1 else new_parts[0]
+        )
         levels.append(frontier)
-        parents.append(np.concatenate(parent_parts)[idx])
-        vias.append(np.concatenate(via_parts)[idx])
-        depths.append(np.full(idx.size, level, dtype=np.int64))
-        count += idx.size
+        parents.append(np.concatenate(parent_parts))
+        vias.append(np.concatenate(via_parts))
+        depths.append(np.full(found, level, dtype=np.int64))
+        count += found
+    del seen
     return ReachabilityGraph(
         net=net,
         states=np.concatenate(levels),
@@ -259,7 +381,13 @@ class SafetyReport:
 
 
 def check_safety(
-    net: PetriNet, *, limit: int = 1_000_000, supervised: bool = False
+    net: PetriNet,
+    *,
+    limit: int = 1_000_000,
+    supervised: bool = False,
+    max_bytes: int | None = None,
+    reserve_per_marking: int = 0,
+    reserve_per_edge: int = 0,
 ) -> SafetyReport:
     """Decide whether a reachable marking breaks Rule 5 (Eq. 10).
 
@@ -271,6 +399,8 @@ def check_safety(
         Maximum number of markings to explore.
     supervised : bool, optional
         Verify the net under the Rule-5 supervisor instead.
+    max_bytes, reserve_per_marking, reserve_per_edge : int, optional
+        Memory bound of the exploration and reserves (see :func:`explore`).
 
     Returns
     -------
@@ -278,7 +408,14 @@ def check_safety(
         With a shortest counterexample when the net is unsafe (breadth-first order
         reaches a violation first along a shortest sequence).
     """
-    graph = explore(net, limit=limit, supervised=supervised)
+    graph = explore(
+        net,
+        limit=limit,
+        supervised=supervised,
+        max_bytes=max_bytes,
+        reserve_per_marking=reserve_per_marking,
+        reserve_per_edge=reserve_per_edge,
+    )
     bad = np.flatnonzero(graph.rule5_violating())
     if bad.size:
         i = int(bad[0])

@@ -38,9 +38,51 @@ from uascollab.errors import PetriNetError, RuleViolation
 from uascollab.petri.firing import Mode, apply_mode
 from uascollab.petri.marking import Kind, Marking
 from uascollab.petri.net import PetriNet
-from uascollab.petri.reachability import ReachabilityGraph, explore
+from uascollab.petri.reachability import (
+    ReachabilityGraph,
+    _check_max_bytes,
+    explore,
+    format_bytes,
+)
 
-__all__ = ["UasSupervisor", "synthesize_uas_supervisor"]
+__all__ = [
+    "SYNTHESIS_BYTES_PER_EDGE",
+    "UasSupervisor",
+    "synthesis_bytes_per_marking",
+    "synthesize_uas_supervisor",
+]
+
+#: Estimated bytes per firing edge of the synthesis: source, target and mode (8 bytes
+#: each, twice while the parts are joined) and the sparse matrices of the two
+#: breadth-first searches.
+SYNTHESIS_BYTES_PER_EDGE = 100
+
+
+def synthesis_bytes_per_marking(n_places: int) -> int:
+    """Estimated bytes per marking of the synthesis (row index and masks)."""
+    return 2 * 2 * n_places + 160
+
+
+class _Budget:
+    """Running memory estimate of a synthesis, checked against its limit."""
+
+    def __init__(self, net: PetriNet, n_markings: int, max_bytes: int) -> None:
+        self.net, self.n, self.max_bytes = net, n_markings, max_bytes
+        self.used = n_markings * synthesis_bytes_per_marking(net.n_places)
+        self.check()
+
+    def add_edges(self, count: int) -> None:
+        self.used += count * SYNTHESIS_BYTES_PER_EDGE
+        self.check()
+
+    def check(self) -> None:
+        if self.used > self.max_bytes:
+            raise PetriNetError(
+                f"UAS-only supervisor synthesis of net {self.net.name!r} over {self.n} "
+                f"markings needs an estimated {format_bytes(self.used)} or more, over the "
+                f"memory limit of {format_bytes(self.max_bytes)}; lower --limit or raise "
+                "--max-memory"
+            )
 
 _CHUNK = 1 << 17  # markings per apply_mode call (bounds the temporary successor arrays)
 _KEY_LIMIT = 1 << 62  # largest radix product for int64 keys; past it, a dict of row bytes
@@ -125,7 +167,9 @@ def _mode_cols(mode: Mode, n: int) -> NDArray[np.intp]:
     return np.unique(np.concatenate([mode.pre_cols, mode.post_cols, dep]).astype(np.intp))
 
 
-def _edges(graph: ReachabilityGraph, index: _RowIndex, kind: Kind) -> _Edges:
+def _edges(
+    graph: ReachabilityGraph, index: _RowIndex, kind: Kind, budget: _Budget | None = None
+) -> _Edges:
     """Every kind-``kind`` firing of every marking, as (source row, target row, mode).
 
     The markings are visited in key order, so that the successor keys of a mode
@@ -156,6 +200,8 @@ def _edges(graph: ReachabilityGraph, index: _RowIndex, kind: Kind) -> _Edges:
                 keys = src_keys[start + rows] + delta
                 dst = index.find_keys(keys, inside)
                 src = index.order[start + rows]
+            if budget is not None:
+                budget.add_edges(rows.size)
             src_parts.append(src)
             dst_parts.append(dst)
             mode_parts.append(np.full(rows.size, mode_id, dtype=np.int64))
@@ -423,6 +469,7 @@ def synthesize_uas_supervisor(
     *,
     limit: int = 1_000_000,
     graph: ReachabilityGraph | None = None,
+    max_bytes: int | None = None,
 ) -> UasSupervisor:
     """Synthesise the maximally permissive UAS-only Rule-5 supervisor.
 
@@ -435,6 +482,11 @@ def synthesize_uas_supervisor(
     graph : ReachabilityGraph, optional
         The net's unsupervised reachability graph, when already explored (for example
         ``check_safety(net).graph``).
+    max_bytes : int, optional
+        Memory bound of the exploration and of the synthesis, each, in bytes (default
+        :func:`~uascollab.petri.reachability.default_max_bytes`); the synthesis
+        estimates :func:`synthesis_bytes_per_marking` per marking and
+        :data:`SYNTHESIS_BYTES_PER_EDGE` per firing edge.
 
     Returns
     -------
@@ -443,18 +495,21 @@ def synthesize_uas_supervisor(
     Raises
     ------
     PetriNetError
-        If ``graph`` is supervised or belongs to another net, or from :func:`explore`.
+        If ``graph`` is supervised or belongs to another net, if the memory estimate
+        passes ``max_bytes``, or from :func:`explore`.
     """
+    budget_bytes = _check_max_bytes(max_bytes)
     if graph is None:
-        graph = explore(net, limit=limit)
+        graph = explore(net, limit=limit, max_bytes=budget_bytes)
     if graph.net is not net:
         raise PetriNetError("the reachability graph belongs to another net")
     if graph.supervised:
         raise PetriNetError("synthesis needs the unsupervised reachability graph")
     n = graph.n_markings
+    budget = _Budget(net, n, budget_bytes)
     index = _RowIndex(graph.states)
-    human = _edges(graph, index, Kind.HUMAN)
-    uas = _edges(graph, index, Kind.UAS)
+    human = _edges(graph, index, Kind.HUMAN, budget)
+    uas = _edges(graph, index, Kind.UAS, budget)
     violating = graph.rule5_violating()
 
     bad_known, nxt = _backward_bfs(n, human, violating)

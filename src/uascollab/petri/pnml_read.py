@@ -1,0 +1,544 @@
+"""Reading PNML as the tools people use write it (see :mod:`uascollab.petri.pnml`).
+
+Dialects read
+-------------
+* **ISO/IEC 15909-2** P/T nets (``.../grammar/ptnet``): nodes in ``<page>``s, pages
+  nested to any depth, ``<referencePlace>``/``<referenceTransition>`` resolved to the
+  node they stand for, labels as ``<name><text>``, ``<initialMarking><text>`` and
+  ``<inscription><text>``.
+* **pm4py / ProM** ``pnmlcoremodel`` nets: as ISO, plus ``<finalmarkings>`` (read into
+  :attr:`PetriNet.final_markings`) and a ``<arctype>`` label on arcs.
+* **WoPeD** (``.../pntd/ptNetb``, the PNML 2004 P/T type): as ISO.
+* **SNAKES**: no net type; markings as ``<multiset><item><value><token/></value>
+  <multiplicity>n</multiplicity></item></multiset>`` (black tokens only), test and
+  inhibitor arcs as ``<inscription><test>`` and ``<inscription><inhibitor>``.
+* **PIPE**: type ``P/T net``; labels as ``<value>``, markings and weights as
+  ``Default,n`` (the default token class only), arc types as ``<type value="..."/>``,
+  place capacities (0 = unbounded) as ``<capacity>``.
+* **TAPAAL**: type ``P/T net``; names, markings and weights as attributes
+  (``name``, ``initialMarking``, ``weight``), arc types in a ``type`` attribute
+  (untimed nets: intervals ``[0,inf)`` and invariants ``< inf`` only).
+
+Everything under ``<toolspecific>`` (but the uascollab split) and every other element
+(graphics, other tools' blocks, PIPE token classes) is ignored: only ``<place>``,
+``<transition>``, ``<arc>``, ``<page>`` and reference nodes that are children of the
+``<net>`` or of its pages are structure. Inhibitor, read (test) and reset arcs get their
+standard semantics (:mod:`uascollab.petri.firing`); other arc types (transport arcs,
+coloured inscriptions, timed intervals, capacities) are refused naming the arc or
+place.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import stat
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from uascollab.errors import PetriNetError
+from uascollab.petri.marking import Kind
+from uascollab.petri.net import MAX_COUNT, ExtendedArc, PetriNet
+
+__all__ = [
+    "DEFAULT_MAX_PNML_BYTES",
+    "NET_TYPES",
+    "PNML_NS",
+    "PTNET_TYPE",
+    "TOOL",
+    "read_pnml",
+    "read_pnml_bytes",
+]
+
+PNML_NS = "http://www.pnml.org/version-2009/grammar/pnml"
+PTNET_TYPE = "http://www.pnml.org/version-2009/grammar/ptnet"
+TOOL = "uascollab"
+TOOL_VERSION = "1"
+
+#: The largest PNML file read, in bytes (``--max-input-size`` overrides it).
+DEFAULT_MAX_PNML_BYTES = 64 << 20
+
+#: Net types read as P/T nets (a missing type, as SNAKES writes, is read too).
+NET_TYPES = (
+    PTNET_TYPE,
+    "http://www.pnml.org/version-2009/grammar/pnmlcoremodel",  # pm4py, ProM
+    "http://www.informatik.hu-berlin.de/top/pntd/ptNetb",  # PNML 2004: WoPeD, ProM 5
+    "P/T net",  # PIPE, TAPAAL
+)
+
+_ORDINARY = {"", "normal", "ordinary", "regular", "timed", "default", "standard"}
+_ARC_TYPE = {
+    "inhibitor": "inhibitor",
+    "tapninhibitor": "inhibitor",
+    "read": "read",
+    "test": "read",
+    "reset": "reset",
+}
+_STRUCTURE = {"place", "transition", "arc", "page", "referenceplace", "referencetransition"}
+
+
+def _local(tag: object) -> str:
+    return str(tag).rsplit("}", 1)[-1]
+
+
+def _child(elem: ET.Element, name: str) -> ET.Element | None:
+    for c in elem:
+        if _local(c.tag).lower() == name.lower():
+            return c
+    return None
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _label_text(elem: ET.Element | None) -> str | None:
+    """The ``<text>`` (ISO) or ``<value>`` (PIPE) of a label element, stripped."""
+    if elem is None:
+        return None
+    for name in ("text", "value"):
+        t = _child(elem, name)
+        if t is not None and t.text is not None and len(t) == 0:
+            return t.text.strip()
+    return None
+
+
+def _uascollab(elem: ET.Element) -> ET.Element | None:
+    for c in elem:
+        if _local(c.tag) == "toolspecific" and c.get("tool") == TOOL:
+            return c
+    return None
+
+
+def _int(value: str | None, what: str, minimum: int) -> int:
+    if value is None or not re.fullmatch(r"\s*[+-]?\d+\s*", value):
+        raise PetriNetError(f"{what} is {_short(value)}; it must be an integer")
+    digits = value.strip().lstrip("+-")
+    if len(digits) > 18:
+        raise PetriNetError(
+            f"{what} is a {len(digits)}-digit number; at most {MAX_COUNT} is supported "
+            "(markings are int16)"
+        )
+    number = int(value.strip())
+    if number < minimum:
+        raise PetriNetError(f"{what} is {number}; it must be >= {minimum}")
+    if number > MAX_COUNT:
+        raise PetriNetError(
+            f"{what} is {number}; at most {MAX_COUNT} is supported (markings are int16)"
+        )
+    return number
+
+
+def _pipe_count(raw: str, what: str, minimum: int) -> int:
+    """PIPE's ``Default,n`` (token classes as ``name,n`` pairs; only Default may be > 0)."""
+    parts = [p.strip() for p in raw.split(",")]
+    if len(parts) == 1:
+        return _int(parts[0], what, minimum)
+    if len(parts) % 2:
+        raise PetriNetError(f"{what} is {_short(raw)}; expected PIPE's 'Default,n' pairs")
+    total = None
+    for name, count in zip(parts[::2], parts[1::2], strict=True):
+        n = _int(count, f"{what} (token class {name!r})", 0)
+        if name.lower() == "default":
+            total = n
+        elif n:
+            raise PetriNetError(
+                f"{what} has {n} token(s) of class {name!r}; only PIPE's Default class "
+                "(uncoloured tokens) is supported"
+            )
+    if total is None:
+        raise PetriNetError(f"{what} is {_short(raw)}; it has no Default token class")
+    if total < minimum:
+        raise PetriNetError(f"{what} is {total}; it must be >= {minimum}")
+    return total
+
+
+def _snakes_value(value: ET.Element, what: str) -> None:
+    """A SNAKES ``<value>`` must hold a black token (``<token/>``)."""
+    inner = list(value)
+    if len(inner) != 1 or _local(inner[0].tag) != "token":
+        kind = _local(inner[0].tag) if inner else "empty value"
+        raise PetriNetError(
+            f"{what} holds a coloured SNAKES value <{kind}>; only black tokens "
+            "(<token/>) are P/T tokens"
+        )
+
+
+def _marking(el: ET.Element, what: str) -> int:
+    """Tokens of an ``<initialMarking>`` (ISO text, PIPE value or SNAKES multiset)."""
+    multiset = _child(el, "multiset")
+    if multiset is not None:
+        total = 0
+        for item in multiset:
+            if _local(item.tag) != "item":
+                continue
+            value = _child(item, "value")
+            if value is None:
+                raise PetriNetError(f"{what}: a SNAKES <item> has no <value>")
+            _snakes_value(value, what)
+            mult = _child(item, "multiplicity")
+            raw = "1" if mult is None else mult.text
+            total += _int(raw, f"{what} (multiplicity)", 0)
+        return _int(str(total), what, 0)
+    for name in ("text", "value"):
+        t = _child(el, name)
+        if t is not None:
+            if name == "value" and len(t):
+                _snakes_value(t, what)
+                return 1
+            return _pipe_count(t.text or "", what, 0)
+    if el.text and el.text.strip():
+        return _pipe_count(el.text, what, 0)
+    return 0
+
+
+def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
+    """Weight of an ``<inscription>``, and the arc type SNAKES encodes in it."""
+    for name in ("text", "value"):
+        t = _child(el, name)
+        if t is not None:
+            if name == "value" and len(t):
+                _snakes_value(t, what)
+                return 1, None
+            return _pipe_count(t.text or "", what, 1), None
+    test = _child(el, "test")
+    if test is not None:
+        return _inscription(test, what)[0], "read"
+    inhibitor = _child(el, "inhibitor")
+    if inhibitor is not None:
+        condition = _child(inhibitor, "condition")
+        expr = None if condition is None else _child(condition, "expression")
+        if expr is not None and (expr.text or "").strip() != "True":
+            raise PetriNetError(f"{what}: a SNAKES inhibitor with a condition is not supported")
+        annotation = _child(inhibitor, "annotation")
+        return (1 if annotation is None else _inscription(annotation, what)[0]), "inhibitor"
+    inner = [_local(c.tag) for c in el if _local(c.tag) not in ("graphics", "toolspecific")]
+    if inner:
+        raise PetriNetError(
+            f"{what} is a <{inner[0]}> inscription (a coloured net); only integer weights "
+            "are supported"
+        )
+    if el.text and el.text.strip():
+        return _pipe_count(el.text, what, 1), None
+    return 1, None
+
+
+@dataclass
+class _Collected:
+    places: dict[str, ET.Element] = field(default_factory=dict)
+    transitions: dict[str, ET.Element] = field(default_factory=dict)
+    refs: dict[str, tuple[str, str]] = field(default_factory=dict)  # id -> (tag, ref)
+    arcs: list[ET.Element] = field(default_factory=list)
+    finals: list[ET.Element] = field(default_factory=list)
+
+
+def _collect(container: ET.Element, out: _Collected) -> None:
+    """Structure elements of the net and of its pages, to any depth."""
+    for el in container:
+        tag = _local(el.tag).lower()
+        if tag == "finalmarkings":
+            out.finals.extend(m for m in el if _local(m.tag).lower() == "marking")
+            continue
+        if tag not in _STRUCTURE:
+            continue  # labels, graphics, <toolspecific>, other tools' blocks
+        if tag == "page":
+            _collect(el, out)
+            continue
+        if tag == "arc":
+            out.arcs.append(el)
+            continue
+        node_id = el.get("id")
+        if not node_id:
+            raise PetriNetError(f"a <{_local(el.tag)}> has no id")
+        if node_id in out.places or node_id in out.transitions or node_id in out.refs:
+            raise PetriNetError(f"duplicate node id {node_id!r}")
+        if tag == "place":
+            out.places[node_id] = el
+        elif tag == "transition":
+            out.transitions[node_id] = el
+        else:
+            ref = el.get("ref")
+            if not ref:
+                raise PetriNetError(f"<{_local(el.tag)}> {node_id!r} has no ref")
+            out.refs[node_id] = (tag, ref)
+
+
+def _resolve(node: str | None, got: _Collected, what: str) -> str:
+    """The place or transition id an arc end names, through reference nodes."""
+    seen: list[str] = []
+    while node in got.refs:
+        if node in seen:
+            raise PetriNetError(f"{what}: reference nodes {seen} form a cycle")
+        seen.append(node)
+        tag, node = got.refs[node]
+        wanted = got.places if tag == "referenceplace" else got.transitions
+        if node not in wanted and node not in got.refs:
+            raise PetriNetError(f"{what}: reference node {seen[-1]!r} refers to unknown {node!r}")
+    if node is None or (node not in got.places and node not in got.transitions):
+        raise PetriNetError(f"{what} {_short(node)}")
+    return node
+
+
+def _arc_type(el: ET.Element, what: str) -> str | None:
+    """The arc's type from TAPAAL's attribute, PIPE's ``<type>`` or pm4py's ``<arctype>``."""
+    raw = el.get("type")
+    t = _child(el, "type")
+    if raw is None and t is not None:
+        raw = t.get("value") if t.get("value") is not None else _label_text(t) or t.text
+    a = _child(el, "arctype")
+    if raw is None and a is not None:
+        raw = _label_text(a) or a.text
+    if raw is None:
+        return None
+    key = raw.strip().lower().replace("-", "_").removesuffix("_arc").replace("_", "")
+    if key in _ORDINARY:
+        return "ordinary"
+    if key in _ARC_TYPE:
+        return _ARC_TYPE[key]
+    raise PetriNetError(
+        f"{what} has type {_short(raw)}; supported: ordinary, inhibitor, read (test), reset"
+    )
+
+
+def _tapaal_interval(el: ET.Element, what: str) -> int | None:
+    """TAPAAL's ``inscription`` attribute: a weight, or the trivial interval ``[0,inf)``."""
+    raw = el.get("inscription")
+    if raw is None:
+        return None
+    text = raw.replace(" ", "")
+    if text.startswith(("[", "(")):
+        if text != "[0,inf)":
+            raise PetriNetError(f"{what} has the time interval {raw!r}; only untimed nets")
+        return None
+    return _int(raw, f"{what} inscription", 1)
+
+
+def _read_source(source: str | os.PathLike[str], max_bytes: int) -> tuple[bytes | str, str]:
+    if isinstance(source, str) and source.lstrip().startswith("<"):
+        return source, "PNML text"
+    path = Path(source)
+    where = f"PNML file {str(path)!r}"
+    try:
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise PetriNetError(f"{where} is not a regular file (a device, folder or pipe)")
+        if info.st_size > max_bytes:
+            raise PetriNetError(
+                f"{where} has {info.st_size} bytes, more than the limit of {max_bytes} "
+                "(--max-input-size)"
+            )
+        with path.open("rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise PetriNetError(f"cannot read {where}: {exc.strerror}") from None
+    if len(data) > max_bytes:
+        raise PetriNetError(f"{where} has more than {max_bytes} bytes (--max-input-size)")
+    return data, where
+
+
+def read_pnml(
+    source: str | os.PathLike[str],
+    *,
+    default_kind: Kind = Kind.HUMAN,
+    max_bytes: int = DEFAULT_MAX_PNML_BYTES,
+) -> PetriNet:
+    """Read a P/T net from PNML in any of the dialects listed in the module docstring.
+
+    Parameters
+    ----------
+    source : str or path-like
+        PNML text (a string starting with ``<``) or the path of a ``.pnml`` file.
+    default_kind : Kind, optional
+        The kind of tokens and arcs that carry no uascollab ``<toolspecific>``
+        element (plain nets from other tools).
+    max_bytes : int, optional
+        Refuse files larger than this (default :data:`DEFAULT_MAX_PNML_BYTES`).
+        Devices, folders and pipes are refused whatever their size.
+
+    Returns
+    -------
+    PetriNet
+
+    Raises
+    ------
+    PetriNetError
+        For unreadable or malformed PNML, naming the file, the element and the value.
+    """
+    data, where = _read_source(source, max_bytes)
+    return read_pnml_bytes(data, where=where, default_kind=default_kind)
+
+
+def read_pnml_bytes(
+    data: bytes | str, *, where: str = "PNML text", default_kind: Kind = Kind.HUMAN
+) -> PetriNet:
+    """Parse a PNML document already in memory; ``where`` prefixes every message."""
+    try:
+        return _parse(data, Kind(default_kind))
+    except PetriNetError as exc:
+        raise PetriNetError(f"{where}: {exc}") from None
+
+
+def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise PetriNetError(f"not well-formed XML: {exc}") from None
+    except (ValueError, LookupError) as exc:  # e.g. an unknown encoding declaration
+        raise PetriNetError(f"not readable XML: {exc}") from None
+    if _local(root.tag) != "pnml":
+        raise PetriNetError(f"root element is <{_local(root.tag)[:40]}>, expected <pnml>")
+    nets = [c for c in root if _local(c.tag) == "net"]
+    if len(nets) != 1:
+        raise PetriNetError(f"expected exactly one <net>, found {len(nets)}")
+    net_el = nets[0]
+    net_type = net_el.get("type")
+    if net_type is not None and net_type.strip().rstrip("#") not in NET_TYPES:
+        raise PetriNetError(
+            f"net type {_short(net_type)} is not a P/T net; read: {list(NET_TYPES)}"
+        )
+    net_name = _label_text(_child(net_el, "name")) or net_el.get("id") or "net"
+
+    got = _Collected()
+    _collect(net_el, got)
+    nodes = {**got.places, **got.transitions}
+    names = {i: _label_text(_child(el, "name")) or el.get("name") for i, el in nodes.items()}
+    named = all(names.values()) and len(set(names.values())) == len(names)
+    label = {i: (names[i] if named else i) or i for i in names}
+
+    marking: dict[Kind, dict[str, int]] = {Kind.HUMAN: {}, Kind.UAS: {}}
+    for pid, el in got.places.items():
+        what = f"initial marking of place {pid!r}"
+        _check_place_extras(el, pid)
+        im = _child(el, "initialMarking")
+        total: int | None = None
+        if im is not None:
+            total = _marking(im, what)
+        elif el.get("initialMarking") is not None:  # TAPAAL
+            total = _int(el.get("initialMarking"), what, 0)
+        counts = _split(el, "tokens", total, default_kind, f"place {pid!r}", "tokens", 0)
+        for k, c in counts.items():
+            if c:
+                marking[k][label[pid]] = c
+
+    arc_lists: dict[Kind, list[tuple[str, str, int]]] = {Kind.HUMAN: [], Kind.UAS: []}
+    extended: list[ExtendedArc] = []
+    for el in got.arcs:
+        aid = el.get("id")
+        what = f"arc {aid!r}"
+        src = _resolve(el.get("source"), got, f"{what} has unknown source")
+        tgt = _resolve(el.get("target"), got, f"{what} has unknown target")
+        if (src in got.places) == (tgt in got.places):
+            raise PetriNetError(f"{what} joins {src!r} and {tgt!r} of the same type")
+        ins = _child(el, "inscription")
+        weight, typ = (None, None) if ins is None else _inscription(ins, f"inscription of {what}")
+        if weight is None and el.get("weight") is not None:  # TAPAAL
+            weight = _int(el.get("weight"), f"weight of {what}", 1)
+        tapaal = _tapaal_interval(el, what)
+        weight = weight if weight is not None else tapaal if tapaal is not None else 1
+        typ = _arc_type(el, what) or typ or "ordinary"
+        per_kind = _split(el, "weights", weight, default_kind, what, "weights", 0)
+        if typ != "ordinary":
+            if src not in got.places:
+                raise PetriNetError(f"{what}: a {typ} arc must go from a place to a transition")
+            for k, w in per_kind.items():
+                if w:
+                    extended.append(ExtendedArc(typ, label[src], label[tgt], w, k))
+            continue
+        for k, w in per_kind.items():
+            if w:
+                arc_lists[k].append((label[src], label[tgt], w))
+
+    finals = [_final(m, got, label, default_kind) for m in got.finals]
+    tool = _uascollab(net_el)
+    for m in [] if tool is None else list(tool):
+        if _local(m.tag) == "finalMarking":
+            finals.append(_final(m, got, label, default_kind))
+        elif _local(m.tag) == "extendedArc":
+            what = f"uascollab extended arc {m.get('source')!r}->{m.get('target')!r}"
+            typ = _arc_type(m, what)
+            src = _resolve(m.get("source"), got, f"{what} has unknown source")
+            tgt = _resolve(m.get("target"), got, f"{what} has unknown target")
+            if typ in (None, "ordinary") or src not in got.places or tgt in got.places:
+                raise PetriNetError(f"{what} must be an extended arc from a place to a transition")
+            for k in (Kind.HUMAN, Kind.UAS):
+                w = _int(m.get(k.value, "0"), f"{k.value} weight of {what}", 0)
+                if w:
+                    extended.append(ExtendedArc(typ, label[src], label[tgt], w, k))
+    return PetriNet(
+        [label[p] for p in got.places],
+        [label[t] for t in got.transitions],
+        arc_lists[Kind.HUMAN],
+        arc_lists[Kind.UAS],
+        marking[Kind.HUMAN],
+        marking[Kind.UAS],
+        name=net_name,
+        extended_arcs=extended,
+        final_markings=finals,
+    )
+
+
+def _check_place_extras(el: ET.Element, pid: str) -> None:
+    """Refuse what would change the reachable markings: capacities and time invariants."""
+    cap = _child(el, "capacity")
+    raw = _label_text(cap) if cap is not None else el.get("capacity")
+    if raw is not None and raw.strip() not in ("", "0", "-1"):
+        raise PetriNetError(
+            f"place {pid!r} has capacity {_short(raw)}; place capacities are not supported "
+            "(model them with a complementary place)"
+        )
+    inv = el.get("invariant")
+    if inv is not None and inv.replace(" ", "") not in ("<inf", ""):
+        raise PetriNetError(f"place {pid!r} has the time invariant {inv!r}; only untimed nets")
+
+
+def _split(
+    el: ET.Element,
+    tag: str,
+    total: int | None,
+    default_kind: Kind,
+    what: str,
+    noun: str,
+    minimum: int,
+) -> dict[Kind, int]:
+    """Per-kind counts from the uascollab ``<toolspecific>``, checked against ``total``."""
+    tool = _uascollab(el)
+    split = None if tool is None else _child(tool, tag)
+    if split is None:
+        return {default_kind: total or 0}
+    counts = {
+        k: _int(split.get(k.value, "0"), f"{k.value} {noun} of {what}", minimum)
+        for k in (Kind.HUMAN, Kind.UAS)
+    }
+    if total is not None and sum(counts.values()) != total:
+        label = "initialMarking" if tag == "tokens" else "inscription"
+        raise PetriNetError(
+            f"{what} has {label} {total} but its uascollab {noun} sum to {sum(counts.values())}"
+        )
+    return counts
+
+
+def _final(
+    el: ET.Element, got: _Collected, label: dict[str, str], default_kind: Kind
+) -> tuple[dict[str, int], dict[str, int]]:
+    """One final marking: pm4py's ``<place idref><text>n`` or uascollab's counts."""
+    out: dict[Kind, dict[str, int]] = {Kind.HUMAN: {}, Kind.UAS: {}}
+    for p in el:
+        if _local(p.tag) != "place":
+            continue
+        ref = p.get("idref")
+        what = f"final marking of place {ref!r}"
+        if ref not in got.places:
+            raise PetriNetError(f"{what}: unknown place")
+        if p.get("human") is not None or p.get("uas") is not None:
+            for k in (Kind.HUMAN, Kind.UAS):
+                c = _int(p.get(k.value, "0"), f"{k.value} {what}", 0)
+                if c:
+                    out[k][label[ref]] = c
+            continue
+        raw = _label_text(p) if len(p) else p.text
+        c = _int(raw, what, 0)
+        if c:
+            out[default_kind][label[ref]] = c
+    return out[Kind.HUMAN], out[Kind.UAS]
