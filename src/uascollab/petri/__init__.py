@@ -20,16 +20,19 @@ supervisor synthesised with the humans uncontrollable, and PNML import/export.
 
 from uascollab.petri.constructs import CONSTRUCT_NAMES, Construct, classify_constructs
 from uascollab.petri.marking import KINDS, Kind, Marking, rule5_mask
-from uascollab.petri.net import Arc, PetriNet
+from uascollab.petri.net import ARC_TYPES, MAX_COUNT, Arc, ExtendedArc, PetriNet
 from uascollab.petri.pnml import read_pnml, write_pnml
 from uascollab.petri.reachability import ReachabilityGraph, SafetyReport, check_safety, explore
 from uascollab.petri.supervisor import UasSupervisor, synthesize_uas_supervisor
 
 __all__ = [
+    "ARC_TYPES",
     "CONSTRUCT_NAMES",
     "KINDS",
+    "MAX_COUNT",
     "Arc",
     "Construct",
+    "ExtendedArc",
     "Kind",
     "Marking",
     "PetriNet",

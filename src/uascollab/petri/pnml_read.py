@@ -407,6 +407,12 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     named = all(names.values()) and len(set(names.values())) == len(names)
     label = {i: (names[i] if named else i) or i for i in names}
 
+    for tid, el in got.transitions.items():
+        if el.get("guard") is not None:  # pm4py data Petri nets
+            raise PetriNetError(
+                f"transition {tid!r} has the guard {_short(el.get('guard'))}; data Petri "
+                "nets are not supported"
+            )
     marking: dict[Kind, dict[str, int]] = {Kind.HUMAN: {}, Kind.UAS: {}}
     for pid, el in got.places.items():
         what = f"initial marking of place {pid!r}"
