@@ -346,7 +346,7 @@ def test_reference_counts_see_the_extended_arcs(make: object) -> None:
     spec = make()  # type: ignore[operator]
     assert plain_count(producer_consumer()) == 20
     if any(t.inhibitor or t.read or t.reset for t in spec.transitions.values()):
-        assert plain_count(without_extended(spec)) != plain_count(spec)
+        assert plain_count(without_extended(spec), cap=5000) != plain_count(spec)
 
 
 def test_iso_nested_pages_and_reference_nodes() -> None:

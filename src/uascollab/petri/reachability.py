@@ -235,6 +235,17 @@ def explore(
             return [b""] * rows.shape[0]
         return _row_keys(np.ascontiguousarray(rows[:, active]), key_dtype)
 
+    # Per mode, the tokens each column must hold for it to fire (dependency modes: none
+    # here, Rule 4 is checked by apply_mode); a mode whose needs exceed the frontier's
+    # column maxima fires nowhere in that level and is skipped without a pass over it.
+    mode_need: NDArray[np.int16] | None = None
+    if len(modes) * 2 * n <= 4_000_000:
+        mode_need = np.zeros((len(modes), 2 * n), dtype=_DTYPE)
+        for i, m in enumerate(modes):
+            if not m.dependency:
+                mode_need[i, m.pre_cols] = m.pre_vals
+            mode_need[i, m.read_cols] = np.maximum(mode_need[i, m.read_cols], m.read_vals)
+
     frontier = init.astype(_DTYPE)[None, :]
     levels: list[NDArray[np.int16]] = [frontier]
     parents: list[NDArray[np.int64]] = [np.array([-1], dtype=np.int64)]
@@ -243,8 +254,9 @@ def explore(
     seen: set[bytes] = set(keys_of(frontier))
     count, offset, level, truncated, edges = 1, 0, 0, False, 0
     while frontier.shape[0] and not truncated:
-        if n and int(frontier.max()) + max_post > _MAX_TOKENS:
-            col = int(np.argmax(frontier.max(axis=0)))
+        colmax = frontier.max(axis=0)
+        if n and int(colmax.max()) + max_post > _MAX_TOKENS:
+            col = int(np.argmax(colmax))
             who = "human" if col < n else "UAS"
             raise PetriNetError(
                 f"{who} token count at place {net.places[col % n]!r} exceeds {_MAX_TOKENS} "
@@ -256,7 +268,13 @@ def explore(
         new_parts, parent_parts, via_parts = [], [], []
         found = 0
         add = seen.add
-        for mode_id, mode in enumerate(modes):
+        candidates = (
+            range(len(modes))
+            if mode_need is None
+            else np.flatnonzero(np.all(colmax >= mode_need, axis=1))
+        )
+        for mode_id in candidates:
+            mode = modes[mode_id]
             rows, succ = apply_mode(frontier, mode, n)
             if rows.size == 0:
                 continue
