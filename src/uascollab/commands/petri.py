@@ -250,6 +250,7 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         f"  closed loop (UAS supervised, humans free): {sup.n_closed_loop} reachable "
         f"marking(s); Rule 5: {'SAFE' if sup.verified else 'UNSAFE'}"
     )
+    _print_per_uas(console, sup)
     for row, transition, succ in sup.disabled_examples(1):
         why = sup.human_path(succ) if succ >= 0 else None
         console.print(
@@ -257,6 +258,29 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
             f"{transition} is disabled"
             + (f", since then [{_steps(why)}] could break Rule 5" if why else "")
         )
+
+
+def _print_per_uas(console: Console, sup: UasSupervisor) -> None:
+    """Per UAS position: the UAS transitions the supervisor disables, and how often."""
+    rows = [e for e in sup.per_uas() if e["disabled_safe"] or e["disabled_closed_loop"]]
+    n_uas = int(sup.net.initial_marking.uas.sum())
+    if not rows:
+        console.print(f"  per UAS ({n_uas} UAS): no UAS transition is ever disabled")
+        return
+    table = Table(title=f"What the supervisor disables, per UAS position ({n_uas} UAS)")
+    for col in ("UAS at", "UAS there at start", "transition", "closed loop", "safe markings"):
+        table.add_column(col)
+    table.add_column("at start")
+    for e in rows:
+        table.add_row(
+            str(e["place"]),
+            str(e["uas_at_initial"]),
+            str(e["transition"]),
+            f"{e['disabled_closed_loop']} of {e['enabled_closed_loop']}",
+            f"{e['disabled_safe']} of {e['enabled_safe']}",
+            "disabled" if e["disabled_at_initial"] else "",
+        )
+    console.print(table)
 
 
 def run_export(args: argparse.Namespace) -> int:

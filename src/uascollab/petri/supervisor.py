@@ -419,6 +419,54 @@ class UasSupervisor:
             for k in ids
         ]
 
+    def per_uas(self) -> list[dict[str, object]]:
+        """What the supervisor disables, per UAS position and UAS transition.
+
+        UAS tokens are anonymous in the net, so a UAS is told apart by where it stands:
+        one entry per place ``p`` holding a UAS in some reachable marking and per UAS
+        transition leaving ``p`` (its UAS input place; ``None`` for a transition
+        without one). Each entry counts the (marking, transition) pairs where the
+        transition is enabled and where the supervisor disables it, over the safe
+        markings and over the closed loop, and tells whether it is disabled at the
+        initial marking, with the number of UAS at ``p`` there.
+        """
+        net, n = self.net, self.net.n_places
+        modes = net.modes
+        n_modes = len(modes)
+        src, mode = self._uas.src, self._uas.mode
+        disabled = self._disabled_mask()
+        safe_src = ~self.bad[src]
+        cl_src = self.closed_loop[src]
+
+        def counts(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+            return np.bincount(mode[mask], minlength=n_modes).astype(np.int64)
+
+        enabled_safe, enabled_cl = counts(safe_src), counts(cl_src)
+        disabled_safe, disabled_cl = counts(disabled & safe_src), counts(disabled & cl_src)
+        at_init = set(counts(disabled & (src == 0)).nonzero()[0].tolist())
+        init_uas = net.initial_marking.uas
+        out: list[dict[str, object]] = []
+        for mode_id, m in enumerate(modes):
+            if m.kind is not Kind.UAS:
+                continue
+            places: list[int | None] = [int(c) - n for c in m.pre_cols if c >= n]
+            places = places or [int(p) for p in m.dep_places] or [None]
+            for p in places:
+                out.append(
+                    {
+                        "place": None if p is None else net.places[p],
+                        "uas_at_initial": 0 if p is None else int(init_uas[p]),
+                        "transition": net.transitions[m.transition],
+                        "enabled_safe": int(enabled_safe[mode_id]),
+                        "disabled_safe": int(disabled_safe[mode_id]),
+                        "enabled_closed_loop": int(enabled_cl[mode_id]),
+                        "disabled_closed_loop": int(disabled_cl[mode_id]),
+                        "disabled_at_initial": mode_id in at_init,
+                    }
+                )
+        out.sort(key=lambda e: (str(e["place"]), str(e["transition"])))
+        return out
+
     # ---------------------------------------------------------------- reports
     @property
     def message(self) -> str:
@@ -461,6 +509,8 @@ class UasSupervisor:
             if self.uncontrollable_path is None
             else [{"transition": t, "kind": k.value} for t, k in self.uncontrollable_path],
             "violation_places": list(self.violation_places),
+            "n_uas": int(self.net.initial_marking.uas.sum()),
+            "per_uas": self.per_uas(),
         }
 
 
