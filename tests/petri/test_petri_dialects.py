@@ -606,3 +606,68 @@ def test_export_respects_umask(tmp_path: Path) -> None:
         assert stat.S_IMODE(out.stat().st_mode) == 0o600
     finally:
         os.umask(old)
+
+
+def test_check_reports_final_markings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from uascollab.cli import main
+
+    spec = producer_consumer()
+    spec.final = {"ready_p": 1, "buf": 4, "ready_c": 1}  # buffer full: 8 firings away
+    path = tmp_path / "pm4py.pnml"
+    path.write_text(pm4py(spec), encoding="utf-8")
+    assert main(["petri", "check", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["unsupervised"]["n_markings"] == 20
+    assert doc["final_markings"] == [
+        {"marking": {"human": spec.final, "uas": {}}, "reachable": True, "firings": 8}
+    ]
+    spec.final = {"ready_p": 1, "buf": 5}  # more tokens than the net holds
+    path.write_text(pm4py(spec), encoding="utf-8")
+    assert main(["petri", "check", str(path)]) == 0
+    assert "NOT reachable" in capsys.readouterr().out
+
+
+def _as_other_tools_read_it(text: str) -> str:
+    """Our export without the uascollab blocks: the ordinary net other tools see."""
+    import re
+
+    return re.sub(r'<toolspecific tool="uascollab".*?</toolspecific>', "", text, flags=re.S)
+
+
+def test_what_another_tool_counts_in_our_export() -> None:
+    """docs/petri.md: another tool counts the one-kind net (M_H + M_U, W_H + W_U)."""
+    sn = pytest.importorskip("snakes.nets")
+    snakes_pnml = pytest.importorskip("snakes.pnml")
+    from test_petri_uas_supervisor import crossing_rings
+
+    shared = crossing_rings(4, 2, 3, 1)  # human and UAS rings share place x
+    text = write_pnml(shared)
+    theirs = sn.StateGraph(snakes_pnml.loads(text))
+    theirs.build()
+    one_kind = read_pnml(_as_other_tools_read_it(text))
+    assert explore(one_kind).n_markings == len(theirs)
+    assert len(theirs) != explore(shared).n_markings  # humans can take the UAS ring
+    # no place with arcs of both kinds, every token on its kind's places: the same count
+    apart = PetriNet(
+        ["a", "b", "c", "d"],
+        ["h1", "h2", "u1", "u2"],
+        [("a", "h1", 1), ("h1", "b", 1), ("b", "h2", 1), ("h2", "a", 1)],
+        [("c", "u1", 1), ("u1", "d", 1), ("d", "u2", 1), ("u2", "c", 1)],
+        {"a": 2},
+        {"c": 1},
+    )
+    text = write_pnml(apart)
+    theirs = sn.StateGraph(snakes_pnml.loads(text))
+    theirs.build()
+    assert len(theirs) == explore(apart).n_markings == 6
+
+
+def test_paper_export_as_another_tool_counts_it() -> None:
+    from petri_test_nets import build_paper_net
+
+    net = build_paper_net()
+    one_kind = read_pnml(_as_other_tools_read_it(write_pnml(net)))
+    assert explore(net).n_markings == 16_000
+    assert explore(one_kind).n_markings == 41_600  # the figure docs/petri.md quotes

@@ -162,6 +162,7 @@ def run_check(args: argparse.Namespace) -> int:
     uas_sup = synthesize_uas_supervisor(
         net, graph=plain.graph, max_bytes=max(budget - plain.graph.nbytes, 1)
     )
+    finals = _final_markings(net, uas_sup)
     if args.json:
         doc = {
             "file": args.file,
@@ -172,6 +173,7 @@ def run_check(args: argparse.Namespace) -> int:
             "unsupervised": plain.as_dict(),
             "supervised": sup.as_dict(),
             "uas_supervisor": uas_sup.as_dict(),
+            "final_markings": finals,
         }
         print(json.dumps(doc, indent=2))
         return 0 if plain.safe else 1
@@ -209,8 +211,28 @@ def run_check(args: argparse.Namespace) -> int:
                 console.print(f"  reached marking: {rep.violation_marking.as_dict(net.places)}")
         if rep.safe is None:
             console.print(f"  {rep.message}")
+    for i, f in enumerate(finals, 1):
+        verdict = {True: "reachable", False: "NOT reachable", None: "not among the explored"}
+        how = f" in {f['firings']} firing(s)" if f["reachable"] else ""
+        console.print(f"final marking {i} {f['marking']}: {verdict[f['reachable']]}{how}")
     _print_uas_supervisor(console, net, uas_sup)
     return 0 if plain.safe else 1
+
+
+def _final_markings(net: PetriNet, sup: UasSupervisor) -> list[dict[str, Any]]:
+    """Whether each final marking (pm4py/ProM nets) is reachable, and how soon."""
+    out = []
+    for m in net.final_markings:
+        row = sup.row_of(m)
+        reachable = True if row >= 0 else (None if sup.graph.truncated else False)
+        out.append(
+            {
+                "marking": m.as_dict(net.places),
+                "reachable": reachable,
+                "firings": int(sup.graph.depth[row]) if row >= 0 else None,
+            }
+        )
+    return out
 
 
 def _steps(seq: list[tuple[str, Kind]]) -> str:
