@@ -29,8 +29,9 @@ from uascollab.petri import (
     synthesize_uas_supervisor,
     write_pnml,
 )
+from uascollab.petri.memory import default_max_bytes, format_bytes
 from uascollab.petri.pnml import DEFAULT_MAX_PNML_BYTES
-from uascollab.petri.reachability import SafetyReport, default_max_bytes, format_bytes
+from uascollab.petri.reachability import SafetyReport
 from uascollab.petri.supervisor import SYNTHESIS_BYTES_PER_EDGE, synthesis_bytes_per_marking
 
 __all__ = ["load_net", "register"]

@@ -31,7 +31,6 @@ place.
 from __future__ import annotations
 
 import os
-import re
 import stat
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -39,7 +38,21 @@ from pathlib import Path
 
 from uascollab.errors import PetriNetError
 from uascollab.petri.marking import Kind
-from uascollab.petri.net import MAX_COUNT, ExtendedArc, PetriNet
+from uascollab.petri.net import ExtendedArc, PetriNet
+from uascollab.petri.pnml_labels import (
+    TOOL,
+    _arc_type,
+    _check_place_extras,
+    _child,
+    _inscription,
+    _int,
+    _label_text,
+    _local,
+    _marking,
+    _short,
+    _tapaal_interval,
+    _uascollab,
+)
 
 __all__ = [
     "DEFAULT_MAX_PNML_BYTES",
@@ -53,7 +66,6 @@ __all__ = [
 
 PNML_NS = "http://www.pnml.org/version-2009/grammar/pnml"
 PTNET_TYPE = "http://www.pnml.org/version-2009/grammar/ptnet"
-TOOL = "uascollab"
 TOOL_VERSION = "1"
 
 #: The largest PNML file read, in bytes (``--max-input-size`` overrides it).
@@ -67,162 +79,7 @@ NET_TYPES = (
     "P/T net",  # PIPE, TAPAAL
 )
 
-_ORDINARY = {"", "normal", "ordinary", "regular", "timed", "default", "standard"}
-_ARC_TYPE = {
-    "inhibitor": "inhibitor",
-    "tapninhibitor": "inhibitor",
-    "read": "read",
-    "test": "read",
-    "reset": "reset",
-}
 _STRUCTURE = {"place", "transition", "arc", "page", "referenceplace", "referencetransition"}
-
-
-def _local(tag: object) -> str:
-    return str(tag).rsplit("}", 1)[-1]
-
-
-def _child(elem: ET.Element, name: str) -> ET.Element | None:
-    for c in elem:
-        if _local(c.tag).lower() == name.lower():
-            return c
-    return None
-
-
-def _short(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _label_text(elem: ET.Element | None) -> str | None:
-    """The ``<text>`` (ISO) or ``<value>`` (PIPE) of a label element, stripped."""
-    if elem is None:
-        return None
-    for name in ("text", "value"):
-        t = _child(elem, name)
-        if t is not None and t.text is not None and len(t) == 0:
-            return t.text.strip()
-    return None
-
-
-def _uascollab(elem: ET.Element) -> ET.Element | None:
-    for c in elem:
-        if _local(c.tag) == "toolspecific" and c.get("tool") == TOOL:
-            return c
-    return None
-
-
-def _int(value: str | None, what: str, minimum: int) -> int:
-    if value is None or not re.fullmatch(r"\s*[+-]?\d+\s*", value):
-        raise PetriNetError(f"{what} is {_short(value)}; it must be an integer")
-    digits = value.strip().lstrip("+-")
-    if len(digits) > 18:
-        raise PetriNetError(
-            f"{what} is a {len(digits)}-digit number; at most {MAX_COUNT} is supported "
-            "(markings are int16)"
-        )
-    number = int(value.strip())
-    if number < minimum:
-        raise PetriNetError(f"{what} is {number}; it must be >= {minimum}")
-    if number > MAX_COUNT:
-        raise PetriNetError(
-            f"{what} is {number}; at most {MAX_COUNT} is supported (markings are int16)"
-        )
-    return number
-
-
-def _pipe_count(raw: str, what: str, minimum: int) -> int:
-    """PIPE's ``Default,n`` (token classes as ``name,n`` pairs; only Default may be > 0)."""
-    parts = [p.strip() for p in raw.split(",")]
-    if len(parts) == 1:
-        return _int(parts[0], what, minimum)
-    if len(parts) % 2:
-        raise PetriNetError(f"{what} is {_short(raw)}; expected PIPE's 'Default,n' pairs")
-    total = None
-    for name, count in zip(parts[::2], parts[1::2], strict=True):
-        n = _int(count, f"{what} (token class {name!r})", 0)
-        if name.lower() == "default":
-            total = n
-        elif n:
-            raise PetriNetError(
-                f"{what} has {n} token(s) of class {name!r}; only PIPE's Default class "
-                "(uncoloured tokens) is supported"
-            )
-    if total is None:
-        raise PetriNetError(f"{what} is {_short(raw)}; it has no Default token class")
-    if total < minimum:
-        raise PetriNetError(f"{what} is {total}; it must be >= {minimum}")
-    return total
-
-
-def _snakes_value(value: ET.Element, what: str) -> None:
-    """A SNAKES ``<value>`` must hold a black token (``<token/>``)."""
-    inner = list(value)
-    if len(inner) != 1 or _local(inner[0].tag) != "token":
-        kind = _local(inner[0].tag) if inner else "empty value"
-        raise PetriNetError(
-            f"{what} holds a coloured SNAKES value <{kind}>; only black tokens "
-            "(<token/>) are P/T tokens"
-        )
-
-
-def _marking(el: ET.Element, what: str) -> int:
-    """Tokens of an ``<initialMarking>`` (ISO text, PIPE value or SNAKES multiset)."""
-    multiset = _child(el, "multiset")
-    if multiset is not None:
-        total = 0
-        for item in multiset:
-            if _local(item.tag) != "item":
-                continue
-            value = _child(item, "value")
-            if value is None:
-                raise PetriNetError(f"{what}: a SNAKES <item> has no <value>")
-            _snakes_value(value, what)
-            mult = _child(item, "multiplicity")
-            raw = "1" if mult is None else mult.text
-            total += _int(raw, f"{what} (multiplicity)", 0)
-        return _int(str(total), what, 0)
-    for name in ("text", "value"):
-        t = _child(el, name)
-        if t is not None:
-            if name == "value" and len(t):
-                _snakes_value(t, what)
-                return 1
-            return _pipe_count(t.text or "", what, 0)
-    if el.text and el.text.strip():
-        return _pipe_count(el.text, what, 0)
-    return 0
-
-
-def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
-    """Weight of an ``<inscription>``, and the arc type SNAKES encodes in it."""
-    for name in ("text", "value"):
-        t = _child(el, name)
-        if t is not None:
-            if name == "value" and len(t):
-                _snakes_value(t, what)
-                return 1, None
-            return _pipe_count(t.text or "", what, 1), None
-    test = _child(el, "test")
-    if test is not None:
-        return _inscription(test, what)[0], "read"
-    inhibitor = _child(el, "inhibitor")
-    if inhibitor is not None:
-        condition = _child(inhibitor, "condition")
-        expr = None if condition is None else _child(condition, "expression")
-        if expr is not None and (expr.text or "").strip() != "True":
-            raise PetriNetError(f"{what}: a SNAKES inhibitor with a condition is not supported")
-        annotation = _child(inhibitor, "annotation")
-        return (1 if annotation is None else _inscription(annotation, what)[0]), "inhibitor"
-    inner = [_local(c.tag) for c in el if _local(c.tag) not in ("graphics", "toolspecific")]
-    if inner:
-        raise PetriNetError(
-            f"{what} is a <{inner[0]}> inscription (a coloured net); only integer weights "
-            "are supported"
-        )
-    if el.text and el.text.strip():
-        return _pipe_count(el.text, what, 1), None
-    return 1, None
 
 
 @dataclass
@@ -279,40 +136,6 @@ def _resolve(node: str | None, got: _Collected, what: str) -> str:
     if node is None or (node not in got.places and node not in got.transitions):
         raise PetriNetError(f"{what} {_short(node)}")
     return node
-
-
-def _arc_type(el: ET.Element, what: str) -> str | None:
-    """The arc's type from TAPAAL's attribute, PIPE's ``<type>`` or pm4py's ``<arctype>``."""
-    raw = el.get("type")
-    t = _child(el, "type")
-    if raw is None and t is not None:
-        raw = t.get("value") if t.get("value") is not None else _label_text(t) or t.text
-    a = _child(el, "arctype")
-    if raw is None and a is not None:
-        raw = _label_text(a) or a.text
-    if raw is None:
-        return None
-    key = raw.strip().lower().replace("-", "_").removesuffix("_arc").replace("_", "")
-    if key in _ORDINARY:
-        return "ordinary"
-    if key in _ARC_TYPE:
-        return _ARC_TYPE[key]
-    raise PetriNetError(
-        f"{what} has type {_short(raw)}; supported: ordinary, inhibitor, read (test), reset"
-    )
-
-
-def _tapaal_interval(el: ET.Element, what: str) -> int | None:
-    """TAPAAL's ``inscription`` attribute: a weight, or the trivial interval ``[0,inf)``."""
-    raw = el.get("inscription")
-    if raw is None:
-        return None
-    text = raw.replace(" ", "")
-    if text.startswith(("[", "(")):
-        if text != "[0,inf)":
-            raise PetriNetError(f"{what} has the time interval {raw!r}; only untimed nets")
-        return None
-    return _int(raw, f"{what} inscription", 1)
 
 
 def _read_source(source: str | os.PathLike[str], max_bytes: int) -> tuple[bytes | str, str]:
@@ -483,20 +306,6 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
         extended_arcs=extended,
         final_markings=finals,
     )
-
-
-def _check_place_extras(el: ET.Element, pid: str) -> None:
-    """Refuse what would change the reachable markings: capacities and time invariants."""
-    cap = _child(el, "capacity")
-    raw = _label_text(cap) if cap is not None else el.get("capacity")
-    if raw is not None and raw.strip() not in ("", "0", "-1"):
-        raise PetriNetError(
-            f"place {pid!r} has capacity {_short(raw)}; place capacities are not supported "
-            "(model them with a complementary place)"
-        )
-    inv = el.get("invariant")
-    if inv is not None and inv.replace(" ", "") not in ("<inf", ""):
-        raise PetriNetError(f"place {pid!r} has the time invariant {inv!r}; only untimed nets")
 
 
 def _split(

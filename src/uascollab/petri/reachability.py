@@ -10,7 +10,6 @@ markings). Parent pointers give a shortest firing sequence to any marking.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -20,6 +19,12 @@ from numpy.typing import NDArray
 from uascollab.errors import PetriNetError
 from uascollab.petri.firing import apply_mode
 from uascollab.petri.marking import Kind, Marking, rule5_mask
+from uascollab.petri.memory import (
+    bytes_per_marking,
+    check_max_bytes,
+    default_max_bytes,
+    memory_error,
+)
 from uascollab.petri.net import PetriNet
 
 __all__ = [
@@ -106,63 +111,6 @@ def _row_keys(rows: NDArray[np.integer], row_dtype: np.dtype[np.void]) -> list[b
     return cast(list[bytes], np.ascontiguousarray(rows).view(row_dtype).ravel().tolist())
 
 
-def default_max_bytes() -> int:
-    """The default memory bound of a reachability analysis, in bytes.
-
-    A quarter of the machine's physical memory, at most 2 GiB (2 GiB when the
-    physical memory cannot be read).
-    """
-    cap = 2 << 30
-    try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, ValueError, OSError):
-        return cap
-    return int(min(cap, max(total // 4, 64 << 20)))
-
-
-def bytes_per_marking(n_places: int, key_columns: int | None = None) -> int:
-    """Estimated bytes one stored marking costs during and after exploration.
-
-    The stacked int16 row (kept in its level and again in the final array), its
-    bytes key in the set of seen markings (the ``key_columns`` columns a firing can
-    change, default all, as a ``bytes`` object: 33 bytes of header, plus about 40
-    bytes of hash-table slot), and the parent, firing and depth entries (8 bytes
-    each, twice while the levels are joined).
-    """
-    item = np.dtype(_DTYPE).itemsize
-    key = (2 * n_places if key_columns is None else key_columns) * item
-    return 2 * 2 * n_places * item + key + 33 + 40 + 48
-
-
-def format_bytes(n: float) -> str:
-    """``n`` bytes for people (binary prefixes)."""
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if abs(n) < 1024 or unit == "GiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    raise AssertionError("unreachable")  # pragma: no cover
-
-
-def _check_max_bytes(max_bytes: int | None) -> int:
-    if max_bytes is None:
-        return default_max_bytes()
-    if isinstance(max_bytes, bool) or not isinstance(max_bytes, int | np.integer) or max_bytes < 1:
-        raise PetriNetError(f"memory limit must be a number of bytes >= 1, got {max_bytes!r}")
-    return int(max_bytes)
-
-
-def _memory_error(net: PetriNet, count: int, need: int, max_bytes: int) -> PetriNetError:
-    per = max(need // max(count, 1), 1)
-    fit = max(max_bytes // per, 1)
-    return PetriNetError(
-        f"reachability of net {net.name!r} ({net.n_places} places) stopped after {count} "
-        f"markings: going on needs an estimated {format_bytes(need)} "
-        f"(about {format_bytes(per)} per marking), over the memory limit of "
-        f"{format_bytes(max_bytes)}; about {fit} markings fit: lower --limit to {fit} or "
-        "raise --max-memory"
-    )
-
-
 def explore(
     net: PetriNet,
     *,
@@ -208,7 +156,7 @@ def explore(
     """
     if isinstance(limit, bool) or not isinstance(limit, int | np.integer) or limit < 1:
         raise PetriNetError(f"reachability limit must be an integer >= 1, got {limit!r}")
-    budget = _check_max_bytes(max_bytes)
+    budget = check_max_bytes(max_bytes)
     n = net.n_places
     init = net.initial_marking.stacked()
     if init.size and int(init.max()) > _MAX_TOKENS:
@@ -264,7 +212,7 @@ def explore(
             )
         transient = frontier.shape[0] * transient_per
         if count * per + edges * per_edge + transient > budget:
-            raise _memory_error(net, count, count * per + edges * per_edge + transient, budget)
+            raise memory_error(net, count, count * per + edges * per_edge + transient, budget)
         new_parts, parent_parts, via_parts = [], [], []
         found = 0
         add = seen.add
@@ -301,7 +249,7 @@ def explore(
                 found += idx.size
             need = (count + found) * per + edges * per_edge + transient
             if need > budget:
-                raise _memory_error(net, count + found, need, budget)
+                raise memory_error(net, count + found, need, budget)
             if truncated:
                 break
         if not found:

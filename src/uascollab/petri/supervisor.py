@@ -37,13 +37,9 @@ from scipy.sparse.csgraph import breadth_first_order
 from uascollab.errors import PetriNetError, RuleViolation
 from uascollab.petri.firing import Mode, apply_mode
 from uascollab.petri.marking import Kind, Marking
+from uascollab.petri.memory import check_max_bytes, format_bytes
 from uascollab.petri.net import PetriNet
-from uascollab.petri.reachability import (
-    ReachabilityGraph,
-    _check_max_bytes,
-    explore,
-    format_bytes,
-)
+from uascollab.petri.reachability import ReachabilityGraph, explore
 
 __all__ = [
     "SYNTHESIS_BYTES_PER_EDGE",
@@ -548,7 +544,7 @@ def synthesize_uas_supervisor(
         If ``graph`` is supervised or belongs to another net, if the memory estimate
         passes ``max_bytes``, or from :func:`explore`.
     """
-    budget_bytes = _check_max_bytes(max_bytes)
+    budget_bytes = check_max_bytes(max_bytes)
     if graph is None:
         graph = explore(net, limit=limit, max_bytes=budget_bytes)
     if graph.net is not net:
