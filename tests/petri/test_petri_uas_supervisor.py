@@ -31,10 +31,10 @@ from uascollab.petri import (
     PetriNet,
     UasSupervisor,
     explore,
+    markgraph,
     synthesize_uas_supervisor,
     write_pnml,
 )
-from uascollab.petri import supervisor as supervisor_module
 
 State = tuple[int, ...]
 
@@ -312,7 +312,7 @@ def test_crossing_rings_1e5_markings() -> None:
 def test_dict_fallback_matches_int_keys(monkeypatch: pytest.MonkeyPatch) -> None:
     net = crossing_rings(6, 3, 5, 2)
     dense = synthesize_uas_supervisor(net)
-    monkeypatch.setattr(supervisor_module, "_KEY_LIMIT", 1)
+    monkeypatch.setattr(markgraph, "_KEY_LIMIT", 1)
     loose = synthesize_uas_supervisor(net)
     assert not loose._index.dense and dense._index.dense
     assert np.array_equal(dense.bad, loose.bad)
