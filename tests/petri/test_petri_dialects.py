@@ -671,3 +671,53 @@ def test_paper_export_as_another_tool_counts_it() -> None:
     one_kind = read_pnml(_as_other_tools_read_it(write_pnml(net)))
     assert explore(net).n_markings == 16_000
     assert explore(one_kind).n_markings == 41_600  # the figure docs/petri.md quotes
+
+
+@pytest.mark.parametrize(
+    ("arc", "match"),
+    [
+        (ExtendedArc("transport", "a", "ab", 1, Kind.HUMAN), "arc type must be one of"),
+        (ExtendedArc("inhibitor", "ab", "a", 1, Kind.HUMAN), "must join a place"),
+        (ExtendedArc("read", "a", "ab", 0, Kind.HUMAN), "weights are integers in 1..32767"),
+        (ExtendedArc("read", "a", "ab", 40000, Kind.UAS), "weights are integers in 1..32767"),
+    ],
+)
+def test_extended_arc_validation(arc: ExtendedArc, match: str) -> None:
+    with pytest.raises(PetriNetError, match=match):
+        PetriNet(
+            ["a", "b"],
+            ["ab"],
+            [("a", "ab", 1), ("ab", "b", 1)],
+            [],
+            {"a": 1},
+            {},
+            extended_arcs=[arc],
+        )
+    twice = ExtendedArc("inhibitor", "b", "ab", 1, Kind.HUMAN)
+    with pytest.raises(PetriNetError, match="given twice"):
+        PetriNet(
+            ["a", "b"],
+            ["ab"],
+            [("a", "ab", 1), ("ab", "b", 1)],
+            [],
+            {"a": 1},
+            {},
+            extended_arcs=[twice, twice],
+        )
+
+
+def test_disabled_by_an_inhibitor_arc_names_it() -> None:
+    from uascollab.errors import RuleViolation
+
+    net = PetriNet(
+        ["a", "b"],
+        ["ab"],
+        [("a", "ab", 1), ("ab", "b", 1)],
+        [],
+        {"a": 2, "b": 1},
+        {},
+        extended_arcs=[ExtendedArc("inhibitor", "b", "ab", 1, Kind.HUMAN)],
+    )
+    assert net.enabled(net.initial_marking) == []
+    with pytest.raises(RuleViolation, match="inhibitor arc from place 'b' needs M_H < 1"):
+        net.fire(net.initial_marking, "ab", Kind.HUMAN)

@@ -139,7 +139,7 @@ class PetriNet:
             if node in seen:
                 raise PetriNetError(f"duplicate node id {node!r} (places and transitions)")
             seen.add(node)
-        self._extended_seen: list[tuple[str, str, str, Kind]] = []
+        self._extended_seen: set[tuple[str, str, str, Kind]] = set()
         self._p = {p: i for i, p in enumerate(self.places)}
         self._t = {t: j for j, t in enumerate(self.transitions)}
         n_p, n_t = len(self.places), len(self.transitions)
@@ -202,10 +202,10 @@ class PetriNet:
         if isinstance(w, bool) or not isinstance(w, int | np.integer) or not 1 <= w <= MAX_COUNT:
             raise PetriNetError(f"{what} has weight {w!r}; weights are integers in 1..{MAX_COUNT}")
         kind = Kind(arc.kind)
-        same = [a for a in self._extended_seen if a == (arc.type, arc.place, arc.transition, kind)]
-        if same:
+        key = (arc.type, arc.place, arc.transition, kind)
+        if key in self._extended_seen:
             raise PetriNetError(f"{kind.value} {what} is given twice")
-        self._extended_seen.append((arc.type, arc.place, arc.transition, kind))
+        self._extended_seen.add(key)
         return ExtendedArc(arc.type, arc.place, arc.transition, int(w), kind)
 
     def _add_arc(self, kind: Kind, arc: Arc) -> None:
