@@ -135,3 +135,12 @@ def test_export_file_mode_follows_umask(tmp_path: Path) -> None:
         os.umask(old)
     assert stat.S_IMODE(out.stat().st_mode) == 0o644
     assert out.read_text(encoding="utf-8") == write_pnml(build_token_ring(3, 1))
+
+
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/urandom"])
+@pytest.mark.parametrize("action", ["check", "export"])
+def test_devices_without_pnml_suffix_exit_2(
+    device: str, action: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["petri", action, device]) == 2
+    assert "is a device or a pipe" in capsys.readouterr().err

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from uascollab.errors import PetriNetError
 from uascollab.petri import (
     Kind,
     PetriNet,
@@ -75,8 +77,15 @@ def load_net(
     PetriNetError or ScenarioError
         For unreadable or malformed input.
     """
-    if Path(spec).suffix.lower() in _PNML_SUFFIXES:
-        return read_pnml(Path(spec), default_kind=default_kind, max_bytes=max_bytes)
+    path = Path(spec)
+    if path.suffix.lower() in _PNML_SUFFIXES:
+        return read_pnml(path, default_kind=default_kind, max_bytes=max_bytes)
+    try:
+        mode = path.stat().st_mode
+    except (OSError, ValueError):
+        mode = None  # not a file: an embedded scenario name, or missing (the loader says)
+    if mode is not None and (stat.S_ISCHR(mode) or stat.S_ISBLK(mode) or stat.S_ISFIFO(mode)):
+        raise PetriNetError(f"{spec!r} is a device or a pipe, not a PNML or scenario file")
     from uascollab.scenario import load_any
 
     return load_any(spec).petri_net()
