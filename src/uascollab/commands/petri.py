@@ -21,6 +21,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from uascollab.commands.argtypes import positive_int
 from uascollab.errors import PetriNetError
 from uascollab.petri import (
     Kind,
@@ -100,7 +101,10 @@ def register(sub: Any) -> None:
     c = psub.add_parser("check", help="constructs, reachable markings and the Rule-5 verdict")
     c.add_argument("file", help="PNML file (.pnml, .xml), scenario file or embedded scenario name")
     c.add_argument(
-        "--limit", type=int, default=1_000_000, help="maximum reachable markings to explore"
+        "--limit",
+        type=positive_int,
+        default=1_000_000,
+        help="maximum reachable markings to explore",
     )
     c.add_argument(
         "--max-memory",
