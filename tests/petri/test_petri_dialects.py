@@ -541,6 +541,12 @@ def test_random_extended_nets_match_plain_search(spec: Spec) -> None:
             iso(producer_consumer()).replace("grammar/ptnet", "grammar/symmetricnet"),
             "is not a P/T net",
         ),
+        (
+            woped(producer_consumer()).replace(
+                "<transition", '<page id="s"><net id="sub"/></page><transition', 1
+            ),
+            "nested in a page",
+        ),
     ],
 )
 def test_refused_dialect_features(text: str, match: str) -> None:

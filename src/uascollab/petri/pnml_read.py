@@ -98,6 +98,11 @@ def _collect(container: ET.Element, out: _Collected) -> None:
         if tag == "finalmarkings":
             out.finals.extend(m for m in el if _local(m.tag).lower() == "marking")
             continue
+        if tag == "net":
+            raise PetriNetError(
+                f"a <net> nested in a page (id {_short(el.get('id'))}, for example a WoPeD "
+                "subprocess) is not supported: flatten the net first"
+            )
         if tag not in _STRUCTURE:
             continue  # labels, graphics, <toolspecific>, other tools' blocks
         if tag == "page":
