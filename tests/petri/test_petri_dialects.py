@@ -727,3 +727,20 @@ def test_disabled_by_an_inhibitor_arc_names_it() -> None:
     assert net.enabled(net.initial_marking) == []
     with pytest.raises(RuleViolation, match="inhibitor arc from place 'b' needs M_H < 1"):
         net.fire(net.initial_marking, "ab", Kind.HUMAN)
+
+
+def test_deeply_nested_pages() -> None:
+    deep = 20_000
+    text = (
+        '<pnml><net id="n" type="http://www.pnml.org/version-2009/grammar/ptnet">'
+        + '<page id="p">' * deep
+        + '<place id="a"/>'
+        + "</page>" * deep
+        + "</net></pnml>"
+    )
+    with pytest.raises(PetriNetError, match="nested too deeply"):
+        read_pnml(text)  # deeper than Python's recursion limit
+    shallow = text.replace('<page id="p">' * deep, '<page id="p">' * 50).replace(
+        "</page>" * deep, "</page>" * 50
+    )
+    assert read_pnml(shallow).places == ("a",)

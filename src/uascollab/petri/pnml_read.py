@@ -206,6 +206,8 @@ def read_pnml_bytes(
         return _parse(data, Kind(default_kind))
     except PetriNetError as exc:
         raise PetriNetError(f"{where}: {exc}") from None
+    except RecursionError:
+        raise PetriNetError(f"{where}: pages or labels are nested too deeply") from None
 
 
 def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
