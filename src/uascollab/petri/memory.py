@@ -7,11 +7,14 @@ The analysis keeps every reachable marking, so its memory grows with their numbe
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from uascollab.errors import PetriNetError
-from uascollab.petri.net import PetriNet
+
+if TYPE_CHECKING:
+    from uascollab.petri.net import PetriNet
 
 __all__ = ["bytes_per_marking", "check_max_bytes", "default_max_bytes", "format_bytes"]
 

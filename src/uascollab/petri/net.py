@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from uascollab.errors import PetriNetError, RuleViolation
 from uascollab.petri.firing import Mode, apply_mode
 from uascollab.petri.marking import KINDS, Kind, Marking, rule5_mask
+from uascollab.petri.memory import default_max_bytes, format_bytes
 from uascollab.petri.messages import describe, disabled_reason, rule5_reason
 
 if TYPE_CHECKING:
@@ -143,6 +144,13 @@ class PetriNet:
         self._p = {p: i for i, p in enumerate(self.places)}
         self._t = {t: j for j, t in enumerate(self.transitions)}
         n_p, n_t = len(self.places), len(self.transitions)
+        dense = 4 * n_p * n_t * np.dtype(np.int64).itemsize
+        if dense > default_max_bytes():
+            raise PetriNetError(
+                f"net {self.name!r} has {n_p} places and {n_t} transitions: its dense "
+                f"incidence matrices need {format_bytes(dense)}, over the memory limit of "
+                f"{format_bytes(default_max_bytes())}"
+            )
         self._pre = {k: np.zeros((n_p, n_t), dtype=np.int64) for k in KINDS}
         self._post = {k: np.zeros((n_p, n_t), dtype=np.int64) for k in KINDS}
         for kind, arcs in ((Kind.HUMAN, human_arcs), (Kind.UAS, uas_arcs)):
