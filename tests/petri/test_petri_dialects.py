@@ -744,3 +744,35 @@ def test_deeply_nested_pages() -> None:
         "</page>" * deep, "</page>" * 50
     )
     assert read_pnml(shallow).places == ("a",)
+
+
+def test_extended_arcs_act_on_their_own_kind() -> None:
+    """A UAS inhibitor arc holds a human; a human reset arc fired by the UAS empties b.
+
+    Written out: from {a: human, y: UAS}, the human may go a -> b unless a UAS is at x;
+    the UAS flies y -> x and resets the humans at b. Reachable: {a, y}, {b, y},
+    {a, x} (the human then waits) and {x} (the human at b was reset): 4 markings.
+    """
+    net = PetriNet(
+        ["a", "b", "x", "y"],
+        ["go", "fly"],
+        [("a", "go", 1), ("go", "b", 1)],
+        [("y", "fly", 1), ("fly", "x", 1)],
+        {"a": 1},
+        {"y": 1},
+        extended_arcs=[
+            ExtendedArc("inhibitor", "x", "go", 1, Kind.UAS),
+            ExtendedArc("reset", "b", "fly", 1, Kind.HUMAN),
+        ],
+    )
+    got = {
+        (tuple(int(v) for v in r[:4]), tuple(int(v) for v in r[4:])) for r in explore(net).states
+    }
+    assert got == {
+        ((1, 0, 0, 0), (0, 0, 0, 1)),
+        ((0, 1, 0, 0), (0, 0, 0, 1)),
+        ((1, 0, 0, 0), (0, 0, 1, 0)),
+        ((0, 0, 0, 0), (0, 0, 1, 0)),
+    }
+    back = read_pnml(write_pnml(net))
+    assert explore(back).n_markings == 4
