@@ -148,5 +148,5 @@ def test_devices_without_pnml_suffix_exit_2(
 
 def test_net_too_large_for_dense_matrices() -> None:
     n = 12_000  # 4 matrices of 12,000 x 12,000 int64: 4.3 GiB, over any default bound
-    with pytest.raises(PetriNetError, match="dense incidence matrices need 4.3 GiB"):
+    with pytest.raises(PetriNetError, match=r"dense incidence matrices need 4\.3 GiB"):
         PetriNet([f"p{i}" for i in range(n)], [f"t{i}" for i in range(n)], [], [], {}, {})
