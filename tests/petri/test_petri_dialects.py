@@ -776,3 +776,18 @@ def test_extended_arcs_act_on_their_own_kind() -> None:
     }
     back = read_pnml(write_pnml(net))
     assert explore(back).n_markings == 4
+
+
+def test_check_names_the_extended_arcs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from uascollab.cli import main
+
+    path = tmp_path / "ext.pnml"
+    write_pnml(_to_net(extended_net()), path)
+    assert main(["petri", "check", str(path)]) == 0
+    assert "extended arcs (standard semantics): 1 inhibitor" in capsys.readouterr().out
+    assert main(["petri", "check", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["extended_arcs"] == {"inhibitor": 1, "read": 1, "reset": 1}  # inc; clear
+    assert doc["unsupervised"]["n_markings"] == plain_count(extended_net())

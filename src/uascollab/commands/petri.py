@@ -183,6 +183,7 @@ def run_check(args: argparse.Namespace) -> int:
             "net": net.name,
             "places": len(net.places),
             "transitions": len(net.transitions),
+            "extended_arcs": _extended_counts(net),
             "constructs": [c.as_dict() for c in constructs],
             "unsupervised": plain.as_dict(),
             "supervised": sup.as_dict(),
@@ -198,6 +199,12 @@ def run_check(args: argparse.Namespace) -> int:
             f" ({args.file}): {len(net.places)} places, {len(net.transitions)} transitions",
         )
     )
+    extended = _extended_counts(net)
+    if extended:
+        console.print(
+            "extended arcs (standard semantics): "
+            + ", ".join(f"{n} {typ}" for typ, n in extended.items())
+        )
     table = Table(title="Constructs")
     for col in ("construct", "kind", "transitions", "places"):
         table.add_column(col)
@@ -231,6 +238,14 @@ def run_check(args: argparse.Namespace) -> int:
         console.print(f"final marking {i} {f['marking']}: {verdict[f['reachable']]}{how}")
     _print_uas_supervisor(console, net, uas_sup)
     return 0 if plain.safe else 1
+
+
+def _extended_counts(net: PetriNet) -> dict[str, int]:
+    """How many inhibitor, read and reset arcs the net has (types present only)."""
+    counts: dict[str, int] = {}
+    for arc in net.extended_arcs:
+        counts[arc.type] = counts.get(arc.type, 0) + 1
+    return counts
 
 
 def _final_markings(net: PetriNet, sup: UasSupervisor) -> list[dict[str, Any]]:
