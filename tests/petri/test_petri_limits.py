@@ -32,6 +32,9 @@ def test_wide_rings_check_without_overflow(
     assert doc["unsupervised"]["n_markings"] == expected
     assert doc["uas_supervisor"]["n_markings"] == expected
     assert doc["uas_supervisor"]["exists"] is True
+    per = doc["memory"]["bytes_per_marking_at_least"]
+    assert per == bytes_per_marking(places) + 4 * places + 160
+    assert doc["memory"]["markings_that_fit_at_most"] == default_max_bytes() // per
 
 
 def test_wide_uas_ring_supervisor() -> None:
@@ -51,6 +54,7 @@ def test_memory_bound_refuses_quickly(tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["petri", "check", str(path), "--max-memory", "40M"]) == 2
     elapsed = time.perf_counter() - start
     err = capsys.readouterr().err
+    assert "note: at least" in err and "fewer than --limit 1000000" in err  # said up front
     assert "over the memory limit of 40.0 MiB" in err
     assert "needs an estimated" in err and "--max-memory" in err
     assert "Traceback" not in err

@@ -14,6 +14,7 @@ import argparse
 import dataclasses
 import json
 import stat
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ from uascollab.petri import (
     synthesize_uas_supervisor,
     write_pnml,
 )
-from uascollab.petri.memory import default_max_bytes, format_bytes
+from uascollab.petri.memory import bytes_per_marking, default_max_bytes, format_bytes
 from uascollab.petri.pnml import DEFAULT_MAX_PNML_BYTES
 from uascollab.petri.reachability import SafetyReport
 from uascollab.petri.supervisor import SYNTHESIS_BYTES_PER_EDGE, synthesis_bytes_per_marking
@@ -159,6 +160,20 @@ def run_check(args: argparse.Namespace) -> int:
     )
     constructs = net.constructs()
     budget = default_max_bytes() if args.max_memory is None else args.max_memory
+    per_marking = bytes_per_marking(net.n_places) + synthesis_bytes_per_marking(net.n_places)
+    memory = {
+        "limit_bytes": int(budget),
+        "bytes_per_marking_at_least": int(per_marking),
+        "markings_that_fit_at_most": int(budget // per_marking),
+    }
+    if args.limit > memory["markings_that_fit_at_most"]:  # said before exploring
+        print(
+            f"note: at least {format_bytes(per_marking)} per marking of this net: the memory "
+            f"bound of {format_bytes(budget)} holds at most about "
+            f"{memory['markings_that_fit_at_most']} markings, fewer than --limit "
+            f"{args.limit}; the check stops with an error if the net has more",
+            file=sys.stderr,
+        )
     # the first exploration reserves what the synthesis will need on its graph, so a
     # net too large for the whole check is refused early
     plain = check_safety(
@@ -189,6 +204,7 @@ def run_check(args: argparse.Namespace) -> int:
             "supervised": sup.as_dict(),
             "uas_supervisor": uas_sup.as_dict(),
             "final_markings": finals,
+            "memory": memory,
         }
         print(json.dumps(doc, indent=2))
         return 0 if plain.safe else 1
