@@ -10,12 +10,21 @@ import stat
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from petri_test_nets import build_token_ring
 
 from uascollab.cli import main
 from uascollab.errors import PetriNetError
-from uascollab.petri import PetriNet, explore, synthesize_uas_supervisor, write_pnml
+from uascollab.petri import (
+    ExtendedArc,
+    Kind,
+    PetriNet,
+    UasSupervisor,
+    explore,
+    synthesize_uas_supervisor,
+    write_pnml,
+)
 from uascollab.petri.reachability import bytes_per_marking, default_max_bytes
 
 
@@ -154,3 +163,36 @@ def test_net_too_large_for_dense_matrices() -> None:
     n = 12_000  # 4 matrices of 12,000 x 12,000 int64: 4.3 GiB, over any default bound
     with pytest.raises(PetriNetError, match=r"dense incidence matrices need 4\.3 GiB"):
         PetriNet([f"p{i}" for i in range(n)], [f"t{i}" for i in range(n)], [], [], {}, {})
+
+
+def _edges_are_exact(sup: UasSupervisor, sample: int = 1500) -> None:
+    """Each synthesis edge leads to the row of the marking the firing really gives."""
+    net, states = sup.net, sup.graph.states
+    rows = {tuple(int(v) for v in r): i for i, r in enumerate(states)}
+    for edges in (sup._human, sup._uas):
+        picks = np.linspace(0, edges.src.size - 1, min(sample, edges.src.size)).astype(int)
+        for k in picks if edges.src.size else []:
+            mode = net.modes[int(edges.mode[k])]
+            after = net.fire(
+                sup.graph.marking(int(edges.src[k])), net.transitions[mode.transition], mode.kind
+            )
+            assert int(edges.dst[k]) == rows.get(tuple(int(v) for v in after.stacked()), -1)
+
+
+def test_synthesis_edges_exact_on_wide_and_reset_nets() -> None:
+    wide = build_token_ring(70, 2, kind="uas")  # hashed keys
+    sup = synthesize_uas_supervisor(wide)
+    assert sup._index.hashed
+    _edges_are_exact(sup)
+    reset = PetriNet(  # a UAS flight that resets the humans at the landing place
+        ["a", "b", "x", "y"],
+        ["go", "back", "fly", "ret"],
+        [("a", "go", 1), ("go", "b", 1), ("b", "back", 1), ("back", "a", 1)],
+        [("y", "fly", 1), ("fly", "x", 1), ("x", "ret", 1), ("ret", "y", 1)],
+        {"a": 2},
+        {"y": 1},
+        extended_arcs=[ExtendedArc("reset", "b", "fly", 1, Kind.HUMAN)],
+    )
+    sup = synthesize_uas_supervisor(reset)
+    assert sup._index.dense
+    _edges_are_exact(sup)

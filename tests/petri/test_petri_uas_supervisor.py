@@ -309,15 +309,22 @@ def test_crossing_rings_1e5_markings() -> None:
     assert not np.any(sup.graph.states[sup.closed_loop, ux])
 
 
-def test_dict_fallback_matches_int_keys(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_hashed_and_dict_fallbacks_match_int_keys(monkeypatch: pytest.MonkeyPatch) -> None:
     net = crossing_rings(6, 3, 5, 2)
     dense = synthesize_uas_supervisor(net)
     monkeypatch.setattr(markgraph, "_KEY_LIMIT", 1)
+    hashed = synthesize_uas_supervisor(net)
+    # every hashed key equal: states collide, so the exact dict of row bytes is used
+    monkeypatch.setattr(markgraph, "_hash_multipliers", lambda size: np.zeros(size, np.int64))
     loose = synthesize_uas_supervisor(net)
-    assert not loose._index.dense and dense._index.dense
-    assert np.array_equal(dense.bad, loose.bad)
-    assert np.array_equal(dense.closed_loop, loose.closed_loop)
-    assert dense.n_disabled == loose.n_disabled
+    assert dense._index.dense and not dense._index.hashed
+    assert hashed._index.hashed and not hashed._index.dense
+    assert not loose._index.sorted_keys
+    for other in (hashed, loose):
+        assert np.array_equal(dense.bad, other.bad)
+        assert np.array_equal(dense.closed_loop, other.closed_loop)
+        assert dense.n_disabled == other.n_disabled
+        assert dense.as_dict() == other.as_dict()
 
 
 # ------------------------------------------------------------------ truncation, errors

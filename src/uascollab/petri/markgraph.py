@@ -67,19 +67,37 @@ class Budget:
             )
 
 _CHUNK = 1 << 17  # markings per apply_mode call (bounds the temporary successor arrays)
-_KEY_LIMIT = 1 << 62  # largest radix product for int64 keys; past it, a dict of row bytes
+_KEY_LIMIT = 1 << 62  # largest radix product for int64 keys; past it, hashed keys
+_HASH_SEED = 0x5EED_0F_1E7
+
+
+def _hash_multipliers(size: int) -> NDArray[np.int64]:
+    """Fixed random odd int64 multipliers of the hashed keys (seeded: reproducible)."""
+    rng = np.random.default_rng(_HASH_SEED)
+    return rng.integers(1, 2**62, size=size, dtype=np.int64) | 1
 
 
 class RowIndex:
     """Exact lookup of stacked markings among the rows of a state array.
 
-    Each row gets the mixed-radix key ``sum_c x_c prod_{c' < c} (max_c' + 1)`` over
-    the columns that are not always 0; keys are unique, and sorted keys are searched
-    with :func:`numpy.searchsorted`. When the radix product passes ``2**62`` the
-    rows' raw bytes go into a dict instead.
+    Each row gets a key, and sorted keys are searched with :func:`numpy.searchsorted`:
+
+    * ``dense``: the mixed-radix key ``sum_c x_c prod_{c' < c} (max_c' + 1)`` over the
+      columns that are not always 0, unique by construction, while the radix product
+      stays below ``2**62``;
+    * ``hashed`` (wider nets, for example 64 or more places that ever hold a token):
+      ``sum_c x_c r_c`` with fixed random odd int64 ``r_c``, wrapping modulo
+      ``2**64``. The keys of the states are checked to be distinct, and every match is
+      confirmed by comparing the whole row, so a lookup stays exact;
+    * otherwise (two states with the same hashed key, which is very unlikely), a dict
+      of the rows' bytes.
+
+    Both key kinds are linear in the row, so the key of a successor is the source's key
+    plus the change on the columns a firing touches (:func:`firing_edges`).
     """
 
     def __init__(self, states: NDArray[np.int16]) -> None:
+        self.states = states
         self.maxes = states.max(axis=0).astype(np.int64) if states.size else np.zeros(0, np.int64)
         self.cols = np.flatnonzero(self.maxes > 0)
         total = 1  # a Python int: the radix product is checked before it is stored
@@ -90,19 +108,30 @@ class RowIndex:
             mult[c] = total
             total *= int(self.maxes[c]) + 1
         self.dense = total < _KEY_LIMIT
+        self.hashed = False
+        if not self.dense:
+            mult = np.zeros(states.shape[1], dtype=np.int64)
+            mult[self.cols] = _hash_multipliers(self.cols.size)
         self.mult = mult
-        if self.dense:
-            self.keys = self.row_keys(states)
-            self.order = np.argsort(self.keys, kind="stable")
-            self.sorted = self.keys[self.order]
-        else:  # too many columns and values for one int64 key: exact bytes, dict lookup
-            self.table = {k: i for i, k in enumerate(self._bytes(states))}
+        self.keys = self.row_keys(states)
+        self.order = np.argsort(self.keys, kind="stable")
+        self.sorted = self.keys[self.order]
+        if not self.dense:
+            self.hashed = not bool(np.any(self.sorted[1:] == self.sorted[:-1]))
+            if not self.hashed:  # a collision among the states: exact bytes, dict lookup
+                self.table = {k: i for i, k in enumerate(self._bytes(states))}
+
+    @property
+    def sorted_keys(self) -> bool:
+        """Whether lookups go through the sorted keys (dense or hashed)."""
+        return self.dense or self.hashed
 
     def row_keys(self, rows: NDArray[np.integer]) -> NDArray[np.int64]:
-        """Mixed-radix keys of ``rows``."""
+        """Keys of ``rows`` (int64 arithmetic, wrapping for hashed keys)."""
         keys = np.zeros(rows.shape[0], dtype=np.int64)
-        for c in self.cols:
-            keys += rows[:, c].astype(np.int64) * self.mult[c]
+        with np.errstate(over="ignore"):
+            for c in self.cols:
+                keys += rows[:, c].astype(np.int64) * self.mult[c]
         return keys
 
     @staticmethod
@@ -111,14 +140,28 @@ class RowIndex:
         row_dtype = np.dtype((np.void, rows.shape[1] * rows.dtype.itemsize))
         return cast(list[bytes], rows.view(row_dtype).ravel().tolist())
 
-    def find_keys(self, keys: NDArray[np.int64], inside: NDArray[np.bool_]) -> NDArray[np.int64]:
-        """Rows holding ``keys`` (-1 where absent or where ``inside`` is False)."""
+    def find_keys(
+        self,
+        keys: NDArray[np.int64],
+        inside: NDArray[np.bool_],
+        rows: NDArray[np.integer] | None = None,
+    ) -> NDArray[np.int64]:
+        """Rows holding ``keys`` (-1 where absent or where ``inside`` is False).
+
+        With hashed keys, ``rows`` (the markings looked up) confirm each match.
+        """
         out = np.full(keys.size, -1, dtype=np.int64)
         if self.sorted.size == 0:
             return out
         pos = np.minimum(np.searchsorted(self.sorted, keys), self.sorted.size - 1)
         hit = inside & (self.sorted[pos] == keys)
         out[hit] = self.order[pos[hit]]
+        if self.hashed:
+            if rows is None:
+                raise ValueError("hashed keys need the rows to confirm a match")
+            found = np.flatnonzero(out >= 0)
+            same = np.all(self.states[out[found]] == rows[found], axis=1)
+            out[found[~same]] = -1
         return out
 
     def lookup(self, rows: NDArray[np.integer]) -> NDArray[np.int64]:
@@ -126,12 +169,12 @@ class RowIndex:
         if rows.shape[0] == 0:
             return np.full(0, -1, dtype=np.int64)
         inside = np.all((rows >= 0) & (rows <= self.maxes), axis=1)
-        if not self.dense:
+        if not self.sorted_keys:
             get = self.table.get
             keys = self._bytes(rows)
             found = np.fromiter((get(k, -1) for k in keys), dtype=np.int64, count=len(keys))
             return np.where(inside, found, -1)
-        return self.find_keys(self.row_keys(rows), inside)
+        return self.find_keys(self.row_keys(rows), inside, rows)
 
 
 @dataclass(frozen=True)
@@ -146,7 +189,8 @@ class Edges:
 def _mode_cols(mode: Mode, n: int) -> NDArray[np.intp]:
     """The stacked columns a firing mode can change."""
     dep = np.concatenate([mode.dep_places, n + mode.dep_places])
-    return np.unique(np.concatenate([mode.pre_cols, mode.post_cols, dep]).astype(np.intp))
+    cols = [mode.pre_cols, mode.post_cols, dep, mode.reset_cols]
+    return np.unique(np.concatenate(cols).astype(np.intp))
 
 
 def firing_edges(
@@ -160,8 +204,8 @@ def firing_edges(
     """
     net = graph.net
     n = net.n_places
-    states = graph.states[index.order] if index.dense else graph.states
-    src_keys = index.sorted if index.dense else None
+    states = graph.states[index.order] if index.sorted_keys else graph.states
+    src_keys = index.sorted if index.sorted_keys else None
     src_parts, dst_parts, mode_parts = [], [], []
     for mode_id, mode in enumerate(net.modes):
         if mode.kind is not kind:
@@ -178,9 +222,10 @@ def firing_edges(
             else:
                 new, old = succ[:, cols], block[rows][:, cols]
                 inside = np.all(new <= index.maxes[cols], axis=1)
-                delta = (new - old).astype(np.int64) @ index.mult[cols]
-                keys = src_keys[start + rows] + delta
-                dst = index.find_keys(keys, inside)
+                with np.errstate(over="ignore"):
+                    delta = (new - old).astype(np.int64) @ index.mult[cols]
+                    keys = src_keys[start + rows] + delta
+                dst = index.find_keys(keys, inside, succ)
                 src = index.order[start + rows]
             if budget is not None:
                 budget.add_edges(rows.size)
