@@ -14,8 +14,7 @@ from rich.table import Table
 from uascollab.commands.argtypes import non_negative_int
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
-
-PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
+from uascollab.planning.registry import planner_names
 
 #: Metrics compared, in table order.
 COMPARED = (
@@ -30,8 +29,9 @@ def register(sub: Any) -> None:
     p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
     p.add_argument("--first-seed", type=non_negative_int, default=0,
                    help="first seed (default 0)")
-    p.add_argument("--planners", default=",".join(PLANNERS),
-                   help="comma-separated planners (default: all)")
+    p.add_argument("--planners", default=None,
+                   help="comma-separated planners (default: all of "
+                        f"{', '.join(planner_names())})")
     p.add_argument("--track", action="store_true",
                    help="also fly each run with the tracking controller (slower)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default under runs/)")
@@ -66,10 +66,14 @@ def run(args: argparse.Namespace) -> int:
     from uascollab.report.figures import comparison_figure, summarise_runs
     from uascollab.scenario import load_any
 
-    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
-    bad = [p for p in planners if p not in PLANNERS]
+    known = planner_names()
+    text = args.planners if args.planners is not None else ",".join(known)
+    planners = [p.strip() for p in text.split(",") if p.strip()]
+    bad = [p for p in planners if p not in known]
     if bad or not planners:
-        raise UascollabError(f"--planners: unknown planner(s) {bad}; choose from {PLANNERS}")
+        raise UascollabError(
+            f"--planners: unknown planner(s) {bad}; choose from {', '.join(known)}"
+        )
     if args.seeds < 1:
         raise UascollabError(f"--seeds must be at least 1, got {args.seeds}")
     scenario = load_any(args.scenario)

@@ -12,10 +12,8 @@ from rich.table import Table
 
 from uascollab.commands.argtypes import non_negative_int
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
+from uascollab.planning.registry import planner_names
 from uascollab.scenario import load_any
-
-#: The planners ``--planner`` accepts (the simulation checks the same list).
-PLANNER_CHOICES = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
 SUMMARY_KEYS = (
     "status", "steps", "time_to_goal_s", "path_length_m", "min_separation_m", "mns_intrusions",
@@ -32,7 +30,8 @@ def register(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder")
-    p.add_argument("--planner", choices=PLANNER_CHOICES, default="mdp", help="UAS planner")
+    p.add_argument("--planner", choices=planner_names(), default="mdp",
+                   help="UAS planner (the planner registry's names)")
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true",

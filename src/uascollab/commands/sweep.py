@@ -20,7 +20,7 @@ from rich.progress import (
 )
 
 from uascollab.commands.argtypes import non_negative_int, positive_int
-from uascollab.sweep.plan import KNOWN_PLANNERS
+from uascollab.planning.registry import planner_names
 from uascollab.sweep.report import (
     DEFAULT_COLLISION_DISTANCE_M,
     plot_report,
@@ -58,7 +58,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--vary", action="append", default=[], metavar="NAME=SPEC", help=SPEC_HELP)
     p.add_argument("--planner", action="append", default=None, metavar="P",
                    help="planner, repeatable; every seed runs with each "
-                   f"({', '.join(KNOWN_PLANNERS)}; default mdp)")
+                   f"({', '.join(planner_names())}; default mdp)")
     p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
                    help="base seed (default 0)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="W",

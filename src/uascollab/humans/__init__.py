@@ -16,20 +16,32 @@ from uascollab.humans.recordings import (
     load_eth_ucy,
     resample_track,
 )
+from uascollab.humans.registry import (
+    HUMAN_MOTIONS,
+    MotionContext,
+    human_motion_names,
+    make_walkers,
+    register_human_motion,
+)
 from uascollab.humans.replay import RecordedWalker
 from uascollab.humans.scene import SceneMapping, place_scene, resampled_cells
 
 __all__ = [
     "ETH_UCY_FPS",
+    "HUMAN_MOTIONS",
     "HumanMotion",
+    "MotionContext",
     "PaperWalker",
     "RecordedWalker",
     "Recording",
     "SceneMapping",
     "Track",
+    "human_motion_names",
     "load_eth_ucy",
+    "make_walkers",
     "mns_offsets",
     "place_scene",
+    "register_human_motion",
     "resample_track",
     "resampled_cells",
 ]

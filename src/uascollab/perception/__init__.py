@@ -8,7 +8,13 @@ See ``docs/perception.md``.
 
 from uascollab.perception.boltzmann import BoltzmannIntention, DistanceFields
 from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
-from uascollab.perception.factory import MODEL_NAMES, make_intention_model
+from uascollab.perception.factory import (
+    INTENTION_MODELS,
+    MODEL_NAMES,
+    intention_model_names,
+    make_intention_model,
+    register_intention_model,
+)
 from uascollab.perception.intention import (
     IntentionModel,
     NearestPointIntention,
@@ -29,6 +35,7 @@ from uascollab.perception.paths import (
 
 __all__ = [
     "DIAGONAL",
+    "INTENTION_MODELS",
     "MODEL_NAMES",
     "SPEED_CLASSES",
     "STAY",
@@ -43,10 +50,12 @@ __all__ = [
     "PathCache",
     "PerceptionParams",
     "VisitCounts",
+    "intention_model_names",
     "make_intention_model",
     "mns_offsets",
     "normalise_log",
     "prior_histogram",
+    "register_intention_model",
     "speed_class",
     "stack_paths",
 ]

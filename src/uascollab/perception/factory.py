@@ -1,26 +1,78 @@
-"""Build an intention model by name (``"paper"``, ``"nearest"``, ``"boltzmann"``)."""
+"""The intention-model registry: build a model by name (``"paper"``, ``"nearest"``, ...).
+
+A factory is called as ``factory(grid, **params)`` and returns an object with the
+:class:`~uascollab.perception.IntentionModel` interface. Add a model of this package
+with one :func:`register_intention_model` line below; another package registers through
+the entry-point group ``uascollab.intention_models``::
+
+    [project.entry-points."uascollab.intention_models"]
+    straight_line = "mypkg.intent:StraightLine"
+
+>>> from uascollab.workplace import Grid
+>>> intention_model_names()[:3]
+('paper', 'nearest', 'boltzmann')
+>>> make_intention_model("nearest", Grid(5, 5)).name
+'nearest'
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-from uascollab.errors import PerceptionError
+from uascollab.errors import PartTypeError, PerceptionError
 from uascollab.perception.intention import IntentionModel, NearestPointIntention, PaperIntention
+from uascollab.registry import Factory, Registry
 from uascollab.workplace import Grid
 
-#: Model names accepted by :func:`make_intention_model`.
+
+def _boltzmann(grid: Grid, **params: Any) -> IntentionModel:
+    from uascollab.perception.boltzmann import BoltzmannIntention
+
+    return BoltzmannIntention(grid, **params)
+
+
+def _is_model(obj: object) -> bool:
+    return not isinstance(obj, type) and callable(getattr(obj, "goal_probabilities", None))
+
+
+#: Every intention model by name (entry-point group ``uascollab.intention_models``).
+INTENTION_MODELS: Registry[IntentionModel] = Registry(
+    "intention model", "uascollab.intention_models", is_instance=_is_model,
+    error=PerceptionError,
+)
+
+# The package's own models, one line each (Eq. 17; Eq. 17 against the nearest path
+# point; Boltzmann-rational).
+INTENTION_MODELS.builtin("paper", PaperIntention)
+INTENTION_MODELS.builtin("nearest", NearestPointIntention)
+INTENTION_MODELS.builtin("boltzmann", _boltzmann)
+
+
+def register_intention_model(name: str, factory: Factory, *, replace: bool = False) -> None:
+    """Make ``factory(grid, **params)`` available as intention model ``name``."""
+    INTENTION_MODELS.register(name, factory, replace=replace)
+
+
+def intention_model_names() -> tuple[str, ...]:
+    """The registered intention-model names, built-in first."""
+    return INTENTION_MODELS.names()
+
+
+#: The built-in model names (see :func:`intention_model_names` for every registered one).
 MODEL_NAMES: tuple[str, ...] = ("paper", "nearest", "boltzmann")
 
 
-def make_intention_model(name: str, grid: Grid, **params: Any) -> IntentionModel:
-    """Construct the intention model called ``name`` on ``grid``.
+def make_intention_model(name: str | Factory | IntentionModel, grid: Grid,
+                         **params: Any) -> IntentionModel:
+    """Construct the intention model ``name`` on ``grid``.
 
     Parameters
     ----------
-    name : {"paper", "nearest", "boltzmann"}
-        :class:`~uascollab.perception.PaperIntention` (Eq. 17),
-        :class:`~uascollab.perception.NearestPointIntention` or
-        :class:`~uascollab.perception.BoltzmannIntention`.
+    name : str, factory or IntentionModel
+        A registered name, e.g. ``"paper"`` (:class:`~uascollab.perception.PaperIntention`,
+        Eq. 17), ``"nearest"`` (:class:`~uascollab.perception.NearestPointIntention`) or
+        ``"boltzmann"`` (:class:`~uascollab.perception.BoltzmannIntention`); a factory
+        (class) called as ``factory(grid, **params)``; or a model, returned unchanged.
     grid : Grid
         The workplace.
     **params
@@ -29,20 +81,17 @@ def make_intention_model(name: str, grid: Grid, **params: Any) -> IntentionModel
     Raises
     ------
     PerceptionError
-        For an unknown name or an unknown parameter.
+        For an unknown name (the message lists the choices) or an unknown parameter.
+    PartTypeError
+        If the object built has no ``goal_probabilities`` method.
     """
-    from uascollab.perception.boltzmann import BoltzmannIntention
-
-    classes: dict[str, Any] = {
-        "paper": PaperIntention,
-        "nearest": NearestPointIntention,
-        "boltzmann": BoltzmannIntention,
-    }
-    cls = classes.get(name)
-    if cls is None:
-        raise PerceptionError(f"unknown intention model {name!r}; choose one of {MODEL_NAMES}")
+    factory = INTENTION_MODELS.get(name) if isinstance(name, str) else name
     try:
-        model: IntentionModel = cls(grid, **params)
+        model: Any = INTENTION_MODELS.create(factory, grid, **params)
     except TypeError as exc:
         raise PerceptionError(f"bad parameters {sorted(params)} for model {name!r}: {exc}") from exc
+    if not _is_model(model):
+        raise PartTypeError(
+            f"intention model {name!r} built {model!r}, which has no goal_probabilities()"
+        )
     return model

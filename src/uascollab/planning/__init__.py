@@ -7,11 +7,9 @@ See ``docs/planning.md``.
 """
 
 from uascollab.planning.baselines import (
-    PLANNERS,
     AStarPlanner,
     StochasticMDPPlanner,
     TDAStarPlanner,
-    make_planner,
 )
 from uascollab.planning.cost import CostModel, build_cost
 from uascollab.planning.planner import (
@@ -21,6 +19,14 @@ from uascollab.planning.planner import (
     PlannerParams,
     PlanStep,
     RunResult,
+)
+from uascollab.planning.registry import (
+    PLANNER_REGISTRY,
+    make_planner,
+    planner_name,
+    planner_names,
+    register_planner,
+    uses_mns_shield,
 )
 from uascollab.planning.solve import (
     backward_induction,
@@ -34,7 +40,7 @@ from uascollab.planning.tdastar import TDAStarResult, td_astar
 from uascollab.planning.transitions import allowed_moves
 
 __all__ = [
-    "PLANNERS",
+    "PLANNER_REGISTRY",
     "AStarPlanner",
     "BasePlanner",
     "CostModel",
@@ -52,11 +58,15 @@ __all__ = [
     "build_cost",
     "greedy_policy",
     "make_planner",
+    "planner_name",
+    "planner_names",
     "q_values",
+    "register_planner",
     "slip_matrix",
     "state_count",
     "state_region",
     "stochastic_backward_induction",
     "td_astar",
+    "uses_mns_shield",
     "value_iteration",
 ]

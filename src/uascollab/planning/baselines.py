@@ -109,7 +109,11 @@ class AStarPlanner(BasePlanner):
     """A* over the grid ignoring humans; follows its path, replans only when blocked.
 
     ``value`` is the remaining path length in cells; ``cost_ms`` is 0 (no cost map).
+    It ignores the humans, so the MNS shield does not filter its moves
+    (``uses_mns_shield = False``); the Rule-5 supervisor does.
     """
+
+    uses_mns_shield = False
 
     def __init__(
         self, grid: Grid, start: Cell, goal: Cell, params: PlannerParams | None = None
@@ -163,30 +167,3 @@ class AStarPlanner(BasePlanner):
         t1 = time.perf_counter()
         remaining = float(path_length(self.path[self._index :]))
         return PlanStep(int(k), a, ACTIONS[a], nxt_cell, 0.0, (t1 - t0) * 1e3, remaining, held)
-
-
-PLANNERS: dict[str, type[BasePlanner]] = {
-    "mdp": MDPPlanner,
-    "astar": AStarPlanner,
-    "tdastar": TDAStarPlanner,
-    "stochastic-mdp": StochasticMDPPlanner,
-}
-
-
-def make_planner(
-    name: str, grid: Grid, start: Cell, goal: Cell, params: PlannerParams | None = None
-) -> BasePlanner:
-    """Build a planner by name: ``"mdp"``, ``"astar"``, ``"tdastar"`` or ``"stochastic-mdp"``.
-
-    Raises
-    ------
-    PlanningError
-        For an unknown name, an invalid cell or an unreachable goal.
-    """
-    try:
-        cls = PLANNERS[name]
-    except KeyError:
-        raise PlanningError(
-            f"unknown planner {name!r}; choose from {', '.join(sorted(PLANNERS))}"
-        ) from None
-    return cls(grid, start, goal, params)  # type: ignore[call-arg]

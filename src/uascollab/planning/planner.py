@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -143,10 +143,37 @@ class RunResult:
         return len(self.steps)
 
 
+@runtime_checkable
 class Planner(Protocol):
-    """What the simulator needs from a planner."""
+    """What the closed loop needs from a planner (register one with
+    :func:`~uascollab.planning.register_planner`).
+
+    Attributes
+    ----------
+    goal : tuple of int
+        The 0-based goal cell.
+    uses_mns_shield : bool
+        Whether the MNS shield filters this planner's moves (``False`` for a planner
+        that ignores the humans, like the A* baseline).
+
+    Examples
+    --------
+    A planner that always stays (a factory is called as ``(grid, start, goal, params)``):
+
+    >>> from uascollab.workplace import ACTIONS
+    >>> class Stay:
+    ...     uses_mns_shield = True
+    ...     def __init__(self, grid, start, goal, params=None):
+    ...         self.goal = goal
+    ...     def plan(self, k, uas_cell, heat, blocked=None):
+    ...         c = (int(uas_cell[0]), int(uas_cell[1]))
+    ...         return PlanStep(k, 8, ACTIONS[8], c, 0.0, 0.0, 0.0, False)
+    >>> Stay(None, (0, 0), (3, 3)).plan(0, (1, 1), None).action_name
+    'O'
+    """
 
     goal: Cell
+    uses_mns_shield: bool
 
     def plan(
         self,
@@ -155,7 +182,19 @@ class Planner(Protocol):
         heat: NDArray[np.floating] | None,
         blocked: NDArray[np.bool_] | None = None,
     ) -> PlanStep:
-        """The action at step ``k`` from ``uas_cell``."""
+        """The action at step ``k`` from ``uas_cell``.
+
+        Parameters
+        ----------
+        k : int
+            Discrete step.
+        uas_cell : tuple of int
+            The UAS's 0-based cell ``r̄_U(k)``.
+        heat : ndarray, shape (n_tau, n_x, n_y), or None
+            Predicted human occupancy, layer ``t`` for time ``k + t`` (Eq. 22).
+        blocked : ndarray of bool, shape (n_x, n_y), optional
+            Cells the supervisors forbid entering at this step.
+        """
         ...
 
 
@@ -195,6 +234,8 @@ def choose(
 class BasePlanner:
     """Shared driving loop (:meth:`run`) and argument checks."""
 
+    #: The MNS shield filters this planner's moves (see :class:`Planner`).
+    uses_mns_shield: bool = True
     grid: Grid
     start: Cell
     goal: Cell

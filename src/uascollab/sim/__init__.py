@@ -1,10 +1,9 @@
 """The closed loop of Section V, its safety monitor and result types."""
 
-from uascollab.sim.loop import PLANNERS, ClosedLoop, scenario_sha256, simulate
+from uascollab.sim.loop import ClosedLoop, scenario_sha256, simulate
 from uascollab.sim.result import STATUSES, HumanLeg, SimResult
 
 __all__ = [
-    "PLANNERS",
     "STATUSES",
     "ClosedLoop",
     "HumanLeg",

@@ -28,19 +28,25 @@ from numpy.typing import NDArray
 
 from uascollab import __version__
 from uascollab.errors import UascollabError
-from uascollab.humans import HumanMotion, PaperWalker, RecordedWalker, Recording, load_eth_ucy
+from uascollab.humans import MotionContext, make_walkers
 from uascollab.perception import HumanPerception, PerceptionParams
 from uascollab.petri import Kind, UasSupervisor, synthesize_uas_supervisor
-from uascollab.planning import PlannerParams, make_planner
+from uascollab.planning import (
+    PLANNER_REGISTRY,
+    Planner,
+    PlannerParams,
+    make_planner,
+    planner_name,
+    uses_mns_shield,
+)
+from uascollab.registry import Factory
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
-from uascollab.scenario.schema import RecordedMotion, SocialForceMotion
 from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
 from uascollab.sim.result import HumanLeg, SimResult
 from uascollab.sim.supervisor import rule5_blocked_cells, rule5_broken, shield_cells
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
 from uascollab.workplace import Grid, path_length
 
-PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
 def scenario_sha256(scenario: Scenario) -> str:
     """SHA-256 of the scenario's canonical JSON document."""
@@ -86,14 +92,17 @@ class ClosedLoop:
     Use: ``while not loop.observe(): loop.act(action, ...)``, then :meth:`result`.
     """
 
-    def __init__(self, scenario: Scenario, planner: str = "mdp", seed: int | None = None) -> None:
-        if planner not in PLANNERS:
-            raise UascollabError(
-                f"unknown planner {planner!r}; choose from {', '.join(PLANNERS)}"
-            )
+    def __init__(self, scenario: Scenario, planner: str | Factory | Planner = "mdp",
+                 seed: int | None = None) -> None:
+        if isinstance(planner, str) and planner not in PLANNER_REGISTRY:
+            PLANNER_REGISTRY.get(planner)  # raises, listing the choices
         self.wall0 = time.perf_counter()
         self.scenario = scenario
-        self.planner_name = planner
+        self.planner_spec = planner
+        self.planner_name = planner_name(planner)
+        self.uses_shield = uses_mns_shield(
+            PLANNER_REGISTRY.get(planner) if isinstance(planner, str) else planner
+        )
         self.seed = scenario.seed if seed is None else int(seed)
         if self.seed < 0:
             raise UascollabError(f"seed must be a non-negative integer, got {seed!r}")
@@ -105,38 +114,13 @@ class ClosedLoop:
         self.pp = pp = scenario.planner
 
         agents = []
-        recordings: dict[str, Recording] = {}
-        social = [i for i, h in enumerate(scenario.humans)
-                  if isinstance(h.motion, SocialForceMotion)]
-        crowd = None
-        if social:
-            from uascollab.humans.social_force import SocialForceWalkers
-
-            first = scenario.humans[social[0]].motion
-            assert isinstance(first, SocialForceMotion)
-            crowd = SocialForceWalkers(
-                grid, len(social), np.random.default_rng(human_seqs[social[0]]), pp.dt,
-                speed=first.speed or scenario.grid.cell_size / pp.dt,
-                speed_std=first.speed_std,
-            )
-        for i, h in enumerate(scenario.humans):
-            motion: HumanMotion
-            if isinstance(h.motion, SocialForceMotion):
-                assert crowd is not None
-                motion = crowd[social.index(i)]
-            elif isinstance(h.motion, RecordedMotion):
-                path = h.motion.file
-                if path not in recordings:
-                    recordings[path] = load_eth_ucy(path)
-                motion = RecordedWalker.placed_at(
-                    recordings[path], h.motion.pedestrian, grid, cells[h.start], pp.dt,
-                    h.motion.offset,
-                )
-            else:
-                motion = PaperWalker(
-                    grid, np.random.default_rng(human_seqs[i]),
-                    distraction=h.motion.distraction, d=pp.d,
-                )
+        walkers = make_walkers(
+            MotionContext(grid, [cells[h.start] for h in scenario.humans], pp.dt, pp.d,
+                          scenario.grid.cell_size),
+            [h.motion for h in scenario.humans],
+            [np.random.default_rng(s) for s in human_seqs],
+        )
+        for i, (h, motion) in enumerate(zip(scenario.humans, walkers, strict=True)):
             agents.append(
                 HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64),
                            motion, h.departure_step, h.dwell_steps, h.destination)
@@ -236,7 +220,7 @@ class ClosedLoop:
             return True
         blocked = rule5_blocked_cells(net, flow.marking, cells, self.grid.shape,
                                       *start_goal, self.uas_transition, self.synthesized)
-        if pp.mns_shield and self.planner_name != "astar":
+        if pp.mns_shield and self.uses_shield:
             # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
             # arrives; its support is every cell of their predicted MNSs (Eq. 14).
             blocked |= shield_cells(self.grid, uas, heat[1])
@@ -365,7 +349,7 @@ class ClosedLoop:
 def simulate(
     scenario: Scenario,
     *,
-    planner: str = "mdp",
+    planner: str | Factory | Planner = "mdp",
     seed: int | None = None,
     record_ticks: bool = True,
     track: bool = True,

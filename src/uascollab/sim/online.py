@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 
 from uascollab.errors import ObservationError, UascollabError
 from uascollab.petri import Kind
-from uascollab.planning import PlanStep, make_planner
+from uascollab.planning import PlanStep, make_planner, uses_mns_shield
 from uascollab.scenario import Scenario, workstation_cells
 from uascollab.sim.loop import make_perception, planner_params
 from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
@@ -114,7 +114,7 @@ class OnlinePlanner:
         blocked = rule5_blocked_cells(self.net, marking, self.cells, self.grid.shape,
                                       self.scenario.uas.start, self.scenario.uas.goal,
                                       self.uas_transition)
-        if self.pp.mns_shield and self.planner_name != "astar":
+        if self.pp.mns_shield and uses_mns_shield(self.planner):
             blocked |= shield_cells(self.grid, uas, heat[1])
         step = self.planner.plan(self.k, (int(uas[0]), int(uas[1])), heat, blocked)
         self.k += 1

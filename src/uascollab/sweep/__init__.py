@@ -14,7 +14,7 @@ Example (not run as a doctest: it simulates 100 runs)::
 See ``docs/sweep.md`` for the command line and the folder layout.
 """
 
-from uascollab.sweep.plan import KNOWN_PLANNERS, RunSpec, SweepConfig, resolve_scenario
+from uascollab.sweep.plan import RunSpec, SweepConfig, known_planners, resolve_scenario
 from uascollab.sweep.report import (
     DEFAULT_COLLISION_DISTANCE_M,
     GroupSummary,
@@ -29,7 +29,6 @@ from uascollab.sweep.worker import RunOutcome, run_one, simulate_run
 
 __all__ = [
     "DEFAULT_COLLISION_DISTANCE_M",
-    "KNOWN_PLANNERS",
     "GroupSummary",
     "RunOutcome",
     "RunSpec",
@@ -37,6 +36,7 @@ __all__ = [
     "SweepOutcome",
     "VarySpec",
     "build_config",
+    "known_planners",
     "parse_varies",
     "parse_vary",
     "plot_report",

@@ -17,9 +17,6 @@ from typing import Any
 from uascollab.errors import SweepError
 from uascollab.sweep.spec import Scalar, VarySpec, values_for_run
 
-#: The planners of :func:`uascollab.sim.simulate` (fallback of :func:`known_planners`).
-KNOWN_PLANNERS: tuple[str, ...] = ("mdp", "astar", "tdastar", "stochastic-mdp")
-
 #: Embedded scenario names accepted in place of a path (fallback of
 #: :func:`embedded_scenarios`).
 EMBEDDED_SCENARIOS: tuple[str, ...] = ("paper",)
@@ -102,13 +99,10 @@ def embedded_scenarios() -> tuple[str, ...]:
 
 
 def known_planners() -> tuple[str, ...]:
-    """Planner names of :func:`uascollab.sim.simulate` (:data:`KNOWN_PLANNERS` if the
-    simulation cannot be imported)."""
-    try:
-        from uascollab.sim import PLANNERS
-    except ImportError:
-        return KNOWN_PLANNERS
-    return tuple(PLANNERS)
+    """Planner names of :func:`uascollab.sim.simulate`: the planner registry's."""
+    from uascollab.planning import planner_names
+
+    return planner_names()
 
 
 def callable_name(fn: Callable[..., Any]) -> str:

@@ -1,0 +1,153 @@
+"""The human-motion registry: a scenario's ``humans[i].motion.model`` -> walkers.
+
+A factory builds the walkers of every human whose motion block names it, at once (a
+social-force crowd is one simulation shared by its members)::
+
+    factory(context, specs, rngs) -> list of HumanMotion
+
+``context`` is a :class:`MotionContext` (the grid, the start cells, Δt, the walkers'
+MNS degree, a cache shared by the factories), ``specs`` the humans' motion blocks (one
+per human, in scenario order) and ``rngs`` one seeded generator per human. Built in:
+``"paper"`` (:class:`~uascollab.humans.PaperWalker`), ``"recorded"``
+(:class:`~uascollab.humans.RecordedWalker`) and ``"social_force"``
+(:class:`~uascollab.humans.social_force.SocialForceWalkers`). Third parties register
+through the entry-point group ``uascollab.human_motions``.
+
+>>> "paper" in human_motion_names()
+True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uascollab.errors import HumanMotionError
+from uascollab.humans.protocol import HumanMotion
+from uascollab.registry import Factory, Registry
+from uascollab.workplace import Grid
+
+
+@dataclass
+class MotionContext:
+    """What a motion factory may need to place its walkers.
+
+    Attributes
+    ----------
+    grid : Grid
+        The workplace.
+    starts : list of tuple of int
+        Each human's 0-based start cell, in the order of ``specs``.
+    dt : float
+        Δt, seconds per discrete step.
+    d : int
+        MNS degree of the simulated walkers' offsets (Eq. 14), cells.
+    cell_size : float
+        Metres per cell.
+    cache : dict
+        Shared between factories of one run (loaded recordings, ...).
+    """
+
+    grid: Grid
+    starts: list[tuple[int, int]]
+    dt: float
+    d: int
+    cell_size: float = 1.0
+    cache: dict[str, Any] = field(default_factory=dict)
+
+
+def _paper(ctx: MotionContext, specs: Sequence[Any],
+           rngs: Sequence[np.random.Generator]) -> list[HumanMotion]:
+    from uascollab.humans.paper_walker import PaperWalker
+
+    return [PaperWalker(ctx.grid, rng, distraction=s.distraction, d=ctx.d)
+            for s, rng in zip(specs, rngs, strict=True)]
+
+
+def _recorded(ctx: MotionContext, specs: Sequence[Any],
+              rngs: Sequence[np.random.Generator]) -> list[HumanMotion]:
+    from uascollab.humans.recordings import load_eth_ucy
+    from uascollab.humans.replay import RecordedWalker
+
+    out: list[HumanMotion] = []
+    for s, start in zip(specs, ctx.starts, strict=True):
+        key = f"recording:{s.file}"
+        if key not in ctx.cache:
+            ctx.cache[key] = load_eth_ucy(s.file)
+        out.append(RecordedWalker.placed_at(ctx.cache[key], s.pedestrian, ctx.grid, start,
+                                            ctx.dt, s.offset))
+    return out
+
+
+def _social_force(ctx: MotionContext, specs: Sequence[Any],
+                  rngs: Sequence[np.random.Generator]) -> list[HumanMotion]:
+    from uascollab.humans.social_force import SocialForceWalkers
+
+    first = specs[0]
+    crowd = SocialForceWalkers(
+        ctx.grid, len(specs), rngs[0], ctx.dt,
+        speed=first.speed or ctx.cell_size / ctx.dt, speed_std=first.speed_std,
+    )
+    return [crowd[i] for i in range(len(specs))]
+
+
+#: Every human motion model by name (entry-point group ``uascollab.human_motions``).
+HUMAN_MOTIONS: Registry[Any] = Registry(
+    "human motion model", "uascollab.human_motions", error=HumanMotionError
+)
+HUMAN_MOTIONS.builtin("paper", _paper)
+HUMAN_MOTIONS.builtin("recorded", _recorded)
+HUMAN_MOTIONS.builtin("social_force", _social_force)
+
+
+def register_human_motion(name: str, factory: Factory, *, replace: bool = False) -> None:
+    """Make ``factory(context, specs, rngs)`` available as motion model ``name``."""
+    HUMAN_MOTIONS.register(name, factory, replace=replace)
+
+
+def human_motion_names() -> tuple[str, ...]:
+    """The registered human motion model names, built-in first."""
+    return HUMAN_MOTIONS.names()
+
+
+def make_walkers(ctx: MotionContext, specs: Sequence[Any],
+                 rngs: Sequence[np.random.Generator]) -> list[HumanMotion]:
+    """One walker per motion block, grouping the humans by model name.
+
+    Parameters
+    ----------
+    ctx : MotionContext
+    specs : sequence of motion blocks
+        Each has a ``model`` attribute naming a registered factory.
+    rngs : sequence of numpy.random.Generator
+        One per human.
+
+    Returns
+    -------
+    list of HumanMotion
+        In the order of ``specs``.
+    """
+    out: list[HumanMotion | None] = [None] * len(specs)
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault(str(s.model), []).append(i)
+    for name, idx in groups.items():
+        factory = HUMAN_MOTIONS.get(name)
+        sub = MotionContext(ctx.grid, [ctx.starts[i] for i in idx], ctx.dt, ctx.d,
+                            ctx.cell_size, ctx.cache)
+        walkers = factory(sub, [specs[i] for i in idx], [rngs[i] for i in idx])
+        if len(walkers) != len(idx):
+            raise HumanMotionError(
+                f"motion model {name!r} built {len(walkers)} walkers for {len(idx)} humans"
+            )
+        for i, w in zip(idx, walkers, strict=True):
+            if not isinstance(w, HumanMotion):
+                raise HumanMotionError(
+                    f"motion model {name!r} built {w!r}, which is not a HumanMotion "
+                    "(start_leg, step, arrived)"
+                )
+            out[i] = w
+    return [w for w in out if w is not None]

@@ -1,0 +1,182 @@
+"""A small registry of pluggable parts: a name -> factory table per kind.
+
+Each stage package owns one registry (planners in :mod:`uascollab.planning`, intention
+models in :mod:`uascollab.perception`, human motion models in :mod:`uascollab.humans`,
+vehicles in :mod:`uascollab.vehicle`, tracking controllers in :mod:`uascollab.control`).
+A part is given as
+
+* a **name** (from a scenario file or the command line): looked up in the table;
+* a **class** or other factory (from Python): called with the stage's arguments;
+* an **instance** (from Python): used as it is.
+
+Third-party packages register parts without importing anything of ours at import time,
+through an entry-point group (``uascollab.planners``, ``uascollab.intention_models``,
+...): each entry point's name is the part's name and its object the factory. Entry
+points are loaded lazily, the first time a name is looked up or the names are listed.
+
+>>> reg = Registry("widget", "uascollab.widgets")
+>>> reg.register("plain", dict)
+>>> reg.names()
+('plain',)
+>>> reg.create("plain", a=1)
+{'a': 1}
+>>> reg.create("fancy")
+Traceback (most recent call last):
+...
+uascollab.errors.RegistryError: unknown widget 'fancy'; choose from: plain
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from importlib.metadata import entry_points
+from typing import Any, Generic, TypeVar
+
+from uascollab.errors import RegistryError, UascollabError
+
+T = TypeVar("T")
+
+Factory = Callable[..., Any]
+
+
+class Registry(Generic[T]):
+    """A table ``name -> factory`` of one kind of part.
+
+    Parameters
+    ----------
+    kind : str
+        What the parts are, for messages (``"planner"``).
+    group : str
+        Entry-point group third parties register under (``"uascollab.planners"``).
+    is_instance : callable, optional
+        ``is_instance(obj) -> bool`` tells an already built part from a factory in
+        :meth:`create`. Without it a class or other callable is a factory and anything
+        else an instance.
+    error : type of UascollabError, default RegistryError
+        Raised for an unknown name (a stage passes its own error class, so callers
+        that catch ``PlanningError`` keep working).
+    """
+
+    def __init__(
+        self,
+        kind: str,
+        group: str,
+        is_instance: Callable[[object], bool] | None = None,
+        error: type[UascollabError] = RegistryError,
+    ) -> None:
+        self.kind = kind
+        self.group = group
+        self.error = error
+        self._table: dict[str, Factory] = {}
+        self._builtin: set[str] = set()
+        self._loaded = False
+        self._is_instance = is_instance
+
+    # -- registration ---------------------------------------------------------------
+    def register(self, name: str, factory: Factory, *, replace: bool = False) -> None:
+        """Register ``factory`` under ``name``.
+
+        Raises
+        ------
+        RegistryError
+            If ``name`` is empty or not a string, ``factory`` is not callable, or the
+            name is taken and ``replace`` is false.
+        """
+        if not isinstance(name, str) or not name.strip():
+            raise RegistryError(f"a {self.kind} name must be a non-empty string, got {name!r}")
+        if not callable(factory):
+            raise RegistryError(
+                f"{self.kind} {name!r}: the factory must be callable, got {factory!r}"
+            )
+        if name in self._table and not replace and self._table[name] is not factory:
+            raise RegistryError(
+                f"{self.kind} {name!r} is already registered; pass replace=True to override"
+            )
+        self._table[name] = factory
+
+    def builtin(self, name: str, factory: Factory) -> None:
+        """Register one of the package's own parts (listed first, never replaced)."""
+        self.register(name, factory)
+        self._builtin.add(name)
+
+    def unregister(self, name: str) -> None:
+        """Remove a name registered by :meth:`register` (built-in parts stay)."""
+        if name in self._builtin:
+            raise RegistryError(f"{self.kind} {name!r} is built in and cannot be removed")
+        self._table.pop(name, None)
+
+    # -- look-up --------------------------------------------------------------------
+    def _load_entry_points(self) -> None:
+        if self._loaded:
+            return
+        self._loaded = True
+        for ep in entry_points(group=self.group):
+            if ep.name in self._table:
+                continue
+            try:
+                factory = ep.load()
+            except Exception as exc:  # a broken plug-in must name itself
+                raise RegistryError(
+                    f"entry point {ep.name!r} of group {self.group!r} ({ep.value}) "
+                    f"failed to load: {exc}"
+                ) from exc
+            self.register(ep.name, factory)
+
+    def names(self) -> tuple[str, ...]:
+        """Every registered name: built-in parts first (in registration order), then
+        the others sorted (CLI choices, ``--help``)."""
+        self._load_entry_points()
+        first = [n for n in self._table if n in self._builtin]
+        rest = sorted(n for n in self._table if n not in self._builtin)
+        return (*first, *rest)
+
+    def __contains__(self, name: object) -> bool:
+        self._load_entry_points()
+        return name in self._table
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
+
+    def __len__(self) -> int:
+        return len(self.names())
+
+    def get(self, name: str) -> Factory:
+        """The factory registered as ``name``.
+
+        Raises
+        ------
+        RegistryError
+            For an unknown name; the message lists the choices.
+        """
+        self._load_entry_points()
+        try:
+            return self._table[name]
+        except (KeyError, TypeError):
+            raise self.error(
+                f"unknown {self.kind} {name!r}; choose from: {', '.join(self.names())}"
+            ) from None
+
+    def name_of(self, part: object) -> str | None:
+        """The registered name of a factory or of an instance built by one, if any."""
+        for n, f in self._table.items():
+            if part is f or (isinstance(f, type) and type(part) is f):
+                return n
+        return None
+
+    def create(self, spec: str | Factory | T, /, *args: Any, **kwargs: Any) -> T:
+        """Build the part ``spec`` names: a name, a factory (class) or an instance.
+
+        ``args`` and ``kwargs`` go to the factory; an instance is returned unchanged.
+        """
+        if isinstance(spec, str):
+            factory = self.get(spec)
+        elif isinstance(spec, type):
+            factory = spec
+        elif self._is_instance is not None and self._is_instance(spec):
+            return spec  # type: ignore[return-value]
+        elif callable(spec):
+            factory = spec
+        else:
+            return spec
+        part: T = factory(*args, **kwargs)
+        return part
