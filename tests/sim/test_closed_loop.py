@@ -95,7 +95,15 @@ def test_rule5_supervisor_holds_the_uas_outside_the_goal() -> None:
     goal = s.cell("G")
     assert res.status == "step_budget_exhausted"
     assert res.metrics["rule5_violations"] == 0
-    assert res.metrics["supervisor_holds"] > 0
+    # The MNS shield (the humans' MNS covers G's neighbours) holds the UAS first ...
+    assert res.metrics["shield_holds"] > 0 and res.metrics["rule5_holds"] == 0
+    # ... without the shield, Rule 5 holds it next to G.
+    doc = _supervisor_doc(departure=1000)
+    doc["planner"]["mns_shield"] = False
+    bare = simulate(scenario_from_document(doc, "<test>"), track=False)
+    assert bare.metrics["rule5_holds"] > 0 and bare.metrics["shield_holds"] == 0
+    assert bare.metrics["rule5_violations"] == 0
+    assert not any(tuple(c) == goal for c in bare.uas_cells)
     assert not any(tuple(c) == goal for c in res.uas_cells)
 
 

@@ -28,7 +28,9 @@ def test_observations_from_a_simulated_run_give_its_actions() -> None:
                 op.human_arrives(h, leg.destination)
                 departed[h] = False
         step = op.step(ref.uas_cells[k], ref.human_cells[k])
-        assert step.action == ref.actions[k], k
+        assert op.last is not None and op.last.action == ref.actions[k], k
+        stays = tuple(step.next_cell) == tuple(ref.uas_cells[k])
+        assert step.action == ref.actions[k] or (stays and ref.actions[k] == 8)
         assert tuple(step.next_cell) == tuple(ref.uas_cells[k + 1])
 
 

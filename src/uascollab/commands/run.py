@@ -17,7 +17,7 @@ from uascollab.scenario import load_any
 
 SUMMARY_KEYS = (
     "status", "steps", "time_to_goal_s", "path_length_m", "min_separation_m", "mns_intrusions",
-    "rule5_violations", "obstacle_entries", "supervisor_holds", "tracking_rms_m",
+    "rule5_violations", "obstacle_entries", "rule5_holds", "shield_holds", "tracking_rms_m",
     "tracking_max_m", "planner_ms_median", "planner_ms_max", "perception_ms_total",
     "planning_ms_total", "tracking_ms_total", "wall_s",
 )

@@ -89,8 +89,9 @@ class TDAStarPlanner(MDPPlanner):
         goal = self.region.to_box(self.goal)
         res = td_astar(self.cost, self.allowed, self.params.gamma, box, goal)
         held = False
+        free = self.region.to_grid((int(res.cells[1][0]), int(res.cells[1][1])))
         if b is not None:
-            first = self.region.to_grid((int(res.cells[1][0]), int(res.cells[1][1])))
+            first = free
             if res.first_action != STAY and first != cell and b[first]:
                 res = td_astar(
                     self.cost, self.allowed, self.params.gamma, box, goal,
@@ -101,7 +102,8 @@ class TDAStarPlanner(MDPPlanner):
         nxt = self.region.to_grid((int(res.cells[1][0]), int(res.cells[1][1])))
         a = _DELTA_INDEX[(nxt[0] - cell[0], nxt[1] - cell[1])]
         return PlanStep(
-            int(k), a, ACTIONS[a], nxt, (t1 - t0) * 1e3, (t2 - t1) * 1e3, res.cost, held
+            int(k), a, ACTIONS[a], nxt, (t1 - t0) * 1e3, (t2 - t1) * 1e3, res.cost, held,
+            free,
         )
 
 
@@ -143,11 +145,13 @@ class AStarPlanner(BasePlanner):
             self.path = astar(self.grid, cell, self.goal)
             self._index = 0
         held = False
+        free = cell
         if cell == self.goal:
             a = STAY
         else:
             i = self._index + 1
             nxt = (int(self.path[i][0]), int(self.path[i][1]))
+            free = nxt
             if b is not None and b[nxt]:
                 held = True
                 mask = self.grid.obstacles | b
@@ -166,4 +170,5 @@ class AStarPlanner(BasePlanner):
             self._index += 1
         t1 = time.perf_counter()
         remaining = float(path_length(self.path[self._index :]))
-        return PlanStep(int(k), a, ACTIONS[a], nxt_cell, 0.0, (t1 - t0) * 1e3, remaining, held)
+        return PlanStep(int(k), a, ACTIONS[a], nxt_cell, 0.0, (t1 - t0) * 1e3, remaining, held,
+                        free)

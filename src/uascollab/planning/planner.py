@@ -109,6 +109,9 @@ class PlanStep:
         The planner's optimal cost at ``(uas_cell, τ = 1)`` (for A*: remaining length).
     held : bool
         ``True`` when ``blocked`` changed the choice.
+    free_cell : tuple of int or None
+        The cell the planner would have entered without ``blocked`` (tells which
+        supervisor held the UAS); ``None`` if the planner does not say.
     """
 
     k: int
@@ -119,6 +122,7 @@ class PlanStep:
     solve_ms: float
     value: float
     held: bool
+    free_cell: Cell | None = None
 
 
 @dataclass(frozen=True)
@@ -457,5 +461,5 @@ class MDPPlanner(BasePlanner):
         a, held = choose(q, nxt, b)
         return PlanStep(
             int(k), a, ACTIONS[a], nxt[a], cost_ms, solve_ms,
-            float(self.values[0, box[0], box[1]]), held,
+            float(self.values[0, box[0], box[1]]), held, nxt[int(np.argmin(q))],
         )

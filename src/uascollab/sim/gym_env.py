@@ -32,7 +32,6 @@ from numpy.typing import NDArray
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop
 from uascollab.sim.result import SimResult
-from uascollab.workplace import ACTION_DELTAS
 
 ENV_ID = "uascollab/UASCollab-v0"
 
@@ -93,7 +92,9 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
     ) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
         super().reset(seed=seed)
         run_seed = int(self.np_random.integers(2**31)) if seed is None else int(seed)
-        self._loop = ClosedLoop(self.scenario, "mdp", run_seed)
+        # No planner of its own: the agent acts; the core's perception and supervisors
+        # (the shield as for a human-aware planner) are the simulation's.
+        self._loop = ClosedLoop(self.scenario, None, run_seed)
         self._loop.observe()
         return self._obs(), {"k": 0, "seed": run_seed}
 
@@ -106,22 +107,19 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         a = int(action)
         if not 0 <= a < 9:
             raise ValueError(f"action must be in 0..8, got {action!r}")
-        target = lp.uas + ACTION_DELTAS[a]
-        legal = bool(lp.grid.move_allowed(lp.uas, ACTION_DELTAS[a]))
-        if not legal or (self.supervised and a != 8 and bool(lp.blocked[tuple(target)])):
-            target = lp.uas.copy()
+        decision = lp.step(a, supervised=self.supervised)
         pp = lp.pp
-        cell = (int(target[0]), int(target[1]))
+        cell = decision.next_cell
         if cell == lp.goal:
             reward = -float(pp.c_g)
         else:
-            dist = float(np.hypot(*(target - np.asarray(lp.goal))))
-            reward = -(dist + pp.c0 * float(lp.heat[1][cell]))
-        lp.act(a, cell, held=cell != tuple(lp.uas + ACTION_DELTAS[a]) and legal)
+            dist = float(np.hypot(cell[0] - lp.goal[0], cell[1] - lp.goal[1]))
+            reward = -(dist + pp.c0 * float(decision.sensed.heat[1][cell]))
         done = lp.observe()
         terminated = lp.reached
         truncated = done and not terminated
-        info = {"k": lp.k, "min_human_distance_cells": self._nearest_human()}
+        info = {"k": lp.k, "min_human_distance_cells": self._nearest_human(),
+                "events": decision.events}
         return self._obs(), reward, terminated, truncated, info
 
     def _nearest_human(self) -> float:

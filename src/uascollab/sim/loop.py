@@ -1,14 +1,16 @@
 """The closed loop of Section V: task flow, humans, perception, planning, tracking.
 
-This is the only place that knows the order of the stages (DESIGN.md). One discrete step
-``k`` (Algorithm 2 with the PAPER-NOTES correction):
+:class:`ClosedLoop` is the simulated world (the humans' Petri task flow and motion, the
+safety monitor, the histories) around :class:`~uascollab.sim.core.LoopCore`, which alone
+knows the order of the stages of one step (perceive, supervise, plan; DESIGN.md). One
+discrete step ``k``:
 
-1. departures: humans whose time has come fire their Petri transition and start walking;
-2. perception observes every human's cell at ``k`` and updates α and Pr (Eqs. 15, 17);
-3. the planner rebuilds the cost (Eqs. 20-23) from the predicted heat map, solves the
-   MDP and applies ``a*(k) = π(r̄_U(k), 1)`` (Eq. 26), unless the Rule-5 supervisor holds
-   the UAS outside a workstation it may not enter;
-4. the humans and the UAS move to their cells at ``k + 1``; the monitor records safety.
+1. the world: humans whose time has come fire their Petri transition and start
+   walking; the observation is every human's cell at ``k`` and the marking;
+2. the core (:meth:`~uascollab.sim.core.LoopCore.step`): perception (Eqs. 15, 17, 22),
+   the Rule-5 supervisor and the MNS shield, the planner (Eqs. 20-26);
+3. the world: the humans and the UAS move to their cells at ``k + 1``; the monitor
+   records safety.
 
 When the UAS reaches its goal (or the step budget runs out) the waypoints are joined by
 minimum-snap segments (Eqs. 33-37) and flown by feedback linearization on the 14-state
@@ -29,23 +31,27 @@ from numpy.typing import NDArray
 from uascollab import __version__
 from uascollab.errors import UascollabError
 from uascollab.humans import MotionContext, make_walkers
-from uascollab.perception import HumanPerception, PerceptionParams
-from uascollab.petri import Kind, UasSupervisor, synthesize_uas_supervisor
-from uascollab.planning import (
-    PLANNER_REGISTRY,
-    Planner,
-    PlannerParams,
-    make_planner,
-    planner_name,
-    uses_mns_shield,
-)
+from uascollab.perception import HumanPerception
+from uascollab.petri import Kind
+from uascollab.planning import Planner, PlannerParams
 from uascollab.registry import Factory
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
+from uascollab.sim.core import (
+    Decision,
+    Departure,
+    LoopCore,
+    Observation,
+    Sensed,
+    make_perception,
+    planner_params,
+)
 from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
 from uascollab.sim.result import HumanLeg, SimResult
-from uascollab.sim.supervisor import rule5_blocked_cells, rule5_broken, shield_cells
+
+__all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256", "simulate"]
+from uascollab.sim.supervisor import rule5_broken
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
-from uascollab.workplace import Grid, path_length
+from uascollab.workplace import path_length
 
 
 def scenario_sha256(scenario: Scenario) -> str:
@@ -54,55 +60,35 @@ def scenario_sha256(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def planner_params(scenario: Scenario) -> PlannerParams:
-    """The planning stage's parameters from a scenario's ``planner`` block."""
-    pp = scenario.planner
-    return PlannerParams(
-        n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
-        region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
-        slip=pp.slip,
-    )
-
-
-def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
-    """The perception stage for a scenario's humans (MNS degree, windows, model)."""
-    pp = scenario.planner
-    return HumanPerception(
-        grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p), model=pp.intention_model
-    )
-
-
 class ClosedLoop:
-    """The closed loop, one discrete step at a time.
+    """The simulated world around the :class:`~uascollab.sim.core.LoopCore`, one step at
+    a time.
 
-    :func:`simulate` drives it with one of the project's planners; a caller may drive it
-    with its own actions instead (a learning agent, a real UAS's pilot), see
-    :mod:`uascollab.sim.gym_env`.
+    The world owns the humans (their Petri task flow and motion models), the safety
+    monitor and the histories; each step's perception, supervision and planning is the
+    core's. :func:`simulate` lets the core's planner act; a caller may act instead (a
+    learning agent, see :mod:`uascollab.sim.gym_env`).
 
     Parameters
     ----------
     scenario : Scenario
-    planner : str
-        The planner whose supervisor rules apply (``"astar"`` ignores the MNS shield).
+    planner : str, factory or Planner
+        A registered planner name, a factory ``(grid, start, goal, params)`` or a planner
+        instance (see :func:`uascollab.planning.register_planner`); ``None``: every step
+        needs an outside action.
     seed : int, optional
         Default ``scenario.seed``.
 
     Notes
     -----
-    Use: ``while not loop.observe(): loop.act(action, ...)``, then :meth:`result`.
+    Use: ``while not loop.observe(): loop.step()`` (or ``loop.step(action)``), then
+    :meth:`result`.
     """
 
-    def __init__(self, scenario: Scenario, planner: str | Factory | Planner = "mdp",
+    def __init__(self, scenario: Scenario, planner: str | Factory | Planner | None = "mdp",
                  seed: int | None = None) -> None:
-        if isinstance(planner, str) and planner not in PLANNER_REGISTRY:
-            PLANNER_REGISTRY.get(planner)  # raises, listing the choices
         self.wall0 = time.perf_counter()
         self.scenario = scenario
-        self.planner_spec = planner
-        self.planner_name = planner_name(planner)
-        self.uses_shield = uses_mns_shield(
-            PLANNER_REGISTRY.get(planner) if isinstance(planner, str) else planner
-        )
         self.seed = scenario.seed if seed is None else int(seed)
         if self.seed < 0:
             raise UascollabError(f"seed must be a non-negative integer, got {seed!r}")
@@ -112,41 +98,39 @@ class ClosedLoop:
         self.net = net = scenario.petri_net()
         self.cells = cells = workstation_cells(scenario)
         self.pp = pp = scenario.planner
+        self.core = LoopCore(scenario, planner, grid=grid, net=net)
+        self.planner_name = self.core.planner_name
 
-        agents = []
         walkers = make_walkers(
             MotionContext(grid, [cells[h.start] for h in scenario.humans], pp.dt, pp.d,
                           scenario.grid.cell_size),
             [h.motion for h in scenario.humans],
             [np.random.default_rng(s) for s in human_seqs],
         )
-        for i, (h, motion) in enumerate(zip(scenario.humans, walkers, strict=True)):
-            agents.append(
-                HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64),
-                           motion, h.departure_step, h.dwell_steps, h.destination)
-            )
-        self.agents = agents
+        self.agents = agents = [
+            HumanAgent(i, h.name, h.start, np.asarray(cells[h.start], dtype=np.int64),
+                       motion, h.departure_step, h.dwell_steps, h.destination)
+            for i, (h, motion) in enumerate(zip(scenario.humans, walkers, strict=True))
+        ]
         self.flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq))
-        self.perception = make_perception(scenario, grid)
-        for a in agents:
-            self.perception.set_idle(a.index, a.cell)
+        self._arrivals: list[tuple[int, tuple[int, int]]] = list(self.core.idle_humans())
 
-        self.start = cells[scenario.uas.start]
-        self.goal = cells[scenario.uas.goal]
-        self.uas_transition = net.transition_to(scenario.uas.start, scenario.uas.goal, Kind.UAS)
-        self.synthesized: UasSupervisor | None = None
-        if pp.rule5_supervisor == "synthesized":
-            self.synthesized = synthesize_uas_supervisor(net)
+        self.start = self.core.start
+        self.goal = self.core.goal
+        self.uas_transition = self.core.uas_transition
         self._cell_place = {c: p for p, c in cells.items()}
 
         self.k = 0
         self.uas = np.asarray(self.start, dtype=np.int64)
+        self.sensed: Sensed | None = None
+        self.observation_last: Observation | None = None
         self.heat = np.zeros((pp.n_tau, grid.n_x, grid.n_y))
         self.blocked = np.zeros(grid.shape, dtype=bool)
         self.reached = False
         self.done = False
         self.rule5_steps = 0
-        self.holds = 0
+        self.rule5_holds = 0
+        self.shield_holds = 0
         self.uas_hist: list[NDArray[np.int64]] = []
         self.hum_hist: list[NDArray[np.int64]] = []
         self.act_hist: list[int] = []
@@ -156,49 +140,72 @@ class ClosedLoop:
         self.cand_hist: list[list[tuple[str, ...]]] = []
         self.prob_hist: list[list[NDArray[np.float64]]] = []
         self.heat_hist: list[NDArray[np.float32]] = []
+        self.decisions: list[Decision] = []
         self.t_perc: list[float] = []
         self.t_plan: list[float] = []
         self.t_cost: list[float] = []
         self.t_solve: list[float] = []
 
+    @property
+    def perception(self) -> HumanPerception:
+        """The core's perception stage."""
+        return self.core.perception
+
     def planner_params(self) -> PlannerParams:
         """The scenario's planner parameters for :func:`uascollab.planning.make_planner`."""
         return planner_params(self.scenario)
 
+    def observation(self) -> Observation:
+        """Start step ``k`` in the world: departures fire; the humans' cells now."""
+        k, agents, cells = self.k, self.agents, self.cells
+        departures = [
+            Departure(i, cells[agents[i].place],
+                      tuple(cells[c] for c in agents[i].candidates))
+            for i in self.flow.begin_step(k)
+        ]
+        arrivals, self._arrivals = tuple(self._arrivals), []
+        uas = (int(self.uas[0]), int(self.uas[1]))
+        obs = Observation(k, uas, self.flow.positions().astype(np.float64),
+                          self.flow.marking, tuple(departures), arrivals)
+        self.observation_last = obs
+        return obs
+
     def observe(self) -> bool:
-        """Start step ``k``: departures, perception, monitor, supervisor.
+        """Start step ``k``: the world's observation, the core's perception and
+        supervisors, the monitor.
 
         Sets :attr:`heat` (the predicted occupancy, shape (n_tau, n_x, n_y)) and
         :attr:`blocked` (cells the UAS may not enter now). Returns whether the run is
         over (goal reached, or the step budget spent).
         """
-        k, pp, agents, cells = self.k, self.pp, self.agents, self.cells
-        perception, flow, net = self.perception, self.flow, self.net
-        for i in flow.begin_step(k):
-            a = agents[i]
-            perception.set_leg(
-                i, k, np.asarray(cells[a.place]),
-                np.asarray([cells[c] for c in a.candidates], dtype=np.int64),
-            )
-        positions = flow.positions()
-        t0 = time.perf_counter()
-        perception.update(k, positions)
-        # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
-        # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
-        # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
-        # reaches at k + 1 with the humans of k + 2: one step late.)
-        heat = perception.heatmap(k - 1, pp.n_tau)
-        self.heat = heat
-        self.t_perc.append((time.perf_counter() - t0) * 1e3)
+        obs = self.observation()
+        sensed = self.core.sense(obs)
+        self.sensed = sensed
+        self.heat = sensed.heat
+        self.blocked = sensed.blocked
+        self.t_perc.append(sensed.perception_ms)
+        self._monitor(obs)
+        if obs.uas == self.goal:
+            self.flow.marking = self.net.fire(self.flow.marking, self.uas_transition,
+                                              Kind.UAS, supervised=True)
+            self.reached = True
+        if self.reached or self.k >= self.pp.max_steps:
+            self.act_hist.append(-1)
+            self.held_hist.append(False)
+            self.done = True
+            return True
+        return False
 
-        uas = self.uas
+    def _monitor(self, obs: Observation) -> None:
+        agents, perception = self.agents, self.core.perception
         start_goal = (self.scenario.uas.start, self.scenario.uas.goal)
-        here = self._cell_place.get((int(uas[0]), int(uas[1])))
-        if rule5_broken(net, flow.marking, here if here not in start_goal else None):
+        here = self._cell_place.get(obs.uas)
+        if rule5_broken(self.net, obs.marking, here if here not in start_goal else None):
             self.rule5_steps += 1
-        self.uas_hist.append(uas.copy())
+        positions = self.flow.positions()
+        self.uas_hist.append(self.uas.copy())
         self.hum_hist.append(positions.copy())
-        self.heat_hist.append(heat[0].astype(np.float32))
+        self.heat_hist.append(self.heat[0].astype(np.float32))
         walking = [a.phase is Phase.WALKING for a in agents]
         self.orig_hist.append([a.place if w else "" for a, w in zip(agents, walking, strict=True)])
         self.dest_hist.append(
@@ -210,50 +217,42 @@ class ClosedLoop:
             np.asarray(perception.probabilities(a.index), dtype=np.float64) if w
             else np.zeros(0) for a, w in zip(agents, walking, strict=True)
         ])
-        if (int(uas[0]), int(uas[1])) == self.goal:
-            flow.marking = net.fire(flow.marking, self.uas_transition, Kind.UAS, supervised=True)
-            self.reached = True
-        if self.reached or k >= pp.max_steps:
-            self.act_hist.append(-1)
-            self.held_hist.append(False)
-            self.done = True
-            return True
-        blocked = rule5_blocked_cells(net, flow.marking, cells, self.grid.shape,
-                                      *start_goal, self.uas_transition, self.synthesized)
-        if pp.mns_shield and self.uses_shield:
-            # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
-            # arrives; its support is every cell of their predicted MNSs (Eq. 14).
-            blocked |= shield_cells(self.grid, uas, heat[1])
-        self.blocked = blocked
-        return False
 
-    def act(self, action: int, next_cell: tuple[int, int], *, held: bool = False,
-            plan_ms: float = 0.0, cost_ms: float = 0.0, solve_ms: float = 0.0) -> None:
-        """End step ``k``: the UAS moves to ``next_cell`` by ``action``; humans move on.
+    def step(self, action: int | None = None, *, supervised: bool = True) -> Decision:
+        """End step ``k``: the core decides (its planner, or the outside ``action``
+        checked against the grid and, if ``supervised``, the supervisors); the UAS and
+        the humans move on.
 
         Raises
         ------
         UascollabError
-            If the run is over, or ``next_cell`` is not one legal move away.
+            If the run is over, or :meth:`observe` was not called for this step.
         """
         if self.done:
             raise UascollabError("the run is over; no further action is accepted")
-        nxt = np.asarray(next_cell, dtype=np.int64).reshape(2)
-        delta = nxt - self.uas
-        if np.abs(delta).max() > 1 or not bool(self.grid.move_allowed(self.uas, delta)):
-            raise UascollabError(
-                f"step {self.k}: cell {tuple(int(v) for v in nxt)} is not one legal move "
-                f"from {tuple(int(v) for v in self.uas)}"
-            )
-        self.t_plan.append(float(plan_ms))
-        self.t_cost.append(float(cost_ms))
-        self.t_solve.append(float(solve_ms))
-        self.holds += int(held)
-        self.act_hist.append(int(action))
-        self.held_hist.append(bool(held))
+        if self.sensed is None or self.sensed.k != self.k:
+            raise UascollabError(f"step {self.k}: call observe() before step()")
+        decision = self.core.decide(self.sensed, action, supervised=supervised)
+        self.apply(decision)
+        return decision
+
+    def apply(self, decision: Decision) -> None:
+        """Move the world by a :class:`Decision` of the core for the current step."""
+        if decision.k != self.k:
+            raise UascollabError(f"decision for step {decision.k} applied at step {self.k}")
+        self.decisions.append(decision)
+        tm = decision.timings
+        self.t_plan.append(float(tm.get("planning", 0.0)))
+        self.t_cost.append(float(tm.get("cost", 0.0)))
+        self.t_solve.append(float(tm.get("solve", 0.0)))
+        self.rule5_holds += int(decision.rule5_hold)
+        self.shield_holds += int(decision.shield_hold)
+        self.act_hist.append(int(decision.action))
+        self.held_hist.append(bool(decision.held))
         for i in self.flow.end_step(self.k):
-            self.perception.set_idle(i, self.agents[i].cell)
-        self.uas = nxt
+            self._arrivals.append((i, (int(self.agents[i].cell[0]),
+                                       int(self.agents[i].cell[1]))))
+        self.uas = np.asarray(decision.next_cell, dtype=np.int64).reshape(2)
         self.k += 1
 
     def result(self, *, track: bool = True, record_ticks: bool = True) -> SimResult:
@@ -321,7 +320,8 @@ class ClosedLoop:
             "planner": self.planner_name,
             "planner_ms_median": float(np.median(plan_ms)),
             "planner_ms_max": float(plan_ms.max()),
-            "supervisor_holds": self.holds,
+            "rule5_holds": self.rule5_holds,
+            "shield_holds": self.shield_holds,
             "perception_ms_total": float(np.sum(self.t_perc)),
             "planning_ms_total": float(np.sum(self.t_plan)),
             "tracking_ms_total": t_track,
@@ -360,8 +360,10 @@ def simulate(
     Parameters
     ----------
     scenario : Scenario
-    planner : {"mdp", "astar", "tdastar", "stochastic-mdp"}
-        The UAS's planner (the paper's MDP, or a baseline).
+    planner : str, factory or Planner
+        A registered planner name (``uascollab.planning.planner_names()``: the paper's
+        ``"mdp"``, the baselines, any registered one), a factory called as
+        ``(grid, start, goal, params)``, or a planner instance.
     seed : int, optional
         Seed of every random draw (destinations, walkers); default ``scenario.seed``.
     record_ticks : bool
@@ -377,19 +379,9 @@ def simulate(
         Deterministic for a given scenario, planner and seed.
     """
     loop = ClosedLoop(scenario, planner, seed)
-    params = loop.planner_params()
-    # Warm-up on a 3x3 grid, outside the timed steps: the first solve in a process loads
-    # (or compiles) the numba kernel, ~0.2-0.9 s, which is not a replan time.
-    make_planner(planner, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), None)
-    uas_planner = make_planner(planner, loop.grid, loop.start, loop.goal, params)
     while not loop.observe():
-        t0 = time.perf_counter()
-        step = uas_planner.plan(loop.k, (int(loop.uas[0]), int(loop.uas[1])), loop.heat,
-                                loop.blocked)
-        plan_ms = (time.perf_counter() - t0) * 1e3
         k = loop.k
-        loop.act(int(step.action), step.next_cell, held=bool(step.held), plan_ms=plan_ms,
-                 cost_ms=float(step.cost_ms), solve_ms=float(step.solve_ms))
+        loop.step()
         if on_step is not None:
             on_step(k)
     return loop.result(track=track, record_ticks=record_ticks)

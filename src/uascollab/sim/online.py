@@ -23,51 +23,56 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uascollab.errors import ObservationError, UascollabError
-from uascollab.petri import Kind
-from uascollab.planning import PlanStep, make_planner, uses_mns_shield
-from uascollab.scenario import Scenario, workstation_cells
-from uascollab.sim.loop import make_perception, planner_params
-from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
+from uascollab.petri import Marking
+from uascollab.planning import Planner, PlanStep
+from uascollab.registry import Factory
+from uascollab.scenario import Scenario
+from uascollab.sim.core import Decision, Departure, LoopCore, Observation
 
 
 class OnlinePlanner:
     """The UAS's receding-horizon planner fed with real observations (Algorithm 2).
+
+    Each :meth:`step` is one step of the closed-loop core
+    (:class:`~uascollab.sim.core.LoopCore`), the same the simulation runs.
 
     Parameters
     ----------
     scenario : Scenario
         The workplace, Petri net, planner and perception parameters. Its ``humans``
         give their number and start workstations; their motion models are not used.
-    planner : {"mdp", "astar", "tdastar", "stochastic-mdp"}
+    planner : str, factory or Planner
+        A registered planner name (``"mdp"``, the baselines, ...), a factory or an
+        instance.
 
     Notes
     -----
-    The Rule-5 supervisor reads its marking from the observations: ``M_H(p)`` is the
-    number of humans observed in workstation ``p``'s cell at this step, ``M_U`` has the
-    UAS at its start workstation. Tell the planner when a human departs
-    (:meth:`human_departs`, which starts the intention estimate over the candidates) and
-    when one arrives (:meth:`human_arrives`).
+    The Rule-5 supervisor (``scenario.planner.rule5_supervisor``, current or
+    synthesized) reads its marking from the observations: ``M_H(p)`` is the number of
+    humans observed in workstation ``p``'s cell at this step, ``M_U`` has the UAS at its
+    start workstation (or pass ``marking`` to :meth:`step`). Tell the planner when a
+    human departs (:meth:`human_departs`, which starts the intention estimate over the
+    candidates) and when one arrives (:meth:`human_arrives`).
     """
 
-    def __init__(self, scenario: Scenario, planner: str = "mdp") -> None:
+    def __init__(self, scenario: Scenario, planner: str | Factory | Planner = "mdp") -> None:
         self.scenario = scenario
-        self.grid = scenario.build_grid()
-        self.net = scenario.petri_net()
-        self.cells = workstation_cells(scenario)
-        pp = scenario.planner
-        self.pp = pp
-        self.planner_name = planner
-        self.perception = make_perception(scenario, self.grid)
+        self.core = LoopCore(scenario, planner)
+        self.grid = self.core.grid
+        self.net = self.core.net
+        self.cells = self.core.cells
+        self.pp = scenario.planner
+        self.planner = self.core.planner
+        self.planner_name = self.core.planner_name
+        self.perception = self.core.perception
         self.n_humans = len(scenario.humans)
-        for i, h in enumerate(scenario.humans):
-            self.perception.set_idle(i, self.cells[h.start])
-        self.start = self.cells[scenario.uas.start]
-        self.goal = self.cells[scenario.uas.goal]
-        self.uas_transition = self.net.transition_to(scenario.uas.start, scenario.uas.goal,
-                                                     Kind.UAS)
-        self.planner = make_planner(planner, self.grid, self.start, self.goal,
-                                    planner_params(scenario))
+        self.start = self.core.start
+        self.goal = self.core.goal
+        self.uas_transition = self.core.uas_transition
         self.k = 0
+        self._departures: list[Departure] = []
+        self._arrivals: list[tuple[int, tuple[int, int]]] = list(self.core.idle_humans())
+        self.last: Decision | None = None
 
     def human_departs(self, h: int, origin: str | int,
                       candidates: Sequence[str | int] | None = None) -> None:
@@ -83,15 +88,26 @@ class OnlinePlanner:
         unknown = [c for c in cands if c not in self.cells]
         if unknown:
             raise UascollabError(f"unknown candidate workstation(s) {unknown}")
-        self.perception.set_leg(h, self.k, np.asarray(self.cells[o]),
-                                np.asarray([self.cells[c] for c in cands], dtype=np.int64))
+        self._departures.append(
+            Departure(int(h), self.cells[o], tuple(self.cells[c] for c in cands)))
 
     def human_arrives(self, h: int, workstation: str | int) -> None:
         """Human ``h`` has reached ``workstation`` and dwells there."""
         self._check_human(h)
-        self.perception.set_idle(h, self.cells[str(workstation)])
+        ws = str(workstation)
+        if ws not in self.cells:
+            raise UascollabError(f"unknown workstation {workstation!r}")
+        self._arrivals.append((int(h), self.cells[ws]))
 
-    def step(self, uas_cell: ArrayLike, human_cells: ArrayLike) -> PlanStep:
+    def observed_marking(self, human_cells: ArrayLike) -> Marking:
+        """The marking read from observations: humans counted at each workstation's cell,
+        the UAS at its start workstation."""
+        pos = np.asarray(human_cells, dtype=np.float64).reshape(-1, 2)
+        at = {ws: int(np.all(pos == np.asarray(c), axis=1).sum()) for ws, c in self.cells.items()}
+        return self.net.marking(human=at, uas={self.scenario.uas.start: 1})
+
+    def step(self, uas_cell: ArrayLike, human_cells: ArrayLike,
+             marking: Marking | None = None) -> PlanStep:
         """Observe and plan step ``k``; returns the action to apply now (Eq. 26).
 
         Parameters
@@ -100,25 +116,39 @@ class OnlinePlanner:
             The UAS's 0-based cell.
         human_cells : array_like, shape (n_h, 2)
             Every human's observed 0-based cell (NaN or off-grid raise ObservationError).
+        marking : Marking, optional
+            The Petri marking, if known; default :meth:`observed_marking`.
+
+        Returns
+        -------
+        PlanStep
+            The planner's step; :attr:`last` holds the core's full
+            :class:`~uascollab.sim.core.Decision` (its ``action`` is ``O`` whenever the
+            UAS stays).
         """
         pos = np.asarray(human_cells, dtype=np.float64).reshape(-1, 2)
         if len(pos) != self.n_humans:
             raise ObservationError(
                 f"step {self.k}: expected {self.n_humans} human positions, got {len(pos)}"
             )
-        self.perception.update(self.k, pos)
-        heat = self.perception.heatmap(self.k - 1, self.pp.n_tau)
-        uas = np.asarray(uas_cell, dtype=np.int64).reshape(2)
-        at = {ws: int(np.all(pos == np.asarray(c), axis=1).sum()) for ws, c in self.cells.items()}
-        marking = self.net.marking(human=at, uas={self.scenario.uas.start: 1})
-        blocked = rule5_blocked_cells(self.net, marking, self.cells, self.grid.shape,
-                                      self.scenario.uas.start, self.scenario.uas.goal,
-                                      self.uas_transition)
-        if self.pp.mns_shield and uses_mns_shield(self.planner):
-            blocked |= shield_cells(self.grid, uas, heat[1])
-        step = self.planner.plan(self.k, (int(uas[0]), int(uas[1])), heat, blocked)
+        m = marking if marking is not None else self.observed_marking(pos)
+        obs = self.core.observation(self.k, uas_cell, pos, m, self._departures,
+                                    self._arrivals)
+        decision = self.step_observation(obs)
+        assert decision.plan is not None
+        return decision.plan
+
+    def step_observation(self, obs: Observation) -> Decision:
+        """One step of the core on a complete :class:`~uascollab.sim.core.Observation`
+        (its departures and arrivals replace those told by :meth:`human_departs` and
+        :meth:`human_arrives` since the last step)."""
+        if obs.k != self.k:
+            raise ObservationError(f"observation for step {obs.k} given at step {self.k}")
+        self._departures, self._arrivals = [], []
+        decision = self.core.step(obs)
+        self.last = decision
         self.k += 1
-        return step
+        return decision
 
     def _check_human(self, h: int) -> None:
         if not 0 <= int(h) < self.n_humans:

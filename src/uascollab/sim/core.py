@@ -1,0 +1,383 @@
+"""One closed-loop step: observations in, the UAS's action out (the stage order, once).
+
+Every driver of the closed loop — :func:`~uascollab.sim.simulate` and
+:class:`~uascollab.sim.ClosedLoop`, :class:`~uascollab.sim.online.OnlinePlanner` (a
+real UAS), the Gymnasium environment, ``compare`` and ``sweep`` — hands each discrete
+step ``k`` to :meth:`LoopCore.step`, which runs the stages in the order of Algorithm 2
+(with the corrections of ``docs/simulation.md``):
+
+1. **perceive**: the humans' legs that began or ended are given to perception, which
+   takes the observed cells at ``k`` and updates ``α`` and ``Pr`` (Eqs. 15, 17), then
+   predicts the occupancy heat map (Eq. 22);
+2. **supervise**: the Rule-5 supervisor (Eq. 10) and, for planners that use it, the MNS
+   shield (Eq. 14) mark the cells the UAS may not enter now;
+3. **plan**: the planner rebuilds its cost (Eqs. 20-23), solves (Eq. 24) and returns
+   ``a*(k) = π(r̄_U(k), 1)`` (Eq. 26); or an action chosen outside (a learning agent) is
+   checked against the grid and the supervisors.
+
+The core owns the stage state (perception's estimates, the planner's arrays); the world
+(simulated humans, or a real one) owns the rest. What the step returns is a
+:class:`Decision`: the action, the UAS's next cell, and the events of the step.
+
+>>> from uascollab.scenario import load_embedded
+>>> s = load_embedded("paper")
+>>> core = LoopCore(s, planner="astar")
+>>> obs = core.observation(0, s.cell(s.uas.start), [s.cell(h.start) for h in s.humans])
+>>> d = core.step(obs)
+>>> d.k, d.action_name in ("E", "NE", "N", "NW", "W", "SW", "S", "SE", "O")
+(0, True)
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.errors import ObservationError, PlanningError
+from uascollab.perception import HumanPerception, PerceptionParams
+from uascollab.petri import Kind, Marking, PetriNet, UasSupervisor, synthesize_uas_supervisor
+from uascollab.planning import (
+    Planner,
+    PlannerParams,
+    PlanStep,
+    make_planner,
+    planner_name,
+    uses_mns_shield,
+)
+from uascollab.registry import Factory
+from uascollab.scenario import Scenario, workstation_cells
+from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
+from uascollab.workplace import ACTION_DELTAS, ACTIONS, Grid
+
+#: Index of the hover action ``O`` in :data:`~uascollab.workplace.ACTIONS`.
+HOVER = 8
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class Departure:
+    """Human ``human`` leaves workstation cell ``origin`` for one of ``candidates``."""
+
+    human: int
+    origin: Cell
+    candidates: tuple[Cell, ...]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the UAS knows at the start of step ``k``.
+
+    Attributes
+    ----------
+    k : int
+        Discrete step.
+    uas : tuple of int
+        The UAS's 0-based cell ``r̄_U(k)``.
+    humans : ndarray, shape (n_h, 2)
+        Every human's observed cell (floats allowed), row ``h`` for human ``h``.
+    marking : Marking
+        The Petri net's marking the Rule-5 supervisor reads.
+    departures : tuple of Departure
+        Legs that begin at ``k``.
+    arrivals : tuple of (int, tuple of int)
+        ``(human, cell)``: humans that ended their leg since the last step and dwell.
+    """
+
+    k: int
+    uas: Cell
+    humans: NDArray[np.float64]
+    marking: Marking
+    departures: tuple[Departure, ...] = ()
+    arrivals: tuple[tuple[int, Cell], ...] = ()
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """Perception's and the supervisors' output at step ``k``.
+
+    Attributes
+    ----------
+    heat : ndarray, shape (n_tau, n_x, n_y)
+        Predicted human occupancy, layer ``t`` for MDP layer ``τ = t + 1`` (Eq. 22).
+    rule5 : ndarray of bool, shape (n_x, n_y)
+        Cells the Rule-5 supervisor forbids now.
+    shield : ndarray of bool, shape (n_x, n_y)
+        Cells the MNS shield forbids now (all ``False`` when it is off).
+    perception_ms : float
+        Wall time of the perception update and heat map, milliseconds.
+    """
+
+    k: int
+    uas: Cell
+    heat: NDArray[np.float64]
+    rule5: NDArray[np.bool_]
+    shield: NDArray[np.bool_]
+    perception_ms: float
+
+    @property
+    def blocked(self) -> NDArray[np.bool_]:
+        """Every cell the UAS may not enter now."""
+        return self.rule5 | self.shield
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The result of one closed-loop step.
+
+    Attributes
+    ----------
+    k : int
+    action : int
+        Index into :data:`~uascollab.workplace.ACTIONS`; ``O`` (8) whenever the UAS
+        stays, whatever move was tried.
+    next_cell : tuple of int
+        ``r̄_U(k + 1)``.
+    held : bool
+        A supervisor changed the choice.
+    events : tuple of str
+        ``"rule5_hold"``, ``"shield_hold"``, ``"illegal_move"`` (an outside action that
+        was off the grid, into an obstacle or across a corner: the UAS stays).
+    sensed : Sensed
+    plan : PlanStep or None
+        The planner's step (``None`` for an action chosen outside).
+    plan_ms : float
+        Wall time of the planning stage, milliseconds.
+    """
+
+    k: int
+    action: int
+    next_cell: Cell
+    held: bool
+    events: tuple[str, ...]
+    sensed: Sensed
+    plan: PlanStep | None = None
+    plan_ms: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def action_name(self) -> str:
+        """``"E"`` ... ``"O"``."""
+        return ACTIONS[self.action]
+
+    @property
+    def rule5_hold(self) -> bool:
+        """The Rule-5 supervisor changed the choice."""
+        return "rule5_hold" in self.events
+
+    @property
+    def shield_hold(self) -> bool:
+        """The MNS shield changed the choice."""
+        return "shield_hold" in self.events
+
+
+def planner_params(scenario: Scenario) -> PlannerParams:
+    """The planning stage's parameters from a scenario."""
+    pp = scenario.planner
+    return PlannerParams(
+        n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
+        region="full" if pp.full_state_set else "box", region_margin=pp.region_margin,
+        slip=pp.slip,
+    )
+
+
+def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
+    """The perception stage for a scenario's humans (MNS degree, windows, model)."""
+    pp = scenario.planner
+    return HumanPerception(
+        grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p), model=pp.intention_model
+    )
+
+
+def _warm_up(spec: str | Factory | Planner, params: PlannerParams) -> None:
+    # The first solve in a process loads (or compiles) the numba kernel, ~0.2-0.9 s,
+    # which is not a replan time: pay it on a 3x3 grid, outside the timed steps.
+    if isinstance(spec, str) or isinstance(spec, type):
+        make_planner(spec, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), None)
+
+
+class LoopCore:
+    """Perceive, supervise and plan one discrete step (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    planner : str, factory or Planner, optional
+        A registered name, a factory ``(grid, start, goal, params)`` or a planner. The
+        planner's ``uses_mns_shield`` trait decides whether the shield applies. ``None``
+        builds no planner: every step then needs an outside action.
+    grid : Grid, optional
+        Default ``scenario.build_grid()``.
+
+    Notes
+    -----
+    Each human must be given an initial state before the first step: pass their start
+    cells to :meth:`observation` through ``arrivals`` (done by :meth:`idle_humans`).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        planner: str | Factory | Planner | None = "mdp",
+        *,
+        grid: Grid | None = None,
+        net: PetriNet | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.grid = grid if grid is not None else scenario.build_grid()
+        self.net = net if net is not None else scenario.petri_net()
+        self.cells = workstation_cells(scenario)
+        pp = scenario.planner
+        self.n_tau = pp.n_tau
+        self.n_humans = len(scenario.humans)
+        self.mns_shield = bool(pp.mns_shield)
+        self.start = self.cells[scenario.uas.start]
+        self.goal = self.cells[scenario.uas.goal]
+        self.uas_transition = self.net.transition_to(scenario.uas.start, scenario.uas.goal,
+                                                     Kind.UAS)
+        self.synthesized: UasSupervisor | None = None
+        if pp.rule5_supervisor == "synthesized":
+            self.synthesized = synthesize_uas_supervisor(self.net)
+        self.perception = make_perception(scenario, self.grid)
+        self.params = planner_params(scenario)
+        self.planner: Planner | None = None
+        self.planner_name = "external"
+        self.uses_shield = True
+        if planner is not None:
+            _warm_up(planner, self.params)
+            self.planner = make_planner(planner, self.grid, self.start, self.goal, self.params)
+            self.planner_name = planner_name(planner)
+            self.uses_shield = uses_mns_shield(self.planner)
+        self._sensed: Sensed | None = None
+
+    # -- observations ----------------------------------------------------------------
+    def idle_humans(self) -> tuple[tuple[int, Cell], ...]:
+        """``arrivals`` that place every human at its start workstation (first step)."""
+        return tuple((i, self.cells[h.start]) for i, h in enumerate(self.scenario.humans))
+
+    def observation(
+        self,
+        k: int,
+        uas: ArrayLike,
+        humans: ArrayLike,
+        marking: Marking | None = None,
+        departures: Sequence[Departure] = (),
+        arrivals: Sequence[tuple[int, Cell]] | None = None,
+    ) -> Observation:
+        """An :class:`Observation`; ``marking`` defaults to the initial one, ``arrivals``
+        at ``k = 0`` to every human idle at its start."""
+        u = np.asarray(uas, dtype=np.int64).reshape(2)
+        pos = np.asarray(humans, dtype=np.float64).reshape(-1, 2)
+        if len(pos) != self.n_humans:
+            raise ObservationError(
+                f"step {k}: expected {self.n_humans} human positions, got {len(pos)}"
+            )
+        if arrivals is None:
+            arrivals = self.idle_humans() if k == 0 else ()
+        return Observation(
+            int(k), (int(u[0]), int(u[1])), pos,
+            marking if marking is not None else self.net.initial_marking,
+            tuple(departures), tuple(arrivals),
+        )
+
+    # -- the stages --------------------------------------------------------------------
+    def sense(self, obs: Observation) -> Sensed:
+        """Perceive (Eqs. 15, 17, 22) and supervise (Rule 5, MNS shield) step ``obs.k``."""
+        perception, k = self.perception, obs.k
+        for h, cell in obs.arrivals:
+            perception.set_idle(h, cell)
+        for d in obs.departures:
+            perception.set_leg(d.human, k, np.asarray(d.origin, dtype=np.int64),
+                               np.asarray(d.candidates, dtype=np.int64).reshape(-1, 2))
+        t0 = time.perf_counter()
+        perception.update(k, obs.humans)
+        # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
+        # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
+        # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
+        # reaches at k + 1 with the humans of k + 2: one step late.)
+        heat = perception.heatmap(k - 1, self.n_tau)
+        t_perc = (time.perf_counter() - t0) * 1e3
+        sc = self.scenario
+        rule5 = rule5_blocked_cells(self.net, obs.marking, self.cells, self.grid.shape,
+                                    sc.uas.start, sc.uas.goal, self.uas_transition,
+                                    self.synthesized)
+        if self.mns_shield and self.uses_shield:
+            # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
+            # arrives; its support is every cell of their predicted MNSs (Eq. 14).
+            shield = shield_cells(self.grid, np.asarray(obs.uas, dtype=np.int64), heat[1])
+        else:
+            shield = np.zeros(self.grid.shape, dtype=bool)
+        sensed = Sensed(obs.k, obs.uas, heat, rule5, shield, t_perc)
+        self._sensed = sensed
+        return sensed
+
+    def decide(self, sensed: Sensed, action: int | None = None, *,
+               supervised: bool = True) -> Decision:
+        """Plan step ``sensed.k`` (Eq. 26), or check an outside ``action`` (0..8).
+
+        An outside action that is illegal (off the grid, into an obstacle, across a
+        corner) or, when ``supervised``, into a forbidden cell leaves the UAS where it
+        is, as Algorithm 1 does.
+        """
+        cell = sensed.uas
+        blocked = sensed.blocked
+        events: list[str] = []
+        plan: PlanStep | None = None
+        t0 = time.perf_counter()
+        if action is None:
+            if self.planner is None:
+                raise PlanningError("this core has no planner: pass an action to decide()")
+            plan = self.planner.plan(sensed.k, cell, sensed.heat, blocked)
+            nxt = (int(plan.next_cell[0]), int(plan.next_cell[1]))
+            a = int(plan.action)
+            held = bool(plan.held)
+            if held:
+                free = plan.free_cell
+                by_rule5 = bool(sensed.rule5[free]) if free is not None else bool(
+                    sensed.rule5[tuple(_neighbours(cell, self.grid.shape).T)].any())
+                events.append("rule5_hold" if by_rule5 else "shield_hold")
+        else:
+            a = int(action)
+            if not 0 <= a < 9:
+                raise PlanningError(f"action must be in 0..8, got {action!r}")
+            delta = ACTION_DELTAS[a]
+            target = (cell[0] + int(delta[0]), cell[1] + int(delta[1]))
+            legal = bool(self.grid.move_allowed(np.asarray(cell), delta))
+            nxt, held = target, False
+            if not legal:
+                nxt = cell
+                events.append("illegal_move")
+            elif supervised and a != HOVER and bool(blocked[target]):
+                nxt, held = cell, True
+                events.append("rule5_hold" if sensed.rule5[target] else "shield_hold")
+        plan_ms = (time.perf_counter() - t0) * 1e3
+        if nxt == cell:
+            a = HOVER  # the UAS stays: record O, not the move it could not make
+        timings = {"perception": sensed.perception_ms, "planning": plan_ms,
+                   "cost": float(plan.cost_ms) if plan else 0.0,
+                   "solve": float(plan.solve_ms) if plan else 0.0}
+        return Decision(sensed.k, a, nxt, held, tuple(events), sensed, plan, plan_ms, timings)
+
+    def step(self, obs: Observation, action: int | None = None, *,
+             supervised: bool = True) -> Decision:
+        """One closed-loop step: :meth:`sense` then :meth:`decide`."""
+        return self.decide(self.sense(obs), action, supervised=supervised)
+
+    def describe(self) -> dict[str, Any]:
+        """The core's configuration, for ``metrics.json``."""
+        return {
+            "planner": self.planner_name,
+            "rule5_supervisor": "synthesized" if self.synthesized is not None else "current",
+            "mns_shield": self.mns_shield and self.uses_shield,
+        }
+
+
+def _neighbours(cell: Cell, shape: tuple[int, int]) -> NDArray[np.int64]:
+    t = np.asarray(cell, dtype=np.int64)[None, :] + ACTION_DELTAS[:8]
+    ok = (t[:, 0] >= 0) & (t[:, 0] < shape[0]) & (t[:, 1] >= 0) & (t[:, 1] < shape[1])
+    return np.asarray(t[ok])
