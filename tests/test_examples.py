@@ -23,5 +23,9 @@ def test_example_runs(script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPa
         assert out.strip().endswith("goal reached")
     if script.name == "petri_safety.py":
         assert "safe = False" in out and "exists: True" in out
+    if script.name == "custom_parts.py":
+        lines = out.strip().splitlines()
+        assert [ln.split()[0] for ln in lines] == ["mdp", "greedy"]
+        assert all("intention=heading" in ln and "status=reached_goal" in ln for ln in lines)
     if script.name == "quickstart.py":
         assert (tmp_path / "out" / "uas_path.png").stat().st_size > 10_000

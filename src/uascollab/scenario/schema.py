@@ -229,7 +229,11 @@ class PlannerSpec(_Model):
     region_margin: int = Field(5, ge=0, description="cells added around the start-goal box")
     full_state_set: bool = Field(False, description="use S = (D \\ O) × K instead of S_{i,g}")
     max_steps: PosInt = Field(200, description="step budget of a run")
-    intention_model: Literal["paper", "nearest", "boltzmann"] = "paper"
+    intention_model: str = Field(
+        "paper",
+        description="intention model of perception: a registered name (built in: paper, "
+        "nearest, boltzmann; see uascollab.perception.register_intention_model)",
+    )
     rule5_supervisor: Literal["current", "synthesized"] = Field(
         "current",
         description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
@@ -242,6 +246,18 @@ class PlannerSpec(_Model):
         "the paper; the astar baseline ignores it)",
     )
     slip: float = Field(0.1, ge=0, lt=1, description="slip probability (stochastic-mdp baseline)")
+
+
+    @field_validator("intention_model")
+    @classmethod
+    def _known_model(cls, value: str) -> str:
+        from uascollab.perception.factory import intention_model_names
+
+        names = intention_model_names()
+        if value not in names:
+            raise ValueError(f"unknown intention model {value!r}; choose from: "
+                             f"{', '.join(names)}")
+        return value
 
 
 class Scenario(_Model):
