@@ -82,7 +82,7 @@ out.mkdir(parents=True, exist_ok=True)
 
 # A scenario file that names the new intention model.
 doc = scenario_to_document(load_embedded("paper"))
-doc["planner"]["intention_model"] = "heading"
+doc["perception"]["intention_model"] = "heading"
 path = out / "paper-heading.yaml"
 path.write_text(yaml.safe_dump(doc, sort_keys=False))
 scenario = load_any(str(path))
@@ -90,6 +90,6 @@ scenario = load_any(str(path))
 for planner in ("mdp", "greedy"):
     res = simulate(scenario, planner=planner, seed=0, track=False)
     m = res.metrics
-    print(f"{planner:7s} intention={scenario.planner.intention_model}  status={m['status']}  "
+    print(f"{planner:7s} intention={scenario.perception.intention_model}  status={m['status']}  "
           f"steps={m['steps']}  min_separation_m={m['min_separation_m']}  "
           f"mns_intrusions={m['mns_intrusions']}")

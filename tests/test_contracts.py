@@ -214,7 +214,7 @@ def test_human_motion_model_walks_on_the_grid_and_is_deterministic(name: str) ->
     spec = _motion_spec(name)
 
     def walk() -> np.ndarray:
-        ctx = MotionContext(grid, [(20, 20)], 5.0, 1, 1.0)
+        ctx = MotionContext(grid, [(20, 20)], 5.0, 1.0)
         (w,) = make_walkers(ctx, [spec], [np.random.default_rng(7)])
         # A recording goes where its pedestrian went.
         goal = tuple(w.destination) if name == "recorded" else (30, 25)  # type: ignore[attr-defined]

@@ -43,7 +43,10 @@ def small_doc() -> dict[str, Any]:
         },
         "humans": [{"name": "h1", "start": "A", "destination": "C"}],
         "uas": {"start": "U", "goal": "G"},
+        "clock": {"dt": 5.0},
+        "perception": {},
         "planner": {"n_tau": 4},
+        "safety": {},
     }
 
 
@@ -54,7 +57,7 @@ def valid_docs(draw: st.DrawFn) -> dict[str, Any]:
     doc["grid"]["cell_size"] = draw(st.floats(0.05, 10.0))
     doc["planner"]["gamma"] = draw(st.floats(0.0, 0.999))
     doc["planner"]["n_tau"] = draw(st.integers(2, 60))
-    doc["planner"]["dt"] = draw(st.floats(0.01, 60.0))
+    doc["clock"]["dt"] = draw(st.floats(0.01, 60.0))
     doc["humans"][0]["destination"] = draw(st.sampled_from(["B", "C", None]))
     doc["humans"][0]["motion"] = {"model": "paper", "distraction": draw(st.floats(0, 1))}
     doc["obstacles"]["discs"] = [{"centre": [4.0, 4.0], "radius": draw(st.floats(0.1, 0.9))}]
@@ -80,7 +83,10 @@ MUTATIONS: list[tuple[str, Any, str]] = [
     ("planner.n_tau", 0, "planner.n_tau"),
     ("planner.gamma", 1.0, "planner.gamma"),
     ("planner.gamma", -0.1, "planner.gamma"),
-    ("planner.dt", 0.0, "planner.dt"),
+    ("clock.dt", 0.0, "clock.dt"),
+    ("perception.intention_model", "oracle", "perception.intention_model"),
+    ("safety.rule5_supervisor", "maybe", "safety.rule5_supervisor"),
+    ("fidelity", "exact", "fidelity"),
     ("planner.colour", "red", "planner.colour"),
     ("workstations.0.cell", [9, 1], "workstations[0].cell"),
     ("workstations.1.cell", [4, 3], "workstations[1].cell"),
@@ -276,3 +282,34 @@ n_tau = 4
     p.write_text(text.replace("n_tau = 4", "n_tau = 4\ncolour = 1"))
     with pytest.raises(ScenarioError, match=r"tiny.toml: planner.colour: unknown key"):
         load_scenario(p)
+
+
+def test_old_layout_loads_with_one_warning_naming_the_new_keys() -> None:
+    import warnings
+
+    from uascollab.scenario.schema import ScenarioFormatWarning
+
+    new = small_doc()
+    new["clock"] = {"dt": 2.0, "max_steps": 50}
+    new["perception"] = {"d": 2, "N_p": 3}
+    new["safety"] = {"mns_shield": False}
+    new["humans"][0]["motion"] = {"model": "paper", "mns_degree": 2}
+    old = small_doc()
+    del old["clock"]
+    old["planner"].update({"dt": 2.0, "max_steps": 50, "d": 2, "N_p": 3,
+                           "mns_shield": False})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = scenario_from_document(old, "old.yaml")
+    msgs = [str(w.message) for w in caught if issubclass(w.category, ScenarioFormatWarning)]
+    assert len(msgs) == 1
+    for moved in ("planner.dt -> clock.dt", "planner.d -> perception.d",
+                  "planner.mns_shield -> safety.mns_shield", "scenario upgrade"):
+        assert moved in msgs[0]
+    assert "old.yaml" in msgs[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        want = scenario_from_document(new, "new.yaml")  # the new layout: no warning
+    assert got == want
+    # the old single d drove walkers and estimator alike: both keep it
+    assert got.perception.d == 2 and got.humans[0].motion.mns_degree == 2  # type: ignore[union-attr]

@@ -85,7 +85,8 @@ def _supervisor_doc(departure: int) -> dict[str, Any]:
                     "departure_step": departure, "motion": {"distraction": 0.0}}
                    for i in range(2)],
         "uas": {"start": "U", "goal": "G"},
-        "planner": {"n_tau": 10, "max_steps": 25, "c0": 1.0},
+        "clock": {"max_steps": 25},
+        "planner": {"n_tau": 10, "c0": 1.0},
     }
 
 
@@ -99,7 +100,7 @@ def test_rule5_supervisor_holds_the_uas_outside_the_goal() -> None:
     assert res.metrics["shield_holds"] > 0 and res.metrics["rule5_holds"] == 0
     # ... without the shield, Rule 5 holds it next to G.
     doc = _supervisor_doc(departure=1000)
-    doc["planner"]["mns_shield"] = False
+    doc["safety"] = {"mns_shield": False}
     bare = simulate(scenario_from_document(doc, "<test>"), track=False)
     assert bare.metrics["rule5_holds"] > 0 and bare.metrics["shield_holds"] == 0
     assert bare.metrics["rule5_violations"] == 0
@@ -163,7 +164,9 @@ def _lookahead_doc(departure: int, supervisor: str) -> dict[str, Any]:
                     "departure_step": departure, "motion": {"distraction": 0.0}}
                    for i in range(2)],
         "uas": {"start": "U", "goal": "G"},
-        "planner": {"n_tau": 10, "max_steps": 25, "c0": 1.0, "rule5_supervisor": supervisor},
+        "clock": {"max_steps": 25},
+        "planner": {"n_tau": 10, "c0": 1.0},
+        "safety": {"rule5_supervisor": supervisor},
     }
 
 

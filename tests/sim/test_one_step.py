@@ -22,8 +22,8 @@ TIMING = ("wall_s", "planner_ms_median", "planner_ms_max", "perception_ms_total"
           "planning_ms_total", "tracking_ms_total")
 CONFIGS: dict[str, dict[str, Any]] = {
     "default": {},
-    "synthesized": {"planner.rule5_supervisor": "synthesized"},
-    "shield-off": {"planner.mns_shield": False},
+    "synthesized": {"safety.rule5_supervisor": "synthesized"},
+    "shield-off": {"safety.mns_shield": False},
     "lookahead-synthesized": {},
 }
 
@@ -45,8 +45,9 @@ def _lookahead() -> Scenario:
         "humans": [{"name": f"h{i}", "start": "A", "destination": "F",
                     "departure_step": 12, "motion": {"distraction": 0.0}} for i in range(2)],
         "uas": {"start": "U", "goal": "G"},
-        "planner": {"n_tau": 10, "max_steps": 25, "c0": 1.0,
-                    "rule5_supervisor": "synthesized"},
+        "clock": {"max_steps": 25},
+        "planner": {"n_tau": 10, "c0": 1.0},
+        "safety": {"rule5_supervisor": "synthesized"},
     }, "<lookahead>")
 
 
@@ -74,7 +75,7 @@ def test_configurations_differ(reference: tuple[str, Scenario, Any]) -> None:
         assert ref.metrics["shield_holds"] == 0
     elif name == "lookahead-synthesized":
         assert ref.metrics["rule5_holds"] > 0  # held while the humans could still come
-        current = apply_overrides(s, {"planner.rule5_supervisor": "current"})
+        current = apply_overrides(s, {"safety.rule5_supervisor": "current"})
         assert simulate(current, seed=SEED, track=False).metrics["steps"] < ref.metrics["steps"]
     else:
         assert ref.metrics["shield_holds"] > 0

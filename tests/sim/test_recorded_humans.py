@@ -29,7 +29,7 @@ def test_replayed_pedestrian_follows_the_recording() -> None:
     assert res.status == "reached_goal"
     # Independent placement: resample, translate the first sample onto WS 1's centre,
     # round to cells.
-    _, xy = resample_track(load_eth_ucy(ZARA)[8], s.planner.dt)  # type: ignore[attr-defined]
+    _, xy = resample_track(load_eth_ucy(ZARA)[8], s.clock.dt)  # type: ignore[attr-defined]
     start = np.array(s.cell(s.humans[0].start), dtype=float)  # type: ignore[attr-defined]
     expected = np.rint(xy - xy[0] + start).astype(int)
     n = min(len(expected), len(res.human_cells))

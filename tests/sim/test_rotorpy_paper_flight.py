@@ -19,7 +19,7 @@ def test_planned_paper_path_on_rotorpy_crazyflie_with_aero() -> None:
     planned = simulate(s, track=False)
     assert planned.status == "reached_goal"
     wp = planned.grid.to_metres(planned.uas_cells)
-    traj = MinSnapTrajectory(wp, dt=s.planner.dt, z0=s.uas.z0)
+    traj = MinSnapTrajectory(wp, dt=s.clock.dt, z0=s.uas.z0)
     result = fly_rotorpy(traj, RotorPyFLController(cf), control_rate_hz=100.0, aero=True,
                          quad_params=cf)
     # The error from RotorPy's own logged states, not from our model.

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,
                   transient=True) as progress:
-        task = progress.add_task("closed loop (steps)", total=scenario.planner.max_steps)
+        task = progress.add_task("closed loop (steps)", total=scenario.clock.max_steps)
         result: SimResult = simulate(
             scenario, planner=args.planner, seed=args.seed,
             on_step=lambda k: progress.update(task, completed=k + 1),

@@ -5,8 +5,8 @@ social-force crowd is one simulation shared by its members)::
 
     factory(context, specs, rngs) -> list of HumanMotion
 
-``context`` is a :class:`MotionContext` (the grid, the start cells, Δt, the walkers'
-MNS degree, a cache shared by the factories), ``specs`` the humans' motion blocks (one
+``context`` is a :class:`MotionContext` (the grid, the start cells, Δt, a cache shared
+by the factories), ``specs`` the humans' motion blocks (one
 per human, in scenario order) and ``rngs`` one seeded generator per human. Built in:
 ``"paper"`` (:class:`~uascollab.humans.PaperWalker`), ``"recorded"``
 (:class:`~uascollab.humans.RecordedWalker`) and ``"social_force"``
@@ -43,8 +43,6 @@ class MotionContext:
         Each human's 0-based start cell, in the order of ``specs``.
     dt : float
         Δt, seconds per discrete step.
-    d : int
-        MNS degree of the simulated walkers' offsets (Eq. 14), cells.
     cell_size : float
         Metres per cell.
     cache : dict
@@ -54,7 +52,6 @@ class MotionContext:
     grid: Grid
     starts: list[tuple[int, int]]
     dt: float
-    d: int
     cell_size: float = 1.0
     cache: dict[str, Any] = field(default_factory=dict)
 
@@ -63,7 +60,7 @@ def _paper(ctx: MotionContext, specs: Sequence[Any],
            rngs: Sequence[np.random.Generator]) -> list[HumanMotion]:
     from uascollab.humans.paper_walker import PaperWalker
 
-    return [PaperWalker(ctx.grid, rng, distraction=s.distraction, d=ctx.d)
+    return [PaperWalker(ctx.grid, rng, distraction=s.distraction, d=s.mns_degree)
             for s, rng in zip(specs, rngs, strict=True)]
 
 
@@ -136,8 +133,8 @@ def make_walkers(ctx: MotionContext, specs: Sequence[Any],
         groups.setdefault(str(s.model), []).append(i)
     for name, idx in groups.items():
         factory = HUMAN_MOTIONS.get(name)
-        sub = MotionContext(ctx.grid, [ctx.starts[i] for i in idx], ctx.dt, ctx.d,
-                            ctx.cell_size, ctx.cache)
+        sub = MotionContext(ctx.grid, [ctx.starts[i] for i in idx], ctx.dt, ctx.cell_size,
+                            ctx.cache)
         walkers = factory(sub, [specs[i] for i in idx], [rngs[i] for i in idx])
         if len(walkers) != len(idx):
             raise HumanMotionError(

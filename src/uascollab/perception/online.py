@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
+from uascollab.config import DEFAULTS, FIDELITY_PRESETS
 from uascollab.errors import ObservationError, PerceptionError
 from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
 from uascollab.perception.factory import make_intention_model
@@ -56,7 +57,13 @@ class PerceptionParams:
     prior_sigma : float
         Standard deviation of the Gaussian prior, cells.
     prior_weight : float
-        Pseudo-count ``w`` of the prior; 0 gives Eq. 15 exactly once visits exist.
+        Pseudo-count ``w`` of the prior; 0 gives Eq. 15 exactly once visits exist
+        (fidelity ``paper``); default 2 (fidelity ``corrected``).
+    window : {"current", "printed"}
+        Which ``N_p`` steps Eq. 17 sums at step ``k`` (Eq. 17 models): ``"current"``
+        ``k - N_p + 1 .. k`` (the estimate uses the observation of ``k``; fidelity
+        ``corrected``) or ``"printed"`` ``k - N_p .. k - 1`` (Eq. 17 as printed: uniform
+        at departure, the observation of ``k`` counts from ``k + 1``).
     outside : {"clip", "drop"}
         A visit outside the MNS is clipped to its border or not counted.
     missing : {"raise", "skip"}
@@ -65,14 +72,15 @@ class PerceptionParams:
         missing for that step: that human's estimates are not updated.
     """
 
-    d: int = 2
-    n_p: int = 50
-    N_p: int = 10
+    d: int = DEFAULTS["perception"]["d"]
+    n_p: int = DEFAULTS["perception"]["n_p"]
+    N_p: int = DEFAULTS["perception"]["N_p"]
     prior: Literal["gaussian", "uniform"] = "gaussian"
     prior_sigma: float = 1.0
-    prior_weight: float = 2.0
+    prior_weight: float = FIDELITY_PRESETS["corrected"]["prior_weight"]
     outside: Literal["clip", "drop"] = "clip"
     missing: Literal["raise", "skip"] = "raise"
+    window: Literal["current", "printed"] = FIDELITY_PRESETS["corrected"]["intention_window"]
 
     def __post_init__(self) -> None:
         if self.d < 0 or self.n_p < 1 or self.N_p < 1:
@@ -82,6 +90,8 @@ class PerceptionParams:
             )
         if not self.prior_weight >= 0:
             raise PerceptionError(f"prior_weight must be >= 0, got {self.prior_weight}")
+        if self.window not in ("current", "printed"):
+            raise PerceptionError(f"window must be 'current' or 'printed', got {self.window!r}")
         if self.missing not in ("raise", "skip"):
             raise PerceptionError(f"missing must be 'raise' or 'skip', got {self.missing!r}")
         prior_histogram(self.d, self.prior, self.prior_sigma)  # validates prior, sigma
@@ -305,11 +315,13 @@ class HumanPerception:
             new = model.log_delta(okpos, steps, self._paths)  # (n_h, C)
             slot = self._nobs % self._window
             upd = np.flatnonzero(ok & (steps >= 0))  # evidence only from departure on
+            printed = self.params.window == "printed"
+            if printed:  # Eq. 17 as printed: the window ends at k - 1
+                self._prob = self._window_probabilities()
             self._logd[upd, :, slot[upd]] = np.where(self._valid[upd], new[upd], -np.inf)
             self._nobs[upd] += 1
-            lse = logsumexp(self._logd, axis=2)
-            lse = np.where(self._nobs[:, None] == 0, 0.0, lse)
-            self._prob = normalise_log(np.where(self._valid, lse, -np.inf), axis=1)
+            if not printed:
+                self._prob = self._window_probabilities()
         else:
             for h in np.flatnonzero(leg):  # per-human model (documented)
                 self._history[h].append(pos[h].copy())
@@ -323,6 +335,12 @@ class HumanPerception:
         weights = np.where(ok[:, None], self._prob, 0.0)
         cells = np.rint(okpos).astype(np.int64)
         self._visits.record(cells, desired, classes, weights)
+
+    def _window_probabilities(self) -> NDArray[np.float64]:
+        """Eq. 17 over the deltas in the window buffer (uniform before any)."""
+        lse = logsumexp(self._logd, axis=2)
+        lse = np.where(self._nobs[:, None] == 0, 0.0, lse)
+        return normalise_log(np.where(self._valid, lse, -np.inf), axis=1)
 
     # --------------------------------------------------------------- outputs
 

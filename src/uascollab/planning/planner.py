@@ -17,6 +17,7 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.config import DEFAULTS
 from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.cost import CostModel
@@ -33,6 +34,8 @@ BlockedFn = Callable[[int, Cell], "NDArray[np.bool_] | None"]
 @dataclass(frozen=True)
 class PlannerParams:
     """Parameters of the MDP planner and its baselines.
+
+    The defaults are the scenario's (:data:`uascollab.config.DEFAULTS`).
 
     Attributes
     ----------
@@ -59,16 +62,16 @@ class PlannerParams:
         Slip probability of the ``"stochastic-mdp"`` baseline, in [0, 1].
     """
 
-    n_tau: int = 30
-    gamma: float = 0.95
-    c0: float = 20.0
-    c_g: float = -100.0
-    c_obs: float = 1.0e4
-    region: Literal["box", "full"] = "box"
-    region_margin: int = 5
+    n_tau: int = DEFAULTS["planner"]["n_tau"]
+    gamma: float = DEFAULTS["planner"]["gamma"]
+    c0: float = DEFAULTS["planner"]["c0"]
+    c_g: float = DEFAULTS["planner"]["c_g"]
+    c_obs: float = DEFAULTS["planner"]["c_obs"]
+    region: Literal["box", "full"] = "full" if DEFAULTS["planner"]["full_state_set"] else "box"
+    region_margin: int = DEFAULTS["planner"]["region_margin"]
     dtype: Literal["float64", "float32"] = "float64"
     backend: Literal["auto", "numpy", "numba"] = "auto"
-    slip: float = 0.1
+    slip: float = DEFAULTS["planner"]["slip"]
 
     def __post_init__(self) -> None:
         if int(self.n_tau) < 2:

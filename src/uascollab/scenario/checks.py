@@ -167,7 +167,7 @@ def _recorded_motion_problems(
         return [(("humans", i, "motion", "pedestrian"),
                  f"no pedestrian with this id in {motion.file}", motion.pedestrian)]
     try:
-        RecordedWalker.placed_at(recording, motion.pedestrian, grid, start, s.planner.dt,
+        RecordedWalker.placed_at(recording, motion.pedestrian, grid, start, s.clock.dt,
                                  motion.offset)
     except UascollabError as exc:
         return [(("humans", i, "motion"),

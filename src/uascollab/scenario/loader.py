@@ -7,6 +7,7 @@ found are reported together in one :class:`~uascollab.errors.ScenarioError`.
 from __future__ import annotations
 
 import tomllib
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,7 +16,7 @@ import yaml
 from pydantic import ValidationError
 
 from uascollab.errors import ScenarioError
-from uascollab.scenario.schema import Scenario
+from uascollab.scenario.schema import Scenario, ScenarioFormatWarning
 
 Loc = tuple[int | str, ...]
 
@@ -95,10 +96,17 @@ def scenario_from_document(
     if not isinstance(doc, Mapping):
         kind = "empty" if doc is None else f"a {type(doc).__name__}, not a mapping"
         raise ScenarioError([f"{source}: the scenario document is {kind}"])
-    try:
-        scenario = Scenario.model_validate(doc)
-    except ValidationError as exc:
-        raise ScenarioError(_pydantic_messages(exc, where)) from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ScenarioFormatWarning)
+        try:
+            scenario = Scenario.model_validate(doc)
+        except ValidationError as exc:
+            raise ScenarioError(_pydantic_messages(exc, where)) from None
+    for w in caught:  # name the file in the one deprecation message
+        if issubclass(w.category, ScenarioFormatWarning):
+            warnings.warn(f"{source}: {w.message}", ScenarioFormatWarning, stacklevel=2)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     problems = [where.message(loc, msg, value) for loc, msg, value in cross_field_errors(scenario)]
     if problems:
         raise ScenarioError(problems)

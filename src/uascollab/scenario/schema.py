@@ -9,9 +9,21 @@ and off obstacles, arcs naming known nodes, reachability, ...) live in
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated, Literal
+import warnings
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from uascollab.config import (
+    DEFAULTS,
+    MOVED_PLANNER_KEYS,
+    ClockConfig,
+    Fidelity,
+    PerceptionConfig,
+    PlannerConfig,
+    SafetyConfig,
+    resolve_fidelity,
+)
 
 if TYPE_CHECKING:
     from uascollab.petri import PetriNet
@@ -135,7 +147,12 @@ class PaperMotion(_Model):
     inside the MNS (Section IV-A)."""
 
     model: Literal["paper"] = "paper"
-    distraction: float = Field(0.2, ge=0, le=1, description="probability of an offset per step")
+    distraction: float = Field(DEFAULTS["walker"]["distraction"], ge=0, le=1,
+                               description="probability of an offset per step")
+    mns_degree: int = Field(
+        DEFAULTS["walker"]["mns_degree"], ge=0,
+        description="MNS degree of the walker's offsets (Eq. 14), cells; the estimator's "
+        "is perception.d")
 
 
 class RecordedMotion(_Model):
@@ -212,56 +229,51 @@ class UASSpec(_Model):
     _ids = field_validator("start", "goal", mode="before")(_to_id)
 
 
-class PlannerSpec(_Model):
-    """Planner and perception parameters (Sections IV-A to IV-C)."""
+def upgrade_document(doc: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    """Rewrite an old-format document (one ``planner:`` block of four stages) into the
+    stage blocks; returns the new document and the keys moved (``"planner.dt ->
+    clock.dt"``), empty when the document is already new.
 
-    n_tau: int = Field(
-        20, ge=2, description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)"
-    )
-    gamma: float = Field(0.95, ge=0, lt=1, description="discount factor γ")
-    c0: float = Field(50.0, gt=0, description="weight of the human occupancy heat map (Eq. 22)")
-    c_g: float = Field(-100.0, lt=0, description="cost at the goal cell (Eq. 23), c_g << 0")
-    c_obs: float = Field(1000.0, gt=0, description="cost at obstacle cells (Eq. 23), c_obs >> 0")
-    d: int = Field(1, ge=0, description="MNS degree (Eq. 14)")
-    n_p: PosInt = Field(10, description="distraction window n_p, steps (Eq. 15)")
-    N_p: PosInt = Field(5, description="intention window N_p, steps (Eq. 17)")
-    dt: float = Field(5.0, gt=0, description="Δt, seconds per discrete step")
-    region_margin: int = Field(5, ge=0, description="cells added around the start-goal box")
-    full_state_set: bool = Field(False, description="use S = (D \\ O) × K instead of S_{i,g}")
-    max_steps: PosInt = Field(200, description="step budget of a run")
-    intention_model: str = Field(
-        "paper",
-        description="intention model of perception: a registered name (built in: paper, "
-        "nearest, boltzmann; see uascollab.perception.register_intention_model)",
-    )
-    rule5_supervisor: Literal["current", "synthesized"] = Field(
-        "current",
-        description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
-        "now; 'synthesized': the UAS-only supervisor of the Petri net (humans "
-        "uncontrollable), which also holds it while humans could still break Rule 5 later",
-    )
-    mns_shield: bool = Field(
-        True,
-        description="never enter a cell a human may occupy at the next step (an addition to "
-        "the paper; the astar baseline ignores it)",
-    )
-    slip: float = Field(0.1, ge=0, lt=1, description="slip probability (stochastic-mdp baseline)")
+    The old ``planner.d`` drove both the estimator and the simulated walkers: it becomes
+    ``perception.d`` and the ``mns_degree`` of every paper walker that sets none.
+    """
+    planner = doc.get("planner")
+    if not isinstance(planner, dict):
+        return doc, []
+    old = [k for k in planner if k in MOVED_PLANNER_KEYS]
+    if not old:
+        return doc, []
+    new = {k: (dict(v) if isinstance(v, dict) else v) for k, v in doc.items()}
+    rest = {k: v for k, v in planner.items() if k not in MOVED_PLANNER_KEYS}
+    moved = []
+    for key in old:
+        block, field = MOVED_PLANNER_KEYS[key].split(".")
+        target = new.setdefault(block, {})
+        if not isinstance(target, dict):
+            continue
+        target.setdefault(field, planner[key])
+        moved.append(f"planner.{key} -> {block}.{field}")
+    new["planner"] = rest
+    if "d" in planner and isinstance(doc.get("humans"), list | tuple):
+        humans = []
+        for h in doc["humans"]:
+            if isinstance(h, dict):
+                h = dict(h)
+                m = h.get("motion", {})
+                if isinstance(m, dict) and m.get("model", "paper") == "paper":
+                    h["motion"] = {**m, "mns_degree": m.get("mns_degree", planner["d"])}
+            humans.append(h)
+        new["humans"] = humans
+    return new, moved
 
 
-    @field_validator("intention_model")
-    @classmethod
-    def _known_model(cls, value: str) -> str:
-        from uascollab.perception.factory import intention_model_names
-
-        names = intention_model_names()
-        if value not in names:
-            raise ValueError(f"unknown intention model {value!r}; choose from: "
-                             f"{', '.join(names)}")
-        return value
+class ScenarioFormatWarning(FutureWarning):
+    """A scenario document uses a deprecated layout (it still loads)."""
 
 
 class Scenario(_Model):
-    """A complete scenario: grid, obstacles, workstations, Petri net, humans, UAS, planner."""
+    """A complete scenario: grid, obstacles, workstations, Petri net, humans, UAS, and
+    the stage blocks ``clock``, ``perception``, ``planner``, ``safety``."""
 
     name: str = "unnamed"
     description: str = ""
@@ -272,7 +284,33 @@ class Scenario(_Model):
     petri: PetriSpec
     humans: tuple[Human, ...] = ()
     uas: UASSpec
-    planner: PlannerSpec = Field(default_factory=lambda: PlannerSpec())
+    fidelity: Fidelity = Field(
+        "corrected", description="'corrected' (default): the library's departures from the "
+        "printed equations; 'paper': the printed equations (docs/simulation.md)")
+    clock: ClockConfig = Field(default_factory=lambda: ClockConfig())
+    perception: PerceptionConfig = Field(default_factory=lambda: PerceptionConfig())
+    planner: PlannerConfig = Field(default_factory=lambda: PlannerConfig())
+    safety: SafetyConfig = Field(default_factory=lambda: SafetyConfig())
+
+    @model_validator(mode="before")
+    @classmethod
+    def _upgrade(cls, value: object) -> object:
+        """Old-format documents (one ``planner:`` block) load, with one warning."""
+        if not isinstance(value, dict):
+            return value
+        new, moved = upgrade_document(value)
+        if moved:
+            warnings.warn(
+                "deprecated scenario layout: the planner block's stage keys moved ("
+                + "; ".join(moved) + "); rewrite the file with 'uascollab scenario "
+                "upgrade FILE'", ScenarioFormatWarning, stacklevel=2,
+            )
+        return new
+
+    @property
+    def switches(self) -> dict[str, Any]:
+        """Every fidelity switch's value (the preset's unless a block sets it)."""
+        return resolve_fidelity(self.fidelity, self.perception, self.safety)
 
     # Convenience constructors of the library objects (see uascollab.scenario.build).
     def build_grid(self) -> Grid:

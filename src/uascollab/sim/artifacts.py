@@ -66,7 +66,7 @@ def write_figures(result: SimResult, out: Path,
     n_x, n_tau, counts = _fig4_counts(result)
     save("Fig. 4: |S| against n_x and n_tau", "fig04_state_count.png",
          figures.state_count_figure(n_x, n_tau, counts))
-    dt = s.planner.dt
+    dt = s.clock.dt
     tt = np.linspace(0.0, dt, 201)
     save("Fig. 5: beta and its derivatives", "fig05_beta.png",
          figures.beta_figure(tt, beta_closed_form(tt, dt).T, dt))

@@ -177,7 +177,7 @@ class Decision:
 
 
 def planner_params(scenario: Scenario) -> PlannerParams:
-    """The planning stage's parameters from a scenario."""
+    """The planning stage's parameters from a scenario's ``planner`` block."""
     pp = scenario.planner
     return PlannerParams(
         n_tau=pp.n_tau, gamma=pp.gamma, c0=pp.c0, c_g=pp.c_g, c_obs=pp.c_obs,
@@ -187,11 +187,13 @@ def planner_params(scenario: Scenario) -> PlannerParams:
 
 
 def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
-    """The perception stage for a scenario's humans (MNS degree, windows, model)."""
-    pp = scenario.planner
-    return HumanPerception(
-        grid, params=PerceptionParams(d=pp.d, n_p=pp.n_p, N_p=pp.N_p), model=pp.intention_model
-    )
+    """The perception stage from a scenario's ``perception`` block and fidelity switches
+    (MNS degree, windows, model, α prior weight, Eq. 17's window)."""
+    pc, sw = scenario.perception, scenario.switches
+    params = PerceptionParams(d=pc.d, n_p=pc.n_p, N_p=pc.N_p,
+                              prior_weight=float(sw["prior_weight"]),
+                              window=sw["intention_window"])
+    return HumanPerception(grid, params=params, model=pc.intention_model)
 
 
 def _warm_up(spec: str | Factory | Planner, params: PlannerParams) -> None:
@@ -232,16 +234,19 @@ class LoopCore:
         self.grid = grid if grid is not None else scenario.build_grid()
         self.net = net if net is not None else scenario.petri_net()
         self.cells = workstation_cells(scenario)
-        pp = scenario.planner
-        self.n_tau = pp.n_tau
+        switches = scenario.switches
+        self.n_tau = scenario.planner.n_tau
         self.n_humans = len(scenario.humans)
-        self.mns_shield = bool(pp.mns_shield)
+        self.mns_shield = bool(switches["mns_shield"])
+        # heat_aligned: MDP layer τ (time k + τ - 1) gets the prediction for k + τ - 1;
+        # printed Eq. 22 gives it that of k + τ.
+        self.heat_offset = -1 if switches["heat_aligned"] else 0
         self.start = self.cells[scenario.uas.start]
         self.goal = self.cells[scenario.uas.goal]
         self.uas_transition = self.net.transition_to(scenario.uas.start, scenario.uas.goal,
                                                      Kind.UAS)
         self.synthesized: UasSupervisor | None = None
-        if pp.rule5_supervisor == "synthesized":
+        if scenario.safety.rule5_supervisor == "synthesized":
             self.synthesized = synthesize_uas_supervisor(self.net)
         self.perception = make_perception(scenario, self.grid)
         self.params = planner_params(scenario)
@@ -298,9 +303,9 @@ class LoopCore:
         perception.update(k, obs.humans)
         # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
         # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
-        # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
-        # reaches at k + 1 with the humans of k + 2: one step late.)
-        heat = perception.heatmap(k - 1, self.n_tau)
+        # r̄(k + τ) indexed from k - 1 (heat_aligned). Read literally (fidelity paper),
+        # Eq. 22 charges the cell the UAS reaches at k + 1 with the humans of k + 2.
+        heat = perception.heatmap(k + self.heat_offset, self.n_tau)
         t_perc = (time.perf_counter() - t0) * 1e3
         sc = self.scenario
         rule5 = rule5_blocked_cells(self.net, obs.marking, self.cells, self.grid.shape,
@@ -372,8 +377,10 @@ class LoopCore:
         """The core's configuration, for ``metrics.json``."""
         return {
             "planner": self.planner_name,
+            "fidelity": self.scenario.fidelity,
+            **self.scenario.switches,
             "rule5_supervisor": "synthesized" if self.synthesized is not None else "current",
-            "mns_shield": self.mns_shield and self.uses_shield,
+            "shield_applied": self.mns_shield and self.uses_shield,
         }
 
 

@@ -102,7 +102,7 @@ class ClosedLoop:
         self.planner_name = self.core.planner_name
 
         walkers = make_walkers(
-            MotionContext(grid, [cells[h.start] for h in scenario.humans], pp.dt, pp.d,
+            MotionContext(grid, [cells[h.start] for h in scenario.humans], scenario.clock.dt,
                           scenario.grid.cell_size),
             [h.motion for h in scenario.humans],
             [np.random.default_rng(s) for s in human_seqs],
@@ -189,7 +189,7 @@ class ClosedLoop:
             self.flow.marking = self.net.fire(self.flow.marking, self.uas_transition,
                                               Kind.UAS, supervised=True)
             self.reached = True
-        if self.reached or self.k >= self.pp.max_steps:
+        if self.reached or self.k >= self.scenario.clock.max_steps:
             self.act_hist.append(-1)
             self.held_hist.append(False)
             self.done = True
@@ -257,11 +257,12 @@ class ClosedLoop:
 
     def result(self, *, track: bool = True, record_ticks: bool = True) -> SimResult:
         """The run's :class:`SimResult`, flying the waypoints first if ``track``."""
-        scenario, grid, pp, agents = self.scenario, self.grid, self.pp, self.agents
+        scenario, grid, agents = self.scenario, self.grid, self.agents
+        dt = scenario.clock.dt
         uas_cells = np.asarray(self.uas_hist, dtype=np.int64)
         human_cells = (np.asarray(self.hum_hist, dtype=np.int64) if agents
                        else np.zeros((len(self.uas_hist), 0, 2), dtype=np.int64))
-        safety = step_safety(grid, uas_cells, human_cells, pp.d)
+        safety = step_safety(grid, uas_cells, human_cells, scenario.perception.d)
 
         t_arr = np.zeros(0)
         r_arr = np.zeros((0, 3))
@@ -279,13 +280,13 @@ class ClosedLoop:
             t0 = time.perf_counter()
             veh = scenario.uas.vehicle
             vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
-            traj = MinSnapTrajectory(grid.to_metres(uas_cells), pp.dt, scenario.uas.z0)
+            traj = MinSnapTrajectory(grid.to_metres(uas_cells), dt, scenario.uas.z0)
             res = fly(traj, params=vparams, control_rate_hz=scenario.uas.control_rate_hz)
             t_track = (time.perf_counter() - t0) * 1e3
             tracking = {"tracking_rms_m": float(res.rms_error_m),
                         "tracking_max_m": float(res.max_error_m),
                         "tracking_status": str(res.status)}
-            step_t = np.arange(len(uas_cells), dtype=np.float64) * float(pp.dt)
+            step_t = np.arange(len(uas_cells), dtype=np.float64) * float(dt)
             sep_c = continuous_separation_m(
                 res.t, res.r[:, :2], step_t,
                 np.asarray(grid.to_metres(human_cells), dtype=np.float64),
@@ -308,7 +309,7 @@ class ClosedLoop:
             "status": status,
             "reached_goal": self.reached,
             "steps": steps,
-            "time_to_goal_s": steps * pp.dt if self.reached else None,
+            "time_to_goal_s": steps * dt if self.reached else None,
             "path_length_m": path_length(uas_cells) * grid.cell_size,
             "min_separation_m": min_sep_m if np.isfinite(min_sep_m) else None,
             "min_separation_cells": sep_cells if np.isfinite(sep_cells) else None,
@@ -318,6 +319,9 @@ class ClosedLoop:
             "obstacle_ticks": obs_ticks,
             **tracking,
             "planner": self.planner_name,
+            "fidelity": scenario.fidelity,
+            **{f"fidelity_{k}": v for k, v in scenario.switches.items()},
+            "rule5_supervisor": scenario.safety.rule5_supervisor,
             "planner_ms_median": float(np.median(plan_ms)),
             "planner_ms_max": float(plan_ms.max()),
             "rule5_holds": self.rule5_holds,

@@ -47,7 +47,7 @@ class OnlinePlanner:
 
     Notes
     -----
-    The Rule-5 supervisor (``scenario.planner.rule5_supervisor``, current or
+    The Rule-5 supervisor (``scenario.safety.rule5_supervisor``, current or
     synthesized) reads its marking from the observations: ``M_H(p)`` is the number of
     humans observed in workstation ``p``'s cell at this step, ``M_U`` has the UAS at its
     start workstation (or pass ``marking`` to :meth:`step`). Tell the planner when a

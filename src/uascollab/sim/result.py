@@ -95,7 +95,7 @@ class SimResult:
         """
         n_steps = len(self.k)
         n_ticks = len(self.t)
-        dt = self.scenario.planner.dt
+        dt = self.scenario.clock.dt
         null_s: list[None] = [None] * n_ticks
         step_cols: dict[str, list[Any]] = {
             "record": ["step"] * n_steps + ["tick"] * n_ticks,

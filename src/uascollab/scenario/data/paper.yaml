@@ -181,23 +181,31 @@ uas:
   vehicle: {mass: 0.03, inertia: [1.43e-05, 1.43e-05, 2.89e-05]}
   control_rate_hz: 100.0
 # Reconstruction: the paper gives dt = 5 s only.
+# Every choice where the library departs from the printed equations: 'corrected'
+# (default) or 'paper' (the printed equations; docs/simulation.md). Each is also a key of
+# its block below (perception.heat_aligned, perception.prior_weight,
+# perception.intention_window, safety.mns_shield); unset, the preset decides.
+fidelity: corrected
+clock:
+  dt: 5.0          # Δt, seconds per discrete step
+  max_steps: 200   # step budget of a run
+perception:
+  d: 1             # MNS degree the estimator assumes (Eq. 14); walkers: humans[].motion.mns_degree
+  n_p: 10          # distraction window (Eq. 15), steps
+  N_p: 5           # intention window (Eq. 17), steps
+  intention_model: paper
 planner:
   n_tau: 20
   gamma: 0.95
   c0: 200.0
   c_g: -100.0
   c_obs: 1000.0
-  d: 1
-  n_p: 10
-  N_p: 5
-  dt: 5.0
   region_margin: 5
   full_state_set: false
-  max_steps: 200
-  intention_model: paper
-  # An addition to the paper (see docs/simulation.md): the UAS never enters a cell a
-  # human may occupy at the next step; false gives the paper's soft-cost planner alone.
-  mns_shield: true
+  slip: 0.1        # stochastic-mdp baseline only
+safety:
   # 'current' (Rule 5 at entry) or 'synthesized' (the Petri net's UAS-only supervisor).
   rule5_supervisor: current
-  slip: 0.1
+  # mns_shield (an addition to the paper, docs/simulation.md): the UAS never enters a
+  # cell a human may occupy at the next step. Unset: on with fidelity corrected, off
+  # with fidelity paper.

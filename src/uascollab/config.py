@@ -1,0 +1,187 @@
+"""The stages' configuration blocks and their one table of defaults.
+
+A scenario file has one block per stage of the closed loop, each validated by that
+stage's pydantic model below; the Python API of each stage
+(:class:`~uascollab.planning.PlannerParams`,
+:class:`~uascollab.perception.PerceptionParams`, ...) takes its defaults from the same
+table, :data:`DEFAULTS`, so a scenario that omits a key and a caller that omits an
+argument get the same value.
+
+=============  ==========================  =========================================
+block          stage                       keys
+=============  ==========================  =========================================
+``clock``      the closed loop (sim)       ``dt``, ``max_steps``
+``perception`` perception (Sec. IV-A, B)   ``d``, ``n_p``, ``N_p``, ``intention_model``,
+                                           ``prior_weight``, ``intention_window``,
+                                           ``heat_aligned``
+``planner``    planning (Sec. IV-C)        ``n_tau``, ``gamma``, ``c0``, ``c_g``,
+                                           ``c_obs``, ``region_margin``,
+                                           ``full_state_set``, ``slip``
+``safety``     the supervisors             ``rule5_supervisor``, ``mns_shield``
+=============  ==========================  =========================================
+
+**Fidelity.** The scenario's top-level ``fidelity`` (``corrected``, the default, or
+``paper``) sets every choice where the library departs from the printed equations at
+once; each is also a key of its block (``null``/absent: take the preset's value). See
+:data:`FIDELITY_PRESETS` and ``docs/simulation.md``.
+
+>>> DEFAULTS["planner"]["n_tau"], PlannerConfig().n_tau
+(20, 20)
+>>> resolve_fidelity("paper", PerceptionConfig(), SafetyConfig())["mns_shield"]
+False
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+#: The defaults of every stage, one table (python-control's ``config.defaults``).
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "clock": {"dt": 5.0, "max_steps": 200},
+    "perception": {"d": 1, "n_p": 10, "N_p": 5, "intention_model": "paper"},
+    "planner": {
+        "n_tau": 20, "gamma": 0.95, "c0": 50.0, "c_g": -100.0, "c_obs": 1000.0,
+        "region_margin": 5, "full_state_set": False, "slip": 0.1,
+    },
+    "safety": {"rule5_supervisor": "current"},
+    "walker": {"mns_degree": 1, "distraction": 0.2},
+}
+
+Fidelity = Literal["corrected", "paper"]
+
+#: Every departure from the printed equations, per preset (see docs/simulation.md).
+#: ``heat_aligned``: MDP layer τ gets the humans predicted for ``k + τ - 1`` (corrected)
+#: instead of printed Eq. 22's ``k + τ``. ``prior_weight``: pseudo-count of the α prior
+#: (Eq. 15 as printed has none). ``intention_window``: Eq. 17 summed over
+#: ``k - N_p + 1 .. k`` (``"current"``) or the printed ``k - N_p .. k - 1``
+#: (``"printed"``). ``mns_shield``: never enter a cell a human may occupy next step.
+FIDELITY_PRESETS: dict[str, dict[str, Any]] = {
+    "corrected": {"heat_aligned": True, "prior_weight": 2.0, "intention_window": "current",
+                  "mns_shield": True},
+    "paper": {"heat_aligned": False, "prior_weight": 0.0, "intention_window": "printed",
+              "mns_shield": False},
+}
+
+#: The switches, in the order ``metrics.json`` lists them.
+SWITCHES: tuple[str, ...] = ("heat_aligned", "prior_weight", "intention_window", "mns_shield")
+
+
+class StageModel(BaseModel):
+    """Base of every stage block: unknown keys are errors, values are finite, frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, str_strip_whitespace=True,
+                              allow_inf_nan=False)
+
+
+def _d(stage: str, key: str) -> Any:
+    return DEFAULTS[stage][key]
+
+
+class ClockConfig(StageModel):
+    """The closed loop's clock: Δt and the step budget."""
+
+    dt: float = Field(_d("clock", "dt"), gt=0, description="Δt, seconds per discrete step")
+    max_steps: int = Field(_d("clock", "max_steps"), ge=1, description="step budget of a run")
+
+
+class PerceptionConfig(StageModel):
+    """Perception of the humans (Sections IV-A, IV-B; Eqs. 13-17, 22)."""
+
+    d: int = Field(_d("perception", "d"), ge=0,
+                   description="MNS degree the estimator assumes (Eq. 14), cells")
+    n_p: int = Field(_d("perception", "n_p"), ge=1,
+                     description="distraction window n_p, steps (Eq. 15)")
+    N_p: int = Field(_d("perception", "N_p"), ge=1,
+                     description="intention window N_p, steps (Eq. 17)")
+    intention_model: str = Field(
+        _d("perception", "intention_model"),
+        description="a registered intention model (built in: paper, nearest, boltzmann)",
+    )
+    prior_weight: float | None = Field(
+        None, ge=0, description="pseudo-count of the α prior; null: the fidelity preset's "
+        "(corrected 2, paper 0 = Eq. 15 as printed)")
+    intention_window: Literal["current", "printed"] | None = Field(
+        None, description="Eq. 17 summed over k-N_p+1..k ('current') or the printed "
+        "k-N_p..k-1 ('printed'); null: the fidelity preset's")
+    heat_aligned: bool | None = Field(
+        None, description="MDP layer τ gets the humans predicted for k+τ-1 (true) or "
+        "printed Eq. 22's k+τ (false); null: the fidelity preset's")
+
+    @field_validator("intention_model")
+    @classmethod
+    def _known_model(cls, value: str) -> str:
+        from uascollab.perception.factory import intention_model_names
+
+        names = intention_model_names()
+        if value not in names:
+            raise ValueError(f"unknown intention model {value!r}; choose from: "
+                             f"{', '.join(names)}")
+        return value
+
+
+class PlannerConfig(StageModel):
+    """The MDP planner and its baselines (Section IV-C; Eqs. 18-26)."""
+
+    n_tau: int = Field(_d("planner", "n_tau"), ge=2,
+                       description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)")
+    gamma: float = Field(_d("planner", "gamma"), ge=0, lt=1, description="discount factor γ")
+    c0: float = Field(_d("planner", "c0"), gt=0,
+                      description="weight of the human occupancy heat map (Eq. 22)")
+    c_g: float = Field(_d("planner", "c_g"), lt=0,
+                       description="cost at the goal cell (Eq. 23), c_g << 0")
+    c_obs: float = Field(_d("planner", "c_obs"), gt=0,
+                         description="cost at obstacle cells (Eq. 23), c_obs >> 0")
+    region_margin: int = Field(_d("planner", "region_margin"), ge=0,
+                               description="cells added around the start-goal box")
+    full_state_set: bool = Field(_d("planner", "full_state_set"),
+                                 description="use S = (D \\ O) × K instead of S_{i,g}")
+    slip: float = Field(_d("planner", "slip"), ge=0, lt=1,
+                        description="slip probability (stochastic-mdp baseline)")
+
+
+class SafetyConfig(StageModel):
+    """The UAS's supervisors: Rule 5 (Eq. 10) and the MNS shield."""
+
+    rule5_supervisor: Literal["current", "synthesized"] = Field(
+        _d("safety", "rule5_supervisor"),
+        description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
+        "now; 'synthesized': the UAS-only supervisor of the Petri net (humans "
+        "uncontrollable), which also holds it while humans could still break Rule 5 later",
+    )
+    mns_shield: bool | None = Field(
+        None,
+        description="never enter a cell a human may occupy at the next step (an addition to "
+        "the paper; planners that ignore the humans, like astar, ignore it); null: the "
+        "fidelity preset's (corrected true, paper false)",
+    )
+
+
+def resolve_fidelity(
+    fidelity: str, perception: PerceptionConfig, safety: SafetyConfig
+) -> dict[str, Any]:
+    """Every fidelity switch's value: the block's when set, else the preset's.
+
+    Returns
+    -------
+    dict
+        ``{"heat_aligned": bool, "prior_weight": float, "intention_window": str,
+        "mns_shield": bool}``.
+    """
+    if fidelity not in FIDELITY_PRESETS:
+        raise ValueError(f"fidelity must be one of {sorted(FIDELITY_PRESETS)}, got {fidelity!r}")
+    preset = FIDELITY_PRESETS[fidelity]
+    given = {"heat_aligned": perception.heat_aligned, "prior_weight": perception.prior_weight,
+             "intention_window": perception.intention_window,
+             "mns_shield": safety.mns_shield}
+    return {k: (preset[k] if given[k] is None else given[k]) for k in SWITCHES}
+
+
+#: Keys of the old single ``planner:`` block that moved, and where to.
+MOVED_PLANNER_KEYS: dict[str, str] = {
+    "dt": "clock.dt", "max_steps": "clock.max_steps",
+    "d": "perception.d", "n_p": "perception.n_p", "N_p": "perception.N_p",
+    "intention_model": "perception.intention_model",
+    "rule5_supervisor": "safety.rule5_supervisor", "mns_shield": "safety.mns_shield",
+}
