@@ -12,6 +12,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from uascollab.commands.argtypes import non_negative_int
+from uascollab.commands.run import FIDELITY_HELP, with_fidelity
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
@@ -32,6 +33,8 @@ def register(sub: Any) -> None:
     p.add_argument("--planners", default=None,
                    help="comma-separated planners (default: all of "
                         f"{', '.join(planner_names())})")
+    p.add_argument("--fidelity", choices=("corrected", "paper"), default=None,
+                   help=FIDELITY_HELP)
     p.add_argument("--track", action="store_true",
                    help="also fly each run with the tracking controller (slower)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default under runs/)")
@@ -76,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.seeds < 1:
         raise UascollabError(f"--seeds must be at least 1, got {args.seeds}")
-    scenario = load_any(args.scenario)
+    scenario = with_fidelity(load_any(args.scenario), args.fidelity)
     out: Path = args.out if args.out is not None else default_run_dir(prefix="compare")
     check_output_dir(out, args.force)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))

@@ -15,8 +15,24 @@ from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_di
 from uascollab.planning.registry import planner_names
 from uascollab.scenario import load_any
 
+FIDELITY_HELP = (
+    "fidelity preset: corrected (the library's departures from the printed equations) or "
+    "paper (the printed equations, docs/simulation.md); default: the scenario's"
+)
+
+
+def with_fidelity(scenario: Any, fidelity: str | None) -> Any:
+    """The scenario with its ``fidelity`` preset replaced (``None``: unchanged)."""
+    if fidelity is None or fidelity == scenario.fidelity:
+        return scenario
+    from uascollab.scenario import apply_overrides
+
+    return apply_overrides(scenario, {"fidelity": fidelity})
+
+
 SUMMARY_KEYS = (
-    "status", "steps", "time_to_goal_s", "path_length_m", "min_separation_m", "mns_intrusions",
+    "status", "fidelity", "steps", "time_to_goal_s", "path_length_m", "min_separation_m",
+    "mns_intrusions",
     "rule5_violations", "obstacle_entries", "rule5_holds", "shield_holds", "tracking_rms_m",
     "tracking_max_m", "planner_ms_median", "planner_ms_max", "perception_ms_total",
     "planning_ms_total", "tracking_ms_total", "wall_s",
@@ -32,6 +48,8 @@ def register(sub: Any) -> None:
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder")
     p.add_argument("--planner", choices=planner_names(), default="mdp",
                    help="UAS planner (the planner registry's names)")
+    p.add_argument("--fidelity", choices=("corrected", "paper"), default=None,
+                   help=FIDELITY_HELP)
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true",
@@ -57,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from uascollab.sim.artifacts import write_run_outputs
 
     console = Console(stderr=False)
-    scenario = load_any(args.scenario)
+    scenario = with_fidelity(load_any(args.scenario), args.fidelity)
     out: Path = args.out if args.out is not None else default_run_dir()
     check_output_dir(out, args.force)
     disable = args.quiet or not console.is_terminal

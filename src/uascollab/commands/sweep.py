@@ -59,6 +59,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--planner", action="append", default=None, metavar="P",
                    help="planner, repeatable; every seed runs with each "
                    f"({', '.join(planner_names())}; default mdp)")
+    p.add_argument("--fidelity", choices=("corrected", "paper"), default=None,
+                   help="fidelity preset of every run: corrected or paper (docs/simulation.md); "
+                   "default: the scenario's (vary both with --vary 'fidelity=[paper,corrected]')")
     p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
                    help="base seed (default 0)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="W",
@@ -136,7 +139,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 args.scenario,
                 args.out,
                 runs=args.runs,
-                vary=args.vary,
+                vary=[*args.vary, *([f"fidelity=[{args.fidelity}]"] if args.fidelity else [])],
                 planners=args.planner or ["mdp"],
                 seed=args.seed,
                 workers=args.workers,

@@ -183,3 +183,78 @@ def save_scenario(scenario: Scenario, path: str | Path) -> Path:
     p = Path(path)
     p.write_text(dump_yaml(scenario), encoding="utf-8")
     return p
+
+
+#: One comment line above each stage block of a written scenario.
+_BLOCK_COMMENTS: dict[str, str] = {
+    "fidelity": "corrected (default): the library's departures from the printed "
+                "equations; paper: the printed equations (docs/simulation.md)",
+    "clock": "the closed loop's clock: dt (seconds per step), max_steps (step budget)",
+    "perception": "perception (Eqs. 13-17, 22): estimator MNS degree d, windows n_p and "
+                  "N_p, intention_model",
+    "planner": "the MDP planner (Eqs. 18-26): horizon n_tau, gamma, costs c0, c_g, c_obs",
+    "safety": "the supervisors: rule5_supervisor (current | synthesized), mns_shield",
+}
+
+
+def dump_document_yaml(doc: Mapping[str, Any]) -> str:
+    """A scenario document as YAML with a comment above each stage block."""
+    text = yaml.safe_dump(_plain(doc), sort_keys=False, default_flow_style=None,
+                          allow_unicode=True)
+    out = []
+    for line in text.splitlines():
+        key = line.split(":", 1)[0]
+        if key in _BLOCK_COMMENTS and not line.startswith(" "):
+            out.append(f"# {_BLOCK_COMMENTS[key]}")
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def upgrade_file(path: str | Path, out: str | Path | None = None) -> tuple[Path, list[str]]:
+    """Rewrite an old-format YAML scenario file in the stage-block layout.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file (``.yaml`` or ``.yml``).
+    out : str or Path, optional
+        Where to write; default: ``path`` itself.
+
+    Returns
+    -------
+    path : Path
+        The file written.
+    moved : list of str
+        The keys moved (``"planner.dt -> clock.dt"``); empty if already new (then
+        nothing is written).
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read, is TOML, or is not a valid scenario after the move.
+    """
+    from uascollab.scenario.schema import upgrade_document
+
+    p = Path(path)
+    if p.suffix.lower() == ".toml":
+        raise ScenarioError([f"{p}: upgrade rewrites YAML files only; convert the TOML "
+                             "file by hand (the same keys move)"])
+    if not p.is_file():
+        raise ScenarioError([f"{p}: no such file"])
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"{p}: cannot be read: {exc}"]) from None
+    doc, _ = parse_text(text, str(p))
+    if not isinstance(doc, dict):
+        raise ScenarioError([f"{p}: the scenario document is not a mapping"])
+    new, moved = upgrade_document(doc)
+    target = Path(out) if out is not None else p
+    if not moved and target == p:
+        return p, []
+    scenario_from_document(new, str(p))  # valid after the move, or raise
+    try:
+        target.write_text(dump_document_yaml(new), encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError([f"{target}: cannot be written: {exc}"]) from None
+    return target, moved
