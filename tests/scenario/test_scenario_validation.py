@@ -313,3 +313,33 @@ def test_old_layout_loads_with_one_warning_naming_the_new_keys() -> None:
     assert got == want
     # the old single d drove walkers and estimator alike: both keep it
     assert got.perception.d == 2 and got.humans[0].motion.mns_degree == 2  # type: ignore[union-attr]
+
+
+def test_scenario_upgrade_rewrites_an_old_file(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    import warnings
+
+    from uascollab.cli import main
+    from uascollab.scenario.schema import ScenarioFormatWarning
+
+    old = small_doc()
+    del old["clock"], old["perception"], old["safety"]
+    old["planner"].update({"dt": 2.0, "rule5_supervisor": "synthesized"})
+    path = tmp_path / "old.yaml"
+    path.write_text(yaml.safe_dump(old))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ScenarioFormatWarning)
+        before = load_scenario(path)
+    assert main(["scenario", "upgrade", str(path)]) == 0
+    assert "planner.dt -> clock.dt" in capsys.readouterr().out
+    text = path.read_text()
+    assert "# the closed loop's clock" in text and "clock:" in text
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ScenarioFormatWarning)
+        after = load_scenario(path)  # new layout: loads without the warning
+    assert after == before and after.safety.rule5_supervisor == "synthesized"
+    assert main(["scenario", "upgrade", str(path)]) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    toml = tmp_path / "old.toml"
+    toml.write_text("name = 'x'\n")
+    assert main(["scenario", "upgrade", str(toml)]) == 2
