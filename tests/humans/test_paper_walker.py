@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uascollab.errors import HumanMotionError, UascollabError
-from uascollab.humans import HumanMotion, PaperWalker, mns_offsets
-from uascollab.workplace import Grid, astar
+from uascollab.humans import HumanMotion, PaperWalker
+from uascollab.workplace import Grid, astar, mns_offsets
 
 
 def _walk(walker: PaperWalker, origin, dest, n_max: int = 500) -> np.ndarray:
@@ -32,8 +32,10 @@ def test_is_a_human_motion() -> None:
 
 
 def test_mns_offsets_closed_form() -> None:
-    off = mns_offsets(2)
-    assert off.shape == (25, 2)
+    grid_form = mns_offsets(2)
+    assert grid_form.shape == (5, 5, 2)
+    assert tuple(grid_form[0, 4]) == (-2, 2)
+    off = grid_form.reshape(-1, 2)
     assert len({tuple(o) for o in off}) == 25
     assert np.abs(off).max() == 2
     assert tuple(off[12]) == (0, 0)

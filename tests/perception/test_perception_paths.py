@@ -8,9 +8,9 @@ import numpy as np
 
 import uascollab.perception.paths as paths_mod
 from uascollab.perception import (
-    DIAGONAL,
-    STAY,
-    STRAIGHT,
+    SPEED_DIAGONAL,
+    SPEED_STAY,
+    SPEED_STRAIGHT,
     DesiredPath,
     PathCache,
     speed_class,
@@ -26,13 +26,13 @@ def test_time_indexed_positions_hold_at_the_end() -> None:
                                   [[0, 0], [0, 0], [1, 1], [3, 1], [3, 1], [3, 1]])
     np.testing.assert_array_equal(p.velocity([0, 1, 2, 3, 9]),
                                   [[1, 1], [1, 0], [1, 0], [0, 0], [0, 0]])
-    assert p.speed_class([0, 1, 3]).tolist() == [DIAGONAL, STRAIGHT, STAY]
+    assert p.speed_class([0, 1, 3]).tolist() == [SPEED_DIAGONAL, SPEED_STRAIGHT, SPEED_STAY]
 
 
 def test_speed_class_matches_velocity_norm() -> None:
     v = np.array([[dx, dy] for dx in (-1, 0, 1) for dy in (-1, 0, 1)])
     norms = np.linalg.norm(v, axis=1)
-    want = np.select([norms == 0, norms == 1], [STAY, STRAIGHT], DIAGONAL)
+    want = np.select([norms == 0, norms == 1], [SPEED_STAY, SPEED_STRAIGHT], SPEED_DIAGONAL)
     np.testing.assert_array_equal(speed_class(v), want)
 
 

@@ -132,7 +132,7 @@ def test_mdp_is_safer_than_astar_ignoring_humans() -> None:
 
 
 def test_shield_escapes_when_every_neighbour_may_be_occupied() -> None:
-    from uascollab.sim.supervisor import shield_cells
+    from uascollab.sim.guards import shield_cells
     from uascollab.workplace import Grid
 
     grid = Grid(5, 5)

@@ -7,7 +7,7 @@
   :class:`RecordedWalker`, the replay of ETH/UCY recordings on the grid.
 """
 
-from uascollab.humans.paper_walker import PaperWalker, mns_offsets
+from uascollab.humans.paper_walker import PaperWalker
 from uascollab.humans.protocol import HumanMotion
 from uascollab.humans.recordings import (
     ETH_UCY_FPS,
@@ -39,7 +39,6 @@ __all__ = [
     "human_motion_names",
     "load_eth_ucy",
     "make_walkers",
-    "mns_offsets",
     "place_scene",
     "register_human_motion",
     "resample_track",

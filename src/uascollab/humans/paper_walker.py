@@ -30,25 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import HumanMotionError
 from uascollab.workplace import Grid, astar
-
-
-def mns_offsets(d: int) -> NDArray[np.int64]:
-    """All offsets of the MNS of degree ``d`` (Eq. 14), row-major in ``(i_s, j_s)``.
-
-    Parameters
-    ----------
-    d : int
-        Degree of neighbourhood, ``d >= 0``.
-
-    Returns
-    -------
-    ndarray of int64, shape ((2d+1)², 2)
-        ``(i_s, j_s)`` with ``i_s, j_s ∈ {-d, ..., d}``; the zero offset is at index
-        ``((2d+1)² - 1) / 2``.
-    """
-    r = np.arange(-d, d + 1, dtype=np.int64)
-    ii, jj = np.meshgrid(r, r, indexing="ij")
-    return np.stack([ii.ravel(), jj.ravel()], axis=1)
+from uascollab.workplace.grid import mns_offsets
 
 
 class PaperWalker:
@@ -96,7 +78,7 @@ class PaperWalker:
             raise HumanMotionError(f"rng must be a numpy Generator or an int seed, got {rng!r}")
         self.distraction = float(distraction)
         self.d = int(d)
-        offsets = mns_offsets(self.d)
+        offsets = mns_offsets(self.d).reshape(-1, 2)
         self._offsets = offsets[np.any(offsets != 0, axis=1)]
         self._path: NDArray[np.int64] | None = None
         self._j = 0

@@ -7,7 +7,7 @@ See ``docs/perception.md``.
 """
 
 from uascollab.perception.boltzmann import BoltzmannIntention, DistanceFields
-from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
+from uascollab.perception.distraction import VisitCounts, prior_histogram
 from uascollab.perception.factory import (
     INTENTION_MODELS,
     MODEL_NAMES,
@@ -23,10 +23,10 @@ from uascollab.perception.intention import (
 )
 from uascollab.perception.online import HumanPerception, PerceptionParams
 from uascollab.perception.paths import (
-    DIAGONAL,
     SPEED_CLASSES,
-    STAY,
-    STRAIGHT,
+    SPEED_DIAGONAL,
+    SPEED_STAY,
+    SPEED_STRAIGHT,
     DesiredPath,
     PathCache,
     speed_class,
@@ -34,12 +34,12 @@ from uascollab.perception.paths import (
 )
 
 __all__ = [
-    "DIAGONAL",
     "INTENTION_MODELS",
     "MODEL_NAMES",
     "SPEED_CLASSES",
-    "STAY",
-    "STRAIGHT",
+    "SPEED_DIAGONAL",
+    "SPEED_STAY",
+    "SPEED_STRAIGHT",
     "BoltzmannIntention",
     "DesiredPath",
     "DistanceFields",
@@ -52,7 +52,6 @@ __all__ = [
     "VisitCounts",
     "intention_model_names",
     "make_intention_model",
-    "mns_offsets",
     "normalise_log",
     "prior_histogram",
     "register_intention_model",

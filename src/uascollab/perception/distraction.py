@@ -32,21 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import PerceptionError
+from uascollab.workplace.grid import mns_offsets
 
 N_CLASSES = 3
-
-
-def mns_offsets(d: int) -> NDArray[np.int64]:
-    """Offsets ``(i_s, j_s)`` of the MNS of degree ``d`` (Eq. 14).
-
-    Returns
-    -------
-    ndarray of int64, shape (2d+1, 2d+1, 2)
-        ``out[a, b] = (a - d, b - d)``.
-    """
-    r = np.arange(-d, d + 1, dtype=np.int64)
-    ii, jj = np.meshgrid(r, r, indexing="ij")
-    return np.stack([ii, jj], axis=-1)
 
 
 def prior_histogram(

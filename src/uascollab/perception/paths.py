@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from uascollab.workplace import Grid, astar
 
 #: Speed-class indices: ``‖v̄‖ = 0`` (stay), ``1`` (straight), ``√2`` (diagonal).
-STAY, STRAIGHT, DIAGONAL = 0, 1, 2
+SPEED_STAY, SPEED_STRAIGHT, SPEED_DIAGONAL = 0, 1, 2
 #: Names of the speed classes, indexed by class.
 SPEED_CLASSES: tuple[str, ...] = ("stay", "straight", "diagonal")
 
@@ -38,8 +38,8 @@ def speed_class(velocity: ArrayLike) -> NDArray[np.int64]:
     Returns
     -------
     ndarray of int64, shape (...,)
-        :data:`STAY` (0) for ``(0, 0)``, :data:`STRAIGHT` (1) for ``‖v̄‖ = 1``,
-        :data:`DIAGONAL` (2) for ``‖v̄‖ = √2``: the number of non-zero components.
+        :data:`SPEED_STAY` (0) for ``(0, 0)``, :data:`SPEED_STRAIGHT` (1) for ``‖v̄‖ = 1``,
+        :data:`SPEED_DIAGONAL` (2) for ``‖v̄‖ = √2``: the number of non-zero components.
     """
     v = np.asarray(velocity)
     return ((v[..., 0] != 0).astype(np.int64) + (v[..., 1] != 0).astype(np.int64))

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.workplace.grid import ACTION_DELTAS
+from uascollab.workplace.grid import ACTION_DELTAS, legal_move
 
 #: Index of the "no motion" action ``O`` in :data:`ACTIONS`.
 STAY = 8
@@ -76,11 +76,9 @@ def allowed_moves(mask: NDArray[np.bool_], obstacles: NDArray[np.bool_]) -> NDAr
     nx, ny = mask.shape
     out = np.zeros((9, nx, ny), dtype=bool)
     for a, ((sx, sy), (tx, ty)) in enumerate(move_slices((nx, ny))):
-        ok = mask[sx, sy] & mask[tx, ty]
-        dx, dy = ACTION_DELTAS[a]
-        if dx and dy:
-            ok &= ~obstacles[tx, sy] & ~obstacles[sx, ty]
-        out[a, sx, sy] = ok
+        # the side cells c + (dx, 0), c + (0, dy) of the corner rule, as slices
+        out[a, sx, sy] = mask[sx, sy] & legal_move(mask[tx, ty], ~obstacles[tx, sy],
+                                                   ~obstacles[sx, ty])
     return out
 
 

@@ -93,7 +93,7 @@ class Workstation(_Model):
     _id = field_validator("id", mode="before")(_to_id)
 
 
-class Arc(_Model):
+class ArcSpec(_Model):
     """A weighted arc ``(source, target)``; one end a place, the other a transition."""
 
     source: NodeId
@@ -112,7 +112,7 @@ class Arc(_Model):
         return value
 
 
-class Marking(_Model):
+class MarkingSpec(_Model):
     """Initial markings ``M_H`` and ``M_U``: place id -> number of co-workers."""
 
     human: dict[NodeId, Annotated[int, Field(ge=0)]] = Field(default_factory=dict)
@@ -133,9 +133,9 @@ class PetriSpec(_Model):
     """
 
     transitions: tuple[NodeId, ...]
-    human_arcs: tuple[Arc, ...] = ()
-    uas_arcs: tuple[Arc, ...] = ()
-    marking: Marking
+    human_arcs: tuple[ArcSpec, ...] = ()
+    uas_arcs: tuple[ArcSpec, ...] = ()
+    marking: MarkingSpec
 
     _tr = field_validator("transitions", mode="before")(
         lambda v: [_to_id(x) for x in v] if isinstance(v, list | tuple) else v

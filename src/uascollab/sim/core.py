@@ -49,13 +49,11 @@ from uascollab.planning import (
     planner_name,
     uses_mns_shield,
 )
+from uascollab.planning.transitions import STAY
 from uascollab.registry import Factory
 from uascollab.scenario import Scenario, workstation_cells
-from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
+from uascollab.sim.guards import rule5_blocked_cells, shield_cells
 from uascollab.workplace import ACTION_DELTAS, ACTIONS, Grid
-
-#: Index of the hover action ``O`` in :data:`~uascollab.workplace.ACTIONS`.
-HOVER = 8
 
 Cell = tuple[int, int]
 
@@ -357,12 +355,12 @@ class LoopCore:
             if not legal:
                 nxt = cell
                 events.append("illegal_move")
-            elif supervised and a != HOVER and bool(blocked[target]):
+            elif supervised and a != STAY and bool(blocked[target]):
                 nxt, held = cell, True
                 events.append("rule5_hold" if sensed.rule5[target] else "shield_hold")
         plan_ms = (time.perf_counter() - t0) * 1e3
         if nxt == cell:
-            a = HOVER  # the UAS stays: record O, not the move it could not make
+            a = STAY  # the UAS stays: record O, not the move it could not make
         timings = {"perception": sensed.perception_ms, "planning": plan_ms,
                    "cost": float(plan.cost_ms) if plan else 0.0,
                    "solve": float(plan.solve_ms) if plan else 0.0}

@@ -49,7 +49,7 @@ from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_
 from uascollab.sim.result import HumanLeg, SimResult
 
 __all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256", "simulate"]
-from uascollab.sim.supervisor import rule5_broken
+from uascollab.sim.guards import rule5_broken
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
 from uascollab.workplace import path_length
 

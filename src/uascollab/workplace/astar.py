@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import NoPathError
-from uascollab.workplace.grid import ACTION_DELTAS, SQRT2, Grid
+from uascollab.workplace.grid import ACTION_DELTAS, SQRT2, Grid, legal_move
 
 _DELTAS: tuple[tuple[int, int], ...] = tuple((int(dx), int(dy)) for dx, dy in ACTION_DELTAS[:8])
 
@@ -80,9 +80,7 @@ def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[
         x, y = node
         for dx, dy in _DELTAS:
             nxt = (x + dx, y + dy)
-            if not free(*nxt):
-                continue
-            if dx and dy and not (free(x + dx, y) and free(x, y + dy)):
+            if not legal_move(free(*nxt), free(x + dx, y), free(x, y + dy)):
                 continue
             ncost = cost + (SQRT2 if dx and dy else 1.0)
             if nxt in parent or ncost >= best.get(nxt, np.inf):

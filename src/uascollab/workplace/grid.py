@@ -6,6 +6,7 @@ Cells are 0-based ``(ix, iy)`` indices inside the library; see ``docs/CONVENTION
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,6 +22,35 @@ ACTION_DELTAS: NDArray[np.int64] = np.array(
 ACTION_DELTAS.setflags(write=False)
 
 SQRT2 = float(np.sqrt(2.0))
+
+
+def legal_move(target_free: Any, side_x_free: Any, side_y_free: Any) -> Any:
+    """The move rule, coded once: a move from ``c`` by ``(dx, dy)`` is legal when its
+    target and both orthogonal neighbours ``c + (dx, 0)`` and ``c + (0, dy)`` are free
+    (no corner cutting; for a straight move they are the target and ``c`` itself).
+
+    Works on booleans and on boolean arrays alike (elementwise ``&``).
+
+    >>> legal_move(True, True, False)  # a diagonal past an obstacle corner
+    False
+    """
+    return target_free & side_x_free & side_y_free
+
+
+def mns_offsets(d: int) -> NDArray[np.int64]:
+    """Offsets ``(i_s, j_s)`` of the MNS of degree ``d`` (Eq. 14), ``i_s, j_s ∈ {-d..d}``.
+
+    Returns
+    -------
+    ndarray of int64, shape (2d+1, 2d+1, 2)
+        ``out[a, b] = (a - d, b - d)``; ``out.reshape(-1, 2)`` lists them row-major, the
+        zero offset at index ``((2d+1)² - 1) / 2``.
+    """
+    if int(d) < 0:
+        raise ValueError(f"the MNS degree d must be >= 0, got {d}")
+    r = np.arange(-d, d + 1, dtype=np.int64)
+    ii, jj = np.meshgrid(r, r, indexing="ij")
+    return np.stack([ii, jj], axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +134,9 @@ class Grid:
         side_x[..., 0] += d[..., 0]
         side_y = c.copy()
         side_y[..., 1] += d[..., 1]
-        return self.is_free(target) & self.is_free(side_x) & self.is_free(side_y)
+        out: NDArray[np.bool_] = legal_move(self.is_free(target), self.is_free(side_x),
+                                            self.is_free(side_y))
+        return out
 
     def free_neighbours(self, cell: tuple[int, int]) -> list[tuple[int, int]]:
         """The cells reachable from ``cell`` in one legal move (the ``O`` action excluded)."""

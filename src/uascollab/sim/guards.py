@@ -1,4 +1,7 @@
-"""The UAS's supervisors in the closed loop: Rule 5 (Eq. 10) and the MNS shield.
+"""The UAS's guards in the closed loop: the Rule-5 supervisor (Eq. 10) and the MNS shield.
+
+(The Petri net's own supervisor synthesis is :mod:`uascollab.petri.supervisor`; this
+module turns it, or Rule 5 at entry, into a map of cells for the planner.)
 
 Both return a boolean map of the cells the UAS may not enter at the current step; the
 planner then takes its best allowed action (``O`` stays allowed unless the current cell
@@ -10,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.petri import Kind, Marking, PetriNet, UasSupervisor
+from uascollab.petri import Kind, Marking, PetriNet, UasSupervisor, rule5_mask
 from uascollab.workplace import ACTION_DELTAS, Grid
 
 #: Predicted occupancy above which the MNS shield keeps the UAS out of a cell.
@@ -30,8 +33,8 @@ def rule5_blocked_cells(
     """The Rule-5 supervisor's map of workstation cells the UAS may not enter now.
 
     The goal is blocked when firing the UAS's transition would break Rule 5 (Eq. 10);
-    any other workstation ``p`` the UAS would pass through is blocked when
-    ``M_U(p) + M_H(p) + 1 > 2``.
+    any other workstation ``p`` the UAS would pass through is blocked when Rule 5
+    would break with the UAS there (:func:`breaks_rule5_with_uas`).
     """
     blocked = np.zeros(shape, dtype=bool)
     index = {p: i for i, p in enumerate(net.places)}
@@ -44,9 +47,14 @@ def rule5_blocked_cells(
             else:
                 blocked[c] = net.would_violate_rule5(marking, uas_transition, Kind.UAS)
         else:
-            i = index[p]
-            blocked[c] = int(marking.human[i]) + int(marking.uas[i]) + 1 > 2
+            blocked[c] = breaks_rule5_with_uas(marking, index[p])
     return blocked
+
+
+def breaks_rule5_with_uas(marking: Marking, i: int) -> bool:
+    """Whether Rule 5 (Eq. 10, :func:`~uascollab.petri.rule5_mask`) breaks at place
+    ``i`` once the UAS is counted there too."""
+    return bool(rule5_mask(marking.human[i], marking.uas[i] + 1))
 
 
 def shield_cells(
@@ -84,5 +92,4 @@ def rule5_broken(net: PetriNet, marking: Marking, place_at: str | None) -> bool:
         return True
     if place_at is None:
         return False
-    i = net.places.index(place_at)
-    return int(marking.human[i]) + int(marking.uas[i]) + 1 > 2
+    return breaks_rule5_with_uas(marking, net.places.index(place_at))
