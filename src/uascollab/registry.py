@@ -32,7 +32,7 @@ from collections.abc import Callable, Iterator
 from importlib.metadata import entry_points
 from typing import Any, Generic, TypeVar
 
-from uascollab.errors import RegistryError, UascollabError
+from uascollab.errors import PartTypeError, RegistryError, UascollabError
 
 T = TypeVar("T")
 
@@ -179,4 +179,19 @@ class Registry(Generic[T]):
         else:
             return spec
         part: T = factory(*args, **kwargs)
+        return part
+
+    def build(self, spec: str | Factory | T, method: str, /, *args: Any, **kwargs: Any) -> T:
+        """:meth:`create`, then check that the part has the ``method`` of its interface.
+
+        Raises
+        ------
+        PartTypeError
+            If the object built (or given) has no callable ``method``.
+        """
+        part = self.create(spec, *args, **kwargs)
+        if isinstance(part, type) or not callable(getattr(part, method, None)):
+            raise PartTypeError(
+                f"{self.kind} {spec!r} gave {part!r}, which has no {method}() method"
+            )
         return part

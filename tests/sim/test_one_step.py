@@ -31,24 +31,9 @@ CONFIGS: dict[str, dict[str, Any]] = {
 def _lookahead() -> Scenario:
     """Two humans at A may go to the UAS's goal G or to F (they leave for F at step 12):
     the synthesized supervisor holds the UAS until then, the current one does not."""
-    return scenario_from_document({
-        "name": "lookahead",
-        "grid": {"n_x": 12, "n_y": 6},
-        "workstations": [{"id": "U", "cell": [1, 3]}, {"id": "G", "cell": [8, 3]},
-                         {"id": "F", "cell": [12, 6]}, {"id": "A", "cell": [12, 1]}],
-        "petri": {
-            "transitions": ["tAG", "tAF", "tUG"],
-            "human_arcs": [["A", "tAG"], ["tAG", "G"], ["A", "tAF"], ["tAF", "F"]],
-            "uas_arcs": [["U", "tUG"], ["tUG", "G"]],
-            "marking": {"human": {"A": 2}, "uas": {"U": 1}},
-        },
-        "humans": [{"name": f"h{i}", "start": "A", "destination": "F",
-                    "departure_step": 12, "motion": {"distraction": 0.0}} for i in range(2)],
-        "uas": {"start": "U", "goal": "G"},
-        "clock": {"max_steps": 25},
-        "planner": {"n_tau": 10, "c0": 1.0},
-        "safety": {"rule5_supervisor": "synthesized"},
-    }, "<lookahead>")
+    from test_closed_loop import _lookahead_doc
+
+    return scenario_from_document(_lookahead_doc(12, "synthesized"), "<lookahead>")
 
 
 def _scenario(config: str) -> Scenario:

@@ -20,7 +20,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.control.controller import FeedbackLinearizationController
-from uascollab.errors import PartTypeError
 from uascollab.registry import Factory, Registry
 from uascollab.trajectory.minsnap import FlatOutput
 from uascollab.vehicle.params import VehicleParams
@@ -90,7 +89,4 @@ def make_controller(spec: str | Factory | TrackingController,
         If the object built has no ``control`` method.
     """
     prm = params if params is not None else VehicleParams.crazyflie()
-    c: Any = CONTROLLERS.create(spec, prm)
-    if not _is_controller(c):
-        raise PartTypeError(f"controller {spec!r} built {c!r}, which has no control()")
-    return c
+    return CONTROLLERS.build(spec, "control", prm)

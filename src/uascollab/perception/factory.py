@@ -87,11 +87,8 @@ def make_intention_model(name: str | Factory | IntentionModel, grid: Grid,
     """
     factory = INTENTION_MODELS.get(name) if isinstance(name, str) else name
     try:
-        model: Any = INTENTION_MODELS.create(factory, grid, **params)
+        return INTENTION_MODELS.build(factory, "goal_probabilities", grid, **params)
+    except PartTypeError:
+        raise
     except TypeError as exc:
         raise PerceptionError(f"bad parameters {sorted(params)} for model {name!r}: {exc}") from exc
-    if not _is_model(model):
-        raise PartTypeError(
-            f"intention model {name!r} built {model!r}, which has no goal_probabilities()"
-        )
-    return model

@@ -21,8 +21,6 @@ False
 
 from __future__ import annotations
 
-from typing import Any
-
 from uascollab.errors import PlanningError
 from uascollab.planning.baselines import AStarPlanner, StochasticMDPPlanner, TDAStarPlanner
 from uascollab.planning.planner import Cell, MDPPlanner, Planner, PlannerParams
@@ -88,12 +86,7 @@ def make_planner(
     PartTypeError
         If the object built has no ``plan`` method.
     """
-    planner: Any = PLANNER_REGISTRY.create(name, grid, start, goal, params)
-    if not _is_planner(planner):
-        from uascollab.errors import PartTypeError
-
-        raise PartTypeError(f"planner {name!r} built {planner!r}, which has no plan() method")
-    return planner
+    return PLANNER_REGISTRY.build(name, "plan", grid, start, goal, params)
 
 
 def planner_name(planner: object) -> str:

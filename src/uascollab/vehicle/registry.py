@@ -20,7 +20,6 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.errors import PartTypeError
 from uascollab.registry import Factory, Registry
 from uascollab.vehicle.params import VehicleParams
 from uascollab.vehicle.quadcopter import Quadcopter
@@ -88,7 +87,4 @@ def make_vehicle(spec: str | Factory | VehicleModel,
         If the object built has no ``dynamics`` method.
     """
     prm = params if params is not None else VehicleParams.crazyflie()
-    v: Any = VEHICLES.create(spec, prm)
-    if not _is_vehicle(v):
-        raise PartTypeError(f"vehicle {spec!r} built {v!r}, which has no dynamics()")
-    return v
+    return VEHICLES.build(spec, "dynamics", prm)
