@@ -134,3 +134,14 @@ def test_compare_and_sweep_rows(reference: tuple[str, Scenario, Any]) -> None:
 
     swept = simulate_run(RunSpec(0, SEED, "mdp", "paper"))
     assert _discrete(dict(swept)) == _discrete(tracked.metrics)
+
+
+def test_recorded_action_is_the_move_made(reference: tuple[str, Scenario, Any]) -> None:
+    """Fig. 10 reads these actions: O where the UAS stayed, else the move it made."""
+    from uascollab.workplace import ACTION_DELTAS
+
+    _, _, ref = reference
+    moves = np.diff(ref.uas_cells, axis=0)
+    acts = ref.actions[:-1]
+    assert ref.actions[-1] == -1  # no action at the final step
+    np.testing.assert_array_equal(ACTION_DELTAS[acts], moves)
