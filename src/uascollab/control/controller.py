@@ -1,7 +1,7 @@
 """The trajectory-tracking controller of Section IV-D2 (Eqs. 38-43, corrected Eq. 42).
 
 ``u = M₁⁻¹ (w - M₂)`` with ``w = w_d + K_U (z_d - z)`` and ``w_d = [x⁗_d y⁗_d z⁗_d ψ̈_d]``
-(the feed-forward that ``../shared/PAPER-NOTES.md`` adds to Eq. 42). Near a
+(the feed-forward that ``docs/paper-readings.md`` adds to Eq. 42). Near a
 singularity of ``M₁`` (thrust near zero, ``|φ|`` near 90°) or of the Euler kinematics
 (``|θ|`` near 90°) the controller refuses with :class:`~uascollab.errors.ControlError`
 instead of returning NaN or huge inputs.

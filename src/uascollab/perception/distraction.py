@@ -7,7 +7,7 @@ histogram of where, *relative to* its desired position, human ``h`` was seen in 
 see :mod:`uascollab.perception.paths`). Arrays are indexed
 ``[class, d + i_s, d + j_s]`` for the offset ``(i_s, j_s)``.
 
-What the paper leaves open, and the reading taken here (PAPER-NOTES, Eq. 15):
+What the paper leaves open, and the reading taken here (docs/paper-readings.md, Eq. 15):
 
 * **Before any visit, and as smoothing.** ``α = (w · π + b) / (w + Σ b)``, with ``π`` a
   prior over the offsets and ``w`` a pseudo-count (``prior_weight``). ``π`` is either a

@@ -15,7 +15,7 @@ Both are computed in log space: ``log Σ_τ δ_τ`` by log-sum-exp, and the norm
 over candidates by a log-softmax, so a human far from every path never gives ``0/0``.
 Before ``N_p`` samples exist the available ones are used; with no sample at all, or when
 every candidate is infinitely unlikely (a position at infinity), the result is uniform.
-A single candidate gets probability 1 (PAPER-NOTES, Eq. 17).
+A single candidate gets probability 1 (docs/paper-readings.md, Eq. 17).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ produces the predicted occupancy
 ``heat[τ - 1, x, y] = Σ_h Σ_{p'} Pr(p'|p) α_h((x, y) | r̄_{h,p,p'}(k+τ), v̄)``,
 ``τ = 1..n_τ``
 
-(Eq. 22 without ``c0``). Following PAPER-NOTES, the future terms use the probabilities
+(Eq. 22 without ``c0``). Following docs/paper-readings.md, the future terms use the probabilities
 estimated at ``k``. Every human contributes total mass 1 to each layer where its MNS
 lies inside the grid (mass falling off the grid is dropped; mass on obstacle cells is
 kept, the planner charges ``c_obs`` there anyway).

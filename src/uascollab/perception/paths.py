@@ -2,7 +2,7 @@
 
 The desired trajectory ``r̄_{h,p,p'}(k)`` of a human going from workstation ``p`` to
 ``p'`` is the A* path between their cells read as a *time-indexed* sequence (see
-``PAPER-NOTES.md``): ``j`` steps after departure the human is expected at the ``j``-th
+``docs/paper-readings.md``): ``j`` steps after departure the human is expected at the ``j``-th
 cell of the path, and at the destination once the path is used up ("holding at the end").
 The desired velocity (Eq. 13) is ``v̄(j) = r̄(j + 1) - r̄(j)``; its norm puts it in one of
 three *speed classes*: stay (``‖v̄‖ = 0``), straight (``1``) and diagonal (``√2``).

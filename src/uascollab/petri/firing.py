@@ -7,7 +7,7 @@ arc at that transition. Markings are handled as *stacked* state rows
 of shape (n_markings, 2 n_places) and enabling a mode is one comparison over the
 batch (DESIGN.md, example 1).
 
-Rules implemented here (PAPER-NOTES.md readings):
+Rules implemented here (docs/paper-readings.md):
 
 * Rules 2-3 (Eqs. 8-9): an ordinary transition fires for kind ``k`` when every input
   place ``p`` holds ``M_k(p) >= W_k(p, zeta)``; it removes and adds tokens of kind

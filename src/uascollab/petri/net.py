@@ -6,7 +6,7 @@ The net is stored as data (DESIGN.md, example 1): pre- and post-incidence matric
 ``Post_k[p, zeta] = W_k(zeta, p)`` (0 where there is no arc). Enabling and firing are
 array operations on them (:mod:`uascollab.petri.firing`).
 
-Readings of the paper taken here (see ``../shared/PAPER-NOTES.md``):
+Readings of the paper taken here (see ``docs/paper-readings.md``):
 
 * ``N_U(p)`` (Def. 2, Eq. 4) mirrors Def. 1: the out-neighbour transitions of ``p``.
 * ``E'`` (Def. 3, Eq. 5) holds the arcs of *cyclic* constructs, per kind: the pairs

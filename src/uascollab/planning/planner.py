@@ -1,4 +1,4 @@
-"""Receding-horizon planning (Algorithm 2 with the fix of PAPER-NOTES.md, Eq. 26).
+"""Receding-horizon planning (Algorithm 2 with the fix of docs/paper-readings.md, Eq. 26).
 
 At every step ``k`` the caller hands in the perception's predicted occupancy ``heat``
 (and, optionally, the cells a Rule-5 supervisor forbids to enter); the planner rebuilds
@@ -42,7 +42,7 @@ class PlannerParams:
     n_tau : int
         Horizon layers ``n_τ = |K|`` (>= 2), steps.
     gamma : float
-        Discount factor in [0, 1) (PAPER-NOTES.md, Eq. 24).
+        Discount factor in [0, 1) (docs/paper-readings.md, Eq. 24).
     c0 : float
         Weight of the occupancy heat map (Eq. 22), cost per unit occupancy.
     c_g : float

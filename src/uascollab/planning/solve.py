@@ -1,4 +1,4 @@
-"""Exact solution of the discounted Bellman equation (Eq. 24, with γ per PAPER-NOTES.md).
+"""Exact solution of the discounted Bellman equation (Eq. 24, with γ per docs/paper-readings.md).
 
 ``V(s) = C(s) + γ min_a V(F(s, a))``: the cost is that of the current state, the action
 only chooses the successor. Because every move advances ``τ -> τ + 1`` and the last
@@ -12,7 +12,7 @@ move on it), the equation is solved exactly in one backward pass:
   allowed leaves the UAS in place, which is the ``O`` view, so it is simply masked out.
 
 Cells that are not states hold ``+inf``. ``γ`` must lie in ``[0, 1)``: with ``γ = 1`` the
-absorbing tail diverges (PAPER-NOTES.md, Eq. 24).
+absorbing tail diverges (docs/paper-readings.md, Eq. 24).
 
 :func:`value_iteration` is the plain reference: Jacobi sweeps of the same equation over
 all of ``S_{i,g}`` from ``V = 0`` until the sup-norm change guarantees the tolerance.

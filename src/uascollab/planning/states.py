@@ -8,7 +8,7 @@ here (``region="box"``, the default):
 * the free cells of the axis-aligned rectangle spanned by ``r̄_i`` and ``r̄_g``, grown by
   ``margin`` cells on every side and clipped to the grid;
 * reachability is checked on the exact move graph of Algorithm 1 (as read in
-  PAPER-NOTES.md: a move lands on a cell of the set and never cuts an obstacle corner);
+  docs/paper-readings.md: a move lands on a cell of the set and never cuts an obstacle corner);
   if ``r̄_g`` is not reachable the margin is grown (``m -> 2 m + 1``) until it is, or until
   the rectangle covers the grid, in which case :class:`~uascollab.errors.PlanningError`
   is raised naming both cells.

@@ -1,6 +1,6 @@
 """Deterministic transitions of Algorithm 1 over ``S_{i,g}``, as boolean move masks.
 
-Reading taken (PAPER-NOTES.md, Algorithm 1): from a cell of the set, action ``a`` with
+Reading taken (docs/paper-readings.md, Algorithm 1): from a cell of the set, action ``a`` with
 offset ``(dx, dy)`` (:data:`~uascollab.workplace.grid.ACTION_DELTAS`) lands on
 ``(ix + dx, iy + dy)`` when that cell belongs to the set and, for a diagonal, neither
 ``(ix + dx, iy)`` nor ``(ix, iy + dy)`` is an obstacle (no corner cutting, as

@@ -46,7 +46,7 @@ def state_count_figure(n_x_values: ArrayLike, n_tau_values: ArrayLike, counts: A
         Horizon lengths ``n_τ`` (steps), one line each.
     counts : ndarray, shape (b, a)
         ``|S|`` for each ``(n_τ, n_x)``; for the full set of Eq. 18 this is
-        ``(n_x² − |O|) n_τ`` (PAPER-NOTES). Must be positive (log axis).
+        ``(n_x² − |O|) n_τ`` (docs/paper-readings.md). Must be positive (log axis).
     path : path-like, optional
         Where to save the PNG.
 

@@ -7,7 +7,7 @@ computations are given and must agree:
 * :func:`beta_pontryagin` follows the Appendix: the Hamiltonian system of Eq. A6 with
   the state-transition matrix ``Φ_sys = expm(A_sys (t - t_k))`` (Eq. A9) and the initial
   co-state from the end-point condition (Eq. A10). Two printed errors are corrected
-  (``../shared/PAPER-NOTES.md``): the upper-right block of ``A_sys`` in Eq. A7 is
+  (``docs/paper-readings.md``): the upper-right block of ``A_sys`` in Eq. A7 is
   ``-B_β B_βᵀ`` (4×4), and ``Φ`` in Eq. A10 is evaluated at ``t_{k+1}``.
 * :func:`beta_closed_form` is the rest-to-rest polynomial
   ``β(s) = 35 s⁴ - 84 s⁵ + 70 s⁶ - 20 s⁷`` with ``s = (t - t_k)/Δt``.

@@ -2,7 +2,7 @@
 
 The attitude is ``R = R_z(ψ) R_y(θ) R_x(φ)`` (body to world). The body angular
 velocity is ``Ω = Γ Λ`` with ``Λ = [φ̇ θ̇ ψ̇]`` and, correcting the printed Eq. 31
-(``../shared/PAPER-NOTES.md``),
+(``docs/paper-readings.md``),
 
     Γ = [[1, 0, -sin θ], [0, cos φ, sin φ cos θ], [0, -sin φ, cos φ cos θ]],
 

@@ -1,6 +1,6 @@
 """The 14-state quadcopter model ``ẋ = f(x) + G u`` (Eqs. 27-29) and its torque (Eq. 32).
 
-State order, as used by the paper's ``f(x)`` and ``G`` (``../shared/PAPER-NOTES.md``)::
+State order, as used by the paper's ``f(x)`` and ``G`` (``docs/paper-readings.md``)::
 
     x = [x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇ f ḟ]     (m, m/s, rad, rad/s, N, N/s)
     u = [f̈ φ̈ θ̈ ψ̈]                       (N/s², rad/s²)
