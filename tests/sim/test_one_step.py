@@ -145,3 +145,20 @@ def test_recorded_action_is_the_move_made(reference: tuple[str, Scenario, Any]) 
     acts = ref.actions[:-1]
     assert ref.actions[-1] == -1  # no action at the final step
     np.testing.assert_array_equal(ACTION_DELTAS[acts], moves)
+
+
+def test_simulate_takes_a_name_a_class_or_an_instance() -> None:
+    from uascollab.planning import MDPPlanner, make_planner
+    from uascollab.sim.core import planner_params
+
+    s = load_embedded("paper")
+    ref = simulate(s, planner="mdp", seed=SEED, track=False)
+    grid = s.build_grid()
+    instance = make_planner("mdp", grid, s.cell(s.uas.start), s.cell(s.uas.goal),
+                            planner_params(s))
+    for spec in (MDPPlanner, instance):
+        got = simulate(s, planner=spec, seed=SEED, track=False)
+        assert np.array_equal(got.actions, ref.actions)
+        assert got.metrics["planner"] == "mdp"
+    with pytest.raises(ValueError, match="choose from: mdp, astar"):
+        simulate(s, planner="dijkstra", track=False)

@@ -18,7 +18,26 @@ from numpy.typing import ArrayLike, NDArray
 class HumanMotion(Protocol):
     """A human co-worker's motion over the grid, one cell per discrete step.
 
-    Cells are 0-based ``(ix, iy)`` int64 pairs (``docs/CONVENTIONS.md``).
+    Cells are 0-based ``(ix, iy)`` int64 pairs (``docs/CONVENTIONS.md``). Register a
+    model with :func:`~uascollab.humans.register_human_motion`.
+
+    Examples
+    --------
+    A walker that jumps straight to its destination:
+
+    >>> import numpy as np
+    >>> class Teleport:
+    ...     def start_leg(self, origin, destination, k):
+    ...         self.goal = np.asarray(destination, dtype=np.int64)
+    ...     def step(self):
+    ...         return self.goal
+    ...     @property
+    ...     def arrived(self):
+    ...         return True
+    >>> w = Teleport()
+    >>> w.start_leg((0, 0), (3, 4), 0)
+    >>> w.step().tolist(), isinstance(w, HumanMotion)
+    ([3, 4], True)
     """
 
     def start_leg(self, origin: ArrayLike, destination: ArrayLike, k: int) -> None:

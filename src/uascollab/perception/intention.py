@@ -36,7 +36,29 @@ _FAR = 1.0e9
 
 @runtime_checkable
 class IntentionModel(Protocol):
-    """Probability of each candidate destination given one human's observed positions."""
+    """Probability of each candidate destination given one human's observed positions.
+
+    Register one with :func:`~uascollab.perception.register_intention_model`; a factory is
+    called as ``factory(grid, **params)``.
+
+    Examples
+    --------
+    The nearest candidate to the last position gets all the mass:
+
+    >>> import numpy as np
+    >>> class Nearest:
+    ...     name = "nearest-goal"
+    ...     def __init__(self, grid):
+    ...         pass
+    ...     def goal_probabilities(self, observed, origin, goals):
+    ...         last = observed[-1] if len(observed) else origin
+    ...         p = np.zeros(len(goals))
+    ...         p[np.argmin(np.hypot(*(goals - last).T))] = 1.0
+    ...         return p
+    >>> Nearest(None).goal_probabilities(np.array([[4.0, 1.0]]), np.array([0, 0]),
+    ...                                  np.array([[0, 5], [5, 0]])).tolist()
+    [0.0, 1.0]
+    """
 
     name: str
 
