@@ -313,6 +313,12 @@ def test_old_layout_loads_with_one_warning_naming_the_new_keys() -> None:
     assert got == want
     # the old single d drove walkers and estimator alike: both keep it
     assert got.perception.d == 2 and got.humans[0].motion.mns_degree == 2  # type: ignore[union-attr]
+    # an override by an old path still takes effect (sweeps written before the split)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        moved = apply_overrides(want, {"planner.dt": 3.0, "planner.mns_shield": True})
+    assert moved.clock.dt == 3.0 and moved.safety.mns_shield is True
+    assert any(issubclass(w.category, ScenarioFormatWarning) for w in caught)
 
 
 def test_scenario_upgrade_rewrites_an_old_file(tmp_path: Path,
@@ -343,3 +349,23 @@ def test_scenario_upgrade_rewrites_an_old_file(tmp_path: Path,
     toml = tmp_path / "old.toml"
     toml.write_text("name = 'x'\n")
     assert main(["scenario", "upgrade", str(toml)]) == 2
+
+
+def test_scenario_export_writes_the_new_layout_with_comments(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import warnings
+
+    from uascollab.cli import main
+    from uascollab.scenario.schema import ScenarioFormatWarning
+
+    assert main(["scenario", "export", "paper"]) == 0
+    text = capsys.readouterr().out
+    for block in ("fidelity:", "clock:", "perception:", "planner:", "safety:"):
+        assert f"\n{block}" in text
+    assert "# mns_shield" in text
+    path = tmp_path / "paper.yaml"
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ScenarioFormatWarning)
+        s = load_scenario(path)
+    assert s.fidelity == "corrected" and s.safety.mns_shield is None

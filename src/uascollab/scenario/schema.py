@@ -235,7 +235,9 @@ def upgrade_document(doc: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     clock.dt"``), empty when the document is already new.
 
     The old ``planner.d`` drove both the estimator and the simulated walkers: it becomes
-    ``perception.d`` and the ``mns_degree`` of every paper walker that sets none.
+    ``perception.d`` and the ``mns_degree`` of every paper walker. An old key wins over
+    the same setting in the new block (so ``apply_overrides(s, {"planner.dt": 2.0})``
+    still sets ``clock.dt``, with the warning).
     """
     planner = doc.get("planner")
     if not isinstance(planner, dict):
@@ -251,7 +253,7 @@ def upgrade_document(doc: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
         target = new.setdefault(block, {})
         if not isinstance(target, dict):
             continue
-        target.setdefault(field, planner[key])
+        target[field] = planner[key]
         moved.append(f"planner.{key} -> {block}.{field}")
     new["planner"] = rest
     if "d" in planner and isinstance(doc.get("humans"), list | tuple):
@@ -261,7 +263,7 @@ def upgrade_document(doc: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
                 h = dict(h)
                 m = h.get("motion", {})
                 if isinstance(m, dict) and m.get("model", "paper") == "paper":
-                    h["motion"] = {**m, "mns_degree": m.get("mns_degree", planner["d"])}
+                    h["motion"] = {**m, "mns_degree": planner["d"]}
             humans.append(h)
         new["humans"] = humans
     return new, moved
