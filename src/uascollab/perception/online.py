@@ -22,6 +22,7 @@ on its history since departure.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Literal
 
@@ -32,12 +33,24 @@ from scipy.special import logsumexp
 from uascollab.config import DEFAULTS, FIDELITY_PRESETS
 from uascollab.errors import ObservationError, PerceptionError
 from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
-from uascollab.perception.factory import make_intention_model
+from uascollab.perception.factory import INTENTION_MODELS, make_intention_model
 from uascollab.perception.intention import IntentionModel, _WindowedDelta, normalise_log
 from uascollab.perception.paths import DesiredPath, PathCache, speed_class, stack_paths
 from uascollab.workplace import Grid
 
 _UNSET, _LEG, _IDLE = 0, 1, 2
+
+
+def _keywords(factory: object) -> set[str]:
+    """Keyword parameters a factory accepts (empty if it cannot be inspected)."""
+    try:
+        sig = inspect.signature(factory)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return set()
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return set()  # **params: pass nothing it did not ask for by name
+    return {n for n, p in sig.parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
 
 
 @dataclass(frozen=True)
@@ -130,9 +143,11 @@ class HumanPerception:
         self.params = params if params is not None else PerceptionParams()
         self.cache = PathCache()
         if isinstance(model, str):
-            kw: dict[str, object] = {}
-            if model in ("paper", "nearest"):
-                kw = {"window": self.params.N_p, "cache": self.cache}
+            # A registered model gets N_p as ``window`` and the shared path cache as
+            # ``cache`` when its factory takes them (the Eq. 17 models do).
+            accepts = _keywords(INTENTION_MODELS.get(model))
+            kw = {k: v for k, v in (("window", self.params.N_p), ("cache", self.cache))
+                  if k in accepts}
             self.model: IntentionModel = make_intention_model(model, grid, **kw)
         else:
             self.model = model
