@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from uascollab.planning import CostModel, StateRegion
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop
 from uascollab.sim.result import SimResult
@@ -70,6 +71,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
                                dtype=np.float32),
         })
         self._loop: ClosedLoop | None = None
+        self._cost: CostModel | None = None
 
     @property
     def loop(self) -> ClosedLoop:
@@ -95,6 +97,9 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         # No planner of its own: the agent acts; the core's perception and supervisors
         # (the shield as for a human-aware planner) are the simulation's.
         self._loop = ClosedLoop(self.scenario, None, run_seed)
+        lp, pp = self._loop, self.scenario.planner
+        full = StateRegion(0, lp.grid.n_x, 0, lp.grid.n_y, lp.grid.free)
+        self._cost = CostModel(lp.grid, full, lp.goal, pp.n_tau, pp.c0, pp.c_g, pp.c_obs)
         self._loop.observe()
         return self._obs(), {"k": 0, "seed": run_seed}
 
@@ -108,13 +113,9 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         if not 0 <= a < 9:
             raise ValueError(f"action must be in 0..8, got {action!r}")
         decision = lp.step(a, supervised=self.supervised)
-        pp = lp.pp
-        cell = decision.next_cell
-        if cell == lp.goal:
-            reward = -float(pp.c_g)
-        else:
-            dist = float(np.hypot(cell[0] - lp.goal[0], cell[1] - lp.goal[1]))
-            reward = -(dist + pp.c0 * float(decision.sensed.heat[1][cell]))
+        # Eq. 23 at the cell entered, with the occupancy predicted for that time (layer 2)
+        assert self._cost is not None
+        reward = -self._cost.cell_cost(decision.sensed.heat, 1, decision.next_cell)
         done = lp.observe()
         terminated = lp.reached
         truncated = done and not terminated
