@@ -142,11 +142,12 @@ def test_registry_loads_entry_points_lazily(monkeypatch: pytest.MonkeyPatch) -> 
     import uascollab.registry as reg_mod
 
     ep = EntryPoint("from-plugin", "collections:OrderedDict", "uascollab.test")
+    bad = EntryPoint("broken", "no_such_module_xyz:Thing", "uascollab.test")
     calls: list[str] = []
 
     def fake(group: str) -> list[EntryPoint]:
         calls.append(group)
-        return [ep] if group == "uascollab.test" else []
+        return [ep, bad] if group == "uascollab.test" else []
 
     monkeypatch.setattr(reg_mod, "entry_points", fake)
     reg: Registry[object] = Registry("widget", "uascollab.test")
@@ -159,6 +160,9 @@ def test_registry_loads_entry_points_lazily(monkeypatch: pytest.MonkeyPatch) -> 
     assert calls == ["uascollab.test"]  # loaded once
     inst = reg.create({"already": "built"})
     assert inst == {"already": "built"}
+    # a broken plug-in is left out of the choices and named when asked for
+    with pytest.raises(RegistryError, match=r"no_such_module_xyz.*failed to load"):
+        reg.get("broken")
 
 
 # ------------------------------------------------------------------ intention models

@@ -69,6 +69,7 @@ class Registry(Generic[T]):
         self.error = error
         self._table: dict[str, Factory] = {}
         self._builtin: set[str] = set()
+        self._broken: dict[str, str] = {}
         self._loaded = False
         self._is_instance = is_instance
 
@@ -115,12 +116,20 @@ class Registry(Generic[T]):
                 continue
             try:
                 factory = ep.load()
-            except Exception as exc:  # a broken plug-in must name itself
-                raise RegistryError(
-                    f"entry point {ep.name!r} of group {self.group!r} ({ep.value}) "
-                    f"failed to load: {exc}"
-                ) from exc
-            self.register(ep.name, factory)
+            except Exception as exc:
+                # A broken plug-in must not break every command: it is left out of the
+                # choices, and asking for it by name says why.
+                self._broken[ep.name] = (
+                    f"{self.kind} {ep.name!r} (entry point {ep.value} of group "
+                    f"{self.group!r}) failed to load: {type(exc).__name__}: {exc}"
+                )
+                continue
+            if callable(factory):
+                self.register(ep.name, factory)
+            else:
+                self._broken[ep.name] = (
+                    f"{self.kind} {ep.name!r} (entry point {ep.value}) is not callable"
+                )
 
     def names(self) -> tuple[str, ...]:
         """Every registered name: built-in parts first (in registration order), then
@@ -149,6 +158,8 @@ class Registry(Generic[T]):
             For an unknown name; the message lists the choices.
         """
         self._load_entry_points()
+        if isinstance(name, str) and name in self._broken and name not in self._table:
+            raise self.error(self._broken[name])
         try:
             return self._table[name]
         except (KeyError, TypeError):
