@@ -8,6 +8,7 @@ candidates.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -147,3 +148,16 @@ def test_metrics_record_the_preset_and_every_switch() -> None:
     for key, value in FIDELITY_PRESETS["paper"].items():
         assert m[f"fidelity_{key}"] == value
     assert m["shield_holds"] == 0  # the printed planner has no shield
+
+
+def test_fidelity_option_of_run(tmp_path: Path) -> None:
+    import json
+
+    from uascollab.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "paper", "--fidelity", "paper", "--no-plots", "--quiet",
+                 "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["fidelity"] == "paper" and m["fidelity_mns_shield"] is False
+    assert main(["run", "paper", "--fidelity", "exact", "--out", str(tmp_path / "x")]) == 2
