@@ -7,7 +7,7 @@
   :class:`RecordedWalker`, the replay of ETH/UCY recordings on the grid.
 """
 
-from uascollab.humans.paper_walker import PaperWalker, mns_offsets
+from uascollab.humans.paper_walker import PaperWalker
 from uascollab.humans.protocol import HumanMotion
 from uascollab.humans.recordings import (
     ETH_UCY_FPS,
@@ -16,20 +16,31 @@ from uascollab.humans.recordings import (
     load_eth_ucy,
     resample_track,
 )
+from uascollab.humans.registry import (
+    HUMAN_MOTIONS,
+    MotionContext,
+    human_motion_names,
+    make_walkers,
+    register_human_motion,
+)
 from uascollab.humans.replay import RecordedWalker
 from uascollab.humans.scene import SceneMapping, place_scene, resampled_cells
 
 __all__ = [
     "ETH_UCY_FPS",
+    "HUMAN_MOTIONS",
     "HumanMotion",
+    "MotionContext",
     "PaperWalker",
     "RecordedWalker",
     "Recording",
     "SceneMapping",
     "Track",
+    "human_motion_names",
     "load_eth_ucy",
-    "mns_offsets",
+    "make_walkers",
     "place_scene",
+    "register_human_motion",
     "resample_track",
     "resampled_cells",
 ]

@@ -7,7 +7,7 @@ histogram of where, *relative to* its desired position, human ``h`` was seen in 
 see :mod:`uascollab.perception.paths`). Arrays are indexed
 ``[class, d + i_s, d + j_s]`` for the offset ``(i_s, j_s)``.
 
-What the paper leaves open, and the reading taken here (PAPER-NOTES, Eq. 15):
+What the paper leaves open, and the reading taken here (docs/paper-readings.md, Eq. 15):
 
 * **Before any visit, and as smoothing.** ``α = (w · π + b) / (w + Σ b)``, with ``π`` a
   prior over the offsets and ``w`` a pseudo-count (``prior_weight``). ``π`` is either a
@@ -32,21 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import PerceptionError
+from uascollab.workplace.grid import mns_offsets
 
 N_CLASSES = 3
-
-
-def mns_offsets(d: int) -> NDArray[np.int64]:
-    """Offsets ``(i_s, j_s)`` of the MNS of degree ``d`` (Eq. 14).
-
-    Returns
-    -------
-    ndarray of int64, shape (2d+1, 2d+1, 2)
-        ``out[a, b] = (a - d, b - d)``.
-    """
-    r = np.arange(-d, d + 1, dtype=np.int64)
-    ii, jj = np.meshgrid(r, r, indexing="ij")
-    return np.stack([ii, jj], axis=-1)
 
 
 def prior_histogram(
