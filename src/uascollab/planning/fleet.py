@@ -43,11 +43,19 @@ Stall and deadlock rule. A UAS is *blocked by the fleet* at step ``k`` when it i
 its goal, its action is ``O``, and its plan without the other UAS (the independent plan,
 same heat map and Rule-5 cells) would move. After ``patience`` consecutive blocked
 steps it is promoted above every other UAS (the most recently promoted first; promotion
-lasts until it reaches its goal). The fleet is declared in **deadlock** when, for
-``deadlock_after`` consecutive steps (default ``patience · (n + 1)`` with ``n`` the UAS
-not at their goal), no UAS moved and at least one was blocked by the fleet: every
-blocked UAS has then been promoted to the top and still could not move. Waiting for
+lasts until it reaches its goal). A step is *impeded* when some UAS is blocked by the
+fleet, yields (clears the way, see below) or has a truncated or conflicting plan; it
+makes *progress* when some UAS reaches a cell closer to its goal (fewest moves) than any
+before. The fleet is declared in **deadlock** when ``deadlock_after`` consecutive steps
+(default ``patience · (n + 1)``, ``n`` the UAS not at their goal) were impeded without
+progress: every blocked UAS has then been promoted to the top and the fleet still
+did not get closer, whether it stood still or shuffled back and forth. Waiting for
 humans or for Rule 5 (the independent plan also hovers) is never a deadlock.
+
+Clearing the way. A higher-priority UAS whose first move is held only by the zone of a
+lower-priority UAS's current cell (a ``τ = 2`` constraint) also publishes the path it
+*wants* (planned without those zones); lower-priority UAS then avoid that path too
+(status ``yielding``), and drop it again if they cannot.
 
 ``coordination="independent"`` is the baseline: each UAS plans alone (Rule-5 cells
 only), ignoring the others.
@@ -166,6 +174,9 @@ class UASPlan:
         Hovers though its independent plan would move.
     solve_ms : float
         Wall time of this UAS's solves and rollout, milliseconds.
+    yielding : bool
+        The plan also avoids the *wanted* paths of higher-priority UAS held back by this
+        UAS's zone (it clears the way).
     """
 
     name: str
@@ -179,6 +190,7 @@ class UASPlan:
     rank: int
     fleet_blocked: bool
     solve_ms: float
+    yielding: bool = False
 
 
 @dataclass(frozen=True)
@@ -359,6 +371,7 @@ class FleetPlanner:
         self._seq = 0
         self._idle = 0
         self._key: dict[str, float] = {}
+        self._best: dict[str, float] = {}
 
     def state_key(self) -> tuple[object, ...]:
         """The coordination state (for cycle detection by a driver): promotion order,
@@ -448,9 +461,20 @@ class FleetPlanner:
         m.solve(heat)
         return m.value_at(cell)
 
+    def _zones(self, m: MaskedMDP, paths: list[IntArray]) -> Forbidden:
+        """Zones of ``paths`` (grid, (n_tau, 2) each) at their layers 1.., in m's box."""
+        n_tau = self.params.n_tau
+        if not paths:
+            return Forbidden.empty(n_tau)
+        cells = np.concatenate([p[1:] for p in paths])
+        lay = np.tile(np.arange(1, n_tau, dtype=np.int64), len(paths))
+        return Forbidden(n_tau, *zone_entries(m.region, cells, lay, self._offsets))
+
     def _plan_one(self, name: str, cell: Cell, rank: int, heat: NDArray[np.floating] | None,
-                  higher: list[IntArray], lower_cells: list[Cell],
-                  blocked: NDArray[np.bool_] | None) -> UASPlan:
+                  higher: list[IntArray], wanted: list[IntArray], lower_cells: list[Cell],
+                  blocked: NDArray[np.bool_] | None) -> tuple[UASPlan, IntArray | None]:
+        """Plan one UAS; also return its *wanted* path when the lower-priority zones held
+        its first move (module docstring), else ``None``."""
         t0 = time.perf_counter()
         m = self.mdps[name]
         n_tau = self.params.n_tau
@@ -462,14 +486,8 @@ class FleetPlanner:
                 if self._solve(m, forb, heat, cell) == np.inf:
                     forb = rule5
             v = self._solve(m, forb, heat, cell)
-            return self._finish(name, m, cell, v, "independent", n_tau - 1, rank, False, t0)
-        layers = np.arange(1, n_tau, dtype=np.int64)
-        parts: list[Forbidden | tuple[IntArray, IntArray, IntArray]] = [rule5]
-        if higher:
-            cells = np.concatenate([p[1:] for p in higher])
-            lay = np.tile(layers, len(higher))
-            parts.append(zone_entries(m.region, cells, lay, self._offsets))
-        hard = self._union(*parts)
+            return self._finish(name, m, cell, v, "independent", n_tau - 1, rank, t0), None
+        hard = self._union(rule5, self._zones(m, higher))
         soft_parts: list[Forbidden | tuple[IntArray, IntArray, IntArray]] = [hard]
         if lower_cells:
             lc = np.array(lower_cells, dtype=np.int64).reshape(-1, 2)
@@ -477,17 +495,37 @@ class FleetPlanner:
                                            self._offsets))
         if here_blocked:
             soft_parts.append(self._here(m, cell))
-        full = self._union(*soft_parts)
-        v = self._solve(m, full, heat, cell)
-        if v < np.inf:
-            return self._finish(name, m, cell, v, "planned", n_tau - 1, rank, False, t0)
-        for forb in (full, hard):
+        soft = self._union(*soft_parts)
+        clear = self._union(soft, self._zones(m, wanted)) if wanted else soft
+        want: IntArray | None = None
+        # the lower zones can change the first move only if one lies next to the UAS
+        bx, by = m.region.to_box(cell)
+        s1 = slice(int(soft.starts[1]), int(soft.starts[2]))
+        near = bool(np.any((np.abs(soft.x[s1] - bx) <= 1) & (np.abs(soft.y[s1] - by) <= 1)))
+        if near and soft.size > hard.size:
+            if self._solve(m, hard, heat, cell) < np.inf:
+                want = m.rollout(cell)
+        for forb in ((clear, soft) if wanted else (soft,)):
+            v = self._solve(m, forb, heat, cell)
+            if v < np.inf:
+                plan = self._finish(name, m, cell, v, "planned", n_tau - 1, rank, t0)
+                return replace(plan, yielding=forb is clear and bool(wanted)), \
+                    self._wanted(want, plan)
+        for forb in ((clear, soft, hard) if wanted else (soft, hard)):
             d = m.depth(cell, forb)
             if d >= 1:
                 v = self._solve(m, forb.upto(d), heat, cell)
-                return self._finish(name, m, cell, v, "truncated", d, rank, False, t0)
+                plan = self._finish(name, m, cell, v, "truncated", d, rank, t0)
+                return replace(plan, yielding=forb is clear and bool(wanted)), \
+                    self._wanted(want, plan)
         v = self._solve(m, rule5, heat, cell)
-        return self._finish(name, m, cell, v, "conflict", 0, rank, False, t0)
+        return self._finish(name, m, cell, v, "conflict", 0, rank, t0), None
+
+    @staticmethod
+    def _wanted(want: IntArray | None, plan: UASPlan) -> IntArray | None:
+        if want is None or tuple(int(v) for v in want[1]) == plan.next_cell:
+            return None
+        return want
 
     def _here(self, m: MaskedMDP, cell: Cell) -> Forbidden:
         bx, by = m.region.to_box(cell)
@@ -495,7 +533,7 @@ class FleetPlanner:
         return Forbidden(self.params.n_tau, one, one * bx, one * by)
 
     def _finish(self, name: str, m: MaskedMDP, cell: Cell, value: float, status: Status,
-                depth: int, rank: int, blocked: bool, t0: float) -> UASPlan:
+                depth: int, rank: int, t0: float) -> UASPlan:
         path = m.rollout(cell)
         nxt = (int(path[1, 0]), int(path[1, 1]))
         d = (nxt[0] - cell[0], nxt[1] - cell[1])
@@ -503,7 +541,7 @@ class FleetPlanner:
             np.flatnonzero((ACTION_DELTAS[:, 0] == d[0]) & (ACTION_DELTAS[:, 1] == d[1]))[0]
         )
         return UASPlan(name, action, ACTIONS[action], nxt, path, value, status, depth, rank,
-                       blocked, (time.perf_counter() - t0) * 1e3)
+                       False, (time.perf_counter() - t0) * 1e3)
 
     def plan(self, k: int, cells: Mapping[str, Cell], heat: NDArray[np.floating] | None,
              blocked: Mapping[str, NDArray[np.bool_]] | None = None) -> FleetStep:
@@ -531,6 +569,7 @@ class FleetPlanner:
         n_tau = self.params.n_tau
         plans: dict[str, UASPlan] = {}
         higher: list[IntArray] = []
+        wanted: list[IntArray] = []
         for rank, name in enumerate(order):
             cell = cur[name]
             if cell == self.mdps[name].goal:
@@ -539,8 +578,10 @@ class FleetPlanner:
                                       "arrived", n_tau - 1, rank, False, 0.0)
             else:
                 lower = [cur[n] for n in order[rank + 1 :]]
-                plans[name] = self._plan_one(name, cell, rank, heat, higher, lower,
-                                             blocked.get(name))
+                plans[name], want = self._plan_one(name, cell, rank, heat, higher, wanted,
+                                                   lower, blocked.get(name))
+                if want is not None:
+                    wanted.append(want)
             higher.append(plans[name].path)
         stalled: list[str] = []
         promoted: list[str] = []
@@ -552,11 +593,12 @@ class FleetPlanner:
                 if p.action == STAY and self._moves_alone(n, cur[n], heat, blocked.get(n)):
                     plans[n] = replace(p, fleet_blocked=True)
                     stalled.append(n)
-            for n in list(self._stall) + list(self._promoted) + list(self._key):
+            for n in {*self._stall, *self._promoted, *self._key, *self._best}:
                 if n not in active:
                     self._stall.pop(n, None)
                     self._promoted.pop(n, None)
                     self._key.pop(n, None)
+                    self._best.pop(n, None)
             for n in active:
                 self._stall[n] = self._stall.get(n, 0) + 1 if n in stalled else 0
                 if self._stall[n] >= self.fleet.patience:
@@ -564,8 +606,16 @@ class FleetPlanner:
                     self._promoted[n] = self._seq
                     self._stall[n] = 0
                     promoted.append(n)
-            moved = any(plans[n].action != STAY for n in active)
-            self._idle = self._idle + 1 if (active and not moved and stalled) else 0
+            progress = False
+            for n in active:
+                d = self.remaining_moves(n, cur[n])
+                if d < self._best.get(n, np.inf):
+                    progress = progress or n in self._best
+                    self._best[n] = d
+            impeded = bool(stalled) or any(
+                plans[n].yielding or plans[n].status in ("truncated", "conflict") for n in active
+            )
+            self._idle = self._idle + 1 if (active and not progress and impeded) else 0
             limit = self.fleet.deadlock_after
             if limit is None:
                 limit = self.fleet.patience * (len(active) + 1)

@@ -96,7 +96,7 @@ class FleetRunResult:
     Attributes
     ----------
     status : {"completed", "deadlock", "step_budget_exhausted"}
-    deadlock_reason : {"no_move", "cycle"} or None
+    deadlock_reason : {"no_progress", "cycle"} or None
     outcome : dict of str to str
         ``"reached_goal"``, ``"deadlock"``, ``"step_budget_exhausted"`` or
         ``"not_departed"`` per UAS.
@@ -197,6 +197,7 @@ def simulate_fleet(
     cycles = static if detect_cycles is None else bool(detect_cycles)
     fixed_heat = synthetic_heat(grid, humans, 0, p.n_tau) if humans and static else None
     air: dict[str, Cell] = {}
+    landed: dict[str, Cell] = {}
     pending = sorted(specs, key=lambda s: (s.departure, s.name))
     arrival: dict[str, int | None] = {s.name: None for s in specs}
     trace: dict[str, list[Cell]] = {s.name: [] for s in specs}
@@ -216,12 +217,14 @@ def simulate_fleet(
             if k >= s.departure and clear:
                 air[s.name] = (int(s.start[0]), int(s.start[1]))
                 pending.remove(s)
+        shown = {**air, **landed}  # a UAS that landed at this step is shown at its goal
+        landed = {}
         for s in specs:
-            trace[s.name].append(air.get(s.name, (-1, -1)))
-        names = sorted(air)
+            trace[s.name].append(shown.get(s.name, (-1, -1)))
+        names = sorted(shown)
         for i, a in enumerate(names):
             for b in names[i + 1 :]:
-                d = max(abs(air[a][0] - air[b][0]), abs(air[a][1] - air[b][1]))
+                d = max(abs(shown[a][0] - shown[b][0]), abs(shown[a][1] - shown[b][1]))
                 min_sep = min(min_sep, d)
                 violations += d <= fp.separation
                 collisions += d == 0
@@ -249,9 +252,10 @@ def simulate_fleet(
         step = planner.plan(k, air, heat, blocked)
         steps.append(step)
         if step.deadlock:
-            status, reason = "deadlock", "no_move"
+            status, reason = "deadlock", "no_progress"
             break
         new = step.next_cells
+        names = sorted(air)
         for i, a in enumerate(names):
             for b in names[i + 1 :]:
                 min_dist = min(min_dist, segment_min_distance(
@@ -267,7 +271,7 @@ def simulate_fleet(
                 if arrival[n] is None:
                     arrival[n] = k
                 if land_on_arrival:
-                    del air[n]
+                    landed[n] = air.pop(n)
     outcome: dict[str, Outcome] = {}
     for s in specs:
         if arrival[s.name] is not None:
