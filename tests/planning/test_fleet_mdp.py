@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from uascollab.errors import PlanningError
 from uascollab.planning import MDPPlanner, PlannerParams
 from uascollab.planning.fleet_joint import box_path
-from uascollab.planning.fleet_mdp import Forbidden, MaskedMDP, path_value
+from uascollab.planning.fleet_mdp import SENTINEL, Constraints, MaskedMDP, path_value
 from uascollab.planning.fleet_sim import segment_min_distance
 from uascollab.workplace import ACTION_DELTAS, Grid
 
@@ -25,10 +25,16 @@ def _instance(seed: int, n: int = 9, n_tau: int = 8) -> tuple[Grid, np.ndarray]:
     return Grid(n, n, obstacles=obs), heat
 
 
-def _random_forbidden(m: MaskedMDP, rng: np.random.Generator, count: int) -> Forbidden:
-    bx, by = m.region.shape
-    t = rng.integers(1, m.params.n_tau, count)
-    return Forbidden(m.params.n_tau, t, rng.integers(0, bx, count), rng.integers(0, by, count))
+def _random_constraints(m: MaskedMDP, rng: np.random.Generator, k: int,
+                        sep: int = 1) -> Constraints:
+    """``k`` random centre columns (some off the box, some unused), a few layer-1 cells."""
+    n_tau = m.params.n_tau
+    lo = np.array([m.region.x0 - 2, m.region.y0 - 2])
+    hi = np.array([m.region.x1 + 2, m.region.y1 + 2])
+    centres = rng.integers(lo, hi, size=(n_tau, k + 1, 2))
+    centres[rng.random((n_tau, k + 1)) < 0.2] = SENTINEL
+    cells1 = rng.integers(lo, hi, size=(4, 2))
+    return Constraints(centres, k, sep, int(rng.integers(1, n_tau)), cells1, 3)
 
 
 def test_no_forbidden_state_is_the_papers_planner_bit_for_bit() -> None:
@@ -50,14 +56,33 @@ def test_fast_kernel_equals_infinite_cost_reference(dtype: str) -> None:
     fast = MaskedMDP(grid, (0, 8), (8, 0), PlannerParams(n_tau=8, region="full", dtype=dtype))  # type: ignore[arg-type]
     ref = MaskedMDP(grid, (0, 8), (8, 0),
                     PlannerParams(n_tau=8, region="full", dtype=dtype, backend="numpy"))  # type: ignore[arg-type]
-    for _ in range(4):
-        fb = _random_forbidden(fast, rng, 40)
-        fast.forbidden = ref.forbidden = fb
+    for i in range(6):
+        cs = _random_constraints(fast, rng, 3, sep=1 + i % 2)
+        fast.constraints = ref.constraints = cs
         fast.solve(heat)
         ref.solve(heat)
         assert np.array_equal(fast.values, ref.values)
-        assert np.all(np.isinf(ref.values[fb.t, fb.x, fb.y]))
-        assert np.all(np.isinf(ref.cost[fb.t, fb.x, fb.y]))
+        mask = cs.dense(ref.region)
+        assert mask.any() and np.all(np.isinf(ref.values[mask]))
+        assert np.all(np.isinf(ref.cost[mask]))
+        assert np.all(np.isfinite(ref.cost[~mask]))
+
+
+def test_constraint_mask_is_the_zone_definition() -> None:
+    m = MaskedMDP(Grid(8, 6), (0, 0), (7, 5), PlannerParams(n_tau=4, region="full"))
+    centres = np.full((4, 2, 2), SENTINEL, dtype=np.int64)
+    centres[2, 0] = (0, 0)  # corner: clipped zone
+    centres[3, 1] = (5, 3)
+    centres[1, 1] = (2, 2)  # column 1 used, column 0 not at layer 1
+    cs = Constraints(centres, 2, 1, 3, np.array([[7, 5], [9, 9]]), 2)
+    mask = cs.dense(m.region)
+    want = np.zeros((4, 8, 6), dtype=bool)
+    want[2, 0:2, 0:2] = True
+    want[3, 4:7, 2:5] = True
+    want[1, 1:4, 1:4] = True
+    want[1, 7, 5] = True  # the layer-1 cell; (9, 9) is off the grid
+    assert np.array_equal(mask, want)
+    assert np.array_equal(cs.upto(2).dense(m.region)[3], np.zeros((8, 6), dtype=bool))
 
 
 def _all_paths(m: MaskedMDP, start: tuple[int, int]) -> np.ndarray:
@@ -83,11 +108,11 @@ def test_value_is_the_best_path_avoiding_forbidden_states_brute_force(seed: int)
     grid = Grid(4, 3, obstacles=obs)
     heat = rng.random((4, 4, 3))
     m = MaskedMDP(grid, (0, 0), (3, 2), PlannerParams(n_tau=4, region="full", gamma=0.9))
-    m.forbidden = _random_forbidden(m, rng, 6)
+    m.constraints = _random_constraints(m, rng, 1, sep=0)
     m.solve(heat)
     paths = _all_paths(m, (0, 0))
     cost = m.cost_model.build(heat)
-    bad = m.forbidden.dense(m.region.shape)
+    bad = m.constraints.dense(m.region)
     best = np.inf
     for path in paths:
         if not bad[np.arange(4), path[:, 0], path[:, 1]].any():
@@ -95,25 +120,26 @@ def test_value_is_the_best_path_avoiding_forbidden_states_brute_force(seed: int)
     v = m.value_at((0, 0))
     if np.isinf(best):
         assert np.isinf(v)
-        assert m.depth((0, 0), m.forbidden) < 3
+        assert m.depth((0, 0), m.constraints) < 3
     else:
         assert v == pytest.approx(best, rel=1e-12)
         roll = box_path(m, m.rollout((0, 0)))
         assert not bad[np.arange(4), roll[:, 0], roll[:, 1]].any()
         assert path_value(cost, roll, 0.9) == pytest.approx(v, rel=1e-12)
-        assert m.depth((0, 0), m.forbidden) == 3
+        assert m.depth((0, 0), m.constraints) == 3
 
 
 def test_depth_is_the_deepest_reachable_layer() -> None:
     grid = Grid(5, 1)
     m = MaskedMDP(grid, (0, 0), (4, 0), PlannerParams(n_tau=6, region="full"))
-    # a wall of forbidden states at layer 3 over the three cells reachable by then
-    t = np.array([3, 3, 3, 3], dtype=np.int64)
-    x = np.array([0, 1, 2, 3], dtype=np.int64)
-    fb = Forbidden(6, t, x, np.zeros(4, dtype=np.int64))
-    assert m.depth((0, 0), fb) == 2
-    assert m.depth((0, 0), Forbidden.empty(6)) == 5
-    assert m.depth((0, 0), fb.upto(2)) == 5
+    # a wall of forbidden states at layer 3 over the four cells reachable by then
+    centres = np.full((6, 2, 2), SENTINEL, dtype=np.int64)
+    centres[3, 0] = (1, 0)
+    centres[3, 1] = (2, 0)
+    cs = Constraints(centres, 2, 1, 5, np.zeros((0, 2), np.int64), 0)
+    assert m.depth((0, 0), cs) == 2
+    assert m.depth((0, 0), Constraints.none(6)) == 5
+    assert m.depth((0, 0), cs.upto(2)) == 5
 
 
 def test_gamma_zero_is_rejected() -> None:

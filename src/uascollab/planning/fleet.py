@@ -74,7 +74,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import shortest_path
 
 from uascollab.errors import PlanningError
-from uascollab.planning.fleet_mdp import Forbidden, IntArray, MaskedMDP, zone_offsets
+from uascollab.planning.fleet_mdp import SENTINEL, Constraints, IntArray, MaskedMDP
 from uascollab.planning.planner import Cell, PlannerParams
 from uascollab.planning.states import StateRegion
 from uascollab.planning.transitions import STAY, successor_index
@@ -255,35 +255,6 @@ def moves_to_goal(grid: Grid, region: StateRegion, goal: Cell) -> NDArray[np.flo
     return out
 
 
-def zone_entries(region: StateRegion, cells: IntArray, layers: IntArray,
-                 offsets: IntArray) -> tuple[IntArray, IntArray, IntArray]:
-    """Time-expanded states within the zones of ``cells`` at ``layers``, box coordinates.
-
-    Parameters
-    ----------
-    region : StateRegion
-        The box of the UAS that must avoid them.
-    cells : ndarray of int, shape (m, 2)
-        Grid cells (e.g. a higher-priority UAS's path).
-    layers : ndarray of int, shape (m,)
-        Layer of each cell.
-    offsets : ndarray of int, shape (z, 2)
-        :func:`~uascollab.planning.fleet_mdp.zone_offsets`.
-
-    Returns
-    -------
-    t, x, y : ndarray of int64
-        Entries inside the box.
-    """
-    pts = cells[:, None, :] + offsets[None, :, :]
-    t = np.broadcast_to(layers[:, None], pts.shape[:2]).ravel()
-    x = pts[..., 0].ravel() - region.x0
-    y = pts[..., 1].ravel() - region.y0
-    bx, by = region.shape
-    ok = (x >= 0) & (x < bx) & (y >= 0) & (y < by)
-    return t[ok].astype(np.int64), x[ok].astype(np.int64), y[ok].astype(np.int64)
-
-
 def path_conflicts(paths: Mapping[str, IntArray], separation: int = 1,
                    first_layer: int = 1) -> list[tuple[str, str, int]]:
     """Pairs of paths closer than ``separation + 1`` cells (Chebyshev) at some layer.
@@ -361,7 +332,6 @@ class FleetPlanner:
             self.mdps[s.name] = m
             if self.fleet.priority == "distance":
                 self._dist[s.name] = moves_to_goal(grid, m.region, m.goal)
-        self._offsets = zone_offsets(self.fleet.separation)
         self.reset()
 
     def reset(self) -> None:
@@ -427,121 +397,83 @@ class FleetPlanner:
                 raise PlanningError(f"blocked[{n!r}] must be bool of shape {self.grid.shape}")
         return out
 
-    def _rule5(self, m: MaskedMDP, cell: Cell,
-               blocked: NDArray[np.bool_] | None) -> tuple[Forbidden, bool]:
-        """Rule-5 cells at layer 1 (the next step), except the current cell; and whether
-        the current cell itself is blocked."""
-        n_tau = self.params.n_tau
+    def _rule5(self, cell: Cell, blocked: NDArray[np.bool_] | None) -> tuple[IntArray, bool]:
+        """Rule-5 cells (grid) the UAS must not enter at the next step, the current cell
+        last when it is itself blocked (then it is left only if a move is possible);
+        and whether it is."""
         if blocked is None:
-            return Forbidden.empty(n_tau), False
-        bx, by = np.nonzero(m.region.crop(np.asarray(blocked)))
-        here = m.region.to_box(cell)
-        keep = (bx != here[0]) | (by != here[1])
-        bx, by = bx[keep].astype(np.int64), by[keep].astype(np.int64)
-        return Forbidden(n_tau, np.ones_like(bx), bx, by), bool(blocked[cell])
+            return np.zeros((0, 2), np.int64), False
+        cells = np.argwhere(blocked).astype(np.int64)
+        here = bool(blocked[cell])
+        if here:
+            keep = (cells[:, 0] != cell[0]) | (cells[:, 1] != cell[1])
+            cells = np.concatenate([cells[keep], np.array([cell], dtype=np.int64)])
+        return cells, here
 
-    @staticmethod
-    def _union(*parts: Forbidden | tuple[IntArray, IntArray, IntArray]) -> Forbidden:
-        ts, xs, ys, n_tau = [], [], [], 0
-        for p in parts:
-            if isinstance(p, Forbidden):
-                ts.append(p.t)
-                xs.append(p.x)
-                ys.append(p.y)
-                n_tau = p.n_tau
-            else:
-                ts.append(p[0])
-                xs.append(p[1])
-                ys.append(p[2])
-        return Forbidden(n_tau, np.concatenate(ts), np.concatenate(xs), np.concatenate(ys))
-
-    def _solve(self, m: MaskedMDP, forb: Forbidden, heat: NDArray[np.floating] | None,
+    def _solve(self, m: MaskedMDP, cs: Constraints, heat: NDArray[np.floating] | None,
                cell: Cell) -> float:
-        m.forbidden = forb
+        m.constraints = cs
         m.solve(heat)
         return m.value_at(cell)
 
-    def _zones(self, m: MaskedMDP, paths: list[IntArray]) -> Forbidden:
-        """Zones of ``paths`` (grid, (n_tau, 2) each) at their layers 1.., in m's box."""
-        n_tau = self.params.n_tau
-        if not paths:
-            return Forbidden.empty(n_tau)
-        cells = np.concatenate([p[1:] for p in paths])
-        lay = np.tile(np.arange(1, n_tau, dtype=np.int64), len(paths))
-        return Forbidden(n_tau, *zone_entries(m.region, cells, lay, self._offsets))
-
     def _plan_one(self, name: str, cell: Cell, rank: int, heat: NDArray[np.floating] | None,
-                  higher: list[IntArray], wanted: list[IntArray], lower_cells: list[Cell],
+                  buf: IntArray, n_hard: int, n_soft: int, n_clear: int, near: bool,
                   blocked: NDArray[np.bool_] | None) -> tuple[UASPlan, IntArray | None]:
         """Plan one UAS; also return its *wanted* path when the lower-priority zones held
-        its first move (module docstring), else ``None``."""
+        its first move (module docstring), else ``None``.
+
+        ``buf[:, :n_hard]`` are the higher-priority paths, ``buf[:, n_hard:n_soft]`` the
+        lower-priority current cells (layer 1 only), ``buf[:, n_soft:n_clear]`` the
+        wanted paths of higher-priority UAS.
+        """
         t0 = time.perf_counter()
         m = self.mdps[name]
-        n_tau = self.params.n_tau
-        rule5, here_blocked = self._rule5(m, cell, blocked)
+        last = self.params.n_tau - 1
+        sep = self.fleet.separation
+        r5, here = self._rule5(cell, blocked)
+        m5 = len(r5) - int(here)  # Rule-5 cells without the current one
         if self.fleet.coordination == "independent":
-            forb = rule5
-            if here_blocked:
-                forb = self._union(rule5, self._here(m, cell))
-                if self._solve(m, forb, heat, cell) == np.inf:
-                    forb = rule5
-            v = self._solve(m, forb, heat, cell)
-            return self._finish(name, m, cell, v, "independent", n_tau - 1, rank, t0), None
-        hard = self._union(rule5, self._zones(m, higher))
-        soft_parts: list[Forbidden | tuple[IntArray, IntArray, IntArray]] = [hard]
-        if lower_cells:
-            lc = np.array(lower_cells, dtype=np.int64).reshape(-1, 2)
-            soft_parts.append(zone_entries(m.region, lc, np.ones(len(lc), np.int64),
-                                           self._offsets))
-        if here_blocked:
-            soft_parts.append(self._here(m, cell))
-        soft = self._union(*soft_parts)
-        clear = self._union(soft, self._zones(m, wanted)) if wanted else soft
+            if here:
+                cs = Constraints(buf, 0, sep, last, r5, len(r5))
+                if self._solve(m, cs, heat, cell) < np.inf:
+                    return self._finish(name, m, cell, "independent", last, rank, t0), None
+            self._solve(m, Constraints(buf, 0, sep, last, r5, m5), heat, cell)
+            return self._finish(name, m, cell, "independent", last, rank, t0), None
+        hard = Constraints(buf, n_hard, sep, last, r5, m5)
+        soft = Constraints(buf, n_soft, sep, last, r5, len(r5))
+        clear = Constraints(buf, n_clear, sep, last, r5, len(r5))
         want: IntArray | None = None
-        # the lower zones can change the first move only if one lies next to the UAS
-        bx, by = m.region.to_box(cell)
-        s1 = slice(int(soft.starts[1]), int(soft.starts[2]))
-        near = bool(np.any((np.abs(soft.x[s1] - bx) <= 1) & (np.abs(soft.y[s1] - by) <= 1)))
-        if near and soft.size > hard.size:
+        if (near and n_soft > n_hard) or here:
+            # the lower zones (or the blocked current cell) may hold the first move
             if self._solve(m, hard, heat, cell) < np.inf:
                 want = m.rollout(cell)
-        for forb in ((clear, soft) if wanted else (soft,)):
-            v = self._solve(m, forb, heat, cell)
-            if v < np.inf:
-                plan = self._finish(name, m, cell, v, "planned", n_tau - 1, rank, t0)
-                return replace(plan, yielding=forb is clear and bool(wanted)), \
-                    self._wanted(want, plan)
-        for forb in ((clear, soft, hard) if wanted else (soft, hard)):
-            d = m.depth(cell, forb)
+        wanted = n_clear > n_soft
+        for cs in ((clear, soft) if wanted else (soft,)):
+            if self._solve(m, cs, heat, cell) < np.inf:
+                plan = self._finish(name, m, cell, "planned", last, rank, t0, cs is clear)
+                return plan, self._wanted(want, plan)
+        for cs in ((clear, soft, hard) if wanted else (soft, hard)):
+            d = m.depth(cell, cs)
             if d >= 1:
-                v = self._solve(m, forb.upto(d), heat, cell)
-                plan = self._finish(name, m, cell, v, "truncated", d, rank, t0)
-                return replace(plan, yielding=forb is clear and bool(wanted)), \
-                    self._wanted(want, plan)
-        v = self._solve(m, rule5, heat, cell)
-        return self._finish(name, m, cell, v, "conflict", 0, rank, t0), None
+                self._solve(m, cs.upto(d), heat, cell)
+                plan = self._finish(name, m, cell, "truncated", d, rank, t0, cs is clear)
+                return plan, self._wanted(want, plan)
+        self._solve(m, Constraints(buf, 0, sep, last, r5, m5), heat, cell)
+        return self._finish(name, m, cell, "conflict", 0, rank, t0), None
 
     @staticmethod
     def _wanted(want: IntArray | None, plan: UASPlan) -> IntArray | None:
-        if want is None or tuple(int(v) for v in want[1]) == plan.next_cell:
+        if want is None or (int(want[1, 0]), int(want[1, 1])) == plan.next_cell:
             return None
         return want
 
-    def _here(self, m: MaskedMDP, cell: Cell) -> Forbidden:
-        bx, by = m.region.to_box(cell)
-        one = np.ones(1, dtype=np.int64)
-        return Forbidden(self.params.n_tau, one, one * bx, one * by)
-
-    def _finish(self, name: str, m: MaskedMDP, cell: Cell, value: float, status: Status,
-                depth: int, rank: int, t0: float) -> UASPlan:
+    def _finish(self, name: str, m: MaskedMDP, cell: Cell, status: Status, depth: int,
+                rank: int, t0: float, yielding: bool = False) -> UASPlan:
         path = m.rollout(cell)
         nxt = (int(path[1, 0]), int(path[1, 1]))
-        d = (nxt[0] - cell[0], nxt[1] - cell[1])
-        action = STAY if d == (0, 0) else int(
-            np.flatnonzero((ACTION_DELTAS[:, 0] == d[0]) & (ACTION_DELTAS[:, 1] == d[1]))[0]
-        )
-        return UASPlan(name, action, ACTIONS[action], nxt, path, value, status, depth, rank,
-                       False, (time.perf_counter() - t0) * 1e3)
+        action = _ACTION_OF[(nxt[0] - cell[0] + 1) * 3 + (nxt[1] - cell[1] + 1)]
+        return UASPlan(name, action, ACTIONS[action], nxt, path, m.value_at(cell), status,
+                       depth, rank, False, (time.perf_counter() - t0) * 1e3, yielding)
 
     def plan(self, k: int, cells: Mapping[str, Cell], heat: NDArray[np.floating] | None,
              blocked: Mapping[str, NDArray[np.bool_]] | None = None) -> FleetStep:
@@ -566,54 +498,64 @@ class FleetPlanner:
         cur = self._check(cells, heat, blocked)
         blocked = blocked or {}
         order = self.order(cur)
+        n = len(order)
         n_tau = self.params.n_tau
+        sep = self.fleet.separation
+        # columns for the UAS of rank r: [0, r) higher paths, [r, n - 1) the current
+        # cells of the lower ones (layer 1 only), [n - 1, n - 1 + n_want) wanted paths
+        buf = np.full((n_tau, 2 * n, 2), SENTINEL, dtype=np.int64)
+        now = np.array([cur[x] for x in order], dtype=np.int64).reshape(n, 2)
         plans: dict[str, UASPlan] = {}
-        higher: list[IntArray] = []
-        wanted: list[IntArray] = []
+        n_want = 0
         for rank, name in enumerate(order):
             cell = cur[name]
+            buf[:, rank : n - 1] = SENTINEL
+            buf[1, rank : n - 1] = now[rank + 1 :]
             if cell == self.mdps[name].goal:
-                path = np.tile(np.array(cell, dtype=np.int64), (n_tau, 1))
+                path = np.tile(now[rank], (n_tau, 1))
                 plans[name] = UASPlan(name, STAY, ACTIONS[STAY], cell, path, np.nan,
                                       "arrived", n_tau - 1, rank, False, 0.0)
             else:
-                lower = [cur[n] for n in order[rank + 1 :]]
-                plans[name], want = self._plan_one(name, cell, rank, heat, higher, wanted,
-                                                   lower, blocked.get(name))
+                near = bool(rank + 1 < n and
+                            np.abs(now[rank + 1 :] - now[rank]).max(axis=1).min() <= sep + 1)
+                plans[name], want = self._plan_one(
+                    name, cell, rank, heat, buf, rank, n - 1, n - 1 + n_want, near,
+                    blocked.get(name))
                 if want is not None:
-                    wanted.append(want)
-            higher.append(plans[name].path)
+                    buf[:, n - 1 + n_want] = want
+                    n_want += 1
+            buf[:, rank] = plans[name].path
         stalled: list[str] = []
         promoted: list[str] = []
         deadlock = False
-        active = [n for n in order if plans[n].status != "arrived"]
+        active = [x for x in order if plans[x].status != "arrived"]
         if self.fleet.coordination == "prioritized":
-            for n in active:
-                p = plans[n]
-                if p.action == STAY and self._moves_alone(n, cur[n], heat, blocked.get(n)):
-                    plans[n] = replace(p, fleet_blocked=True)
-                    stalled.append(n)
-            for n in {*self._stall, *self._promoted, *self._key, *self._best}:
-                if n not in active:
-                    self._stall.pop(n, None)
-                    self._promoted.pop(n, None)
-                    self._key.pop(n, None)
-                    self._best.pop(n, None)
-            for n in active:
-                self._stall[n] = self._stall.get(n, 0) + 1 if n in stalled else 0
-                if self._stall[n] >= self.fleet.patience:
+            for x in active:
+                p = plans[x]
+                if p.action == STAY and self._moves_alone(x, cur[x], heat, blocked.get(x)):
+                    plans[x] = replace(p, fleet_blocked=True)
+                    stalled.append(x)
+            for x in {*self._stall, *self._promoted, *self._key, *self._best}:
+                if x not in active:
+                    self._stall.pop(x, None)
+                    self._promoted.pop(x, None)
+                    self._key.pop(x, None)
+                    self._best.pop(x, None)
+            for x in active:
+                self._stall[x] = self._stall.get(x, 0) + 1 if x in stalled else 0
+                if self._stall[x] >= self.fleet.patience:
                     self._seq += 1
-                    self._promoted[n] = self._seq
-                    self._stall[n] = 0
-                    promoted.append(n)
+                    self._promoted[x] = self._seq
+                    self._stall[x] = 0
+                    promoted.append(x)
             progress = False
-            for n in active:
-                d = self.remaining_moves(n, cur[n])
-                if d < self._best.get(n, np.inf):
-                    progress = progress or n in self._best
-                    self._best[n] = d
+            for x in active:
+                d = self.remaining_moves(x, cur[x])
+                if d < self._best.get(x, np.inf):
+                    progress = progress or x in self._best
+                    self._best[x] = d
             impeded = bool(stalled) or any(
-                plans[n].yielding or plans[n].status in ("truncated", "conflict") for n in active
+                plans[x].yielding or plans[x].status in ("truncated", "conflict") for x in active
             )
             self._idle = self._idle + 1 if (active and not progress and impeded) else 0
             limit = self.fleet.deadlock_after
@@ -627,7 +569,20 @@ class FleetPlanner:
                      blocked: NDArray[np.bool_] | None) -> bool:
         """Whether the UAS's independent plan (Rule-5 cells only) would move."""
         m = self.mdps[name]
-        rule5, _ = self._rule5(m, cell, blocked)
-        self._solve(m, rule5, heat, cell)
+        r5, here = self._rule5(cell, blocked)
+        none = np.zeros((self.params.n_tau, 0, 2), np.int64)
+        cs = Constraints(none, 0, self.fleet.separation, self.params.n_tau - 1, r5,
+                         len(r5) - int(here))
+        self._solve(m, cs, heat, cell)
         path = m.rollout(cell)
         return bool((path[1, 0], path[1, 1]) != cell)
+
+
+def _action_table() -> list[int]:
+    out = [STAY] * 9
+    for a, (dx, dy) in enumerate(ACTION_DELTAS):
+        out[(int(dx) + 1) * 3 + int(dy) + 1] = a
+    return out
+
+
+_ACTION_OF = _action_table()

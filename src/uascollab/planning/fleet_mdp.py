@@ -31,6 +31,7 @@ first action in :data:`~uascollab.workplace.grid.ACTIONS` order, the same arithm
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -40,6 +41,7 @@ from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.planner import Cell, MDPPlanner, PlannerParams
 from uascollab.planning.solve import backward_induction
+from uascollab.planning.states import StateRegion
 from uascollab.planning.transitions import STAY, move_slices
 from uascollab.workplace.grid import ACTION_DELTAS, Grid
 
@@ -57,48 +59,76 @@ def zone_offsets(separation: int) -> IntArray:
     return np.stack([dx.ravel(), dy.ravel()], axis=1)
 
 
-class Forbidden:
-    """Forbidden time-expanded states ``(t, x, y)`` in one UAS's box coordinates.
+#: Grid coordinate of an unused centre (its zone lies outside every box).
+SENTINEL = -(1 << 40)
 
-    Entries are kept sorted by layer with CSR-like offsets ``starts`` (entries of layer
-    ``t`` are ``starts[t]:starts[t + 1]``). Duplicates are allowed (harmless).
 
-    Parameters
+@dataclass(frozen=True, eq=False)
+class Constraints:
+    """Forbidden time-expanded states of one UAS, as zones around centres.
+
+    At every layer ``t`` with ``1 <= t <= depth`` the square of half-width
+    ``separation`` (Chebyshev) around each of the first ``k`` centres of layer ``t`` is
+    forbidden; at layer ``t = 1`` (the next step) the first ``m`` cells of ``cells1``
+    are forbidden too (no zone). Cells outside the UAS's box are ignored, so unused
+    centres hold :data:`SENTINEL`.
+
+    Attributes
     ----------
-    n_tau : int
-        Horizon layers.
-    t, x, y : ndarray of int64, shape (m,)
-        Layer (0-based, ``τ = t + 1``) and box cell of each entry.
+    centres : ndarray of int64, shape (n_tau, K, 2)
+        Grid cells (e.g. the predicted paths of higher-priority UAS, one column each).
+    k : int
+        Columns used, ``<= K``.
+    separation : int
+        Half-width of the zones, cells.
+    depth : int
+        Last layer the zones apply to (``n_tau - 1``: the whole horizon).
+    cells1 : ndarray of int64, shape (M, 2)
+        Grid cells forbidden at layer 1 (Rule-5 cells).
+    m : int
+        Cells of ``cells1`` used, ``<= M``.
     """
 
-    def __init__(self, n_tau: int, t: IntArray, x: IntArray, y: IntArray) -> None:
-        order = np.argsort(t, kind="stable")
-        self.n_tau = int(n_tau)
-        self.t = np.ascontiguousarray(t[order], dtype=np.int64)
-        self.x = np.ascontiguousarray(x[order], dtype=np.int64)
-        self.y = np.ascontiguousarray(y[order], dtype=np.int64)
-        self.starts = np.searchsorted(self.t, np.arange(self.n_tau + 1)).astype(np.int64)
+    centres: IntArray
+    k: int
+    separation: int
+    depth: int
+    cells1: IntArray
+    m: int
 
     @classmethod
-    def empty(cls, n_tau: int) -> Forbidden:
+    def none(cls, n_tau: int) -> Constraints:
         """No forbidden state."""
-        z = np.zeros(0, dtype=np.int64)
-        return cls(n_tau, z, z, z)
+        return cls(np.zeros((n_tau, 0, 2), np.int64), 0, 0, n_tau - 1,
+                   np.zeros((0, 2), np.int64), 0)
 
     @property
-    def size(self) -> int:
-        """Number of entries (with duplicates)."""
-        return int(self.t.size)
+    def n_tau(self) -> int:
+        """Horizon layers."""
+        return int(self.centres.shape[0])
 
-    def upto(self, depth: int) -> Forbidden:
-        """Only the entries of layers ``t <= depth``."""
-        m = int(self.starts[min(int(depth) + 1, self.n_tau)])
-        return Forbidden(self.n_tau, self.t[:m], self.x[:m], self.y[:m])
+    def upto(self, depth: int) -> Constraints:
+        """The same with the zones applied on layers ``1..depth`` only."""
+        return replace(self, depth=int(depth))
 
-    def dense(self, shape: tuple[int, int]) -> NDArray[np.bool_]:
-        """As a boolean mask, shape ``(n_tau, *shape)``."""
-        out = np.zeros((self.n_tau, *shape), dtype=bool)
-        out[self.t, self.x, self.y] = True
+    def dense(self, region: StateRegion) -> NDArray[np.bool_]:
+        """As a boolean mask over the region's box, shape ``(n_tau, *region.shape)``."""
+        n_tau = self.n_tau
+        bx, by = region.shape
+        out = np.zeros((n_tau, bx, by), dtype=bool)
+        d = min(int(self.depth), n_tau - 1)
+        corner = np.array([region.x0, region.y0], dtype=np.int64)
+        if d >= 1 and self.k:
+            c = self.centres[1 : d + 1, : self.k] - corner  # (d, k, 2)
+            pts = c[:, :, None, :] + zone_offsets(self.separation)[None, None]
+            t = np.broadcast_to(np.arange(1, d + 1)[:, None, None], pts.shape[:3])
+            x, y = pts[..., 0], pts[..., 1]
+            ok = (x >= 0) & (x < bx) & (y >= 0) & (y < by)
+            out[t[ok], x[ok], y[ok]] = True
+        if n_tau > 1 and self.m:
+            c1 = self.cells1[: self.m] - corner
+            ok = (c1[:, 0] >= 0) & (c1[:, 0] < bx) & (c1[:, 1] >= 0) & (c1[:, 1] < by)
+            out[1, c1[ok, 0], c1[ok, 1]] = True
         return out
 
 
@@ -108,14 +138,29 @@ _fused_rows: Any = _kernels._fused_rows_nb  # the inlined row kernel of the fuse
 
 
 def _masked_serial(heat: Any, x0: int, y0: int, base: Any, weight: Any, flags: Any, g: Any,
-                   inv: Any, inf: Any, out: Any, fx: Any, fy: Any,
-                   starts: Any) -> None:  # pragma: no cover - compiled
-    mrow = np.empty(out.shape[2], out.dtype)
-    for t in range(out.shape[0] - 1, -1, -1):
-        _fused_rows(heat, x0, y0, base, weight, flags, g, inv, inf, out, t, 0, out.shape[1],
-                    mrow)
-        for e in range(starts[t], starts[t + 1]):
-            out[t, fx[e], fy[e]] = inf
+                   inv: Any, inf: Any, out: Any, centres: Any, k: int, sep: int, depth: int,
+                   cells1: Any, m: int) -> None:  # pragma: no cover - compiled
+    nt, bx, by = out.shape
+    mrow = np.empty(by, out.dtype)
+    for t in range(nt - 1, -1, -1):
+        _fused_rows(heat, x0, y0, base, weight, flags, g, inv, inf, out, t, 0, bx, mrow)
+        if 1 <= t <= depth:
+            for j in range(k):
+                cx = centres[t, j, 0] - x0
+                cy = centres[t, j, 1] - y0
+                lx = max(cx - sep, 0)
+                hx = min(cx + sep, bx - 1)
+                ly = max(cy - sep, 0)
+                hy = min(cy + sep, by - 1)
+                for x in range(lx, hx + 1):
+                    for y in range(ly, hy + 1):
+                        out[t, x, y] = inf
+        if t == 1:
+            for i in range(m):
+                cx = cells1[i, 0] - x0
+                cy = cells1[i, 1] - y0
+                if 0 <= cx < bx and 0 <= cy < by:
+                    out[1, cx, cy] = inf
 
 
 def _rollout(heat: Any, x0: int, y0: int, base: Any, weight: Any, flags: Any, g: float,
@@ -158,7 +203,7 @@ _DY = np.ascontiguousarray(ACTION_DELTAS[:, 1])
 
 
 class MaskedMDP(MDPPlanner):
-    """:class:`MDPPlanner` whose solve honours a :class:`Forbidden` set (module docstring).
+    """:class:`MDPPlanner` whose solve honours :class:`Constraints` (module docstring).
 
     Parameters
     ----------
@@ -169,7 +214,7 @@ class MaskedMDP(MDPPlanner):
 
     Attributes
     ----------
-    forbidden : Forbidden
+    constraints : Constraints
         Used by the next :meth:`solve`; set it before calling.
     """
 
@@ -179,7 +224,7 @@ class MaskedMDP(MDPPlanner):
         if not float(self.params.gamma) > 0.0:
             raise PlanningError("fleet planning needs gamma > 0 (forbidden states "
                                 "propagate through gamma * V)")
-        self.forbidden = Forbidden.empty(self.params.n_tau)
+        self.constraints = Constraints.none(self.params.n_tau)
         self._use_nb = _masked_nb is not None and self.params.backend in ("auto", "numba")
         if self.params.backend == "numba" and _masked_nb is None:  # pragma: no cover
             raise PlanningError("backend 'numba' requested but numba is not installed")
@@ -196,22 +241,22 @@ class MaskedMDP(MDPPlanner):
         return self._zeros
 
     def solve(self, heat: NDArray[np.floating] | None) -> tuple[float, float]:
-        """Values under the current :attr:`forbidden` set; returns (cost_ms, solve_ms)."""
+        """Values under :attr:`constraints`; returns (cost_ms, solve_ms)."""
         t0 = time.perf_counter()
         h = self._heat_or_zeros(heat)
         self._heat = h
-        fb = self.forbidden
+        cs = self.constraints
         if self._use_nb and h.dtype in (np.float32, np.float64) and h.flags.c_contiguous:
             t1 = time.perf_counter()
             g, inv, inf = _kernels._consts(self.values, float(self.params.gamma))
             reg, cm = self.region, self.cost_model
             _masked_nb(h, reg.x0, reg.y0, cm.base, cm.weight, self._mflags, g, inv, inf,
-                       self.values, fb.x, fb.y, fb.starts)
+                       self.values, cs.centres, cs.k, cs.separation, cs.depth, cs.cells1, cs.m)
             self._cost_heat = h
             self._cost_stale = True
             return (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
         self.cost_model.build(h, out=self._cost)
-        self._cost[fb.t, fb.x, fb.y] = np.inf
+        self._cost[cs.dense(self.region)] = np.inf
         self._cost_stale = False
         t1 = time.perf_counter()
         backward_induction(self._cost, self.allowed, self.params.gamma, out=self.values,
@@ -239,7 +284,7 @@ class MaskedMDP(MDPPlanner):
         path[:, 1] += reg.y0
         return path
 
-    def depth(self, cell: Cell, forbidden: Forbidden) -> int:
+    def depth(self, cell: Cell, constraints: Constraints) -> int:
         """Deepest layer reachable from ``(cell, τ = 1)`` without a forbidden state.
 
         Forward reachability over the layers with the move masks of Algorithm 1 (the
@@ -247,7 +292,7 @@ class MaskedMDP(MDPPlanner):
         ``t + 1``). Returns ``n_tau - 1`` when the whole horizon is feasible, ``0`` when
         no first action is.
         """
-        fmask = forbidden.dense(self.region.shape)
+        fmask = constraints.dense(self.region)
         reach = np.zeros(self.region.shape, dtype=bool)
         reach[self.region.to_box(cell)] = True
         slices = move_slices(self.region.shape)
