@@ -9,8 +9,14 @@ import pytest
 
 from uascollab.errors import PlanningError
 from uascollab.planning import PlannerParams
-from uascollab.planning.fleet import UASSpec, path_conflicts
-from uascollab.planning.fleet_joint import box_path, compare, joint_optimum
+from uascollab.planning.fleet import path_conflicts
+from uascollab.planning.fleet_joint import (
+    box_path,
+    compare,
+    joint_optimum,
+    optimality_study,
+    random_instance,
+)
 from uascollab.planning.fleet_mdp import MaskedMDP, path_value
 from uascollab.workplace import ACTION_DELTAS, Grid
 
@@ -74,32 +80,11 @@ def test_joint_space_limit() -> None:
         joint_optimum(a, a, (0, 0), (5, 5), None)
 
 
-def _instance(rng: np.random.Generator) -> tuple[Grid, tuple[UASSpec, UASSpec], PlannerParams,
-                                                  np.ndarray | None] | None:
-    n = int(rng.integers(5, 13))
-    n_tau = int(rng.integers(4, 11))
-    obs = rng.random((n, n)) < 0.1
-    free = np.argwhere(~obs)
-    c = [tuple(int(v) for v in free[i]) for i in rng.choice(len(free), 4, replace=False)]
-    if max(abs(c[0][0] - c[1][0]), abs(c[0][1] - c[1][1])) < 2:
-        return None
-    grid = Grid(n, n, obstacles=obs)
-    heat = None
-    if rng.random() < 0.5:
-        t = np.arange(n_tau)[:, None, None]
-        x, y = np.arange(n)[None, :, None], np.arange(n)[None, None, :]
-        hx, hy = rng.uniform(0, n, 2)
-        vx, vy = rng.uniform(-0.5, 0.5, 2)
-        heat = np.exp(-((x - hx - vx * t) ** 2 + (y - hy - vy * t) ** 2) / 2.0)
-    specs = (UASSpec("a", c[0], c[2]), UASSpec("b", c[1], c[3]))  # type: ignore[arg-type]
-    return grid, specs, PlannerParams(n_tau=n_tau, region="full"), heat
-
-
 def test_prioritized_plans_are_conflict_free_and_never_beat_the_joint_optimum() -> None:
     rng = np.random.default_rng(2026)
     checked = interacting = 0
     while checked < 60:
-        case = _instance(rng)
+        case = random_instance(rng)
         if case is None:
             continue
         grid, specs, params, heat = case
@@ -120,3 +105,11 @@ def test_prioritized_plans_are_conflict_free_and_never_beat_the_joint_optimum() 
             # no interaction: all three agree
             assert cmp.joint == pytest.approx(cmp.independent, rel=1e-9, abs=1e-9)
     assert interacting >= 10  # the sample exercises coordination
+
+
+def test_optimality_study_counts_add_up() -> None:
+    s = optimality_study(25, seed=3)
+    assert s["instances"] == 25 and s["violations"] == 0
+    assert s["interacting"] <= 25
+    assert s["optimal"] + s["suboptimal"] + s["prioritized_failed"] == s["joint_feasible"]
+    assert s["gap_max"] >= s["gap_median"] >= 0.0

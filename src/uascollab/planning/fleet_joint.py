@@ -198,3 +198,99 @@ def compare(grid: Grid, specs: tuple[UASSpec, UASSpec], params: PlannerParams,
     interacting = bool(path_conflicts({n: free.plans[n].path for n in (na, nb)}, separation))
     return Comparison(float(joint.value), float(prioritized), float(independent),
                       conflict_free, statuses, interacting)
+
+
+def random_instance(rng: np.random.Generator, sizes: tuple[int, int] = (5, 12),
+                    horizons: tuple[int, int] = (4, 10), obstacles: float = 0.1,
+                    heat_prob: float = 0.5,
+                    ) -> tuple[Grid, tuple[UASSpec, UASSpec], PlannerParams,
+                               NDArray[np.float64] | None] | None:
+    """A random two-UAS instance for :func:`optimality_study` (``None``: rejected draw).
+
+    An ``n × n`` grid (``n`` uniform in ``sizes``, inclusive) with ``obstacles`` of its
+    cells blocked, ``n_τ`` uniform in ``horizons``, four distinct free cells (starts
+    more than one cell apart), the full state set, and with probability ``heat_prob``
+    the heat map of one human moving at a random constant velocity (σ = 1 cell).
+    """
+    n = int(rng.integers(sizes[0], sizes[1] + 1))
+    n_tau = int(rng.integers(horizons[0], horizons[1] + 1))
+    obs = rng.random((n, n)) < obstacles
+    free = np.argwhere(~obs)
+    if len(free) < 4:
+        return None
+    c = [(int(free[i][0]), int(free[i][1])) for i in rng.choice(len(free), 4, replace=False)]
+    if max(abs(c[0][0] - c[1][0]), abs(c[0][1] - c[1][1])) < 2:
+        return None
+    heat = None
+    if rng.random() < heat_prob:
+        t = np.arange(n_tau)[:, None, None]
+        x, y = np.arange(n)[None, :, None], np.arange(n)[None, None, :]
+        hx, hy = rng.uniform(0, n, 2)
+        vx, vy = rng.uniform(-0.5, 0.5, 2)
+        heat = np.exp(-((x - hx - vx * t) ** 2 + (y - hy - vy * t) ** 2) / 2.0)
+    specs = (UASSpec("a", c[0], c[2]), UASSpec("b", c[1], c[3]))
+    return Grid(n, n, obstacles=obs), specs, PlannerParams(n_tau=n_tau, region="full"), heat
+
+
+def optimality_study(n_instances: int, seed: int = 0, sizes: tuple[int, int] = (5, 12),
+                     horizons: tuple[int, int] = (4, 10)) -> dict[str, float]:
+    """How often and by how much prioritized planning is suboptimal (2 UAS, one plan).
+
+    Draws :func:`random_instance` until ``n_instances`` were compared (draws whose goal
+    is walled off are skipped) and summarises, over the *interacting* instances (the
+    independent plans conflict, so coordination matters):
+
+    Returns
+    -------
+    dict
+        ``instances``, ``interacting``; ``joint_feasible`` (a conflict-free joint plan
+        exists); ``prioritized_failed`` (joint feasible but prioritized found no
+        conflict-free plan over the whole horizon); ``optimal`` and ``suboptimal`` (of
+        the instances both solved, gap ``<= 1e-9 |J|`` or not); ``gap_median``,
+        ``gap_p90``, ``gap_max`` (cost units, over the suboptimal ones) and
+        ``rel_gap_median``, ``rel_gap_max`` (``gap / |J|``); ``violations``: instances
+        where prioritized beat the joint optimum or returned conflicting "planned"
+        paths (must be 0).
+    """
+    rng = np.random.default_rng(seed)
+    done = inter = feasible = failed = optimal = violations = 0
+    gaps: list[float] = []
+    rel: list[float] = []
+    while done < n_instances:
+        case = random_instance(rng, sizes, horizons)
+        if case is None:
+            continue
+        grid, specs, params, heat = case
+        try:
+            cmp = compare(grid, specs, params, heat)
+        except PlanningError:
+            continue
+        done += 1
+        tol = 1e-9 * max(1.0, abs(cmp.joint))
+        planned = all(s == "planned" for s in cmp.statuses)
+        if planned and (not cmp.conflict_free or cmp.prioritized < cmp.joint - tol):
+            violations += 1
+        if not cmp.interacting:
+            continue
+        inter += 1
+        if not np.isfinite(cmp.joint):
+            continue
+        feasible += 1
+        if not np.isfinite(cmp.prioritized):
+            failed += 1
+        elif cmp.gap <= tol:
+            optimal += 1
+        else:
+            gaps.append(cmp.gap)
+            rel.append(cmp.gap / max(abs(cmp.joint), 1e-12))
+
+    def q(v: list[float], p: float) -> float:
+        return float(np.percentile(v, p)) if v else 0.0
+
+    return {
+        "instances": float(done), "interacting": float(inter), "joint_feasible": float(feasible),
+        "prioritized_failed": float(failed), "optimal": float(optimal),
+        "suboptimal": float(len(gaps)), "gap_median": q(gaps, 50), "gap_p90": q(gaps, 90),
+        "gap_max": q(gaps, 100), "rel_gap_median": q(rel, 50), "rel_gap_max": q(rel, 100),
+        "violations": float(violations),
+    }
