@@ -19,13 +19,14 @@ BENCHMARKS: dict[str, str] = {
     "petri": "reachability markings per second vs SNAKES",
     "perception": "online perception update and heat map vs loop baselines",
     "sweep": "sweep runs per second: 1 and 2 workers, Dask, plain loop",
+    "fleet": "fleet per-step planning time vs N single-UAS replans; prioritized vs joint optimum",
 }
 
 
 def register(sub: Any) -> None:
     lines = "\n".join(f"  {k:<11} {v}" for k, v in BENCHMARKS.items())
     p = sub.add_parser(
-        "bench", help="run a benchmark (planner, tracking, petri, perception, sweep)",
+        "bench", help="run a benchmark (planner, tracking, petri, perception, sweep, fleet)",
         description=f"Benchmarks:\n{lines}", formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
