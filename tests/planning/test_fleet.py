@@ -145,6 +145,10 @@ def test_rule5_blocked_cells_are_never_entered() -> None:
         inside = c[c[:, 0] >= 0]
         assert not wall[inside[:, 0], inside[:, 1]].any()
     assert run.min_separation >= 2
+    # the UAS wait at the wall for Rule 5 to release (it never does here): waiting for
+    # the supervisor is not a fleet deadlock, and their independent plans hover too
+    assert run.status == "step_budget_exhausted"
+    assert not any(s.stalled for s in run.steps)
 
 
 def test_invalid_fleets_are_rejected() -> None:
@@ -210,3 +214,28 @@ def test_prioritized_fleets_never_lose_separation(case: tuple[Grid, list[UASSpec
             for q in higher:
                 d = np.abs(p.path - q.path).max(axis=1)[1 : p.depth + 1]
                 assert (d >= 2).all(), n
+
+
+@pytest.mark.parametrize("coordination", ["prioritized", "independent"])
+def test_single_uas_rule5_choice_is_the_papers_planner(coordination: str) -> None:
+    """With one UAS, Rule-5 cells as forbidden layer-2 states choose exactly what
+    ``MDPPlanner.plan(..., blocked)`` chooses (best allowed Q, hover allowed, leave a
+    blocked cell when a move exists)."""
+    rng = np.random.default_rng(7)
+    grid = Grid(10, 8)
+    p = PlannerParams(n_tau=8, region="full")
+    ref = MDPPlanner(grid, (0, 0), (9, 7), p)
+    fp = FleetPlanner(grid, [UASSpec("u", (0, 0), (9, 7))], p,
+                      FleetParams(coordination=coordination))  # type: ignore[arg-type]
+    held = 0
+    for k in range(120):
+        cell = (int(rng.integers(0, 10)), int(rng.integers(0, 8)))
+        if cell == (9, 7):
+            continue
+        heat = rng.random((8, 10, 8))
+        blocked = rng.random((10, 8)) < 0.4
+        want = ref.plan(k, cell, heat, blocked)
+        got = fp.plan(k, {"u": cell}, heat, {"u": blocked}).plans["u"]
+        assert got.next_cell == want.next_cell, (k, cell)
+        held += want.held
+    assert held > 10  # the blocks did change choices
