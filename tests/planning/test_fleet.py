@@ -239,3 +239,16 @@ def test_single_uas_rule5_choice_is_the_papers_planner(coordination: str) -> Non
         assert got.next_cell == want.next_cell, (k, cell)
         held += want.held
     assert held > 10  # the blocks did change choices
+
+
+def test_departures_wait_for_a_clear_start_zone_and_are_no_cycle() -> None:
+    grid = Grid(10, 10)
+    specs = [UASSpec("u0", (3, 8), (5, 7)), UASSpec("u1", (6, 8), (5, 2), departure=2)]
+    run = simulate_fleet(grid, specs, PlannerParams(n_tau=12), max_steps=60)
+    assert run.status == "completed" and run.min_separation >= 2
+    first = int(np.flatnonzero(run.cells["u1"][:, 0] >= 0)[0])
+    assert first >= 2 and first >= run.arrival["u0"]  # u0 hovers next to u1's start
+    late = [UASSpec("a", (0, 0), (9, 9), departure=5), UASSpec("b", (9, 0), (0, 9), departure=7)]
+    run = simulate_fleet(grid, late, PlannerParams(n_tau=12), max_steps=80)
+    assert run.status == "completed"
+    assert run.cells["a"][:5].tolist() == [[-1, -1]] * 5

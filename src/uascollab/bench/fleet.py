@@ -17,6 +17,10 @@ time, of the single-UAS replan time and of the ratio ``fleet / (sum of the N sin
 replans)`` (target ``<= 1.5``), in wall-clock time and in the thread's CPU time (on a
 shared machine wall-clock times include waiting for a core).
 
+``--layout ring`` puts the UAS evenly on a circle of radius ``0.4 n``, each flying to
+the antipodal point, so that every route crosses the centre (dense encounters; the
+plans then are ``truncated`` or ``yielding`` more often and cost extra solves).
+
 ``--optimality K`` instead runs :func:`~uascollab.planning.fleet_joint.optimality_study`
 on ``K`` random two-UAS instances (grids 5-12, horizons 4-10) and prints how often and by
 how much prioritized planning is suboptimal against the joint-state optimum.
@@ -52,11 +56,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-tau", type=int, default=30, help="horizon layers")
     parser.add_argument("--steps", type=int, default=15, help="timed steps (medians)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--layout", choices=("random", "ring"), default="random",
+                        help="random start/goal pairs, or a ring with antipodal goals "
+                             "(every route crosses the centre: dense encounters)")
     parser.add_argument("--optimality", type=int, default=0, metavar="K",
                         help="run the prioritized-vs-joint-optimum study on K instances")
 
 
-def instance(n: int, n_uas: int, n_tau: int, seed: int = 0
+def _ring(grid: Grid, n_uas: int) -> list[UASSpec]:
+    """UAS evenly on a circle of radius 0.4 n, each flying to the antipodal point."""
+    n = grid.n_x
+    free = np.argwhere(grid.free)
+    c = (n - 1) / 2.0
+    specs = []
+    for i in range(n_uas):
+        a = 2 * np.pi * i / n_uas
+        ends = []
+        for ang in (a, a + np.pi):
+            p = np.array([c + 0.4 * n * np.cos(ang), c + 0.4 * n * np.sin(ang)])
+            j = int(np.argmin(np.hypot(*(free - p).T)))
+            ends.append((int(free[j][0]), int(free[j][1])))
+        specs.append(UASSpec(f"u{i}", ends[0], ends[1]))
+    return specs
+
+
+def instance(n: int, n_uas: int, n_tau: int, seed: int = 0, layout: str = "random"
              ) -> tuple[Grid, list[UASSpec], list[SyntheticHuman], PlannerParams]:
     """Grid, fleet and humans of one benchmark case (module docstring)."""
     rng = np.random.default_rng(seed)
@@ -66,7 +90,7 @@ def instance(n: int, n_uas: int, n_tau: int, seed: int = 0
     grid = Grid(n, n, obstacles=obs)
     params = PlannerParams(n_tau=n_tau)
     free = np.argwhere(~obs)
-    specs: list[UASSpec] = []
+    specs: list[UASSpec] = _ring(grid, n_uas) if layout == "ring" else []
     used: list[tuple[int, int]] = []
     tries = 0
     while len(specs) < n_uas:
@@ -97,9 +121,10 @@ def _timed(fn: Any, *args: Any) -> tuple[Any, float, float]:
     return out, (time.perf_counter() - w0) * 1e3, (time.thread_time() - c0) * 1e3
 
 
-def measure(n: int, n_uas: int, n_tau: int, steps: int, seed: int = 0) -> dict[str, Any]:
+def measure(n: int, n_uas: int, n_tau: int, steps: int, seed: int = 0,
+            layout: str = "random") -> dict[str, Any]:
     """Medians for one grid and fleet size (module docstring)."""
-    grid, specs, humans, params = instance(n, n_uas, n_tau, seed)
+    grid, specs, humans, params = instance(n, n_uas, n_tau, seed, layout)
     fleet = FleetPlanner(grid, specs, params)
     single = {s.name: MDPPlanner(grid, s.start, s.goal, params) for s in specs}
     cells = {s.name: s.start for s in specs}
@@ -153,7 +178,7 @@ def main(args: argparse.Namespace) -> int:
         for key, v in study.items():
             print(f"{key:>20}: {v:.4g}")
         return 0
-    rows = [measure(n, u, int(args.n_tau), int(args.steps), int(args.seed))
+    rows = [measure(n, u, int(args.n_tau), int(args.steps), int(args.seed), args.layout)
             for n in args.grids for u in args.uas]
     if args.json:
         print(json.dumps(rows, indent=1))

@@ -213,7 +213,7 @@ def simulate_fleet(
     while True:
         for s in list(pending):
             clear = all(max(abs(c[0] - s.start[0]), abs(c[1] - s.start[1])) > fp.separation
-                        for c in air.values())
+                        for c in (*air.values(), *landed.values()))
             if k >= s.departure and clear:
                 air[s.name] = (int(s.start[0]), int(s.start[1]))
                 pending.remove(s)
@@ -234,7 +234,7 @@ def simulate_fleet(
             break
         if k >= max_steps:
             break
-        if cycles:
+        if cycles and all(k >= s.departure for s in pending):  # else k still matters
             key = (tuple(sorted(air.items())), tuple(s.name for s in pending),
                    planner.state_key())
             if key in seen:
