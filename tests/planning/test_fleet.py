@@ -10,7 +10,12 @@ from hypothesis import strategies as st
 from uascollab.errors import PlanningError
 from uascollab.planning import MDPPlanner, PlannerParams
 from uascollab.planning.fleet import FleetParams, FleetPlanner, UASSpec, path_conflicts
-from uascollab.planning.fleet_sim import SyntheticHuman, simulate_fleet, synthetic_heat
+from uascollab.planning.fleet_sim import (
+    SyntheticHuman,
+    fleet_campaign,
+    simulate_fleet,
+    synthetic_heat,
+)
 from uascollab.workplace import Grid
 
 P = PlannerParams(n_tau=14, region="full")
@@ -252,3 +257,13 @@ def test_departures_wait_for_a_clear_start_zone_and_are_no_cycle() -> None:
     run = simulate_fleet(grid, late, PlannerParams(n_tau=12), max_steps=80)
     assert run.status == "completed"
     assert run.cells["a"][:5].tolist() == [[-1, -1]] * 5
+
+
+def test_small_campaign_prioritized_never_violates_independent_does() -> None:
+    camp = fleet_campaign(12, seed=4)
+    pri, ind = camp["prioritized"], camp["independent"]
+    for row in (pri, ind):
+        assert row["runs"] == 12
+        assert row["completed"] + row["deadlock"] + row["step_budget_exhausted"] == 12
+    assert pri["runs_with_collision"] == 0 and pri["runs_with_violation"] == 0
+    assert ind["runs_with_violation"] > 0  # the baseline really ignores the others

@@ -21,6 +21,10 @@ shared machine wall-clock times include waiting for a core).
 the antipodal point, so that every route crosses the centre (dense encounters; the
 plans then are ``truncated`` or ``yielding`` more often and cost extra solves).
 
+``--campaign K`` flies ``K`` random fleets
+(:func:`~uascollab.planning.fleet_sim.fleet_campaign`) with prioritized and with
+independent planning and counts outcomes, collisions and separation violations.
+
 ``--optimality K`` instead runs :func:`~uascollab.planning.fleet_joint.optimality_study`
 on ``K`` random two-UAS instances (grids 5-12, horizons 4-10) and prints how often and by
 how much prioritized planning is suboptimal against the joint-state optimum.
@@ -39,7 +43,7 @@ from uascollab.errors import PlanningError
 from uascollab.planning import MDPPlanner, PlannerParams
 from uascollab.planning.fleet import FleetPlanner, UASSpec
 from uascollab.planning.fleet_joint import optimality_study
-from uascollab.planning.fleet_sim import SyntheticHuman, synthetic_heat
+from uascollab.planning.fleet_sim import SyntheticHuman, fleet_campaign, synthetic_heat
 from uascollab.workplace.grid import Grid
 
 DEFAULT_GRIDS = (50, 200)
@@ -59,6 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--layout", choices=("random", "ring"), default="random",
                         help="random start/goal pairs, or a ring with antipodal goals "
                              "(every route crosses the centre: dense encounters)")
+    parser.add_argument("--campaign", type=int, default=0, metavar="K",
+                        help="run K random fleets, prioritized vs independent")
     parser.add_argument("--optimality", type=int, default=0, metavar="K",
                         help="run the prioritized-vs-joint-optimum study on K instances")
 
@@ -168,6 +174,18 @@ def measure(n: int, n_uas: int, n_tau: int, steps: int, seed: int = 0,
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; prints a table (or JSON with ``--json``); returns 0."""
+    if args.campaign:
+        t0 = time.perf_counter()
+        camp = fleet_campaign(int(args.campaign), int(args.seed))
+        if args.json:
+            print(json.dumps(camp, indent=1))
+            return 0
+        keys = list(camp["prioritized"])
+        print(" | ".join(["mode", *keys]))
+        for mode, row in camp.items():
+            print(" | ".join([mode, *(f"{row[k]:.6g}" for k in keys)]))
+        print(f"{time.perf_counter() - t0:.1f} s")
+        return 0
     if args.optimality:
         t0 = time.perf_counter()
         study = optimality_study(int(args.optimality), int(args.seed))

@@ -288,3 +288,87 @@ def simulate_fleet(
     return FleetRunResult(status, reason, outcome, cells, arrival, float(min_sep),
                           float(min_dist), int(violations), int(collisions), makespan,
                           int(sum(in_air_steps.values())), float(length), steps)
+
+
+def random_fleet(rng: np.random.Generator, sizes: tuple[int, int] = (8, 20),
+                 fleet_sizes: tuple[int, int] = (2, 6)
+                 ) -> tuple[Grid, list[UASSpec], PlannerParams, list[SyntheticHuman]] | None:
+    """A random fleet instance for :func:`fleet_campaign` (``None``: rejected draw).
+
+    An ``n × n`` grid (``n`` uniform in ``sizes``) with 12 % obstacles, ``N`` UAS
+    (uniform in ``fleet_sizes``) with distinct random start and goal cells (starts more
+    than one cell apart, goals reachable), departures at steps 0-3, 0-2 synthetic humans
+    (σ = 1 cell, speed up to 0.4 cells per step), ``n_τ`` 6-19 and the "box" or "full"
+    state set.
+    """
+    from uascollab.errors import PlanningError
+    from uascollab.planning.planner import MDPPlanner
+
+    n = int(rng.integers(sizes[0], sizes[1] + 1))
+    n_uas = int(rng.integers(fleet_sizes[0], fleet_sizes[1] + 1))
+    obs = rng.random((n, n)) < 0.12
+    free = np.argwhere(~obs)
+    if len(free) < 2 * n_uas:
+        return None
+    pick = free[rng.choice(len(free), 2 * n_uas, replace=False)]
+    starts = [(int(c[0]), int(c[1])) for c in pick[:n_uas]]
+    goals = [(int(c[0]), int(c[1])) for c in pick[n_uas:]]
+    if any(max(abs(a[0] - b[0]), abs(a[1] - b[1])) < 2
+           for i, a in enumerate(starts) for b in starts[:i]):
+        return None
+    grid = Grid(n, n, obstacles=obs)
+    specs = [UASSpec(f"u{i}", starts[i], goals[i], departure=int(rng.integers(0, 4)))
+             for i in range(n_uas)]
+    try:
+        for s in specs:
+            MDPPlanner(grid, s.start, s.goal, PlannerParams(n_tau=2, region="full"))
+    except PlanningError:
+        return None
+    humans = [SyntheticHuman((float(rng.uniform(0, n)), float(rng.uniform(0, n))),
+                             (float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-0.4, 0.4))),
+                             1.0) for _ in range(int(rng.integers(0, 3)))]
+    region = "full" if rng.random() < 0.5 else "box"
+    params = PlannerParams(n_tau=int(rng.integers(6, 20)), region=region)  # type: ignore[arg-type]
+    return grid, specs, params, humans
+
+
+def fleet_campaign(n_runs: int, seed: int = 0, max_steps: int = 150) -> dict[str, dict[str, float]]:
+    """Prioritized vs independent planning on the same :func:`random_fleet` instances.
+
+    Returns
+    -------
+    dict
+        Per coordination mode: ``runs``, ``completed``, ``deadlock``,
+        ``step_budget_exhausted``, ``runs_with_collision`` (two UAS in one cell),
+        ``runs_with_violation`` (closer than the separation), ``makespan_median``
+        (completed runs), ``sum_of_costs`` and ``path_length`` (totals over all runs).
+    """
+    rng = np.random.default_rng(seed)
+    out: dict[str, dict[str, float]] = {}
+    keys = ("runs", "completed", "deadlock", "step_budget_exhausted", "runs_with_collision",
+            "runs_with_violation", "sum_of_costs", "path_length")
+    for mode in ("prioritized", "independent"):
+        out[mode] = dict.fromkeys(keys, 0.0)
+    spans: dict[str, list[int]] = {"prioritized": [], "independent": []}
+    done = 0
+    while done < n_runs:
+        case = random_fleet(rng)
+        if case is None:
+            continue
+        grid, specs, params, humans = case
+        done += 1
+        for mode in ("prioritized", "independent"):
+            r = simulate_fleet(grid, specs, params, FleetParams(mode), humans=humans,  # type: ignore[arg-type]
+                               max_steps=max_steps)
+            o = out[mode]
+            o["runs"] += 1
+            o[r.status] += 1
+            o["runs_with_collision"] += r.collisions > 0
+            o["runs_with_violation"] += r.separation_violations > 0
+            o["sum_of_costs"] += r.sum_of_costs
+            o["path_length"] += r.path_length
+            if r.makespan is not None:
+                spans[mode].append(r.makespan)
+    for mode, v in spans.items():
+        out[mode]["makespan_median"] = float(np.median(v)) if v else float("nan")
+    return out
