@@ -106,7 +106,9 @@ def test_priority_rules_and_promotion() -> None:
              UASSpec("mid", (0, 19), (9, 10), priority=3)]
     fp = FleetPlanner(grid, specs, P)
     cells = {s.name: s.start for s in specs}
-    assert fp.order(cells) == ["far", "mid", "near"]  # 19, 9 and 2 moves to go
+    assert fp.order(cells) == ["near", "mid", "far"]  # 2, 9 and 19 moves to go
+    far = FleetPlanner(grid, specs, P, FleetParams(priority="farthest"))
+    assert far.order(cells) == ["far", "mid", "near"]
     fixed = FleetPlanner(grid, specs, P, FleetParams(priority="fixed"))
     assert fixed.order(cells) == ["near", "far", "mid"]
     at_goal = dict(cells, near=(12, 2))

@@ -29,11 +29,14 @@ are dropped, and then every fleet constraint (status ``"conflict"``).
 
 Priority rule (``FleetParams.priority``):
 
-* ``"distance"`` (default): the larger the number of moves to the goal when the UAS
-  first appears in ``cells`` (the shortest path on its state set, moves of
-  Algorithm 1), the higher the priority; ties by name (alphabetical first). The key is
-  frozen at that first appearance: re-ranking by the remaining distance at every step
-  made two UAS swap ranks back and forth (each then dodging the other's new plan);
+* ``"nearest"`` (default): the fewer moves to the goal when the UAS first appears in
+  ``cells`` (the shortest path on its state set, moves of Algorithm 1), the higher the
+  priority; ties by name (alphabetical first). Against the joint optimum this order is
+  optimal far more often than the reverse (docs/fleet.md: the UAS near its goal
+  arrives and the far one, with more slack, adapts). The key is frozen at that first
+  appearance: re-ranking by the remaining distance at every step made two UAS swap
+  ranks back and forth (each then dodging the other's new plan);
+* ``"farthest"``: the reverse (more moves to go, higher priority), ties by name;
 * ``"fixed"``: the explicit ``UASSpec.priority`` (smaller is higher), ties by name.
 
 A UAS at its goal hovers there and ranks first (a static obstacle); a closed loop that
@@ -144,7 +147,7 @@ class FleetPlanner:
             except PlanningError as exc:
                 raise PlanningError(f"UAS {s.name!r}: {exc}") from exc
             self.mdps[s.name] = m
-            if self.fleet.priority == "distance":
+            if self.fleet.priority != "fixed":
                 self._dist[s.name] = moves_to_goal(grid, m.region, m.goal)
         self.reset()
 
@@ -185,7 +188,8 @@ class FleetPlanner:
             for n in rest:
                 if n not in self._key:
                     self._key[n] = self.remaining_moves(n, cells[n])
-            rest.sort(key=lambda n: (-self._key[n], n))
+            sign = 1.0 if self.fleet.priority == "nearest" else -1.0
+            rest.sort(key=lambda n: (sign * self._key[n], n))
         return arrived + promoted + rest
 
     # --- one step ---------------------------------------------------------------------

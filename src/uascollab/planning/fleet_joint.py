@@ -19,7 +19,7 @@ are feasible for the joint problem); :func:`compare` measures by how much it los
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -158,6 +158,8 @@ class Comparison:
     statuses : tuple of str
     interacting : bool
         The independent plans conflict (so coordination had work to do).
+    reversed_order : float
+        ``prioritized`` with the two priorities swapped (``+inf`` likewise).
     """
 
     joint: float
@@ -166,6 +168,7 @@ class Comparison:
     conflict_free: bool
     statuses: tuple[str, ...]
     interacting: bool
+    reversed_order: float = np.inf
 
     @property
     def gap(self) -> float:
@@ -180,24 +183,40 @@ def compare(grid: Grid, specs: tuple[UASSpec, UASSpec], params: PlannerParams,
     """Plan one step from the specs' start cells, prioritized, and compare (see above)."""
     fleet = FleetPlanner(grid, specs, params, FleetParams(separation=separation))
     cells = {s.name: s.start for s in specs}
-    step = fleet.plan(0, cells, heat)
     na, nb = specs[0].name, specs[1].name
     ma, mb = fleet.mdps[na], fleet.mdps[nb]
     joint = joint_optimum(ma, mb, cells[na], cells[nb], heat, separation)
-    paths = {n: step.plans[n].path for n in (na, nb)}
-    conflict_free = not path_conflicts(paths, separation)
-    statuses = tuple(step.plans[n].status for n in (na, nb))
-    total = 0.0
-    for n in (na, nb):
-        m = fleet.mdps[n]
-        total += path_value(m.cost_model.build(heat), box_path(m, paths[n]), params.gamma)
-    prioritized = total if all(s in ("planned", "arrived") for s in statuses) else np.inf
+    prioritized, conflict_free, statuses = _prioritized(fleet, cells, heat, separation)
+    # the other order, by fixed priorities, for the "best of both orders" figure
+    order = fleet.order(cells)
+    flipped = tuple(replace(s, priority=order.index(s.name) * -1) for s in specs)
+    other = FleetPlanner(grid, flipped, params, FleetParams(separation=separation,
+                                                            priority="fixed"))
+    reverse, _, _ = _prioritized(other, cells, heat, separation)
     alone = FleetPlanner(grid, specs, params, FleetParams("independent", separation))
     free = alone.plan(0, cells, heat)
     independent = sum(free.plans[n].value for n in (na, nb))
     interacting = bool(path_conflicts({n: free.plans[n].path for n in (na, nb)}, separation))
     return Comparison(float(joint.value), float(prioritized), float(independent),
-                      conflict_free, statuses, interacting)
+                      conflict_free, statuses, interacting, float(reverse))
+
+
+def _prioritized(fleet: FleetPlanner, cells: dict[str, Cell],
+                 heat: NDArray[np.floating] | None,
+                 separation: int) -> tuple[float, bool, tuple[str, ...]]:
+    """Total discounted cost of one prioritized step's paths (``inf`` unless every plan
+    is ``"planned"``), whether they are conflict-free, and the statuses."""
+    step = fleet.plan(0, cells, heat)
+    names = list(cells)
+    paths = {n: step.plans[n].path for n in names}
+    statuses = tuple(step.plans[n].status for n in names)
+    total = 0.0
+    for n in names:
+        m = fleet.mdps[n]
+        total += path_value(m.cost_model.build(heat), box_path(m, paths[n]),
+                            fleet.params.gamma)
+    ok = all(s in ("planned", "arrived") for s in statuses)
+    return (total if ok else np.inf), not path_conflicts(paths, separation), statuses
 
 
 def random_instance(rng: np.random.Generator, sizes: tuple[int, int] = (5, 12),
@@ -250,12 +269,16 @@ def optimality_study(n_instances: int, seed: int = 0, sizes: tuple[int, int] = (
         ``gap_p90``, ``gap_max`` (cost units, over the suboptimal ones) and
         ``rel_gap_median``, ``rel_gap_max`` (``gap / |J|``); ``violations``: instances
         where prioritized beat the joint optimum or returned conflicting "planned"
-        paths (must be 0).
+        paths (must be 0); ``best_order_optimal``, ``best_order_suboptimal`` and
+        ``best_order_gap_median``: the same for the better of the two priority orders
+        (how much of the loss is the ordering).
     """
     rng = np.random.default_rng(seed)
     done = inter = feasible = failed = optimal = violations = 0
     gaps: list[float] = []
     rel: list[float] = []
+    best_gaps: list[float] = []
+    best_optimal = 0
     while done < n_instances:
         case = random_instance(rng, sizes, horizons)
         if case is None:
@@ -276,6 +299,12 @@ def optimality_study(n_instances: int, seed: int = 0, sizes: tuple[int, int] = (
         if not np.isfinite(cmp.joint):
             continue
         feasible += 1
+        best = min(cmp.prioritized, cmp.reversed_order)
+        if np.isfinite(best):
+            if best - cmp.joint <= tol:
+                best_optimal += 1
+            else:
+                best_gaps.append(best - cmp.joint)
         if not np.isfinite(cmp.prioritized):
             failed += 1
         elif cmp.gap <= tol:
@@ -293,4 +322,7 @@ def optimality_study(n_instances: int, seed: int = 0, sizes: tuple[int, int] = (
         "suboptimal": float(len(gaps)), "gap_median": q(gaps, 50), "gap_p90": q(gaps, 90),
         "gap_max": q(gaps, 100), "rel_gap_median": q(rel, 50), "rel_gap_max": q(rel, 100),
         "violations": float(violations),
+        "best_order_optimal": float(best_optimal),
+        "best_order_suboptimal": float(len(best_gaps)),
+        "best_order_gap_median": q(best_gaps, 50),
     }

@@ -59,7 +59,7 @@ class FleetParams:
     separation : int
         Minimum separation, cells (Chebyshev): two UAS at the same layer must be more
         than ``separation`` cells apart. >= 1.
-    priority : {"distance", "fixed"}
+    priority : {"nearest", "farthest", "fixed"}
     patience : int
         Consecutive steps blocked by the fleet before a promotion, >= 1.
     deadlock_after : int, optional
@@ -69,7 +69,7 @@ class FleetParams:
 
     coordination: Literal["prioritized", "independent"] = "prioritized"
     separation: int = 1
-    priority: Literal["distance", "fixed"] = "distance"
+    priority: Literal["nearest", "farthest", "fixed"] = "nearest"
     patience: int = 3
     deadlock_after: int | None = None
 
@@ -83,8 +83,10 @@ class FleetParams:
                 f"separation must be >= 1 cell (swap conflicts are then excluded by the "
                 f"per-layer rule), got {self.separation}"
             )
-        if self.priority not in ("distance", "fixed"):
-            raise PlanningError(f"priority must be 'distance' or 'fixed', got {self.priority!r}")
+        if self.priority not in ("nearest", "farthest", "fixed"):
+            raise PlanningError(
+                f"priority must be 'nearest', 'farthest' or 'fixed', got {self.priority!r}"
+            )
         if int(self.patience) < 1:
             raise PlanningError(f"patience must be >= 1, got {self.patience}")
         if self.deadlock_after is not None and int(self.deadlock_after) < 1:
