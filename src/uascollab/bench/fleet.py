@@ -41,7 +41,7 @@ import numpy as np
 
 from uascollab.errors import PlanningError
 from uascollab.planning import MDPPlanner, PlannerParams
-from uascollab.planning.fleet import FleetPlanner, UASSpec
+from uascollab.planning.fleet import FleetParams, FleetPlanner, UASSpec
 from uascollab.planning.fleet_joint import optimality_study
 from uascollab.planning.fleet_sim import SyntheticHuman, fleet_campaign, synthetic_heat
 from uascollab.workplace.grid import Grid
@@ -65,6 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(every route crosses the centre: dense encounters)")
     parser.add_argument("--campaign", type=int, default=0, metavar="K",
                         help="run K random fleets, prioritized vs independent")
+    parser.add_argument("--priority", choices=("nearest", "farthest"), default="nearest",
+                        help="priority rule of the fleet (all modes)")
     parser.add_argument("--optimality", type=int, default=0, metavar="K",
                         help="run the prioritized-vs-joint-optimum study on K instances")
 
@@ -128,10 +130,10 @@ def _timed(fn: Any, *args: Any) -> tuple[Any, float, float]:
 
 
 def measure(n: int, n_uas: int, n_tau: int, steps: int, seed: int = 0,
-            layout: str = "random") -> dict[str, Any]:
+            layout: str = "random", priority: str = "nearest") -> dict[str, Any]:
     """Medians for one grid and fleet size (module docstring)."""
     grid, specs, humans, params = instance(n, n_uas, n_tau, seed, layout)
-    fleet = FleetPlanner(grid, specs, params)
+    fleet = FleetPlanner(grid, specs, params, FleetParams(priority=priority))  # type: ignore[arg-type]
     single = {s.name: MDPPlanner(grid, s.start, s.goal, params) for s in specs}
     cells = {s.name: s.start for s in specs}
     heat = synthetic_heat(grid, humans, 0, n_tau)
@@ -176,7 +178,7 @@ def main(args: argparse.Namespace) -> int:
     """Run the benchmark; prints a table (or JSON with ``--json``); returns 0."""
     if args.campaign:
         t0 = time.perf_counter()
-        camp = fleet_campaign(int(args.campaign), int(args.seed))
+        camp = fleet_campaign(int(args.campaign), int(args.seed), priority=args.priority)
         if args.json:
             print(json.dumps(camp, indent=1))
             return 0
@@ -188,7 +190,8 @@ def main(args: argparse.Namespace) -> int:
         return 0
     if args.optimality:
         t0 = time.perf_counter()
-        study = optimality_study(int(args.optimality), int(args.seed))
+        study = optimality_study(int(args.optimality), int(args.seed),
+                                 priority=args.priority)
         study["seconds"] = time.perf_counter() - t0
         if args.json:
             print(json.dumps(study, indent=1))
@@ -196,8 +199,8 @@ def main(args: argparse.Namespace) -> int:
         for key, v in study.items():
             print(f"{key:>20}: {v:.4g}")
         return 0
-    rows = [measure(n, u, int(args.n_tau), int(args.steps), int(args.seed), args.layout)
-            for n in args.grids for u in args.uas]
+    rows = [measure(n, u, int(args.n_tau), int(args.steps), int(args.seed), args.layout,
+                    args.priority) for n in args.grids for u in args.uas]
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0

@@ -20,6 +20,7 @@ are feasible for the joint problem); :func:`compare` measures by how much it los
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -179,9 +180,11 @@ class Comparison:
 
 
 def compare(grid: Grid, specs: tuple[UASSpec, UASSpec], params: PlannerParams,
-            heat: NDArray[np.floating] | None, separation: int = 1) -> Comparison:
+            heat: NDArray[np.floating] | None, separation: int = 1,
+            priority: Literal["nearest", "farthest"] = "nearest") -> Comparison:
     """Plan one step from the specs' start cells, prioritized, and compare (see above)."""
-    fleet = FleetPlanner(grid, specs, params, FleetParams(separation=separation))
+    fleet = FleetPlanner(grid, specs, params,
+                         FleetParams(separation=separation, priority=priority))
     cells = {s.name: s.start for s in specs}
     na, nb = specs[0].name, specs[1].name
     ma, mb = fleet.mdps[na], fleet.mdps[nb]
@@ -252,7 +255,8 @@ def random_instance(rng: np.random.Generator, sizes: tuple[int, int] = (5, 12),
 
 
 def optimality_study(n_instances: int, seed: int = 0, sizes: tuple[int, int] = (5, 12),
-                     horizons: tuple[int, int] = (4, 10)) -> dict[str, float]:
+                     horizons: tuple[int, int] = (4, 10),
+                     priority: Literal["nearest", "farthest"] = "nearest") -> dict[str, float]:
     """How often and by how much prioritized planning is suboptimal (2 UAS, one plan).
 
     Draws :func:`random_instance` until ``n_instances`` were compared (draws whose goal
@@ -285,7 +289,7 @@ def optimality_study(n_instances: int, seed: int = 0, sizes: tuple[int, int] = (
             continue
         grid, specs, params, heat = case
         try:
-            cmp = compare(grid, specs, params, heat)
+            cmp = compare(grid, specs, params, heat, priority=priority)
         except PlanningError:
             continue
         done += 1

@@ -332,8 +332,11 @@ def random_fleet(rng: np.random.Generator, sizes: tuple[int, int] = (8, 20),
     return grid, specs, params, humans
 
 
-def fleet_campaign(n_runs: int, seed: int = 0, max_steps: int = 150) -> dict[str, dict[str, float]]:
+def fleet_campaign(n_runs: int, seed: int = 0, max_steps: int = 150,
+                   priority: str = "nearest") -> dict[str, dict[str, float]]:
     """Prioritized vs independent planning on the same :func:`random_fleet` instances.
+
+    ``priority`` is the rule of :class:`FleetParams` (``"nearest"`` or ``"farthest"``).
 
     Returns
     -------
@@ -358,8 +361,8 @@ def fleet_campaign(n_runs: int, seed: int = 0, max_steps: int = 150) -> dict[str
         grid, specs, params, humans = case
         done += 1
         for mode in ("prioritized", "independent"):
-            r = simulate_fleet(grid, specs, params, FleetParams(mode), humans=humans,  # type: ignore[arg-type]
-                               max_steps=max_steps)
+            fp = FleetParams(mode, priority=priority)  # type: ignore[arg-type]
+            r = simulate_fleet(grid, specs, params, fp, humans=humans, max_steps=max_steps)
             o = out[mode]
             o["runs"] += 1
             o[r.status] += 1
