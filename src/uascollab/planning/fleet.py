@@ -261,9 +261,10 @@ class FleetPlanner:
         soft = Constraints(buf, n_soft, sep, last, r5, len(r5))
         clear = Constraints(buf, n_clear, sep, last, r5, len(r5))
         want: IntArray | None = None
-        if (near and n_soft > n_hard) or here:
-            # the lower zones (or the blocked current cell) may hold the first move
-            if self._solve(m, hard, heat, cell) < np.inf:
+        if near and n_soft > n_hard:
+            # the lower zones may hold the first move: the plan without them
+            alone = Constraints(buf, n_hard, sep, last, r5, len(r5))
+            if self._solve(m, alone, heat, cell) < np.inf:
                 want = m.rollout(cell)
         wanted = n_clear > n_soft
         for cs in ((clear, soft) if wanted else (soft,)):
