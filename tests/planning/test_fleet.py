@@ -208,11 +208,21 @@ def test_prioritized_fleets_never_lose_separation(case: tuple[Grid, list[UASSpec
     rng = np.random.default_rng(seed)
     humans = [SyntheticHuman((float(rng.uniform(0, grid.n_x)), float(rng.uniform(0, grid.n_y))),
                              (float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-0.4, 0.4))))]
+    masks: dict[int, dict[str, np.ndarray]] = {}
+
+    def rule5(k: int, cells: object) -> dict[str, np.ndarray]:  # random Rule-5 holds
+        r = np.random.default_rng((seed, k))
+        masks[k] = {s.name: r.random(grid.shape) < 0.1 for s in ok}
+        return masks[k]
+
     run = simulate_fleet(grid, ok, PlannerParams(n_tau=10, region="full"), humans=humans,
-                         max_steps=60)
+                         max_steps=60, blocked_fn=rule5 if seed % 2 else None)
     assert run.collisions == 0 and run.separation_violations == 0
     assert run.status in ("completed", "deadlock", "step_budget_exhausted")
     for step in run.steps:
+        for n, p in step.plans.items():
+            if step.k in masks and p.next_cell != tuple(p.path[0]):
+                assert not masks[step.k][n][p.next_cell]  # never enters a held cell
         full = {n: p.path for n, p in step.plans.items() if p.status == "planned"}
         assert not path_conflicts(full, 1)
         trunc = {n: p for n, p in step.plans.items() if p.status == "truncated"}
