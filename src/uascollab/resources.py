@@ -15,6 +15,7 @@ Estimates (bytes, per process; a sweep runs one simulation per worker process):
   (float64, twice: the counts and the result), the intermediates of its computation
   ``n_h × C × n_τ × (2d+1)² × 64`` (``C`` the largest number of candidate destinations),
   the intention windows ``n_h × C × N_p × 16`` and the MNS visit counts;
+- simulated walkers: their MNS offsets, ``(2 mns_degree + 1)² × 64`` each;
 - run history (:func:`scenario_memory`): one float32 heat layer per step
   (``(max_steps + 1) × n_x × n_y × 4``) and the tracking controller's ticks
   (``max_steps × Δt × control rate × 256``).
@@ -135,20 +136,24 @@ def scenario_memory(s: Scenario) -> dict[str, float]:
     Returns
     -------
     dict
-        ``planner``, ``perception`` and ``history`` (see the module docstring).
+        ``planner``, ``walkers``, ``perception`` and ``history`` (see the module
+        docstring).
     """
-    pp = s.planner
+    pp, pc, clock = s.planner, s.perception, s.clock
     n_cells = s.grid.n_x * s.grid.n_y
     # C: the most human arcs leaving one place bounds the candidate destinations
     out_degree: dict[str, int] = {}
     for arc in s.petri.human_arcs:
         out_degree[arc.source] = out_degree.get(arc.source, 0) + 1
     c_max = max([1, *out_degree.values()]) if s.humans else 0
-    ticks = float(pp.max_steps) * float(pp.dt) * float(s.uas.control_rate_hz)
+    ticks = float(clock.max_steps) * float(clock.dt) * float(s.uas.control_rate_hz)
+    walkers = sum(float(2 * getattr(h.motion, "mns_degree", 0) + 1) ** 2 * 64
+                  for h in s.humans)
     return {
         "planner": planner_bytes(pp.n_tau, _box_cells(s), 8, 3),
-        "perception": perception_bytes(len(s.humans), c_max, pp.n_tau, pp.d, pp.N_p, n_cells),
-        "history": (pp.max_steps + 1.0) * n_cells * 4 + ticks * 256,
+        "walkers": walkers,
+        "perception": perception_bytes(len(s.humans), c_max, pp.n_tau, pc.d, pc.N_p, n_cells),
+        "history": (clock.max_steps + 1.0) * n_cells * 4 + ticks * 256,
     }
 
 
@@ -160,9 +165,10 @@ def scenario_memory_problem(s: Scenario) -> str | None:
     if total <= limit:
         return None
     detail = ", ".join(f"{k} {_mib(v)}" for k, v in parts.items())
-    pp = s.planner
+    pp, pc = s.planner, s.perception
     return (
-        f"a run would need about {_mib(total)} ({detail}; n_tau={pp.n_tau}, "
-        f"grid {s.grid.n_x}x{s.grid.n_y}, d={pp.d}, N_p={pp.N_p}, max_steps={pp.max_steps}), "
+        f"a run would need about {_mib(total)} ({detail}; planner.n_tau={pp.n_tau}, "
+        f"grid {s.grid.n_x}x{s.grid.n_y}, perception.d={pc.d}, perception.N_p={pc.N_p}, "
+        f"clock.max_steps={s.clock.max_steps}), "
         f"more than the memory limit {_mib(limit)} (set {MAX_MEMORY_ENV} to change the limit)"
     )

@@ -63,8 +63,9 @@ def tiny_doc() -> dict[str, Any]:
                     "motion": {"distraction": 0.2}}],
         "uas": {"start": "a", "goal": "b", "z0": 1.0, "control_rate_hz": 50.0,
                 "vehicle": {"mass": 0.03, "inertia": [1.43e-5, 1.43e-5, 2.89e-5]}},
-        "planner": {"n_tau": 4, "max_steps": 16, "dt": 1.0, "c0": 50.0, "c_g": -100.0,
-                    "c_obs": 1000.0, "d": 1, "N_p": 3, "n_p": 5, "gamma": 0.9},
+        "clock": {"dt": 1.0, "max_steps": 16},
+        "perception": {"d": 1, "N_p": 3, "n_p": 5},
+        "planner": {"n_tau": 4, "c0": 50.0, "c_g": -100.0, "c_obs": 1000.0, "gamma": 0.9},
     }
 
 

@@ -107,7 +107,9 @@ def test_intent_eval_help_prints_single_percent_signs() -> None:
 
 
 def test_compare_table_keeps_metric_names_whole_at_80_columns() -> None:
-    from uascollab.commands.compare import COMPARED, PLANNERS, comparison_table
+    from uascollab.commands.compare import COMPARED, comparison_table
+
+    PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
     summary = {p: {f"{m}_{k}": 1234.5678 for m in COMPARED for k in ("mean", "worst")}
                for p in PLANNERS}

@@ -137,14 +137,15 @@ def test_memory_estimate_matches_the_allocated_arrays() -> None:
 
 
 @pytest.mark.parametrize(
-    ("field", "value"),
-    [("n_tau", 10_000_000), ("d", 100_000), ("N_p", 2_000_000_000), ("max_steps", 2**31 - 1)],
+    ("block", "field", "value"),
+    [("planner", "n_tau", 10_000_000), ("perception", "d", 100_000),
+     ("perception", "N_p", 2_000_000_000), ("clock", "max_steps", 2**31 - 1)],
 )
 def test_huge_sizes_refused_by_validate_with_estimate(
-    tmp_path: Path, field: str, value: int
+    tmp_path: Path, block: str, field: str, value: int
 ) -> None:
     doc = tiny_doc()
-    doc["planner"][field] = value
+    doc[block][field] = value
     p = write_yaml(tmp_path / "s.yaml", doc)
     code, _, err = cli(["validate", str(p)])
     assert code == 2, err

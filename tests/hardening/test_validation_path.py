@@ -11,7 +11,7 @@ from hardening_helpers import cli, tiny_doc, write_toml, write_yaml
 
 #: (path into the document, the field as the message names it)
 FLOAT_FIELDS: list[tuple[tuple[Any, ...], str]] = [
-    (("planner", "dt"), "planner.dt"),
+    (("clock", "dt"), "clock.dt"),
     (("planner", "c0"), "planner.c0"),
     (("planner", "c_obs"), "planner.c_obs"),
     (("planner", "c_g"), "planner.c_g"),
@@ -54,10 +54,10 @@ def test_non_finite_refused_with_file_line_field(
 
 def test_toml_inf_refused_with_field(tmp_path: Path) -> None:
     doc = tiny_doc()
-    doc["planner"]["dt"] = float("inf")
+    doc["clock"]["dt"] = float("inf")
     p = write_toml(tmp_path / "s.toml", doc)
     code, _, err = cli(["validate", str(p)])
-    assert code == 2 and f"{p}: planner.dt: Input should be a finite number" in err
+    assert code == 2 and f"{p}: clock.dt: Input should be a finite number" in err
 
 
 def test_huge_integers_refused_at_their_field(tmp_path: Path) -> None:
@@ -73,7 +73,7 @@ def test_huge_integers_refused_at_their_field(tmp_path: Path) -> None:
 
 def test_long_values_are_cut_in_messages(tmp_path: Path) -> None:
     doc = tiny_doc()
-    doc["planner"]["dt"] = "x" * 5000
+    doc["clock"]["dt"] = "x" * 5000
     p = write_yaml(tmp_path / "s.yaml", doc)
     code, _, err = cli(["validate", str(p)])
     assert code == 2 and "xxx…" in err and len(err) < 400

@@ -11,14 +11,19 @@ limit stopped the exploration before safety was established, 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import stat
+import sys
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
+from rich.text import Text
 
+from uascollab.commands.argtypes import positive_int
+from uascollab.errors import PetriNetError
 from uascollab.petri import (
     Kind,
     PetriNet,
@@ -28,14 +33,45 @@ from uascollab.petri import (
     synthesize_uas_supervisor,
     write_pnml,
 )
+from uascollab.petri.memory import bytes_per_marking, default_max_bytes, format_bytes
+from uascollab.petri.pnml import DEFAULT_MAX_PNML_BYTES
 from uascollab.petri.reachability import SafetyReport
+from uascollab.petri.supervisor import SYNTHESIS_BYTES_PER_EDGE, synthesis_bytes_per_marking
 
 __all__ = ["load_net", "register"]
 
 _PNML_SUFFIXES = {".pnml", ".xml"}
 
 
-def load_net(spec: str, *, default_kind: Kind = Kind.HUMAN) -> PetriNet:
+_UNITS = {"": 1, "b": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
+
+
+def byte_size(text: str) -> int:
+    """A size such as ``1500000``, ``512M``, ``2G`` or ``1.5GiB`` in bytes (binary units).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For anything else, or a size below 1 byte.
+    """
+    raw = text.strip().lower().removesuffix("ib").removesuffix("b")
+    unit = raw[-1:] if raw[-1:] in _UNITS and raw[-1:] else ""
+    number = raw[: len(raw) - len(unit)] if unit else raw
+    try:
+        value = float(number)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid size {text!r}: use a number of bytes with an optional K, M, G or T"
+        ) from None
+    size = value * _UNITS[unit]
+    if not size >= 1 or size > 1 << 50:
+        raise argparse.ArgumentTypeError(f"invalid size {text!r}: must be 1 byte to 1 PiB")
+    return int(size)
+
+
+def load_net(
+    spec: str, *, default_kind: Kind = Kind.HUMAN, max_bytes: int = DEFAULT_MAX_PNML_BYTES
+) -> PetriNet:
     """The net of a PNML file (``.pnml``/``.xml``), a scenario file or an embedded scenario.
 
     Raises
@@ -43,8 +79,15 @@ def load_net(spec: str, *, default_kind: Kind = Kind.HUMAN) -> PetriNet:
     PetriNetError or ScenarioError
         For unreadable or malformed input.
     """
-    if Path(spec).suffix.lower() in _PNML_SUFFIXES:
-        return read_pnml(Path(spec), default_kind=default_kind)
+    path = Path(spec)
+    if path.suffix.lower() in _PNML_SUFFIXES:
+        return read_pnml(path, default_kind=default_kind, max_bytes=max_bytes)
+    try:
+        mode = path.stat().st_mode
+    except (OSError, ValueError):
+        mode = None  # not a file: an embedded scenario name, or missing (the loader says)
+    if mode is not None and (stat.S_ISCHR(mode) or stat.S_ISBLK(mode) or stat.S_ISFIFO(mode)):
+        raise PetriNetError(f"{spec!r} is a device or a pipe, not a PNML or scenario file")
     from uascollab.scenario import load_any
 
     return load_any(spec).petri_net()
@@ -59,7 +102,18 @@ def register(sub: Any) -> None:
     c = psub.add_parser("check", help="constructs, reachable markings and the Rule-5 verdict")
     c.add_argument("file", help="PNML file (.pnml, .xml), scenario file or embedded scenario name")
     c.add_argument(
-        "--limit", type=int, default=1_000_000, help="maximum reachable markings to explore"
+        "--limit",
+        type=positive_int,
+        default=1_000_000,
+        help="maximum reachable markings to explore",
+    )
+    c.add_argument(
+        "--max-memory",
+        type=byte_size,
+        default=None,
+        metavar="SIZE",
+        help="memory bound of the analysis, e.g. 512M or 4G (default: a quarter of the "
+        f"physical memory, at most 2 GiB; here {format_bytes(default_max_bytes())})",
     )
     c.add_argument("--json", action="store_true", help="print one JSON document instead")
     c.add_argument(
@@ -68,12 +122,31 @@ def register(sub: Any) -> None:
         default=Kind.HUMAN.value,
         help="kind of the tokens of a plain PNML net without uascollab annotations",
     )
+    _max_input(c)
     c.set_defaults(func=run_check)
 
     e = psub.add_parser("export", help="write the net of a scenario or PNML file as PNML")
     e.add_argument("file", help="PNML file, scenario file or embedded scenario name")
     e.add_argument("-o", "--out", help="output file (default: standard output)")
+    e.add_argument(
+        "--default-kind",
+        choices=[k.value for k in Kind],
+        default=Kind.HUMAN.value,
+        help="kind of the tokens of a plain PNML net without uascollab annotations",
+    )
+    _max_input(e)
     e.set_defaults(func=run_export)
+
+
+def _max_input(parser: Any) -> None:
+    parser.add_argument(
+        "--max-input-size",
+        type=byte_size,
+        default=DEFAULT_MAX_PNML_BYTES,
+        metavar="SIZE",
+        help="largest PNML file read, e.g. 64M "
+        f"(default {format_bytes(DEFAULT_MAX_PNML_BYTES)})",
+    )
 
 
 def _verdict_text(report: SafetyReport) -> str:
@@ -82,30 +155,72 @@ def _verdict_text(report: SafetyReport) -> str:
 
 def run_check(args: argparse.Namespace) -> int:
     """Run ``petri check``; returns the exit code."""
-    net = load_net(args.file, default_kind=Kind(args.default_kind))
+    net = load_net(
+        args.file, default_kind=Kind(args.default_kind), max_bytes=args.max_input_size
+    )
     constructs = net.constructs()
-    plain = check_safety(net, limit=args.limit)
-    sup = check_safety(net, limit=args.limit, supervised=True)
+    budget = default_max_bytes() if args.max_memory is None else args.max_memory
+    per_marking = bytes_per_marking(net.n_places) + synthesis_bytes_per_marking(net.n_places)
+    memory = {
+        "limit_bytes": int(budget),
+        "bytes_per_marking_at_least": int(per_marking),
+        "markings_that_fit_at_most": int(budget // per_marking),
+    }
+    if args.limit > memory["markings_that_fit_at_most"]:  # said before exploring
+        print(
+            f"note: at least {format_bytes(per_marking)} per marking of this net: the memory "
+            f"bound of {format_bytes(budget)} holds at most about "
+            f"{memory['markings_that_fit_at_most']} markings, fewer than --limit "
+            f"{args.limit}; the check stops with an error if the net has more",
+            file=sys.stderr,
+        )
+    # the first exploration reserves what the synthesis will need on its graph, so a
+    # net too large for the whole check is refused early
+    plain = check_safety(
+        net,
+        limit=args.limit,
+        max_bytes=budget,
+        reserve_per_marking=synthesis_bytes_per_marking(net.n_places),
+        reserve_per_edge=SYNTHESIS_BYTES_PER_EDGE,
+    )
     assert plain.graph is not None
-    uas_sup = synthesize_uas_supervisor(net, graph=plain.graph)
+    sup = check_safety(
+        net, limit=args.limit, supervised=True, max_bytes=max(budget - plain.graph.nbytes, 1)
+    )
+    sup = dataclasses.replace(sup, graph=None)  # only its verdict is used: free the graph
+    uas_sup = synthesize_uas_supervisor(
+        net, graph=plain.graph, max_bytes=max(budget - plain.graph.nbytes, 1)
+    )
+    finals = _final_markings(net, uas_sup)
     if args.json:
         doc = {
             "file": args.file,
             "net": net.name,
             "places": len(net.places),
             "transitions": len(net.transitions),
+            "extended_arcs": _extended_counts(net),
             "constructs": [c.as_dict() for c in constructs],
             "unsupervised": plain.as_dict(),
             "supervised": sup.as_dict(),
             "uas_supervisor": uas_sup.as_dict(),
+            "final_markings": finals,
+            "memory": memory,
         }
         print(json.dumps(doc, indent=2))
         return 0 if plain.safe else 1
-    console = Console(highlight=False)
+    console = Console(highlight=False, markup=False)  # names are printed as given
     console.print(
-        f"[bold]{net.name}[/bold] ({args.file}): {len(net.places)} places, "
-        f"{len(net.transitions)} transitions"
+        Text.assemble(
+            (net.name, "bold"),
+            f" ({args.file}): {len(net.places)} places, {len(net.transitions)} transitions",
+        )
     )
+    extended = _extended_counts(net)
+    if extended:
+        console.print(
+            "extended arcs (standard semantics): "
+            + ", ".join(f"{n} {typ}" for typ, n in extended.items())
+        )
     table = Table(title="Constructs")
     for col in ("construct", "kind", "transitions", "places"):
         table.add_column(col)
@@ -133,8 +248,36 @@ def run_check(args: argparse.Namespace) -> int:
                 console.print(f"  reached marking: {rep.violation_marking.as_dict(net.places)}")
         if rep.safe is None:
             console.print(f"  {rep.message}")
+    for i, f in enumerate(finals, 1):
+        verdict = {True: "reachable", False: "NOT reachable", None: "not among the explored"}
+        how = f" in {f['firings']} firing(s)" if f["reachable"] else ""
+        console.print(f"final marking {i} {f['marking']}: {verdict[f['reachable']]}{how}")
     _print_uas_supervisor(console, net, uas_sup)
     return 0 if plain.safe else 1
+
+
+def _extended_counts(net: PetriNet) -> dict[str, int]:
+    """How many inhibitor, read and reset arcs the net has (types present only)."""
+    counts: dict[str, int] = {}
+    for arc in net.extended_arcs:
+        counts[arc.type] = counts.get(arc.type, 0) + 1
+    return counts
+
+
+def _final_markings(net: PetriNet, sup: UasSupervisor) -> list[dict[str, Any]]:
+    """Whether each final marking (pm4py/ProM nets) is reachable, and how soon."""
+    out = []
+    for m in net.final_markings:
+        row = sup.row_of(m)
+        reachable = True if row >= 0 else (None if sup.graph.truncated else False)
+        out.append(
+            {
+                "marking": m.as_dict(net.places),
+                "reachable": reachable,
+                "firings": int(sup.graph.depth[row]) if row >= 0 else None,
+            }
+        )
+    return out
 
 
 def _steps(seq: list[tuple[str, Kind]]) -> str:
@@ -157,7 +300,7 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         console.print(
             f"  no UAS-only supervisor: {len(path)} human firing(s) from the initial marking "
             f"break Rule 5 at place(s) {', '.join(sup.violation_places)} whatever the UAS "
-            f"does: {escape(f'[{_steps(path)}]')}"
+            f"does: [{_steps(path)}]"
         )
         return
     if sup.exists is None:
@@ -174,18 +317,44 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         f"  closed loop (UAS supervised, humans free): {sup.n_closed_loop} reachable "
         f"marking(s); Rule 5: {'SAFE' if sup.verified else 'UNSAFE'}"
     )
+    _print_per_uas(console, sup)
     for row, transition, succ in sup.disabled_examples(1):
         why = sup.human_path(succ) if succ >= 0 else None
         console.print(
             f"  e.g. at {sup.graph.marking(row).as_dict(net.places)} the UAS waits: "
             f"{transition} is disabled"
-            + (f", since then {escape(f'[{_steps(why)}]')} could break Rule 5" if why else "")
+            + (f", since then [{_steps(why)}] could break Rule 5" if why else "")
         )
+
+
+def _print_per_uas(console: Console, sup: UasSupervisor) -> None:
+    """Per UAS position: the UAS transitions the supervisor disables, and how often."""
+    rows = [e for e in sup.per_uas() if e["disabled_safe"] or e["disabled_closed_loop"]]
+    n_uas = int(sup.net.initial_marking.uas.sum())
+    if not rows:
+        console.print(f"  per UAS ({n_uas} UAS): no UAS transition is ever disabled")
+        return
+    table = Table(title=f"What the supervisor disables, per UAS position ({n_uas} UAS)")
+    for col in ("UAS at", "UAS there at start", "transition", "closed loop", "safe markings"):
+        table.add_column(col)
+    table.add_column("at start")
+    for e in rows:
+        table.add_row(
+            str(e["place"]),
+            str(e["uas_at_initial"]),
+            str(e["transition"]),
+            f"{e['disabled_closed_loop']} of {e['enabled_closed_loop']}",
+            f"{e['disabled_safe']} of {e['enabled_safe']}",
+            "disabled" if e["disabled_at_initial"] else "",
+        )
+    console.print(table)
 
 
 def run_export(args: argparse.Namespace) -> int:
     """Run ``petri export``; returns the exit code."""
-    net = load_net(args.file)
+    net = load_net(
+        args.file, default_kind=Kind(args.default_kind), max_bytes=args.max_input_size
+    )
     text = write_pnml(net, args.out)
     if args.out is None:
         print(text, end="")

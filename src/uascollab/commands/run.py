@@ -12,14 +12,28 @@ from rich.table import Table
 
 from uascollab.commands.argtypes import non_negative_int
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
+from uascollab.planning.registry import planner_names
 from uascollab.scenario import load_any
 
-#: The planners ``--planner`` accepts (the simulation checks the same list).
-PLANNER_CHOICES = ("mdp", "astar", "tdastar", "stochastic-mdp")
+FIDELITY_HELP = (
+    "fidelity preset: corrected (the library's departures from the printed equations) or "
+    "paper (the printed equations, docs/simulation.md); default: the scenario's"
+)
+
+
+def with_fidelity(scenario: Any, fidelity: str | None) -> Any:
+    """The scenario with its ``fidelity`` preset replaced (``None``: unchanged)."""
+    if fidelity is None or fidelity == scenario.fidelity:
+        return scenario
+    from uascollab.scenario import apply_overrides
+
+    return apply_overrides(scenario, {"fidelity": fidelity})
+
 
 SUMMARY_KEYS = (
-    "status", "steps", "time_to_goal_s", "path_length_m", "min_separation_m", "mns_intrusions",
-    "rule5_violations", "obstacle_entries", "supervisor_holds", "tracking_rms_m",
+    "status", "fidelity", "steps", "time_to_goal_s", "path_length_m", "min_separation_m",
+    "mns_intrusions",
+    "rule5_violations", "obstacle_entries", "rule5_holds", "shield_holds", "tracking_rms_m",
     "tracking_max_m", "planner_ms_median", "planner_ms_max", "perception_ms_total",
     "planning_ms_total", "tracking_ms_total", "wall_s",
 )
@@ -32,7 +46,10 @@ def register(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: a new folder under runs/)")
     p.add_argument("--force", action="store_true", help="replace a non-empty output folder")
-    p.add_argument("--planner", choices=PLANNER_CHOICES, default="mdp", help="UAS planner")
+    p.add_argument("--planner", choices=planner_names(), default="mdp",
+                   help="UAS planner (the planner registry's names)")
+    p.add_argument("--fidelity", choices=("corrected", "paper"), default=None,
+                   help=FIDELITY_HELP)
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true",
@@ -58,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from uascollab.sim.artifacts import write_run_outputs
 
     console = Console(markup=False, highlight=False)  # names in titles are user text
-    scenario = load_any(args.scenario)
+    scenario = with_fidelity(load_any(args.scenario), args.fidelity)
     out: Path = args.out if args.out is not None else default_run_dir()
     inputs = [args.scenario] if Path(args.scenario).is_file() else []
     check_output_dir(out, args.force, inputs=inputs)
@@ -66,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,
                   transient=True) as progress:
-        task = progress.add_task("closed loop (steps)", total=scenario.planner.max_steps)
+        task = progress.add_task("closed loop (steps)", total=scenario.clock.max_steps)
         result: SimResult = simulate(
             scenario, planner=args.planner, seed=args.seed,
             on_step=lambda k: progress.update(task, completed=k + 1),

@@ -15,7 +15,7 @@ Both are computed in log space: ``log Σ_τ δ_τ`` by log-sum-exp, and the norm
 over candidates by a log-softmax, so a human far from every path never gives ``0/0``.
 Before ``N_p`` samples exist the available ones are used; with no sample at all, or when
 every candidate is infinitely unlikely (a position at infinity), the result is uniform.
-A single candidate gets probability 1 (PAPER-NOTES, Eq. 17).
+A single candidate gets probability 1 (docs/paper-readings.md, Eq. 17).
 """
 
 from __future__ import annotations
@@ -36,7 +36,29 @@ _FAR = 1.0e9
 
 @runtime_checkable
 class IntentionModel(Protocol):
-    """Probability of each candidate destination given one human's observed positions."""
+    """Probability of each candidate destination given one human's observed positions.
+
+    Register one with :func:`~uascollab.perception.register_intention_model`; a factory is
+    called as ``factory(grid, **params)``.
+
+    Examples
+    --------
+    The nearest candidate to the last position gets all the mass:
+
+    >>> import numpy as np
+    >>> class Nearest:
+    ...     name = "nearest-goal"
+    ...     def __init__(self, grid):
+    ...         pass
+    ...     def goal_probabilities(self, observed, origin, goals):
+    ...         last = observed[-1] if len(observed) else origin
+    ...         p = np.zeros(len(goals))
+    ...         p[np.argmin(np.hypot(*(goals - last).T))] = 1.0
+    ...         return p
+    >>> Nearest(None).goal_probabilities(np.array([[4.0, 1.0]]), np.array([0, 0]),
+    ...                                  np.array([[0, 5], [5, 0]])).tolist()
+    [0.0, 1.0]
+    """
 
     name: str
 

@@ -9,7 +9,7 @@ produces the predicted occupancy
 ``heat[τ - 1, x, y] = Σ_h Σ_{p'} Pr(p'|p) α_h((x, y) | r̄_{h,p,p'}(k+τ), v̄)``,
 ``τ = 1..n_τ``
 
-(Eq. 22 without ``c0``). Following PAPER-NOTES, the future terms use the probabilities
+(Eq. 22 without ``c0``). Following docs/paper-readings.md, the future terms use the probabilities
 estimated at ``k``. Every human contributes total mass 1 to each layer where its MNS
 lies inside the grid (mass falling off the grid is dropped; mass on obstacle cells is
 kept, the planner charges ``c_obs`` there anyway).
@@ -22,6 +22,7 @@ on its history since departure.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Literal
 
@@ -29,15 +30,28 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
+from uascollab.config import DEFAULTS, FIDELITY_PRESETS
 from uascollab.errors import ObservationError, PerceptionError
 from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
-from uascollab.perception.factory import make_intention_model
+from uascollab.perception.factory import INTENTION_MODELS, make_intention_model
 from uascollab.perception.intention import IntentionModel, _WindowedDelta, normalise_log
 from uascollab.perception.paths import DesiredPath, PathCache, speed_class, stack_paths
 from uascollab.resources import check_memory
 from uascollab.workplace import Grid
 
 _UNSET, _LEG, _IDLE = 0, 1, 2
+
+
+def _keywords(factory: object) -> set[str]:
+    """Keyword parameters a factory accepts (empty if it cannot be inspected)."""
+    try:
+        sig = inspect.signature(factory)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return set()
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return set()  # **params: pass nothing it did not ask for by name
+    return {n for n, p in sig.parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
 
 
 @dataclass(frozen=True)
@@ -57,7 +71,13 @@ class PerceptionParams:
     prior_sigma : float
         Standard deviation of the Gaussian prior, cells.
     prior_weight : float
-        Pseudo-count ``w`` of the prior; 0 gives Eq. 15 exactly once visits exist.
+        Pseudo-count ``w`` of the prior; 0 gives Eq. 15 exactly once visits exist
+        (fidelity ``paper``); default 2 (fidelity ``corrected``).
+    window : {"current", "printed"}
+        Which ``N_p`` steps Eq. 17 sums at step ``k`` (Eq. 17 models): ``"current"``
+        ``k - N_p + 1 .. k`` (the estimate uses the observation of ``k``; fidelity
+        ``corrected``) or ``"printed"`` ``k - N_p .. k - 1`` (Eq. 17 as printed: uniform
+        at departure, the observation of ``k`` counts from ``k + 1``).
     outside : {"clip", "drop"}
         A visit outside the MNS is clipped to its border or not counted.
     missing : {"raise", "skip"}
@@ -66,14 +86,15 @@ class PerceptionParams:
         missing for that step: that human's estimates are not updated.
     """
 
-    d: int = 2
-    n_p: int = 50
-    N_p: int = 10
+    d: int = DEFAULTS["perception"]["d"]
+    n_p: int = DEFAULTS["perception"]["n_p"]
+    N_p: int = DEFAULTS["perception"]["N_p"]
     prior: Literal["gaussian", "uniform"] = "gaussian"
     prior_sigma: float = 1.0
-    prior_weight: float = 2.0
+    prior_weight: float = FIDELITY_PRESETS["corrected"]["prior_weight"]
     outside: Literal["clip", "drop"] = "clip"
     missing: Literal["raise", "skip"] = "raise"
+    window: Literal["current", "printed"] = FIDELITY_PRESETS["corrected"]["intention_window"]
 
     def __post_init__(self) -> None:
         if self.d < 0 or self.n_p < 1 or self.N_p < 1:
@@ -83,6 +104,8 @@ class PerceptionParams:
             )
         if not self.prior_weight >= 0:
             raise PerceptionError(f"prior_weight must be >= 0, got {self.prior_weight}")
+        if self.window not in ("current", "printed"):
+            raise PerceptionError(f"window must be 'current' or 'printed', got {self.window!r}")
         if self.missing not in ("raise", "skip"):
             raise PerceptionError(f"missing must be 'raise' or 'skip', got {self.missing!r}")
         # the MNS histograms are (2d+1)^2 per human and speed class; the heat map's
@@ -125,9 +148,11 @@ class HumanPerception:
         self.params = params if params is not None else PerceptionParams()
         self.cache = PathCache()
         if isinstance(model, str):
-            kw: dict[str, object] = {}
-            if model in ("paper", "nearest"):
-                kw = {"window": self.params.N_p, "cache": self.cache}
+            # A registered model gets N_p as ``window`` and the shared path cache as
+            # ``cache`` when its factory takes them (the Eq. 17 models do).
+            accepts = _keywords(INTENTION_MODELS.get(model))
+            kw = {k: v for k, v in (("window", self.params.N_p), ("cache", self.cache))
+                  if k in accepts}
             self.model: IntentionModel = make_intention_model(model, grid, **kw)
         else:
             self.model = model
@@ -316,11 +341,13 @@ class HumanPerception:
             new = model.log_delta(okpos, steps, self._paths)  # (n_h, C)
             slot = self._nobs % self._window
             upd = np.flatnonzero(ok & (steps >= 0))  # evidence only from departure on
+            printed = self.params.window == "printed"
+            if printed:  # Eq. 17 as printed: the window ends at k - 1
+                self._prob = self._window_probabilities()
             self._logd[upd, :, slot[upd]] = np.where(self._valid[upd], new[upd], -np.inf)
             self._nobs[upd] += 1
-            lse = logsumexp(self._logd, axis=2)
-            lse = np.where(self._nobs[:, None] == 0, 0.0, lse)
-            self._prob = normalise_log(np.where(self._valid, lse, -np.inf), axis=1)
+            if not printed:
+                self._prob = self._window_probabilities()
         else:
             for h in np.flatnonzero(leg):  # per-human model (documented)
                 self._history[h].append(pos[h].copy())
@@ -334,6 +361,12 @@ class HumanPerception:
         weights = np.where(ok[:, None], self._prob, 0.0)
         cells = np.rint(okpos).astype(np.int64)
         self._visits.record(cells, desired, classes, weights)
+
+    def _window_probabilities(self) -> NDArray[np.float64]:
+        """Eq. 17 over the deltas in the window buffer (uniform before any)."""
+        lse = logsumexp(self._logd, axis=2)
+        lse = np.where(self._nobs[:, None] == 0, 0.0, lse)
+        return normalise_log(np.where(self._valid, lse, -np.inf), axis=1)
 
     # --------------------------------------------------------------- outputs
 
