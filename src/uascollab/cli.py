@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "run",
     "validate",
     "scenario",
+    "map",
     "petri",
     "intent_eval",
     "compare",

@@ -180,3 +180,53 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
         ax.legend(loc="best", fontsize=7, framealpha=0.85)
         ax.set_title("Fig. 11: UAS path in the workplace")
     return finish(fig, path)
+
+
+def workplace_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike], *,
+                     start: str | None = None, goal: str | None = None, title: str = "",
+                     path: Path | str | None = None) -> Figure:
+    """The workplace alone: obstacles, every workstation with its id, start and goal.
+
+    Parameters
+    ----------
+    obstacles : ndarray of bool, shape (n_x, n_y)
+        Obstacle mask, 0-based ``[ix, iy]``.
+    workstations : dict of str to ndarray of int, shape (2,)
+        Workstation name -> 0-based cell (may be empty).
+    start, goal : str, optional
+        The UAS's start and goal workstations, marked when given.
+    title : str
+        Axes title.
+    path : path-like, optional
+        Where to save the PNG.
+
+    Returns
+    -------
+    Figure
+        One map axes with a legend.
+    """
+    obs = check_obstacles(obstacles)
+    n_x, n_y = obs.shape
+    ws = check_workstations(workstations, n_x, n_y)
+    marks = [(r, n) for r, n in (("start", start), ("goal", goal)) if n is not None]
+    for role, name in marks:
+        if name not in ws:
+            raise ReportError(f"{role} workstation {name!r} is not in workstations")
+    side = 6.0 if max(n_x, n_y) <= 60 else 8.0
+    with style():
+        fig, axes = new_figure(1, 1, width=side * min(1.0, n_x / n_y) + 1.0,
+                               height=side * min(1.0, n_y / n_x) + 0.4)
+        ax = axes[0, 0]
+        draw_map(ax, obs, ws, label_all=len(ws) <= 60)
+        for role, name in marks:
+            assert name is not None
+            x, y = plot_xy(ws[name])
+            ax.scatter([x], [y], marker="^" if role == "start" else "*",
+                       s=70 if role == "start" else 110,
+                       color=START_COLOUR if role == "start" else GOAL_COLOUR, zorder=6,
+                       label=f"UAS {role} {ws_label(name)}")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
+                      framealpha=0.85)
+        ax.set_title(title or f"workplace {n_x} x {n_y} cells")
+    return finish(fig, path)

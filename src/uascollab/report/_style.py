@@ -24,6 +24,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap, to_rgba
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ReportError
@@ -173,6 +174,8 @@ def draw_map(ax: Axes, obstacles: NDArray[np.bool_],
     ax.imshow(obstacles.T.astype(float), origin="lower", cmap=_OBSTACLE_CMAP, vmin=0.0,
               vmax=1.0, extent=(0.5, n_x + 0.5, 0.5, n_y + 0.5), interpolation="nearest",
               zorder=0)
+    if obstacles.any():  # a zero-size patch gives the obstacles a legend entry
+        ax.add_patch(Rectangle((0.5, 0.5), 0.0, 0.0, color=OBSTACLE_COLOUR, label="obstacle"))
     highlight = dict(highlight or {})
     if workstations:
         names = list(workstations)
@@ -180,7 +183,7 @@ def draw_map(ax: Axes, obstacles: NDArray[np.bool_],
         faint = to_rgba(WORKSTATION_COLOUR, 1.0 if label_all else 0.35)
         colours = [to_rgba(highlight[n]) if n in highlight else faint for n in names]
         ax.scatter(xy[:, 0], xy[:, 1], marker="s", s=22, c=colours, edgecolors="none",
-                   zorder=2, label="_workstations")
+                   zorder=2, label="workstation")
         for n, (x, y) in zip(names, xy, strict=True):
             if label_all or n in highlight:
                 ax.annotate(n, (x, y), xytext=(3, 3), textcoords="offset points",

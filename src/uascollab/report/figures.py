@@ -17,7 +17,12 @@ Examples
 from __future__ import annotations
 
 from uascollab.report._compare import HIGHER_IS_BETTER, comparison_figure, summarise_runs
-from uascollab.report._maps import HumanPaths, desired_paths_figure, uas_path_figure
+from uascollab.report._maps import (
+    HumanPaths,
+    desired_paths_figure,
+    uas_path_figure,
+    workplace_figure,
+)
 from uascollab.report._series import (
     actions_figure,
     beta_figure,
@@ -37,5 +42,6 @@ __all__ = [
     "state_count_figure",
     "summarise_runs",
     "uas_path_figure",
+    "workplace_figure",
     "xy_tracking_figure",
 ]

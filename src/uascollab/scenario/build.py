@@ -45,9 +45,15 @@ def obstacle_mask(spec: ObstacleSpec, n_x: int, n_y: int) -> NDArray[np.bool_]:
 
 
 def build_grid(scenario: Scenario) -> Grid:
-    """The workplace grid with its obstacle map."""
+    """The workplace grid with its obstacle map (the map file's, if any, and the
+    scenario's own obstacles)."""
     g = scenario.grid
-    return Grid(g.n_x, g.n_y, g.cell_size, obstacle_mask(scenario.obstacles, g.n_x, g.n_y))
+    mask = obstacle_mask(scenario.obstacles, g.n_x, g.n_y)
+    if g.map is not None:  # hand-given obstacles are added on top of the map's
+        from uascollab.workplace.maps import load_grid_map
+
+        mask |= load_grid_map(g.map, g.cell_size).blocked
+    return Grid(g.n_x, g.n_y, g.cell_size, mask)
 
 
 def workstation_cells(scenario: Scenario) -> dict[str, tuple[int, int]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from importlib import resources
+from pathlib import Path
 
 from uascollab.errors import ScenarioError
 from uascollab.scenario.loader import parse_text, scenario_from_document
@@ -30,4 +31,5 @@ def load_embedded(name: str = "paper") -> Scenario:
     """Load and validate an embedded scenario by name (default: the paper's Section V)."""
     source = f"<embedded:{name}>"
     doc, root = parse_text(embedded_text(name), source)
-    return scenario_from_document(doc, source, root)
+    # Map files named by an embedded scenario live in the package's data folder.
+    return scenario_from_document(doc, source, root, base_dir=Path(__file__).parent / "data")

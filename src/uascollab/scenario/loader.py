@@ -80,9 +80,12 @@ def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
 
 
 def scenario_from_document(
-    doc: Any, source: str = "<document>", root: yaml.Node | None = None
+    doc: Any, source: str = "<document>", root: yaml.Node | None = None,
+    base_dir: str | Path | None = None,
 ) -> Scenario:
     """Validate a parsed document (schema and cross-field checks) into a :class:`Scenario`.
+
+    ``base_dir`` is the folder relative file names (``grid.map``) are resolved against.
 
     Raises
     ------
@@ -96,7 +99,7 @@ def scenario_from_document(
         kind = "empty" if doc is None else f"a {type(doc).__name__}, not a mapping"
         raise ScenarioError([f"{source}: the scenario document is {kind}"])
     try:
-        scenario = Scenario.model_validate(doc)
+        scenario = Scenario.model_validate(doc, context={"base_dir": base_dir})
     except ValidationError as exc:
         raise ScenarioError(_pydantic_messages(exc, where)) from None
     problems = [where.message(loc, msg, value) for loc, msg, value in cross_field_errors(scenario)]
@@ -149,7 +152,7 @@ def load_scenario(path: str | Path) -> Scenario:
     if not text.strip():
         raise ScenarioError([f"{p}: the file is empty"])
     doc, root = parse_text(text, str(p), toml=p.suffix.lower() == ".toml")
-    return scenario_from_document(doc, str(p), root)
+    return scenario_from_document(doc, str(p), root, base_dir=p.parent)
 
 
 def scenario_to_document(scenario: Scenario) -> dict[str, Any]:

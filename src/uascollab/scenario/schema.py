@@ -9,9 +9,18 @@ and off obstacles, arcs naming known nodes, reachability, ...) live in
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationInfo,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 if TYPE_CHECKING:
     from uascollab.petri import PetriNet
@@ -40,11 +49,38 @@ MAX_CELLS_PER_AXIS = 10_000
 
 
 class GridSpec(_Model):
-    """The workplace grid ``D = X × Y`` (Section III)."""
+    """The workplace grid ``D = X × Y`` (Section III), optionally read from a map file.
+
+    With ``map`` (a ROS map YAML or a Moving AI ``.map``, see
+    :mod:`uascollab.workplace.maps`), ``n_x`` and ``n_y`` come from the map and may be
+    omitted; ``cell_size`` defaults to the map's resolution. A relative path is relative
+    to the scenario file's folder.
+    """
 
     n_x: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along x")
     n_y: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along y")
     cell_size: float = Field(1.0, gt=0, description="cell edge length, metres")
+    map: str | None = Field(None, description="ROS map YAML or Moving AI .map file")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_map(cls, data: Any, info: ValidationInfo) -> Any:
+        if not isinstance(data, dict) or data.get("map") is None:
+            return data
+        from uascollab.workplace.maps import grid_fields_from_map
+
+        base = (info.context or {}).get("base_dir")
+        return grid_fields_from_map(data, base)
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        out: dict[str, Any] = handler(self)
+        if self.map is None:
+            out.pop("map", None)
+        else:  # the map gives the size: keep the document valid after a cell_size change
+            out.pop("n_x", None)
+            out.pop("n_y", None)
+        return out
 
 
 class Rectangle(_Model):

@@ -1,0 +1,46 @@
+"""``uascollab map show``: a map file and a scenario drawn to PNG, bad input exits 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from uascollab.cli import main
+from uascollab.workplace.maps import write_movingai
+
+
+def test_map_show_a_movingai_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocked = np.zeros((12, 7), dtype=bool)
+    blocked[3:5, 2] = True
+    write_movingai(tmp_path / "m.map", blocked)
+    out = tmp_path / "m.png"
+    assert main(["map", "show", str(tmp_path / "m.map"), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "12x7 cells of 1.0 m, 2 blocked" in text
+    with Image.open(out) as im:
+        assert im.size[0] > 200
+
+
+def test_map_show_a_scenario_with_workstation_ids(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    from uascollab.report.figures import workplace_figure
+    from uascollab.scenario import load_embedded, workstation_cells
+
+    assert main(["map", "show", "warehouse", "-o", str(tmp_path / "w.png")]) == 0
+    assert "8 workstations" in capsys.readouterr().out
+    s = load_embedded("warehouse")
+    fig = workplace_figure(s.build_grid().obstacles, workstation_cells(s), start="7", goal="8")
+    ax = fig.axes[0]
+    assert {t.get_text() for t in ax.texts} == {str(i) for i in range(1, 9)}
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["obstacle", "workstation", "UAS start WS 7", "UAS goal WS 8"]
+
+
+def test_map_show_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "bad.map").write_text("type octile\nheight 1\nwidth 2\nmap\n.?\n")
+    assert main(["map", "show", str(tmp_path / "bad.map")]) == 2
+    assert "bad.map: line 5 (map row 1), column 2: unknown terrain '?'" in capsys.readouterr().err
+    assert main(["map", "show", "warehouse", "--cell-size", "2"]) == 2
