@@ -394,11 +394,14 @@ def simulate(
     """
     loop = ClosedLoop(scenario, planner, seed)
     params = loop.planner_params()
-    # Warm-up on a 3x3 grid, outside the timed steps: the first solve in a process loads
-    # (or compiles) the numba kernel, ~0.2-0.9 s, which is not a replan time.
-    make_planner(planner, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), None)
     uas_planner = make_planner(planner, loop.grid, loop.start, loop.goal, params)
-    while not loop.observe():
+    done = loop.observe()
+    # Warm-up on a 3x3 grid with a heat map of the loop's dtype, outside the timed steps:
+    # the first solve in a process loads (or compiles, seconds) the numba kernel of that
+    # signature, which is not a replan time.
+    warm_heat = np.zeros((params.n_tau, 3, 3), dtype=loop.heat.dtype)
+    make_planner(planner, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), warm_heat)
+    while not done:
         t0 = time.perf_counter()
         step = uas_planner.plan(loop.k, (int(loop.uas[0]), int(loop.uas[1])), loop.heat,
                                 loop.blocked)
@@ -408,4 +411,5 @@ def simulate(
                  cost_ms=float(step.cost_ms), solve_ms=float(step.solve_ms))
         if on_step is not None:
             on_step(k)
+        done = loop.observe()
     return loop.result(track=track, record_ticks=record_ticks)
