@@ -67,3 +67,11 @@ def always_dies_run(spec: RunSpec) -> dict[str, Any]:
     if spec.seed == int(os.environ["SWEEP_TEST_DIE_SEED"]):
         os._exit(17)
     return det_run(spec)
+
+
+def early_and_late_fail_run(spec: RunSpec) -> dict[str, Any]:
+    """Raises for seeds 0, 1 and 7 (a first part of failures only, a late failure), else
+    :func:`det_run`."""
+    if spec.seed in (0, 1, 7):
+        raise RuntimeError(f"synthetic failure for seed {spec.seed}")
+    return det_run(spec)

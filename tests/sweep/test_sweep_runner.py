@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -66,7 +67,6 @@ def test_resume_skips_finished_and_refuses_other_commands(tmp_path: Path) -> Non
     assert (again.skipped, again.completed) == (5, 0)
     _check_rows(tmp_path, 5, ["mdp"])
     for kwargs, field in (
-        ({"runs": 6}, "runs"),
         ({"seed": 1}, "seed"),
         ({"vary": VARY[:1]}, "vary"),
         ({"planners": ["astar"]}, "planners"),
@@ -75,6 +75,17 @@ def test_resume_skips_finished_and_refuses_other_commands(tmp_path: Path) -> Non
         args = {"runs": 5, "vary": VARY, "run_fn": wl.det_run, **kwargs}
         with pytest.raises(SweepError, match=f"different sweep.*{field}"):
             run_sweep("paper", tmp_path, workers=1, **args)  # type: ignore[arg-type]
+    with pytest.raises(SweepError, match="holds a sweep of 5 runs; --runs 4 is fewer"):
+        run_sweep("paper", tmp_path, runs=4, vary=VARY, workers=1, run_fn=wl.det_run)
+
+
+def test_more_runs_extend_a_sweep(tmp_path: Path) -> None:
+    run_sweep("paper", tmp_path, runs=12, vary=VARY, workers=1, run_fn=wl.det_run)
+    grown = run_sweep("paper", tmp_path, runs=14, vary=VARY, workers=1, run_fn=wl.det_run)
+    assert (grown.resumed, grown.skipped, grown.completed, grown.total) == (True, 12, 2, 14)
+    _check_rows(tmp_path, 14, ["mdp"])  # the new runs' seeds and values as a 14-run sweep's
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert (manifest["command"]["runs"], manifest["extended_from"]) == (14, [12])
 
 
 def test_dead_worker_runs_are_retried(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

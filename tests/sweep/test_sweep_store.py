@@ -69,8 +69,11 @@ def test_manifest_resume_and_refusal(tmp_path: Path) -> None:
     ident = {"runs": 3, "seed": 0}
     assert check_manifest(tmp_path, ident, {"version": "x"}) is False
     assert check_manifest(tmp_path, ident, {"version": "y"}) is True
-    with pytest.raises(SweepError, match=r"runs: 3 != 4"):
-        check_manifest(tmp_path, {"runs": 4, "seed": 0}, {})
+    with pytest.raises(SweepError, match=r"seed: 0 != 1"):
+        check_manifest(tmp_path, {"runs": 3, "seed": 1}, {})
+    with pytest.raises(SweepError, match=r"--runs 2 is fewer"):
+        check_manifest(tmp_path, {"runs": 2, "seed": 0}, {})
+    assert check_manifest(tmp_path, {"runs": 4, "seed": 0}, {}) is True  # extends
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("mine")

@@ -16,6 +16,7 @@ from uascollab.errors import SweepError
 from uascollab.sweep.backends import run_dask, run_local
 from uascollab.sweep.plan import RunSpec, SweepConfig, callable_name, check_planners
 from uascollab.sweep.plan import resolve_scenario as _resolve
+from uascollab.sweep.schema import SIM_METRICS, provenance
 from uascollab.sweep.spec import VarySpec, parse_vary
 from uascollab.sweep.store import ResultStore, check_manifest, sweep_lock
 from uascollab.sweep.worker import RunFn, RunOutcome, check_simulation, make_row, simulate_run
@@ -57,6 +58,29 @@ class SweepOutcome:
     worker_deaths: int
     elapsed_s: float
     resumed: bool
+
+
+def _fidelity(source: str) -> str | None:
+    """The scenario's fidelity preset, when its schema has one (provenance only)."""
+    from uascollab.sweep.worker import _base_scenario
+
+    try:
+        value = getattr(_base_scenario(source), "fidelity", None)
+    except Exception:  # provenance is best effort; check_simulation reported load errors
+        return None
+    return None if value is None else str(getattr(value, "preset", value))
+
+
+def _embedded_sha(config: SweepConfig) -> str | None:
+    """SHA-256 of an embedded scenario's text (provenance; the manifest keeps ``None``)."""
+    import hashlib
+
+    try:
+        from uascollab.scenario import embedded_text
+
+        return hashlib.sha256(embedded_text(config.scenario).encode()).hexdigest()
+    except Exception:  # not an embedded name
+        return None
 
 
 def build_config(
@@ -115,9 +139,10 @@ def run_sweep(
     ----------
     scenario : str
         Scenario file path or embedded name (``"paper"``).
-    out : str or Path
+    out : str or os.PathLike
         Sweep folder; created if missing. Re-running with the same parameters
-        resumes; different parameters are refused.
+        resumes; with more ``runs`` and otherwise the same, extends the sweep;
+        different parameters are refused.
     runs : int
         Number of run indices; seeds are ``seed .. seed + runs - 1``.
     vary : sequence of str or VarySpec
@@ -175,7 +200,14 @@ def run_sweep(
     meta = {"version": __version__, "argv": list(sys.argv), "created": time.time()}
     with sweep_lock(out):
         resumed = check_manifest(out, config.identity(), meta)
-        store = ResultStore(out, batch_size=batch_size, flush_interval_s=flush_interval_s)
+        declared = SIM_METRICS if run_fn is None else getattr(run_fn, "metric_schema", None)
+        prov = provenance(command=list(sys.argv), scenario=config.scenario,
+                          scenario_sha256=config.scenario_sha256 or _embedded_sha(config),
+                          seed=config.seed,
+                          fidelity=_fidelity(config.scenario) if run_fn is None else None,
+                          run_fn=config.run_fn)
+        store = ResultStore(out, batch_size=batch_size, flush_interval_s=flush_interval_s,
+                            vary=config.vary, metrics=declared, provenance=prov)
         try:
             done_keys = store.open()
             todo = [s for s in config.run_specs() if s.key not in done_keys]

@@ -15,8 +15,9 @@ written to a hidden temporary file, fsync-ed and renamed into place (atomic), an
 then is the journal emptied; a crash in between leaves rows in both places, which
 :meth:`ResultStore.open` removes by run key ``(run_index, planner)``. So a crash, kill
 or Ctrl-C loses at most the runs in flight. ``results/`` is a Parquet dataset readable
-by any Parquet reader; :func:`read_results` also merges rows still in the journal and
-unifies column types across parts (a part whose runs all failed has no metric columns).
+by any Parquet reader (pandas, pyarrow.dataset, DuckDB): every part has the one schema of
+:mod:`uascollab.sweep.schema`, with units and provenance in its metadata.
+:func:`read_results` also merges rows still in the journal.
 """
 
 from __future__ import annotations
@@ -36,6 +37,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from uascollab.errors import SweepError
+from uascollab.sweep.schema import (
+    RUN_COLUMNS,
+    conform_rows,
+    infer_metrics,
+    result_schema,
+    with_metadata,
+)
+from uascollab.sweep.spec import VarySpec
+
+PathLike = str | os.PathLike[str]
 
 MANIFEST = "manifest.json"
 LOCK = ".sweep.lock"
@@ -47,7 +58,7 @@ FORMAT_VERSION = 1
 
 
 @contextlib.contextmanager
-def sweep_lock(out: Path) -> Iterator[None]:
+def sweep_lock(out: PathLike) -> Iterator[None]:
     """Hold the exclusive lock of a sweep folder for the duration of the block.
 
     Raises
@@ -55,6 +66,7 @@ def sweep_lock(out: Path) -> Iterator[None]:
     SweepError
         Another process holds the lock; the message names its pid and host.
     """
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / LOCK
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -83,12 +95,16 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def check_manifest(out: Path, identity: Mapping[str, Any], meta: Mapping[str, Any]) -> bool:
+def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str, Any]) -> bool:
     """Write the manifest of a new sweep, or check that ``out`` holds the same sweep.
+
+    A sweep asked for with more ``runs`` than the folder's manifest records, and
+    otherwise identical, *extends* it: the manifest's ``runs`` is raised (the earlier
+    counts are kept in ``extended_from``) and the new run indices are run.
 
     Parameters
     ----------
-    out : Path
+    out : str or os.PathLike
         The sweep folder (must exist; call under :func:`sweep_lock`).
     identity : mapping
         :meth:`SweepConfig.identity` of this invocation.
@@ -104,10 +120,11 @@ def check_manifest(out: Path, identity: Mapping[str, Any], meta: Mapping[str, An
     ------
     SweepError
         The folder holds a different sweep (the message lists the differing fields),
-        or it holds other files and no manifest.
+        fewer runs than it already holds, or other files and no manifest.
     """
     from uascollab.sweep.plan import identity_differences
 
+    out = Path(out)
     path = out / MANIFEST
     if path.exists():
         try:
@@ -115,6 +132,20 @@ def check_manifest(out: Path, identity: Mapping[str, Any], meta: Mapping[str, An
             old_identity = old["command"]
         except (ValueError, KeyError, TypeError) as exc:
             raise SweepError(f"{str(path)!r} is not a sweep manifest: {exc}") from None
+        new_runs, old_runs = identity.get("runs"), old_identity.get("runs")
+        same_but_runs = not identity_differences(
+            {**old_identity, "runs": None}, {**dict(identity), "runs": None})
+        if same_but_runs and isinstance(new_runs, int) and isinstance(old_runs, int):
+            if new_runs < old_runs:
+                raise SweepError(
+                    f"{str(out)!r} holds a sweep of {old_runs} runs; --runs {new_runs} is "
+                    f"fewer (ask for {old_runs} to resume, or more to extend it)"
+                )
+            if new_runs > old_runs:
+                old["command"] = {**old_identity, "runs": new_runs}
+                old["extended_from"] = [*old.get("extended_from", []), old_runs]
+                _atomic_write_bytes(path, (json.dumps(old, indent=2) + "\n").encode())
+            return True
         diffs = identity_differences(old_identity, dict(identity))
         if diffs:
             raise SweepError(
@@ -133,9 +164,9 @@ def check_manifest(out: Path, identity: Mapping[str, Any], meta: Mapping[str, An
     return False
 
 
-def read_manifest(out: Path) -> dict[str, Any]:
+def read_manifest(out: PathLike) -> dict[str, Any]:
     """The manifest of a sweep folder as a dict (raises :class:`SweepError` if absent)."""
-    path = out / MANIFEST
+    path = Path(out) / MANIFEST
     try:
         return dict(json.loads(path.read_text(encoding="utf-8")))
     except FileNotFoundError:
@@ -209,19 +240,28 @@ def _key(row: Mapping[str, Any]) -> tuple[int, str]:
     return (int(row["run_index"]), str(row["planner"]))
 
 
-def read_results(out: Path) -> pa.Table:
+def read_results(out: PathLike) -> pa.Table:
     """Every recorded run of a sweep folder, one row per ``(run_index, planner)``.
 
     Parameters
     ----------
-    out : Path
+    out : str or os.PathLike
         The sweep folder.
 
     Returns
     -------
     pyarrow.Table
-        Parts and not-yet-compacted journal rows, sorted by run index then planner.
+        Parts and not-yet-compacted journal rows, sorted by run index then planner;
+        the schema of the parts (:mod:`uascollab.sweep.schema`), metadata included.
+
+    Raises
+    ------
+    SweepError
+        ``out`` is not a folder.
     """
+    out = Path(out)
+    if not out.is_dir():
+        raise SweepError(f"{str(out)!r} is not a sweep folder (no such directory)")
     parts = [pq.read_table(p) for p in _part_paths(out)]
     table = concat_tables(parts)
     seen: set[tuple[int, str]] = set()
@@ -229,7 +269,10 @@ def read_results(out: Path) -> pa.Table:
         seen = set(zip(table["run_index"].to_pylist(), table["planner"].to_pylist(), strict=True))
     extra = [r for r in _read_journal(out / JOURNAL) if _key(r) not in seen]
     if extra:
-        table = concat_tables([table, rows_to_table(extra)])
+        if parts and RUN_COLUMNS.keys() <= set(table.schema.names):
+            table = concat_tables([table, conform_rows(extra, table.schema)])
+        else:
+            table = concat_tables([table, rows_to_table(extra)])
     if not table.num_rows:
         return table
     keys = list(zip(table["run_index"].to_pylist(), table["planner"].to_pylist(), strict=True))
@@ -243,21 +286,39 @@ def read_results(out: Path) -> pa.Table:
 class ResultStore:
     """Append-only writer of a sweep's results (use under :func:`sweep_lock`).
 
+    Every part has one schema: that of the folder's first part if there is one, else
+    the one built from ``vary`` and ``metrics``; without ``metrics``, from the first
+    successful run's metrics (rows stay in the journal until one succeeded, or until
+    :meth:`close`).
+
     Parameters
     ----------
-    out : Path
+    out : str or os.PathLike
         The sweep folder.
     batch_size : int
         Rows per Parquet part (a part is also written when ``flush_interval_s``
         seconds passed since the last one).
     flush_interval_s : float
         Seconds, see ``batch_size``.
+    vary : sequence of VarySpec
+        The sweep's varied options (their columns are typed from the specs).
+    metrics : mapping of str to (DataType, str), optional
+        The run function's metrics: name -> (Arrow type, unit).
+    provenance : mapping, optional
+        Written into every part's schema metadata (:func:`~uascollab.sweep.schema.provenance`).
     """
 
-    def __init__(self, out: Path, batch_size: int = 64, flush_interval_s: float = 30.0) -> None:
+    def __init__(self, out: PathLike, batch_size: int = 64, flush_interval_s: float = 30.0,
+                 *, vary: Sequence[VarySpec] = (),
+                 metrics: Mapping[str, tuple[pa.DataType, str]] | None = None,
+                 provenance: Mapping[str, Any] | None = None) -> None:
         if batch_size < 1:
             raise SweepError(f"batch_size must be >= 1, got {batch_size}")
-        self.out = out
+        self.out = Path(out)
+        self.vary = tuple(vary)
+        self.provenance = dict(provenance or {})
+        self.schema: pa.Schema | None = (
+            None if metrics is None else result_schema(self.vary, metrics))
         self.batch_size = batch_size
         self.flush_interval_s = flush_interval_s
         self._pending: list[dict[str, Any]] = []
@@ -265,6 +326,7 @@ class ResultStore:
         self._last_flush = time.monotonic()
         self._types: dict[str, pa.DataType] = {}
         self._next_part = 0
+        self._closing = False
         self.finished: set[tuple[int, str]] = set()
 
     def open(self) -> set[tuple[int, str]]:
@@ -287,6 +349,10 @@ class ResultStore:
                 if not pa.types.is_null(f.type):
                     self._types.setdefault(f.name, f.type)
         if parts:
+            first = pq.read_schema(parts[0])
+            if RUN_COLUMNS.keys() <= set(first.names):  # a sweep of the fixed schema
+                self.schema = first.remove_metadata()
+        if parts:
             match = _PART_RE.match(parts[-1].name)
             assert match is not None
             self._next_part = int(match.group(1)) + 1
@@ -297,8 +363,12 @@ class ResultStore:
             unique.setdefault(_key(r), r)
         self._pending = list(unique.values())
         self.finished.update(unique.keys())
-        self._write_part()
+        written = self._write_part()
         self._journal = open(journal, "w", encoding="utf-8")
+        if not written:  # schema not known yet: the rows stay in the journal
+            for r in self._pending:
+                self._journal.write(json.dumps(r) + "\n")
+            self._journal.flush()
         return set(self.finished)
 
     def append(self, row: Mapping[str, Any]) -> None:
@@ -320,26 +390,42 @@ class ResultStore:
         """Write the pending rows as a Parquet part and empty the journal."""
         if self._journal is None or not self._pending:
             return
-        self._write_part()
+        if not self._write_part():
+            return
         self._journal.seek(0)
         self._journal.truncate()
         self._journal.flush()
 
     def close(self) -> None:
         """Flush and close the journal."""
+        self._closing = True
         self.flush()
         if self._journal is not None:
             self._journal.close()
             self._journal = None
 
-    def _write_part(self) -> None:
+    def _resolve_schema(self) -> pa.Schema | None:
+        if self.schema is not None:
+            return self.schema
+        ok = [r for r in self._pending if r.get("error") is None]
+        if not ok and not self._closing:
+            return None
+        skip = set(RUN_COLUMNS) | {f"vary.{v.name}" for v in self.vary}
+        metrics = infer_metrics({k: v for k, v in ok[0].items() if k not in skip} if ok else {})
+        self.schema = result_schema(self.vary, metrics)
+        return self.schema
+
+    def _write_part(self) -> bool:
+        """Write the pending rows as a part; ``False`` if postponed (schema not known)."""
         self._last_flush = time.monotonic()
         if not self._pending:
-            return
-        table = rows_to_table(self._pending, self._types)
-        for f in table.schema:
-            if not pa.types.is_null(f.type):
-                self._types.setdefault(f.name, f.type)
+            return True
+        schema = self._resolve_schema()
+        if schema is None:
+            return False
+        table = conform_rows(self._pending, schema)
+        table = table.replace_schema_metadata(
+            with_metadata(schema, self.provenance, "sweep results, one row per run").metadata)
         res = self.out / RESULTS
         final = res / f"part-{self._next_part:06d}.parquet"
         tmp = res / f".part-{self._next_part:06d}.parquet.tmp"
@@ -354,3 +440,4 @@ class ResultStore:
             os.close(dir_fd)
         self._next_part += 1
         self._pending = []
+        return True

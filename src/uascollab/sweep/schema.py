@@ -1,0 +1,227 @@
+"""The fixed Arrow schema of a sweep's results and the Parquet metadata of every file.
+
+Every part of ``results/`` has the **same** schema, whether or not its runs failed, so
+``pandas.read_parquet``, ``pyarrow.dataset`` and DuckDB read the folder as one table:
+
+* the run's identity and bookkeeping (:data:`RUN_COLUMNS`);
+* one ``vary.<name>`` column per ``--vary`` option, typed from its spec;
+* the run function's metrics: for the default run function the closed-loop metrics of
+  :data:`SIM_METRICS`; for another run function its ``metric_schema`` attribute
+  (``{name: (arrow type, unit)}``) or, failing that, the types of its first successful
+  run;
+* ``extra_metrics``: a JSON object of any metric outside the schema, or whose value does
+  not fit its column's type (``null`` when there is none).
+
+Units are in each field's metadata (``unit``) and, with the provenance (package version,
+scenario and its SHA-256, command, seed, fidelity preset when the scenario has one), in
+the schema metadata key ``uascollab`` as JSON: see ``docs/file-formats.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import pyarrow as pa
+
+from uascollab import __version__
+from uascollab.sweep.spec import VarySpec
+
+#: Schema-metadata key holding the JSON provenance and units of a file.
+META_KEY = b"uascollab"
+
+#: Identity and bookkeeping columns every result row has: name -> (type, unit).
+RUN_COLUMNS: dict[str, tuple[pa.DataType, str]] = {
+    "run_index": (pa.int64(), ""),
+    "seed": (pa.int64(), ""),
+    "planner": (pa.string(), ""),
+    "error": (pa.string(), ""),
+    "traceback": (pa.string(), ""),
+    "wall_s": (pa.float64(), "s"),
+    "worker": (pa.string(), ""),
+    "attempts": (pa.int64(), ""),
+}
+
+#: The metrics of :func:`uascollab.sim.simulate` (``metrics.json``): name -> (type, unit).
+#: Metric names that collide with :data:`RUN_COLUMNS` are stored as ``metrics.<name>``.
+SIM_METRICS: dict[str, tuple[pa.DataType, str]] = {
+    "status": (pa.string(), ""),
+    "reached_goal": (pa.bool_(), ""),
+    "steps": (pa.int64(), "step"),
+    "time_to_goal_s": (pa.float64(), "s"),
+    "path_length_m": (pa.float64(), "m"),
+    "min_separation_m": (pa.float64(), "m"),
+    "min_separation_cells": (pa.float64(), "cell"),
+    "mns_intrusions": (pa.int64(), "step"),
+    "rule5_violations": (pa.int64(), "step"),
+    "obstacle_entries": (pa.int64(), "step"),
+    "obstacle_ticks": (pa.int64(), "tick"),
+    "planner": (pa.string(), ""),
+    "planner_ms_median": (pa.float64(), "ms"),
+    "planner_ms_max": (pa.float64(), "ms"),
+    "supervisor_holds": (pa.int64(), "step"),
+    "perception_ms_total": (pa.float64(), "ms"),
+    "planning_ms_total": (pa.float64(), "ms"),
+    "tracking_ms_total": (pa.float64(), "ms"),
+    "tracking_rms_m": (pa.float64(), "m"),
+    "tracking_max_m": (pa.float64(), "m"),
+    "tracking_status": (pa.string(), ""),
+    "wall_s": (pa.float64(), "s"),
+    "seed": (pa.int64(), ""),
+    "scenario": (pa.string(), ""),
+    "scenario_sha256": (pa.string(), ""),
+    "version": (pa.string(), ""),
+}
+
+EXTRA_COLUMN = "extra_metrics"
+
+
+def metric_column(name: str) -> str:
+    """Column of a metric: ``metrics.<name>`` when the name is taken by the sweep."""
+    return f"metrics.{name}" if name in RUN_COLUMNS or name.startswith("vary.") else name
+
+
+def vary_type(spec: VarySpec) -> pa.DataType:
+    """The Arrow type of a ``vary.<name>`` column, from the option's spec."""
+    if spec.kind in ("uniform", "normal", "linspace"):
+        return pa.float64()
+    if spec.kind in ("randint", "range"):
+        return pa.int64()
+    vals = [v for v in spec.values if v is not None]
+    if vals and all(isinstance(v, bool) for v in vals):
+        return pa.bool_()
+    if vals and all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+        return pa.int64()
+    if vals and all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
+        return pa.float64()
+    return pa.string()  # text, or mixed values (stored as JSON text)
+
+
+def _field(name: str, typ: pa.DataType, unit: str) -> pa.Field:
+    return pa.field(name, typ, nullable=True, metadata={"unit": unit} if unit else None)
+
+
+def result_schema(
+    vary: Sequence[VarySpec], metrics: Mapping[str, tuple[pa.DataType, str]]
+) -> pa.Schema:
+    """The fixed schema of a sweep's result rows (without file metadata).
+
+    Parameters
+    ----------
+    vary : sequence of VarySpec
+    metrics : mapping of str to (DataType, str)
+        Metric name -> (Arrow type, unit).
+    """
+    fields = [_field(n, t, u) for n, (t, u) in RUN_COLUMNS.items()]
+    fields += [_field(f"vary.{v.name}", vary_type(v), "") for v in vary]
+    fields += [_field(metric_column(n), t, u) for n, (t, u) in metrics.items()]
+    fields.append(_field(EXTRA_COLUMN, pa.string(), ""))
+    return pa.schema(fields)
+
+
+def infer_metrics(row: Mapping[str, Any]) -> dict[str, tuple[pa.DataType, str]]:
+    """Metric types from one successful run's metrics (used when none are declared)."""
+    out: dict[str, tuple[pa.DataType, str]] = {}
+    for name, value in row.items():
+        if isinstance(value, bool):
+            out[name] = (pa.bool_(), "")
+        elif isinstance(value, int):
+            out[name] = (pa.int64(), "")
+        elif isinstance(value, float):
+            out[name] = (pa.float64(), "")
+        else:
+            out[name] = (pa.string(), "")
+    return out
+
+
+def _fits(value: Any, typ: pa.DataType) -> bool:
+    if value is None:
+        return True
+    if pa.types.is_boolean(typ):
+        return isinstance(value, bool)
+    if pa.types.is_integer(typ):
+        return isinstance(value, int) and not isinstance(value, bool) and -2**63 <= value < 2**63
+    if pa.types.is_floating(typ):
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    return isinstance(value, str)
+
+
+def conform_rows(rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> pa.Table:
+    """Rows as a table of exactly ``schema``: missing columns null, every value that has
+    no column or does not fit its type moved to ``extra_metrics`` as JSON.
+
+    Text columns of a mixed-type ``vary`` option take JSON text of non-string values.
+    """
+    names = set(schema.names)
+    columns: dict[str, list[Any]] = {n: [] for n in schema.names}
+    for row in rows:
+        extra: dict[str, Any] = {}
+        for f in schema:
+            if f.name == EXTRA_COLUMN:
+                continue
+            v = row.get(f.name)
+            if isinstance(v, float) and pa.types.is_integer(f.type) and v.is_integer():
+                v = int(v)
+            if not _fits(v, f.type):
+                if pa.types.is_string(f.type) and f.name.startswith("vary."):
+                    v = json.dumps(v)
+                else:
+                    extra[f.name] = v
+                    v = None
+            columns[f.name].append(v)
+        for k, v in row.items():
+            if k not in names:
+                extra[k] = v
+        columns[EXTRA_COLUMN].append(json.dumps(extra, default=str) if extra else None)
+    arrays = [pa.array(columns[f.name], type=f.type) for f in schema]
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def provenance(
+    *,
+    command: Sequence[str] | str | None = None,
+    scenario: str | None = None,
+    scenario_sha256: str | None = None,
+    seed: int | None = None,
+    fidelity: str | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
+    """The provenance block written into every file's metadata (``None`` values kept,
+    so that every file has the same keys)."""
+    cmd = command if command is None or isinstance(command, str) else " ".join(command)
+    out: dict[str, Any] = {
+        "package": "uascollab",
+        "version": __version__,
+        "command": cmd,
+        "scenario": scenario,
+        "scenario_sha256": scenario_sha256,
+        "seed": seed,
+        "fidelity": fidelity,
+    }
+    out.update(extra)
+    return out
+
+
+def with_metadata(schema: pa.Schema, prov: Mapping[str, Any],
+                  description: str = "") -> pa.Schema:
+    """``schema`` with the ``uascollab`` metadata key: provenance, description, units."""
+    units = {f.name: f.metadata[b"unit"].decode() for f in schema
+             if f.metadata and b"unit" in f.metadata}
+    doc = {"provenance": dict(prov), "description": description, "units": units}
+    meta = dict(schema.metadata or {})
+    meta[META_KEY] = json.dumps(doc, default=_json_default).encode()
+    return schema.with_metadata(meta)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return str(value)
+
+
+def read_metadata(schema: pa.Schema) -> dict[str, Any]:
+    """The ``uascollab`` metadata of a Parquet/Arrow schema (``{}`` when absent)."""
+    raw = (schema.metadata or {}).get(META_KEY)
+    return dict(json.loads(raw)) if raw else {}
