@@ -24,11 +24,10 @@ def test_run_writes_metrics_and_trace(tmp_path: Path) -> None:
     metrics = json.loads((out / "metrics.json").read_text())
     assert METRIC_KEYS <= set(metrics)
     assert metrics["status"] == "reached_goal"
-    table = pq.read_table(out / "trace.parquet")
-    records = table.column("record").to_pylist()
-    n_steps = records.count("step")
+    table = pq.read_table(out / "steps.parquet")
+    n_steps = table.num_rows
     assert n_steps == metrics["steps"] + 1
-    assert records.count("tick") > n_steps
+    assert pq.read_table(out / "ticks.parquet").num_rows > n_steps
     first = table.slice(0, 1).to_pylist()[0]
     assert (first["uas_x"], first["uas_y"]) == (6, 15)  # the paper's 1-based start cell
     assert len(first["human_x"]) == 5

@@ -1,19 +1,146 @@
 """Turning a :class:`~uascollab.sim.SimResult` into the run folder's files.
 
-``metrics.json`` and ``trace.parquet`` always; with plots, the paper's Figs. 4, 5, 8-12,
-an animation and ``report.html``.
+``metrics.json``, ``steps.parquet`` (one row per discrete step ``k``) and
+``ticks.parquet`` (one row per control tick) always; with plots, the paper's Figs. 4, 5,
+8-12, the separation over time, an animation and ``report.html``. Both Parquet files
+carry units (field metadata ``unit`` and unit suffixes in the names) and the run's
+provenance in their schema metadata (:func:`uascollab.sweep.schema.read_metadata`);
+``docs/file-formats.md`` lists every column.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
+from uascollab.metadata import provenance, with_metadata
 from uascollab.scenario import workstation_cells
+from uascollab.sim.monitor import continuous_separation_m, step_safety
 from uascollab.sim.result import SimResult
-from uascollab.workplace import astar
+from uascollab.workplace import ACTIONS, astar
+
+PathLike = str | os.PathLike[str]
+
+
+def _f(name: str, typ: pa.DataType, unit: str = "") -> pa.Field:
+    return pa.field(name, typ, metadata={"unit": unit} if unit else None)
+
+
+#: Columns of ``steps.parquet``: one row per discrete step ``k``.
+STEP_SCHEMA = pa.schema([
+    _f("k", pa.int64(), "step"),
+    _f("t_s", pa.float64(), "s"),
+    _f("uas_x", pa.int64(), "cell (1-based)"),
+    _f("uas_y", pa.int64(), "cell (1-based)"),
+    _f("action", pa.string()),
+    _f("held", pa.bool_()),
+    _f("separation_m", pa.float64(), "m"),
+    _f("human_x", pa.list_(pa.int64()), "cell (1-based)"),
+    _f("human_y", pa.list_(pa.int64()), "cell (1-based)"),
+    _f("human_origin", pa.list_(pa.string())),
+    _f("human_destination", pa.list_(pa.string())),
+    _f("human_candidates", pa.list_(pa.list_(pa.string()))),
+    _f("intention", pa.list_(pa.list_(pa.float64())), "probability"),
+])
+
+#: Columns of ``ticks.parquet``: one row per control tick (empty when not tracked).
+TICK_SCHEMA = pa.schema([
+    _f("tick", pa.int64(), "tick"),
+    _f("k", pa.int64(), "step"),
+    _f("t_s", pa.float64(), "s"),
+    *[_f(f"{n}_{a}_m", pa.float64(), "m") for n in ("r", "r_d") for a in "xyz"],
+    _f("separation_m", pa.float64(), "m"),
+])
+
+
+def run_provenance(result: SimResult, command: Sequence[str] | None = None) -> dict[str, Any]:
+    """The provenance written into a run's Parquet files."""
+    s = result.scenario
+    fidelity = getattr(s, "fidelity", None)
+    return provenance(
+        command=list(sys.argv) if command is None else list(command),
+        scenario=s.name, scenario_sha256=result.metrics.get("scenario_sha256"),
+        seed=result.metrics.get("seed"), planner=result.metrics.get("planner"),
+        fidelity=None if fidelity is None else str(getattr(fidelity, "preset", fidelity)),
+    )
+
+
+def steps_table(result: SimResult) -> pa.Table:
+    """The discrete steps of a run as a table of :data:`STEP_SCHEMA` (cells 1-based)."""
+    dt = result.scenario.planner.dt
+    sep = step_safety(result.grid, result.uas_cells, result.human_cells,
+                      result.scenario.planner.d).separation_cells * result.grid.cell_size
+    cols: dict[str, list[Any]] = {
+        "k": [int(v) for v in result.k],
+        "t_s": [float(v) * dt for v in result.k],
+        "uas_x": [int(c[0]) + 1 for c in result.uas_cells],
+        "uas_y": [int(c[1]) + 1 for c in result.uas_cells],
+        "action": [ACTIONS[a] if a >= 0 else None for a in result.actions],
+        "held": [bool(h) for h in result.held],
+        "separation_m": [float(v) if np.isfinite(v) else None for v in sep],
+        "human_x": [[int(c[0]) + 1 for c in row] for row in result.human_cells],
+        "human_y": [[int(c[1]) + 1 for c in row] for row in result.human_cells],
+        "human_origin": [list(r) for r in result.human_origin],
+        "human_destination": [list(r) for r in result.human_destination],
+        "human_candidates": [[list(c) for c in r] for r in result.human_candidates],
+        "intention": [[[float(x) for x in p] for p in r] for r in result.probabilities],
+    }
+    return pa.Table.from_pydict(cols, schema=STEP_SCHEMA)
+
+
+def ticks_table(result: SimResult) -> pa.Table:
+    """The control ticks of a run as a table of :data:`TICK_SCHEMA` (metres, seconds)."""
+    t = np.asarray(result.t, dtype=np.float64)
+    dt = result.scenario.planner.dt
+    cols: dict[str, Any] = {
+        "tick": np.arange(len(t), dtype=np.int64),
+        "k": np.floor(t / dt + 1e-9).astype(np.int64),
+        "t_s": t,
+    }
+    for name, arr in (("r", result.r), ("r_d", result.r_d)):
+        a = np.asarray(arr, dtype=np.float64).reshape(-1, 3)
+        for j, axis in enumerate("xyz"):
+            cols[f"{name}_{axis}_m"] = a[:, j]
+    if len(t) and result.human_cells.shape[1]:
+        step_t = np.asarray(result.k, dtype=np.float64) * dt
+        sep = continuous_separation_m(t, np.asarray(result.r)[:, :2], step_t,
+                                      result.grid.to_metres(result.human_cells))
+        cols["separation_m"] = pa.array(sep, mask=~np.isfinite(sep))
+    else:
+        cols["separation_m"] = pa.nulls(len(t), pa.float64())
+    return pa.Table.from_pydict(cols, schema=TICK_SCHEMA)
+
+
+def write_parquet(table: pa.Table, path: PathLike, prov: dict[str, Any],
+                  description: str) -> Path:
+    """Write ``table`` with the units and provenance metadata of ``docs/file-formats.md``."""
+    p = Path(path)
+    schema = with_metadata(table.schema, prov, description)
+    pq.write_table(table.replace_schema_metadata(schema.metadata), p)
+    return p
+
+
+def write_run_files(result: SimResult, out: PathLike,
+                    command: Sequence[str] | None = None) -> list[Path]:
+    """Write ``metrics.json``, ``steps.parquet`` and ``ticks.parquet`` into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics_path = out / "metrics.json"
+    metrics_path.write_text(json.dumps(result.metrics, indent=2, sort_keys=True) + "\n")
+    prov = run_provenance(result, command)
+    steps = write_parquet(steps_table(result), out / "steps.parquet", prov,
+                          "one row per discrete step k")
+    ticks = write_parquet(ticks_table(result), out / "ticks.parquet", prov,
+                          "one row per control tick of the tracked flight")
+    return [metrics_path, steps, ticks]
 
 
 def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -115,10 +242,11 @@ def write_figures(result: SimResult, out: Path,
     return made
 
 
-def write_run_outputs(result: SimResult, out: Path, *, plots: bool = True,
+def write_run_outputs(result: SimResult, out: PathLike, *, plots: bool = True,
                       progress: Callable[[str], None] | None = None) -> list[Path]:
-    """Write everything for one run into ``out`` (which must exist)."""
-    written = result.write(out)
+    """Write everything for one run into ``out``."""
+    out = Path(out)
+    written = write_run_files(result, out)
     if not plots:
         return written
     from uascollab.report import animation, html

@@ -14,23 +14,26 @@ Every part of ``results/`` has the **same** schema, whether or not its runs fail
 
 Units are in each field's metadata (``unit``) and, with the provenance (package version,
 scenario and its SHA-256, command, seed, fidelity preset when the scenario has one), in
-the schema metadata key ``uascollab`` as JSON: see ``docs/file-formats.md``.
+the schema metadata key ``uascollab`` as JSON (:mod:`uascollab.metadata`): see
+``docs/file-formats.md``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import pyarrow as pa
 
-from uascollab import __version__
+from uascollab.metadata import META_KEY, provenance, read_metadata, with_metadata
 from uascollab.sweep.spec import VarySpec
 
-#: Schema-metadata key holding the JSON provenance and units of a file.
-META_KEY = b"uascollab"
+__all__ = [
+    "EXTRA_COLUMN", "META_KEY", "RUN_COLUMNS", "SIM_METRICS", "conform_rows",
+    "infer_metrics", "metric_column", "provenance", "read_metadata", "result_schema",
+    "vary_type", "with_metadata",
+]
 
 #: Identity and bookkeeping columns every result row has: name -> (type, unit).
 RUN_COLUMNS: dict[str, tuple[pa.DataType, str]] = {
@@ -177,51 +180,3 @@ def conform_rows(rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> pa.Tab
         columns[EXTRA_COLUMN].append(json.dumps(extra, default=str) if extra else None)
     arrays = [pa.array(columns[f.name], type=f.type) for f in schema]
     return pa.Table.from_arrays(arrays, schema=schema)
-
-
-def provenance(
-    *,
-    command: Sequence[str] | str | None = None,
-    scenario: str | None = None,
-    scenario_sha256: str | None = None,
-    seed: int | None = None,
-    fidelity: str | None = None,
-    **extra: Any,
-) -> dict[str, Any]:
-    """The provenance block written into every file's metadata (``None`` values kept,
-    so that every file has the same keys)."""
-    cmd = command if command is None or isinstance(command, str) else " ".join(command)
-    out: dict[str, Any] = {
-        "package": "uascollab",
-        "version": __version__,
-        "command": cmd,
-        "scenario": scenario,
-        "scenario_sha256": scenario_sha256,
-        "seed": seed,
-        "fidelity": fidelity,
-    }
-    out.update(extra)
-    return out
-
-
-def with_metadata(schema: pa.Schema, prov: Mapping[str, Any],
-                  description: str = "") -> pa.Schema:
-    """``schema`` with the ``uascollab`` metadata key: provenance, description, units."""
-    units = {f.name: f.metadata[b"unit"].decode() for f in schema
-             if f.metadata and b"unit" in f.metadata}
-    doc = {"provenance": dict(prov), "description": description, "units": units}
-    meta = dict(schema.metadata or {})
-    meta[META_KEY] = json.dumps(doc, default=_json_default).encode()
-    return schema.with_metadata(meta)
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return str(value)
-
-
-def read_metadata(schema: pa.Schema) -> dict[str, Any]:
-    """The ``uascollab`` metadata of a Parquet/Arrow schema (``{}`` when absent)."""
-    raw = (schema.metadata or {}).get(META_KEY)
-    return dict(json.loads(raw)) if raw else {}

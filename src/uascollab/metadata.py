@@ -1,0 +1,75 @@
+"""Units and provenance in the schema metadata of every Parquet file the project writes.
+
+The schema-metadata key ``uascollab`` holds a JSON object::
+
+    {"provenance": {"package": "uascollab", "version": ..., "command": ...,
+                    "scenario": ..., "scenario_sha256": ..., "seed": ...,
+                    "fidelity": ..., ...},
+     "description": "...",
+     "units": {"column": "unit", ...}}
+
+and each field with a unit also has the field metadata ``unit``. Read it back with
+:func:`read_metadata` (``pyarrow.parquet.read_schema(path)``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import pyarrow as pa
+
+from uascollab import __version__
+
+#: Schema-metadata key holding the JSON provenance and units of a file.
+META_KEY = b"uascollab"
+
+
+def provenance(
+    *,
+    command: Sequence[str] | str | None = None,
+    scenario: str | None = None,
+    scenario_sha256: str | None = None,
+    seed: int | None = None,
+    fidelity: str | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
+    """The provenance block written into every file's metadata (``None`` values kept,
+    so that every file has the same keys)."""
+    cmd = command if command is None or isinstance(command, str) else " ".join(command)
+    out: dict[str, Any] = {
+        "package": "uascollab",
+        "version": __version__,
+        "command": cmd,
+        "scenario": scenario,
+        "scenario_sha256": scenario_sha256,
+        "seed": seed,
+        "fidelity": fidelity,
+    }
+    out.update(extra)
+    return out
+
+
+def with_metadata(schema: pa.Schema, prov: Mapping[str, Any],
+                  description: str = "") -> pa.Schema:
+    """``schema`` with the ``uascollab`` metadata key: provenance, description, units."""
+    units = {f.name: f.metadata[b"unit"].decode() for f in schema
+             if f.metadata and b"unit" in f.metadata}
+    doc = {"provenance": dict(prov), "description": description, "units": units}
+    meta = dict(schema.metadata or {})
+    meta[META_KEY] = json.dumps(doc, default=_json_default).encode()
+    return schema.with_metadata(meta)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return str(value)
+
+
+def read_metadata(schema: pa.Schema) -> dict[str, Any]:
+    """The ``uascollab`` metadata of a Parquet/Arrow schema (``{}`` when absent)."""
+    raw = (schema.metadata or {}).get(META_KEY)
+    return dict(json.loads(raw)) if raw else {}
