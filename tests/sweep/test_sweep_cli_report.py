@@ -117,3 +117,71 @@ def test_cli_report_on_a_non_sweep_folder(
 ) -> None:
     assert main(["sweep-report", str(tmp_path)]) == 2
     assert "not a sweep folder" in capsys.readouterr().err
+
+
+def test_wilson_interval_against_published_values() -> None:
+    from uascollab.sweep.report import wilson_interval
+
+    # Wilson (1927) score intervals at z = 1.96 as tabulated by Newcombe (1998), Table I:
+    # 0/10 -> [0, 0.2775], 1/10 -> [0.0179, 0.4042], 81/263 -> [0.2553, 0.3662].
+    for (k, n), (lo, hi) in (((0, 10), (0.0, 0.2775)), ((1, 10), (0.0179, 0.4042)),
+                             ((81, 263), (0.2553, 0.3662))):
+        got = wilson_interval(k, n)
+        assert got == (pytest.approx(lo, abs=1e-4), pytest.approx(hi, abs=1e-4))
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_summary_deadlock_rate_and_intervals() -> None:
+    from uascollab.sweep.report import wilson_interval
+
+    groups = summarise(_table(), collision_distance=1.0)
+    mdp = next(g for g in groups if g.planner == "mdp" and g.factor is None)
+    assert mdp.deadlock_rate == pytest.approx(1 / 5)
+    assert mdp.intervals["success"] == wilson_interval(2, 5)
+    assert mdp.intervals["deadlock"] == wilson_interval(1, 5)
+    lo, hi = mdp.intervals["collision"]
+    assert lo < mdp.collision_rate < hi
+
+
+def test_continuous_values_are_binned_even_when_few() -> None:
+    x = [0.11234567, 0.2345678, 0.3456789, 0.456789, 0.5678901, 0.678901]
+    idx, labels = factor_levels(x, max_levels=12, bins=3)
+    # quantiles at 1/3 and 2/3 by linear interpolation: 0.2346 + (2/3) 0.1111, 0.4568 + (1/3) 0.1111
+    assert labels == ["[0.112, 0.309]", "[0.309, 0.494]", "[0.494, 0.679]"]
+    assert idx.tolist() == [0, 0, 1, 1, 2, 2]
+    _, few = factor_levels([0.25, 0.5, 0.25], bins=3)  # not more than `bins`: by value
+    assert few == ["0.25", "0.5"]
+    _, ints = factor_levels(list(range(8)), max_levels=12, bins=3)  # integers: by value
+    assert len(ints) == 8
+
+
+def test_report_help_tells_the_true_defaults() -> None:
+    import argparse
+    import re
+
+    from uascollab.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    checked = 0
+    for name in ("sweep", "sweep-report"):
+        for action in sub.choices[name]._actions:
+            m = re.search(r"\(default ([^,)]+)", action.help or "")
+            if m and action.default is not None:
+                assert float(m.group(1)) == float(action.default), (name, action.dest)
+                checked += 1
+    assert checked >= 5
+
+
+def test_cli_report_prints_intervals(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "s"
+    argv = ["sweep", "paper", "--runs", "10", "--vary", "planner.c0=uniform(0,1)",
+            "--run-fn", "sweep_workloads:det_run", "--workers", "1", "--out", str(out),
+            "--no-progress"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(["sweep-report", str(out), "--no-plot", "--bins", "2"]) == 0
+    text = capsys.readouterr().out
+    # det_run: seeds 0..9 reach the goal when seed % 4 < 2: 6 of 10; Wilson [0.313, 0.832]
+    assert "60.0 [31.3, 83.2]" in text
+    assert "planner.c0=[" in text and "0.1234567" not in text

@@ -49,7 +49,7 @@ def register(subparsers: Any) -> None:
             "Run RUNS seeded simulations of SCENARIO with each --planner, varying scenario "
             "fields, on a local process pool (every core) or a Dask cluster. One row per "
             "run goes to a Parquet dataset under --out; re-running the same command "
-            "resumes and skips finished runs."
+            "resumes and skips finished runs; a larger --runs extends it."
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file or embedded name (paper)")
@@ -81,10 +81,12 @@ def register(subparsers: Any) -> None:
         "sweep-report",
         help="summarise a sweep: outcome rates, separation, MNS intrusions, planner time",
         description=(
-            "Print and plot success, collision and timeout rates, minimum-separation "
-            "percentiles and histogram, MNS intrusions and planner time percentiles, per "
-            "planner and per varied value. A run collides when its status is 'unsafe' or "
-            "its minimum separation is below --collision-distance."
+            "Print and plot success, collision and deadlock rates with 95%% Wilson "
+            "intervals, minimum-separation percentiles and histogram, MNS intrusions and "
+            "planner time percentiles, per planner and per varied value (continuous values "
+            "binned). A run collides when its status is 'unsafe' or its minimum separation "
+            "is below --collision-distance; it deadlocks when the step budget ran out "
+            "without the goal."
         ),
     )
     r.add_argument("dir", metavar="DIR", type=Path, help="sweep folder")
@@ -92,11 +94,14 @@ def register(subparsers: Any) -> None:
                    help="figure file (default DIR/report.png)")
     r.add_argument("--no-plot", action="store_true", help="print the tables only")
     r.add_argument("--collision-distance", type=float, default=DEFAULT_COLLISION_DISTANCE_M,
-                   metavar="M", help="metres (default 1.0, one cell of the paper scenario)")
+                   metavar="M", help="metres (default "
+                   f"{DEFAULT_COLLISION_DISTANCE_M:g}, half a cell of the paper scenario)")
     r.add_argument("--max-levels", type=positive_int, default=12, metavar="K",
-                   help="a varied option with more distinct values is binned (default 12)")
+                   help="a discrete varied option with more distinct values is binned "
+                   "(default 12)")
     r.add_argument("--bins", type=positive_int, default=4, metavar="B",
-                   help="equal-count bins of a continuous varied option (default 4)")
+                   help="equal-count bins of a continuous varied option, one with more "
+                   "distinct non-integer values than this (default 4)")
     r.set_defaults(func=cmd_sweep_report)
 
 

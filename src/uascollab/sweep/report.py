@@ -4,6 +4,9 @@ Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results
 
 - **success**: ``status == "reached_goal"``;
 - **timeout**: ``status == "step_budget_exhausted"``;
+- **deadlock**: the UAS never reached its goal although the run neither failed nor
+  stopped as unsafe: ``status`` is ``"deadlock"`` or ``"step_budget_exhausted"`` (held
+  by the supervisor or kept away by the humans until the step budget ran out);
 - **failure**: the run raised (``error`` set) or ``status == "numerical_failure"``;
 - **collision**: ``status == "unsafe"`` or ``min_separation_m`` (closest UAS-human
   distance over the run, metres) below the *collision distance*, by default
@@ -11,15 +14,18 @@ Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results
   of the paper's scenario). Collision is a safety flag, not an outcome: a run can reach
   its goal and still collide.
 
-Rates are fractions of all runs of the group (runs that raised included). Minimum
+Rates are fractions of all runs of the group (runs that raised included); success,
+collision and deadlock rates come with 95 % Wilson score intervals
+(:func:`wilson_interval`), which stay inside [0, 1] and are honest at 0 or n. Minimum
 separation percentiles are over the runs that report a finite value; planner time
 percentiles are over the runs' ``planner_ms_median`` (milliseconds per planning step),
 and its maximum over their ``planner_ms_max``.
 
 Groups: each planner over all its runs (factor ``None``), then each planner at each
-level of each varied option. An option with at most ``max_levels`` distinct values is
-grouped by value; a continuous one (a distribution) is cut into ``bins`` equal-count
-bins labelled ``[lo, hi]``.
+level of each varied option. A continuous option (non-integer numbers with more than
+``bins`` distinct values, e.g. a distribution) is cut into ``bins`` equal-count bins
+labelled ``[lo, hi]`` to three significant digits; any other option with at most
+``max_levels`` distinct values is grouped by value (more are binned too).
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ from uascollab.errors import SweepError
 #: Default collision distance, metres (see the module docstring); along the continuous
 #: flight the MDP keeps 0.67-0.97 m in the worst case on the paper scenario.
 DEFAULT_COLLISION_DISTANCE_M = 0.5
+#: Two-sided 95 % normal quantile used by :func:`wilson_interval`.
+Z_95 = 1.959963984540054
 #: Percentiles of minimum separation reported, percent.
 SEPARATION_PERCENTILES: tuple[int, ...] = (5, 25, 50, 75, 95)
 
@@ -59,6 +67,10 @@ class GroupSummary:
         Runs in the group.
     success_rate, collision_rate, timeout_rate, failure_rate : float
         Fractions in [0, 1].
+    deadlock_rate : float
+        Fraction in [0, 1] (see the module docstring).
+    intervals : dict
+        ``{"success" | "collision" | "deadlock": (low, high)}``, 95 % Wilson intervals.
     min_separation_m : dict
         ``{percent: metres}`` for :data:`SEPARATION_PERCENTILES` (NaN if no value).
     min_separation_min_m : float
@@ -77,6 +89,8 @@ class GroupSummary:
     collision_rate: float
     timeout_rate: float
     failure_rate: float
+    deadlock_rate: float = math.nan
+    intervals: dict[str, tuple[float, float]] = field(default_factory=dict)
     min_separation_m: dict[int, float] = field(default_factory=dict)
     min_separation_min_m: float = math.nan
     mns_intrusions_mean: float = math.nan
@@ -84,6 +98,37 @@ class GroupSummary:
     planner_ms_p50: float = math.nan
     planner_ms_p95: float = math.nan
     planner_ms_max: float = math.nan
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion.
+
+    Parameters
+    ----------
+    successes, n : int
+        Events and trials, ``0 <= successes <= n``.
+    z : float
+        Normal quantile (default two-sided 95 %).
+
+    Returns
+    -------
+    (low, high) : tuple of float
+        In [0, 1]; ``(nan, nan)`` when ``n == 0``.
+
+    Examples
+    --------
+    >>> [round(v, 4) for v in wilson_interval(0, 10)]
+    [0.0, 0.2775]
+    """
+    if n <= 0:
+        return (math.nan, math.nan)
+    if not 0 <= successes <= n:
+        raise SweepError(f"successes must lie in 0..{n}, got {successes}")
+    p = successes / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def _col(table: pa.Table, name: str, dtype: Any = float) -> NDArray[Any]:
@@ -110,6 +155,7 @@ def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[An
         "planner": _col(table, "planner", object),
         "success": status == "reached_goal",
         "timeout": status == "step_budget_exhausted",
+        "deadlock": (status == "step_budget_exhausted") | (status == "deadlock"),
         "failure": (error != None) | (status == "numerical_failure"),  # noqa: E711
         "collision": (status == "unsafe") | close,
         "min_sep": min_sep,
@@ -144,6 +190,9 @@ def _group(o: dict[str, NDArray[Any]], mask: NDArray[np.bool_], planner: str,
         collision_rate=float(o["collision"][mask].mean()),
         timeout_rate=float(o["timeout"][mask].mean()),
         failure_rate=float(o["failure"][mask].mean()),
+        deadlock_rate=float(o["deadlock"][mask].mean()),
+        intervals={k: wilson_interval(int(o[k][mask].sum()), n)
+                   for k in ("success", "collision", "deadlock")},
         min_separation_m={q: _pct(sep, q) for q in SEPARATION_PERCENTILES},
         min_separation_min_m=-_max(-sep),
         mns_intrusions_mean=float(finite_mns.mean()) if finite_mns.size else math.nan,
@@ -164,9 +213,12 @@ def factor_levels(
     values : sequence
         The option's value for each run, length n.
     max_levels : int
-        At most this many distinct values are kept as levels; more are binned.
+        At most this many distinct values of a discrete option are kept as levels;
+        more are binned.
     bins : int
-        Equal-count bins of a numeric option with too many distinct values.
+        Equal-count bins of a numeric option with too many distinct values; a
+        continuous option (non-integer numbers) with more than ``bins`` distinct values
+        is always binned.
 
     Returns
     -------
@@ -178,9 +230,12 @@ def factor_levels(
     vals = list(values)
     distinct = sorted(set(vals), key=lambda v: (str(type(v)), v if v is not None else 0))
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals)
-    if len(distinct) <= max_levels or not numeric:
+    continuous = numeric and any(isinstance(v, float) and not v.is_integer() for v in vals)
+    few = len(distinct) <= (bins if continuous else max_levels)
+    if few or not numeric:
         pos = {v: i for i, v in enumerate(distinct)}
-        return np.array([pos[v] for v in vals], dtype=np.int64), [str(v) for v in distinct]
+        labels = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in distinct]
+        return np.array([pos[v] for v in vals], dtype=np.int64), labels
     x = np.asarray(vals, dtype=float)
     edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, bins + 1)))
     idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
@@ -233,13 +288,20 @@ def _f(x: float, fmt: str = "{:.2f}") -> str:
     return "–" if math.isnan(x) else fmt.format(x)
 
 
+def _rate_ci(rate: float, ci: tuple[float, float] | None) -> str:
+    text = _f(100 * rate, "{:.1f}")
+    if ci is None or math.isnan(ci[0]):
+        return text
+    return f"{text} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
+
+
 def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> list[Table]:
     """Two rich tables of the summaries: outcome rates (percent), then separation
     (metres), MNS intrusions and planner time (milliseconds per step)."""
-    rates = Table(title=f"{title}: outcomes (% of runs)")
+    rates = Table(title=f"{title}: outcomes (% of runs, [95 % Wilson interval])")
     safety = Table(title=f"{title}: minimum separation (m), MNS intrusions, planner time (ms)")
     for t, names in (
-        (rates, ("runs", "success", "collision", "timeout", "failure")),
+        (rates, ("runs", "success", "collision", "deadlock", "failure")),
         (safety, ("sep p5", "p25", "p50", "p75", "p95", "min", "MNS mean", "MNS p95",
                   "plan p50", "p95", "max")),
     ):
@@ -251,8 +313,10 @@ def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> lis
         group = "all" if s.factor is None else f"{s.factor}={s.level}"
         rates.add_row(
             s.planner, group, str(s.n),
-            *(_f(100 * r, "{:.1f}") for r in (s.success_rate, s.collision_rate,
-                                               s.timeout_rate, s.failure_rate)),
+            *(_rate_ci(r, s.intervals.get(k)) for r, k in (
+                (s.success_rate, "success"), (s.collision_rate, "collision"),
+                (s.deadlock_rate, "deadlock"))),
+            _f(100 * s.failure_rate, "{:.1f}"),
         )
         safety.add_row(
             s.planner, group,
@@ -292,7 +356,7 @@ def plot_report(
     axes = fig.subplots(n_rows, 4, squeeze=False)
     overall = {s.planner: s for s in summaries if s.factor is None}
     ax = axes[0, 0]
-    kinds = ("success", "collision", "timeout", "failure")
+    kinds = ("success", "collision", "deadlock", "failure")
     width = 0.8 / len(kinds)
     xs = np.arange(len(planners))
     for k, kind in enumerate(kinds):
