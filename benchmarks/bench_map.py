@@ -51,7 +51,7 @@ def scenario_file(folder: Path) -> Path:
              "5": [120, 56], "6": [188, 140], "7": [20, 30], "8": [180, 170]}
     for w in doc["workstations"]:
         w["cell"] = cells[w["id"]]
-    doc["planner"]["max_steps"] = 400
+    doc["clock"]["max_steps"] = 400
     path = folder / "hall-scenario.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path

@@ -19,7 +19,7 @@ from uascollab.sim.artifacts import STEP_SCHEMA, TICK_SCHEMA, write_run_files
 
 @pytest.fixture(scope="module")
 def result():  # type: ignore[no-untyped-def]
-    s = apply_overrides(load_embedded("warehouse"), {"planner.n_tau": 8, "planner.max_steps": 40})
+    s = apply_overrides(load_embedded("warehouse"), {"planner.n_tau": 8, "clock.max_steps": 40})
     return simulate(s, seed=5)
 
 
@@ -31,7 +31,7 @@ def test_steps_and_ticks_tables(result, tmp_path: Path) -> None:  # type: ignore
     assert str(steps["k"].dtype) == "int64" and str(ticks["tick"].dtype) == "int64"
     assert steps["k"].tolist() == list(range(len(result.k)))
     assert len(ticks) == len(result.t) > len(steps)
-    dt = result.scenario.planner.dt
+    dt = result.scenario.clock.dt
     np.testing.assert_allclose(steps["t_s"], np.arange(len(steps)) * dt)
     # the 1-based UAS cells of the result
     assert steps[["uas_x", "uas_y"]].to_numpy().tolist() == (result.uas_cells + 1).tolist()

@@ -75,9 +75,9 @@ def run_provenance(result: SimResult, command: Sequence[str] | None = None) -> d
 
 def steps_table(result: SimResult) -> pa.Table:
     """The discrete steps of a run as a table of :data:`STEP_SCHEMA` (cells 1-based)."""
-    dt = result.scenario.planner.dt
+    dt = result.scenario.clock.dt
     sep = step_safety(result.grid, result.uas_cells, result.human_cells,
-                      result.scenario.planner.d).separation_cells * result.grid.cell_size
+                      result.scenario.perception.d).separation_cells * result.grid.cell_size
     cols: dict[str, list[Any]] = {
         "k": [int(v) for v in result.k],
         "t_s": [float(v) * dt for v in result.k],
@@ -99,7 +99,7 @@ def steps_table(result: SimResult) -> pa.Table:
 def ticks_table(result: SimResult) -> pa.Table:
     """The control ticks of a run as a table of :data:`TICK_SCHEMA` (metres, seconds)."""
     t = np.asarray(result.t, dtype=np.float64)
-    dt = result.scenario.planner.dt
+    dt = result.scenario.clock.dt
     cols: dict[str, Any] = {
         "tick": np.arange(len(t), dtype=np.int64),
         "k": np.floor(t / dt + 1e-9).astype(np.int64),
@@ -193,7 +193,7 @@ def write_figures(result: SimResult, out: Path,
     n_x, n_tau, counts = _fig4_counts(result)
     save("Fig. 4: |S| against n_x and n_tau", "fig04_state_count.png",
          figures.state_count_figure(n_x, n_tau, counts))
-    dt = s.planner.dt
+    dt = s.clock.dt
     tt = np.linspace(0.0, dt, 201)
     save("Fig. 5: beta and its derivatives", "fig05_beta.png",
          figures.beta_figure(tt, beta_closed_form(tt, dt).T, dt))

@@ -56,18 +56,23 @@ uas:
   z0: 1.0
   vehicle: {mass: 0.03, inertia: [1.43e-05, 1.43e-05, 2.89e-05]}
   control_rate_hz: 100.0
+fidelity: corrected
+clock:
+  dt: 5.0
+  max_steps: 120
+perception:
+  d: 1
+  n_p: 10
+  N_p: 5
+  intention_model: paper
 planner:
   n_tau: 20
   gamma: 0.95
   c0: 200.0
   c_g: -100.0
   c_obs: 1000.0
-  d: 1
-  n_p: 10
-  N_p: 5
-  dt: 5.0
   region_margin: 5
   full_state_set: false
-  max_steps: 120
-  intention_model: paper
+safety:
+  rule5_supervisor: current
   mns_shield: true
