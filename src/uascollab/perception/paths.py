@@ -138,6 +138,14 @@ class PathCache:
         ] = weakref.WeakKeyDictionary()
         self.misses = 0
 
+    def __getstate__(self) -> dict[str, int]:
+        # Weak references cannot be pickled; the paths are a cache, rebuilt on demand.
+        return {"misses": self.misses}
+
+    def __setstate__(self, state: dict[str, int]) -> None:
+        self._paths = weakref.WeakKeyDictionary()
+        self.misses = int(state["misses"])
+
     def get(self, grid: Grid, origin: ArrayLike, goal: ArrayLike) -> DesiredPath:
         """The desired path from ``origin`` to ``goal`` (0-based cells).
 

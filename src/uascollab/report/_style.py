@@ -54,6 +54,18 @@ WORKSTATION_COLOUR = "#1f77b4"  # blue, as the paper's Fig. 7 workstations
 UAS_COLOUR = "#ff7f0e"
 HUMAN_COLOUR = "black"
 
+#: One colour per human, the same in every figure, the animation and the Gymnasium
+#: render (human ``i`` has ``HUMAN_COLOURS[i % len(HUMAN_COLOURS)]``); none is the
+#: UAS's orange, the obstacles' red or the workstations' blue.
+HUMAN_COLOURS = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
+                 "#7f7f7f", "#393b79", "#637939", "#843c39")
+
+
+def human_colour(i: int) -> str:
+    """The colour of human ``i`` (0-based) in every figure."""
+    return HUMAN_COLOURS[i % len(HUMAN_COLOURS)]
+
+
 #: Line styles cycled for candidate paths / candidate probabilities.
 CANDIDATE_COLOURS = ("#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 

@@ -18,6 +18,29 @@ predicted for that time): ``-(‖r̄ - r̄_g‖ + c0 · heat)`` off the goal and
 (``c_g < 0``, so reaching the goal pays ``|c_g|``). A move that is illegal (off the
 grid, into an obstacle, cutting a corner) or that the supervisor forbids (Rule 5, the
 MNS shield) leaves the UAS where it is, as Algorithm 1 does.
+
+``info`` after every step (Safety-Gymnasium / CrowdNav conventions):
+
+==================  =========================================================================
+``is_success``      the UAS reached its goal (the episode terminates)
+``cost``            1.0 when a safety constraint is violated at this step (``collision``,
+                    ``rule5_violation``, ``mns_intrusion``) or the supervisor or shield had to
+                    intervene (``held``), else 0.0: Safety-Gymnasium's per-step cost
+``collision``       a human within ``collision_distance_m`` of the UAS (default 0.5 m, the
+                    ``sweep-report`` default; on 1 m cells: the same cell)
+``rule5_violation`` the marking breaks Rule 5 with the UAS where it is now
+``mns_intrusion``   the UAS inside a human's minimum neighbouring set (Chebyshev distance
+                    ``<= perception.d`` cells)
+``held``            the Rule-5 supervisor or the MNS shield replaced the agent's move by a hold
+``min_separation_m`` distance to the nearest human, metres (``inf`` with no humans)
+``k``, ``events``   the step reached, and the core's events of the step
+==================  =========================================================================
+
+``render_mode="rgb_array"`` returns an ``(H, W, 3)`` uint8 picture of the map
+(obstacles, workstations, the predicted heat map, each human in their colour of
+:data:`uascollab.report._style.HUMAN_COLOURS`, the UAS and its goal); ``"human"`` shows
+the same picture in a matplotlib window, refreshed at every step. The environment
+pickles and deep-copies at any point, a copy continuing exactly as the original.
 """
 
 from __future__ import annotations
@@ -32,6 +55,7 @@ from numpy.typing import NDArray
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop
 from uascollab.sim.result import SimResult
+from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 ENV_ID = "uascollab/UASCollab-v0"
 
@@ -51,11 +75,22 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
     next step. Action: ``Discrete(9)``, the index into ``ACTIONS``.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"],  # noqa: RUF012
+                                "render_fps": 4}
 
-    def __init__(self, scenario: Scenario | str = "paper", *, supervised: bool = True) -> None:
+    def __init__(self, scenario: Scenario | str = "paper", *, supervised: bool = True,
+                 render_mode: str | None = None,
+                 collision_distance_m: float = DEFAULT_COLLISION_DISTANCE_M) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
+                             f"or None, got {render_mode!r}")
+        if not collision_distance_m > 0:
+            raise ValueError(f"collision_distance_m must be > 0, got {collision_distance_m}")
         self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
         self.supervised = supervised
+        self.render_mode = render_mode
+        self.collision_distance_m = float(collision_distance_m)
+        self._window: Any = None
         g = self.scenario.grid
         n_h = len(self.scenario.humans)
         hi = np.array([g.n_x - 1, g.n_y - 1], dtype=np.int64)
@@ -96,7 +131,10 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         # (the shield as for a human-aware planner) are the simulation's.
         self._loop = ClosedLoop(self.scenario, None, run_seed)
         self._loop.observe()
-        return self._obs(), {"k": 0, "seed": run_seed}
+        info = {"k": 0, "seed": run_seed, **self._safety(held=False, rule5=False)}
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), info
 
     def step(
         self, action: np.int64 | int
@@ -115,22 +153,126 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         else:
             dist = float(np.hypot(cell[0] - lp.goal[0], cell[1] - lp.goal[1]))
             reward = -(dist + pp.c0 * float(decision.sensed.heat[1][cell]))
+        before = lp.rule5_steps
         done = lp.observe()
         terminated = lp.reached
         truncated = done and not terminated
-        info = {"k": lp.k, "min_human_distance_cells": self._nearest_human(),
-                "events": decision.events}
+        info = {"k": lp.k, "events": decision.events,
+                **self._safety(held=bool(decision.held), rule5=lp.rule5_steps > before)}
+        info["is_success"] = bool(terminated)
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), reward, terminated, truncated, info
 
-    def _nearest_human(self) -> float:
-        humans = self.loop.flow.positions()
-        if len(humans) == 0:
-            return float("inf")
-        return float(np.sqrt(((humans - self.loop.uas) ** 2).sum(axis=1)).min())
+    def _safety(self, *, held: bool, rule5: bool) -> dict[str, Any]:
+        """The safety part of ``info`` for the UAS's current cell."""
+        lp = self.loop
+        humans = lp.flow.positions().reshape(-1, 2)
+        if len(humans):
+            diff = humans - lp.uas
+            sep = float(np.sqrt((diff.astype(np.float64) ** 2).sum(axis=1)).min())
+            mns = bool((np.abs(diff).max(axis=1) <= self.scenario.perception.d).any())
+        else:
+            sep, mns = float("inf"), False
+        sep_m = sep * float(lp.grid.cell_size)
+        collision = sep_m < self.collision_distance_m
+        cost = float(collision or rule5 or mns or held)
+        return {"is_success": bool(lp.reached), "cost": cost, "collision": collision,
+                "rule5_violation": bool(rule5), "mns_intrusion": mns, "held": bool(held),
+                "min_separation_m": sep_m}
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The current picture (``rgb_array``), or draw it in a window (``human``)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        lp = self.loop
+        frame = render_frame(lp.grid.obstacles, [lp.cells[w] for w in lp.cells],
+                             lp.heat[1], lp.flow.positions().reshape(-1, 2), lp.uas, lp.goal)
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            plt.ion()
+            fig, ax = plt.subplots(num="uascollab")
+            ax.set_axis_off()
+            self._window = (fig, ax.imshow(frame))
+        fig, image = self._window
+        image.set_data(frame)
+        fig.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_window"] = None  # a window cannot be copied; the copy opens its own
+        return state
 
     def result(self, *, track: bool = False) -> SimResult:
         """The episode so far as a :class:`SimResult` (metrics, trace, figures' input)."""
         return self.loop.result(track=track, record_ticks=track)
+
+
+def _rgb(colour: str) -> NDArray[np.float64]:
+    from matplotlib.colors import to_rgb
+
+    return np.asarray(to_rgb(colour), dtype=np.float64)
+
+
+def render_frame(obstacles: NDArray[np.bool_], workstations: list[tuple[int, int]],
+                 heat: NDArray[np.floating], humans: NDArray[np.int64],
+                 uas: NDArray[np.int64] | tuple[int, int], goal: tuple[int, int],
+                 scale: int | None = None) -> NDArray[np.uint8]:
+    """Raster picture of the workplace, north up: shape (n_y · s, n_x · s, 3), uint8.
+
+    ``s`` pixels per cell (default: about 480 pixels on the longer side). Obstacles are
+    red, workstations blue squares, the heat map a purple wash (intensity = predicted
+    occupancy, clipped to 1), the goal a purple ring, each human a disc of their colour,
+    the UAS an orange diamond.
+    """
+    from uascollab.report._style import (
+        OBSTACLE_COLOUR,
+        UAS_COLOUR,
+        WORKSTATION_COLOUR,
+        human_colour,
+    )
+
+    obs = np.asarray(obstacles, dtype=bool)
+    n_x, n_y = obs.shape
+    s = scale or max(2, 480 // max(n_x, n_y))
+    img = np.ones((n_x, n_y, 3))
+    h = np.clip(np.asarray(heat, dtype=np.float64), 0.0, 1.0)[..., None]
+    img = img * (1 - 0.8 * h) + 0.8 * h * _rgb("#7b3294")
+    img[obs] = _rgb(OBSTACLE_COLOUR)
+    big = np.repeat(np.repeat(img, s, axis=0), s, axis=1)  # (n_x s, n_y s, 3)
+    yy, xx = np.mgrid[0:s, 0:s]
+    c = (s - 1) / 2.0
+    disc = (xx - c) ** 2 + (yy - c) ** 2 <= (0.45 * s) ** 2
+    diamond = np.abs(xx - c) + np.abs(yy - c) <= 0.5 * s
+    square = (np.abs(xx - c) <= 0.3 * s) & (np.abs(yy - c) <= 0.3 * s)
+    ring = disc & ((xx - c) ** 2 + (yy - c) ** 2 >= (0.3 * s) ** 2)
+
+    def stamp(cell: Any, mask: NDArray[np.bool_], colour: str) -> None:
+        x, y = int(cell[0]), int(cell[1])
+        if 0 <= x < n_x and 0 <= y < n_y:
+            big[x * s : (x + 1) * s, y * s : (y + 1) * s][mask] = _rgb(colour)
+
+    for w in workstations:
+        stamp(w, square, WORKSTATION_COLOUR)
+    stamp(goal, ring, "#9467bd")
+    for i, cell in enumerate(np.asarray(humans).reshape(-1, 2)):
+        stamp(cell, disc, human_colour(i))
+    stamp(uas, diamond, UAS_COLOUR)
+    # [x, y] -> image rows top = largest y
+    return np.ascontiguousarray((big.transpose(1, 0, 2)[::-1] * 255).round().astype(np.uint8))
 
 
 if ENV_ID not in gym.registry:
