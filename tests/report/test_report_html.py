@@ -121,7 +121,8 @@ def test_metric_values_are_formatted() -> None:
                 self.inside = False
 
     Cells().feed(page)
-    assert cells == ["reached_goal", "true", "23", "2.346", "n/a", "a < b & c"]
+    # grouped: outcome (status, reached_goal, steps, time_to_goal_s), safety, other
+    assert cells == ["reached_goal", "true", "23", "n/a", "2.346", "a < b & c"]
 
 
 def test_missing_or_unknown_media_are_report_errors(tmp_path: Path) -> None:
@@ -166,3 +167,26 @@ def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
                               figures={}, animation=None)
     px0 = chromium_screenshot(empty, tmp_path / "shot0.png", tmp_path / "profile0")
     assert np.all(np.abs(px0 - np.array(MAGENTA)) < 8, axis=-1).sum() == 0
+
+
+def test_verdict_and_groups() -> None:
+    line, ok = html.verdict({"status": "unsafe", "steps": 7, "min_separation_m": 0.0,
+                             "rule5_violations": 2})
+    assert line == ("Unsafe run (collision, obstacle or Rule 5) in 7 steps; minimum "
+                    "separation 0 m; 2 Rule-5 violations.") and not ok
+    groups = {k: html.metric_group(k) for k in (
+        "status", "min_separation_m", "mns_intrusions", "rule5_violations", "supervisor_holds",
+        "tracking_rms_m", "tracking_ms_total", "planner_ms_max", "wall_s", "scenario_sha256",
+        "version", "seed")}
+    assert groups == {
+        "status": "outcome", "min_separation_m": "safety", "mns_intrusions": "safety",
+        "rule5_violations": "safety", "supervisor_holds": "safety",
+        "tracking_rms_m": "tracking", "tracking_ms_total": "timing",
+        "planner_ms_max": "timing", "wall_s": "timing", "scenario_sha256": "provenance",
+        "version": "provenance", "seed": "provenance"}
+    page = html.render_report(title="t", metrics=METRICS, figures={}, animation=None)
+    first = page.index('<p class="verdict">')
+    assert first < page.index("<table")
+    assert "Reached the goal in 23 steps; minimum separation 2.35 m." in page
+    heads = [g for g in html.GROUPS if f'scope="rowgroup">{g}<' in page]
+    assert heads == ["outcome", "safety", "other"]

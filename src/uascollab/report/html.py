@@ -20,14 +20,26 @@ from uascollab.errors import ReportError
 _CSS = """
 body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 2em auto;
        max-width: 1100px; color: #222; padding: 0 1em; }
-h1 { font-size: 1.6em; border-bottom: 2px solid #1f77b4; padding-bottom: .2em; }
+h1 { font-size: 1.6em; border-bottom: 2px solid #1f77b4; padding-bottom: .2em;
+     overflow-wrap: anywhere; }
 h2 { font-size: 1.2em; margin-top: 1.6em; color: #1f4e79; }
-table.metrics { border-collapse: collapse; font-size: .92em; }
-table.metrics th, table.metrics td { border: 1px solid #ccc; padding: .25em .8em;
-                                     text-align: left; }
-table.metrics th { background: #eef3f8; }
+p.verdict { font-size: 1.1em; padding: .5em .8em; border-left: 4px solid #1f77b4;
+            background: #f4f8fc; }
+p.verdict.bad { border-left-color: #d62728; background: #fdf3f3; }
+table.metrics { border-collapse: collapse; font-size: .92em; width: 100%; max-width: 40em;
+                table-layout: fixed; }
+table.metrics th, table.metrics td { border: 1px solid #ccc; padding: .25em .6em;
+                                     text-align: left; overflow-wrap: anywhere; }
+table.metrics th { background: #eef3f8; width: 55%; }
+table.metrics tbody th { font-weight: normal; }
 table.metrics td.num { text-align: right; font-variant-numeric: tabular-nums; }
+table.metrics th.group { background: #dde7f1; font-weight: bold; text-align: left; }
 figure { margin: 1em 0; }
+@media (max-width: 600px) {
+  body { margin: 1em auto; padding: 0 .5em; }
+  h1 { font-size: 1.3em; }
+  table.metrics { font-size: .85em; }
+}
 figure img, figure video { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: .9em; color: #555; }
 ul.notes li { margin: .2em 0; }
@@ -90,15 +102,80 @@ def format_value(value: Any) -> str:
         return str(value)
 
 
+#: The groups of the metrics table, in order; a metric joins the first group whose test
+#: accepts its name (see :func:`metric_group`).
+GROUPS: tuple[str, ...] = ("outcome", "safety", "tracking", "timing", "provenance", "other")
+
+_OUTCOME = {"status", "reached_goal", "steps", "time_to_goal_s", "path_length_m"}
+_PROVENANCE = {"planner", "seed", "scenario", "scenario_sha256", "version", "fidelity",
+               "command", "rule5_supervisor"}
+_SAFETY_WORDS = ("separation", "intrusion", "violation", "obstacle", "hold", "collision",
+                 "unsafe", "shield")
+
+
+def metric_group(name: str) -> str:
+    """The table group of a metric: outcome, safety, tracking, timing, provenance, other."""
+    if name in _OUTCOME:
+        return "outcome"
+    if any(w in name for w in _SAFETY_WORDS):
+        return "safety"
+    if name.startswith("tracking_") and not name.endswith("_ms_total"):
+        return "tracking"
+    if name.endswith("_ms") or "_ms_" in name or name == "wall_s":
+        return "timing"
+    if name in _PROVENANCE:
+        return "provenance"
+    return "other"
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
+    """One sentence saying what happened in a run, and whether it went well.
+
+    Examples
+    --------
+    >>> verdict({"status": "reached_goal", "steps": 19, "min_separation_m": 8.49,
+    ...          "rule5_violations": 0})
+    ('Reached the goal in 19 steps; minimum separation 8.49 m; no Rule-5 violations.', True)
+    """
+    status = str(metrics.get("status", "unknown"))
+    steps = metrics.get("steps")
+    n = f" in {_plural(int(steps), 'step')}" if isinstance(steps, int) else ""
+    what = {
+        "reached_goal": f"Reached the goal{n}",
+        "step_budget_exhausted": f"Did not reach the goal: step budget spent{n}",
+        "unsafe": f"Unsafe run (collision, obstacle or Rule 5){n}",
+        "numerical_failure": f"Numerical failure of the tracking{n}",
+    }.get(status, f"Ended with status {status}{n}")
+    parts = [what]
+    sep = metrics.get("min_separation_m")
+    if isinstance(sep, int | float) and not isinstance(sep, bool) and math.isfinite(sep):
+        parts.append(f"minimum separation {sep:.3g} m")
+    v = metrics.get("rule5_violations")
+    if isinstance(v, int) and not isinstance(v, bool):
+        parts.append("no Rule-5 violations" if v == 0 else _plural(v, "Rule-5 violation"))
+    ok = status == "reached_goal" and not (isinstance(v, int) and v > 0)
+    return "; ".join(parts) + ".", ok
+
+
 def _metrics_table(metrics: Mapping[str, Any]) -> str:
-    rows = []
+    groups: dict[str, list[str]] = {g: [] for g in GROUPS}
     for key, value in metrics.items():
         num = isinstance(value, int | float) and not isinstance(value, bool)
         cls = ' class="num"' if num else ""
-        rows.append(f"<tr><th scope=\"row\">{_html.escape(str(key))}</th>"
-                    f"<td{cls}>{_html.escape(format_value(value))}</td></tr>")
+        groups[metric_group(str(key))].append(
+            f"<tr><th scope=\"row\">{_html.escape(str(key))}</th>"
+            f"<td{cls}>{_html.escape(format_value(value))}</td></tr>")
+    body = []
+    for g in GROUPS:
+        if groups[g]:
+            body.append(f"<tr><th class=\"group\" colspan=\"2\" scope=\"rowgroup\">{g}</th></tr>")
+            body.extend(groups[g])
     return ("<table class=\"metrics\"><thead><tr><th>metric</th><th>value</th></tr></thead>"
-            "<tbody>\n" + "\n".join(rows) + "\n</tbody></table>")
+            "<tbody>\n" + "\n".join(body) + "\n</tbody></table>")
 
 
 def _media(caption: str, path: Path | str) -> str:
@@ -119,6 +196,9 @@ def render_report(*, title: str, metrics: Mapping[str, Any], figures: Mapping[st
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
              f"<title>{t}</title><style>{_CSS}</style></head><body>", f"<h1>{t}</h1>"]
+    if metrics and "status" in metrics:
+        line, ok = verdict(metrics)
+        parts.append(f'<p class="verdict{"" if ok else " bad"}">{_html.escape(line)}</p>')
     notes = [str(n) for n in notes]
     if notes:
         parts.append("<h2>Notes</h2><ul class=\"notes\">")
@@ -131,8 +211,8 @@ def render_report(*, title: str, metrics: Mapping[str, Any], figures: Mapping[st
         parts.extend(_media(str(name), p) for name, p in figures.items())
     if animation is not None:
         parts.append("<h2>Animation</h2>")
-        parts.append(_media("Map with humans (black), predicted heat map and the UAS (orange)",
-                            animation))
+        parts.append(_media("Map with each human in their colour, the predicted heat map "
+                            "(colour bar), the UAS (orange) and its goal (star)", animation))
     parts.append("<footer>Generated by uascollab; this page embeds all its images and "
                  "loads no external resource.</footer></body></html>")
     return "\n".join(parts) + "\n"
@@ -150,8 +230,10 @@ def write_report(path: Path | str, *, title: str, metrics: Mapping[str, Any],
     title : str
         Page title and heading.
     metrics : dict of str to value
-        Shown as a two-column table in the given order (numbers to 4 significant digits,
-        ``NaN`` as ``n/a``, other values as JSON).
+        A one-line verdict (:func:`verdict`, when ``status`` is given), then a two-column
+        table grouped by :func:`metric_group` (outcome, safety, tracking, timing,
+        provenance), in the given order within a group (numbers to 4 significant
+        digits, ``NaN`` as ``n/a``, other values as JSON).
     figures : dict of str to path-like
         Caption -> image file (PNG, GIF, JPEG or SVG), embedded as ``data:`` URIs in order.
     animation : path-like, optional
