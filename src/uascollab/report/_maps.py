@@ -24,6 +24,7 @@ from uascollab.report._style import (
     check_workstations,
     draw_map,
     finish,
+    human_colour,
     new_figure,
     plot_xy,
     style,
@@ -48,12 +49,16 @@ class HumanPaths:
         Candidate next workstation name -> desired A* path, 0-based cells, origin first.
     actual : ndarray of int, shape (T, 2)
         The human's observed cells, 0-based.
+    colour : str, optional
+        The human's colour in every figure (``report._style.human_colour``); default
+        black.
     """
 
     name: str
     origin: str
     candidate_paths: dict[str, NDArray[np.int64]] = field(default_factory=dict)
     actual: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    colour: str | None = None
 
 
 def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
@@ -113,8 +118,8 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
                 ax.plot(x, y, ls="--", lw=1.3, color=CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)],
                         label=f"desired to {ws_label(c)}", zorder=4)
             x, y = plot_xy(actual)
-            ax.plot(x, y, ls="none", marker="o", ms=2.6, color=HUMAN_COLOUR,
-                    label="actual", zorder=5)
+            ax.plot(x, y, ls="none", marker="o", ms=2.6, color=h.colour or HUMAN_COLOUR,
+                    label=f"{h.name} actual", zorder=5)
             ax.set_title(f"({chr(ord('a') + i)}) {h.name} from {ws_label(h.origin)}"
                          if i < 26 else h.name)
             ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
@@ -127,6 +132,7 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
 def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
                     uas_path: ArrayLike, start: str, goal: str,
                     human_tracks: Sequence[ArrayLike] | None = None, *,
+                    human_names: Sequence[str] | None = None,
                     path: Path | str | None = None) -> Figure:
     """Fig. 11: the UAS's path on the map with obstacles and workstations.
 
@@ -141,7 +147,10 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
     start, goal : str
         Names of the UAS's start and goal workstations (highlighted).
     human_tracks : list of ndarray of int, shape (T_h, 2), optional
-        Human cells over time, drawn as faint grey dotted lines.
+        Human cells over time, dotted lines in each human's colour
+        (``report._style.human_colour``).
+    human_names : list of str, optional
+        The humans' names for the legend (default ``human 1..``).
     path : path-like, optional
         Where to save the PNG.
 
@@ -165,10 +174,11 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
         fig, axes = new_figure(1, 1, width=5.6, height=5.4)
         ax = axes[0, 0]
         draw_map(ax, obs, ws, highlight={start: START_COLOUR, goal: GOAL_COLOUR})
+        names = list(human_names) if human_names is not None else []
         for i, tr in enumerate(tracks):
             x, y = plot_xy(tr)
-            ax.plot(x, y, ls=":", lw=0.9, color="grey", alpha=0.7,
-                    label="humans" if i == 0 else "_human", zorder=3)
+            ax.plot(x, y, ls=":", lw=1.1, color=human_colour(i), alpha=0.85,
+                    label=names[i] if i < len(names) else f"human {i + 1}", zorder=3)
         x, y = plot_xy(up)
         ax.plot(x, y, marker="o", ms=3, color=UAS_COLOUR, lw=1.6, label="UAS path", zorder=5)
         sx, sy = plot_xy(ws[start])

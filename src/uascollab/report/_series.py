@@ -245,3 +245,63 @@ def xy_tracking_figure(t: ArrayLike, r: ArrayLike, r_d: ArrayLike, *,
         axes[1, 0].set_xlabel("t (s)")
         axes[0, 0].set_title("Fig. 12: UAS position, desired and actual")
     return finish(fig, path)
+
+
+def separation_figure(t_steps: ArrayLike, human_separation: ArrayLike,
+                      collision_distance: float, *, names: Sequence[str] | None = None,
+                      t_ticks: ArrayLike | None = None, separation_ticks: ArrayLike | None = None,
+                      path: Path | str | None = None) -> Figure:
+    """UAS-to-human separation over time, with the collision distance drawn.
+
+    Parameters
+    ----------
+    t_steps : ndarray, shape (T,)
+        Times of the discrete steps, seconds.
+    human_separation : ndarray, shape (T, n_h)
+        Distance from the UAS's cell to each human's cell at each step, metres; one line
+        per human in their colour (:func:`~uascollab.report._style.human_colour`).
+    collision_distance : float
+        Metres, drawn as a red dashed line (the ``sweep-report`` default is 0.5 m).
+    names : list of str, optional
+        The humans' names (legend), default ``human 1..n_h``.
+    t_ticks, separation_ticks : ndarray, shape (N,), optional
+        Control-tick times (s) and the distance to the nearest human along the flown
+        trajectory (m), drawn as a thin black line.
+    path : path-like, optional
+        Where to save the PNG.
+
+    Returns
+    -------
+    Figure
+        One axes; line labels are the human names, ``"nearest human, flown"`` and
+        ``"collision distance"``.
+    """
+    from uascollab.report._style import human_colour
+
+    ts = as_array(t_steps, "t_steps", ndim=1)
+    sep = as_array(human_separation, "human_separation", ndim=2, shape=(ts.size, None))
+    if not collision_distance > 0:
+        raise ReportError(f"collision_distance must be > 0 m, got {collision_distance!r}")
+    labels = list(names) if names is not None else [f"human {i + 1}" for i in range(sep.shape[1])]
+    if len(labels) != sep.shape[1]:
+        raise ReportError(f"names has {len(labels)} entries for {sep.shape[1]} humans")
+    with style():
+        fig, axes = new_figure(1, 1, width=6.0, height=3.4)
+        ax = axes[0, 0]
+        for i, name in enumerate(labels):
+            ax.plot(ts, sep[:, i], color=human_colour(i), marker="o", ms=2.5, lw=1.1,
+                    label=name)
+        if t_ticks is not None and separation_ticks is not None:
+            tt = as_array(t_ticks, "t_ticks", ndim=1)
+            st = np.asarray(separation_ticks, dtype=float)
+            if st.shape != tt.shape:
+                raise ReportError(f"separation_ticks must have shape {tt.shape}, got {st.shape}")
+            ax.plot(tt, st, color="black", lw=0.8, label="nearest human, flown")
+        ax.axhline(collision_distance, color="#d62728", ls="--", lw=1.2,
+                   label=f"collision distance {collision_distance:g} m")
+        ax.set_ylim(bottom=0.0)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("separation (m)")
+        ax.set_title("UAS-human separation over time")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    return finish(fig, path)

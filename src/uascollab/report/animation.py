@@ -10,7 +10,7 @@ never by re-plotting, and written with matplotlib's :class:`~matplotlib.animatio
 from __future__ import annotations
 
 import shutil
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Literal
 
@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 from PIL import Image
 
 from uascollab.errors import ReportError
+from uascollab.report._maps import GOAL_COLOUR, START_COLOUR
 from uascollab.report._style import (
     HUMAN_COLOUR,
     UAS_COLOUR,
@@ -32,6 +33,7 @@ from uascollab.report._style import (
     check_obstacles,
     check_workstations,
     draw_map,
+    human_colour,
     style,
 )
 
@@ -66,7 +68,9 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
                     human_cells: ArrayLike, heat: ArrayLike | None, fps: int = 4, *,
                     fmt: Literal["gif", "mp4", "auto"] = "gif", dpi: float = 72,
                     trail: int = 10, blit: bool = True,
-                    progress: Progress | None = None) -> Path:
+                    progress: Progress | None = None, goal: ArrayLike | None = None,
+                    start: ArrayLike | None = None,
+                    human_names: Sequence[str] | None = None) -> Path:
     """Write the run's animation and return the file written.
 
     Parameters
@@ -92,7 +96,7 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         writes MP4 where ffmpeg exists and GIF otherwise. GIF is the default because it
         embeds in any browser as an ``<img>``.
     dpi : float
-        Resolution; the frame is 5.2 x 5.2 inches.
+        Resolution; the frame is 5.8 x 5.8 inches.
     trail : int
         Number of past UAS cells drawn as a trail (0 for none).
     blit : bool
@@ -101,6 +105,14 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         the stock :class:`PillowWriter`; MP4 always re-renders.
     progress : callable(done, total), optional
         Called after each frame with the number of frames written and ``T``.
+    goal, start : ndarray of int, shape (2,), optional
+        The UAS's goal (a star) and start (a triangle) cells, 0-based.
+    human_names : list of str, optional
+        Legend names of the humans, each drawn in their colour
+        (``report._style.human_colour``); default ``human 1..n_h``.
+
+    The frame has a legend (obstacles, workstations, humans, UAS, start, goal) and a
+    colour bar of the heat map's scale.
 
     Returns
     -------
@@ -136,8 +148,8 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         raise ReportError(f"cannot write animation: folder {str(out.parent)!r} does not exist")
 
     with style():
-        fig = Figure(figsize=(5.2, 5.2))
-        fig.subplots_adjust(left=0.11, right=0.97, bottom=0.09, top=0.93)
+        fig = Figure(figsize=(5.8, 5.8))
+        fig.subplots_adjust(left=0.1, right=0.9, bottom=0.2, top=0.94)
         ax = fig.add_subplot()
         draw_map(ax, obs, ws, label_all=False)
         heat_img = None
@@ -146,13 +158,33 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
             heat_img = ax.imshow(hm[0].T, origin="lower", cmap=HEAT_CMAP, vmin=0.0, vmax=vmax,
                                  extent=(0.5, n_x + 0.5, 0.5, n_y + 0.5),
                                  interpolation="nearest", zorder=1)
-        humans_art = ax.scatter(hum[0, :, 0] + 1, hum[0, :, 1] + 1, s=28, c=HUMAN_COLOUR,
-                                zorder=4, label="humans")
+            fig.colorbar(heat_img, ax=ax, fraction=0.04, pad=0.02,
+                         label="predicted human occupancy")
+        n_h = hum.shape[1]
+        colours = [human_colour(i) for i in range(n_h)]
+        names = list(human_names) if human_names is not None else [
+            f"human {i + 1}" for i in range(n_h)]
+        if len(names) != n_h:
+            raise ReportError(f"human_names has {len(names)} entries for {n_h} humans")
+        humans_art = ax.scatter(hum[0, :, 0] + 1, hum[0, :, 1] + 1, s=28,
+                                c=colours if n_h else HUMAN_COLOUR, edgecolors="black",
+                                linewidths=0.4, zorder=4, label="_humans")
+        for name, colour in zip(names, colours, strict=True):  # legend entries
+            ax.scatter([], [], s=28, c=colour, edgecolors="black", linewidths=0.4,
+                       label=name)
+        for role, cell, marker, colour in (("start", start, "^", START_COLOUR),
+                                           ("goal", goal, "*", GOAL_COLOUR)):
+            if cell is not None:
+                c = check_cells(cell, role, n_x, n_y).reshape(2)
+                ax.scatter([c[0] + 1], [c[1] + 1], marker=marker, s=90 if role == "goal" else 60,
+                           color=colour, edgecolors="black", linewidths=0.4, zorder=3,
+                           label=f"UAS {role}")
         (trail_art,) = ax.plot([], [], color=UAS_COLOUR, lw=1.2, alpha=0.6, zorder=4)
         (uas_art,) = ax.plot([uas[0, 0] + 1], [uas[0, 1] + 1], marker="o", ms=8, ls="none",
                              color=UAS_COLOUR, markeredgecolor="black", zorder=5, label="UAS")
         title = ax.set_title("")
-        legend = ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+        legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4,
+                           fontsize=6.5, framealpha=0.8)
 
         moving: list[Artist] = [a for a in (heat_img, humans_art, trail_art, uas_art, title)
                                 if a is not None]
@@ -162,7 +194,9 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
             canvas = FigureCanvasAgg(fig)
             # the workstation markers and the legend are redrawn too so that the heat map
             # stays beneath them
-            moving += [c for c in ax.collections if c.get_label() == "_workstations"]
+            moving += [c for c in ax.collections if c.get_label() in ("workstation",
+                                                                         "UAS start",
+                                                                         "UAS goal")]
             moving.append(legend)
             moving.sort(key=lambda a: a.get_zorder())
             for a in moving:

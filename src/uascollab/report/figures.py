@@ -27,6 +27,7 @@ from uascollab.report._series import (
     actions_figure,
     beta_figure,
     intention_figure,
+    separation_figure,
     state_count_figure,
     xy_tracking_figure,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "comparison_figure",
     "desired_paths_figure",
     "intention_figure",
+    "separation_figure",
     "state_count_figure",
     "summarise_runs",
     "uas_path_figure",

@@ -146,6 +146,8 @@ def write_run_files(result: SimResult, out: PathLike,
 def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """|S| of the full state set (Eq. 18) for square grids with the scenario's obstacle
     density, against n_x and n_tau (Fig. 4), computed by the planner's own code."""
+    from scipy import ndimage
+
     from uascollab.planning import state_count
     from uascollab.workplace import Grid
 
@@ -158,7 +160,11 @@ def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         reps = (int(np.ceil(n / base.shape[0])), int(np.ceil(n / base.shape[1])))
         obs = np.tile(base, reps)[:n, :n]
         g = Grid(int(n), int(n), result.grid.cell_size, obs)
-        free = np.argwhere(~obs)
+        # start and goal in the largest 4-connected free region (a tiled map with walls,
+        # as a map file's, splits into rooms)
+        labels, n_lab = ndimage.label(~obs)
+        sizes = np.bincount(labels.ravel())[1:]
+        free = np.argwhere(labels == 1 + int(np.argmax(sizes))) if n_lab else np.argwhere(~obs)
         a, b = tuple(free[0]), tuple(free[-1])
         for i, nt in enumerate(n_tau_values):
             counts[i, j] = state_count(g, a, b, int(nt), region="full")
@@ -166,14 +172,17 @@ def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def write_figures(result: SimResult, out: Path,
-                  progress: Callable[[str], None] | None = None) -> dict[str, Path]:
-    """Write the paper's figures for a run; returns caption -> PNG path."""
+                  progress: Callable[[str], None] | None = None,
+                  collision_distance: float = 0.5) -> dict[str, Path]:
+    """Write the paper's figures and the separation over time (with ``collision_distance``,
+    metres, drawn) for a run; returns caption -> PNG path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from uascollab.report import HumanPaths, figures
+    from uascollab.report._style import human_colour
     from uascollab.trajectory import beta_closed_form
 
     s = result.scenario
@@ -207,7 +216,7 @@ def write_figures(result: SimResult, out: Path,
         paths = {c: astar(grid, ws[leg.origin], ws[c]) for c in leg.candidates}
         walking = np.array([row[h] != "" for row in result.human_origin])
         actual = result.human_cells[walking, h] if walking.any() else result.human_cells[:, h]
-        humans.append(HumanPaths(spec.name, leg.origin, paths, actual))
+        humans.append(HumanPaths(spec.name, leg.origin, paths, actual, colour=human_colour(h)))
     if humans:
         save("Fig. 8: desired paths and actual positions", "fig08_desired_paths.png",
              figures.desired_paths_figure(grid.obstacles, ws, humans))
@@ -235,7 +244,18 @@ def write_figures(result: SimResult, out: Path,
     tracks = [result.human_cells[:, h] for h in range(result.human_cells.shape[1])]
     save("Fig. 11: UAS path", "fig11_uas_path.png",
          figures.uas_path_figure(grid.obstacles, ws, result.uas_cells, s.uas.start, s.uas.goal,
-                                 human_tracks=tracks))
+                                 human_tracks=tracks, human_names=[h.name for h in s.humans]))
+    if result.human_cells.shape[1]:
+        diff = (result.human_cells - result.uas_cells[:, None, :]).astype(np.float64)
+        sep = np.sqrt((diff ** 2).sum(axis=2)) * grid.cell_size
+        tick_sep = None
+        if len(result.t):
+            tick_sep = ticks_table(result)["separation_m"].to_numpy(zero_copy_only=False)
+        save("UAS-human separation over time", "fig_separation.png",
+             figures.separation_figure(result.k * s.clock.dt, sep, collision_distance,
+                                       names=[h.name for h in s.humans],
+                                       t_ticks=result.t if len(result.t) else None,
+                                       separation_ticks=tick_sep))
     if len(result.t):
         save("Fig. 12: x and y against t", "fig12_xy_tracking.png",
              figures.xy_tracking_figure(result.t, result.r, result.r_d))
@@ -256,7 +276,9 @@ def write_run_outputs(result: SimResult, out: PathLike, *, plots: bool = True,
     ws = workstation_cells(result.scenario)
     anim = animation.write_animation(out / "animation", result.grid.obstacles, ws,
                                      result.uas_cells, result.human_cells, result.heat,
-                                     dpi=96)
+                                     dpi=96, goal=ws[result.scenario.uas.goal],
+                                     start=ws[result.scenario.uas.start],
+                                     human_names=[h.name for h in result.scenario.humans])
     if progress:
         progress("animation")
     written.append(anim)
