@@ -15,7 +15,7 @@ from uascollab.cli import main
 
 FIGURES = ["fig04_state_count.png", "fig05_beta.png", "fig08_desired_paths.png",
            "fig09_intention.png", "fig10_actions.png", "fig11_uas_path.png",
-           "fig12_xy_tracking.png"]
+           "fig12_xy_tracking.png", "fig_separation.png"]
 
 
 class _Images(HTMLParser):
@@ -45,7 +45,7 @@ def test_every_output_is_written(run_dir: Path) -> None:
     page = (run_dir / "report.html").read_text()
     parser = _Images()
     parser.feed(page)
-    # The seven figures and the animation, all embedded.
+    # The eight figures and the animation, all embedded.
     assert len(parser.srcs) == len(FIGURES) + 1
     assert all(s.startswith("data:image/") for s in parser.srcs)
     assert "http://" not in page and "https://" not in page
