@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -82,7 +83,12 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
 
 def _write_all(result: EvaluationResult, folder: Path) -> None:
     table = _arrow(result.table)
-    pq.write_table(table, folder / "intentions.parquet")
+    from uascollab.metadata import provenance, with_metadata
+
+    prov = provenance(command=list(sys.argv), source=str(result.source))
+    meta = with_metadata(table.schema, prov, "intention estimates, one row per "
+                         "(pedestrian, fraction, model)").metadata
+    pq.write_table(table.replace_schema_metadata(meta), folder / "intentions.parquet")
     pacsv.write_csv(table, folder / "intentions.csv")
     pacsv.write_csv(_arrow(result.summary), folder / "summary.csv")
     world = result.regions.centres
