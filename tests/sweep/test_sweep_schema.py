@@ -56,8 +56,14 @@ def test_failures_first_and_late_keep_one_schema(tmp_path: Path) -> None:
     assert str(frame["vary.planner.n_p"].dtype) == "int64"
     schema = pq.read_schema(_parts(out)[0])
     assert schema.field("steps").type == pa.int64()
-    # the project's reader gives the same rows, from a str path
+    # the project's reader gives the same rows, from a str path or any os.PathLike
+
+    class Where:
+        def __fspath__(self) -> str:
+            return str(out)
+
     assert read_results(str(out)).num_rows == 10
+    assert read_results(Where()).equals(read_results(out))
 
 
 def test_default_run_function_schema_units_and_provenance(tmp_path: Path) -> None:
@@ -79,7 +85,7 @@ def test_default_run_function_schema_units_and_provenance(tmp_path: Path) -> Non
         prov = meta["provenance"]
         assert prov["version"] == __version__ and prov["seed"] == 0
         assert prov["scenario"] == "warehouse" and len(prov["scenario_sha256"]) == 64
-        assert "command" in prov and "fidelity" in prov
+        assert "command" in prov and prov["fidelity"] == "corrected"
         assert meta["units"]["planner_ms_max"] == "ms"
         assert {f.name for f in schema} >= {c for c in SIM_METRICS if c not in
                                             ("planner", "seed", "wall_s")}

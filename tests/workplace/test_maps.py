@@ -238,7 +238,16 @@ def test_scenario_map_errors(tmp_path: Path) -> None:
     blocked[2, 3] = True
     write_movingai(tmp_path / "hall.map", blocked)
     path = _scenario_on(tmp_path, {"map": "../hall.map"}, [[3, 4]])
-    with pytest.raises(ScenarioError, match="workstation 1 is inside an obstacle"):
+    # cell (2, 3) 0-based is map row 24 - 3 = 21 (1-based), file line 21 + 4
+    with pytest.raises(ScenarioError, match=r"workstation 1 is inside an obstacle "
+                       r"\(map hall\.map: line 25 \(map row 21\), column 3\)"):
+        load_scenario(path)
+    px = np.zeros((60, 48), dtype=bool)  # 0.5 m pixels, 1 m cells
+    px[5, 6] = True  # image row 48 - 1 - 6 = 41, column 5: cell (2, 3)
+    write_ros_map(tmp_path / "hall.yaml", px, 0.5)
+    path = _scenario_on(tmp_path, {"map": "../hall.yaml", "cell_size": 1.0}, [[3, 4]])
+    with pytest.raises(ScenarioError, match=r"\(map hall\.yaml: blocked pixels in image "
+                       r"rows 41\.\.41, columns 5\.\.5\)"):
         load_scenario(path)
 
 

@@ -41,8 +41,14 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                  f"workstation {w.id} is off the {s.grid.n_x}x{s.grid.n_y} grid", list(w.cell))
             )
         elif grid.obstacles[x - 1, y - 1]:
-            out.append((("workstations", i, "cell"), f"workstation {w.id} is inside an obstacle",
-                        list(w.cell)))
+            where = ""
+            if s.grid.map is not None:  # name the map's pixels or row
+                from uascollab.workplace.maps import blocked_cell_source
+
+                src = blocked_cell_source(s.grid.map, s.grid.cell_size, (x - 1, y - 1))
+                where = f" ({src})" if src else ""
+            out.append((("workstations", i, "cell"),
+                        f"workstation {w.id} is inside an obstacle{where}", list(w.cell)))
         if w.cell in seen_cells:
             out.append((("workstations", i, "cell"),
                         f"workstation {w.id} shares its cell with workstation {seen_cells[w.cell]}",

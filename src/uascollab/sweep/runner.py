@@ -83,6 +83,15 @@ def _embedded_sha(config: SweepConfig) -> str | None:
         return None
 
 
+def _sweep_fidelity(config: SweepConfig) -> str | None:
+    """The fidelity preset(s) of a sweep: a varied ``fidelity`` (``--fidelity`` or
+    ``--vary fidelity=[...]``) as its values joined by commas, else the scenario's."""
+    for v in config.vary:
+        if v.name == "fidelity":
+            return ",".join(str(x) for x in v.values) if v.values else None
+    return _fidelity(config.scenario)
+
+
 def build_config(
     scenario: str,
     *,
@@ -204,7 +213,7 @@ def run_sweep(
         prov = provenance(command=list(sys.argv), scenario=config.scenario,
                           scenario_sha256=config.scenario_sha256 or _embedded_sha(config),
                           seed=config.seed,
-                          fidelity=_fidelity(config.scenario) if run_fn is None else None,
+                          fidelity=_sweep_fidelity(config) if run_fn is None else None,
                           run_fn=config.run_fn)
         store = ResultStore(out, batch_size=batch_size, flush_interval_s=flush_interval_s,
                             vary=config.vary, metrics=declared, provenance=prov)

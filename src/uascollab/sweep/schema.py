@@ -64,7 +64,8 @@ SIM_METRICS: dict[str, tuple[pa.DataType, str]] = {
     "planner": (pa.string(), ""),
     "planner_ms_median": (pa.float64(), "ms"),
     "planner_ms_max": (pa.float64(), "ms"),
-    "supervisor_holds": (pa.int64(), "step"),
+    "rule5_holds": (pa.int64(), "step"),
+    "shield_holds": (pa.int64(), "step"),
     "perception_ms_total": (pa.float64(), "ms"),
     "planning_ms_total": (pa.float64(), "ms"),
     "tracking_ms_total": (pa.float64(), "ms"),
@@ -76,6 +77,12 @@ SIM_METRICS: dict[str, tuple[pa.DataType, str]] = {
     "scenario": (pa.string(), ""),
     "scenario_sha256": (pa.string(), ""),
     "version": (pa.string(), ""),
+    "fidelity": (pa.string(), ""),
+    "fidelity_heat_aligned": (pa.bool_(), ""),
+    "fidelity_prior_weight": (pa.float64(), ""),
+    "fidelity_intention_window": (pa.string(), ""),
+    "fidelity_mns_shield": (pa.bool_(), ""),
+    "rule5_supervisor": (pa.string(), ""),
 }
 
 EXTRA_COLUMN = "extra_metrics"

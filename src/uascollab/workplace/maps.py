@@ -573,3 +573,28 @@ def grid_fields_from_map(data: dict[str, object], base_dir: PathLike | None) -> 
                        f"{n} cells of {gm.cell_size} m (omit {key} with a map)")
         out[key] = n
     return out
+
+
+def blocked_cell_source(path: PathLike, cell_size: float | None, cell: tuple[int, int]) -> str:
+    """Where a blocked 0-based cell comes from in its map file, for error messages:
+    ``"map hall.yaml: image rows 80..83, columns 8..11"`` (ROS; blocked pixels only) or
+    ``"map hall.map: line 12 (map row 8), column 5"`` (Moving AI); ``""`` when the map
+    does not block the cell."""
+    gm = load_grid_map(path, cell_size)
+    x, y = cell
+    if not (0 <= x < gm.shape[0] and 0 <= y < gm.shape[1]) or not gm.blocked[x, y]:
+        return ""
+    px = gm.pixels
+    name = Path(px.source).name
+    if px.kind == "movingai":
+        row = px.height - 1 - y  # 0-based map row, top first
+        return f"map {name}: line {row + 5} (map row {row + 1}), column {x + 1}"
+    cols, rows = gm.cell_pixels(cell)
+    img = px.blocked.T[::-1]  # image rows top first
+    hit = np.argwhere(img[rows.start:rows.stop, cols.start:cols.stop])
+    if not len(hit):
+        return f"map {name}: the cell reaches beyond the image"
+    offset = np.array([rows.start, cols.start])
+    r0, c0 = hit.min(axis=0) + offset
+    r1, c1 = hit.max(axis=0) + offset
+    return f"map {name}: blocked pixels in image rows {r0}..{r1}, columns {c0}..{c1}"
