@@ -31,24 +31,9 @@ CONFIGS: dict[str, dict[str, Any]] = {
 def _lookahead() -> Scenario:
     """Two humans at A may go to the UAS's goal G or to F (they leave for F at step 12):
     the synthesized supervisor holds the UAS until then, the current one does not."""
-    return scenario_from_document({
-        "name": "lookahead",
-        "grid": {"n_x": 12, "n_y": 6},
-        "workstations": [{"id": "U", "cell": [1, 3]}, {"id": "G", "cell": [8, 3]},
-                         {"id": "F", "cell": [12, 6]}, {"id": "A", "cell": [12, 1]}],
-        "petri": {
-            "transitions": ["tAG", "tAF", "tUG"],
-            "human_arcs": [["A", "tAG"], ["tAG", "G"], ["A", "tAF"], ["tAF", "F"]],
-            "uas_arcs": [["U", "tUG"], ["tUG", "G"]],
-            "marking": {"human": {"A": 2}, "uas": {"U": 1}},
-        },
-        "humans": [{"name": f"h{i}", "start": "A", "destination": "F",
-                    "departure_step": 12, "motion": {"distraction": 0.0}} for i in range(2)],
-        "uas": {"start": "U", "goal": "G"},
-        "clock": {"max_steps": 25},
-        "planner": {"n_tau": 10, "c0": 1.0},
-        "safety": {"rule5_supervisor": "synthesized"},
-    }, "<lookahead>")
+    from test_closed_loop import _lookahead_doc
+
+    return scenario_from_document(_lookahead_doc(12, "synthesized"), "<lookahead>")
 
 
 def _scenario(config: str) -> Scenario:
@@ -149,3 +134,31 @@ def test_compare_and_sweep_rows(reference: tuple[str, Scenario, Any]) -> None:
 
     swept = simulate_run(RunSpec(0, SEED, "mdp", "paper"))
     assert _discrete(dict(swept)) == _discrete(tracked.metrics)
+
+
+def test_recorded_action_is_the_move_made(reference: tuple[str, Scenario, Any]) -> None:
+    """Fig. 10 reads these actions: O where the UAS stayed, else the move it made."""
+    from uascollab.workplace import ACTION_DELTAS
+
+    _, _, ref = reference
+    moves = np.diff(ref.uas_cells, axis=0)
+    acts = ref.actions[:-1]
+    assert ref.actions[-1] == -1  # no action at the final step
+    np.testing.assert_array_equal(ACTION_DELTAS[acts], moves)
+
+
+def test_simulate_takes_a_name_a_class_or_an_instance() -> None:
+    from uascollab.planning import MDPPlanner, make_planner
+    from uascollab.sim.core import planner_params
+
+    s = load_embedded("paper")
+    ref = simulate(s, planner="mdp", seed=SEED, track=False)
+    grid = s.build_grid()
+    instance = make_planner("mdp", grid, s.cell(s.uas.start), s.cell(s.uas.goal),
+                            planner_params(s))
+    for spec in (MDPPlanner, instance):
+        got = simulate(s, planner=spec, seed=SEED, track=False)
+        assert np.array_equal(got.actions, ref.actions)
+        assert got.metrics["planner"] == "mdp"
+    with pytest.raises(ValueError, match="choose from: mdp, astar"):
+        simulate(s, planner="dijkstra", track=False)
