@@ -258,3 +258,14 @@ def test_embedded_warehouse_map() -> None:
     assert g.obstacles[0, :].all() and g.obstacles[:, -1].all()  # walls
     # Rack cells x 8..15 at y = 7 (1-based), from pixels 28..59 x 24..27.
     assert g.obstacles[7:15, 6].all() and not g.obstacles[15:17, 6].any()
+
+
+def test_exported_warehouse_loads_from_another_folder(tmp_path: Path) -> None:
+    from uascollab.scenario import embedded_text
+
+    text = embedded_text("warehouse")
+    assert "# A small warehouse" in text  # comments kept
+    (tmp_path / "w.yaml").write_text(text)
+    s = load_scenario(tmp_path / "w.yaml")
+    np.testing.assert_array_equal(s.build_grid().obstacles,
+                                  load_embedded("warehouse").build_grid().obstacles)

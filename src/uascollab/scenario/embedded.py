@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -10,6 +11,8 @@ from uascollab.scenario.loader import parse_text, scenario_from_document
 from uascollab.scenario.schema import Scenario
 
 _DATA = "uascollab.scenario.data"
+#: ``grid: {map: maps/FILE`` of an embedded scenario (a relative map path).
+_MAP_RE = re.compile(r"^(grid:.*\bmap:\s*)(maps/[^,}\s]+)", re.MULTILINE)
 
 
 def embedded_names() -> list[str]:
@@ -24,7 +27,11 @@ def embedded_text(name: str) -> str:
         raise ScenarioError(
             [f"no embedded scenario named {name!r}; available: {', '.join(embedded_names())}"]
         )
-    return resources.files(_DATA).joinpath(f"{name}.yaml").read_text(encoding="utf-8")
+    text = resources.files(_DATA).joinpath(f"{name}.yaml").read_text(encoding="utf-8")
+    # A map file beside the embedded scenario is named by its absolute path, so that an
+    # exported copy loads from any folder.
+    data = Path(__file__).parent / "data"
+    return _MAP_RE.sub(lambda m: m.group(1) + str(data / m.group(2)), text)
 
 
 def load_embedded(name: str = "paper") -> Scenario:
