@@ -80,3 +80,11 @@ def test_animation_colours_legend_colour_bar_and_goal(tmp_path: Path) -> None:
     assert (np.abs(right - strong) < 25).all(axis=-1).sum() > 20
     assert not (np.abs(bare_frame[:, int(bare_frame.shape[1] * 0.88):] - strong)
                 < 25).all(axis=-1).sum()
+
+
+def test_intention_figure_titles_in_the_human_colours() -> None:
+    k = np.arange(3)
+    probs = [("ann", ["3", "4"], np.full((3, 2), 0.5)), ("bob", ["5"], np.ones((3, 1)))]
+    fig = figures.intention_figure(k, probs, colours=[human_colour(0), human_colour(1)])
+    for i, ax in enumerate(fig.axes[:2]):
+        assert to_rgb(ax.title.get_color()) == to_rgb(human_colour(i))

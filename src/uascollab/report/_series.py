@@ -122,7 +122,8 @@ def beta_figure(t: ArrayLike, beta_derivs: ArrayLike, dt: float, *,
 
 
 def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[str], ArrayLike]],
-                     *, path: Path | str | None = None) -> Figure:
+                     *, colours: Sequence[str] | None = None,
+                     path: Path | str | None = None) -> Figure:
     """Fig. 9: each human's intention probabilities ``Pr(p'|p)`` (Eq. 17) against ``k``.
 
     Parameters
@@ -132,6 +133,9 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
     probabilities : list of (str, list of str, ndarray of shape (T, n_c))
         Per human: its name, the names of its ``n_c`` candidate next workstations and
         the probability of each candidate at each step (rows in ``[0, 1]``).
+    colours : list of str, optional
+        Each human's colour (``report._style.human_colour``): the subplot's title and
+        frame are drawn in it, as the human is in the other figures.
     path : path-like, optional
         Where to save the PNG.
 
@@ -163,7 +167,12 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
             ax.set_ylim(-0.03, 1.03)
             ax.set_xlabel("k (step)")
             ax.set_ylabel(r"$\Pr(p'\,|\,p)$")
-            ax.set_title(f"({chr(ord('a') + i)}) {name}" if i < 26 else name)
+            title = ax.set_title(f"({chr(ord('a') + i)}) {name}" if i < 26 else name)
+            if colours is not None and i < len(colours):
+                title.set_color(colours[i])
+                for spine in ax.spines.values():
+                    spine.set_edgecolor(colours[i])
+                    spine.set_linewidth(1.4)
             ax.legend(loc="best")
         for j in range(n, nrows * ncols):
             axes[j // ncols, j % ncols].set_visible(False)

@@ -221,6 +221,7 @@ def write_figures(result: SimResult, out: Path,
         save("Fig. 8: desired paths and actual positions", "fig08_desired_paths.png",
              figures.desired_paths_figure(grid.obstacles, ws, humans))
     probs = []
+    prob_colours: list[str] = []
     for h, spec in enumerate(s.humans):
         legs = [leg for leg in result.legs if leg.human == h]
         if not legs:
@@ -235,9 +236,10 @@ def write_figures(result: SimResult, out: Path,
                 last = p[h]
             rows.append(last)
         probs.append((spec.name, cands, np.asarray(rows)))
+        prob_colours.append(human_colour(h))
     if probs:
         save("Fig. 9: intention probabilities", "fig09_intention.png",
-             figures.intention_figure(result.k, probs))
+             figures.intention_figure(result.k, probs, colours=prob_colours))
     acted = result.actions >= 0
     save("Fig. 10: UAS actions", "fig10_actions.png",
          figures.actions_figure(result.k[acted], result.actions[acted]))
