@@ -24,6 +24,7 @@ from uascollab.report._style import (
     check_workstations,
     draw_map,
     finish,
+    human_colour,
     new_figure,
     plot_xy,
     style,
@@ -48,12 +49,16 @@ class HumanPaths:
         Candidate next workstation name -> desired A* path, 0-based cells, origin first.
     actual : ndarray of int, shape (T, 2)
         The human's observed cells, 0-based.
+    colour : str, optional
+        The human's colour in every figure (``report._style.human_colour``); default
+        black.
     """
 
     name: str
     origin: str
     candidate_paths: dict[str, NDArray[np.int64]] = field(default_factory=dict)
     actual: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    colour: str | None = None
 
 
 def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
@@ -113,8 +118,8 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
                 ax.plot(x, y, ls="--", lw=1.3, color=CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)],
                         label=f"desired to {ws_label(c)}", zorder=4)
             x, y = plot_xy(actual)
-            ax.plot(x, y, ls="none", marker="o", ms=2.6, color=HUMAN_COLOUR,
-                    label="actual", zorder=5)
+            ax.plot(x, y, ls="none", marker="o", ms=2.6, color=h.colour or HUMAN_COLOUR,
+                    label=f"{h.name} actual", zorder=5)
             ax.set_title(f"({chr(ord('a') + i)}) {h.name} from {ws_label(h.origin)}"
                          if i < 26 else h.name)
             ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
@@ -127,6 +132,7 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
 def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
                     uas_path: ArrayLike, start: str, goal: str,
                     human_tracks: Sequence[ArrayLike] | None = None, *,
+                    human_names: Sequence[str] | None = None,
                     path: Path | str | None = None) -> Figure:
     """Fig. 11: the UAS's path on the map with obstacles and workstations.
 
@@ -141,7 +147,10 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
     start, goal : str
         Names of the UAS's start and goal workstations (highlighted).
     human_tracks : list of ndarray of int, shape (T_h, 2), optional
-        Human cells over time, drawn as faint grey dotted lines.
+        Human cells over time, dotted lines in each human's colour
+        (``report._style.human_colour``).
+    human_names : list of str, optional
+        The humans' names for the legend (default ``human 1..``).
     path : path-like, optional
         Where to save the PNG.
 
@@ -165,10 +174,11 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
         fig, axes = new_figure(1, 1, width=5.6, height=5.4)
         ax = axes[0, 0]
         draw_map(ax, obs, ws, highlight={start: START_COLOUR, goal: GOAL_COLOUR})
+        names = list(human_names) if human_names is not None else []
         for i, tr in enumerate(tracks):
             x, y = plot_xy(tr)
-            ax.plot(x, y, ls=":", lw=0.9, color="grey", alpha=0.7,
-                    label="humans" if i == 0 else "_human", zorder=3)
+            ax.plot(x, y, ls=":", lw=1.1, color=human_colour(i), alpha=0.85,
+                    label=names[i] if i < len(names) else f"human {i + 1}", zorder=3)
         x, y = plot_xy(up)
         ax.plot(x, y, marker="o", ms=3, color=UAS_COLOUR, lw=1.6, label="UAS path", zorder=5)
         sx, sy = plot_xy(ws[start])
@@ -179,4 +189,54 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
                    label=f"goal {ws_label(goal)}")
         ax.legend(loc="best", fontsize=7, framealpha=0.85)
         ax.set_title("Fig. 11: UAS path in the workplace")
+    return finish(fig, path)
+
+
+def workplace_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike], *,
+                     start: str | None = None, goal: str | None = None, title: str = "",
+                     path: Path | str | None = None) -> Figure:
+    """The workplace alone: obstacles, every workstation with its id, start and goal.
+
+    Parameters
+    ----------
+    obstacles : ndarray of bool, shape (n_x, n_y)
+        Obstacle mask, 0-based ``[ix, iy]``.
+    workstations : dict of str to ndarray of int, shape (2,)
+        Workstation name -> 0-based cell (may be empty).
+    start, goal : str, optional
+        The UAS's start and goal workstations, marked when given.
+    title : str
+        Axes title.
+    path : path-like, optional
+        Where to save the PNG.
+
+    Returns
+    -------
+    Figure
+        One map axes with a legend.
+    """
+    obs = check_obstacles(obstacles)
+    n_x, n_y = obs.shape
+    ws = check_workstations(workstations, n_x, n_y)
+    marks = [(r, n) for r, n in (("start", start), ("goal", goal)) if n is not None]
+    for role, name in marks:
+        if name not in ws:
+            raise ReportError(f"{role} workstation {name!r} is not in workstations")
+    side = 6.0 if max(n_x, n_y) <= 60 else 8.0
+    with style():
+        fig, axes = new_figure(1, 1, width=side * min(1.0, n_x / n_y) + 1.0,
+                               height=side * min(1.0, n_y / n_x) + 0.4)
+        ax = axes[0, 0]
+        draw_map(ax, obs, ws, label_all=len(ws) <= 60)
+        for role, name in marks:
+            assert name is not None
+            x, y = plot_xy(ws[name])
+            ax.scatter([x], [y], marker="^" if role == "start" else "*",
+                       s=70 if role == "start" else 110,
+                       color=START_COLOUR if role == "start" else GOAL_COLOUR, zorder=6,
+                       label=f"UAS {role} {ws_label(name)}")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
+                      framealpha=0.85)
+        ax.set_title(title or f"workplace {n_x} x {n_y} cells")
     return finish(fig, path)

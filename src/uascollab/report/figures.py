@@ -17,11 +17,17 @@ Examples
 from __future__ import annotations
 
 from uascollab.report._compare import HIGHER_IS_BETTER, comparison_figure, summarise_runs
-from uascollab.report._maps import HumanPaths, desired_paths_figure, uas_path_figure
+from uascollab.report._maps import (
+    HumanPaths,
+    desired_paths_figure,
+    uas_path_figure,
+    workplace_figure,
+)
 from uascollab.report._series import (
     actions_figure,
     beta_figure,
     intention_figure,
+    separation_figure,
     state_count_figure,
     xy_tracking_figure,
 )
@@ -34,8 +40,10 @@ __all__ = [
     "comparison_figure",
     "desired_paths_figure",
     "intention_figure",
+    "separation_figure",
     "state_count_figure",
     "summarise_runs",
     "uas_path_figure",
+    "workplace_figure",
     "xy_tracking_figure",
 ]

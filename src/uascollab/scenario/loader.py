@@ -81,9 +81,12 @@ def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
 
 
 def scenario_from_document(
-    doc: Any, source: str = "<document>", root: yaml.Node | None = None
+    doc: Any, source: str = "<document>", root: yaml.Node | None = None,
+    base_dir: str | Path | None = None,
 ) -> Scenario:
     """Validate a parsed document (schema and cross-field checks) into a :class:`Scenario`.
+
+    ``base_dir`` is the folder relative file names (``grid.map``) are resolved against.
 
     Raises
     ------
@@ -99,7 +102,7 @@ def scenario_from_document(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScenarioFormatWarning)
         try:
-            scenario = Scenario.model_validate(doc)
+            scenario = Scenario.model_validate(doc, context={"base_dir": base_dir})
         except ValidationError as exc:
             raise ScenarioError(_pydantic_messages(exc, where)) from None
     for w in caught:  # name the file in the one deprecation message
@@ -157,7 +160,7 @@ def load_scenario(path: str | Path) -> Scenario:
     if not text.strip():
         raise ScenarioError([f"{p}: the file is empty"])
     doc, root = parse_text(text, str(p), toml=p.suffix.lower() == ".toml")
-    return scenario_from_document(doc, str(p), root)
+    return scenario_from_document(doc, str(p), root, base_dir=p.parent)
 
 
 def scenario_to_document(scenario: Scenario) -> dict[str, Any]:
