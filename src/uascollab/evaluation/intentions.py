@@ -9,32 +9,53 @@ Protocol of :func:`evaluate_intentions`
 2. Resample every track to the planner's step ``dt`` (linear interpolation in time)
    and express it in continuous cell units. Tracks with fewer than ``min_steps``
    resampled positions are dropped.
-3. Goal regions: k-means on the first and last resampled positions, ``k`` by
-   silhouette over ``k_range`` (:func:`uascollab.evaluation.goals.cluster_endpoints`).
-   ``k`` starts at 3: both shared scenes have two sides (silhouette favours ``k = 2``),
-   which would leave each pedestrian a single candidate goal. Each region's
-   centre is rounded to its cell (clipped onto the grid).
-4. A pedestrian whose start and goal regions differ is evaluated. Its origin is the
+3. Pedestrians are split (``split=True``: a seeded random half is the *training*
+   half, the other half is *scored*) or not (all pedestrians are both; the goal regions
+   then come from the end points of the walkers scored, which leaks their goals into
+   the regions).
+4. Goal regions: k-means on the first and last resampled positions of the training
+   pedestrians, ``k`` fixed or by silhouette over ``k_range``
+   (:func:`uascollab.evaluation.goals.cluster_endpoints`); a scored pedestrian's start
+   and goal regions are the regions nearest its first and last point. ``k`` is at least
+   3: both shared scenes have two sides (silhouette favours ``k = 2``), which would
+   leave each pedestrian a single candidate goal. Each region's centre is rounded to
+   its cell (clipped onto the grid).
+5. A pedestrian whose start and goal regions differ is evaluated. Its origin is the
    start region's centre cell; its candidate goals ``R_H(p)`` are the centre cells of
    every *other* region (so the uniform guess is ``1 / (k - 1)``); the true goal is
    its goal region.
-5. At each fraction ``f`` of its duration, the first ``floor(f (T - 1)) + 1``
+6. Models with parameters fitted from data (``"logit"``) are fitted on the walkers of
+   another recording (``fit_on``, leave-one-scene-out: that recording's own goal
+   regions, the same ``k`` rule) or, with ``split`` and no ``fit_on``, on the training
+   half; never on the walkers scored. Without either they must be given their
+   parameters in ``model_params``.
+7. At each fraction ``f`` of its duration, the first ``floor(f (T - 1)) + 1``
    resampled positions (one per step since departure, the first at departure) are
-   given to each model's ``goal_probabilities``. Recorded: the probability of the
-   true goal and top-1 correctness, where a tie for the maximum counts as
-   ``1 / (number tied)`` (the expected score of breaking the tie at random, so a
-   uniform posterior scores exactly the uniform guess).
+   given to every model and to the baselines (``cv-heading``, ``extrapolation``,
+   ``uniform``, :mod:`uascollab.perception.motion`): the same regions, pedestrians and
+   prefixes for all. Recorded: the probability of the true goal ``p_true``; top-1
+   correctness, where a tie for the maximum counts as ``1 / (number tied)`` (the
+   expected score of breaking the tie at random, so a uniform posterior scores exactly
+   the uniform guess); the negative log-likelihood ``-ln max(p_true, 1e-4)`` (the floor
+   caps the cost of a hard wrong answer at 9.2 nats); and the Brier score
+   ``Σ_g (p_g - [g = true])²`` (0 perfect, 2 worst).
+
+Every model's posteriors for all prefixes of a pedestrian are computed in one call
+(``prefix_probabilities`` where a model has it; the Eq. 17 and fixed-β Boltzmann models
+are batched here from their own per-step terms); the result equals calling
+``goal_probabilities`` on each prefix.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import logsumexp
 
 from uascollab.errors import DataError
 from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
@@ -46,6 +67,18 @@ DEFAULT_FRACTIONS: tuple[float, ...] = tuple(round(0.1 * i, 1) for i in range(1,
 
 #: Name of the reference line in the summary.
 UNIFORM = "uniform"
+
+#: Baselines always scored beside the models (and the uniform guess).
+BASELINES: tuple[str, ...] = ("cv-heading", "extrapolation")
+
+#: Models whose parameters are fitted from data; name -> fitted keyword argument.
+FITTED: dict[str, str] = {"logit": "weights"}
+
+#: Probabilities below this are raised to it in the NLL (a hard wrong answer: 9.2 nats).
+NLL_FLOOR = 1e-4
+
+#: Called after each scored pedestrian with (done, total).
+Progress = Callable[[int, int], None]
 
 
 class GoalModel(Protocol):
@@ -68,18 +101,26 @@ class EvaluationResult:
         The evaluated file.
     models : tuple of str
         Model names, in the order given.
+    baselines : tuple of str
+        The baselines scored beside them, ``("cv-heading", "extrapolation", "uniform")``.
     fractions : ndarray of float64, shape (n_f,)
         Fractions of the path observed.
     table : dict of str to ndarray
-        One row per (pedestrian, fraction, model), columns ``pedestrian`` (int64),
-        ``fraction`` (float64), ``model`` (str), ``n_observed`` (int64, positions
-        given), ``n_goals`` (int64, candidates), ``start_region`` and ``goal_region``
-        (int64), ``p_true`` (float64, probability of the true goal, in [0, 1]) and
+        One row per (pedestrian, fraction, model or baseline), columns ``pedestrian``
+        (int64), ``fraction`` (float64), ``model`` (str), ``n_observed`` (int64,
+        positions given), ``n_goals`` (int64, candidates), ``start_region`` and
+        ``goal_region`` (int64), ``p_true`` (float64, probability of the true goal),
         ``top1`` (float64, 1 if the true goal has the unique maximum, ``1/m`` if it
-        ties with ``m - 1`` others, else 0).
+        ties with ``m - 1`` others, else 0), ``nll`` (nats) and ``brier`` (in [0, 2]).
+    candidates : dict of str to ndarray
+        One row per (pedestrian, fraction, model, candidate): ``model``, ``fraction``,
+        ``p`` (predicted probability) and ``hit`` (1 for the true goal, else 0); the
+        input of the reliability diagram.
     summary : dict of str to ndarray
-        One row per (model, fraction) plus the ``"uniform"`` guess: ``model``,
-        ``fraction``, ``accuracy`` (mean ``top1``), ``mean_p_true``, ``n`` (pedestrians).
+        One row per (model or baseline, fraction): ``model``, ``fraction``,
+        ``accuracy`` (mean ``top1``), ``mean_p_true``, ``nll``, ``brier`` (means),
+        ``ece`` (expected calibration error over 10 bins of the candidates'
+        probabilities) and ``n`` (pedestrians).
     regions : GoalRegions
         The clustering (centres in world metres).
     region_cells : ndarray of int64, shape (k, 2)
@@ -91,7 +132,13 @@ class EvaluationResult:
     n_tracks : int
         Pedestrians in the file.
     n_evaluated : int
-        Pedestrians with distinct start and goal regions (and at least ``min_steps``).
+        Pedestrians scored (distinct start and goal regions, at least ``min_steps``).
+    protocol : str
+        How regions, fitted parameters and scored pedestrians were obtained.
+    fitted : dict of str to dict
+        Parameters fitted from data, per model.
+    params : dict
+        The arguments of the run.
     """
 
     source: str
@@ -106,19 +153,36 @@ class EvaluationResult:
     n_tracks: int
     n_evaluated: int
     params: dict[str, Any] = field(default_factory=dict)
+    baselines: tuple[str, ...] = (*BASELINES, UNIFORM)
+    candidates: dict[str, NDArray[Any]] = field(default_factory=dict)
+    protocol: str = ""
+    fitted: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def all_models(self) -> tuple[str, ...]:
+        """Models, then baselines, as in :attr:`summary`."""
+        return (*self.models, *self.baselines)
 
     def accuracy(self, model: str) -> NDArray[np.float64]:
-        """Top-1 accuracy of ``model`` (or ``"uniform"``) at each fraction, shape (n_f,)."""
+        """Top-1 accuracy of ``model`` (or a baseline) at each fraction, shape (n_f,)."""
         return self._summary_column(model, "accuracy")
 
     def mean_p_true(self, model: str) -> NDArray[np.float64]:
         """Mean probability of the true goal at each fraction, shape (n_f,)."""
         return self._summary_column(model, "mean_p_true")
 
+    def nll(self, model: str) -> NDArray[np.float64]:
+        """Mean negative log-likelihood of the true goal at each fraction, nats, (n_f,)."""
+        return self._summary_column(model, "nll")
+
+    def brier(self, model: str) -> NDArray[np.float64]:
+        """Mean Brier score at each fraction, shape (n_f,)."""
+        return self._summary_column(model, "brier")
+
     def _summary_column(self, model: str, column: str) -> NDArray[np.float64]:
         sel = self.summary["model"] == model
         if not np.any(sel):
-            raise DataError(f"no model {model!r} in the evaluation; have {self.models}")
+            raise DataError(f"no model {model!r} in the evaluation; have {self.all_models}")
         order = np.argsort(self.summary["fraction"][sel])
         return np.asarray(self.summary[column][sel][order], dtype=np.float64)
 
@@ -133,10 +197,173 @@ def top1_score(probabilities: NDArray[np.float64], true_index: int, rtol: float 
     rtol : float
         Relative tolerance under which two probabilities count as tied.
     """
+    return float(top1_scores(np.asarray(probabilities, np.float64)[None], true_index, rtol)[0])
+
+
+def top1_scores(
+    probabilities: NDArray[np.float64], true_index: int, rtol: float = 1e-9
+) -> NDArray[np.float64]:
+    """:func:`top1_score` of every row of ``probabilities`` (shape (n, n_g)), shape (n,)."""
     p = np.asarray(probabilities, dtype=np.float64)
-    top = p.max()
-    tied = p >= top * (1.0 - rtol)
-    return float(1.0 / np.count_nonzero(tied)) if tied[true_index] else 0.0
+    tied = p >= p.max(axis=1, keepdims=True) * (1.0 - rtol)
+    return np.asarray(np.where(tied[:, true_index], 1.0 / np.count_nonzero(tied, axis=1), 0.0))
+
+
+def brier_scores(probabilities: NDArray[np.float64], true_index: int) -> NDArray[np.float64]:
+    """Brier score ``Σ_g (p_g - [g = true])²`` of every row, shape (n,)."""
+    p = np.asarray(probabilities, dtype=np.float64)
+    hit = np.zeros(p.shape[1])
+    hit[true_index] = 1.0
+    return np.asarray(np.sum((p - hit) ** 2, axis=1))
+
+
+def nll_scores(probabilities: NDArray[np.float64], true_index: int) -> NDArray[np.float64]:
+    """``-ln max(p_true, NLL_FLOOR)`` of every row, nats, shape (n,)."""
+    return np.asarray(-np.log(np.maximum(probabilities[:, true_index], NLL_FLOOR)))
+
+
+def prefix_probabilities(
+    model: Any, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """``model``'s goal posterior after every prefix ``track[:e + 1]``, shape (T, n_g).
+
+    Uses the model's ``prefix_probabilities`` if it has one; batches the Eq. 17 models
+    (from their per-step ``log_delta``) and the fixed-β Boltzmann model (from its
+    cost-to-go); otherwise calls ``goal_probabilities`` once per prefix.
+    """
+    from uascollab.perception.boltzmann import BoltzmannIntention, field_at
+    from uascollab.perception.intention import _WindowedDelta, normalise_log
+    from uascollab.perception.paths import stack_paths
+
+    t_len, n_g = track.shape[0], goals.shape[0]
+    if n_g == 1:
+        return np.ones((t_len, 1))
+    if hasattr(model, "prefix_probabilities"):
+        return np.asarray(model.prefix_probabilities(track, origin, goals), dtype=np.float64)
+    if isinstance(model, _WindowedDelta):
+        paths = stack_paths(model.cache.get_many(model.grid, origin, goals))
+        tiled = np.broadcast_to(paths[None], (t_len, *paths.shape))
+        logd = model.log_delta(track, np.arange(t_len, dtype=np.int64), tiled)  # (T, n_g)
+        out = np.empty((t_len, n_g))
+        w = model.window
+        for e in range(t_len):
+            out[e] = normalise_log(logsumexp(logd[max(0, e + 1 - w) : e + 1], axis=0))
+        return out
+    if isinstance(model, BoltzmannIntention) and model.beta is not None:
+        fields = model._fields(goals)
+        v = np.stack([field_at(f, track) for f in fields], axis=1)  # (T, n_g)
+        return normalise_log(-model.beta * (v - v[:1]), axis=1)
+    return np.stack([np.asarray(model.goal_probabilities(track[: e + 1], origin, goals))
+                     for e in range(t_len)])  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- scene
+
+
+@dataclass(frozen=True, eq=False)
+class _Scene:
+    path: str
+    mapping: SceneMapping
+    tracks: dict[int, NDArray[np.float64]]
+    pids: NDArray[np.int64]
+    n_tracks: int
+
+
+@dataclass(frozen=True, eq=False)
+class _Leg:
+    pid: int
+    track: NDArray[np.float64]
+    origin: NDArray[np.int64]
+    goals: NDArray[np.int64]
+    true_index: int
+    start_region: int
+    goal_region: int
+
+
+def _load_scene(
+    path: str | Path, cell_size: float, dt: float, min_steps: int, margin: int
+) -> _Scene:
+    rec = load_eth_ucy(path)
+    mapping = place_scene(rec, cell_size, margin=margin)
+    tracks = {pid: c for pid, c in resampled_cells(rec, mapping, dt).items() if len(c) >= min_steps}
+    if len(tracks) < 2:
+        raise DataError(
+            f"{path}: only {len(tracks)} pedestrian(s) with at least {min_steps} steps of "
+            f"{dt} s; need 2 or more"
+        )
+    pids = np.array(sorted(tracks), dtype=np.int64)
+    return _Scene(str(path), mapping, tracks, pids, len(rec))
+
+
+def _endpoints(scene: _Scene, pids: NDArray[np.int64]) -> tuple[NDArray[Any], NDArray[Any]]:
+    starts = scene.mapping.to_world(np.stack([scene.tracks[int(p)][0] for p in pids]))
+    ends = scene.mapping.to_world(np.stack([scene.tracks[int(p)][-1] for p in pids]))
+    return starts, ends
+
+
+def _regions(
+    scene: _Scene, pids: NDArray[np.int64], k_range: tuple[int, int], seed: int
+) -> tuple[GoalRegions, NDArray[np.int64]]:
+    starts, ends = _endpoints(scene, pids)
+    regions = cluster_endpoints(starts, ends, k_range=k_range, seed=seed)
+    grid = scene.mapping.grid
+    cells = np.clip(
+        scene.mapping.to_cells(regions.centres), 0, np.array([grid.n_x - 1, grid.n_y - 1])
+    )
+    return regions, np.asarray(cells, dtype=np.int64)
+
+
+def _legs(
+    scene: _Scene, pids: NDArray[np.int64], regions: GoalRegions, cells: NDArray[np.int64]
+) -> list[_Leg]:
+    """The legs of ``pids``: start/goal region = nearest centre (metres)."""
+    starts, ends = _endpoints(scene, pids)
+    c = regions.centres
+
+    def nearest(x: NDArray[Any]) -> NDArray[np.int64]:
+        d = np.linalg.norm(x[:, None, :] - c[None, :, :], axis=-1)
+        return np.asarray(np.argmin(d, axis=1), dtype=np.int64)
+
+    s_lab, g_lab = nearest(starts), nearest(ends)
+    out = []
+    for p, s, g in zip(pids, s_lab, g_lab, strict=True):
+        if s == g:
+            continue
+        cand = np.array([r for r in range(regions.k) if r != s], dtype=np.int64)
+        out.append(_Leg(int(p), scene.tracks[int(p)], cells[s], cells[cand],
+                        int(np.flatnonzero(cand == g)[0]), int(s), int(g)))  # fmt: skip
+    return out
+
+
+def _prefix_rows(n_t: int, fr: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Number of positions observed at each fraction: ``floor(f (T - 1)) + 1``."""
+    return np.floor(fr * (n_t - 1) + 1e-9).astype(np.int64) + 1
+
+
+def fit_parameters(
+    names: Sequence[str], grid: Grid, legs: Sequence[_Leg], fractions: NDArray[np.float64]
+) -> dict[str, dict[str, Any]]:
+    """Fit the models of :data:`FITTED` among ``names`` on ``legs`` (training walkers).
+
+    Every training leg contributes one sample per fraction (its prefix at that
+    fraction), as scored. Returns the fitted keyword arguments per model.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    if "logit" in names:
+        from uascollab.perception.logit import LogitIntention, fit_logit_weights
+
+        model = LogitIntention(grid)
+        feats: list[NDArray[np.float64]] = []
+        truth: list[int] = []
+        for leg in legs:
+            f = model.features(leg.track, leg.origin, leg.goals)
+            for n in _prefix_rows(len(leg.track), fractions):
+                feats.append(f[n - 1])
+                truth.append(leg.true_index)
+        if not feats:
+            raise DataError("no training pedestrian to fit the 'logit' model on")
+        out["logit"] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
+    return out
 
 
 def _make_models(
@@ -144,12 +371,12 @@ def _make_models(
     grid: Grid,
     model_params: Mapping[str, Mapping[str, Any]] | None,
 ) -> dict[str, GoalModel]:
+    from uascollab.perception import make_intention_model
+
     params = dict(model_params or {})
     out: dict[str, GoalModel] = {}
     for item in models:
         if isinstance(item, str):
-            from uascollab.perception import make_intention_model
-
             out[item] = make_intention_model(item, grid, **dict(params.pop(item, {})))
         else:
             name, model = item
@@ -158,9 +385,19 @@ def _make_models(
         raise DataError(f"model_params given for models not evaluated: {sorted(params)}")
     if not out:
         raise DataError("no intention model to evaluate (models is empty)")
-    if UNIFORM in out:
-        raise DataError(f"{UNIFORM!r} is reserved for the reference line; rename that model")
+    reserved = {UNIFORM, *BASELINES} & set(out)
+    if reserved:
+        raise DataError(
+            f"{sorted(reserved)} are scored as baselines anyway; leave them out of the models"
+        )
     return out
+
+
+def _silhouette_text(regions: GoalRegions, k_range: tuple[int, int]) -> str:
+    s = regions.silhouette[regions.k]
+    if k_range[0] == k_range[1]:
+        return f"k = {regions.k} (fixed), silhouette {s:.3f}"
+    return f"k = {regions.k} by silhouette over {k_range[0]}..{k_range[1]}, silhouette {s:.3f}"
 
 
 def evaluate_intentions(
@@ -172,11 +409,15 @@ def evaluate_intentions(
     model_params: Mapping[str, Mapping[str, Any]] | None = None,
     fractions: Sequence[float] = DEFAULT_FRACTIONS,
     k_range: tuple[int, int] = (3, 8),
+    k: int | None = None,
+    split: bool = False,
+    fit_on: str | Path | None = None,
     min_steps: int = 5,
     margin: int = 2,
     seed: int = 0,
+    progress: Progress | None = None,
 ) -> EvaluationResult:
-    """Evaluate intention models on the pedestrians of an ETH/UCY file.
+    """Evaluate intention models and the baselines on the pedestrians of an ETH/UCY file.
 
     See the module docstring for the protocol.
 
@@ -190,20 +431,30 @@ def evaluate_intentions(
         Planner step, seconds (0.4 s is the recordings' own sampling period).
     models : sequence of str or (name, model), default ("paper", "nearest", "boltzmann")
         Names for :func:`uascollab.perception.make_intention_model`, or ready models
-        (anything with ``goal_probabilities(observed, origin, goals)``).
+        (anything with ``goal_probabilities(observed, origin, goals)``). The baselines
+        are always added.
     model_params : mapping of str to mapping, optional
-        Keyword arguments per model name, e.g. ``{"paper": {"window": 5}}``.
+        Keyword arguments per model name, e.g. ``{"paper": {"window": 5}}``; given
+        parameters of a fitted model are used as they are (no fit).
     fractions : sequence of float, default 0.1 .. 0.9
         Fractions of each path observed, in (0, 1].
     k_range : tuple of int, default (3, 8)
-        Range of ``k`` for the goal clustering; at least 3, since with 2 regions every
-        pedestrian has a single candidate goal and any model scores 1 by construction.
+        Range of ``k`` for the goal clustering (silhouette); at least 3.
+    k : int, optional
+        A fixed number of goal regions (at least 3) instead of the silhouette choice.
+    split : bool, default False
+        Goal regions (and, without ``fit_on``, fitted parameters) from a seeded random
+        half of the pedestrians; scores on the other half.
+    fit_on : str or Path, optional
+        Another recording to fit the fitted models on (leave-one-scene-out).
     min_steps : int, default 5
         Tracks with fewer resampled positions are dropped (at least 2).
     margin : int, default 2
         Free cells around the scene.
     seed : int, default 0
-        Seed of k-means.
+        Seed of k-means and of the split.
+    progress : callable (done, total), optional
+        Called after each scored pedestrian.
 
     Returns
     -------
@@ -212,14 +463,21 @@ def evaluate_intentions(
     Raises
     ------
     DataError
-        For a missing or malformed file, bad parameters, or a scene without any
-        pedestrian whose start and goal regions differ.
+        For a missing or malformed file, bad parameters, a fitted model without
+        training data, or a scene without any pedestrian whose start and goal regions
+        differ.
     PerceptionError
         For an unknown model name or parameter.
     """
+    from uascollab.evaluation.calibration import expected_calibration_error
+
     fr = np.asarray(fractions, dtype=np.float64)
     if fr.ndim != 1 or len(fr) == 0 or np.any(~(fr > 0)) or np.any(fr > 1):
         raise DataError(f"fractions must be a non-empty list in (0, 1], got {list(fractions)}")
+    if k is not None:
+        if int(k) < 3:
+            raise DataError(f"k must be 3 or more (2 regions leave a single candidate), got {k}")
+        k_range = (int(k), int(k))
     if int(k_range[0]) < 3:
         raise DataError(
             f"k_range must start at 3 or more (2 regions leave a single candidate goal), "
@@ -227,131 +485,175 @@ def evaluate_intentions(
         )
     if int(min_steps) < 2:
         raise DataError(f"min_steps must be at least 2, got {min_steps}")
-    rec = load_eth_ucy(path)
-    mapping = place_scene(rec, cell_size, margin=margin)
     if not dt > 0:
         raise DataError(f"dt must be positive, got {dt!r}")
-    grid = mapping.grid
-    tracks = {pid: c for pid, c in resampled_cells(rec, mapping, dt).items() if len(c) >= min_steps}
-    if len(tracks) < 2:
-        raise DataError(
-            f"{path}: only {len(tracks)} pedestrian(s) with at least {min_steps} steps of "
-            f"{dt} s; need 2 or more"
-        )
-    pids = np.array(sorted(tracks), dtype=np.int64)
-    starts = mapping.to_world(np.stack([tracks[p][0] for p in pids]))
-    ends = mapping.to_world(np.stack([tracks[p][-1] for p in pids]))
-    regions = cluster_endpoints(starts, ends, k_range=k_range, seed=seed)
-    region_cells = np.clip(
-        mapping.to_cells(regions.centres), 0, np.array([grid.n_x - 1, grid.n_y - 1])
-    )
-    built = _make_models(models, grid, model_params)
-    names = tuple(built)
-    evaluated = np.flatnonzero(regions.start_labels != regions.end_labels)
-    if len(evaluated) == 0:
+    scene = _load_scene(path, cell_size, dt, min_steps, margin)
+    grid = scene.mapping.grid
+    if split:
+        perm = np.random.default_rng(seed).permutation(scene.pids)
+        half = len(perm) // 2
+        train_pids, test_pids = np.sort(perm[:half]), np.sort(perm[half:])
+    else:
+        train_pids = test_pids = scene.pids
+    regions, region_cells = _regions(scene, train_pids, k_range, seed)
+    legs = _legs(scene, test_pids, regions, region_cells)
+    if not legs:
         raise DataError(f"{path}: no pedestrian goes from one goal region to another")
 
-    cols: dict[str, list[Any]] = {
-        c: []
-        for c in (
-            "pedestrian", "fraction", "model", "n_observed", "n_goals",
-            "start_region", "goal_region", "p_true", "top1",
-        )
-    }  # fmt: skip
-    k = regions.k
-    for i in evaluated:
-        pid = int(pids[i])
-        obs_all = tracks[pid]
-        s_lab, g_lab = int(regions.start_labels[i]), int(regions.end_labels[i])
-        cand = np.array([r for r in range(k) if r != s_lab], dtype=np.int64)
-        true_index = int(np.flatnonzero(cand == g_lab)[0])
-        goals = region_cells[cand]
-        origin = region_cells[s_lab]
-        n_t = len(obs_all)
-        for f in fr:
-            n_obs = int(np.floor(f * (n_t - 1) + 1e-9)) + 1
-            observed = obs_all[:n_obs]
-            for name, model in built.items():
-                p = np.asarray(model.goal_probabilities(observed, origin, goals), dtype=np.float64)
-                cols["pedestrian"].append(pid)
-                cols["fraction"].append(float(f))
-                cols["model"].append(name)
-                cols["n_observed"].append(n_obs)
-                cols["n_goals"].append(len(cand))
-                cols["start_region"].append(s_lab)
-                cols["goal_region"].append(g_lab)
-                cols["p_true"].append(float(p[true_index]))
-                cols["top1"].append(top1_score(p, true_index))
-    table: dict[str, NDArray[Any]] = {
-        "pedestrian": np.array(cols["pedestrian"], dtype=np.int64),
-        "fraction": np.array(cols["fraction"], dtype=np.float64),
-        "model": np.array(cols["model"], dtype=object).astype(str),
-        "n_observed": np.array(cols["n_observed"], dtype=np.int64),
-        "n_goals": np.array(cols["n_goals"], dtype=np.int64),
-        "start_region": np.array(cols["start_region"], dtype=np.int64),
-        "goal_region": np.array(cols["goal_region"], dtype=np.int64),
-        "p_true": np.array(cols["p_true"], dtype=np.float64),
-        "top1": np.array(cols["top1"], dtype=np.float64),
+    names_req = [m for m in models if isinstance(m, str)]
+    given = dict(model_params or {})
+    to_fit = [n for n in names_req if n in FITTED and FITTED[n] not in given.get(n, {})]
+    fitted: dict[str, dict[str, Any]] = {}
+    fit_text = "none fitted"
+    if to_fit:
+        if fit_on is not None:
+            other = _load_scene(fit_on, cell_size, dt, min_steps, margin)
+            o_regions, o_cells = _regions(other, other.pids, k_range, seed)
+            o_legs = _legs(other, other.pids, o_regions, o_cells)
+            fitted = fit_parameters(to_fit, other.mapping.grid, o_legs, fr)
+            fit_text = (
+                f"{', '.join(to_fit)} fitted on {len(o_legs)} pedestrians of "
+                f"{Path(fit_on).name} (leave-one-scene-out; its own regions, "
+                f"{_silhouette_text(o_regions, k_range)})"
+            )
+        elif split:
+            tr_legs = _legs(scene, train_pids, regions, region_cells)
+            fitted = fit_parameters(to_fit, grid, tr_legs, fr)
+            fit_text = f"{', '.join(to_fit)} fitted on {len(tr_legs)} training-half pedestrians"
+        else:
+            raise DataError(
+                f"model(s) {to_fit} are fitted from data: give fit_on (another recording, "
+                f"--fit-on) or split=True (--split), or their parameters in model_params"
+            )
+    params_all = {n: {**dict(given.get(n, {})), **fitted.get(n, {})} for n in given.keys() | fitted}
+    built = _make_models(models, grid, params_all)
+    names = tuple(built)
+    from uascollab.perception.motion import (
+        ConstantVelocityIntention,
+        ExtrapolationIntention,
+        UniformIntention,
+    )
+
+    every: dict[str, Any] = {
+        **built,
+        "cv-heading": ConstantVelocityIntention(grid),
+        "extrapolation": ExtrapolationIntention(grid),
+        UNIFORM: UniformIntention(grid),
     }
+    rows: dict[str, list[NDArray[Any]]] = {c: [] for c in _TABLE_COLUMNS}
+    cand_rows: dict[str, list[NDArray[Any]]] = {c: [] for c in ("model", "fraction", "p", "hit")}
+    n_f = len(fr)
+    for done, leg in enumerate(legs, start=1):
+        n_obs = _prefix_rows(len(leg.track), fr)
+        n_g = leg.goals.shape[0]
+        hit = np.zeros((n_f, n_g))
+        hit[:, leg.true_index] = 1.0
+        for name, model in every.items():
+            p = prefix_probabilities(model, leg.track, leg.origin, leg.goals)[n_obs - 1]
+            rows["pedestrian"].append(np.full(n_f, leg.pid, dtype=np.int64))
+            rows["fraction"].append(fr)
+            rows["model"].append(np.full(n_f, name, dtype=object))
+            rows["n_observed"].append(n_obs)
+            rows["n_goals"].append(np.full(n_f, n_g, dtype=np.int64))
+            rows["start_region"].append(np.full(n_f, leg.start_region, dtype=np.int64))
+            rows["goal_region"].append(np.full(n_f, leg.goal_region, dtype=np.int64))
+            rows["p_true"].append(p[:, leg.true_index])
+            rows["top1"].append(top1_scores(p, leg.true_index))
+            rows["nll"].append(nll_scores(p, leg.true_index))
+            rows["brier"].append(brier_scores(p, leg.true_index))
+            cand_rows["model"].append(np.full(p.size, name, dtype=object))
+            cand_rows["fraction"].append(np.repeat(fr, n_g))
+            cand_rows["p"].append(p.ravel())
+            cand_rows["hit"].append(hit.ravel())
+        if progress is not None:
+            progress(done, len(legs))
+    table = {c: np.concatenate(v) for c, v in rows.items()}
+    table["model"] = table["model"].astype(str)
+    candidates = {c: np.concatenate(v) for c, v in cand_rows.items()}
+    candidates["model"] = candidates["model"].astype(str)
+    summary = summarise(table, tuple(every), fr)
+    summary["ece"] = np.array([
+        expected_calibration_error(*_cand_sel(candidates, m, f))
+        for m, f in zip(summary["model"], summary["fraction"], strict=True)
+    ])  # fmt: skip
+    region_pids = len(train_pids)
+    protocol = (
+        "goal regions: k-means on the start/end points of "
+        + (f"a training half ({region_pids} pedestrians, seed {seed})" if split
+           else f"all {region_pids} pedestrians (the scored ones too: regions not held out)")
+        + f", {_silhouette_text(regions, k_range)}; parameters: {fit_text}; scored: "
+        + (f"{len(legs)} pedestrians of the held-out half" if split
+           else f"{len(legs)} pedestrians")
+    )  # fmt: skip
     return EvaluationResult(
         source=str(path),
         models=names,
         fractions=fr,
         table=table,
-        summary=summarise(table, names, fr),
+        summary=summary,
         regions=regions,
-        region_cells=region_cells.astype(np.int64),
-        mapping=mapping,
+        region_cells=region_cells,
+        mapping=scene.mapping,
         dt=float(dt),
-        n_tracks=len(rec),
-        n_evaluated=len(evaluated),
+        n_tracks=scene.n_tracks,
+        n_evaluated=len(legs),
+        candidates=candidates,
+        protocol=protocol,
+        fitted=fitted,
         params={
             "cell_size": float(cell_size),
             "dt": float(dt),
             "k_range": [int(k_range[0]), int(k_range[1])],
+            "k_fixed": None if k is None else int(k),
+            "split": bool(split),
+            "fit_on": None if fit_on is None else str(fit_on),
             "min_steps": int(min_steps),
             "margin": int(margin),
             "seed": int(seed),
-            "model_params": {m: dict(v) for m, v in (model_params or {}).items()},
+            "model_params": {m: dict(v) for m, v in params_all.items()},
         },
     )
+
+
+_TABLE_COLUMNS = (
+    "pedestrian", "fraction", "model", "n_observed", "n_goals",
+    "start_region", "goal_region", "p_true", "top1", "nll", "brier",
+)  # fmt: skip
+
+
+def _cand_sel(
+    candidates: Mapping[str, NDArray[Any]], model: str, fraction: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    sel = (candidates["model"] == model) & np.isclose(candidates["fraction"], fraction)
+    return candidates["p"][sel], candidates["hit"][sel]
 
 
 def summarise(
     table: Mapping[str, NDArray[Any]], models: Sequence[str], fractions: NDArray[np.float64]
 ) -> dict[str, NDArray[Any]]:
-    """Per-(model, fraction) means of ``top1`` and ``p_true``, plus the uniform guess.
+    """Per-(model, fraction) means of ``top1``, ``p_true``, ``nll`` and ``brier``.
 
-    The uniform guess gives every candidate ``1 / n_goals``; its accuracy and mean
-    probability are both the mean of ``1 / n_goals`` over the pedestrians.
+    ``models`` must include the baselines to be summarised (they are rows of ``table``).
     """
-    rows: dict[str, list[Any]] = {
-        "model": [],
-        "fraction": [],
-        "accuracy": [],
-        "mean_p_true": [],
-        "n": [],
+    out: dict[str, list[Any]] = {
+        c: [] for c in ("model", "fraction", "accuracy", "mean_p_true", "nll", "brier", "n")
     }
-    for name in (*models, UNIFORM):
+    for name in models:
         for f in fractions:
-            ref = models[0] if name == UNIFORM else name
-            sel = (table["model"] == ref) & np.isclose(table["fraction"], f)
+            sel = (table["model"] == name) & np.isclose(table["fraction"], f)
             n = int(np.count_nonzero(sel))
-            if name == UNIFORM:
-                guess = 1.0 / table["n_goals"][sel]
-                acc = mean_p = float(np.mean(guess)) if n else float("nan")
-            else:
-                acc = float(np.mean(table["top1"][sel])) if n else float("nan")
-                mean_p = float(np.mean(table["p_true"][sel])) if n else float("nan")
-            rows["model"].append(name)
-            rows["fraction"].append(float(f))
-            rows["accuracy"].append(acc)
-            rows["mean_p_true"].append(mean_p)
-            rows["n"].append(n)
+            out["model"].append(name)
+            out["fraction"].append(float(f))
+            for col, src in (("accuracy", "top1"), ("mean_p_true", "p_true"),
+                             ("nll", "nll"), ("brier", "brier")):  # fmt: skip
+                out[col].append(float(np.mean(table[src][sel])) if n else float("nan"))
+            out["n"].append(n)
     return {
-        "model": np.array(rows["model"], dtype=object).astype(str),
-        "fraction": np.array(rows["fraction"], dtype=np.float64),
-        "accuracy": np.array(rows["accuracy"], dtype=np.float64),
-        "mean_p_true": np.array(rows["mean_p_true"], dtype=np.float64),
-        "n": np.array(rows["n"], dtype=np.int64),
+        "model": np.array(out["model"], dtype=object).astype(str),
+        "fraction": np.array(out["fraction"], dtype=np.float64),
+        "accuracy": np.array(out["accuracy"], dtype=np.float64),
+        "mean_p_true": np.array(out["mean_p_true"], dtype=np.float64),
+        "nll": np.array(out["nll"], dtype=np.float64),
+        "brier": np.array(out["brier"], dtype=np.float64),
+        "n": np.array(out["n"], dtype=np.int64),
     }

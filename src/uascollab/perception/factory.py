@@ -10,6 +10,7 @@ from uascollab.workplace import Grid
 
 #: Model names accepted by :func:`make_intention_model`.
 MODEL_NAMES: tuple[str, ...] = ("paper", "nearest", "boltzmann")
+MODEL_NAMES += ("heading", "logit", "cv-heading", "extrapolation")  # issue 14
 
 
 def make_intention_model(name: str, grid: Grid, **params: Any) -> IntentionModel:
@@ -32,11 +33,18 @@ def make_intention_model(name: str, grid: Grid, **params: Any) -> IntentionModel
         For an unknown name or an unknown parameter.
     """
     from uascollab.perception.boltzmann import BoltzmannIntention
+    from uascollab.perception.heading import HeadingIntention
+    from uascollab.perception.logit import LogitIntention
+    from uascollab.perception.motion import ConstantVelocityIntention, ExtrapolationIntention
 
     classes: dict[str, Any] = {
         "paper": PaperIntention,
         "nearest": NearestPointIntention,
         "boltzmann": BoltzmannIntention,
+        "heading": HeadingIntention,
+        "logit": LogitIntention,
+        "cv-heading": ConstantVelocityIntention,
+        "extrapolation": ExtrapolationIntention,
     }
     cls = classes.get(name)
     if cls is None:
