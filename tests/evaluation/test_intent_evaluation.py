@@ -9,12 +9,13 @@ import numpy as np
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 import pytest
+from _pedestrian_data import pedestrian_data
 
 from uascollab.errors import DataError, OutputDirError, UascollabError
 from uascollab.evaluation import UNIFORM, evaluate_intentions, write_evaluation
 from uascollab.evaluation import output as output_module
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "pedestrians"
+DATA = pedestrian_data()
 needs_data = pytest.mark.skipif(
     not (DATA / "crowds_zara01.txt").is_file(),
     reason=f"shared pedestrian data not found at {DATA}",
@@ -79,7 +80,7 @@ def test_rows_agree_with_a_direct_model_call(tmp_path: Path) -> None:
     scene = _straight_scene(tmp_path / "straight.txt", seed=1)
     res = evaluate_intentions(scene, models=("nearest",), fractions=(0.4,))
     t = res.table
-    i = 5
+    i = int(np.flatnonzero(t["model"] == "nearest")[5])
     pid = int(t["pedestrian"][i])
     # Rebuild the row independently: resample, cut at 40 %, call the model.
     from uascollab.humans import load_eth_ucy, resample_track
@@ -113,15 +114,16 @@ def test_shared_file_smoke() -> None:
     res = evaluate_intentions(
         DATA / "crowds_zara01.txt", models=("paper", "nearest"), fractions=fr, k_range=(3, 5)
     )
-    n_rows = res.n_evaluated * len(fr) * 2
+    n_rows = res.n_evaluated * len(fr) * 5  # 2 models + cv-heading, extrapolation, uniform
     assert res.n_tracks == 148
     assert 0 < res.n_evaluated <= res.n_tracks
     for col in res.table.values():
         assert col.shape == (n_rows,)
     assert np.all((res.table["p_true"] >= 0) & (res.table["p_true"] <= 1))
     assert np.all((res.table["top1"] >= 0) & (res.table["top1"] <= 1))
-    assert set(res.summary["model"]) == {"paper", "nearest", UNIFORM}
-    assert res.summary["model"].shape == (3 * len(fr),)
+    assert set(res.summary["model"]) == {"paper", "nearest", "cv-heading", "extrapolation",
+                                         UNIFORM}  # fmt: skip
+    assert res.summary["model"].shape == (5 * len(fr),)
 
 
 def test_write_evaluation_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -131,7 +133,7 @@ def test_write_evaluation_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     write_evaluation(res, out)
     names = {p.name for p in out.iterdir()}
     assert names == {
-        "intentions.csv", "intentions.parquet", "summary.csv", "goals.csv",
+        "intentions.csv", "intentions.parquet", "summary.csv", "goals.csv", "reliability.csv",
         "intent_eval.png", "meta.json",
     }  # fmt: skip
     back = pq.read_table(out / "intentions.parquet").to_pydict()

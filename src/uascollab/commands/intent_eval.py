@@ -10,7 +10,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from uascollab.errors import DataError
@@ -22,7 +24,7 @@ from uascollab.evaluation import (
     write_evaluation,
 )
 
-_DEFAULT_MODELS = "paper,nearest,boltzmann"
+_DEFAULT_MODELS = "paper,nearest,boltzmann,heading"
 
 
 def register(sub: Any) -> None:
@@ -55,9 +57,27 @@ def register(sub: Any) -> None:
         "--models",
         default=_DEFAULT_MODELS,
         metavar="LIST",
-        help=f"comma-separated intention models (default {_DEFAULT_MODELS})",
+        help=f"comma-separated intention models (default {_DEFAULT_MODELS}, and logit with "
+        "--fit-on or --split); the baselines cv-heading, extrapolation and uniform are "
+        "always scored",
     )
     p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
+    p.add_argument(
+        "--k", type=int, default=None, help="fixed number of goal regions (>= 3), no silhouette"
+    )
+    p.add_argument(
+        "--split",
+        action="store_true",
+        help="goal regions and fitted parameters from a seeded half of the pedestrians, "
+        "scores on the other half",
+    )
+    p.add_argument(
+        "--fit-on",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="another recording to fit the fitted models (logit) on: leave-one-scene-out",
+    )
     p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
     p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
     p.add_argument(
@@ -80,44 +100,93 @@ def _parse_models(text: str) -> list[str]:
     return names
 
 
-def summary_table(result: EvaluationResult) -> Table:
-    """A rich table: one row per fraction, ``accuracy / mean Pr(true goal)`` per model."""
+def _models_for(args: argparse.Namespace) -> list[str]:
+    """``--models``; the default adds the fitted ``logit`` when there is training data."""
+    names = _parse_models(args.models)
+    if args.models == _DEFAULT_MODELS and (args.fit_on is not None or args.split):
+        names.append("logit")
+    return names
+
+
+def summary_table(result: EvaluationResult, metric: str = "accuracy") -> Table:
+    """A rich table of one metric: one row per fraction, one column per model and baseline.
+
+    Parameters
+    ----------
+    metric : {"accuracy", "nll", "brier", "ece"}
+        A column of :attr:`EvaluationResult.summary`.
+    """
+    titles = {
+        "accuracy": "top-1 accuracy (ties shared)",
+        "nll": "NLL of the true goal, nats (p floored at 1e-4)",
+        "brier": "Brier score Σ(p - hit)²",
+        "ece": "expected calibration error (10 bins)",
+    }
     table = Table(
         title=(
-            f"{Path(result.source).name}: {result.n_evaluated} of {result.n_tracks} "
-            f"pedestrians, {result.regions.k} goal regions"
+            f"{Path(result.source).name}: {titles[metric]}; {result.n_evaluated} of "
+            f"{result.n_tracks} pedestrians, {result.regions.k} goal regions"
         )
     )
-    table.add_column("observed", justify="right")
-    names = (*result.models, UNIFORM)
+    table.add_column("obs.", justify="right")
+    names = result.all_models
     for name in names:
-        table.add_column(f"{name}\nacc / P", justify="right")
-    cols = {n: (result.accuracy(n), result.mean_p_true(n)) for n in names}
+        table.add_column(name + ("*" if name in result.baselines else ""), justify="right")
+    cols = {n: result._summary_column(n, metric) for n in names}
     for i, f in enumerate(sorted(result.fractions)):
-        cells = [f"{100 * f:.0f}%"]
-        for name in names:
-            acc, mp = cols[name]
-            cells.append(f"{acc[i]:.2f} / {mp[i]:.2f}")
-        table.add_row(*cells)
-    table.caption = "acc: top-1 accuracy; P: mean probability of the true goal"
+        table.add_row(f"{100 * f:.0f}%", *(f"{cols[n][i]:.2f}" for n in names))
+    table.caption = "* baseline; uniform is the uniform guess"
     return table
+
+
+def best_calibrated(result: EvaluationResult) -> str:
+    """The model or baseline with the lowest mean ECE over the fractions (uniform excluded).
+
+    The uniform guess is perfectly calibrated and useless; it is left out.
+    """
+    names = [n for n in result.all_models if n != UNIFORM]
+    col = result.summary["ece"]
+    ece = {n: float(np.nanmean(col[result.summary["model"] == n])) for n in names}
+    best = min(names, key=lambda n: ece[n])
+    return f"{best} (ECE {ece[best]:.3f})"
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the evaluation, write the folder, print the summary; returns the exit code."""
     out: Path = args.out if args.out is not None else Path(f"intent-eval-{args.file.stem}")
     check_output_dir(out, force=args.force)  # fail before the evaluation, not after
-    result = evaluate_intentions(
-        args.file,
-        cell_size=args.cell_size,
-        dt=args.dt,
-        models=_parse_models(args.models),
-        k_range=(args.k_min, args.k_max),
-        seed=args.seed,
-    )
+    console = Console(stderr=True)
+    with Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(f"scoring {args.file.name}", total=None)
+
+        def advance(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        result = evaluate_intentions(
+            args.file,
+            cell_size=args.cell_size,
+            dt=args.dt,
+            models=_models_for(args),
+            k_range=(args.k_min, args.k_max),
+            k=args.k,
+            split=args.split,
+            fit_on=args.fit_on,
+            seed=args.seed,
+            progress=advance,
+        )
     write_evaluation(result, out, force=args.force)
     console = Console()
-    console.print(summary_table(result))
+    for metric in ("accuracy", "nll", "brier"):
+        console.print(summary_table(result, metric))
+    console.print(f"protocol: {result.protocol}")
+    console.print(f"best calibrated (lowest mean ECE over fractions): {best_calibrated(result)}")
     console.print(f"wrote {out}/ (intentions.csv, intentions.parquet, summary.csv, "
-                  f"goals.csv, intent_eval.png, meta.json)")  # fmt: skip
+                  f"reliability.csv, goals.csv, intent_eval.png, meta.json)")  # fmt: skip
     return 0

@@ -5,29 +5,44 @@
 the plot; :func:`cluster_endpoints` derives goal regions from start and end points.
 """
 
+from uascollab.evaluation.calibration import expected_calibration_error, reliability
 from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
 from uascollab.evaluation.intentions import (
+    BASELINES,
     DEFAULT_FRACTIONS,
+    NLL_FLOOR,
     UNIFORM,
     EvaluationResult,
     GoalModel,
+    brier_scores,
     evaluate_intentions,
+    nll_scores,
+    prefix_probabilities,
     summarise,
     top1_score,
+    top1_scores,
 )
 from uascollab.evaluation.output import check_output_dir, plot_evaluation, write_evaluation
 
 __all__ = [
+    "BASELINES",
     "DEFAULT_FRACTIONS",
+    "NLL_FLOOR",
     "UNIFORM",
     "EvaluationResult",
     "GoalModel",
     "GoalRegions",
+    "brier_scores",
     "check_output_dir",
     "cluster_endpoints",
     "evaluate_intentions",
+    "expected_calibration_error",
+    "nll_scores",
     "plot_evaluation",
+    "prefix_probabilities",
+    "reliability",
     "summarise",
     "top1_score",
+    "top1_scores",
     "write_evaluation",
 ]

@@ -94,12 +94,16 @@ def cluster_endpoints(
     # imports this module to build its parser.
     from sklearn.cluster import KMeans
     from sklearn.metrics import silhouette_score
+    from threadpoolctl import threadpool_limits
 
     fits: dict[int, KMeans] = {}
-    for k in ks:
-        km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(pts)
-        fits[k] = km
-        scores[k] = float(silhouette_score(pts, km.labels_))
+    # One thread: on a few hundred points OpenMP start-up dominates (20x slower when
+    # the cores are shared), and the result does not depend on the thread count.
+    with threadpool_limits(limits=1):
+        for k in ks:
+            km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(pts)
+            fits[k] = km
+            scores[k] = float(silhouette_score(pts, km.labels_))
     best = max(ks, key=lambda k: (scores[k], -k))
     km = fits[best]
     labels = km.labels_.astype(np.int64)

@@ -244,11 +244,10 @@ def prefix_probabilities(
         paths = stack_paths(model.cache.get_many(model.grid, origin, goals))
         tiled = np.broadcast_to(paths[None], (t_len, *paths.shape))
         logd = model.log_delta(track, np.arange(t_len, dtype=np.int64), tiled)  # (T, n_g)
-        out = np.empty((t_len, n_g))
         w = model.window
-        for e in range(t_len):
-            out[e] = normalise_log(logsumexp(logd[max(0, e + 1 - w) : e + 1], axis=0))
-        return out
+        pad = np.concatenate([np.full((w - 1, n_g), -np.inf), logd])
+        win = np.lib.stride_tricks.sliding_window_view(pad, w, axis=0)  # (T, n_g, w)
+        return normalise_log(logsumexp(win, axis=2), axis=1)
     if isinstance(model, BoltzmannIntention) and model.beta is not None:
         fields = model._fields(goals)
         v = np.stack([field_at(f, track) for f in fields], axis=1)  # (T, n_g)

@@ -4,12 +4,15 @@ The folder gets:
 
 - ``intentions.parquet`` and ``intentions.csv``: the per-(pedestrian, fraction, model)
   table (:attr:`EvaluationResult.table`);
-- ``summary.csv``: accuracy and mean probability of the true goal per model and
-  fraction, with the ``uniform`` guess;
+- ``summary.csv``: accuracy, mean probability of the true goal, NLL, Brier score and
+  ECE per model (and baseline: ``cv-heading``, ``extrapolation``, ``uniform``) and
+  fraction;
+- ``reliability.csv``: the reliability diagram per model (10 bins, fractions pooled);
 - ``goals.csv``: the goal regions (centre in world metres and grid cell, 0-based);
-- ``intent_eval.png``: top-1 accuracy and mean probability of the true goal against the
-  fraction observed, one line per model plus the uniform guess;
-- ``meta.json``: the source file and parameters.
+- ``intent_eval.png``: top-1 accuracy, NLL and Brier score against the fraction
+  observed (models and baselines) and the reliability diagram;
+- ``meta.json``: the source file, parameters, protocol, fitted parameters and the
+  silhouette of every ``k`` tried.
 
 Everything is written into a fresh temporary folder next to the target, which is then
 renamed into place, so an interrupted run never leaves a half-written folder. A
@@ -45,33 +48,52 @@ if TYPE_CHECKING:
 
 
 def plot_evaluation(result: EvaluationResult) -> Figure:
-    """Figure of top-1 accuracy and mean ``Pr(true goal)`` vs fraction observed.
+    """Figure of top-1 accuracy, NLL and Brier score vs fraction observed, and reliability.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two panels; one line per model and a dashed ``uniform guess`` line.
+        Four panels: top-1, NLL and Brier against the percentage observed (one line per
+        model, dashed for the baselines ``cv-heading`` and ``extrapolation``, grey dashed
+        for the uniform guess), and the reliability diagram of every model and baseline
+        (all fractions pooled).
     """
     from matplotlib.figure import Figure  # lazily: the CLI imports this module
 
-    fig = Figure(figsize=(10.0, 4.0), layout="constrained")
-    axes = fig.subplots(1, 2, sharex=True)
+    from uascollab.evaluation.calibration import reliability
+
+    fig = Figure(figsize=(16.0, 4.2), layout="constrained")
+    axes = fig.subplots(1, 4)
     x = 100.0 * np.sort(result.fractions)
-    for name in (*result.models, UNIFORM):
-        style: dict[str, Any] = (
-            {"color": "0.4", "linestyle": "--", "label": "uniform guess"}
-            if name == UNIFORM
-            else {"marker": "o", "label": name}
-        )
+    for name in result.all_models:
+        if name == UNIFORM:
+            style: dict[str, Any] = {"color": "0.4", "linestyle": "--", "label": "uniform guess"}
+        elif name in result.baselines:
+            style = {"marker": "s", "linestyle": ":", "label": f"{name} (baseline)"}
+        else:
+            style = {"marker": "o", "label": name}
         axes[0].plot(x, result.accuracy(name), **style)
-        axes[1].plot(x, result.mean_p_true(name), **style)
+        axes[1].plot(x, result.nll(name), **style)
+        axes[2].plot(x, result.brier(name), **style)
+        if name != UNIFORM:
+            sel = result.candidates["model"] == name
+            cand = result.candidates
+            mp, freq, count = reliability(cand["p"][sel], cand["hit"][sel])
+            ok = count > 0
+            axes[3].plot(mp[ok], freq[ok], **{**style, "label": name})
     axes[0].set_ylabel("top-1 accuracy")
-    axes[1].set_ylabel("mean Pr(true goal)")
-    for ax in axes:
+    axes[0].set_ylim(0.0, 1.02)
+    axes[1].set_ylabel("NLL of the true goal (nats)")
+    axes[2].set_ylabel("Brier score")
+    for ax in axes[:3]:
         ax.set_xlabel("path observed (%)")
-        ax.set_ylim(0.0, 1.02)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best")
+    axes[3].plot([0, 1], [0, 1], color="0.6", linewidth=0.8)
+    axes[3].set_xlabel("predicted probability")
+    axes[3].set_ylabel("observed frequency")
+    axes[3].set_title("reliability (10 bins, all fractions)", fontsize=9)
+    axes[3].grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize=7)
     fig.suptitle(
         f"{Path(result.source).name}: {result.n_evaluated} pedestrians, "
         f"{result.regions.k} goal regions, cell {result.mapping.cell_size:g} m, "
@@ -97,6 +119,19 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
         "n_ends": np.bincount(result.regions.end_labels, minlength=result.regions.k),
     }
     pacsv.write_csv(_arrow(goals), folder / "goals.csv")
+    from uascollab.evaluation.calibration import reliability
+
+    rel: dict[str, list[Any]] = {c: [] for c in ("model", "bin", "mean_p", "frequency", "n")}
+    for name in result.all_models:
+        sel = result.candidates["model"] == name
+        mp, freq, count = reliability(result.candidates["p"][sel], result.candidates["hit"][sel])
+        for b in range(len(count)):
+            rel["model"].append(name)
+            rel["bin"].append(b)
+            rel["mean_p"].append(float(mp[b]))
+            rel["frequency"].append(float(freq[b]))
+            rel["n"].append(int(count[b]))
+    pacsv.write_csv(pa.table(rel), folder / "reliability.csv")
     plot_evaluation(result).savefig(folder / "intent_eval.png", dpi=120)
     meta = {
         "source": result.source,
@@ -108,6 +143,10 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
         "silhouette": {str(k): v for k, v in result.regions.silhouette.items()},
         "grid": [result.mapping.n_x, result.mapping.n_y],
         "xy_min_m": list(result.mapping.xy_min),
+        "k_silhouette": result.regions.silhouette[result.regions.k],
+        "protocol": result.protocol,
+        "fitted": result.fitted,
+        "baselines": list(result.baselines),
         **result.params,
     }
     (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")

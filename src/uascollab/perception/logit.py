@@ -58,13 +58,15 @@ from uascollab.workplace import Grid
 
 #: Feature names, in the order of the weights.
 FEATURES: tuple[str, ...] = (
-    "cos_last", "cos_smooth", "ray", "progress", "proximity", "cos_mean",
+    "cos_last", "cos_smooth", "ray", "progress", "proximity", "cos_mean", "ray_hit",
 )  # fmt: skip
 
 #: Weights for online use (fitted on both shared recordings, see the module docstring).
-DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 0.0, 1.0)
+DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0)
 
 _SMOOTH = 3
+_RHO = 0.25
+_SIGMA_THETA = 0.15
 
 
 def logit_features(
@@ -113,6 +115,11 @@ def logit_features(
     cos_t *= moving[:, None]
     n_mov = np.cumsum(moving)
     f[..., 5] = np.cumsum(cos_t, axis=0) / np.maximum(n_mov, 1.0)[:, None]
+    # Gaussian "will the straight walk pass through the goal region" score.
+    dg = (g[None, :, :] - track[:, None, :]) / scale
+    along = np.maximum(np.sum(dg * unit(u)[:, None, :], axis=-1), 0.0)
+    var = _RHO**2 + (_SIGMA_THETA * along) ** 2
+    f[..., 6] = -((f[..., 2]) ** 2) / (2 * var) - 0.5 * np.log(var)
     return f
 
 
