@@ -29,6 +29,9 @@ from numpy.typing import NDArray
 from uascollab.perception.intention import check_goals, check_observed
 from uascollab.workplace import Grid
 
+#: Positions are clipped to this many cells before any arithmetic (``±inf`` allowed).
+FAR = 1.0e6
+
 #: A step shorter than this (cells) is "not moving": it carries no heading.
 MIN_STEP = 1e-6
 
@@ -120,7 +123,9 @@ class _PrefixModel:
             return np.ones(1)
         if obs.shape[0] == 0:
             return np.full(n_g, 1.0 / n_g)
-        return self.prefix_probabilities(obs, np.asarray(origin, np.int64), gs)[-1]
+        obs = np.clip(obs, -FAR, FAR)  # an infinite position is just very far away
+        p = self.prefix_probabilities(obs, np.asarray(origin, np.int64), gs)[-1]
+        return np.asarray(p, dtype=np.float64)
 
 
 class ConstantVelocityIntention(_PrefixModel):
