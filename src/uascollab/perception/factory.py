@@ -10,7 +10,7 @@ from uascollab.workplace import Grid
 
 #: Model names accepted by :func:`make_intention_model`.
 MODEL_NAMES: tuple[str, ...] = ("paper", "nearest", "boltzmann")
-MODEL_NAMES += ("heading", "logit", "cv-heading", "extrapolation")  # issue 14
+MODEL_NAMES += ("heading", "ray-voronoi", "logit", "cv-heading", "extrapolation")  # issue 14
 
 
 def make_intention_model(name: str, grid: Grid, **params: Any) -> IntentionModel:
@@ -36,12 +36,14 @@ def make_intention_model(name: str, grid: Grid, **params: Any) -> IntentionModel
     from uascollab.perception.heading import HeadingIntention
     from uascollab.perception.logit import LogitIntention
     from uascollab.perception.motion import ConstantVelocityIntention, ExtrapolationIntention
+    from uascollab.perception.voronoi import RayVoronoiIntention
 
     classes: dict[str, Any] = {
         "paper": PaperIntention,
         "nearest": NearestPointIntention,
         "boltzmann": BoltzmannIntention,
         "heading": HeadingIntention,
+        "ray-voronoi": RayVoronoiIntention,
         "logit": LogitIntention,
         "cv-heading": ConstantVelocityIntention,
         "extrapolation": ExtrapolationIntention,

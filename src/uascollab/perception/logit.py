@@ -54,15 +54,17 @@ from uascollab.perception.motion import (
     ray_distance,
     unit,
 )
+from uascollab.perception.voronoi import RayVoronoiIntention
 from uascollab.workplace import Grid
 
 #: Feature names, in the order of the weights.
 FEATURES: tuple[str, ...] = (
     "cos_last", "cos_smooth", "ray", "progress", "proximity", "cos_mean", "ray_hit",
+    "stop_far", "stop_near", "stop_far_late", "stop_near_late",
 )  # fmt: skip
 
 #: Weights for online use (fitted on both shared recordings, see the module docstring).
-DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0)
+DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 _SMOOTH = 3
 _RHO = 0.25
@@ -120,6 +122,15 @@ def logit_features(
     along = np.maximum(np.sum(dg * unit(u)[:, None, :], axis=-1), 0.0)
     var = _RHO**2 + (_SIGMA_THETA * along) ** 2
     f[..., 6] = -((f[..., 2]) ** 2) / (2 * var) - 0.5 * np.log(var)
+    # Log-probabilities of where the straight walk stops (two remaining-distance priors).
+    for j, prior in ((7, "uniform"), (8, "scale-free")):
+        p = RayVoronoiIntention(grid, remaining=prior).prefix_probabilities(track, origin, goals)
+        f[..., j] = np.log(p)
+    # The same, weighted by how far along the leg the walker seems to be (in [0, 1)).
+    walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
+    late = walked / (walked + np.mean(dist, axis=1) + 1.0)
+    f[..., 9] = f[..., 7] * late[:, None]
+    f[..., 10] = f[..., 8] * late[:, None]
     return f
 
 

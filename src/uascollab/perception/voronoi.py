@@ -1,0 +1,164 @@
+"""Where will a straight walker stop? Goal posterior from the extrapolated ray (``"ray-voronoi"``).
+
+Model
+-----
+The straight-line baseline picks the goal nearest the extrapolated path; this model
+makes it probabilistic and lets the map decide. After observing ``x_0 … x_e`` (cells)
+the walker is assumed to keep its heading ``θ_e`` (of ``x_e - x_{e-s}``, ``s =
+smooth``), up to a Gaussian heading error of ``sigma`` radians, and to stop after a
+remaining distance ``ρ`` it does not tell. Its goal is the region it stops in: the
+Voronoi cell (nearest centre) among the origin and the candidates, on the grid (off
+the grid the walker cannot stop, so those points are dropped; stopping in the origin's
+cell is dropped too, since the walker left it):
+
+``P(g | ξ) ∝ ∫∫ N(δ; 0, sigma²) p(ρ) [x_e + ρ (cos(θ_e + δ), sin(θ_e + δ)) ∈ Vor(g)] dδ dρ``,
+
+mixed with ``eps`` of the uniform (a walker may still turn). The heading error is
+integrated by Gauss-Hermite quadrature (``n_dir`` nodes), the distance on ``n_dist``
+midpoints of ``[0, L]`` with ``L`` the grid diagonal. Two priors ``p(ρ)``:
+
+* ``"uniform"``: any stopping distance on the grid alike (``P(g)`` ∝ the length of the
+  ray inside ``Vor(g)``);
+* ``"scale-free"``: ``p(ρ) = a / (a + ρ)²`` with ``a`` the distance walked so far
+  (+1 cell): the remaining distance is as likely shorter as longer than the distance
+  already walked (Gott's "Copernican" prior, the scale-free ignorance prior for a
+  duration already under way). It favours near regions late in a walk.
+
+The distance prior matters (near vs far regions along the ray): ``"uniform"`` is
+better early in a walk, ``"scale-free"`` late; :mod:`uascollab.perception.logit` lets
+data weigh both. The Voronoi cells use Euclidean distance; on a grid with obstacles the
+ray stops at the first obstacle cell (a walker does not walk through walls).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import PerceptionError
+from uascollab.perception.motion import MIN_STEP, _PrefixModel
+from uascollab.workplace import Grid
+
+Remaining = Literal["uniform", "scale-free"]
+
+
+def ray_voronoi(
+    grid: Grid,
+    track: NDArray[np.float64],
+    origin: NDArray[np.int64],
+    goals: NDArray[np.int64],
+    *,
+    sigma: float = 0.15,
+    smooth: int = 1,
+    remaining: Remaining = "uniform",
+    n_dir: int = 7,
+    n_dist: int = 96,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Unnormalised ``P(g | x_0 … x_e)`` of every prefix (module docstring).
+
+    Returns
+    -------
+    mass : ndarray, shape (T, n_g)
+        Probability mass of stopping in each candidate's Voronoi cell (before ``eps``).
+    informative : ndarray of bool, shape (T,)
+        False where the walker has not moved or the ray never stops in a candidate's
+        cell (then the posterior is uniform).
+    """
+    t_len, n_g = track.shape[0], goals.shape[0]
+    z, wz = np.polynomial.hermite_e.hermegauss(int(n_dir))
+    wz = wz / wz.sum()
+    diag = float(np.hypot(*grid.shape))
+    rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
+    back = track[np.maximum(np.arange(t_len) - int(smooth), 0)]
+    v = track - back
+    moving = np.linalg.norm(v, axis=1) > MIN_STEP
+    theta = np.arctan2(v[:, 1], v[:, 0])
+    ang = theta[:, None] + float(sigma) * z[None, :]  # (T, K)
+    direction = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (T, K, 2)
+    pts = track[:, None, None, :] + rho[None, None, :, None] * direction[:, :, None, :]
+    cells = np.rint(pts).astype(np.int64)
+    inside = grid.in_bounds(cells)  # (T, K, S)
+    if np.any(grid.obstacles):
+        cx = np.clip(cells[..., 0], 0, grid.n_x - 1)
+        cy = np.clip(cells[..., 1], 0, grid.n_y - 1)
+        blocked = grid.obstacles[cx, cy] | ~inside
+        inside &= np.cumsum(blocked, axis=2) == 0  # the ray stops at the first wall
+    centres = np.concatenate([np.asarray(origin, np.float64)[None], goals.astype(np.float64)])
+    d2 = np.sum((pts[..., None, :] - centres) ** 2, axis=-1)  # (T, K, S, n_g + 1)
+    label = np.argmin(d2, axis=-1)
+    if remaining == "uniform":
+        w_rho = np.ones((t_len, rho.size))
+    elif remaining == "scale-free":
+        walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
+        a = walked[:, None] + 1.0
+        w_rho = a / (a + rho[None, :]) ** 2
+    else:
+        raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {remaining!r}")
+    weight = wz[None, :, None] * w_rho[:, None, :] * inside  # (T, K, S)
+    onehot = label[..., None] == np.arange(1, n_g + 1)  # (T, K, S, n_g)
+    mass = np.einsum("tks,tksg->tg", weight, onehot)
+    informative = moving & (mass.sum(axis=1) > 0)
+    return mass, informative
+
+
+class RayVoronoiIntention(_PrefixModel):
+    """Goal = the region where the extrapolated walk stops (module docstring).
+
+    Parameters
+    ----------
+    grid : Grid
+        The workplace (its bounds and obstacles limit the ray).
+    sigma : float, default 0.15
+        Heading error, radians.
+    smooth : int, default 1
+        Heading from ``x_e - x_{e - smooth}``.
+    remaining : {"uniform", "scale-free"}, default "uniform"
+        Prior of the remaining distance.
+    eps : float, default 0.02
+        Weight of the uniform mixed in, in [0, 1].
+    n_dir, n_dist : int
+        Quadrature nodes of the heading error and of the distance.
+    """
+
+    name = "ray-voronoi"
+
+    def __init__(
+        self,
+        grid: Grid,
+        sigma: float = 0.15,
+        smooth: int = 1,
+        remaining: Remaining = "uniform",
+        eps: float = 0.02,
+        n_dir: int = 7,
+        n_dist: int = 96,
+    ) -> None:
+        super().__init__(grid)
+        if not float(sigma) >= 0 or int(smooth) < 1 or not 0.0 <= float(eps) <= 1.0:
+            raise PerceptionError(
+                f"need sigma >= 0, smooth >= 1, 0 <= eps <= 1; got {sigma}, {smooth}, {eps}"
+            )
+        if int(n_dir) < 1 or int(n_dist) < 1:
+            raise PerceptionError(f"n_dir and n_dist must be >= 1, got {n_dir}, {n_dist}")
+        if remaining not in ("uniform", "scale-free"):
+            raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {remaining!r}")
+        self.sigma = float(sigma)
+        self.smooth = int(smooth)
+        self.remaining: Remaining = remaining
+        self.eps = float(eps)
+        self.n_dir = int(n_dir)
+        self.n_dist = int(n_dist)
+
+    def prefix_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """``P(g | x_0 … x_e)`` for every prefix, shape (T, n_g)."""
+        n_g = goals.shape[0]
+        mass, ok = ray_voronoi(
+            self.grid, track, origin, goals, sigma=self.sigma, smooth=self.smooth,
+            remaining=self.remaining, n_dir=self.n_dir, n_dist=self.n_dist,
+        )  # fmt: skip
+        p = mass / np.where(ok, mass.sum(axis=1), 1.0)[:, None]
+        p = np.where(ok[:, None], p, 1.0 / n_g)
+        return np.asarray((1.0 - self.eps) * p + self.eps / n_g)
