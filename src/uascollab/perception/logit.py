@@ -54,7 +54,7 @@ from uascollab.perception.motion import (
     ray_distance,
     unit,
 )
-from uascollab.perception.voronoi import RayVoronoiIntention
+from uascollab.perception.voronoi import ray_voronoi, stop_probabilities
 from uascollab.workplace import Grid
 
 #: Feature names, in the order of the weights.
@@ -69,6 +69,7 @@ DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.
 _SMOOTH = 3
 _RHO = 0.25
 _SIGMA_THETA = 0.15
+_STOP_EPS = 0.02
 
 
 def logit_features(
@@ -123,9 +124,9 @@ def logit_features(
     var = _RHO**2 + (_SIGMA_THETA * along) ** 2
     f[..., 6] = -((f[..., 2]) ** 2) / (2 * var) - 0.5 * np.log(var)
     # Log-probabilities of where the straight walk stops (two remaining-distance priors).
-    for j, prior in ((7, "uniform"), (8, "scale-free")):
-        p = RayVoronoiIntention(grid, remaining=prior).prefix_probabilities(track, origin, goals)
-        f[..., j] = np.log(p)
+    mass, ok = ray_voronoi(grid, track, origin, goals, remaining=("uniform", "scale-free"))
+    f[..., 7] = np.log(stop_probabilities(mass[0], ok, _STOP_EPS))
+    f[..., 8] = np.log(stop_probabilities(mass[1], ok, _STOP_EPS))
     # The same, weighted by how far along the leg the walker seems to be (in [0, 1)).
     walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
     late = walked / (walked + np.mean(dist, axis=1) + 1.0)

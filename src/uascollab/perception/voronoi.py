@@ -32,6 +32,7 @@ ray stops at the first obstacle cell (a walker does not walk through walls).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
@@ -52,15 +53,15 @@ def ray_voronoi(
     *,
     sigma: float = 0.15,
     smooth: int = 1,
-    remaining: Remaining = "uniform",
+    remaining: Sequence[Remaining] = ("uniform",),
     n_dir: int = 7,
-    n_dist: int = 96,
+    n_dist: int = 64,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Unnormalised ``P(g | x_0 … x_e)`` of every prefix (module docstring).
+    """Unnormalised ``P(g | x_0 … x_e)`` of every prefix, per distance prior (module doc).
 
     Returns
     -------
-    mass : ndarray, shape (T, n_g)
+    mass : ndarray, shape (len(remaining), T, n_g)
         Probability mass of stopping in each candidate's Voronoi cell (before ``eps``).
     informative : ndarray of bool, shape (T,)
         False where the walker has not moved or the ray never stops in a candidate's
@@ -76,31 +77,44 @@ def ray_voronoi(
     moving = np.linalg.norm(v, axis=1) > MIN_STEP
     theta = np.arctan2(v[:, 1], v[:, 0])
     ang = theta[:, None] + float(sigma) * z[None, :]  # (T, K)
-    direction = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (T, K, 2)
-    pts = track[:, None, None, :] + rho[None, None, :, None] * direction[:, :, None, :]
-    cells = np.rint(pts).astype(np.int64)
-    inside = grid.in_bounds(cells)  # (T, K, S)
+    px = track[:, 0, None, None] + rho * np.cos(ang)[:, :, None]  # (T, K, S)
+    py = track[:, 1, None, None] + rho * np.sin(ang)[:, :, None]
+    ix, iy = np.rint(px).astype(np.int64), np.rint(py).astype(np.int64)
+    inside = (ix >= 0) & (ix < grid.n_x) & (iy >= 0) & (iy < grid.n_y)
     if np.any(grid.obstacles):
-        cx = np.clip(cells[..., 0], 0, grid.n_x - 1)
-        cy = np.clip(cells[..., 1], 0, grid.n_y - 1)
+        cx = np.clip(ix, 0, grid.n_x - 1)
+        cy = np.clip(iy, 0, grid.n_y - 1)
         blocked = grid.obstacles[cx, cy] | ~inside
         inside &= np.cumsum(blocked, axis=2) == 0  # the ray stops at the first wall
     centres = np.concatenate([np.asarray(origin, np.float64)[None], goals.astype(np.float64)])
-    d2 = np.sum((pts[..., None, :] - centres) ** 2, axis=-1)  # (T, K, S, n_g + 1)
-    label = np.argmin(d2, axis=-1)
-    if remaining == "uniform":
-        w_rho = np.ones((t_len, rho.size))
-    elif remaining == "scale-free":
-        walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
-        a = walked[:, None] + 1.0
-        w_rho = a / (a + rho[None, :]) ** 2
-    else:
-        raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {remaining!r}")
-    weight = wz[None, :, None] * w_rho[:, None, :] * inside  # (T, K, S)
-    onehot = label[..., None] == np.arange(1, n_g + 1)  # (T, K, S, n_g)
-    mass = np.einsum("tks,tksg->tg", weight, onehot)
-    informative = moving & (mass.sum(axis=1) > 0)
+    d2 = np.stack([(px - c[0]) ** 2 + (py - c[1]) ** 2 for c in centres])  # (n_g+1, T, K, S)
+    nearest = d2 <= np.min(d2, axis=0) * (1.0 + 1e-12) + 1e-12
+    share = nearest / np.sum(nearest, axis=0)  # a point on a bisector counts half to each
+    walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
+    masses = []
+    for prior in remaining:
+        if prior == "uniform":
+            w_rho = np.ones((t_len, rho.size))
+        elif prior == "scale-free":
+            a = walked[:, None] + 1.0
+            w_rho = a / (a + rho[None, :]) ** 2
+        else:
+            raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {prior!r}")
+        weight = wz[None, :, None] * w_rho[:, None, :] * inside  # (T, K, S)
+        masses.append(np.einsum("tks,gtks->tg", weight, share[1:]))
+    mass = np.stack(masses)
+    informative = moving & (mass.sum(axis=2) > 0).all(axis=0)
     return mass, informative
+
+
+def stop_probabilities(
+    mass: NDArray[np.float64], informative: NDArray[np.bool_], eps: float
+) -> NDArray[np.float64]:
+    """Normalise a :func:`ray_voronoi` mass (T, n_g) and mix in ``eps`` of the uniform."""
+    n_g = mass.shape[-1]
+    p = mass / np.where(informative, mass.sum(axis=-1), 1.0)[:, None]
+    p = np.where(informative[:, None], p, 1.0 / n_g)
+    return np.asarray((1.0 - eps) * p + eps / n_g)
 
 
 class RayVoronoiIntention(_PrefixModel):
@@ -132,7 +146,7 @@ class RayVoronoiIntention(_PrefixModel):
         remaining: Remaining = "uniform",
         eps: float = 0.02,
         n_dir: int = 7,
-        n_dist: int = 96,
+        n_dist: int = 64,
     ) -> None:
         super().__init__(grid)
         if not float(sigma) >= 0 or int(smooth) < 1 or not 0.0 <= float(eps) <= 1.0:
@@ -154,11 +168,8 @@ class RayVoronoiIntention(_PrefixModel):
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """``P(g | x_0 … x_e)`` for every prefix, shape (T, n_g)."""
-        n_g = goals.shape[0]
         mass, ok = ray_voronoi(
             self.grid, track, origin, goals, sigma=self.sigma, smooth=self.smooth,
-            remaining=self.remaining, n_dir=self.n_dir, n_dist=self.n_dist,
+            remaining=(self.remaining,), n_dir=self.n_dir, n_dist=self.n_dist,
         )  # fmt: skip
-        p = mass / np.where(ok, mass.sum(axis=1), 1.0)[:, None]
-        p = np.where(ok[:, None], p, 1.0 / n_g)
-        return np.asarray((1.0 - self.eps) * p + self.eps / n_g)
+        return stop_probabilities(mass[0], ok, self.eps)
