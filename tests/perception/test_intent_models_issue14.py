@@ -34,10 +34,10 @@ def test_cv_heading_and_extrapolation_by_hand() -> None:
     ex = ExtrapolationIntention(GRID).goal_probabilities(obs, ORIGIN, goals)
     assert cv.tolist() == [1.0, 0.0, 0.0]
     assert ex.tolist() == [0.0, 1.0, 0.0]
-    # Only the *last* velocity counts: the first step (2, -3) would point elsewhere.
-    # Moving G2 to (19, 20) (behind-left... exactly on the walker's position - 1 in x)
-    # puts it behind: distance 1 from the position, equal to G1 moved to (30, 21) at 1.
-    tie = ExtrapolationIntention(GRID).goal_probabilities(obs, ORIGIN, np.array([[30, 21], [19, 20]]))
+    # A goal behind is measured from the position: (19, 20) is 1 away, as is (30, 21)
+    # from the ray; the two tie.
+    two = np.array([[30, 21], [19, 20]])
+    tie = ExtrapolationIntention(GRID).goal_probabilities(obs, ORIGIN, two)
     np.testing.assert_allclose(tie, [0.5, 0.5])
 
 
