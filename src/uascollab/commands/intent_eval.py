@@ -182,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
             progress=advance,
         )
     write_evaluation(result, out, force=args.force)
-    console = Console()
+    # Wide enough for every column name; a narrow terminal wraps rather than truncates.
+    console = Console(width=max(Console().width, 10 + 15 * len(result.all_models)))
     for metric in ("accuracy", "nll", "brier"):
         console.print(summary_table(result, metric))
     console.print(f"protocol: {result.protocol}")

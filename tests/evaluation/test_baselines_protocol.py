@@ -1,0 +1,191 @@
+"""intent-eval (issue 14): baseline rows, NLL/Brier/ECE, split, fixed k, leave-one-scene-out."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uascollab.errors import DataError
+from uascollab.evaluation import (
+    NLL_FLOOR,
+    brier_scores,
+    cluster_endpoints,
+    evaluate_intentions,
+    expected_calibration_error,
+    nll_scores,
+    reliability,
+    write_evaluation,
+)
+from uascollab.humans import load_eth_ucy, resample_track
+
+CORNERS = np.array([[0.0, 0.0], [12.0, 0.0], [12.0, 12.0], [0.0, 12.0]])
+
+
+def _scene(path: Path, seed: int = 0, copies: int = 2) -> Path:
+    """Walkers between corner regions with a wobble, 1.25 m/s at 2.5 Hz."""
+    rng = np.random.default_rng(seed)
+    lines = []
+    pid = 0
+    for a in range(4):
+        for b in range(4):
+            if a == b:
+                continue
+            for _ in range(copies):
+                pid += 1
+                p0 = CORNERS[a] + rng.uniform(-0.5, 0.5, 2)
+                p1 = CORNERS[b] + rng.uniform(-0.5, 0.5, 2)
+                n = int(np.hypot(*(p1 - p0)) / 0.5) + 1
+                f0 = 10 * int(rng.integers(0, 50))
+                for j in range(n + 1):
+                    s = j / n
+                    x, y = p0 + s * (p1 - p0) + rng.normal(0, 0.15, 2) * (0 < j < n)
+                    lines.append(f"{f0 + 10 * j}\t{pid}\t{x:.4f}\t{y:.4f}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _hand_baselines(obs: np.ndarray, goals: np.ndarray) -> tuple[list[float], list[float]]:
+    """CV heading and extrapolation choices transcribed with plain floats and math."""
+    n = len(goals)
+    if len(obs) < 2 or (obs[-1] == obs[-2]).all():
+        return [1 / n] * n, [1 / n] * n
+    (x, y), (px, py) = obs[-1], obs[-2]
+    ux, uy = x - px, y - py
+    nu = math.hypot(ux, uy)
+    cos, dist = [], []
+    for gx, gy in goals:
+        dx, dy = gx - x, gy - y
+        d = math.hypot(dx, dy)
+        cos.append((dx * ux + dy * uy) / (d * nu) if d > 0 else 0.0)
+        s = max(0.0, (dx * ux + dy * uy) / nu)
+        dist.append(math.hypot(dx - s * ux / nu, dy - s * uy / nu))
+    def hard(score: list[float]) -> list[float]:
+        top = max(score)
+        hits = [1.0 if v >= top - 1e-12 else 0.0 for v in score]
+        return [h / sum(hits) for h in hits]
+    return hard(cos), hard([-d for d in dist])
+
+
+def test_baseline_rows_match_a_hand_transcription(tmp_path: Path) -> None:
+    scene = _scene(tmp_path / "s.txt")
+    res = evaluate_intentions(scene, models=("heading",), fractions=(0.1, 0.5, 0.9))
+    rec = load_eth_ucy(scene)
+    t = res.table
+    checked = 0
+    for i in np.flatnonzero(np.isin(t["model"], ["cv-heading", "extrapolation"])):
+        pid = int(t["pedestrian"][i])
+        _, xy = resample_track(rec[pid], res.dt)
+        cells = res.mapping.to_cell_units(xy)
+        s, g = int(t["start_region"][i]), int(t["goal_region"][i])
+        cand = [r for r in range(res.regions.k) if r != s]
+        obs = cells[: int(t["n_observed"][i])]
+        cv, ex = _hand_baselines(obs, res.region_cells[cand].astype(float))
+        p = cv if t["model"][i] == "cv-heading" else ex
+        true = cand.index(g)
+        top = max(p)
+        ties = [q for q in p if q == top]
+        assert t["p_true"][i] == pytest.approx(p[true])
+        assert t["top1"][i] == pytest.approx(1 / len(ties) if p[true] == top else 0.0)
+        assert t["nll"][i] == pytest.approx(-math.log(max(p[true], NLL_FLOOR)))
+        hit = [1.0 if j == true else 0.0 for j in range(len(p))]
+        assert t["brier"][i] == pytest.approx(sum((a - b) ** 2 for a, b in zip(p, hit)))
+        checked += 1
+    assert checked == 2 * 3 * res.n_evaluated
+    # The same pedestrians, prefixes and candidates for every model and baseline.
+    for name in ("heading", "cv-heading", "extrapolation", "uniform"):
+        sel = t["model"] == name
+        assert t["pedestrian"][sel].tolist() == t["pedestrian"][t["model"] == "heading"].tolist()
+        assert t["n_observed"][sel].tolist() == t["n_observed"][t["model"] == "heading"].tolist()
+
+
+def test_metrics_by_hand() -> None:
+    p = np.array([[0.7, 0.2, 0.1], [0.0, 0.5, 0.5]])
+    np.testing.assert_allclose(brier_scores(p, 0), [0.09 + 0.04 + 0.01, 1.0 + 0.25 + 0.25])
+    np.testing.assert_allclose(nll_scores(p, 0), [-math.log(0.7), math.log(1e4)])
+    mean_p, freq, count = reliability([0.05, 0.15, 0.95, 0.92], [0, 1, 1, 1])
+    assert count.tolist() == [1, 1, 0, 0, 0, 0, 0, 0, 0, 2]
+    np.testing.assert_allclose(mean_p[[0, 1, 9]], [0.05, 0.15, 0.935])
+    np.testing.assert_allclose(freq[[0, 1, 9]], [0.0, 1.0, 1.0])
+    ece = expected_calibration_error([0.05, 0.15, 0.95, 0.92], [0, 1, 1, 1])
+    assert ece == pytest.approx((0.05 + 0.85 + 2 * 0.065) / 4)
+
+
+def test_uniform_line_scores_log_n_and_one_minus_one_over_n(tmp_path: Path) -> None:
+    res = evaluate_intentions(_scene(tmp_path / "s.txt"), models=("paper",), fractions=(0.5,))
+    assert res.regions.k == 4  # 3 candidates per walker
+    np.testing.assert_allclose(res.nll("uniform"), math.log(3))
+    np.testing.assert_allclose(res.brier("uniform"), 2 / 3)
+    np.testing.assert_allclose(res.accuracy("uniform"), 1 / 3)
+
+
+def test_split_scores_only_the_held_out_half(tmp_path: Path) -> None:
+    scene = _scene(tmp_path / "s.txt", copies=4)
+    res = evaluate_intentions(scene, models=("logit",), split=True, seed=5, fractions=(0.5,))
+    pids = np.array(sorted(load_eth_ucy(scene)))
+    perm = np.random.default_rng(5).permutation(pids)
+    train, test = set(perm[: len(perm) // 2].tolist()), set(perm[len(perm) // 2 :].tolist())
+    scored = set(res.table["pedestrian"].tolist())
+    assert scored <= test and not scored & train
+    # Regions: k-means on the training half's end points only (recomputed here).
+    rec = load_eth_ucy(scene)
+    tr = sorted(train)
+    starts = np.array([rec[p].xy[0] for p in tr])
+    ends = np.array([rec[p].xy[-1] for p in tr])
+    ref = cluster_endpoints(starts, ends, k_range=(3, 8), seed=5)
+    np.testing.assert_allclose(np.sort(res.regions.centres, axis=0),
+                               np.sort(ref.centres, axis=0), atol=1e-6)  # fmt: skip
+    assert "training half" in res.protocol and "held-out half" in res.protocol
+    assert "logit fitted on" in res.protocol
+    assert len(res.fitted["logit"]["weights"]) > 0
+
+
+def test_fixed_k_and_its_silhouette(tmp_path: Path) -> None:
+    res = evaluate_intentions(_scene(tmp_path / "s.txt"), models=("paper",), k=5, fractions=(0.5,))
+    assert res.regions.k == 5
+    assert set(res.regions.silhouette) == {5}
+    assert "k = 5 (fixed)" in res.protocol
+    with pytest.raises(DataError, match="k must be 3 or more"):
+        evaluate_intentions(_scene(tmp_path / "s.txt"), k=2)
+
+
+def test_fitted_model_needs_training_data_and_fit_on_is_used(tmp_path: Path) -> None:
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    with pytest.raises(DataError, match="fitted from data"):
+        evaluate_intentions(a, models=("logit",))
+    res = evaluate_intentions(a, models=("logit",), fit_on=b, fractions=(0.2, 0.8))
+    assert "leave-one-scene-out" in res.protocol and "b.txt" in res.protocol
+    # Fitting on the other scene gives other weights than fitting on the scored one.
+    own = evaluate_intentions(a, models=("logit",), fit_on=a, fractions=(0.2, 0.8))
+    assert res.fitted["logit"]["weights"] != own.fitted["logit"]["weights"]
+    # Given weights are used as they are, without any fit.
+    w = [1.0] + [0.0] * (len(res.fitted["logit"]["weights"]) - 1)
+    given = evaluate_intentions(a, models=("logit",), model_params={"logit": {"weights": w}})
+    assert given.fitted == {}
+    assert given.params["model_params"]["logit"]["weights"] == w
+    out = write_evaluation(res, tmp_path / "out")
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["protocol"] == res.protocol and meta["fitted"] == res.fitted
+    assert meta["k_silhouette"] == pytest.approx(res.regions.silhouette[res.regions.k])
+
+
+def test_cli_split_fit_on_and_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from uascollab.commands import intent_eval
+
+    parser = argparse.ArgumentParser()
+    intent_eval.register(parser.add_subparsers())
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    args = parser.parse_args(
+        ["intent-eval", str(a), "--fit-on", str(b), "--k", "4", "--out", str(tmp_path / "o")]
+    )
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    for word in ("logit", "cv-heading", "extrapolation", "uniform", "NLL", "Brier",
+                 "protocol:", "leave-one-scene-out", "best calibrated"):  # fmt: skip
+        assert word in out
