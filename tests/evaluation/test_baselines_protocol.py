@@ -93,7 +93,8 @@ def test_baseline_rows_match_a_hand_transcription(tmp_path: Path) -> None:
         assert t["top1"][i] == pytest.approx(1 / len(ties) if p[true] == top else 0.0)
         assert t["nll"][i] == pytest.approx(-math.log(max(p[true], NLL_FLOOR)))
         hit = [1.0 if j == true else 0.0 for j in range(len(p))]
-        assert t["brier"][i] == pytest.approx(sum((a - b) ** 2 for a, b in zip(p, hit)))
+        brier = sum((a - b) ** 2 for a, b in zip(p, hit, strict=True))
+        assert t["brier"][i] == pytest.approx(brier)
         checked += 1
     assert checked == 2 * 3 * res.n_evaluated
     # The same pedestrians, prefixes and candidates for every model and baseline.

@@ -67,7 +67,7 @@ def ray_voronoi(
         False where the walker has not moved or the ray never stops in a candidate's
         cell (then the posterior is uniform).
     """
-    t_len, n_g = track.shape[0], goals.shape[0]
+    t_len = track.shape[0]
     z, wz = np.polynomial.hermite_e.hermegauss(int(n_dir))
     wz = wz / wz.sum()
     diag = float(np.hypot(*grid.shape))
