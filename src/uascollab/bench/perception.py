@@ -1,5 +1,81 @@
-"""``uascollab bench perception``: online perception update and heat map vs loop baselines."""
+"""``uascollab bench perception``: online perception update and heat map vs loop baselines.
 
-from uascollab.perception.benchmark import add_arguments, main
+After the hot-path table of :mod:`uascollab.perception.benchmark`, a second table gives
+the per-step cost of :meth:`HumanPerception.update` with every intention model of the
+factory (same humans, legs and walks), its ratio to the default ``paper`` model
+measured in the same run, and whether it stays under the 1 ms budget per update.
+"""
 
-__all__ = ["add_arguments", "main"]
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from uascollab.perception.benchmark import _median_time, _scene
+from uascollab.perception.benchmark import add_arguments as _base_arguments
+from uascollab.perception.benchmark import main as _base_main
+from uascollab.perception.factory import MODEL_NAMES
+from uascollab.perception.online import HumanPerception, PerceptionParams
+from uascollab.workplace import astar
+
+#: Budget of one online update of all humans, seconds.
+BUDGET_S = 1e-3
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``uascollab bench perception``."""
+    _base_arguments(parser)
+    parser.add_argument(
+        "--models",
+        default=",".join(MODEL_NAMES),
+        help="intention models timed in the per-model table (default: all)",
+    )
+
+
+def model_update_times(
+    names: list[str], n_humans: int, steps: int, repeat: int
+) -> dict[str, float]:
+    """Median seconds of one :meth:`HumanPerception.update` per intention model.
+
+    Every model sees the same 20-ish humans on a 50 x 50 grid, each with 3 candidates,
+    walking ``steps - 1`` noisy steps of its A* path to candidate 0 before the timed
+    update at the last step.
+    """
+    out: dict[str, float] = {}
+    for name in names:
+        rng = np.random.default_rng(0)
+        grid, _, legs = _scene(n_humans, rng)
+        perc = HumanPerception(grid, PerceptionParams(d=2, n_p=50, N_p=10), model=name)
+        for h, (o, c) in enumerate(legs):
+            perc.set_leg(h, 0, o, c)
+        paths = [astar(grid, tuple(o), tuple(c[0])) for o, c in legs]
+        walk = [p[np.minimum(np.arange(steps), len(p) - 1)] for p in paths]
+        pos = np.clip(np.stack(walk, 1) + rng.normal(0, 0.5, (steps, n_humans, 2)), 0, 49)
+        for k in range(steps - 1):
+            perc.update(k, pos[k])
+        out[name] = _median_time(lambda: perc.update(steps - 1, pos[steps - 1]), repeat)  # noqa: B023
+    return out
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run both tables; returns 0."""
+    _base_main(args)
+    names = [m.strip() for m in str(args.models).split(",") if m.strip()]
+    times = model_update_times(names, args.humans, args.steps, args.repeat)
+    ref = times.get("paper")
+    if ref is None:
+        ref = model_update_times(["paper"], args.humans, args.steps, args.repeat)["paper"]
+    out = sys.stdout
+    out.write(f"\nHumanPerception.update per intention model: {args.humans} humans x 3 "
+              f"candidates, step {args.steps - 1}, median of {args.repeat}\n")  # fmt: skip
+    out.write(f"{'model':16s} {'ms/update':>10s} {'x paper':>8s} {'< 1 ms':>7s}\n")
+    for name in names:
+        t = times[name]
+        ok = "yes" if t < BUDGET_S else "no"
+        out.write(f"{name:16s} {t * 1e3:10.3f} {t / ref:8.1f} {ok:>7s}\n")
+    return 0
+
+
+__all__ = ["BUDGET_S", "add_arguments", "main", "model_update_times"]

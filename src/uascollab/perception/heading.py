@@ -193,6 +193,15 @@ class HeadingIntention(_PrefixModel):
         s = self._accumulate(self.step_loglik(obs, gs))[-1]  # (n_g, n_κ)
         return normalise_log(logsumexp(self.log_prior + s, axis=0))
 
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """``P(g | x_0 … x_e)`` after the whole track only, shape (n_g,): one weighted sum."""
+        ll = self.step_loglik(track, goals)  # (T-1, n_g, n_κ)
+        w = self.forget ** np.arange(ll.shape[0] - 1, -1, -1, dtype=np.float64)
+        s = np.einsum("t,tgk->gk", w, ll)
+        return normalise_log(logsumexp(self.log_prior + s, axis=1))
+
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:

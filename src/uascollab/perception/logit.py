@@ -79,8 +79,11 @@ def logit_features(
     goals: NDArray[np.int64],
     metric: Metric = "auto",
     fields: DistanceFields | None = None,
+    last_only: bool = False,
 ) -> NDArray[np.float64]:
-    """The features of every prefix of ``track`` (module docstring), shape (T, n_g, 6).
+    """The features of every prefix of ``track`` (module docstring), shape (T, n_g, F).
+
+    With ``last_only``, only those of the whole track, shape (1, n_g, F).
 
     Parameters
     ----------
@@ -123,13 +126,17 @@ def logit_features(
     along = np.maximum(np.sum(dg * unit(u)[:, None, :], axis=-1), 0.0)
     var = _RHO**2 + (_SIGMA_THETA * along) ** 2
     f[..., 6] = -((f[..., 2]) ** 2) / (2 * var) - 0.5 * np.log(var)
-    # Log-probabilities of where the straight walk stops (two remaining-distance priors).
-    mass, ok = ray_voronoi(grid, track, origin, goals, remaining=("uniform", "scale-free"))
-    f[..., 7] = np.log(stop_probabilities(mass[0], ok, _STOP_EPS))
-    f[..., 8] = np.log(stop_probabilities(mass[1], ok, _STOP_EPS))
     # The same, weighted by how far along the leg the walker seems to be (in [0, 1)).
     walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
     late = walked / (walked + np.mean(dist, axis=1) + 1.0)
+    if last_only:
+        f, late = f[-1:], late[-1:]
+    # Log-probabilities of where the straight walk stops (two remaining-distance priors).
+    mass, ok = ray_voronoi(
+        grid, track, origin, goals, remaining=("uniform", "scale-free"), last_only=last_only
+    )
+    f[..., 7] = np.log(stop_probabilities(mass[0], ok, _STOP_EPS))
+    f[..., 8] = np.log(stop_probabilities(mass[1], ok, _STOP_EPS))
     f[..., 9] = f[..., 7] * late[:, None]
     f[..., 10] = f[..., 8] * late[:, None]
     return f
@@ -234,6 +241,13 @@ class LogitIntention(_PrefixModel):
     ) -> NDArray[np.float64]:
         """:func:`logit_features` of every prefix, shape (T, n_g, 6)."""
         return logit_features(self.grid, track, origin, goals, self.metric, self.fields)
+
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """``P(g | x_0 … x_e)`` after the whole track only, shape (n_g,)."""
+        f = logit_features(self.grid, track, origin, goals, self.metric, self.fields, True)
+        return normalise_log(f[0] @ self.weights)
 
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]

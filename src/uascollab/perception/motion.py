@@ -124,8 +124,18 @@ class _PrefixModel:
         if obs.shape[0] == 0:
             return np.full(n_g, 1.0 / n_g)
         obs = np.clip(obs, -FAR, FAR)  # an infinite position is just very far away
-        p = self.prefix_probabilities(obs, np.asarray(origin, np.int64), gs)[-1]
+        p = self.last_probabilities(obs, np.asarray(origin, np.int64), gs)
         return np.asarray(p, dtype=np.float64)
+
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Posterior after the whole ``track`` only, shape (n_g,); the online path.
+
+        Equals ``prefix_probabilities(track, origin, goals)[-1]``; subclasses compute
+        it without the earlier prefixes.
+        """
+        return self.prefix_probabilities(track, origin, goals)[-1]
 
 
 class ConstantVelocityIntention(_PrefixModel):
@@ -148,6 +158,12 @@ class ConstantVelocityIntention(_PrefixModel):
         moving = np.linalg.norm(u, axis=1) > MIN_STEP
         return hard_choice(cos, moving)
 
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Only the last two positions matter: the last row from those, shape (n_g,)."""
+        return self.prefix_probabilities(track[-2:], origin, goals)[-1]
+
 
 class ExtrapolationIntention(_PrefixModel):
     """Baseline: the goal nearest the straight-line extrapolation (module docstring).
@@ -168,6 +184,12 @@ class ExtrapolationIntention(_PrefixModel):
         dist = ray_distance(track, goals.astype(np.float64), u)
         moving = np.linalg.norm(u, axis=1) > MIN_STEP
         return hard_choice(-dist, moving)
+
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Only the last two positions matter: the last row from those, shape (n_g,)."""
+        return self.prefix_probabilities(track[-2:], origin, goals)[-1]
 
 
 class UniformIntention(_PrefixModel):

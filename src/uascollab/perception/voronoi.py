@@ -56,8 +56,12 @@ def ray_voronoi(
     remaining: Sequence[Remaining] = ("uniform",),
     n_dir: int = 7,
     n_dist: int = 64,
+    last_only: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Unnormalised ``P(g | x_0 … x_e)`` of every prefix, per distance prior (module doc).
+
+    With ``last_only`` only the last prefix (the whole track) is computed: ``T`` below
+    is then 1.
 
     Returns
     -------
@@ -67,12 +71,15 @@ def ray_voronoi(
         False where the walker has not moved or the ray never stops in a candidate's
         cell (then the posterior is uniform).
     """
+    walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
+    back = track[np.maximum(np.arange(track.shape[0]) - int(smooth), 0)]
+    if last_only:
+        track, back, walked = track[-1:], back[-1:], walked[-1:]
     t_len = track.shape[0]
     z, wz = np.polynomial.hermite_e.hermegauss(int(n_dir))
     wz = wz / wz.sum()
     diag = float(np.hypot(*grid.shape))
     rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
-    back = track[np.maximum(np.arange(t_len) - int(smooth), 0)]
     v = track - back
     moving = np.linalg.norm(v, axis=1) > MIN_STEP
     theta = np.arctan2(v[:, 1], v[:, 0])
@@ -90,7 +97,6 @@ def ray_voronoi(
     d2 = np.stack([(px - c[0]) ** 2 + (py - c[1]) ** 2 for c in centres])  # (n_g+1, T, K, S)
     nearest = d2 <= np.min(d2, axis=0) * (1.0 + 1e-12) + 1e-12
     share = nearest / np.sum(nearest, axis=0)  # a point on a bisector counts half to each
-    walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
     masses = []
     for prior in remaining:
         if prior == "uniform":
@@ -163,6 +169,16 @@ class RayVoronoiIntention(_PrefixModel):
         self.eps = float(eps)
         self.n_dir = int(n_dir)
         self.n_dist = int(n_dist)
+
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """``P(g | x_0 … x_e)`` after the whole track only, shape (n_g,)."""
+        mass, ok = ray_voronoi(
+            self.grid, track, origin, goals, sigma=self.sigma, smooth=self.smooth,
+            remaining=(self.remaining,), n_dir=self.n_dir, n_dist=self.n_dist, last_only=True,
+        )  # fmt: skip
+        return stop_probabilities(mass[0], ok, self.eps)[0]
 
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
