@@ -340,29 +340,69 @@ def _prefix_rows(n_t: int, fr: NDArray[np.float64]) -> NDArray[np.int64]:
 
 
 def fit_parameters(
-    names: Sequence[str], grid: Grid, legs: Sequence[_Leg], fractions: NDArray[np.float64]
+    names: Sequence[str],
+    scenes: Sequence[tuple[Grid, Sequence[_Leg]]],
+    fractions: NDArray[np.float64],
 ) -> dict[str, dict[str, Any]]:
-    """Fit the models of :data:`FITTED` among ``names`` on ``legs`` (training walkers).
+    """Fit the models of :data:`FITTED` among ``names`` on training walkers.
 
-    Every training leg contributes one sample per fraction (its prefix at that
-    fraction), as scored. Returns the fitted keyword arguments per model.
+    Parameters
+    ----------
+    names : sequence of str
+    scenes : sequence of (Grid, legs)
+        Training walkers with the grid of their scene.
+    fractions : ndarray, shape (n_f,)
+        Every training leg contributes one sample per fraction (its prefix there), as
+        the walkers are scored.
+
+    Returns
+    -------
+    dict
+        The fitted keyword arguments per model.
     """
     out: dict[str, dict[str, Any]] = {}
     if "logit" in names:
         from uascollab.perception.logit import LogitIntention, fit_logit_weights
 
-        model = LogitIntention(grid)
         feats: list[NDArray[np.float64]] = []
         truth: list[int] = []
-        for leg in legs:
-            f = model.features(leg.track, leg.origin, leg.goals)
-            for n in _prefix_rows(len(leg.track), fractions):
-                feats.append(f[n - 1])
-                truth.append(leg.true_index)
+        for grid, legs in scenes:
+            model = LogitIntention(grid)
+            for leg in legs:
+                f = model.features(leg.track, leg.origin, leg.goals)
+                for n in _prefix_rows(len(leg.track), fractions):
+                    feats.append(f[n - 1])
+                    truth.append(leg.true_index)
         if not feats:
             raise DataError("no training pedestrian to fit the 'logit' model on")
         out["logit"] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
     return out
+
+
+def fit_on_recordings(
+    paths: Sequence[str | Path],
+    *,
+    models: Sequence[str] = ("logit",),
+    cell_size: float = 0.5,
+    dt: float = 0.4,
+    fractions: Sequence[float] = DEFAULT_FRACTIONS,
+    k_range: tuple[int, int] = (3, 8),
+    min_steps: int = 5,
+    margin: int = 2,
+    seed: int = 0,
+) -> dict[str, dict[str, Any]]:
+    """Fit the fitted models on all walkers of ``paths`` (each with its own regions).
+
+    This is how ``--fit-on`` trains, on several recordings at once; it is also how the
+    default weights of :class:`~uascollab.perception.logit.LogitIntention` were made.
+    Never score a model on a recording it was fitted on.
+    """
+    scenes = []
+    for path in paths:
+        sc = _load_scene(path, cell_size, dt, min_steps, margin)
+        regions, cells = _regions(sc, sc.pids, k_range, seed)
+        scenes.append((sc.mapping.grid, _legs(sc, sc.pids, regions, cells)))
+    return fit_parameters(models, scenes, np.asarray(fractions, dtype=np.float64))
 
 
 def _make_models(
@@ -509,7 +549,7 @@ def evaluate_intentions(
             other = _load_scene(fit_on, cell_size, dt, min_steps, margin)
             o_regions, o_cells = _regions(other, other.pids, k_range, seed)
             o_legs = _legs(other, other.pids, o_regions, o_cells)
-            fitted = fit_parameters(to_fit, other.mapping.grid, o_legs, fr)
+            fitted = fit_parameters(to_fit, [(other.mapping.grid, o_legs)], fr)
             fit_text = (
                 f"{', '.join(to_fit)} fitted on {len(o_legs)} pedestrians of "
                 f"{Path(fit_on).name} (leave-one-scene-out; its own regions, "
@@ -517,7 +557,7 @@ def evaluate_intentions(
             )
         elif split:
             tr_legs = _legs(scene, train_pids, regions, region_cells)
-            fitted = fit_parameters(to_fit, grid, tr_legs, fr)
+            fitted = fit_parameters(to_fit, [(grid, tr_legs)], fr)
             fit_text = f"{', '.join(to_fit)} fitted on {len(tr_legs)} training-half pedestrians"
         else:
             raise DataError(

@@ -6,7 +6,7 @@ For candidate ``g`` after observing ``x_0 … x_e`` (cells), with the leg's scal
 ``r = max(1, mean_g D_g(o))`` (mean distance from the origin cell ``o`` to the
 candidates, cells) making every length dimensionless,
 
-``P(g | ξ) ∝ exp(Σ_j w_j f_j(g))``
+``P(g | ξ) ∝ exp(Σ_j w_j f_j(g))`` (``j = 0..10``)
 
 with the features (``D_g`` the distance of the desired path, Euclidean or geodesic as
 chosen by the map, see :func:`uascollab.perception.heading.resolve_metric`):
@@ -20,18 +20,27 @@ j    name            f_j(g)
 3    ``progress``    ``(D_g(x_0) - D_g(x_e)) / r`` (progress, as in the Boltzmann model)
 4    ``proximity``   ``-D_g(x_e) / r``
 5    ``cos_mean``    mean over the moving steps so far of ``cos ∠(u_t, φ_g(x_{t-1}))``
+6    ``ray_hit``     ``-f_2² / (2 v) - ln(v) / 2``, ``v = 0.25² + (0.15 s)²``, ``s`` the
+                     distance (``/ r``) along the ray to ``g``'s foot point: a Gaussian
+                     "the straight walk passes through g", wider further ahead
+7    ``stop_far``    ``ln P(g)`` of :mod:`~uascollab.perception.voronoi` (uniform prior)
+8    ``stop_near``   ``ln P(g)`` of the same with the scale-free prior
+9    ``stop_far_late``   ``f_7 · ℓ``, ``ℓ = a / (a + mean_g D_g(x_e) + 1)`` (``a`` walked)
+10   ``stop_near_late``  ``f_8 · ℓ``: lets the fit trade near and far with progress
 ===  ==============  ===================================================================
 
 It is a Boltzmann (maximum-entropy) likelihood whose "cost" is a weighted sum of what
 the baselines use (features 0-2) and what the paper's models use (desired paths:
-features 3-5). The weights ``w`` (shape (6,)) are **fitted by maximum likelihood**
-(:func:`fit_logit_weights`, L-BFGS with a small L2 penalty) on recorded walkers; in
+features 3-5, and where the straight walk would stop, 6-10). The weights ``w``
+(shape (11,)) are **fitted by maximum likelihood** (:func:`fit_logit_weights`, L-BFGS
+with a small L2 penalty) on recorded walkers; in
 ``intent-eval`` only on a training scene (``--fit-on``, leave-one-scene-out) or a
 training half (``--split``), never on the walkers scored.
 
 The default weights (:data:`DEFAULT_WEIGHTS`) are for online use in scenarios; they
-were fitted on both shared recordings (``docs/intent-eval.md`` gives the command), so
-never score this model with them on those recordings.
+were fitted on both shared recordings
+(:func:`uascollab.evaluation.fit_on_recordings`), so never score this model with them
+on those recordings (``intent-eval`` refits it, see ``--fit-on`` and ``--split``).
 """
 
 from __future__ import annotations
@@ -63,8 +72,12 @@ FEATURES: tuple[str, ...] = (
     "stop_far", "stop_near", "stop_far_late", "stop_near_late",
 )  # fmt: skip
 
-#: Weights for online use (fitted on both shared recordings, see the module docstring).
-DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+#: Weights for online use: ``fit_on_recordings([biwi_hotel, crowds_zara01])`` (cell
+#: 0.5 m, Δt 0.4 s, k by silhouette over 3..8, fractions 0.1..0.9), rounded to 3 digits.
+#: Never score ``logit`` with these on those two recordings.
+DEFAULT_WEIGHTS: tuple[float, ...] = (
+    -0.129, 0.274, 1.459, 0.687, -1.970, 0.138, 0.328, -0.344, 0.434, 1.201, 0.068,
+)  # fmt: skip
 
 _SMOOTH = 3
 _RHO = 0.25
@@ -164,7 +177,7 @@ def fit_logit_weights(
 
     Parameters
     ----------
-    features : sequence of ndarray, each shape (n_g_i, 6)
+    features : sequence of ndarray, each shape (n_g_i, F)
         Features of each training sample's candidates (sizes may differ).
     true_index : sequence of int
         Index of the true goal of each sample.
@@ -173,7 +186,7 @@ def fit_logit_weights(
 
     Returns
     -------
-    ndarray, shape (6,)
+    ndarray, shape (F,)
 
     Raises
     ------
@@ -216,7 +229,7 @@ class LogitIntention(_PrefixModel):
     ----------
     grid : Grid
         The workplace.
-    weights : array_like, shape (6,), optional
+    weights : array_like, shape (11,), optional
         ``w`` in the order of :data:`FEATURES` (default :data:`DEFAULT_WEIGHTS`).
     metric : {"auto", "euclidean", "geodesic"}, default "auto"
     fields : DistanceFields, optional
@@ -239,7 +252,7 @@ class LogitIntention(_PrefixModel):
     def features(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
-        """:func:`logit_features` of every prefix, shape (T, n_g, 6)."""
+        """:func:`logit_features` of every prefix, shape (T, n_g, 11)."""
         return logit_features(self.grid, track, origin, goals, self.metric, self.fields)
 
     def last_probabilities(
