@@ -24,7 +24,7 @@ from uascollab.evaluation import (
     write_evaluation,
 )
 
-_DEFAULT_MODELS = "paper,nearest,boltzmann,heading"
+_DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi"
 
 
 def register(sub: Any) -> None:
