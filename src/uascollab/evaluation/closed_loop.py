@@ -1,0 +1,125 @@
+"""How the choice of intention model changes the closed loop's safety (issue 14, point 5).
+
+:func:`compare_intention_models` runs one scenario over many seeds with each intention
+model in the perception stage (everything else equal: humans, destinations, walkers'
+random draws, planner) and collects the safety outcome of every run: minimum
+separation (metres), MNS intrusions (steps × humans), steps, and whether the goal was
+reached.
+
+The scenario schema's ``planner.intention_model`` is, at the time of writing, a closed
+list (``paper``, ``nearest``, ``boltzmann``); the model is swapped here on an
+already-validated scenario, which the simulation accepts because
+:class:`~uascollab.perception.HumanPerception` takes any name of
+:data:`~uascollab.perception.MODEL_NAMES`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.errors import DataError
+from uascollab.perception import MODEL_NAMES
+
+#: Metrics collected per run, from :attr:`SimResult.metrics`.
+METRICS: tuple[str, ...] = ("min_separation_m", "mns_intrusions", "steps", "reached_goal")
+
+
+def with_intention_model(scenario: Any, model: str) -> Any:
+    """A copy of ``scenario`` whose perception uses intention model ``model``."""
+    if model not in MODEL_NAMES:
+        raise DataError(f"unknown intention model {model!r}; choose one of {MODEL_NAMES}")
+    return scenario.model_copy(
+        update={"planner": scenario.planner.model_copy(update={"intention_model": model})}
+    )
+
+
+def with_motion(scenario: Any, motion: Any) -> Any:
+    """A copy of ``scenario`` where every human walks with ``motion`` (a motion spec)."""
+    humans = tuple(h.model_copy(update={"motion": motion}) for h in scenario.humans)
+    return scenario.model_copy(update={"humans": humans})
+
+
+def compare_intention_models(
+    scenario: Any,
+    models: Sequence[str],
+    seeds: Sequence[int],
+    *,
+    planner: str = "mdp",
+    track: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, NDArray[Any]]:
+    """Run ``scenario`` for every (model, seed) and return one row per run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    models : sequence of str
+        Intention models (names of the factory).
+    seeds : sequence of int
+        The same seeds for every model (paired comparison).
+    planner : str, default "mdp"
+    track : bool, default False
+        Fly the waypoints with the tracking controller (slower; off: discrete loop).
+    progress : callable (done, total), optional
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``model`` (str), ``seed`` (int64) and the :data:`METRICS` columns
+        (``min_separation_m`` float64, NaN without humans; ``mns_intrusions`` and
+        ``steps`` int64; ``reached_goal`` bool).
+    """
+    from uascollab.sim.loop import simulate
+
+    rows: dict[str, list[Any]] = {c: [] for c in ("model", "seed", *METRICS)}
+    total = len(models) * len(seeds)
+    done = 0
+    for name in models:
+        sc = with_intention_model(scenario, name)
+        for seed in seeds:
+            m = simulate(sc, planner=planner, seed=int(seed), track=track, record_ticks=False)
+            rows["model"].append(name)
+            rows["seed"].append(int(seed))
+            sep = m.metrics["min_separation_m"]
+            rows["min_separation_m"].append(float("nan") if sep is None else float(sep))
+            rows["mns_intrusions"].append(int(m.metrics["mns_intrusions"]))
+            rows["steps"].append(int(m.metrics["steps"]))
+            rows["reached_goal"].append(bool(m.metrics["reached_goal"]))
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    return {
+        "model": np.array(rows["model"], dtype=object).astype(str),
+        "seed": np.array(rows["seed"], dtype=np.int64),
+        "min_separation_m": np.array(rows["min_separation_m"], dtype=np.float64),
+        "mns_intrusions": np.array(rows["mns_intrusions"], dtype=np.int64),
+        "steps": np.array(rows["steps"], dtype=np.int64),
+        "reached_goal": np.array(rows["reached_goal"], dtype=bool),
+    }
+
+
+def summarise_runs(rows: dict[str, NDArray[Any]]) -> list[dict[str, Any]]:
+    """Per model: runs, goal rate, median and 5th percentile of minimum separation,
+    mean MNS intrusions, share of runs with an intrusion, median steps (reached runs)."""
+    out = []
+    for name in dict.fromkeys(rows["model"].tolist()):
+        sel = rows["model"] == name
+        sep = rows["min_separation_m"][sel]
+        intr = rows["mns_intrusions"][sel]
+        reached = rows["reached_goal"][sel]
+        steps = rows["steps"][sel][reached]
+        out.append({
+            "model": name,
+            "runs": int(sel.sum()),
+            "reached": float(reached.mean()),
+            "min_sep_median_m": float(np.nanmedian(sep)),
+            "min_sep_p05_m": float(np.nanpercentile(sep, 5)),
+            "mns_intrusions_mean": float(intr.mean()),
+            "runs_with_intrusion": float((intr > 0).mean()),
+            "steps_median": float(np.median(steps)) if steps.size else float("nan"),
+        })  # fmt: skip
+    return out
