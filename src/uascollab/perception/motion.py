@@ -42,6 +42,16 @@ def unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.asarray(np.where(n > MIN_STEP, v / np.maximum(n, MIN_STEP), 0.0))
 
 
+def log_sum_exp(x: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
+    """``log Σ exp(x)`` along ``axis`` (plain NumPy: scipy's costs ~50 µs a call).
+
+    Finite inputs only (the callers' log-likelihoods are finite).
+    """
+    m = np.max(x, axis=axis, keepdims=True)
+    out = np.log(np.sum(np.exp(x - m), axis=axis)) + np.squeeze(m, axis=axis)
+    return np.asarray(out)
+
+
 def last_steps(track: NDArray[np.float64]) -> NDArray[np.float64]:
     """Last observed velocity ``u_e = x_e - x_{e-1}`` of every prefix, shape (T, 2).
 
