@@ -515,7 +515,9 @@ def evaluate_intentions(
         raise DataError(f"fractions must be a non-empty list in (0, 1], got {list(fractions)}")
     if k is not None:
         if int(k) < 3:
-            raise DataError(f"k must be 3 or more (2 regions leave a single candidate), got {k}")
+            raise DataError(
+                f"k (--k) must be 3 or more (2 regions leave a single candidate), got {k}"
+            )
         k_range = (int(k), int(k))
     if int(k_range[0]) < 3:
         raise DataError(
