@@ -150,7 +150,7 @@ def test_fixed_k_and_its_silhouette(tmp_path: Path) -> None:
     assert res.regions.k == 5
     assert set(res.regions.silhouette) == {5}
     assert "k = 5 (fixed)" in res.protocol
-    with pytest.raises(DataError, match="k must be 3 or more"):
+    with pytest.raises(DataError, match=r"k \(--k\) must be 3 or more"):
         evaluate_intentions(_scene(tmp_path / "s.txt"), k=2)
 
 
