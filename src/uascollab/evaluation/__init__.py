@@ -1,8 +1,12 @@
-"""Evaluation of the intention models on recorded pedestrians (issue 4).
+"""Evaluation of the intention models on recorded pedestrians (issues 4 and 14).
 
 :func:`evaluate_intentions` runs the protocol described in
-:mod:`uascollab.evaluation.intentions`; :func:`write_evaluation` stores the tables and
-the plot; :func:`cluster_endpoints` derives goal regions from start and end points.
+:mod:`uascollab.evaluation.intentions` (models beside the baselines ``cv-heading``,
+``extrapolation`` and ``uniform``; top-1, NLL, Brier, ECE; ``split``, fixed ``k``,
+leave-one-scene-out ``fit_on``); :func:`write_evaluation` stores the tables and the
+plot; :func:`cluster_endpoints` derives goal regions from start and end points;
+:mod:`uascollab.evaluation.calibration` has the reliability diagram;
+:mod:`uascollab.evaluation.closed_loop` compares intention models in the closed loop.
 """
 
 from uascollab.evaluation.calibration import expected_calibration_error, reliability
