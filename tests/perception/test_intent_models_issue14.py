@@ -212,3 +212,22 @@ def test_prefix_probabilities_equal_per_prefix_calls(name: str) -> None:
         np.testing.assert_allclose(
             batch[e], model.goal_probabilities(track[: e + 1], ORIGIN, goals), atol=1e-12
         )
+
+
+def test_bench_perception_times_every_requested_model(capsys: pytest.CaptureFixture[str]) -> None:
+    import argparse
+
+    from uascollab.bench import perception as bench
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    args = parser.parse_args(
+        ["--humans", "2", "--steps", "5", "--repeat", "1", "--models", "heading,logit"]
+    )
+    assert bench.main(args) == 0
+    out = capsys.readouterr().out
+    table = out.split("per intention model")[1]
+    rows = [line.split() for line in table.splitlines()[2:] if line.strip()]
+    assert [r[0] for r in rows] == ["heading", "logit"]
+    for r in rows:
+        assert float(r[1]) > 0 and float(r[2]) > 0 and r[3] in ("yes", "no")
