@@ -226,8 +226,34 @@ def test_bench_perception_times_every_requested_model(capsys: pytest.CaptureFixt
     )
     assert bench.main(args) == 0
     out = capsys.readouterr().out
-    table = out.split("per intention model")[1]
+    table = out.split("per intention model")[1].split("\n\n")[0]
     rows = [line.split() for line in table.splitlines()[2:] if line.strip()]
     assert [r[0] for r in rows] == ["heading", "logit"]
     for r in rows:
         assert float(r[1]) > 0 and float(r[2]) > 0 and r[3] in ("yes", "no")
+    assert "HeadingBank" in out and "speed-up" in out
+
+
+@pytest.mark.parametrize("obstacles", [False, True])
+def test_heading_bank_equals_the_stateless_model(obstacles: bool) -> None:
+    from uascollab.perception.heading_bank import HeadingBank
+
+    occ = np.zeros((40, 40), dtype=bool)
+    if obstacles:
+        occ[20, 5:30] = True
+    grid = Grid(40, 40, obstacles=occ)
+    rng = np.random.default_rng(4)
+    n_h, steps = 4, 12
+    cands = [np.array([[35, 35], [5, 35], [35, 5]]), np.array([[30, 2], [2, 30]])] * 2
+    walk = np.clip(np.cumsum(rng.normal(0.7, 0.6, (steps, n_h, 2)), axis=0) + 3, 0, 39)
+    bank = HeadingBank(grid, n_h, 3)
+    for h in range(n_h):
+        bank.set_leg(h, cands[h])
+    ref = HeadingIntention(grid)
+    for k in range(steps):
+        bank.update(walk[k])
+        every = bank.all_probabilities()
+        for h in range(n_h):
+            want = ref.goal_probabilities(walk[: k + 1, h], ORIGIN, cands[h])
+            np.testing.assert_allclose(bank.probabilities(h), want, atol=1e-12)
+            np.testing.assert_allclose(every[h, : len(cands[h])], want, atol=1e-12)

@@ -4,6 +4,8 @@ After the hot-path table of :mod:`uascollab.perception.benchmark`, a second tabl
 the per-step cost of :meth:`HumanPerception.update` with every intention model of the
 factory (same humans, legs and walks), its ratio to the default ``paper`` model
 measured in the same run, and whether it stays under the 1 ms budget per update.
+A last line times the incremental :class:`~uascollab.perception.heading_bank.HeadingBank`
+against the per-human loop it replaces (checked equal first).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import sys
 
 import numpy as np
 
+from uascollab.errors import PerceptionError
 from uascollab.perception.benchmark import _median_time, _scene
 from uascollab.perception.benchmark import add_arguments as _base_arguments
 from uascollab.perception.benchmark import main as _base_main
@@ -59,8 +62,42 @@ def model_update_times(
     return out
 
 
+def heading_bank_times(n_humans: int, steps: int, repeat: int) -> tuple[float, float]:
+    """Median seconds of one online ``heading`` step for all humans: a loop over humans
+    calling :meth:`HeadingIntention.goal_probabilities` on each history (baseline) and
+    :class:`HeadingBank` (``update`` + ``all_probabilities``), checked equal first."""
+    from uascollab.perception.heading import HeadingIntention
+    from uascollab.perception.heading_bank import HeadingBank
+
+    rng = np.random.default_rng(0)
+    grid, _, legs = _scene(n_humans, rng)
+    paths = [astar(grid, tuple(o), tuple(c[0])) for o, c in legs]
+    walk = [p[np.minimum(np.arange(steps), len(p) - 1)] for p in paths]
+    pos = np.clip(np.stack(walk, 1) + rng.normal(0, 0.5, (steps, n_humans, 2)), 0, 49)
+    bank = HeadingBank(grid, n_humans, 3)
+    for h, (_, c) in enumerate(legs):
+        bank.set_leg(h, c)
+    for k in range(steps - 1):
+        bank.update(pos[k])
+    ref = HeadingIntention(grid)
+
+    def loop() -> list[np.ndarray]:
+        return [ref.goal_probabilities(pos[:, h], o, c) for h, (o, c) in enumerate(legs)]
+
+    state = bank._s.copy(), bank._prev.copy()
+
+    def vec() -> np.ndarray:
+        bank._s[:], bank._prev[:] = state  # the same step every repetition
+        bank.update(pos[steps - 1])
+        return bank.all_probabilities()
+
+    if not np.allclose(np.stack(loop()), vec(), atol=1e-12):
+        raise PerceptionError("HeadingBank disagrees with HeadingIntention")
+    return _median_time(loop, repeat), _median_time(vec, repeat)
+
+
 def main(args: argparse.Namespace) -> int:
-    """Run both tables; returns 0."""
+    """Run the three tables; returns 0."""
     _base_main(args)
     names = [m.strip() for m in str(args.models).split(",") if m.strip()]
     times = model_update_times(names, args.humans, args.steps, args.repeat)
@@ -75,7 +112,11 @@ def main(args: argparse.Namespace) -> int:
         t = times[name]
         ok = "yes" if t < BUDGET_S else "no"
         out.write(f"{name:16s} {t * 1e3:10.3f} {t / ref:8.1f} {ok:>7s}\n")
+    base, new = heading_bank_times(args.humans, args.steps, args.repeat)
+    out.write(f"\nheading online, {args.humans} humans x 3 candidates, median of {args.repeat}: "
+              f"per-human loop {base * 1e3:.3f} ms, HeadingBank {new * 1e3:.3f} ms, "
+              f"speed-up {base / new:.1f}\n")  # fmt: skip
     return 0
 
 
-__all__ = ["BUDGET_S", "add_arguments", "main", "model_update_times"]
+__all__ = ["BUDGET_S", "add_arguments", "heading_bank_times", "main", "model_update_times"]
