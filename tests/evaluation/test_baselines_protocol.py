@@ -190,3 +190,13 @@ def test_cli_split_fit_on_and_progress(tmp_path: Path, capsys: pytest.CaptureFix
     for word in ("logit", "cv-heading", "extrapolation", "uniform", "NLL", "Brier",
                  "protocol:", "leave-one-scene-out", "best calibrated"):  # fmt: skip
         assert word in out
+
+
+def test_progress_is_reported_per_scored_pedestrian(tmp_path: Path) -> None:
+    calls: list[tuple[int, int]] = []
+    res = evaluate_intentions(
+        _scene(tmp_path / "s.txt"), models=("paper",), fractions=(0.5,),
+        progress=lambda done, total: calls.append((done, total)),
+    )  # fmt: skip
+    n = res.n_evaluated
+    assert calls == [(i, n) for i in range(1, n + 1)]
