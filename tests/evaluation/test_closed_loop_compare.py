@@ -34,8 +34,8 @@ def test_scenario_copies_swap_model_and_motion() -> None:
 
     s = load_embedded("paper")
     h = with_intention_model(s, "heading")
-    assert h.planner.intention_model == "heading"
-    assert s.planner.intention_model == "paper"  # the original is untouched
+    assert h.perception.intention_model == "heading"
+    assert s.perception.intention_model == "paper"  # the original is untouched
     assert h.humans == s.humans
     m = with_motion(s, SocialForceMotion())
     assert {x.motion.model for x in m.humans} == {"social_force"}

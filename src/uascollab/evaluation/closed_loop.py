@@ -6,11 +6,8 @@ random draws, planner) and collects the safety outcome of every run: minimum
 separation (metres), MNS intrusions (steps × humans), steps, and whether the goal was
 reached.
 
-The scenario schema's ``planner.intention_model`` is, at the time of writing, a closed
-list (``paper``, ``nearest``, ``boltzmann``); the model is swapped here on an
-already-validated scenario, which the simulation accepts because
-:class:`~uascollab.perception.HumanPerception` takes any name of
-:data:`~uascollab.perception.MODEL_NAMES`.
+The model is set through the scenario's ``perception.intention_model`` (any registered
+intention model), and the copy is re-validated like a sweep's override.
 """
 
 from __future__ import annotations
@@ -22,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import DataError
-from uascollab.perception import MODEL_NAMES
+from uascollab.perception.factory import intention_model_names
 
 #: Metrics collected per run, from :attr:`SimResult.metrics`.
 METRICS: tuple[str, ...] = ("min_separation_m", "mns_intrusions", "steps", "reached_goal")
@@ -30,11 +27,13 @@ METRICS: tuple[str, ...] = ("min_separation_m", "mns_intrusions", "steps", "reac
 
 def with_intention_model(scenario: Any, model: str) -> Any:
     """A copy of ``scenario`` whose perception uses intention model ``model``."""
-    if model not in MODEL_NAMES:
-        raise DataError(f"unknown intention model {model!r}; choose one of {MODEL_NAMES}")
-    return scenario.model_copy(
-        update={"planner": scenario.planner.model_copy(update={"intention_model": model})}
-    )
+    from uascollab.scenario.overrides import apply_overrides
+
+    if model not in intention_model_names():
+        raise DataError(
+            f"unknown intention model {model!r}; choose one of {intention_model_names()}"
+        )
+    return apply_overrides(scenario, {"perception.intention_model": model})
 
 
 def with_motion(scenario: Any, motion: Any) -> Any:
