@@ -42,6 +42,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "run",
     "validate",
     "scenario",
+    "map",
     "petri",
     "intent_eval",
     "compare",

@@ -1,7 +1,8 @@
 """Reading input files safely: regular files only, with a size cap, UTF-8 text.
 
 Every file the project reads on a user's behalf (scenario files, pedestrian recordings,
-the ``intent-eval`` input) goes through :func:`read_text_file`, which
+the ``intent-eval`` input, map files) goes through :func:`read_text_file` (or
+:func:`read_bytes_file` for binary images), which
 
 - refuses anything that is not a regular file (a folder, ``/dev/zero``,
   ``/dev/urandom``, a named pipe, a socket), so a device can never be read until memory
@@ -53,6 +54,40 @@ def max_input_bytes() -> int:
     return max(1, int(mb * 2**20))
 
 
+def read_bytes_file(
+    path: str | os.PathLike[str],
+    *,
+    what: str = "input file",
+    error: type[UascollabError] = InputFileError,
+    max_bytes: int | None = None,
+) -> bytes:
+    """The bytes of a regular file no larger than the input size cap (see
+    :func:`read_text_file`, of which this is the part before decoding)."""
+    p = Path(path)
+    cap = max_input_bytes() if max_bytes is None else int(max_bytes)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise error(f"{p}: no such file") from None
+    except OSError as exc:
+        raise error(f"{p}: cannot read the {what} ({exc.strerror or type(exc).__name__})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{p}: is a folder, not a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{p}: is a device, pipe or socket, not a regular file; a {what} must be "
+                    "a regular file")
+    if st.st_size > cap:
+        raise error(_too_big(p, what, st.st_size, cap))
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read(cap + 1)
+    except OSError as exc:
+        raise error(f"{p}: cannot read the {what} ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > cap:
+        raise error(_too_big(p, what, None, cap))
+    return data
+
+
 def read_text_file(
     path: str | os.PathLike[str],
     *,
@@ -86,27 +121,7 @@ def read_text_file(
         than the cap, or not UTF-8. The message names the file and never quotes it.
     """
     p = Path(path)
-    cap = max_input_bytes() if max_bytes is None else int(max_bytes)
-    try:
-        st = p.stat()
-    except FileNotFoundError:
-        raise error(f"{p}: no such file") from None
-    except OSError as exc:
-        raise error(f"{p}: cannot read the {what} ({exc.strerror or type(exc).__name__})") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise error(f"{p}: is a folder, not a {what}")
-    if not stat.S_ISREG(st.st_mode):
-        raise error(f"{p}: is a device, pipe or socket, not a regular file; a {what} must be "
-                    "a regular file")
-    if st.st_size > cap:
-        raise error(_too_big(p, what, st.st_size, cap))
-    try:
-        with open(p, "rb") as fh:
-            data = fh.read(cap + 1)
-    except OSError as exc:
-        raise error(f"{p}: cannot read the {what} ({exc.strerror or type(exc).__name__})") from None
-    if len(data) > cap:
-        raise error(_too_big(p, what, None, cap))
+    data = read_bytes_file(p, what=what, error=error, max_bytes=max_bytes)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -220,3 +220,16 @@ def test_perception_refuses_a_huge_mns_before_allocating(
     with pytest.raises(ResourceError, match=r"degree d=100000 .* more than the memory limit"):
         PerceptionParams(d=100_000)
     PerceptionParams(d=50)  # 101^2 x 64 B: well under the limit
+
+
+def test_map_files_go_through_the_input_reader(tmp_path: Path) -> None:
+    from uascollab.workplace.map_files import MapError, read_movingai, read_ros_map
+
+    for reader in (read_ros_map, read_movingai):
+        with pytest.raises(MapError, match="not a regular file"):
+            reader("/dev/zero")
+    bad = tmp_path / "m.map"
+    bad.write_text(f"type octile\nheight 1\nwidth 1\nmap\n{SECRET}é\n")
+    with pytest.raises(MapError, match="not an ASCII map file") as e:
+        read_movingai(bad)
+    assert SECRET not in str(e.value)

@@ -122,7 +122,8 @@ def beta_figure(t: ArrayLike, beta_derivs: ArrayLike, dt: float, *,
 
 
 def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[str], ArrayLike]],
-                     *, path: Path | str | None = None) -> Figure:
+                     *, colours: Sequence[str] | None = None,
+                     path: Path | str | None = None) -> Figure:
     """Fig. 9: each human's intention probabilities ``Pr(p'|p)`` (Eq. 17) against ``k``.
 
     Parameters
@@ -132,6 +133,9 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
     probabilities : list of (str, list of str, ndarray of shape (T, n_c))
         Per human: its name, the names of its ``n_c`` candidate next workstations and
         the probability of each candidate at each step (rows in ``[0, 1]``).
+    colours : list of str, optional
+        Each human's colour (``report._style.human_colour``): the subplot's title and
+        frame are drawn in it, as the human is in the other figures.
     path : path-like, optional
         Where to save the PNG.
 
@@ -163,7 +167,12 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
             ax.set_ylim(-0.03, 1.03)
             ax.set_xlabel("k (step)")
             ax.set_ylabel(r"$\Pr(p'\,|\,p)$")
-            ax.set_title(f"({chr(ord('a') + i)}) {name}" if i < 26 else name)
+            title = ax.set_title(f"({chr(ord('a') + i)}) {name}" if i < 26 else name)
+            if colours is not None and i < len(colours):
+                title.set_color(colours[i])
+                for spine in ax.spines.values():
+                    spine.set_edgecolor(colours[i])
+                    spine.set_linewidth(1.4)
             ax.legend(loc="best")
         for j in range(n, nrows * ncols):
             axes[j // ncols, j % ncols].set_visible(False)
@@ -244,4 +253,64 @@ def xy_tracking_figure(t: ArrayLike, r: ArrayLike, r_d: ArrayLike, *,
             ax.legend(loc="best")
         axes[1, 0].set_xlabel("t (s)")
         axes[0, 0].set_title("Fig. 12: UAS position, desired and actual")
+    return finish(fig, path)
+
+
+def separation_figure(t_steps: ArrayLike, human_separation: ArrayLike,
+                      collision_distance: float, *, names: Sequence[str] | None = None,
+                      t_ticks: ArrayLike | None = None, separation_ticks: ArrayLike | None = None,
+                      path: Path | str | None = None) -> Figure:
+    """UAS-to-human separation over time, with the collision distance drawn.
+
+    Parameters
+    ----------
+    t_steps : ndarray, shape (T,)
+        Times of the discrete steps, seconds.
+    human_separation : ndarray, shape (T, n_h)
+        Distance from the UAS's cell to each human's cell at each step, metres; one line
+        per human in their colour (:func:`~uascollab.report._style.human_colour`).
+    collision_distance : float
+        Metres, drawn as a red dashed line (the ``sweep-report`` default is 0.5 m).
+    names : list of str, optional
+        The humans' names (legend), default ``human 1..n_h``.
+    t_ticks, separation_ticks : ndarray, shape (N,), optional
+        Control-tick times (s) and the distance to the nearest human along the flown
+        trajectory (m), drawn as a thin black line.
+    path : path-like, optional
+        Where to save the PNG.
+
+    Returns
+    -------
+    Figure
+        One axes; line labels are the human names, ``"nearest human, flown"`` and
+        ``"collision distance"``.
+    """
+    from uascollab.report._style import human_colour
+
+    ts = as_array(t_steps, "t_steps", ndim=1)
+    sep = as_array(human_separation, "human_separation", ndim=2, shape=(ts.size, None))
+    if not collision_distance > 0:
+        raise ReportError(f"collision_distance must be > 0 m, got {collision_distance!r}")
+    labels = list(names) if names is not None else [f"human {i + 1}" for i in range(sep.shape[1])]
+    if len(labels) != sep.shape[1]:
+        raise ReportError(f"names has {len(labels)} entries for {sep.shape[1]} humans")
+    with style():
+        fig, axes = new_figure(1, 1, width=6.0, height=3.4)
+        ax = axes[0, 0]
+        for i, name in enumerate(labels):
+            ax.plot(ts, sep[:, i], color=human_colour(i), marker="o", ms=2.5, lw=1.1,
+                    label=name)
+        if t_ticks is not None and separation_ticks is not None:
+            tt = as_array(t_ticks, "t_ticks", ndim=1)
+            st = np.asarray(separation_ticks, dtype=float)
+            if st.shape != tt.shape:
+                raise ReportError(f"separation_ticks must have shape {tt.shape}, got {st.shape}")
+            ax.plot(tt, st, color="black", lw=0.8, label="nearest human, flown")
+        ax.axhline(collision_distance, color="#d62728", ls="--", lw=1.2,
+                   label=f"collision distance {collision_distance:g} m")
+        ax.set_ylim(bottom=0.0)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("separation (m)")
+        ax.set_title("UAS-human separation over time")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     return finish(fig, path)

@@ -98,9 +98,12 @@ def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
 
 
 def scenario_from_document(
-    doc: Any, source: str = "<document>", root: yaml.Node | None = None
+    doc: Any, source: str = "<document>", root: yaml.Node | None = None,
+    base_dir: str | Path | None = None,
 ) -> Scenario:
     """Validate a parsed document (schema and cross-field checks) into a :class:`Scenario`.
+
+    ``base_dir`` is the folder relative file names (``grid.map``) are resolved against.
 
     Raises
     ------
@@ -122,7 +125,7 @@ def scenario_from_document(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScenarioFormatWarning)
         try:
-            scenario = Scenario.model_validate(doc)
+            scenario = Scenario.model_validate(doc, context={"base_dir": base_dir})
         except ValidationError as exc:
             raise ScenarioError(_pydantic_messages(exc, where)) from None
     for w in caught:  # name the file in the one deprecation message
@@ -211,7 +214,7 @@ def load_scenario(path: str | Path) -> Scenario:
     if not text.strip():
         raise ScenarioError([f"{p}: the file is empty"])
     doc, root = parse_text(text, str(p), toml=p.suffix.lower() == ".toml")
-    scenario = scenario_from_document(doc, str(p), root)
+    scenario = scenario_from_document(doc, str(p), root, base_dir=p.parent)
     log.info("loaded scenario %r from %s", scenario.name, p)
     return scenario
 
@@ -295,12 +298,7 @@ def upgrade_file(path: str | Path, out: str | Path | None = None) -> tuple[Path,
     if p.suffix.lower() == ".toml":
         raise ScenarioError([f"{p}: upgrade rewrites YAML files only; convert the TOML "
                              "file by hand (the same keys move)"])
-    if not p.is_file():
-        raise ScenarioError([f"{p}: no such file"])
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([f"{p}: cannot be read: {exc}"]) from None
+    text = read_text_file(p, what="scenario file", error=ScenarioError)
     doc, _ = parse_text(text, str(p))
     if not isinstance(doc, dict):
         raise ScenarioError([f"{p}: the scenario document is not a mapping"])
