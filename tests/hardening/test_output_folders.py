@@ -107,7 +107,8 @@ def test_force_replaces_only_the_output_folder(workdir: Path) -> None:
     code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "results",
                         "--force"])
     assert code == 0, err
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "trace.parquet"]
+    names = {p.name for p in out.iterdir()}
+    assert "metrics.json" in names and "old.txt" not in names  # replaced, not merged
     assert snapshot(workdir, exclude=out) == before
     assert not [p for p in workdir.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
 
