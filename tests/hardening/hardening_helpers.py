@@ -20,14 +20,16 @@ from uascollab.cli import main
 
 #: Hypothesis profiles of the fuzz tests, chosen with ``UASCOLLAB_FUZZ_PROFILE``:
 #: ``fuzz-ci`` (default, a few hundred examples in total, about a minute) and
-#: ``fuzz-long`` (thousands of examples per test, for a nightly job or by hand).
+#: ``fuzz-long`` (thousands of examples per test, for a nightly job or by hand). The CI
+#: profile is derandomized (the same examples on every run, so a CI result is
+#: reproducible); the long profile draws new examples each time.
 settings.register_profile(
-    "fuzz-ci", max_examples=100, deadline=None, print_blob=True,
+    "fuzz-ci", max_examples=100, deadline=None, print_blob=True, derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
                            HealthCheck.data_too_large],
 )
 settings.register_profile(
-    "fuzz-long", parent=settings.get_profile("fuzz-ci"), max_examples=5000,
+    "fuzz-long", parent=settings.get_profile("fuzz-ci"), max_examples=5000, derandomize=False,
 )
 
 

@@ -77,3 +77,17 @@ def test_long_values_are_cut_in_messages(tmp_path: Path) -> None:
     p = write_yaml(tmp_path / "s.yaml", doc)
     code, _, err = cli(["validate", str(p)])
     assert code == 2 and "xxx…" in err and len(err) < 400
+
+
+@pytest.mark.parametrize(("path", "field"), [(("grid", "cell_size"), "grid.cell_size"),
+                                             (("uas", "z0"), "uas.z0")])
+def test_absurd_lengths_refused_before_the_run(tmp_path: Path, path: tuple[Any, ...],
+                                               field: str) -> None:
+    # Found by the --vary fuzzer: grid.cell_size=1e300 passed validation and overflowed
+    # inside the run (OverflowError in the monitor's squared distances).
+    doc = tiny_doc()
+    _set(doc, path, 1e300)
+    p = write_yaml(tmp_path / "s.yaml", doc)
+    code, _, err = cli(["validate", str(p)])
+    assert code == 2
+    assert field in err and "1000" in err

@@ -82,7 +82,7 @@ class GridSpec(_Model):
 
     n_x: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along x")
     n_y: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along y")
-    cell_size: float = Field(1.0, gt=0, description="cell edge length, metres")
+    cell_size: float = Field(1.0, gt=0, le=1000.0, description="cell edge length, metres")
     map: str | None = Field(None, description="ROS map YAML or Moving AI .map file")
 
     @model_validator(mode="before")
@@ -269,7 +269,7 @@ class UASSpec(_Model):
 
     start: NodeId
     goal: NodeId
-    z0: float = Field(1.0, gt=0, description="flight altitude, metres")
+    z0: float = Field(1.0, gt=0, le=1000.0, description="flight altitude, metres")
     vehicle: VehicleSpec = Field(default_factory=lambda: VehicleSpec())
     control_rate_hz: float = Field(100.0, gt=0, description="tracking controller rate, Hz")
 
