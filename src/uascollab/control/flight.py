@@ -1,0 +1,530 @@
+"""One closed-loop flight on a configured vehicle with a configured controller.
+
+:func:`fly_path` is what the closed loop calls: waypoints in, :class:`TrackingResult`
+out, on the vehicle of a :class:`~uascollab.vehicle.config.VehicleConfig`
+(``builtin``: the 14-state model with first-order drag and wind, RK4 per control
+period; ``rotorpy``: RotorPy's ``Multirotor`` stepped once per control tick, its state
+fed back each tick) with the controller of a
+:class:`~uascollab.control.config.ControllerConfig`. :func:`fly_reference` flies any
+reference (our minimum-snap trajectory or a RotorPy trajectory) and also accepts
+``"se3"`` (RotorPy's ``SE3Control``, RotorPy vehicle only) for the benchmark.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from math import fsum, isfinite, sqrt
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+from uascollab.control.config import ControllerConfig
+from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
+from uascollab.control.gains import pole_placement_gains
+from uascollab.control.robust import RobustController, RobustGains, default_gains
+from uascollab.control.tracking import Status, TrackingResult
+from uascollab.errors import ControlError
+from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
+from uascollab.vehicle.aero import DragModel, RotorPyWind, WindFn, rk4_step_aero, wind_function
+from uascollab.vehicle.config import PhysicalParams, VehicleConfig
+from uascollab.vehicle.euler import euler_from_rotation, euler_rates
+from uascollab.vehicle.quadcopter import Quadcopter, hover_state
+
+FloatArray = NDArray[np.float64]
+
+
+class Reference(Protocol):
+    """A desired trajectory: flat outputs at any times, over ``[t0, t_end]``."""
+
+    @property
+    def t0(self) -> float: ...  # noqa: D102
+
+    @property
+    def t_end(self) -> float: ...  # noqa: D102
+
+    def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...  # noqa: D102
+
+
+class Law(Protocol):
+    """A control law ``u = law.step(x, z_d, w_d)`` (``None``: singular) with ``reset()``."""
+
+    def step(
+        self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
+    ) -> tuple[float, float, float, float] | None: ...  # noqa: D102
+
+    def reset(self) -> None: ...  # noqa: D102
+
+
+class PaperLaw:
+    """The paper's feedback linearization (Eqs. 38-43) as a :class:`Law` (stateless)."""
+
+    def __init__(self, fl: FeedbackLinearizationController) -> None:
+        self.fl = fl
+        self.step = fl.input_from_vectors
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+
+#: Controllers of this module, by name (the integrator can move them to a registry).
+CONTROLLERS: dict[str, str] = {
+    "paper": "feedback linearization, Eqs. 38-43 (no integral, no drag)",
+    "robust": "cascaded feedback linearization + disturbance observer, drag, limits",
+}
+
+
+def make_law(
+    cfg: ControllerConfig, phys: PhysicalParams, control_rate_hz: float, gravity: float = 9.81
+) -> PaperLaw | RobustController:
+    """The control law of ``cfg`` for the vehicle ``phys`` at ``control_rate_hz``."""
+    if cfg.name == "paper":
+        k = None if cfg.position_poles is None else pole_placement_gains(cfg.position_poles)
+        return PaperLaw(FeedbackLinearizationController(phys.vehicle_params(gravity), k))
+    gains: RobustGains | None = None
+    if cfg.position_poles is not None:
+        p = sorted(-float(v) for v in cfg.position_poles)
+        base = default_gains(phys, control_rate_hz, integral=cfg.integral)
+        w = p[0]
+        o3 = 0.5 * w
+        kd, kp = p[0] + p[1], p[0] * p[1]
+        ki = 0.0
+        if cfg.integral:
+            kd, kp, ki = kd + o3, kp + o3 * (p[0] + p[1]), kp * o3
+        gains = RobustGains(
+            kp=kp, kd=kd, ki=ki, ka=p[2] * p[3], kb=p[2] + p[3],
+            k_psi0=base.k_psi0, k_psi1=base.k_psi1, l1=2.0 * p[3], l2=p[3] ** 2,
+            poles=tuple(-v for v in p),
+        )  # fmt: skip
+    return RobustController(
+        phys, control_rate_hz, gains, integral=cfg.integral, observer=cfg.observer,
+        drag_compensation=cfg.drag_compensation, max_tilt_deg=cfg.max_tilt_deg,
+        thrust_margin=cfg.thrust_margin, gravity=gravity,
+    )  # fmt: skip
+
+
+@dataclass
+class _Samples:
+    times: FloatArray
+    ref: FlatOutput
+    z_d: list[list[float]]
+    w_d: list[list[float]]
+
+
+def _sample(reference: Reference, control_rate_hz: float, t_final: float | None) -> _Samples:
+    if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
+        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
+    t_end = reference.t_end if t_final is None else float(t_final)
+    if not (np.isfinite(t_end) and t_end >= reference.t0):
+        raise ControlError(f"t_final must be finite and >= t0 = {reference.t0}, got {t_final!r}")
+    h = 1.0 / float(control_rate_hz)
+    n_steps = int(np.floor((t_end - reference.t0) / h + 1e-9))
+    times = reference.t0 + h * np.arange(n_steps + 1, dtype=float)
+    ref = reference.evaluate(times)
+    z_d, w_d = reference_vectors(ref)
+    return _Samples(times, ref, z_d.tolist(), w_d.tolist())
+
+
+def _result(
+    s: _Samples, xs: list[list[float]], us: list[Sequence[float]], moments: FloatArray | None,
+    status: Status, message: str, integrator: str, plant: PhysicalParams,
+) -> TrackingResult:
+    n = len(xs)
+    x_hist = np.array(xs, dtype=float).reshape(n, 14)
+    u_hist = np.array(us, dtype=float).reshape(n, 4)
+    r = x_hist[:, 0:3]
+    r_d = s.ref.pos[:n]
+    err = np.linalg.norm(r - r_d, axis=-1)
+    if moments is None:
+        moments = Quadcopter(plant.vehicle_params()).moments(x_hist, u_hist)
+    return TrackingResult(
+        t=s.times[:n], r=r, r_d=r_d, x=x_hist, u=u_hist, thrust=x_hist[:, 12].copy(),
+        moments=moments[:n], status=status,
+        rms_error_m=float(np.sqrt(np.mean(err**2))) if n else float("inf"),
+        max_error_m=float(np.max(err)) if n else float("inf"),
+        message=message, integrator=integrator,
+    )  # fmt: skip
+
+
+def fly_builtin(
+    reference: Reference,
+    plant: PhysicalParams,
+    law: Law,
+    control_rate_hz: float = 100.0,
+    *,
+    aero: bool = True,
+    wind: WindFn | None = None,
+    divergence_m: float = 2.0,
+    t_final: float | None = None,
+    gravity: float = 9.81,
+) -> TrackingResult:
+    """Fly ``reference`` on the built-in 14-state model (Eqs. 27-29) plus drag and wind.
+
+    RK4, one step per control period, input and wind held (zero-order hold). The run
+    stops as ``"singular"`` when the law returns ``None`` and as ``"diverged"`` beyond
+    ``divergence_m`` or on a non-finite state; histories never contain NaN.
+
+    Parameters
+    ----------
+    reference : Reference
+    plant : PhysicalParams
+        Simulated vehicle (mass, inertia, drag coefficients).
+    law : Law
+    control_rate_hz : float, default 100.0
+    aero : bool, default True
+        First-order drag (:mod:`uascollab.vehicle.aero`); off: the paper's model.
+    wind : callable, optional
+        ``t -> (w_x, w_y, w_z)`` m/s; default still air.
+    divergence_m : float, default 2.0
+    t_final : float, optional
+        Default ``reference.t_end``.
+
+    Returns
+    -------
+    TrackingResult
+        ``integrator="rk4"``.
+    """
+    if not divergence_m > 0:
+        raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
+    s = _sample(reference, control_rate_hz, t_final)
+    h = 1.0 / float(control_rate_hz)
+    vp = plant.vehicle_params(gravity)
+    m, g = vp.mass, vp.gravity
+    drag = DragModel.from_params(plant) if aero else DragModel(0.0, 0.0, 1.0, 0.0, 0.0)
+    wind_fn = wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0))
+    law.reset()
+    x = hover_state(s.ref.pos[0], float(s.ref.yaw[0]), vp).tolist()
+    xs: list[list[float]] = []
+    us: list[Sequence[float]] = []
+    status: Status = "ok"
+    n_steps = len(s.times) - 1
+    message = f"tracked {n_steps * h:.3f} s at {control_rate_hz:g} Hz on the builtin model"
+    pos_d = s.ref.pos.tolist()
+    step = law.step
+    for k in range(n_steps + 1):
+        if not isfinite(fsum(x)):
+            status, message = "diverged", f"state became non-finite at t = {s.times[k]:.3f} s"
+            break
+        u = step(x, s.z_d[k], s.w_d[k])
+        if u is None:
+            status = "singular"
+            message = f"stopped at t = {s.times[k]:.3f} s: controller singular (tilt or thrust)"
+            break
+        xs.append(x)
+        us.append(u)
+        pd = pos_d[k]
+        err = sqrt((x[0] - pd[0]) ** 2 + (x[1] - pd[1]) ** 2 + (x[2] - pd[2]) ** 2)
+        if err > divergence_m:
+            status = "diverged"
+            message = f"position error {err:.3f} m > {divergence_m} m at t = {s.times[k]:.3f} s"
+            break
+        if k == n_steps:
+            break
+        x = rk4_step_aero(x, u, h, m, g, wind_fn(float(s.times[k])), drag)
+    return _result(s, xs, us, None, status, message, "rk4", plant)
+
+
+class RotorPyReference:
+    """A RotorPy trajectory object (``update(t) -> dict``) as a :class:`Reference`.
+
+    Parameters
+    ----------
+    traj : object
+        RotorPy trajectory (``MinSnap``, ``ThreeDCircularTraj``, ...).
+    t_end : float
+        Flight end, s (RotorPy trajectories do not know it).
+    t0 : float, default 0.0
+    """
+
+    def __init__(self, traj: Any, t_end: float, t0: float = 0.0) -> None:
+        self.traj = traj
+        self._t0, self._t_end = float(t0), float(t_end)
+
+    @property
+    def t0(self) -> float:
+        """Start time, s."""
+        return self._t0
+
+    @property
+    def t_end(self) -> float:
+        """End time, s."""
+        return self._t_end
+
+    def evaluate(self, t: float | ArrayLike) -> FlatOutput:
+        """Flat outputs at the times ``t`` (s) by calling ``update`` per time."""
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        outs = [self.traj.update(float(v)) for v in tt.ravel()]
+
+        def vec(key: str) -> FloatArray:
+            return np.array([np.asarray(o.get(key, np.zeros(3)), dtype=float) for o in outs])
+
+        def sca(key: str) -> FloatArray:
+            return np.array([float(o.get(key, 0.0)) for o in outs])
+
+        shape = np.shape(t)
+        fo = FlatOutput(
+            t=tt, pos=vec("x"), vel=vec("x_dot"), acc=vec("x_ddot"), jerk=vec("x_dddot"),
+            snap=vec("x_ddddot"), yaw=sca("yaw"), yaw_dot=sca("yaw_dot"),
+            yaw_ddot=sca("yaw_ddot"),
+        )  # fmt: skip
+        if shape == ():
+            return FlatOutput(*(a[0] for a in (fo.t, fo.pos, fo.vel, fo.acc, fo.jerk,
+                                               fo.snap, fo.yaw, fo.yaw_dot, fo.yaw_ddot)))
+        return fo
+
+
+def _require(submodule: str) -> Any:
+    from uascollab.control.rotorpy_adapter import require_rotorpy
+
+    return require_rotorpy(submodule)
+
+
+class RotorLimiter:
+    """Keeps a collective-thrust-and-moment command within the rotors' thrust range.
+
+    The rotor thrusts of ``[f, M_x, M_y, M_z]`` are ``T = A⁻¹ [f M]`` (RotorPy's
+    allocation). Priority: thrust, then roll and pitch, then yaw (its moment arm
+    ``k_m / k_η`` is the weakest, so an exact Euler-yaw demand in a fast manoeuvre would
+    drive rotors to zero speed and take roll and pitch with them). ``M_z`` is clipped to
+    the interval that keeps every ``T_i`` in ``[k_η ω_min², k_η ω_max²]``; if roll and
+    pitch alone do not fit, ``M_z = 0`` and ``(M_x, M_y)`` are scaled down.
+    """
+
+    def __init__(self, p: PhysicalParams) -> None:
+        qp = p.quad_params()
+        arms = np.array([qp["rotor_pos"][k] for k in qp["rotor_pos"]])
+        f_to_tm = np.vstack([
+            np.ones((1, p.num_rotors)),
+            np.cross(arms, np.array([0.0, 0.0, 1.0]))[:, 0:2].T,
+            (p.k_m / p.k_eta) * np.asarray(qp["rotor_directions"], dtype=float)[None, :],
+        ])
+        self.tm_to_f = np.linalg.inv(f_to_tm)
+        self.lo = p.k_eta * p.rotor_speed_min**2
+        self.hi = p.k_eta * p.rotor_speed_max**2
+        self.clipped = 0
+
+    def limit(self, thrust: float, moment: FloatArray) -> FloatArray:
+        """The moment after the yaw-last limits (shape (3,), N m)."""
+        a = self.tm_to_f
+        base = a[:, 0] * thrust + a[:, 1:3] @ moment[0:2]
+        c = a[:, 3]
+        lo_i, hi_i = self.lo - base, self.hi - base
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b1, b2 = lo_i / c, hi_i / c
+        mz_lo = float(np.max(np.where(c > 0, b1, b2)))
+        mz_hi = float(np.min(np.where(c > 0, b2, b1)))
+        if mz_lo <= mz_hi:
+            mz = min(max(float(moment[2]), mz_lo), mz_hi)
+            if mz != moment[2]:
+                self.clipped += 1
+            return np.array([moment[0], moment[1], mz])
+        self.clipped += 1
+        t0 = a[:, 0] * thrust
+        d = a[:, 1:3] @ moment[0:2]
+        s = 1.0
+        for ti, di in zip(t0, d, strict=True):
+            if di > 0 and ti + di > self.hi:
+                s = min(s, max(self.hi - ti, 0.0) / di)
+            elif di < 0 and ti + di < self.lo:
+                s = min(s, max(ti - self.lo, 0.0) / -di)
+        return np.array([s * moment[0], s * moment[1], 0.0])
+
+
+def fly_rotorpy_vehicle(
+    reference: Reference,
+    plant: PhysicalParams,
+    law: Law | str,
+    control_rate_hz: float = 100.0,
+    *,
+    aero: bool = True,
+    wind: WindFn | None = None,
+    divergence_m: float = 2.0,
+    t_final: float | None = None,
+    gravity: float = 9.81,
+) -> TrackingResult:
+    """Fly ``reference`` on RotorPy's ``Multirotor`` (``cmd_ctbm``), one step per tick.
+
+    The loop is RotorPy's ``simulate`` without sensors: wind sampled at the new time,
+    ``Multirotor.step`` over one control period, the controller run on the new true
+    state. Our laws run on the 14 states rebuilt from RotorPy's state (quaternion to
+    3-2-1 angles, ``Λ = Γ⁻¹ Ω``) with the thrust ``f, ḟ`` integrated inside from ``f̈``
+    (clamped to the rotors' thrust range) and return ``cmd_thrust = f`` and
+    ``cmd_moment`` by Eq. 32. ``law="se3"`` is RotorPy's ``SE3Control`` (its ``u`` is
+    recorded as the finite-difference derivatives of the rebuilt states).
+
+    Returns
+    -------
+    TrackingResult
+        ``x[:, 12]`` is the rotors' actual thrust ``k_η Σ ω_i²``; ``moments`` the
+        commanded moments; ``integrator="rotorpy"``. A controller exception
+        (``ControlError``) ends the run as ``"singular"``.
+    """
+    multirotor = _require("vehicles.multirotor")
+    if not divergence_m > 0:
+        raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
+    s = _sample(reference, control_rate_hz, t_final)
+    h = 1.0 / float(control_rate_hz)
+    qp = plant.quad_params()
+    n_rot = plant.num_rotors
+    w_h = plant.hover_rotor_speed(gravity)
+    p0 = s.ref.pos[0]
+    yaw0 = float(s.ref.yaw[0])
+    state: dict[str, Any] = {
+        "x": p0.copy(), "v": np.zeros(3),
+        "q": Rotation.from_euler("z", yaw0).as_quat(), "w": np.zeros(3),
+        "wind": np.zeros(3), "rotor_speeds": np.full(n_rot, w_h),
+    }  # fmt: skip
+    vehicle = multirotor.Multirotor(
+        qp, initial_state=state, control_abstraction="cmd_ctbm", aero=aero
+    )
+    wind_obj = RotorPyWind(wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0)))
+    se3 = None
+    if isinstance(law, str):
+        if law != "se3":
+            raise ControlError(f"unknown RotorPy controller {law!r} (only 'se3')")
+        se3 = _require("controllers.quadrotor_control").SE3Control(qp)
+    else:
+        law.reset()
+    vp = plant.vehicle_params(gravity)
+    model = Quadcopter(vp)
+    limiter = RotorLimiter(plant) if isinstance(law, RobustController) else None
+    f_int, fd_int = plant.k_eta * n_rot * w_h**2, 0.0
+    f_lo, f_hi = plant.min_thrust, plant.max_thrust
+    xs: list[list[float]] = []
+    us: list[Sequence[float]] = []
+    moms: list[FloatArray] = []
+    status: Status = "ok"
+    n_steps = len(s.times) - 1
+    message = f"tracked {n_steps * h:.3f} s at {control_rate_hz:g} Hz on RotorPy's Multirotor"
+    ref = s.ref
+    for k in range(n_steps + 1):
+        t = float(s.times[k])
+        if k > 0:
+            state["wind"] = wind_obj.update(t, state["x"])
+            state = vehicle.step(state, control, h)
+        if not all(np.all(np.isfinite(state[key])) for key in ("x", "v", "q", "w")):
+            status, message = "diverged", f"RotorPy state became non-finite at t = {t:.3f} s"
+            break
+        rot = Rotation.from_quat(state["q"]).as_matrix()
+        ang = euler_from_rotation(rot)
+        yaw_d = float(ref.yaw[k])
+        ang[2] = yaw_d + (ang[2] - yaw_d + np.pi) % (2.0 * np.pi) - np.pi
+        if abs(np.cos(ang[1])) < 0.17:  # |θ| > 80°: Γ near singular
+            status, message = "singular", f"pitch {np.degrees(ang[1]):.1f} deg at t = {t:.3f} s"
+            break
+        rates = euler_rates(ang, state["w"])
+        f_meas = plant.k_eta * float(np.sum(state["rotor_speeds"] ** 2))
+        x = [*state["x"].tolist(), *state["v"].tolist(), *ang.tolist(), *rates.tolist(),
+             f_meas, fd_int]
+        err = float(np.linalg.norm(state["x"] - ref.pos[k]))
+        if se3 is not None:
+            flat = {
+                "x": ref.pos[k], "x_dot": ref.vel[k], "x_ddot": ref.acc[k],
+                "x_dddot": ref.jerk[k], "x_ddddot": ref.snap[k], "yaw": yaw_d,
+                "yaw_dot": float(ref.yaw_dot[k]), "yaw_ddot": float(ref.yaw_ddot[k]),
+            }  # fmt: skip
+            control = se3.update(t, state, flat)
+            xs.append(x)
+            us.append((0.0, 0.0, 0.0, 0.0))
+            moms.append(np.asarray(control["cmd_moment"], dtype=float))
+        else:
+            x_ctrl = list(x)
+            x_ctrl[12] = f_int
+            u = law.step(x_ctrl, s.z_d[k], s.w_d[k])  # type: ignore[union-attr]
+            if u is None:
+                status = "singular"
+                message = f"stopped at t = {t:.3f} s: controller singular (tilt or thrust)"
+                break
+            moment = model.moments(np.array(x_ctrl), np.array(u))
+            if limiter is not None:
+                moment = limiter.limit(f_int, moment)
+            control = {"cmd_thrust": f_int, "cmd_moment": moment}
+            xs.append(x)
+            us.append(u)
+            moms.append(moment)
+            # the thrust state: f̈ held over the period, clamped to what the rotors give
+            f_int += fd_int * h + 0.5 * u[0] * h * h
+            fd_int += u[0] * h
+            if f_int > f_hi or f_int < f_lo:
+                f_int = min(max(f_int, f_lo), f_hi)
+                fd_int = 0.0
+        if err > divergence_m:
+            status = "diverged"
+            message = f"position error {err:.3f} m > {divergence_m} m at t = {t:.3f} s"
+            break
+    res = _result(s, xs, us, np.array(moms).reshape(len(moms), 3), status, message,
+                  "rotorpy", plant)
+    if se3 is not None and len(xs) > 2:  # SE3 has no [f̈ φ̈ θ̈ ψ̈]: finite differences
+        xh = res.x.copy()
+        xh[:, 13] = np.gradient(xh[:, 12], h)
+        u_fd = np.column_stack([np.gradient(xh[:, 13], h), np.gradient(xh[:, 9:12], h, axis=0)])
+        res = TrackingResult(**{**res.__dict__, "x": xh, "u": u_fd})
+    return res
+
+
+def fly_reference(
+    reference: Reference,
+    vehicle: VehicleConfig,
+    controller: ControllerConfig | str,
+    control_rate_hz: float = 100.0,
+    *,
+    divergence_m: float = 2.0,
+    t_final: float | None = None,
+) -> TrackingResult:
+    """Fly ``reference`` with ``controller`` (a config, or ``"se3"`` on RotorPy) on ``vehicle``."""
+    phys = vehicle.resolved_params()
+    wind = wind_function(vehicle.wind)
+    if isinstance(controller, str):
+        if vehicle.model != "rotorpy":
+            raise ControlError(f"controller {controller!r} needs vehicle model 'rotorpy'")
+        law: Law | str = controller
+    else:
+        law = make_law(controller, phys, control_rate_hz)
+    if vehicle.model == "rotorpy":
+        return fly_rotorpy_vehicle(
+            reference, phys, law, control_rate_hz, aero=vehicle.aero_on, wind=wind,
+            divergence_m=divergence_m, t_final=t_final,
+        )  # fmt: skip
+    assert not isinstance(law, str)
+    return fly_builtin(
+        reference, phys, law, control_rate_hz, aero=vehicle.aero_on, wind=wind,
+        divergence_m=divergence_m, t_final=t_final,
+    )  # fmt: skip
+
+
+def fly_path(
+    waypoints_m: ArrayLike,
+    dt: float,
+    z0: float | None,
+    vehicle: VehicleConfig | None = None,
+    controller: ControllerConfig | None = None,
+    control_rate_hz: float = 100.0,
+) -> TrackingResult:
+    """Fly the minimum-snap trajectory through ``waypoints_m`` (the closed loop's call).
+
+    Parameters
+    ----------
+    waypoints_m : array_like, shape (K+1, 2) or (K+1, 3)
+        Waypoints, metres.
+    dt : float
+        Seconds per segment (the planner's Δt).
+    z0 : float or None
+        Altitude for 2-D waypoints, metres (``None`` with 3-D waypoints).
+    vehicle : VehicleConfig, optional
+        Default: the built-in model, Crazyflie, no drag (today's behaviour).
+    controller : ControllerConfig, optional
+        Default ``paper``.
+    control_rate_hz : float, default 100.0
+
+    Returns
+    -------
+    TrackingResult
+        Same fields as :func:`~uascollab.control.track`.
+    """
+    traj = MinSnapTrajectory(np.asarray(waypoints_m, dtype=float), dt=dt, z0=z0)
+    return fly_reference(
+        traj, vehicle if vehicle is not None else VehicleConfig(),
+        controller if controller is not None else ControllerConfig(), control_rate_hz,
+    )

@@ -1,0 +1,199 @@
+"""Wind fields and the built-in model's first-order drag (what RotorPy's ``aero=True`` adds).
+
+RotorPy's ``Multirotor`` adds to each rotor ``i`` the H-force ``-ω_i K v_i`` with
+``K = diag(k_d, k_d, k_z)`` (body frame) and the local air velocity ``v_i``, and at the
+centre of mass the parasitic drag ``-‖v_b‖ diag(c_Dx, c_Dy, c_Dz) v_b``. The built-in
+model keeps the first-order part: all rotors at the speed ``ω̄ = sqrt(f / (n k_η))``
+that gives the present thrust ``f``, the rotation-induced airspeed ``Ω × r_i`` neglected,
+and ``c_Dx = c_Dy``. With ``b₃ = R e₃`` and the air-relative velocity ``v_a = ṙ - w``
+(world frame),
+
+    a_drag = -(n ω̄ / m) [k_d v_a + (k_z - k_d) b₃ (b₃ · v_a)]
+             - (‖v_a‖ / m) [c_Dx v_a + (c_Dz - c_Dx) b₃ (b₃ · v_a)]        (m/s²)
+
+which is added to ``r̈`` of Eq. 28. The wind ``w(t)`` is held over a control period (as
+RotorPy samples it once per step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from math import cos, floor, pi, sin, sqrt
+
+from uascollab.vehicle.config import (
+    ConstantWind,
+    LadderWind,
+    NoWind,
+    PhysicalParams,
+    SinusoidWind,
+    WindConfig,
+)
+
+WindFn = Callable[[float], tuple[float, float, float]]
+
+
+def wind_function(cfg: WindConfig) -> WindFn:
+    """The wind velocity ``w(t)`` (world frame, m/s) of a wind configuration.
+
+    Parameters
+    ----------
+    cfg : NoWind, ConstantWind, SinusoidWind or LadderWind
+
+    Returns
+    -------
+    callable
+        ``t (s) -> (w_x, w_y, w_z)`` (m/s); deterministic.
+    """
+    if isinstance(cfg, NoWind):
+        return lambda _t: (0.0, 0.0, 0.0)
+    if isinstance(cfg, ConstantWind):
+        c = (float(cfg.velocity[0]), float(cfg.velocity[1]), float(cfg.velocity[2]))
+        return lambda _t: c
+    if isinstance(cfg, SinusoidWind):
+        a, f, p = cfg.amplitude, cfg.frequency, cfg.phase
+
+        def sinusoid(t: float) -> tuple[float, float, float]:
+            return (
+                a[0] * sin(2 * pi * f[0] * (t + p[0])),
+                a[1] * sin(2 * pi * f[1] * (t + p[1])),
+                a[2] * sin(2 * pi * f[2] * (t + p[2])),
+            )
+
+        return sinusoid
+    if isinstance(cfg, LadderWind):
+        lo, hi, dur, n = cfg.min, cfg.max, cfg.duration, cfg.n_steps
+
+        def level(i: int, t: float) -> float:
+            if n[i] == 1:
+                return float(lo[i])
+            k = int(floor(t / dur[i] + 1e-9)) % n[i]
+            return float(lo[i] + (hi[i] - lo[i]) * k / (n[i] - 1))
+
+        return lambda t: (level(0, t), level(1, t), level(2, t))
+    raise TypeError(f"unknown wind configuration {cfg!r}")  # pragma: no cover
+
+
+class RotorPyWind:
+    """A :data:`WindFn` with RotorPy's wind interface ``update(t, position)``."""
+
+    def __init__(self, fn: WindFn) -> None:
+        self.fn = fn
+
+    def update(self, t: float, position: object) -> Sequence[float]:
+        """Wind at time ``t`` (s); ``position`` is unused (uniform fields). m/s."""
+        import numpy as np
+
+        return np.array(self.fn(float(t)))
+
+
+@dataclass(frozen=True)
+class DragModel:
+    """Coefficients of the first-order drag above, per unit mass.
+
+    Attributes
+    ----------
+    rotor_xy, rotor_z : float
+        ``n k_d / m`` and ``n k_z / m``, 1/(rad m) · m/s... i.e. multiply by ``ω̄`` (rad/s)
+        to get 1/s.
+    inv_sqrt_keta : float
+        ``1 / sqrt(n k_η)``: ``ω̄ = sqrt(f) · inv_sqrt_keta``.
+    par_xy, par_z : float
+        ``c_Dx / m`` and ``c_Dz / m``, 1/m.
+    """
+
+    rotor_xy: float
+    rotor_z: float
+    inv_sqrt_keta: float
+    par_xy: float
+    par_z: float
+
+    @classmethod
+    def from_params(cls, p: PhysicalParams) -> DragModel:
+        """From physical parameters (``c_Dx`` stands for ``c_Dy`` too)."""
+        n = p.num_rotors
+        return cls(
+            rotor_xy=n * p.k_d / p.mass,
+            rotor_z=n * p.k_z / p.mass,
+            inv_sqrt_keta=1.0 / sqrt(n * p.k_eta),
+            par_xy=p.c_dx / p.mass,
+            par_z=p.c_dz / p.mass,
+        )
+
+    def hover_coefficient(self, hover_thrust: float) -> tuple[float, float]:
+        """Linear drag per unit air speed at hover thrust, ``(n ω̄ k_d / m, n ω̄ k_z / m)``, 1/s."""
+        w = sqrt(hover_thrust) * self.inv_sqrt_keta
+        return (w * self.rotor_xy, w * self.rotor_z)
+
+
+def drag_acceleration(
+    x: Sequence[float], wind: Sequence[float], d: DragModel
+) -> tuple[float, float, float]:
+    """``a_drag`` (module docstring) at state ``x`` (14 floats) in ``wind``, m/s²."""
+    cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
+    sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
+    bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
+    return _drag(x, wind, d, bx, by, bz)
+
+
+def _drag(
+    x: Sequence[float], wind: Sequence[float], d: DragModel, bx: float, by: float, bz: float
+) -> tuple[float, float, float]:
+    vx, vy, vz = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
+    vb = bx * vx + by * vy + bz * vz
+    w = sqrt(x[12]) * d.inv_sqrt_keta if x[12] > 0.0 else 0.0
+    cr = w * d.rotor_xy
+    dr = w * (d.rotor_z - d.rotor_xy) * vb
+    sp = sqrt(vx * vx + vy * vy + vz * vz)
+    cpar = sp * d.par_xy
+    dpar = sp * (d.par_z - d.par_xy) * vb
+    return (
+        -(cr + cpar) * vx - (dr + dpar) * bx,
+        -(cr + cpar) * vy - (dr + dpar) * by,
+        -(cr + cpar) * vz - (dr + dpar) * bz,
+    )
+
+
+def derivative_aero(
+    x: Sequence[float],
+    u: Sequence[float],
+    m: float,
+    g: float,
+    wind: Sequence[float],
+    d: DragModel,
+) -> list[float]:
+    """``ẋ = f(x) + G u`` (Eqs. 27-29) plus ``a_drag`` in ``r̈``; 14 floats."""
+    cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
+    sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
+    bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
+    ax, ay, az = _drag(x, wind, d, bx, by, bz)
+    fm = x[12] / m
+    return [
+        x[3], x[4], x[5],
+        fm * bx + ax, fm * by + ay, fm * bz - g + az,
+        x[9], x[10], x[11],
+        u[1], u[2], u[3],
+        x[13], u[0],
+    ]  # fmt: skip
+
+
+def rk4_step_aero(
+    x: list[float],
+    u: Sequence[float],
+    h: float,
+    m: float,
+    g: float,
+    wind: Sequence[float],
+    d: DragModel,
+) -> list[float]:
+    """One RK4 step of :func:`derivative_aero` with ``u`` and ``wind`` held, ``h`` s."""
+    k1 = derivative_aero(x, u, m, g, wind, d)
+    h2 = 0.5 * h
+    k2 = derivative_aero([a + h2 * b for a, b in zip(x, k1, strict=True)], u, m, g, wind, d)
+    k3 = derivative_aero([a + h2 * b for a, b in zip(x, k2, strict=True)], u, m, g, wind, d)
+    k4 = derivative_aero([a + h * b for a, b in zip(x, k3, strict=True)], u, m, g, wind, d)
+    h6 = h / 6.0
+    return [
+        a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
+        for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+    ]

@@ -1,0 +1,312 @@
+"""Vehicle configuration: simulator, physical parameters and wind (the scenario's ``uas.vehicle``).
+
+``model: builtin | rotorpy`` picks the simulator that flies every control tick (the
+14-state model of Eqs. 27-29 with first-order rotor drag and wind, or RotorPy's
+``Multirotor``); ``params: crazyflie | hummingbird | FILE | {base: ..., field: value}``
+the physical parameters; ``wind: {model: none | constant | sinusoid | ladder, ...}`` the
+wind. The presets copy RotorPy 3.0's ``crazyflie_params.py`` and ``hummingbird_params.py``
+so that the built-in model does not need RotorPy.
+
+Old scenario files wrote ``vehicle: {mass, inertia}``; they still load, as the built-in
+model with the Crazyflie's parameters and that mass and inertia.
+
+>>> cfg = VehicleConfig.model_validate({"params": "hummingbird"})
+>>> cfg.model, cfg.resolved_params().mass
+('builtin', 0.5)
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from functools import cached_property
+from math import sqrt
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from uascollab.vehicle.params import VehicleParams
+
+PresetName = Literal["crazyflie", "hummingbird"]
+Vec3 = tuple[float, float, float]
+NonNeg = Annotated[float, Field(ge=0)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, str_strip_whitespace=True)
+
+
+class PhysicalParams(_Model):
+    """Physical parameters of an X-configuration multirotor (RotorPy's ``quad_params`` keys).
+
+    All SI: kg, kg m², m, N/(rad/s)², N m/(rad/s)², kg/rad (rotor drag ``k_d``, induced
+    inflow ``k_z``: the H-force of rotor ``i`` is ``-ω_i diag(k_d, k_d, k_z) v_air``,
+    body frame), N/(m/s)² (parasitic drag ``c_D*``), s (motor time constant), rad/s.
+    """
+
+    mass: float = Field(gt=0, description="kg")
+    inertia: Vec3 = Field(description="principal moments Ixx, Iyy, Izz, kg m^2")
+    arm_length: float = Field(gt=0, description="rotor distance from the centre of mass, m")
+    num_rotors: Literal[4] = 4
+    k_eta: float = Field(gt=0, description="thrust coefficient, N/(rad/s)^2")
+    k_m: float = Field(gt=0, description="yaw-moment coefficient, N m/(rad/s)^2")
+    k_d: NonNeg = Field(0.0, description="rotor drag coefficient, kg/rad")
+    k_z: NonNeg = Field(0.0, description="induced inflow coefficient, kg/rad")
+    k_h: NonNeg = Field(0.0, description="translational lift coefficient, kg/m (RotorPy only)")
+    c_dx: NonNeg = Field(0.0, description="parasitic drag, body x, N/(m/s)^2")
+    c_dy: NonNeg = Field(0.0, description="parasitic drag, body y, N/(m/s)^2")
+    c_dz: NonNeg = Field(0.0, description="parasitic drag, body z, N/(m/s)^2")
+    tau_m: float = Field(gt=0, description="motor time constant, s")
+    rotor_speed_min: NonNeg = Field(0.0, description="rad/s")
+    rotor_speed_max: float = Field(gt=0, description="rad/s")
+    kp_att: float = Field(310.0, gt=0, description="RotorPy SE3 attitude P gain (baseline only)")
+    kd_att: float = Field(57.0, gt=0, description="RotorPy SE3 attitude D gain (baseline only)")
+
+    @field_validator("inertia")
+    @classmethod
+    def _positive(cls, value: Vec3) -> Vec3:
+        if min(value) <= 0:
+            raise ValueError(f"inertia moments must be positive, got {list(value)}")
+        return value
+
+    @model_validator(mode="after")
+    def _hover_feasible(self) -> PhysicalParams:
+        if self.rotor_speed_max <= self.rotor_speed_min:
+            raise ValueError(
+                f"rotor_speed_max = {self.rotor_speed_max} must exceed "
+                f"rotor_speed_min = {self.rotor_speed_min}"
+            )
+        if self.max_thrust <= self.mass * 9.81:
+            raise ValueError(
+                f"the rotors cannot lift the vehicle: max thrust {self.max_thrust:.4g} N "
+                f"(num_rotors * k_eta * rotor_speed_max^2) <= m g = {self.mass * 9.81:.4g} N"
+            )
+        return self
+
+    @property
+    def max_thrust(self) -> float:
+        """``n k_η ω_max²``, N."""
+        return self.num_rotors * self.k_eta * self.rotor_speed_max**2
+
+    @property
+    def min_thrust(self) -> float:
+        """``n k_η ω_min²``, N."""
+        return self.num_rotors * self.k_eta * self.rotor_speed_min**2
+
+    def hover_rotor_speed(self, gravity: float = 9.81) -> float:
+        """Rotor speed that holds the vehicle, ``sqrt(m g / (n k_η))``, rad/s."""
+        return sqrt(self.mass * gravity / (self.num_rotors * self.k_eta))
+
+    def vehicle_params(self, gravity: float = 9.81) -> VehicleParams:
+        """Mass and inertia as :class:`VehicleParams` (what Eqs. 27-43 use)."""
+        return VehicleParams.from_principal(self.mass, self.inertia, gravity=gravity)
+
+    def quad_params(self) -> dict[str, Any]:
+        """RotorPy's ``quad_params`` dictionary for these parameters (X layout, Rotor 1 front-left)."""
+        d = self.arm_length
+        c = 0.70710678118
+        return {
+            "mass": self.mass,
+            "Ixx": self.inertia[0], "Iyy": self.inertia[1], "Izz": self.inertia[2],
+            "Ixy": 0.0, "Iyz": 0.0, "Ixz": 0.0,
+            "num_rotors": self.num_rotors,
+            "rotor_pos": {
+                "r1": d * np.array([c, c, 0.0]),
+                "r2": d * np.array([c, -c, 0.0]),
+                "r3": d * np.array([-c, -c, 0.0]),
+                "r4": d * np.array([-c, c, 0.0]),
+            },
+            "rotor_directions": np.array([1, -1, 1, -1]),
+            "rI": np.zeros(3),
+            "c_Dx": self.c_dx, "c_Dy": self.c_dy, "c_Dz": self.c_dz,
+            "k_eta": self.k_eta, "k_m": self.k_m, "k_d": self.k_d, "k_z": self.k_z,
+            "k_h": self.k_h, "k_flap": 0.0,
+            "tau_m": self.tau_m,
+            "rotor_speed_min": self.rotor_speed_min,
+            "rotor_speed_max": self.rotor_speed_max,
+            "motor_noise_std": 0.0,
+            "k_w": 1.0, "k_v": 10.0,
+            "kp_att": self.kp_att, "kd_att": self.kd_att,
+        }  # fmt: skip
+
+
+#: RotorPy 3.0 ``rotorpy/vehicles/crazyflie_params.py`` (after Förster 2015).
+CRAZYFLIE: dict[str, Any] = {
+    "mass": 0.03, "inertia": (1.43e-5, 1.43e-5, 2.89e-5), "arm_length": 0.043,
+    "k_eta": 2.3e-08, "k_m": 7.8e-10, "k_d": 10.2506e-07, "k_z": 7.553e-07, "k_h": 0.0,
+    "c_dx": 0.0, "c_dy": 0.0, "c_dz": 0.0, "tau_m": 0.072,
+    "rotor_speed_min": 0.0, "rotor_speed_max": 2500.0, "kp_att": 310.0, "kd_att": 57.0,
+}  # fmt: skip
+#: RotorPy 3.0 ``rotorpy/vehicles/hummingbird_params.py`` (AscTec Hummingbird).
+HUMMINGBIRD: dict[str, Any] = {
+    "mass": 0.5, "inertia": (3.65e-3, 3.68e-3, 7.03e-3), "arm_length": 0.17,
+    "k_eta": 5.57e-06, "k_m": 1.36e-07, "k_d": 1.19e-04, "k_z": 2.32e-04, "k_h": 3.39e-3,
+    "c_dx": 0.5e-2, "c_dy": 0.5e-2, "c_dz": 1e-2, "tau_m": 0.005,
+    "rotor_speed_min": 0.0, "rotor_speed_max": 1500.0, "kp_att": 544.0, "kd_att": 46.64,
+}  # fmt: skip
+PRESETS: dict[str, dict[str, Any]] = {"crazyflie": CRAZYFLIE, "hummingbird": HUMMINGBIRD}
+
+
+def _read_params_file(path: str) -> dict[str, Any]:
+    """Key-value parameters from a YAML, JSON or TOML file (``base:`` may name a preset)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(
+            f"params: {path!r} is neither a preset (crazyflie, hummingbird) nor a file"
+        )
+    text = p.read_text(encoding="utf-8")
+    try:
+        if p.suffix == ".toml":
+            data: Any = tomllib.loads(text)
+        elif p.suffix == ".json":
+            data = json.loads(text)
+        else:
+            data = yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as exc:
+        raise ValueError(f"params file {path}: cannot parse: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ValueError(f"params file {path}: expected a mapping of fields, got {data!r}")
+    return _resolve_mapping(data, source=f"params file {path}")
+
+
+def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:
+    base = data.get("base")
+    out: dict[str, Any] = {}
+    if base is not None:
+        if base not in PRESETS:
+            raise ValueError(f"{source}: field 'base' must be crazyflie or hummingbird, got {base!r}")
+        out.update(PRESETS[base])
+    out.update({k: v for k, v in data.items() if k != "base"})
+    return out
+
+
+class NoWind(_Model):
+    """Still air."""
+
+    model: Literal["none"] = "none"
+
+
+class ConstantWind(_Model):
+    """A steady wind, world frame (RotorPy ``ConstantWind``)."""
+
+    model: Literal["constant"] = "constant"
+    velocity: Vec3 = Field((1.0, 1.0, 0.0), description="m/s")
+
+
+class SinusoidWind(_Model):
+    """``w_i(t) = A_i sin(2π f_i (t + φ_i))`` per axis (RotorPy ``SinusoidWind``)."""
+
+    model: Literal["sinusoid"] = "sinusoid"
+    amplitude: Vec3 = Field((1.0, 1.0, 0.0), description="m/s")
+    frequency: tuple[NonNeg, NonNeg, NonNeg] = Field((0.2, 0.2, 0.2), description="Hz")
+    phase: Vec3 = Field((0.0, 0.0, 0.0), description="time offsets, s")
+
+
+class LadderWind(_Model):
+    """Steps ``min, ..., max`` of ``n_steps`` levels, each held ``duration`` s, then repeats.
+
+    The deterministic form of RotorPy's ``LadderWind`` (``random_flag=False``): level
+    ``floor(t / duration) mod n_steps`` on each axis.
+    """
+
+    model: Literal["ladder"] = "ladder"
+    min: Vec3 = Field((-1.0, -1.0, 0.0), description="m/s")
+    max: Vec3 = Field((1.0, 1.0, 0.0), description="m/s")
+    duration: tuple[float, float, float] = Field((2.0, 2.0, 2.0), description="s per level")
+    n_steps: tuple[int, int, int] = Field((5, 5, 5), description="levels per axis")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> LadderWind:
+        for i in range(3):
+            if self.max[i] < self.min[i]:
+                raise ValueError(f"max[{i}] = {self.max[i]} is below min[{i}] = {self.min[i]}")
+            if self.duration[i] <= 0:
+                raise ValueError(f"duration[{i}] must be positive, got {self.duration[i]}")
+            if self.n_steps[i] < 1:
+                raise ValueError(f"n_steps[{i}] must be >= 1, got {self.n_steps[i]}")
+        return self
+
+
+WindConfig = Annotated[
+    NoWind | ConstantWind | SinusoidWind | LadderWind, Field(discriminator="model")
+]
+
+
+class VehicleConfig(_Model):
+    """The vehicle of a flight: simulator, physical parameters, aerodynamics and wind.
+
+    Attributes
+    ----------
+    model : {"builtin", "rotorpy"}
+        ``builtin``: the 14-state model (Eqs. 27-29) with first-order rotor and parasitic
+        drag when ``aero``; ``rotorpy``: RotorPy's ``Multirotor`` (``cmd_ctbm``), every
+        control tick (needs the ``rotorpy`` extra).
+    params : str or mapping
+        ``crazyflie``, ``hummingbird``, a YAML/JSON/TOML file of :class:`PhysicalParams`
+        fields, or an inline mapping; both may start from ``base: crazyflie|hummingbird``.
+    aero : bool
+        Drag on (RotorPy's ``aero`` flag). Default: on for ``rotorpy``, off for
+        ``builtin`` (the paper's model has no drag; old scenarios keep their results).
+    wind : WindConfig
+        Default ``none``. Wind acts through the drag, so it needs ``aero``.
+    """
+
+    model: Literal["builtin", "rotorpy"] = "builtin"
+    params: str | dict[str, Any] = "crazyflie"
+    aero: bool | None = None
+    wind: WindConfig = Field(default_factory=NoWind)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy(cls, value: Any) -> Any:
+        """``{mass, inertia}`` (the old block) becomes Crazyflie parameters with those values."""
+        if isinstance(value, dict) and ({"mass", "inertia"} & set(value)):
+            value = dict(value)
+            legacy = {k: value.pop(k) for k in ("mass", "inertia") if k in value}
+            params = value.get("params", "crazyflie")
+            if isinstance(params, str) and params in PRESETS:
+                params = {"base": params}
+            elif isinstance(params, str):
+                raise ValueError("give mass and inertia inside params when params is a file")
+            value["params"] = {**params, **legacy}
+        return value
+
+    @field_validator("params")
+    @classmethod
+    def _check_params(cls, value: str | dict[str, Any]) -> str | dict[str, Any]:
+        fields = _params_fields(value)
+        PhysicalParams.model_validate(fields)  # raises with the field named
+        return value
+
+    @model_validator(mode="after")
+    def _wind_needs_aero(self) -> VehicleConfig:
+        if not isinstance(self.wind, NoWind) and not self.aero_on:
+            raise ValueError(
+                f"wind {self.wind.model!r} acts through the drag: set aero: true "
+                "(it is off by default on the builtin model)"
+            )
+        return self
+
+    @property
+    def aero_on(self) -> bool:
+        """Whether drag is simulated (``aero``, defaulting by model)."""
+        return self.aero if self.aero is not None else self.model == "rotorpy"
+
+    @cached_property
+    def _resolved(self) -> PhysicalParams:
+        return PhysicalParams.model_validate(_params_fields(self.params))
+
+    def resolved_params(self) -> PhysicalParams:
+        """The physical parameters after presets and files are resolved."""
+        return self._resolved
+
+
+def _params_fields(value: str | dict[str, Any]) -> dict[str, Any]:
+    if isinstance(value, str):
+        if value in PRESETS:
+            return dict(PRESETS[value])
+        return _read_params_file(value)
+    return _resolve_mapping(dict(value), source="params")
