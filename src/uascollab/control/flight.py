@@ -376,9 +376,13 @@ def fly_rotorpy_vehicle(
         "q": Rotation.from_euler("z", yaw0).as_quat(), "w": np.zeros(3),
         "wind": np.zeros(3), "rotor_speeds": np.full(n_rot, w_h),
     }  # fmt: skip
+    robust = isinstance(law, RobustController)
     vehicle = multirotor.Multirotor(
-        qp, initial_state=state, control_abstraction="cmd_ctbm", aero=aero
-    )
+        qp, initial_state=state, aero=aero,
+        control_abstraction="cmd_motor_speeds" if robust else "cmd_ctbm",
+    )  # fmt: skip
+    # motor-lag inversion: ω(t+h) = ω_c + (ω - ω_c) e^(-h/τ) reaches ω_des at t + h
+    lag = float(np.exp(-h / plant.tau_m))
     wind_obj = RotorPyWind(wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0)))
     se3 = None
     if isinstance(law, str):
@@ -438,18 +442,26 @@ def fly_rotorpy_vehicle(
                 message = f"stopped at t = {t:.3f} s: controller singular (tilt or thrust)"
                 break
             moment = model.moments(np.array(x_ctrl), np.array(u))
-            if limiter is not None:
-                moment = limiter.limit(f_int, moment)
-            control = {"cmd_thrust": f_int, "cmd_moment": moment}
-            xs.append(x)
-            us.append(u)
-            moms.append(moment)
+            f_cmd = f_int
             # the thrust state: f̈ held over the period, clamped to what the rotors give
             f_int += fd_int * h + 0.5 * u[0] * h * h
             fd_int += u[0] * h
             if f_int > f_hi or f_int < f_lo:
                 f_int = min(max(f_int, f_lo), f_hi)
                 fd_int = 0.0
+            if limiter is not None:
+                moment = limiter.limit(f_int, moment)
+                thrusts = np.clip(limiter.tm_to_f @ np.array([f_int, *moment]),
+                                  limiter.lo, limiter.hi)
+                w_des = np.sqrt(thrusts / plant.k_eta)
+                w_cmd = np.clip((w_des - lag * state["rotor_speeds"]) / (1.0 - lag),
+                                plant.rotor_speed_min, plant.rotor_speed_max)
+                control = {"cmd_motor_speeds": w_cmd}
+            else:
+                control = {"cmd_thrust": f_cmd, "cmd_moment": moment}
+            xs.append(x)
+            us.append(u)
+            moms.append(moment)
         if err > divergence_m:
             status = "diverged"
             message = f"position error {err:.3f} m > {divergence_m} m at t = {t:.3f} s"

@@ -84,18 +84,24 @@ class RobustGains:
     poles: tuple[float, ...] = field(default=())
 
 
+#: Safety factor on the fastest pole below the motor and control-rate bandwidths.
+BANDWIDTH_FACTOR = 0.8
+
+
 def bandwidth_limit(p: PhysicalParams, control_rate_hz: float) -> float:
     """Fastest closed-loop pole of the position chain allowed by the vehicle, 1/s.
 
-    ``min(1 / (4 τ_m), 2π f_c / 20, 12)``: a quarter of the motor bandwidth ``1/τ_m``
-    (thrust and moments lag the rotor speeds by ``τ_m``), a twentieth of the control
-    rate (the zero-order hold delays by half a period), and at most 12/s (beyond it the
-    thrust and tilt limits saturate on ordinary waypoint errors). For the Crazyflie
-    (``τ_m = 72`` ms) this is 3.47/s — the paper's fastest pole 3.5/s.
+    ``0.8 · min(1 / τ_m, 2π f_c / 20)``: below the motor bandwidth ``1/τ_m`` (thrust and
+    moments follow the rotor speeds with the lag ``τ_m``; the RotorPy adapter inverts that
+    lag one tick ahead, which works only for a demand the motors can follow) and below a
+    twentieth of the control rate (the zero-order hold delays by half a period). The
+    Crazyflie (``τ_m = 72`` ms) gets 11.1/s, the Hummingbird (5 ms, 100 Hz) 25.1/s.
+    Measured on RotorPy with the paper path at Δt = 1 s: the Crazyflie flies at 12/s and
+    fails at 18/s (``docs/tracking.md``).
     """
     if not control_rate_hz > 0:
         raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
-    return min(1.0 / (4.0 * p.tau_m), 2.0 * pi * control_rate_hz / 20.0, 12.0)
+    return BANDWIDTH_FACTOR * min(1.0 / p.tau_m, 2.0 * pi * control_rate_hz / 20.0)
 
 
 def default_gains(
