@@ -382,7 +382,7 @@ def fly_rotorpy_vehicle(
         control_abstraction="cmd_motor_speeds" if robust else "cmd_ctbm",
     )  # fmt: skip
     # motor-lag inversion: ω(t+h) = ω_c + (ω - ω_c) e^(-h/τ) reaches ω_des at t + h
-    lag = float(np.exp(-h / plant.tau_m))
+    lag_gain = 1.0 / (1.0 - float(np.exp(-h / plant.tau_m)))
     wind_obj = RotorPyWind(wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0)))
     se3 = None
     if isinstance(law, str):
@@ -454,7 +454,8 @@ def fly_rotorpy_vehicle(
                 thrusts = np.clip(limiter.tm_to_f @ np.array([f_int, *moment]),
                                   limiter.lo, limiter.hi)
                 w_des = np.sqrt(thrusts / plant.k_eta)
-                w_cmd = np.clip((w_des - lag * state["rotor_speeds"]) / (1.0 - lag),
+                w_now = state["rotor_speeds"]
+                w_cmd = np.clip(w_now + (w_des - w_now) * lag_gain,
                                 plant.rotor_speed_min, plant.rotor_speed_max)
                 control = {"cmd_motor_speeds": w_cmd}
             else:

@@ -23,17 +23,21 @@ what ``w`` is:
    error obeys ``(s² + k_b s + k_a)(s² + k_d s + k_p) e = 0`` — the paper's chain with
    poles ``{outer pair} ∪ {inner pair}``; with the default poles it *is* the paper's law.
 3. **Limits, altitude first.** The thrust vector per unit mass ``A = a_c - â + g e₃`` is
-   saturated: first ``A_z`` to ``[f_min, f_max]/m`` (altitude), then the lateral part
+   saturated: first ``A_z`` to ``[f_min, f_max sqrt(1 - μ²)]/m`` (altitude; ``μ`` =
+   ``xy_margin`` keeps lateral authority), then the lateral part
    ``‖A_xy‖`` to ``min(A_z tan θ_max, sqrt((f_max/m)² - A_z²))`` (lateral demand reduced,
    direction kept). ``f_max`` is ``thrust_margin · n k_η ω_max²`` (rotor speed limit).
    On a saturated axis the feedback derivatives in ``ȧ_c, ä_c`` are dropped and the
    integral is frozen (anti-windup; it is also clamped to ``integral_limit``).
+   The position term ``k_p e`` is limited in norm to ``sqrt((f_max/m)² - g²)`` (the
+   lateral acceleration available at hover): a large error asks for a bounded
+   correction instead of winding up an overshoot (its derivative terms scale with it).
 4. **Feed-forward clipped.** A reference whose position did not change since the last
    tick is stationary and feeds forward nothing (RotorPy's ``MinSnap`` keeps returning
    its last segment's snap after it ends); ``r̈_d`` is clipped by the saturation above.
 5. **Degrade, then give up.** With thrust below ``min_thrust_fraction · m g`` the
    inversion uses that floor (bounded inputs instead of a singular ``M₁``); only a tilt
-   beyond ``max_tilt_deg`` (default 80°, Euler-angle singularity near) returns ``None``
+   beyond ``hard_tilt_deg`` (default 80°, Euler-angle singularity near) returns ``None``
    (the caller's ``"singular"`` status). Nothing returns NaN.
 
 Yaw: ``ψ̈ = ψ̈_d + k_ψ₁ (ψ̇_d - ψ̇) + k_ψ₀ (ψ_d - ψ)``.
@@ -46,7 +50,7 @@ from dataclasses import dataclass, field
 from math import cos, pi, radians, sin, sqrt, tan
 
 from uascollab.errors import ControlError
-from uascollab.vehicle.aero import DragModel, _drag
+from uascollab.vehicle.aero import DragModel
 from uascollab.vehicle.config import PhysicalParams
 
 #: Pole pattern of the position chain relative to its slowest pole ``ω``: the paper's
@@ -163,6 +167,10 @@ class RobustController:
         Thrust floor of the inversion and of the saturation, fraction of ``m g``.
     integral_limit : float, default 2.0
         Bound on ``|k_i ∫e|`` per axis, m/s².
+    xy_margin : float, default 0.5
+        Share of ``f_max`` kept for the lateral demand: the vertical thrust is limited to
+        ``f_max sqrt(1 - xy_margin²)`` (as PX4's ``MPC_THR_XY_MARG``), so a large
+        altitude error never leaves the vehicle without any lateral authority.
     gravity : float, default 9.81
     """
 
@@ -180,6 +188,7 @@ class RobustController:
         thrust_margin: float = 0.9,
         min_thrust_fraction: float = 0.05,
         integral_limit: float = 2.0,
+        xy_margin: float = 0.5,
         gravity: float = 9.81,
     ) -> None:
         if not 0.0 < max_tilt_deg < hard_tilt_deg < 90.0:
@@ -190,6 +199,9 @@ class RobustController:
             raise ControlError(f"thrust_margin must be in (0, 1], got {thrust_margin}")
         if not 0.0 < min_thrust_fraction < 1.0:
             raise ControlError(f"min_thrust_fraction must be in (0, 1), got {min_thrust_fraction}")
+        if not 0.0 <= xy_margin < 1.0:
+            raise ControlError(f"xy_margin must be in [0, 1), got {xy_margin}")
+        self.xy_margin = float(xy_margin)
         if not integral_limit > 0:
             raise ControlError(f"integral_limit must be positive, got {integral_limit}")
         self.params = params
@@ -218,20 +230,34 @@ class RobustController:
 
     def reset(self) -> None:
         """Forget observer, integral and reference history (call before a new flight)."""
-        self.v_hat: list[float] | None = None
-        self.d_hat = [0.0, 0.0, 0.0]
-        self.i_err = [0.0, 0.0, 0.0]
+        self.v_hat: tuple[float, float, float] | None = None
+        self.d_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.i_err: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._prev_ref: tuple[float, float, float, float] | None = None
         self.saturated = 0
+        gn = self.gains
+        self._k = (gn.kp, gn.kd, gn.ki, gn.ka, gn.kb, gn.k_psi0, gn.k_psi1, gn.l1, gn.l2)
+        fz_max = self.f_max * sqrt(1.0 - self.xy_margin**2)
+        self._c = (self.m, self.g, self.h, self.hard_cos, self.f_max / self.m, self.f_floor,
+                   self.f_floor / self.m, self.tan_tilt, fz_max / self.m,
+                   (self.f_max / self.m) ** 2 - self.g**2)
+        d = self.drag
+        self._drag_k = (
+            (d.inv_sqrt_keta, d.rotor_xy, d.rotor_z, d.par_xy, d.par_z) if d is not None else None
+        )
 
     def disturbance_estimate(self) -> tuple[float, float, float]:
         """``d̂``, the observer's estimate of the unmodelled acceleration, m/s²."""
-        return (self.d_hat[0], self.d_hat[1], self.d_hat[2])
+        return self.d_hat
 
     def step(
         self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
     ) -> tuple[float, float, float, float] | None:
         """Input ``u = [f̈ φ̈ θ̈ ψ̈]`` at one tick, advancing the observer by one period.
+
+        Written out per axis in plain floats (the closed loop's hot path, see
+        :mod:`uascollab.control.kernel`); the tests compare it with a vectorised
+        restatement.
 
         Parameters
         ----------
@@ -247,14 +273,15 @@ class RobustController:
         tuple of 4 floats or None
             N/s², rad/s²; ``None`` beyond the hard tilt limit.
         """
-        gn = self.gains
-        m, g, h = self.m, self.g, self.h
+        kp, kd, ki, ka, kb, kpsi0, kpsi1, l1, l2 = self._k
+        m, g, h, hard_cos, fmax_m, f_floor, fmin_m, tan_tilt, fzmax_m, plim2 = self._c
         cf, ct = cos(x[6]), cos(x[7])
-        if abs(cf) < self.hard_cos or abs(ct) < self.hard_cos:
+        if abs(cf) < hard_cos or abs(ct) < hard_cos:
             return None
         cp, sf, st, sp = cos(x[8]), sin(x[6]), sin(x[7]), sin(x[8])
         f, fd = x[12], x[13]
         wf, wt, wp = x[9], x[10], x[11]
+        vx, vy, vz = x[3], x[4], x[5]
         bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
         px, py, pz = cf * sp - sf * cp * st, -sf * sp * st - cf * cp, -sf * ct
         tx, ty, tz = cf * cp * ct, cf * sp * ct, -cf * st
@@ -263,87 +290,109 @@ class RobustController:
         jy = py * wf + ty * wt + qy * wp
         jz = pz * wf + tz * wt
         fm = f / m
-        am = (fm * bx, fm * by, fm * bz - g)
-        jm = ((fd * bx + f * jx) / m, (fd * by + f * jy) / m, (fd * bz + f * jz) / m)
-        v = (x[3], x[4], x[5])
-        # drag estimate (zero wind) and its rate, then the observer
-        if self.drag is not None:
-            adr = _drag(x, (0.0, 0.0, 0.0), self.drag, bx, by, bz)
-            cr = (sqrt(f) * self.drag.inv_sqrt_keta if f > 0.0 else 0.0) * self.drag.rotor_xy
+        amx, amy, amz = fm * bx, fm * by, fm * bz - g
+        # first-order drag at zero wind (aero module) and its rate coefficient
+        dk = self._drag_k
+        if dk is not None:
+            w = sqrt(f) * dk[0] if f > 0.0 else 0.0
+            vb = bx * vx + by * vy + bz * vz
+            spd = sqrt(vx * vx + vy * vy + vz * vz)
+            cr = w * dk[1]
+            c1 = cr + spd * dk[3]
+            c2 = (w * (dk[2] - dk[1]) + spd * (dk[4] - dk[3])) * vb
+            adx, ady, adz = -c1 * vx - c2 * bx, -c1 * vy - c2 * by, -c1 * vz - c2 * bz
         else:
-            adr, cr = (0.0, 0.0, 0.0), 0.0
-        dh = self.d_hat
+            adx = ady = adz = cr = 0.0
+        dx, dy, dz = self.d_hat
         if self.observer:
             vh = self.v_hat
             if vh is None:
-                vh = [v[0], v[1], v[2]]
-            l1, l2 = gn.l1, gn.l2
-            ev = (v[0] - vh[0], v[1] - vh[1], v[2] - vh[2])
-            ddot = (l2 * ev[0], l2 * ev[1], l2 * ev[2])
-            self.v_hat = [vh[i] + h * (am[i] + adr[i] + dh[i] + l1 * ev[i]) for i in range(3)]
-            self.d_hat = [dh[i] + h * ddot[i] for i in range(3)]
+                vh = (vx, vy, vz)
+            evx, evy, evz = vx - vh[0], vy - vh[1], vz - vh[2]
+            ddx, ddy, ddz = l2 * evx, l2 * evy, l2 * evz
+            self.v_hat = (
+                vh[0] + h * (amx + adx + dx + l1 * evx),
+                vh[1] + h * (amy + ady + dy + l1 * evy),
+                vh[2] + h * (amz + adz + dz + l1 * evz),
+            )
+            self.d_hat = (dx + h * ddx, dy + h * ddy, dz + h * ddz)
         else:
-            ddot = (0.0, 0.0, 0.0)
-        a = [am[i] + adr[i] + dh[i] for i in range(3)]
-        j = [jm[i] - cr * a[i] + ddot[i] for i in range(3)]
+            ddx = ddy = ddz = 0.0
+        ahx, ahy, ahz = adx + dx, ady + dy, adz + dz  # â
+        ax, ay, az = amx + ahx, amy + ahy, amz + ahz  # a = a_m + â
+        jex = (fd * bx + f * jx) / m - cr * ax + ddx  # j = j_m + ȧ_drag + d̂'
+        jey = (fd * by + f * jy) / m - cr * ay + ddy
+        jez = (fd * bz + f * jz) / m - cr * az + ddz
 
-        # reference, feed-forward clipped on a stationary reference
-        pos_d = (z_d[0], z_d[1], z_d[2], z_d[12])
-        stationary = pos_d == self._prev_ref
-        self._prev_ref = pos_d
-        if stationary:
-            vd = ad = jd = sd = (0.0, 0.0, 0.0)
-            psi_dd_ff, psi_d_dot = 0.0, 0.0
+        # reference; a stationary one feeds forward nothing
+        ref = (z_d[0], z_d[1], z_d[2], z_d[12])
+        if ref == self._prev_ref:
+            vdx = vdy = vdz = adx_ = ady_ = adz_ = 0.0
+            jdx = jdy = jdz = sdx = sdy = sdz = psi_ff = psi_d_dot = 0.0
         else:
-            vd, ad, jd = z_d[3:6], z_d[6:9], z_d[9:12]
-            sd = w_d[0:3]
-            psi_dd_ff, psi_d_dot = w_d[3], z_d[13]
+            vdx, vdy, vdz = z_d[3], z_d[4], z_d[5]
+            adx_, ady_, adz_ = z_d[6], z_d[7], z_d[8]
+            jdx, jdy, jdz = z_d[9], z_d[10], z_d[11]
+            sdx, sdy, sdz, psi_ff = w_d[0], w_d[1], w_d[2], w_d[3]
+            psi_d_dot = z_d[13]
+        self._prev_ref = ref
+        ex, ey, ez = ref[0] - x[0], ref[1] - x[1], ref[2] - x[2]
+        edx, edy, edz = vdx - vx, vdy - vy, vdz - vz
+        eddx, eddy, eddz = adx_ - ax, ady_ - ay, adz_ - az
+        ix, iy, iz = self.i_err
+        # position term limited to the lateral acceleration available at hover
+        kpx = kpy = kpz = kp
+        pn2 = (ex * ex + ey * ey + ez * ez) * kp * kp
+        if pn2 > plim2:
+            kpx = kpy = kpz = kp * sqrt(plim2 / pn2)
+        acx = adx_ + kpx * ex + kd * edx + ki * ix
+        acy = ady_ + kpy * ey + kd * edy + ki * iy
+        acz = adz_ + kpz * ez + kd * edz + ki * iz
+        a1x = jdx + kpx * edx + kd * eddx + ki * ex
+        a1y = jdy + kpy * edy + kd * eddy + ki * ey
+        a1z = jdz + kpz * edz + kd * eddz + ki * ez
+        a2x = sdx + kpx * eddx + kd * (jdx - jex) + ki * edx
+        a2y = sdy + kpy * eddy + kd * (jdy - jey) + ki * edy
+        a2z = sdz + kpz * eddz + kd * (jdz - jez) + ki * edz
 
-        kp, kd, ki, ka, kb = gn.kp, gn.kd, gn.ki, gn.ka, gn.kb
-        e = (z_d[0] - x[0], z_d[1] - x[1], z_d[2] - x[2])
-        ed = (vd[0] - v[0], vd[1] - v[1], vd[2] - v[2])
-        edd = (ad[0] - a[0], ad[1] - a[1], ad[2] - a[2])
-        eddd = (jd[0] - j[0], jd[1] - j[1], jd[2] - j[2])
-        ie = self.i_err
-        ac = [ad[i] + kp * e[i] + kd * ed[i] + ki * ie[i] for i in range(3)]
-        acd = [jd[i] + kp * ed[i] + kd * edd[i] + ki * e[i] for i in range(3)]
-        acdd = [sd[i] + kp * edd[i] + kd * eddd[i] + ki * ed[i] for i in range(3)]
-
-        # saturation of the thrust vector A = a_c - â + g e3: altitude first, then lateral
-        ahat = (adr[0] + dh[0], adr[1] + dh[1], adr[2] + dh[2])
-        ax_, ay_, az_ = ac[0] - ahat[0], ac[1] - ahat[1], ac[2] - ahat[2] + g
-        fmax_m, fmin_m = self.f_max / m, self.f_floor / m
-        sat_z = sat_xy = False
-        if az_ > fmax_m:
-            az_, sat_z = fmax_m, True
-        elif az_ < fmin_m:
-            az_, sat_z = fmin_m, True
-        lat2 = ax_ * ax_ + ay_ * ay_
-        lmax = min(az_ * self.tan_tilt, sqrt(max(fmax_m * fmax_m - az_ * az_, 0.0)))
+        # saturation of A = a_c - â + g e3: altitude first, then the lateral demand
+        tz_ = acz - ahz + g
+        sat = False
+        if tz_ > fzmax_m:
+            tz_, sat = fzmax_m, True
+        elif tz_ < fmin_m:
+            tz_, sat = fmin_m, True
+        if sat:
+            acz = tz_ - g + ahz
+            a1z = a2z = 0.0
+        txl, tyl = acx - ahx, acy - ahy
+        lat2 = txl * txl + tyl * tyl
+        lmax = tz_ * tan_tilt
+        lmax2 = fmax_m * fmax_m - tz_ * tz_
+        if lmax * lmax > lmax2:
+            lmax = sqrt(lmax2) if lmax2 > 0.0 else 0.0
         if lat2 > lmax * lmax:
-            s = lmax / sqrt(lat2)
-            ax_, ay_, sat_xy = ax_ * s, ay_ * s, True
-        if sat_z:
-            ac[2] = az_ - g + ahat[2]
-            acd[2] = acdd[2] = 0.0
-        if sat_xy:
-            ac[0], ac[1] = ax_ + ahat[0], ay_ + ahat[1]
-            acd[0] = acd[1] = acdd[0] = acdd[1] = 0.0
-        if sat_z or sat_xy:
+            sc = lmax / sqrt(lat2)
+            acx, acy = txl * sc + ahx, tyl * sc + ahy
+            a1x = a1y = a2x = a2y = 0.0
+            sat = True
+        if sat:
             self.saturated += 1
         elif self.integral:
             lim = self.integral_limit / ki
-            self.i_err = [min(max(ie[i] + h * e[i], -lim), lim) for i in range(3)]
+            self.i_err = (
+                min(max(ix + h * ex, -lim), lim),
+                min(max(iy + h * ey, -lim), lim),
+                min(max(iz + h * ez, -lim), lim),
+            )
 
-        w0 = acdd[0] + kb * (acd[0] - j[0]) + ka * (ac[0] - a[0])
-        w1 = acdd[1] + kb * (acd[1] - j[1]) + ka * (ac[1] - a[1])
-        w2 = acdd[2] + kb * (acd[2] - j[2]) + ka * (ac[2] - a[2])
-        psi_dd = (
-            psi_dd_ff + gn.k_psi1 * (psi_d_dot - x[11]) + gn.k_psi0 * (z_d[12] - x[8])
-        )
+        w0 = a2x + kb * (a1x - jex) + ka * (acx - ax)
+        w1 = a2y + kb * (a1y - jey) + ka * (acy - ay)
+        w2 = a2z + kb * (a1z - jez) + ka * (acz - az)
+        psi_dd = psi_ff + kpsi1 * (psi_d_dot - wp) + kpsi0 * (ref[3] - x[8])
 
         # model inversion (Eqs. 40-43) with the thrust floor
-        fe = f if f > self.f_floor else self.f_floor
+        fe = f if f > f_floor else f_floor
         ff, tt, pp = wf * wf, wt * wt, wp * wp
         ftt, fp, tp = 2.0 * wf * wt, 2.0 * wf * wp, 2.0 * wt * wp
         q_x = -ff * bx - tt * cf * cp * st - pp * bx - ftt * sf * cp * ct
@@ -358,4 +407,3 @@ class RobustController:
         phi_dd = (px * rx + py * ry + pz * rz) / fe
         theta_dd = (tx * rx + ty * ry + tz * rz) / (fe * cf * cf)
         return (f_dd, phi_dd, theta_dd, psi_dd)
-
