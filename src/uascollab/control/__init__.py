@@ -1,4 +1,4 @@
-"""Trajectory tracking: feedback linearization (Eqs. 38-43), gains, closed loop, RotorPy.
+"""Trajectory tracking: feedback linearization (Eqs. 38-43), the robust controller, flights.
 
 >>> from uascollab.control import track
 >>> from uascollab.trajectory import MinSnapTrajectory
@@ -6,37 +6,49 @@
 >>> res.status, res.max_error_m < 1e-3  # metres; the residual comes from the 100 Hz hold
 ('ok', True)
 
+:func:`fly_path` flies waypoints on a configured vehicle (built-in model or RotorPy)
+with a configured controller (``paper`` or ``robust``); it is what the closed loop calls.
 The RotorPy adapter lives in :mod:`uascollab.control.rotorpy_adapter` (optional extra).
+Names are imported on first use, so that reading a scenario (which needs only
+:mod:`uascollab.control.config`) does not import scipy.
 """
 
-from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
-from uascollab.control.gains import (
-    closed_loop_poles,
-    is_hurwitz,
-    linear_system,
-    lqr_gains,
-    pole_placement_gains,
-)
-from uascollab.control.linearization import (
-    b3_jacobian,
-    b3_quadratic,
-    decoupling_matrices,
-    linearizing_outputs,
-)
-from uascollab.control.tracking import TrackingResult, track
+from __future__ import annotations
 
-__all__ = [
-    "FeedbackLinearizationController",
-    "TrackingResult",
-    "b3_jacobian",
-    "b3_quadratic",
-    "closed_loop_poles",
-    "decoupling_matrices",
-    "is_hurwitz",
-    "linear_system",
-    "linearizing_outputs",
-    "lqr_gains",
-    "pole_placement_gains",
-    "reference_vectors",
-    "track",
-]
+import importlib
+from typing import Any
+
+_WHERE: dict[str, str] = {
+    "FeedbackLinearizationController": "controller",
+    "reference_vectors": "controller",
+    "closed_loop_poles": "gains",
+    "is_hurwitz": "gains",
+    "linear_system": "gains",
+    "lqr_gains": "gains",
+    "pole_placement_gains": "gains",
+    "b3_jacobian": "linearization",
+    "b3_quadratic": "linearization",
+    "decoupling_matrices": "linearization",
+    "linearizing_outputs": "linearization",
+    "TrackingResult": "tracking",
+    "track": "tracking",
+    "ControllerConfig": "config",
+    "RobustController": "robust",
+    "default_gains": "robust",
+    "fly_path": "flight",
+    "fly_reference": "flight",
+    "make_law": "flight",
+    "CONTROLLERS": "flight",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"uascollab.control.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'uascollab.control' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

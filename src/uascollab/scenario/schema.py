@@ -13,6 +13,9 @@ from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from uascollab.control.config import ControllerConfig
+from uascollab.vehicle.config import VehicleConfig
+
 if TYPE_CHECKING:
     from uascollab.petri import PetriNet
     from uascollab.workplace import Grid
@@ -184,20 +187,10 @@ class Human(_Model):
         return value
 
 
-class VehicleSpec(_Model):
-    """Quadcopter mass and principal inertia; defaults: the Crazyflie 2.0 (RotorPy's values)."""
-
-    mass: float = Field(0.03, gt=0, description="kg")
-    inertia: tuple[float, float, float] = Field(
-        (1.43e-5, 1.43e-5, 2.89e-5), description="principal moments Ixx, Iyy, Izz, kg m^2"
-    )
-
-    @field_validator("inertia")
-    @classmethod
-    def _positive(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
-        if min(value) <= 0:
-            raise ValueError(f"inertia moments must be positive, got {list(value)}")
-        return value
+#: The vehicle block is :class:`uascollab.vehicle.config.VehicleConfig` (model, params,
+#: aero, wind; the old ``{mass, inertia}`` still loads); the controller block is
+#: :class:`uascollab.control.config.ControllerConfig`.
+VehicleSpec = VehicleConfig
 
 
 class UASSpec(_Model):
@@ -206,7 +199,8 @@ class UASSpec(_Model):
     start: NodeId
     goal: NodeId
     z0: float = Field(1.0, gt=0, description="flight altitude, metres")
-    vehicle: VehicleSpec = Field(default_factory=lambda: VehicleSpec())
+    vehicle: VehicleConfig = Field(default_factory=lambda: VehicleConfig())
+    controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig())
     control_rate_hz: float = Field(100.0, gt=0, description="tracking controller rate, Hz")
 
     _ids = field_validator("start", "goal", mode="before")(_to_id)

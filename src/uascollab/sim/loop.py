@@ -289,15 +289,12 @@ class ClosedLoop:
         min_sep_m = float(safety.separation_cells.min()) * grid.cell_size
         obs_ticks = 0
         if track and len(uas_cells) >= 2:
-            from uascollab.control import track as fly
-            from uascollab.trajectory import MinSnapTrajectory
-            from uascollab.vehicle import VehicleParams
+            from uascollab.control.flight import fly_path
 
             t0 = time.perf_counter()
-            veh = scenario.uas.vehicle
-            vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
-            traj = MinSnapTrajectory(grid.to_metres(uas_cells), pp.dt, scenario.uas.z0)
-            res = fly(traj, params=vparams, control_rate_hz=scenario.uas.control_rate_hz)
+            res = fly_path(grid.to_metres(uas_cells), pp.dt, scenario.uas.z0,
+                           scenario.uas.vehicle, scenario.uas.controller,
+                           scenario.uas.control_rate_hz)
             t_track = (time.perf_counter() - t0) * 1e3
             tracking = {"tracking_rms_m": float(res.rms_error_m),
                         "tracking_max_m": float(res.max_error_m),
