@@ -165,8 +165,9 @@ class RobustController:
         authority).
     min_thrust_fraction : float, default 0.05
         Thrust floor of the inversion and of the saturation, fraction of ``m g``.
-    integral_limit : float, default 2.0
-        Bound on ``|k_i ∫e|`` per axis, m/s².
+    integral_limit : float, default 9.81
+        Bound on ``|k_i ∫e|`` per axis, m/s² (without the observer the integral also
+        carries the inner loop's bias, several times the disturbance itself).
     xy_margin : float, default 0.5
         Share of ``f_max`` kept for the lateral demand: the vertical thrust is limited to
         ``f_max sqrt(1 - xy_margin²)`` (as PX4's ``MPC_THR_XY_MARG``), so a large
@@ -187,7 +188,7 @@ class RobustController:
         hard_tilt_deg: float = 80.0,
         thrust_margin: float = 0.9,
         min_thrust_fraction: float = 0.05,
-        integral_limit: float = 2.0,
+        integral_limit: float = 9.81,
         xy_margin: float = 0.5,
         gravity: float = 9.81,
     ) -> None:
