@@ -1,0 +1,112 @@
+"""Vehicle configuration, wind fields and the built-in first-order drag (vs RotorPy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from uascollab.vehicle.aero import DragModel, drag_acceleration, wind_function
+from uascollab.vehicle.config import HUMMINGBIRD, PhysicalParams, VehicleConfig
+
+HEAVY = Path(__file__).parent / "data" / "heavy_hummingbird.yaml"
+
+
+def test_presets_match_rotorpy_files() -> None:
+    hb = pytest.importorskip("rotorpy.vehicles.hummingbird_params").quad_params
+    cf = pytest.importorskip("rotorpy.vehicles.crazyflie_params").quad_params
+    for name, ref in (("hummingbird", hb), ("crazyflie", cf)):
+        qp = VehicleConfig.model_validate({"params": name}).resolved_params().quad_params()
+        for key in ("mass", "Ixx", "Iyy", "Izz", "k_eta", "k_m", "k_d", "k_z", "k_h", "c_Dx",
+                    "c_Dz", "tau_m", "rotor_speed_min", "rotor_speed_max", "kp_att", "kd_att"):
+            assert qp[key] == pytest.approx(ref[key]), (name, key)
+        for r in ref["rotor_pos"]:
+            np.testing.assert_allclose(qp["rotor_pos"][r], ref["rotor_pos"][r], atol=1e-12)
+        np.testing.assert_array_equal(qp["rotor_directions"], ref["rotor_directions"])
+
+
+def test_legacy_mass_inertia_block_loads_as_crazyflie() -> None:
+    cfg = VehicleConfig.model_validate({"mass": 0.05, "inertia": [2e-5, 2e-5, 4e-5]})
+    p = cfg.resolved_params()
+    assert cfg.model == "builtin" and not cfg.aero_on
+    assert p.mass == 0.05 and p.inertia == (2e-5, 2e-5, 4e-5)
+    assert p.k_eta == pytest.approx(2.3e-8)  # the rest from the Crazyflie
+
+
+def test_params_file_and_inline_overrides() -> None:
+    p = VehicleConfig.model_validate({"params": str(HEAVY)}).resolved_params()
+    assert p.mass == pytest.approx(1.5 * HUMMINGBIRD["mass"])
+    assert p.k_z == pytest.approx(3 * HUMMINGBIRD["k_z"])
+    assert p.tau_m == HUMMINGBIRD["tau_m"]
+    q = VehicleConfig.model_validate({"params": {"base": "hummingbird", "mass": 0.6}})
+    assert q.resolved_params().mass == 0.6
+
+
+@pytest.mark.parametrize(
+    ("doc", "needle"),
+    [
+        ({"params": {"base": "hummingbird", "mass": -1.0}}, "mass"),
+        ({"params": {"base": "crazyflie", "rotor_speed_max": 100.0}}, "cannot lift"),
+        ({"params": {"base": "jumbo"}}, "'base' must be crazyflie or hummingbird, got 'jumbo'"),
+        ({"params": "no/such/file.yaml"}, "neither a preset"),
+        ({"model": "gazebo"}, "model"),
+        ({"wind": {"model": "constant"}}, "set aero: true"),
+        ({"aero": True, "wind": {"model": "ladder", "min": [2, 0, 0], "max": [1, 0, 0]}},
+         "max[0] = 1.0 is below min[0] = 2.0"),
+        ({"params": {"base": "crazyflie", "k_dd": 1.0}}, "k_dd"),
+    ],
+)
+def test_bad_input_names_field_and_value(doc: dict[str, object], needle: str) -> None:
+    with pytest.raises(ValidationError) as info:
+        VehicleConfig.model_validate(doc)
+    assert needle in str(info.value)
+
+
+def test_bad_params_file_names_the_file(tmp_path: Path) -> None:
+    f = tmp_path / "v.toml"
+    f.write_text('base = "hummingbird"\nmass = "heavy"\n', encoding="utf-8")
+    with pytest.raises(ValidationError) as info:
+        VehicleConfig.model_validate({"params": str(f)})
+    assert "mass" in str(info.value) and "heavy" in str(info.value)
+
+
+def test_wind_functions_closed_form() -> None:
+    cfg = VehicleConfig.model_validate(
+        {"aero": True, "wind": {"model": "sinusoid", "amplitude": [1, 2, 0],
+                                "frequency": [0.5, 0.25, 0], "phase": [0, 1, 0]}}
+    )
+    fn = wind_function(cfg.wind)
+    np.testing.assert_allclose(fn(0.5), [np.sin(np.pi * 0.5), 2 * np.sin(np.pi * 0.5 * 1.5), 0])
+    lad = VehicleConfig.model_validate(
+        {"aero": True, "wind": {"model": "ladder", "min": [-1, 0, 0], "max": [1, 0, 0],
+                                "duration": [2, 2, 2], "n_steps": [5, 1, 1]}}
+    )
+    fl = wind_function(lad.wind)
+    assert [fl(t)[0] for t in (0.0, 1.9, 2.0, 4.1, 8.0, 9.99, 10.0)] == [
+        -1.0, -1.0, -0.5, 0.0, 1.0, 1.0, -1.0]
+
+
+@pytest.mark.parametrize("name", ["crazyflie", "hummingbird"])
+def test_first_order_drag_equals_rotorpy_at_level_hover_speeds(name: str) -> None:
+    """Level attitude, zero body rates, all rotors at ω̄: RotorPy's aero force is ours."""
+    mr = pytest.importorskip("rotorpy.vehicles.multirotor")
+    p = VehicleConfig.model_validate({"params": name}).resolved_params()
+    vehicle = mr.Multirotor(p.quad_params(), aero=True)
+    w = p.hover_rotor_speed()
+    v_air = np.array([0.7, -0.4, 0.3])
+    force, _ = vehicle.compute_body_wrench(np.zeros(3), np.full(4, w), v_air)
+    thrust = 4 * p.k_eta * w**2 + 4 * p.k_h * (v_air[0] ** 2 + v_air[1] ** 2)
+    aero_rotorpy = (force - np.array([0.0, 0.0, thrust])) / p.mass
+    x = [0.0] * 14
+    x[3:6] = v_air.tolist()
+    x[12] = 4 * p.k_eta * w**2
+    ours = drag_acceleration(x, (0.0, 0.0, 0.0), DragModel.from_params(p))
+    np.testing.assert_allclose(ours, aero_rotorpy, rtol=1e-9, atol=1e-12)
+
+
+def test_physical_params_limits() -> None:
+    p = PhysicalParams.model_validate(HUMMINGBIRD)
+    assert p.max_thrust == pytest.approx(4 * 5.57e-6 * 1500**2)
+    assert p.hover_rotor_speed() == pytest.approx(np.sqrt(0.5 * 9.81 / (4 * 5.57e-6)))
