@@ -124,7 +124,9 @@ def table_cases(
     return out
 
 
-def run_case(case: Case, control_rate_hz: float = 100.0, segments: int | None = None) -> dict[str, Any]:
+def run_case(
+    case: Case, control_rate_hz: float = 100.0, segments: int | None = None
+) -> dict[str, Any]:
     """Fly one case with the three controllers on RotorPy; a dict per controller."""
     ref = make_reference(case.trajectory, case.dt if case.dt is not None else 5.0, segments)
     veh = vehicle_config(case.vehicle, case.wind)
@@ -184,7 +186,9 @@ def run_speed(
     veh = vehicle_config(vehicle, "none", model="builtin")
     phys = veh.resolved_params()
     wind = wind_function(veh.wind)
-    laws = {n: make_law(ControllerConfig(name=n), phys, control_rate_hz) for n in ("paper", "robust")}
+    laws = {
+        n: make_law(ControllerConfig(name=n), phys, control_rate_hz) for n in ("paper", "robust")
+    }
     walls: dict[str, list[float]] = {"paper": [], "robust": []}
     results: dict[str, TrackingResult] = {}
     for _ in range(repeats):  # interleaved, so that load changes hit both alike
@@ -309,7 +313,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"tracking benchmark: {out['sim_seconds']:.1f} s flight at "
               f"{out['control_rate_hz']:g} Hz ({args.vehicle[0]})")
         print(f"  built-in + robust (drag, RK4): median wall {out['ours_wall_s']:.4f} s over "
-              f"{out['repeats']}  RTF {out['ours_rtf']:.1f}  max err {out['ours_max_error_m']:.2e} m")
+              f"{out['repeats']}  RTF {out['ours_rtf']:.1f}  "
+              f"max err {out['ours_max_error_m']:.2e} m")
         print(f"  built-in + paper  (drag, RK4): median wall {out['paper_wall_s']:.4f} s  "
               f"RTF {out['paper_rtf']:.1f}")
         print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (target < 1.10)")

@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 from uascollab.control.config import ControllerConfig
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.gains import pole_placement_gains
+from uascollab.control.kernel import fl_input
 from uascollab.control.robust import RobustController, RobustGains, default_gains
 from uascollab.control.tracking import Status, TrackingResult
 from uascollab.errors import ControlError
@@ -40,12 +41,12 @@ class Reference(Protocol):
     """A desired trajectory: flat outputs at any times, over ``[t0, t_end]``."""
 
     @property
-    def t0(self) -> float: ...  # noqa: D102
+    def t0(self) -> float: ...
 
     @property
-    def t_end(self) -> float: ...  # noqa: D102
+    def t_end(self) -> float: ...
 
-    def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...  # noqa: D102
+    def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...
 
 
 class Law(Protocol):
@@ -53,9 +54,9 @@ class Law(Protocol):
 
     def step(
         self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
-    ) -> tuple[float, float, float, float] | None: ...  # noqa: D102
+    ) -> tuple[float, float, float, float] | None: ...
 
-    def reset(self) -> None: ...  # noqa: D102
+    def reset(self) -> None: ...
 
 
 class PaperLaw:
@@ -63,7 +64,14 @@ class PaperLaw:
 
     def __init__(self, fl: FeedbackLinearizationController) -> None:
         self.fl = fl
-        self.step = fl.input_from_vectors
+        p = fl.params
+        self._args = (fl._sparse, p.mass, p.gravity, fl.min_thrust, fl.min_cos)
+
+    def step(
+        self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
+    ) -> tuple[float, float, float, float] | None:
+        """``u`` of Eq. 43 (:func:`~uascollab.control.kernel.fl_input`), ``None`` if singular."""
+        return fl_input(x, z_d, w_d, *self._args)
 
     def reset(self) -> None:
         """Nothing to forget."""
@@ -382,6 +390,7 @@ def fly_rotorpy_vehicle(
         control_abstraction="cmd_motor_speeds" if robust else "cmd_ctbm",
     )  # fmt: skip
     # motor-lag inversion: ω(t+h) = ω_c + (ω - ω_c) e^(-h/τ) reaches ω_des at t + h
+    control: dict[str, Any] = {}
     lag_gain = 1.0 / (1.0 - float(np.exp(-h / plant.tau_m)))
     wind_obj = RotorPyWind(wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0)))
     se3 = None

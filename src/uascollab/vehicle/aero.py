@@ -21,6 +21,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import cos, floor, pi, sin, sqrt
 
+import numpy as np
+from numpy.typing import NDArray
+
 from uascollab.vehicle.config import (
     ConstantWind,
     LadderWind,
@@ -67,7 +70,7 @@ def wind_function(cfg: WindConfig) -> WindFn:
         def level(i: int, t: float) -> float:
             if n[i] == 1:
                 return float(lo[i])
-            k = int(floor(t / dur[i] + 1e-9)) % n[i]
+            k = floor(t / dur[i] + 1e-9) % n[i]
             return float(lo[i] + (hi[i] - lo[i]) * k / (n[i] - 1))
 
         return lambda t: (level(0, t), level(1, t), level(2, t))
@@ -80,10 +83,8 @@ class RotorPyWind:
     def __init__(self, fn: WindFn) -> None:
         self.fn = fn
 
-    def update(self, t: float, position: object) -> Sequence[float]:
+    def update(self, t: float, position: object) -> NDArray[np.float64]:
         """Wind at time ``t`` (s); ``position`` is unused (uniform fields). m/s."""
-        import numpy as np
-
         return np.array(self.fn(float(t)))
 
 

@@ -105,7 +105,7 @@ class PhysicalParams(_Model):
         return VehicleParams.from_principal(self.mass, self.inertia, gravity=gravity)
 
     def quad_params(self) -> dict[str, Any]:
-        """RotorPy's ``quad_params`` dictionary for these parameters (X layout, Rotor 1 front-left)."""
+        """RotorPy's ``quad_params`` dictionary (X layout, rotor 1 front-left)."""
         d = self.arm_length
         c = 0.70710678118
         return {
@@ -177,7 +177,9 @@ def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if base is not None:
         if base not in PRESETS:
-            raise ValueError(f"{source}: field 'base' must be crazyflie or hummingbird, got {base!r}")
+            raise ValueError(
+                f"{source}: field 'base' must be crazyflie or hummingbird, got {base!r}"
+            )
         out.update(PRESETS[base])
     out.update({k: v for k, v in data.items() if k != "base"})
     return out
