@@ -12,7 +12,7 @@ reference (our minimum-snap trajectory or a RotorPy trajectory) and also accepts
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import fsum, isfinite, sqrt
 from typing import Any, Protocol
@@ -77,7 +77,8 @@ class PaperLaw:
         """Nothing to forget."""
 
 
-#: Controllers of this module, by name (the integrator can move them to a registry).
+#: Controllers of this module, by name, with a one-line description (for a registry);
+#: :func:`make_law` builds them.
 CONTROLLERS: dict[str, str] = {
     "paper": "feedback linearization, Eqs. 38-43 (no integral, no drag)",
     "robust": "cascaded feedback linearization + disturbance observer, drag, limits",
@@ -484,6 +485,13 @@ def fly_rotorpy_vehicle(
         u_fd = np.column_stack([np.gradient(xh[:, 13], h), np.gradient(xh[:, 9:12], h, axis=0)])
         res = TrackingResult(**{**res.__dict__, "x": xh, "u": u_fd})
     return res
+
+
+#: Vehicle models (``VehicleConfig.model``) and the function that flies each.
+VEHICLES: dict[str, Callable[..., TrackingResult]] = {
+    "builtin": fly_builtin,
+    "rotorpy": fly_rotorpy_vehicle,
+}
 
 
 def fly_reference(
