@@ -288,8 +288,33 @@ def _cell(r: dict[str, Any]) -> str:
     return s
 
 
+def _print_speed(out: dict[str, Any], vehicle: str) -> None:
+    print(f"tracking benchmark: {out['sim_seconds']:.1f} s flight at "
+          f"{out['control_rate_hz']:g} Hz ({vehicle})")
+    print(f"  built-in + robust (drag, RK4): median wall {out['ours_wall_s']:.4f} s over "
+          f"{out['repeats']}  RTF {out['ours_rtf']:.1f}  "
+          f"max err {out['ours_max_error_m']:.2e} m")
+    print(f"  built-in + paper  (drag, RK4): median wall {out['paper_wall_s']:.4f} s  "
+          f"RTF {out['paper_rtf']:.1f}")
+    print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (target < 1.10)")
+    print(f"  RotorPy (SE3 + Environment):   median wall {out['rotorpy_wall_s']:.4f} s over "
+          f"{out['rotorpy_repeats']}  RTF {out['rotorpy_rtf']:.2f}  "
+          f"max err {out['rotorpy_max_error_m']:.3f} m")
+    print(f"  ratio built-in/RotorPy RTF: {out['ratio']:.1f}x (target >= 100x)")
+    print(f"  track (paper model, no drag): RK4 median wall {out['track_wall_s']:.4f} s; "
+          f"DOP853 wall {out['adaptive_wall_s']:.4f} s; "
+          f"|RK4 - adaptive| max {out['rk4_vs_adaptive_max_m']:.1e} m", flush=True)
+
+
+def _print_row(r: dict[str, Any]) -> None:
+    dt = f"{r['dt']:g} s" if r["dt"] is not None else "-"
+    print(f"| {r['vehicle']} | {r['wind']} | {r['trajectory']} | {dt} | "
+          f"{_cell(r['paper'])} | {_cell(r['robust'])} | {_cell(r['se3'])} | "
+          f"{'yes' if holds(r) else 'NO'} |", flush=True)
+
+
 def main(args: argparse.Namespace) -> int:
-    """Run the benchmark and print the result; returns 0, or 1 if the target fails."""
+    """Run the benchmark and print the result (rows as they finish); returns 0."""
     out: dict[str, Any] = {}
     if args.all:
         args.vehicle = ["crazyflie", "hummingbird", *[v for v in args.vehicle
@@ -300,41 +325,24 @@ def main(args: argparse.Namespace) -> int:
     if not args.no_speed:
         out.update(run_speed(args.control_rate_hz, args.dt[0], args.segments, args.repeats,
                              args.rotorpy_repeats, vehicle=args.vehicle[0]))
+        if not args.json:
+            _print_speed(out, args.vehicle[0])
     rows: list[dict[str, Any]] = []
     if not args.no_table:
+        if not args.json:
+            print("\nmax / RMS position error, m, on the same RotorPy flight "
+                  f"({args.control_rate_hz:g} Hz, aero on)")
+            print("| vehicle | wind | trajectory | Δt | paper | robust | SE3 | robust ≤ SE3 |")
+            print("|---|---|---|---|---|---|---|---|", flush=True)
         for case in table_cases(args.vehicle, args.wind, args.dt, args.trajectory):
             rows.append(run_case(case, args.control_rate_hz, args.segments))
+            if not args.json:
+                _print_row(rows[-1])
         out["table"] = rows
         out["target_holds"] = all(holds(r) for r in rows)
     if args.json:
         print(json.dumps(out))
-        return 0
-    if not args.no_speed:
-        print(f"tracking benchmark: {out['sim_seconds']:.1f} s flight at "
-              f"{out['control_rate_hz']:g} Hz ({args.vehicle[0]})")
-        print(f"  built-in + robust (drag, RK4): median wall {out['ours_wall_s']:.4f} s over "
-              f"{out['repeats']}  RTF {out['ours_rtf']:.1f}  "
-              f"max err {out['ours_max_error_m']:.2e} m")
-        print(f"  built-in + paper  (drag, RK4): median wall {out['paper_wall_s']:.4f} s  "
-              f"RTF {out['paper_rtf']:.1f}")
-        print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (target < 1.10)")
-        print(f"  RotorPy (SE3 + Environment):   median wall {out['rotorpy_wall_s']:.4f} s over "
-              f"{out['rotorpy_repeats']}  RTF {out['rotorpy_rtf']:.2f}  "
-              f"max err {out['rotorpy_max_error_m']:.3f} m")
-        print(f"  ratio built-in/RotorPy RTF: {out['ratio']:.1f}x (target >= 100x)")
-        print(f"  track (paper model, no drag): RK4 median wall {out['track_wall_s']:.4f} s; "
-              f"DOP853 wall {out['adaptive_wall_s']:.4f} s; "
-              f"|RK4 - adaptive| max {out['rk4_vs_adaptive_max_m']:.1e} m")
-    if rows:
-        print("\nmax / RMS position error, m, on the same RotorPy flight "
-              f"({args.control_rate_hz:g} Hz, aero on)")
-        print("| vehicle | wind | trajectory | Δt | paper | robust | SE3 | robust ≤ SE3 |")
-        print("|---|---|---|---|---|---|---|---|")
-        for r in rows:
-            dt = f"{r['dt']:g} s" if r["dt"] is not None else "-"
-            print(f"| {r['vehicle']} | {r['wind']} | {r['trajectory']} | {dt} | "
-                  f"{_cell(r['paper'])} | {_cell(r['robust'])} | {_cell(r['se3'])} | "
-                  f"{'yes' if holds(r) else 'NO'} |")
+    elif rows:
         print(f"\ntarget (robust max <= SE3 max, no failure where SE3 completes): "
               f"{'holds' if out['target_holds'] else 'FAILS'} in {len(rows)} cases")
     return 0
