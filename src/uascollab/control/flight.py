@@ -211,6 +211,7 @@ def fly_builtin(
     n_steps = len(s.times) - 1
     message = f"tracked {n_steps * h:.3f} s at {control_rate_hz:g} Hz on the builtin model"
     pos_d = s.ref.pos.tolist()
+    winds = [wind_fn(t) for t in s.times.tolist()]
     step = law.step
     for k in range(n_steps + 1):
         if not isfinite(fsum(x)):
@@ -231,7 +232,7 @@ def fly_builtin(
             break
         if k == n_steps:
             break
-        x = rk4_step_aero(x, u, h, m, g, wind_fn(float(s.times[k])), drag)
+        x = rk4_step_aero(x, u, h, m, g, winds[k], drag)
     return _result(s, xs, us, None, status, message, "rk4", plant)
 
 

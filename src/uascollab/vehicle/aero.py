@@ -167,7 +167,14 @@ def derivative_aero(
     cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
     sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
     bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
-    ax, ay, az = _drag(x, wind, d, bx, by, bz)
+    # _drag written out (this is the RK4 stage of the built-in loop)
+    vx, vy, vz = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
+    vb = bx * vx + by * vy + bz * vz
+    w = sqrt(x[12]) * d.inv_sqrt_keta if x[12] > 0.0 else 0.0
+    spd = sqrt(vx * vx + vy * vy + vz * vz)
+    c1 = w * d.rotor_xy + spd * d.par_xy
+    c2 = w * (d.rotor_z - d.rotor_xy) * vb + spd * (d.par_z - d.par_xy) * vb
+    ax, ay, az = -c1 * vx - c2 * bx, -c1 * vy - c2 * by, -c1 * vz - c2 * bz
     fm = x[12] / m
     return [
         x[3], x[4], x[5],
