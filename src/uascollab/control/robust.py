@@ -1,0 +1,410 @@
+"""The robust tracking controller: cascaded feedback linearization with a disturbance observer.
+
+The paper's law (Eqs. 38-43) places the four poles of each error chain
+``e⁗ + k₃ e⃛ + k₂ ë + k₁ ė + k₀ e = 0`` on the *model's* acceleration ``a_m = (f/m) b₃ - g e₃``,
+so any unmodelled acceleration ``d`` (drag, wind) leaves the static error ``(k₂/k₀) d``.
+This controller keeps the model inversion ``u = M₁⁻¹ (w - M₂)`` (Eqs. 40-43) and changes
+what ``w`` is:
+
+1. **Effective acceleration.** ``a = a_m + â`` with ``â = a_drag(ṙ) + d̂``: the first-order
+   rotor and parasitic drag of :mod:`uascollab.vehicle.aero` at zero wind when the drag
+   coefficients are known, plus ``d̂`` from the disturbance observer
+
+       v̂⁺ = v̂ + h (a_m + a_drag + d̂ + l₁ (ṙ - v̂)),    d̂⁺ = d̂ + h l₂ (ṙ - v̂),
+
+   with ``s² + l₁ s + l₂ = (s + ω_o)²``. A constant ``d`` is estimated exactly, so the
+   static error in a constant wind is zero (and ``d̂`` converges to the drag the wind
+   causes — the closed form the tests check). The jerk is ``j = j_m + ȧ_drag + l₂ (ṙ - v̂)``.
+2. **Cascade.** An outer PD(+I) loop asks for the acceleration
+   ``a_c = r̈_d + k_p e + k_d ė + k_i ∫e`` (``e = r_d - r``); its derivatives
+   ``ȧ_c = r⃛_d + k_p ė + k_d ë + k_i e``, ``ä_c = r⁗_d + k_p ë + k_d e⃛ + k_i ė`` follow from
+   the state and ``a``, ``j``. An inner loop makes ``a`` follow ``a_c``:
+   ``w = ä_c + k_b (ȧ_c - j) + k_a (a_c - a)``. Without saturation, observer and drag the
+   error obeys ``(s² + k_b s + k_a)(s² + k_d s + k_p) e = 0`` — the paper's chain with
+   poles ``{outer pair} ∪ {inner pair}``; with the default poles it *is* the paper's law.
+3. **Limits, altitude first.** The thrust vector per unit mass ``A = a_c - â + g e₃`` is
+   saturated: first ``A_z`` to ``[f_min, f_max sqrt(1 - μ²)]/m`` (altitude; ``μ`` =
+   ``xy_margin`` keeps lateral authority), then the lateral part
+   ``‖A_xy‖`` to ``min(A_z tan θ_max, sqrt((f_max/m)² - A_z²))`` (lateral demand reduced,
+   direction kept). ``f_max`` is ``thrust_margin · n k_η ω_max²`` (rotor speed limit).
+   On a saturated axis the feedback derivatives in ``ȧ_c, ä_c`` are dropped and the
+   integral is frozen (anti-windup; it is also clamped to ``integral_limit``).
+   The position term ``k_p e`` is limited in norm to ``sqrt((f_max/m)² - g²)`` (the
+   lateral acceleration available at hover): a large error asks for a bounded
+   correction instead of winding up an overshoot (its derivative terms scale with it).
+4. **Feed-forward clipped.** A reference whose position did not change since the last
+   tick is stationary and feeds forward nothing (RotorPy's ``MinSnap`` keeps returning
+   its last segment's snap after it ends); ``r̈_d`` is clipped by the saturation above.
+5. **Degrade, then give up.** With thrust below ``min_thrust_fraction · m g`` the
+   inversion uses that floor (bounded inputs instead of a singular ``M₁``); only a tilt
+   beyond ``hard_tilt_deg`` (default 80°, Euler-angle singularity near) returns ``None``
+   (the caller's ``"singular"`` status). Nothing returns NaN.
+
+Yaw: ``ψ̈ = ψ̈_d + k_ψ₁ (ψ̇_d - ψ̇) + k_ψ₀ (ψ_d - ψ)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from math import cos, pi, radians, sin, sqrt, tan
+
+from uascollab.errors import ControlError
+from uascollab.vehicle.aero import DragModel
+from uascollab.vehicle.config import PhysicalParams
+
+#: Pole pattern of the position chain relative to its slowest pole ``ω``: the paper's
+#: default ``(-2, -2.5, -3, -3.5)`` is ``ω = 2``.
+POLE_PATTERN: tuple[float, float, float, float] = (1.0, 1.25, 1.5, 1.75)
+
+
+@dataclass(frozen=True)
+class RobustGains:
+    """Gains of the robust controller (all 1/s^k).
+
+    Attributes
+    ----------
+    kp, kd, ki : float
+        Outer loop ``a_c = r̈_d + kp e + kd ė + ki ∫e``.
+    ka, kb : float
+        Inner loop ``w = ä_c + kb (ȧ_c - j) + ka (a_c - a)``.
+    k_psi0, k_psi1 : float
+        Yaw chain.
+    l1, l2 : float
+        Disturbance observer, ``(s + ω_o)² = s² + l1 s + l2``.
+    poles : tuple of float
+        The design's closed-loop poles (negative reals), for the record.
+    """
+
+    kp: float
+    kd: float
+    ki: float
+    ka: float
+    kb: float
+    k_psi0: float
+    k_psi1: float
+    l1: float
+    l2: float
+    poles: tuple[float, ...] = field(default=())
+
+
+#: Safety factor on the fastest pole below the motor and control-rate bandwidths.
+BANDWIDTH_FACTOR = 0.8
+
+
+def bandwidth_limit(p: PhysicalParams, control_rate_hz: float) -> float:
+    """Fastest closed-loop pole of the position chain allowed by the vehicle, 1/s.
+
+    ``0.8 · min(1 / τ_m, 2π f_c / 20)``: below the motor bandwidth ``1/τ_m`` (thrust and
+    moments follow the rotor speeds with the lag ``τ_m``; the RotorPy adapter inverts that
+    lag one tick ahead, which works only for a demand the motors can follow) and below a
+    twentieth of the control rate (the zero-order hold delays by half a period). The
+    Crazyflie (``τ_m = 72`` ms) gets 11.1/s, the Hummingbird (5 ms, 100 Hz) 25.1/s.
+    Measured on RotorPy with the paper path at Δt = 1 s: the Crazyflie flies at 12/s and
+    fails at 18/s (``docs/tracking.md``).
+    """
+    if not control_rate_hz > 0:
+        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
+    return BANDWIDTH_FACTOR * min(1.0 / p.tau_m, 2.0 * pi * control_rate_hz / 20.0)
+
+
+def default_gains(
+    p: PhysicalParams, control_rate_hz: float, *, integral: bool = False
+) -> RobustGains:
+    """Gains derived from the vehicle's motor time constant and the control rate.
+
+    The position chain gets poles ``ω · (1, 1.25, 1.5, 1.75)`` with
+    ``1.75 ω =`` :func:`bandwidth_limit`; the outer loop takes ``{ω, 1.25ω}``, the inner
+    ``{1.5ω, 1.75ω}``; with ``integral`` a third outer pole at ``0.5 ω``. Yaw poles
+    ``{1.5ω, 2ω}``; observer ``ω_o = 1.75 ω`` (as fast as the chain, below the motors).
+
+    Returns
+    -------
+    RobustGains
+    """
+    w = bandwidth_limit(p, control_rate_hz) / POLE_PATTERN[-1]
+    o1, o2, i1, i2 = (w * c for c in POLE_PATTERN)
+    if integral:
+        o3 = 0.5 * w
+        kd, kp, ki = o1 + o2 + o3, o1 * o2 + o1 * o3 + o2 * o3, o1 * o2 * o3
+        poles: tuple[float, ...] = (-o3, -o1, -o2, -i1, -i2)
+    else:
+        kd, kp, ki = o1 + o2, o1 * o2, 0.0
+        poles = (-o1, -o2, -i1, -i2)
+    wo = 1.75 * w
+    return RobustGains(
+        kp=kp, kd=kd, ki=ki, ka=i1 * i2, kb=i1 + i2,
+        k_psi0=1.5 * w * 2.0 * w, k_psi1=3.5 * w,
+        l1=2.0 * wo, l2=wo * wo, poles=poles,
+    )  # fmt: skip
+
+
+class RobustController:
+    """Robust tracking controller (module docstring); stateful (observer, integral).
+
+    Parameters
+    ----------
+    params : PhysicalParams
+        Vehicle: mass, rotor coefficients and limits (drag used if ``drag_compensation``).
+    control_rate_hz : float
+        Rate of :meth:`step`, Hz.
+    gains : RobustGains, optional
+        Default :func:`default_gains`.
+    integral : bool, default False
+        Integral action on the position error (with anti-windup).
+    observer : bool, default True
+        Disturbance observer.
+    drag_compensation : bool, default True
+        First-order drag from the known coefficients.
+    max_tilt_deg : float, default 60.0
+        Tilt limit of the saturation, degrees.
+    hard_tilt_deg : float, default 80.0
+        Roll or pitch beyond which :meth:`step` gives up (returns ``None``).
+    thrust_margin : float, default 0.9
+        Fraction of the rotors' maximum thrust the saturation allows (the rest is moment
+        authority).
+    min_thrust_fraction : float, default 0.05
+        Thrust floor of the inversion and of the saturation, fraction of ``m g``.
+    integral_limit : float, default 9.81
+        Bound on ``|k_i ∫e|`` per axis, m/s² (without the observer the integral also
+        carries the inner loop's bias, several times the disturbance itself).
+    xy_margin : float, default 0.5
+        Share of ``f_max`` kept for the lateral demand: the vertical thrust is limited to
+        ``f_max sqrt(1 - xy_margin²)`` (as PX4's ``MPC_THR_XY_MARG``), so a large
+        altitude error never leaves the vehicle without any lateral authority.
+    gravity : float, default 9.81
+    """
+
+    def __init__(
+        self,
+        params: PhysicalParams,
+        control_rate_hz: float = 100.0,
+        gains: RobustGains | None = None,
+        *,
+        integral: bool = False,
+        observer: bool = True,
+        drag_compensation: bool = True,
+        max_tilt_deg: float = 60.0,
+        hard_tilt_deg: float = 80.0,
+        thrust_margin: float = 0.9,
+        min_thrust_fraction: float = 0.05,
+        integral_limit: float = 9.81,
+        xy_margin: float = 0.5,
+        gravity: float = 9.81,
+    ) -> None:
+        if not 0.0 < max_tilt_deg < hard_tilt_deg < 90.0:
+            raise ControlError(
+                f"need 0 < max_tilt_deg < hard_tilt_deg < 90, got {max_tilt_deg}, {hard_tilt_deg}"
+            )
+        if not 0.0 < thrust_margin <= 1.0:
+            raise ControlError(f"thrust_margin must be in (0, 1], got {thrust_margin}")
+        if not 0.0 < min_thrust_fraction < 1.0:
+            raise ControlError(f"min_thrust_fraction must be in (0, 1), got {min_thrust_fraction}")
+        if not 0.0 <= xy_margin < 1.0:
+            raise ControlError(f"xy_margin must be in [0, 1), got {xy_margin}")
+        self.xy_margin = float(xy_margin)
+        if not integral_limit > 0:
+            raise ControlError(f"integral_limit must be positive, got {integral_limit}")
+        self.params = params
+        self.h = 1.0 / float(control_rate_hz)
+        self.gains = gains if gains is not None else default_gains(
+            params, control_rate_hz, integral=integral
+        )
+        if integral and self.gains.ki <= 0:
+            raise ControlError("integral action needs gains with ki > 0")
+        self.integral = bool(integral)
+        self.observer = bool(observer)
+        self.drag = DragModel.from_params(params) if drag_compensation else None
+        self.m = params.mass
+        self.g = float(gravity)
+        self.f_floor = max(min_thrust_fraction * params.mass * gravity, params.min_thrust)
+        self.f_max = thrust_margin * params.max_thrust
+        if self.f_max <= params.mass * gravity:
+            raise ControlError(
+                f"thrust_margin {thrust_margin} leaves {self.f_max:.4g} N <= m g; raise it"
+            )
+        self.tan_tilt = tan(radians(max_tilt_deg))
+        self.hard_cos = cos(radians(hard_tilt_deg))
+        self.integral_limit = float(integral_limit)
+        self.saturated = 0  # ticks with an active limit (diagnostics)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget observer, integral and reference history (call before a new flight)."""
+        self.v_hat: tuple[float, float, float] | None = None
+        self.d_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.i_err: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._prev_ref: tuple[float, float, float, float] | None = None
+        self.saturated = 0
+        gn = self.gains
+        self._k = (gn.kp, gn.kd, gn.ki, gn.ka, gn.kb, gn.k_psi0, gn.k_psi1, gn.l1, gn.l2)
+        fz_max = self.f_max * sqrt(1.0 - self.xy_margin**2)
+        self._c = (self.m, self.g, self.h, self.hard_cos, self.f_max / self.m, self.f_floor,
+                   self.f_floor / self.m, self.tan_tilt, fz_max / self.m,
+                   (self.f_max / self.m) ** 2 - self.g**2)
+        d = self.drag
+        self._drag_k = (
+            (d.inv_sqrt_keta, d.rotor_xy, d.rotor_z, d.par_xy, d.par_z) if d is not None else None
+        )
+
+    def disturbance_estimate(self) -> tuple[float, float, float]:
+        """``d̂``, the observer's estimate of the unmodelled acceleration, m/s²."""
+        return self.d_hat
+
+    def step(
+        self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
+    ) -> tuple[float, float, float, float] | None:
+        """Input ``u = [f̈ φ̈ θ̈ ψ̈]`` at one tick, advancing the observer by one period.
+
+        Written out per axis in plain floats (the closed loop's hot path, see
+        :mod:`uascollab.control.kernel`); the tests compare it with a vectorised
+        restatement.
+
+        Parameters
+        ----------
+        x : sequence of 14 floats
+            State (Eq. 27 order); ``x[12], x[13]`` are the thrust and its rate.
+        z_d : sequence of 14 floats
+            ``[r_d ṙ_d r̈_d r⃛_d ψ_d ψ̇_d]``.
+        w_d : sequence of 4 floats
+            ``[r⁗_d ψ̈_d]``.
+
+        Returns
+        -------
+        tuple of 4 floats or None
+            N/s², rad/s²; ``None`` beyond the hard tilt limit.
+        """
+        kp, kd, ki, ka, kb, kpsi0, kpsi1, l1, l2 = self._k
+        m, g, h, hard_cos, fmax_m, f_floor, fmin_m, tan_tilt, fzmax_m, plim2 = self._c
+        cf, ct = cos(x[6]), cos(x[7])
+        if abs(cf) < hard_cos or abs(ct) < hard_cos:
+            return None
+        cp, sf, st, sp = cos(x[8]), sin(x[6]), sin(x[7]), sin(x[8])
+        f, fd = x[12], x[13]
+        wf, wt, wp = x[9], x[10], x[11]
+        vx, vy, vz = x[3], x[4], x[5]
+        bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
+        px, py, pz = cf * sp - sf * cp * st, -sf * sp * st - cf * cp, -sf * ct
+        tx, ty, tz = cf * cp * ct, cf * sp * ct, -cf * st
+        qx, qy = sf * cp - cf * sp * st, cf * cp * st + sf * sp
+        jx = px * wf + tx * wt + qx * wp
+        jy = py * wf + ty * wt + qy * wp
+        jz = pz * wf + tz * wt
+        fm = f / m
+        amx, amy, amz = fm * bx, fm * by, fm * bz - g
+        # first-order drag at zero wind (aero module) and its rate coefficient
+        dk = self._drag_k
+        if dk is not None:
+            w = sqrt(f) * dk[0] if f > 0.0 else 0.0
+            vb = bx * vx + by * vy + bz * vz
+            spd = sqrt(vx * vx + vy * vy + vz * vz)
+            cr = w * dk[1]
+            c1 = cr + spd * dk[3]
+            c2 = (w * (dk[2] - dk[1]) + spd * (dk[4] - dk[3])) * vb
+            adx, ady, adz = -c1 * vx - c2 * bx, -c1 * vy - c2 * by, -c1 * vz - c2 * bz
+        else:
+            adx = ady = adz = cr = 0.0
+        dx, dy, dz = self.d_hat
+        if self.observer:
+            vh = self.v_hat
+            if vh is None:
+                vh = (vx, vy, vz)
+            evx, evy, evz = vx - vh[0], vy - vh[1], vz - vh[2]
+            ddx, ddy, ddz = l2 * evx, l2 * evy, l2 * evz
+            self.v_hat = (
+                vh[0] + h * (amx + adx + dx + l1 * evx),
+                vh[1] + h * (amy + ady + dy + l1 * evy),
+                vh[2] + h * (amz + adz + dz + l1 * evz),
+            )
+            self.d_hat = (dx + h * ddx, dy + h * ddy, dz + h * ddz)
+        else:
+            ddx = ddy = ddz = 0.0
+        ahx, ahy, ahz = adx + dx, ady + dy, adz + dz  # â
+        ax, ay, az = amx + ahx, amy + ahy, amz + ahz  # a = a_m + â
+        jex = (fd * bx + f * jx) / m - cr * ax + ddx  # j = j_m + ȧ_drag + d̂'
+        jey = (fd * by + f * jy) / m - cr * ay + ddy
+        jez = (fd * bz + f * jz) / m - cr * az + ddz
+
+        # reference; a stationary one feeds forward nothing
+        ref = (z_d[0], z_d[1], z_d[2], z_d[12])
+        if ref == self._prev_ref:
+            vdx = vdy = vdz = adx_ = ady_ = adz_ = 0.0
+            jdx = jdy = jdz = sdx = sdy = sdz = psi_ff = psi_d_dot = 0.0
+        else:
+            vdx, vdy, vdz = z_d[3], z_d[4], z_d[5]
+            adx_, ady_, adz_ = z_d[6], z_d[7], z_d[8]
+            jdx, jdy, jdz = z_d[9], z_d[10], z_d[11]
+            sdx, sdy, sdz, psi_ff = w_d[0], w_d[1], w_d[2], w_d[3]
+            psi_d_dot = z_d[13]
+        self._prev_ref = ref
+        ex, ey, ez = ref[0] - x[0], ref[1] - x[1], ref[2] - x[2]
+        edx, edy, edz = vdx - vx, vdy - vy, vdz - vz
+        eddx, eddy, eddz = adx_ - ax, ady_ - ay, adz_ - az
+        ix, iy, iz = self.i_err
+        # position term limited to the lateral acceleration available at hover
+        kpx = kpy = kpz = kp
+        pn2 = (ex * ex + ey * ey + ez * ez) * kp * kp
+        if pn2 > plim2:
+            kpx = kpy = kpz = kp * sqrt(plim2 / pn2)
+        acx = adx_ + kpx * ex + kd * edx + ki * ix
+        acy = ady_ + kpy * ey + kd * edy + ki * iy
+        acz = adz_ + kpz * ez + kd * edz + ki * iz
+        a1x = jdx + kpx * edx + kd * eddx + ki * ex
+        a1y = jdy + kpy * edy + kd * eddy + ki * ey
+        a1z = jdz + kpz * edz + kd * eddz + ki * ez
+        a2x = sdx + kpx * eddx + kd * (jdx - jex) + ki * edx
+        a2y = sdy + kpy * eddy + kd * (jdy - jey) + ki * edy
+        a2z = sdz + kpz * eddz + kd * (jdz - jez) + ki * edz
+
+        # saturation of A = a_c - â + g e3: altitude first, then the lateral demand
+        tz_ = acz - ahz + g
+        sat = False
+        if tz_ > fzmax_m:
+            tz_, sat = fzmax_m, True
+        elif tz_ < fmin_m:
+            tz_, sat = fmin_m, True
+        if sat:
+            acz = tz_ - g + ahz
+            a1z = a2z = 0.0
+        txl, tyl = acx - ahx, acy - ahy
+        lat2 = txl * txl + tyl * tyl
+        lmax = tz_ * tan_tilt
+        lmax2 = fmax_m * fmax_m - tz_ * tz_
+        if lmax * lmax > lmax2:
+            lmax = sqrt(lmax2) if lmax2 > 0.0 else 0.0
+        if lat2 > lmax * lmax:
+            sc = lmax / sqrt(lat2)
+            acx, acy = txl * sc + ahx, tyl * sc + ahy
+            a1x = a1y = a2x = a2y = 0.0
+            sat = True
+        if sat:
+            self.saturated += 1
+        elif self.integral:
+            lim = self.integral_limit / ki
+            self.i_err = (
+                min(max(ix + h * ex, -lim), lim),
+                min(max(iy + h * ey, -lim), lim),
+                min(max(iz + h * ez, -lim), lim),
+            )
+
+        w0 = a2x + kb * (a1x - jex) + ka * (acx - ax)
+        w1 = a2y + kb * (a1y - jey) + ka * (acy - ay)
+        w2 = a2z + kb * (a1z - jez) + ka * (acz - az)
+        psi_dd = psi_ff + kpsi1 * (psi_d_dot - wp) + kpsi0 * (ref[3] - x[8])
+
+        # model inversion (Eqs. 40-43) with the thrust floor
+        fe = f if f > f_floor else f_floor
+        ff, tt, pp = wf * wf, wt * wt, wp * wp
+        ftt, fp, tp = 2.0 * wf * wt, 2.0 * wf * wp, 2.0 * wt * wp
+        q_x = -ff * bx - tt * cf * cp * st - pp * bx - ftt * sf * cp * ct
+        q_x += fp * (cf * cp + sf * sp * st) - tp * cf * sp * ct
+        q_y = -ff * by - tt * cf * sp * st - pp * by - ftt * sf * sp * ct
+        q_y += fp * (cf * sp - sf * cp * st) + tp * cf * cp * ct
+        q_z = -ff * bz - tt * cf * ct + ftt * sf * st
+        rx = m * w0 - 2.0 * fd * jx - fe * q_x - fe * qx * psi_dd
+        ry = m * w1 - 2.0 * fd * jy - fe * q_y - fe * qy * psi_dd
+        rz = m * w2 - 2.0 * fd * jz - fe * q_z
+        f_dd = bx * rx + by * ry + bz * rz
+        phi_dd = (px * rx + py * ry + pz * rz) / fe
+        theta_dd = (tx * rx + ty * ry + tz * rz) / (fe * cf * cf)
+        return (f_dd, phi_dd, theta_dd, psi_dd)
