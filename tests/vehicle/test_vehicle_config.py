@@ -48,7 +48,8 @@ def test_params_file_and_inline_overrides() -> None:
     ("doc", "needle"),
     [
         ({"params": {"base": "hummingbird", "mass": -1.0}}, "mass"),
-        ({"params": {"base": "crazyflie", "rotor_speed_max": 100.0}}, "cannot lift"),
+        ({"model": "rotorpy", "params": {"base": "crazyflie", "rotor_speed_max": 100.0}},
+         "cannot lift"),
         ({"params": {"base": "jumbo"}}, "'base' must be crazyflie or hummingbird, got 'jumbo'"),
         ({"params": "no/such/file.yaml"}, "neither a preset"),
         ({"model": "gazebo"}, "model"),
@@ -110,3 +111,14 @@ def test_physical_params_limits() -> None:
     p = PhysicalParams.model_validate(HUMMINGBIRD)
     assert p.max_thrust == pytest.approx(4 * 5.57e-6 * 1500**2)
     assert p.hover_rotor_speed() == pytest.approx(np.sqrt(0.5 * 9.81 / (4 * 5.57e-6)))
+
+
+def test_old_block_of_a_heavy_vehicle_stays_valid_on_the_builtin_model() -> None:
+    # The built-in model has no rotors (Eqs. 27-29): an old {mass, inertia} block heavier
+    # than a Crazyflie can lift is still a valid built-in vehicle, but not on RotorPy.
+    cfg = VehicleConfig.model_validate({"mass": 1.5, "inertia": [0.01, 0.01, 0.02]})
+    assert cfg.resolved_params().mass == 1.5
+    with pytest.raises(ValueError, match="cannot lift"):
+        VehicleConfig.model_validate(
+            {"model": "rotorpy", "params": {"base": "crazyflie", "mass": 1.5}}
+        )

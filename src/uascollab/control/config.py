@@ -35,7 +35,7 @@ class ControllerConfig(BaseModel):
         ``robust``: fraction of the rotors' maximum thrust the saturation allows (0.9).
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     name: Literal["paper", "robust"] = "paper"
     position_poles: tuple[float, float, float, float] | None = None

@@ -33,7 +33,6 @@ from uascollab.config import (
     SafetyConfig,
     resolve_fidelity,
 )
-
 from uascollab.control.config import ControllerConfig
 from uascollab.vehicle.config import VehicleConfig
 

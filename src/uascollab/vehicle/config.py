@@ -36,7 +36,8 @@ NonNeg = Annotated[float, Field(ge=0)]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, str_strip_whitespace=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, str_strip_whitespace=True,
+                              allow_inf_nan=False)
 
 
 class PhysicalParams(_Model):
@@ -79,12 +80,15 @@ class PhysicalParams(_Model):
                 f"rotor_speed_max = {self.rotor_speed_max} must exceed "
                 f"rotor_speed_min = {self.rotor_speed_min}"
             )
+        return self
+
+    def check_lift(self) -> None:
+        """Raise ``ValueError`` if the rotors at full speed cannot carry the weight."""
         if self.max_thrust <= self.mass * 9.81:
             raise ValueError(
                 f"the rotors cannot lift the vehicle: max thrust {self.max_thrust:.4g} N "
                 f"(num_rotors * k_eta * rotor_speed_max^2) <= m g = {self.mass * 9.81:.4g} N"
             )
-        return self
 
     @property
     def max_thrust(self) -> float:
@@ -282,6 +286,14 @@ class VehicleConfig(_Model):
         fields = _params_fields(value)
         PhysicalParams.model_validate(fields)  # raises with the field named
         return value
+
+    @model_validator(mode="after")
+    def _rotors_lift(self) -> VehicleConfig:
+        # Only RotorPy flies the rotors; the built-in 14-state model has none (Eqs.
+        # 27-29), so an old ``{mass, inertia}`` block of a heavier vehicle stays valid.
+        if self.model == "rotorpy":
+            PhysicalParams.model_validate(_params_fields(self.params)).check_lift()
+        return self
 
     @model_validator(mode="after")
     def _wind_needs_aero(self) -> VehicleConfig:
