@@ -54,7 +54,7 @@ START_CELL = (5, 14)
 GOAL_CELL = (20, 5)
 TRAJECTORIES = ("paper", "circle", "rotorpy-minsnap")
 WINDS = ("none", "constant", "sinusoid", "ladder")
-CONTROLLERS = ("paper", "robust", "se3")
+BENCH_CONTROLLERS = ("paper", "robust", "se3")
 #: Circle flight duration (two laps of RotorPy's default 0.2-Hz circle), s.
 CIRCLE_SECONDS = 10.0
 #: Time flown after RotorPy's MinSnap ends, s.
@@ -134,7 +134,7 @@ def run_case(
         "vehicle": case.vehicle, "wind": case.wind, "trajectory": case.trajectory,
         "dt": case.dt, "sim_seconds": ref.t_end - ref.t0,
     }  # fmt: skip
-    for name in CONTROLLERS:
+    for name in BENCH_CONTROLLERS:
         ctrl: ControllerConfig | str = "se3" if name == "se3" else ControllerConfig(name=name)
         t0 = time.perf_counter()
         res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)

@@ -38,7 +38,7 @@ _WHERE: dict[str, str] = {
     "fly_path": "flight",
     "fly_reference": "flight",
     "make_law": "flight",
-    "CONTROLLERS": "flight",
+    "CONTROL_LAWS": "flight",
 }
 
 __all__ = sorted(_WHERE)

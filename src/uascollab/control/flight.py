@@ -79,7 +79,7 @@ class PaperLaw:
 
 #: Controllers of this module, by name, with a one-line description (for a registry);
 #: :func:`make_law` builds them.
-CONTROLLERS: dict[str, str] = {
+CONTROL_LAWS: dict[str, str] = {
     "paper": "feedback linearization, Eqs. 38-43 (no integral, no drag)",
     "robust": "cascaded feedback linearization + disturbance observer, drag, limits",
 }
@@ -489,7 +489,7 @@ def fly_rotorpy_vehicle(
 
 
 #: Vehicle models (``VehicleConfig.model``) and the function that flies each.
-VEHICLES: dict[str, Callable[..., TrackingResult]] = {
+FLIGHT_SIMULATORS: dict[str, Callable[..., TrackingResult]] = {
     "builtin": fly_builtin,
     "rotorpy": fly_rotorpy_vehicle,
 }
