@@ -9,8 +9,9 @@ latter driving the same environment, are then evaluated on the same held-out see
 (disjoint from the training seeds) and printed side by side.
 
 Run: ``python examples/train_agent.py [OUT_DIR] [--scenario paper] [--generations 8]
-[--popsize 8] [--train-seeds 4] [--seeds 20]``. The default budget runs in about
-20 seconds on one core; OUT_DIR (optional) receives ``comparison.csv``.
+[--popsize 8] [--train-seeds 4] [--seeds 20] [--quick]``. The default budget runs in
+about 20 seconds on one core (``--quick``: a few seconds); OUT_DIR (optional) receives
+``comparison.csv``.
 """
 
 from __future__ import annotations
@@ -32,7 +33,12 @@ parser.add_argument("--train-seeds", type=int, default=4,
 parser.add_argument("--seeds", type=int, default=20,
                     help="held-out evaluation seeds 1000..1000+N-1")
 parser.add_argument("--seed", type=int, default=0, help="seed of CMA-ES and its start")
+parser.add_argument("--quick", action="store_true",
+                    help="a smoke-test budget: 2 generations of 4, 2 training seeds, "
+                         "3 held-out seeds (a few seconds)")
 args = parser.parse_args()
+if args.quick:
+    args.generations, args.popsize, args.train_seeds, args.seeds = 2, 4, 2, 3
 
 env = UASCollabEnv(args.scenario)
 train_seeds = list(range(args.train_seeds))

@@ -15,7 +15,8 @@ EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"
 def test_example_runs(script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                       capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(sys, "argv", [str(script), str(tmp_path / "out")])
+    extra = ["--quick"] if script.name == "train_agent.py" else []
+    monkeypatch.setattr(sys, "argv", [str(script), str(tmp_path / "out"), *extra])
     runpy.run_path(str(script), run_name="__main__")
     out = capsys.readouterr().out
     assert out.strip()
@@ -27,5 +28,10 @@ def test_example_runs(script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPa
         lines = out.strip().splitlines()
         assert [ln.split()[0] for ln in lines] == ["mdp", "greedy"]
         assert all("intention=heading" in ln and "status=reached_goal" in ln for ln in lines)
+    if script.name == "train_agent.py":
+        table = {ln.rsplit(maxsplit=5)[0]: ln.split()[-5:] for ln in out.splitlines()
+                 if ln.startswith(("CMA-ES linear", "MDP planner", "initial"))}
+        assert set(table) == {"initial (untrained)", "CMA-ES linear", "MDP planner"}
+        assert (tmp_path / "out" / "comparison.csv").read_text().count("\n") == 4
     if script.name == "quickstart.py":
         assert (tmp_path / "out" / "uas_path.png").stat().st_size > 10_000

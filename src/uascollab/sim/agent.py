@@ -222,7 +222,6 @@ def mdp_policy(planner: str = "mdp") -> Policy:
     supervisors). A new planner is built at each ``reset`` (step 0).
     """
     from uascollab.planning import make_planner
-    from uascollab.sim.core import planner_params
 
     state: dict[str, Any] = {}
 
@@ -231,7 +230,7 @@ def mdp_policy(planner: str = "mdp") -> Policy:
         if lp.k == 0 or state.get("loop") is not lp:
             state["loop"] = lp
             state["planner"] = make_planner(planner, lp.grid, lp.start, lp.goal,
-                                            planner_params(env.scenario))
+                                            lp.planner_params())
         sensed = lp.sensed
         assert sensed is not None
         cell = (int(lp.uas[0]), int(lp.uas[1]))
