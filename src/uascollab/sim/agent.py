@@ -143,15 +143,16 @@ class LinearPolicy:
         if not np.isfinite(w).all():
             raise ValueError("weights must be finite")
         self.weights = w
-        self._dist: dict[tuple[int, int, int], NDArray[np.float64]] = {}
+        # keyed by id(scenario); the scenario is kept in the value so its id is not reused
+        self._dist: dict[tuple[int, int, int], tuple[Any, NDArray[np.float64]]] = {}
 
     def distance(self, env: UASCollabEnv) -> NDArray[np.float64]:
         """The geodesic distance map of ``env``'s goal (cached per environment)."""
         goal = (int(env.loop.goal[0]), int(env.loop.goal[1]))
         key = (id(env.scenario), *goal)
         if key not in self._dist:
-            self._dist[key] = geodesic_distance(env.loop.grid, goal)
-        return self._dist[key]
+            self._dist[key] = (env.scenario, geodesic_distance(env.loop.grid, goal))
+        return self._dist[key][1]
 
     def __call__(self, obs: dict[str, NDArray[Any]], env: UASCollabEnv) -> int:
         phi, legal = action_features(obs, env.loop.grid, self.distance(env))

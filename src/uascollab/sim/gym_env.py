@@ -4,7 +4,7 @@ The agent plays the UAS: at each step it picks one of the nine actions of Eq. 19
 humans, their Petri task flow, perception and the Rule-5 supervisor are the simulation's
 (:class:`~uascollab.sim.ClosedLoop`). This makes the paper's problem available to
 reinforcement-learning libraries and lets a learned policy be compared with the MDP on
-the same seeds.
+the same seeds (:mod:`uascollab.sim.agent`: a CMA-ES policy, ``examples/train_agent.py``).
 
 >>> import gymnasium as gym
 >>> import uascollab.sim.gym_env  # registers the id
