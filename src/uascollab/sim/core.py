@@ -291,6 +291,17 @@ class LoopCore:
     # -- the stages --------------------------------------------------------------------
     def sense(self, obs: Observation) -> Sensed:
         """Perceive (Eqs. 15, 17, 22) and supervise (Rule 5, MNS shield) step ``obs.k``."""
+        heat, t_perc = self.perceive(obs)
+        sc = self.scenario
+        rule5, shield = self.supervise(obs.marking, obs.uas, heat, sc.uas.start, sc.uas.goal,
+                                       self.uas_transition)
+        sensed = Sensed(obs.k, obs.uas, heat, rule5, shield, t_perc)
+        self._sensed = sensed
+        return sensed
+
+    def perceive(self, obs: Observation) -> tuple[NDArray[np.float64], float]:
+        """The perception stage of step ``obs.k``: the humans' predicted occupancy
+        (shape (n_tau, n_x, n_y)) and its wall time, milliseconds."""
         perception, k = self.perception, obs.k
         for h, cell in obs.arrivals:
             perception.set_idle(h, cell)
@@ -304,20 +315,24 @@ class LoopCore:
         # r̄(k + τ) indexed from k - 1 (heat_aligned). Read literally (fidelity paper),
         # Eq. 22 charges the cell the UAS reaches at k + 1 with the humans of k + 2.
         heat = perception.heatmap(k + self.heat_offset, self.n_tau)
-        t_perc = (time.perf_counter() - t0) * 1e3
-        sc = self.scenario
-        rule5 = rule5_blocked_cells(self.net, obs.marking, self.cells, self.grid.shape,
-                                    sc.uas.start, sc.uas.goal, self.uas_transition,
-                                    self.synthesized)
+        return heat, (time.perf_counter() - t0) * 1e3
+
+    def supervise(self, marking: Marking, uas: Cell, heat: NDArray[np.float64], start: str,
+                  goal: str, transition: str) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """The supervision stage for one UAS at cell ``uas`` flying ``start -> goal`` (its
+        Petri ``transition``): the Rule-5 map (Eq. 10) and the MNS shield's (Eq. 14).
+
+        A fleet calls it once per UAS with the same ``marking`` and ``heat``.
+        """
+        rule5 = rule5_blocked_cells(self.net, marking, self.cells, self.grid.shape,
+                                    start, goal, transition, self.synthesized)
         if self.mns_shield and self.uses_shield:
             # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
             # arrives; its support is every cell of their predicted MNSs (Eq. 14).
-            shield = shield_cells(self.grid, np.asarray(obs.uas, dtype=np.int64), heat[1])
+            shield = shield_cells(self.grid, np.asarray(uas, dtype=np.int64), heat[1])
         else:
             shield = np.zeros(self.grid.shape, dtype=bool)
-        sensed = Sensed(obs.k, obs.uas, heat, rule5, shield, t_perc)
-        self._sensed = sensed
-        return sensed
+        return rule5, shield
 
     def decide(self, sensed: Sensed, action: int | None = None, *,
                supervised: bool = True) -> Decision:
