@@ -12,6 +12,7 @@ from typing import Any
 from uascollab.errors import NoPathError, PetriNetError, UascollabError
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
 from uascollab.scenario.schema import Scenario
+from uascollab.petri import PetriNet
 from uascollab.workplace import Grid, astar
 
 Problem = tuple[tuple[int | str, ...], str, Any]
@@ -94,7 +95,7 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
         if h.destination is not None and h.destination not in places:
             out.append((("humans", i, "destination"), "unknown workstation", h.destination))
             arcs_ok = False
-    for field in ("start", "goal"):
+    for field in ("start", "goal") if not s.fleet else ():  # a fleet: _fleet_problems
         if getattr(s.uas, field) not in places:
             out.append((("uas", field), "unknown workstation", getattr(s.uas, field)))
             arcs_ok = False
@@ -113,6 +114,9 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
         if m != starts.get(p, 0):
             out.append((("petri", "marking", "human", p),
                         f"M_H({p}) = {m} but {starts.get(p, 0)} human(s) start there", m))
+    if s.fleet:
+        out.extend(_fleet_problems(s, net, grid, places))
+        return out
     if s.petri.marking.uas.get(s.uas.start, 0) < 1:
         out.append((("petri", "marking", "uas"),
                     f"the UAS starts at {s.uas.start} but M_U({s.uas.start}) = 0", None))
@@ -148,6 +152,44 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
             out.append((("uas", "goal"),
                         f"the goal workstation is unreachable from {s.uas.start} on the grid",
                         s.uas.goal))
+    return out
+
+
+def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) -> list[Problem]:
+    """A fleet (``uas`` written as a list): distinct names, known workstations, the UAS
+    marking equal to the starts, each goal in ``R_U(start)`` and reachable on the grid."""
+    out: list[Problem] = []
+    names = [v.name for v in s.fleet]
+    for i, v in enumerate(s.fleet):
+        if v.name in _duplicates(names):
+            out.append((("uas", i, "name"), "duplicate UAS name", v.name))
+    known = True
+    for i, v in enumerate(s.fleet):
+        for field in ("start", "goal"):
+            if getattr(v, field) not in places:
+                out.append((("uas", i, field), "unknown workstation", getattr(v, field)))
+                known = False
+    if not known:
+        return out
+    starts = Counter(v.start for v in s.fleet)
+    for p in sorted(places | set(s.petri.marking.uas)):
+        m = s.petri.marking.uas.get(p, 0)
+        if m != starts.get(p, 0):
+            out.append((("petri", "marking", "uas", p),
+                        f"M_U({p}) = {m} but {starts.get(p, 0)} UAS start there", m))
+    cells = workstation_cells(s)
+    for i, v in enumerate(s.fleet):
+        r_u = net.R_U(v.start)
+        if v.goal not in r_u:
+            out.append((("uas", i, "goal"),
+                        f"UAS {v.name}: not in R_U({v.start}) = {{{', '.join(r_u)}}}", v.goal))
+            continue
+        try:
+            astar(grid, cells[v.start], cells[v.goal])
+        except NoPathError:
+            out.append((("uas", i, "goal"),
+                        f"UAS {v.name}: the goal workstation is unreachable from {v.start} "
+                        "on the grid", v.goal))
     return out
 
 

@@ -162,7 +162,11 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def scenario_to_document(scenario: Scenario) -> dict[str, Any]:
     """The scenario as a plain JSON/YAML-ready document (1-based cells, as in files)."""
-    return _plain(scenario.model_dump(mode="json"))
+    doc = _plain(scenario.model_dump(mode="json"))
+    fleet = doc.pop("fleet", [])
+    if fleet:  # written as it is read: ``uas`` is the list of vehicles
+        doc["uas"] = fleet
+    return doc
 
 
 def _plain(obj: Any) -> Any:

@@ -229,6 +229,46 @@ class UASSpec(_Model):
     _ids = field_validator("start", "goal", mode="before")(_to_id)
 
 
+class FleetVehicleSpec(UASSpec):
+    """One UAS of a fleet (``uas:`` written as a list): a name, the single UAS's fields,
+    an optional priority and a departure step."""
+
+    name: NodeId
+    priority: int | None = Field(
+        None, description="explicit priority (smaller is higher), used by the 'fixed' rule"
+    )
+    departure_step: int = Field(0, ge=0, description="first step at which the UAS may take off")
+
+    _name = field_validator("name", mode="before")(_to_id)
+
+    def single(self) -> UASSpec:
+        """The vehicle's fields as a single-UAS block (name, priority, departure dropped)."""
+        keep = set(UASSpec.model_fields)
+        return UASSpec.model_validate({k: v for k, v in self.model_dump().items() if k in keep})
+
+
+#: Fields of a fleet vehicle that a single-UAS block does not have.
+FLEET_ONLY_KEYS = ("name", "priority", "departure_step")
+
+
+def split_fleet_document(doc: dict[str, Any]) -> dict[str, Any]:
+    """A document whose ``uas`` is a list: the list goes to ``fleet`` and ``uas`` becomes
+    the first vehicle without its fleet-only keys (the single-UAS code reads it)."""
+    uas = doc.get("uas")
+    if not isinstance(uas, list | tuple):
+        return doc
+    new = dict(doc)
+    if "fleet" in doc:
+        raise ValueError("write the vehicles as a list under 'uas', not also under 'fleet'")
+    if not uas:
+        raise ValueError("'uas' is an empty list: a fleet needs at least one vehicle")
+    new["fleet"] = list(uas)
+    first = uas[0]
+    new["uas"] = ({k: v for k, v in first.items() if k not in FLEET_ONLY_KEYS}
+                  if isinstance(first, dict) else first)
+    return new
+
+
 def upgrade_document(doc: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     """Rewrite an old-format document (one ``planner:`` block of four stages) into the
     stage blocks; returns the new document and the keys moved (``"planner.dt ->
@@ -286,6 +326,8 @@ class Scenario(_Model):
     petri: PetriSpec
     humans: tuple[Human, ...] = ()
     uas: UASSpec
+    fleet: tuple[FleetVehicleSpec, ...] = Field(
+        (), description="the vehicles when 'uas' is written as a list (uas is then the first)")
     fidelity: Fidelity = Field(
         "corrected", description="'corrected' (default): the library's departures from the "
         "printed equations; 'paper': the printed equations (docs/simulation.md)")
@@ -297,9 +339,11 @@ class Scenario(_Model):
     @model_validator(mode="before")
     @classmethod
     def _upgrade(cls, value: object) -> object:
-        """Old-format documents (one ``planner:`` block) load, with one warning."""
+        """Old-format documents (one ``planner:`` block) load, with one warning; a
+        ``uas`` list is a fleet (:func:`split_fleet_document`)."""
         if not isinstance(value, dict):
             return value
+        value = split_fleet_document(value)
         new, moved = upgrade_document(value)
         if moved:
             warnings.warn(
@@ -308,6 +352,18 @@ class Scenario(_Model):
                 "upgrade FILE'", ScenarioFormatWarning, stacklevel=2,
             )
         return new
+
+    @property
+    def vehicles(self) -> tuple[FleetVehicleSpec, ...]:
+        """Every UAS: the fleet, or the single ``uas`` as a fleet of one named ``uas``."""
+        if self.fleet:
+            return self.fleet
+        return (FleetVehicleSpec.model_validate({**self.uas.model_dump(), "name": "uas"}),)
+
+    @property
+    def is_fleet(self) -> bool:
+        """``uas`` was written as a list."""
+        return bool(self.fleet)
 
     @property
     def switches(self) -> dict[str, Any]:

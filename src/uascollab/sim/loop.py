@@ -249,11 +249,17 @@ class ClosedLoop:
         self.shield_holds += int(decision.shield_hold)
         self.act_hist.append(int(decision.action))
         self.held_hist.append(bool(decision.held))
+        self.move_humans()
+        self.uas = np.asarray(decision.next_cell, dtype=np.int64).reshape(2)
+        self.k += 1
+
+    def move_humans(self) -> None:
+        """The humans walk to their cells at ``k + 1``; those who arrive are given to
+        perception at the next observation (a fleet driver calls it, then advances
+        ``k``)."""
         for i in self.flow.end_step(self.k):
             self._arrivals.append((i, (int(self.agents[i].cell[0]),
                                        int(self.agents[i].cell[1]))))
-        self.uas = np.asarray(decision.next_cell, dtype=np.int64).reshape(2)
-        self.k += 1
 
     def result(self, *, track: bool = True, record_ticks: bool = True) -> SimResult:
         """The run's :class:`SimResult`, flying the waypoints first if ``track``."""
