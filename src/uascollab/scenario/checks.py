@@ -10,9 +10,9 @@ from collections import Counter
 from typing import Any
 
 from uascollab.errors import NoPathError, PetriNetError, UascollabError
+from uascollab.petri import PetriNet
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
 from uascollab.scenario.schema import Scenario
-from uascollab.petri import PetriNet
 from uascollab.workplace import Grid, astar
 
 Problem = tuple[tuple[int | str, ...], str, Any]

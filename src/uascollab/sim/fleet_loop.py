@@ -1,0 +1,510 @@
+"""The closed loop of a fleet: several UAS, the humans, the Petri net and Rule 5.
+
+The world is the single-UAS one (:class:`~uascollab.sim.loop.ClosedLoop` without a
+planner: the humans' Petri task flow and motion); its
+:class:`~uascollab.sim.core.LoopCore` perceives once per step (one heat map for every
+UAS) and supervises each UAS (:meth:`~uascollab.sim.core.LoopCore.supervise`: Rule 5
+for that UAS's start, goal and transition, and the MNS shield around its cell); the
+fleet planner (:class:`~uascollab.planning.fleet.FleetPlanner`, prioritized
+time-expanded MDPs) chooses every action. One discrete step ``k``:
+
+1. take-off: a UAS whose ``departure_step`` has come enters the air at its start cell
+   when no airborne UAS is within the separation of it (else it waits on the ground);
+2. landing: a UAS at its goal fires its Petri transition (supervised: Rule 5 was
+   checked by the supervisor before it entered the goal cell) and leaves the air; its
+   token now counts at the goal;
+3. the world's observation (human departures fire, humans' cells, the marking), the
+   core's perception, then its supervisors for each airborne UAS;
+4. the monitor (below);
+5. the fleet planner; a deadlock it declares ends the run with status ``deadlock``;
+6. every airborne UAS moves to its planned cell, the humans walk; ``k + 1``.
+
+The run ends when every UAS has landed (``completed``), at a deadlock, or at the step
+budget. When ``track``, each UAS's cells from take-off to landing are joined by
+minimum-snap segments and flown by the tracking controller, and the monitor's distances
+are also taken at every control tick.
+
+Monitor. At each step: the human-UAS distance (Euclidean, cells) from every airborne
+UAS to every human, a *human-UAS collision* being an airborne UAS in a human's cell;
+the UAS-UAS distance (Chebyshev and Euclidean, cells) between airborne UAS, a
+*UAS-UAS collision* being two in one cell, a *separation violation* two within the
+planner's separation; between steps, the smallest Euclidean distance of the straight
+cell-to-cell segments (humans and UAS move linearly in time); *MNS intrusions*,
+(step, UAS, human) with the UAS within the human's MNS (Chebyshev ``perception.d``);
+*Rule-5 goal blocks*, steps at which Rule 5 forbade an airborne UAS its goal (the
+supervisor binding); *holds*, steps a UAS hovered next to a cell its Rule-5 (or, else,
+MNS-shield) guard forbade; *Rule-5 violations*: steps
+at which Eq. 10 is broken at some workstation counting every co-worker — the humans'
+and the UAS's tokens, plus each airborne UAS over a workstation other than its start
+(where its token still is). A landed UAS is on the ground at its workstation, where
+Rule 5 governs co-location; it is not in the air and is not counted in the separations.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab import __version__
+from uascollab.errors import RuleViolation, UascollabError
+from uascollab.petri import Kind, rule5_mask
+from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
+from uascollab.planning.fleet_sim import segment_min_distance
+from uascollab.planning.planner import PlannerParams
+from uascollab.planning.transitions import STAY
+from uascollab.scenario import Scenario
+from uascollab.sim.core import planner_params
+from uascollab.sim.fleet_result import FleetSimResult, UASTrack
+from uascollab.sim.loop import ClosedLoop, scenario_sha256
+
+Cell = tuple[int, int]
+
+__all__ = ["FleetLoop", "simulate_fleet_scenario"]
+
+
+def _cheb(a: Cell, b: Cell) -> int:
+    return max(abs(a[0] - b[0]), abs(a[1] - b[1]))
+
+
+class FleetLoop:
+    """A fleet's closed loop, one step at a time (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        ``scenario.vehicles`` are the UAS (a single ``uas`` block is a fleet of one).
+    seed : int, optional
+        Default ``scenario.seed``.
+    fleet : FleetParams, optional
+        Coordination parameters (prioritized by default; ``"independent"`` is the
+        baseline that ignores the other UAS).
+
+    Notes
+    -----
+    Use: ``while not loop.observe(): loop.step()``, then :meth:`result`.
+    """
+
+    def __init__(self, scenario: Scenario, seed: int | None = None,
+                 fleet: FleetParams | None = None) -> None:
+        self.wall0 = time.perf_counter()
+        self.scenario = scenario
+        self.world = ClosedLoop(scenario, None, seed)
+        self.seed = self.world.seed
+        self.core = core = self.world.core
+        self.grid, self.net, self.cells = core.grid, core.net, core.cells
+        self.vehicles = {v.name: v for v in scenario.vehicles}
+        self.transition = {
+            n: self.net.transition_to(v.start, v.goal, Kind.UAS) for n, v in self.vehicles.items()
+        }
+        specs = [UASSpec(n, self.cells[v.start], self.cells[v.goal], v.priority,
+                         v.departure_step) for n, v in self.vehicles.items()]
+        self.params = planner_params(scenario)
+        _warm_up(self.params)
+        self.planner = FleetPlanner(self.grid, specs, self.params, fleet)
+        self.fleet = self.planner.fleet
+        self._place_at = {c: p for p, c in self.cells.items()}
+        self.names = list(self.vehicles)
+        self.k = 0
+        self.air: dict[str, Cell] = {}
+        self.pending = sorted(self.names, key=lambda n: (self.vehicles[n].departure_step, n))
+        self.landed: dict[str, int] = {}
+        self.just_landed: dict[str, Cell] = {}
+        self.trace: dict[str, list[Cell]] = {n: [] for n in self.names}
+        self.hum_hist: list[NDArray[np.int64]] = []
+        self.heat_hist: list[NDArray[np.float32]] = []
+        self.steps: list[FleetStep] = []
+        self.blocked: dict[str, NDArray[np.bool_]] = {}
+        self.heat: NDArray[np.float64] | None = None
+        self.deadlock = False
+        self.done = False
+        self.rule5_steps = 0
+        self.rule5_holds = dict.fromkeys(self.names, 0)
+        self.goal_blocked = dict.fromkeys(self.names, 0)
+        self.shield_holds = dict.fromkeys(self.names, 0)
+        self.t_perc: list[float] = []
+        self.t_plan: list[float] = []
+        self.min_hu = np.inf
+        self.min_hu_seg = np.inf
+        self.min_uu = np.inf
+        self.min_uu_cheb = np.inf
+        self.min_uu_seg = np.inf
+        self.hu_collisions = 0
+        self.mns_intrusions = 0
+        self.mns_d = int(scenario.perception.d)
+        self.uu_collisions = 0
+        self.sep_violations = 0
+        self.per_min_hu = dict.fromkeys(self.names, np.inf)
+        self._prev_h: NDArray[np.int64] | None = None
+        self._prev_air: dict[str, Cell] = {}
+        self._r5: dict[str, NDArray[np.bool_]] = {}
+
+    # -- one step --------------------------------------------------------------------
+    def _take_off(self) -> None:
+        for n in list(self.pending):
+            v = self.vehicles[n]
+            start = self.cells[v.start]
+            clear = all(_cheb(c, start) > self.fleet.separation for c in self.air.values())
+            if self.k >= v.departure_step and clear:
+                self.air[n] = start
+                self.pending.remove(n)
+
+    def _land(self) -> None:
+        self.just_landed = {}
+        for n in list(self.air):
+            if self.air[n] != self.cells[self.vehicles[n].goal]:
+                continue
+            try:
+                self.world.flow.marking = self.net.fire(
+                    self.world.flow.marking, self.transition[n], Kind.UAS, supervised=True)
+            except RuleViolation:
+                # Entering the goal broke Rule 5 (the supervisor should have held it):
+                # the monitor counts it; the UAS hovers on.
+                continue
+            self.just_landed[n] = self.air.pop(n)
+            self.landed[n] = self.k
+
+    def observe(self) -> bool:
+        """Start step ``k``: take-offs, landings, the observation, perception, each
+        airborne UAS's supervisors and the monitor. Returns whether the run is over."""
+        if self.done:
+            return True
+        self._take_off()
+        self._land()
+        obs = self.world.observation()
+        heat, t_perc = self.core.perceive(obs)
+        self.heat = heat
+        self.t_perc.append(t_perc)
+        self.blocked, self._r5 = {}, {}
+        for n, cell in self.air.items():
+            v = self.vehicles[n]
+            r5, shield = self.core.supervise(obs.marking, cell, heat, v.start, v.goal,
+                                             self.transition[n])
+            self.blocked[n] = r5 | shield
+            self._r5[n] = r5
+            self.goal_blocked[n] += int(r5[self.cells[v.goal]])
+        self._monitor(obs.humans.astype(np.int64), obs.marking)
+        if not self.air and not self.pending:
+            self.done = True
+        elif self.k >= self.scenario.clock.max_steps:
+            self.done = True
+        return self.done
+
+    def _monitor(self, humans: NDArray[np.int64], marking: Any) -> None:
+        shown = {**self.air, **self.just_landed}  # a UAS landing now is shown at its goal
+        for n in self.names:
+            self.trace[n].append(shown.get(n, (-1, -1)))
+        self.hum_hist.append(humans.copy())
+        if self.heat is not None:
+            self.heat_hist.append(self.heat[0].astype(np.float32))
+        for n, c in shown.items():
+            if len(humans):
+                d = np.hypot(humans[:, 0] - c[0], humans[:, 1] - c[1])
+                self.min_hu = min(self.min_hu, float(d.min()))
+                self.per_min_hu[n] = min(self.per_min_hu[n], float(d.min()))
+                self.hu_collisions += int((d == 0).sum())
+                cheb = np.maximum(np.abs(humans[:, 0] - c[0]), np.abs(humans[:, 1] - c[1]))
+                self.mns_intrusions += int((cheb <= self.mns_d).sum())
+        names = sorted(shown)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                ca, cb = shown[a], shown[b]
+                ch = _cheb(ca, cb)
+                self.min_uu_cheb = min(self.min_uu_cheb, ch)
+                self.min_uu = min(self.min_uu, float(np.hypot(ca[0] - cb[0], ca[1] - cb[1])))
+                self.uu_collisions += int(ch == 0)
+                self.sep_violations += int(ch <= self.fleet.separation)
+        # Rule 5 counting every co-worker: tokens, and airborne UAS over a workstation
+        # other than their start (their token is still there).
+        uas_count = marking.uas.copy()
+        for n, c in self.air.items():
+            p = self._place_at.get(c)
+            if p is not None and p != self.vehicles[n].start:
+                uas_count[self.net.places.index(p)] += 1
+        if bool(rule5_mask(marking.human, uas_count).any()):
+            self.rule5_steps += 1
+        # between the previous step and this one: straight segments
+        if self._prev_h is not None:
+            h0, h1 = self._prev_h.astype(float), humans.astype(float)
+            for n, c1 in self.air.items():
+                c0 = self._prev_air.get(n)
+                if c0 is None:
+                    continue
+                a0, a1 = np.asarray(c0, float), np.asarray(c1, float)
+                for j in range(len(humans)):
+                    self.min_hu_seg = min(self.min_hu_seg,
+                                          segment_min_distance(a0, a1, h0[j], h1[j]))
+            moved = [n for n in self.air if n in self._prev_air]
+            for i, a in enumerate(moved):
+                for b in moved[i + 1:]:
+                    self.min_uu_seg = min(self.min_uu_seg, segment_min_distance(
+                        np.asarray(self._prev_air[a], float), np.asarray(self.air[a], float),
+                        np.asarray(self._prev_air[b], float), np.asarray(self.air[b], float)))
+        self._prev_h = humans.copy()
+        self._prev_air = dict(self.air)
+
+    def step(self) -> FleetStep:
+        """End step ``k``: the fleet planner chooses every airborne UAS's action; the
+        UAS and the humans move on.
+
+        Raises
+        ------
+        UascollabError
+            If the run is over.
+        """
+        if self.done:
+            raise UascollabError("the fleet run is over; no further step")
+        t0 = time.perf_counter()
+        step = self.planner.plan(self.k, self.air, self.heat, self.blocked)
+        self.t_plan.append((time.perf_counter() - t0) * 1e3)
+        self.steps.append(step)
+        for n, p in step.plans.items():
+            # a hold: the UAS hovers next to a cell its guards forbid now
+            if p.action != STAY or p.status == "arrived":
+                continue
+            nb = self._neighbour_cells(self.air[n])
+            if any(self._r5[n][c] for c in nb):
+                self.rule5_holds[n] += 1
+            elif any(self.blocked[n][c] for c in nb):
+                self.shield_holds[n] += 1
+        if step.deadlock:
+            self.deadlock = True
+            self.done = True
+            return step
+        self.air = dict(step.next_cells)
+        self.world.move_humans()
+        self.world.k += 1
+        self.k += 1
+        return step
+
+    def _neighbour_cells(self, cell: Cell) -> list[Cell]:
+        out = []
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                c = (cell[0] + dx, cell[1] + dy)
+                if (dx or dy) and 0 <= c[0] < self.grid.n_x and 0 <= c[1] < self.grid.n_y:
+                    out.append(c)
+        return out
+
+    # -- the result ------------------------------------------------------------------
+    def result(self, *, track: bool = True, record_ticks: bool = True) -> FleetSimResult:
+        """The run's :class:`~uascollab.sim.fleet_result.FleetSimResult`, flying every
+        UAS's waypoints first if ``track``."""
+        sc, grid = self.scenario, self.grid
+        dt = float(sc.clock.dt)
+        cells = {n: np.asarray(v, dtype=np.int64) for n, v in self.trace.items()}
+        humans = (np.asarray(self.hum_hist, dtype=np.int64) if sc.humans
+                  else np.zeros((len(self.hum_hist), 0, 2), dtype=np.int64))
+        tracks: dict[str, UASTrack] = {}
+        t_track = 0.0
+        min_hu_m = self.min_hu_seg * grid.cell_size
+        min_uu_m = self.min_uu_seg * grid.cell_size
+        tracking_ok = True
+        if track:
+            t0 = time.perf_counter()
+            for n in self.names:
+                flown = _fly(sc, grid, n, cells[n], dt)
+                if flown is not None:
+                    tracks[n] = flown
+            t_track = (time.perf_counter() - t0) * 1e3
+            tracking_ok = all(t.status == "ok" for t in tracks.values())
+            hu, uu = _continuous_distances(tracks, humans, grid, dt)
+            min_hu_m, min_uu_m = min(min_hu_m, hu), min(min_uu_m, uu)
+        reached = {n: n in self.landed for n in self.names}
+        if all(reached.values()):
+            status = "completed"
+        elif self.deadlock:
+            status = "deadlock"
+        else:
+            status = "step_budget_exhausted"
+        if self.rule5_steps or self.hu_collisions or self.uu_collisions:
+            status = "unsafe"
+        if not tracking_ok:
+            status = "numerical_failure"
+        per_uas: dict[str, dict[str, Any]] = {}
+        total_len = 0.0
+        for n in self.names:
+            c = cells[n]
+            air = c[(c >= 0).all(axis=1)]
+            length = float(np.hypot(*np.diff(air, axis=0).T).sum()) if len(air) > 1 else 0.0
+            total_len += length
+            first = np.flatnonzero((c >= 0).all(axis=1))
+            dep = int(first[0]) if len(first) else None
+            if n in self.landed:
+                outcome = "reached_goal"
+            elif n in self.pending:
+                outcome = "not_departed"
+            elif self.deadlock:
+                outcome = "deadlock"
+            else:
+                outcome = "step_budget_exhausted"
+            tr = tracks.get(n)
+            per_uas[n] = {
+                "outcome": outcome, "start": self.vehicles[n].start,
+                "goal": self.vehicles[n].goal, "departure_step": dep,
+                "arrival_step": self.landed.get(n),
+                "flight_steps": (self.landed[n] - dep) if n in self.landed and dep is not None
+                else None,
+                "path_length_m": length * grid.cell_size,
+                "min_human_separation_m": (self.per_min_hu[n] * grid.cell_size
+                                           if np.isfinite(self.per_min_hu[n]) else None),
+                "rule5_goal_blocked_steps": self.goal_blocked[n],
+                "rule5_holds": self.rule5_holds[n], "shield_holds": self.shield_holds[n],
+                "tracking_rms_m": tr.rms_m if tr else None,
+                "tracking_max_m": tr.max_m if tr else None,
+                "tracking_status": tr.status if tr else "not_run",
+            }
+        makespan = max(self.landed.values()) if all(reached.values()) else None
+        plan_ms = np.asarray(self.t_plan) if self.t_plan else np.zeros(1)
+
+        def fin(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        metrics: dict[str, Any] = {
+            "status": status,
+            "n_uas": len(self.names),
+            "reached_goal": sum(reached.values()),
+            "steps": len(self.trace[self.names[0]]) - 1,
+            "makespan_steps": makespan,
+            "makespan_s": makespan * dt if makespan is not None else None,
+            "sum_path_length_m": total_len * grid.cell_size,
+            "deadlock": self.deadlock,
+            "human_uas_collisions": self.hu_collisions,
+            "uas_uas_collisions": self.uu_collisions,
+            "mns_intrusions": self.mns_intrusions,
+            "uas_separation_violations": self.sep_violations,
+            "min_human_uas_separation_m": fin(min(self.min_hu * grid.cell_size, min_hu_m)),
+            "min_uas_uas_separation_m": fin(min(self.min_uu * grid.cell_size, min_uu_m)),
+            "min_uas_uas_chebyshev_cells": fin(self.min_uu_cheb),
+            "rule5_violations": self.rule5_steps,
+            "rule5_goal_blocked_steps": sum(self.goal_blocked.values()),
+            "rule5_holds": sum(self.rule5_holds.values()),
+            "shield_holds": sum(self.shield_holds.values()),
+            "coordination": self.fleet.coordination,
+            "priority_rule": self.fleet.priority,
+            "separation_cells": self.fleet.separation,
+            "fleet_stalls": sum(len(s.stalled) for s in self.steps),
+            "fleet_promotions": sum(len(s.promoted) for s in self.steps),
+            "tracked": bool(track),
+            "planner": "fleet-mdp",
+            "fidelity": sc.fidelity,
+            "rule5_supervisor": sc.safety.rule5_supervisor,
+            "planner_ms_median": float(np.median(plan_ms)),
+            "planner_ms_max": float(plan_ms.max()),
+            "perception_ms_total": float(np.sum(self.t_perc)),
+            "planning_ms_total": float(np.sum(self.t_plan)),
+            "tracking_ms_total": t_track,
+            "wall_s": time.perf_counter() - self.wall0,
+            "seed": self.seed,
+            "scenario": sc.name,
+            "scenario_sha256": scenario_sha256(sc),
+            "version": __version__,
+            "per_uas": per_uas,
+        }
+        if not record_ticks:
+            tracks = {n: t.without_ticks() for n, t in tracks.items()}
+        return FleetSimResult(status=status, metrics=metrics, scenario=sc, grid=grid,
+                              uas_cells=cells, human_cells=humans,
+                              heat=np.asarray(self.heat_hist, dtype=np.float32),
+                              tracks=tracks, steps=self.steps)
+
+
+def _warm_up(params: PlannerParams) -> None:
+    # The first solve in a process loads (or compiles) the numba kernels, which is not a
+    # replan time: pay it on a 3x3 grid, outside the timed steps.
+    from uascollab.workplace import Grid
+
+    g = Grid(3, 3)
+    FleetPlanner(g, [UASSpec("w", (0, 0), (2, 2))], params).plan(0, {"w": (0, 0)}, None)
+
+
+def _fly(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
+         dt: float) -> UASTrack | None:
+    """Fly one UAS's airborne cells (minimum snap, tracking controller)."""
+    from uascollab.control import track as fly
+    from uascollab.trajectory import MinSnapTrajectory
+    from uascollab.vehicle import VehicleParams
+
+    idx = np.flatnonzero((cells >= 0).all(axis=1))
+    if len(idx) < 2:
+        return None
+    v = next(x for x in sc.vehicles if x.name == name)
+    way = cells[idx[0]: idx[-1] + 1]
+    veh = v.vehicle
+    vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
+    traj = MinSnapTrajectory(grid.to_metres(way), dt, v.z0)
+    res = fly(traj, params=vparams, control_rate_hz=v.control_rate_hz)
+    t_off = float(idx[0]) * dt
+    return UASTrack(name, np.asarray(res.t) + t_off, np.asarray(res.r), np.asarray(res.r_d),
+                    float(res.rms_error_m), float(res.max_error_m), str(res.status))
+
+
+def _continuous_distances(tracks: dict[str, UASTrack], humans: NDArray[np.int64], grid: Any,
+                          dt: float) -> tuple[float, float]:
+    """Smallest human-UAS and UAS-UAS horizontal distances at every control tick, m."""
+    from uascollab.sim.monitor import continuous_separation_m
+
+    hu = np.inf
+    step_t = np.arange(len(humans), dtype=np.float64) * dt
+    hum_xy = np.asarray(grid.to_metres(humans), dtype=np.float64) if humans.size else None
+    for t in tracks.values():
+        if hum_xy is not None and humans.shape[1]:
+            sep = continuous_separation_m(t.t, t.r[:, :2], step_t, hum_xy)
+            if len(sep):
+                hu = min(hu, float(sep.min()))
+    uu = np.inf
+    names = sorted(tracks)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            ta, tb = tracks[a], tracks[b]
+            lo, hi = max(ta.t[0], tb.t[0]), min(ta.t[-1], tb.t[-1])
+            sel = (ta.t >= lo) & (ta.t <= hi)
+            if hi <= lo or not sel.any():
+                continue
+            tt = ta.t[sel]
+            bx = np.interp(tt, tb.t, tb.r[:, 0])
+            by = np.interp(tt, tb.t, tb.r[:, 1])
+            d = np.hypot(ta.r[sel, 0] - bx, ta.r[sel, 1] - by)
+            uu = min(uu, float(d.min()))
+    return hu, uu
+
+
+def simulate_fleet_scenario(
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    fleet: FleetParams | None = None,
+    track: bool = True,
+    record_ticks: bool = True,
+    on_step: Callable[[int], None] | None = None,
+) -> FleetSimResult:
+    """Run a fleet scenario's closed loop once (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seed : int, optional
+        Default ``scenario.seed``.
+    fleet : FleetParams, optional
+    track : bool
+        Fly every UAS with the tracking controller (off: the discrete loop only).
+    record_ticks : bool
+        Keep the per-tick positions in the result.
+    on_step : callable, optional
+        Called with ``k`` after each discrete step.
+
+    Returns
+    -------
+    FleetSimResult
+        Deterministic for a given scenario, fleet parameters and seed.
+    """
+    loop = FleetLoop(scenario, seed, fleet)
+    while not loop.observe():
+        k = loop.k
+        loop.step()
+        if on_step is not None:
+            on_step(k)
+    return loop.result(track=track, record_ticks=record_ticks)

@@ -1,0 +1,220 @@
+"""The result of one fleet run (:mod:`uascollab.sim.fleet_loop`) and its run folder.
+
+``metrics.json`` (fleet figures and a ``per_uas`` section), ``trace.parquet`` (one row
+per step and UAS, 1-based cells), ``per_uas.md`` (the per-UAS table), and with plots a
+figure of every UAS's path in its own colour, ``report.html``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from numpy.typing import NDArray
+
+from uascollab.planning.fleet import FleetStep
+from uascollab.scenario import Scenario
+from uascollab.workplace import Grid
+
+#: Statuses a fleet run ends with.
+FLEET_STATUSES = ("completed", "deadlock", "step_budget_exhausted", "unsafe",
+                  "numerical_failure")
+
+#: Columns of the per-UAS table.
+PER_UAS_COLUMNS = ("outcome", "start", "goal", "departure_step", "arrival_step",
+                   "flight_steps", "path_length_m", "min_human_separation_m",
+                   "rule5_goal_blocked_steps", "rule5_holds", "shield_holds", "tracking_rms_m", "tracking_status")
+
+
+@dataclass(frozen=True)
+class UASTrack:
+    """One UAS's tracked flight.
+
+    Attributes
+    ----------
+    name : str
+    t : ndarray, shape (N,)
+        Control-tick times, s (the run's clock: take-off at ``departure_step · dt``).
+    r, r_d : ndarray, shape (N, 3)
+        Actual and desired position, m.
+    rms_m, max_m : float
+        Tracking error, m.
+    status : str
+        The tracker's status (``"ok"`` or a failure).
+    """
+
+    name: str
+    t: NDArray[np.float64]
+    r: NDArray[np.float64]
+    r_d: NDArray[np.float64]
+    rms_m: float
+    max_m: float
+    status: str
+
+    def without_ticks(self) -> UASTrack:
+        """The same figures without the per-tick arrays."""
+        empty = np.zeros((0, 3))
+        return replace(self, t=np.zeros(0), r=empty, r_d=empty)
+
+
+@dataclass(frozen=True)
+class FleetSimResult:
+    """Everything a fleet run produced.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`FLEET_STATUSES`.
+    metrics : dict
+        ``metrics.json``; ``metrics["per_uas"][name]`` the per-UAS figures.
+    scenario : Scenario
+    grid : Grid
+    uas_cells : dict of str to ndarray of int64, shape (T, 2)
+        Each UAS's 0-based cell at each step, ``(-1, -1)`` when not in the air (on the
+        ground before take-off, landed after its landing step).
+    human_cells : ndarray of int, shape (T, n_h, 2)
+    heat : ndarray, shape (T, n_x, n_y)
+        The predicted occupancy at ``τ = 1``.
+    tracks : dict of str to UASTrack
+    steps : list of FleetStep
+        The fleet planner's decisions.
+    """
+
+    status: str
+    metrics: dict[str, Any]
+    scenario: Scenario
+    grid: Grid
+    uas_cells: dict[str, NDArray[np.int64]]
+    human_cells: NDArray[np.int64]
+    heat: NDArray[np.float32]
+    tracks: dict[str, UASTrack] = field(default_factory=dict)
+    steps: list[FleetStep] = field(default_factory=list, repr=False)
+
+    @property
+    def per_uas(self) -> dict[str, dict[str, Any]]:
+        """The per-UAS section of the metrics."""
+        out: dict[str, dict[str, Any]] = self.metrics["per_uas"]
+        return out
+
+    def trace_table(self) -> pa.Table:
+        """One row per (step, UAS): ``k``, ``uas``, ``airborne``, ``x``, ``y`` (1-based,
+        null when not in the air), the action name and the planner's status."""
+        rows: dict[str, list[Any]] = {"k": [], "uas": [], "airborne": [], "x": [], "y": [],
+                                      "action": [], "plan_status": [], "rank": []}
+        for n, cells in self.uas_cells.items():
+            for k, c in enumerate(cells):
+                air = bool(c[0] >= 0)
+                plan = self.steps[k].plans.get(n) if k < len(self.steps) else None
+                rows["k"].append(k)
+                rows["uas"].append(n)
+                rows["airborne"].append(air)
+                rows["x"].append(int(c[0]) + 1 if air else None)
+                rows["y"].append(int(c[1]) + 1 if air else None)
+                rows["action"].append(plan.action_name if plan else None)
+                rows["plan_status"].append(plan.status if plan else None)
+                rows["rank"].append(plan.rank if plan else None)
+        return pa.table(rows)
+
+    def per_uas_markdown(self) -> str:
+        """The per-UAS table in Markdown."""
+        head = "| UAS | " + " | ".join(PER_UAS_COLUMNS) + " |"
+        lines = [head, "|" + "---|" * (len(PER_UAS_COLUMNS) + 1)]
+        for n, row in self.per_uas.items():
+            cells = []
+            for c in PER_UAS_COLUMNS:
+                v = row.get(c)
+                cells.append(f"{v:.3g}" if isinstance(v, float) else ("-" if v is None
+                                                                      else str(v)))
+            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        return "\n".join(lines) + "\n"
+
+    def write(self, out: Path) -> list[Path]:
+        """Write ``metrics.json``, ``trace.parquet`` and ``per_uas.md`` into ``out``."""
+        out.mkdir(parents=True, exist_ok=True)
+        m = out / "metrics.json"
+        m.write_text(json.dumps(self.metrics, indent=2, sort_keys=True) + "\n")
+        t = out / "trace.parquet"
+        pq.write_table(self.trace_table(), t)
+        p = out / "per_uas.md"
+        p.write_text(self.per_uas_markdown())
+        return [m, t, p]
+
+
+def fleet_path_figure(result: FleetSimResult) -> Any:
+    """Every UAS's path in its own colour over the obstacles and workstations, with the
+    humans' tracks in grey (a matplotlib figure)."""
+    import matplotlib.pyplot as plt
+
+    from uascollab.scenario import workstation_cells
+
+    grid = result.grid
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    ax.imshow(grid.obstacles.T, origin="lower", cmap="Reds", alpha=0.6,
+              extent=(0.5, grid.n_x + 0.5, 0.5, grid.n_y + 0.5))
+    for p, c in workstation_cells(result.scenario).items():
+        ax.plot(c[0] + 1, c[1] + 1, "s", color="0.6", ms=4)
+        ax.annotate(p, (c[0] + 1, c[1] + 1), fontsize=6, color="0.4")
+    for h in range(result.human_cells.shape[1]):
+        hc = result.human_cells[:, h] + 1
+        ax.plot(hc[:, 0], hc[:, 1], "-", color="0.5", lw=0.8, alpha=0.7)
+    colours = plt.get_cmap("tab10")
+    for i, (n, cells) in enumerate(result.uas_cells.items()):
+        air = cells[(cells >= 0).all(axis=1)] + 1
+        if not len(air):
+            continue
+        col = colours(i % 10)
+        ax.plot(air[:, 0], air[:, 1], "o-", color=col, ms=2.5, lw=1.5, label=n)
+        ax.plot(air[0, 0], air[0, 1], "^", color=col, ms=8)
+        ax.plot(air[-1, 0], air[-1, 1], "*", color=col, ms=11)
+        tr = result.tracks.get(n)
+        if tr is not None and len(tr.t):
+            ax.plot(tr.r[:, 0] / grid.cell_size + 1, tr.r[:, 1] / grid.cell_size + 1, "-",
+                    color=col, lw=0.6, alpha=0.8)
+    ax.set_xlim(0.5, grid.n_x + 0.5)
+    ax.set_ylim(0.5, grid.n_y + 0.5)
+    ax.set_xlabel("x (cell)")
+    ax.set_ylabel("y (cell)")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{result.scenario.name}: {result.status}")
+    fig.tight_layout()
+    return fig
+
+
+def write_fleet_outputs(result: FleetSimResult, out: Path, *, plots: bool = True,
+                        progress: Callable[[str], None] | None = None) -> list[Path]:
+    """Write a fleet run's folder: the files of :meth:`FleetSimResult.write` and, with
+    ``plots``, ``fleet_paths.png`` and ``report.html`` (metrics and the per-UAS table)."""
+    written = result.write(out)
+    if not plots:
+        return written
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from uascollab.report import html
+
+    fig = fleet_path_figure(result)
+    path = out / "fleet_paths.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+    if progress:
+        progress("fleet paths")
+    flat = {k: v for k, v in result.metrics.items() if k != "per_uas"}
+    for n, row in result.per_uas.items():
+        for c in PER_UAS_COLUMNS:
+            flat[f"{n}.{c}"] = row.get(c)
+    report = html.write_report(
+        out / "report.html", title=f"uascollab fleet run: {result.scenario.name}",
+        metrics=flat, figures={"Every UAS's path (one colour each)": path}, animation=None,
+        notes=["Per-UAS rows are the metrics named UAS.column; per_uas.md has the table."])
+    written.append(report)
+    return written
