@@ -29,7 +29,8 @@ FLEET_STATUSES = ("completed", "deadlock", "step_budget_exhausted", "unsafe",
 #: Columns of the per-UAS table.
 PER_UAS_COLUMNS = ("outcome", "start", "goal", "departure_step", "arrival_step",
                    "flight_steps", "path_length_m", "min_human_separation_m",
-                   "rule5_goal_blocked_steps", "rule5_holds", "shield_holds", "tracking_rms_m", "tracking_status")
+                   "rule5_goal_blocked_steps", "rule5_holds", "shield_holds", "tracking_rms_m",
+                   "tracking_status")
 
 
 @dataclass(frozen=True)
