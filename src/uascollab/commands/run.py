@@ -11,6 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from uascollab.commands.argtypes import non_negative_int
+from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
 from uascollab.scenario import load_any
@@ -52,6 +53,9 @@ def register(sub: Any) -> None:
                    help=FIDELITY_HELP)
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed (default: the scenario's)")
+    p.add_argument("--coordination", choices=("prioritized", "independent"), default=None,
+                   help="a fleet scenario's coordination (default prioritized; independent: "
+                   "each UAS ignores the others, the baseline)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip figures, animation and report (metrics and trace only)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -76,6 +80,11 @@ def run(args: argparse.Namespace) -> int:
 
     console = Console(stderr=False)
     scenario = with_fidelity(load_any(args.scenario), args.fidelity)
+    if scenario.is_fleet:
+        return run_fleet(args, scenario, console)
+    if args.coordination is not None:
+        raise UascollabError(f"--coordination {args.coordination}: scenario "
+                             f"{scenario.name!r} has one UAS (uas is not a list)")
     out: Path = args.out if args.out is not None else default_run_dir()
     check_output_dir(out, args.force)
     disable = args.quiet or not console.is_terminal
@@ -94,4 +103,55 @@ def run(args: argparse.Namespace) -> int:
             write_run_outputs(result, tmp, plots=not args.no_plots,
                               progress=lambda _: progress.advance(write_task))
     console.print(summary_table(result.metrics, f"{scenario.name} ({args.planner}): {out}"))
+    return 0
+
+
+FLEET_SUMMARY_KEYS = (
+    "status", "n_uas", "reached_goal", "steps", "makespan_s", "sum_path_length_m",
+    "human_uas_collisions", "uas_uas_collisions", "min_human_uas_separation_m",
+    "min_uas_uas_separation_m", "mns_intrusions", "rule5_violations",
+    "rule5_goal_blocked_steps", "fleet_promotions", "planner_ms_median",
+    "tracking_ms_total", "wall_s",
+)
+
+
+def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
+    """``uascollab run`` on a fleet scenario (``uas`` a list)."""
+    from uascollab.planning.fleet import FleetParams
+    from uascollab.sim.fleet_loop import simulate_fleet_scenario
+    from uascollab.sim.fleet_result import PER_UAS_COLUMNS, write_fleet_outputs
+
+    if args.planner != "mdp":
+        raise UascollabError(
+            f"--planner {args.planner}: scenario {scenario.name!r} is a fleet, planned by "
+            "the fleet's prioritized MDPs (--coordination prioritized|independent)")
+    out: Path = args.out if args.out is not None else default_run_dir()
+    check_output_dir(out, args.force)
+    fleet = FleetParams(args.coordination or "prioritized")
+    disable = args.quiet or not console.is_terminal
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, disable=disable,
+                  transient=True) as progress:
+        task = progress.add_task("fleet closed loop (steps)", total=scenario.clock.max_steps)
+        result = simulate_fleet_scenario(
+            scenario, seed=args.seed, fleet=fleet,
+            on_step=lambda k: progress.update(task, completed=k + 1))
+        with atomic_output_dir(out, force=args.force) as tmp:
+            write_fleet_outputs(result, tmp, plots=not args.no_plots)
+    table = Table(title=f"{scenario.name} (fleet, {fleet.coordination}): {out}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key in FLEET_SUMMARY_KEYS:
+        v = result.metrics.get(key)
+        table.add_row(key, f"{v:.4g}" if isinstance(v, float) else str(v))
+    console.print(table)
+    per = Table(title="per UAS")
+    per.add_column("UAS")
+    cols = [c for c in PER_UAS_COLUMNS if c not in ("start", "goal")]
+    for c in cols:
+        per.add_column(c, justify="right")
+    for n, row in result.per_uas.items():
+        per.add_row(n, *[f"{row[c]:.3g}" if isinstance(row[c], float) else str(row[c])
+                         for c in cols])
+    console.print(per)
     return 0

@@ -175,7 +175,8 @@ def fleet_path_figure(result: FleetSimResult) -> Any:
         ax.plot(air[-1, 0], air[-1, 1], "*", color=col, ms=11)
         tr = result.tracks.get(n)
         if tr is not None and len(tr.t):
-            ax.plot(tr.r[:, 0] / grid.cell_size + 1, tr.r[:, 1] / grid.cell_size + 1, "-",
+            # metres are (0-based cell + 1) · cell_size: the 1-based cell number
+            ax.plot(tr.r[:, 0] / grid.cell_size, tr.r[:, 1] / grid.cell_size, "-",
                     color=col, lw=0.6, alpha=0.8)
     ax.set_xlim(0.5, grid.n_x + 0.5)
     ax.set_ylim(0.5, grid.n_y + 0.5)
