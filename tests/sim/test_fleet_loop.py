@@ -1,0 +1,246 @@
+"""The fleet closed loop (issue 17, points 1, 4, 5): scenario, monitor, campaign.
+
+Every figure the loop reports is recomputed here from the returned trace (cells of every
+UAS and human at each step) or from the world's own record of the humans' legs.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+from uascollab.cli import main
+from uascollab.errors import ScenarioError
+from uascollab.planning.fleet import FleetParams
+from uascollab.scenario import load_embedded, scenario_from_document, scenario_to_document
+from uascollab.scenario.embedded import embedded_text
+from uascollab.scenario.loader import parse_text
+from uascollab.sim import simulate
+from uascollab.sim.fleet_campaign import fleet_campaign
+from uascollab.sim.fleet_loop import FleetLoop, simulate_fleet_scenario
+
+
+@pytest.fixture(scope="module")
+def fleet_doc() -> dict:
+    doc, _ = parse_text(embedded_text("paper-fleet"), "<paper-fleet>")
+    return doc
+
+
+@pytest.fixture(scope="module")
+def paper_fleet():
+    return load_embedded("paper-fleet")
+
+
+@pytest.fixture(scope="module")
+def fleet_run(paper_fleet):
+    loop = FleetLoop(paper_fleet, seed=0)
+    while not loop.observe():
+        loop.step()
+    return loop, loop.result(track=False)
+
+
+# --- point 1: the scenario ------------------------------------------------------------
+
+def test_list_form_loads_and_round_trips(paper_fleet):
+    assert paper_fleet.is_fleet
+    assert [v.name for v in paper_fleet.vehicles] == ["uas-a", "uas-b", "uas-c"]
+    assert paper_fleet.uas.start == "21" and paper_fleet.uas.goal == "22"  # the first
+    doc = scenario_to_document(paper_fleet)
+    assert isinstance(doc["uas"], list) and "fleet" not in doc
+    assert scenario_from_document(doc) == paper_fleet
+
+
+def test_single_uas_form_unchanged():
+    s = load_embedded("paper")
+    assert not s.is_fleet
+    assert "fleet" not in scenario_to_document(s)
+    (v,) = s.vehicles
+    assert (v.name, v.start, v.goal) == ("uas", "21", "22")
+
+
+def _problems(doc: dict) -> str:
+    with pytest.raises(ScenarioError) as exc:
+        scenario_from_document(doc, "<test>")
+    return str(exc.value)
+
+
+def test_duplicate_names(fleet_doc):
+    doc = copy.deepcopy(fleet_doc)
+    doc["uas"][1]["name"] = "uas-a"
+    msg = _problems(doc)
+    assert "uas[1].name" in msg and "duplicate UAS name" in msg and "uas-a" in msg
+
+
+def test_goal_not_in_r_u(fleet_doc):
+    doc = copy.deepcopy(fleet_doc)
+    doc["uas"][2]["goal"] = 22  # R_U(12) = {19}
+    msg = _problems(doc)
+    assert "uas[2].goal" in msg and "R_U(12)" in msg
+
+
+def test_marking_must_match_the_starts(fleet_doc):
+    doc = copy.deepcopy(fleet_doc)
+    doc["petri"]["marking"]["uas"] = {21: 1, 23: 1}
+    msg = _problems(doc)
+    assert "M_U(12) = 0 but 1 UAS start there" in msg
+
+
+def test_unknown_workstation_and_empty_list(fleet_doc):
+    doc = copy.deepcopy(fleet_doc)
+    doc["uas"][0]["start"] = 99
+    assert "uas[0].start" in _problems(doc) and "unknown workstation" in _problems(doc)
+    doc = copy.deepcopy(fleet_doc)
+    doc["uas"] = []
+    assert "empty list" in _problems(doc)
+
+
+def test_unreachable_goal(fleet_doc):
+    doc = copy.deepcopy(fleet_doc)
+    # wall in WS 19 (cell [4, 22]) with obstacle cells all around it
+    ring = [[4 + dx, 22 + dy] for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy]
+    doc["obstacles"] = {**doc["obstacles"], "cells": ring}
+    msg = _problems(doc)
+    assert "uas[2].goal" in msg and "unreachable" in msg
+
+
+# --- point 4: the closed loop and its monitor -----------------------------------------
+
+def test_one_uas_fleet_flies_as_the_single_loop():
+    s = load_embedded("paper")
+    fleet = simulate_fleet_scenario(s, track=False)
+    single = simulate(s, track=False)
+    np.testing.assert_array_equal(fleet.uas_cells["uas"], single.uas_cells)
+    assert fleet.status == "completed" and single.status == "reached_goal"
+
+
+def test_every_uas_lands_at_its_goal(fleet_run, paper_fleet):
+    _, r = fleet_run
+    assert r.status == "completed"
+    for v in paper_fleet.vehicles:
+        c = r.uas_cells[v.name]
+        air = np.flatnonzero((c >= 0).all(axis=1))
+        assert tuple(c[air[0]]) == paper_fleet.cell(v.start)
+        assert tuple(c[air[-1]]) == paper_fleet.cell(v.goal)
+        assert air[0] == v.departure_step  # starts are clear of one another
+        # airborne without gaps, from take-off to the landing step
+        assert np.array_equal(air, np.arange(air[0], air[-1] + 1))
+        assert r.per_uas[v.name]["arrival_step"] == air[-1]
+        moves = np.abs(np.diff(c[air], axis=0)).max(axis=1)
+        assert moves.max() <= 1
+        length = np.hypot(*np.diff(c[air], axis=0).T).sum()
+        assert r.per_uas[v.name]["path_length_m"] == pytest.approx(length)
+    arrivals = [r.per_uas[n]["arrival_step"] for n in r.uas_cells]
+    assert r.metrics["makespan_steps"] == max(arrivals)
+    total = sum(r.per_uas[n]["path_length_m"] for n in r.uas_cells)
+    assert r.metrics["sum_path_length_m"] == pytest.approx(total)
+
+
+def test_separations_recomputed_from_the_trace(fleet_run):
+    _, r = fleet_run
+    names = list(r.uas_cells)
+    cheb = np.inf
+    uu_coll = hu_coll = 0
+    hu = np.inf
+    for k in range(len(r.human_cells)):
+        here = {n: r.uas_cells[n][k] for n in names if r.uas_cells[n][k][0] >= 0}
+        for a, b in combinations(sorted(here), 2):
+            d = np.abs(here[a] - here[b]).max()
+            cheb = min(cheb, d)
+            uu_coll += int(d == 0)
+        for c in here.values():
+            d = np.hypot(*(r.human_cells[k] - c).T)
+            hu = min(hu, d.min())
+            hu_coll += int((d == 0).sum())
+    assert r.metrics["min_uas_uas_chebyshev_cells"] == cheb
+    assert cheb > 1  # the fleet planner's separation of one cell
+    assert r.metrics["uas_uas_collisions"] == uu_coll == 0
+    assert r.metrics["human_uas_collisions"] == hu_coll == 0
+    assert r.metrics["min_human_uas_separation_m"] <= hu  # segments also checked
+
+
+def test_rule5_binds_at_the_shared_goal(fleet_run):
+    """uas-a lands at WS 22 first; while h4's token is at 22 (from its departure to 22
+    until its departure from 22, the world's record of legs) uas-b may not land there."""
+    loop, r = fleet_run
+    h4 = next(a for a in loop.world.agents if a.name == "h4")
+    to22 = [k for k, o, d, _ in h4.legs if d == "22"]
+    from22 = [k for k, o, d, _ in h4.legs if o == "22"]
+    assert to22, "h4 went to WS 22 in this seed"
+    lo, hi = to22[0], (from22[0] if from22 else np.inf)
+    a, b = r.per_uas["uas-a"]["arrival_step"], r.per_uas["uas-b"]["arrival_step"]
+    assert a < lo  # uas-a was there before h4 set off
+    assert not lo <= b < hi  # 3 co-workers would break Eq. 10
+    assert r.per_uas["uas-b"]["rule5_goal_blocked_steps"] > 0
+    assert r.metrics["rule5_violations"] == 0
+
+
+def test_independent_baseline_runs(paper_fleet):
+    r = simulate_fleet_scenario(paper_fleet, seed=0, track=False,
+                                fleet=FleetParams("independent"))
+    assert r.metrics["coordination"] == "independent"
+    assert r.status in ("completed", "unsafe", "step_budget_exhausted")
+    if r.metrics["uas_uas_collisions"]:
+        assert r.status == "unsafe"
+
+
+def test_tracked_flight_separation(paper_fleet):
+    r = simulate_fleet_scenario(paper_fleet, seed=0, track=True, record_ticks=True)
+    assert r.status == "completed"
+    assert set(r.tracks) == {"uas-a", "uas-b", "uas-c"}
+    tr_a, tr_b = r.tracks["uas-a"], r.tracks["uas-b"]
+    assert tr_b.t[0] == 0.0 and r.tracks["uas-c"].t[0] == pytest.approx(2 * 5.0)
+    both = (tr_a.t >= tr_b.t[0]) & (tr_a.t <= min(tr_a.t[-1], tr_b.t[-1]))
+    d = np.hypot(tr_a.r[both, 0] - np.interp(tr_a.t[both], tr_b.t, tr_b.r[:, 0]),
+                 tr_a.r[both, 1] - np.interp(tr_a.t[both], tr_b.t, tr_b.r[:, 1]))
+    assert r.metrics["min_uas_uas_separation_m"] <= d.min() + 1e-9
+    assert r.metrics["min_uas_uas_separation_m"] > 1.0
+    for n, row in r.per_uas.items():
+        assert row["tracking_status"] == "ok"
+        assert row["tracking_rms_m"] < 0.05, n
+
+
+# --- point 5: a small campaign and the CLI --------------------------------------------
+
+def test_small_campaign_is_safe(paper_fleet):
+    out = fleet_campaign(paper_fleet, 6, seed=100)
+    s = out["summary"]
+    assert s["runs"] == 6 == len(out["runs"])
+    assert s["completed"] + s["deadlock"] + s["step_budget_exhausted"] == 6
+    for key in ("human_uas_collisions", "uas_uas_collisions", "rule5_violations",
+                "unsafe"):
+        assert s[key] == 0, key
+    assert len(out["unfinished"]) == 6 - s["completed"]
+    assert s["human_uas_collisions"] == sum(x["human_uas_collisions"] for x in out["runs"])
+
+
+def test_cli_run_fleet(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "paper-fleet", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m["per_uas"]) == {"uas-a", "uas-b", "uas-c"}
+    assert m["reached_goal"] == sum(v["outcome"] == "reached_goal"
+                                    for v in m["per_uas"].values())
+    assert "| uas-b |" in (out / "per_uas.md").read_text()
+
+
+def test_cli_rejects_planner_on_a_fleet(tmp_path, capsys):
+    code = main(["run", "paper-fleet", "--planner", "astar", "--out", str(tmp_path / "x"),
+                 "--quiet"])
+    assert code == 2
+    assert "fleet" in capsys.readouterr().err
+
+
+def test_cli_bad_fleet_file(tmp_path, fleet_doc, capsys):
+    import yaml
+
+    doc = copy.deepcopy(fleet_doc)
+    doc["uas"][1]["name"] = "uas-a"
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "uas[1].name" in err and "uas-a" in err
