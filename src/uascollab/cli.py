@@ -28,6 +28,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "compare",
     "sweep",
     "bench",
+    "fleet",
 )
 
 

@@ -244,3 +244,16 @@ def test_cli_bad_fleet_file(tmp_path, fleet_doc, capsys):
     assert main(["run", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "bad.yaml" in err and "uas[1].name" in err and "uas-a" in err
+
+
+def test_cli_fleet_campaign(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["fleet-campaign", "paper-fleet", "--runs", "2", "--seed", "40", "--quiet",
+                 "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert [r["seed"] for r in data["runs"]] == [40, 41]
+    s = data["summary"]
+    assert s["completed"] == sum(r["status"] == "completed" for r in data["runs"])
+    assert f"| completed | {s['completed']} |" in capsys.readouterr().out
+    assert main(["fleet-campaign", "paper", "--runs", "1", "--quiet"]) == 2
+    assert "not a fleet scenario" in capsys.readouterr().err

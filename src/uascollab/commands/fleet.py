@@ -1,0 +1,82 @@
+"""``uascollab fleet-campaign SCENARIO``: many seeds of a fleet scenario, the safety table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from uascollab.commands.argtypes import non_negative_int, positive_int
+from uascollab.errors import UascollabError
+from uascollab.scenario import load_any
+
+#: Rows of the campaign table (summary keys), in order.
+TABLE_KEYS = (
+    "runs", "completed", "deadlock", "step_budget_exhausted", "unsafe", "numerical_failure",
+    "human_uas_collisions", "uas_uas_collisions", "uas_separation_violations",
+    "rule5_violations", "runs_rule5_binding", "mns_intrusions", "min_human_uas_separation_m",
+    "min_uas_uas_separation_m", "makespan_median_steps", "makespan_min_steps",
+    "makespan_max_steps", "fleet_promotions",
+)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "fleet-campaign",
+        help="run many seeds of a fleet scenario; collisions, Rule 5 and deadlocks",
+        description="Run RUNS seeds (SEED..SEED+RUNS-1) of a fleet scenario (uas a list) "
+        "in the discrete closed loop; print the campaign table (Markdown) and write every "
+        "run and the explanation of every unfinished run to --out (JSON).")
+    p.add_argument("scenario", help="fleet scenario file or embedded name (paper-fleet)")
+    p.add_argument("--runs", type=positive_int, required=True, metavar="N")
+    p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
+                   help="first seed (default 0)")
+    p.add_argument("--coordination", choices=("prioritized", "independent"),
+                   default="prioritized", help="fleet coordination (default prioritized)")
+    p.add_argument("--track", action="store_true",
+                   help="also fly every run with the tracking controller (slow)")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE.json",
+                   help="write summary, runs and unfinished runs as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def markdown_table(summary: dict[str, Any]) -> str:
+    """The campaign summary as a two-column Markdown table."""
+    lines = ["| quantity | value |", "|---|---|"]
+    for k in TABLE_KEYS:
+        v = summary.get(k)
+        lines.append(f"| {k} | {f'{v:.3g}' if isinstance(v, float) else v} |")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    from uascollab.planning.fleet import FleetParams
+    from uascollab.sim.fleet_campaign import fleet_campaign
+
+    scenario = load_any(args.scenario)
+    if not scenario.is_fleet:
+        raise UascollabError(f"{args.scenario}: not a fleet scenario ('uas' is not a list)")
+    if args.out is not None and args.out.is_dir():
+        raise UascollabError(f"--out {args.out}: is a directory; give a .json file")
+    console = Console()
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console,
+                  disable=args.quiet or not console.is_terminal, transient=True) as progress:
+        task = progress.add_task("fleet runs", total=args.runs)
+        out = fleet_campaign(scenario, args.runs, seed=args.seed,
+                             fleet=FleetParams(args.coordination), track=args.track,
+                             on_run=lambda _: progress.advance(task))
+    if args.out is not None:
+        args.out.write_text(json.dumps(out, indent=1) + "\n")
+    s = out["summary"]
+    print(f"{scenario.name}: {args.runs} runs, seeds {args.seed}..{args.seed + args.runs - 1}, "
+          f"{args.coordination}")
+    print(markdown_table(s))
+    for u in out["unfinished"]:
+        print(f"seed {u['seed']}: {u['status']} after {u['steps']} steps: {u['uas']}")
+    return 0
