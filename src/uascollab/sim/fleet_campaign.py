@@ -19,6 +19,7 @@ from uascollab.planning.fleet import FleetParams
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_loop import simulate_fleet_scenario
 from uascollab.sim.fleet_result import FLEET_STATUSES
+from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 #: Per-run columns kept by :func:`fleet_campaign`.
 RUN_KEYS = ("status", "makespan_steps", "sum_path_length_m", "human_uas_collisions",
@@ -29,7 +30,8 @@ RUN_KEYS = ("status", "makespan_steps", "sum_path_length_m", "human_uas_collisio
 
 def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
                    fleet: FleetParams | None = None, track: bool = False,
-                   on_run: Callable[[int], None] | None = None) -> dict[str, Any]:
+                   on_run: Callable[[int], None] | None = None,
+                   collision_distance: float = DEFAULT_COLLISION_DISTANCE_M) -> dict[str, Any]:
     """Run ``runs`` seeds of a fleet scenario.
 
     Parameters
@@ -45,6 +47,10 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
         distances between steps taken on straight segments).
     on_run : callable, optional
         Called with the run index after each run.
+    collision_distance : float
+        Metres; a run whose smallest human-UAS distance (between steps: straight
+        segments) is below it is counted in ``runs_human_uas_below_collision_distance``
+        (the sweep report's collision rule, :mod:`uascollab.sweep.report`).
 
     Returns
     -------
@@ -98,6 +104,10 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
         "uas_separation_violations": total("uas_separation_violations"),
         "rule5_violations": total("rule5_violations"),
         "mns_intrusions": total("mns_intrusions"),
+        "runs_human_uas_below_collision_distance": sum(
+            x["min_human_uas_separation_m"] is not None
+            and x["min_human_uas_separation_m"] < collision_distance for x in rows),
+        "collision_distance_m": collision_distance,
         "runs_rule5_binding": sum(int(x["rule5_goal_blocked_steps"] or 0) > 0 for x in rows),
         "min_human_uas_separation_m": smallest("min_human_uas_separation_m"),
         "min_uas_uas_separation_m": smallest("min_uas_uas_separation_m"),
