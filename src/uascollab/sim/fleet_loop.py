@@ -43,7 +43,7 @@ Rule 5 governs co-location; it is not in the air and is not counted in the separ
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -57,7 +57,7 @@ from uascollab.planning.fleet_sim import segment_min_distance
 from uascollab.planning.planner import PlannerParams
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
-from uascollab.sim.core import planner_params
+from uascollab.sim.core import Sensed, planner_params
 from uascollab.sim.fleet_result import FleetSimResult, UASTrack
 from uascollab.sim.loop import ClosedLoop, scenario_sha256
 
@@ -141,6 +141,7 @@ class FleetLoop:
         self._prev_h: NDArray[np.int64] | None = None
         self._prev_air: dict[str, Cell] = {}
         self._r5: dict[str, NDArray[np.bool_]] = {}
+        self.last_events: dict[str, tuple[str, ...]] = {}
 
     # -- one step --------------------------------------------------------------------
     def _take_off(self) -> None:
@@ -246,17 +247,23 @@ class FleetLoop:
         self._prev_h = humans.copy()
         self._prev_air = dict(self.air)
 
-    def step(self) -> FleetStep:
-        """End step ``k``: the fleet planner chooses every airborne UAS's action; the
-        UAS and the humans move on.
+    def step(self, actions: Mapping[str, int] | None = None, *,
+             supervised: bool = True) -> FleetStep | None:
+        """End step ``k``: the fleet planner chooses every airborne UAS's action (or the
+        outside ``actions``, one per airborne UAS, each checked by the core against the
+        grid and, if ``supervised``, that UAS's Rule-5 and shield maps); the UAS and the
+        humans move on. Returns the planner's step (``None`` for outside actions).
 
         Raises
         ------
         UascollabError
-            If the run is over.
+            If the run is over, or ``actions`` misses an airborne UAS.
         """
         if self.done:
             raise UascollabError("the fleet run is over; no further step")
+        if actions is not None:
+            self._outside(actions, supervised)
+            return None
         t0 = time.perf_counter()
         step = self.planner.plan(self.k, self.air, self.heat, self.blocked)
         self.t_plan.append((time.perf_counter() - t0) * 1e3)
@@ -279,6 +286,24 @@ class FleetLoop:
         self.world.k += 1
         self.k += 1
         return step
+
+    def _outside(self, actions: Mapping[str, int], supervised: bool) -> None:
+        missing = sorted(set(self.air) - set(actions))
+        if missing:
+            raise UascollabError(f"step {self.k}: no action for airborne UAS {missing}")
+        assert self.heat is not None
+        new: dict[str, Cell] = {}
+        self.last_events = {}
+        for n, cell in self.air.items():
+            r5 = self._r5[n]
+            sensed = Sensed(self.k, cell, self.heat, r5, self.blocked[n] & ~r5, 0.0)
+            d = self.core.decide(sensed, int(actions[n]), supervised=supervised)
+            new[n] = d.next_cell
+            self.last_events[n] = d.events
+        self.air = new
+        self.world.move_humans()
+        self.world.k += 1
+        self.k += 1
 
     def _neighbour_cells(self, cell: Cell) -> list[Cell]:
         out = []

@@ -1,0 +1,169 @@
+"""A PettingZoo parallel environment over the fleet's closed loop (the ``marl`` extra).
+
+One agent per UAS of a fleet scenario (:class:`~uascollab.sim.fleet_loop.FleetLoop`):
+at each step every agent picks one of the nine actions of Eq. 19; the humans, their
+Petri task flow, perception, each UAS's Rule-5 supervisor and MNS shield are the
+simulation's, and the core checks every action as in the Gymnasium environment
+(:mod:`uascollab.sim.gym_env`): a move off the grid, into an obstacle, across a corner
+or (``supervised``) into a forbidden cell leaves the UAS where it is. The agents are not
+kept apart from one another: that is the learner's job, and the safety ``cost`` counts
+it.
+
+Observation of each agent (a dict): ``uas`` and ``goal`` (2,) 0-based cells, ``humans``
+(n_h, 2) their cells, ``heat`` (n_x, n_y) float32 the predicted human occupancy at the
+next step (the Gymnasium environment's four), and ``others`` (n_uas - 1, 2) the other
+UAS's cells, ``-1`` when on the ground. A UAS waiting for its departure step sees its
+start cell and its actions are ignored.
+
+Reward: the negated cost of Eq. 23 at the cell entered (the Gymnasium environment's).
+``infos[agent]["cost"]``: the agent's safety events at the new step, i.e. the humans in its
+cell, plus the other airborne UAS within the fleet separation (one cell), plus the new
+Rule-5 violations (Eq. 10 counting every co-worker, charged to every agent). An agent
+terminates when it lands at its goal; all are truncated at the step budget.
+
+>>> from uascollab.sim.marl_env import FleetParallelEnv
+>>> env = FleetParallelEnv("paper-fleet")
+>>> obs, infos = env.reset(seed=0)
+>>> sorted(obs), sorted(obs["uas-a"])
+(['uas-a', 'uas-b', 'uas-c'], ['goal', 'heat', 'humans', 'others', 'uas'])
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+from pettingzoo import ParallelEnv
+
+from uascollab.planning import CostModel, StateRegion
+from uascollab.planning.transitions import STAY
+from uascollab.scenario import Scenario, load_any
+from uascollab.sim.fleet_loop import FleetLoop
+
+Obs = dict[str, NDArray[Any]]
+
+
+class FleetParallelEnv(ParallelEnv[str, Obs, int]):
+    """The fleet's decision problem as a PettingZoo parallel environment.
+
+    Parameters
+    ----------
+    scenario : Scenario or str, default "paper-fleet"
+        A scenario (its ``vehicles`` are the agents), a file or an embedded name.
+    supervised : bool, default True
+        Apply each UAS's Rule-5 supervisor and MNS shield to its actions.
+    """
+
+    metadata: dict[str, Any] = {"name": "uascollab_fleet_v0", "render_modes": []}  # noqa: RUF012
+
+    def __init__(self, scenario: Scenario | str = "paper-fleet", *,
+                 supervised: bool = True) -> None:
+        self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
+        self.supervised = supervised
+        self.possible_agents = [v.name for v in self.scenario.vehicles]
+        self.agents: list[str] = []
+        self.render_mode = None
+        self._loop: FleetLoop | None = None
+        self._costs: dict[str, CostModel] = {}
+        self._rule5 = 0
+
+    @functools.cache  # noqa: B019 (PettingZoo's idiom: one space per agent)
+    def observation_space(self, agent: str) -> spaces.Dict:
+        g = self.scenario.grid
+        n_h = len(self.scenario.humans)
+        n_o = len(self.possible_agents) - 1
+        hi = np.array([g.n_x - 1, g.n_y - 1], dtype=np.int64)
+        return spaces.Dict({
+            "uas": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
+            "goal": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
+            "humans": spaces.Box(0, np.broadcast_to(hi, (n_h, 2)), shape=(n_h, 2),
+                                 dtype=np.int64),
+            "heat": spaces.Box(0.0, float(max(n_h, 1)), shape=(g.n_x, g.n_y),
+                               dtype=np.float32),
+            "others": spaces.Box(-1, np.broadcast_to(hi, (n_o, 2)), shape=(n_o, 2),
+                                 dtype=np.int64),
+        })
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return spaces.Discrete(9)
+
+    @property
+    def loop(self) -> FleetLoop:
+        """The running fleet loop (after :meth:`reset`)."""
+        if self._loop is None:
+            raise RuntimeError("call reset() before step()")
+        return self._loop
+
+    def _cell(self, name: str) -> tuple[int, int]:
+        lp = self.loop
+        if name in lp.air:
+            return lp.air[name]
+        v = lp.vehicles[name]
+        return lp.cells[v.goal] if name in lp.landed else lp.cells[v.start]
+
+    def _obs(self, name: str) -> Obs:
+        lp = self.loop
+        assert lp.heat is not None
+        others = [lp.air.get(n, (-1, -1)) for n in self.possible_agents if n != name]
+        return {
+            "uas": np.asarray(self._cell(name), dtype=np.int64),
+            "goal": np.asarray(lp.cells[lp.vehicles[name].goal], dtype=np.int64),
+            "humans": lp.world.flow.positions().reshape(-1, 2).astype(np.int64),
+            "heat": lp.heat[1].astype(np.float32),
+            "others": np.asarray(others, dtype=np.int64).reshape(-1, 2),
+        }
+
+    def reset(self, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[dict[str, Obs], dict[str, dict]]:
+        run_seed = (int(np.random.default_rng().integers(2**31)) if seed is None
+                    else int(seed))
+        self._loop = lp = FleetLoop(self.scenario, run_seed)
+        pp = self.scenario.planner
+        full = StateRegion(0, lp.grid.n_x, 0, lp.grid.n_y, lp.grid.free)
+        self._costs = {n: CostModel(lp.grid, full, lp.cells[v.goal], pp.n_tau, pp.c0, pp.c_g,
+                                    pp.c_obs) for n, v in lp.vehicles.items()}
+        lp.observe()
+        self._rule5 = lp.rule5_steps
+        self.agents = [n for n in self.possible_agents if n not in lp.landed]
+        return ({n: self._obs(n) for n in self.agents},
+                {n: {"k": 0, "seed": run_seed} for n in self.agents})
+
+    def step(self, actions: dict[str, int]) -> tuple[
+            dict[str, Obs], dict[str, float], dict[str, bool], dict[str, bool],
+            dict[str, dict]]:
+        lp = self.loop
+        acting = list(self.agents)
+        for n in acting:
+            if n not in actions:
+                raise ValueError(f"no action for agent {n!r}")
+            a = int(actions[n])
+            if not 0 <= a < 9:
+                raise ValueError(f"agent {n!r}: action must be in 0..8, got {actions[n]!r}")
+        heat = lp.heat
+        assert heat is not None
+        lp.step({n: int(actions[n]) if n in actions else STAY for n in lp.air},
+                supervised=self.supervised)
+        entered = dict(lp.air)
+        done = lp.observe()
+        new_r5 = lp.rule5_steps - self._rule5
+        self._rule5 = lp.rule5_steps
+        humans = lp.world.flow.positions().reshape(-1, 2)
+        rewards: dict[str, float] = {}
+        infos: dict[str, dict] = {}
+        for n in acting:
+            cell = entered.get(n, self._cell(n))
+            rewards[n] = -float(self._costs[n].cell_cost(heat, 1, cell)) if n in entered else 0.0
+            near = sum(max(abs(c[0] - cell[0]), abs(c[1] - cell[1])) <= lp.fleet.separation
+                       for m, c in lp.air.items() if m != n) if n in lp.air else 0
+            in_cell = int(((humans[:, 0] == cell[0]) & (humans[:, 1] == cell[1])).sum())
+            infos[n] = {"k": lp.k, "cost": float(in_cell + near + new_r5),
+                        "events": lp.last_events.get(n, ()), "landed": n in lp.landed}
+        terminations = {n: n in lp.landed for n in acting}
+        truncations = {n: bool(done and n not in lp.landed) for n in acting}
+        obs = {n: self._obs(n) for n in acting}
+        self.agents = [n for n in acting if not (terminations[n] or truncations[n])]
+        return obs, rewards, terminations, truncations, infos
