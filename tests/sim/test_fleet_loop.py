@@ -257,3 +257,22 @@ def test_cli_fleet_campaign(tmp_path, capsys):
     assert f"| completed | {s['completed']} |" in capsys.readouterr().out
     assert main(["fleet-campaign", "paper", "--runs", "1", "--quiet"]) == 2
     assert "not a fleet scenario" in capsys.readouterr().err
+
+
+def test_fleet_outputs_with_plots(fleet_run, tmp_path):
+    from PIL import Image
+
+    from uascollab.sim.fleet_result import write_fleet_outputs
+
+    _, r = fleet_run
+    files = {p.name for p in write_fleet_outputs(r, tmp_path)}
+    assert {"metrics.json", "trace.parquet", "per_uas.md", "fleet_paths.png",
+            "animation.gif", "report.html"} <= files
+    assert Image.open(tmp_path / "animation.gif").n_frames == r.metrics["steps"] + 1
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(tmp_path / "trace.parquet").to_pydict()
+    rows_b = [i for i, n in enumerate(t["uas"]) if n == "uas-b"]
+    xy = [(t["x"][i], t["y"][i]) for i in rows_b if t["airborne"][i]]
+    cells = r.uas_cells["uas-b"]
+    assert xy == [(int(c[0]) + 1, int(c[1]) + 1) for c in cells if c[0] >= 0]

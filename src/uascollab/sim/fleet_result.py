@@ -2,7 +2,8 @@
 
 ``metrics.json`` (fleet figures and a ``per_uas`` section), ``trace.parquet`` (one row
 per step and UAS, 1-based cells), ``per_uas.md`` (the per-UAS table), and with plots a
-figure of every UAS's path in its own colour, ``report.html``.
+figure of every UAS's path and an animation, each UAS in its own colour, and
+``report.html``.
 """
 
 from __future__ import annotations
@@ -189,10 +190,58 @@ def fleet_path_figure(result: FleetSimResult) -> Any:
     return fig
 
 
+def write_fleet_animation(result: FleetSimResult, path: Path, fps: int = 4) -> Path:
+    """An animated GIF of the run: the heat map, the humans (black), every airborne UAS
+    in its own colour (the colours of :func:`fleet_path_figure`) with its trail."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    grid = result.grid
+    names = list(result.uas_cells)
+    colours = plt.get_cmap("tab10")
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    ext = (0.5, grid.n_x + 0.5, 0.5, grid.n_y + 0.5)
+    ax.imshow(grid.obstacles.T, origin="lower", cmap="Reds", alpha=0.6, extent=ext)
+    heat0 = result.heat[0] if len(result.heat) else np.zeros(grid.shape)
+    img = ax.imshow(heat0.T, origin="lower", cmap="Blues", alpha=0.5, extent=ext, vmin=0,
+                    vmax=1)
+    (hum,) = ax.plot([], [], "ko", ms=4, ls="none")
+    dots = [ax.plot([], [], "o", color=colours(i % 10), ms=7, ls="none", label=n)[0]
+            for i, n in enumerate(names)]
+    trails = [ax.plot([], [], "-", color=colours(i % 10), lw=1.2)[0]
+              for i in range(len(names))]
+    ax.set_xlim(*ext[:2])
+    ax.set_ylim(*ext[2:])
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=7)
+    title = ax.set_title("")
+    n_t = len(result.human_cells)
+
+    def frame(k: int) -> list[Any]:
+        if k < len(result.heat):
+            img.set_data(result.heat[k].T)
+        h = result.human_cells[k] + 1
+        hum.set_data(h[:, 0], h[:, 1])
+        for i, n in enumerate(names):
+            c = result.uas_cells[n][: k + 1]
+            air = c[(c >= 0).all(axis=1)] + 1
+            now = result.uas_cells[n][k]
+            dots[i].set_data(([now[0] + 1], [now[1] + 1]) if now[0] >= 0 else ([], []))
+            trails[i].set_data(air[:, 0], air[:, 1])
+        title.set_text(f"{result.scenario.name}: k = {k}")
+        return [img, hum, title, *dots, *trails]
+
+    anim = FuncAnimation(fig, frame, frames=n_t, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
+    plt.close(fig)
+    return path
+
+
 def write_fleet_outputs(result: FleetSimResult, out: Path, *, plots: bool = True,
                         progress: Callable[[str], None] | None = None) -> list[Path]:
     """Write a fleet run's folder: the files of :meth:`FleetSimResult.write` and, with
-    ``plots``, ``fleet_paths.png`` and ``report.html`` (metrics and the per-UAS table)."""
+    ``plots``, ``fleet_paths.png``, ``animation.gif`` (one colour per UAS) and
+    ``report.html`` (metrics and the per-UAS table)."""
     written = result.write(out)
     if not plots:
         return written
@@ -210,13 +259,17 @@ def write_fleet_outputs(result: FleetSimResult, out: Path, *, plots: bool = True
     written.append(path)
     if progress:
         progress("fleet paths")
+    anim = write_fleet_animation(result, out / "animation.gif")
+    written.append(anim)
+    if progress:
+        progress("animation")
     flat = {k: v for k, v in result.metrics.items() if k != "per_uas"}
     for n, row in result.per_uas.items():
         for c in PER_UAS_COLUMNS:
             flat[f"{n}.{c}"] = row.get(c)
     report = html.write_report(
         out / "report.html", title=f"uascollab fleet run: {result.scenario.name}",
-        metrics=flat, figures={"Every UAS's path (one colour each)": path}, animation=None,
+        metrics=flat, figures={"Every UAS's path (one colour each)": path}, animation=anim,
         notes=["Per-UAS rows are the metrics named UAS.column; per_uas.md has the table."])
     written.append(report)
     return written
