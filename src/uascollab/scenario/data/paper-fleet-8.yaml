@@ -178,13 +178,14 @@ petri:
   marking:
     human: {1: 1, 2: 1, 3: 1, 4: 1, 5: 1}
     uas: {21: 1, 23: 1, 12: 1, 28: 1, 29: 1, 30: 1, 31: 1, 27: 1}
-# Reconstruction: the true destinations (the paper does not give them).
+# h1, h2, h3, h5: the destination is drawn from R_H(start) with the seed (a campaign
+# varies their routes); h4 goes to 14, then by the net to 22 (Rule 5 at 22), then to 15.
 humans:
-  - {name: h1, start: 1, destination: 6, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
-  - {name: h2, start: 2, destination: 7, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
-  - {name: h3, start: 3, destination: 8, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
+  - {name: h1, start: 1, destination: null, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
+  - {name: h2, start: 2, destination: null, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
+  - {name: h3, start: 3, destination: null, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
   - {name: h4, start: 4, destination: 14, departure_step: 0, dwell_steps: 2, motion: {model: paper, distraction: 0.2}}
-  - {name: h5, start: 5, destination: 10, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
+  - {name: h5, start: 5, destination: null, departure_step: 0, dwell_steps: 40, motion: {model: paper, distraction: 0.2}}
 # The fleet: uas is a list (name, start, goal, optional priority, departure step, and the
 # single UAS's fields). Vehicles: the Crazyflie 2.0's (RotorPy).
 uas:
