@@ -259,16 +259,20 @@ def test_cli_fleet_campaign(tmp_path, capsys):
     assert "not a fleet scenario" in capsys.readouterr().err
 
 
-def test_fleet_outputs_with_plots(fleet_run, tmp_path):
+def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
     from PIL import Image
 
+    from uascollab.scenario import apply_overrides
     from uascollab.sim.fleet_result import write_fleet_outputs
 
-    _, r = fleet_run
+    short = apply_overrides(paper_fleet, {"clock.max_steps": 4})
+    r = simulate_fleet_scenario(short, seed=0, track=False)
+    assert r.status == "step_budget_exhausted"  # honest: nobody landed in 4 steps
+    assert all(u["outcome"] == "step_budget_exhausted" for u in r.per_uas.values())
     files = {p.name for p in write_fleet_outputs(r, tmp_path)}
     assert {"metrics.json", "trace.parquet", "per_uas.md", "fleet_paths.png",
             "animation.gif", "report.html"} <= files
-    assert Image.open(tmp_path / "animation.gif").n_frames == r.metrics["steps"] + 1
+    assert Image.open(tmp_path / "animation.gif").n_frames == r.metrics["steps"] + 1 == 5
     import pyarrow.parquet as pq
 
     t = pq.read_table(tmp_path / "trace.parquet").to_pydict()
