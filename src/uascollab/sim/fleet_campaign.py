@@ -86,6 +86,28 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
                                "uas": held})
         if on_run is not None:
             on_run(i)
+    summary = summarise_runs(rows, collision_distance)
+    summary = {"scenario": scenario.name, "first_seed": seed,
+               "coordination": (fleet or FleetParams()).coordination, "tracked": track,
+               **summary}
+    return {"summary": summary, "runs": rows, "unfinished": unfinished}
+
+
+def summarise_runs(rows: list[dict[str, Any]],
+                   collision_distance: float = DEFAULT_COLLISION_DISTANCE_M) -> dict[str, Any]:
+    """The campaign totals of per-run rows (:data:`RUN_KEYS`), e.g. of several campaigns
+    over consecutive seeds joined together.
+
+    Parameters
+    ----------
+    rows : list of dict
+    collision_distance : float
+        Metres (see :func:`fleet_campaign`).
+
+    Returns
+    -------
+    dict
+    """
     spans = [x["makespan_steps"] for x in rows if x["makespan_steps"] is not None]
 
     def total(key: str) -> int:
@@ -96,8 +118,7 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
         return float(min(v)) if v else None
 
     summary: dict[str, Any] = {
-        "scenario": scenario.name, "runs": runs, "first_seed": seed,
-        "coordination": (fleet or FleetParams()).coordination, "tracked": track,
+        "runs": len(rows),
         **{st: sum(x["status"] == st for x in rows) for st in FLEET_STATUSES},
         "human_uas_collisions": total("human_uas_collisions"),
         "uas_uas_collisions": total("uas_uas_collisions"),
@@ -116,4 +137,4 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
         "makespan_max_steps": int(max(spans)) if spans else None,
         "fleet_promotions": total("fleet_promotions"),
     }
-    return {"summary": summary, "runs": rows, "unfinished": unfinished}
+    return summary
