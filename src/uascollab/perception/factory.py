@@ -48,6 +48,32 @@ INTENTION_MODELS.builtin("nearest", NearestPointIntention)
 INTENTION_MODELS.builtin("boltzmann", _boltzmann)
 
 
+def _lazy(module: str, cls: str) -> Factory:
+    """A factory importing ``module.cls`` on first use (keeps ``import uascollab`` light)."""
+
+    def factory(grid: Grid, **params: Any) -> IntentionModel:
+        import importlib
+
+        model: IntentionModel = getattr(importlib.import_module(module), cls)(grid, **params)
+        return model
+
+    factory.__name__ = cls
+    factory.__doc__ = f"Build :class:`{module}.{cls}`."
+    return factory
+
+
+# Models that use velocity and heading with the desired paths (docs/intent-eval.md), and
+# the two one-line baselines as models.
+INTENTION_MODELS.builtin("heading", _lazy("uascollab.perception.heading", "HeadingIntention"))
+INTENTION_MODELS.builtin("ray-voronoi",
+                         _lazy("uascollab.perception.voronoi", "RayVoronoiIntention"))
+INTENTION_MODELS.builtin("logit", _lazy("uascollab.perception.logit", "LogitIntention"))
+INTENTION_MODELS.builtin("cv-heading",
+                         _lazy("uascollab.perception.motion", "ConstantVelocityIntention"))
+INTENTION_MODELS.builtin("extrapolation",
+                         _lazy("uascollab.perception.motion", "ExtrapolationIntention"))
+
+
 def register_intention_model(name: str, factory: Factory, *, replace: bool = False) -> None:
     """Make ``factory(grid, **params)`` available as intention model ``name``."""
     INTENTION_MODELS.register(name, factory, replace=replace)
@@ -59,7 +85,10 @@ def intention_model_names() -> tuple[str, ...]:
 
 
 #: The built-in model names (see :func:`intention_model_names` for every registered one).
-MODEL_NAMES: tuple[str, ...] = ("paper", "nearest", "boltzmann")
+MODEL_NAMES: tuple[str, ...] = (
+    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "logit", "cv-heading",
+    "extrapolation",
+)
 
 
 def make_intention_model(name: str | Factory | IntentionModel, grid: Grid,
