@@ -280,3 +280,20 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
     xy = [(t["x"][i], t["y"][i]) for i in rows_b if t["airborne"][i]]
     cells = r.uas_cells["uas-b"]
     assert xy == [(int(c[0]) + 1, int(c[1]) + 1) for c in cells if c[0] >= 0]
+
+
+@pytest.mark.parametrize("name", ["paper-fleet-8", "warehouse-fleet"])
+def test_eight_uas_fleets(name):
+    s = load_embedded(name)
+    assert len(s.vehicles) == 8
+    r = simulate_fleet_scenario(s, seed=1, track=False)
+    landed = [n for n, u in r.per_uas.items() if u["outcome"] == "reached_goal"]
+    assert (r.status == "completed") == (len(landed) == 8)
+    cheb = np.inf
+    for k in range(len(r.human_cells)):
+        here = [r.uas_cells[n][k] for n in r.uas_cells if r.uas_cells[n][k][0] >= 0]
+        for a, b in combinations(here, 2):
+            cheb = min(cheb, np.abs(a - b).max())
+        for c in here:
+            assert not (r.human_cells[k] == c).all(axis=1).any()
+    assert cheb == r.metrics["min_uas_uas_chebyshev_cells"] > 1
