@@ -273,6 +273,9 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
     assert {"metrics.json", "trace.parquet", "per_uas.md", "fleet_paths.png",
             "animation.gif", "report.html"} <= files
     assert Image.open(tmp_path / "animation.gif").n_frames == r.metrics["steps"] + 1 == 5
+    page = (tmp_path / "report.html").read_text()
+    assert "<h2>Per UAS</h2>" in page and page.count('<th scope="row">uas-') == 3
+    assert 'class="verdict bad"' in page  # the budget ran out: not a success
     import pyarrow.parquet as pq
 
     t = pq.read_table(tmp_path / "trace.parquet").to_pydict()
@@ -297,3 +300,12 @@ def test_eight_uas_fleets(name):
         for c in here:
             assert not (r.human_cells[k] == c).all(axis=1).any()
     assert cheb == r.metrics["min_uas_uas_chebyshev_cells"] > 1
+
+
+def test_report_verdict_of_fleet_statuses():
+    from uascollab.report.html import verdict
+
+    assert verdict({"status": "completed", "steps": 30, "rule5_violations": 0})[1]
+    assert not verdict({"status": "completed", "steps": 30, "rule5_violations": 1})[1]
+    line, ok = verdict({"status": "deadlock", "steps": 12})
+    assert not ok and "deadlock" in line

@@ -148,6 +148,24 @@ class FleetSimResult:
         return [m, t, p]
 
 
+def per_uas_html(result: FleetSimResult) -> str:
+    """The per-UAS table as HTML (the report's)."""
+    import html as _html
+
+    head = "".join(f"<th>{_html.escape(c)}</th>" for c in ("UAS", *PER_UAS_COLUMNS))
+    rows = []
+    for n, row in result.per_uas.items():
+        cells = []
+        for c in PER_UAS_COLUMNS:
+            v = row.get(c)
+            cells.append(_html.escape(f"{v:.3g}" if isinstance(v, float)
+                                      else ("-" if v is None else str(v))))
+        rows.append(f"<tr><th scope=\"row\">{_html.escape(n)}</th>"
+                    + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    return (f'<table class="metrics"><thead><tr>{head}</tr></thead><tbody>'
+            + "".join(rows) + "</tbody></table>")
+
+
 def fleet_path_figure(result: FleetSimResult) -> Any:
     """Every UAS's path in its own colour over the obstacles and workstations, with the
     humans' tracks in grey (a matplotlib figure)."""
@@ -264,12 +282,16 @@ def write_fleet_outputs(result: FleetSimResult, out: Path, *, plots: bool = True
     if progress:
         progress("animation")
     flat = {k: v for k, v in result.metrics.items() if k != "per_uas"}
-    for n, row in result.per_uas.items():
-        for c in PER_UAS_COLUMNS:
-            flat[f"{n}.{c}"] = row.get(c)
-    report = html.write_report(
-        out / "report.html", title=f"uascollab fleet run: {result.scenario.name}",
-        metrics=flat, figures={"Every UAS's path (one colour each)": path}, animation=anim,
-        notes=["Per-UAS rows are the metrics named UAS.column; per_uas.md has the table."])
+    page = html.render_report(
+        title=f"uascollab fleet run: {result.scenario.name}", metrics=flat,
+        figures={"Every UAS's path (one colour each; triangle: take-off, star: landing)": path},
+        animation=anim, notes=[f"{len(result.per_uas)} UAS; the per-UAS table is below "
+                               "(also in per_uas.md)."],
+        animation_caption="The heat map of the humans' predicted occupancy (blue), the "
+        "humans (black) and every airborne UAS in its own colour with its trail")
+    page = page.replace("<h2>Metrics</h2>", "<h2>Per UAS</h2>\n" + per_uas_html(result)
+                        + "\n<h2>Metrics</h2>", 1)
+    report = out / "report.html"
+    report.write_text(page, encoding="utf-8")
     written.append(report)
     return written
