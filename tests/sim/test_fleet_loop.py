@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from uascollab.cli import main
-from uascollab.errors import ScenarioError
+from uascollab.errors import ScenarioError, UascollabError
 from uascollab.planning.fleet import FleetParams
 from uascollab.scenario import load_embedded, scenario_from_document, scenario_to_document
 from uascollab.scenario.embedded import embedded_text
@@ -309,3 +309,13 @@ def test_report_verdict_of_fleet_statuses():
     assert not verdict({"status": "completed", "steps": 30, "rule5_violations": 1})[1]
     line, ok = verdict({"status": "deadlock", "steps": 12})
     assert not ok and "deadlock" in line
+
+
+def test_single_uas_drivers_refuse_a_fleet(paper_fleet, tmp_path, capsys):
+    with pytest.raises(UascollabError, match="is a fleet"):
+        simulate(paper_fleet, track=False)
+    gym_env = pytest.importorskip("uascollab.sim.gym_env")
+    with pytest.raises(UascollabError, match="is a fleet"):
+        gym_env.UASCollabEnv(paper_fleet)
+    code = main(["compare", "paper-fleet", "--seeds", "1", "--out", str(tmp_path / "c")])
+    assert code == 2 and "is a fleet" in capsys.readouterr().err

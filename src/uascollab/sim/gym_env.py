@@ -52,6 +52,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from uascollab.errors import UascollabError
 from uascollab.planning import CostModel, StateRegion
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop
@@ -88,6 +89,10 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         if not collision_distance_m > 0:
             raise ValueError(f"collision_distance_m must be > 0, got {collision_distance_m}")
         self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
+        if self.scenario.is_fleet:
+            raise UascollabError(
+                f"scenario {self.scenario.name!r} is a fleet ('uas' is a list): use the "
+                "PettingZoo environment uascollab.sim.marl_env.FleetParallelEnv")
         self.supervised = supervised
         self.render_mode = render_mode
         self.collision_distance_m = float(collision_distance_m)

@@ -388,6 +388,11 @@ def simulate(
     SimResult
         Deterministic for a given scenario, planner and seed.
     """
+    if scenario.is_fleet:
+        raise UascollabError(
+            f"scenario {scenario.name!r} is a fleet ({len(scenario.vehicles)} UAS, 'uas' is a "
+            "list): simulate flies one UAS; use uascollab.sim.fleet_loop."
+            "simulate_fleet_scenario (uascollab run handles both)")
     loop = ClosedLoop(scenario, planner, seed)
     while not loop.observe():
         k = loop.k
