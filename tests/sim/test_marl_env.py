@@ -31,13 +31,20 @@ def test_cost_and_moves_recomputed_from_the_observations():
         for n in actions:
             o = obs[n]
             assert np.abs(o["uas"] - before[n]).max() <= 1  # one move at most
-            if term[n]:
+            if term[n] or n not in env.loop.air:  # landed, or still on the ground
                 continue
             here = o["uas"]
-            in_cell = int((o["humans"] == here).all(axis=1).sum())
+            d = np.hypot(*(o["humans"] - here).T)
             air = o["others"][(o["others"] >= 0).all(axis=1)]
-            near = int((np.abs(air - here).max(axis=1) <= 1).sum()) if n in env.loop.air else 0
-            assert infos[n]["cost"] == in_cell + near + r5_new
+            conflict = bool(len(air) and (np.abs(air - here).max(axis=1) <= 1).any())
+            mns = bool((np.abs(o["humans"] - here).max(axis=1) <= 1).any())
+            info = infos[n]
+            assert info["min_separation_m"] == pytest.approx(d.min())
+            assert info["collision"] == (d.min() < 0.5)
+            assert info["uas_conflict"] == conflict and info["mns_intrusion"] == mns
+            assert info["rule5_violation"] == (r5_new > 0)
+            flags = (info["collision"], conflict, r5_new > 0, mns, info["held"])
+            assert info["cost"] == float(any(flags))
             if "illegal_move" in infos[n]["events"]:
                 assert (o["uas"] == before[n]).all()
 

@@ -16,10 +16,15 @@ UAS's cells, ``-1`` when on the ground. A UAS waiting for its departure step see
 start cell and its actions are ignored.
 
 Reward: the negated cost of Eq. 23 at the cell entered (the Gymnasium environment's).
-``infos[agent]["cost"]``: the agent's safety events at the new step, i.e. the humans in its
-cell, plus the other airborne UAS within the fleet separation (one cell), plus the new
-Rule-5 violations (Eq. 10 counting every co-worker, charged to every agent). An agent
-terminates when it lands at its goal; all are truncated at the step budget.
+``infos[agent]`` has the Gymnasium environment's keys, for that UAS: ``is_success``
+(landed at its goal), ``collision`` (a human within ``collision_distance_m``),
+``rule5_violation`` (Eq. 10 broken at this step, counting every co-worker),
+``mns_intrusion``, ``held`` (a supervisor replaced its move by a hold),
+``min_separation_m``, ``k``, ``events``, plus ``uas_conflict`` (another airborne UAS
+within the fleet separation, one cell); ``cost`` is 1.0 when any of ``collision``,
+``uas_conflict``, ``rule5_violation``, ``mns_intrusion`` or ``held`` holds, else 0.0
+(Safety-Gymnasium's per-step cost). An agent terminates when it lands at its goal; all
+are truncated at the step budget.
 
 >>> from uascollab.sim.marl_env import FleetParallelEnv
 >>> env = FleetParallelEnv("paper-fleet")
@@ -42,6 +47,7 @@ from uascollab.planning import CostModel, StateRegion
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.fleet_loop import FleetLoop
+from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 Obs = dict[str, NDArray[Any]]
 
@@ -55,12 +61,15 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         A scenario (its ``vehicles`` are the agents), a file or an embedded name.
     supervised : bool, default True
         Apply each UAS's Rule-5 supervisor and MNS shield to its actions.
+    collision_distance_m : float, default 0.5
+        A human closer than this to a UAS is a ``collision`` (the Gymnasium
+        environment's and the sweep report's default).
     """
 
     metadata: dict[str, Any] = {"name": "uascollab_fleet_v0", "render_modes": []}  # noqa: RUF012
 
-    def __init__(self, scenario: Scenario | str = "paper-fleet", *,
-                 supervised: bool = True) -> None:
+    def __init__(self, scenario: Scenario | str = "paper-fleet", *, supervised: bool = True,
+                 collision_distance_m: float = DEFAULT_COLLISION_DISTANCE_M) -> None:
         self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
         self.supervised = supervised
         self.possible_agents = [v.name for v in self.scenario.vehicles]
@@ -69,6 +78,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         self._loop: FleetLoop | None = None
         self._costs: dict[str, CostModel] = {}
         self._rule5 = 0
+        self.collision_distance_m = float(collision_distance_m)
 
     @functools.cache  # noqa: B019 (PettingZoo's idiom: one space per agent)
     def observation_space(self, agent: str) -> spaces.Dict:
@@ -154,14 +164,30 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         humans = lp.world.flow.positions().reshape(-1, 2)
         rewards: dict[str, float] = {}
         infos: dict[str, dict] = {}
+        size = float(lp.grid.cell_size)
         for n in acting:
-            cell = entered.get(n, self._cell(n))
-            rewards[n] = -float(self._costs[n].cell_cost(heat, 1, cell)) if n in entered else 0.0
-            near = sum(max(abs(c[0] - cell[0]), abs(c[1] - cell[1])) <= lp.fleet.separation
-                       for m, c in lp.air.items() if m != n) if n in lp.air else 0
-            in_cell = int(((humans[:, 0] == cell[0]) & (humans[:, 1] == cell[1])).sum())
-            infos[n] = {"k": lp.k, "cost": float(in_cell + near + new_r5),
-                        "events": lp.last_events.get(n, ()), "landed": n in lp.landed}
+            cell = lp.air.get(n, entered.get(n, self._cell(n)))  # a take-off: its start
+            rewards[n] = (-float(self._costs[n].cell_cost(heat, 1, entered[n]))
+                          if n in entered else 0.0)
+            if len(humans) and (n in entered or n in lp.air):
+                diff = humans - np.asarray(cell)
+                sep_m = float(np.sqrt((diff.astype(np.float64) ** 2).sum(axis=1)).min()) * size
+                mns = bool((np.abs(diff).max(axis=1) <= self.scenario.perception.d).any())
+            else:
+                sep_m, mns = float("inf"), False
+            conflict = n in lp.air and any(
+                max(abs(c[0] - cell[0]), abs(c[1] - cell[1])) <= lp.fleet.separation
+                for m, c in lp.air.items() if m != n)
+            events = lp.last_events.get(n, ())
+            held = "rule5_hold" in events or "shield_hold" in events
+            collision = sep_m < self.collision_distance_m
+            infos[n] = {
+                "k": lp.k, "events": events, "is_success": n in lp.landed,
+                "cost": float(collision or conflict or new_r5 > 0 or mns or held),
+                "collision": collision, "uas_conflict": conflict,
+                "rule5_violation": new_r5 > 0, "mns_intrusion": mns, "held": held,
+                "min_separation_m": sep_m,
+            }
         terminations = {n: n in lp.landed for n in acting}
         truncations = {n: bool(done and n not in lp.landed) for n in acting}
         obs = {n: self._obs(n) for n in acting}
