@@ -319,3 +319,19 @@ def test_single_uas_drivers_refuse_a_fleet(paper_fleet, tmp_path, capsys):
         gym_env.UASCollabEnv(paper_fleet)
     code = main(["compare", "paper-fleet", "--seeds", "1", "--out", str(tmp_path / "c")])
     assert code == 2 and "is a fleet" in capsys.readouterr().err
+
+
+def test_priorities_from_the_scenario(fleet_doc):
+    doc = copy.deepcopy(fleet_doc)
+    doc["uas"][0]["priority"] = 1
+    msg = _problems(doc)
+    assert "uas[1].priority" in msg and "uas[2].priority" in msg
+    for i, p in enumerate((3, 1, 2)):
+        doc["uas"][i]["priority"] = p
+    loop = FleetLoop(scenario_from_document(doc), seed=0)
+    assert loop.fleet.priority == "fixed"
+    loop.observe()
+    step = loop.step()
+    assert step is not None
+    airborne = [n for n in ("uas-b", "uas-a") if n in step.order]  # uas-c departs at 2
+    assert list(step.order) == airborne  # priority 1 (uas-b) before 3 (uas-a)

@@ -64,13 +64,16 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(f"{args.scenario}: not a fleet scenario ('uas' is not a list)")
     if args.out is not None and args.out.is_dir():
         raise UascollabError(f"--out {args.out}: is a directory; give a .json file")
+    fixed = all(v.priority is not None for v in scenario.vehicles)
     console = Console()
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console,
                   disable=args.quiet or not console.is_terminal, transient=True) as progress:
         task = progress.add_task("fleet runs", total=args.runs)
         out = fleet_campaign(scenario, args.runs, seed=args.seed,
-                             fleet=FleetParams(args.coordination), track=args.track,
+                             fleet=FleetParams(args.coordination,
+                                              priority="fixed" if fixed else "nearest"),
+                             track=args.track,
                              on_run=lambda _: progress.advance(task))
     if args.out is not None:
         args.out.write_text(json.dumps(out, indent=1) + "\n")

@@ -127,7 +127,9 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
             "the fleet's prioritized MDPs (--coordination prioritized|independent)")
     out: Path = args.out if args.out is not None else default_run_dir()
     check_output_dir(out, args.force)
-    fleet = FleetParams(args.coordination or "prioritized")
+    fixed = all(v.priority is not None for v in scenario.vehicles)
+    fleet = FleetParams(args.coordination or "prioritized",
+                        priority="fixed" if fixed else "nearest")
     disable = args.quiet or not console.is_terminal
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,

@@ -169,6 +169,13 @@ def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) ->
     for i, v in enumerate(s.fleet):
         if v.name in _duplicates(names):
             out.append((("uas", i, "name"), "duplicate UAS name", v.name))
+    given = [v.priority is not None for v in s.fleet]
+    if any(given) and not all(given):
+        for i, v in enumerate(s.fleet):
+            if v.priority is None:
+                out.append((("uas", i, "priority"),
+                            f"UAS {v.name}: priorities are given for some UAS, so every UAS "
+                            "needs one (the fixed priority rule)", None))
     known = True
     for i, v in enumerate(s.fleet):
         for field in ("start", "goal"):

@@ -81,7 +81,8 @@ class FleetLoop:
         Default ``scenario.seed``.
     fleet : FleetParams, optional
         Coordination parameters (prioritized by default; ``"independent"`` is the
-        baseline that ignores the other UAS).
+        baseline that ignores the other UAS). Default: ``FleetParams()``, with the
+        ``"fixed"`` priority rule when every vehicle of the scenario has a ``priority``.
 
     Notes
     -----
@@ -103,6 +104,8 @@ class FleetLoop:
         specs = [UASSpec(n, self.cells[v.start], self.cells[v.goal], v.priority,
                          v.departure_step) for n, v in self.vehicles.items()]
         self.params = planner_params(scenario)
+        if fleet is None and all(v.priority is not None for v in self.vehicles.values()):
+            fleet = FleetParams(priority="fixed")  # the scenario's priorities
         _warm_up(self.params)
         self.planner = FleetPlanner(self.grid, specs, self.params, fleet)
         self.fleet = self.planner.fleet
