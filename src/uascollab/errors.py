@@ -2,7 +2,8 @@
 
 Every failure a user can cause (bad input, impossible request) raises a subclass of
 :class:`UascollabError`; the command line turns these into a message and exit code 2.
-Anything else escaping is a bug and keeps its traceback.
+Anything else escaping is a bug: the command line writes its traceback to a log file and
+exits with code 3 (see :mod:`uascollab.cli`).
 
 Each error also inherits the matching builtin (as python-control's do), so code that
 knows nothing of this project can catch it as such: bad values are ``ValueError``, an
@@ -114,3 +115,16 @@ class RegistryError(UascollabError, ValueError):
 
 class PartTypeError(UascollabError, TypeError):
     """An object passed as a pluggable part does not have the interface of its kind."""
+
+
+class InputFileError(UascollabError, OSError):
+    """An input file cannot be read: missing, a device or other non-regular file, larger
+    than the input size cap, or not UTF-8 text (see :mod:`uascollab.inputs`)."""
+
+
+class ResourceError(UascollabError, ValueError):
+    """A request would need more memory (or another resource) than the configured limit.
+
+    The message gives the estimate, the limit and how to change the limit (see
+    :mod:`uascollab.resources`).
+    """

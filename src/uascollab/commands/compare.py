@@ -58,6 +58,27 @@ def compare_planners(scenario: Any, planners: list[str], seeds: list[int], *, tr
     return rows
 
 
+def comparison_table(summary: dict[str, dict[str, float]], metrics: list[str],
+                     title: str) -> Table:
+    """The comparison as a rich table: one row per metric (mean above worst), one column
+    per planner, so that metric names stay whole in an 80-column terminal."""
+    t = Table(title=title)
+    t.add_column("metric", no_wrap=True)
+    t.add_column("", no_wrap=True)
+    for p in summary:
+        t.add_column(p, justify="right", no_wrap=True)
+    for m in metrics:
+        cells = []
+        for p in summary:
+            pair = []
+            for kind in ("mean", "worst"):
+                v = summary[p][f"{m}_{kind}"]
+                pair.append("n/a" if math.isnan(v) else f"{v:.3g}")
+            cells.append("\n".join(pair))
+        t.add_row(m, "mean\nworst", *cells)
+    return t
+
+
 def run(args: argparse.Namespace) -> int:
     import matplotlib
 
@@ -81,9 +102,10 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(f"--seeds must be at least 1, got {args.seeds}")
     scenario = with_fidelity(load_any(args.scenario), args.fidelity)
     out: Path = args.out if args.out is not None else default_run_dir(prefix="compare")
-    check_output_dir(out, args.force)
+    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    check_output_dir(out, args.force, inputs=inputs)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    console = Console()
+    console = Console(markup=False, highlight=False)  # names in titles are user text
     with Progress(console=console, transient=True, disable=not console.is_terminal) as progress:
         rows = compare_planners(scenario, planners, seeds, track=args.track, progress=progress)
     metrics = [m for m in COMPARED if m != "tracking_max_m" or args.track]
@@ -91,23 +113,12 @@ def run(args: argparse.Namespace) -> int:
     columns["reached_goal"] = [float(bool(v)) for v in columns["reached_goal"]]
     table = pa.table(columns)
     summary = summarise_runs(table, metrics)
-    with atomic_output_dir(out, force=args.force) as tmp:
+    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         pacsv.write_csv(table, tmp / "runs.csv")
         summary_rows = [{"planner": p, **v} for p, v in summary.items()]
         pacsv.write_csv(pa.Table.from_pylist(summary_rows), tmp / "summary.csv")
         fig = comparison_figure(summary, metrics, path=tmp / "comparison.png")
         plt.close(fig)
-    t = Table(title=f"{scenario.name}: {len(seeds)} seeds per planner ({out})")
-    t.add_column("metric")
-    for p in summary:
-        t.add_column(f"{p}\nmean", justify="right")
-        t.add_column(f"{p}\nworst", justify="right")
-    for m in metrics:
-        cells = []
-        for p in summary:
-            for kind in ("mean", "worst"):
-                v = summary[p][f"{m}_{kind}"]
-                cells.append("n/a" if math.isnan(v) else f"{v:.3g}")
-        t.add_row(m, *cells)
-    console.print(t)
+    console.print(comparison_table(summary, metrics,
+                                   f"{scenario.name}: {len(seeds)} seeds per planner ({out})"))
     return 0

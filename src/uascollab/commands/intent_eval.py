@@ -15,6 +15,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from uascollab.commands.argtypes import non_negative_int, positive_float
 from uascollab.errors import DataError
 from uascollab.evaluation import (
     UNIFORM,
@@ -23,6 +24,7 @@ from uascollab.evaluation import (
     evaluate_intentions,
     write_evaluation,
 )
+from uascollab.outdir import check_output_dir as check_safe_output_dir
 
 _DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi"
 
@@ -34,21 +36,21 @@ def register(sub: Any) -> None:
         help="evaluate the intention models on an ETH/UCY pedestrian recording",
         description=(
             "Cluster the pedestrians' start and end points into goal regions, then score "
-            "each intention model's probability of the true goal at 10%%..90%% of each "
+            "each intention model's probability of the true goal at 10%..90% of each "
             "path observed. Writes tables (CSV, Parquet), a PNG plot and meta.json."
         ),
     )
     p.add_argument("file", type=Path, help="ETH/UCY text file: 'frame id x y' per line, metres")
     p.add_argument(
         "--cell-size",
-        type=float,
+        type=positive_float,
         default=0.5,
         metavar="M",
         help="grid cell edge in metres (default 0.5)",
     )
     p.add_argument(
         "--dt",
-        type=float,
+        type=positive_float,
         default=0.4,
         metavar="S",
         help="planner step in seconds for resampling (default 0.4)",
@@ -79,7 +81,7 @@ def register(sub: Any) -> None:
         help="another recording to fit the fitted models (logit) on: leave-one-scene-out",
     )
     p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
-    p.add_argument("--seed", type=int, default=0, help="k-means seed (default 0)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
     p.add_argument(
         "--out",
         type=Path,
@@ -155,6 +157,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the evaluation, write the folder, print the summary; returns the exit code."""
     out: Path = args.out if args.out is not None else Path(f"intent-eval-{args.file.stem}")
     check_output_dir(out, force=args.force)  # fail before the evaluation, not after
+    check_safe_output_dir(out, args.force,
+                          inputs=[args.file, *([args.fit_on] if args.fit_on else [])])
     console = Console(stderr=True)
     with Progress(
         TextColumn("[progress.description]{task.description}"),
@@ -183,7 +187,8 @@ def run(args: argparse.Namespace) -> int:
         )
     write_evaluation(result, out, force=args.force)
     # Wide enough for every column name; a narrow terminal wraps rather than truncates.
-    console = Console(width=max(Console().width, 10 + 15 * len(result.all_models)))
+    console = Console(width=max(Console().width, 10 + 15 * len(result.all_models)),
+                      markup=False, highlight=False)  # names in titles are user text
     for metric in ("accuracy", "nll", "brier"):
         console.print(summary_table(result, metric))
     console.print(f"protocol: {result.protocol}")

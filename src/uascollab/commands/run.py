@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from uascollab.sim import SimResult, simulate
     from uascollab.sim.artifacts import write_run_outputs
 
-    console = Console(stderr=False)
+    console = Console(markup=False, highlight=False)  # names in titles are user text
     scenario = with_fidelity(load_any(args.scenario), args.fidelity)
     if scenario.is_fleet:
         return run_fleet(args, scenario, console)
@@ -86,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(f"--coordination {args.coordination}: scenario "
                              f"{scenario.name!r} has one UAS (uas is not a list)")
     out: Path = args.out if args.out is not None else default_run_dir()
-    check_output_dir(out, args.force)
+    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    check_output_dir(out, args.force, inputs=inputs)
     disable = args.quiet or not console.is_terminal
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         progress.update(task, total=result.metrics["steps"], completed=result.metrics["steps"])
         n_out = 0 if args.no_plots else 9
         write_task = progress.add_task("writing outputs", total=n_out)
-        with atomic_output_dir(out, force=args.force) as tmp:
+        with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
             write_run_outputs(result, tmp, plots=not args.no_plots,
                               progress=lambda _: progress.advance(write_task))
     console.print(summary_table(result.metrics, f"{scenario.name} ({args.planner}): {out}"))

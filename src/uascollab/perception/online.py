@@ -36,6 +36,7 @@ from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_his
 from uascollab.perception.factory import INTENTION_MODELS, make_intention_model
 from uascollab.perception.intention import IntentionModel, _WindowedDelta, normalise_log
 from uascollab.perception.paths import DesiredPath, PathCache, speed_class, stack_paths
+from uascollab.resources import check_memory
 from uascollab.workplace import Grid
 
 _UNSET, _LEG, _IDLE = 0, 1, 2
@@ -107,6 +108,10 @@ class PerceptionParams:
             raise PerceptionError(f"window must be 'current' or 'printed', got {self.window!r}")
         if self.missing not in ("raise", "skip"):
             raise PerceptionError(f"missing must be 'raise' or 'skip', got {self.missing!r}")
+        # the MNS histograms are (2d+1)^2 per human and speed class; the heat map's
+        # intermediates hold several such blocks per layer (uascollab.resources)
+        check_memory(float(2 * self.d + 1) ** 2 * 64.0 + float(self.N_p) * 16.0,
+                     f"perception with an MNS of degree d={self.d} and N_p={self.N_p}")
         prior_histogram(self.d, self.prior, self.prior_sigma)  # validates prior, sigma
         VisitCounts(self.d, self.n_p, self.outside)  # validates outside
 
@@ -291,6 +296,12 @@ class HumanPerception:
         unset = np.flatnonzero(self._kind == _UNSET)
         if unset.size:
             raise PerceptionError(f"human {int(unset[0])} has neither a leg nor an idle cell")
+        inf = np.flatnonzero(np.isinf(pos).any(axis=1))
+        if inf.size:  # never a "missing" observation: a broken one
+            h = int(inf[0])
+            raise ObservationError(
+                f"position of human {h} at step {k} is infinite: {pos[h].tolist()}"
+            )
         nan: NDArray[np.bool_] = np.asarray(np.isnan(pos).any(axis=1))
         cells = np.rint(np.where(np.isfinite(pos), pos, -1.0)).astype(np.int64)
         off = ~nan & ~self.grid.in_bounds(cells)
@@ -314,8 +325,8 @@ class HumanPerception:
         Raises
         ------
         ObservationError
-            For a wrong shape, or (with ``missing="raise"``) a NaN or off-grid position,
-            naming the human, the step and the value.
+            For a wrong shape, an infinite position, or (with ``missing="raise"``) a NaN or
+            off-grid position, naming the human, the step and the value.
         """
         pos, ok = self._check(k, positions)
         n_h = self.n_humans

@@ -15,6 +15,7 @@ import yaml
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ScenarioError
+from uascollab.inputs import read_bytes_file, read_text_file
 
 PathLike = str | os.PathLike[str]
 
@@ -80,7 +81,7 @@ class PixelMap:
 
 def _read_pnm(path: Path) -> NDArray[np.float64]:
     """A PGM (P2 text or P5 binary) image as floats 0..255, shape (rows, cols)."""
-    data = path.read_bytes()
+    data = read_bytes_file(path, what="map image", error=MapError)
     tokens: list[bytes] = []
     pos = 0
     # Header: magic, width, height, maxval, separated by whitespace, with # comments.
@@ -209,12 +210,16 @@ def read_ros_map(path: PathLike) -> PixelMap:
         Unreadable files, a missing, unknown or out-of-range field, a rotated origin.
     """
     p = Path(path)
+    text = read_text_file(p, what="map file", error=MapError)
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise MapError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise MapError(f"{p}: not a readable YAML file: {exc}") from None
+        doc = yaml.safe_load(text)
+    except RecursionError:
+        raise MapError(f"{p}: not a readable YAML file: nested too deeply") from None
+    except yaml.YAMLError as exc:  # the line and the problem, no text of the file
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise MapError(f"{p}{line}: not a readable YAML file: {problem}") from None
     if not isinstance(doc, dict):
         raise MapError(f"{p}: a ROS map YAML must be a mapping")
     _ros_field_errors(doc, p)
@@ -318,12 +323,11 @@ def read_movingai(path: PathLike) -> PixelMap:
         names the file line and column (1-based).
     """
     p = Path(path)
-    try:
-        lines = p.read_text(encoding="ascii").splitlines()
-    except FileNotFoundError:
-        raise MapError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(f"{p}: not a readable text file: {exc}") from None
+    text = read_text_file(p, what="map file", error=MapError)
+    if not text.isascii():
+        at = next(i for i, ch in enumerate(text) if not ch.isascii())
+        raise MapError(f"{p}: not an ASCII map file (a non-ASCII character at offset {at})")
+    lines = text.splitlines()
     header: dict[str, str] = {}
     i = 0
     while i < len(lines) and lines[i].strip().lower() != "map":
