@@ -54,10 +54,10 @@ from uascollab.errors import RuleViolation, UascollabError
 from uascollab.petri import Kind, rule5_mask
 from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
 from uascollab.planning.fleet_sim import segment_min_distance
-from uascollab.planning.planner import PlannerParams
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
 from uascollab.sim.core import Sensed, planner_params
+from uascollab.sim.fleet_flight import continuous_distances, fly_uas, warm_up
 from uascollab.sim.fleet_result import FleetSimResult, UASTrack
 from uascollab.sim.loop import ClosedLoop, scenario_sha256
 
@@ -106,7 +106,7 @@ class FleetLoop:
         self.params = planner_params(scenario)
         if fleet is None and all(v.priority is not None for v in self.vehicles.values()):
             fleet = FleetParams(priority="fixed")  # the scenario's priorities
-        _warm_up(self.params)
+        warm_up(self.params)
         self.planner = FleetPlanner(self.grid, specs, self.params, fleet)
         self.fleet = self.planner.fleet
         self._place_at = {c: p for p, c in self.cells.items()}
@@ -334,12 +334,12 @@ class FleetLoop:
         if track:
             t0 = time.perf_counter()
             for n in self.names:
-                flown = _fly(sc, grid, n, cells[n], dt)
+                flown = fly_uas(sc, grid, n, cells[n], dt)
                 if flown is not None:
                     tracks[n] = flown
             t_track = (time.perf_counter() - t0) * 1e3
             tracking_ok = all(t.status == "ok" for t in tracks.values())
-            hu, uu = _continuous_distances(tracks, humans, grid, dt)
+            hu, uu = continuous_distances(tracks, humans, grid, dt)
             min_hu_m, min_uu_m = min(min_hu_m, hu), min(min_uu_m, uu)
         reached = {n: n in self.landed for n in self.names}
         if all(reached.values()):
@@ -438,66 +438,6 @@ class FleetLoop:
                               uas_cells=cells, human_cells=humans,
                               heat=np.asarray(self.heat_hist, dtype=np.float32),
                               tracks=tracks, steps=self.steps)
-
-
-def _warm_up(params: PlannerParams) -> None:
-    # The first solve in a process loads (or compiles) the numba kernels, which is not a
-    # replan time: pay it on a 3x3 grid, outside the timed steps.
-    from uascollab.workplace import Grid
-
-    g = Grid(3, 3)
-    FleetPlanner(g, [UASSpec("w", (0, 0), (2, 2))], params).plan(0, {"w": (0, 0)}, None)
-
-
-def _fly(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
-         dt: float) -> UASTrack | None:
-    """Fly one UAS's airborne cells (minimum snap, tracking controller)."""
-    from uascollab.control import track as fly
-    from uascollab.trajectory import MinSnapTrajectory
-    from uascollab.vehicle import VehicleParams
-
-    idx = np.flatnonzero((cells >= 0).all(axis=1))
-    if len(idx) < 2:
-        return None
-    v = next(x for x in sc.vehicles if x.name == name)
-    way = cells[idx[0]: idx[-1] + 1]
-    veh = v.vehicle
-    vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
-    traj = MinSnapTrajectory(grid.to_metres(way), dt, v.z0)
-    res = fly(traj, params=vparams, control_rate_hz=v.control_rate_hz)
-    t_off = float(idx[0]) * dt
-    return UASTrack(name, np.asarray(res.t) + t_off, np.asarray(res.r), np.asarray(res.r_d),
-                    float(res.rms_error_m), float(res.max_error_m), str(res.status))
-
-
-def _continuous_distances(tracks: dict[str, UASTrack], humans: NDArray[np.int64], grid: Any,
-                          dt: float) -> tuple[float, float]:
-    """Smallest human-UAS and UAS-UAS horizontal distances at every control tick, m."""
-    from uascollab.sim.monitor import continuous_separation_m
-
-    hu = np.inf
-    step_t = np.arange(len(humans), dtype=np.float64) * dt
-    hum_xy = np.asarray(grid.to_metres(humans), dtype=np.float64) if humans.size else None
-    for t in tracks.values():
-        if hum_xy is not None and humans.shape[1]:
-            sep = continuous_separation_m(t.t, t.r[:, :2], step_t, hum_xy)
-            if len(sep):
-                hu = min(hu, float(sep.min()))
-    uu = np.inf
-    names = sorted(tracks)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            ta, tb = tracks[a], tracks[b]
-            lo, hi = max(ta.t[0], tb.t[0]), min(ta.t[-1], tb.t[-1])
-            sel = (ta.t >= lo) & (ta.t <= hi)
-            if hi <= lo or not sel.any():
-                continue
-            tt = ta.t[sel]
-            bx = np.interp(tt, tb.t, tb.r[:, 0])
-            by = np.interp(tt, tb.t, tb.r[:, 1])
-            d = np.hypot(ta.r[sel, 0] - bx, ta.r[sel, 1] - by)
-            uu = min(uu, float(d.min()))
-    return hu, uu
 
 
 def simulate_fleet_scenario(

@@ -1,0 +1,77 @@
+"""The flight of a fleet: each UAS's cells flown by the tracking controller, and the
+distances between the flights and the humans at every control tick.
+
+Used by :mod:`uascollab.sim.fleet_loop` after the discrete loop.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.planning.fleet import FleetPlanner, UASSpec
+from uascollab.planning.planner import PlannerParams
+from uascollab.scenario import Scenario
+from uascollab.sim.fleet_result import UASTrack
+
+
+def warm_up(params: PlannerParams) -> None:
+    """Load (or compile) the fleet planner's numba kernels on a 3x3 grid, so that the
+    first timed step is a replan, not a compilation."""
+    from uascollab.workplace import Grid
+
+    g = Grid(3, 3)
+    FleetPlanner(g, [UASSpec("w", (0, 0), (2, 2))], params).plan(0, {"w": (0, 0)}, None)
+
+
+def fly_uas(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
+            dt: float) -> UASTrack | None:
+    """Fly one UAS's airborne cells (minimum snap, tracking controller)."""
+    from uascollab.control import track as fly
+    from uascollab.trajectory import MinSnapTrajectory
+    from uascollab.vehicle import VehicleParams
+
+    idx = np.flatnonzero((cells >= 0).all(axis=1))
+    if len(idx) < 2:
+        return None
+    v = next(x for x in sc.vehicles if x.name == name)
+    way = cells[idx[0]: idx[-1] + 1]
+    veh = v.vehicle
+    vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
+    traj = MinSnapTrajectory(grid.to_metres(way), dt, v.z0)
+    res = fly(traj, params=vparams, control_rate_hz=v.control_rate_hz)
+    t_off = float(idx[0]) * dt
+    return UASTrack(name, np.asarray(res.t) + t_off, np.asarray(res.r), np.asarray(res.r_d),
+                    float(res.rms_error_m), float(res.max_error_m), str(res.status))
+
+
+def continuous_distances(tracks: dict[str, UASTrack], humans: NDArray[np.int64], grid: Any,
+                          dt: float) -> tuple[float, float]:
+    """Smallest human-UAS and UAS-UAS horizontal distances at every control tick, m."""
+    from uascollab.sim.monitor import continuous_separation_m
+
+    hu = np.inf
+    step_t = np.arange(len(humans), dtype=np.float64) * dt
+    hum_xy = np.asarray(grid.to_metres(humans), dtype=np.float64) if humans.size else None
+    for t in tracks.values():
+        if hum_xy is not None and humans.shape[1]:
+            sep = continuous_separation_m(t.t, t.r[:, :2], step_t, hum_xy)
+            if len(sep):
+                hu = min(hu, float(sep.min()))
+    uu = np.inf
+    names = sorted(tracks)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            ta, tb = tracks[a], tracks[b]
+            lo, hi = max(ta.t[0], tb.t[0]), min(ta.t[-1], tb.t[-1])
+            sel = (ta.t >= lo) & (ta.t <= hi)
+            if hi <= lo or not sel.any():
+                continue
+            tt = ta.t[sel]
+            bx = np.interp(tt, tb.t, tb.r[:, 0])
+            by = np.interp(tt, tb.t, tb.r[:, 1])
+            d = np.hypot(ta.r[sel, 0] - bx, ta.r[sel, 1] - by)
+            uu = min(uu, float(d.min()))
+    return hu, uu
