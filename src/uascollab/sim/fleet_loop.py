@@ -49,7 +49,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab import __version__
 from uascollab.errors import RuleViolation, UascollabError
 from uascollab.petri import Kind, rule5_mask
 from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
@@ -57,9 +56,10 @@ from uascollab.planning.fleet_sim import segment_min_distance
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
 from uascollab.sim.core import Sensed, planner_params
-from uascollab.sim.fleet_flight import continuous_distances, fly_uas, warm_up
-from uascollab.sim.fleet_result import FleetSimResult, UASTrack
-from uascollab.sim.loop import ClosedLoop, scenario_sha256
+from uascollab.sim.fleet_flight import warm_up
+from uascollab.sim.fleet_metrics import fleet_result
+from uascollab.sim.fleet_result import FleetSimResult
+from uascollab.sim.loop import ClosedLoop
 
 Cell = tuple[int, int]
 
@@ -321,123 +321,7 @@ class FleetLoop:
     def result(self, *, track: bool = True, record_ticks: bool = True) -> FleetSimResult:
         """The run's :class:`~uascollab.sim.fleet_result.FleetSimResult`, flying every
         UAS's waypoints first if ``track``."""
-        sc, grid = self.scenario, self.grid
-        dt = float(sc.clock.dt)
-        cells = {n: np.asarray(v, dtype=np.int64) for n, v in self.trace.items()}
-        humans = (np.asarray(self.hum_hist, dtype=np.int64) if sc.humans
-                  else np.zeros((len(self.hum_hist), 0, 2), dtype=np.int64))
-        tracks: dict[str, UASTrack] = {}
-        t_track = 0.0
-        min_hu_m = self.min_hu_seg * grid.cell_size
-        min_uu_m = self.min_uu_seg * grid.cell_size
-        tracking_ok = True
-        if track:
-            t0 = time.perf_counter()
-            for n in self.names:
-                flown = fly_uas(sc, grid, n, cells[n], dt)
-                if flown is not None:
-                    tracks[n] = flown
-            t_track = (time.perf_counter() - t0) * 1e3
-            tracking_ok = all(t.status == "ok" for t in tracks.values())
-            hu, uu = continuous_distances(tracks, humans, grid, dt)
-            min_hu_m, min_uu_m = min(min_hu_m, hu), min(min_uu_m, uu)
-        reached = {n: n in self.landed for n in self.names}
-        if all(reached.values()):
-            status = "completed"
-        elif self.deadlock:
-            status = "deadlock"
-        else:
-            status = "step_budget_exhausted"
-        if self.rule5_steps or self.hu_collisions or self.uu_collisions:
-            status = "unsafe"
-        if not tracking_ok:
-            status = "numerical_failure"
-        per_uas: dict[str, dict[str, Any]] = {}
-        total_len = 0.0
-        for n in self.names:
-            c = cells[n]
-            air = c[(c >= 0).all(axis=1)]
-            length = float(np.hypot(*np.diff(air, axis=0).T).sum()) if len(air) > 1 else 0.0
-            total_len += length
-            first = np.flatnonzero((c >= 0).all(axis=1))
-            dep = int(first[0]) if len(first) else None
-            if n in self.landed:
-                outcome = "reached_goal"
-            elif n in self.pending:
-                outcome = "not_departed"
-            elif self.deadlock:
-                outcome = "deadlock"
-            else:
-                outcome = "step_budget_exhausted"
-            tr = tracks.get(n)
-            per_uas[n] = {
-                "outcome": outcome, "start": self.vehicles[n].start,
-                "goal": self.vehicles[n].goal, "departure_step": dep,
-                "arrival_step": self.landed.get(n),
-                "flight_steps": (self.landed[n] - dep) if n in self.landed and dep is not None
-                else None,
-                "path_length_m": length * grid.cell_size,
-                "min_human_separation_m": (self.per_min_hu[n] * grid.cell_size
-                                           if np.isfinite(self.per_min_hu[n]) else None),
-                "rule5_goal_blocked_steps": self.goal_blocked[n],
-                "rule5_holds": self.rule5_holds[n], "shield_holds": self.shield_holds[n],
-                "tracking_rms_m": tr.rms_m if tr else None,
-                "tracking_max_m": tr.max_m if tr else None,
-                "tracking_status": tr.status if tr else "not_run",
-            }
-        makespan = max(self.landed.values()) if all(reached.values()) else None
-        plan_ms = np.asarray(self.t_plan) if self.t_plan else np.zeros(1)
-
-        def fin(x: float) -> float | None:
-            return float(x) if np.isfinite(x) else None
-
-        metrics: dict[str, Any] = {
-            "status": status,
-            "n_uas": len(self.names),
-            "reached_goal": sum(reached.values()),
-            "steps": len(self.trace[self.names[0]]) - 1,
-            "makespan_steps": makespan,
-            "makespan_s": makespan * dt if makespan is not None else None,
-            "sum_path_length_m": total_len * grid.cell_size,
-            "deadlock": self.deadlock,
-            "human_uas_collisions": self.hu_collisions,
-            "uas_uas_collisions": self.uu_collisions,
-            "mns_intrusions": self.mns_intrusions,
-            "uas_separation_violations": self.sep_violations,
-            "min_human_uas_separation_m": fin(min(self.min_hu * grid.cell_size, min_hu_m)),
-            "min_uas_uas_separation_m": fin(min(self.min_uu * grid.cell_size, min_uu_m)),
-            "min_uas_uas_chebyshev_cells": fin(self.min_uu_cheb),
-            "rule5_violations": self.rule5_steps,
-            "rule5_goal_blocked_steps": sum(self.goal_blocked.values()),
-            "rule5_holds": sum(self.rule5_holds.values()),
-            "shield_holds": sum(self.shield_holds.values()),
-            "coordination": self.fleet.coordination,
-            "priority_rule": self.fleet.priority,
-            "separation_cells": self.fleet.separation,
-            "fleet_stalls": sum(len(s.stalled) for s in self.steps),
-            "fleet_promotions": sum(len(s.promoted) for s in self.steps),
-            "tracked": bool(track),
-            "planner": "fleet-mdp",
-            "fidelity": sc.fidelity,
-            "rule5_supervisor": sc.safety.rule5_supervisor,
-            "planner_ms_median": float(np.median(plan_ms)),
-            "planner_ms_max": float(plan_ms.max()),
-            "perception_ms_total": float(np.sum(self.t_perc)),
-            "planning_ms_total": float(np.sum(self.t_plan)),
-            "tracking_ms_total": t_track,
-            "wall_s": time.perf_counter() - self.wall0,
-            "seed": self.seed,
-            "scenario": sc.name,
-            "scenario_sha256": scenario_sha256(sc),
-            "version": __version__,
-            "per_uas": per_uas,
-        }
-        if not record_ticks:
-            tracks = {n: t.without_ticks() for n, t in tracks.items()}
-        return FleetSimResult(status=status, metrics=metrics, scenario=sc, grid=grid,
-                              uas_cells=cells, human_cells=humans,
-                              heat=np.asarray(self.heat_hist, dtype=np.float32),
-                              tracks=tracks, steps=self.steps)
+        return fleet_result(self, track=track, record_ticks=record_ticks)
 
 
 def simulate_fleet_scenario(
