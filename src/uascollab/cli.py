@@ -48,6 +48,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "compare",
     "sweep",
     "bench",
+    "fleet",
 )
 
 #: Exit code of a check that found a problem.
