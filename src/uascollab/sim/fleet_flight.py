@@ -29,19 +29,16 @@ def warm_up(params: PlannerParams) -> None:
 def fly_uas(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
             dt: float) -> UASTrack | None:
     """Fly one UAS's airborne cells (minimum snap, tracking controller)."""
-    from uascollab.control import track as fly
-    from uascollab.trajectory import MinSnapTrajectory
-    from uascollab.vehicle import VehicleParams
+    from uascollab.control.flight import fly_path
 
     idx = np.flatnonzero((cells >= 0).all(axis=1))
     if len(idx) < 2:
         return None
     v = next(x for x in sc.vehicles if x.name == name)
     way = cells[idx[0]: idx[-1] + 1]
-    veh = v.vehicle
-    vparams = VehicleParams(mass=veh.mass, inertia=np.diag(veh.inertia))
-    traj = MinSnapTrajectory(grid.to_metres(way), dt, v.z0)
-    res = fly(traj, params=vparams, control_rate_hz=v.control_rate_hz)
+    # The same flight as the single UAS's (ClosedLoop.result): this vehicle's model,
+    # parameters, wind and controller (uas[i].vehicle, uas[i].controller).
+    res = fly_path(grid.to_metres(way), dt, v.z0, v.vehicle, v.controller, v.control_rate_hz)
     t_off = float(idx[0]) * dt
     return UASTrack(name, np.asarray(res.t) + t_off, np.asarray(res.r), np.asarray(res.r_d),
                     float(res.rms_error_m), float(res.max_error_m), str(res.status))
