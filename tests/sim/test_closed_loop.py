@@ -93,7 +93,7 @@ def test_rule5_supervisor_holds_the_uas_outside_the_goal() -> None:
     s = scenario_from_document(_supervisor_doc(departure=1000), "<test>")
     res = simulate(s, track=False)
     goal = s.cell("G")
-    assert res.status == "step_budget_exhausted"
+    assert res.status == "timeout"
     assert res.metrics["rule5_violations"] == 0
     assert res.metrics["supervisor_holds"] > 0
     assert not any(tuple(c) == goal for c in res.uas_cells)
@@ -166,7 +166,7 @@ def test_synthesized_supervisor_waits_while_humans_could_still_come() -> None:
     assert now.status == "reached_goal"  # nobody is at G now: Rule 5 holds at entry
     ahead = simulate(scenario_from_document(_lookahead_doc(1000, "synthesized"), "<t>"),
                      track=False)
-    assert ahead.status == "step_budget_exhausted"  # both could still walk into G
+    assert ahead.status == "timeout"  # both could still walk into G
     assert not any(tuple(c) == goal for c in ahead.uas_cells)
     later = simulate(scenario_from_document(_lookahead_doc(6, "synthesized"), "<t>"),
                      track=False)

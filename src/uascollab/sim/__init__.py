@@ -1,7 +1,8 @@
 """The closed loop of Section V, its safety monitor and result types."""
 
 from uascollab.sim.loop import PLANNERS, ClosedLoop, scenario_sha256, simulate
-from uascollab.sim.result import STATUSES, HumanLeg, SimResult
+from uascollab.sim.outcome import STATUSES, run_status
+from uascollab.sim.result import HumanLeg, SimResult
 
 __all__ = [
     "PLANNERS",
@@ -9,6 +10,7 @@ __all__ = [
     "ClosedLoop",
     "HumanLeg",
     "SimResult",
+    "run_status",
     "scenario_sha256",
     "simulate",
 ]

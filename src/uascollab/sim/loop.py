@@ -34,11 +34,17 @@ from uascollab.petri import Kind, UasSupervisor, synthesize_uas_supervisor
 from uascollab.planning import PlannerParams, make_planner
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
 from uascollab.scenario.schema import RecordedMotion, SocialForceMotion
-from uascollab.sim.monitor import continuous_separation_m, obstacle_ticks, step_safety
+from uascollab.sim.monitor import (
+    continuous_separation_m,
+    obstacle_ticks,
+    segment_separation_m,
+    step_safety,
+)
+from uascollab.sim.outcome import StallDetector, run_status
 from uascollab.sim.result import HumanLeg, SimResult
 from uascollab.sim.supervisor import rule5_blocked_cells, rule5_broken, shield_cells
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
-from uascollab.workplace import Grid, path_length
+from uascollab.workplace import Grid, octile_distance, path_length
 
 PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
 
@@ -161,6 +167,8 @@ class ClosedLoop:
         self.blocked = np.zeros(grid.shape, dtype=bool)
         self.reached = False
         self.done = False
+        self.deadlocked = False
+        self.stall = StallDetector()
         self.rule5_steps = 0
         self.holds = 0
         self.uas_hist: list[NDArray[np.int64]] = []
@@ -229,7 +237,10 @@ class ClosedLoop:
         if (int(uas[0]), int(uas[1])) == self.goal:
             flow.marking = net.fire(flow.marking, self.uas_transition, Kind.UAS, supervised=True)
             self.reached = True
-        if self.reached or k >= pp.max_steps:
+        if not self.reached:
+            dist = float(octile_distance(uas, self.goal))
+            self.deadlocked = self.stall.update(dist, flow.marking)
+        if self.reached or k >= pp.max_steps or self.deadlocked:
             self.act_hist.append(-1)
             self.held_hist.append(False)
             self.done = True
@@ -287,7 +298,13 @@ class ClosedLoop:
                                     "tracking_status": "not_run"}
         t_track = 0.0
         min_sep_m = float(safety.separation_cells.min()) * grid.cell_size
+        # Without tracking the flown path is the straight segments between the cells;
+        # with tracking, the control ticks (below) replace them.
+        seg = segment_separation_m(grid.to_metres(uas_cells), grid.to_metres(human_cells))
+        seg_min = float(seg.min()) if len(seg) else float("inf")
+        separation_source = "segments"
         obs_ticks = 0
+        tracked = False
         if track and len(uas_cells) >= 2:
             from uascollab.control import track as fly
             from uascollab.trajectory import MinSnapTrajectory
@@ -308,27 +325,39 @@ class ClosedLoop:
                 np.asarray(grid.to_metres(human_cells), dtype=np.float64),
             )
             if len(sep_c):
-                min_sep_m = min(min_sep_m, float(sep_c.min()))
+                min_sep_m = float(np.min([min_sep_m, np.min(sep_c)]))  # NaN propagates
+                tracked = True
+                separation_source = "ticks"
             obs_ticks = obstacle_ticks(grid, res.r[:, :2])
             if record_ticks:
                 t_arr, r_arr, rd_arr = res.t, res.r, res.r_d
 
-        status = "reached_goal" if self.reached else "step_budget_exhausted"
-        if safety.obstacle_entries or self.rule5_steps:
-            status = "unsafe"
-        if tracking["tracking_status"] not in ("ok", "not_run"):
-            status = "numerical_failure"
+        if not tracked:
+            min_sep_m = float(np.min([min_sep_m, seg_min]))
+        sep_cells = float(safety.separation_cells.min())
+        status = run_status(
+            reached_goal=self.reached,
+            min_separation_m=min_sep_m,
+            shared_cell=bool(sep_cells == 0.0),
+            rule5_violations=self.rule5_steps,
+            obstacle_entries=safety.obstacle_entries,
+            obstacle_ticks=obs_ticks,
+            deadlocked=self.deadlocked,
+            tracking_ok=tracking["tracking_status"] in ("ok", "not_run"),
+        )
         steps = len(uas_cells) - 1
         plan_ms = np.asarray(self.t_plan) if self.t_plan else np.zeros(1)
-        sep_cells = float(safety.separation_cells.min())
         metrics: dict[str, Any] = {
             "status": status,
             "reached_goal": self.reached,
             "steps": steps,
             "time_to_goal_s": steps * pp.dt if self.reached else None,
             "path_length_m": path_length(uas_cells) * grid.cell_size,
-            "min_separation_m": min_sep_m if np.isfinite(min_sep_m) else None,
+            "min_separation_m": None if np.isinf(min_sep_m) else min_sep_m,
             "min_separation_cells": sep_cells if np.isfinite(sep_cells) else None,
+            "separation_source": separation_source,
+            "deadlock": self.deadlocked,
+            "stalled_steps": self.stall.stalled,
             "mns_intrusions": safety.mns_intrusions,
             "rule5_violations": self.rule5_steps,
             "obstacle_entries": safety.obstacle_entries,

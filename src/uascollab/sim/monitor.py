@@ -103,3 +103,42 @@ def obstacle_ticks(grid: Grid, r_xy: NDArray[np.float64]) -> int:
     """Number of control ticks at which the UAS is over an obstacle cell (or off the grid)."""
     cells = grid.to_cell(r_xy)
     return int((~grid.is_free(cells)).sum())
+
+
+def segment_separation_m(
+    uas_xy: NDArray[np.float64], human_xy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Exact closest UAS-to-human distance within each step, both moving linearly.
+
+    Between steps ``k`` and ``k + 1`` the UAS and every human are taken to move along
+    straight lines at constant speed (the discrete loop's flight when tracking is off;
+    the humans as in :func:`continuous_separation_m`). The relative position is then
+    ``p(s) = p_k + s (p_{k+1} - p_k)``, ``s`` in [0, 1], whose smallest norm has a
+    closed form.
+
+    Parameters
+    ----------
+    uas_xy : ndarray, shape (T, 2)
+        UAS positions at the steps, m.
+    human_xy : ndarray, shape (T, n_h, 2)
+        Human positions at the steps, m.
+
+    Returns
+    -------
+    ndarray, shape (T - 1,)
+        Smallest distance to the nearest human during each step, m (``inf`` with no
+        humans; empty when ``T < 2``).
+    """
+    u = np.asarray(uas_xy, dtype=np.float64)
+    h = np.asarray(human_xy, dtype=np.float64)
+    if len(u) < 2:
+        return np.zeros(0)
+    if h.shape[1] == 0:
+        return np.full(len(u) - 1, np.inf)
+    p0 = h[:-1] - u[:-1, None, :]  # (T-1, n_h, 2)
+    dp = (h[1:] - u[1:, None, :]) - p0
+    den = (dp**2).sum(axis=2)
+    num = -(p0 * dp).sum(axis=2)
+    s = np.clip(np.divide(num, den, out=np.zeros_like(num), where=den > 0), 0.0, 1.0)
+    closest = p0 + s[..., None] * dp
+    return np.sqrt((closest**2).sum(axis=2)).min(axis=1)

@@ -15,9 +15,6 @@ from numpy.typing import NDArray
 from uascollab.scenario import Scenario
 from uascollab.workplace import ACTIONS, Grid
 
-#: The statuses a run ends with.
-STATUSES = ("reached_goal", "step_budget_exhausted", "unsafe", "numerical_failure")
-
 
 @dataclass(frozen=True)
 class HumanLeg:
@@ -37,7 +34,7 @@ class SimResult:
     Attributes
     ----------
     status : str
-        One of :data:`STATUSES`.
+        One of :data:`STATUSES` (:mod:`uascollab.sim.outcome`).
     metrics : dict
         The ``metrics.json`` fields (JSON scalars).
     k : ndarray of int, shape (T,)

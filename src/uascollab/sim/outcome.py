@@ -1,0 +1,167 @@
+"""A run's outcome: one status that says what happened, from the monitored figures.
+
+Statuses, in priority order (the first that applies is the run's status):
+
+``numerical_failure``
+    The tracking controller stopped (non-finite state or diverged); nothing measured on
+    the flight can be trusted.
+``collision``
+    The UAS and a human shared a cell at a discrete step, or the continuous horizontal
+    separation between the flown UAS position and a human fell below
+    :data:`COLLISION_DISTANCE_M` at any control tick or step (see
+    :func:`uascollab.sim.monitor.segment_separation_m` for the discrete loop).
+``rule5_violation``
+    Rule 5 (Eq. 10) was broken at some step with the UAS counted at its cell.
+``obstacle``
+    The UAS's cell was an obstacle at some step, or the flown position was over an
+    obstacle cell at some control tick.
+``deadlock``
+    The run was ended by the stall rule (:class:`StallDetector`): no progress toward the
+    goal for :data:`DEADLOCK_STEPS` steps while the Petri marking did not change (no
+    human departed or arrived, the only events that can free a Rule-5 hold), or for
+    :data:`LIVELOCK_STEPS` steps whatever the humans did.
+``timeout``
+    The step budget ran out before the goal was reached.
+``reached_goal``
+    The UAS reached its goal and none of the above happened.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+
+#: The statuses a run ends with, in priority order.
+STATUSES = (
+    "numerical_failure", "collision", "rule5_violation", "obstacle", "deadlock", "timeout",
+    "reached_goal",
+)
+
+#: Statuses that mean the run was unsafe.
+UNSAFE_STATUSES = ("collision", "rule5_violation", "obstacle")
+
+#: A UAS-human horizontal distance below this is a collision, metres.
+COLLISION_DISTANCE_M = 0.5
+
+#: Steps without progress toward the goal, with an unchanged Petri marking, that end a
+#: run as a deadlock.
+DEADLOCK_STEPS = 30
+
+#: Steps without progress toward the goal that end a run as a deadlock even while the
+#: humans keep changing the marking (a livelock).
+LIVELOCK_STEPS = 120
+
+
+def run_status(
+    *,
+    reached_goal: bool,
+    min_separation_m: float | None,
+    shared_cell: bool,
+    rule5_violations: int,
+    obstacle_entries: int,
+    obstacle_ticks: int,
+    deadlocked: bool,
+    tracking_ok: bool = True,
+    collision_distance_m: float = COLLISION_DISTANCE_M,
+) -> str:
+    """The status of a run from its monitored figures (pure; see the module docstring).
+
+    Parameters
+    ----------
+    reached_goal : bool
+        The UAS reached its goal cell.
+    min_separation_m : float or None
+        Smallest continuous UAS-human horizontal distance over the run, metres
+        (``None`` or ``inf`` with no humans; ``nan`` counts as a numerical failure).
+    shared_cell : bool
+        The UAS and a human were in the same cell at some step.
+    rule5_violations : int
+        Steps at which Rule 5 was broken.
+    obstacle_entries, obstacle_ticks : int
+        Steps with the UAS's cell an obstacle; control ticks over an obstacle cell.
+    deadlocked : bool
+        The stall rule ended the run.
+    tracking_ok : bool
+        The tracking controller finished (or did not run).
+    collision_distance_m : float
+        Collision distance, metres.
+
+    Returns
+    -------
+    str
+        One of :data:`STATUSES`.
+
+    Examples
+    --------
+    >>> run_status(reached_goal=True, min_separation_m=0.4, shared_cell=False,
+    ...            rule5_violations=0, obstacle_entries=0, obstacle_ticks=0,
+    ...            deadlocked=False)
+    'collision'
+    """
+    sep = math.inf if min_separation_m is None else float(min_separation_m)
+    if not tracking_ok or math.isnan(sep):
+        return "numerical_failure"
+    if shared_cell or sep < collision_distance_m:
+        return "collision"
+    if rule5_violations > 0:
+        return "rule5_violation"
+    if obstacle_entries > 0 or obstacle_ticks > 0:
+        return "obstacle"
+    if deadlocked:
+        return "deadlock"
+    if not reached_goal:
+        return "timeout"
+    return "reached_goal"
+
+
+class StallDetector:
+    """Counts steps without progress toward the goal; says when a run is deadlocked.
+
+    Progress is a new minimum of the octile distance from the UAS's cell to its goal. The
+    ``quiet`` counter also restarts whenever the Petri marking changes.
+
+    Parameters
+    ----------
+    deadlock_steps : int
+        Steps without progress and without a marking change that make a deadlock.
+    livelock_steps : int
+        Steps without progress, whatever the marking, that make a deadlock.
+
+    Examples
+    --------
+    >>> s = StallDetector(deadlock_steps=2, livelock_steps=5)
+    >>> [s.update(3.0, "m0") for _ in range(4)]
+    [False, False, True, True]
+    """
+
+    def __init__(
+        self, deadlock_steps: int = DEADLOCK_STEPS, livelock_steps: int = LIVELOCK_STEPS
+    ) -> None:
+        if deadlock_steps < 1 or livelock_steps < 1:
+            raise ValueError("deadlock_steps and livelock_steps must be >= 1")
+        self.deadlock_steps = int(deadlock_steps)
+        self.livelock_steps = int(livelock_steps)
+        self.best = math.inf
+        self.stalled = 0
+        self.quiet = 0
+        self._marking: Hashable | None = None
+
+    def update(self, distance: float, marking: Hashable) -> bool:
+        """Record one step; returns whether the run is now deadlocked.
+
+        Parameters
+        ----------
+        distance : float
+            The UAS's distance to its goal at this step.
+        marking : hashable
+            A key of the current Petri marking.
+        """
+        if distance < self.best - 1e-9:
+            self.best = float(distance)
+            self.stalled = 0
+            self.quiet = 0
+        else:
+            self.stalled += 1
+            self.quiet = 0 if marking != self._marking else self.quiet + 1
+        self._marking = marking
+        return self.quiet >= self.deadlock_steps or self.stalled >= self.livelock_steps
