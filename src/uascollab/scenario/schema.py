@@ -230,11 +230,12 @@ class PlannerSpec(_Model):
     full_state_set: bool = Field(False, description="use S = (D \\ O) × K instead of S_{i,g}")
     max_steps: PosInt = Field(200, description="step budget of a run")
     intention_model: Literal["paper", "nearest", "boltzmann"] = "paper"
-    rule5_supervisor: Literal["current", "synthesized"] = Field(
+    rule5_supervisor: Literal["current", "synthesized", "off"] = Field(
         "current",
         description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
         "now; 'synthesized': the UAS-only supervisor of the Petri net (humans "
-        "uncontrollable), which also holds it while humans could still break Rule 5 later",
+        "uncontrollable), which also holds it while humans could still break Rule 5 later; "
+        "'off': no Rule-5 supervisor (to measure what it prevents)",
     )
     mns_shield: bool = Field(
         True,
@@ -242,6 +243,28 @@ class PlannerSpec(_Model):
         "the paper; the astar baseline ignores it)",
     )
     slip: float = Field(0.1, ge=0, lt=1, description="slip probability (stochastic-mdp baseline)")
+
+
+class SafetySpec(_Model):
+    """The safety layer against humans who do not move as predicted (an addition to the
+    paper; see :mod:`uascollab.sim.safety`)."""
+
+    mode: Literal["paper", "reachable"] = Field(
+        "paper",
+        description="'paper': the paper's prediction (and the MNS shield if planner."
+        "mns_shield); 'reachable': also the humans' short-horizon reachable sets in the "
+        "cost and a shield on them that lets the UAS back away",
+    )
+    v_max: float = Field(2.5, gt=0, description="cap of a human's speed bound, m/s")
+    v_floor: float | None = Field(
+        None, gt=0, description="speed bound before motion is seen, m/s; default one "
+        "diagonal cell per step"
+    )
+    gain: float = Field(1.2, ge=1, description="factor on the largest observed speed")
+    horizon: int = Field(3, ge=0, description="steps of reachable sets in the cost")
+    margin_m: float = Field(
+        0.3, ge=0, description="clearance kept beyond the 0.5-m collision distance, m"
+    )
 
 
 class Scenario(_Model):
@@ -257,6 +280,7 @@ class Scenario(_Model):
     humans: tuple[Human, ...] = ()
     uas: UASSpec
     planner: PlannerSpec = Field(default_factory=lambda: PlannerSpec())
+    safety: SafetySpec = Field(default_factory=lambda: SafetySpec())
 
     # Convenience constructors of the library objects (see uascollab.scenario.build).
     def build_grid(self) -> Grid:

@@ -30,6 +30,7 @@ from uascollab import __version__
 from uascollab.errors import UascollabError
 from uascollab.humans import HumanMotion, PaperWalker, RecordedWalker, Recording, load_eth_ucy
 from uascollab.perception import HumanPerception, PerceptionParams
+from uascollab.perception.reachable import ReachParams, default_floor
 from uascollab.petri import Kind, UasSupervisor, synthesize_uas_supervisor
 from uascollab.planning import PlannerParams, make_planner
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
@@ -42,11 +43,23 @@ from uascollab.sim.monitor import (
 )
 from uascollab.sim.outcome import StallDetector, run_status
 from uascollab.sim.result import HumanLeg, SimResult
+from uascollab.sim.safety import ReachableShield
 from uascollab.sim.supervisor import rule5_blocked_cells, rule5_broken, shield_cells
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
 from uascollab.workplace import Grid, octile_distance, path_length
 
 PLANNERS = ("mdp", "astar", "tdastar", "stochastic-mdp")
+
+def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:
+    """The reachable-set safety layer of a scenario (``None`` for ``safety.mode: paper``)."""
+    sp, dt = scenario.safety, scenario.planner.dt
+    if sp.mode != "reachable":
+        return None
+    floor = sp.v_floor if sp.v_floor is not None else default_floor(grid.cell_size, dt)
+    params = ReachParams(dt=dt, v_floor=floor, v_max=max(sp.v_max, floor), gain=sp.gain,
+                         horizon=sp.horizon)
+    return ReachableShield(grid, len(scenario.humans), params, sp.margin_m)
+
 
 def scenario_sha256(scenario: Scenario) -> str:
     """SHA-256 of the scenario's canonical JSON document."""
@@ -160,6 +173,7 @@ class ClosedLoop:
         if pp.rule5_supervisor == "synthesized":
             self.synthesized = synthesize_uas_supervisor(net)
         self._cell_place = {c: p for p, c in cells.items()}
+        self.shield = make_shield(scenario, grid)
 
         self.k = 0
         self.uas = np.asarray(self.start, dtype=np.int64)
@@ -211,7 +225,10 @@ class ClosedLoop:
         # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
         # r̄(k + τ) indexed from k - 1. (Read literally, Eq. 22 charges the cell the UAS
         # reaches at k + 1 with the humans of k + 2: one step late.)
-        heat = perception.heatmap(k - 1, pp.n_tau)
+        heat = perception_heat = perception.heatmap(k - 1, pp.n_tau)
+        if self.shield is not None:
+            self.shield.observe(positions)
+            heat = np.maximum(heat, self.shield.occupancy(pp.n_tau))
         self.heat = heat
         self.t_perc.append((time.perf_counter() - t0) * 1e3)
 
@@ -235,7 +252,10 @@ class ClosedLoop:
             else np.zeros(0) for a, w in zip(agents, walking, strict=True)
         ])
         if (int(uas[0]), int(uas[1])) == self.goal:
-            flow.marking = net.fire(flow.marking, self.uas_transition, Kind.UAS, supervised=True)
+            flow.marking = net.fire(flow.marking, self.uas_transition, Kind.UAS,
+                                    supervised=pp.rule5_supervisor != "off")
+            if not net.rule5_ok(flow.marking):  # only possible with the supervisor off
+                self.rule5_steps += 1
             self.reached = True
         if not self.reached:
             dist = float(octile_distance(uas, self.goal))
@@ -245,12 +265,20 @@ class ClosedLoop:
             self.held_hist.append(False)
             self.done = True
             return True
-        blocked = rule5_blocked_cells(net, flow.marking, cells, self.grid.shape,
-                                      *start_goal, self.uas_transition, self.synthesized)
+        if pp.rule5_supervisor == "off":
+            blocked = np.zeros(self.grid.shape, dtype=bool)
+        else:
+            blocked = rule5_blocked_cells(net, flow.marking, cells, self.grid.shape,
+                                          *start_goal, self.uas_transition, self.synthesized)
+        soft = None
         if pp.mns_shield and self.planner_name != "astar":
             # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
             # arrives; its support is every cell of their predicted MNSs (Eq. 14).
-            blocked |= shield_cells(self.grid, uas, heat[1])
+            soft = shield_cells(self.grid, uas, perception_heat[1])
+        if self.shield is not None and self.planner_name != "astar":
+            blocked = self.shield.blocked(uas, blocked, soft)
+        elif soft is not None:
+            blocked |= soft
         self.blocked = blocked
         return False
 
@@ -367,6 +395,8 @@ class ClosedLoop:
             "planner_ms_median": float(np.median(plan_ms)),
             "planner_ms_max": float(plan_ms.max()),
             "supervisor_holds": self.holds,
+            "safety_mode": scenario.safety.mode,
+            "shield_flees": self.shield.flees if self.shield is not None else 0,
             "perception_ms_total": float(np.sum(self.t_perc)),
             "planning_ms_total": float(np.sum(self.t_plan)),
             "tracking_ms_total": t_track,

@@ -1,0 +1,183 @@
+"""Short-horizon reachable sets of humans who need not follow the paper's walker.
+
+The paper predicts a human from its desired A* path and an MNS of fixed degree ``d``
+(Eq. 14): a person who walks another way, faster, or a recorded pedestrian, leaves that
+prediction. This model assumes only a speed bound. A human observed at ``p`` (metres)
+at step ``k`` is, at time ``t`` after it, within
+
+    ``|r_h(k Δt + t) - p| <= v̄_h t``
+
+where ``v̄_h`` adapts to what has been observed of that human (an MNS whose size follows
+the deviations actually seen)::
+
+    v̄_h = min(v_max, max(v_floor, gain * max_j |p_h(j) - p_h(j - 1)| / Δt))
+
+``v_max`` (:data:`WALKING_SPEED_MAX_M_S`) bounds every recorded ETH/UCY pedestrian's
+speed (validated in ``tests/perception/test_reachable.py`` on the shared recordings at
+0.4 s, 1 s and 5 s sampling); ``v_floor`` is the speed a human is credited with before
+any motion has been seen (default one diagonal cell per step).
+
+The same bound gives the planner's occupancy (:meth:`ReachablePredictor.occupancy`) and
+the shield's clearance of a UAS move (:meth:`ReachablePredictor.move_clearance`), so the
+cost and the shield use one prediction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.errors import PerceptionError
+from uascollab.workplace import ACTION_DELTAS, Grid
+
+#: Upper bound of a walking person's speed, m/s: every displacement of the shared ETH
+#: (hotel) and UCY (zara01) pedestrians is below it (their largest is 2.49 m/s between
+#: 0.4-s samples).
+WALKING_SPEED_MAX_M_S = 2.5
+
+#: Samples along a step at which a move's clearance is evaluated (plus a Lipschitz
+#: correction that makes the result a lower bound).
+_N_SAMPLES = 41
+
+
+@dataclass(frozen=True)
+class ReachParams:
+    """Parameters of the reachable-set model.
+
+    Attributes
+    ----------
+    dt : float
+        Seconds per discrete step.
+    v_floor : float
+        Speed bound before any motion of a human has been observed, m/s.
+    v_max : float
+        Cap of the adaptive bound, m/s.
+    gain : float
+        Factor on the largest observed speed (>= 1).
+    horizon : int
+        Steps over which the reachable set enters the planner's occupancy.
+    """
+
+    dt: float
+    v_floor: float
+    v_max: float = WALKING_SPEED_MAX_M_S
+    gain: float = 1.2
+    horizon: int = 3
+
+    def __post_init__(self) -> None:
+        if not (self.dt > 0 and self.v_floor > 0 and self.v_max >= self.v_floor):
+            raise PerceptionError(
+                f"need dt > 0 and 0 < v_floor <= v_max, got dt={self.dt}, "
+                f"v_floor={self.v_floor}, v_max={self.v_max}"
+            )
+        if self.gain < 1 or self.horizon < 0:
+            raise PerceptionError(f"need gain >= 1 and horizon >= 0, got {self}")
+
+
+class ReachablePredictor:
+    """Every human's observed position and adaptive speed bound.
+
+    Parameters
+    ----------
+    grid : Grid
+    n_humans : int
+    params : ReachParams
+    """
+
+    def __init__(self, grid: Grid, n_humans: int, params: ReachParams) -> None:
+        self.grid = grid
+        self.params = params
+        self.position = np.full((n_humans, 2), np.nan)
+        self.max_speed = np.zeros(n_humans)
+
+    def observe(self, cells: ArrayLike) -> None:
+        """Observe every human's cell at the current step.
+
+        Parameters
+        ----------
+        cells : array_like of int, shape (n_humans, 2)
+        """
+        xy = self.grid.to_metres(np.asarray(cells, dtype=np.int64).reshape(-1, 2))
+        seen = np.isfinite(self.position[:, 0])
+        if seen.any():
+            v = np.hypot(*(xy[seen] - self.position[seen]).T) / self.params.dt
+            self.max_speed[seen] = np.maximum(self.max_speed[seen], v)
+        self.position = np.asarray(xy, dtype=np.float64)
+
+    def speed_bound(self) -> NDArray[np.float64]:
+        """``v̄_h`` of every human, m/s, shape (n_humans,)."""
+        p = self.params
+        return np.minimum(p.v_max, np.maximum(p.v_floor, p.gain * self.max_speed))
+
+    def occupancy(self, n_tau: int, clearance_m: float) -> NDArray[np.float64]:
+        """Cells within ``v̄_h j Δt + clearance_m`` of a human, for ``j < horizon``.
+
+        Parameters
+        ----------
+        n_tau : int
+            Horizon of the MDP; layer ``j`` (0-based) is the time ``k + j``.
+        clearance_m : float
+            Distance kept from the reachable set, metres.
+
+        Returns
+        -------
+        ndarray, shape (n_tau, n_x, n_y)
+            1.0 where a human may be (closer than ``clearance_m``), 0.0 elsewhere; layers
+            from ``horizon`` on are 0.
+        """
+        nx, ny = self.grid.shape
+        occ = np.zeros((n_tau, nx, ny))
+        if len(self.position) == 0 or not np.isfinite(self.position).all():
+            return occ
+        cx = self.grid.to_metres(np.stack(np.meshgrid(np.arange(nx), np.arange(ny),
+                                                      indexing="ij"), axis=-1))
+        dist = np.sqrt(((cx[None] - self.position[:, None, None, :]) ** 2).sum(axis=-1))
+        v = self.speed_bound()
+        for j in range(min(n_tau, self.params.horizon)):
+            radius = v * j * self.params.dt + clearance_m
+            occ[j] = (dist <= radius[:, None, None]).any(axis=0)
+        return occ
+
+    def move_clearance(self, uas: ArrayLike) -> NDArray[np.float64]:
+        """Guaranteed UAS-human distance during the next step, for each of the 9 moves.
+
+        The UAS flies the straight segment from its cell to the move's target in one
+        step; each human may be anywhere within ``v̄_h t`` of its observed position at
+        time ``t``. The distance then stays at least
+        ``min_{s in [0, 1]} |u(s) - p_h| - v̄_h s Δt`` (a lower bound: sampled, minus the
+        Lipschitz constant times half the sample spacing).
+
+        Parameters
+        ----------
+        uas : array_like of int, shape (2,)
+            The UAS's cell.
+
+        Returns
+        -------
+        ndarray, shape (9,)
+            Clearance per move in ``ACTIONS`` order, metres (``-inf`` for an illegal
+            move, ``inf`` without humans).
+        """
+        u = np.asarray(uas, dtype=np.int64).reshape(2)
+        legal = self.grid.move_allowed(u[None, :], ACTION_DELTAS)
+        out = np.full(len(ACTION_DELTAS), np.inf)
+        if len(self.position) and np.isfinite(self.position).all():
+            a = self.grid.to_metres(u)
+            b = self.grid.to_metres(u[None, :] + ACTION_DELTAS) - a  # (9, 2)
+            s = np.linspace(0.0, 1.0, _N_SAMPLES)
+            pos = a[None, None, :] + s[None, :, None] * b[:, None, :]  # (9, S, 2)
+            d = np.sqrt(((pos[:, :, None, :] - self.position[None, None]) ** 2).sum(-1))
+            reach = self.speed_bound() * self.params.dt  # (n_h,)
+            g = d - s[None, :, None] * reach[None, None, :]  # (9, S, n_h)
+            lip = np.hypot(*b.T)[:, None] + reach[None, :]  # (9, n_h)
+            low = g.min(axis=1) - lip * (0.5 / (_N_SAMPLES - 1))
+            out = low.min(axis=1)
+        return np.where(legal, out, -np.inf)
+
+
+def default_floor(cell_size: float, dt: float) -> float:
+    """Default ``v_floor``: one diagonal cell per step, m/s."""
+    return math.sqrt(2.0) * cell_size / dt

@@ -1,0 +1,92 @@
+"""The reachable-set safety layer of the closed loop (``safety.mode: reachable``).
+
+An addition to the paper (whose method stays available as ``safety.mode: paper``). At
+every step it
+
+1. observes every human's cell and updates the adaptive speed bounds
+   (:class:`~uascollab.perception.reachable.ReachablePredictor`);
+2. adds the reachable sets of the next ``horizon`` steps to the planner's predicted
+   occupancy (the cost of Eq. 22 then charges them like the paper's heat map);
+3. shields the UAS's move with the same prediction: a move is allowed only if its
+   guaranteed clearance during the step (:meth:`ReachablePredictor.move_clearance`) is
+   at least the collision distance plus ``margin_m`` (the tracking deviation from the
+   straight segment). If the paper's MNS shield leaves no such move, the reachable-set
+   test alone decides; if no move is clear, the UAS takes the move of largest
+   clearance, so a held or hovering UAS backs away from an approaching human instead of
+   waiting in its path. Rule-5 blocks are never lifted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uascollab.perception.reachable import ReachablePredictor, ReachParams
+from uascollab.sim.outcome import COLLISION_DISTANCE_M
+from uascollab.workplace import ACTION_DELTAS, Grid
+
+
+class ReachableShield:
+    """Prediction and shield of the reachable-set safety layer.
+
+    Parameters
+    ----------
+    grid : Grid
+    n_humans : int
+    params : ReachParams
+    margin_m : float
+        Clearance kept beyond :data:`~uascollab.sim.outcome.COLLISION_DISTANCE_M`, m.
+    """
+
+    def __init__(self, grid: Grid, n_humans: int, params: ReachParams,
+                 margin_m: float = 0.3) -> None:
+        self.grid = grid
+        self.predictor = ReachablePredictor(grid, n_humans, params)
+        self.required_m = COLLISION_DISTANCE_M + float(margin_m)
+        self.flees = 0
+
+    def observe(self, cells: ArrayLike) -> None:
+        """Observe every human's cell at the current step, shape (n_humans, 2)."""
+        self.predictor.observe(cells)
+
+    def occupancy(self, n_tau: int) -> NDArray[np.float64]:
+        """Reachable-set occupancy for the planner's cost, shape (n_tau, n_x, n_y)."""
+        return self.predictor.occupancy(n_tau, self.required_m)
+
+    def blocked(
+        self, uas: ArrayLike, hard: NDArray[np.bool_], soft: NDArray[np.bool_] | None
+    ) -> NDArray[np.bool_]:
+        """Cells the UAS may not move to now.
+
+        Parameters
+        ----------
+        uas : array_like of int, shape (2,)
+            The UAS's cell.
+        hard : ndarray of bool, shape (n_x, n_y)
+            Cells that stay blocked whatever happens (Rule 5).
+        soft : ndarray of bool, shape (n_x, n_y), optional
+            The paper's MNS shield, kept when a clear move outside it exists.
+
+        Returns
+        -------
+        ndarray of bool, shape (n_x, n_y)
+            The planner keeps every move whose target is not blocked; at least one
+            legal move (possibly ``O``) is always left open.
+        """
+        u = np.asarray(uas, dtype=np.int64).reshape(2)
+        clear = self.predictor.move_clearance(u)
+        targets = u[None, :] + ACTION_DELTAS
+        legal = clear > -np.inf
+        tx = np.clip(targets[:, 0], 0, self.grid.n_x - 1)
+        ty = np.clip(targets[:, 1], 0, self.grid.n_y - 1)
+        allowed = legal & ~hard[tx, ty]
+        ok = allowed & (clear >= self.required_m)
+        if soft is not None and (ok & ~soft[tx, ty]).any():
+            ok &= ~soft[tx, ty]
+        if not ok.any():
+            self.flees += 1
+            cand = np.where(allowed, clear, -np.inf)
+            ok = cand >= cand.max() - 1e-12 if np.isfinite(cand.max()) else allowed
+        mask = np.ones(self.grid.shape, dtype=bool)
+        mask[tx[ok], ty[ok]] = False
+        return mask
