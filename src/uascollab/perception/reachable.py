@@ -12,6 +12,9 @@ the deviations actually seen)::
 
     v̄_h = min(v_max, max(v_floor, gain * max_j |p_h(j) - p_h(j - 1)| / Δt))
 
+over the last ``window`` steps ``j`` (a person who has stopped, e.g. to work at a
+workstation, is credited with ``v_floor`` again after ``window`` steps).
+
 ``v_max`` (:data:`WALKING_SPEED_MAX_M_S`) bounds every recorded ETH/UCY pedestrian's
 speed (validated in ``tests/perception/test_reachable.py`` on the shared recordings at
 0.4 s, 1 s and 5 s sampling); ``v_floor`` is the speed a human is credited with before
@@ -59,6 +62,8 @@ class ReachParams:
         Factor on the largest observed speed (>= 1).
     horizon : int
         Steps over which the reachable set enters the planner's occupancy.
+    window : int
+        Steps of observed speeds the bound remembers.
     """
 
     dt: float
@@ -66,6 +71,7 @@ class ReachParams:
     v_max: float = WALKING_SPEED_MAX_M_S
     gain: float = 1.2
     horizon: int = 3
+    window: int = 5
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and self.v_floor > 0 and self.v_max >= self.v_floor):
@@ -73,7 +79,7 @@ class ReachParams:
                 f"need dt > 0 and 0 < v_floor <= v_max, got dt={self.dt}, "
                 f"v_floor={self.v_floor}, v_max={self.v_max}"
             )
-        if self.gain < 1 or self.horizon < 0:
+        if self.gain < 1 or self.horizon < 0 or self.window < 1:
             raise PerceptionError(f"need gain >= 1 and horizon >= 0, got {self}")
 
 
@@ -91,7 +97,8 @@ class ReachablePredictor:
         self.grid = grid
         self.params = params
         self.position = np.full((n_humans, 2), np.nan)
-        self.max_speed = np.zeros(n_humans)
+        self.speeds = np.zeros((params.window, n_humans))  # ring buffer, m/s
+        self._i = 0
 
     def observe(self, cells: ArrayLike) -> None:
         """Observe every human's cell at the current step.
@@ -102,10 +109,16 @@ class ReachablePredictor:
         """
         xy = self.grid.to_metres(np.asarray(cells, dtype=np.int64).reshape(-1, 2))
         seen = np.isfinite(self.position[:, 0])
-        if seen.any():
-            v = np.hypot(*(xy[seen] - self.position[seen]).T) / self.params.dt
-            self.max_speed[seen] = np.maximum(self.max_speed[seen], v)
+        v = np.zeros(len(xy))
+        v[seen] = np.hypot(*(xy[seen] - self.position[seen]).T) / self.params.dt
+        self.speeds[self._i % self.params.window] = v
+        self._i += 1
         self.position = np.asarray(xy, dtype=np.float64)
+
+    @property
+    def max_speed(self) -> NDArray[np.float64]:
+        """Largest observed speed of every human over the window, m/s."""
+        return np.asarray(self.speeds.max(axis=0), dtype=np.float64)
 
     def speed_bound(self) -> NDArray[np.float64]:
         """``v̄_h`` of every human, m/s, shape (n_humans,)."""
@@ -141,6 +154,47 @@ class ReachablePredictor:
             occ[j] = (dist <= radius[:, None, None]).any(axis=0)
         return occ
 
+    def _segments_clearance(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], t0: float
+    ) -> NDArray[np.float64]:
+        """Lower bound of ``|a + s b - p_h| - v̄_h (t0 + s) Δt`` over ``s``, humans.
+
+        ``a``, ``b`` have shape (m, 2) (segment starts and displacements, metres);
+        returns shape (m,).
+        """
+        s = np.linspace(0.0, 1.0, _N_SAMPLES)
+        pos = a[:, None, :] + s[None, :, None] * b[:, None, :]  # (m, S, 2)
+        d = np.sqrt(((pos[:, :, None, :] - self.position[None, None]) ** 2).sum(-1))
+        reach = self.speed_bound() * self.params.dt  # (n_h,)
+        g = d - (t0 + s)[None, :, None] * reach[None, None, :]  # (m, S, n_h)
+        lip = np.hypot(*b.T)[:, None] + reach[None, :]  # (m, n_h)
+        low = g.min(axis=1) - lip * (0.5 / (_N_SAMPLES - 1))
+        return np.asarray(low.min(axis=1), dtype=np.float64)
+
+    def viable(self, uas: ArrayLike, required_m: float) -> NDArray[np.bool_]:
+        """Whether each of the 9 moves leaves a second move clear by ``required_m``.
+
+        The second step's clearance counts the humans' reach over two steps
+        (``v̄_h (1 + s) Δt``). Without humans every legal move is viable.
+
+        Returns
+        -------
+        ndarray of bool, shape (9,)
+        """
+        u = np.asarray(uas, dtype=np.int64).reshape(2)
+        legal = self.grid.move_allowed(u[None, :], ACTION_DELTAS)
+        if not (len(self.position) and np.isfinite(self.position).all()):
+            return np.asarray(legal, dtype=bool)
+        t1 = u[None, :] + ACTION_DELTAS  # (9, 2)
+        t2 = t1[:, None, :] + ACTION_DELTAS[None, :, :]  # (9, 9, 2)
+        legal2 = self.grid.move_allowed(np.broadcast_to(t1[:, None, :], t2.shape),
+                                        np.broadcast_to(ACTION_DELTAS[None], t2.shape))
+        a = self.grid.to_metres(np.broadcast_to(t1[:, None, :], t2.shape).reshape(-1, 2))
+        b = self.grid.to_metres(t2.reshape(-1, 2)) - a
+        c2 = self._segments_clearance(a, b, 1.0).reshape(9, 9)
+        ok2 = (np.where(legal2, c2, -np.inf) >= required_m).any(axis=1)
+        return np.asarray(legal & ok2, dtype=bool)
+
     def move_clearance(self, uas: ArrayLike) -> NDArray[np.float64]:
         """Guaranteed UAS-human distance during the next step, for each of the 9 moves.
 
@@ -165,16 +219,9 @@ class ReachablePredictor:
         legal = self.grid.move_allowed(u[None, :], ACTION_DELTAS)
         out = np.full(len(ACTION_DELTAS), np.inf)
         if len(self.position) and np.isfinite(self.position).all():
-            a = self.grid.to_metres(u)
+            a = np.broadcast_to(self.grid.to_metres(u), (len(ACTION_DELTAS), 2))
             b = self.grid.to_metres(u[None, :] + ACTION_DELTAS) - a  # (9, 2)
-            s = np.linspace(0.0, 1.0, _N_SAMPLES)
-            pos = a[None, None, :] + s[None, :, None] * b[:, None, :]  # (9, S, 2)
-            d = np.sqrt(((pos[:, :, None, :] - self.position[None, None]) ** 2).sum(-1))
-            reach = self.speed_bound() * self.params.dt  # (n_h,)
-            g = d - s[None, :, None] * reach[None, None, :]  # (9, S, n_h)
-            lip = np.hypot(*b.T)[:, None] + reach[None, :]  # (9, n_h)
-            low = g.min(axis=1) - lip * (0.5 / (_N_SAMPLES - 1))
-            out = low.min(axis=1)
+            out = self._segments_clearance(np.ascontiguousarray(a), b, 0.0)
         return np.where(legal, out, -np.inf)
 
 

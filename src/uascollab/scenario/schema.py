@@ -262,6 +262,7 @@ class SafetySpec(_Model):
     )
     gain: float = Field(1.2, ge=1, description="factor on the largest observed speed")
     horizon: int = Field(3, ge=0, description="steps of reachable sets in the cost")
+    window: int = Field(5, ge=1, description="steps of observed speeds remembered")
     margin_m: float = Field(
         0.3, ge=0, description="clearance kept beyond the 0.5-m collision distance, m"
     )

@@ -57,7 +57,7 @@ def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:
         return None
     floor = sp.v_floor if sp.v_floor is not None else default_floor(grid.cell_size, dt)
     params = ReachParams(dt=dt, v_floor=floor, v_max=max(sp.v_max, floor), gain=sp.gain,
-                         horizon=sp.horizon)
+                         horizon=sp.horizon, window=sp.window)
     return ReachableShield(grid, len(scenario.humans), params, sp.margin_m)
 
 

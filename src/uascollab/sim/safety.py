@@ -83,6 +83,10 @@ class ReachableShield:
         ok = allowed & (clear >= self.required_m)
         if soft is not None and (ok & ~soft[tx, ty]).any():
             ok &= ~soft[tx, ty]
+        if ok.any():
+            viable = ok & self.predictor.viable(u, self.required_m)
+            if viable.any():
+                ok = viable
         if not ok.any():
             self.flees += 1
             cand = np.where(allowed, clear, -np.inf)
