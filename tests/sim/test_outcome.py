@@ -176,7 +176,7 @@ def test_rule5_violations_are_counted_with_the_supervisor_off() -> None:
     assert off.status == "rule5_violation"
     for sup in ("current", "synthesized"):
         on = simulate(scenario_from_document(_rule5_doc(4, sup), "<t>"), track=False)
-        assert on.metrics["rule5_violations"] == 0 and on.metrics["supervisor_holds"] > 0
+        assert on.metrics["rule5_violations"] == 0 and on.metrics["rule5_holds"] > 0
         assert on.status == "reached_goal" and on.metrics["steps"] > off.metrics["steps"]
 
 
@@ -190,7 +190,7 @@ def test_held_run_ends_as_deadlock_with_a_large_budget() -> None:
     # quiet steps, long before the budget.
     assert len(res.k) < 200
     d = np.max(np.abs(res.uas_cells - np.array([8, 3])), axis=1)
-    assert d[-1] >= 1 and res.metrics["supervisor_holds"] > 0
+    assert d[-1] >= 1 and res.metrics["rule5_holds"] > 0
 
 
 def test_closed_loop_min_separation_recomputed_from_the_trace() -> None:

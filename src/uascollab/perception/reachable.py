@@ -12,8 +12,10 @@ the deviations actually seen)::
 
     v̄_h = min(v_max, max(v_floor, gain * max_j |p_h(j) - p_h(j - 1)| / Δt))
 
-over the last ``window`` steps ``j`` (a person who has stopped, e.g. to work at a
-workstation, is credited with ``v_floor`` again after ``window`` steps).
+over the last ``window`` steps ``j``. ``v_floor`` applies to a human known to be
+walking (the Petri net says its leg has begun); one known to be working at a
+workstation is credited with its observed speed only, so a person who has stopped is
+bounded by what it does again after ``window`` steps.
 
 ``v_max`` (:data:`WALKING_SPEED_MAX_M_S`) bounds every recorded ETH/UCY pedestrian's
 speed (validated in ``tests/perception/test_reachable.py`` on the shared recordings at
@@ -98,16 +100,22 @@ class ReachablePredictor:
         self.params = params
         self.position = np.full((n_humans, 2), np.nan)
         self.speeds = np.zeros((params.window, n_humans))  # ring buffer, m/s
+        self.walking = np.ones(n_humans, dtype=bool)
         self._i = 0
 
-    def observe(self, cells: ArrayLike) -> None:
+    def observe(self, cells: ArrayLike, walking: ArrayLike | None = None) -> None:
         """Observe every human's cell at the current step.
 
         Parameters
         ----------
-        cells : array_like of int, shape (n_humans, 2)
+        cells : array_like, shape (n_humans, 2)
+            Observed cells (floats allowed).
+        walking : array_like of bool, shape (n_humans,), optional
+            Which humans are known to be walking; default all.
         """
-        xy = self.grid.to_metres(np.asarray(cells, dtype=np.int64).reshape(-1, 2))
+        xy = self.grid.to_metres(np.asarray(cells, dtype=np.float64).reshape(-1, 2))
+        self.walking = (np.ones(len(xy), dtype=bool) if walking is None
+                        else np.asarray(walking, dtype=bool).reshape(len(xy)))
         seen = np.isfinite(self.position[:, 0])
         v = np.zeros(len(xy))
         v[seen] = np.hypot(*(xy[seen] - self.position[seen]).T) / self.params.dt
@@ -123,7 +131,9 @@ class ReachablePredictor:
     def speed_bound(self) -> NDArray[np.float64]:
         """``v̄_h`` of every human, m/s, shape (n_humans,)."""
         p = self.params
-        return np.minimum(p.v_max, np.maximum(p.v_floor, p.gain * self.max_speed))
+        floor = np.where(self.walking, p.v_floor, 0.0)
+        return np.asarray(np.minimum(p.v_max, np.maximum(floor, p.gain * self.max_speed)),
+                          dtype=np.float64)
 
     def occupancy(self, n_tau: int, clearance_m: float) -> NDArray[np.float64]:
         """Cells within ``v̄_h j Δt + clearance_m`` of a human, for ``j < horizon``.

@@ -21,7 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.perception.reachable import ReachablePredictor, ReachParams
+from uascollab.perception.reachable import ReachablePredictor, ReachParams, default_floor
+from uascollab.scenario import Scenario
 from uascollab.sim.outcome import COLLISION_DISTANCE_M
 from uascollab.workplace import ACTION_DELTAS, Grid
 
@@ -45,9 +46,9 @@ class ReachableShield:
         self.required_m = COLLISION_DISTANCE_M + float(margin_m)
         self.flees = 0
 
-    def observe(self, cells: ArrayLike) -> None:
-        """Observe every human's cell at the current step, shape (n_humans, 2)."""
-        self.predictor.observe(cells)
+    def observe(self, cells: ArrayLike, walking: ArrayLike | None = None) -> None:
+        """Observe every human's cell (shape (n_humans, 2)) and who is walking."""
+        self.predictor.observe(cells, walking)
 
     def occupancy(self, n_tau: int) -> NDArray[np.float64]:
         """Reachable-set occupancy for the planner's cost, shape (n_tau, n_x, n_y)."""
@@ -94,3 +95,14 @@ class ReachableShield:
         mask = np.ones(self.grid.shape, dtype=bool)
         mask[tx[ok], ty[ok]] = False
         return mask
+
+
+def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:
+    """The reachable-set layer of a scenario (``None`` for ``safety.mode: paper``)."""
+    sp, dt = scenario.safety, scenario.planner.dt
+    if sp.mode != "reachable":
+        return None
+    floor = sp.v_floor if sp.v_floor is not None else default_floor(grid.cell_size, dt)
+    params = ReachParams(dt=dt, v_floor=floor, v_max=max(sp.v_max, floor), gain=sp.gain,
+                         horizon=sp.horizon, window=sp.window)
+    return ReachableShield(grid, len(scenario.humans), params, sp.margin_m)
