@@ -20,7 +20,8 @@ bounded by what it does again after ``window`` steps.
 ``v_max`` (:data:`WALKING_SPEED_MAX_M_S`) bounds every recorded ETH/UCY pedestrian's
 speed (validated in ``tests/perception/test_reachable.py`` on the shared recordings at
 0.4 s, 1 s and 5 s sampling); ``v_floor`` is the speed a human is credited with before
-any motion has been seen (default one diagonal cell per step).
+any motion has been seen (default ``(1 + 2 d)`` cells per step, the paper walker's
+largest per-axis step).
 
 The same bound gives the planner's occupancy (:meth:`ReachablePredictor.occupancy`) and
 the shield's clearance of a UAS move (:meth:`ReachablePredictor.move_clearance`), so the
@@ -29,7 +30,6 @@ cost and the shield use one prediction.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -235,6 +235,11 @@ class ReachablePredictor:
         return np.where(legal, out, -np.inf)
 
 
-def default_floor(cell_size: float, dt: float) -> float:
-    """Default ``v_floor``: one diagonal cell per step, m/s."""
-    return math.sqrt(2.0) * cell_size / dt
+def default_floor(cell_size: float, dt: float, d: int) -> float:
+    """Default ``v_floor``, m/s: ``(1 + 2 d)`` cells per step.
+
+    The paper's walker (Section IV-A) advances one cell along its path per step and
+    redraws its offset inside the MNS of degree ``d``, so it can move up to ``1 + 2 d``
+    cells along an axis in one step.
+    """
+    return (1 + 2 * int(d)) * cell_size / dt

@@ -257,8 +257,8 @@ class SafetySpec(_Model):
     )
     v_max: float = Field(2.5, gt=0, description="cap of a human's speed bound, m/s")
     v_floor: float | None = Field(
-        None, gt=0, description="speed bound before motion is seen, m/s; default one "
-        "diagonal cell per step"
+        None, gt=0, description="speed bound of a walking human before its motion is "
+        "seen, m/s; default (1 + 2 planner.d) cells per step"
     )
     gain: float = Field(1.2, ge=1, description="factor on the largest observed speed")
     horizon: int = Field(3, ge=0, description="steps of reachable sets in the cost")

@@ -81,17 +81,25 @@ class ReachableShield:
         tx = np.clip(targets[:, 0], 0, self.grid.n_x - 1)
         ty = np.clip(targets[:, 1], 0, self.grid.n_y - 1)
         allowed = legal & ~hard[tx, ty]
-        ok = allowed & (clear >= self.required_m)
-        if soft is not None and (ok & ~soft[tx, ty]).any():
-            ok &= ~soft[tx, ty]
-        if ok.any():
-            viable = ok & self.predictor.viable(u, self.required_m)
-            if viable.any():
-                ok = viable
-        if not ok.any():
+        clear_ok = allowed & (clear >= self.required_m)
+        outside = ~soft[tx, ty] if soft is not None else np.ones(len(clear), dtype=bool)
+        viable = self.predictor.viable(u, self.required_m) if clear_ok.any() else clear_ok
+        # Preference tiers: clear, outside the paper's MNS shield, with a clear next move;
+        # then dropping the next-move test; then inside the MNS shield.
+        ok = np.zeros(len(clear), dtype=bool)
+        for tier in (clear_ok & outside & viable, clear_ok & outside, clear_ok & viable,
+                     clear_ok):
+            if tier.any():
+                ok = tier
+                break
+        else:
+            # No move is clear: flee, taking the move of largest guaranteed clearance,
+            # out of the paper-predicted MNSs if possible (off the humans' paths rather
+            # than ahead of them).
             self.flees += 1
-            cand = np.where(allowed, clear, -np.inf)
-            ok = cand >= cand.max() - 1e-12 if np.isfinite(cand.max()) else allowed
+            pool = allowed & outside if (allowed & outside).any() else allowed
+            cand = np.where(pool, clear, -np.inf)
+            ok = (cand >= cand.max() - 1e-12) if np.isfinite(cand.max()) else allowed
         mask = np.ones(self.grid.shape, dtype=bool)
         mask[tx[ok], ty[ok]] = False
         return mask
@@ -102,7 +110,7 @@ def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:
     sp, dt = scenario.safety, scenario.planner.dt
     if sp.mode != "reachable":
         return None
-    floor = sp.v_floor if sp.v_floor is not None else default_floor(grid.cell_size, dt)
+    floor = sp.v_floor if sp.v_floor is not None else default_floor(grid.cell_size, dt, scenario.planner.d)
     params = ReachParams(dt=dt, v_floor=floor, v_max=max(sp.v_max, floor), gain=sp.gain,
                          horizon=sp.horizon, window=sp.window)
     return ReachableShield(grid, len(scenario.humans), params, sp.margin_m)
