@@ -110,7 +110,9 @@ def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:
     sp, dt = scenario.safety, scenario.planner.dt
     if sp.mode != "reachable":
         return None
-    floor = sp.v_floor if sp.v_floor is not None else default_floor(grid.cell_size, dt, scenario.planner.d)
+    floor = sp.v_floor
+    if floor is None:
+        floor = default_floor(grid.cell_size, dt, scenario.planner.d)
     params = ReachParams(dt=dt, v_floor=floor, v_max=max(sp.v_max, floor), gain=sp.gain,
                          horizon=sp.horizon, window=sp.window)
     return ReachableShield(grid, len(scenario.humans), params, sp.margin_m)
