@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from uascollab.errors import ScenarioError
 from uascollab.scenario import embedded_names, embedded_text, load_embedded
 
 
@@ -22,7 +23,12 @@ def register(sub: Any) -> None:
 
 def _list(args: argparse.Namespace) -> int:
     for name in embedded_names():
-        s = load_embedded(name)
+        try:
+            s = load_embedded(name)
+        except ScenarioError as exc:  # e.g. paper-recorded without its recordings
+            first = str(exc).splitlines()[0]
+            print(f"{name}\t(cannot be loaded here: {first})")
+            continue
         print(f"{name}\t{s.description}")
     return 0
 

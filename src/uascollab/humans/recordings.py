@@ -18,6 +18,7 @@ observation); across a gap in the frames the motion is taken as straight and uni
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import DataError
+
+#: Environment variable naming the folder of the ETH/UCY files (``paper-recorded``).
+PEDESTRIANS_ENV = "UASCOLLAB_PEDESTRIANS"
 
 #: Frame rate of the shared ETH/UCY scenes, frames per second.
 ETH_UCY_FPS: float = 25.0
@@ -120,7 +124,9 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     Parameters
     ----------
     path : str or Path
-        The text file (``frame id x y`` per line, tabs or spaces).
+        The text file (``frame id x y`` per line, tabs or spaces). Environment
+        variables in it are expanded (``$UASCOLLAB_PEDESTRIANS/crowds_zara01.txt``, as
+        the embedded ``paper-recorded`` scenario writes it).
     fps : float, default 25
         Frames per second, to turn frame numbers into seconds.
 
@@ -137,13 +143,17 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         an integer, or the same pedestrian twice in one frame. The message names the
         file, the line (1-based) and the value.
     """
-    p = Path(path)
+    p = Path(os.path.expandvars(str(path)))
     if not fps > 0:
         raise DataError(f"fps must be positive, got {fps!r}")
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise DataError(f"{p}: no such file") from None
+        hint = ""
+        if "$" in str(p):
+            hint = (" (an environment variable in the path is not set: point "
+                    f"{PEDESTRIANS_ENV} at the folder of the ETH/UCY files)")
+        raise DataError(f"{p}: no such file{hint}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"{p}: cannot read the file ({exc})") from None
     rows: list[tuple[int, int, float, float, int]] = []

@@ -201,3 +201,7 @@ planner:
   # 'current' (Rule 5 at entry) or 'synthesized' (the Petri net's UAS-only supervisor).
   rule5_supervisor: current
   slip: 0.1
+# The paper's method (the paper-exact preset): perception and shield from the paper's
+# MNS model only. `mode: reachable` adds the humans' reachable sets (docs/safety.md).
+safety:
+  mode: paper
