@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.control import _fast_track
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.kernel import derivative, rk4_step
 from uascollab.errors import ControlError
@@ -88,6 +89,7 @@ def track(
     divergence_m: float = 2.0,
     t_final: float | None = None,
     plant: VehicleParams | None = None,
+    compiled: bool = True,
 ) -> TrackingResult:
     """Fly ``traj`` with the feedback-linearization controller on the 14-state model.
 
@@ -115,6 +117,10 @@ def track(
     plant : VehicleParams, optional
         Parameters of the simulated vehicle when they differ from the controller's
         (robustness studies); default the controller's.
+    compiled : bool, default True
+        With ``integrator="rk4"``, one substep and the plain feedback-linearization
+        controller, fly in the compiled kernel of :mod:`uascollab.control._fast_track`
+        (same formulas, ~1 µs per tick); ``False`` keeps the Python loop.
 
     Returns
     -------
@@ -146,8 +152,6 @@ def track(
     times = traj.t0 + h * np.arange(n_steps + 1, dtype=float)
     ref = traj.evaluate(times)
     z_d_all, w_d_all = reference_vectors(ref)  # vectorised over all samples
-    z_d_list, w_d_list = z_d_all.tolist(), w_d_all.tolist()
-    pos_d = ref.pos.tolist()
 
     if x0 is None:
         x_start = hover_state(ref.pos[0], float(ref.yaw[0]), prm)
@@ -163,43 +167,63 @@ def track(
     m, g = plant_prm.mass, plant_prm.gravity
     sub = int(rk4_substeps)
     hs = h / sub
-    xs: list[list[float]] = []
-    us: list[tuple[float, float, float, float]] = []
     status: Status = "ok"
     message = f"tracked {n_steps * h:.3f} s at {control_rate_hz:g} Hz"
-    x = x_start.tolist()
-    law = controller.input_from_vectors
-    for j in range(n_steps + 1):
-        if not isfinite(fsum(x)):  # NaN or inf anywhere (or overflow) makes the sum non-finite
+    fast = (compiled and integrator == "rk4" and sub == 1 and _fast_track.AVAILABLE
+            and type(controller) is FeedbackLinearizationController)
+    if fast:
+        x_hist, u_hist, n, code = _fast_track.fly_fl(
+            x_start, z_d_all, w_d_all, ref.pos, controller._sparse,
+            (prm.mass, prm.gravity), m, g,
+            controller.min_thrust, controller.min_cos, hs, divergence_m)
+        j = n if code in (_fast_track.NONFINITE, _fast_track.SINGULAR) else n - 1
+        if code == _fast_track.NONFINITE:
             status, message = "diverged", f"state became non-finite at t = {times[j]:.3f} s"
-            break
-        u = law(x, z_d_list[j], w_d_list[j])
-        if u is None:
+        elif code == _fast_track.SINGULAR:
+            bad = controller.singularity(np.array(_advance(x_hist, u_hist, n, hs, m, g)))
             status = "singular"
-            message = (
-                f"stopped at t = {times[j]:.3f} s: "
-                f"{controller.singularity(np.array(x)) or 'singular M1'}"
-            )
-            break
-        xs.append(x)
-        us.append(u)
-        pd = pos_d[j]
-        err = sqrt((x[0] - pd[0]) ** 2 + (x[1] - pd[1]) ** 2 + (x[2] - pd[2]) ** 2)
-        if err > divergence_m:
+            message = f"stopped at t = {times[j]:.3f} s: {bad or 'singular M1'}"
+        elif code == _fast_track.DIVERGED:
+            err = float(np.linalg.norm(x_hist[-1, :3] - ref.pos[n - 1]))
             status = "diverged"
             message = f"position error {err:.3f} m > {divergence_m} m at t = {times[j]:.3f} s"
-            break
-        if j == n_steps:
-            break
-        if integrator == "rk4":
-            for _ in range(sub):
-                x = rk4_step(x, u, hs, m, g)
-        else:
-            x = _adaptive_step(x, u, h, m, g)
-
-    n = len(xs)
-    x_hist = np.array(xs, dtype=float).reshape(n, 14)
-    u_hist = np.array(us, dtype=float).reshape(n, 4)
+    else:
+        z_d_list, w_d_list = z_d_all.tolist(), w_d_all.tolist()
+        pos_d = ref.pos.tolist()
+        xs: list[list[float]] = []
+        us: list[tuple[float, float, float, float]] = []
+        x = x_start.tolist()
+        law = controller.input_from_vectors
+        for j in range(n_steps + 1):
+            if not isfinite(fsum(x)):  # NaN or inf anywhere (or overflow): non-finite sum
+                status, message = "diverged", f"state became non-finite at t = {times[j]:.3f} s"
+                break
+            u = law(x, z_d_list[j], w_d_list[j])
+            if u is None:
+                status = "singular"
+                message = (
+                    f"stopped at t = {times[j]:.3f} s: "
+                    f"{controller.singularity(np.array(x)) or 'singular M1'}"
+                )
+                break
+            xs.append(x)
+            us.append(u)
+            pd = pos_d[j]
+            err = sqrt((x[0] - pd[0]) ** 2 + (x[1] - pd[1]) ** 2 + (x[2] - pd[2]) ** 2)
+            if err > divergence_m:
+                status = "diverged"
+                message = f"position error {err:.3f} m > {divergence_m} m at t = {times[j]:.3f} s"
+                break
+            if j == n_steps:
+                break
+            if integrator == "rk4":
+                for _ in range(sub):
+                    x = rk4_step(x, u, hs, m, g)
+            else:
+                x = _adaptive_step(x, u, h, m, g)
+        n = len(xs)
+        x_hist = np.array(xs, dtype=float).reshape(n, 14)
+        u_hist = np.array(us, dtype=float).reshape(n, 4)
     r = x_hist[:, 0:3]
     r_d = ref.pos[:n]
     err_all = np.linalg.norm(r - r_d, axis=-1)
@@ -218,6 +242,12 @@ def track(
         message=message,
         integrator=integrator,
     )
+
+
+def _advance(xa: FloatArray, ua: FloatArray, n: int, h: float, m: float, g: float
+             ) -> list[float]:
+    """The state after the last recorded tick (where the compiled loop stopped)."""
+    return rk4_step(xa[n - 1].tolist(), ua[n - 1].tolist(), h, m, g) if n else []
 
 
 def _adaptive_step(
