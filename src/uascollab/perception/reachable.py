@@ -43,10 +43,6 @@ from uascollab.workplace import ACTION_DELTAS, Grid
 #: 0.4-s samples).
 WALKING_SPEED_MAX_M_S = 2.5
 
-#: Samples along a step at which a move's clearance is evaluated (plus a Lipschitz
-#: correction that makes the result a lower bound).
-_N_SAMPLES = 41
-
 
 @dataclass(frozen=True)
 class ReachParams:
@@ -102,6 +98,9 @@ class ReachablePredictor:
         self.speeds = np.zeros((params.window, n_humans))  # ring buffer, m/s
         self.walking = np.ones(n_humans, dtype=bool)
         self._i = 0
+        nx, ny = grid.shape
+        self._centres = grid.to_metres(
+            np.stack(np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1))
 
     def observe(self, cells: ArrayLike, walking: ArrayLike | None = None) -> None:
         """Observe every human's cell at the current step.
@@ -153,8 +152,26 @@ class ReachablePredictor:
         """
         nx, ny = self.grid.shape
         occ = np.zeros((n_tau, nx, ny))
-        if len(self.position) == 0 or not np.isfinite(self.position).all():
+        layers = min(n_tau, self.params.horizon)
+        if len(self.position) == 0 or not np.isfinite(self.position).all() or layers == 0:
             return occ
+        # Per human, only the box that the largest disc can reach.
+        v = self.speed_bound()
+        cs = self.grid.cell_size
+        for h in range(len(self.position)):
+            rmax = v[h] * (layers - 1) * self.params.dt + clearance_m
+            lo = np.maximum(np.floor((self.position[h] - rmax) / cs - 1.0), 0).astype(int)
+            hi = np.minimum(np.ceil((self.position[h] + rmax) / cs - 1.0) + 1,
+                            (nx, ny)).astype(int)
+            if (hi <= lo).any():
+                continue
+            box = self._centres[lo[0]:hi[0], lo[1]:hi[1]] - self.position[h]
+            d2 = (box * box).sum(-1)
+            for j in range(layers):
+                radius = v[h] * j * self.params.dt + clearance_m
+                occ[j, lo[0]:hi[0], lo[1]:hi[1]] = np.maximum(
+                    occ[j, lo[0]:hi[0], lo[1]:hi[1]], d2 <= radius * radius)
+        return occ
         cx = self.grid.to_metres(np.stack(np.meshgrid(np.arange(nx), np.arange(ny),
                                                       indexing="ij"), axis=-1))
         dist = np.sqrt(((cx[None] - self.position[:, None, None, :]) ** 2).sum(axis=-1))
@@ -167,19 +184,36 @@ class ReachablePredictor:
     def _segments_clearance(
         self, a: NDArray[np.float64], b: NDArray[np.float64], t0: float
     ) -> NDArray[np.float64]:
-        """Lower bound of ``|a + s b - p_h| - v̄_h (t0 + s) Δt`` over ``s``, humans.
+        """Exact ``min_s |a + s b - p_h| - v̄_h (t0 + s) Δt`` over ``s`` in [0, 1], humans.
 
         ``a``, ``b`` have shape (m, 2) (segment starts and displacements, metres);
-        returns shape (m,).
+        returns shape (m,). The function of ``s`` is convex, so its minimum is at an
+        end or where its derivative vanishes, a root of
+        ``|b|² (|b|² - c²) s² + 2 (a·b) (|b|² - c²) s + (a·b)² - c² |a|² = 0``
+        (``a`` relative to the human, ``c = v̄_h Δt``); every candidate is evaluated
+        after clipping to [0, 1], which can only raise a value above the minimum.
         """
-        s = np.linspace(0.0, 1.0, _N_SAMPLES)
-        pos = a[:, None, :] + s[None, :, None] * b[:, None, :]  # (m, S, 2)
-        d = np.sqrt(((pos[:, :, None, :] - self.position[None, None]) ** 2).sum(-1))
-        reach = self.speed_bound() * self.params.dt  # (n_h,)
-        g = d - (t0 + s)[None, :, None] * reach[None, None, :]  # (m, S, n_h)
-        lip = np.hypot(*b.T)[:, None] + reach[None, :]  # (m, n_h)
-        low = g.min(axis=1) - lip * (0.5 / (_N_SAMPLES - 1))
-        return np.asarray(low.min(axis=1), dtype=np.float64)
+        rel = a[:, None, :] - self.position[None, :, :]  # (m, n_h, 2)
+        bb = (b * b).sum(-1)[:, None]  # (m, 1)
+        ab = (rel * b[:, None, :]).sum(-1)  # (m, n_h)
+        aa = (rel * rel).sum(-1)
+        c = (self.speed_bound() * self.params.dt)[None, :]  # (1, n_h)
+        qa = bb * (bb - c * c)
+        qb = 2.0 * ab * (bb - c * c)
+        qc = ab * ab - c * c * aa
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))
+            r1 = (-qb - disc) / (2.0 * qa)
+            r2 = (-qb + disc) / (2.0 * qa)
+            r3 = -qc / qb  # the linear case qa = 0
+        cands = [np.zeros_like(ab), np.ones_like(ab)]
+        cands += [np.clip(np.nan_to_num(r, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+                  for r in (r1, r2, r3)]
+        out = np.full(ab.shape, np.inf)
+        for sv in cands:
+            q = rel + sv[..., None] * b[:, None, :]
+            out = np.minimum(out, np.sqrt((q * q).sum(-1)) - (t0 + sv) * c)
+        return np.asarray(out.min(axis=1), dtype=np.float64)
 
     def viable(self, uas: ArrayLike, required_m: float) -> NDArray[np.bool_]:
         """Whether each of the 9 moves leaves a second move clear by ``required_m``.
@@ -211,8 +245,7 @@ class ReachablePredictor:
         The UAS flies the straight segment from its cell to the move's target in one
         step; each human may be anywhere within ``v̄_h t`` of its observed position at
         time ``t``. The distance then stays at least
-        ``min_{s in [0, 1]} |u(s) - p_h| - v̄_h s Δt`` (a lower bound: sampled, minus the
-        Lipschitz constant times half the sample spacing).
+        ``min_{s in [0, 1]} |u(s) - p_h| - v̄_h s Δt`` (computed exactly).
 
         Parameters
         ----------
