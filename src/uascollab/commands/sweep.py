@@ -83,7 +83,7 @@ def register(subparsers: Any) -> None:
         description=(
             "Print and plot success, collision and timeout rates, minimum-separation "
             "percentiles and histogram, MNS intrusions and planner time percentiles, per "
-            "planner and per varied value. A run collides when its status is 'unsafe' or "
+            "planner and per varied value. A run collides when its status is 'collision' or "
             "its minimum separation is below --collision-distance."
         ),
     )
@@ -175,7 +175,7 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     print(
         f"sweep {args.dir}: scenario {cmd.get('scenario')}, {table.num_rows} of "
         f"{cmd.get('runs', 0) * len(cmd.get('planners', [])) or '?'} runs recorded; "
-        f"collision = status 'unsafe' or min separation < {args.collision_distance:g} m"
+        f"collision = status 'collision' or min separation < {args.collision_distance:g} m"
     )
     for t in render_table(summaries, title=str(args.dir.name)):
         console.print(t)

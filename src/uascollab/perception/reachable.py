@@ -98,9 +98,16 @@ class ReachablePredictor:
         self.speeds = np.zeros((params.window, n_humans))  # ring buffer, m/s
         self.walking = np.ones(n_humans, dtype=bool)
         self._i = 0
-        nx, ny = grid.shape
-        self._centres = grid.to_metres(
-            np.stack(np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1))
+        self._centres_m: NDArray[np.float64] | None = None
+
+    @property
+    def _centres(self) -> NDArray[np.float64]:
+        """Cell centres, metres, shape (n_x, n_y, 2) (built on first use)."""
+        if self._centres_m is None:
+            nx, ny = self.grid.shape
+            self._centres_m = self.grid.to_metres(
+                np.stack(np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1))
+        return self._centres_m
 
     def observe(self, cells: ArrayLike, walking: ArrayLike | None = None) -> None:
         """Observe every human's cell at the current step.

@@ -3,9 +3,11 @@
 Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results`):
 
 - **success**: ``status == "reached_goal"``;
-- **timeout**: ``status == "step_budget_exhausted"``;
+- **timeout**: ``status == "timeout"`` (``"step_budget_exhausted"`` in sweeps of older
+  versions);
 - **failure**: the run raised (``error`` set) or ``status == "numerical_failure"``;
-- **collision**: ``status == "unsafe"`` or ``min_separation_m`` (closest UAS-human
+- **collision**: ``status == "collision"`` (``"unsafe"`` in older sweeps) or
+  ``min_separation_m`` (closest UAS-human
   distance over the run, metres) below the *collision distance*, by default
   :data:`DEFAULT_COLLISION_DISTANCE_M` = 0.5 m along the continuous flight (half a cell
   of the paper's scenario). Collision is a safety flag, not an outcome: a run can reach
@@ -109,9 +111,9 @@ def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[An
     return {
         "planner": _col(table, "planner", object),
         "success": status == "reached_goal",
-        "timeout": status == "step_budget_exhausted",
+        "timeout": (status == "timeout") | (status == "step_budget_exhausted"),
         "failure": (error != None) | (status == "numerical_failure"),  # noqa: E711
-        "collision": (status == "unsafe") | close,
+        "collision": (status == "collision") | (status == "unsafe") | close,
         "min_sep": min_sep,
         "mns": _col(table, "mns_intrusions"),
         "pms": _col(table, "planner_ms_median"),

@@ -208,9 +208,9 @@ planner:
   rule5_supervisor: current
   slip: 0.1
 # An addition to the paper (docs/safety.md): the humans' short-horizon reachable sets in
-# the cost and a shield on them. A walking person is credited with 1.6 m/s until its
-# speed has been seen, then 1.2 times the largest speed seen in the last 5 s (at most
-# 2.5 m/s, above every recorded speed of the shared ETH/UCY scenes).
+# the cost and a shield on them. A walking person is credited with 2.5 m/s (above every
+# recorded speed of the shared ETH/UCY scenes) until its speed has been seen, then with
+# 1.2 times the largest speed seen in the last 5 s (at most 2.5 m/s).
 safety:
   mode: reachable
-  v_floor: 1.6
+  v_floor: 2.5
