@@ -97,6 +97,8 @@ class ReachablePredictor:
         self.position = np.full((n_humans, 2), np.nan)
         self.speeds = np.zeros((params.window, n_humans))  # ring buffer, m/s
         self.walking = np.ones(n_humans, dtype=bool)
+        #: The humans the model applies to (the others are left to another prediction).
+        self.active = np.ones(n_humans, dtype=bool)
         self._i = 0
         self._centres_m: NDArray[np.float64] | None = None
 
@@ -165,7 +167,7 @@ class ReachablePredictor:
         # Per human, only the box that the largest disc can reach.
         v = self.speed_bound()
         cs = self.grid.cell_size
-        for h in range(len(self.position)):
+        for h in np.flatnonzero(self.active):
             rmax = v[h] * (layers - 1) * self.params.dt + clearance_m
             lo = np.maximum(np.floor((self.position[h] - rmax) / cs - 1.0), 0).astype(int)
             hi = np.minimum(np.ceil((self.position[h] + rmax) / cs - 1.0) + 1,
@@ -200,11 +202,14 @@ class ReachablePredictor:
         (``a`` relative to the human, ``c = v̄_h Δt``); every candidate is evaluated
         after clipping to [0, 1], which can only raise a value above the minimum.
         """
-        rel = a[:, None, :] - self.position[None, :, :]  # (m, n_h, 2)
+        act = np.flatnonzero(self.active)
+        if act.size == 0:
+            return np.full(len(a), np.inf)
+        rel = a[:, None, :] - self.position[None, act, :]  # (m, n_h, 2)
         bb = (b * b).sum(-1)[:, None]  # (m, 1)
         ab = (rel * b[:, None, :]).sum(-1)  # (m, n_h)
         aa = (rel * rel).sum(-1)
-        c = (self.speed_bound() * self.params.dt)[None, :]  # (1, n_h)
+        c = (self.speed_bound()[act] * self.params.dt)[None, :]  # (1, n_h)
         qa = bb * (bb - c * c)
         qb = 2.0 * ab * (bb - c * c)
         qc = ab * ab - c * c * aa

@@ -52,7 +52,7 @@ from uascollab.planning import (
 from uascollab.registry import Factory
 from uascollab.scenario import Scenario, workstation_cells
 from uascollab.sim.safety import make_shield
-from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
+from uascollab.sim.supervisor import SHIELD_EPS, rule5_blocked_cells, shield_cells
 from uascollab.workplace import ACTION_DELTAS, ACTIONS, Grid
 
 #: Index of the hover action ``O`` in :data:`~uascollab.workplace.ACTIONS`.
@@ -310,7 +310,9 @@ class LoopCore:
         # reaches at k + 1 with the humans of k + 2: one step late.)
         heat = paper_heat = perception.heatmap(k - 1, self.n_tau)
         if self.reach is not None:
-            self.reach.observe(obs.humans, self._walking)
+            # Humans who follow the paper's prediction keep it (its support, checked
+            # along the whole step); those who left it get reachable sets.
+            self.reach.observe(obs.humans, self._walking, heat[1] > SHIELD_EPS)
             heat = np.maximum(heat, self.reach.occupancy(self.n_tau))
         t_perc = (time.perf_counter() - t0) * 1e3
         sc = self.scenario

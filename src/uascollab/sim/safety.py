@@ -40,15 +40,84 @@ class ReachableShield:
     """
 
     def __init__(self, grid: Grid, n_humans: int, params: ReachParams,
-                 margin_m: float = 0.3) -> None:
+                 margin_m: float = 0.3, reach_box: int = 4) -> None:
         self.grid = grid
         self.predictor = ReachablePredictor(grid, n_humans, params)
         self.required_m = COLLISION_DISTANCE_M + float(margin_m)
+        self.reach_box = int(reach_box)
         self.flees = 0
+        self.deviations = 0
+        self._k = 0
+        self._off_until = np.zeros(n_humans, dtype=np.int64)
+        self._support: NDArray[np.bool_] | None = None
+        self._cells = np.zeros((n_humans, 2), dtype=np.int64)
 
-    def observe(self, cells: ArrayLike, walking: ArrayLike | None = None) -> None:
-        """Observe every human's cell (shape (n_humans, 2)) and who is walking."""
+    def observe(self, cells: ArrayLike, walking: ArrayLike | None = None,
+                support: NDArray[np.bool_] | None = None) -> None:
+        """Observe every human's cell (shape (n_humans, 2)) and who is walking.
+
+        Parameters
+        ----------
+        cells : array_like, shape (n_humans, 2)
+        walking : array_like of bool, shape (n_humans,), optional
+        support : ndarray of bool, shape (n_x, n_y), optional
+            Cells where the paper's prediction puts some human at the next step. A
+            human observed outside the support made at the previous step has deviated
+            from the model: the reachable set covers it for the next ``window`` steps.
+            Without a support every human is covered by the reachable set.
+        """
+        c = np.rint(np.asarray(cells, dtype=np.float64)).astype(np.int64).reshape(-1, 2)
+        if self._support is not None and len(c):
+            inside = self.grid.in_bounds(c)
+            cx = np.clip(c[:, 0], 0, self.grid.n_x - 1)
+            cy = np.clip(c[:, 1], 0, self.grid.n_y - 1)
+            dev = ~(inside & self._support[cx, cy])
+            self.deviations += int(dev.sum())
+            self._off_until[dev] = self._k + self.predictor.params.window
         self.predictor.observe(cells, walking)
+        if support is None:
+            self.predictor.active[:] = True
+        else:
+            self.predictor.active = self._off_until > self._k
+        self._support = None if support is None else np.asarray(support, dtype=bool)
+        self._cells = c
+        self._k += 1
+
+    def model_clearance(self, uas: ArrayLike) -> NDArray[np.float64]:
+        """Guaranteed distance during the next step to the humans that follow the model.
+
+        Each such human moves in a straight line from its cell to some cell of the
+        support within ``reach_box`` cells (Chebyshev) of it; the UAS along the move's
+        segment. Exact closest distance of the two segments, minimised over the cells.
+
+        Returns
+        -------
+        ndarray, shape (9,)
+            Per move in ``ACTIONS`` order, metres (``inf`` if none is followed).
+        """
+        out = np.full(len(ACTION_DELTAS), np.inf)
+        if self._support is None:
+            return out
+        u = np.asarray(uas, dtype=np.int64).reshape(2)
+        a = self.grid.to_metres(u)
+        b = self.grid.to_metres(u[None, :] + ACTION_DELTAS) - a  # (9, 2)
+        r = self.reach_box
+        for h in np.flatnonzero(~self.predictor.active):
+            p = self._cells[h]
+            lo = np.maximum(p - r, 0)
+            hi = np.minimum(p + r + 1, self.grid.shape)
+            sub = self._support[lo[0]:hi[0], lo[1]:hi[1]]
+            q = np.argwhere(sub) + lo
+            q = np.vstack([q, p[None, :]])  # it may also stay where it is
+            pm = self.grid.to_metres(p)
+            rel0 = pm - a  # (2,)
+            drel = (self.grid.to_metres(q) - pm)[None, :, :] - b[:, None, :]  # (9, nq, 2)
+            den = (drel * drel).sum(-1)
+            num = -(drel * rel0).sum(-1)
+            sv = np.clip(np.divide(num, den, out=np.zeros_like(num), where=den > 0), 0, 1)
+            close = rel0 + sv[..., None] * drel
+            out = np.minimum(out, np.sqrt((close * close).sum(-1)).min(axis=1))
+        return out
 
     def occupancy(self, n_tau: int) -> NDArray[np.float64]:
         """Reachable-set occupancy for the planner's cost, shape (n_tau, n_x, n_y)."""
@@ -75,7 +144,7 @@ class ReachableShield:
             legal move (possibly ``O``) is always left open.
         """
         u = np.asarray(uas, dtype=np.int64).reshape(2)
-        clear = self.predictor.move_clearance(u)
+        clear = np.minimum(self.predictor.move_clearance(u), self.model_clearance(u))
         targets = u[None, :] + ACTION_DELTAS
         legal = clear > -np.inf
         tx = np.clip(targets[:, 0], 0, self.grid.n_x - 1)
