@@ -52,7 +52,10 @@ def test_recording_off_the_grid_is_a_scenario_error() -> None:
 
 def test_social_force_humans_in_the_closed_loop() -> None:
     pytest.importorskip("pysocialforce")
-    s = apply_overrides(load_embedded("paper"), {"humans.*.motion": {"model": "social_force"}})
+    # The reachable-set layer: with the paper's method alone this run collides (see
+    # tests/sim/test_outcome.py).
+    s = apply_overrides(load_embedded("paper"), {"humans.*.motion": {"model": "social_force"},
+                                                 "safety.mode": "reachable"})
     a = simulate(s, seed=1, track=False)
     b = simulate(s, seed=1, track=False)
     assert a.status == "reached_goal"

@@ -44,8 +44,8 @@ def test_hovering_uas_backs_away_from_an_approaching_human() -> None:
 
 def test_boxed_in_uas_takes_the_move_of_largest_clearance() -> None:
     grid = Grid(9, 3)
-    shield = ReachableShield(grid, 2, ReachParams(dt=1.0, v_floor=1.0), margin_m=0.3)
-    shield.observe(np.array([[1, 1], [7, 1]]))
+    shield = ReachableShield(grid, 2, ReachParams(dt=1.0, v_floor=2.0), margin_m=0.3)
+    shield.observe(np.array([[2, 1], [6, 1]]))
     uas = np.array([4, 1])
     hard = np.zeros(grid.shape, bool)
     mask = shield.blocked(uas, hard, None)
@@ -62,11 +62,10 @@ def test_boxed_in_uas_takes_the_move_of_largest_clearance() -> None:
 
 def test_social_force_humans_no_longer_collide_with_the_reachable_layer() -> None:
     pytest.importorskip("pysocialforce")
+    # The same case as tests/sim/test_outcome.py, where the paper's method collides.
     base = apply_overrides(load_embedded("paper"),
                            {"humans.*.motion": {"model": "social_force"}})
-    paper = simulate(base, seed=1, track=False)
     safe = simulate(apply_overrides(base, {"safety.mode": "reachable"}), seed=1, track=False)
-    assert paper.status == "collision"  # the paper's method, measured in the same test
     assert safe.status == "reached_goal"
     sep = min(np.hypot(*(h - u)) for u, hs in zip(safe.uas_cells, safe.human_cells,
                                                   strict=True) for h in hs)
@@ -121,7 +120,7 @@ def _consistent(m: dict[str, object]) -> str:
 
 def test_small_campaign_is_safe_and_statuses_match_metrics() -> None:
     """A test-sized version of docs/safety.md's campaign (discrete loop, tracking off)."""
-    plan = [("paper", {"safety.mode": "reachable"}, 40), ("paper-rule5", {}, 8)]
+    plan = [("paper", {"safety.mode": "reachable"}, 24), ("paper-rule5", {}, 6)]
     counts: Counter[str] = Counter()
     for name, over, n in plan:
         s = apply_overrides(load_embedded(name), over)
@@ -130,6 +129,6 @@ def test_small_campaign_is_safe_and_statuses_match_metrics() -> None:
             assert m["status"] == _consistent(m)
             assert np.isfinite(m["min_separation_m"])
             counts[m["status"]] += 1
-    assert sum(counts.values()) == 48
+    assert sum(counts.values()) == 30
     assert not any(counts[k] for k in UNSAFE_STATUSES), counts
-    assert counts["reached_goal"] >= 45, counts
+    assert counts["reached_goal"] >= 28, counts

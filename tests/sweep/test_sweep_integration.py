@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from uascollab.sim import STATUSES
 from uascollab.sweep import read_results, run_sweep
 from uascollab.sweep.plan import RunSpec
 from uascollab.sweep.worker import RESERVED_COLUMNS, simulate_run
@@ -46,8 +47,7 @@ def test_real_sweep_on_pool_and_dask(tmp_path: Path, reference: dict) -> None:
     for r in rows:
         assert r["metrics.seed"] == r["seed"]
         assert r["metrics.planner"] == r["planner"]
-        assert r["status"] in ("reached_goal", "step_budget_exhausted", "unsafe",
-                               "numerical_failure")
+        assert r["status"] in STATUSES
         assert r["vary.humans.*.motion.distraction"] == [0.0, 0.3][r["run_index"]]
     direct = next(r for r in rows if (r["seed"], r["planner"]) == (1, "mdp"))
     for k, v in reference.items():
