@@ -340,6 +340,44 @@ class HumanPerception:
         a = self._visits.alpha(self._prior, self.params.prior_weight)
         return a if h is None else a[h]
 
+    def support(self, k: int, tau: int) -> NDArray[np.bool_]:
+        """Cells each human may occupy in layer ``tau`` of :meth:`heatmap` (weight > 0).
+
+        Parameters
+        ----------
+        k : int
+            Current step, as passed to :meth:`heatmap`.
+        tau : int
+            Layer, ``1 <= tau``.
+
+        Returns
+        -------
+        ndarray of bool, shape (n_humans, n_x, n_y)
+            ``support[h]`` is where ``heatmap(k, tau)[tau - 1]`` has human ``h``'s
+            weight; all ``False`` for a human not registered.
+        """
+        nx, ny = self.grid.shape
+        out = np.zeros((self.n_humans, nx, ny), dtype=bool)
+        active = np.flatnonzero(self._kind != _UNSET)
+        if active.size == 0:
+            return out
+        paths = self._paths[active]  # (n, C, L, 2)
+        last = paths.shape[2] - 1
+        jj = (int(k) - self._k_dep[active]) + int(tau)  # (n,)
+        j0 = np.clip(jj, 0, last)
+        j1 = np.clip(jj + 1, 0, last)
+        rows = np.arange(active.size)[:, None]
+        cidx = np.arange(paths.shape[1])[None, :]
+        centre = paths[rows, cidx, j0[:, None]]  # (n, C, 2)
+        cls = speed_class(paths[rows, cidx, j1[:, None]] - centre)  # (n, C)
+        alpha = self.alpha()[active]  # (n, 3, S, S)
+        kern = alpha[rows, cls] * self._prob[active][:, :, None, None]  # (n, C, S, S)
+        tgt = centre[:, :, None, None, :] + self._offsets  # (n, C, S, S, 2)
+        ok = self.grid.in_bounds(tgt) & (kern > 0)
+        hh = np.broadcast_to(active[:, None, None, None], ok.shape)
+        out[hh[ok], tgt[..., 0][ok], tgt[..., 1][ok]] = True
+        return out
+
     def heatmap(self, k: int, n_tau: int) -> NDArray[np.float64]:
         """Predicted human occupancy over the horizon (Eq. 22 without ``c0``).
 

@@ -52,7 +52,7 @@ from uascollab.planning import (
 from uascollab.registry import Factory
 from uascollab.scenario import Scenario, workstation_cells
 from uascollab.sim.safety import make_shield
-from uascollab.sim.supervisor import SHIELD_EPS, rule5_blocked_cells, shield_cells
+from uascollab.sim.supervisor import rule5_blocked_cells, shield_cells
 from uascollab.workplace import ACTION_DELTAS, ACTIONS, Grid
 
 #: Index of the hover action ``O`` in :data:`~uascollab.workplace.ACTIONS`.
@@ -312,7 +312,7 @@ class LoopCore:
         if self.reach is not None:
             # Humans who follow the paper's prediction keep it (its support, checked
             # along the whole step); those who left it get reachable sets.
-            self.reach.observe(obs.humans, self._walking, heat[1] > SHIELD_EPS)
+            self.reach.observe(obs.humans, self._walking, perception.support(k - 1, 2))
             heat = np.maximum(heat, self.reach.occupancy(self.n_tau))
         t_perc = (time.perf_counter() - t0) * 1e3
         sc = self.scenario

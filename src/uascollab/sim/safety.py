@@ -40,11 +40,10 @@ class ReachableShield:
     """
 
     def __init__(self, grid: Grid, n_humans: int, params: ReachParams,
-                 margin_m: float = 0.3, reach_box: int = 4) -> None:
+                 margin_m: float = 0.3) -> None:
         self.grid = grid
         self.predictor = ReachablePredictor(grid, n_humans, params)
         self.required_m = COLLISION_DISTANCE_M + float(margin_m)
-        self.reach_box = int(reach_box)
         self.flees = 0
         self.deviations = 0
         self._k = 0
@@ -60,18 +59,19 @@ class ReachableShield:
         ----------
         cells : array_like, shape (n_humans, 2)
         walking : array_like of bool, shape (n_humans,), optional
-        support : ndarray of bool, shape (n_x, n_y), optional
-            Cells where the paper's prediction puts some human at the next step. A
-            human observed outside the support made at the previous step has deviated
-            from the model: the reachable set covers it for the next ``window`` steps.
-            Without a support every human is covered by the reachable set.
+        support : ndarray of bool, shape (n_humans, n_x, n_y), optional
+            Cells where the paper's prediction puts each human at the next step
+            (:meth:`~uascollab.perception.HumanPerception.support`). A human observed
+            outside the support made for it at the previous step has deviated from the
+            model: the reachable set covers it for the next ``window`` steps. Without
+            a support every human is covered by the reachable set.
         """
         c = np.rint(np.asarray(cells, dtype=np.float64)).astype(np.int64).reshape(-1, 2)
         if self._support is not None and len(c):
             inside = self.grid.in_bounds(c)
             cx = np.clip(c[:, 0], 0, self.grid.n_x - 1)
             cy = np.clip(c[:, 1], 0, self.grid.n_y - 1)
-            dev = ~(inside & self._support[cx, cy])
+            dev = ~(inside & self._support[np.arange(len(c)), cx, cy])
             self.deviations += int(dev.sum())
             self._off_until[dev] = self._k + self.predictor.params.window
         self.predictor.observe(cells, walking)
@@ -86,9 +86,9 @@ class ReachableShield:
     def model_clearance(self, uas: ArrayLike) -> NDArray[np.float64]:
         """Guaranteed distance during the next step to the humans that follow the model.
 
-        Each such human moves in a straight line from its cell to some cell of the
-        support within ``reach_box`` cells (Chebyshev) of it; the UAS along the move's
-        segment. Exact closest distance of the two segments, minimised over the cells.
+        Each such human moves in a straight line from its cell to some cell of its
+        support (or stays); the UAS along the move's segment. Exact closest distance of
+        the two segments, minimised over the cells.
 
         Returns
         -------
@@ -101,14 +101,9 @@ class ReachableShield:
         u = np.asarray(uas, dtype=np.int64).reshape(2)
         a = self.grid.to_metres(u)
         b = self.grid.to_metres(u[None, :] + ACTION_DELTAS) - a  # (9, 2)
-        r = self.reach_box
         for h in np.flatnonzero(~self.predictor.active):
             p = self._cells[h]
-            lo = np.maximum(p - r, 0)
-            hi = np.minimum(p + r + 1, self.grid.shape)
-            sub = self._support[lo[0]:hi[0], lo[1]:hi[1]]
-            q = np.argwhere(sub) + lo
-            q = np.vstack([q, p[None, :]])  # it may also stay where it is
+            q = np.vstack([np.argwhere(self._support[h]), p[None, :]])  # or it stays
             pm = self.grid.to_metres(p)
             rel0 = pm - a  # (2,)
             drel = (self.grid.to_metres(q) - pm)[None, :, :] - b[:, None, :]  # (9, nq, 2)

@@ -1,0 +1,92 @@
+"""The campaign table of docs/safety.md from sweep folders (``uascollab sweep --out``).
+
+Usage::
+
+    python docs/safety_table.py SWEEP_DIR [SWEEP_DIR ...]
+
+One row per sweep folder, planner and safety mode (``vary.safety.mode`` when the sweep
+varied it, else the ``safety_mode`` metric) and Rule-5 supervisor: runs, success rate
+with its 95 % Wilson interval, the count of every status, Rule-5 violations, obstacle
+steps and ticks, NaN separations, and percentiles of the continuous minimum separation.
+Every count comes from the stored rows; statuses are the runs' own
+(:mod:`uascollab.sim.outcome`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from uascollab.sweep.store import read_results
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion ``k / n``."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def rows(folder: Path) -> list[str]:
+    """Markdown table rows of one sweep folder."""
+    t = read_results(folder).to_pylist()
+    scenario = t[0]["scenario"] if t else folder.name
+    groups: dict[tuple[str, str, str], list[dict[str, object]]] = {}
+    for r in t:
+        mode = str(r.get("vary.safety.mode") or r.get("safety_mode"))
+        sup = str(r.get("vary.planner.rule5_supervisor") or "scenario")
+        groups.setdefault((str(r["planner"]), mode, sup), []).append(r)
+    out = []
+    for (planner, mode, sup), rs in sorted(groups.items()):
+        n = len(rs)
+        st = Counter(str(r["status"]) for r in rs)
+        errors = sum(1 for r in rs if r.get("error"))
+        ok = st["reached_goal"]
+        lo, hi = wilson(ok, n)
+        sep = np.array([np.nan if r["min_separation_m"] is None else float(r["min_separation_m"])
+                        for r in rs])
+        nan = int(np.isnan(sep).sum())
+        fin = sep[np.isfinite(sep)]
+        pct = np.percentile(fin, [0, 1, 5, 50]) if fin.size else [math.nan] * 4
+        r5 = sum(int(r["rule5_violations"] or 0) > 0 for r in rs)
+        obst = sum(int(r["obstacle_entries"] or 0) + int(r["obstacle_ticks"] or 0) > 0
+                   for r in rs)
+        out.append(
+            f"| {scenario} | {planner} | {mode} | {sup} | {n} | {100 * ok / n:.1f} "
+            f"[{100 * lo:.1f}, {100 * hi:.1f}] | {st['collision']} | {r5} | {obst} | "
+            f"{st['deadlock']} | {st['timeout']} | {st['numerical_failure'] + errors} | "
+            f"{nan} | {pct[0]:.2f} / {pct[1]:.2f} / {pct[2]:.2f} / {pct[3]:.2f} |"
+        )
+    return out
+
+
+HEADER = (
+    "| scenario | planner | safety | Rule-5 supervisor | runs | success % [95 % CI] | "
+    "collisions | runs with Rule-5 violations | runs with obstacle entries | deadlocks | "
+    "timeouts | failures | NaN | min separation m: min / p1 / p5 / median |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def main(argv: list[str]) -> int:
+    """Print the table of the sweep folders in ``argv``."""
+    print(HEADER)
+    total = 0
+    for folder in argv:
+        lines = rows(Path(folder))
+        total += len(read_results(Path(folder)))
+        print("\n".join(lines))
+    print(f"\n{total} runs in total")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
