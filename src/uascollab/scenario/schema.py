@@ -266,6 +266,10 @@ class SafetySpec(_Model):
     margin_m: float = Field(
         0.3, ge=0, description="clearance kept beyond the 0.5-m collision distance, m"
     )
+    trust_model: bool = Field(
+        True, description="keep the paper's prediction for humans seen inside it (their "
+        "reachable sets only once they leave it); false: reachable sets for every human"
+    )
 
 
 class Scenario(_Model):

@@ -312,7 +312,9 @@ class LoopCore:
         if self.reach is not None:
             # Humans who follow the paper's prediction keep it (its support, checked
             # along the whole step); those who left it get reachable sets.
-            self.reach.observe(obs.humans, self._walking, perception.support(k - 1, 2))
+            trust = self.scenario.safety.trust_model
+            self.reach.observe(obs.humans, self._walking,
+                               perception.support(k - 1, 2) if trust else None)
             heat = np.maximum(heat, self.reach.occupancy(self.n_tau))
         t_perc = (time.perf_counter() - t0) * 1e3
         sc = self.scenario

@@ -83,6 +83,15 @@ class ReachableShield:
         self._cells = c
         self._k += 1
 
+    def _isotropic_clearance(self, uas: NDArray[np.int64]) -> NDArray[np.float64]:
+        """:meth:`ReachablePredictor.move_clearance` with every human's reachable set."""
+        active = self.predictor.active.copy()
+        self.predictor.active[:] = True
+        try:
+            return self.predictor.move_clearance(uas)
+        finally:
+            self.predictor.active = active
+
     def model_clearance(self, uas: ArrayLike) -> NDArray[np.float64]:
         """Guaranteed distance during the next step to the humans that follow the model.
 
@@ -164,6 +173,11 @@ class ReachableShield:
             pool = allowed & outside if (allowed & outside).any() else allowed
             cand = np.where(pool, clear, -np.inf)
             ok = (cand >= cand.max() - 1e-12) if np.isfinite(cand.max()) else allowed
+            if ok.sum() > 1:
+                # Ties (e.g. every move touches some predicted cell): the larger distance
+                # from every human's reachable set decides, not the planner.
+                iso = np.where(ok, self._isotropic_clearance(u), -np.inf)
+                ok = iso >= iso.max() - 1e-12 if np.isfinite(iso.max()) else ok
         mask = np.ones(self.grid.shape, dtype=bool)
         mask[tx[ok], ty[ok]] = False
         return mask

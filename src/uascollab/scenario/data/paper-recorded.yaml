@@ -211,6 +211,9 @@ planner:
 # the cost and a shield on them. A walking person is credited with 2.5 m/s (above every
 # recorded speed of the shared ETH/UCY scenes) until its speed has been seen, then with
 # 1.2 times the largest speed seen in the last 5 s (at most 2.5 m/s).
+# The paper's prediction (one cell per step along A*) does not describe people walking
+# 1.2 m/s, so every human gets a reachable set (trust_model: false).
 safety:
   mode: reachable
   v_floor: 2.5
+  trust_model: false
