@@ -42,7 +42,7 @@ def rows(folder: Path) -> list[str]:
     groups: dict[tuple[str, str, str], list[dict[str, object]]] = {}
     for r in t:
         mode = str(r.get("vary.safety.mode") or r.get("safety_mode"))
-        sup = str(r.get("vary.planner.rule5_supervisor") or "scenario")
+        sup = str(r.get("vary.planner.rule5_supervisor") or "current")
         groups.setdefault((str(r["planner"]), mode, sup), []).append(r)
     out = []
     for (planner, mode, sup), rs in sorted(groups.items()):

@@ -55,3 +55,21 @@ def test_illegal_and_blocked_moves_stay() -> None:
     assert grid.is_free(obs["uas"])
     with pytest.raises(ValueError, match=r"0\.\.8"):
         env.step(9)
+
+
+def test_final_info_carries_the_runs_status() -> None:
+    """A hovering agent never reaches the goal: the stall rule ends the episode and the
+    last ``info`` says ``deadlock``, with the separation of the returned trace."""
+    s = load_embedded("paper")
+    env = UASCollabEnv(s)
+    env.reset(seed=0)
+    terminated = truncated = False
+    info: dict[str, object] = {}
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(8)  # O: hover
+    res = env.result()
+    assert truncated and info["status"] == res.status == "deadlock"
+    sep = min(np.hypot(*(h - u)) for u, hs in zip(res.uas_cells, res.human_cells,
+                                                 strict=True) for h in hs)
+    assert info["min_separation_m"] == pytest.approx(min(sep, res.metrics["min_separation_m"]))
+    assert len(res.k) <= 40  # ended by the stall rule, not the 200-step budget

@@ -118,8 +118,14 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         done = lp.observe()
         terminated = lp.reached
         truncated = done and not terminated
-        info = {"k": lp.k, "min_human_distance_cells": self._nearest_human(),
-                "events": decision.events}
+        info: dict[str, Any] = {"k": lp.k, "min_human_distance_cells": self._nearest_human(),
+                                "events": decision.events}
+        if done:
+            # The run's status and continuous minimum separation, as in metrics.json
+            # (the discrete loop's straight segments: the episode is not tracked).
+            m = lp.result(track=False, record_ticks=False).metrics
+            info["status"] = m["status"]
+            info["min_separation_m"] = m["min_separation_m"]
         return self._obs(), reward, terminated, truncated, info
 
     def _nearest_human(self) -> float:
