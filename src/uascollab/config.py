@@ -17,13 +17,18 @@ block          stage                       keys
 ``planner``    planning (Sec. IV-C)        ``n_tau``, ``gamma``, ``c0``, ``c_g``,
                                            ``c_obs``, ``region_margin``,
                                            ``full_state_set``, ``slip``
-``safety``     the supervisors             ``rule5_supervisor``, ``mns_shield``
+``safety``     the supervisors and the     ``rule5_supervisor``, ``mns_shield``,
+               reachable-set layer         ``mode``, ``v_max``, ``v_floor``, ``gain``,
+                                           ``horizon``, ``window``, ``margin_m``,
+                                           ``trust_model``
 =============  ==========================  =========================================
 
 **Fidelity.** The scenario's top-level ``fidelity`` (``corrected``, the default, or
 ``paper``) sets every choice where the library departs from the printed equations at
 once; each is also a key of its block (``null``/absent: take the preset's value). See
-:data:`FIDELITY_PRESETS` and ``docs/simulation.md``.
+:data:`FIDELITY_PRESETS` and ``docs/simulation.md``. The safety layer's ``mode`` is not a
+fidelity switch: its default, ``paper`` (the paper's prediction only), is the paper's
+method under both presets; ``reachable`` is an addition (``docs/safety.md``).
 
 >>> DEFAULTS["planner"]["n_tau"], PlannerConfig().n_tau
 (20, 20)
@@ -45,7 +50,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "n_tau": 20, "gamma": 0.95, "c0": 50.0, "c_g": -100.0, "c_obs": 1000.0,
         "region_margin": 5, "full_state_set": False, "slip": 0.1,
     },
-    "safety": {"rule5_supervisor": "current"},
+    "safety": {
+        "rule5_supervisor": "current", "mode": "paper", "v_max": 2.5, "v_floor": None,
+        "gain": 1.2, "horizon": 3, "window": 5, "margin_m": 0.3, "trust_model": True,
+    },
     "walker": {"mns_degree": 1, "distraction": 0.2},
 }
 
@@ -142,19 +150,49 @@ class PlannerConfig(StageModel):
 
 
 class SafetyConfig(StageModel):
-    """The UAS's supervisors: Rule 5 (Eq. 10) and the MNS shield."""
+    """The UAS's supervisors: Rule 5 (Eq. 10), the MNS shield and the safety layer
+    against humans who do not move as predicted (``mode: reachable``, an addition to the
+    paper; see :mod:`uascollab.sim.safety`)."""
 
-    rule5_supervisor: Literal["current", "synthesized"] = Field(
+    rule5_supervisor: Literal["current", "synthesized", "off"] = Field(
         _d("safety", "rule5_supervisor"),
         description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
         "now; 'synthesized': the UAS-only supervisor of the Petri net (humans "
-        "uncontrollable), which also holds it while humans could still break Rule 5 later",
+        "uncontrollable), which also holds it while humans could still break Rule 5 later; "
+        "'off': no Rule-5 supervisor (to measure what it prevents)",
     )
     mns_shield: bool | None = Field(
         None,
         description="never enter a cell a human may occupy at the next step (an addition to "
         "the paper; planners that ignore the humans, like astar, ignore it); null: the "
         "fidelity preset's (corrected true, paper false)",
+    )
+    mode: Literal["paper", "reachable"] = Field(
+        _d("safety", "mode"),
+        description="'paper': the paper's prediction (and the MNS shield if mns_shield); "
+        "'reachable': also the humans' short-horizon reachable sets in the cost and a "
+        "shield on them that lets the UAS back away",
+    )
+    v_max: float = Field(_d("safety", "v_max"), gt=0,
+                         description="cap of a human's speed bound, m/s")
+    v_floor: float | None = Field(
+        _d("safety", "v_floor"), gt=0, description="speed bound of a walking human before "
+        "its motion is seen, m/s; null: (1 + 2 perception.d) cells per step"
+    )
+    gain: float = Field(_d("safety", "gain"), ge=1,
+                        description="factor on the largest observed speed")
+    horizon: int = Field(_d("safety", "horizon"), ge=0,
+                         description="steps of reachable sets in the cost")
+    window: int = Field(_d("safety", "window"), ge=1,
+                        description="steps of observed speeds remembered")
+    margin_m: float = Field(
+        _d("safety", "margin_m"), ge=0,
+        description="clearance kept beyond the 0.5-m collision distance, m"
+    )
+    trust_model: bool = Field(
+        _d("safety", "trust_model"), description="keep the paper's prediction for humans "
+        "seen inside it (their reachable sets only once they leave it); false: reachable "
+        "sets for every human"
     )
 
 

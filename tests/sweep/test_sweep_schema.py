@@ -14,6 +14,7 @@ import pytest
 import sweep_workloads as wl
 
 from uascollab import __version__
+from uascollab.sim import STATUSES
 from uascollab.sweep import read_results, run_sweep
 from uascollab.sweep.schema import SIM_METRICS, read_metadata
 
@@ -77,7 +78,7 @@ def test_default_run_function_schema_units_and_provenance(tmp_path: Path) -> Non
     assert "n_tau" in frame.loc[2, "error"]
     # every metric of the simulation has its declared column: nothing spills over
     assert frame["extra_metrics"].isna().all()
-    assert frame.loc[0, "status"] in ("reached_goal", "step_budget_exhausted", "unsafe")
+    assert frame.loc[0, "status"] in STATUSES
     for part in _parts(out):
         schema = pq.read_schema(part)
         assert schema.field("min_separation_m").metadata == {b"unit": b"m"}

@@ -88,9 +88,10 @@ def register(subparsers: Any) -> None:
             "Print and plot success, collision and deadlock rates with 95%% Wilson "
             "intervals, minimum-separation percentiles and histogram, MNS intrusions and "
             "planner time percentiles, per planner and per varied value (continuous values "
-            "binned). A run collides when its status is 'unsafe' or its minimum separation "
-            "is below --collision-distance; it deadlocks when the step budget ran out "
-            "without the goal."
+            "binned). A run collides when its status is 'collision' or its minimum "
+            "separation is below --collision-distance; it deadlocks when its status is "
+            "'deadlock' (the stall rule) or 'timeout' (the step budget ran out without the "
+            "goal)."
         ),
     )
     r.add_argument("dir", metavar="DIR", type=Path, help="sweep folder")
@@ -186,7 +187,7 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     print(
         f"sweep {args.dir}: scenario {cmd.get('scenario')}, {table.num_rows} of "
         f"{cmd.get('runs', 0) * len(cmd.get('planners', [])) or '?'} runs recorded; "
-        f"collision = status 'unsafe' or min separation < {args.collision_distance:g} m"
+        f"collision = status 'collision' or min separation < {args.collision_distance:g} m"
     )
     for t in render_table(summaries, title=str(args.dir.name)):
         console.print(t)

@@ -106,9 +106,10 @@ def format_value(value: Any) -> str:
 #: accepts its name (see :func:`metric_group`).
 GROUPS: tuple[str, ...] = ("outcome", "safety", "tracking", "timing", "provenance", "other")
 
-_OUTCOME = {"status", "reached_goal", "steps", "time_to_goal_s", "path_length_m"}
+_OUTCOME = {"status", "reached_goal", "steps", "time_to_goal_s", "path_length_m",
+            "deadlock", "stalled_steps"}
 _PROVENANCE = {"planner", "seed", "scenario", "scenario_sha256", "version", "fidelity",
-               "command", "rule5_supervisor"}
+               "command", "rule5_supervisor", "safety_mode"}
 _SAFETY_WORDS = ("separation", "intrusion", "violation", "obstacle", "hold", "collision",
                  "unsafe", "shield")
 
@@ -146,6 +147,12 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
     n = f" in {_plural(int(steps), 'step')}" if isinstance(steps, int) else ""
     what = {
         "reached_goal": f"Reached the goal{n}",
+        "timeout": f"Did not reach the goal: step budget spent{n}",
+        "deadlock": f"Did not reach the goal: no progress (deadlock){n}",
+        "collision": f"Collision with a human{n}",
+        "rule5_violation": f"Rule 5 violated{n}",
+        "obstacle": f"Entered an obstacle{n}",
+        # Statuses of runs recorded by older versions.
         "step_budget_exhausted": f"Did not reach the goal: step budget spent{n}",
         "unsafe": f"Unsafe run (collision, obstacle or Rule 5){n}",
         "numerical_failure": f"Numerical failure of the tracking{n}",

@@ -204,8 +204,12 @@ planner:
   full_state_set: false
   slip: 0.1        # stochastic-mdp baseline only
 safety:
-  # 'current' (Rule 5 at entry) or 'synthesized' (the Petri net's UAS-only supervisor).
+  # 'current' (Rule 5 at entry), 'synthesized' (the Petri net's UAS-only supervisor) or
+  # 'off' (no Rule-5 supervisor, to measure what it prevents).
   rule5_supervisor: current
   # mns_shield (an addition to the paper, docs/simulation.md): the UAS never enters a
   # cell a human may occupy at the next step. Unset: on with fidelity corrected, off
   # with fidelity paper.
+  # The paper's method: perception and shield from the paper's MNS model only.
+  # `mode: reachable` adds the humans' reachable sets (docs/safety.md).
+  mode: paper
