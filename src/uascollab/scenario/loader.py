@@ -252,7 +252,8 @@ _BLOCK_COMMENTS: dict[str, str] = {
     "perception": "perception (Eqs. 13-17, 22): estimator MNS degree d, windows n_p and "
                   "N_p, intention_model",
     "planner": "the MDP planner (Eqs. 18-26): horizon n_tau, gamma, costs c0, c_g, c_obs",
-    "safety": "the supervisors: rule5_supervisor (current | synthesized), mns_shield",
+    "safety": "the supervisors: rule5_supervisor (current | synthesized | off), mns_shield; "
+              "the safety layer: mode (paper | reachable) and its parameters",
 }
 
 
