@@ -18,6 +18,7 @@ observation); across a gap in the frames the motion is taken as straight and uni
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,9 @@ from numpy.typing import NDArray
 from uascollab.errors import DataError
 from uascollab.inputs import read_text_file
 from uascollab.resources import check_memory
+
+#: Environment variable naming the folder of the ETH/UCY files (``paper-recorded``).
+PEDESTRIANS_ENV = "UASCOLLAB_PEDESTRIANS"
 
 #: Frame rate of the shared ETH/UCY scenes, frames per second.
 ETH_UCY_FPS: float = 25.0
@@ -130,7 +134,9 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     Parameters
     ----------
     path : str or Path
-        The text file (``frame id x y`` per line, tabs or spaces).
+        The text file (``frame id x y`` per line, tabs or spaces). Environment
+        variables in it are expanded (``$UASCOLLAB_PEDESTRIANS/crowds_zara01.txt``, as
+        the embedded ``paper-recorded`` scenario writes it).
     fps : float, default 25
         Frames per second, to turn frame numbers into seconds.
 
@@ -149,9 +155,13 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         message names the file, the line (1-based) and the field, and quotes nothing of
         the file.
     """
-    p = Path(path)
+    p = Path(os.path.expandvars(str(path)))
     if not fps > 0:
         raise DataError(f"fps must be positive, got {fps!r}")
+    if "$" in str(p) and not p.exists():
+        # A $VAR left in the path: the variable is not set.
+        raise DataError(f"{p}: no such file (an environment variable in the path is not "
+                        f"set: point {PEDESTRIANS_ENV} at the folder of the ETH/UCY files)")
     text = read_text_file(p, what="recording", error=DataError)
     rows: list[tuple[int, int, float, float, int]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):

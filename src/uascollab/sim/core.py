@@ -53,6 +53,7 @@ from uascollab.planning.transitions import STAY
 from uascollab.registry import Factory
 from uascollab.scenario import Scenario, workstation_cells
 from uascollab.sim.guards import rule5_blocked_cells, shield_cells
+from uascollab.sim.safety import make_shield
 from uascollab.workplace import ACTION_DELTAS, ACTIONS, Grid
 
 Cell = tuple[int, int]
@@ -250,6 +251,12 @@ class LoopCore:
         if scenario.safety.rule5_supervisor == "synthesized":
             self.synthesized = synthesize_uas_supervisor(self.net)
         self.perception = make_perception(scenario, self.grid)
+        self.rule5_off = scenario.safety.rule5_supervisor == "off"
+        # The reachable-set layer (safety.mode: reachable): same prediction in the cost
+        # and in the shield; None for the paper's method.
+        self.reach = make_shield(scenario, self.grid)
+        self._paper_heat: NDArray[np.float64] = np.zeros((0, 0, 0))
+        self._walking = np.zeros(self.n_humans, dtype=bool)
         self.params = planner_params(scenario)
         self.planner: Planner | None = None
         self.planner_name = "external"
@@ -308,33 +315,53 @@ class LoopCore:
         perception, k = self.perception, obs.k
         for h, cell in obs.arrivals:
             perception.set_idle(h, cell)
+            self._walking[h] = False
         for d in obs.departures:
             perception.set_leg(d.human, k, np.asarray(d.origin, dtype=np.int64),
                                np.asarray(d.candidates, dtype=np.int64).reshape(-1, 2))
+            self._walking[d.human] = True
         t0 = time.perf_counter()
         perception.update(k, obs.humans)
         # Layer τ of the MDP is the time k + τ - 1 (the UAS is at r̄_U(k) on layer 1,
         # Eq. 26), so its human occupancy is the prediction for k + τ - 1: Eq. 22's
         # r̄(k + τ) indexed from k - 1 (heat_aligned). Read literally (fidelity paper),
         # Eq. 22 charges the cell the UAS reaches at k + 1 with the humans of k + 2.
-        heat = perception.heatmap(k + self.heat_offset, self.n_tau)
+        heat = paper_heat = perception.heatmap(k + self.heat_offset, self.n_tau)
+        if self.reach is not None:
+            # Humans who follow the paper's prediction keep it (its support at k + 1,
+            # checked along the whole step); those who left it get reachable sets.
+            trust = self.scenario.safety.trust_model
+            self.reach.observe(obs.humans, self._walking,
+                               perception.support(k - 1, 2) if trust else None)
+            heat = np.maximum(heat, self.reach.occupancy(self.n_tau))
+        # The MNS shield keeps to the paper's model (Eq. 14); the cost sees the union.
+        self._paper_heat = paper_heat
         return heat, (time.perf_counter() - t0) * 1e3
 
     def supervise(self, marking: Marking, uas: Cell, heat: NDArray[np.float64], start: str,
                   goal: str, transition: str) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """The supervision stage for one UAS at cell ``uas`` flying ``start -> goal`` (its
-        Petri ``transition``): the Rule-5 map (Eq. 10) and the MNS shield's (Eq. 14).
+        Petri ``transition``): the Rule-5 map (Eq. 10) and the shield's.
 
-        A fleet calls it once per UAS with the same ``marking`` and ``heat``.
+        A fleet calls it once per UAS with the same ``marking`` and ``heat``. With
+        ``safety.mode: reachable`` the reachable-set shield decides, keeping the MNS
+        shield where it can (docs/safety.md).
         """
-        rule5 = rule5_blocked_cells(self.net, marking, self.cells, self.grid.shape,
-                                    start, goal, transition, self.synthesized)
+        if self.rule5_off:
+            rule5 = np.zeros(self.grid.shape, dtype=bool)
+        else:
+            rule5 = rule5_blocked_cells(self.net, marking, self.cells, self.grid.shape,
+                                        start, goal, transition, self.synthesized)
+        cell = np.asarray(uas, dtype=np.int64)
+        mns_heat = self._paper_heat if self.reach is not None else heat
         if self.mns_shield and self.uses_shield:
             # MNS shield: layer 2 (time k + 1) is where the humans may be when the UAS
             # arrives; its support is every cell of their predicted MNSs (Eq. 14).
-            shield = shield_cells(self.grid, np.asarray(uas, dtype=np.int64), heat[1])
+            shield = shield_cells(self.grid, cell, mns_heat[1])
         else:
             shield = np.zeros(self.grid.shape, dtype=bool)
+        if self.reach is not None and self.uses_shield:
+            shield = self.reach.blocked(cell, rule5, shield) & ~rule5
         return rule5, shield
 
     def decide(self, sensed: Sensed, action: int | None = None, *,
@@ -389,14 +416,20 @@ class LoopCore:
         """One closed-loop step: :meth:`sense` then :meth:`decide`."""
         return self.decide(self.sense(obs), action, supervised=supervised)
 
+    @property
+    def shield_flees(self) -> int:
+        """Steps at which no move was clear and the reachable-set shield fled."""
+        return self.reach.flees if self.reach is not None else 0
+
     def describe(self) -> dict[str, Any]:
         """The core's configuration, for ``metrics.json``."""
         return {
             "planner": self.planner_name,
             "fidelity": self.scenario.fidelity,
             **self.scenario.switches,
-            "rule5_supervisor": "synthesized" if self.synthesized is not None else "current",
+            "rule5_supervisor": self.scenario.safety.rule5_supervisor,
             "shield_applied": self.mns_shield and self.uses_shield,
+            "safety_mode": self.scenario.safety.mode,
         }
 
 

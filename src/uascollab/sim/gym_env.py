@@ -36,6 +36,11 @@ MNS shield) leaves the UAS where it is, as Algorithm 1 does.
 ``k``, ``events``   the step reached, and the core's events of the step
 ==================  =========================================================================
 
+The last step's ``info`` (episode over) also carries ``status``, the run's status as in
+``metrics.json`` (:data:`uascollab.sim.outcome.STATUSES`; an episode ended by the stall
+rule is ``deadlock``), and ``run_min_separation_m``, the run's minimum separation along
+the straight segments between the cells (the episode is not tracked).
+
 ``render_mode="rgb_array"`` returns an ``(H, W, 3)`` uint8 picture of the map
 (obstacles, workstations, the predicted heat map, each human in their colour of
 :data:`uascollab.report._style.HUMAN_COLOURS`, the UAS and its goal); ``"human"`` shows
@@ -166,6 +171,12 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         info = {"k": lp.k, "events": decision.events,
                 **self._safety(held=bool(decision.held), rule5=lp.rule5_steps > before)}
         info["is_success"] = bool(terminated)
+        if done:
+            # The run's status and its minimum separation, as in metrics.json (the
+            # discrete loop's straight segments: the episode is not tracked).
+            m = lp.result(track=False, record_ticks=False).metrics
+            info["status"] = m["status"]
+            info["run_min_separation_m"] = m["min_separation_m"]
         if self.render_mode == "human":
             self.render()
         return self._obs(), reward, terminated, truncated, info

@@ -83,6 +83,11 @@ SIM_METRICS: dict[str, tuple[pa.DataType, str]] = {
     "fidelity_intention_window": (pa.string(), ""),
     "fidelity_mns_shield": (pa.bool_(), ""),
     "rule5_supervisor": (pa.string(), ""),
+    "separation_source": (pa.string(), ""),
+    "deadlock": (pa.bool_(), ""),
+    "stalled_steps": (pa.int64(), "step"),
+    "safety_mode": (pa.string(), ""),
+    "shield_flees": (pa.int64(), "step"),
 }
 
 EXTRA_COLUMN = "extra_metrics"
