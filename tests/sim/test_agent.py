@@ -72,6 +72,8 @@ def _by_hand(env: gym.Env, act, seed: int) -> tuple[bool, float, float, int, flo
         ret, cost = ret + r, cost + info["cost"]
         coll += info["collision"]
         sep = min(sep, info["min_separation_m"])
+    if info.get("run_min_separation_m") is not None:  # the episode's closest approach
+        sep = min(sep, info["run_min_separation_m"])
     return bool(terminated), ret, cost, coll, sep
 
 

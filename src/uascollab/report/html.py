@@ -148,7 +148,7 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
     what = {
         "reached_goal": f"Reached the goal{n}",
         "timeout": f"Did not reach the goal: step budget spent{n}",
-        "deadlock": f"Did not reach the goal: no progress (deadlock){n}",
+        "deadlock": f"Did not reach the goal: no progress (deadlock; a fleet: some UAS){n}",
         "collision": f"Collision with a human{n}",
         "rule5_violation": f"Rule 5 violated{n}",
         "obstacle": f"Entered an obstacle{n}",
@@ -157,7 +157,6 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
         "unsafe": f"Unsafe run (collision, obstacle or Rule 5){n}",
         "numerical_failure": f"Numerical failure of the tracking{n}",
         "completed": f"Every UAS of the fleet reached its goal{n}",
-        "deadlock": f"The fleet ended in deadlock{n}",
     }.get(status, f"Ended with status {status}{n}")
     parts = [what]
     sep = metrics.get("min_separation_m")

@@ -194,7 +194,9 @@ def rollout(env: UASCollabEnv, policy: Policy, seed: int,
     Episode
         ``ret`` the sum of rewards, ``cost`` the sum of ``info["cost"]``, ``collisions``
         the steps with ``info["collision"]``, ``min_separation_m`` the least
-        ``info["min_separation_m"]`` (reset included).
+        ``info["min_separation_m"]`` (reset included) and, when the episode ended, the
+        run's ``info["run_min_separation_m"]`` (closest approach along the straight
+        segments between cells, as ``metrics.json`` of the discrete loop).
     """
     obs, info = env.reset(seed=int(seed))
     ret = cost = 0.0
@@ -211,6 +213,9 @@ def rollout(env: UASCollabEnv, policy: Policy, seed: int,
         steps += 1
         success = bool(info["is_success"])
         done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+        run_sep = info.get("run_min_separation_m")
+        if run_sep is not None:
+            min_sep = min(min_sep, float(run_sep))
     return Episode(int(seed), success, ret, cost, collisions, min_sep, steps)
 
 
