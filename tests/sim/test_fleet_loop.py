@@ -270,7 +270,7 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
     assert r.status == "step_budget_exhausted"  # honest: nobody landed in 4 steps
     assert all(u["outcome"] == "step_budget_exhausted" for u in r.per_uas.values())
     files = {p.name for p in write_fleet_outputs(r, tmp_path)}
-    assert {"metrics.json", "trace.parquet", "per_uas.md", "fleet_paths.png",
+    assert {"metrics.json", "fleet_steps.parquet", "per_uas.md", "fleet_paths.png",
             "animation.gif", "report.html"} <= files
     assert Image.open(tmp_path / "animation.gif").n_frames == r.metrics["steps"] + 1 == 5
     page = (tmp_path / "report.html").read_text()
@@ -278,9 +278,16 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
     assert 'class="verdict bad"' in page  # the budget ran out: not a success
     import pyarrow.parquet as pq
 
-    t = pq.read_table(tmp_path / "trace.parquet").to_pydict()
+    from uascollab.metadata import read_metadata
+
+    table = pq.read_table(tmp_path / "fleet_steps.parquet")
+    meta = read_metadata(table.schema)
+    assert meta["units"]["x_cell"] == "cell (1-based)"
+    assert meta["provenance"]["scenario"] == "paper-fleet"
+    assert table.schema.field("k").type == "int64"
+    t = table.to_pydict()
     rows_b = [i for i, n in enumerate(t["uas"]) if n == "uas-b"]
-    xy = [(t["x"][i], t["y"][i]) for i in rows_b if t["airborne"][i]]
+    xy = [(t["x_cell"][i], t["y_cell"][i]) for i in rows_b if t["airborne"][i]]
     cells = r.uas_cells["uas-b"]
     assert xy == [(int(c[0]) + 1, int(c[1]) + 1) for c in cells if c[0] >= 0]
 

@@ -1,6 +1,6 @@
 """The result of one fleet run (:mod:`uascollab.sim.fleet_loop`) and its run folder.
 
-``metrics.json`` (fleet figures and a ``per_uas`` section), ``trace.parquet`` (one row
+``metrics.json`` (fleet figures and a ``per_uas`` section), ``fleet_steps.parquet`` (one row
 per step and UAS, 1-based cells), ``per_uas.md`` (the per-UAS table), and with plots a
 figure of every UAS's path and an animation, each UAS in its own colour, and
 ``report.html``.
@@ -9,6 +9,7 @@ figure of every UAS's path and an animation, each UAS in its own colour, and
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -18,6 +19,23 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
+
+
+def _field(name: str, kind: pa.DataType, unit: str | None = None) -> pa.Field:
+    return pa.field(name, kind, metadata=None if unit is None else {"unit": unit})
+
+
+#: The fleet's step table (``fleet_steps.parquet``): integer indices, units per column.
+FLEET_STEP_SCHEMA = pa.schema([
+    _field("k", pa.int64(), "step"),
+    _field("uas", pa.string()),
+    _field("airborne", pa.bool_()),
+    _field("x_cell", pa.int64(), "cell (1-based)"),
+    _field("y_cell", pa.int64(), "cell (1-based)"),
+    _field("action", pa.string()),
+    _field("plan_status", pa.string()),
+    _field("rank", pa.int64()),
+])
 
 from uascollab.planning.fleet import FleetStep
 from uascollab.scenario import Scenario
@@ -105,10 +123,10 @@ class FleetSimResult:
         return out
 
     def trace_table(self) -> pa.Table:
-        """One row per (step, UAS): ``k``, ``uas``, ``airborne``, ``x``, ``y`` (1-based,
-        null when not in the air), the action name and the planner's status."""
-        rows: dict[str, list[Any]] = {"k": [], "uas": [], "airborne": [], "x": [], "y": [],
-                                      "action": [], "plan_status": [], "rank": []}
+        """One row per (step, UAS) of :data:`FLEET_STEP_SCHEMA`: ``k``, ``uas``,
+        ``airborne``, ``x_cell``, ``y_cell`` (1-based, null when not in the air), the
+        action name, the planner's status and the UAS's priority rank."""
+        rows: dict[str, list[Any]] = {f.name: [] for f in FLEET_STEP_SCHEMA}
         for n, cells in self.uas_cells.items():
             for k, c in enumerate(cells):
                 air = bool(c[0] >= 0)
@@ -116,12 +134,12 @@ class FleetSimResult:
                 rows["k"].append(k)
                 rows["uas"].append(n)
                 rows["airborne"].append(air)
-                rows["x"].append(int(c[0]) + 1 if air else None)
-                rows["y"].append(int(c[1]) + 1 if air else None)
+                rows["x_cell"].append(int(c[0]) + 1 if air else None)
+                rows["y_cell"].append(int(c[1]) + 1 if air else None)
                 rows["action"].append(plan.action_name if plan else None)
                 rows["plan_status"].append(plan.status if plan else None)
                 rows["rank"].append(plan.rank if plan else None)
-        return pa.table(rows)
+        return pa.table(rows, schema=FLEET_STEP_SCHEMA)
 
     def per_uas_markdown(self) -> str:
         """The per-UAS table in Markdown."""
@@ -137,12 +155,22 @@ class FleetSimResult:
         return "\n".join(lines) + "\n"
 
     def write(self, out: Path) -> list[Path]:
-        """Write ``metrics.json``, ``trace.parquet`` and ``per_uas.md`` into ``out``."""
+        """Write ``metrics.json``, ``fleet_steps.parquet`` (units and provenance in its
+        schema metadata, docs/file-formats.md) and ``per_uas.md`` into ``out``."""
+        from uascollab.metadata import provenance, with_metadata
+
         out.mkdir(parents=True, exist_ok=True)
         m = out / "metrics.json"
         m.write_text(json.dumps(self.metrics, indent=2, sort_keys=True) + "\n")
-        t = out / "trace.parquet"
-        pq.write_table(self.trace_table(), t)
+        t = out / "fleet_steps.parquet"
+        table = self.trace_table()
+        fidelity = self.metrics.get("fidelity")
+        prov = provenance(command=list(sys.argv), scenario=self.metrics.get("scenario"),
+                          scenario_sha256=self.metrics.get("scenario_sha256"),
+                          seed=self.metrics.get("seed"),
+                          fidelity=None if fidelity is None else str(fidelity))
+        schema = with_metadata(table.schema, prov, "one row per discrete step and UAS")
+        pq.write_table(table.replace_schema_metadata(schema.metadata), t)
         p = out / "per_uas.md"
         p.write_text(self.per_uas_markdown())
         return [m, t, p]
