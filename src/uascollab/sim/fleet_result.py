@@ -20,6 +20,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from uascollab.planning.fleet import FleetStep
+from uascollab.scenario import Scenario
+from uascollab.workplace import Grid
+
 
 def _field(name: str, kind: pa.DataType, unit: str | None = None) -> pa.Field:
     return pa.field(name, kind, metadata=None if unit is None else {"unit": unit})
@@ -36,10 +40,6 @@ FLEET_STEP_SCHEMA = pa.schema([
     _field("plan_status", pa.string()),
     _field("rank", pa.int64()),
 ])
-
-from uascollab.planning.fleet import FleetStep
-from uascollab.scenario import Scenario
-from uascollab.workplace import Grid
 
 #: Statuses a fleet run ends with.
 FLEET_STATUSES = ("completed", "deadlock", "step_budget_exhausted", "unsafe",
