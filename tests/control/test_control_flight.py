@@ -83,3 +83,23 @@ def test_table_subset_robust_beats_se3(vehicle: str) -> None:
     assert row["robust"]["status"] == "ok"
     assert row["robust"]["max_m"] <= row["se3"]["max_m"]
     assert bench.holds(row)
+
+
+def test_paper_case_flies_the_compiled_loop_with_the_python_loops_result() -> None:
+    # No drag and the paper's controller: fly_path takes the compiled tracking loop
+    # (control.tracking.track); it must give the Python loop's flight (fly_builtin).
+    from uascollab.control.config import ControllerConfig
+    from uascollab.control.flight import fly_builtin, fly_path, make_law
+    from uascollab.trajectory import MinSnapTrajectory
+    from uascollab.vehicle.config import VehicleConfig
+
+    wp = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 1.0], [3.0, 2.0]])
+    vc, cc = VehicleConfig(), ControllerConfig()
+    phys = vc.resolved_params()
+    fast = fly_path(wp, 2.0, 1.0, vc, cc, 100.0)
+    ref = fly_builtin(MinSnapTrajectory(wp, 2.0, 1.0), phys, make_law(cc, phys, 100.0),
+                      100.0, aero=False)
+    assert fast.status == ref.status == "ok"
+    assert fast.t.shape == ref.t.shape
+    np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.u, ref.u, rtol=0, atol=1e-8)
