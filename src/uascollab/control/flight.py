@@ -21,15 +21,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from uascollab.control import _fast_track
+from uascollab.control._fast_track import gain_arrays
+from uascollab.control._laws import fl_law
 from uascollab.control.config import ControllerConfig
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.gains import pole_placement_gains
-from uascollab.control.kernel import fl_input
 from uascollab.control.robust import RobustController, RobustGains, default_gains
 from uascollab.control.tracking import Status, TrackingResult
 from uascollab.errors import ControlError
 from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
-from uascollab.vehicle.aero import DragModel, RotorPyWind, WindFn, rk4_step_aero, wind_function
+from uascollab.vehicle._compiled import NO_DRAG, rk4_step
+from uascollab.vehicle.aero import DragModel, RotorPyWind, WindFn, wind_function
 from uascollab.vehicle.config import PhysicalParams, VehicleConfig
 from uascollab.vehicle.euler import euler_from_rotation, euler_rates
 from uascollab.vehicle.quadcopter import Quadcopter, hover_state
@@ -65,16 +68,26 @@ class PaperLaw:
     def __init__(self, fl: FeedbackLinearizationController) -> None:
         self.fl = fl
         p = fl.params
-        self._args = (fl._sparse, p.mass, p.gravity, fl.min_thrust, fl.min_cos)
+        self._gain = gain_arrays(fl._sparse)
+        self._c = (p.mass, p.gravity, fl.min_thrust, fl.min_cos)
+        self._u = np.empty(4)
 
     def step(
         self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
     ) -> tuple[float, float, float, float] | None:
-        """``u`` of Eq. 43 (:func:`~uascollab.control.kernel.fl_input`), ``None`` if singular."""
-        return fl_input(x, z_d, w_d, *self._args)
+        """``u`` of Eq. 43 (:func:`~uascollab.control._laws.fl_law`), ``None`` if singular."""
+        u = self._u
+        if not fl_law(np.asarray(x, dtype=np.float64), np.asarray(z_d, dtype=np.float64),
+                      np.asarray(w_d, dtype=np.float64), *self._gain, *self._c, u):
+            return None
+        return (float(u[0]), float(u[1]), float(u[2]), float(u[3]))
 
     def reset(self) -> None:
         """Nothing to forget."""
+
+    def compiled_law(self) -> tuple[int, dict[str, Any]]:
+        """Law code and arguments of :func:`~uascollab.control._fast_track.fly_compiled`."""
+        return _fast_track.PAPER, {"paper": (self._gain, self._c)}
 
 
 #: Controllers of this module, by name, with a one-line description (for a registry);
@@ -118,8 +131,8 @@ def make_law(
 class _Samples:
     times: FloatArray
     ref: FlatOutput
-    z_d: list[list[float]]
-    w_d: list[list[float]]
+    z_d: FloatArray
+    w_d: FloatArray
 
 
 def _sample(reference: Reference, control_rate_hz: float, t_final: float | None) -> _Samples:
@@ -133,16 +146,17 @@ def _sample(reference: Reference, control_rate_hz: float, t_final: float | None)
     times = reference.t0 + h * np.arange(n_steps + 1, dtype=float)
     ref = reference.evaluate(times)
     z_d, w_d = reference_vectors(ref)
-    return _Samples(times, ref, z_d.tolist(), w_d.tolist())
+    return _Samples(times, ref, np.ascontiguousarray(z_d, dtype=np.float64),
+                    np.ascontiguousarray(w_d, dtype=np.float64))
 
 
 def _result(
-    s: _Samples, xs: list[list[float]], us: list[Sequence[float]], moments: FloatArray | None,
+    s: _Samples, xs: ArrayLike, us: ArrayLike, moments: FloatArray | None,
     status: Status, message: str, integrator: str, plant: PhysicalParams,
 ) -> TrackingResult:
-    n = len(xs)
-    x_hist = np.array(xs, dtype=float).reshape(n, 14)
-    u_hist = np.array(us, dtype=float).reshape(n, 4)
+    x_hist = np.asarray(xs, dtype=float).reshape(-1, 14)
+    u_hist = np.asarray(us, dtype=float).reshape(-1, 4)
+    n = len(x_hist)
     r = x_hist[:, 0:3]
     r_d = s.ref.pos[:n]
     err = np.linalg.norm(r - r_d, axis=-1)
@@ -168,6 +182,7 @@ def fly_builtin(
     divergence_m: float = 2.0,
     t_final: float | None = None,
     gravity: float = 9.81,
+    compiled: bool = True,
 ) -> TrackingResult:
     """Fly ``reference`` on the built-in 14-state model (Eqs. 27-29) plus drag and wind.
 
@@ -189,6 +204,11 @@ def fly_builtin(
     divergence_m : float, default 2.0
     t_final : float, optional
         Default ``reference.t_end``.
+    gravity : float, default 9.81
+    compiled : bool, default True
+        A law with ``compiled_law()`` (``paper``, ``robust``) flies in the compiled loop
+        of :mod:`uascollab.control._fast_track` (same functions, same ticks, ~30x
+        faster); ``False``, or any other law, runs the Python loop.
 
     Returns
     -------
@@ -201,18 +221,38 @@ def fly_builtin(
     h = 1.0 / float(control_rate_hz)
     vp = plant.vehicle_params(gravity)
     m, g = vp.mass, vp.gravity
-    drag = DragModel.from_params(plant) if aero else DragModel(0.0, 0.0, 1.0, 0.0, 0.0)
+    drag = DragModel.from_params(plant).as_array() if aero else NO_DRAG
     wind_fn = wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0))
     law.reset()
-    x = hover_state(s.ref.pos[0], float(s.ref.yaw[0]), vp).tolist()
-    xs: list[list[float]] = []
-    us: list[Sequence[float]] = []
-    status: Status = "ok"
+    x0 = hover_state(s.ref.pos[0], float(s.ref.yaw[0]), vp)
+    winds = np.array([wind_fn(t) for t in s.times.tolist()], dtype=np.float64).reshape(-1, 3)
     n_steps = len(s.times) - 1
     message = f"tracked {n_steps * h:.3f} s at {control_rate_hz:g} Hz on the builtin model"
+    fast = getattr(law, "compiled_law", None) if compiled else None
+    if fast is not None:
+        code, kw = fast()
+        xh, uh, n, status_code = _fast_track.fly_compiled(
+            code, x0, s.z_d, s.w_d, s.ref.pos, m=m, g=g, h=h, divergence_m=divergence_m,
+            winds=winds, drag=drag, **kw)
+        status: Status = "ok"
+        if status_code == _fast_track.NONFINITE:
+            status, message = "diverged", f"state became non-finite at t = {s.times[n]:.3f} s"
+        elif status_code == _fast_track.SINGULAR:
+            status = "singular"
+            message = f"stopped at t = {s.times[n]:.3f} s: controller singular (tilt or thrust)"
+        elif status_code == _fast_track.DIVERGED:
+            err = float(np.linalg.norm(xh[-1, :3] - s.ref.pos[n - 1]))
+            status = "diverged"
+            message = (f"position error {err:.3f} m > {divergence_m} m "
+                       f"at t = {s.times[n - 1]:.3f} s")
+        return _result(s, xh, uh, None, status, message, "rk4", plant)
+    x = x0.tolist()
+    xs: list[list[float]] = []
+    us: list[Sequence[float]] = []
+    status = "ok"
     pos_d = s.ref.pos.tolist()
-    winds = [wind_fn(t) for t in s.times.tolist()]
     step = law.step
+    work = np.empty((5, 14))
     for k in range(n_steps + 1):
         if not isfinite(fsum(x)):
             status, message = "diverged", f"state became non-finite at t = {s.times[k]:.3f} s"
@@ -232,7 +272,9 @@ def fly_builtin(
             break
         if k == n_steps:
             break
-        x = rk4_step_aero(x, u, h, m, g, winds[k], drag)
+        xa = np.array(x)
+        rk4_step(xa, np.asarray(u, dtype=np.float64), h, m, g, winds[k], drag, work)
+        x = xa.tolist()
     return _result(s, xs, us, None, status, message, "rk4", plant)
 
 
@@ -519,15 +561,6 @@ def fly_reference(
             divergence_m=divergence_m, t_final=t_final,
         )  # fmt: skip
     assert not isinstance(law, str)
-    if (isinstance(law, PaperLaw) and not vehicle.aero_on  # no drag: no wind (validated)
-            and isinstance(reference, MinSnapTrajectory)):
-        # The paper's own case (Eqs. 27-43: no drag, still air): the same RK4 ticks in
-        # the compiled loop of uascollab.control.tracking.track, ~20x faster than the
-        # Python loop below; states agree to ~1e-15 m (tests/control).
-        from uascollab.control.tracking import track
-
-        return track(reference, controller=law.fl, control_rate_hz=control_rate_hz,
-                     divergence_m=divergence_m, t_final=t_final)
     return fly_builtin(
         reference, phys, law, control_rate_hz, aero=vehicle.aero_on, wind=wind,
         divergence_m=divergence_m, t_final=t_final,

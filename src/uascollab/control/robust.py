@@ -47,8 +47,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from math import cos, pi, radians, sin, sqrt, tan
+from math import cos, pi, radians, sqrt, tan
+from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from uascollab.control._laws import LAW_ROBUST, ST_DHAT, ST_SAT, ST_SIZE, robust_law
 from uascollab.errors import ControlError
 from uascollab.vehicle.aero import DragModel
 from uascollab.vehicle.config import PhysicalParams
@@ -226,39 +231,57 @@ class RobustController:
         self.tan_tilt = tan(radians(max_tilt_deg))
         self.hard_cos = cos(radians(hard_tilt_deg))
         self.integral_limit = float(integral_limit)
-        self.saturated = 0  # ticks with an active limit (diagnostics)
         self.reset()
 
     def reset(self) -> None:
         """Forget observer, integral and reference history (call before a new flight)."""
-        self.v_hat: tuple[float, float, float] | None = None
-        self.d_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.i_err: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self._prev_ref: tuple[float, float, float, float] | None = None
-        self.saturated = 0
         gn = self.gains
-        self._k = (gn.kp, gn.kd, gn.ki, gn.ka, gn.kb, gn.k_psi0, gn.k_psi1, gn.l1, gn.l2)
         fz_max = self.f_max * sqrt(1.0 - self.xy_margin**2)
-        self._c = (self.m, self.g, self.h, self.hard_cos, self.f_max / self.m, self.f_floor,
-                   self.f_floor / self.m, self.tan_tilt, fz_max / self.m,
-                   (self.f_max / self.m) ** 2 - self.g**2)
+        #: Arrays of the compiled law (:func:`uascollab.control._laws.robust_law`).
+        self.k = np.array([gn.kp, gn.kd, gn.ki, gn.ka, gn.kb, gn.k_psi0, gn.k_psi1, gn.l1, gn.l2])
+        self.c = np.array([self.m, self.g, self.h, self.hard_cos, self.f_max / self.m,
+                           self.f_floor, self.f_floor / self.m, self.tan_tilt, fz_max / self.m,
+                           (self.f_max / self.m) ** 2 - self.g**2, self.integral_limit])
         d = self.drag
-        self._drag_k = (
-            (d.inv_sqrt_keta, d.rotor_xy, d.rotor_z, d.par_xy, d.par_z) if d is not None else None
-        )
+        self.dk = (np.zeros(6) if d is None else
+                   np.array([1.0, d.inv_sqrt_keta, d.rotor_xy, d.rotor_z, d.par_xy, d.par_z]))
+        self.state = np.zeros(ST_SIZE)
+        self._u = np.empty(4)
+
+    @property
+    def d_hat(self) -> tuple[float, float, float]:
+        """``d̂``, m/s² (observer state)."""
+        s = self.state
+        return (float(s[ST_DHAT]), float(s[ST_DHAT + 1]), float(s[ST_DHAT + 2]))
+
+    @property
+    def saturated(self) -> int:
+        """Ticks with an active limit since :meth:`reset` (diagnostics)."""
+        return int(self.state[ST_SAT])
 
     def disturbance_estimate(self) -> tuple[float, float, float]:
         """``d̂``, the observer's estimate of the unmodelled acceleration, m/s²."""
         return self.d_hat
+
+    def compiled_args(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool, bool,
+               NDArray[np.float64]]:
+        """``(k, c, dk, observer, integral, state)`` for the compiled closed loop."""
+        return (self.k, self.c, self.dk, self.observer, self.integral, self.state)
+
+    def compiled_law(self) -> tuple[int, dict[str, Any]]:
+        """Law code and arguments of :func:`~uascollab.control._fast_track.fly_compiled`."""
+        return LAW_ROBUST, {"robust": self.compiled_args()}
 
     def step(
         self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
     ) -> tuple[float, float, float, float] | None:
         """Input ``u = [f̈ φ̈ θ̈ ψ̈]`` at one tick, advancing the observer by one period.
 
-        Written out per axis in plain floats (the closed loop's hot path, see
-        :mod:`uascollab.control.kernel`); the tests compare it with a vectorised
-        restatement.
+        Calls the compiled :func:`~uascollab.control._laws.robust_law` (the closed loop's
+        hot path; the compiled loop calls the same function); the tests compare it with
+        the paper's law and with closed-form steady states.
 
         Parameters
         ----------
@@ -274,137 +297,9 @@ class RobustController:
         tuple of 4 floats or None
             N/s², rad/s²; ``None`` beyond the hard tilt limit.
         """
-        kp, kd, ki, ka, kb, kpsi0, kpsi1, l1, l2 = self._k
-        m, g, h, hard_cos, fmax_m, f_floor, fmin_m, tan_tilt, fzmax_m, plim2 = self._c
-        cf, ct = cos(x[6]), cos(x[7])
-        if abs(cf) < hard_cos or abs(ct) < hard_cos:
+        u = self._u
+        if not robust_law(np.asarray(x, dtype=np.float64), np.asarray(z_d, dtype=np.float64),
+                          np.asarray(w_d, dtype=np.float64), self.k, self.c, self.dk,
+                          self.observer, self.integral, self.state, u):
             return None
-        cp, sf, st, sp = cos(x[8]), sin(x[6]), sin(x[7]), sin(x[8])
-        f, fd = x[12], x[13]
-        wf, wt, wp = x[9], x[10], x[11]
-        vx, vy, vz = x[3], x[4], x[5]
-        bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
-        px, py, pz = cf * sp - sf * cp * st, -sf * sp * st - cf * cp, -sf * ct
-        tx, ty, tz = cf * cp * ct, cf * sp * ct, -cf * st
-        qx, qy = sf * cp - cf * sp * st, cf * cp * st + sf * sp
-        jx = px * wf + tx * wt + qx * wp
-        jy = py * wf + ty * wt + qy * wp
-        jz = pz * wf + tz * wt
-        fm = f / m
-        amx, amy, amz = fm * bx, fm * by, fm * bz - g
-        # first-order drag at zero wind (aero module) and its rate coefficient
-        dk = self._drag_k
-        if dk is not None:
-            w = sqrt(f) * dk[0] if f > 0.0 else 0.0
-            vb = bx * vx + by * vy + bz * vz
-            spd = sqrt(vx * vx + vy * vy + vz * vz)
-            cr = w * dk[1]
-            c1 = cr + spd * dk[3]
-            c2 = (w * (dk[2] - dk[1]) + spd * (dk[4] - dk[3])) * vb
-            adx, ady, adz = -c1 * vx - c2 * bx, -c1 * vy - c2 * by, -c1 * vz - c2 * bz
-        else:
-            adx = ady = adz = cr = 0.0
-        dx, dy, dz = self.d_hat
-        if self.observer:
-            vh = self.v_hat
-            if vh is None:
-                vh = (vx, vy, vz)
-            evx, evy, evz = vx - vh[0], vy - vh[1], vz - vh[2]
-            ddx, ddy, ddz = l2 * evx, l2 * evy, l2 * evz
-            self.v_hat = (
-                vh[0] + h * (amx + adx + dx + l1 * evx),
-                vh[1] + h * (amy + ady + dy + l1 * evy),
-                vh[2] + h * (amz + adz + dz + l1 * evz),
-            )
-            self.d_hat = (dx + h * ddx, dy + h * ddy, dz + h * ddz)
-        else:
-            ddx = ddy = ddz = 0.0
-        ahx, ahy, ahz = adx + dx, ady + dy, adz + dz  # â
-        ax, ay, az = amx + ahx, amy + ahy, amz + ahz  # a = a_m + â
-        jex = (fd * bx + f * jx) / m - cr * ax + ddx  # j = j_m + ȧ_drag + d̂'
-        jey = (fd * by + f * jy) / m - cr * ay + ddy
-        jez = (fd * bz + f * jz) / m - cr * az + ddz
-
-        # reference; a stationary one feeds forward nothing
-        ref = (z_d[0], z_d[1], z_d[2], z_d[12])
-        if ref == self._prev_ref:
-            vdx = vdy = vdz = adx_ = ady_ = adz_ = 0.0
-            jdx = jdy = jdz = sdx = sdy = sdz = psi_ff = psi_d_dot = 0.0
-        else:
-            vdx, vdy, vdz = z_d[3], z_d[4], z_d[5]
-            adx_, ady_, adz_ = z_d[6], z_d[7], z_d[8]
-            jdx, jdy, jdz = z_d[9], z_d[10], z_d[11]
-            sdx, sdy, sdz, psi_ff = w_d[0], w_d[1], w_d[2], w_d[3]
-            psi_d_dot = z_d[13]
-        self._prev_ref = ref
-        ex, ey, ez = ref[0] - x[0], ref[1] - x[1], ref[2] - x[2]
-        edx, edy, edz = vdx - vx, vdy - vy, vdz - vz
-        eddx, eddy, eddz = adx_ - ax, ady_ - ay, adz_ - az
-        ix, iy, iz = self.i_err
-        # position term limited to the lateral acceleration available at hover
-        kpx = kpy = kpz = kp
-        pn2 = (ex * ex + ey * ey + ez * ez) * kp * kp
-        if pn2 > plim2:
-            kpx = kpy = kpz = kp * sqrt(plim2 / pn2)
-        acx = adx_ + kpx * ex + kd * edx + ki * ix
-        acy = ady_ + kpy * ey + kd * edy + ki * iy
-        acz = adz_ + kpz * ez + kd * edz + ki * iz
-        a1x = jdx + kpx * edx + kd * eddx + ki * ex
-        a1y = jdy + kpy * edy + kd * eddy + ki * ey
-        a1z = jdz + kpz * edz + kd * eddz + ki * ez
-        a2x = sdx + kpx * eddx + kd * (jdx - jex) + ki * edx
-        a2y = sdy + kpy * eddy + kd * (jdy - jey) + ki * edy
-        a2z = sdz + kpz * eddz + kd * (jdz - jez) + ki * edz
-
-        # saturation of A = a_c - â + g e3: altitude first, then the lateral demand
-        tz_ = acz - ahz + g
-        sat = False
-        if tz_ > fzmax_m:
-            tz_, sat = fzmax_m, True
-        elif tz_ < fmin_m:
-            tz_, sat = fmin_m, True
-        if sat:
-            acz = tz_ - g + ahz
-            a1z = a2z = 0.0
-        txl, tyl = acx - ahx, acy - ahy
-        lat2 = txl * txl + tyl * tyl
-        lmax = tz_ * tan_tilt
-        lmax2 = fmax_m * fmax_m - tz_ * tz_
-        if lmax * lmax > lmax2:
-            lmax = sqrt(lmax2) if lmax2 > 0.0 else 0.0
-        if lat2 > lmax * lmax:
-            sc = lmax / sqrt(lat2)
-            acx, acy = txl * sc + ahx, tyl * sc + ahy
-            a1x = a1y = a2x = a2y = 0.0
-            sat = True
-        if sat:
-            self.saturated += 1
-        elif self.integral:
-            lim = self.integral_limit / ki
-            self.i_err = (
-                min(max(ix + h * ex, -lim), lim),
-                min(max(iy + h * ey, -lim), lim),
-                min(max(iz + h * ez, -lim), lim),
-            )
-
-        w0 = a2x + kb * (a1x - jex) + ka * (acx - ax)
-        w1 = a2y + kb * (a1y - jey) + ka * (acy - ay)
-        w2 = a2z + kb * (a1z - jez) + ka * (acz - az)
-        psi_dd = psi_ff + kpsi1 * (psi_d_dot - wp) + kpsi0 * (ref[3] - x[8])
-
-        # model inversion (Eqs. 40-43) with the thrust floor
-        fe = f if f > f_floor else f_floor
-        ff, tt, pp = wf * wf, wt * wt, wp * wp
-        ftt, fp, tp = 2.0 * wf * wt, 2.0 * wf * wp, 2.0 * wt * wp
-        q_x = -ff * bx - tt * cf * cp * st - pp * bx - ftt * sf * cp * ct
-        q_x += fp * (cf * cp + sf * sp * st) - tp * cf * sp * ct
-        q_y = -ff * by - tt * cf * sp * st - pp * by - ftt * sf * sp * ct
-        q_y += fp * (cf * sp - sf * cp * st) + tp * cf * cp * ct
-        q_z = -ff * bz - tt * cf * ct + ftt * sf * st
-        rx = m * w0 - 2.0 * fd * jx - fe * q_x - fe * qx * psi_dd
-        ry = m * w1 - 2.0 * fd * jy - fe * q_y - fe * qy * psi_dd
-        rz = m * w2 - 2.0 * fd * jz - fe * q_z
-        f_dd = bx * rx + by * ry + bz * rz
-        phi_dd = (px * rx + py * ry + pz * rz) / fe
-        theta_dd = (tx * rx + ty * ry + tz * rz) / (fe * cf * cf)
-        return (f_dd, phi_dd, theta_dd, psi_dd)
+        return (float(u[0]), float(u[1]), float(u[2]), float(u[3]))

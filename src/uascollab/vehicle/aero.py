@@ -19,11 +19,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from math import cos, floor, pi, sin, sqrt
+from math import floor, pi, sin, sqrt
 
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.vehicle import _compiled
 from uascollab.vehicle.config import (
     ConstantWind,
     LadderWind,
@@ -126,33 +127,26 @@ class DragModel:
         w = sqrt(hover_thrust) * self.inv_sqrt_keta
         return (w * self.rotor_xy, w * self.rotor_z)
 
+    def as_array(self) -> NDArray[np.float64]:
+        """``[1/sqrt(n k_η), n k_d/m, n k_z/m, c_Dx/m, c_Dz/m]``, the compiled model's layout."""
+        return np.array([self.inv_sqrt_keta, self.rotor_xy, self.rotor_z, self.par_xy,
+                         self.par_z])
+
 
 def drag_acceleration(
     x: Sequence[float], wind: Sequence[float], d: DragModel
 ) -> tuple[float, float, float]:
-    """``a_drag`` (module docstring) at state ``x`` (14 floats) in ``wind``, m/s²."""
-    cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
-    sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
-    bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
-    return _drag(x, wind, d, bx, by, bz)
+    """``a_drag`` (module docstring) at state ``x`` (14 floats) in ``wind``, m/s².
 
-
-def _drag(
-    x: Sequence[float], wind: Sequence[float], d: DragModel, bx: float, by: float, bz: float
-) -> tuple[float, float, float]:
-    vx, vy, vz = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
-    vb = bx * vx + by * vy + bz * vz
-    w = sqrt(x[12]) * d.inv_sqrt_keta if x[12] > 0.0 else 0.0
-    cr = w * d.rotor_xy
-    dr = w * (d.rotor_z - d.rotor_xy) * vb
-    sp = sqrt(vx * vx + vy * vy + vz * vz)
-    cpar = sp * d.par_xy
-    dpar = sp * (d.par_z - d.par_xy) * vb
-    return (
-        -(cr + cpar) * vx - (dr + dpar) * bx,
-        -(cr + cpar) * vy - (dr + dpar) * by,
-        -(cr + cpar) * vz - (dr + dpar) * bz,
-    )
+    The difference of the compiled model's ``r̈`` with and without drag (the drag is
+    coded once, in :func:`uascollab.vehicle._compiled.derivative`).
+    """
+    xa, u0, wa = np.asarray(x, dtype=np.float64), np.zeros(4), np.asarray(wind, dtype=np.float64)
+    with_drag, without = np.empty(14), np.empty(14)
+    _compiled.derivative(xa, u0, 1.0, 0.0, wa, d.as_array(), with_drag)
+    _compiled.derivative(xa, u0, 1.0, 0.0, wa, _compiled.NO_DRAG, without)
+    a = with_drag[3:6] - without[3:6]
+    return (float(a[0]), float(a[1]), float(a[2]))
 
 
 def derivative_aero(
@@ -163,30 +157,19 @@ def derivative_aero(
     wind: Sequence[float],
     d: DragModel,
 ) -> list[float]:
-    """``ẋ = f(x) + G u`` (Eqs. 27-29) plus ``a_drag`` in ``r̈``; 14 floats."""
-    cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
-    sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
-    bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
-    # _drag written out (this is the RK4 stage of the built-in loop)
-    vx, vy, vz = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
-    vb = bx * vx + by * vy + bz * vz
-    w = sqrt(x[12]) * d.inv_sqrt_keta if x[12] > 0.0 else 0.0
-    spd = sqrt(vx * vx + vy * vy + vz * vz)
-    c1 = w * d.rotor_xy + spd * d.par_xy
-    c2 = w * (d.rotor_z - d.rotor_xy) * vb + spd * (d.par_z - d.par_xy) * vb
-    ax, ay, az = -c1 * vx - c2 * bx, -c1 * vy - c2 * by, -c1 * vz - c2 * bz
-    fm = x[12] / m
-    return [
-        x[3], x[4], x[5],
-        fm * bx + ax, fm * by + ay, fm * bz - g + az,
-        x[9], x[10], x[11],
-        u[1], u[2], u[3],
-        x[13], u[0],
-    ]  # fmt: skip
+    """``ẋ = f(x) + G u`` (Eqs. 27-29) plus ``a_drag`` in ``r̈``; 14 floats.
+
+    Calls the compiled :func:`uascollab.vehicle._compiled.derivative`.
+    """
+    out = np.empty(14)
+    _compiled.derivative(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64),
+                         float(m), float(g), np.asarray(wind, dtype=np.float64), d.as_array(),
+                         out)
+    return out.tolist()  # type: ignore[no-any-return]
 
 
 def rk4_step_aero(
-    x: list[float],
+    x: Sequence[float],
     u: Sequence[float],
     h: float,
     m: float,
@@ -195,13 +178,7 @@ def rk4_step_aero(
     d: DragModel,
 ) -> list[float]:
     """One RK4 step of :func:`derivative_aero` with ``u`` and ``wind`` held, ``h`` s."""
-    k1 = derivative_aero(x, u, m, g, wind, d)
-    h2 = 0.5 * h
-    k2 = derivative_aero([a + h2 * b for a, b in zip(x, k1, strict=True)], u, m, g, wind, d)
-    k3 = derivative_aero([a + h2 * b for a, b in zip(x, k2, strict=True)], u, m, g, wind, d)
-    k4 = derivative_aero([a + h * b for a, b in zip(x, k3, strict=True)], u, m, g, wind, d)
-    h6 = h / 6.0
-    return [
-        a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
-        for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
-    ]
+    xa = np.array(x, dtype=np.float64)
+    _compiled.rk4_step(xa, np.asarray(u, dtype=np.float64), float(h), float(m), float(g),
+                       np.asarray(wind, dtype=np.float64), d.as_array(), np.empty((5, 14)))
+    return xa.tolist()  # type: ignore[no-any-return]
