@@ -37,7 +37,7 @@ def derivative(x: Sequence[float], u: Sequence[float], m: float, g: float) -> li
     out = np.empty(14)
     _compiled.derivative(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64),
                          float(m), float(g), _compiled.NO_WIND, _compiled.NO_DRAG, out)
-    return out.tolist()  # type: ignore[no-any-return]
+    return out.tolist()
 
 
 def rk4_step(x: Sequence[float], u: Sequence[float], h: float, m: float, g: float) -> list[float]:
@@ -45,7 +45,7 @@ def rk4_step(x: Sequence[float], u: Sequence[float], h: float, m: float, g: floa
     xa = np.array(x, dtype=np.float64)
     _compiled.rk4_step(xa, np.asarray(u, dtype=np.float64), float(h), float(m), float(g),
                        _compiled.NO_WIND, _compiled.NO_DRAG, np.empty((5, 14)))
-    return xa.tolist()  # type: ignore[no-any-return]
+    return xa.tolist()
 
 
 @lru_cache(maxsize=64)

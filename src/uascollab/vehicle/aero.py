@@ -165,7 +165,7 @@ def derivative_aero(
     _compiled.derivative(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64),
                          float(m), float(g), np.asarray(wind, dtype=np.float64), d.as_array(),
                          out)
-    return out.tolist()  # type: ignore[no-any-return]
+    return out.tolist()
 
 
 def rk4_step_aero(
@@ -181,4 +181,4 @@ def rk4_step_aero(
     xa = np.array(x, dtype=np.float64)
     _compiled.rk4_step(xa, np.asarray(u, dtype=np.float64), float(h), float(m), float(g),
                        np.asarray(wind, dtype=np.float64), d.as_array(), np.empty((5, 14)))
-    return xa.tolist()  # type: ignore[no-any-return]
+    return xa.tolist()
