@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from dataclasses import dataclass
 from statistics import median
@@ -173,8 +174,10 @@ def run_speed(
     dict
         ``sim_seconds``, ``ours_wall_s``/``ours_rtf`` (built-in loop, ``robust``, drag on),
         ``paper_wall_s``/``paper_rtf`` (same loop, ``paper``), ``robust_cost_ratio``
-        (robust / paper wall), ``rotorpy_wall_s``/``rotorpy_rtf`` (SE3 in RotorPy's
-        ``Environment``), ``ratio`` (ours / RotorPy RTF), ``control_rate_hz``, and the
+        (median of robust / paper wall per pair), ``rotorpy_wall_s``/``rotorpy_rtf`` (SE3 in
+        RotorPy's ``Environment``), ``ratio`` (ours / RotorPy RTF, median over rounds) and
+        ``ratios`` (per round), ``load_average`` (1-min, before and after),
+        ``control_rate_hz``, and the
         old figure ``track_wall_s``, ``adaptive_wall_s``, ``adaptive_rtf``,
         ``rk4_vs_adaptive_max_m``, ``ours_max_error_m``, ``rotorpy_max_error_m``,
         ``repeats``, ``rotorpy_repeats`` (walls are medians, seconds).
@@ -189,13 +192,40 @@ def run_speed(
     laws = {
         n: make_law(ControllerConfig(name=n), phys, control_rate_hz) for n in ("paper", "robust")
     }
-    walls: dict[str, list[float]] = {"paper": [], "robust": []}
+    se3 = require_rotorpy("controllers.quadrotor_control")
+    qp = phys.quad_params()
     results: dict[str, TrackingResult] = {}
-    for _ in range(repeats):  # interleaved, so that load changes hit both alike
+
+    def fly_builtin_pair() -> tuple[float, float]:
+        out = []
         for name, law in laws.items():
             t0 = time.perf_counter()
             results[name] = fly_builtin(traj, phys, law, control_rate_hz, aero=True, wind=wind)
-            walls[name].append(time.perf_counter() - t0)
+            out.append(time.perf_counter() - t0)
+        return out[0], out[1]
+
+    fly_builtin_pair()  # warm-up: numba's cached machine code is loaded on first call
+    load_before = os.getloadavg()[0]
+    walls: dict[str, list[float]] = {"paper": [], "robust": []}
+    rp_walls: list[float] = []
+    ratios: list[float] = []
+    rp_result: dict[str, Any] = {}
+    # Rounds: each round flies RotorPy once between two batches of ``repeats`` built-in
+    # pairs (paper, robust), so that a change of load hits both sides of the round's
+    # ratio alike; the figures are medians (the ratio: over rounds, built-in per round:
+    # the median of its two batches).
+    for _ in range(rotorpy_repeats):
+        before = [fly_builtin_pair() for _ in range(repeats)]
+        controller = se3.SE3Control(qp)
+        t0 = time.perf_counter()
+        rp_result = fly_rotorpy(traj, controller, control_rate_hz, aero=True, quad_params=qp)
+        rp_walls.append(time.perf_counter() - t0)
+        pairs = before + [fly_builtin_pair() for _ in range(repeats)]
+        for p_wall, r_wall in pairs:
+            walls["paper"].append(p_wall)
+            walls["robust"].append(r_wall)
+        ratios.append(rp_walls[-1] / median(w for _, w in pairs))
+    load_after = os.getloadavg()[0]
     track_walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -209,16 +239,7 @@ def run_speed(
     adaptive_wall = time.perf_counter() - t0
     n = min(len(res_track.x), len(res_adaptive.x))
     rk4_vs_adaptive = float(np.max(np.abs(res_track.r[:n] - res_adaptive.r[:n])))
-
-    se3 = require_rotorpy("controllers.quadrotor_control")
-    qp = phys.quad_params()
-    rp_walls = []
-    rp_result: dict[str, Any] = {}
-    for _ in range(rotorpy_repeats):
-        controller = se3.SE3Control(qp)
-        t0 = time.perf_counter()
-        rp_result = fly_rotorpy(traj, controller, control_rate_hz, aero=True, quad_params=qp)
-        rp_walls.append(time.perf_counter() - t0)
+    cost = [r_w / p_w for p_w, r_w in zip(walls["paper"], walls["robust"], strict=True)]
     ours_wall, paper_wall = median(walls["robust"]), median(walls["paper"])
     rp_wall = median(rp_walls)
     return {
@@ -227,10 +248,12 @@ def run_speed(
         "ours_rtf": sim_seconds / ours_wall,
         "paper_wall_s": paper_wall,
         "paper_rtf": sim_seconds / paper_wall,
-        "robust_cost_ratio": ours_wall / paper_wall,
+        "robust_cost_ratio": median(cost),
         "rotorpy_wall_s": rp_wall,
         "rotorpy_rtf": sim_seconds / rp_wall,
-        "ratio": (sim_seconds / ours_wall) / (sim_seconds / rp_wall),
+        "ratio": median(ratios),
+        "ratios": ratios,
+        "load_average": [load_before, load_after],
         "control_rate_hz": float(control_rate_hz),
         "track_wall_s": median(track_walls),
         "adaptive_wall_s": adaptive_wall,
@@ -238,7 +261,7 @@ def run_speed(
         "rk4_vs_adaptive_max_m": rk4_vs_adaptive,
         "ours_max_error_m": results["robust"].max_error_m,
         "rotorpy_max_error_m": float(rp_result["max_error_m"]),
-        "repeats": repeats,
+        "repeats": len(walls["robust"]),
         "rotorpy_repeats": rotorpy_repeats,
     }
 
@@ -288,11 +311,16 @@ def _print_speed(out: dict[str, Any], vehicle: str) -> None:
           f"max err {out['ours_max_error_m']:.2e} m")
     print(f"  built-in + paper  (drag, RK4): median wall {out['paper_wall_s']:.4f} s  "
           f"RTF {out['paper_rtf']:.1f}")
-    print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (target < 1.10)")
+    print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (median of per-run ratios; "
+          f"target < 1.10)")
     print(f"  RotorPy (SE3 + Environment):   median wall {out['rotorpy_wall_s']:.4f} s over "
           f"{out['rotorpy_repeats']}  RTF {out['rotorpy_rtf']:.2f}  "
           f"max err {out['rotorpy_max_error_m']:.3f} m")
-    print(f"  ratio built-in/RotorPy RTF: {out['ratio']:.1f}x (target >= 100x)")
+    print(f"  ratio built-in/RotorPy RTF: {out['ratio']:.1f}x (median over "
+          f"{len(out['ratios'])} rounds: {', '.join(f'{r:.0f}' for r in out['ratios'])}; "
+          f"target >= 100x)")
+    lb, la = out["load_average"]
+    print(f"  load average (1 min) before/after: {lb:.2f} / {la:.2f}")
     print(f"  track (paper model, no drag): RK4 median wall {out['track_wall_s']:.4f} s; "
           f"DOP853 wall {out['adaptive_wall_s']:.4f} s; "
           f"|RK4 - adaptive| max {out['rk4_vs_adaptive_max_m']:.1e} m", flush=True)
