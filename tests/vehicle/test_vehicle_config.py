@@ -122,3 +122,78 @@ def test_old_block_of_a_heavy_vehicle_stays_valid_on_the_builtin_model() -> None
         VehicleConfig.model_validate(
             {"model": "rotorpy", "params": {"base": "crazyflie", "mass": 1.5}}
         )
+
+
+# ------------------------------------------------------------------------------ Dryden
+
+
+def _dryden(**kw: object) -> object:
+    return VehicleConfig.model_validate({"aero": True, "wind": {"model": "dryden", **kw}}).wind
+
+
+def test_dryden_filter_is_scipy_bilinear_of_the_dryden_transfer_function() -> None:
+    """Our Tustin coefficients against scipy's bilinear transform of H(s) (a second method)."""
+    from scipy.signal import bilinear
+
+    from uascollab.vehicle.aero import dryden_filter
+
+    for length, sigma, h in ((15.5, 1.0, 0.01), (2.0, 0.3, 0.002), (40.0, 2.0, 0.05)):
+        b_s, c_s = 2 * np.sqrt(3) * length, 2 * length  # V = 1 m/s
+        alpha = sigma * np.sqrt(2 * length / np.pi)
+        num, den = bilinear([alpha * b_s, alpha], [c_s * c_s, 2 * c_s, 1.0], fs=1.0 / h)
+        (b0, b1, b2), (a1, a2) = dryden_filter(length, sigma, h)
+        np.testing.assert_allclose([b0, b1, b2], num / den[0], rtol=1e-10)
+        np.testing.assert_allclose([1.0, a1, a2], den / den[0], rtol=1e-10)
+
+
+def test_dryden_gusts_are_the_filtered_seeded_noise() -> None:
+    from scipy.signal import lfilter
+
+    from uascollab.vehicle.aero import dryden_filter, dryden_lengths
+
+    cfg = _dryden(mean=[1.0, -0.5, 0.0], sigma=[1.0, 0.5, 2.0], altitude=3.0, seed=7)
+    fn = wind_function(cfg)  # type: ignore[arg-type]
+    n = 3000
+    got = np.array([fn(k * 0.01) for k in range(n)])
+    noise = np.random.default_rng(7).uniform(-1.0, 1.0, (n, 3))
+    for i, (length, s) in enumerate(zip(dryden_lengths(3.0), (1.0, 0.5, 2.0), strict=True)):
+        (b0, b1, b2), (a1, a2) = dryden_filter(length, s, 0.01)
+        ref = lfilter([b0, b1, b2], [1.0, a1, a2], noise[:, i])
+        np.testing.assert_allclose(got[:, i], [1.0, -0.5, 0.0][i] + ref, rtol=0, atol=1e-12)
+    # deterministic in t whatever the call order; same seed, same gusts
+    again = wind_function(cfg)  # type: ignore[arg-type]
+    assert tuple(again(12.345)) == tuple(got[1234])
+    assert tuple(again(0.0)) == tuple(got[0])
+    other = wind_function(_dryden(seed=8))  # type: ignore[arg-type]
+    assert other(1.0) != wind_function(_dryden(seed=7))(1.0)  # type: ignore[arg-type]
+
+
+def test_dryden_lowpass_and_lengths() -> None:
+    from uascollab.vehicle.aero import dryden_lengths
+
+    lx, ly, lz = dryden_lengths(2.0)
+    lz_ft = 3.281 * 2.0
+    assert lz == pytest.approx(2.0)
+    assert lx == ly == pytest.approx(lz_ft / (0.177 + 0.000823 * lz_ft) ** 1.2 / 3.281)
+    raw = wind_function(_dryden(seed=3))  # type: ignore[arg-type]
+    lp = wind_function(_dryden(seed=3, tau=0.1))  # type: ignore[arg-type]
+    w_prev = np.array(raw(0.0))
+    assert tuple(lp(0.0)) == tuple(w_prev)
+    for k in range(1, 50):  # w_k = (1 - h/tau) w_(k-1) + (h/tau) g_k
+        w_prev = 0.9 * w_prev + 0.1 * np.array(raw(k * 0.01))
+        np.testing.assert_allclose(lp(k * 0.01), w_prev, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("wind", "needle"),
+    [({"model": "dryden", "sigma": [1, -1, 1]}, "sigma"),
+     ({"model": "dryden", "tau": 0.001}, "tau = 0.001 s must be >= sample_period"),
+     ({"model": "dryden", "altitude": 0}, "altitude"),
+     ({"model": "dryden", "gust": 1}, "gust")],
+)
+def test_dryden_bad_input(wind: dict[str, object], needle: str) -> None:
+    with pytest.raises(ValidationError) as info:
+        VehicleConfig.model_validate({"aero": True, "wind": wind})
+    assert needle in str(info.value)
+    with pytest.raises(ValidationError, match="set aero: true"):
+        VehicleConfig.model_validate({"wind": {"model": "dryden"}})

@@ -5,7 +5,8 @@ aerodynamics on, wind from :mod:`uascollab.vehicle.aero`, 100 Hz, one control ti
 step — flown by three controllers: ``paper`` (Eqs. 38-43), ``robust``
 (:mod:`uascollab.control.robust`) and RotorPy's stock ``SE3Control`` (the external
 reference). Cases: ``--vehicle`` (crazyflie, hummingbird, or a parameter file),
-``--wind`` (none, constant, sinusoid, ladder), ``--trajectory``
+``--wind`` (none, constant, sinusoid, ladder, dryden: seed 0, mean (1, 1, 0) m/s),
+``--trajectory``
 (``paper``: the A* path of the paper scenario with ``--dt`` seconds per segment;
 ``circle``: RotorPy's ``ThreeDCircularTraj()`` with its defaults, two laps, 10 s;
 ``rotorpy-minsnap``: RotorPy's ``MinSnap`` through the paper's waypoints, flown until
@@ -54,7 +55,13 @@ from uascollab.workplace import Grid, astar
 START_CELL = (5, 14)
 GOAL_CELL = (20, 5)
 TRAJECTORIES = ("paper", "circle", "rotorpy-minsnap")
-WINDS = ("none", "constant", "sinusoid", "ladder")
+#: Wind cases: the wind models at their defaults, except Dryden's mean wind, set to the
+#: constant case's (1, 1, 0) m/s (RotorPy's default mean is zero).
+WIND_CASES: dict[str, dict[str, Any]] = {
+    "none": {}, "constant": {}, "sinusoid": {}, "ladder": {},
+    "dryden": {"mean": [1.0, 1.0, 0.0]},
+}
+WINDS = tuple(WIND_CASES)
 BENCH_CONTROLLERS = ("paper", "robust", "se3")
 #: Circle flight duration (two laps of RotorPy's default 0.2-Hz circle), s.
 CIRCLE_SECONDS = 10.0
@@ -91,12 +98,13 @@ def make_reference(
 
 
 def vehicle_config(vehicle: str, wind: str, model: str = "rotorpy") -> VehicleConfig:
-    """RotorPy (or built-in) vehicle with aero on and the named wind at its defaults."""
+    """RotorPy (or built-in) vehicle with aero on and the named wind (:data:`WIND_CASES`)."""
     if wind not in WINDS:
         raise ControlError(f"--wind must be one of {', '.join(WINDS)}, got {wind!r}")
     try:
         return VehicleConfig.model_validate(
-            {"model": model, "params": vehicle, "aero": True, "wind": {"model": wind}}
+            {"model": model, "params": vehicle, "aero": True,
+             "wind": {"model": wind, **WIND_CASES[wind]}}
         )
     except ValueError as exc:
         raise ControlError(f"--vehicle {vehicle!r}: {exc}") from exc

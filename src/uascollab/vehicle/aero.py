@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from uascollab.vehicle import _compiled
 from uascollab.vehicle.config import (
     ConstantWind,
+    DrydenWind,
     LadderWind,
     NoWind,
     PhysicalParams,
@@ -42,12 +43,12 @@ def wind_function(cfg: WindConfig) -> WindFn:
 
     Parameters
     ----------
-    cfg : NoWind, ConstantWind, SinusoidWind or LadderWind
+    cfg : NoWind, ConstantWind, SinusoidWind, LadderWind or DrydenWind
 
     Returns
     -------
     callable
-        ``t (s) -> (w_x, w_y, w_z)`` (m/s); deterministic.
+        ``t (s) -> (w_x, w_y, w_z)`` (m/s); deterministic (Dryden: seeded).
     """
     if isinstance(cfg, NoWind):
         return lambda _t: (0.0, 0.0, 0.0)
@@ -75,7 +76,89 @@ def wind_function(cfg: WindConfig) -> WindFn:
             return float(lo[i] + (hi[i] - lo[i]) * k / (n[i] - 1))
 
         return lambda t: (level(0, t), level(1, t), level(2, t))
+    if isinstance(cfg, DrydenWind):
+        return DrydenGusts(cfg)
     raise TypeError(f"unknown wind configuration {cfg!r}")  # pragma: no cover
+
+
+#: Feet per metre in the MIL-F-8785C length scales (RotorPy's constant).
+_FT_PER_M = 3.281
+
+
+def dryden_filter(length_m: float, sigma: float, h: float, airspeed: float = 1.0
+                  ) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """Tustin coefficients of RotorPy's Dryden gust filter for one axis.
+
+    ``y_k = b0 u_k + b1 u_(k-1) + b2 u_(k-2) - a1 y_(k-1) - a2 y_(k-2)`` is the bilinear
+    transform (step ``h`` s) of ``H(s) = α (1 + b s) / (1 + c s)²`` with
+    ``α = σ sqrt(2 L / (π V))``, ``b = 2√3 L / V``, ``c = 2 L / V`` (``GustModelBase``
+    of ``rotorpy/wind/dryden_utils.py``).
+
+    Returns
+    -------
+    (b0, b1, b2), (a1, a2)
+    """
+    b = 2.0 * sqrt(3.0) * length_m / airspeed
+    c = 2.0 * length_m / airspeed
+    alpha = sigma * sqrt(2.0 * length_m / pi / airspeed)
+    beta, delta, gamma = alpha * b, 2.0 * c, c * c
+    c1 = 1.0 + 2.0 * delta / h + 4.0 * gamma / h / h
+    c2 = 2.0 - 8.0 * gamma / h / h
+    c3 = 1.0 - 2.0 * delta / h + 4.0 * gamma / h / h
+    c4, c5, c6 = alpha + 2.0 * beta / h, 2.0 * alpha, alpha - 2.0 * beta / h
+    return (c4 / c1, c5 / c1, c6 / c1), (c2 / c1, c3 / c1)
+
+
+def dryden_lengths(altitude_m: float) -> tuple[float, float, float]:
+    """MIL-F-8785C low-altitude length scales ``(L_x, L_y, L_z)``, m (RotorPy's formula)."""
+    lz_ft = _FT_PER_M * altitude_m
+    lx_ft = lz_ft / (0.177 + 0.000823 * lz_ft) ** 1.2
+    return (lx_ft / _FT_PER_M, lx_ft / _FT_PER_M, lz_ft / _FT_PER_M)
+
+
+class DrydenGusts:
+    """The wind of a :class:`~uascollab.vehicle.config.DrydenWind`, as a :data:`WindFn`.
+
+    Gusts are generated on the grid ``t_k = k · sample_period`` (``t ≥ 0``) from
+    ``numpy.random.default_rng(seed)`` and extended on demand; ``w(t)`` is the sample
+    at ``floor(t / sample_period)``, so the wind is a deterministic function of ``t``
+    whatever the order of the calls (both simulators see the same gusts).
+    """
+
+    def __init__(self, cfg: DrydenWind) -> None:
+        self.cfg = cfg
+        self.h = float(cfg.sample_period)
+        self._rng = np.random.default_rng(cfg.seed)
+        self._coef = [dryden_filter(length, s, self.h)
+                      for length, s in zip(dryden_lengths(cfg.altitude), cfg.sigma, strict=True)]
+        self._u = np.zeros((2, 3))  # u_(k-1), u_(k-2)
+        self._y = np.zeros((2, 3))  # y_(k-1), y_(k-2)
+        self._lp: NDArray[np.float64] | None = None
+        self._samples: list[tuple[float, float, float]] = []
+
+    def _extend(self, n: int) -> None:
+        mean = self.cfg.mean
+        tau = self.cfg.tau
+        while len(self._samples) < n:
+            u = self._rng.uniform(-1.0, 1.0, 3)
+            y = np.empty(3)
+            for i, ((b0, b1, b2), (a1, a2)) in enumerate(self._coef):
+                y[i] = (b0 * u[i] + b1 * self._u[0, i] + b2 * self._u[1, i]
+                        - a1 * self._y[0, i] - a2 * self._y[1, i])
+            self._u[1], self._u[0] = self._u[0], u
+            self._y[1], self._y[0] = self._y[0], y
+            gust = np.asarray(mean, dtype=float) + y
+            if tau is not None:  # DrydenGustLP: first-order low-pass of the gust wind
+                a = self.h / tau
+                gust = gust if self._lp is None else (1.0 - a) * self._lp + a * gust
+                self._lp = gust
+            self._samples.append((float(gust[0]), float(gust[1]), float(gust[2])))
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """Wind at time ``t`` (s), m/s."""
+        k = max(0, floor(float(t) / self.h + 1e-9))
+        self._extend(k + 1)
+        return self._samples[k]
 
 
 class RotorPyWind:

@@ -236,8 +236,40 @@ class LadderWind(_Model):
         return self
 
 
+class DrydenWind(_Model):
+    """Dryden turbulence about a mean wind (RotorPy's ``DrydenGust`` / ``DrydenGustLP``).
+
+    Per axis, uniform white noise ``u_k ~ U(-1, 1)`` drawn every ``sample_period`` s goes
+    through RotorPy's (``wind-dynamics``') Tustin discretisation of the Dryden filter
+    ``H(s) = α (1 + b s) / (1 + c s)²`` with ``α = σ sqrt(2L/(πV))``, ``b = 2√3 L/V``,
+    ``c = 2L/V``, ``V = 1`` m/s and the MIL-F-8785C low-altitude length scales
+    ``L_z = altitude``, ``L_x = L_y = L_z / (0.177 + 0.000823 L_z[ft])^1.2``; with
+    ``tau`` the first-order low-pass of ``DrydenGustLP`` follows. Seeded: the same
+    ``seed`` gives the same gusts on every simulator and in every process.
+    """
+
+    model: Literal["dryden"] = "dryden"
+    mean: Vec3 = Field((0.0, 0.0, 0.0), description="mean wind, m/s")
+    sigma: tuple[NonNeg, NonNeg, NonNeg] = Field((1.0, 1.0, 1.0),
+                                                 description="turbulence intensity, m/s")
+    altitude: float = Field(2.0, gt=0, description="operating altitude for the length scales, m")
+    tau: float | None = Field(None, gt=0, description="low-pass time constant, s (None: off)")
+    sample_period: float = Field(0.01, gt=0, le=0.05,
+                                 description="noise sample period, s (RotorPy: the sim step)")
+    seed: int = Field(0, ge=0, description="seed of the noise")
+
+    @model_validator(mode="after")
+    def _lowpass_stable(self) -> DrydenWind:
+        if self.tau is not None and self.tau < self.sample_period:
+            raise ValueError(
+                f"tau = {self.tau} s must be >= sample_period = {self.sample_period} s "
+                "(the low-pass (1 - h/tau) w + (h/tau) g is unstable otherwise)"
+            )
+        return self
+
+
 WindConfig = Annotated[
-    NoWind | ConstantWind | SinusoidWind | LadderWind, Field(discriminator="model")
+    NoWind | ConstantWind | SinusoidWind | LadderWind | DrydenWind, Field(discriminator="model")
 ]
 
 
