@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from uascollab.control.registry import controller_names, make_controller
+from uascollab.control.tracking import TrackingResult
 from uascollab.errors import PerceptionError, PlanningError, RegistryError
 from uascollab.humans import MotionContext, human_motion_names, make_walkers
 from uascollab.perception import intention_model_names, make_intention_model
@@ -22,9 +23,7 @@ from uascollab.planning import PlannerParams, make_planner, planner_names, regis
 from uascollab.planning.registry import PLANNER_REGISTRY
 from uascollab.registry import Registry
 from uascollab.scenario.schema import PaperMotion, RecordedMotion, SocialForceMotion
-from uascollab.trajectory import MinSnapTrajectory
-from uascollab.vehicle import VehicleParams, hover_state
-from uascollab.vehicle.registry import make_vehicle, vehicle_names
+from uascollab.vehicle.registry import vehicle_names
 from uascollab.workplace import ACTION_DELTAS, Grid, astar
 
 # The recordings live in ../shared (next to the main checkout) or higher up.
@@ -242,32 +241,55 @@ def test_human_motion_model_walks_on_the_grid_and_is_deterministic(name: str) ->
 # ------------------------------------------------------------------ vehicles, controllers
 
 
-@pytest.mark.parametrize("name", vehicle_names())
-def test_vehicle_model_hovers_at_equilibrium(name: str) -> None:
-    params = VehicleParams.crazyflie()
-    v = make_vehicle(name, params)
-    x = hover_state([0.5, -0.2, 1.0], params=params)
-    xdot = np.asarray(v.dynamics(x, np.zeros(4)))
-    assert xdot.shape == x.shape
-    np.testing.assert_allclose(xdot, 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.asarray(v.outputs(x))[:3], [0.5, -0.2, 1.0])
+def _pairs() -> list[tuple[str, str]]:
+    """Every registered (vehicle, controller) pair the controller declares it can fly."""
+    out = []
+    for v in vehicle_names():
+        for c in controller_names():
+            allowed = getattr(make_controller(c), "vehicles", None)
+            if allowed is None or v in allowed:
+                out.append((v, c))
+    return out
 
 
-@pytest.mark.parametrize("name", controller_names())
-def test_controller_holds_hover_on_a_hover_reference(name: str) -> None:
-    params = VehicleParams.crazyflie()
-    c = make_controller(name, params)
-    traj = MinSnapTrajectory([[1.0, 1.0], [1.0, 1.0]], dt=5.0, z0=1.0)
-    ref = traj.evaluate(0.0)
-    x = hover_state([1.0, 1.0, 1.0], params=params)
-    assert c.singularity(x) is None
-    u = np.asarray(c.control(x, ref))
-    assert u.shape == (4,)
-    np.testing.assert_allclose(u, 0.0, atol=1e-9)
-    # Displaced by 10 cm in x, it commands a correction.
-    x2 = x.copy()
-    x2[0] += 0.1
-    assert np.abs(np.asarray(c.control(x2, ref))).max() > 1e-6
+def _fly(vehicle: str, controller: str, waypoints: list[list[float]], dt: float,
+         ) -> TrackingResult:
+    from uascollab.control.config import ControllerConfig
+    from uascollab.control.flight import fly_path
+    from uascollab.vehicle.config import VehicleConfig
+
+    if vehicle == "rotorpy":
+        pytest.importorskip("rotorpy")
+    veh = VehicleConfig.model_validate({"model": vehicle, "params": "hummingbird"})
+    return fly_path(waypoints, dt, 1.0, veh, ControllerConfig(name=controller), 100.0)
+
+
+@pytest.mark.parametrize(("vehicle", "controller"), _pairs())
+def test_every_vehicle_and_controller_hold_hover(vehicle: str, controller: str) -> None:
+    res = _fly(vehicle, controller, [[1.0, 1.0], [1.0, 1.0]], 2.0)  # 2 s at one point
+    assert res.status == "ok", res.message
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u))
+    assert res.x.shape == (201, 14) and res.r.shape == (201, 3)
+    assert res.max_error_m < 1e-3  # hover is an equilibrium of every pair (still air)
+
+
+@pytest.mark.parametrize(("vehicle", "controller"), _pairs())
+def test_every_vehicle_and_controller_track_a_short_path(vehicle: str, controller: str) -> None:
+    wp = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]
+    res = _fly(vehicle, controller, wp, 2.0)
+    assert res.status == "ok", res.message
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u))
+    assert res.t[-1] == pytest.approx(4.0)
+    assert res.max_error_m < 0.3  # m; the built-in pairs are far below (tests/control)
+    # ends near the goal (the paper law on RotorPy lags ~0.15 m: no drag term, no integral)
+    np.testing.assert_allclose(res.r[-1], [2.0, 2.0, 1.0], atol=0.2)
+
+
+def test_incompatible_pair_is_a_clear_error() -> None:
+    from uascollab.errors import ControlError
+
+    with pytest.raises(ControlError, match="only on vehicle model"):
+        _fly("builtin", "se3", [[1.0, 1.0], [2.0, 1.0]], 2.0)
 
 
 def test_action_deltas_cover_every_move() -> None:

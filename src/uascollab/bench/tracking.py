@@ -144,7 +144,7 @@ def run_case(
         "dt": case.dt, "sim_seconds": ref.t_end - ref.t0,
     }  # fmt: skip
     for name in BENCH_CONTROLLERS:
-        ctrl: ControllerConfig | str = "se3" if name == "se3" else ControllerConfig(name=name)
+        ctrl = ControllerConfig(name=name)
         t0 = time.perf_counter()
         res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)
         row[name] = _summary(res, time.perf_counter() - t0)

@@ -38,7 +38,10 @@ _WHERE: dict[str, str] = {
     "fly_path": "flight",
     "fly_reference": "flight",
     "make_law": "flight",
-    "CONTROL_LAWS": "flight",
+    "SteppedVehicle": "flight",
+    "controller_names": "registry",
+    "make_controller": "registry",
+    "register_controller": "registry",
 }
 
 __all__ = sorted(_WHERE)

@@ -1,8 +1,11 @@
 """Controller configuration (the scenario's ``uas.controller`` block).
 
-``name: paper`` is the paper's feedback linearization (Eqs. 38-43) with its gains;
-``name: robust`` the controller of :mod:`uascollab.control.robust`, gains derived from
-the vehicle (:func:`~uascollab.control.robust.default_gains`) unless poles are given.
+``name`` is any registered controller (:mod:`uascollab.control.registry`): ``paper`` is
+the paper's feedback linearization (Eqs. 38-43) with its gains; ``robust`` the
+controller of :mod:`uascollab.control.robust`, gains derived from the vehicle
+(:func:`~uascollab.control.robust.default_gains`) unless poles are given; ``se3``
+RotorPy's ``SE3Control`` (``rotorpy`` vehicle only). A third-party controller reads its
+own settings from ``options``.
 
 >>> ControllerConfig.model_validate({"name": "robust", "integral": True}).integral
 True
@@ -10,9 +13,9 @@ True
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 
 class ControllerConfig(BaseModel):
@@ -20,8 +23,9 @@ class ControllerConfig(BaseModel):
 
     Attributes
     ----------
-    name : {"paper", "robust"}
-        Default ``paper`` (today's behaviour).
+    name : str
+        A registered controller (``paper``, ``robust``, ``se3`` or a third party's);
+        default ``paper`` (today's behaviour).
     position_poles : tuple of 4 floats, optional
         Closed-loop poles of each position chain, 1/s (negative). ``paper``: default
         ``(-2, -2.5, -3, -3.5)``; ``robust``: default from the vehicle (outer pair = the
@@ -33,17 +37,31 @@ class ControllerConfig(BaseModel):
         ``robust``: tilt limit of the saturation (60°).
     thrust_margin : float
         ``robust``: fraction of the rotors' maximum thrust the saturation allows (0.9).
+    options : mapping
+        Settings of a third-party controller (its factory reads ``config.options``);
+        must be empty for the built-in ones.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    name: Literal["paper", "robust"] = "paper"
+    name: str = "paper"
     position_poles: tuple[float, float, float, float] | None = None
     integral: bool = False
     observer: bool = True
     drag_compensation: bool = True
     max_tilt_deg: float = Field(60.0, gt=0, lt=80)
     thrust_margin: float = Field(0.9, gt=0, le=1)
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("name")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from uascollab.control.registry import controller_names
+
+        names = controller_names()
+        if value not in names:
+            raise ValueError(f"unknown controller {value!r}; choose from: {', '.join(names)}")
+        return value
 
     @model_validator(mode="after")
     def _check(self) -> ControllerConfig:
@@ -51,7 +69,7 @@ class ControllerConfig(BaseModel):
             raise ValueError(
                 f"position_poles must all be negative, got {list(self.position_poles)}"
             )
-        if self.name == "paper" and (
+        if self.name != "robust" and (
             self.integral or not self.observer or not self.drag_compensation
             or self.max_tilt_deg != 60.0 or self.thrust_margin != 0.9
         ):
@@ -59,4 +77,7 @@ class ControllerConfig(BaseModel):
                 "integral, observer, drag_compensation, max_tilt_deg and thrust_margin "
                 "apply to the robust controller only (name: robust)"
             )
+        if self.options and self.name in ("paper", "robust", "se3"):
+            raise ValueError(f"options are for third-party controllers; {self.name!r} "
+                             f"takes none (got {sorted(self.options)})")
         return self

@@ -26,8 +26,7 @@ from uascollab.control._fast_track import gain_arrays
 from uascollab.control._laws import fl_law
 from uascollab.control.config import ControllerConfig
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
-from uascollab.control.gains import pole_placement_gains
-from uascollab.control.robust import RobustController, RobustGains, default_gains
+from uascollab.control.robust import RobustController
 from uascollab.control.tracking import Status, TrackingResult
 from uascollab.errors import ControlError
 from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
@@ -90,41 +89,13 @@ class PaperLaw:
         return _fast_track.PAPER, {"paper": (self._gain, self._c)}
 
 
-#: Controllers of this module, by name, with a one-line description (for a registry);
-#: :func:`make_law` builds them.
-CONTROL_LAWS: dict[str, str] = {
-    "paper": "feedback linearization, Eqs. 38-43 (no integral, no drag)",
-    "robust": "cascaded feedback linearization + disturbance observer, drag, limits",
-}
-
-
 def make_law(
-    cfg: ControllerConfig, phys: PhysicalParams, control_rate_hz: float, gravity: float = 9.81
-) -> PaperLaw | RobustController:
-    """The control law of ``cfg`` for the vehicle ``phys`` at ``control_rate_hz``."""
-    if cfg.name == "paper":
-        k = None if cfg.position_poles is None else pole_placement_gains(cfg.position_poles)
-        return PaperLaw(FeedbackLinearizationController(phys.vehicle_params(gravity), k))
-    gains: RobustGains | None = None
-    if cfg.position_poles is not None:
-        p = sorted(-float(v) for v in cfg.position_poles)
-        base = default_gains(phys, control_rate_hz, integral=cfg.integral)
-        w = p[0]
-        o3 = 0.5 * w
-        kd, kp = p[0] + p[1], p[0] * p[1]
-        ki = 0.0
-        if cfg.integral:
-            kd, kp, ki = kd + o3, kp + o3 * (p[0] + p[1]), kp * o3
-        gains = RobustGains(
-            kp=kp, kd=kd, ki=ki, ka=p[2] * p[3], kb=p[2] + p[3],
-            k_psi0=base.k_psi0, k_psi1=base.k_psi1, l1=2.0 * p[3], l2=p[3] ** 2,
-            poles=tuple(-v for v in p),
-        )  # fmt: skip
-    return RobustController(
-        phys, control_rate_hz, gains, integral=cfg.integral, observer=cfg.observer,
-        drag_compensation=cfg.drag_compensation, max_tilt_deg=cfg.max_tilt_deg,
-        thrust_margin=cfg.thrust_margin, gravity=gravity,
-    )  # fmt: skip
+    cfg: ControllerConfig, phys: PhysicalParams, control_rate_hz: float
+) -> Law:
+    """The control law of ``cfg`` (any registered controller, :mod:`.registry`) for ``phys``."""
+    from uascollab.control.registry import make_controller
+
+    return make_controller(cfg.name, phys, control_rate_hz, cfg)
 
 
 @dataclass
@@ -246,36 +217,61 @@ def fly_builtin(
             message = (f"position error {err:.3f} m > {divergence_m} m "
                        f"at t = {s.times[n - 1]:.3f} s")
         return _result(s, xh, uh, None, status, message, "rk4", plant)
-    x = x0.tolist()
+    work = np.empty((5, 14))
+
+    def advance(x: FloatArray, u: FloatArray, k: int) -> FloatArray:
+        rk4_step(x, u, h, m, g, winds[k], drag, work)
+        return x
+
+    xs, us, status, message = _python_loop(s, x0, law, advance, divergence_m, message)
+    return _result(s, xs, us, None, status, message, "rk4", plant)
+
+
+def _python_loop(
+    s: _Samples, x0: FloatArray, law: Law, advance: Callable[[FloatArray, FloatArray, int],
+                                                              FloatArray],
+    divergence_m: float, message: str,
+) -> tuple[list[list[float]], list[Sequence[float]], Status, str]:
+    """Tick by tick: the law on the state, then ``x = advance(x, u, k)`` to the next tick.
+
+    Stops as ``"diverged"`` on a non-finite state or beyond ``divergence_m`` and as
+    ``"singular"`` when the law returns ``None``; returns the recorded states, inputs,
+    status and message.
+    """
+    x = np.array(x0, dtype=np.float64)
     xs: list[list[float]] = []
     us: list[Sequence[float]] = []
-    status = "ok"
-    pos_d = s.ref.pos.tolist()
+    status: Status = "ok"
+    pos_d = s.ref.pos
+    n_steps = len(s.times) - 1
     step = law.step
-    work = np.empty((5, 14))
     for k in range(n_steps + 1):
-        if not isfinite(fsum(x)):
+        xl = x.tolist()
+        if not isfinite(fsum(xl)):
             status, message = "diverged", f"state became non-finite at t = {s.times[k]:.3f} s"
             break
-        u = step(x, s.z_d[k], s.w_d[k])
+        u = step(xl, s.z_d[k], s.w_d[k])
         if u is None:
             status = "singular"
             message = f"stopped at t = {s.times[k]:.3f} s: controller singular (tilt or thrust)"
             break
-        xs.append(x)
+        if len(u) != 4:
+            raise ControlError(f"controller {type(law).__name__}.step returned {len(u)} "
+                               "values; expected u = (f_dd, phi_dd, theta_dd, psi_dd)")
+        xs.append(xl)
         us.append(u)
         pd = pos_d[k]
-        err = sqrt((x[0] - pd[0]) ** 2 + (x[1] - pd[1]) ** 2 + (x[2] - pd[2]) ** 2)
+        err = sqrt((xl[0] - pd[0]) ** 2 + (xl[1] - pd[1]) ** 2 + (xl[2] - pd[2]) ** 2)
         if err > divergence_m:
             status = "diverged"
             message = f"position error {err:.3f} m > {divergence_m} m at t = {s.times[k]:.3f} s"
             break
         if k == n_steps:
             break
-        xa = np.array(x)
-        rk4_step(xa, np.asarray(u, dtype=np.float64), h, m, g, winds[k], drag, work)
-        x = xa.tolist()
-    return _result(s, xs, us, None, status, message, "rk4", plant)
+        x = np.asarray(advance(x, np.asarray(u, dtype=np.float64), k), dtype=np.float64)
+        if x.shape != (14,):
+            raise ControlError(f"vehicle step returned a state of shape {x.shape}; expected (14,)")
+    return xs, us, status, message
 
 
 class RotorPyReference:
@@ -384,6 +380,38 @@ class RotorLimiter:
         return np.array([s * moment[0], s * moment[1], 0.0])
 
 
+class RotorPySE3:
+    """RotorPy's stock ``SE3Control`` as a registered controller (``se3``).
+
+    It commands collective thrust and body moments from RotorPy's own state, so it flies
+    on the ``rotorpy`` vehicle only (:func:`fly_rotorpy_vehicle` calls :meth:`update`);
+    :meth:`step` raises :class:`~uascollab.errors.ControlError` naming the fix.
+    """
+
+    #: Vehicle models this controller can fly on.
+    vehicles: tuple[str, ...] = ("rotorpy",)
+
+    def __init__(self, params: PhysicalParams) -> None:
+        self.params = params
+        self.se3: Any = None
+
+    def reset(self) -> None:
+        """A fresh ``SE3Control`` for the next flight."""
+        self.se3 = _require("controllers.quadrotor_control").SE3Control(self.params.quad_params())
+
+    def step(
+        self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
+    ) -> tuple[float, float, float, float] | None:
+        """Not available on the 14-state model (it has no rotor thrusts to command)."""
+        raise ControlError("controller 'se3' (RotorPy's SE3Control) flies only on "
+                           "vehicle model 'rotorpy'; set uas.vehicle.model: rotorpy")
+
+    def update(self, t: float, state: dict[str, Any], flat: dict[str, Any]) -> dict[str, Any]:
+        """RotorPy's ``SE3Control.update``."""
+        out: dict[str, Any] = self.se3.update(t, state, flat)
+        return out
+
+
 def fly_rotorpy_vehicle(
     reference: Reference,
     plant: PhysicalParams,
@@ -403,8 +431,9 @@ def fly_rotorpy_vehicle(
     state. Our laws run on the 14 states rebuilt from RotorPy's state (quaternion to
     3-2-1 angles, ``Λ = Γ⁻¹ Ω``) with the thrust ``f, ḟ`` integrated inside from ``f̈``
     (clamped to the rotors' thrust range) and return ``cmd_thrust = f`` and
-    ``cmd_moment`` by Eq. 32. ``law="se3"`` is RotorPy's ``SE3Control`` (its ``u`` is
-    recorded as the finite-difference derivatives of the rebuilt states).
+    ``cmd_moment`` by Eq. 32. :class:`RotorPySE3` (``law="se3"``) is RotorPy's
+    ``SE3Control`` (its ``u`` is recorded as the finite-difference derivatives of the
+    rebuilt states). A law name is built by the controller registry.
 
     Returns
     -------
@@ -437,13 +466,12 @@ def fly_rotorpy_vehicle(
     control: dict[str, Any] = {}
     lag_gain = 1.0 / (1.0 - float(np.exp(-h / plant.tau_m)))
     wind_obj = RotorPyWind(wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0)))
-    se3 = None
     if isinstance(law, str):
-        if law != "se3":
-            raise ControlError(f"unknown RotorPy controller {law!r} (only 'se3')")
-        se3 = _require("controllers.quadrotor_control").SE3Control(qp)
-    else:
-        law.reset()
+        from uascollab.control.registry import make_controller
+
+        law = make_controller(law, plant, control_rate_hz)
+    law.reset()
+    se3 = law if isinstance(law, RotorPySE3) else None
     vp = plant.vehicle_params(gravity)
     model = Quadcopter(vp)
     limiter = RotorLimiter(plant) if isinstance(law, RobustController) else None
@@ -489,7 +517,7 @@ def fly_rotorpy_vehicle(
         else:
             x_ctrl = list(x)
             x_ctrl[12] = f_int
-            u = law.step(x_ctrl, s.z_d[k], s.w_d[k])  # type: ignore[union-attr]
+            u = law.step(x_ctrl, s.z_d[k], s.w_d[k])
             if u is None:
                 status = "singular"
                 message = f"stopped at t = {t:.3f} s: controller singular (tilt or thrust)"
@@ -530,41 +558,116 @@ def fly_rotorpy_vehicle(
     return res
 
 
-#: Vehicle models (``VehicleConfig.model``) and the function that flies each.
-FLIGHT_SIMULATORS: dict[str, Callable[..., TrackingResult]] = {
-    "builtin": fly_builtin,
-    "rotorpy": fly_rotorpy_vehicle,
-}
+def check_compatible(law: object, model: str) -> None:
+    """Raise :class:`ControlError` if ``law`` declares ``vehicles`` without ``model``."""
+    allowed = getattr(law, "vehicles", None)
+    if allowed is not None and model not in allowed:
+        raise ControlError(
+            f"controller {type(law).__name__} flies only on vehicle model(s) "
+            f"{', '.join(allowed)}, not {model!r}; set uas.vehicle.model accordingly"
+        )
+
+
+class SteppedVehicle:
+    """Base of a simple third-party vehicle: give :meth:`step`, get :meth:`fly`.
+
+    A subclass advances the 14-state ``x`` over one control period with ``u`` held;
+    :meth:`fly` runs the closed loop (start at hover at the reference's first point,
+    the law each tick, the same stops and statuses as the built-in model). Register
+    the class with :func:`uascollab.vehicle.registry.register_vehicle`; it is built as
+    ``cls(config)`` from the scenario's :class:`~uascollab.vehicle.config.VehicleConfig`.
+    """
+
+    def __init__(self, config: VehicleConfig) -> None:
+        self.config = config
+        self.params = config.resolved_params()
+
+    def step(self, x: FloatArray, u: FloatArray, t: float, h: float) -> FloatArray:
+        """The state (14,) after ``h`` s from ``x`` at time ``t`` with ``u`` held."""
+        raise NotImplementedError
+
+    def fly(self, reference: Reference, law: Law, control_rate_hz: float = 100.0, *,
+            divergence_m: float = 2.0, t_final: float | None = None) -> TrackingResult:
+        """Fly ``reference`` with ``law`` (see the class docstring)."""
+        if not divergence_m > 0:
+            raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
+        check_compatible(law, self.config.model)
+        s = _sample(reference, control_rate_hz, t_final)
+        h = 1.0 / float(control_rate_hz)
+        law.reset()
+        x0 = hover_state(s.ref.pos[0], float(s.ref.yaw[0]), self.params.vehicle_params())
+        times = s.times
+
+        def advance(x: FloatArray, u: FloatArray, k: int) -> FloatArray:
+            return self.step(x, u, float(times[k]), h)
+
+        message = (f"tracked {(len(times) - 1) * h:.3f} s at {control_rate_hz:g} Hz on "
+                   f"{type(self).__name__}")
+        xs, us, status, message = _python_loop(s, x0, law, advance, divergence_m, message)
+        return _result(s, xs, us, None, status, message, "custom", self.params)
+
+
+class BuiltinVehicle:
+    """The ``builtin`` vehicle: :func:`fly_builtin` with the config's drag and wind."""
+
+    def __init__(self, config: VehicleConfig) -> None:
+        self.config = config
+
+    def fly(self, reference: Reference, law: Law, control_rate_hz: float = 100.0, *,
+            divergence_m: float = 2.0, t_final: float | None = None) -> TrackingResult:
+        """Fly ``reference`` with ``law`` on the 14-state model (Eqs. 27-29) plus drag."""
+        check_compatible(law, self.config.model)
+        c = self.config
+        return fly_builtin(reference, c.resolved_params(), law, control_rate_hz,
+                           aero=c.aero_on, wind=wind_function(c.wind),
+                           divergence_m=divergence_m, t_final=t_final)
+
+
+class RotorPyVehicle:
+    """The ``rotorpy`` vehicle: :func:`fly_rotorpy_vehicle` (RotorPy's ``Multirotor``)."""
+
+    def __init__(self, config: VehicleConfig) -> None:
+        self.config = config
+
+    def fly(self, reference: Reference, law: Law, control_rate_hz: float = 100.0, *,
+            divergence_m: float = 2.0, t_final: float | None = None) -> TrackingResult:
+        """Fly ``reference`` with ``law``, every tick on RotorPy's ``Multirotor``."""
+        check_compatible(law, self.config.model)
+        c = self.config
+        return fly_rotorpy_vehicle(reference, c.resolved_params(), law, control_rate_hz,
+                                   aero=c.aero_on, wind=wind_function(c.wind),
+                                   divergence_m=divergence_m, t_final=t_final)
 
 
 def fly_reference(
     reference: Reference,
     vehicle: VehicleConfig,
-    controller: ControllerConfig | str,
+    controller: ControllerConfig | str | Law,
     control_rate_hz: float = 100.0,
     *,
     divergence_m: float = 2.0,
     t_final: float | None = None,
 ) -> TrackingResult:
-    """Fly ``reference`` with ``controller`` (a config, or ``"se3"`` on RotorPy) on ``vehicle``."""
-    phys = vehicle.resolved_params()
-    wind = wind_function(vehicle.wind)
+    """Fly ``reference`` with ``controller`` on ``vehicle``, both through their registries.
+
+    Parameters
+    ----------
+    reference : Reference
+    vehicle : VehicleConfig
+        ``vehicle.model`` names a registered vehicle (:mod:`uascollab.vehicle.registry`).
+    controller : ControllerConfig, str or Law
+        A config or a name of a registered controller (:mod:`uascollab.control.registry`),
+        or a law instance.
+    control_rate_hz, divergence_m, t_final : float
+    """
+    from uascollab.vehicle.registry import make_vehicle
+
     if isinstance(controller, str):
-        if vehicle.model != "rotorpy":
-            raise ControlError(f"controller {controller!r} needs vehicle model 'rotorpy'")
-        law: Law | str = controller
-    else:
-        law = make_law(controller, phys, control_rate_hz)
-    if vehicle.model == "rotorpy":
-        return fly_rotorpy_vehicle(
-            reference, phys, law, control_rate_hz, aero=vehicle.aero_on, wind=wind,
-            divergence_m=divergence_m, t_final=t_final,
-        )  # fmt: skip
-    assert not isinstance(law, str)
-    return fly_builtin(
-        reference, phys, law, control_rate_hz, aero=vehicle.aero_on, wind=wind,
-        divergence_m=divergence_m, t_final=t_final,
-    )  # fmt: skip
+        controller = ControllerConfig(name=controller)
+    law = (make_law(controller, vehicle.resolved_params(), control_rate_hz)
+           if isinstance(controller, ControllerConfig) else controller)
+    sim = make_vehicle(vehicle.model, vehicle)
+    return sim.fly(reference, law, control_rate_hz, divergence_m=divergence_m, t_final=t_final)
 
 
 def fly_path(

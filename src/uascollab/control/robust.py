@@ -144,6 +144,26 @@ def default_gains(
     )  # fmt: skip
 
 
+def gains_from_poles(
+    position_poles: Sequence[float], p: PhysicalParams, control_rate_hz: float,
+    integral: bool = False,
+) -> RobustGains:
+    """Gains with the given four position poles (1/s, negative): outer pair = the two
+    slowest, inner pair = the two fastest, observer at the fastest; yaw from
+    :func:`default_gains`; with ``integral`` a third outer pole at half the slowest."""
+    q = sorted(-float(v) for v in position_poles)
+    base = default_gains(p, control_rate_hz, integral=integral)
+    o3 = 0.5 * q[0]
+    kd, kp, ki = q[0] + q[1], q[0] * q[1], 0.0
+    if integral:
+        kd, kp, ki = kd + o3, kp + o3 * (q[0] + q[1]), kp * o3
+    return RobustGains(
+        kp=kp, kd=kd, ki=ki, ka=q[2] * q[3], kb=q[2] + q[3],
+        k_psi0=base.k_psi0, k_psi1=base.k_psi1, l1=2.0 * q[3], l2=q[3] ** 2,
+        poles=tuple(-v for v in q),
+    )  # fmt: skip
+
+
 class RobustController:
     """Robust tracking controller (module docstring); stateful (observer, integral).
 

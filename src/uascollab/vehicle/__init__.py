@@ -23,6 +23,7 @@ from uascollab.vehicle.quadcopter import (
     input_matrix,
     thrust_direction,
 )
+from uascollab.vehicle.registry import make_vehicle, register_vehicle, vehicle_names
 
 __all__ = [
     "N_INPUTS",
@@ -37,6 +38,9 @@ __all__ = [
     "gamma_matrix",
     "hover_state",
     "input_matrix",
+    "make_vehicle",
+    "register_vehicle",
     "rotation_matrix",
     "thrust_direction",
+    "vehicle_names",
 ]

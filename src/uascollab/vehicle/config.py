@@ -278,10 +278,11 @@ class VehicleConfig(_Model):
 
     Attributes
     ----------
-    model : {"builtin", "rotorpy"}
-        ``builtin``: the 14-state model (Eqs. 27-29) with first-order rotor and parasitic
-        drag when ``aero``; ``rotorpy``: RotorPy's ``Multirotor`` (``cmd_ctbm``), every
-        control tick (needs the ``rotorpy`` extra).
+    model : str
+        A registered vehicle (:mod:`uascollab.vehicle.registry`). ``builtin``: the
+        14-state model (Eqs. 27-29) with first-order rotor and parasitic drag when
+        ``aero``; ``rotorpy``: RotorPy's ``Multirotor``, every control tick (needs the
+        ``rotorpy`` extra); or a third party's.
     params : str or mapping
         ``crazyflie``, ``hummingbird``, a YAML/JSON/TOML file of :class:`PhysicalParams`
         fields, or an inline mapping; both may start from ``base: crazyflie|hummingbird``.
@@ -292,7 +293,7 @@ class VehicleConfig(_Model):
         Default ``none``. Wind acts through the drag, so it needs ``aero``.
     """
 
-    model: Literal["builtin", "rotorpy"] = "builtin"
+    model: str = "builtin"
     params: str | dict[str, Any] = "crazyflie"
     aero: bool | None = None
     wind: WindConfig = Field(default_factory=NoWind)
@@ -310,6 +311,16 @@ class VehicleConfig(_Model):
             elif isinstance(params, str):
                 raise ValueError("give mass and inertia inside params when params is a file")
             value["params"] = {**params, **legacy}
+        return value
+
+    @field_validator("model")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from uascollab.vehicle.registry import vehicle_names
+
+        names = vehicle_names()
+        if value not in names:
+            raise ValueError(f"unknown vehicle model {value!r}; choose from: {', '.join(names)}")
         return value
 
     @field_validator("params")
