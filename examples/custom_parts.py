@@ -1,9 +1,10 @@
-"""Plug in your own parts: a planner and an intention model from outside the package.
+"""Plug in your own parts: a planner, an intention model and a tracking controller.
 
-Both are registered by name, then used from a scenario file (``intention_model:``) and
-from ``simulate(planner=...)``, the same way the built-in parts are. A package can
-register them without any code run by the user, through the entry-point groups
-``uascollab.planners`` and ``uascollab.intention_models`` (see ``docs/simulation.md``).
+All three are registered by name from outside the package, then used from a scenario
+file (``intention_model:``, ``uas.controller.name``) and from ``simulate(planner=...)``,
+the same way the built-in parts are. A package can register them without any code run
+by the user, through the entry-point groups ``uascollab.planners``,
+``uascollab.intention_models`` and ``uascollab.controllers`` (see ``docs/simulation.md``).
 
 Run: ``python examples/custom_parts.py [OUT_DIR]``.
 """
@@ -14,6 +15,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from uascollab.control import register_controller
+from uascollab.control.controller import FeedbackLinearizationController
+from uascollab.control.gains import lqr_gains
+from uascollab.control.kernel import fl_input
 from uascollab.perception import register_intention_model
 from uascollab.planning import PlanStep, register_planner
 from uascollab.scenario import load_any, load_embedded, scenario_to_document
@@ -74,8 +79,28 @@ class HeadingIntention:
         return w / w.sum()
 
 
+class LqrFeedbackLinearization:
+    """The paper's model inversion (Eq. 43) with LQR gains instead of pole placement:
+    ``K_U`` from the Riccati equation of the linearised chains (``A_U, B_U``) with state
+    weight ``q`` (scenario: ``controller: {name: lqr-fl, options: {q: 10.0, r: 1.0}}``)."""
+
+    def __init__(self, params, control_rate_hz, config):
+        q, r = float(config.options.get("q", 10.0)), float(config.options.get("r", 1.0))
+        self.fl = FeedbackLinearizationController(
+            params.vehicle_params(), lqr_gains(q * np.eye(14), r * np.eye(4)))
+        p = self.fl.params
+        self.args = (self.fl._sparse, p.mass, p.gravity, self.fl.min_thrust, self.fl.min_cos)
+
+    def reset(self):
+        pass
+
+    def step(self, x, z_d, w_d):
+        return fl_input(x, z_d, w_d, *self.args)  # None near a singularity: "singular"
+
+
 register_planner("greedy", GreedyPlanner, replace=True)
 register_intention_model("heading", HeadingIntention, replace=True)
+register_controller("lqr-fl", LqrFeedbackLinearization, replace=True)
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "custom-parts-out")
 out.mkdir(parents=True, exist_ok=True)
@@ -93,3 +118,13 @@ for planner in ("mdp", "greedy"):
     print(f"{planner:7s} intention={scenario.perception.intention_model}  status={m['status']}  "
           f"steps={m['steps']}  min_separation_m={m['min_separation_m']}  "
           f"mns_intrusions={m['mns_intrusions']}")
+
+# The same scenario with the tracking flown by the registered controller.
+doc["uas"]["controller"] = {"name": "lqr-fl", "options": {"q": 10.0, "r": 1.0}}
+path = out / "paper-lqr.yaml"
+path.write_text(yaml.safe_dump(doc, sort_keys=False))
+scenario = load_any(str(path))
+res = simulate(scenario, seed=0)
+m = res.metrics
+print(f"tracking controller={scenario.uas.controller.name}  status={m['status']}  "
+      f"tracking_status={m['tracking_status']}  tracking_max_m={m['tracking_max_m']:.2e}")

@@ -26,8 +26,10 @@ def test_example_runs(script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPa
         assert "safe = False" in out and "exists: True" in out
     if script.name == "custom_parts.py":
         lines = out.strip().splitlines()
-        assert [ln.split()[0] for ln in lines] == ["mdp", "greedy"]
-        assert all("intention=heading" in ln and "status=reached_goal" in ln for ln in lines)
+        assert [ln.split()[0] for ln in lines] == ["mdp", "greedy", "tracking"]
+        assert all("intention=heading" in ln and "status=reached_goal" in ln
+                   for ln in lines[:2])
+        assert "controller=lqr-fl" in lines[2] and "tracking_status=ok" in lines[2]
     if script.name == "train_agent.py":
         table = {ln.rsplit(maxsplit=5)[0]: ln.split()[-5:] for ln in out.splitlines()
                  if ln.startswith(("CMA-ES linear", "MDP planner", "initial"))}
