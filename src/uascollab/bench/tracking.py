@@ -134,16 +134,18 @@ def table_cases(
 
 
 def run_case(
-    case: Case, control_rate_hz: float = 100.0, segments: int | None = None
+    case: Case, control_rate_hz: float = 100.0, segments: int | None = None,
+    controllers: tuple[str, ...] = BENCH_CONTROLLERS,
 ) -> dict[str, Any]:
-    """Fly one case with the three controllers on RotorPy; a dict per controller."""
+    """Fly one case with each controller (registered names) on RotorPy; a dict per one."""
     ref = make_reference(case.trajectory, case.dt if case.dt is not None else 5.0, segments)
     veh = vehicle_config(case.vehicle, case.wind)
     row: dict[str, Any] = {
         "vehicle": case.vehicle, "wind": case.wind, "trajectory": case.trajectory,
         "dt": case.dt, "sim_seconds": ref.t_end - ref.t0,
     }  # fmt: skip
-    for name in BENCH_CONTROLLERS:
+    row["controllers"] = list(controllers)
+    for name in controllers:
         ctrl = ControllerConfig(name=name)
         t0 = time.perf_counter()
         res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)
@@ -302,6 +304,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="runs of RotorPy for the speed figure (median; slow)")
     parser.add_argument("--no-speed", action="store_true", help="skip the speed figure")
     parser.add_argument("--no-table", action="store_true", help="skip the error table")
+    from uascollab.control.registry import controller_names
+
+    parser.add_argument("--controller", nargs="+", default=list(BENCH_CONTROLLERS),
+                        choices=controller_names(), metavar="NAME",
+                        help="registered controllers flown in the table (default "
+                             f"{' '.join(BENCH_CONTROLLERS)}; choices: "
+                             f"{', '.join(controller_names())})")
 
 
 def _cell(r: dict[str, Any]) -> str:
@@ -336,9 +345,10 @@ def _print_speed(out: dict[str, Any], vehicle: str) -> None:
 
 def _print_row(r: dict[str, Any]) -> None:
     dt = f"{r['dt']:g} s" if r["dt"] is not None else "-"
-    print(f"| {r['vehicle']} | {r['wind']} | {r['trajectory']} | {dt} | "
-          f"{_cell(r['paper'])} | {_cell(r['robust'])} | {_cell(r['se3'])} | "
-          f"{'yes' if holds(r) else 'NO'} |", flush=True)
+    cells = " | ".join(_cell(r[c]) for c in r["controllers"])
+    target = ("yes" if holds(r) else "NO") if {"robust", "se3"} <= set(r) else "-"
+    print(f"| {r['vehicle']} | {r['wind']} | {r['trajectory']} | {dt} | {cells} | {target} |",
+          flush=True)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -360,17 +370,23 @@ def main(args: argparse.Namespace) -> int:
         if not args.json:
             print("\nmax / RMS position error, m, on the same RotorPy flight "
                   f"({args.control_rate_hz:g} Hz, aero on)")
-            print("| vehicle | wind | trajectory | Δt | paper | robust | SE3 | robust ≤ SE3 |")
-            print("|---|---|---|---|---|---|---|---|", flush=True)
+            names = " | ".join("SE3" if c == "se3" else c for c in args.controller)
+            print(f"| vehicle | wind | trajectory | Δt | {names} | robust ≤ SE3 |")
+            print("|---" * (5 + len(args.controller)) + "|", flush=True)
         for case in table_cases(args.vehicle, args.wind, args.dt, args.trajectory):
-            rows.append(run_case(case, args.control_rate_hz, args.segments))
+            rows.append(run_case(case, args.control_rate_hz, args.segments,
+                                 tuple(args.controller)))
             if not args.json:
                 _print_row(rows[-1])
         out["table"] = rows
-        out["target_holds"] = all(holds(r) for r in rows)
+        out["target_holds"] = all(holds(r) for r in rows if {"robust", "se3"} <= set(r))
     if args.json:
         print(json.dumps(out))
     elif rows:
-        print(f"\ntarget (robust max <= SE3 max, no failure where SE3 completes): "
-              f"{'holds' if out['target_holds'] else 'FAILS'} in {len(rows)} cases")
+        checked = sum({"robust", "se3"} <= set(r) for r in rows)
+        if checked:
+            print(f"\ntarget (robust max <= SE3 max, no failure where SE3 completes): "
+                  f"{'holds' if out['target_holds'] else 'FAILS'} in {checked} cases")
+        else:
+            print("\ntarget not checked (it needs --controller robust and se3)")
     return 0
