@@ -5,7 +5,8 @@ aerodynamics on, wind from :mod:`uascollab.vehicle.aero`, 100 Hz, one control ti
 step — flown by three controllers: ``paper`` (Eqs. 38-43), ``robust``
 (:mod:`uascollab.control.robust`) and RotorPy's stock ``SE3Control`` (the external
 reference). Cases: ``--vehicle`` (crazyflie, hummingbird, or a parameter file),
-``--wind`` (none, constant, sinusoid, ladder, dryden: seed 0, mean (1, 1, 0) m/s),
+``--wind`` (none, constant, sinusoid, ladder; dryden: seed 0, mean (1, 1, 0) m/s,
+sigma 1 (gust std ≈ 0.03 m/s) or dryden-strong: sigma 30 (≈ 1 m/s)),
 ``--trajectory``
 (``paper``: the A* path of the paper scenario with ``--dt`` seconds per segment;
 ``circle``: RotorPy's ``ThreeDCircularTraj()`` with its defaults, two laps, 10 s;
@@ -56,10 +57,13 @@ START_CELL = (5, 14)
 GOAL_CELL = (20, 5)
 TRAJECTORIES = ("paper", "circle", "rotorpy-minsnap")
 #: Wind cases: the wind models at their defaults, except Dryden's mean wind, set to the
-#: constant case's (1, 1, 0) m/s (RotorPy's default mean is zero).
+#: constant case's (1, 1, 0) m/s (RotorPy's default mean is zero). RotorPy's Dryden
+#: filter is fed unscaled noise, so ``sigma`` is not the gust's standard deviation: at
+#: 10 ms it is about 0.033 sigma; ``dryden-strong`` (sigma 30) gives gusts of about 1 m/s.
 WIND_CASES: dict[str, dict[str, Any]] = {
     "none": {}, "constant": {}, "sinusoid": {}, "ladder": {},
     "dryden": {"mean": [1.0, 1.0, 0.0]},
+    "dryden-strong": {"mean": [1.0, 1.0, 0.0], "sigma": [30.0, 30.0, 30.0]},
 }
 WINDS = tuple(WIND_CASES)
 BENCH_CONTROLLERS = ("paper", "robust", "se3")
@@ -104,7 +108,7 @@ def vehicle_config(vehicle: str, wind: str, model: str = "rotorpy") -> VehicleCo
     try:
         return VehicleConfig.model_validate(
             {"model": model, "params": vehicle, "aero": True,
-             "wind": {"model": wind, **WIND_CASES[wind]}}
+             "wind": {"model": wind.split("-")[0], **WIND_CASES[wind]}}
         )
     except ValueError as exc:
         raise ControlError(f"--vehicle {vehicle!r}: {exc}") from exc
