@@ -65,7 +65,8 @@ def test_closed_loop_runs_on_rotorpy() -> None:
                 "vehicle": {"model": "rotorpy", "params": "hummingbird",
                             "wind": {"model": "constant"}},
                 "controller": {"name": "robust"}},
-        "planner": {"n_tau": 10, "max_steps": 20, "dt": 1.0},
+        "clock": {"max_steps": 20, "dt": 1.0},
+        "planner": {"n_tau": 10},
     }
     out = simulate(scenario_from_document(doc, "<test>"))
     m = out.metrics

@@ -1,9 +1,10 @@
 """Vehicle configuration: simulator, physical parameters and wind (the scenario's ``uas.vehicle``).
 
-``model: builtin | rotorpy`` picks the simulator that flies every control tick (the
-14-state model of Eqs. 27-29 with first-order rotor drag and wind, or RotorPy's
-``Multirotor``); ``params: crazyflie | hummingbird | FILE | {base: ..., field: value}``
-the physical parameters; ``wind: {model: none | constant | sinusoid | ladder, ...}`` the
+``model: builtin | rotorpy | <registered>`` picks the simulator that flies every control
+tick (the 14-state model of Eqs. 27-29 with first-order rotor drag and wind, RotorPy's
+``Multirotor``, or a vehicle of :mod:`uascollab.vehicle.registry`);
+``params: crazyflie | hummingbird | FILE | {base: ..., field: value}`` the physical
+parameters; ``wind: {model: none | constant | sinusoid | ladder | dryden, ...}`` the
 wind. The presets copy RotorPy 3.0's ``crazyflie_params.py`` and ``hummingbird_params.py``
 so that the built-in model does not need RotorPy.
 
