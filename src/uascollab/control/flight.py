@@ -457,6 +457,10 @@ def fly_rotorpy_vehicle(
         "q": Rotation.from_euler("z", yaw0).as_quat(), "w": np.zeros(3),
         "wind": np.zeros(3), "rotor_speeds": np.full(n_rot, w_h),
     }  # fmt: skip
+    if isinstance(law, str):
+        from uascollab.control.registry import make_controller
+
+        law = make_controller(law, plant, control_rate_hz)
     robust = isinstance(law, RobustController)
     vehicle = multirotor.Multirotor(
         qp, initial_state=state, aero=aero,
@@ -466,15 +470,11 @@ def fly_rotorpy_vehicle(
     control: dict[str, Any] = {}
     lag_gain = 1.0 / (1.0 - float(np.exp(-h / plant.tau_m)))
     wind_obj = RotorPyWind(wind if wind is not None else (lambda _t: (0.0, 0.0, 0.0)))
-    if isinstance(law, str):
-        from uascollab.control.registry import make_controller
-
-        law = make_controller(law, plant, control_rate_hz)
     law.reset()
     se3 = law if isinstance(law, RotorPySE3) else None
     vp = plant.vehicle_params(gravity)
     model = Quadcopter(vp)
-    limiter = RotorLimiter(plant) if isinstance(law, RobustController) else None
+    limiter = RotorLimiter(plant) if robust else None
     f_int, fd_int = plant.k_eta * n_rot * w_h**2, 0.0
     f_lo, f_hi = plant.min_thrust, plant.max_thrust
     xs: list[list[float]] = []
