@@ -109,19 +109,25 @@ def fl_law(x: NDArray[np.float64], z_d: NDArray[np.float64], w_d: NDArray[np.flo
     jy = (-sf * sp * st - cf * cp) * wf + cf * sp * ct * wt + (cf * cp * st + sf * sp) * wp
     jz = -sf * ct * wf - cf * st * wt
     fm = f / m
-    z = np.empty(14)  # z(x) of Eq. 38
-    z[0], z[1], z[2], z[3], z[4], z[5] = x[0], x[1], x[2], x[3], x[4], x[5]
-    z[6], z[7], z[8] = fm * bx, fm * by, fm * bz - g
-    z[9] = (fd * bx + f * jx) / m
-    z[10] = (fd * by + f * jy) / m
-    z[11] = (fd * bz + f * jz) / m
-    z[12], z[13] = x[8], x[11]
-    w = np.empty(4)
-    w[0], w[1], w[2], w[3] = w_d[0], w_d[1], w_d[2], w_d[3]
+    z = (  # z(x) of Eq. 38 (a homogeneous tuple: no allocation per tick)
+        x[0], x[1], x[2], x[3], x[4], x[5], fm * bx, fm * by, fm * bz - g,
+        (fd * bx + f * jx) / m, (fd * by + f * jy) / m, (fd * bz + f * jz) / m, x[8], x[11],
+    )  # fmt: skip
+    w0, w1, w2, w3 = w_d[0], w_d[1], w_d[2], w_d[3]
     for n in range(len(gi)):  # w = w_d + K_U (z_d - z), non-zero gains only
-        w[gi[n]] += gk[n] * (z_d[gj[n]] - z[gj[n]])
+        j = gj[n]
+        d = gk[n] * (z_d[j] - z[j])
+        i = gi[n]
+        if i == 0:
+            w0 += d
+        elif i == 1:
+            w1 += d
+        elif i == 2:
+            w2 += d
+        else:
+            w3 += d
     u[0], u[1], u[2], u[3] = invert_eq43(m, f, fd, cf, ct, cp, sf, st, sp, wf, wt, wp,
-                                         w[0], w[1], w[2], w[3])
+                                         w0, w1, w2, w3)
     return True
 
 
