@@ -1,13 +1,15 @@
 """One closed-loop flight on a configured vehicle with a configured controller.
 
 :func:`fly_path` is what the closed loop calls: waypoints in, :class:`TrackingResult`
-out, on the vehicle of a :class:`~uascollab.vehicle.config.VehicleConfig`
-(``builtin``: the 14-state model with first-order drag and wind, RK4 per control
-period; ``rotorpy``: RotorPy's ``Multirotor`` stepped once per control tick, its state
-fed back each tick) with the controller of a
-:class:`~uascollab.control.config.ControllerConfig`. :func:`fly_reference` flies any
-reference (our minimum-snap trajectory or a RotorPy trajectory) and also accepts
-``"se3"`` (RotorPy's ``SE3Control``, RotorPy vehicle only) for the benchmark.
+out, on the vehicle named by a :class:`~uascollab.vehicle.config.VehicleConfig`
+(:mod:`uascollab.vehicle.registry`; ``builtin``: the 14-state model with first-order
+drag and wind, RK4 per control period, compiled for ``paper`` and ``robust``;
+``rotorpy``: RotorPy's ``Multirotor`` stepped once per control tick, its state fed back
+each tick) with the controller named by a
+:class:`~uascollab.control.config.ControllerConfig`
+(:mod:`uascollab.control.registry`; ``paper``, ``robust``, ``se3`` or a third party's).
+:func:`fly_reference` flies any reference (our minimum-snap trajectory or a RotorPy
+trajectory).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from uascollab.control._fast_track import gain_arrays
 from uascollab.control._laws import fl_law
 from uascollab.control.config import ControllerConfig
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
+from uascollab.control.registry import TrackingController
 from uascollab.control.robust import RobustController
 from uascollab.control.tracking import Status, TrackingResult
 from uascollab.errors import ControlError
@@ -51,14 +54,9 @@ class Reference(Protocol):
     def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...
 
 
-class Law(Protocol):
-    """A control law ``u = law.step(x, z_d, w_d)`` (``None``: singular) with ``reset()``."""
-
-    def step(
-        self, x: Sequence[float], z_d: Sequence[float], w_d: Sequence[float]
-    ) -> tuple[float, float, float, float] | None: ...
-
-    def reset(self) -> None: ...
+#: A control law (the controller registry's interface): ``step(x, z_d, w_d) -> u | None``
+#: and ``reset()``.
+Law = TrackingController
 
 
 class PaperLaw:
