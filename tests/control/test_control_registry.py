@@ -124,3 +124,34 @@ def test_bad_vehicle_model_lists_the_choices() -> None:
     with pytest.raises(ValidationError, match="unknown vehicle model 'gazebo'; choose from: "
                                               "builtin, rotorpy"):
         VehicleConfig.model_validate({"model": "gazebo"})
+
+
+def test_entry_point_parts_are_flown_from_a_config(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A plug-in package's entry points (``uascollab.controllers``, ``uascollab.vehicles``)."""
+    import sys
+    import types
+    from importlib.metadata import EntryPoint
+
+    import uascollab.registry as reg_mod
+
+    plugin = types.ModuleType("tp_tracking_plugin")
+    plugin.SolvePaper = SolvePaper  # type: ignore[attr-defined]
+    plugin.IvpVehicle = IvpVehicle  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "tp_tracking_plugin", plugin)
+    eps = {"uascollab.controllers": [EntryPoint("ep-solve", "tp_tracking_plugin:SolvePaper",
+                                                "uascollab.controllers")],
+           "uascollab.vehicles": [EntryPoint("ep-ivp", "tp_tracking_plugin:IvpVehicle",
+                                             "uascollab.vehicles")]}
+    monkeypatch.setattr(reg_mod, "entry_points", lambda group: eps.get(group, []))
+    monkeypatch.setattr(CONTROLLERS, "_loaded", False)
+    monkeypatch.setattr(VEHICLES, "_loaded", False)
+    try:
+        veh = VehicleConfig.model_validate({"model": "ep-ivp"})
+        ctrl = ControllerConfig.model_validate({"name": "ep-solve"})
+        res = fly_path(WP[:2], 2.0, 1.0, veh, ctrl)
+        ref = fly_path(WP[:2], 2.0, 1.0, VehicleConfig(), ControllerConfig(name="paper"))
+        assert res.status == "ok" and "IvpVehicle" in res.message
+        np.testing.assert_allclose(res.r, ref.r, rtol=0, atol=1e-8)
+    finally:
+        CONTROLLERS.unregister("ep-solve")
+        VEHICLES.unregister("ep-ivp")
