@@ -5,7 +5,9 @@ aerodynamics on, wind from :mod:`uascollab.vehicle.aero`, 100 Hz, one control ti
 step — flown by three controllers: ``paper`` (Eqs. 38-43), ``robust``
 (:mod:`uascollab.control.robust`) and RotorPy's stock ``SE3Control`` (the external
 reference). Cases: ``--vehicle`` (crazyflie, hummingbird, or a parameter file),
-``--wind`` (none, constant, sinusoid, ladder), ``--trajectory``
+``--wind`` (none, constant, sinusoid, ladder; dryden: seed 0, mean (1, 1, 0) m/s,
+sigma 1 (gust std ≈ 0.03 m/s) or dryden-strong: sigma 30 (≈ 1 m/s)),
+``--trajectory``
 (``paper``: the A* path of the paper scenario with ``--dt`` seconds per segment;
 ``circle``: RotorPy's ``ThreeDCircularTraj()`` with its defaults, two laps, 10 s;
 ``rotorpy-minsnap``: RotorPy's ``MinSnap`` through the paper's waypoints, flown until
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from dataclasses import dataclass
 from statistics import median
@@ -53,7 +56,16 @@ from uascollab.workplace import Grid, astar
 START_CELL = (5, 14)
 GOAL_CELL = (20, 5)
 TRAJECTORIES = ("paper", "circle", "rotorpy-minsnap")
-WINDS = ("none", "constant", "sinusoid", "ladder")
+#: Wind cases: the wind models at their defaults, except Dryden's mean wind, set to the
+#: constant case's (1, 1, 0) m/s (RotorPy's default mean is zero). RotorPy's Dryden
+#: filter is fed unscaled noise, so ``sigma`` is not the gust's standard deviation: at
+#: 10 ms it is about 0.033 sigma; ``dryden-strong`` (sigma 30) gives gusts of about 1 m/s.
+WIND_CASES: dict[str, dict[str, Any]] = {
+    "none": {}, "constant": {}, "sinusoid": {}, "ladder": {},
+    "dryden": {"mean": [1.0, 1.0, 0.0]},
+    "dryden-strong": {"mean": [1.0, 1.0, 0.0], "sigma": [30.0, 30.0, 30.0]},
+}
+WINDS = tuple(WIND_CASES)
 BENCH_CONTROLLERS = ("paper", "robust", "se3")
 #: Circle flight duration (two laps of RotorPy's default 0.2-Hz circle), s.
 CIRCLE_SECONDS = 10.0
@@ -90,12 +102,13 @@ def make_reference(
 
 
 def vehicle_config(vehicle: str, wind: str, model: str = "rotorpy") -> VehicleConfig:
-    """RotorPy (or built-in) vehicle with aero on and the named wind at its defaults."""
+    """RotorPy (or built-in) vehicle with aero on and the named wind (:data:`WIND_CASES`)."""
     if wind not in WINDS:
         raise ControlError(f"--wind must be one of {', '.join(WINDS)}, got {wind!r}")
     try:
         return VehicleConfig.model_validate(
-            {"model": model, "params": vehicle, "aero": True, "wind": {"model": wind}}
+            {"model": model, "params": vehicle, "aero": True,
+             "wind": {"model": wind.split("-")[0], **WIND_CASES[wind]}}
         )
     except ValueError as exc:
         raise ControlError(f"--vehicle {vehicle!r}: {exc}") from exc
@@ -125,17 +138,19 @@ def table_cases(
 
 
 def run_case(
-    case: Case, control_rate_hz: float = 100.0, segments: int | None = None
+    case: Case, control_rate_hz: float = 100.0, segments: int | None = None,
+    controllers: tuple[str, ...] = BENCH_CONTROLLERS,
 ) -> dict[str, Any]:
-    """Fly one case with the three controllers on RotorPy; a dict per controller."""
+    """Fly one case with each controller (registered names) on RotorPy; a dict per one."""
     ref = make_reference(case.trajectory, case.dt if case.dt is not None else 5.0, segments)
     veh = vehicle_config(case.vehicle, case.wind)
     row: dict[str, Any] = {
         "vehicle": case.vehicle, "wind": case.wind, "trajectory": case.trajectory,
         "dt": case.dt, "sim_seconds": ref.t_end - ref.t0,
     }  # fmt: skip
-    for name in BENCH_CONTROLLERS:
-        ctrl: ControllerConfig | str = "se3" if name == "se3" else ControllerConfig(name=name)
+    row["controllers"] = list(controllers)
+    for name in controllers:
+        ctrl = ControllerConfig(name=name)
         t0 = time.perf_counter()
         res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)
         row[name] = _summary(res, time.perf_counter() - t0)
@@ -173,8 +188,10 @@ def run_speed(
     dict
         ``sim_seconds``, ``ours_wall_s``/``ours_rtf`` (built-in loop, ``robust``, drag on),
         ``paper_wall_s``/``paper_rtf`` (same loop, ``paper``), ``robust_cost_ratio``
-        (robust / paper wall), ``rotorpy_wall_s``/``rotorpy_rtf`` (SE3 in RotorPy's
-        ``Environment``), ``ratio`` (ours / RotorPy RTF), ``control_rate_hz``, and the
+        (median of robust / paper wall per pair), ``rotorpy_wall_s``/``rotorpy_rtf`` (SE3 in
+        RotorPy's ``Environment``), ``ratio`` (ours / RotorPy RTF, median over rounds) and
+        ``ratios`` (per round), ``load_average`` (1-min, before and after),
+        ``control_rate_hz``, and the
         old figure ``track_wall_s``, ``adaptive_wall_s``, ``adaptive_rtf``,
         ``rk4_vs_adaptive_max_m``, ``ours_max_error_m``, ``rotorpy_max_error_m``,
         ``repeats``, ``rotorpy_repeats`` (walls are medians, seconds).
@@ -189,13 +206,40 @@ def run_speed(
     laws = {
         n: make_law(ControllerConfig(name=n), phys, control_rate_hz) for n in ("paper", "robust")
     }
-    walls: dict[str, list[float]] = {"paper": [], "robust": []}
+    se3 = require_rotorpy("controllers.quadrotor_control")
+    qp = phys.quad_params()
     results: dict[str, TrackingResult] = {}
-    for _ in range(repeats):  # interleaved, so that load changes hit both alike
+
+    def fly_builtin_pair() -> tuple[float, float]:
+        out = []
         for name, law in laws.items():
             t0 = time.perf_counter()
             results[name] = fly_builtin(traj, phys, law, control_rate_hz, aero=True, wind=wind)
-            walls[name].append(time.perf_counter() - t0)
+            out.append(time.perf_counter() - t0)
+        return out[0], out[1]
+
+    fly_builtin_pair()  # warm-up: numba's cached machine code is loaded on first call
+    load_before = os.getloadavg()[0]
+    walls: dict[str, list[float]] = {"paper": [], "robust": []}
+    rp_walls: list[float] = []
+    ratios: list[float] = []
+    rp_result: dict[str, Any] = {}
+    # Rounds: each round flies RotorPy once between two batches of ``repeats`` built-in
+    # pairs (paper, robust), so that a change of load hits both sides of the round's
+    # ratio alike; the figures are medians (the ratio: over rounds, built-in per round:
+    # the median of its two batches).
+    for _ in range(rotorpy_repeats):
+        before = [fly_builtin_pair() for _ in range(repeats)]
+        controller = se3.SE3Control(qp)
+        t0 = time.perf_counter()
+        rp_result = fly_rotorpy(traj, controller, control_rate_hz, aero=True, quad_params=qp)
+        rp_walls.append(time.perf_counter() - t0)
+        pairs = before + [fly_builtin_pair() for _ in range(repeats)]
+        for p_wall, r_wall in pairs:
+            walls["paper"].append(p_wall)
+            walls["robust"].append(r_wall)
+        ratios.append(rp_walls[-1] / median(w for _, w in pairs))
+    load_after = os.getloadavg()[0]
     track_walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -209,16 +253,7 @@ def run_speed(
     adaptive_wall = time.perf_counter() - t0
     n = min(len(res_track.x), len(res_adaptive.x))
     rk4_vs_adaptive = float(np.max(np.abs(res_track.r[:n] - res_adaptive.r[:n])))
-
-    se3 = require_rotorpy("controllers.quadrotor_control")
-    qp = phys.quad_params()
-    rp_walls = []
-    rp_result: dict[str, Any] = {}
-    for _ in range(rotorpy_repeats):
-        controller = se3.SE3Control(qp)
-        t0 = time.perf_counter()
-        rp_result = fly_rotorpy(traj, controller, control_rate_hz, aero=True, quad_params=qp)
-        rp_walls.append(time.perf_counter() - t0)
+    cost = [r_w / p_w for p_w, r_w in zip(walls["paper"], walls["robust"], strict=True)]
     ours_wall, paper_wall = median(walls["robust"]), median(walls["paper"])
     rp_wall = median(rp_walls)
     return {
@@ -227,10 +262,12 @@ def run_speed(
         "ours_rtf": sim_seconds / ours_wall,
         "paper_wall_s": paper_wall,
         "paper_rtf": sim_seconds / paper_wall,
-        "robust_cost_ratio": ours_wall / paper_wall,
+        "robust_cost_ratio": median(cost),
         "rotorpy_wall_s": rp_wall,
         "rotorpy_rtf": sim_seconds / rp_wall,
-        "ratio": (sim_seconds / ours_wall) / (sim_seconds / rp_wall),
+        "ratio": median(ratios),
+        "ratios": ratios,
+        "load_average": [load_before, load_after],
         "control_rate_hz": float(control_rate_hz),
         "track_wall_s": median(track_walls),
         "adaptive_wall_s": adaptive_wall,
@@ -238,7 +275,7 @@ def run_speed(
         "rk4_vs_adaptive_max_m": rk4_vs_adaptive,
         "ours_max_error_m": results["robust"].max_error_m,
         "rotorpy_max_error_m": float(rp_result["max_error_m"]),
-        "repeats": repeats,
+        "repeats": len(walls["robust"]),
         "rotorpy_repeats": rotorpy_repeats,
     }
 
@@ -271,6 +308,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="runs of RotorPy for the speed figure (median; slow)")
     parser.add_argument("--no-speed", action="store_true", help="skip the speed figure")
     parser.add_argument("--no-table", action="store_true", help="skip the error table")
+    from uascollab.control.registry import controller_names
+
+    parser.add_argument("--controller", nargs="+", default=list(BENCH_CONTROLLERS),
+                        choices=controller_names(), metavar="NAME",
+                        help="registered controllers flown in the table (default "
+                             f"{' '.join(BENCH_CONTROLLERS)}; choices: "
+                             f"{', '.join(controller_names())})")
 
 
 def _cell(r: dict[str, Any]) -> str:
@@ -288,11 +332,16 @@ def _print_speed(out: dict[str, Any], vehicle: str) -> None:
           f"max err {out['ours_max_error_m']:.2e} m")
     print(f"  built-in + paper  (drag, RK4): median wall {out['paper_wall_s']:.4f} s  "
           f"RTF {out['paper_rtf']:.1f}")
-    print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (target < 1.10)")
+    print(f"  robust / paper cost: {out['robust_cost_ratio']:.3f} (median of per-run ratios; "
+          f"target < 1.10)")
     print(f"  RotorPy (SE3 + Environment):   median wall {out['rotorpy_wall_s']:.4f} s over "
           f"{out['rotorpy_repeats']}  RTF {out['rotorpy_rtf']:.2f}  "
           f"max err {out['rotorpy_max_error_m']:.3f} m")
-    print(f"  ratio built-in/RotorPy RTF: {out['ratio']:.1f}x (target >= 100x)")
+    print(f"  ratio built-in/RotorPy RTF: {out['ratio']:.1f}x (median over "
+          f"{len(out['ratios'])} rounds: {', '.join(f'{r:.0f}' for r in out['ratios'])}; "
+          f"target >= 100x)")
+    lb, la = out["load_average"]
+    print(f"  load average (1 min) before/after: {lb:.2f} / {la:.2f}")
     print(f"  track (paper model, no drag): RK4 median wall {out['track_wall_s']:.4f} s; "
           f"DOP853 wall {out['adaptive_wall_s']:.4f} s; "
           f"|RK4 - adaptive| max {out['rk4_vs_adaptive_max_m']:.1e} m", flush=True)
@@ -300,9 +349,10 @@ def _print_speed(out: dict[str, Any], vehicle: str) -> None:
 
 def _print_row(r: dict[str, Any]) -> None:
     dt = f"{r['dt']:g} s" if r["dt"] is not None else "-"
-    print(f"| {r['vehicle']} | {r['wind']} | {r['trajectory']} | {dt} | "
-          f"{_cell(r['paper'])} | {_cell(r['robust'])} | {_cell(r['se3'])} | "
-          f"{'yes' if holds(r) else 'NO'} |", flush=True)
+    cells = " | ".join(_cell(r[c]) for c in r["controllers"])
+    target = ("yes" if holds(r) else "NO") if {"robust", "se3"} <= set(r) else "-"
+    print(f"| {r['vehicle']} | {r['wind']} | {r['trajectory']} | {dt} | {cells} | {target} |",
+          flush=True)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -324,17 +374,23 @@ def main(args: argparse.Namespace) -> int:
         if not args.json:
             print("\nmax / RMS position error, m, on the same RotorPy flight "
                   f"({args.control_rate_hz:g} Hz, aero on)")
-            print("| vehicle | wind | trajectory | Δt | paper | robust | SE3 | robust ≤ SE3 |")
-            print("|---|---|---|---|---|---|---|---|", flush=True)
+            names = " | ".join("SE3" if c == "se3" else c for c in args.controller)
+            print(f"| vehicle | wind | trajectory | Δt | {names} | robust ≤ SE3 |")
+            print("|---" * (5 + len(args.controller)) + "|", flush=True)
         for case in table_cases(args.vehicle, args.wind, args.dt, args.trajectory):
-            rows.append(run_case(case, args.control_rate_hz, args.segments))
+            rows.append(run_case(case, args.control_rate_hz, args.segments,
+                                 tuple(args.controller)))
             if not args.json:
                 _print_row(rows[-1])
         out["table"] = rows
-        out["target_holds"] = all(holds(r) for r in rows)
+        out["target_holds"] = all(holds(r) for r in rows if {"robust", "se3"} <= set(r))
     if args.json:
         print(json.dumps(out))
     elif rows:
-        print(f"\ntarget (robust max <= SE3 max, no failure where SE3 completes): "
-              f"{'holds' if out['target_holds'] else 'FAILS'} in {len(rows)} cases")
+        checked = sum({"robust", "se3"} <= set(r) for r in rows)
+        if checked:
+            print(f"\ntarget (robust max <= SE3 max, no failure where SE3 completes): "
+                  f"{'holds' if out['target_holds'] else 'FAILS'} in {checked} cases")
+        else:
+            print("\ntarget not checked (it needs --controller robust and se3)")
     return 0
