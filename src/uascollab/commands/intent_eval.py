@@ -59,7 +59,8 @@ def register(sub: Any) -> None:
         "--models",
         default=_DEFAULT_MODELS,
         metavar="LIST",
-        help=f"comma-separated intention models (default {_DEFAULT_MODELS}, and logit with "
+        help=f"comma-separated intention models (default {_DEFAULT_MODELS}, and logit, "
+        "logit-time with "
         "--fit-on or --split); the baselines cv-heading, extrapolation and uniform are "
         "always scored",
     )
@@ -78,7 +79,8 @@ def register(sub: Any) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="another recording to fit the fitted models (logit) on: leave-one-scene-out",
+        help="another recording to fit the fitted models (logit, logit-time) on: "
+        "leave-one-scene-out",
     )
     p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
     p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
@@ -103,10 +105,10 @@ def _parse_models(text: str) -> list[str]:
 
 
 def _models_for(args: argparse.Namespace) -> list[str]:
-    """``--models``; the default adds the fitted ``logit`` when there is training data."""
+    """``--models``; the default adds the fitted models when there is training data."""
     names = _parse_models(args.models)
     if args.models == _DEFAULT_MODELS and (args.fit_on is not None or args.split):
-        names.append("logit")
+        names.extend(("logit", "logit-time"))
     return names
 
 

@@ -72,7 +72,7 @@ UNIFORM = "uniform"
 BASELINES: tuple[str, ...] = ("cv-heading", "extrapolation")
 
 #: Models whose parameters are fitted from data; name -> fitted keyword argument.
-FITTED: dict[str, str] = {"logit": "weights"}
+FITTED: dict[str, str] = {"logit": "weights", "logit-time": "weights"}
 
 #: Probabilities below this are raised to it in the NLL (a hard wrong answer: 9.2 nats).
 NLL_FLOOR = 1e-4
@@ -360,22 +360,36 @@ def fit_parameters(
     dict
         The fitted keyword arguments per model.
     """
-    out: dict[str, dict[str, Any]] = {}
-    if "logit" in names:
-        from uascollab.perception.logit import LogitIntention, fit_logit_weights
+    from uascollab.perception.logit import (
+        LogitIntention,
+        TimedLogitIntention,
+        fit_logit_weights,
+        fit_timed_logit,
+    )
 
+    out: dict[str, dict[str, Any]] = {}
+    for name, cls in (("logit", LogitIntention), ("logit-time", TimedLogitIntention)):
+        if name not in names:
+            continue
         feats: list[NDArray[np.float64]] = []
         truth: list[int] = []
+        groups: list[int] = []
+        walker = 0
         for grid, legs in scenes:
-            model = LogitIntention(grid)
+            model = cls(grid)
             for leg in legs:
                 f = model.features(leg.track, leg.origin, leg.goals)
                 for n in _prefix_rows(len(leg.track), fractions):
                     feats.append(f[n - 1])
                     truth.append(leg.true_index)
+                    groups.append(walker)
+                walker += 1
         if not feats:
-            raise DataError("no training pedestrian to fit the 'logit' model on")
-        out["logit"] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
+            raise DataError(f"no training pedestrian to fit the {name!r} model on")
+        if name == "logit":
+            out[name] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
+        else:
+            out[name] = dict(fit_timed_logit(feats, truth, groups))
     return out
 
 

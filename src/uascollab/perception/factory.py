@@ -68,6 +68,8 @@ INTENTION_MODELS.builtin("heading", _lazy("uascollab.perception.heading", "Headi
 INTENTION_MODELS.builtin("ray-voronoi",
                          _lazy("uascollab.perception.voronoi", "RayVoronoiIntention"))
 INTENTION_MODELS.builtin("logit", _lazy("uascollab.perception.logit", "LogitIntention"))
+INTENTION_MODELS.builtin("logit-time",
+                         _lazy("uascollab.perception.logit", "TimedLogitIntention"))
 INTENTION_MODELS.builtin("cv-heading",
                          _lazy("uascollab.perception.motion", "ConstantVelocityIntention"))
 INTENTION_MODELS.builtin("extrapolation",
@@ -86,8 +88,8 @@ def intention_model_names() -> tuple[str, ...]:
 
 #: The built-in model names (see :func:`intention_model_names` for every registered one).
 MODEL_NAMES: tuple[str, ...] = (
-    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "logit", "cv-heading",
-    "extrapolation",
+    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "logit", "logit-time",
+    "cv-heading", "extrapolation",
 )
 
 

@@ -37,7 +37,7 @@ every prefix of a track in ``O(T · n_g · n_κ)``.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -48,6 +48,9 @@ from uascollab.perception.boltzmann import DistanceFields, field_at
 from uascollab.perception.intention import normalise_log
 from uascollab.perception.motion import _PrefixModel, log_sum_exp, unit
 from uascollab.workplace import Grid
+
+if TYPE_CHECKING:
+    from uascollab.perception.heading_bank import HeadingBank
 
 Metric = Literal["auto", "euclidean", "geodesic"]
 
@@ -201,6 +204,12 @@ class HeadingIntention(_PrefixModel):
         w = self.forget ** np.arange(ll.shape[0] - 1, -1, -1, dtype=np.float64)
         s = np.einsum("t,tgk->gk", w, ll)
         return normalise_log(log_sum_exp(self.log_prior + s, axis=1))
+
+    def bank(self, n_humans: int, n_candidates: int) -> HeadingBank:
+        """An online :class:`~uascollab.perception.heading_bank.HeadingBank` of this model."""
+        from uascollab.perception.heading_bank import HeadingBank
+
+        return HeadingBank(self.grid, n_humans, n_candidates, model=self)
 
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]

@@ -46,6 +46,7 @@ on those recordings (``intent-eval`` refits it, see ``--fit-on`` and ``--split``
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -63,8 +64,11 @@ from uascollab.perception.motion import (
     ray_distance,
     unit,
 )
-from uascollab.perception.voronoi import ray_voronoi, stop_probabilities
+from uascollab.perception.voronoi import stop_mass, stop_probabilities
 from uascollab.workplace import Grid
+
+if TYPE_CHECKING:
+    from uascollab.perception.banks import LogitBank
 
 #: Feature names, in the order of the weights.
 FEATURES: tuple[str, ...] = (
@@ -83,6 +87,83 @@ _SMOOTH = 3
 _RHO = 0.25
 _SIGMA_THETA = 0.15
 _STOP_EPS = 0.02
+_FAR = 1.0e9  # where a padded candidate is put: it never gets stop mass
+_N_TIMED = 7  # features 0..6 get a lateness interaction (9, 10 are those of 7, 8)
+
+
+def feature_rows(
+    grid: Grid,
+    position: NDArray[np.float64],
+    last_step: NDArray[np.float64],
+    smooth_step: NDArray[np.float64],
+    dist: NDArray[np.float64],
+    dist_start: NDArray[np.float64],
+    scale: NDArray[np.float64],
+    cos_mean: NDArray[np.float64],
+    walked: NDArray[np.float64],
+    origin: NDArray[np.float64],
+    goals: NDArray[np.float64],
+    valid: NDArray[np.bool_] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The 11 features of ``n`` independent rows (module docstring), and their lateness.
+
+    The one implementation of the features: :func:`logit_features` calls it with one
+    row per prefix of a track, :class:`~uascollab.perception.banks.LogitBank` with one
+    row per human.
+
+    Parameters
+    ----------
+    grid : Grid
+    position : ndarray, shape (n, 2)
+        ``x_e``, cells.
+    last_step, smooth_step : ndarray, shape (n, 2)
+        ``u_e = x_e - x_{e-1}`` and ``x_e - x_{max(e-3, 0)}``, cells.
+    dist, dist_start : ndarray, shape (n, n_g)
+        ``D_g(x_e)`` and ``D_g(x_0)``, cells.
+    scale : ndarray, shape (n,)
+        ``r``, cells.
+    cos_mean : ndarray, shape (n, n_g)
+        Feature 5.
+    walked : ndarray, shape (n,)
+        ``a``, cells walked since departure.
+    origin : ndarray, shape (n, 2)
+    goals : ndarray, shape (n, n_g, 2)
+    valid : ndarray of bool, shape (n, n_g), optional
+        Real candidates (others are padding: their features are meaningless).
+
+    Returns
+    -------
+    features : ndarray, shape (n, n_g, 11)
+    late : ndarray, shape (n,)
+        ``ℓ = a / (a + mean_g D_g(x_e) + 1)`` in [0, 1), the lateness of features 9-10.
+    """
+    ok = np.ones(dist.shape, dtype=bool) if valid is None else valid
+    n_ok = np.sum(ok, axis=1)
+    r = scale[:, None]
+    f = np.empty((*dist.shape, len(FEATURES)))
+    f[..., 0] = heading_cosine(position, goals, last_step)
+    f[..., 1] = heading_cosine(position, goals, smooth_step)
+    f[..., 2] = -ray_distance(position, goals, last_step) / r
+    f[..., 3] = (dist_start - dist) / r
+    f[..., 4] = -dist / r
+    f[..., 5] = cos_mean
+    # Gaussian "will the straight walk pass through the goal region" score.
+    dg = (goals - position[:, None, :]) / r[..., None]
+    along = np.maximum(np.sum(dg * unit(last_step)[:, None, :], axis=-1), 0.0)
+    var = _RHO**2 + (_SIGMA_THETA * along) ** 2
+    f[..., 6] = -((f[..., 2]) ** 2) / (2 * var) - 0.5 * np.log(var)
+    # How far along the leg the walker seems to be (in [0, 1)).
+    late = walked / (walked + np.sum(np.where(ok, dist, 0.0), axis=1) / n_ok + 1.0)
+    # Log-probabilities of where the straight walk stops (two remaining-distance priors).
+    centres = np.concatenate([origin[:, None, :], np.where(ok[..., None], goals, _FAR)], axis=1)
+    mass, inf = stop_mass(grid, position, last_step, walked, centres,
+                          remaining=("uniform", "scale-free"))  # fmt: skip
+    for j, m in ((7, mass[0]), (8, mass[1])):
+        p = stop_probabilities(m, inf, _STOP_EPS, ok)
+        f[..., j] = np.log(np.where(ok, p, 1.0))
+    f[..., 9] = f[..., 7] * late[:, None]
+    f[..., 10] = f[..., 8] * late[:, None]
+    return f, late
 
 
 def logit_features(
@@ -93,10 +174,13 @@ def logit_features(
     metric: Metric = "auto",
     fields: DistanceFields | None = None,
     last_only: bool = False,
+    with_late: bool = False,
 ) -> NDArray[np.float64]:
     """The features of every prefix of ``track`` (module docstring), shape (T, n_g, F).
 
-    With ``last_only``, only those of the whole track, shape (1, n_g, F).
+    With ``last_only``, only those of the whole track, shape (1, n_g, F). With
+    ``with_late`` the lateness ``ℓ`` of each prefix is appended as a last feature
+    (the same for every candidate; :class:`TimedLogitIntention` uses it).
 
     Parameters
     ----------
@@ -119,12 +203,6 @@ def logit_features(
     direction = direction[1:]
     u = last_steps(track)
     back = track[np.maximum(np.arange(t_len) - _SMOOTH, 0)]
-    f = np.empty((t_len, goals.shape[0], len(FEATURES)))
-    f[..., 0] = heading_cosine(track, g, u)
-    f[..., 1] = heading_cosine(track, g, track - back)
-    f[..., 2] = -ray_distance(track, g, u) / scale
-    f[..., 3] = (dist[0][None, :] - dist) / scale
-    f[..., 4] = -dist / scale
     # Mean heading agreement along the desired path, over moving steps 1..e.
     cos_t = np.zeros((t_len, goals.shape[0]))
     moving = np.zeros(t_len)
@@ -132,36 +210,69 @@ def logit_features(
         cos_t[1:] = np.einsum("tgk,tk->tg", direction[:-1], unit(u[1:]))
         moving[1:] = np.linalg.norm(u[1:], axis=1) > MIN_STEP
     cos_t *= moving[:, None]
-    n_mov = np.cumsum(moving)
-    f[..., 5] = np.cumsum(cos_t, axis=0) / np.maximum(n_mov, 1.0)[:, None]
-    # Gaussian "will the straight walk pass through the goal region" score.
-    dg = (g[None, :, :] - track[:, None, :]) / scale
-    along = np.maximum(np.sum(dg * unit(u)[:, None, :], axis=-1), 0.0)
-    var = _RHO**2 + (_SIGMA_THETA * along) ** 2
-    f[..., 6] = -((f[..., 2]) ** 2) / (2 * var) - 0.5 * np.log(var)
-    # The same, weighted by how far along the leg the walker seems to be (in [0, 1)).
+    cos_mean = np.cumsum(cos_t, axis=0) / np.maximum(np.cumsum(moving), 1.0)[:, None]
     walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(track, axis=0), axis=1))])
-    late = walked / (walked + np.mean(dist, axis=1) + 1.0)
-    if last_only:
-        f, late = f[-1:], late[-1:]
-    # Log-probabilities of where the straight walk stops (two remaining-distance priors).
-    mass, ok = ray_voronoi(
-        grid, track, origin, goals, remaining=("uniform", "scale-free"), last_only=last_only
-    )
-    f[..., 7] = np.log(stop_probabilities(mass[0], ok, _STOP_EPS))
-    f[..., 8] = np.log(stop_probabilities(mass[1], ok, _STOP_EPS))
-    f[..., 9] = f[..., 7] * late[:, None]
-    f[..., 10] = f[..., 8] * late[:, None]
+    rows = slice(t_len - 1, t_len) if last_only else slice(0, t_len)
+    n = len(range(t_len)[rows])
+    f, late = feature_rows(
+        grid, track[rows], u[rows], (track - back)[rows], dist[rows],
+        np.broadcast_to(dist[0], (n, goals.shape[0])), np.full(n, scale), cos_mean[rows],
+        walked[rows], np.broadcast_to(np.asarray(origin, np.float64), (n, 2)),
+        np.broadcast_to(g, (n, *g.shape)),
+    )  # fmt: skip
+    if with_late:
+        f = np.concatenate([f, np.broadcast_to(late[:, None, None], (*f.shape[:2], 1))], -1)
     return f
 
 
-def _check_weights(weights: ArrayLike) -> NDArray[np.float64]:
-    w = np.asarray(weights, dtype=np.float64)
-    if w.shape != (len(FEATURES),) or not np.all(np.isfinite(w)):
+def _check_vector(values: ArrayLike, names: Sequence[str], what: str) -> NDArray[np.float64]:
+    w = np.asarray(values, dtype=np.float64)
+    if w.shape != (len(names),) or not np.all(np.isfinite(w)):
         raise PerceptionError(
-            f"weights must be {len(FEATURES)} finite numbers ({', '.join(FEATURES)}), got {w}"
+            f"{what} must be {len(names)} finite numbers ({', '.join(names)}), got {w}"
         )
     return w
+
+
+def _pad_samples(
+    features: Sequence[NDArray[np.float64]],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    n_max = max(f.shape[0] for f in features)
+    x = np.zeros((len(features), n_max, features[0].shape[1]))
+    mask = np.zeros((len(features), n_max), dtype=bool)
+    for i, f in enumerate(features):
+        x[i, : f.shape[0]] = f
+        mask[i, : f.shape[0]] = True
+    return x, mask
+
+
+def _fit_padded(
+    x: NDArray[np.float64], mask: NDArray[np.bool_], y: NDArray[np.int64], l2: float
+) -> NDArray[np.float64]:
+    n = x.shape[0]
+    rows = np.arange(n)
+
+    def objective(w: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        z = np.where(mask, x @ w, -np.inf)
+        zmax = np.max(z, axis=1, keepdims=True)
+        e = np.exp(z - zmax)
+        p = e / np.sum(e, axis=1, keepdims=True)
+        lse = np.log(np.sum(e, axis=1)) + zmax[:, 0]
+        loss = float(np.mean(lse - z[rows, y]) + l2 * w @ w)
+        grad = np.einsum("ng,ngj->j", p, x) / n - np.mean(x[rows, y], axis=0) + 2 * l2 * w
+        return loss, grad
+
+    res = minimize(objective, np.zeros(x.shape[2]), jac=True, method="L-BFGS-B")
+    return np.asarray(res.x, dtype=np.float64)
+
+
+def _mean_nll(
+    x: NDArray[np.float64], mask: NDArray[np.bool_], y: NDArray[np.int64], w: NDArray[np.float64]
+) -> float:
+    z = np.where(mask, x @ w, -np.inf)
+    zmax = np.max(z, axis=1, keepdims=True)
+    lse = np.log(np.sum(np.exp(z - zmax), axis=1)) + zmax[:, 0]
+    return float(np.mean(lse - z[np.arange(len(y)), y]))
 
 
 def fit_logit_weights(
@@ -178,7 +289,7 @@ def fit_logit_weights(
     Parameters
     ----------
     features : sequence of ndarray, each shape (n_g_i, F)
-        Features of each training sample's candidates (sizes may differ).
+        Features of each training sample's candidates (sizes may differ; ``F`` the same).
     true_index : sequence of int
         Index of the true goal of each sample.
     l2 : float, default 1e-3
@@ -193,33 +304,96 @@ def fit_logit_weights(
     PerceptionError
         Without samples, or if the lengths differ.
     """
+    _check_samples(features, true_index)
+    x, mask = _pad_samples(features)
+    return _fit_padded(x, mask, np.asarray(true_index, dtype=np.int64), float(l2))
+
+
+def _check_samples(features: Sequence[NDArray[np.float64]], true_index: Sequence[int]) -> None:
     if len(features) == 0 or len(features) != len(true_index):
         raise PerceptionError(
             f"need as many feature arrays as true indices (> 0); got {len(features)} and "
             f"{len(true_index)}"
         )
-    n_max = max(f.shape[0] for f in features)
-    n = len(features)
-    x = np.zeros((n, n_max, len(FEATURES)))
-    mask = np.zeros((n, n_max), dtype=bool)
-    for i, f in enumerate(features):
-        x[i, : f.shape[0]] = f
-        mask[i, : f.shape[0]] = True
+
+
+#: Penalties tried by :func:`fit_timed_logit`'s cross-validation (standardised features).
+L2_GRID: tuple[float, ...] = (1e-4, 1e-3, 1e-2, 1e-1)
+
+
+def fit_timed_logit(
+    features: Sequence[NDArray[np.float64]],
+    true_index: Sequence[int],
+    groups: Sequence[int],
+    *,
+    l2_grid: Sequence[float] = L2_GRID,
+    folds: int = 5,
+    seed: int = 0,
+) -> dict[str, list[float] | float]:
+    """Fit :class:`TimedLogitIntention` on training samples: standardise, choose the
+    penalty by grouped cross-validation, fit.
+
+    1. Each sample's features (the 11 of :data:`FEATURES` and the lateness ``ℓ``, shape
+       (n_g, 12), as :func:`logit_features` with ``with_late=True``) are expanded to the
+       18 of :data:`TIMED_FEATURES` (:func:`timed_design`) and standardised with the mean
+       and standard deviation over every candidate row of the training samples.
+    2. ``l2`` is chosen from ``l2_grid`` by ``folds``-fold cross-validation, folds drawn
+       over ``groups`` (one group per walker: its prefixes stay together), minimising
+       the held-out mean negative log-likelihood.
+    3. The weights are fitted on all samples with that ``l2``
+       (:func:`fit_logit_weights`' objective).
+
+    Nothing here depends on the data scored later: only the training samples are seen.
+
+    Parameters
+    ----------
+    features : sequence of ndarray, each shape (n_g_i, 12)
+    true_index : sequence of int
+    groups : sequence of int
+        Walker of each sample.
+    l2_grid : sequence of float
+    folds : int, default 5
+    seed : int, default 0
+        Seed of the fold assignment.
+
+    Returns
+    -------
+    dict
+        ``weights``, ``center``, ``scale`` (18 floats each, the keyword arguments of
+        :class:`TimedLogitIntention`) and ``l2`` (the chosen penalty).
+    """
+    _check_samples(features, true_index)
+    x, mask = _pad_samples([timed_design(f) for f in features])
     y = np.asarray(true_index, dtype=np.int64)
-    rows = np.arange(n)
+    rows = x[mask]
+    center = rows.mean(axis=0)
+    scale = rows.std(axis=0)
+    scale = np.where(scale > 1e-9, scale, 1.0)
+    xs = (x - center) / scale * mask[..., None]
+    grp = np.asarray(groups)
+    uniq = np.random.default_rng(seed).permutation(np.unique(grp))
+    parts = [p for p in np.array_split(uniq, max(1, min(int(folds), uniq.size))) if p.size]
+    best_l2, best = float(l2_grid[0]), np.inf
+    if len(parts) > 1:
+        for l2 in l2_grid:
+            loss = 0.0
+            for part in parts:
+                te = np.isin(grp, part)
+                w = _fit_padded(xs[~te], mask[~te], y[~te], float(l2))
+                loss += _mean_nll(xs[te], mask[te], y[te], w) * np.count_nonzero(te)
+            if loss < best:
+                best_l2, best = float(l2), loss
+    w = _fit_padded(xs, mask, y, best_l2)
+    return {"weights": [float(v) for v in w], "center": [float(v) for v in center],
+            "scale": [float(v) for v in scale], "l2": best_l2}  # fmt: skip
 
-    def objective(w: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        z = np.where(mask, x @ w, -np.inf)
-        zmax = np.max(z, axis=1, keepdims=True)
-        e = np.exp(z - zmax)
-        p = e / np.sum(e, axis=1, keepdims=True)
-        lse = np.log(np.sum(e, axis=1)) + zmax[:, 0]
-        loss = float(np.mean(lse - z[rows, y]) + l2 * w @ w)
-        grad = np.einsum("ng,ngj->j", p, x) / n - np.mean(x[rows, y], axis=0) + 2 * l2 * w
-        return loss, grad
 
-    res = minimize(objective, np.zeros(len(FEATURES)), jac=True, method="L-BFGS-B")
-    return np.asarray(res.x, dtype=np.float64)
+def timed_design(f: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``[f_0..f_10, f_0 ℓ .. f_6 ℓ]`` from features with the lateness last.
+
+    (..., 12) -> (..., 18). Features 9 and 10 already are ``f_7 ℓ`` and ``f_8 ℓ``.
+    """
+    return np.concatenate([f[..., :-1], f[..., :_N_TIMED] * f[..., -1:]], axis=-1)
 
 
 class LogitIntention(_PrefixModel):
@@ -236,6 +410,8 @@ class LogitIntention(_PrefixModel):
     """
 
     name = "logit"
+    #: Whether the lateness is appended to the features (:class:`TimedLogitIntention`).
+    timed = False
 
     def __init__(
         self,
@@ -245,25 +421,114 @@ class LogitIntention(_PrefixModel):
         fields: DistanceFields | None = None,
     ) -> None:
         super().__init__(grid)
-        self.weights = _check_weights(DEFAULT_WEIGHTS if weights is None else weights)
+        self.weights = _check_vector(DEFAULT_WEIGHTS if weights is None else weights,
+                                     FEATURES, "weights")  # fmt: skip
         self.metric = resolve_metric(grid, metric)
         self.fields = fields if fields is not None else DistanceFields()
+
+    def utility(self, f: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``Σ_j w_j f_j`` of features (..., n_g, 11), shape (..., n_g)."""
+        return np.asarray(f @ self.weights)
 
     def features(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
-        """:func:`logit_features` of every prefix, shape (T, n_g, 11)."""
-        return logit_features(self.grid, track, origin, goals, self.metric, self.fields)
+        """:func:`logit_features` of every prefix, shape (T, n_g, 11) (12 if timed)."""
+        return logit_features(self.grid, track, origin, goals, self.metric, self.fields,
+                              with_late=self.timed)  # fmt: skip
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """``P(g | x_0 … x_e)`` after the whole track only, shape (n_g,)."""
-        f = logit_features(self.grid, track, origin, goals, self.metric, self.fields, True)
-        return normalise_log(f[0] @ self.weights)
+        f = logit_features(self.grid, track, origin, goals, self.metric, self.fields, True,
+                           with_late=self.timed)  # fmt: skip
+        return normalise_log(self.utility(f[0]))
 
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """``P(g | x_0 … x_e)`` for every prefix, shape (T, n_g)."""
-        return normalise_log(self.features(track, origin, goals) @ self.weights, axis=1)
+        return normalise_log(self.utility(self.features(track, origin, goals)), axis=1)
+
+    def bank(self, n_humans: int, n_candidates: int) -> LogitBank:
+        """An online :class:`~uascollab.perception.banks.LogitBank` of this model."""
+        from uascollab.perception.banks import LogitBank
+
+        return LogitBank(self, n_humans, n_candidates)
+
+
+class TimedLogitIntention(LogitIntention):
+    """Conditional logit whose weights change with how long the walker was observed.
+
+    ``P(g | ξ) ∝ exp(Σ_j (a_j + b_j ℓ) f_j(g))`` (``b_j = 0`` for ``j >= 7``) over the
+    11 features of :data:`FEATURES`, ``ℓ = a / (a + mean_g D_g(x_e) + 1)`` the lateness
+    (the share of the leg the walker seems to have walked, in [0, 1)): early in a walk the fit can
+    trust the heading and the far stop, late the ray and the proximity. Internally the
+    18 inputs ``[f_0..f_10, f_0 ℓ..f_6 ℓ]`` (:data:`TIMED_FEATURES`) are standardised,
+    ``(x - center) / scale``, with the training data's statistics, so ``weights`` are
+    per standard deviation. Fitted by :func:`fit_timed_logit` (penalty chosen by
+    cross-validation on the training data only).
+
+    Parameters
+    ----------
+    grid : Grid
+    weights, center, scale : array_like, shape (18,), optional
+        Default :data:`TIMED_DEFAULT` (fitted on both shared recordings; for scenarios
+        only, never score it with them on those recordings).
+    metric : {"auto", "euclidean", "geodesic"}, default "auto"
+    fields : DistanceFields, optional
+    """
+
+    name = "logit-time"
+    timed = True
+
+    def __init__(
+        self,
+        grid: Grid,
+        weights: ArrayLike | None = None,
+        center: ArrayLike | None = None,
+        scale: ArrayLike | None = None,
+        metric: Metric = "auto",
+        fields: DistanceFields | None = None,
+        l2: float | None = None,
+    ) -> None:
+        _PrefixModel.__init__(self, grid)
+        d = TIMED_DEFAULT
+        self.weights = _check_vector(d["weights"] if weights is None else weights,
+                                     TIMED_FEATURES, "weights")  # fmt: skip
+        self.center = _check_vector(d["center"] if center is None else center,
+                                    TIMED_FEATURES, "center")  # fmt: skip
+        self.scale = _check_vector(d["scale"] if scale is None else scale,
+                                   TIMED_FEATURES, "scale")  # fmt: skip
+        if np.any(self.scale <= 0):
+            raise PerceptionError(f"scale must be positive, got {self.scale}")
+        self.l2 = l2  # the fit's penalty, kept for the record
+        self.metric = resolve_metric(grid, metric)
+        self.fields = fields if fields is not None else DistanceFields()
+
+    def utility(self, f: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``w · (timed_design(f) - center) / scale``, (..., n_g, 12) -> (..., n_g)."""
+        return np.asarray(((timed_design(f) - self.center) / self.scale) @ self.weights)
+
+
+#: Names of :class:`TimedLogitIntention`'s 18 inputs.
+TIMED_FEATURES: tuple[str, ...] = FEATURES + tuple(f"{n}*late" for n in FEATURES[:_N_TIMED])
+
+#: Parameters of ``logit-time`` for online use, fitted by :func:`fit_timed_logit` on both
+#: shared recordings (``fit_on_recordings([...], models=("logit-time",))``, cell 0.5 m,
+#: Δt 0.4 s, k by silhouette over 3..8, fractions 0.1..0.9), rounded to 4 digits.
+TIMED_DEFAULT: dict[str, tuple[float, ...]] = {
+    "weights": (
+        -1.3548, -0.2627, 1.1704, 1.9196, -1.253, 1.299, 0.8644, -1.9427, 1.8743,
+        0.5509, 0.6204, 0.623, 0.4766, 0.0093, 0.4974, -0.3509, -1.8438, 3.4493,
+    ),
+    "center": (
+        0.3532, 0.3549, -0.3983, 0.3115, -0.708, 0.6055, -1.2265, -2.1389, -2.1584,
+        -0.9408, -0.9387, 0.1044, 0.1047, -0.1578, 0.1703, -0.2545, 0.2515, -0.4342,
+    ),
+    "scale": (
+        0.7657, 0.7664, 0.4104, 0.4623, 0.4046, 0.5736, 5.2619, 1.992, 1.992,
+        1.1339, 1.1284, 0.376, 0.3766, 0.1909, 0.2858, 0.1766, 0.2814, 2.2151,
+    ),
+}

@@ -67,9 +67,10 @@ def heading_cosine(
 ) -> NDArray[np.float64]:
     """``cos ∠(velocity_e, g - x_e)`` for every prefix and goal, shape (T, n_g).
 
+    ``goals`` is (n_g, 2), shared by all rows, or (T, n_g, 2), one set per row.
     Zero where the velocity is zero or the walker stands on the goal.
     """
-    dg = goals[None, :, :] - track[:, None, :]
+    dg = goals - track[:, None, :]
     return np.asarray(np.einsum("egk,ek->eg", unit(dg), unit(velocity)))
 
 
@@ -78,9 +79,10 @@ def ray_distance(
 ) -> NDArray[np.float64]:
     """Distance from each goal to the ray ``x_e + s velocity_e, s >= 0``, shape (T, n_g).
 
-    Cells. For a zero velocity it is the distance to ``x_e``.
+    Cells; ``goals`` as in :func:`heading_cosine`. For a zero velocity it is the
+    distance to ``x_e``.
     """
-    dg = goals[None, :, :] - track[:, None, :]
+    dg = goals - track[:, None, :]
     u = unit(velocity)[:, None, :]
     s = np.maximum(np.sum(dg * u, axis=-1), 0.0)
     return np.asarray(np.linalg.norm(dg - s[..., None] * u, axis=-1))

@@ -32,6 +32,7 @@ from scipy.special import logsumexp
 
 from uascollab.config import DEFAULTS, FIDELITY_PRESETS
 from uascollab.errors import ObservationError, PerceptionError
+from uascollab.perception.banks import bank_of
 from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
 from uascollab.perception.factory import INTENTION_MODELS, make_intention_model
 from uascollab.perception.intention import IntentionModel, _WindowedDelta, normalise_log
@@ -174,6 +175,8 @@ class HumanPerception:
         self._nobs = np.zeros(0, dtype=np.int64)
         self._prob = np.zeros((0, 1))
         self._history: list[list[NDArray[np.float64]]] = []
+        # Models with an online bank (perception/banks.py) are updated incrementally.
+        self._bank = bank_of(self.model, 1, 1)
 
     # ------------------------------------------------------------------ legs
 
@@ -263,6 +266,9 @@ class HumanPerception:
         self._nobs[h] = 0
         self._history[h] = []
         self._rebuild(h)
+        if self._bank is not None:
+            self._bank.grow(self.n_humans, cands.shape[0])
+            self._bank.set_leg(h, cands, o)
 
     def set_idle(self, h: int, cell: ArrayLike) -> None:
         """Human ``h`` dwells at a workstation cell: predicted to stay there.
@@ -282,6 +288,9 @@ class HumanPerception:
         self._nobs[h] = 0
         self._history[h] = []
         self._rebuild(h)
+        if self._bank is not None:
+            self._bank.grow(self.n_humans, 1)
+            self._bank.clear(h)
 
     # ---------------------------------------------------------------- update
 
@@ -348,6 +357,10 @@ class HumanPerception:
             self._nobs[upd] += 1
             if not printed:
                 self._prob = self._window_probabilities()
+        elif self._bank is not None:  # incremental: the newest position only
+            self._bank.update(pos, leg)
+            c_max = self._prob.shape[1]
+            self._prob[leg] = self._bank.all_probabilities()[leg, :c_max]
         else:
             for h in np.flatnonzero(leg):  # per-human model (documented)
                 self._history[h].append(pos[h].copy())

@@ -33,7 +33,7 @@ ray stops at the first obstacle cell (a walker does not walk through walls).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,85 @@ from uascollab.errors import PerceptionError
 from uascollab.perception.motion import MIN_STEP, _PrefixModel
 from uascollab.workplace import Grid
 
+if TYPE_CHECKING:
+    from uascollab.perception.banks import RayVoronoiBank
+
 Remaining = Literal["uniform", "scale-free"]
+
+
+def stop_mass(
+    grid: Grid,
+    position: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    walked: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    *,
+    sigma: float = 0.15,
+    remaining: Sequence[Remaining] = ("uniform",),
+    n_dir: int = 7,
+    n_dist: int = 64,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Where the straight walk of each of ``n`` independent rows stops (module docstring).
+
+    The one implementation of the model: :func:`ray_voronoi` calls it with one row per
+    prefix of a track, :class:`RayVoronoiBank` with one row per human.
+
+    Parameters
+    ----------
+    grid : Grid
+    position : ndarray, shape (n, 2)
+        Last position ``x_e`` of each row, cells.
+    heading : ndarray, shape (n, 2)
+        Heading vector ``x_e - x_{e-s}`` (cells; only its direction matters).
+    walked : ndarray, shape (n,)
+        Distance walked so far, cells (scale-free prior only).
+    centres : ndarray, shape (n, 1 + n_g, 2)
+        Origin then candidate centres, cells; a padded candidate placed very far away
+        (e.g. ``1e9``) never gets mass.
+
+    Returns
+    -------
+    mass : ndarray, shape (len(remaining), n, n_g)
+        Probability mass of stopping in each candidate's Voronoi cell (before ``eps``).
+    informative : ndarray of bool, shape (n,)
+        False where the row has no heading or the ray never stops in a candidate's cell.
+    """
+    n = position.shape[0]
+    z, wz = np.polynomial.hermite_e.hermegauss(int(n_dir))
+    wz = wz / wz.sum()
+    diag = float(np.hypot(*grid.shape))
+    rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
+    moving = np.linalg.norm(heading, axis=1) > MIN_STEP
+    theta = np.arctan2(heading[:, 1], heading[:, 0])
+    ang = theta[:, None] + float(sigma) * z[None, :]  # (n, K)
+    px = position[:, 0, None, None] + rho * np.cos(ang)[:, :, None]  # (n, K, S)
+    py = position[:, 1, None, None] + rho * np.sin(ang)[:, :, None]
+    ix, iy = np.rint(px).astype(np.int64), np.rint(py).astype(np.int64)
+    inside = (ix >= 0) & (ix < grid.n_x) & (iy >= 0) & (iy < grid.n_y)
+    if np.any(grid.obstacles):
+        cx = np.clip(ix, 0, grid.n_x - 1)
+        cy = np.clip(iy, 0, grid.n_y - 1)
+        blocked = grid.obstacles[cx, cy] | ~inside
+        inside &= np.cumsum(blocked, axis=2) == 0  # the ray stops at the first wall
+    c = centres.astype(np.float64)
+    d2 = np.stack([(px - c[:, j, 0, None, None]) ** 2 + (py - c[:, j, 1, None, None]) ** 2
+                   for j in range(c.shape[1])])  # (1 + n_g, n, K, S)  # fmt: skip
+    nearest = d2 <= np.min(d2, axis=0) * (1.0 + 1e-12) + 1e-12
+    share = nearest / np.sum(nearest, axis=0)  # a point on a bisector counts half to each
+    masses = []
+    for prior in remaining:
+        if prior == "uniform":
+            w_rho = np.ones((n, rho.size))
+        elif prior == "scale-free":
+            a = walked[:, None] + 1.0
+            w_rho = a / (a + rho[None, :]) ** 2
+        else:
+            raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {prior!r}")
+        weight = wz[None, :, None] * w_rho[:, None, :] * inside  # (n, K, S)
+        masses.append(np.einsum("tks,gtks->tg", weight, share[1:]))
+    mass = np.stack(masses)
+    informative = moving & (mass.sum(axis=2) > 0).all(axis=0)
+    return mass, informative
 
 
 def ray_voronoi(
@@ -61,7 +139,7 @@ def ray_voronoi(
     """Unnormalised ``P(g | x_0 … x_e)`` of every prefix, per distance prior (module doc).
 
     With ``last_only`` only the last prefix (the whole track) is computed: ``T`` below
-    is then 1.
+    is then 1. Each prefix is one row of :func:`stop_mass`.
 
     Returns
     -------
@@ -75,52 +153,28 @@ def ray_voronoi(
     back = track[np.maximum(np.arange(track.shape[0]) - int(smooth), 0)]
     if last_only:
         track, back, walked = track[-1:], back[-1:], walked[-1:]
-    t_len = track.shape[0]
-    z, wz = np.polynomial.hermite_e.hermegauss(int(n_dir))
-    wz = wz / wz.sum()
-    diag = float(np.hypot(*grid.shape))
-    rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
-    v = track - back
-    moving = np.linalg.norm(v, axis=1) > MIN_STEP
-    theta = np.arctan2(v[:, 1], v[:, 0])
-    ang = theta[:, None] + float(sigma) * z[None, :]  # (T, K)
-    px = track[:, 0, None, None] + rho * np.cos(ang)[:, :, None]  # (T, K, S)
-    py = track[:, 1, None, None] + rho * np.sin(ang)[:, :, None]
-    ix, iy = np.rint(px).astype(np.int64), np.rint(py).astype(np.int64)
-    inside = (ix >= 0) & (ix < grid.n_x) & (iy >= 0) & (iy < grid.n_y)
-    if np.any(grid.obstacles):
-        cx = np.clip(ix, 0, grid.n_x - 1)
-        cy = np.clip(iy, 0, grid.n_y - 1)
-        blocked = grid.obstacles[cx, cy] | ~inside
-        inside &= np.cumsum(blocked, axis=2) == 0  # the ray stops at the first wall
     centres = np.concatenate([np.asarray(origin, np.float64)[None], goals.astype(np.float64)])
-    d2 = np.stack([(px - c[0]) ** 2 + (py - c[1]) ** 2 for c in centres])  # (n_g+1, T, K, S)
-    nearest = d2 <= np.min(d2, axis=0) * (1.0 + 1e-12) + 1e-12
-    share = nearest / np.sum(nearest, axis=0)  # a point on a bisector counts half to each
-    masses = []
-    for prior in remaining:
-        if prior == "uniform":
-            w_rho = np.ones((t_len, rho.size))
-        elif prior == "scale-free":
-            a = walked[:, None] + 1.0
-            w_rho = a / (a + rho[None, :]) ** 2
-        else:
-            raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {prior!r}")
-        weight = wz[None, :, None] * w_rho[:, None, :] * inside  # (T, K, S)
-        masses.append(np.einsum("tks,gtks->tg", weight, share[1:]))
-    mass = np.stack(masses)
-    informative = moving & (mass.sum(axis=2) > 0).all(axis=0)
-    return mass, informative
+    rows = np.broadcast_to(centres, (track.shape[0], *centres.shape))
+    return stop_mass(grid, track, track - back, walked, rows, sigma=sigma,
+                     remaining=remaining, n_dir=n_dir, n_dist=n_dist)  # fmt: skip
 
 
 def stop_probabilities(
-    mass: NDArray[np.float64], informative: NDArray[np.bool_], eps: float
+    mass: NDArray[np.float64],
+    informative: NDArray[np.bool_],
+    eps: float,
+    valid: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float64]:
-    """Normalise a :func:`ray_voronoi` mass (T, n_g) and mix in ``eps`` of the uniform."""
-    n_g = mass.shape[-1]
-    p = mass / np.where(informative, mass.sum(axis=-1), 1.0)[:, None]
+    """Normalise a :func:`stop_mass` mass (n, n_g) and mix in ``eps`` of the uniform.
+
+    ``valid`` (n, n_g) marks each row's real candidates (padding gets 0); default all.
+    """
+    ok = np.ones(mass.shape, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    n_g = np.sum(ok, axis=-1, keepdims=True).astype(np.float64)
+    m = np.where(ok, mass, 0.0)
+    p = m / np.where(informative, m.sum(axis=-1), 1.0)[:, None]
     p = np.where(informative[:, None], p, 1.0 / n_g)
-    return np.asarray((1.0 - eps) * p + eps / n_g)
+    return np.asarray(np.where(ok, (1.0 - eps) * p + eps / n_g, 0.0))
 
 
 class RayVoronoiIntention(_PrefixModel):
@@ -169,6 +223,12 @@ class RayVoronoiIntention(_PrefixModel):
         self.eps = float(eps)
         self.n_dir = int(n_dir)
         self.n_dist = int(n_dist)
+
+    def bank(self, n_humans: int, n_candidates: int) -> RayVoronoiBank:
+        """An online :class:`~uascollab.perception.banks.RayVoronoiBank` of this model."""
+        from uascollab.perception.banks import RayVoronoiBank
+
+        return RayVoronoiBank(self, n_humans, n_candidates)
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
