@@ -175,6 +175,21 @@ def test_fitted_model_needs_training_data_and_fit_on_is_used(tmp_path: Path) -> 
     assert meta["k_silhouette"] == pytest.approx(res.regions.silhouette[res.regions.k])
 
 
+def test_logit_time_is_fitted_on_the_other_scene_only(tmp_path: Path) -> None:
+    from uascollab.evaluation import fit_on_recordings
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    with pytest.raises(DataError, match="fitted from data"):
+        evaluate_intentions(a, models=("logit-time",))
+    res = evaluate_intentions(a, models=("logit-time",), fit_on=b, fractions=(0.2, 0.8))
+    fit = res.fitted["logit-time"]
+    assert set(fit) == {"weights", "center", "scale", "l2"}
+    # exactly what fitting on b alone gives (its own regions), nothing from a
+    alone = fit_on_recordings([b], models=("logit-time",), fractions=(0.2, 0.8))["logit-time"]
+    assert fit == alone
+
+
 def test_cli_split_fit_on_and_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from uascollab.commands import intent_eval
 
@@ -187,7 +202,7 @@ def test_cli_split_fit_on_and_progress(tmp_path: Path, capsys: pytest.CaptureFix
     )
     assert args.func(args) == 0
     out = capsys.readouterr().out
-    for word in ("logit", "cv-heading", "extrapolation", "uniform", "NLL", "Brier",
+    for word in ("logit", "logit-time", "cv-heading", "extrapolation", "uniform", "NLL", "Brier",
                  "protocol:", "leave-one-scene-out", "best calibrated"):  # fmt: skip
         assert word in out
 

@@ -11,7 +11,15 @@ from uascollab.errors import PerceptionError
 from uascollab.evaluation import prefix_probabilities
 from uascollab.perception import MODEL_NAMES, make_intention_model
 from uascollab.perception.heading import HeadingIntention
-from uascollab.perception.logit import FEATURES, LogitIntention, fit_logit_weights
+from uascollab.perception.logit import (
+    FEATURES,
+    TIMED_FEATURES,
+    LogitIntention,
+    TimedLogitIntention,
+    fit_logit_weights,
+    fit_timed_logit,
+    timed_design,
+)
 from uascollab.perception.motion import ConstantVelocityIntention, ExtrapolationIntention
 from uascollab.perception.voronoi import RayVoronoiIntention
 from uascollab.workplace import Grid
@@ -192,6 +200,63 @@ def test_logit_features_by_hand() -> None:
     np.testing.assert_allclose(col["cos_mean"], [1.0, (0.0 - 1 / math.hypot(1, 10)) / 2])
 
 
+def test_logit_time_by_hand() -> None:
+    """logit-time on the walk above: design, standardisation and softmax transcribed.
+
+    Only the hand-computable features get weight (the stop features 7-10 get 0), so
+    the posterior is a two-term softmax computed here with plain floats.
+    """
+    obs = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    goals = np.array([[10, 0], [0, 10]])
+    d_b = math.hypot(2, 10)  # distance from x_e = (2, 0) to B = (0, 10)
+    # lateness: walked 2, mean distance to the goals (8 + d_b) / 2, plus 1
+    late = 2 / (2 + (8 + d_b) / 2 + 1)
+    hand = {  # per goal (A, B): features 0 (cos_last), 3 (progress), 4 (proximity)
+        "cos_last": (1.0, -2 / d_b),
+        "progress": (0.2, (10 - d_b) / 10),
+        "proximity": (-0.8, -d_b / 10),
+    }
+    w = np.zeros(len(TIMED_FEATURES))
+    center = np.zeros(len(TIMED_FEATURES))
+    scale = np.ones(len(TIMED_FEATURES))
+    idx = {n: i for i, n in enumerate(TIMED_FEATURES)}
+    w[idx["cos_last"]], w[idx["progress"]], w[idx["proximity*late"]] = 1.5, -0.7, 2.0
+    center[idx["cos_last"]], scale[idx["cos_last"]] = 0.25, 0.5
+    scale[idx["proximity*late"]] = 0.4
+    model = TimedLogitIntention(GRID, weights=w, center=center, scale=scale)
+    u = [1.5 * (hand["cos_last"][g] - 0.25) / 0.5 - 0.7 * hand["progress"][g]
+         + 2.0 * hand["proximity"][g] * late / 0.4 for g in (0, 1)]  # fmt: skip
+    p_a = 1.0 / (1.0 + math.exp(u[1] - u[0]))
+    np.testing.assert_allclose(model.goal_probabilities(obs, ORIGIN, goals), [p_a, 1 - p_a],
+                               rtol=1e-12)  # fmt: skip
+    f = model.features(obs, ORIGIN, goals)
+    np.testing.assert_allclose(f[-1, :, -1], [late, late], rtol=1e-12)
+
+
+def test_fit_timed_logit_recovers_known_weights_and_standardises() -> None:
+    rng = np.random.default_rng(7)
+    n_f = len(TIMED_FEATURES)
+    w_true = rng.normal(0, 0.8, n_f)
+    feats, truth, groups = [], [], []
+    for i in range(4000):
+        n_g = int(rng.integers(2, 4))
+        f = np.concatenate([rng.normal(1.0, 2.0, (n_g, 11)),
+                            np.full((n_g, 1), rng.uniform())], axis=1)  # fmt: skip
+        feats.append(f)
+        groups.append(i // 4)
+    rows = np.concatenate([timed_design(f) for f in feats])
+    mu, sd = rows.mean(axis=0), rows.std(axis=0)
+    for f in feats:
+        z = ((timed_design(f) - mu) / sd) @ w_true
+        p = np.exp(z - z.max())
+        truth.append(int(rng.choice(len(f), p=p / p.sum())))
+    fit = fit_timed_logit(feats, truth, groups, l2_grid=(1e-5, 1.0))
+    np.testing.assert_allclose(fit["center"], mu, rtol=1e-12)
+    np.testing.assert_allclose(fit["scale"], sd, rtol=1e-12)
+    assert fit["l2"] == 1e-5  # a strong penalty is worse on held-out walkers here
+    np.testing.assert_allclose(fit["weights"], w_true, atol=0.25)
+
+
 def test_logit_rejects_bad_weights() -> None:
     with pytest.raises(PerceptionError, match="weights"):
         LogitIntention(GRID, weights=[1.0, 2.0])
@@ -231,7 +296,9 @@ def test_bench_perception_times_every_requested_model(capsys: pytest.CaptureFixt
     assert [r[0] for r in rows] == ["heading", "logit"]
     for r in rows:
         assert float(r[1]) > 0 and float(r[2]) > 0 and r[3] in ("yes", "no")
-    assert "HeadingBank" in out and "speed-up" in out
+    banks = out.split("online banks")[1].splitlines()[2:]
+    assert [r.split()[0] for r in banks if r.strip()] == ["heading", "logit"]
+    assert all(float(r.split()[3]) > 0 for r in banks if r.strip())
 
 
 @pytest.mark.parametrize("obstacles", [False, True])

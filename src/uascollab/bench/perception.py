@@ -4,8 +4,9 @@ After the hot-path table of :mod:`uascollab.perception.benchmark`, a second tabl
 the per-step cost of :meth:`HumanPerception.update` with every intention model of the
 factory (same humans, legs and walks), its ratio to the default ``paper`` model
 measured in the same run, and whether it stays under the 1 ms budget per update.
-A last line times the incremental :class:`~uascollab.perception.heading_bank.HeadingBank`
-against the per-human loop it replaces (checked equal first).
+A last table times the incremental banks (:mod:`uascollab.perception.banks`, which
+:class:`HumanPerception` uses) against the per-human loop they replace (checked equal
+first).
 """
 
 from __future__ import annotations
@@ -62,38 +63,55 @@ def model_update_times(
     return out
 
 
-def heading_bank_times(n_humans: int, steps: int, repeat: int) -> tuple[float, float]:
-    """Median seconds of one online ``heading`` step for all humans: a loop over humans
-    calling :meth:`HeadingIntention.goal_probabilities` on each history (baseline) and
-    :class:`HeadingBank` (``update`` + ``all_probabilities``), checked equal first."""
-    from uascollab.perception.heading import HeadingIntention
-    from uascollab.perception.heading_bank import HeadingBank
+def bank_times(name: str, n_humans: int, steps: int, repeat: int) -> tuple[float, float]:
+    """Median seconds of one online step of model ``name`` for all humans.
+
+    Baseline: a loop over humans calling ``goal_probabilities`` on each history (what
+    :class:`HumanPerception` did before the banks). New: the model's bank
+    (:mod:`uascollab.perception.banks`), ``update`` + ``all_probabilities`` of the
+    same step, restored from a copy before every repetition (not timed). Checked equal
+    first.
+    """
+    import copy
+    import time
+
+    from uascollab.perception.banks import bank_of
+    from uascollab.perception.factory import make_intention_model
 
     rng = np.random.default_rng(0)
     grid, _, legs = _scene(n_humans, rng)
     paths = [astar(grid, tuple(o), tuple(c[0])) for o, c in legs]
     walk = [p[np.minimum(np.arange(steps), len(p) - 1)] for p in paths]
     pos = np.clip(np.stack(walk, 1) + rng.normal(0, 0.5, (steps, n_humans, 2)), 0, 49)
-    bank = HeadingBank(grid, n_humans, 3)
-    for h, (_, c) in enumerate(legs):
-        bank.set_leg(h, c)
+    model = make_intention_model(name, grid)
+    bank = bank_of(model, n_humans, 3)
+    if bank is None:
+        raise PerceptionError(f"intention model {name!r} has no online bank")
+    for h, (o, c) in enumerate(legs):
+        bank.set_leg(h, c, o)
     for k in range(steps - 1):
         bank.update(pos[k])
-    ref = HeadingIntention(grid)
 
     def loop() -> list[np.ndarray]:
-        return [ref.goal_probabilities(pos[:, h], o, c) for h, (o, c) in enumerate(legs)]
+        return [model.goal_probabilities(pos[:, h], o, c) for h, (o, c) in enumerate(legs)]
 
-    state = bank._s.copy(), bank._prev.copy()
+    def step(b: object) -> np.ndarray:
+        b.update(pos[steps - 1])  # type: ignore[attr-defined]
+        return b.all_probabilities()  # type: ignore[attr-defined]
 
-    def vec() -> np.ndarray:
-        bank._s[:], bank._prev[:] = state  # the same step every repetition
-        bank.update(pos[steps - 1])
-        return bank.all_probabilities()
+    if not np.allclose(np.stack(loop()), step(copy.deepcopy(bank)), rtol=1e-9, atol=1e-12):
+        raise PerceptionError(f"the {name} bank disagrees with {type(model).__name__}")
+    times = []
+    for _ in range(repeat):
+        b = copy.deepcopy(bank)
+        t0 = time.perf_counter()
+        step(b)
+        times.append(time.perf_counter() - t0)
+    return _median_time(loop, repeat), float(np.median(times))
 
-    if not np.allclose(np.stack(loop()), vec(), atol=1e-12):
-        raise PerceptionError("HeadingBank disagrees with HeadingIntention")
-    return _median_time(loop, repeat), _median_time(vec, repeat)
+
+#: Models with an online bank, timed against their per-human loop.
+BANKED: tuple[str, ...] = ("heading", "ray-voronoi", "logit", "logit-time")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -112,11 +130,15 @@ def main(args: argparse.Namespace) -> int:
         t = times[name]
         ok = "yes" if t < BUDGET_S else "no"
         out.write(f"{name:16s} {t * 1e3:10.3f} {t / ref:8.1f} {ok:>7s}\n")
-    base, new = heading_bank_times(args.humans, args.steps, args.repeat)
-    out.write(f"\nheading online, {args.humans} humans x 3 candidates, median of {args.repeat}: "
-              f"per-human loop {base * 1e3:.3f} ms, HeadingBank {new * 1e3:.3f} ms, "
-              f"speed-up {base / new:.1f}\n")  # fmt: skip
+    out.write(f"\nonline banks vs the per-human loop (goal_probabilities on each history), "
+              f"{args.humans} humans x 3 candidates, step {args.steps - 1}, median of "
+              f"{args.repeat}\n")  # fmt: skip
+    out.write(f"{'model':16s} {'loop ms':>10s} {'bank ms':>10s} {'speed-up':>9s} {'< 1 ms':>7s}\n")
+    for name in [n for n in BANKED if n in names]:
+        base, new = bank_times(name, args.humans, args.steps, args.repeat)
+        ok = "yes" if new < BUDGET_S else "no"
+        out.write(f"{name:16s} {base * 1e3:10.3f} {new * 1e3:10.3f} {base / new:9.1f} {ok:>7s}\n")
     return 0
 
 
-__all__ = ["BUDGET_S", "add_arguments", "heading_bank_times", "main", "model_update_times"]
+__all__ = ["BANKED", "BUDGET_S", "add_arguments", "bank_times", "main", "model_update_times"]
