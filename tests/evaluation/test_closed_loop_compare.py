@@ -41,3 +41,31 @@ def test_scenario_copies_swap_model_and_motion() -> None:
     assert {x.motion.model for x in m.humans} == {"social_force"}
     with pytest.raises(DataError, match="unknown intention model"):
         with_intention_model(s, "oracle")
+
+
+def test_paired_counts_and_sweep_folders(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from uascollab.evaluation.closed_loop import sweep_rows
+
+    for name, intr, status in (("a", [0, 2, 1], ["reached_goal"] * 3),
+                               ("b", [1, 2, 0], ["reached_goal", "collision", "reached_goal"])):
+        d = tmp_path / name / "results"
+        d.mkdir(parents=True)
+        pq.write_table(pa.table({
+            "run_index": [2, 0, 1], "seed": [2, 0, 1], "planner": ["mdp"] * 3,
+            "error": pa.array([None] * 3, pa.string()),
+            "vary.perception.intention_model": [name] * 3,
+            "min_separation_m": [1.0, 2.0, 3.0], "mns_intrusions": intr,
+            "steps": [10, 11, 12], "reached_goal": [True] * 3, "status": status,
+        }), d / "part-000000.parquet")  # fmt: skip
+    rows = sweep_rows([tmp_path / "a", tmp_path / "b"])
+    assert rows["model"].tolist() == ["a"] * 3 + ["b"] * 3
+    assert rows["seed"].tolist() == [0, 1, 2, 0, 1, 2]  # sorted by run index
+    a, b = summarise_runs(rows, reference="a")
+    # seeds 0, 1, 2: b has 2 vs a's 2 (seed 0), 0 vs 1 (seed 1), 1 vs 0 (seed 2)
+    assert (b["fewer_intrusions"], b["more_intrusions"], b["paired_seeds"]) == (1, 1, 3)
+    assert b["collision_rate"] == pytest.approx(1 / 3) and a["collision_rate"] == 0.0
+    with pytest.raises(DataError, match="no sweep results"):
+        sweep_rows([tmp_path / "missing"])

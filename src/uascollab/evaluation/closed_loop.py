@@ -13,6 +13,7 @@ intention model), and the copy is re-validated like a sweep's override.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -101,9 +102,69 @@ def compare_intention_models(
     }
 
 
-def summarise_runs(rows: dict[str, NDArray[Any]]) -> list[dict[str, Any]]:
+def sweep_rows(folders: Sequence[str | Path]) -> dict[str, NDArray[Any]]:
+    """The runs of ``uascollab sweep`` folders as :func:`compare_intention_models` rows.
+
+    Each folder is one sweep (``--vary perception.intention_model=[NAME]``, or several
+    names); the model of a run is its ``vary.perception.intention_model`` value (the
+    scenario's own model when the sweep did not vary it). Runs that raised are left
+    out; ``collision`` (status ``"collision"``) is added.
+
+    Raises
+    ------
+    DataError
+        For a folder without sweep results.
+    """
+    from uascollab.errors import SweepError
+    from uascollab.sweep.store import read_results
+
+    cols: dict[str, list[Any]] = {c: [] for c in (
+        "model", "seed", "min_separation_m", "mns_intrusions", "steps", "reached_goal",
+        "collision")}  # fmt: skip
+    for folder in folders:
+        try:
+            t = read_results(folder).to_pydict()
+        except SweepError as exc:
+            raise DataError(f"{folder}: no sweep results ({exc})") from None
+        if not t.get("run_index"):
+            raise DataError(f"{folder}: no sweep results (no run recorded)")
+        col = "vary.perception.intention_model"
+        if col not in t:
+            raise DataError(f"{folder}: the sweep did not vary perception.intention_model")
+        order = sorted(range(len(t["run_index"])), key=lambda i: t["run_index"][i])
+        for i in order:
+            if t["error"][i] is not None:
+                continue
+            sep = t["min_separation_m"][i]
+            cols["model"].append(str(t[col][i]))
+            cols["seed"].append(int(t["seed"][i]))
+            cols["min_separation_m"].append(float("nan") if sep is None else float(sep))
+            cols["mns_intrusions"].append(int(t["mns_intrusions"][i]))
+            cols["steps"].append(int(t["steps"][i]))
+            cols["reached_goal"].append(bool(t["reached_goal"][i]))
+            cols["collision"].append(t["status"][i] == "collision")
+    return {
+        "model": np.array(cols["model"], dtype=object).astype(str),
+        "seed": np.array(cols["seed"], dtype=np.int64),
+        "min_separation_m": np.array(cols["min_separation_m"], dtype=np.float64),
+        "mns_intrusions": np.array(cols["mns_intrusions"], dtype=np.int64),
+        "steps": np.array(cols["steps"], dtype=np.int64),
+        "reached_goal": np.array(cols["reached_goal"], dtype=bool),
+        "collision": np.array(cols["collision"], dtype=bool),
+    }
+
+
+def summarise_runs(
+    rows: dict[str, NDArray[Any]], reference: str | None = None
+) -> list[dict[str, Any]]:
     """Per model: runs, goal rate, median and 5th percentile of minimum separation,
-    mean MNS intrusions, share of runs with an intrusion, median steps (reached runs)."""
+    mean MNS intrusions, share of runs with an intrusion, median steps (reached runs),
+    and the collision rate when ``rows`` has a ``collision`` column.
+
+    With ``reference`` (a model name), each model's runs are paired by seed with the
+    reference's: ``fewer_intrusions`` / ``more_intrusions`` count the seeds where this
+    model had fewer / more MNS intrusions than the reference.
+    """
     out = []
     for name in dict.fromkeys(rows["model"].tolist()):
         sel = rows["model"] == name
@@ -121,4 +182,15 @@ def summarise_runs(rows: dict[str, NDArray[Any]]) -> list[dict[str, Any]]:
             "runs_with_intrusion": float((intr > 0).mean()),
             "steps_median": float(np.median(steps)) if steps.size else float("nan"),
         })  # fmt: skip
+        if "collision" in rows:
+            out[-1]["collision_rate"] = float(rows["collision"][sel].mean())
+        if reference is not None:
+            ref = rows["model"] == reference
+            ref_intr = dict(zip(rows["seed"][ref].tolist(), rows["mns_intrusions"][ref].tolist(),
+                                strict=True))  # fmt: skip
+            pairs = [(i, ref_intr[s]) for s, i in zip(rows["seed"][sel].tolist(), intr.tolist(),
+                                                      strict=True) if s in ref_intr]  # fmt: skip
+            out[-1]["paired_seeds"] = len(pairs)
+            out[-1]["fewer_intrusions"] = sum(a < b for a, b in pairs)
+            out[-1]["more_intrusions"] = sum(a > b for a, b in pairs)
     return out
