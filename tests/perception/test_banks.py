@@ -10,7 +10,7 @@ from uascollab.perception import HumanPerception, PerceptionParams, make_intenti
 from uascollab.perception.banks import bank_of
 from uascollab.workplace import Grid
 
-BANKED = ("heading", "ray-voronoi", "logit", "logit-time")
+BANKED = ("heading", "ray-voronoi", "logit", "logit-time", "cv-heading", "extrapolation")
 
 
 def _walks(rng: np.random.Generator, grid: Grid, n_h: int, steps: int) -> np.ndarray:

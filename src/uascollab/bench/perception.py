@@ -111,7 +111,9 @@ def bank_times(name: str, n_humans: int, steps: int, repeat: int) -> tuple[float
 
 
 #: Models with an online bank, timed against their per-human loop.
-BANKED: tuple[str, ...] = ("heading", "ray-voronoi", "logit", "logit-time")
+BANKED: tuple[str, ...] = (
+    "heading", "ray-voronoi", "logit", "logit-time", "cv-heading", "extrapolation",
+)
 
 
 def main(args: argparse.Namespace) -> int:

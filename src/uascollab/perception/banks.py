@@ -24,6 +24,7 @@ leg), :meth:`_Bank.update` (positions of all humans, only those in ``mask`` take
   distance walked, the distances at departure and the running heading-agreement sum;
   per step one :func:`~uascollab.perception.logit.feature_rows` call,
   ``O(n_h · C · n_dir · n_dist)`` (its stop features are the ray-voronoi ones).
+* :class:`VelocityBank` (``cv-heading``, ``extrapolation``): the last two positions.
 * :class:`~uascollab.perception.heading_bank.HeadingBank` (``heading``).
 """
 
@@ -333,10 +334,54 @@ class LogitBank(_BufferBank):
         return self._util
 
 
+class VelocityBank(_BufferBank):
+    """Online ``cv-heading`` / ``extrapolation`` choices of many humans (module doc).
+
+    Keeps the last two positions; per step one vectorised score over all humans.
+
+    Parameters
+    ----------
+    model : ConstantVelocityIntention or ExtrapolationIntention
+    n_humans, n_candidates : int
+    """
+
+    _human_arrays = (("_buf", 0.0), ("_count", 0), ("_walked", 0.0), ("_logp", 0.0))
+    _candidate_arrays = frozenset({"_logp"})
+    _needs_origin = False
+    n_keep = 2
+
+    def __init__(self, model: Any, n_humans: int, n_candidates: int) -> None:
+        self.model = model
+        super().__init__(model.grid, n_humans, n_candidates)
+
+    def _alloc(self, n_h: int, c: int) -> None:
+        super()._alloc(n_h, c)
+        self._logp = np.zeros((n_h, c))
+
+    def _reset(self, h: int) -> None:
+        super()._reset(h)
+        self._logp[h] = 0.0
+
+    def _step(self, idx: NDArray[np.int64], pos: NDArray[np.float64]) -> None:
+        from uascollab.perception.motion import hard_choice
+
+        u = self._push(idx, pos)
+        valid = self.valid()[idx]
+        score = np.where(valid, self.model.score(pos, self._goals[idx], u), -np.inf)
+        moving = np.linalg.norm(u, axis=1) > MIN_STEP
+        p = hard_choice(score, np.ones(idx.size, dtype=bool))
+        p[~moving] = valid[~moving] / np.sum(valid[~moving], axis=1, keepdims=True)
+        with np.errstate(divide="ignore"):
+            self._logp[idx] = np.log(p)
+
+    def _log_weights(self) -> NDArray[np.float64]:
+        return self._logp
+
+
 def bank_of(model: Any, n_humans: int, n_candidates: int) -> _Bank | None:
     """``model.bank(n_humans, n_candidates)`` if the model has an online bank, else None."""
     make = getattr(model, "bank", None)
     return make(n_humans, n_candidates) if callable(make) else None
 
 
-__all__ = ["FAR_CANDIDATE", "LogitBank", "RayVoronoiBank", "bank_of"]
+__all__ = ["FAR_CANDIDATE", "LogitBank", "RayVoronoiBank", "VelocityBank", "bank_of"]

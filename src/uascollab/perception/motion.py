@@ -23,11 +23,16 @@ baselines are, so their NLL is that of a confident model (see ``docs/intent-eval
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.perception.intention import check_goals, check_observed
 from uascollab.workplace import Grid
+
+if TYPE_CHECKING:
+    from uascollab.perception.banks import VelocityBank
 
 #: Positions are clipped to this many cells before any arithmetic (``±inf`` allowed).
 FAR = 1.0e6
@@ -161,14 +166,26 @@ class ConstantVelocityIntention(_PrefixModel):
 
     name = "cv-heading"
 
+    @staticmethod
+    def score(
+        position: NDArray[np.float64], goals: NDArray[np.float64], velocity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``cos ∠(u_e, g - x_e)`` (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
+        return heading_cosine(position, goals, velocity)
+
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """Hard choice of ``argmax_g cos ∠(u_e, g - x_e)`` per prefix, shape (T, n_g)."""
         u = last_steps(track)
-        cos = heading_cosine(track, goals.astype(np.float64), u)
         moving = np.linalg.norm(u, axis=1) > MIN_STEP
-        return hard_choice(cos, moving)
+        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
+
+    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
+        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
+        from uascollab.perception.banks import VelocityBank
+
+        return VelocityBank(self, n_humans, n_candidates)
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
@@ -188,14 +205,26 @@ class ExtrapolationIntention(_PrefixModel):
 
     name = "extrapolation"
 
+    @staticmethod
+    def score(
+        position: NDArray[np.float64], goals: NDArray[np.float64], velocity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``-dist(g, ray x_e + s u_e)`` (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
+        return -ray_distance(position, goals, velocity)
+
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """Hard choice of ``argmin_g dist(g, ray_e)`` per prefix, shape (T, n_g)."""
         u = last_steps(track)
-        dist = ray_distance(track, goals.astype(np.float64), u)
         moving = np.linalg.norm(u, axis=1) > MIN_STEP
-        return hard_choice(-dist, moving)
+        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
+
+    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
+        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
+        from uascollab.perception.banks import VelocityBank
+
+        return VelocityBank(self, n_humans, n_candidates)
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
