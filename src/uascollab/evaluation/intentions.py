@@ -416,7 +416,10 @@ def fit_on_recordings(
         sc = _load_scene(path, cell_size, dt, min_steps, margin)
         regions, cells = _regions(sc, sc.pids, k_range, seed)
         scenes.append((sc.mapping.grid, _legs(sc, sc.pids, regions, cells)))
-    return fit_parameters(models, scenes, np.asarray(fractions, dtype=np.float64))
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):  # as in evaluate_intentions
+        return fit_parameters(models, scenes, np.asarray(fractions, dtype=np.float64))
 
 
 def _make_models(
@@ -522,6 +525,35 @@ def evaluate_intentions(
     PerceptionError
         For an unknown model name or parameter.
     """
+    from threadpoolctl import threadpool_limits
+
+    # Small matrices: BLAS threads only contend (a shared 2-core machine ran the fits
+    # ~3x slower with them); the results do not depend on it.
+    with threadpool_limits(limits=1):
+        return _evaluate(
+            path, cell_size=cell_size, dt=dt, models=models, model_params=model_params,
+            fractions=fractions, k_range=k_range, k=k, split=split, fit_on=fit_on,
+            min_steps=min_steps, margin=margin, seed=seed, progress=progress,
+        )  # fmt: skip
+
+
+def _evaluate(
+    path: str | Path,
+    *,
+    cell_size: float = 0.5,
+    dt: float = 0.4,
+    models: Sequence[str | tuple[str, GoalModel]] = ("paper", "nearest", "boltzmann"),
+    model_params: Mapping[str, Mapping[str, Any]] | None = None,
+    fractions: Sequence[float] = DEFAULT_FRACTIONS,
+    k_range: tuple[int, int] = (3, 8),
+    k: int | None = None,
+    split: bool = False,
+    fit_on: str | Path | None = None,
+    min_steps: int = 5,
+    margin: int = 2,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> EvaluationResult:
     from uascollab.evaluation.calibration import expected_calibration_error
 
     fr = np.asarray(fractions, dtype=np.float64)
