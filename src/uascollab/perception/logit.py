@@ -1,4 +1,5 @@
-"""Goal choice as a conditional logit over motion and path features (intention ``"logit"``).
+"""Goal choice as a conditional logit over motion and path features (``"logit"``,
+``"logit-time"``).
 
 Model
 -----
@@ -41,6 +42,15 @@ The default weights (:data:`DEFAULT_WEIGHTS`) are for online use in scenarios; t
 were fitted on both shared recordings
 (:func:`uascollab.evaluation.fit_on_recordings`), so never score this model with them
 on those recordings (``intent-eval`` refits it, see ``--fit-on`` and ``--split``).
+
+``logit-time`` (:class:`TimedLogitIntention`) lets the weights of features 0-6 change
+linearly with the lateness ``ℓ``, ``P(g | ξ) ∝ exp(Σ_j (a_j + b_j ℓ) f_j(g))``, on
+inputs standardised with the training data's statistics, and chooses its L2 penalty
+by cross-validation over the training walkers (:func:`fit_timed_logit`).
+
+The features of a prefix are computed by :func:`feature_rows`, once for both the
+batch path (:func:`logit_features`, one row per prefix) and the online bank
+(:class:`~uascollab.perception.banks.LogitBank`, one row per human).
 """
 
 from __future__ import annotations
