@@ -203,7 +203,8 @@ def test_cli_split_fit_on_and_progress(tmp_path: Path, capsys: pytest.CaptureFix
     assert args.func(args) == 0
     out = capsys.readouterr().out
     for word in ("logit", "logit-time", "cv-heading", "extrapolation", "uniform", "NLL", "Brier",
-                 "protocol:", "leave-one-scene-out", "best calibrated"):  # fmt: skip
+                 "protocol:", "leave-one-scene-out", "best calibrated",
+                 "best model vs best baseline"):  # fmt: skip
         assert word in out
 
 
@@ -215,3 +216,26 @@ def test_progress_is_reported_per_scored_pedestrian(tmp_path: Path) -> None:
     )  # fmt: skip
     n = res.n_evaluated
     assert calls == [(i, n) for i in range(1, n + 1)]
+
+
+def test_best_vs_baselines_from_the_table_rows(tmp_path: Path) -> None:
+    from uascollab.evaluation import best_vs_baselines
+
+    res = evaluate_intentions(_scene(tmp_path / "s.txt"), models=("paper", "heading"),
+                              fractions=(0.1, 0.9))  # fmt: skip
+    t = res.table
+    claims = best_vs_baselines(res)
+    assert [c["fraction"] for c in claims] == [0.1, 0.9]
+    for c in claims:
+        at = np.isclose(t["fraction"], c["fraction"])
+        acc = {m: float(np.mean(t["top1"][at & (t["model"] == m)]))
+               for m in ("paper", "heading", "cv-heading", "extrapolation")}  # fmt: skip
+        n = int(np.count_nonzero(at & (t["model"] == "paper")))
+        best_m = max(acc["paper"], acc["heading"])
+        best_b = max(acc["cv-heading"], acc["extrapolation"])
+        assert c["model_accuracy"] == pytest.approx(best_m)
+        assert c["baseline_accuracy"] == pytest.approx(best_b)
+        assert c["model"].split(", ")[0] in ("paper", "heading")
+        assert acc[c["model"].split(", ")[0]] == pytest.approx(best_m)
+        assert c["beats"] == (best_m > best_b + 1e-12)
+        assert c["walkers"] == pytest.approx((best_m - best_b) * n)

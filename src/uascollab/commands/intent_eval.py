@@ -20,6 +20,7 @@ from uascollab.errors import DataError
 from uascollab.evaluation import (
     UNIFORM,
     EvaluationResult,
+    best_vs_baselines,
     check_output_dir,
     evaluate_intentions,
     write_evaluation,
@@ -195,6 +196,12 @@ def run(args: argparse.Namespace) -> int:
         console.print(summary_table(result, metric))
     console.print(f"protocol: {result.protocol}")
     console.print(f"best calibrated (lowest mean ECE over fractions): {best_calibrated(result)}")
+    console.print("best model vs best baseline (top-1; issue 14's claim):")
+    for c in best_vs_baselines(result):
+        console.print(f"  {100 * c['fraction']:3.0f}%: {c['model']} {c['model_accuracy']:.3f} vs "
+                      f"{c['baseline']} {c['baseline_accuracy']:.3f}: "
+                      f"{'beats' if c['beats'] else 'does not beat'} "
+                      f"({c['walkers']:+.1f} pedestrians)")  # fmt: skip
     console.print(f"wrote {out}/ (intentions.csv, intentions.parquet, summary.csv, "
                   f"reliability.csv, goals.csv, intent_eval.png, meta.json)")  # fmt: skip
     return 0

@@ -187,6 +187,41 @@ class EvaluationResult:
         return np.asarray(self.summary[column][sel][order], dtype=np.float64)
 
 
+def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
+    """Issue 14's claim per fraction: the best model's top-1 against the best baseline's.
+
+    The uniform guess is not counted among the baselines here (it never wins).
+
+    Returns
+    -------
+    list of dict
+        One per fraction (ascending): ``fraction``, ``model`` and ``baseline`` (the
+        best names, ties joined by ``", "``), ``model_accuracy``,
+        ``baseline_accuracy``, ``beats`` (strictly better) and ``walkers`` (the
+        difference in scored pedestrians, ``n`` times the accuracy difference).
+    """
+    out = []
+    base = [b for b in result.baselines if b != UNIFORM]
+    for i, f in enumerate(np.sort(result.fractions)):
+        acc = {m: float(result.accuracy(m)[i]) for m in (*result.models, *base)}
+        best_m = max(acc[m] for m in result.models)
+        best_b = max(acc[b] for b in base)
+        sel = (result.summary["model"] == result.models[0]) & np.isclose(
+            result.summary["fraction"], f
+        )
+        n = int(result.summary["n"][sel][0])
+        out.append({
+            "fraction": float(f),
+            "model": ", ".join(m for m in result.models if acc[m] == best_m),
+            "model_accuracy": best_m,
+            "baseline": ", ".join(b for b in base if acc[b] == best_b),
+            "baseline_accuracy": best_b,
+            "beats": bool(best_m > best_b + 1e-12),
+            "walkers": (best_m - best_b) * n,
+        })  # fmt: skip
+    return out
+
+
 def top1_score(probabilities: NDArray[np.float64], true_index: int, rtol: float = 1e-9) -> float:
     """Top-1 score with ties shared: ``1/m`` if the true goal is among ``m`` maxima, else 0.
 
