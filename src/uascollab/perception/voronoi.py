@@ -33,6 +33,7 @@ ray stops at the first obstacle cell (a walker does not walk through walls).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -46,6 +47,16 @@ if TYPE_CHECKING:
     from uascollab.perception.banks import RayVoronoiBank
 
 Remaining = Literal["uniform", "scale-free"]
+
+
+@lru_cache(maxsize=8)
+def _hermite_nodes(n_dir: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Gauss-Hermite nodes and normalised weights for a standard normal (cached)."""
+    z, wz = np.polynomial.hermite_e.hermegauss(n_dir)
+    z.flags.writeable = False
+    w = wz / wz.sum()
+    w.flags.writeable = False
+    return z, w
 
 
 def stop_mass(
@@ -86,8 +97,7 @@ def stop_mass(
         False where the row has no heading or the ray never stops in a candidate's cell.
     """
     n = position.shape[0]
-    z, wz = np.polynomial.hermite_e.hermegauss(int(n_dir))
-    wz = wz / wz.sum()
+    z, wz = _hermite_nodes(int(n_dir))
     diag = float(np.hypot(*grid.shape))
     rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
     moving = np.linalg.norm(heading, axis=1) > MIN_STEP
@@ -102,9 +112,8 @@ def stop_mass(
         cy = np.clip(iy, 0, grid.n_y - 1)
         blocked = grid.obstacles[cx, cy] | ~inside
         inside &= np.cumsum(blocked, axis=2) == 0  # the ray stops at the first wall
-    c = centres.astype(np.float64)
-    d2 = np.stack([(px - c[:, j, 0, None, None]) ** 2 + (py - c[:, j, 1, None, None]) ** 2
-                   for j in range(c.shape[1])])  # (1 + n_g, n, K, S)  # fmt: skip
+    c = np.moveaxis(centres.astype(np.float64), 1, 0)[..., None, None]  # (1 + n_g, n, 2, 1, 1)
+    d2 = (px - c[:, :, 0]) ** 2 + (py - c[:, :, 1]) ** 2  # (1 + n_g, n, K, S)
     nearest = d2 <= np.min(d2, axis=0) * (1.0 + 1e-12) + 1e-12
     share = nearest / np.sum(nearest, axis=0)  # a point on a bisector counts half to each
     masses = []
