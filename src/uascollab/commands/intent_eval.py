@@ -20,6 +20,7 @@ from uascollab.errors import DataError
 from uascollab.evaluation import (
     UNIFORM,
     EvaluationResult,
+    best_vs_baselines,
     check_output_dir,
     evaluate_intentions,
     write_evaluation,
@@ -59,7 +60,8 @@ def register(sub: Any) -> None:
         "--models",
         default=_DEFAULT_MODELS,
         metavar="LIST",
-        help=f"comma-separated intention models (default {_DEFAULT_MODELS}, and logit with "
+        help=f"comma-separated intention models (default {_DEFAULT_MODELS}, and logit, "
+        "logit-time with "
         "--fit-on or --split); the baselines cv-heading, extrapolation and uniform are "
         "always scored",
     )
@@ -78,7 +80,8 @@ def register(sub: Any) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="another recording to fit the fitted models (logit) on: leave-one-scene-out",
+        help="another recording to fit the fitted models (logit, logit-time) on: "
+        "leave-one-scene-out",
     )
     p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
     p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
@@ -103,10 +106,10 @@ def _parse_models(text: str) -> list[str]:
 
 
 def _models_for(args: argparse.Namespace) -> list[str]:
-    """``--models``; the default adds the fitted ``logit`` when there is training data."""
+    """``--models``; the default adds the fitted models when there is training data."""
     names = _parse_models(args.models)
     if args.models == _DEFAULT_MODELS and (args.fit_on is not None or args.split):
-        names.append("logit")
+        names.extend(("logit", "logit-time"))
     return names
 
 
@@ -193,6 +196,12 @@ def run(args: argparse.Namespace) -> int:
         console.print(summary_table(result, metric))
     console.print(f"protocol: {result.protocol}")
     console.print(f"best calibrated (lowest mean ECE over fractions): {best_calibrated(result)}")
+    console.print("best model vs best baseline (top-1; issue 14's claim):")
+    for c in best_vs_baselines(result):
+        console.print(f"  {100 * c['fraction']:3.0f}%: {c['model']} {c['model_accuracy']:.3f} vs "
+                      f"{c['baseline']} {c['baseline_accuracy']:.3f}: "
+                      f"{'beats' if c['beats'] else 'does not beat'} "
+                      f"({c['walkers']:+.1f} pedestrians)")  # fmt: skip
     console.print(f"wrote {out}/ (intentions.csv, intentions.parquet, summary.csv, "
                   f"reliability.csv, goals.csv, intent_eval.png, meta.json)")  # fmt: skip
     return 0

@@ -72,7 +72,7 @@ UNIFORM = "uniform"
 BASELINES: tuple[str, ...] = ("cv-heading", "extrapolation")
 
 #: Models whose parameters are fitted from data; name -> fitted keyword argument.
-FITTED: dict[str, str] = {"logit": "weights"}
+FITTED: dict[str, str] = {"logit": "weights", "logit-time": "weights"}
 
 #: Probabilities below this are raised to it in the NLL (a hard wrong answer: 9.2 nats).
 NLL_FLOOR = 1e-4
@@ -185,6 +185,41 @@ class EvaluationResult:
             raise DataError(f"no model {model!r} in the evaluation; have {self.all_models}")
         order = np.argsort(self.summary["fraction"][sel])
         return np.asarray(self.summary[column][sel][order], dtype=np.float64)
+
+
+def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
+    """Issue 14's claim per fraction: the best model's top-1 against the best baseline's.
+
+    The uniform guess is not counted among the baselines here (it never wins).
+
+    Returns
+    -------
+    list of dict
+        One per fraction (ascending): ``fraction``, ``model`` and ``baseline`` (the
+        best names, ties joined by ``", "``), ``model_accuracy``,
+        ``baseline_accuracy``, ``beats`` (strictly better) and ``walkers`` (the
+        difference in scored pedestrians, ``n`` times the accuracy difference).
+    """
+    out = []
+    base = [b for b in result.baselines if b != UNIFORM]
+    for i, f in enumerate(np.sort(result.fractions)):
+        acc = {m: float(result.accuracy(m)[i]) for m in (*result.models, *base)}
+        best_m = max(acc[m] for m in result.models)
+        best_b = max(acc[b] for b in base)
+        sel = (result.summary["model"] == result.models[0]) & np.isclose(
+            result.summary["fraction"], f
+        )
+        n = int(result.summary["n"][sel][0])
+        out.append({
+            "fraction": float(f),
+            "model": ", ".join(m for m in result.models if acc[m] == best_m),
+            "model_accuracy": best_m,
+            "baseline": ", ".join(b for b in base if acc[b] == best_b),
+            "baseline_accuracy": best_b,
+            "beats": bool(best_m > best_b + 1e-12),
+            "walkers": (best_m - best_b) * n,
+        })  # fmt: skip
+    return out
 
 
 def top1_score(probabilities: NDArray[np.float64], true_index: int, rtol: float = 1e-9) -> float:
@@ -360,22 +395,36 @@ def fit_parameters(
     dict
         The fitted keyword arguments per model.
     """
-    out: dict[str, dict[str, Any]] = {}
-    if "logit" in names:
-        from uascollab.perception.logit import LogitIntention, fit_logit_weights
+    from uascollab.perception.logit import (
+        LogitIntention,
+        TimedLogitIntention,
+        fit_logit_weights,
+        fit_timed_logit,
+    )
 
+    out: dict[str, dict[str, Any]] = {}
+    for name, cls in (("logit", LogitIntention), ("logit-time", TimedLogitIntention)):
+        if name not in names:
+            continue
         feats: list[NDArray[np.float64]] = []
         truth: list[int] = []
+        groups: list[int] = []
+        walker = 0
         for grid, legs in scenes:
-            model = LogitIntention(grid)
+            model = cls(grid)
             for leg in legs:
                 f = model.features(leg.track, leg.origin, leg.goals)
                 for n in _prefix_rows(len(leg.track), fractions):
                     feats.append(f[n - 1])
                     truth.append(leg.true_index)
+                    groups.append(walker)
+                walker += 1
         if not feats:
-            raise DataError("no training pedestrian to fit the 'logit' model on")
-        out["logit"] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
+            raise DataError(f"no training pedestrian to fit the {name!r} model on")
+        if name == "logit":
+            out[name] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
+        else:
+            out[name] = dict(fit_timed_logit(feats, truth, groups))
     return out
 
 
@@ -402,7 +451,10 @@ def fit_on_recordings(
         sc = _load_scene(path, cell_size, dt, min_steps, margin)
         regions, cells = _regions(sc, sc.pids, k_range, seed)
         scenes.append((sc.mapping.grid, _legs(sc, sc.pids, regions, cells)))
-    return fit_parameters(models, scenes, np.asarray(fractions, dtype=np.float64))
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):  # as in evaluate_intentions
+        return fit_parameters(models, scenes, np.asarray(fractions, dtype=np.float64))
 
 
 def _make_models(
@@ -508,6 +560,35 @@ def evaluate_intentions(
     PerceptionError
         For an unknown model name or parameter.
     """
+    from threadpoolctl import threadpool_limits
+
+    # Small matrices: BLAS threads only contend (a shared 2-core machine ran the fits
+    # ~3x slower with them); the results do not depend on it.
+    with threadpool_limits(limits=1):
+        return _evaluate(
+            path, cell_size=cell_size, dt=dt, models=models, model_params=model_params,
+            fractions=fractions, k_range=k_range, k=k, split=split, fit_on=fit_on,
+            min_steps=min_steps, margin=margin, seed=seed, progress=progress,
+        )  # fmt: skip
+
+
+def _evaluate(
+    path: str | Path,
+    *,
+    cell_size: float = 0.5,
+    dt: float = 0.4,
+    models: Sequence[str | tuple[str, GoalModel]] = ("paper", "nearest", "boltzmann"),
+    model_params: Mapping[str, Mapping[str, Any]] | None = None,
+    fractions: Sequence[float] = DEFAULT_FRACTIONS,
+    k_range: tuple[int, int] = (3, 8),
+    k: int | None = None,
+    split: bool = False,
+    fit_on: str | Path | None = None,
+    min_steps: int = 5,
+    margin: int = 2,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> EvaluationResult:
     from uascollab.evaluation.calibration import expected_calibration_error
 
     fr = np.asarray(fractions, dtype=np.float64)

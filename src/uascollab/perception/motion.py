@@ -23,11 +23,16 @@ baselines are, so their NLL is that of a confident model (see ``docs/intent-eval
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.perception.intention import check_goals, check_observed
 from uascollab.workplace import Grid
+
+if TYPE_CHECKING:
+    from uascollab.perception.banks import VelocityBank
 
 #: Positions are clipped to this many cells before any arithmetic (``±inf`` allowed).
 FAR = 1.0e6
@@ -67,9 +72,10 @@ def heading_cosine(
 ) -> NDArray[np.float64]:
     """``cos ∠(velocity_e, g - x_e)`` for every prefix and goal, shape (T, n_g).
 
+    ``goals`` is (n_g, 2), shared by all rows, or (T, n_g, 2), one set per row.
     Zero where the velocity is zero or the walker stands on the goal.
     """
-    dg = goals[None, :, :] - track[:, None, :]
+    dg = goals - track[:, None, :]
     return np.asarray(np.einsum("egk,ek->eg", unit(dg), unit(velocity)))
 
 
@@ -78,9 +84,10 @@ def ray_distance(
 ) -> NDArray[np.float64]:
     """Distance from each goal to the ray ``x_e + s velocity_e, s >= 0``, shape (T, n_g).
 
-    Cells. For a zero velocity it is the distance to ``x_e``.
+    Cells; ``goals`` as in :func:`heading_cosine`. For a zero velocity it is the
+    distance to ``x_e``.
     """
-    dg = goals[None, :, :] - track[:, None, :]
+    dg = goals - track[:, None, :]
     u = unit(velocity)[:, None, :]
     s = np.maximum(np.sum(dg * u, axis=-1), 0.0)
     return np.asarray(np.linalg.norm(dg - s[..., None] * u, axis=-1))
@@ -159,14 +166,26 @@ class ConstantVelocityIntention(_PrefixModel):
 
     name = "cv-heading"
 
+    @staticmethod
+    def score(
+        position: NDArray[np.float64], goals: NDArray[np.float64], velocity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``cos ∠(u_e, g - x_e)`` (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
+        return heading_cosine(position, goals, velocity)
+
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """Hard choice of ``argmax_g cos ∠(u_e, g - x_e)`` per prefix, shape (T, n_g)."""
         u = last_steps(track)
-        cos = heading_cosine(track, goals.astype(np.float64), u)
         moving = np.linalg.norm(u, axis=1) > MIN_STEP
-        return hard_choice(cos, moving)
+        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
+
+    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
+        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
+        from uascollab.perception.banks import VelocityBank
+
+        return VelocityBank(self, n_humans, n_candidates)
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
@@ -186,14 +205,26 @@ class ExtrapolationIntention(_PrefixModel):
 
     name = "extrapolation"
 
+    @staticmethod
+    def score(
+        position: NDArray[np.float64], goals: NDArray[np.float64], velocity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``-dist(g, ray x_e + s u_e)`` (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
+        return -ray_distance(position, goals, velocity)
+
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """Hard choice of ``argmin_g dist(g, ray_e)`` per prefix, shape (T, n_g)."""
         u = last_steps(track)
-        dist = ray_distance(track, goals.astype(np.float64), u)
         moving = np.linalg.norm(u, axis=1) > MIN_STEP
-        return hard_choice(-dist, moving)
+        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
+
+    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
+        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
+        from uascollab.perception.banks import VelocityBank
+
+        return VelocityBank(self, n_humans, n_candidates)
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
