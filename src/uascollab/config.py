@@ -53,6 +53,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "safety": {
         "rule5_supervisor": "current", "mode": "paper", "v_max": 2.5, "v_floor": None,
         "gain": 1.2, "horizon": 3, "window": 5, "margin_m": 0.3, "trust_model": True,
+        "viability_steps": 4,
     },
     "walker": {"mns_degree": 1, "distraction": 0.2},
 }
@@ -188,6 +189,11 @@ class SafetyConfig(StageModel):
     margin_m: float = Field(
         _d("safety", "margin_m"), ge=0,
         description="clearance kept beyond the 0.5-m collision distance, m"
+    )
+    viability_steps: int = Field(
+        _d("safety", "viability_steps"), ge=0, le=10,
+        description="steps of clear moves that must exist after a move for the reachable "
+        "shield to prefer it (0: off)",
     )
     trust_model: bool = Field(
         _d("safety", "trust_model"), description="keep the paper's prediction for humans "

@@ -31,7 +31,9 @@ cost and the shield use one prediction.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import sqrt
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -288,3 +290,103 @@ def default_floor(cell_size: float, dt: float, d: int) -> float:
     cells along an axis in one step.
     """
     return (1 + 2 * int(d)) * cell_size / dt
+
+
+
+def _gap(al: float, be: float, cl: float, de: float, s: float) -> float:
+    """``max(al + be s, cl + de s, 0)``: one axis's gap to the interpolated box."""
+    g = al + be * s
+    h = cl + de * s
+    if h > g:
+        g = h
+    return g if g > 0.0 else 0.0
+
+
+def _seg_box(ax: float, ay: float, bx: float, by: float, l0x: float, l0y: float,
+             h0x: float, h0y: float, l1x: float, l1y: float, h1x: float, h1y: float) -> float:
+    """Exact minimum over ``s`` in [0, 1] of one point-to-moving-box distance."""
+    # Linear parts per axis: A = lo(s) - u(s), B = u(s) - hi(s).
+    a_x, ba_x = l0x - ax, l1x - l0x - bx
+    c_x, bc_x = ax - h0x, bx - h1x + h0x
+    a_y, ba_y = l0y - ay, l1y - l0y - by
+    c_y, bc_y = ay - h0y, by - h1y + h0y
+    cand = np.empty(14)
+    cand[0], cand[1] = 0.0, 1.0
+    n = 2
+    for al, be in ((a_x, ba_x), (c_x, bc_x), (a_y, ba_y), (c_y, bc_y)):
+        if be != 0.0:  # kink: a linear part crosses zero
+            cand[n] = -al / be
+            n += 1
+    px = ((a_x, ba_x), (c_x, bc_x), (0.0, 0.0))
+    py = ((a_y, ba_y), (c_y, bc_y), (0.0, 0.0))
+    for i in range(3):
+        for j in range(3):
+            den = px[i][1] * px[i][1] + py[j][1] * py[j][1]
+            if den > 0.0:  # stationary point of |g|^2 on these linear parts
+                cand[n] = -(px[i][0] * px[i][1] + py[j][0] * py[j][1]) / den
+                n += 1
+    best = np.inf
+    for k in range(n):
+        s = min(max(cand[k], 0.0), 1.0)
+        gx = _gap(a_x, ba_x, c_x, bc_x, s)
+        gy = _gap(a_y, ba_y, c_y, bc_y, s)
+        d = sqrt(gx * gx + gy * gy)
+        if d < best:
+            best = d
+    return best
+
+
+def _moving_box_distance(a: NDArray[np.float64], b: NDArray[np.float64],
+                         lo0: NDArray[np.float64], hi0: NDArray[np.float64],
+                         lo1: NDArray[np.float64], hi1: NDArray[np.float64]
+                         ) -> NDArray[np.float64]:
+    out = np.empty((a.shape[0], lo0.shape[0]))
+    for i in range(a.shape[0]):
+        for q in range(lo0.shape[0]):
+            out[i, q] = _seg_box(a[i, 0], a[i, 1], b[i, 0], b[i, 1], lo0[q, 0], lo0[q, 1],
+                                 hi0[q, 0], hi0[q, 1], lo1[q, 0], lo1[q, 1], hi1[q, 0],
+                                 hi1[q, 1])
+    return out
+
+
+_jit = numba.njit(cache=True, nogil=True)
+_gap = _jit(_gap)
+_seg_box = _jit(_seg_box)
+_moving_box_distance = _jit(_moving_box_distance)
+
+
+def moving_box_distance(
+    a: ArrayLike, b: ArrayLike, lo0: ArrayLike, hi0: ArrayLike, lo1: ArrayLike,
+    hi1: ArrayLike,
+) -> NDArray[np.float64]:
+    """Exact smallest distance of a moving point to a moving axis-aligned box.
+
+    The point is ``u(s) = a + s b``; the box has corners interpolated linearly,
+    ``lo(s) = (1 - s) lo0 + s lo1`` and ``hi(s) = (1 - s) hi0 + s hi1``, ``s`` in [0, 1].
+    A person who moves in a straight line at constant speed from a point of the box
+    ``[lo0, hi0]`` to a point of ``[lo1, hi1]`` stays inside the box ``[lo(s), hi(s)]``
+    at every ``s``, so the result bounds its distance to the UAS from below.
+
+    Per axis the gap ``g(s) = max(lo(s) - u(s), u(s) - hi(s), 0)`` is piecewise
+    linear and convex, so ``|g(s)|`` is convex. Its minimum lies at ``s = 0``, ``s = 1``,
+    a kink (a root of one of the four linear parts) or the stationary point of
+    ``|g|²`` on one combination of linear parts; every candidate is clipped to [0, 1]
+    and evaluated with the exact ``g``, so the smallest value is the minimum. Compiled
+    (numba, cached on disk).
+
+    Parameters
+    ----------
+    a, b : array_like, shape (m, 2)
+        Segment starts and displacements, metres.
+    lo0, hi0, lo1, hi1 : array_like, shape (p, 2)
+        Box corners at ``s = 0`` and ``s = 1``, metres (``lo <= hi``).
+
+    Returns
+    -------
+    ndarray, shape (m, p)
+        Smallest distance, metres (0 when the point enters the box).
+    """
+    arrs = [np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 2)
+            for x in (a, b, lo0, hi0, lo1, hi1)]
+    out: NDArray[np.float64] = _moving_box_distance(*arrs)
+    return out

@@ -331,8 +331,10 @@ class LoopCore:
             # Humans who follow the paper's prediction keep it (its support at k + 1,
             # checked along the whole step); those who left it get reachable sets.
             trust = self.scenario.safety.trust_model
-            self.reach.observe(obs.humans, self._walking,
-                               perception.support(k - 1, 2) if trust else None)
+            future = (np.stack([perception.support(k - 1, 2 + j)
+                                for j in range(self.reach.viability_steps + 1)])
+                      if trust else None)
+            self.reach.observe(obs.humans, self._walking, future=future)
             heat = np.maximum(heat, self.reach.occupancy(self.n_tau))
         # The MNS shield keeps to the paper's model (Eq. 14); the cost sees the union.
         self._paper_heat = paper_heat

@@ -202,4 +202,8 @@ safety:
   # corrected.
   # An addition to the paper (docs/safety.md): the humans' short-horizon reachable sets
   # in the cost and a shield on them; `mode: paper` gives the paper's method alone.
+  # Social-force walkers are not the paper's walker: a human seen inside the paper's
+  # prediction for many steps can still leave it next to the UAS (seed 193), so every
+  # human gets a reachable set (trust_model: false).
   mode: reachable
+  trust_model: false
