@@ -195,12 +195,20 @@ def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
     return HumanPerception(grid, params=params, model=pc.intention_model)
 
 
+_WARM: set[tuple[object, str]] = set()
+
+
 def _warm_up(spec: str | Factory | Planner, params: PlannerParams) -> None:
     # The first solve in a process loads (or compiles, seconds) the numba kernel, which
     # is not a replan time: pay it on a 3x3 grid, outside the timed steps. The heat map
     # must be given (float64, as perception's): without one the fused kernel is skipped
     # and step 0 paid the compilation (planner_ms_max 6371 ms on a first run).
+    # Once per process and planner: a sweep worker pays it for its first run only.
     if isinstance(spec, str) or isinstance(spec, type):
+        key = (spec, repr(params))
+        if key in _WARM:
+            return
+        _WARM.add(key)
         heat = np.zeros((params.n_tau, 3, 3))
         make_planner(spec, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), heat)
 

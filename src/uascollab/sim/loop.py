@@ -32,7 +32,7 @@ from uascollab import __version__
 from uascollab.errors import UascollabError
 from uascollab.humans import MotionContext, make_walkers
 from uascollab.perception import HumanPerception
-from uascollab.petri import Kind
+from uascollab.petri import Kind, PetriNet
 from uascollab.planning import Planner, PlannerParams
 from uascollab.registry import Factory
 from uascollab.scenario import Scenario, scenario_to_document, workstation_cells
@@ -57,13 +57,37 @@ from uascollab.sim.result import HumanLeg, SimResult
 __all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256", "simulate"]
 from uascollab.sim.guards import rule5_broken
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
-from uascollab.workplace import octile_distance, path_length
+from uascollab.workplace import Grid, octile_distance, path_length
 
 
 def scenario_sha256(scenario: Scenario) -> str:
-    """SHA-256 of the scenario's canonical JSON document."""
+    """SHA-256 of the scenario's canonical JSON document (remembered per scenario)."""
+    parts = _PARTS.get(id(scenario))
+    if parts is not None and parts[0] is scenario and parts[3] is not None:
+        return parts[3]
     text = json.dumps(scenario_to_document(scenario), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
+    sha = hashlib.sha256(text.encode()).hexdigest()
+    if parts is not None and parts[0] is scenario:
+        _PARTS[id(scenario)] = (parts[0], parts[1], parts[2], sha)
+    return sha
+
+
+#: Per-process cache of what a run builds from its (frozen) scenario: the grid, the Petri
+#: net and the document's hash. A sweep worker runs many seeds of one scenario object;
+#: the entry holds the scenario, so its id is not reused while cached.
+_PARTS: dict[int, tuple[Scenario, Grid, PetriNet, str | None]] = {}
+_PARTS_MAX = 16
+
+
+def scenario_parts(scenario: Scenario) -> tuple[Grid, PetriNet]:
+    """The scenario's grid and Petri net, built once per scenario object and process."""
+    parts = _PARTS.get(id(scenario))
+    if parts is None or parts[0] is not scenario:
+        if len(_PARTS) >= _PARTS_MAX:
+            _PARTS.pop(next(iter(_PARTS)))
+        parts = (scenario, scenario.build_grid(), scenario.petri_net(), None)
+        _PARTS[id(scenario)] = parts
+    return parts[1], parts[2]
 
 
 class ClosedLoop:
@@ -100,8 +124,8 @@ class ClosedLoop:
             raise UascollabError(f"seed must be a non-negative integer, got {seed!r}")
         root = np.random.SeedSequence(self.seed)
         flow_seq, *human_seqs = root.spawn(1 + len(scenario.humans))
-        self.grid = grid = scenario.build_grid()
-        self.net = net = scenario.petri_net()
+        grid, net = scenario_parts(scenario)
+        self.grid, self.net = grid, net
         self.cells = cells = workstation_cells(scenario)
         self.pp = pp = scenario.planner
         self.core = LoopCore(scenario, planner, grid=grid, net=net)

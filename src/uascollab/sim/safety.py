@@ -18,17 +18,16 @@ every step it
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from scipy import ndimage
 
 from uascollab.perception.reachable import (
     ReachablePredictor,
     ReachParams,
     default_floor,
-    moving_box_distance,
 )
+from uascollab.perception.reachable import _seg_box as _seg_box_nb
 from uascollab.scenario import Scenario
 from uascollab.sim.outcome import COLLISION_DISTANCE_M
 from uascollab.workplace import ACTION_DELTAS, Grid
@@ -122,12 +121,15 @@ class ReachableShield:
 
         Each such human moves in a straight line from its cell to some cell of its
         support (or stays); the UAS along the move's segment. Exact closest distance of
-        the two segments, minimised over the cells.
+        the two segments, minimised over the cells. A human moves at most
+        ``step_reach_cells`` per axis: support cells farther from it are not where it
+        can go, and a human that cannot come within ``required_m`` of the move is left
+        out.
 
         Returns
         -------
         ndarray, shape (9,)
-            Per move in ``ACTIONS`` order, metres (``inf`` if none is followed).
+            Per move in ``ACTIONS`` order, metres (``inf`` if no human is that close).
         """
         out = np.full(len(ACTION_DELTAS), np.inf)
         if self._support is None:
@@ -135,8 +137,11 @@ class ReachableShield:
         u = np.asarray(uas, dtype=np.int64).reshape(2)
         a = self.grid.to_metres(u)
         b = self.grid.to_metres(u[None, :] + ACTION_DELTAS) - a  # (9, 2)
+        cs = self.grid.cell_size
         for h in np.flatnonzero(~self.predictor.active):
             p = self._cells[h]
+            if (np.abs(p - u).max() - self.step_reach_cells - 1) * cs > self.required_m:
+                continue  # never within required_m this step: left at inf
             q = np.vstack([np.argwhere(self._support[h]), p[None, :]])  # or it stays
             # A model-following human moves at most step_reach_cells per axis: a cell
             # of another candidate's path farther away is not where it can go.
@@ -167,33 +172,19 @@ class ReachableShield:
         """
         assert self._future is not None
         reach = self.step_reach_cells
-        rows: list[list[NDArray[np.int64]]] = [[] for _ in range(n_layers)]
         far = (n_layers + 2) * (reach + 1) + self.required_m / self.grid.cell_size
+        chunks = []
         for h in np.flatnonzero(~self.predictor.active):
             p = self._cells[h]
-            if np.abs(p - uas).max() > far:
+            if np.abs(p - uas).max() > far or not self.grid.in_bounds(p):
                 continue
-            prev = np.array([[p[0], p[1], p[0], p[1]]], dtype=np.int64)
-            for j in range(n_layers + 1):
-                # Only the cells within reach of a part kept at the step before.
-                x0, y0 = np.maximum(prev[:, :2].min(axis=0) - reach, 0)
-                x1, y1 = np.minimum(prev[:, 2:].max(axis=0) + reach + 1, self.grid.shape)
-                cur = _boxes(self._future[j, h, x0:x1, y0:y1]) + np.array([x0, y0, x0, y0])
-                if len(cur) == 0 or len(prev) == 0:
-                    break
-                gap = _box_gap(prev, cur)  # (n_prev, n_cur), cells
-                i0, i1 = np.nonzero(gap <= reach)
-                if j > 0:
-                    rows[j - 1].append(np.hstack([prev[i0], cur[i1]]))
-                prev = cur[np.unique(i1)]
+            chunks.append(_chain_pairs(self._future[: n_layers + 1, h], int(p[0]), int(p[1]),
+                                       reach))
+        rows = np.vstack(chunks) if chunks else np.zeros((0, 9), dtype=np.int64)
         out = []
-        for r in rows:
-            if r:
-                m = self.grid.to_metres(np.vstack(r).reshape(-1, 4, 2))
-                out.append((m[:, 0], m[:, 1], m[:, 2], m[:, 3]))
-            else:
-                empty = np.zeros((0, 2))
-                out.append((empty, empty, empty, empty))
+        for j in range(n_layers):
+            m = self.grid.to_metres(rows[rows[:, 0] == j, 1:].reshape(-1, 4, 2))
+            out.append((m[:, 0], m[:, 1], m[:, 2], m[:, 3]))
         return out
 
     def viable_steps(self, uas: ArrayLike) -> NDArray[np.bool_]:
@@ -243,28 +234,22 @@ class ReachableShield:
         tix = np.where(inside, tx * w2 + ty, 0)
         a = np.repeat(g.to_metres(flat), len(ACTION_DELTAS), axis=0)  # (m * 9, 2)
         b = np.tile(ACTION_DELTAS * g.cell_size, (len(flat), 1)).astype(np.float64)
-        lo_w = g.to_metres(np.array([x0, y0])) - g.cell_size
-        hi_w = g.to_metres(np.array([x1 - 1, y1 - 1])) + g.cell_size
         value = np.asarray(g.is_free(flat), dtype=bool)  # V_H
         pairs = self._box_pairs(n_h, u)
         cheb = np.abs(flat - u[None, :]).max(axis=1)
-        for j in range(n_h - 1, -1, -1):
-            # Only the cells the UAS can be in at k + 1 + j matter.
-            ok = legal_all & inside & (cheb <= 1 + j)[:, None]
-            seg = np.flatnonzero(ok.reshape(-1))
-            lo0, hi0, lo1, hi1 = pairs[j]
-            if len(lo0) and len(seg):
-                lo, hi = np.minimum(lo0, lo1), np.maximum(hi0, hi1)
-                gap = np.maximum(np.maximum(lo - hi_w, lo_w - hi), 0.0)
-                near = np.hypot(gap[:, 0], gap[:, 1]) < self.required_m
-                if near.any():
-                    dist = moving_box_distance(a[seg], b[seg], lo0[near], hi0[near],
-                                               lo1[near], hi1[near]).min(axis=1)
-                    ok.reshape(-1)[seg[dist < self.required_m]] = False
-            if j == 0 and self.predictor.active.any() and len(seg):
-                far = self.predictor._segments_clearance(a[seg], b[seg], 1.0)
-                ok.reshape(-1)[seg[far < self.required_m]] = False
-            value = (ok & value[tix]).any(axis=1)
+        base = legal_all & inside
+        # A deviating human's disc, for the first step after the move only.
+        dev_ok = np.ones(base.size, dtype=bool)
+        seg0 = np.flatnonzero((base & (cheb <= 1)[:, None]).reshape(-1))
+        if self.predictor.active.any() and len(seg0):
+            dev_ok[seg0] = (self.predictor._segments_clearance(a[seg0], b[seg0], 1.0)
+                            >= self.required_m)
+        layer = np.concatenate([np.full(len(pr[0]), j, dtype=np.int64)
+                                for j, pr in enumerate(pairs)])
+        boxes = [np.ascontiguousarray(np.concatenate([pr[i] for pr in pairs]).reshape(-1, 2))
+                 for i in range(4)]
+        value = _recursion(base, cheb, tix, value, a, b, *boxes, layer, dev_ok,
+                           float(self.required_m), n_h)
         first = u[None, :] + ACTION_DELTAS
         fx, fy = first[:, 0] - x0, first[:, 1] - y0
         return legal & value[np.clip(fx, 0, w1 - 1) * w2 + np.clip(fy, 0, w2 - 1)]
@@ -332,22 +317,143 @@ class ReachableShield:
         return mask
 
 
-def _boxes(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
-    """Bounding boxes ``(lo_x, lo_y, hi_x, hi_y)`` of the 8-connected parts of ``mask``."""
-    if not mask.any():
-        return np.zeros((0, 4), dtype=np.int64)
-    labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    out = np.empty((n, 4), dtype=np.int64)
-    for i, sl in enumerate(ndimage.find_objects(labels)):
-        out[i] = (sl[0].start, sl[1].start, sl[0].stop - 1, sl[1].stop - 1)
-    return out
+def _parts(mask: NDArray[np.bool_], x0: int, y0: int, x1: int, y1: int,
+           seen: NDArray[np.bool_], stack: NDArray[np.int64],
+           out: NDArray[np.int64]) -> int:
+    """Boxes of the 8-connected parts of ``mask[x0:x1, y0:y1]`` into ``out``; their count.
+
+    ``seen`` (shape of ``mask``, all ``False`` inside the window on entry) and ``stack``
+    are scratch; a part is cut at the window's edge.
+    """
+    n = 0
+    for i in range(x0, x1):
+        for j in range(y0, y1):
+            if not mask[i, j] or seen[i, j]:
+                continue
+            lo_x, lo_y, hi_x, hi_y = i, j, i, j
+            top = 0
+            stack[0, 0], stack[0, 1] = i, j
+            seen[i, j] = True
+            top = 1
+            while top > 0:
+                top -= 1
+                cx, cy = stack[top, 0], stack[top, 1]
+                lo_x, hi_x = min(lo_x, cx), max(hi_x, cx)
+                lo_y, hi_y = min(lo_y, cy), max(hi_y, cy)
+                for dx in (-1, 0, 1):
+                    for dy in (-1, 0, 1):
+                        nx_, ny_ = cx + dx, cy + dy
+                        if (x0 <= nx_ < x1 and y0 <= ny_ < y1 and mask[nx_, ny_]
+                                and not seen[nx_, ny_]):
+                            seen[nx_, ny_] = True
+                            stack[top, 0], stack[top, 1] = nx_, ny_
+                            top += 1
+            out[n, 0], out[n, 1], out[n, 2], out[n, 3] = lo_x, lo_y, hi_x, hi_y
+            n += 1
+    return n
 
 
-def _box_gap(b0: NDArray[np.int64], b1: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Chebyshev gap in cells between boxes ``(lo_x, lo_y, hi_x, hi_y)``, shape (n0, n1)."""
-    gap = np.maximum(np.maximum(b1[None, :, 0:2] - b0[:, None, 2:4],
-                                b0[:, None, 0:2] - b1[None, :, 2:4]), 0)
-    return np.asarray(gap.max(-1), dtype=np.int64)
+def _chain_pairs(future: NDArray[np.bool_], px: int, py: int, reach: int) -> NDArray[np.int64]:
+    """One human's reachable parts, paired step to step (:meth:`ReachableShield._box_pairs`).
+
+    ``future`` has shape (L, n_x, n_y), the predicted cells at ``k + 1 .. k + L``; the
+    human is observed at cell ``(px, py)``. Returns rows ``(j, lo_x, lo_y, hi_x, hi_y,
+    lo_x', lo_y', hi_x', hi_y')`` (cells): a part at ``k + 1 + j`` and a part at
+    ``k + 2 + j`` within ``reach`` cells (Chebyshev) of it, both reachable from the
+    observation.
+    """
+    n_l, nx, ny = future.shape
+    cap = nx * ny
+    prev = np.empty((cap, 4), dtype=np.int64)
+    cur = np.empty((cap, 4), dtype=np.int64)
+    keep = np.zeros(cap, dtype=np.bool_)
+    stack = np.empty((cap, 2), dtype=np.int64)
+    seen = np.zeros((nx, ny), dtype=np.bool_)
+    rows = np.empty((0, 9), dtype=np.int64)
+    found: list[NDArray[np.int64]] = []
+    prev[0, 0], prev[0, 1], prev[0, 2], prev[0, 3] = px, py, px, py
+    n_prev = 1
+    for j in range(n_l):
+        x0, y0, x1, y1 = nx, ny, 0, 0
+        for b in range(n_prev):
+            x0, y0 = min(x0, prev[b, 0] - reach), min(y0, prev[b, 1] - reach)
+            x1, y1 = max(x1, prev[b, 2] + reach + 1), max(y1, prev[b, 3] + reach + 1)
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, nx), min(y1, ny)
+        seen[x0:x1, y0:y1] = False
+        n_cur = _parts(future[j], x0, y0, x1, y1, seen, stack, cur)
+        n_keep = 0
+        for c in range(n_cur):
+            keep[c] = False
+            for b in range(n_prev):
+                gx = max(cur[c, 0] - prev[b, 2], prev[b, 0] - cur[c, 2], 0)
+                gy = max(cur[c, 1] - prev[b, 3], prev[b, 1] - cur[c, 3], 0)
+                if max(gx, gy) <= reach:
+                    keep[c] = True
+                    if j > 0:
+                        row = np.empty((1, 9), dtype=np.int64)
+                        row[0, 0] = j - 1
+                        row[0, 1:5] = prev[b]
+                        row[0, 5:9] = cur[c]
+                        found.append(row)
+        for c in range(n_cur):
+            if keep[c]:
+                prev[n_keep] = cur[c]
+                n_keep += 1
+        n_prev = n_keep
+        if n_prev == 0:
+            break
+    if len(found):
+        rows = np.empty((len(found), 9), dtype=np.int64)
+        for i in range(len(found)):
+            rows[i] = found[i][0]
+    return rows
+
+
+def _recursion(base: NDArray[np.bool_], cheb: NDArray[np.int64], tix: NDArray[np.int64],
+               value: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64],
+               lo0: NDArray[np.float64], hi0: NDArray[np.float64], lo1: NDArray[np.float64],
+               hi1: NDArray[np.float64], layer: NDArray[np.int64], dev_ok: NDArray[np.bool_],
+               required: float, n_h: int) -> NDArray[np.bool_]:
+    """The backward recursion of :meth:`ReachableShield.viable_steps`: ``V_0`` per cell.
+
+    ``base`` (m, 9): legal moves that stay in the window; ``cheb`` (m,): Chebyshev
+    distance of each cell from the UAS; ``tix`` (m, 9): index of each move's target;
+    ``value`` (m,): ``V_H``; ``a``, ``b`` (9 m, 2): the moves' segments; the boxes of
+    layer ``layer[q]``; ``dev_ok`` (9 m,): the deviating humans' test of step 0.
+    """
+    m = base.shape[0]
+    for j in range(n_h - 1, -1, -1):
+        nxt = np.zeros(m, dtype=np.bool_)
+        for c in range(m):
+            if cheb[c] > 1 + j:  # the UAS cannot be there at k + 1 + j
+                continue
+            for mv in range(9):
+                if not base[c, mv] or not value[tix[c, mv]]:
+                    continue
+                i = c * 9 + mv
+                if j == 0 and not dev_ok[i]:
+                    continue
+                clear = True
+                for q in range(layer.shape[0]):
+                    if layer[q] != j:
+                        continue
+                    d = _seg_box_nb(a[i, 0], a[i, 1], b[i, 0], b[i, 1], lo0[q, 0], lo0[q, 1],
+                                 hi0[q, 0], hi0[q, 1], lo1[q, 0], lo1[q, 1], hi1[q, 0],
+                                 hi1[q, 1])
+                    if d < required:
+                        clear = False
+                        break
+                if clear:
+                    nxt[c] = True
+                    break
+        value = nxt
+    return value
+
+
+_jit = numba.njit(cache=True, nogil=True)
+_recursion = _jit(_recursion)
+_parts = _jit(_parts)
+_chain_pairs = _jit(_chain_pairs)
 
 
 def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:

@@ -52,11 +52,22 @@ def _base_scenario(source: str) -> Any:
     return load_embedded(source)
 
 
+@functools.lru_cache(maxsize=64)
+def _run_scenario(source: str, overrides: tuple[tuple[str, Any], ...]) -> Any:
+    """The base scenario with a run's overrides, built once per worker process and
+    distinct overrides (runs that vary only the seed share it, and so the grid, Petri
+    net and hash the loop builds from it)."""
+    from uascollab.scenario import apply_overrides
+
+    scenario = _base_scenario(source)
+    return apply_overrides(scenario, dict(overrides)) if overrides else scenario
+
+
 def simulate_run(spec: RunSpec) -> Mapping[str, Any]:
     """The default run function: one closed-loop simulation without plots or ticks.
 
-    Loads the scenario (cached per worker process), applies the run's overrides with
-    :func:`uascollab.scenario.apply_overrides` and calls
+    Loads the scenario and applies the run's overrides with
+    :func:`uascollab.scenario.apply_overrides` (both cached per worker process) and calls
     ``uascollab.sim.simulate(scenario, planner=spec.planner, seed=spec.seed,
     record_ticks=False)``.
 
@@ -65,12 +76,9 @@ def simulate_run(spec: RunSpec) -> Mapping[str, Any]:
     dict
         ``result.metrics``.
     """
-    from uascollab.scenario import apply_overrides
     from uascollab.sim import simulate
 
-    scenario = _base_scenario(spec.scenario)
-    if spec.overrides:
-        scenario = apply_overrides(scenario, spec.override_dict())
+    scenario = _run_scenario(spec.scenario, spec.overrides)
     result = simulate(scenario, planner=spec.planner, seed=spec.seed, record_ticks=False)
     return dict(result.metrics)
 

@@ -25,8 +25,18 @@ def _octile(ax: int, ay: int, bx: int, by: int) -> float:
     return (dx + dy) + (SQRT2 - 2.0) * min(dx, dy)
 
 
+#: Paths already searched in this process, keyed by the obstacle map and the two ends:
+#: a sweep worker runs many seeds of one workplace, whose paths never change.
+_MEMO: dict[tuple[bytes, tuple[int, int], tuple[int, int], tuple[int, int]],
+            NDArray[np.int64]] = {}
+_MEMO_MAX = 4096
+
+
 def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[np.int64]:
     """Shortest 8-connected path between two free cells.
+
+    The search is deterministic, so its result is remembered per process (keyed by the
+    obstacle map and the ends; a copy is returned).
 
     Ties are broken deterministically: among equal ``f = g + h`` the node pushed first
     (by the fixed neighbour order of :data:`~uascollab.workplace.grid.ACTIONS`) wins.
@@ -50,6 +60,18 @@ def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[
     """
     s = (int(start[0]), int(start[1]))
     g = (int(goal[0]), int(goal[1]))
+    key = (np.ascontiguousarray(grid.obstacles).tobytes(), grid.shape, s, g)
+    hit = _MEMO.get(key)
+    if hit is not None:
+        return hit.copy()
+    path = _search(grid, s, g)
+    if len(_MEMO) >= _MEMO_MAX:
+        _MEMO.clear()
+    _MEMO[key] = path
+    return path.copy()
+
+
+def _search(grid: Grid, s: tuple[int, int], g: tuple[int, int]) -> NDArray[np.int64]:
     for name, c in (("start", s), ("goal", g)):
         if not bool(grid.in_bounds(np.asarray(c))):
             raise NoPathError(s, g, f"{name} cell {c} is off the {grid.n_x}x{grid.n_y} grid")
