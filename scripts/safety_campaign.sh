@@ -1,0 +1,20 @@
+#!/bin/sh
+# The safety campaign of docs/safety.md (issue 13): every sweep, in the order run.
+# Usage: scripts/safety_campaign.sh OUT_DIR   (needs UASCOLLAB_PEDESTRIANS for
+# paper-recorded; each sweep resumes if interrupted). Then:
+#   python docs/safety_table.py OUT_DIR/*            (the table)
+#   python docs/safety_table.py --check OUT_DIR/*    (status against metrics, every run)
+set -e
+C=${1:?usage: scripts/safety_campaign.sh OUT_DIR}
+S="uascollab sweep --workers ${WORKERS:-2} --no-progress"
+D='randint(0,15)'
+$S paper --runs 5000 --vary safety.mode=paper,reachable --out "$C/paper"
+$S paper-rule5 --runs 2400 --out "$C/paper-rule5"
+$S paper-rule5 --runs 200 --vary safety.rule5_supervisor=off --out "$C/paper-rule5-off"
+$S paper-recorded --runs 1600 --vary "humans.0.departure_step=$D" \
+   --vary "humans.1.departure_step=$D" --vary "humans.2.departure_step=$D" \
+   --vary "humans.3.departure_step=$D" --vary "humans.4.departure_step=$D" \
+   --out "$C/paper-recorded"
+$S paper-social --runs 300 --out "$C/paper-social"
+$S paper-rule5 --runs 400 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
+$S paper-social --runs 100 --vary safety.mode=paper --out "$C/paper-social-paper"
