@@ -3,6 +3,10 @@
 Usage::
 
     python docs/safety_table.py SWEEP_DIR [SWEEP_DIR ...]
+    python docs/safety_table.py --check SWEEP_DIR [SWEEP_DIR ...]
+
+``--check`` tests every run's status against its own metrics (:func:`inconsistency`)
+and exits with 1 if any disagrees.
 
 One row per sweep folder, planner and safety mode (``vary.safety.mode`` when the sweep
 varied it, else the ``safety_mode`` metric) and Rule-5 supervisor: runs, success rate
@@ -33,6 +37,38 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
     return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def inconsistency(r: dict[str, object]) -> str | None:
+    """Why a run's stored status disagrees with its stored metrics (``None``: it agrees).
+
+    The priority rules of docs/safety.md restated on the row (not by calling
+    :func:`uascollab.sim.outcome.run_status`): a NaN separation or a failed tracking is
+    ``numerical_failure``; else a separation below 0.5 m or a shared cell (0 cells) is
+    ``collision``; else any Rule-5 violation, then any obstacle step or tick, then the
+    stall rule, then a missed goal; else ``reached_goal``. A run that raised is skipped.
+    """
+    if r.get("error"):
+        return None
+    sep = math.nan if r["min_separation_m"] is None else float(r["min_separation_m"])  # type: ignore[arg-type]
+    cells = r.get("min_separation_cells")
+    if math.isnan(sep) or r.get("tracking_status") not in ("ok", "not_run"):
+        want = "numerical_failure"
+    elif sep < 0.5 or (cells is not None and float(cells) == 0.0):  # type: ignore[arg-type]
+        want = "collision"
+    elif int(r["rule5_violations"] or 0) > 0:  # type: ignore[call-overload]
+        want = "rule5_violation"
+    elif int(r["obstacle_entries"] or 0) + int(r["obstacle_ticks"] or 0) > 0:  # type: ignore[call-overload]
+        want = "obstacle"
+    elif bool(r.get("deadlock")):
+        want = "deadlock"
+    elif not bool(r.get("reached_goal")):
+        want = "timeout"
+    else:
+        want = "reached_goal"
+    if r["status"] != want:
+        return f"run {r['run_index']} (seed {r['seed']}): status {r['status']}, metrics say {want}"
+    return None
 
 
 def rows(folder: Path) -> list[str]:
@@ -77,8 +113,24 @@ HEADER = (
 )
 
 
+def check(folders: list[str]) -> int:
+    """Print every run whose status disagrees with its metrics; 1 if any does."""
+    n = bad = 0
+    for folder in folders:
+        for r in read_results(Path(folder)).to_pylist():
+            n += 1
+            why = inconsistency(r)
+            if why is not None:
+                bad += 1
+                print(f"{folder}: {why}")
+    print(f"status check: {n} runs, {bad} whose status disagrees with its metrics")
+    return 1 if bad else 0
+
+
 def main(argv: list[str]) -> int:
-    """Print the table of the sweep folders in ``argv``."""
+    """Print the table of the sweep folders in ``argv`` (or check them, ``--check``)."""
+    if argv[:1] == ["--check"]:
+        return check(argv[1:])
     print(HEADER)
     total = 0
     for folder in argv:

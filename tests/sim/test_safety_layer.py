@@ -106,6 +106,18 @@ def test_paper_recorded_replays_pedestrians_safely(monkeypatch: pytest.MonkeyPat
     assert moved.max() >= 1.0  # the recorded people walk a cell or more per 1-s step
 
 
+def _table_module():  # type: ignore[no-untyped-def]
+    """docs/safety_table.py, whose status check the campaign uses."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "safety_table.py"
+    spec = importlib.util.spec_from_file_location("safety_table", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _consistent(m: dict[str, object]) -> str:
     return run_status(
         reached_goal=bool(m["reached_goal"]), min_separation_m=m["min_separation_m"],  # type: ignore[arg-type]
@@ -118,17 +130,39 @@ def _consistent(m: dict[str, object]) -> str:
     )
 
 
-def test_small_campaign_is_safe_and_statuses_match_metrics() -> None:
-    """A test-sized version of docs/safety.md's campaign (discrete loop, tracking off)."""
-    plan = [("paper", {"safety.mode": "reachable"}, 24), ("paper-rule5", {}, 6)]
-    counts: Counter[str] = Counter()
+def test_status_check_flags_a_status_that_disagrees_with_the_metrics() -> None:
+    check = _table_module().inconsistency
+    m = dict(simulate(load_embedded("paper"), seed=0, track=False).metrics)
+    row = {**m, "run_index": 0, "error": None}
+    assert check(row) is None
+    assert m["status"] == "reached_goal"
+    assert check({**row, "min_separation_m": 0.49}) is not None  # now a collision
+    assert check({**row, "min_separation_cells": 0.0}) is not None
+    assert check({**row, "rule5_violations": 1}) is not None
+    assert check({**row, "obstacle_ticks": 3}) is not None
+    assert check({**row, "min_separation_m": float("nan")}) is not None
+    assert check({**row, "status": "timeout"}) is not None
+
+
+def test_test_sized_campaign_is_safe_and_statuses_match_metrics() -> None:
+    """A test-sized version of docs/safety.md's campaign (230 runs, tracking off: the
+    separations are the exact segment-to-segment closest approaches)."""
+    check = _table_module().inconsistency
+    plan = [("paper", {"safety.mode": "reachable"}, 180), ("paper-rule5", {}, 40),
+            ("paper-rule5", {"safety.rule5_supervisor": "off"}, 10)]
+    counts: Counter[tuple[str, str]] = Counter()
     for name, over, n in plan:
         s = apply_overrides(load_embedded(name), over)
         for seed in range(n):
             m = simulate(s, seed=seed, track=False).metrics
             assert m["status"] == _consistent(m)
+            assert check({**m, "run_index": seed, "error": None}) is None
             assert np.isfinite(m["min_separation_m"])
-            counts[m["status"]] += 1
-    assert sum(counts.values()) == 30
-    assert not any(counts[k] for k in UNSAFE_STATUSES), counts
-    assert counts["reached_goal"] >= 28, counts
+            counts[(name + str(over), m["status"])] += 1
+    assert sum(counts.values()) == 230
+    safe = [k for k in counts if "off" not in k[0]]
+    assert not any(k[1] in UNSAFE_STATUSES for k in safe), counts
+    # Every run with a supervisor reaches the goal; without one, Rule 5 is broken.
+    assert sum(counts[k] for k in safe if k[1] == "reached_goal") == 220, counts
+    off = "paper-rule5{'safety.rule5_supervisor': 'off'}"
+    assert counts[(off, "rule5_violation")] == 10, counts
