@@ -8,13 +8,13 @@ set -e
 C=${1:?usage: scripts/safety_campaign.sh OUT_DIR}
 S="uascollab sweep --workers ${WORKERS:-2} --no-progress"
 D='randint(0,15)'
-$S paper --runs 5000 --vary safety.mode=paper,reachable --out "$C/paper"
-$S paper-rule5 --runs 2400 --out "$C/paper-rule5"
-$S paper-rule5 --runs 200 --vary safety.rule5_supervisor=off --out "$C/paper-rule5-off"
-$S paper-recorded --runs 1600 --vary "humans.0.departure_step=$D" \
+$S paper --runs 6000 --vary safety.mode=paper,reachable --out "$C/paper"
+$S paper-rule5 --runs 1200 --out "$C/paper-rule5"
+$S paper-rule5 --runs 100 --vary safety.rule5_supervisor=off --out "$C/paper-rule5-off"
+$S paper-recorded --runs 2400 --vary "humans.0.departure_step=$D" \
    --vary "humans.1.departure_step=$D" --vary "humans.2.departure_step=$D" \
    --vary "humans.3.departure_step=$D" --vary "humans.4.departure_step=$D" \
    --out "$C/paper-recorded"
-$S paper-social --runs 300 --out "$C/paper-social"
-$S paper-rule5 --runs 400 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
-$S paper-social --runs 100 --vary safety.mode=paper --out "$C/paper-social-paper"
+$S paper-social --runs 150 --out "$C/paper-social"
+$S paper-rule5 --runs 150 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
+$S paper-social --runs 50 --vary safety.mode=paper --out "$C/paper-social-paper"

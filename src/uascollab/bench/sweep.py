@@ -8,7 +8,9 @@ Measures runs per second of the same runs executed
 4. on a 2-worker Dask ``LocalCluster`` (processes, one thread each; the cluster's
    start-up is timed separately and excluded),
 
-each repeated ``--repeats`` times into a fresh folder (medians reported), and derives
+each repeated ``--repeats`` times into a fresh folder (medians reported; wall time, and
+CPU time of the process and its pool workers, so that runs per CPU-second, the
+throughput per busy core, can be read on a shared machine), and derives
 the scaling ``rps(2 workers) / rps(1 worker)`` and the per-run overhead of the sweep
 machinery ``(t_pool1 - t_loop) / runs`` (process start, pickling, Parquet writes);
 the machinery alone is also timed on 64 empty runs (:func:`null_run`).
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -76,13 +79,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its finished (reaped) worker processes."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+_CPU: dict[int, list[float]] = {}
+
+
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
+    """Median wall time of ``fn`` over ``repeats`` calls; the CPU times (this process and
+    the pool's workers, which exit before ``fn`` returns) go to ``_CPU[id(fn)]``."""
+    times, cpu = [], []
     for _ in range(repeats):
+        c0 = _cpu_s()
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+        cpu.append(_cpu_s() - c0)
+    _CPU[id(fn)] = cpu
     return statistics.median(times)
+
+
+def _timed(res: dict[str, Any], key: str, fn: Callable[[], object], repeats: int) -> None:
+    """``res[key + "_s"]``: median wall time; ``res[key + "_cpu_s"]``: median CPU time."""
+    res[f"{key}_s"] = _median_time(fn, repeats)
+    res[f"{key}_cpu_s"] = statistics.median(_CPU.pop(id(fn)))
 
 
 def _pick_workload(kind: str, planner: str) -> tuple[RunFn, str]:
@@ -107,7 +131,7 @@ def measure(
     specs = [RunSpec(i, i, planner, "paper") for i in range(runs)]
     res: dict[str, Any] = {"workload": label, "runs": runs, "repeats": repeats,
                            "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
-    res["loop_s"] = _median_time(lambda: [fn(s) for s in specs], repeats)
+    _timed(res, "loop", lambda: [fn(s) for s in specs], repeats)
     with tempfile.TemporaryDirectory(prefix="uascollab-bench-sweep-") as tmp:
         counter = iter(range(10**6))
 
@@ -115,8 +139,8 @@ def measure(
             run_sweep("paper", Path(tmp) / f"s{next(counter)}", runs=runs, planners=[planner],
                       run_fn=fn, **kw)
 
-        res["pool1_s"] = _median_time(lambda: sweep(workers=1), repeats)
-        res["pool2_s"] = _median_time(lambda: sweep(workers=2), repeats)
+        _timed(res, "pool1", lambda: sweep(workers=1), repeats)
+        _timed(res, "pool2", lambda: sweep(workers=2), repeats)
         if dask:
             try:
                 import distributed
@@ -139,6 +163,8 @@ def measure(
     for key in ("loop", "pool1", "pool2", "dask2"):
         if f"{key}_s" in res:
             res[f"{key}_runs_per_s"] = runs / res[f"{key}_s"]
+        if f"{key}_cpu_s" in res:
+            res[f"{key}_runs_per_cpu_s"] = runs / res[f"{key}_cpu_s"]
     res["scaling_pool2_over_pool1"] = res["pool2_runs_per_s"] / res["pool1_runs_per_s"]
     res["overhead_per_run_s"] = (res["pool1_s"] - res["loop_s"]) / runs
     res["pool1_over_loop_time_ratio"] = res["pool1_s"] / res["loop_s"]
@@ -164,11 +190,16 @@ def main(args: argparse.Namespace) -> int:
     for key, name in (("loop", "plain loop (baseline)"), ("pool1", "local pool, 1 worker"),
                       ("pool2", "local pool, 2 workers"), ("dask2", "Dask LocalCluster, 2")):
         if f"{key}_s" in res:
-            print(f"  {name:<26} {res[f'{key}_s']:8.3f} s  {res[f'{key}_runs_per_s']:8.2f} runs/s")
+            cpu = (f"  {res[f'{key}_runs_per_cpu_s']:8.2f} runs per CPU-second"
+                   if f"{key}_cpu_s" in res else "")
+            print(f"  {name:<26} {res[f'{key}_s']:8.3f} s  {res[f'{key}_runs_per_s']:8.2f} runs/s"
+                  + cpu)
     if "dask_startup_s" in res:
         print(f"  Dask cluster start-up (excluded) {res['dask_startup_s']:.2f} s")
     if "dask_error" in res:
         print(f"  Dask: {res['dask_error']}")
+    print("runs per CPU-second: the runs' throughput per busy core, whatever else the "
+          "machine runs (this process and its workers)")
     print(f"scaling 2 vs 1 local workers: x{res['scaling_pool2_over_pool1']:.2f}")
     if "scaling_dask2_over_pool1" in res:
         print(f"scaling Dask 2 vs local 1:    x{res['scaling_dask2_over_pool1']:.2f}")

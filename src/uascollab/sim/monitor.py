@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -91,12 +92,44 @@ def continuous_separation_m(
     n_h = human_xy.shape[1]
     if n_h == 0:
         return np.full(len(t), np.inf)
-    tt = np.clip(t, step_times[0], step_times[-1])
-    hx = np.empty((len(t), n_h, 2))
-    for j in range(2):
+    hum = np.ascontiguousarray(human_xy, dtype=np.float64)
+    xp = np.ascontiguousarray(step_times, dtype=np.float64)
+    tt = np.clip(np.asarray(t, dtype=np.float64), xp[0], xp[-1])
+    seg = np.clip(np.searchsorted(xp, tt, side="right") - 1, 0, len(xp) - 1)
+    out: NDArray[np.float64] = _tick_separation(
+        tt, seg, np.ascontiguousarray(r_xy, dtype=np.float64), xp, hum)
+    return out
+
+
+def _tick_separation(tt: NDArray[np.float64], seg: NDArray[np.int64], r: NDArray[np.float64],
+                     xp: NDArray[np.float64], hum: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Compiled body of :func:`continuous_separation_m`: ``np.interp``'s formula (on
+    ``[xp_j, xp_j+1)`` ``slope_j (x - xp_j) + fp_j``, ``fp_j`` at a step time, ``fp_last``
+    at the last; ``seg[i]``: the step interval of tick ``i``), the same operations in the
+    same order, so the same bits."""
+    n, n_h, n_s = len(tt), hum.shape[1], len(xp)
+    out = np.empty(n)
+    for i in range(n):
+        x, j = tt[i], seg[i]
+        best = np.inf
         for h in range(n_h):
-            hx[:, h, j] = np.interp(tt, step_times, human_xy[:, h, j])
-    return np.sqrt(((hx - r_xy[:, None, :]) ** 2).sum(axis=2)).min(axis=1)
+            if j + 1 >= n_s or x == xp[j]:
+                hx, hy = hum[j, h, 0], hum[j, h, 1]
+            else:
+                dx = xp[j + 1] - xp[j]
+                sx = (hum[j + 1, h, 0] - hum[j, h, 0]) / dx
+                sy = (hum[j + 1, h, 1] - hum[j, h, 1]) / dx
+                hx = sx * (x - xp[j]) + hum[j, h, 0]
+                hy = sy * (x - xp[j]) + hum[j, h, 1]
+            ex, ey = hx - r[i, 0], hy - r[i, 1]
+            d = np.sqrt(ex * ex + ey * ey)
+            if d < best or d != d:  # NaN wins, as in np.min
+                best = d
+        out[i] = best
+    return out
+
+
+_tick_separation = numba.njit(cache=True, nogil=True)(_tick_separation)
 
 
 def obstacle_ticks(grid: Grid, r_xy: NDArray[np.float64]) -> int:
