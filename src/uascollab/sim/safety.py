@@ -181,7 +181,7 @@ class ReachableShield:
             chunks.append(_chain_pairs(self._future[: n_layers + 1, h], int(p[0]), int(p[1]),
                                        reach))
         rows = np.vstack(chunks) if chunks else np.zeros((0, 9), dtype=np.int64)
-        out = []
+        out: list[tuple[NDArray[np.float64], ...]] = []
         for j in range(n_layers):
             m = self.grid.to_metres(rows[rows[:, 0] == j, 1:].reshape(-1, 4, 2))
             out.append((m[:, 0], m[:, 1], m[:, 2], m[:, 3]))
@@ -246,9 +246,10 @@ class ReachableShield:
                             >= self.required_m)
         layer = np.concatenate([np.full(len(pr[0]), j, dtype=np.int64)
                                 for j, pr in enumerate(pairs)])
-        boxes = [np.ascontiguousarray(np.concatenate([pr[i] for pr in pairs]).reshape(-1, 2))
-                 for i in range(4)]
-        value = _recursion(base, cheb, tix, value, a, b, *boxes, layer, dev_ok,
+        lo0, hi0, lo1, hi1 = (
+            np.ascontiguousarray(np.concatenate([pr[i] for pr in pairs]).reshape(-1, 2))
+            for i in range(4))
+        value = _recursion(base, cheb, tix, value, a, b, lo0, hi0, lo1, hi1, layer, dev_ok,
                            float(self.required_m), n_h)
         first = u[None, :] + ACTION_DELTAS
         fx, fy = first[:, 0] - x0, first[:, 1] - y0
