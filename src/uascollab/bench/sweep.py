@@ -76,6 +76,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workload", choices=("auto", "sim", "synthetic"), default="auto",
                         help="auto: the paper simulation if it runs, else synthetic")
     parser.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        dest="overrides",
+                        help="scenario override of every run, repeatable (e.g. "
+                        "safety.mode=reachable); default: the paper scenario as is")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
@@ -109,26 +113,32 @@ def _timed(res: dict[str, Any], key: str, fn: Callable[[], object], repeats: int
     res[f"{key}_cpu_s"] = statistics.median(_CPU.pop(id(fn)))
 
 
-def _pick_workload(kind: str, planner: str) -> tuple[RunFn, str]:
+def _pick_workload(kind: str, planner: str,
+                   overrides: tuple[tuple[str, Any], ...] = ()) -> tuple[RunFn, str]:
     if kind == "synthetic":
         return synthetic_run, "synthetic (forced)"
     try:
-        simulate_run(RunSpec(0, 0, planner, "paper"))
+        simulate_run(RunSpec(0, 0, planner, "paper", overrides))
     except Exception as exc:
         if kind == "sim":
             raise
         reason = f"{type(exc).__name__}: {exc}"
         return synthetic_run, f"synthetic: the paper simulation failed ({reason})"
-    return simulate_run, f"paper scenario, planner {planner}, no plots"
+    sets = "".join(f", {k}={v}" for k, v in overrides)
+    return simulate_run, f"paper scenario{sets}, planner {planner}, no plots"
 
 
 def measure(
     runs: int = 8, repeats: int = 3, planner: str = "mdp", workload: str = "auto",
-    dask: bool = True,
+    dask: bool = True, overrides: tuple[tuple[str, Any], ...] = (),
 ) -> dict[str, Any]:
-    """Run the measurements; returns the figures (seconds, runs per second, ratios)."""
-    fn, label = _pick_workload(workload, planner)
-    specs = [RunSpec(i, i, planner, "paper") for i in range(runs)]
+    """Run the measurements; returns the figures (seconds, runs per second, ratios).
+
+    ``overrides`` (``(name, value)`` pairs) apply to every run, in the loop and in the
+    sweeps (as one-value ``--vary`` options)."""
+    fn, label = _pick_workload(workload, planner, overrides)
+    specs = [RunSpec(i, i, planner, "paper", overrides) for i in range(runs)]
+    vary = [f"{k}=[{v}]" for k, v in overrides]
     res: dict[str, Any] = {"workload": label, "runs": runs, "repeats": repeats,
                            "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
     _timed(res, "loop", lambda: [fn(s) for s in specs], repeats)
@@ -137,7 +147,7 @@ def measure(
 
         def sweep(**kw: Any) -> None:
             run_sweep("paper", Path(tmp) / f"s{next(counter)}", runs=runs, planners=[planner],
-                      run_fn=fn, **kw)
+                      run_fn=fn, vary=vary, **kw)
 
         _timed(res, "pool1", lambda: sweep(workers=1), repeats)
         _timed(res, "pool2", lambda: sweep(workers=2), repeats)
@@ -179,7 +189,16 @@ def main(args: argparse.Namespace) -> int:
         from uascollab.errors import SweepError
 
         raise SweepError(f"--runs and --repeats must be >= 1, got {args.runs}, {args.repeats}")
-    res = measure(args.runs, args.repeats, args.planner, args.workload, dask=not args.no_dask)
+    overrides = []
+    for text in args.overrides:
+        name, sep, value = text.partition("=")
+        if not sep or not name:
+            from uascollab.errors import SweepError
+
+            raise SweepError(f"--set {text!r}: expected NAME=VALUE")
+        overrides.append((name.strip(), value.strip()))
+    res = measure(args.runs, args.repeats, args.planner, args.workload, dask=not args.no_dask,
+                  overrides=tuple(overrides))
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
