@@ -9,12 +9,12 @@ C=${1:?usage: scripts/safety_campaign.sh OUT_DIR}
 S="uascollab sweep --workers ${WORKERS:-2} --no-progress"
 D='randint(0,15)'
 $S paper --runs 6000 --vary safety.mode=paper,reachable --out "$C/paper"
-$S paper-rule5 --runs 700 --out "$C/paper-rule5"
 $S paper-rule5 --runs 60 --vary safety.rule5_supervisor=off --out "$C/paper-rule5-off"
-$S paper-recorded --runs 3050 --vary "humans.0.departure_step=$D" \
+$S paper-rule5 --runs 80 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
+$S paper-rule5 --runs 700 --out "$C/paper-rule5"
+$S paper-social --runs 60 --out "$C/paper-social"
+$S paper-social --runs 20 --vary safety.mode=paper --out "$C/paper-social-paper"
+$S paper-recorded --runs 3080 --vary "humans.0.departure_step=$D" \
    --vary "humans.1.departure_step=$D" --vary "humans.2.departure_step=$D" \
    --vary "humans.3.departure_step=$D" --vary "humans.4.departure_step=$D" \
    --out "$C/paper-recorded"
-$S paper-social --runs 80 --out "$C/paper-social"
-$S paper-rule5 --runs 80 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
-$S paper-social --runs 30 --vary safety.mode=paper --out "$C/paper-social-paper"
