@@ -197,6 +197,20 @@ def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
 
 _WARM: set[tuple[object, str]] = set()
 
+#: Synthesised UAS-only supervisors per net object (a sweep worker reuses one net).
+_SYNTH: dict[int, tuple[PetriNet, UasSupervisor]] = {}
+
+
+def _supervisor(net: PetriNet) -> UasSupervisor:
+    """:func:`~uascollab.petri.synthesize_uas_supervisor`, once per net and process."""
+    hit = _SYNTH.get(id(net))
+    if hit is None or hit[0] is not net:
+        if len(_SYNTH) >= 8:
+            _SYNTH.pop(next(iter(_SYNTH)))
+        hit = (net, synthesize_uas_supervisor(net))
+        _SYNTH[id(net)] = hit
+    return hit[1]
+
 
 def _warm_up(spec: str | Factory | Planner, params: PlannerParams) -> None:
     # The first solve in a process loads (or compiles, seconds) the numba kernel, which
@@ -257,7 +271,7 @@ class LoopCore:
                                                      Kind.UAS)
         self.synthesized: UasSupervisor | None = None
         if scenario.safety.rule5_supervisor == "synthesized":
-            self.synthesized = synthesize_uas_supervisor(self.net)
+            self.synthesized = _supervisor(self.net)
         self.perception = make_perception(scenario, self.grid)
         self.rule5_off = scenario.safety.rule5_supervisor == "off"
         # The reachable-set layer (safety.mode: reachable): same prediction in the cost
