@@ -17,9 +17,9 @@ fi
 [ "$PART" = paper ] && exit 0
 $S paper-rule5 --runs 60 --vary safety.rule5_supervisor=off --out "$C/paper-rule5-off"
 $S paper-rule5 --runs 80 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
-$S paper-rule5 --runs 700 --out "$C/paper-rule5"
-$S paper-social --runs 60 --out "$C/paper-social"
-$S paper-social --runs 20 --vary safety.mode=paper --out "$C/paper-social-paper"
+$S paper-rule5 --runs 1400 --out "$C/paper-rule5"
+$S paper-social --runs 150 --out "$C/paper-social"
+$S paper-social --runs 50 --vary safety.mode=paper --out "$C/paper-social-paper"
 $S paper-recorded --runs 3080 --vary "humans.0.departure_step=$D" \
    --vary "humans.1.departure_step=$D" --vary "humans.2.departure_step=$D" \
    --vary "humans.3.departure_step=$D" --vary "humans.4.departure_step=$D" \
