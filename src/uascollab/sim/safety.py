@@ -8,12 +8,17 @@ every step it
 2. adds the reachable sets of the next ``horizon`` steps to the planner's predicted
    occupancy (the cost of Eq. 22 then charges them like the paper's heat map);
 3. shields the UAS's move with the same prediction: a move is allowed only if its
-   guaranteed clearance during the step (:meth:`ReachablePredictor.move_clearance`) is
-   at least the collision distance plus ``margin_m`` (the tracking deviation from the
-   straight segment). If the paper's MNS shield leaves no such move, the reachable-set
-   test alone decides; if no move is clear, the UAS takes the move of largest
+   guaranteed clearance during the step (:meth:`ReachablePredictor.move_clearance` for
+   humans who left the paper's prediction, :meth:`ReachableShield.model_clearance` for
+   those inside it, who reach only ``1 + 2 d`` cells a step) is at least the collision
+   distance plus ``margin_m`` (the tracking deviation from the straight segment);
+   among those it prefers the moves after which ``H`` more clear moves exist against
+   the prediction (:meth:`ReachableShield.viable_steps`, a backward recursion over the
+   time-expanded grid). If no move is clear, the UAS takes the move of largest
    clearance, so a held or hovering UAS backs away from an approaching human instead of
    waiting in its path. Rule-5 blocks are never lifted.
+
+See ``docs/safety.md`` for the campaign that measures it.
 """
 
 from __future__ import annotations
