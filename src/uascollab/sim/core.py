@@ -195,12 +195,34 @@ def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
     return HumanPerception(grid, params=params, model=pc.intention_model)
 
 
+_WARM: set[tuple[object, str]] = set()
+
+#: Synthesised UAS-only supervisors per net object (a sweep worker reuses one net).
+_SYNTH: dict[int, tuple[PetriNet, UasSupervisor]] = {}
+
+
+def _supervisor(net: PetriNet) -> UasSupervisor:
+    """:func:`~uascollab.petri.synthesize_uas_supervisor`, once per net and process."""
+    hit = _SYNTH.get(id(net))
+    if hit is None or hit[0] is not net:
+        if len(_SYNTH) >= 8:
+            _SYNTH.pop(next(iter(_SYNTH)))
+        hit = (net, synthesize_uas_supervisor(net))
+        _SYNTH[id(net)] = hit
+    return hit[1]
+
+
 def _warm_up(spec: str | Factory | Planner, params: PlannerParams) -> None:
     # The first solve in a process loads (or compiles, seconds) the numba kernel, which
     # is not a replan time: pay it on a 3x3 grid, outside the timed steps. The heat map
     # must be given (float64, as perception's): without one the fused kernel is skipped
     # and step 0 paid the compilation (planner_ms_max 6371 ms on a first run).
+    # Once per process and planner: a sweep worker pays it for its first run only.
     if isinstance(spec, str) or isinstance(spec, type):
+        key = (spec, repr(params))
+        if key in _WARM:
+            return
+        _WARM.add(key)
         heat = np.zeros((params.n_tau, 3, 3))
         make_planner(spec, Grid(3, 3), (0, 0), (2, 2), params).plan(0, (0, 0), heat)
 
@@ -249,7 +271,7 @@ class LoopCore:
                                                      Kind.UAS)
         self.synthesized: UasSupervisor | None = None
         if scenario.safety.rule5_supervisor == "synthesized":
-            self.synthesized = synthesize_uas_supervisor(self.net)
+            self.synthesized = _supervisor(self.net)
         self.perception = make_perception(scenario, self.grid)
         self.rule5_off = scenario.safety.rule5_supervisor == "off"
         # The reachable-set layer (safety.mode: reachable): same prediction in the cost
@@ -331,8 +353,10 @@ class LoopCore:
             # Humans who follow the paper's prediction keep it (its support at k + 1,
             # checked along the whole step); those who left it get reachable sets.
             trust = self.scenario.safety.trust_model
-            self.reach.observe(obs.humans, self._walking,
-                               perception.support(k - 1, 2) if trust else None)
+            future = (np.stack([perception.support(k - 1, 2 + j)
+                                for j in range(self.reach.viability_steps + 1)])
+                      if trust else None)
+            self.reach.observe(obs.humans, self._walking, future=future)
             heat = np.maximum(heat, self.reach.occupancy(self.n_tau))
         # The MNS shield keeps to the paper's model (Eq. 14); the cost sees the union.
         self._paper_heat = paper_heat
