@@ -605,36 +605,38 @@ class SteppedVehicle:
         return _result(s, xs, us, None, status, message, "custom", self.params)
 
 
-class BuiltinVehicle:
-    """The ``builtin`` vehicle: :func:`fly_builtin` with the config's drag and wind."""
+class _ConfiguredVehicle:
+    """A vehicle of a :class:`VehicleConfig` flown by one of this module's flight loops."""
+
+    #: The flight loop: ``(reference, params, law, rate, *, aero, wind, divergence_m,
+    #: t_final) -> TrackingResult``.
+    _flight: Callable[..., TrackingResult]
 
     def __init__(self, config: VehicleConfig) -> None:
         self.config = config
 
     def fly(self, reference: Reference, law: Law, control_rate_hz: float = 100.0, *,
             divergence_m: float = 2.0, t_final: float | None = None) -> TrackingResult:
-        """Fly ``reference`` with ``law`` on the 14-state model (Eqs. 27-29) plus drag."""
+        """Fly ``reference`` with ``law`` on this vehicle (the config's drag and wind)."""
         check_compatible(law, self.config.model)
         c = self.config
-        return fly_builtin(reference, c.resolved_params(), law, control_rate_hz,
-                           aero=c.aero_on, wind=wind_function(c.wind),
-                           divergence_m=divergence_m, t_final=t_final)
+        return type(self)._flight(reference, c.resolved_params(), law, control_rate_hz,
+                                  aero=c.aero_on, wind=wind_function(c.wind),
+                                  divergence_m=divergence_m, t_final=t_final)
 
 
-class RotorPyVehicle:
-    """The ``rotorpy`` vehicle: :func:`fly_rotorpy_vehicle` (RotorPy's ``Multirotor``)."""
+class BuiltinVehicle(_ConfiguredVehicle):
+    """The ``builtin`` vehicle: :func:`fly_builtin` (the 14-state model, Eqs. 27-29, plus
+    drag) with the config's drag and wind."""
 
-    def __init__(self, config: VehicleConfig) -> None:
-        self.config = config
+    _flight = staticmethod(fly_builtin)
 
-    def fly(self, reference: Reference, law: Law, control_rate_hz: float = 100.0, *,
-            divergence_m: float = 2.0, t_final: float | None = None) -> TrackingResult:
-        """Fly ``reference`` with ``law``, every tick on RotorPy's ``Multirotor``."""
-        check_compatible(law, self.config.model)
-        c = self.config
-        return fly_rotorpy_vehicle(reference, c.resolved_params(), law, control_rate_hz,
-                                   aero=c.aero_on, wind=wind_function(c.wind),
-                                   divergence_m=divergence_m, t_final=t_final)
+
+class RotorPyVehicle(_ConfiguredVehicle):
+    """The ``rotorpy`` vehicle: :func:`fly_rotorpy_vehicle`, every tick on RotorPy's
+    ``Multirotor``."""
+
+    _flight = staticmethod(fly_rotorpy_vehicle)
 
 
 def fly_reference(

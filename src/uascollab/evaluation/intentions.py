@@ -51,7 +51,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, ParamSpec, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,6 +61,9 @@ from uascollab.errors import DataError
 from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
 from uascollab.workplace import Grid
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
 
 #: Fractions of each path observed, 10 % to 90 %.
 DEFAULT_FRACTIONS: tuple[float, ...] = tuple(round(0.1 * i, 1) for i in range(1, 10))
@@ -491,6 +494,25 @@ def _silhouette_text(regions: GoalRegions, k_range: tuple[int, int]) -> str:
     return f"k = {regions.k} by silhouette over {k_range[0]}..{k_range[1]}, silhouette {s:.3f}"
 
 
+def _one_blas_thread(fn: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Run ``fn`` with one BLAS thread.
+
+    Small matrices: BLAS threads only contend (a shared 2-core machine ran the fits ~3x
+    slower with them); the results do not depend on it.
+    """
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_one_blas_thread
 def evaluate_intentions(
     path: str | Path,
     *,
@@ -560,35 +582,6 @@ def evaluate_intentions(
     PerceptionError
         For an unknown model name or parameter.
     """
-    from threadpoolctl import threadpool_limits
-
-    # Small matrices: BLAS threads only contend (a shared 2-core machine ran the fits
-    # ~3x slower with them); the results do not depend on it.
-    with threadpool_limits(limits=1):
-        return _evaluate(
-            path, cell_size=cell_size, dt=dt, models=models, model_params=model_params,
-            fractions=fractions, k_range=k_range, k=k, split=split, fit_on=fit_on,
-            min_steps=min_steps, margin=margin, seed=seed, progress=progress,
-        )  # fmt: skip
-
-
-def _evaluate(
-    path: str | Path,
-    *,
-    cell_size: float = 0.5,
-    dt: float = 0.4,
-    models: Sequence[str | tuple[str, GoalModel]] = ("paper", "nearest", "boltzmann"),
-    model_params: Mapping[str, Mapping[str, Any]] | None = None,
-    fractions: Sequence[float] = DEFAULT_FRACTIONS,
-    k_range: tuple[int, int] = (3, 8),
-    k: int | None = None,
-    split: bool = False,
-    fit_on: str | Path | None = None,
-    min_steps: int = 5,
-    margin: int = 2,
-    seed: int = 0,
-    progress: Progress | None = None,
-) -> EvaluationResult:
     from uascollab.evaluation.calibration import expected_calibration_error
 
     fr = np.asarray(fractions, dtype=np.float64)
