@@ -212,7 +212,25 @@ class _BufferBank(_Bank):
         return np.asarray(u)
 
 
-class RayVoronoiBank(_BufferBank):
+class _PosteriorBank(_BufferBank):
+    """A buffer bank that stores each human's log goal weights per step (``_logp``)."""
+
+    _human_arrays = (("_buf", 0.0), ("_count", 0), ("_walked", 0.0), ("_logp", 0.0))
+    _candidate_arrays = frozenset({"_logp"})
+
+    def _alloc(self, n_h: int, c: int) -> None:
+        super()._alloc(n_h, c)
+        self._logp = np.zeros((n_h, c))
+
+    def _reset(self, h: int) -> None:
+        super()._reset(h)
+        self._logp[h] = 0.0
+
+    def _log_weights(self) -> NDArray[np.float64]:
+        return self._logp
+
+
+class RayVoronoiBank(_PosteriorBank):
     """Online ``ray-voronoi`` posteriors of many humans (module docstring).
 
     Parameters
@@ -223,21 +241,11 @@ class RayVoronoiBank(_BufferBank):
         Capacity (see :meth:`grow`).
     """
 
-    _human_arrays = (("_buf", 0.0), ("_count", 0), ("_walked", 0.0), ("_logp", 0.0))
-    _candidate_arrays = frozenset({"_logp"})
 
     def __init__(self, model: RayVoronoiIntention, n_humans: int, n_candidates: int) -> None:
         self.model = model
         self.n_keep = model.smooth + 1
         super().__init__(model.grid, n_humans, n_candidates)
-
-    def _alloc(self, n_h: int, c: int) -> None:
-        super()._alloc(n_h, c)
-        self._logp = np.zeros((n_h, c))
-
-    def _reset(self, h: int) -> None:
-        super()._reset(h)
-        self._logp[h] = 0.0
 
     def _step(self, idx: NDArray[np.int64], pos: NDArray[np.float64]) -> None:
         from uascollab.perception.voronoi import stop_mass, stop_probabilities
@@ -252,9 +260,6 @@ class RayVoronoiBank(_BufferBank):
                              n_dir=m.n_dir, n_dist=m.n_dist)  # fmt: skip
         p = stop_probabilities(mass[0], ok, m.eps, valid)
         self._logp[idx] = np.log(np.where(valid, p, 1.0))
-
-    def _log_weights(self) -> NDArray[np.float64]:
-        return self._logp
 
 
 class LogitBank(_BufferBank):
@@ -334,7 +339,7 @@ class LogitBank(_BufferBank):
         return self._util
 
 
-class VelocityBank(_BufferBank):
+class VelocityBank(_PosteriorBank):
     """Online ``cv-heading`` / ``extrapolation`` choices of many humans (module doc).
 
     Keeps the last two positions; per step one vectorised score over all humans.
@@ -345,22 +350,12 @@ class VelocityBank(_BufferBank):
     n_humans, n_candidates : int
     """
 
-    _human_arrays = (("_buf", 0.0), ("_count", 0), ("_walked", 0.0), ("_logp", 0.0))
-    _candidate_arrays = frozenset({"_logp"})
     _needs_origin = False
     n_keep = 2
 
     def __init__(self, model: Any, n_humans: int, n_candidates: int) -> None:
         self.model = model
         super().__init__(model.grid, n_humans, n_candidates)
-
-    def _alloc(self, n_h: int, c: int) -> None:
-        super()._alloc(n_h, c)
-        self._logp = np.zeros((n_h, c))
-
-    def _reset(self, h: int) -> None:
-        super()._reset(h)
-        self._logp[h] = 0.0
 
     def _step(self, idx: NDArray[np.int64], pos: NDArray[np.float64]) -> None:
         from uascollab.perception.motion import hard_choice
@@ -373,9 +368,6 @@ class VelocityBank(_BufferBank):
         p[~moving] = valid[~moving] / np.sum(valid[~moving], axis=1, keepdims=True)
         with np.errstate(divide="ignore"):
             self._logp[idx] = np.log(p)
-
-    def _log_weights(self) -> NDArray[np.float64]:
-        return self._logp
 
 
 def bank_of(model: Any, n_humans: int, n_candidates: int) -> _Bank | None:
