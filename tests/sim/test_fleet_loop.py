@@ -114,12 +114,13 @@ def test_one_uas_fleet_flies_as_the_single_loop():
     fleet = simulate_fleet_scenario(s, track=False)
     single = simulate(s, track=False)
     np.testing.assert_array_equal(fleet.uas_cells["uas"], single.uas_cells)
-    assert fleet.status == "completed" and single.status == "reached_goal"
+    assert fleet.status == single.status == "reached_goal"
 
 
 def test_every_uas_lands_at_its_goal(fleet_run, paper_fleet):
     _, r = fleet_run
-    assert r.status == "completed"
+    assert r.status == "reached_goal"
+    assert {u["status"] for u in r.per_uas.values()} == {"reached_goal"}
     for v in paper_fleet.vehicles:
         c = r.uas_cells[v.name]
         air = np.flatnonzero((c >= 0).all(axis=1))
@@ -182,14 +183,14 @@ def test_independent_baseline_runs(paper_fleet):
     r = simulate_fleet_scenario(paper_fleet, seed=0, track=False,
                                 fleet=FleetParams("independent"))
     assert r.metrics["coordination"] == "independent"
-    assert r.status in ("completed", "unsafe", "step_budget_exhausted")
-    if r.metrics["uas_uas_collisions"]:
-        assert r.status == "unsafe"
+    assert r.status in ("reached_goal", "collision", "timeout")
+    assert (r.status == "collision") == (r.metrics["uas_uas_collisions"] > 0
+                                         or r.metrics["min_uas_uas_separation_m"] < 0.5)
 
 
 def test_tracked_flight_separation(paper_fleet):
     r = simulate_fleet_scenario(paper_fleet, seed=0, track=True, record_ticks=True)
-    assert r.status == "completed"
+    assert r.status == "reached_goal" and r.metrics["separation_source"] == "ticks"
     assert set(r.tracks) == {"uas-a", "uas-b", "uas-c"}
     tr_a, tr_b = r.tracks["uas-a"], r.tracks["uas-b"]
     assert tr_b.t[0] == 0.0 and r.tracks["uas-c"].t[0] == pytest.approx(2 * 5.0)
@@ -209,11 +210,11 @@ def test_small_campaign_is_safe(paper_fleet):
     out = fleet_campaign(paper_fleet, 6, seed=100)
     s = out["summary"]
     assert s["runs"] == 6 == len(out["runs"])
-    assert s["completed"] + s["deadlock"] + s["step_budget_exhausted"] == 6
+    assert s["reached_goal"] + s["deadlock"] + s["timeout"] == 6
     for key in ("human_uas_collisions", "uas_uas_collisions", "rule5_violations",
-                "unsafe"):
+                "collision", "rule5_violation", "obstacle", "numerical_failure"):
         assert s[key] == 0, key
-    assert len(out["unfinished"]) == 6 - s["completed"]
+    assert len(out["unfinished"]) == 6 - s["reached_goal"]
     assert s["human_uas_collisions"] == sum(x["human_uas_collisions"] for x in out["runs"])
 
 
@@ -222,7 +223,7 @@ def test_cli_run_fleet(tmp_path):
     assert main(["run", "paper-fleet", "--out", str(out), "--no-plots", "--quiet"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert set(m["per_uas"]) == {"uas-a", "uas-b", "uas-c"}
-    assert m["reached_goal"] == sum(v["outcome"] == "reached_goal"
+    assert m["reached_goal"] == sum(v["status"] == "reached_goal"
                                     for v in m["per_uas"].values())
     assert "| uas-b |" in (out / "per_uas.md").read_text()
 
@@ -253,8 +254,8 @@ def test_cli_fleet_campaign(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert [r["seed"] for r in data["runs"]] == [40, 41]
     s = data["summary"]
-    assert s["completed"] == sum(r["status"] == "completed" for r in data["runs"])
-    assert f"| completed | {s['completed']} |" in capsys.readouterr().out
+    assert s["reached_goal"] == sum(r["status"] == "reached_goal" for r in data["runs"])
+    assert f"| reached_goal | {s['reached_goal']} |" in capsys.readouterr().out
     assert main(["fleet-campaign", "paper", "--runs", "1", "--quiet"]) == 2
     assert "not a fleet scenario" in capsys.readouterr().err
 
@@ -267,8 +268,8 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
 
     short = apply_overrides(paper_fleet, {"clock.max_steps": 4})
     r = simulate_fleet_scenario(short, seed=0, track=False)
-    assert r.status == "step_budget_exhausted"  # honest: nobody landed in 4 steps
-    assert all(u["outcome"] == "step_budget_exhausted" for u in r.per_uas.values())
+    assert r.status == "timeout"  # honest: nobody landed in 4 steps
+    assert all(u["status"] == "timeout" for u in r.per_uas.values())
     files = {p.name for p in write_fleet_outputs(r, tmp_path)}
     assert {"metrics.json", "fleet_steps.parquet", "per_uas.md", "fleet_paths.png",
             "animation.gif", "report.html"} <= files
@@ -297,8 +298,8 @@ def test_eight_uas_fleets(name):
     s = load_embedded(name)
     assert len(s.vehicles) == 8
     r = simulate_fleet_scenario(s, seed=1, track=False)
-    landed = [n for n, u in r.per_uas.items() if u["outcome"] == "reached_goal"]
-    assert (r.status == "completed") == (len(landed) == 8)
+    landed = [n for n, u in r.per_uas.items() if u["status"] == "reached_goal"]
+    assert (r.status == "reached_goal") == (len(landed) == 8)
     cheb = np.inf
     for k in range(len(r.human_cells)):
         here = [r.uas_cells[n][k] for n in r.uas_cells if r.uas_cells[n][k][0] >= 0]
@@ -312,8 +313,8 @@ def test_eight_uas_fleets(name):
 def test_report_verdict_of_fleet_statuses():
     from uascollab.report.html import verdict
 
-    assert verdict({"status": "completed", "steps": 30, "rule5_violations": 0})[1]
-    assert not verdict({"status": "completed", "steps": 30, "rule5_violations": 1})[1]
+    assert verdict({"status": "reached_goal", "steps": 30, "rule5_violations": 0})[1]
+    assert not verdict({"status": "reached_goal", "steps": 30, "rule5_violations": 1})[1]
     line, ok = verdict({"status": "deadlock", "steps": 12})
     assert not ok and "deadlock" in line
 

@@ -16,9 +16,11 @@ from uascollab.scenario import load_any
 
 #: Rows of the campaign table (summary keys), in order.
 TABLE_KEYS = (
-    "runs", "completed", "deadlock", "step_budget_exhausted", "unsafe", "numerical_failure",
+    "runs", "reached_goal", "collision", "rule5_violation", "obstacle", "deadlock", "timeout",
+    "numerical_failure",
     "human_uas_collisions", "uas_uas_collisions", "uas_separation_violations",
-    "runs_human_uas_below_collision_distance", "collision_distance_m",
+    "runs_human_uas_below_collision_distance", "runs_uas_uas_below_collision_distance",
+    "collision_distance_m",
     "rule5_violations", "runs_rule5_binding", "mns_intrusions", "min_human_uas_separation_m",
     "min_uas_uas_separation_m", "makespan_median_steps", "makespan_min_steps",
     "makespan_max_steps", "fleet_promotions",

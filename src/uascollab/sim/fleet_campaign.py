@@ -71,14 +71,14 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
                                     record_ticks=False)
         row = {"seed": s, **{k: r.metrics.get(k) for k in RUN_KEYS}}
         rows.append(row)
-        if r.status != "completed":
+        if r.status != "reached_goal":
             last = r.steps[-1] if r.steps else None
             held = {}
             for n, u in r.per_uas.items():
-                if u["outcome"] == "reached_goal":
+                if u["status"] == "reached_goal":
                     continue
                 plan = last.plans.get(n) if last is not None else None
-                held[n] = {"outcome": u["outcome"],
+                held[n] = {"status": u["status"], "departed": u["departed"],
                            "plan_status": plan.status if plan else None,
                            "fleet_blocked": bool(plan.fleet_blocked) if plan else None,
                            "rule5_goal_blocked_steps": u["rule5_goal_blocked_steps"]}
@@ -128,6 +128,9 @@ def summarise_runs(rows: list[dict[str, Any]],
         "runs_human_uas_below_collision_distance": sum(
             x["min_human_uas_separation_m"] is not None
             and x["min_human_uas_separation_m"] < collision_distance for x in rows),
+        "runs_uas_uas_below_collision_distance": sum(
+            x["min_uas_uas_separation_m"] is not None
+            and x["min_uas_uas_separation_m"] < collision_distance for x in rows),
         "collision_distance_m": collision_distance,
         "runs_rule5_binding": sum(int(x["rule5_goal_blocked_steps"] or 0) > 0 for x in rows),
         "min_human_uas_separation_m": smallest("min_human_uas_separation_m"),

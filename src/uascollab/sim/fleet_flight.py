@@ -44,21 +44,31 @@ def fly_uas(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
                     float(res.rms_error_m), float(res.max_error_m), str(res.status))
 
 
-def continuous_distances(tracks: dict[str, UASTrack], humans: NDArray[np.int64], grid: Any,
-                          dt: float) -> tuple[float, float]:
-    """Smallest human-UAS and UAS-UAS horizontal distances at every control tick, m."""
+def continuous_distances(
+    tracks: dict[str, UASTrack], humans: NDArray[np.int64], grid: Any, dt: float
+) -> tuple[dict[str, float], dict[tuple[str, str], float]]:
+    """Smallest horizontal distances at every control tick, metres.
+
+    Returns
+    -------
+    human_uas : dict of str to float
+        Per flown UAS, to the nearest human (humans linear in time between steps,
+        :func:`~uascollab.sim.monitor.continuous_separation_m`).
+    uas_uas : dict of (str, str) to float
+        Per pair of flown UAS (names in the order of ``tracks``) over the ticks both fly.
+    """
     from uascollab.sim.monitor import continuous_separation_m
 
-    hu = np.inf
+    hu: dict[str, float] = {}
     step_t = np.arange(len(humans), dtype=np.float64) * dt
-    hum_xy = np.asarray(grid.to_metres(humans), dtype=np.float64) if humans.size else None
-    for t in tracks.values():
-        if hum_xy is not None and humans.shape[1]:
+    if humans.size and humans.shape[1]:
+        hum_xy = np.asarray(grid.to_metres(humans), dtype=np.float64)
+        for n, t in tracks.items():
             sep = continuous_separation_m(t.t, t.r[:, :2], step_t, hum_xy)
             if len(sep):
-                hu = min(hu, float(sep.min()))
-    uu = np.inf
-    names = sorted(tracks)
+                hu[n] = float(np.min(sep))
+    uu: dict[tuple[str, str], float] = {}
+    names = list(tracks)
     for i, a in enumerate(names):
         for b in names[i + 1:]:
             ta, tb = tracks[a], tracks[b]
@@ -69,6 +79,5 @@ def continuous_distances(tracks: dict[str, UASTrack], humans: NDArray[np.int64],
             tt = ta.t[sel]
             bx = np.interp(tt, tb.t, tb.r[:, 0])
             by = np.interp(tt, tb.t, tb.r[:, 1])
-            d = np.hypot(ta.r[sel, 0] - bx, ta.r[sel, 1] - by)
-            uu = min(uu, float(d.min()))
+            uu[(a, b)] = float(np.min(np.hypot(ta.r[sel, 0] - bx, ta.r[sel, 1] - by)))
     return hu, uu

@@ -16,7 +16,9 @@ time-expanded MDPs) chooses every action. One discrete step ``k``:
 3. the world's observation (human departures fire, humans' cells, the marking), the
    core's perception, then its supervisors for each airborne UAS;
 4. the monitor (below);
-5. the fleet planner; a deadlock it declares ends the run with status ``deadlock``;
+5. the fleet planner; a deadlock it declares ends the run with status ``deadlock``, as
+   does the single loop's stall rule (:class:`~uascollab.sim.outcome.StallDetector`)
+   on any airborne UAS;
 6. every airborne UAS moves to its planned cell, the humans walk; ``k + 1``.
 
 The run ends when every UAS has landed (``completed``), at a deadlock, or at the step
@@ -52,7 +54,6 @@ from numpy.typing import NDArray
 from uascollab.errors import RuleViolation, UascollabError
 from uascollab.petri import Kind, rule5_mask
 from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
-from uascollab.planning.fleet_sim import segment_min_distance
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
 from uascollab.sim.core import Sensed, planner_params
@@ -60,6 +61,8 @@ from uascollab.sim.fleet_flight import warm_up
 from uascollab.sim.fleet_metrics import fleet_result
 from uascollab.sim.fleet_result import FleetSimResult
 from uascollab.sim.loop import ClosedLoop
+from uascollab.sim.outcome import StallDetector
+from uascollab.workplace import octile_distance
 
 Cell = tuple[int, int]
 
@@ -123,6 +126,10 @@ class FleetLoop:
         self.blocked: dict[str, NDArray[np.bool_]] = {}
         self.heat: NDArray[np.float64] | None = None
         self.deadlock = False
+        #: What ended the run as a deadlock: ``"fleet"`` (the fleet planner's rule) or
+        #: ``"stall"`` (the single loop's stall rule, :class:`StallDetector`, on a UAS).
+        self.deadlock_reason: str | None = None
+        self.stall = {n: StallDetector() for n in self.names}
         self.done = False
         self.rule5_steps = 0
         self.rule5_holds = dict.fromkeys(self.names, 0)
@@ -130,20 +137,8 @@ class FleetLoop:
         self.shield_holds = dict.fromkeys(self.names, 0)
         self.t_perc: list[float] = []
         self.t_plan: list[float] = []
-        self.min_hu = np.inf
-        self.min_hu_seg = np.inf
-        self.min_uu = np.inf
-        self.min_uu_cheb = np.inf
-        self.min_uu_seg = np.inf
-        self.hu_collisions = 0
-        self.mns_intrusions = 0
+        self.rule5_per_uas = dict.fromkeys(self.names, 0)
         self.mns_d = int(scenario.perception.d)
-        self.uu_collisions = 0
-        self.sep_violations = 0
-        self.per_min_hu = dict.fromkeys(self.names, np.inf)
-        self._prev_h: NDArray[np.int64] | None = None
-        self._prev_air: dict[str, Cell] = {}
-        self._r5: dict[str, NDArray[np.bool_]] = {}
         self.last_events: dict[str, tuple[str, ...]] = {}
 
     # -- one step --------------------------------------------------------------------
@@ -158,12 +153,16 @@ class FleetLoop:
 
     def _land(self) -> None:
         self.just_landed = {}
+        # As the single loop: without a Rule-5 supervisor the transition fires anyway
+        # (the monitor then counts the violation at the goal).
+        supervised = self.scenario.safety.rule5_supervisor != "off"
         for n in list(self.air):
             if self.air[n] != self.cells[self.vehicles[n].goal]:
                 continue
             try:
                 self.world.flow.marking = self.net.fire(
-                    self.world.flow.marking, self.transition[n], Kind.UAS, supervised=True)
+                    self.world.flow.marking, self.transition[n], Kind.UAS,
+                    supervised=supervised)
             except RuleViolation:
                 # Entering the goal broke Rule 5 (the supervisor should have held it):
                 # the monitor counts it; the UAS hovers on.
@@ -191,7 +190,15 @@ class FleetLoop:
             self._r5[n] = r5
             self.goal_blocked[n] += int(r5[self.cells[v.goal]])
         self._monitor(obs.humans.astype(np.int64), obs.marking)
-        if not self.air and not self.pending:
+        for n, cell in self.air.items():
+            # the single loop's stall rule, per airborne UAS (e.g. held by Rule 5 at
+            # its goal while the marking cannot change)
+            goal = self.cells[self.vehicles[n].goal]
+            if self.stall[n].update(float(octile_distance(cell, goal)), obs.marking):
+                self.deadlock, self.deadlock_reason = True, "stall"
+        if self.deadlock:
+            self.done = True
+        elif not self.air and not self.pending:
             self.done = True
         elif self.k >= self.scenario.clock.max_steps:
             self.done = True
@@ -204,51 +211,23 @@ class FleetLoop:
         self.hum_hist.append(humans.copy())
         if self.heat is not None:
             self.heat_hist.append(self.heat[0].astype(np.float32))
-        for n, c in shown.items():
-            if len(humans):
-                d = np.hypot(humans[:, 0] - c[0], humans[:, 1] - c[1])
-                self.min_hu = min(self.min_hu, float(d.min()))
-                self.per_min_hu[n] = min(self.per_min_hu[n], float(d.min()))
-                self.hu_collisions += int((d == 0).sum())
-                cheb = np.maximum(np.abs(humans[:, 0] - c[0]), np.abs(humans[:, 1] - c[1]))
-                self.mns_intrusions += int((cheb <= self.mns_d).sum())
-        names = sorted(shown)
-        for i, a in enumerate(names):
-            for b in names[i + 1:]:
-                ca, cb = shown[a], shown[b]
-                ch = _cheb(ca, cb)
-                self.min_uu_cheb = min(self.min_uu_cheb, ch)
-                self.min_uu = min(self.min_uu, float(np.hypot(ca[0] - cb[0], ca[1] - cb[1])))
-                self.uu_collisions += int(ch == 0)
-                self.sep_violations += int(ch <= self.fleet.separation)
         # Rule 5 counting every co-worker: tokens, and airborne UAS over a workstation
-        # other than their start (their token is still there).
+        # other than their start (their token is still there). A violation is charged to
+        # every UAS that counts at a violating workstation (by its token or above it).
         uas_count = marking.uas.copy()
         for n, c in self.air.items():
             p = self._place_at.get(c)
             if p is not None and p != self.vehicles[n].start:
                 uas_count[self.net.places.index(p)] += 1
-        if bool(rule5_mask(marking.human, uas_count).any()):
+        bad = rule5_mask(marking.human, uas_count)
+        if bool(bad.any()):
             self.rule5_steps += 1
-        # between the previous step and this one: straight segments
-        if self._prev_h is not None:
-            h0, h1 = self._prev_h.astype(float), humans.astype(float)
-            for n, c1 in self.air.items():
-                c0 = self._prev_air.get(n)
-                if c0 is None:
-                    continue
-                a0, a1 = np.asarray(c0, float), np.asarray(c1, float)
-                for j in range(len(humans)):
-                    self.min_hu_seg = min(self.min_hu_seg,
-                                          segment_min_distance(a0, a1, h0[j], h1[j]))
-            moved = [n for n in self.air if n in self._prev_air]
-            for i, a in enumerate(moved):
-                for b in moved[i + 1:]:
-                    self.min_uu_seg = min(self.min_uu_seg, segment_min_distance(
-                        np.asarray(self._prev_air[a], float), np.asarray(self.air[a], float),
-                        np.asarray(self._prev_air[b], float), np.asarray(self.air[b], float)))
-        self._prev_h = humans.copy()
-        self._prev_air = dict(self.air)
+            broken = {self.net.places[i] for i in np.flatnonzero(bad)}
+            for n in self.names:
+                v = self.vehicles[n]
+                token = v.goal if n in self.landed else v.start
+                over = self._place_at.get(self.air[n]) if n in self.air else None
+                self.rule5_per_uas[n] += int(token in broken or over in broken)
 
     def step(self, actions: Mapping[str, int] | None = None, *,
              supervised: bool = True) -> FleetStep | None:
@@ -281,7 +260,7 @@ class FleetLoop:
             elif any(self.blocked[n][c] for c in nb):
                 self.shield_holds[n] += 1
         if step.deadlock:
-            self.deadlock = True
+            self.deadlock, self.deadlock_reason = True, "fleet"
             self.done = True
             return step
         self.air = dict(step.next_cells)

@@ -6,92 +6,166 @@ fleet and per-UAS metrics (see :mod:`uascollab.sim.fleet_loop` for their definit
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from uascollab import __version__
 from uascollab.sim.fleet_flight import continuous_distances, fly_uas
 from uascollab.sim.fleet_result import FleetSimResult, UASTrack
 from uascollab.sim.loop import scenario_sha256
+from uascollab.sim.monitor import obstacle_ticks, segment_separation_m
+from uascollab.sim.outcome import STATUSES, run_status
 
 if TYPE_CHECKING:
     from uascollab.sim.fleet_loop import FleetLoop
 
 
+def fleet_status(statuses: Iterable[str]) -> str:
+    """The fleet's run status: the worst of its UAS's, in the priority order of
+    :data:`~uascollab.sim.outcome.STATUSES` (a fleet reaches its goal only when every
+    UAS does; one UAS's collision makes the run a collision).
+
+    >>> fleet_status(["reached_goal", "deadlock", "reached_goal"])
+    'deadlock'
+    """
+    return min(statuses, key=STATUSES.index, default="reached_goal")
+
+
+def _least(*values: float) -> float:
+    """Smallest value; ``nan`` (a diverged flight) wins, as in :func:`run_status`."""
+    return float(np.min(np.asarray(values, dtype=np.float64)))
+
+
+def _pair_segments(a_xy: NDArray[np.float64], b_xy: NDArray[np.float64],
+                   both: NDArray[np.bool_]) -> float:
+    """Smallest within-step distance of two straight-line movers over the steps at
+    whose both ends ``both`` holds (:func:`~uascollab.sim.monitor.segment_separation_m`),
+    metres."""
+    seg = segment_separation_m(a_xy, b_xy)
+    ok = both[:-1] & both[1:]
+    return float(seg[ok].min()) if ok.any() else np.inf
+
+
 def fleet_result(loop: FleetLoop, *, track: bool = True,
                  record_ticks: bool = True) -> FleetSimResult:
     """The :class:`FleetSimResult` of a finished loop, flying every UAS first if
-    ``track`` (keeping the per-tick arrays if ``record_ticks``)."""
+    ``track`` (keeping the per-tick arrays if ``record_ticks``).
+
+    Each UAS gets a run status (:func:`~uascollab.sim.outcome.run_status`) from its own
+    figures: its smallest distance to a human or to another UAS (discrete steps, the
+    straight segments between them and, tracked, every control tick; below
+    :data:`~uascollab.sim.outcome.COLLISION_DISTANCE_M` or one shared cell is a
+    collision), the Rule-5 violations charged to it (``FleetLoop``), its obstacle
+    entries and ticks, the fleet's deadlock if it had not landed, and its tracking. The
+    fleet's status is the worst of them (:func:`fleet_status`).
+    """
     sc, grid = loop.scenario, loop.grid
     dt = float(sc.clock.dt)
+    size = float(grid.cell_size)
+    names = loop.names
     cells = {n: np.asarray(v, dtype=np.int64) for n, v in loop.trace.items()}
+    valid = {n: np.asarray((c >= 0).all(axis=1), dtype=bool) for n, c in cells.items()}
     humans = (np.asarray(loop.hum_hist, dtype=np.int64) if sc.humans
               else np.zeros((len(loop.hum_hist), 0, 2), dtype=np.int64))
+    hum_xy = np.asarray(grid.to_metres(humans), dtype=np.float64).reshape(humans.shape)
+    xy = {n: np.asarray(grid.to_metres(c), dtype=np.float64) for n, c in cells.items()}
     tracks: dict[str, UASTrack] = {}
     t_track = 0.0
-    min_hu_m = loop.min_hu_seg * grid.cell_size
-    min_uu_m = loop.min_uu_seg * grid.cell_size
-    tracking_ok = True
+    hu_ticks: dict[str, float] = {}
+    uu_ticks: dict[tuple[str, str], float] = {}
     if track:
         t0 = time.perf_counter()
-        for n in loop.names:
+        for n in names:
             flown = fly_uas(sc, grid, n, cells[n], dt)
             if flown is not None:
                 tracks[n] = flown
         t_track = (time.perf_counter() - t0) * 1e3
-        tracking_ok = all(t.status == "ok" for t in tracks.values())
-        hu, uu = continuous_distances(tracks, humans, grid, dt)
-        min_hu_m, min_uu_m = min(min_hu_m, hu), min(min_uu_m, uu)
-    reached = {n: n in loop.landed for n in loop.names}
-    if all(reached.values()):
-        status = "completed"
-    elif loop.deadlock:
-        status = "deadlock"
-    else:
-        status = "step_budget_exhausted"
-    if loop.rule5_steps or loop.hu_collisions or loop.uu_collisions:
-        status = "unsafe"
-    if not tracking_ok:
-        status = "numerical_failure"
+        hu_ticks, uu_ticks = continuous_distances(tracks, humans, grid, dt)
+    # human-UAS, per UAS: steps, segments between steps, ticks
+    hu_m = dict.fromkeys(names, np.inf)
+    hu_shared = dict.fromkeys(names, 0)
+    mns = 0
+    for n in names:
+        v = valid[n]
+        if humans.shape[1] and v.any():
+            diff = humans[v] - cells[n][v][:, None, :]
+            dist = np.hypot(diff[..., 0], diff[..., 1])
+            hu_shared[n] = int((dist == 0).sum())
+            mns += int((np.abs(diff).max(axis=2) <= loop.mns_d).sum())
+            seg = segment_separation_m(xy[n], hum_xy)
+            ok = v[:-1] & v[1:]
+            hu_m[n] = _least(float(dist.min()) * size,
+                             float(seg[ok].min()) if ok.any() else np.inf,
+                             hu_ticks.get(n, np.inf))
+    # UAS-UAS, per pair: steps (Chebyshev, Euclidean), segments, ticks
+    uu_m = dict.fromkeys(names, np.inf)
+    uu_shared = dict.fromkeys(names, 0)
+    min_cheb = np.inf
+    sep_violations = 0
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            both = valid[a] & valid[b]
+            if not both.any():
+                continue
+            d = np.abs(cells[a][both] - cells[b][both])
+            cheb = d.max(axis=1)
+            min_cheb = min(min_cheb, float(cheb.min()))
+            sep_violations += int((cheb <= loop.fleet.separation).sum())
+            shared = int((cheb == 0).sum())
+            m = _least(float(np.hypot(d[:, 0], d[:, 1]).min()) * size,
+                       _pair_segments(xy[a], xy[b][:, None, :], both),
+                       uu_ticks.get((a, b), np.inf))
+            for x in (a, b):
+                uu_shared[x] += shared
+                uu_m[x] = _least(uu_m[x], m)
+    reached = {n: n in loop.landed for n in names}
     per_uas: dict[str, dict[str, Any]] = {}
     total_len = 0.0
-    for n in loop.names:
+    for n in names:
         c = cells[n]
-        air = c[(c >= 0).all(axis=1)]
+        air = c[valid[n]]
         length = float(np.hypot(*np.diff(air, axis=0).T).sum()) if len(air) > 1 else 0.0
         total_len += length
-        first = np.flatnonzero((c >= 0).all(axis=1))
+        first = np.flatnonzero(valid[n])
         dep = int(first[0]) if len(first) else None
-        if n in loop.landed:
-            outcome = "reached_goal"
-        elif n in loop.pending:
-            outcome = "not_departed"
-        elif loop.deadlock:
-            outcome = "deadlock"
-        else:
-            outcome = "step_budget_exhausted"
         tr = tracks.get(n)
+        status = run_status(
+            reached_goal=reached[n], min_separation_m=_least(hu_m[n], uu_m[n]),
+            shared_cell=bool(hu_shared[n] or uu_shared[n]),
+            rule5_violations=loop.rule5_per_uas[n],
+            obstacle_entries=int((~grid.is_free(air)).sum()) if len(air) else 0,
+            obstacle_ticks=(obstacle_ticks(grid, tr.r[:, :2])
+                           if tr is not None and tr.status == "ok" else 0),
+            deadlocked=loop.deadlock and not reached[n],
+            tracking_ok=tr is None or tr.status == "ok")
         per_uas[n] = {
-            "outcome": outcome, "start": loop.vehicles[n].start,
+            "status": status, "departed": dep is not None, "start": loop.vehicles[n].start,
             "goal": loop.vehicles[n].goal, "departure_step": dep,
             "arrival_step": loop.landed.get(n),
             "flight_steps": (loop.landed[n] - dep) if n in loop.landed and dep is not None
             else None,
-            "path_length_m": length * grid.cell_size,
-            "min_human_separation_m": (loop.per_min_hu[n] * grid.cell_size
-                                       if np.isfinite(loop.per_min_hu[n]) else None),
+            "path_length_m": length * size,
+            "min_human_separation_m": float(hu_m[n]) if not np.isinf(hu_m[n]) else None,
+            "min_uas_separation_m": float(uu_m[n]) if not np.isinf(uu_m[n]) else None,
+            "human_shared_cells": hu_shared[n], "uas_shared_cells": uu_shared[n],
+            "rule5_violations": loop.rule5_per_uas[n],
             "rule5_goal_blocked_steps": loop.goal_blocked[n],
             "rule5_holds": loop.rule5_holds[n], "shield_holds": loop.shield_holds[n],
             "tracking_rms_m": tr.rms_m if tr else None,
             "tracking_max_m": tr.max_m if tr else None,
             "tracking_status": tr.status if tr else "not_run",
         }
+    status = fleet_status(u["status"] for u in per_uas.values())
+    min_hu_m = _least(*hu_m.values())
+    min_uu_m = _least(*uu_m.values())
     makespan = max(loop.landed.values()) if all(reached.values()) else None
     plan_ms = np.asarray(loop.t_plan) if loop.t_plan else np.zeros(1)
 
     def fin(x: float) -> float | None:
-        return float(x) if np.isfinite(x) else None
+        return None if np.isinf(x) else float(x)  # nan kept: a diverged flight
 
     metrics: dict[str, Any] = {
         "status": status,
@@ -102,14 +176,17 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
         "makespan_s": makespan * dt if makespan is not None else None,
         "sum_path_length_m": total_len * grid.cell_size,
         "deadlock": loop.deadlock,
-        "human_uas_collisions": loop.hu_collisions,
-        "uas_uas_collisions": loop.uu_collisions,
-        "mns_intrusions": loop.mns_intrusions,
-        "uas_separation_violations": loop.sep_violations,
-        "min_human_uas_separation_m": fin(min(loop.min_hu * grid.cell_size, min_hu_m)),
-        "min_uas_uas_separation_m": fin(min(loop.min_uu * grid.cell_size, min_uu_m)),
-        "min_uas_uas_chebyshev_cells": fin(loop.min_uu_cheb),
+        "deadlock_reason": loop.deadlock_reason,
+        "human_uas_collisions": sum(hu_shared.values()),
+        "uas_uas_collisions": sum(uu_shared.values()) // 2,
+        "mns_intrusions": mns,
+        "uas_separation_violations": sep_violations,
+        "min_human_uas_separation_m": fin(min_hu_m),
+        "min_uas_uas_separation_m": fin(min_uu_m),
+        "min_uas_uas_chebyshev_cells": fin(min_cheb),
+        "separation_source": "ticks" if tracks else "segments",
         "rule5_violations": loop.rule5_steps,
+        "uas_statuses": {st: sum(u["status"] == st for u in per_uas.values()) for st in STATUSES},
         "rule5_goal_blocked_steps": sum(loop.goal_blocked.values()),
         "rule5_holds": sum(loop.rule5_holds.values()),
         "shield_holds": sum(loop.shield_holds.values()),

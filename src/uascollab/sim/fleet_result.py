@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from uascollab.planning.fleet import FleetStep
 from uascollab.scenario import Scenario
+from uascollab.sim.outcome import STATUSES
 from uascollab.workplace import Grid
 
 
@@ -41,13 +42,14 @@ FLEET_STEP_SCHEMA = pa.schema([
     _field("rank", pa.int64()),
 ])
 
-#: Statuses a fleet run ends with.
-FLEET_STATUSES = ("completed", "deadlock", "step_budget_exhausted", "unsafe",
-                  "numerical_failure")
+#: Statuses a fleet run (and each of its UAS) ends with: the single run's
+#: (:data:`~uascollab.sim.outcome.STATUSES`, in priority order).
+FLEET_STATUSES = STATUSES
 
 #: Columns of the per-UAS table.
-PER_UAS_COLUMNS = ("outcome", "start", "goal", "departure_step", "arrival_step",
+PER_UAS_COLUMNS = ("status", "start", "goal", "departure_step", "arrival_step",
                    "flight_steps", "path_length_m", "min_human_separation_m",
+                   "min_uas_separation_m", "rule5_violations",
                    "rule5_goal_blocked_steps", "rule5_holds", "shield_holds", "tracking_rms_m",
                    "tracking_status")
 
@@ -90,7 +92,8 @@ class FleetSimResult:
     Attributes
     ----------
     status : str
-        One of :data:`FLEET_STATUSES`.
+        One of :data:`FLEET_STATUSES`: the worst of the UAS's statuses
+        (:func:`~uascollab.sim.fleet_metrics.fleet_status`).
     metrics : dict
         ``metrics.json``; ``metrics["per_uas"][name]`` the per-UAS figures.
     scenario : Scenario

@@ -24,7 +24,10 @@ Reward: the negated cost of Eq. 23 at the cell entered (the Gymnasium environmen
 within the fleet separation, one cell); ``cost`` is 1.0 when any of ``collision``,
 ``uas_conflict``, ``rule5_violation``, ``mns_intrusion`` or ``held`` holds, else 0.0
 (Safety-Gymnasium's per-step cost). An agent terminates when it lands at its goal; all
-are truncated at the step budget.
+are truncated at the step budget. The last ``info`` of an agent also carries
+``status``, that UAS's run status (:data:`uascollab.sim.outcome.STATUSES`, as in
+``metrics.json``'s ``per_uas``), ``run_min_separation_m``, and, on the last step of the
+episode, ``fleet_status`` (the worst of them).
 
 >>> from uascollab.sim.marl_env import FleetParallelEnv
 >>> env = FleetParallelEnv("paper-fleet")
@@ -190,6 +193,16 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             }
         terminations = {n: n in lp.landed for n in acting}
         truncations = {n: bool(done and n not in lp.landed) for n in acting}
+        ending = [n for n in acting if terminations[n] or truncations[n]]
+        if ending:
+            # The run status of each UAS whose episode ends, and the fleet's once every
+            # agent's has, as in metrics.json (the discrete loop: straight segments).
+            m = lp.result(track=False, record_ticks=False).metrics
+            for n in ending:
+                infos[n]["status"] = m["per_uas"][n]["status"]
+                infos[n]["run_min_separation_m"] = m["per_uas"][n]["min_human_separation_m"]
+                if len(ending) == len(acting):
+                    infos[n]["fleet_status"] = m["status"]
         obs = {n: self._obs(n) for n in acting}
         self.agents = [n for n in acting if not (terminations[n] or truncations[n])]
         return obs, rewards, terminations, truncations, infos

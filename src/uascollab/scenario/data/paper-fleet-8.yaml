@@ -223,6 +223,11 @@ planner:
 safety:
   # 'current' (Rule 5 at entry) or 'synthesized' (the Petri net's UAS-only supervisor).
   rule5_supervisor: current
+  # Within-step clearance (docs/fleet.md): the reachable-set layer's shield checks each
+  # UAS move's straight segment against every human's predicted moves (exact segment
+  # distance, >= 0.5 m + margin_m); `mode: paper` keeps the MNS shield alone, which
+  # lets a human step into the cell a UAS is leaving (passes at 0.41-0.45 m).
+  mode: reachable
   # mns_shield (an addition to the paper, docs/simulation.md): the UAS never enters a
   # cell a human may occupy at the next step. Unset: on with fidelity corrected, off
   # with fidelity paper.

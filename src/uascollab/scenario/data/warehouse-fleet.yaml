@@ -99,4 +99,9 @@ planner:
   full_state_set: false
 safety:
   rule5_supervisor: current
+  # Within-step clearance (docs/fleet.md): the reachable-set layer's shield checks each
+  # UAS move's straight segment against every human's predicted moves (exact segment
+  # distance, >= 0.5 m + margin_m); `mode: paper` keeps the MNS shield alone, which
+  # lets a human step into the cell a UAS is leaving (passes at 0.41-0.45 m).
+  mode: reachable
   mns_shield: true
