@@ -343,3 +343,33 @@ def test_priorities_from_the_scenario(fleet_doc):
     assert step is not None
     airborne = [n for n in ("uas-b", "uas-a") if n in step.order]  # uas-c departs at 2
     assert list(step.order) == airborne  # priority 1 (uas-b) before 3 (uas-a)
+
+
+def test_fleet_step_goes_through_the_core(paper_fleet, monkeypatch):
+    """Issue 11: the fleet's step is the core's (``sense_all`` then ``decide_all``):
+    per step one perception and one supervision per airborne UAS, in that order, then
+    one planning call; a single loop is the same step with N = 1."""
+    from uascollab.sim.core import LoopCore
+
+    calls: list[tuple[str, int]] = []
+    for name in ("perceive", "supervise", "decide_all"):
+        orig = getattr(LoopCore, name)
+
+        def spy(self, *a, _orig=orig, _name=name, **kw):
+            calls.append((_name, len(a)))
+            return _orig(self, *a, **kw)
+        monkeypatch.setattr(LoopCore, name, spy)
+    loop = FleetLoop(paper_fleet, seed=0)
+    for _ in range(4):
+        loop.observe()
+        airborne = len(loop.air)
+        loop.step()
+        names = [c[0] for c in calls]
+        assert names == ["perceive"] + ["supervise"] * airborne + ["decide_all"]
+        calls.clear()
+    s = load_embedded("paper")
+    core = LoopCore(s, "mdp")
+    obs = core.observation(0, s.cell(s.uas.start), [s.cell(h.start) for h in s.humans])
+    d = core.step(obs)
+    assert [c[0] for c in calls] == ["perceive", "supervise", "decide_all"]
+    assert d.k == 0 and d.plan is not None

@@ -31,9 +31,9 @@ The core owns the stage state (perception's estimates, the planner's arrays); th
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -55,6 +55,9 @@ from uascollab.scenario import Scenario, workstation_cells
 from uascollab.sim.guards import rule5_blocked_cells, shield_cells
 from uascollab.sim.safety import make_shield
 from uascollab.workplace import ACTION_DELTAS, ACTIONS, Grid
+
+if TYPE_CHECKING:
+    from uascollab.planning.fleet import FleetPlanner, FleetStep
 
 Cell = tuple[int, int]
 
@@ -123,6 +126,37 @@ class Sensed:
     def blocked(self) -> NDArray[np.bool_]:
         """Every cell the UAS may not enter now."""
         return self.rule5 | self.shield
+
+
+@dataclass(frozen=True)
+class Flyer:
+    """One airborne UAS as the supervision stage sees it: its cell ``r̄_U(k)`` and its
+    Petri flight ``start -> goal`` (transition ``transition``)."""
+
+    cell: Cell
+    start: str
+    goal: str
+    transition: str
+
+
+@dataclass(frozen=True)
+class SensedFleet:
+    """Perception's output at step ``k`` (once) and each airborne UAS's supervisors.
+
+    Attributes
+    ----------
+    k : int
+    heat : ndarray, shape (n_tau, n_x, n_y)
+        The shared heat map (Eq. 22), as in :class:`Sensed`.
+    perception_ms : float
+    uas : dict of str to Sensed
+        Per airborne UAS (a single loop: one entry, ``"uas"``).
+    """
+
+    k: int
+    heat: NDArray[np.float64]
+    perception_ms: float
+    uas: dict[str, Sensed]
 
 
 @dataclass(frozen=True)
@@ -299,15 +333,28 @@ class LoopCore:
         )
 
     # -- the stages --------------------------------------------------------------------
+    def flyer(self, cell: Cell) -> Flyer:
+        """The scenario's single UAS at ``cell``, for :meth:`sense_all`."""
+        uas = self.scenario.uas
+        return Flyer(cell, uas.start, uas.goal, self.uas_transition)
+
     def sense(self, obs: Observation) -> Sensed:
-        """Perceive (Eqs. 15, 17, 22) and supervise (Rule 5, MNS shield) step ``obs.k``."""
-        heat, t_perc = self.perceive(obs)
-        sc = self.scenario
-        rule5, shield = self.supervise(obs.marking, obs.uas, heat, sc.uas.start, sc.uas.goal,
-                                       self.uas_transition)
-        sensed = Sensed(obs.k, obs.uas, heat, rule5, shield, t_perc)
+        """Perceive (Eqs. 15, 17, 22) and supervise (Rule 5, MNS shield) step ``obs.k``:
+        :meth:`sense_all` for the scenario's single UAS at ``obs.uas``."""
+        sensed = self.sense_all(obs, {"uas": self.flyer(obs.uas)}).uas["uas"]
         self._sensed = sensed
         return sensed
+
+    def sense_all(self, obs: Observation, flyers: Mapping[str, Flyer]) -> SensedFleet:
+        """The perception stage once (one heat map), then the supervision stage for
+        every airborne UAS of ``flyers`` (a fleet; a single loop is one UAS)."""
+        heat, t_perc = self.perceive(obs)
+        sensed = {}
+        for n, f in flyers.items():
+            rule5, shield = self.supervise(obs.marking, f.cell, heat, f.start, f.goal,
+                                           f.transition)
+            sensed[n] = Sensed(obs.k, f.cell, heat, rule5, shield, t_perc)
+        return SensedFleet(obs.k, heat, t_perc, sensed)
 
     def perceive(self, obs: Observation) -> tuple[NDArray[np.float64], float]:
         """The perception stage of step ``obs.k``: the humans' predicted occupancy
@@ -411,10 +458,64 @@ class LoopCore:
                    "solve": float(plan.solve_ms) if plan else 0.0}
         return Decision(sensed.k, a, nxt, held, tuple(events), sensed, plan, plan_ms, timings)
 
+    def decide_all(
+        self, sensed: SensedFleet, actions: Mapping[str, int] | None = None, *,
+        supervised: bool = True, fleet: FleetPlanner | None = None,
+    ) -> tuple[dict[str, Decision], FleetStep | None]:
+        """The planning stage for every UAS of ``sensed``.
+
+        Outside ``actions`` (one per UAS) are each checked by :meth:`decide`. Without
+        them, a ``fleet`` planner plans every UAS at once
+        (:meth:`~uascollab.planning.fleet.FleetPlanner.plan`, with each UAS's forbidden
+        cells) and its step is returned too; else the core's own planner plans each UAS
+        (:meth:`decide`; a single loop).
+
+        A fleet UAS that hovers (not at its goal) next to a cell its guards forbid is a
+        hold: ``"rule5_hold"`` if Rule 5 forbids a neighbour, else ``"shield_hold"``.
+        """
+        if actions is not None or fleet is None:
+            acts = actions or {}
+            return {n: self.decide(s, acts.get(n) if actions is not None else None,
+                                   supervised=supervised)
+                    for n, s in sensed.uas.items()}, None
+        t0 = time.perf_counter()
+        step = fleet.plan(sensed.k, {n: s.uas for n, s in sensed.uas.items()}, sensed.heat,
+                          {n: s.blocked for n, s in sensed.uas.items()})
+        plan_ms = (time.perf_counter() - t0) * 1e3
+        out: dict[str, Decision] = {}
+        for n, s in sensed.uas.items():
+            p = step.plans[n]
+            events: tuple[str, ...] = ()
+            if p.action == STAY and p.status != "arrived":
+                nb = tuple(_neighbours(s.uas, self.grid.shape).T)
+                if s.rule5[nb].any():
+                    events = ("rule5_hold",)
+                elif s.blocked[nb].any():
+                    events = ("shield_hold",)
+            out[n] = Decision(sensed.k, int(p.action), p.next_cell, bool(events), events, s,
+                              None, plan_ms, {"perception": s.perception_ms,
+                                              "planning": plan_ms})
+        return out, step
+
+    def step_all(
+        self, obs: Observation, flyers: Mapping[str, Flyer],
+        actions: Mapping[str, int] | None = None, *, supervised: bool = True,
+        fleet: FleetPlanner | None = None,
+    ) -> tuple[dict[str, Decision], FleetStep | None]:
+        """One closed-loop step of several UAS: :meth:`sense_all` then
+        :meth:`decide_all` (the stage order, written once)."""
+        return self.decide_all(self.sense_all(obs, flyers), actions, supervised=supervised,
+                               fleet=fleet)
+
     def step(self, obs: Observation, action: int | None = None, *,
              supervised: bool = True) -> Decision:
-        """One closed-loop step: :meth:`sense` then :meth:`decide`."""
-        return self.decide(self.sense(obs), action, supervised=supervised)
+        """One closed-loop step of the scenario's single UAS: :meth:`step_all` with
+        ``N = 1``."""
+        decisions, _ = self.step_all(obs, {"uas": self.flyer(obs.uas)},
+                                     None if action is None else {"uas": action},
+                                     supervised=supervised)
+        self._sensed = decisions["uas"].sensed
+        return decisions["uas"]
 
     @property
     def shield_flees(self) -> int:

@@ -54,9 +54,8 @@ from numpy.typing import NDArray
 from uascollab.errors import RuleViolation, UascollabError
 from uascollab.petri import Kind, rule5_mask
 from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
-from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
-from uascollab.sim.core import Sensed, planner_params
+from uascollab.sim.core import Flyer, SensedFleet, planner_params
 from uascollab.sim.fleet_flight import warm_up
 from uascollab.sim.fleet_metrics import fleet_result
 from uascollab.sim.fleet_result import FleetSimResult
@@ -124,6 +123,7 @@ class FleetLoop:
         self.heat_hist: list[NDArray[np.float32]] = []
         self.steps: list[FleetStep] = []
         self.blocked: dict[str, NDArray[np.bool_]] = {}
+        self.sensed: SensedFleet | None = None
         self.heat: NDArray[np.float64] | None = None
         self.deadlock = False
         #: What ended the run as a deadlock: ``"fleet"`` (the fleet planner's rule) or
@@ -178,17 +178,15 @@ class FleetLoop:
         self._take_off()
         self._land()
         obs = self.world.observation()
-        heat, t_perc = self.core.perceive(obs)
-        self.heat = heat
-        self.t_perc.append(t_perc)
-        self.blocked, self._r5 = {}, {}
-        for n, cell in self.air.items():
-            v = self.vehicles[n]
-            r5, shield = self.core.supervise(obs.marking, cell, heat, v.start, v.goal,
-                                             self.transition[n])
-            self.blocked[n] = r5 | shield
-            self._r5[n] = r5
-            self.goal_blocked[n] += int(r5[self.cells[v.goal]])
+        # the core's perception (once) and each airborne UAS's supervisors
+        self.sensed = sensed = self.core.sense_all(obs, {
+            n: Flyer(cell, self.vehicles[n].start, self.vehicles[n].goal, self.transition[n])
+            for n, cell in self.air.items()})
+        self.heat = sensed.heat
+        self.t_perc.append(sensed.perception_ms)
+        self.blocked = {n: s.blocked for n, s in sensed.uas.items()}
+        for n, s in sensed.uas.items():
+            self.goal_blocked[n] += int(s.rule5[self.cells[self.vehicles[n].goal]])
         self._monitor(obs.humans.astype(np.int64), obs.marking)
         for n, cell in self.air.items():
             # the single loop's stall rule, per airborne UAS (e.g. held by Rule 5 at
@@ -244,57 +242,31 @@ class FleetLoop:
         if self.done:
             raise UascollabError("the fleet run is over; no further step")
         if actions is not None:
-            self._outside(actions, supervised)
-            return None
-        t0 = time.perf_counter()
-        step = self.planner.plan(self.k, self.air, self.heat, self.blocked)
-        self.t_plan.append((time.perf_counter() - t0) * 1e3)
-        self.steps.append(step)
-        for n, p in step.plans.items():
-            # a hold: the UAS hovers next to a cell its guards forbid now
-            if p.action != STAY or p.status == "arrived":
-                continue
-            nb = self._neighbour_cells(self.air[n])
-            if any(self._r5[n][c] for c in nb):
-                self.rule5_holds[n] += 1
-            elif any(self.blocked[n][c] for c in nb):
-                self.shield_holds[n] += 1
-        if step.deadlock:
-            self.deadlock, self.deadlock_reason = True, "fleet"
-            self.done = True
-            return step
-        self.air = dict(step.next_cells)
+            missing = sorted(set(self.air) - set(actions))
+            if missing:
+                raise UascollabError(f"step {self.k}: no action for airborne UAS {missing}")
+            actions = {n: int(actions[n]) for n in self.air}
+        assert self.sensed is not None  # observe() ran: not done
+        # the core's planning stage: the fleet planner, or the outside actions checked
+        decisions, step = self.core.decide_all(self.sensed, actions, supervised=supervised,
+                                               fleet=self.planner)
+        self.last_events = {n: d.events for n, d in decisions.items()}
+        for n, d in decisions.items():
+            self.rule5_holds[n] += int(d.rule5_hold)
+            self.shield_holds[n] += int(d.shield_hold)
+        if step is not None:
+            self.t_plan.append(next(iter(decisions.values())).plan_ms if decisions
+                               else 0.0)
+            self.steps.append(step)
+            if step.deadlock:
+                self.deadlock, self.deadlock_reason = True, "fleet"
+                self.done = True
+                return step
+        self.air = {n: d.next_cell for n, d in decisions.items()}
         self.world.move_humans()
         self.world.k += 1
         self.k += 1
         return step
-
-    def _outside(self, actions: Mapping[str, int], supervised: bool) -> None:
-        missing = sorted(set(self.air) - set(actions))
-        if missing:
-            raise UascollabError(f"step {self.k}: no action for airborne UAS {missing}")
-        assert self.heat is not None
-        new: dict[str, Cell] = {}
-        self.last_events = {}
-        for n, cell in self.air.items():
-            r5 = self._r5[n]
-            sensed = Sensed(self.k, cell, self.heat, r5, self.blocked[n] & ~r5, 0.0)
-            d = self.core.decide(sensed, int(actions[n]), supervised=supervised)
-            new[n] = d.next_cell
-            self.last_events[n] = d.events
-        self.air = new
-        self.world.move_humans()
-        self.world.k += 1
-        self.k += 1
-
-    def _neighbour_cells(self, cell: Cell) -> list[Cell]:
-        out = []
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                c = (cell[0] + dx, cell[1] + dy)
-                if (dx or dy) and 0 <= c[0] < self.grid.n_x and 0 <= c[1] < self.grid.n_y:
-                    out.append(c)
-        return out
 
     # -- the result ------------------------------------------------------------------
     def result(self, *, track: bool = True, record_ticks: bool = True) -> FleetSimResult:
