@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -66,3 +68,66 @@ def test_landing_terminates_the_agent():
     assert term["uas-a"] and "uas-a" not in env.agents
     assert "uas-a" in env.loop.landed
     assert rewards["uas-a"] == pytest.approx(-env.scenario.planner.c_g)
+
+
+def test_render_rgb_array_and_human(monkeypatch):
+    """The picture has the Gymnasium environment's shape; each airborne UAS is a
+    diamond of its own colour at its cell; it changes between steps; ``human`` draws."""
+    from matplotlib.colors import to_rgb
+
+    from uascollab.sim.marl_env import uas_colour
+
+    parallel_api_test(FleetParallelEnv("paper-fleet", render_mode="rgb_array"), num_cycles=5)
+    env = FleetParallelEnv("paper-fleet", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    n_x, n_y = env.scenario.grid.n_x, env.scenario.grid.n_y
+    assert frame is not None and frame.dtype == np.uint8
+    s = frame.shape[1] // n_x
+    assert frame.shape == (n_y * s, n_x * s, 3)
+
+    def centre(img, cell):
+        return img[(n_y - 1 - int(cell[1])) * s + s // 2, int(cell[0]) * s + s // 2]
+
+    colours = [np.round(np.asarray(to_rgb(uas_colour(i))) * 255)
+               for i in range(len(env.possible_agents))]
+    assert len({tuple(c) for c in colours}) == 3  # one colour each
+    frames = [frame]
+    for _ in range(3):
+        env.step({n: 8 for n in env.agents})  # hover: only the humans and heat change
+        frames.append(env.render())
+        for i, n in enumerate(env.possible_agents):
+            if n in env.loop.air:
+                np.testing.assert_array_equal(centre(frames[-1], env.loop.air[n]),
+                                              colours[i])
+    assert any(not np.array_equal(a, b) for a, b in itertools.pairwise(frames))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    human = FleetParallelEnv("paper-fleet", render_mode="human")
+    human.reset(seed=0)
+    assert human.render() is None
+    human.step({n: 8 for n in human.agents})
+    human.close()
+    with pytest.raises(ValueError, match="render_mode"):
+        FleetParallelEnv("paper-fleet", render_mode="ansi")
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert FleetParallelEnv("paper-fleet").render() is None
+
+
+def test_last_info_carries_the_run_statuses():
+    """Hovering agents under a 6-step budget: none lands, every one times out; the last
+    infos carry the statuses of metrics.json, recomputed here from the trace."""
+    from uascollab.scenario import apply_overrides, load_embedded
+
+    env = FleetParallelEnv(apply_overrides(load_embedded("paper-fleet"),
+                                           {"clock.max_steps": 6}))
+    env.reset(seed=0)
+    infos = {}
+    while env.agents:
+        _, _, _, trunc, infos = env.step({n: 8 for n in env.agents})
+    assert all(trunc.values())
+    r = env.loop.result(track=False)
+    for n, info in infos.items():
+        cells = r.uas_cells[n]
+        assert not any(tuple(c) == r.scenario.cell(r.per_uas[n]["goal"]) for c in cells)
+        assert info["status"] == r.per_uas[n]["status"] == "timeout"
+        assert info["fleet_status"] == r.status == "timeout"

@@ -50,6 +50,7 @@ pickles and deep-copies at any point, a copy continuing exactly as the original.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -208,17 +209,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
                              lp.heat[1], lp.flow.positions().reshape(-1, 2), lp.uas, lp.goal)
         if self.render_mode == "rgb_array":
             return frame
-        import matplotlib.pyplot as plt
-
-        if self._window is None:
-            plt.ion()
-            fig, ax = plt.subplots(num="uascollab")
-            ax.set_axis_off()
-            self._window = (fig, ax.imshow(frame))
-        fig, image = self._window
-        image.set_data(frame)
-        fig.canvas.draw_idle()
-        plt.pause(1.0 / self.metadata["render_fps"])
+        self._window = show_frame(self._window, frame, self.metadata["render_fps"])
         return None
 
     def close(self) -> None:
@@ -244,16 +235,35 @@ def _rgb(colour: str) -> NDArray[np.float64]:
     return np.asarray(to_rgb(colour), dtype=np.float64)
 
 
+def show_frame(window: Any, frame: NDArray[np.uint8], fps: float) -> Any:
+    """Draw ``frame`` in a matplotlib window (``render_mode="human"``); returns the
+    window to pass again next time (``None`` opens one)."""
+    import matplotlib.pyplot as plt
+
+    if window is None:
+        plt.ion()
+        fig, ax = plt.subplots(num="uascollab")
+        ax.set_axis_off()
+        window = (fig, ax.imshow(frame))
+    fig, image = window
+    image.set_data(frame)
+    fig.canvas.draw_idle()
+    plt.pause(1.0 / fps)
+    return window
+
+
 def render_frame(obstacles: NDArray[np.bool_], workstations: list[tuple[int, int]],
                  heat: NDArray[np.floating], humans: NDArray[np.int64],
                  uas: NDArray[np.int64] | tuple[int, int], goal: tuple[int, int],
-                 scale: int | None = None) -> NDArray[np.uint8]:
+                 scale: int | None = None,
+                 fleet: Sequence[tuple[Any, Any, str]] = ()) -> NDArray[np.uint8]:
     """Raster picture of the workplace, north up: shape (n_y · s, n_x · s, 3), uint8.
 
     ``s`` pixels per cell (default: about 480 pixels on the longer side). Obstacles are
     red, workstations blue squares, the heat map a purple wash (intensity = predicted
     occupancy, clipped to 1), the goal a purple ring, each human a disc of their colour,
-    the UAS an orange diamond.
+    the UAS an orange diamond. ``fleet``: further UAS as ``(cell, goal, colour)``, each a
+    diamond and a goal ring of its colour (a cell off the grid is not drawn).
     """
     from uascollab.report._style import (
         OBSTACLE_COLOUR,
@@ -285,9 +295,13 @@ def render_frame(obstacles: NDArray[np.bool_], workstations: list[tuple[int, int
     for w in workstations:
         stamp(w, square, WORKSTATION_COLOUR)
     stamp(goal, ring, "#9467bd")
+    for _, g, colour in fleet:
+        stamp(g, ring, colour)
     for i, cell in enumerate(np.asarray(humans).reshape(-1, 2)):
         stamp(cell, disc, human_colour(i))
     stamp(uas, diamond, UAS_COLOUR)
+    for cell, _, colour in fleet:
+        stamp(cell, diamond, colour)
     # [x, y] -> image rows top = largest y
     return np.ascontiguousarray((big.transpose(1, 0, 2)[::-1] * 255).round().astype(np.uint8))
 

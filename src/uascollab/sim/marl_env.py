@@ -41,6 +41,7 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+import gymnasium
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
@@ -69,15 +70,21 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         environment's and the sweep report's default).
     """
 
-    metadata: dict[str, Any] = {"name": "uascollab_fleet_v0", "render_modes": []}  # noqa: RUF012
+    metadata: dict[str, Any] = {"name": "uascollab_fleet_v0",  # noqa: RUF012
+                                "render_modes": ["rgb_array", "human"], "render_fps": 4}
 
     def __init__(self, scenario: Scenario | str = "paper-fleet", *, supervised: bool = True,
+                 render_mode: str | None = None,
                  collision_distance_m: float = DEFAULT_COLLISION_DISTANCE_M) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
+                             f"or None, got {render_mode!r}")
         self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
         self.supervised = supervised
         self.possible_agents = [v.name for v in self.scenario.vehicles]
         self.agents: list[str] = []
-        self.render_mode = None
+        self.render_mode = render_mode
+        self._window: Any = None
         self._loop: FleetLoop | None = None
         self._costs: dict[str, CostModel] = {}
         self._rule5 = 0
@@ -142,6 +149,8 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         lp.observe()
         self._rule5 = lp.rule5_steps
         self.agents = [n for n in self.possible_agents if n not in lp.landed]
+        if self.render_mode == "human":
+            self.render()
         return ({n: self._obs(n) for n in self.agents},
                 {n: {"k": 0, "seed": run_seed} for n in self.agents})
 
@@ -205,4 +214,49 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
                     infos[n]["fleet_status"] = m["status"]
         obs = {n: self._obs(n) for n in acting}
         self.agents = [n for n in acting if not (terminations[n] or truncations[n])]
+        if self.render_mode == "human":
+            self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The current picture (``rgb_array``), or draw it in a window (``human``).
+
+        The Gymnasium environment's picture (:func:`~uascollab.sim.gym_env.render_frame`,
+        shape (n_y · s, n_x · s, 3), uint8): obstacles, workstations, the heat map at the
+        next step, the humans; each airborne UAS a diamond and each UAS not yet landed a
+        ring at its goal, in that UAS's colour (matplotlib's ``tab10`` in scenario
+        order, as in the fleet's figures).
+        """
+        from uascollab.sim.gym_env import render_frame, show_frame
+
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass "
+                                  "render_mode=...")
+            return None
+        lp = self.loop
+        assert lp.heat is not None
+        fleet = [(lp.air.get(n, (-1, -1)),
+                  (-1, -1) if n in lp.landed else lp.cells[lp.vehicles[n].goal],
+                  uas_colour(i)) for i, n in enumerate(self.possible_agents)]
+        frame = render_frame(lp.grid.obstacles, list(lp.cells.values()), lp.heat[1],
+                             lp.world.flow.positions().reshape(-1, 2), (-1, -1), (-1, -1),
+                             fleet=fleet)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._window = show_frame(self._window, frame, self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+
+
+def uas_colour(i: int) -> str:
+    """The colour of the ``i``-th UAS of a fleet (matplotlib's ``tab10``, cycled), hex."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    return str(to_hex(colormaps["tab10"](i % 10)))
