@@ -373,3 +373,40 @@ def test_fleet_step_goes_through_the_core(paper_fleet, monkeypatch):
     d = core.step(obs)
     assert [c[0] for c in calls] == ["perceive", "supervise", "decide_all"]
     assert d.k == 0 and d.plan is not None
+
+
+def test_sweep_runs_a_fleet_scenario(tmp_path, capsys):
+    """Issue 17 / sweep: one row per fleet run in the sweep's schema (the fleet's status,
+    per-UAS figures in extra_metrics), equal to a direct run of the same seed;
+    sweep-report reads it; a single-UAS planner is refused."""
+    import pyarrow.dataset as ds
+
+    from uascollab.sim.fleet_metrics import sweep_metrics
+
+    out = tmp_path / "sw"
+    assert main(["sweep", "paper-fleet", "--runs", "2", "--seed", "5", "--workers", "1",
+                 "--out", str(out), "--no-progress", "-q"]) == 0
+    rows = sorted(ds.dataset(out / "results").to_table().to_pylist(),
+                  key=lambda r: r["seed"])
+    assert [r["seed"] for r in rows] == [5, 6]
+    s = load_embedded("paper-fleet")
+    for row in rows:
+        direct = simulate_fleet_scenario(s, seed=row["seed"], record_ticks=False)
+        want = sweep_metrics(direct)
+        extra = json.loads(row["extra_metrics"])
+        assert row["status"] == direct.status == want["status"]
+        assert row["reached_goal"] == all(u["status"] == "reached_goal"
+                                          for u in direct.per_uas.values())
+        assert row["min_separation_m"] == pytest.approx(
+            direct.metrics["min_human_uas_separation_m"])
+        assert row["path_length_m"] == pytest.approx(
+            sum(u["path_length_m"] for u in direct.per_uas.values()))
+        for n, u in direct.per_uas.items():
+            assert extra[f"uas.{n}.status"] == u["status"]
+        assert extra["n_uas"] == 3 and extra["uas_uas_collisions"] == 0
+    capsys.readouterr()
+    assert main(["sweep-report", str(out)]) == 0
+    assert "mdp" in capsys.readouterr().out
+    assert main(["sweep", "paper-fleet", "--runs", "1", "--planner", "astar", "--workers",
+                 "1", "--out", str(tmp_path / "x"), "--no-progress", "-q"]) == 2
+    assert "fleet planner" in capsys.readouterr().err

@@ -132,13 +132,13 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
         first = np.flatnonzero(valid[n])
         dep = int(first[0]) if len(first) else None
         tr = tracks.get(n)
+        entries = int((~grid.is_free(air)).sum()) if len(air) else 0
+        ticks = obstacle_ticks(grid, tr.r[:, :2]) if tr is not None and tr.status == "ok" else 0
         status = run_status(
             reached_goal=reached[n], min_separation_m=_least(hu_m[n], uu_m[n]),
             shared_cell=bool(hu_shared[n] or uu_shared[n]),
             rule5_violations=loop.rule5_per_uas[n],
-            obstacle_entries=int((~grid.is_free(air)).sum()) if len(air) else 0,
-            obstacle_ticks=(obstacle_ticks(grid, tr.r[:, :2])
-                           if tr is not None and tr.status == "ok" else 0),
+            obstacle_entries=entries, obstacle_ticks=ticks,
             deadlocked=loop.deadlock and not reached[n],
             tracking_ok=tr is None or tr.status == "ok")
         per_uas[n] = {
@@ -152,6 +152,7 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
             "min_uas_separation_m": float(uu_m[n]) if not np.isinf(uu_m[n]) else None,
             "human_shared_cells": hu_shared[n], "uas_shared_cells": uu_shared[n],
             "rule5_violations": loop.rule5_per_uas[n],
+            "obstacle_entries": entries, "obstacle_ticks": ticks,
             "rule5_goal_blocked_steps": loop.goal_blocked[n],
             "rule5_holds": loop.rule5_holds[n], "shield_holds": loop.shield_holds[n],
             "tracking_rms_m": tr.rms_m if tr else None,
@@ -199,6 +200,10 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
         "planner": "fleet-mdp",
         "fidelity": sc.fidelity,
         "rule5_supervisor": sc.safety.rule5_supervisor,
+        "safety_mode": sc.safety.mode,
+        "shield_flees": loop.core.shield_flees,
+        "obstacle_entries": sum(u["obstacle_entries"] for u in per_uas.values()),
+        "obstacle_ticks": sum(u["obstacle_ticks"] for u in per_uas.values()),
         "planner_ms_median": float(np.median(plan_ms)),
         "planner_ms_max": float(plan_ms.max()),
         "perception_ms_total": float(np.sum(loop.t_perc)),
@@ -217,3 +222,46 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
                           uas_cells=cells, human_cells=humans,
                           heat=np.asarray(loop.heat_hist, dtype=np.float32),
                           tracks=tracks, steps=loop.steps)
+
+
+#: Per-UAS figures a sweep row carries, as ``uas.<name>.<key>`` (in ``extra_metrics``).
+SWEEP_PER_UAS = ("status", "arrival_step", "path_length_m", "min_human_separation_m",
+                 "min_uas_separation_m", "rule5_violations", "tracking_status")
+
+
+def sweep_metrics(result: FleetSimResult) -> dict[str, Any]:
+    """A fleet run as one flat sweep row (``uascollab sweep`` on a fleet scenario).
+
+    The single run's columns (:data:`uascollab.sweep.schema.SIM_METRICS`) with the
+    fleet's meaning: ``status`` the fleet's (the worst UAS's), ``reached_goal`` every UAS
+    landed, ``time_to_goal_s`` the makespan, ``path_length_m`` the sum over the UAS,
+    ``min_separation_m`` the smallest human-UAS distance (UAS-UAS collisions are in
+    ``status``), counts summed over the UAS, ``tracking_rms_m`` and ``tracking_max_m``
+    the largest UAS's, ``tracking_status`` ``"ok"`` or the first UAS's failure; plus the
+    fleet's own figures (``n_uas``, ``makespan_steps``, ``min_uas_uas_separation_m``,
+    ``uas_uas_collisions``, ...) and :data:`SWEEP_PER_UAS` per UAS as
+    ``uas.<name>.<key>``, which the sweep stores in ``extra_metrics``.
+    """
+    m = result.metrics
+    per = result.per_uas
+    rms = [u["tracking_rms_m"] for u in per.values() if u["tracking_rms_m"] is not None]
+    mx = [u["tracking_max_m"] for u in per.values() if u["tracking_max_m"] is not None]
+    bad = [u["tracking_status"] for u in per.values()
+           if u["tracking_status"] not in ("ok", "not_run")]
+    run = [u["tracking_status"] for u in per.values() if u["tracking_status"] == "ok"]
+    row: dict[str, Any] = {k: v for k, v in m.items()
+                           if k not in ("per_uas", "uas_statuses", "reached_goal")}
+    row.update({
+        "reached_goal": m["reached_goal"] == m["n_uas"],
+        "uas_reached_goal": m["reached_goal"],
+        "time_to_goal_s": m["makespan_s"],
+        "path_length_m": m["sum_path_length_m"],
+        "min_separation_m": m["min_human_uas_separation_m"],
+        "tracking_rms_m": max(rms) if rms else None,
+        "tracking_max_m": max(mx) if mx else None,
+        "tracking_status": bad[0] if bad else ("ok" if run else "not_run"),
+    })
+    for n, u in per.items():
+        for k in SWEEP_PER_UAS:
+            row[f"uas.{n}.{k}"] = u[k]
+    return row

@@ -71,8 +71,28 @@ def simulate_run(spec: RunSpec) -> Mapping[str, Any]:
     scenario = _base_scenario(spec.scenario)
     if spec.overrides:
         scenario = apply_overrides(scenario, spec.override_dict())
+    if scenario.is_fleet:
+        return _fleet_run(scenario, spec)
     result = simulate(scenario, planner=spec.planner, seed=spec.seed, record_ticks=False)
     return dict(result.metrics)
+
+
+def _fleet_run(scenario: Any, spec: RunSpec) -> Mapping[str, Any]:
+    """A fleet scenario's run: the fleet's closed loop, tracked, as one flat row
+    (:func:`uascollab.sim.fleet_metrics.sweep_metrics`, docs/fleet.md)."""
+    from uascollab.sim.fleet_loop import simulate_fleet_scenario
+    from uascollab.sim.fleet_metrics import sweep_metrics
+
+    _check_fleet_planner(spec)
+    result = simulate_fleet_scenario(scenario, seed=spec.seed, record_ticks=False)
+    return sweep_metrics(result)
+
+
+def _check_fleet_planner(spec: RunSpec) -> None:
+    if spec.planner != "mdp":
+        raise SweepError(f"--planner {spec.planner!r}: a fleet scenario ({spec.scenario}) is "
+                         "planned by the fleet planner (each UAS's MDP, prioritized); use "
+                         "--planner mdp")
 
 
 def check_simulation(spec: RunSpec) -> None:
@@ -94,7 +114,9 @@ def check_simulation(spec: RunSpec) -> None:
         ) from None
     scenario = _base_scenario(spec.scenario)
     if spec.overrides:
-        apply_overrides(scenario, spec.override_dict())
+        scenario = apply_overrides(scenario, spec.override_dict())
+    if scenario.is_fleet:
+        _check_fleet_planner(spec)
 
 
 def load_run_fn(text: str) -> RunFn:
