@@ -218,6 +218,34 @@ def test_small_campaign_is_safe(paper_fleet):
     assert s["human_uas_collisions"] == sum(x["human_uas_collisions"] for x in out["runs"])
 
 
+def test_small_tracked_campaign(paper_fleet):
+    """Issue 17, point 7: a small campaign with tracking on (distances at every control
+    tick); one of its runs re-flown with the ticks kept and its human-UAS distance
+    recomputed here by interpolating the humans between steps."""
+    out = fleet_campaign(paper_fleet, 3, seed=190, track=True)
+    s = out["summary"]
+    assert s["tracked"] and s["runs"] == 3 == s["reached_goal"]
+    for key in ("collision", "rule5_violation", "obstacle", "numerical_failure",
+                "human_uas_collisions", "uas_uas_collisions", "rule5_violations",
+                "runs_human_uas_below_collision_distance",
+                "runs_uas_uas_below_collision_distance"):
+        assert s[key] == 0, key
+    assert s["min_human_uas_separation_m"] == min(
+        r["min_human_uas_separation_m"] for r in out["runs"])
+    r = simulate_fleet_scenario(paper_fleet, seed=193, track=True, record_ticks=True)
+    hum = r.human_cells.astype(float) * r.grid.cell_size + r.grid.cell_size  # metres
+    step_t = np.arange(len(hum)) * paper_fleet.clock.dt
+    ticks = np.inf
+    for tr in r.tracks.values():
+        hx = np.stack([np.stack([np.interp(tr.t, step_t, hum[:, j, ax]) for ax in (0, 1)],
+                                axis=-1) for j in range(hum.shape[1])], axis=1)
+        ticks = min(ticks, float(np.hypot(*(hx - tr.r[:, None, :2]).transpose(2, 0, 1))
+                                 .min()))
+    assert r.metrics["separation_source"] == "ticks"
+    assert r.metrics["min_human_uas_separation_m"] <= ticks + 1e-9
+    assert ticks >= 0.5 and r.status == "reached_goal"
+
+
 def test_cli_run_fleet(tmp_path):
     out = tmp_path / "run"
     assert main(["run", "paper-fleet", "--out", str(out), "--no-plots", "--quiet"]) == 0

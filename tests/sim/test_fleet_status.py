@@ -129,6 +129,29 @@ def test_uas_uas_collision_counts_as_collision() -> None:
     assert statuses(r) == {"a": "collision", "b": "collision"} and r.status == "collision"
 
 
+def test_uas_uas_swap_inside_a_step_is_a_collision() -> None:
+    """In a 14-cell corridor the two UAS, driven head-on, are adjacent at step 6 and
+    swap cells during step 7: never one cell at a step, but their straight segments
+    cross (the within-step check, segment_separation_m)."""
+    s = tiny(14, 3, [1, 3], [[1, 2], [14, 2]],
+             [{"name": "a", "start": 1, "goal": 2}, {"name": "b", "start": 2, "goal": 1}],
+             max_steps=8)
+    loop = FleetLoop(s, seed=0)
+    while not loop.observe():
+        loop.step({n: (0 if n == "a" else 4) if loop.k < 7 else 8 for n in loop.air},
+                  supervised=False)
+    r = loop.result(track=False)
+    a, b = r.uas_cells["a"].astype(float), r.uas_cells["b"].astype(float)
+    assert tuple(a[6]) == (6, 1) and tuple(b[6]) == (7, 1) and tuple(a[7]) == (7, 1)
+    assert not (a == b).all(axis=1).any()  # no shared cell at any step
+    assert r.metrics["uas_uas_collisions"] == 0
+    assert r.metrics["min_uas_uas_chebyshev_cells"] == 1
+    sampled = _segment_min_sampled(a, b[:, None, :])
+    assert sampled == pytest.approx(0.0, abs=1e-3)
+    assert r.metrics["min_uas_uas_separation_m"] == pytest.approx(0.0, abs=1e-12)
+    assert statuses(r) == {"a": "collision", "b": "collision"}
+
+
 def _fake_track(r_xy: np.ndarray, status: str = "ok") -> Any:
     def fly(sc: Any, grid: Any, name: str, cells: Any, dt: float) -> UASTrack | None:
         if name != "a":
