@@ -33,10 +33,11 @@ def test_crossing_routes_prioritized_keeps_separation_independent_collides() -> 
     pri = simulate_fleet(grid, CROSS, P, FleetParams(), humans=human, max_steps=80)
     ind = simulate_fleet(grid, CROSS, P, FleetParams("independent"), humans=human,
                          max_steps=80)
-    assert pri.status == "completed" and set(pri.outcome.values()) == {"reached_goal"}
+    assert pri.status == "reached_goal" and set(pri.outcome.values()) == {"reached_goal"}
     assert pri.min_separation >= 2 and pri.separation_violations == 0
     assert pri.min_distance >= 1.0
-    assert ind.status == "completed" and ind.collisions > 0  # the baseline ignores the others
+    assert ind.collisions > 0  # the baseline ignores the others
+    assert ind.status == "collision" and "collision" in ind.outcome.values()
     # independently recomputed figures from the trace
     lengths = sum(float(np.hypot(*np.diff(c[c[:, 0] >= 0], axis=0).T).sum())
                   for c in pri.cells.values())
@@ -52,7 +53,7 @@ def test_single_uas_fleet_flies_the_papers_planner() -> None:
     run = simulate_fleet(grid, [spec], P, humans=humans, max_steps=60)
     ref = MDPPlanner(grid, spec.start, spec.goal, P).run(
         heat_fn=lambda k, c: synthetic_heat(grid, humans, k, P.n_tau), max_steps=60)
-    assert run.status == "completed" and ref.status == "reached_goal"
+    assert run.status == ref.status == "reached_goal"
     assert run.cells["solo"].tolist()[: len(ref.cells)] == ref.cells.tolist()
 
 
@@ -94,7 +95,7 @@ def test_corridor_with_a_side_bay(depth: int) -> None:
     if depth == 1:
         assert run.status == "deadlock"
     else:
-        assert run.status == "completed", run.outcome
+        assert run.status == "reached_goal", run.outcome
         bay = run.cells["b"][:, 1] >= 2
         assert bay.any()  # b waited in the bay while a passed
 
@@ -154,7 +155,7 @@ def test_rule5_blocked_cells_are_never_entered() -> None:
     assert run.min_separation >= 2
     # the UAS wait at the wall for Rule 5 to release (it never does here): waiting for
     # the supervisor is not a fleet deadlock, and their independent plans hover too
-    assert run.status == "step_budget_exhausted"
+    assert run.status == "timeout"
     assert not any(s.stalled for s in run.steps)
 
 
@@ -218,7 +219,7 @@ def test_prioritized_fleets_never_lose_separation(case: tuple[Grid, list[UASSpec
     run = simulate_fleet(grid, ok, PlannerParams(n_tau=10, region="full"), humans=humans,
                          max_steps=60, blocked_fn=rule5 if seed % 2 else None)
     assert run.collisions == 0 and run.separation_violations == 0
-    assert run.status in ("completed", "deadlock", "step_budget_exhausted")
+    assert run.status in ("reached_goal", "deadlock", "timeout")
     for step in run.steps:
         for n, p in step.plans.items():
             if step.k in masks and p.next_cell != tuple(p.path[0]):
@@ -262,12 +263,12 @@ def test_departures_wait_for_a_clear_start_zone_and_are_no_cycle() -> None:
     grid = Grid(10, 10)
     specs = [UASSpec("u0", (3, 8), (5, 7)), UASSpec("u1", (6, 8), (5, 2), departure=2)]
     run = simulate_fleet(grid, specs, PlannerParams(n_tau=12), max_steps=60)
-    assert run.status == "completed" and run.min_separation >= 2
+    assert run.status == "reached_goal" and run.min_separation >= 2
     first = int(np.flatnonzero(run.cells["u1"][:, 0] >= 0)[0])
     assert first >= 2 and first >= run.arrival["u0"]  # u0 hovers next to u1's start
     late = [UASSpec("a", (0, 0), (9, 9), departure=5), UASSpec("b", (9, 0), (0, 9), departure=7)]
     run = simulate_fleet(grid, late, PlannerParams(n_tau=12), max_steps=80)
-    assert run.status == "completed"
+    assert run.status == "reached_goal"
     assert run.cells["a"][:5].tolist() == [[-1, -1]] * 5
 
 
@@ -276,6 +277,9 @@ def test_small_campaign_prioritized_never_violates_independent_does() -> None:
     pri, ind = camp["prioritized"], camp["independent"]
     for row in (pri, ind):
         assert row["runs"] == 12
-        assert row["completed"] + row["deadlock"] + row["step_budget_exhausted"] == 12
+        assert (row["reached_goal"] + row["collision"] + row["deadlock"] + row["timeout"]
+                == 12)
     assert pri["runs_with_collision"] == 0 and pri["runs_with_violation"] == 0
+    assert pri["collision"] == 0  # statuses agree with the counts
+    assert ind["collision"] >= ind["runs_with_collision"]  # shared cell or segments < 0.5
     assert ind["runs_with_violation"] > 0  # the baseline really ignores the others

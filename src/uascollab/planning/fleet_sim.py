@@ -5,8 +5,13 @@ enter the air at their start cell; the heat map is computed (synthetic humans, o
 caller's function); :meth:`FleetPlanner.plan` is called once; every UAS moves to its
 planned next cell (perfect tracking); a UAS reaching its goal lands (is removed) unless
 ``land_on_arrival=False``, in which case it hovers there. The run ends when every UAS
-has landed (``"completed"``), when the planner reports a deadlock or the driver sees
-a cycle (``"deadlock"``), or at the step budget (``"step_budget_exhausted"``).
+has landed, when the planner reports a deadlock or the driver sees a cycle, or at the
+step budget. Each UAS then gets the closed loop's run status
+(:func:`uascollab.sim.outcome.run_status`: ``collision`` when it shared a cell with
+another UAS or their straight segments came closer than
+:data:`~uascollab.sim.outcome.COLLISION_DISTANCE_M`, else ``deadlock``, ``timeout`` or
+``reached_goal``) and the run the worst of them
+(:func:`~uascollab.sim.outcome.worst_status`).
 
 Cycle detection (``detect_cycles``, on by default when the inputs are static: no heat
 function, motionless humans, no Rule-5 function): the fleet's whole state (cells in
@@ -24,7 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -85,8 +90,10 @@ def synthetic_heat(grid: Grid, humans: Sequence[SyntheticHuman], k: int,
     return heat
 
 
-RunStatus = Literal["completed", "deadlock", "step_budget_exhausted"]
-Outcome = Literal["reached_goal", "deadlock", "step_budget_exhausted", "not_departed"]
+#: The statuses of :data:`uascollab.sim.outcome.STATUSES` a planner-only run can end
+#: with (no humans in the monitor, no Rule-5 monitor, no obstacle entries: the planner
+#: never enters one).
+RunStatus = Literal["collision", "deadlock", "timeout", "reached_goal"]
 
 
 @dataclass(frozen=True)
@@ -95,11 +102,12 @@ class FleetRunResult:
 
     Attributes
     ----------
-    status : {"completed", "deadlock", "step_budget_exhausted"}
+    status : {"collision", "deadlock", "timeout", "reached_goal"}
+        The worst of the UAS's statuses (module docstring).
     deadlock_reason : {"no_progress", "cycle"} or None
     outcome : dict of str to str
-        ``"reached_goal"``, ``"deadlock"``, ``"step_budget_exhausted"`` or
-        ``"not_departed"`` per UAS.
+        Each UAS's status (a UAS that never departed: ``"timeout"``, or ``"deadlock"``
+        when the run ended in one).
     cells : dict of str to ndarray of int64, shape (n_steps + 1, 2)
         Cell at each step, ``(-1, -1)`` when not in the air.
     arrival : dict of str to int or None
@@ -125,7 +133,7 @@ class FleetRunResult:
 
     status: RunStatus
     deadlock_reason: str | None
-    outcome: dict[str, Outcome]
+    outcome: dict[str, str]
     cells: dict[str, IntArray]
     arrival: dict[str, int | None]
     min_separation: float
@@ -146,12 +154,13 @@ class FleetRunResult:
 def segment_min_distance(a0: NDArray[np.float64], a1: NDArray[np.float64],
                          b0: NDArray[np.float64], b1: NDArray[np.float64]) -> float:
     """Smallest Euclidean distance of two points moving linearly ``a0 → a1``, ``b0 → b1``
-    over the same time interval, cells."""
-    r0 = np.asarray(a0, float) - np.asarray(b0, float)
-    d = (np.asarray(a1, float) - np.asarray(b1, float)) - r0
-    dd = float(d @ d)
-    lam = 0.0 if dd == 0.0 else float(np.clip(-(r0 @ d) / dd, 0.0, 1.0))
-    return float(np.linalg.norm(r0 + lam * d))
+    over the same time interval, cells (:func:`uascollab.sim.monitor.segment_separation_m`
+    for one step)."""
+    from uascollab.sim.monitor import segment_separation_m
+
+    a = np.stack([np.asarray(a0, float), np.asarray(a1, float)])
+    b = np.stack([np.asarray(b0, float), np.asarray(b1, float)])[:, None, :]
+    return float(segment_separation_m(a, b)[0])
 
 
 def simulate_fleet(
@@ -203,11 +212,13 @@ def simulate_fleet(
     trace: dict[str, list[Cell]] = {s.name: [] for s in specs}
     min_sep, min_dist = np.inf, np.inf
     violations = collisions = 0
+    per_dist = {s.name: np.inf for s in specs}  # cells, steps and segments
+    per_shared = {s.name: 0 for s in specs}
     length = 0.0
     in_air_steps = dict.fromkeys(planner.specs, 0)
     steps: list[FleetStep] = []
     seen: set[object] = set()
-    status: RunStatus = "step_budget_exhausted"
+    ended = "budget"
     reason: str | None = None
     k = 0
     while True:
@@ -228,9 +239,13 @@ def simulate_fleet(
                 min_sep = min(min_sep, d)
                 violations += d <= fp.separation
                 collisions += d == 0
+                e = float(np.hypot(shown[a][0] - shown[b][0], shown[a][1] - shown[b][1]))
+                for x in (a, b):
+                    per_shared[x] += int(d == 0)
+                    per_dist[x] = min(per_dist[x], e)
         active = [n for n in air if air[n] != planner.mdps[n].goal]
         if not pending and not active:
-            status = "completed"
+            ended = "landed"
             break
         if k >= max_steps:
             break
@@ -238,7 +253,7 @@ def simulate_fleet(
             key = (tuple(sorted(air.items())), tuple(s.name for s in pending),
                    planner.state_key())
             if key in seen:
-                status, reason = "deadlock", "cycle"
+                ended, reason = "deadlock", "cycle"
                 break
             seen.add(key)
         if heat_fn is not None:
@@ -252,14 +267,17 @@ def simulate_fleet(
         step = planner.plan(k, air, heat, blocked)
         steps.append(step)
         if step.deadlock:
-            status, reason = "deadlock", "no_progress"
+            ended, reason = "deadlock", "no_progress"
             break
         new = step.next_cells
         names = sorted(air)
         for i, a in enumerate(names):
             for b in names[i + 1 :]:
-                min_dist = min(min_dist, segment_min_distance(
-                    np.array(air[a]), np.array(new[a]), np.array(air[b]), np.array(new[b])))
+                seg = segment_min_distance(np.array(air[a]), np.array(new[a]),
+                                           np.array(air[b]), np.array(new[b]))
+                min_dist = min(min_dist, seg)
+                for x in (a, b):
+                    per_dist[x] = min(per_dist[x], seg)
         for n in names:
             length += float(np.hypot(new[n][0] - air[n][0], new[n][1] - air[n][1]))
             if arrival[n] is None:
@@ -272,16 +290,14 @@ def simulate_fleet(
                     arrival[n] = k
                 if land_on_arrival:
                     landed[n] = air.pop(n)
-    outcome: dict[str, Outcome] = {}
-    for s in specs:
-        if arrival[s.name] is not None:
-            outcome[s.name] = "reached_goal"
-        elif s in pending:
-            outcome[s.name] = "not_departed"
-        elif status == "deadlock":
-            outcome[s.name] = "deadlock"
-        else:
-            outcome[s.name] = "step_budget_exhausted"
+    from uascollab.sim.outcome import run_status, worst_status
+
+    outcome = {s.name: run_status(
+        reached_goal=arrival[s.name] is not None,
+        min_separation_m=per_dist[s.name] * grid.cell_size,
+        shared_cell=per_shared[s.name] > 0, rule5_violations=0, obstacle_entries=0,
+        obstacle_ticks=0, deadlocked=ended == "deadlock") for s in specs}
+    status = cast(RunStatus, worst_status(outcome.values()))
     done = [a for a in arrival.values() if a is not None]
     makespan = max(done) if len(done) == len(specs) else None
     cells = {n: np.array(v, dtype=np.int64) for n, v in trace.items()}
@@ -341,14 +357,15 @@ def fleet_campaign(n_runs: int, seed: int = 0, max_steps: int = 150,
     Returns
     -------
     dict
-        Per coordination mode: ``runs``, ``completed``, ``deadlock``,
-        ``step_budget_exhausted``, ``runs_with_collision`` (two UAS in one cell),
+        Per coordination mode: ``runs``, and the runs of each status
+        (``reached_goal``, ``collision``, ``deadlock``, ``timeout``),
+        ``runs_with_collision`` (two UAS in one cell),
         ``runs_with_violation`` (closer than the separation), ``makespan_median``
         (completed runs), ``sum_of_costs`` and ``path_length`` (totals over all runs).
     """
     rng = np.random.default_rng(seed)
     out: dict[str, dict[str, float]] = {}
-    keys = ("runs", "completed", "deadlock", "step_budget_exhausted", "runs_with_collision",
+    keys = ("runs", "reached_goal", "collision", "deadlock", "timeout", "runs_with_collision",
             "runs_with_violation", "sum_of_costs", "path_length")
     for mode in ("prioritized", "independent"):
         out[mode] = dict.fromkeys(keys, 0.0)

@@ -6,7 +6,6 @@ fleet and per-UAS metrics (see :mod:`uascollab.sim.fleet_loop` for their definit
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -17,21 +16,14 @@ from uascollab.sim.fleet_flight import continuous_distances, fly_uas
 from uascollab.sim.fleet_result import FleetSimResult, UASTrack
 from uascollab.sim.loop import scenario_sha256
 from uascollab.sim.monitor import obstacle_ticks, segment_separation_m
-from uascollab.sim.outcome import STATUSES, run_status
+from uascollab.sim.outcome import STATUSES, run_status, worst_status
 
 if TYPE_CHECKING:
     from uascollab.sim.fleet_loop import FleetLoop
 
 
-def fleet_status(statuses: Iterable[str]) -> str:
-    """The fleet's run status: the worst of its UAS's, in the priority order of
-    :data:`~uascollab.sim.outcome.STATUSES` (a fleet reaches its goal only when every
-    UAS does; one UAS's collision makes the run a collision).
-
-    >>> fleet_status(["reached_goal", "deadlock", "reached_goal"])
-    'deadlock'
-    """
-    return min(statuses, key=STATUSES.index, default="reached_goal")
+#: The fleet's status rule (:func:`~uascollab.sim.outcome.worst_status`).
+fleet_status = worst_status
 
 
 def _least(*values: float) -> float:

@@ -29,7 +29,7 @@ Statuses, in priority order (the first that applies is the run's status):
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterable
 
 #: The statuses a run ends with, in priority order.
 STATUSES = (
@@ -112,6 +112,17 @@ def run_status(
     if not reached_goal:
         return "timeout"
     return "reached_goal"
+
+
+def worst_status(statuses: Iterable[str]) -> str:
+    """The status of a run of several UAS: the worst of theirs, the first in
+    :data:`STATUSES` (a fleet reaches its goal only when every UAS does; one UAS's
+    collision makes the run a collision). ``"reached_goal"`` for none.
+
+    >>> worst_status(["reached_goal", "deadlock", "reached_goal"])
+    'deadlock'
+    """
+    return min(statuses, key=STATUSES.index, default="reached_goal")
 
 
 class StallDetector:
