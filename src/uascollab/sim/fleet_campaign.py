@@ -57,7 +57,7 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
     dict
         ``summary`` (counts of each status, totals of the safety events, runs in which
         Rule 5 forbade some UAS its goal, the smallest separations, the makespan's
-        median and range over the completed runs), ``runs`` (one dict per run with
+        median and range over the runs in which every UAS landed), ``runs`` (one dict per run with
         :data:`RUN_KEYS` and the seed) and ``unfinished`` (the explanation of each run
         that did not complete).
     """

@@ -13,18 +13,21 @@ time-expanded MDPs) chooses every action. One discrete step ``k``:
 2. landing: a UAS at its goal fires its Petri transition (supervised: Rule 5 was
    checked by the supervisor before it entered the goal cell) and leaves the air; its
    token now counts at the goal;
-3. the world's observation (human departures fire, humans' cells, the marking), the
-   core's perception, then its supervisors for each airborne UAS;
+3. the world's observation (human departures fire, humans' cells, the marking), then
+   the core's perception and supervisors for each airborne UAS
+   (:meth:`~uascollab.sim.core.LoopCore.sense_all`);
 4. the monitor (below);
-5. the fleet planner; a deadlock it declares ends the run with status ``deadlock``, as
+5. the core's planning stage (:meth:`~uascollab.sim.core.LoopCore.decide_all`): the
+   fleet planner; a deadlock it declares ends the run with status ``deadlock``, as
    does the single loop's stall rule (:class:`~uascollab.sim.outcome.StallDetector`)
    on any airborne UAS;
 6. every airborne UAS moves to its planned cell, the humans walk; ``k + 1``.
 
-The run ends when every UAS has landed (``completed``), at a deadlock, or at the step
-budget. When ``track``, each UAS's cells from take-off to landing are joined by
-minimum-snap segments and flown by the tracking controller, and the monitor's distances
-are also taken at every control tick.
+The run ends when every UAS has landed, at a deadlock, or at the step budget; each UAS
+then gets the single run's status and the fleet the worst of them
+(:func:`~uascollab.sim.fleet_metrics.fleet_result`). When ``track``, each UAS's cells
+from take-off to landing are joined by minimum-snap segments and flown by the tracking
+controller, and the monitor's distances are also taken at every control tick.
 
 Monitor. At each step: the human-UAS distance (Euclidean, cells) from every airborne
 UAS to every human, a *human-UAS collision* being an airborne UAS in a human's cell;
