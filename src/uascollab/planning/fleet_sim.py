@@ -361,7 +361,8 @@ def fleet_campaign(n_runs: int, seed: int = 0, max_steps: int = 150,
         (``reached_goal``, ``collision``, ``deadlock``, ``timeout``),
         ``runs_with_collision`` (two UAS in one cell),
         ``runs_with_violation`` (closer than the separation), ``makespan_median``
-        (runs in which every UAS arrived), ``sum_of_costs`` and ``path_length`` (totals over all runs).
+        (runs in which every UAS arrived), ``sum_of_costs`` and ``path_length``
+        (totals over all runs).
     """
     rng = np.random.default_rng(seed)
     out: dict[str, dict[str, float]] = {}
