@@ -50,7 +50,7 @@ pickles and deep-copies at any point, a copy continuing exactly as the original.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -201,23 +201,16 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
 
     def render(self) -> NDArray[np.uint8] | None:
         """The current picture (``rgb_array``), or draw it in a window (``human``)."""
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
-            return None
+        return render_env(self, self._frame)
+
+    def _frame(self) -> NDArray[np.uint8]:
         lp = self.loop
-        frame = render_frame(lp.grid.obstacles, [lp.cells[w] for w in lp.cells],
-                             lp.heat[1], lp.flow.positions().reshape(-1, 2), lp.uas, lp.goal)
-        if self.render_mode == "rgb_array":
-            return frame
-        self._window = show_frame(self._window, frame, self.metadata["render_fps"])
-        return None
+        return render_frame(lp.grid.obstacles, [lp.cells[w] for w in lp.cells],
+                            lp.heat[1], lp.flow.positions().reshape(-1, 2), lp.uas, lp.goal)
 
     def close(self) -> None:
-        if self._window is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._window[0])
-            self._window = None
+        close_window(self._window)
+        self._window = None
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -235,9 +228,23 @@ def _rgb(colour: str) -> NDArray[np.float64]:
     return np.asarray(to_rgb(colour), dtype=np.float64)
 
 
-def show_frame(window: Any, frame: NDArray[np.uint8], fps: float) -> Any:
-    """Draw ``frame`` in a matplotlib window (``render_mode="human"``); returns the
-    window to pass again next time (``None`` opens one)."""
+def render_env(env: Any, frame: Callable[[], NDArray[np.uint8]]) -> NDArray[np.uint8] | None:
+    """``render()`` of an environment with ``render_mode``, ``metadata["render_fps"]`` and
+    a ``_window`` attribute (this one and the PettingZoo fleet environment).
+
+    ``rgb_array``: the picture ``frame()``. ``human``: ``None``, the picture drawn in a
+    matplotlib window (kept in ``env._window``). No mode: a warning and ``None``.
+    """
+    if env.render_mode is None:
+        gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+        return None
+    if env.render_mode == "rgb_array":
+        return frame()
+    env._window = _draw(env._window, frame(), env.metadata["render_fps"])
+    return None
+
+
+def _draw(window: Any, frame: NDArray[np.uint8], fps: float) -> Any:
     import matplotlib.pyplot as plt
 
     if window is None:
@@ -250,6 +257,14 @@ def show_frame(window: Any, frame: NDArray[np.uint8], fps: float) -> Any:
     fig.canvas.draw_idle()
     plt.pause(1.0 / fps)
     return window
+
+
+def close_window(window: Any) -> None:
+    """Close a window of :func:`render_env` (if any)."""
+    if window is not None:
+        import matplotlib.pyplot as plt
+
+        plt.close(window[0])
 
 
 def render_frame(obstacles: NDArray[np.bool_], workstations: list[tuple[int, int]],

@@ -41,7 +41,6 @@ from __future__ import annotations
 import functools
 from typing import Any
 
-import gymnasium
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
@@ -51,6 +50,7 @@ from uascollab.planning import CostModel, StateRegion
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.fleet_loop import FleetLoop
+from uascollab.sim.gym_env import close_window, render_env
 from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 Obs = dict[str, NDArray[Any]]
@@ -84,7 +84,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         self.possible_agents = [v.name for v in self.scenario.vehicles]
         self.agents: list[str] = []
         self.render_mode = render_mode
-        self._window: Any = None
+        self._window: Any = None  # the human mode's window
         self._loop: FleetLoop | None = None
         self._costs: dict[str, CostModel] = {}
         self._rule5 = 0
@@ -227,31 +227,23 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         ring at its goal, in that UAS's colour (matplotlib's ``tab10`` in scenario
         order, as in the fleet's figures).
         """
-        from uascollab.sim.gym_env import render_frame, show_frame
+        return render_env(self, self._frame)
 
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass "
-                                  "render_mode=...")
-            return None
+    def _frame(self) -> NDArray[np.uint8]:
+        from uascollab.sim.gym_env import render_frame
+
         lp = self.loop
         assert lp.heat is not None
         fleet = [(lp.air.get(n, (-1, -1)),
                   (-1, -1) if n in lp.landed else lp.cells[lp.vehicles[n].goal],
                   uas_colour(i)) for i, n in enumerate(self.possible_agents)]
-        frame = render_frame(lp.grid.obstacles, list(lp.cells.values()), lp.heat[1],
-                             lp.world.flow.positions().reshape(-1, 2), (-1, -1), (-1, -1),
-                             fleet=fleet)
-        if self.render_mode == "rgb_array":
-            return frame
-        self._window = show_frame(self._window, frame, self.metadata["render_fps"])
-        return None
+        return render_frame(lp.grid.obstacles, list(lp.cells.values()), lp.heat[1],
+                            lp.world.flow.positions().reshape(-1, 2), (-1, -1), (-1, -1),
+                            fleet=fleet)
 
     def close(self) -> None:
-        if self._window is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._window[0])
-            self._window = None
+        close_window(self._window)
+        self._window = None
 
 
 def uas_colour(i: int) -> str:
