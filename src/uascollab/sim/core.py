@@ -15,6 +15,11 @@ step ``k`` to :meth:`LoopCore.step`, which runs the stages in the order of Algor
    ``a*(k) = π(r̄_U(k), 1)`` (Eq. 26); or an action chosen outside (a learning agent) is
    checked against the grid and the supervisors.
 
+A fleet (:class:`~uascollab.sim.fleet_loop.FleetLoop`, N UAS) takes the same step:
+:meth:`LoopCore.sense_all` perceives once and supervises each airborne UAS,
+:meth:`LoopCore.decide_all` plans them all (the fleet planner) or checks their outside
+actions; :meth:`LoopCore.step` is :meth:`LoopCore.step_all` with N = 1.
+
 The core owns the stage state (perception's estimates, the planner's arrays); the world
 (simulated humans, or a real one) owns the rest. What the step returns is a
 :class:`Decision`: the action, the UAS's next cell, and the events of the step.
