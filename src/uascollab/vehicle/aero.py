@@ -19,13 +19,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from math import cos, floor, pi, sin, sqrt
+from math import floor, pi, sin, sqrt
 
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.vehicle import _compiled
 from uascollab.vehicle.config import (
     ConstantWind,
+    DrydenWind,
     LadderWind,
     NoWind,
     PhysicalParams,
@@ -41,12 +43,12 @@ def wind_function(cfg: WindConfig) -> WindFn:
 
     Parameters
     ----------
-    cfg : NoWind, ConstantWind, SinusoidWind or LadderWind
+    cfg : NoWind, ConstantWind, SinusoidWind, LadderWind or DrydenWind
 
     Returns
     -------
     callable
-        ``t (s) -> (w_x, w_y, w_z)`` (m/s); deterministic.
+        ``t (s) -> (w_x, w_y, w_z)`` (m/s); deterministic (Dryden: seeded).
     """
     if isinstance(cfg, NoWind):
         return lambda _t: (0.0, 0.0, 0.0)
@@ -74,7 +76,89 @@ def wind_function(cfg: WindConfig) -> WindFn:
             return float(lo[i] + (hi[i] - lo[i]) * k / (n[i] - 1))
 
         return lambda t: (level(0, t), level(1, t), level(2, t))
+    if isinstance(cfg, DrydenWind):
+        return DrydenGusts(cfg)
     raise TypeError(f"unknown wind configuration {cfg!r}")  # pragma: no cover
+
+
+#: Feet per metre in the MIL-F-8785C length scales (RotorPy's constant).
+_FT_PER_M = 3.281
+
+
+def dryden_filter(length_m: float, sigma: float, h: float, airspeed: float = 1.0
+                  ) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """Tustin coefficients of RotorPy's Dryden gust filter for one axis.
+
+    ``y_k = b0 u_k + b1 u_(k-1) + b2 u_(k-2) - a1 y_(k-1) - a2 y_(k-2)`` is the bilinear
+    transform (step ``h`` s) of ``H(s) = α (1 + b s) / (1 + c s)²`` with
+    ``α = σ sqrt(2 L / (π V))``, ``b = 2√3 L / V``, ``c = 2 L / V`` (``GustModelBase``
+    of ``rotorpy/wind/dryden_utils.py``).
+
+    Returns
+    -------
+    (b0, b1, b2), (a1, a2)
+    """
+    b = 2.0 * sqrt(3.0) * length_m / airspeed
+    c = 2.0 * length_m / airspeed
+    alpha = sigma * sqrt(2.0 * length_m / pi / airspeed)
+    beta, delta, gamma = alpha * b, 2.0 * c, c * c
+    c1 = 1.0 + 2.0 * delta / h + 4.0 * gamma / h / h
+    c2 = 2.0 - 8.0 * gamma / h / h
+    c3 = 1.0 - 2.0 * delta / h + 4.0 * gamma / h / h
+    c4, c5, c6 = alpha + 2.0 * beta / h, 2.0 * alpha, alpha - 2.0 * beta / h
+    return (c4 / c1, c5 / c1, c6 / c1), (c2 / c1, c3 / c1)
+
+
+def dryden_lengths(altitude_m: float) -> tuple[float, float, float]:
+    """MIL-F-8785C low-altitude length scales ``(L_x, L_y, L_z)``, m (RotorPy's formula)."""
+    lz_ft = _FT_PER_M * altitude_m
+    lx_ft = lz_ft / (0.177 + 0.000823 * lz_ft) ** 1.2
+    return (lx_ft / _FT_PER_M, lx_ft / _FT_PER_M, lz_ft / _FT_PER_M)
+
+
+class DrydenGusts:
+    """The wind of a :class:`~uascollab.vehicle.config.DrydenWind`, as a :data:`WindFn`.
+
+    Gusts are generated on the grid ``t_k = k · sample_period`` (``t ≥ 0``) from
+    ``numpy.random.default_rng(seed)`` and extended on demand; ``w(t)`` is the sample
+    at ``floor(t / sample_period)``, so the wind is a deterministic function of ``t``
+    whatever the order of the calls (both simulators see the same gusts).
+    """
+
+    def __init__(self, cfg: DrydenWind) -> None:
+        self.cfg = cfg
+        self.h = float(cfg.sample_period)
+        self._rng = np.random.default_rng(cfg.seed)
+        self._coef = [dryden_filter(length, s, self.h)
+                      for length, s in zip(dryden_lengths(cfg.altitude), cfg.sigma, strict=True)]
+        self._u = np.zeros((2, 3))  # u_(k-1), u_(k-2)
+        self._y = np.zeros((2, 3))  # y_(k-1), y_(k-2)
+        self._lp: NDArray[np.float64] | None = None
+        self._samples: list[tuple[float, float, float]] = []
+
+    def _extend(self, n: int) -> None:
+        mean = self.cfg.mean
+        tau = self.cfg.tau
+        while len(self._samples) < n:
+            u = self._rng.uniform(-1.0, 1.0, 3)
+            y = np.empty(3)
+            for i, ((b0, b1, b2), (a1, a2)) in enumerate(self._coef):
+                y[i] = (b0 * u[i] + b1 * self._u[0, i] + b2 * self._u[1, i]
+                        - a1 * self._y[0, i] - a2 * self._y[1, i])
+            self._u[1], self._u[0] = self._u[0], u
+            self._y[1], self._y[0] = self._y[0], y
+            gust = np.asarray(mean, dtype=float) + y
+            if tau is not None:  # DrydenGustLP: first-order low-pass of the gust wind
+                a = self.h / tau
+                gust = gust if self._lp is None else (1.0 - a) * self._lp + a * gust
+                self._lp = gust
+            self._samples.append((float(gust[0]), float(gust[1]), float(gust[2])))
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """Wind at time ``t`` (s), m/s."""
+        k = max(0, floor(float(t) / self.h + 1e-9))
+        self._extend(k + 1)
+        return self._samples[k]
 
 
 class RotorPyWind:
@@ -126,33 +210,26 @@ class DragModel:
         w = sqrt(hover_thrust) * self.inv_sqrt_keta
         return (w * self.rotor_xy, w * self.rotor_z)
 
+    def as_array(self) -> NDArray[np.float64]:
+        """``[1/sqrt(n k_η), n k_d/m, n k_z/m, c_Dx/m, c_Dz/m]``, the compiled model's layout."""
+        return np.array([self.inv_sqrt_keta, self.rotor_xy, self.rotor_z, self.par_xy,
+                         self.par_z])
+
 
 def drag_acceleration(
     x: Sequence[float], wind: Sequence[float], d: DragModel
 ) -> tuple[float, float, float]:
-    """``a_drag`` (module docstring) at state ``x`` (14 floats) in ``wind``, m/s²."""
-    cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
-    sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
-    bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
-    return _drag(x, wind, d, bx, by, bz)
+    """``a_drag`` (module docstring) at state ``x`` (14 floats) in ``wind``, m/s².
 
-
-def _drag(
-    x: Sequence[float], wind: Sequence[float], d: DragModel, bx: float, by: float, bz: float
-) -> tuple[float, float, float]:
-    vx, vy, vz = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
-    vb = bx * vx + by * vy + bz * vz
-    w = sqrt(x[12]) * d.inv_sqrt_keta if x[12] > 0.0 else 0.0
-    cr = w * d.rotor_xy
-    dr = w * (d.rotor_z - d.rotor_xy) * vb
-    sp = sqrt(vx * vx + vy * vy + vz * vz)
-    cpar = sp * d.par_xy
-    dpar = sp * (d.par_z - d.par_xy) * vb
-    return (
-        -(cr + cpar) * vx - (dr + dpar) * bx,
-        -(cr + cpar) * vy - (dr + dpar) * by,
-        -(cr + cpar) * vz - (dr + dpar) * bz,
-    )
+    The difference of the compiled model's ``r̈`` with and without drag (the drag is
+    coded once, in :func:`uascollab.vehicle._compiled.derivative`).
+    """
+    xa, u0, wa = np.asarray(x, dtype=np.float64), np.zeros(4), np.asarray(wind, dtype=np.float64)
+    with_drag, without = np.empty(14), np.empty(14)
+    _compiled.derivative(xa, u0, 1.0, 0.0, wa, d.as_array(), with_drag)
+    _compiled.derivative(xa, u0, 1.0, 0.0, wa, _compiled.NO_DRAG, without)
+    a = with_drag[3:6] - without[3:6]
+    return (float(a[0]), float(a[1]), float(a[2]))
 
 
 def derivative_aero(
@@ -163,30 +240,19 @@ def derivative_aero(
     wind: Sequence[float],
     d: DragModel,
 ) -> list[float]:
-    """``ẋ = f(x) + G u`` (Eqs. 27-29) plus ``a_drag`` in ``r̈``; 14 floats."""
-    cf, ct, cp = cos(x[6]), cos(x[7]), cos(x[8])
-    sf, st, sp = sin(x[6]), sin(x[7]), sin(x[8])
-    bx, by, bz = sf * sp + cf * cp * st, cf * sp * st - sf * cp, cf * ct
-    # _drag written out (this is the RK4 stage of the built-in loop)
-    vx, vy, vz = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
-    vb = bx * vx + by * vy + bz * vz
-    w = sqrt(x[12]) * d.inv_sqrt_keta if x[12] > 0.0 else 0.0
-    spd = sqrt(vx * vx + vy * vy + vz * vz)
-    c1 = w * d.rotor_xy + spd * d.par_xy
-    c2 = w * (d.rotor_z - d.rotor_xy) * vb + spd * (d.par_z - d.par_xy) * vb
-    ax, ay, az = -c1 * vx - c2 * bx, -c1 * vy - c2 * by, -c1 * vz - c2 * bz
-    fm = x[12] / m
-    return [
-        x[3], x[4], x[5],
-        fm * bx + ax, fm * by + ay, fm * bz - g + az,
-        x[9], x[10], x[11],
-        u[1], u[2], u[3],
-        x[13], u[0],
-    ]  # fmt: skip
+    """``ẋ = f(x) + G u`` (Eqs. 27-29) plus ``a_drag`` in ``r̈``; 14 floats.
+
+    Calls the compiled :func:`uascollab.vehicle._compiled.derivative`.
+    """
+    out = np.empty(14)
+    _compiled.derivative(np.asarray(x, dtype=np.float64), np.asarray(u, dtype=np.float64),
+                         float(m), float(g), np.asarray(wind, dtype=np.float64), d.as_array(),
+                         out)
+    return out.tolist()
 
 
 def rk4_step_aero(
-    x: list[float],
+    x: Sequence[float],
     u: Sequence[float],
     h: float,
     m: float,
@@ -195,13 +261,7 @@ def rk4_step_aero(
     d: DragModel,
 ) -> list[float]:
     """One RK4 step of :func:`derivative_aero` with ``u`` and ``wind`` held, ``h`` s."""
-    k1 = derivative_aero(x, u, m, g, wind, d)
-    h2 = 0.5 * h
-    k2 = derivative_aero([a + h2 * b for a, b in zip(x, k1, strict=True)], u, m, g, wind, d)
-    k3 = derivative_aero([a + h2 * b for a, b in zip(x, k2, strict=True)], u, m, g, wind, d)
-    k4 = derivative_aero([a + h * b for a, b in zip(x, k3, strict=True)], u, m, g, wind, d)
-    h6 = h / 6.0
-    return [
-        a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
-        for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
-    ]
+    xa = np.array(x, dtype=np.float64)
+    _compiled.rk4_step(xa, np.asarray(u, dtype=np.float64), float(h), float(m), float(g),
+                       np.asarray(wind, dtype=np.float64), d.as_array(), np.empty((5, 14)))
+    return xa.tolist()

@@ -1,9 +1,10 @@
 """Vehicle configuration: simulator, physical parameters and wind (the scenario's ``uas.vehicle``).
 
-``model: builtin | rotorpy`` picks the simulator that flies every control tick (the
-14-state model of Eqs. 27-29 with first-order rotor drag and wind, or RotorPy's
-``Multirotor``); ``params: crazyflie | hummingbird | FILE | {base: ..., field: value}``
-the physical parameters; ``wind: {model: none | constant | sinusoid | ladder, ...}`` the
+``model: builtin | rotorpy | <registered>`` picks the simulator that flies every control
+tick (the 14-state model of Eqs. 27-29 with first-order rotor drag and wind, RotorPy's
+``Multirotor``, or a vehicle of :mod:`uascollab.vehicle.registry`);
+``params: crazyflie | hummingbird | FILE | {base: ..., field: value}`` the physical
+parameters; ``wind: {model: none | constant | sinusoid | ladder | dryden, ...}`` the
 wind. The presets copy RotorPy 3.0's ``crazyflie_params.py`` and ``hummingbird_params.py``
 so that the built-in model does not need RotorPy.
 
@@ -236,8 +237,40 @@ class LadderWind(_Model):
         return self
 
 
+class DrydenWind(_Model):
+    """Dryden turbulence about a mean wind (RotorPy's ``DrydenGust`` / ``DrydenGustLP``).
+
+    Per axis, uniform white noise ``u_k ~ U(-1, 1)`` drawn every ``sample_period`` s goes
+    through RotorPy's (``wind-dynamics``') Tustin discretisation of the Dryden filter
+    ``H(s) = α (1 + b s) / (1 + c s)²`` with ``α = σ sqrt(2L/(πV))``, ``b = 2√3 L/V``,
+    ``c = 2L/V``, ``V = 1`` m/s and the MIL-F-8785C low-altitude length scales
+    ``L_z = altitude``, ``L_x = L_y = L_z / (0.177 + 0.000823 L_z[ft])^1.2``; with
+    ``tau`` the first-order low-pass of ``DrydenGustLP`` follows. Seeded: the same
+    ``seed`` gives the same gusts on every simulator and in every process.
+    """
+
+    model: Literal["dryden"] = "dryden"
+    mean: Vec3 = Field((0.0, 0.0, 0.0), description="mean wind, m/s")
+    sigma: tuple[NonNeg, NonNeg, NonNeg] = Field((1.0, 1.0, 1.0),
+                                                 description="turbulence intensity, m/s")
+    altitude: float = Field(2.0, gt=0, description="operating altitude for the length scales, m")
+    tau: float | None = Field(None, gt=0, description="low-pass time constant, s (None: off)")
+    sample_period: float = Field(0.01, gt=0, le=0.05,
+                                 description="noise sample period, s (RotorPy: the sim step)")
+    seed: int = Field(0, ge=0, description="seed of the noise")
+
+    @model_validator(mode="after")
+    def _lowpass_stable(self) -> DrydenWind:
+        if self.tau is not None and self.tau < self.sample_period:
+            raise ValueError(
+                f"tau = {self.tau} s must be >= sample_period = {self.sample_period} s "
+                "(the low-pass (1 - h/tau) w + (h/tau) g is unstable otherwise)"
+            )
+        return self
+
+
 WindConfig = Annotated[
-    NoWind | ConstantWind | SinusoidWind | LadderWind, Field(discriminator="model")
+    NoWind | ConstantWind | SinusoidWind | LadderWind | DrydenWind, Field(discriminator="model")
 ]
 
 
@@ -246,10 +279,11 @@ class VehicleConfig(_Model):
 
     Attributes
     ----------
-    model : {"builtin", "rotorpy"}
-        ``builtin``: the 14-state model (Eqs. 27-29) with first-order rotor and parasitic
-        drag when ``aero``; ``rotorpy``: RotorPy's ``Multirotor`` (``cmd_ctbm``), every
-        control tick (needs the ``rotorpy`` extra).
+    model : str
+        A registered vehicle (:mod:`uascollab.vehicle.registry`). ``builtin``: the
+        14-state model (Eqs. 27-29) with first-order rotor and parasitic drag when
+        ``aero``; ``rotorpy``: RotorPy's ``Multirotor``, every control tick (needs the
+        ``rotorpy`` extra); or a third party's.
     params : str or mapping
         ``crazyflie``, ``hummingbird``, a YAML/JSON/TOML file of :class:`PhysicalParams`
         fields, or an inline mapping; both may start from ``base: crazyflie|hummingbird``.
@@ -260,7 +294,7 @@ class VehicleConfig(_Model):
         Default ``none``. Wind acts through the drag, so it needs ``aero``.
     """
 
-    model: Literal["builtin", "rotorpy"] = "builtin"
+    model: str = "builtin"
     params: str | dict[str, Any] = "crazyflie"
     aero: bool | None = None
     wind: WindConfig = Field(default_factory=NoWind)
@@ -278,6 +312,16 @@ class VehicleConfig(_Model):
             elif isinstance(params, str):
                 raise ValueError("give mass and inertia inside params when params is a file")
             value["params"] = {**params, **legacy}
+        return value
+
+    @field_validator("model")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from uascollab.vehicle.registry import vehicle_names
+
+        names = vehicle_names()
+        if value not in names:
+            raise ValueError(f"unknown vehicle model {value!r}; choose from: {', '.join(names)}")
         return value
 
     @field_validator("params")
