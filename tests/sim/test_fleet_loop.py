@@ -114,12 +114,13 @@ def test_one_uas_fleet_flies_as_the_single_loop():
     fleet = simulate_fleet_scenario(s, track=False)
     single = simulate(s, track=False)
     np.testing.assert_array_equal(fleet.uas_cells["uas"], single.uas_cells)
-    assert fleet.status == "completed" and single.status == "reached_goal"
+    assert fleet.status == single.status == "reached_goal"
 
 
 def test_every_uas_lands_at_its_goal(fleet_run, paper_fleet):
     _, r = fleet_run
-    assert r.status == "completed"
+    assert r.status == "reached_goal"
+    assert {u["status"] for u in r.per_uas.values()} == {"reached_goal"}
     for v in paper_fleet.vehicles:
         c = r.uas_cells[v.name]
         air = np.flatnonzero((c >= 0).all(axis=1))
@@ -182,14 +183,14 @@ def test_independent_baseline_runs(paper_fleet):
     r = simulate_fleet_scenario(paper_fleet, seed=0, track=False,
                                 fleet=FleetParams("independent"))
     assert r.metrics["coordination"] == "independent"
-    assert r.status in ("completed", "unsafe", "step_budget_exhausted")
-    if r.metrics["uas_uas_collisions"]:
-        assert r.status == "unsafe"
+    assert r.status in ("reached_goal", "collision", "timeout")
+    assert (r.status == "collision") == (r.metrics["uas_uas_collisions"] > 0
+                                         or r.metrics["min_uas_uas_separation_m"] < 0.5)
 
 
 def test_tracked_flight_separation(paper_fleet):
     r = simulate_fleet_scenario(paper_fleet, seed=0, track=True, record_ticks=True)
-    assert r.status == "completed"
+    assert r.status == "reached_goal" and r.metrics["separation_source"] == "ticks"
     assert set(r.tracks) == {"uas-a", "uas-b", "uas-c"}
     tr_a, tr_b = r.tracks["uas-a"], r.tracks["uas-b"]
     assert tr_b.t[0] == 0.0 and r.tracks["uas-c"].t[0] == pytest.approx(2 * 5.0)
@@ -209,12 +210,40 @@ def test_small_campaign_is_safe(paper_fleet):
     out = fleet_campaign(paper_fleet, 6, seed=100)
     s = out["summary"]
     assert s["runs"] == 6 == len(out["runs"])
-    assert s["completed"] + s["deadlock"] + s["step_budget_exhausted"] == 6
+    assert s["reached_goal"] + s["deadlock"] + s["timeout"] == 6
     for key in ("human_uas_collisions", "uas_uas_collisions", "rule5_violations",
-                "unsafe"):
+                "collision", "rule5_violation", "obstacle", "numerical_failure"):
         assert s[key] == 0, key
-    assert len(out["unfinished"]) == 6 - s["completed"]
+    assert len(out["unfinished"]) == 6 - s["reached_goal"]
     assert s["human_uas_collisions"] == sum(x["human_uas_collisions"] for x in out["runs"])
+
+
+def test_small_tracked_campaign(paper_fleet):
+    """Issue 17, point 7: a small campaign with tracking on (distances at every control
+    tick); one of its runs re-flown with the ticks kept and its human-UAS distance
+    recomputed here by interpolating the humans between steps."""
+    out = fleet_campaign(paper_fleet, 3, seed=190, track=True)
+    s = out["summary"]
+    assert s["tracked"] and s["runs"] == 3 == s["reached_goal"]
+    for key in ("collision", "rule5_violation", "obstacle", "numerical_failure",
+                "human_uas_collisions", "uas_uas_collisions", "rule5_violations",
+                "runs_human_uas_below_collision_distance",
+                "runs_uas_uas_below_collision_distance"):
+        assert s[key] == 0, key
+    assert s["min_human_uas_separation_m"] == min(
+        r["min_human_uas_separation_m"] for r in out["runs"])
+    r = simulate_fleet_scenario(paper_fleet, seed=193, track=True, record_ticks=True)
+    hum = r.human_cells.astype(float) * r.grid.cell_size + r.grid.cell_size  # metres
+    step_t = np.arange(len(hum)) * paper_fleet.clock.dt
+    ticks = np.inf
+    for tr in r.tracks.values():
+        hx = np.stack([np.stack([np.interp(tr.t, step_t, hum[:, j, ax]) for ax in (0, 1)],
+                                axis=-1) for j in range(hum.shape[1])], axis=1)
+        ticks = min(ticks, float(np.hypot(*(hx - tr.r[:, None, :2]).transpose(2, 0, 1))
+                                 .min()))
+    assert r.metrics["separation_source"] == "ticks"
+    assert r.metrics["min_human_uas_separation_m"] <= ticks + 1e-9
+    assert ticks >= 0.5 and r.status == "reached_goal"
 
 
 def test_cli_run_fleet(tmp_path):
@@ -222,7 +251,7 @@ def test_cli_run_fleet(tmp_path):
     assert main(["run", "paper-fleet", "--out", str(out), "--no-plots", "--quiet"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert set(m["per_uas"]) == {"uas-a", "uas-b", "uas-c"}
-    assert m["reached_goal"] == sum(v["outcome"] == "reached_goal"
+    assert m["reached_goal"] == sum(v["status"] == "reached_goal"
                                     for v in m["per_uas"].values())
     assert "| uas-b |" in (out / "per_uas.md").read_text()
 
@@ -253,8 +282,8 @@ def test_cli_fleet_campaign(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert [r["seed"] for r in data["runs"]] == [40, 41]
     s = data["summary"]
-    assert s["completed"] == sum(r["status"] == "completed" for r in data["runs"])
-    assert f"| completed | {s['completed']} |" in capsys.readouterr().out
+    assert s["reached_goal"] == sum(r["status"] == "reached_goal" for r in data["runs"])
+    assert f"| reached_goal | {s['reached_goal']} |" in capsys.readouterr().out
     assert main(["fleet-campaign", "paper", "--runs", "1", "--quiet"]) == 2
     assert "not a fleet scenario" in capsys.readouterr().err
 
@@ -267,8 +296,8 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
 
     short = apply_overrides(paper_fleet, {"clock.max_steps": 4})
     r = simulate_fleet_scenario(short, seed=0, track=False)
-    assert r.status == "step_budget_exhausted"  # honest: nobody landed in 4 steps
-    assert all(u["outcome"] == "step_budget_exhausted" for u in r.per_uas.values())
+    assert r.status == "timeout"  # honest: nobody landed in 4 steps
+    assert all(u["status"] == "timeout" for u in r.per_uas.values())
     files = {p.name for p in write_fleet_outputs(r, tmp_path)}
     assert {"metrics.json", "fleet_steps.parquet", "per_uas.md", "fleet_paths.png",
             "animation.gif", "report.html"} <= files
@@ -297,8 +326,8 @@ def test_eight_uas_fleets(name):
     s = load_embedded(name)
     assert len(s.vehicles) == 8
     r = simulate_fleet_scenario(s, seed=1, track=False)
-    landed = [n for n, u in r.per_uas.items() if u["outcome"] == "reached_goal"]
-    assert (r.status == "completed") == (len(landed) == 8)
+    landed = [n for n, u in r.per_uas.items() if u["status"] == "reached_goal"]
+    assert (r.status == "reached_goal") == (len(landed) == 8)
     cheb = np.inf
     for k in range(len(r.human_cells)):
         here = [r.uas_cells[n][k] for n in r.uas_cells if r.uas_cells[n][k][0] >= 0]
@@ -312,8 +341,8 @@ def test_eight_uas_fleets(name):
 def test_report_verdict_of_fleet_statuses():
     from uascollab.report.html import verdict
 
-    assert verdict({"status": "completed", "steps": 30, "rule5_violations": 0})[1]
-    assert not verdict({"status": "completed", "steps": 30, "rule5_violations": 1})[1]
+    assert verdict({"status": "reached_goal", "steps": 30, "rule5_violations": 0})[1]
+    assert not verdict({"status": "reached_goal", "steps": 30, "rule5_violations": 1})[1]
     line, ok = verdict({"status": "deadlock", "steps": 12})
     assert not ok and "deadlock" in line
 
@@ -342,3 +371,70 @@ def test_priorities_from_the_scenario(fleet_doc):
     assert step is not None
     airborne = [n for n in ("uas-b", "uas-a") if n in step.order]  # uas-c departs at 2
     assert list(step.order) == airborne  # priority 1 (uas-b) before 3 (uas-a)
+
+
+def test_fleet_step_goes_through_the_core(paper_fleet, monkeypatch):
+    """Issue 11: the fleet's step is the core's (``sense_all`` then ``decide_all``):
+    per step one perception and one supervision per airborne UAS, in that order, then
+    one planning call; a single loop is the same step with N = 1."""
+    from uascollab.sim.core import LoopCore
+
+    calls: list[tuple[str, int]] = []
+    for name in ("perceive", "supervise", "decide_all"):
+        orig = getattr(LoopCore, name)
+
+        def spy(self, *a, _orig=orig, _name=name, **kw):
+            calls.append((_name, len(a)))
+            return _orig(self, *a, **kw)
+        monkeypatch.setattr(LoopCore, name, spy)
+    loop = FleetLoop(paper_fleet, seed=0)
+    for _ in range(4):
+        loop.observe()
+        airborne = len(loop.air)
+        loop.step()
+        names = [c[0] for c in calls]
+        assert names == ["perceive"] + ["supervise"] * airborne + ["decide_all"]
+        calls.clear()
+    s = load_embedded("paper")
+    core = LoopCore(s, "mdp")
+    obs = core.observation(0, s.cell(s.uas.start), [s.cell(h.start) for h in s.humans])
+    d = core.step(obs)
+    assert [c[0] for c in calls] == ["perceive", "supervise", "decide_all"]
+    assert d.k == 0 and d.plan is not None
+
+
+def test_sweep_runs_a_fleet_scenario(tmp_path, capsys):
+    """Issue 17 / sweep: one row per fleet run in the sweep's schema (the fleet's status,
+    per-UAS figures in extra_metrics), equal to a direct run of the same seed;
+    sweep-report reads it; a single-UAS planner is refused."""
+    import pyarrow.dataset as ds
+
+    from uascollab.sim.fleet_metrics import sweep_metrics
+
+    out = tmp_path / "sw"
+    assert main(["sweep", "paper-fleet", "--runs", "2", "--seed", "5", "--workers", "1",
+                 "--out", str(out), "--no-progress", "-q"]) == 0
+    rows = sorted(ds.dataset(out / "results").to_table().to_pylist(),
+                  key=lambda r: r["seed"])
+    assert [r["seed"] for r in rows] == [5, 6]
+    s = load_embedded("paper-fleet")
+    for row in rows:
+        direct = simulate_fleet_scenario(s, seed=row["seed"], record_ticks=False)
+        want = sweep_metrics(direct)
+        extra = json.loads(row["extra_metrics"])
+        assert row["status"] == direct.status == want["status"]
+        assert row["reached_goal"] == all(u["status"] == "reached_goal"
+                                          for u in direct.per_uas.values())
+        assert row["min_separation_m"] == pytest.approx(
+            direct.metrics["min_human_uas_separation_m"])
+        assert row["path_length_m"] == pytest.approx(
+            sum(u["path_length_m"] for u in direct.per_uas.values()))
+        for n, u in direct.per_uas.items():
+            assert extra[f"uas.{n}.status"] == u["status"]
+        assert extra["n_uas"] == 3 and extra["uas_uas_collisions"] == 0
+    capsys.readouterr()
+    assert main(["sweep-report", str(out)]) == 0
+    assert "mdp" in capsys.readouterr().out
+    assert main(["sweep", "paper-fleet", "--runs", "1", "--planner", "astar", "--workers",
+                 "1", "--out", str(tmp_path / "x"), "--no-progress", "-q"]) == 2
+    assert "fleet planner" in capsys.readouterr().err

@@ -50,6 +50,7 @@ pickles and deep-copies at any point, a copy continuing exactly as the original.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -200,33 +201,16 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
 
     def render(self) -> NDArray[np.uint8] | None:
         """The current picture (``rgb_array``), or draw it in a window (``human``)."""
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
-            return None
-        lp = self.loop
-        frame = render_frame(lp.grid.obstacles, [lp.cells[w] for w in lp.cells],
-                             lp.heat[1], lp.flow.positions().reshape(-1, 2), lp.uas, lp.goal)
-        if self.render_mode == "rgb_array":
-            return frame
-        import matplotlib.pyplot as plt
+        return render_env(self, self._frame)
 
-        if self._window is None:
-            plt.ion()
-            fig, ax = plt.subplots(num="uascollab")
-            ax.set_axis_off()
-            self._window = (fig, ax.imshow(frame))
-        fig, image = self._window
-        image.set_data(frame)
-        fig.canvas.draw_idle()
-        plt.pause(1.0 / self.metadata["render_fps"])
-        return None
+    def _frame(self) -> NDArray[np.uint8]:
+        lp = self.loop
+        return render_frame(lp.grid.obstacles, [lp.cells[w] for w in lp.cells],
+                            lp.heat[1], lp.flow.positions().reshape(-1, 2), lp.uas, lp.goal)
 
     def close(self) -> None:
-        if self._window is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._window[0])
-            self._window = None
+        close_window(self._window)
+        self._window = None
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -244,16 +228,57 @@ def _rgb(colour: str) -> NDArray[np.float64]:
     return np.asarray(to_rgb(colour), dtype=np.float64)
 
 
+def render_env(env: Any, frame: Callable[[], NDArray[np.uint8]]) -> NDArray[np.uint8] | None:
+    """``render()`` of an environment with ``render_mode``, ``metadata["render_fps"]`` and
+    a ``_window`` attribute (this one and the PettingZoo fleet environment).
+
+    ``rgb_array``: the picture ``frame()``. ``human``: ``None``, the picture drawn in a
+    matplotlib window (kept in ``env._window``). No mode: a warning and ``None``.
+    """
+    if env.render_mode is None:
+        gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+        return None
+    if env.render_mode == "rgb_array":
+        return frame()
+    env._window = _draw(env._window, frame(), env.metadata["render_fps"])
+    return None
+
+
+def _draw(window: Any, frame: NDArray[np.uint8], fps: float) -> Any:
+    import matplotlib.pyplot as plt
+
+    if window is None:
+        plt.ion()
+        fig, ax = plt.subplots(num="uascollab")
+        ax.set_axis_off()
+        window = (fig, ax.imshow(frame))
+    fig, image = window
+    image.set_data(frame)
+    fig.canvas.draw_idle()
+    plt.pause(1.0 / fps)
+    return window
+
+
+def close_window(window: Any) -> None:
+    """Close a window of :func:`render_env` (if any)."""
+    if window is not None:
+        import matplotlib.pyplot as plt
+
+        plt.close(window[0])
+
+
 def render_frame(obstacles: NDArray[np.bool_], workstations: list[tuple[int, int]],
                  heat: NDArray[np.floating], humans: NDArray[np.int64],
                  uas: NDArray[np.int64] | tuple[int, int], goal: tuple[int, int],
-                 scale: int | None = None) -> NDArray[np.uint8]:
+                 scale: int | None = None,
+                 fleet: Sequence[tuple[Any, Any, str]] = ()) -> NDArray[np.uint8]:
     """Raster picture of the workplace, north up: shape (n_y · s, n_x · s, 3), uint8.
 
     ``s`` pixels per cell (default: about 480 pixels on the longer side). Obstacles are
     red, workstations blue squares, the heat map a purple wash (intensity = predicted
     occupancy, clipped to 1), the goal a purple ring, each human a disc of their colour,
-    the UAS an orange diamond.
+    the UAS an orange diamond. ``fleet``: further UAS as ``(cell, goal, colour)``, each a
+    diamond and a goal ring of its colour (a cell off the grid is not drawn).
     """
     from uascollab.report._style import (
         OBSTACLE_COLOUR,
@@ -285,9 +310,13 @@ def render_frame(obstacles: NDArray[np.bool_], workstations: list[tuple[int, int
     for w in workstations:
         stamp(w, square, WORKSTATION_COLOUR)
     stamp(goal, ring, "#9467bd")
+    for _, g, colour in fleet:
+        stamp(g, ring, colour)
     for i, cell in enumerate(np.asarray(humans).reshape(-1, 2)):
         stamp(cell, disc, human_colour(i))
     stamp(uas, diamond, UAS_COLOUR)
+    for cell, _, colour in fleet:
+        stamp(cell, diamond, colour)
     # [x, y] -> image rows top = largest y
     return np.ascontiguousarray((big.transpose(1, 0, 2)[::-1] * 255).round().astype(np.uint8))
 

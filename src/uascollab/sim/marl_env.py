@@ -24,7 +24,10 @@ Reward: the negated cost of Eq. 23 at the cell entered (the Gymnasium environmen
 within the fleet separation, one cell); ``cost`` is 1.0 when any of ``collision``,
 ``uas_conflict``, ``rule5_violation``, ``mns_intrusion`` or ``held`` holds, else 0.0
 (Safety-Gymnasium's per-step cost). An agent terminates when it lands at its goal; all
-are truncated at the step budget.
+are truncated at the step budget. The last ``info`` of an agent also carries
+``status``, that UAS's run status (:data:`uascollab.sim.outcome.STATUSES`, as in
+``metrics.json``'s ``per_uas``), ``run_min_separation_m``, and, on the last step of the
+episode, ``fleet_status`` (the worst of them).
 
 >>> from uascollab.sim.marl_env import FleetParallelEnv
 >>> env = FleetParallelEnv("paper-fleet")
@@ -47,6 +50,7 @@ from uascollab.planning import CostModel, StateRegion
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.fleet_loop import FleetLoop
+from uascollab.sim.gym_env import close_window, render_env
 from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 Obs = dict[str, NDArray[Any]]
@@ -66,15 +70,21 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         environment's and the sweep report's default).
     """
 
-    metadata: dict[str, Any] = {"name": "uascollab_fleet_v0", "render_modes": []}  # noqa: RUF012
+    metadata: dict[str, Any] = {"name": "uascollab_fleet_v0",  # noqa: RUF012
+                                "render_modes": ["rgb_array", "human"], "render_fps": 4}
 
     def __init__(self, scenario: Scenario | str = "paper-fleet", *, supervised: bool = True,
+                 render_mode: str | None = None,
                  collision_distance_m: float = DEFAULT_COLLISION_DISTANCE_M) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
+                             f"or None, got {render_mode!r}")
         self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
         self.supervised = supervised
         self.possible_agents = [v.name for v in self.scenario.vehicles]
         self.agents: list[str] = []
-        self.render_mode = None
+        self.render_mode = render_mode
+        self._window: Any = None  # the human mode's window
         self._loop: FleetLoop | None = None
         self._costs: dict[str, CostModel] = {}
         self._rule5 = 0
@@ -139,6 +149,8 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         lp.observe()
         self._rule5 = lp.rule5_steps
         self.agents = [n for n in self.possible_agents if n not in lp.landed]
+        if self.render_mode == "human":
+            self.render()
         return ({n: self._obs(n) for n in self.agents},
                 {n: {"k": 0, "seed": run_seed} for n in self.agents})
 
@@ -190,6 +202,53 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             }
         terminations = {n: n in lp.landed for n in acting}
         truncations = {n: bool(done and n not in lp.landed) for n in acting}
+        ending = [n for n in acting if terminations[n] or truncations[n]]
+        if ending:
+            # The run status of each UAS whose episode ends, and the fleet's once every
+            # agent's has, as in metrics.json (the discrete loop: straight segments).
+            m = lp.result(track=False, record_ticks=False).metrics
+            for n in ending:
+                infos[n]["status"] = m["per_uas"][n]["status"]
+                infos[n]["run_min_separation_m"] = m["per_uas"][n]["min_human_separation_m"]
+                if len(ending) == len(acting):
+                    infos[n]["fleet_status"] = m["status"]
         obs = {n: self._obs(n) for n in acting}
         self.agents = [n for n in acting if not (terminations[n] or truncations[n])]
+        if self.render_mode == "human":
+            self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The current picture (``rgb_array``), or draw it in a window (``human``).
+
+        The Gymnasium environment's picture (:func:`~uascollab.sim.gym_env.render_frame`,
+        shape (n_y · s, n_x · s, 3), uint8): obstacles, workstations, the heat map at the
+        next step, the humans; each airborne UAS a diamond and each UAS not yet landed a
+        ring at its goal, in that UAS's colour (matplotlib's ``tab10`` in scenario
+        order, as in the fleet's figures).
+        """
+        return render_env(self, self._frame)
+
+    def _frame(self) -> NDArray[np.uint8]:
+        from uascollab.sim.gym_env import render_frame
+
+        lp = self.loop
+        assert lp.heat is not None
+        fleet = [(lp.air.get(n, (-1, -1)),
+                  (-1, -1) if n in lp.landed else lp.cells[lp.vehicles[n].goal],
+                  uas_colour(i)) for i, n in enumerate(self.possible_agents)]
+        return render_frame(lp.grid.obstacles, list(lp.cells.values()), lp.heat[1],
+                            lp.world.flow.positions().reshape(-1, 2), (-1, -1), (-1, -1),
+                            fleet=fleet)
+
+    def close(self) -> None:
+        close_window(self._window)
+        self._window = None
+
+
+def uas_colour(i: int) -> str:
+    """The colour of the ``i``-th UAS of a fleet (matplotlib's ``tab10``, cycled), hex."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    return str(to_hex(colormaps["tab10"](i % 10)))

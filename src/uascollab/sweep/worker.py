@@ -79,8 +79,28 @@ def simulate_run(spec: RunSpec) -> Mapping[str, Any]:
     from uascollab.sim import simulate
 
     scenario = _run_scenario(spec.scenario, spec.overrides)
+    if scenario.is_fleet:
+        return _fleet_run(scenario, spec)
     result = simulate(scenario, planner=spec.planner, seed=spec.seed, record_ticks=False)
     return dict(result.metrics)
+
+
+def _fleet_run(scenario: Any, spec: RunSpec) -> Mapping[str, Any]:
+    """A fleet scenario's run: the fleet's closed loop, tracked, as one flat row
+    (:func:`uascollab.sim.fleet_metrics.sweep_metrics`, docs/fleet.md)."""
+    from uascollab.sim.fleet_loop import simulate_fleet_scenario
+    from uascollab.sim.fleet_metrics import sweep_metrics
+
+    _check_fleet_planner(spec)
+    result = simulate_fleet_scenario(scenario, seed=spec.seed, record_ticks=False)
+    return sweep_metrics(result)
+
+
+def _check_fleet_planner(spec: RunSpec) -> None:
+    if spec.planner != "mdp":
+        raise SweepError(f"--planner {spec.planner!r}: a fleet scenario ({spec.scenario}) is "
+                         "planned by the fleet planner (each UAS's MDP, prioritized); use "
+                         "--planner mdp")
 
 
 def check_simulation(spec: RunSpec) -> None:
@@ -94,15 +114,14 @@ def check_simulation(spec: RunSpec) -> None:
         The scenario does not load, or ``spec``'s overrides do not apply to it.
     """
     try:
-        from uascollab.scenario import apply_overrides
         from uascollab.sim import simulate  # noqa: F401
     except ImportError as exc:
         raise SweepError(
             f"the closed-loop simulation is not available (uascollab.sim.simulate): {exc}"
         ) from None
-    scenario = _base_scenario(spec.scenario)
-    if spec.overrides:
-        apply_overrides(scenario, spec.override_dict())
+    scenario = _run_scenario(spec.scenario, spec.overrides)
+    if scenario.is_fleet:
+        _check_fleet_planner(spec)
 
 
 def load_run_fn(text: str) -> RunFn:
