@@ -16,9 +16,9 @@ $S paper --runs 6000 --vary safety.mode=paper,reachable --out "$C/paper"
 fi
 [ "$PART" = paper ] && exit 0
 $S paper-rule5 --runs 60 --vary safety.rule5_supervisor=off --out "$C/paper-rule5-off"
-$S paper-rule5 --runs 80 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
-$S paper-rule5 --runs 1400 --out "$C/paper-rule5"
-$S paper-social --runs 150 --out "$C/paper-social"
+$S paper-rule5 --runs 500 --vary safety.rule5_supervisor=synthesized --out "$C/paper-rule5-synth"
+$S paper-rule5 --runs 2500 --out "$C/paper-rule5"
+$S paper-social --runs 1000 --out "$C/paper-social"
 $S paper-social --runs 50 --vary safety.mode=paper --out "$C/paper-social-paper"
 $S paper-recorded --runs 3080 --vary "humans.0.departure_step=$D" \
    --vary "humans.1.departure_step=$D" --vary "humans.2.departure_step=$D" \

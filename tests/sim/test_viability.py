@@ -214,3 +214,20 @@ def test_social_force_seed_193_needs_reachable_sets_for_everyone() -> None:
     trusted = simulate(apply_overrides(s, {"safety.trust_model": True}), seed=193)
     assert trusted.status == "collision"
     assert _separation_from_trace(trusted) < COLLISION_DISTANCE_M
+
+
+@pytest.mark.parametrize("seed", (618, 989))
+def test_social_force_flee_ignores_the_untrusted_mns(seed: int) -> None:
+    """With no trusted model, a boxed-in UAS flees by clearance alone (docs/safety.md).
+
+    Preferring moves outside the paper's MNS shield, as a trusted model allows, sent the
+    UAS of these paper-social seeds into the cell a social-force walker stepped into
+    (shared cell at step 9 of seed 989); the trace is checked independently."""
+    pytest.importorskip("pysocialforce")
+    res = simulate(load_embedded("paper-social"), seed=seed)
+    sep = _separation_from_trace(res)
+    assert res.status == "reached_goal"
+    assert sep >= COLLISION_DISTANCE_M
+    assert res.metrics["min_separation_m"] == pytest.approx(sep, abs=1e-9)
+    shared = (res.human_cells == res.uas_cells[:, None, :]).all(axis=-1)
+    assert not shared.any()

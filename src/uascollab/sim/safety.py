@@ -310,7 +310,10 @@ class ReachableShield:
             # out of the paper-predicted MNSs if possible (off the humans' paths rather
             # than ahead of them).
             self.flees += 1
-            pool = allowed & outside if (allowed & outside).any() else allowed
+            # Without a trusted model (no support observed) the paper's MNS says
+            # nothing about where the humans go: clearance alone decides.
+            trusted = self._support is not None
+            pool = allowed & outside if trusted and (allowed & outside).any() else allowed
             cand = np.where(pool, clear, -np.inf)
             ok = (cand >= cand.max() - 1e-12) if np.isfinite(cand.max()) else allowed
             if ok.sum() > 1:
