@@ -155,7 +155,40 @@ class _PrefixModel:
         return self.prefix_probabilities(track, origin, goals)[-1]
 
 
-class ConstantVelocityIntention(_PrefixModel):
+class _VelocityModel(_PrefixModel):
+    """A baseline that scores each goal from the last position and step only
+    (``score(position, goals, velocity)``) and takes the hard choice of the best score;
+    a human that has not moved gets the uniform guess."""
+
+    @staticmethod
+    def score(
+        position: NDArray[np.float64], goals: NDArray[np.float64], velocity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:  # pragma: no cover - abstract
+        """Per-goal score (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
+        raise NotImplementedError
+
+    def prefix_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Hard choice of ``argmax_g score`` per prefix, shape (T, n_g)."""
+        u = last_steps(track)
+        moving = np.linalg.norm(u, axis=1) > MIN_STEP
+        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
+
+    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
+        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
+        from uascollab.perception.banks import VelocityBank
+
+        return VelocityBank(self, n_humans, n_candidates)
+
+    def last_probabilities(
+        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Only the last two positions matter: the last row from those, shape (n_g,)."""
+        return self.prefix_probabilities(track[-2:], origin, goals)[-1]
+
+
+class ConstantVelocityIntention(_VelocityModel):
     """Baseline: the goal best aligned with the last observed velocity (module docstring).
 
     Parameters
@@ -173,28 +206,8 @@ class ConstantVelocityIntention(_PrefixModel):
         """``cos ∠(u_e, g - x_e)`` (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
         return heading_cosine(position, goals, velocity)
 
-    def prefix_probabilities(
-        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
-    ) -> NDArray[np.float64]:
-        """Hard choice of ``argmax_g cos ∠(u_e, g - x_e)`` per prefix, shape (T, n_g)."""
-        u = last_steps(track)
-        moving = np.linalg.norm(u, axis=1) > MIN_STEP
-        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
 
-    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
-        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
-        from uascollab.perception.banks import VelocityBank
-
-        return VelocityBank(self, n_humans, n_candidates)
-
-    def last_probabilities(
-        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
-    ) -> NDArray[np.float64]:
-        """Only the last two positions matter: the last row from those, shape (n_g,)."""
-        return self.prefix_probabilities(track[-2:], origin, goals)[-1]
-
-
-class ExtrapolationIntention(_PrefixModel):
+class ExtrapolationIntention(_VelocityModel):
     """Baseline: the goal nearest the straight-line extrapolation (module docstring).
 
     Parameters
@@ -211,26 +224,6 @@ class ExtrapolationIntention(_PrefixModel):
     ) -> NDArray[np.float64]:
         """``-dist(g, ray x_e + s u_e)`` (n, n_g); goals (n_g, 2) or (n, n_g, 2)."""
         return -ray_distance(position, goals, velocity)
-
-    def prefix_probabilities(
-        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
-    ) -> NDArray[np.float64]:
-        """Hard choice of ``argmin_g dist(g, ray_e)`` per prefix, shape (T, n_g)."""
-        u = last_steps(track)
-        moving = np.linalg.norm(u, axis=1) > MIN_STEP
-        return hard_choice(self.score(track, goals.astype(np.float64), u), moving)
-
-    def bank(self, n_humans: int, n_candidates: int) -> VelocityBank:
-        """An online :class:`~uascollab.perception.banks.VelocityBank` of this model."""
-        from uascollab.perception.banks import VelocityBank
-
-        return VelocityBank(self, n_humans, n_candidates)
-
-    def last_probabilities(
-        self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
-    ) -> NDArray[np.float64]:
-        """Only the last two positions matter: the last row from those, shape (n_g,)."""
-        return self.prefix_probabilities(track[-2:], origin, goals)[-1]
 
 
 class UniformIntention(_PrefixModel):
