@@ -40,7 +40,12 @@ from scipy.sparse import csgraph
 from scipy.special import logsumexp
 
 from uascollab.errors import PerceptionError
-from uascollab.perception.intention import check_goals, check_observed, normalise_log
+from uascollab.perception.intention import (
+    check_goals,
+    check_observed,
+    checked_goal_inputs,
+    normalise_log,
+)
 from uascollab.workplace import ACTION_DELTAS, Grid
 
 _MOVES = ACTION_DELTAS[:8]
@@ -286,13 +291,9 @@ class BoltzmannIntention:
         With a fixed ``beta``: ``∝ exp(-β (V_g(x_T) - V_g(x_0)))`` (uniform goal prior).
         With ``beta=None``: the joint ``(g, β)`` posterior marginalised over β.
         """
-        obs = check_observed(observed)
-        gs = check_goals(goals)
-        n_g = gs.shape[0]
-        if n_g == 1:
-            return np.ones(1)
-        if obs.shape[0] == 0:
-            return np.full(n_g, 1.0 / n_g)
+        obs, gs, trivial = checked_goal_inputs(observed, goals)
+        if trivial is not None:
+            return trivial
         if self.beta is None:
             ll = self._move_loglik(obs, gs)
             log_joint = np.log(self.beta_prior)[:, None] + ll  # (n_β, n_g)

@@ -135,6 +135,32 @@ def check_goals(goals: ArrayLike) -> NDArray[np.int64]:
     return g.astype(np.int64)
 
 
+def checked_goal_inputs(
+    observed: ArrayLike, goals: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64] | None]:
+    """The common prologue of every ``goal_probabilities``.
+
+    Validates ``observed`` (T, 2) and ``goals`` (n_g, 2) and answers the trivial cases
+    every model shares: a single candidate (probability 1) and no observation yet (the
+    uniform guess ``1 / n_g``).
+
+    Returns
+    -------
+    obs : ndarray, shape (T, 2)
+    goals : ndarray of int64, shape (n_g, 2)
+    trivial : ndarray, shape (n_g,), or None
+        The answer when a trivial case applies, else ``None``.
+    """
+    obs = check_observed(observed)
+    gs = check_goals(goals)
+    n_g = gs.shape[0]
+    if n_g == 1:
+        return obs, gs, np.ones(1)
+    if obs.shape[0] == 0:
+        return obs, gs, np.full(n_g, 1.0 / n_g)
+    return obs, gs, None
+
+
 def point_polyline_distance(
     points: NDArray[np.float64], paths: NDArray[np.int64]
 ) -> NDArray[np.float64]:
@@ -211,14 +237,10 @@ class _WindowedDelta:
         goals: NDArray[np.int64],
     ) -> NDArray[np.float64]:
         """Eq. 17 over the last ``window`` observations (see :class:`IntentionModel`)."""
-        obs = check_observed(observed)
-        gs = check_goals(goals)
-        n_g = gs.shape[0]
-        if n_g == 1:
-            return np.ones(1)
+        obs, gs, trivial = checked_goal_inputs(observed, goals)
+        if trivial is not None:
+            return trivial
         t_obs = obs.shape[0]
-        if t_obs == 0:
-            return np.full(n_g, 1.0 / n_g)
         start = max(0, t_obs - self.window)
         steps = np.arange(start, t_obs, dtype=np.int64)
         paths = stack_paths(self.cache.get_many(self.grid, origin, gs))

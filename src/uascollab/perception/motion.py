@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.perception.intention import check_goals, check_observed
+from uascollab.perception.intention import checked_goal_inputs
 from uascollab.workplace import Grid
 
 if TYPE_CHECKING:
@@ -133,13 +133,9 @@ class _PrefixModel:
         goals: NDArray[np.int64],
     ) -> NDArray[np.float64]:
         """Posterior over ``goals`` given ``observed`` (T, 2) cells; see ``IntentionModel``."""
-        obs = check_observed(observed)
-        gs = check_goals(goals)
-        n_g = gs.shape[0]
-        if n_g == 1:
-            return np.ones(1)
-        if obs.shape[0] == 0:
-            return np.full(n_g, 1.0 / n_g)
+        obs, gs, trivial = checked_goal_inputs(observed, goals)
+        if trivial is not None:
+            return trivial
         obs = np.clip(obs, -FAR, FAR)  # an infinite position is just very far away
         p = self.last_probabilities(obs, np.asarray(origin, np.int64), gs)
         return np.asarray(p, dtype=np.float64)
