@@ -107,7 +107,8 @@ class PerceptionConfig(StageModel):
     intention_model: str = Field(
         _d("perception", "intention_model"),
         description="a registered intention model (built in: paper, nearest, boltzmann, "
-        "heading, ray-voronoi, logit, logit-time, cv-heading, extrapolation)",
+        "heading, ray-voronoi, ray-voronoi-near, logit, logit-time, cv-heading, "
+        "extrapolation)",
     )
     prior_weight: float | None = Field(
         None, ge=0, description="pseudo-count of the α prior; null: the fidelity preset's "

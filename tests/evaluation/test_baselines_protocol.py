@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from uascollab.evaluation import (
     cluster_endpoints,
     evaluate_intentions,
     expected_calibration_error,
+    fit_on_recordings,
     nll_scores,
     reliability,
     write_evaluation,
@@ -64,10 +66,12 @@ def _hand_baselines(obs: np.ndarray, goals: np.ndarray) -> tuple[list[float], li
         cos.append((dx * ux + dy * uy) / (d * nu) if d > 0 else 0.0)
         s = max(0.0, (dx * ux + dy * uy) / nu)
         dist.append(math.hypot(dx - s * ux / nu, dy - s * uy / nu))
+
     def hard(score: list[float]) -> list[float]:
         top = max(score)
         hits = [1.0 if v >= top - 1e-12 else 0.0 for v in score]
         return [h / sum(hits) for h in hits]
+
     return hard(cos), hard([-d for d in dist])
 
 
@@ -239,3 +243,64 @@ def test_best_vs_baselines_from_the_table_rows(tmp_path: Path) -> None:
         assert acc[c["model"].split(", ")[0]] == pytest.approx(best_m)
         assert c["beats"] == (best_m > best_b + 1e-12)
         assert c["walkers"] == pytest.approx((best_m - best_b) * n)
+
+
+# ------------------------------------------------ fitting on several recordings
+
+
+def test_fit_on_several_recordings_fits_on_all_of_them_together(tmp_path: Path) -> None:
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    c = _scene(tmp_path / "c.txt", seed=3, copies=3)
+    fr = (0.2, 0.8)
+    res = evaluate_intentions(a, models=("logit",), fit_on=[b, c], fractions=fr)
+    # exactly the fit on b and c together (each with its own regions), nothing from a
+    both = fit_on_recordings([b, c], models=("logit",), fractions=fr)["logit"]
+    assert res.fitted["logit"] == both
+    alone = fit_on_recordings([b], models=("logit",), fractions=fr)["logit"]
+    assert res.fitted["logit"] != alone  # c's walkers changed the fit
+    assert "b.txt" in res.protocol and "c.txt" in res.protocol
+    assert "leave-one-scene-out" in res.protocol and "NOT held out" not in res.protocol
+    assert res.params["fit_on"] == [str(b), str(c)]
+
+
+def test_fitting_on_the_scored_recording_is_said_not_held_out(tmp_path: Path) -> None:
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    copy = tmp_path / "copy-of-a.txt"
+    shutil.copyfile(a, copy)  # same bytes under another name is the same recording
+    for fit_on in (a, [b, a], copy):
+        res = evaluate_intentions(a, models=("logit",), fit_on=fit_on, fractions=(0.5,))
+        assert "NOT held out" in res.protocol
+        assert "leave-one-scene-out" not in res.protocol
+
+
+def test_missing_or_empty_training_recordings_are_clear_errors(tmp_path: Path) -> None:
+    a = _scene(tmp_path / "a.txt", seed=1)
+    with pytest.raises(DataError, match=r"nope\.txt: training recording \(--fit-on\) not found"):
+        evaluate_intentions(a, models=("logit",), fit_on=[tmp_path / "nope.txt"])
+    with pytest.raises(DataError, match="names no recording"):
+        evaluate_intentions(a, models=("logit",), fit_on=[])
+
+
+def test_cli_fit_on_takes_several_files_and_exits_2_on_a_missing_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from uascollab.cli import main
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    c = _scene(tmp_path / "c.txt", seed=3)
+    out = tmp_path / "o"
+    code = main(["intent-eval", str(a), "--models", "logit,ray-voronoi-near", "--k", "4",
+                 "--fit-on", str(b), str(c), "--out", str(out)])  # fmt: skip
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "b.txt" in text and "c.txt" in text and "ray-voronoi-near" in text
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["fit_on"] == [str(b), str(c)]
+    bad = tmp_path / "o2"
+    assert main(["intent-eval", str(a), "--models", "logit", "--fit-on",
+                 str(tmp_path / "missing.txt"), "--out", str(bad)]) == 2  # fmt: skip
+    assert "missing.txt" in capsys.readouterr().err
+    assert not bad.exists()

@@ -10,7 +10,15 @@ from uascollab.perception import HumanPerception, PerceptionParams, make_intenti
 from uascollab.perception.banks import bank_of
 from uascollab.workplace import Grid
 
-BANKED = ("heading", "ray-voronoi", "logit", "logit-time", "cv-heading", "extrapolation")
+BANKED = (
+    "heading",
+    "ray-voronoi",
+    "ray-voronoi-near",
+    "logit",
+    "logit-time",
+    "cv-heading",
+    "extrapolation",
+)
 
 
 def _walks(rng: np.random.Generator, grid: Grid, n_h: int, steps: int) -> np.ndarray:
@@ -88,8 +96,9 @@ def test_bank_growth_keeps_state() -> None:
     bank.set_leg(2, np.array([[1, 1], [20, 20], [28, 3], [3, 28]]), (10, 10))
     for p in track[2:]:
         bank.update(np.array([p, [0.0, 0.0], [11.0, 11.0]]), np.array([True, False, True]))
-    np.testing.assert_allclose(bank.probabilities(0),
-                               model.goal_probabilities(track, (4, 4), goals), rtol=1e-12)
+    np.testing.assert_allclose(
+        bank.probabilities(0), model.goal_probabilities(track, (4, 4), goals), rtol=1e-12
+    )
     with pytest.raises(PerceptionError, match="no leg"):
         bank.probabilities(1)
 

@@ -155,6 +155,21 @@ def test_ray_voronoi_is_the_length_of_the_ray_in_each_cell() -> None:
     )
 
 
+def test_ray_voronoi_near_is_the_scale_free_prior_by_hand() -> None:
+    # The registered "ray-voronoi-near" is the same walk with Gott's prior: walked 1 cell
+    # (a = 2), B's cell for ρ in (8, 9.8), A's for (9.8, 18.5) (bisectors as above).
+    grid = Grid(21, 21)
+    obs = np.array([[10.0, 1.0], [10.0, 2.0]])
+    goals = np.array([[4, 20], [20, 10]])
+    model = make_intention_model("ray-voronoi-near", grid, sigma=0.0, eps=0.0, n_dir=1,
+                                 n_dist=4000)  # fmt: skip
+    w_b = 2 / 10 - 2 / 11.8
+    w_a = 2 / 11.8 - 2 / 20.5
+    p = model.goal_probabilities(obs, np.array([10, 0]), goals)
+    np.testing.assert_allclose(p, [w_a / (w_a + w_b), w_b / (w_a + w_b)], atol=3e-3)
+    assert p[1] > 1.8 / 10.5  # the nearer cell gains against the uniform prior's share
+
+
 def test_ray_voronoi_stops_at_walls() -> None:
     obs_map = np.zeros((21, 21), dtype=bool)
     obs_map[:, 12] = True  # a wall across the ray at y = 12

@@ -27,7 +27,7 @@ from uascollab.evaluation import (
 )
 from uascollab.outdir import check_output_dir as check_safe_output_dir
 
-_DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi"
+_DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi,ray-voronoi-near"
 
 
 def register(sub: Any) -> None:
@@ -78,10 +78,11 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--fit-on",
         type=Path,
+        nargs="+",
         default=None,
         metavar="FILE",
-        help="another recording to fit the fitted models (logit, logit-time) on: "
-        "leave-one-scene-out",
+        help="one or more other recordings to fit the fitted models (logit, logit-time) "
+        "on, all together: leave-one-scene-out",
     )
     p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
     p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
@@ -161,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out if args.out is not None else Path(f"intent-eval-{args.file.stem}")
     check_output_dir(out, force=args.force)  # fail before the evaluation, not after
     check_safe_output_dir(out, args.force,
-                          inputs=[args.file, *([args.fit_on] if args.fit_on else [])])
+                          inputs=[args.file, *(args.fit_on or [])])
     console = Console(stderr=True)
     with Progress(
         TextColumn("[progress.description]{task.description}"),

@@ -377,6 +377,36 @@ def _prefix_rows(n_t: int, fr: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.floor(fr * (n_t - 1) + 1e-9).astype(np.int64) + 1
 
 
+def training_files(fit_on: str | Path | Sequence[str | Path] | None) -> list[Path]:
+    """``fit_on`` as a list of paths (a single path or a sequence; ``None``: empty).
+
+    Raises
+    ------
+    DataError
+        For an empty sequence or a file that does not exist.
+    """
+    if fit_on is None:
+        return []
+    files = [Path(fit_on)] if isinstance(fit_on, str | Path) else [Path(f) for f in fit_on]
+    if not files:
+        raise DataError("fit_on (--fit-on) names no recording")
+    for f in files:
+        if not f.is_file():
+            raise DataError(f"{f}: training recording (--fit-on) not found")
+    return files
+
+
+def _same_recording(a: str | Path, b: str | Path) -> bool:
+    """True if ``a`` and ``b`` are the same file or have the same bytes."""
+    pa, pb = Path(a), Path(b)
+    try:
+        if pa.resolve() == pb.resolve() or pa.samefile(pb):
+            return True
+        return pa.stat().st_size == pb.stat().st_size and pa.read_bytes() == pb.read_bytes()
+    except OSError:
+        return False
+
+
 def fit_parameters(
     names: Sequence[str],
     scenes: Sequence[tuple[Grid, Sequence[_Leg]]],
@@ -524,7 +554,7 @@ def evaluate_intentions(
     k_range: tuple[int, int] = (3, 8),
     k: int | None = None,
     split: bool = False,
-    fit_on: str | Path | None = None,
+    fit_on: str | Path | Sequence[str | Path] | None = None,
     min_steps: int = 5,
     margin: int = 2,
     seed: int = 0,
@@ -558,8 +588,10 @@ def evaluate_intentions(
     split : bool, default False
         Goal regions (and, without ``fit_on``, fitted parameters) from a seeded random
         half of the pedestrians; scores on the other half.
-    fit_on : str or Path, optional
-        Another recording to fit the fitted models on (leave-one-scene-out).
+    fit_on : str, Path or sequence of them, optional
+        Other recordings to fit the fitted models on, all together (leave-one-scene-out;
+        each keeps its own goal regions). A recording that is the scored one is
+        allowed but said in the protocol ("NOT held out").
     min_steps : int, default 5
         Tracks with fewer resampled positions are dropped (at least 2).
     margin : int, default 2
@@ -602,6 +634,7 @@ def evaluate_intentions(
         raise DataError(f"min_steps must be at least 2, got {min_steps}")
     if not dt > 0:
         raise DataError(f"dt must be positive, got {dt!r}")
+    train_files = training_files(fit_on)
     scene = _load_scene(path, cell_size, dt, min_steps, margin)
     grid = scene.mapping.grid
     if split:
@@ -621,16 +654,22 @@ def evaluate_intentions(
     fitted: dict[str, dict[str, Any]] = {}
     fit_text = "none fitted"
     if to_fit:
-        if fit_on is not None:
-            other = _load_scene(fit_on, cell_size, dt, min_steps, margin)
-            o_regions, o_cells = _regions(other, other.pids, k_range, seed)
-            o_legs = _legs(other, other.pids, o_regions, o_cells)
-            fitted = fit_parameters(to_fit, [(other.mapping.grid, o_legs)], fr)
+        if train_files:
+            training = []
+            for other_path in train_files:
+                other = _load_scene(other_path, cell_size, dt, min_steps, margin)
+                o_regions, o_cells = _regions(other, other.pids, k_range, seed)
+                training.append((other, o_regions, _legs(other, other.pids, o_regions, o_cells)))
+            fitted = fit_parameters(to_fit, [(o.mapping.grid, lg) for o, _, lg in training], fr)
+            held_out = not any(_same_recording(f, path) for f in train_files)
             fit_text = (
-                f"{', '.join(to_fit)} fitted on {len(o_legs)} pedestrians of "
-                f"{Path(fit_on).name} (leave-one-scene-out; its own regions, "
-                f"{_silhouette_text(o_regions, k_range)})"
-            )
+                f"{', '.join(to_fit)} fitted on "
+                + " + ".join(f"{len(lg)} pedestrians of {Path(o.path).name}"
+                             for o, _, lg in training)
+                + (" (leave-one-scene-out; their own regions, "
+                   if held_out else " (NOT held out: the scored recording is among them; ")
+                + "; ".join(_silhouette_text(r, k_range) for _, r, _ in training) + ")"
+            )  # fmt: skip
         elif split:
             tr_legs = _legs(scene, train_pids, regions, region_cells)
             fitted = fit_parameters(to_fit, [(grid, tr_legs)], fr)
@@ -721,7 +760,7 @@ def evaluate_intentions(
             "k_range": [int(k_range[0]), int(k_range[1])],
             "k_fixed": None if k is None else int(k),
             "split": bool(split),
-            "fit_on": None if fit_on is None else str(fit_on),
+            "fit_on": [str(f) for f in train_files] or None,
             "min_steps": int(min_steps),
             "margin": int(margin),
             "seed": int(seed),

@@ -67,6 +67,8 @@ def _lazy(module: str, cls: str) -> Factory:
 INTENTION_MODELS.builtin("heading", _lazy("uascollab.perception.heading", "HeadingIntention"))
 INTENTION_MODELS.builtin("ray-voronoi",
                          _lazy("uascollab.perception.voronoi", "RayVoronoiIntention"))
+INTENTION_MODELS.builtin("ray-voronoi-near",
+                         _lazy("uascollab.perception.voronoi", "RayVoronoiNearIntention"))
 INTENTION_MODELS.builtin("logit", _lazy("uascollab.perception.logit", "LogitIntention"))
 INTENTION_MODELS.builtin("logit-time",
                          _lazy("uascollab.perception.logit", "TimedLogitIntention"))
@@ -88,8 +90,8 @@ def intention_model_names() -> tuple[str, ...]:
 
 #: The built-in model names (see :func:`intention_model_names` for every registered one).
 MODEL_NAMES: tuple[str, ...] = (
-    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "logit", "logit-time",
-    "cv-heading", "extrapolation",
+    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "ray-voronoi-near", "logit",
+    "logit-time", "cv-heading", "extrapolation",
 )
 
 

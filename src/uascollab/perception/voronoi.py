@@ -258,3 +258,28 @@ class RayVoronoiIntention(_PrefixModel):
             remaining=(self.remaining,), n_dir=self.n_dir, n_dist=self.n_dist,
         )  # fmt: skip
         return stop_probabilities(mass[0], ok, self.eps)
+
+
+class RayVoronoiNearIntention(RayVoronoiIntention):
+    """``"ray-voronoi-near"``: :class:`RayVoronoiIntention` with the scale-free prior.
+
+    The remaining distance follows Gott's prior ``p(ρ) = a / (a + ρ)²`` (``a`` the
+    distance walked so far): a walker is as likely to be before as after the middle of
+    its walk, so near regions along the ray gain weight as the walk goes on. It is the
+    late-walk member of the pair (``"ray-voronoi"``'s uniform prior is the early one);
+    the parameters are those of :class:`RayVoronoiIntention`.
+    """
+
+    name = "ray-voronoi-near"
+
+    def __init__(
+        self,
+        grid: Grid,
+        sigma: float = 0.15,
+        smooth: int = 1,
+        remaining: Remaining = "scale-free",
+        eps: float = 0.02,
+        n_dir: int = 7,
+        n_dist: int = 64,
+    ) -> None:
+        super().__init__(grid, sigma, smooth, remaining, eps, n_dir, n_dist)
