@@ -242,6 +242,18 @@ def test_best_vs_baselines_from_the_table_rows(tmp_path: Path) -> None:
         assert c["model"].split(", ")[0] in ("paper", "heading")
         assert acc[c["model"].split(", ")[0]] == pytest.approx(best_m)
         assert c["beats"] == (best_m > best_b + 1e-12)
+        # paired counts, by a loop over the pedestrians, and the exact sign test by hand
+        m0 = c["model"].split(", ")[0]
+        b0 = c["baseline"].split(", ")[0]
+        score = {(int(p), str(m)): float(v) for p, m, v, a in
+                 zip(t["pedestrian"], t["model"], t["top1"], at, strict=True) if a}  # fmt: skip
+        peds = sorted({p for p, _ in score})
+        better = sum(score[(p, m0)] > score[(p, b0)] for p in peds)
+        worse = sum(score[(p, m0)] < score[(p, b0)] for p in peds)
+        assert (c["better"], c["worse"]) == (better, worse)
+        k, n_d = min(better, worse), better + worse
+        p_hand = min(1.0, 2 * sum(math.comb(n_d, i) for i in range(k + 1)) / 2**n_d) if n_d else 1.0
+        assert c["p_value"] == pytest.approx(p_hand)
         assert c["walkers"] == pytest.approx((best_m - best_b) * n)
 
 

@@ -202,7 +202,8 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"  {100 * c['fraction']:3.0f}%: {c['model']} {c['model_accuracy']:.3f} vs "
                       f"{c['baseline']} {c['baseline_accuracy']:.3f}: "
                       f"{'beats' if c['beats'] else 'does not beat'} "
-                      f"({c['walkers']:+.1f} pedestrians)")  # fmt: skip
+                      f"({c['walkers']:+.1f} pedestrians; {c['better']} better, "
+                      f"{c['worse']} worse, sign test p = {c['p_value']:.2g})")  # fmt: skip
     console.print(f"wrote {out}/ (intentions.csv, intentions.parquet, summary.csv, "
                   f"reliability.csv, goals.csv, intent_eval.png, meta.json)")  # fmt: skip
     return 0

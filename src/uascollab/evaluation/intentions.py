@@ -200,11 +200,19 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
     list of dict
         One per fraction (ascending): ``fraction``, ``model`` and ``baseline`` (the
         best names, ties joined by ``", "``), ``model_accuracy``,
-        ``baseline_accuracy``, ``beats`` (strictly better) and ``walkers`` (the
-        difference in scored pedestrians, ``n`` times the accuracy difference).
+        ``baseline_accuracy``, ``beats`` (strictly better), ``walkers`` (the
+        difference in scored pedestrians, ``n`` times the accuracy difference), and a
+        paired comparison of the first best model with the first best baseline on the
+        same pedestrians: ``better`` and ``worse`` (pedestrians scored higher / lower by
+        the model) and ``p_value``, the two-sided exact sign test of those counts
+        (1.0 when they agree on everyone). A difference of a few pedestrians has a large
+        ``p_value``: it says the claim could go either way on another recording.
     """
+    from scipy.stats import binomtest
+
     out = []
     base = [b for b in result.baselines if b != UNIFORM]
+    t = result.table
     for i, f in enumerate(np.sort(result.fractions)):
         acc = {m: float(result.accuracy(m)[i]) for m in (*result.models, *base)}
         best_m = max(acc[m] for m in result.models)
@@ -213,6 +221,12 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
             result.summary["fraction"], f
         )
         n = int(result.summary["n"][sel][0])
+        m0 = next(m for m in result.models if acc[m] == best_m)
+        b0 = next(b for b in base if acc[b] == best_b)
+        at = np.isclose(t["fraction"], f)
+        diff = _paired(t, at, m0) - _paired(t, at, b0)
+        better, worse = int(np.count_nonzero(diff > 1e-12)), int(np.count_nonzero(diff < -1e-12))
+        p_value = 1.0 if better + worse == 0 else float(binomtest(better, better + worse).pvalue)
         out.append({
             "fraction": float(f),
             "model": ", ".join(m for m in result.models if acc[m] == best_m),
@@ -221,8 +235,18 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
             "baseline_accuracy": best_b,
             "beats": bool(best_m > best_b + 1e-12),
             "walkers": (best_m - best_b) * n,
+            "better": better,
+            "worse": worse,
+            "p_value": p_value,
         })  # fmt: skip
     return out
+
+
+def _paired(table: Mapping[str, NDArray[Any]], rows: NDArray[np.bool_], model: str) -> NDArray[Any]:
+    """Top-1 of ``model`` on the selected rows, ordered by pedestrian."""
+    sel = rows & (table["model"] == model)
+    order = np.argsort(table["pedestrian"][sel], kind="stable")
+    return np.asarray(table["top1"][sel][order])
 
 
 def top1_score(probabilities: NDArray[np.float64], true_index: int, rtol: float = 1e-9) -> float:
