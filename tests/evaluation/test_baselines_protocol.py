@@ -316,3 +316,64 @@ def test_cli_fit_on_takes_several_files_and_exits_2_on_a_missing_one(
                  str(tmp_path / "missing.txt"), "--out", str(bad)]) == 2  # fmt: skip
     assert "missing.txt" in capsys.readouterr().err
     assert not bad.exists()
+
+
+# ------------------------------------------------------ leave-one-scene-out over N
+
+
+def test_leave_one_out_fits_each_scene_on_all_the_others(tmp_path: Path) -> None:
+    from uascollab.evaluation.loso import claim_rows, evaluate_leave_one_out
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    c = _scene(tmp_path / "c.txt", seed=3)
+    fr = (0.2, 0.8)
+    res = evaluate_leave_one_out([a, b, c], models=("heading", "logit"), fractions=fr, k=4)
+    assert list(res) == ["a", "b", "c"]
+    for scene, others in (("a", [b, c]), ("b", [a, c]), ("c", [a, b])):
+        alone = evaluate_intentions(tmp_path / f"{scene}.txt", models=("heading", "logit"),
+                                    fit_on=others, fractions=fr, k=4)  # fmt: skip
+        assert res[scene].fitted == alone.fitted
+        np.testing.assert_array_equal(res[scene].accuracy("logit"), alone.accuracy("logit"))
+        assert "NOT held out" not in res[scene].protocol
+    claims = claim_rows(res)
+    assert list(claims["scene"]) == ["a", "a", "b", "b", "c", "c"]
+    np.testing.assert_allclose(claims["fraction"], [0.2, 0.8] * 3)
+    for i, scene in enumerate(claims["scene"]):
+        j = i % 2
+        best = max(res[scene].accuracy(m)[j] for m in ("heading", "logit"))
+        base = max(res[scene].accuracy(m)[j] for m in ("cv-heading", "extrapolation"))
+        assert claims["model_accuracy"][i] == pytest.approx(best)
+        assert claims["beats"][i] == (best > base + 1e-12)
+
+
+def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from uascollab.cli import main
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    out = tmp_path / "loso"
+    assert main(["intent-loso", str(a), str(b), "--models", "heading,logit", "--k", "4",
+                 "--out", str(out)]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    assert "the claim holds in" in text and "sign test" in text
+    assert (out / "a" / "summary.csv").is_file() and (out / "b" / "meta.json").is_file()
+    rows = (out / "claims.csv").read_text().splitlines()
+    assert rows[0].split(",")[:3] == ['"scene"', '"n"', '"fraction"']
+    assert len(rows) == 1 + 2 * 9
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    twin = sub / "a.txt"
+    shutil.copyfile(b, twin)
+    bcopy = shutil.copyfile(b, tmp_path / "b-copy.txt")
+    for bad, why in (([a], "2 or more recordings"), ([a, twin], "two recordings named 'a'"),
+                     ([a, tmp_path / "gone.txt"], "gone.txt"),
+                     ([a, tmp_path / "a.txt"], "same recording"),
+                     ([b, bcopy], "same recording")):  # fmt: skip
+        target = tmp_path / "bad"
+        code = main(["intent-loso", *map(str, bad), "--out", str(target)])
+        assert code == 2, why
+        assert why in capsys.readouterr().err
+        assert not target.exists()

@@ -95,6 +95,97 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
     p.set_defaults(func=run)  # fmt: skip
+    _register_loso(sub)
+
+
+def _register_loso(sub: Any) -> None:
+    p = sub.add_parser(
+        "intent-loso",
+        help="leave-one-scene-out over several recordings: each scored, fitted on the others",
+        description=(
+            "Score every recording with intent-eval's protocol, the fitted models (logit, "
+            "logit-time) fitted on all the other recordings together; print issue 14's "
+            "claim (best model vs best baseline, top-1, sign test) per scene and fraction. "
+            "Writes one intent-eval folder per recording and claims.csv."
+        ),
+    )
+    p.add_argument("files", type=Path, nargs="+", metavar="FILE",
+                   help="two or more ETH/UCY text files ('frame id x y', metres)")
+    p.add_argument("--models", default=_DEFAULT_MODELS + ",logit,logit-time", metavar="LIST",
+                   help=f"comma-separated intention models (default {_DEFAULT_MODELS},"
+                   "logit,logit-time)")
+    p.add_argument("--cell-size", type=positive_float, default=0.5, metavar="M",
+                   help="grid cell edge in metres (default 0.5)")
+    p.add_argument("--dt", type=positive_float, default=0.4, metavar="S",
+                   help="planner step in seconds for resampling (default 0.4)")
+    p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
+    p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
+    p.add_argument("--k", type=int, default=None,
+                   help="fixed number of goal regions (>= 3) for every recording")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
+    p.add_argument("--out", type=Path, default=Path("intent-loso"), metavar="DIR",
+                   help="output folder (default ./intent-loso)")
+    p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
+    p.set_defaults(func=run_loso)  # fmt: skip
+
+
+def claims_table(claims: dict[str, Any]) -> Table:
+    """A rich table of :func:`uascollab.evaluation.loso.claim_rows`."""
+    table = Table(title="issue 14's claim: best of our models vs best baseline (top-1)")
+    for col in ("scene", "obs.", "best model", "best baseline", "beats", "pedestrians",
+                "better / worse", "sign test p"):  # fmt: skip
+        table.add_column(col, justify="left" if col in ("scene", "best model",
+                                                         "best baseline") else "right")
+    for i in range(len(claims["scene"])):
+        table.add_row(
+            str(claims["scene"][i]), f"{100 * claims['fraction'][i]:.0f}%",
+            f"{claims['model'][i]} {claims['model_accuracy'][i]:.3f}",
+            f"{claims['baseline'][i]} {claims['baseline_accuracy'][i]:.3f}",
+            "yes" if claims["beats"][i] else "NO", f"{claims['walkers'][i]:+.1f}",
+            f"{claims['better'][i]} / {claims['worse'][i]}", f"{claims['p_value'][i]:.2g}",
+        )  # fmt: skip
+    n_yes = int(np.count_nonzero(claims["beats"]))
+    table.caption = f"the claim holds in {n_yes} of {len(claims['scene'])} cells"
+    return table
+
+
+def run_loso(args: argparse.Namespace) -> int:
+    """``intent-loso``: score each file fitted on the others; returns the exit code."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    from uascollab.evaluation.loso import check_scenes, claim_rows, evaluate_leave_one_out
+    from uascollab.outdir import atomic_output_dir
+
+    files = check_scenes(args.files)
+    names = _parse_models(args.models)
+    check_output_dir(args.out, force=args.force)
+    console = Console(stderr=True)
+    with atomic_output_dir(args.out, force=args.force, inputs=files) as tmp:
+        with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
+                      MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                      transient=True) as bar:  # fmt: skip
+            task = bar.add_task("scoring", total=None)
+
+            def advance(scene: int, n_scenes: int, done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total,
+                           description=f"scene {scene + 1}/{n_scenes} {files[scene].name}")
+
+            results = evaluate_leave_one_out(
+                files, models=names, progress=advance, cell_size=args.cell_size, dt=args.dt,
+                k_range=(args.k_min, args.k_max), k=args.k, seed=args.seed,
+            )  # fmt: skip
+        for stem, res in results.items():
+            write_evaluation(res, tmp / stem)
+        claims = claim_rows(results)
+        pacsv.write_csv(pa.table({k: pa.array(v.tolist()) for k, v in claims.items()}),
+                        tmp / "claims.csv")  # fmt: skip
+    out_console = Console(width=max(Console().width, 140), markup=False, highlight=False)
+    for stem, res in results.items():
+        out_console.print(f"{stem}: {res.protocol}")
+    out_console.print(claims_table(claims))
+    out_console.print(f"wrote {args.out}/ (claims.csv and one intent-eval folder per recording)")
+    return 0
 
 
 def _parse_models(text: str) -> list[str]:
