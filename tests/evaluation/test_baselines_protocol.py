@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import shutil
@@ -377,3 +378,39 @@ def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
         assert code == 2, why
         assert why in capsys.readouterr().err
         assert not target.exists()
+
+
+def test_docs_tables_script_reads_the_numbers_of_the_folders(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import importlib.util
+
+    from uascollab.cli import main
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    b = _scene(tmp_path / "b.txt", seed=2)
+    out = tmp_path / "loso"
+    assert main(["intent-loso", str(a), str(b), "--models", "heading,logit", "--k", "4",
+                 "--out", str(out)]) == 0  # fmt: skip
+    capsys.readouterr()
+    path = Path(__file__).resolve().parents[2] / "docs" / "intent_eval_tables.py"
+    spec = importlib.util.spec_from_file_location("intent_eval_tables", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main([str(out)]) == 0
+    text = capsys.readouterr().out
+    with (out / "claims.csv").open(newline="") as fh:
+        claims = list(csv.DictReader(fh))
+    wanted = [r for r in claims if r["fraction"] in ("0.1", "0.5", "0.9")]
+    assert len(wanted) == 6
+    for r in wanted:  # every selected claim row appears with its numbers
+        line = next(x for x in text.splitlines()
+                    if x.startswith(f"| {r['scene']} | {100 * float(r['fraction']):.0f}% |"))
+        assert f"{r['model']} {float(r['model_accuracy']):.3f}" in line
+        assert f"{r['baseline']} {float(r['baseline_accuracy']):.3f}" in line
+        assert f"{r['better']} / {r['worse']}" in line
+    with (out / "a" / "summary.csv").open(newline="") as fh:
+        row = next(csv.DictReader(fh))
+    assert f"| {row['model']} | {float(row['accuracy']):.3f} |" in text
+    assert mod.main([str(tmp_path / "a.txt")]) == 2
