@@ -4,7 +4,8 @@
 
 A folder with ``claims.csv`` (``uascollab intent-loso``) gives the claim table and then
 the model table of each recording's sub-folder; a folder with ``summary.csv``
-(``uascollab intent-eval``) gives its model table. Nothing is typed by hand: every
+(``uascollab intent-eval``) gives its claim table (recomputed from ``intentions.csv``)
+and its model table. Nothing is typed by hand: every
 number is read from those files (top-1, NLL and Brier at 10 / 50 / 90 % observed, mean
 ECE over all fractions; 3 digits for top-1 so that ties show).
 """
@@ -51,8 +52,9 @@ def model_table(folder: Path) -> str:
 
 def claim_table(folder: Path, fractions: tuple[float, ...] = FRACTIONS) -> str:
     """The claim table of one ``intent-loso`` folder (the fractions given)."""
-    rows = [r for r in _rows(folder / "claims.csv")
-            if round(float(r["fraction"]), 2) in fractions]  # fmt: skip
+    every = (_rows(folder / "claims.csv") if (folder / "claims.csv").is_file()
+             else folder_claims(folder))  # fmt: skip
+    rows = [r for r in every if round(float(r["fraction"]), 2) in fractions]
     lines = ["| scene | observed | best of our models | best baseline | beats | pedestrians "
              "| better / worse | sign test p |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
@@ -70,6 +72,45 @@ def claim_table(folder: Path, fractions: tuple[float, ...] = FRACTIONS) -> str:
     return "\n".join(lines)
 
 
+def folder_claims(folder: Path) -> list[dict[str, str]]:
+    """The claim rows of one ``intent-eval`` folder, from its ``intentions.csv``.
+
+    A second implementation of :func:`uascollab.evaluation.best_vs_baselines` (plain
+    ``csv`` and :func:`math.comb`), in the columns of ``claims.csv``.
+    """
+    import math
+    from collections import defaultdict
+
+    score: dict[tuple[float, str], dict[int, float]] = defaultdict(dict)
+    for r in _rows(folder / "intentions.csv"):
+        score[(round(float(r["fraction"]), 2), r["model"])][int(r["pedestrian"])] = float(r["top1"])
+    out = []
+    for f in sorted({f for f, _ in score}):
+        acc = {m: sum(v.values()) / len(v) for (g, m), v in score.items() if g == f}
+        ours = [m for m in acc if m not in BASELINES]
+        base = [m for m in acc if m in BASELINES and m != "uniform"]
+        best_m, best_b = max(acc[m] for m in ours), max(acc[b] for b in base)
+        m0 = next(m for m in ours if acc[m] == best_m)
+        b0 = next(b for b in base if acc[b] == best_b)
+        a, b = score[(f, m0)], score[(f, b0)]
+        better = sum(a[p] > b[p] + 1e-12 for p in a)
+        worse = sum(a[p] < b[p] - 1e-12 for p in a)
+        k, n_d = min(better, worse), better + worse
+        tail = sum(math.comb(n_d, i) for i in range(k + 1)) / 2**n_d
+        p_value = min(1.0, 2 * tail) if n_d else 1.0
+        out.append({
+            "scene": Path(json.loads((folder / "meta.json").read_text())["source"]).stem,
+            "n": str(len(a)), "fraction": str(f),
+            "model": ", ".join(m for m in ours if acc[m] == best_m),
+            "model_accuracy": str(best_m),
+            "baseline": ", ".join(x for x in base if acc[x] == best_b),
+            "baseline_accuracy": str(best_b), "beats": str(best_m > best_b + 1e-12),
+            "walkers": str((best_m - best_b) * len(a)), "better": str(better),
+            "worse": str(worse), "p_value": str(p_value),
+        })  # fmt: skip
+    return out
+
+
 def main(argv: list[str]) -> int:
     for arg in argv:
         folder = Path(arg)
@@ -78,6 +119,7 @@ def main(argv: list[str]) -> int:
             for sub in sorted(p for p in folder.iterdir() if (p / "summary.csv").is_file()):
                 print(model_table(sub), end="\n\n")
         elif (folder / "summary.csv").is_file():
+            print(claim_table(folder), end="\n\n")
             print(model_table(folder), end="\n\n")
         else:
             print(f"{folder}: neither claims.csv nor summary.csv", file=sys.stderr)

@@ -413,4 +413,13 @@ def test_docs_tables_script_reads_the_numbers_of_the_folders(
     with (out / "a" / "summary.csv").open(newline="") as fh:
         row = next(csv.DictReader(fh))
     assert f"| {row['model']} | {float(row['accuracy']):.3f} |" in text
+    # its own recomputation from intentions.csv agrees with claims.csv (two implementations)
+    again = mod.folder_claims(out / "a")
+    mine = [r for r in claims if r["scene"] == "a"]
+    assert len(again) == len(mine) == 9
+    for x, y in zip(again, mine, strict=True):
+        assert (x["model"], x["baseline"], x["better"], x["worse"]) == (
+            y["model"], y["baseline"], y["better"], y["worse"])
+        assert float(x["p_value"]) == pytest.approx(float(y["p_value"]))
+        assert x["beats"].lower() == y["beats"].lower()
     assert mod.main([str(tmp_path / "a.txt")]) == 2
