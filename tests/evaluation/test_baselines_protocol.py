@@ -348,9 +348,8 @@ def test_leave_one_out_fits_each_scene_on_all_the_others(tmp_path: Path) -> None
         assert claims["beats"][i] == (best > base + 1e-12)
 
 
-def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def _loso_cli(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """Two synthetic recordings a, b and an ``intent-loso`` run over them (out folder)."""
     from uascollab.cli import main
 
     a = _scene(tmp_path / "a.txt", seed=1)
@@ -358,6 +357,16 @@ def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
     out = tmp_path / "loso"
     assert main(["intent-loso", str(a), str(b), "--models", "heading,logit", "--k", "4",
                  "--out", str(out)]) == 0  # fmt: skip
+    return a, b, out
+    return a, b, out
+
+
+def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from uascollab.cli import main
+
+    a, b, out = _loso_cli(tmp_path)
     text = capsys.readouterr().out
     assert "the claim holds in" in text and "sign test" in text
     assert (out / "a" / "summary.csv").is_file() and (out / "b" / "meta.json").is_file()

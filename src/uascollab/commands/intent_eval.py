@@ -42,20 +42,7 @@ def register(sub: Any) -> None:
         ),
     )
     p.add_argument("file", type=Path, help="ETH/UCY text file: 'frame id x y' per line, metres")
-    p.add_argument(
-        "--cell-size",
-        type=positive_float,
-        default=0.5,
-        metavar="M",
-        help="grid cell edge in metres (default 0.5)",
-    )
-    p.add_argument(
-        "--dt",
-        type=positive_float,
-        default=0.4,
-        metavar="S",
-        help="planner step in seconds for resampling (default 0.4)",
-    )
+    _add_scene_arguments(p)
     p.add_argument(
         "--models",
         default=_DEFAULT_MODELS,
@@ -64,10 +51,6 @@ def register(sub: Any) -> None:
         "logit-time with "
         "--fit-on or --split); the baselines cv-heading, extrapolation and uniform are "
         "always scored",
-    )
-    p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
-    p.add_argument(
-        "--k", type=int, default=None, help="fixed number of goal regions (>= 3), no silhouette"
     )
     p.add_argument(
         "--split",
@@ -84,8 +67,6 @@ def register(sub: Any) -> None:
         help="one or more other recordings to fit the fitted models (logit, logit-time) "
         "on, all together: leave-one-scene-out",
     )
-    p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
-    p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
     p.add_argument(
         "--out",
         type=Path,
@@ -96,6 +77,20 @@ def register(sub: Any) -> None:
     p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
     p.set_defaults(func=run)  # fmt: skip
     _register_loso(sub)
+
+
+def _add_scene_arguments(p: argparse.ArgumentParser) -> None:
+    """The scene and goal-region options shared by ``intent-eval`` and ``intent-loso``."""
+    p.add_argument("--cell-size", type=positive_float, default=0.5, metavar="M",
+                   help="grid cell edge in metres (default 0.5)")
+    p.add_argument("--dt", type=positive_float, default=0.4, metavar="S",
+                   help="planner step in seconds for resampling (default 0.4)")
+    p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
+    p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
+    p.add_argument("--k", type=int, default=None,
+                   help="fixed number of goal regions (>= 3), no silhouette")
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="k-means (and --split) seed (default 0)")  # fmt: skip
 
 
 def _register_loso(sub: Any) -> None:
@@ -114,15 +109,7 @@ def _register_loso(sub: Any) -> None:
     p.add_argument("--models", default=_DEFAULT_MODELS + ",logit,logit-time", metavar="LIST",
                    help=f"comma-separated intention models (default {_DEFAULT_MODELS},"
                    "logit,logit-time)")
-    p.add_argument("--cell-size", type=positive_float, default=0.5, metavar="M",
-                   help="grid cell edge in metres (default 0.5)")
-    p.add_argument("--dt", type=positive_float, default=0.4, metavar="S",
-                   help="planner step in seconds for resampling (default 0.4)")
-    p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
-    p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
-    p.add_argument("--k", type=int, default=None,
-                   help="fixed number of goal regions (>= 3) for every recording")
-    p.add_argument("--seed", type=non_negative_int, default=0, help="k-means seed (default 0)")
+    _add_scene_arguments(p)
     p.add_argument("--out", type=Path, default=Path("intent-loso"), metavar="DIR",
                    help="output folder (default ./intent-loso)")
     p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")

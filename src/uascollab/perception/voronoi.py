@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from functools import lru_cache
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -267,19 +267,12 @@ class RayVoronoiNearIntention(RayVoronoiIntention):
     distance walked so far): a walker is as likely to be before as after the middle of
     its walk, so near regions along the ray gain weight as the walk goes on. It is the
     late-walk member of the pair (``"ray-voronoi"``'s uniform prior is the early one);
-    the parameters are those of :class:`RayVoronoiIntention`.
+    the parameters (keywords) are those of :class:`RayVoronoiIntention`, with
+    ``remaining="scale-free"`` by default.
     """
 
     name = "ray-voronoi-near"
 
-    def __init__(
-        self,
-        grid: Grid,
-        sigma: float = 0.15,
-        smooth: int = 1,
-        remaining: Remaining = "scale-free",
-        eps: float = 0.02,
-        n_dir: int = 7,
-        n_dist: int = 64,
-    ) -> None:
-        super().__init__(grid, sigma, smooth, remaining, eps, n_dir, n_dist)
+    def __init__(self, grid: Grid, **params: Any) -> None:
+        params.setdefault("remaining", "scale-free")
+        super().__init__(grid, **params)
