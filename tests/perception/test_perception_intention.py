@@ -269,3 +269,54 @@ def test_boltzmann_beta_confidence_tracks_rationality() -> None:
     assert betas @ b_straight > 5 * (betas @ b_wander)
     p = m.goal_probabilities(straight, ORIGIN, goals)
     assert p[0] > 0.99
+
+
+def test_boltzmann_metric_is_chosen_by_the_map() -> None:
+    # Obstacle-free grid: "auto" is Euclidean, P ∝ exp(-β (|x_T - g| - |x_0 - g|)) by hand.
+    grid = Grid(15, 15)
+    goals = np.array([[14, 0], [0, 14], [14, 14]])
+    obs = np.array([[2.0, 1.0], [3.5, 2.0], [5.0, 3.2]])
+    beta = 0.8
+    w = [math.exp(-beta * (math.dist(obs[-1], g) - math.dist(obs[0], g))) for g in goals]
+    auto = BoltzmannIntention(grid, beta=beta)
+    assert auto.metric == "euclidean"
+    np.testing.assert_allclose(auto.goal_probabilities(obs, ORIGIN, goals),
+                               np.array(w) / sum(w), rtol=1e-12)  # fmt: skip
+    # Forced geodesic on the same grid: the 8-connected (octile) distance at cell centres.
+    cells = obs[[0, -1]].round().astype(int)
+
+    def octile(a: np.ndarray, b: np.ndarray) -> float:
+        dx, dy = sorted(abs(int(v)) for v in a - b)
+        return dy - dx + math.sqrt(2) * dx
+
+    geo = BoltzmannIntention(grid, beta=beta, metric="geodesic")
+    w_geo = [math.exp(-beta * (octile(cells[1], g) - octile(cells[0], g))) for g in goals]
+    on_cells = cells.astype(float)
+    np.testing.assert_allclose(geo.goal_probabilities(on_cells, ORIGIN, goals),
+                               np.array(w_geo) / sum(w_geo), rtol=1e-12)  # fmt: skip
+    # With walls "auto" is the geodesic one, as before (the Dijkstra test above).
+    assert BoltzmannIntention(_obstacle_grid()).metric == "geodesic"
+    with pytest.raises(PerceptionError, match="metric must be"):
+        BoltzmannIntention(grid, metric="manhattan")  # type: ignore[arg-type]
+
+
+def test_boltzmann_euclidean_tells_apart_what_the_octile_distance_cannot() -> None:
+    # A diagonal walk from (0, 0): every diagonal step shortens the octile distance to
+    # (14, 14) and to (14, 7) by the same √2, so the fixed-β geodesic posterior is
+    # exactly uniform; the Euclidean one favours (14, 14). The online-β model (per-move
+    # likelihood over the neighbour cells' V_g) uses the same fields and agrees.
+    grid = Grid(15, 15)
+    goals = np.array([[14, 14], [14, 7]])
+    walk = np.array([[i, i] for i in range(6)], dtype=float)
+    geo = BoltzmannIntention(grid, beta=1.0, metric="geodesic")
+    np.testing.assert_allclose(geo.goal_probabilities(walk, ORIGIN, goals), [0.5, 0.5])
+    d = [math.dist(walk[-1], g) - math.dist(walk[0], g) for g in goals]
+    want = np.exp(-np.array(d)) / np.exp(-np.array(d)).sum()
+    euc = BoltzmannIntention(grid, beta=1.0).goal_probabilities(walk, ORIGIN, goals)
+    np.testing.assert_allclose(euc, want, rtol=1e-12)
+    assert euc[0] > 0.6
+    online = BoltzmannIntention(grid, beta=None).goal_probabilities(walk, ORIGIN, goals)
+    online_geo = BoltzmannIntention(grid, beta=None, metric="geodesic").goal_probabilities(
+        walk, ORIGIN, goals)
+    np.testing.assert_allclose(online.sum(), 1.0)
+    assert online[0] > online_geo[0] > 0.5

@@ -293,7 +293,7 @@ def prefix_probabilities(
     (from their per-step ``log_delta``) and the fixed-β Boltzmann model (from its
     cost-to-go); otherwise calls ``goal_probabilities`` once per prefix.
     """
-    from uascollab.perception.boltzmann import BoltzmannIntention, field_at
+    from uascollab.perception.boltzmann import BoltzmannIntention
     from uascollab.perception.intention import _WindowedDelta, normalise_log
     from uascollab.perception.paths import stack_paths
 
@@ -311,8 +311,7 @@ def prefix_probabilities(
         win = np.lib.stride_tricks.sliding_window_view(pad, w, axis=0)  # (T, n_g, w)
         return normalise_log(logsumexp(win, axis=2), axis=1)
     if isinstance(model, BoltzmannIntention) and model.beta is not None:
-        fields = model._fields(goals)
-        v = np.stack([field_at(f, track) for f in fields], axis=1)  # (T, n_g)
+        v = model.cost_to_go(goals, track)  # (T, n_g)
         return normalise_log(-model.beta * (v - v[:1]), axis=1)
     return np.stack([np.asarray(model.goal_probabilities(track[: e + 1], origin, goals))
                      for e in range(t_len)])  # fmt: skip

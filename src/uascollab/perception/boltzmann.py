@@ -2,9 +2,11 @@
 
 A walker heading for goal ``g`` is modelled as noisily rational with rationality
 (confidence) ``β``: trajectories that waste distance are exponentially less likely.
-With the cost-to-go ``V_g`` (the shortest 8-connected distance to ``g`` over free
-cells, cells) and the hard-min (Bellman) approximation of the normaliser, the goal
-posterior after observing ``ξ = x_0 … x_T`` is
+With the cost-to-go ``V_g`` (cells; chosen by the map, ``metric="auto"``: the
+Euclidean distance to ``g`` on a grid without obstacles, the shortest 8-connected
+distance over free cells when there are walls) and the hard-min (Bellman)
+approximation of the normaliser, the goal posterior after observing
+``ξ = x_0 … x_T`` is
 
 ``P(g | ξ, β) ∝ P(g) · exp(-β (C(ξ) + V_g(x_T) - V_g(x_0)))``,
 
@@ -21,9 +23,11 @@ the observed path, resampled into a chain of 8-connected cell moves ``u_i`` from
 returns the confidence over ``β``. (The normaliser matters here: without it, the
 approximate likelihood always prefers ``β → 0``.)
 
-Cost-to-go fields come from :func:`scipy.sparse.csgraph.dijkstra` on the grid graph (no
-corner cutting, as in ``docs/CONVENTIONS.md``) and are cached per grid and goal. At a
-real-valued position the field is interpolated bilinearly (exact at cell centres);
+Geodesic cost-to-go fields come from :func:`scipy.sparse.csgraph.dijkstra` on the grid
+graph (no corner cutting, as in ``docs/CONVENTIONS.md``) and are cached per grid and
+goal (the 8-connected distance is octagonal, up to 8 % longer than the straight line in
+open space, which is why open maps use the Euclidean one). At a real-valued position
+the geodesic field is interpolated bilinearly (exact at cell centres);
 positions off the grid are clipped to it and pay the distance clipped; obstacle
 cells take the value of their nearest free cell plus the distance to it, and cells not
 connected to the goal a finite penalty (largest finite value + ``n_x + n_y``).
@@ -32,6 +36,7 @@ connected to the goal a finite penalty (largest finite value + ``n_x + n_y``).
 from __future__ import annotations
 
 import weakref
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -52,6 +57,24 @@ _MOVES = ACTION_DELTAS[:8]
 _MOVE_COST = np.hypot(_MOVES[:, 0], _MOVES[:, 1]).astype(np.float64)
 #: Positions are clipped to this many cells around the grid before any arithmetic.
 _FAR = 1.0e6
+
+
+#: How the desired-path distance is measured: ``"auto"`` (chosen by the map, see
+#: :func:`resolve_metric`), ``"euclidean"`` or ``"geodesic"`` (8-connected, around walls).
+Metric = Literal["auto", "euclidean", "geodesic"]
+
+
+def resolve_metric(grid: Grid, metric: str) -> Literal["euclidean", "geodesic"]:
+    """``"auto"`` → ``"euclidean"`` on an obstacle-free grid, else ``"geodesic"``.
+
+    The one rule by which every desired-path model (``boltzmann``, ``heading``, the
+    logits) chooses its distance.
+    """
+    if metric == "auto":
+        return "geodesic" if bool(np.any(grid.obstacles)) else "euclidean"
+    if metric not in ("euclidean", "geodesic"):
+        raise PerceptionError(f"metric must be 'auto', 'euclidean' or 'geodesic', got {metric!r}")
+    return metric  # type: ignore[return-value]
 
 
 def grid_graph(grid: Grid) -> sparse.csr_matrix:
@@ -87,6 +110,9 @@ class DistanceFields:
             weakref.WeakKeyDictionary()
         )
         self._fields: weakref.WeakKeyDictionary[
+            Grid, dict[tuple[int, int], NDArray[np.float64]]
+        ] = weakref.WeakKeyDictionary()
+        self._euclid: weakref.WeakKeyDictionary[
             Grid, dict[tuple[int, int], NDArray[np.float64]]
         ] = weakref.WeakKeyDictionary()
 
@@ -125,6 +151,25 @@ class DistanceFields:
 
             dist, (jx, jy) = ndimage.distance_transform_edt(~free, return_indices=True)
             out = np.where(free, reach, reach[jx, jy] + dist)
+            out.setflags(write=False)
+            table[key] = out
+        return out
+
+
+    def euclidean(self, grid: Grid, goal: ArrayLike) -> NDArray[np.float64]:
+        """Euclidean distance from every cell centre to ``goal``, cells (cached).
+
+        Returns
+        -------
+        ndarray, shape (n_x, n_y)
+        """
+        g = np.asarray(goal, dtype=np.int64).reshape(2)
+        key = (int(g[0]), int(g[1]))
+        table = self._euclid.setdefault(grid, {})
+        out = table.get(key)
+        if out is None:
+            ix, iy = np.meshgrid(np.arange(grid.n_x), np.arange(grid.n_y), indexing="ij")
+            out = np.hypot(ix - g[0], iy - g[1]).astype(np.float64)
             out.setflags(write=False)
             table[key] = out
         return out
@@ -208,6 +253,9 @@ class BoltzmannIntention:
         Prior over ``betas`` (default uniform).
     fields : DistanceFields, optional
         Shared cost-to-go cache.
+    metric : {"auto", "euclidean", "geodesic"}, default "auto"
+        The cost-to-go ``V_g``: Euclidean on a grid without obstacles and geodesic
+        (8-connected, around walls) with them (``"auto"``), or forced.
     """
 
     name = "boltzmann"
@@ -219,8 +267,10 @@ class BoltzmannIntention:
         betas: ArrayLike | None = None,
         beta_prior: ArrayLike | None = None,
         fields: DistanceFields | None = None,
+        metric: Metric = "auto",
     ) -> None:
         self.grid = grid
+        self.metric = resolve_metric(grid, metric)
         if beta is not None and not float(beta) >= 0:
             raise PerceptionError(f"beta must be >= 0 or None, got {beta}")
         self.beta = None if beta is None else float(beta)
@@ -235,7 +285,22 @@ class BoltzmannIntention:
         self.fields = fields if fields is not None else DistanceFields()
 
     def _fields(self, goals: NDArray[np.int64]) -> NDArray[np.float64]:
-        return np.stack([self.fields.filled(self.grid, g) for g in goals])  # (n_g, nx, ny)
+        """``V_g`` at every cell centre, shape (n_g, n_x, n_y), cells."""
+        field = self.fields.euclidean if self.metric == "euclidean" else self.fields.filled
+        return np.stack([field(self.grid, g) for g in goals])
+
+    def cost_to_go(
+        self, goals: NDArray[np.int64], points: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``V_g`` at real-valued ``points`` (shape (n, 2), cells), shape (n, n_g), cells.
+
+        Euclidean: exact (off the grid too); geodesic: :func:`field_at` of the field.
+        """
+        pts = np.clip(np.asarray(points, dtype=np.float64), -_FAR, _FAR)
+        if self.metric == "euclidean":
+            d = pts[:, None, :] - np.asarray(goals, np.float64)[None, :, :]
+            return np.asarray(np.hypot(d[..., 0], d[..., 1]))
+        return np.stack([field_at(f, pts) for f in self._fields(goals)], axis=1)
 
     def _move_loglik(
         self, observed: NDArray[np.float64], goals: NDArray[np.int64]
@@ -298,7 +363,5 @@ class BoltzmannIntention:
             ll = self._move_loglik(obs, gs)
             log_joint = np.log(self.beta_prior)[:, None] + ll  # (n_β, n_g)
             return normalise_log(logsumexp(log_joint, axis=0))
-        fields = self._fields(gs)
-        ends = np.stack([obs[0], obs[-1]])
-        v = np.stack([field_at(f, ends) for f in fields])  # (n_g, 2)
-        return normalise_log(-self.beta * (v[:, 1] - v[:, 0]))
+        v = self.cost_to_go(gs, np.stack([obs[0], obs[-1]]))  # (2, n_g)
+        return normalise_log(-self.beta * (v[1] - v[0]))

@@ -44,24 +44,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.special import i0e
 
 from uascollab.errors import PerceptionError
-from uascollab.perception.boltzmann import DistanceFields, field_at
+from uascollab.perception.boltzmann import DistanceFields, Metric, field_at, resolve_metric
 from uascollab.perception.intention import normalise_log
 from uascollab.perception.motion import _PrefixModel, log_sum_exp, unit
 from uascollab.workplace import Grid
 
 if TYPE_CHECKING:
     from uascollab.perception.heading_bank import HeadingBank
-
-Metric = Literal["auto", "euclidean", "geodesic"]
-
-
-def resolve_metric(grid: Grid, metric: str) -> Literal["euclidean", "geodesic"]:
-    """``"auto"`` → ``"euclidean"`` on an obstacle-free grid, else ``"geodesic"``."""
-    if metric == "auto":
-        return "geodesic" if bool(np.any(grid.obstacles)) else "euclidean"
-    if metric not in ("euclidean", "geodesic"):
-        raise PerceptionError(f"metric must be 'auto', 'euclidean' or 'geodesic', got {metric!r}")
-    return metric  # type: ignore[return-value]
 
 
 def goal_geometry(
