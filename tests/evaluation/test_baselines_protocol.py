@@ -162,8 +162,6 @@ def test_fixed_k_and_its_silhouette(tmp_path: Path) -> None:
 def test_fitted_model_needs_training_data_and_fit_on_is_used(tmp_path: Path) -> None:
     a = _scene(tmp_path / "a.txt", seed=1)
     b = _scene(tmp_path / "b.txt", seed=2)
-    with pytest.raises(DataError, match="fitted from data"):
-        evaluate_intentions(a, models=("logit",))
     res = evaluate_intentions(a, models=("logit",), fit_on=b, fractions=(0.2, 0.8))
     assert "leave-one-scene-out" in res.protocol and "b.txt" in res.protocol
     # Fitting on the other scene gives other weights than fitting on the scored one.
@@ -185,8 +183,6 @@ def test_logit_time_is_fitted_on_the_other_scene_only(tmp_path: Path) -> None:
 
     a = _scene(tmp_path / "a.txt", seed=1)
     b = _scene(tmp_path / "b.txt", seed=2)
-    with pytest.raises(DataError, match="fitted from data"):
-        evaluate_intentions(a, models=("logit-time",))
     res = evaluate_intentions(a, models=("logit-time",), fit_on=b, fractions=(0.2, 0.8))
     fit = res.fitted["logit-time"]
     assert set(fit) == {"weights", "center", "scale", "l2"}
@@ -432,3 +428,63 @@ def test_docs_tables_script_reads_the_numbers_of_the_folders(
         assert float(x["p_value"]) == pytest.approx(float(y["p_value"]))
         assert x["beats"].lower() == y["beats"].lower()
     assert mod.main([str(tmp_path / "a.txt")]) == 2
+
+
+# ------------------------------------------- built-in weights on held-out recordings
+
+
+def test_builtin_weights_are_used_only_where_they_are_held_out(tmp_path: Path) -> None:
+    from _pedestrian_data import pedestrian_data
+
+    from uascollab.evaluation import builtin_weights_apply
+    from uascollab.perception.logit import DEFAULT_TRAINING_SHA256, DEFAULT_WEIGHTS
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    assert builtin_weights_apply(a)
+    fr = (0.2, 0.8)
+    res = evaluate_intentions(a, models=("logit", "logit-time"), fractions=fr)
+    assert res.fitted == {} and "built-in weights" in res.protocol
+    assert res.params["builtin_weights"] == ["logit", "logit-time"]
+    # exactly the model with its default weights given explicitly
+    given = evaluate_intentions(a, models=("logit",), fractions=fr,
+                                model_params={"logit": {"weights": list(DEFAULT_WEIGHTS)}})
+    np.testing.assert_array_equal(res.accuracy("logit"), given.accuracy("logit"))
+    # refused on the recordings they were fitted on, under any name
+    data = pedestrian_data()
+    hotel = data / "biwi_hotel.txt"
+    if not hotel.is_file():
+        pytest.skip(f"shared recordings not found at {data}")
+    assert hashlib_sha256(hotel) == DEFAULT_TRAINING_SHA256["biwi_hotel.txt"]
+    renamed = shutil.copyfile(hotel, tmp_path / "renamed.txt")
+    for path in (hotel, renamed):
+        assert not builtin_weights_apply(path)
+        with pytest.raises(DataError, match="built-in weights were fitted on"):
+            evaluate_intentions(path, models=("logit",), fractions=(0.5,))
+    assert not builtin_weights_apply(tmp_path / "missing.txt")
+
+
+def hashlib_sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_cli_default_models_include_the_logits_only_when_honest(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from _pedestrian_data import pedestrian_data
+
+    from uascollab.cli import main
+
+    a = _scene(tmp_path / "a.txt", seed=1)
+    assert main(["intent-eval", str(a), "--k", "4", "--out", str(tmp_path / "o1")]) == 0
+    text = capsys.readouterr().out
+    assert "logit-time" in text and "built-in weights" in text
+    hotel = pedestrian_data() / "biwi_hotel.txt"
+    if not hotel.is_file():
+        pytest.skip("shared recordings not found")
+    copy = shutil.copyfile(hotel, tmp_path / "h.txt")
+    assert main(["intent-eval", str(copy), "--out", str(tmp_path / "o2")]) == 0
+    text = capsys.readouterr().out
+    assert "parameters: none fitted" in text and "logit" not in text.split("protocol:")[0]
+

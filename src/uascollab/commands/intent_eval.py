@@ -21,6 +21,7 @@ from uascollab.evaluation import (
     UNIFORM,
     EvaluationResult,
     best_vs_baselines,
+    builtin_weights_apply,
     check_output_dir,
     evaluate_intentions,
     write_evaluation,
@@ -48,9 +49,9 @@ def register(sub: Any) -> None:
         default=_DEFAULT_MODELS,
         metavar="LIST",
         help=f"comma-separated intention models (default {_DEFAULT_MODELS}, and logit, "
-        "logit-time with "
-        "--fit-on or --split); the baselines cv-heading, extrapolation and uniform are "
-        "always scored",
+        "logit-time with --fit-on or --split, or with their built-in weights on a "
+        "recording they were not fitted on); the baselines cv-heading, extrapolation and "
+        "uniform are always scored",
     )
     p.add_argument(
         "--split",
@@ -185,9 +186,13 @@ def _parse_models(text: str) -> list[str]:
 
 
 def _models_for(args: argparse.Namespace) -> list[str]:
-    """``--models``; the default adds the fitted models when there is training data."""
+    """``--models``; the default adds the fitted models when they can be scored honestly:
+    with training data (``--fit-on``, ``--split``) or with their built-in weights on a
+    recording those were not fitted on."""
     names = _parse_models(args.models)
-    if args.models == _DEFAULT_MODELS and (args.fit_on is not None or args.split):
+    if args.models == _DEFAULT_MODELS and (
+        args.fit_on is not None or args.split or builtin_weights_apply(args.file)
+    ):
         names.extend(("logit", "logit-time"))
     return names
 

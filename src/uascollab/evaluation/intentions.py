@@ -24,11 +24,13 @@ Protocol of :func:`evaluate_intentions`
    start region's centre cell; its candidate goals ``R_H(p)`` are the centre cells of
    every *other* region (so the uniform guess is ``1 / (k - 1)``); the true goal is
    its goal region.
-6. Models with parameters fitted from data (``"logit"``) are fitted on the walkers of
-   another recording (``fit_on``, leave-one-scene-out: that recording's own goal
-   regions, the same ``k`` rule) or, with ``split`` and no ``fit_on``, on the training
-   half; never on the walkers scored. Without either they must be given their
-   parameters in ``model_params``.
+6. Models with parameters fitted from data (``"logit"``, ``"logit-time"``) are fitted
+   on the walkers of other recordings (``fit_on``, leave-one-scene-out: each
+   recording's own goal regions, the same ``k`` rule) or, with ``split`` and no
+   ``fit_on``, on the training half; never on the walkers scored. Without either, they
+   use their built-in weights if the scored recording is not one of those the built-in
+   weights were fitted on (:func:`builtin_weights_apply`), else they must be given
+   their parameters in ``model_params``.
 7. At each fraction ``f`` of its duration, the first ``floor(f (T - 1)) + 1``
    resampled positions (one per step since departure, the first at departure) are
    given to every model and to the baselines (``cv-heading``, ``extrapolation``,
@@ -60,6 +62,7 @@ from scipy.special import logsumexp
 from uascollab.errors import DataError
 from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
+from uascollab.perception.logit import DEFAULT_TRAINING_SHA256
 from uascollab.workplace import Grid
 
 _P = ParamSpec("_P")
@@ -419,6 +422,26 @@ def training_files(fit_on: str | Path | Sequence[str | Path] | None) -> list[Pat
     return files
 
 
+def _sha256(path: str | Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def builtin_weights_apply(path: str | Path) -> bool:
+    """True if the fitted models' built-in weights are held out from recording ``path``.
+
+    They were fitted on the recordings of
+    :data:`uascollab.perception.logit.DEFAULT_TRAINING_SHA256`; ``path`` qualifies when
+    its bytes are none of those (whatever its name). An unreadable file gives False.
+    """
+    try:
+        digest = _sha256(path)
+    except OSError:
+        return False
+    return digest not in DEFAULT_TRAINING_SHA256.values()
+
+
 def _same_recording(a: str | Path, b: str | Path) -> bool:
     """True if ``a`` and ``b`` are the same file or have the same bytes."""
     pa, pb = Path(a), Path(b)
@@ -697,9 +720,16 @@ def evaluate_intentions(
             tr_legs = _legs(scene, train_pids, regions, region_cells)
             fitted = fit_parameters(to_fit, [(grid, tr_legs)], fr)
             fit_text = f"{', '.join(to_fit)} fitted on {len(tr_legs)} training-half pedestrians"
+        elif builtin_weights_apply(path):
+            fit_text = (
+                f"{', '.join(to_fit)}: built-in weights, fitted on "
+                f"{' + '.join(DEFAULT_TRAINING_SHA256)} (held out: the scored recording "
+                f"is neither)"
+            )
         else:
             raise DataError(
-                f"model(s) {to_fit} are fitted from data: give fit_on (another recording, "
+                f"model(s) {to_fit} are fitted from data and their built-in weights were "
+                f"fitted on {Path(path).name} itself: give fit_on (another recording, "
                 f"--fit-on) or split=True (--split), or their parameters in model_params"
             )
     params_all = {n: {**dict(given.get(n, {})), **fitted.get(n, {})} for n in given.keys() | fitted}
@@ -784,6 +814,8 @@ def evaluate_intentions(
             "k_fixed": None if k is None else int(k),
             "split": bool(split),
             "fit_on": [str(f) for f in train_files] or None,
+            "builtin_weights": sorted(n for n in names_req if n in FITTED and n not in
+                                      params_all),
             "min_steps": int(min_steps),
             "margin": int(margin),
             "seed": int(seed),

@@ -40,8 +40,10 @@ training half (``--split``), never on the walkers scored.
 
 The default weights (:data:`DEFAULT_WEIGHTS`) are for online use in scenarios; they
 were fitted on both shared recordings
-(:func:`uascollab.evaluation.fit_on_recordings`), so never score this model with them
-on those recordings (``intent-eval`` refits it, see ``--fit-on`` and ``--split``).
+(:func:`uascollab.evaluation.fit_on_recordings`; :data:`DEFAULT_TRAINING_SHA256`), so
+never score this model with them on those recordings: ``intent-eval`` refuses that
+(refit it with ``--fit-on`` or ``--split``) and uses them on any other recording, for
+which they are held out.
 
 ``logit-time`` (:class:`TimedLogitIntention`) lets the weights of features 0-6 change
 linearly with the lateness ``ℓ``, ``P(g | ξ) ∝ exp(Σ_j (a_j + b_j ℓ) f_j(g))``, on
@@ -85,6 +87,14 @@ FEATURES: tuple[str, ...] = (
     "cos_last", "cos_smooth", "ray", "progress", "proximity", "cos_mean", "ray_hit",
     "stop_far", "stop_near", "stop_far_late", "stop_near_late",
 )  # fmt: skip
+
+#: The recordings the built-in weights (:data:`DEFAULT_WEIGHTS`, :data:`TIMED_DEFAULT`)
+#: were fitted on, by name and SHA-256 of the file: ``intent-eval`` uses the built-in
+#: weights on any other recording (held out from them) and refuses them on these.
+DEFAULT_TRAINING_SHA256: dict[str, str] = {
+    "biwi_hotel.txt": "9caa771bb9153d6b809dd0916b6f86761b641e6bbb15e766c1de3133fbbb7fcf",
+    "crowds_zara01.txt": "1147a1962a09abfb86f28c6cddcac862e095a0cf129b3016385b69eacdd09d85",
+}
 
 #: Weights for online use: ``fit_on_recordings([biwi_hotel, crowds_zara01])`` (cell
 #: 0.5 m, Δt 0.4 s, k by silhouette over 3..8, fractions 0.1..0.9), rounded to 3 digits.
