@@ -437,7 +437,7 @@ def test_builtin_weights_are_used_only_where_they_are_held_out(tmp_path: Path) -
     from _pedestrian_data import pedestrian_data
 
     from uascollab.evaluation import builtin_weights_apply
-    from uascollab.perception.logit import DEFAULT_TRAINING_SHA256, DEFAULT_WEIGHTS
+    from uascollab.perception.logit import DEFAULT_TRAINING, DEFAULT_WEIGHTS
 
     a = _scene(tmp_path / "a.txt", seed=1)
     assert builtin_weights_apply(a)
@@ -454,9 +454,16 @@ def test_builtin_weights_are_used_only_where_they_are_held_out(tmp_path: Path) -
     hotel = data / "biwi_hotel.txt"
     if not hotel.is_file():
         pytest.skip(f"shared recordings not found at {data}")
-    assert hashlib_sha256(hotel) == DEFAULT_TRAINING_SHA256["biwi_hotel.txt"]
+    assert hashlib_sha256(hotel) == DEFAULT_TRAINING["biwi_hotel.txt"]["sha256"]
     renamed = shutil.copyfile(hotel, tmp_path / "renamed.txt")
-    for path in (hotel, renamed):
+    # a re-formatted copy (other number format, lines in reverse order): other bytes,
+    # same content
+    lines = [ln.split() for ln in hotel.read_text().splitlines() if ln.strip()]
+    reformatted = tmp_path / "reformatted.txt"
+    reformatted.write_text("".join(f"{float(f):.1f}\t{float(p):.1f}\t{float(x):.4f}\t"
+                                   f"{float(y):.4f}\n" for f, p, x, y in reversed(lines)))
+    assert hashlib_sha256(reformatted) != hashlib_sha256(hotel)
+    for path in (hotel, renamed, reformatted):
         assert not builtin_weights_apply(path)
         with pytest.raises(DataError, match="built-in weights were fitted on"):
             evaluate_intentions(path, models=("logit",), fractions=(0.5,))

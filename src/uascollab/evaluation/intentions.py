@@ -62,7 +62,7 @@ from scipy.special import logsumexp
 from uascollab.errors import DataError
 from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
-from uascollab.perception.logit import DEFAULT_TRAINING_SHA256
+from uascollab.perception.logit import DEFAULT_TRAINING
 from uascollab.workplace import Grid
 
 _P = ParamSpec("_P")
@@ -432,14 +432,29 @@ def builtin_weights_apply(path: str | Path) -> bool:
     """True if the fitted models' built-in weights are held out from recording ``path``.
 
     They were fitted on the recordings of
-    :data:`uascollab.perception.logit.DEFAULT_TRAINING_SHA256`; ``path`` qualifies when
-    its bytes are none of those (whatever its name). An unreadable file gives False.
+    :data:`uascollab.perception.logit.DEFAULT_TRAINING`. ``path`` is one of those if its
+    bytes are (SHA-256, whatever its name) or if its content is: the same number of
+    pedestrians and positions and the same mean position within 0.01 m (a re-formatted
+    copy). An unreadable or malformed file gives False. A cropped or shifted copy of a
+    training recording is not recognised.
     """
     try:
         digest = _sha256(path)
     except OSError:
         return False
-    return digest not in DEFAULT_TRAINING_SHA256.values()
+    if any(d["sha256"] == digest for d in DEFAULT_TRAINING.values()):
+        return False
+    try:
+        rec = load_eth_ucy(path)
+    except DataError:
+        return False
+    xy = np.concatenate([t.xy for t in rec.values()]) if len(rec) else np.zeros((0, 2))
+    for d in DEFAULT_TRAINING.values():
+        if len(rec) == d["pedestrians"] and len(xy) == d["positions"] and np.allclose(
+            xy.mean(axis=0), np.asarray(d["mean_xy"], dtype=np.float64), atol=0.01
+        ):
+            return False
+    return True
 
 
 def _same_recording(a: str | Path, b: str | Path) -> bool:
@@ -723,7 +738,7 @@ def evaluate_intentions(
         elif builtin_weights_apply(path):
             fit_text = (
                 f"{', '.join(to_fit)}: built-in weights, fitted on "
-                f"{' + '.join(DEFAULT_TRAINING_SHA256)} (held out: the scored recording "
+                f"{' + '.join(DEFAULT_TRAINING)} (held out: the scored recording "
                 f"is neither)"
             )
         else:

@@ -40,7 +40,7 @@ training half (``--split``), never on the walkers scored.
 
 The default weights (:data:`DEFAULT_WEIGHTS`) are for online use in scenarios; they
 were fitted on both shared recordings
-(:func:`uascollab.evaluation.fit_on_recordings`; :data:`DEFAULT_TRAINING_SHA256`), so
+(:func:`uascollab.evaluation.fit_on_recordings`; :data:`DEFAULT_TRAINING`), so
 never score this model with them on those recordings: ``intent-eval`` refuses that
 (refit it with ``--fit-on`` or ``--split``) and uses them on any other recording, for
 which they are held out.
@@ -89,12 +89,20 @@ FEATURES: tuple[str, ...] = (
 )  # fmt: skip
 
 #: The recordings the built-in weights (:data:`DEFAULT_WEIGHTS`, :data:`TIMED_DEFAULT`)
-#: were fitted on, by name and SHA-256 of the file: ``intent-eval`` uses the built-in
-#: weights on any other recording (held out from them) and refuses them on these.
-DEFAULT_TRAINING_SHA256: dict[str, str] = {
-    "biwi_hotel.txt": "9caa771bb9153d6b809dd0916b6f86761b641e6bbb15e766c1de3133fbbb7fcf",
-    "crowds_zara01.txt": "1147a1962a09abfb86f28c6cddcac862e095a0cf129b3016385b69eacdd09d85",
-}
+#: were fitted on: SHA-256 of the file, and its content (pedestrians, positions, mean
+#: position in metres) to recognise a re-formatted copy. ``intent-eval`` uses the
+#: built-in weights on any other recording (held out from them) and refuses them on
+#: these (``uascollab.evaluation.builtin_weights_apply``).
+DEFAULT_TRAINING: dict[str, dict[str, object]] = {
+    "biwi_hotel.txt": {
+        "sha256": "9caa771bb9153d6b809dd0916b6f86761b641e6bbb15e766c1de3133fbbb7fcf",
+        "pedestrians": 389, "positions": 6543, "mean_xy": (1.394, -2.979),
+    },
+    "crowds_zara01.txt": {
+        "sha256": "1147a1962a09abfb86f28c6cddcac862e095a0cf129b3016385b69eacdd09d85",
+        "pedestrians": 148, "positions": 5153, "mean_xy": (7.090, 4.897),
+    },
+}  # fmt: skip
 
 #: Weights for online use: ``fit_on_recordings([biwi_hotel, crowds_zara01])`` (cell
 #: 0.5 m, Δt 0.4 s, k by silhouette over 3..8, fractions 0.1..0.9), rounded to 3 digits.
