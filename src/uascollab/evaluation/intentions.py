@@ -417,15 +417,24 @@ def training_files(fit_on: str | Path | Sequence[str | Path] | None) -> list[Pat
     if not files:
         raise DataError("fit_on (--fit-on) names no recording")
     for f in files:
-        if not f.is_file():
+        if not f.exists():
             raise DataError(f"{f}: training recording (--fit-on) not found")
+        if not f.is_file():
+            raise DataError(f"{f}: training recording (--fit-on) is not a regular file")
     return files
+
+
+def _recording_bytes(path: str | Path) -> bytes:
+    """The bytes of a recording: a regular file under the input size cap, else DataError."""
+    from uascollab.inputs import read_bytes_file
+
+    return read_bytes_file(path, what="recording", error=DataError)
 
 
 def _sha256(path: str | Path) -> str:
     import hashlib
 
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return hashlib.sha256(_recording_bytes(path)).hexdigest()
 
 
 def builtin_weights_apply(path: str | Path) -> bool:
@@ -440,7 +449,7 @@ def builtin_weights_apply(path: str | Path) -> bool:
     """
     try:
         digest = _sha256(path)
-    except OSError:
+    except DataError:
         return False
     if any(d["sha256"] == digest for d in DEFAULT_TRAINING.values()):
         return False
@@ -463,8 +472,10 @@ def _same_recording(a: str | Path, b: str | Path) -> bool:
     try:
         if pa.resolve() == pb.resolve() or pa.samefile(pb):
             return True
-        return pa.stat().st_size == pb.stat().st_size and pa.read_bytes() == pb.read_bytes()
-    except OSError:
+        if pa.stat().st_size != pb.stat().st_size:
+            return False
+        return _recording_bytes(pa) == _recording_bytes(pb)
+    except (OSError, DataError):
         return False
 
 
