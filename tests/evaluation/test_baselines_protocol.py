@@ -290,7 +290,7 @@ def test_missing_or_empty_training_recordings_are_clear_errors(tmp_path: Path) -
         evaluate_intentions(a, models=("logit",), fit_on=[tmp_path / "nope.txt"])
     with pytest.raises(DataError, match="names no recording"):
         evaluate_intentions(a, models=("logit",), fit_on=[])
-    with pytest.raises(DataError, match="zero: training recording .* not a regular file"):
+    with pytest.raises(DataError, match=r"zero: training recording .* not a regular file"):
         evaluate_intentions(a, models=("logit",), fit_on=["/dev/zero"])
 
 
