@@ -403,24 +403,28 @@ def _prefix_rows(n_t: int, fr: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.floor(fr * (n_t - 1) + 1e-9).astype(np.int64) + 1
 
 
-def training_files(fit_on: str | Path | Sequence[str | Path] | None) -> list[Path]:
+def training_files(
+    fit_on: str | Path | Sequence[str | Path] | None, what: str = "training recording (--fit-on)"
+) -> list[Path]:
     """``fit_on`` as a list of paths (a single path or a sequence; ``None``: empty).
+
+    ``what`` names the files in messages.
 
     Raises
     ------
     DataError
-        For an empty sequence or a file that does not exist.
+        For an empty sequence or a file that does not exist or is not a regular file.
     """
     if fit_on is None:
         return []
     files = [Path(fit_on)] if isinstance(fit_on, str | Path) else [Path(f) for f in fit_on]
     if not files:
-        raise DataError("fit_on (--fit-on) names no recording")
+        raise DataError(f"no {what} given: the list names no recording")
     for f in files:
         if not f.exists():
-            raise DataError(f"{f}: training recording (--fit-on) not found")
+            raise DataError(f"{f}: {what} not found")
         if not f.is_file():
-            raise DataError(f"{f}: training recording (--fit-on) is not a regular file")
+            raise DataError(f"{f}: {what} is not a regular file")
     return files
 
 

@@ -40,7 +40,7 @@ def check_scenes(paths: Sequence[str | Path]) -> list[Path]:
         For fewer than two recordings, a missing file, two files with the same name
         stem (their output folders would clash) or the same recording given twice.
     """
-    files = training_files(list(paths)) if paths else []
+    files = training_files(list(paths), what="recording") if paths else []
     if len(files) < 2:
         raise DataError(f"leave-one-scene-out needs 2 or more recordings, got {len(files)}")
     for i, a in enumerate(files):
