@@ -497,3 +497,20 @@ def test_cli_default_models_include_the_logits_only_when_honest(
     text = capsys.readouterr().out
     assert "parameters: none fitted" in text and "logit" not in text.split("protocol:")[0]
 
+
+def test_intent_loso_takes_a_folder_of_recordings(tmp_path: Path) -> None:
+    from uascollab.evaluation.loso import check_scenes
+
+    folder = tmp_path / "recordings"
+    folder.mkdir()
+    b = _scene(folder / "b.txt", seed=2)
+    a = _scene(folder / "a.txt", seed=1)
+    (folder / "notes.md").write_text("not a recording")
+    assert check_scenes([folder]) == [a, b]
+    c = _scene(tmp_path / "c.txt", seed=3)
+    assert check_scenes([folder, c]) == [a, b, c]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(DataError, match="holds no recording"):
+        check_scenes([empty, c])
+

@@ -106,7 +106,8 @@ def _register_loso(sub: Any) -> None:
         ),
     )
     p.add_argument("files", type=Path, nargs="+", metavar="FILE",
-                   help="two or more ETH/UCY text files ('frame id x y', metres)")
+                   help="two or more ETH/UCY text files ('frame id x y', metres), or "
+                   "folders standing for the *.txt files in them")
     p.add_argument("--models", default=_DEFAULT_MODELS + ",logit,logit-time", metavar="LIST",
                    help=f"comma-separated intention models (default {_DEFAULT_MODELS},"
                    "logit,logit-time)")

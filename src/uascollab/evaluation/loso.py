@@ -34,13 +34,25 @@ SceneProgress = Callable[[int, int, int, int], None]
 def check_scenes(paths: Sequence[str | Path]) -> list[Path]:
     """The recordings of a leave-one-scene-out run, checked.
 
+    A folder among ``paths`` stands for the ``*.txt`` files in it (sorted by name).
+
     Raises
     ------
     DataError
         For fewer than two recordings, a missing file, two files with the same name
         stem (their output folders would clash) or the same recording given twice.
     """
-    files = training_files(list(paths), what="recording") if paths else []
+    given = [Path(p) for p in paths]
+    expanded: list[Path] = []
+    for p in given:  # a folder stands for the ETH/UCY files (*.txt) in it
+        if p.is_dir():
+            inside = sorted(f for f in p.glob("*.txt") if f.is_file())
+            if not inside:
+                raise DataError(f"{p}: folder holds no recording (*.txt)")
+            expanded.extend(inside)
+        else:
+            expanded.append(p)
+    files = training_files(expanded, what="recording") if expanded else []
     if len(files) < 2:
         raise DataError(f"leave-one-scene-out needs 2 or more recordings, got {len(files)}")
     for i, a in enumerate(files):
