@@ -52,6 +52,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, ParamSpec, Protocol, TypeVar
 
@@ -449,8 +450,20 @@ def builtin_weights_apply(path: str | Path) -> bool:
     bytes are (SHA-256, whatever its name) or if its content is: the same number of
     pedestrians and positions and the same mean position within 0.01 m (a re-formatted
     copy). An unreadable or malformed file gives False. A cropped or shifted copy of a
-    training recording is not recognised.
+    training recording is not recognised. The answer is cached per file (path, size and
+    modification time): the CLI and :func:`evaluate_intentions` both ask.
     """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        return False
+    return _builtin_weights_apply(str(p.resolve()), st.st_size, st.st_mtime_ns)
+
+
+@lru_cache(maxsize=16)
+def _builtin_weights_apply(path: str, size: int, mtime_ns: int) -> bool:
+    """:func:`builtin_weights_apply` of the file at ``path`` (size and time: cache key)."""
     try:
         digest = _sha256(path)
     except DataError:
