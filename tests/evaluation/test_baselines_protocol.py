@@ -8,6 +8,7 @@ import json
 import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -344,6 +345,49 @@ def test_leave_one_out_fits_each_scene_on_all_the_others(tmp_path: Path) -> None
         base = max(res[scene].accuracy(m)[j] for m in ("cv-heading", "extrapolation"))
         assert claims["model_accuracy"][i] == pytest.approx(best)
         assert claims["beats"][i] == (best > base + 1e-12)
+
+
+def test_leave_one_out_loads_and_featurises_each_recording_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from uascollab.evaluation import intentions
+    from uascollab.evaluation.loso import evaluate_leave_one_out
+
+    files = [_scene(tmp_path / f"{n}.txt", seed=s) for n, s in (("a", 1), ("b", 2), ("c", 3))]
+    loads: list[str] = []
+    featurised: list[tuple[str, int]] = []
+    real_load, real_samples = intentions._load_scene, intentions._leg_samples
+
+    def counting_load(path: Path, *a: Any, **k: Any) -> Any:
+        loads.append(Path(path).name)
+        return real_load(path, *a, **k)
+
+    def counting_samples(name: str, grid: Any, legs: Any, fractions: Any) -> Any:
+        featurised.append((name, len(legs)))
+        return real_samples(name, grid, legs, fractions)
+
+    monkeypatch.setattr(intentions, "_load_scene", counting_load)
+    monkeypatch.setattr(intentions, "_leg_samples", counting_samples)
+    models = ("logit", "logit-time")
+    res = evaluate_leave_one_out(files, models=models, fractions=(0.3, 0.7), k=4)
+    assert sorted(loads) == ["a.txt", "b.txt", "c.txt"]  # not 3 x 3
+    assert len(featurised) == 3 * len(models)  # each recording once per fitted model
+    monkeypatch.setattr(intentions, "_leg_samples", real_samples)
+    for f in files:  # the same numbers without the cache, logit-time's groups included
+        alone = evaluate_intentions(f, models=models, fit_on=[g for g in files if g != f],
+                                    fractions=(0.3, 0.7), k=4)  # fmt: skip
+        assert res[f.stem].fitted == alone.fitted
+    # A recording changed between calls is loaded again (size and time are in the key).
+    cache: intentions.RecordingCache = {}
+    loads.clear()
+    evaluate_intentions(files[0], models=("heading",), k=4, cache=cache)
+    evaluate_intentions(files[0], models=("heading",), k=4, cache=cache)
+    assert loads == ["a.txt"]
+    _scene(files[0], seed=9, copies=3)
+    changed = evaluate_intentions(files[0], models=("heading",), k=4, cache=cache)
+    assert loads == ["a.txt", "a.txt"]
+    fresh = evaluate_intentions(files[0], models=("heading",), k=4)
+    assert changed.n_evaluated == fresh.n_evaluated
 
 
 def _loso_cli(tmp_path: Path) -> tuple[Path, Path, Path]:

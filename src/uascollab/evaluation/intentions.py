@@ -496,6 +496,62 @@ def _same_recording(a: str | Path, b: str | Path) -> bool:
         return False
 
 
+#: One training leg set's samples for a fitted model: feature rows (one per leg and
+#: fraction), the true candidate of each, and the index of its walker within the set.
+_Samples = tuple[list[NDArray[np.float64]], list[int], list[int]]
+
+
+def _fitted_class(name: str) -> type[Any]:
+    from uascollab.perception.logit import LogitIntention, TimedLogitIntention
+
+    return {"logit": LogitIntention, "logit-time": TimedLogitIntention}[name]
+
+
+def _leg_samples(
+    name: str, grid: Grid, legs: Sequence[_Leg], fractions: NDArray[np.float64]
+) -> _Samples:
+    """The training samples of ``legs`` for fitted model ``name`` (one per fraction)."""
+    model = _fitted_class(name)(grid)
+    feats: list[NDArray[np.float64]] = []
+    truth: list[int] = []
+    walker: list[int] = []
+    for i, leg in enumerate(legs):
+        f = model.features(leg.track, leg.origin, leg.goals)
+        for n in _prefix_rows(len(leg.track), fractions):
+            feats.append(f[n - 1])
+            truth.append(leg.true_index)
+            walker.append(i)
+    return feats, truth, walker
+
+
+def _fit_samples(
+    names: Sequence[str], parts: Callable[[str], Sequence[_Samples]]
+) -> dict[str, dict[str, Any]]:
+    """Fit the models of :data:`FITTED` among ``names`` on the samples ``parts(name)``."""
+    from uascollab.perception.logit import fit_logit_weights, fit_timed_logit
+
+    out: dict[str, dict[str, Any]] = {}
+    for name in ("logit", "logit-time"):
+        if name not in names:
+            continue
+        feats: list[NDArray[np.float64]] = []
+        truth: list[int] = []
+        groups: list[int] = []
+        offset = 0
+        for f, t, w in parts(name):
+            feats.extend(f)
+            truth.extend(t)
+            groups.extend(offset + i for i in w)
+            offset += (max(w) + 1) if w else 0
+        if not feats:
+            raise DataError(f"no training pedestrian to fit the {name!r} model on")
+        if name == "logit":
+            out[name] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
+        else:
+            out[name] = dict(fit_timed_logit(feats, truth, groups))
+    return out
+
+
 def fit_parameters(
     names: Sequence[str],
     scenes: Sequence[tuple[Grid, Sequence[_Leg]]],
@@ -517,37 +573,64 @@ def fit_parameters(
     dict
         The fitted keyword arguments per model.
     """
-    from uascollab.perception.logit import (
-        LogitIntention,
-        TimedLogitIntention,
-        fit_logit_weights,
-        fit_timed_logit,
-    )
+    fr = np.asarray(fractions, dtype=np.float64)
+    return _fit_samples(names, lambda name: [_leg_samples(name, g, lg, fr) for g, lg in scenes])
 
-    out: dict[str, dict[str, Any]] = {}
-    for name, cls in (("logit", LogitIntention), ("logit-time", TimedLogitIntention)):
-        if name not in names:
-            continue
-        feats: list[NDArray[np.float64]] = []
-        truth: list[int] = []
-        groups: list[int] = []
-        walker = 0
-        for grid, legs in scenes:
-            model = cls(grid)
-            for leg in legs:
-                f = model.features(leg.track, leg.origin, leg.goals)
-                for n in _prefix_rows(len(leg.track), fractions):
-                    feats.append(f[n - 1])
-                    truth.append(leg.true_index)
-                    groups.append(walker)
-                walker += 1
-        if not feats:
-            raise DataError(f"no training pedestrian to fit the {name!r} model on")
-        if name == "logit":
-            out[name] = {"weights": [float(w) for w in fit_logit_weights(feats, truth)]}
-        else:
-            out[name] = dict(fit_timed_logit(feats, truth, groups))
-    return out
+
+@dataclass(eq=False)
+class _Recording:
+    """A recording placed, clustered and cut into legs (every pedestrian), with the
+    training samples of the fitted models computed so far (by model and fractions)."""
+
+    scene: _Scene
+    regions: GoalRegions
+    cells: NDArray[np.int64]
+    legs: list[_Leg]
+    samples: dict[tuple[str, tuple[float, ...]], _Samples] = field(default_factory=dict)
+
+    def samples_for(self, name: str, fractions: NDArray[np.float64]) -> _Samples:
+        key = (name, tuple(float(f) for f in fractions))
+        if key not in self.samples:
+            self.samples[key] = _leg_samples(name, self.scene.mapping.grid, self.legs, fractions)
+        return self.samples[key]
+
+
+#: A cache of :class:`_Recording` for :func:`evaluate_intentions` (``cache=``).
+RecordingCache = dict[tuple[Any, ...], _Recording]
+
+
+def _recording(
+    path: str | Path,
+    cache: RecordingCache | None,
+    cell_size: float,
+    dt: float,
+    min_steps: int,
+    margin: int,
+    k_range: tuple[int, int],
+    seed: int,
+) -> _Recording:
+    """Load, cluster (all pedestrians) and cut ``path`` into legs, or take it from ``cache``.
+
+    The key is the resolved path, its size and modification time, and the parameters.
+    """
+    key: tuple[Any, ...] | None = None
+    if cache is not None:
+        p = Path(path)
+        try:
+            st = p.stat()
+            key = (str(p.resolve()), st.st_size, st.st_mtime_ns, float(cell_size),
+                   float(dt), int(min_steps), int(margin), int(k_range[0]), int(k_range[1]),
+                   int(seed))  # fmt: skip
+        except OSError:
+            key = None  # the loader gives the error
+        if key is not None and key in cache:
+            return cache[key]
+    sc = _load_scene(path, cell_size, dt, min_steps, margin)
+    regions, cells = _regions(sc, sc.pids, k_range, seed)
+    rec = _Recording(sc, regions, cells, _legs(sc, sc.pids, regions, cells))
+    if cache is not None and key is not None:
+        cache[key] = rec
+    return rec
 
 
 def fit_on_recordings(
@@ -570,9 +653,8 @@ def fit_on_recordings(
     """
     scenes = []
     for path in paths:
-        sc = _load_scene(path, cell_size, dt, min_steps, margin)
-        regions, cells = _regions(sc, sc.pids, k_range, seed)
-        scenes.append((sc.mapping.grid, _legs(sc, sc.pids, regions, cells)))
+        rec = _recording(path, None, cell_size, dt, min_steps, margin, k_range, seed)
+        scenes.append((rec.scene.mapping.grid, rec.legs))
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):  # as in evaluate_intentions
@@ -648,6 +730,7 @@ def evaluate_intentions(
     margin: int = 2,
     seed: int = 0,
     progress: Progress | None = None,
+    cache: RecordingCache | None = None,
 ) -> EvaluationResult:
     """Evaluate intention models and the baselines on the pedestrians of an ETH/UCY file.
 
@@ -689,6 +772,12 @@ def evaluate_intentions(
         Seed of k-means and of the split.
     progress : callable (done, total), optional
         Called after each scored pedestrian.
+    cache : dict, optional
+        Recordings already loaded, clustered and cut into legs, and their fitted models'
+        training features, to reuse across calls (pass the same empty ``{}`` to every
+        call; :func:`~uascollab.evaluation.loso.evaluate_leave_one_out` does). Keyed by
+        file (resolved path, size, modification time) and the parameters above; the
+        results are identical with or without it.
 
     Returns
     -------
@@ -724,16 +813,18 @@ def evaluate_intentions(
     if not dt > 0:
         raise DataError(f"dt must be positive, got {dt!r}")
     train_files = training_files(fit_on)
-    scene = _load_scene(path, cell_size, dt, min_steps, margin)
-    grid = scene.mapping.grid
     if split:
+        scene = _load_scene(path, cell_size, dt, min_steps, margin)
         perm = np.random.default_rng(seed).permutation(scene.pids)
         half = len(perm) // 2
         train_pids, test_pids = np.sort(perm[:half]), np.sort(perm[half:])
+        regions, region_cells = _regions(scene, train_pids, k_range, seed)
+        legs = _legs(scene, test_pids, regions, region_cells)
     else:
-        train_pids = test_pids = scene.pids
-    regions, region_cells = _regions(scene, train_pids, k_range, seed)
-    legs = _legs(scene, test_pids, regions, region_cells)
+        scored = _recording(path, cache, cell_size, dt, min_steps, margin, k_range, seed)
+        scene, regions, region_cells, legs = scored.scene, scored.regions, scored.cells, scored.legs
+        train_pids = scene.pids
+    grid = scene.mapping.grid
     if not legs:
         raise DataError(f"{path}: no pedestrian goes from one goal region to another")
 
@@ -744,12 +835,10 @@ def evaluate_intentions(
     fit_text = "none fitted"
     if to_fit:
         if train_files:
-            training = []
-            for other_path in train_files:
-                other = _load_scene(other_path, cell_size, dt, min_steps, margin)
-                o_regions, o_cells = _regions(other, other.pids, k_range, seed)
-                training.append((other, o_regions, _legs(other, other.pids, o_regions, o_cells)))
-            fitted = fit_parameters(to_fit, [(o.mapping.grid, lg) for o, _, lg in training], fr)
+            recs = [_recording(f, cache, cell_size, dt, min_steps, margin, k_range, seed)
+                    for f in train_files]  # fmt: skip
+            training = [(r.scene, r.regions, r.legs) for r in recs]
+            fitted = _fit_samples(to_fit, lambda name: [r.samples_for(name, fr) for r in recs])
             held_out = not any(_same_recording(f, path) for f in train_files)
             fit_text = (
                 f"{', '.join(to_fit)} fitted on "

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from uascollab.errors import DataError
 from uascollab.evaluation.intentions import (
     EvaluationResult,
+    RecordingCache,
     _same_recording,
     best_vs_baselines,
     evaluate_intentions,
@@ -96,10 +97,13 @@ def evaluate_leave_one_out(
     dict of str to EvaluationResult
         By file stem, in the order of ``paths``.
     """
-    if "fit_on" in kwargs or "split" in kwargs:
-        raise DataError("evaluate_leave_one_out sets fit_on itself (and does not split)")
+    if "fit_on" in kwargs or "split" in kwargs or "cache" in kwargs:
+        raise DataError(
+            "evaluate_leave_one_out sets fit_on and cache itself (and does not split)"
+        )
     files = check_scenes(paths)
     out: dict[str, EvaluationResult] = {}
+    cache: RecordingCache = {}  # each recording loaded, clustered and featurised once
     for i, f in enumerate(files):
         others = [g for g in files if g is not f]
 
@@ -108,7 +112,7 @@ def evaluate_leave_one_out(
                 progress(i, len(files), done, total)
 
         out[f.stem] = evaluate_intentions(f, models=tuple(models), fit_on=others,
-                                          progress=step, **kwargs)  # fmt: skip
+                                          progress=step, cache=cache, **kwargs)  # fmt: skip
     return out
 
 
