@@ -431,6 +431,30 @@ def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
         assert not target.exists()
 
 
+def test_claims_figure_shows_the_claims_and_the_nll_margins(tmp_path: Path) -> None:
+    from matplotlib.patches import Rectangle
+
+    from uascollab.evaluation.loso import claim_rows, evaluate_leave_one_out, plot_claims
+
+    a, b, out = _loso_cli(tmp_path)
+    assert (out / "claims.png").stat().st_size > 10_000
+    res = evaluate_leave_one_out([a, b], models=("heading", "logit"), k=4)
+    fig = plot_claims(res)
+    top1, nll = (ax.images[0].get_array() for ax in fig.axes[:2])
+    claims = claim_rows(res)
+    np.testing.assert_allclose(np.asarray(top1).ravel(), claims["walkers"])
+    for i, scene in enumerate(("a", "b")):  # NLL margins from the CLI's summary.csv files
+        with open(out / scene / "summary.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        for j, f in enumerate(sorted({float(r["fraction"]) for r in rows})):
+            at = {r["model"]: float(r["nll"]) for r in rows if float(r["fraction"]) == f}
+            want = min(at["cv-heading"], at["extrapolation"]) - min(at["heading"], at["logit"])
+            assert float(np.asarray(nll)[i, j]) == pytest.approx(want, abs=1e-9)
+    outlined = [p for p in fig.axes[0].patches if isinstance(p, Rectangle)]
+    assert len(outlined) == int(np.count_nonzero(~claims["beats"]))
+    assert f"holds in {int(np.count_nonzero(claims['beats']))} of 18" in fig.texts[0].get_text()
+
+
 def test_docs_tables_script_reads_the_numbers_of_the_folders(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

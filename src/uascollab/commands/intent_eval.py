@@ -102,7 +102,7 @@ def _register_loso(sub: Any) -> None:
             "Score every recording with intent-eval's protocol, the fitted models (logit, "
             "logit-time) fitted on all the other recordings together; print issue 14's "
             "claim (best model vs best baseline, top-1, sign test) per scene and fraction. "
-            "Writes one intent-eval folder per recording and claims.csv."
+            "Writes one intent-eval folder per recording, claims.csv and claims.png."
         ),
     )
     p.add_argument("files", type=Path, nargs="+", metavar="FILE",
@@ -143,7 +143,12 @@ def run_loso(args: argparse.Namespace) -> int:
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    from uascollab.evaluation.loso import check_scenes, claim_rows, evaluate_leave_one_out
+    from uascollab.evaluation.loso import (
+        check_scenes,
+        claim_rows,
+        evaluate_leave_one_out,
+        plot_claims,
+    )
     from uascollab.outdir import atomic_output_dir
 
     files = check_scenes(args.files)
@@ -169,11 +174,14 @@ def run_loso(args: argparse.Namespace) -> int:
         claims = claim_rows(results)
         pacsv.write_csv(pa.table({k: pa.array(v.tolist()) for k, v in claims.items()}),
                         tmp / "claims.csv")  # fmt: skip
+        plot_claims(results).savefig(tmp / "claims.png", dpi=120)
     out_console = Console(width=max(Console().width, 140), markup=False, highlight=False)
     for stem, res in results.items():
         out_console.print(f"{stem}: {res.protocol}")
     out_console.print(claims_table(claims))
-    out_console.print(f"wrote {args.out}/ (claims.csv and one intent-eval folder per recording)")
+    out_console.print(
+        f"wrote {args.out}/ (claims.csv, claims.png and one intent-eval folder per recording)"
+    )
     return 0
 
 

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import DataError
 from uascollab.evaluation.intentions import (
+    UNIFORM,
     EvaluationResult,
     RecordingCache,
     _same_recording,
@@ -27,6 +28,9 @@ from uascollab.evaluation.intentions import (
     evaluate_intentions,
     training_files,
 )
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Called with (scene index, number of scenes, done, total pedestrians of that scene).
 SceneProgress = Callable[[int, int, int, int], None]
@@ -140,3 +144,82 @@ CLAIM_COLUMNS: tuple[str, ...] = (
     "scene", "n", "fraction", "model", "model_accuracy", "baseline", "baseline_accuracy",
     "beats", "walkers", "better", "worse", "p_value",
 )  # fmt: skip
+
+
+def nll_margins(results: dict[str, EvaluationResult]) -> NDArray[np.float64]:
+    """Best model's mean NLL minus the best baseline's, per scene and fraction.
+
+    The probabilities half of the claim: the planner consumes the goal distribution, so
+    a model that wins top-1 but is confident and wrong can still lose here. The best
+    model and the best baseline (``cv-heading`` or ``extrapolation``; not the uniform
+    guess) are chosen per cell, by lowest NLL.
+
+    Returns
+    -------
+    ndarray, shape (n_scenes, n_fractions)
+        Nats; negative where one of our models has a lower NLL than every baseline.
+    """
+    rows = []
+    for res in results.values():
+        ours = np.min([res.nll(m) for m in res.models], axis=0)
+        base = np.min([res.nll(b) for b in res.baselines if b != UNIFORM], axis=0)
+        rows.append(ours - base)
+    return np.asarray(rows, dtype=np.float64)
+
+
+def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
+    """One picture of the claim over every scene and fraction (``claims.png``).
+
+    Left: pedestrians the best of our models gets right beyond the best baseline
+    (``walkers`` of :func:`claim_rows`), blue where a model is ahead; each cell is
+    labelled with the margin, ``*`` where the sign test gives p < 0.05, and outlined in
+    red where the claim does not hold (no model strictly ahead). Right: minus
+    :func:`nll_margins`, blue (positive) where one of our models has the lower NLL,
+    outlined where none has.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+
+    claims = claim_rows(results)
+    scenes = list(results)
+    fr = np.sort(next(iter(results.values())).fractions)
+    shape = (len(scenes), len(fr))
+    walkers = claims["walkers"].reshape(shape)
+    p_value = claims["p_value"].reshape(shape)
+    nll = nll_margins(results)
+    fig = Figure(figsize=(13.0, 1.6 + 0.55 * len(scenes)), layout="constrained")
+    axes = fig.subplots(1, 2)
+    panels = (
+        (walkers, "RdBu", "top-1: best model - best baseline (pedestrians)", "{:+.0f}"),
+        (-nll, "RdBu", "NLL: best baseline - best model (nats; > 0: model better)", "{:+.2f}"),
+    )
+    for ax, (values, cmap, title, fmt) in zip(axes, panels, strict=True):
+        lim = max(float(np.max(np.abs(values))), 1e-9)
+        im = ax.imshow(values, cmap=cmap, norm=TwoSlopeNorm(0.0, -lim, lim), aspect="auto")
+        fails = ~claims["beats"].reshape(shape) if ax is axes[0] else ~(nll < 0)
+        for i in range(shape[0]):
+            for j in range(shape[1]):
+                star = "*" if ax is axes[0] and p_value[i, j] < 0.05 else ""
+                dark = abs(values[i, j]) > 0.6 * lim
+                ax.text(j, i, fmt.format(values[i, j]) + star, ha="center", va="center",
+                        fontsize=8, color="white" if dark else "black")  # fmt: skip
+                if fails[i, j]:  # the claim does not hold here: outlined
+                    ax.add_patch(Rectangle((j - 0.46, i - 0.44), 0.92, 0.88, fill=False,
+                                           edgecolor="crimson", linewidth=1.5))  # fmt: skip
+        ax.set_xticks(range(len(fr)), [f"{100 * f:.0f}%" for f in fr])
+        ax.set_yticks(range(len(scenes)), scenes)
+        ax.set_xlabel("path observed")
+        ax.set_title(title, fontsize=9)
+        fig.colorbar(im, ax=ax, shrink=0.9)
+    n_yes = int(np.count_nonzero(claims["beats"]))
+    n_nll = int(np.count_nonzero(nll < 0))
+    fig.suptitle(
+        f"leave-one-scene-out over {len(scenes)} recordings: top-1 claim holds in "
+        f"{n_yes} of {walkers.size} cells (* sign test p < 0.05); lower NLL in {n_nll}"
+    )
+    return fig
