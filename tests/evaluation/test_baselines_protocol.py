@@ -431,7 +431,7 @@ def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
         assert not target.exists()
 
 
-def test_claims_figure_shows_the_claims_and_the_nll_margins(tmp_path: Path) -> None:
+def test_claims_figure_shows_the_claims_and_the_softened_nll_margins(tmp_path: Path) -> None:
     from matplotlib.patches import Rectangle
 
     from uascollab.evaluation.loso import claim_rows, evaluate_leave_one_out, plot_claims
@@ -440,16 +440,29 @@ def test_claims_figure_shows_the_claims_and_the_nll_margins(tmp_path: Path) -> N
     assert (out / "claims.png").stat().st_size > 10_000
     res = evaluate_leave_one_out([a, b], models=("heading", "logit"), k=4)
     fig = plot_claims(res)
+    rows_csv = (out / "claims.csv").read_text().splitlines()
+    assert rows_csv[0].endswith('"nll_model","nll_baseline","baseline_eps"')
     top1, nll = (ax.images[0].get_array() for ax in fig.axes[:2])
     claims = claim_rows(res)
     np.testing.assert_allclose(np.asarray(top1).ravel(), claims["walkers"])
-    for i, scene in enumerate(("a", "b")):  # NLL margins from the CLI's summary.csv files
+    eps_grid = np.linspace(0.0, 1.0, 20001)
+    for i, scene in enumerate(("a", "b")):  # NLL margins from the CLI's csv files, by hand
         with open(out / scene / "summary.csv", newline="") as fh:
             rows = list(csv.DictReader(fh))
+        with open(out / scene / "intentions.csv", newline="") as fh:
+            walkers = list(csv.DictReader(fh))
         for j, f in enumerate(sorted({float(r["fraction"]) for r in rows})):
             at = {r["model"]: float(r["nll"]) for r in rows if float(r["fraction"]) == f}
-            want = min(at["cv-heading"], at["extrapolation"]) - min(at["heading"], at["logit"])
-            assert float(np.asarray(nll)[i, j]) == pytest.approx(want, abs=1e-9)
+            soft = []
+            for base in ("cv-heading", "extrapolation"):  # softened by a grid over eps
+                w = [r for r in walkers if r["model"] == base and float(r["fraction"]) == f]
+                p = np.array([float(r["p_true"]) for r in w])[:, None]
+                n = np.array([float(r["n_goals"]) for r in w])[:, None]
+                mix = (1 - eps_grid) * p + eps_grid / n
+                soft.append(np.min(np.mean(-np.log(np.maximum(mix, 1e-4)), axis=0)))
+            want = min(soft) - min(at["heading"], at["logit"])
+            assert float(np.asarray(nll)[i, j]) == pytest.approx(want, abs=1e-6)
+            assert claims["nll_baseline"][i * 9 + j] == pytest.approx(min(soft), abs=1e-6)
     outlined = [p for p in fig.axes[0].patches if isinstance(p, Rectangle)]
     assert len(outlined) == int(np.count_nonzero(~claims["beats"]))
     assert f"holds in {int(np.count_nonzero(claims['beats']))} of 18" in fig.texts[0].get_text()
@@ -582,3 +595,28 @@ def test_intent_loso_takes_a_folder_of_recordings(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="holds no recording"):
         check_scenes([empty, c])
 
+
+
+def test_best_uniform_mixture_matches_a_grid_search_and_its_ends() -> None:
+    from uascollab.evaluation import best_uniform_mixture
+
+    rng = np.random.default_rng(4)
+    grid = np.linspace(0.0, 1.0, 100001)
+    for _ in range(20):
+        m = int(rng.integers(1, 40))
+        p = rng.choice([0.0, 0.5, 1.0], size=m, p=[0.3, 0.1, 0.6])
+        n = rng.integers(2, 5, size=m).astype(float)
+        eps, nll = best_uniform_mixture(p, n)
+        curve = np.mean(-np.log(np.maximum((1 - grid)[None] * p[:, None] + grid / n[:, None],
+                                           1e-4)), axis=0)  # fmt: skip
+        assert nll == pytest.approx(curve.min(), abs=1e-7)
+        assert 0.0 <= eps <= 1.0
+    assert best_uniform_mixture([1.0, 1.0], [3, 3]) == (0.0, pytest.approx(0.0))  # never wrong
+    eps, nll = best_uniform_mixture([0.0, 0.0], [4, 4])  # always wrong: all uniform
+    assert eps == 1.0 and nll == pytest.approx(np.log(4))
+    eps, nll = best_uniform_mixture([1.0, 0.0], [2, 2])  # (1-e)+e/2 and e/2: e* = 1
+    assert eps == pytest.approx(1.0, abs=1e-6) and nll == pytest.approx(np.log(2), abs=1e-9)
+    with pytest.raises(DataError):
+        best_uniform_mixture([1.2], [2])
+    with pytest.raises(DataError):
+        best_uniform_mixture([], [])

@@ -122,7 +122,7 @@ def claims_table(claims: dict[str, Any]) -> Table:
     """A rich table of :func:`uascollab.evaluation.loso.claim_rows`."""
     table = Table(title="issue 14's claim: best of our models vs best baseline (top-1)")
     for col in ("scene", "obs.", "best model", "best baseline", "beats", "pedestrians",
-                "better / worse", "sign test p"):  # fmt: skip
+                "better / worse", "sign test p", "NLL model / baseline*"):  # fmt: skip
         table.add_column(col, justify="left" if col in ("scene", "best model",
                                                          "best baseline") else "right")
     for i in range(len(claims["scene"])):
@@ -132,9 +132,14 @@ def claims_table(claims: dict[str, Any]) -> Table:
             f"{claims['baseline'][i]} {claims['baseline_accuracy'][i]:.3f}",
             "yes" if claims["beats"][i] else "NO", f"{claims['walkers'][i]:+.1f}",
             f"{claims['better'][i]} / {claims['worse'][i]}", f"{claims['p_value'][i]:.2g}",
+            f"{claims['nll_model'][i]:.2f} / {claims['nll_baseline'][i]:.2f}",
         )  # fmt: skip
     n_yes = int(np.count_nonzero(claims["beats"]))
-    table.caption = f"the claim holds in {n_yes} of {len(claims['scene'])} cells"
+    n_nll = int(np.count_nonzero(claims["nll_model"] < claims["nll_baseline"]))
+    table.caption = (
+        f"the claim holds in {n_yes} of {len(claims['scene'])} cells; lower NLL in {n_nll} "
+        f"(* baseline mixed with the uniform weight best for it on these walkers)"
+    )
     return table
 
 

@@ -9,7 +9,11 @@ plot; :func:`cluster_endpoints` derives goal regions from start and end points;
 :mod:`uascollab.evaluation.closed_loop` compares intention models in the closed loop.
 """
 
-from uascollab.evaluation.calibration import expected_calibration_error, reliability
+from uascollab.evaluation.calibration import (
+    best_uniform_mixture,
+    expected_calibration_error,
+    reliability,
+)
 from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
 from uascollab.evaluation.intentions import (
     BASELINES,
@@ -39,6 +43,7 @@ __all__ = [
     "EvaluationResult",
     "GoalModel",
     "GoalRegions",
+    "best_uniform_mixture",
     "best_vs_baselines",
     "brier_scores",
     "builtin_weights_apply",

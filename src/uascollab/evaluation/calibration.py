@@ -7,6 +7,9 @@ prediction and the observed frequency of hits are the reliability diagram (on th
 diagonal for a calibrated model), and the expected calibration error is
 
 ``ECE = Σ_b (n_b / n) |mean(p)_b - mean(hit)_b|``.
+
+:func:`best_uniform_mixture` softens a hard predictor (a baseline that puts probability
+1 on its choice) as kindly as possible, to compare NLLs fairly.
 """
 
 from __future__ import annotations
@@ -60,3 +63,53 @@ def expected_calibration_error(p: ArrayLike, hit: ArrayLike, n_bins: int = 10) -
         return float("nan")
     ok = count > 0
     return float(np.sum(count[ok] * np.abs(mean_p[ok] - freq[ok])) / n)
+
+
+def best_uniform_mixture(
+    p_true: ArrayLike, n_goals: ArrayLike, floor: float = 1e-4
+) -> tuple[float, float]:
+    """The mixing weight of the uniform that minimises a predictor's mean NLL.
+
+    A predictor with probability ``p`` of the true goal, mixed with ``ε`` of the
+    uniform over its ``n`` candidates, gives ``(1 - ε) p + ε / n``. This finds
+
+    ``ε* = argmin_{ε ∈ [0, 1]} mean_i -ln max((1 - ε) p_i + ε / n_i, floor)``
+
+    (convex in ``ε`` above the floor; bounded scalar search). Chosen on the very walkers
+    scored, it is the most favourable softening a hard baseline could get, an advantage
+    the models compared with it do not have.
+
+    Parameters
+    ----------
+    p_true : array_like, shape (n,)
+        Probability the predictor gives the true goal, in [0, 1].
+    n_goals : array_like, shape (n,)
+        Number of candidates of each prediction (at least 1).
+    floor : float, default 1e-4
+        As in the NLL of :mod:`uascollab.evaluation.intentions`.
+
+    Returns
+    -------
+    eps : float
+        ``ε*``, in [0, 1].
+    nll : float
+        The mean NLL at ``ε*``, nats.
+    """
+    from scipy.optimize import minimize_scalar
+
+    p = np.asarray(p_true, dtype=np.float64)
+    n = np.asarray(n_goals, dtype=np.float64)
+    if p.shape != n.shape or p.ndim != 1 or p.size == 0:
+        raise DataError(f"p_true and n_goals must be equal non-empty 1-D arrays, got "
+                        f"{p.shape} and {n.shape}")  # fmt: skip
+    if np.any(~((p >= 0) & (p <= 1))) or np.any(~(n >= 1)):
+        raise DataError("p_true must lie in [0, 1] and n_goals be at least 1")
+
+    def mean_nll(eps: float) -> float:
+        return float(np.mean(-np.log(np.maximum((1.0 - eps) * p + eps / n, floor))))
+
+    res = minimize_scalar(mean_nll, bounds=(0.0, 1.0), method="bounded",
+                          options={"xatol": 1e-7})  # fmt: skip
+    candidates = [(mean_nll(e), e) for e in (0.0, float(res.x), 1.0)]  # ends included
+    nll, eps = min(candidates)
+    return float(eps), float(nll)

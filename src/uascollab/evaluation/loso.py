@@ -126,15 +126,20 @@ def claim_rows(results: dict[str, EvaluationResult]) -> dict[str, NDArray[Any]]:
     Columns: ``scene``, ``fraction``, ``n`` (pedestrians scored), ``model``,
     ``model_accuracy``, ``baseline``, ``baseline_accuracy``, ``beats``, ``walkers``,
     ``better``, ``worse``, ``p_value`` (see
-    :func:`~uascollab.evaluation.best_vs_baselines`).
+    :func:`~uascollab.evaluation.best_vs_baselines`), then ``nll_model``,
+    ``nll_baseline`` and ``baseline_eps`` (:func:`nll_claims`: the best model's NLL
+    against the best baseline's, softened as kindly as possible).
     """
     rows: dict[str, list[Any]] = {c: [] for c in CLAIM_COLUMNS}
-    for scene, res in results.items():
-        for c in best_vs_baselines(res):
+    nll = nll_claims(results)
+    for i, (scene, res) in enumerate(results.items()):
+        for j, c in enumerate(best_vs_baselines(res)):
             rows["scene"].append(scene)
             rows["n"].append(res.n_evaluated)
-            for key in CLAIM_COLUMNS[2:]:
+            for key in CLAIM_COLUMNS[2:-3]:
                 rows[key].append(c[key])
+            for key in CLAIM_COLUMNS[-3:]:
+                rows[key].append(float(nll[key][i, j]))
     dtypes = {"scene": object, "model": object, "baseline": object, "beats": bool,
               "n": np.int64, "better": np.int64, "worse": np.int64}  # fmt: skip
     return {k: np.asarray(v, dtype=dtypes.get(k, np.float64)) for k, v in rows.items()}
@@ -142,29 +147,49 @@ def claim_rows(results: dict[str, EvaluationResult]) -> dict[str, NDArray[Any]]:
 
 CLAIM_COLUMNS: tuple[str, ...] = (
     "scene", "n", "fraction", "model", "model_accuracy", "baseline", "baseline_accuracy",
-    "beats", "walkers", "better", "worse", "p_value",
+    "beats", "walkers", "better", "worse", "p_value", "nll_model", "nll_baseline",
+    "baseline_eps",
 )  # fmt: skip
 
 
-def nll_margins(results: dict[str, EvaluationResult]) -> NDArray[np.float64]:
-    """Best model's mean NLL minus the best baseline's, per scene and fraction.
+def nll_claims(
+    results: dict[str, EvaluationResult],
+) -> dict[str, NDArray[np.float64]]:
+    """Best model's mean NLL against the best *softened* baseline's, per scene and fraction.
 
-    The probabilities half of the claim: the planner consumes the goal distribution, so
-    a model that wins top-1 but is confident and wrong can still lose here. The best
-    model and the best baseline (``cv-heading`` or ``extrapolation``; not the uniform
-    guess) are chosen per cell, by lowest NLL.
+    The probabilities half of the claim: the planner consumes the goal distribution. The
+    baselines put probability 1 on their choice, so their raw NLL pays the floor each
+    time they are wrong; here each baseline is instead given its best mixture with the
+    uniform (:func:`~uascollab.evaluation.calibration.best_uniform_mixture`), its weight
+    chosen per cell on the scored walkers themselves, an advantage our models do not get.
+    The best model is the one with the lowest mean NLL among ``result.models``.
 
     Returns
     -------
-    ndarray, shape (n_scenes, n_fractions)
-        Nats; negative where one of our models has a lower NLL than every baseline.
+    dict of str to ndarray, each shape (n_scenes, n_fractions)
+        ``nll_model`` and ``nll_baseline`` (nats), and ``baseline_eps`` (the uniform
+        weight of the best softened baseline).
     """
-    rows = []
+    from uascollab.evaluation.calibration import best_uniform_mixture
+
+    out: dict[str, list[list[float]]] = {"nll_model": [], "nll_baseline": [], "baseline_eps": []}
     for res in results.values():
+        fr = np.sort(res.fractions)
         ours = np.min([res.nll(m) for m in res.models], axis=0)
-        base = np.min([res.nll(b) for b in res.baselines if b != UNIFORM], axis=0)
-        rows.append(ours - base)
-    return np.asarray(rows, dtype=np.float64)
+        t = res.table
+        base_rows, eps_rows = [], []
+        for f in fr:
+            best = (np.inf, 0.0)
+            for b in (b for b in res.baselines if b != UNIFORM):
+                sel = (t["model"] == b) & np.isclose(t["fraction"], f)
+                eps, nll = best_uniform_mixture(t["p_true"][sel], t["n_goals"][sel])
+                best = min(best, (nll, eps))
+            base_rows.append(best[0])
+            eps_rows.append(best[1])
+        out["nll_model"].append([float(v) for v in ours])
+        out["nll_baseline"].append(base_rows)
+        out["baseline_eps"].append(eps_rows)
+    return {k: np.asarray(v, dtype=np.float64) for k, v in out.items()}
 
 
 def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
@@ -174,8 +199,9 @@ def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
     (``walkers`` of :func:`claim_rows`), blue where a model is ahead; each cell is
     labelled with the margin, ``*`` where the sign test gives p < 0.05, and outlined in
     red where the claim does not hold (no model strictly ahead). Right: minus
-    :func:`nll_margins`, blue (positive) where one of our models has the lower NLL,
-    outlined where none has.
+    :func:`nll_claims`' margin, blue (positive) where one of our models has the lower NLL,
+    outlined where none has; the baselines are softened as kindly as possible
+    (:func:`nll_claims`).
 
     Returns
     -------
@@ -191,12 +217,13 @@ def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
     shape = (len(scenes), len(fr))
     walkers = claims["walkers"].reshape(shape)
     p_value = claims["p_value"].reshape(shape)
-    nll = nll_margins(results)
+    nll = (claims["nll_model"] - claims["nll_baseline"]).reshape(shape)
     fig = Figure(figsize=(13.0, 1.6 + 0.55 * len(scenes)), layout="constrained")
     axes = fig.subplots(1, 2)
     panels = (
         (walkers, "RdBu", "top-1: best model - best baseline (pedestrians)", "{:+.0f}"),
-        (-nll, "RdBu", "NLL: best baseline - best model (nats; > 0: model better)", "{:+.2f}"),
+        (-nll, "RdBu", "NLL: best softened baseline - best model (nats; > 0: model better)",
+         "{:+.2f}"),
     )
     for ax, (values, cmap, title, fmt) in zip(axes, panels, strict=True):
         lim = max(float(np.max(np.abs(values))), 1e-9)
@@ -220,6 +247,7 @@ def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
     n_nll = int(np.count_nonzero(nll < 0))
     fig.suptitle(
         f"leave-one-scene-out over {len(scenes)} recordings: top-1 claim holds in "
-        f"{n_yes} of {walkers.size} cells (* sign test p < 0.05); lower NLL in {n_nll}"
+        f"{n_yes} of {walkers.size} cells (* sign test p < 0.05); lower NLL in {n_nll} "
+        f"(baselines softened with their best uniform weight)"
     )
     return fig
