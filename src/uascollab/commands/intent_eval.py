@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from uascollab.commands.argtypes import non_negative_int, positive_float
+from uascollab.commands.argtypes import bounded_int, positive_float
 from uascollab.errors import DataError
 from uascollab.evaluation import (
     UNIFORM,
@@ -26,6 +26,7 @@ from uascollab.evaluation import (
     evaluate_intentions,
     write_evaluation,
 )
+from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED
 from uascollab.outdir import check_output_dir as check_safe_output_dir
 
 _DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi,ray-voronoi-near"
@@ -86,11 +87,14 @@ def _add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    help="grid cell edge in metres (default 0.5)")
     p.add_argument("--dt", type=positive_float, default=0.4, metavar="S",
                    help="planner step in seconds for resampling (default 0.4)")
-    p.add_argument("--k-min", type=int, default=3, help="fewest goal regions tried (>= 3)")
-    p.add_argument("--k-max", type=int, default=8, help="most goal regions tried")
-    p.add_argument("--k", type=int, default=None,
-                   help="fixed number of goal regions (>= 3), no silhouette")
-    p.add_argument("--seed", type=non_negative_int, default=0,
+    regions = bounded_int(3, MAX_REGIONS)
+    p.add_argument("--k-min", type=regions, default=3,
+                   help=f"fewest goal regions tried (3..{MAX_REGIONS}, default 3)")
+    p.add_argument("--k-max", type=regions, default=8,
+                   help=f"most goal regions tried (3..{MAX_REGIONS}, default 8)")
+    p.add_argument("--k", type=regions, default=None,
+                   help=f"fixed number of goal regions (3..{MAX_REGIONS}), no silhouette")
+    p.add_argument("--seed", type=bounded_int(0, MAX_SEED), default=0,
                    help="k-means (and --split) seed (default 0)")  # fmt: skip
 
 
@@ -287,6 +291,11 @@ def run(args: argparse.Namespace) -> int:
             progress=advance,
         )
     write_evaluation(result, out, force=args.force)
+    if "NOT held out" in result.protocol:  # allowed (a training-fit check), but say so
+        Console(stderr=True, markup=False, highlight=False).print(
+            f"warning: {args.file} is among the --fit-on recordings: the fitted models are "
+            f"scored on walkers they were fitted on (not held out; see the protocol line)"
+        )
     # Wide enough for every column name; a narrow terminal wraps rather than truncates.
     console = Console(width=max(Console().width, 10 + 15 * len(result.all_models)),
                       markup=False, highlight=False)  # names in titles are user text

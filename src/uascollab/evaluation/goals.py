@@ -47,6 +47,13 @@ class GoalRegions:
         return int(self.centres.shape[0])
 
 
+#: Most goal regions :func:`cluster_endpoints` tries (a silhouette per ``k``).
+MAX_REGIONS = 50
+
+#: Largest seed of the clustering (scikit-learn's ``random_state`` is 32-bit).
+MAX_SEED = 2**32 - 1
+
+
 def cluster_endpoints(
     starts: ArrayLike,
     ends: ArrayLike,
@@ -72,8 +79,10 @@ def cluster_endpoints(
     Raises
     ------
     DataError
-        If the shapes differ or are not (n, 2), ``k_range`` is not ``2 <= lo <= hi``,
-        or there are fewer than 3 distinct points (no ``k >= 2`` can be scored).
+        If the shapes differ or are not (n, 2), ``k_range`` is not ``2 <= lo <= hi``
+        or goes beyond :data:`MAX_REGIONS`, ``seed`` is not in ``0 .. 2**32 - 1``, or
+        there are too few distinct points for every ``k`` tried (``k`` must be below
+        their number).
     """
     s = np.asarray(starts, dtype=np.float64)
     e = np.asarray(ends, dtype=np.float64)
@@ -82,6 +91,13 @@ def cluster_endpoints(
     lo, hi = int(k_range[0]), int(k_range[1])
     if not 2 <= lo <= hi:
         raise DataError(f"k_range must satisfy 2 <= lo <= hi, got {k_range}")
+    if hi > MAX_REGIONS:
+        raise DataError(
+            f"at most {MAX_REGIONS} goal regions are tried (each k is a k-means fit and a "
+            f"silhouette), got k up to {hi}"
+        )
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise DataError(f"seed must be in 0..{MAX_SEED} (a k-means random_state), got {seed}")
     pts = np.concatenate([s, e], axis=0)
     n_distinct = len(np.unique(pts, axis=0))
     ks = [k for k in range(lo, hi + 1) if k < n_distinct]

@@ -61,7 +61,7 @@ from numpy.typing import NDArray
 from scipy.special import logsumexp
 
 from uascollab.errors import DataError
-from uascollab.evaluation.goals import GoalRegions, cluster_endpoints
+from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
 from uascollab.perception.logit import DEFAULT_TRAINING
 from uascollab.workplace import Grid
@@ -369,7 +369,10 @@ def _regions(
     scene: _Scene, pids: NDArray[np.int64], k_range: tuple[int, int], seed: int
 ) -> tuple[GoalRegions, NDArray[np.int64]]:
     starts, ends = _endpoints(scene, pids)
-    regions = cluster_endpoints(starts, ends, k_range=k_range, seed=seed)
+    try:
+        regions = cluster_endpoints(starts, ends, k_range=k_range, seed=seed)
+    except DataError as exc:
+        raise DataError(f"{scene.path}: {exc}") from None
     grid = scene.mapping.grid
     cells = np.clip(
         scene.mapping.to_cells(regions.centres), 0, np.array([grid.n_x - 1, grid.n_y - 1])
@@ -805,9 +808,18 @@ def evaluate_intentions(
         k_range = (int(k), int(k))
     if int(k_range[0]) < 3:
         raise DataError(
-            f"k_range must start at 3 or more (2 regions leave a single candidate goal), "
-            f"got {k_range}"
+            f"k_range (--k-min) must start at 3 or more (2 regions leave a single candidate "
+            f"goal), got {k_range}"
         )
+    if int(k_range[1]) < int(k_range[0]):
+        raise DataError(f"k_range (--k-min, --k-max) must have min <= max, got {k_range}")
+    if int(k_range[1]) > MAX_REGIONS:
+        raise DataError(
+            f"k_range (--k-max, --k) goes up to {k_range[1]}: at most {MAX_REGIONS} goal "
+            f"regions are tried"
+        )
+    if not 0 <= int(seed) <= MAX_SEED:
+        raise DataError(f"seed (--seed) must be in 0..{MAX_SEED}, got {seed}")
     if int(min_steps) < 2:
         raise DataError(f"min_steps must be at least 2, got {min_steps}")
     if not dt > 0:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,13 +105,24 @@ class Recording(Mapping[int, Track]):
 MAX_RECORDED_INT = 2**53
 
 
+#: A number as the recordings write it: ASCII digits, optional sign, point and exponent
+#: (Python's ``float`` would also take ``1_000`` or non-ASCII digits like ``３``).
+_NUMBER = re.compile(
+    r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:e[+-]?[0-9]+)?|nan|inf|infinity)",
+    re.IGNORECASE | re.ASCII,
+)  # nan and inf are numbers, refused as "not finite"
+
+
+def _number(token: str, what: str, where: str) -> float:
+    if not _NUMBER.fullmatch(token):
+        raise DataError(f"{where}: field {what} is not a number")
+    return float(token)
+
+
 def _parse_int(token: str, what: str, where: str) -> int:
     # Messages name the line and field only: nothing of a file that failed to parse is
     # quoted (it may not be a recording at all, say /etc/shadow given by mistake).
-    try:
-        value = float(token)
-    except ValueError:
-        raise DataError(f"{where}: field {what} is not a number") from None
+    value = _number(token, what, where)
     if not math.isfinite(value) or value != math.floor(value):
         raise DataError(f"{where}: field {what} is not an integer")
     if abs(value) > MAX_RECORDED_INT:
@@ -119,10 +131,7 @@ def _parse_int(token: str, what: str, where: str) -> int:
 
 
 def _parse_float(token: str, what: str, where: str) -> float:
-    try:
-        value = float(token)
-    except ValueError:
-        raise DataError(f"{where}: field {what} is not a number") from None
+    value = _number(token, what, where)
     if not math.isfinite(value):
         raise DataError(f"{where}: field {what} is not finite")
     return value
@@ -163,6 +172,7 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         raise DataError(f"{p}: no such file (an environment variable in the path is not "
                         f"set: point {PEDESTRIANS_ENV} at the folder of the ETH/UCY files)")
     text = read_text_file(p, what="recording", error=DataError)
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (Windows editors)
     rows: list[tuple[int, int, float, float, int]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         stripped = line.strip()

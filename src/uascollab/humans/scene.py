@@ -112,7 +112,7 @@ def place_scene(recording: Recording, cell_size: float, *, margin: int = 2) -> S
     if not np.all(span <= MAX_SCENE_CELLS_PER_AXIS):
         raise DataError(
             f"{recording.source}: the scene spans {hi[0] - lo[0]:.6g} x {hi[1] - lo[1]:.6g} m, "
-            f"{span[0]:.0f} x {span[1]:.0f} cells of {cell_size:g} m; at most "
+            f"{span[0]:.4g} x {span[1]:.4g} cells of {cell_size:g} m; at most "
             f"{MAX_SCENE_CELLS_PER_AXIS} cells per axis are supported (use a larger cell size)"
         )
     n = span.astype(np.int64)

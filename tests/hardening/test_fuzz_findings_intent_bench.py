@@ -1,0 +1,86 @@
+"""Inputs a fuzzing pass found mishandled by intent-eval / intent-loso and bench."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from uascollab.cli import main
+from uascollab.errors import DataError
+from uascollab.evaluation import cluster_endpoints, evaluate_intentions
+from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED
+from uascollab.humans import load_eth_ucy
+
+
+def _walkers(path: Path) -> Path:
+    """Walkers between the four corners of a 12 m square, straight, 0.5 m per 0.4 s."""
+    corners = [(0.0, 0.0), (12.0, 0.0), (12.0, 12.0), (0.0, 12.0)]
+    lines, pid = [], 0
+    for a in range(4):
+        for b in range(4):
+            if a != b:
+                for copy in range(2):
+                    pid += 1
+                    (x0, y0), (x1, y1) = corners[a], corners[b]
+                    y0, y1 = y0 + 0.3 * copy, y1 + 0.2 * copy
+                    n = int(((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 / 0.5)
+                    lines += [f"{10 * j}\t{pid}\t{x0 + (x1 - x0) * j / n:.3f}\t"
+                              f"{y0 + (y1 - y0) * j / n:.3f}" for j in range(n + 1)]  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("token", ["1_41", "３", "٣", "0x10", "1e", "."])
+def test_numbers_are_ascii_decimal_only(tmp_path: Path, token: str) -> None:
+    f = tmp_path / "odd.txt"
+    f.write_text(f"0 1 0.0 0.0\n10 1 {token} 0.5\n")
+    with pytest.raises(DataError, match=r"odd\.txt:2: field 3 \(x\) is not a number$"):
+        load_eth_ucy(f)
+
+
+def test_a_byte_order_mark_is_skipped(tmp_path: Path) -> None:
+    f = tmp_path / "bom.txt"
+    f.write_bytes("\ufeff0 1 1.5 2.0\n10 1 2.0 2.5\n".encode())
+    rec = load_eth_ucy(f)
+    assert rec[1].xy.tolist() == [[1.5, 2.0], [2.0, 2.5]]
+
+
+def test_seed_and_k_bounds_are_clear_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rec = _walkers(tmp_path / "w.txt")
+    out = tmp_path / "out"
+    for args, said in (
+        (["--seed", str(MAX_SEED + 1)], "--seed"),
+        (["--k-max", "100000"], "--k-max"),
+        (["--k", str(MAX_REGIONS + 1)], "--k"),
+        (["--k-min", "9"], "--k-min, --k-max"),
+    ):
+        assert main(["intent-eval", str(rec), "--out", str(out), *args]) == 2, args
+        assert said in capsys.readouterr().err
+        assert not out.exists()
+    assert main(["intent-loso", str(rec), str(_walkers(tmp_path / "v.txt")), "--seed",
+                 str(2**40), "--out", str(out)]) == 2  # fmt: skip
+    with pytest.raises(DataError, match="seed must be in"):
+        cluster_endpoints([[0, 0], [1, 1], [2, 2]], [[3, 3], [4, 4], [5, 5]],
+                          k_range=(2, 3), seed=-1)  # fmt: skip
+    with pytest.raises(DataError, match=f"at most {MAX_REGIONS} goal regions"):
+        cluster_endpoints([[0, 0]], [[1, 1]], k_range=(2, MAX_REGIONS + 1))
+
+
+def test_a_cluster_error_names_the_recording(tmp_path: Path) -> None:
+    f = tmp_path / "still.txt"
+    f.write_text("".join(f"{10 * j} {p} 1.0 1.0\n" for p in (1, 2) for j in range(6)))
+    with pytest.raises(DataError, match=r"still\.txt: cannot cluster 1 distinct"):
+        evaluate_intentions(f, models=("heading",))
+
+
+def test_fitting_on_the_scored_recording_warns_on_stderr(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rec = _walkers(tmp_path / "w.txt")
+    code = main(["intent-eval", str(rec), "--fit-on", str(rec), "--models", "logit", "--k",
+                 "3", "--out", str(tmp_path / "o")])  # fmt: skip
+    assert code == 0
+    assert "warning" in capsys.readouterr().err
