@@ -84,3 +84,50 @@ def test_fitting_on_the_scored_recording_warns_on_stderr(
                  "3", "--out", str(tmp_path / "o")])  # fmt: skip
     assert code == 0
     assert "warning" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, said",
+    [
+        (["fleet", "--grids", "0"], "--grids"),
+        (["fleet", "--grids", "-5"], "--grids"),
+        (["fleet", "--steps", "0"], "--steps"),
+        (["fleet", "--campaign", "-1"], "--campaign"),
+        (["fleet", "--optimality", "-1"], "--optimality"),
+        (["planner", "--sizes", "100000x100000x1000"], "memory limit"),
+        (["perception", "--models", "nope,paper"], "unknown intention model(s) ['nope']"),
+        (["sweep", "--runs", "1", "--repeats", "1", "--no-dask", "--planner", "nope"],
+         "unknown planner"),
+        (["sweep", "--runs", "1", "--repeats", "1", "--no-dask", "--set", "foo.bar=1"],
+         "foo: unknown key"),
+    ],
+)
+def test_bench_options_are_checked_before_any_work(
+    args: list[str], said: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["bench", *args]) == 2
+    captured = capsys.readouterr()
+    assert said in captured.err
+    assert "ms/update" not in captured.out  # no table printed before the error
+
+
+def test_a_vehicle_file_that_is_not_one_is_not_quoted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    secret = tmp_path / "secret.txt"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash hunter2\n")
+    mapping = tmp_path / "veh.yaml"
+    mapping.write_text("secret_token: hunter2\n")
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text('a: &a ["x","x","x","x","x","x","x","x","x"]\n'
+                    + "".join(f"{c}: &{c} [*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p}]\n"
+                              for p, c in zip("abcdefgh", "bcdefghi", strict=True)))  # fmt: skip
+    for f, said in ((secret, "expected a mapping of fields, got a str"),
+                    (mapping, "params.mass: Field required"),
+                    (bomb, "aliases are expanded"),
+                    (tmp_path, "is a folder")):  # fmt: skip
+        assert main(["bench", "tracking", "--vehicle", str(f)]) == 2
+        err = capsys.readouterr().err
+        assert said in err, err
+        assert "hunter2" not in err and "root:x" not in err and "pydantic.dev" not in err
+        assert len(err) < 1000

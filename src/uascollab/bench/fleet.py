@@ -48,26 +48,33 @@ from uascollab.workplace.grid import Grid
 
 DEFAULT_GRIDS = (50, 200)
 DEFAULT_FLEETS = (1, 2, 4, 8, 16)
+#: Bounds of ``--grids`` (cells per side) and ``--uas``.
+MIN_GRID, MAX_GRID, MAX_FLEET = 8, 2000, 256
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench fleet``."""
+    from uascollab.commands.argtypes import bounded_int, non_negative_int, positive_int
+
     parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.add_argument("--grids", nargs="+", type=int, default=list(DEFAULT_GRIDS),
-                        metavar="N", help="grid sizes N (N x N cells)")
-    parser.add_argument("--uas", nargs="+", type=int, default=list(DEFAULT_FLEETS),
-                        metavar="N", help="fleet sizes")
-    parser.add_argument("--n-tau", type=int, default=30, help="horizon layers")
-    parser.add_argument("--steps", type=int, default=15, help="timed steps (medians)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--grids", nargs="+", type=bounded_int(MIN_GRID, MAX_GRID),
+                        default=list(DEFAULT_GRIDS), metavar="N",
+                        help=f"grid sizes N (N x N cells, {MIN_GRID}..{MAX_GRID})")
+    parser.add_argument("--uas", nargs="+", type=bounded_int(1, MAX_FLEET),
+                        default=list(DEFAULT_FLEETS), metavar="N",
+                        help=f"fleet sizes (1..{MAX_FLEET})")
+    parser.add_argument("--n-tau", type=bounded_int(2, 10_000), default=30,
+                        help="horizon layers")
+    parser.add_argument("--steps", type=positive_int, default=15, help="timed steps (medians)")
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--layout", choices=("random", "ring"), default="random",
                         help="random start/goal pairs, or a ring with antipodal goals "
                              "(every route crosses the centre: dense encounters)")
-    parser.add_argument("--campaign", type=int, default=0, metavar="K",
+    parser.add_argument("--campaign", type=non_negative_int, default=0, metavar="K",
                         help="run K random fleets, prioritized vs independent")
     parser.add_argument("--priority", choices=("nearest", "farthest"), default="nearest",
                         help="priority rule of the fleet (all modes)")
-    parser.add_argument("--optimality", type=int, default=0, metavar="K",
+    parser.add_argument("--optimality", type=non_negative_int, default=0, metavar="K",
                         help="run the prioritized-vs-joint-optimum study on K instances")
 
 

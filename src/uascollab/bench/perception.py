@@ -119,8 +119,16 @@ BANKED: tuple[str, ...] = (
 
 def main(args: argparse.Namespace) -> int:
     """Run the three tables; returns 0."""
-    _base_main(args)
+    from uascollab.perception.factory import INTENTION_MODELS
+
     names = [m.strip() for m in str(args.models).split(",") if m.strip()]
+    unknown = [n for n in names if n not in INTENTION_MODELS]
+    if unknown or not names:  # before the first table, not after it
+        raise PerceptionError(
+            f"--models: unknown intention model(s) {unknown} (choose from "
+            f"{', '.join(INTENTION_MODELS.names())})" if unknown else "--models: empty list"
+        )
+    _base_main(args)
     times = model_update_times(names, args.humans, args.steps, args.repeat)
     ref = times.get("paper")
     if ref is None:

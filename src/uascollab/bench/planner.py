@@ -206,7 +206,14 @@ def _fmt(v: float | None, spec: str = ".2f") -> str:
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; prints a table (or JSON with ``--json``); returns 0."""
+    from uascollab.resources import check_memory, planner_bytes
+
     sizes = args.sizes or [_size(s) for s in DEFAULT_SIZES]
+    for nx, ny, nt in sizes:  # refuse before allocating anything (resources limit)
+        cells = float(nx) * float(ny) * float(nt)
+        check_memory(4 * 8 * cells + planner_bytes(nt, nx * ny, 8),
+                     f"bench planner size {nx}x{ny}x{nt} (heat map, its temporaries and "
+                     f"the planner's arrays)")  # fmt: skip
     bw = bandwidth_gbs()
     rows = [
         measure(nx, ny, nt, dt, int(args.repeats), int(args.baseline_max_states), bw, args.seed)

@@ -117,10 +117,14 @@ def _pick_workload(kind: str, planner: str,
                    overrides: tuple[tuple[str, Any], ...] = ()) -> tuple[RunFn, str]:
     if kind == "synthetic":
         return synthetic_run, "synthetic (forced)"
+    from uascollab.errors import MissingDependencyError, UascollabError
+
     try:
         simulate_run(RunSpec(0, 0, planner, "paper", overrides))
     except Exception as exc:
-        if kind == "sim":
+        if kind == "sim" or (
+            isinstance(exc, UascollabError) and not isinstance(exc, MissingDependencyError)
+        ):  # a bad --planner or --set is the user's error, not a reason to fall back
             raise
         reason = f"{type(exc).__name__}: {exc}"
         return synthetic_run, f"synthetic: the paper simulation failed ({reason})"
@@ -197,6 +201,9 @@ def main(args: argparse.Namespace) -> int:
 
             raise SweepError(f"--set {text!r}: expected NAME=VALUE")
         overrides.append((name.strip(), value.strip()))
+    from uascollab.sweep.plan import check_planners
+
+    check_planners([args.planner])
     res = measure(args.runs, args.repeats, args.planner, args.workload, dask=not args.no_dask,
                   overrides=tuple(overrides))
     if args.json:

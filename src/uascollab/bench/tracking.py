@@ -34,6 +34,7 @@ from statistics import median
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from uascollab.control.config import ControllerConfig
 from uascollab.control.flight import (
@@ -110,8 +111,18 @@ def vehicle_config(vehicle: str, wind: str, model: str = "rotorpy") -> VehicleCo
             {"model": model, "params": vehicle, "aero": True,
              "wind": {"model": wind.split("-")[0], **WIND_CASES[wind]}}
         )
+    except ValidationError as exc:  # one line per problem, no input echoed
+        problems = "; ".join(
+            f"{'.'.join(str(x) for x in e['loc']) or 'vehicle'}: {e['msg']}"
+            for e in exc.errors(include_url=False)
+        )
+        raise ControlError(f"--vehicle {_short(vehicle)!r}: {problems}") from None
     except ValueError as exc:
-        raise ControlError(f"--vehicle {vehicle!r}: {exc}") from exc
+        raise ControlError(f"--vehicle {_short(vehicle)!r}: {exc}") from None
+
+
+def _short(text: str, limit: int = 80) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @dataclass(frozen=True)

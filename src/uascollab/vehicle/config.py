@@ -19,14 +19,12 @@ model with the Crazyflie's parameters and that mass and inertia.
 from __future__ import annotations
 
 import json
-import tomllib
 from functools import cached_property
 from math import sqrt
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from uascollab.vehicle.params import VehicleParams
@@ -157,24 +155,39 @@ PRESETS: dict[str, dict[str, Any]] = {"crazyflie": CRAZYFLIE, "hummingbird": HUM
 
 def _read_params_file(path: str) -> dict[str, Any]:
     """Key-value parameters from a YAML, JSON or TOML file (``base:`` may name a preset)."""
+    from uascollab.errors import ScenarioError, UascollabError
+    from uascollab.inputs import read_text_file
+    from uascollab.scenario.loader import parse_text
+
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise ValueError(
-            f"params: {path!r} is neither a preset (crazyflie, hummingbird) nor a file"
+            f"params: {_short(path)!r} is neither a preset (crazyflie, hummingbird) nor a file"
         )
-    text = p.read_text(encoding="utf-8")
+    try:  # regular files under the input size cap only, as every input
+        text = read_text_file(p, what="vehicle params file")
+    except UascollabError as exc:
+        raise ValueError(str(exc)) from None
     try:
-        if p.suffix == ".toml":
-            data: Any = tomllib.loads(text)
-        elif p.suffix == ".json":
-            data = json.loads(text)
-        else:
-            data = yaml.safe_load(text)
-    except (ValueError, yaml.YAMLError) as exc:
-        raise ValueError(f"params file {path}: cannot parse: {exc}") from exc
+        if p.suffix == ".json":
+            data: Any = json.loads(text)
+        else:  # YAML or TOML, with the scenario files' guards (alias bombs, depth)
+            data, _ = parse_text(text, f"params file {path}", toml=p.suffix == ".toml")
+    except ScenarioError as exc:
+        raise ValueError("; ".join(exc.messages)) from None
+    except (ValueError, RecursionError) as exc:
+        raise ValueError(f"params file {path}: cannot parse: {_short(str(exc))}") from None
     if not isinstance(data, dict):
-        raise ValueError(f"params file {path}: expected a mapping of fields, got {data!r}")
+        # Quote none of it: the file may be anything (say /etc/passwd given by mistake).
+        raise ValueError(
+            f"params file {path}: expected a mapping of fields, got a {type(data).__name__}"
+        )
     return _resolve_mapping(data, source=f"params file {path}")
+
+
+def _short(text: str, limit: int = 80) -> str:
+    """``text`` cut to ``limit`` characters (a user's value quoted in a message)."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:
@@ -183,7 +196,8 @@ def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:
     if base is not None:
         if base not in PRESETS:
             raise ValueError(
-                f"{source}: field 'base' must be crazyflie or hummingbird, got {base!r}"
+                f"{source}: field 'base' must be crazyflie or hummingbird, got "
+                f"{_short(repr(base))}"
             )
         out.update(PRESETS[base])
     out.update({k: v for k, v in data.items() if k != "base"})
