@@ -23,6 +23,7 @@ Every command takes ``-v`` (``-vv``) for more log output on stderr (INFO, DEBUG)
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import logging
 import os
@@ -188,16 +189,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
             return 130
+        except OSError as exc:
+            if exc.filename is None or exc.errno not in _PATH_ERRNOS:
+                return _internal_error(exc, argv)
+            # A path the user gave (an output folder, a file name too long, a read-only
+            # place): their input, not a bug.
+            print(f"error: {_short_path(exc.filename)}: {exc.strerror or exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
         except Exception as exc:  # a bug: never a raw traceback on the terminal
-            try:
-                path = write_crash_log(exc, argv)
-                where = f"the full traceback is in {path}"
-            except OSError:
-                where = "the traceback could not be written to a log file"
-            print(f"internal error ({type(exc).__name__}): this is a bug in uascollab, not "
-                  f"in your input; {where}; {REPORT_HINT}", file=sys.stderr)
-            return EXIT_INTERNAL
+            return _internal_error(exc, argv)
     return code
+
+
+#: ``errno`` values of an OSError that concern a path the user chose (exit 2, not 3).
+_PATH_ERRNOS = frozenset({
+    errno.ENAMETOOLONG, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC,
+    errno.EDQUOT, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EBUSY, errno.EEXIST,
+    errno.ELOOP, errno.EXDEV, errno.ETXTBSY, errno.ENOTEMPTY,
+})  # fmt: skip
+
+
+def _short_path(name: object, limit: int = 120) -> str:
+    text = os.fsdecode(name) if isinstance(name, str | bytes | os.PathLike) else str(name)
+    return repr(text if len(text) <= limit else text[: limit - 3] + "...")
+
+
+def _internal_error(exc: BaseException, argv: Sequence[str] | None) -> int:
+    """Say an internal error happened and where its traceback is; returns exit code 3."""
+    try:
+        path = write_crash_log(exc, argv)
+        where = f"the full traceback is in {path}"
+    except OSError:
+        where = "the traceback could not be written to a log file"
+    print(f"internal error ({type(exc).__name__}): this is a bug in uascollab, not "
+          f"in your input; {where}; {REPORT_HINT}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

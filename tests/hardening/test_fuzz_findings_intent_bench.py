@@ -1,4 +1,4 @@
-"""Inputs a fuzzing pass found mishandled by intent-eval / intent-loso and bench."""
+"""Inputs a fuzzing pass found mishandled: intent-eval / intent-loso, bench, paths, YAML."""
 
 from __future__ import annotations
 
@@ -131,3 +131,32 @@ def test_a_vehicle_file_that_is_not_one_is_not_quoted(
         assert said in err, err
         assert "hunter2" not in err and "root:x" not in err and "pydantic.dev" not in err
         assert len(err) < 1000
+
+
+def test_an_output_path_the_system_refuses_is_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    too_long = tmp_path / ("n" * 300)
+    assert main(["run", "--out", str(too_long), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "File name too long" in err and "internal error" not in err
+    assert len(err) < 300  # the name is shortened
+
+
+@pytest.mark.parametrize("suffix, body", [(".yaml", "seed: 1{}\n"), (".toml", "seed = 1{}\n")])
+def test_an_integer_of_5000_digits_is_a_clear_error(
+    tmp_path: Path, suffix: str, body: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / f"huge{suffix}"
+    f.write_text(body.format("0" * 5000))
+    assert main(["validate", str(f)]) == 2
+    assert "an integer has more than 4300 digits" in capsys.readouterr().err
+
+
+def test_a_deeply_nested_vehicle_params_file_is_a_clear_error(tmp_path: Path) -> None:
+    from uascollab.vehicle.config import VehicleConfig
+
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match="nested too deeply"):
+        VehicleConfig.model_validate({"params": str(deep)})

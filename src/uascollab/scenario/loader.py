@@ -151,6 +151,8 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
             raise ScenarioError([f"{source}: not valid TOML: {exc}"]) from None
         except RecursionError:
             raise ScenarioError([f"{source}: not valid TOML: nested too deeply"]) from None
+        except ValueError as exc:  # an integer of more than 4300 digits
+            raise ScenarioError([f"{source}: not valid TOML: {_short_text(str(exc))}"]) from None
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
         if root is not None and _expanded_nodes(root) > MAX_DOCUMENT_NODES:
@@ -166,7 +168,17 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         raise ScenarioError([f"{source}{line}: not valid YAML: {problem}"]) from None
     except RecursionError:
         raise ScenarioError([f"{source}: not valid YAML: nested too deeply"]) from None
+    except ScenarioError:
+        raise
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise ScenarioError([f"{source}: not valid YAML: {_short_text(str(exc))}"]) from None
     return doc, root
+
+
+def _short_text(text: str, limit: int = 100) -> str:
+    if "integer string conversion" in text:
+        return "an integer has more than 4300 digits"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _expanded_nodes(root: yaml.Node) -> int:

@@ -175,7 +175,9 @@ def _read_params_file(path: str) -> dict[str, Any]:
             data, _ = parse_text(text, f"params file {path}", toml=p.suffix == ".toml")
     except ScenarioError as exc:
         raise ValueError("; ".join(exc.messages)) from None
-    except (ValueError, RecursionError) as exc:
+    except RecursionError:
+        raise ValueError(f"params file {path}: cannot parse: nested too deeply") from None
+    except ValueError as exc:
         raise ValueError(f"params file {path}: cannot parse: {_short(str(exc))}") from None
     if not isinstance(data, dict):
         # Quote none of it: the file may be anything (say /etc/passwd given by mistake).
