@@ -88,9 +88,38 @@ def load_net(
         mode = None  # not a file: an embedded scenario name, or missing (the loader says)
     if mode is not None and (stat.S_ISCHR(mode) or stat.S_ISBLK(mode) or stat.S_ISFIFO(mode)):
         raise PetriNetError(f"{spec!r} is a device or a pipe, not a PNML or scenario file")
+    if mode is not None and stat.S_ISREG(mode) and _looks_like_xml(path):
+        return read_pnml(path, default_kind=default_kind, max_bytes=max_bytes)
     from uascollab.scenario import load_any
 
     return load_any(spec).petri_net()
+
+
+_XML_BOMS = (
+    (b"\xef\xbb\xbf", "utf-8"),
+    (b"\xff\xfe", "utf-16-le"),
+    (b"\xfe\xff", "utf-16-be"),
+)
+
+
+def _looks_like_xml(path: Path) -> bool:
+    """Whether a file starts with ``<`` after an optional BOM and white space.
+
+    Such a file is read as PNML whatever its suffix (``.txt``, none): no scenario
+    document (YAML or JSON) starts with ``<``.
+    """
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False  # the scenario loader says what is wrong with it
+    encoding = "utf-8"
+    for bom, enc in _XML_BOMS:
+        if head.startswith(bom):
+            head, encoding = head[len(bom) :], enc
+            break
+    text = head.decode(encoding, errors="ignore")
+    return text.lstrip(" \t\r\n").startswith("<")
 
 
 def register(sub: Any) -> None:
@@ -289,12 +318,23 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
     verdict = {True: "EXISTS", False: "NONE EXISTS", None: "UNKNOWN (limit reached)"}
     console.print(f"UAS-only supervisor (humans uncontrollable): {verdict[sup.exists]}")
     rest = sup.n_markings - sup.n_safe - sup.n_violating
-    how = "human firings alone" if sup.complete else "human firings or out of the explored part"
-    console.print(
-        f"  safe markings: {sup.n_safe} of {sup.n_markings} reachable "
-        f"({sup.n_violating} break Rule 5, {rest} more lead there by {how}); initial marking "
-        f"{'safe' if not sup.bad[0] else 'NOT safe'}"
-    )
+    initial = {
+        True: "safe",
+        False: "NOT safe",
+        None: "UNDECIDED (the limit truncated the exploration: not proven either way)",
+    }[sup.exists]
+    if sup.complete:
+        console.print(
+            f"  safe markings: {sup.n_safe} of {sup.n_markings} reachable "
+            f"({sup.n_violating} break Rule 5, {rest} more lead there by human firings "
+            f"alone); initial marking {initial}"
+        )
+    else:
+        console.print(
+            f"  markings proven safe: {sup.n_safe} of {sup.n_markings} explored "
+            f"({sup.n_violating} break Rule 5; the other {rest} lead by human firings to a "
+            f"violation or out of the explored part); initial marking {initial}"
+        )
     if sup.exists is False:
         path = sup.uncontrollable_path or []
         console.print(
@@ -350,11 +390,24 @@ def _print_per_uas(console: Console, sup: UasSupervisor) -> None:
     console.print(table)
 
 
+def _same_file(a: str, b: str) -> bool:
+    """Whether the paths ``a`` and ``b`` name one existing file (through links)."""
+    try:
+        return Path(a).samefile(b)
+    except (OSError, ValueError):
+        return False
+
+
 def run_export(args: argparse.Namespace) -> int:
     """Run ``petri export``; returns the exit code."""
     net = load_net(
         args.file, default_kind=Kind(args.default_kind), max_bytes=args.max_input_size
     )
+    if args.out is not None and _same_file(args.file, args.out):
+        raise PetriNetError(
+            f"the output {args.out!r} is the input file {args.file!r}; it is not "
+            "overwritten: give another -o"
+        )
     text = write_pnml(net, args.out)
     if args.out is None:
         print(text, end="")

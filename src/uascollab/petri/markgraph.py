@@ -20,7 +20,8 @@ from scipy.sparse.csgraph import breadth_first_order
 from uascollab.errors import PetriNetError
 from uascollab.petri.firing import Mode, apply_mode
 from uascollab.petri.marking import Kind
-from uascollab.petri.memory import format_bytes
+from uascollab.petri.memory import format_over
+from uascollab.petri.messages import short
 from uascollab.petri.net import PetriNet
 from uascollab.petri.reachability import ReachabilityGraph
 
@@ -58,12 +59,14 @@ class Budget:
         self.check()
 
     def check(self) -> None:
+        """Raise :class:`PetriNetError` once the estimate passes the limit."""
         if self.used > self.max_bytes:
+            used, limit = format_over(self.used, self.max_bytes)
             raise PetriNetError(
-                f"UAS-only supervisor synthesis of net {self.net.name!r} over {self.n} "
-                f"markings needs an estimated {format_bytes(self.used)} or more, over the "
-                f"memory limit of {format_bytes(self.max_bytes)}; lower --limit or raise "
-                "--max-memory"
+                f"UAS-only supervisor synthesis of net {short(self.net.name)} over {self.n} "
+                f"markings: the markings and the firing edges found so far need an "
+                f"estimated {used}, over the memory limit of {limit} left for it; lower "
+                "--limit or raise --max-memory"
             )
 
 _CHUNK = 1 << 17  # markings per apply_mode call (bounds the temporary successor arrays)

@@ -12,11 +12,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from uascollab.errors import PetriNetError
+from uascollab.petri.messages import short
 
 if TYPE_CHECKING:
     from uascollab.petri.net import PetriNet
 
-__all__ = ["bytes_per_marking", "check_max_bytes", "default_max_bytes", "format_bytes"]
+__all__ = [
+    "bytes_per_marking",
+    "check_max_bytes",
+    "default_max_bytes",
+    "format_bytes",
+    "format_over",
+    "memory_error",
+]
 
 _DTYPE = np.int16
 
@@ -67,14 +75,48 @@ def check_max_bytes(max_bytes: int | None) -> int:
     return int(max_bytes)
 
 
-def memory_error(net: PetriNet, count: int, need: int, max_bytes: int) -> PetriNetError:
-    """The refusal: the markings found, the estimate, the limit, how many would fit."""
-    per = max(need // max(count, 1), 1)
-    fit = max(max_bytes // per, 1)
+def format_over(need: int, limit: int) -> tuple[str, str]:
+    """``need`` and ``limit`` for people, in exact bytes when the rounded forms agree."""
+    a, b = format_bytes(need), format_bytes(limit)
+    if a == b:
+        return f"{need} bytes", f"{limit} bytes"
+    return a, b
+
+
+def memory_error(
+    net: PetriNet, count: int, need: int, max_bytes: int, per_marking: int
+) -> PetriNetError:
+    """The refusal: the markings found, the estimate, the limit, and what to change.
+
+    Parameters
+    ----------
+    net : PetriNet
+        The net explored.
+    count : int
+        Markings found when the estimate passed the limit.
+    need : int
+        The estimate, in bytes.
+    max_bytes : int
+        The limit, in bytes.
+    per_marking : int
+        Bytes per marking of a whole check with ``--limit L``: ``L * per_marking``
+        bounds the estimate (when no unexplored marking enables more firings than
+        the explored ones). The advice is ``--limit max_bytes // per_marking``, or,
+        when not one marking fits, a ``--max-memory`` of ``per_marking``.
+    """
+    per_marking = max(int(per_marking), 1)
+    fit = min(max_bytes // per_marking, max(count - 1, 1))
+    est, lim = format_over(need, max_bytes)
+    head = (
+        f"reachability of net {short(net.name)} ({net.n_places} places) stopped after "
+        f"{count} markings: going on needs an estimated {est} (up to about "
+        f"{format_bytes(per_marking)} per marking), over the memory limit of {lim}"
+    )
+    if max_bytes // per_marking < 1:
+        return PetriNetError(
+            f"{head}; not one marking fits: raise --max-memory to at least "
+            f"{per_marking} bytes"
+        )
     return PetriNetError(
-        f"reachability of net {net.name!r} ({net.n_places} places) stopped after {count} "
-        f"markings: going on needs an estimated {format_bytes(need)} "
-        f"(about {format_bytes(per)} per marking), over the memory limit of "
-        f"{format_bytes(max_bytes)}; about {fit} markings fit: lower --limit to {fit} or "
-        "raise --max-memory"
+        f"{head}; about {fit} markings fit: lower --limit to {fit} or raise --max-memory"
     )

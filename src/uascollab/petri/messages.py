@@ -10,7 +10,16 @@ from numpy.typing import NDArray
 from uascollab.petri.firing import Mode
 from uascollab.petri.marking import Kind, Marking, rule5_mask
 
-__all__ = ["describe", "disabled_reason", "rule5_reason"]
+__all__ = ["describe", "disabled_reason", "rule5_reason", "short"]
+
+#: The longest quoted value in a message (ids and attributes can be megabytes long).
+SHORT_MAX = 40
+
+
+def short(value: object) -> str:
+    """``repr(value)``, cut to :data:`SHORT_MAX` characters with ``...`` when longer."""
+    text = repr(value)
+    return text if len(text) <= SHORT_MAX else text[: SHORT_MAX - 3] + "..."
 
 
 def describe(places: Sequence[str], marking: Marking) -> str:

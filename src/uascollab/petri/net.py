@@ -33,6 +33,7 @@ from uascollab.petri.firing import Mode, apply_mode
 from uascollab.petri.marking import KINDS, Kind, Marking, rule5_mask
 from uascollab.petri.memory import default_max_bytes, format_bytes
 from uascollab.petri.messages import describe, disabled_reason, rule5_reason
+from uascollab.petri.messages import short as _short
 
 if TYPE_CHECKING:
     from uascollab.petri.constructs import Construct
@@ -81,7 +82,7 @@ def _check_ids(ids: Sequence[str], what: str) -> list[str]:
     out = []
     for i in ids:
         if not isinstance(i, str) or not i:
-            raise PetriNetError(f"{what} id {i!r} must be a non-empty string")
+            raise PetriNetError(f"{what} id {_short(i)} must be a non-empty string")
         out.append(i)
     return out
 
@@ -138,7 +139,7 @@ class PetriNet:
         seen: set[str] = set()
         for node in self.places + self.transitions:
             if node in seen:
-                raise PetriNetError(f"duplicate node id {node!r} (places and transitions)")
+                raise PetriNetError(f"duplicate node id {_short(node)} (places and transitions)")
             seen.add(node)
         self._extended_seen: set[tuple[str, str, str, Kind]] = set()
         self._p = {p: i for i, p in enumerate(self.places)}
@@ -147,7 +148,7 @@ class PetriNet:
         dense = 4 * n_p * n_t * np.dtype(np.int64).itemsize
         if dense > default_max_bytes():
             raise PetriNetError(
-                f"net {self.name!r} has {n_p} places and {n_t} transitions: its dense "
+                f"net {_short(self.name)} has {n_p} places and {n_t} transitions: its dense "
                 f"incidence matrices need {format_bytes(dense)}, over the memory limit of "
                 f"{format_bytes(default_max_bytes())}"
             )
@@ -177,21 +178,21 @@ class PetriNet:
             for place, count in mapping.items():
                 if place not in self._p:
                     raise PetriNetError(
-                        f"{what}{kind.value} marking names unknown place {place!r}"
+                        f"{what}{kind.value} marking names unknown place {_short(place)}"
                     )
                 if isinstance(count, bool) or not isinstance(count, int | np.integer):
                     raise PetriNetError(
-                        f"{what}{kind.value} marking of place {place!r} is {count!r}; "
+                        f"{what}{kind.value} marking of place {_short(place)} is {_short(count)}; "
                         "it must be an integer"
                     )
                 if count < 0:
                     raise PetriNetError(
-                        f"{what}{kind.value} marking of place {place!r} is {count}; "
+                        f"{what}{kind.value} marking of place {_short(place)} is {count}; "
                         "markings are never negative (Rule 1)"
                     )
                 if count > MAX_COUNT:
                     raise PetriNetError(
-                        f"{what}{kind.value} marking of place {place!r} is {count}; at most "
+                        f"{what}{kind.value} marking of place {_short(place)} is {count}; at most "
                         f"{MAX_COUNT} tokens per place are supported"
                     )
                 vec[self._p[place]] = int(count)
@@ -200,15 +201,17 @@ class PetriNet:
 
     def _check_extended(self, arc: ExtendedArc) -> ExtendedArc:
         if not isinstance(arc, ExtendedArc):
-            raise PetriNetError(f"extended arc {arc!r} must be an ExtendedArc")
-        what = f"{arc.type} arc {arc.place!r}->{arc.transition!r}"
+            raise PetriNetError(f"extended arc {_short(arc)} must be an ExtendedArc")
+        what = f"{arc.type} arc {_short(arc.place)}->{_short(arc.transition)}"
         if arc.type not in ARC_TYPES:
             raise PetriNetError(f"{what}: arc type must be one of {list(ARC_TYPES)}")
         if arc.place not in self._p or arc.transition not in self._t:
             raise PetriNetError(f"{what} must join a place of the net to a transition of it")
         w = arc.weight
         if isinstance(w, bool) or not isinstance(w, int | np.integer) or not 1 <= w <= MAX_COUNT:
-            raise PetriNetError(f"{what} has weight {w!r}; weights are integers in 1..{MAX_COUNT}")
+            raise PetriNetError(
+                f"{what} has weight {_short(w)}; weights are integers in 1..{MAX_COUNT}"
+            )
         kind = Kind(arc.kind)
         key = (arc.type, arc.place, arc.transition, kind)
         if key in self._extended_seen:
@@ -221,7 +224,7 @@ class PetriNet:
             source, target, weight = arc
         except (TypeError, ValueError):
             raise PetriNetError(
-                f"{kind.value} arc {arc!r} must be (source, target, weight)"
+                f"{kind.value} arc {_short(arc)} must be (source, target, weight)"
             ) from None
         if (
             isinstance(weight, bool)
@@ -229,24 +232,31 @@ class PetriNet:
             or not 1 <= weight <= MAX_COUNT
         ):
             raise PetriNetError(
-                f"{kind.value} arc {source!r}->{target!r} has weight {weight!r}; "
+                f"{kind.value} arc {_short(source)}->{_short(target)} has weight {_short(weight)}; "
                 f"weights are integers in 1..{MAX_COUNT}"
             )
         for node in (source, target):
             if node not in self._p and node not in self._t:
                 raise PetriNetError(
-                    f"{kind.value} arc {source!r}->{target!r}: unknown node {node!r}"
+                    f"{kind.value} arc {_short(source)}->{_short(target)}: unknown node "
+                    f"{_short(node)}"
                 )
         if source in self._p and target in self._p:
-            raise PetriNetError(f"{kind.value} arc {source!r}->{target!r} joins two places")
+            raise PetriNetError(
+                f"{kind.value} arc {_short(source)}->{_short(target)} joins two places"
+            )
         if source in self._t and target in self._t:
-            raise PetriNetError(f"{kind.value} arc {source!r}->{target!r} joins two transitions")
+            raise PetriNetError(
+                f"{kind.value} arc {_short(source)}->{_short(target)} joins two transitions"
+            )
         if source in self._p:
             matrix, p, t = self._pre[kind], self._p[source], self._t[target]
         else:
             matrix, p, t = self._post[kind], self._p[target], self._t[source]
         if matrix[p, t]:
-            raise PetriNetError(f"{kind.value} arc {source!r}->{target!r} is given twice")
+            raise PetriNetError(
+                f"{kind.value} arc {_short(source)}->{_short(target)} is given twice"
+            )
         matrix[p, t] = int(weight)
 
     def _compile_modes(self) -> list[Mode]:

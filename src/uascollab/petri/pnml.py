@@ -36,12 +36,15 @@ unique, otherwise its PNML ``id``. Arcs and places without a uascollab
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from uascollab.errors import PetriNetError
 from uascollab.petri.marking import Kind
-from uascollab.petri.net import PetriNet
+from uascollab.petri.messages import short as _short
+from uascollab.petri.net import MAX_COUNT, PetriNet
 from uascollab.petri.pnml_read import (
     DEFAULT_MAX_PNML_BYTES,
     NET_TYPES,
@@ -79,13 +82,26 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
     net : PetriNet
         The net, with its initial marking.
     path : str or path-like, optional
-        Also write the text there (atomically: a temporary file, then a rename).
+        Also write the text there (atomically: a temporary file in the same folder,
+        then a rename, so no half-written file is left). A symlink is followed: the
+        regular file it points to is replaced and the link stays.
 
     Returns
     -------
     str
         The PNML document.
+
+    Raises
+    ------
+    PetriNetError
+        Before anything is written: when ``path`` is empty, a folder, a device, pipe
+        or socket, or in a missing folder; when a place's human plus UAS tokens, or an
+        arc's human plus UAS weight, pass :data:`~uascollab.petri.net.MAX_COUNT` (the
+        file holds the totals). After: when the file cannot be written (the
+        temporary file is removed).
     """
+    target = None if path is None else _output_target(path)
+    _check_totals(net)
     ET.register_namespace("", PNML_NS)
     q = f"{{{PNML_NS}}}"
     root = ET.Element(f"{q}pnml")
@@ -139,18 +155,97 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
         )
     ET.indent(root, space="  ")
     text = '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
-    if path is not None:
-        target = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.")
-        try:
-            # mkstemp creates the file 0600; give it the mode a plain open() would
-            mask = os.umask(0)
-            os.umask(mask)
-            os.chmod(tmp, 0o666 & ~mask)
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+    if target is not None and path is not None:
+        _write_atomically(target, text, path)
     return text
+
+
+def _check_totals(net: PetriNet) -> None:
+    """Refuse a net whose exported totals (``M_H + M_U``, ``W_H + W_U``) pass MAX_COUNT.
+
+    The ``<initialMarking>`` and ``<inscription>`` hold the totals, which every PNML
+    reader (this one too) takes as a count of at most :data:`MAX_COUNT`.
+    """
+    init = net.initial_marking
+    for i, p in enumerate(net.places):
+        h, u = int(init.human[i]), int(init.uas[i])
+        if h + u > MAX_COUNT:
+            raise PetriNetError(
+                f"cannot export net {_short(net.name)} as PNML: place {_short(p)} holds "
+                f"{h} human + {u} UAS = {h + u} tokens; its <initialMarking> would pass "
+                f"{MAX_COUNT} (at most {MAX_COUNT} in total per place)"
+            )
+    weights: dict[tuple[str, str], int] = {}
+    for kind in (Kind.HUMAN, Kind.UAS):
+        for src, tgt, w in net.arcs(kind):
+            weights[(src, tgt)] = weights.get((src, tgt), 0) + w
+    for (src, tgt), w in weights.items():
+        if w > MAX_COUNT:
+            raise PetriNetError(
+                f"cannot export net {_short(net.name)} as PNML: the human and UAS weights "
+                f"of arc {_short(src)}->{_short(tgt)} sum to {w}; its <inscription> would "
+                f"pass {MAX_COUNT}"
+            )
+
+
+def _output_target(path: str | os.PathLike[str]) -> Path:
+    """The regular file ``path`` names (through symlinks), checked before any writing.
+
+    A symlink is followed and the file it points to is replaced (the link stays), as
+    ``open()`` would write through it. Refused, with :class:`PetriNetError`: an empty
+    path, a folder, a device, pipe or socket, and a missing parent folder.
+    """
+    raw = os.fspath(path)
+    if not str(raw):
+        raise PetriNetError("the PNML output path is empty")
+    where = f"PNML output {str(raw)!r}"  # the user's path, in full
+    target = Path(os.path.realpath(raw))
+    try:
+        info = target.stat()
+    except FileNotFoundError:
+        info = None
+    except OSError as exc:
+        raise PetriNetError(f"cannot use {where}: {exc.strerror}") from None
+    if info is not None and stat.S_ISDIR(info.st_mode):
+        raise PetriNetError(f"{where} is a folder; give a file name, for example net.pnml")
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise PetriNetError(
+            f"{where} exists and is not a regular file (a device, pipe or socket); "
+            "it is not replaced"
+        )
+    parent = target.parent
+    if not parent.is_dir():
+        raise PetriNetError(f"{where}: the folder {str(parent)!r} does not exist")
+    return target
+
+
+def _write_atomically(target: Path, text: str, path: str | os.PathLike[str]) -> None:
+    """Write ``text`` to a temporary file next to ``target``, then rename it over."""
+    where = f"PNML output {str(os.fspath(path))!r}"
+    try:
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:100]}.")
+    except OSError as exc:
+        raise PetriNetError(
+            f"cannot write {where}: no temporary file can be made in its folder "
+            f"{str(target.parent)!r} ({exc.strerror})"
+        ) from None
+    try:
+        # mkstemp creates the file 0600; give it the mode a plain open() would
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        try:  # checked again just before the rename: never replace a device or folder
+            now = os.lstat(target).st_mode
+        except FileNotFoundError:
+            now = stat.S_IFREG
+        if not stat.S_ISREG(now):
+            raise PetriNetError(f"{where} is no longer a regular file; it is not replaced")
+        os.replace(tmp, target)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise PetriNetError(f"cannot write {where}: {exc.strerror or exc}") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -10,6 +10,7 @@ import re
 import xml.etree.ElementTree as ET
 
 from uascollab.errors import PetriNetError
+from uascollab.petri.messages import short as _short
 from uascollab.petri.net import MAX_COUNT
 
 TOOL = "uascollab"
@@ -35,11 +36,6 @@ def _child(elem: ET.Element, name: str) -> ET.Element | None:
     return None
 
 
-def _short(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
 def _label_text(elem: ET.Element | None) -> str | None:
     """The ``<text>`` (ISO) or ``<value>`` (PIPE) of a label element, stripped."""
     if elem is None:
@@ -58,8 +54,14 @@ def _uascollab(elem: ET.Element) -> ET.Element | None:
     return None
 
 
+#: An integer as PNML writes it: ASCII digits only (``\\d`` and :func:`int` would also
+#: take fullwidth or Arabic-Indic digits, which no PNML tool writes).
+_INTEGER = re.compile(r"[ \t\r\n]*[+-]?[0-9]+[ \t\r\n]*")
+
+
 def _int(value: str | None, what: str, minimum: int) -> int:
-    if value is None or not re.fullmatch(r"\s*[+-]?\d+\s*", value):
+    """An integer count or weight in ``minimum..MAX_COUNT``, ASCII digits only."""
+    if value is None or not _INTEGER.fullmatch(value):
         raise PetriNetError(f"{what} is {_short(value)}; it must be an integer")
     digits = value.strip().lstrip("+-")
     if len(digits) > 18:
@@ -86,12 +88,12 @@ def _pipe_count(raw: str, what: str, minimum: int) -> int:
         raise PetriNetError(f"{what} is {_short(raw)}; expected PIPE's 'Default,n' pairs")
     total = None
     for name, count in zip(parts[::2], parts[1::2], strict=True):
-        n = _int(count, f"{what} (token class {name!r})", 0)
+        n = _int(count, f"{what} (token class {_short(name)})", 0)
         if name.lower() == "default":
             total = n
         elif n:
             raise PetriNetError(
-                f"{what} has {n} token(s) of class {name!r}; only PIPE's Default class "
+                f"{what} has {n} token(s) of class {_short(name)}; only PIPE's Default class "
                 "(uncoloured tokens) is supported"
             )
     if total is None:
@@ -105,7 +107,7 @@ def _snakes_value(value: ET.Element, what: str) -> None:
     """A SNAKES ``<value>`` must hold a black token (``<token/>``)."""
     inner = list(value)
     if len(inner) != 1 or _local(inner[0].tag) != "token":
-        kind = _local(inner[0].tag) if inner else "empty value"
+        kind = _local(inner[0].tag)[:40] if inner else "empty value"
         raise PetriNetError(
             f"{what} holds a coloured SNAKES value <{kind}>; only black tokens "
             "(<token/>) are P/T tokens"
@@ -160,7 +162,7 @@ def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
             raise PetriNetError(f"{what}: a SNAKES inhibitor with a condition is not supported")
         annotation = _child(inhibitor, "annotation")
         return (1 if annotation is None else _inscription(annotation, what)[0]), "inhibitor"
-    inner = [_local(c.tag) for c in el if _local(c.tag) not in ("graphics", "toolspecific")]
+    inner = [_local(c.tag)[:40] for c in el if _local(c.tag) not in ("graphics", "toolspecific")]
     if inner:
         raise PetriNetError(
             f"{what} is a <{inner[0]}> inscription (a coloured net); only integer weights "
@@ -200,7 +202,9 @@ def _tapaal_interval(el: ET.Element, what: str) -> int | None:
     text = raw.replace(" ", "")
     if text.startswith(("[", "(")):
         if text != "[0,inf)":
-            raise PetriNetError(f"{what} has the time interval {raw!r}; only untimed nets")
+            raise PetriNetError(
+                f"{what} has the time interval {_short(raw)}; only untimed nets"
+            )
         return None
     return _int(raw, f"{what} inscription", 1)
 
@@ -211,9 +215,11 @@ def _check_place_extras(el: ET.Element, pid: str) -> None:
     raw = _label_text(cap) if cap is not None else el.get("capacity")
     if raw is not None and raw.strip() not in ("", "0", "-1"):
         raise PetriNetError(
-            f"place {pid!r} has capacity {_short(raw)}; place capacities are not supported "
+            f"place {_short(pid)} has capacity {_short(raw)}; place capacities are not supported "
             "(model them with a complementary place)"
         )
     inv = el.get("invariant")
     if inv is not None and inv.replace(" ", "") not in ("<inf", ""):
-        raise PetriNetError(f"place {pid!r} has the time invariant {inv!r}; only untimed nets")
+        raise PetriNetError(
+            f"place {_short(pid)} has the time invariant {_short(inv)}; only untimed nets"
+        )

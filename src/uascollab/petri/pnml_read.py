@@ -38,7 +38,7 @@ from pathlib import Path
 
 from uascollab.errors import PetriNetError
 from uascollab.petri.marking import Kind
-from uascollab.petri.net import ExtendedArc, PetriNet
+from uascollab.petri.net import MAX_COUNT, ExtendedArc, PetriNet
 from uascollab.petri.pnml_labels import (
     TOOL,
     _arc_type,
@@ -115,7 +115,7 @@ def _collect(container: ET.Element, out: _Collected) -> None:
         if not node_id:
             raise PetriNetError(f"a <{_local(el.tag)}> has no id")
         if node_id in out.places or node_id in out.transitions or node_id in out.refs:
-            raise PetriNetError(f"duplicate node id {node_id!r}")
+            raise PetriNetError(f"duplicate node id {_short(node_id)}")
         if tag == "place":
             out.places[node_id] = el
         elif tag == "transition":
@@ -123,8 +123,45 @@ def _collect(container: ET.Element, out: _Collected) -> None:
         else:
             ref = el.get("ref")
             if not ref:
-                raise PetriNetError(f"<{_local(el.tag)}> {node_id!r} has no ref")
+                raise PetriNetError(f"<{_local(el.tag)}> {_short(node_id)} has no ref")
             out.refs[node_id] = (tag, ref)
+
+
+#: High-level (coloured, ISO/IEC 15909-2 symmetric and HLPN) annotations, per element.
+_HIGH_LEVEL = {
+    "net": ("declaration",),
+    "page": ("declaration",),
+    "place": ("hlinitialmarking", "type"),
+    "transition": ("condition",),
+    "arc": ("hlinscription",),
+}
+
+
+def _refuse_high_level(net_el: ET.Element, got: _Collected, net_type: str | None) -> None:
+    """Refuse coloured annotations in a P/T net: they would be read as 0 tokens, weight 1.
+
+    A place's ``<type>`` is refused when it holds an ISO sort (a ``<structure>``);
+    SNAKES writes ``<type domain="universal"/>`` on black-token places.
+    """
+    # the type passed the NET_TYPES check, so it is one of those (bounded) names
+    typ = "no type" if net_type is None else f"type {net_type.strip().rstrip('#')!r}"
+    owners: list[tuple[str, str | None, ET.Element]] = [("net", net_el.get("id"), net_el)]
+    owners += [("place", i, el) for i, el in got.places.items()]
+    owners += [("transition", i, el) for i, el in got.transitions.items()]
+    owners += [("arc", el.get("id"), el) for el in got.arcs]
+    for what, ident, el in owners:
+        for c in el:
+            tag = _local(c.tag).lower()
+            if tag not in _HIGH_LEVEL[what]:
+                continue
+            if tag == "type" and _child(c, "structure") is None:
+                continue
+            raise PetriNetError(
+                f"{what} {_short(ident)} has a high-level annotation <{_local(c.tag)}>: the "
+                f"net ({typ}) is read as a P/T net, and this tool does not read coloured "
+                "or high-level annotations (sorts, hlinitialMarking, hlinscription, "
+                "conditions, declarations); unfold the net to a P/T net first"
+            )
 
 
 def _resolve(node: str | None, got: _Collected, what: str) -> str:
@@ -132,12 +169,17 @@ def _resolve(node: str | None, got: _Collected, what: str) -> str:
     seen: list[str] = []
     while node in got.refs:
         if node in seen:
-            raise PetriNetError(f"{what}: reference nodes {seen} form a cycle")
+            raise PetriNetError(
+                f"{what}: reference nodes {', '.join(_short(r) for r in seen[:5])}"
+                f"{', ...' if len(seen) > 5 else ''} form a cycle"
+            )
         seen.append(node)
         tag, node = got.refs[node]
         wanted = got.places if tag == "referenceplace" else got.transitions
         if node not in wanted and node not in got.refs:
-            raise PetriNetError(f"{what}: reference node {seen[-1]!r} refers to unknown {node!r}")
+            raise PetriNetError(
+                f"{what}: reference node {_short(seen[-1])} refers to unknown {_short(node)}"
+            )
     if node is None or (node not in got.places and node not in got.transitions):
         raise PetriNetError(f"{what} {_short(node)}")
     return node
@@ -232,6 +274,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
 
     got = _Collected()
     _collect(net_el, got)
+    _refuse_high_level(net_el, got, net_type)
     nodes = {**got.places, **got.transitions}
     names = {i: _label_text(_child(el, "name")) or el.get("name") for i, el in nodes.items()}
     named = all(names.values()) and len(set(names.values())) == len(names)
@@ -240,12 +283,12 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     for tid, el in got.transitions.items():
         if el.get("guard") is not None:  # pm4py data Petri nets
             raise PetriNetError(
-                f"transition {tid!r} has the guard {_short(el.get('guard'))}; data Petri "
+                f"transition {_short(tid)} has the guard {_short(el.get('guard'))}; data Petri "
                 "nets are not supported"
             )
     marking: dict[Kind, dict[str, int]] = {Kind.HUMAN: {}, Kind.UAS: {}}
     for pid, el in got.places.items():
-        what = f"initial marking of place {pid!r}"
+        what = f"initial marking of place {_short(pid)}"
         _check_place_extras(el, pid)
         im = _child(el, "initialMarking")
         total: int | None = None
@@ -253,7 +296,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
             total = _marking(im, what)
         elif el.get("initialMarking") is not None:  # TAPAAL
             total = _int(el.get("initialMarking"), what, 0)
-        counts = _split(el, "tokens", total, default_kind, f"place {pid!r}", "tokens", 0)
+        counts = _split(el, "tokens", total, default_kind, f"place {_short(pid)}", "tokens", 0)
         for k, c in counts.items():
             if c:
                 marking[k][label[pid]] = c
@@ -262,11 +305,11 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     extended: list[ExtendedArc] = []
     for el in got.arcs:
         aid = el.get("id")
-        what = f"arc {aid!r}"
+        what = f"arc {_short(aid)}"
         src = _resolve(el.get("source"), got, f"{what} has unknown source")
         tgt = _resolve(el.get("target"), got, f"{what} has unknown target")
         if (src in got.places) == (tgt in got.places):
-            raise PetriNetError(f"{what} joins {src!r} and {tgt!r} of the same type")
+            raise PetriNetError(f"{what} joins {_short(src)} and {_short(tgt)} of the same type")
         ins = _child(el, "inscription")
         weight, typ = (None, None) if ins is None else _inscription(ins, f"inscription of {what}")
         if weight is None and el.get("weight") is not None:  # TAPAAL
@@ -292,7 +335,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
         if _local(m.tag) == "finalMarking":
             finals.append(_final(m, got, label, default_kind))
         elif _local(m.tag) == "extendedArc":
-            what = f"uascollab extended arc {m.get('source')!r}->{m.get('target')!r}"
+            what = f"uascollab extended arc {_short(m.get('source'))}->{_short(m.get('target'))}"
             typ = _arc_type(m, what)
             src = _resolve(m.get("source"), got, f"{what} has unknown source")
             tgt = _resolve(m.get("target"), got, f"{what} has unknown target")
@@ -333,10 +376,16 @@ def _split(
         k: _int(split.get(k.value, "0"), f"{k.value} {noun} of {what}", minimum)
         for k in (Kind.HUMAN, Kind.UAS)
     }
+    label = "initialMarking" if tag == "tokens" else "inscription"
     if total is not None and sum(counts.values()) != total:
-        label = "initialMarking" if tag == "tokens" else "inscription"
         raise PetriNetError(
             f"{what} has {label} {total} but its uascollab {noun} sum to {sum(counts.values())}"
+        )
+    if sum(counts.values()) > MAX_COUNT:  # the total is what other tools read
+        raise PetriNetError(
+            f"{what}: its uascollab <{tag}> human={counts[Kind.HUMAN]} + "
+            f"uas={counts[Kind.UAS]} = {sum(counts.values())}; at most {MAX_COUNT} in "
+            f"total is supported (the {label} holds the total, markings are int16)"
         )
     return counts
 
@@ -350,7 +399,7 @@ def _final(
         if _local(p.tag) != "place":
             continue
         ref = p.get("idref")
-        what = f"final marking of place {ref!r}"
+        what = f"final marking of place {_short(ref)}"
         if ref not in got.places:
             raise PetriNetError(f"{what}: unknown place")
         if p.get("human") is not None or p.get("uas") is not None:

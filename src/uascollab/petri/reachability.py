@@ -135,12 +135,17 @@ def explore(
         Memory bound of the exploration, in bytes (default :func:`default_max_bytes`).
         The estimate (:func:`bytes_per_marking` per stored marking, plus the
         successors of one firing mode from one breadth-first level) is checked before
-        each level and after each firing mode.
+        each level and after each firing mode. When the estimate passes the bound,
+        the message advises a ``--limit`` that fits the same estimate, edges of the
+        markings not yet expanded included (assuming none of them enables more
+        firings than the most any explored marking enables).
     reserve_per_marking, reserve_per_edge : int, optional
         Bytes to reserve, per marking and per firing edge found, for a later analysis
         of the graph (``petri check`` reserves what
         :func:`~uascollab.petri.synthesize_uas_supervisor` will need), so that a net too
-        large for the whole analysis is refused early.
+        large for the whole analysis is refused early. The edges of markings found but
+        not expanded yet are reserved too, each marking counted with the most firings
+        an explored marking enables.
 
     Returns
     -------
@@ -201,6 +206,23 @@ def explore(
     depths: list[NDArray[np.int64]] = [np.zeros(1, dtype=np.int64)]
     seen: set[bytes] = set(keys_of(frontier))
     count, offset, level, truncated, edges = 1, 0, 0, False, 0
+    # Most firings one explored marking enables: the reserve for the edges of the
+    # markings not yet expanded (a later analysis of the graph needs all of them), and
+    # the per-marking cost behind the --limit advice.
+    degree = 0
+
+    def estimate(total: int, level_edges: int, frontier_n: int, transient: int) -> int:
+        """Bytes of ``total`` markings, their edges (found or reserved) and temporaries."""
+        later = total - offset - frontier_n  # found, not expanded yet
+        pending = max(frontier_n * degree - level_edges, 0) + later * degree
+        return total * per + (edges + pending) * per_edge + transient
+
+    def refuse(total: int, need: int) -> PetriNetError:
+        degree_bound = degree if degree else len(modes)  # nothing expanded: every mode
+        return memory_error(
+            net, total, need, budget, per + transient_per + degree_bound * per_edge
+        )
+
     while frontier.shape[0] and not truncated:
         colmax = frontier.max(axis=0)
         if n and int(colmax.max()) + max_post > _MAX_TOKENS:
@@ -210,11 +232,14 @@ def explore(
                 f"{who} token count at place {net.places[col % n]!r} exceeds {_MAX_TOKENS} "
                 f"after {count} markings; the net looks unbounded, lower the limit"
             )
-        transient = frontier.shape[0] * transient_per
-        if count * per + edges * per_edge + transient > budget:
-            raise memory_error(net, count, count * per + edges * per_edge + transient, budget)
+        frontier_n = frontier.shape[0]
+        transient = frontier_n * transient_per
+        need = estimate(count, 0, frontier_n, transient)
+        if need > budget:
+            raise refuse(count, need)
         new_parts, parent_parts, via_parts = [], [], []
-        found = 0
+        found, level_edges = 0, 0
+        out_degree = np.zeros(frontier_n, dtype=np.int32)
         add = seen.add
         candidates = (
             range(len(modes))
@@ -232,7 +257,8 @@ def explore(
                 added = (succ[:, :n] > before[:, :n]) | (succ[:, n:] > before[:, n:])
                 keep = ~np.any(bad & added, axis=1)
                 rows, succ = rows[keep], succ[keep]
-            edges += rows.size
+            level_edges += rows.size
+            out_degree[rows] += 1
             # new markings of this mode, in order; the first occurrence wins, as when
             # the successors of every mode are concatenated first
             keys = keys_of(succ)
@@ -247,11 +273,13 @@ def explore(
                 parent_parts.append(rows[idx].astype(np.int64) + offset)
                 via_parts.append(np.full(idx.size, mode_id, dtype=np.int64))
                 found += idx.size
-            need = (count + found) * per + edges * per_edge + transient
+            degree = max(degree, int(out_degree.max()))
+            need = estimate(count + found, level_edges, frontier_n, transient)
             if need > budget:
-                raise memory_error(net, count + found, need, budget)
+                raise refuse(count + found, need)
             if truncated:
                 break
+        edges += level_edges
         if not found:
             break
         offset += frontier.shape[0]

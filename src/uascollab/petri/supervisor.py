@@ -325,7 +325,8 @@ class UasSupervisor:
             "n_closed_loop": self.n_closed_loop,
             "n_disabled_closed_loop": self.n_disabled_closed_loop,
             "verified": self.verified,
-            "initial_safe": not bool(self.bad[0]),
+            # None when a truncated exploration leaves it undecided (never True then)
+            "initial_safe": None if self.exists is None else not bool(self.bad[0]),
             "uncontrollable_path": None
             if self.uncontrollable_path is None
             else [{"transition": t, "kind": k.value} for t, k in self.uncontrollable_path],
