@@ -7,17 +7,26 @@ temporary folder is removed and an existing target is left as it was.
 Some folders are never used as an output folder, whatever ``--force`` says, because
 replacing them would delete what the user is working in (:func:`unsafe_output_reason`):
 the current folder or any folder above it, the home folder or any folder above it, the
-filesystem root, and a folder holding one of the command's input files. Whether the
-location can be written is checked (by creating and removing a probe folder) before any
-computation starts.
+filesystem root, and a folder holding one of the command's input files (the scenario
+and every file it references, :func:`uascollab.scenario.inputs.scenario_input_files`).
+Whether the location can be written, and whether its name and the temporary names
+derived from it fit the filesystem's limits, is checked (by creating and removing a
+probe folder) before any computation starts.
+
+Output *files* (``fleet-campaign --out FILE.json``) follow the same rules:
+:func:`check_output_file` refuses an input file, a folder or device, and a location that
+cannot be written, before any work; :func:`atomic_write_text` writes a temporary sibling
+file and renames it over the target.
 """
 
 from __future__ import annotations
 
+import errno
 import logging
 import os
 import shutil
 import signal
+import stat
 import tempfile
 import threading
 from collections.abc import Iterable, Iterator
@@ -74,6 +83,85 @@ def _resolved(p: PathLike) -> Path:
     return Path(os.path.abspath(Path(p).expanduser())).resolve()
 
 
+#: Characters the temporary names add to the output's name: ``.NAME.tmp-XXXXXXXX`` and
+#: ``.NAME.old-XXXXXXXX`` (a dot, a five-character tag, :mod:`tempfile`'s eight random
+#: characters).
+TEMP_NAME_EXTRA = 1 + len(".tmp-") + 8
+
+_DEFAULT_NAME_MAX = 255
+_DEFAULT_PATH_MAX = 4096
+
+
+def _pathconf(start: Path, name: str, default: int) -> int:
+    """``os.pathconf(name)`` of the nearest existing folder at or above ``start``."""
+    for q in (start, *start.parents):
+        try:
+            if q.is_dir():
+                return int(os.pathconf(q, name))
+        except (OSError, ValueError):
+            continue
+    return default
+
+
+def check_path_names(out: PathLike, *, what: str = "--out") -> None:
+    """Raise :class:`OutputDirError` if ``out`` or its temporary names are too long.
+
+    Every component of the absolute path must fit the filesystem's name limit
+    (``os.pathconf(..., "PC_NAME_MAX")``, else 255 bytes), the last one with the
+    :data:`TEMP_NAME_EXTRA` characters of the temporary sibling names added, and the
+    whole path (with those characters) the path limit (``PC_PATH_MAX``, else 4096).
+
+    Parameters
+    ----------
+    out : path
+        The output folder or file.
+    what : str
+        How the path is named in the message (``"--out"``).
+
+    Raises
+    ------
+    OutputDirError
+        Naming the path, the component's length in bytes and the limit.
+    """
+    text = os.fspath(out)
+    if "\x00" in text:
+        raise OutputDirError(f"{what} {text!r}: a file name cannot contain a NUL character")
+    target = Path(os.path.abspath(Path(text).expanduser()))
+    name_max = _pathconf(target.parent, "PC_NAME_MAX", _DEFAULT_NAME_MAX)
+    path_max = _pathconf(target.parent, "PC_PATH_MAX", _DEFAULT_PATH_MAX)
+    shown = text if len(text) <= 80 else text[:77] + "..."
+    parts = target.parts[1:]
+    for i, part in enumerate(parts):
+        n = len(os.fsencode(part))
+        last = i == len(parts) - 1
+        limit = name_max - TEMP_NAME_EXTRA if last else name_max
+        if n > limit:
+            extra = (f" ({TEMP_NAME_EXTRA} bytes are kept for the temporary name "
+                     f"'.NAME.tmp-XXXXXXXX')" if last else "")
+            raise OutputDirError(
+                f"{what} {shown}: {os.strerror(errno.ENAMETOOLONG)}: the name "
+                f"{part[:40]!r}{'...' if len(part) > 40 else ''} is {n} bytes long; at "
+                f"most {limit} bytes here{extra}")
+    total = len(os.fsencode(str(target))) + TEMP_NAME_EXTRA
+    if total >= path_max:
+        raise OutputDirError(f"{what} {shown}: {os.strerror(errno.ENAMETOOLONG)}: the path "
+                             f"is {total - TEMP_NAME_EXTRA} bytes long; at most "
+                             f"{path_max - 1 - TEMP_NAME_EXTRA} bytes here")
+
+
+def _input_paths(f: PathLike) -> list[Path]:
+    """An input file as the paths that name it: fully resolved, and with only its folder
+    resolved (a symbolic link named as input lives in that folder)."""
+    out: list[Path] = []
+    try:
+        out.append(_resolved(f))
+        lexical = Path(os.path.abspath(Path(f).expanduser()))
+        out.append(lexical.parent.resolve() / lexical.name)
+    except (OSError, RuntimeError, ValueError):
+        pass
+    return out
+
+
 def unsafe_output_reason(out: PathLike, inputs: Iterable[PathLike] = ()) -> str | None:
     """Why ``out`` must never be used as an output folder, or ``None`` if it may.
 
@@ -103,12 +191,17 @@ def unsafe_output_reason(out: PathLike, inputs: Iterable[PathLike] = ()) -> str 
     if home.is_relative_to(target):
         return "it holds the home folder"
     for f in inputs:
-        try:
-            src = _resolved(f)
-        except (OSError, RuntimeError):
-            continue
-        if src.exists() and src.is_relative_to(target):
-            return f"it holds the input file {f}"
+        for src in _input_paths(f):
+            try:
+                present = os.path.lexists(src)
+            except (OSError, ValueError):
+                continue
+            if not present:
+                continue
+            if src == target:
+                return f"it is the input file {f}"
+            if src.is_relative_to(target):
+                return f"it holds the input file {f}"
     return None
 
 
@@ -142,9 +235,22 @@ def check_output_location(out: PathLike, *, inputs: Iterable[PathLike] = ()) -> 
     """The checks of :func:`check_output_dir` that do not depend on the folder's content.
 
     For a folder that is added to rather than replaced (a resumable sweep): refuses an
-    unsafe folder (:func:`unsafe_output_reason`), a path that is a file, and an
-    unwritable location.
+    unsafe folder (:func:`unsafe_output_reason`), a path that is a file, an unwritable
+    location, and a name too long for the filesystem (:func:`check_path_names`).
+
+    Parameters
+    ----------
+    out : path
+        The output folder.
+    inputs : iterable of path
+        The command's input files: a folder holding one is refused.
+
+    Raises
+    ------
+    OutputDirError
+        If ``out`` cannot be used as an output folder.
     """
+    check_path_names(out)
     reason = unsafe_output_reason(out, inputs)
     if reason is not None:
         raise OutputDirError(f"--out {out}: refused as an output folder: {reason} "
@@ -223,3 +329,142 @@ def atomic_output_dir(
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     log.info("wrote %s", target)
+
+
+def _same_file(a: Path, b: PathLike) -> bool:
+    """``a`` and ``b`` name the same existing file (same path, link or hard link)."""
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def check_output_file(out: PathLike, *, inputs: Iterable[PathLike] = (),
+                      what: str = "--out") -> Path:
+    """Raise :class:`OutputDirError` unless ``out`` can be written as a new output file.
+
+    Run it before any long work: the check is cheap and the write comes last.
+
+    Parameters
+    ----------
+    out : path
+        The output file (replaced if it is an existing regular file).
+    inputs : iterable of path
+        The command's input files (the scenario and every file it references): ``out``
+        must be none of them.
+    what : str
+        How the path is named in messages (``"--out"``).
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute, resolved path that :func:`atomic_write_text` will write.
+
+    Raises
+    ------
+    OutputDirError
+        ``out`` is an input file, an existing folder, device, pipe or socket, its name is
+        too long, its folder does not exist or is not a folder, or no file can be created
+        there (a probe file is created and removed at once).
+    """
+    check_path_names(out, what=what)
+    try:
+        return _check_output_file(Path(out).expanduser(), out, list(inputs), what)
+    except OutputDirError:
+        raise
+    except (OSError, RuntimeError) as exc:  # a folder on the way that cannot be read
+        reason = getattr(exc, "strerror", None) or type(exc).__name__
+        raise OutputDirError(f"{what} {out}: cannot be used ({reason})") from None
+
+
+def _check_output_file(p: Path, out: PathLike, inputs: list[PathLike], what: str) -> Path:
+    """The checks of :func:`check_output_file` after the name checks."""
+    target = _resolved(p)
+    for f in inputs:
+        if _same_file(target, f) or any(src == target for src in _input_paths(f)):
+            raise OutputDirError(f"{what} {out}: refused: it is the input file {f} "
+                                 "(choose another file name)")
+    if p.is_dir():
+        raise OutputDirError(f"{what} {out}: is a folder; give a file name (FILE.json)")
+    if p.exists() and not p.is_file():
+        raise OutputDirError(f"{what} {out}: exists and is not a regular file (a device, "
+                             "pipe or socket); give a file name (FILE.json)")
+    folder = target.parent
+    if not folder.exists():
+        raise OutputDirError(f"{what} {out}: the folder {folder} does not exist")
+    if not folder.is_dir():
+        raise OutputDirError(f"{what} {out}: cannot be created: {folder} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".uascollab-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputDirError(
+            f"{what} {out}: cannot write there ({exc.strerror or type(exc).__name__} "
+            f"in {folder})") from None
+    return target
+
+
+def atomic_write_text(out: PathLike, text: str, *, inputs: Iterable[PathLike] = (),
+                      what: str = "--out") -> Path:
+    """Write ``text`` (UTF-8) to ``out`` through a temporary sibling file and a rename.
+
+    The target is either left as it was or holds the whole text: on any error, on Ctrl-C
+    and on SIGTERM the temporary file is removed. A new file gets the rights of a plain
+    ``open`` (``0o666`` less the umask), a replaced file keeps its own.
+
+    Parameters
+    ----------
+    out : path
+        The output file.
+    text : str
+        Its content.
+    inputs : iterable of path
+        The command's input files (checked again, see :func:`check_output_file`).
+    what : str
+        How the path is named in messages.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written (resolved).
+
+    Raises
+    ------
+    OutputDirError
+        As :func:`check_output_file`, or the write failed (a full disk); the target is
+        then unchanged.
+    """
+    target = check_output_file(out, inputs=inputs, what=what)
+    try:
+        mode = stat.S_IMODE(target.stat().st_mode)
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    with sigterm_raises():
+        try:
+            fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", dir=target.parent)
+        except OSError as exc:
+            raise OutputDirError(f"{what} {out}: cannot write there "
+                                 f"({exc.strerror or type(exc).__name__})") from None
+        tmp = Path(tmp_name)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.chmod(tmp, mode)
+            os.replace(tmp, target)
+        except BaseException as exc:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            if isinstance(exc, OSError):
+                reason = exc.strerror or errno.errorcode.get(exc.errno or 0, type(exc).__name__)
+                raise OutputDirError(f"{what} {out}: cannot be written ({reason}); it is "
+                                     "unchanged") from None
+            raise
+    log.info("wrote %s", target)
+    return target

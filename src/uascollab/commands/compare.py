@@ -11,11 +11,13 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from uascollab.commands.argtypes import non_negative_int
+from uascollab.commands.argtypes import bounded_int
 from uascollab.commands.run import FIDELITY_HELP, with_fidelity
 from uascollab.errors import UascollabError
+from uascollab.evaluation.goals import MAX_SEED
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
+from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
 #: Metrics compared, in table order.
 COMPARED = (
@@ -27,9 +29,10 @@ COMPARED = (
 def register(sub: Any) -> None:
     p = sub.add_parser("compare", help="run every planner on the same scenario and seeds")
     p.add_argument("scenario", nargs="?", default="paper", help="scenario file or embedded name")
-    p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
-    p.add_argument("--first-seed", type=non_negative_int, default=0,
-                   help="first seed (default 0)")
+    p.add_argument("--seeds", type=bounded_int(1, MAX_SWEEP_RUNS), default=10,
+                   help=f"number of seeds, 1..{MAX_SWEEP_RUNS:,} (default 10)")
+    p.add_argument("--first-seed", type=bounded_int(0, MAX_SEED), default=0,
+                   help=f"first seed, 0..{MAX_SEED} (default 0)")
     p.add_argument("--planners", default=None,
                    help="comma-separated planners (default: all of "
                         f"{', '.join(planner_names())})")
@@ -89,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
     from uascollab.report.figures import comparison_figure, summarise_runs
     from uascollab.scenario import load_any
+    from uascollab.scenario.inputs import scenario_input_files
 
     known = planner_names()
     text = args.planners if args.planners is not None else ",".join(known)
@@ -98,12 +102,22 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(
             f"--planners: unknown planner(s) {bad}; choose from {', '.join(known)}"
         )
-    if args.seeds < 1:
-        raise UascollabError(f"--seeds must be at least 1, got {args.seeds}")
+    if not 1 <= args.seeds <= MAX_SWEEP_RUNS:
+        raise UascollabError(f"--seeds must be in 1..{MAX_SWEEP_RUNS:,}, got {args.seeds}")
+    last_seed = args.first_seed + args.seeds - 1
+    if not 0 <= args.first_seed <= last_seed <= MAX_SEED:
+        raise UascollabError(
+            f"--first-seed {args.first_seed} with --seeds {args.seeds}: the seeds must be "
+            f"in 0..{MAX_SEED} (the last would be {last_seed})")
+    if len(planners) * args.seeds > MAX_SWEEP_RUNS:
+        raise UascollabError(
+            f"--seeds {args.seeds} with {len(planners)} planner(s) is more than "
+            f"{MAX_SWEEP_RUNS:,} runs (use fewer seeds, or a sweep)")
     scenario = with_fidelity(load_any(args.scenario), args.fidelity)
     out: Path = args.out if args.out is not None else default_run_dir(prefix="compare")
-    inputs = [args.scenario] if Path(args.scenario).is_file() else []
-    check_output_dir(out, args.force, inputs=inputs)
+    # The scenario file and every file it references (map, params, recordings).
+    inputs = scenario_input_files(args.scenario, scenario)
+    check_output_dir(out, args.force, inputs=inputs)  # before any run
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     console = Console(markup=False, highlight=False)  # names in titles are user text
     with Progress(console=console, transient=True, disable=not console.is_terminal) as progress:

@@ -10,9 +10,12 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from uascollab.commands.argtypes import non_negative_int, positive_int
+from uascollab.commands.argtypes import bounded_int, non_negative_int
 from uascollab.errors import UascollabError
+from uascollab.outdir import atomic_write_text, check_output_file
 from uascollab.scenario import load_any
+from uascollab.scenario.inputs import scenario_input_files
+from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
 #: Rows of the campaign table (summary keys), in order.
 TABLE_KEYS = (
@@ -35,7 +38,8 @@ def register(sub: Any) -> None:
         "in the discrete closed loop; print the campaign table (Markdown) and write every "
         "run and the explanation of every unfinished run to --out (JSON).")
     p.add_argument("scenario", help="fleet scenario file or embedded name (paper-fleet)")
-    p.add_argument("--runs", type=positive_int, required=True, metavar="N")
+    p.add_argument("--runs", type=bounded_int(1, MAX_SWEEP_RUNS), required=True, metavar="N",
+                   help=f"number of runs, 1..{MAX_SWEEP_RUNS:,} (as a sweep)")
     p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
                    help="first seed (default 0)")
     p.add_argument("--coordination", choices=("prioritized", "independent"),
@@ -43,7 +47,8 @@ def register(sub: Any) -> None:
     p.add_argument("--track", action="store_true",
                    help="also fly every run with the tracking controller (slow)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE.json",
-                   help="write summary, runs and unfinished runs as JSON")
+                   help="write summary, runs and unfinished runs as JSON (never one of "
+                   "the input files; replaced as a whole, never half-written)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -64,8 +69,12 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_any(args.scenario)
     if not scenario.is_fleet:
         raise UascollabError(f"{args.scenario}: not a fleet scenario ('uas' is not a list)")
-    if args.out is not None and args.out.is_dir():
-        raise UascollabError(f"--out {args.out}: is a directory; give a .json file")
+    if not 1 <= args.runs <= MAX_SWEEP_RUNS:  # library callers bypass argparse
+        raise UascollabError(f"--runs must be in 1..{MAX_SWEEP_RUNS:,}, got {args.runs}")
+    # The scenario file and every file it references (map, params, recordings).
+    inputs = scenario_input_files(args.scenario, scenario)
+    if args.out is not None:
+        check_output_file(args.out, inputs=inputs)  # before the campaign, not after
     fixed = all(v.priority is not None for v in scenario.vehicles)
     console = Console()
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -78,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
                              track=args.track,
                              on_run=lambda _: progress.advance(task))
     if args.out is not None:
-        args.out.write_text(json.dumps(out, indent=1) + "\n")
+        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n", inputs=inputs)
     s = out["summary"]
     print(f"{scenario.name}: {args.runs} runs, seeds {args.seed}..{args.seed + args.runs - 1}, "
           f"{args.coordination}")

@@ -15,6 +15,7 @@ from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
 from uascollab.scenario import load_any
+from uascollab.scenario.inputs import scenario_input_files
 
 FIDELITY_HELP = (
     "fidelity preset: corrected (the library's departures from the printed equations) or "
@@ -86,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(f"--coordination {args.coordination}: scenario "
                              f"{scenario.name!r} has one UAS (uas is not a list)")
     out: Path = args.out if args.out is not None else default_run_dir()
-    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    # The scenario file and every file it references (map, params, recordings).
+    inputs = scenario_input_files(args.scenario, scenario)
     check_output_dir(out, args.force, inputs=inputs)
     disable = args.quiet or not console.is_terminal
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -127,7 +129,8 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
             f"--planner {args.planner}: scenario {scenario.name!r} is a fleet, planned by "
             "the fleet's prioritized MDPs (--coordination prioritized|independent)")
     out: Path = args.out if args.out is not None else default_run_dir()
-    check_output_dir(out, args.force)
+    inputs = scenario_input_files(args.scenario, scenario)
+    check_output_dir(out, args.force, inputs=inputs)  # before the closed loop
     fixed = all(v.priority is not None for v in scenario.vehicles)
     fleet = FleetParams(args.coordination or "prioritized",
                         priority="fixed" if fixed else "nearest")
@@ -139,7 +142,7 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
         result = simulate_fleet_scenario(
             scenario, seed=args.seed, fleet=fleet,
             on_step=lambda k: progress.update(task, completed=k + 1))
-        with atomic_output_dir(out, force=args.force) as tmp:
+        with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
             write_fleet_outputs(result, tmp, plots=not args.no_plots)
     table = Table(title=f"{scenario.name} (fleet, {fleet.coordination}): {out}")
     table.add_column("metric")
