@@ -385,3 +385,16 @@ def test_compare_seed_bounds(workdir: Path, monkeypatch: pytest.MonkeyPatch,
     assert "Traceback" not in err and "internal error" not in err
     assert calls == []
     assert not (workdir / "cmp").exists()
+
+
+@pytest.mark.parametrize("kind", ["map", "params", "recording"])
+def test_sweep_refuses_a_folder_holding_a_referenced_file(
+    workdir: Path, monkeypatch: pytest.MonkeyPatch, kind: str
+) -> None:
+    scen, folder = _scenario_with_reference(workdir, kind, False, monkeypatch)
+    before = snapshot(folder)
+    code, _, err = cli(["sweep", scen.name, "--runs", "1", "--workers", "1", "--out",
+                        str(folder)])  # fmt: skip
+    assert code == 2, err
+    assert "it holds the input file" in err
+    assert snapshot(folder) == before  # no .sweep.lock either

@@ -67,10 +67,16 @@ def test_failures_first_and_late_keep_one_schema(tmp_path: Path) -> None:
     assert read_results(Where()).equals(read_results(out))
 
 
-def test_default_run_function_schema_units_and_provenance(tmp_path: Path) -> None:
+def test_default_run_function_schema_units_and_provenance(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import uascollab.sweep.runner
+
     out = tmp_path / "w"
     # run 2 asks for n_tau = 0, rejected by the scenario schema inside the worker: a
-    # failed run in the last part
+    # failed run in the last part (the up-front check of every --vary value, which
+    # refuses it before the sweep, is switched off to get a run that fails in a worker)
+    monkeypatch.setattr(uascollab.sweep.runner, "check_vary_values", lambda config: None)
     run_sweep("warehouse", out, runs=3, vary=["planner.n_tau=[6,6,0]"], workers=1,
               batch_size=1)
     frame = _check_three_readers(out, 3)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import signal
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from types import FrameType
@@ -19,17 +20,19 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from uascollab.commands.argtypes import non_negative_int, positive_int
+from uascollab.commands.argtypes import non_negative_int, positive_float, positive_int
 from uascollab.outdir import check_output_location
 from uascollab.planning.registry import planner_names
 from uascollab.sweep.report import (
     DEFAULT_COLLISION_DISTANCE_M,
+    FIGURE_SUFFIXES,
+    check_figure_path,
     plot_report,
     render_table,
     summarise,
 )
 from uascollab.sweep.runner import run_sweep
-from uascollab.sweep.store import read_manifest, read_results
+from uascollab.sweep.store import read_manifest, read_results, short
 from uascollab.sweep.worker import load_run_fn
 
 SPEC_HELP = (
@@ -96,9 +99,12 @@ def register(subparsers: Any) -> None:
     )
     r.add_argument("dir", metavar="DIR", type=Path, help="sweep folder")
     r.add_argument("--out", type=Path, default=None, metavar="FILE.png",
-                   help="figure file (default DIR/report.png)")
+                   help="figure file (default DIR/report.png); "
+                   f"{', '.join(FIGURE_SUFFIXES)}, and .png is added to a name without "
+                   "a suffix")
     r.add_argument("--no-plot", action="store_true", help="print the tables only")
-    r.add_argument("--collision-distance", type=float, default=DEFAULT_COLLISION_DISTANCE_M,
+    r.add_argument("--collision-distance", type=positive_float,
+                   default=DEFAULT_COLLISION_DISTANCE_M,
                    metavar="M", help="metres (default "
                    f"{DEFAULT_COLLISION_DISTANCE_M:g}, half a cell of the paper scenario)")
     r.add_argument("--max-levels", type=positive_int, default=12, metavar="K",
@@ -117,7 +123,11 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run the ``sweep`` command; returns 0 (runs that raised are recorded, not fatal)."""
     run_fn = load_run_fn(args.run_fn) if args.run_fn else None
-    inputs = [args.scenario] if Path(args.scenario).is_file() else []
+    from uascollab.scenario import load_any
+    from uascollab.scenario.inputs import scenario_input_files
+
+    # The scenario file and every file it references (map, vehicle params, recordings)
+    inputs = scenario_input_files(args.scenario, load_any(args.scenario))
     check_output_location(args.out, inputs=inputs)  # before any run starts
     console = Console(stderr=True)
     bar = Progress(
@@ -173,26 +183,38 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep_report(args: argparse.Namespace) -> int:
-    """Run the ``sweep-report`` command; returns 0."""
+    """Run the ``sweep-report`` command; returns 0.
+
+    The figure path is checked before anything is read (:func:`check_figure_path`), and
+    the figure is written atomically, so a failure leaves no partial file.
+    """
     manifest = read_manifest(args.dir)
+    figure = None
+    if not args.no_plot:
+        figure = check_figure_path(args.out or args.dir / "report.png", sweep_dir=args.dir)
     table = read_results(args.dir)
     summaries = summarise(
         table,
         collision_distance=args.collision_distance,
         max_levels=args.max_levels,
         bins=args.bins,
+        source=f"sweep {short(str(args.dir), 120)}",
     )
     console = Console(width=max(120, Console().width), markup=False, highlight=False)
     cmd = manifest.get("command", {})
+    runs, planners = cmd.get("runs"), cmd.get("planners")
+    expected = runs * len(planners) if isinstance(runs, int) and isinstance(planners, list) else 0
     print(
-        f"sweep {args.dir}: scenario {cmd.get('scenario')}, {table.num_rows} of "
-        f"{cmd.get('runs', 0) * len(cmd.get('planners', [])) or '?'} runs recorded; "
+        f"sweep {args.dir}: scenario {short(cmd.get('scenario'), 120)}, {table.num_rows} of "
+        f"{expected or '?'} runs recorded; "
         f"collision = status 'collision' or min separation < {args.collision_distance:g} m"
     )
+    if "min_separation_m" not in table.column_names:
+        print("note: the results have no min_separation_m column: collisions are counted "
+              "from the status only", file=sys.stderr)
     for t in render_table(summaries, title=str(args.dir.name)):
         console.print(t)
-    if not args.no_plot:
-        path = plot_report(table, summaries, args.out or args.dir / "report.png",
-                           collision_distance=args.collision_distance)
+    if figure is not None:
+        path = plot_report(table, summaries, figure, collision_distance=args.collision_distance)
         print(f"figure: {path}")
     return 0

@@ -16,6 +16,14 @@ from uascollab.errors import ScenarioError
 from uascollab.scenario.loader import scenario_from_document, scenario_to_document
 from uascollab.scenario.schema import Scenario
 
+#: Most dot-separated parts of an override path (the scenario document is far shallower,
+#: and a bound keeps a pathological path from exhausting the stack or the memory).
+MAX_PATH_PARTS = 32
+
+
+def _short(path: str, limit: int = 80) -> str:
+    return repr(path if len(path) <= limit else path[: limit - 1] + "…")
+
 
 def _set(node: Any, parts: list[str], value: Any, path: str) -> None:
     head, rest = parts[0], parts[1:]
@@ -63,13 +71,17 @@ def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenari
     Raises
     ------
     ScenarioError
-        If a path cannot be followed or the changed scenario is invalid.
+        If a path cannot be followed, has more than :data:`MAX_PATH_PARTS` parts, or
+        the changed scenario is invalid.
     """
     doc = scenario_to_document(scenario)
     for path, value in overrides.items():
         parts = [p for p in str(path).split(".") if p]
         if not parts:
-            raise ScenarioError([f"override {path!r}: empty path"])
+            raise ScenarioError([f"override {_short(str(path))}: empty path"])
+        if len(parts) > MAX_PATH_PARTS:
+            raise ScenarioError([f"override {_short(str(path))}: {len(parts):,} dot-separated "
+                                 f"parts, more than {MAX_PATH_PARTS}"])
         _set(doc, parts, value, str(path))
     label = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
     return scenario_from_document(doc, f"<{scenario.name} with {label}>")

@@ -178,6 +178,13 @@ class SweepConfig:
         """Number of runs, ``runs * len(planners)``."""
         return self.runs * len(self.planners)
 
+    def run_specs_for(self, run_index: int) -> list[RunSpec]:
+        """The runs of one run index, one per planner (in ``planners`` order)."""
+        values = values_for_run(self.vary, self.seed, run_index)
+        overrides = tuple(values.items())
+        return [RunSpec(run_index, self.seed + run_index, p, self.scenario, overrides)
+                for p in self.planners]
+
     def run_specs(self) -> list[RunSpec]:
         """Every run of the sweep, run index major, planner minor."""
         out: list[RunSpec] = []

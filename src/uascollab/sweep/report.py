@@ -34,6 +34,9 @@ labelled ``[lo, hi]`` to three significant digits; any other option with at most
 from __future__ import annotations
 
 import math
+import os
+import stat
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +54,10 @@ from uascollab.errors import SweepError
 DEFAULT_COLLISION_DISTANCE_M = 0.5
 #: Two-sided 95 % normal quantile used by :func:`wilson_interval`.
 Z_95 = 1.959963984540054
+#: Suffixes of the figure file (matplotlib formats); a name without one gets ``.png``.
+FIGURE_SUFFIXES: tuple[str, ...] = (".png", ".pdf", ".svg")
+#: Longest file name, bytes (the usual ``NAME_MAX``).
+MAX_NAME_BYTES = 255
 #: Percentiles of minimum separation reported, percent.
 SEPARATION_PERCENTILES: tuple[int, ...] = (5, 25, 50, 75, 95)
 
@@ -145,10 +152,84 @@ def _col(table: pa.Table, name: str, dtype: Any = float) -> NDArray[Any]:
     return np.array(values, dtype=object)
 
 
+#: Numeric columns the summary reads (optional: a missing one gives NaN statistics).
+NUMERIC_COLUMNS: tuple[str, ...] = (
+    "min_separation_m", "mns_intrusions", "planner_ms_median", "planner_ms_max")
+#: Text columns the summary reads.
+TEXT_COLUMNS: tuple[str, ...] = ("planner", "status", "error")
+
+
+def _is_text(typ: pa.DataType) -> bool:
+    return bool(pa.types.is_null(typ) or pa.types.is_string(typ)
+                or pa.types.is_large_string(typ))
+
+
+def _is_number(typ: pa.DataType) -> bool:
+    return bool(pa.types.is_null(typ) or pa.types.is_integer(typ)
+                or pa.types.is_floating(typ))
+
+
+def _sample(table: pa.Table, name: str) -> str:
+    """The first non-null value of a column, shortened, for messages."""
+    from uascollab.sweep.store import short
+
+    col = table[name].drop_null()
+    return short(col[0].as_py()) if len(col) else "null"
+
+
+def check_columns(table: pa.Table, source: str = "the results table") -> None:
+    """Refuse a results table the summary cannot be computed from.
+
+    ``planner`` (text) is required; ``status`` (text) is required unless every run
+    raised, and must be set on every run that did not raise; ``error`` is text; the
+    columns of :data:`NUMERIC_COLUMNS` are numbers when present.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+    source : str
+        Named in the message (the sweep folder's results).
+
+    Raises
+    ------
+    SweepError
+        Naming ``source``, the column, its type and a sample value.
+    """
+    names = set(table.column_names)
+    if "planner" not in names:
+        raise SweepError(f"{source}: column 'planner' is missing")
+    for name in TEXT_COLUMNS:
+        if name in names and not _is_text(table[name].type):
+            raise SweepError(f"{source}: column {name!r} has type {table[name].type} "
+                             f"(e.g. {_sample(table, name)}), expected text")
+    for name in NUMERIC_COLUMNS:
+        if name in names and not _is_number(table[name].type):
+            raise SweepError(f"{source}: column {name!r} has type {table[name].type} "
+                             f"(e.g. {_sample(table, name)}), expected numbers")
+    ran = np.ones(table.num_rows, dtype=bool)
+    if "error" in names:
+        ran = np.array([v is None for v in table["error"].to_pylist()], dtype=bool)
+    if not ran.any():
+        return  # every run raised: no status to read
+    if "status" not in names:
+        raise SweepError(f"{source}: column 'status' is missing although {int(ran.sum())} "
+                         "runs did not raise; success and outcome rates cannot be computed")
+    status = table["status"].to_pylist()
+    unset = [i for i in np.flatnonzero(ran) if status[i] is None]
+    if unset:
+        i = int(unset[0])
+        where = ""
+        if "run_index" in names:
+            where = f" (e.g. run_index {_sample(table.slice(i, 1), 'run_index')})"
+        raise SweepError(f"{source}: column 'status' is null in {len(unset)} runs that did "
+                         f"not raise{where}; the results are damaged")
+
+
 def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[Any]]:
     """Per-run flags and values used by the summary, each of shape (n_rows,)."""
-    if not collision_distance > 0:
-        raise SweepError(f"collision distance must be > 0 m, got {collision_distance}")
+    if not (math.isfinite(collision_distance) and collision_distance > 0):
+        raise SweepError(
+            f"collision distance must be a finite number > 0 m, got {collision_distance}")
     status = _col(table, "status", object)
     error = _col(table, "error", object)
     min_sep = _col(table, "min_separation_m")
@@ -257,6 +338,7 @@ def summarise(
     collision_distance: float = DEFAULT_COLLISION_DISTANCE_M,
     max_levels: int = 12,
     bins: int = 4,
+    source: str = "the results table",
 ) -> list[GroupSummary]:
     """Summarise a results table per planner, then per planner and varied value.
 
@@ -268,13 +350,22 @@ def summarise(
         Metres, see the module docstring.
     max_levels, bins : int
         See :func:`factor_levels`.
+    source : str
+        Where the table comes from, named in error messages.
 
     Returns
     -------
     list of GroupSummary
+
+    Raises
+    ------
+    SweepError
+        No rows, a bad collision distance, or columns the summary cannot use
+        (:func:`check_columns`).
     """
     if table.num_rows == 0:
         raise SweepError("the sweep has no recorded runs yet")
+    check_columns(table, source)
     o = outcomes(table, collision_distance)
     planners = sorted(set(o["planner"].tolist()))
     out = [_group(o, o["planner"] == p, p, None, None) for p in planners]
@@ -332,6 +423,94 @@ def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> lis
     return [rates, safety]
 
 
+def _refuse_non_file(p: Path, option: str) -> None:
+    from uascollab.sweep.store import short
+
+    try:
+        info = os.lstat(p)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise SweepError(f"{option} {short(str(p), 120)}: cannot be used "
+                         f"({exc.strerror or type(exc).__name__})") from None
+    if stat.S_ISLNK(info.st_mode):
+        raise SweepError(f"{option} {short(str(p), 120)} is a symbolic link; give the "
+                         "file itself")
+    if stat.S_ISDIR(info.st_mode):
+        raise SweepError(f"{option} {short(str(p), 120)} is a folder; give a file name "
+                         "such as report.png")
+    if not stat.S_ISREG(info.st_mode):
+        raise SweepError(f"{option} {short(str(p), 120)} exists and is not a regular file "
+                         "(a device, FIFO or socket)")
+
+
+def check_figure_path(path: str | os.PathLike[str], sweep_dir: str | os.PathLike[str] | None
+                      = None, option: str = "--out") -> Path:
+    """The file the figure goes to, checked before any work is done.
+
+    A name without a suffix gets ``.png``; the suffix must be one of
+    :data:`FIGURE_SUFFIXES`. Refused: an existing target that is not a regular file
+    (a folder, device, FIFO or symbolic link), a missing parent folder or one that
+    cannot be written, a name longer than :data:`MAX_NAME_BYTES` bytes, and a place
+    inside ``sweep_dir/results`` (which must stay a pure Parquet dataset).
+
+    Parameters
+    ----------
+    path : path
+        The figure file asked for.
+    sweep_dir : path, optional
+        The sweep folder being reported on.
+    option : str
+        The option named in messages.
+
+    Returns
+    -------
+    Path
+        The file that will be written (with its suffix).
+
+    Raises
+    ------
+    SweepError
+        The message names the file and the reason.
+    """
+    from uascollab.sweep.store import RESULTS, short
+
+    p = Path(path)
+    shown = short(str(p), 120)
+    _refuse_non_file(p, option)
+    if not p.suffix:
+        p = p.with_name(p.name + ".png")
+        _refuse_non_file(p, option)
+    elif p.suffix.lower() not in FIGURE_SUFFIXES:
+        raise SweepError(f"{option} {shown}: the figure format {short(p.suffix, 20)} is not "
+                         f"supported; use {', '.join(FIGURE_SUFFIXES)} (a name without a "
+                         "suffix gets .png)")
+    if len(os.fsencode(p.name)) > MAX_NAME_BYTES:
+        raise SweepError(f"{option} {shown}: the file name is longer than "
+                         f"{MAX_NAME_BYTES} bytes")
+    parent = p.parent
+    if not parent.is_dir():
+        reason = "does not exist" if not parent.exists() else "is not a folder"
+        raise SweepError(f"{option} {shown}: the folder {short(str(parent), 120)} {reason}")
+    if sweep_dir is not None:
+        res = Path(sweep_dir) / RESULTS
+        try:
+            inside = res.exists() and parent.resolve().is_relative_to(res.resolve())
+        except (OSError, RuntimeError):
+            inside = False
+        if inside:
+            raise SweepError(f"{option} {shown}: refused inside the sweep's results folder "
+                             "(it must hold only Parquet parts)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".report-", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise SweepError(f"{option} {shown}: cannot write in {short(str(parent), 120)} "
+                         f"({exc.strerror or type(exc).__name__})") from None
+    return p
+
+
 def plot_report(
     table: pa.Table,
     summaries: Sequence[GroupSummary],
@@ -345,13 +524,25 @@ def plot_report(
     step (box plot over runs); then, for each varied option, success and collision
     rates against its levels per planner.
 
+    The file is written to a temporary file in the same folder and renamed into
+    place, so a failure never leaves a partial figure; ``path`` is checked first with
+    :func:`check_figure_path` (a name without a suffix gets ``.png``).
+
     Returns
     -------
     Path
-        ``path``.
+        The file written.
+
+    Raises
+    ------
+    SweepError
+        ``path`` is refused by :func:`check_figure_path`, or cannot be written.
     """
     from matplotlib.figure import Figure
 
+    from uascollab.sweep.store import short
+
+    target = check_figure_path(path)
     o = outcomes(table, collision_distance)
     planners = [s.planner for s in summaries if s.factor is None]
     factors = list(dict.fromkeys(s.factor for s in summaries if s.factor is not None))
@@ -407,6 +598,23 @@ def plot_report(
         ax.legend(fontsize=7)
     for j in range(len(factors), 4 * (n_rows - 1)):
         axes[1 + j // 4, j % 4].set_visible(False)
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    return path
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.stem[:40]}-", suffix=".tmp",
+                                   dir=target.parent)
+    except OSError as exc:
+        raise SweepError(f"figure {short(str(target), 120)}: cannot write "
+                         f"({exc.strerror or type(exc).__name__})") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, dpi=100, format=target.suffix[1:].lower())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise SweepError(f"figure {short(str(target), 120)}: cannot write "
+                         f"({exc.strerror or type(exc).__name__})") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target

@@ -12,13 +12,22 @@ from pathlib import Path
 from typing import Any
 
 from uascollab import __version__
-from uascollab.errors import SweepError
-from uascollab.sweep.backends import run_dask, run_local
+from uascollab.errors import ScenarioError, SweepError
+from uascollab.sweep.backends import _import_distributed, dask_client, run_dask, run_local
 from uascollab.sweep.plan import RunSpec, SweepConfig, callable_name, check_planners
 from uascollab.sweep.plan import resolve_scenario as _resolve
 from uascollab.sweep.schema import SIM_METRICS, provenance
 from uascollab.sweep.spec import VarySpec, parse_vary
-from uascollab.sweep.store import ResultStore, check_manifest, sweep_lock
+from uascollab.sweep.store import (
+    JOURNAL,
+    LOCK,
+    MANIFEST,
+    RESULTS,
+    ResultStore,
+    check_manifest,
+    short,
+    sweep_lock,
+)
 from uascollab.sweep.worker import RunFn, RunOutcome, check_simulation, make_row, simulate_run
 
 #: ``progress(done, total, row)``: called once at the start (``row=None``, ``done`` =
@@ -90,6 +99,98 @@ def _sweep_fidelity(config: SweepConfig) -> str | None:
         if v.name == "fidelity":
             return ",".join(str(x) for x in v.values) if v.values else None
     return _fidelity(config.scenario)
+
+
+#: Enumerated options with more values than this have only their first, last, smallest
+#: and largest values checked up front (each check re-validates the scenario, ~2 ms).
+MAX_CHECKED_VALUES = 1000
+#: Longest file name, bytes (the usual ``NAME_MAX``).
+MAX_NAME_BYTES = 255
+
+
+def _checked_values(spec: VarySpec) -> list[Any]:
+    """The values of an enumerated or ``choice`` option to check before the sweep."""
+    values = list(dict.fromkeys(spec.values))
+    if spec.kind in ("range", "linspace") and len(values) > MAX_CHECKED_VALUES:
+        nums = [v for v in values if isinstance(v, int | float)]
+        values = list(dict.fromkeys([values[0], values[-1], min(nums), max(nums)]))
+    return values
+
+
+def check_vary_values(config: SweepConfig) -> None:
+    """Apply every listed value of every enumerated or ``choice`` option up front.
+
+    Each value is applied, in turn, with the other options at their values of run 0,
+    so that a bad value is an error before any run starts rather than a run recorded
+    as raised. Ranges and linspaces of more than :data:`MAX_CHECKED_VALUES` values
+    have their ends and extremes checked; ``uniform``, ``normal`` and ``randint`` are
+    drawn per run and not checked here.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the option and the (shortened) value.
+    """
+    first = config.run_specs_for(0)[0]
+    base = dict(first.overrides)
+    for spec in config.vary:
+        if spec.kind not in ("list", "range", "linspace", "choice"):
+            continue
+        for value in _checked_values(spec):
+            overrides = tuple({**base, spec.name: value}.items())
+            try:
+                check_simulation(RunSpec(0, first.seed, first.planner, first.scenario,
+                                         overrides))
+            except ScenarioError as exc:
+                head = f"--vary {short(spec.text or spec.name, 80)}: value {short(value)}"
+                raise ScenarioError([f"{head}: {m}" for m in exc.messages]) from None
+
+
+def check_out_name(out: Path) -> None:
+    """Refuse an ``--out`` with a path component longer than the file system allows.
+
+    Raises
+    ------
+    SweepError
+        Before anything is created or run.
+    """
+    for part in Path(os.path.abspath(out)).parts:
+        if len(os.fsencode(part)) > MAX_NAME_BYTES:
+            raise SweepError(f"--out {short(str(out), 120)}: the name {short(part, 40)} is "
+                             f"{len(os.fsencode(part))} bytes, longer than the "
+                             f"{MAX_NAME_BYTES} a file system allows")
+
+
+def _make_folder(out: Path) -> list[Path]:
+    """Create ``out`` and its missing parents; returns the folders created, outermost first."""
+    missing: list[Path] = []
+    p = out
+    while not p.exists() and not p.is_symlink() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    out.mkdir(parents=True, exist_ok=True)
+    return list(reversed(missing))
+
+
+def _remove_created(created: Sequence[Path]) -> None:
+    """Undo :func:`_make_folder` after a failure before any run was recorded.
+
+    Removes only the sweep's own files (manifest, lock, journal, an empty ``results``)
+    and then the folders created, each only if it is empty: nothing else is touched.
+    """
+    if not created:
+        return
+    out = created[-1]
+    for name in (MANIFEST, LOCK, JOURNAL, f".{MANIFEST}.tmp"):
+        try:
+            (out / name).unlink()
+        except OSError:
+            pass
+    for folder in (out / RESULTS, *reversed(created)):
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
 
 
 def build_config(
@@ -201,53 +302,73 @@ def run_sweep(
                 f"(it must be a module-level function): {exc}"
             ) from None
     if run_fn is None:
-        check_simulation(config.run_specs()[0])
+        check_vary_values(config)
+        check_simulation(config.run_specs_for(0)[0])
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1:
         raise SweepError(f"--workers must be >= 1, got {n_workers}")
     out = Path(out)
+    check_out_name(out)
     meta = {"version": __version__, "argv": list(sys.argv), "created": time.time()}
-    with sweep_lock(out):
-        resumed = check_manifest(out, config.identity(), meta)
-        declared = SIM_METRICS if run_fn is None else getattr(run_fn, "metric_schema", None)
-        prov = provenance(command=list(sys.argv), scenario=config.scenario,
-                          scenario_sha256=config.scenario_sha256 or _embedded_sha(config),
-                          seed=config.seed,
-                          fidelity=_sweep_fidelity(config) if run_fn is None else None,
-                          run_fn=config.run_fn)
-        store = ResultStore(out, batch_size=batch_size, flush_interval_s=flush_interval_s,
-                            vary=config.vary, metrics=declared, provenance=prov)
-        try:
-            done_keys = store.open()
-            todo = [s for s in config.run_specs() if s.key not in done_keys]
-            skipped = config.total - len(todo)
-            counts = {"done": skipped, "completed": 0, "errors": 0}
-            if progress is not None:
-                progress(skipped, config.total, None)
-
-            def on_done(spec: RunSpec, outcome: RunOutcome, attempts: int) -> None:
-                row = make_row(spec, outcome, attempts)
-                store.append(row)
-                counts["done"] += 1
-                counts["completed"] += 1
-                counts["errors"] += int(outcome.error is not None)
+    # Refuse a folder holding something else before creating or locking anything.
+    check_manifest(out, config.identity(), meta, write=False)
+    client: Any = scheduler
+    close_client: Callable[[], None] = lambda: None  # noqa: E731
+    if isinstance(scheduler, str) and scheduler != "local-dask":
+        client, close_client = dask_client(scheduler, workers)  # connect before creating
+    elif scheduler is not None:
+        _import_distributed()
+    counts = {"done": 0, "completed": 0, "errors": 0}
+    created: list[Path] = []
+    try:
+        created = _make_folder(out)
+        with sweep_lock(out):
+            resumed = check_manifest(out, config.identity(), meta)
+            declared = SIM_METRICS if run_fn is None else getattr(run_fn, "metric_schema", None)
+            prov = provenance(command=list(sys.argv), scenario=config.scenario,
+                              scenario_sha256=config.scenario_sha256 or _embedded_sha(config),
+                              seed=config.seed,
+                              fidelity=_sweep_fidelity(config) if run_fn is None else None,
+                              run_fn=config.run_fn)
+            store = ResultStore(out, batch_size=batch_size, flush_interval_s=flush_interval_s,
+                                vary=config.vary, metrics=declared, provenance=prov)
+            try:
+                done_keys = store.open()
+                todo = [s for s in config.run_specs() if s.key not in done_keys]
+                skipped = config.total - len(todo)
+                counts["done"] = skipped
                 if progress is not None:
-                    progress(counts["done"], config.total, row)
+                    progress(skipped, config.total, None)
 
-            deaths = 0
-            if todo:
-                if scheduler is None:
-                    deaths = run_local(
-                        todo, fn, on_done, workers=min(n_workers, len(todo)),
-                        max_retries=max_retries,
-                    )
-                else:
-                    run_dask(
-                        todo, fn, on_done, scheduler=scheduler, workers=workers,
-                        max_retries=max_retries,
-                    )
-        finally:
-            store.close()
+                def on_done(spec: RunSpec, outcome: RunOutcome, attempts: int) -> None:
+                    row = make_row(spec, outcome, attempts)
+                    store.append(row)
+                    counts["done"] += 1
+                    counts["completed"] += 1
+                    counts["errors"] += int(outcome.error is not None)
+                    if progress is not None:
+                        progress(counts["done"], config.total, row)
+
+                deaths = 0
+                if todo:
+                    if scheduler is None:
+                        deaths = run_local(
+                            todo, fn, on_done, workers=min(n_workers, len(todo)),
+                            max_retries=max_retries,
+                        )
+                    else:
+                        run_dask(
+                            todo, fn, on_done, scheduler=client, workers=workers,
+                            max_retries=max_retries,
+                        )
+            finally:
+                store.close()
+    except BaseException:
+        if created and counts["completed"] == 0:
+            _remove_created(created)  # a new folder and nothing recorded: leave no trace
+        raise
+    finally:
+        close_client()
     return SweepOutcome(
         out=out,
         total=config.total,

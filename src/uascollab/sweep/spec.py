@@ -45,6 +45,11 @@ _CALL_RE = re.compile(r"^\s*([a-z]+)\s*\((.*)\)\s*$", re.DOTALL)
 _NUMBER_RE = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 _INT_RE = re.compile(r"^[+-]?\d+$")
 
+#: Most dot-separated parts of a NAME (a scenario document is far shallower).
+MAX_NAME_PARTS = 32
+#: Longest text of an option quoted in a message, characters.
+MAX_QUOTED_CHARS = 80
+
 #: Most values one enumerated option may have (a range or linspace is refused beyond,
 #: before its values are made).
 MAX_ENUMERATED_VALUES = 100_000
@@ -127,11 +132,30 @@ class VarySpec:
         return self.values[int(rng.integers(len(self.values)))]
 
 
-def parse_scalar(token: str) -> Scalar:
+def _q(text: object, limit: int = MAX_QUOTED_CHARS) -> str:
+    """``repr`` of a user's text, cut to ``limit`` characters (``…`` marks the cut)."""
+    s = str(text)
+    r = repr(s if len(s) <= limit else s[: limit - 1] + "…")
+    return r
+
+
+def parse_scalar(token: str, option: str = "") -> Scalar:
     """Read one literal of a SPEC: int, float, ``true``/``false``, ``null`` or text.
 
     Quoted text (``'a,b'`` or ``"a,b"``) is returned without its quotes and never
     converted to a number.
+
+    Parameters
+    ----------
+    token : str
+        The literal.
+    option : str
+        The whole ``--vary`` option, named in messages.
+
+    Raises
+    ------
+    SweepError
+        An integer literal too long for Python to convert (more than 4300 digits).
     """
     tok = token.strip()
     if len(tok) >= 2 and tok[0] == tok[-1] and tok[0] in "'\"":
@@ -142,7 +166,13 @@ def parse_scalar(token: str) -> Scalar:
     if low in ("null", "none"):
         return None
     if _INT_RE.match(tok):
-        return int(tok)
+        try:
+            return int(tok)
+        except ValueError:  # more digits than sys.get_int_max_str_digits()
+            raise SweepError(
+                f"--vary {_q(option or tok)}: the integer {_q(tok, 30)} has {len(tok):,} "
+                "characters, too many to be a value"
+            ) from None
     if _NUMBER_RE.match(tok) or low in ("inf", "+inf", "-inf"):
         return float(tok)
     return tok
@@ -167,23 +197,24 @@ def _split_args(body: str, option: str) -> list[str]:
         else:
             buf.append(ch)
     if quote:
-        raise SweepError(f"--vary {option!r}: unterminated quote {quote}")
+        raise SweepError(f"--vary {_q(option)}: unterminated quote {quote}")
     if len(parts) + 1 > MAX_ENUMERATED_VALUES:
-        raise SweepError(f"--vary {option!r}: more than {MAX_ENUMERATED_VALUES:,} values")
+        raise SweepError(f"--vary {_q(option)}: more than {MAX_ENUMERATED_VALUES:,} values")
     parts.append("".join(buf))
     if any(not p.strip() for p in parts):
-        raise SweepError(f"--vary {option!r}: empty value in {body!r}")
+        raise SweepError(f"--vary {_q(option)}: empty value in {_q(body)}")
     return parts
 
 
 def _numbers(args: list[str], option: str, kind: str, count: int) -> list[float]:
     if len(args) != count:
-        raise SweepError(f"--vary {option!r}: {kind} takes {count} arguments, got {len(args)}")
+        raise SweepError(f"--vary {_q(option)}: {kind} takes {count} arguments, got {len(args)}")
     out: list[float] = []
     for a in args:
-        v = parse_scalar(a)
+        v = parse_scalar(a, option)
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise SweepError(f"--vary {option!r}: {kind} needs finite numbers, got {a.strip()!r}")
+            raise SweepError(
+                f"--vary {_q(option)}: {kind} needs finite numbers, got {_q(a.strip(), 30)}")
         out.append(float(v))
     return out
 
@@ -191,10 +222,10 @@ def _numbers(args: list[str], option: str, kind: str, count: int) -> list[float]
 def _integers(args: list[str], option: str, kind: str) -> list[int]:
     out: list[int] = []
     for a in args:
-        v = parse_scalar(a)
+        v = parse_scalar(a, option)
         if isinstance(v, bool) or not isinstance(v, int):
             raise SweepError(
-                f"--vary {option!r}: {kind} needs integers, got {a.strip()!r}"
+                f"--vary {_q(option)}: {kind} needs integers, got {_q(a.strip(), 30)}"
                 + (" (use linspace for floats)" if kind == "range" else "")
             )
         out.append(v)
@@ -229,48 +260,53 @@ def parse_vary(option: str) -> VarySpec:
     (0.0, 4.0)
     """
     if "=" not in option:
-        raise SweepError(f"--vary {option!r}: expected NAME=SPEC")
+        raise SweepError(f"--vary {_q(option)}: expected NAME=SPEC")
     name, spec = (s.strip() for s in option.split("=", 1))
+    if name.count(".") + 1 > MAX_NAME_PARTS:
+        raise SweepError(f"--vary {_q(option)}: the name has {name.count('.') + 1:,} "
+                         f"dot-separated parts, more than {MAX_NAME_PARTS}")
     if not _NAME_RE.match(name):
-        raise SweepError(f"--vary {option!r}: bad name {name!r} (a dotted path like planner.c0)")
+        raise SweepError(
+            f"--vary {_q(option)}: bad name {_q(name)} (a dotted path like planner.c0)")
     if name in RESERVED_NAMES:
-        raise SweepError(f"--vary {option!r}: {name} cannot be varied: {RESERVED_NAMES[name]}")
+        raise SweepError(f"--vary {_q(option)}: {name} cannot be varied: "
+                         f"{RESERVED_NAMES[name]}")
     if not spec:
-        raise SweepError(f"--vary {option!r}: empty SPEC")
+        raise SweepError(f"--vary {_q(option)}: empty SPEC")
     call = _CALL_RE.match(spec)
     if call is None:
         body = spec[1:-1] if spec.startswith("[") and spec.endswith("]") else spec
         if spec.startswith("[") != spec.endswith("]"):
-            raise SweepError(f"--vary {option!r}: unbalanced brackets in {spec!r}")
-        values = tuple(parse_scalar(a) for a in _split_args(body, option))
+            raise SweepError(f"--vary {_q(option)}: unbalanced brackets in {_q(spec)}")
+        values = tuple(parse_scalar(a, option) for a in _split_args(body, option))
         return VarySpec(name, "list", values=values, text=option)
     func, body = call.group(1), call.group(2)
     args = _split_args(body, option) if body.strip() else []
     if func == "range":
         if len(args) not in (1, 2, 3):
-            raise SweepError(f"--vary {option!r}: range takes 1 to 3 arguments, got {len(args)}")
+            raise SweepError(f"--vary {_q(option)}: range takes 1 to 3 arguments, got {len(args)}")
         ints = _integers(args, option, "range")
         if len(ints) == 3 and ints[2] == 0:
-            raise SweepError(f"--vary {option!r}: range step must not be 0")
+            raise SweepError(f"--vary {_q(option)}: range step must not be 0")
         if len(range(*ints)) > MAX_ENUMERATED_VALUES:
             raise SweepError(
-                f"--vary {option!r}: range has {len(range(*ints)):,} values, more than "
+                f"--vary {_q(option)}: range has {len(range(*ints)):,} values, more than "
                 f"{MAX_ENUMERATED_VALUES:,} (use uniform(a,b) or randint(a,b) to sample)"
             )
         rvalues = tuple(range(*ints))
         if not rvalues:
-            raise SweepError(f"--vary {option!r}: range is empty")
+            raise SweepError(f"--vary {_q(option)}: range is empty")
         return VarySpec(name, "range", values=rvalues, text=option)
     if func == "linspace":
         if len(args) != 3:
-            raise SweepError(f"--vary {option!r}: linspace takes 3 arguments, got {len(args)}")
+            raise SweepError(f"--vary {_q(option)}: linspace takes 3 arguments, got {len(args)}")
         a, b = _numbers(args[:2], option, "linspace", 2)
         (n,) = _integers(args[2:], option, "linspace")
         if n < 1:
-            raise SweepError(f"--vary {option!r}: linspace needs n >= 1, got {n}")
+            raise SweepError(f"--vary {_q(option)}: linspace needs n >= 1, got {n}")
         if n > MAX_ENUMERATED_VALUES:
             raise SweepError(
-                f"--vary {option!r}: linspace has {n:,} values, more than "
+                f"--vary {_q(option)}: linspace has {n:,} values, more than "
                 f"{MAX_ENUMERATED_VALUES:,} (use uniform(a,b) to sample)"
             )
         lvalues = tuple(float(v) for v in np.linspace(a, b, n))
@@ -278,23 +314,24 @@ def parse_vary(option: str) -> VarySpec:
     if func in ("uniform", "normal"):
         p = _numbers(args, option, func, 2)
         if func == "uniform" and not p[0] < p[1]:
-            raise SweepError(f"--vary {option!r}: uniform needs a < b, got a={p[0]}, b={p[1]}")
+            raise SweepError(f"--vary {_q(option)}: uniform needs a < b, got a={p[0]}, b={p[1]}")
         if func == "normal" and p[1] < 0:
-            raise SweepError(f"--vary {option!r}: normal needs sigma >= 0, got {p[1]}")
+            raise SweepError(f"--vary {_q(option)}: normal needs sigma >= 0, got {p[1]}")
         return VarySpec(name, func, params=(p[0], p[1]), text=option)
     if func == "randint":
         if len(args) != 2:
-            raise SweepError(f"--vary {option!r}: randint takes 2 arguments, got {len(args)}")
+            raise SweepError(f"--vary {_q(option)}: randint takes 2 arguments, got {len(args)}")
         lo, hi = _integers(args, option, "randint")
         if lo > hi:
-            raise SweepError(f"--vary {option!r}: randint needs a <= b, got a={lo}, b={hi}")
+            raise SweepError(f"--vary {_q(option)}: randint needs a <= b, got a={lo}, b={hi}")
         return VarySpec(name, "randint", params=(float(lo), float(hi)), text=option)
     if func == "choice":
         if not args:
-            raise SweepError(f"--vary {option!r}: choice needs at least one value")
-        return VarySpec(name, "choice", values=tuple(parse_scalar(a) for a in args), text=option)
+            raise SweepError(f"--vary {_q(option)}: choice needs at least one value")
+        return VarySpec(name, "choice", values=tuple(parse_scalar(a, option) for a in args),
+                         text=option)
     raise SweepError(
-        f"--vary {option!r}: unknown function {func!r} "
+        f"--vary {_q(option)}: unknown function {_q(func, 30)} "
         "(use a list, range, linspace, uniform, normal, choice or randint)"
     )
 
@@ -305,7 +342,7 @@ def parse_varies(options: Sequence[str]) -> tuple[VarySpec, ...]:
     seen: set[str] = set()
     for s in specs:
         if s.name in seen:
-            raise SweepError(f"--vary {s.name!r} is given more than once")
+            raise SweepError(f"--vary {_q(s.name)} is given more than once")
         seen.add(s.name)
     return specs
 

@@ -23,11 +23,14 @@ by any Parquet reader (pandas, pyarrow.dataset, DuckDB): every part has the one 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
 import re
+import reprlib
 import socket
+import stat
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -55,6 +58,100 @@ RESULTS = "results"
 _PART_RE = re.compile(r"^part-(\d{6})\.parquet$")
 #: Format version written to the manifest.
 FORMAT_VERSION = 1
+#: Largest manifest or journal read, bytes (a sweep's are a few KiB to a few MiB).
+MAX_TEXT_BYTES = 256 * 1024 * 1024
+#: Longest value quoted in an error message, characters.
+MAX_QUOTED_CHARS = 60
+#: Columns a part must have, with no null value: a run's identity.
+KEY_COLUMNS: tuple[str, ...] = ("run_index", "planner")
+
+
+def short(value: object, limit: int = MAX_QUOTED_CHARS) -> str:
+    """A bounded ``repr`` of a value for error messages (long text cut with ``…``).
+
+    Parameters
+    ----------
+    value : object
+        The value to quote.
+    limit : int
+        Longest result, characters.
+
+    Returns
+    -------
+    str
+    """
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 2, 4, 4, 4, 4
+    r.maxstring = r.maxother = r.maxlong = limit
+    try:
+        text = r.repr(value)
+    except ValueError:  # an int past Python's digit limit for str()
+        text = f"<{type(value).__name__} too long to show>"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _where(path: PathLike) -> str:
+    """A path for messages: quoted and shortened."""
+    return short(os.fspath(path), 120)
+
+
+def _read_regular(path: Path, what: str) -> bytes:
+    """The bytes of a regular file, refusing folders, FIFOs, devices and huge files.
+
+    The file is opened without blocking and checked on its descriptor, so a FIFO never
+    hangs the reader.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist (callers turn this into their own message).
+    SweepError
+        ``path`` is not a regular file, is larger than :data:`MAX_TEXT_BYTES` or cannot
+        be read.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except FileNotFoundError:
+        if os.path.islink(path):
+            raise SweepError(f"{what} {_where(path)} is a dangling symbolic link") from None
+        raise
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise SweepError(f"{what} {_where(path)} is a symbolic link loop") from None
+        if exc.errno == errno.EISDIR:
+            raise SweepError(f"{what} {_where(path)} is a folder, not a file") from None
+        raise SweepError(f"{what} {_where(path)} cannot be read: "
+                         f"{exc.strerror or type(exc).__name__}") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise SweepError(f"{what} {_where(path)} is a folder, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise SweepError(f"{what} {_where(path)} is not a regular file "
+                             "(a FIFO, socket or device)")
+        if info.st_size > MAX_TEXT_BYTES:
+            raise SweepError(f"{what} {_where(path)} is {info.st_size:,} bytes, more than "
+                             f"{MAX_TEXT_BYTES:,}")
+        os.set_blocking(fd, True)
+        chunks: list[bytes] = []
+        while chunk := os.read(fd, 1 << 20):
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise SweepError(f"{what} {_where(path)} cannot be read: "
+                         f"{exc.strerror or type(exc).__name__}") from None
+    finally:
+        os.close(fd)
+
+
+def _read_text(path: Path, what: str) -> str:
+    """A regular file's text (UTF-8), see :func:`_read_regular`."""
+    data = _read_regular(path, what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SweepError(f"{what} {_where(path)} is not UTF-8 text "
+                         f"(byte {exc.start}: {short(data[exc.start:exc.start + 4])})") from None
 
 
 @contextlib.contextmanager
@@ -95,7 +192,64 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str, Any]) -> bool:
+def _manifest_path(out: Path) -> Path:
+    """``out / manifest.json``, after checking that ``out`` is a folder."""
+    if not out.exists():
+        raise SweepError(f"{_where(out)} is not a sweep folder (no such folder)")
+    if not out.is_dir():
+        raise SweepError(f"{_where(out)} is not a sweep folder (it is a file, not a folder)")
+    return out / MANIFEST
+
+
+def _load_manifest(path: Path) -> dict[str, Any]:
+    """Read and check a manifest: a JSON object whose ``command`` fields have their types.
+
+    Raises
+    ------
+    FileNotFoundError
+        No manifest (callers word the message).
+    SweepError
+        Not a regular file, not UTF-8 JSON, not an object, or a field of the wrong type;
+        the message names the file, the field and the shortened value.
+    """
+    text = _read_text(path, "manifest")
+    try:
+        doc = json.loads(text)
+    except RecursionError:
+        raise SweepError(f"manifest {_where(path)} is nested too deeply") from None
+    except ValueError as exc:
+        raise SweepError(f"manifest {_where(path)} is not valid JSON: {short(str(exc), 120)}"
+                         ) from None
+    if not isinstance(doc, dict):
+        raise SweepError(f"manifest {_where(path)} is not a sweep manifest: expected a JSON "
+                         f"object, got {type(doc).__name__} {short(doc)}")
+    command = doc.get("command")
+    if not isinstance(command, dict):
+        raise SweepError(f"manifest {_where(path)}: field 'command' is {short(command)}, "
+                         "expected an object of the sweep's parameters")
+    checks: tuple[tuple[str, Any, str], ...] = (
+        ("runs", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
+         "an integer >= 1"),
+        ("planners", lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
+         "a list of planner names"),
+        ("vary", lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
+         "a list of NAME=SPEC texts"),
+        ("scenario", lambda v: isinstance(v, str), "a text"),
+        ("seed", lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+    )
+    for name, ok, expected in checks:
+        if name in command and not ok(command[name]):
+            raise SweepError(f"manifest {_where(path)}: field 'command.{name}' is "
+                             f"{short(command[name])}, expected {expected}")
+    extended = doc.get("extended_from", [])
+    if not isinstance(extended, list):
+        raise SweepError(f"manifest {_where(path)}: field 'extended_from' is "
+                         f"{short(extended)}, expected a list of run counts")
+    return doc
+
+
+def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str, Any],
+                   *, write: bool = True) -> bool:
     """Write the manifest of a new sweep, or check that ``out`` holds the same sweep.
 
     A sweep asked for with more ``runs`` than the folder's manifest records, and
@@ -105,11 +259,15 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
     Parameters
     ----------
     out : str or os.PathLike
-        The sweep folder (must exist; call under :func:`sweep_lock`).
+        The sweep folder (must exist when ``write``; call under :func:`sweep_lock`).
     identity : mapping
         :meth:`SweepConfig.identity` of this invocation.
     meta : mapping
         Extra information recorded but not compared (version, argv, ...).
+    write : bool
+        ``False`` only checks, changing nothing (a missing ``out`` is a new sweep):
+        used before the folder is created or locked, so that a refused folder is left
+        exactly as it was.
 
     Returns
     -------
@@ -120,28 +278,28 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
     ------
     SweepError
         The folder holds a different sweep (the message lists the differing fields),
-        fewer runs than it already holds, or other files and no manifest.
+        fewer runs than it already holds, a damaged manifest, or other files and no
+        manifest.
     """
     from uascollab.sweep.plan import identity_differences
 
     out = Path(out)
-    path = out / MANIFEST
-    if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-            old_identity = old["command"]
-        except (ValueError, KeyError, TypeError) as exc:
-            raise SweepError(f"{str(path)!r} is not a sweep manifest: {exc}") from None
+    if not write and not out.exists():
+        return False
+    path = _manifest_path(out)
+    if path.exists() or path.is_symlink():
+        old = _load_manifest(path)
+        old_identity = old["command"]
         new_runs, old_runs = identity.get("runs"), old_identity.get("runs")
         same_but_runs = not identity_differences(
             {**old_identity, "runs": None}, {**dict(identity), "runs": None})
         if same_but_runs and isinstance(new_runs, int) and isinstance(old_runs, int):
             if new_runs < old_runs:
                 raise SweepError(
-                    f"{str(out)!r} holds a sweep of {old_runs} runs; --runs {new_runs} is "
+                    f"{_where(out)} holds a sweep of {old_runs} runs; --runs {new_runs} is "
                     f"fewer (ask for {old_runs} to resume, or more to extend it)"
                 )
-            if new_runs > old_runs:
+            if new_runs > old_runs and write:
                 old["command"] = {**old_identity, "runs": new_runs}
                 old["extended_from"] = [*old.get("extended_from", []), old_runs]
                 _atomic_write_bytes(path, (json.dumps(old, indent=2) + "\n").encode())
@@ -149,30 +307,38 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
         diffs = identity_differences(old_identity, dict(identity))
         if diffs:
             raise SweepError(
-                f"{str(out)!r} holds a different sweep; refusing to mix results "
-                f"(choose another --out). Differences: {'; '.join(diffs)}"
+                f"{_where(out)} holds a different sweep; refusing to mix results "
+                f"(choose another --out). Differences: {short('; '.join(diffs), 400)}"
             )
         return True
     others = [p.name for p in out.iterdir() if p.name not in (LOCK, JOURNAL, RESULTS)]
     if others:
+        names = [short(n, 40) for n in sorted(others)[:5]]
         raise SweepError(
-            f"{str(out)!r} is not empty and has no {MANIFEST} (found {sorted(others)[:5]}); "
+            f"{_where(out)} is not empty and has no {MANIFEST} (found {', '.join(names)}); "
             "choose an empty or new --out"
         )
-    doc = {"format": FORMAT_VERSION, "command": dict(identity), **dict(meta)}
-    _atomic_write_bytes(path, (json.dumps(doc, indent=2, sort_keys=False) + "\n").encode())
+    if write:
+        doc = {"format": FORMAT_VERSION, "command": dict(identity), **dict(meta)}
+        _atomic_write_bytes(path, (json.dumps(doc, indent=2, sort_keys=False) + "\n").encode())
     return False
 
 
 def read_manifest(out: PathLike) -> dict[str, Any]:
-    """The manifest of a sweep folder as a dict (raises :class:`SweepError` if absent)."""
-    path = Path(out) / MANIFEST
+    """The manifest of a sweep folder as a dict.
+
+    Raises
+    ------
+    SweepError
+        ``out`` is not a folder, has no manifest, or the manifest is not a regular file,
+        not JSON, not an object, or has a ``command`` field of the wrong type.
+    """
+    out = Path(out)
+    path = _manifest_path(out)
     try:
-        return dict(json.loads(path.read_text(encoding="utf-8")))
+        return _load_manifest(path)
     except FileNotFoundError:
-        raise SweepError(f"{str(out)!r} is not a sweep folder (no {MANIFEST})") from None
-    except ValueError as exc:
-        raise SweepError(f"{str(path)!r} is not valid JSON: {exc}") from None
+        raise SweepError(f"{_where(out)} is not a sweep folder (no {MANIFEST})") from None
 
 
 def _column(values: Sequence[Any]) -> pa.Array:
@@ -214,26 +380,174 @@ def concat_tables(tables: Sequence[pa.Table]) -> pa.Table:
     return pa.concat_tables(tables, promote_options="permissive")
 
 
-def _part_paths(out: Path) -> list[Path]:
+def _results_dir(out: Path) -> Path | None:
+    """``out/results``, ``None`` when absent; a ``results`` that is not a folder is refused."""
     res = out / RESULTS
+    if not res.exists() and not res.is_symlink():
+        return None
     if not res.is_dir():
+        raise SweepError(f"{_where(res)} is not a folder (a sweep keeps its Parquet parts "
+                         "there)")
+    return res
+
+
+def _part_paths(out: Path) -> list[Path]:
+    res = _results_dir(out)
+    if res is None:
         return []
-    return sorted(p for p in res.iterdir() if _PART_RE.match(p.name))
+    try:
+        return sorted(p for p in res.iterdir() if _PART_RE.match(p.name))
+    except OSError as exc:
+        raise SweepError(f"{_where(res)} cannot be listed: "
+                         f"{exc.strerror or type(exc).__name__}") from None
+
+
+def _type_ok(typ: pa.DataType, want: pa.DataType) -> bool:
+    """Whether a column of type ``typ`` can stand for one of type ``want``."""
+    if pa.types.is_null(typ) or typ == want:
+        return True
+    if pa.types.is_integer(want):
+        return pa.types.is_integer(typ)
+    if pa.types.is_floating(want):
+        return pa.types.is_integer(typ) or pa.types.is_floating(typ)
+    if pa.types.is_string(want):
+        return pa.types.is_string(typ) or pa.types.is_large_string(typ)
+    return False
+
+
+def check_part_schema(schema: pa.Schema, where: str) -> None:
+    """Refuse a part without the run columns of :data:`RUN_COLUMNS` in their types.
+
+    ``run_index`` (an integer) and ``planner`` (text) are required; the other run
+    columns may be missing (older sweeps) but must have their type when present.
+
+    Raises
+    ------
+    SweepError
+        Naming ``where``, the column and its type.
+    """
+    names = set(schema.names)
+    for name in KEY_COLUMNS:
+        if name not in names:
+            raise SweepError(f"{where}: column {name!r} is missing (found "
+                             f"{', '.join(short(n, 30) for n in schema.names[:6]) or 'none'})"
+                             "; not a part of a sweep")
+    for name, (want, _unit) in RUN_COLUMNS.items():
+        if name in names:
+            typ = schema.field(name).type
+            if not _type_ok(typ, want) or (name in KEY_COLUMNS and pa.types.is_null(typ)):
+                raise SweepError(f"{where}: column {name!r} has type {typ}, expected {want}")
+
+
+def read_part(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
+    """One Parquet part, checked (:func:`check_part_schema`), errors as :class:`SweepError`.
+
+    Only a regular file is read (a FIFO or device is refused without blocking).
+
+    Parameters
+    ----------
+    path : Path
+        The part file.
+    columns : sequence of str, optional
+        Read only these columns (they are checked as in the full schema).
+
+    Returns
+    -------
+    pyarrow.Table
+
+    Raises
+    ------
+    SweepError
+        The part is not a regular file, not a readable Parquet file, lacks a run
+        column, has one of the wrong type, or a null run index or planner.
+    """
+    where = f"part {_where(path)}"
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise SweepError(f"{where} is a symbolic link loop") from None
+        if exc.errno == errno.ENOENT:
+            raise SweepError(f"{where} is a dangling symbolic link or vanished") from None
+        raise SweepError(f"{where} cannot be read: {exc.strerror or type(exc).__name__}"
+                         ) from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise SweepError(f"{where} is a folder, not a Parquet file")
+        if not stat.S_ISREG(info.st_mode):
+            raise SweepError(f"{where} is not a regular file (a FIFO, socket or device)")
+        os.set_blocking(fd, True)
+        with open(fd, "rb", closefd=False) as fh:
+            try:
+                pf = pq.ParquetFile(fh)
+                check_part_schema(pf.schema_arrow, where)
+                table = pf.read(columns=list(columns) if columns is not None else None)
+            except (pa.ArrowException, OSError, ValueError, TypeError) as exc:
+                raise SweepError(f"{where} is not a readable Parquet file: "
+                                 f"{short(str(exc), 120)}") from None
+    finally:
+        os.close(fd)
+    for name in KEY_COLUMNS:
+        if name in table.column_names and table[name].null_count:
+            raise SweepError(f"{where}: column {name!r} is null in "
+                             f"{table[name].null_count} of {table.num_rows} rows")
+    return table
 
 
 def _read_journal(path: Path) -> list[dict[str, Any]]:
-    """Complete lines of the journal (a torn last line from a kill is skipped)."""
-    if not path.exists():
+    """The rows of the journal, checked.
+
+    A torn last line (a kill while it was written) is skipped. Any other line that is
+    not a JSON object with an integer ``run_index``, a text ``planner`` and the types of
+    the other :data:`RUN_COLUMNS` is refused.
+
+    Raises
+    ------
+    SweepError
+        Not a regular file, not UTF-8, or a bad line; names the file, the line, the
+        field and the shortened value.
+    """
+    if not path.exists() and not path.is_symlink():
         return []
+    where = f"journal {_where(path)}"
+    text = _read_text(path, "journal")
+    lines = text.split("\n")
     rows: list[dict[str, Any]] = []
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for n, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        last = n == len(lines) or (n == len(lines) - 1 and not lines[-1].strip())
         try:
             row = json.loads(line)
-        except ValueError:
-            continue
-        if isinstance(row, dict):
-            rows.append(row)
+        except (ValueError, RecursionError):
+            if last and not text.endswith("\n"):
+                continue  # torn by a kill
+            raise SweepError(f"{where} line {n}: not JSON: {short(line)}") from None
+        if not isinstance(row, dict):
+            raise SweepError(f"{where} line {n}: expected a JSON object, got {short(row)}")
+        for name, (want, _unit) in RUN_COLUMNS.items():
+            value = row.get(name)
+            if name in KEY_COLUMNS and name not in row:
+                raise SweepError(f"{where} line {n}: field {name!r} is missing")
+            if not _fits_run_column(value, want, required=name in KEY_COLUMNS):
+                raise SweepError(f"{where} line {n}: field {name!r} is {short(value)}, "
+                                 f"expected {_TYPE_WORDS.get(str(want), str(want))}")
+        rows.append(row)
     return rows
+
+
+_TYPE_WORDS = {"int64": "an integer", "string": "a text", "double": "a number"}
+
+
+def _fits_run_column(value: Any, want: pa.DataType, *, required: bool) -> bool:
+    if value is None:
+        return not required
+    if pa.types.is_integer(want):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if pa.types.is_floating(want):
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    return isinstance(value, str)
 
 
 def _key(row: Mapping[str, Any]) -> tuple[int, str]:
@@ -257,22 +571,53 @@ def read_results(out: PathLike) -> pa.Table:
     Raises
     ------
     SweepError
-        ``out`` is not a folder.
+        ``out`` is not a folder; a part is not a regular Parquet file, lacks a run
+        column or has one of the wrong type (:func:`read_part`), or its columns clash
+        with another part's; the journal has a bad line (:func:`_read_journal`). The
+        message names the file.
     """
     out = Path(out)
+    if not out.exists():
+        raise SweepError(f"{_where(out)} is not a sweep folder (no such folder)")
     if not out.is_dir():
-        raise SweepError(f"{str(out)!r} is not a sweep folder (no such directory)")
-    parts = [pq.read_table(p) for p in _part_paths(out)]
-    table = concat_tables(parts)
+        raise SweepError(f"{_where(out)} is not a sweep folder (it is a file, not a folder)")
+    paths = _part_paths(out)
+    parts = [read_part(p) for p in paths]
+    if parts and RUN_COLUMNS.keys() <= set(parts[0].schema.names):
+        # a sweep of the fixed schema: ResultStore writes every part with the first's
+        want = [(f.name, f.type) for f in parts[0].schema]
+        for p, t in zip(paths[1:], parts[1:], strict=True):
+            have = [(f.name, f.type) for f in t.schema]
+            if have != want:
+                missing = [n for n, _ in want if n not in t.schema.names]
+                added = [n for n, _ in have if n not in parts[0].schema.names]
+                typed = [n for n, ty in have if n in parts[0].schema.names
+                         and parts[0].schema.field(n).type != ty]
+                what = "; ".join(x for x in (
+                    f"missing {', '.join(short(n, 30) for n in missing[:5])}" if missing else "",
+                    f"extra {', '.join(short(n, 30) for n in added[:5])}" if added else "",
+                    f"other type {', '.join(short(n, 30) for n in typed[:5])}" if typed else "",
+                ) if x) or "columns in another order"
+                raise SweepError(f"part {_where(p)} does not have the columns of "
+                                 f"{paths[0].name} ({what}); not written by this sweep")
+    try:
+        table = concat_tables(parts)
+    except (pa.ArrowException, TypeError, ValueError) as exc:
+        raise SweepError(f"the parts of {_where(out / RESULTS)} have clashing columns: "
+                         f"{short(str(exc), 160)}") from None
     seen: set[tuple[int, str]] = set()
     if table.num_rows:
         seen = set(zip(table["run_index"].to_pylist(), table["planner"].to_pylist(), strict=True))
     extra = [r for r in _read_journal(out / JOURNAL) if _key(r) not in seen]
     if extra:
-        if parts and RUN_COLUMNS.keys() <= set(table.schema.names):
-            table = concat_tables([table, conform_rows(extra, table.schema)])
-        else:
-            table = concat_tables([table, rows_to_table(extra)])
+        try:
+            if parts and RUN_COLUMNS.keys() <= set(table.schema.names):
+                table = concat_tables([table, conform_rows(extra, table.schema)])
+            else:
+                table = concat_tables([table, rows_to_table(extra)])
+        except (pa.ArrowException, TypeError, ValueError) as exc:
+            raise SweepError(f"the rows of {_where(out / JOURNAL)} do not fit the parts' "
+                             f"columns: {short(str(exc), 160)}") from None
     if not table.num_rows:
         return table
     keys = list(zip(table["run_index"].to_pylist(), table["planner"].to_pylist(), strict=True))
@@ -281,6 +626,15 @@ def read_results(out: PathLike) -> pa.Table:
         first.setdefault(k, i)
     order = sorted(first.values(), key=lambda i: keys[i])
     return table.take(pa.array(order, pa.int64()))
+
+
+def _part_schema(path: Path) -> pa.Schema:
+    """The Arrow schema of a part already checked by :func:`read_part`."""
+    try:
+        return pq.read_schema(path)
+    except (pa.ArrowException, OSError) as exc:
+        raise SweepError(f"part {_where(path)} is not a readable Parquet file: "
+                         f"{short(str(exc), 120)}") from None
 
 
 class ResultStore:
@@ -333,23 +687,29 @@ class ResultStore:
         """Recover after a crash and return the keys of every finished run.
 
         Removes temporary files, compacts journal rows that are not yet in a part
-        into a new part (dropping those already there) and empties the journal.
+        into a new part (dropping those already there) and empties the journal. Every
+        part and the journal are checked (:func:`read_part`, :func:`_read_journal`)
+        before anything in the folder changes.
+
+        Raises
+        ------
+        SweepError
+            A damaged part or journal (the folder is left as it was).
         """
-        res = self.out / RESULTS
-        res.mkdir(parents=True, exist_ok=True)
-        for tmp in res.glob(".part-*.tmp"):
-            tmp.unlink()
         parts = _part_paths(self.out)
+        schemas: list[pa.Schema] = []
         for p in parts:
-            t = pq.read_table(p, columns=["run_index", "planner"])
+            t = read_part(p, columns=["run_index", "planner"])
             self.finished.update(
                 zip(t["run_index"].to_pylist(), t["planner"].to_pylist(), strict=True)
             )
-            for f in pq.read_schema(p):
+            schema = _part_schema(p)
+            schemas.append(schema)
+            for f in schema:
                 if not pa.types.is_null(f.type):
                     self._types.setdefault(f.name, f.type)
         if parts:
-            first = pq.read_schema(parts[0])
+            first = schemas[0]
             if RUN_COLUMNS.keys() <= set(first.names):  # a sweep of the fixed schema
                 self.schema = first.remove_metadata()
         if parts:
@@ -358,6 +718,10 @@ class ResultStore:
             self._next_part = int(match.group(1)) + 1
         journal = self.out / JOURNAL
         leftover = [r for r in _read_journal(journal) if _key(r) not in self.finished]
+        res = self.out / RESULTS
+        res.mkdir(parents=True, exist_ok=True)
+        for tmp in res.glob(".part-*.tmp"):
+            tmp.unlink()
         unique: dict[tuple[int, str], dict[str, Any]] = {}
         for r in leftover:
             unique.setdefault(_key(r), r)
