@@ -4,8 +4,14 @@ AI ``.map``, as :class:`PixelMap` (the format rules are in :mod:`uascollab.workp
 
 from __future__ import annotations
 
+import io
 import math
 import os
+import reprlib
+import stat
+import struct
+import warnings
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -14,8 +20,9 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.errors import ScenarioError
+from uascollab.errors import ResourceError, ScenarioError
 from uascollab.inputs import read_bytes_file, read_text_file
+from uascollab.resources import check_memory
 
 PathLike = str | os.PathLike[str]
 
@@ -31,6 +38,27 @@ ROS_FIELDS: dict[str, bool] = {
 }
 
 ROS_MODES = ("trinary", "scale", "raw")
+
+#: Largest side of a map image, pixels, checked from the image header before any pixel
+#: is decoded; the same bound as a scenario grid's side
+#: (``uascollab.scenario.schema.MAX_CELLS_PER_AXIS``).
+MAX_PIXELS_PER_AXIS = 10_000
+
+#: Most nodes a ROS map YAML may have once its aliases are expanded (a real one has
+#: about a dozen); a guard against "billion laughs" documents.
+MAX_MAP_YAML_NODES = 10_000
+
+#: Longest value quoted in a message, characters (as for scenario files).
+MAX_QUOTED_CHARS = 80
+
+#: Working memory per image pixel while a ROS map is read, bytes (the decoded image,
+#: its colour and alpha as float64, the occupancy, the masks), for the memory check.
+_BYTES_PER_PIXEL = 48
+
+#: Longest ``image`` file name accepted, characters (Linux ``PATH_MAX``).
+_MAX_PATH_CHARS = 4096
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 class MapError(ScenarioError):
@@ -57,6 +85,8 @@ class PixelMap:
     source : str
         The file read.
     kind : {"ros", "movingai"}
+    image : str or None
+        The image file a ROS map names (``None`` for Moving AI).
     """
 
     blocked: NDArray[np.bool_]
@@ -64,6 +94,7 @@ class PixelMap:
     origin: tuple[float, float, float]
     source: str
     kind: Literal["ros", "movingai"]
+    image: str | None = None
 
     @property
     def width(self) -> int:
@@ -76,12 +107,195 @@ class PixelMap:
         return int(self.blocked.shape[1])
 
 
+# --------------------------------------------------------------------------- helpers
+
+
+def short_value(value: object, limit: int = MAX_QUOTED_CHARS) -> str:
+    """A bounded ``repr`` of a value for error messages.
+
+    Long strings are cut and nested lists or mappings are abbreviated *before* they are
+    formatted (:mod:`reprlib`), so a 10 MB string or a YAML alias bomb (a few shared
+    lists that stand for billions of items) costs no more than a short one.
+
+    Parameters
+    ----------
+    value : object
+        The value to show.
+    limit : int
+        Longest result, characters; longer ones end with ``"…"``.
+
+    Returns
+    -------
+    str
+    """
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 2, 4, 4, 4, 4
+    r.maxstring = r.maxother = r.maxlong = limit
+    try:
+        text = r.repr(value)
+    except ValueError:  # an int past Python's digit limit for str()
+        text = f"<{type(value).__name__} too long to show>"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _expanded_size(root: yaml.Node, p: Path) -> int:
+    """Nodes of a composed YAML tree with every alias expanded, refusing recursive
+    aliases and stopping at :data:`MAX_MAP_YAML_NODES` + 1 (iterative: no recursion)."""
+    cap = MAX_MAP_YAML_NODES + 1
+    sizes: dict[int, int] = {}
+    open_: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        children: list[yaml.Node] = (
+            [] if isinstance(node, yaml.ScalarNode)
+            else [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode)
+            else list(node.value)
+        )
+        if done:
+            open_.discard(key)
+            sizes[key] = min(1 + sum(sizes[id(c)] for c in children), cap)
+            continue
+        if key in sizes:
+            continue
+        if key in open_:
+            raise MapError(f"{p}:{node.start_mark.line + 1}: not a readable YAML file: "
+                           "a recursive alias (a node that contains itself)")
+        open_.add(key)
+        stack.append((node, True))
+        for c in children:
+            if id(c) in open_:
+                raise MapError(f"{p}:{c.start_mark.line + 1}: not a readable YAML file: "
+                               "a recursive alias (a node that contains itself)")
+            if id(c) not in sizes:
+                stack.append((c, False))
+    return sizes[id(root)]
+
+
+def load_map_yaml(text: str, path: PathLike) -> object:
+    """Parse the text of a ROS map YAML file safely.
+
+    The document is composed first and refused, without being built, when it is nested
+    too deeply, has a recursive alias, or has more than :data:`MAX_MAP_YAML_NODES`
+    nodes once its aliases are expanded (a "billion laughs" document); values that
+    cannot be built (an integer past Python's digit limit) are refused too.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    path : str or os.PathLike
+        The file, for messages.
+
+    Returns
+    -------
+    object
+        The document (``None`` when empty).
+
+    Raises
+    ------
+    MapError
+        Naming the file (and the line where known), never quoting it.
+    """
+    p = Path(path)
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        if root is None:
+            return None
+        if _expanded_size(root, p) > MAX_MAP_YAML_NODES:
+            raise MapError(f"{p}: not a readable YAML file: more than {MAX_MAP_YAML_NODES:,} "
+                           "nodes once its aliases are expanded (a ROS map has about 12)")
+        loader = yaml.SafeLoader("")
+        try:
+            return loader.construct_document(root)
+        finally:
+            loader.dispose()
+    except MapError:
+        raise
+    except RecursionError:
+        raise MapError(f"{p}: not a readable YAML file: nested too deeply") from None
+    except yaml.YAMLError as exc:  # the line and the problem, no text of the file
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise MapError(f"{p}{line}: not a readable YAML file: "
+                       f"{short_value(str(problem), 200)[1:-1]}") from None
+    except (ValueError, OverflowError, TypeError) as exc:  # int digit limit, bad date, ...
+        raise MapError(f"{p}: not a readable YAML file: a value cannot be read "
+                       f"({short_value(str(exc), 120)[1:-1]})") from None
+
+
+def map_yaml_top_keys(text: str) -> list[str]:
+    """The top-level keys of a YAML document that are plain strings, read from the
+    parser's events (no document is built: aliases and huge numbers cost nothing).
+    Keys up to the first syntax error, or up to nesting 64 levels deep, are returned.
+
+    Parameters
+    ----------
+    text : str
+        YAML text.
+
+    Returns
+    -------
+    list of str
+        In file order; empty if the document is not a mapping.
+    """
+    keys: list[str] = []
+    depth = 0
+    items = 0  # nodes begun directly inside the root mapping (key, value, key, ...)
+    try:
+        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(ev, yaml.DocumentEndEvent):
+                break
+            begins = isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent
+                                | yaml.CollectionStartEvent)
+            if depth == 0 and isinstance(ev, yaml.CollectionStartEvent):
+                if not isinstance(ev, yaml.MappingStartEvent):
+                    return []
+            elif depth == 1 and begins:
+                if items % 2 == 0 and isinstance(ev, yaml.ScalarEvent) and ev.value:
+                    keys.append(ev.value)
+                items += 1
+            if isinstance(ev, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > 64:  # far deeper than any map; the scanner slows down
+                    break
+            elif isinstance(ev, yaml.CollectionEndEvent):
+                depth -= 1
+                if depth == 0:
+                    break
+    except (yaml.YAMLError, RecursionError):
+        pass
+    return keys
+
+
 # ---------------------------------------------------------------------------- images
 
 
-def _read_pnm(path: Path) -> NDArray[np.float64]:
+def _too_large(path: Path, width: int, height: int) -> None:
+    """Refuse an image over :data:`MAX_PIXELS_PER_AXIS` or the memory limit, from its
+    header size, before any pixel is decoded."""
+    if width > MAX_PIXELS_PER_AXIS or height > MAX_PIXELS_PER_AXIS:
+        raise MapError(f"{path}: the image is {width}x{height} pixels; at most "
+                       f"{MAX_PIXELS_PER_AXIS} pixels per axis are supported "
+                       "(downsample the map, see docs/maps.md)")
+    try:
+        check_memory(float(width) * float(height) * _BYTES_PER_PIXEL,
+                     f"reading the {width}x{height}-pixel map image")
+    except ResourceError as exc:
+        raise MapError(f"{path}: {exc}") from None
+
+
+def _pgm_int(token: bytes) -> int | None:
+    """A PGM header or pixel token as a non-negative integer (ASCII digits only)."""
+    if not token.isdigit() or len(token) > 18:
+        return None
+    return int(token)
+
+
+def _read_pnm(path: Path, data: bytes) -> NDArray[np.float64]:
     """A PGM (P2 text or P5 binary) image as floats 0..255, shape (rows, cols)."""
-    data = read_bytes_file(path, what="map image", error=MapError)
     tokens: list[bytes] = []
     pos = 0
     # Header: magic, width, height, maxval, separated by whitespace, with # comments.
@@ -100,13 +314,15 @@ def _read_pnm(path: Path) -> NDArray[np.float64]:
         tokens.append(data[start:pos])
     magic = tokens[0]
     if magic not in (b"P2", b"P5"):
-        raise MapError(f"{path}: not a greyscale PGM (magic {magic!r}, expected P2 or P5)")
-    try:
-        width, height, maxval = (int(t) for t in tokens[1:])
-    except ValueError:
-        raise MapError(f"{path}: PGM header has a non-integer size or maxval") from None
+        raise MapError(f"{path}: not a greyscale PGM (magic {short_value(magic, 20)}, "
+                       "expected P2 or P5)")
+    numbers = [_pgm_int(t) for t in tokens[1:]]
+    if any(v is None for v in numbers):
+        raise MapError(f"{path}: PGM header has a non-integer size or maxval")
+    width, height, maxval = (int(v) for v in numbers if v is not None)
     if width < 1 or height < 1 or not 0 < maxval < 65536:
         raise MapError(f"{path}: PGM size {width}x{height} or maxval {maxval} out of range")
+    _too_large(path, width, height)
     n = width * height
     if magic == b"P5":
         body = data[pos + 1 :]
@@ -124,10 +340,13 @@ def _read_pnm(path: Path) -> NDArray[np.float64]:
             raise MapError(f"{path}: PGM data ends at pixel {len(words)} "
                            f"(image row {len(words) // width}, column {len(words) % width}); "
                            f"{n} pixels expected")
-        try:
-            values = np.array([int(w) for w in words[:n]], dtype=np.float64)
-        except ValueError:
-            raise MapError(f"{path}: PGM pixel data is not all integers") from None
+        ints = [_pgm_int(w) for w in words[:n]]
+        bad_at = next((i for i, v in enumerate(ints) if v is None), None)
+        if bad_at is not None:
+            word = short_value(words[bad_at].decode("ascii", "replace"), 30)
+            raise MapError(f"{path}: PGM pixel (image row {bad_at // width}, column "
+                           f"{bad_at % width}) is {word}, not a non-negative integer")
+        values = np.array(ints, dtype=np.float64)
     img = values.reshape(height, width)
     bad = np.argwhere(img > maxval)
     if len(bad):
@@ -137,59 +356,115 @@ def _read_pnm(path: Path) -> NDArray[np.float64]:
     return img * (255.0 / maxval)
 
 
-def _read_image(path: Path, yaml_path: Path) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Colour average (0..255) and alpha (0..255) of an image, shapes (rows, cols)."""
-    if not path.is_file():
-        raise MapError(f"{yaml_path}: image: no such file {str(path)!r}")
-    if path.suffix.lower() in (".pgm", ".pnm"):
-        grey = _read_pnm(path)
-        return grey, np.full_like(grey, 255.0)
-    if path.suffix.lower() != ".png":
-        raise MapError(f"{yaml_path}: image: {path.name!r} is neither PGM nor PNG")
+def _png_size(data: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` from a PNG's IHDR chunk, ``None`` if ``data`` is not a PNG."""
+    if len(data) < 24 or data[:8] != _PNG_SIGNATURE or data[12:16] != b"IHDR":
+        return None
+    width, height = struct.unpack(">II", data[16:24])
+    return int(width), int(height)
+
+
+def _read_png(path: Path, data: bytes, yaml_path: Path
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Colour average and alpha (0..255) of a PNG's bytes, shapes (rows, cols)."""
+    size = _png_size(data)
+    if size is None:
+        raise MapError(f"{yaml_path}: image: {short_value(path.name)} is not a PNG file "
+                       "(no PNG signature and header)")
+    _too_large(path, *size)
     from PIL import Image, UnidentifiedImageError
 
     try:
-        with Image.open(path) as im:
-            im.load()
-            mode = im.mode
-            if mode in ("I;16", "I;16B", "I"):
-                arr = np.asarray(im, dtype=np.float64)
-                top = 65535.0 if mode.startswith("I;16") else float(max(arr.max(), 1.0))
-                grey = arr * (255.0 / top)
-                return grey, np.full_like(grey, 255.0)
-            if mode == "P":
-                arr = np.asarray(im.convert("RGBA"), dtype=np.float64)
-                mode = "RGBA"
-            else:
-                arr = np.asarray(im, dtype=np.float64)
-    except (UnidentifiedImageError, OSError) as exc:
-        raise MapError(f"{yaml_path}: image: {path.name!r} cannot be read: {exc}") from None
-    if arr.ndim == 2:
-        return arr, np.full_like(arr, 255.0)
-    has_alpha = mode in ("LA", "RGBA", "PA")
-    colour = arr[..., :-1] if has_alpha else arr
-    alpha = arr[..., -1] if has_alpha else np.full(arr.shape[:2], 255.0)
-    return colour.mean(axis=-1), alpha
+        with warnings.catch_warnings():
+            # the size is checked above, against a lower limit than Pillow's
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data), formats=["PNG"]) as im:
+                im.load()
+                mode = im.mode
+                if mode in ("I;16", "I;16B", "I;16L", "I"):
+                    arr = np.asarray(im, dtype=np.float64)
+                    top = 65535.0 if mode.startswith("I;16") else float(max(arr.max(), 1.0))
+                    grey = arr * (255.0 / top)
+                    return grey, np.full_like(grey, 255.0)
+                if mode == "1":  # bilevel: 0/1 as black/white, not 0/1 out of 255
+                    conv = im.convert("L")
+                elif mode in ("L", "LA", "RGB", "RGBA"):
+                    conv = im
+                else:  # palette (P, PA) and anything else: via RGBA
+                    conv = im.convert("RGBA")
+                mode = conv.mode
+                arr8 = np.asarray(conv)
+    except (Image.DecompressionBombError, UnidentifiedImageError, OSError, ValueError,
+            SyntaxError, EOFError, struct.error, zlib.error) as exc:
+        raise MapError(f"{yaml_path}: image: {short_value(path.name)} cannot be read as a "
+                       f"PNG: {short_value(str(exc), 120)[1:-1]}") from None
+    if arr8.ndim == 2:
+        return arr8.astype(np.float64), np.full(arr8.shape, 255.0)
+    has_alpha = mode in ("LA", "RGBA")
+    colour = arr8[..., :-1] if has_alpha else arr8
+    alpha = (arr8[..., -1].astype(np.float64) if has_alpha
+             else np.full(arr8.shape[:2], 255.0))
+    return colour.mean(axis=-1, dtype=np.float64), alpha
+
+
+def _read_image(path: Path, yaml_path: Path) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Colour average (0..255) and alpha (0..255) of an image, shapes (rows, cols)."""
+    shown = short_value(str(path))
+    suffix = path.suffix.lower()
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise MapError(f"{yaml_path}: image: no such file {shown}") from None
+    except OSError as exc:
+        raise MapError(f"{yaml_path}: image: cannot read {shown} "
+                       f"({exc.strerror or type(exc).__name__})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise MapError(f"{yaml_path}: image: {shown} is a folder, not an image file")
+    if not stat.S_ISREG(st.st_mode):
+        raise MapError(f"{yaml_path}: image: {shown} is a device, pipe or socket, not an "
+                       "image file")
+    if suffix not in (".pgm", ".pnm", ".png"):
+        raise MapError(f"{yaml_path}: image: {short_value(path.name)} is neither PGM nor PNG")
+    try:
+        data = read_bytes_file(path, what="map image", error=MapError)
+    except MapError as exc:
+        msg = exc.messages[0].removeprefix(f"{path}: ")
+        raise MapError(f"{yaml_path}: image: {shown}: {msg}") from None
+    if suffix == ".png":
+        return _read_png(path, data, yaml_path)
+    grey = _read_pnm(path, data)
+    return grey, np.full_like(grey, 255.0)
 
 
 # ------------------------------------------------------------------------------ ROS
 
 
-def _ros_field_errors(doc: dict[str, object], path: Path) -> None:
+def _ros_field_errors(doc: dict[object, object], path: Path) -> None:
     for key in doc:
         if key not in ROS_FIELDS:
-            raise MapError(f"{path}: {key}: unknown field of a ROS map "
+            raise MapError(f"{path}: {short_value(str(key))[1:-1]}: unknown field of a ROS map "
                            f"(known: {', '.join(ROS_FIELDS)})")
     for key, required in ROS_FIELDS.items():
         if required and key not in doc:
-            raise MapError(f"{path}: {key}: required field missing")
+            raise MapError(f"{path}: {key}: required field missing (a ROS map YAML has "
+                           f"{', '.join(k for k, req in ROS_FIELDS.items() if req)})")
 
 
-def _number(doc: dict[str, object], key: str, path: Path) -> float:
-    v = doc[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise MapError(f"{path}: {key}: expected a number (got {v!r})")
-    return float(v)
+def _finite(v: object, key: str, path: Path) -> float:
+    """``v`` as a finite float, or a :class:`MapError` naming ``key``."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise MapError(f"{path}: {key}: expected a number (got {short_value(v)})")
+    try:
+        f = float(v)
+    except OverflowError:  # an int too large for a float
+        f = math.inf
+    if not math.isfinite(f):
+        raise MapError(f"{path}: {key}: expected a finite number (got {short_value(v)})")
+    return f
+
+
+def _number(doc: dict[object, object], key: str, path: Path) -> float:
+    return _finite(doc[key], key, path)
 
 
 def read_ros_map(path: PathLike) -> PixelMap:
@@ -207,19 +482,13 @@ def read_ros_map(path: PathLike) -> PixelMap:
     Raises
     ------
     MapError
-        Unreadable files, a missing, unknown or out-of-range field, a rotated origin.
+        Unreadable files, a missing, unknown or out-of-range field, a rotated origin,
+        YAML that is nested too deeply or whose aliases expand too far, an image over
+        :data:`MAX_PIXELS_PER_AXIS` pixels per axis (checked from its header).
     """
     p = Path(path)
     text = read_text_file(p, what="map file", error=MapError)
-    try:
-        doc = yaml.safe_load(text)
-    except RecursionError:
-        raise MapError(f"{p}: not a readable YAML file: nested too deeply") from None
-    except yaml.YAMLError as exc:  # the line and the problem, no text of the file
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or type(exc).__name__
-        raise MapError(f"{p}{line}: not a readable YAML file: {problem}") from None
+    doc = load_map_yaml(text, p)
     if not isinstance(doc, dict):
         raise MapError(f"{p}: a ROS map YAML must be a mapping")
     _ros_field_errors(doc, p)
@@ -234,21 +503,25 @@ def read_ros_map(path: PathLike) -> PixelMap:
     if free > occ:
         raise MapError(f"{p}: free_thresh: {free} is above occupied_thresh {occ}")
     origin = doc["origin"]
-    if (not isinstance(origin, list) or len(origin) != 3
-            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)):
-        raise MapError(f"{p}: origin: expected [x, y, yaw] numbers (got {origin!r})")
-    if float(origin[2]) != 0.0:
-        raise MapError(f"{p}: origin: a rotated map (yaw {origin[2]}) is not supported; "
+    if not isinstance(origin, list) or len(origin) != 3:
+        raise MapError(f"{p}: origin: expected [x, y, yaw] numbers (got {short_value(origin)})")
+    ox, oy, yaw = (_finite(v, f"origin[{i}]", p) for i, v in enumerate(origin))
+    if yaw != 0.0:
+        raise MapError(f"{p}: origin: a rotated map (yaw {yaw!r}) is not supported; "
                        "rotate the image instead")
     negate = doc["negate"]
-    if negate not in (0, 1) or isinstance(negate, float):
-        raise MapError(f"{p}: negate: expected 0 or 1 (got {negate!r})")
+    if isinstance(negate, float) or negate not in (0, 1):
+        raise MapError(f"{p}: negate: expected 0 or 1 (got {short_value(negate)})")
     mode = doc.get("mode", "trinary")
-    if mode not in ROS_MODES:
-        raise MapError(f"{p}: mode: expected one of {', '.join(ROS_MODES)} (got {mode!r})")
+    if not isinstance(mode, str) or mode not in ROS_MODES:
+        raise MapError(f"{p}: mode: expected one of {', '.join(ROS_MODES)} "
+                       f"(got {short_value(mode)})")
     image = doc["image"]
     if not isinstance(image, str) or not image:
-        raise MapError(f"{p}: image: expected a file name (got {image!r})")
+        raise MapError(f"{p}: image: expected a file name (got {short_value(image)})")
+    if len(image) > _MAX_PATH_CHARS or "\x00" in image:
+        raise MapError(f"{p}: image: not a usable file name ({len(image):,} characters"
+                       f"{', with a NUL' if chr(0) in image else ''})")
     img_path = Path(image) if Path(image).is_absolute() else p.parent / image
     x, alpha = _read_image(img_path, p)
     if mode == "raw":
@@ -261,7 +534,7 @@ def read_ros_map(path: PathLike) -> PixelMap:
     blocked = ~free_px[::-1, :].T  # image rows top-down -> [ix, iy] bottom-up
     blocked = np.ascontiguousarray(blocked)
     blocked.setflags(write=False)
-    return PixelMap(blocked, res, (float(origin[0]), float(origin[1]), 0.0), str(p), "ros")
+    return PixelMap(blocked, res, (ox, oy, 0.0), str(p), "ros", str(img_path))
 
 
 def write_ros_map(

@@ -117,8 +117,10 @@ def aggregate(blocked: ArrayLike, factor: float) -> NDArray[np.bool_]:
     A cell is blocked if any blocked pixel overlaps it, or if it reaches beyond the map.
     """
     b = np.asarray(blocked, dtype=bool)
-    if factor < 1.0 - _EPS:
-        raise ValueError(f"factor must be >= 1, got {factor}")
+    if not math.isfinite(factor) or factor < 1.0 - _EPS:
+        raise ValueError(f"factor must be finite and >= 1, got {factor}")
+    if factor == 1.0:  # one pixel per cell: the overlap matrices are identities
+        return np.array(b, dtype=bool)
     ax, ay = _overlap(b.shape[0], factor), _overlap(b.shape[1], factor)
     cells = (ax.astype(np.float32) @ b.astype(np.float32) @ ay.T.astype(np.float32)) > 0
     nx, ny = cells.shape
@@ -162,6 +164,9 @@ def load_grid_map(path: PathLike, cell_size: float | None = None) -> GridMap:
     GridMap
     """
     p = Path(path)
+    if cell_size is not None and not (math.isfinite(cell_size) and cell_size > 0):
+        raise MapError(f"{p}: cell size: expected a positive finite number of metres "
+                       f"(got {cell_size!r})")
     try:
         st = p.stat()
     except OSError:
