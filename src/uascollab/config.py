@@ -40,7 +40,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, field_validator
 
 #: The defaults of every stage, one table (python-control's ``config.defaults``).
 DEFAULTS: dict[str, dict[str, Any]] = {
@@ -77,8 +77,22 @@ FIDELITY_PRESETS: dict[str, dict[str, Any]] = {
 SWITCHES: tuple[str, ...] = ("heat_aligned", "prior_weight", "intention_window", "mns_shield")
 
 
+#: Largest integer of a stage block (as ``uascollab.scenario.schema.MAX_INT``).
+MAX_INT = 2**31 - 1
+#: Largest Δt accepted, seconds per step (an hour: the paper uses 5 s; at walking speed a
+#: person crosses the paper's 50-m grid in under a minute).
+MAX_DT_S = 3600.0
+#: Largest window of remembered speeds, steps (a ring buffer of ``window × n_humans``
+#: floats; a window longer than the run is the whole run).
+MAX_SPEED_WINDOW = 10_000
+
+
 class StageModel(BaseModel):
-    """Base of every stage block: unknown keys are errors, values are finite, frozen."""
+    """Base of every stage block: unknown keys are errors, values are finite, frozen.
+
+    Numbers are strict (``StrictFloat``, ``StrictInt``): a boolean (YAML ``true``) or
+    a text is not a number, and a float is not an integer.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True, str_strip_whitespace=True,
                               allow_inf_nan=False)
@@ -91,18 +105,22 @@ def _d(stage: str, key: str) -> Any:
 class ClockConfig(StageModel):
     """The closed loop's clock: Δt and the step budget."""
 
-    dt: float = Field(_d("clock", "dt"), gt=0, description="Δt, seconds per discrete step")
-    max_steps: int = Field(_d("clock", "max_steps"), ge=1, description="step budget of a run")
+    dt: StrictFloat = Field(
+        _d("clock", "dt"), gt=0, le=MAX_DT_S,
+        description="Δt, seconds per discrete step (0 < dt <= 3600; the controller must "
+        "tick at least once per step: uas.control_rate_hz * dt >= 1)")
+    max_steps: StrictInt = Field(_d("clock", "max_steps"), ge=1, le=MAX_INT,
+                                 description="step budget of a run")
 
 
 class PerceptionConfig(StageModel):
     """Perception of the humans (Sections IV-A, IV-B; Eqs. 13-17, 22)."""
 
-    d: int = Field(_d("perception", "d"), ge=0,
+    d: StrictInt = Field(_d("perception", "d"), ge=0, le=MAX_INT,
                    description="MNS degree the estimator assumes (Eq. 14), cells")
-    n_p: int = Field(_d("perception", "n_p"), ge=1,
+    n_p: StrictInt = Field(_d("perception", "n_p"), ge=1, le=MAX_INT,
                      description="distraction window n_p, steps (Eq. 15)")
-    N_p: int = Field(_d("perception", "N_p"), ge=1,
+    N_p: StrictInt = Field(_d("perception", "N_p"), ge=1, le=MAX_INT,
                      description="intention window N_p, steps (Eq. 17)")
     intention_model: str = Field(
         _d("perception", "intention_model"),
@@ -110,7 +128,7 @@ class PerceptionConfig(StageModel):
         "heading, ray-voronoi, ray-voronoi-near, logit, logit-time, cv-heading, "
         "extrapolation)",
     )
-    prior_weight: float | None = Field(
+    prior_weight: StrictFloat | None = Field(
         None, ge=0, description="pseudo-count of the α prior; null: the fidelity preset's "
         "(corrected 2, paper 0 = Eq. 15 as printed)")
     intention_window: Literal["current", "printed"] | None = Field(
@@ -135,20 +153,20 @@ class PerceptionConfig(StageModel):
 class PlannerConfig(StageModel):
     """The MDP planner and its baselines (Section IV-C; Eqs. 18-26)."""
 
-    n_tau: int = Field(_d("planner", "n_tau"), ge=2,
+    n_tau: StrictInt = Field(_d("planner", "n_tau"), ge=2, le=MAX_INT,
                        description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)")
-    gamma: float = Field(_d("planner", "gamma"), ge=0, lt=1, description="discount factor γ")
-    c0: float = Field(_d("planner", "c0"), gt=0,
+    gamma: StrictFloat = Field(_d("planner", "gamma"), ge=0, lt=1, description="discount factor γ")
+    c0: StrictFloat = Field(_d("planner", "c0"), gt=0,
                       description="weight of the human occupancy heat map (Eq. 22)")
-    c_g: float = Field(_d("planner", "c_g"), lt=0,
+    c_g: StrictFloat = Field(_d("planner", "c_g"), lt=0,
                        description="cost at the goal cell (Eq. 23), c_g << 0")
-    c_obs: float = Field(_d("planner", "c_obs"), gt=0,
+    c_obs: StrictFloat = Field(_d("planner", "c_obs"), gt=0,
                          description="cost at obstacle cells (Eq. 23), c_obs >> 0")
-    region_margin: int = Field(_d("planner", "region_margin"), ge=0,
+    region_margin: StrictInt = Field(_d("planner", "region_margin"), ge=0, le=MAX_INT,
                                description="cells added around the start-goal box")
     full_state_set: bool = Field(_d("planner", "full_state_set"),
                                  description="use S = (D \\ O) × K instead of S_{i,g}")
-    slip: float = Field(_d("planner", "slip"), ge=0, lt=1,
+    slip: StrictFloat = Field(_d("planner", "slip"), ge=0, lt=1,
                         description="slip probability (stochastic-mdp baseline)")
 
 
@@ -176,23 +194,23 @@ class SafetyConfig(StageModel):
         "'reachable': also the humans' short-horizon reachable sets in the cost and a "
         "shield on them that lets the UAS back away",
     )
-    v_max: float = Field(_d("safety", "v_max"), gt=0,
+    v_max: StrictFloat = Field(_d("safety", "v_max"), gt=0,
                          description="cap of a human's speed bound, m/s")
-    v_floor: float | None = Field(
+    v_floor: StrictFloat | None = Field(
         _d("safety", "v_floor"), gt=0, description="speed bound of a walking human before "
         "its motion is seen, m/s; null: (1 + 2 perception.d) cells per step"
     )
-    gain: float = Field(_d("safety", "gain"), ge=1,
+    gain: StrictFloat = Field(_d("safety", "gain"), ge=1,
                         description="factor on the largest observed speed")
-    horizon: int = Field(_d("safety", "horizon"), ge=0,
+    horizon: StrictInt = Field(_d("safety", "horizon"), ge=0, le=MAX_INT,
                          description="steps of reachable sets in the cost")
-    window: int = Field(_d("safety", "window"), ge=1,
-                        description="steps of observed speeds remembered")
-    margin_m: float = Field(
+    window: StrictInt = Field(_d("safety", "window"), ge=1, le=MAX_SPEED_WINDOW,
+                              description="steps of observed speeds remembered (<= 10000)")
+    margin_m: StrictFloat = Field(
         _d("safety", "margin_m"), ge=0,
         description="clearance kept beyond the 0.5-m collision distance, m"
     )
-    viability_steps: int = Field(
+    viability_steps: StrictInt = Field(
         _d("safety", "viability_steps"), ge=0, le=10,
         description="steps of clear moves that must exist after a move for the reachable "
         "shield to prefer it (0: off)",

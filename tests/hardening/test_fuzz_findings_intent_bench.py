@@ -160,3 +160,20 @@ def test_a_deeply_nested_vehicle_params_file_is_a_clear_error(tmp_path: Path) ->
     deep.write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(ValueError, match="nested too deeply"):
         VehicleConfig.model_validate({"params": str(deep)})
+
+
+@pytest.mark.parametrize("text", ["name: &a [*a]\n", "name: x\nuas: &u {a: [*u]}\n"])
+def test_a_recursive_alias_is_refused_not_expanded_forever(
+    tmp_path: Path, text: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "loop.yaml"
+    f.write_text(text)
+    assert main(["validate", str(f)]) == 2
+    assert "nodes once its aliases are expanded" in capsys.readouterr().err
+
+
+def test_shared_aliases_are_still_read(tmp_path: Path) -> None:
+    from uascollab.scenario.loader import parse_text
+
+    doc, _ = parse_text("a: &x [1, 2]\nb: *x\nc: [*x, *x]\n", "shared.yaml")
+    assert doc == {"a": [1, 2], "b": [1, 2], "c": [[1, 2], [1, 2]]}

@@ -15,7 +15,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    field_validator,
+    model_validator,
+)
 
 
 class ControllerConfig(BaseModel):
@@ -45,12 +52,12 @@ class ControllerConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     name: str = "paper"
-    position_poles: tuple[float, float, float, float] | None = None
+    position_poles: tuple[StrictFloat, StrictFloat, StrictFloat, StrictFloat] | None = None
     integral: bool = False
     observer: bool = True
     drag_compensation: bool = True
-    max_tilt_deg: float = Field(60.0, gt=0, lt=80)
-    thrust_margin: float = Field(0.9, gt=0, le=1)
+    max_tilt_deg: StrictFloat = Field(60.0, gt=0, lt=80)
+    thrust_margin: StrictFloat = Field(0.9, gt=0, le=1)
     options: dict[str, Any] = Field(default_factory=dict)
 
     @field_validator("name")

@@ -81,6 +81,9 @@ _INSTALL_HINT = "pysocialforce is not installed; install it with: pip install 'u
 #: PySocialForce's hard-coded stopping distance (``PedState.step``), metres.
 STOP_RADIUS = 0.5
 _IMPORT_LOCK = threading.Lock()
+#: Most PySocialForce sub-steps per planner step (each is a joint force evaluation; the
+#: defaults, Δt = 5 s on 1-m cells at 1.34 m/s, give 21).
+MAX_SUBSTEPS = 100_000
 
 
 class _NoFileHandler(logging.NullHandler):
@@ -165,6 +168,43 @@ def _as_generator(rng: np.random.Generator | int) -> np.random.Generator:
     raise HumanMotionError(f"rng must be a numpy Generator or an int seed, got {rng!r}")
 
 
+def substep_count(dt: float, cell_size: float, speed: float, max_substep: float = 0.4) -> int:
+    """Sub-steps ``m = ceil(dt / h_max)`` of a planner step, ``h_max = min(max_substep,
+    0.5 cell_size / (1.5 speed))`` (no sub-step moves a walker more than half a cell).
+
+    Parameters
+    ----------
+    dt : float
+        Seconds per planner step.
+    cell_size : float
+        Cell edge, metres.
+    speed : float
+        Mean desired speed, m/s (legs draw at most 1.5 times it).
+    max_substep : float, default 0.4
+        Largest sub-step, seconds.
+
+    Returns
+    -------
+    int
+        ``m >= 1``.
+
+    Raises
+    ------
+    HumanMotionError
+        If ``m`` would exceed :data:`MAX_SUBSTEPS` (or is not a finite number): the
+        speed is too high for the cells and Δt.
+    """
+    h_max = min(float(max_substep), 0.5 * float(cell_size) / (1.5 * float(speed)))
+    ratio = float(dt) / h_max if h_max > 0 else math.inf
+    if not ratio <= MAX_SUBSTEPS:  # also NaN
+        raise HumanMotionError(
+            f"a social-force step of dt={dt!r} s would need {ratio:.3g} sub-steps (more than "
+            f"{MAX_SUBSTEPS:,}) at speed {speed!r} m/s on {cell_size!r}-m cells: each sub-step "
+            "moves a walker at most half a cell; lower the speed or dt, or use larger cells"
+        )
+    return max(1, math.ceil(ratio - 1e-9))
+
+
 class SocialForceWalkers:
     """A group of humans moved jointly by the social force model (PySocialForce).
 
@@ -227,9 +267,8 @@ class SocialForceWalkers:
         self.speed = float(speed)
         self.speed_std = float(speed_std)
         s = float(grid.cell_size)
-        h_max = min(float(max_substep), 0.5 * s / (1.5 * self.speed))
         #: Sub-steps per planner step and their length ``h = dt / m``, seconds.
-        self.substeps = max(1, math.ceil(self.dt / h_max - 1e-9))
+        self.substeps = substep_count(self.dt, s, self.speed, float(max_substep))
         self.h = self.dt / self.substeps
         self.obstacle_range = float(obstacle_range)
         self.ahead = max(2, math.ceil(float(lookahead) / s - 1e-9))

@@ -9,10 +9,11 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from uascollab.errors import NoPathError, PetriNetError, UascollabError
+from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
+from uascollab.humans.social_force import substep_count
 from uascollab.petri import PetriNet
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
-from uascollab.scenario.schema import Scenario
+from uascollab.scenario.schema import MAX_CONTROL_RATE_HZ, Scenario
 from uascollab.workplace import Grid, astar
 
 Problem = tuple[tuple[int | str, ...], str, Any]
@@ -24,7 +25,7 @@ def _duplicates(values: list[str]) -> set[str]:
 
 def cross_field_errors(s: Scenario) -> list[Problem]:
     """Every cross-field problem of a schema-valid scenario."""
-    out: list[Problem] = []
+    out: list[Problem] = _clock_problems(s)
     grid = build_grid(s)
     ws_ids = [w.id for w in s.workstations]
     places = set(ws_ids)
@@ -91,9 +92,9 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                 arcs_ok = False
 
     # Humans and the UAS against the net.
-    names = [h.name for h in s.humans]
+    dup_names = _duplicates([h.name for h in s.humans])
     for i, h in enumerate(s.humans):
-        if h.name in _duplicates(names):
+        if h.name in dup_names:
             out.append((("humans", i, "name"), "duplicate human name", h.name))
         if h.start not in places:
             out.append((("humans", i, "start"), "unknown workstation", h.start))
@@ -128,6 +129,7 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                     f"the UAS starts at {s.uas.start} but M_U({s.uas.start}) = 0", None))
 
     cells = workstation_cells(s)
+    unreachable: dict[tuple[str, str], bool] = {}  # one A* per (start, destination)
     for i, h in enumerate(s.humans):
         candidates = net.R_H(h.start)
         if h.motion.model != "recorded" and not candidates:
@@ -139,9 +141,9 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
             out.append((("humans", i, "destination"),
                         f"not in R_H({h.start}) = {{{', '.join(candidates)}}}", h.destination))
         for c in candidates:
-            try:
-                astar(grid, cells[h.start], cells[c])
-            except NoPathError:
+            if (h.start, c) not in unreachable:
+                unreachable[h.start, c] = _no_path(grid, cells[h.start], cells[c])
+            if unreachable[h.start, c]:
                 out.append((("humans", i, "start"),
                             f"workstation {c} in R_H({h.start}) is unreachable from {h.start}",
                             h.start))
@@ -161,13 +163,52 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
     return out
 
 
+def _clock_problems(s: Scenario) -> list[Problem]:
+    """The clock against the stages it drives: the tracking controller ticks at least
+    once per planner step (``control_rate_hz * dt >= 1``; with fewer the flight is never
+    simulated), and a social-force step needs a bounded number of sub-steps."""
+    out: list[Problem] = []
+    dt = s.clock.dt
+    if dt * MAX_CONTROL_RATE_HZ < 1.0:
+        out.append((("clock", "dt"),
+                    f"too short: the tracking controller must tick at least once per step, "
+                    f"and its fastest rate, {MAX_CONTROL_RATE_HZ:g} Hz, needs dt >= "
+                    f"{1.0 / MAX_CONTROL_RATE_HZ:g} s", dt))
+    else:
+        vehicles = ([(("uas", i), v.control_rate_hz) for i, v in enumerate(s.fleet)]
+                    if s.fleet else [(("uas",), s.uas.control_rate_hz)])
+        for loc, rate in vehicles:
+            if rate * dt < 1.0:
+                out.append(((*loc, "control_rate_hz"),
+                            f"the tracking controller would not tick once per step of "
+                            f"clock.dt = {dt:g} s (control_rate_hz * dt = {rate * dt:.3g}); "
+                            f"need control_rate_hz >= 1 / dt = {1.0 / dt:.3g} Hz", rate))
+    for i, h in enumerate(s.humans):
+        if h.motion.model == "social_force":
+            speed = h.motion.speed or s.grid.cell_size / dt
+            try:
+                substep_count(dt, s.grid.cell_size, speed)
+            except HumanMotionError as exc:
+                out.append((("humans", i, "motion", "speed"), str(exc), h.motion.speed))
+    return out
+
+
+def _no_path(grid: Grid, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """True if no collision-free grid path joins cells ``a`` and ``b``."""
+    try:
+        astar(grid, a, b)
+    except NoPathError:
+        return True
+    return False
+
+
 def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) -> list[Problem]:
     """A fleet (``uas`` written as a list): distinct names, known workstations, the UAS
     marking equal to the starts, each goal in ``R_U(start)`` and reachable on the grid."""
     out: list[Problem] = []
-    names = [v.name for v in s.fleet]
+    dup_names = _duplicates([v.name for v in s.fleet])
     for i, v in enumerate(s.fleet):
-        if v.name in _duplicates(names):
+        if v.name in dup_names:
             out.append((("uas", i, "name"), "duplicate UAS name", v.name))
     given = [v.priority is not None for v in s.fleet]
     if any(given) and not all(given):

@@ -7,11 +7,12 @@ found are reported together in one :class:`~uascollab.errors.ScenarioError`.
 from __future__ import annotations
 
 import logging
+import re
 import tomllib
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import yaml
 from pydantic import ValidationError
@@ -86,15 +87,78 @@ class Located:
         return text
 
 
-def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
+#: Problems of one kind (the same field of different list items, the same message) that
+#: are listed before the rest are summarised as "and N more like it".
+MAX_SIMILAR_PROBLEMS = 3
+#: Most problems listed in one error (then "and N more problems").
+MAX_LISTED_PROBLEMS = 50
+_BASE_60 = re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
+
+
+def _pydantic_problems(err: ValidationError) -> list[tuple[Loc, str, Any, bool]]:
     out = []
     for e in err.errors(include_url=False):
         loc = tuple(e["loc"])
         msg = e["msg"]
+        value = e.get("input")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
-        out.append(where.message(loc, msg, e.get("input"), show_value=e["type"] != "missing"))
+        elif e["type"] in ("int_type", "float_type", "int_from_float"):
+            if isinstance(value, bool):
+                msg += ", not a boolean (true/false)"
+            elif isinstance(value, str) and _BASE_60.match(value.strip()):
+                msg += " (a base-60 number such as 1:20 is not read as a number)"
+        out.append((loc, msg, value, e["type"] != "missing"))
     return out
+
+
+def _kind_text(loc: tuple[int | str, ...]) -> str:
+    """``('humans', '*', 'start')`` -> ``humans[*].start``."""
+    return format_loc(tuple(-1 if p == "*" else p for p in loc)).replace("[-1]", "[*]")
+
+
+def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
+    return summarise_problems(_pydantic_problems(err), where)
+
+
+def summarise_problems(
+    problems: Sequence[tuple[Loc, str, Any, bool]], where: Located
+) -> list[str]:
+    """One line per problem, with repeated problems summarised.
+
+    Problems of one kind (same field path once list indices are ignored, same message)
+    are listed :data:`MAX_SIMILAR_PROBLEMS` times, then ``... and N more like it``; at
+    most :data:`MAX_LISTED_PROBLEMS` problems are listed in all.
+
+    Parameters
+    ----------
+    problems : sequence of (loc, message, value, show_value)
+        In the order found.
+    where : Located
+        The source, for the file and line of each problem.
+    """
+    kinds: dict[tuple[tuple[int | str, ...], str], list[int]] = {}
+    for i, (loc, msg, _, _) in enumerate(problems):
+        kind = (tuple("*" if isinstance(p, int) else p for p in loc), msg)
+        kinds.setdefault(kind, []).append(i)
+    listed: list[str] = []
+    hidden = 0
+    for (loc_kind, msg), indices in kinds.items():
+        for i in indices[:MAX_SIMILAR_PROBLEMS]:
+            if len(listed) >= MAX_LISTED_PROBLEMS:
+                hidden += 1
+                continue
+            loc, text, value, show = problems[i]
+            listed.append(where.message(loc, text, value, show_value=show))
+        more = len(indices) - MAX_SIMILAR_PROBLEMS
+        if more > 0:
+            if len(listed) >= MAX_LISTED_PROBLEMS:
+                hidden += more
+            else:
+                listed.append(f"... and {more:,} more like it ({_kind_text(loc_kind)}: {msg})")
+    if hidden:
+        listed.append(f"... and {hidden:,} more problems")
+    return listed
 
 
 def scenario_from_document(
@@ -133,7 +197,8 @@ def scenario_from_document(
             warnings.warn(f"{source}: {w.message}", ScenarioFormatWarning, stacklevel=2)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    problems = [where.message(loc, msg, value) for loc, msg, value in cross_field_errors(scenario)]
+    problems = summarise_problems(
+        [(loc, msg, value, True) for loc, msg, value in cross_field_errors(scenario)], where)
     if problems:
         raise ScenarioError(problems)
     memory = scenario_memory_problem(scenario)
@@ -143,7 +208,19 @@ def scenario_from_document(
 
 
 def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml.Node | None]:
-    """Parse YAML (default) or TOML text; returns the document and the YAML node tree."""
+    """Parse YAML (default) or TOML text; returns the document and the YAML node tree.
+
+    The YAML is parsed once (with libyaml when PyYAML has it) by :class:`ScenarioLoader`:
+    a key given twice in one mapping is an error naming both lines (YAML would keep the
+    last silently; TOML refuses it too), and YAML 1.1's base-60 numbers (``1:20``) stay
+    text.
+
+    Raises
+    ------
+    ScenarioError
+        If the text is not valid YAML/TOML, nested deeper than :data:`MAX_NESTING`,
+        expands to more than :data:`MAX_DOCUMENT_NODES` nodes, or repeats a key.
+    """
     if toml:
         try:
             return tomllib.loads(text), None
@@ -154,13 +231,27 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         except ValueError as exc:  # an integer of more than 4300 digits
             raise ScenarioError([f"{source}: not valid TOML: {_short_text(str(exc))}"]) from None
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-        if root is not None and _expanded_nodes(root) > MAX_DOCUMENT_NODES:
+        depth = _nesting_depth(text)
+        if depth > MAX_NESTING:
             raise ScenarioError([
-                f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} nodes once its "
-                "aliases are expanded"
+                f"{source}: not valid YAML: nested too deeply (more than {MAX_NESTING} levels)"
             ])
-        doc = yaml.safe_load(text)
+        loader = ScenarioLoader(text)
+        try:
+            root = loader.get_single_node()
+            if root is None:
+                return None, None
+            if _expanded_nodes(root) > MAX_DOCUMENT_NODES:
+                raise ScenarioError([
+                    f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} nodes once "
+                    "its aliases are expanded"
+                ])
+            duplicates = _duplicate_keys(root, source)
+            if duplicates:
+                raise ScenarioError(duplicates)
+            doc = loader.construct_document(root)
+        finally:
+            loader.dispose()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
@@ -175,6 +266,99 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
     return doc, root
 
 
+#: Deepest nesting of mappings and sequences a YAML document may have (a scenario has
+#: about 6 levels; libyaml's composer recurses in C, so depth is checked first).
+MAX_NESTING = 100
+
+_BaseLoader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _no_base_60(pattern: re.Pattern[str]) -> re.Pattern[str]:
+    """``pattern`` refusing any scalar with a ``:`` (YAML 1.1 base-60 numbers)."""
+    return re.compile(r"^(?![^:]*:)(?:" + pattern.pattern + ")", pattern.flags)
+
+
+#: YAML 1.2 floats that YAML 1.1 reads as text: an exponent without a sign or without a
+#: decimal point (``1e-3``, ``2.5e8``, ``1e6``).
+_YAML12_EXPONENT = r"[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+"
+
+
+def _resolver(tag: str, regexp: re.Pattern[str]) -> re.Pattern[str]:
+    if tag == "tag:yaml.org,2002:float":
+        return re.compile(r"^(?:" + _YAML12_EXPONENT + r"$|(?![^:]*:)(?:" + regexp.pattern
+                          + "))", regexp.flags)
+    if tag == "tag:yaml.org,2002:int":
+        return _no_base_60(regexp)
+    return regexp
+
+
+class ScenarioLoader(_BaseLoader):  # type: ignore[misc, valid-type]
+    """PyYAML's safe loader (libyaml's when available) with YAML 1.2's numbers: no base-60
+    ints and floats (``1:20`` is the text ``'1:20'``, not 80), and an exponent needs no
+    sign or decimal point (``1e-3`` is a float, not text)."""
+
+    yaml_implicit_resolvers: ClassVar[dict[str | None, list[tuple[str, re.Pattern[str]]]]] = {
+        first: [(tag, _resolver(tag, regexp)) for tag, regexp in resolvers]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+
+def _nesting_depth(text: str) -> int:
+    """Deepest nesting of collections in ``text`` (from the event stream, iteratively).
+
+    Stops counting once past :data:`MAX_NESTING`.
+    """
+    loader = _BaseLoader(text)
+    depth = deepest = 0
+    try:
+        while True:
+            event = loader.get_event()
+            if event is None or isinstance(event, yaml.StreamEndEvent):
+                return deepest
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                deepest = max(deepest, depth)
+                if deepest > MAX_NESTING:
+                    return deepest
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+    finally:
+        loader.dispose()
+
+
+def _duplicate_keys(root: yaml.Node, source: str) -> list[str]:
+    """A message for every key repeated within one mapping of the tree (iterative).
+
+    Keys are compared as written (their scalar text); YAML's merge key ``<<`` is left
+    to the merge.
+    """
+    out: list[tuple[int, str]] = []
+    seen_nodes: set[int] = set()
+    stack: list[tuple[yaml.Node, Loc]] = [(root, ())]
+    while stack:
+        node, loc = stack.pop()
+        if id(node) in seen_nodes or isinstance(node, yaml.ScalarNode):
+            continue
+        seen_nodes.add(id(node))
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((child, (*loc, i)) for i, child in enumerate(node.value))
+            continue
+        first: dict[str, int] = {}
+        for key, value in node.value:
+            if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                line = int(key.start_mark.line) + 1
+                if key.value in first:
+                    out.append((line,
+                        f"{source}:{line}: {format_loc((*loc, key.value))}: duplicate key "
+                        f"(first given at line {first[key.value]}; YAML would keep only the "
+                        "last)"))
+                else:
+                    first[key.value] = line
+            stack.append((value, (*loc, str(key.value) if isinstance(key, yaml.ScalarNode)
+                                  else "?")))
+    return [message for _, message in sorted(out)]
+
+
 def _short_text(text: str, limit: int = 100) -> str:
     if "integer string conversion" in text:
         return "an integer has more than 4300 digits"
@@ -182,8 +366,13 @@ def _short_text(text: str, limit: int = 100) -> str:
 
 
 def _expanded_nodes(root: yaml.Node) -> int:
-    """Number of nodes of a composed YAML tree with every alias expanded (iterative)."""
+    """Number of nodes of a composed YAML tree with every alias expanded (iterative).
+
+    An alias inside the node it names (``a: &x [*x]``) expands without end: the count
+    is then ``MAX_DOCUMENT_NODES + 1``.
+    """
     sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()  # on the path from the root, not yet sized
     stack: list[tuple[yaml.Node, bool]] = [(root, False)]
     while stack:
         node, done = stack.pop()
@@ -197,9 +386,13 @@ def _expanded_nodes(root: yaml.Node) -> int:
             else list(node.value)
         )
         if done:
+            open_nodes.discard(id(node))
             sizes[id(node)] = min(1 + sum(sizes.get(id(c), 1) for c in children),
                                   MAX_DOCUMENT_NODES + 1)
             continue
+        if id(node) in open_nodes or any(id(c) in open_nodes or c is node for c in children):
+            return MAX_DOCUMENT_NODES + 1  # a recursive alias: no finite expansion
+        open_nodes.add(id(node))
         stack.append((node, True))
         stack.extend((c, False) for c in children if id(c) not in sizes)
     return sizes[id(root)]

@@ -17,6 +17,8 @@ from pydantic import (
     ConfigDict,
     Field,
     SerializerFunctionWrapHandler,
+    StrictFloat,
+    StrictInt,
     ValidationInfo,
     field_validator,
     model_serializer,
@@ -46,11 +48,29 @@ MAX_INT = 2**31 - 1
 #: Largest absolute cell coordinate accepted (cells off the grid are then reported as such).
 MAX_COORD = 10**9
 
-PosInt = Annotated[int, Field(ge=1, le=MAX_INT)]
-Count = Annotated[int, Field(ge=0, le=MAX_INT)]
-Coord = Annotated[int, Field(ge=-MAX_COORD, le=MAX_COORD)]
+#: Longest name, id or label accepted, characters (a scenario name, a workstation,
+#: transition, human or UAS id).
+MAX_NAME_CHARS = 200
+#: Longest free text accepted (a scenario's ``description``), characters.
+MAX_TEXT_CHARS = 10_000
+#: Longest file path accepted (``grid.map``, a recording's ``file``), characters.
+MAX_PATH_CHARS = 4096
+#: Largest walking speed accepted, m/s (a social-force walker's desired speed and its
+#: spread): above a person running (people walk at 1.3-1.5 m/s; the shared ETH/UCY
+#: pedestrians stay below 2.5 m/s, ``uascollab.perception.reachable``).
+MAX_HUMAN_SPEED_M_S = 10.0
+#: Fastest tracking controller accepted, Hz (flight controllers run their inner loops at
+#: 0.5-1 kHz; each tick of a run is kept, ``uascollab.resources``).
+MAX_CONTROL_RATE_HZ = 10_000.0
+
+# Numbers are strict: a boolean (YAML ``true``) or a text is not a number, and a float
+# is not an integer (``StrictFloat`` takes an integer).
+PosInt = Annotated[StrictInt, Field(ge=1, le=MAX_INT)]
+Count = Annotated[StrictInt, Field(ge=0, le=MAX_INT)]
+Coord = Annotated[StrictInt, Field(ge=-MAX_COORD, le=MAX_COORD)]
 Cell = tuple[Coord, Coord]
-NodeId = Annotated[str, Field(min_length=1)]
+NodeId = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
+PathText = Annotated[str, Field(min_length=1, max_length=MAX_PATH_CHARS)]
 
 
 class _Model(BaseModel):
@@ -82,10 +102,11 @@ class GridSpec(_Model):
     to the scenario file's folder.
     """
 
-    n_x: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along x")
-    n_y: int = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along y")
-    cell_size: float = Field(1.0, gt=0, le=1000.0, description="cell edge length, metres")
-    map: str | None = Field(None, description="ROS map YAML or Moving AI .map file")
+    n_x: StrictInt = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along x")
+    n_y: StrictInt = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along y")
+    cell_size: StrictFloat = Field(1.0, gt=0, le=1000.0,
+                                   description="cell edge length, metres")
+    map: PathText | None = Field(None, description="ROS map YAML or Moving AI .map file")
 
     @model_validator(mode="before")
     @classmethod
@@ -120,8 +141,8 @@ class Rectangle(_Model):
 class Disc(_Model):
     """A disc of obstacle cells: every cell whose centre lies within ``radius`` of ``centre``."""
 
-    centre: tuple[float, float] = Field(description="1-based cell coordinates")
-    radius: float = Field(gt=0, description="cells")
+    centre: tuple[StrictFloat, StrictFloat] = Field(description="1-based cell coordinates")
+    radius: StrictFloat = Field(gt=0, description="cells")
 
 
 class ObstacleSpec(_Model):
@@ -196,10 +217,10 @@ class PaperMotion(_Model):
     inside the MNS (Section IV-A)."""
 
     model: Literal["paper"] = "paper"
-    distraction: float = Field(DEFAULTS["walker"]["distraction"], ge=0, le=1,
-                               description="probability of an offset per step")
-    mns_degree: int = Field(
-        DEFAULTS["walker"]["mns_degree"], ge=0,
+    distraction: StrictFloat = Field(DEFAULTS["walker"]["distraction"], ge=0, le=1,
+                                     description="probability of an offset per step")
+    mns_degree: StrictInt = Field(
+        DEFAULTS["walker"]["mns_degree"], ge=0, le=MAX_INT,
         description="MNS degree of the walker's offsets (Eq. 14), cells; the estimator's "
         "is perception.d")
 
@@ -208,19 +229,22 @@ class RecordedMotion(_Model):
     """Replay of one pedestrian from an ETH/UCY-format file, mapped onto the grid."""
 
     model: Literal["recorded"] = "recorded"
-    file: str
-    pedestrian: Annotated[int, Field(ge=-MAX_INT, le=MAX_INT)]
-    offset: tuple[float, float] = Field((0.0, 0.0), description="metres added after loading")
+    file: PathText
+    pedestrian: Annotated[StrictInt, Field(ge=-MAX_INT, le=MAX_INT)]
+    offset: tuple[StrictFloat, StrictFloat] = Field(
+        (0.0, 0.0), description="metres added after loading")
 
 
 class SocialForceMotion(_Model):
     """Social-force walkers (pysocialforce, the ``social`` extra) along the A* path."""
 
     model: Literal["social_force"] = "social_force"
-    speed: float | None = Field(
-        None, gt=0, description="desired speed, m/s; default cell_size / dt (one cell a step)"
+    speed: StrictFloat | None = Field(
+        None, gt=0, le=MAX_HUMAN_SPEED_M_S,
+        description="desired speed, m/s (<= 10); default cell_size / dt (one cell a step)"
     )
-    speed_std: float = Field(0.0, ge=0, description="per-leg speed spread, m/s")
+    speed_std: StrictFloat = Field(0.0, ge=0, le=MAX_HUMAN_SPEED_M_S,
+                                   description="per-leg speed spread, m/s (<= 10)")
 
 
 class Human(_Model):
@@ -261,10 +285,13 @@ class UASSpec(_Model):
 
     start: NodeId
     goal: NodeId
-    z0: float = Field(1.0, gt=0, le=1000.0, description="flight altitude, metres")
+    z0: StrictFloat = Field(1.0, gt=0, le=1000.0, description="flight altitude, metres")
     vehicle: VehicleConfig = Field(default_factory=lambda: VehicleConfig())
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig())
-    control_rate_hz: float = Field(100.0, gt=0, description="tracking controller rate, Hz")
+    control_rate_hz: StrictFloat = Field(
+        100.0, gt=0, le=MAX_CONTROL_RATE_HZ,
+        description="tracking controller rate, Hz (<= 10000; at least one tick per step: "
+        "control_rate_hz * clock.dt >= 1)")
 
     _ids = field_validator("start", "goal", mode="before")(_to_id)
 
@@ -274,10 +301,11 @@ class FleetVehicleSpec(UASSpec):
     an optional priority and a departure step."""
 
     name: NodeId
-    priority: int | None = Field(
+    priority: Annotated[StrictInt, Field(ge=-MAX_INT, le=MAX_INT)] | None = Field(
         None, description="explicit priority (smaller is higher), used by the 'fixed' rule"
     )
-    departure_step: int = Field(0, ge=0, description="first step at which the UAS may take off")
+    departure_step: StrictInt = Field(0, ge=0, le=MAX_INT,
+                                      description="first step at which the UAS may take off")
 
     _name = field_validator("name", mode="before")(_to_id)
 
@@ -357,9 +385,10 @@ class Scenario(_Model):
     """A complete scenario: grid, obstacles, workstations, Petri net, humans, UAS, and
     the stage blocks ``clock``, ``perception``, ``planner``, ``safety``."""
 
-    name: str = "unnamed"
-    description: str = ""
-    seed: int = Field(0, ge=0)
+    name: str = Field("unnamed", max_length=MAX_NAME_CHARS)
+    description: str = Field("", max_length=MAX_TEXT_CHARS)
+    seed: StrictInt = Field(0, ge=0, le=2**63 - 1,
+                           description="seed of every random draw (an int64)")
     grid: GridSpec
     obstacles: ObstacleSpec = Field(default_factory=lambda: ObstacleSpec())
     workstations: tuple[Workstation, ...] = Field(min_length=1)
