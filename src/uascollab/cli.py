@@ -35,7 +35,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 from uascollab import __version__
-from uascollab.errors import UascollabError
+from uascollab.errors import UascollabError, short_repr
 from uascollab.outdir import Terminated, sigterm_raises
 
 #: Command modules under :mod:`uascollab.commands`, in the order ``--help`` lists them.
@@ -211,7 +211,7 @@ _PATH_ERRNOS = frozenset({
 
 def _short_path(name: object, limit: int = 120) -> str:
     text = os.fsdecode(name) if isinstance(name, str | bytes | os.PathLike) else str(name)
-    return repr(text if len(text) <= limit else text[: limit - 3] + "...")
+    return short_repr(text, limit)
 
 
 def _internal_error(exc: BaseException, argv: Sequence[str] | None) -> int:

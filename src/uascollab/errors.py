@@ -16,6 +16,39 @@ type is ``TypeError``.
 
 from __future__ import annotations
 
+import reprlib
+
+#: Longest value quoted in an error message, characters (ids, names and file content
+#: can be megabytes long; a YAML alias bomb is a few lines that expand without bound).
+MAX_QUOTED_CHARS = 80
+
+
+def short_repr(value: object, limit: int = MAX_QUOTED_CHARS) -> str:
+    """A bounded ``repr`` of ``value`` for an error message, the one rule for all of them.
+
+    Nested containers are abbreviated before they are formatted (:mod:`reprlib`), so a
+    huge or alias-expanded structure is never built as text; the result is cut to
+    ``limit`` characters, ending with ``…`` when cut.
+
+    >>> short_repr("x" * 200, 12)
+    "'xxx...xxxx'"
+    >>> short_repr([[1, 2, 3, 4, 5, 6]] * 9, 40)
+    '[[1, 2, 3, 4, ...], [1, 2, 3, 4, ...], …'
+    """
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 2, 4, 4, 4, 4
+    r.maxstring = r.maxother = r.maxlong = limit
+    try:
+        text = r.repr(value)
+    except ValueError:  # an int past Python's digit limit for str()
+        text = f"<{type(value).__name__} too long to show>"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def short_text(text: str, limit: int = MAX_QUOTED_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, ending with ``…`` when cut (no quotes)."""
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
 
 class UascollabError(Exception):
     """Base class of every error the project raises on purpose."""

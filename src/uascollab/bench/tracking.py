@@ -46,7 +46,7 @@ from uascollab.control.flight import (
 )
 from uascollab.control.rotorpy_adapter import fly_rotorpy, require_rotorpy
 from uascollab.control.tracking import TrackingResult, track
-from uascollab.errors import ControlError
+from uascollab.errors import ControlError, short_text
 from uascollab.trajectory.minsnap import MinSnapTrajectory
 from uascollab.vehicle.aero import wind_function
 from uascollab.vehicle.config import VehicleConfig
@@ -122,7 +122,7 @@ def vehicle_config(vehicle: str, wind: str, model: str = "rotorpy") -> VehicleCo
 
 
 def _short(text: str, limit: int = 80) -> str:
-    return text if len(text) <= limit else text[: limit - 3] + "..."
+    return short_text(text, limit)
 
 
 @dataclass(frozen=True)

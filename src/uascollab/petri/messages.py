@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.errors import short_repr
 from uascollab.petri.firing import Mode
 from uascollab.petri.marking import Kind, Marking, rule5_mask
 
@@ -17,9 +18,9 @@ SHORT_MAX = 40
 
 
 def short(value: object) -> str:
-    """``repr(value)``, cut to :data:`SHORT_MAX` characters with ``...`` when longer."""
-    text = repr(value)
-    return text if len(text) <= SHORT_MAX else text[: SHORT_MAX - 3] + "..."
+    """A bounded ``repr`` of ``value``, at most :data:`SHORT_MAX` characters
+    (:func:`uascollab.errors.short_repr`)."""
+    return short_repr(value, SHORT_MAX)
 
 
 def describe(places: Sequence[str], marking: Marking) -> str:

@@ -12,7 +12,7 @@ import copy
 from collections.abc import Mapping
 from typing import Any
 
-from uascollab.errors import ScenarioError
+from uascollab.errors import ScenarioError, short_repr
 from uascollab.scenario.loader import scenario_from_document, scenario_to_document
 from uascollab.scenario.schema import Scenario
 
@@ -22,7 +22,7 @@ MAX_PATH_PARTS = 32
 
 
 def _short(path: str, limit: int = 80) -> str:
-    return repr(path if len(path) <= limit else path[: limit - 1] + "…")
+    return short_repr(path, limit)
 
 
 def _set(node: Any, parts: list[str], value: Any, path: str) -> None:

@@ -28,7 +28,6 @@ import fcntl
 import json
 import os
 import re
-import reprlib
 import socket
 import stat
 import time
@@ -39,7 +38,7 @@ from typing import Any, TextIO
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from uascollab.errors import SweepError
+from uascollab.errors import SweepError, short_repr
 from uascollab.sweep.schema import (
     RUN_COLUMNS,
     conform_rows,
@@ -67,27 +66,8 @@ KEY_COLUMNS: tuple[str, ...] = ("run_index", "planner")
 
 
 def short(value: object, limit: int = MAX_QUOTED_CHARS) -> str:
-    """A bounded ``repr`` of a value for error messages (long text cut with ``…``).
-
-    Parameters
-    ----------
-    value : object
-        The value to quote.
-    limit : int
-        Longest result, characters.
-
-    Returns
-    -------
-    str
-    """
-    r = reprlib.Repr()
-    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 2, 4, 4, 4, 4
-    r.maxstring = r.maxother = r.maxlong = limit
-    try:
-        text = r.repr(value)
-    except ValueError:  # an int past Python's digit limit for str()
-        text = f"<{type(value).__name__} too long to show>"
-    return text if len(text) <= limit else text[: limit - 1] + "…"
+    """A bounded ``repr`` of a value for error messages (:func:`uascollab.errors.short_repr`)."""
+    return short_repr(value, limit)
 
 
 def _where(path: PathLike) -> str:

@@ -27,6 +27,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from uascollab.errors import short_text
 from uascollab.vehicle.params import VehicleParams
 
 PresetName = Literal["crazyflie", "hummingbird"]
@@ -188,8 +189,8 @@ def _read_params_file(path: str) -> dict[str, Any]:
 
 
 def _short(text: str, limit: int = 80) -> str:
-    """``text`` cut to ``limit`` characters (a user's value quoted in a message)."""
-    return text if len(text) <= limit else text[: limit - 3] + "..."
+    """``text`` cut to ``limit`` characters (:func:`uascollab.errors.short_text`)."""
+    return short_text(text, limit)
 
 
 def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:

@@ -7,7 +7,6 @@ from __future__ import annotations
 import io
 import math
 import os
-import reprlib
 import stat
 import struct
 import warnings
@@ -20,7 +19,7 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.errors import ResourceError, ScenarioError
+from uascollab.errors import ResourceError, ScenarioError, short_repr
 from uascollab.inputs import read_bytes_file, read_text_file
 from uascollab.resources import check_memory
 
@@ -111,31 +110,8 @@ class PixelMap:
 
 
 def short_value(value: object, limit: int = MAX_QUOTED_CHARS) -> str:
-    """A bounded ``repr`` of a value for error messages.
-
-    Long strings are cut and nested lists or mappings are abbreviated *before* they are
-    formatted (:mod:`reprlib`), so a 10 MB string or a YAML alias bomb (a few shared
-    lists that stand for billions of items) costs no more than a short one.
-
-    Parameters
-    ----------
-    value : object
-        The value to show.
-    limit : int
-        Longest result, characters; longer ones end with ``"…"``.
-
-    Returns
-    -------
-    str
-    """
-    r = reprlib.Repr()
-    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 2, 4, 4, 4, 4
-    r.maxstring = r.maxother = r.maxlong = limit
-    try:
-        text = r.repr(value)
-    except ValueError:  # an int past Python's digit limit for str()
-        text = f"<{type(value).__name__} too long to show>"
-    return text if len(text) <= limit else text[: limit - 1] + "…"
+    """A bounded ``repr`` of a value for error messages (:func:`uascollab.errors.short_repr`)."""
+    return short_repr(value, limit)
 
 
 def _expanded_size(root: yaml.Node, p: Path) -> int:
