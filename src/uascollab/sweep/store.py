@@ -76,52 +76,27 @@ def _where(path: PathLike) -> str:
 
 
 def _read_regular(path: Path, what: str) -> bytes:
-    """The bytes of a regular file, refusing folders, FIFOs, devices and huge files.
-
-    The file is opened without blocking and checked on its descriptor, so a FIFO never
-    hangs the reader.
+    """The bytes of a regular file of at most :data:`MAX_TEXT_BYTES`
+    (:func:`uascollab.inputs.read_bytes_file`: folders, FIFOs and devices refused).
 
     Raises
     ------
     FileNotFoundError
-        ``path`` does not exist (callers turn this into their own message).
+        ``path`` does not exist and is no link (callers turn this into their own message).
     SweepError
-        ``path`` is not a regular file, is larger than :data:`MAX_TEXT_BYTES` or cannot
-        be read.
+        ``path`` is a dangling link, not a regular file, too large, or cannot be read.
     """
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-    except FileNotFoundError:
-        if os.path.islink(path):
-            raise SweepError(f"{what} {_where(path)} is a dangling symbolic link") from None
-        raise
-    except OSError as exc:
-        if exc.errno == errno.ELOOP:
-            raise SweepError(f"{what} {_where(path)} is a symbolic link loop") from None
-        if exc.errno == errno.EISDIR:
-            raise SweepError(f"{what} {_where(path)} is a folder, not a file") from None
-        raise SweepError(f"{what} {_where(path)} cannot be read: "
-                         f"{exc.strerror or type(exc).__name__}") from None
-    try:
-        info = os.fstat(fd)
-        if stat.S_ISDIR(info.st_mode):
-            raise SweepError(f"{what} {_where(path)} is a folder, not a file")
-        if not stat.S_ISREG(info.st_mode):
-            raise SweepError(f"{what} {_where(path)} is not a regular file "
-                             "(a FIFO, socket or device)")
-        if info.st_size > MAX_TEXT_BYTES:
-            raise SweepError(f"{what} {_where(path)} is {info.st_size:,} bytes, more than "
-                             f"{MAX_TEXT_BYTES:,}")
-        os.set_blocking(fd, True)
-        chunks: list[bytes] = []
-        while chunk := os.read(fd, 1 << 20):
-            chunks.append(chunk)
-        return b"".join(chunks)
-    except OSError as exc:
-        raise SweepError(f"{what} {_where(path)} cannot be read: "
-                         f"{exc.strerror or type(exc).__name__}") from None
-    finally:
-        os.close(fd)
+    from uascollab.inputs import read_bytes_file
+
+    if not os.path.lexists(path):
+        raise FileNotFoundError(errno.ENOENT, "no such file", str(path))
+    if os.path.islink(path) and not os.path.exists(path):
+        try:
+            os.stat(path)
+        except OSError as exc:
+            kind = "symbolic link loop" if exc.errno == errno.ELOOP else "dangling symbolic link"
+            raise SweepError(f"{what} {_where(path)} is a {kind}") from None
+    return read_bytes_file(path, what=what, error=SweepError, max_bytes=MAX_TEXT_BYTES)
 
 
 def _read_text(path: Path, what: str) -> str:
