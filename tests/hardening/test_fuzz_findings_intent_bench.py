@@ -177,3 +177,21 @@ def test_shared_aliases_are_still_read(tmp_path: Path) -> None:
 
     doc, _ = parse_text("a: &x [1, 2]\nb: *x\nc: [*x, *x]\n", "shared.yaml")
     assert doc == {"a": [1, 2], "b": [1, 2], "c": [[1, 2], [1, 2]]}
+
+
+@pytest.mark.parametrize("doc, field", [
+    ({"params": {"base": "crazyflie", "mass": True}}, "mass"),
+    ({"params": {"base": "crazyflie", "inertia": [1e-5, True, 1e-5]}}, "inertia"),
+    ({"params": "crazyflie", "aero": True,
+      "wind": {"model": "constant", "velocity": [True, 0, 0]}}, "velocity"),
+])
+def test_vehicle_numbers_refuse_booleans(doc: dict[str, object], field: str) -> None:
+    from pydantic import ValidationError
+
+    from uascollab.vehicle.config import VehicleConfig
+
+    with pytest.raises(ValidationError, match=field):
+        VehicleConfig.model_validate(doc)
+    ok = {**doc, "params": {"base": "crazyflie", "mass": 1}}  # an int is a float
+    if "wind" not in doc:
+        assert VehicleConfig.model_validate(ok).resolved_params().mass == 1.0

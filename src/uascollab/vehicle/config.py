@@ -25,14 +25,24 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    field_validator,
+    model_validator,
+)
 
 from uascollab.errors import short_text
 from uascollab.vehicle.params import VehicleParams
 
 PresetName = Literal["crazyflie", "hummingbird"]
-Vec3 = tuple[float, float, float]
-NonNeg = Annotated[float, Field(ge=0)]
+# Strict numbers: a boolean (YAML ``true``) or a quoted number is refused, as in the
+# scenario schema (an int is a float).
+Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
+NonNeg = Annotated[StrictFloat, Field(ge=0)]
 
 
 class _Model(BaseModel):
@@ -48,23 +58,25 @@ class PhysicalParams(_Model):
     body frame), N/(m/s)² (parasitic drag ``c_D*``), s (motor time constant), rad/s.
     """
 
-    mass: float = Field(gt=0, description="kg")
+    mass: StrictFloat = Field(gt=0, description="kg")
     inertia: Vec3 = Field(description="principal moments Ixx, Iyy, Izz, kg m^2")
-    arm_length: float = Field(gt=0, description="rotor distance from the centre of mass, m")
+    arm_length: StrictFloat = Field(gt=0, description="rotor distance from the centre of mass, m")
     num_rotors: Literal[4] = 4
-    k_eta: float = Field(gt=0, description="thrust coefficient, N/(rad/s)^2")
-    k_m: float = Field(gt=0, description="yaw-moment coefficient, N m/(rad/s)^2")
+    k_eta: StrictFloat = Field(gt=0, description="thrust coefficient, N/(rad/s)^2")
+    k_m: StrictFloat = Field(gt=0, description="yaw-moment coefficient, N m/(rad/s)^2")
     k_d: NonNeg = Field(0.0, description="rotor drag coefficient, kg/rad")
     k_z: NonNeg = Field(0.0, description="induced inflow coefficient, kg/rad")
     k_h: NonNeg = Field(0.0, description="translational lift coefficient, kg/m (RotorPy only)")
     c_dx: NonNeg = Field(0.0, description="parasitic drag, body x, N/(m/s)^2")
     c_dy: NonNeg = Field(0.0, description="parasitic drag, body y, N/(m/s)^2")
     c_dz: NonNeg = Field(0.0, description="parasitic drag, body z, N/(m/s)^2")
-    tau_m: float = Field(gt=0, description="motor time constant, s")
+    tau_m: StrictFloat = Field(gt=0, description="motor time constant, s")
     rotor_speed_min: NonNeg = Field(0.0, description="rad/s")
-    rotor_speed_max: float = Field(gt=0, description="rad/s")
-    kp_att: float = Field(310.0, gt=0, description="RotorPy SE3 attitude P gain (baseline only)")
-    kd_att: float = Field(57.0, gt=0, description="RotorPy SE3 attitude D gain (baseline only)")
+    rotor_speed_max: StrictFloat = Field(gt=0, description="rad/s")
+    kp_att: StrictFloat = Field(310.0, gt=0,
+                                description="RotorPy SE3 attitude P gain (baseline only)")
+    kd_att: StrictFloat = Field(57.0, gt=0,
+                                description="RotorPy SE3 attitude D gain (baseline only)")
 
     @field_validator("inertia")
     @classmethod
@@ -239,8 +251,9 @@ class LadderWind(_Model):
     model: Literal["ladder"] = "ladder"
     min: Vec3 = Field((-1.0, -1.0, 0.0), description="m/s")
     max: Vec3 = Field((1.0, 1.0, 0.0), description="m/s")
-    duration: tuple[float, float, float] = Field((2.0, 2.0, 2.0), description="s per level")
-    n_steps: tuple[int, int, int] = Field((5, 5, 5), description="levels per axis")
+    duration: Vec3 = Field((2.0, 2.0, 2.0), description="s per level")
+    n_steps: tuple[StrictInt, StrictInt, StrictInt] = Field((5, 5, 5),
+                                                            description="levels per axis")
 
     @model_validator(mode="after")
     def _consistent(self) -> LadderWind:
@@ -270,11 +283,12 @@ class DrydenWind(_Model):
     mean: Vec3 = Field((0.0, 0.0, 0.0), description="mean wind, m/s")
     sigma: tuple[NonNeg, NonNeg, NonNeg] = Field((1.0, 1.0, 1.0),
                                                  description="turbulence intensity, m/s")
-    altitude: float = Field(2.0, gt=0, description="operating altitude for the length scales, m")
-    tau: float | None = Field(None, gt=0, description="low-pass time constant, s (None: off)")
-    sample_period: float = Field(0.01, gt=0, le=0.05,
+    altitude: StrictFloat = Field(2.0, gt=0,
+                                  description="operating altitude for the length scales, m")
+    tau: StrictFloat | None = Field(None, gt=0, description="low-pass time constant, s (None: off)")
+    sample_period: StrictFloat = Field(0.01, gt=0, le=0.05,
                                  description="noise sample period, s (RotorPy: the sim step)")
-    seed: int = Field(0, ge=0, description="seed of the noise")
+    seed: StrictInt = Field(0, ge=0, description="seed of the noise")
 
     @model_validator(mode="after")
     def _lowpass_stable(self) -> DrydenWind:
