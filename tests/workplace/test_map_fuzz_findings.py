@@ -369,3 +369,15 @@ def test_an_image_that_is_not_a_file_says_what_it_is(
     p = _map_yaml(tmp_path, f"image: {image}\n" + OK_FIELDS)
     rc, _, err = _run(["map", "show", str(p), "-o", str(tmp_path / "o.png")], capsys)
     assert rc == 2 and "m.yaml: image:" in err and needle in err and "no such file" not in err
+
+
+def test_an_edited_image_behind_an_unchanged_yaml_is_read_again(tmp_path: Path) -> None:
+    d = _map_dir(tmp_path)  # one black row (row 3 of 10): 20 blocked pixels
+    first = load_grid_map(d / "map.yaml")
+    assert int(first.blocked.sum()) == 20
+    st = os.stat(d / "map.yaml")
+    img = np.full((10, 20), 254, dtype=np.uint8)
+    img[2:5, :] = 0  # three black rows now
+    Image.fromarray(img, mode="L").save(d / "map.png")
+    os.utime(d / "map.yaml", ns=(st.st_atime_ns, st.st_mtime_ns))  # the YAML unchanged
+    assert int(load_grid_map(d / "map.yaml").blocked.sum()) == 60

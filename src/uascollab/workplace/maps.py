@@ -171,7 +171,28 @@ def load_grid_map(path: PathLike, cell_size: float | None = None) -> GridMap:
         st = p.stat()
     except OSError:
         raise MapError(f"{p}: no such file") from None
-    return _load_cached(str(p.resolve()), st.st_mtime_ns, st.st_size, cell_size)
+    key = (str(p.resolve()), st.st_mtime_ns, st.st_size, cell_size)
+    gm = _load_cached(*key)
+    image = gm.pixels.image
+    if image is not None and _stamp(image) != _IMAGE_STAMPS.get(key, _stamp(image)):
+        _load_cached.cache_clear()  # the image changed behind an unchanged YAML
+        gm = _load_cached(*key)
+    if image is not None:
+        _IMAGE_STAMPS[key] = _stamp(image)
+    return gm
+
+
+#: (modification time, size) of each cached ROS map's image, by cache key: a map whose
+#: image is edited (its YAML unchanged) is read again.
+_IMAGE_STAMPS: dict[tuple[str, int, int, float | None], tuple[int, int] | None] = {}
+
+
+def _stamp(path: str) -> tuple[int, int] | None:
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size
 
 
 def resolve_map_path(path: PathLike, base_dir: PathLike | None = None) -> Path:
