@@ -195,3 +195,21 @@ def test_vehicle_numbers_refuse_booleans(doc: dict[str, object], field: str) -> 
     ok = {**doc, "params": {"base": "crazyflie", "mass": 1}}  # an int is a float
     if "wind" not in doc:
         assert VehicleConfig.model_validate(ok).resolved_params().mass == 1.0
+
+
+@pytest.mark.parametrize("written", ["0777", "0x1F", "0b11", "1_000", "007"])
+def test_yaml_integers_are_plain_decimal(
+    tmp_path: Path, written: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from uascollab.scenario import load_embedded
+    from uascollab.scenario.loader import dump_yaml, parse_text
+
+    doc, _ = parse_text(f"seed: {written}\n", "n.yaml")
+    assert doc == {"seed": written}  # text, not 511 / 31 / 3 / 1000 / 7
+    f = tmp_path / "s.yaml"
+    text = dump_yaml(load_embedded("paper"))
+    assert "\nseed: " in text
+    f.write_text("\n".join(f"seed: {written}" if line.startswith("seed: ") else line
+                           for line in text.splitlines()) + "\n")  # fmt: skip
+    assert main(["validate", str(f)]) == 2
+    assert "seed" in capsys.readouterr().err

@@ -273,11 +273,6 @@ MAX_NESTING = 100
 _BaseLoader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
-def _no_base_60(pattern: re.Pattern[str]) -> re.Pattern[str]:
-    """``pattern`` refusing any scalar with a ``:`` (YAML 1.1 base-60 numbers)."""
-    return re.compile(r"^(?![^:]*:)(?:" + pattern.pattern + ")", pattern.flags)
-
-
 #: YAML 1.2 floats that YAML 1.1 reads as text: an exponent without a sign or without a
 #: decimal point (``1e-3``, ``2.5e8``, ``1e6``).
 _YAML12_EXPONENT = r"[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+"
@@ -288,14 +283,21 @@ def _resolver(tag: str, regexp: re.Pattern[str]) -> re.Pattern[str]:
         return re.compile(r"^(?:" + _YAML12_EXPONENT + r"$|(?![^:]*:)(?:" + regexp.pattern
                           + "))", regexp.flags)
     if tag == "tag:yaml.org,2002:int":
-        return _no_base_60(regexp)
+        # Plain decimal only: YAML 1.1 would read 0777 as 511 (octal), 0x1F, 0b11, 1_000
+        # and 1:20 (base 60); those stay text, which a number field then refuses.
+        return _PLAIN_DECIMAL
     return regexp
 
 
+#: The integers a scenario may write: decimal, no leading zero (``0`` itself is fine).
+_PLAIN_DECIMAL = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
+
+
 class ScenarioLoader(_BaseLoader):  # type: ignore[misc, valid-type]
-    """PyYAML's safe loader (libyaml's when available) with YAML 1.2's numbers: no base-60
-    ints and floats (``1:20`` is the text ``'1:20'``, not 80), and an exponent needs no
-    sign or decimal point (``1e-3`` is a float, not text)."""
+    """PyYAML's safe loader (libyaml's when available) with YAML 1.2-like numbers: no
+    base-60 ints and floats (``1:20`` is the text ``'1:20'``, not 80), integers in plain
+    decimal only (``0777``, ``0x1F``, ``1_000`` stay text: YAML 1.1 reads the first as
+    octal 511), and an exponent needs no sign or decimal point (``1e-3`` is a float)."""
 
     yaml_implicit_resolvers: ClassVar[dict[str | None, list[tuple[str, re.Pattern[str]]]]] = {
         first: [(tag, _resolver(tag, regexp)) for tag, regexp in resolvers]
