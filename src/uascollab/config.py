@@ -85,6 +85,13 @@ MAX_DT_S = 3600.0
 #: Largest window of remembered speeds, steps (a ring buffer of ``window × n_humans``
 #: floats; a window longer than the run is the whole run).
 MAX_SPEED_WINDOW = 10_000
+#: Largest human speed accepted, m/s (a social-force walker's desired speed and its
+#: spread, and the safety layer's speed bounds): above a person running (people walk at
+#: 1.3-1.5 m/s; the shared ETH/UCY pedestrians stay below 2.5 m/s,
+#: ``uascollab.perception.reachable``).
+MAX_HUMAN_SPEED_M_S = 10.0
+#: Largest factor on a human's observed speed, and clearance, of the safety layer.
+MAX_SPEED_GAIN, MAX_MARGIN_M = 10.0, 100.0
 
 
 class StageModel(BaseModel):
@@ -194,21 +201,22 @@ class SafetyConfig(StageModel):
         "'reachable': also the humans' short-horizon reachable sets in the cost and a "
         "shield on them that lets the UAS back away",
     )
-    v_max: StrictFloat = Field(_d("safety", "v_max"), gt=0,
-                         description="cap of a human's speed bound, m/s")
+    v_max: StrictFloat = Field(_d("safety", "v_max"), gt=0, le=MAX_HUMAN_SPEED_M_S,
+                               description="cap of a human's speed bound, m/s (<= 10)")
     v_floor: StrictFloat | None = Field(
-        _d("safety", "v_floor"), gt=0, description="speed bound of a walking human before "
-        "its motion is seen, m/s; null: (1 + 2 perception.d) cells per step"
+        _d("safety", "v_floor"), gt=0, le=MAX_HUMAN_SPEED_M_S,
+        description="speed bound of a walking human before its motion is seen, m/s "
+        "(<= 10); null: (1 + 2 perception.d) cells per step"
     )
-    gain: StrictFloat = Field(_d("safety", "gain"), ge=1,
-                        description="factor on the largest observed speed")
-    horizon: StrictInt = Field(_d("safety", "horizon"), ge=0, le=MAX_INT,
-                         description="steps of reachable sets in the cost")
+    gain: StrictFloat = Field(_d("safety", "gain"), ge=1, le=MAX_SPEED_GAIN,
+                              description="factor on the largest observed speed (<= 10)")
+    horizon: StrictInt = Field(_d("safety", "horizon"), ge=0, le=MAX_SPEED_WINDOW,
+                               description="steps of reachable sets in the cost (<= 10000)")
     window: StrictInt = Field(_d("safety", "window"), ge=1, le=MAX_SPEED_WINDOW,
                               description="steps of observed speeds remembered (<= 10000)")
     margin_m: StrictFloat = Field(
-        _d("safety", "margin_m"), ge=0,
-        description="clearance kept beyond the 0.5-m collision distance, m"
+        _d("safety", "margin_m"), ge=0, le=MAX_MARGIN_M,
+        description="clearance kept beyond the 0.5-m collision distance, m (<= 100)"
     )
     viability_steps: StrictInt = Field(
         _d("safety", "viability_steps"), ge=0, le=10,

@@ -213,3 +213,18 @@ def test_yaml_integers_are_plain_decimal(
                            for line in text.splitlines()) + "\n")  # fmt: skip
     assert main(["validate", str(f)]) == 2
     assert "seed" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("field, bound", [
+    ("v_max", 10.0), ("v_floor", 10.0), ("gain", 10.0), ("margin_m", 100.0),
+    ("horizon", 10_000),
+])
+def test_safety_layer_values_are_physically_bounded(field: str, bound: float) -> None:
+    from pydantic import ValidationError
+
+    from uascollab.config import SafetyConfig
+
+    assert getattr(SafetyConfig(**{field: bound}), field) == bound  # the bound itself
+    over = bound * 1e300 if isinstance(bound, float) else bound + 1
+    with pytest.raises(ValidationError, match=field):
+        SafetyConfig(**{field: over})

@@ -27,6 +27,7 @@ from pydantic import (
 
 from uascollab.config import (
     DEFAULTS,
+    MAX_HUMAN_SPEED_M_S,
     MOVED_PLANNER_KEYS,
     ClockConfig,
     Fidelity,
@@ -55,10 +56,6 @@ MAX_NAME_CHARS = 200
 MAX_TEXT_CHARS = 10_000
 #: Longest file path accepted (``grid.map``, a recording's ``file``), characters.
 MAX_PATH_CHARS = 4096
-#: Largest walking speed accepted, m/s (a social-force walker's desired speed and its
-#: spread): above a person running (people walk at 1.3-1.5 m/s; the shared ETH/UCY
-#: pedestrians stay below 2.5 m/s, ``uascollab.perception.reachable``).
-MAX_HUMAN_SPEED_M_S = 10.0
 #: Fastest tracking controller accepted, Hz (flight controllers run their inner loops at
 #: 0.5-1 kHz; each tick of a run is kept, ``uascollab.resources``).
 MAX_CONTROL_RATE_HZ = 10_000.0
