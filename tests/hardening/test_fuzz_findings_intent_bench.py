@@ -228,3 +228,14 @@ def test_safety_layer_values_are_physically_bounded(field: str, bound: float) ->
     over = bound * 1e300 if isinstance(bound, float) else bound + 1
     with pytest.raises(ValidationError, match=field):
         SafetyConfig(**{field: over})
+
+
+def test_fly_path_refuses_a_controller_that_never_ticks() -> None:
+    from uascollab.control.flight import fly_path
+    from uascollab.errors import ControlError
+
+    wp = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    with pytest.raises(ControlError, match="at least 1"):
+        fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=1e-9)
+    flown = fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=0.2)  # one tick per step: flown
+    assert flown.status in ("ok", "diverged", "singular")

@@ -693,12 +693,24 @@ def fly_path(
     controller : ControllerConfig, optional
         Default ``paper``.
     control_rate_hz : float, default 100.0
+        At least ``1 / dt`` (one controller tick per segment).
 
     Returns
     -------
     TrackingResult
         Same fields as :func:`~uascollab.control.track`.
+
+    Raises
+    ------
+    ControlError
+        If ``control_rate_hz * dt < 1`` or either is not finite.
     """
+    if not (isfinite(control_rate_hz) and isfinite(dt) and control_rate_hz * dt >= 1):
+        # Else the controller never runs within a segment, and the flight says nothing.
+        raise ControlError(
+            f"control_rate_hz * dt must be at least 1 (one controller tick per planner "
+            f"step), got {control_rate_hz!r} Hz * {dt!r} s"
+        )
     traj = MinSnapTrajectory(np.asarray(waypoints_m, dtype=float), dt=dt, z0=z0)
     return fly_reference(
         traj, vehicle if vehicle is not None else VehicleConfig(),
