@@ -239,3 +239,10 @@ def test_fly_path_refuses_a_controller_that_never_ticks() -> None:
         fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=1e-9)
     flown = fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=0.2)  # one tick per step: flown
     assert flown.status in ("ok", "diverged", "singular")
+
+
+@pytest.mark.parametrize("command", [["run"], ["sweep", "paper", "--runs", "1"],
+                                     ["fleet-campaign", "paper-fleet", "--runs", "1"]])
+def test_run_seeds_are_int64(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*command, "--seed", str(2**63)]) == 2
+    assert "expected an integer <= 9223372036854775807" in capsys.readouterr().err

@@ -372,7 +372,7 @@ def test_longest_out_name_accepted(workdir: Path) -> None:
     (["--seeds", "1" + "0" * 30], "--seeds"),
     (["--seeds", "1000001"], "--seeds"),
     (["--first-seed", "1" + "0" * 30, "--seeds", "1"], "--first-seed"),
-    (["--first-seed", str(2**32 - 1), "--seeds", "2"], "--first-seed"),
+    (["--first-seed", str(2**63 - 1), "--seeds", "2"], "--first-seed"),  # the last overflows
 ])
 def test_compare_seed_bounds(workdir: Path, monkeypatch: pytest.MonkeyPatch,
                              extra: list[str], named: str) -> None:

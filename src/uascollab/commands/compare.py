@@ -14,9 +14,9 @@ from rich.table import Table
 from uascollab.commands.argtypes import bounded_int
 from uascollab.commands.run import FIDELITY_HELP, with_fidelity
 from uascollab.errors import UascollabError
-from uascollab.evaluation.goals import MAX_SEED
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
+from uascollab.scenario.schema import MAX_RUN_SEED as MAX_SEED
 from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
 #: Metrics compared, in table order.

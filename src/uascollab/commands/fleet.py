@@ -10,11 +10,12 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from uascollab.commands.argtypes import bounded_int, non_negative_int
+from uascollab.commands.argtypes import bounded_int
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_write_text, check_output_file
 from uascollab.scenario import load_any
 from uascollab.scenario.inputs import scenario_input_files
+from uascollab.scenario.schema import MAX_RUN_SEED
 from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
 #: Rows of the campaign table (summary keys), in order.
@@ -40,7 +41,7 @@ def register(sub: Any) -> None:
     p.add_argument("scenario", help="fleet scenario file or embedded name (paper-fleet)")
     p.add_argument("--runs", type=bounded_int(1, MAX_SWEEP_RUNS), required=True, metavar="N",
                    help=f"number of runs, 1..{MAX_SWEEP_RUNS:,} (as a sweep)")
-    p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
+    p.add_argument("--seed", type=bounded_int(0, MAX_RUN_SEED), default=0, metavar="S0",
                    help="first seed (default 0)")
     p.add_argument("--coordination", choices=("prioritized", "independent"),
                    default="prioritized", help="fleet coordination (default prioritized)")

@@ -10,12 +10,13 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from uascollab.commands.argtypes import non_negative_int
+from uascollab.commands.argtypes import bounded_int
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
 from uascollab.scenario import load_any
 from uascollab.scenario.inputs import scenario_input_files
+from uascollab.scenario.schema import MAX_RUN_SEED
 
 FIDELITY_HELP = (
     "fidelity preset: corrected (the library's departures from the printed equations) or "
@@ -52,7 +53,7 @@ def register(sub: Any) -> None:
                    help="UAS planner (the planner registry's names)")
     p.add_argument("--fidelity", choices=("corrected", "paper"), default=None,
                    help=FIDELITY_HELP)
-    p.add_argument("--seed", type=non_negative_int, default=None,
+    p.add_argument("--seed", type=bounded_int(0, MAX_RUN_SEED), default=None,
                    help="seed (default: the scenario's)")
     p.add_argument("--coordination", choices=("prioritized", "independent"), default=None,
                    help="a fleet scenario's coordination (default prioritized; independent: "

@@ -20,9 +20,10 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from uascollab.commands.argtypes import non_negative_int, positive_float, positive_int
+from uascollab.commands.argtypes import bounded_int, non_negative_int, positive_float, positive_int
 from uascollab.outdir import check_output_location
 from uascollab.planning.registry import planner_names
+from uascollab.scenario.schema import MAX_RUN_SEED
 from uascollab.sweep.report import (
     DEFAULT_COLLISION_DISTANCE_M,
     FIGURE_SUFFIXES,
@@ -66,7 +67,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fidelity", choices=("corrected", "paper"), default=None,
                    help="fidelity preset of every run: corrected or paper (docs/simulation.md); "
                    "default: the scenario's (vary both with --vary 'fidelity=[paper,corrected]')")
-    p.add_argument("--seed", type=non_negative_int, default=0, metavar="S0",
+    p.add_argument("--seed", type=bounded_int(0, MAX_RUN_SEED), default=0, metavar="S0",
                    help="base seed (default 0)")
     p.add_argument("--workers", type=positive_int, default=None, metavar="W",
                    help="worker processes (default: every core) or LocalCluster workers")

@@ -56,6 +56,9 @@ MAX_NAME_CHARS = 200
 MAX_TEXT_CHARS = 10_000
 #: Longest file path accepted (``grid.map``, a recording's ``file``), characters.
 MAX_PATH_CHARS = 4096
+#: Largest seed of a run (the scenario's ``seed``, ``run --seed``, ``compare``, ``sweep``
+#: and ``fleet-campaign`` seeds): an int64, as the results' seed columns store it.
+MAX_RUN_SEED = 2**63 - 1
 #: Fastest tracking controller accepted, Hz (flight controllers run their inner loops at
 #: 0.5-1 kHz; each tick of a run is kept, ``uascollab.resources``).
 MAX_CONTROL_RATE_HZ = 10_000.0
@@ -384,7 +387,7 @@ class Scenario(_Model):
 
     name: str = Field("unnamed", max_length=MAX_NAME_CHARS)
     description: str = Field("", max_length=MAX_TEXT_CHARS)
-    seed: StrictInt = Field(0, ge=0, le=2**63 - 1,
+    seed: StrictInt = Field(0, ge=0, le=MAX_RUN_SEED,
                            description="seed of every random draw (an int64)")
     grid: GridSpec
     obstacles: ObstacleSpec = Field(default_factory=lambda: ObstacleSpec())
