@@ -13,6 +13,7 @@ True
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from pydantic import (
@@ -88,3 +89,14 @@ class ControllerConfig(BaseModel):
             raise ValueError(f"options are for third-party controllers; {self.name!r} "
                              f"takes none (got {sorted(self.options)})")
         return self
+
+
+def ticks_every_step(control_rate_hz: float, dt: float) -> bool:
+    """True if a controller at ``control_rate_hz`` ticks at least once per planner step.
+
+    The one statement of the rule ``control_rate_hz * dt >= 1`` (both finite): with
+    fewer ticks the flight of a step is never simulated. The scenario checks
+    (:mod:`uascollab.scenario.checks`) and :func:`uascollab.control.flight.fly_path`
+    both ask it.
+    """
+    return math.isfinite(control_rate_hz) and math.isfinite(dt) and control_rate_hz * dt >= 1.0

@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 from uascollab.control import _fast_track
 from uascollab.control._fast_track import gain_arrays
 from uascollab.control._laws import fl_law
-from uascollab.control.config import ControllerConfig
+from uascollab.control.config import ControllerConfig, ticks_every_step
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.registry import TrackingController
 from uascollab.control.robust import RobustController
@@ -705,7 +705,7 @@ def fly_path(
     ControlError
         If ``control_rate_hz * dt < 1`` or either is not finite.
     """
-    if not (isfinite(control_rate_hz) and isfinite(dt) and control_rate_hz * dt >= 1):
+    if not ticks_every_step(control_rate_hz, dt):
         # Else the controller never runs within a segment, and the flight says nothing.
         raise ControlError(
             f"control_rate_hz * dt must be at least 1 (one controller tick per planner "

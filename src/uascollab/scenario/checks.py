@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
+from uascollab.control.config import ticks_every_step
 from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
 from uascollab.humans.social_force import substep_count
 from uascollab.petri import PetriNet
@@ -178,7 +179,7 @@ def _clock_problems(s: Scenario) -> list[Problem]:
         vehicles = ([(("uas", i), v.control_rate_hz) for i, v in enumerate(s.fleet)]
                     if s.fleet else [(("uas",), s.uas.control_rate_hz)])
         for loc, rate in vehicles:
-            if rate * dt < 1.0:
+            if not ticks_every_step(rate, dt):
                 out.append(((*loc, "control_rate_hz"),
                             f"the tracking controller would not tick once per step of "
                             f"clock.dt = {dt:g} s (control_rate_hz * dt = {rate * dt:.3g}); "
