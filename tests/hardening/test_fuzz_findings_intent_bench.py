@@ -169,7 +169,7 @@ def test_a_recursive_alias_is_refused_not_expanded_forever(
     f = tmp_path / "loop.yaml"
     f.write_text(text)
     assert main(["validate", str(f)]) == 2
-    assert "nodes once its aliases are expanded" in capsys.readouterr().err
+    assert "a recursive alias (a node that contains itself)" in capsys.readouterr().err
 
 
 def test_shared_aliases_are_still_read(tmp_path: Path) -> None:
@@ -246,3 +246,41 @@ def test_fly_path_refuses_a_controller_that_never_ticks() -> None:
 def test_run_seeds_are_int64(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*command, "--seed", str(2**63)]) == 2
     assert "expected an integer <= 9223372036854775807" in capsys.readouterr().err
+
+
+def test_one_yaml_guard_for_scenarios_and_maps(tmp_path: Path) -> None:
+    """The scenario and map readers refuse the same hostile YAML the same way."""
+    import yaml
+
+    from uascollab.errors import ScenarioError
+    from uascollab.scenario.loader import parse_text
+    from uascollab.workplace.map_files import load_map_yaml
+    from uascollab.workplace.maps import MapError
+    from uascollab.yamlsafe import MAX_NESTING, expanded_nodes
+
+    deep = "a: " + "[" * (MAX_NESTING + 1) + "]" * (MAX_NESTING + 1) + "\n"
+    for text, said in ((deep, "nested too deeply"), ("a: &x [*x]\n", "recursive alias")):
+        with pytest.raises(ScenarioError, match=said):
+            parse_text(text, "s.yaml")
+        with pytest.raises(MapError, match=said):
+            load_map_yaml(text, tmp_path / "m.yaml")
+    assert load_map_yaml("resolution: 0.05\nnegate: 0\n", tmp_path / "m.yaml") == {
+        "resolution": 0.05, "negate": 0}
+    # 9 ** 4 leaves under four levels of 9-fold aliases, counted without building them
+    bomb = "a: &a [1,1,1,1,1,1,1,1,1]\n" + "".join(
+        f"{c}: &{c} [*{q},*{q},*{q},*{q},*{q},*{q},*{q},*{q},*{q}]\n"
+        for q, c in zip("abc", "bcd", strict=True))
+    root = yaml.compose(bomb, Loader=yaml.SafeLoader)
+    assert root is not None
+
+    def count(obj: object) -> int:  # the built document, node by node
+        if isinstance(obj, dict):
+            return 1 + sum(count(k) + count(v) for k, v in obj.items())
+        if isinstance(obj, list):
+            return 1 + sum(count(v) for v in obj)
+        return 1
+
+    built = count(yaml.safe_load(bomb))
+    assert built == 1 + 4 + 10 + 91 + 820 + 7381  # keys, then a, b, c, d expanded
+    assert expanded_nodes(root, 10**9) == built
+    assert expanded_nodes(root, 100) == 101  # stops just past the limit

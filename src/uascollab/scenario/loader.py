@@ -12,7 +12,7 @@ import tomllib
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import yaml
 from pydantic import ValidationError
@@ -21,6 +21,13 @@ from uascollab.errors import ScenarioError
 from uascollab.inputs import read_text_file
 from uascollab.resources import scenario_memory_problem
 from uascollab.scenario.schema import Scenario, ScenarioFormatWarning
+from uascollab.yamlsafe import (
+    MAX_NESTING,
+    RecursiveAliasError,
+    SafeYamlLoader,
+    expanded_nodes,
+    nesting_depth,
+)
 
 Loc = tuple[int | str, ...]
 
@@ -231,7 +238,7 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         except ValueError as exc:  # an integer of more than 4300 digits
             raise ScenarioError([f"{source}: not valid TOML: {_short_text(str(exc))}"]) from None
     try:
-        depth = _nesting_depth(text)
+        depth = nesting_depth(text)
         if depth > MAX_NESTING:
             raise ScenarioError([
                 f"{source}: not valid YAML: nested too deeply (more than {MAX_NESTING} levels)"
@@ -261,71 +268,16 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         raise ScenarioError([f"{source}: not valid YAML: nested too deeply"]) from None
     except ScenarioError:
         raise
+    except RecursiveAliasError as exc:
+        raise ScenarioError([f"{source}:{exc.line}: not valid YAML: a recursive alias (a node "
+                             "that contains itself)"]) from None
     except ValueError as exc:  # an integer of more than 4300 digits
         raise ScenarioError([f"{source}: not valid YAML: {_short_text(str(exc))}"]) from None
     return doc, root
 
 
-#: Deepest nesting of mappings and sequences a YAML document may have (a scenario has
-#: about 6 levels; libyaml's composer recurses in C, so depth is checked first).
-MAX_NESTING = 100
-
-_BaseLoader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-
-
-#: YAML 1.2 floats that YAML 1.1 reads as text: an exponent without a sign or without a
-#: decimal point (``1e-3``, ``2.5e8``, ``1e6``).
-_YAML12_EXPONENT = r"[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+"
-
-
-def _resolver(tag: str, regexp: re.Pattern[str]) -> re.Pattern[str]:
-    if tag == "tag:yaml.org,2002:float":
-        return re.compile(r"^(?:" + _YAML12_EXPONENT + r"$|(?![^:]*:)(?:" + regexp.pattern
-                          + "))", regexp.flags)
-    if tag == "tag:yaml.org,2002:int":
-        # Plain decimal only: YAML 1.1 would read 0777 as 511 (octal), 0x1F, 0b11, 1_000
-        # and 1:20 (base 60); those stay text, which a number field then refuses.
-        return _PLAIN_DECIMAL
-    return regexp
-
-
-#: The integers a scenario may write: decimal, no leading zero (``0`` itself is fine).
-_PLAIN_DECIMAL = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
-
-
-class ScenarioLoader(_BaseLoader):  # type: ignore[misc, valid-type]
-    """PyYAML's safe loader (libyaml's when available) with YAML 1.2-like numbers: no
-    base-60 ints and floats (``1:20`` is the text ``'1:20'``, not 80), integers in plain
-    decimal only (``0777``, ``0x1F``, ``1_000`` stay text: YAML 1.1 reads the first as
-    octal 511), and an exponent needs no sign or decimal point (``1e-3`` is a float)."""
-
-    yaml_implicit_resolvers: ClassVar[dict[str | None, list[tuple[str, re.Pattern[str]]]]] = {
-        first: [(tag, _resolver(tag, regexp)) for tag, regexp in resolvers]
-        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
-    }
-
-
-def _nesting_depth(text: str) -> int:
-    """Deepest nesting of collections in ``text`` (from the event stream, iteratively).
-
-    Stops counting once past :data:`MAX_NESTING`.
-    """
-    loader = _BaseLoader(text)
-    depth = deepest = 0
-    try:
-        while True:
-            event = loader.get_event()
-            if event is None or isinstance(event, yaml.StreamEndEvent):
-                return deepest
-            if isinstance(event, yaml.CollectionStartEvent):
-                depth += 1
-                deepest = max(deepest, depth)
-                if deepest > MAX_NESTING:
-                    return deepest
-            elif isinstance(event, yaml.CollectionEndEvent):
-                depth -= 1
-    finally:
-        loader.dispose()
+#: The scenario loader: guarded YAML with YAML 1.2-like numbers (:mod:`uascollab.yamlsafe`).
+ScenarioLoader = SafeYamlLoader
 
 
 def _duplicate_keys(root: yaml.Node, source: str) -> list[str]:
@@ -368,36 +320,9 @@ def _short_text(text: str, limit: int = 100) -> str:
 
 
 def _expanded_nodes(root: yaml.Node) -> int:
-    """Number of nodes of a composed YAML tree with every alias expanded (iterative).
-
-    An alias inside the node it names (``a: &x [*x]``) expands without end: the count
-    is then ``MAX_DOCUMENT_NODES + 1``.
-    """
-    sizes: dict[int, int] = {}
-    open_nodes: set[int] = set()  # on the path from the root, not yet sized
-    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
-    while stack:
-        node, done = stack.pop()
-        if id(node) in sizes:
-            continue
-        if isinstance(node, yaml.ScalarNode):
-            sizes[id(node)] = 1
-            continue
-        children: list[yaml.Node] = (
-            [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode)
-            else list(node.value)
-        )
-        if done:
-            open_nodes.discard(id(node))
-            sizes[id(node)] = min(1 + sum(sizes.get(id(c), 1) for c in children),
-                                  MAX_DOCUMENT_NODES + 1)
-            continue
-        if id(node) in open_nodes or any(id(c) in open_nodes or c is node for c in children):
-            return MAX_DOCUMENT_NODES + 1  # a recursive alias: no finite expansion
-        open_nodes.add(id(node))
-        stack.append((node, True))
-        stack.extend((c, False) for c in children if id(c) not in sizes)
-    return sizes[id(root)]
+    """Nodes of the composed tree with its aliases expanded, up to
+    ``MAX_DOCUMENT_NODES + 1`` (:func:`uascollab.yamlsafe.expanded_nodes`)."""
+    return expanded_nodes(root, MAX_DOCUMENT_NODES)
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -22,6 +22,13 @@ from numpy.typing import ArrayLike, NDArray
 from uascollab.errors import ResourceError, ScenarioError, short_repr
 from uascollab.inputs import read_bytes_file, read_text_file
 from uascollab.resources import check_memory
+from uascollab.yamlsafe import (
+    MAX_NESTING,
+    RecursiveAliasError,
+    SafeYamlLoader,
+    expanded_nodes,
+    nesting_depth,
+)
 
 PathLike = str | os.PathLike[str]
 
@@ -114,41 +121,6 @@ def short_value(value: object, limit: int = MAX_QUOTED_CHARS) -> str:
     return short_repr(value, limit)
 
 
-def _expanded_size(root: yaml.Node, p: Path) -> int:
-    """Nodes of a composed YAML tree with every alias expanded, refusing recursive
-    aliases and stopping at :data:`MAX_MAP_YAML_NODES` + 1 (iterative: no recursion)."""
-    cap = MAX_MAP_YAML_NODES + 1
-    sizes: dict[int, int] = {}
-    open_: set[int] = set()
-    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
-    while stack:
-        node, done = stack.pop()
-        key = id(node)
-        children: list[yaml.Node] = (
-            [] if isinstance(node, yaml.ScalarNode)
-            else [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode)
-            else list(node.value)
-        )
-        if done:
-            open_.discard(key)
-            sizes[key] = min(1 + sum(sizes[id(c)] for c in children), cap)
-            continue
-        if key in sizes:
-            continue
-        if key in open_:
-            raise MapError(f"{p}:{node.start_mark.line + 1}: not a readable YAML file: "
-                           "a recursive alias (a node that contains itself)")
-        open_.add(key)
-        stack.append((node, True))
-        for c in children:
-            if id(c) in open_:
-                raise MapError(f"{p}:{c.start_mark.line + 1}: not a readable YAML file: "
-                               "a recursive alias (a node that contains itself)")
-            if id(c) not in sizes:
-                stack.append((c, False))
-    return sizes[id(root)]
-
-
 def load_map_yaml(text: str, path: PathLike) -> object:
     """Parse the text of a ROS map YAML file safely.
 
@@ -175,20 +147,27 @@ def load_map_yaml(text: str, path: PathLike) -> object:
         Naming the file (and the line where known), never quoting it.
     """
     p = Path(path)
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-        if root is None:
-            return None
-        if _expanded_size(root, p) > MAX_MAP_YAML_NODES:
-            raise MapError(f"{p}: not a readable YAML file: more than {MAX_MAP_YAML_NODES:,} "
-                           "nodes once its aliases are expanded (a ROS map has about 12)")
-        loader = yaml.SafeLoader("")
+    try:  # the guards of every YAML input (uascollab.yamlsafe)
+        if nesting_depth(text) > MAX_NESTING:
+            raise MapError(f"{p}: not a readable YAML file: nested too deeply (more than "
+                           f"{MAX_NESTING} levels)")
+        loader = SafeYamlLoader(text)
         try:
+            root = loader.get_single_node()
+            if root is None:
+                return None
+            if expanded_nodes(root, MAX_MAP_YAML_NODES) > MAX_MAP_YAML_NODES:
+                raise MapError(f"{p}: not a readable YAML file: more than "
+                               f"{MAX_MAP_YAML_NODES:,} nodes once its aliases are expanded "
+                               "(a ROS map has about 12)")
             return loader.construct_document(root)
         finally:
             loader.dispose()
     except MapError:
         raise
+    except RecursiveAliasError as exc:
+        raise MapError(f"{p}:{exc.line}: not a readable YAML file: a recursive alias (a node "
+                       "that contains itself)") from None
     except RecursionError:
         raise MapError(f"{p}: not a readable YAML file: nested too deeply") from None
     except yaml.YAMLError as exc:  # the line and the problem, no text of the file

@@ -1,0 +1,135 @@
+"""Guarded YAML reading, the one rule for every YAML input (scenarios, maps, params).
+
+A YAML file given to the tool may be hostile or broken: nested thousands of levels deep
+(libyaml's composer recurses in C and can crash), a "billion laughs" of aliases that
+expands a few lines into gigabytes, an alias inside the node it names (which expands
+without end), or YAML 1.1 numbers that read other than they look (``0777`` is octal
+511, ``1:20`` is 80). The callers (:func:`uascollab.scenario.loader.parse_text`,
+:func:`uascollab.workplace.map_files.load_map_yaml`) use:
+
+* :func:`nesting_depth` on the event stream before anything is composed;
+* :class:`SafeYamlLoader` to compose and construct, with YAML 1.2-like numbers;
+* :func:`expanded_nodes` on the composed tree before it is constructed.
+
+Each caller words its own errors (its file kind and exception class).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import ClassVar
+
+import yaml
+
+#: Deepest nesting of mappings and sequences a YAML input may have (a scenario has about
+#: 6 levels, a ROS map 2; libyaml's composer recurses in C, so depth is checked first).
+MAX_NESTING = 100
+
+_BaseLoader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+#: YAML 1.2 floats that YAML 1.1 reads as text: an exponent without a sign or without a
+#: decimal point (``1e-3``, ``2.5e8``, ``1e6``).
+_YAML12_EXPONENT = r"[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+"
+
+#: The integers an input may write: decimal, no leading zero (``0`` itself is fine).
+_PLAIN_DECIMAL = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
+
+
+class RecursiveAliasError(ValueError):
+    """An alias inside the node it names: the document has no finite expansion.
+
+    Parameters
+    ----------
+    line : int
+        1-based line of the alias.
+    """
+
+    def __init__(self, line: int) -> None:
+        self.line = int(line)
+        super().__init__(f"line {self.line}: a recursive alias (a node that contains itself)")
+
+
+def _resolver(tag: str, regexp: re.Pattern[str]) -> re.Pattern[str]:
+    if tag == "tag:yaml.org,2002:float":
+        return re.compile(r"^(?:" + _YAML12_EXPONENT + r"$|(?![^:]*:)(?:" + regexp.pattern
+                          + "))", regexp.flags)  # fmt: skip
+    if tag == "tag:yaml.org,2002:int":
+        # Plain decimal only: YAML 1.1 would read 0777 as 511 (octal), 0x1F, 0b11, 1_000
+        # and 1:20 (base 60); those stay text, which a number field then refuses.
+        return _PLAIN_DECIMAL
+    return regexp
+
+
+class SafeYamlLoader(_BaseLoader):  # type: ignore[misc, valid-type]
+    """PyYAML's safe loader (libyaml's when available) with YAML 1.2-like numbers: no
+    base-60 ints and floats (``1:20`` is the text ``'1:20'``, not 80), integers in plain
+    decimal only (``0777``, ``0x1F``, ``1_000`` stay text: YAML 1.1 reads the first as
+    octal 511), and an exponent needs no sign or decimal point (``1e-3`` is a float)."""
+
+    yaml_implicit_resolvers: ClassVar[dict[str | None, list[tuple[str, re.Pattern[str]]]]] = {
+        first: [(tag, _resolver(tag, regexp)) for tag, regexp in resolvers]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+
+def nesting_depth(text: str, stop_after: int = MAX_NESTING) -> int:
+    """Deepest nesting of collections in ``text``, from the event stream (iterative).
+
+    Counting stops once past ``stop_after``; a syntax error is raised as PyYAML's
+    :class:`yaml.YAMLError` when the parser reaches it.
+    """
+    loader = _BaseLoader(text)
+    depth = deepest = 0
+    try:
+        while True:
+            event = loader.get_event()
+            if event is None or isinstance(event, yaml.StreamEndEvent):
+                return deepest
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                deepest = max(deepest, depth)
+                if deepest > stop_after:
+                    return deepest
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+    finally:
+        loader.dispose()
+
+
+def expanded_nodes(root: yaml.Node, limit: int) -> int:
+    """Nodes of a composed YAML tree with every alias expanded (iterative, no recursion).
+
+    Counts stop at ``limit + 1``, so a billion-laughs document costs its composed size,
+    not its expansion.
+
+    Raises
+    ------
+    RecursiveAliasError
+        An alias inside the node it names.
+    """
+    cap = int(limit) + 1
+    sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()  # on the path from the root, not yet sized
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        children: list[yaml.Node] = (
+            [] if isinstance(node, yaml.ScalarNode)
+            else [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode)
+            else list(node.value)
+        )  # fmt: skip
+        if done:
+            open_nodes.discard(key)
+            sizes[key] = min(1 + sum(sizes[id(c)] for c in children), cap)
+            continue
+        if key in sizes:
+            continue
+        open_nodes.add(key)
+        stack.append((node, True))
+        for c in children:
+            if id(c) in open_nodes:
+                raise RecursiveAliasError(c.start_mark.line + 1)
+            if id(c) not in sizes:
+                stack.append((c, False))
+    return sizes[id(root)]
