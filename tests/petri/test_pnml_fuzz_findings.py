@@ -182,6 +182,30 @@ def test_non_ascii_digits_are_refused(
     assert net.initial_marking.as_dict(net.places) == {"human": {"p1": 3}, "uas": {}}
 
 
+@pytest.mark.parametrize("space", ["\u00a0", "\u2003", "\u3000", "\u200b"])
+@pytest.mark.parametrize("where", ["after", "alone", "weight"])
+def test_unicode_spaces_around_a_count_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], space: str, where: str
+) -> None:
+    """Only XML's four whitespace characters may surround a number (no tool writes others)."""
+    if where == "weight":
+        body = (_place("p1", "2") + _transition("t1") + '<arc id="a1" source="p1" target="t1">'
+                f"<inscription><text>2{space}</text></inscription></arc>")
+        field = "arc 'a1'"
+    else:
+        body = _place("p1", f"3{space}" if where == "after" else space) + _transition("t1")
+        field = "initial marking of place 'p1'"
+    path = tmp_path / "m.pnml"
+    path.write_text(_doc(body), encoding="utf-8")
+    assert f"3{space}".strip() == "3" or space == "\u200b"  # what str.strip() would have read
+    code, _, err = _run(["petri", "check", str(path)], capsys)
+    line = _one_line_error(err)
+    assert code == 2 and field in line and "integer" in line
+    # XML whitespace around the number still reads
+    net = read_pnml(_doc(_place("p1", "\t3\r\n ") + _transition("t1")))
+    assert net.initial_marking.as_dict(net.places) == {"human": {"p1": 3}, "uas": {}}
+
+
 # ---------------------------------------------------------------- E5: high-level content
 COLOURED = _doc(
     '<place id="p1"><type><text>Dot</text><structure><usersort declaration="dot"/>'

@@ -36,14 +36,20 @@ def _child(elem: ET.Element, name: str) -> ET.Element | None:
     return None
 
 
+#: XML's whitespace (the ``S`` production): what a PNML writer may put around a value.
+#: ``str.strip()`` would also remove a no-break space or an em space, which no tool writes
+#: around a number, and turn ``"3\u00a0"`` into ``3``.
+XML_SPACE = " \t\r\n"
+
+
 def _label_text(elem: ET.Element | None) -> str | None:
-    """The ``<text>`` (ISO) or ``<value>`` (PIPE) of a label element, stripped."""
+    """The ``<text>`` (ISO) or ``<value>`` (PIPE) of a label element, XML space stripped."""
     if elem is None:
         return None
     for name in ("text", "value"):
         t = _child(elem, name)
         if t is not None and t.text is not None and len(t) == 0:
-            return t.text.strip()
+            return t.text.strip(XML_SPACE)
     return None
 
 
@@ -63,13 +69,13 @@ def _int(value: str | None, what: str, minimum: int) -> int:
     """An integer count or weight in ``minimum..MAX_COUNT``, ASCII digits only."""
     if value is None or not _INTEGER.fullmatch(value):
         raise PetriNetError(f"{what} is {_short(value)}; it must be an integer")
-    digits = value.strip().lstrip("+-")
+    digits = value.strip(XML_SPACE).lstrip("+-")
     if len(digits) > 18:
         raise PetriNetError(
             f"{what} is a {len(digits)}-digit number; at most {MAX_COUNT} is supported "
             "(markings are int16)"
         )
-    number = int(value.strip())
+    number = int(value.strip(XML_SPACE))
     if number < minimum:
         raise PetriNetError(f"{what} is {number}; it must be >= {minimum}")
     if number > MAX_COUNT:
@@ -81,7 +87,7 @@ def _int(value: str | None, what: str, minimum: int) -> int:
 
 def _pipe_count(raw: str, what: str, minimum: int) -> int:
     """PIPE's ``Default,n`` (token classes as ``name,n`` pairs; only Default may be > 0)."""
-    parts = [p.strip() for p in raw.split(",")]
+    parts = [p.strip(XML_SPACE) for p in raw.split(",")]
     if len(parts) == 1:
         return _int(parts[0], what, minimum)
     if len(parts) % 2:
@@ -137,7 +143,7 @@ def _marking(el: ET.Element, what: str) -> int:
                 _snakes_value(t, what)
                 return 1
             return _pipe_count(t.text or "", what, 0)
-    if el.text and el.text.strip():
+    if el.text and el.text.strip(XML_SPACE):
         return _pipe_count(el.text, what, 0)
     return 0
 
@@ -158,7 +164,7 @@ def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
     if inhibitor is not None:
         condition = _child(inhibitor, "condition")
         expr = None if condition is None else _child(condition, "expression")
-        if expr is not None and (expr.text or "").strip() != "True":
+        if expr is not None and (expr.text or "").strip(XML_SPACE) != "True":
             raise PetriNetError(f"{what}: a SNAKES inhibitor with a condition is not supported")
         annotation = _child(inhibitor, "annotation")
         return (1 if annotation is None else _inscription(annotation, what)[0]), "inhibitor"
@@ -168,7 +174,7 @@ def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
             f"{what} is a <{inner[0]}> inscription (a coloured net); only integer weights "
             "are supported"
         )
-    if el.text and el.text.strip():
+    if el.text and el.text.strip(XML_SPACE):
         return _pipe_count(el.text, what, 1), None
     return 1, None
 
@@ -184,7 +190,7 @@ def _arc_type(el: ET.Element, what: str) -> str | None:
         raw = _label_text(a) or a.text
     if raw is None:
         return None
-    key = raw.strip().lower().replace("-", "_").removesuffix("_arc").replace("_", "")
+    key = raw.strip(XML_SPACE).lower().replace("-", "_").removesuffix("_arc").replace("_", "")
     if key in _ORDINARY:
         return "ordinary"
     if key in _ARC_TYPE:
@@ -213,7 +219,7 @@ def _check_place_extras(el: ET.Element, pid: str) -> None:
     """Refuse what would change the reachable markings: capacities and time invariants."""
     cap = _child(el, "capacity")
     raw = _label_text(cap) if cap is not None else el.get("capacity")
-    if raw is not None and raw.strip() not in ("", "0", "-1"):
+    if raw is not None and raw.strip(XML_SPACE) not in ("", "0", "-1"):
         raise PetriNetError(
             f"place {_short(pid)} has capacity {_short(raw)}; place capacities are not supported "
             "(model them with a complementary place)"

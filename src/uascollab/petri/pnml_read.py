@@ -41,6 +41,7 @@ from uascollab.petri.marking import Kind
 from uascollab.petri.net import MAX_COUNT, ExtendedArc, PetriNet
 from uascollab.petri.pnml_labels import (
     TOOL,
+    XML_SPACE,
     _arc_type,
     _check_place_extras,
     _child,
@@ -144,7 +145,7 @@ def _refuse_high_level(net_el: ET.Element, got: _Collected, net_type: str | None
     SNAKES writes ``<type domain="universal"/>`` on black-token places.
     """
     # the type passed the NET_TYPES check, so it is one of those (bounded) names
-    typ = "no type" if net_type is None else f"type {net_type.strip().rstrip('#')!r}"
+    typ = "no type" if net_type is None else f"type {net_type.strip(XML_SPACE).rstrip('#')!r}"
     owners: list[tuple[str, str | None, ET.Element]] = [("net", net_el.get("id"), net_el)]
     owners += [("place", i, el) for i, el in got.places.items()]
     owners += [("transition", i, el) for i, el in got.transitions.items()]
@@ -266,7 +267,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
         raise PetriNetError(f"expected exactly one <net>, found {len(nets)}")
     net_el = nets[0]
     net_type = net_el.get("type")
-    if net_type is not None and net_type.strip().rstrip("#") not in NET_TYPES:
+    if net_type is not None and net_type.strip(XML_SPACE).rstrip("#") not in NET_TYPES:
         raise PetriNetError(
             f"net type {_short(net_type)} is not a P/T net; read: {list(NET_TYPES)}"
         )
