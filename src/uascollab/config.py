@@ -132,7 +132,7 @@ class PerceptionConfig(StageModel):
     intention_model: str = Field(
         _d("perception", "intention_model"),
         description="a registered intention model (built in: paper, nearest, boltzmann, "
-        "heading, ray-voronoi, ray-voronoi-near, logit, logit-time, cv-heading, "
+        "heading, ray-voronoi, ray-voronoi-near, ray-exit, logit, logit-time, cv-heading, "
         "extrapolation)",
     )
     prior_weight: StrictFloat | None = Field(

@@ -14,6 +14,7 @@ BANKED = (
     "heading",
     "ray-voronoi",
     "ray-voronoi-near",
+    "ray-exit",
     "logit",
     "logit-time",
     "cv-heading",

@@ -170,6 +170,56 @@ def test_ray_voronoi_near_is_the_scale_free_prior_by_hand() -> None:
     assert p[1] > 1.8 / 10.5  # the nearer cell gains against the uniform prior's share
 
 
+def test_ray_exit_by_hand() -> None:
+    # The same walk: on the grid up to y = 20.5 (rint(y) <= 20), so rho_exit = 18.5 cells;
+    # the origin's cell for rho in (0, 8), B's for (8, 9.8), A's for (9.8, 18.5); the exit
+    # (y = 20.5) is in A's cell. "exit" prior, w = 1/2: half uniform on (0, 18.5), half at
+    # the exit -> A: 0.5 * 8.7 / 18.5 + 0.5, B: 0.5 * 1.8 / 18.5 (the origin's share dropped).
+    grid = Grid(21, 21)
+    obs = np.array([[10.0, 1.0], [10.0, 2.0]])
+    goals = np.array([[4, 20], [20, 10]])
+    model = make_intention_model("ray-exit", grid, sigma=0.0, eps=0.0, n_dir=1, n_dist=4000)
+    w_a, w_b = 0.5 * 8.7 / 18.5 + 0.5, 0.5 * 1.8 / 18.5
+    p = model.goal_probabilities(obs, np.array([10, 0]), goals)
+    np.testing.assert_allclose(p, [w_a / (w_a + w_b), w_b / (w_a + w_b)], atol=3e-3)
+    # w = 0 is the uniform prior (one heading direction: the same normalisation) ...
+    flat = make_intention_model("ray-exit", grid, sigma=0.0, eps=0.0, n_dir=1, n_dist=4000,
+                                exit_weight=0.0)  # fmt: skip
+    np.testing.assert_allclose(flat.goal_probabilities(obs, np.array([10, 0]), goals),
+                               [8.7 / 10.5, 1.8 / 10.5], atol=3e-3)  # fmt: skip
+    # ... w = 1 the region the ray ends in; a wall at y = 12 ends it in B's cell.
+    end = make_intention_model("ray-exit", grid, sigma=0.0, eps=0.0, n_dir=1, n_dist=4000,
+                               exit_weight=1.0)  # fmt: skip
+    np.testing.assert_allclose(end.goal_probabilities(obs, np.array([10, 0]), goals), [1, 0])
+    walls = np.zeros((21, 21), dtype=bool)
+    walls[:, 12] = True
+    walled = make_intention_model("ray-exit", Grid(21, 21, obstacles=walls), sigma=0.0,
+                                  eps=0.0, n_dir=1, n_dist=4000, exit_weight=1.0)  # fmt: skip
+    np.testing.assert_allclose(walled.goal_probabilities(obs, np.array([10, 0]), goals), [0, 1])
+
+
+def test_ray_exit_weights_each_heading_alike() -> None:
+    # Two heading nodes (sigma chosen so they are +-45 deg from +x), from (1, 8) on a
+    # 21 x 21 grid: the upper ray leaves at (13.5, 20.5) after 12.5*sqrt(2) cells, the
+    # lower at (9.5, -0.5) after 8.5*sqrt(2). With w = 1 each direction puts its
+    # quadrature weight (1/2) on the cell it ends in, whatever its length.
+    grid = Grid(21, 21)
+    obs = np.array([[0.0, 8.0], [1.0, 8.0]])
+    goals = np.array([[13, 20], [9, 0]])
+    z, _ = np.polynomial.hermite_e.hermegauss(2)
+    model = make_intention_model("ray-exit", grid, sigma=float(np.pi / 4 / abs(z[0])), eps=0.0,
+                                 n_dir=2, n_dist=4000, exit_weight=1.0)  # fmt: skip
+    np.testing.assert_allclose(model.goal_probabilities(obs, np.array([0, 8]), goals),
+                               [0.5, 0.5], atol=1e-9)  # fmt: skip
+
+
+@pytest.mark.parametrize("bad", [{"exit_weight": -0.1}, {"exit_weight": 1.5},
+                                 {"remaining": "nope"}])  # fmt: skip
+def test_ray_exit_parameters_are_checked(bad: dict[str, object]) -> None:
+    with pytest.raises(PerceptionError, match=r"exit_weight|remaining"):
+        make_intention_model("ray-exit", Grid(5, 5), **bad)
+
+
 def test_ray_voronoi_stops_at_walls() -> None:
     obs_map = np.zeros((21, 21), dtype=bool)
     obs_map[:, 12] = True  # a wall across the ray at y = 12

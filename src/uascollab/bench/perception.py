@@ -112,7 +112,7 @@ def bank_times(name: str, n_humans: int, steps: int, repeat: int) -> tuple[float
 
 #: Models with an online bank, timed against their per-human loop.
 BANKED: tuple[str, ...] = (
-    "heading", "ray-voronoi", "ray-voronoi-near", "logit", "logit-time", "cv-heading",
+    "heading", "ray-voronoi", "ray-voronoi-near", "ray-exit", "logit", "logit-time", "cv-heading",
     "extrapolation",
 )
 

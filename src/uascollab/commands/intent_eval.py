@@ -29,7 +29,7 @@ from uascollab.evaluation import (
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED
 from uascollab.outdir import check_output_dir as check_safe_output_dir
 
-_DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi,ray-voronoi-near"
+_DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi,ray-voronoi-near,ray-exit"
 
 
 def register(sub: Any) -> None:

@@ -76,7 +76,7 @@ def evaluate_leave_one_out(
     paths: Sequence[str | Path],
     *,
     models: Sequence[str] = (
-        "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "ray-voronoi-near",
+        "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "ray-voronoi-near", "ray-exit",
         "logit", "logit-time",
     ),
     progress: SceneProgress | None = None,

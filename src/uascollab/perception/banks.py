@@ -236,7 +236,8 @@ class RayVoronoiBank(_PosteriorBank):
     Parameters
     ----------
     model : RayVoronoiIntention
-        Its ``sigma``, ``smooth``, ``remaining``, ``eps`` and quadrature are used.
+        Its ``sigma``, ``smooth``, ``remaining``, ``exit_weight``, ``eps`` and quadrature are
+        used.
     n_humans, n_candidates : int
         Capacity (see :meth:`grow`).
     """
@@ -257,7 +258,8 @@ class RayVoronoiBank(_PosteriorBank):
         centres = np.concatenate([self._origin[idx][:, None, :], goals], axis=1)
         mass, ok = stop_mass(self.grid, pos, pos - self._buf[idx, 0], self._walked[idx],
                              centres, sigma=m.sigma, remaining=(m.remaining,),
-                             n_dir=m.n_dir, n_dist=m.n_dist)  # fmt: skip
+                             n_dir=m.n_dir, n_dist=m.n_dist,
+                             exit_weight=m.exit_weight)  # fmt: skip
         p = stop_probabilities(mass[0], ok, m.eps, valid)
         self._logp[idx] = np.log(np.where(valid, p, 1.0))
 

@@ -69,6 +69,8 @@ INTENTION_MODELS.builtin("ray-voronoi",
                          _lazy("uascollab.perception.voronoi", "RayVoronoiIntention"))
 INTENTION_MODELS.builtin("ray-voronoi-near",
                          _lazy("uascollab.perception.voronoi", "RayVoronoiNearIntention"))
+INTENTION_MODELS.builtin("ray-exit",
+                         _lazy("uascollab.perception.voronoi", "RayExitIntention"))
 INTENTION_MODELS.builtin("logit", _lazy("uascollab.perception.logit", "LogitIntention"))
 INTENTION_MODELS.builtin("logit-time",
                          _lazy("uascollab.perception.logit", "TimedLogitIntention"))
@@ -90,8 +92,8 @@ def intention_model_names() -> tuple[str, ...]:
 
 #: The built-in model names (see :func:`intention_model_names` for every registered one).
 MODEL_NAMES: tuple[str, ...] = (
-    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "ray-voronoi-near", "logit",
-    "logit-time", "cv-heading", "extrapolation",
+    "paper", "nearest", "boltzmann", "heading", "ray-voronoi", "ray-voronoi-near", "ray-exit",
+    "logit", "logit-time", "cv-heading", "extrapolation",
 )
 
 

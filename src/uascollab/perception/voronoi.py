@@ -23,6 +23,15 @@ midpoints of ``[0, L]`` with ``L`` the grid diagonal. Two priors ``p(ρ)``:
   (+1 cell): the remaining distance is as likely shorter as longer than the distance
   already walked (Gott's "Copernican" prior, the scale-free ignorance prior for a
   duration already under way). It favours near regions late in a walk.
+* ``"exit"``: the walk ends where the ray leaves the grid or meets the first wall
+  (``ρ_exit(δ)``, the walker leaves the view or reaches the wall it walks to) with
+  probability ``w`` (``exit_weight``, default 1/2, the even choice between the two
+  kinds of end), or anywhere before it, uniformly: ``p(ρ | δ) = (1 - w) U(0, ρ_exit)
+  + w δ(ρ - ρ_exit)``, every heading direction with its own quadrature weight. The
+  uniform prior instead stops at a point drawn uniformly on the whole diagonal, so it
+  gives a region near the edge of the view only the short stretch of ray inside its
+  cell and prefers the regions the ray crosses on the way; ``"exit"`` is the early-walk
+  member of the three (``"ray-exit"``).
 
 The distance prior matters (near vs far regions along the ray): ``"uniform"`` is
 better early in a walk, ``"scale-free"`` late; :mod:`uascollab.perception.logit` lets
@@ -46,7 +55,10 @@ from uascollab.workplace import Grid
 if TYPE_CHECKING:
     from uascollab.perception.banks import RayVoronoiBank
 
-Remaining = Literal["uniform", "scale-free"]
+Remaining = Literal["uniform", "scale-free", "exit"]
+
+#: The distance priors of :func:`stop_mass`.
+REMAINING: tuple[Remaining, ...] = ("uniform", "scale-free", "exit")
 
 
 @lru_cache(maxsize=8)
@@ -70,6 +82,7 @@ def stop_mass(
     remaining: Sequence[Remaining] = ("uniform",),
     n_dir: int = 7,
     n_dist: int = 64,
+    exit_weight: float = 0.5,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Where the straight walk of each of ``n`` independent rows stops (module docstring).
 
@@ -88,6 +101,15 @@ def stop_mass(
     centres : ndarray, shape (n, 1 + n_g, 2)
         Origin then candidate centres, cells; a padded candidate placed very far away
         (e.g. ``1e9``) never gets mass.
+    sigma : float, default 0.15
+        Heading error, radians.
+    remaining : sequence of {"uniform", "scale-free", "exit"}
+        The distance priors to compute, one mass each.
+    n_dir, n_dist : int
+        Quadrature nodes of the heading error and of the distance (``n_dist`` midpoints
+        of the grid diagonal; the ray's exit is the last of them on the grid).
+    exit_weight : float, default 0.5
+        ``w`` of the ``"exit"`` prior, in [0, 1].
 
     Returns
     -------
@@ -96,7 +118,6 @@ def stop_mass(
     informative : ndarray of bool, shape (n,)
         False where the row has no heading or the ray never stops in a candidate's cell.
     """
-    n = position.shape[0]
     z, wz = _hermite_nodes(int(n_dir))
     diag = float(np.hypot(*grid.shape))
     rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
@@ -119,17 +140,35 @@ def stop_mass(
     masses = []
     for prior in remaining:
         if prior == "uniform":
-            w_rho = np.ones((n, rho.size))
+            weight = wz[None, :, None] * inside  # (n, K, S)
         elif prior == "scale-free":
             a = walked[:, None] + 1.0
-            w_rho = a / (a + rho[None, :]) ** 2
+            weight = wz[None, :, None] * (a / (a + rho[None, :]) ** 2)[:, None, :] * inside
+        elif prior == "exit":
+            weight = wz[None, :, None] * _exit_prior(inside, float(exit_weight))
         else:
-            raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {prior!r}")
-        weight = wz[None, :, None] * w_rho[:, None, :] * inside  # (n, K, S)
+            raise PerceptionError(
+                f"remaining must be one of {', '.join(REMAINING)}, got {prior!r}"
+            )
         masses.append(np.einsum("tks,gtks->tg", weight, share[1:]))
     mass = np.stack(masses)
     informative = moving & (mass.sum(axis=2) > 0).all(axis=0)
     return mass, informative
+
+
+def _exit_prior(inside: NDArray[np.bool_], exit_weight: float) -> NDArray[np.float64]:
+    """``p(ρ | δ)`` of the ``"exit"`` prior on the distance nodes, shape (n, K, S).
+
+    ``inside`` (n, K, S) marks the nodes on the grid before the first wall; the last of
+    them is the exit. A direction with no such node gets no mass.
+    """
+    count = np.sum(inside, axis=2)  # (n, K)
+    along = inside / np.maximum(count, 1)[..., None]
+    last = inside.shape[2] - 1 - np.argmax(inside[..., ::-1], axis=2)  # (n, K)
+    at_exit = np.zeros(inside.shape)
+    np.put_along_axis(at_exit, last[..., None], (count > 0)[..., None].astype(np.float64),
+                      axis=2)  # fmt: skip
+    return np.asarray((1.0 - exit_weight) * along + exit_weight * at_exit)
 
 
 def ray_voronoi(
@@ -143,6 +182,7 @@ def ray_voronoi(
     remaining: Sequence[Remaining] = ("uniform",),
     n_dir: int = 7,
     n_dist: int = 64,
+    exit_weight: float = 0.5,
     last_only: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Unnormalised ``P(g | x_0 … x_e)`` of every prefix, per distance prior (module doc).
@@ -165,7 +205,8 @@ def ray_voronoi(
     centres = np.concatenate([np.asarray(origin, np.float64)[None], goals.astype(np.float64)])
     rows = np.broadcast_to(centres, (track.shape[0], *centres.shape))
     return stop_mass(grid, track, track - back, walked, rows, sigma=sigma,
-                     remaining=remaining, n_dir=n_dir, n_dist=n_dist)  # fmt: skip
+                     remaining=remaining, n_dir=n_dir, n_dist=n_dist,
+                     exit_weight=exit_weight)  # fmt: skip
 
 
 def stop_probabilities(
@@ -197,12 +238,15 @@ class RayVoronoiIntention(_PrefixModel):
         Heading error, radians.
     smooth : int, default 1
         Heading from ``x_e - x_{e - smooth}``.
-    remaining : {"uniform", "scale-free"}, default "uniform"
+    remaining : {"uniform", "scale-free", "exit"}, default "uniform"
         Prior of the remaining distance.
     eps : float, default 0.02
         Weight of the uniform mixed in, in [0, 1].
     n_dir, n_dist : int
         Quadrature nodes of the heading error and of the distance.
+    exit_weight : float, default 0.5
+        Probability that the walk ends where the ray leaves the grid or meets a wall
+        (``"exit"`` prior only), in [0, 1].
     """
 
     name = "ray-voronoi"
@@ -216,6 +260,7 @@ class RayVoronoiIntention(_PrefixModel):
         eps: float = 0.02,
         n_dir: int = 7,
         n_dist: int = 64,
+        exit_weight: float = 0.5,
     ) -> None:
         super().__init__(grid)
         if not float(sigma) >= 0 or int(smooth) < 1 or not 0.0 <= float(eps) <= 1.0:
@@ -224,14 +269,19 @@ class RayVoronoiIntention(_PrefixModel):
             )
         if int(n_dir) < 1 or int(n_dist) < 1:
             raise PerceptionError(f"n_dir and n_dist must be >= 1, got {n_dir}, {n_dist}")
-        if remaining not in ("uniform", "scale-free"):
-            raise PerceptionError(f"remaining must be 'uniform' or 'scale-free', got {remaining!r}")
+        if remaining not in REMAINING:
+            raise PerceptionError(
+                f"remaining must be one of {', '.join(REMAINING)}, got {remaining!r}"
+            )
+        if not 0.0 <= float(exit_weight) <= 1.0:
+            raise PerceptionError(f"need 0 <= exit_weight <= 1, got {exit_weight}")
         self.sigma = float(sigma)
         self.smooth = int(smooth)
         self.remaining: Remaining = remaining
         self.eps = float(eps)
         self.n_dir = int(n_dir)
         self.n_dist = int(n_dist)
+        self.exit_weight = float(exit_weight)
 
     def bank(self, n_humans: int, n_candidates: int) -> RayVoronoiBank:
         """An online :class:`~uascollab.perception.banks.RayVoronoiBank` of this model."""
@@ -245,7 +295,8 @@ class RayVoronoiIntention(_PrefixModel):
         """``P(g | x_0 … x_e)`` after the whole track only, shape (n_g,)."""
         mass, ok = ray_voronoi(
             self.grid, track, origin, goals, sigma=self.sigma, smooth=self.smooth,
-            remaining=(self.remaining,), n_dir=self.n_dir, n_dist=self.n_dist, last_only=True,
+            remaining=(self.remaining,), n_dir=self.n_dir, n_dist=self.n_dist,
+            exit_weight=self.exit_weight, last_only=True,
         )  # fmt: skip
         return stop_probabilities(mass[0], ok, self.eps)[0]
 
@@ -256,6 +307,7 @@ class RayVoronoiIntention(_PrefixModel):
         mass, ok = ray_voronoi(
             self.grid, track, origin, goals, sigma=self.sigma, smooth=self.smooth,
             remaining=(self.remaining,), n_dir=self.n_dir, n_dist=self.n_dist,
+            exit_weight=self.exit_weight,
         )  # fmt: skip
         return stop_probabilities(mass[0], ok, self.eps)
 
@@ -275,4 +327,23 @@ class RayVoronoiNearIntention(RayVoronoiIntention):
 
     def __init__(self, grid: Grid, **params: Any) -> None:
         params.setdefault("remaining", "scale-free")
+        super().__init__(grid, **params)
+
+
+class RayExitIntention(RayVoronoiIntention):
+    """``"ray-exit"``: :class:`RayVoronoiIntention` with the ``"exit"`` distance prior.
+
+    The walk ends, with probability ``exit_weight`` (1/2), where the ray leaves the grid
+    or meets the first wall, else uniformly before it (module docstring): a walker
+    crossing a view usually leaves it, and one walking to a wall stops there, so the
+    region at the end of the ray gains weight over those the ray crosses on the way. It
+    is the early-walk member of the three (``"ray-voronoi-near"`` the late one); the
+    parameters (keywords) are those of :class:`RayVoronoiIntention`, with
+    ``remaining="exit"`` by default. No parameter is fitted.
+    """
+
+    name = "ray-exit"
+
+    def __init__(self, grid: Grid, **params: Any) -> None:
+        params.setdefault("remaining", "exit")
         super().__init__(grid, **params)
