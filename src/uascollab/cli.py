@@ -58,6 +58,9 @@ EXIT_PROBLEM = 1
 EXIT_BAD_INPUT = 2
 #: Exit code of an internal error (a bug).
 EXIT_INTERNAL = 3
+#: Exit code when standard output is a pipe whose reader has gone (``uascollab ... |
+#: head``): 128 + SIGPIPE, what a shell reports for a program the signal stopped.
+EXIT_BROKEN_PIPE = 141
 
 #: Where to report an internal error.
 REPORT_HINT = (
@@ -189,6 +192,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
             return 130
+        except BrokenPipeError as exc:
+            if not _stdout_is_broken():
+                return _internal_error(exc, argv)
+            return EXIT_BROKEN_PIPE  # the reader of our output left (``... | head``)
         except OSError as exc:
             if exc.filename is None or exc.errno not in _PATH_ERRNOS:
                 return _internal_error(exc, argv)
@@ -207,6 +214,28 @@ _PATH_ERRNOS = frozenset({
     errno.EDQUOT, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EBUSY, errno.EEXIST,
     errno.ELOOP, errno.EXDEV, errno.ETXTBSY, errno.ENOTEMPTY,
 })  # fmt: skip
+
+
+def _stdout_is_broken() -> bool:
+    """Whether standard output is a pipe nobody reads any more; if so, point it at
+    ``os.devnull`` so that the interpreter's last flush does not fail again."""
+    try:
+        import select
+
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        events = dict(poller.poll(0)).get(sys.stdout.fileno(), 0)
+    except (OSError, ValueError, AttributeError):  # no file descriptor, or no poll()
+        return False
+    if not events & select.POLLERR:  # a pipe's write end reports POLLERR once unread
+        return False
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # a replaced sys.stdout (tests)
+        pass
+    return True
 
 
 def _short_path(name: object, limit: int = 120) -> str:

@@ -320,8 +320,13 @@ def _png_size(data: bytes) -> tuple[int, int] | None:
 
 
 def _read_png(path: Path, data: bytes, yaml_path: Path
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Colour average and alpha (0..255) of a PNG's bytes, shapes (rows, cols)."""
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Colour average and alpha (0..255) of a PNG's bytes, shapes (rows, cols).
+
+    The alpha is ``None`` when the image has no alpha channel (grey, RGB or palette
+    without a ``tRNS`` transparency); a ``tRNS`` colour key or palette transparency is
+    an alpha channel, as for ``map_server``'s image libraries.
+    """
     size = _png_size(data)
     if size is None:
         raise MapError(f"{yaml_path}: image: {short_value(path.name)} is not a PNG file "
@@ -340,13 +345,17 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
                     arr = np.asarray(im, dtype=np.float64)
                     top = 65535.0 if mode.startswith("I;16") else float(max(arr.max(), 1.0))
                     grey = arr * (255.0 / top)
-                    return grey, np.full_like(grey, 255.0)
+                    return grey, None
                 if mode == "1":  # bilevel: 0/1 as black/white, not 0/1 out of 255
                     conv = im.convert("L")
+                elif mode in ("L", "RGB") and "transparency" in im.info:
+                    conv = im.convert("RGBA")  # a tRNS colour key: that colour is transparent
                 elif mode in ("L", "LA", "RGB", "RGBA"):
                     conv = im
-                else:  # palette (P, PA) and anything else: via RGBA
-                    conv = im.convert("RGBA")
+                elif "transparency" in im.info or mode.endswith("A"):
+                    conv = im.convert("RGBA")  # palette (P, PA) with transparency
+                else:  # palette without transparency and anything else: via RGB
+                    conv = im.convert("RGB")
                 mode = conv.mode
                 arr8 = np.asarray(conv)
     except (Image.DecompressionBombError, UnidentifiedImageError, OSError, ValueError,
@@ -354,16 +363,21 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
         raise MapError(f"{yaml_path}: image: {short_value(path.name)} cannot be read as a "
                        f"PNG: {short_value(str(exc), 120)[1:-1]}") from None
     if arr8.ndim == 2:
-        return arr8.astype(np.float64), np.full(arr8.shape, 255.0)
-    has_alpha = mode in ("LA", "RGBA")
+        return arr8.astype(np.float64), None
+    if mode == "LA":  # grey + alpha: as map_server sees it, R = G = B = grey
+        arr8 = np.stack([arr8[..., 0]] * 3 + [arr8[..., 1]], axis=-1)
+        mode = "RGBA"
+    has_alpha = mode == "RGBA"
     colour = arr8[..., :-1] if has_alpha else arr8
-    alpha = (arr8[..., -1].astype(np.float64) if has_alpha
-             else np.full(arr8.shape[:2], 255.0))
-    return colour.mean(axis=-1, dtype=np.float64), alpha
+    if not has_alpha:
+        return colour.mean(axis=-1, dtype=np.float64), None
+    return colour.mean(axis=-1, dtype=np.float64), arr8[..., -1].astype(np.float64)
 
 
-def _read_image(path: Path, yaml_path: Path) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Colour average (0..255) and alpha (0..255) of an image, shapes (rows, cols)."""
+def _read_image(path: Path, yaml_path: Path
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Colour average (0..255) and alpha (0..255, ``None`` without an alpha channel) of an
+    image, shapes (rows, cols)."""
     shown = short_value(str(path))
     suffix = path.suffix.lower()
     try:
@@ -387,8 +401,7 @@ def _read_image(path: Path, yaml_path: Path) -> tuple[NDArray[np.float64], NDArr
         raise MapError(f"{yaml_path}: image: {shown}: {msg}") from None
     if suffix == ".png":
         return _read_png(path, data, yaml_path)
-    grey = _read_pnm(path, data)
-    return grey, np.full_like(grey, 255.0)
+    return _read_pnm(path, data), None
 
 
 # ------------------------------------------------------------------------------ ROS
@@ -479,12 +492,17 @@ def read_ros_map(path: PathLike) -> PixelMap:
                        f"{', with a NUL' if chr(0) in image else ''})")
     img_path = Path(image) if Path(image).is_absolute() else p.parent / image
     x, alpha = _read_image(img_path, p)
+    if mode == "trinary" and alpha is not None:
+        # map_server (ROS 1 and nav2) averages alpha in with R, G and B in trinary mode
+        # whenever the image has an alpha channel, opaque pixels included
+        x = (3.0 * x + alpha) / 4.0
     if mode == "raw":
-        free_px = (x <= 100.0) & (x / 100.0 < free)
+        value = np.floor(x + 0.5)  # nav2 rounds the value (0..255) to an integer
+        free_px = (value <= 100.0) & (value / 100.0 < free)
     else:
         prob = x / 255.0 if negate else (255.0 - x) / 255.0
         free_px = prob < free
-        if mode == "scale":
+        if mode == "scale" and alpha is not None:
             free_px &= alpha >= 255.0
     blocked = ~free_px[::-1, :].T  # image rows top-down -> [ix, iy] bottom-up
     blocked = np.ascontiguousarray(blocked)

@@ -52,8 +52,27 @@ __all__ = [
     "read_movingai", "read_ros_map", "resolve_map_path", "write_movingai", "write_ros_map",
 ]
 
-#: Relative tolerance when comparing cell edges with pixel edges.
-_EPS = 1e-9
+#: Relative tolerance when comparing cell edges with pixel edges (scaled by the edge's
+#: position) and cell sizes with resolutions. A resolution that went through a float32
+#: (``nav_msgs/OccupancyGrid``'s ``resolution`` is one: 0.05 becomes 0.05000000074505806)
+#: is off its decimal value by up to 6e-8 of it; 1e-6 absorbs that and is far below any
+#: difference between a cell size and a resolution asked for on purpose.
+_EPS = 1e-6
+
+
+def _tol(edge: float) -> float:
+    """The tolerance at a cell edge ``edge`` pixels from the map's corner."""
+    return _EPS * max(1.0, abs(edge))
+
+
+def pixels_per_cell(cell_size: float, resolution: float) -> float:
+    """Cell edge in pixels, ``cell_size / resolution``, snapped to a whole number within
+    :data:`_EPS` of it (so a float32 resolution aggregates as its decimal value would)."""
+    factor = float(cell_size) / float(resolution)
+    whole = round(factor)
+    if whole >= 1 and abs(factor - whole) <= _EPS * factor:
+        return float(whole)
+    return factor
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,12 +102,12 @@ class GridMap:
     def cell_pixels(self, cell: tuple[int, int]) -> tuple[range, range]:
         """Pixel columns and **image rows** (0 = top) overlapping a 0-based cell."""
         px = self.pixels
-        f = 1.0 if px.resolution is None else self.cell_size / px.resolution
+        f = 1.0 if px.resolution is None else pixels_per_cell(self.cell_size, px.resolution)
         ix, iy = cell
-        cols = range(math.floor(ix * f + _EPS),
-                      min(px.width, math.ceil((ix + 1) * f - _EPS)))
-        y0 = math.floor(iy * f + _EPS)
-        y1 = min(px.height, math.ceil((iy + 1) * f - _EPS))
+        x0, x1, y0e, y1e = ix * f, (ix + 1) * f, iy * f, (iy + 1) * f
+        cols = range(math.floor(x0 + _tol(x0)), min(px.width, math.ceil(x1 - _tol(x1))))
+        y0 = math.floor(y0e + _tol(y0e))
+        y1 = min(px.height, math.ceil(y1e - _tol(y1e)))
         return cols, range(px.height - y1, px.height - y0)
 
     def cell_to_map_frame(self, cells: ArrayLike) -> NDArray[np.float64]:
@@ -104,11 +123,13 @@ class GridMap:
 
 def _overlap(n_px: int, factor: float) -> NDArray[np.bool_]:
     """``A[j, i]``: pixel ``i`` overlaps cell ``j`` (cells ``factor`` pixels wide)."""
-    n_cells = max(1, math.ceil(n_px / factor - _EPS))
+    span = n_px / factor
+    n_cells = max(1, math.ceil(span - _tol(span)))
     j = np.arange(n_cells)[:, None]
     i = np.arange(n_px)[None, :]
     lo, hi = j * factor, (j + 1) * factor
-    return (i + 1 > lo + _EPS * factor) & (i < hi - _EPS * factor)
+    tol_lo, tol_hi = _EPS * np.maximum(1.0, lo), _EPS * np.maximum(1.0, hi)
+    return (i + 1 > lo + tol_lo) & (i < hi - tol_hi)
 
 
 def aggregate(blocked: ArrayLike, factor: float) -> NDArray[np.bool_]:
@@ -119,14 +140,15 @@ def aggregate(blocked: ArrayLike, factor: float) -> NDArray[np.bool_]:
     b = np.asarray(blocked, dtype=bool)
     if not math.isfinite(factor) or factor < 1.0 - _EPS:
         raise ValueError(f"factor must be finite and >= 1, got {factor}")
+    factor = pixels_per_cell(factor, 1.0)
     if factor == 1.0:  # one pixel per cell: the overlap matrices are identities
         return np.array(b, dtype=bool)
     ax, ay = _overlap(b.shape[0], factor), _overlap(b.shape[1], factor)
     cells = (ax.astype(np.float32) @ b.astype(np.float32) @ ay.T.astype(np.float32)) > 0
     nx, ny = cells.shape
-    if nx * factor > b.shape[0] + _EPS * factor:
+    if nx * factor > b.shape[0] + _tol(b.shape[0]):
         cells[-1, :] = True
-    if ny * factor > b.shape[1] + _EPS * factor:
+    if ny * factor > b.shape[1] + _tol(b.shape[1]):
         cells[:, -1] = True
     return cells
 
@@ -142,7 +164,7 @@ def _load_cached(path: str, mtime_ns: int, size: int, cell_size: float | None) -
         if c < px.resolution * (1 - _EPS):
             raise MapError(f"{path}: grid.cell_size {c} m is finer than the map's resolution "
                            f"{px.resolution} m; give a coarser cell or none")
-        cells = aggregate(px.blocked, c / px.resolution)
+        cells = aggregate(px.blocked, pixels_per_cell(c, px.resolution))
     cells.setflags(write=False)
     return GridMap(cells, float(c), px)
 
