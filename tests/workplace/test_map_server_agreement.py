@@ -126,3 +126,50 @@ def test_map_show_into_a_closed_pipe_is_not_an_internal_error(tmp_path: Path) ->
         assert code in (0, 141), (code, err)
         assert "internal error" not in err and "Traceback" not in err
         assert (tmp_path / "o.png").is_file()
+
+
+# ------------------------------------------------------------------ Moving AI .map files
+ROWS = "..@\n.T.\n"  # top row first: (0, 1), (1, 1) free, (2, 1) blocked; (1, 0) a tree
+
+
+def _movingai(tmp_path: Path, text: str) -> np.ndarray:
+    from uascollab.workplace.maps import read_movingai
+
+    path = tmp_path / "m.map"
+    path.write_bytes(text.encode("utf-8"))
+    return np.asarray(read_movingai(path).blocked)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "type octile\nheight 2\nwidth 3\nmap\n" + ROWS,
+        "height 2\nwidth 3\nmap\n" + ROWS,  # no type line, as in several MAPF collections
+        "\ufefftype octile\nheight 2\nwidth 3\nmap\n" + ROWS,  # a byte-order mark
+        "type octile\nheight 2\nwidth 3\nmap\n..@  \n.T.\t\n",  # blanks after a row
+        "type octile\r\nheight 2\r\nwidth 3\r\nmap\r\n..@\r\n.T.\r\n",  # CRLF
+    ],
+    ids=["standard", "no-type", "bom", "trailing-blanks", "crlf"],
+)
+def test_movingai_variants_read_alike(tmp_path: Path, text: str) -> None:
+    blocked = _movingai(tmp_path, text)  # [ix, iy], iy = 0 the bottom row
+    expected = np.array([[False, False], [True, False], [False, True]])
+    np.testing.assert_array_equal(blocked, expected)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("height 2\nheight 3\nwidth 3\nmap\n" + ROWS, "a second 'height' line"),
+        ("type octile\nheight 2\nwidth 3\n" + ROWS, "line 4: expected 'type'"),
+        ("type octile\nheight 2\nwidth 3\n", "'map' line that starts the rows is missing"),
+        ("type hex\nheight 2\nwidth 3\nmap\n" + ROWS, "only 'octile'"),
+        ("type octile\nwidth 3\nmap\n" + ROWS, "height missing"),
+    ],
+    ids=["repeated", "no-map-line", "header-only", "type", "no-height"],
+)
+def test_movingai_header_errors_name_the_line(tmp_path: Path, text: str, needle: str) -> None:
+    from uascollab.workplace.maps import MapError
+
+    with pytest.raises(MapError, match=needle):
+        _movingai(tmp_path, text)

@@ -562,14 +562,19 @@ def write_ros_map(
 def read_movingai(path: PathLike) -> PixelMap:
     """Read a Moving AI benchmark ``.map`` file.
 
+    The header is ``type octile``, ``height H``, ``width W`` (any order) and ``map``;
+    the ``type`` line may be left out (octile is the only type, and several MAPF
+    collections omit it). A leading UTF-8 byte-order mark and blanks at the end of a
+    row are skipped.
+
     Raises
     ------
     MapError
-        A bad header, a row of the wrong length or an unknown character; the message
-        names the file line and column (1-based).
+        A bad or repeated header line, a row of the wrong length or an unknown
+        character; the message names the file line and column (1-based).
     """
     p = Path(path)
-    text = read_text_file(p, what="map file", error=MapError)
+    text = read_text_file(p, what="map file", error=MapError).removeprefix("\ufeff")
     if not text.isascii():
         at = next(i for i, ch in enumerate(text) if not ch.isascii())
         raise MapError(f"{p}: not an ASCII map file (a non-ASCII character at offset {at})")
@@ -580,12 +585,17 @@ def read_movingai(path: PathLike) -> PixelMap:
         parts = lines[i].split()
         if len(parts) != 2 or parts[0].lower() not in ("type", "height", "width"):
             raise MapError(f"{p}: line {i + 1}: expected 'type', 'height', 'width' or 'map' "
-                           f"(got {lines[i]!r})")
+                           f"(got {short_value(lines[i], 60)})")
+        if parts[0].lower() in header:
+            raise MapError(f"{p}: line {i + 1}: a second {parts[0].lower()!r} line")
         header[parts[0].lower()] = parts[1]
         i += 1
-    for key in ("type", "height", "width"):
+    if i == len(lines):
+        raise MapError(f"{p}: header: the 'map' line that starts the rows is missing")
+    for key in ("height", "width"):
         if key not in header:
             raise MapError(f"{p}: header: {key} missing")
+    header.setdefault("type", "octile")
     if header["type"] != "octile":
         raise MapError(f"{p}: type: only 'octile' maps exist (got {header['type']!r})")
     try:
@@ -594,7 +604,7 @@ def read_movingai(path: PathLike) -> PixelMap:
         raise MapError(f"{p}: height/width: not integers ({header})") from None
     if h < 1 or w < 1:
         raise MapError(f"{p}: height/width must be >= 1 (got {h} x {w})")
-    rows = lines[i + 1 :]
+    rows = [row.rstrip(" \t") for row in lines[i + 1 :]]
     while rows and not rows[-1].strip():
         rows.pop()
     if len(rows) != h:
