@@ -102,7 +102,7 @@ def test_limit_truncates_and_reports_unknown() -> None:
 
 def test_unbounded_net_is_reported() -> None:
     net = PetriNet(["p"], ["src"], [("src", "p", 1000)], [], {}, {})
-    with pytest.raises(PetriNetError, match=r"exceeds 32767.*unbounded"):
+    with pytest.raises(PetriNetError, match=r"more than 32767.*unbounded"):
         explore(net, limit=10**6)
     assert explore(net, limit=5).truncated
 

@@ -142,6 +142,8 @@ def _marking(el: ET.Element, what: str) -> int:
             if name == "value" and len(t):
                 _snakes_value(t, what)
                 return 1
+            if not (t.text or "").strip(XML_SPACE):
+                return 0  # PIPE writes an empty place as <value></value>
             return _pipe_count(t.text or "", what, 0)
     if el.text and el.text.strip(XML_SPACE):
         return _pipe_count(el.text, what, 0)
@@ -206,10 +208,15 @@ def _tapaal_interval(el: ET.Element, what: str) -> int | None:
     if raw is None:
         return None
     text = raw.replace(" ", "")
+    if text.startswith(("[", "(")) and ":" in text:
+        raise PetriNetError(
+            f"{what} has the inscription {_short(raw)}, a TAPAAL transport arc; transport "
+            "arcs are not supported"
+        )
     if text.startswith(("[", "(")):
         if text != "[0,inf)":
             raise PetriNetError(
-                f"{what} has the time interval {_short(raw)}; only untimed nets"
+                f"{what} has the time interval {_short(raw)}; only untimed nets are supported"
             )
         return None
     return _int(raw, f"{what} inscription", 1)
@@ -227,5 +234,6 @@ def _check_place_extras(el: ET.Element, pid: str) -> None:
     inv = el.get("invariant")
     if inv is not None and inv.replace(" ", "") not in ("<inf", ""):
         raise PetriNetError(
-            f"place {_short(pid)} has the time invariant {_short(inv)}; only untimed nets"
+            f"place {_short(pid)} has the time invariant {_short(inv)}; only untimed nets are "
+            "supported"
         )

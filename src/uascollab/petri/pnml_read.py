@@ -81,6 +81,14 @@ NET_TYPES = (
 )
 
 _STRUCTURE = {"place", "transition", "arc", "page", "referenceplace", "referencetransition"}
+#: Arc elements: ISO's ``<arc>`` and the ``<inputArc>`` / ``<outputArc>`` /
+#: ``<inhibitorArc>`` of TAPAAL's older format (the element name gives the type).
+_ARC_TAGS = {"arc": None, "inputarc": None, "outputarc": None, "inhibitorarc": "inhibitor"}
+#: Elements that change the net's behaviour and are not read: refused, never skipped.
+_UNSUPPORTED = {
+    "transportarc": "a TAPAAL transport arc (<transportArc>)",
+    "inhibitorarcs": "an <inhibitorArcs> block",
+}
 
 
 @dataclass
@@ -104,13 +112,16 @@ def _collect(container: ET.Element, out: _Collected) -> None:
                 f"a <net> nested in a page (id {_short(el.get('id'))}, for example a WoPeD "
                 "subprocess) is not supported: flatten the net first"
             )
+        if tag in _UNSUPPORTED:
+            raise PetriNetError(f"{_UNSUPPORTED[tag]} is not supported (only P/T nets with "
+                                "ordinary, inhibitor, read and reset arcs)")
+        if tag in _ARC_TAGS:
+            out.arcs.append(el)
+            continue
         if tag not in _STRUCTURE:
             continue  # labels, graphics, <toolspecific>, other tools' blocks
         if tag == "page":
             _collect(el, out)
-            continue
-        if tag == "arc":
-            out.arcs.append(el)
             continue
         node_id = el.get("id")
         if not node_id:
@@ -306,7 +317,8 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     extended: list[ExtendedArc] = []
     for el in got.arcs:
         aid = el.get("id")
-        what = f"arc {_short(aid)}"
+        what = (f"arc {_short(aid)}" if aid else
+                f"arc {_short(el.get('source'))}->{_short(el.get('target'))} (no id)")  # fmt: skip
         src = _resolve(el.get("source"), got, f"{what} has unknown source")
         tgt = _resolve(el.get("target"), got, f"{what} has unknown target")
         if (src in got.places) == (tgt in got.places):
@@ -317,11 +329,14 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
             weight = _int(el.get("weight"), f"weight of {what}", 1)
         tapaal = _tapaal_interval(el, what)
         weight = weight if weight is not None else tapaal if tapaal is not None else 1
-        typ = _arc_type(el, what) or typ or "ordinary"
+        typ = _arc_type(el, what) or typ or _ARC_TAGS[_local(el.tag).lower()] or "ordinary"
         per_kind = _split(el, "weights", weight, default_kind, what, "weights", 0)
         if typ != "ordinary":
             if src not in got.places:
-                raise PetriNetError(f"{what}: a {typ} arc must go from a place to a transition")
+                article = "an" if typ[0] in "aeiou" else "a"
+                raise PetriNetError(
+                    f"{what}: {article} {typ} arc must go from a place to a transition"
+                )
             for k, w in per_kind.items():
                 if w:
                     extended.append(ExtendedArc(typ, label[src], label[tgt], w, k))

@@ -229,8 +229,10 @@ def explore(
             col = int(np.argmax(colmax))
             who = "human" if col < n else "UAS"
             raise PetriNetError(
-                f"{who} token count at place {net.places[col % n]!r} exceeds {_MAX_TOKENS} "
-                f"after {count} markings; the net looks unbounded, lower the limit"
+                f"a firing could put more than {_MAX_TOKENS} {who} tokens on place "
+                f"{net.places[col % n]!r} (markings are int16) after {count} markings: the "
+                "net is unbounded, or bounded above what is supported; if it is unbounded, "
+                "a lower --limit ends the exploration first (UNDECIDED)"
             )
         frontier_n = frontier.shape[0]
         transient = frontier_n * transient_per

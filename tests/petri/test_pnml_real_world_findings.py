@@ -1,0 +1,96 @@
+"""The PNML reader on what other tools write: findings of reading 28 real files.
+
+The files (pm4py, WoPeD, pnmlframework, TAPAAL, PIPE, PNML.jl, GreatSPN, SNAKES) were
+read for measurement only; each finding is reproduced here on a tiny net written by the
+test, and the expected values are counted by hand.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from uascollab.errors import PetriNetError
+from uascollab.petri import explore, read_pnml
+from uascollab.petri.marking import Kind
+
+TAPAAL_OLD = """<pnml><net id="n" type="P/T net">
+<place id="P" name="P" initialMarking="3"/><place id="Q" name="Q" initialMarking="0"/>
+<transition id="t" name="t"/>
+<inputArc source="P" target="t"><inscription><value>1</value></inscription></inputArc>
+<outputArc source="t" target="Q"><inscription><value>1</value></inscription></outputArc>
+{extra}
+</net></pnml>"""
+
+
+def test_tapaal_input_and_output_arcs_are_arcs() -> None:
+    # t moves a token from P (3) to Q: markings (3,0), (2,1), (1,2), (0,3).
+    net = read_pnml(TAPAAL_OLD.format(extra=""))
+    assert explore(net).n_markings == 4
+    assert sorted(net.arcs(Kind.HUMAN)) == [("P", "t", 1), ("t", "Q", 1)]
+
+
+def test_tapaal_inhibitor_arc_element_is_an_inhibitor() -> None:
+    # An inhibitor from Q with weight 2: t fires while Q < 2, so (3,0), (2,1), (1,2).
+    extra = ('<inhibitorArc source="Q" target="t"><inscription><value>2</value>'
+             "</inscription></inhibitorArc>")  # fmt: skip
+    net = read_pnml(TAPAAL_OLD.format(extra=extra))
+    assert [(a.type, a.place, a.transition, a.weight) for a in net.extended_arcs] == [
+        ("inhibitor", "Q", "t", 2)
+    ]
+    assert explore(net).n_markings == 3
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        ('<transportArc source="P" target="t" inscription="[0,inf):1"/>', "transport arc"),
+        ('<arc id="x" source="P" target="t" inscription="[0,inf):1"/>', "transport arc"),
+    ],
+    ids=["element", "inscription"],
+)
+def test_transport_arcs_are_refused_not_skipped(extra: str, needle: str) -> None:
+    with pytest.raises(PetriNetError, match=needle):
+        read_pnml(TAPAAL_OLD.format(extra=extra))
+
+
+@pytest.mark.parametrize(
+    "empty",
+    ["<value></value>", "<value/>", "<text></text>", "<text> \n</text>"],
+    ids=["pipe", "pipe-selfclosing", "iso", "iso-blank"],
+)
+def test_an_empty_initial_marking_is_zero_tokens(empty: str) -> None:
+    # PIPE 5 writes an empty place as <initialMarking><value></value></initialMarking>.
+    text = ('<pnml><net id="n" type="P/T net">'
+            '<place id="A"><initialMarking><value>Default,1</value></initialMarking></place>'
+            f'<place id="B"><initialMarking>{empty}</initialMarking></place>'
+            '<transition id="t"/><arc id="a" source="A" target="t"/>'
+            '<arc id="b" source="t" target="B"/></net></pnml>')  # fmt: skip
+    net = read_pnml(text)
+    assert net.initial_marking.as_dict(net.places) == {"human": {"A": 1}, "uas": {}}
+    assert explore(net).n_markings == 2  # (1, 0) and (0, 1)
+
+
+def test_messages_name_an_arc_without_id_and_use_the_right_article(tmp_path: Path) -> None:
+    no_id = ('<pnml><net id="n" type="P/T net"><place id="p"/><transition id="t"/>'
+             '<arc source="x" target="t"/></net></pnml>')  # fmt: skip
+    with pytest.raises(PetriNetError, match=r"arc 'x'->'t' \(no id\) has unknown source"):
+        read_pnml(no_id)
+    backwards = ('<pnml><net id="n" type="P/T net"><place id="p"/><transition id="t"/>'
+                 '<arc id="a" source="t" target="p" type="inhibitor"/></net></pnml>')  # fmt: skip
+    with pytest.raises(PetriNetError, match="an inhibitor arc must go from a place"):
+        read_pnml(backwards)
+
+
+def test_a_bounded_net_above_int16_is_not_called_unbounded_only() -> None:
+    text = ('<pnml><net id="n" type="P/T net">'
+            '<place id="p"><initialMarking><text>20000</text></initialMarking></place>'
+            '<place id="q"><initialMarking><text>20000</text></initialMarking></place>'
+            '<transition id="t"/>'
+            '<arc id="a" source="p" target="t"><inscription><text>20000</text></inscription></arc>'
+            '<arc id="b" source="t" target="q"><inscription><text>20000</text></inscription></arc>'
+            "</net></pnml>")  # fmt: skip
+    with pytest.raises(PetriNetError, match="more than 32767") as err:
+        explore(read_pnml(text))
+    assert "bounded above what is supported" in str(err.value)
