@@ -535,7 +535,7 @@ def test_random_extended_nets_match_plain_search(spec: Spec) -> None:
         ),
         (
             iso(producer_consumer()).replace('ref="ready_p"', 'ref="nowhere"'),
-            "refers to unknown 'nowhere'",
+            "refers to 'nowhere', which is no node",
         ),
         (
             iso(producer_consumer()).replace("grammar/ptnet", "grammar/symmetricnet"),

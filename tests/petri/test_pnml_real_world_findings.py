@@ -94,3 +94,12 @@ def test_a_bounded_net_above_int16_is_not_called_unbounded_only() -> None:
     with pytest.raises(PetriNetError, match="more than 32767") as err:
         explore(read_pnml(text))
     assert "bounded above what is supported" in str(err.value)
+
+
+def test_a_reference_place_to_a_transition_says_so() -> None:
+    text = ('<pnml><net id="n" type="P/T net"><page id="g"><place id="p"/>'
+            '<transition id="t"/><referencePlace id="r" ref="t"/>'
+            '<arc id="a" source="r" target="t"/></page></net></pnml>')  # fmt: skip
+    with pytest.raises(PetriNetError, match="reference place 'r' refers to 't', which is a "
+                       "transition"):  # fmt: skip
+        read_pnml(text)

@@ -189,8 +189,13 @@ def _resolve(node: str | None, got: _Collected, what: str) -> str:
         tag, node = got.refs[node]
         wanted = got.places if tag == "referenceplace" else got.transitions
         if node not in wanted and node not in got.refs:
+            other = got.transitions if tag == "referenceplace" else got.places
+            kind = ("a transition" if tag == "referenceplace" else "a place") if node in other \
+                else "no node"  # fmt: skip
+            want = "place" if tag == "referenceplace" else "transition"
             raise PetriNetError(
-                f"{what}: reference node {_short(seen[-1])} refers to unknown {_short(node)}"
+                f"{what}: reference {want} {_short(seen[-1])} refers to {_short(node)}, "
+                f"which is {kind}"
             )
     if node is None or (node not in got.places and node not in got.transitions):
         raise PetriNetError(f"{what} {_short(node)}")
