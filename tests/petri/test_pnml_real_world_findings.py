@@ -103,3 +103,13 @@ def test_a_reference_place_to_a_transition_says_so() -> None:
     with pytest.raises(PetriNetError, match="reference place 'r' refers to 't', which is a "
                        "transition"):  # fmt: skip
         read_pnml(text)
+
+
+def test_parallel_arcs_message_says_what_to_do() -> None:
+    text = ('<pnml><net id="n" type="P/T net"><place id="p"><initialMarking><text>2'
+            '</text></initialMarking></place><transition id="t"/>'
+            '<arc id="a" source="p" target="t"/><arc id="b" source="p" target="t"/>'
+            "</net></pnml>")  # fmt: skip
+    with pytest.raises(PetriNetError, match=r"given twice \(a plain P/T net's arcs are human "
+                       r"arcs\); give one arc with the summed weight"):  # fmt: skip
+        read_pnml(text)

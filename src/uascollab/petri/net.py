@@ -254,8 +254,10 @@ class PetriNet:
         else:
             matrix, p, t = self._post[kind], self._p[target], self._t[source]
         if matrix[p, t]:
+            plain = " (a plain P/T net's arcs are human arcs)" if kind is Kind.HUMAN else ""
             raise PetriNetError(
-                f"{kind.value} arc {_short(source)}->{_short(target)} is given twice"
+                f"{kind.value} arc {_short(source)}->{_short(target)} is given twice{plain}; "
+                "give one arc with the summed weight"
             )
         matrix[p, t] = int(weight)
 
