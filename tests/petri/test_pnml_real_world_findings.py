@@ -113,3 +113,11 @@ def test_parallel_arcs_message_says_what_to_do() -> None:
     with pytest.raises(PetriNetError, match=r"given twice \(a plain P/T net's arcs are human "
                        r"arcs\); give one arc with the summed weight"):  # fmt: skip
         read_pnml(text)
+
+
+def test_a_nested_net_without_id_names_its_page() -> None:
+    # WoPeD writes a subprocess as a <net> without id inside a <page id=...>.
+    text = ('<pnml><net id="n" type="P/T net"><place id="p"/><transition id="t"/>'
+            '<page id="sub1"><net><place id="q"/></net></page></net></pnml>')  # fmt: skip
+    with pytest.raises(PetriNetError, match=r"nested in a page \(in page 'sub1'"):
+        read_pnml(text)

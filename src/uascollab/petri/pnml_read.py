@@ -108,9 +108,11 @@ def _collect(container: ET.Element, out: _Collected) -> None:
             out.finals.extend(m for m in el if _local(m.tag).lower() == "marking")
             continue
         if tag == "net":
+            where = (f"id {_short(el.get('id'))}" if el.get("id")
+                     else f"in page {_short(container.get('id'))}")  # fmt: skip
             raise PetriNetError(
-                f"a <net> nested in a page (id {_short(el.get('id'))}, for example a WoPeD "
-                "subprocess) is not supported: flatten the net first"
+                f"a <net> nested in a page ({where}; for example a WoPeD subprocess) is not "
+                "supported: flatten the net first"
             )
         if tag in _UNSUPPORTED:
             raise PetriNetError(f"{_UNSUPPORTED[tag]} is not supported (only P/T nets with "
