@@ -282,7 +282,9 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
         raise PetriNetError(f"root element is <{_local(root.tag)[:40]}>, expected <pnml>")
     nets = [c for c in root if _local(c.tag) == "net"]
     if len(nets) != 1:
-        raise PetriNetError(f"expected exactly one <net>, found {len(nets)}")
+        hint = ("" if not nets else "; a file of several nets (TAPAAL's components, or a "
+                "collection) is not one net: keep the one to check")  # fmt: skip
+        raise PetriNetError(f"expected exactly one <net>, found {len(nets)}{hint}")
     net_el = nets[0]
     net_type = net_el.get("type")
     if net_type is not None and net_type.strip(XML_SPACE).rstrip("#") not in NET_TYPES:
