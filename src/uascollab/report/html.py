@@ -198,7 +198,7 @@ def _media(caption: str, path: Path | str) -> str:
 
 
 def render_report(*, title: str, metrics: Mapping[str, Any], figures: Mapping[str, Path | str],
-                  animation: Path | str | None, notes: Iterable[str] = (),
+                  animation: Path | str | None = None, notes: Iterable[str] = (),
                   animation_caption: str | None = None) -> str:
     """The report page as a string; see :func:`write_report`."""
     t = _html.escape(title)
