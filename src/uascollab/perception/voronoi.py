@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,8 +57,8 @@ if TYPE_CHECKING:
 
 Remaining = Literal["uniform", "scale-free", "exit"]
 
-#: The distance priors of :func:`stop_mass`.
-REMAINING: tuple[Remaining, ...] = ("uniform", "scale-free", "exit")
+#: The distance priors of :func:`stop_mass` (the names of :data:`Remaining`).
+REMAINING: tuple[Remaining, ...] = get_args(Remaining)
 
 
 @lru_cache(maxsize=8)
