@@ -71,6 +71,17 @@ def test_trns_colour_key_is_transparency(tmp_path: Path, colour: str) -> None:
     assert _row(_yaml(tmp_path, "m.png")) == [1, 1, 1, 0]
 
 
+def test_sixteen_bit_grey_trns_key(tmp_path: Path) -> None:
+    grey = np.array([[65535, 65535, 0, 65000]], dtype=np.uint16)
+    Image.fromarray(grey).save(tmp_path / "m.png", transparency=65535)
+    # 65000 -> 252.9 of 255, p = 0.008 free; the keyed 65535 pixels are transparent:
+    # unknown in scale mode, (3 * 255 + 0) / 4 = 191.25 (p = 0.25, unknown) in trinary.
+    assert _row(_yaml(tmp_path, "m.png", mode="scale")) == [1, 1, 1, 0]
+    assert _row(_yaml(tmp_path, "m.png")) == [1, 1, 1, 0]
+    Image.fromarray(grey).save(tmp_path / "m.png")  # no key: white is free
+    assert _row(_yaml(tmp_path, "m.png", mode="scale")) == [0, 0, 1, 0]
+
+
 def test_palette_without_transparency_has_no_alpha(tmp_path: Path) -> None:
     grey = np.array([[254, 205, 0]], dtype=np.uint8)
     Image.fromarray(grey, mode="L").convert("P").save(tmp_path / "m.png")

@@ -345,6 +345,9 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
                     arr = np.asarray(im, dtype=np.float64)
                     top = 65535.0 if mode.startswith("I;16") else float(max(arr.max(), 1.0))
                     grey = arr * (255.0 / top)
+                    key = im.info.get("transparency")
+                    if isinstance(key, int):  # a 16-bit grey tRNS colour key
+                        return grey, np.where(arr == key, 0.0, 255.0)
                     return grey, None
                 if mode == "1":  # bilevel: 0/1 as black/white, not 0/1 out of 255
                     conv = im.convert("L")
