@@ -398,10 +398,13 @@ def main(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     elif rows:
-        checked = sum({"robust", "se3"} <= set(r) for r in rows)
+        checked = [r for r in rows if {"robust", "se3"} <= set(r)]
         if checked:
+            misses = sum(not holds(r) for r in checked)
+            verdict = (f"holds in all {len(checked)} cases" if not misses
+                       else f"FAILS in {misses} of {len(checked)} cases")  # fmt: skip
             print(f"\ntarget (robust max <= SE3 max, no failure where SE3 completes): "
-                  f"{'holds' if out['target_holds'] else 'FAILS'} in {checked} cases")
+                  f"{verdict}")
         else:
             print("\ntarget not checked (it needs --controller robust and se3)")
     return 0
