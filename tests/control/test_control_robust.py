@@ -23,6 +23,7 @@ from uascollab.trajectory.minsnap import FlatOutput
 from uascollab.vehicle.config import PhysicalParams, VehicleConfig
 
 HEAVY = Path(__file__).parents[1] / "vehicle" / "data" / "heavy_hummingbird.yaml"
+PX4_SIH = Path(__file__).parents[1] / "vehicle" / "data" / "px4_sihsim_quadx.yaml"
 
 
 def _params(name: str = "crazyflie") -> PhysicalParams:
@@ -188,6 +189,84 @@ def test_degrades_at_low_thrust_and_gives_up_only_beyond_hard_tilt() -> None:
     assert RobustController(p, 100.0).step(x, z_d, [0.0] * 4) is None
 
 
+def _authority_by_linprog(p: PhysicalParams, axis: int) -> float:
+    """Largest roll (axis 1) or pitch (2) moment / inertia at hover, by a linear program
+    over the four rotor thrusts with RotorPy's allocation (collective m g, other moments 0)."""
+    from scipy.optimize import linprog
+
+    from uascollab.control.flight import RotorLimiter
+
+    lim = RotorLimiter(p)
+    f_to_tm = np.linalg.inv(lim.tm_to_f)  # rows: thrust, M_x, M_y, M_z of the rotor thrusts
+    others = [r for r in range(4) if r != axis]
+    target = np.array([p.mass * 9.81, 0.0, 0.0, 0.0])[others]
+    res = linprog(-f_to_tm[axis], A_eq=f_to_tm[others], b_eq=target,
+                  bounds=[(lim.lo, lim.hi)] * 4, method="highs")
+    assert res.status == 0
+    return float(-res.fun / p.inertia[axis - 1])
+
+
+@pytest.mark.parametrize("vehicle", ["crazyflie", "hummingbird", str(HEAVY), str(PX4_SIH)])
+def test_roll_pitch_authority_matches_a_linear_program(vehicle: str) -> None:
+    p = _params(vehicle)
+    lp = min(_authority_by_linprog(p, 1), _authority_by_linprog(p, 2))
+    assert p.roll_pitch_authority() == pytest.approx(lp, rel=1e-9)
+
+
+def test_authority_bounds_the_gains_of_a_slow_heavy_vehicle() -> None:
+    """PX4 SIH quad-X: T_h = 9.81/4 N per rotor, room min(T_h, 5 - T_h) = T_h; moment
+    4 T_h 0.17 m; alpha = moment / 0.025; the bound (alpha / 0.05 s)^(1/3) is below the
+    motors' 0.8 / 0.05 s = 16/s and sets the fastest pole."""
+    p = _params(str(PX4_SIH))
+    alpha = 4 * (9.81 / 4) * 0.17 / 0.025
+    assert p.roll_pitch_authority() == pytest.approx(alpha, rel=1e-9)
+    assert bandwidth_limit(p, 100.0) == pytest.approx((alpha / 0.05) ** (1 / 3))
+    assert bandwidth_limit(p, 100.0) < 0.8 / 0.05
+    g = default_gains(p, 100.0)
+    assert -min(g.poles) == pytest.approx((alpha / 0.05) ** (1 / 3))
+
+
+def test_px4_sih_params_file_is_rotorpys() -> None:
+    qp_mod = pytest.importorskip("rotorpy.vehicles.px4_sihsim_quadx_params")
+    ref = qp_mod.quad_params
+    p = _params(str(PX4_SIH))
+    ours = p.quad_params()
+    for key in ("mass", "Ixx", "Iyy", "Izz", "k_eta", "k_m", "c_Dx", "c_Dy", "c_Dz", "tau_m",
+                "rotor_speed_min", "rotor_speed_max"):
+        assert ours[key] == pytest.approx(ref[key], rel=1e-9), key
+    arm = sorted(float(np.linalg.norm(v)) for v in ref["rotor_pos"].values())
+    assert arm == pytest.approx([p.arm_length] * 4, rel=1e-9)
+
+
+def test_no_authority_is_an_error() -> None:
+    p = _params("crazyflie").model_copy(update={"rotor_speed_max": 1.0})
+    with pytest.raises(ControlError, match="no roll or pitch authority"):
+        bandwidth_limit(p, 100.0)
+
+
+def test_px4_sih_circle_completes_on_rotorpy() -> None:
+    """RotorPy's PX4 SIH vehicle on the circle (catch-up from rest to 1.8 m/s): with the
+    motor bound alone (16/s) the robust controller tilted past 80 deg at 0.79 s; with
+    the authority bound it completes, near RotorPy's SE3 on the same flight."""
+    pytest.importorskip("rotorpy")
+    from uascollab.bench import tracking as bench
+
+    row = bench.run_case(bench.Case(str(PX4_SIH), "none", "circle", None),
+                         controllers=("robust", "se3"))
+    assert row["se3"]["status"] == "ok"
+    assert row["robust"]["status"] == "ok"
+    assert row["robust"]["max_m"] < 1.5 * row["se3"]["max_m"]
+    # the same flight with the poles of the motor bound alone still fails
+    from uascollab.control.flight import fly_rotorpy_vehicle
+    from uascollab.control.robust import POLE_PATTERN, RobustController, gains_from_poles
+
+    p = _params(str(PX4_SIH))
+    w = 0.8 / p.tau_m / POLE_PATTERN[-1]
+    fast = RobustController(p, 100.0, gains_from_poles([-w * c for c in POLE_PATTERN], p, 100.0))
+    res = fly_rotorpy_vehicle(bench.make_reference("circle"), p, fast, 100.0, divergence_m=10.0)
+    assert res.status == "singular"
+
+
 def test_default_gains_follow_motor_and_control_rate() -> None:
     cf, hb = _params("crazyflie"), _params("hummingbird")
     assert bandwidth_limit(cf, 100.0) == pytest.approx(0.8 / 0.072)
@@ -226,3 +305,25 @@ def test_bad_options_raise() -> None:
         ControllerConfig.model_validate({"name": "paper", "integral": True})
     with pytest.raises(ValueError, match="negative"):
         ControllerConfig.model_validate({"name": "robust", "position_poles": [1, -2, -3, -4]})
+
+
+def test_docs_tracking_variants_writes_the_18_documented_vehicles(tmp_path: Path) -> None:
+    """docs/tracking_variants.py: 3 motor lags x 3 inertia scales x 2 masses, each a
+    valid parameter file; thrust to weight 2.04 and 1.36 as docs/tracking.md says."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "tracking_variants.py"
+    spec = importlib.util.spec_from_file_location("tracking_variants", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    files = mod.write_variants(tmp_path)
+    assert len(files) == len({f.name for f in files}) == 18
+    seen = set()
+    for f in files:
+        p = _params(str(f))
+        seen.add((p.tau_m, p.inertia[0] / 0.025, p.mass))
+        assert p.max_thrust / (p.mass * 9.81) == pytest.approx(20.0 / (9.81 * p.mass))
+    assert seen == {(t, i, m) for t in (0.02, 0.05, 0.1) for i in (0.5, 1.0, 2.0)
+                    for m in (1.0, 1.5)}
+    assert {round(20.0 / (9.81 * m), 2) for _, _, m in seen} == {2.04, 1.36}

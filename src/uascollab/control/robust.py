@@ -97,26 +97,46 @@ class RobustGains:
 BANDWIDTH_FACTOR = 0.8
 
 
-def bandwidth_limit(p: PhysicalParams, control_rate_hz: float) -> float:
+def bandwidth_limit(p: PhysicalParams, control_rate_hz: float, gravity: float = 9.81) -> float:
     """Fastest closed-loop pole of the position chain allowed by the vehicle, 1/s.
 
-    ``0.8 · min(1 / τ_m, 2π f_c / 20)``: below the motor bandwidth ``1/τ_m`` (thrust and
-    moments follow the rotor speeds with the lag ``τ_m``; the RotorPy adapter inverts that
-    lag one tick ahead, which works only for a demand the motors can follow) and below a
-    twentieth of the control rate (the zero-order hold delays by half a period). The
-    Crazyflie (``τ_m = 72`` ms) gets 11.1/s, the Hummingbird (5 ms, 100 Hz) 25.1/s.
-    Measured on RotorPy with the paper path at Δt = 1 s: the Crazyflie flies at 12/s and
-    fails at 18/s (``docs/tracking.md``).
+    The least of three:
+
+    * ``0.8 / τ_m``, below the motor bandwidth (thrust and moments follow the rotor speeds
+      with the lag ``τ_m``; the RotorPy adapter inverts that lag one tick ahead, which
+      works only for a demand the motors can follow);
+    * ``0.8 · 2π f_c / 20``, below a twentieth of the control rate (the zero-order hold
+      delays by half a period);
+    * ``(α / (τ_m · 1 rad))^(1/3)``, what the roll and pitch authority allows:
+      ``α`` (:meth:`~uascollab.vehicle.config.PhysicalParams.roll_pitch_authority`)
+      reached through the motor lag gives the thrust vector an angular jerk of at most
+      about ``α / τ_m``; turning it through a radian at the chain's speed ``ω`` asks for
+      ``ω³ · 1 rad``. This is a scale, not a stability proof.
+
+    Crazyflie (``τ_m = 72`` ms): 11.1/s (motors; authority 20.2/s); Hummingbird (5 ms,
+    100 Hz): 25.1/s (control rate; authority 31.7/s); RotorPy's PX4 SIH quad-X (50 ms,
+    ``α = 66.7`` rad/s²): 11.0/s (authority; motors 16/s). Measured on RotorPy with the
+    paper path at Δt = 1 s: the Crazyflie flies at 12/s and fails at 18/s; on the circle
+    the PX4 SIH vehicle flies at 7-12/s and goes singular at 14/s and at the motors' 16/s
+    (``docs/tracking.md``).
     """
     if not control_rate_hz > 0:
         raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
-    return BANDWIDTH_FACTOR * min(1.0 / p.tau_m, 2.0 * pi * control_rate_hz / 20.0)
+    alpha = p.roll_pitch_authority(gravity)
+    if not alpha > 0:
+        raise ControlError(
+            f"the rotors leave no roll or pitch authority at hover (mass {p.mass} kg, "
+            f"max thrust {p.max_thrust:.4g} N): the vehicle cannot be controlled"
+        )
+    authority = (alpha / p.tau_m) ** (1.0 / 3.0)
+    return min(BANDWIDTH_FACTOR * min(1.0 / p.tau_m, 2.0 * pi * control_rate_hz / 20.0),
+               authority)  # fmt: skip
 
 
 def default_gains(
     p: PhysicalParams, control_rate_hz: float, *, integral: bool = False
 ) -> RobustGains:
-    """Gains derived from the vehicle's motor time constant and the control rate.
+    """Gains derived from the vehicle's motor lag, roll/pitch authority and the control rate.
 
     The position chain gets poles ``ω · (1, 1.25, 1.5, 1.75)`` with
     ``1.75 ω =`` :func:`bandwidth_limit`; the outer loop takes ``{ω, 1.25ω}``, the inner

@@ -116,6 +116,21 @@ class PhysicalParams(_Model):
         """Rotor speed that holds the vehicle, ``sqrt(m g / (n k_η))``, rad/s."""
         return sqrt(self.mass * gravity / (self.num_rotors * self.k_eta))
 
+    def roll_pitch_authority(self, gravity: float = 9.81) -> float:
+        """Angular acceleration the rotors can give about roll or pitch at hover, rad/s².
+
+        X layout (:meth:`quad_params`): every rotor sits ``d / √2`` from the roll and the
+        pitch axis; from the hover thrust ``T_h = m g / n`` each rotor can move by ``Δ =
+        min(T_h - k_η ω_min², k_η ω_max² - T_h)`` (half of them up, half down, collective
+        and yaw unchanged), so ``α = n Δ d / √2 / I``, the smaller over ``I_xx, I_yy``.
+        Zero when the vehicle cannot hover.
+        """
+        t_h = self.mass * gravity / self.num_rotors
+        room = min(t_h - self.k_eta * self.rotor_speed_min**2,
+                   self.k_eta * self.rotor_speed_max**2 - t_h)  # fmt: skip
+        moment = self.num_rotors * max(room, 0.0) * self.arm_length / sqrt(2.0)
+        return moment / max(self.inertia[0], self.inertia[1])
+
     def vehicle_params(self, gravity: float = 9.81) -> VehicleParams:
         """Mass and inertia as :class:`VehicleParams` (what Eqs. 27-43 use)."""
         return VehicleParams.from_principal(self.mass, self.inertia, gravity=gravity)
