@@ -59,10 +59,13 @@ def claim_table(folder: Path, fractions: tuple[float, ...] = FRACTIONS) -> str:
              "| better / worse | sign test p |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
         beats = r["beats"].lower() == "true"
+        # the baseline right on every walker: nothing can beat it
+        verdict = ("yes" if beats else "**no** (baseline at 1.000)"
+                   if float(r["baseline_accuracy"]) >= 1.0 - 1e-12 else "**no**")
         lines.append(
             f"| {r['scene']} | {100 * float(r['fraction']):.0f}% | {r['model']} "
             f"{float(r['model_accuracy']):.3f} | {r['baseline']} "
-            f"{float(r['baseline_accuracy']):.3f} | {'yes' if beats else '**no**'} | "
+            f"{float(r['baseline_accuracy']):.3f} | {verdict} | "
             f"{float(r['walkers']):+.1f} of {r['n']} | {r['better']} / {r['worse']} | "
             f"{float(r['p_value']):.2g} |"
         )
@@ -106,7 +109,8 @@ def folder_claims(folder: Path) -> list[dict[str, str]]:
             "baseline": ", ".join(x for x in base if acc[x] == best_b),
             "baseline_accuracy": str(best_b), "beats": str(best_m > best_b + 1e-12),
             "walkers": str((best_m - best_b) * len(a)), "better": str(better),
-            "worse": str(worse), "p_value": str(p_value),
+            "worse": str(worse), "baseline_misses": str((1.0 - best_b) * len(a)),
+            "p_value": str(p_value),
         })  # fmt: skip
     return out
 

@@ -237,6 +237,9 @@ def test_best_vs_baselines_from_the_table_rows(tmp_path: Path) -> None:
         best_b = max(acc["cv-heading"], acc["extrapolation"])
         assert c["model_accuracy"] == pytest.approx(best_m)
         assert c["baseline_accuracy"] == pytest.approx(best_b)
+        wrong = min(sum(1.0 - v for v in t["top1"][at & (t["model"] == b)])
+                    for b in ("cv-heading", "extrapolation"))  # fmt: skip
+        assert c["baseline_misses"] == pytest.approx(wrong)
         assert c["model"].split(", ")[0] in ("paper", "heading")
         assert acc[c["model"].split(", ")[0]] == pytest.approx(best_m)
         assert c["beats"] == (best_m > best_b + 1e-12)
@@ -509,6 +512,7 @@ def test_docs_tables_script_reads_the_numbers_of_the_folders(
         assert (x["model"], x["baseline"], x["better"], x["worse"]) == (
             y["model"], y["baseline"], y["better"], y["worse"])
         assert float(x["p_value"]) == pytest.approx(float(y["p_value"]))
+        assert float(x["baseline_misses"]) == pytest.approx(float(y["baseline_misses"]))
         assert x["beats"].lower() == y["beats"].lower()
     assert mod.main([str(tmp_path / "a.txt")]) == 2
 
@@ -620,3 +624,42 @@ def test_best_uniform_mixture_matches_a_grid_search_and_its_ends() -> None:
         best_uniform_mixture([1.2], [2])
     with pytest.raises(DataError):
         best_uniform_mixture([], [])
+
+
+def test_claims_caption_names_the_cells_no_model_can_win(tmp_path: Path) -> None:
+    """A cell lost with the best baseline right on every walker is named as such; a cell
+    lost with room left is not; the docs' table marks the first."""
+    import importlib.util
+
+    from uascollab.commands.intent_eval import claims_table
+
+    claims = {
+        "scene": np.array(["a", "a", "b"], dtype=object), "fraction": np.array([0.5, 0.9, 0.9]),
+        "model": np.array(["m"] * 3, dtype=object), "model_accuracy": np.array([0.9, 1.0, 0.8]),
+        "baseline": np.array(["cv-heading"] * 3, dtype=object),
+        "baseline_accuracy": np.array([0.8, 1.0, 0.9]), "beats": np.array([True, False, False]),
+        "walkers": np.array([2.0, 0.0, -2.0]), "better": np.array([2, 0, 0]),
+        "worse": np.array([0, 0, 2]), "baseline_misses": np.array([4.0, 0.0, 2.0]),
+        "p_value": np.array([0.5, 1.0, 0.5]), "nll_model": np.array([0.1, 0.1, 0.1]),
+        "nll_baseline": np.array([0.2, 0.2, 0.2]), "n": np.array([20, 20, 20]),
+    }  # fmt: skip
+    caption = str(claims_table(claims).caption)
+    assert "holds in 1 of 3 cells" in caption
+    assert "1 of the other cells cannot be won" in caption and caption.endswith(": a 90%")
+    path = Path(__file__).resolve().parents[2] / "docs" / "intent_eval_tables.py"
+    spec = importlib.util.spec_from_file_location("intent_eval_tables", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    cols = ["scene", "n", "fraction", "model", "model_accuracy", "baseline",
+            "baseline_accuracy", "beats", "walkers", "better", "worse", "baseline_misses",
+            "p_value"]  # fmt: skip
+    with (tmp_path / "claims.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for i in range(3):
+            w.writerow([claims[c][i] for c in cols])
+    lines = mod.claim_table(tmp_path, (0.5, 0.9)).splitlines()
+    assert "| yes |" in lines[2]
+    assert "| **no** (baseline at 1.000) |" in lines[3]
+    assert "| **no** |" in lines[4]

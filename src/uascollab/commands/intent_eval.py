@@ -29,6 +29,8 @@ from uascollab.evaluation import (
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED
 from uascollab.outdir import check_output_dir as check_safe_output_dir
 
+#: Below this many pedestrians missed by the best baseline, no model can beat it.
+UNBEATABLE = 1e-9
 _DEFAULT_MODELS = "paper,nearest,boltzmann,heading,ray-voronoi,ray-voronoi-near,ray-exit"
 
 
@@ -140,10 +142,15 @@ def claims_table(claims: dict[str, Any]) -> Table:
         )  # fmt: skip
     n_yes = int(np.count_nonzero(claims["beats"]))
     n_nll = int(np.count_nonzero(claims["nll_model"] < claims["nll_baseline"]))
+    ceiling = [f"{claims['scene'][i]} {100 * claims['fraction'][i]:.0f}%"
+               for i in range(len(claims["scene"]))
+               if not claims["beats"][i] and claims["baseline_misses"][i] < UNBEATABLE]
     table.caption = (
         f"the claim holds in {n_yes} of {len(claims['scene'])} cells; lower NLL in {n_nll} "
         f"(* baseline mixed with the uniform weight best for it on these walkers)"
-    )
+        + (f"; {len(ceiling)} of the other cells cannot be won, the best baseline being "
+           f"right on every walker: {', '.join(ceiling)}" if ceiling else "")
+    )  # fmt: skip
     return table
 
 
@@ -309,7 +316,10 @@ def run(args: argparse.Namespace) -> int:
                       f"{c['baseline']} {c['baseline_accuracy']:.3f}: "
                       f"{'beats' if c['beats'] else 'does not beat'} "
                       f"({c['walkers']:+.1f} pedestrians; {c['better']} better, "
-                      f"{c['worse']} worse, sign test p = {c['p_value']:.2g})")  # fmt: skip
+                      f"{c['worse']} worse, sign test p = {c['p_value']:.2g})"
+                      + ("; the baseline is right on every walker: no model can beat it"
+                         if not c["beats"] and c["baseline_misses"] < UNBEATABLE
+                         else ""))  # fmt: skip
     console.print(f"wrote {out}/ (intentions.csv, intentions.parquet, summary.csv, "
                   f"reliability.csv, goals.csv, intent_eval.png, meta.json)")  # fmt: skip
     return 0

@@ -208,9 +208,12 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
         difference in scored pedestrians, ``n`` times the accuracy difference), and a
         paired comparison of the first best model with the first best baseline on the
         same pedestrians: ``better`` and ``worse`` (pedestrians scored higher / lower by
-        the model) and ``p_value``, the two-sided exact sign test of those counts
-        (1.0 when they agree on everyone). A difference of a few pedestrians has a large
-        ``p_value``: it says the claim could go either way on another recording.
+        the model), ``baseline_misses`` (``n`` times one minus the best baseline's
+        accuracy: the most any model can be ahead by; 0 means no model can beat it, the
+        baseline being right on every walker) and ``p_value``, the two-sided exact sign
+        test of those counts (1.0 when they agree on everyone). A difference of a few
+        pedestrians has a large ``p_value``: it says the claim could go either way on
+        another recording.
     """
     from scipy.stats import binomtest
 
@@ -241,6 +244,7 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
             "walkers": (best_m - best_b) * n,
             "better": better,
             "worse": worse,
+            "baseline_misses": (1.0 - best_b) * n,
             "p_value": p_value,
         })  # fmt: skip
     return out

@@ -125,7 +125,7 @@ def claim_rows(results: dict[str, EvaluationResult]) -> dict[str, NDArray[Any]]:
 
     Columns: ``scene``, ``fraction``, ``n`` (pedestrians scored), ``model``,
     ``model_accuracy``, ``baseline``, ``baseline_accuracy``, ``beats``, ``walkers``,
-    ``better``, ``worse``, ``p_value`` (see
+    ``better``, ``worse``, ``baseline_misses``, ``p_value`` (see
     :func:`~uascollab.evaluation.best_vs_baselines`), then ``nll_model``,
     ``nll_baseline`` and ``baseline_eps`` (:func:`nll_claims`: the best model's NLL
     against the best baseline's, softened as kindly as possible).
@@ -147,8 +147,8 @@ def claim_rows(results: dict[str, EvaluationResult]) -> dict[str, NDArray[Any]]:
 
 CLAIM_COLUMNS: tuple[str, ...] = (
     "scene", "n", "fraction", "model", "model_accuracy", "baseline", "baseline_accuracy",
-    "beats", "walkers", "better", "worse", "p_value", "nll_model", "nll_baseline",
-    "baseline_eps",
+    "beats", "walkers", "better", "worse", "baseline_misses", "p_value", "nll_model",
+    "nll_baseline", "baseline_eps",
 )  # fmt: skip
 
 
