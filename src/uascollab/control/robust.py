@@ -215,8 +215,10 @@ class RobustController:
         carries the inner loop's bias, several times the disturbance itself).
     xy_margin : float, default 0.5
         Share of ``f_max`` kept for the lateral demand: the vertical thrust is limited to
-        ``f_max sqrt(1 - xy_margin²)`` (as PX4's ``MPC_THR_XY_MARG``), so a large
-        altitude error never leaves the vehicle without any lateral authority.
+        ``f_max sqrt(1 - xy_margin²)``, so a large altitude error never leaves the
+        vehicle without any lateral authority. Stricter than PX4's ``MPC_THR_XY_MARG``
+        (default 0.3), which keeps only the lateral demand actually made, up to the
+        margin; that rule was tried and not kept (``docs/tracking.md``).
     gravity : float, default 9.81
     """
 
