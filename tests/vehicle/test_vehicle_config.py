@@ -50,7 +50,8 @@ def test_params_file_and_inline_overrides() -> None:
         ({"params": {"base": "hummingbird", "mass": -1.0}}, "mass"),
         ({"model": "rotorpy", "params": {"base": "crazyflie", "rotor_speed_max": 100.0}},
          "cannot lift"),
-        ({"params": {"base": "jumbo"}}, "'base' must be crazyflie or hummingbird, got 'jumbo'"),
+        ({"params": {"base": "jumbo"}},
+         "'base' must be crazyflie, hummingbird or rotorpy:NAME, got 'jumbo'"),
         ({"params": "no/such/file.yaml"}, "neither a preset"),
         ({"model": "gazebo"}, "model"),
         ({"wind": {"model": "constant"}}, "set aero: true"),
@@ -197,3 +198,105 @@ def test_dryden_bad_input(wind: dict[str, object], needle: str) -> None:
     assert needle in str(info.value)
     with pytest.raises(ValidationError, match="set aero: true"):
         VehicleConfig.model_validate({"wind": {"model": "dryden"}})
+
+
+# ------------------------------------------------------- RotorPy's own parameter modules
+
+PX4_SIH = Path(__file__).parent / "data" / "px4_sihsim_quadx.yaml"
+
+
+def test_every_rotorpy_parameter_module_loads_by_name() -> None:
+    """``params: rotorpy:NAME`` for each of RotorPy's modules: our quad_params rebuilds the
+    same physics (values, and every rotor's position and spin, matched by position)."""
+    import importlib
+
+    pytest.importorskip("rotorpy")
+    from uascollab.vehicle.config import rotorpy_vehicle_names
+
+    names = rotorpy_vehicle_names()
+    assert {"crazyflie", "hummingbird", "px4_sihsim_quadx"} <= set(names)
+    for name in names:
+        ref = importlib.import_module(f"rotorpy.vehicles.{name}_params").quad_params
+        cfg = VehicleConfig.model_validate({"model": "rotorpy", "params": f"rotorpy:{name}"})
+        qp = cfg.resolved_params().quad_params()
+        for key in ("mass", "Ixx", "Iyy", "Izz", "k_eta", "k_m", "k_d", "k_z", "k_h", "c_Dx",
+                    "c_Dy", "c_Dz", "tau_m", "rotor_speed_min", "rotor_speed_max"):
+            assert qp[key] == pytest.approx(ref[key], rel=1e-9), (name, key)
+        for key in ("kp_att", "kd_att"):  # SE3Control's defaults where RotorPy has none
+            assert qp[key] == pytest.approx(ref.get(key, {"kp_att": 310.0, "kd_att": 57.0}[key]))
+        ours = {tuple(np.round(v, 9)): d for v, d in
+                zip(qp["rotor_pos"].values(), qp["rotor_directions"], strict=True)}  # fmt: skip
+        theirs = {tuple(np.round(np.asarray(v, dtype=float), 9)): d for v, d in
+                  zip(ref["rotor_pos"].values(), ref["rotor_directions"], strict=True)}  # fmt: skip
+        assert ours == theirs, name
+
+
+def test_rotorpy_names_agree_with_the_presets_and_the_px4_file() -> None:
+    pytest.importorskip("rotorpy")
+    for name in ("crazyflie", "hummingbird"):
+        a = VehicleConfig.model_validate({"params": name}).resolved_params().model_dump()
+        b = VehicleConfig.model_validate({"params": f"rotorpy:{name}"}).resolved_params()
+        for key, value in b.model_dump().items():
+            assert value == pytest.approx(a[key], rel=1e-9), (name, key)
+    a = VehicleConfig.model_validate({"params": str(PX4_SIH)}).resolved_params().model_dump()
+    b = VehicleConfig.model_validate({"params": {"base": "rotorpy:px4_sihsim_quadx",
+                                                 "mass": 1.5}}).resolved_params().model_dump()
+    for key, value in b.items():
+        assert value == pytest.approx(1.5 if key == "mass" else a[key], rel=1e-9), key
+
+
+@pytest.mark.parametrize(("change", "needle"), [
+    ({"num_rotors": 6}, "num_rotors is 6"),
+    ({"Ixy": 1e-6}, "Ixy = 1e-06 is not modelled"),
+    ({"k_flap": 0.1}, "k_flap = 0.1 is not modelled"),
+    ({"rI": [0.0, 0.0, 0.01]}, "rI = "),
+    ({"rotor_pos": {"r1": [0.1, 0.0, 0.0], "r2": [0.0, 0.1, 0.0], "r3": [-0.1, 0.0, 0.0],
+                    "r4": [0.0, -0.1, 0.0]}}, "not an X layout"),
+    ({"rotor_directions": [-1, 1, -1, 1]}, "spin the other way round"),
+    ({"tau_m": None}, "lacks tau_m"),
+])  # fmt: skip
+def test_rotorpy_quad_params_that_do_not_fit_are_refused(
+    change: dict[str, object], needle: str
+) -> None:
+    from uascollab.vehicle.config import CRAZYFLIE, params_from_quad_params
+
+    c = 0.043 / np.sqrt(2.0)
+    qp: dict[str, object] = {
+        **{k: v for k, v in CRAZYFLIE.items() if k not in ("inertia", "arm_length")},
+        "Ixx": 1.43e-5, "Iyy": 1.43e-5, "Izz": 2.89e-5, "Ixy": 0.0, "Ixz": 0.0, "Iyz": 0.0,
+        "c_Dx": 0.0, "c_Dy": 0.0, "c_Dz": 0.0, "num_rotors": 4, "k_flap": 0.0,
+        "rotor_pos": {"r1": [c, c, 0.0], "r2": [c, -c, 0.0], "r3": [-c, -c, 0.0],
+                      "r4": [-c, c, 0.0]},
+        "rotor_directions": [1, -1, 1, -1], "rI": [0.0, 0.0, 0.0],
+    }  # fmt: skip
+    for k in ("c_dx", "c_dy", "c_dz"):
+        qp.pop(k)
+    assert PhysicalParams.model_validate(params_from_quad_params(dict(qp))).mass == 0.03
+    bad = {**qp, **change}
+    if change.get("tau_m", 0) is None:
+        bad.pop("tau_m")
+    with pytest.raises(ValueError, match="^quad_params: .*" + needle.replace("(", r"\(")):
+        params_from_quad_params(bad)
+
+
+@pytest.mark.parametrize(("value", "needle"), [
+    ("rotorpy:no_such_vehicle", "RotorPy has no vehicle parameters 'no_such_vehicle'"),
+    ("rotorpy:../../etc", "after 'rotorpy:' give a RotorPy parameter module's name"),
+    ("rotorpy:", "after 'rotorpy:' give"),
+])  # fmt: skip
+def test_rotorpy_params_names_are_checked(value: str, needle: str) -> None:
+    pytest.importorskip("rotorpy")
+    with pytest.raises(ValidationError, match=needle.replace("(", r"\(")):
+        VehicleConfig.model_validate({"params": value})
+
+
+def test_rotorpy_params_without_rotorpy_say_how_to_install(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "rotorpy" else real(name, *a))
+    with pytest.raises(ValidationError, match=r"pip install 'uascollab\[rotorpy\]'"):
+        VehicleConfig.model_validate({"params": "rotorpy:crazyflie"})

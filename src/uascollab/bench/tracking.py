@@ -4,7 +4,7 @@
 aerodynamics on, wind from :mod:`uascollab.vehicle.aero`, 100 Hz, one control tick per
 step — flown by three controllers: ``paper`` (Eqs. 38-43), ``robust``
 (:mod:`uascollab.control.robust`) and RotorPy's stock ``SE3Control`` (the external
-reference). Cases: ``--vehicle`` (crazyflie, hummingbird, or a parameter file),
+reference). Cases: ``--vehicle`` (crazyflie, hummingbird, rotorpy:NAME or a parameter file),
 ``--wind`` (none, constant, sinusoid, ladder; dryden: seed 0, mean (1, 1, 0) m/s,
 sigma 1 (gust std ≈ 0.03 m/s) or dryden-strong: sigma 30 (≈ 1 m/s)),
 ``--trajectory``
@@ -303,7 +303,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--control-rate-hz", type=positive_float, default=100.0,
                         help="default 100")
     parser.add_argument("--vehicle", nargs="+", default=["crazyflie"],
-                        help="crazyflie, hummingbird or a parameter FILE (several allowed)")
+                        help="crazyflie, hummingbird, rotorpy:NAME or a parameter FILE (several)")
     parser.add_argument("--wind", nargs="+", default=["none"], choices=WINDS,
                         help="wind cases (several allowed; default none)")
     parser.add_argument("--dt", nargs="+", type=positive_float, default=[5.0],

@@ -3,10 +3,11 @@
 ``model: builtin | rotorpy | <registered>`` picks the simulator that flies every control
 tick (the 14-state model of Eqs. 27-29 with first-order rotor drag and wind, RotorPy's
 ``Multirotor``, or a vehicle of :mod:`uascollab.vehicle.registry`);
-``params: crazyflie | hummingbird | FILE | {base: ..., field: value}`` the physical
-parameters; ``wind: {model: none | constant | sinusoid | ladder | dryden, ...}`` the
-wind. The presets copy RotorPy 3.0's ``crazyflie_params.py`` and ``hummingbird_params.py``
-so that the built-in model does not need RotorPy.
+``params: crazyflie | hummingbird | rotorpy:NAME | FILE | {base: ..., field: value}`` the
+physical parameters (``rotorpy:NAME``: RotorPy's own ``rotorpy/vehicles/NAME_params.py``,
+read from the installed RotorPy); ``wind: {model: none | constant | sinusoid | ladder |
+dryden, ...}`` the wind. The presets copy RotorPy 3.0's ``crazyflie_params.py`` and
+``hummingbird_params.py`` so that the built-in model does not need RotorPy.
 
 Old scenario files wrote ``vehicle: {mass, inertia}``; they still load, as the built-in
 model with the Crazyflie's parameters and that mass and inertia.
@@ -190,7 +191,8 @@ def _read_params_file(path: str) -> dict[str, Any]:
     p = Path(path)
     if not p.exists():
         raise ValueError(
-            f"params: {_short(path)!r} is neither a preset (crazyflie, hummingbird) nor a file"
+            f"params: {_short(path)!r} is neither a preset (crazyflie, hummingbird), "
+            f"rotorpy:NAME nor a file"
         )
     try:  # regular files under the input size cap only, as every input
         text = read_text_file(p, what="vehicle params file")
@@ -215,6 +217,100 @@ def _read_params_file(path: str) -> dict[str, Any]:
     return _resolve_mapping(data, source=f"params file {path}")
 
 
+#: Prefix of a ``params`` string naming one of RotorPy's parameter modules.
+ROTORPY_PREFIX = "rotorpy:"
+
+#: RotorPy ``quad_params`` keys read as :class:`PhysicalParams` fields (others: ``k_w``,
+#: ``k_v`` are gains of control abstractions not used here, ``motor_noise_std`` is off).
+_ROTORPY_FIELDS = {
+    "mass": "mass", "k_eta": "k_eta", "k_m": "k_m", "k_d": "k_d", "k_z": "k_z", "k_h": "k_h",
+    "c_Dx": "c_dx", "c_Dy": "c_dy", "c_Dz": "c_dz", "tau_m": "tau_m",
+    "rotor_speed_min": "rotor_speed_min", "rotor_speed_max": "rotor_speed_max",
+    "kp_att": "kp_att", "kd_att": "kd_att",
+}  # fmt: skip
+
+
+def rotorpy_vehicle_names() -> list[str]:
+    """The ``NAME`` of every ``rotorpy/vehicles/NAME_params.py`` of the installed RotorPy."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("rotorpy.vehicles")
+    if spec is None or not spec.submodule_search_locations:
+        return []
+    return sorted(f.name[: -len("_params.py")]
+                  for loc in spec.submodule_search_locations
+                  for f in Path(loc).glob("*_params.py"))  # fmt: skip
+
+
+def params_from_rotorpy_module(name: str) -> dict[str, Any]:
+    """:class:`PhysicalParams` fields of RotorPy's ``rotorpy/vehicles/<name>_params.py``.
+
+    Only an X layout the way :meth:`PhysicalParams.quad_params` builds it is accepted:
+    four rotors at the same distance ``d`` in the body plane, each at ``(±d/√2, ±d/√2)``,
+    spinning as ours do at that position (the rotor order may differ), principal
+    inertia, no blade flapping, the centre of mass at the origin.
+
+    Raises
+    ------
+    ValueError
+        Naming RotorPy's module and the key that does not fit, or when RotorPy (the
+        ``rotorpy`` extra) is not installed or has no such module.
+    """
+    import importlib
+    import re
+
+    if not re.fullmatch(r"[a-z0-9_]{1,64}", name):
+        raise ValueError(f"params: {_short(ROTORPY_PREFIX + name)!r}: after 'rotorpy:' give "
+                         f"a RotorPy parameter module's name, e.g. rotorpy:px4_sihsim_quadx")
+    if importlib.util.find_spec("rotorpy") is None:
+        raise ValueError(f"params: 'rotorpy:{name}' reads RotorPy's parameters; RotorPy is "
+                         f"not installed: pip install 'uascollab[rotorpy]'")
+    names = rotorpy_vehicle_names()
+    if name not in names:
+        raise ValueError(f"params: RotorPy has no vehicle parameters {name!r}; it has: "
+                         f"{', '.join(names)}")
+    module = f"rotorpy.vehicles.{name}_params"
+    qp = getattr(importlib.import_module(module), "quad_params", None)
+    if not isinstance(qp, dict):
+        raise ValueError(f"params: {module} has no quad_params dictionary")
+    return params_from_quad_params(qp, f"params 'rotorpy:{name}' ({module})")
+
+
+def params_from_quad_params(qp: dict[str, Any], where: str = "quad_params") -> dict[str, Any]:
+    """:class:`PhysicalParams` fields of a RotorPy ``quad_params`` dictionary.
+
+    The checks of :func:`params_from_rotorpy_module`; ``where`` starts every message.
+    """
+    missing = [k for k in (*_ROTORPY_FIELDS, "Ixx", "Iyy", "Izz", "num_rotors", "rotor_pos",
+                           "rotor_directions") if k not in qp and k not in ("kp_att", "kd_att")]
+    if missing:
+        raise ValueError(f"{where}: quad_params lacks {', '.join(missing)}")
+    if qp["num_rotors"] != 4:
+        raise ValueError(f"{where}: num_rotors is {qp['num_rotors']}; only quadrotors fly here")
+    for key in ("Ixy", "Ixz", "Iyz", "k_flap"):
+        if float(qp.get(key, 0.0)) != 0.0:
+            raise ValueError(f"{where}: {key} = {qp[key]} is not modelled (must be 0)")
+    if np.any(np.asarray(qp.get("rI", np.zeros(3)), dtype=float) != 0.0):
+        raise ValueError(f"{where}: rI = {list(qp['rI'])} is not modelled (must be 0)")
+    pos = np.array([np.asarray(v, dtype=float) for v in qp["rotor_pos"].values()])
+    spin = np.asarray(qp["rotor_directions"], dtype=float)
+    arm = float(np.linalg.norm(pos[0]))
+    x_layout = (pos.shape == (4, 3) and arm > 0 and np.allclose(pos[:, 2], 0.0)
+                and np.allclose(np.abs(pos[:, :2]), arm / sqrt(2.0), rtol=1e-9, atol=0.0)
+                and len({(bool(x > 0), bool(y > 0)) for x, y in pos[:, :2]}) == 4)
+    if not x_layout:
+        raise ValueError(f"{where}: rotor_pos is not an X layout of four rotors at one "
+                         f"distance (±d/√2, ±d/√2, 0)")
+    # ours spin +1 where x y > 0 (front-left, rear-right) and -1 elsewhere
+    if not np.array_equal(spin, np.where(pos[:, 0] * pos[:, 1] > 0, 1.0, -1.0)):
+        raise ValueError(f"{where}: rotor_directions {spin.astype(int).tolist()} spin the "
+                         f"other way round from ours (+1 front-left and rear-right)")
+    out: dict[str, Any] = {ours: float(qp[k]) for k, ours in _ROTORPY_FIELDS.items() if k in qp}
+    out["inertia"] = [float(qp["Ixx"]), float(qp["Iyy"]), float(qp["Izz"])]
+    out["arm_length"] = arm
+    return out
+
+
 def _short(text: str, limit: int = 80) -> str:
     """``text`` cut to ``limit`` characters (:func:`uascollab.errors.short_text`)."""
     return short_text(text, limit)
@@ -224,12 +320,15 @@ def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:
     base = data.get("base")
     out: dict[str, Any] = {}
     if base is not None:
-        if base not in PRESETS:
+        if isinstance(base, str) and base.startswith(ROTORPY_PREFIX):
+            out.update(params_from_rotorpy_module(base[len(ROTORPY_PREFIX):]))
+        elif base not in PRESETS:
             raise ValueError(
-                f"{source}: field 'base' must be crazyflie or hummingbird, got "
-                f"{_short(repr(base))}"
+                f"{source}: field 'base' must be crazyflie, hummingbird or rotorpy:NAME, "
+                f"got {_short(repr(base))}"
             )
-        out.update(PRESETS[base])
+        else:
+            out.update(PRESETS[base])
     out.update({k: v for k, v in data.items() if k != "base"})
     return out
 
@@ -331,8 +430,10 @@ class VehicleConfig(_Model):
         ``aero``; ``rotorpy``: RotorPy's ``Multirotor``, every control tick (needs the
         ``rotorpy`` extra); or a third party's.
     params : str or mapping
-        ``crazyflie``, ``hummingbird``, a YAML/JSON/TOML file of :class:`PhysicalParams`
-        fields, or an inline mapping; both may start from ``base: crazyflie|hummingbird``.
+        ``crazyflie``, ``hummingbird``, ``rotorpy:NAME`` (RotorPy's
+        ``rotorpy/vehicles/NAME_params.py``, :func:`params_from_rotorpy_module`), a
+        YAML/JSON/TOML file of :class:`PhysicalParams` fields, or an inline mapping; both
+        may start from ``base:`` one of the three.
     aero : bool
         Drag on (RotorPy's ``aero`` flag). Default: on for ``rotorpy``, off for
         ``builtin`` (the paper's model has no drag; old scenarios keep their results).
@@ -412,5 +513,7 @@ def _params_fields(value: str | dict[str, Any]) -> dict[str, Any]:
     if isinstance(value, str):
         if value in PRESETS:
             return dict(PRESETS[value])
+        if value.startswith(ROTORPY_PREFIX):
+            return params_from_rotorpy_module(value[len(ROTORPY_PREFIX):])
         return _read_params_file(value)
     return _resolve_mapping(dict(value), source="params")
