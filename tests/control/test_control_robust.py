@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from uascollab.control.config import ControllerConfig
 from uascollab.control.controller import FeedbackLinearizationController
@@ -327,3 +329,28 @@ def test_docs_tracking_variants_writes_the_18_documented_vehicles(tmp_path: Path
     assert seen == {(t, i, m) for t in (0.02, 0.05, 0.1) for i in (0.5, 1.0, 2.0)
                     for m in (1.0, 1.5)}
     assert {round(20.0 / (9.81 * m), 2) for _, _, m in seen} == {2.04, 1.36}
+
+
+_SCALE = st.floats(0.25, 4.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(m=_SCALE, i=_SCALE, w=_SCALE, tau=_SCALE, rate=st.sampled_from([50.0, 100.0, 400.0]))
+def test_authority_bound_properties(m: float, i: float, w: float, tau: float, rate: float) -> None:
+    """For any scaling of the Hummingbird that still hovers: the authority agrees with the
+    linear program, divides by the inertia scale, and the bound is the least of its three
+    terms (so it never speeds a vehicle up)."""
+    hb = _params("hummingbird")
+    p = hb.model_copy(update={
+        "mass": hb.mass * m, "inertia": tuple(v * i for v in hb.inertia),
+        "rotor_speed_max": hb.rotor_speed_max * w, "tau_m": hb.tau_m * tau,
+    })  # fmt: skip
+    assume(p.max_thrust > 1.05 * p.mass * 9.81)
+    alpha = p.roll_pitch_authority()
+    lp = min(_authority_by_linprog(p, 1), _authority_by_linprog(p, 2))
+    assert alpha == pytest.approx(lp, rel=1e-7)
+    heavier = p.model_copy(update={"inertia": tuple(2.0 * v for v in p.inertia)})
+    assert heavier.roll_pitch_authority() == pytest.approx(alpha / 2.0, rel=1e-12)
+    bw = bandwidth_limit(p, rate)
+    terms = (0.8 / p.tau_m, 0.8 * 2 * np.pi * rate / 20.0, (alpha / p.tau_m) ** (1 / 3))
+    assert bw == pytest.approx(min(terms), rel=1e-12)
