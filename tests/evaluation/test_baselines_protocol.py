@@ -663,3 +663,49 @@ def test_claims_caption_names_the_cells_no_model_can_win(tmp_path: Path) -> None
     assert "| yes |" in lines[2]
     assert "| **no** (baseline at 1.000) |" in lines[3]
     assert "| **no** |" in lines[4]
+
+
+# ------------------------------------------------------------------ label margins
+
+
+def test_label_margin_is_how_far_an_end_point_is_from_another_label() -> None:
+    """Moving an end point by less than its margin, in any direction, keeps its label;
+    moving it just past the margin towards the nearest bisector changes it."""
+    from uascollab.evaluation.intentions import label_margins
+
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        centres = rng.uniform(-5, 5, size=(int(rng.integers(2, 6)), 2))
+        ends = rng.uniform(-6, 6, size=(20, 2))
+        margins = label_margins(ends, centres)
+        label = np.argmin(np.linalg.norm(ends[:, None] - centres[None], axis=-1), axis=1)
+        for x, m, g in zip(ends, margins, label, strict=True):
+            assert m >= 0.0
+            ang = rng.uniform(0, 2 * np.pi, 64)
+            inside = x + 0.999 * m * np.column_stack([np.cos(ang), np.sin(ang)])
+            near = np.argmin(np.linalg.norm(inside[:, None] - centres[None], axis=-1), axis=1)
+            assert np.all(near == g)
+            # the nearest bisector, found by brute force over the other centres
+            best = min((r for r in range(len(centres)) if r != g),
+                       key=lambda r: abs(np.dot(x - (centres[r] + centres[g]) / 2,
+                                                centres[r] - centres[g]))
+                       / np.linalg.norm(centres[r] - centres[g]))  # fmt: skip
+            n = (centres[best] - centres[g]) / np.linalg.norm(centres[best] - centres[g])
+            past = x + 1.001 * m * n
+            assert np.argmin(np.linalg.norm(centres - past, axis=1)) != g
+
+
+def test_intentions_table_carries_each_walkers_label_margin(tmp_path: Path) -> None:
+    from uascollab.evaluation.intentions import label_margins
+    from uascollab.humans import resampled_cells
+
+    res = evaluate_intentions(_scene(tmp_path / "s.txt"), models=("heading",),
+                              fractions=(0.5, 0.9))  # fmt: skip
+    t = res.table
+    rec = load_eth_ucy(tmp_path / "s.txt")
+    for pid in np.unique(t["pedestrian"]):
+        values = t["label_margin_m"][t["pedestrian"] == pid]
+        assert np.all(values == values[0])
+        track = res.mapping.to_world(resampled_cells(rec, res.mapping, res.dt)[int(pid)])
+        want = label_margins(track[-1:], res.regions.centres)[0]
+        assert values[0] == pytest.approx(want, rel=1e-12)

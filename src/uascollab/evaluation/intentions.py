@@ -346,6 +346,36 @@ class _Leg:
     true_index: int
     start_region: int
     goal_region: int
+    label_margin_m: float
+
+
+def label_margins(ends: NDArray[np.float64], centres: NDArray[np.float64]) -> NDArray[np.float64]:
+    """How far each end point is from being labelled with another region, metres.
+
+    The label is the nearest centre ``c_g``; the margin is the distance from the end
+    point ``x`` to the nearest bisector with another centre, ``min_r (|x - c_r|² -
+    |x - c_g|²) / (2 |c_r - c_g|)`` (0 on a bisector). A walker that ends a few
+    centimetres inside its region is labelled by a coin toss of its last step.
+
+    Parameters
+    ----------
+    ends : ndarray, shape (n, 2)
+        End points, metres.
+    centres : ndarray, shape (k, 2)
+        Region centres, metres (k >= 2).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    d2 = np.sum((ends[:, None, :] - centres[None, :, :]) ** 2, axis=-1)  # (n, k)
+    g = np.argmin(d2, axis=1)
+    gap = np.linalg.norm(centres[None, :, :] - centres[g][:, None, :], axis=-1)  # (n, k)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = (d2 - d2[np.arange(len(g)), g][:, None]) / (2.0 * gap)
+    m[np.arange(len(g)), g] = np.inf
+    m[gap == 0.0] = np.inf
+    return np.asarray(np.min(m, axis=1), dtype=np.float64)
 
 
 def _load_scene(
@@ -396,13 +426,14 @@ def _legs(
         return np.asarray(np.argmin(d, axis=1), dtype=np.int64)
 
     s_lab, g_lab = nearest(starts), nearest(ends)
+    margins = label_margins(ends, c)
     out = []
-    for p, s, g in zip(pids, s_lab, g_lab, strict=True):
+    for p, s, g, mg in zip(pids, s_lab, g_lab, margins, strict=True):
         if s == g:
             continue
         cand = np.array([r for r in range(regions.k) if r != s], dtype=np.int64)
         out.append(_Leg(int(p), scene.tracks[int(p)], cells[s], cells[cand],
-                        int(np.flatnonzero(cand == g)[0]), int(s), int(g)))  # fmt: skip
+                        int(np.flatnonzero(cand == g)[0]), int(s), int(g), float(mg)))  # fmt: skip
     return out
 
 
@@ -916,6 +947,7 @@ def evaluate_intentions(
             rows["top1"].append(top1_scores(p, leg.true_index))
             rows["nll"].append(nll_scores(p, leg.true_index))
             rows["brier"].append(brier_scores(p, leg.true_index))
+            rows["label_margin_m"].append(np.full(n_f, leg.label_margin_m))
             cand_rows["model"].append(np.full(p.size, name, dtype=object))
             cand_rows["fraction"].append(np.repeat(fr, n_g))
             cand_rows["p"].append(p.ravel())
@@ -974,7 +1006,7 @@ def evaluate_intentions(
 
 _TABLE_COLUMNS = (
     "pedestrian", "fraction", "model", "n_observed", "n_goals",
-    "start_region", "goal_region", "p_true", "top1", "nll", "brier",
+    "start_region", "goal_region", "p_true", "top1", "nll", "brier", "label_margin_m",
 )  # fmt: skip
 
 
