@@ -1,14 +1,21 @@
-"""The 18 variants of RotorPy's PX4 SIH quad-X flown in docs/tracking.md.
+"""The vehicle variants flown in docs/tracking.md ("Vehicles nobody tuned for").
 
-    python docs/tracking_variants.py [FOLDER]
+    python docs/tracking_variants.py [px4|fresh] [FOLDER]
 
-Writes one parameter file per variant of ``tests/vehicle/data/px4_sihsim_quadx.yaml``
-into FOLDER (default: a new temporary folder): motor time constant 20, 50 or 100 ms,
-inertia 0.5, 1 or 2 times, mass 1 or 1.5 times (the rotors unchanged, so thrust to
-weight 2.04 or 1.36). Then flies each with ``uascollab bench tracking --no-speed
---trajectory circle paper`` (no wind; the paper path at Δt = 5 s) and prints its table:
-``paper``, ``robust`` and RotorPy's SE3 on the same RotorPy flight. Needs the
-``rotorpy`` extra; about 8 minutes on two cores.
+``px4`` (default): 18 variants of ``tests/vehicle/data/px4_sihsim_quadx.yaml``, motor time
+constant 20, 50 or 100 ms, inertia 0.5, 1 or 2 times, mass 1 or 1.5 times (the rotors
+unchanged, so thrust to weight 2.04 or 1.36), flown on the circle and the paper path
+(Δt = 5 s); about 8 minutes on two cores.
+
+``fresh``: 12 variants made after the authority bound was fixed, to check it on vehicles
+it was not written against: the Hummingbird with motors of 30 or 60 ms, mass 1 or 2.5
+times and inertia 1 or 3 times, and the Crazyflie with motors of 30 or 100 ms and mass 1
+or 1.2 times; the circle only; about 3 minutes.
+
+Writes one parameter file per variant into FOLDER (default: a new temporary folder) and
+flies them with ``uascollab bench tracking --no-speed`` (no wind), which prints the
+table: ``paper``, ``robust`` and RotorPy's SE3 on the same RotorPy flight. Needs the
+``rotorpy`` extra.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -28,7 +36,7 @@ MASS_SCALE = (1.0, 1.5)
 
 
 def write_variants(folder: Path) -> list[Path]:
-    """The 18 parameter files, in the order of the table."""
+    """The 18 PX4 SIH parameter files, in the order of the table."""
     base = yaml.safe_load(BASE.read_text())
     out = []
     for tau, i_scale, m_scale in itertools.product(TAU_M, INERTIA_SCALE, MASS_SCALE):
@@ -42,11 +50,34 @@ def write_variants(folder: Path) -> list[Path]:
     return out
 
 
+def write_fresh_variants(folder: Path) -> list[Path]:
+    """The 12 Hummingbird and Crazyflie parameter files (``base:`` a preset)."""
+    from uascollab.vehicle.config import CRAZYFLIE, HUMMINGBIRD
+
+    out = []
+    cases: list[tuple[str, dict[str, Any], float, float, float]] = [
+        ("hummingbird", HUMMINGBIRD, tau, m, i)
+        for tau, m, i in itertools.product((0.03, 0.06), (1.0, 2.5), (1.0, 3.0))
+    ] + [("crazyflie", CRAZYFLIE, tau, m, 1.0)
+         for tau, m in itertools.product((0.03, 0.1), (1.0, 1.2))]  # fmt: skip
+    for name, preset, tau, m_scale, i_scale in cases:
+        params = {"base": name, "tau_m": tau, "mass": preset["mass"] * m_scale,
+                  "inertia": [v * i_scale for v in preset["inertia"]]}  # fmt: skip
+        path = folder / (f"{name}_tau{round(tau * 1000)}ms_mass{m_scale:g}x"
+                         f"_inertia{i_scale:g}x.yaml")  # fmt: skip
+        path.write_text(yaml.safe_dump(params))
+        out.append(path)
+    return out
+
+
 def main(argv: list[str]) -> int:
-    folder = Path(argv[0]) if argv else Path(tempfile.mkdtemp(prefix="px4-variants-"))
+    which = argv[0] if argv and argv[0] in ("px4", "fresh") else "px4"
+    rest = argv[1:] if argv and argv[0] in ("px4", "fresh") else argv
+    folder = Path(rest[0]) if rest else Path(tempfile.mkdtemp(prefix=f"{which}-variants-"))
     folder.mkdir(parents=True, exist_ok=True)
-    files = write_variants(folder)
-    cmd = ["uascollab", "bench", "tracking", "--no-speed", "--trajectory", "circle", "paper",
+    files = write_variants(folder) if which == "px4" else write_fresh_variants(folder)
+    trajectories = ["circle", "paper"] if which == "px4" else ["circle"]
+    cmd = ["uascollab", "bench", "tracking", "--no-speed", "--trajectory", *trajectories,
            "--vehicle", *map(str, files)]
     return subprocess.call(cmd, cwd=folder)
 

@@ -309,7 +309,7 @@ def test_bad_options_raise() -> None:
         ControllerConfig.model_validate({"name": "robust", "position_poles": [1, -2, -3, -4]})
 
 
-def test_docs_tracking_variants_writes_the_18_documented_vehicles(tmp_path: Path) -> None:
+def test_docs_tracking_variants_writes_the_documented_vehicles(tmp_path: Path) -> None:
     """docs/tracking_variants.py: 3 motor lags x 3 inertia scales x 2 masses, each a
     valid parameter file; thrust to weight 2.04 and 1.36 as docs/tracking.md says."""
     import importlib.util
@@ -329,6 +329,17 @@ def test_docs_tracking_variants_writes_the_18_documented_vehicles(tmp_path: Path
     assert seen == {(t, i, m) for t in (0.02, 0.05, 0.1) for i in (0.5, 1.0, 2.0)
                     for m in (1.0, 1.5)}
     assert {round(20.0 / (9.81 * m), 2) for _, _, m in seen} == {2.04, 1.36}
+    (tmp_path / "fresh").mkdir()
+    fresh = mod.write_fresh_variants(tmp_path / "fresh")
+    assert len({f.name for f in fresh}) == 12
+    got = {(p.tau_m, round(p.mass, 6), round(p.inertia[0], 10)) for p in map(
+        lambda f: _params(str(f)), fresh)}  # fmt: skip
+    hb, cf = _params("hummingbird"), _params("crazyflie")
+    want = {(t, round(hb.mass * m, 6), round(hb.inertia[0] * i, 10))
+            for t in (0.03, 0.06) for m in (1.0, 2.5) for i in (1.0, 3.0)}
+    want |= {(t, round(cf.mass * m, 6), round(cf.inertia[0], 10))
+             for t in (0.03, 0.1) for m in (1.0, 1.2)}
+    assert got == want
 
 
 _SCALE = st.floats(0.25, 4.0)
