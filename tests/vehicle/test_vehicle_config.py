@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from uascollab.vehicle.aero import DragModel, drag_acceleration, wind_function
@@ -300,3 +302,37 @@ def test_rotorpy_params_without_rotorpy_say_how_to_install(
                         lambda name, *a: None if name == "rotorpy" else real(name, *a))
     with pytest.raises(ValidationError, match=r"pip install 'uascollab\[rotorpy\]'"):
         VehicleConfig.model_validate({"params": "rotorpy:crazyflie"})
+
+
+_JUNK = st.one_of(st.none(), st.text(max_size=5), st.floats(allow_nan=True),
+                  st.integers(-3, 6), st.lists(st.floats(-1, 1), max_size=4),
+                  st.dictionaries(st.text(max_size=2), st.integers(), max_size=3))
+
+
+@settings(max_examples=150, deadline=None)
+@given(key=st.sampled_from(["mass", "Ixx", "Ixy", "k_flap", "rI", "num_rotors", "rotor_pos",
+                            "rotor_directions", "tau_m", "k_eta", "rotor_speed_max"]),
+       junk=_JUNK)  # fmt: skip
+def test_junk_in_quad_params_is_a_value_error_naming_where(key: str, junk: object) -> None:
+    """Fuzz: any value in any key gives fields or a ValueError starting with ``where``."""
+    from uascollab.vehicle.config import CRAZYFLIE, params_from_quad_params
+
+    c = 0.043 / np.sqrt(2.0)
+    qp: dict[str, object] = {
+        **{k: v for k, v in CRAZYFLIE.items() if k not in ("inertia", "arm_length")},
+        "Ixx": 1.43e-5, "Iyy": 1.43e-5, "Izz": 2.89e-5, "num_rotors": 4,
+        "c_Dx": 0.0, "c_Dy": 0.0, "c_Dz": 0.0,
+        "rotor_pos": {"r1": [c, c, 0.0], "r2": [c, -c, 0.0], "r3": [-c, -c, 0.0],
+                      "r4": [-c, c, 0.0]},
+        "rotor_directions": [1, -1, 1, -1],
+    }  # fmt: skip
+    qp[key] = junk
+    try:
+        fields = params_from_quad_params(qp, "fuzz")
+    except ValueError as exc:
+        assert str(exc).startswith("fuzz: ")
+        return
+    try:
+        PhysicalParams.model_validate(fields)
+    except ValidationError:
+        pass

@@ -280,13 +280,25 @@ def params_from_quad_params(qp: dict[str, Any], where: str = "quad_params") -> d
     """:class:`PhysicalParams` fields of a RotorPy ``quad_params`` dictionary.
 
     The checks of :func:`params_from_rotorpy_module`; ``where`` starts every message.
+    Anything that is not a number (or, for ``rotor_pos``, a mapping of 3-vectors) where
+    one is needed is a ``ValueError`` naming the key, never another exception.
     """
+    try:
+        return _quad_params_fields(qp, where)
+    except (TypeError, ValueError, AttributeError, IndexError, KeyError) as exc:
+        if isinstance(exc, ValueError) and str(exc).startswith(f"{where}: "):
+            raise
+        raise ValueError(f"{where}: malformed quad_params ({type(exc).__name__}: "
+                         f"{_short(str(exc))})") from None
+
+
+def _quad_params_fields(qp: dict[str, Any], where: str) -> dict[str, Any]:
     missing = [k for k in (*_ROTORPY_FIELDS, "Ixx", "Iyy", "Izz", "num_rotors", "rotor_pos",
                            "rotor_directions") if k not in qp and k not in ("kp_att", "kd_att")]
     if missing:
         raise ValueError(f"{where}: quad_params lacks {', '.join(missing)}")
     if qp["num_rotors"] != 4:
-        raise ValueError(f"{where}: num_rotors is {qp['num_rotors']}; only quadrotors fly here")
+        raise ValueError(f"{where}: num_rotors is {qp['num_rotors']!r}; only quadrotors fly here")
     for key in ("Ixy", "Ixz", "Iyz", "k_flap"):
         if float(qp.get(key, 0.0)) != 0.0:
             raise ValueError(f"{where}: {key} = {qp[key]} is not modelled (must be 0)")
@@ -294,7 +306,9 @@ def params_from_quad_params(qp: dict[str, Any], where: str = "quad_params") -> d
         raise ValueError(f"{where}: rI = {list(qp['rI'])} is not modelled (must be 0)")
     pos = np.array([np.asarray(v, dtype=float) for v in qp["rotor_pos"].values()])
     spin = np.asarray(qp["rotor_directions"], dtype=float)
-    arm = float(np.linalg.norm(pos[0]))
+    if spin.shape != (4,) or not np.all(np.isin(spin, (-1.0, 1.0))):
+        raise ValueError(f"{where}: rotor_directions must be four of +1 / -1")
+    arm = float(np.linalg.norm(pos[0])) if pos.ndim == 2 and len(pos) else 0.0
     x_layout = (pos.shape == (4, 3) and arm > 0 and np.allclose(pos[:, 2], 0.0)
                 and np.allclose(np.abs(pos[:, :2]), arm / sqrt(2.0), rtol=1e-9, atol=0.0)
                 and len({(bool(x > 0), bool(y > 0)) for x, y in pos[:, :2]}) == 4)
