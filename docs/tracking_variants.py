@@ -1,6 +1,6 @@
 """The vehicle variants flown in docs/tracking.md ("Vehicles nobody tuned for").
 
-    python docs/tracking_variants.py [px4|fresh] [FOLDER]
+    python docs/tracking_variants.py [px4|fresh|low] [FOLDER]
 
 ``px4`` (default): 18 variants of ``tests/vehicle/data/px4_sihsim_quadx.yaml``, motor time
 constant 20, 50 or 100 ms, inertia 0.5, 1 or 2 times, mass 1 or 1.5 times (the rotors
@@ -11,6 +11,11 @@ unchanged, so thrust to weight 2.04 or 1.36), flown on the circle and the paper 
 it was not written against: the Hummingbird with motors of 30 or 60 ms, mass 1 or 2.5
 times and inertia 1 or 3 times, and the Crazyflie with motors of 30 or 100 ms and mass 1
 or 1.2 times; the circle only; about 3 minutes.
+
+``low``: 5 vehicles of low thrust to weight (1.28-1.50), made after the climb margin
+was chosen on the PX4 variants: the Hummingbird 7 and 8 times as heavy, the Crazyflie
+1.3 and 1.4 times, RotorPy's brushless Crazyflie 2.5 times; the circle only; about a
+minute.
 
 Writes one parameter file per variant into FOLDER (default: a new temporary folder) and
 flies them with ``uascollab bench tracking --no-speed`` (no wind), which prints the
@@ -70,12 +75,30 @@ def write_fresh_variants(folder: Path) -> list[Path]:
     return out
 
 
+def write_low_variants(folder: Path) -> list[Path]:
+    """The 5 low thrust-to-weight parameter files (``base:`` a preset or RotorPy's)."""
+    from uascollab.vehicle.config import CRAZYFLIE, HUMMINGBIRD
+
+    cases = [("hummingbird", HUMMINGBIRD["mass"], 7.0), ("hummingbird", HUMMINGBIRD["mass"], 8.0),
+             ("crazyflie", CRAZYFLIE["mass"], 1.3), ("crazyflie", CRAZYFLIE["mass"], 1.4),
+             ("rotorpy:crazyfliebrushless", 0.044, 2.5)]  # fmt: skip
+    out = []
+    for base, mass, scale in cases:
+        path = folder / f"{base.replace('rotorpy:', '')}_mass{scale:g}x.yaml"
+        path.write_text(yaml.safe_dump({"base": base, "mass": mass * scale}))
+        out.append(path)
+    return out
+
+
+SETS = {"px4": write_variants, "fresh": write_fresh_variants, "low": write_low_variants}
+
+
 def main(argv: list[str]) -> int:
-    which = argv[0] if argv and argv[0] in ("px4", "fresh") else "px4"
-    rest = argv[1:] if argv and argv[0] in ("px4", "fresh") else argv
+    which = argv[0] if argv and argv[0] in SETS else "px4"
+    rest = argv[1:] if argv and argv[0] in SETS else argv
     folder = Path(rest[0]) if rest else Path(tempfile.mkdtemp(prefix=f"{which}-variants-"))
     folder.mkdir(parents=True, exist_ok=True)
-    files = write_variants(folder) if which == "px4" else write_fresh_variants(folder)
+    files = SETS[which](folder)
     trajectories = ["circle", "paper"] if which == "px4" else ["circle"]
     cmd = ["uascollab", "bench", "tracking", "--no-speed", "--trajectory", *trajectories,
            "--vehicle", *map(str, files)]

@@ -340,6 +340,10 @@ def test_docs_tracking_variants_writes_the_documented_vehicles(tmp_path: Path) -
     want |= {(t, round(cf.mass * m, 6), round(cf.inertia[0], 10))
              for t in (0.03, 0.1) for m in (1.0, 1.2)}
     assert got == want
+    (tmp_path / "low").mkdir()
+    low = [_params(str(f)) for f in mod.write_low_variants(tmp_path / "low")]
+    ratios = sorted(round(q.max_thrust / (q.mass * 9.81), 2) for q in low)
+    assert len(low) == 5 and ratios[0] >= 1.28 and ratios[-1] <= 1.50
 
 
 _SCALE = st.floats(0.25, 4.0)
@@ -365,3 +369,41 @@ def test_authority_bound_properties(m: float, i: float, w: float, tau: float, ra
     bw = bandwidth_limit(p, rate)
     terms = (0.8 / p.tau_m, 0.8 * 2 * np.pi * rate / 20.0, (alpha / p.tau_m) ** (1 / 3))
     assert bw == pytest.approx(min(terms), rel=1e-12)
+
+
+def test_climb_margin_changes_only_low_thrust_to_weight_vehicles() -> None:
+    """The vertical cap is f_max sqrt(1 - 0.5^2) unless that is below 1.2 m g: the table's
+    vehicles and the PX4 SIH keep theirs; a Crazyflie 1.4 times as heavy gets 1.2 g."""
+    for name in ("crazyflie", "hummingbird", str(HEAVY), str(PX4_SIH)):
+        p = _params(name)
+        rob = RobustController(p, 100.0)
+        assert rob.c[8] == pytest.approx(0.9 * p.max_thrust * np.sqrt(0.75) / p.mass)
+    cf = _params("crazyflie")
+    heavy_cf = cf.model_copy(update={"mass": 1.4 * cf.mass})
+    assert 0.9 * heavy_cf.max_thrust * np.sqrt(0.75) < 1.2 * heavy_cf.mass * 9.81
+    assert RobustController(heavy_cf, 100.0).c[8] == pytest.approx(1.2 * 9.81)
+    assert RobustController(heavy_cf, 100.0, climb_margin=0.0).c[8] == pytest.approx(
+        0.9 * heavy_cf.max_thrust * np.sqrt(0.75) / heavy_cf.mass)
+    with pytest.raises(ControlError, match="climb_margin"):
+        RobustController(cf, 100.0, climb_margin=-0.1)
+
+
+def test_climb_margin_lets_a_heavy_crazyflie_follow_the_circle_on_rotorpy() -> None:
+    """A Crazyflie 1.4 times as heavy (T/W 1.40) on RotorPy's circle: without the climb
+    margin the robust controller's max error is above SE3's, with it at or below."""
+    pytest.importorskip("rotorpy")
+    from uascollab.bench import tracking as bench
+    from uascollab.control.flight import fly_rotorpy_vehicle
+
+    cf = _params("crazyflie")
+    p = cf.model_copy(update={"mass": 1.4 * cf.mass})
+    ref = bench.make_reference("circle")
+    err = {}
+    for margin in (0.0, 0.2):
+        res = fly_rotorpy_vehicle(ref, p, RobustController(p, 100.0, climb_margin=margin),
+                                  100.0, divergence_m=10.0)  # fmt: skip
+        assert res.status == "ok"
+        err[margin] = res.max_error_m
+    se3 = fly_rotorpy_vehicle(ref, p, "se3", 100.0, divergence_m=10.0)
+    assert se3.status == "ok"
+    assert err[0.0] > se3.max_error_m >= err[0.2]

@@ -23,8 +23,9 @@ what ``w`` is:
    error obeys ``(s² + k_b s + k_a)(s² + k_d s + k_p) e = 0`` — the paper's chain with
    poles ``{outer pair} ∪ {inner pair}``; with the default poles it *is* the paper's law.
 3. **Limits, altitude first.** The thrust vector per unit mass ``A = a_c - â + g e₃`` is
-   saturated: first ``A_z`` to ``[f_min, f_max sqrt(1 - μ²)]/m`` (altitude; ``μ`` =
-   ``xy_margin`` keeps lateral authority), then the lateral part
+   saturated: first ``A_z`` to ``[f_min, max(f_max sqrt(1 - μ²), min((1 + c) m g,
+   f_max))]/m`` (altitude; ``μ`` = ``xy_margin`` keeps lateral authority, ``c`` =
+   ``climb_margin`` keeps a low thrust-to-weight vehicle able to climb), then the lateral part
    ``‖A_xy‖`` to ``min(A_z tan θ_max, sqrt((f_max/m)² - A_z²))`` (lateral demand reduced,
    direction kept). ``f_max`` is ``thrust_margin · n k_η ω_max²`` (rotor speed limit).
    On a saturated axis the feedback derivatives in ``ȧ_c, ä_c`` are dropped and the
@@ -219,6 +220,11 @@ class RobustController:
         vehicle without any lateral authority. Stricter than PX4's ``MPC_THR_XY_MARG``
         (default 0.3), which keeps only the lateral demand actually made, up to the
         margin; that rule was tried and not kept (``docs/tracking.md``).
+    climb_margin : float, default 0.2
+        The vertical limit never falls below ``(1 + climb_margin) m g`` (nor above
+        ``f_max``): on a vehicle of low thrust to weight (below about 1.54 with the
+        defaults) the lateral reservation would otherwise leave it almost nothing to climb
+        with, and its altitude error would grow on any climbing path.
     gravity : float, default 9.81
     """
 
@@ -237,6 +243,7 @@ class RobustController:
         min_thrust_fraction: float = 0.05,
         integral_limit: float = 9.81,
         xy_margin: float = 0.5,
+        climb_margin: float = 0.2,
         gravity: float = 9.81,
     ) -> None:
         if not 0.0 < max_tilt_deg < hard_tilt_deg < 90.0:
@@ -250,6 +257,9 @@ class RobustController:
         if not 0.0 <= xy_margin < 1.0:
             raise ControlError(f"xy_margin must be in [0, 1), got {xy_margin}")
         self.xy_margin = float(xy_margin)
+        if not climb_margin >= 0:
+            raise ControlError(f"climb_margin must be >= 0, got {climb_margin}")
+        self.climb_margin = float(climb_margin)
         if not integral_limit > 0:
             raise ControlError(f"integral_limit must be positive, got {integral_limit}")
         self.params = params
@@ -278,7 +288,8 @@ class RobustController:
     def reset(self) -> None:
         """Forget observer, integral and reference history (call before a new flight)."""
         gn = self.gains
-        fz_max = self.f_max * sqrt(1.0 - self.xy_margin**2)
+        fz_max = max(self.f_max * sqrt(1.0 - self.xy_margin**2),
+                     min((1.0 + self.climb_margin) * self.m * self.g, self.f_max))  # fmt: skip
         #: Arrays of the compiled law (:func:`uascollab.control._laws.robust_law`).
         self.k = np.array([gn.kp, gn.kd, gn.ki, gn.ka, gn.kb, gn.k_psi0, gn.k_psi1, gn.l1, gn.l2])
         self.c = np.array([self.m, self.g, self.h, self.hard_cos, self.f_max / self.m,
