@@ -27,6 +27,8 @@ def test_compare_writes_runs_summary_and_figure(tmp_path: Path,
         m = simulate(s, planner=r["planner"], seed=r["seed"], track=False).metrics
         assert r["steps"] == m["steps"]
         assert r["mns_intrusions"] == m["mns_intrusions"]
+        assert r["status"] == m["status"]
+        assert r["success"] == int(m["status"] == "reached_goal")
     summary = {r["planner"]: r for r in pacsv.read_csv(out / "summary.csv").to_pylist()}
     mdp_runs = [r for r in runs if r["planner"] == "mdp"]
     assert summary["mdp"]["min_separation_m_worst"] == pytest.approx(
@@ -42,3 +44,23 @@ def test_compare_rejects_bad_planners(tmp_path: Path) -> None:
     assert main(["compare", "paper", "--planners", "mdp,nope", "--out", str(tmp_path / "x")]) == 2
     assert main(["compare", "paper", "--seeds", "0", "--out", str(tmp_path / "y")]) == 2
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_compare_counts_a_collision_at_the_goal_as_no_success(tmp_path: Path) -> None:
+    """A run that reaches its goal through a human is a collision, not a success.
+
+    On the paper scenario A* (which ignores the humans) reaches the goal on seed 3 but
+    passes under 0.5 m from a human; ``simulate`` gives the status independently.
+    """
+    s = load_embedded("paper")
+    m = simulate(s, planner="astar", seed=3, track=False).metrics
+    assert m["reached_goal"] and m["status"] == "collision"  # the case this test is about
+    out = tmp_path / "cmp"
+    assert main(["compare", "paper", "--seeds", "1", "--first-seed", "3", "--planners",
+                 "astar", "--out", str(out)]) == 0
+    (row,) = pacsv.read_csv(out / "runs.csv").to_pylist()
+    assert (row["status"], row["reached_goal"], row["success"], row["collision"]) == (
+        "collision", 1, 0, 1)
+    (summary,) = pacsv.read_csv(out / "summary.csv").to_pylist()
+    assert summary["success_mean"] == 0 and summary["success_worst"] == 0
+    assert summary["collision_worst"] == 1

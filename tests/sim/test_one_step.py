@@ -124,8 +124,11 @@ def test_compare_and_sweep_rows(reference: tuple[str, Scenario, Any]) -> None:
     tracked = simulate(s, seed=SEED, track=True, record_ticks=False)
     assert np.array_equal(tracked.actions, ref.actions)
     (row,) = compare_planners(s, ["mdp"], [SEED], track=True)
-    for key in COMPARED:
-        if key not in TIMING:
+    for key in ("status", "reached_goal", *COMPARED):
+        if key in ("success", "collision"):
+            assert row[key] == int(tracked.metrics["status"] == ("reached_goal" if key == "success"
+                                                                 else "collision")), key
+        elif key not in TIMING:
             assert row[key] == tracked.metrics[key], key
     if name != "default":
         return  # the sweep reads a scenario by name: the embedded one, unchanged

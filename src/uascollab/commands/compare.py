@@ -19,9 +19,11 @@ from uascollab.planning.registry import planner_names
 from uascollab.scenario.schema import MAX_RUN_SEED as MAX_SEED
 from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
-#: Metrics compared, in table order.
+#: Metrics compared, in table order. ``success`` is 1 where the run's status
+#: (:func:`uascollab.sim.outcome.run_status`) is ``reached_goal``, ``collision`` 1 where it
+#: is ``collision``: a run that reached its goal through a human is not a success.
 COMPARED = (
-    "reached_goal", "steps", "min_separation_m", "mns_intrusions", "rule5_violations",
+    "success", "collision", "steps", "min_separation_m", "mns_intrusions", "rule5_violations",
     "obstacle_entries", "path_length_m", "planner_ms_median", "tracking_max_m",
 )
 
@@ -47,7 +49,11 @@ def register(sub: Any) -> None:
 
 def compare_planners(scenario: Any, planners: list[str], seeds: list[int], *, track: bool,
                      progress: Progress | None = None) -> list[dict[str, Any]]:
-    """Run each planner on each seed; one metrics row per run."""
+    """Run each planner on each seed; one metrics row per run.
+
+    Each row has ``planner``, ``seed``, the run's ``status``, ``reached_goal`` (the goal
+    was reached, whatever else happened) and the metrics of :data:`COMPARED`.
+    """
     from uascollab.sim import simulate
 
     rows = []
@@ -55,7 +61,11 @@ def compare_planners(scenario: Any, planners: list[str], seeds: list[int], *, tr
     for planner in planners:
         for seed in seeds:
             res = simulate(scenario, planner=planner, seed=seed, record_ticks=False, track=track)
-            rows.append({k: res.metrics.get(k) for k in ("planner", "seed", *COMPARED)})
+            m = res.metrics
+            row = {k: m.get(k) for k in ("planner", "seed", "status", "reached_goal", *COMPARED)}
+            row["success"] = int(m["status"] == "reached_goal")
+            row["collision"] = int(m["status"] == "collision")
+            rows.append(row)
             if progress is not None and task is not None:
                 progress.advance(task)
     return rows
@@ -123,8 +133,9 @@ def run(args: argparse.Namespace) -> int:
     with Progress(console=console, transient=True, disable=not console.is_terminal) as progress:
         rows = compare_planners(scenario, planners, seeds, track=args.track, progress=progress)
     metrics = [m for m in COMPARED if m != "tracking_max_m" or args.track]
-    columns = {k: [r[k] for r in rows] for k in ("planner", "seed", *metrics)}
-    columns["reached_goal"] = [float(bool(v)) for v in columns["reached_goal"]]
+    columns = {k: [r[k] for r in rows] for k in ("planner", "seed", "status")}
+    columns["reached_goal"] = [int(bool(r["reached_goal"])) for r in rows]
+    columns.update({k: [r[k] for r in rows] for k in metrics})
     table = pa.table(columns)
     summary = summarise_runs(table, metrics)
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:

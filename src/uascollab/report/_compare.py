@@ -20,7 +20,7 @@ from uascollab.errors import ReportError
 from uascollab.report._style import finish, new_figure, style
 
 #: Metrics whose worst case is their minimum over runs.
-HIGHER_IS_BETTER: frozenset[str] = frozenset({"min_separation_m", "reached_goal"})
+HIGHER_IS_BETTER: frozenset[str] = frozenset({"min_separation_m", "reached_goal", "success"})
 
 _MEAN_COLOUR = "#1f77b4"
 _WORST_COLOUR = "#d62728"
