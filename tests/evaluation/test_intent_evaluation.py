@@ -14,6 +14,7 @@ from _pedestrian_data import pedestrian_data
 from uascollab.errors import DataError, OutputDirError, UascollabError
 from uascollab.evaluation import UNIFORM, evaluate_intentions, write_evaluation
 from uascollab.evaluation import output as output_module
+from uascollab.metadata import read_metadata
 
 DATA = pedestrian_data()
 needs_data = pytest.mark.skipif(
@@ -136,6 +137,10 @@ def test_write_evaluation_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
         "intentions.csv", "intentions.parquet", "summary.csv", "goals.csv", "reliability.csv",
         "intent_eval.png", "meta.json",
     }  # fmt: skip
+    schema = pq.read_schema(out / "intentions.parquet")
+    assert schema.field("label_margin_m").metadata == {b"unit": b"m"}
+    assert schema.field("nll").metadata == {b"unit": b"nat"}
+    assert read_metadata(schema)["units"] == {"nll": "nat", "label_margin_m": "m"}
     back = pq.read_table(out / "intentions.parquet").to_pydict()
     np.testing.assert_allclose(back["p_true"], res.table["p_true"])
     csv = pacsv.read_csv(out / "intentions.csv").to_pydict()

@@ -40,9 +40,20 @@ from uascollab.errors import OutputDirError
 from uascollab.evaluation.intentions import UNIFORM, EvaluationResult
 from uascollab.outdir import unsafe_output_reason
 
+#: Units of the intention table's columns that have one (field metadata ``unit``, as in
+#: every Parquet file of ``docs/file-formats.md``); the others are counts, indices,
+#: fractions or probabilities.
+INTENTION_UNITS: dict[str, str] = {"nll": "nat", "label_margin_m": "m"}
 
-def _arrow(columns: dict[str, NDArray[Any]]) -> pa.Table:
-    return pa.table({k: pa.array(v.tolist()) for k, v in columns.items()})
+
+def _arrow(columns: dict[str, NDArray[Any]], units: dict[str, str] | None = None) -> pa.Table:
+    u = units or {}
+    fields, arrays = [], []
+    for k, v in columns.items():
+        a = pa.array(v.tolist())
+        fields.append(pa.field(k, a.type, metadata={"unit": u[k]} if k in u else None))
+        arrays.append(a)
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
 if TYPE_CHECKING:
@@ -105,7 +116,7 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
 
 
 def _write_all(result: EvaluationResult, folder: Path) -> None:
-    table = _arrow(result.table)
+    table = _arrow(result.table, INTENTION_UNITS)
     from uascollab.metadata import provenance, with_metadata
 
     prov = provenance(command=list(sys.argv), source=str(result.source))
