@@ -139,6 +139,7 @@ def test_summary_deadlock_rate_and_intervals() -> None:
     assert mdp.deadlock_rate == pytest.approx(1 / 5)
     assert mdp.intervals["success"] == wilson_interval(2, 5)
     assert mdp.intervals["deadlock"] == wilson_interval(1, 5)
+    assert mdp.intervals["timeout"] == wilson_interval(1, 5)
     lo, hi = mdp.intervals["collision"]
     assert lo < mdp.collision_rate < hi
 
@@ -185,3 +186,22 @@ def test_cli_report_prints_intervals(tmp_path: Path, capsys: pytest.CaptureFixtu
     # det_run: seeds 0..9 reach the goal when seed % 4 < 2: 6 of 10; Wilson [0.313, 0.832]
     assert "60.0 [31.3, 83.2]" in text
     assert "planner.c0=[" in text and "0.1234567" not in text
+
+
+def test_rendered_outcomes_show_the_timeout_rate() -> None:
+    """The printed table has a timeout column (1 of mdp's 5 runs: 20 %), not only inside
+    the deadlock rate (printed with its interval; the timeout share without, to fit)."""
+    from rich.console import Console
+
+    from uascollab.sweep.report import render_table, wilson_interval
+
+    rates, _ = render_table(summarise(_table(), collision_distance=1.0))
+    console = Console(width=200, record=True)
+    console.print(rates)
+    text = console.export_text()
+    header = next(line for line in text.splitlines() if "deadlock" in line)
+    assert [c.strip() for c in header.split("┃")[-4:-1]] == ["deadlock", "timeout", "failure"]
+    lo, hi = wilson_interval(1, 5)
+    mdp_all = next(line for line in text.splitlines() if "mdp" in line and " all " in line)
+    cells = [c.strip() for c in mdp_all.split("│")[1:-1]]
+    assert cells[-3:] == [f"20.0 [{100 * lo:.1f}, {100 * hi:.1f}]", "20.0", "20.0"]

@@ -18,7 +18,7 @@ Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results
   its goal and still collide.
 
 Rates are fractions of all runs of the group (runs that raised included); success,
-collision and deadlock rates come with 95 % Wilson score intervals
+collision, deadlock and timeout rates come with 95 % Wilson score intervals
 (:func:`wilson_interval`), which stay inside [0, 1] and are honest at 0 or n. Minimum
 separation percentiles are over the runs that report a finite value; planner time
 percentiles are over the runs' ``planner_ms_median`` (milliseconds per planning step),
@@ -80,7 +80,8 @@ class GroupSummary:
     deadlock_rate : float
         Fraction in [0, 1] (see the module docstring).
     intervals : dict
-        ``{"success" | "collision" | "deadlock": (low, high)}``, 95 % Wilson intervals.
+        ``{"success" | "collision" | "deadlock" | "timeout": (low, high)}``, 95 % Wilson
+        intervals.
     min_separation_m : dict
         ``{percent: metres}`` for :data:`SEPARATION_PERCENTILES` (NaN if no value).
     min_separation_min_m : float
@@ -277,7 +278,7 @@ def _group(o: dict[str, NDArray[Any]], mask: NDArray[np.bool_], planner: str,
         failure_rate=float(o["failure"][mask].mean()),
         deadlock_rate=float(o["deadlock"][mask].mean()),
         intervals={k: wilson_interval(int(o[k][mask].sum()), n)
-                   for k in ("success", "collision", "deadlock")},
+                   for k in ("success", "collision", "deadlock", "timeout")},
         min_separation_m={q: _pct(sep, q) for q in SEPARATION_PERCENTILES},
         min_separation_min_m=-_max(-sep),
         mns_intrusions_mean=float(finite_mns.mean()) if finite_mns.size else math.nan,
@@ -396,7 +397,7 @@ def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> lis
     rates = Table(title=f"{title}: outcomes (% of runs, [95 % Wilson interval])")
     safety = Table(title=f"{title}: minimum separation (m), MNS intrusions, planner time (ms)")
     for t, names in (
-        (rates, ("runs", "success", "collision", "deadlock", "failure")),
+        (rates, ("runs", "success", "collision", "deadlock", "timeout", "failure")),
         (safety, ("sep p5", "p25", "p50", "p75", "p95", "min", "MNS mean", "MNS p95",
                   "plan p50", "p95", "max")),
     ):
@@ -411,7 +412,7 @@ def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> lis
             *(_rate_ci(r, s.intervals.get(k)) for r, k in (
                 (s.success_rate, "success"), (s.collision_rate, "collision"),
                 (s.deadlock_rate, "deadlock"))),
-            _f(100 * s.failure_rate, "{:.1f}"),
+            _f(100 * s.timeout_rate, "{:.1f}"), _f(100 * s.failure_rate, "{:.1f}"),
         )
         safety.add_row(
             s.planner, group,
