@@ -157,3 +157,30 @@ def test_bad_parameters_refused(tmp_path: Path) -> None:
         run_sweep("paper", tmp_path, runs=2, planners=["mdp", "mdp"], run_fn=wl.det_run)
     with pytest.raises(SweepError, match="neither an existing file"):
         run_sweep("no-such-scenario.yaml", tmp_path, runs=2, run_fn=wl.det_run)
+
+
+def test_embedded_scenario_digest_is_kept_and_checked(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The manifest keeps the embedded scenario's SHA-256 (its text hashed here), so a
+    resume after the embedded text changed is refused; a manifest of an earlier version
+    (``null`` digest) still resumes."""
+    import hashlib
+
+    from uascollab.scenario import embedded_text
+    from uascollab.sweep import plan
+
+    run_sweep("paper", tmp_path, runs=2, workers=1, run_fn=wl.det_run)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    expected = hashlib.sha256(embedded_text("paper").encode()).hexdigest()
+    assert manifest["command"]["scenario_sha256"] == expected
+    # The same embedded name with another text (as after an upgrade): a different sweep.
+    monkeypatch.setattr(plan, "embedded_sha256", lambda name: "0" * 64)
+    with pytest.raises(SweepError, match="different sweep.*scenario_sha256"):
+        run_sweep("paper", tmp_path, runs=2, workers=1, run_fn=wl.det_run)
+    monkeypatch.undo()
+    # An earlier version's manifest, without the digest, resumes as the same sweep.
+    manifest["command"]["scenario_sha256"] = None
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    again = run_sweep("paper", tmp_path, runs=2, workers=1, run_fn=wl.det_run)
+    assert (again.resumed, again.skipped) == (True, 2)

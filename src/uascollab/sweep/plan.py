@@ -72,8 +72,10 @@ def resolve_scenario(scenario: str) -> tuple[str, str | None]:
     source : str
         Absolute path of an existing file, or the embedded name.
     sha256 : str or None
-        Hex digest of the file's bytes (``None`` for an embedded name), so that a
-        resumed sweep can tell that the file changed.
+        Hex digest of the file's bytes, or of an embedded scenario's text (``None``
+        only where the embedded texts cannot be read), so that a resumed sweep can tell
+        that the scenario changed (a file edited, or a package upgrade that changed an
+        embedded scenario).
 
     Raises
     ------
@@ -85,11 +87,21 @@ def resolve_scenario(scenario: str) -> tuple[str, str | None]:
         return str(path.resolve()), hashlib.sha256(path.read_bytes()).hexdigest()
     names = embedded_scenarios()
     if scenario in names:
-        return scenario, None
+        return scenario, embedded_sha256(scenario)
     raise SweepError(
         f"scenario {scenario!r} is neither an existing file nor an embedded scenario "
         f"({', '.join(names)})"
     )
+
+
+def embedded_sha256(name: str) -> str | None:
+    """SHA-256 of the embedded scenario ``name``'s text, ``None`` if it cannot be read."""
+    try:
+        from uascollab.scenario import embedded_text
+
+        return hashlib.sha256(embedded_text(name).encode()).hexdigest()
+    except Exception:  # not an embedded name, or the scenario package is unavailable
+        return None
 
 
 def embedded_scenarios() -> tuple[str, ...]:
@@ -125,7 +137,9 @@ class SweepConfig:
     scenario : str
         Resolved scenario source (see :func:`resolve_scenario`).
     scenario_sha256 : str or None
-        Digest of the scenario file, ``None`` for an embedded scenario.
+        Digest of the scenario file or of the embedded scenario's text (see
+        :func:`resolve_scenario`); manifests of earlier versions kept ``None`` for an
+        embedded scenario, and resume as the same sweep.
     runs : int
         Number of run indices ``N`` (>= 1).
     vary : tuple of VarySpec

@@ -81,15 +81,10 @@ def _fidelity(source: str) -> str | None:
 
 
 def _embedded_sha(config: SweepConfig) -> str | None:
-    """SHA-256 of an embedded scenario's text (provenance; the manifest keeps ``None``)."""
-    import hashlib
+    """SHA-256 of an embedded scenario's text, for a config made without one."""
+    from uascollab.sweep.plan import embedded_sha256
 
-    try:
-        from uascollab.scenario import embedded_text
-
-        return hashlib.sha256(embedded_text(config.scenario).encode()).hexdigest()
-    except Exception:  # not an embedded name
-        return None
+    return embedded_sha256(config.scenario)
 
 
 def _sweep_fidelity(config: SweepConfig) -> str | None:

@@ -245,6 +245,14 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
     if path.exists() or path.is_symlink():
         old = _load_manifest(path)
         old_identity = old["command"]
+        if (old_identity.get("scenario_sha256") is None
+                and old_identity.get("scenario") == identity.get("scenario")
+                and not Path(str(identity.get("scenario"))).is_absolute()):
+            # Written before the manifest kept an embedded scenario's digest: the same
+            # embedded name is the same sweep (its digest is checked from now on).
+            old_identity = {**old_identity,
+                            "scenario_sha256": identity.get("scenario_sha256")}
+            old["command"] = old_identity
         new_runs, old_runs = identity.get("runs"), old_identity.get("runs")
         same_but_runs = not identity_differences(
             {**old_identity, "runs": None}, {**dict(identity), "runs": None})
