@@ -176,7 +176,7 @@ def test_embedded_scenario_digest_is_kept_and_checked(
     assert manifest["command"]["scenario_sha256"] == expected
     # The same embedded name with another text (as after an upgrade): a different sweep.
     monkeypatch.setattr(plan, "embedded_sha256", lambda name: "0" * 64)
-    with pytest.raises(SweepError, match="different sweep.*scenario_sha256"):
+    with pytest.raises(SweepError, match=r"different sweep.*scenario_sha256"):
         run_sweep("paper", tmp_path, runs=2, workers=1, run_fn=wl.det_run)
     monkeypatch.undo()
     # An earlier version's manifest, without the digest, resumes as the same sweep.
