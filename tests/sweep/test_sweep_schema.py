@@ -96,3 +96,13 @@ def test_default_run_function_schema_units_and_provenance(
         assert meta["units"]["planner_ms_max"] == "ms"
         assert {f.name for f in schema} >= {c for c in SIM_METRICS if c not in
                                             ("planner", "seed", "wall_s")}
+    # docs/file-formats.md gives the columns' order in the file: check it on this sweep
+    import re
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "file-formats.md").read_text()
+    sentence = docs[docs.index("they come in this order:"):]
+    sentence = sentence[:sentence.index("`extra_metrics`.") + len("`extra_metrics`")]
+    run_cols, _, metric_text = sentence.partition("; the `vary.<name>` columns")
+    documented = (re.findall(r"`([^`]+)`", run_cols) + ["vary.planner.n_tau"]
+                  + re.findall(r"`([^`]+)`", metric_text.partition("default one:")[2]))
+    assert documented == [f.name for f in pq.read_schema(_parts(out)[0])]
