@@ -103,6 +103,6 @@ def test_default_run_function_schema_units_and_provenance(
     sentence = docs[docs.index("they come in this order:"):]
     sentence = sentence[:sentence.index("`extra_metrics`.") + len("`extra_metrics`")]
     run_cols, _, metric_text = sentence.partition("; the `vary.<name>` columns")
-    documented = (re.findall(r"`([^`]+)`", run_cols) + ["vary.planner.n_tau"]
-                  + re.findall(r"`([^`]+)`", metric_text.partition("default one:")[2]))
+    metric_cols = re.findall(r"`([^`]+)`", metric_text.partition("default one:")[2])
+    documented = [*re.findall(r"`([^`]+)`", run_cols), "vary.planner.n_tau", *metric_cols]
     assert documented == [f.name for f in pq.read_schema(_parts(out)[0])]
