@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -73,3 +74,15 @@ def read_metadata(schema: pa.Schema) -> dict[str, Any]:
     """The ``uascollab`` metadata of a Parquet/Arrow schema (``{}`` when absent)."""
     raw = (schema.metadata or {}).get(META_KEY)
     return dict(json.loads(raw)) if raw else {}
+
+
+def write_portable_parquet(table: pa.Table, path: str | os.PathLike[str]) -> None:
+    """Write ``table`` to ``path`` as Parquet readable by every common reader.
+
+    Data pages are written in version 1 (pyarrow 27 writes version 2 by default, whose
+    list columns fastparquet 2026.11 cannot read: ``UnboundLocalError 'defi'``); the
+    file format version stays pyarrow's default.
+    """
+    import pyarrow.parquet as pq
+
+    pq.write_table(table, path, data_page_version="1.0")

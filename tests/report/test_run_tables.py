@@ -53,3 +53,28 @@ def test_steps_and_ticks_tables(result, tmp_path: Path) -> None:  # type: ignore
         assert meta["provenance"]["seed"] == 5
         assert meta["provenance"]["scenario_sha256"] == result.metrics["scenario_sha256"]
         assert meta["units"]["t_s"] == "s"
+
+
+def test_tables_read_by_fastparquet(result, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """A second Parquet implementation (fastparquet, not built on Arrow) reads both
+    tables, list columns included, to the same values as pyarrow. With pyarrow 27's
+    default version-2 data pages it raised ``UnboundLocalError`` on the list columns.
+    fastparquet reads one level of nesting only: the two lists of lists
+    (``human_candidates``, ``intention``) come back empty (docs/file-formats.md)."""
+    fastparquet = pytest.importorskip("fastparquet")
+    write_run_files(result, str(tmp_path), command=["uascollab", "run", "warehouse"])
+    for name in ("steps", "ticks"):
+        path = tmp_path / f"{name}.parquet"
+        ours = pq.read_table(path).to_pylist()
+        theirs = fastparquet.ParquetFile(str(path)).to_pandas()
+        assert list(theirs.columns) == list(ours[0])
+        assert len(theirs) == len(ours)
+        for col in theirs.columns:
+            if col in ("human_candidates", "intention"):
+                continue
+            got = [v.tolist() if isinstance(v, np.ndarray) else v for v in theirs[col]]
+            want = [r[col] for r in ours]
+            if isinstance(want[0], float):
+                np.testing.assert_allclose(np.array(got, float), np.array(want, float))
+            else:
+                assert got == want, (name, col)

@@ -33,7 +33,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
-import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
 from uascollab.errors import OutputDirError
@@ -117,12 +116,12 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
 
 def _write_all(result: EvaluationResult, folder: Path) -> None:
     table = _arrow(result.table, INTENTION_UNITS)
-    from uascollab.metadata import provenance, with_metadata
+    from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 
     prov = provenance(command=list(sys.argv), source=str(result.source))
     meta = with_metadata(table.schema, prov, "intention estimates, one row per "
                          "(pedestrian, fraction, model)").metadata
-    pq.write_table(table.replace_schema_metadata(meta), folder / "intentions.parquet")
+    write_portable_parquet(table.replace_schema_metadata(meta), folder / "intentions.parquet")
     pacsv.write_csv(table, folder / "intentions.csv")
     pacsv.write_csv(_arrow(result.summary), folder / "summary.csv")
     world = result.regions.centres

@@ -19,9 +19,8 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
-from uascollab.metadata import provenance, with_metadata
+from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 from uascollab.scenario import workstation_cells
 from uascollab.sim.monitor import continuous_separation_m, step_safety
 from uascollab.sim.result import SimResult
@@ -124,7 +123,7 @@ def write_parquet(table: pa.Table, path: PathLike, prov: dict[str, Any],
     """Write ``table`` with the units and provenance metadata of ``docs/file-formats.md``."""
     p = Path(path)
     schema = with_metadata(table.schema, prov, description)
-    pq.write_table(table.replace_schema_metadata(schema.metadata), p)
+    write_portable_parquet(table.replace_schema_metadata(schema.metadata), p)
     return p
 
 

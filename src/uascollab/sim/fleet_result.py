@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
 from uascollab.planning.fleet import FleetStep
@@ -160,7 +159,7 @@ class FleetSimResult:
     def write(self, out: Path) -> list[Path]:
         """Write ``metrics.json``, ``fleet_steps.parquet`` (units and provenance in its
         schema metadata, docs/file-formats.md) and ``per_uas.md`` into ``out``."""
-        from uascollab.metadata import provenance, with_metadata
+        from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 
         out.mkdir(parents=True, exist_ok=True)
         m = out / "metrics.json"
@@ -173,7 +172,7 @@ class FleetSimResult:
                           seed=self.metrics.get("seed"),
                           fidelity=None if fidelity is None else str(fidelity))
         schema = with_metadata(table.schema, prov, "one row per discrete step and UAS")
-        pq.write_table(table.replace_schema_metadata(schema.metadata), t)
+        write_portable_parquet(table.replace_schema_metadata(schema.metadata), t)
         p = out / "per_uas.md"
         p.write_text(self.per_uas_markdown())
         return [m, t, p]

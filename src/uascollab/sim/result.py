@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from uascollab.metadata import write_portable_parquet
 from uascollab.scenario import Scenario
 from uascollab.workplace import ACTIONS, Grid
 
@@ -121,5 +121,5 @@ class SimResult:
         metrics_path = out / "metrics.json"
         metrics_path.write_text(json.dumps(self.metrics, indent=2, sort_keys=True) + "\n")
         trace_path = out / "trace.parquet"
-        pq.write_table(self.trace_table(), trace_path)
+        write_portable_parquet(self.trace_table(), trace_path)
         return [metrics_path, trace_path]

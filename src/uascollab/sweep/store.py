@@ -39,6 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from uascollab.errors import SweepError, short_repr
+from uascollab.metadata import write_portable_parquet
 from uascollab.sweep.schema import (
     RUN_COLUMNS,
     conform_rows,
@@ -756,7 +757,7 @@ class ResultStore:
         res = self.out / RESULTS
         final = res / f"part-{self._next_part:06d}.parquet"
         tmp = res / f".part-{self._next_part:06d}.parquet.tmp"
-        pq.write_table(table, tmp)
+        write_portable_parquet(table, tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, final)
