@@ -78,6 +78,25 @@ def test_token_ring_count_is_binomial(length: int, tokens: int) -> None:
     assert graph.depth.max() == tokens * (length - 1)  # all tokens to the last place
 
 
+def test_long_ring_explored_level_by_level_is_exact() -> None:
+    """A ring of 2,000 places and 2,000 transitions with 2 tokens at p0, explored to
+    3,000 markings: each marking's depth is the sum of its tokens' positions, and depth
+    d holds floor(d / 2) + 1 markings. Few modes are enabled per level: each level is a
+    sparse filter of the 4,000 modes, not 4,000 firing passes (an audit's 4,000-place
+    ring took 58 ms a level, 117 s for `petri check --limit 1000`)."""
+    n = 2000
+    net = build_token_ring(n, 2)
+    g = explore(net, limit=3000)
+    assert g.truncated and g.n_markings == 3000
+    # both tokens start at p0 and only move forward (never around the ring here)
+    states = g.states[:, :n].astype(np.int64)
+    pos = [np.repeat(np.arange(n), row) for row in states]
+    assert all(len(p) == 2 for p in pos)
+    assert [int(p.sum()) for p in pos] == g.depth.tolist()
+    d = np.repeat(np.arange(200), [k // 2 + 1 for k in range(200)])[:3000]
+    assert g.depth.tolist() == d.tolist()
+
+
 def test_uas_ring_rule5_and_supervisor() -> None:
     # three UAS on a ring: any place holding all three breaks Regulation 3
     net = build_token_ring(4, 3, kind="uas")

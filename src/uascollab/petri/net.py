@@ -87,6 +87,20 @@ def _check_ids(ids: Sequence[str], what: str) -> list[str]:
     return out
 
 
+
+def _columns(
+    matrix: NDArray[np.int64], n_t: int
+) -> list[tuple[NDArray[np.intp], NDArray[np.int64]]]:
+    """Per transition ``t``, the places with a nonzero ``matrix[:, t]`` (ascending) and
+    those entries, from one ``nonzero`` pass over the (n_p, n_t) matrix."""
+    places, trans = np.nonzero(matrix)
+    order = np.argsort(trans, kind="stable")  # places stay ascending within a column
+    places, trans = places[order].astype(np.intp), trans[order]
+    weights = matrix[places, trans]
+    bounds = np.searchsorted(trans, np.arange(n_t + 1))
+    return [(places[bounds[t]:bounds[t + 1]], weights[bounds[t]:bounds[t + 1]])
+            for t in range(n_t)]
+
 class PetriNet:
     """A Petri net with separate human and UAS arcs and markings (Section II).
 
@@ -262,19 +276,21 @@ class PetriNet:
         matrix[p, t] = int(weight)
 
     def _compile_modes(self) -> list[Mode]:
-        n_p = len(self.places)
-        inputs = (self._pre[Kind.HUMAN] > 0) | (self._pre[Kind.UAS] > 0)
-        dep_weight = np.maximum(self._pre[Kind.HUMAN], self._pre[Kind.UAS])
+        n_p, n_t = len(self.places), len(self.transitions)
+        # Each transition's column as sparse (places, weights), from one nonzero() pass
+        # per matrix: a net of thousands of places and transitions compiles in a
+        # fraction of a second (column slices of the dense matrices cost O(n_p) each).
+        pre = {k: _columns(self._pre[k], n_t) for k in KINDS}
+        post = {k: _columns(self._post[k], n_t) for k in KINDS}
+        inputs = _columns(np.maximum(self._pre[Kind.HUMAN], self._pre[Kind.UAS]), n_t)
         ext: dict[int, list[ExtendedArc]] = {}
         for arc in self._extended:
             ext.setdefault(self._t[arc.transition], []).append(arc)
         empty_i, empty_v = np.zeros(0, np.intp), np.zeros(0, np.int64)
         modes = []
         for t in range(len(self.transitions)):
-            dependency = int(inputs[:, t].sum()) >= 2
-            ordinary = [
-                k for k in KINDS if self._pre[k][:, t].any() or self._post[k][:, t].any()
-            ]
+            dependency = inputs[t][0].size >= 2
+            ordinary = [k for k in KINDS if pre[k][t][0].size or post[k][t][0].size]
             extra = ext.get(t, [])
             firing_kinds = ordinary or [k for k in KINDS if any(a.kind is k for a in extra)]
             cols: dict[str, tuple[NDArray[np.intp], NDArray[np.int64]]] = {}
@@ -292,21 +308,20 @@ class PetriNet:
             for kind in KINDS:
                 if kind not in firing_kinds:
                     continue
-                pre, post = self._pre[kind][:, t], self._post[kind][:, t]
+                (pre_p, pre_w), (post_p, post_w) = pre[kind][t], post[kind][t]
                 off = 0 if kind is Kind.HUMAN else n_p
-                pre_p, post_p = np.flatnonzero(pre), np.flatnonzero(post)
-                dep_p = np.flatnonzero(inputs[:, t]) if dependency else np.zeros(0, np.intp)
+                dep_p, dep_w = inputs[t] if dependency else (empty_i, empty_v)
                 modes.append(
                     Mode(
                         transition=t,
                         kind=kind,
                         dependency=dependency,
                         pre_cols=(off + pre_p).astype(np.intp),
-                        pre_vals=pre[pre_p].astype(np.int64),
+                        pre_vals=pre_w.astype(np.int64),
                         dep_places=dep_p.astype(np.intp),
-                        dep_weights=dep_weight[dep_p, t].astype(np.int64),
+                        dep_weights=dep_w.astype(np.int64),
                         post_cols=(off + post_p).astype(np.intp),
-                        post_vals=post[post_p].astype(np.int64),
+                        post_vals=post_w.astype(np.int64),
                         inhibit_cols=cols["inhibitor"][0],
                         inhibit_vals=cols["inhibitor"][1],
                         read_cols=cols["read"][0],

@@ -189,15 +189,19 @@ def explore(
         return _row_keys(np.ascontiguousarray(rows[:, active]), key_dtype)
 
     # Per mode, the tokens each column must hold for it to fire (dependency modes: none
-    # here, Rule 4 is checked by apply_mode); a mode whose needs exceed the frontier's
-    # column maxima fires nowhere in that level and is skipped without a pass over it.
-    mode_need: NDArray[np.int16] | None = None
-    if len(modes) * 2 * n <= 4_000_000:
-        mode_need = np.zeros((len(modes), 2 * n), dtype=_DTYPE)
-        for i, m in enumerate(modes):
-            if not m.dependency:
-                mode_need[i, m.pre_cols] = m.pre_vals
-            mode_need[i, m.read_cols] = np.maximum(mode_need[i, m.read_cols], m.read_vals)
+    # here, Rule 4 is checked by apply_mode), as sparse (mode, column, tokens) entries; a
+    # mode with an entry above the frontier's column maximum fires nowhere in that level
+    # and is skipped without a pass over it. O(entries) per level: a net of thousands
+    # of transitions with few enabled (a ring) costs a few array operations per level,
+    # not one apply_mode per mode.
+    need_parts = [(m.read_cols, m.read_vals) if m.dependency else
+                  (np.concatenate([m.pre_cols, m.read_cols]),
+                   np.concatenate([m.pre_vals, m.read_vals])) for m in modes]  # fmt: skip
+    need_mode = np.repeat(np.arange(len(modes), dtype=np.intp),
+                          [c.size for c, _ in need_parts]).astype(np.intp)
+    need_col = np.concatenate([np.zeros(0, np.intp), *(c for c, _ in need_parts)]).astype(np.intp)
+    need_val = np.concatenate([np.zeros(0, np.int64), *(v for _, v in need_parts)])
+    del need_parts
 
     frontier = init.astype(_DTYPE)[None, :]
     levels: list[NDArray[np.int16]] = [frontier]
@@ -243,11 +247,9 @@ def explore(
         found, level_edges = 0, 0
         out_degree = np.zeros(frontier_n, dtype=np.int32)
         add = seen.add
-        candidates = (
-            range(len(modes))
-            if mode_need is None
-            else np.flatnonzero(np.all(colmax >= mode_need, axis=1))
-        )
+        blocked = np.zeros(len(modes), dtype=bool)
+        blocked[need_mode[colmax[need_col] < need_val]] = True
+        candidates = np.flatnonzero(~blocked)
         for mode_id in candidates:
             mode = modes[mode_id]
             rows, succ = apply_mode(frontier, mode, n)
