@@ -121,3 +121,66 @@ def test_a_nested_net_without_id_names_its_page() -> None:
             '<page id="sub1"><net><place id="q"/></net></page></net></pnml>')  # fmt: skip
     with pytest.raises(PetriNetError, match=r"nested in a page \(in page 'sub1'"):
         read_pnml(text)
+
+
+# Findings of a second audit (ProM 5 and 6, PNML.jl, ProM data nets, hostile variants).
+
+BASIC = ('<pnml><net id="workflownet" type="{typ}"><place id="p0"><initialMarking><text>1'
+         '</text></initialMarking></place><place id="p1"/><transition id="t0"{guard}/>'
+         '<arc id="a0" source="p0" target="t0"/><arc id="a1" source="t0" target="p1"/>'
+         "</net></pnml>")  # fmt: skip
+
+
+@pytest.mark.parametrize("typ", [
+    "http://www.informatik.hu-berlin.de/top/pnml/basicPNML.rng",  # ProM 5 PetriNetConvertor
+    "http://www.yasper.org/specs/epnml-1.1",  # what ProM 6 writes as "EPNML"
+    "http://www.petriweb.org/specs/epnml11",
+    "PTNet",
+    "ptnet",  # PNML.jl's short names
+    "pnmlcore",
+])
+def test_net_types_prom_and_pnml_jl_write_are_p_t_nets(typ: str) -> None:
+    # p0 (1 token) -> t0 -> p1: the two markings (1, 0) and (0, 1)
+    net = read_pnml(BASIC.format(typ=typ, guard=""))
+    assert explore(net).n_markings == 2
+    assert sorted(net.arcs(Kind.HUMAN)) == [("p0", "t0", 1), ("t0", "p1", 1)]
+
+
+def test_a_trivial_guard_is_no_guard() -> None:
+    # ProM data Petri nets write guard="true" on unconstrained transitions
+    typ = "http://www.pnml.org/version-2009/grammar/pnmlcoremodel"
+    assert explore(read_pnml(BASIC.format(typ=typ, guard=' guard=" TRUE "'))).n_markings == 2
+    with pytest.raises(PetriNetError, match="has the guard 'x > 1'; data Petri nets"):
+        read_pnml(BASIC.format(typ=typ, guard=' guard="x &gt; 1"'))
+
+
+def test_a_reference_place_may_not_lead_to_a_transition_through_a_chain() -> None:
+    text = ('<pnml><net id="n" type="P/T net"><page id="g"><place id="p1"/>'
+            '<transition id="t1"/><referenceTransition id="rt" ref="t1"/>'
+            '<referencePlace id="rp" ref="rt"/><arc id="a" source="p1" target="rp"/>'
+            "</page></net></pnml>")  # fmt: skip
+    with pytest.raises(PetriNetError, match="reference place 'rp' leads through reference "
+                       "transition 'rt', which is not a place"):  # fmt: skip
+        read_pnml(text)
+    # a chain of reference places to a place is read (p1 -> t1 through rp2 -> rp1 -> p1)
+    ok = ('<pnml><net id="n" type="P/T net"><place id="p1"><initialMarking><text>1</text>'
+          '</initialMarking></place><transition id="t1"/><referencePlace id="rp1" ref="p1"/>'
+          '<referencePlace id="rp2" ref="rp1"/><arc id="a" source="rp2" target="t1"/>'
+          "</net></pnml>")  # fmt: skip
+    assert read_pnml(ok).arcs(Kind.HUMAN) == [("p1", "t1", 1)]
+
+
+@pytest.mark.parametrize(("arcs", "dup"), [
+    ('<arc id="a" source="p0" target="t0"/><arc id="a" source="t0" target="p1"/>', "a"),
+    ('<arc id="p1" source="p0" target="t0"/>', "p1"),  # an arc with a place's id
+])
+def test_duplicate_arc_ids_are_refused(arcs: str, dup: str) -> None:
+    text = ('<pnml><net id="n" type="P/T net"><place id="p0"/><place id="p1"/>'
+            f'<transition id="t0"/>{arcs}</net></pnml>')
+    with pytest.raises(PetriNetError, match=f"duplicate id '{dup}'"):
+        read_pnml(text)
+    # a node after an arc of its id: refused too, whichever comes first
+    late = ('<pnml><net id="n" type="P/T net"><place id="p0"/><transition id="t0"/>'
+            '<arc id="x" source="p0" target="t0"/><place id="x"/></net></pnml>')
+    with pytest.raises(PetriNetError, match="duplicate node id 'x'"):
+        read_pnml(late)

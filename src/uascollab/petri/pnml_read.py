@@ -77,6 +77,12 @@ NET_TYPES = (
     PTNET_TYPE,
     "http://www.pnml.org/version-2009/grammar/pnmlcoremodel",  # pm4py, ProM
     "http://www.informatik.hu-berlin.de/top/pntd/ptNetb",  # PNML 2004: WoPeD, ProM 5
+    "http://www.informatik.hu-berlin.de/top/pnml/basicPNML.rng",  # ProM 5 PetriNetConvertor
+    "http://www.yasper.org/specs/epnml-1.1",  # ProM 6 "EPNML" export, Yasper
+    "http://www.petriweb.org/specs/epnml11",  # Petriweb (read by ProM 6 as EPNML)
+    "PTNet",  # read by ProM 6 as EPNML
+    "ptnet",  # short ISO names, as PNML.jl's files write them
+    "pnmlcore",
     "P/T net",  # PIPE, TAPAAL
 )
 
@@ -98,6 +104,12 @@ class _Collected:
     refs: dict[str, tuple[str, str]] = field(default_factory=dict)  # id -> (tag, ref)
     arcs: list[ET.Element] = field(default_factory=list)
     finals: list[ET.Element] = field(default_factory=list)
+    arc_ids: set[str] = field(default_factory=set)
+
+    def taken(self, ident: str) -> bool:
+        """Whether a node or arc already has the id ``ident`` (ids are unique in PNML)."""
+        return (ident in self.places or ident in self.transitions or ident in self.refs
+                or ident in self.arc_ids)
 
 
 def _collect(container: ET.Element, out: _Collected) -> None:
@@ -118,6 +130,11 @@ def _collect(container: ET.Element, out: _Collected) -> None:
             raise PetriNetError(f"{_UNSUPPORTED[tag]} is not supported (only P/T nets with "
                                 "ordinary, inhibitor, read and reset arcs)")
         if tag in _ARC_TAGS:
+            arc_id = el.get("id")
+            if arc_id:  # SNAKES and some older tools write arcs without ids
+                if out.taken(arc_id):
+                    raise PetriNetError(f"duplicate id {_short(arc_id)} (an arc's)")
+                out.arc_ids.add(arc_id)
             out.arcs.append(el)
             continue
         if tag not in _STRUCTURE:
@@ -128,7 +145,7 @@ def _collect(container: ET.Element, out: _Collected) -> None:
         node_id = el.get("id")
         if not node_id:
             raise PetriNetError(f"a <{_local(el.tag)}> has no id")
-        if node_id in out.places or node_id in out.transitions or node_id in out.refs:
+        if out.taken(node_id):
             raise PetriNetError(f"duplicate node id {_short(node_id)}")
         if tag == "place":
             out.places[node_id] = el
@@ -181,6 +198,7 @@ def _refuse_high_level(net_el: ET.Element, got: _Collected, net_type: str | None
 def _resolve(node: str | None, got: _Collected, what: str) -> str:
     """The place or transition id an arc end names, through reference nodes."""
     seen: list[str] = []
+    first_tag: str | None = None
     while node in got.refs:
         if node in seen:
             raise PetriNetError(
@@ -189,6 +207,14 @@ def _resolve(node: str | None, got: _Collected, what: str) -> str:
             )
         seen.append(node)
         tag, node = got.refs[node]
+        first_tag = first_tag or tag
+        if tag != first_tag:  # a reference place must lead to a place, hop by hop
+            want, got_kind = (("place", "transition") if first_tag == "referenceplace"
+                              else ("transition", "place"))  # fmt: skip
+            raise PetriNetError(
+                f"{what}: reference {want} {_short(seen[0])} leads through reference "
+                f"{got_kind} {_short(seen[-1])}, which is not a {want}"
+            )
         wanted = got.places if tag == "referenceplace" else got.transitions
         if node not in wanted and node not in got.refs:
             other = got.transitions if tag == "referenceplace" else got.places
@@ -302,7 +328,8 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     label = {i: (names[i] if named else i) or i for i in names}
 
     for tid, el in got.transitions.items():
-        if el.get("guard") is not None:  # pm4py data Petri nets
+        guard = el.get("guard")
+        if guard is not None and guard.strip(XML_SPACE).lower() != "true":  # data Petri nets
             raise PetriNetError(
                 f"transition {_short(tid)} has the guard {_short(el.get('guard'))}; data Petri "
                 "nets are not supported"
