@@ -184,3 +184,33 @@ def test_duplicate_arc_ids_are_refused(arcs: str, dup: str) -> None:
             '<arc id="x" source="p0" target="t0"/><place id="x"/></net></pnml>')
     with pytest.raises(PetriNetError, match="duplicate node id 'x'"):
         read_pnml(late)
+
+
+def test_other_tools_blocks_are_not_built_in_memory() -> None:
+    """600,000 elements of a foreign <toolspecific> and of <graphics> are never built:
+    the net reads the same, and tracemalloc's peak stays near the input's size (a
+    whole tree of this 2.4 MB document peaks at about 52 MB; an audit's 50 MB padded
+    file took 1.3 GB)."""
+    import tracemalloc
+
+    from uascollab.petri.pnml_read import read_pnml_bytes
+
+    pad = '<toolspecific tool="WoPeD">' + "<a/>" * 500_000 + "</toolspecific>"
+    doc = ('<pnml><net id="n" type="P/T net"><place id="p"><graphics>' + "<b/>" * 100_000
+           + "</graphics><initialMarking><text>1</text></initialMarking></place>"
+           '<transition id="t"/><arc id="a" source="p" target="t"/>' + pad
+           + "</net></pnml>").encode()  # fmt: skip
+    tracemalloc.start()
+    try:
+        net = read_pnml_bytes(doc)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert explore(net).n_markings == 2 and net.arcs(Kind.HUMAN) == [("p", "t", 1)]
+    assert peak < 4 * len(doc), peak
+    # our own <toolspecific> is still read (the per-kind split of a marking)
+    ours = ('<pnml><net id="n" type="P/T net"><place id="p"><initialMarking><text>2</text>'
+            '</initialMarking><toolspecific tool="uascollab" version="1"><tokens human="1" '
+            'uas="1"/></toolspecific></place><transition id="t"/></net></pnml>')
+    m = read_pnml(ours).initial_marking
+    assert (int(m.human.sum()), int(m.uas.sum())) == (1, 1)

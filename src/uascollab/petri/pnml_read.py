@@ -297,9 +297,58 @@ def read_pnml_bytes(
         raise PetriNetError(f"{where}: pages or labels are nested too deeply") from None
 
 
+class _PruningBuilder:
+    """An ``ElementTree`` builder that never builds ``<graphics>`` or a foreign
+    ``<toolspecific>`` (below the root).
+
+    The reader ignores both, so a file padded with other tools' blocks costs memory for
+    its net, not for the padding: a 50 MB file of ``<toolspecific>`` padding took
+    1.3 GB as a whole tree.
+    """
+
+    def __init__(self) -> None:
+        self._tree = ET.TreeBuilder()
+        self._skip = 0  # depth inside a dropped subtree
+        self._depth = 0
+
+    def start(self, tag: str, attrs: dict[str, str]) -> None:
+        if self._skip:
+            self._skip += 1
+            return
+        local = _local(tag).lower()
+        if self._depth and (local == "graphics"
+                            or (local == "toolspecific" and attrs.get("tool") != TOOL)):
+            self._skip = 1
+            return
+        self._depth += 1
+        self._tree.start(tag, attrs)
+
+    def end(self, tag: str) -> None:
+        if self._skip:
+            self._skip -= 1
+            return
+        self._depth -= 1
+        self._tree.end(tag)
+
+    def data(self, text: str) -> None:
+        if not self._skip:
+            self._tree.data(text)
+
+    def close(self) -> ET.Element:
+        return self._tree.close()
+
+
+def _parse_pruned(data: bytes | str) -> ET.Element:
+    """The document's tree without ``<graphics>`` and foreign ``<toolspecific>``."""
+    parser = ET.XMLParser(target=_PruningBuilder())
+    parser.feed(data)
+    root: ET.Element = parser.close()
+    return root
+
+
 def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     try:
-        root = ET.fromstring(data)
+        root = _parse_pruned(data)
     except ET.ParseError as exc:
         raise PetriNetError(f"not well-formed XML: {exc}") from None
     except (ValueError, LookupError) as exc:  # e.g. an unknown encoding declaration
