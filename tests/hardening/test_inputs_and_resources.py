@@ -233,3 +233,30 @@ def test_map_files_go_through_the_input_reader(tmp_path: Path) -> None:
     with pytest.raises(MapError, match="not an ASCII map file") as e:
         read_movingai(bad)
     assert SECRET not in str(e.value)
+
+
+def test_closed_loop_memory_does_not_grow_by_a_heat_map_per_step() -> None:
+    """The estimate's history is one float32 heat layer per step; the loop used to keep
+    every step's decision, and with it the full (n_tau, n_x, n_y) float64 heat map (an
+    audit's n_tau = 100000 run was killed by the kernel at 24 GB). Traced memory after 12
+    steps exceeds that after 2 by far less than one heat map."""
+    import tracemalloc
+
+    from uascollab.scenario import apply_overrides, load_embedded
+    from uascollab.sim.loop import ClosedLoop
+
+    s = apply_overrides(load_embedded("paper"), {"planner.n_tau": 400, "clock.max_steps": 40})
+    heat_bytes = 400 * s.grid.n_x * s.grid.n_y * 8
+    loop = ClosedLoop(s, seed=0)
+    tracemalloc.start()
+    try:
+        used = []
+        for k in range(12):
+            assert not loop.observe()
+            loop.step()
+            if k in (1, 11):
+                used.append(tracemalloc.get_traced_memory()[0])
+    finally:
+        tracemalloc.stop()
+    assert used[1] - used[0] < 0.5 * heat_bytes, (used, heat_bytes)
+    assert sum(scenario_memory(s).values()) > heat_bytes  # the estimate counts one

@@ -172,7 +172,6 @@ class ClosedLoop:
         self.cand_hist: list[list[tuple[str, ...]]] = []
         self.prob_hist: list[list[NDArray[np.float64]]] = []
         self.heat_hist: list[NDArray[np.float32]] = []
-        self.decisions: list[Decision] = []
         self.t_perc: list[float] = []
         self.t_plan: list[float] = []
         self.t_cost: list[float] = []
@@ -278,7 +277,6 @@ class ClosedLoop:
         """Move the world by a :class:`Decision` of the core for the current step."""
         if decision.k != self.k:
             raise UascollabError(f"decision for step {decision.k} applied at step {self.k}")
-        self.decisions.append(decision)
         tm = decision.timings
         self.t_plan.append(float(tm.get("planning", 0.0)))
         self.t_cost.append(float(tm.get("cost", 0.0)))
