@@ -340,7 +340,7 @@ def _same_file(a: Path, b: PathLike) -> bool:
 
 
 def check_output_file(out: PathLike, *, inputs: Iterable[PathLike] = (),
-                      what: str = "--out") -> Path:
+                      what: str = "--out", replace: bool = False) -> Path:
     """Raise :class:`OutputDirError` unless ``out`` can be written as a new output file.
 
     Run it before any long work: the check is cheap and the write comes last.
@@ -348,12 +348,15 @@ def check_output_file(out: PathLike, *, inputs: Iterable[PathLike] = (),
     Parameters
     ----------
     out : path
-        The output file (replaced if it is an existing regular file).
+        The output file.
     inputs : iterable of path
         The command's input files (the scenario and every file it references): ``out``
         must be none of them.
     what : str
         How the path is named in messages (``"--out"``).
+    replace : bool, default False
+        Replace an existing regular file (``--force``); otherwise it is refused: a
+        user's file is never overwritten unasked.
 
     Returns
     -------
@@ -363,13 +366,14 @@ def check_output_file(out: PathLike, *, inputs: Iterable[PathLike] = (),
     Raises
     ------
     OutputDirError
-        ``out`` is an input file, an existing folder, device, pipe or socket, its name is
+        ``out`` exists and ``replace`` is false, ``out`` is an input file, an existing
+        folder, device, pipe or socket, its name is
         too long, its folder does not exist or is not a folder, or no file can be created
         there (a probe file is created and removed at once).
     """
     check_path_names(out, what=what)
     try:
-        return _check_output_file(Path(out).expanduser(), out, list(inputs), what)
+        return _check_output_file(Path(out).expanduser(), out, list(inputs), what, replace)
     except OutputDirError:
         raise
     except (OSError, RuntimeError) as exc:  # a folder on the way that cannot be read
@@ -377,7 +381,8 @@ def check_output_file(out: PathLike, *, inputs: Iterable[PathLike] = (),
         raise OutputDirError(f"{what} {out}: cannot be used ({reason})") from None
 
 
-def _check_output_file(p: Path, out: PathLike, inputs: list[PathLike], what: str) -> Path:
+def _check_output_file(p: Path, out: PathLike, inputs: list[PathLike], what: str,
+                       replace: bool) -> Path:
     """The checks of :func:`check_output_file` after the name checks."""
     target = _resolved(p)
     for f in inputs:
@@ -389,6 +394,9 @@ def _check_output_file(p: Path, out: PathLike, inputs: list[PathLike], what: str
     if p.exists() and not p.is_file():
         raise OutputDirError(f"{what} {out}: exists and is not a regular file (a device, "
                              "pipe or socket); give a file name (FILE.json)")
+    if not replace and (p.exists() or p.is_symlink()):
+        raise OutputDirError(f"{what} {out}: the file exists; pass --force to replace it "
+                             "(or choose another name)")
     folder = target.parent
     if not folder.exists():
         raise OutputDirError(f"{what} {out}: the folder {folder} does not exist")
@@ -406,7 +414,7 @@ def _check_output_file(p: Path, out: PathLike, inputs: list[PathLike], what: str
 
 
 def atomic_write_text(out: PathLike, text: str, *, inputs: Iterable[PathLike] = (),
-                      what: str = "--out") -> Path:
+                      what: str = "--out", replace: bool = False) -> Path:
     """Write ``text`` (UTF-8) to ``out`` through a temporary sibling file and a rename.
 
     The target is either left as it was or holds the whole text: on any error, on Ctrl-C
@@ -423,6 +431,8 @@ def atomic_write_text(out: PathLike, text: str, *, inputs: Iterable[PathLike] = 
         The command's input files (checked again, see :func:`check_output_file`).
     what : str
         How the path is named in messages.
+    replace : bool, default False
+        Replace an existing file (see :func:`check_output_file`).
 
     Returns
     -------
@@ -435,7 +445,7 @@ def atomic_write_text(out: PathLike, text: str, *, inputs: Iterable[PathLike] = 
         As :func:`check_output_file`, or the write failed (a full disk); the target is
         then unchanged.
     """
-    target = check_output_file(out, inputs=inputs, what=what)
+    target = check_output_file(out, inputs=inputs, what=what, replace=replace)
     try:
         mode = stat.S_IMODE(target.stat().st_mode)
     except OSError:

@@ -121,6 +121,9 @@ def test_export_writes_through_a_symlink_to_a_regular_file(
     link = tmp_path / "link.pnml"
     link.symlink_to(real.name)
     code, _, err = _run(["petri", "export", str(valid), "-o", str(link)], capsys)
+    assert code == 2 and "the file exists; pass --force" in err  # never replaced unasked
+    assert real.read_text() == "old\n"
+    code, _, err = _run(["petri", "export", str(valid), "-o", str(link), "--force"], capsys)
     assert code == 0, err
     assert os.path.islink(link) and os.readlink(link) == real.name  # the link stays
     root = ET.fromstring(real.read_bytes())  # the target holds the export

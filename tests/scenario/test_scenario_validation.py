@@ -351,6 +351,36 @@ def test_scenario_upgrade_rewrites_an_old_file(tmp_path: Path,
     assert main(["scenario", "upgrade", str(toml)]) == 2
 
 
+
+def test_scenario_upgrade_never_replaces_another_file_unasked_and_keeps_json(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+    import warnings
+
+    from uascollab.cli import main
+    from uascollab.scenario.schema import ScenarioFormatWarning
+
+    old = small_doc()
+    del old["clock"], old["perception"], old["safety"]
+    old["planner"]["dt"] = 2.0
+    src = tmp_path / "old.json"
+    src.write_text(json.dumps(old))
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("my notes\n")
+    assert main(["scenario", "upgrade", str(src), "--out", str(mine)]) == 2
+    assert "exists; pass --force" in capsys.readouterr().err
+    assert mine.read_text() == "my notes\n" and json.loads(src.read_text()) == old
+    assert main(["scenario", "upgrade", str(src), "--out", str(mine), "--force"]) == 0
+    assert "clock:" in mine.read_text()
+    # in place, a JSON file stays JSON (it used to be rewritten as YAML)
+    assert main(["scenario", "upgrade", str(src)]) == 0
+    doc = json.loads(src.read_text())
+    assert doc["clock"]["dt"] == 2.0 and "dt" not in doc["planner"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ScenarioFormatWarning)
+        assert load_scenario(src) == load_scenario(mine)
+
+
 def test_scenario_export_writes_the_new_layout_with_comments(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import warnings

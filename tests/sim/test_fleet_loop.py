@@ -286,6 +286,15 @@ def test_cli_fleet_campaign(tmp_path, capsys):
     assert f"| reached_goal | {s['reached_goal']} |" in capsys.readouterr().out
     assert main(["fleet-campaign", "paper", "--runs", "1", "--quiet"]) == 2
     assert "not a fleet scenario" in capsys.readouterr().err
+    # the same --out again: refused before any run unless --force (a user's file)
+    before = out.read_text()
+    assert main(["fleet-campaign", "paper-fleet", "--runs", "1", "--quiet",
+                 "--out", str(out)]) == 2
+    assert "the file exists; pass --force" in capsys.readouterr().err
+    assert out.read_text() == before
+    assert main(["fleet-campaign", "paper-fleet", "--runs", "1", "--quiet", "--force",
+                 "--out", str(out)]) == 0
+    assert len(json.loads(out.read_text())["runs"]) == 1
 
 
 def test_fleet_outputs_with_plots(paper_fleet, tmp_path):

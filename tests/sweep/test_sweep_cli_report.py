@@ -94,6 +94,17 @@ def test_cli_sweep_then_report(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["sweep-report", str(out), "--no-plot"]) == 0
     assert not (out / "report.png").exists()
+    # an existing --out file is never replaced unasked; the sweep's own report.png is
+    mine = tmp_path / "mine.png"
+    mine.write_bytes(b"my picture")
+    assert main(["sweep-report", str(out), "--out", str(mine)]) == 2
+    assert "the file exists; pass --force" in capsys.readouterr().err
+    assert mine.read_bytes() == b"my picture"
+    assert main(["sweep-report", str(out), "--out", str(mine), "--force"]) == 0
+    assert mine.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for _ in range(2):
+        assert main(["sweep-report", str(out)]) == 0
+    assert (out / "report.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.mark.parametrize(

@@ -44,3 +44,21 @@ def test_map_show_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main(["map", "show", str(tmp_path / "bad.map")]) == 2
     assert "bad.map: line 5 (map row 1), column 2: unknown terrain '?'" in capsys.readouterr().err
     assert main(["map", "show", "warehouse", "--cell-size", "2"]) == 2
+
+
+def test_map_show_never_replaces_a_file_unasked_and_writes_only_png(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    mine = tmp_path / "warehouse.png"  # the default output name of `map show warehouse`
+    mine.write_bytes(b"my picture")
+    for argv in (["map", "show", "warehouse"], ["map", "show", "warehouse", "-o", str(mine)]):
+        assert main(argv) == 2
+        assert "the file exists; pass --force" in capsys.readouterr().err
+        assert mine.read_bytes() == b"my picture"
+    assert main(["map", "show", "warehouse", "--force"]) == 0
+    with Image.open(mine) as im:
+        assert im.format == "PNG"
+    assert main(["map", "show", "warehouse", "-o", str(tmp_path / "w.jpg")]) == 2
+    assert "give a .png file name" in capsys.readouterr().err
+    assert not (tmp_path / "w.jpg").exists()

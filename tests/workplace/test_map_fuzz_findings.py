@@ -167,6 +167,10 @@ def test_a_failed_write_leaves_no_half_written_png(
     (tmp_path / "o" / "old.png").write_bytes(b"previous")
     rc, _, err = _run(["map", "show", str(d / "map.yaml"), "-o",
                        str(tmp_path / "o" / "old.png")], capsys)
+    assert rc == 2 and "the file exists; pass --force to replace it" in err  # never unasked
+    assert (tmp_path / "o" / "old.png").read_bytes() == b"previous"
+    rc, _, err = _run(["map", "show", str(d / "map.yaml"), "-o",
+                       str(tmp_path / "o" / "old.png"), "--force"], capsys)
     assert rc == 2 and "No space left on device" in err
     assert os.listdir(tmp_path / "o") == ["old.png"]
     assert (tmp_path / "o" / "old.png").read_bytes() == b"previous"
@@ -175,7 +179,7 @@ def test_a_failed_write_leaves_no_half_written_png(
     monkeypatch.undo()
     os.symlink("old.png", tmp_path / "o" / "link.png")
     rc, text, _ = _run(["map", "show", str(d / "map.yaml"), "-o",
-                        str(tmp_path / "o" / "link.png")], capsys)
+                        str(tmp_path / "o" / "link.png"), "--force"], capsys)
     assert rc == 0 and "20 blocked" in text
     assert sorted(os.listdir(tmp_path / "o")) == ["link.png", "old.png"]
     assert (tmp_path / "o" / "link.png").is_symlink()

@@ -127,7 +127,7 @@ def test_map_show_into_a_closed_pipe_is_not_an_internal_error(tmp_path: Path) ->
     (tmp_path / "m.pgm").write_text("P2\n4 1\n255\n254 254 0 205\n")
     yaml_path = _yaml(tmp_path, "m.pgm")
     cmd = [sys.executable, "-m", "uascollab", "map", "show", str(yaml_path), "-o",
-           str(tmp_path / "o.png")]  # fmt: skip
+           str(tmp_path / "o.png"), "--force"]  # fmt: skip (three times: replaced)
     for _ in range(3):
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         assert proc.stdout is not None and proc.stderr is not None

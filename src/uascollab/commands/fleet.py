@@ -49,7 +49,9 @@ def register(sub: Any) -> None:
                    help="also fly every run with the tracking controller (slow)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE.json",
                    help="write summary, runs and unfinished runs as JSON (never one of "
-                   "the input files; replaced as a whole, never half-written)")
+                   "the input files; never half-written; an existing file only with "
+                   "--force)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     # The scenario file and every file it references (map, params, recordings).
     inputs = scenario_input_files(args.scenario, scenario)
     if args.out is not None:
-        check_output_file(args.out, inputs=inputs)  # before the campaign, not after
+        check_output_file(args.out, inputs=inputs, replace=getattr(args, "force", False))
     fixed = all(v.priority is not None for v in scenario.vehicles)
     console = Console()
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -88,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
                              track=args.track,
                              on_run=lambda _: progress.advance(task))
     if args.out is not None:
-        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n", inputs=inputs)
+        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n", inputs=inputs,
+                          replace=getattr(args, "force", False))
     s = out["summary"]
     print(f"{scenario.name}: {args.runs} runs, seeds {args.seed}..{args.seed + args.runs - 1}, "
           f"{args.coordination}")

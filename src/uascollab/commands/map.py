@@ -44,6 +44,8 @@ def register(sub: Any) -> None:
                       help="PNG to write (default: FILE's stem + '.png' in the current "
                            "folder; refused if that is one of the inputs, e.g. the map's "
                            "own image)")
+    show.add_argument("--force", action="store_true",
+                      help="replace an existing PNG (otherwise an existing file is refused)")
     show.add_argument("--cell-size", type=_positive_float, default=None,
                       help="cell edge in metres for a map file (default: its resolution; "
                            "a coarser cell aggregates pixels conservatively)")
@@ -162,8 +164,21 @@ def _write_atomically(target: Path, shown: str, draw: Callable[[Path], object]) 
         tmp.unlink(missing_ok=True)
 
 
+def _refuse_existing(target: Path, png: Path, default: bool, force: bool) -> None:
+    """Refuse a name that is not a PNG's, and an existing file unless ``force``."""
+    shown = short_value(str(png))
+    if png.suffix and png.suffix.lower() != ".png":
+        raise UascollabError(f"--out {shown}: map show writes a PNG; give a .png file name "
+                             f"(not {short_value(png.suffix)})")
+    if force or not (target.exists() or png.is_symlink()):
+        return
+    where = f"the default output {shown}" if default else f"--out {shown}:"
+    raise UascollabError(f"{where} the file exists; pass --force to replace it"
+                         + ("" if not default else " or -o/--out to choose another PNG"))
+
+
 def show_map(file: str, out: str | Path | None = None,
-             cell_size: float | None = None) -> tuple[Path, str]:
+             cell_size: float | None = None, *, force: bool = False) -> tuple[Path, str]:
     """Draw ``file`` (map or scenario) to a PNG; returns the PNG's path and a summary line.
 
     Parameters
@@ -175,6 +190,8 @@ def show_map(file: str, out: str | Path | None = None,
         must not be one of the inputs, a folder, a device or a link to one.
     cell_size : float, optional
         Cell edge in metres for a map file.
+    force : bool, default False
+        Replace an existing PNG; otherwise an existing file is refused.
 
     Returns
     -------
@@ -205,6 +222,7 @@ def show_map(file: str, out: str | Path | None = None,
         if gm.pixels.image is not None:
             inputs.append((Path(gm.pixels.image), "the map's image"))
         _refuse_inputs(target, png, default, inputs)
+        _refuse_existing(target, png, default, force)
         desc = (f"{src}: {gm.pixels.kind} map, {gm.pixels.width}x{gm.pixels.height} "
                 + (f"pixels at {res} m" if res is not None else "characters")
                 + f" -> {n_x}x{n_y} cells of {gm.cell_size} m, "
@@ -230,6 +248,7 @@ def show_map(file: str, out: str | Path | None = None,
         if image is not None:
             inputs.append((Path(image), "the scenario's map image"))
     _refuse_inputs(target, png, default, inputs)
+    _refuse_existing(target, png, default, force)
     where = f" from {Path(s.grid.map).name}" if s.grid.map else ""
     title = f"{s.name}: {grid.n_x} x {grid.n_y} cells{where}"
     _write_atomically(target, shown, lambda tmp: workplace_figure(
@@ -240,7 +259,8 @@ def show_map(file: str, out: str | Path | None = None,
 
 
 def run_show(args: argparse.Namespace) -> int:
-    png, desc = show_map(args.file, args.out, args.cell_size)
+    png, desc = show_map(args.file, args.out, args.cell_size,
+                         force=getattr(args, "force", False))
     print(desc)
     print(f"wrote {png}")
     return 0

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import stat
 import sys
 from pathlib import Path
@@ -157,6 +158,7 @@ def register(sub: Any) -> None:
     e = psub.add_parser("export", help="write the net of a scenario or PNML file as PNML")
     e.add_argument("file", help="PNML file, scenario file or embedded scenario name")
     e.add_argument("-o", "--out", help="output file (default: standard output)")
+    e.add_argument("--force", action="store_true", help="replace an existing -o file")
     e.add_argument(
         "--default-kind",
         choices=[k.value for k in Kind],
@@ -408,6 +410,9 @@ def run_export(args: argparse.Namespace) -> int:
             f"the output {args.out!r} is the input file {args.file!r}; it is not "
             "overwritten: give another -o"
         )
+    if (args.out is not None and not getattr(args, "force", False)
+            and os.path.isfile(args.out)):  # a regular file, or a link to one
+        raise PetriNetError(f"-o {args.out!r}: the file exists; pass --force to replace it")
     text = write_pnml(net, args.out)
     if args.out is None:
         print(text, end="")

@@ -24,7 +24,9 @@ def register(sub: Any) -> None:
         "upgrade", help="rewrite an old-format scenario file (one planner block) in the "
                         "stage-block layout (clock, perception, planner, safety)")
     up.add_argument("file", help="scenario YAML file, rewritten in place")
-    up.add_argument("--out", default=None, help="write here instead of in place")
+    up.add_argument("--out", default=None, help="write here instead of in place (a .json "
+                    "name gets JSON, any other YAML)")
+    up.add_argument("--force", action="store_true", help="replace an existing --out file")
     up.set_defaults(func=_upgrade)
 
 
@@ -53,7 +55,7 @@ def _upgrade(args: argparse.Namespace) -> int:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScenarioFormatWarning)
-        path, moved = upgrade_file(args.file, args.out)
+        path, moved = upgrade_file(args.file, args.out, force=getattr(args, "force", False))
     if not moved:
         print(f"{args.file}: already in the stage-block layout; nothing to do")
         return 0

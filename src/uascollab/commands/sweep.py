@@ -103,6 +103,9 @@ def register(subparsers: Any) -> None:
                    help="figure file (default DIR/report.png); "
                    f"{', '.join(FIGURE_SUFFIXES)}, and .png is added to a name without "
                    "a suffix")
+    r.add_argument("--force", action="store_true",
+                   help="replace an existing --out file (DIR/report.png, the sweep's own, "
+                   "is always replaced)")
     r.add_argument("--no-plot", action="store_true", help="print the tables only")
     r.add_argument("--collision-distance", type=positive_float,
                    default=DEFAULT_COLLISION_DISTANCE_M,
@@ -192,7 +195,8 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     manifest = read_manifest(args.dir)
     figure = None
     if not args.no_plot:
-        figure = check_figure_path(args.out or args.dir / "report.png", sweep_dir=args.dir)
+        figure = check_figure_path(args.out or args.dir / "report.png", sweep_dir=args.dir,
+                                   replace=args.out is None or getattr(args, "force", False))
     table = read_results(args.dir)
     summaries = summarise(
         table,

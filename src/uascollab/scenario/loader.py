@@ -406,15 +406,19 @@ def dump_document_yaml(doc: Mapping[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
-def upgrade_file(path: str | Path, out: str | Path | None = None) -> tuple[Path, list[str]]:
-    """Rewrite an old-format YAML scenario file in the stage-block layout.
+def upgrade_file(path: str | Path, out: str | Path | None = None, *,
+                 force: bool = False) -> tuple[Path, list[str]]:
+    """Rewrite an old-format YAML (or JSON) scenario file in the stage-block layout.
 
     Parameters
     ----------
     path : str or Path
-        The scenario file (``.yaml`` or ``.yml``).
+        The scenario file (``.yaml``, ``.yml`` or ``.json``).
     out : str or Path, optional
-        Where to write; default: ``path`` itself.
+        Where to write; default: ``path`` itself (rewritten in place).
+    force : bool, default False
+        Replace an existing ``out`` file (``--force``); without it an existing ``out``
+        other than ``path`` is refused.
 
     Returns
     -------
@@ -428,7 +432,17 @@ def upgrade_file(path: str | Path, out: str | Path | None = None) -> tuple[Path,
     ------
     ScenarioError
         If the file cannot be read, is TOML, or is not a valid scenario after the move.
+    OutputDirError
+        ``out`` exists (without ``force``), is a folder, or cannot be written; the
+        target is then unchanged (the file is written to a temporary file and renamed).
+
+    Notes
+    -----
+    A ``.json`` target is written as JSON (two-space indent), anything else as YAML.
     """
+    import json
+
+    from uascollab.outdir import atomic_write_text, check_output_file
     from uascollab.scenario.schema import upgrade_document
 
     p = Path(path)
@@ -441,11 +455,23 @@ def upgrade_file(path: str | Path, out: str | Path | None = None) -> tuple[Path,
         raise ScenarioError([f"{p}: the scenario document is not a mapping"])
     new, moved = upgrade_document(doc)
     target = Path(out) if out is not None else p
-    if not moved and target == p:
+    in_place = out is None or _same_path(target, p)
+    if not moved and in_place:
         return p, []
     scenario_from_document(new, str(p))  # valid after the move, or raise
+    check_output_file(target, replace=force or in_place)
     try:
-        target.write_text(dump_document_yaml(new), encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError([f"{target}: cannot be written: {exc}"]) from None
+        body = (json.dumps(new, indent=2, allow_nan=False) + "\n"
+                if target.suffix.lower() == ".json" else dump_document_yaml(new))
+    except (TypeError, ValueError) as exc:  # a YAML-only value (a date, inf) into JSON
+        raise ScenarioError([f"{target}: the upgraded scenario cannot be written as JSON "
+                             f"({exc}); give a .yaml --out"]) from None
+    atomic_write_text(target, body, replace=True)
     return target, moved
+
+
+def _same_path(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and a.samefile(b))
+    except OSError:
+        return False

@@ -446,7 +446,7 @@ def _refuse_non_file(p: Path, option: str) -> None:
 
 
 def check_figure_path(path: str | os.PathLike[str], sweep_dir: str | os.PathLike[str] | None
-                      = None, option: str = "--out") -> Path:
+                      = None, option: str = "--out", replace: bool = False) -> Path:
     """The file the figure goes to, checked before any work is done.
 
     A name without a suffix gets ``.png``; the suffix must be one of
@@ -463,6 +463,9 @@ def check_figure_path(path: str | os.PathLike[str], sweep_dir: str | os.PathLike
         The sweep folder being reported on.
     option : str
         The option named in messages.
+    replace : bool, default False
+        Replace an existing file (``--force``, and the default ``DIR/report.png``, the
+        sweep folder's own); otherwise an existing file is refused.
 
     Returns
     -------
@@ -502,6 +505,9 @@ def check_figure_path(path: str | os.PathLike[str], sweep_dir: str | os.PathLike
         if inside:
             raise SweepError(f"{option} {shown}: refused inside the sweep's results folder "
                              "(it must hold only Parquet parts)")
+    if not replace and (p.exists() or p.is_symlink()):
+        raise SweepError(f"{option} {shown}: the file exists; pass --force to replace it "
+                         "(or choose another name)")
     try:
         fd, probe = tempfile.mkstemp(prefix=".report-", suffix=".probe", dir=parent)
         os.close(fd)
@@ -517,6 +523,7 @@ def plot_report(
     summaries: Sequence[GroupSummary],
     path: str | Path,
     collision_distance: float = DEFAULT_COLLISION_DISTANCE_M,
+    replace: bool = True,
 ) -> Path:
     """Save the sweep's figure: rates, separation histogram, planner time, factors.
 
@@ -527,7 +534,8 @@ def plot_report(
 
     The file is written to a temporary file in the same folder and renamed into
     place, so a failure never leaves a partial figure; ``path`` is checked first with
-    :func:`check_figure_path` (a name without a suffix gets ``.png``).
+    :func:`check_figure_path` (a name without a suffix gets ``.png``); an existing file
+    is replaced unless ``replace`` is false (``sweep-report`` checks ``--force`` first).
 
     Returns
     -------
@@ -543,7 +551,7 @@ def plot_report(
 
     from uascollab.sweep.store import short
 
-    target = check_figure_path(path)
+    target = check_figure_path(path, replace=replace)
     o = outcomes(table, collision_distance)
     planners = [s.planner for s in summaries if s.factor is None]
     factors = list(dict.fromkeys(s.factor for s in summaries if s.factor is not None))
