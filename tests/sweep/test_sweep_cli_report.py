@@ -216,3 +216,19 @@ def test_rendered_outcomes_show_the_timeout_rate() -> None:
     mdp_all = next(line for line in text.splitlines() if "mdp" in line and " all " in line)
     cells = [c.strip() for c in mdp_all.split("│")[1:-1]]
     assert cells[-3:] == [f"20.0 [{100 * lo:.1f}, {100 * hi:.1f}]", "20.0", "20.0"]
+
+
+def test_seeds_past_int64_are_refused_before_the_sweep(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Seeds S0..S0+N-1 are stored as int64: 2**63 - 1 with two runs used to give a float
+    column holding 9.22e18 and NaN."""
+    top = 2**63 - 1
+    out = tmp_path / "s"
+    assert main(["sweep", "paper", "--runs", "2", "--seed", str(top), "--out", str(out),
+                 "--no-progress"]) == 2
+    assert f"the last would be {top + 1}" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["fleet-campaign", "paper-fleet", "--runs", "2", "--seed", str(top),
+                 "--quiet"]) == 2
+    assert f"the last would be {top + 1}" in capsys.readouterr().err

@@ -74,6 +74,10 @@ def run(args: argparse.Namespace) -> int:
         raise UascollabError(f"{args.scenario}: not a fleet scenario ('uas' is not a list)")
     if not 1 <= args.runs <= MAX_SWEEP_RUNS:  # library callers bypass argparse
         raise UascollabError(f"--runs must be in 1..{MAX_SWEEP_RUNS:,}, got {args.runs}")
+    if not 0 <= args.seed <= args.seed + args.runs - 1 <= MAX_RUN_SEED:
+        raise UascollabError(
+            f"--seed {args.seed} with --runs {args.runs}: the seeds must be in "
+            f"0..{MAX_RUN_SEED} (the last would be {args.seed + args.runs - 1})")
     # The scenario file and every file it references (map, params, recordings).
     inputs = scenario_input_files(args.scenario, scenario)
     if args.out is not None:

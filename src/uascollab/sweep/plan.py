@@ -170,6 +170,13 @@ class SweepConfig:
             )
         if self.seed < 0:
             raise SweepError(f"--seed must be >= 0, got {self.seed}")
+        from uascollab.scenario.schema import MAX_RUN_SEED
+
+        if self.seed + self.runs - 1 > MAX_RUN_SEED:
+            raise SweepError(
+                f"--seed {self.seed} with --runs {self.runs}: the seeds must be in "
+                f"0..{MAX_RUN_SEED} (an int64, as the results store them); the last would "
+                f"be {self.seed + self.runs - 1}")
         if not self.planners:
             raise SweepError("--planner: at least one planner is needed")
         if len(set(self.planners)) != len(self.planners):
