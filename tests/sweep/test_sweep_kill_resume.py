@@ -76,3 +76,59 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path: Path) -> Non
         if (r["seed"], r["planner"]) in workers_before:  # recorded before the kill: kept
             assert r["worker"] == workers_before[(r["seed"], r["planner"])]
     assert not list(out.joinpath("results").glob(".*.tmp"))
+
+
+def test_sigint_to_the_parent_only_stops_quietly(tmp_path: Path) -> None:
+    """SIGINT to the sweep process alone (as ``timeout -s INT`` sends it): exit 130 and
+    "interrupted", no traceback. The workers, stopped by SIGTERM, used to print
+    ``Process ForkProcess-N: Traceback ... KeyboardInterrupt`` each (they inherited the
+    parent's SIGTERM handler)."""
+    out = tmp_path / "sweep"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
+    env["SWEEP_TEST_SLEEP"] = "0.2"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uascollab.cli", *_argv(out)], env=env,
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.joinpath("manifest.json").exists() and read_results(out).num_rows >= 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None
+        os.kill(proc.pid, signal.SIGINT)  # the parent only
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = err.decode()
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text and "interrupted" in text
+
+
+def _handlers() -> tuple[object, object]:
+    return signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+
+
+def _raising_handler(signum: int, frame: object) -> None:  # pragma: no cover - not called
+    raise KeyboardInterrupt
+
+
+def test_pool_workers_ignore_sigint_and_die_quietly_on_sigterm() -> None:
+    """A forked worker inherits the parent's handlers; ``sweep`` sets SIGTERM to raise
+    KeyboardInterrupt, so an idle worker stopped by the parent printed a traceback (an
+    audit's ``timeout -s INT`` run). The pool's initializer resets both."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from uascollab.sweep.backends import _ignore_sigint
+
+    previous = signal.signal(signal.SIGTERM, _raising_handler)
+    try:
+        with ProcessPoolExecutor(max_workers=1, initializer=_ignore_sigint) as pool:
+            got = pool.submit(_handlers).result(timeout=60)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert got == (signal.SIG_IGN, signal.SIG_DFL)

@@ -36,8 +36,12 @@ OnDone = Callable[[RunSpec, RunOutcome, int], None]
 
 
 def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is handled by the parent only."""
+    """Worker initializer: Ctrl-C is handled by the parent only, and SIGTERM (how the
+    parent stops a worker on an interrupt) ends a worker quietly. A forked worker
+    inherits the parent's SIGTERM handler, which raises ``KeyboardInterrupt``: each
+    terminated worker then printed a ``Process ForkProcess-N: Traceback``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
