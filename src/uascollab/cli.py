@@ -170,11 +170,14 @@ def write_crash_log(exc: BaseException, argv: Sequence[str] | None) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit code."""
-    parser = build_parser()
     try:
+        parser = build_parser()  # imports every command's module: a second or so
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # Ctrl-C while starting up: no traceback either
+        print("interrupted", file=sys.stderr)
+        return 130
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT

@@ -137,3 +137,19 @@ def test_readme_states_the_exit_codes() -> None:
     text = " ".join((ROOT / "README.md").read_text().split())
     assert re.search(r"Exit codes: 0 success, 1 .*, 2 bad input.*, 3 an internal error", text)
     assert "--force" in text and "current folder" in text
+
+
+def test_ctrl_c_while_the_commands_load_is_130_without_traceback(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Building the parser imports every command (scipy and all, about a second): a
+    Ctrl-C there used to escape main() as a raw traceback."""
+    import uascollab.cli as cli_module
+
+    def interrupted() -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_module, "build_parser", interrupted)
+    assert cli_module.main(["run", "paper"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "interrupted"
