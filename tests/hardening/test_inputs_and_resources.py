@@ -150,6 +150,19 @@ def test_huge_sizes_refused_by_validate_with_estimate(
     code, _, err = cli(["validate", str(p)])
     assert code == 2, err
     assert "s.yaml:" in err and "more than the memory limit" in err and MAX_MEMORY_ENV in err
+    # the message names the field of the largest part of the estimate
+    named = f"{block}.{field}"
+    assert f": {named}: a run would need" in err
+
+
+def test_a_huge_mns_degree_is_named_where_it_is_set(tmp_path: Path) -> None:
+    from uascollab.scenario import load_embedded
+
+    text = load_embedded("paper").model_dump(mode="json", exclude_none=True)
+    text["humans"][2]["motion"]["mns_degree"] = 100_000
+    p = write_yaml(tmp_path / "s.yaml", text)
+    code, _, err = cli(["validate", str(p)])
+    assert code == 2 and ": humans[2].motion.mns_degree: a run would need" in err, err
 
 
 def test_vary_huge_values_refused_before_the_sweep(tmp_path: Path) -> None:
@@ -195,7 +208,7 @@ def test_huge_recording_ids_and_nan_offset(tmp_path: Path) -> None:
                                   "offset": [float("nan"), 0.0]}
     p = write_yaml(tmp_path / "s.yaml", doc)
     code, _, err = cli(["validate", str(p)])
-    assert code == 2 and "humans[0].motion.recorded.offset" in err and "finite" in err
+    assert code == 2 and "humans[0].motion.offset" in err and "finite" in err
     from uascollab.errors import HumanMotionError
     from uascollab.humans import RecordedWalker
 

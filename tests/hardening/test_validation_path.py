@@ -20,13 +20,14 @@ FLOAT_FIELDS: list[tuple[tuple[Any, ...], str]] = [
     (("uas", "z0"), "uas.z0"),
     (("uas", "control_rate_hz"), "uas.control_rate_hz"),
     # The old {mass, inertia} vehicle block is read as the built-in model's params
-    # (uascollab.vehicle.config), so the message names the field it became, on the
-    # line the user wrote.
-    (("uas", "vehicle", "mass"), "uas.vehicle.params.mass"),
-    (("uas", "vehicle", "inertia", 1), "uas.vehicle.params.inertia[1]"),
+    # (uascollab.vehicle.config); the message names the field as the file spells it
+    # (not uas.vehicle.params.mass), on the line the user wrote. A union's tag
+    # (motion.paper.distraction) is left out the same way.
+    (("uas", "vehicle", "mass"), "uas.vehicle.mass"),
+    (("uas", "vehicle", "inertia", 1), "uas.vehicle.inertia[1]"),
     (("obstacles", "discs", 0, "centre", 0), "obstacles.discs[0].centre[0]"),
     (("obstacles", "discs", 0, "radius"), "obstacles.discs[0].radius"),
-    (("humans", 0, "motion", "distraction"), "humans[0].motion.paper.distraction"),
+    (("humans", 0, "motion", "distraction"), "humans[0].motion.distraction"),
 ]
 
 

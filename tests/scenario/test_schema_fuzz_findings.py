@@ -77,7 +77,7 @@ def test_a_superhuman_walking_speed_is_refused(
     new = old.replace("speed_std: 0.03", motion)
     path, line = _variant(tmp_path, old, new, name="paper-social")
     err = _refused(path, tmp_path, capsys)
-    assert f"{path}:{line}: humans[0].motion.social_force.{field}: Input should be less " \
+    assert f"{path}:{line}: humans[0].motion.{field}: Input should be less " \
            "than or equal to 10" in err
 
 

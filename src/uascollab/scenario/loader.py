@@ -75,6 +75,51 @@ def _node_line(root: yaml.Node | None, loc: Loc) -> int | None:
     return int(node.start_mark.line) + 1
 
 
+def _keys(node: yaml.Node | None) -> dict[str, yaml.Node]:
+    if not isinstance(node, yaml.MappingNode):
+        return {}
+    return {k.value: v for k, v in node.value if isinstance(k, yaml.ScalarNode)}
+
+
+def file_loc(root: yaml.Node | None, loc: Loc) -> Loc:
+    """``loc`` as the file spells it: the parts pydantic adds that are not keys of the
+    document are left out.
+
+    A discriminated union adds its tag (``humans[0].motion.paper.distraction`` for
+    ``motion: {model: paper, distraction: ...}``) and a model that takes its fields
+    flat adds the field it builds (``uas.vehicle.params.mass`` for ``vehicle: {mass:
+    ...}``). A part is left out where the mapping at that point has no such key and
+    either the next part is one of its keys or the part is the value of one of its
+    fields (the union's tag). Without the document's nodes, ``loc`` is returned as is.
+    """
+    if root is None:
+        return loc
+    out: list[int | str] = []
+    node: yaml.Node | None = root
+    for i, part in enumerate(loc):
+        if isinstance(part, int):
+            out.append(part)
+            if isinstance(node, yaml.SequenceNode) and 0 <= part < len(node.value):
+                node = node.value[part]
+            else:
+                node = None
+            continue
+        keys = _keys(node)
+        if str(part) in keys:
+            out.append(part)
+            node = keys[str(part)]
+            continue
+        if keys:
+            nxt = loc[i + 1] if i + 1 < len(loc) else None
+            tag = any(isinstance(v, yaml.ScalarNode) and v.value == str(part)
+                      for v in keys.values())
+            if tag or (isinstance(nxt, str) and nxt in keys):
+                continue  # stay on this mapping
+        out.append(part)
+        node = None
+    return tuple(out)
+
+
 class Located:
     """Formats problems found in one source (a file, or an in-memory document)."""
 
@@ -85,7 +130,7 @@ class Located:
     def message(self, loc: Loc, msg: str, value: Any = None, *, show_value: bool = True) -> str:
         line = _node_line(self.root, loc)
         where = f"{self.source}:{line}" if line is not None else self.source
-        text = f"{where}: {format_loc(loc)}: {msg}"
+        text = f"{where}: {format_loc(file_loc(self.root, loc))}: {msg}"
         if show_value and value is not None and not isinstance(value, Mapping | list):
             shown = repr(value)
             if len(shown) > MAX_QUOTED_CHARS:
@@ -210,8 +255,32 @@ def scenario_from_document(
         raise ScenarioError(problems)
     memory = scenario_memory_problem(scenario)
     if memory is not None:
-        raise ScenarioError([where.message(("planner",), memory)])
+        raise ScenarioError([where.message(_memory_culprit(scenario), memory)])
     return scenario
+
+
+def _memory_culprit(scenario: Scenario) -> Loc:
+    """Where the largest part of a run's memory estimate is set in the scenario."""
+    from uascollab.resources import scenario_memory
+
+    parts = scenario_memory(scenario)
+    largest = max(parts, key=lambda k: parts[k])
+    if largest == "walkers" and scenario.humans:
+        degrees = [int(getattr(h.motion, "mns_degree", 0)) for h in scenario.humans]
+        i = max(range(len(degrees)), key=degrees.__getitem__)
+        return ("humans", i, "motion", "mns_degree")
+    if largest == "perception":  # the field whose smallest value saves the most
+        pp, pc = scenario.planner, scenario.perception
+        saved = {}
+        for loc, update in ((("planner", "n_tau"), {"n_tau": 1}), (("perception", "d"), {"d": 0}),
+                            (("perception", "N_p"), {"N_p": 1})):
+            planner = pp.model_copy(update=update) if loc[0] == "planner" else pp
+            perception = pc.model_copy(update=update) if loc[0] == "perception" else pc
+            smaller = scenario.model_copy(update={"planner": planner, "perception": perception})
+            saved[loc] = parts["perception"] - scenario_memory(smaller)["perception"]
+        return max(saved, key=lambda k: saved[k])
+    return {"planner": ("planner", "n_tau"),
+            "history": ("clock", "max_steps")}.get(largest, ("planner",))
 
 
 def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml.Node | None]:
