@@ -45,7 +45,7 @@ def test_groups_by_id_and_sorts_by_frame(tmp_path: Path) -> None:
     [
         ("0 1 0.0 0.0\n10 1 0.5\n", r"scene\.txt:2: expected 4 fields"),
         ("0 1 0.0 0.0\n10 1 abc 0.5\n", r"scene\.txt:2: field 3 \(x\) is not a number$"),
-        ("0 1 0.0 nan\n", r"scene\.txt:1: field 4 \(y\) is not finite$"),
+        ("0 1 0.0 nan\n", r"scene\.txt:1: field 4 \(y\) is not finite \(got nan\)$"),
         ("0 1.5 0.0 0.0\n", r"scene\.txt:1: field 2 \(pedestrian id\) is not an integer$"),
         ("1e300 1 0.0 0.0\n", r"scene\.txt:1: field 1 \(frame\) is larger than"),
         ("0 1 0 0\n10 1 1 1\n0 1 2 2\n", r"scene\.txt:3: pedestrian 1 appears twice in frame 0"),

@@ -40,10 +40,17 @@ def test_compare_writes_runs_summary_and_figure(tmp_path: Path,
     assert "mdp" in capsys.readouterr().out
 
 
-def test_compare_rejects_bad_planners(tmp_path: Path) -> None:
+def test_compare_rejects_bad_planners(tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["compare", "paper", "--planners", "mdp,nope", "--out", str(tmp_path / "x")]) == 2
     assert main(["compare", "paper", "--seeds", "0", "--out", str(tmp_path / "y")]) == 2
-    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    capsys.readouterr()
+    assert main(["compare", "paper", "--planners", "", "--out", str(tmp_path / "z")]) == 2
+    assert "no planner named" in capsys.readouterr().err
+    assert main(["compare", "paper", "--planners", "astar,mdp,astar", "--out",
+                 str(tmp_path / "w")]) == 2
+    assert "astar named more than once" in capsys.readouterr().err
+    assert not any((tmp_path / n).exists() for n in "xyzw")
 
 
 def test_compare_counts_a_collision_at_the_goal_as_no_success(tmp_path: Path) -> None:

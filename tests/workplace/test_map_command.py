@@ -62,3 +62,15 @@ def test_map_show_never_replaces_a_file_unasked_and_writes_only_png(
     assert main(["map", "show", "warehouse", "-o", str(tmp_path / "w.jpg")]) == 2
     assert "give a .png file name" in capsys.readouterr().err
     assert not (tmp_path / "w.jpg").exists()
+
+
+def test_map_show_names_what_to_give(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "hall.pgm").write_bytes(b"P5\n2 2\n255\n\x00\xff\xff\x00")
+    assert main(["map", "show", "hall.pgm"]) == 2
+    assert "is an image; give the map's YAML" in capsys.readouterr().err
+    assert main(["map", "show", "nosuchscenario"]) == 2
+    err = capsys.readouterr().err
+    assert "no such file, and no embedded scenario of that name" in err and "paper" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hall.pgm"]

@@ -110,6 +110,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="timed repetitions (median)")
 
 
+def _count(n: int) -> str:
+    """``n`` with thousands separators, or as a power of ten when it is huge."""
+    return f"{n:,}" if n < 10**15 else f"~10^{len(str(n)) - 1}"
+
+
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; returns the exit code (1 if a count is wrong)."""
     if args.repeats < 1 or args.places < 2 or args.tokens < 1 or args.snakes_tokens < 1:
@@ -117,6 +122,18 @@ def main(args: argparse.Namespace) -> int:
             f"bench petri: need --repeats >= 1, --places >= 2, --tokens >= 1, --snakes-tokens "
             f">= 1 (got {args.repeats}, {args.places}, {args.tokens}, {args.snakes_tokens})"
         )
+    from uascollab.petri.memory import bytes_per_marking, default_max_bytes
+
+    budget = default_max_bytes()
+    for opt, tokens in (("--tokens", args.tokens), ("--snakes-tokens", args.snakes_tokens)):
+        count = math.comb(args.places + tokens - 1, tokens)  # markings of the ring
+        need = count * bytes_per_marking(args.places)
+        if need > budget:
+            raise UascollabError(
+                f"bench petri: the ring of --places {args.places} with {opt} {tokens} has "
+                f"{_count(count)} markings, about {_count(need >> 20)} MiB, more than the "
+                f"{budget >> 20:,} MiB a reachability analysis may use; lower "
+                f"--places or {opt}")
     big, small = token_ring(args.places, args.tokens), token_ring(args.places, args.snakes_tokens)
     big_s, big_n = _median_seconds(lambda: explore(big, limit=10**8).n_markings, args.repeats)
     small_s, small_n = _median_seconds(lambda: explore(small, limit=10**8).n_markings, args.repeats)

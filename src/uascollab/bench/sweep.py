@@ -116,6 +116,11 @@ def _timed(res: dict[str, Any], key: str, fn: Callable[[], object], repeats: int
 def _pick_workload(kind: str, planner: str,
                    overrides: tuple[tuple[str, Any], ...] = ()) -> tuple[RunFn, str]:
     if kind == "synthetic":
+        if overrides:  # nothing to set them on: refused rather than ignored
+            from uascollab.errors import SweepError
+
+            raise SweepError("--set changes the paper scenario; the synthetic workload has "
+                             "no scenario (drop --set, or use --workload sim)")
         return synthetic_run, "synthetic (forced)"
     from uascollab.errors import MissingDependencyError, UascollabError
 

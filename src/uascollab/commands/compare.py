@@ -107,11 +107,18 @@ def run(args: argparse.Namespace) -> int:
     known = planner_names()
     text = args.planners if args.planners is not None else ",".join(known)
     planners = [p.strip() for p in text.split(",") if p.strip()]
+    if not planners:
+        raise UascollabError(f"--planners {text!r}: no planner named; choose from "
+                             f"{', '.join(known)}")
     bad = [p for p in planners if p not in known]
-    if bad or not planners:
+    if bad:
         raise UascollabError(
             f"--planners: unknown planner(s) {bad}; choose from {', '.join(known)}"
         )
+    twice = sorted({p for p in planners if planners.count(p) > 1})
+    if twice:
+        raise UascollabError(f"--planners: {', '.join(twice)} named more than once "
+                             f"({text!r}); each planner runs once per seed")
     if not 1 <= args.seeds <= MAX_SWEEP_RUNS:
         raise UascollabError(f"--seeds must be in 1..{MAX_SWEEP_RUNS:,}, got {args.seeds}")
     last_seed = args.first_seed + args.seeds - 1

@@ -174,7 +174,7 @@ def run_loso(args: argparse.Namespace) -> int:
     with atomic_output_dir(args.out, force=args.force, inputs=files) as tmp:
         with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
                       MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                      transient=True) as bar:  # fmt: skip
+                      transient=True, disable=not console.is_terminal) as bar:  # fmt: skip
             task = bar.add_task("scoring", total=None)
 
             def advance(scene: int, n_scenes: int, done: int, total: int) -> None:
@@ -279,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
         TimeElapsedColumn(),
         console=console,
         transient=True,
+        disable=not console.is_terminal,  # a log file gets no bar (and no blank line)
     ) as bar:
         task = bar.add_task(f"scoring {args.file.name}", total=None)
 

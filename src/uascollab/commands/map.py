@@ -52,6 +52,10 @@ def register(sub: Any) -> None:
     show.set_defaults(func=run_show)
 
 
+#: Image files a ROS map YAML names; given alone they are not a map.
+_IMAGE_SUFFIXES = (".pgm", ".png", ".pbm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff")
+
+
 def _is_map_file(path: Path) -> bool:
     """Whether ``path`` is a map file rather than a scenario: a ``.map``, or a YAML file
     whose top-level keys are mostly ROS map fields (read without building the document,
@@ -231,6 +235,10 @@ def show_map(file: str, out: str | Path | None = None,
         _write_atomically(target, shown, lambda tmp: workplace_figure(
             gm.blocked, {}, title=title, path=tmp))
         return png, desc
+    if src.suffix.lower() in _IMAGE_SUFFIXES and src.is_file():
+        raise UascollabError(f"{short_value(str(src))}: is an image; give the map's YAML "
+                             "(ROS map_server), which names the image, its resolution and "
+                             "origin, or a Moving AI .map")
     if cell_size is not None:
         raise UascollabError("--cell-size applies to a map file; set grid.cell_size in the "
                              "scenario instead")

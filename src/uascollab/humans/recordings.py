@@ -133,7 +133,7 @@ def _parse_int(token: str, what: str, where: str) -> int:
 def _parse_float(token: str, what: str, where: str) -> float:
     value = _number(token, what, where)
     if not math.isfinite(value):
-        raise DataError(f"{where}: field {what} is not finite")
+        raise DataError(f"{where}: field {what} is not finite (got {value})")
     return value
 
 

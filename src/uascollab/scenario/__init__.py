@@ -31,6 +31,11 @@ def load_any(spec: str) -> Scenario:
 
     if spec in embedded_names() and not Path(spec).exists():
         return load_embedded(spec)
+    if not Path(spec).expanduser().exists() and not Path(spec).is_symlink():
+        from uascollab.errors import ScenarioError
+
+        raise ScenarioError([f"{spec}: no such file, and no embedded scenario of that name "
+                             f"(embedded: {', '.join(embedded_names())})"])
     return load_scenario(spec)
 
 

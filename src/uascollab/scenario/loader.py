@@ -155,6 +155,9 @@ def _pydantic_problems(err: ValidationError) -> list[tuple[Loc, str, Any, bool]]
         value = e.get("input")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif e["type"] == "string_type" and isinstance(value, bool):
+            msg += " (YAML reads an unquoted yes, no, on, off, true or false as a boolean: "
+            msg += "quote it)"
         elif e["type"] in ("int_type", "float_type", "int_from_float"):
             if isinstance(value, bool):
                 msg += ", not a boolean (true/false)"
@@ -230,7 +233,11 @@ def scenario_from_document(
 
     where = Located(source, root)
     if not isinstance(doc, Mapping):
-        kind = "empty" if doc is None else f"a {type(doc).__name__}, not a mapping"
+        names = {"int": "an integer", "float": "a number", "str": "a string",
+                 "list": "a list", "bool": "a boolean"}
+        kind = ("empty" if doc is None else
+                f"{names.get(type(doc).__name__, 'a ' + type(doc).__name__)}, not a mapping "
+                "of keys (name, grid, workstations, ...)")
         raise ScenarioError([f"{source}: the scenario document is {kind}"])
     if doc and not any(str(k) in Scenario.model_fields for k in doc):
         # Not a scenario at all (say, a system file given by mistake): quote none of it.

@@ -273,7 +273,9 @@ def _read_pnm(path: Path, data: bytes) -> NDArray[np.float64]:
                        "expected P2 or P5)")
     numbers = [_pgm_int(t) for t in tokens[1:]]
     if any(v is None for v in numbers):
-        raise MapError(f"{path}: PGM header has a non-integer size or maxval")
+        shown = ", ".join(short_value(t.decode("latin-1"), 20) for t in tokens[1:4])
+        raise MapError(f"{path}: PGM header's width, height and maxval must be "
+                       f"non-negative integers, got {shown}")
     width, height, maxval = (int(v) for v in numbers if v is not None)
     if width < 1 or height < 1 or not 0 < maxval < 65536:
         raise MapError(f"{path}: PGM size {width}x{height} or maxval {maxval} out of range")

@@ -1,0 +1,70 @@
+"""Messages an audit of 520 hostile command lines found unclear or misleading: each now
+names the option to change, and nothing is run or written."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hardening_helpers import cli
+
+
+def test_bench_petri_names_its_own_options_when_the_ring_is_too_big() -> None:
+    # a ring of 1000 places with 1000 tokens: C(1999, 1000) markings (~10^600)
+    assert math.comb(1999, 1000) > 10**500
+    code, _, err = cli(["bench", "petri", "--places", "1000", "--tokens", "1000",
+                        "--repeats", "1"])
+    assert code == 2
+    assert "lower --places or --tokens" in err and "--max-memory" not in err
+    code, _, err = cli(["bench", "petri", "--places", "60", "--tokens", "2",
+                        "--snakes-tokens", "60", "--repeats", "1"])
+    assert code == 2 and "lower --places or --snakes-tokens" in err
+
+
+def test_bench_sweep_refuses_set_on_the_synthetic_workload() -> None:
+    code, _, err = cli(["bench", "sweep", "--workload", "synthetic", "--set", "planner.c0=abc",
+                        "--runs", "1", "--repeats", "1", "--no-dask"])
+    assert code == 2 and "--set changes the paper scenario" in err
+
+
+def test_intent_eval_writes_no_blank_line_to_a_log(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+
+    from uascollab.cli import main
+
+    shared = Path(os.environ.get("UASCOLLAB_PEDESTRIANS")
+                  or Path(__file__).resolve().parents[3] / "shared" / "data" / "pedestrians")
+    scene = shared / "crowds_zara01.txt"
+    if not scene.is_file():
+        pytest.skip("the shared recordings are not beside the project")
+    assert main(["intent-eval", str(scene), "--models", "heading", "--out",
+                 str(tmp_path / "o")]) == 0
+    assert not capsys.readouterr().err.startswith("\n")
+
+
+def test_scenario_messages_say_what_yaml_did(tmp_path: Path) -> None:
+    from hardening_helpers import tiny_doc, write_yaml
+
+    p = tmp_path / "top.yaml"
+    p.write_text("42\n")
+    code, _, err = cli(["validate", str(p)])
+    assert code == 2 and "is an integer, not a mapping of keys" in err
+    doc = tiny_doc()
+    doc["workstations"][0]["id"] = True  # what an unquoted `id: yes` becomes
+    code, _, err = cli(["validate", str(write_yaml(tmp_path / "ws.yaml", doc))])
+    assert code == 2 and "workstations[0].id" in err and "quote it" in err
+
+
+def test_map_and_recording_messages_show_the_value(tmp_path: Path) -> None:
+    (tmp_path / "neg.pgm").write_bytes(b"P2\n-5 3\n255\n" + b"0 " * 15)
+    (tmp_path / "neg.yaml").write_text("image: neg.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n"
+                                       "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    code, _, err = cli(["map", "show", str(tmp_path / "neg.yaml"), "-o",
+                        str(tmp_path / "o.png")])
+    assert code == 2 and "non-negative integers, got '-5', '3', '255'" in err
+    (tmp_path / "nan.txt").write_text("0 1 nan 2.0\n10 1 1.0 2.0\n")
+    code, _, err = cli(["intent-eval", str(tmp_path / "nan.txt"), "--out", str(tmp_path / "e")])
+    assert code == 2 and "is not finite (got nan)" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nan.txt", "neg.pgm", "neg.yaml"]
