@@ -29,22 +29,32 @@ def _argv(out: Path) -> list[str]:
     return args
 
 
-def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path: Path) -> None:
-    out = tmp_path / "sweep"
+def _start(out: Path, sleep: str) -> subprocess.Popen[bytes]:
+    """The sweep of :func:`_argv` in its own session, each run sleeping ``sleep`` s."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
-    env["SWEEP_TEST_SLEEP"] = "0.1"
-    proc = subprocess.Popen(
+    env["SWEEP_TEST_SLEEP"] = sleep
+    return subprocess.Popen(
         [sys.executable, "-m", "uascollab.cli", *_argv(out)], env=env,
         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
     )
+
+
+def _wait_rows(proc: subprocess.Popen[bytes], out: Path, rows: int) -> None:
+    """Until the sweep has recorded ``rows`` runs (at most 60 s); it must still run."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.joinpath("manifest.json").exists() and read_results(out).num_rows >= rows:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+
+
+def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    proc = _start(out, "0.1")
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and proc.poll() is None:
-            if out.joinpath("manifest.json").exists() and read_results(out).num_rows >= 14:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        _wait_rows(proc, out, 14)
         os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers
     finally:
         if proc.poll() is None:
@@ -84,20 +94,9 @@ def test_sigint_to_the_parent_only_stops_quietly(tmp_path: Path) -> None:
     ``Process ForkProcess-N: Traceback ... KeyboardInterrupt`` each (they inherited the
     parent's SIGTERM handler)."""
     out = tmp_path / "sweep"
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
-    env["SWEEP_TEST_SLEEP"] = "0.2"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "uascollab.cli", *_argv(out)], env=env,
-        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-    )
+    proc = _start(out, "0.2")
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and proc.poll() is None:
-            if out.joinpath("manifest.json").exists() and read_results(out).num_rows >= 2:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None
+        _wait_rows(proc, out, 2)
         os.kill(proc.pid, signal.SIGINT)  # the parent only
         _, err = proc.communicate(timeout=60)
     finally:
