@@ -83,7 +83,8 @@ def test_info_follows_safety_gymnasium(supervised: bool) -> None:
         want = info["collision"] or info["rule5_violation"] or info["mns_intrusion"] \
             or info["held"]
         assert info["cost"] == float(want)
-        assert info["is_success"] == terminated
+        # success is the run's status on the last step, never just arriving
+        assert info["is_success"] == (terminated and info.get("status") == "reached_goal")
         seen_cost += int(info["cost"])
         if terminated or truncated:
             break
@@ -151,3 +152,28 @@ def test_rgb_array_and_human_render(monkeypatch: pytest.MonkeyPatch) -> None:
     human.close()
     with pytest.raises(ValueError, match="render_mode"):
         UASCollabEnv(_small(), render_mode="ansi")
+
+
+def test_is_success_is_the_status_not_arrival() -> None:
+    """Unsupervised, driven at the goal and now and then at a human: when the UAS arrives
+    after a collision, ``terminated`` is true and ``is_success`` false (an audit found
+    11 of 12 such episodes counted as successes); with status reached_goal it is true."""
+    seen = {True: 0, False: 0}
+    env = UASCollabEnv("paper", supervised=False)
+    for seed in range(12):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while True:  # towards the goal, three steps in ten towards the nearest human
+            humans = obs["humans"]
+            near = humans[np.argmin(np.abs(humans - obs["uas"]).max(axis=1))]
+            target = obs["goal"] if rng.random() > 0.3 else near
+            action = min(range(9), key=lambda a: np.abs(obs["uas"] + ACTION_DELTAS[a]
+                                                        - target).sum())
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        if terminated:
+            ok = info["status"] == "reached_goal"
+            assert info["is_success"] is ok
+            seen[ok] += 1
+    assert seen[False] > 0  # the case this test is about occurred

@@ -131,3 +131,34 @@ def test_last_info_carries_the_run_statuses():
         assert not any(tuple(c) == r.scenario.cell(r.per_uas[n]["goal"]) for c in cells)
         assert info["status"] == r.per_uas[n]["status"] == "timeout"
         assert info["fleet_status"] == r.status == "timeout"
+
+
+def test_is_success_is_the_uas_status_not_landing():
+    """Unsupervised agents flown at their goals and now and then at a human: a UAS that
+    lands after a collision terminates with ``is_success`` false (an audit found 5 such
+    UAS counted as successes); ``is_success`` is true exactly when its status is
+    reached_goal."""
+    from uascollab.workplace import ACTION_DELTAS
+
+    env = FleetParallelEnv("paper-fleet", supervised=False)
+    outcomes = {True: 0, False: 0}
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while env.agents:
+            actions = {}
+            for n in env.agents:
+                o = obs[n]
+                near = o["humans"][np.argmin(np.abs(o["humans"] - o["uas"]).max(axis=1))]
+                target = o["goal"] if rng.random() > 0.3 else near
+                actions[n] = min(range(9), key=lambda a: np.abs(
+                    o["uas"] + ACTION_DELTAS[a] - target).sum())
+            obs, _, term, trunc, infos = env.step(actions)
+            for n in infos:
+                if term[n]:
+                    ok = infos[n]["status"] == "reached_goal"
+                    assert infos[n]["is_success"] is ok
+                    outcomes[ok] += 1
+                elif trunc[n]:
+                    assert infos[n]["is_success"] is False
+    assert outcomes[False] > 0 and outcomes[True] > 0

@@ -22,7 +22,9 @@ MNS shield) leaves the UAS where it is, as Algorithm 1 does.
 ``info`` after every step (Safety-Gymnasium / CrowdNav conventions):
 
 ==================  =========================================================================
-``is_success``      the UAS reached its goal (the episode terminates)
+``is_success``      the episode ended with the run's status ``reached_goal``: the goal
+                    reached with no collision, Rule-5 violation or obstacle on the way
+                    (``terminated`` alone says the UAS reached its goal, whatever happened)
 ``cost``            1.0 when a safety constraint is violated at this step (``collision``,
                     ``rule5_violation``, ``mns_intrusion``) or the supervisor or shield had to
                     intervene (``held``), else 0.0: Safety-Gymnasium's per-step cost
@@ -171,13 +173,16 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         truncated = done and not terminated
         info = {"k": lp.k, "events": decision.events,
                 **self._safety(held=bool(decision.held), rule5=lp.rule5_steps > before)}
-        info["is_success"] = bool(terminated)
+        info["is_success"] = False
         if done:
             # The run's status and its minimum separation, as in metrics.json (the
-            # discrete loop's straight segments: the episode is not tracked).
+            # discrete loop's straight segments: the episode is not tracked). Success is
+            # the status, never just arriving (a run that reached its goal through a
+            # human is a collision).
             m = lp.result(track=False, record_ticks=False).metrics
             info["status"] = m["status"]
             info["run_min_separation_m"] = m["min_separation_m"]
+            info["is_success"] = m["status"] == "reached_goal"
         if self.render_mode == "human":
             self.render()
         return self._obs(), reward, terminated, truncated, info
@@ -195,7 +200,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         sep_m = sep * float(lp.grid.cell_size)
         collision = sep_m < self.collision_distance_m
         cost = float(collision or rule5 or mns or held)
-        return {"is_success": bool(lp.reached), "cost": cost, "collision": collision,
+        return {"is_success": False, "cost": cost, "collision": collision,
                 "rule5_violation": bool(rule5), "mns_intrusion": mns, "held": bool(held),
                 "min_separation_m": sep_m}
 

@@ -17,7 +17,8 @@ start cell and its actions are ignored.
 
 Reward: the negated cost of Eq. 23 at the cell entered (the Gymnasium environment's).
 ``infos[agent]`` has the Gymnasium environment's keys, for that UAS: ``is_success``
-(landed at its goal), ``collision`` (a human within ``collision_distance_m``),
+(on its last step: landed with that UAS's status ``reached_goal``, so a UAS that landed
+after a collision is no success), ``collision`` (a human within ``collision_distance_m``),
 ``rule5_violation`` (Eq. 10 broken at this step, counting every co-worker),
 ``mns_intrusion``, ``held`` (a supervisor replaced its move by a hold),
 ``min_separation_m``, ``k``, ``events``, plus ``uas_conflict`` (another airborne UAS
@@ -26,8 +27,11 @@ within the fleet separation, one cell); ``cost`` is 1.0 when any of ``collision`
 (Safety-Gymnasium's per-step cost). An agent terminates when it lands at its goal; all
 are truncated at the step budget. The last ``info`` of an agent also carries
 ``status``, that UAS's run status (:data:`uascollab.sim.outcome.STATUSES`, as in
-``metrics.json``'s ``per_uas``), ``run_min_separation_m``, and, on the last step of the
-episode, ``fleet_status`` (the worst of them).
+``metrics.json``'s ``per_uas``) when it ends, ``run_min_separation_m``, and, on the last
+step of the episode, ``fleet_status`` (the worst of them). A landed UAS gets no more
+``info``: a Rule-5 violation charged to its token after it landed (a human walking into
+its workstation) shows in ``fleet_status`` and in ``result()``'s ``per_uas``, not in
+that UAS's last ``status``.
 
 >>> from uascollab.sim.marl_env import FleetParallelEnv
 >>> env = FleetParallelEnv("paper-fleet")
@@ -194,7 +198,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             held = "rule5_hold" in events or "shield_hold" in events
             collision = sep_m < self.collision_distance_m
             infos[n] = {
-                "k": lp.k, "events": events, "is_success": n in lp.landed,
+                "k": lp.k, "events": events, "is_success": False,
                 "cost": float(collision or conflict or new_r5 > 0 or mns or held),
                 "collision": collision, "uas_conflict": conflict,
                 "rule5_violation": new_r5 > 0, "mns_intrusion": mns, "held": held,
@@ -209,6 +213,8 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             m = lp.result(track=False, record_ticks=False).metrics
             for n in ending:
                 infos[n]["status"] = m["per_uas"][n]["status"]
+                infos[n]["is_success"] = bool(terminations[n]
+                                              and m["per_uas"][n]["status"] == "reached_goal")
                 infos[n]["run_min_separation_m"] = m["per_uas"][n]["min_human_separation_m"]
                 if len(ending) == len(acting):
                     infos[n]["fleet_status"] = m["status"]

@@ -7,9 +7,14 @@ seeded draw from ``R_H(p)``), walks there with its motion model, dwells for
 
 Reading taken: a human's transition fires at **departure** (its token moves to the
 destination place at once), so the UAS's Rule-5 supervisor already counts a human who is
-on the way to the UAS's goal. Humans are not supervised; a human whose firing would
-break a rule (Rule 4's inputs missing, Rule 5 at a UAS's place) waits and tries again
-at the next step.
+on the way to the UAS's goal. Humans are not supervised: they are the uncontrollable
+side of the net (as in :func:`~uascollab.petri.synthesize_uas_supervisor`). A human
+whose transition is not enabled (Rules 2-4: its input tokens, or a dependency's inputs,
+missing) waits and tries again at the next step; Rule 5 does **not** hold a human back.
+A human may walk into a workstation where UAS have landed, and if that breaks Eq. 10 the
+run is a ``rule5_violation`` (charged to the UAS there): keeping Rule 5 is the UAS
+supervisors' task (``safety.rule5_supervisor: synthesized`` disables the UAS firings
+from which humans can reach a violation).
 """
 
 from __future__ import annotations
