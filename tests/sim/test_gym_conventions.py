@@ -177,3 +177,14 @@ def test_is_success_is_the_status_not_arrival() -> None:
             assert info["is_success"] is ok
             seen[ok] += 1
     assert seen[False] > 0  # the case this test is about occurred
+
+
+def test_actions_must_be_integers() -> None:
+    """``int(2.5)`` used to fly action 2 and ``"3"`` action 3 without a word."""
+    env = UASCollabEnv("paper")
+    env.reset(seed=0)
+    for bad in (2.5, "3", True, np.float64(1.0), -1, 9):
+        with pytest.raises(ValueError, match="action must be"):
+            env.step(bad)  # type: ignore[arg-type]
+    for good in (3, np.int64(3), np.array(3)):
+        env.step(good)  # type: ignore[arg-type]

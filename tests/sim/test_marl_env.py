@@ -162,3 +162,16 @@ def test_is_success_is_the_uas_status_not_landing():
                 elif trunc[n]:
                     assert infos[n]["is_success"] is False
     assert outcomes[False] > 0 and outcomes[True] > 0
+
+
+def test_fleet_actions_and_seeds_are_checked():
+    env = FleetParallelEnv("paper-fleet")
+    for seed in (float("nan"), "x", -1, 1.5):
+        with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+            env.reset(seed=seed)
+    env.reset(seed=0)
+    actions = {n: 8 for n in env.agents}
+    actions[env.agents[0]] = 2.5
+    with pytest.raises(ValueError, match="action must be an integer"):
+        env.step(actions)
+    env.step({n: np.int64(8) for n in env.agents})

@@ -70,6 +70,27 @@ from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 ENV_ID = "uascollab/UASCollab-v0"
 
 
+
+def action_index(action: Any, who: str = "action") -> int:
+    """``action`` as an index 0..8 (:data:`~uascollab.workplace.ACTIONS`).
+
+    An integer, a numpy integer or a 0-d integer array; a float, a string or a bool is
+    refused (``int(2.5)`` would quietly fly action 2).
+
+    Raises
+    ------
+    ValueError
+        Naming ``who`` and the value.
+    """
+    value = action
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{who} must be an integer in 0..8, got {action!r}")
+    if not 0 <= int(value) < 9:
+        raise ValueError(f"{who} must be in 0..8, got {action!r}")
+    return int(value)
+
 class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
     """The UAS's decision problem of Section IV-C as a Gymnasium environment.
 
@@ -160,9 +181,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         lp = self.loop
         if lp.done:
             raise gym.error.ResetNeeded("the episode is over; call reset()")
-        a = int(action)
-        if not 0 <= a < 9:
-            raise ValueError(f"action must be in 0..8, got {action!r}")
+        a = action_index(action)
         decision = lp.step(a, supervised=self.supervised)
         # Eq. 23 at the cell entered, with the occupancy predicted for that time (layer 2)
         assert self._cost is not None

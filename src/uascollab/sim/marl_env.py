@@ -54,7 +54,7 @@ from uascollab.planning import CostModel, StateRegion
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.fleet_loop import FleetLoop
-from uascollab.sim.gym_env import close_window, render_env
+from uascollab.sim.gym_env import action_index, close_window, render_env
 from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 Obs = dict[str, NDArray[Any]]
@@ -143,6 +143,9 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
 
     def reset(self, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[dict[str, Obs], dict[str, dict]]:
+        if seed is not None and (isinstance(seed, bool | np.bool_)
+                                 or not isinstance(seed, int | np.integer) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
         run_seed = (int(np.random.default_rng().integers(2**31)) if seed is None
                     else int(seed))
         self._loop = lp = FleetLoop(self.scenario, run_seed)
@@ -166,12 +169,10 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         for n in acting:
             if n not in actions:
                 raise ValueError(f"no action for agent {n!r}")
-            a = int(actions[n])
-            if not 0 <= a < 9:
-                raise ValueError(f"agent {n!r}: action must be in 0..8, got {actions[n]!r}")
+            action_index(actions[n], f"agent {n!r}: action")
         heat = lp.heat
         assert heat is not None
-        lp.step({n: int(actions[n]) if n in actions else STAY for n in lp.air},
+        lp.step({n: action_index(actions[n]) if n in actions else STAY for n in lp.air},
                 supervised=self.supervised)
         entered = dict(lp.air)
         done = lp.observe()
