@@ -328,6 +328,10 @@ def test_fleet_outputs_with_plots(paper_fleet, tmp_path):
     xy = [(t["x_cell"][i], t["y_cell"][i]) for i in rows_b if t["airborne"][i]]
     cells = r.uas_cells["uas-b"]
     assert xy == [(int(c[0]) + 1, int(c[1]) + 1) for c in cells if c[0] >= 0]
+    # every row carries the humans' cells of its step: separations can be recomputed
+    for i, k in enumerate(t["k"]):
+        assert t["human_x"][i] == (r.human_cells[k][:, 0] + 1).tolist()
+        assert t["human_y"][i] == (r.human_cells[k][:, 1] + 1).tolist()
 
 
 @pytest.mark.parametrize("name", ["paper-fleet-8", "warehouse-fleet"])

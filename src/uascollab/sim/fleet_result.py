@@ -39,6 +39,8 @@ FLEET_STEP_SCHEMA = pa.schema([
     _field("action", pa.string()),
     _field("plan_status", pa.string()),
     _field("rank", pa.int64()),
+    _field("human_x", pa.list_(pa.int64()), "cell (1-based)"),
+    _field("human_y", pa.list_(pa.int64()), "cell (1-based)"),
 ])
 
 #: Statuses a fleet run (and each of its UAS) ends with: the single run's
@@ -127,7 +129,9 @@ class FleetSimResult:
     def trace_table(self) -> pa.Table:
         """One row per (step, UAS) of :data:`FLEET_STEP_SCHEMA`: ``k``, ``uas``,
         ``airborne``, ``x_cell``, ``y_cell`` (1-based, null when not in the air), the
-        action name, the planner's status and the UAS's priority rank."""
+        action name, the planner's status, the UAS's priority rank, and ``human_x``,
+        ``human_y``: every human's 1-based cell at step ``k`` (the same in each UAS's row
+        of the step), so that separations can be recomputed from the file."""
         rows: dict[str, list[Any]] = {f.name: [] for f in FLEET_STEP_SCHEMA}
         for n, cells in self.uas_cells.items():
             for k, c in enumerate(cells):
@@ -141,6 +145,9 @@ class FleetSimResult:
                 rows["action"].append(plan.action_name if plan else None)
                 rows["plan_status"].append(plan.status if plan else None)
                 rows["rank"].append(plan.rank if plan else None)
+                hk = self.human_cells[k] + 1
+                rows["human_x"].append([int(v) for v in hk[:, 0]])
+                rows["human_y"].append([int(v) for v in hk[:, 1]])
         return pa.table(rows, schema=FLEET_STEP_SCHEMA)
 
     def per_uas_markdown(self) -> str:
