@@ -451,3 +451,9 @@ def test_sweep_runs_a_fleet_scenario(tmp_path, capsys):
     assert main(["sweep", "paper-fleet", "--runs", "1", "--planner", "astar", "--workers",
                  "1", "--out", str(tmp_path / "x"), "--no-progress", "-q"]) == 2
     assert "fleet planner" in capsys.readouterr().err
+
+
+def test_validate_lists_every_uas_route(capsys):
+    assert main(["validate", "paper-fleet"]) == 0
+    out = capsys.readouterr().out
+    assert "3 UAS: uas-a 21 -> 22, uas-b 23 -> 22, uas-c 12 -> 19" in out

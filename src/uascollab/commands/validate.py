@@ -30,6 +30,8 @@ def run(args: argparse.Namespace) -> int:
         f"{args.file}: valid scenario {s.name!r}: {s.grid.n_x}x{s.grid.n_y} grid, "
         f"{n_obs} obstacle cells, {len(s.workstations)} workstations, "
         f"{len(s.petri.transitions)} transitions, {len(s.humans)} humans, "
-        f"UAS {s.uas.start} -> {s.uas.goal}"
+        + (f"{len(s.vehicles)} UAS: " + ", ".join(f"{v.name} {v.start} -> {v.goal}"
+                                               for v in s.vehicles)
+           if s.is_fleet else f"UAS {s.uas.start} -> {s.uas.goal}")
     )
     return 0
