@@ -128,16 +128,31 @@ def check(folders: list[str]) -> int:
 
 
 def main(argv: list[str]) -> int:
-    """Print the table of the sweep folders in ``argv`` (or check them, ``--check``)."""
-    if argv[:1] == ["--check"]:
-        return check(argv[1:])
+    """Print the table of the sweep folders in ``argv`` (or check them, ``--check``).
+
+    ``-h`` / ``--help`` or no folder prints the usage; a folder that is not a sweep's
+    is an error message and exit code 2, not a traceback.
+    """
+    from uascollab.errors import UascollabError
+
+    if not argv or argv[0] in ("-h", "--help") or argv == ["--check"]:
+        print(__doc__.split("One row per")[0].strip())
+        return 0 if argv[:1] in (["-h"], ["--help"]) else 2
+    try:
+        if argv[:1] == ["--check"]:
+            return check(argv[1:])
+        return _table(argv)
+    except UascollabError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _table(argv: list[str]) -> int:
+    blocks = [(rows(Path(f)), len(read_results(Path(f)))) for f in argv]  # all read first
     print(HEADER)
-    total = 0
-    for folder in argv:
-        lines = rows(Path(folder))
-        total += len(read_results(Path(folder)))
+    for lines, _ in blocks:
         print("\n".join(lines))
-    print(f"\n{total} runs in total")
+    print(f"\n{sum(n for _, n in blocks)} runs in total")
     return 0
 
 

@@ -96,7 +96,8 @@ SETS = {"px4": write_variants, "fresh": write_fresh_variants, "low": write_low_v
 def main(argv: list[str]) -> int:
     which = argv[0] if argv and argv[0] in SETS else "px4"
     rest = argv[1:] if argv and argv[0] in SETS else argv
-    folder = Path(rest[0]) if rest else Path(tempfile.mkdtemp(prefix=f"{which}-variants-"))
+    folder = (Path(rest[0]).resolve() if rest  # bench runs in FOLDER: absolute paths
+              else Path(tempfile.mkdtemp(prefix=f"{which}-variants-")))
     folder.mkdir(parents=True, exist_ok=True)
     files = SETS[which](folder)
     trajectories = ["circle", "paper"] if which == "px4" else ["circle"]
