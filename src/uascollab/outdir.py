@@ -339,6 +339,20 @@ def _same_file(a: Path, b: PathLike) -> bool:
         return False
 
 
+def refuse_existing(out: PathLike, replace: bool, what: str = "--out") -> None:
+    """Raise :class:`OutputDirError` when ``out`` exists (a file, or a link, dangling or
+    not) and ``replace`` is false: a user's file is never replaced unasked (``--force``).
+
+    The one place of that rule for every single-file output (``fleet-campaign --out``,
+    ``sweep-report --out``, ``map show -o``, ``scenario upgrade --out``, ``petri
+    export -o``).
+    """
+    p = Path(out).expanduser()
+    if not replace and (p.exists() or p.is_symlink()):
+        raise OutputDirError(f"{what} {out}: the file exists; pass --force to replace it "
+                             "(or choose another name)")
+
+
 def check_output_file(out: PathLike, *, inputs: Iterable[PathLike] = (),
                       what: str = "--out", replace: bool = False) -> Path:
     """Raise :class:`OutputDirError` unless ``out`` can be written as a new output file.
@@ -394,9 +408,7 @@ def _check_output_file(p: Path, out: PathLike, inputs: list[PathLike], what: str
     if p.exists() and not p.is_file():
         raise OutputDirError(f"{what} {out}: exists and is not a regular file (a device, "
                              "pipe or socket); give a file name (FILE.json)")
-    if not replace and (p.exists() or p.is_symlink()):
-        raise OutputDirError(f"{what} {out}: the file exists; pass --force to replace it "
-                             "(or choose another name)")
+    refuse_existing(p, replace, what)
     folder = target.parent
     if not folder.exists():
         raise OutputDirError(f"{what} {out}: the folder {folder} does not exist")

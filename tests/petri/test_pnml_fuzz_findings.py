@@ -90,7 +90,11 @@ def test_export_to_unusable_target_exits_2(
     if which == "proc" and not Path(target).exists():
         pytest.skip("no /proc here")
     before = sorted(os.listdir(tmp_path)), sorted(os.listdir(folder))
-    code, out, err = _run(["petri", "export", str(valid), "-o", target], capsys)
+    if which == "proc":  # an existing file: refused unasked, and with --force unwritable
+        code, out, err = _run(["petri", "export", str(valid), "-o", target], capsys)
+        assert code == 2 and "the file exists; pass --force" in _one_line_error(err)
+    force = ["--force"] if which == "proc" else []
+    code, out, err = _run(["petri", "export", str(valid), "-o", target, *force], capsys)
     line = _one_line_error(err)
     assert code == 2 and out == ""
     assert ("empty" in line) if which == "empty" else (repr(target) in line)

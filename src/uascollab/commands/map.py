@@ -174,11 +174,9 @@ def _refuse_existing(target: Path, png: Path, default: bool, force: bool) -> Non
     if png.suffix and png.suffix.lower() != ".png":
         raise UascollabError(f"--out {shown}: map show writes a PNG; give a .png file name "
                              f"(not {short_value(png.suffix)})")
-    if force or not (target.exists() or png.is_symlink()):
-        return
-    where = f"the default output {shown}" if default else f"--out {shown}:"
-    raise UascollabError(f"{where} the file exists; pass --force to replace it"
-                         + ("" if not default else " or -o/--out to choose another PNG"))
+    from uascollab.outdir import refuse_existing
+
+    refuse_existing(png, force, "the default output" if default else "--out")
 
 
 def show_map(file: str, out: str | Path | None = None,

@@ -410,9 +410,10 @@ def run_export(args: argparse.Namespace) -> int:
             f"the output {args.out!r} is the input file {args.file!r}; it is not "
             "overwritten: give another -o"
         )
-    if (args.out is not None and not getattr(args, "force", False)
-            and os.path.isfile(args.out)):  # a regular file, or a link to one
-        raise PetriNetError(f"-o {args.out!r}: the file exists; pass --force to replace it")
+    if args.out is not None and os.path.isfile(args.out):  # a file, or a link to one
+        from uascollab.outdir import refuse_existing
+
+        refuse_existing(args.out, getattr(args, "force", False), "-o")
     text = write_pnml(net, args.out)
     if args.out is None:
         print(text, end="")

@@ -505,9 +505,9 @@ def check_figure_path(path: str | os.PathLike[str], sweep_dir: str | os.PathLike
         if inside:
             raise SweepError(f"{option} {shown}: refused inside the sweep's results folder "
                              "(it must hold only Parquet parts)")
-    if not replace and (p.exists() or p.is_symlink()):
-        raise SweepError(f"{option} {shown}: the file exists; pass --force to replace it "
-                         "(or choose another name)")
+    from uascollab.outdir import refuse_existing
+
+    refuse_existing(p, replace, option)
     try:
         fd, probe = tempfile.mkstemp(prefix=".report-", suffix=".probe", dir=parent)
         os.close(fd)
