@@ -189,3 +189,16 @@ def test_bad_inputs_raise_planning_error() -> None:
         PlannerParams(n_tau=1)
     with pytest.raises(PlanningError, match="gamma"):
         PlannerParams(gamma=1.0)
+
+
+@pytest.mark.parametrize("name", ["mdp", "stochastic-mdp", "astar", "tdastar"])
+def test_everything_blocked_means_hover_never_enter(name: str) -> None:
+    """A 2 x 1 grid, both cells blocked: the only moves that leave go into a blocked cell.
+    The moves off the grid map back to the current cell and used to count as a way out,
+    so `mdp` and `stochastic-mdp` flew into the blocked neighbour (an API fuzz)."""
+    from uascollab.planning import make_planner
+
+    grid = Grid(2, 1)
+    p = make_planner(name, grid, (0, 0), (0, 0), PlannerParams(n_tau=2))
+    step = p.plan(0, (0, 0), None, np.ones(grid.shape, dtype=bool))
+    assert step.next_cell == (0, 0)

@@ -232,10 +232,14 @@ def choose(
     for a, c in enumerate(next_cells):
         if a != STAY and c != here and blocked[c]:
             qq[a] = np.inf
-    if blocked[here] and np.isfinite(np.delete(qq, STAY)).any():
+    leaving = [a for a, c in enumerate(next_cells) if c != here]  # real moves only: an
+    # action that is not allowed maps back to the current cell and is no way out
+    if blocked[here] and any(np.isfinite(qq[a]) for a in leaving):
         # Staying is itself unsafe and a safe move exists: leave.
         qq[[a for a, c in enumerate(next_cells) if c == here]] = np.inf
     a = int(np.argmin(qq))
+    if next_cells[a] == here and not np.isfinite(qq[a]):
+        a = STAY  # every move excluded: hover (O is always allowed)
     return a, a != free_choice
 
 
