@@ -121,8 +121,9 @@ def bandwidth_limit(p: PhysicalParams, control_rate_hz: float, gravity: float = 
     the PX4 SIH vehicle flies at 7-12/s and goes singular at 14/s and at the motors' 16/s
     (``docs/tracking.md``).
     """
-    if not control_rate_hz > 0:
-        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
+    if not 0 < control_rate_hz < float("inf"):
+        raise ControlError(f"control_rate_hz must be positive and finite, got "
+                           f"{control_rate_hz!r}")
     alpha = p.roll_pitch_authority(gravity)
     if not alpha > 0:
         raise ControlError(
@@ -262,6 +263,13 @@ class RobustController:
         self.climb_margin = float(climb_margin)
         if not integral_limit > 0:
             raise ControlError(f"integral_limit must be positive, got {integral_limit}")
+        try:
+            rate = float(control_rate_hz)
+        except (TypeError, ValueError):
+            rate = float("nan")
+        if isinstance(control_rate_hz, bool) or not 0 < rate < float("inf"):
+            raise ControlError(f"control_rate_hz must be a positive finite number, got "
+                               f"{control_rate_hz!r}")
         self.params = params
         self.h = 1.0 / float(control_rate_hz)
         self.gains = gains if gains is not None else default_gains(

@@ -125,9 +125,11 @@ def _parse_int(token: str, what: str, where: str) -> int:
     value = _number(token, what, where)
     if not math.isfinite(value) or value != math.floor(value):
         raise DataError(f"{where}: field {what} is not an integer")
-    if abs(value) > MAX_RECORDED_INT:
+    digits = token.strip().lstrip("+-")
+    exact = int(token) if digits.isdigit() and digits.isascii() else int(value)
+    if abs(exact) > MAX_RECORDED_INT:  # exactly: 2**53 + 1 is not 2**53 as a float
         raise DataError(f"{where}: field {what} is larger than {MAX_RECORDED_INT} in magnitude")
-    return int(value)
+    return exact
 
 
 def _parse_float(token: str, what: str, where: str) -> float:
@@ -165,8 +167,8 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         the file.
     """
     p = Path(os.path.expandvars(str(path)))
-    if not fps > 0:
-        raise DataError(f"fps must be positive, got {fps!r}")
+    if not 1e-6 <= fps <= 1e6:
+        raise DataError(f"fps must be a frame rate in 1e-6..1e6 frames/s, got {fps!r}")
     if "$" in str(p) and not p.exists():
         # A $VAR left in the path: the variable is not set.
         raise DataError(f"{p}: no such file (an environment variable in the path is not "

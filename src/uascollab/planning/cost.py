@@ -21,6 +21,9 @@ from uascollab.errors import PlanningError
 from uascollab.planning.states import StateRegion
 from uascollab.workplace.grid import Grid
 
+#: Largest |heat| accepted (an occupancy is a count of humans; beyond, ``c0 · heat``
+#: summed over the horizon can overflow float32).
+MAX_HEAT = 1.0e12
 
 class CostModel:
     """Cost of Eq. 23 over the bounding box of a state region.
@@ -109,14 +112,22 @@ class CostModel:
         Raises
         ------
         PlanningError
-            On a wrong shape, or a NaN or infinite entry (naming its index: a NaN cell
-            would otherwise win every ``argmin`` and steer the UAS into it).
+            On a wrong shape, a non-real dtype, a NaN or infinite entry (naming its
+            index: a NaN cell would otherwise win every ``argmin`` and steer the UAS into
+            it), or an entry beyond ±:data:`MAX_HEAT` (``c0 · heat`` summed over the
+            horizon would overflow to inf or NaN, even in float32).
         """
         heat = np.asarray(heat)
         want = (self.n_tau, self.grid.n_x, self.grid.n_y)
         if heat.shape != want:
             raise PlanningError(f"heat must have shape {want}, got {heat.shape}")
+        if heat.dtype.kind not in "biuf":
+            raise PlanningError(f"heat must hold real numbers, got dtype {heat.dtype}")
         require_finite(heat, "heat", PlanningError)
+        if heat.size and float(np.abs(heat).max()) > MAX_HEAT:
+            at = np.unravel_index(int(np.argmax(np.abs(heat))), heat.shape)
+            raise PlanningError(f"heat{list(map(int, at))} = {float(heat[at]):g} is beyond "
+                                f"±{MAX_HEAT:g} (an occupancy: the cost would overflow)")
         return heat
 
     def cell_cost(self, heat: NDArray[np.floating] | None, layer: int,

@@ -59,6 +59,12 @@ class FlatOutput:
         return table[order]
 
 
+
+#: Largest |coordinate| of a waypoint, metres (beyond, a difference can overflow).
+MAX_COORDINATE_M = 1.0e12
+#: Shortest segment, seconds (the snap scales as 1 / dt⁴; below it 0 / 0 appears).
+MIN_SEGMENT_S = 1.0e-6
+
 class MinSnapTrajectory:
     """Minimum-snap, rest-to-rest segments through waypoints (Eqs. 33-37).
 
@@ -106,8 +112,14 @@ class MinSnapTrajectory:
                 f"waypoints_m must have shape (K+1, 2) or (K+1, 3), got {wp.shape}"
             )
         require_finite(wp, "waypoints_m", TrajectoryError)
-        if not (np.isfinite(dt) and dt > 0):
-            raise TrajectoryError(f"dt must be positive and finite, got {dt!r}")
+        if wp.size and float(np.abs(wp).max()) > MAX_COORDINATE_M:
+            raise TrajectoryError(
+                f"waypoints_m must lie within ±{MAX_COORDINATE_M:g} m (differences of larger "
+                f"values overflow), got {float(np.abs(wp).max()):g}")
+        if not (np.isfinite(dt) and MIN_SEGMENT_S <= dt):
+            raise TrajectoryError(
+                f"dt must be finite and at least {MIN_SEGMENT_S:g} s (the chain rule divides "
+                f"by dt⁴), got {dt!r}")
         if not np.isfinite(t0):
             raise TrajectoryError(f"t0 must be finite, got {t0!r}")
         if not np.isfinite(yaw):

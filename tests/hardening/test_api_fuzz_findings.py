@@ -1,0 +1,65 @@
+"""Findings of a hypothesis fuzz of the public Python API: finite inputs that gave NaN, a
+raw exception or a silently wrong value now raise the library's own error."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uascollab.errors import ControlError, DataError, TrajectoryError
+
+
+@pytest.mark.parametrize("rate", [0.0, float("inf"), -5.0, float("nan")])
+def test_robust_controller_rate_must_be_positive_and_finite(rate: float) -> None:
+    from uascollab.control.registry import make_controller
+
+    with pytest.raises(ControlError, match="control_rate_hz must be"):
+        make_controller("robust", None, rate)  # 0.0 was a ZeroDivisionError
+
+
+def test_min_snap_refuses_what_overflows() -> None:
+    from uascollab.trajectory import MinSnapTrajectory
+
+    with pytest.raises(TrajectoryError, match="dt must be finite and at least"):
+        MinSnapTrajectory(np.array([[0.0, 0.0], [0.0, 0.0]]), dt=1e-200, z0=1.0)
+    with pytest.raises(TrajectoryError, match="waypoints_m must lie within"):
+        MinSnapTrajectory(np.array([[0.0, -1e308], [0.0, 1e308]]), dt=1.0, z0=1.0)
+    ok = MinSnapTrajectory(np.array([[0.0, 0.0], [1.0, 2.0]]), dt=1e-3, z0=1.0)
+    assert np.all(np.isfinite(ok.evaluate(5e-4).acc))
+
+
+def test_recordings_refuse_a_useless_frame_rate_and_read_frames_exactly(
+    tmp_path: Path,
+) -> None:
+    from uascollab.humans import load_eth_ucy
+
+    p = tmp_path / "r.txt"
+    p.write_text("0 1 0.0 0.0\n10 1 1.0 0.0\n20 1 2.0 0.0\n")
+    for fps in (float("inf"), 1e-320, 0.0):
+        with pytest.raises(DataError, match="fps must be a frame rate"):
+            load_eth_ucy(p, fps=fps)
+    big = tmp_path / "big.txt"
+    big.write_text(f"{2**53 + 1} 1 0.0 0.0\n{2**53} 1 1.0 0.0\n")
+    with pytest.raises(DataError, match="larger than 9007199254740992"):
+        load_eth_ucy(big)  # was read as 2**53 (through a float): "appears twice"
+
+
+@pytest.mark.parametrize("name", ["mdp", "stochastic-mdp", "tdastar"])
+def test_huge_finite_heat_is_refused_not_nan(name: str) -> None:
+    """±1e307 passed the finite check, then overflowed to NaN values (or tdastar's
+    misleading "found no path")."""
+    from uascollab.errors import PlanningError
+    from uascollab.planning import PlannerParams, make_planner
+    from uascollab.workplace import Grid
+
+    grid = Grid(4, 4)
+    p = make_planner(name, grid, (0, 0), (3, 3), PlannerParams(n_tau=3))
+    heat = np.zeros((3, 4, 4))
+    heat[1, 2, 2], heat[2, 1, 1] = 1e307, -1e307
+    with pytest.raises(PlanningError, match=r"heat\[1, 2, 2\] = 1e\+307 is beyond"):
+        p.plan(0, (0, 0), heat)
+    heat[:] = 0.5
+    step = p.plan(0, (0, 0), heat)
+    assert step.value is None or np.isfinite(step.value)
