@@ -63,3 +63,21 @@ def test_huge_finite_heat_is_refused_not_nan(name: str) -> None:
     heat[:] = 0.5
     step = p.plan(0, (0, 0), heat)
     assert step.value is None or np.isfinite(step.value)
+
+
+def test_grid_astar_and_planner_params_name_a_wrong_type() -> None:
+    from uascollab.errors import PlanningError
+    from uascollab.planning import PlannerParams
+    from uascollab.workplace import Grid, astar
+
+    with pytest.raises(ValueError, match="cell_size must be positive and finite"):
+        Grid(3, 3, float("inf"))  # was accepted: to_metres gave inf
+    with pytest.raises(ValueError, match=r"grid n_x must be an integer, got 3\.0"):
+        Grid(3.0, 3)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"start must be a cell of two integers"):
+        astar(Grid(3, 3), (0,), (1, 1))  # type: ignore[arg-type]  # was an IndexError
+    assert len(astar(Grid(3, 3), np.array([0, 0]), (np.int64(2), 2))) == 3  # type: ignore[arg-type]
+    for kwargs, field in (({"n_tau": "5"}, "n_tau"), ({"region_margin": True}, "region_margin"),
+                          ({"gamma": None}, "gamma"), ({"n_tau": float("nan")}, "n_tau")):
+        with pytest.raises(PlanningError, match=f"{field} must be"):
+            PlannerParams(**kwargs)  # type: ignore[arg-type]

@@ -75,6 +75,14 @@ class PlannerParams:
     slip: float = DEFAULTS["planner"]["slip"]
 
     def __post_init__(self) -> None:
+        for name in ("n_tau", "region_margin"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise PlanningError(f"{name} must be an integer, got {v!r}")
+        for name in ("gamma", "c0", "c_g", "c_obs", "slip"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+                raise PlanningError(f"{name} must be a number, got {v!r}")
         if int(self.n_tau) < 2:
             raise PlanningError(f"n_tau must be >= 2, got {self.n_tau}")
         check_gamma(self.gamma)

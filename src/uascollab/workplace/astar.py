@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import heapq
 from itertools import count
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +32,19 @@ _MEMO: dict[tuple[bytes, tuple[int, int], tuple[int, int], tuple[int, int]],
             NDArray[np.int64]] = {}
 _MEMO_MAX = 4096
 
+
+
+def _cell(c: Any, what: str) -> tuple[int, int]:
+    """``c`` as a cell ``(ix, iy)`` of two integers, or a ``ValueError`` naming ``what``."""
+    cells: tuple[Any, ...]
+    try:
+        cells = tuple(c)
+    except TypeError:
+        cells = ()
+    if len(cells) != 2 or any(isinstance(v, bool) or not isinstance(v, int | np.integer)
+                              for v in cells):
+        raise ValueError(f"{what} must be a cell of two integers (ix, iy), got {c!r}")
+    return int(cells[0]), int(cells[1])
 
 def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[np.int64]:
     """Shortest 8-connected path between two free cells.
@@ -58,8 +72,7 @@ def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[
     NoPathError
         If either end is off the grid or an obstacle, or no path joins them.
     """
-    s = (int(start[0]), int(start[1]))
-    g = (int(goal[0]), int(goal[1]))
+    s, g = _cell(start, "start"), _cell(goal, "goal")
     key = (np.ascontiguousarray(grid.obstacles).tobytes(), grid.shape, s, g)
     hit = _MEMO.get(key)
     if hit is not None:

@@ -73,10 +73,14 @@ class Grid:
     obstacles: NDArray[np.bool_] = field(default=None)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
+        for name in ("n_x", "n_y"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise ValueError(f"grid {name} must be an integer, got {v!r}")
         if self.n_x < 1 or self.n_y < 1:
             raise ValueError(f"grid size must be positive, got {self.n_x} x {self.n_y}")
-        if not self.cell_size > 0:
-            raise ValueError(f"cell_size must be positive, got {self.cell_size}")
+        if not 0 < self.cell_size < float("inf"):
+            raise ValueError(f"cell_size must be positive and finite, got {self.cell_size}")
         obs = self.obstacles
         if obs is None:
             obs = np.zeros((self.n_x, self.n_y), dtype=bool)
