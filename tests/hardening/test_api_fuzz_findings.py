@@ -81,3 +81,18 @@ def test_grid_astar_and_planner_params_name_a_wrong_type() -> None:
                           ({"gamma": None}, "gamma"), ({"n_tau": float("nan")}, "n_tau")):
         with pytest.raises(PlanningError, match=f"{field} must be"):
             PlannerParams(**kwargs)  # type: ignore[arg-type]
+
+
+def test_goal_probabilities_names_bad_observations_and_fractional_goals() -> None:
+    from uascollab.errors import ObservationError, PerceptionError
+    from uascollab.perception import make_intention_model
+    from uascollab.workplace import Grid
+
+    m = make_intention_model("paper", Grid(10, 10))
+    origin, goals = np.array([0, 0]), np.array([[1, 1], [5, 5]])
+    with pytest.raises(ObservationError, match="observed must be numbers"):
+        m.goal_probabilities("ab", origin, goals)  # type: ignore[arg-type]
+    with pytest.raises(PerceptionError, match="goals must be integer cells"):
+        m.goal_probabilities(np.array([[0.0, 0.0]]), origin, np.array([[1.7, 2.2], [5, 5]]))
+    p = m.goal_probabilities(np.array([[0.0, 0.0]]), origin, np.array([[1.0, 1.0], [5, 5]]))
+    assert p.shape == (2,) and abs(p.sum() - 1) < 1e-12  # whole-number floats are cells

@@ -118,7 +118,11 @@ def normalise_log(logw: ArrayLike, axis: int = -1) -> NDArray[np.float64]:
 
 def check_observed(observed: ArrayLike, what: str = "observed") -> NDArray[np.float64]:
     """Validate an observation array of shape (T, 2); NaN raises ``ObservationError``."""
-    obs = np.asarray(observed, dtype=np.float64)
+    try:
+        obs = np.asarray(observed, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ObservationError(f"{what} must be numbers of shape (T, 2), got "
+                               f"{type(observed).__name__}") from None
     if obs.ndim != 2 or obs.shape[1] != 2:
         raise ObservationError(f"{what} must have shape (T, 2), got {obs.shape}")
     if np.isnan(obs).any():
@@ -132,6 +136,10 @@ def check_goals(goals: ArrayLike) -> NDArray[np.int64]:
     g = np.asarray(goals)
     if g.ndim != 2 or g.shape[1] != 2 or g.shape[0] < 1:
         raise PerceptionError(f"goals must have shape (n_g, 2) with n_g >= 1, got {g.shape}")
+    if g.dtype.kind not in "iu":  # cells: 1.7 used to become cell 1 without a word
+        if g.dtype.kind != "f" or not np.all(np.isfinite(g)) or np.any(g != np.round(g)):
+            raise PerceptionError(f"goals must be integer cells, got {g.tolist()[:4]}"
+                                  + (" ..." if len(g) > 4 else ""))
     return g.astype(np.int64)
 
 
