@@ -95,3 +95,15 @@ def test_absurd_lengths_refused_before_the_run(tmp_path: Path, path: tuple[Any, 
     code, _, err = cli(["validate", str(p)])
     assert code == 2
     assert field in err and "1000" in err
+
+
+def test_file_loc_drops_only_parts_the_file_does_not_spell() -> None:
+    import yaml
+
+    from uascollab.scenario.loader import file_loc
+
+    root = yaml.compose("motion:\n  model: speed\n  distraction: 0.2\n")
+    assert file_loc(root, ("motion", "paper", "distraction")) == ("motion", "distraction")
+    # a missing key is kept even when some field's value spells it
+    assert file_loc(root, ("motion", "speed")) == ("motion", "speed")
+    assert file_loc(None, ("a", 1, "b")) == ("a", 1, "b")

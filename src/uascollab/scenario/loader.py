@@ -111,8 +111,8 @@ def file_loc(root: yaml.Node | None, loc: Loc) -> Loc:
             continue
         if keys:
             nxt = loc[i + 1] if i + 1 < len(loc) else None
-            tag = any(isinstance(v, yaml.ScalarNode) and v.value == str(part)
-                      for v in keys.values())
+            tag = nxt is not None and any(  # never the last part: a missing key's name
+                isinstance(v, yaml.ScalarNode) and v.value == str(part) for v in keys.values())
             if tag or (isinstance(nxt, str) and nxt in keys):
                 continue  # stay on this mapping
         out.append(part)
