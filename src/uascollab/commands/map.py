@@ -168,7 +168,7 @@ def _write_atomically(target: Path, shown: str, draw: Callable[[Path], object]) 
         tmp.unlink(missing_ok=True)
 
 
-def _refuse_existing(target: Path, png: Path, default: bool, force: bool) -> None:
+def _refuse_existing(png: Path, default: bool, force: bool) -> None:
     """Refuse a name that is not a PNG's, and an existing file unless ``force``."""
     shown = short_value(str(png))
     if png.suffix and png.suffix.lower() != ".png":
@@ -224,7 +224,7 @@ def show_map(file: str, out: str | Path | None = None,
         if gm.pixels.image is not None:
             inputs.append((Path(gm.pixels.image), "the map's image"))
         _refuse_inputs(target, png, default, inputs)
-        _refuse_existing(target, png, default, force)
+        _refuse_existing(png, default, force)
         desc = (f"{src}: {gm.pixels.kind} map, {gm.pixels.width}x{gm.pixels.height} "
                 + (f"pixels at {res} m" if res is not None else "characters")
                 + f" -> {n_x}x{n_y} cells of {gm.cell_size} m, "
@@ -254,7 +254,7 @@ def show_map(file: str, out: str | Path | None = None,
         if image is not None:
             inputs.append((Path(image), "the scenario's map image"))
     _refuse_inputs(target, png, default, inputs)
-    _refuse_existing(target, png, default, force)
+    _refuse_existing(png, default, force)
     where = f" from {Path(s.grid.map).name}" if s.grid.map else ""
     title = f"{s.name}: {grid.n_x} x {grid.n_y} cells{where}"
     _write_atomically(target, shown, lambda tmp: workplace_figure(
