@@ -21,7 +21,7 @@ from uascollab.sim.monitor import (
     segment_separation_m,
     step_safety,
 )
-from uascollab.sim.outcome import STATUSES, StallDetector, run_status
+from uascollab.sim.outcome import STATUSES, StallDetector, is_success, run_status
 from uascollab.workplace import Grid
 
 CLEAN: dict[str, Any] = {
@@ -47,6 +47,30 @@ CLEAN: dict[str, Any] = {
 def test_status_priority(change: dict[str, Any], expected: str) -> None:
     assert run_status(**{**CLEAN, **change}) == expected
     assert expected in STATUSES
+    # Success is the clean arrival only: every case that reached the goal but broke a
+    # safety rule on the way is not a success.
+    assert is_success(expected) is (expected == "reached_goal")
+
+
+def test_sweep_success_is_the_run_success() -> None:
+    """sweep-report's success flag is :func:`is_success` of each run's status, whatever
+    else the row says (an arrival after a collision is a collision, not a success)."""
+    import pyarrow as pa
+
+    from uascollab.sweep import report
+
+    statuses = [*STATUSES, "unsafe", "step_budget_exhausted"]
+    table = pa.table({
+        "planner": ["mdp"] * len(statuses), "status": statuses,
+        "error": pa.array([None] * len(statuses), pa.string()),
+        "min_separation_m": [2.0] * len(statuses), "mns_intrusions": [0] * len(statuses),
+        "planner_ms_median": [1.0] * len(statuses), "planner_ms_max": [1.0] * len(statuses),
+        "reached_goal": [True] * len(statuses),
+    })
+    flags = report.outcomes(table, report.DEFAULT_COLLISION_DISTANCE_M)
+    assert flags["success"].tolist() == [is_success(st) for st in statuses]
+    assert flags["success"].tolist() == [st == "reached_goal" for st in statuses]
+    assert report.DEFAULT_COLLISION_DISTANCE_M == run_status.__kwdefaults__["collision_distance_m"]
 
 
 def test_stall_detector_resets_on_progress_and_on_marking_change() -> None:

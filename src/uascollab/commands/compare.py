@@ -17,6 +17,7 @@ from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
 from uascollab.scenario.schema import MAX_RUN_SEED as MAX_SEED
+from uascollab.sim.outcome import is_success
 from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
 #: Metrics compared, in table order. ``success`` is 1 where the run's status
@@ -63,7 +64,7 @@ def compare_planners(scenario: Any, planners: list[str], seeds: list[int], *, tr
             res = simulate(scenario, planner=planner, seed=seed, record_ticks=False, track=track)
             m = res.metrics
             row = {k: m.get(k) for k in ("planner", "seed", "status", "reached_goal", *COMPARED)}
-            row["success"] = int(m["status"] == "reached_goal")
+            row["success"] = int(is_success(m["status"]))
             row["collision"] = int(m["status"] == "collision")
             rows.append(row)
             if progress is not None and task is not None:

@@ -19,7 +19,7 @@ from uascollab.planning.fleet import FleetParams
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_loop import simulate_fleet_scenario
 from uascollab.sim.fleet_result import FLEET_STATUSES
-from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
+from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 
 #: Per-run columns kept by :func:`fleet_campaign`.
 RUN_KEYS = ("status", "makespan_steps", "sum_path_length_m", "human_uas_collisions",
@@ -31,7 +31,7 @@ RUN_KEYS = ("status", "makespan_steps", "sum_path_length_m", "human_uas_collisio
 def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
                    fleet: FleetParams | None = None, track: bool = False,
                    on_run: Callable[[int], None] | None = None,
-                   collision_distance: float = DEFAULT_COLLISION_DISTANCE_M) -> dict[str, Any]:
+                   collision_distance: float = COLLISION_DISTANCE_M) -> dict[str, Any]:
     """Run ``runs`` seeds of a fleet scenario.
 
     Parameters
@@ -71,11 +71,11 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
                                     record_ticks=False)
         row = {"seed": s, **{k: r.metrics.get(k) for k in RUN_KEYS}}
         rows.append(row)
-        if r.status != "reached_goal":
+        if not is_success(r.status):
             last = r.steps[-1] if r.steps else None
             held = {}
             for n, u in r.per_uas.items():
-                if u["status"] == "reached_goal":
+                if is_success(u["status"]):
                     continue
                 plan = last.plans.get(n) if last is not None else None
                 held[n] = {"status": u["status"], "departed": u["departed"],
@@ -94,7 +94,7 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
 
 
 def summarise_runs(rows: list[dict[str, Any]],
-                   collision_distance: float = DEFAULT_COLLISION_DISTANCE_M) -> dict[str, Any]:
+                   collision_distance: float = COLLISION_DISTANCE_M) -> dict[str, Any]:
     """The campaign totals of per-run rows (:data:`RUN_KEYS`), e.g. of several campaigns
     over consecutive seeds joined together.
 

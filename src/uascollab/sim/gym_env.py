@@ -64,8 +64,8 @@ from uascollab.errors import UascollabError
 from uascollab.planning import CostModel, StateRegion
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop
+from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 from uascollab.sim.result import SimResult
-from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
 
 ENV_ID = "uascollab/UASCollab-v0"
 
@@ -111,7 +111,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
 
     def __init__(self, scenario: Scenario | str = "paper", *, supervised: bool = True,
                  render_mode: str | None = None,
-                 collision_distance_m: float = DEFAULT_COLLISION_DISTANCE_M) -> None:
+                 collision_distance_m: float = COLLISION_DISTANCE_M) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
@@ -201,7 +201,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
             m = lp.result(track=False, record_ticks=False).metrics
             info["status"] = m["status"]
             info["run_min_separation_m"] = m["min_separation_m"]
-            info["is_success"] = m["status"] == "reached_goal"
+            info["is_success"] = is_success(m["status"])
         if self.render_mode == "human":
             self.render()
         return self._obs(), reward, terminated, truncated, info

@@ -55,7 +55,7 @@ from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.fleet_loop import FleetLoop
 from uascollab.sim.gym_env import action_index, close_window, render_env
-from uascollab.sweep.report import DEFAULT_COLLISION_DISTANCE_M
+from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 
 Obs = dict[str, NDArray[Any]]
 
@@ -79,7 +79,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
 
     def __init__(self, scenario: Scenario | str = "paper-fleet", *, supervised: bool = True,
                  render_mode: str | None = None,
-                 collision_distance_m: float = DEFAULT_COLLISION_DISTANCE_M) -> None:
+                 collision_distance_m: float = COLLISION_DISTANCE_M) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
@@ -215,7 +215,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             for n in ending:
                 infos[n]["status"] = m["per_uas"][n]["status"]
                 infos[n]["is_success"] = bool(terminations[n]
-                                              and m["per_uas"][n]["status"] == "reached_goal")
+                                              and is_success(m["per_uas"][n]["status"]))
                 infos[n]["run_min_separation_m"] = m["per_uas"][n]["min_human_separation_m"]
                 if len(ending) == len(acting):
                     infos[n]["fleet_status"] = m["status"]

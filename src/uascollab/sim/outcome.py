@@ -37,6 +37,11 @@ STATUSES = (
     "reached_goal",
 )
 
+#: The one status that counts as a success: the goal reached and nothing unsafe on the
+#: way. A run that arrives after a collision has arrived (``reached_goal`` metric) but
+#: has not succeeded; every success column and flag compares with this.
+SUCCESS_STATUS = "reached_goal"
+
 #: Statuses that mean the run was unsafe.
 UNSAFE_STATUSES = ("collision", "rule5_violation", "obstacle")
 
@@ -112,6 +117,16 @@ def run_status(
     if not reached_goal:
         return "timeout"
     return "reached_goal"
+
+
+def is_success(status: str) -> bool:
+    """Whether a run (or one UAS) with this status succeeded: ``status ==``
+    :data:`SUCCESS_STATUS`.
+
+    >>> is_success("reached_goal"), is_success("collision")
+    (True, False)
+    """
+    return status == SUCCESS_STATUS
 
 
 def worst_status(statuses: Iterable[str]) -> str:

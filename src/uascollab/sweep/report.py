@@ -48,10 +48,12 @@ from numpy.typing import NDArray
 from rich.table import Table
 
 from uascollab.errors import SweepError
+from uascollab.sim.outcome import COLLISION_DISTANCE_M, SUCCESS_STATUS
 
-#: Default collision distance, metres (see the module docstring); along the continuous
-#: flight the MDP keeps 0.67-0.97 m in the worst case on the paper scenario.
-DEFAULT_COLLISION_DISTANCE_M = 0.5
+#: Default collision distance, metres (see the module docstring): the runs' own
+#: :data:`~uascollab.sim.outcome.COLLISION_DISTANCE_M`. Along the continuous flight the
+#: MDP keeps 0.67-0.97 m in the worst case on the paper scenario.
+DEFAULT_COLLISION_DISTANCE_M = COLLISION_DISTANCE_M
 #: Two-sided 95 % normal quantile used by :func:`wilson_interval`.
 Z_95 = 1.959963984540054
 #: Suffixes of the figure file (matplotlib formats); a name without one gets ``.png``.
@@ -238,7 +240,7 @@ def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[An
         close = min_sep < collision_distance
     return {
         "planner": _col(table, "planner", object),
-        "success": status == "reached_goal",
+        "success": status == SUCCESS_STATUS,
         "timeout": (status == "timeout") | (status == "step_budget_exhausted"),
         "deadlock": ((status == "deadlock") | (status == "timeout")
                      | (status == "step_budget_exhausted")),
