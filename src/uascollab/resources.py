@@ -6,7 +6,8 @@ The limit is :data:`DEFAULT_MEMORY_FRACTION` of the machine's physical memory, o
 variable; the command line reports it as bad input (exit code 2) before any
 computation.
 
-Estimates (bytes, per process; a sweep runs one simulation per worker process):
+Estimates (bytes, per process; a sweep runs one simulation per worker process and
+checks ``--workers`` of them together, :func:`uascollab.sweep.runner.check_parallel_memory`):
 
 - planner (:func:`planner_bytes`): the cost and value arrays of the MDP,
   ``2 × n_τ × cells of the state box × itemsize`` (plus the same again for the

@@ -68,3 +68,29 @@ def test_real_sweep_on_pool_and_dask(tmp_path: Path, reference: dict) -> None:
         for k in a:
             if k not in DROP and "_ms" not in k:
                 assert _same(a[k], b[k]), k
+
+
+def test_parallel_runs_are_checked_against_the_memory_limit_together(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each run alone fits, but ``--workers 2`` runs two at once on this machine: the
+    sweep is refused before anything is created when the two together do not fit
+    (an audit noted that the check was per process only)."""
+    from uascollab.errors import SweepError
+    from uascollab.resources import scenario_memory
+    from uascollab.scenario import apply_overrides, load_embedded
+
+    big = apply_overrides(load_embedded("paper"), {"planner.n_tau": 2000})
+    one = sum(scenario_memory(big).values())
+    monkeypatch.setenv("UASCOLLAB_MAX_MEMORY_MB", str(1.5 * one / 2**20))
+    vary = ["planner.n_tau=[50,2000]"]
+    out = tmp_path / "refused"
+    with pytest.raises(SweepError, match=r"--workers 2: .*value 2000.*use --workers 1"):
+        run_sweep("paper", out, runs=2, vary=vary, workers=2)
+    assert not out.exists()
+    with pytest.raises(SweepError, match=r"--workers 2"):
+        run_sweep("paper", out, runs=2, vary=vary, scheduler="local-dask", workers=2)
+    assert not out.exists()
+    # One worker, or one run in all, fits: the same sweep runs.
+    outcome = run_sweep("paper", tmp_path / "one", runs=1, vary=["planner.n_tau=[2000]"],
+                        workers=2)
+    assert outcome.completed == 1

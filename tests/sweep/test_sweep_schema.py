@@ -76,7 +76,7 @@ def test_default_run_function_schema_units_and_provenance(
     # run 2 asks for n_tau = 0, rejected by the scenario schema inside the worker: a
     # failed run in the last part (the up-front check of every --vary value, which
     # refuses it before the sweep, is switched off to get a run that fails in a worker)
-    monkeypatch.setattr(uascollab.sweep.runner, "check_vary_values", lambda config: None)
+    monkeypatch.setattr(uascollab.sweep.runner, "check_vary_values", lambda config: (0.0, "run 0"))
     run_sweep("warehouse", out, runs=3, vary=["planner.n_tau=[6,6,0]"], workers=1,
               batch_size=1)
     frame = _check_three_readers(out, 3)

@@ -112,7 +112,7 @@ def _checked_values(spec: VarySpec) -> list[Any]:
     return values
 
 
-def check_vary_values(config: SweepConfig) -> None:
+def check_vary_values(config: SweepConfig) -> tuple[float, str]:
     """Apply every listed value of every enumerated or ``choice`` option up front.
 
     Each value is applied, in turn, with the other options at their values of run 0,
@@ -121,24 +121,71 @@ def check_vary_values(config: SweepConfig) -> None:
     have their ends and extremes checked; ``uniform``, ``normal`` and ``randint`` are
     drawn per run and not checked here.
 
+    Returns
+    -------
+    bytes : float
+        The largest memory estimate of one run over the scenarios checked (run 0's and
+        each value's; :func:`uascollab.resources.scenario_memory`).
+    which : str
+        The run it belongs to (``"run 0"`` or ``"--vary NAME: value V"``).
+
     Raises
     ------
     ScenarioError
         Naming the option and the (shortened) value.
     """
+    from uascollab.resources import scenario_memory
+
     first = config.run_specs_for(0)[0]
+    worst = (0.0, "run 0")
     base = dict(first.overrides)
     for spec in config.vary:
         if spec.kind not in ("list", "range", "linspace", "choice"):
             continue
         for value in _checked_values(spec):
             overrides = tuple({**base, spec.name: value}.items())
+            head = f"--vary {short(spec.text or spec.name, 80)}: value {short(value)}"
             try:
-                check_simulation(RunSpec(0, first.seed, first.planner, first.scenario,
-                                         overrides))
+                scenario = check_simulation(RunSpec(0, first.seed, first.planner,
+                                                    first.scenario, overrides))
             except ScenarioError as exc:
-                head = f"--vary {short(spec.text or spec.name, 80)}: value {short(value)}"
                 raise ScenarioError([f"{head}: {m}" for m in exc.messages]) from None
+            worst = max(worst, (sum(scenario_memory(scenario).values()), head),
+                        key=lambda w: w[0])
+    run0 = (sum(scenario_memory(check_simulation(first)).values()), "run 0")
+    return max(worst, run0, key=lambda w: w[0])
+
+
+def check_parallel_memory(one_run: float, which: str, parallel: int) -> None:
+    """Refuse a sweep whose ``parallel`` simultaneous runs on this machine would exceed
+    the memory limit together (each run alone is checked when its scenario loads).
+
+    Parameters
+    ----------
+    one_run : float
+        Estimated bytes of the largest run (:func:`check_vary_values`).
+    which : str
+        That run, for the message.
+    parallel : int
+        Runs at a time on this machine: local workers, or a ``local-dask`` cluster's.
+
+    Raises
+    ------
+    SweepError
+        Naming ``--workers``, the estimate, the limit and how many workers fit.
+    """
+    from uascollab.resources import MAX_MEMORY_ENV, _mib, memory_limit_bytes
+
+    limit = memory_limit_bytes()
+    if parallel <= 1 or one_run * parallel <= limit:
+        return
+    fit = int(limit // one_run) if one_run > 0 else parallel
+    raise SweepError(
+        f"--workers {parallel}: {parallel} runs at a time would need about "
+        f"{_mib(one_run * parallel)} ({_mib(one_run)} each, the largest being {which}), "
+        f"more than the memory limit {_mib(limit)}; use --workers {max(fit, 1)} or fewer, "
+        f"or set {MAX_MEMORY_ENV} to change the limit"
+    )
 
 
 def check_out_name(out: Path) -> None:
@@ -296,12 +343,13 @@ def run_sweep(
                 f"run function {config.run_fn} cannot be sent to worker processes "
                 f"(it must be a module-level function): {exc}"
             ) from None
-    if run_fn is None:
-        check_vary_values(config)
-        check_simulation(config.run_specs_for(0)[0])
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1:
         raise SweepError(f"--workers must be >= 1, got {n_workers}")
+    if run_fn is None:
+        one_run, which = check_vary_values(config)
+        if scheduler is None or scheduler == "local-dask":  # runs share this machine
+            check_parallel_memory(one_run, which, min(n_workers, config.total))
     out = Path(out)
     check_out_name(out)
     meta = {"version": __version__, "argv": list(sys.argv), "created": time.time()}

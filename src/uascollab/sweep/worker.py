@@ -103,8 +103,13 @@ def _check_fleet_planner(spec: RunSpec) -> None:
                          "--planner mdp")
 
 
-def check_simulation(spec: RunSpec) -> None:
+def check_simulation(spec: RunSpec) -> Any:
     """Fail fast in the parent process before a sweep of :func:`simulate_run` starts.
+
+    Returns
+    -------
+    Scenario
+        The run's scenario, overrides applied.
 
     Raises
     ------
@@ -122,6 +127,7 @@ def check_simulation(spec: RunSpec) -> None:
     scenario = _run_scenario(spec.scenario, spec.overrides)
     if scenario.is_fleet:
         _check_fleet_planner(spec)
+    return scenario
 
 
 def load_run_fn(text: str) -> RunFn:
