@@ -126,3 +126,42 @@ def test_controller_control_is_eq43_with_feedforward() -> None:
     np.testing.assert_allclose(u, np.linalg.solve(m1, w - m2), rtol=1e-9, atol=1e-12)
     with pytest.raises(ControlError, match="integrator"):
         track(traj, integrator="euler")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("psi0", "psi_d"), [(-3.0, 3.0), (3.0, -3.0), (0.1, 0.1 + 2 * np.pi),
+                                             (-3.1, 3.1)])
+def test_yaw_turns_the_short_way(psi0: float, psi_d: float) -> None:
+    """A yaw reference across ±π is reached by the short turn (an audit found Eq. 42's
+    literal ``ψ_d - ψ`` turning 6.0 rad at up to 7.7 rad/s for a 0.28 rad change)."""
+    short = (psi_d - psi0 + np.pi) % (2 * np.pi) - np.pi  # the turn needed, independently
+    tr = MinSnapTrajectory([[0.0, 0.0], [0.0, 0.0]], dt=10.0, z0=1.0, yaw=psi_d)
+    res = track(tr, params=PARAMS, x0=hover_state([0.0, 0.0, 1.0], yaw=psi0, params=PARAMS))
+    assert res.status == "ok"
+    turned = res.x[-1, 8] - psi0
+    assert turned == pytest.approx(short, abs=1e-6)
+    assert np.max(np.abs(res.x[:, 8] - psi0)) <= abs(short) + 1e-3  # never the long way
+    assert np.max(np.abs(res.x[:, 11])) < 1.0
+
+
+def test_both_laws_feed_back_the_wrapped_yaw_error() -> None:
+    """At hover with ψ = -3 and ψ_d = 3 both laws command the yaw acceleration of the
+    same 0.283 rad error taken without crossing ±π."""
+    from uascollab.control.robust import RobustController
+    from uascollab.vehicle.config import VehicleConfig
+
+    x = np.zeros(14)
+    x[2], x[8], x[12] = 1.0, -3.0, PARAMS.mass * 9.81
+    z_across, z_plain = np.zeros(14), np.zeros(14)
+    z_across[2] = z_plain[2] = 1.0
+    z_across[12] = 3.0                       # 2π - 6 = 0.283 rad below ψ, across -π
+    z_plain[12] = -3.0 - (2 * np.pi - 6.0)   # the same error, no crossing
+    fl = FeedbackLinearizationController(PARAMS)
+    u_a, u_p = fl.input_from_vectors(x, z_across, np.zeros(4)), fl.input_from_vectors(
+        x, z_plain, np.zeros(4))
+    assert u_a is not None and u_p is not None
+    assert u_a[3] < 0.0 and u_a == pytest.approx(u_p, rel=1e-9, abs=1e-12)
+    phys = VehicleConfig.model_validate({"params": "crazyflie"}).resolved_params()
+    r_a = RobustController(phys, 100.0).step(x, z_across, np.zeros(4))
+    r_p = RobustController(phys, 100.0).step(x, z_plain, np.zeros(4))
+    assert r_a is not None and r_p is not None
+    assert r_a[3] < 0.0 and r_a == pytest.approx(r_p, rel=1e-9, abs=1e-12)

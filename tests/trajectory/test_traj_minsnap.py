@@ -101,3 +101,22 @@ def test_rejects_bad_input(wp: np.ndarray, kwargs: dict, match: str) -> None:
 def test_nan_time_rejected() -> None:
     with pytest.raises(TrajectoryError, match="NaN"):
         MinSnapTrajectory(WAYPOINTS, 5.0, 1.0).evaluate(np.nan)
+
+
+@pytest.mark.parametrize(("kw", "name"), [
+    ({"dt": [1.0, 10.0]}, "dt"), ({"dt": "5"}, "dt"), ({"dt": True}, "dt"),
+    ({"dt": 5.0, "t0": "0"}, "t0"), ({"dt": 5.0, "yaw": [1.0]}, "yaw"),
+    ({"dt": 5.0, "z0": "1"}, "z0"), ({"dt": 1 + 2j}, "dt"),
+])
+def test_scalar_arguments_are_refused_with_their_name(kw: dict, name: str) -> None:
+    """A list of durations, a string or a boolean is one clear TrajectoryError naming the
+    argument (a list of dt raised numpy's "truth value of an array is ambiguous")."""
+    with pytest.raises(TrajectoryError, match=rf"^{name} must be one real number"):
+        MinSnapTrajectory([[0.0, 0.0], [1.0, 0.0], [2.0, 3.0]], **{"z0": 1.0, **kw})
+
+
+def test_numpy_scalars_are_accepted() -> None:
+    a = MinSnapTrajectory([[0.0, 0.0], [1.0, 0.0]], dt=np.float32(2.0), z0=np.int64(1),
+                          t0=np.array(0.5))
+    b = MinSnapTrajectory([[0.0, 0.0], [1.0, 0.0]], dt=2.0, z0=1.0, t0=0.5)
+    assert a.evaluate([1.5]).pos == pytest.approx(b.evaluate([1.5]).pos)

@@ -18,7 +18,7 @@ State order ``[x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇ f ḟ]``, input ``u = [f
 
 from __future__ import annotations
 
-from math import cos, sin, sqrt
+from math import atan2, cos, sin, sqrt
 
 import numba
 import numpy as np
@@ -88,6 +88,16 @@ def invert_eq43(m: float, fe: float, fd: float, cf: float, ct: float, cp: float,
     return f_dd, phi_dd, theta_dd, psi_dd
 
 
+def yaw_error(e: float) -> float:
+    """A yaw error ``ψ_d - ψ`` (rad) as the equivalent angle in ``[-π, π]``.
+
+    Eq. 42 uses ``ψ_d - ψ`` as it is, and ``ψ`` is a continuous state: with ``ψ_d = 3``
+    and ``ψ = -3`` the vehicle would turn 6 rad the long way round instead of 0.28 rad.
+    Both laws feed back the wrapped error, which equals Eq. 42's while ``|ψ_d - ψ| < π``.
+    """
+    return atan2(sin(e), cos(e))
+
+
 def fl_law(x: NDArray[np.float64], z_d: NDArray[np.float64], w_d: NDArray[np.float64],
            gi: NDArray[np.int64], gj: NDArray[np.int64], gk: NDArray[np.float64],
            m: float, g: float, min_thrust: float, min_cos: float,
@@ -116,7 +126,8 @@ def fl_law(x: NDArray[np.float64], z_d: NDArray[np.float64], w_d: NDArray[np.flo
     w0, w1, w2, w3 = w_d[0], w_d[1], w_d[2], w_d[3]
     for n in range(len(gi)):  # w = w_d + K_U (z_d - z), non-zero gains only
         j = gj[n]
-        d = gk[n] * (z_d[j] - z[j])
+        e = z_d[j] - z[j]
+        d = gk[n] * (yaw_error(e) if j == 12 else e)
         i = gi[n]
         if i == 0:
             w0 += d
@@ -272,7 +283,7 @@ def robust_law(x: NDArray[np.float64], z_d: NDArray[np.float64], w_d: NDArray[np
     w0 = a2x + kb * (a1x - jex) + ka * (acx - ax)
     w1 = a2y + kb * (a1y - jey) + ka * (acy - ay)
     w2 = a2z + kb * (a1z - jez) + ka * (acz - az)
-    psi_dd = psi_ff + kpsi1 * (psi_d_dot - wp) + kpsi0 * (r3 - x[8])
+    psi_dd = psi_ff + kpsi1 * (psi_d_dot - wp) + kpsi0 * yaw_error(r3 - x[8])
     # model inversion (Eqs. 40-43) with the thrust floor
     fe = f if f > f_floor else f_floor
     u[0], u[1], u[2], u[3] = invert_eq43(m, fe, fd, cf, ct, cp, sf, st, sp, wf, wt, wp,
@@ -282,5 +293,6 @@ def robust_law(x: NDArray[np.float64], z_d: NDArray[np.float64], w_d: NDArray[np
 
 _jit = numba.njit(cache=True, nogil=True)
 invert_eq43 = _jit(invert_eq43)
+yaw_error = _jit(yaw_error)
 fl_law = _jit(fl_law)
 robust_law = _jit(robust_law)

@@ -65,6 +65,25 @@ MAX_COORDINATE_M = 1.0e12
 #: Shortest segment, seconds (the snap scales as 1 / dt⁴; below it 0 / 0 appears).
 MIN_SEGMENT_S = 1.0e-6
 
+def _real_scalar(value: object, name: str) -> float:
+    """``value`` as a float if it is one real number (a Python or NumPy int or float,
+    or a 0-d array of one), else :class:`TrajectoryError` naming ``name``.
+
+    One ``dt`` for every segment is the paper's (Δt constant, after Eq. 33); a list of
+    durations, a string or a boolean is refused rather than misread.
+    """
+    arr = np.asarray(value) if not isinstance(value, str | bytes) else None
+    if (arr is None or arr.ndim != 0 or isinstance(value, bool | np.bool_)
+            or arr.dtype.kind not in "iuf"):
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        raise TrajectoryError(
+            f"{name} must be one real number, got {shown}"
+            + (" (one duration for every segment: for durations that differ, chain "
+               "one-segment trajectories with their own dt and t0)"
+               if name == "dt" and arr is not None and arr.ndim == 1 else ""))
+    return float(arr)
+
+
 class MinSnapTrajectory:
     """Minimum-snap, rest-to-rest segments through waypoints (Eqs. 33-37).
 
@@ -112,6 +131,8 @@ class MinSnapTrajectory:
                 f"waypoints_m must have shape (K+1, 2) or (K+1, 3), got {wp.shape}"
             )
         require_finite(wp, "waypoints_m", TrajectoryError)
+        dt, t0, yaw = (_real_scalar(v, name) for v, name in ((dt, "dt"), (t0, "t0"), (yaw, "yaw")))
+        z0 = None if z0 is None else _real_scalar(z0, "z0")
         if wp.size and float(np.abs(wp).max()) > MAX_COORDINATE_M:
             raise TrajectoryError(
                 f"waypoints_m must lie within ±{MAX_COORDINATE_M:g} m (differences of larger "

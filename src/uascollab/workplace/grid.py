@@ -114,7 +114,13 @@ class Grid:
         return inside & ~self.obstacles[ix, iy]
 
     def to_metres(self, cells: ArrayLike) -> NDArray[np.float64]:
-        """Centre of each cell in metres, shape (..., 2): ``(index + 1) * cell_size``."""
+        """Position of each cell in metres, shape (..., 2): ``(index + 1) * cell_size``.
+
+        That is the paper's 1-based cell number times the cell size (Eq. 33 with ``r̄``
+        in cells; ``docs/CONVENTIONS.md``): cell ``(0, 0)`` is at ``(s, s)``. Read as a
+        centre, cell ``i`` spans ``[(i + 0.5) s, (i + 1.5) s]``; it is not
+        ``(i + 0.5) s``.
+        """
         return (np.asarray(cells, dtype=np.float64) + 1.0) * self.cell_size
 
     def to_cell(self, xy: ArrayLike) -> NDArray[np.int64]:
