@@ -56,6 +56,24 @@ def test_check_limit_reached_exits_1(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "UNKNOWN" in capsys.readouterr().out
 
 
+def test_token_bound_stops_the_check_with_its_verdict(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Humans pumped into a UAS's workstation: Rule 5 breaks after two arrivals; the
+    exploration then reaches the int16 bound. The check says UNSAFE (exit 1) and why it
+    stopped, where it used to exit 2 as for an unbounded net without a verdict."""
+    from uascollab.petri import PetriNet
+
+    path = tmp_path / "pump.pnml"
+    write_pnml(PetriNet(["ws"], ["arrive"], [("arrive", "ws", 1)], [], {}, {"ws": 1}), path)
+    assert main(["petri", "check", str(path)]) == 1
+    out = " ".join(capsys.readouterr().out.split())
+    assert "(stopped at the int16 token bound); Rule 5: UNSAFE" in out
+    assert main(["petri", "check", str(path), "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["unsupervised"]["safe"] is False and "32767" in doc["unsupervised"]["overflow"]
+    assert [s["transition"] for s in doc["unsupervised"]["counterexample"]] == ["arrive"] * 2
+
+
 def test_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.pnml"
     bad.write_text("<pnml><net", encoding="utf-8")

@@ -158,3 +158,46 @@ def test_modes_listed_per_kind(paper_net: PetriNet) -> None:
     kinds = {(paper_net.transitions[m.transition], m.kind) for m in paper_net.modes}
     assert ("u21_22", Kind.UAS) in kinds and ("u21_22", Kind.HUMAN) not in kinds
     assert len(kinds) == len(paper_net.transitions)  # every paper transition has one kind
+
+
+def test_a_full_place_no_firing_adds_to_is_not_an_overflow() -> None:
+    """A place at the int16 maximum that no firing adds to (or one a cycle only refills
+    to its old count) is bounded: explored completely (an audit found these refused as
+    "unbounded" because the largest count and the largest output weight were added
+    across different places)."""
+    ring = [("a", "t", 1), ("t", "b", 1), ("b", "r", 1), ("r", "a", 1)]
+    static = PetriNet(["store", "a", "b"], ["t", "r"], ring, [], {"store": 32767, "a": 1}, {})
+    g = explore(static, limit=1000)
+    assert (g.n_markings, g.truncated, g.overflow) == (2, False, "")  # a or b holds the 1
+    cycle = PetriNet(["store", "c"], ["take", "back"],
+                     [("store", "take", 1), ("take", "c", 1), ("c", "back", 1),
+                      ("back", "store", 1)], [], {"store": 32767}, {})
+    g = explore(cycle, limit=10**5)
+    assert (g.n_markings, g.truncated) == (32768, False)  # store + c = 32767: c in 0..32767
+    spin = PetriNet(["store"], ["spin"], [("store", "spin", 1), ("spin", "store", 1)], [],
+                    {"store": 32767}, {})
+    assert explore(spin, limit=1000).n_markings == 1
+    heavy = PetriNet(["store", "a", "b"], ["t", "r"],
+                     [("a", "t", 800), ("t", "b", 800), ("b", "r", 800), ("r", "a", 800)],
+                     [], {"store": 32000, "a": 800}, {})
+    assert explore(heavy, limit=1000).n_markings == 2
+
+
+def test_overflow_stops_check_safety_and_keeps_a_proof_of_unsafe() -> None:
+    """A source transition pumping humans into a UAS's workstation: Rule 5 breaks after
+    two arrivals (two humans with the UAS, hand count), long before 32767 humans. The
+    exploration stops at the token bound, and the verdict is still UNSAFE."""
+    net = PetriNet(["ws"], ["arrive"], [("arrive", "ws", 1)], [], {}, {"ws": 1})
+    with pytest.raises(PetriNetError, match="more than 32767 human tokens on place 'ws'"):
+        explore(net, limit=10**6)
+    g = explore(net, limit=10**6, on_overflow="stop")
+    assert g.truncated and "32767" in g.overflow
+    assert g.n_markings == 32768  # 0..32767 humans at ws, each one marking
+    rep = check_safety(net, limit=10**6)
+    assert rep.safe is False and rep.truncated and rep.overflow
+    assert [t for t, _ in rep.counterexample or []] == ["arrive", "arrive"]
+    assert rep.as_dict()["overflow"] == rep.overflow
+    # without a violation the verdict is UNKNOWN, and says why
+    quiet = PetriNet(["ws"], ["arrive"], [("arrive", "ws", 1)], [], {}, {})
+    rep = check_safety(quiet, limit=10**6)
+    assert rep.safe is None and "int16 token bound" in rep.message

@@ -180,8 +180,14 @@ def _max_input(parser: Any) -> None:
     )
 
 
+def _stop_text(report: SafetyReport) -> str:
+    """Why an exploration is partial: the limit, or the int16 token bound."""
+    return "stopped at the int16 token bound" if report.overflow else "limit reached"
+
+
 def _verdict_text(report: SafetyReport) -> str:
-    return {True: "SAFE", False: "UNSAFE", None: "UNKNOWN (limit reached)"}[report.safe]
+    unknown = f"UNKNOWN ({_stop_text(report)})"
+    return {True: "SAFE", False: "UNSAFE", None: unknown}[report.safe]
 
 
 def run_check(args: argparse.Namespace) -> int:
@@ -266,7 +272,7 @@ def run_check(args: argparse.Namespace) -> int:
     for label, rep in (("unsupervised", plain), ("supervised (Rule-5 supervisor)", sup)):
         console.print(
             f"{label}: {rep.n_markings} reachable marking(s)"
-            f"{' (limit reached)' if rep.truncated else ''}; Rule 5: {_verdict_text(rep)}"
+            f"{f' ({_stop_text(rep)})' if rep.truncated else ''}; Rule 5: {_verdict_text(rep)}"
         )
         if rep.safe is False and rep.counterexample is not None:
             console.print(

@@ -11,7 +11,7 @@ markings). Parent pointers give a shortest firing sequence to any marking.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,6 +64,10 @@ class ReachabilityGraph:
         Whether the Rule-5 supervisor was applied.
     limit : int
         The limit used.
+    overflow : str
+        Empty, or why the exploration stopped short of the limit: a firing would have put
+        more than 32767 tokens on a place (``explore(..., on_overflow="stop")``; then
+        ``truncated`` is True too).
     """
 
     net: PetriNet
@@ -74,6 +78,7 @@ class ReachabilityGraph:
     truncated: bool
     supervised: bool
     limit: int
+    overflow: str = ""
 
     @property
     def n_markings(self) -> int:
@@ -119,6 +124,7 @@ def explore(
     max_bytes: int | None = None,
     reserve_per_marking: int = 0,
     reserve_per_edge: int = 0,
+    on_overflow: Literal["raise", "stop"] = "raise",
 ) -> ReachabilityGraph:
     """Explore the reachable markings breadth-first.
 
@@ -146,6 +152,12 @@ def explore(
         large for the whole analysis is refused early. The edges of markings found but
         not expanded yet are reserved too, each marking counted with the most firings
         an explored marking enables.
+    on_overflow : {"raise", "stop"}, optional
+        What to do when a firing from an explored marking would put more than 32767
+        tokens on a place (markings are int16): raise :class:`PetriNetError`, or stop
+        there as at the limit (``truncated`` and ``overflow`` set; the markings found
+        so far are kept). Only firings that really pass the bound count: a place
+        holding 32767 tokens that no firing adds to is fine.
 
     Returns
     -------
@@ -154,10 +166,10 @@ def explore(
     Raises
     ------
     PetriNetError
-        If ``limit < 1``, if a token count would pass 32767 (the net is then almost
-        surely unbounded: lower ``limit``), or if the estimated memory passes
-        ``max_bytes`` (the message gives the estimate, the limit and how many
-        markings fit).
+        If ``limit < 1``, if a token count would pass 32767 and ``on_overflow`` is
+        ``"raise"`` (the net is then almost surely unbounded: lower ``limit``), or if
+        the estimated memory passes ``max_bytes`` (the message gives the estimate, the
+        limit and how many markings fit).
     """
     if isinstance(limit, bool) or not isinstance(limit, int | np.integer) or limit < 1:
         raise PetriNetError(f"reachability limit must be an integer >= 1, got {limit!r}")
@@ -227,17 +239,24 @@ def explore(
             net, total, need, budget, per + transient_per + degree_bound * per_edge
         )
 
+    if on_overflow not in ("raise", "stop"):
+        raise PetriNetError(f"on_overflow must be 'raise' or 'stop', got {on_overflow!r}")
+    overflow = ""
+
+    def overflow_text(col: int, total: int) -> str:
+        who = "human" if col < n else "UAS"
+        return (
+            f"a firing would put more than {_MAX_TOKENS} {who} tokens on place "
+            f"{net.places[col % n]!r} (markings are int16) after {total} markings: the "
+            "net is unbounded, or bounded above what is supported; if it is unbounded, "
+            "a lower --limit ends the exploration first (UNDECIDED)"
+        )
+
     while frontier.shape[0] and not truncated:
         colmax = frontier.max(axis=0)
-        if n and int(colmax.max()) + max_post > _MAX_TOKENS:
-            col = int(np.argmax(colmax))
-            who = "human" if col < n else "UAS"
-            raise PetriNetError(
-                f"a firing could put more than {_MAX_TOKENS} {who} tokens on place "
-                f"{net.places[col % n]!r} (markings are int16) after {count} markings: the "
-                "net is unbounded, or bounded above what is supported; if it is unbounded, "
-                "a lower --limit ends the exploration first (UNDECIDED)"
-            )
+        # Fast path: no firing of this level can pass the int16 bound. Otherwise the
+        # modes that could are fired in int32 and their successors checked exactly.
+        near_bound = bool(n) and int(colmax.max()) + max_post > _MAX_TOKENS
         frontier_n = frontier.shape[0]
         transient = frontier_n * transient_per
         need = estimate(count, 0, frontier_n, transient)
@@ -252,7 +271,19 @@ def explore(
         candidates = np.flatnonzero(~blocked)
         for mode_id in candidates:
             mode = modes[mode_id]
-            rows, succ = apply_mode(frontier, mode, n)
+            if near_bound and mode.post_cols.size and np.any(
+                colmax[mode.post_cols].astype(np.int64) + mode.post_vals > _MAX_TOKENS
+            ):
+                rows, wide = apply_mode(frontier.astype(np.int32), mode, n)
+                if wide.size and int(wide.max()) > _MAX_TOKENS:
+                    overflow = overflow_text(int(np.argmax(wide.max(axis=0))), count + found)
+                    if on_overflow == "raise":
+                        raise PetriNetError(overflow)
+                    truncated = True
+                    break
+                succ = cast(NDArray[np.int16], wide.astype(_DTYPE))
+            else:
+                rows, succ = apply_mode(frontier, mode, n)
             if rows.size == 0:
                 continue
             if supervised:
@@ -306,6 +337,7 @@ def explore(
         truncated=truncated,
         supervised=supervised,
         limit=int(limit),
+        overflow=overflow,
     )
 
 
@@ -333,6 +365,10 @@ class SafetyReport:
         Whether the Rule-5 supervisor was applied.
     limit : int
         The limit used.
+    overflow : str
+        Empty, or why the exploration stopped before the limit: a firing would have put
+        more than 32767 tokens on a place (see :func:`explore`); ``truncated`` is then
+        True, and the verdict is UNSAFE if a violation was found before, else UNKNOWN.
     """
 
     n_markings: int
@@ -344,6 +380,7 @@ class SafetyReport:
     supervised: bool
     limit: int
     graph: ReachabilityGraph | None = field(default=None, repr=False, compare=False)
+    overflow: str = ""
 
     @property
     def message(self) -> str:
@@ -355,6 +392,11 @@ class SafetyReport:
             return (
                 f"{head}; UNSAFE: Rule 5 broken at place(s) {self.violation_places} after "
                 f"{len(self.counterexample or [])} firing(s): [{steps}]"
+            )
+        if self.safe is None and self.overflow:
+            return (
+                f"{head}; the exploration stopped at the int16 token bound and no Rule-5 "
+                f"violation among them: safety UNKNOWN ({self.overflow})"
             )
         if self.safe is None:
             return (
@@ -370,6 +412,7 @@ class SafetyReport:
             "n_markings": self.n_markings,
             "truncated": self.truncated,
             "limit": self.limit,
+            "overflow": self.overflow or None,
             "safe": self.safe,
             "counterexample": None
             if self.counterexample is None
@@ -404,7 +447,10 @@ def check_safety(
     -------
     SafetyReport
         With a shortest counterexample when the net is unsafe (breadth-first order
-        reaches a violation first along a shortest sequence).
+        reaches a violation first along a shortest sequence). A firing that would pass
+        32767 tokens at a place stops the exploration as the limit does
+        (``explore(..., on_overflow="stop")``; ``overflow`` says so): a violation found
+        before it is still a proof of UNSAFE.
     """
     graph = explore(
         net,
@@ -413,6 +459,7 @@ def check_safety(
         max_bytes=max_bytes,
         reserve_per_marking=reserve_per_marking,
         reserve_per_edge=reserve_per_edge,
+        on_overflow="stop",
     )
     bad = np.flatnonzero(graph.rule5_violating())
     if bad.size:
@@ -428,6 +475,7 @@ def check_safety(
             supervised=supervised,
             limit=int(limit),
             graph=graph,
+            overflow=graph.overflow,
         )
     return SafetyReport(
         n_markings=graph.n_markings,
@@ -439,4 +487,5 @@ def check_safety(
         supervised=supervised,
         limit=int(limit),
         graph=graph,
+        overflow=graph.overflow,
     )
