@@ -281,7 +281,7 @@ def explore(
                         raise PetriNetError(overflow)
                     truncated = True
                     break
-                succ = cast(NDArray[np.int16], wide.astype(_DTYPE))
+                succ: NDArray[np.integer] = wide.astype(_DTYPE)
             else:
                 rows, succ = apply_mode(frontier, mode, n)
             if rows.size == 0:

@@ -12,15 +12,20 @@ worker died more often is recorded with an error saying so.
 
 *Dask* (:func:`run_dask`): ``dask.distributed`` is imported only here, lazily. The
 scheduler reschedules the tasks of a dead worker by itself (up to its
-``allowed-failures``) and ``retries=max_retries`` is passed to ``Client.submit``; a run
-that still fails (``KilledWorker``) is recorded with that error.
+``allowed-failures``: ``max_retries`` on a ``local-dask`` cluster, the scheduler's own
+setting on a remote one); a run it gives up on (``KilledWorker``) is run again alone at
+the end and recorded as failed only if its worker dies again. A scheduler that goes
+away stops the sweep with the runs recorded so far kept (resumable).
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
+import threading
 import uuid
+import warnings
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -159,23 +164,105 @@ def _import_distributed() -> Any:
     return distributed
 
 
-def dask_client(scheduler: Any, workers: int | None) -> tuple[Any, Callable[[], None]]:
+#: Seconds a scheduler has to complete Dask's handshake before ``--scheduler`` is refused.
+CONNECT_TIMEOUT_S = 20.0
+
+#: Seconds to wait for a scheduler's first worker before the sweep is refused.
+WORKER_WAIT_S = 60.0
+
+#: Seconds between checks, while runs are in flight, that the scheduler is still there.
+POLL_S = 1.0
+
+
+def _check_address(scheduler: str) -> None:
+    """Refuse an address whose port is not a port, before any connection attempt."""
+    rest = scheduler.split("://", 1)[-1]
+    host, sep, port = rest.rpartition(":")
+    if sep and host and port.isdigit() and not 1 <= int(port) <= 65535:
+        raise SweepError(f"--scheduler {scheduler!r}: port {port} is not in 1..65535")
+
+
+def _connect(distributed: Any, scheduler: str) -> Any:
+    """``distributed.Client(scheduler)`` under our own deadline.
+
+    Dask's ``timeout`` covers opening the connection, not the handshake: a listener that
+    is not a Dask scheduler (an HTTP server, a silent port) made the client wait for
+    ever or fail with a ``MemoryError`` reading its reply as a message length.
+    """
+    result: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            result["client"] = distributed.Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except BaseException as exc:
+            result["error"] = exc
+
+    thread = threading.Thread(target=connect, name="uascollab-dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT_S + 5.0)
+    if thread.is_alive():
+        raise SweepError(
+            f"--scheduler {scheduler!r}: no Dask scheduler answered within "
+            f"{CONNECT_TIMEOUT_S + 5.0:g} s (is it the address of a Dask scheduler?)"
+        )
+    exc = result.get("error")
+    if isinstance(exc, KeyboardInterrupt):
+        raise exc
+    if isinstance(exc, MemoryError):
+        raise SweepError(
+            f"--scheduler {scheduler!r}: the reply is not Dask's protocol (is it the "
+            "address of a Dask scheduler?)"
+        ) from None
+    if exc is not None:
+        text = str(exc).strip() or type(exc).__name__
+        raise SweepError(f"--scheduler {scheduler!r}: cannot connect: {text}") from None
+    return result["client"]
+
+
+def _without_sigint(start: Callable[[], Any]) -> Any:
+    """Call ``start`` with SIGINT ignored, so that the processes it spawns inherit the
+    ignored disposition (Python leaves an ignored SIGINT alone at start-up): a Ctrl-C
+    reaches the parent only, as for the local pool, and Dask's worker processes no
+    longer print a ``KeyboardInterrupt`` traceback each."""
+    if threading.current_thread() is not threading.main_thread():
+        return start()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return start()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def dask_client(
+    scheduler: Any, workers: int | None, *, max_retries: int = 2
+) -> tuple[Any, Callable[[], None]]:
     """Connect to (or start) a Dask cluster.
 
     Parameters
     ----------
     scheduler : str or distributed.Client
         ``"local-dask"`` starts a :class:`distributed.LocalCluster` of ``workers``
-        single-threaded worker processes; any other string is a scheduler address
-        (``tcp://host:8786``); a ``Client`` is used as is (and not closed).
+        single-threaded worker processes (its scheduler's ``allowed-failures`` set to
+        ``max_retries``); any other string is a scheduler address (``tcp://host:8786``),
+        which must answer Dask's handshake within :data:`CONNECT_TIMEOUT_S` and have a
+        worker within :data:`WORKER_WAIT_S`; a ``Client`` is used as is (and not
+        closed).
     workers : int or None
         Worker count of a LocalCluster; ``None`` means ``os.cpu_count()``.
+    max_retries : int
+        Worker deaths a run may cause on a LocalCluster before it is recorded as failed.
 
     Returns
     -------
     client : distributed.Client
     close : callable
         Closes what this function opened.
+
+    Raises
+    ------
+    SweepError
+        A bad or unreachable address, something that is not a Dask scheduler, or a
+        scheduler without workers.
     """
     distributed = _import_distributed()
     if isinstance(scheduler, distributed.Client):
@@ -183,22 +270,56 @@ def dask_client(scheduler: Any, workers: int | None) -> tuple[Any, Callable[[], 
     if not isinstance(scheduler, str) or not scheduler:
         raise SweepError(f"--scheduler {scheduler!r}: expected an address or 'local-dask'")
     if scheduler == "local-dask":
+        import dask
+
         n = workers or os.cpu_count() or 1
-        cluster = distributed.LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
-        )
+
+        def start() -> Any:
+            with dask.config.set({"distributed.scheduler.allowed-failures": int(max_retries)}):
+                return distributed.LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+                )
+
+        with warnings.catch_warnings():  # "Port 8787 is already in use": no dashboard here
+            warnings.filterwarnings("ignore", message=".*Port .* is already in use")
+            cluster = _without_sigint(start)
         client = distributed.Client(cluster)
+        # The cluster's scheduler and nannies run in this process: their routine
+        # warnings (a worker restarted after a death) are not the user's business;
+        # errors (a task given up on) still show.
+        dask_log = logging.getLogger("distributed")
+        level = dask_log.level
+        dask_log.setLevel(max(level, logging.ERROR))
 
         def close_local() -> None:
-            client.close()
-            cluster.close()
+            try:
+                client.close()
+                cluster.close()
+            finally:
+                dask_log.setLevel(level)
 
         return client, close_local
+    _check_address(scheduler)
+    client = _connect(distributed, scheduler)
     try:
-        client = distributed.Client(scheduler, timeout="15s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"--scheduler {scheduler!r}: cannot connect: {exc}") from None
+        client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+    except (TimeoutError, OSError) as exc:
+        client.close()
+        if isinstance(exc, TimeoutError):
+            raise SweepError(
+                f"--scheduler {scheduler!r}: the scheduler has no workers (waited "
+                f"{WORKER_WAIT_S:g} s); start some with 'dask worker {scheduler}'"
+            ) from None
+        raise SweepError(f"--scheduler {scheduler!r}: {exc}") from None
     return client, client.close
+
+
+def _cancel_quietly(client: Any, futures: Sequence[Any]) -> None:
+    """Cancel what is still in flight; a client already closed has nothing to cancel."""
+    try:
+        client.cancel(list(futures))
+    except Exception:
+        pass
 
 
 def run_dask(
@@ -212,47 +333,89 @@ def run_dask(
 ) -> int:
     """Execute runs on a Dask cluster (see :func:`dask_client` for ``scheduler``).
 
+    Runs whose task Dask gave up on after worker deaths (``KilledWorker``: the scheduler
+    blames every task that was on a worker that died, guilty or not) are run again
+    *one at a time* at the end, so that only a run that kills its worker alone is
+    recorded as failed, as with the local pool. If the scheduler goes away (its client
+    closes), the runs recorded so far are kept and :class:`SweepError` says so: the
+    same command resumes; runs in flight then are not recorded (never as errors).
+
     Returns
     -------
-    failed : int
-        Number of runs the cluster could not complete (recorded with their error).
+    killed : int
+        Runs recorded as failed with ``KilledWorker`` (their worker died each time).
     """
     distributed = _import_distributed()
-    client, close = dask_client(scheduler, workers)
+    client, close = dask_client(scheduler, workers, max_retries=max_retries)
     token = uuid.uuid4().hex[:12]
     queue: deque[RunSpec] = deque(specs)
     inflight: dict[str, RunSpec] = {}
     futures: dict[str, Any] = {}
-    failed = 0
+    attempts: dict[tuple[int, str], int] = {}
+    suspects: list[RunSpec] = []
+    recorded, killed = 0, 0
+    KilledWorker = getattr(distributed, "KilledWorker", None)
+
+    def gone() -> bool:
+        return str(getattr(client, "status", "running")) in ("closing", "closed")
+
+    def submit(spec: RunSpec, alone: bool) -> None:
+        attempts[spec.key] = attempts.get(spec.key, 0) + 1
+        key = f"uascollab-sweep-{token}-{spec.run_index}-{spec.planner}-{attempts[spec.key]}"
+        fut = client.submit(run_one, run_fn, spec, key=key, pure=False, retries=max_retries)
+        inflight[key] = spec
+        futures[key] = fut
+
+    def drain(window: int, source: deque[RunSpec], alone: bool) -> None:
+        nonlocal recorded, killed
+        while source and len(inflight) < window:
+            submit(source.popleft(), alone)
+        while inflight:
+            lost = False
+            try:
+                distributed.wait(list(futures.values()), timeout=POLL_S,
+                                 return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                pass
+            except Exception:  # FuturesCancelledError: the connection to the scheduler
+                lost = True    # was lost (this function never cancels a running sweep)
+            for key in [k for k, f in futures.items() if f.done()]:
+                fut, spec = futures.pop(key), inflight.pop(key)
+                if fut.status == "finished":
+                    on_done(spec, fut.result(), attempts[spec.key])
+                    recorded += 1
+                elif fut.status == "cancelled" or gone():
+                    lost = True  # not run: never recorded, the next invocation runs it
+                    continue
+                else:
+                    exc = fut.exception()
+                    if KilledWorker is not None and isinstance(exc, KilledWorker) and not alone:
+                        suspects.append(spec)
+                    else:
+                        if KilledWorker is not None and isinstance(exc, KilledWorker):
+                            killed += 1
+                        on_done(spec, failed_outcome(f"{type(exc).__name__}: {exc}"),
+                                attempts[spec.key])
+                        recorded += 1
+                fut.release()
+                if source and not (lost or gone()):
+                    submit(source.popleft(), alone)
+            if lost or gone():
+                raise SweepError(
+                    f"the connection to the Dask scheduler was lost after {recorded} "
+                    "run(s) of this invocation were recorded; they are kept, and the "
+                    "same command resumes the sweep"
+                )
+
     try:
         slots = max(1, sum(client.nthreads().values()))
-        pending = distributed.as_completed()
-
-        def submit(spec: RunSpec) -> None:
-            key = f"uascollab-sweep-{token}-{spec.run_index}-{spec.planner}"
-            fut = client.submit(run_one, run_fn, spec, key=key, pure=False, retries=max_retries)
-            inflight[key] = spec
-            futures[key] = fut
-            pending.add(fut)
-
-        while queue and len(inflight) < 2 * slots:
-            submit(queue.popleft())
-        for fut in pending:
-            spec = inflight.pop(fut.key)
-            futures.pop(fut.key, None)
-            if fut.status == "finished":
-                on_done(spec, fut.result(), 1)
-            else:
-                exc = fut.exception()
-                failed += 1
-                on_done(spec, failed_outcome(f"{type(exc).__name__}: {exc}"), 1 + max_retries)
-            fut.release()
-            if queue:
-                submit(queue.popleft())
+        drain(2 * slots, queue, alone=False)
+        lone: deque[RunSpec] = deque(suspects)
+        drain(1, lone, alone=True)
     except BaseException:
         if futures:
-            client.cancel(list(futures.values()))
+            _cancel_quietly(client, list(futures.values()))
         raise
     finally:
         close()
-    return failed
+    return killed

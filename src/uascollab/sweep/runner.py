@@ -400,7 +400,7 @@ def run_sweep(
                             max_retries=max_retries,
                         )
                     else:
-                        run_dask(
+                        deaths = run_dask(
                             todo, fn, on_done, scheduler=client, workers=workers,
                             max_retries=max_retries,
                         )

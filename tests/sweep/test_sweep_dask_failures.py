@@ -1,0 +1,110 @@
+"""Dask backend against Dask's own behaviour: what an outside audit broke.
+
+Each case starts what it needs (a LocalCluster, a fake listener) and stops it.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import sweep_workloads as wl
+
+from uascollab.errors import SweepError
+from uascollab.sweep import backends, read_results, run_sweep
+from uascollab.sweep.plan import RunSpec
+
+distributed = pytest.importorskip("distributed")
+
+
+def _specs(n: int) -> list[RunSpec]:
+    return [RunSpec(i, i, "mdp", "paper", ()) for i in range(n)]
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:99999", "tcp://127.0.0.1:0"])
+def test_a_port_out_of_range_is_refused_at_once(address: str) -> None:
+    t0 = time.perf_counter()
+    with pytest.raises(SweepError, match=r"port \d+ is not in 1\.\.65535"):
+        backends.dask_client(address, None)
+    assert time.perf_counter() - t0 < 5.0  # was a 17 s connection timeout
+
+
+def test_a_listener_that_is_not_a_dask_scheduler_is_refused() -> None:
+    """An HTTP-like reply made Dask read a 3 EiB message length (MemoryError, exit 3)."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(5)
+    port = server.getsockname()[1]
+
+    def serve() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+            conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        with pytest.raises(SweepError, match=r"not Dask's protocol|cannot connect"):
+            backends.dask_client(f"tcp://127.0.0.1:{port}", None)
+    finally:
+        server.close()
+
+
+def test_other_protocols_give_a_clear_error() -> None:
+    with pytest.raises(SweepError, match=r"--scheduler 'tls://127\.0\.0\.1:1': cannot connect"):
+        backends.dask_client("tls://127.0.0.1:1", None)
+
+
+def test_a_scheduler_without_workers_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Tasks would wait for ever (Dask's no-workers timeout is off by default)."""
+    monkeypatch.setattr(backends, "WORKER_WAIT_S", 1.0)
+    with distributed.LocalCluster(n_workers=0, processes=False,
+                                  dashboard_address=None) as cluster:
+        with pytest.raises(SweepError, match="the scheduler has no workers"):
+            backends.dask_client(cluster.scheduler_address, None)
+
+
+def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(tmp_path: Path) -> None:
+    """The scheduler goes away mid-sweep: the runs done are kept, none of the runs in
+    flight is recorded (they were recorded as ``NoneType: None`` errors that a resume
+    kept), and the error says how to go on; the old code also hung for ever."""
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                       dashboard_address=None)
+    client = distributed.Client(cluster)
+    done: list[tuple[RunSpec, Any]] = []
+
+    def on_done(spec: RunSpec, outcome: Any, attempts: int) -> None:
+        done.append((spec, outcome))
+        if len(done) == 3:
+            threading.Thread(target=cluster.close, daemon=True).start()
+
+    try:
+        with pytest.raises(SweepError, match="connection to the Dask scheduler was lost"):
+            backends.run_dask(_specs(40), wl.sleepy_run, on_done, scheduler=client)
+    finally:
+        client.close()
+        cluster.close()
+    assert 3 <= len(done) < 40
+    assert all(outcome.error is None for _, outcome in done)
+
+
+def test_a_run_that_kills_its_worker_is_the_only_one_blamed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Dask marks every task on a dying worker as suspect: innocent runs were recorded
+    as ``KilledWorker`` and ``--max-retries`` did nothing. They are now run again alone,
+    and a local-dask cluster allows ``max_retries`` deaths per task."""
+    monkeypatch.setenv("SWEEP_TEST_DIE_SEED", "1")
+    outcome = run_sweep("paper", tmp_path, runs=6, scheduler="local-dask", workers=2,
+                        max_retries=1, run_fn=wl.always_dies_run)
+    rows = {r["seed"]: r for r in read_results(tmp_path).to_pylist()}
+    assert sorted(rows) == list(range(6))
+    assert rows[1]["error"].startswith("KilledWorker")
+    assert all(rows[s]["error"] is None for s in (0, 2, 3, 4, 5))
+    assert outcome.errors == 1 and outcome.worker_deaths == 1
