@@ -16,7 +16,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab._jitcache import refresh_when_changed
+from uascollab.control import _laws
 from uascollab.control._laws import LAW_PAPER, LAW_ROBUST, ST_SIZE, fl_law, robust_law
+from uascollab.vehicle import _compiled
 from uascollab.vehicle._compiled import NO_DRAG, rk4_step
 
 #: Status codes of :func:`fly_compiled`.
@@ -61,6 +64,7 @@ def _fly(law: int, x0: NDArray[np.float64], z_d: NDArray[np.float64],
 
 
 _fly = numba.njit(cache=True, nogil=True)(_fly)
+refresh_when_changed(_fly, _laws, _compiled)  # numba's cache does not follow the calls
 
 #: Whether the compiled loop can be used (numba is a core dependency).
 AVAILABLE = True

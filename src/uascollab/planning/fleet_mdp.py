@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab._jitcache import refresh_when_changed
 from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.planner import Cell, MDPPlanner, PlannerParams
@@ -197,6 +198,8 @@ _rollout_nb: Any = _rollout
 if _kernels.HAVE_NUMBA:  # pragma: no cover - depends on the environment
     _masked_nb = _kernels.numba.njit(cache=True, nogil=True)(_masked_serial)
     _rollout_nb = _kernels.numba.njit(cache=True, nogil=True)(_rollout)
+    refresh_when_changed(_masked_nb, _kernels)  # numba's cache does not follow the calls
+    refresh_when_changed(_rollout_nb, _kernels)
 
 _DX = np.ascontiguousarray(ACTION_DELTAS[:, 0])
 _DY = np.ascontiguousarray(ACTION_DELTAS[:, 1])

@@ -27,6 +27,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab._jitcache import refresh_when_changed
+from uascollab.perception import reachable as _reachable_module
 from uascollab.perception.reachable import (
     ReachablePredictor,
     ReachParams,
@@ -463,6 +465,8 @@ _jit = numba.njit(cache=True, nogil=True)
 _recursion = _jit(_recursion)
 _parts = _jit(_parts)
 _chain_pairs = _jit(_chain_pairs)
+for _kernel in (_recursion, _parts, _chain_pairs):  # numba's cache does not follow calls
+    refresh_when_changed(_kernel, _reachable_module)
 
 
 def make_shield(scenario: Scenario, grid: Grid) -> ReachableShield | None:
