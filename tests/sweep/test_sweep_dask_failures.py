@@ -5,6 +5,7 @@ Each case starts what it needs (a LocalCluster, a fake listener) and stops it.
 
 from __future__ import annotations
 
+import os
 import socket
 import threading
 import time
@@ -72,27 +73,53 @@ def test_a_scheduler_without_workers_is_refused(monkeypatch: pytest.MonkeyPatch)
 
 
 def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(tmp_path: Path) -> None:
-    """The scheduler goes away mid-sweep: the runs done are kept, none of the runs in
-    flight is recorded (they were recorded as ``NoneType: None`` errors that a resume
-    kept), and the error says how to go on; the old code also hung for ever."""
-    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                       dashboard_address=None)
-    client = distributed.Client(cluster)
-    done: list[tuple[RunSpec, Any]] = []
+    """A separate scheduler process is killed mid-sweep: the runs done are kept, none of
+    the runs in flight is recorded (they were recorded as ``NoneType: None`` errors that a
+    resume kept), and the error says how to go on; the old code also hung for ever."""
+    import json
+    import shutil
+    import signal
+    import subprocess
 
-    def on_done(spec: RunSpec, outcome: Any, attempts: int) -> None:
-        done.append((spec, outcome))
-        if len(done) == 3:
-            threading.Thread(target=cluster.close, daemon=True).start()
-
+    dask_cli = shutil.which("dask")
+    if dask_cli is None:
+        pytest.skip("the dask command line is not installed")
+    info = tmp_path / "scheduler.json"
+    env = dict(os.environ)  # scheduler and worker unpickle this folder's run functions
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).resolve().parent), env.get("PYTHONPATH", "")])
+    scheduler = subprocess.Popen(
+        [dask_cli, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+         "--scheduler-file", str(info)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        env=env)
+    worker = None
     try:
+        deadline = time.monotonic() + 60
+        while not info.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(info.read_text())["address"]
+        worker = subprocess.Popen(
+            [dask_cli, "worker", address, "--nthreads", "1", "--no-dashboard"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        done: list[Any] = []
+
+        def on_done(spec: RunSpec, outcome: Any, attempts: int) -> None:
+            done.append(outcome)
+            if len(done) == 3:
+                scheduler.send_signal(signal.SIGKILL)
+
+        t0 = time.monotonic()
         with pytest.raises(SweepError, match="connection to the Dask scheduler was lost"):
-            backends.run_dask(_specs(40), wl.sleepy_run, on_done, scheduler=client)
+            backends.run_dask(_specs(40), wl.sleepy_run, on_done, scheduler=address)
+        assert time.monotonic() - t0 < 120  # Dask's reconnection window is 15 s
+        assert 3 <= len(done) < 40
+        assert [outcome.error for outcome in done] == [None] * len(done)
     finally:
-        client.close()
-        cluster.close()
-    assert 3 <= len(done) < 40
-    assert all(outcome.error is None for _, outcome in done)
+        for proc in (worker, scheduler):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+            if proc is not None:
+                proc.wait(timeout=30)
 
 
 def test_a_run_that_kills_its_worker_is_the_only_one_blamed(

@@ -359,7 +359,7 @@ def run_dask(
     def gone() -> bool:
         return str(getattr(client, "status", "running")) in ("closing", "closed")
 
-    def submit(spec: RunSpec, alone: bool) -> None:
+    def submit(spec: RunSpec) -> None:
         attempts[spec.key] = attempts.get(spec.key, 0) + 1
         key = f"uascollab-sweep-{token}-{spec.run_index}-{spec.planner}-{attempts[spec.key]}"
         fut = client.submit(run_one, run_fn, spec, key=key, pure=False, retries=max_retries)
@@ -369,7 +369,7 @@ def run_dask(
     def drain(window: int, source: deque[RunSpec], alone: bool) -> None:
         nonlocal recorded, killed
         while source and len(inflight) < window:
-            submit(source.popleft(), alone)
+            submit(source.popleft())
         while inflight:
             lost = False
             try:
@@ -399,7 +399,7 @@ def run_dask(
                         recorded += 1
                 fut.release()
                 if source and not (lost or gone()):
-                    submit(source.popleft(), alone)
+                    submit(source.popleft())
             if lost or gone():
                 raise SweepError(
                     f"the connection to the Dask scheduler was lost after {recorded} "
