@@ -201,3 +201,13 @@ def test_overflow_stops_check_safety_and_keeps_a_proof_of_unsafe() -> None:
     quiet = PetriNet(["ws"], ["arrive"], [("arrive", "ws", 1)], [], {}, {})
     rep = check_safety(quiet, limit=10**6)
     assert rep.safe is None and "int16 token bound" in rep.message
+
+
+def test_a_firing_the_supervisor_disables_is_no_overflow() -> None:
+    """The one firing that would pass 32767 humans also breaks Rule 5 (hand count: two
+    or more humans with the UAS), so under the supervisor it never happens and the
+    supervised net is explored completely; unsupervised, it is the overflow."""
+    net = PetriNet(["ws"], ["arrive"], [("arrive", "ws", 32767)], [], {"ws": 1}, {"ws": 1})
+    g = explore(net, limit=100, supervised=True)
+    assert (g.n_markings, g.truncated, g.overflow) == (1, False, "")
+    assert explore(net, limit=100, on_overflow="stop").overflow

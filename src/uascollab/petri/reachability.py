@@ -271,27 +271,26 @@ def explore(
         candidates = np.flatnonzero(~blocked)
         for mode_id in candidates:
             mode = modes[mode_id]
-            if near_bound and mode.post_cols.size and np.any(
-                colmax[mode.post_cols].astype(np.int64) + mode.post_vals > _MAX_TOKENS
-            ):
-                rows, wide = apply_mode(frontier.astype(np.int32), mode, n)
-                if wide.size and int(wide.max()) > _MAX_TOKENS:
-                    overflow = overflow_text(int(np.argmax(wide.max(axis=0))), count + found)
-                    if on_overflow == "raise":
-                        raise PetriNetError(overflow)
-                    truncated = True
-                    break
-                succ: NDArray[np.integer] = wide.astype(_DTYPE)
-            else:
-                rows, succ = apply_mode(frontier, mode, n)
+            wide = near_bound and mode.post_cols.size and bool(np.any(
+                colmax[mode.post_cols].astype(np.int64) + mode.post_vals > _MAX_TOKENS))
+            succ: NDArray[np.integer]
+            rows, succ = apply_mode(frontier.astype(np.int32) if wide else frontier, mode, n)
             if rows.size == 0:
                 continue
-            if supervised:
+            if supervised:  # firings the supervisor disables never count, even near the bound
                 before = frontier[rows]
                 bad = rule5_mask(succ[:, :n], succ[:, n:])
                 added = (succ[:, :n] > before[:, :n]) | (succ[:, n:] > before[:, n:])
                 keep = ~np.any(bad & added, axis=1)
                 rows, succ = rows[keep], succ[keep]
+            if wide:
+                if succ.size and int(succ.max()) > _MAX_TOKENS:
+                    overflow = overflow_text(int(np.argmax(succ.max(axis=0))), count + found)
+                    if on_overflow == "raise":
+                        raise PetriNetError(overflow)
+                    truncated = True
+                    break
+                succ = succ.astype(_DTYPE)
             level_edges += rows.size
             out_degree[rows] += 1
             # new markings of this mode, in order; the first occurrence wins, as when
