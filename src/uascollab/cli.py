@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import gc
 import importlib
 import logging
 import os
@@ -38,19 +39,27 @@ from uascollab import __version__
 from uascollab.errors import UascollabError, short_repr
 from uascollab.outdir import Terminated, sigterm_raises
 
+#: Every command and the module under :mod:`uascollab.commands` that registers it, in
+#: the order ``--help`` lists them. A command line naming one of these imports only
+#: its module (the others import scipy, matplotlib and the planners: a second or more);
+#: a test checks this table against what the modules register.
+COMMANDS: dict[str, str] = {
+    "run": "run",
+    "validate": "validate",
+    "scenario": "scenario",
+    "map": "map",
+    "petri": "petri",
+    "intent-eval": "intent_eval",
+    "intent-loso": "intent_eval",
+    "compare": "compare",
+    "sweep": "sweep",
+    "sweep-report": "sweep",
+    "bench": "bench",
+    "fleet-campaign": "fleet",
+}
+
 #: Command modules under :mod:`uascollab.commands`, in the order ``--help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = (
-    "run",
-    "validate",
-    "scenario",
-    "map",
-    "petri",
-    "intent_eval",
-    "compare",
-    "sweep",
-    "bench",
-    "fleet",
-)
+COMMAND_MODULES: tuple[str, ...] = tuple(dict.fromkeys(COMMANDS.values()))
 
 #: Exit code of a check that found a problem.
 EXIT_PROBLEM = 1
@@ -104,8 +113,29 @@ def _subparsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentPa
                 yield from _subparsers(sub)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the full argument parser with every available command."""
+def requested_command(argv: Sequence[str]) -> str | None:
+    """The command ``argv`` names, if it names a known one before any top-level
+    ``-h``/``--help``/``--version`` (which need every command); else ``None``.
+
+    The top-level options (``-v``, ``-q``, ``--version``, ``-h``) take no value, so the
+    first token not starting with ``-`` is the command.
+    """
+    for token in argv:
+        if token in ("-h", "--help", "--version", "--"):
+            return None
+        if not token.startswith("-"):
+            return token if token in COMMANDS else None
+    return None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """Build the argument parser.
+
+    Without ``argv``, or when ``argv`` names no known command (``--help``, a typo), with
+    every command; otherwise with only the commands of the module that registers the one
+    ``argv`` names (:data:`COMMANDS`), so that ``uascollab intent-eval`` does not import
+    the planners and the sweep machinery.
+    """
     parser = _Parser(
         prog="uascollab",
         description="Safe human-UAS collaboration: plan, simulate and check.",
@@ -115,7 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"uascollab {__version__}")
     _add_verbosity(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMAND_MODULES:
+    command = None if argv is None else requested_command(argv)
+    modules = COMMAND_MODULES if command is None else (COMMANDS[command],)
+    for name in modules:
         try:
             module = importlib.import_module(f"uascollab.commands.{name}")
         except ModuleNotFoundError as exc:
@@ -171,8 +203,9 @@ def write_crash_log(exc: BaseException, argv: Sequence[str] | None) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit code."""
     try:
-        parser = build_parser()  # imports every command's module: a second or so
-        args = parser.parse_args(argv)
+        words = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(words)  # imports the command's module (all of them for --help)
+        args = parser.parse_args(words)
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
     except KeyboardInterrupt:  # Ctrl-C while starting up: no traceback either
@@ -187,8 +220,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             with sigterm_raises():
                 code = int(args.func(args))
         except UascollabError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"error: {printable_message(str(exc))}", file=sys.stderr)
             return EXIT_BAD_INPUT
+        except SystemExit as exc:
+            # rich's Console answers a broken pipe with SystemExit(1) after pointing
+            # standard output at os.devnull: the reader of our output left.
+            if exc.code == 1 and _stdout_is_devnull():
+                return EXIT_BROKEN_PIPE
+            raise
         except Terminated:
             print("terminated", file=sys.stderr)
             return 143
@@ -200,14 +239,56 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return _internal_error(exc, argv)
             return EXIT_BROKEN_PIPE  # the reader of our output left (``... | head``)
         except OSError as exc:
+            if exc.filename is None and exc.errno in _OUTPUT_ERRNOS:
+                # Standard output could not be written (``> /dev/full``, a full disk).
+                _point_stdout_at_devnull()
+                print(f"error: cannot write the output: {exc.strerror or exc}",
+                      file=sys.stderr)  # fmt: skip
+                return EXIT_BAD_INPUT
             if exc.filename is None or exc.errno not in _PATH_ERRNOS:
                 return _internal_error(exc, argv)
             # A path the user gave (an output folder, a file name too long, a read-only
             # place): their input, not a bug.
-            print(f"error: {_short_path(exc.filename)}: {exc.strerror or exc}", file=sys.stderr)
+            print(printable_message(f"error: {_short_path(exc.filename)}: "
+                                    f"{exc.strerror or exc}"), file=sys.stderr)  # fmt: skip
             return EXIT_BAD_INPUT
         except Exception as exc:  # a bug: never a raw traceback on the terminal
             return _internal_error(exc, argv)
+    return code
+
+
+def console_main() -> int:
+    """The ``uascollab`` console script and ``python -m uascollab``: :func:`main`, then
+    :func:`gc.freeze` before the interpreter exits.
+
+    Standard output and error replace the characters their encoding cannot show (``?``)
+    instead of failing. The interpreter's last cyclic garbage collection walks every
+    object still alive, and
+    scipy, scikit-learn and matplotlib leave millions: it took 1.0-1.4 s after
+    ``uascollab intent-eval`` had finished (0.17 s frozen). Freezing moves them out of
+    the collector's reach; ``atexit`` handlers and the flushing of open files run as
+    before. Only the processes that end here do this: :func:`main` called from Python
+    (tests, notebooks) leaves the collector alone.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        # A terminal or pipe that cannot show a character (PYTHONIOENCODING=ascii, LC_ALL=C
+        # on an old Python) gets '?' instead of a UnicodeEncodeError after the work is done.
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None and getattr(stream, "errors", "strict") == "strict":
+            reconfigure(errors="replace")
+    code = main()
+    try:
+        sys.stdout.flush()  # a small output is still buffered: fail here, not at exit
+    except BrokenPipeError:
+        _point_stdout_at_devnull()
+        code = code or EXIT_BROKEN_PIPE
+    except OSError as exc:
+        if exc.errno not in _OUTPUT_ERRNOS:
+            raise
+        _point_stdout_at_devnull()
+        print(f"error: cannot write the output: {exc.strerror or exc}", file=sys.stderr)
+        code = code or EXIT_BAD_INPUT
+    gc.freeze()
     return code
 
 
@@ -217,6 +298,49 @@ _PATH_ERRNOS = frozenset({
     errno.EDQUOT, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EBUSY, errno.EEXIST,
     errno.ELOOP, errno.EXDEV, errno.ETXTBSY, errno.ENOTEMPTY,
 })  # fmt: skip
+
+
+#: ``errno`` values of an OSError writing standard output (no file name) that concern
+#: where the output goes, not a bug.
+_OUTPUT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG})
+
+#: Longest error message printed whole; a longer one keeps its start and end.
+MAX_MESSAGE_CHARS = 2000
+
+
+def printable_message(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``message`` safe for a terminal: control characters (an escape sequence in a file
+    name, say) shown as ``\\x1b``-style escapes, and at most ``limit`` characters (the
+    start and the end of a longer one, with the number of characters left out)."""
+    out = "".join(
+        ch if ch.isprintable() or ch in "\n\t" else ch.encode("unicode_escape").decode("ascii")
+        for ch in message
+    )
+    if len(out) > limit:
+        head, tail = out[: limit * 3 // 4], out[-(limit // 5):]
+        out = f"{head} [... {len(out) - len(head) - len(tail)} characters ...] {tail}"
+    return out
+
+
+def _point_stdout_at_devnull() -> None:
+    """Point file descriptor 1 at ``os.devnull``: what is still buffered for a stdout that
+    cannot be written then goes nowhere, and the interpreter's last flush succeeds."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # a replaced sys.stdout (tests)
+        pass
+
+
+def _stdout_is_devnull() -> bool:
+    """Whether file descriptor 1 is now ``os.devnull`` (rich points it there on a broken
+    pipe)."""
+    try:
+        here, null = os.fstat(sys.stdout.fileno()), os.stat(os.devnull)
+    except (OSError, ValueError, AttributeError):
+        return False
+    return (here.st_dev, here.st_ino, here.st_rdev) == (null.st_dev, null.st_ino, null.st_rdev)
 
 
 def _stdout_is_broken() -> bool:
@@ -232,12 +356,7 @@ def _stdout_is_broken() -> bool:
         return False
     if not events & select.POLLERR:  # a pipe's write end reports POLLERR once unread
         return False
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):  # a replaced sys.stdout (tests)
-        pass
+    _point_stdout_at_devnull()
     return True
 
 

@@ -72,6 +72,67 @@ def _all_parsers(
     return out
 
 
+def _options(p: argparse.ArgumentParser) -> dict[str, object]:
+    """Every option of ``p`` and its sub-commands, with what it stores and its default."""
+    out: dict[str, object] = {}
+    for name, sub in {"": p, **_all_parsers(p)}.items():
+        for a in sub._actions:
+            if not isinstance(a, argparse._SubParsersAction):
+                out[f"{name}|{'/'.join(a.option_strings) or a.dest}"] = (
+                    a.dest, repr(a.default), a.nargs, tuple(a.choices or ()))
+    return out
+
+
+def test_the_command_table_is_what_the_modules_register() -> None:
+    """cli.COMMANDS (which module to import for a command) against the full parser."""
+    from uascollab.cli import COMMANDS
+
+    full = build_parser()
+    top = next(a for a in full._actions if isinstance(a, argparse._SubParsersAction))
+    assert list(top.choices) == list(COMMANDS)
+    for command in COMMANDS:
+        lazy = build_parser([command, "x"])
+        choices = next(a for a in lazy._actions
+                       if isinstance(a, argparse._SubParsersAction)).choices
+        assert command in choices
+        want = {k: v for k, v in _options(full).items()
+                if k.startswith("|") or k.split("|")[0].split(" ")[0] in choices}
+        assert _options(lazy) == want, command
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["intent-eval", "x.txt"], "intent-eval"),
+    (["-v", "-q", "sweep-report", "d"], "sweep-report"),
+    (["--help", "run"], None),
+    (["-h"], None),
+    (["--version"], None),
+    (["no-such-command"], None),
+    ([], None),
+    (["--", "run"], None),
+])
+def test_requested_command(argv: list[str], expected: str | None) -> None:
+    from uascollab.cli import requested_command
+
+    assert requested_command(argv) == expected
+
+
+def test_a_command_imports_only_its_own_module() -> None:
+    """``uascollab intent-eval`` used to import every command (the planners, the sweep
+    and Dask glue, the fleet): 1.3-1.8 s before anything ran."""
+    code = (
+        "import sys\n"
+        "from uascollab.cli import build_parser\n"
+        "build_parser(['intent-eval', 'x.txt']).parse_args(['intent-eval', 'x.txt'])\n"
+        "print(sorted(m for m in sys.modules if m.startswith('uascollab.commands.')))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    loaded = res.stdout.strip()
+    assert "uascollab.commands.intent_eval" in loaded
+    for other in ("run", "sweep", "fleet", "compare", "petri"):
+        assert f"uascollab.commands.{other}'" not in loaded, other
+
+
 def test_every_command_takes_v_and_q() -> None:
     parsers = _all_parsers(build_parser())
     assert {"run", "validate", "sweep", "scenario list", "intent-eval", "compare"} <= set(parsers)
@@ -146,10 +207,103 @@ def test_ctrl_c_while_the_commands_load_is_130_without_traceback(
     Ctrl-C there used to escape main() as a raw traceback."""
     import uascollab.cli as cli_module
 
-    def interrupted() -> None:
+    def interrupted(argv: object = None) -> None:
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli_module, "build_parser", interrupted)
     assert cli_module.main(["run", "paper"]) == 130
     err = capsys.readouterr().err
     assert err.strip() == "interrupted"
+
+
+def test_the_console_script_freezes_the_collector_after_main(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The interpreter's last garbage collection took 1.0-1.4 s after intent-eval; the
+    console entry freezes the objects once main() has returned, and returns its code."""
+    import gc
+
+    import uascollab.cli as cli_module
+
+    calls: list[str] = []
+    monkeypatch.setattr(cli_module, "main", lambda: calls.append("main") or 7)
+    monkeypatch.setattr(gc, "freeze", lambda: calls.append("freeze"))
+    assert cli_module.console_main() == 7
+    assert calls == ["main", "freeze"]
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts == {"uascollab": "uascollab.cli:console_main"}
+    assert "console_main()" in (ROOT / "src/uascollab/__main__.py").read_text()
+
+
+def _tiny_recording(path: Path) -> Path:
+    """Walkers between the corners of a 12 m square (enough for intent-eval)."""
+    corners = [(0.0, 0.0), (12.0, 0.0), (12.0, 12.0), (0.0, 12.0)]
+    lines, pid = [], 0
+    for a in range(4):
+        for b in range(4):
+            for copy in range(2 if a != b else 0):
+                pid += 1
+                (x0, y0), (x1, y1) = corners[a], corners[b]
+                lines += [f"{10 * j}\t{pid}\t{x0 + (x1 - x0) * j / 24:.3f}\t"
+                          f"{y0 + 0.3 * copy + (y1 - y0) * j / 24:.3f}" for j in range(25)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _run_cli(args: list[str], tmp_path: Path, **kwargs: object) -> subprocess.CompletedProcess:
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT / "src"), "HOME": str(tmp_path),
+           **kwargs.pop("env", {})}  # type: ignore[dict-item]
+    return subprocess.run([sys.executable, "-m", "uascollab", *args], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, check=False, **kwargs)  # type: ignore[call-overload]
+
+
+def test_an_ascii_only_terminal_gets_question_marks_not_exit_3(tmp_path: Path) -> None:
+    """intent-eval's tables hold non-ASCII characters: with PYTHONIOENCODING=ascii the
+    command failed (UnicodeEncodeError, exit 3) after writing its folder."""
+    rec = _tiny_recording(tmp_path / "w.txt")
+    res = _run_cli(["intent-eval", str(rec), "--out", "o"], tmp_path,
+                   env={"PYTHONIOENCODING": "ascii"})
+    assert res.returncode == 0, res.stderr
+    assert "internal error" not in res.stderr and "best model vs best baseline" in res.stdout
+
+
+def test_a_full_disk_on_standard_output_is_exit_2(tmp_path: Path) -> None:
+    with open("/dev/full", "w") as full:
+        res = subprocess.run([sys.executable, "-m", "uascollab", "scenario", "list"],
+                             cwd=tmp_path, stdout=full, stderr=subprocess.PIPE, text=True,
+                             env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT / "src")},
+                             check=False)  # fmt: skip
+    assert res.returncode == 2
+    assert res.stderr.strip() == "error: cannot write the output: No space left on device"
+
+
+def test_a_reader_that_left_gives_141_from_rich_output_too(tmp_path: Path) -> None:
+    """rich answers a broken pipe with SystemExit(1); the documented code is 141."""
+    rec = _tiny_recording(tmp_path / "w.txt")
+    proc = subprocess.Popen([sys.executable, "-m", "uascollab", "intent-eval", str(rec),
+                             "--out", "o"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE,
+                            env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT / "src")})
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # the reader leaves before the first table
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err
+
+
+def test_control_characters_in_messages_are_escaped_and_long_ones_cut(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from uascollab.cli import MAX_MESSAGE_CHARS, main, printable_message
+
+    name = tmp_path / "\x1b[31mred.txt"
+    assert main(["intent-eval", str(name), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\\x1b[31mred.txt" in err
+    long = "x" * 100_000
+    cut = printable_message(f"model {long!r} unknown")
+    assert len(cut) < MAX_MESSAGE_CHARS + 60 and cut.startswith("model 'xxx")
+    assert cut.endswith("' unknown") and "characters ...]" in cut
+    assert main(["intent-eval", str(_tiny_recording(tmp_path / "w.txt")), "--models", long,
+                 "--out", str(tmp_path / "o")]) == 2  # fmt: skip
+    assert len(capsys.readouterr().err) < MAX_MESSAGE_CHARS + 100
