@@ -261,6 +261,24 @@ def check_output_location(out: PathLike, *, inputs: Iterable[PathLike] = ()) -> 
     check_writable(p)
 
 
+def refuse_symlink(out: PathLike, what: str = "--out") -> None:
+    """Raise :class:`OutputDirError` if ``out`` is a symbolic link.
+
+    A folder that is replaced as a whole (written into a temporary sibling and renamed)
+    would replace the link itself by a real folder and leave the user's link aside; a
+    dangling link failed only after the work, naming the temporary path.
+    """
+    p = Path(out)
+    if p.is_symlink():
+        try:
+            target = os.readlink(p)
+        except OSError:  # pragma: no cover - vanished meanwhile
+            target = "?"
+        state = "" if p.exists() else ", which does not exist"
+        raise OutputDirError(f"{what} {out}: is a symbolic link (to {target}{state}); give "
+                             f"the folder itself or a new name")  # fmt: skip
+
+
 def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] = ()) -> None:
     """Raise :class:`OutputDirError` if ``out`` cannot be (re)written.
 
@@ -276,9 +294,10 @@ def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] =
     Raises
     ------
     OutputDirError
-        If ``out`` is unsafe (:func:`unsafe_output_reason`, whatever ``force`` says), a
-        file, non-empty without ``force``, or cannot be written.
+        If ``out`` is a symbolic link, unsafe (:func:`unsafe_output_reason`, whatever
+        ``force`` says), a file, non-empty without ``force``, or cannot be written.
     """
+    refuse_symlink(out)
     check_output_location(out, inputs=inputs)
     p = Path(out)
     if p.is_dir() and any(p.iterdir()) and not force:

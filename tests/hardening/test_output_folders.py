@@ -157,3 +157,26 @@ def test_check_output_dir_library_errors(workdir: Path) -> None:
         check_output_dir("notes.txt/x", True)
     check_output_dir("new/deeper", False)  # creatable: fine, and nothing created
     assert not (workdir / "new").exists()
+
+
+@pytest.mark.parametrize("dangling", [False, True])
+def test_an_out_that_is_a_symbolic_link_is_refused_before_the_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], dangling: bool
+) -> None:
+    """A link to a folder was replaced by a real folder (the user's link left aside as a
+    hidden ``.lnk.old-*``); a dangling one failed after the whole evaluation, naming the
+    temporary path (an audit)."""
+    from uascollab.cli import main
+
+    target = tmp_path / "real"
+    if not dangling:
+        target.mkdir()
+    link = tmp_path / "lnk"
+    link.symlink_to(target)
+    for argv in (["intent-eval", "/nonexistent-but-checked-later.txt"],
+                 ["run", "paper", "--no-plots"]):  # fmt: skip
+        assert main([*argv, "--out", str(link), "--force"]) == 2
+        err = capsys.readouterr().err
+        assert "is a symbolic link (to" in err and str(target) in err, err
+        assert link.is_symlink() and sorted(p.name for p in tmp_path.iterdir()) == (
+            ["lnk"] if dangling else ["lnk", "real"])

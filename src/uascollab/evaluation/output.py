@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from uascollab.errors import OutputDirError
 from uascollab.evaluation.intentions import UNIFORM, EvaluationResult
-from uascollab.outdir import unsafe_output_reason
+from uascollab.outdir import refuse_symlink, unsafe_output_reason
 
 #: Units of the intention table's columns that have one (field metadata ``unit``, as in
 #: every Parquet file of ``docs/file-formats.md``); the others are counts, indices,
@@ -175,12 +175,14 @@ def check_output_dir(out_dir: str | Path, *, force: bool = False) -> Path:
     Raises
     ------
     OutputDirError
-        If ``out_dir`` is a file, is non-empty without ``force``, its parent does not
+        If ``out_dir`` is a symbolic link or a file, is non-empty without ``force``, its
+        parent does not
         exist, or it is a folder never to be replaced
         (:func:`uascollab.outdir.unsafe_output_reason`: the current folder, a folder
         above it, the home folder, the root).
     """
     out = Path(out_dir)
+    refuse_symlink(out)
     unsafe = unsafe_output_reason(out)
     if unsafe is not None:
         raise OutputDirError(f"--out {out}: refused as an output folder: {unsafe}")
