@@ -58,7 +58,7 @@ batch path (:func:`logit_features`, one row per prefix) and the online bank
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -210,6 +210,10 @@ def logit_features(
     ``with_late`` the lateness ``ℓ`` of each prefix is appended as a last feature
     (the same for every candidate; :class:`TimedLogitIntention` uses it).
 
+    The array returned is read-only: a call with the same grid (the same object),
+    metric and inputs as the previous one returns the previous result (``logit`` and
+    ``logit-time`` scored one after the other on a walker compute its features once).
+
     Parameters
     ----------
     grid : Grid
@@ -221,6 +225,36 @@ def logit_features(
     fields : DistanceFields, optional
     """
     m = resolve_metric(grid, metric)
+    track = np.asarray(track, dtype=np.float64)  # the features are those of float64 input
+    key = (m, bool(last_only), track.shape, track.tobytes(),
+           np.asarray(origin).dtype.str, np.asarray(origin).tobytes(),
+           np.asarray(goals).dtype.str, np.asarray(goals).shape,
+           np.asarray(goals).tobytes())  # fmt: skip
+    memo = _LAST_FEATURES[0]
+    if memo is not None and memo[0] is grid and memo[1] == key:
+        f = memo[2]
+    else:
+        f = _features_with_late(grid, track, origin, goals, m, fields, last_only)
+        f.flags.writeable = False
+        _LAST_FEATURES[0] = (grid, key, f)
+    return f[...] if with_late else f[..., :-1]  # views: never writeable again
+
+
+#: The last (grid, inputs, features) of :func:`logit_features`: ``logit`` and
+#: ``logit-time`` scored one after the other on the same prefixes compute them once.
+_LAST_FEATURES: list[tuple[Grid, tuple[Any, ...], NDArray[np.float64]] | None] = [None]
+
+
+def _features_with_late(
+    grid: Grid,
+    track: NDArray[np.float64],
+    origin: NDArray[np.int64],
+    goals: NDArray[np.int64],
+    m: Literal["euclidean", "geodesic"],
+    fields: DistanceFields | None,
+    last_only: bool,
+) -> NDArray[np.float64]:
+    """:func:`logit_features` with the lateness appended, shape (T, n_g, 12)."""
     fl = fields if fields is not None else DistanceFields()
     g = goals.astype(np.float64)
     t_len = track.shape[0]
@@ -248,9 +282,7 @@ def logit_features(
         walked[rows], np.broadcast_to(np.asarray(origin, np.float64), (n, 2)),
         np.broadcast_to(g, (n, *g.shape)),
     )  # fmt: skip
-    if with_late:
-        f = np.concatenate([f, np.broadcast_to(late[:, None, None], (*f.shape[:2], 1))], -1)
-    return f
+    return np.concatenate([f, np.broadcast_to(late[:, None, None], (*f.shape[:2], 1))], -1)
 
 
 def _check_vector(values: ArrayLike, names: Sequence[str], what: str) -> NDArray[np.float64]:
