@@ -145,9 +145,10 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     Parameters
     ----------
     path : str or Path
-        The text file (``frame id x y`` per line, tabs or spaces). Environment
-        variables in it are expanded (``$UASCOLLAB_PEDESTRIANS/crowds_zara01.txt``, as
-        the embedded ``paper-recorded`` scenario writes it).
+        The text file (``frame id x y`` per line, tabs or spaces). Unless a file of that
+        very name exists, environment variables in it are expanded
+        (``$UASCOLLAB_PEDESTRIANS/crowds_zara01.txt``, as the embedded
+        ``paper-recorded`` scenario writes it).
     fps : float, default 25
         Frames per second, to turn frame numbers into seconds.
 
@@ -166,7 +167,8 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         message names the file, the line (1-based) and the field, and quotes nothing of
         the file.
     """
-    p = Path(os.path.expandvars(str(path)))
+    # A file whose name holds a "$" is read as named; otherwise variables are expanded.
+    p = Path(path) if Path(path).exists() else Path(os.path.expandvars(str(path)))
     if not 1e-6 <= fps <= 1e6:
         raise DataError(f"fps must be a frame rate in 1e-6..1e6 frames/s, got {fps!r}")
     if "$" in str(p) and not p.exists():
@@ -175,13 +177,31 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
                         f"set: point {PEDESTRIANS_ENV} at the folder of the ETH/UCY files)")
     text = read_text_file(p, what="recording", error=DataError)
     text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (Windows editors)
+    fast = _fast_rows(text)
+    frames, pids, xy = fast if fast is not None else _checked_rows(text, p)
+    starts = np.flatnonzero(np.r_[True, np.diff(pids) != 0])
+    ends = np.r_[starts[1:], len(pids)]
+    tracks: dict[int, Track] = {}
+    for a, b in zip(starts, ends, strict=True):
+        fr = frames[a:b].copy()
+        tracks[int(pids[a])] = Track(
+            pid=int(pids[a]), frames=fr, t=fr.astype(np.float64) / fps, xy=xy[a:b].copy()
+        )
+    return Recording(source=str(p), fps=float(fps), tracks=tracks)
+
+
+def _checked_rows(
+    text: str, p: Path
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Frames, ids and positions of ``text``, sorted by (id, frame); every line checked
+    with a message naming the line and field of the first problem (``load_eth_ucy``)."""
     rows: list[tuple[int, int, float, float, int]] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        stripped = line.strip()
+    for lineno, line in enumerate(_LINE_BREAK.split(text), start=1):
+        stripped = line.strip(" \t")
         if not stripped or stripped.startswith("#"):
             continue
         where = f"{p}:{lineno}"
-        tokens = stripped.split()
+        tokens = _FIELD_SEPARATOR.split(stripped)
         if len(tokens) != 4:
             raise DataError(f"{where}: expected 4 fields 'frame id x y', got {len(tokens)}")
         rows.append(
@@ -208,15 +228,59 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
             f"{p}:{int(lines[i + 1])}: pedestrian {int(pids[i])} appears twice in frame "
             f"{int(frames[i])} (first on line {int(lines[i])})"
         )
-    starts = np.flatnonzero(np.r_[True, np.diff(pids) != 0])
-    ends = np.r_[starts[1:], len(pids)]
-    tracks: dict[int, Track] = {}
-    for a, b in zip(starts, ends, strict=True):
-        fr = frames[a:b].copy()
-        tracks[int(pids[a])] = Track(
-            pid=int(pids[a]), frames=fr, t=fr.astype(np.float64) / fps, xy=xy[a:b].copy()
-        )
-    return Recording(source=str(p), fps=float(fps), tracks=tracks)
+    return frames, pids, xy
+
+
+#: Line ends: ``\n``, ``\r\n`` or ``\r`` (``str.splitlines`` also breaks at form feeds,
+#: U+0085 or U+2028, which a comment may hold: the rest became a bad data line).
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+#: Fields are separated by spaces and tabs only (the files are ASCII).
+_FIELD_SEPARATOR = re.compile(r"[ \t]+")
+
+#: The characters of a text :func:`_fast_rows` reads: printable ASCII, tab and line
+#: ends (``str.splitlines`` also breaks lines at other control characters).
+_PLAIN = re.compile(r"[\x20-\x7e\t\r\n]*")
+#: A finite decimal number as the recordings write it (no nan, inf or hex).
+#: The digits before and after the point are matched one way only, so that a long
+#: malformed line fails in time linear in its length.
+_DECIMAL = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+#: A line that is blank, a comment, or four such numbers.
+_LINE = re.compile(
+    rf"[ \t]*(?:#.*|{_DECIMAL}[ \t]+{_DECIMAL}[ \t]+{_DECIMAL}[ \t]+{_DECIMAL}[ \t]*)?"
+)
+
+
+def _fast_rows(
+    text: str,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None:
+    """What :func:`_checked_rows` returns, parsed in bulk, or ``None`` if anything might
+    be wrong with ``text`` (then the line-by-line check finds it and says where).
+
+    Only a text whose every line is blank, a comment or four finite decimal numbers (a
+    regular expression per line), whose frames and ids are integers below
+    ``2**53`` in magnitude and where no pedestrian appears twice in a frame is read
+    here: on it both paths give the same arrays (a test checks it on generated texts).
+    Twice as fast as the checked path (45 against 85 ms on a 21,813-line recording).
+    """
+    if not _PLAIN.fullmatch(text):
+        return None
+    lines = _LINE_BREAK.split(text)
+    if not all(map(_LINE.fullmatch, lines)):
+        return None
+    body = [line for line in lines if line.lstrip(" \t")[:1] not in ("", "#")]
+    if not body:
+        return None
+    values = np.array(" ".join(body).split(), dtype=np.float64).reshape(-1, 4)
+    ids = values[:, :2]
+    if (not np.all(np.isfinite(values)) or np.any(np.abs(ids) >= MAX_RECORDED_INT)
+            or np.any(ids != np.floor(ids))):  # fmt: skip
+        return None
+    frames, pids = ids[:, 0].astype(np.int64), ids[:, 1].astype(np.int64)
+    order = np.lexsort((frames, pids))
+    frames, pids, xy = frames[order], pids[order], values[order, 2:]
+    if np.any((np.diff(pids) == 0) & (np.diff(frames) == 0)):
+        return None
+    return frames, pids, np.ascontiguousarray(xy)
 
 
 def resample_track(track: Track, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
