@@ -44,3 +44,53 @@ def test_top1_score_shares_ties() -> None:
     assert top1_score(np.array([0.2, 0.5, 0.3]), 2) == 0.0
     assert top1_score(np.array([0.4, 0.4, 0.2]), 0) == 0.5
     assert top1_score(np.full(4, 0.25), 3) == 0.25
+
+
+def _four_corners(n: int, seed: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    centres = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    s_true = rng.integers(0, 4, n)
+    e_true = (s_true + rng.integers(1, 4, n)) % 4
+    return (centres[s_true] + rng.normal(0, 0.8, (n, 2)),
+            centres[e_true] + rng.normal(0, 0.8, (n, 2)), np.r_[s_true, e_true])  # fmt: skip
+
+
+@pytest.mark.parametrize("offset", [1e6, 1e9, -3e9])
+def test_the_regions_do_not_depend_on_where_the_scene_lies(offset: float) -> None:
+    """The same scene 1e9 m from the origin gave k = 3 and silhouette 0.097 instead of
+    k = 4 and 0.56 (an audit): the silhouette's distances, from squared norms, lost every
+    digit. The points are now clustered relative to their mean."""
+    starts, ends, _ = _four_corners(80)
+    here = cluster_endpoints(starts, ends, k_range=(3, 8), seed=0)
+    far = cluster_endpoints(starts + offset, ends + offset, k_range=(3, 8), seed=0)
+    assert far.k == here.k == 4
+    np.testing.assert_array_equal(far.start_labels, here.start_labels)
+    np.testing.assert_array_equal(far.end_labels, here.end_labels)
+    np.testing.assert_allclose(far.centres - offset, here.centres, atol=1e-6)
+    for k in here.silhouette:
+        assert far.silhouette[k] == pytest.approx(here.silhouette[k], abs=1e-6)
+
+
+def test_a_large_scene_scores_its_silhouette_on_a_seeded_sample(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Quadratic in the points, the silhouette took minutes on a 33 000-pedestrian file;
+    above SILHOUETTE_SAMPLE points it is computed on a seeded sample of that many."""
+    from sklearn.metrics import silhouette_score
+
+    from uascollab.evaluation import goals
+
+    starts, ends, truth = _four_corners(300)
+    full = cluster_endpoints(starts, ends, k_range=(3, 6), seed=1)
+    monkeypatch.setattr(goals, "SILHOUETTE_SAMPLE", 100)
+    sampled = cluster_endpoints(starts, ends, k_range=(3, 6), seed=1)
+    assert sampled.k == full.k == 4
+    assert adjusted_rand_score(truth, np.r_[sampled.start_labels, sampled.end_labels]) == 1.0
+    assert sampled.silhouette != full.silhouette  # a sample, not all 600 points
+    again = cluster_endpoints(starts, ends, k_range=(3, 6), seed=1)
+    assert again.silhouette == sampled.silhouette  # seeded
+    pts = np.r_[starts, ends]
+    labels = np.r_[sampled.start_labels, sampled.end_labels]
+    rel = pts - pts.mean(axis=0)
+    assert sampled.silhouette[4] == pytest.approx(
+        silhouette_score(rel, labels, sample_size=100, random_state=1))

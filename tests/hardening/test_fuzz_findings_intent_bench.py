@@ -284,3 +284,134 @@ def test_one_yaml_guard_for_scenarios_and_maps(tmp_path: Path) -> None:
     assert built == 1 + 4 + 10 + 91 + 820 + 7381  # keys, then a, b, c, d expanded
     assert expanded_nodes(root, 10**9) == built
     assert expanded_nodes(root, 100) == 101  # stops just past the limit
+
+
+def test_an_id_used_again_much_later_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An audit's recording with pedestrian 1 seen again at frame 10**9: the resampling
+    bridged the 4e7-s gap with 1e8 positions and the command ran until killed."""
+    rec = _walkers(tmp_path / "w.txt")
+    with rec.open("a") as fh:
+        fh.writelines(f"{10**9 + 10 * s}\t1\t{0.1 * s}\t5\n" for s in range(5))
+    out = tmp_path / "out"
+    assert main(["intent-eval", str(rec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "pedestrian 1 is not seen for 4e+07 s, between frames" in err
+    assert "1000000000" in err and "id used again" in err and not out.exists()
+
+
+def test_a_dt_far_below_the_frame_step_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--dt 1e-6`` resampled each 0.4-s step into 400,000 positions (killed at 90 s)."""
+    rec = _walkers(tmp_path / "w.txt")
+    out = tmp_path / "out"
+    assert main(["intent-eval", str(rec), "--out", str(out), "--dt", "1e-6"]) == 2
+    err = capsys.readouterr().err
+    assert "--dt 1e-06 s resamples pedestrian" in err and "use a larger --dt" in err
+    assert not out.exists()
+    other = _walkers(tmp_path / "v.txt")
+    with other.open("a") as fh:
+        fh.write("0\t999\t6.0\t6.0\n10\t999\t6.5\t6.0\n")  # not the same bytes
+    assert main(["intent-loso", str(rec), str(other), "--out", str(out), "--dt", "1e-6"]) == 2
+    assert "use a larger --dt" in capsys.readouterr().err
+
+
+def test_two_sightings_hours_apart_are_refused_below_every_size_cap(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """100 walkers seen twice, 999,900 frames apart: 99,997 positions each, under the
+    first size caps, ran for more than 15 minutes (an audit); the gap itself is refused."""
+    rec = _walkers(tmp_path / "w.txt")
+    with rec.open("a") as fh:
+        fh.writelines(f"0\t{500 + i}\t{i * 0.1}\t1\n999900\t{500 + i}\t{i * 0.1}\t9\n"
+                      for i in range(100))  # fmt: skip
+    assert main(["intent-eval", str(rec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "pedestrian 500 is not seen for 39996 s, between frames 0 and 999900" in err
+    assert main(["intent-eval", str(rec), "--out", str(tmp_path / "o"), "--dt", "1e-320"]) == 2
+
+
+def test_the_scene_total_is_bounded_too(tmp_path: Path) -> None:
+    from uascollab.evaluation import intentions
+    from uascollab.humans import resample_track
+
+    rec = load_eth_ucy(_walkers(tmp_path / "w.txt"))
+    total = sum(resample_track(tr, 0.01)[0].size for tr in rec.values())
+    intentions._check_resampled_size("w.txt", rec, 0.01)  # within both bounds
+    saved = intentions.MAX_SCENE_STEPS
+    intentions.MAX_SCENE_STEPS = total - 1
+    try:
+        want = rf"into {total} positions \(at most {total - 1}\)"
+        with pytest.raises(DataError, match=want):
+            intentions._check_resampled_size("w.txt", rec, 0.01)
+    finally:
+        intentions.MAX_SCENE_STEPS = saved
+
+
+@pytest.mark.parametrize("name", ["claims.csv.txt", "claims.png.txt", "..txt"])
+def test_a_recording_named_after_the_runs_own_files_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    """``claims.csv.txt``'s folder ``claims.csv`` clashed with the summary file (exit 3,
+    an OSError from the CSV writer); ``..txt`` would have been written into --out itself."""
+    a = _walkers(tmp_path / "a.txt")
+    b = tmp_path / name
+    b.write_text(a.read_text() + "0\t999\t6.0\t6.0\n10\t999\t6.5\t6.0\n")
+    out = tmp_path / "lo"
+    assert main(["intent-loso", str(a), str(b), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "rename the recording" in err and name in err
+    assert not out.exists()
+
+
+def test_a_folder_stands_for_its_txt_files_in_any_case(tmp_path: Path) -> None:
+    from uascollab.evaluation.loso import check_scenes
+
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    a = _walkers(folder / "a.txt")
+    b = folder / "B.TXT"
+    b.write_text(a.read_text() + "0\t999\t6.0\t6.0\n10\t999\t6.5\t6.0\n")
+    (folder / "notes.md").write_text("not a recording\n")
+    assert [f.name for f in check_scenes([folder])] == ["B.TXT", "a.txt"]
+
+
+def test_a_file_named_with_a_dollar_is_read_as_named(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``$HOME.txt`` was expanded to the home folder's name: "no such file"."""
+    monkeypatch.setenv("HOME", str(tmp_path / "elsewhere"))
+    f = tmp_path / "$HOME.txt"
+    f.write_text("0 1 0.0 0.0\n10 1 0.5 0.5\n")
+    assert sorted(load_eth_ucy(f)) == [1]
+    (tmp_path / "plain.txt").write_text("0 2 0.0 0.0\n10 2 0.5 0.5\n")
+    monkeypatch.setenv("SCENES", str(tmp_path))
+    assert sorted(load_eth_ucy("$SCENES/plain.txt")) == [2]  # variables still expand
+
+
+def test_a_training_recording_without_walkers_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    still = tmp_path / "still.txt"
+    still.write_text("".join(f"{10 * j}\t{p}\t{p}.0\t{p}.0\n" for p in range(1, 9)
+                             for j in range(8)))  # fmt: skip
+    rec = _walkers(tmp_path / "w.txt")
+    assert main(["intent-eval", str(rec), "--fit-on", str(still), "--out",
+                 str(tmp_path / "o")]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert f"--fit-on {still}" in err and "no pedestrian there moves" in err
+
+
+def test_a_cell_size_that_merges_goal_regions_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """At --cell-size 1e6 every region centre fell on one cell and every model scored
+    exactly the uniform guess, with exit 0 (an audit)."""
+    rec = _walkers(tmp_path / "w.txt")
+    out = tmp_path / "o"
+    assert main(["intent-eval", str(rec), "--out", str(out), "--cell-size", "1e6"]) == 2
+    err = capsys.readouterr().err
+    assert "fall on the same cell (2, 2) at --cell-size 1e+06 m" in err and not out.exists()
+    assert main(["intent-eval", str(rec), "--out", str(out), "--cell-size", "0.5"]) == 0

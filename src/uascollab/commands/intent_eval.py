@@ -160,6 +160,7 @@ def run_loso(args: argparse.Namespace) -> int:
     import pyarrow.csv as pacsv
 
     from uascollab.evaluation.loso import (
+        LOSO_FILES,
         check_scenes,
         claim_rows,
         evaluate_leave_one_out,
@@ -189,8 +190,8 @@ def run_loso(args: argparse.Namespace) -> int:
             write_evaluation(res, tmp / stem)
         claims = claim_rows(results)
         pacsv.write_csv(pa.table({k: pa.array(v.tolist()) for k, v in claims.items()}),
-                        tmp / "claims.csv")  # fmt: skip
-        plot_claims(results).savefig(tmp / "claims.png", dpi=120)
+                        tmp / LOSO_FILES[0])  # fmt: skip
+        plot_claims(results).savefig(tmp / LOSO_FILES[1], dpi=120)
     out_console = Console(width=max(Console().width, 140), markup=False, highlight=False)
     for stem, res in results.items():
         out_console.print(f"{stem}: {res.protocol}")

@@ -9,7 +9,12 @@ distinct points. The ``k`` with the highest mean silhouette coefficient
 (``sklearn.metrics.silhouette_score``, Euclidean) is kept; ties go to the smaller ``k``.
 A region is identified by its label; its centre is the k-means centroid. A
 pedestrian's start region is the label of its first point, its goal region the label
-of its last point. Clustering is done in metres, so it does not depend on the cell size.
+of its last point. Clustering is done in metres, so it does not depend on the cell size,
+on points taken relative to their mean, so it does not depend on where the scene lies
+either (the silhouette's distances, from squared norms, lost every digit for a scene
+1e9 m from the origin). Above :data:`SILHOUETTE_SAMPLE` points the silhouette is the
+mean over a seeded random sample of that many (scikit-learn's ``sample_size``; it is
+quadratic in the points: 275 s and 2.9 GB for a 33 000-pedestrian file).
 """
 
 from __future__ import annotations
@@ -49,6 +54,9 @@ class GoalRegions:
 
 #: Most goal regions :func:`cluster_endpoints` tries (a silhouette per ``k``).
 MAX_REGIONS = 50
+
+#: Most start/end points the silhouette of a ``k`` is computed on (a seeded sample above).
+SILHOUETTE_SAMPLE = 5000
 
 #: Largest seed of the clustering (scikit-learn's ``random_state`` is 32-bit).
 MAX_SEED = 2**32 - 1
@@ -115,17 +123,21 @@ def cluster_endpoints(
     fits: dict[int, KMeans] = {}
     # One thread: on a few hundred points OpenMP start-up dominates (20x slower when
     # the cores are shared), and the result does not depend on the thread count.
+    mean = pts.mean(axis=0)
+    rel = pts - mean
+    sample = SILHOUETTE_SAMPLE if len(rel) > SILHOUETTE_SAMPLE else None
     with threadpool_limits(limits=1):
         for k in ks:
-            km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(pts)
+            km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(rel)
             fits[k] = km
-            scores[k] = float(silhouette_score(pts, km.labels_))
+            scores[k] = float(silhouette_score(rel, km.labels_, sample_size=sample,
+                                               random_state=seed))  # fmt: skip
     best = max(ks, key=lambda k: (scores[k], -k))
     km = fits[best]
     labels = km.labels_.astype(np.int64)
     n = s.shape[0]
     return GoalRegions(
-        centres=np.asarray(km.cluster_centers_, dtype=np.float64),
+        centres=np.asarray(km.cluster_centers_, dtype=np.float64) + mean,
         start_labels=labels[:n],
         end_labels=labels[n:],
         silhouette=scores,

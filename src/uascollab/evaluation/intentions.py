@@ -50,6 +50,7 @@ are batched here from their own per-step terms); the result equals calling
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -382,6 +383,7 @@ def _load_scene(
     path: str | Path, cell_size: float, dt: float, min_steps: int, margin: int
 ) -> _Scene:
     rec = load_eth_ucy(path)
+    _check_resampled_size(path, rec, dt)
     mapping = place_scene(rec, cell_size, margin=margin)
     tracks = {pid: c for pid, c in resampled_cells(rec, mapping, dt).items() if len(c) >= min_steps}
     if len(tracks) < 2:
@@ -391,6 +393,62 @@ def _load_scene(
         )
     pids = np.array(sorted(tracks), dtype=np.int64)
     return _Scene(str(path), mapping, tracks, pids, len(rec))
+
+
+#: Longest time between two observations of one pedestrian, seconds: a longer gap is
+#: another walk under the same id (the resampling would bridge it by a straight line).
+MAX_GAP_S = 60.0
+#: Most positions one pedestrian's track may be resampled into (2.2 hours at 0.4 s).
+MAX_TRACK_STEPS = 20_000
+#: Most positions all tracks of a recording may be resampled into together.
+MAX_SCENE_STEPS = 2_000_000
+
+
+def _check_resampled_size(path: str | Path, rec: Any, dt: float) -> None:
+    """Refuse a recording or a ``dt`` that would resample into more positions than can be
+    scored in reasonable time: a pedestrian id seen again after a gap of more than
+    :data:`MAX_GAP_S` (another walk under the same id), a track of more than
+    :data:`MAX_TRACK_STEPS` positions at ``dt``, or more than :data:`MAX_SCENE_STEPS` in
+    all (``dt`` far below the frame step)."""
+    for pid, tr in rec.items():
+        if len(tr.t) > 1:
+            gaps = np.diff(tr.t)
+            i = int(np.argmax(gaps))
+            if gaps[i] > MAX_GAP_S:
+                raise DataError(
+                    f"{path}: pedestrian {pid} is not seen for {gaps[i]:.6g} s, between "
+                    f"frames {int(tr.frames[i])} and {int(tr.frames[i + 1])} (at most "
+                    f"{MAX_GAP_S:g} s): an id used again for a later walk? Give each walk "
+                    f"its own id"
+                )
+    steps = {pid: _resampled_count(tr.duration, dt) for pid, tr in rec.items()}
+    pid = max(steps, key=lambda p: steps[p])
+    if steps[pid] > MAX_TRACK_STEPS:
+        raise DataError(
+            f"{path}: --dt {dt:g} s resamples pedestrian {pid}'s {rec[pid].duration:.6g} s "
+            f"into {_count_text(steps[pid])} positions (at most {MAX_TRACK_STEPS} per "
+            f"pedestrian); "
+            f"use a larger --dt (ETH/UCY files step 0.4 s)"
+        )
+    total = sum(steps.values())
+    if total > MAX_SCENE_STEPS:
+        raise DataError(
+            f"{path}: --dt {dt:g} s resamples the {len(steps)} tracks into {_count_text(total)} "
+            f"positions (at most {MAX_SCENE_STEPS}); use a larger --dt (ETH/UCY files "
+            f"step 0.4 s)"
+        )
+
+
+def _count_text(count: float) -> str:
+    """A position count for a message: digits, or ``4e+301`` beyond 15 of them."""
+    return str(int(count)) if count < 1e15 else f"{count:.3g}"
+
+
+def _resampled_count(duration: float, dt: float) -> float:
+    """Positions of a track of ``duration`` seconds resampled at ``dt`` (as a float: a
+    tiny ``dt`` gives numbers beyond any integer worth printing)."""
+    q = duration / dt
+    return math.floor(q + 1e-9) + 1.0 if math.isfinite(q) else math.inf
 
 
 def _endpoints(scene: _Scene, pids: NDArray[np.int64]) -> tuple[NDArray[Any], NDArray[Any]]:
@@ -411,7 +469,22 @@ def _regions(
     cells = np.clip(
         scene.mapping.to_cells(regions.centres), 0, np.array([grid.n_x - 1, grid.n_y - 1])
     )
-    return regions, np.asarray(cells, dtype=np.int64)
+    cells = np.asarray(cells, dtype=np.int64)
+    for i in range(len(cells)):
+        for j in range(i + 1, len(cells)):
+            if np.array_equal(cells[i], cells[j]):
+                raise DataError(
+                    f"{scene.path}: goal regions {i} and {j} (centres "
+                    f"{_metres(regions.centres[i])} and {_metres(regions.centres[j])} m) fall "
+                    f"on the same cell {tuple(int(v) for v in cells[i])} at --cell-size "
+                    f"{scene.mapping.cell_size:g} m: every model would see one goal twice; "
+                    f"use a smaller --cell-size"
+                )
+    return regions, cells
+
+
+def _metres(xy: NDArray[np.float64]) -> str:
+    return f"({xy[0]:.3g}, {xy[1]:.3g})"
 
 
 def _legs(
@@ -885,7 +958,12 @@ def evaluate_intentions(
             recs = [_recording(f, cache, cell_size, dt, min_steps, margin, k_range, seed)
                     for f in train_files]  # fmt: skip
             training = [(r.scene, r.regions, r.legs) for r in recs]
-            fitted = _fit_samples(to_fit, lambda name: [r.samples_for(name, fr) for r in recs])
+            try:
+                fitted = _fit_samples(to_fit,
+                                      lambda name: [r.samples_for(name, fr) for r in recs])
+            except DataError as exc:  # say which recordings had no walker to fit on
+                raise DataError(f"{exc} (--fit-on {', '.join(str(f) for f in train_files)}: "
+                                f"no pedestrian there moves between two goal regions)") from None
             held_out = not any(_same_recording(f, path) for f in train_files)
             fit_text = (
                 f"{', '.join(to_fit)} fitted on "

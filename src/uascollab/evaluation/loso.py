@@ -36,22 +36,30 @@ if TYPE_CHECKING:
 SceneProgress = Callable[[int, int, int, int], None]
 
 
+#: The files ``intent-loso`` writes beside the per-recording folders (a recording may
+#: not be named after them).
+LOSO_FILES: tuple[str, ...] = ("claims.csv", "claims.png")
+
+
 def check_scenes(paths: Sequence[str | Path]) -> list[Path]:
     """The recordings of a leave-one-scene-out run, checked.
 
-    A folder among ``paths`` stands for the ``*.txt`` files in it (sorted by name).
+    A folder among ``paths`` stands for the ``*.txt`` files in it (any case of the
+    suffix: ``A.TXT`` too; sorted by name).
 
     Raises
     ------
     DataError
         For fewer than two recordings, a missing file, two files with the same name
-        stem (their output folders would clash) or the same recording given twice.
+        stem (their output folders would clash), a stem that is one of the run's own
+        files (:data:`LOSO_FILES`) or ``.``/``..``, or the same recording given twice.
     """
     given = [Path(p) for p in paths]
     expanded: list[Path] = []
     for p in given:  # a folder stands for the ETH/UCY files (*.txt) in it
         if p.is_dir():
-            inside = sorted(f for f in p.glob("*.txt") if f.is_file())
+            inside = sorted(f for f in p.iterdir()
+                            if f.suffix.lower() == ".txt" and f.is_file())  # fmt: skip
             if not inside:
                 raise DataError(f"{p}: folder holds no recording (*.txt)")
             expanded.extend(inside)
@@ -66,6 +74,13 @@ def check_scenes(paths: Sequence[str | Path]) -> list[Path]:
                 raise DataError(f"{a} and {b} are the same recording")
     stems: dict[str, Path] = {}
     for f in files:
+        if f.stem in (*LOSO_FILES, ".", ".."):
+            raise DataError(
+                f"{f}: its results would go to the folder {f.stem!r} of --out, "
+                + ("which is the output folder itself" if f.stem in (".", "..") else
+                   "the name of the run's own summary file")
+                + "; rename the recording (or copy it under another name)"
+            )
         if f.stem in stems:
             raise DataError(f"{f} and {stems[f.stem]}: two recordings named {f.stem!r}")
         stems[f.stem] = f
