@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "tracking": "closed-loop tracking real-time factor vs RotorPy's SE3 controller",
     "petri": "reachability markings per second vs SNAKES",
     "perception": "online perception update and heat map vs loop baselines",
+    "intent": "intent-eval on a 400-pedestrian scene vs the per-prefix loop; the 5-s target",
     "sweep": "sweep runs per second: 1 and 2 workers, Dask, plain loop",
     "fleet": "fleet per-step planning time vs N single-UAS replans; prioritized vs joint optimum",
 }
