@@ -6,6 +6,7 @@ Each case starts what it needs (a LocalCluster, a fake listener) and stops it.
 from __future__ import annotations
 
 import os
+import re
 import socket
 import threading
 import time
@@ -52,22 +53,56 @@ def test_a_listener_that_is_not_a_dask_scheduler_is_refused() -> None:
 
     threading.Thread(target=serve, daemon=True).start()
     try:
-        with pytest.raises(SweepError, match=r"not Dask's protocol|cannot connect"):
+        with pytest.raises(SweepError,
+                           match=r"not Dask's protocol|cannot connect|no Dask scheduler"):
             backends.dask_client(f"tcp://127.0.0.1:{port}", None)
     finally:
         server.close()
 
 
-def test_other_protocols_give_a_clear_error() -> None:
-    with pytest.raises(SweepError, match=r"--scheduler 'tls://127\.0\.0\.1:1': cannot connect"):
-        backends.dask_client("tls://127.0.0.1:1", None)
+def test_gc_paused_pauses_and_restores_the_collector() -> None:
+    import gc
+
+    assert gc.isenabled()
+    with backends.gc_paused():
+        assert not gc.isenabled()
+        with backends.gc_paused():
+            assert not gc.isenabled()
+        assert not gc.isenabled()  # the outer block still holds
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError), backends.gc_paused():
+        raise RuntimeError
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with backends.gc_paused():
+            pass
+        assert not gc.isenabled()  # left as it was
+    finally:
+        gc.enable()
+
+
+@pytest.mark.parametrize(("address", "needs"), [
+    ("tls://127.0.0.1:1", "tls:// needs Dask's TLS configuration"),
+    ("ucx://127.0.0.1:1", "ucx:// needs UCX"),
+])
+def test_other_protocols_give_a_clear_error_at_once(address: str, needs: str) -> None:
+    """Without configuration a tls:// attempt sometimes outlasted our handshake deadline
+    on a loaded machine, and the connecting thread it left stalled the next in-process
+    cluster (a CI run hung here); both are now refused before any connection."""
+    t0 = time.perf_counter()
+    with pytest.raises(SweepError, match=rf"--scheduler '{re.escape(address)}': cannot "
+                       rf"connect: {re.escape(needs)}"):  # fmt: skip
+        backends.dask_client(address, None)
+    assert time.perf_counter() - t0 < 5.0
 
 
 def test_a_scheduler_without_workers_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     """Tasks would wait for ever (Dask's no-workers timeout is off by default)."""
     monkeypatch.setattr(backends, "WORKER_WAIT_S", 1.0)
-    with distributed.LocalCluster(n_workers=0, processes=False,
-                                  dashboard_address=None) as cluster:
+    with backends.gc_paused():  # see gc_paused: a collection in the start deadlocked
+        cluster = distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None)
+    with cluster:
         with pytest.raises(SweepError, match="the scheduler has no workers"):
             backends.dask_client(cluster.scheduler_address, None)
 

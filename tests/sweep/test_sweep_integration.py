@@ -56,9 +56,13 @@ def test_real_sweep_on_pool_and_dask(tmp_path: Path, reference: dict) -> None:
             assert _same(direct[col], v), k
 
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster:
-        with distributed.Client(cluster) as client:
+    from uascollab.sweep.backends import gc_paused
+
+    with gc_paused():  # no collection while Dask starts (see gc_paused)
+        cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                           dashboard_address=None)
+        client = distributed.Client(cluster)
+    with cluster, client:
             run_sweep("paper", tmp_path / "dask", runs=2, vary=VARY, planners=["mdp"],
                       scheduler=client)
     dask_rows = read_results(tmp_path / "dask").to_pylist()

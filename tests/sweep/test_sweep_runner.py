@@ -118,9 +118,13 @@ def test_run_killing_every_worker_is_recorded_after_retries(
 
 def test_dask_local_cluster_sweep_matches_the_local_pool(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
-        with distributed.Client(cluster) as client:
+    from uascollab.sweep.backends import gc_paused
+
+    with gc_paused():  # no collection while Dask starts (see gc_paused)
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                           dashboard_address=None)
+        client = distributed.Client(cluster)
+    with cluster, client:
             outcome = run_sweep("paper", tmp_path / "dask", runs=8, vary=VARY,
                                 planners=["mdp", "tdastar"], scheduler=client,
                                 run_fn=wl.raising_run, batch_size=5)

@@ -20,6 +20,7 @@ away stops the sweep with the runs recorded so far kept (resumable).
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import signal
@@ -27,9 +28,10 @@ import threading
 import uuid
 import warnings
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any
 
 from uascollab.errors import SweepError
@@ -175,7 +177,32 @@ POLL_S = 1.0
 
 
 def _check_address(scheduler: str) -> None:
-    """Refuse an address whose port is not a port, before any connection attempt."""
+    """Refuse, before any connection attempt, an address whose port is not a port, a
+    ``tls://`` one without Dask's TLS configuration and a ``ucx://`` one without UCX.
+
+    Those two used to be tried: without configuration the attempt either failed at once
+    or, on a loaded machine, outlasted our handshake deadline and left a connecting
+    thread behind that stalled the next in-process cluster.
+    """
+    protocol = scheduler.split("://", 1)[0].lower() if "://" in scheduler else "tcp"
+    if protocol == "tls":
+        import dask
+
+        tls = dask.config.get("distributed.comm.tls", {}) or {}
+        client = tls.get("client") or {}
+        if not (tls.get("ca-file") and client.get("cert")):
+            raise SweepError(
+                f"--scheduler {scheduler!r}: cannot connect: tls:// needs Dask's TLS "
+                f"configuration (distributed.comm.tls.ca-file and .client.cert, in a Dask "
+                f"config file or DASK_DISTRIBUTED__COMM__TLS__... variables); none is set"
+            )
+    if protocol == "ucx":
+        import importlib.util
+
+        if importlib.util.find_spec("ucp") is None and importlib.util.find_spec(
+                "distributed_ucxx") is None:  # fmt: skip
+            raise SweepError(f"--scheduler {scheduler!r}: cannot connect: ucx:// needs UCX "
+                             f"(ucx-py or distributed-ucxx), which is not installed")  # fmt: skip
     rest = scheduler.split("://", 1)[-1]
     host, sep, port = rest.rpartition(":")
     if sep and host and port.isdigit() and not 1 <= int(port) <= 65535:
@@ -205,18 +232,39 @@ def _connect(distributed: Any, scheduler: str) -> Any:
             f"--scheduler {scheduler!r}: no Dask scheduler answered within "
             f"{CONNECT_TIMEOUT_S + 5.0:g} s (is it the address of a Dask scheduler?)"
         )
-    exc = result.get("error")
+    exc = result.pop("error", None)
     if isinstance(exc, KeyboardInterrupt):
         raise exc
+    if exc is None:
+        return result["client"]
     if isinstance(exc, MemoryError):
-        raise SweepError(
+        error = SweepError(
             f"--scheduler {scheduler!r}: the reply is not Dask's protocol (is it the "
             "address of a Dask scheduler?)"
-        ) from None
-    if exc is not None:
+        )
+    else:
         text = str(exc).strip() or type(exc).__name__
-        raise SweepError(f"--scheduler {scheduler!r}: cannot connect: {text}") from None
-    return result["client"]
+        error = SweepError(f"--scheduler {scheduler!r}: cannot connect: {text}")
+    del exc
+    raise error
+
+
+@contextmanager
+def gc_paused() -> Iterator[None]:
+    """No automatic garbage collection inside the block (restored after, as it was).
+
+    Starting a Dask cluster or client holds its LoopRunner's lock; a collection that
+    happens then may run the ``__del__`` of an earlier Client that failed to connect
+    (a reference cycle), whose ``close`` waits for that same lock: the process
+    deadlocked (a fresh-clone test run hung in a LocalCluster start, twice).
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def _without_sigint(start: Callable[[], Any]) -> Any:
@@ -280,10 +328,10 @@ def dask_client(
                     n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
                 )
 
-        with warnings.catch_warnings():  # "Port 8787 is already in use": no dashboard here
-            warnings.filterwarnings("ignore", message=".*Port .* is already in use")
+        with warnings.catch_warnings(), gc_paused():  # no dashboard here: "Port 8787 is
+            warnings.filterwarnings("ignore", message=".*Port .* is already in use")  # in use"
             cluster = _without_sigint(start)
-        client = distributed.Client(cluster)
+            client = distributed.Client(cluster)
         # The cluster's scheduler and nannies run in this process: their routine
         # warnings (a worker restarted after a death) are not the user's business;
         # errors (a task given up on) still show.
