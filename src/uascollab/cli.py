@@ -253,8 +253,28 @@ def main(argv: Sequence[str] | None = None) -> int:
                                     f"{exc.strerror or exc}"), file=sys.stderr)  # fmt: skip
             return EXIT_BAD_INPUT
         except Exception as exc:  # a bug: never a raw traceback on the terminal
+            bad_environment = _environment_error(exc)
+            if bad_environment is not None:
+                print(f"error: {printable_message(bad_environment)}", file=sys.stderr)
+                return EXIT_BAD_INPUT
             return _internal_error(exc, argv)
     return code
+
+
+def _environment_error(exc: BaseException) -> str | None:
+    """The user's environment, not a bug: matplotlib refuses ``MPLBACKEND`` on import.
+
+    Checked only when matplotlib raises (commands that draw nothing never import it),
+    so a bad value costs nothing until a figure is made.
+    """
+    backend = os.environ.get("MPLBACKEND")
+    if backend is None or not isinstance(exc, ValueError):
+        return None
+    if not str(exc).startswith("Key backend:"):
+        return None
+    return (f"the environment variable MPLBACKEND={backend!r} is not a matplotlib "
+            f"backend: unset it or set it to one matplotlib knows, e.g. MPLBACKEND=agg "
+            f"(matplotlib says: {exc})")
 
 
 def console_main() -> int:

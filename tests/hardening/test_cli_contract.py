@@ -307,3 +307,35 @@ def test_control_characters_in_messages_are_escaped_and_long_ones_cut(
     assert main(["intent-eval", str(_tiny_recording(tmp_path / "w.txt")), "--models", long,
                  "--out", str(tmp_path / "o")]) == 2  # fmt: skip
     assert len(capsys.readouterr().err) < MAX_MESSAGE_CHARS + 100
+
+
+def test_an_invalid_mplbackend_is_exit_2_naming_the_variable(tmp_path: Path) -> None:
+    """matplotlib raises ValueError on import for an unknown MPLBACKEND: that was exit 3
+    ("internal error") after the run had been computed. A command that draws nothing is
+    not affected."""
+    rec = _tiny_recording(tmp_path / "w.txt")
+    res = _run_cli(["intent-eval", str(rec), "--out", "o"], tmp_path,
+                   env={"MPLBACKEND": "nonsense"})
+    assert res.returncode == 2, res.stderr
+    assert "MPLBACKEND='nonsense' is not a matplotlib backend" in res.stderr
+    assert "internal error" not in res.stderr
+    assert not (tmp_path / "o").exists()
+    ok = _run_cli(["scenario", "list"], tmp_path, env={"MPLBACKEND": "nonsense"})
+    assert ok.returncode == 0, ok.stderr
+
+
+def test_validate_never_prints_a_files_escape_sequences(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A UAS named ``"u\\e[2J1"`` (YAML's escape for ESC) cleared the terminal: validate
+    printed the names of a fleet's UAS as they were."""
+    from uascollab.cli import main
+
+    assert main(["scenario", "export", "paper-fleet"]) == 0
+    text = capsys.readouterr().out
+    assert "{name: uas-a," in text
+    f = tmp_path / "fleet.yaml"
+    f.write_text(text.replace("{name: uas-a,", '{name: "u\\e[2J1",'))
+    assert main(["validate", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "u\\x1b[2J1 21 -> 22" in out

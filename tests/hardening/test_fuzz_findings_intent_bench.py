@@ -415,3 +415,23 @@ def test_a_cell_size_that_merges_goal_regions_is_refused(
     err = capsys.readouterr().err
     assert "fall on the same cell (2, 2) at --cell-size 1e+06 m" in err and not out.exists()
     assert main(["intent-eval", str(rec), "--out", str(out), "--cell-size", "0.5"]) == 0
+
+
+def test_a_symlink_loop_or_a_dangling_link_says_so(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A symlink loop was reported as "recording not found"."""
+    good = _walkers(tmp_path / "good.txt")
+    (tmp_path / "loop1").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop1")
+    (tmp_path / "dangling.txt").symlink_to(tmp_path / "nothere.txt")
+    out = tmp_path / "o"
+    assert main(["intent-loso", str(tmp_path / "loop1"), str(good), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "loop1: cannot read the recording (Too many levels of symbolic links)" in err
+    assert main(["intent-eval", str(good), "--fit-on", str(tmp_path / "dangling.txt"),
+                 "--out", str(out)]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert ("dangling.txt: training recording (--fit-on) not found (a symbolic link to a "
+            "file that does not exist)") in err
+    assert not out.exists()

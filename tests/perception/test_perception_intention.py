@@ -73,6 +73,16 @@ def test_nan_observation_raises(name: str) -> None:
         model.goal_probabilities(np.array([[1.0, 1.0], [np.nan, 2.0]]), ORIGIN, MIRROR_GOALS)
 
 
+@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("value", [np.inf, -np.inf])
+def test_infinite_observation_raises(name: str, value: float) -> None:
+    """An infinite position was clipped to the grid and scored (boltzmann: 0.30 / 0.70)."""
+    model = make_intention_model(name, GRID)
+    obs = np.array([[1.0, 1.0], [value, 2.0]])
+    with pytest.raises(ObservationError, match=r"observed\[1\] is not finite"):
+        model.goal_probabilities(obs, ORIGIN, MIRROR_GOALS)
+
+
 def test_factory_rejects_unknown_names_and_parameters() -> None:
     with pytest.raises(PerceptionError, match="unknown intention model 'foo'"):
         make_intention_model("foo", GRID)
@@ -188,7 +198,7 @@ def test_probabilities_sum_to_one_for_any_positions(data, name, t_obs, n_g) -> N
     free = np.argwhere(grid.free)
     idx = data.draw(st.lists(st.integers(0, len(free) - 1), min_size=n_g + 1,
                              max_size=n_g + 1, unique=True))
-    coord = st.floats(allow_nan=False, allow_infinity=True)
+    coord = st.floats(allow_nan=False, allow_infinity=False)
     obs = np.array(data.draw(st.lists(st.tuples(coord, coord), min_size=t_obs,
                                       max_size=t_obs)), dtype=float).reshape(-1, 2)
     beta = {"boltzmann": {"beta": data.draw(st.sampled_from([None, 0.0, 1.0, 50.0]))}}

@@ -51,6 +51,7 @@ are batched here from their own per-step terms); the result equals calling
 from __future__ import annotations
 
 import math
+import stat
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -533,9 +534,15 @@ def training_files(
     if not files:
         raise DataError(f"no {what} given: the list names no recording")
     for f in files:
-        if not f.exists():
-            raise DataError(f"{f}: {what} not found")
-        if not f.is_file():
+        try:
+            mode = f.stat().st_mode
+        except FileNotFoundError:
+            dangling = " (a symbolic link to a file that does not exist)" if f.is_symlink() else ""
+            raise DataError(f"{f}: {what} not found{dangling}") from None
+        except OSError as exc:  # a symlink loop, a folder that cannot be searched, ...
+            raise DataError(f"{f}: cannot read the {what} "
+                            f"({exc.strerror or type(exc).__name__})") from None  # fmt: skip
+        if not stat.S_ISREG(mode):
             raise DataError(f"{f}: {what} is not a regular file")
     return files
 

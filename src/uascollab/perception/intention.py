@@ -117,7 +117,7 @@ def normalise_log(logw: ArrayLike, axis: int = -1) -> NDArray[np.float64]:
 
 
 def check_observed(observed: ArrayLike, what: str = "observed") -> NDArray[np.float64]:
-    """Validate an observation array of shape (T, 2); NaN raises ``ObservationError``."""
+    """Validate an observation array of shape (T, 2); NaN or ±inf raises ``ObservationError``."""
     try:
         obs = np.asarray(observed, dtype=np.float64)
     except (TypeError, ValueError):
@@ -125,9 +125,11 @@ def check_observed(observed: ArrayLike, what: str = "observed") -> NDArray[np.fl
                                f"{type(observed).__name__}") from None
     if obs.ndim != 2 or obs.shape[1] != 2:
         raise ObservationError(f"{what} must have shape (T, 2), got {obs.shape}")
-    if np.isnan(obs).any():
-        t = int(np.argwhere(np.isnan(obs))[0, 0])
-        raise ObservationError(f"{what}[{t}] is NaN: {obs[t].tolist()}")
+    bad = ~np.isfinite(obs)
+    if bad.any():  # an infinite position used to be clipped to the grid and scored
+        t = int(np.argwhere(bad)[0, 0])
+        kind = "is NaN" if np.isnan(obs[t]).any() else "is not finite"
+        raise ObservationError(f"{what}[{t}] {kind}: {obs[t].tolist()}")
     return obs
 
 
