@@ -82,6 +82,33 @@ def test_gc_paused_pauses_and_restores_the_collector() -> None:
         gc.enable()
 
 
+def test_a_remote_scheduler_is_connected_with_the_collector_paused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The Client of a remote scheduler starts the same LoopRunner as a LocalCluster's,
+    so a collection there could run a failed Client's ``__del__`` too (see gc_paused)."""
+    import gc
+
+    distributed = pytest.importorskip("distributed")
+    seen: list[bool] = []
+
+    class FakeClient:
+        def __init__(self, address: str, timeout: str) -> None:
+            seen.append(gc.isenabled())
+
+        def wait_for_workers(self, n: int, timeout: float) -> None:
+            pass
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(distributed, "Client", FakeClient)
+    monkeypatch.setattr(backends, "_import_distributed", lambda: distributed)
+    client, close = backends.dask_client("tcp://127.0.0.1:8786", None)
+    assert isinstance(client, FakeClient) and seen == [False] and gc.isenabled()
+    close()
+
+
 @pytest.mark.parametrize(("address", "needs"), [
     ("tls://127.0.0.1:1", "tls:// needs Dask's TLS configuration"),
     ("ucx://127.0.0.1:1", "ucx:// needs UCX"),

@@ -348,7 +348,8 @@ def dask_client(
 
         return client, close_local
     _check_address(scheduler)
-    client = _connect(distributed, scheduler)
+    with gc_paused():  # the same LoopRunner start as a LocalCluster's (see gc_paused)
+        client = _connect(distributed, scheduler)
     try:
         client.wait_for_workers(1, timeout=WORKER_WAIT_S)
     except (TimeoutError, OSError) as exc:
