@@ -92,6 +92,12 @@ def nesting_depth(text: str, stop_after: int = MAX_NESTING) -> int:
                     return deepest
             elif isinstance(event, yaml.CollectionEndEvent):
                 depth -= 1
+    except yaml.YAMLError as exc:
+        # libyaml 0.2.6 (PyYAML 6.0.5's wheels) refuses 1000 levels itself, in its scanner,
+        # before the parser has given us 101 collection starts: the same verdict.
+        if "maximum nesting depth" in str(exc):
+            return stop_after + 1
+        raise
     finally:
         loader.dispose()
 
