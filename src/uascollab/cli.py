@@ -32,8 +32,10 @@ import platform
 import sys
 import tempfile
 import traceback
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from typing import TextIO
 
 from uascollab import __version__
 from uascollab.errors import UascollabError, short_repr
@@ -173,16 +175,32 @@ def _log_level(args: argparse.Namespace) -> int:
 
 @contextmanager
 def _logging_to_stderr(level: int) -> Iterator[None]:
-    """The ``uascollab`` logger prints to stderr at ``level`` within the block."""
+    """The ``uascollab`` logger prints to stderr at ``level`` within the block.
+
+    Warnings of uascollab's own classes (an old scenario layout, say) go through the same
+    logger, as one ``uascollab: WARNING: ...`` line: Python's default display showed the
+    library's source path and line, which mean nothing to a user (``-q`` hides them).
+    """
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("uascollab: %(levelname)s: %(message)s"))
     old_level, old_propagate = log.level, log.propagate
     log.addHandler(handler)
     log.setLevel(level)
     log.propagate = False
+    show_warning = warnings.showwarning
+
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
+        if category.__module__.split(".")[0] == "uascollab":
+            log.warning("%s", printable_message(str(message)))
+        else:
+            show_warning(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
     try:
         yield
     finally:
+        warnings.showwarning = show_warning
         log.removeHandler(handler)
         log.setLevel(old_level)
         log.propagate = old_propagate

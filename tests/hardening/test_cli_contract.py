@@ -339,3 +339,40 @@ def test_validate_never_prints_a_files_escape_sequences(
     assert main(["validate", str(f)]) == 0
     out = capsys.readouterr().out
     assert "\x1b" not in out and "u\\x1b[2J1 21 -> 22" in out
+
+
+def test_every_benchmark_has_its_thin_script_and_is_in_the_help() -> None:
+    """docs/CONVENTIONS.md: ``benchmarks/bench_<name>.py`` is a thin script calling
+    ``uascollab.bench.<name>`` (``bench fleet`` had none, and the help left out intent)."""
+    from uascollab.commands.bench import BENCHMARKS
+
+    for name in BENCHMARKS:
+        script = ROOT / "benchmarks" / f"bench_{name}.py"
+        assert script.is_file(), script
+        assert f"uascollab.bench.{name}" in script.read_text()
+        res = subprocess.run([sys.executable, str(script), "--help"], capture_output=True,
+                             text=True, check=False)  # fmt: skip
+        cli_help = subprocess.run([sys.executable, "-m", "uascollab", "bench", name, "--help"],
+                                  capture_output=True, text=True, check=False)  # fmt: skip
+        assert res.returncode == 0 and cli_help.returncode == 0, (name, res.stderr)
+        options = set(re.findall(r"--[a-z][a-z-]*", res.stdout))
+        assert options and options == set(re.findall(r"--[a-z][a-z-]*", cli_help.stdout)), name
+    res = subprocess.run([sys.executable, "-m", "uascollab", "--help"], capture_output=True,
+                         text=True, check=True)  # fmt: skip
+    assert f"run a benchmark ({', '.join(BENCHMARKS)})" in " ".join(res.stdout.split())
+
+
+def test_a_deprecated_layout_warning_is_one_line_without_our_source(tmp_path: Path) -> None:
+    """Python's default display showed ``.../scenario/loader.py:425: ScenarioFormatWarning``
+    and a line of our code; now it is one log line, which ``-q`` hides."""
+    exported = _run_cli(["scenario", "export", "paper"], tmp_path)
+    doc = yaml.safe_load(exported.stdout)
+    doc["planner"].update(doc.pop("clock"))  # the layout before the stage blocks
+    (tmp_path / "old.yaml").write_text(yaml.safe_dump(doc))
+    res = _run_cli(["validate", "old.yaml"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.startswith("uascollab: WARNING: old.yaml: deprecated scenario layout")
+    assert "planner.dt -> clock.dt" in res.stderr and ".py" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    quiet = _run_cli(["-q", "validate", "old.yaml"], tmp_path)
+    assert quiet.returncode == 0 and quiet.stderr == ""

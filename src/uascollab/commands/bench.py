@@ -27,7 +27,7 @@ BENCHMARKS: dict[str, str] = {
 def register(sub: Any) -> None:
     lines = "\n".join(f"  {k:<11} {v}" for k, v in BENCHMARKS.items())
     p = sub.add_parser(
-        "bench", help="run a benchmark (planner, tracking, petri, perception, sweep, fleet)",
+        "bench", help=f"run a benchmark ({', '.join(BENCHMARKS)})",
         description=f"Benchmarks:\n{lines}", formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")

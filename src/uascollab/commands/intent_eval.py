@@ -83,8 +83,9 @@ def register(sub: Any) -> None:
     _register_loso(sub)
 
 
-def _add_scene_arguments(p: argparse.ArgumentParser) -> None:
-    """The scene and goal-region options shared by ``intent-eval`` and ``intent-loso``."""
+def _add_scene_arguments(p: argparse.ArgumentParser, *, split: bool = True) -> None:
+    """The scene and goal-region options shared by ``intent-eval`` and ``intent-loso``
+    (``split``: the command has ``--split``, which the seed also draws)."""
     p.add_argument("--cell-size", type=positive_float, default=0.5, metavar="M",
                    help="grid cell edge in metres (default 0.5)")
     p.add_argument("--dt", type=positive_float, default=0.4, metavar="S",
@@ -97,7 +98,8 @@ def _add_scene_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--k", type=regions, default=None,
                    help=f"fixed number of goal regions (3..{MAX_REGIONS}), no silhouette")
     p.add_argument("--seed", type=bounded_int(0, MAX_SEED), default=0,
-                   help="k-means (and --split) seed (default 0)")  # fmt: skip
+                   help=("k-means (and --split) seed (default 0)" if split
+                         else "k-means seed (default 0)"))  # fmt: skip
 
 
 def _register_loso(sub: Any) -> None:
@@ -117,7 +119,7 @@ def _register_loso(sub: Any) -> None:
     p.add_argument("--models", default=_DEFAULT_MODELS + ",logit,logit-time", metavar="LIST",
                    help=f"comma-separated intention models (default {_DEFAULT_MODELS},"
                    "logit,logit-time)")
-    _add_scene_arguments(p)
+    _add_scene_arguments(p, split=False)
     p.add_argument("--out", type=Path, default=Path("intent-loso"), metavar="DIR",
                    help="output folder (default ./intent-loso)")
     p.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
