@@ -376,3 +376,15 @@ def test_a_deprecated_layout_warning_is_one_line_without_our_source(tmp_path: Pa
     assert len(res.stderr.strip().splitlines()) == 1
     quiet = _run_cli(["-q", "validate", "old.yaml"], tmp_path)
     assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_a_disabled_progress_bar_writes_nothing() -> None:
+    """rich before 14.1 printed a blank line when a disabled Progress stopped on a console
+    that is not a terminal (a log began with an empty line with rich 13.7)."""
+    from uascollab.commands.progress import ProgressBar
+
+    buffer = io.StringIO()
+    console = Console(file=buffer, force_terminal=False)
+    with ProgressBar(console=console, disable=True) as bar:
+        bar.update(bar.add_task("x", total=3), advance=3)
+    assert buffer.getvalue() == ""

@@ -12,6 +12,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from uascollab.commands.argtypes import bounded_int
+from uascollab.commands.progress import ProgressBar
 from uascollab.commands.run import FIDELITY_HELP, with_fidelity
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
@@ -138,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(out, args.force, inputs=inputs)  # before any run
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     console = Console(markup=False, highlight=False)  # names in titles are user text
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as progress:
+    with ProgressBar(console=console, transient=True, disable=not console.is_terminal) as progress:
         rows = compare_planners(scenario, planners, seeds, track=args.track, progress=progress)
     metrics = [m for m in COMPARED if m != "tracking_max_m" or args.track]
     columns = {k: [r[k] for r in rows] for k in ("planner", "seed", "status")}

@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
 from uascollab.commands.argtypes import bounded_int
+from uascollab.commands.progress import ProgressBar
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_write_text, check_output_file
 from uascollab.scenario import load_any
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.out, inputs=inputs, replace=getattr(args, "force", False))
     fixed = all(v.priority is not None for v in scenario.vehicles)
     console = Console()
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+    with ProgressBar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console,
                   disable=args.quiet or not console.is_terminal, transient=True) as progress:
         task = progress.add_task("fleet runs", total=args.runs)

@@ -12,10 +12,11 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from uascollab.commands.argtypes import bounded_int, positive_float
+from uascollab.commands.progress import ProgressBar
 from uascollab.errors import DataError
 from uascollab.evaluation import (
     UNIFORM,
@@ -175,7 +176,7 @@ def run_loso(args: argparse.Namespace) -> int:
     check_output_dir(args.out, force=args.force)
     console = Console(stderr=True)
     with atomic_output_dir(args.out, force=args.force, inputs=files) as tmp:
-        with Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
+        with ProgressBar(TextColumn("[progress.description]{task.description}"), BarColumn(),
                       MofNCompleteColumn(), TimeElapsedColumn(), console=console,
                       transient=True, disable=not console.is_terminal) as bar:  # fmt: skip
             task = bar.add_task("scoring", total=None)
@@ -275,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
     check_safe_output_dir(out, args.force,
                           inputs=[args.file, *(args.fit_on or [])])
     console = Console(stderr=True)
-    with Progress(
+    with ProgressBar(
         TextColumn("[progress.description]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),

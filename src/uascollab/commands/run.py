@@ -7,10 +7,11 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from uascollab.commands.argtypes import bounded_int
+from uascollab.commands.progress import ProgressBar
 from uascollab.errors import UascollabError
 from uascollab.outdir import atomic_output_dir, check_output_dir, default_run_dir
 from uascollab.planning.registry import planner_names
@@ -92,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     inputs = scenario_input_files(args.scenario, scenario)
     check_output_dir(out, args.force, inputs=inputs)
     disable = args.quiet or not console.is_terminal
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+    with ProgressBar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,
                   transient=True) as progress:
         task = progress.add_task("closed loop (steps)", total=scenario.clock.max_steps)
@@ -136,7 +137,7 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
     fleet = FleetParams(args.coordination or "prioritized",
                         priority="fixed" if fixed else "nearest")
     disable = args.quiet or not console.is_terminal
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+    with ProgressBar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, disable=disable,
                   transient=True) as progress:
         task = progress.add_task("fleet closed loop (steps)", total=scenario.clock.max_steps)

@@ -14,13 +14,13 @@ from rich.console import Console
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
-    Progress,
     TextColumn,
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
 
 from uascollab.commands.argtypes import bounded_int, non_negative_int, positive_float, positive_int
+from uascollab.commands.progress import ProgressBar
 from uascollab.outdir import check_output_location
 from uascollab.planning.registry import planner_names
 from uascollab.scenario.schema import MAX_RUN_SEED
@@ -134,7 +134,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     inputs = scenario_input_files(args.scenario, load_any(args.scenario))
     check_output_location(args.out, inputs=inputs)  # before any run starts
     console = Console(stderr=True)
-    bar = Progress(
+    bar = ProgressBar(
         TextColumn("[bold]sweep"),
         BarColumn(),
         MofNCompleteColumn(),
