@@ -341,7 +341,31 @@ def test_validate_never_prints_a_files_escape_sequences(
     assert "\x1b" not in out and "u\\x1b[2J1 21 -> 22" in out
 
 
-def test_every_benchmark_has_its_thin_script_and_is_in_the_help() -> None:
+def _help_text(argv: list[str], capsys: pytest.CaptureFixture[str], script: Path | None = None
+               ) -> str:
+    """What ``--help`` prints, in this process (a script is run as ``__main__``)."""
+    import runpy
+
+    from uascollab.cli import main
+
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stop:
+        if script is None:
+            main(argv)
+            raise SystemExit(0)
+        old_argv = sys.argv
+        sys.argv = [str(script), *argv]
+        try:
+            runpy.run_path(str(script), run_name="__main__")
+        finally:
+            sys.argv = old_argv
+    assert stop.value.code in (0, None), argv
+    return capsys.readouterr().out
+
+
+def test_every_benchmark_has_its_thin_script_and_is_in_the_help(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     """docs/CONVENTIONS.md: ``benchmarks/bench_<name>.py`` is a thin script calling
     ``uascollab.bench.<name>`` (``bench fleet`` had none, and the help left out intent)."""
     from uascollab.commands.bench import BENCHMARKS
@@ -350,16 +374,11 @@ def test_every_benchmark_has_its_thin_script_and_is_in_the_help() -> None:
         script = ROOT / "benchmarks" / f"bench_{name}.py"
         assert script.is_file(), script
         assert f"uascollab.bench.{name}" in script.read_text()
-        res = subprocess.run([sys.executable, str(script), "--help"], capture_output=True,
-                             text=True, check=False)  # fmt: skip
-        cli_help = subprocess.run([sys.executable, "-m", "uascollab", "bench", name, "--help"],
-                                  capture_output=True, text=True, check=False)  # fmt: skip
-        assert res.returncode == 0 and cli_help.returncode == 0, (name, res.stderr)
-        options = set(re.findall(r"--[a-z][a-z-]*", res.stdout))
-        assert options and options == set(re.findall(r"--[a-z][a-z-]*", cli_help.stdout)), name
-    res = subprocess.run([sys.executable, "-m", "uascollab", "--help"], capture_output=True,
-                         text=True, check=True)  # fmt: skip
-    assert f"run a benchmark ({', '.join(BENCHMARKS)})" in " ".join(res.stdout.split())
+        options = set(re.findall(r"--[a-z][a-z-]*", _help_text(["--help"], capsys, script)))
+        cli_help = _help_text(["bench", name, "--help"], capsys)
+        assert options and options == set(re.findall(r"--[a-z][a-z-]*", cli_help)), name
+    top = _help_text(["--help"], capsys)
+    assert f"run a benchmark ({', '.join(BENCHMARKS)})" in " ".join(top.split())
 
 
 def test_a_deprecated_layout_warning_is_one_line_without_our_source(tmp_path: Path) -> None:
