@@ -469,6 +469,29 @@ def test_claims_figure_shows_the_claims_and_the_softened_nll_margins(tmp_path: P
     outlined = [p for p in fig.axes[0].patches if isinstance(p, Rectangle)]
     assert len(outlined) == int(np.count_nonzero(~claims["beats"]))
     assert f"holds in {int(np.count_nonzero(claims['beats']))} of 18" in fig.texts[0].get_text()
+    labels = [float(t.get_text().rstrip("*")) for t in fig.axes[0].texts]
+    np.testing.assert_allclose(labels, claims["walkers"], atol=0.051)  # -0.5 is not "-0"
+    _assert_texts_inside(fig)
+
+
+def _assert_texts_inside(fig) -> None:  # type: ignore[no-untyped-def]
+    """Every title and label is drawn inside the figure (claims.png's one-line title was
+    wider than the figure and lost both its ends)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    width, height = fig.bbox.width, fig.bbox.height
+    texts = [*fig.texts]
+    for ax in fig.axes:
+        texts += [ax.title, ax.xaxis.label, ax.yaxis.label]
+    for t in texts:
+        if not t.get_text() or not t.get_visible():
+            continue
+        box = t.get_window_extent(renderer)
+        assert box.x0 >= -0.5 and box.x1 <= width + 0.5, t.get_text()
+        assert box.y0 >= -0.5 and box.y1 <= height + 0.5, t.get_text()
 
 
 def test_docs_tables_script_reads_the_numbers_of_the_folders(
@@ -709,3 +732,13 @@ def test_intentions_table_carries_each_walkers_label_margin(tmp_path: Path) -> N
         track = res.mapping.to_world(resampled_cells(rec, res.mapping, res.dt)[int(pid)])
         want = label_margins(track[-1:], res.regions.centres)[0]
         assert values[0] == pytest.approx(want, rel=1e-12)
+
+
+def test_evaluation_figure_keeps_every_text_inside(tmp_path: Path) -> None:
+    """intent_eval.png: the four panels' titles, labels and the scene title all drawn."""
+    from uascollab.evaluation.output import plot_evaluation
+
+    res = evaluate_intentions(_scene(tmp_path / "s.txt"), models=("heading", "ray-voronoi"))
+    fig = plot_evaluation(res)
+    assert len(fig.axes) == 4 and "s.txt" in fig.texts[0].get_text()
+    _assert_texts_inside(fig)

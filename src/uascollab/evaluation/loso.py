@@ -248,7 +248,10 @@ def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
             for j in range(shape[1]):
                 star = "*" if ax is axes[0] and p_value[i, j] < 0.05 else ""
                 dark = abs(values[i, j]) > 0.6 * lim
-                ax.text(j, i, fmt.format(values[i, j]) + star, ha="center", va="center",
+                label = fmt.format(values[i, j])
+                if ax is axes[0] and abs(values[i, j] - round(values[i, j])) > 1e-9:
+                    label = f"{values[i, j]:+.1f}"  # ties count 1/m: -0.5 is not "-0"
+                ax.text(j, i, label + star, ha="center", va="center",
                         fontsize=8, color="white" if dark else "black")  # fmt: skip
                 if fails[i, j]:  # the claim does not hold here: outlined
                     ax.add_patch(Rectangle((j - 0.46, i - 0.44), 0.92, 0.88, fill=False,
@@ -260,9 +263,10 @@ def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
         fig.colorbar(im, ax=ax, shrink=0.9)
     n_yes = int(np.count_nonzero(claims["beats"]))
     n_nll = int(np.count_nonzero(nll < 0))
-    fig.suptitle(
+    fig.suptitle(  # two lines: one was wider than the figure and lost both its ends
         f"leave-one-scene-out over {len(scenes)} recordings: top-1 claim holds in "
-        f"{n_yes} of {walkers.size} cells (* sign test p < 0.05); lower NLL in {n_nll} "
-        f"(baselines softened with their best uniform weight)"
+        f"{n_yes} of {walkers.size} cells (* sign test p < 0.05)\n"
+        f"lower NLL in {n_nll} of {nll.size} (baselines softened with their best uniform "
+        f"weight)", fontsize=10,
     )
     return fig
