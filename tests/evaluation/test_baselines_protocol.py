@@ -742,3 +742,36 @@ def test_evaluation_figure_keeps_every_text_inside(tmp_path: Path) -> None:
     fig = plot_evaluation(res)
     assert len(fig.axes) == 4 and "s.txt" in fig.texts[0].get_text()
     _assert_texts_inside(fig)
+
+
+def test_figure_label_keeps_the_start_and_the_end() -> None:
+    from uascollab.evaluation.output import FIGURE_LABEL_CHARS, figure_label
+
+    assert figure_label("biwi_hotel") == "biwi_hotel"
+    name = "a_very_long_recording_file_name_from_some_lab_camera_03_session_7"
+    short = figure_label(name)
+    assert len(short) == FIGURE_LABEL_CHARS and short.startswith("a_very_long_r")
+    assert short.endswith("_session_7") and "…" in short
+    assert figure_label("x" * FIGURE_LABEL_CHARS) == "x" * FIGURE_LABEL_CHARS
+
+
+def test_claims_figure_with_long_recording_names_stays_inside(tmp_path: Path) -> None:
+    """A 70-character recording name as a tick label pushed the constrained layout out of
+    the figure: the title over the panels' titles, the name across its own row."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from uascollab.evaluation.loso import evaluate_leave_one_out, plot_claims
+
+    long_a = tmp_path / ("a_very_long_recording_file_name_from_some_lab_camera_03_" + "a.txt")
+    long_b = tmp_path / ("a_very_long_recording_file_name_from_some_lab_camera_03_" + "b.txt")
+    res = evaluate_leave_one_out([_scene(long_a, seed=0), _scene(long_b, seed=1)],
+                                 models=("heading",), k=4)  # fmt: skip
+    fig = plot_claims(res)
+    _assert_texts_inside(fig)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    labels = [t for t in fig.axes[0].get_yticklabels() if t.get_text()]
+    assert [t.get_text()[-5:] for t in labels] == ["_03_a", "_03_b"]
+    for t in labels:
+        assert t.get_window_extent(renderer).x0 >= 0, t.get_text()

@@ -59,6 +59,22 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 
+#: Longest recording name a figure shows whole; a longer one keeps its start and end.
+FIGURE_LABEL_CHARS = 28
+
+
+def figure_label(name: str, limit: int = FIGURE_LABEL_CHARS) -> str:
+    """``name`` for a figure: whole when short, else its start and end around ``…``.
+
+    A long recording name as a tick label or in a title pushed the constrained layout
+    out of the figure (titles overlapping the panels, a scene name across its row).
+    """
+    if len(name) <= limit:
+        return name
+    tail = (limit - 1) // 2
+    return name[: limit - 1 - tail] + "…" + name[-tail:]
+
+
 def plot_evaluation(result: EvaluationResult) -> Figure:
     """Figure of top-1 accuracy, NLL and Brier score vs fraction observed, and reliability.
 
@@ -107,7 +123,7 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
     axes[3].grid(True, alpha=0.3)
     axes[0].legend(loc="best", fontsize=7)
     fig.suptitle(
-        f"{Path(result.source).name}: {result.n_evaluated} pedestrians, "
+        f"{figure_label(Path(result.source).name, 60)}: {result.n_evaluated} pedestrians, "
         f"{result.regions.k} goal regions, cell {result.mapping.cell_size:g} m, "
         f"Δt {result.dt:g} s"
     )
