@@ -745,7 +745,7 @@ def test_evaluation_figure_keeps_every_text_inside(tmp_path: Path) -> None:
 
 
 def test_figure_label_keeps_the_start_and_the_end() -> None:
-    from uascollab.evaluation.output import FIGURE_LABEL_CHARS, figure_label
+    from uascollab.labels import FIGURE_LABEL_CHARS, figure_label
 
     assert figure_label("biwi_hotel") == "biwi_hotel"
     name = "a_very_long_recording_file_name_from_some_lab_camera_03_session_7"

@@ -28,7 +28,7 @@ from uascollab.evaluation.intentions import (
     evaluate_intentions,
     training_files,
 )
-from uascollab.evaluation.output import figure_label
+from uascollab.labels import figure_label
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

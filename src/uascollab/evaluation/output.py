@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from uascollab.errors import OutputDirError
 from uascollab.evaluation.intentions import UNIFORM, EvaluationResult
+from uascollab.labels import figure_label
 from uascollab.outdir import refuse_symlink, unsafe_output_reason
 
 #: Units of the intention table's columns that have one (field metadata ``unit``, as in
@@ -57,22 +58,6 @@ def _arrow(columns: dict[str, NDArray[Any]], units: dict[str, str] | None = None
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-
-#: Longest recording name a figure shows whole; a longer one keeps its start and end.
-FIGURE_LABEL_CHARS = 28
-
-
-def figure_label(name: str, limit: int = FIGURE_LABEL_CHARS) -> str:
-    """``name`` for a figure: whole when short, else its start and end around ``…``.
-
-    A long recording name as a tick label or in a title pushed the constrained layout
-    out of the figure (titles overlapping the panels, a scene name across its row).
-    """
-    if len(name) <= limit:
-        return name
-    tail = (limit - 1) // 2
-    return name[: limit - 1 - tail] + "…" + name[-tail:]
 
 
 def plot_evaluation(result: EvaluationResult) -> Figure:

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ReportError
+from uascollab.labels import figure_label
 from uascollab.report._series import ws_label
 from uascollab.report._style import (
     CANDIDATE_COLOURS,
@@ -119,9 +120,10 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
                         label=f"desired to {ws_label(c)}", zorder=4)
             x, y = plot_xy(actual)
             ax.plot(x, y, ls="none", marker="o", ms=2.6, color=h.colour or HUMAN_COLOUR,
-                    label=f"{h.name} actual", zorder=5)
-            ax.set_title(f"({chr(ord('a') + i)}) {h.name} from {ws_label(h.origin)}"
-                         if i < 26 else h.name)
+                    label=f"{figure_label(h.name)} actual", zorder=5)
+            name = figure_label(h.name, 20)
+            ax.set_title(f"({chr(ord('a') + i)}) {name} from {ws_label(h.origin)}"
+                         if i < 26 else name)
             ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
         for j in range(n, nrows * ncols):
             axes[j // ncols, j % ncols].set_visible(False)
@@ -178,7 +180,7 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
         for i, tr in enumerate(tracks):
             x, y = plot_xy(tr)
             ax.plot(x, y, ls=":", lw=1.1, color=human_colour(i), alpha=0.85,
-                    label=names[i] if i < len(names) else f"human {i + 1}", zorder=3)
+                    label=figure_label(names[i]) if i < len(names) else f"human {i + 1}", zorder=3)
         x, y = plot_xy(up)
         ax.plot(x, y, marker="o", ms=3, color=UAS_COLOUR, lw=1.6, label="UAS path", zorder=5)
         sx, sy = plot_xy(ws[start])

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from uascollab.errors import ReportError
+from uascollab.labels import figure_label
 from uascollab.report._style import (
     CANDIDATE_COLOURS,
     UAS_COLOUR,
@@ -167,7 +168,8 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
             ax.set_ylim(-0.03, 1.03)
             ax.set_xlabel("k (step)")
             ax.set_ylabel(r"$\Pr(p'\,|\,p)$")
-            title = ax.set_title(f"({chr(ord('a') + i)}) {name}" if i < 26 else name)
+            title = ax.set_title(f"({chr(ord('a') + i)}) {figure_label(name)}" if i < 26
+                                 else figure_label(name))
             if colours is not None and i < len(colours):
                 title.set_color(colours[i])
                 for spine in ax.spines.values():
@@ -299,7 +301,7 @@ def separation_figure(t_steps: ArrayLike, human_separation: ArrayLike,
         ax = axes[0, 0]
         for i, name in enumerate(labels):
             ax.plot(ts, sep[:, i], color=human_colour(i), marker="o", ms=2.5, lw=1.1,
-                    label=name)
+                    label=figure_label(name))
         if t_ticks is not None and separation_ticks is not None:
             tt = as_array(t_ticks, "t_ticks", ndim=1)
             st = np.asarray(separation_ticks, dtype=float)

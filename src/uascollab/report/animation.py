@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 from PIL import Image
 
 from uascollab.errors import ReportError
+from uascollab.labels import figure_label
 from uascollab.report._maps import GOAL_COLOUR, START_COLOUR
 from uascollab.report._style import (
     HUMAN_COLOUR,
@@ -171,7 +172,7 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
                                 linewidths=0.4, zorder=4, label="_humans")
         for name, colour in zip(names, colours, strict=True):  # legend entries
             ax.scatter([], [], s=28, c=colour, edgecolors="black", linewidths=0.4,
-                       label=name)
+                       label=figure_label(name))
         for role, cell, marker, colour in (("start", start, "^", START_COLOUR),
                                            ("goal", goal, "*", GOAL_COLOUR)):
             if cell is not None:

@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
+from uascollab.labels import figure_label
 from uascollab.planning.fleet import FleetStep
 from uascollab.scenario import Scenario
 from uascollab.sim.outcome import STATUSES
@@ -226,7 +227,7 @@ def fleet_path_figure(result: FleetSimResult) -> Any:
         if not len(air):
             continue
         col = colours(i % 10)
-        ax.plot(air[:, 0], air[:, 1], "o-", color=col, ms=2.5, lw=1.5, label=n)
+        ax.plot(air[:, 0], air[:, 1], "o-", color=col, ms=2.5, lw=1.5, label=figure_label(n))
         ax.plot(air[0, 0], air[0, 1], "^", color=col, ms=8)
         ax.plot(air[-1, 0], air[-1, 1], "*", color=col, ms=11)
         tr = result.tracks.get(n)
@@ -261,7 +262,7 @@ def write_fleet_animation(result: FleetSimResult, path: Path, fps: int = 4) -> P
     img = ax.imshow(heat0.T, origin="lower", cmap="Blues", alpha=0.5, extent=ext, vmin=0,
                     vmax=1)
     (hum,) = ax.plot([], [], "ko", ms=4, ls="none")
-    dots = [ax.plot([], [], "o", color=colours(i % 10), ms=7, ls="none", label=n)[0]
+    dots = [ax.plot([], [], "o", color=colours(i % 10), ms=7, ls="none", label=figure_label(n))[0]
             for i, n in enumerate(names)]
     trails = [ax.plot([], [], "-", color=colours(i % 10), lw=1.2)[0]
               for i in range(len(names))]
