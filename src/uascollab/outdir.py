@@ -11,7 +11,9 @@ filesystem root, and a folder holding one of the command's input files (the scen
 and every file it references, :func:`uascollab.scenario.inputs.scenario_input_files`).
 Whether the location can be written, and whether its name and the temporary names
 derived from it fit the filesystem's limits, is checked (by creating and removing a
-probe folder) before any computation starts.
+probe folder) before any computation starts, and so is whether an existing folder can
+be replaced by a rename at the end (:func:`replace_blocker`: a mount point, an
+immutable or append-only folder, another user's folder in a sticky folder).
 
 Output *files* (``fleet-campaign --out FILE.json``) follow the same rules:
 :func:`check_output_file` refuses an input file, a folder or device, and a location that
@@ -279,6 +281,60 @@ def refuse_symlink(out: PathLike, what: str = "--out") -> None:
                              f"the folder itself or a new name")  # fmt: skip
 
 
+#: Linux ``FS_IOC_GETFLAGS`` and its immutable and append-only flags (``chattr +i``,
+#: ``+a``; linux/fs.h).
+_FS_IOC_GETFLAGS = 0x80086601
+_FS_IMMUTABLE_OR_APPEND = 0x00000010 | 0x00000020
+
+
+def _inode_flags(p: Path) -> int:
+    """The inode flags of folder ``p`` (``lsattr``), or 0 where they cannot be read."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return 0
+    try:
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return 0
+    try:
+        buf = bytearray(8)
+        fcntl.ioctl(fd, _FS_IOC_GETFLAGS, buf)
+        return int.from_bytes(buf[:4], "little")
+    except OSError:  # not supported by this filesystem
+        return 0
+    finally:
+        os.close(fd)
+
+
+def replace_blocker(out: PathLike) -> str | None:
+    """Why the existing folder ``out`` cannot be replaced by a rename, or ``None``.
+
+    An existing output folder is replaced at the very end (the finished temporary
+    sibling is renamed over it); these are the cases where that rename would fail after
+    all the work: a mount point, a folder marked immutable or append-only
+    (``chattr +i``/``+a``), and a folder in a sticky folder (``/tmp``) that neither it
+    nor the sticky folder belongs to the user.
+    """
+    p = Path(out)
+    if p.is_symlink() or not p.is_dir():
+        return None
+    if os.path.ismount(p):
+        return "it is a mount point, which cannot be renamed"
+    if _inode_flags(p) & _FS_IMMUTABLE_OR_APPEND:
+        return "it is marked immutable or append-only (lsattr shows i or a)"
+    try:
+        parent = _resolved(p).parent.stat()
+        own = p.stat()
+    except OSError:
+        return None
+    euid = os.geteuid() if hasattr(os, "geteuid") else 0
+    if (parent.st_mode & stat.S_ISVTX and euid != 0
+            and own.st_uid != euid and parent.st_uid != euid):
+        return "it belongs to another user in a sticky folder, so it cannot be renamed"
+    return None
+
+
 def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] = ()) -> None:
     """Raise :class:`OutputDirError` if ``out`` cannot be (re)written.
 
@@ -295,13 +351,18 @@ def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] =
     ------
     OutputDirError
         If ``out`` is a symbolic link, unsafe (:func:`unsafe_output_reason`, whatever
-        ``force`` says), a file, non-empty without ``force``, or cannot be written.
+        ``force`` says), a file, non-empty without ``force``, cannot be written, or
+        is an existing folder that cannot be replaced (:func:`replace_blocker`).
     """
     refuse_symlink(out)
     check_output_location(out, inputs=inputs)
     p = Path(out)
     if p.is_dir() and any(p.iterdir()) and not force:
         raise OutputDirError(f"{out}: folder exists and is not empty (use --force to replace it)")
+    blocker = replace_blocker(p)
+    if blocker is not None:
+        raise OutputDirError(f"--out {out}: the existing folder cannot be replaced: "
+                             f"{blocker} (choose a new folder)")
 
 
 @contextmanager

@@ -180,3 +180,70 @@ def test_an_out_that_is_a_symbolic_link_is_refused_before_the_work(
         assert "is a symbolic link (to" in err and str(target) in err, err
         assert link.is_symlink() and sorted(p.name for p in tmp_path.iterdir()) == (
             ["lnk"] if dangling else ["lnk", "real"])
+
+
+def _chattr(flag: str, p: Path) -> bool:
+    import subprocess
+
+    try:
+        return subprocess.run(["chattr", flag, str(p)], capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("flag", ["+i", "+a"])
+def test_an_immutable_out_is_refused_before_the_work(
+    workdir: Path, flag: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--out`` an immutable (``chattr +i``) or append-only folder with ``--force``
+    failed only at the final rename, after the whole run (an audit)."""
+    import uascollab.sim
+
+    out = workdir / "locked"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    if not _chattr(flag, out):
+        pytest.skip("chattr is not permitted here")
+    try:
+        def boom(*a: object, **k: object) -> None:
+            raise AssertionError("the simulation started before the check")
+
+        monkeypatch.setattr(uascollab.sim, "simulate", boom)
+        before = snapshot(workdir)
+        code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "locked",
+                            "--force"])
+        assert code == 2, err
+        assert "cannot be replaced: it is marked immutable or append-only" in err, err
+        assert snapshot(workdir) == before
+    finally:
+        _chattr("-" + flag[1], out)
+
+
+def test_a_mount_point_out_is_refused(workdir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A mount point cannot be renamed: refused before the work, not at the end."""
+    out = workdir / "mnt"
+    out.mkdir()
+    real_ismount = os.path.ismount
+    monkeypatch.setattr(os.path, "ismount",
+                        lambda p: Path(p).absolute() == out or real_ismount(p))  # fmt: skip
+    with pytest.raises(OutputDirError, match="it is a mount point"):
+        check_output_dir(out, True)
+    with pytest.raises(OutputDirError, match="it is a mount point"):
+        check_output_dir("mnt", False)  # empty, still replaced by a rename at the end
+
+
+def test_a_folder_of_another_user_in_a_sticky_folder_is_refused(
+    workdir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """In a sticky folder (``/tmp``) only the owner of a folder or of the sticky folder
+    may rename it."""
+    from uascollab.outdir import replace_blocker
+
+    sticky = workdir / "shared"
+    (sticky / "theirs").mkdir(parents=True)
+    sticky.chmod(0o1777)
+    me = os.stat(sticky).st_uid
+    monkeypatch.setattr(os, "geteuid", lambda: me + 12345)  # neither owns them
+    assert "another user in a sticky folder" in (replace_blocker(sticky / "theirs") or "")
+    sticky.chmod(0o777)
+    assert replace_blocker(sticky / "theirs") is None

@@ -23,12 +23,11 @@ from uascollab.evaluation import (
     EvaluationResult,
     best_vs_baselines,
     builtin_weights_apply,
-    check_output_dir,
     evaluate_intentions,
     write_evaluation,
 )
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED
-from uascollab.outdir import check_output_dir as check_safe_output_dir
+from uascollab.outdir import check_output_dir
 
 #: Below this many pedestrians missed by the best baseline, no model can beat it.
 UNBEATABLE = 1e-9
@@ -173,7 +172,7 @@ def run_loso(args: argparse.Namespace) -> int:
 
     files = check_scenes(args.files)
     names = _parse_models(args.models)
-    check_output_dir(args.out, force=args.force)
+    check_output_dir(args.out, args.force, inputs=files)  # before the evaluations
     console = Console(stderr=True)
     with atomic_output_dir(args.out, force=args.force, inputs=files) as tmp:
         with ProgressBar(TextColumn("[progress.description]{task.description}"), BarColumn(),
@@ -272,9 +271,8 @@ def best_calibrated(result: EvaluationResult) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the evaluation, write the folder, print the summary; returns the exit code."""
     out: Path = args.out if args.out is not None else Path(f"intent-eval-{args.file.stem}")
-    check_output_dir(out, force=args.force)  # fail before the evaluation, not after
-    check_safe_output_dir(out, args.force,
-                          inputs=[args.file, *(args.fit_on or [])])
+    check_output_dir(out, args.force,  # fail before the evaluation, not after
+                     inputs=[args.file, *(args.fit_on or [])])
     console = Console(stderr=True)
     with ProgressBar(
         TextColumn("[progress.description]{task.description}"),

@@ -23,10 +23,7 @@ only once the new one is complete.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,10 +32,9 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 from numpy.typing import NDArray
 
-from uascollab.errors import OutputDirError
+from uascollab import outdir
 from uascollab.evaluation.intentions import UNIFORM, EvaluationResult
 from uascollab.labels import figure_label
-from uascollab.outdir import refuse_symlink, unsafe_output_reason
 
 #: Units of the intention table's columns that have one (field metadata ``unit``, as in
 #: every Parquet file of ``docs/file-formats.md``); the others are counts, indices,
@@ -173,38 +169,34 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
 def check_output_dir(out_dir: str | Path, *, force: bool = False) -> Path:
     """Check that ``out_dir`` may be written (see :func:`write_evaluation`).
 
+    The project's one rule for output folders,
+    :func:`uascollab.outdir.check_output_dir`.
+
     Raises
     ------
     OutputDirError
         If ``out_dir`` is a symbolic link or a file, is non-empty without ``force``, its
-        parent does not
-        exist, or it is a folder never to be replaced
+        location cannot be written, it is a folder never to be replaced
         (:func:`uascollab.outdir.unsafe_output_reason`: the current folder, a folder
-        above it, the home folder, the root).
+        above it, the home folder, the root) or an existing folder that cannot be
+        replaced (:func:`uascollab.outdir.replace_blocker`).
     """
     out = Path(out_dir)
-    refuse_symlink(out)
-    unsafe = unsafe_output_reason(out)
-    if unsafe is not None:
-        raise OutputDirError(f"--out {out}: refused as an output folder: {unsafe}")
-    if out.exists() and not out.is_dir():
-        raise OutputDirError(f"--out {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise OutputDirError(f"--out {out} is not empty; use --force to replace it")
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise OutputDirError(f"the parent folder of --out {out} does not exist: {parent}")
+    outdir.check_output_dir(out, force)
     return out
 
 
 def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bool = False) -> Path:
     """Write the evaluation's tables, plot and metadata into ``out_dir``.
 
+    The folder is written into a temporary sibling that replaces ``out_dir`` only when
+    everything is written (:func:`uascollab.outdir.atomic_output_dir`).
+
     Parameters
     ----------
     result : EvaluationResult
     out_dir : str or Path
-        Target folder; created if absent. Its parent must exist.
+        Target folder; created if absent.
     force : bool, default False
         Replace a non-empty ``out_dir``.
 
@@ -216,26 +208,9 @@ def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bo
     Raises
     ------
     OutputDirError
-        If ``out_dir`` is a file, is non-empty without ``force``, or its parent does not
-        exist.
+        As :func:`check_output_dir`.
     """
-    out = check_output_dir(out_dir, force=force)
-    parent = out.resolve().parent
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
-    try:
-        mask = os.umask(0o022)
-        os.umask(mask)
-        os.chmod(tmp, 0o777 & ~mask)  # mkdtemp makes it private; give it normal rights
+    out = Path(out_dir)
+    with outdir.atomic_output_dir(out, force=force) as tmp:
         _write_all(result, tmp)
-        if out.is_dir():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
-            os.rmdir(old)
-            os.rename(out, old)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out
