@@ -50,6 +50,31 @@ def test_recording_off_the_grid_is_a_scenario_error() -> None:
             "model": "recorded", "file": str(DATA / "nope.txt"), "pedestrian": 1}})
 
 
+def test_an_id_reused_after_a_long_gap_is_refused_in_a_scenario(tmp_path: Path) -> None:
+    """A scenario's recorded human bridged a gap of any length with a straight line, while
+    intent-eval refused one of more than 60 s: one rule now (``check_gaps``)."""
+    from uascollab.errors import DataError, HumanMotionError
+    from uascollab.humans import RecordedWalker, place_scene
+    from uascollab.humans.recordings import check_gaps
+
+    rec = tmp_path / "gap.txt"
+    rows = [f"{10 * j}\t7\t{0.4 * j:.1f}\t1.0" for j in range(5)]
+    rows += [f"{1600 + 10 * j}\t7\t{1.6 + 0.1 * j:.1f}\t1.0" for j in range(5)]  # 62.4 s later
+    rec.write_text("\n".join(rows) + "\n")
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.pedestrian.*"
+                       r"not seen for 62\.4 s, between frames 40 and 1600"):
+        apply_overrides(load_embedded("paper"), {"humans.0.motion": {
+            "model": "recorded", "file": str(rec), "pedestrian": 7}})
+    recording = load_eth_ucy(rec)
+    with pytest.raises(HumanMotionError, match=r"not seen for 62\.4 s"):
+        RecordedWalker.from_recording(recording, 7, place_scene(recording, 0.5), 0.4)
+    with pytest.raises(DataError, match="at most 60 s"):
+        check_gaps(recording[7], rec)
+    rec.write_text("\n".join(rows[:5] + [f"{1500 + 10 * j}\t7\t{1.6 + 0.1 * j:.1f}\t1.0"
+                                          for j in range(5)]) + "\n")  # a 58.4-s gap: kept
+    check_gaps(load_eth_ucy(rec)[7], rec)
+
+
 def test_social_force_humans_in_the_closed_loop() -> None:
     pytest.importorskip("pysocialforce")
     # The reachable-set layer: with the paper's method alone this run collides (see

@@ -65,6 +65,7 @@ from scipy.special import logsumexp
 from uascollab.errors import DataError
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
+from uascollab.humans.recordings import check_gaps
 from uascollab.perception.logit import DEFAULT_TRAINING
 from uascollab.workplace import Grid
 
@@ -396,9 +397,6 @@ def _load_scene(
     return _Scene(str(path), mapping, tracks, pids, len(rec))
 
 
-#: Longest time between two observations of one pedestrian, seconds: a longer gap is
-#: another walk under the same id (the resampling would bridge it by a straight line).
-MAX_GAP_S = 60.0
 #: Most positions one pedestrian's track may be resampled into (2.2 hours at 0.4 s).
 MAX_TRACK_STEPS = 20_000
 #: Most positions all tracks of a recording may be resampled into together.
@@ -408,20 +406,11 @@ MAX_SCENE_STEPS = 2_000_000
 def _check_resampled_size(path: str | Path, rec: Any, dt: float) -> None:
     """Refuse a recording or a ``dt`` that would resample into more positions than can be
     scored in reasonable time: a pedestrian id seen again after a gap of more than
-    :data:`MAX_GAP_S` (another walk under the same id), a track of more than
-    :data:`MAX_TRACK_STEPS` positions at ``dt``, or more than :data:`MAX_SCENE_STEPS` in
-    all (``dt`` far below the frame step)."""
-    for pid, tr in rec.items():
-        if len(tr.t) > 1:
-            gaps = np.diff(tr.t)
-            i = int(np.argmax(gaps))
-            if gaps[i] > MAX_GAP_S:
-                raise DataError(
-                    f"{path}: pedestrian {pid} is not seen for {gaps[i]:.6g} s, between "
-                    f"frames {int(tr.frames[i])} and {int(tr.frames[i + 1])} (at most "
-                    f"{MAX_GAP_S:g} s): an id used again for a later walk? Give each walk "
-                    f"its own id"
-                )
+    :data:`~uascollab.humans.recordings.MAX_GAP_S` (another walk under the same id), a
+    track of more than :data:`MAX_TRACK_STEPS` positions at ``dt``, or more than
+    :data:`MAX_SCENE_STEPS` in all (``dt`` far below the frame step)."""
+    for tr in rec.values():
+        check_gaps(tr, path)
     steps = {pid: _resampled_count(tr.duration, dt) for pid, tr in rec.items()}
     pid = max(steps, key=lambda p: steps[p])
     if steps[pid] > MAX_TRACK_STEPS:

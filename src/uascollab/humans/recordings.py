@@ -13,6 +13,8 @@ scenes, whose frames advance by 10, so a pedestrian is sampled every 0.4 s).
 Resampling to the planner's step ``Δt`` (:func:`resample_track`) interpolates ``x`` and
 ``y`` linearly in time at ``t_0, t_0 + Δt, t_0 + 2Δt, ... ≤ t_end`` (``t_0`` the first
 observation); across a gap in the frames the motion is taken as straight and uniform.
+A gap longer than :data:`MAX_GAP_S` (60 s) is taken as another walk under the same id
+and refused (:func:`check_gaps`), by ``intent-eval`` and by a scenario's recorded human.
 """
 
 from __future__ import annotations
@@ -281,6 +283,43 @@ def _fast_rows(
     if np.any((np.diff(pids) == 0) & (np.diff(frames) == 0)):
         return None
     return frames, pids, np.ascontiguousarray(xy)
+
+
+#: Longest time between two observations of one pedestrian, seconds: a longer gap is
+#: taken as another walk under the same id, which resampling would bridge by a straight
+#: line. One rule for every reader: ``intent-eval`` and a scenario's recorded human.
+MAX_GAP_S = 60.0
+
+
+def check_gaps(track: Track, source: str | Path,
+               error: type[Exception] = DataError) -> None:
+    """Refuse a track with a gap longer than :data:`MAX_GAP_S` between two observations.
+
+    Parameters
+    ----------
+    track : Track
+        The recorded trajectory.
+    source : str or Path
+        The recording, for the message.
+    error : type of Exception, default DataError
+        The error raised.
+
+    Raises
+    ------
+    error
+        Naming the pedestrian, the gap in seconds and the two frames around it.
+    """
+    if len(track.t) < 2:
+        return
+    gaps = np.diff(track.t)
+    i = int(np.argmax(gaps))
+    if gaps[i] > MAX_GAP_S:
+        raise error(
+            f"{source}: pedestrian {track.pid} is not seen for {gaps[i]:.6g} s, between "
+            f"frames {int(track.frames[i])} and {int(track.frames[i + 1])} (at most "
+            f"{MAX_GAP_S:g} s): an id used again for a later walk? Give each walk its own "
+            f"id"
+        )
 
 
 def resample_track(track: Track, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uascollab.arrays import require_finite
 from uascollab.errors import HumanMotionError
-from uascollab.humans.recordings import Recording, resample_track
+from uascollab.humans.recordings import Recording, check_gaps, resample_track
 from uascollab.humans.scene import SceneMapping
 from uascollab.workplace import Grid
 
@@ -64,10 +64,12 @@ class RecordedWalker:
         Raises
         ------
         HumanMotionError
-            If ``pid`` is not in the recording.
+            If ``pid`` is not in the recording, or its track has a gap longer than
+            :data:`~uascollab.humans.recordings.MAX_GAP_S` (another walk under the id).
         """
         if pid not in recording:
             raise HumanMotionError(f"pedestrian id {pid} is not in {recording.source}")
+        check_gaps(recording[pid], recording.source, HumanMotionError)
         _, xy = resample_track(recording[pid], dt)
         return cls(mapping.to_cells(xy), grid=mapping.grid)
 
@@ -91,12 +93,14 @@ class RecordedWalker:
         Raises
         ------
         HumanMotionError
-            If ``pid`` is not in the recording, ``offset`` is not finite, or a placed cell is
-            off the grid or on an obstacle.
+            If ``pid`` is not in the recording, its track has a gap longer than
+            :data:`~uascollab.humans.recordings.MAX_GAP_S`, ``offset`` is not finite, or a
+            placed cell is off the grid or on an obstacle.
         """
         if pid not in recording:
             raise HumanMotionError(f"pedestrian id {pid} is not in {recording.source}")
         require_finite(np.asarray(offset, dtype=np.float64), "offset", HumanMotionError)
+        check_gaps(recording[pid], recording.source, HumanMotionError)
         _, xy = resample_track(recording[pid], dt)
         anchor = grid.to_metres(np.asarray(start, dtype=np.int64)) + np.asarray(offset, float)
         placed = xy - xy[0] + anchor

@@ -253,6 +253,7 @@ def _recorded_motion_problems(
 ) -> list[Problem]:
     """A replayed pedestrian: the file loads, the id exists, the placed track fits."""
     from uascollab.humans import RecordedWalker, load_eth_ucy
+    from uascollab.humans.recordings import check_gaps
 
     motion = s.humans[i].motion
     assert motion.model == "recorded"
@@ -263,6 +264,10 @@ def _recorded_motion_problems(
     if motion.pedestrian not in recording:
         return [(("humans", i, "motion", "pedestrian"),
                  f"no pedestrian with this id in {motion.file}", motion.pedestrian)]
+    try:
+        check_gaps(recording[motion.pedestrian], motion.file)
+    except UascollabError as exc:
+        return [(("humans", i, "motion", "pedestrian"), str(exc), motion.pedestrian)]
     try:
         RecordedWalker.placed_at(recording, motion.pedestrian, grid, start, s.clock.dt,
                                  motion.offset)
