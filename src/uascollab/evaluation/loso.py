@@ -28,7 +28,7 @@ from uascollab.evaluation.intentions import (
     evaluate_intentions,
     training_files,
 )
-from uascollab.labels import figure_label
+from uascollab.labels import figure_labels
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -258,7 +258,7 @@ def plot_claims(results: dict[str, EvaluationResult]) -> Figure:
                     ax.add_patch(Rectangle((j - 0.46, i - 0.44), 0.92, 0.88, fill=False,
                                            edgecolor="crimson", linewidth=1.5))  # fmt: skip
         ax.set_xticks(range(len(fr)), [f"{100 * f:.0f}%" for f in fr])
-        ax.set_yticks(range(len(scenes)), [figure_label(name) for name in scenes])
+        ax.set_yticks(range(len(scenes)), figure_labels(list(scenes)))
         ax.set_xlabel("path observed")
         ax.set_title(title, fontsize=9)
         fig.colorbar(im, ax=ax, shrink=0.9)

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ReportError
-from uascollab.labels import figure_label
+from uascollab.labels import figure_labels
 from uascollab.report._series import ws_label
 from uascollab.report._style import (
     CANDIDATE_COLOURS,
@@ -108,6 +108,8 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
     nrows = -(-n // ncols)
     with style():
         fig, axes = new_figure(nrows, ncols, width=3.5 * ncols, height=3.5 * nrows + 0.3)
+        long_names = figure_labels([h.name for h, _, _ in checked])
+        short_names = figure_labels([h.name for h, _, _ in checked], 20)
         for i, (h, cands, actual) in enumerate(checked):
             ax = axes[i // ncols, i % ncols]
             hl = {h.origin: ORIGIN_COLOUR}
@@ -120,8 +122,8 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
                         label=f"desired to {ws_label(c)}", zorder=4)
             x, y = plot_xy(actual)
             ax.plot(x, y, ls="none", marker="o", ms=2.6, color=h.colour or HUMAN_COLOUR,
-                    label=f"{figure_label(h.name)} actual", zorder=5)
-            name = figure_label(h.name, 20)
+                    label=f"{long_names[i]} actual", zorder=5)
+            name = short_names[i]
             ax.set_title(f"({chr(ord('a') + i)}) {name} from {ws_label(h.origin)}"
                          if i < 26 else name)
             ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
@@ -176,11 +178,11 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
         fig, axes = new_figure(1, 1, width=5.6, height=5.4)
         ax = axes[0, 0]
         draw_map(ax, obs, ws, highlight={start: START_COLOUR, goal: GOAL_COLOUR})
-        names = list(human_names) if human_names is not None else []
+        names = figure_labels(list(human_names)) if human_names is not None else []
         for i, tr in enumerate(tracks):
             x, y = plot_xy(tr)
             ax.plot(x, y, ls=":", lw=1.1, color=human_colour(i), alpha=0.85,
-                    label=figure_label(names[i]) if i < len(names) else f"human {i + 1}", zorder=3)
+                    label=names[i] if i < len(names) else f"human {i + 1}", zorder=3)
         x, y = plot_xy(up)
         ax.plot(x, y, marker="o", ms=3, color=UAS_COLOUR, lw=1.6, label="UAS path", zorder=5)
         sx, sy = plot_xy(ws[start])

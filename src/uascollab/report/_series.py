@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from uascollab.errors import ReportError
-from uascollab.labels import figure_label
+from uascollab.labels import figure_labels
 from uascollab.report._style import (
     CANDIDATE_COLOURS,
     UAS_COLOUR,
@@ -160,7 +160,8 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
     nrows = -(-n // ncols)
     with style():
         fig, axes = new_figure(nrows, ncols, width=3.4 * ncols, height=2.5 * nrows + 0.3)
-        for i, (name, cands, p) in enumerate(checked):
+        shown = figure_labels([name for name, _, _ in checked])
+        for i, (_, cands, p) in enumerate(checked):
             ax = axes[i // ncols, i % ncols]
             for j, c in enumerate(cands):
                 ax.plot(kk, p[:, j], color=CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)],
@@ -168,8 +169,8 @@ def intention_figure(k: ArrayLike, probabilities: Sequence[tuple[str, Sequence[s
             ax.set_ylim(-0.03, 1.03)
             ax.set_xlabel("k (step)")
             ax.set_ylabel(r"$\Pr(p'\,|\,p)$")
-            title = ax.set_title(f"({chr(ord('a') + i)}) {figure_label(name)}" if i < 26
-                                 else figure_label(name))
+            title = ax.set_title(f"({chr(ord('a') + i)}) {shown[i]}" if i < 26
+                                 else shown[i])
             if colours is not None and i < len(colours):
                 title.set_color(colours[i])
                 for spine in ax.spines.values():
@@ -299,9 +300,9 @@ def separation_figure(t_steps: ArrayLike, human_separation: ArrayLike,
     with style():
         fig, axes = new_figure(1, 1, width=6.0, height=3.4)
         ax = axes[0, 0]
-        for i, name in enumerate(labels):
+        for i, label in enumerate(figure_labels(labels)):
             ax.plot(ts, sep[:, i], color=human_colour(i), marker="o", ms=2.5, lw=1.1,
-                    label=figure_label(name))
+                    label=label)
         if t_ticks is not None and separation_ticks is not None:
             tt = as_array(t_ticks, "t_ticks", ndim=1)
             st = np.asarray(separation_ticks, dtype=float)

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from PIL import Image
 
 from uascollab.errors import ReportError
-from uascollab.labels import figure_label
+from uascollab.labels import figure_labels
 from uascollab.report._maps import GOAL_COLOUR, START_COLOUR
 from uascollab.report._style import (
     HUMAN_COLOUR,
@@ -170,9 +170,9 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         humans_art = ax.scatter(hum[0, :, 0] + 1, hum[0, :, 1] + 1, s=28,
                                 c=colours if n_h else HUMAN_COLOUR, edgecolors="black",
                                 linewidths=0.4, zorder=4, label="_humans")
-        for name, colour in zip(names, colours, strict=True):  # legend entries
+        for label, colour in zip(figure_labels(names), colours, strict=True):  # legend
             ax.scatter([], [], s=28, c=colour, edgecolors="black", linewidths=0.4,
-                       label=figure_label(name))
+                       label=label)
         for role, cell, marker, colour in (("start", start, "^", START_COLOUR),
                                            ("goal", goal, "*", GOAL_COLOUR)):
             if cell is not None:

@@ -19,7 +19,7 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
-from uascollab.labels import figure_label
+from uascollab.labels import figure_labels
 from uascollab.planning.fleet import FleetStep
 from uascollab.scenario import Scenario
 from uascollab.sim.outcome import STATUSES
@@ -222,12 +222,13 @@ def fleet_path_figure(result: FleetSimResult) -> Any:
         hc = result.human_cells[:, h] + 1
         ax.plot(hc[:, 0], hc[:, 1], "-", color="0.5", lw=0.8, alpha=0.7)
     colours = plt.get_cmap("tab10")
+    shown = figure_labels(list(result.uas_cells))
     for i, (n, cells) in enumerate(result.uas_cells.items()):
         air = cells[(cells >= 0).all(axis=1)] + 1
         if not len(air):
             continue
         col = colours(i % 10)
-        ax.plot(air[:, 0], air[:, 1], "o-", color=col, ms=2.5, lw=1.5, label=figure_label(n))
+        ax.plot(air[:, 0], air[:, 1], "o-", color=col, ms=2.5, lw=1.5, label=shown[i])
         ax.plot(air[0, 0], air[0, 1], "^", color=col, ms=8)
         ax.plot(air[-1, 0], air[-1, 1], "*", color=col, ms=11)
         tr = result.tracks.get(n)
@@ -262,8 +263,8 @@ def write_fleet_animation(result: FleetSimResult, path: Path, fps: int = 4) -> P
     img = ax.imshow(heat0.T, origin="lower", cmap="Blues", alpha=0.5, extent=ext, vmin=0,
                     vmax=1)
     (hum,) = ax.plot([], [], "ko", ms=4, ls="none")
-    dots = [ax.plot([], [], "o", color=colours(i % 10), ms=7, ls="none", label=figure_label(n))[0]
-            for i, n in enumerate(names)]
+    dots = [ax.plot([], [], "o", color=colours(i % 10), ms=7, ls="none", label=label)[0]
+            for i, label in enumerate(figure_labels(names))]
     trails = [ax.plot([], [], "-", color=colours(i % 10), lw=1.2)[0]
               for i in range(len(names))]
     ax.set_xlim(*ext[:2])
