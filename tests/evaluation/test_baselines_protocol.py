@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from figure_checks import texts_inside
 from uascollab.errors import DataError
 from uascollab.evaluation import (
     NLL_FLOOR,
@@ -471,27 +472,7 @@ def test_claims_figure_shows_the_claims_and_the_softened_nll_margins(tmp_path: P
     assert f"holds in {int(np.count_nonzero(claims['beats']))} of 18" in fig.texts[0].get_text()
     labels = [float(t.get_text().rstrip("*")) for t in fig.axes[0].texts]
     np.testing.assert_allclose(labels, claims["walkers"], atol=0.051)  # -0.5 is not "-0"
-    _assert_texts_inside(fig)
-
-
-def _assert_texts_inside(fig) -> None:  # type: ignore[no-untyped-def]
-    """Every title and label is drawn inside the figure (claims.png's one-line title was
-    wider than the figure and lost both its ends)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    renderer = canvas.get_renderer()
-    width, height = fig.bbox.width, fig.bbox.height
-    texts = [*fig.texts]
-    for ax in fig.axes:
-        texts += [ax.title, ax.xaxis.label, ax.yaxis.label]
-    for t in texts:
-        if not t.get_text() or not t.get_visible():
-            continue
-        box = t.get_window_extent(renderer)
-        assert box.x0 >= -0.5 and box.x1 <= width + 0.5, t.get_text()
-        assert box.y0 >= -0.5 and box.y1 <= height + 0.5, t.get_text()
+    texts_inside(fig)
 
 
 def test_docs_tables_script_reads_the_numbers_of_the_folders(
@@ -741,7 +722,7 @@ def test_evaluation_figure_keeps_every_text_inside(tmp_path: Path) -> None:
     res = evaluate_intentions(_scene(tmp_path / "s.txt"), models=("heading", "ray-voronoi"))
     fig = plot_evaluation(res)
     assert len(fig.axes) == 4 and "s.txt" in fig.texts[0].get_text()
-    _assert_texts_inside(fig)
+    texts_inside(fig)
 
 
 def test_figure_label_keeps_the_start_and_the_end() -> None:
@@ -767,7 +748,7 @@ def test_claims_figure_with_long_recording_names_stays_inside(tmp_path: Path) ->
     res = evaluate_leave_one_out([_scene(long_a, seed=0), _scene(long_b, seed=1)],
                                  models=("heading",), k=4)  # fmt: skip
     fig = plot_claims(res)
-    _assert_texts_inside(fig)
+    texts_inside(fig)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     renderer = canvas.get_renderer()

@@ -4,8 +4,8 @@ next panel or out of the figure."""
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+from figure_checks import texts_inside
 from uascollab.labels import FIGURE_LABEL_CHARS
 from uascollab.report.figures import (
     HumanPaths,
@@ -17,31 +17,10 @@ from uascollab.report.figures import (
 LONG = "forklift_operator_with_a_long_name_" * 2  # 70 characters
 
 
-def _texts_inside(fig) -> list[str]:  # type: ignore[no-untyped-def]
-    """Every title and legend entry drawn, each checked to lie inside the figure."""
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    renderer = canvas.get_renderer()
-    texts = [*fig.texts]
-    for ax in fig.axes:
-        texts.append(ax.title)
-        legend = ax.get_legend()
-        if legend is not None:
-            texts += legend.get_texts()
-    shown = []
-    for t in texts:
-        if not t.get_text():
-            continue
-        box = t.get_window_extent(renderer)
-        assert -0.5 <= box.x0 and box.x1 <= fig.bbox.width + 0.5, t.get_text()
-        shown.append(t.get_text())
-    return shown
-
-
 def test_separation_legend_shortens_a_long_name() -> None:
     t = np.arange(5.0)
     fig = separation_figure(t, np.ones((5, 2)), 0.5, names=[LONG, "h2"])
-    shown = _texts_inside(fig)
+    shown = texts_inside(fig)
     assert LONG not in " ".join(shown) and "h2" in shown
     assert any(s.startswith("forklift_op") and s.endswith("long_name_") for s in shown)
     assert all(len(s) <= 40 for s in shown)
@@ -53,13 +32,13 @@ def test_intention_and_desired_path_titles_do_not_cross_the_next_panel() -> None
     fig = intention_figure(k, [(LONG, ["1", "2"], probs), ("h2", ["1", "2"], probs)])
     titles = [ax.title.get_text() for ax in fig.axes if ax.title.get_text()]
     assert titles[0].startswith("(a) forklift_op") and len(titles[0]) <= FIGURE_LABEL_CHARS + 4
-    _texts_inside(fig)
+    texts_inside(fig)
     obstacles = np.zeros((10, 10), dtype=bool)
     workstations = {"1": np.array([1, 1]), "2": np.array([8, 8]), "3": np.array([1, 8])}
     humans = [HumanPaths(LONG, "1", {"2": np.array([[1, 1], [8, 8]])}, np.array([[1, 1]])),
               HumanPaths("h2", "3", {"2": np.array([[1, 8], [8, 8]])}, np.array([[1, 8]]))]
     fig = desired_paths_figure(obstacles, workstations, humans)
-    shown = _texts_inside(fig)
+    shown = texts_inside(fig)
     assert LONG not in " ".join(shown)
     assert any(s.startswith("(a) forklift_o") and s.endswith("from WS 1") for s in shown)
 
@@ -77,7 +56,7 @@ def test_two_long_names_sharing_start_and_end_stay_apart() -> None:
     assert all(len(s) <= FIGURE_LABEL_CHARS for s in figure_labels([a, b]))
     assert figure_labels([a, "h2"]) == [figure_label(a), "h2"]  # no collision: unchanged
     t = np.arange(5.0)
-    shown = _texts_inside(separation_figure(t, np.ones((5, 2)), 0.5, names=[a, b]))
+    shown = texts_inside(separation_figure(t, np.ones((5, 2)), 0.5, names=[a, b]))
     legend = [s for s in shown if s.startswith("forklift")]
     assert len(legend) == 2 and legend[0] != legend[1]
     k = np.arange(4)
