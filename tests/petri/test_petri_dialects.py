@@ -733,14 +733,15 @@ def test_deeply_nested_pages() -> None:
     deep = 20_000
     text = (
         '<pnml><net id="n" type="http://www.pnml.org/version-2009/grammar/ptnet">'
-        + '<page id="p">' * deep
+        + "".join(f'<page id="p{i}">' for i in range(deep))
         + '<place id="a"/>'
         + "</page>" * deep
         + "</net></pnml>"
     )
     with pytest.raises(PetriNetError, match="nested too deeply"):
         read_pnml(text)  # deeper than Python's recursion limit
-    shallow = text.replace('<page id="p">' * deep, '<page id="p">' * 50).replace(
+    shallow = text.replace("".join(f'<page id="p{i}">' for i in range(deep)),
+                           "".join(f'<page id="p{i}">' for i in range(50))).replace(
         "</page>" * deep, "</page>" * 50
     )
     assert read_pnml(shallow).places == ("a",)

@@ -127,7 +127,7 @@ def test_names_used_only_when_unique() -> None:
             PLAIN.replace("<text>2</text></inscription>", "<text>0</text></inscription>"),
             "inscription of arc 'A1' is 0",
         ),
-        (PLAIN.replace('<place id="P2"/>', '<place id="P1"/>'), "duplicate node id 'P1'"),
+        (PLAIN.replace('<place id="P2"/>', '<place id="P1"/>'), "duplicate id 'P1'"),
         (PLAIN.replace('<place id="P2"/>', "<place/>"), "has no id"),
     ],
 )

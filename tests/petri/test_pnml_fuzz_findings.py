@@ -150,7 +150,7 @@ _LONG = "X" * 200_000
 @pytest.mark.parametrize(
     ("name", "body", "field"),
     [
-        ("dupid", _place(_LONG) + _place(_LONG), "duplicate node id"),
+        ("dupid", _place(_LONG) + _place(_LONG), "duplicate id"),
         ("arcid", _place("p") + _transition("t") + _arc(_LONG, "p", "q"), "unknown target"),
         ("invariant", f'<place id="p" invariant="{_LONG}"/>', "time invariant"),
         (

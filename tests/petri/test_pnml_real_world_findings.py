@@ -182,7 +182,7 @@ def test_duplicate_arc_ids_are_refused(arcs: str, dup: str) -> None:
     # a node after an arc of its id: refused too, whichever comes first
     late = ('<pnml><net id="n" type="P/T net"><place id="p0"/><transition id="t0"/>'
             '<arc id="x" source="p0" target="t0"/><place id="x"/></net></pnml>')
-    with pytest.raises(PetriNetError, match="duplicate node id 'x'"):
+    with pytest.raises(PetriNetError, match="duplicate id 'x'"):
         read_pnml(late)
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import os
 import stat
 import sys
@@ -45,6 +46,8 @@ _PNML_SUFFIXES = {".pnml", ".xml"}
 
 
 _UNITS = {"": 1, "b": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
+
+log = logging.getLogger(__name__)
 
 
 def byte_size(text: str) -> int:
@@ -423,4 +426,27 @@ def run_export(args: argparse.Namespace) -> int:
     text = write_pnml(net, args.out)
     if args.out is None:
         print(text, end="")
+    _note_uascollab_only(net)
     return 0
+
+
+def _note_uascollab_only(net: PetriNet) -> None:
+    """Say on stderr what only uascollab reads back from the exported file.
+
+    Inhibitor, read and reset arcs and final markings are written in uascollab's
+    ``<toolspecific>`` block only (a tool that ignored an ``arctype`` label would read
+    an inhibitor arc as an input arc), so pm4py or SNAKES see a net without them, with
+    other reachable markings.
+    """
+    parts = []
+    if net.extended_arcs:
+        kinds = sorted({a.type for a in net.extended_arcs})
+        parts.append(f"{len(net.extended_arcs)} {'/'.join(kinds)} arc"
+                     f"{'s' if len(net.extended_arcs) != 1 else ''}")
+    if net.final_markings:
+        n = len(net.final_markings)
+        parts.append(f"{n} final marking{'s' if n != 1 else ''}")
+    if parts:
+        log.warning("the net's %s are written only in uascollab's <toolspecific> block: "
+                    "other tools (pm4py, SNAKES) read the net without them",
+                    " and ".join(parts))

@@ -154,7 +154,12 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
             tool, f"{q}weights", human=str(per_kind[Kind.HUMAN]), uas=str(per_kind[Kind.UAS])
         )
     ET.indent(root, space="  ")
-    text = '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    body = ET.tostring(root, encoding="unicode")
+    # A carriage return in a name is written as a character reference: XML reads a raw
+    # one as a line feed (XML 1.0, 2.11), so "a\rb" came back as "a\nb". ElementTree
+    # escapes it in attributes only, so every raw one here is in a name's text.
+    body = body.replace("\r", "&#13;")
+    text = '<?xml version="1.0" encoding="utf-8"?>\n' + body + "\n"
     if target is not None and path is not None:
         _write_atomically(target, text, path)
     return text

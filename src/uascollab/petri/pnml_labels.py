@@ -144,6 +144,8 @@ def _marking(el: ET.Element, what: str) -> int:
                 return 1
             if not (t.text or "").strip(XML_SPACE):
                 return 0  # PIPE writes an empty place as <value></value>
+            if name == "text":  # ISO: a number, never PIPE's "class,n" pairs
+                return _int(t.text, what, 0)
             return _pipe_count(t.text or "", what, 0)
     if el.text and el.text.strip(XML_SPACE):
         return _pipe_count(el.text, what, 0)
@@ -158,6 +160,8 @@ def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
             if name == "value" and len(t):
                 _snakes_value(t, what)
                 return 1, None
+            if name == "text":  # ISO: a number, never PIPE's "class,n" pairs
+                return _int(t.text, what, 1), None
             return _pipe_count(t.text or "", what, 1), None
     test = _child(el, "test")
     if test is not None:
@@ -237,3 +241,49 @@ def _check_place_extras(el: ET.Element, pid: str) -> None:
             f"place {_short(pid)} has the time invariant {_short(inv)}; only untimed nets are "
             "supported"
         )
+
+
+def _transition_timing(el: ET.Element) -> tuple[str, str] | None:
+    """A transition's firing priority and timing as PIPE or TAPAAL write them.
+
+    PIPE (a GSPN editor): ``<timed><value>true|false</value></timed>`` and
+    ``<priority><value>n</value></priority>``; TAPAAL: a ``priority`` attribute. ``None``
+    when the transition says neither.
+    """
+    timed = _label_text(_child(el, "timed"))
+    prio = _label_text(_child(el, "priority"))
+    if prio is None:
+        prio = el.get("priority")
+    if timed is None and prio is None:
+        return None
+    timing = "timed" if (timed or "").strip(XML_SPACE).lower() == "true" else "immediate"
+    if timed is None:
+        timing = "-"
+    return timing, (prio or "").strip(XML_SPACE)
+
+
+def _check_transition_timing(transitions: dict[str, ET.Element]) -> None:
+    """Refuse transitions with different priorities, or immediate and timed ones mixed.
+
+    Under PIPE's GSPN semantics an enabled immediate transition fires before any timed
+    one, and of the immediate ones only those of the highest priority may fire; read as
+    an untimed P/T net, every enabled transition may fire, so the reachable markings
+    (and a Rule-5 verdict) would differ. A net whose transitions all share one priority
+    and one timing has the same markings either way and is read.
+    """
+    seen: dict[tuple[str, str], str] = {}
+    for tid, el in transitions.items():
+        timing = _transition_timing(el)
+        if timing is not None:
+            seen.setdefault(timing, tid)
+    if len(seen) < 2:
+        return
+    shown = "; ".join(
+        f"{_short(tid)}: {'' if t == '-' else t + ', '}priority {_short(p) if p else '(none)'}"
+        for (t, p), tid in list(seen.items())[:4])
+    raise PetriNetError(
+        f"transitions have different priorities or mix immediate and timed firing ({shown}): "
+        "only nets in which every enabled transition may fire (untimed P/T nets) are read, "
+        "and under priorities some could not; give every transition the same priority and "
+        "timing"
+    )

@@ -31,10 +31,12 @@ place.
 from __future__ import annotations
 
 import os
+import re
 import stat
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.parsers import expat
 
 from uascollab.errors import PetriNetError
 from uascollab.petri.marking import Kind
@@ -44,6 +46,7 @@ from uascollab.petri.pnml_labels import (
     XML_SPACE,
     _arc_type,
     _check_place_extras,
+    _check_transition_timing,
     _child,
     _inscription,
     _int,
@@ -105,11 +108,13 @@ class _Collected:
     arcs: list[ET.Element] = field(default_factory=list)
     finals: list[ET.Element] = field(default_factory=list)
     arc_ids: set[str] = field(default_factory=set)
+    other_ids: set[str] = field(default_factory=set)  # the net's and the pages'
 
     def taken(self, ident: str) -> bool:
-        """Whether a node or arc already has the id ``ident`` (ids are unique in PNML)."""
+        """Whether a node, arc, page or the net already has the id ``ident`` (ids are
+        unique in the whole PNML document, ISO/IEC 15909-2)."""
         return (ident in self.places or ident in self.transitions or ident in self.refs
-                or ident in self.arc_ids)
+                or ident in self.arc_ids or ident in self.other_ids)
 
 
 def _collect(container: ET.Element, out: _Collected) -> None:
@@ -140,13 +145,23 @@ def _collect(container: ET.Element, out: _Collected) -> None:
         if tag not in _STRUCTURE:
             continue  # labels, graphics, <toolspecific>, other tools' blocks
         if tag == "page":
+            page_id = el.get("id")
+            if page_id is not None:
+                if not page_id.strip(XML_SPACE):
+                    raise PetriNetError(f"a <page> has the blank id {_short(page_id)}")
+                if out.taken(page_id):
+                    raise PetriNetError(f"duplicate id {_short(page_id)} (a page's)")
+                out.other_ids.add(page_id)
             _collect(el, out)
             continue
         node_id = el.get("id")
         if not node_id:
             raise PetriNetError(f"a <{_local(el.tag)}> has no id")
+        if not node_id.strip(XML_SPACE):
+            raise PetriNetError(f"a <{_local(el.tag)}> has the blank id {_short(node_id)}")
         if out.taken(node_id):
-            raise PetriNetError(f"duplicate node id {_short(node_id)}")
+            raise PetriNetError(f"duplicate id {_short(node_id)} (a {_local(el.tag)}'s; ids "
+                                "are unique in a PNML document)")
         if tag == "place":
             out.places[node_id] = el
         elif tag == "transition":
@@ -338,6 +353,61 @@ class _PruningBuilder:
         return self._tree.close()
 
 
+class _PrologRead(Exception):
+    """The root element started: the prolog (where a DTD can be) is read."""
+
+
+class _EntityDeclared(Exception):
+    """The DTD declares an entity."""
+
+
+_UTF8_BOM = b"\xef\xbb\xbf"
+_DECLARED_ENCODING = re.compile(rb"<\?xml[^>]*?encoding[ \t\r\n]*=[ \t\r\n]*[\"']([^\"']*)[\"']")
+
+
+def _check_prolog(data: bytes | str) -> None:
+    """Refuse entity declarations and a UTF-8 byte-order mark under another encoding.
+
+    PNML needs no DTD; an internal entity referenced many times expands a 10 MB file into
+    gigabytes of text (1.84 GB measured) below expat's amplification limit, so any
+    ``<!ENTITY>`` is refused (as ``defusedxml`` does). Only the prolog is parsed: the
+    pass stops at the root element. A UTF-8 byte-order mark before a declaration of
+    another encoding (a PIPE file, ISO-8859-1, re-saved as UTF-8) is a fatal error in
+    XML 1.0 (section 4.3.3); expat read such a file with every non-ASCII name garbled.
+    """
+    if isinstance(data, bytes) and data.startswith(_UTF8_BOM):
+        m = _DECLARED_ENCODING.match(data[3:300])
+        if m and m.group(1).strip().lower().replace(b"_", b"-") not in (b"utf-8", b"utf8"):
+            raise PetriNetError(
+                f"the file starts with a UTF-8 byte-order mark but declares encoding="
+                f"{m.group(1).decode('ascii', 'replace')!r}: one of the two is wrong (XML "
+                "1.0, 4.3.3); re-save the file as UTF-8 with encoding=\"UTF-8\", or without "
+                "the byte-order mark"
+            )
+    parser = expat.ParserCreate()
+
+    def entity(name: str, *_: object) -> None:
+        raise _EntityDeclared(name)
+
+    def root(*_: object) -> None:
+        raise _PrologRead
+
+    parser.EntityDeclHandler = entity
+    parser.StartElementHandler = root
+    try:
+        parser.Parse(data, True)
+    except _PrologRead:
+        return
+    except _EntityDeclared as exc:
+        raise PetriNetError(
+            f"the document declares the XML entity {_short(str(exc))} (<!ENTITY>): PNML "
+            "needs no entities, and they can expand a small file into gigabytes; remove "
+            "the DTD"
+        ) from None
+    except (expat.ExpatError, ValueError, LookupError):
+        return  # the full parse reports it, with its line and column
+
+
 def _parse_pruned(data: bytes | str) -> ET.Element:
     """The document's tree without ``<graphics>`` and foreign ``<toolspecific>``."""
     parser = ET.XMLParser(target=_PruningBuilder())
@@ -347,6 +417,7 @@ def _parse_pruned(data: bytes | str) -> ET.Element:
 
 
 def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
+    _check_prolog(data)
     try:
         root = _parse_pruned(data)
     except ET.ParseError as exc:
@@ -363,12 +434,17 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     net_el = nets[0]
     net_type = net_el.get("type")
     if net_type is not None and net_type.strip(XML_SPACE).rstrip("#") not in NET_TYPES:
+        shown = net_type if len(net_type) <= 100 else net_type[:97] + "..."
+        known = ", ".join(repr(t.rsplit("/", 1)[-1] if "://" in t else t) for t in NET_TYPES)
         raise PetriNetError(
-            f"net type {_short(net_type)} is not a P/T net; read: {list(NET_TYPES)}"
+            f"net type {shown!r} is not a P/T net; read are P/T types ending in {known} "
+            "(docs/petri.md lists them whole)"
         )
     net_name = _label_text(_child(net_el, "name")) or net_el.get("id") or "net"
 
     got = _Collected()
+    if net_el.get("id") is not None:
+        got.other_ids.add(net_el.get("id") or "")
     _collect(net_el, got)
     _refuse_high_level(net_el, got, net_type)
     nodes = {**got.places, **got.transitions}
@@ -376,6 +452,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     named = all(names.values()) and len(set(names.values())) == len(names)
     label = {i: (names[i] if named else i) or i for i in names}
 
+    _check_transition_timing(got.transitions)
     for tid, el in got.transitions.items():
         guard = el.get("guard")
         if guard is not None and guard.strip(XML_SPACE).lower() != "true":  # data Petri nets
@@ -404,6 +481,9 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
         aid = el.get("id")
         what = (f"arc {_short(aid)}" if aid else
                 f"arc {_short(el.get('source'))}->{_short(el.get('target'))} (no id)")  # fmt: skip
+        for end in ("source", "target"):
+            if el.get(end) is None:
+                raise PetriNetError(f"{what} has no {end} attribute")
         src = _resolve(el.get("source"), got, f"{what} has unknown source")
         tgt = _resolve(el.get("target"), got, f"{what} has unknown target")
         if (src in got.places) == (tgt in got.places):
