@@ -23,6 +23,8 @@ def texts_inside(fig: Any) -> list[str]:
     renderer = canvas.get_renderer()
     width, height = fig.bbox.width, fig.bbox.height
     texts = [*fig.texts]
+    for legend in fig.legends:
+        texts += legend.get_texts()
     for ax in fig.axes:
         texts += [ax.title, ax.xaxis.label, ax.yaxis.label]
         legend = ax.get_legend()

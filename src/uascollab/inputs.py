@@ -125,8 +125,10 @@ def read_text_file(
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise error(f"{p}: the {what} is not UTF-8 text (invalid byte at offset {exc.start})") \
-            from None
+        utf16 = data[:2] in (b"\xff\xfe", b"\xfe\xff")  # a UTF-16 byte-order mark
+        hint = "; it is UTF-16 text: save it as UTF-8" if utf16 else ""
+        raise error(f"{p}: the {what} is not UTF-8 text (invalid byte at offset "
+                    f"{exc.start}){hint}") from None
     if "\x00" in text:
         raise error(f"{p}: the {what} is binary, not text (a NUL byte at offset "
                     f"{data.index(0)})")

@@ -9,7 +9,8 @@ without end), or YAML 1.1 numbers that read other than they look (``0777`` is oc
 
 * :func:`nesting_depth` on the event stream before anything is composed;
 * :class:`SafeYamlLoader` to compose and construct, with YAML 1.2-like numbers;
-* :func:`expanded_nodes` on the composed tree before it is constructed.
+* :func:`expanded_nodes` on the composed tree before it is constructed;
+* :func:`duplicate_keys` on the composed tree (YAML keeps the last of two equal keys).
 
 Each caller words its own errors (its file kind and exception class).
 """
@@ -17,6 +18,7 @@ Each caller words its own errors (its file kind and exception class).
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from typing import ClassVar
 
 import yaml
@@ -139,3 +141,56 @@ def expanded_nodes(root: yaml.Node, limit: int) -> int:
             if id(c) not in sizes:
                 stack.append((c, False))
     return sizes[id(root)]
+
+
+def _dotted(loc: tuple[int | str, ...]) -> str:
+    return ".".join(str(part) for part in loc)
+
+
+def duplicate_keys(root: yaml.Node, source: str,
+                   describe: Callable[[tuple[int | str, ...]], str] = _dotted) -> list[str]:
+    """A message for every key repeated within one mapping of the tree (iterative).
+
+    YAML keeps only the last of two equal keys, silently (``resolution: 0.05`` then
+    ``resolution: 5.0`` read as 5 m per pixel). Keys are compared as written (their
+    scalar text); YAML's merge key ``<<`` is left to the merge.
+
+    Parameters
+    ----------
+    root : yaml.Node
+        The composed document.
+    source : str
+        The file, for the messages.
+    describe : callable, optional
+        The field path of a key (a tuple of keys and indices) as shown in a message.
+
+    Returns
+    -------
+    list of str
+        ``"FILE:LINE: FIELD: duplicate key (first given at line N; ...)"``, by line.
+    """
+    out: list[tuple[int, str]] = []
+    seen_nodes: set[int] = set()
+    stack: list[tuple[yaml.Node, tuple[int | str, ...]]] = [(root, ())]
+    while stack:
+        node, loc = stack.pop()
+        if id(node) in seen_nodes or isinstance(node, yaml.ScalarNode):
+            continue
+        seen_nodes.add(id(node))
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((child, (*loc, i)) for i, child in enumerate(node.value))
+            continue
+        first: dict[str, int] = {}
+        for key, value in node.value:
+            if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                line = int(key.start_mark.line) + 1
+                if key.value in first:
+                    out.append((line,
+                        f"{source}:{line}: {describe((*loc, key.value))}: duplicate key "
+                        f"(first given at line {first[key.value]}; YAML would keep only the "
+                        "last)"))
+                else:
+                    first[key.value] = line
+            stack.append((value, (*loc, str(key.value) if isinstance(key, yaml.ScalarNode)
+                                  else "?")))
+    return [message for _, message in sorted(out)]

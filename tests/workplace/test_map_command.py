@@ -35,8 +35,37 @@ def test_map_show_a_scenario_with_workstation_ids(tmp_path: Path,
     fig = workplace_figure(s.build_grid().obstacles, workstation_cells(s), start="7", goal="8")
     ax = fig.axes[0]
     assert {t.get_text() for t in ax.texts} == {str(i) for i in range(1, 9)}
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels == ["obstacle", "workstation", "UAS start WS 7", "UAS goal WS 8"]
+
+
+@pytest.mark.parametrize("shape", [(65, 81), (120, 30), (20, 20)])
+def test_map_figure_keeps_its_legend_and_labels_inside(shape: tuple[int, int]) -> None:
+    """On a tall map (den312d, 65 x 81) the legend beside the axes was cut at the
+    figure's right edge (an audit)."""
+    from figure_checks import texts_inside
+    from uascollab.report.figures import workplace_figure
+
+    obstacles = np.zeros(shape, dtype=bool)
+    obstacles[:, 3] = True
+    ws = {"1": np.array([1, 1]), "2": np.array([shape[0] - 2, shape[1] - 2])}
+    shown = texts_inside(workplace_figure(obstacles, ws, start="1", goal="2", title="map"))
+    assert {"obstacle", "workstation", "UAS start WS 1", "UAS goal WS 2"} <= set(shown)
+
+
+def test_a_huge_map_is_drawn_in_blocks() -> None:
+    """A 10,000 x 10,000 map was drawn cell by cell (7.4 GB, 55 s); blocks of k x k cells
+    are drawn, blocked when any cell is, so no obstacle disappears from the picture."""
+    from uascollab.report._style import MAX_DRAWN_CELLS, display_cells
+
+    obstacles = np.zeros((4001, 10), dtype=bool)
+    obstacles[4000, 9] = True  # the last cell: in the last, partial block
+    obstacles[17, 2] = True
+    shown, k = display_cells(obstacles)
+    assert k == 3 and shown.shape == (1334, 4) and max(shown.shape) <= MAX_DRAWN_CELLS
+    assert shown.sum() == 2 and shown[1333, 3] == 1 and shown[5, 0] == 1
+    small, k1 = display_cells(obstacles[:100])
+    assert k1 == 1 and np.array_equal(small.astype(bool), obstacles[:100])
 
 
 def test_map_show_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

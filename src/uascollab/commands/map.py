@@ -74,7 +74,13 @@ def _is_map_file(path: Path) -> bool:
         return False  # missing, a folder, too large...: the scenario loader says which
     # Undecodable bytes are replaced here only to recognise the keys; the map reader
     # then reports the encoding error itself, as a map file's.
-    keys = set(map_yaml_top_keys(data.decode("utf-8", errors="replace")))
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16: recognise the keys in it
+        try:
+            keys = set(map_yaml_top_keys(data.decode("utf-16", errors="replace")))
+        except UnicodeError:  # pragma: no cover - errors="replace" does not raise
+            keys = set()
+    else:
+        keys = set(map_yaml_top_keys(data.decode("utf-8", errors="replace")))
     n_map = len(keys & set(ROS_FIELDS))
     n_scenario = len(keys & set(Scenario.model_fields))
     return n_map > n_scenario

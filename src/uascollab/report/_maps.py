@@ -240,7 +240,11 @@ def workplace_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike]
                        color=START_COLOUR if role == "start" else GOAL_COLOUR, zorder=6,
                        label=f"UAS {role} {ws_label(name)}")
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
-                      framealpha=0.85)
+            # a figure legend "outside" is part of the constrained layout; an axes legend
+            # anchored beside the axes was cut at the figure's right edge on a tall map,
+            # and one outside on the right pushed the y label out of the figure there
+            handles, labels = ax.get_legend_handles_labels()
+            fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4),
+                       fontsize=7, framealpha=0.85)
         ax.set_title(title or f"workplace {n_x} x {n_y} cells")
     return finish(fig, path)

@@ -163,6 +163,37 @@ def plot_xy(cells: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int
     return cells[..., 0] + 1, cells[..., 1] + 1
 
 
+#: Most cells drawn along a map's side: a figure is about 900 pixels wide, and a
+#: 10,000 x 10,000 map drawn cell by cell took 7.4 GB and 55 s (``map show``).
+MAX_DRAWN_CELLS = 2000
+
+
+def display_cells(obstacles: NDArray[np.bool_]) -> tuple[NDArray[np.uint8], int]:
+    """The obstacle mask as drawn: blocks of ``k x k`` cells, blocked if any cell is.
+
+    Parameters
+    ----------
+    obstacles : ndarray of bool, shape (n_x, n_y)
+
+    Returns
+    -------
+    shown : ndarray of uint8, shape (ceil(n_x / k), ceil(n_y / k))
+        1 where a block holds an obstacle.
+    k : int
+        Cells per block side, the smallest that keeps both sides at most
+        :data:`MAX_DRAWN_CELLS` (1 for every map up to that size).
+    """
+    n_x, n_y = obstacles.shape
+    k = max(1, -(-max(n_x, n_y) // MAX_DRAWN_CELLS))
+    if k == 1:
+        return obstacles.astype(np.uint8), 1
+    bx, by = -(-n_x // k), -(-n_y // k)
+    padded = np.zeros((bx * k, by * k), dtype=bool)
+    padded[:n_x, :n_y] = obstacles
+    blocks = np.asarray(padded.reshape(bx, k, by, k).any(axis=(1, 3)), dtype=np.uint8)
+    return blocks, k
+
+
 def draw_map(ax: Axes, obstacles: NDArray[np.bool_],
              workstations: Mapping[str, NDArray[np.int64]], *,
              highlight: Mapping[str, str] | None = None, label_all: bool = True) -> None:
@@ -183,9 +214,10 @@ def draw_map(ax: Axes, obstacles: NDArray[np.bool_],
         the others drawn faint.
     """
     n_x, n_y = obstacles.shape
-    ax.imshow(obstacles.T.astype(float), origin="lower", cmap=_OBSTACLE_CMAP, vmin=0.0,
-              vmax=1.0, extent=(0.5, n_x + 0.5, 0.5, n_y + 0.5), interpolation="nearest",
-              zorder=0)
+    shown, k = display_cells(obstacles)
+    ax.imshow(shown.T, origin="lower", cmap=_OBSTACLE_CMAP, vmin=0.0, vmax=1.0,
+              extent=(0.5, shown.shape[0] * k + 0.5, 0.5, shown.shape[1] * k + 0.5),
+              interpolation="nearest", zorder=0)
     if obstacles.any():  # a zero-size patch gives the obstacles a legend entry
         ax.add_patch(Rectangle((0.5, 0.5), 0.0, 0.0, color=OBSTACLE_COLOUR, label="obstacle"))
     highlight = dict(highlight or {})

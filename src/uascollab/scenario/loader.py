@@ -25,6 +25,7 @@ from uascollab.yamlsafe import (
     MAX_NESTING,
     RecursiveAliasError,
     SafeYamlLoader,
+    duplicate_keys,
     expanded_nodes,
     nesting_depth,
 )
@@ -357,36 +358,9 @@ ScenarioLoader = SafeYamlLoader
 
 
 def _duplicate_keys(root: yaml.Node, source: str) -> list[str]:
-    """A message for every key repeated within one mapping of the tree (iterative).
-
-    Keys are compared as written (their scalar text); YAML's merge key ``<<`` is left
-    to the merge.
-    """
-    out: list[tuple[int, str]] = []
-    seen_nodes: set[int] = set()
-    stack: list[tuple[yaml.Node, Loc]] = [(root, ())]
-    while stack:
-        node, loc = stack.pop()
-        if id(node) in seen_nodes or isinstance(node, yaml.ScalarNode):
-            continue
-        seen_nodes.add(id(node))
-        if isinstance(node, yaml.SequenceNode):
-            stack.extend((child, (*loc, i)) for i, child in enumerate(node.value))
-            continue
-        first: dict[str, int] = {}
-        for key, value in node.value:
-            if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
-                line = int(key.start_mark.line) + 1
-                if key.value in first:
-                    out.append((line,
-                        f"{source}:{line}: {format_loc((*loc, key.value))}: duplicate key "
-                        f"(first given at line {first[key.value]}; YAML would keep only the "
-                        "last)"))
-                else:
-                    first[key.value] = line
-            stack.append((value, (*loc, str(key.value) if isinstance(key, yaml.ScalarNode)
-                                  else "?")))
-    return [message for _, message in sorted(out)]
+    """A message for every key repeated within one mapping, with scenario field paths
+    (:func:`uascollab.yamlsafe.duplicate_keys`)."""
+    return duplicate_keys(root, source, format_loc)
 
 
 def _short_text(text: str, limit: int = 100) -> str:

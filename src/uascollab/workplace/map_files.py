@@ -26,6 +26,7 @@ from uascollab.yamlsafe import (
     MAX_NESTING,
     RecursiveAliasError,
     SafeYamlLoader,
+    duplicate_keys,
     expanded_nodes,
     nesting_depth,
 )
@@ -93,6 +94,9 @@ class PixelMap:
     kind : {"ros", "movingai"}
     image : str or None
         The image file a ROS map names (``None`` for Moving AI).
+    first_row_line : int or None
+        Moving AI: the 1-based file line of the top map row (the header may have 3 or
+        4 lines); ``None`` for ROS.
     """
 
     blocked: NDArray[np.bool_]
@@ -101,6 +105,7 @@ class PixelMap:
     source: str
     kind: Literal["ros", "movingai"]
     image: str | None = None
+    first_row_line: int | None = None
 
     @property
     def width(self) -> int:
@@ -160,6 +165,9 @@ def load_map_yaml(text: str, path: PathLike) -> object:
                 raise MapError(f"{p}: not a readable YAML file: more than "
                                f"{MAX_MAP_YAML_NODES:,} nodes once its aliases are expanded "
                                "(a ROS map has about 12)")
+            duplicates = duplicate_keys(root, str(p))
+            if duplicates:
+                raise MapError(duplicates[0])
             return loader.construct_document(root)
         finally:
             loader.dispose()
@@ -228,16 +236,18 @@ def map_yaml_top_keys(text: str) -> list[str]:
 # ---------------------------------------------------------------------------- images
 
 
-def _too_large(path: Path, width: int, height: int) -> None:
-    """Refuse an image over :data:`MAX_PIXELS_PER_AXIS` or the memory limit, from its
-    header size, before any pixel is decoded."""
+def _too_large(path: Path, width: int, height: int, what: str = "image") -> None:
+    """Refuse an image (or a Moving AI map, ``what="map"``) over
+    :data:`MAX_PIXELS_PER_AXIS` or the memory limit, from its header size, before any
+    pixel is decoded."""
+    unit = "pixels" if what == "image" else "characters"
     if width > MAX_PIXELS_PER_AXIS or height > MAX_PIXELS_PER_AXIS:
-        raise MapError(f"{path}: the image is {width}x{height} pixels; at most "
-                       f"{MAX_PIXELS_PER_AXIS} pixels per axis are supported "
+        raise MapError(f"{path}: the {what} is {width}x{height} {unit}; at most "
+                       f"{MAX_PIXELS_PER_AXIS} {unit} per axis are supported "
                        "(downsample the map, see docs/maps.md)")
     try:
         check_memory(float(width) * float(height) * _BYTES_PER_PIXEL,
-                     f"reading the {width}x{height}-pixel map image")
+                     f"reading the {width}x{height}-{unit[:-1]} map {what}")
     except ResourceError as exc:
         raise MapError(f"{path}: {exc}") from None
 
@@ -249,8 +259,9 @@ def _pgm_int(token: bytes) -> int | None:
     return int(token)
 
 
-def _read_pnm(path: Path, data: bytes) -> NDArray[np.float64]:
-    """A PGM (P2 text or P5 binary) image as floats 0..255, shape (rows, cols)."""
+def _read_pnm(path: Path, data: bytes) -> tuple[NDArray[np.float64], float]:
+    """A PGM (P2 text or P5 binary) image as its values (floats 0..maxval), shape (rows,
+    cols), and maxval."""
     tokens: list[bytes] = []
     pos = 0
     # Header: magic, width, height, maxval, separated by whitespace, with # comments.
@@ -310,7 +321,7 @@ def _read_pnm(path: Path, data: bytes) -> NDArray[np.float64]:
         r, c = (int(v) for v in bad[0])
         raise MapError(f"{path}: pixel (image row {r}, column {c}) is {int(img[r, c])}, "
                        f"above maxval {maxval}")
-    return img * (255.0 / maxval)
+    return img, float(maxval)
 
 
 def _png_size(data: bytes) -> tuple[int, int] | None:
@@ -321,9 +332,96 @@ def _png_size(data: bytes) -> tuple[int, int] | None:
     return int(width), int(height)
 
 
+#: Samples per pixel of each PNG colour type (grey, RGB, palette, grey + alpha, RGBA).
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}
+#: Adam7 passes: first column, first row, column step, row step.
+_ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4),
+          (1, 0, 2, 2), (0, 1, 1, 2))
+
+
+@dataclass(frozen=True)
+class _PngLayout:
+    """What a PNG's chunks say, read without Pillow."""
+
+    bit_depth: int
+    colour_type: int
+    grey_key: int | None  # the tRNS grey colour key (colour type 0), raw sample value
+
+
+def _png_layout(path: Path, data: bytes, yaml_path: Path) -> _PngLayout:
+    """Check that the PNG's image data holds every pixel its header promises.
+
+    Pillow fills missing rows with zeros without a word when the compressed data ends
+    early but the file ends properly (an audit: 1,500 pixels of a ``negate: 1`` map read
+    as free); the data is decompressed here in bounded pieces and its length compared
+    with the header's (non-interlaced and Adam7).
+
+    Raises
+    ------
+    MapError
+        Naming the image and where its data ends.
+    """
+    shown = short_value(path.name)
+    width, height = struct.unpack(">II", data[16:24])
+    bit_depth, colour_type, interlace = data[24], data[25], data[28]
+    channels = _PNG_CHANNELS.get(colour_type)
+    if channels is None:
+        raise MapError(f"{yaml_path}: image: {shown}: unknown PNG colour type {colour_type}")
+    bits = channels * bit_depth
+
+    def row_bytes(w: int) -> int:
+        return 1 + (w * bits + 7) // 8  # the filter byte and the packed samples
+
+    if interlace:
+        passes = [(-(-(height - y0) // dy), -(-(width - x0) // dx))
+                  for x0, y0, dx, dy in _ADAM7]
+        expected = sum(h * row_bytes(w) for h, w in passes if h > 0 and w > 0)
+    else:
+        expected = height * row_bytes(width)
+    if width == 0 or height == 0:
+        raise MapError(f"{yaml_path}: image: {shown}: the PNG header gives a {width}x{height} "
+                       "image; a map needs at least one pixel")
+    pos, idat, grey_key = 8, bytearray(), None
+    while pos + 8 <= len(data):
+        (length,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        body = data[pos + 8:pos + 8 + length]
+        crc = data[pos + 8 + length:pos + 12 + length]
+        if len(crc) == 4 and zlib.crc32(kind + body) != struct.unpack(">I", crc)[0]:
+            name = kind.decode("latin-1") if kind.isalpha() else repr(kind)
+            raise MapError(f"{yaml_path}: image: {shown}: the PNG chunk {name} at byte {pos} "
+                           "has a wrong checksum; the file is damaged")
+        if kind == b"IDAT":
+            idat += body
+        elif kind == b"tRNS" and colour_type == 0 and len(body) >= 2:
+            (grey_key,) = struct.unpack(">H", body[:2])
+        elif kind == b"IEND":
+            break
+        pos += 12 + length
+    got = 0
+    try:
+        inflate = zlib.decompressobj()
+        chunk = inflate.decompress(bytes(idat), 1 << 20)
+        while chunk:
+            got += len(chunk)
+            if got > expected:
+                break
+            chunk = inflate.decompress(inflate.unconsumed_tail, 1 << 20)
+    except zlib.error as exc:
+        raise MapError(f"{yaml_path}: image: {shown} cannot be read as a PNG: its compressed "
+                       f"pixel data is corrupt ({exc})") from None
+    if got < expected:
+        where = (f"within image row {got // row_bytes(width)} of {height}" if not interlace
+                 else f"after {got} of {expected} bytes (interlaced)")
+        raise MapError(f"{yaml_path}: image: {shown}: the PNG's pixel data ends early, "
+                       f"{where}; the file is truncated or damaged")
+    return _PngLayout(int(bit_depth), int(colour_type), grey_key)
+
+
 def _read_png(path: Path, data: bytes, yaml_path: Path
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Colour average and alpha (0..255) of a PNG's bytes, shapes (rows, cols).
+              ) -> tuple[NDArray[np.float64], float, NDArray[np.float64] | None]:
+    """Colour average (0..full scale), the full scale (255, or 65535 for 16-bit grey) and
+    alpha (0..255) of a PNG's bytes, shapes (rows, cols).
 
     The alpha is ``None`` when the image has no alpha channel (grey, RGB or palette
     without a ``tRNS`` transparency); a ``tRNS`` colour key or palette transparency is
@@ -334,6 +432,14 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
         raise MapError(f"{yaml_path}: image: {short_value(path.name)} is not a PNG file "
                        "(no PNG signature and header)")
     _too_large(path, *size)
+    layout = _png_layout(path, data, yaml_path)
+    if layout.bit_depth == 16 and layout.colour_type in (2, 4, 6):
+        kind = {2: "RGB", 4: "grey + alpha", 6: "RGBA"}[layout.colour_type]
+        raise MapError(
+            f"{yaml_path}: image: {short_value(path.name)} is a 16-bit {kind} PNG, which "
+            "the image library here reads at 8 bits per sample while nav2's map_server "
+            "uses all 16 (ROS 1's uses 8), so pixels near a threshold could be read "
+            "either way; save it as an 8-bit image or as 16-bit grey without alpha")
     from PIL import Image, UnidentifiedImageError
 
     try:
@@ -346,11 +452,16 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
                 if mode in ("I;16", "I;16B", "I;16L", "I"):
                     arr = np.asarray(im, dtype=np.float64)
                     top = 65535.0 if mode.startswith("I;16") else float(max(arr.max(), 1.0))
-                    grey = arr * (255.0 / top)
                     key = im.info.get("transparency")
                     if isinstance(key, int):  # a 16-bit grey tRNS colour key
-                        return grey, np.where(arr == key, 0.0, 255.0)
-                    return grey, None
+                        return arr, top, np.where(arr == key, 0.0, 255.0)
+                    return arr, top, None
+                if layout.grey_key is not None and layout.bit_depth < 8:
+                    # a 1-, 2- or 4-bit grey tRNS key: Pillow gives the pixels as 0..255
+                    # and the key as a raw sample (2, 4 bits) or not at all (1 bit)
+                    grey = np.asarray(im.convert("L"), dtype=np.float64)
+                    key = layout.grey_key * 255 // ((1 << layout.bit_depth) - 1)
+                    return grey, 255.0, np.where(grey == key, 0.0, 255.0)
                 if mode == "1":  # bilevel: 0/1 as black/white, not 0/1 out of 255
                     conv = im.convert("L")
                 elif mode in ("L", "RGB") and "transparency" in im.info:
@@ -368,21 +479,21 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
         raise MapError(f"{yaml_path}: image: {short_value(path.name)} cannot be read as a "
                        f"PNG: {short_value(str(exc), 120)[1:-1]}") from None
     if arr8.ndim == 2:
-        return arr8.astype(np.float64), None
+        return arr8.astype(np.float64), 255.0, None
     if mode == "LA":  # grey + alpha: as map_server sees it, R = G = B = grey
         arr8 = np.stack([arr8[..., 0]] * 3 + [arr8[..., 1]], axis=-1)
         mode = "RGBA"
     has_alpha = mode == "RGBA"
     colour = arr8[..., :-1] if has_alpha else arr8
     if not has_alpha:
-        return colour.mean(axis=-1, dtype=np.float64), None
-    return colour.mean(axis=-1, dtype=np.float64), arr8[..., -1].astype(np.float64)
+        return colour.mean(axis=-1, dtype=np.float64), 255.0, None
+    return colour.mean(axis=-1, dtype=np.float64), 255.0, arr8[..., -1].astype(np.float64)
 
 
 def _read_image(path: Path, yaml_path: Path
-                ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Colour average (0..255) and alpha (0..255, ``None`` without an alpha channel) of an
-    image, shapes (rows, cols)."""
+                ) -> tuple[NDArray[np.float64], float, NDArray[np.float64] | None]:
+    """Colour average (0..full scale), the full scale (255, a PGM's maxval, 65535) and
+    alpha (0..255, ``None`` without an alpha channel) of an image, shapes (rows, cols)."""
     shown = short_value(str(path))
     suffix = path.suffix.lower()
     try:
@@ -406,7 +517,7 @@ def _read_image(path: Path, yaml_path: Path
         raise MapError(f"{yaml_path}: image: {shown}: {msg}") from None
     if suffix == ".png":
         return _read_png(path, data, yaml_path)
-    return _read_pnm(path, data), None
+    return (*_read_pnm(path, data), None)
 
 
 # ------------------------------------------------------------------------------ ROS
@@ -496,16 +607,19 @@ def read_ros_map(path: PathLike) -> PixelMap:
         raise MapError(f"{p}: image: not a usable file name ({len(image):,} characters"
                        f"{', with a NUL' if chr(0) in image else ''})")
     img_path = Path(image) if Path(image).is_absolute() else p.parent / image
-    x, alpha = _read_image(img_path, p)
+    x, top, alpha = _read_image(img_path, p)
     if mode == "trinary" and alpha is not None:
         # map_server (ROS 1 and nav2) averages alpha in with R, G and B in trinary mode
         # whenever the image has an alpha channel, opaque pixels included
-        x = (3.0 * x + alpha) / 4.0
+        x, top = (3.0 * (x * (255.0 / top)) + alpha) / 4.0, 255.0
     if mode == "raw":
-        value = np.floor(x + 0.5)  # nav2 rounds the value (0..255) to an integer
+        value = np.floor(x * (255.0 / top) + 0.5)  # nav2 rounds the value (0..255)
         free_px = (value <= 100.0) & (value / 100.0 < free)
     else:
-        prob = x / 255.0 if negate else (255.0 - x) / 255.0
+        # one division of the pixel's integer value by the full scale: a value exactly
+        # at a threshold (25 of maxval 100 against 0.25) compares equal; scaling to
+        # 0..255 first read it as 0.25000000000000006 or 0.24999999999999997
+        prob = x / top if negate else (top - x) / top
         free_px = prob < free
         if mode == "scale" and alpha is not None:
             free_px &= alpha >= 255.0
@@ -583,7 +697,11 @@ def read_movingai(path: PathLike) -> PixelMap:
     if not text.isascii():
         at = next(i for i, ch in enumerate(text) if not ch.isascii())
         raise MapError(f"{p}: not an ASCII map file (a non-ASCII character at offset {at})")
-    lines = text.splitlines()
+    # lines end at LF (CR LF too), not at the vertical tab, form feed or the other
+    # characters str.splitlines() also splits at: those are unknown terrain in a row
+    lines = [line.removesuffix("\r") for line in text.split("\n")]
+    if lines and lines[-1] == "":
+        lines.pop()
     header: dict[str, str] = {}
     i = 0
     while i < len(lines) and lines[i].strip().lower() != "map":
@@ -601,33 +719,40 @@ def read_movingai(path: PathLike) -> PixelMap:
         if key not in header:
             raise MapError(f"{p}: header: {key} missing")
     header.setdefault("type", "octile")
-    if header["type"] != "octile":
+    if header["type"].lower() != "octile":
         raise MapError(f"{p}: type: only 'octile' maps exist (got {header['type']!r})")
-    try:
-        h, w = int(header["height"]), int(header["width"])
-    except ValueError:
-        raise MapError(f"{p}: height/width: not integers ({header})") from None
+    for key in ("height", "width"):  # ASCII digits: int() also takes "1_1" and "٣"
+        if not (header[key].isascii() and header[key].isdigit()) or len(header[key]) > 9:
+            raise MapError(f"{p}: {key}: expected a whole number of characters (got "
+                           f"{short_value(header[key], 30)})")
+    h, w = int(header["height"]), int(header["width"])
     if h < 1 or w < 1:
         raise MapError(f"{p}: height/width must be >= 1 (got {h} x {w})")
+    _too_large(p, w, h, what="map")
     rows = [row.rstrip(" \t") for row in lines[i + 1 :]]
     while rows and not rows[-1].strip():
         rows.pop()
     if len(rows) != h:
         raise MapError(f"{p}: {len(rows)} map rows, height says {h}")
-    free = np.zeros((h, w), dtype=bool)
+    first_line = i + 2  # the 1-based file line of map row 1
     for r, row in enumerate(rows):
-        line_no = i + 2 + r
         if len(row) != w:
-            raise MapError(f"{p}: line {line_no} (map row {r + 1}) has {len(row)} "
+            raise MapError(f"{p}: line {first_line + r} (map row {r + 1}) has {len(row)} "
                            f"characters, width says {w}")
-        for c, ch in enumerate(row):
-            if ch not in MOVINGAI_FREE:
-                raise MapError(f"{p}: line {line_no} (map row {r + 1}), column {c + 1}: "
-                               f"unknown terrain {ch!r} (known: {''.join(MOVINGAI_FREE)})")
-        free[r] = [MOVINGAI_FREE[ch] for ch in row]
+    # one table lookup over all characters (a per-character loop took 74 s on 8000 x 8000)
+    lookup = np.full(128, -1, dtype=np.int8)
+    for ch, is_free in MOVINGAI_FREE.items():
+        lookup[ord(ch)] = int(is_free)
+    codes = lookup[np.frombuffer("".join(rows).encode("ascii"), dtype=np.uint8)]
+    if codes.size and codes.min() < 0:
+        r, c = divmod(int(np.argmax(codes < 0)), w)
+        raise MapError(f"{p}: line {first_line + r} (map row {r + 1}), column {c + 1}: "
+                       f"unknown terrain {rows[r][c]!r} (known: {''.join(MOVINGAI_FREE)})")
+    free = codes.reshape(h, w).astype(bool)
     blocked = np.ascontiguousarray(~free[::-1, :].T)
     blocked.setflags(write=False)
-    return PixelMap(blocked, None, (0.0, 0.0, 0.0), str(p), "movingai")
+    return PixelMap(blocked, None, (0.0, 0.0, 0.0), str(p), "movingai",
+                    first_row_line=first_line)
 
 
 def write_movingai(path: PathLike, blocked: ArrayLike) -> Path:
@@ -648,6 +773,9 @@ def write_movingai(path: PathLike, blocked: ArrayLike) -> Path:
 def read_map(path: PathLike) -> PixelMap:
     """Read a map by its suffix: ``.yaml``/``.yml`` (ROS) or ``.map`` (Moving AI)."""
     p = Path(path)
+    if p.is_dir():
+        raise MapError(f"{p}: is a folder; give a map file (a ROS .yaml or a Moving AI "
+                       ".map)")
     suffix = p.suffix.lower()
     if suffix in (".yaml", ".yml"):
         return read_ros_map(p)

@@ -276,7 +276,8 @@ def blocked_cell_source(path: PathLike, cell_size: float | None, cell: tuple[int
     name = Path(px.source).name
     if px.kind == "movingai":
         row = px.height - 1 - y  # 0-based map row, top first
-        return f"map {name}: line {row + 5} (map row {row + 1}), column {x + 1}"
+        first = px.first_row_line if px.first_row_line is not None else 5
+        return f"map {name}: line {first + row} (map row {row + 1}), column {x + 1}"
     cols, rows = gm.cell_pixels(cell)
     img = px.blocked.T[::-1]  # image rows top first
     hit = np.argwhere(img[rows.start:rows.stop, cols.start:cols.stop])
