@@ -42,6 +42,8 @@ CLEAN: dict[str, Any] = {
     ({"shared_cell": True, "min_separation_m": 2.0}, "collision"),
     ({"min_separation_m": float("nan")}, "numerical_failure"),
     ({"tracking_ok": False, "min_separation_m": 0.1}, "numerical_failure"),
+    ({"flight_failed": True, "rule5_violations": 1}, "tracking_failure"),
+    ({"flight_failed": True, "min_separation_m": 0.1}, "collision"),
     ({"min_separation_m": None}, "reached_goal"),  # no humans
 ])
 def test_status_priority(change: dict[str, Any], expected: str) -> None:
@@ -253,3 +255,29 @@ def test_paper_method_with_social_force_humans_is_not_a_success() -> None:
     assert shared
     assert res.status == "collision"
     assert res.metrics["min_separation_m"] == 0.0
+
+
+def test_flight_status_catches_what_the_controller_does_not() -> None:
+    from uascollab.sim.outcome import flight_status
+
+    assert flight_status("ok", 0.0, 1.0, 1.0) == "ok"  # on the floor, one cell off: ok
+    assert flight_status("ok", -1e-9, 0.1, 1.0) == "ground_contact"
+    assert flight_status("ok", 0.5, 1.0 + 1e-9, 1.0) == "off_track"
+    assert flight_status("ok", 0.5, 0.6, 0.5) == "off_track"  # the grid's cell, not 1 m
+    assert flight_status("ok", float("nan"), 0.1, 1.0) == "ground_contact"
+    assert flight_status("singular", -3.0, 9.0, 1.0) == "singular"
+
+
+def test_a_heavy_vehicle_that_flies_into_the_floor_is_not_a_success() -> None:
+    """An audit: a Hummingbird at 4.2 kg (thrust-to-weight 1.22) in a constant wind,
+    Δt = 1 s, went 0.44 m below the floor and 1.45 m off its path on 1 m cells, and the
+    run said reached_goal with tracking_status ok."""
+    pytest.importorskip("rotorpy")
+    s = apply_overrides(load_embedded("paper"), {
+        "uas.vehicle": {"model": "rotorpy", "params": {"base": "hummingbird", "mass": 4.2},
+                        "wind": {"model": "constant", "velocity": [1.0, 1.0, 0.0]}},
+        "uas.controller": {"name": "paper"}, "clock.dt": 1.0})
+    res = simulate(s)
+    assert res.metrics["tracking_status"] == "ground_contact"
+    assert res.status == "tracking_failure" and not is_success(res.status)
+    assert res.r[:, 2].min() < 0  # independently: the flown ticks go below the floor

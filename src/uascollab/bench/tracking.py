@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -164,13 +165,26 @@ def run_case(
         ctrl = ControllerConfig(name=name)
         t0 = time.perf_counter()
         res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)
-        row[name] = _summary(res, time.perf_counter() - t0)
+        row[name] = _summary(res, time.perf_counter() - t0, floor=case.trajectory == "paper")
     return row
 
 
-def _summary(res: TrackingResult, wall: float) -> dict[str, Any]:
+#: The benchmark grid's cell, metres: a flight more than one cell off its reference, or
+#: below the floor, is a failure, as in the closed loop
+#: (:func:`uascollab.sim.outcome.flight_status`).
+BENCH_CELL_M = 1.0
+
+
+def _summary(res: TrackingResult, wall: float, *, floor: bool = True) -> dict[str, Any]:
+    from uascollab.sim.outcome import flight_status
+
+    # The floor z = 0 exists in the paper's frame (its path flies at z0 = 1 m); RotorPy's
+    # circle and minimum-snap references live in RotorPy's frame, which has none (the
+    # circle is centred on z = 0).
+    min_z = float(np.min(res.r[:, 2])) if floor and len(res.r) else math.inf
+    status = flight_status(str(res.status), min_z, float(res.max_error_m), BENCH_CELL_M)
     return {
-        "max_m": res.max_error_m, "rms_m": res.rms_error_m, "status": res.status,
+        "max_m": res.max_error_m, "rms_m": res.rms_error_m, "status": status,
         "t_end": float(res.t[-1]) if len(res.t) else 0.0, "wall_s": wall,
         "message": res.message,
     }  # fmt: skip

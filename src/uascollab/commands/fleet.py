@@ -22,7 +22,7 @@ from uascollab.sweep.plan import MAX_SWEEP_RUNS
 #: Rows of the campaign table (summary keys), in order.
 TABLE_KEYS = (
     "runs", "reached_goal", "collision", "rule5_violation", "obstacle", "deadlock", "timeout",
-    "numerical_failure",
+    "numerical_failure", "tracking_failure",
     "human_uas_collisions", "uas_uas_collisions", "uas_separation_violations",
     "runs_human_uas_below_collision_distance", "runs_uas_uas_below_collision_distance",
     "collision_distance_m",

@@ -156,6 +156,7 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
         "step_budget_exhausted": f"Did not reach the goal: step budget spent{n}",
         "unsafe": f"Unsafe run (collision, obstacle or Rule 5){n}",
         "numerical_failure": f"Numerical failure of the tracking{n}",
+        "tracking_failure": f"The flight failed: below the floor or off its path{n}",
         "completed": f"Every UAS of the fleet reached its goal{n}",
     }.get(status, f"Ended with status {status}{n}")
     parts = [what]

@@ -15,6 +15,7 @@ from uascollab.planning.fleet import FleetPlanner, UASSpec
 from uascollab.planning.planner import PlannerParams
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_result import UASTrack
+from uascollab.sim.outcome import flight_status
 
 
 def warm_up(params: PlannerParams) -> None:
@@ -40,8 +41,10 @@ def fly_uas(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
     # parameters, wind and controller (uas[i].vehicle, uas[i].controller).
     res = fly_path(grid.to_metres(way), dt, v.z0, v.vehicle, v.controller, v.control_rate_hz)
     t_off = float(idx[0]) * dt
+    status = flight_status(str(res.status), float(np.min(res.r[:, 2])) if len(res.r)
+                           else float(v.z0), float(res.max_error_m), grid.cell_size)
     return UASTrack(name, np.asarray(res.t) + t_off, np.asarray(res.r), np.asarray(res.r_d),
-                    float(res.rms_error_m), float(res.max_error_m), str(res.status))
+                    float(res.rms_error_m), float(res.max_error_m), status)
 
 
 def continuous_distances(

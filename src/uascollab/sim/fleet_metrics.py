@@ -16,7 +16,7 @@ from uascollab.sim.fleet_flight import continuous_distances, fly_uas
 from uascollab.sim.fleet_result import FleetSimResult, UASTrack
 from uascollab.sim.loop import scenario_sha256
 from uascollab.sim.monitor import obstacle_ticks, segment_separation_m
-from uascollab.sim.outcome import STATUSES, run_status, worst_status
+from uascollab.sim.outcome import FLIGHT_FAILURES, STATUSES, run_status, worst_status
 
 if TYPE_CHECKING:
     from uascollab.sim.fleet_loop import FleetLoop
@@ -125,14 +125,16 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
         dep = int(first[0]) if len(first) else None
         tr = tracks.get(n)
         entries = int((~grid.is_free(air)).sum()) if len(air) else 0
-        ticks = obstacle_ticks(grid, tr.r[:, :2]) if tr is not None and tr.status == "ok" else 0
+        ran_to_end = tr is not None and tr.status in ("ok", *FLIGHT_FAILURES)
+        ticks = obstacle_ticks(grid, tr.r[:, :2]) if tr is not None and ran_to_end else 0
         status = run_status(
             reached_goal=reached[n], min_separation_m=_least(hu_m[n], uu_m[n]),
             shared_cell=bool(hu_shared[n] or uu_shared[n]),
             rule5_violations=loop.rule5_per_uas[n],
             obstacle_entries=entries, obstacle_ticks=ticks,
             deadlocked=loop.deadlock and not reached[n],
-            tracking_ok=tr is None or tr.status == "ok")
+            tracking_ok=tr is None or ran_to_end,
+            flight_failed=tr is not None and tr.status in FLIGHT_FAILURES)
         per_uas[n] = {
             "status": status, "departed": dep is not None, "start": loop.vehicles[n].start,
             "goal": loop.vehicles[n].goal, "departure_step": dep,

@@ -51,7 +51,7 @@ from uascollab.sim.monitor import (
     segment_separation_m,
     step_safety,
 )
-from uascollab.sim.outcome import StallDetector, run_status
+from uascollab.sim.outcome import FLIGHT_FAILURES, StallDetector, flight_status, run_status
 from uascollab.sim.result import HumanLeg, SimResult
 
 __all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256", "simulate"]
@@ -330,7 +330,10 @@ class ClosedLoop:
             t_track = (time.perf_counter() - t0) * 1e3
             tracking = {"tracking_rms_m": float(res.rms_error_m),
                         "tracking_max_m": float(res.max_error_m),
-                        "tracking_status": str(res.status)}
+                        "tracking_status": flight_status(
+                            str(res.status), float(np.min(res.r[:, 2])) if len(res.r)
+                            else float(scenario.uas.z0), float(res.max_error_m),
+                            grid.cell_size)}
             step_t = np.arange(len(uas_cells), dtype=np.float64) * float(dt)
             sep_c = continuous_separation_m(
                 res.t, res.r[:, :2], step_t,
@@ -355,7 +358,8 @@ class ClosedLoop:
             obstacle_entries=safety.obstacle_entries,
             obstacle_ticks=obs_ticks,
             deadlocked=self.deadlocked,
-            tracking_ok=tracking["tracking_status"] in ("ok", "not_run"),
+            tracking_ok=tracking["tracking_status"] in ("ok", "not_run", *FLIGHT_FAILURES),
+            flight_failed=tracking["tracking_status"] in FLIGHT_FAILURES,
         )
         steps = len(uas_cells) - 1
         plan_ms = np.asarray(self.t_plan) if self.t_plan else np.zeros(1)

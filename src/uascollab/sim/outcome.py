@@ -3,13 +3,18 @@
 Statuses, in priority order (the first that applies is the run's status):
 
 ``numerical_failure``
-    The tracking controller stopped (non-finite state or diverged); nothing measured on
-    the flight can be trusted.
+    The tracking controller stopped (non-finite state, a singular attitude, or a position
+    error past its divergence bound); nothing measured on the flight can be trusted.
 ``collision``
     The UAS and a human shared a cell at a discrete step, or the continuous horizontal
     separation between the flown UAS position and a human fell below
     :data:`COLLISION_DISTANCE_M` at any control tick or step (see
     :func:`uascollab.sim.monitor.segment_separation_m` for the discrete loop).
+``tracking_failure``
+    The flight was simulated to its end, but the flown vehicle went below the floor
+    (``z < 0``: it would have hit the ground) or left its planned path by more than one
+    cell (:func:`flight_status`): the plan's cell-level safety no longer describes the
+    flight.
 ``rule5_violation``
     Rule 5 (Eq. 10) was broken at some step with the UAS counted at its cell.
 ``obstacle``
@@ -33,9 +38,13 @@ from collections.abc import Hashable, Iterable
 
 #: The statuses a run ends with, in priority order.
 STATUSES = (
-    "numerical_failure", "collision", "rule5_violation", "obstacle", "deadlock", "timeout",
-    "reached_goal",
+    "numerical_failure", "collision", "tracking_failure", "rule5_violation", "obstacle",
+    "deadlock", "timeout", "reached_goal",
 )
+
+#: Tracking statuses of a flight that ran to its end but failed physically
+#: (:func:`flight_status`); they make the run a ``tracking_failure``.
+FLIGHT_FAILURES = ("ground_contact", "off_track")
 
 #: The one status that counts as a success: the goal reached and nothing unsafe on the
 #: way. A run that arrives after a collision has arrived (``reached_goal`` metric) but
@@ -57,6 +66,48 @@ DEADLOCK_STEPS = 30
 LIVELOCK_STEPS = 120
 
 
+def flight_status(controller_status: str, min_altitude_m: float, max_error_m: float,
+                  cell_size_m: float) -> str:
+    """A flight's tracking status: the controller's, or a physical failure it missed.
+
+    The controller stops a flight only when it diverges (2 m of position error by
+    default) or goes singular; an audit flew a heavy vehicle 0.44 m below the floor and
+    1.45 m off its path on 1 m cells, and the run said ``reached_goal``.
+
+    Parameters
+    ----------
+    controller_status : str
+        ``"ok"``, ``"diverged"``, ``"singular"`` (:class:`~uascollab.control.flight`).
+    min_altitude_m : float
+        Lowest flown altitude ``z``, metres (the floor is ``z = 0``).
+    max_error_m : float
+        Largest distance between the flown and the reference position, metres.
+    cell_size_m : float
+        The grid's cell size, metres.
+
+    Returns
+    -------
+    str
+        ``controller_status`` unless it is ``"ok"``; then ``"ground_contact"`` when the
+        vehicle went below the floor, ``"off_track"`` when it was more than one cell
+        from its reference position, else ``"ok"``.
+
+    Examples
+    --------
+    >>> flight_status("ok", 0.8, 0.3, 1.0), flight_status("ok", -0.44, 1.45, 1.0)
+    ('ok', 'ground_contact')
+    >>> flight_status("ok", 0.9, 1.45, 1.0), flight_status("diverged", 0.9, 2.1, 1.0)
+    ('off_track', 'diverged')
+    """
+    if controller_status != "ok":
+        return controller_status
+    if not min_altitude_m >= 0.0:
+        return "ground_contact"
+    if not max_error_m <= cell_size_m:
+        return "off_track"
+    return "ok"
+
+
 def run_status(
     *,
     reached_goal: bool,
@@ -68,6 +119,7 @@ def run_status(
     deadlocked: bool,
     tracking_ok: bool = True,
     collision_distance_m: float = COLLISION_DISTANCE_M,
+    flight_failed: bool = False,
 ) -> str:
     """The status of a run from its monitored figures (pure; see the module docstring).
 
@@ -90,6 +142,9 @@ def run_status(
         The tracking controller finished (or did not run).
     collision_distance_m : float
         Collision distance, metres.
+    flight_failed : bool
+        The flight ran to its end but failed physically (a :data:`FLIGHT_FAILURES`
+        tracking status).
 
     Returns
     -------
@@ -108,6 +163,8 @@ def run_status(
         return "numerical_failure"
     if shared_cell or sep < collision_distance_m:
         return "collision"
+    if flight_failed:
+        return "tracking_failure"
     if rule5_violations > 0:
         return "rule5_violation"
     if obstacle_entries > 0 or obstacle_ticks > 0:

@@ -9,7 +9,8 @@ Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results
   stopped as unsafe: ``status`` is ``"deadlock"`` (ended by the stall rule) or
   ``"timeout"`` (held by the supervisor or kept away by the humans until the step budget
   ran out; ``"step_budget_exhausted"`` in older sweeps);
-- **failure**: the run raised (``error`` set) or ``status == "numerical_failure"``;
+- **failure**: the run raised (``error`` set), or its flight failed (``status`` is
+  ``"numerical_failure"`` or ``"tracking_failure"``);
 - **collision**: ``status == "collision"`` (``"unsafe"`` in older sweeps) or
   ``min_separation_m`` (closest UAS-human
   distance over the run, metres) below the *collision distance*, by default
@@ -244,7 +245,8 @@ def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[An
         "timeout": (status == "timeout") | (status == "step_budget_exhausted"),
         "deadlock": ((status == "deadlock") | (status == "timeout")
                      | (status == "step_budget_exhausted")),
-        "failure": (error != None) | (status == "numerical_failure"),  # noqa: E711
+        "failure": ((error != None) | (status == "numerical_failure")  # noqa: E711
+                    | (status == "tracking_failure")),
         "collision": (status == "collision") | (status == "unsafe") | close,
         "min_sep": min_sep,
         "mns": _col(table, "mns_intrusions"),
