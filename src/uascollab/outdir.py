@@ -397,6 +397,12 @@ def atomic_output_dir(
             umask = os.umask(0)
             os.umask(umask)
             tmp.chmod(0o777 & ~umask)
+            changed = _changed_meanwhile(target, force)
+            if changed is not None:
+                kept = _keep_aside(tmp, target)
+                raise OutputDirError(
+                    f"--out {out}: {changed} while the command ran, so it is left as it "
+                    f"is; the results are in {kept}")
             if target.exists():
                 old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
                 os.rmdir(old)
@@ -409,6 +415,32 @@ def atomic_output_dir(
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     log.info("wrote %s", target)
+
+
+def _changed_meanwhile(target: Path, force: bool) -> str | None:
+    """Why the target may not be replaced at the end although it passed the checks at
+    the start: something else filled it, or put a file or link there, meanwhile (an
+    audit: a folder a user filled during a run without ``--force`` was deleted)."""
+    if target.is_symlink() or (target.exists() and not target.is_dir()):
+        return "something that is not a folder appeared at that path"
+    if not force and target.is_dir() and any(target.iterdir()):
+        return "the folder was filled by something else (without --force it is not replaced)"
+    return None
+
+
+def _keep_aside(tmp: Path, target: Path) -> Path:
+    """Rename the finished temporary folder to a visible free sibling name of ``target``
+    (``NAME-2``, ``NAME-3``, ...) and return it."""
+    for n in range(2, 100_000):
+        candidate = target.with_name(f"{target.name}-{n}")
+        if os.path.lexists(candidate):
+            continue
+        try:
+            os.rename(tmp, candidate)
+        except OSError:  # taken meanwhile (an empty folder is not replaced: it exists)
+            continue
+        return candidate
+    raise OutputDirError(f"{target}: no free name beside it for the results")  # pragma: no cover
 
 
 def _same_file(a: Path, b: PathLike) -> bool:

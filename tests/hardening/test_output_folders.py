@@ -247,3 +247,39 @@ def test_a_folder_of_another_user_in_a_sticky_folder_is_refused(
     assert "another user in a sticky folder" in (replace_blocker(sticky / "theirs") or "")
     sticky.chmod(0o777)
     assert replace_blocker(sticky / "theirs") is None
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_a_folder_filled_during_the_run_is_not_replaced_without_force(
+    workdir: Path, force: bool
+) -> None:
+    """``run --out race`` checked that ``race`` was new at the start; a user (or a second
+    run) filled it meanwhile, and the end of the run deleted those files without
+    ``--force`` (an audit)."""
+    out = workdir / "race"
+    if force:
+        out.mkdir()
+        (out / "old.txt").write_text("old")
+    import contextlib
+
+    with pytest.raises(OutputDirError) if not force else contextlib.nullcontext():
+        with atomic_output_dir(out, force=force) as tmp:
+            (tmp / "metrics.json").write_text("{}")
+            out.mkdir(exist_ok=True)
+            (out / "notes.txt").write_text("user notes")  # meanwhile
+    if force:  # asked for: replaced
+        assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+    else:
+        assert (out / "notes.txt").read_text() == "user notes"
+        kept = workdir / "race-2"
+        assert (kept / "metrics.json").exists()
+    assert not [p for p in workdir.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+
+
+def test_a_file_put_at_the_out_path_during_the_run_is_kept(workdir: Path) -> None:
+    out = workdir / "res"
+    with pytest.raises(OutputDirError, match="not a folder appeared"):
+        with atomic_output_dir(out, force=True) as tmp:
+            (tmp / "a.txt").write_text("a")
+            out.write_text("a user's file")
+    assert out.read_text() == "a user's file" and (workdir / "res-2" / "a.txt").exists()
