@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -86,6 +87,43 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path: Path) -> Non
         if (r["seed"], r["planner"]) in workers_before:  # recorded before the kill: kept
             assert r["worker"] == workers_before[(r["seed"], r["planner"])]
     assert not list(out.joinpath("results").glob(".*.tmp"))
+
+
+def test_sigkill_of_the_parent_alone_leaves_no_worker_holding_the_lock(
+    tmp_path: Path,
+) -> None:
+    """``kill -9`` of the sweep process alone (not its group): its pool workers ran on
+    for minutes, holding the folder's lock, and the same command was refused as "in use
+    by another sweep" (an audit). They now die with their parent and never hold the
+    lock."""
+    from uascollab.errors import SweepError
+    from uascollab.sweep.store import sweep_lock
+
+    out = tmp_path / "sweep"
+    proc = _start(out, "0.3")
+    try:
+        _wait_rows(proc, out, 6)
+        os.kill(proc.pid, signal.SIGKILL)  # the parent only
+        proc.wait()
+        deadline = time.monotonic() + 10
+        while True:  # the workers go within moments, and the lock with them
+            try:
+                with sweep_lock(out):
+                    break
+            except SweepError:
+                assert time.monotonic() < deadline, "the lock is still held"
+                time.sleep(0.1)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        if proc.stderr:
+            proc.stderr.close()
+    os.environ["SWEEP_TEST_SLEEP"] = "0.0"
+    try:
+        assert main(_argv(out)) == 0
+    finally:
+        del os.environ["SWEEP_TEST_SLEEP"]
+    assert read_results(out).num_rows == 2 * RUNS
 
 
 def test_sigint_to_the_parent_only_stops_quietly(tmp_path: Path) -> None:

@@ -24,6 +24,7 @@ import gc
 import logging
 import os
 import signal
+import sys
 import threading
 import uuid
 import warnings
@@ -42,13 +43,37 @@ from uascollab.sweep.worker import RunFn, RunOutcome, failed_outcome, run_one
 OnDone = Callable[[RunSpec, RunOutcome, int], None]
 
 
-def _ignore_sigint() -> None:
+def _ignore_sigint(parent_pid: int | None = None) -> None:
     """Worker initializer: Ctrl-C is handled by the parent only, and SIGTERM (how the
     parent stops a worker on an interrupt) ends a worker quietly. A forked worker
     inherits the parent's SIGTERM handler, which raises ``KeyboardInterrupt``: each
-    terminated worker then printed a ``Process ForkProcess-N: Traceback``."""
+    terminated worker then printed a ``Process ForkProcess-N: Traceback``.
+
+    The worker also dies with its parent (Linux ``PR_SET_PDEATHSIG``) and closes its
+    copy of the sweep folder's lock: after a ``kill -9`` of a sweep its workers ran on
+    for minutes holding the lock, and resuming was refused.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    from uascollab.sweep.store import close_inherited_locks
+
+    close_inherited_locks()
+    _die_with_parent(parent_pid)
+
+
+def _die_with_parent(parent_pid: int | None) -> None:
+    """Ask the kernel to kill this process when its parent dies (Linux), and exit now if
+    the parent is already gone."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no prctl here
+            pass
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(0)  # the parent died before the request took effect
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
@@ -122,7 +147,8 @@ def run_local(
         return False
 
     while queue or suspects:
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint,
+                                   initargs=(os.getpid(),))
         inflight: dict[Future[RunOutcome], RunSpec] = {}
         broken = False
         try:

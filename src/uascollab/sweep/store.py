@@ -110,6 +110,37 @@ def _read_text(path: Path, what: str) -> str:
                          f"(byte {exc.start}: {short(data[exc.start:exc.start + 4])})") from None
 
 
+#: Descriptors of the sweep locks this process holds: a forked worker closes its copies
+#: (:func:`close_inherited_locks`), else a worker left alive by a ``kill -9`` of the
+#: sweep kept the folder locked (an flock lasts while any copy is open).
+_HELD_LOCKS: set[int] = set()
+
+
+def close_inherited_locks() -> None:
+    """Close, in a forked worker process, the sweep-lock descriptors inherited from the
+    parent (the parent's lock is unaffected: it holds its own descriptor)."""
+    for fd in list(_HELD_LOCKS):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD_LOCKS.clear()
+
+
+def _holder_text(holder: str) -> str:
+    """The lock's holder line, with a note when that process is gone (its workers, or
+    processes it started, may still hold the lock)."""
+    m = re.match(r"pid (\d+) on (\S+)", holder)
+    if m is None or m.group(2) != socket.gethostname():
+        return holder
+    try:
+        os.kill(int(m.group(1)), 0)
+    except ProcessLookupError:
+        return (f"{holder}, which has exited: processes it started still hold the lock; "
+                "stop them (for example its worker processes), then run the command again")
+    except OSError:  # another user's process: it exists
+        pass
+    return holder
+
+
 @contextlib.contextmanager
 def sweep_lock(out: PathLike) -> Iterator[None]:
     """Hold the exclusive lock of a sweep folder for the duration of the block.
@@ -129,13 +160,15 @@ def sweep_lock(out: PathLike) -> Iterator[None]:
         except BlockingIOError:
             holder = os.pread(fd, 200, 0).decode("utf-8", "replace").strip() or "unknown"
             raise SweepError(
-                f"sweep folder {str(out)!r} is in use by another sweep (holder {holder}); "
-                "wait for it to finish or choose another --out"
+                f"sweep folder {str(out)!r} is in use by another sweep (holder "
+                f"{_holder_text(holder)}); wait for it to finish or choose another --out"
             ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+        _HELD_LOCKS.add(fd)
         yield
     finally:
+        _HELD_LOCKS.discard(fd)
         os.close(fd)  # closing the descriptor releases the flock
 
 
