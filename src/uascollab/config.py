@@ -79,6 +79,11 @@ SWITCHES: tuple[str, ...] = ("heat_aligned", "prior_weight", "intention_window",
 
 #: Largest integer of a stage block (as ``uascollab.scenario.schema.MAX_INT``).
 MAX_INT = 2**31 - 1
+
+#: Largest magnitude of a cost weight (``c0``, ``c_g``, ``c_obs``): the planner's costs
+#: are sums of weights times occupancies in [0, 1] over a horizon, kept far from float32's
+#: overflow (the same bound as ``planning.cost.MAX_HEAT``); ``c0: 1e308`` was accepted.
+MAX_COST_WEIGHT = 1.0e12
 #: Largest Δt accepted, seconds per step (an hour: the paper uses 5 s; at walking speed a
 #: person crosses the paper's 50-m grid in under a minute).
 MAX_DT_S = 3600.0
@@ -163,11 +168,11 @@ class PlannerConfig(StageModel):
     n_tau: StrictInt = Field(_d("planner", "n_tau"), ge=2, le=MAX_INT,
                        description="horizon length n_τ = |K| (>= 2: the last layer is absorbing)")
     gamma: StrictFloat = Field(_d("planner", "gamma"), ge=0, lt=1, description="discount factor γ")
-    c0: StrictFloat = Field(_d("planner", "c0"), gt=0,
+    c0: StrictFloat = Field(_d("planner", "c0"), gt=0, le=MAX_COST_WEIGHT,
                       description="weight of the human occupancy heat map (Eq. 22)")
-    c_g: StrictFloat = Field(_d("planner", "c_g"), lt=0,
+    c_g: StrictFloat = Field(_d("planner", "c_g"), lt=0, ge=-MAX_COST_WEIGHT,
                        description="cost at the goal cell (Eq. 23), c_g << 0")
-    c_obs: StrictFloat = Field(_d("planner", "c_obs"), gt=0,
+    c_obs: StrictFloat = Field(_d("planner", "c_obs"), gt=0, le=MAX_COST_WEIGHT,
                          description="cost at obstacle cells (Eq. 23), c_obs >> 0")
     region_margin: StrictInt = Field(_d("planner", "region_margin"), ge=0, le=MAX_INT,
                                description="cells added around the start-goal box")

@@ -123,7 +123,7 @@ def test_a_vehicle_file_that_is_not_one_is_not_quoted(
                     + "".join(f"{c}: &{c} [*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p}]\n"
                               for p, c in zip("abcdefgh", "bcdefghi", strict=True)))  # fmt: skip
     for f, said in ((secret, "expected a mapping of fields, got a str"),
-                    (mapping, "params.mass: Field required"),
+                    (mapping, "in params file"),
                     (bomb, "aliases are expanded"),
                     (tmp_path, "is a folder")):  # fmt: skip
         assert main(["bench", "tracking", "--vehicle", str(f)]) == 2
@@ -192,7 +192,8 @@ def test_vehicle_numbers_refuse_booleans(doc: dict[str, object], field: str) -> 
 
     with pytest.raises(ValidationError, match=field):
         VehicleConfig.model_validate(doc)
-    ok = {**doc, "params": {"base": "crazyflie", "mass": 1}}  # an int is a float
+    # an int is a float (a Hummingbird's rotors lift 1 kg; a Crazyflie's do not)
+    ok = {**doc, "params": {"base": "hummingbird", "mass": 1}}
     if "wind" not in doc:
         assert VehicleConfig.model_validate(ok).resolved_params().mass == 1.0
 
@@ -235,10 +236,11 @@ def test_fly_path_refuses_a_controller_that_never_ticks() -> None:
     from uascollab.errors import ControlError
 
     wp = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
-    with pytest.raises(ControlError, match="at least 1"):
-        fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=1e-9)
-    flown = fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=0.2)  # one tick per step: flown
-    assert flown.status in ("ok", "diverged", "singular")
+    for rate in (1e-9, 0.2, 1.99):  # fewer than 10 ticks per 5-s step
+        with pytest.raises(ControlError, match="at least 10"):
+            fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=rate)
+    flown = fly_path(wp, dt=5.0, z0=1.0, control_rate_hz=2.0)  # ten ticks per step: flown
+    assert flown.status in ("ok", "diverged", "singular") and len(flown.t) > 2
 
 
 @pytest.mark.parametrize("command", [["run"], ["sweep", "paper", "--runs", "1"],

@@ -57,7 +57,7 @@ def valid_docs(draw: st.DrawFn) -> dict[str, Any]:
     doc["grid"]["cell_size"] = draw(st.floats(0.05, 10.0))
     doc["planner"]["gamma"] = draw(st.floats(0.0, 0.999))
     doc["planner"]["n_tau"] = draw(st.integers(2, 60))
-    doc["clock"]["dt"] = draw(st.floats(0.01, 60.0))
+    doc["clock"]["dt"] = draw(st.floats(0.1, 60.0))
     doc["humans"][0]["destination"] = draw(st.sampled_from(["B", "C", None]))
     doc["humans"][0]["motion"] = {"model": "paper", "distraction": draw(st.floats(0, 1))}
     doc["obstacles"]["discs"] = [{"centre": [4.0, 4.0], "radius": draw(st.floats(0.1, 0.9))}]

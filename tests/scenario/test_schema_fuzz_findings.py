@@ -98,10 +98,11 @@ def test_tiny_cells_for_a_fast_walker_are_refused_at_validation(tmp_path: Path) 
           "social_force, speed_std: 0.03}}"
     path, line = _variant(tmp_path, old, old.replace("speed_std", "speed: 10, speed_std"),
                           name="paper-social")
-    text = path.read_text(encoding="utf-8").replace("cell_size: 1.0", "cell_size: 1.0e-6")
+    text = path.read_text(encoding="utf-8").replace("cell_size: 1.0", "cell_size: 1.0e-3")
     path.write_text(text, encoding="utf-8")
-    # 5 s / (0.5e-6 m / 15 m/s) = 1.5e8 sub-steps per step, over MAX_SUBSTEPS.
-    assert 5.0 / (0.5e-6 / 15.0) > MAX_SUBSTEPS
+    # 5 s / (0.5e-3 m / 15 m/s) = 1.5e5 sub-steps per step, over MAX_SUBSTEPS (the
+    # smallest cell is 1 mm).
+    assert 5.0 / (0.5e-3 / 15.0) > MAX_SUBSTEPS
     with pytest.raises(ScenarioError, match=rf":{line}: humans\[0\]\.motion\.speed: .*sub-steps"):
         load_scenario(path)
 
@@ -157,22 +158,23 @@ def test_embedded_scenarios_read_as_before_and_refuse_a_repeated_key(name: str) 
         parse_text(text + f"{first_key}: {doc[first_key]!r}\n", name)
 
 
-# F27: the tracking controller must tick at least once per planner step.
-@pytest.mark.parametrize("rate", ["1e-9", "0.1", "0.19"])
-def test_a_controller_slower_than_one_tick_per_step_is_refused(
+# F27: the tracking controller must tick at least MIN_TICKS_PER_STEP (10) times per
+# planner step (it was once; 1 to 10 ticks all ended as numerical failures).
+@pytest.mark.parametrize("rate", ["1e-9", "0.1", "0.19", "0.2", "1.99"])
+def test_a_controller_slower_than_ten_ticks_per_step_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], rate: str
 ) -> None:
     path, line = _variant(tmp_path, "control_rate_hz: 100.0", f"control_rate_hz: {rate}")
     err = _refused(path, tmp_path, capsys)
-    assert f"{path}:{line}: uas.control_rate_hz: the tracking controller would not tick once " \
-           "per step of clock.dt = 5 s" in err
+    assert f"{path}:{line}: uas.control_rate_hz: the tracking controller would tick fewer " \
+           "than 10 times per step of clock.dt = 5 s" in err
 
 
-def test_one_tick_per_step_is_the_bound(tmp_path: Path) -> None:
-    path, _ = _variant(tmp_path, "control_rate_hz: 100.0", "control_rate_hz: 0.2")
-    assert load_scenario(path).uas.control_rate_hz * 5.0 == 1.0
-    path, _ = _variant(tmp_path, "control_rate_hz: 100.0", "control_rate_hz: 0.199")
-    with pytest.raises(ScenarioError, match=re.escape("need control_rate_hz >= 1 / dt = 0.2 Hz")):
+def test_ten_ticks_per_step_is_the_bound(tmp_path: Path) -> None:
+    path, _ = _variant(tmp_path, "control_rate_hz: 100.0", "control_rate_hz: 2.0")
+    assert load_scenario(path).uas.control_rate_hz * 5.0 == 10.0
+    path, _ = _variant(tmp_path, "control_rate_hz: 100.0", "control_rate_hz: 1.999")
+    with pytest.raises(ScenarioError, match=re.escape("need control_rate_hz >= 10 / dt = 2 Hz")):
         load_scenario(path)
 
 
@@ -182,7 +184,7 @@ def test_a_step_shorter_than_the_fastest_tick_is_refused(
 ) -> None:
     path, line = _variant(tmp_path, "dt: 5.0", f"dt: {dt}")
     err = _refused(path, tmp_path, capsys)
-    assert f"{path}:{line}: clock.dt: too short:" in err and "needs dt >= 0.0001 s" in err
+    assert f"{path}:{line}: clock.dt: too short:" in err and "needs dt >= 0.001 s" in err
 
 
 @pytest.mark.parametrize(("old", "new", "field", "bound"), [

@@ -164,7 +164,15 @@ def run_case(
     for name in controllers:
         ctrl = ControllerConfig(name=name)
         t0 = time.perf_counter()
-        res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)
+        try:
+            res = fly_reference(ref, veh, ctrl, control_rate_hz, divergence_m=10.0)
+        except ControlError as exc:  # this vehicle is outside this controller's reach:
+            # one row entry, not the whole table (robust refuses a thrust-to-weight
+            # below 1 / thrust_margin)
+            row[name] = {"max_m": None, "rms_m": None, "status": "refused",
+                         "t_end": 0.0, "wall_s": time.perf_counter() - t0,
+                         "message": str(exc)}
+            continue
         row[name] = _summary(res, time.perf_counter() - t0, floor=case.trajectory == "paper")
     return row
 
@@ -343,6 +351,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _cell(r: dict[str, Any]) -> str:
+    if r["status"] == "refused":
+        return f"refused ({short_text(str(r['message']), 60)})"
     s = f"{r['max_m']:.4f} / {r['rms_m']:.4f}"
     if r["status"] != "ok":
         s += f" ({r['status']} at {r['t_end']:.2f} s)"

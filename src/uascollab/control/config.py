@@ -91,12 +91,19 @@ class ControllerConfig(BaseModel):
         return self
 
 
-def ticks_every_step(control_rate_hz: float, dt: float) -> bool:
-    """True if a controller at ``control_rate_hz`` ticks at least once per planner step.
+#: Fewest controller ticks per planner step. With one tick a step the flight of a step
+#: is a single control update: every rate from 0.2 to 2 Hz at ``dt = 5 s`` (1 to 10
+#: ticks) ended as a numerical failure, and one tick reported a tracking error of 0.
+MIN_TICKS_PER_STEP = 10
 
-    The one statement of the rule ``control_rate_hz * dt >= 1`` (both finite): with
-    fewer ticks the flight of a step is never simulated. The scenario checks
-    (:mod:`uascollab.scenario.checks`) and :func:`uascollab.control.flight.fly_path`
-    both ask it.
+
+def ticks_every_step(control_rate_hz: float, dt: float) -> bool:
+    """True if a controller at ``control_rate_hz`` ticks at least
+    :data:`MIN_TICKS_PER_STEP` times per planner step.
+
+    The one statement of the rule ``control_rate_hz * dt >= MIN_TICKS_PER_STEP`` (both
+    finite). The scenario checks (:mod:`uascollab.scenario.checks`) and
+    :func:`uascollab.control.flight.fly_path` both ask it.
     """
-    return math.isfinite(control_rate_hz) and math.isfinite(dt) and control_rate_hz * dt >= 1.0
+    return (math.isfinite(control_rate_hz) and math.isfinite(dt)
+            and control_rate_hz * dt >= MIN_TICKS_PER_STEP)

@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 from uascollab.control import _fast_track
 from uascollab.control._fast_track import gain_arrays
 from uascollab.control._laws import fl_law
-from uascollab.control.config import ControllerConfig, ticks_every_step
+from uascollab.control.config import MIN_TICKS_PER_STEP, ControllerConfig, ticks_every_step
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.registry import TrackingController
 from uascollab.control.robust import RobustController
@@ -703,13 +703,13 @@ def fly_path(
     Raises
     ------
     ControlError
-        If ``control_rate_hz * dt < 1`` or either is not finite.
+        If ``control_rate_hz * dt < MIN_TICKS_PER_STEP`` (10) or either is not finite.
     """
     if not ticks_every_step(control_rate_hz, dt):
-        # Else the controller never runs within a segment, and the flight says nothing.
+        # Else a segment is one or a few control updates, and the flight says nothing.
         raise ControlError(
-            f"control_rate_hz * dt must be at least 1 (one controller tick per planner "
-            f"step), got {control_rate_hz!r} Hz * {dt!r} s"
+            f"control_rate_hz * dt must be at least {MIN_TICKS_PER_STEP} (controller ticks "
+            f"per planner step), got {control_rate_hz!r} Hz * {dt!r} s"
         )
     traj = MinSnapTrajectory(np.asarray(waypoints_m, dtype=float), dt=dt, z0=z0)
     return fly_reference(

@@ -286,7 +286,9 @@ class RobustController:
         self.f_max = thrust_margin * params.max_thrust
         if self.f_max <= params.mass * gravity:
             raise ControlError(
-                f"thrust_margin {thrust_margin} leaves {self.f_max:.4g} N <= m g; raise it"
+                f"thrust_margin {thrust_margin} of the rotors' {params.max_thrust:.4g} N "
+                f"leaves {self.f_max:.4g} N <= m g = {params.mass * gravity:.4g} N: raise "
+                f"controller.thrust_margin (at most 1) or use stronger rotors"
             )
         self.tan_tilt = tan(radians(max_tilt_deg))
         self.hard_cos = cos(radians(hard_tilt_deg))

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from uascollab.control.config import ticks_every_step
+from uascollab.control.config import MIN_TICKS_PER_STEP, ticks_every_step
 from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
 from uascollab.humans.social_force import substep_count
 from uascollab.petri import PetriNet
@@ -26,7 +26,7 @@ def _duplicates(values: list[str]) -> set[str]:
 
 def cross_field_errors(s: Scenario) -> list[Problem]:
     """Every cross-field problem of a schema-valid scenario."""
-    out: list[Problem] = _clock_problems(s)
+    out: list[Problem] = _clock_problems(s) + _controller_problems(s)
     grid = build_grid(s)
     ws_ids = [w.id for w in s.workstations]
     places = set(ws_ids)
@@ -164,26 +164,50 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
     return out
 
 
+def _controller_problems(s: Scenario) -> list[Problem]:
+    """The robust controller's thrust saturation must leave more than the weight: it was
+    refused only when the flight started, after the planning, naming no field."""
+    out: list[Problem] = []
+    blocks = ([(("uas", i), v) for i, v in enumerate(s.fleet)] if s.fleet
+              else [(("uas",), s.uas)])
+    for loc, v in blocks:
+        if v.controller.name != "robust":
+            continue
+        params = v.vehicle.resolved_params()
+        f_max = v.controller.thrust_margin * params.max_thrust
+        weight = params.mass * 9.81
+        if f_max <= weight:
+            out.append(((*loc, "controller", "thrust_margin"),
+                        f"the robust controller may use {f_max:.4g} N (thrust_margin x the "
+                        f"rotors' {params.max_thrust:.4g} N), not more than the weight m g "
+                        f"= {weight:.4g} N: raise thrust_margin (at most 1) or use stronger "
+                        f"rotors", v.controller.thrust_margin))
+    return out
+
+
 def _clock_problems(s: Scenario) -> list[Problem]:
     """The clock against the stages it drives: the tracking controller ticks at least
-    once per planner step (``control_rate_hz * dt >= 1``; with fewer the flight is never
-    simulated), and a social-force step needs a bounded number of sub-steps."""
+    :data:`~uascollab.control.config.MIN_TICKS_PER_STEP` times per planner step, and a
+    social-force step needs a bounded number of sub-steps."""
     out: list[Problem] = []
     dt = s.clock.dt
-    if dt * MAX_CONTROL_RATE_HZ < 1.0:
+    if dt * MAX_CONTROL_RATE_HZ < MIN_TICKS_PER_STEP:
         out.append((("clock", "dt"),
-                    f"too short: the tracking controller must tick at least once per step, "
-                    f"and its fastest rate, {MAX_CONTROL_RATE_HZ:g} Hz, needs dt >= "
-                    f"{1.0 / MAX_CONTROL_RATE_HZ:g} s", dt))
+                    f"too short: the tracking controller must tick at least "
+                    f"{MIN_TICKS_PER_STEP} times per step, and its fastest rate, "
+                    f"{MAX_CONTROL_RATE_HZ:g} Hz, needs dt >= "
+                    f"{MIN_TICKS_PER_STEP / MAX_CONTROL_RATE_HZ:g} s", dt))
     else:
         vehicles = ([(("uas", i), v.control_rate_hz) for i, v in enumerate(s.fleet)]
                     if s.fleet else [(("uas",), s.uas.control_rate_hz)])
         for loc, rate in vehicles:
             if not ticks_every_step(rate, dt):
                 out.append(((*loc, "control_rate_hz"),
-                            f"the tracking controller would not tick once per step of "
-                            f"clock.dt = {dt:g} s (control_rate_hz * dt = {rate * dt:.3g}); "
-                            f"need control_rate_hz >= 1 / dt = {1.0 / dt:.3g} Hz", rate))
+                            f"the tracking controller would tick fewer than "
+                            f"{MIN_TICKS_PER_STEP} times per step of clock.dt = {dt:g} s "
+                            f"(control_rate_hz * dt = {rate * dt:.3g}); need control_rate_hz "
+                            f">= {MIN_TICKS_PER_STEP} / dt = {MIN_TICKS_PER_STEP / dt:.3g} Hz",
+                            rate))
     for i, h in enumerate(s.humans):
         if h.motion.model == "social_force":
             speed = h.motion.speed or s.grid.cell_size / dt

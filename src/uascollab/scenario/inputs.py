@@ -7,7 +7,8 @@ vehicle), and every recorded-pedestrian file (``humans[*].motion.file``).
 
 Paths are resolved as the loaders resolve them: ``grid.map`` is already absolute in a
 loaded scenario, a ROS map's ``image`` is relative to the map file's folder, a params
-file is relative to the current folder, and a recording's path has its environment
+file is relative to the scenario file's folder when it is there, else to the current
+folder, and a recording's path has its environment
 variables (``$UASCOLLAB_PEDESTRIANS``) expanded and is relative to the current folder.
 
 >>> from uascollab.scenario import load_embedded
@@ -77,7 +78,7 @@ def referenced_files(scenario: Scenario) -> list[Path]:
     for vehicle in (scenario.uas, *scenario.fleet):
         params = vehicle.vehicle.params
         if isinstance(params, str) and params not in PRESETS:
-            found.append(Path(params))  # read relative to the current folder
+            found.append(Path(params))  # resolved at validation (beside the scenario)
     for human in scenario.humans:
         if isinstance(human.motion, RecordedMotion):
             found.append(Path(os.path.expandvars(human.motion.file)))

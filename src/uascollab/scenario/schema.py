@@ -91,6 +91,9 @@ def _to_id(value: object) -> object:
 
 #: Largest grid side accepted, cells (a 10000 x 10000 grid's maps take ~100 MB each).
 MAX_CELLS_PER_AXIS = 10_000
+#: Smallest cell edge, metres: a 1e-300 m cell made every run a "collision" (the 0.5 m
+#: collision distance spans the whole grid) with path lengths of 1e-299 m.
+MIN_CELL_SIZE_M = 1e-3
 
 
 class GridSpec(_Model):
@@ -104,8 +107,8 @@ class GridSpec(_Model):
 
     n_x: StrictInt = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along x")
     n_y: StrictInt = Field(ge=1, le=MAX_CELLS_PER_AXIS, description="cells along y")
-    cell_size: StrictFloat = Field(1.0, gt=0, le=1000.0,
-                                   description="cell edge length, metres")
+    cell_size: StrictFloat = Field(1.0, ge=MIN_CELL_SIZE_M, le=1000.0,
+                                   description="cell edge length, metres (1 mm .. 1 km)")
     map: PathText | None = Field(None, description="ROS map YAML or Moving AI .map file")
 
     @model_validator(mode="before")
@@ -290,8 +293,8 @@ class UASSpec(_Model):
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig())
     control_rate_hz: StrictFloat = Field(
         100.0, gt=0, le=MAX_CONTROL_RATE_HZ,
-        description="tracking controller rate, Hz (<= 10000; at least one tick per step: "
-        "control_rate_hz * clock.dt >= 1)")
+        description="tracking controller rate, Hz (<= 10000; at least 10 ticks per step: "
+        "control_rate_hz * clock.dt >= 10)")
 
     _ids = field_validator("start", "goal", mode="before")(_to_id)
 

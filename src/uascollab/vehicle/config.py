@@ -32,6 +32,8 @@ from pydantic import (
     Field,
     StrictFloat,
     StrictInt,
+    ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -44,6 +46,9 @@ PresetName = Literal["crazyflie", "hummingbird"]
 # scenario schema (an int is a float).
 Vec3 = tuple[StrictFloat, StrictFloat, StrictFloat]
 NonNeg = Annotated[StrictFloat, Field(ge=0)]
+#: A drag coefficient: non-negative and at most 1e3 (a Hummingbird's are below 1; a
+#: ``k_d`` of 1e300 gave a flight with a 1e-12 m error that failed as numerical).
+Drag = Annotated[StrictFloat, Field(ge=0, le=1e3)]
 
 
 class _Model(BaseModel):
@@ -59,21 +64,24 @@ class PhysicalParams(_Model):
     body frame), N/(m/s)² (parasitic drag ``c_D*``), s (motor time constant), rad/s.
     """
 
-    mass: StrictFloat = Field(gt=0, description="kg")
-    inertia: Vec3 = Field(description="principal moments Ixx, Iyy, Izz, kg m^2")
-    arm_length: StrictFloat = Field(gt=0, description="rotor distance from the centre of mass, m")
+    mass: StrictFloat = Field(ge=1e-3, le=1e3, description="kg (1 g .. 1 t)")
+    inertia: Vec3 = Field(description="principal moments Ixx, Iyy, Izz, kg m^2 (1e-9 .. 1e3)")
+    arm_length: StrictFloat = Field(gt=0, le=10.0,
+                                    description="rotor distance from the centre of mass, m")
     num_rotors: Literal[4] = 4
-    k_eta: StrictFloat = Field(gt=0, description="thrust coefficient, N/(rad/s)^2")
-    k_m: StrictFloat = Field(gt=0, description="yaw-moment coefficient, N m/(rad/s)^2")
-    k_d: NonNeg = Field(0.0, description="rotor drag coefficient, kg/rad")
-    k_z: NonNeg = Field(0.0, description="induced inflow coefficient, kg/rad")
-    k_h: NonNeg = Field(0.0, description="translational lift coefficient, kg/m (RotorPy only)")
-    c_dx: NonNeg = Field(0.0, description="parasitic drag, body x, N/(m/s)^2")
-    c_dy: NonNeg = Field(0.0, description="parasitic drag, body y, N/(m/s)^2")
-    c_dz: NonNeg = Field(0.0, description="parasitic drag, body z, N/(m/s)^2")
-    tau_m: StrictFloat = Field(gt=0, description="motor time constant, s")
+    k_eta: StrictFloat = Field(gt=0, le=1.0, description="thrust coefficient, N/(rad/s)^2")
+    k_m: StrictFloat = Field(gt=0, le=1.0, description="yaw-moment coefficient, N m/(rad/s)^2")
+    k_d: Drag = Field(0.0, description="rotor drag coefficient, kg/rad")
+    k_z: Drag = Field(0.0, description="induced inflow coefficient, kg/rad")
+    k_h: Drag = Field(0.0, description="translational lift coefficient, kg/m (RotorPy only)")
+    c_dx: Drag = Field(0.0, description="parasitic drag, body x, N/(m/s)^2")
+    c_dy: Drag = Field(0.0, description="parasitic drag, body y, N/(m/s)^2")
+    c_dz: Drag = Field(0.0, description="parasitic drag, body z, N/(m/s)^2")
+    tau_m: StrictFloat = Field(ge=1e-3, le=10.0, description="motor time constant, s "
+                               "(1 ms .. 10 s: below 1 ms RotorPy's motor equation is so "
+                               "stiff that a flight did not end in 3 minutes)")
     rotor_speed_min: NonNeg = Field(0.0, description="rad/s")
-    rotor_speed_max: StrictFloat = Field(gt=0, description="rad/s")
+    rotor_speed_max: StrictFloat = Field(gt=0, le=1e5, description="rad/s (at most 1e5)")
     kp_att: StrictFloat = Field(310.0, gt=0,
                                 description="RotorPy SE3 attitude P gain (baseline only)")
     kd_att: StrictFloat = Field(57.0, gt=0,
@@ -84,6 +92,9 @@ class PhysicalParams(_Model):
     def _positive(cls, value: Vec3) -> Vec3:
         if min(value) <= 0:
             raise ValueError(f"inertia moments must be positive, got {list(value)}")
+        if min(value) < 1e-9 or max(value) > 1e3:
+            raise ValueError(f"inertia moments must lie in 1e-9 .. 1e3 kg m^2 (a multirotor "
+                             f"of 1 g .. 1 t), got {list(value)}")
         return value
 
     @model_validator(mode="after")
@@ -459,6 +470,9 @@ class VehicleConfig(_Model):
     params: str | dict[str, Any] = "crazyflie"
     aero: bool | None = None
     wind: WindConfig = Field(default_factory=NoWind)
+    #: Set (internally, never written back) when the vehicle was given as the old
+    #: ``{mass, inertia}`` block: the paper's built-in model without rotors.
+    legacy_block: bool = Field(False, exclude=True, repr=False)
 
     @model_validator(mode="before")
     @classmethod
@@ -473,6 +487,7 @@ class VehicleConfig(_Model):
             elif isinstance(params, str):
                 raise ValueError("give mass and inertia inside params when params is a file")
             value["params"] = {**params, **legacy}
+            value["legacy_block"] = True
         return value
 
     @field_validator("model")
@@ -487,16 +502,36 @@ class VehicleConfig(_Model):
 
     @field_validator("params")
     @classmethod
-    def _check_params(cls, value: str | dict[str, Any]) -> str | dict[str, Any]:
+    def _check_params(cls, value: str | dict[str, Any],
+                      info: ValidationInfo) -> str | dict[str, Any]:
+        value = _beside_the_scenario(value, (info.context or {}).get("base_dir"))
         fields = _params_fields(value)
-        PhysicalParams.model_validate(fields)  # raises with the field named
+        is_file = (isinstance(value, str) and value not in PRESETS
+                   and not value.startswith(ROTORPY_PREFIX))
+        try:
+            PhysicalParams.model_validate(fields)  # raises with the field named
+        except ValidationError as exc:
+            if not is_file:
+                raise
+            # the value is in that file, not at the scenario's params line: name it.
+            # Quote only a field's own value: a missing field's "input" is the whole
+            # mapping, an unknown key's its value, and the file may be anything.
+            shown = "; ".join(
+                f"{'.'.join(str(part) for part in e['loc'])}: {e['msg']}"
+                + ("" if e["type"] in ("missing", "extra_forbidden")
+                   else f" (got {_short(repr(e.get('input')))})")
+                for e in exc.errors()[:5])
+            raise ValueError(f"in params file {value}: {shown}") from None
         return value
 
     @model_validator(mode="after")
     def _rotors_lift(self) -> VehicleConfig:
-        # Only RotorPy flies the rotors; the built-in 14-state model has none (Eqs.
-        # 27-29), so an old ``{mass, inertia}`` block of a heavier vehicle stays valid.
-        if self.model == "rotorpy":
+        # On every model once rotors are given (params): the built-in 14-state model
+        # (Eqs. 27-29) has no rotor limits and flew a vehicle whose rotors cannot carry it
+        # to "reached_goal" (an audit), and the robust controller then refused it only
+        # after the planning. The old {mass, inertia} block names no rotors: the paper's
+        # model of that mass, valid on the built-in model (not on RotorPy).
+        if self.model == "rotorpy" or not self.legacy_block:
             PhysicalParams.model_validate(_params_fields(self.params)).check_lift()
         return self
 
@@ -521,6 +556,19 @@ class VehicleConfig(_Model):
     def resolved_params(self) -> PhysicalParams:
         """The physical parameters after presets and files are resolved."""
         return self._resolved
+
+
+def _beside_the_scenario(value: str | dict[str, Any], base_dir: Any) -> str | dict[str, Any]:
+    """A relative params file name, read from the scenario file's folder when the file is
+    there (as ``grid.map`` is), else from the current folder (as before)."""
+    if (not isinstance(value, str) or value in PRESETS or value.startswith(ROTORPY_PREFIX)
+            or base_dir is None or Path(value).is_absolute()):
+        return value
+    beside = Path(base_dir) / value
+    try:
+        return str(beside) if beside.is_file() else value
+    except OSError:  # a name the filesystem refuses: the reader says so
+        return value
 
 
 def _params_fields(value: str | dict[str, Any]) -> dict[str, Any]:

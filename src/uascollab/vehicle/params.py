@@ -44,6 +44,15 @@ class VehicleParams:
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
+        for name in ("mass", "gravity"):  # a number, not a string or a boolean
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+                raise ScenarioError(f"vehicle.{name} must be a number, got {v!r}")
+        try:
+            np.array(self.inertia, dtype=float)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"vehicle.inertia must be a 3x3 matrix of numbers, got "
+                                f"{self.inertia!r}") from None
         if not (np.isfinite(self.mass) and self.mass > 0):
             raise ScenarioError(f"vehicle.mass must be positive, got {self.mass!r}")
         if not (np.isfinite(self.gravity) and self.gravity > 0):
