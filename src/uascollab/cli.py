@@ -346,12 +346,15 @@ _OUTPUT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG})
 MAX_MESSAGE_CHARS = 2000
 
 
-def printable_message(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+def printable_message(message: str, limit: int = MAX_MESSAGE_CHARS, *,
+                      keep: str = "\n\t") -> str:
     """``message`` safe for a terminal: control characters (an escape sequence in a file
     name, say) shown as ``\\x1b``-style escapes, and at most ``limit`` characters (the
-    start and the end of a longer one, with the number of characters left out)."""
+    start and the end of a longer one, with the number of characters left out).
+    ``keep`` are the control characters printed as they are (``""`` for a one-line name
+    in a title: a newline in a scenario's name split the run's table title)."""
     out = "".join(
-        ch if ch.isprintable() or ch in "\n\t" else ch.encode("unicode_escape").decode("ascii")
+        ch if ch.isprintable() or ch in keep else ch.encode("unicode_escape").decode("ascii")
         for ch in message
     )
     if len(out) > limit:

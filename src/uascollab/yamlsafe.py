@@ -194,3 +194,22 @@ def duplicate_keys(root: yaml.Node, source: str,
             stack.append((value, (*loc, str(key.value) if isinstance(key, yaml.ScalarNode)
                                   else "?")))
     return [message for _, message in sorted(out)]
+
+
+def yaml_error_where(exc: yaml.YAMLError, text: str) -> tuple[int | None, str]:
+    """The 1-based line and the problem of a YAML error, quoting nothing of the file.
+
+    A parser or scanner error has a ``problem_mark``; a reader error (a control character
+    such as ESC in the text) has only a character offset, and said just "ReaderError".
+    """
+    mark = getattr(exc, "problem_mark", None)
+    if mark is not None:
+        return int(mark.line) + 1, str(getattr(exc, "problem", None) or type(exc).__name__)
+    if isinstance(exc, yaml.reader.ReaderError):
+        pos = int(getattr(exc, "position", 0) or 0)
+        char = getattr(exc, "character", None)
+        code = f"#x{char:04x}" if isinstance(char, int) else repr(char)
+        line = text[:pos].count("\n") + 1 if pos <= len(text) else None
+        return line, (f"the control character {code} at column "
+                      f"{pos - (text.rfind(chr(10), 0, pos) + 1) + 1} is not allowed in YAML")
+    return None, type(exc).__name__

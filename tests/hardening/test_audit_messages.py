@@ -68,3 +68,35 @@ def test_map_and_recording_messages_show_the_value(tmp_path: Path) -> None:
     code, _, err = cli(["intent-eval", str(tmp_path / "nan.txt"), "--out", str(tmp_path / "e")])
     assert code == 2 and "is not finite (got nan)" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nan.txt", "neg.pgm", "neg.yaml"]
+
+
+def test_a_control_character_in_yaml_names_its_line_and_column(tmp_path: Path) -> None:
+    """A raw ESC in a name said only "not valid YAML: ReaderError"."""
+    from uascollab.errors import ScenarioError
+    from uascollab.scenario import load_scenario
+    from uascollab.scenario.embedded import embedded_text
+
+    text = embedded_text("paper").replace("name: paper", "name: pa\x1bper", 1)
+    line = text[: text.index("\x1b")].count("\n") + 1
+    path = tmp_path / "esc.yaml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match=rf"esc\.yaml:{line}: not valid YAML: the control "
+                                            r"character #x001b at column 9 is not allowed"):
+        load_scenario(path)
+
+
+def test_run_prints_a_scenario_name_on_one_safe_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A name with an escape sequence and a NUL reached the terminal raw, and one with
+    newlines split the table's title."""
+    from uascollab.cli import main
+    from uascollab.scenario.embedded import embedded_text
+
+    path = tmp_path / "named.yaml"
+    path.write_text(embedded_text("paper").replace(
+        "name: paper", 'name: "pa\\e[31mper\\a\\0\\nnext"', 1))
+    assert main(["run", str(path), "--no-plots", "--quiet", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x00" not in out and "\x07" not in out
+    assert "pa\\x1b[31mper\\x07\\x00\\nnext (mdp)" in out

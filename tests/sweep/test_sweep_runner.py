@@ -79,13 +79,17 @@ def test_resume_skips_finished_and_refuses_other_commands(tmp_path: Path) -> Non
         run_sweep("paper", tmp_path, runs=4, vary=VARY, workers=1, run_fn=wl.det_run)
 
 
-def test_more_runs_extend_a_sweep(tmp_path: Path) -> None:
+def test_more_runs_extend_a_sweep(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sys, "argv", ["uascollab", "sweep", "--runs", "12"])
     run_sweep("paper", tmp_path, runs=12, vary=VARY, workers=1, run_fn=wl.det_run)
+    monkeypatch.setattr(sys, "argv", ["uascollab", "sweep", "--runs", "14"])
     grown = run_sweep("paper", tmp_path, runs=14, vary=VARY, workers=1, run_fn=wl.det_run)
     assert (grown.resumed, grown.skipped, grown.completed, grown.total) == (True, 12, 2, 14)
     _check_rows(tmp_path, 14, ["mdp"])  # the new runs' seeds and values as a 14-run sweep's
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert (manifest["command"]["runs"], manifest["extended_from"]) == (14, [12])
+    # the manifest's argv is the extending command's (it still said --runs 12)
+    assert manifest["argv"][-1] == "14" and manifest["extended_by"][0]["argv"][-1] == "14"
 
 
 def test_dead_worker_runs_are_retried(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

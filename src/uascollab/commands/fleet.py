@@ -98,7 +98,10 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.out, json.dumps(out, indent=1) + "\n", inputs=inputs,
                           replace=getattr(args, "force", False))
     s = out["summary"]
-    print(f"{scenario.name}: {args.runs} runs, seeds {args.seed}..{args.seed + args.runs - 1}, "
+    from uascollab.cli import printable_message
+
+    name = printable_message(scenario.name, 200, keep="")
+    print(f"{name}: {args.runs} runs, seeds {args.seed}..{args.seed + args.runs - 1}, "
           f"{args.coordination}")
     print(markdown_table(s))
     for u in out["unfinished"]:

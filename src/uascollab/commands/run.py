@@ -65,6 +65,14 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _shown(text: str) -> str:
+    """A user's name (a scenario's, a folder's) on one terminal line: control
+    characters escaped (``pa\\x1b[31mper`` printed an escape sequence and a NUL)."""
+    from uascollab.cli import printable_message
+
+    return printable_message(text, 200, keep="")
+
+
 def summary_table(metrics: dict[str, Any], title: str) -> Table:
     """The run's metrics as a rich table."""
     table = Table(title=title)
@@ -107,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
         with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
             write_run_outputs(result, tmp, plots=not args.no_plots,
                               progress=lambda _: progress.advance(write_task))
-    console.print(summary_table(result.metrics, f"{scenario.name} ({args.planner}): {out}"))
+    console.print(summary_table(result.metrics, f"{_shown(scenario.name)} ({args.planner}): "
+                                                f"{_shown(str(out))}"))
     return 0
 
 
@@ -146,7 +155,8 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
             on_step=lambda k: progress.update(task, completed=k + 1))
         with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
             write_fleet_outputs(result, tmp, plots=not args.no_plots)
-    table = Table(title=f"{scenario.name} (fleet, {fleet.coordination}): {out}")
+    table = Table(title=f"{_shown(scenario.name)} (fleet, {fleet.coordination}): "
+                        f"{_shown(str(out))}")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key in FLEET_SUMMARY_KEYS:

@@ -28,6 +28,7 @@ from uascollab.yamlsafe import (
     duplicate_keys,
     expanded_nodes,
     nesting_depth,
+    yaml_error_where,
 )
 
 Loc = tuple[int | str, ...]
@@ -337,9 +338,8 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         finally:
             loader.dispose()
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or type(exc).__name__
+        line_no, problem = yaml_error_where(exc, text)
+        line = f":{line_no}" if line_no is not None else ""
         raise ScenarioError([f"{source}{line}: not valid YAML: {problem}"]) from None
     except RecursionError:
         raise ScenarioError([f"{source}: not valid YAML: nested too deeply"]) from None

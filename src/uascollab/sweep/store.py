@@ -299,6 +299,11 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
             if new_runs > old_runs and write:
                 old["command"] = {**old_identity, "runs": new_runs}
                 old["extended_from"] = [*old.get("extended_from", []), old_runs]
+                # argv and version say what made the folder as it is now: the extending
+                # command (the earlier argv still said --runs 150 after 200)
+                old["extended_by"] = [*old.get("extended_by", []),
+                                      {k: meta[k] for k in ("argv", "version") if k in meta}]
+                old.update({k: meta[k] for k in ("argv", "version") if k in meta})
                 _atomic_write_bytes(path, (json.dumps(old, indent=2) + "\n").encode())
             return True
         diffs = identity_differences(old_identity, dict(identity))

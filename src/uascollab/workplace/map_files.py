@@ -29,6 +29,7 @@ from uascollab.yamlsafe import (
     duplicate_keys,
     expanded_nodes,
     nesting_depth,
+    yaml_error_where,
 )
 
 PathLike = str | os.PathLike[str]
@@ -179,9 +180,8 @@ def load_map_yaml(text: str, path: PathLike) -> object:
     except RecursionError:
         raise MapError(f"{p}: not a readable YAML file: nested too deeply") from None
     except yaml.YAMLError as exc:  # the line and the problem, no text of the file
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or type(exc).__name__
+        line_no, problem = yaml_error_where(exc, text)
+        line = f":{line_no}" if line_no is not None else ""
         raise MapError(f"{p}{line}: not a readable YAML file: "
                        f"{short_value(str(problem), 200)[1:-1]}") from None
     except (ValueError, OverflowError, TypeError) as exc:  # int digit limit, bad date, ...
