@@ -756,3 +756,31 @@ def test_claims_figure_with_long_recording_names_stays_inside(tmp_path: Path) ->
     assert [t.get_text()[-5:] for t in labels] == ["_03_a", "_03_b"]
     for t in labels:
         assert t.get_window_extent(renderer).x0 >= 0, t.get_text()
+
+
+def test_frames_numbered_unlike_eth_ucy_are_said(tmp_path: Path) -> None:
+    """A copy numbered frame by frame read as walkers ten times faster, silently, and one
+    at step 2 kept no walker with a message that did not say why (an audit)."""
+    import warnings as _w
+
+    from uascollab.humans.recordings import RecordingWarning
+
+    def said(path: Path) -> str:
+        with _w.catch_warnings(record=True) as caught:
+            _w.simplefilter("always")
+            try:
+                evaluate_intentions(path)
+                error = ""
+            except DataError as exc:
+                error = str(exc)
+        return error + " ".join(str(w.message) for w in caught
+                                if issubclass(w.category, RecordingWarning))
+
+    eth = _scene(tmp_path / "eth.txt")
+    assert "frame step" not in said(eth)  # 10 frames = 0.4 s: nothing to say
+    rows = [line.split("\t") for line in eth.read_text().splitlines()]
+    for name, frame, step in (("step1", lambda f: f // 10, "1"), ("step2", lambda f: f // 5, "2"),
+                              ("step100", lambda f: f * 10, "100")):
+        path = tmp_path / f"{name}.txt"
+        path.write_text("".join(f"{frame(int(f))}\t{p}\t{x}\t{y}\n" for f, p, x, y in rows))
+        assert f"a median frame step of {step} at 25 frames/s" in said(path), name

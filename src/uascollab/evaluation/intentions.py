@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 import stat
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -65,7 +66,7 @@ from scipy.special import logsumexp
 from uascollab.errors import DataError
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
-from uascollab.humans.recordings import check_gaps
+from uascollab.humans.recordings import RecordingWarning, check_gaps, frame_step_note
 from uascollab.perception.logit import DEFAULT_TRAINING
 from uascollab.workplace import Grid
 
@@ -386,13 +387,16 @@ def _load_scene(
 ) -> _Scene:
     rec = load_eth_ucy(path)
     _check_resampled_size(path, rec, dt)
+    note = frame_step_note(rec)
     mapping = place_scene(rec, cell_size, margin=margin)
     tracks = {pid: c for pid, c in resampled_cells(rec, mapping, dt).items() if len(c) >= min_steps}
     if len(tracks) < 2:
         raise DataError(
             f"{path}: only {len(tracks)} pedestrian(s) with at least {min_steps} steps of "
-            f"{dt} s; need 2 or more"
+            f"{dt} s; need 2 or more" + (f" ({note})" if note else "")
         )
+    if note:
+        warnings.warn(f"{path}: {note}", RecordingWarning, stacklevel=2)
     pids = np.array(sorted(tracks), dtype=np.int64)
     return _Scene(str(path), mapping, tracks, pids, len(rec))
 
@@ -976,8 +980,9 @@ def evaluate_intentions(
         elif builtin_weights_apply(path):
             fit_text = (
                 f"{', '.join(to_fit)}: built-in weights, fitted on "
-                f"{' + '.join(DEFAULT_TRAINING)} (held out: the scored recording "
-                f"is neither)"
+                f"{' + '.join(DEFAULT_TRAINING)} (held out unless the scored recording "
+                f"is part of one: it is neither of them, by SHA-256 and content, but a "
+                f"cropped or edited copy is not recognised)"
             )
         else:
             raise DataError(

@@ -216,7 +216,8 @@ def _checked_rows(
             )
         )
     if not rows:
-        raise DataError(f"{p}: no observations (empty file)")
+        raise DataError(f"{p}: no observations (the file is empty or holds only comments "
+                        f"and blank lines)")
     frames = np.array([r[0] for r in rows], dtype=np.int64)
     pids = np.array([r[1] for r in rows], dtype=np.int64)
     xy = np.array([(r[2], r[3]) for r in rows], dtype=np.float64)
@@ -289,6 +290,36 @@ def _fast_rows(
 #: taken as another walk under the same id, which resampling would bridge by a straight
 #: line. One rule for every reader: ``intent-eval`` and a scenario's recorded human.
 MAX_GAP_S = 60.0
+
+
+class RecordingWarning(UserWarning):
+    """A recording that reads, but probably not as its author meant (its frame step)."""
+
+
+#: The observation interval of the ETH/UCY files, seconds (frames step 10 at 25 fps).
+ETH_UCY_STEP_S = 0.4
+
+
+def frame_step_note(recording: Recording) -> str | None:
+    """A note when the recording's frames are numbered unlike ETH/UCY's, else ``None``.
+
+    Frames are read at :data:`ETH_UCY_FPS` and the shared files step 10 frames (0.4 s)
+    between a pedestrian's observations. A file numbered frame by frame (step 1) reads
+    as walkers ten times faster, silently (an audit kept 28 of 148 walkers of such a
+    copy of zara01); one numbered at step 2 kept no walker at all, and the message did
+    not say why. The median interval over all pedestrians outside 0.2-1.0 s gets a note.
+    """
+    steps = [np.diff(t.t) for t in recording.values() if len(t.t) > 1]
+    if not steps:
+        return None
+    dt = float(np.median(np.concatenate(steps)))
+    if 0.2 <= dt <= 1.0:
+        return None
+    frames = dt * ETH_UCY_FPS
+    return (f"a pedestrian is observed every {dt:.3g} s (a median frame step of {frames:.3g} "
+            f"at {ETH_UCY_FPS:g} frames/s); ETH/UCY files step 10 frames, 0.4 s: a file whose "
+            f"frames are numbered otherwise is read at the wrong speed (renumber its frames "
+            f"to step 10 at 25 frames/s)")
 
 
 def check_gaps(track: Track, source: str | Path,
