@@ -167,6 +167,18 @@ def test_continuous_values_are_binned_even_when_few() -> None:
     assert len(ints) == 8
 
 
+def test_whole_number_options_get_whole_number_bins() -> None:
+    """clock.max_steps = randint(5, 25) was grouped as [5, 9.75], [9.75, 14], ...; each
+    bin is now named by the smallest and largest value it holds."""
+    values = [5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 25]
+    idx, labels = factor_levels(values, max_levels=12, bins=4)
+    assert all("." not in lab for lab in labels)
+    for j, lab in enumerate(labels):  # the label is the members' own range
+        members = [v for v, i in zip(values, idx, strict=True) if i == j]
+        assert lab == f"[{min(members)}, {max(members)}]"
+    assert sorted(set(idx.tolist())) == list(range(len(labels)))
+
+
 def test_report_help_tells_the_true_defaults() -> None:
     import argparse
     import re

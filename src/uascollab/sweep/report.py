@@ -27,9 +27,11 @@ and its maximum over their ``planner_ms_max``.
 
 Groups: each planner over all its runs (factor ``None``), then each planner at each
 level of each varied option. A continuous option (non-integer numbers with more than
-``bins`` distinct values, e.g. a distribution) is cut into ``bins`` equal-count bins
-labelled ``[lo, hi]`` to three significant digits; any other option with at most
-``max_levels`` distinct values is grouped by value (more are binned too).
+``bins`` distinct values, e.g. a distribution) is cut into ``bins`` equal-count bins (as
+near as ties allow) labelled ``[lo, hi]`` to three significant digits; any other option
+with at most ``max_levels`` distinct values is grouped by value (more are binned too: a
+whole-number option's bins are labelled by the smallest and largest value they hold,
+``[5, 9]``).
 """
 
 from __future__ import annotations
@@ -329,6 +331,11 @@ def factor_levels(
     x = np.asarray(vals, dtype=float)
     edges = np.unique(np.quantile(x, np.linspace(0.0, 1.0, bins + 1)))
     idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+    if not continuous:  # whole numbers (clock.max_steps): each bin by the values it holds
+        used = np.unique(idx)  # (an integer option got edges such as [5, 9.75])
+        remap = {int(u): j for j, u in enumerate(used)}
+        labels = [f"[{int(x[idx == u].min())}, {int(x[idx == u].max())}]" for u in used]
+        return np.array([remap[int(i)] for i in idx], dtype=np.int64), labels
     labels = [f"[{edges[i]:.3g}, {edges[i + 1]:.3g}]" for i in range(len(edges) - 1)]
     return idx.astype(np.int64), labels
 
