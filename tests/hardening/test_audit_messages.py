@@ -100,3 +100,23 @@ def test_run_prints_a_scenario_name_on_one_safe_line(
     out = capsys.readouterr().out
     assert "\x1b" not in out and "\x00" not in out and "\x07" not in out
     assert "pa\\x1b[31mper\\x07\\x00\\nnext (mdp)" in out
+
+
+def test_an_empty_uas_list_names_the_field_and_its_line(tmp_path: Path) -> None:
+    """``uas: []`` was reported at ``<document>`` line 1."""
+    from uascollab.errors import ScenarioError
+    from uascollab.scenario import load_scenario
+    from uascollab.scenario.embedded import embedded_text
+
+    text = embedded_text("paper")
+    start = text.index("\nuas:") + 1
+    end = text.index("\n", text.index("\n  ", start) + 1)
+    while text[end + 1:end + 3] == "  ":  # the rest of the uas block
+        end = text.index("\n", end + 1)
+    doc = text[:start] + "uas: []" + text[end:]
+    line = doc[:start].count("\n") + 1
+    path = tmp_path / "empty.yaml"
+    path.write_text(doc)
+    with pytest.raises(ScenarioError, match=rf"empty\.yaml:{line}: uas: .*an empty list: a "
+                                            r"fleet needs at least one vehicle"):
+        load_scenario(path)

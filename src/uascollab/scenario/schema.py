@@ -331,8 +331,8 @@ def split_fleet_document(doc: dict[str, Any]) -> dict[str, Any]:
     new = dict(doc)
     if "fleet" in doc:
         raise ValueError("write the vehicles as a list under 'uas', not also under 'fleet'")
-    if not uas:
-        raise ValueError("'uas' is an empty list: a fleet needs at least one vehicle")
+    if not uas:  # refused by Scenario's uas validator, which names the field and its line
+        return doc
     new["fleet"] = list(uas)
     first = uas[0]
     new["uas"] = ({k: v for k, v in first.items() if k not in FLEET_ONLY_KEYS}
@@ -424,6 +424,13 @@ class Scenario(_Model):
                 "upgrade FILE'", ScenarioFormatWarning, stacklevel=2,
             )
         return new
+
+    @field_validator("uas", mode="before")
+    @classmethod
+    def _not_an_empty_fleet(cls, value: object) -> object:
+        if isinstance(value, list | tuple) and not value:
+            raise ValueError("an empty list: a fleet needs at least one vehicle")
+        return value
 
     @property
     def vehicles(self) -> tuple[FleetVehicleSpec, ...]:
