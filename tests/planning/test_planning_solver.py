@@ -236,3 +236,29 @@ def test_gamma_and_shape_errors() -> None:
         backward_induction(cost, allowed[:, :-1], 0.9)
     with pytest.raises(PlanningError, match="backend"):
         backward_induction(cost, allowed, 0.9, backend="cuda")
+
+
+def test_an_action_that_stays_is_named_o() -> None:
+    """A move that is not allowed (here NE, out of a one-row box) maps to the current cell
+    and ties with O; it was named NE with next_cell the current cell, and a gym agent that
+    used the action flew it (an audit)."""
+    from uascollab.planning import MDPPlanner, PlannerParams
+    from uascollab.workplace import ACTION_DELTAS, Grid
+
+    grid = Grid(n_x=10, n_y=3, obstacles=np.zeros((10, 3), bool))
+    heat = np.zeros((8, 10, 3))
+    heat[:4, 1, 1] = 10.0  # a human on the next cell for the first layers: hovering is best
+    planner = MDPPlanner(grid, (0, 1), (9, 1),
+                         PlannerParams(n_tau=8, region="box", region_margin=0))
+    step = planner.plan(0, (0, 1), heat)
+    assert step.next_cell == (0, 1)
+    assert step.action_name == "O"
+    d = ACTION_DELTAS[step.action]
+    assert (int(d[0]), int(d[1])) == (0, 0)  # the action agrees with its next cell
+    rng = np.random.default_rng(5)  # and on random heat maps, everywhere in the box
+    for _ in range(40):
+        h = rng.uniform(0, 5, (8, 10, 3))
+        for x in range(10):
+            s = planner.plan(0, (x, 1), h)
+            dx, dy = (int(v) for v in ACTION_DELTAS[s.action])
+            assert (x + dx, 1 + dy) == s.next_cell

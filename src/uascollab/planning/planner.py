@@ -226,17 +226,27 @@ def choose(
     Moves whose target is blocked are excluded. ``O`` (or a move that stays) remains,
     unless the current cell is blocked too and a move to an unblocked cell exists.
 
+    A chosen action that stays where the UAS is (a move that is not allowed: into an
+    obstacle, off the state set, cutting a corner; it maps to the current cell and ties
+    with ``O``) is reported as ``O``: the action then always agrees with its next cell
+    (an audit: ``NE`` named with ``next_cell`` the current cell, which a gym agent then
+    flew as an illegal move).
+
     Returns
     -------
     action : int
     held : bool
         Whether the exclusion changed the action.
     """
-    free_choice = int(np.argmin(q))
+    here = next_cells[STAY]
+
+    def named(a: int) -> int:
+        return STAY if next_cells[a] == here else a
+
+    free_choice = named(int(np.argmin(q)))
     if blocked is None:
         return free_choice, False
     qq = q.copy()
-    here = next_cells[STAY]
     for a, c in enumerate(next_cells):
         if a != STAY and c != here and blocked[c]:
             qq[a] = np.inf
@@ -245,9 +255,7 @@ def choose(
     if blocked[here] and any(np.isfinite(qq[a]) for a in leaving):
         # Staying is itself unsafe and a safe move exists: leave.
         qq[[a for a, c in enumerate(next_cells) if c == here]] = np.inf
-    a = int(np.argmin(qq))
-    if next_cells[a] == here and not np.isfinite(qq[a]):
-        a = STAY  # every move excluded: hover (O is always allowed)
+    a = named(int(np.argmin(qq)))  # every move excluded: hover (O is always allowed)
     return a, a != free_choice
 
 
