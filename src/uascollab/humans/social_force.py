@@ -260,7 +260,7 @@ class SocialForceWalkers:
             raise HumanMotionError(f"speed_std must be non-negative, got {speed_std!r}")
         if not (math.isfinite(float(lookahead)) and float(lookahead) >= 0.0):
             raise HumanMotionError(f"lookahead must be non-negative, got {lookahead!r}")
-        self._psf = require_pysocialforce()
+        require_pysocialforce()  # a clear error now if the extra is missing
         self.grid = grid
         self.n = int(n)
         self.dt = float(dt)
@@ -288,6 +288,13 @@ class SocialForceWalkers:
         self.walkers: tuple[SocialForceWalker, ...] = tuple(
             SocialForceWalker(self, i) for i in range(self.n)
         )
+
+    @property
+    def _psf(self) -> Any:
+        """The ``pysocialforce`` module, looked up when used: a module held as an
+        attribute made the walkers (and the Gymnasium environment holding them) fail to
+        pickle or deep-copy."""
+        return require_pysocialforce()
 
     def __getitem__(self, i: int) -> SocialForceWalker:
         return self.walkers[i]

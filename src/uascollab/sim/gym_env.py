@@ -115,16 +115,15 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
-        if not collision_distance_m > 0:
-            raise ValueError(f"collision_distance_m must be > 0, got {collision_distance_m}")
-        self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
+        self.scenario, supervised, distance = checked_env_options(
+            scenario, supervised, collision_distance_m)
         if self.scenario.is_fleet:
             raise UascollabError(
                 f"scenario {self.scenario.name!r} is a fleet ('uas' is a list): use the "
                 "PettingZoo environment uascollab.sim.marl_env.FleetParallelEnv")
         self.supervised = supervised
         self.render_mode = render_mode
-        self.collision_distance_m = float(collision_distance_m)
+        self.collision_distance_m = distance
         self._window: Any = None
         g = self.scenario.grid
         n_h = len(self.scenario.humans)
@@ -146,7 +145,7 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
     def loop(self) -> ClosedLoop:
         """The running closed loop (after :meth:`reset`)."""
         if self._loop is None:
-            raise gym.error.ResetNeeded("call reset() before step()")
+            raise gym.error.ResetNeeded("call reset() first (before step() or render())")
         return self._loop
 
     def _obs(self) -> dict[str, NDArray[Any]]:
@@ -250,6 +249,43 @@ def _rgb(colour: str) -> NDArray[np.float64]:
     from matplotlib.colors import to_rgb
 
     return np.asarray(to_rgb(colour), dtype=np.float64)
+
+
+def checked_env_options(scenario: object, supervised: object,
+                        collision_distance_m: object) -> tuple[Scenario, bool, float]:
+    """The constructor arguments shared by both environments, checked.
+
+    Returns
+    -------
+    scenario : Scenario
+        Loaded when given as a name or file.
+    supervised : bool
+    collision_distance_m : float
+        Finite and positive, metres.
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` is neither a :class:`Scenario` nor a name or file, ``supervised``
+        is not a boolean (``"no"`` is truthy and ran supervised), the distance is not a
+        number.
+    ValueError
+        The distance is not finite and positive (0, -1 or NaN switched collision
+        reporting off in the fleet environment; inf made every step a collision).
+    """
+    if not isinstance(scenario, Scenario | str):
+        raise TypeError(f"scenario must be a Scenario, an embedded name or a file, got "
+                        f"{type(scenario).__name__} {scenario!r}")
+    if not isinstance(supervised, bool | np.bool_):
+        raise TypeError(f"supervised must be True or False, got {supervised!r}")
+    if isinstance(collision_distance_m, bool) or not isinstance(
+            collision_distance_m, int | float | np.integer | np.floating):
+        raise TypeError(f"collision_distance_m must be a number of metres, got "
+                        f"{collision_distance_m!r}")
+    d = float(collision_distance_m)
+    if not (np.isfinite(d) and d > 0):
+        raise ValueError(f"collision_distance_m must be a finite number > 0, got {d}")
+    return (load_any(scenario) if isinstance(scenario, str) else scenario, bool(supervised), d)
 
 
 def render_env(env: Any, frame: Callable[[], NDArray[np.uint8]]) -> NDArray[np.uint8] | None:

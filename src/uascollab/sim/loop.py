@@ -157,6 +157,10 @@ class ClosedLoop:
         self.heat = np.zeros((pp.n_tau, grid.n_x, grid.n_y))
         self.blocked = np.zeros(grid.shape, dtype=bool)
         self.reached = False
+        #: Whether the last move was checked by the supervisors (``step(supervised=)``):
+        #: an unsupervised move into the goal lands unsupervised too, and a landing that
+        #: breaks Rule 5 is then counted, not raised in the middle of an episode.
+        self.last_move_supervised = True
         self.done = False
         self.deadlocked = False
         self.stall = StallDetector()
@@ -217,10 +221,11 @@ class ClosedLoop:
         self.t_perc.append(sensed.perception_ms)
         self._monitor(obs)
         if obs.uas == self.goal:
-            supervised = self.scenario.safety.rule5_supervisor != "off"
+            supervised = (self.scenario.safety.rule5_supervisor != "off"
+                          and self.last_move_supervised)
             self.flow.marking = self.net.fire(self.flow.marking, self.uas_transition,
                                               Kind.UAS, supervised=supervised)
-            if not self.net.rule5_ok(self.flow.marking):  # only with the supervisor off
+            if not self.net.rule5_ok(self.flow.marking):  # only without the supervisor
                 self.rule5_steps += 1
             self.reached = True
         else:
@@ -270,6 +275,7 @@ class ClosedLoop:
         if self.sensed is None or self.sensed.k != self.k:
             raise UascollabError(f"step {self.k}: call observe() before step()")
         decision = self.core.decide(self.sensed, action, supervised=supervised)
+        self.last_move_supervised = bool(supervised)
         self.apply(decision)
         return decision
 

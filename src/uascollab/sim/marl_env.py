@@ -52,9 +52,9 @@ from pettingzoo import ParallelEnv
 
 from uascollab.planning import CostModel, StateRegion
 from uascollab.planning.transitions import STAY
-from uascollab.scenario import Scenario, load_any
+from uascollab.scenario import Scenario
 from uascollab.sim.fleet_loop import FleetLoop
-from uascollab.sim.gym_env import action_index, close_window, render_env
+from uascollab.sim.gym_env import action_index, checked_env_options, close_window, render_env
 from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 
 Obs = dict[str, NDArray[Any]]
@@ -83,8 +83,8 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
-        self.scenario = load_any(scenario) if isinstance(scenario, str) else scenario
-        self.supervised = supervised
+        self.scenario, self.supervised, distance = checked_env_options(
+            scenario, supervised, collision_distance_m)
         self.possible_agents = [v.name for v in self.scenario.vehicles]
         self.agents: list[str] = []
         self.render_mode = render_mode
@@ -92,7 +92,8 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         self._loop: FleetLoop | None = None
         self._costs: dict[str, CostModel] = {}
         self._rule5 = 0
-        self.collision_distance_m = float(collision_distance_m)
+        self._np_random: np.random.Generator | None = None
+        self.collision_distance_m = distance
 
     @functools.cache  # noqa: B019 (PettingZoo's idiom: one space per agent)
     def observation_space(self, agent: str) -> spaces.Dict:
@@ -119,7 +120,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
     def loop(self) -> FleetLoop:
         """The running fleet loop (after :meth:`reset`)."""
         if self._loop is None:
-            raise RuntimeError("call reset() before step()")
+            raise RuntimeError("call reset() first (before step() or render())")
         return self._loop
 
     def _cell(self, name: str) -> tuple[int, int]:
@@ -146,8 +147,13 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
         if seed is not None and (isinstance(seed, bool | np.bool_)
                                  or not isinstance(seed, int | np.integer) or seed < 0):
             raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-        run_seed = (int(np.random.default_rng().integers(2**31)) if seed is None
-                    else int(seed))
+        # As the Gymnasium environment: a seeded reset seeds the generator that later
+        # unseeded resets draw from, so a sequence of episodes is reproducible
+        if seed is not None:
+            self._np_random = np.random.default_rng(int(seed))
+        elif self._np_random is None:
+            self._np_random = np.random.default_rng()
+        run_seed = int(self._np_random.integers(2**31)) if seed is None else int(seed)
         self._loop = lp = FleetLoop(self.scenario, run_seed)
         pp = self.scenario.planner
         full = StateRegion(0, lp.grid.n_x, 0, lp.grid.n_y, lp.grid.free)
@@ -166,6 +172,13 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             dict[str, dict]]:
         lp = self.loop
         acting = list(self.agents)
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict of agent name to action, got "
+                            f"{type(actions).__name__}")
+        unknown = sorted(str(n) for n in actions if n not in self.possible_agents)
+        if unknown:  # a typo in an agent's name was ignored: that UAS hovered
+            raise ValueError(f"actions for unknown agents {unknown}; the agents are "
+                             f"{self.possible_agents}")
         for n in acting:
             if n not in actions:
                 raise ValueError(f"no action for agent {n!r}")
