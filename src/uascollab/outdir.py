@@ -437,7 +437,7 @@ def _keep_aside(tmp: Path, target: Path) -> Path:
             continue
         try:
             os.rename(tmp, candidate)
-        except OSError:  # taken meanwhile (an empty folder is not replaced: it exists)
+        except OSError:  # taken meanwhile by a file or a non-empty folder
             continue
         return candidate
     raise OutputDirError(f"{target}: no free name beside it for the results")  # pragma: no cover
