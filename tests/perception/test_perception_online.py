@@ -309,3 +309,24 @@ def test_model_instance_keeps_its_window() -> None:
         perc.update(k, obs[k][None])
     want = model.goal_probabilities(obs, np.array([12, 3]), np.array([[3, 12], [20, 12]]))
     np.testing.assert_allclose(perc.probabilities(0), want, rtol=1e-12)
+
+
+def test_visits_before_the_departure_count_as_standing() -> None:
+    """A human waiting at its origin has desired velocity 0: its visits belong to the
+    'stay' histogram, as heatmap() reads them; update() filed them under the class of
+    the path's first move (an audit)."""
+    from uascollab.perception import HumanPerception, PerceptionParams
+    from uascollab.workplace import Grid
+
+    grid = Grid(10, 10)
+    params = PerceptionParams(d=1, n_p=10, N_p=5, prior_weight=0.0)
+    fresh = HumanPerception(grid, params)
+    fresh.set_leg(0, 5, (0, 0), [(5, 0)])
+    perc = HumanPerception(grid, params)
+    perc.set_leg(0, 5, (0, 0), [(5, 0)])  # departs at k = 5; first move straight (+x)
+    for k in range(3):  # waiting one cell beside its origin
+        perc.update(k, np.array([[1.0, 0.0]]))
+    before, after = fresh.alpha(0), perc.alpha(0)
+    stay, straight = 0, 1
+    assert np.array_equal(after[straight], before[straight])  # untouched: no straight move
+    assert after[stay][2, 1] > before[stay][2, 1]  # the offset (+1, 0) seen while waiting

@@ -369,7 +369,10 @@ class HumanPerception:
                     np.array(self._history[h]), self._origin[h], self._cands[h]
                 )
         desired = self._paths[rows, :, j]  # (n_h, C, 2)
-        nxt = self._paths[rows, :, np.minimum(j + 1, self._paths.shape[2] - 1)]
+        # the next index clipped on its own, as in heatmap(): before the departure both
+        # are the origin, so a waiting human's visit counts as "stay" (its desired
+        # velocity is 0), not as the path's first move (an audit)
+        nxt = self._paths[rows, :, np.clip(steps + 1, 0, self._paths.shape[2] - 1)]
         classes = speed_class(nxt - desired)
         weights = np.where(ok[:, None], self._prob, 0.0)
         cells = np.rint(okpos).astype(np.int64)
