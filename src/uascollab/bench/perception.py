@@ -140,7 +140,8 @@ def main(args: argparse.Namespace) -> int:
     for name in names:
         t = times[name]
         ok = "yes" if t < BUDGET_S else "no"
-        out.write(f"{name:16s} {t * 1e3:10.3f} {t / ref:8.1f} {ok:>7s}\n")
+        out.write(f"{name:16s} {t * 1e3:10.3f} {t / ref:8.3g} {ok:>7s}\n")  # 3 digits: a
+        # model 20 times faster than paper printed "0.0"
     out.write(f"\nonline banks vs the per-human loop (goal_probabilities on each history), "
               f"{args.humans} humans x 3 candidates, step {args.steps - 1}, median of "
               f"{args.repeat}\n")  # fmt: skip
