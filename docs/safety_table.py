@@ -43,19 +43,25 @@ def inconsistency(r: dict[str, object]) -> str | None:
     """Why a run's stored status disagrees with its stored metrics (``None``: it agrees).
 
     The priority rules of docs/safety.md restated on the row (not by calling
-    :func:`uascollab.sim.outcome.run_status`): a NaN separation or a failed tracking is
+    :func:`uascollab.sim.outcome.run_status`): a NaN separation or a stopped tracking is
     ``numerical_failure``; else a separation below 0.5 m or a shared cell (0 cells) is
-    ``collision``; else any Rule-5 violation, then any obstacle step or tick, then the
-    stall rule, then a missed goal; else ``reached_goal``. A run that raised is skipped.
+    ``collision``; else a flight below the floor or off its path (tracking status
+    ``ground_contact`` or ``off_track``) is ``tracking_failure``; else any Rule-5
+    violation, then any obstacle step or tick, then the stall rule, then a missed goal;
+    else ``reached_goal``. A run that raised is skipped.
     """
     if r.get("error"):
         return None
     sep = math.nan if r["min_separation_m"] is None else float(r["min_separation_m"])  # type: ignore[arg-type]
     cells = r.get("min_separation_cells")
-    if math.isnan(sep) or r.get("tracking_status") not in ("ok", "not_run"):
+    flight_failed = r.get("tracking_status") in ("ground_contact", "off_track")
+    if math.isnan(sep) or r.get("tracking_status") not in ("ok", "not_run",
+                                                          "ground_contact", "off_track"):
         want = "numerical_failure"
     elif sep < 0.5 or (cells is not None and float(cells) == 0.0):  # type: ignore[arg-type]
         want = "collision"
+    elif flight_failed:
+        want = "tracking_failure"
     elif int(r["rule5_violations"] or 0) > 0:  # type: ignore[call-overload]
         want = "rule5_violation"
     elif int(r["obstacle_entries"] or 0) + int(r["obstacle_ticks"] or 0) > 0:  # type: ignore[call-overload]
@@ -99,7 +105,8 @@ def rows(folder: Path) -> list[str]:
         out.append(
             f"| {scenario} | {planner} | {mode} | {sup} | {n} | {100 * ok / n:.1f} "
             f"[{100 * lo:.1f}, {100 * hi:.1f}] | {st['collision']} | {r5} | {obst} | "
-            f"{st['deadlock']} | {st['timeout']} | {st['numerical_failure'] + errors} | "
+            f"{st['deadlock']} | {st['timeout']} | "
+            f"{st['numerical_failure'] + st['tracking_failure'] + errors} | "
             f"{nan} | {pct[0]:.2f} / {pct[1]:.2f} / {pct[2]:.2f} / {pct[3]:.2f} |"
         )
     return out

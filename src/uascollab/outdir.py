@@ -367,7 +367,8 @@ def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] =
 
 @contextmanager
 def atomic_output_dir(
-    out: PathLike, *, force: bool = False, inputs: Iterable[PathLike] = ()
+    out: PathLike, *, force: bool = False, inputs: Iterable[PathLike] = (),
+    late: bool = False,
 ) -> Iterator[Path]:
     """Yield a temporary folder that becomes ``out`` when the block succeeds.
 
@@ -379,6 +380,12 @@ def atomic_output_dir(
         Replace a non-empty existing folder.
     inputs : iterable of path
         The command's input files (see :func:`check_output_dir`).
+    late : bool, default False
+        The caller checked ``out`` (:func:`check_output_dir`) before its work and enters
+        this block only to write the results: a folder that became non-empty since then
+        is left as it is and the results go to ``NAME-2`` (:class:`OutputDirError` names
+        it), instead of being refused here and lost (an audit: a second ``run`` with the
+        same ``--out``).
 
     Raises
     ------
@@ -386,7 +393,7 @@ def atomic_output_dir(
         As :func:`check_output_dir`.
     """
     inputs = list(inputs)
-    check_output_dir(out, force, inputs=inputs)
+    check_output_dir(out, force or late, inputs=inputs)  # late: non-empty is decided below
     target = _resolved(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     with sigterm_raises():

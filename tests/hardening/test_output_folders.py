@@ -283,3 +283,27 @@ def test_a_file_put_at_the_out_path_during_the_run_is_kept(workdir: Path) -> Non
             (tmp / "a.txt").write_text("a")
             out.write_text("a user's file")
     assert out.read_text() == "a user's file" and (workdir / "res-2" / "a.txt").exists()
+
+
+def test_a_folder_filled_while_the_run_simulates_keeps_the_results(
+    workdir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Filled during the simulation (a second run with the same --out), the folder was
+    refused at the end, "folder exists and is not empty", and the results were lost."""
+    import uascollab.sim
+
+    real = uascollab.sim.simulate
+
+    def filling(*a: object, **k: object) -> object:
+        (workdir / "race").mkdir()
+        (workdir / "race" / "notes.txt").write_text("mine")
+        return real(*a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(uascollab.sim, "simulate", filling)
+    code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "race"])
+    assert code == 2 and "the results are in" in err and "race-2" in err, err
+    assert (workdir / "race" / "notes.txt").read_text() == "mine"
+    assert (workdir / "race-2" / "metrics.json").exists()
+    with pytest.raises(OutputDirError, match="not empty"):  # not late: refused up front
+        with atomic_output_dir(workdir / "race", force=False):
+            pass

@@ -152,7 +152,7 @@ def test_export_says_what_only_uascollab_reads_back(tmp_path: Path) -> None:
     run = subprocess.run([sys.executable, "-m", "uascollab", "petri", "export", str(src), "-o",
                           str(tmp_path / "out.pnml")], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    assert ("1 inhibitor arc are written only in uascollab's <toolspecific> block"
+    assert ("1 inhibitor arc is written only in uascollab's <toolspecific> block"
             in run.stderr.replace("\n", " ")), run.stderr
     plain = PetriNet(["a"], ["t"], [("a", "t", 1)], [], {"a": 1}, {})
     write_pnml(plain, src)

@@ -142,6 +142,11 @@ def test_status_check_flags_a_status_that_disagrees_with_the_metrics() -> None:
     assert check({**row, "obstacle_ticks": 3}) is not None
     assert check({**row, "min_separation_m": float("nan")}) is not None
     assert check({**row, "status": "timeout"}) is not None
+    # a flight below the floor or off its path: tracking_failure, counted as a failure
+    off = {**row, "tracking_status": "off_track"}
+    assert check(off) is not None and check({**off, "status": "tracking_failure"}) is None
+    assert check({**row, "tracking_status": "ground_contact",
+                  "status": "tracking_failure"}) is None
 
 
 def test_test_sized_campaign_is_safe_and_statuses_match_metrics() -> None:

@@ -39,7 +39,7 @@ def test_map_show_a_scenario_with_workstation_ids(tmp_path: Path,
     assert labels == ["obstacle", "workstation", "UAS start WS 7", "UAS goal WS 8"]
 
 
-@pytest.mark.parametrize("shape", [(65, 81), (120, 30), (20, 20)])
+@pytest.mark.parametrize("shape", [(65, 81), (120, 30), (20, 20), (3000, 200), (200, 3000)])
 def test_map_figure_keeps_its_legend_and_labels_inside(shape: tuple[int, int]) -> None:
     """On a tall map (den312d, 65 x 81) the legend beside the axes was cut at the
     figure's right edge (an audit)."""
@@ -49,8 +49,10 @@ def test_map_figure_keeps_its_legend_and_labels_inside(shape: tuple[int, int]) -
     obstacles = np.zeros(shape, dtype=bool)
     obstacles[:, 3] = True
     ws = {"1": np.array([1, 1]), "2": np.array([shape[0] - 2, shape[1] - 2])}
-    shown = texts_inside(workplace_figure(obstacles, ws, start="1", goal="2", title="map"))
+    fig = workplace_figure(obstacles, ws, start="1", goal="2", title="map")
+    shown = texts_inside(fig)
     assert {"obstacle", "workstation", "UAS start WS 1", "UAS goal WS 2"} <= set(shown)
+    assert min(fig.get_size_inches()) >= 3.2  # a 3000 x 200 map was 0.9 inch high
 
 
 def test_a_huge_map_is_drawn_in_blocks() -> None:

@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     columns.update({k: [r[k] for r in rows] for k in metrics})
     table = pa.table(columns)
     summary = summarise_runs(table, metrics)
-    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
+    with atomic_output_dir(out, force=args.force, inputs=inputs, late=True) as tmp:
         pacsv.write_csv(table, tmp / "runs.csv")
         summary_rows = [{"planner": p, **v} for p, v in summary.items()]
         pacsv.write_csv(pa.Table.from_pylist(summary_rows), tmp / "summary.csv")

@@ -300,7 +300,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             progress=advance,
         )
-    write_evaluation(result, out, force=args.force)
+    write_evaluation(result, out, force=args.force, late=True)
     if "NOT held out" in result.protocol:  # allowed (a training-fit check), but say so
         Console(stderr=True, markup=False, highlight=False).print(
             f"warning: {args.file} is among the --fit-on recordings: the fitted models are "

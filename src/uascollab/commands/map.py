@@ -221,16 +221,20 @@ def show_map(file: str, out: str | Path | None = None,
     png = Path(f"{src.stem}.png") if out is None else Path(out)
     shown = short_value(str(png))
     if _is_map_file(src):
+        from uascollab.scenario.inputs import map_image
         from uascollab.workplace.maps import load_grid_map
 
+        # the output first, from the YAML alone: a 10000^2 map was decoded (4.6 s,
+        # 1.9 GB) before -o was refused
+        inputs = [(src, "the map file")]
+        image = map_image(src)
+        if image is not None:
+            inputs.append((image, "the map's image"))
+        _refuse_inputs(target, png, default, inputs)
+        _refuse_existing(png, default, force)
         gm = load_grid_map(src, cell_size)
         n_x, n_y = gm.shape
         res = gm.pixels.resolution
-        inputs = [(src, "the map file")]
-        if gm.pixels.image is not None:
-            inputs.append((Path(gm.pixels.image), "the map's image"))
-        _refuse_inputs(target, png, default, inputs)
-        _refuse_existing(png, default, force)
         desc = (f"{src}: {gm.pixels.kind} map, {gm.pixels.width}x{gm.pixels.height} "
                 + (f"pixels at {res} m" if res is not None else "characters")
                 + f" -> {n_x}x{n_y} cells of {gm.cell_size} m, "
@@ -256,9 +260,9 @@ def show_map(file: str, out: str | Path | None = None,
         from uascollab.workplace.maps import load_grid_map
 
         inputs.append((Path(s.grid.map), "the scenario's map file"))
-        image = load_grid_map(s.grid.map, s.grid.cell_size).pixels.image
-        if image is not None:
-            inputs.append((Path(image), "the scenario's map image"))
+        scenario_image = load_grid_map(s.grid.map, s.grid.cell_size).pixels.image
+        if scenario_image is not None:
+            inputs.append((Path(scenario_image), "the scenario's map image"))
     _refuse_inputs(target, png, default, inputs)
     _refuse_existing(png, default, force)
     where = f" from {Path(s.grid.map).name}" if s.grid.map else ""

@@ -447,6 +447,7 @@ def _note_uascollab_only(net: PetriNet) -> None:
         n = len(net.final_markings)
         parts.append(f"{n} final marking{'s' if n != 1 else ''}")
     if parts:
-        log.warning("the net's %s are written only in uascollab's <toolspecific> block: "
-                    "other tools (pm4py, SNAKES) read the net without them",
-                    " and ".join(parts))
+        one = len(parts) == 1 and parts[0].startswith("1 ")
+        log.warning("the net's %s %s written only in uascollab's <toolspecific> block: "
+                    "other tools (pm4py, SNAKES) read the net without %s",
+                    " and ".join(parts), "is" if one else "are", "it" if one else "them")

@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
         progress.update(task, total=result.metrics["steps"], completed=result.metrics["steps"])
         n_out = 0 if args.no_plots else 9
         write_task = progress.add_task("writing outputs", total=n_out)
-        with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
+        with atomic_output_dir(out, force=args.force, inputs=inputs, late=True) as tmp:
             write_run_outputs(result, tmp, plots=not args.no_plots,
                               progress=lambda _: progress.advance(write_task))
     console.print(summary_table(result.metrics, f"{_shown(scenario.name)} ({args.planner}): "
@@ -153,7 +153,7 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
         result = simulate_fleet_scenario(
             scenario, seed=args.seed, fleet=fleet,
             on_step=lambda k: progress.update(task, completed=k + 1))
-        with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
+        with atomic_output_dir(out, force=args.force, inputs=inputs, late=True) as tmp:
             write_fleet_outputs(result, tmp, plots=not args.no_plots)
     table = Table(title=f"{_shown(scenario.name)} (fleet, {fleet.coordination}): "
                         f"{_shown(str(out))}")

@@ -186,7 +186,8 @@ def check_output_dir(out_dir: str | Path, *, force: bool = False) -> Path:
     return out
 
 
-def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bool = False) -> Path:
+def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bool = False,
+                     late: bool = False) -> Path:
     """Write the evaluation's tables, plot and metadata into ``out_dir``.
 
     The folder is written into a temporary sibling that replaces ``out_dir`` only when
@@ -199,6 +200,9 @@ def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bo
         Target folder; created if absent.
     force : bool, default False
         Replace a non-empty ``out_dir``.
+    late : bool, default False
+        ``out_dir`` was checked before the evaluation: if it was filled since, the
+        results go to ``NAME-2`` (:func:`uascollab.outdir.atomic_output_dir`).
 
     Returns
     -------
@@ -211,6 +215,6 @@ def write_evaluation(result: EvaluationResult, out_dir: str | Path, *, force: bo
         As :func:`check_output_dir`.
     """
     out = Path(out_dir)
-    with outdir.atomic_output_dir(out, force=force) as tmp:
+    with outdir.atomic_output_dir(out, force=force, late=late) as tmp:
         _write_all(result, tmp)
     return out

@@ -228,8 +228,10 @@ def workplace_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike]
             raise ReportError(f"{role} workstation {name!r} is not in workstations")
     side = 6.0 if max(n_x, n_y) <= 60 else 8.0
     with style():
-        fig, axes = new_figure(1, 1, width=side * min(1.0, n_x / n_y) + 1.0,
-                               height=side * min(1.0, n_y / n_x) + 0.4)
+        # at least 4 x 3.2 inches: a 3000 x 200 map gave a 0.9-inch-high figure whose
+        # title and ticks overlapped and whose map was not visible
+        fig, axes = new_figure(1, 1, width=max(4.0, side * min(1.0, n_x / n_y) + 1.0),
+                               height=max(3.2, side * min(1.0, n_y / n_x) + 0.9))
         ax = axes[0, 0]
         draw_map(ax, obs, ws, label_all=len(ws) <= 60)
         for role, name in marks:
@@ -244,7 +246,8 @@ def workplace_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike]
             # anchored beside the axes was cut at the figure's right edge on a tall map,
             # and one outside on the right pushed the y label out of the figure there
             handles, labels = ax.get_legend_handles_labels()
-            fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4),
-                       fontsize=7, framealpha=0.85)
+            per_row = max(1, int(fig.get_size_inches()[0] / 1.6))  # ~1.6 in an entry
+            fig.legend(handles, labels, loc="outside lower center",
+                       ncols=min(len(labels), 4, per_row), fontsize=7, framealpha=0.85)
         ax.set_title(title or f"workplace {n_x} x {n_y} cells")
     return finish(fig, path)

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 __all__ = ["referenced_files", "scenario_input_files"]
 
 
-def _map_image(map_path: Path) -> Path | None:
+def map_image(map_path: Path) -> Path | None:
     """The image a ROS map YAML names, or ``None`` (a Moving AI map, or unreadable)."""
     from uascollab.errors import UascollabError
     from uascollab.inputs import read_text_file
@@ -72,7 +72,7 @@ def referenced_files(scenario: Scenario) -> list[Path]:
     if scenario.grid.map is not None:
         map_path = Path(scenario.grid.map)
         found.append(map_path)
-        image = _map_image(map_path)
+        image = map_image(map_path)
         if image is not None:
             found.append(image)
     for vehicle in (scenario.uas, *scenario.fleet):
