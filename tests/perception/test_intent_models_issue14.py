@@ -389,3 +389,20 @@ def test_heading_bank_equals_the_stateless_model(obstacles: bool) -> None:
             want = ref.goal_probabilities(walk[: k + 1, h], ORIGIN, cands[h])
             np.testing.assert_allclose(bank.probabilities(h), want, atol=1e-12)
             np.testing.assert_allclose(every[h, : len(cands[h])], want, atol=1e-12)
+
+
+def test_bench_perception_says_when_no_model_asked_for_has_a_bank(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import argparse
+
+    from uascollab.bench import perception as bench
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    args = parser.parse_args(["--humans", "2", "--steps", "5", "--repeat", "1",
+                              "--models", "paper,nearest"])
+    assert bench.main(args) == 0
+    out = capsys.readouterr().out
+    assert "online banks: none of the models asked for has one" in out
+    assert "loop ms" not in out  # no empty table

@@ -142,11 +142,16 @@ def main(args: argparse.Namespace) -> int:
         ok = "yes" if t < BUDGET_S else "no"
         out.write(f"{name:16s} {t * 1e3:10.3f} {t / ref:8.3g} {ok:>7s}\n")  # 3 digits: a
         # model 20 times faster than paper printed "0.0"
+    banked = [n for n in BANKED if n in names]
+    if not banked:  # a header with no rows said nothing
+        out.write(f"\nonline banks: none of the models asked for has one ({', '.join(BANKED)} "
+                  "do)\n")
+        return 0
     out.write(f"\nonline banks vs the per-human loop (goal_probabilities on each history), "
               f"{args.humans} humans x 3 candidates, step {args.steps - 1}, median of "
               f"{args.repeat}\n")  # fmt: skip
     out.write(f"{'model':16s} {'loop ms':>10s} {'bank ms':>10s} {'speed-up':>9s} {'< 1 ms':>7s}\n")
-    for name in [n for n in BANKED if n in names]:
+    for name in banked:
         base, new = bank_times(name, args.humans, args.steps, args.repeat)
         ok = "yes" if new < BUDGET_S else "no"
         out.write(f"{name:16s} {base * 1e3:10.3f} {new * 1e3:10.3f} {base / new:9.1f} {ok:>7s}\n")
