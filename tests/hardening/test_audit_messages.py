@@ -85,21 +85,24 @@ def test_a_control_character_in_yaml_names_its_line_and_column(tmp_path: Path) -
         load_scenario(path)
 
 
-def test_run_prints_a_scenario_name_on_one_safe_line(
+def test_names_with_control_characters_are_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """A name with an escape sequence and a NUL reached the terminal raw, and one with
-    newlines split the table's title."""
+    """A scenario name with an escape sequence and a NUL reached the terminal raw in
+    run's table, and a UAS name with them reached per_uas.md; names are shown in tables,
+    figures and files, so control characters in any of them are refused (exit 2)."""
     from uascollab.cli import main
     from uascollab.scenario.embedded import embedded_text
 
     path = tmp_path / "named.yaml"
     path.write_text(embedded_text("paper").replace(
         "name: paper", 'name: "pa\\e[31mper\\a\\0\\nnext"', 1))
-    assert main(["run", str(path), "--no-plots", "--quiet", "--out", str(tmp_path / "o")]) == 0
-    out = capsys.readouterr().out
-    assert "\x1b" not in out and "\x00" not in out and "\x07" not in out
-    assert "pa\\x1b[31mper\\x07\\x00\\nnext (mdp)" in out
+    assert main(["run", str(path), "--no-plots", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    captured = capsys.readouterr()
+    assert "\x1b" not in captured.out + captured.err
+    assert "name: Value error, contains the control character '\\x1b' at position 3" in \
+        captured.err
+    assert not (tmp_path / "o").exists()
 
 
 def test_an_empty_uas_list_names_the_field_and_its_line(tmp_path: Path) -> None:
@@ -120,3 +123,38 @@ def test_an_empty_uas_list_names_the_field_and_its_line(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=rf"empty\.yaml:{line}: uas: .*an empty list: a "
                                             r"fleet needs at least one vehicle"):
         load_scenario(path)
+
+
+def test_a_fleet_vehicle_is_named_as_written_and_a_start_breaking_rule5_is_refused(
+    tmp_path: Path,
+) -> None:
+    """A fleet UAS's problem was reported as fleet[1] at the scenario's name line (the
+    user wrote uas[1] further down); three UAS at one workstation (M_U = 3) were valid and
+    every run was a rule5_violation from step 0 (an audit)."""
+    from uascollab.errors import ScenarioError
+    from uascollab.scenario import load_scenario
+    from uascollab.scenario.embedded import embedded_text
+
+    text = embedded_text("paper-fleet")
+    assert text.count("{name: uas-b,") == 1
+    bad = tmp_path / "empty_name.yaml"
+    bad.write_text(text.replace("{name: uas-b,", "{name: '',"))
+    line = text[: text.index("{name: uas-b,")].count("\n") + 1
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(bad)
+    msg = str(err.value)
+    assert f"empty_name.yaml:{line}: uas[1].name: String should have at least 1" in msg, msg
+    assert "fleet[" not in msg
+    crowded = tmp_path / "crowded.yaml"
+    three = (text.replace("uas: {21: 1, 23: 1, 12: 1}", "uas: {21: 3}")
+             .replace("start: 23, goal: 22", "start: 21, goal: 22")
+             .replace("start: 12, goal: 19", "start: 21, goal: 19"))
+    assert three.count("start: 21") == 3
+    crowded.write_text(three)
+    with pytest.raises(ScenarioError, match=r"petri\.marking\.uas\.21: the initial marking "
+                                            r"already breaks Rule 5 \(Eq\. 10\) at 21: M_U = 3"):
+        load_scenario(crowded)
+    two = tmp_path / "two.yaml"  # two UAS at one workstation: allowed (M_U + M_H = 2)
+    two.write_text(text.replace("uas: {21: 1, 23: 1, 12: 1}", "uas: {21: 2, 12: 1}")
+                   .replace("start: 23, goal: 22", "start: 21, goal: 22"))
+    assert len(load_scenario(two).vehicles) == 3

@@ -336,9 +336,11 @@ def test_validate_never_prints_a_files_escape_sequences(
     assert "{name: uas-a," in text
     f = tmp_path / "fleet.yaml"
     f.write_text(text.replace("{name: uas-a,", '{name: "u\\e[2J1",'))
-    assert main(["validate", str(f)]) == 0
-    out = capsys.readouterr().out
-    assert "\x1b" not in out and "u\\x1b[2J1 21 -> 22" in out
+    # control characters in a name are now refused, and the message is escaped too
+    assert main(["validate", str(f)]) == 2
+    captured = capsys.readouterr()
+    out = captured.out + captured.err
+    assert "\x1b" not in out and "contains the control character '\\x1b'" in out
 
 
 def _help_text(argv: list[str], capsys: pytest.CaptureFixture[str], script: Path | None = None

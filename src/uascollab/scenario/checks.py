@@ -9,10 +9,13 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
+import numpy as np
+
 from uascollab.control.config import MIN_TICKS_PER_STEP, ticks_every_step
 from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
 from uascollab.humans.social_force import substep_count
 from uascollab.petri import PetriNet
+from uascollab.petri.marking import rule5_mask
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
 from uascollab.scenario.schema import MAX_CONTROL_RATE_HZ, Scenario
 from uascollab.workplace import Grid, astar
@@ -116,6 +119,13 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
         out.append((("petri",), str(exc), None))
         return out
 
+    m0 = net.initial_marking
+    for bad in np.flatnonzero(rule5_mask(np.asarray(m0.human), np.asarray(m0.uas))):
+        place, n_u, n_h = net.places[int(bad)], int(m0.uas[bad]), int(m0.human[bad])
+        out.append((("petri", "marking", "uas", place),
+                    f"the initial marking already breaks Rule 5 (Eq. 10) at {place}: "
+                    f"M_U = {n_u}, M_H = {n_h} (where a UAS is, M_U + M_H <= 2): every run "
+                    f"would start unsafe", n_u))
     starts = Counter(h.start for h in s.humans)
     for p in sorted(places):
         m = s.petri.marking.human.get(p, 0)

@@ -149,10 +149,20 @@ MAX_LISTED_PROBLEMS = 50
 _BASE_60 = re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
 
 
-def _pydantic_problems(err: ValidationError) -> list[tuple[Loc, str, Any, bool]]:
+def _pydantic_problems(err: ValidationError, uas_list: bool = False
+                       ) -> list[tuple[Loc, str, Any, bool]]:
+    """The problems of a validation error. ``uas_list``: the document wrote its vehicles
+    as a ``uas:`` list, which validation reads as ``fleet`` plus a copy of the first
+    vehicle as ``uas``: ``fleet[i]`` is reported as the user wrote it, ``uas[i]`` (it
+    pointed at the scenario's ``name:`` line), and the copy's problems, repeats of
+    ``uas[0]``'s, are left out."""
     out = []
     for e in err.errors(include_url=False):
         loc = tuple(e["loc"])
+        if uas_list and loc[:1] == ("uas",):
+            continue  # the first vehicle's copy: reported as uas[0]
+        if uas_list and loc[:1] == ("fleet",):
+            loc = ("uas", *loc[1:])
         msg = e["msg"]
         value = e.get("input")
         if e["type"] == "extra_forbidden":
@@ -174,8 +184,8 @@ def _kind_text(loc: tuple[int | str, ...]) -> str:
     return format_loc(tuple(-1 if p == "*" else p for p in loc)).replace("[-1]", "[*]")
 
 
-def _pydantic_messages(err: ValidationError, where: Located) -> list[str]:
-    return summarise_problems(_pydantic_problems(err), where)
+def _pydantic_messages(err: ValidationError, where: Located, uas_list: bool = False) -> list[str]:
+    return summarise_problems(_pydantic_problems(err, uas_list), where)
 
 
 def summarise_problems(
@@ -252,7 +262,8 @@ def scenario_from_document(
         try:
             scenario = Scenario.model_validate(doc, context={"base_dir": base_dir})
         except ValidationError as exc:
-            raise ScenarioError(_pydantic_messages(exc, where)) from None
+            uas_list = isinstance(doc.get("uas"), list | tuple) and bool(doc.get("uas"))
+            raise ScenarioError(_pydantic_messages(exc, where, uas_list)) from None
     for w in caught:  # name the file in the one deprecation message
         if issubclass(w.category, ScenarioFormatWarning):
             warnings.warn(f"{source}: {w.message}", ScenarioFormatWarning, stacklevel=2)

@@ -13,6 +13,7 @@ import warnings
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -69,7 +70,20 @@ PosInt = Annotated[StrictInt, Field(ge=1, le=MAX_INT)]
 Count = Annotated[StrictInt, Field(ge=0, le=MAX_INT)]
 Coord = Annotated[StrictInt, Field(ge=-MAX_COORD, le=MAX_COORD)]
 Cell = tuple[Coord, Coord]
-NodeId = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
+def _printable_name(value: str) -> str:
+    """Refuse control characters in a name: names go into terminal tables, Markdown,
+    figures, Parquet columns and JSON keys (an escape sequence or a NUL in a UAS name
+    reached the terminal and ``per_uas.md`` raw; a newline split a table row)."""
+    for i, ch in enumerate(value):
+        if not ch.isprintable():
+            raise ValueError(f"contains the control character {ch!r} at position {i + 1}; "
+                             "names are shown in tables, figures and files: use printable "
+                             "characters")
+    return value
+
+
+NodeId = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS),
+                   AfterValidator(_printable_name)]
 PathText = Annotated[str, Field(min_length=1, max_length=MAX_PATH_CHARS)]
 
 
@@ -388,7 +402,8 @@ class Scenario(_Model):
     """A complete scenario: grid, obstacles, workstations, Petri net, humans, UAS, and
     the stage blocks ``clock``, ``perception``, ``planner``, ``safety``."""
 
-    name: str = Field("unnamed", max_length=MAX_NAME_CHARS)
+    name: Annotated[str, AfterValidator(_printable_name)] = Field(
+        "unnamed", max_length=MAX_NAME_CHARS)
     description: str = Field("", max_length=MAX_TEXT_CHARS)
     seed: StrictInt = Field(0, ge=0, le=MAX_RUN_SEED,
                            description="seed of every random draw (an int64)")
