@@ -68,12 +68,15 @@ def test_animation_colours_legend_colour_bar_and_goal(tmp_path: Path) -> None:
                                     goal=WS["2"], start=WS["1"], **common)
     with Image.open(out) as im:
         frame = np.asarray(im.convert("RGB"), dtype=float)
-    for i in range(2):  # each human in their colour (marker and legend)
-        assert _near(frame, human_colour(i)) > 20
-    assert _near(frame, GOAL_COLOUR) > 20  # the goal star
+    for i in range(2):  # each human in their colour (marker and legend); the start
+        # marker no longer shares human 0's green, so fewer such pixels at 60 dpi
+        assert _near(frame, human_colour(i)) > 8
+    # the goal star (and its legend entry): gold, antialiased at 60 dpi (it was human
+    # 2's purple, whose dots counted too)
+    assert _near(frame, GOAL_COLOUR, tol=40) > 10
     with Image.open(bare) as im:
         bare_frame = np.asarray(im.convert("RGB"), dtype=float)
-    assert _near(bare_frame, GOAL_COLOUR) < _near(frame, GOAL_COLOUR)
+    assert _near(bare_frame, GOAL_COLOUR, tol=40) < _near(frame, GOAL_COLOUR, tol=40)
     # the colour bar: a column of the heat colour map's purples right of the axes
     strong = np.asarray([0.45, 0.1, 0.65]) * 255 * 0.8 + 255 * 0.2
     right = frame[:, int(frame.shape[1] * 0.88):]

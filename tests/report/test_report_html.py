@@ -187,6 +187,29 @@ def test_verdict_and_groups() -> None:
     page = html.render_report(title="t", metrics=METRICS, figures={}, animation=None)
     first = page.index('<p class="verdict">')
     assert first < page.index("<table")
-    assert "Reached the goal in 23 steps; minimum separation 2.35 m." in page
+    # the headline gives the separation as the table does (4 digits; it gave 3)
+    assert "Reached the goal in 23 steps; minimum separation 2.346 m." in page
+    line, ok = html.verdict({"status": "tracking_failure", "steps": 20,
+                             "tracking_status": "ground_contact"})
+    assert line.startswith("The flight failed: the UAS went below the floor in 20 steps")
+    assert not ok
     heads = [g for g in html.GROUPS if f'scope="rowgroup">{g}<' in page]
     assert heads == ["outcome", "safety", "other"]
+
+
+def test_fig8_shows_the_first_walk_only() -> None:
+    """h6 walked 35 -> 22 then 22 -> 34; Fig. 8 draws the first walk's desired paths, and
+    its dots included the second walk's nine cells (an audit)."""
+    from uascollab.sim.artifacts import first_walk_steps
+
+    origins = ["", "", "35", "35", "35", "", "22", "22", "", "35"]
+    assert first_walk_steps(origins, "35").tolist() == [
+        False, False, True, True, True, False, False, False, False, False]
+    assert not first_walk_steps(["", ""], "35").any()
+
+
+def test_start_and_goal_markers_have_colours_no_human_has() -> None:
+    from uascollab.report._maps import GOAL_COLOUR, START_COLOUR
+    from uascollab.report._style import HUMAN_COLOURS, UAS_COLOUR
+
+    assert {START_COLOUR, GOAL_COLOUR}.isdisjoint({*HUMAN_COLOURS, UAS_COLOUR})

@@ -31,8 +31,10 @@ from uascollab.report._style import (
     style,
 )
 
-START_COLOUR = "#2ca02c"
-GOAL_COLOUR = "#9467bd"
+# Not among HUMAN_COLOURS (they were humans 1 and 2's green and purple: only the marker
+# shapes told the UAS's start and goal from those humans).
+START_COLOUR = "black"
+GOAL_COLOUR = "#ffd700"  # gold, drawn with a black edge where it is a marker
 ORIGIN_COLOUR = "#444444"  # Fig. 8: distinct from every candidate colour
 
 

@@ -156,13 +156,17 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
         "step_budget_exhausted": f"Did not reach the goal: step budget spent{n}",
         "unsafe": f"Unsafe run (collision, obstacle or Rule 5){n}",
         "numerical_failure": f"Numerical failure of the tracking{n}",
-        "tracking_failure": f"The flight failed: below the floor or off its path{n}",
+        "tracking_failure": {
+            "ground_contact": f"The flight failed: the UAS went below the floor{n}",
+            "off_track": f"The flight failed: the UAS was more than a cell off its path{n}",
+        }.get(str(metrics.get("tracking_status")),
+              f"The flight failed: below the floor or off its path{n}"),
         "completed": f"Every UAS of the fleet reached its goal{n}",
     }.get(status, f"Ended with status {status}{n}")
     parts = [what]
     sep = metrics.get("min_separation_m")
     if isinstance(sep, int | float) and not isinstance(sep, bool) and math.isfinite(sep):
-        parts.append(f"minimum separation {sep:.3g} m")
+        parts.append(f"minimum separation {format_value(sep)} m")  # as the table shows it
     v = metrics.get("rule5_violations")
     if isinstance(v, int) and not isinstance(v, bool):
         parts.append("no Rule-5 violations" if v == 0 else _plural(v, "Rule-5 violation"))

@@ -19,10 +19,12 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+from numpy.typing import NDArray
 
 from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 from uascollab.scenario import workstation_cells
 from uascollab.sim.monitor import continuous_separation_m, step_safety
+from uascollab.sim.outcome import COLLISION_DISTANCE_M
 from uascollab.sim.result import SimResult
 from uascollab.workplace import ACTIONS, astar
 
@@ -170,9 +172,27 @@ def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return n_x_values, n_tau_values, counts
 
 
+def first_walk_steps(origins: list[str], origin: str) -> NDArray[np.bool_]:
+    """The steps of a human's first walk, from its per-step walk origins (``""`` while
+    not walking): the first unbroken run of steps walking from ``origin``.
+
+    Fig. 8 draws the desired paths of the first walk only; its dots were every walking
+    step, so a second walk's positions looked like strays on the way to the first goal.
+
+    >>> first_walk_steps(["", "35", "35", "", "22", "22"], "35").tolist()
+    [False, True, True, False, False, False]
+    """
+    walking = np.array([o == origin for o in origins], dtype=bool)
+    if walking.any():
+        first = int(np.argmax(walking))
+        after = np.flatnonzero(~walking[first:])
+        walking[first + (int(after[0]) if len(after) else len(walking)):] = False
+    return walking
+
+
 def write_figures(result: SimResult, out: Path,
                   progress: Callable[[str], None] | None = None,
-                  collision_distance: float = 0.5) -> dict[str, Path]:
+                  collision_distance: float = COLLISION_DISTANCE_M) -> dict[str, Path]:
     """Write the paper's figures and the separation over time (with ``collision_distance``,
     metres, drawn) for a run; returns caption -> PNG path."""
     import matplotlib
@@ -213,7 +233,7 @@ def write_figures(result: SimResult, out: Path,
             continue
         leg = legs[0]
         paths = {c: astar(grid, ws[leg.origin], ws[c]) for c in leg.candidates}
-        walking = np.array([row[h] != "" for row in result.human_origin])
+        walking = first_walk_steps([row[h] for row in result.human_origin], leg.origin)
         actual = result.human_cells[walking, h] if walking.any() else result.human_cells[:, h]
         humans.append(HumanPaths(spec.name, leg.origin, paths, actual, colour=human_colour(h)))
     if humans:
