@@ -457,3 +457,13 @@ def test_validate_lists_every_uas_route(capsys):
     assert main(["validate", "paper-fleet"]) == 0
     out = capsys.readouterr().out
     assert "3 UAS: uas-a 21 -> 22, uas-b 23 -> 22, uas-c 12 -> 19" in out
+
+
+def test_campaign_totals_include_the_fleet_blocked_steps_and_path_length(paper_fleet):
+    """docs/fleet.md's campaign table had rows (UAS-steps blocked by the fleet, the mean
+    path length) that summarise_runs did not produce (an audit)."""
+    out = fleet_campaign(paper_fleet, 3)
+    rows, s = out["runs"], out["summary"]
+    assert s["fleet_blocked_steps"] == sum(int(r["fleet_stalls"]) for r in rows)
+    assert s["sum_path_length_mean_m"] == pytest.approx(
+        sum(r["sum_path_length_m"] for r in rows) / len(rows))

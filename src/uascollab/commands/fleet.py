@@ -28,7 +28,7 @@ TABLE_KEYS = (
     "collision_distance_m",
     "rule5_violations", "runs_rule5_binding", "mns_intrusions", "min_human_uas_separation_m",
     "min_uas_uas_separation_m", "makespan_median_steps", "makespan_min_steps",
-    "makespan_max_steps", "fleet_promotions",
+    "makespan_max_steps", "fleet_promotions", "fleet_blocked_steps", "sum_path_length_mean_m",
 )
 
 

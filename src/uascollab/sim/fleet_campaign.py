@@ -139,5 +139,11 @@ def summarise_runs(rows: list[dict[str, Any]],
         "makespan_min_steps": int(min(spans)) if spans else None,
         "makespan_max_steps": int(max(spans)) if spans else None,
         "fleet_promotions": total("fleet_promotions"),
+        # UAS-steps at which the fleet kept a UAS from moving (docs/fleet.md's table)
+        "fleet_blocked_steps": total("fleet_stalls"),
+        "sum_path_length_mean_m": (float(np.mean([x["sum_path_length_m"] for x in rows
+                                                  if x["sum_path_length_m"] is not None]))
+                                   if any(x["sum_path_length_m"] is not None for x in rows)
+                                   else None),
     }
     return summary
