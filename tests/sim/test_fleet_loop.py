@@ -467,3 +467,19 @@ def test_campaign_totals_include_the_fleet_blocked_steps_and_path_length(paper_f
     assert s["fleet_blocked_steps"] == sum(int(r["fleet_stalls"]) for r in rows)
     assert s["sum_path_length_mean_m"] == pytest.approx(
         sum(r["sum_path_length_m"] for r in rows) / len(rows))
+
+
+def test_an_unfinished_run_names_the_shield_holds_that_stalled_it() -> None:
+    """warehouse-fleet seed 35 deadlocks by the stall rule: uas-5 hovered, held by the
+    shield 46 times near a picker; the campaign's explanation left the holds out (an
+    audit), although docs/fleet.md gives them as the cause of these deadlocks."""
+    from uascollab.scenario import load_embedded
+    from uascollab.sim.fleet_loop import simulate_fleet_scenario
+
+    out = fleet_campaign(load_embedded("warehouse-fleet"), 1, seed=35)
+    assert out["summary"]["deadlock"] == 1
+    held = out["unfinished"][0]["uas"]
+    run = simulate_fleet_scenario(load_embedded("warehouse-fleet"), seed=35)
+    for name, why in held.items():
+        assert why["shield_holds"] == run.per_uas[name]["shield_holds"]
+    assert any(why["shield_holds"] > 0 for why in held.values())

@@ -81,7 +81,11 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
                 held[n] = {"status": u["status"], "departed": u["departed"],
                            "plan_status": plan.status if plan else None,
                            "fleet_blocked": bool(plan.fleet_blocked) if plan else None,
-                           "rule5_goal_blocked_steps": u["rule5_goal_blocked_steps"]}
+                           "rule5_goal_blocked_steps": u["rule5_goal_blocked_steps"],
+                           # the MNS / reachable-set shield's holds: the cause of the
+                           # warehouse's stall deadlocks (docs/fleet.md), not recorded
+                           "shield_holds": u.get("shield_holds"),
+                           "rule5_holds": u.get("rule5_holds")}
             unfinished.append({"seed": s, "status": r.status, "steps": r.metrics["steps"],
                                "uas": held})
         if on_run is not None:
