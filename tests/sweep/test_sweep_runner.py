@@ -192,3 +192,21 @@ def test_embedded_scenario_digest_is_kept_and_checked(
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     again = run_sweep("paper", tmp_path, runs=2, workers=1, run_fn=wl.det_run)
     assert (again.resumed, again.skipped) == (True, 2)
+
+
+def test_randint_is_recorded_with_whole_bounds_and_old_manifests_resume(
+    tmp_path: Path,
+) -> None:
+    """The manifest said ``randint(100.0,200.0)`` for ``randint(100,200)``; it now keeps
+    the integers, and a manifest in the old form still resumes as the same sweep."""
+    vary = ["humans.*.departure_step=randint(0,4)"]
+    run_sweep("paper", tmp_path, runs=2, vary=vary, workers=1, run_fn=wl.det_run)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["command"]["vary"] == ["humans.*.departure_step=randint(0,4)"]
+    manifest["command"]["vary"] = ["humans.*.departure_step=randint(0.0,4.0)"]
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    again = run_sweep("paper", tmp_path, runs=2, vary=vary, workers=1, run_fn=wl.det_run)
+    assert (again.resumed, again.skipped) == (True, 2)
+    with pytest.raises(SweepError, match="different sweep.*vary"):
+        run_sweep("paper", tmp_path, runs=2, vary=["humans.*.departure_step=randint(0,5)"],
+                  workers=1, run_fn=wl.det_run)

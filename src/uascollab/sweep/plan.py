@@ -9,6 +9,7 @@ identified by ``(run_index, planner)``, equivalently ``(seed, planner)``.
 from __future__ import annotations
 
 import hashlib
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -217,8 +218,24 @@ class SweepConfig:
         return out
 
 
+_LEGACY_RANDINT = re.compile(r"=randint\((-?\d+)\.0,(-?\d+)\.0\)$")
+
+
+def _current_vary(vary: Any) -> Any:
+    """A manifest's ``vary`` list in today's canonical text.
+
+    Manifests written by earlier versions stored ``randint(a,b)`` as ``randint(a.0,b.0)``; such a
+    sweep still resumes.
+    """
+    if not isinstance(vary, list):
+        return vary
+    return [_LEGACY_RANDINT.sub(r"=randint(\1,\2)", v) if isinstance(v, str) else v
+            for v in vary]
+
+
 def identity_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
     """Human-readable lines naming each field that differs between two identities."""
+    old = {**old, "vary": _current_vary(old.get("vary"))} if "vary" in old else old
     keys = list(dict.fromkeys([*old.keys(), *new.keys()]))
     return [f"{k}: {old.get(k)!r} != {new.get(k)!r}" for k in keys if old.get(k) != new.get(k)]
 

@@ -99,7 +99,9 @@ class VarySpec:
 
     def canonical(self) -> str:
         """A normalised ``NAME=kind(...)`` text: equal for equal options."""
-        if self.kind in ("uniform", "normal", "randint"):
+        if self.kind == "randint":  # whole-number bounds, as written
+            args = ",".join(str(int(p)) for p in self.params)
+        elif self.kind in ("uniform", "normal"):
             args = ",".join(repr(p) for p in self.params)
         else:
             args = ",".join(repr(v) for v in self.values)
