@@ -83,6 +83,7 @@ def test_head_on_corridor_is_a_deadlock() -> None:
     assert (a[-1] >= 0).all() and (b[-1] >= 0).all()  # neither landed
     assert np.abs(a - b).max(axis=1).min() >= 2  # never closer than the separation
     assert r.metrics["deadlock_reason"] == "fleet" and r.metrics["steps"] < 60
+    assert sorted(r.metrics["deadlock_uas"]) == ["a", "b"]  # both held head-on
     assert statuses(r) == {"a": "deadlock", "b": "deadlock"} and r.status == "deadlock"
 
 
@@ -96,6 +97,7 @@ def test_rule5_hold_forever_is_a_stall_deadlock() -> None:
     d = np.abs(c[c[:, 0] >= 0] - goal).max(axis=1)
     assert (d[-31:] >= d[:-30].min()).all()
     assert r.metrics["deadlock_reason"] == "stall"
+    assert r.metrics["deadlock_uas"] == ["c"]  # the one held at its goal, not a or b
     assert statuses(r) == {"a": "reached_goal", "b": "reached_goal", "c": "deadlock"}
     assert r.status == "deadlock"
 

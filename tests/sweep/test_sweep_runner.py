@@ -207,6 +207,6 @@ def test_randint_is_recorded_with_whole_bounds_and_old_manifests_resume(
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     again = run_sweep("paper", tmp_path, runs=2, vary=vary, workers=1, run_fn=wl.det_run)
     assert (again.resumed, again.skipped) == (True, 2)
-    with pytest.raises(SweepError, match="different sweep.*vary"):
+    with pytest.raises(SweepError, match=r"different sweep.*vary"):
         run_sweep("paper", tmp_path, runs=2, vary=["humans.*.departure_step=randint(0,5)"],
                   workers=1, run_fn=wl.det_run)

@@ -132,6 +132,10 @@ class FleetLoop:
         #: What ended the run as a deadlock: ``"fleet"`` (the fleet planner's rule) or
         #: ``"stall"`` (the single loop's stall rule, :class:`StallDetector`, on a UAS).
         self.deadlock_reason: str | None = None
+        #: The UAS the deadlock is about: for ``"stall"`` those whose stall rule fired,
+        #: for ``"fleet"`` every UAS not yet arrived at the deadlock step (none of them
+        #: got closer to its goal for ``deadlock_after`` steps, the fleet's rule).
+        self.deadlock_uas: list[str] = []
         self.stall = {n: StallDetector() for n in self.names}
         self.done = False
         self.rule5_steps = 0
@@ -197,6 +201,7 @@ class FleetLoop:
             goal = self.cells[self.vehicles[n].goal]
             if self.stall[n].update(float(octile_distance(cell, goal)), obs.marking):
                 self.deadlock, self.deadlock_reason = True, "stall"
+                self.deadlock_uas.append(n)
         if self.deadlock:
             self.done = True
         elif not self.air and not self.pending:
@@ -263,6 +268,8 @@ class FleetLoop:
             self.steps.append(step)
             if step.deadlock:
                 self.deadlock, self.deadlock_reason = True, "fleet"
+                self.deadlock_uas = [n for n in step.order
+                                     if step.plans[n].status != "arrived"]
                 self.done = True
                 return step
         self.air = {n: d.next_cell for n, d in decisions.items()}
