@@ -97,6 +97,41 @@ def test_rows_agree_with_a_direct_model_call(tmp_path: Path) -> None:
     assert t["p_true"][i] == pytest.approx(p[cand.index(g)])
 
 
+def test_table_and_ece_follow_each_walker_model_and_fraction(tmp_path: Path) -> None:
+    """Every (walker, model, fraction) row once, in walker-major order, with its own
+    top-1 / NLL / Brier; each summary ECE that of its own candidate rows (the scores
+    are computed for all models of a walker at once, and ECE by grouping)."""
+    from uascollab.evaluation.calibration import expected_calibration_error
+
+    scene = _straight_scene(tmp_path / "straight.txt", seed=2)
+    names = ("paper", "heading", ("flat", _Uniform()))
+    fr = (0.2, 0.6)
+    res = evaluate_intentions(scene, models=names, fractions=fr)
+    t, models = res.table, ["paper", "heading", "flat", "cv-heading", "extrapolation",
+                            UNIFORM]
+    n = res.n_evaluated
+    assert list(t["model"][: len(models) * 2]) == [m for m in models for _ in fr]
+    assert list(t["fraction"][:4]) == [0.2, 0.6, 0.2, 0.6]
+    assert len(np.unique(t["pedestrian"])) == n and len(t["model"]) == n * len(models) * 2
+    c = res.candidates
+    for m in models:
+        for f in fr:
+            rows = (t["model"] == m) & (t["fraction"] == f)
+            assert rows.sum() == n
+            p_true = t["p_true"][rows]
+            np.testing.assert_allclose(t["nll"][rows], -np.log(np.maximum(p_true, 1e-4)))
+            sel = (c["model"] == m) & (c["fraction"] == f)
+            assert sel.sum() == n * 3 and c["hit"][sel].sum() == n  # 3 candidates each
+            np.testing.assert_allclose(np.sort(c["p"][sel][c["hit"][sel] == 1]),
+                                       np.sort(p_true))
+            s = (res.summary["model"] == m) & (res.summary["fraction"] == f)
+            assert res.summary["ece"][s][0] == pytest.approx(
+                expected_calibration_error(c["p"][sel], c["hit"][sel]))
+    # a hard baseline scores 1 where its posterior is 1 on the true goal, else 0 or a share
+    cv = t["model"] == "cv-heading"
+    assert set(np.round(t["top1"][cv], 6)) <= {0.0, 0.5, 1.0 / 3.0, 1.0}
+
+
 def test_parameter_errors(tmp_path: Path) -> None:
     scene = _straight_scene(tmp_path / "straight.txt")
     with pytest.raises(DataError, match="k_range"):

@@ -64,6 +64,7 @@ from numpy.typing import NDArray
 from scipy.special import logsumexp
 
 from uascollab.errors import DataError
+from uascollab.evaluation.calibration import expected_calibration_error
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
 from uascollab.humans.recordings import RecordingWarning, check_gaps, frame_step_note
@@ -903,8 +904,6 @@ def evaluate_intentions(
     PerceptionError
         For an unknown model name or parameter.
     """
-    from uascollab.evaluation.calibration import expected_calibration_error
-
     fr = np.asarray(fractions, dtype=np.float64)
     if fr.ndim != 1 or len(fr) == 0 or np.any(~(fr > 0)) or np.any(fr > 1):
         raise DataError(f"fractions must be a non-empty list in (0, 1], got {list(fractions)}")
@@ -1005,43 +1004,9 @@ def evaluate_intentions(
         "extrapolation": ExtrapolationIntention(grid),
         UNIFORM: UniformIntention(grid),
     }
-    rows: dict[str, list[NDArray[Any]]] = {c: [] for c in _TABLE_COLUMNS}
-    cand_rows: dict[str, list[NDArray[Any]]] = {c: [] for c in ("model", "fraction", "p", "hit")}
-    n_f = len(fr)
-    for done, leg in enumerate(legs, start=1):
-        n_obs = _prefix_rows(len(leg.track), fr)
-        n_g = leg.goals.shape[0]
-        hit = np.zeros((n_f, n_g))
-        hit[:, leg.true_index] = 1.0
-        for name, model in every.items():
-            p = prefix_probabilities(model, leg.track, leg.origin, leg.goals)[n_obs - 1]
-            rows["pedestrian"].append(np.full(n_f, leg.pid, dtype=np.int64))
-            rows["fraction"].append(fr)
-            rows["model"].append(np.full(n_f, name, dtype=object))
-            rows["n_observed"].append(n_obs)
-            rows["n_goals"].append(np.full(n_f, n_g, dtype=np.int64))
-            rows["start_region"].append(np.full(n_f, leg.start_region, dtype=np.int64))
-            rows["goal_region"].append(np.full(n_f, leg.goal_region, dtype=np.int64))
-            rows["p_true"].append(p[:, leg.true_index])
-            rows["top1"].append(top1_scores(p, leg.true_index))
-            rows["nll"].append(nll_scores(p, leg.true_index))
-            rows["brier"].append(brier_scores(p, leg.true_index))
-            rows["label_margin_m"].append(np.full(n_f, leg.label_margin_m))
-            cand_rows["model"].append(np.full(p.size, name, dtype=object))
-            cand_rows["fraction"].append(np.repeat(fr, n_g))
-            cand_rows["p"].append(p.ravel())
-            cand_rows["hit"].append(hit.ravel())
-        if progress is not None:
-            progress(done, len(legs))
-    table = {c: np.concatenate(v) for c, v in rows.items()}
-    table["model"] = table["model"].astype(str)
-    candidates = {c: np.concatenate(v) for c, v in cand_rows.items()}
-    candidates["model"] = candidates["model"].astype(str)
+    table, candidates = _score_legs(legs, every, fr, progress)
     summary = summarise(table, tuple(every), fr)
-    summary["ece"] = np.array([
-        expected_calibration_error(*_cand_sel(candidates, m, f))
-        for m, f in zip(summary["model"], summary["fraction"], strict=True)
-    ])  # fmt: skip
+    summary["ece"] = _ece_per_cell(candidates, summary["model"], summary["fraction"], fr)
     region_pids = len(train_pids)
     protocol = (
         "goal regions: k-means on the start/end points of "
@@ -1089,11 +1054,78 @@ _TABLE_COLUMNS = (
 )  # fmt: skip
 
 
-def _cand_sel(
-    candidates: Mapping[str, NDArray[Any]], model: str, fraction: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    sel = (candidates["model"] == model) & np.isclose(candidates["fraction"], fraction)
-    return candidates["p"][sel], candidates["hit"][sel]
+def _score_legs(
+    legs: Sequence[_Leg],
+    every: Mapping[str, Any],
+    fr: NDArray[np.float64],
+    progress: Callable[[int, int], None] | None,
+) -> tuple[dict[str, NDArray[Any]], dict[str, NDArray[Any]]]:
+    """The per-pedestrian table and the per-candidate rows of every model on ``legs``.
+
+    Rows are walker-major, then model (in ``every``'s order), then fraction; each
+    walker's posteriors of every model are one ``(n_models, n_fractions, n_goals)``
+    array, scored in one call per metric.
+    """
+    names = list(every)
+    n_m, n_f = len(names), len(fr)
+    rows: dict[str, list[NDArray[Any]]] = {c: [] for c in _TABLE_COLUMNS}
+    cand_rows: dict[str, list[NDArray[Any]]] = {c: [] for c in ("model", "fraction", "p", "hit")}
+    model_of_row = np.repeat(np.arange(n_m), n_f)
+    for done, leg in enumerate(legs, start=1):
+        n_obs = _prefix_rows(len(leg.track), fr)
+        n_g = leg.goals.shape[0]
+        p = np.stack([prefix_probabilities(model, leg.track, leg.origin, leg.goals)[n_obs - 1]
+                      for model in every.values()]).reshape(n_m * n_f, n_g)  # fmt: skip
+        rows["pedestrian"].append(np.full(n_m * n_f, leg.pid, dtype=np.int64))
+        rows["model"].append(model_of_row)
+        rows["fraction"].append(np.tile(fr, n_m))
+        rows["n_observed"].append(np.tile(n_obs, n_m))
+        rows["n_goals"].append(np.full(n_m * n_f, n_g, dtype=np.int64))
+        rows["start_region"].append(np.full(n_m * n_f, leg.start_region, dtype=np.int64))
+        rows["goal_region"].append(np.full(n_m * n_f, leg.goal_region, dtype=np.int64))
+        rows["p_true"].append(p[:, leg.true_index])
+        rows["top1"].append(top1_scores(p, leg.true_index))
+        rows["nll"].append(nll_scores(p, leg.true_index))
+        rows["brier"].append(brier_scores(p, leg.true_index))
+        rows["label_margin_m"].append(np.full(n_m * n_f, leg.label_margin_m))
+        hit = np.zeros((n_m * n_f, n_g))
+        hit[:, leg.true_index] = 1.0
+        cand_rows["model"].append(np.repeat(model_of_row, n_g))
+        cand_rows["fraction"].append(np.repeat(np.tile(fr, n_m), n_g))
+        cand_rows["p"].append(p.ravel())
+        cand_rows["hit"].append(hit.ravel())
+        if progress is not None:
+            progress(done, len(legs))
+    table = {c: np.concatenate(v) for c, v in rows.items()}
+    table["model"] = np.asarray(names)[table["model"]]
+    candidates = {c: np.concatenate(v) for c, v in cand_rows.items()}
+    candidates["model"] = np.asarray(names)[candidates["model"]]
+    return table, candidates
+
+
+def _ece_per_cell(
+    candidates: Mapping[str, NDArray[Any]],
+    models: NDArray[Any],
+    fractions: NDArray[np.float64],
+    fr: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """:func:`expected_calibration_error` of each ``(models[i], fractions[i])`` cell over
+    the candidate rows (one stable sort instead of a scan of every row per cell)."""
+    names, m_code = np.unique(np.asarray(candidates["model"]), return_inverse=True)
+    f_code = np.abs(candidates["fraction"][:, None] - fr[None]).argmin(axis=1)
+    code = m_code.ravel() * len(fr) + f_code
+    order = np.argsort(code, kind="stable")
+    bounds = np.searchsorted(code[order], np.arange(len(names) * len(fr) + 1))
+    out = []
+    for m, f in zip(models, fractions, strict=True):
+        i = int(np.searchsorted(names, m))
+        if i < len(names) and names[i] == m:
+            c = i * len(fr) + int(np.abs(fr - f).argmin())
+            sel = order[bounds[c]:bounds[c + 1]]
+        else:
+            sel = order[:0]
+        out.append(expected_calibration_error(candidates["p"][sel], candidates["hit"][sel]))
+    return np.array(out)
 
 
 def summarise(
