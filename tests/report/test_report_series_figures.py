@@ -158,8 +158,12 @@ def test_xy_tracking_dashed_desired_and_actual(tmp_path: Path) -> None:
     t = np.linspace(0.0, 10.0, 201)
     r_d = np.column_stack([6 + t, 15 - 0.5 * t, np.ones_like(t)])
     r = r_d + 0.02 * np.sin(t)[:, None]
+    r[150:, 2] = -0.3  # sinks below the floor
     fig = figures.xy_tracking_figure(t, r, r_d, path=tmp_path / "x.png")
-    assert len(fig.axes) == 2
+    assert len(fig.axes) == 3  # x, y and the altitude with the floor
+    floor = [ln for ln in fig.axes[2].lines if ln.get_linestyle() == ":"]
+    assert len(floor) == 1 and set(floor[0].get_ydata()) == {0.0}
+    assert min(fig.axes[2].get_ylim()) < -0.3  # the dip below the floor is in view
     for i, ax in enumerate(fig.axes):
         dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
         solid = [ln for ln in ax.lines if ln.get_linestyle() == "-"]
@@ -167,7 +171,7 @@ def test_xy_tracking_dashed_desired_and_actual(tmp_path: Path) -> None:
         np.testing.assert_allclose(dashed[0].get_ydata(), r_d[:, i])
         np.testing.assert_allclose(solid[0].get_ydata(), r[:, i])
         assert "(m)" in ax.get_ylabel()
-    assert fig.axes[1].get_xlabel() == "t (s)"
+    assert fig.axes[2].get_xlabel() == "t (s)"
     png_pixels(tmp_path / "x.png")
     with pytest.raises(ReportError, match="r_d"):
         figures.xy_tracking_figure(t, r, r_d[:, :2])

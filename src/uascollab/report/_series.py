@@ -225,7 +225,12 @@ def actions_figure(k: ArrayLike, actions: ArrayLike, *,
 
 def xy_tracking_figure(t: ArrayLike, r: ArrayLike, r_d: ArrayLike, *,
                        path: Path | str | None = None) -> Figure:
-    """Fig. 12: the UAS's ``x`` and ``y`` against ``t``, desired (dashed) and actual.
+    """Fig. 12: the UAS's ``x`` and ``y`` against ``t``, desired (dashed) and actual; and
+    its altitude ``z`` with the floor.
+
+    The paper's Fig. 12 has ``x`` and ``y``; the third panel shows what they cannot: a
+    flight that sinks below the floor (``z < 0``, the ``ground_contact`` of
+    :func:`uascollab.sim.outcome.flight_status`) is seen crossing the red dotted line.
 
     Parameters
     ----------
@@ -241,20 +246,23 @@ def xy_tracking_figure(t: ArrayLike, r: ArrayLike, r_d: ArrayLike, *,
     Returns
     -------
     Figure
-        Two axes (x, y), each with a dashed desired line and a solid actual line.
+        Three axes (x, y, z), each with a dashed desired line and a solid actual line;
+        the z axis also has the floor ``z = 0`` (dotted).
     """
     tt = as_array(t, "t", ndim=1)
     rr = as_array(r, "r", ndim=2, shape=(tt.size, 3))
     rd = as_array(r_d, "r_d", ndim=2, shape=(tt.size, 3))
     with style():
-        fig, axes = new_figure(2, 1, width=5.5, height=4.6, sharex=True)
-        for i, comp in enumerate(("x", "y")):
+        fig, axes = new_figure(3, 1, width=5.5, height=6.2, sharex=True)
+        for i, comp in enumerate(("x", "y", "z")):
             ax = axes[i, 0]
             ax.plot(tt, rd[:, i], ls="--", color="black", label=f"desired ${comp}_d$")
             ax.plot(tt, rr[:, i], color=UAS_COLOUR, label=f"actual ${comp}$")
             ax.set_ylabel(f"{comp} (m)")
-            ax.legend(loc="best")
-        axes[1, 0].set_xlabel("t (s)")
+        axes[2, 0].axhline(0.0, ls=":", color="red", label="floor ($z = 0$)")
+        for i in range(3):
+            axes[i, 0].legend(loc="best")
+        axes[2, 0].set_xlabel("t (s)")
         axes[0, 0].set_title("Fig. 12: UAS position, desired and actual")
     return finish(fig, path)
 

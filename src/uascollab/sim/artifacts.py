@@ -278,7 +278,7 @@ def write_figures(result: SimResult, out: Path,
                                        t_ticks=result.t if len(result.t) else None,
                                        separation_ticks=tick_sep))
     if len(result.t):
-        save("Fig. 12: x and y against t", "fig12_xy_tracking.png",
+        save("Fig. 12: x and y against t, and the altitude", "fig12_xy_tracking.png",
              figures.xy_tracking_figure(result.t, result.r, result.r_d))
     return made
 
