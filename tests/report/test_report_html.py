@@ -177,8 +177,10 @@ def test_verdict_and_groups() -> None:
     groups = {k: html.metric_group(k) for k in (
         "status", "min_separation_m", "mns_intrusions", "rule5_violations", "supervisor_holds",
         "tracking_rms_m", "tracking_ms_total", "planner_ms_max", "wall_s", "scenario_sha256",
-        "version", "seed")}
+        "version", "seed", "fidelity", "fidelity_mns_shield", "fidelity_prior_weight")}
     assert groups == {
+        "fidelity": "provenance", "fidelity_mns_shield": "provenance",  # not safety, other
+        "fidelity_prior_weight": "provenance",
         "status": "outcome", "min_separation_m": "safety", "mns_intrusions": "safety",
         "rule5_violations": "safety", "supervisor_holds": "safety",
         "tracking_rms_m": "tracking", "tracking_ms_total": "timing",

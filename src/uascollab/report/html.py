@@ -118,6 +118,8 @@ def metric_group(name: str) -> str:
     """The table group of a metric: outcome, safety, tracking, timing, provenance, other."""
     if name in _OUTCOME:
         return "outcome"
+    if name.startswith("fidelity_"):  # the fidelity's switches, beside ``fidelity``
+        return "provenance"
     if any(w in name for w in _SAFETY_WORDS):
         return "safety"
     if name.startswith("tracking_") and not name.endswith("_ms_total"):
