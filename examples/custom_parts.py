@@ -18,7 +18,6 @@ import yaml
 from uascollab.control import register_controller
 from uascollab.control.controller import FeedbackLinearizationController
 from uascollab.control.gains import lqr_gains
-from uascollab.control.kernel import fl_input
 from uascollab.perception import register_intention_model
 from uascollab.planning import PlanStep, register_planner
 from uascollab.scenario import load_any, load_embedded, scenario_to_document
@@ -58,11 +57,12 @@ class GreedyPlanner:
                         best_cost, best != free, (int(free_cell[0]), int(free_cell[1])))
 
 
-class HeadingIntention:
+class LastStepHeadingIntention:
     """Pr(p'|p) ∝ exp(κ cos θ): θ the angle between the human's last displacement and
-    the direction from its position to candidate p'."""
+    the direction from its position to candidate p' (a simpler cousin of the built-in
+    ``heading`` model; a built-in name cannot be taken, so it has its own)."""
 
-    name = "heading"
+    name = "last-step-heading"
 
     def __init__(self, grid, kappa=4.0):
         self.kappa = float(kappa)
@@ -88,18 +88,17 @@ class LqrFeedbackLinearization:
         q, r = float(config.options.get("q", 10.0)), float(config.options.get("r", 1.0))
         self.fl = FeedbackLinearizationController(
             params.vehicle_params(), lqr_gains(q * np.eye(14), r * np.eye(4)))
-        p = self.fl.params
-        self.args = (self.fl._sparse, p.mass, p.gravity, self.fl.min_thrust, self.fl.min_cos)
 
     def reset(self):
         pass
 
     def step(self, x, z_d, w_d):
-        return fl_input(x, z_d, w_d, *self.args)  # None near a singularity: "singular"
+        # Eq. 43 with these gains; None near a singularity (the flight ends "singular")
+        return self.fl.input_from_vectors(list(x), list(z_d), list(w_d))
 
 
 register_planner("greedy", GreedyPlanner, replace=True)
-register_intention_model("heading", HeadingIntention, replace=True)
+register_intention_model("last-step-heading", LastStepHeadingIntention, replace=True)
 register_controller("lqr-fl", LqrFeedbackLinearization, replace=True)
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "custom-parts-out")
@@ -107,8 +106,8 @@ out.mkdir(parents=True, exist_ok=True)
 
 # A scenario file that names the new intention model.
 doc = scenario_to_document(load_embedded("paper"))
-doc["perception"]["intention_model"] = "heading"
-path = out / "paper-heading.yaml"
+doc["perception"]["intention_model"] = "last-step-heading"
+path = out / "paper-last-step-heading.yaml"
 path.write_text(yaml.safe_dump(doc, sort_keys=False))
 scenario = load_any(str(path))
 

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from uascollab.control.registry import controller_names, make_controller
 from uascollab.control.tracking import TrackingResult
-from uascollab.errors import PerceptionError, PlanningError, RegistryError
+from uascollab.errors import PerceptionError, PlanningError, RegistryError, UascollabError
 from uascollab.humans import MotionContext, human_motion_names, make_walkers
 from uascollab.perception import intention_model_names, make_intention_model
 from uascollab.planning import PlannerParams, make_planner, planner_names, register_planner
@@ -133,6 +133,25 @@ def test_register_planner_from_outside_then_by_name() -> None:
     finally:
         PLANNER_REGISTRY.unregister("test-greedy")
     assert "test-greedy" not in planner_names()
+
+
+def test_no_registry_lets_a_built_in_part_be_replaced() -> None:
+    """One rule for the five registries (only the planners' had it): a scenario naming a
+    built-in part always gets it."""
+    from uascollab.control.registry import register_controller
+    from uascollab.humans import register_human_motion
+    from uascollab.perception import register_intention_model
+    from uascollab.vehicle.registry import register_vehicle
+
+    for register, name in ((register_planner, "mdp"), (register_intention_model, "heading"),
+                           (register_human_motion, "paper"), (register_vehicle, "builtin"),
+                           (register_controller, "robust")):
+        with pytest.raises(UascollabError, match=f"'{name}' is built in and cannot be "
+                           "replaced"):
+            register(name, lambda *a, **k: None, replace=True)
+    from uascollab.planning import MDPPlanner
+
+    assert type(make_planner("mdp", Grid(4, 4), (0, 0), (3, 3))) is MDPPlanner
 
 
 def test_registry_loads_entry_points_lazily(monkeypatch: pytest.MonkeyPatch) -> None:

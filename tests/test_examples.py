@@ -27,7 +27,7 @@ def test_example_runs(script: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPa
     if script.name == "custom_parts.py":
         lines = out.strip().splitlines()
         assert [ln.split()[0] for ln in lines] == ["mdp", "greedy", "tracking"]
-        assert all("intention=heading" in ln and "status=reached_goal" in ln
+        assert all("intention=last-step-heading" in ln and "status=reached_goal" in ln
                    for ln in lines[:2])
         assert "controller=lqr-fl" in lines[2] and "tracking_status=ok" in lines[2]
     if script.name == "train_agent.py":

@@ -79,15 +79,22 @@ class Registry(Generic[T]):
 
         Raises
         ------
-        RegistryError
-            If ``name`` is empty or not a string, ``factory`` is not callable, or the
-            name is taken and ``replace`` is false.
+        RegistryError (or the stage's error class)
+            If ``name`` is empty or not a string, ``factory`` is not callable, the
+            name is taken and ``replace`` is false, or the name is a built-in part's
+            (never replaced, ``replace`` or not: a scenario naming it would silently
+            get another model; register yours under its own name).
         """
         if not isinstance(name, str) or not name.strip():
             raise RegistryError(f"a {self.kind} name must be a non-empty string, got {name!r}")
         if not callable(factory):
             raise RegistryError(
                 f"{self.kind} {name!r}: the factory must be callable, got {factory!r}"
+            )
+        if name in self._builtin and self._table[name] is not factory:
+            raise self.error(
+                f"{self.kind} {name!r} is built in and cannot be replaced; register "
+                f"yours under another name"
             )
         if name in self._table and not replace and self._table[name] is not factory:
             raise RegistryError(

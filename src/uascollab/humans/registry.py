@@ -100,6 +100,15 @@ HUMAN_MOTIONS.builtin("recorded", _recorded)
 HUMAN_MOTIONS.builtin("social_force", _social_force)
 
 
+def _has(obj: object, name: str) -> bool:
+    """Whether ``obj.name`` can be read (a property that raises cannot)."""
+    try:
+        getattr(obj, name)
+    except Exception:
+        return False
+    return True
+
+
 def register_human_motion(name: str, factory: Factory, *, replace: bool = False) -> None:
     """Make ``factory(context, specs, rngs)`` available as motion model ``name``."""
     HUMAN_MOTIONS.register(name, factory, replace=replace)
@@ -142,9 +151,14 @@ def make_walkers(ctx: MotionContext, specs: Sequence[Any],
             )
         for i, w in zip(idx, walkers, strict=True):
             if not isinstance(w, HumanMotion):
+                missing = [a for a in ("start_leg", "step", "arrived")
+                           if not _has(w, a)]  # fmt: skip
                 raise HumanMotionError(
                     f"motion model {name!r} built {w!r}, which is not a HumanMotion "
-                    "(start_leg, step, arrived)"
+                    f"(start_leg, step, arrived): it lacks {', '.join(missing)}"
+                    + (" (reading `arrived` raised before start_leg: it must work on a "
+                       "new walker)" if "arrived" in missing and hasattr(type(w), "arrived")
+                       else "")
                 )
             out[i] = w
     return [w for w in out if w is not None]

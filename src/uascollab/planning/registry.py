@@ -59,8 +59,6 @@ def register_planner(name: str, factory: Factory, *, replace: bool = False) -> N
     RegistryError
         If the name is taken (and ``replace`` is false) or the factory not callable.
     """
-    if replace and name in PLANNER_REGISTRY._builtin:
-        raise PlanningError(f"planner {name!r} is built in and cannot be replaced")
     PLANNER_REGISTRY.register(name, factory, replace=replace)
 
 

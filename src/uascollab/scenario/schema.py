@@ -16,10 +16,12 @@ from pydantic import (
     AfterValidator,
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
     SerializerFunctionWrapHandler,
     StrictFloat,
     StrictInt,
+    Tag,
     ValidationInfo,
     field_validator,
     model_serializer,
@@ -264,6 +266,58 @@ class SocialForceMotion(_Model):
                                    description="per-leg speed spread, m/s (<= 10)")
 
 
+#: The motion blocks the schema knows field by field; any other ``model`` names a motion
+#: model registered with :func:`uascollab.humans.register_human_motion`.
+BUILTIN_MOTIONS = ("paper", "recorded", "social_force")
+
+
+class RegisteredMotion(_Model):
+    """A motion model registered from outside the package
+    (:func:`uascollab.humans.register_human_motion` or the entry-point group
+    ``uascollab.human_motions``), with the options its factory reads.
+
+    In a scenario: ``motion: {model: my-walker, options: {speed: 1.2}}``. The factory
+    gets these blocks as its ``specs`` (``spec.model``, ``spec.options``).
+    """
+
+    model: Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
+    options: dict[str, Any] = Field(
+        default_factory=dict, description="the registered model's own options")
+
+    @field_validator("model")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from uascollab.humans.registry import human_motion_names
+
+        names = human_motion_names()
+        if value not in names or value in BUILTIN_MOTIONS:
+            raise ValueError(f"unknown human motion model {value!r}; choose from: "
+                             f"{', '.join(names)}")
+        return value
+
+
+def _motion_tag(value: object) -> str | None:
+    """The union member of a motion block: its built-in model, else ``"registered"``
+    (``None``, an error, for a block that is not a mapping)."""
+    if isinstance(value, dict):
+        model = value.get("model", "paper")
+    elif isinstance(value, BaseModel):
+        model = getattr(value, "model", None)
+    else:
+        return None
+    return model if model in BUILTIN_MOTIONS else "registered"
+
+
+MotionSpec = Annotated[
+    Annotated[PaperMotion, Tag("paper")]
+    | Annotated[RecordedMotion, Tag("recorded")]
+    | Annotated[SocialForceMotion, Tag("social_force")]
+    | Annotated[RegisteredMotion, Tag("registered")],
+    Discriminator(_motion_tag, custom_error_type="motion_type",
+                  custom_error_message="a motion block is a mapping, e.g. {model: paper}"),
+]
+
+
 class Human(_Model):
     """A human co-worker: start workstation, true destination and motion model."""
 
@@ -276,9 +330,7 @@ class Human(_Model):
     dwell_steps: Count = Field(
         20, description="steps spent at a workstation before moving on"
     )
-    motion: PaperMotion | RecordedMotion | SocialForceMotion = Field(
-        default_factory=lambda: PaperMotion(), discriminator="model"
-    )
+    motion: MotionSpec = Field(default_factory=lambda: PaperMotion())
 
     _ids = field_validator("start", "destination", "name", mode="before")(_to_id)
 

@@ -1,0 +1,118 @@
+"""A motion model registered from outside the package, used from a scenario file."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from uascollab.errors import ScenarioError
+from uascollab.humans import register_human_motion
+from uascollab.humans.registry import HUMAN_MOTIONS
+from uascollab.scenario import load_any, load_embedded, scenario_to_document
+from uascollab.sim import simulate
+
+
+class DiagonalWalker:
+    """Moves one cell a step, diagonally first (Chebyshev steps), ``pause`` steps idle
+    at the start of a leg: a model nobody in the package wrote."""
+
+    def __init__(self, pause: int) -> None:
+        self.pause = pause
+        self.cell = self.goal = np.zeros(2, dtype=np.int64)
+
+    def start_leg(self, origin, destination, k):  # type: ignore[no-untyped-def]
+        self.cell = np.asarray(origin, dtype=np.int64)
+        self.goal = np.asarray(destination, dtype=np.int64)
+        self.wait = self.pause
+
+    def step(self) -> np.ndarray:
+        if self.wait > 0:
+            self.wait -= 1
+        else:
+            self.cell = self.cell + np.sign(self.goal - self.cell)
+        return self.cell.copy()
+
+    @property
+    def arrived(self) -> bool:
+        return bool(np.array_equal(self.cell, self.goal))
+
+
+SEEN: list[object] = []
+
+
+def diagonal(ctx, specs, rngs):  # type: ignore[no-untyped-def]
+    SEEN.extend(specs)
+    return [DiagonalWalker(int(s.options.get("pause", 0))) for s in specs]
+
+
+@pytest.fixture
+def registered() -> Iterator[None]:
+    register_human_motion("test-diagonal", diagonal)
+    SEEN.clear()
+    try:
+        yield
+    finally:
+        HUMAN_MOTIONS.unregister("test-diagonal")
+
+
+def _scenario(tmp_path: Path, motion: object) -> Path:
+    doc = scenario_to_document(load_embedded("paper"))
+    doc["humans"][0]["motion"] = motion
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def test_registered_motion_is_used_from_a_scenario(tmp_path: Path, registered: None) -> None:
+    path = _scenario(tmp_path, {"model": "test-diagonal", "options": {"pause": 3}})
+    scenario = load_any(str(path))
+    assert scenario.humans[0].motion.model == "test-diagonal"
+    res = simulate(scenario, seed=0, track=False)
+    assert SEEN and SEEN[0].options == {"pause": 3}  # type: ignore[attr-defined]
+    cells = res.human_cells[:, 0]
+    dep = int(scenario.humans[0].departure_step)
+    moves = np.abs(np.diff(cells[dep:], axis=0)).max(axis=1)
+    # the first steps of its leg are the pause, then one Chebyshev cell a step
+    assert moves[:3].tolist() == [0, 0, 0] and moves[3] == 1
+    assert set(moves.tolist()) <= {0, 1}
+    # the block survives export: the same file again
+    again = scenario_to_document(scenario)["humans"][0]["motion"]
+    assert again == {"model": "test-diagonal", "options": {"pause": 3}}
+
+
+class Unready(DiagonalWalker):
+    @property
+    def arrived(self) -> bool:
+        return bool(np.array_equal(self.position, self.goal))  # no position before a leg
+
+
+def test_a_walker_that_fails_before_its_first_leg_is_named(tmp_path: Path) -> None:
+    from uascollab.errors import HumanMotionError
+    from uascollab.humans.registry import MotionContext, make_walkers
+    from uascollab.scenario.schema import RegisteredMotion
+    from uascollab.workplace import Grid
+
+    register_human_motion("test-unready", lambda ctx, specs, rngs: [Unready(0) for _ in specs])
+    try:
+        spec = RegisteredMotion(model="test-unready")
+        with pytest.raises(HumanMotionError, match=r"lacks arrived \(reading `arrived` raised"):
+            make_walkers(MotionContext(Grid(5, 5), [(0, 0)], 1.0), [spec],
+                         [np.random.default_rng(0)])
+    finally:
+        HUMAN_MOTIONS.unregister("test-unready")
+
+
+def test_unregistered_or_builtin_shaped_blocks_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.model.*unknown human "
+                       r"motion model 'test-diagonal'; choose from: paper, recorded"):
+        load_any(str(_scenario(tmp_path, {"model": "test-diagonal"})))
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion: a motion block is a "
+                       r"mapping"):
+        load_any(str(_scenario(tmp_path, "paper")))
+    # a built-in name keeps its own fields: no options block
+    with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.options: unknown key"):
+        load_any(str(_scenario(tmp_path, {"model": "paper", "options": {}})))
