@@ -17,7 +17,12 @@ from uascollab.humans.social_force import substep_count
 from uascollab.petri import PetriNet
 from uascollab.petri.marking import rule5_mask
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
-from uascollab.scenario.schema import MAX_CONTROL_RATE_HZ, Scenario
+from uascollab.scenario.schema import (
+    MAX_CONTROL_RATE_HZ,
+    RecordedMotion,
+    Scenario,
+    SocialForceMotion,
+)
 from uascollab.workplace import Grid, astar
 
 Problem = tuple[tuple[int | str, ...], str, Any]
@@ -219,7 +224,7 @@ def _clock_problems(s: Scenario) -> list[Problem]:
                             f">= {MIN_TICKS_PER_STEP} / dt = {MIN_TICKS_PER_STEP / dt:.3g} Hz",
                             rate))
     for i, h in enumerate(s.humans):
-        if h.motion.model == "social_force":
+        if isinstance(h.motion, SocialForceMotion):
             speed = h.motion.speed or s.grid.cell_size / dt
             try:
                 substep_count(dt, s.grid.cell_size, speed)
@@ -290,7 +295,7 @@ def _recorded_motion_problems(
     from uascollab.humans.recordings import check_gaps
 
     motion = s.humans[i].motion
-    assert motion.model == "recorded"
+    assert isinstance(motion, RecordedMotion)
     try:
         recording = load_eth_ucy(motion.file)
     except UascollabError as exc:
