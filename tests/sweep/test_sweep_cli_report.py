@@ -223,11 +223,44 @@ def test_rendered_outcomes_show_the_timeout_rate() -> None:
     console.print(rates)
     text = console.export_text()
     header = next(line for line in text.splitlines() if "deadlock" in line)
-    assert [c.strip() for c in header.split("┃")[-4:-1]] == ["deadlock", "timeout", "failure"]
+    assert [c.strip() for c in header.split("┃")[-6:-1]] == [
+        "deadlock", "timeout", "failure", "Rule 5", "obstacle"]
     lo, hi = wilson_interval(1, 5)
     mdp_all = next(line for line in text.splitlines() if "mdp" in line and " all " in line)
     cells = [c.strip() for c in mdp_all.split("│")[1:-1]]
-    assert cells[-3:] == [f"20.0 [{100 * lo:.1f}, {100 * hi:.1f}]", "20.0", "20.0"]
+    assert cells[-5:] == [f"20.0 [{100 * lo:.1f}, {100 * hi:.1f}]", "20.0", "20.0", "0.0",
+                          "0.0"]
+
+
+def test_rule5_and_obstacle_runs_are_counted_not_hidden() -> None:
+    """A sweep of runs that broke Rule 5 read 0 % in every column (an audit: 8 of 8
+    rule5_violation runs with the supervisor off); each unsafe status is now in its own
+    column, as is a run of another status whose metrics count a violation or an entry."""
+    rows = [("rule5_violation", 3, 0), ("rule5_violation", 1, 0), ("obstacle", 0, 2),
+            ("collision", 2, 0), ("reached_goal", 0, 0)]
+    table = pa.table({
+        "run_index": list(range(5)), "planner": ["mdp"] * 5,
+        "status": [r[0] for r in rows], "rule5_violations": [r[1] for r in rows],
+        "obstacle_entries": [r[2] for r in rows], "min_separation_m": [2.0] * 5,
+        "error": [None] * 5,
+    })
+    (g,) = summarise(table)
+    assert (g.rule5_rate, g.obstacle_rate, g.success_rate) == (0.6, 0.2, 0.2)
+    assert g.intervals["rule5"] == pytest.approx(wilson_interval_ref(3, 5))
+    covered = (g.success_rate + g.collision_rate + g.deadlock_rate + g.failure_rate
+               + g.rule5_rate + g.obstacle_rate)
+    assert covered >= 1.0  # every run is in a column (the collision also broke Rule 5)
+    # an older sweep without the two columns: the statuses alone
+    (old,) = summarise(table.drop(["rule5_violations", "obstacle_entries"]))
+    assert (old.rule5_rate, old.obstacle_rate) == (0.4, 0.2)
+
+
+def wilson_interval_ref(k: int, n: int) -> tuple[float, float]:
+    """Wilson's score interval from its formula (z = 1.959964), independently."""
+    z, p = 1.959963984540054, k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return centre - half, centre + half
 
 
 def test_seeds_past_int64_are_refused_before_the_sweep(
@@ -244,3 +277,21 @@ def test_seeds_past_int64_are_refused_before_the_sweep(
     assert main(["fleet-campaign", "paper-fleet", "--runs", "2", "--seed", str(top),
                  "--quiet"]) == 2
     assert f"the last would be {top + 1}" in capsys.readouterr().err
+
+
+def test_piped_report_keeps_every_group_label_whole(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """At 80 columns (a pipe) the group column was cut to ``humans.*.departure…`` on
+    every row, so the levels could not be told apart."""
+    out = tmp_path / "s"
+    argv = ["sweep", "paper", "--runs", "4", "--vary", "humans.*.departure_step=[0,1,2,3]",
+            "--run-fn", "sweep_workloads:det_run", "--workers", "1", "--out", str(out),
+            "--no-progress"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(["sweep-report", str(out), "--no-plot"]) == 0
+    text = capsys.readouterr().out
+    for level in range(4):
+        assert text.count(f"humans.*.departure_step={level}") == 2  # both tables
+    assert "…" not in text

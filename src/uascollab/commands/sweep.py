@@ -11,6 +11,7 @@ from types import FrameType
 from typing import Any
 
 from rich.console import Console
+from rich.measure import Measurement
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -18,6 +19,7 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.table import Table
 
 from uascollab.commands.argtypes import bounded_int, non_negative_int, positive_float, positive_int
 from uascollab.commands.progress import ProgressBar
@@ -205,7 +207,8 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
         bins=args.bins,
         source=f"sweep {short(str(args.dir), 120)}",
     )
-    console = Console(width=max(120, Console().width), markup=False, highlight=False)
+    tables = render_table(summaries, title=str(args.dir.name))
+    console = Console(width=_table_width(tables), markup=False, highlight=False)
     cmd = manifest.get("command", {})
     runs, planners = cmd.get("runs"), cmd.get("planners")
     expected = runs * len(planners) if isinstance(runs, int) and isinstance(planners, list) else 0
@@ -217,9 +220,18 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     if "min_separation_m" not in table.column_names:
         print("note: the results have no min_separation_m column: collisions are counted "
               "from the status only", file=sys.stderr)
-    for t in render_table(summaries, title=str(args.dir.name)):
+    for t in tables:
         console.print(t)
     if figure is not None:
         path = plot_report(table, summaries, figure, collision_distance=args.collision_distance)
         print(f"figure: {path}")
     return 0
+
+
+def _table_width(tables: list[Table]) -> int:
+    """A console width that prints every table unwrapped: the terminal's, or wider (to
+    1,000 columns) when a table needs it, so a piped report never cuts a group's level
+    (``humans.*.departure_step=3`` read ``humans.*.departure…`` at 80 columns)."""
+    wide = Console(width=1000)
+    need = max(Measurement.get(wide, wide.options, t).maximum for t in tables)
+    return max(Console().width, min(need, 1000))

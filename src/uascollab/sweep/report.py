@@ -17,9 +17,15 @@ Definitions (per run, i.e. per row of :func:`~uascollab.sweep.store.read_results
   :data:`DEFAULT_COLLISION_DISTANCE_M` = 0.5 m along the continuous flight (half a cell
   of the paper's scenario). Collision is a safety flag, not an outcome: a run can reach
   its goal and still collide.
+- **rule5**: the run broke Rule 5 (Eq. 10) at some step: ``status ==
+  "rule5_violation"`` or ``rule5_violations > 0``; **obstacle**: it entered an obstacle:
+  ``status == "obstacle"`` or ``obstacle_entries > 0``. Safety flags too: a run whose
+  status is a collision can also have broken Rule 5, and each run that ends on one of
+  these statuses is in its column (so success, deadlock, failure, collision, Rule 5 and
+  obstacle together cover every run).
 
 Rates are fractions of all runs of the group (runs that raised included); success,
-collision, deadlock and timeout rates come with 95 % Wilson score intervals
+collision, deadlock, timeout, Rule-5 and obstacle rates come with 95 % Wilson score intervals
 (:func:`wilson_interval`), which stay inside [0, 1] and are honest at 0 or n. Minimum
 separation percentiles are over the runs that report a finite value; planner time
 percentiles are over the runs' ``planner_ms_median`` (milliseconds per planning step),
@@ -82,11 +88,11 @@ class GroupSummary:
         Runs in the group.
     success_rate, collision_rate, timeout_rate, failure_rate : float
         Fractions in [0, 1].
-    deadlock_rate : float
-        Fraction in [0, 1] (see the module docstring).
+    deadlock_rate, rule5_rate, obstacle_rate : float
+        Fractions in [0, 1] (see the module docstring).
     intervals : dict
-        ``{"success" | "collision" | "deadlock" | "timeout": (low, high)}``, 95 % Wilson
-        intervals.
+        ``{"success" | "collision" | "deadlock" | "timeout" | "rule5" | "obstacle": (low,
+        high)}``, 95 % Wilson intervals.
     min_separation_m : dict
         ``{percent: metres}`` for :data:`SEPARATION_PERCENTILES` (NaN if no value).
     min_separation_min_m : float
@@ -106,6 +112,8 @@ class GroupSummary:
     timeout_rate: float
     failure_rate: float
     deadlock_rate: float = math.nan
+    rule5_rate: float = math.nan
+    obstacle_rate: float = math.nan
     intervals: dict[str, tuple[float, float]] = field(default_factory=dict)
     min_separation_m: dict[int, float] = field(default_factory=dict)
     min_separation_min_m: float = math.nan
@@ -160,7 +168,8 @@ def _col(table: pa.Table, name: str, dtype: Any = float) -> NDArray[Any]:
 
 #: Numeric columns the summary reads (optional: a missing one gives NaN statistics).
 NUMERIC_COLUMNS: tuple[str, ...] = (
-    "min_separation_m", "mns_intrusions", "planner_ms_median", "planner_ms_max")
+    "min_separation_m", "mns_intrusions", "planner_ms_median", "planner_ms_max",
+    "rule5_violations", "obstacle_entries")
 #: Text columns the summary reads.
 TEXT_COLUMNS: tuple[str, ...] = ("planner", "status", "error")
 
@@ -241,6 +250,8 @@ def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[An
     min_sep = _col(table, "min_separation_m")
     with np.errstate(invalid="ignore"):
         close = min_sep < collision_distance
+        broke_rule5 = _col(table, "rule5_violations") > 0
+        entered = _col(table, "obstacle_entries") > 0
     return {
         "planner": _col(table, "planner", object),
         "success": status == SUCCESS_STATUS,
@@ -250,6 +261,8 @@ def outcomes(table: pa.Table, collision_distance: float) -> dict[str, NDArray[An
         "failure": ((error != None) | (status == "numerical_failure")  # noqa: E711
                     | (status == "tracking_failure")),
         "collision": (status == "collision") | (status == "unsafe") | close,
+        "rule5": (status == "rule5_violation") | broke_rule5,
+        "obstacle": (status == "obstacle") | entered,
         "min_sep": min_sep,
         "mns": _col(table, "mns_intrusions"),
         "pms": _col(table, "planner_ms_median"),
@@ -283,8 +296,11 @@ def _group(o: dict[str, NDArray[Any]], mask: NDArray[np.bool_], planner: str,
         timeout_rate=float(o["timeout"][mask].mean()),
         failure_rate=float(o["failure"][mask].mean()),
         deadlock_rate=float(o["deadlock"][mask].mean()),
+        rule5_rate=float(o["rule5"][mask].mean()),
+        obstacle_rate=float(o["obstacle"][mask].mean()),
         intervals={k: wilson_interval(int(o[k][mask].sum()), n)
-                   for k in ("success", "collision", "deadlock", "timeout")},
+                   for k in ("success", "collision", "deadlock", "timeout", "rule5",
+                             "obstacle")},
         min_separation_m={q: _pct(sep, q) for q in SEPARATION_PERCENTILES},
         min_separation_min_m=-_max(-sep),
         mns_intrusions_mean=float(finite_mns.mean()) if finite_mns.size else math.nan,
@@ -408,7 +424,8 @@ def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> lis
     rates = Table(title=f"{title}: outcomes (% of runs, [95 % Wilson interval])")
     safety = Table(title=f"{title}: minimum separation (m), MNS intrusions, planner time (ms)")
     for t, names in (
-        (rates, ("runs", "success", "collision", "deadlock", "timeout", "failure")),
+        (rates, ("runs", "success", "collision", "deadlock", "timeout", "failure",
+                 "Rule 5", "obstacle")),
         (safety, ("sep p5", "p25", "p50", "p75", "p95", "min", "MNS mean", "MNS p95",
                   "plan p50", "p95", "max")),
     ):
@@ -424,6 +441,7 @@ def render_table(summaries: Sequence[GroupSummary], title: str = "sweep") -> lis
                 (s.success_rate, "success"), (s.collision_rate, "collision"),
                 (s.deadlock_rate, "deadlock"))),
             _f(100 * s.timeout_rate, "{:.1f}"), _f(100 * s.failure_rate, "{:.1f}"),
+            _f(100 * s.rule5_rate, "{:.1f}"), _f(100 * s.obstacle_rate, "{:.1f}"),
         )
         safety.add_row(
             s.planner, group,
@@ -571,12 +589,13 @@ def plot_report(
     axes = fig.subplots(n_rows, 4, squeeze=False)
     overall = {s.planner: s for s in summaries if s.factor is None}
     ax = axes[0, 0]
-    kinds = ("success", "collision", "deadlock", "failure")
+    kinds = ("success", "collision", "deadlock", "failure", "rule5", "obstacle")
     width = 0.8 / len(kinds)
     xs = np.arange(len(planners))
     for k, kind in enumerate(kinds):
         ys = [100 * getattr(overall[p], f"{kind}_rate") for p in planners]
-        ax.bar(xs + (k - 1.5) * width, ys, width, label=kind)
+        ax.bar(xs + (k - (len(kinds) - 1) / 2) * width, ys, width,
+               label="Rule 5" if kind == "rule5" else kind)
     ax.set_xticks(xs, planners)
     ax.set_ylabel("runs (%)")
     ax.set_title("outcome rates")
