@@ -43,6 +43,8 @@ def test_range_and_linspace_match_python_and_numpy() -> None:
         ("x=normal(0,-1)", "sigma >= 0"),
         ("x=randint(3,1)", "a <= b"),
         ("x=randint(0.5,2)", "integers"),
+        ("x=randint(0,9223372036854775808)", "int64"),  # numpy raised: exit 3
+        ("x=randint(-9223372036854775809,0)", "int64"),
         ("x=range(0,1.5)", "linspace"),
         ("x=range(0,5,0)", "step must not be 0"),
         ("x=range(5,0)", "empty"),
@@ -133,3 +135,13 @@ def test_parse_scalar() -> None:
     assert parse_scalar("-2.5e1") == -25.0
     assert parse_scalar('"7"') == "7"
     assert parse_scalar("False") is False
+
+
+def test_randint_keeps_bounds_past_2_53_exact() -> None:
+    """Bounds were stored as floats: randint(2**53+1, 2**53+1) drew 2**53, outside it."""
+    big = 2**53 + 1
+    spec = parse_vary(f"x=randint({big},{big})")
+    assert spec.canonical() == f"x=randint({big},{big})"
+    assert {spec.sample(0, i) for i in range(3)} == {big}
+    edge = parse_vary(f"x=randint({-(2**63)},{2**63 - 1})")
+    assert all(isinstance(edge.sample(1, i), int) for i in range(5))

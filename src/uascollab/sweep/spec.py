@@ -79,7 +79,7 @@ class VarySpec:
     values : tuple
         For enumerated kinds, every value of the option in order; for ``choice``, the
         candidates.
-    params : tuple of float
+    params : tuple of float (int for ``randint``)
         Distribution parameters: ``(a, b)`` for ``uniform`` and ``randint``,
         ``(mu, sigma)`` for ``normal``; empty otherwise.
     text : str
@@ -326,7 +326,11 @@ def parse_vary(option: str) -> VarySpec:
         lo, hi = _integers(args, option, "randint")
         if lo > hi:
             raise SweepError(f"--vary {_q(option)}: randint needs a <= b, got a={lo}, b={hi}")
-        return VarySpec(name, "randint", params=(float(lo), float(hi)), text=option)
+        if lo < -(2**63) or hi > 2**63 - 1:
+            raise SweepError(f"--vary {_q(option)}: randint's bounds must be int64 "
+                             f"(-2**63..2**63-1), got a={_q(lo, 30)}, b={_q(hi, 30)}")
+        # kept as Python ints: a float would round bounds above 2**53
+        return VarySpec(name, "randint", params=(lo, hi), text=option)
     if func == "choice":
         if not args:
             raise SweepError(f"--vary {_q(option)}: choice needs at least one value")
