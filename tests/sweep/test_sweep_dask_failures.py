@@ -5,6 +5,7 @@ Each case starts what it needs (a LocalCluster, a fake listener) and stops it.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 import socket
@@ -134,7 +135,9 @@ def test_a_scheduler_without_workers_is_refused(monkeypatch: pytest.MonkeyPatch)
             backends.dask_client(cluster.scheduler_address, None)
 
 
-def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(tmp_path: Path) -> None:
+def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
     """A separate scheduler process is killed mid-sweep: the runs done are kept, none of
     the runs in flight is recorded (they were recorded as ``NoneType: None`` errors that a
     resume kept), and the error says how to go on; the old code also hung for ever."""
@@ -176,6 +179,10 @@ def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(tmp_path: P
         assert time.monotonic() - t0 < 120  # Dask's reconnection window is 15 s
         assert 3 <= len(done) < 40
         assert [outcome.error for outcome in done] == [None] * len(done)
+        # distributed's own 30-line traceback of the lost connection stays off stderr
+        loud = [r for r in caplog.records
+                if r.name.startswith("distributed") and r.levelno >= logging.ERROR]
+        assert loud == []
     finally:
         for proc in (worker, scheduler):
             if proc is not None and proc.poll() is None:

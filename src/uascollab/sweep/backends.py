@@ -358,35 +358,65 @@ def dask_client(
             warnings.filterwarnings("ignore", message=".*Port .* is already in use")  # in use"
             cluster = _without_sigint(start)
             client = distributed.Client(cluster)
-        # The cluster's scheduler and nannies run in this process: their routine
-        # warnings (a worker restarted after a death) are not the user's business;
-        # errors (a task given up on) still show.
-        dask_log = logging.getLogger("distributed")
-        level = dask_log.level
-        dask_log.setLevel(max(level, logging.ERROR))
+        restore = _quiet_dask_logs()
 
         def close_local() -> None:
             try:
                 client.close()
                 cluster.close()
             finally:
-                dask_log.setLevel(level)
+                restore()
 
         return client, close_local
     _check_address(scheduler)
     with gc_paused():  # the same LoopRunner start as a LocalCluster's (see gc_paused)
         client = _connect(distributed, scheduler)
+    restore = _quiet_dask_logs()
+
+    def close_remote() -> None:
+        try:
+            client.close()
+        finally:
+            restore()
+
     try:
         client.wait_for_workers(1, timeout=WORKER_WAIT_S)
     except (TimeoutError, OSError) as exc:
-        client.close()
+        close_remote()
         if isinstance(exc, TimeoutError):
             raise SweepError(
                 f"--scheduler {scheduler!r}: the scheduler has no workers (waited "
                 f"{WORKER_WAIT_S:g} s); start some with 'dask worker {scheduler}'"
             ) from None
         raise SweepError(f"--scheduler {scheduler!r}: {exc}") from None
-    return client, client.close
+    return client, close_remote
+
+
+def _quiet_dask_logs() -> Callable[[], None]:
+    """Keep ``distributed``'s own log records off the terminal while a sweep uses the
+    cluster (unless ``-v``); returns the function that restores the logger.
+
+    A worker restarted after a death, a task given up on, or a scheduler lost mid-sweep
+    are reported by the sweep itself (the run recorded as failed, or one line and exit
+    2); ``distributed`` also logged them, a lost scheduler as a 30-line traceback before
+    that line. Under ``-v`` (the ``uascollab`` logger at INFO or below) they show.
+    """
+    if logging.getLogger("uascollab").getEffectiveLevel() <= logging.INFO:
+        return lambda: None
+    # distributed's logging config gives some children their own level
+    # (``distributed.client: warning``): each is raised, and put back after.
+    names = ["distributed", *(n for n in logging.root.manager.loggerDict
+                              if n.startswith("distributed."))]
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+
+    def restore() -> None:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+    return restore
 
 
 def _cancel_quietly(client: Any, futures: Sequence[Any]) -> None:
