@@ -62,6 +62,16 @@ def test_a_robust_thrust_margin_below_the_weight_names_its_field() -> None:
     assert s.uas.vehicle.resolved_params().mass == mass  # type: ignore[attr-defined]
 
 
+def test_a_controller_for_another_vehicle_model_is_refused_at_validation() -> None:
+    """se3 on the built-in vehicle: validate said "valid" and run then exited 2."""
+    with pytest.raises(ScenarioError, match=r"uas\.controller\.name: controller 'se3' flies "
+                                            r"only on vehicle model\(s\) rotorpy, not "
+                                            r"'builtin'"):
+        _with_vehicle({"model": "builtin"}, "se3")
+    s = _with_vehicle({"model": "rotorpy"}, "se3")
+    assert s.uas.controller.name == "se3"  # type: ignore[attr-defined]
+
+
 def test_a_params_file_beside_the_scenario_is_found_and_named_in_errors(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

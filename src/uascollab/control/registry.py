@@ -106,6 +106,9 @@ def _se3(params: PhysicalParams, control_rate_hz: float, config: ControllerConfi
     return RotorPySE3(params)
 
 
+_se3.vehicles = ("rotorpy",)  # type: ignore[attr-defined]  # RotorPySE3.vehicles, unimported
+
+
 #: Every tracking controller by name (entry-point group ``uascollab.controllers``).
 CONTROLLERS: Registry[TrackingController] = Registry(
     "tracking controller", "uascollab.controllers", is_instance=_is_controller
@@ -125,6 +128,20 @@ DESCRIPTIONS: dict[str, str] = {
 def register_controller(name: str, factory: Factory, *, replace: bool = False) -> None:
     """Make ``factory(params, control_rate_hz, config)`` available as controller ``name``."""
     CONTROLLERS.register(name, factory, replace=replace)
+
+
+def controller_vehicles(name: str) -> tuple[str, ...] | None:
+    """The vehicle models controller ``name`` flies on, or ``None`` for any.
+
+    A controller (its class or factory) declares them in a ``vehicles`` attribute, as
+    ``se3`` does (``("rotorpy",)``); scenario validation checks ``uas.vehicle.model``
+    against it, the flight checks it again
+    (:func:`~uascollab.control.flight.check_compatible`).
+    """
+    if name not in CONTROLLERS:
+        return None
+    allowed = getattr(CONTROLLERS.get(name), "vehicles", None)
+    return None if allowed is None else tuple(str(v) for v in allowed)
 
 
 def controller_names() -> tuple[str, ...]:

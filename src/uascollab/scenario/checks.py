@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from uascollab.control.config import MIN_TICKS_PER_STEP, ticks_every_step
+from uascollab.control.registry import controller_vehicles
 from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
 from uascollab.humans.social_force import substep_count
 from uascollab.petri import PetriNet
@@ -186,6 +187,12 @@ def _controller_problems(s: Scenario) -> list[Problem]:
     blocks = ([(("uas", i), v) for i, v in enumerate(s.fleet)] if s.fleet
               else [(("uas",), s.uas)])
     for loc, v in blocks:
+        allowed = controller_vehicles(v.controller.name)
+        if allowed is not None and v.vehicle.model not in allowed:
+            out.append(((*loc, "controller", "name"),
+                        f"controller {v.controller.name!r} flies only on vehicle model(s) "
+                        f"{', '.join(allowed)}, not {v.vehicle.model!r}: set "
+                        f"uas.vehicle.model accordingly", v.controller.name))
         if v.controller.name != "robust":
             continue
         params = v.vehicle.resolved_params()
