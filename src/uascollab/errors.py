@@ -141,6 +141,29 @@ class MissingDependencyError(UascollabError, ImportError):
     """An optional dependency (an extra such as ``uascollab[rotorpy]``) is not installed."""
 
 
+def missing_extra(exc: ModuleNotFoundError, package: str, extra: str,
+                  needed_by: str) -> ImportError:
+    """The error to raise when importing an extra's ``package`` failed with ``exc``.
+
+    A :class:`MissingDependencyError` naming ``pip install 'uascollab[extra]'`` when
+    ``package`` itself is missing; ``exc`` unchanged when something else is (a broken
+    installation of it should show its own cause).
+
+    Examples
+    --------
+    >>> try:
+    ...     import no_pkg
+    ... except ModuleNotFoundError as exc:
+    ...     print(missing_extra(exc, "no_pkg", "gym", "m"))
+    m needs no_pkg, which is not installed; install it with: pip install 'uascollab[gym]'
+    """
+    if (exc.name or "").split(".")[0] != package:
+        return exc
+    return MissingDependencyError(
+        f"{needed_by} needs {package}, which is not installed; install it with: "
+        f"pip install 'uascollab[{extra}]'")
+
+
 class RegistryError(UascollabError, ValueError):
     """A pluggable part (planner, intention model, ...) is unknown or cannot be registered;
     the message lists the registered names."""

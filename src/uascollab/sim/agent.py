@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.errors import missing_extra
 from uascollab.sim.gym_env import UASCollabEnv
 from uascollab.workplace import ACTION_DELTAS
 from uascollab.workplace.grid import SQRT2, Grid
@@ -324,7 +325,10 @@ def train_cma(env: UASCollabEnv, seeds: Sequence[int], *, generations: int = 6,
     TrainResult
         The best policy found (its score, not re-evaluated) and the initial one.
     """
-    import cma
+    try:
+        import cma
+    except ModuleNotFoundError as exc:
+        raise missing_extra(exc, "cma", "agent", "uascollab.sim.agent.train_cma") from None
 
     if not seeds:
         raise ValueError("at least one training seed is needed")

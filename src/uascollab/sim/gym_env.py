@@ -55,12 +55,16 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
 
-from uascollab.errors import UascollabError
+from uascollab.errors import UascollabError, missing_extra
+
+try:
+    import gymnasium as gym
+    from gymnasium import spaces
+except ModuleNotFoundError as _exc:
+    raise missing_extra(_exc, "gymnasium", "gym", __name__) from None
 from uascollab.planning import CostModel, StateRegion
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop

@@ -46,9 +46,15 @@ import functools
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
-from pettingzoo import ParallelEnv
+
+from uascollab.errors import missing_extra
+
+try:
+    from gymnasium import spaces
+    from pettingzoo import ParallelEnv
+except ModuleNotFoundError as _exc:
+    raise missing_extra(_exc, str(_exc.name).split(".")[0], "marl", __name__) from None
 
 from uascollab.planning import CostModel, StateRegion
 from uascollab.planning.transitions import STAY
