@@ -259,7 +259,7 @@ def parse_vary(option: str) -> VarySpec:
     >>> parse_vary("planner.c0=linspace(1,3,3)").values
     (1.0, 2.0, 3.0)
     >>> parse_vary("humans.*.departure_step=randint(0,4)").params
-    (0.0, 4.0)
+    (0, 4)
     """
     if "=" not in option:
         raise SweepError(f"--vary {_q(option)}: expected NAME=SPEC")
