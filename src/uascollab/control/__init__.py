@@ -16,7 +16,35 @@ Names are imported on first use, so that reading a scenario (which needs only
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the names below, for type checkers (imported lazily at run time)
+    from uascollab.control.config import ControllerConfig
+    from uascollab.control.controller import (
+        FeedbackLinearizationController,
+        reference_vectors,
+    )
+    from uascollab.control.flight import SteppedVehicle, fly_path, fly_reference, make_law
+    from uascollab.control.gains import (
+        closed_loop_poles,
+        is_hurwitz,
+        linear_system,
+        lqr_gains,
+        pole_placement_gains,
+    )
+    from uascollab.control.linearization import (
+        b3_jacobian,
+        b3_quadratic,
+        decoupling_matrices,
+        linearizing_outputs,
+    )
+    from uascollab.control.registry import (
+        controller_names,
+        make_controller,
+        register_controller,
+    )
+    from uascollab.control.robust import RobustController, default_gains
+    from uascollab.control.tracking import TrackingResult, track
 
 _WHERE: dict[str, str] = {
     "FeedbackLinearizationController": "controller",
@@ -44,13 +72,38 @@ _WHERE: dict[str, str] = {
     "register_controller": "registry",
 }
 
-__all__ = sorted(_WHERE)
+__all__ = [
+    "ControllerConfig",
+    "FeedbackLinearizationController",
+    "RobustController",
+    "SteppedVehicle",
+    "TrackingResult",
+    "b3_jacobian",
+    "b3_quadratic",
+    "closed_loop_poles",
+    "controller_names",
+    "decoupling_matrices",
+    "default_gains",
+    "fly_path",
+    "fly_reference",
+    "is_hurwitz",
+    "linear_system",
+    "linearizing_outputs",
+    "lqr_gains",
+    "make_controller",
+    "make_law",
+    "pole_placement_gains",
+    "reference_vectors",
+    "register_controller",
+    "track",
+]
 
+if not TYPE_CHECKING:  # type checkers see the imports above; a misspelt name is an error
 
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(f"uascollab.control.{_WHERE[name]}"), name)
-    raise AttributeError(f"module 'uascollab.control' has no attribute {name!r}")
+    def __getattr__(name: str) -> Any:
+        if name in _WHERE:
+            return getattr(importlib.import_module(f"uascollab.control.{_WHERE[name]}"), name)
+        raise AttributeError(f"module 'uascollab.control' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
