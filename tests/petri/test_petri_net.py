@@ -107,6 +107,32 @@ def test_paper_constructs(paper_net: PetriNet) -> None:
     assert len(cyclic) == 16  # c6..c20 and c22u
 
 
+def test_conflict_needs_two_targets_and_concurrency_one_kind() -> None:
+    """Section II's conflict is |R_H(p)| > 1: two transitions from p to one q are one
+    possible target (sequential), not a conflict; concurrency is one co-worker starting
+    several tasks, so a human output and a UAS output of one transition are not one."""
+    def net(places: list[str], ts: list[str], human: list[tuple[str, str, int]],
+            uas: list[tuple[str, str, int]] | None = None) -> PetriNet:
+        return PetriNet(places, ts, human, uas or [], {}, {})
+
+    same_target = net(["p", "q"], ["t1", "t2"],
+                      [("p", "t1", 1), ("t1", "q", 1), ("p", "t2", 1), ("t2", "q", 1)])
+    cons = same_target.constructs()
+    assert [c.name for c in cons] == ["sequential"]
+    assert (cons[0].places, cons[0].transitions) == (("p", "q"), ("t1", "t2"))
+    two_targets = net(["p", "q", "r"], ["t1", "t2"],
+                      [("p", "t1", 1), ("t1", "q", 1), ("p", "t2", 1), ("t2", "r", 1)])
+    (conflict,) = two_targets.constructs()
+    assert (conflict.name, conflict.places) == ("conflict", ("p", "q", "r"))
+    mixed = net(["p", "q", "r", "s"], ["t"], [("p", "t", 1), ("t", "q", 1)],
+                [("r", "t", 1), ("t", "s", 1)])
+    assert {c.name for c in mixed.constructs()} == {"dependency"}
+    fork = net(["p", "q", "r", "s"], ["t"], [("p", "t", 1), ("t", "q", 1), ("t", "r", 1)],
+               [("t", "s", 1)])
+    conc = [c for c in fork.constructs() if c.name == "concurrency"]
+    assert [c.kinds for c in conc] == [(Kind.HUMAN,)]
+
+
 # ---------------------------------------------------------------- firing
 
 

@@ -4,16 +4,19 @@ For any :class:`~uascollab.petri.net.PetriNet`, per co-worker kind ``k``:
 
 * **cyclic**: a transition ``zeta`` with arcs ``(p, zeta)`` and ``(zeta, p)`` in
   ``E_k`` (Def. 3, the task progresses at the same workstation); places ``(p,)``.
-* **conflict**: a place ``p`` with two or more transitions of ``N_k(p)`` that leave it
-  (a kind-``k`` arc ``(p, zeta)`` that is not cyclic); places ``(p, *R_k(p))``. For
-  such a place ``|R_k(p)| > 1`` in the paper's nets (Section II).
-* **sequential**: a place ``p`` left by exactly one transition, which has one input
-  place and one non-cyclic output place ``p'`` (the target is known); places
-  ``(p, p')``.
+* **conflict**: a place ``p`` left by transitions of ``N_k(p)`` (kind-``k`` arcs
+  ``(p, zeta)`` that are not cyclic) towards two or more workstations, ``|R_k(p)| > 1``
+  (Section II: the co-worker chooses its next task); places ``(p, *R_k(p))``.
+* **sequential**: a place ``p`` whose leaving transitions all have one input place and
+  all lead to one non-cyclic output place ``p'`` (the target is known, ``|R_k(p)| =
+  1``; usually one transition, but two transitions from ``p`` to ``p'`` are still one
+  possible target); places ``(p, p')``.
 * **dependency**: a transition with two or more input places (arcs of either kind,
   Rule 4); places are its inputs then its outputs.
-* **concurrency**: a transition with two or more non-cyclic output places (one
-  co-worker starts several tasks); places are its inputs then its outputs.
+* **concurrency**: a transition with two or more non-cyclic output places of one kind
+  (one co-worker starts several tasks; a human output and a UAS output of one
+  transition are two co-workers, one task each); places are its inputs then its
+  outputs, ``kinds`` the kinds with two or more.
 
 A transition can be both a dependency and a concurrency; each is reported.
 """
@@ -87,7 +90,6 @@ def classify_constructs(net: PetriNet) -> list[Construct]:
     any_in = pre[Kind.HUMAN] | pre[Kind.UAS]
     any_out_nc = out_nc[Kind.HUMAN] | out_nc[Kind.UAS]
     n_in = any_in.sum(axis=0)
-    n_out = any_out_nc.sum(axis=0)
 
     found: dict[str, list[Construct]] = {name: [] for name in CONSTRUCT_NAMES}
     for kind in KINDS:
@@ -95,8 +97,8 @@ def classify_constructs(net: PetriNet) -> list[Construct]:
             found["cyclic"].append(Construct("cyclic", (P[p],), (T[t],), (kind,)))
         for p in range(len(P)):
             ts = np.flatnonzero(leave[kind][p])
-            if ts.size >= 2:
-                targets = np.flatnonzero(np.any(out_nc[kind][:, ts], axis=1))
+            targets = np.flatnonzero(np.any(out_nc[kind][:, ts], axis=1))
+            if ts.size >= 2 and targets.size >= 2:
                 found["conflict"].append(
                     Construct(
                         "conflict",
@@ -105,19 +107,18 @@ def classify_constructs(net: PetriNet) -> list[Construct]:
                         (kind,),
                     )
                 )
-            elif ts.size == 1:
-                t = int(ts[0])
-                targets = np.flatnonzero(out_nc[kind][:, t])
-                if n_in[t] == 1 and targets.size == 1:
-                    found["sequential"].append(
-                        Construct("sequential", (P[p], P[int(targets[0])]), (T[t],), (kind,))
-                    )
+            elif ts.size >= 1 and targets.size == 1 and all(
+                    n_in[t] == 1 and np.count_nonzero(out_nc[kind][:, t]) == 1 for t in ts):
+                found["sequential"].append(
+                    Construct("sequential", (P[p], P[int(targets[0])]),
+                              tuple(T[t] for t in ts), (kind,)))
     for t in range(len(T)):
         ins = tuple(P[i] for i in np.flatnonzero(any_in[:, t]))
         outs = tuple(P[i] for i in np.flatnonzero(any_out_nc[:, t]))
         kinds = tuple(k for k in KINDS if pre[k][:, t].any() or post[k][:, t].any())
         if n_in[t] >= 2:
             found["dependency"].append(Construct("dependency", ins + outs, (T[t],), kinds))
-        if n_out[t] >= 2:
-            found["concurrency"].append(Construct("concurrency", ins + outs, (T[t],), kinds))
+        several = tuple(k for k in KINDS if np.count_nonzero(out_nc[k][:, t]) >= 2)
+        if several:
+            found["concurrency"].append(Construct("concurrency", ins + outs, (T[t],), several))
     return [c for name in CONSTRUCT_NAMES for c in found[name]]
