@@ -12,6 +12,11 @@ the ``intent-eval`` input, map files) goes through :func:`read_text_file` (or
   or whose size the system does not report (``/proc`` files) is still bounded;
 - decodes UTF-8 and, when that fails, names the byte offset only: no part of a file
   that could not be read is ever quoted in a message.
+
+How a scenario names another file is decided here once: :func:`scenario_path` is the
+``grid.map`` rule (a relative path is relative to the scenario file's folder), and
+:func:`beside_or_current` adds the fallback of the files that scenarios used to name
+relative to the current folder (a vehicle ``params`` file, a recording's ``file``).
 """
 
 from __future__ import annotations
@@ -30,6 +35,64 @@ DEFAULT_MAX_INPUT_MB: float = 64.0
 
 #: Environment variable overriding :data:`DEFAULT_MAX_INPUT_MB`.
 MAX_INPUT_ENV = "UASCOLLAB_MAX_INPUT_MB"
+
+
+PathLike = str | os.PathLike[str]
+
+
+def scenario_path(path: PathLike, base_dir: PathLike | None) -> Path:
+    """A file named in a scenario, made absolute: the ``grid.map`` rule.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The path as written (``~`` is expanded).
+    base_dir : str or os.PathLike or None
+        The scenario file's folder; ``None`` (a scenario that is not a file) leaves a
+        relative path relative to the current folder.
+
+    Returns
+    -------
+    pathlib.Path
+        Absolute and normalised (``Path.resolve``).
+
+    Examples
+    --------
+    >>> str(scenario_path("maps/hall.yaml", "/site"))
+    '/site/maps/hall.yaml'
+    >>> str(scenario_path("/data/hall.yaml", "/site"))
+    '/data/hall.yaml'
+    """
+    p = Path(path).expanduser()
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    return p.resolve()
+
+
+def beside_or_current(path: str, base_dir: PathLike | None) -> str:
+    """A relative file name of a scenario: beside the scenario when the file is there
+    (:func:`scenario_path`, as ``grid.map``), else ``path`` unchanged (the current
+    folder, as such files were read before).
+
+    Parameters
+    ----------
+    path : str
+        The path as written; an absolute one is returned unchanged.
+    base_dir : str or os.PathLike or None
+        The scenario file's folder (``None``: ``path`` is returned unchanged).
+
+    Returns
+    -------
+    str
+        The absolute path of the file beside the scenario, or ``path``.
+    """
+    if base_dir is None or Path(path).expanduser().is_absolute():
+        return path
+    try:
+        beside = scenario_path(path, base_dir)
+        return str(beside) if beside.is_file() else path
+    except (OSError, ValueError):  # a name the filesystem refuses: the reader says so
+        return path
 
 
 def max_input_bytes() -> int:

@@ -20,7 +20,10 @@ pytestmark = pytest.mark.skipif(not ZARA.exists(), reason=f"{ZARA} not found (..
 
 def _with_recording(pid: int, **extra: object) -> object:
     motion = {"model": "recorded", "file": str(ZARA), "pedestrian": pid, **extra}
-    return apply_overrides(load_embedded("paper"), {"humans.0.motion": motion})
+    # A recorded human's destination is where its recording ends: the paper's
+    # destination of h1 (WS 6) is dropped, not silently ignored.
+    return apply_overrides(load_embedded("paper"), {"humans.0.motion": motion,
+                                                    "humans.0.destination": None})
 
 
 def test_replayed_pedestrian_follows_the_recording() -> None:

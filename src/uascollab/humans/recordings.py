@@ -36,6 +36,78 @@ from uascollab.resources import check_memory
 #: Environment variable naming the folder of the ETH/UCY files (``paper-recorded``).
 PEDESTRIANS_ENV = "UASCOLLAB_PEDESTRIANS"
 
+
+
+def expand_recording_path(path: str | os.PathLike[str]) -> Path:
+    """A recording's path with its environment variables expanded, unless a file of that
+    very name exists (a name holding a ``$``): the one rule of :func:`load_eth_ucy`, of a
+    scenario's ``humans[i].motion.file`` and of its input files."""
+    p = Path(path)
+    return p if p.exists() else Path(os.path.expandvars(str(path)))
+
+
+def scenario_recording_path(text: str, base_dir: str | os.PathLike[str] | None) -> str:
+    """Where a scenario's ``humans[i].motion.file`` is read from.
+
+    Environment variables are expanded (:func:`expand_recording_path`). A path that is
+    then absolute is kept as written (``$UASCOLLAB_PEDESTRIANS/crowds_zara01.txt`` stays
+    so). A relative path is the ``grid.map`` rule, relative to the scenario file's folder
+    (:func:`uascollab.inputs.scenario_path`), and is returned absolute; a file found only
+    relative to the current folder (how recordings were read before) is read from there,
+    absolute, with a :class:`~uascollab.scenario.schema.ScenarioFormatWarning`.
+
+    Parameters
+    ----------
+    text : str
+        The path as written in the scenario.
+    base_dir : str or os.PathLike or None
+        The scenario file's folder; ``None`` (a scenario built in Python or given as an
+        embedded name) keeps a relative path relative to the current folder.
+
+    Returns
+    -------
+    str
+        The path to read.
+
+    Raises
+    ------
+    pydantic_core.PydanticCustomError
+        A relative path names no file, beside the scenario or in the current folder; the
+        message names both folders (the schema reports it at the field).
+    """
+    p = expand_recording_path(text)
+    if base_dir is None or p.expanduser().is_absolute() or "$" in str(p):
+        return text  # absolute, no scenario folder, or an unset variable (the loader says)
+    from uascollab.inputs import beside_or_current, scenario_path
+
+    found = beside_or_current(str(p), base_dir)
+    if found != str(p):
+        return found
+    beside = scenario_path(p, base_dir)
+    here = Path.cwd()
+    try:
+        in_current = p.expanduser().is_file()
+    except (OSError, ValueError):
+        in_current = False
+    if in_current:
+        import warnings
+
+        from uascollab.scenario.schema import ScenarioFormatWarning
+
+        warnings.warn(
+            f"recording {text}: not beside the scenario ({beside}) but in the current folder "
+            f"{here}, read from there as before; a relative recording path is relative to "
+            f"the scenario file's folder (as grid.map): move the file or write its path "
+            f"from there", ScenarioFormatWarning, stacklevel=2)
+        return str((here / p.expanduser()).resolve())
+    from pydantic_core import PydanticCustomError
+
+    folder = scenario_path(".", base_dir)
+    raise PydanticCustomError("recording_file", "{message}", {"message": (
+        f"no such file: {text!r} is relative to the scenario file's folder {folder} "
+        f"({beside} does not exist; nor is it in the current folder, {here})")})
+
+
 #: Frame rate of the shared ETH/UCY scenes, frames per second.
 ETH_UCY_FPS: float = 25.0
 
@@ -170,7 +242,7 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
         the file.
     """
     # A file whose name holds a "$" is read as named; otherwise variables are expanded.
-    p = Path(path) if Path(path).exists() else Path(os.path.expandvars(str(path)))
+    p = expand_recording_path(path)
     if not 1e-6 <= fps <= 1e6:
         raise DataError(f"fps must be a frame rate in 1e-6..1e6 frames/s, got {fps!r}")
     if "$" in str(p) and not p.exists():

@@ -165,7 +165,7 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                             f"workstation {c} in R_H({h.start}) is unreachable from {h.start}",
                             h.start))
         if h.motion.model == "recorded":
-            out.extend(_recorded_motion_problems(s, i, grid, cells[h.start]))
+            out.extend(_recorded_motion_problems(s, i, grid, cells, tuple(candidates)))
     r_u = net.R_U(s.uas.start)
     if s.uas.goal not in r_u:
         out.append((("uas", "goal"),
@@ -294,19 +294,34 @@ def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) ->
     return out
 
 
+def _cell_text(cell: Any) -> str:
+    """A 0-based cell as a scenario file writes it (1-based): ``[12, 12]``."""
+    return f"[{int(cell[0]) + 1}, {int(cell[1]) + 1}]"
+
+
 def _recorded_motion_problems(
-    s: Scenario, i: int, grid: Grid, start: tuple[int, int]
+    s: Scenario, i: int, grid: Grid, cells: dict[str, tuple[int, int]],
+    candidates: tuple[str, ...],
 ) -> list[Problem]:
-    """A replayed pedestrian: the file loads, the id exists, the placed track fits."""
+    """A replayed pedestrian: the file loads, the id exists, the placed track starts on
+    the start workstation and stays on free cells, and a ``destination``, if given, is
+    the workstation the task flow takes for it (the one nearest the recording's end)."""
+    import os
+
     from uascollab.humans import RecordedWalker, load_eth_ucy
     from uascollab.humans.recordings import check_gaps
+    from uascollab.humans.replay import first_blocked, placed_cells
 
-    motion = s.humans[i].motion
+    h = s.humans[i]
+    motion = h.motion
     assert isinstance(motion, RecordedMotion)
     try:
         recording = load_eth_ucy(motion.file)
     except UascollabError as exc:
-        return [(("humans", i, "motion", "file"), str(exc), motion.file)]
+        msg = str(exc)
+        if not os.path.isabs(os.path.expanduser(motion.file)) and "$" not in motion.file:
+            msg += f" (relative to the current folder, {os.getcwd()})"
+        return [(("humans", i, "motion", "file"), msg, motion.file)]
     if motion.pedestrian not in recording:
         return [(("humans", i, "motion", "pedestrian"),
                  f"no pedestrian with this id in {motion.file}", motion.pedestrian)]
@@ -314,11 +329,52 @@ def _recorded_motion_problems(
         check_gaps(recording[motion.pedestrian], motion.file)
     except UascollabError as exc:
         return [(("humans", i, "motion", "pedestrian"), str(exc), motion.pedestrian)]
+    start = cells[h.start]
     try:
-        RecordedWalker.placed_at(recording, motion.pedestrian, grid, start, s.clock.dt,
-                                 motion.offset)
+        placed = placed_cells(recording, motion.pedestrian, grid, start, s.clock.dt,
+                              motion.offset)
     except UascollabError as exc:
         return [(("humans", i, "motion"),
-                 f"the placed recording does not fit the grid: {exc} (move it with "
-                 "motion.offset, metres)", None)]
+                 f"the placed recording does not fit the grid: {exc}", None)]
+    if tuple(int(v) for v in placed[0]) != tuple(start):
+        # The person waits on its workstation and would jump to the first recorded
+        # position in one step (the offset moved the whole track).
+        dist = float(np.hypot(*motion.offset))
+        half = 0.5 * s.grid.cell_size
+        return [(("humans", i, "motion", "offset"),
+                 f"the placed recording of pedestrian {motion.pedestrian} starts {dist:.4g} m "
+                 f"(offset [{motion.offset[0]:g}, {motion.offset[1]:g}]) from the centre "
+                 f"of start workstation {h.start} {_cell_text(start)}, in "
+                 f"cell {_cell_text(placed[0])}: the person would jump there in one step of "
+                 f"{s.clock.dt:g} s; a recorded walk starts on its start workstation, so the "
+                 f"offset must keep the first position in that cell (less than {half:g} m "
+                 f"along x and y); to replay the track elsewhere, start the human at a "
+                 f"workstation there", list(motion.offset))]
+    bad = first_blocked(placed, grid)
+    if bad is not None:
+        j, why = bad
+        where = ""
+        if why == "on an obstacle" and s.grid.map is not None:
+            from uascollab.workplace.maps import blocked_cell_source
+
+            src = blocked_cell_source(s.grid.map, s.grid.cell_size,
+                                      (int(placed[j, 0]), int(placed[j, 1])))
+            where = f" ({src})" if src else ""
+        return [(("humans", i, "motion"),
+                 f"the placed recording does not fit the grid: pedestrian "
+                 f"{motion.pedestrian}, started on workstation {h.start} "
+                 f"{_cell_text(start)}, is {j} step(s) of {s.clock.dt:g} s later in cell "
+                 f"{_cell_text(placed[j])}, {why}{where} (choose another pedestrian or "
+                 f"start workstation; motion.offset moves the track only within the start "
+                 f"cell)", None)]
+    if h.destination is not None and candidates:
+        near = RecordedWalker(placed).nearest_place(candidates, cells)
+        if h.destination != near:
+            return [(("humans", i, "destination"),
+                     f"a recorded human walks its recording, which ends in cell "
+                     f"{_cell_text(placed[-1])}: its destination is the workstation of "
+                     f"R_H({h.start}) = {{{', '.join(candidates)}}} nearest to that end, "
+                     f"{near} {_cell_text(cells[near])}, not {h.destination} "
+                     f"{_cell_text(cells[h.destination])}; omit destination or set it to "
+                     f"{near}", h.destination)]
     return []

@@ -9,7 +9,9 @@ Paths are resolved as the loaders resolve them: ``grid.map`` is already absolute
 loaded scenario, a ROS map's ``image`` is relative to the map file's folder, a params
 file is relative to the scenario file's folder when it is there, else to the current
 folder, and a recording's path has its environment
-variables (``$UASCOLLAB_PEDESTRIANS``) expanded and is relative to the current folder.
+variables (``$UASCOLLAB_PEDESTRIANS``) expanded and is, when relative, already made
+absolute in a loaded scenario (beside the scenario file, or the current folder for an
+old scenario; :func:`uascollab.humans.recordings.scenario_recording_path`).
 
 >>> from uascollab.scenario import load_embedded
 >>> referenced_files(load_embedded("paper"))
@@ -65,6 +67,7 @@ def referenced_files(scenario: Scenario) -> list[Path]:
         not files and are left out; files that do not exist are kept (callers ignore
         them).
     """
+    from uascollab.humans.recordings import expand_recording_path
     from uascollab.scenario.schema import RecordedMotion
     from uascollab.vehicle.config import PRESETS
 
@@ -81,7 +84,7 @@ def referenced_files(scenario: Scenario) -> list[Path]:
             found.append(Path(params))  # resolved at validation (beside the scenario)
     for human in scenario.humans:
         if isinstance(human.motion, RecordedMotion):
-            found.append(Path(os.path.expandvars(human.motion.file)))
+            found.append(expand_recording_path(human.motion.file))
     out: list[Path] = []
     for p in found:
         if p not in out:

@@ -245,13 +245,39 @@ class PaperMotion(_Model):
 
 
 class RecordedMotion(_Model):
-    """Replay of one pedestrian from an ETH/UCY-format file, mapped onto the grid."""
+    """Replay of one pedestrian from an ETH/UCY-format file, mapped onto the grid.
+
+    ``file`` has its environment variables expanded; a relative path is relative to the
+    scenario file's folder, as ``grid.map`` (an old scenario's file found only in the
+    current folder is read from there, with a :class:`ScenarioFormatWarning`). The
+    placed track must start in the start workstation's cell (``offset`` moves it within
+    that cell), and a ``destination`` must be the workstation nearest to where the
+    recording ends (:mod:`uascollab.scenario.checks`; ``docs/humans.md``).
+    """
 
     model: Literal["recorded"] = "recorded"
     file: PathText
     pedestrian: Annotated[StrictInt, Field(ge=-MAX_INT, le=MAX_INT)]
     offset: tuple[StrictFloat, StrictFloat] = Field(
-        (0.0, 0.0), description="metres added after loading")
+        (0.0, 0.0), description="metres from the start workstation's centre to the first "
+        "recorded position, within that cell")
+
+    @field_validator("file")
+    @classmethod
+    def _beside_the_scenario(cls, value: str, info: ValidationInfo) -> str:
+        # Relative to the scenario file's folder, as grid.map (it was the current folder).
+        from pydantic_core import PydanticCustomError
+
+        from uascollab.humans.recordings import scenario_recording_path
+
+        try:
+            return scenario_recording_path(value, (info.context or {}).get("base_dir"))
+        except PydanticCustomError:
+            raise
+        except (OSError, ValueError) as exc:  # a NUL, a name too long for the system
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise PydanticCustomError("recording_file", "{message}", {
+                "message": f"not usable as a file name: {reason}"}) from None
 
 
 class SocialForceMotion(_Model):

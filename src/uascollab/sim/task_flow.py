@@ -101,9 +101,7 @@ class TaskFlow:
             # The recorded person's Petri destination: the candidate nearest to where the
             # recording ends (the UAS's perception is not told).
             assert isinstance(a.motion, RecordedWalker)
-            end = a.motion.destination
-            dist = [float(np.hypot(*(np.asarray(self.cells[c]) - end))) for c in candidates]
-            dest = candidates[int(np.argmin(dist))]
+            dest = a.motion.nearest_place(candidates, self.cells)
         elif a.first_destination is not None and not a.legs:
             dest = a.first_destination
         else:
@@ -119,7 +117,9 @@ class TaskFlow:
         a.phase = Phase.WALKING
         if replay:
             assert isinstance(a.motion, RecordedWalker)
-            a.motion.start_leg(a.motion.origin, a.motion.destination, k)
+            # From where the person stands: a recording placed elsewhere raises (no
+            # teleport); it ends where the recording ends, not on the workstation.
+            a.motion.start_leg(a.cell, a.motion.destination, k)
         else:
             a.motion.start_leg(np.asarray(self.cells[a.place]), np.asarray(self.cells[dest]), k)
         return True

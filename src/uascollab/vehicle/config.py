@@ -561,14 +561,11 @@ class VehicleConfig(_Model):
 def _beside_the_scenario(value: str | dict[str, Any], base_dir: Any) -> str | dict[str, Any]:
     """A relative params file name, read from the scenario file's folder when the file is
     there (as ``grid.map`` is), else from the current folder (as before)."""
-    if (not isinstance(value, str) or value in PRESETS or value.startswith(ROTORPY_PREFIX)
-            or base_dir is None or Path(value).is_absolute()):
+    if not isinstance(value, str) or value in PRESETS or value.startswith(ROTORPY_PREFIX):
         return value
-    beside = Path(base_dir) / value
-    try:
-        return str(beside) if beside.is_file() else value
-    except OSError:  # a name the filesystem refuses: the reader says so
-        return value
+    from uascollab.inputs import beside_or_current
+
+    return beside_or_current(value, base_dir)
 
 
 def _params_fields(value: str | dict[str, Any]) -> dict[str, Any]:

@@ -218,11 +218,11 @@ def _stamp(path: str) -> tuple[int, int] | None:
 
 
 def resolve_map_path(path: PathLike, base_dir: PathLike | None = None) -> Path:
-    """A map path as given in a scenario, made absolute (relative to ``base_dir``)."""
-    p = Path(path).expanduser()
-    if not p.is_absolute() and base_dir is not None:
-        p = Path(base_dir) / p
-    return p.resolve()
+    """A map path as given in a scenario, made absolute (relative to ``base_dir``;
+    :func:`uascollab.inputs.scenario_path`)."""
+    from uascollab.inputs import scenario_path
+
+    return scenario_path(path, base_dir)
 
 
 def grid_fields_from_map(data: dict[str, object], base_dir: PathLike | None) -> dict[str, object]:
