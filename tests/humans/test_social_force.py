@@ -185,3 +185,238 @@ def test_import_leaves_logging_and_cwd_alone(tmp_path):
     )
     subprocess.run([sys.executable, "-c", code], cwd=tmp_path, check=True, timeout=120)
     assert not (tmp_path / "file.log").exists()
+
+
+# -- each human's own speed (audit: the crowd walked at the first human's speed) --------
+
+
+def leg_speeds(walkers, legs, n_steps: int, dt: float, n_legs: int = 1) -> np.ndarray:
+    """Mean speed of each walker over the first ``n_steps`` of each of ``n_legs`` legs.
+
+    Every leg starts again from rest at its origin; shape (n_legs, n_walkers), m/s,
+    measured as the distance from the start position after ``n_steps`` steps.
+    """
+    out = []
+    for leg in range(n_legs):
+        for w, (o, d) in zip(walkers, legs, strict=True):
+            w.start_leg(o, d, leg * n_steps)
+        p0 = np.stack([w.position for w in walkers])
+        for _ in range(n_steps):
+            for w in walkers:
+                w.step()
+        p1 = np.stack([w.position for w in walkers])
+        out.append(np.linalg.norm(p1 - p0, axis=1) / (n_steps * dt))
+    return np.array(out)
+
+
+def expected_mean_speed(v: float, seconds: float, tau: float = 0.5) -> float:
+    """Mean speed over ``seconds`` from rest of a walker relaxing to ``v`` with time
+    constant ``tau`` (PySocialForce's desired force, relaxation time 0.5 s), in
+    continuous time: ``v (1 - tau (1 - exp(-t/tau)) / t)``."""
+    return v * (1.0 - tau * (1.0 - np.exp(-seconds / tau)) / seconds)
+
+
+#: Two rows 6 m apart on an empty 40 x 12 grid, walking east along a straight A* path.
+LANES = [((1, 2), (38, 2)), ((1, 8), (38, 8))]
+
+
+@needs_psf
+def test_each_walker_walks_at_its_own_speed():
+    group = SocialForceWalkers(Grid(40, 12, 1.0), 2, 0, dt=1.0, speed=[0.5, 2.0], speed_std=0.0)
+    np.testing.assert_array_equal(group.speed, [0.5, 2.0])
+    measured = leg_speeds(group.walkers, LANES, n_steps=10, dt=1.0)[0]
+    expected = [expected_mean_speed(v, 10.0) for v in (0.5, 2.0)]
+    np.testing.assert_allclose(measured, expected, rtol=0.03)
+    # sub-steps for the fastest: h_max = min(0.4, 0.5 / (1.5 * 2.0)) = 1/6 s
+    assert group.substeps == 6
+
+
+@needs_psf
+@pytest.mark.parametrize("order", [(0.5, 2.0), (2.0, 0.5)])
+def test_a_scenario_humans_speed_is_their_own_whatever_the_order(order):
+    """The audit's case: A at 0.5 m/s listed first moved B (2.0 m/s) at 0.5 m/s too."""
+    from uascollab.humans import MotionContext, make_walkers
+    from uascollab.scenario.schema import SocialForceMotion
+
+    ctx = MotionContext(Grid(40, 12, 1.0), [o for o, _ in LANES], 1.0, 1.0)
+    specs = [SocialForceMotion(speed=v) for v in order]
+    walkers = make_walkers(ctx, specs, [np.random.default_rng(i) for i in range(2)])
+    measured = leg_speeds(walkers, LANES, n_steps=10, dt=1.0)[0]
+    expected = [expected_mean_speed(v, 10.0) for v in order]
+    np.testing.assert_allclose(measured, expected, rtol=0.03)
+
+
+@needs_psf
+def test_a_scenario_humans_speed_spread_is_their_own():
+    """Human A (speed_std 0) walks every leg at its speed; B (speed_std 0.3) does not,
+    whichever is listed first."""
+    from uascollab.humans import MotionContext, make_walkers
+    from uascollab.scenario.schema import SocialForceMotion
+
+    for stds in ((0.0, 0.3), (0.3, 0.0)):
+        ctx = MotionContext(Grid(40, 12, 1.0), [o for o, _ in LANES], 1.0, 1.0)
+        specs = [SocialForceMotion(speed=1.0, speed_std=s) for s in stds]
+        walkers = make_walkers(ctx, specs, [np.random.default_rng(i) for i in range(2)])
+        spread = np.ptp(leg_speeds(walkers, LANES, n_steps=4, dt=1.0, n_legs=6), axis=0)
+        steady, varied = (0, 1) if stds[0] == 0.0 else (1, 0)
+        assert spread[steady] < 1e-4  # (the other's pull from 6 m away: ~1e-6 m/s)
+        assert spread[varied] > 0.05
+
+
+@needs_psf
+def test_the_substeps_that_run_are_those_validation_checks():
+    """``validate`` checks each human's own speed; the crowd runs with the fastest."""
+    from uascollab.humans import MotionContext, make_walkers
+    from uascollab.humans.social_force import substep_count
+    from uascollab.scenario.schema import SocialForceMotion
+
+    dt, cell = 5.0, 1.0
+    specs = [SocialForceMotion(), SocialForceMotion(speed=2.0)]  # 0.2 m/s (default), 2.0
+    ctx = MotionContext(Grid(40, 12, cell), [o for o, _ in LANES], dt, cell)
+    walkers = make_walkers(ctx, specs, [np.random.default_rng(i) for i in range(2)])
+    group = walkers[0].group  # type: ignore[attr-defined]
+    # what checks._clock_problems computes for each human (speed None: cell / dt)
+    checked = [substep_count(dt, cell, v) for v in (cell / dt, 2.0)]
+    assert checked == [13, 30]
+    assert group.substeps == max(checked)
+    np.testing.assert_allclose(group.speed, [0.2, 2.0])
+
+
+def test_per_walker_speeds_of_the_wrong_length_are_refused():
+    with pytest.raises(HumanMotionError, match="one number per walker"):
+        SocialForceWalkers(Grid(5, 5), 2, 0, dt=1.0, speed=[1.0, 1.0, 1.0])
+    with pytest.raises(HumanMotionError, match="speed must be a positive"):
+        SocialForceWalkers(Grid(5, 5), 2, 0, dt=1.0, speed=[1.0, -1.0])
+    with pytest.raises(HumanMotionError, match="speed_std must be non-negative"):
+        SocialForceWalkers(Grid(5, 5), 2, 0, dt=1.0, speed_std=[0.1, float("nan")])
+
+
+# -- co-located starts (audit: NaN from pysocialforce froze both walkers silently) ------
+
+
+def start_together(group: SocialForceWalkers, origin, destinations) -> None:
+    for w, d in zip(group.walkers, destinations, strict=True):
+        w.start_leg(origin, d, 0)
+
+
+@needs_psf
+def test_walkers_leaving_one_cell_at_one_step_are_separated_and_walk():
+    import warnings
+
+    g = Grid(20, 20, 1.0)
+    dests = [(17, 17), (17, 2)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy RuntimeWarning either
+        group = SocialForceWalkers(g, 2, 0, dt=1.0, speed=1.0, speed_std=0.0)
+        start_together(group, (2, 2), dests)
+        p = group.positions
+        centre = g.to_metres(np.array([2, 2]))
+        np.testing.assert_array_equal(p[0], centre)  # the first stays on the centre
+        assert np.linalg.norm(p[1] - centre) == pytest.approx(0.25)  # the second beside it
+        np.testing.assert_array_equal(g.to_cell(p), [[2, 2], [2, 2]])  # in the start cell
+        cells, pos = run_started(group, max_steps=60)
+    assert np.isfinite(pos).all()
+    assert [w.arrived for w in group.walkers] == [True, True]
+    np.testing.assert_array_equal(cells[-1], dests)
+    # both walk from the first step (the old code froze both on the start cell)
+    assert np.linalg.norm(pos[2] - p, axis=1).min() > 1.0
+
+
+def run_started(group: SocialForceWalkers, max_steps: int):
+    """Step a group whose legs are started until all arrive; cells and positions."""
+    cells, pos = [], []
+    for _ in range(max_steps):
+        if all(w.arrived for w in group.walkers):
+            break
+        cells.append(np.stack([w.step() for w in group.walkers]))
+        pos.append(group.positions)
+    return np.array(cells), np.array(pos)
+
+
+@needs_psf
+def test_separation_of_co_located_walkers_is_seeded():
+    g = Grid(20, 20, 1.0)
+    dests = [(17, 17), (17, 2), (2, 17)]
+
+    def start(seed):
+        group = SocialForceWalkers(g, 3, seed, dt=1.0, speed_std=0.1)
+        start_together(group, (2, 2), dests)
+        return group.positions, group._speed.copy()
+
+    a, b, c = start(3), start(3), start(4)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert len({tuple(p) for p in a[0]}) == 3  # three distinct points
+    assert not np.array_equal(a[0], c[0])
+    # the speed draws are those of the walkers' own generators, offset or not
+    alone = SocialForceWalkers(g, 3, 3, dt=1.0, speed_std=0.1)
+    for w, o, d in zip(alone.walkers, [(2, 2), (5, 5), (8, 8)], dests, strict=True):
+        w.start_leg(o, d, 0)
+    np.testing.assert_array_equal(a[1], alone._speed)
+
+
+@needs_psf
+def test_a_crowd_leaving_one_workstation_walks():
+    """The audit's 300 walkers from one cell all froze; here 40 (all of them move)."""
+    import warnings
+
+    n = 40
+    g = Grid(30, 30, 1.0)
+    rng = np.random.default_rng(0)
+    dests = [tuple(int(x) for x in rng.integers(0, 30, 2)) for _ in range(n)]
+    dests = [d if d != (15, 15) else (0, 0) for d in dests]
+    group = SocialForceWalkers(g, n, 1, dt=1.0, speed=1.0, speed_std=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        start_together(group, (15, 15), dests)
+        p0 = group.positions
+        for _ in range(3):
+            for w in group.walkers:
+                w.step()
+    assert len({tuple(p) for p in p0}) == n
+    assert np.isfinite(group.positions).all()
+    # every one moved (the crowd pushes some back at first: measured 0.21 m to 3.0 m)
+    assert np.linalg.norm(group.positions - p0, axis=1).min() > 0.1
+
+
+@needs_psf
+def test_a_non_finite_state_raises_naming_the_humans(monkeypatch):
+    """If PySocialForce returns NaN, the walk stops with an error, not a frozen human."""
+    import warnings
+
+    monkeypatch.setattr(SocialForceWalkers, "_separate", lambda self, i: None, raising=False)
+    group = SocialForceWalkers(Grid(20, 20, 1.0), 3, 0, dt=1.0)
+    start_together(group, (2, 2), [(17, 17), (17, 2), (2, 17)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the numpy warnings are not printed
+        with pytest.raises(HumanMotionError,
+                           match=r"non-finite .* for walker 0, walker 1, walker 2 in step 0"):
+            group[0].step()
+    named = SocialForceWalkers(Grid(20, 20, 1.0), 2, 0, dt=1.0, names=["ann", "bob"])
+    start_together(named, (2, 2), [(17, 17), (17, 2)])
+    with pytest.raises(HumanMotionError, match=r"for ann, bob in step 0"):
+        named[1].step()
+
+
+@needs_psf
+def test_a_run_whose_walkers_turn_nan_fails_clearly(monkeypatch):
+    """The closed loop: two humans leaving workstation 1 at step 0 walk (separated); if
+    the model still returned NaN, the run raises a HumanMotionError naming them (the CLI
+    then exits 2) instead of reporting a run with the two frozen."""
+    import warnings
+
+    from uascollab.scenario import load_embedded
+    from uascollab.scenario.overrides import apply_overrides
+    from uascollab.sim.loop import simulate
+
+    s = apply_overrides(load_embedded("paper-social"), {
+        "humans.1.start": 1, "petri.marking.human": {1: 2, 3: 1, 4: 1, 5: 1},
+        "clock.max_steps": 4,
+    })
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = simulate(s, seed=7, track=False)
+    h = np.array(res.human_cells)  # (steps, humans, 2)
+    assert (h[-1, :2] != h[0, :2]).any(axis=1).all()  # h1 and h2 left their start cell
+    monkeypatch.setattr(SocialForceWalkers, "_separate", lambda self, i: None, raising=False)
+    with pytest.raises(HumanMotionError, match=r"human 'h1', human 'h2'"):
+        simulate(s, seed=7, track=False)

@@ -47,6 +47,9 @@ class MotionContext:
         Metres per cell.
     cache : dict
         Shared between factories of one run (loaded recordings, ...).
+    names : list of str
+        Each human's name, in the order of ``specs``, for error messages (empty: not
+        known).
     """
 
     grid: Grid
@@ -54,6 +57,7 @@ class MotionContext:
     dt: float
     cell_size: float = 1.0
     cache: dict[str, Any] = field(default_factory=dict)
+    names: list[str] = field(default_factory=list)
 
 
 def _paper(ctx: MotionContext, specs: Sequence[Any],
@@ -81,12 +85,16 @@ def _recorded(ctx: MotionContext, specs: Sequence[Any],
 
 def _social_force(ctx: MotionContext, specs: Sequence[Any],
                   rngs: Sequence[np.random.Generator]) -> list[HumanMotion]:
-    from uascollab.humans.social_force import SocialForceWalkers
+    from uascollab.humans.social_force import SocialForceWalkers, desired_speed
 
-    first = specs[0]
+    # One joint simulation (the humans interact), each human at its own speed and spread;
+    # the group's generators are spawned from the first human's (as before per-human
+    # speeds, so a crowd of equal humans walks as it did).
     crowd = SocialForceWalkers(
         ctx.grid, len(specs), rngs[0], ctx.dt,
-        speed=first.speed or ctx.cell_size / ctx.dt, speed_std=first.speed_std,
+        speed=[desired_speed(s.speed, ctx.cell_size, ctx.dt) for s in specs],
+        speed_std=[s.speed_std for s in specs],
+        names=[f"human {n!r}" for n in ctx.names] or None,
     )
     return [crowd[i] for i in range(len(specs))]
 
@@ -143,7 +151,7 @@ def make_walkers(ctx: MotionContext, specs: Sequence[Any],
     for name, idx in groups.items():
         factory = HUMAN_MOTIONS.get(name)
         sub = MotionContext(ctx.grid, [ctx.starts[i] for i in idx], ctx.dt, ctx.cell_size,
-                            ctx.cache)
+                            ctx.cache, [ctx.names[i] for i in idx] if ctx.names else [])
         walkers = factory(sub, [specs[i] for i in idx], [rngs[i] for i in idx])
         if len(walkers) != len(idx):
             raise HumanMotionError(

@@ -28,7 +28,8 @@ Readings taken (the package gives none for a grid)
 * **Time.** The planner's step ``dt`` is split into ``m = ceil(dt / h_max)`` equal
   sub-steps of ``h = dt/m`` seconds (PySocialForce's ``step_width``), with
   ``h_max = min(max_substep, 0.5 s / speed_max)`` (``speed_max`` the largest speed a
-  leg can draw), so no sub-step moves a pedestrian more than half a cell.
+  leg of any walker of the group can draw), so no sub-step moves a pedestrian more than
+  half a cell.
 * **Never on an obstacle, never off the grid.** After each sub-step, a pedestrian
   whose new position falls in an obstacle or off-grid cell slides instead: it keeps
   the x move alone if that lands in a free cell, else the y move alone, else stays;
@@ -41,10 +42,24 @@ Readings taken (the package gives none for a grid)
 * **Who interacts.** Only humans walking a leg are simulated; a human before its
   first leg or after arriving (dwelling at a workstation) is not an obstacle to the
   others, so several humans may share a workstation cell.
-* **Speed.** Each leg draws a desired speed from ``N(speed, speed_std²)`` clipped to
-  ``[0.5 speed, 1.5 speed]`` with the walker's own generator (spawned from the group's),
-  so one walker's draws do not depend on the order of the others' calls. PySocialForce's
-  cap (1.3 × its "initial speed") is set to this speed, so the walker never exceeds it.
+* **Speed.** Each walker has its own mean ``speed`` and spread ``speed_std`` (one value
+  for the group, or one per walker). Each leg draws a desired speed from
+  ``N(speed, speed_std²)`` clipped to ``[0.5 speed, 1.5 speed]`` with the walker's own
+  generator (spawned from the group's), so one walker's draws do not depend on the order
+  of the others' calls. PySocialForce's desired force pulls each pedestrian towards its
+  own ``max_speeds`` entry, which it resets to 1.3 × the pedestrian's "initial speed"
+  after every sub-step; the initial speeds are set to the drawn speeds / 1.3, so each
+  walker walks at, and never exceeds, its own drawn speed.
+* **Never at one point.** Two people never stand at exactly one point, and
+  PySocialForce cannot simulate them: two pedestrians with equal positions and equal
+  velocities (two walkers leaving one workstation at one step) make its social force
+  0/0, NaN. A walker starting a leg at the position of another walking human is
+  therefore placed on the circle of radius ``SEPARATION_RADIUS`` × cell size around the
+  cell's centre (inside the start cell), at an angle drawn from a second generator of
+  its own (so the speed draws are unchanged; redrawn while the point is occupied).
+  Should PySocialForce nevertheless return a non-finite state,
+  :class:`~uascollab.errors.HumanMotionError` names the humans (their walk is not
+  silently frozen); its numpy warnings are not printed.
 * **Joint time.** The group keeps the step ``T`` of the positions it holds. The first
   :meth:`SocialForceWalker.step` of a step advances every walking human from ``T`` to
   ``T + 1``; the other walkers' calls of the same step read the result. Every walking
@@ -52,10 +67,11 @@ Readings taken (the package gives none for a grid)
   ``k`` must be started before any walker is stepped to ``k + 1``; otherwise
   :class:`~uascollab.errors.HumanMotionError` is raised.
 
-PySocialForce is deterministic; the only randomness is the speed draw. It is imported
-lazily (first use), with its import-time side effects undone: it sets the root logger
-to DEBUG with a console handler (which floods stderr with numba's compiler log) and
-opens ``file.log`` in the working directory. PySocialForce internals are used
+PySocialForce is deterministic; the only randomness is the speed draw (and the start
+offset of a walker leaving from where another stands). It is imported lazily (first
+use), with its import-time side effects undone: it sets the root logger to DEBUG with a
+console handler (which floods stderr with numba's compiler log) and opens ``file.log``
+in the working directory. PySocialForce internals are used
 (``Simulator.peds``, ``.env``), so the extra pins ``pysocialforce==1.1.2``; if it is
 missing, :class:`~uascollab.errors.MissingDependencyError` is raised.
 """
@@ -66,6 +82,7 @@ import importlib
 import logging
 import math
 import threading
+from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
 
@@ -81,6 +98,10 @@ _INSTALL_HINT = "pysocialforce is not installed; install it with: pip install 'u
 #: PySocialForce's hard-coded stopping distance (``PedState.step``), metres.
 STOP_RADIUS = 0.5
 _IMPORT_LOCK = threading.Lock()
+#: Distance from the cell's centre, in cells, at which a walker starting where another
+#: walking human stands is placed (see the module docstring); below 0.5, so it stays in
+#: its cell.
+SEPARATION_RADIUS = 0.25
 #: Most PySocialForce sub-steps per planner step (each is a joint force evaluation; the
 #: defaults, Δt = 5 s on 1-m cells at 1.34 m/s, give 21).
 MAX_SUBSTEPS = 100_000
@@ -168,6 +189,44 @@ def _as_generator(rng: np.random.Generator | int) -> np.random.Generator:
     raise HumanMotionError(f"rng must be a numpy Generator or an int seed, got {rng!r}")
 
 
+def desired_speed(speed: float | None, cell_size: float, dt: float) -> float:
+    """The mean desired speed of a scenario's social-force human, m/s.
+
+    The one reading shared by the scenario checks and the walkers they describe: the
+    human's own ``speed``, or the paper's pace of one cell per step.
+
+    Parameters
+    ----------
+    speed : float or None
+        ``humans[i].motion.speed`` (``None``: not given).
+    cell_size : float
+        Cell edge, metres.
+    dt : float
+        Seconds per planner step.
+
+    Returns
+    -------
+    float
+        ``speed``, or ``cell_size / dt`` if it is ``None``.
+
+    >>> desired_speed(None, 1.0, 5.0), desired_speed(1.3, 1.0, 5.0)
+    (0.2, 1.3)
+    """
+    return float(cell_size) / float(dt) if speed is None else float(speed)
+
+
+def _per_walker(name: str, value: float | ArrayLike, n: int) -> FloatArray:
+    """``value`` (a number, or one per walker) as a float array of shape (n,)."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise HumanMotionError(
+            f"{name} must be a number or one number per walker ({n}), got shape {arr.shape}"
+        )
+    return arr.copy()
+
+
 def substep_count(dt: float, cell_size: float, speed: float, max_substep: float = 0.4) -> int:
     """Sub-steps ``m = ceil(dt / h_max)`` of a planner step, ``h_max = min(max_substep,
     0.5 cell_size / (1.5 speed))`` (no sub-step moves a walker more than half a cell).
@@ -216,20 +275,39 @@ class SocialForceWalkers:
         Number of humans; ``group[i]`` (or ``group.walkers[i]``) is human ``i``'s
         :class:`SocialForceWalker`.
     rng : numpy.random.Generator or int
-        Source of the per-leg speed draws (one child generator per walker is spawned
-        from it), or a seed.
+        Source of the per-leg speed draws and of the start offsets (two child
+        generators per walker are spawned from it), or a seed.
     dt : float
         The planner's step Δt, seconds per discrete step.
-    speed : float, default 1.34
-        Mean desired walking speed, m/s (Helbing and Molnár's pedestrians).
-    speed_std : float, default 0.26
-        Standard deviation of the per-leg speed, m/s; 0 gives every leg ``speed``.
+    speed : float or array_like of float, shape (n,), default 1.34
+        Mean desired walking speed, m/s (Helbing and Molnár's pedestrians): one for
+        every walker, or walker ``i``'s at ``speed[i]``.
+    speed_std : float or array_like of float, shape (n,), default 0.26
+        Standard deviation of the per-leg speed, m/s, one for all or one per walker;
+        0 gives every leg the walker's ``speed``.
     max_substep : float, default 0.4
         Largest PySocialForce time step, seconds (its default ``step_width``).
     lookahead : float, default 1.0
         Distance of the carrot ahead along the A* path, metres (at least 2 cells).
     obstacle_range : float, default 0.5
         Distance from an obstacle border within which it repels, metres.
+    names : sequence of str, optional
+        The humans' names, used in error messages; default ``walker 0``, ``walker 1``...
+
+    Attributes
+    ----------
+    speed, speed_std : ndarray, shape (n,)
+        Each walker's mean desired speed and its spread, m/s.
+    substeps : int
+        Sub-steps per planner step, from the fastest walker's ``speed``.
+
+    Raises
+    ------
+    HumanMotionError
+        If a parameter is invalid (``speed`` not positive, a per-walker array of the
+        wrong length, ...) or the fastest walker would need more than
+        :data:`MAX_SUBSTEPS` sub-steps; later, from :meth:`SocialForceWalker.step`, if
+        PySocialForce returns a non-finite state.
 
     Notes
     -----
@@ -245,39 +323,52 @@ class SocialForceWalkers:
         rng: np.random.Generator | int,
         dt: float,
         *,
-        speed: float = 1.34,
-        speed_std: float = 0.26,
+        speed: float | ArrayLike = 1.34,
+        speed_std: float | ArrayLike = 0.26,
         max_substep: float = 0.4,
         lookahead: float = 1.0,
         obstacle_range: float = 0.5,
+        names: Sequence[str] | None = None,
     ) -> None:
         if int(n) != n or n < 1:
             raise HumanMotionError(f"n (number of humans) must be a positive integer, got {n!r}")
-        for name, value in (("dt", dt), ("speed", speed), ("max_substep", max_substep)):
+        n = int(n)
+        speeds = _per_walker("speed", speed, n)
+        stds = _per_walker("speed_std", speed_std, n)
+        for name, value in (("dt", dt), ("max_substep", max_substep)):
             if not (math.isfinite(float(value)) and float(value) > 0.0):
                 raise HumanMotionError(f"{name} must be a positive number, got {value!r}")
-        if not (math.isfinite(float(speed_std)) and float(speed_std) >= 0.0):
-            raise HumanMotionError(f"speed_std must be non-negative, got {speed_std!r}")
+        for i in range(n):
+            if not (math.isfinite(speeds[i]) and speeds[i] > 0.0):
+                raise HumanMotionError(f"speed must be a positive number, got {speed!r}")
+            if not (math.isfinite(stds[i]) and stds[i] >= 0.0):
+                raise HumanMotionError(f"speed_std must be non-negative, got {speed_std!r}")
         if not (math.isfinite(float(lookahead)) and float(lookahead) >= 0.0):
             raise HumanMotionError(f"lookahead must be non-negative, got {lookahead!r}")
+        if names is not None and len(names) != n:
+            raise HumanMotionError(f"names must name the {n} walkers, got {len(names)} names")
         require_pysocialforce()  # a clear error now if the extra is missing
         self.grid = grid
-        self.n = int(n)
+        self.n = n
         self.dt = float(dt)
-        self.speed = float(speed)
-        self.speed_std = float(speed_std)
+        self.speed: FloatArray = speeds
+        self.speed_std: FloatArray = stds
+        self.names: tuple[str, ...] = (tuple(str(x) for x in names) if names is not None
+                                       else tuple(f"walker {i}" for i in range(n)))
         s = float(grid.cell_size)
         #: Sub-steps per planner step and their length ``h = dt / m``, seconds.
-        self.substeps = substep_count(self.dt, s, self.speed, float(max_substep))
+        self.substeps = substep_count(self.dt, s, float(speeds.max()), float(max_substep))
         self.h = self.dt / self.substeps
         self.obstacle_range = float(obstacle_range)
         self.ahead = max(2, math.ceil(float(lookahead) / s - 1e-9))
         self._points = obstacle_points(grid)
-        self._rngs = _as_generator(rng).spawn(self.n)
+        gen = _as_generator(rng)
+        self._rngs = gen.spawn(self.n)  # speed draws (spawned first: unchanged streams)
+        self._place_rngs = gen.spawn(self.n)  # start offsets of co-located walkers
         self._pos = np.zeros((self.n, 2))
         self._vel = np.zeros((self.n, 2))
         self._cell = np.zeros((self.n, 2), dtype=np.int64)
-        self._speed = np.full(self.n, self.speed)
+        self._speed = self.speed.copy()
         self._paths: list[FloatArray | None] = [None] * self.n
         self._dest = np.zeros((self.n, 2), dtype=np.int64)
         self._progress = np.zeros(self.n, dtype=np.int64)
@@ -334,11 +425,37 @@ class SocialForceWalkers:
         self._pos[i] = self.grid.to_metres(o)
         self._vel[i] = 0.0
         self._cell[i] = o
-        draw = self._rngs[i].normal(self.speed, self.speed_std)
-        self._speed[i] = float(np.clip(draw, 0.5 * self.speed, 1.5 * self.speed))
+        mean, std = float(self.speed[i]), float(self.speed_std[i])
+        draw = self._rngs[i].normal(mean, std)
+        self._speed[i] = float(np.clip(draw, 0.5 * mean, 1.5 * mean))
         self._started[i] = True
         self._walking[i] = len(path) > 1
         self._clock[i] = k
+        if self._walking[i]:
+            self._separate(i)
+
+    def _separate(self, i: int) -> None:
+        """Move walker ``i`` off the position of any other walking human (seeded).
+
+        Redraws (at most 100 times, each from walker ``i``'s own placement generator)
+        while the offset point is still occupied, so the result is deterministic.
+        """
+        others = np.flatnonzero(self._walking)
+        others = others[others != i]
+        if len(others) == 0:
+            return
+        centre = self._pos[i].copy()
+        r = SEPARATION_RADIUS * float(self.grid.cell_size)
+        pos, tries = centre, 0
+        while np.any(np.all(self._pos[others] == pos, axis=1)):
+            if tries == 100:  # pragma: no cover - a hundred exact coincidences of draws
+                raise HumanMotionError(
+                    f"{self.names[i]}: no free start position found near {centre.tolist()} m"
+                )
+            tries += 1
+            phi = 2.0 * math.pi * float(self._place_rngs[i].random())
+            pos = centre + r * np.array([math.cos(phi), math.sin(phi)])
+        self._pos[i] = pos
 
     def _step(self, i: int) -> NDArray[np.int64]:
         if not self._started[i]:
@@ -383,10 +500,14 @@ class SocialForceWalkers:
         peds.initial_speeds = self._speed[idx] / peds.max_speed_multiplier
         peds.max_speeds = self._speed[idx].copy()
         active = np.ones(len(idx), dtype=bool)
-        for _ in range(self.substeps):
+        for sub in range(self.substeps):
             before = peds.state[:, 0:2].copy()
-            sim.step(1)
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                sim.step(1)  # a non-finite result is caught below, not printed
             st = peds.state
+            bad = ~np.isfinite(st[:, 0:4]).all(axis=1)
+            if bad.any():
+                self._raise_non_finite(idx[bad], sub)
             st[:, 0:2], st[:, 2:4] = self._slide(before, st[:, 0:2], st[:, 2:4])
             st[~active, 0:2] = before[~active]  # arrived humans stay put
             st[~active, 2:4] = 0.0
@@ -404,6 +525,21 @@ class SocialForceWalkers:
         self._cell[idx] = self.grid.to_cell(self._pos[idx])
         self._cell[idx[~active]] = self._dest[idx[~active]]
         self._walking[idx[~active]] = False
+
+    def _raise_non_finite(self, bad: NDArray[np.intp], sub: int) -> None:
+        """Raise the error of PySocialForce returning NaN/inf for humans ``bad``."""
+        assert self._T is not None
+        who = ", ".join(self.names[int(i)] for i in bad)
+        where = "; ".join(
+            f"{self.names[int(i)]} at {np.round(self._pos[int(i)], 3).tolist()} m"
+            for i in bad[:5]
+        )
+        raise HumanMotionError(
+            f"the social force model (pysocialforce) returned a non-finite position or "
+            f"velocity for {who} in step {self._T} -> {self._T + 1} (sub-step "
+            f"{sub + 1}/{self.substeps}), from {where}: its social force is 0/0 for two "
+            f"pedestrians at one point with one velocity; stopped rather than freeze them"
+        )
 
     def _carrots(self, idx: NDArray[np.intp]) -> FloatArray:
         out = np.empty((len(idx), 2))

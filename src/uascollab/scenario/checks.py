@@ -14,7 +14,7 @@ import numpy as np
 from uascollab.control.config import MIN_TICKS_PER_STEP, ticks_every_step
 from uascollab.control.registry import controller_vehicles
 from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
-from uascollab.humans.social_force import substep_count
+from uascollab.humans.social_force import desired_speed, substep_count
 from uascollab.petri import PetriNet
 from uascollab.petri.marking import rule5_mask
 from uascollab.scenario.build import build_grid, build_petri_net, workstation_cells
@@ -232,7 +232,8 @@ def _clock_problems(s: Scenario) -> list[Problem]:
                             rate))
     for i, h in enumerate(s.humans):
         if isinstance(h.motion, SocialForceMotion):
-            speed = h.motion.speed or s.grid.cell_size / dt
+            # the speed the walker is built with (humans.registry._social_force)
+            speed = desired_speed(h.motion.speed, s.grid.cell_size, dt)
             try:
                 substep_count(dt, s.grid.cell_size, speed)
             except HumanMotionError as exc:

@@ -133,7 +133,7 @@ class ClosedLoop:
 
         walkers = make_walkers(
             MotionContext(grid, [cells[h.start] for h in scenario.humans], scenario.clock.dt,
-                          scenario.grid.cell_size),
+                          scenario.grid.cell_size, names=[h.name for h in scenario.humans]),
             [h.motion for h in scenario.humans],
             [np.random.default_rng(s) for s in human_seqs],
         )
