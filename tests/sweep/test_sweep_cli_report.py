@@ -295,3 +295,11 @@ def test_piped_report_keeps_every_group_label_whole(
     for level in range(4):
         assert text.count(f"humans.*.departure_step={level}") == 2  # both tables
     assert "…" not in text
+
+
+def test_wilson_bounds_are_exact_at_zero_and_all() -> None:
+    from uascollab.sweep.report import wilson_interval
+
+    for n in (1, 3, 7, 9, 10, 13, 24, 25, 1000):  # 7, 9, 24 and 10, 13, 25 were 1e-16 off
+        assert wilson_interval(0, n)[0] == 0.0 and wilson_interval(n, n)[1] == 1.0
+        assert 0.0 < wilson_interval(0, n)[1] < 1.0 and 0.0 < wilson_interval(n, n)[0] < 1.0
