@@ -339,8 +339,9 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
                 return None, None
             if _expanded_nodes(root) > MAX_DOCUMENT_NODES:
                 raise ScenarioError([
-                    f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} nodes once "
-                    "its aliases are expanded"
+                    f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} YAML nodes "
+                    "(values, lists and mappings, each alias counted as the nodes it "
+                    "stands for): too large for a scenario"
                 ])
             duplicates = _duplicate_keys(root, source)
             if duplicates:
