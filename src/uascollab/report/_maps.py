@@ -131,7 +131,8 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
             ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
         for j in range(n, nrows * ncols):
             axes[j // ncols, j % ncols].set_visible(False)
-        fig.suptitle("Fig. 8: desired A* paths (dashed) and actual positions (dots)")
+        fig.suptitle("Fig. 8: desired A* paths the UAS assumes (dashed) and actual "
+                     "positions (dots)")
     return finish(fig, path)
 
 
