@@ -32,13 +32,7 @@ def run(group: SocialForceWalkers, legs, max_steps: int = 300):
     """Start ``legs[i] = (origin, destination)`` at step 0; step until all arrive."""
     for w, (o, d) in zip(group.walkers, legs, strict=True):
         w.start_leg(o, d, 0)
-    cells, pos = [], []
-    for _ in range(max_steps):
-        if all(w.arrived for w in group.walkers):
-            break
-        cells.append(np.stack([w.step() for w in group.walkers]))
-        pos.append(group.positions)
-    return np.array(cells), np.array(pos)
+    return run_started(group, max_steps)
 
 
 def test_missing_dependency_names_the_extra(monkeypatch):
