@@ -140,6 +140,11 @@ class PerceptionConfig(StageModel):
         "heading, ray-voronoi, ray-voronoi-near, ray-exit, logit, logit-time, cv-heading, "
         "extrapolation)",
     )
+    intention_options: dict[str, Any] = Field(
+        default_factory=dict,
+        description="keyword options of the intention model's constructor (e.g. "
+        "{sigma: 0.2} for ray-voronoi); window is N_p's and cache the loop's",
+    )
     prior_weight: StrictFloat | None = Field(
         None, ge=0, description="pseudo-count of the α prior; null: the fidelity preset's "
         "(corrected 2, paper 0 = Eq. 15 as printed)")
@@ -149,6 +154,15 @@ class PerceptionConfig(StageModel):
     heat_aligned: bool | None = Field(
         None, description="MDP layer τ gets the humans predicted for k+τ-1 (true) or "
         "printed Eq. 22's k+τ (false); null: the fidelity preset's")
+
+    @field_validator("intention_options")
+    @classmethod
+    def _own_options(cls, value: dict[str, Any]) -> dict[str, Any]:
+        taken = sorted(set(value) & {"window", "cache", "grid"})
+        if taken:
+            raise ValueError(f"{', '.join(taken)} cannot be given here (window is "
+                             "perception.N_p; cache and grid are the loop's)")
+        return value
 
     @field_validator("intention_model")
     @classmethod

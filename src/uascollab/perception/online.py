@@ -23,8 +23,9 @@ on its history since departure.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -131,6 +132,9 @@ class HumanPerception:
         ``window=params.N_p`` for the Eq. 17 models), or a model instance (a
         :class:`PaperIntention` or :class:`NearestPointIntention` instance keeps its own
         ``window``).
+    options : mapping, optional
+        Further keyword arguments of a named model's constructor (a scenario's
+        ``perception.intention_options``); not with a model instance.
 
     Notes
     -----
@@ -144,6 +148,7 @@ class HumanPerception:
         grid: Grid,
         params: PerceptionParams | None = None,
         model: str | IntentionModel = "paper",
+        options: Mapping[str, Any] | None = None,
     ) -> None:
         self.grid = grid
         self.params = params if params is not None else PerceptionParams()
@@ -152,10 +157,20 @@ class HumanPerception:
             # A registered model gets N_p as ``window`` and the shared path cache as
             # ``cache`` when its factory takes them (the Eq. 17 models do).
             accepts = _keywords(INTENTION_MODELS.get(model))
+            unknown = sorted(set(options or {}) - accepts) if accepts else []
+            if unknown:
+                own = sorted(accepts - {"grid", "window", "cache"})
+                raise PerceptionError(
+                    f"intention model {model!r} has no option {', '.join(unknown)}; its "
+                    f"options: {', '.join(own) or 'none'}")
             kw = {k: v for k, v in (("window", self.params.N_p), ("cache", self.cache))
                   if k in accepts}
-            self.model: IntentionModel = make_intention_model(model, grid, **kw)
+            self.model: IntentionModel = make_intention_model(model, grid, **kw,
+                                                              **dict(options or {}))
         else:
+            if options:
+                raise PerceptionError("options are for a model given by name; "
+                                      "configure a model instance yourself")
             self.model = model
         self._windowed = isinstance(self.model, _WindowedDelta)
         # An Eq. 17 model instance brings its own window; a name uses params.N_p.

@@ -37,6 +37,7 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
     """Every cross-field problem of a schema-valid scenario."""
     out: list[Problem] = _clock_problems(s) + _controller_problems(s)
     grid = build_grid(s)
+    out.extend(_intention_problems(s, grid))
     ws_ids = [w.id for w in s.workstations]
     places = set(ws_ids)
     dup_ws = _duplicates(ws_ids)
@@ -178,6 +179,23 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
                         f"the goal workstation is unreachable from {s.uas.start} on the grid",
                         s.uas.goal))
     return out
+
+
+def _intention_problems(s: Scenario, grid: Grid) -> list[Problem]:
+    """The intention model is built with its options, as the run builds it: an option
+    its constructor does not take, or a value it refuses, is named here, not after the
+    planning."""
+    pc = s.perception
+    if not pc.intention_options:
+        return []
+    from uascollab.perception.online import HumanPerception, PerceptionParams
+
+    try:
+        HumanPerception(grid, PerceptionParams(d=pc.d, n_p=pc.n_p, N_p=pc.N_p),
+                        model=pc.intention_model, options=pc.intention_options)
+    except (UascollabError, ValueError, TypeError) as exc:
+        return [(("perception", "intention_options"), str(exc), pc.intention_options)]
+    return []
 
 
 def _controller_problems(s: Scenario) -> list[Problem]:

@@ -231,7 +231,8 @@ def make_perception(scenario: Scenario, grid: Grid) -> HumanPerception:
     params = PerceptionParams(d=pc.d, n_p=pc.n_p, N_p=pc.N_p,
                               prior_weight=float(sw["prior_weight"]),
                               window=sw["intention_window"])
-    return HumanPerception(grid, params=params, model=pc.intention_model)
+    return HumanPerception(grid, params=params, model=pc.intention_model,
+                           options=pc.intention_options)
 
 
 _WARM: set[tuple[object, str]] = set()
