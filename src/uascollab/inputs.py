@@ -54,7 +54,11 @@ def scenario_path(path: PathLike, base_dir: PathLike | None) -> Path:
     Returns
     -------
     pathlib.Path
-        Absolute and normalised (``Path.resolve``).
+        Absolute, its folder normalised (``Path.resolve``) but a symbolic link to a file
+        kept as the link: an output folder holding the link is then refused as
+        holding an input (the resolved target lay elsewhere, so ``run --force`` replaced
+        the link), and a ROS map's ``image`` is looked for beside the link, as nav2's
+        ``map_server`` does (the folder of the YAML path as given).
 
     Examples
     --------
@@ -66,7 +70,11 @@ def scenario_path(path: PathLike, base_dir: PathLike | None) -> Path:
     p = Path(path).expanduser()
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p
-    return p.resolve()
+    if "\x00" in str(p):
+        raise ValueError("embedded null byte")  # as the system would refuse it
+    if p.name in ("", ".", ".."):
+        return p.resolve()
+    return p.parent.resolve() / p.name
 
 
 def beside_or_current(path: str, base_dir: PathLike | None) -> str:

@@ -124,7 +124,7 @@ def test_a_vehicle_file_that_is_not_one_is_not_quoted(
                               for p, c in zip("abcdefgh", "bcdefghi", strict=True)))  # fmt: skip
     for f, said in ((secret, "expected a mapping of fields, got a str"),
                     (mapping, "in params file"),
-                    (bomb, "aliases are expanded"),
+                    (bomb, "each alias counted"),
                     (tmp_path, "is a folder")):  # fmt: skip
         assert main(["bench", "tracking", "--vehicle", str(f)]) == 2
         err = capsys.readouterr().err

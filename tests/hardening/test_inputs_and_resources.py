@@ -100,7 +100,7 @@ def test_yaml_nested_20000_deep_and_billion_laughs(tmp_path: Path) -> None:
     laughs = tmp_path / "laughs.yaml"
     laughs.write_text("\n".join(lines) + "\n")
     code, _, err = cli(["validate", str(laughs)])
-    assert code == 2 and "aliases are expanded" in err
+    assert code == 2 and "each alias counted" in err
 
 
 def test_memory_limit_default_and_override(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -306,6 +306,42 @@ def test_force_keeps_the_folder_holding_a_linked_scenario(workdir: Path) -> None
     assert _sha(real) == _sha(folder / "scen.yaml")
 
 
+@pytest.mark.parametrize("kind", ["recording", "map", "params"])
+def test_force_keeps_a_folder_holding_a_linked_referenced_file(
+    workdir: Path, kind: str
+) -> None:
+    """A referenced file named through a symbolic link in the output folder: the
+    scenario held the link's target, so ``run --out links --force`` replaced the link
+    with the run's files (an audit; the recording's case came with relative recording
+    paths, the map's was older)."""
+    data = workdir / "data"
+    if kind == "recording":
+        real = _write_recording(data)
+    elif kind == "map":
+        real, _ = _write_ros_map(data)
+    else:
+        data.mkdir()
+        real = data / "params.yaml"
+        real.write_text("base: crazyflie\n")
+    links = workdir / "links"
+    links.mkdir()
+    (links / real.name).symlink_to(real)
+    doc = tiny_doc()
+    if kind == "recording":
+        doc = _with_recording(doc, f"links/{real.name}")
+    elif kind == "map":
+        doc["grid"] = {"map": f"links/{real.name}"}
+    else:
+        doc["uas"]["vehicle"] = {"params": f"links/{real.name}"}
+    scen = write_yaml(workdir / "scen.yaml", doc)
+    before = snapshot(links)
+    code, _, err = cli(["run", scen.name, "--out", "links", "--force", "--no-plots",
+                        "--quiet"])
+    assert code == 2, err
+    assert "refused as an output folder: it holds the input file" in err
+    assert snapshot(links) == before and (links / real.name).is_symlink()
+
+
 def test_referenced_files_lists_map_image_params_and_recordings(
     workdir: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
