@@ -352,6 +352,37 @@ def test_scenario_upgrade_rewrites_an_old_file(tmp_path: Path,
 
 
 
+def test_scenario_upgrade_reads_relative_paths_from_the_scenario_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """upgrade validated the new document against the current folder: a relative map
+    beside the scenario was "no such file" from elsewhere, though validate passed."""
+    from uascollab.cli import main
+
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "hall.map").write_text("type octile\nheight 6\nwidth 8\nmap\n"
+                                   + "........\n" * 6)
+    old = small_doc()
+    del old["clock"], old["perception"], old["safety"]
+    old["planner"]["dt"] = 2.0
+    old["grid"] = {"map": "hall.map", "cell_size": 0.5}
+    old["obstacles"] = {"cells": [], "rectangles": [], "discs": []}
+    src = site / "old.yaml"
+    src.write_text(yaml.safe_dump(old))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["validate", str(src)]) == 0
+    capsys.readouterr()
+    assert main(["scenario", "upgrade", str(src), "--out", str(site / "new.yaml")]) == 0
+    assert "clock:" in (site / "new.yaml").read_text()
+    # written where its relative map would not be found: refused, nothing written
+    assert main(["scenario", "upgrade", str(src), "--out", str(elsewhere / "new.yaml")]) == 2
+    assert "would not be valid in" in capsys.readouterr().err
+    assert not (elsewhere / "new.yaml").exists()
+
+
 def test_scenario_upgrade_never_replaces_another_file_unasked_and_keeps_json(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import json

@@ -520,7 +520,17 @@ def upgrade_file(path: str | Path, out: str | Path | None = None, *,
     in_place = out is None or _same_path(target, p)
     if not moved and in_place:
         return p, []
-    scenario_from_document(new, str(p))  # valid after the move, or raise
+    # valid after the move, its relative paths read from its own folder, or raise
+    scenario_from_document(new, str(p), base_dir=p.parent)
+    if not _same_path(target.parent, p.parent):
+        try:  # the relative paths must still be found from where the file goes
+            scenario_from_document(new, str(target), base_dir=target.parent)
+        except ScenarioError as exc:
+            raise ScenarioError([
+                f"{target}: the upgraded scenario would not be valid in "
+                f"{target.parent} (a relative path in it is read from the file's "
+                f"folder); write it beside {p.name} or make its paths absolute: "
+                + "; ".join(exc.messages)]) from None
     check_output_file(target, replace=force or in_place)
     try:
         body = (json.dumps(new, indent=2, allow_nan=False) + "\n"
