@@ -99,6 +99,54 @@ MAX_HUMAN_SPEED_M_S = 10.0
 MAX_SPEED_GAIN, MAX_MARGIN_M = 10.0, 100.0
 
 
+#: Most values (at any depth) an ``options`` mapping may hold, and its deepest nesting.
+MAX_OPTION_VALUES, MAX_OPTION_DEPTH = 10_000, 20
+
+
+def plain_options(value: dict[str, Any]) -> dict[str, Any]:
+    """Check that an ``options`` mapping (a part's own settings) is plain data.
+
+    Strings, booleans, integers, finite floats and ``null``, in lists and mappings with
+    text keys: what JSON and every output file can hold. A YAML ``!!binary``, a
+    timestamp or ``.inf`` validated and then made the run exit 3 when its metadata was
+    written.
+
+    Raises
+    ------
+    ValueError
+        Naming the option's path and what it holds.
+    """
+    count = 0
+
+    def walk(v: Any, where: str, depth: int) -> None:
+        nonlocal count
+        count += 1
+        if count > MAX_OPTION_VALUES or depth > MAX_OPTION_DEPTH:
+            raise ValueError(f"more than {MAX_OPTION_VALUES:,} values or {MAX_OPTION_DEPTH} "
+                             "levels of nesting")
+        if v is None or isinstance(v, bool | int | str):
+            return
+        if isinstance(v, float):
+            if v != v or v in (float("inf"), float("-inf")):
+                raise ValueError(f"{where}: numbers must be finite, got {v}")
+            return
+        if isinstance(v, list | tuple):
+            for i, x in enumerate(v):
+                walk(x, f"{where}[{i}]", depth + 1)
+            return
+        if isinstance(v, dict):
+            for k, x in v.items():
+                if not isinstance(k, str):
+                    raise ValueError(f"{where}: keys must be text, got {k!r}")
+                walk(x, f"{where}.{k}" if where else k, depth + 1)
+            return
+        raise ValueError(f"{where or 'options'}: a plain value (text, number, true/false, "
+                         f"null, list or mapping) is needed, got a {type(v).__name__}")
+
+    walk(value, "", 0)
+    return value
+
+
 class StageModel(BaseModel):
     """Base of every stage block: unknown keys are errors, values are finite, frozen.
 
@@ -158,6 +206,7 @@ class PerceptionConfig(StageModel):
     @field_validator("intention_options")
     @classmethod
     def _own_options(cls, value: dict[str, Any]) -> dict[str, Any]:
+        plain_options(value)
         taken = sorted(set(value) & {"window", "cache", "grid"})
         if taken:
             raise ValueError(f"{', '.join(taken)} cannot be given here (window is "

@@ -116,3 +116,85 @@ def test_unregistered_or_builtin_shaped_blocks_are_refused(tmp_path: Path) -> No
     # a built-in name keeps its own fields: no options block
     with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.options: unknown key"):
         load_any(str(_scenario(tmp_path, {"model": "paper", "options": {}})))
+
+
+class _Scripted(DiagonalWalker):
+    """Steps to the cells it is given (a faulty plug-in walker)."""
+
+    def __init__(self, cells: list[object]) -> None:
+        super().__init__(0)
+        self.cells = cells
+
+    def step(self) -> np.ndarray:
+        return self.cells.pop(0) if self.cells else self.cell  # type: ignore[return-value]
+
+
+@pytest.mark.parametrize(("cells", "message"), [
+    ([np.array([1, 2, 3])], r"step\(\) returned array\(\[1, 2, 3\]\); a cell is two whole"),
+    ([np.array([1.5, 2.5])], "a cell is two whole numbers"),
+    ([np.array([np.nan, 1.0])], "a cell is two whole numbers"),
+    ([np.array([-1, 0])], r"in cell \[0, 1\], off the 50x50 grid"),
+])
+def test_a_walker_stepping_badly_is_named(tmp_path: Path, cells: list[object],
+                                          message: str) -> None:
+    register_human_motion("test-scripted", lambda ctx, specs, rngs: [
+        _Scripted(list(cells)) for _ in specs])
+    try:
+        s = load_any(str(_scenario(tmp_path, {"model": "test-scripted"})))
+        from uascollab.errors import HumanMotionError
+
+        with pytest.raises(HumanMotionError, match=rf"human 'h1' at step \d+: .*{message}"):
+            simulate(s, seed=0, track=False)
+    finally:
+        HUMAN_MOTIONS.unregister("test-scripted")
+
+
+def test_a_walker_stepping_onto_an_obstacle_is_named(tmp_path: Path) -> None:
+    s0 = load_embedded("paper")
+    from uascollab.scenario.build import build_grid
+
+    blocked = np.argwhere(~build_grid(s0).free)[0]
+    register_human_motion("test-scripted", lambda ctx, specs, rngs: [
+        _Scripted([blocked]) for _ in specs])
+    try:
+        s = load_any(str(_scenario(tmp_path, {"model": "test-scripted"})))
+        from uascollab.errors import HumanMotionError
+
+        with pytest.raises(HumanMotionError, match="on an obstacle"):
+            simulate(s, seed=0, track=False)
+    finally:
+        HUMAN_MOTIONS.unregister("test-scripted")
+
+
+@pytest.mark.parametrize(("factory", "message"), [
+    (lambda ctx, specs, rngs: None, "returned NoneType, not a list of walkers"),
+    (lambda ctx, specs, rngs: 1 / 0, r"\(registered from outside uascollab\) raised "
+                                     "ZeroDivisionError"),
+])
+def test_a_failing_factory_is_named_as_the_plug_in(tmp_path: Path, factory: object,
+                                                   message: str) -> None:
+    from uascollab.errors import HumanMotionError
+
+    register_human_motion("test-broken", factory)  # type: ignore[arg-type]
+    try:
+        s = load_any(str(_scenario(tmp_path, {"model": "test-broken"})))
+        with pytest.raises(HumanMotionError, match=message):
+            simulate(s, seed=0, track=False)
+    finally:
+        HUMAN_MOTIONS.unregister("test-broken")
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ({"b": b"\xff"}, "b: a plain value"),
+    ({"x": float("inf")}, "x: numbers must be finite"),
+    ({"x": [1, {"y": float("nan")}]}, r"x\[1\]\.y: numbers must be finite"),
+])
+def test_options_must_be_plain_data(tmp_path: Path, registered: None,
+                                    options: dict[str, object], message: str) -> None:
+    """A !!binary option validated, then the run exited 3 writing its metadata."""
+    with pytest.raises(ScenarioError, match=rf"humans\[0\]\.motion\.options.*{message}"):
+        from uascollab.scenario import scenario_from_document
+
+        doc = scenario_to_document(load_embedded("paper"))
+        doc["humans"][0]["motion"] = {"model": "test-diagonal", "options": options}
+        scenario_from_document(doc)

@@ -61,6 +61,13 @@ class ControllerConfig(BaseModel):
     thrust_margin: StrictFloat = Field(0.9, gt=0, le=1)
     options: dict[str, Any] = Field(default_factory=dict)
 
+    @field_validator("options")
+    @classmethod
+    def _plain(cls, value: dict[str, Any]) -> dict[str, Any]:
+        from uascollab.config import plain_options
+
+        return plain_options(value)
+
     @field_validator("name")
     @classmethod
     def _registered(cls, value: str) -> str:

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from uascollab.errors import HumanMotionError
+from uascollab.errors import HumanMotionError, UascollabError, short_text
 from uascollab.humans.protocol import HumanMotion
 from uascollab.registry import Factory, Registry
 from uascollab.workplace import Grid
@@ -108,6 +109,48 @@ HUMAN_MOTIONS.builtin("recorded", _recorded)
 HUMAN_MOTIONS.builtin("social_force", _social_force)
 
 
+def checked_cell(raw: object, grid: Grid, who: str) -> NDArray[np.int64]:
+    """A walker's :meth:`~uascollab.humans.HumanMotion.step` result as a cell, checked.
+
+    Two whole numbers, on the grid and on a free cell; anything else is the walker's
+    error, named (a third-party walker's float cell was truncated, one stepping onto an
+    obstacle went unnoticed, a wrong shape crashed the loop).
+
+    Parameters
+    ----------
+    raw : array_like
+        What ``step()`` returned.
+    grid : Grid
+    who : str
+        The human and model, for the message.
+
+    Returns
+    -------
+    ndarray of int64, shape (2,)
+        The 0-based cell.
+
+    Raises
+    ------
+    HumanMotionError
+    """
+    try:
+        a = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (2,) or not np.all(np.isfinite(a)) or not np.all(a == np.round(a)):
+        raise HumanMotionError(f"{who}: step() returned {short_text(repr(raw), 80)}; a "
+                               "cell is two whole numbers, shape (2,)")
+    cell = a.astype(np.int64)
+    one_based = f"[{cell[0] + 1}, {cell[1] + 1}]"
+    if not bool(grid.in_bounds(cell)):
+        raise HumanMotionError(f"{who}: step() put the human in cell {one_based}, off the "
+                               f"{grid.n_x}x{grid.n_y} grid (1-based)")
+    if not bool(grid.is_free(cell)):
+        raise HumanMotionError(f"{who}: step() put the human in cell {one_based}, on an "
+                               "obstacle (1-based)")
+    return cell
+
+
 def _has(obj: object, name: str) -> bool:
     """Whether ``obj.name`` can be read (a property that raises cannot)."""
     try:
@@ -152,7 +195,21 @@ def make_walkers(ctx: MotionContext, specs: Sequence[Any],
         factory = HUMAN_MOTIONS.get(name)
         sub = MotionContext(ctx.grid, [ctx.starts[i] for i in idx], ctx.dt, ctx.cell_size,
                             ctx.cache, [ctx.names[i] for i in idx] if ctx.names else [])
-        walkers = factory(sub, [specs[i] for i in idx], [rngs[i] for i in idx])
+        builtin = name in HUMAN_MOTIONS._builtin
+        try:
+            walkers = factory(sub, [specs[i] for i in idx], [rngs[i] for i in idx])
+        except UascollabError:
+            raise
+        except Exception as exc:
+            if builtin:
+                raise
+            raise HumanMotionError(  # a plug-in's failure, not uascollab's
+                f"motion model {name!r} (registered from outside uascollab) raised "
+                f"{type(exc).__name__}: {exc}") from exc
+        if not isinstance(walkers, Sequence) or isinstance(walkers, str | bytes):
+            raise HumanMotionError(
+                f"motion model {name!r} returned {type(walkers).__name__}, not a list of "
+                f"walkers (one per human)")
         if len(walkers) != len(idx):
             raise HumanMotionError(
                 f"motion model {name!r} built {len(walkers)} walkers for {len(idx)} humans"

@@ -77,13 +77,30 @@ def _node_line(root: yaml.Node | None, loc: Loc) -> int | None:
     return int(node.start_mark.line) + 1
 
 
-def _keys(node: yaml.Node | None) -> dict[str, yaml.Node]:
+def _keys(node: Any) -> dict[str, Any]:
+    """The keys of a mapping node of the YAML tree, or of a mapping of a plain document."""
+    if isinstance(node, Mapping):
+        return {str(k): v for k, v in node.items()}
     if not isinstance(node, yaml.MappingNode):
         return {}
     return {k.value: v for k, v in node.value if isinstance(k, yaml.ScalarNode)}
 
 
-def file_loc(root: yaml.Node | None, loc: Loc) -> Loc:
+def _item(node: Any, i: int) -> Any:
+    """Item ``i`` of a sequence node, or of a list of a plain document, or ``None``."""
+    items = node.value if isinstance(node, yaml.SequenceNode) else node
+    if isinstance(items, list | tuple) and 0 <= i < len(items):
+        return items[i]
+    return None
+
+
+def _is_scalar(node: Any, text: str) -> bool:
+    if isinstance(node, yaml.ScalarNode):
+        return bool(node.value == text)
+    return isinstance(node, str) and node == text
+
+
+def file_loc(root: Any, loc: Loc) -> Loc:
     """``loc`` as the file spells it: the parts pydantic adds that are not keys of the
     document are left out.
 
@@ -92,19 +109,17 @@ def file_loc(root: yaml.Node | None, loc: Loc) -> Loc:
     flat adds the field it builds (``uas.vehicle.params.mass`` for ``vehicle: {mass:
     ...}``). A part is left out where the mapping at that point has no such key and
     either the next part is one of its keys or the part is the value of one of its
-    fields (the union's tag). Without the document's nodes, ``loc`` is returned as is.
+    fields (the union's tag). ``root`` is the YAML tree of a file, or a plain document
+    (a mapping of a scenario built in Python); without either, ``loc`` is returned as is.
     """
     if root is None:
         return loc
     out: list[int | str] = []
-    node: yaml.Node | None = root
+    node: Any = root
     for i, part in enumerate(loc):
         if isinstance(part, int):
             out.append(part)
-            if isinstance(node, yaml.SequenceNode) and 0 <= part < len(node.value):
-                node = node.value[part]
-            else:
-                node = None
+            node = _item(node, part)
             continue
         keys = _keys(node)
         if str(part) in keys:
@@ -114,7 +129,7 @@ def file_loc(root: yaml.Node | None, loc: Loc) -> Loc:
         if keys:
             nxt = loc[i + 1] if i + 1 < len(loc) else None
             tag = nxt is not None and any(  # never the last part: a missing key's name
-                isinstance(v, yaml.ScalarNode) and v.value == str(part) for v in keys.values())
+                _is_scalar(v, str(part)) for v in keys.values())
             if tag or (isinstance(nxt, str) and nxt in keys):
                 continue  # stay on this mapping
         out.append(part)
@@ -125,14 +140,17 @@ def file_loc(root: yaml.Node | None, loc: Loc) -> Loc:
 class Located:
     """Formats problems found in one source (a file, or an in-memory document)."""
 
-    def __init__(self, source: str, root: yaml.Node | None = None) -> None:
+    def __init__(self, source: str, root: yaml.Node | None = None,
+                 doc: Any = None) -> None:
         self.source = source
         self.root = root
+        self.doc = doc  # a plain document's field names, when there is no YAML tree
 
     def message(self, loc: Loc, msg: str, value: Any = None, *, show_value: bool = True) -> str:
         line = _node_line(self.root, loc)
         where = f"{self.source}:{line}" if line is not None else self.source
-        text = f"{where}: {format_loc(file_loc(self.root, loc))}: {msg}"
+        shape = self.root if self.root is not None else self.doc
+        text = f"{where}: {format_loc(file_loc(shape, loc))}: {msg}"
         if show_value and value is not None and not isinstance(value, Mapping | list):
             shown = repr(value)
             if len(shown) > MAX_QUOTED_CHARS:
@@ -243,7 +261,7 @@ def scenario_from_document(
     """
     from uascollab.scenario.checks import cross_field_errors
 
-    where = Located(source, root)
+    where = Located(source, root, doc if root is None else None)
     if not isinstance(doc, Mapping):
         names = {"int": "an integer", "float": "a number", "str": "a string",
                  "list": "a list", "bool": "a boolean"}

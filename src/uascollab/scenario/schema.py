@@ -37,6 +37,7 @@ from uascollab.config import (
     PerceptionConfig,
     PlannerConfig,
     SafetyConfig,
+    plain_options,
     resolve_fidelity,
 )
 from uascollab.control.config import ControllerConfig
@@ -309,6 +310,8 @@ class RegisteredMotion(_Model):
     model: Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
     options: dict[str, Any] = Field(
         default_factory=dict, description="the registered model's own options")
+
+    _plain = field_validator("options")(plain_options)
 
     @field_validator("model")
     @classmethod

@@ -169,7 +169,7 @@ class ClosedLoop:
                        motion, h.departure_step, h.dwell_steps, h.destination)
             for i, (h, motion) in enumerate(zip(scenario.humans, walkers, strict=True))
         ]
-        self.flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq))
+        self.flow = TaskFlow(net, cells, agents, np.random.default_rng(flow_seq), grid)
         self._arrivals: list[tuple[int, tuple[int, int]]] = list(self.core.idle_humans())
 
         self.start = self.core.start

@@ -27,7 +27,9 @@ from numpy.typing import NDArray
 
 from uascollab.errors import RuleViolation
 from uascollab.humans import HumanMotion, RecordedWalker
+from uascollab.humans.registry import checked_cell
 from uascollab.petri import Kind, Marking, PetriNet
+from uascollab.workplace import Grid
 
 
 class Phase(StrEnum):
@@ -69,6 +71,9 @@ class TaskFlow:
         The humans, in scenario order.
     rng : numpy.random.Generator
         Draws the destinations not fixed by the scenario.
+    grid : Grid, optional
+        The workplace: each walker's step is checked to be a free cell on it
+        (:func:`uascollab.humans.registry.checked_cell`).
     """
 
     def __init__(
@@ -77,7 +82,9 @@ class TaskFlow:
         cells: dict[str, tuple[int, int]],
         agents: list[HumanAgent],
         rng: np.random.Generator,
+        grid: Grid | None = None,
     ) -> None:
+        self.grid = grid
         self.net = net
         self.cells = cells
         self.agents = agents
@@ -139,7 +146,9 @@ class TaskFlow:
         for a in self.agents:
             if a.phase is not Phase.WALKING:
                 continue
-            a.cell = np.asarray(a.motion.step(), dtype=np.int64)
+            raw = a.motion.step()
+            a.cell = (np.asarray(raw, dtype=np.int64) if self.grid is None else
+                      checked_cell(raw, self.grid, f"human {a.name!r} at step {k}"))
             if a.motion.arrived:
                 assert a.destination is not None
                 a.place = a.destination

@@ -347,7 +347,7 @@ def _resolve_mapping(data: dict[str, Any], source: str) -> dict[str, Any]:
     if base is not None:
         if isinstance(base, str) and base.startswith(ROTORPY_PREFIX):
             out.update(params_from_rotorpy_module(base[len(ROTORPY_PREFIX):]))
-        elif base not in PRESETS:
+        elif not isinstance(base, str) or base not in PRESETS:
             raise ValueError(
                 f"{source}: field 'base' must be crazyflie, hummingbird or rotorpy:NAME, "
                 f"got {_short(repr(base))}"
