@@ -80,25 +80,43 @@ def nesting_depth(text: str, stop_after: int = MAX_NESTING) -> int:
     Counting stops once past ``stop_after``; a syntax error is raised as PyYAML's
     :class:`yaml.YAMLError` when the parser reaches it.
     """
+    return event_shape(text, stop_after)[0]
+
+
+def event_shape(text: str, max_depth: int = MAX_NESTING,
+                max_nodes: int | None = None) -> tuple[int, int]:
+    """Deepest nesting and number of nodes (scalars, lists, mappings; an alias counted
+    once) of ``text``, from the event stream, before any node is built.
+
+    Counting stops once the depth is past ``max_depth`` or the nodes past
+    ``max_nodes``: a 19 MB document used to be composed whole (117 s, 4.2 GB) before
+    its node count was refused. A syntax error is raised as PyYAML's
+    :class:`yaml.YAMLError` when the parser reaches it.
+    """
     loader = _BaseLoader(text)
-    depth = deepest = 0
+    depth = deepest = nodes = 0
     try:
         while True:
             event = loader.get_event()
             if event is None or isinstance(event, yaml.StreamEndEvent):
-                return deepest
+                return deepest, nodes
             if isinstance(event, yaml.CollectionStartEvent):
+                nodes += 1
                 depth += 1
                 deepest = max(deepest, depth)
-                if deepest > stop_after:
-                    return deepest
+                if deepest > max_depth:
+                    return deepest, nodes
             elif isinstance(event, yaml.CollectionEndEvent):
                 depth -= 1
+            elif isinstance(event, yaml.ScalarEvent | yaml.AliasEvent):
+                nodes += 1
+            if max_nodes is not None and nodes > max_nodes:
+                return deepest, nodes
     except yaml.YAMLError as exc:
         # libyaml 0.2.6 (PyYAML 6.0.5's wheels) refuses 1000 levels itself, in its scanner,
         # before the parser has given us 101 collection starts: the same verdict.
         if "maximum nesting depth" in str(exc):
-            return stop_after + 1
+            return max_depth + 1, nodes
         raise
     finally:
         loader.dispose()

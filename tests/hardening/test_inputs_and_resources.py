@@ -103,6 +103,24 @@ def test_yaml_nested_20000_deep_and_billion_laughs(tmp_path: Path) -> None:
     assert code == 2 and "each alias counted" in err
 
 
+def test_a_document_of_too_many_nodes_is_refused_before_its_tree_is_built(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A 19 MB list was composed whole (117 s, 4.2 GB) before the node count refused it;
+    the count now comes from the event stream."""
+    from uascollab.scenario import loader
+
+    def never(self: object) -> None:
+        raise AssertionError("the node tree was built")
+
+    monkeypatch.setattr(loader.ScenarioLoader, "get_single_node", never)
+    big = tmp_path / "big.yaml"
+    big.write_text("name: big\nobstacles:\n  cells: ["
+                   + ",".join(["[1,2]"] * 340_000) + "]\n")  # 1,020,000 nodes and more
+    code, _, err = cli(["validate", str(big)])
+    assert code == 2 and "more than 1,000,000 YAML nodes" in err
+
+
 def test_memory_limit_default_and_override(monkeypatch: pytest.MonkeyPatch) -> None:
     import os
 

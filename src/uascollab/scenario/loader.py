@@ -26,8 +26,8 @@ from uascollab.yamlsafe import (
     RecursiveAliasError,
     SafeYamlLoader,
     duplicate_keys,
+    event_shape,
     expanded_nodes,
-    nesting_depth,
     yaml_error_where,
 )
 
@@ -345,22 +345,23 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         except ValueError as exc:  # an integer of more than 4300 digits
             raise ScenarioError([f"{source}: not valid TOML: {_short_text(str(exc))}"]) from None
     try:
-        depth = nesting_depth(text)
+        depth, nodes = event_shape(text, MAX_NESTING, MAX_DOCUMENT_NODES)
         if depth > MAX_NESTING:
             raise ScenarioError([
                 f"{source}: not valid YAML: nested too deeply (more than {MAX_NESTING} levels)"
             ])
+        too_many = (f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} YAML nodes "
+                    "(values, lists and mappings, each alias counted as the nodes it "
+                    "stands for): too large for a scenario")
+        if nodes > MAX_DOCUMENT_NODES:  # refused before the tree is built
+            raise ScenarioError([too_many])
         loader = ScenarioLoader(text)
         try:
             root = loader.get_single_node()
             if root is None:
                 return None, None
             if _expanded_nodes(root) > MAX_DOCUMENT_NODES:
-                raise ScenarioError([
-                    f"{source}: the document has more than {MAX_DOCUMENT_NODES:,} YAML nodes "
-                    "(values, lists and mappings, each alias counted as the nodes it "
-                    "stands for): too large for a scenario"
-                ])
+                raise ScenarioError([too_many])
             duplicates = _duplicate_keys(root, source)
             if duplicates:
                 raise ScenarioError(duplicates)
