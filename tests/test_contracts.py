@@ -154,6 +154,14 @@ def test_no_registry_lets_a_built_in_part_be_replaced() -> None:
     assert type(make_planner("mdp", Grid(4, 4), (0, 0), (3, 3))) is MDPPlanner
 
 
+@pytest.mark.parametrize("name", ["paper ", " paper", "recorded\n", "a\x1bb"])
+def test_a_name_that_would_look_like_another_is_refused(name: str) -> None:
+    from uascollab.humans import register_human_motion
+
+    with pytest.raises(RegistryError, match="printable, without spaces"):
+        register_human_motion(name, lambda *a: [])
+
+
 def test_registry_loads_entry_points_lazily(monkeypatch: pytest.MonkeyPatch) -> None:
     from importlib.metadata import EntryPoint
 

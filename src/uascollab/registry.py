@@ -87,6 +87,10 @@ class Registry(Generic[T]):
         """
         if not isinstance(name, str) or not name.strip():
             raise RegistryError(f"a {self.kind} name must be a non-empty string, got {name!r}")
+        if name != name.strip() or not name.isprintable():
+            # "paper " or "recorded\n" would look like a built-in in every listing
+            raise RegistryError(f"a {self.kind} name must be printable, without spaces "
+                                f"around it, got {name!r}")
         if not callable(factory):
             raise RegistryError(
                 f"{self.kind} {name!r}: the factory must be callable, got {factory!r}"

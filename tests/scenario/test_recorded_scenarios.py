@@ -239,3 +239,18 @@ def test_a_recording_name_the_system_refuses_is_an_error_at_its_field(tmp_path: 
     with pytest.raises(ScenarioError, match=r"s\.yaml:\d+: humans\[0\]\.motion\.file: not "
                                             r"usable as a file name: File name too long"):
         load_scenario(scen)
+
+
+def test_a_recording_under_home_is_found_with_tilde(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``~`` was expanded in grid.map but not in a recording's file."""
+    home = tmp_path / "home"
+    _write_recording(home / "walk.txt")
+    monkeypatch.setenv("HOME", str(home))
+    from uascollab.humans.recordings import expand_recording_path
+
+    s = load_scenario(_scenario_with(tmp_path, "~/walk.txt"))  # refused before: no such file
+    file = s.humans[0].motion.file  # type: ignore[union-attr]
+    assert file == "~/walk.txt"  # kept as written, as a $VARIABLE path is
+    assert expand_recording_path(file) == home / "walk.txt"

@@ -39,11 +39,12 @@ PEDESTRIANS_ENV = "UASCOLLAB_PEDESTRIANS"
 
 
 def expand_recording_path(path: str | os.PathLike[str]) -> Path:
-    """A recording's path with its environment variables expanded, unless a file of that
-    very name exists (a name holding a ``$``): the one rule of :func:`load_eth_ucy`, of a
-    scenario's ``humans[i].motion.file`` and of its input files."""
+    """A recording's path with its environment variables and a leading ``~`` expanded
+    (as ``grid.map``'s ``~`` is), unless a file of that very name exists (a name holding
+    a ``$``): the one rule of :func:`load_eth_ucy`, of a scenario's
+    ``humans[i].motion.file`` and of its input files."""
     p = Path(path)
-    return p if p.exists() else Path(os.path.expandvars(str(path)))
+    return p if p.exists() else Path(os.path.expandvars(str(path))).expanduser()
 
 
 def scenario_recording_path(text: str, base_dir: str | os.PathLike[str] | None) -> str:
