@@ -37,7 +37,17 @@ def test_compare_writes_runs_summary_and_figure(tmp_path: Path,
         sum(r["mns_intrusions"] for r in mdp_runs) / 2)
     with Image.open(out / "comparison.png") as im:
         assert im.format == "PNG"
-    assert "mdp" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "mdp" in text
+    # which statuses the runs ended with, counted from runs.csv independently
+    for planner in ("mdp", "astar"):
+        counts: dict[str, int] = {}
+        for r in runs:
+            if r["planner"] == planner:
+                counts[r["status"]] = counts.get(r["status"], 0) + 1
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(f"{planner}:"))
+        assert sorted(line.split(":", 1)[1].strip().split(", ")) == sorted(
+            f"{st} {n}" for st, n in counts.items())
 
 
 def test_compare_rejects_bad_planners(tmp_path: Path,

@@ -155,4 +155,22 @@ def run(args: argparse.Namespace) -> int:
         plt.close(fig)
     console.print(comparison_table(summary, metrics,
                                    f"{scenario.name}: {len(seeds)} seeds per planner ({out})"))
+    console.print("outcomes (runs per status; runs.csv has each run's):")
+    for planner, counts in status_counts(rows).items():
+        console.print(f"  {planner}: " + ", ".join(f"{st} {n}" for st, n in counts.items()))
     return 0
+
+
+def status_counts(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Runs per status of each planner, in the order of ``sim.outcome.STATUSES`` (worst
+    first, ``reached_goal`` last): the table's success and collision means leave out
+    which other failure happened (deadlock, Rule 5, a flight failure)."""
+    from uascollab.sim.outcome import STATUSES
+
+    order = {st: i for i, st in enumerate(STATUSES)}
+    out: dict[str, dict[str, int]] = {}
+    for r in rows:
+        counts = out.setdefault(str(r["planner"]), {})
+        counts[str(r["status"])] = counts.get(str(r["status"]), 0) + 1
+    return {p: dict(sorted(c.items(), key=lambda kv: order.get(kv[0], len(order))))
+            for p, c in out.items()}
