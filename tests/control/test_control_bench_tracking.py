@@ -63,3 +63,41 @@ def test_bench_reports_a_flight_off_its_path_or_below_the_floor() -> None:
     assert _summary(flight(-0.2, 0.3), 0.0)["status"] == "ground_contact"  # type: ignore[arg-type]
     # RotorPy's circle is centred on z = 0 in its own frame: no floor there
     assert _summary(flight(-0.2, 0.3), 0.0, floor=False)["status"] == "ok"  # type: ignore[arg-type]
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    tracking.add_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+@pytest.mark.parametrize("rate", ["0.01", "1.9", "1e7"])
+def test_control_rates_a_scenario_refuses_are_refused(rate: str) -> None:
+    """0.01 Hz printed an RTF of 146,798 and "max err 0" (no flight); 1e7 Hz ran out of
+    memory with exit 3."""
+    from uascollab.errors import ControlError
+
+    with pytest.raises(ControlError, match=r"--control-rate-hz .*at least 10 ticks"):
+        tracking.main(_args("--control-rate-hz", rate, "--no-table"))
+
+
+def test_a_failed_timed_flight_makes_the_bench_exit_1(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The speed figure of a flight that did not fly is no figure; the bench said so
+    nowhere and exited 0."""
+    def fake_speed(*args: object, **kwargs: object) -> dict[str, object]:
+        return {"sim_seconds": 75.0, "ours_wall_s": 0.01, "ours_rtf": 7500.0,
+                "paper_wall_s": 0.01, "paper_rtf": 7500.0, "robust_cost_ratio": 1.0,
+                "rotorpy_wall_s": 1.0, "rotorpy_rtf": 75.0, "ratio": 100.0, "ratios": [100.0],
+                "load_average": [0.1, 0.1], "control_rate_hz": 100.0, "track_wall_s": 0.01,
+                "adaptive_wall_s": 1.0, "adaptive_rtf": 75.0, "rk4_vs_adaptive_max_m": 0.0,
+                "ours_max_error_m": 0.0, "rotorpy_max_error_m": 17.5, "repeats": 1,
+                "rotorpy_repeats": 1,
+                "flight_status": {"robust": "ok", "paper": "ok", "track": "ok",
+                                  "track_adaptive": "ok", "rotorpy": "off_track"}}
+
+    monkeypatch.setattr(tracking, "run_speed", fake_speed)
+    assert tracking.main(_args("--no-table")) == 1
+    text = capsys.readouterr().out
+    assert "NOT A VALID FIGURE" in text and "rotorpy: off_track" in text

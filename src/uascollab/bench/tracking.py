@@ -310,7 +310,22 @@ def run_speed(
         "rotorpy_max_error_m": float(rp_result["max_error_m"]),
         "repeats": len(walls["robust"]),
         "rotorpy_repeats": rotorpy_repeats,
+        # Each timed flight's status (flight_status of the closed loop): a speed figure
+        # of a flight that did not fly is no figure (0.01 Hz "tracked" with error 0).
+        "flight_status": {
+            "robust": _summary(results["robust"], 0.0)["status"],
+            "paper": _summary(results["paper"], 0.0)["status"],
+            "track": _summary(res_track, 0.0)["status"],
+            "track_adaptive": _summary(res_adaptive, 0.0)["status"],
+            "rotorpy": _rotorpy_status(rp_result),
+        },
     }
+
+
+def _rotorpy_status(result: dict[str, Any]) -> str:
+    """RotorPy's SE3 flight as ``ok`` or ``off_track`` (more than a cell off its path)."""
+    err = float(result.get("max_error_m", math.inf))
+    return "ok" if math.isfinite(err) and err <= BENCH_CELL_M else "off_track"
 
 
 #: Kept for callers of the old name.
@@ -378,8 +393,13 @@ def _print_speed(out: dict[str, Any], vehicle: str) -> None:
     lb, la = out["load_average"]
     print(f"  load average (1 min) before/after: {lb:.2f} / {la:.2f}")
     print(f"  track (paper model, no drag): RK4 median wall {out['track_wall_s']:.4f} s; "
-          f"DOP853 wall {out['adaptive_wall_s']:.4f} s; "
+          f"DOP853 wall {out['adaptive_wall_s']:.4f} s "
+          f"({out['adaptive_wall_s'] / out['track_wall_s']:.0f}x); "
           f"|RK4 - adaptive| max {out['rk4_vs_adaptive_max_m']:.1e} m", flush=True)
+    bad = {k: v for k, v in out["flight_status"].items() if v != "ok"}
+    if bad:
+        print("  NOT A VALID FIGURE: the timed flights must all be ok; "
+              + ", ".join(f"{k}: {v}" for k, v in bad.items()), flush=True)
 
 
 def _print_row(r: dict[str, Any]) -> None:
@@ -391,7 +411,21 @@ def _print_row(r: dict[str, Any]) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the benchmark and print the result (rows as they finish); returns 0."""
+    """Run the benchmark and print the result (rows as they finish).
+
+    Returns 0, or 1 when a timed flight failed (the speed figures are then not valid) or
+    the table's target (robust at most SE3's error, no failure where SE3 completes)
+    fails in some case, as ``bench petri`` exits 1 on a wrong count.
+    """
+    from uascollab.control.config import MIN_TICKS_PER_STEP
+    from uascollab.scenario.schema import MAX_CONTROL_RATE_HZ
+
+    rate = args.control_rate_hz
+    if rate > MAX_CONTROL_RATE_HZ or any(rate * dt < MIN_TICKS_PER_STEP for dt in args.dt):
+        raise ControlError(
+            f"--control-rate-hz {rate:g}: must be at most {MAX_CONTROL_RATE_HZ:g} Hz and give "
+            f"at least {MIN_TICKS_PER_STEP} ticks per segment (rate x --dt >= "
+            f"{MIN_TICKS_PER_STEP}, as a scenario's uas.control_rate_hz)")
     out: dict[str, Any] = {}
     if args.all:
         args.vehicle = ["crazyflie", "hummingbird", *[v for v in args.vehicle
@@ -431,4 +465,5 @@ def main(args: argparse.Namespace) -> int:
                   f"{verdict}")
         else:
             print("\ntarget not checked (it needs --controller robust and se3)")
-    return 0
+    speed_failed = any(v != "ok" for v in out.get("flight_status", {}).values())
+    return 1 if speed_failed or out.get("target_holds") is False else 0
