@@ -100,6 +100,11 @@ def test_fitting_on_the_scored_recording_warns_on_stderr(
          "unknown planner"),
         (["sweep", "--runs", "1", "--repeats", "1", "--no-dask", "--set", "foo.bar=1"],
          "foo: unknown key"),
+        # the plain-loop baseline ran 10,000,000 runs before the sweep's limit was checked
+        (["sweep", "--runs", "10000000", "--no-dask"], "expected an integer <= 1000000"),
+        (["perception", "--humans", "10000", "--steps", "100000"],
+         "would need about"),  # 16 GB of positions: a MemoryError, exit 3
+        (["tracking", "--control-rate-hz", "1e7", "--no-table"], "at least 10 ticks"),
     ],
 )
 def test_bench_options_are_checked_before_any_work(

@@ -66,10 +66,11 @@ def null_run(spec: RunSpec) -> dict[str, Any]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``uascollab bench sweep``."""
-    from uascollab.commands.argtypes import positive_int
+    from uascollab.commands.argtypes import bounded_int, positive_int
+    from uascollab.sweep.plan import MAX_SWEEP_RUNS
 
-    parser.add_argument("--runs", type=positive_int, default=8,
-                        help="runs per measurement (default 8)")
+    parser.add_argument("--runs", type=bounded_int(1, MAX_SWEEP_RUNS), default=8,
+                        help=f"runs per measurement, 1..{MAX_SWEEP_RUNS:,} (default 8)")
     parser.add_argument("--repeats", type=positive_int, default=3,
                         help="repeats per setting (default 3)")
     parser.add_argument("--planner", default="mdp", help="planner of the simulated runs")

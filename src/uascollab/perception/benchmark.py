@@ -82,6 +82,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark and print medians and ratios; returns 0."""
+    from uascollab.resources import check_memory
+
+    # the walked positions (steps, humans, 2) in float64, a noisy copy and the clip's
+    check_memory(3.0 * args.steps * args.humans * 2 * 8,
+                 f"the walk of --humans {args.humans} over --steps {args.steps}")
     rng = np.random.default_rng(0)
     grid, perc, legs = _scene(args.humans, rng)
     paths = [[astar(grid, tuple(o), tuple(g)) for g in c] for o, c in legs]
