@@ -95,8 +95,11 @@ _CPU: dict[int, list[float]] = {}
 
 
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``fn`` over ``repeats`` calls; the CPU times (this process and
+    """Median wall time of ``fn`` over ``repeats`` calls, after one untimed warm-up call
+    (the first Dask sweep of a cluster took 3.0 s against 0.31 s later: with
+    ``--repeats 1`` or 2 that first call was the figure); the CPU times (this process and
     the pool's workers, which exit before ``fn`` returns) go to ``_CPU[id(fn)]``."""
+    fn()  # warm-up: imports, numba's cache, a cluster's first tasks
     times, cpu = [], []
     for _ in range(repeats):
         c0 = _cpu_s()
