@@ -13,6 +13,7 @@ Meant to be wrapped as ``uascollab.bench.perception`` (``add_arguments``, ``main
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import time
 from collections.abc import Callable
@@ -102,12 +103,18 @@ def main(args: argparse.Namespace) -> int:
         for h, (o, c) in enumerate(legs):
             ref.goal_probabilities(pos[: k_last + 1, h], o, c)
 
+    # Each timed update is step k_last's first, on its own copy of the state after
+    # k_last - 1 steps (the same object updated again at one step added a duplicate
+    # observation each time; the copies are made before the timing).
+    fresh = iter([copy.deepcopy(perc) for _ in range(args.repeat)])
+
     def vec_update() -> None:
-        perc.update(k_last, pos[k_last])
+        next(fresh).update(k_last, pos[k_last])
 
     rows = []
     t_base = _median_time(loop_update, args.repeat)
     t_new = _median_time(vec_update, args.repeat)
+    perc.update(k_last, pos[k_last])  # the state the heat map rows below use
     rows.append(("update (all humans, 1 step)", t_base, t_new))
     if not np.allclose(_heat_loop(perc, grid, legs, k_last, args.n_tau),
                        perc.heatmap(k_last, args.n_tau), atol=1e-12):
