@@ -166,6 +166,17 @@ def measure(nx: int, ny: int, n_tau: int, dtype: str, repeats: int, max_states: 
         "fused": bool(planner._fuse), "threads": _threads(nx * ny),
     }
     cost = planner.cost  # materialised here, outside every timed region
+    ours = planner.values.copy()  # the timed solve's values, checked against the others
+    finite = np.isfinite(ours)
+    rel = 1e-4 if dtype == "float32" else 1e-9
+    scale = float(np.max(np.abs(ours[finite]))) if finite.any() else 1.0
+
+    def agrees(other: np.ndarray, tol: float) -> bool:
+        same_set = bool(np.array_equal(np.isfinite(other), finite))
+        return same_set and bool(np.max(np.abs(other[finite] - ours[finite]),
+                                        initial=0.0) <= tol + rel * scale)
+
+    row["agrees"] = {}
     if HAVE_NUMBA:
         times = []
         for _ in range(max(3, repeats // 3)):
@@ -174,10 +185,12 @@ def measure(nx: int, ny: int, n_tau: int, dtype: str, repeats: int, max_states: 
                                backend="numpy")
             times.append((time.perf_counter() - t0) * 1e3)
         row["numpy_solve_ms"] = float(np.median(times))
+        row["agrees"]["numpy"] = agrees(planner.values, 0.0)
     if states <= max_states:
         t0 = time.perf_counter()
-        value_iteration(planner.cost, planner.allowed, GAMMA, tol=1e-6)
+        v_vi, _ = value_iteration(planner.cost, planner.allowed, GAMMA, tol=1e-6)
         row["iterative_vi_ms"] = (time.perf_counter() - t0) * 1e3
+        row["agrees"]["value_iteration"] = agrees(v_vi, 1e-6)  # its stopping tolerance
         row["pymdptoolbox_ms"] = _pymdptoolbox_ms(planner)
         t0 = time.perf_counter()
         td_astar(planner.cost, planner.allowed, GAMMA, start, goal)
@@ -205,7 +218,8 @@ def _fmt(v: float | None, spec: str = ".2f") -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run the benchmark; prints a table (or JSON with ``--json``); returns 0."""
+    """Run the benchmark; prints a table (or JSON with ``--json``); returns 0, or 1 when
+    a baseline's values disagree with the timed solve's."""
     from uascollab.resources import check_memory, planner_bytes
 
     sizes = args.sizes or [_size(s) for s in DEFAULT_SIZES]
@@ -220,9 +234,11 @@ def main(args: argparse.Namespace) -> int:
         for nx, ny, nt in sizes
         for dt in args.dtypes
     ]
+    disagree = [f"{r['n_x']}x{r['n_y']}x{r['n_tau']} {r['dtype']}: {name}"
+                for r in rows for name, ok in r["agrees"].items() if not ok]
     if args.json:
         print(json.dumps(rows, indent=1))
-        return 0
+        return 1 if disagree else 0
     print(f"memory bandwidth (array copy): {bw:.1f} GB/s; solver backend: {rows[0]['backend']}"
           f" (fused cost: {rows[0]['fused']}; threads per size: "
           f"{', '.join(str(r['threads']) for r in rows[::len(args.dtypes)])})")
@@ -242,6 +258,12 @@ def main(args: argparse.Namespace) -> int:
             ratio("tdastar_ms"),
         )))
     print("times in ms (medians); 'x B' = B's time / MDP solve time (speed-up over B)")
+    checked = sorted({name for r in rows for name in r["agrees"]})
+    if disagree:
+        print("VALUES DISAGREE with the timed solve: " + "; ".join(disagree))
+        return 1
+    print(f"values checked equal to the timed solve: {', '.join(checked) or 'none'} "
+          "(numpy exactly up to float rounding; value iteration within its 1e-6 tolerance)")
     return 0
 
 
