@@ -105,6 +105,8 @@ def test_fitting_on_the_scored_recording_warns_on_stderr(
         (["perception", "--humans", "10000", "--steps", "100000"],
          "would need about"),  # 16 GB of positions: a MemoryError, exit 3
         (["tracking", "--control-rate-hz", "1e7", "--no-table"], "at least 10 ticks"),
+        (["fleet", "--grids", "2000", "--uas", "64", "--steps", "1"], "would need about"),
+        (["fleet", "--campaign", "2", "--optimality", "2"], "two studies: give one"),
     ],
 )
 def test_bench_options_are_checked_before_any_work(

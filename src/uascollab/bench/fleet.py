@@ -183,6 +183,20 @@ def measure(n: int, n_uas: int, n_tau: int, steps: int, seed: int = 0,
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; prints a table (or JSON with ``--json``); returns 0."""
+    from uascollab.errors import PlanningError
+    from uascollab.resources import check_memory, planner_bytes
+
+    if args.campaign and args.optimality:
+        raise PlanningError("--campaign and --optimality are two studies: give one (the "
+                            "campaign ran alone, the study was silently skipped)")
+    if not (args.campaign or args.optimality):
+        for n in args.grids:  # refuse before allocating anything (resources limit)
+            for u in args.uas:
+                # the fleet's planners and the baseline's, one each per UAS, over the whole
+                # grid at worst, and the heat map
+                check_memory(2 * u * planner_bytes(int(args.n_tau), n * n, 8)
+                             + 8.0 * int(args.n_tau) * n * n,
+                             f"bench fleet grid {n}x{n} with {u} UAS (n_tau={args.n_tau})")
     if args.campaign:
         t0 = time.perf_counter()
         camp = fleet_campaign(int(args.campaign), int(args.seed), priority=args.priority)
