@@ -326,6 +326,8 @@ def test_force_keeps_a_folder_holding_a_linked_referenced_file(
     links = workdir / "links"
     links.mkdir()
     (links / real.name).symlink_to(real)
+    if kind == "map":  # its relative image is read beside the link, as nav2 reads it
+        (links / "hall.pgm").symlink_to(data / "hall.pgm")
     doc = tiny_doc()
     if kind == "recording":
         doc = _with_recording(doc, f"links/{real.name}")

@@ -134,6 +134,8 @@ class _Scripted(DiagonalWalker):
     ([np.array([1.5, 2.5])], "a cell is two whole numbers"),
     ([np.array([np.nan, 1.0])], "a cell is two whole numbers"),
     ([np.array([-1, 0])], r"in cell \[0, 1\], off the 50x50 grid"),
+    ([["1", "2"]], "a cell is two whole numbers"),
+    ([[True, False]], "a cell is two whole numbers"),
 ])
 def test_a_walker_stepping_badly_is_named(tmp_path: Path, cells: list[object],
                                           message: str) -> None:

@@ -34,6 +34,7 @@ def test_options_reach_the_model_and_change_the_run() -> None:
     ("ray-voronoi", {"sigmaa": 0.3}, "unexpected keyword argument 'sigmaa'"),
     ("ray-voronoi", {"sigma": -1.0}, "need sigma >= 0"),
     ("paper", {"window": 3}, "window cannot be given here"),
+    ("boltzmann", {"beta": 1e308}, "beta must be in 0..1e+06"),  # overflowed at run time
 ])
 def test_bad_options_are_named_at_validation(model: str, options: dict[str, object],
                                              message: str) -> None:

@@ -133,8 +133,9 @@ def checked_cell(raw: object, grid: Grid, who: str) -> NDArray[np.int64]:
     ------
     HumanMotionError
     """
-    try:
-        a = np.asarray(raw, dtype=np.float64)
+    try:  # numbers only: numpy would read ['1', '2'] or [True, False] as a cell
+        kind = np.asarray(raw).dtype.kind
+        a = np.asarray(raw, dtype=np.float64) if kind in "iuf" else np.zeros(0)
     except (TypeError, ValueError):
         a = np.zeros(0)
     if a.shape != (2,) or not np.all(np.isfinite(a)) or not np.all(a == np.round(a)):

@@ -102,6 +102,10 @@ def grid_graph(grid: Grid) -> sparse.csr_matrix:
     )
 
 
+#: Largest rationality β accepted: ``β · cost`` stays far from float64's overflow for any
+#: grid's costs (1e308 validated and then overflowed at run time).
+MAX_BETA = 1.0e6
+
 class DistanceFields:
     """Cost-to-go fields ``V_g`` (cells) per grid and goal, computed once and cached."""
 
@@ -271,12 +275,16 @@ class BoltzmannIntention:
     ) -> None:
         self.grid = grid
         self.metric = resolve_metric(grid, metric)
-        if beta is not None and not float(beta) >= 0:
-            raise PerceptionError(f"beta must be >= 0 or None, got {beta}")
+        if beta is not None and not 0 <= float(beta) <= MAX_BETA:
+            raise PerceptionError(f"beta must be in 0..{MAX_BETA:g} or None, got {beta} "
+                                  "(a larger one overflows the likelihood)")
         self.beta = None if beta is None else float(beta)
         b = np.geomspace(0.05, 20.0, 9) if betas is None else np.asarray(betas, np.float64)
         if b.ndim != 1 or b.size == 0 or not np.all(b >= 0):
             raise PerceptionError(f"betas must be a non-empty 1-D array of values >= 0, got {b}")
+        if np.any(b > MAX_BETA):
+            raise PerceptionError(f"betas must be at most {MAX_BETA:g} (a larger one "
+                                  f"overflows the likelihood), got {b.max()}")
         self.betas = b
         pr = np.full(b.size, 1.0 / b.size) if beta_prior is None else np.asarray(beta_prior)
         if pr.shape != b.shape or np.any(pr < 0) or not pr.sum() > 0:
