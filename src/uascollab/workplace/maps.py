@@ -197,9 +197,9 @@ def load_grid_map(path: PathLike, cell_size: float | None = None) -> GridMap:
     # (uascollab.inputs.scenario_path): a ROS map's relative image is looked for beside
     # the link, as read_map and nav2 do, and as the output protection and the
     # scenario's digest name it (the link's target was read, with another image).
-    named = p.absolute()
-    named = named if named.name in ("", ".", "..") else named.parent.resolve() / named.name
-    key = (str(named), st.st_mtime_ns, st.st_size, cell_size)
+    from uascollab.inputs import scenario_path
+
+    key = (str(scenario_path(p, None)), st.st_mtime_ns, st.st_size, cell_size)
     gm = _load_cached(*key)
     image = gm.pixels.image
     if image is not None and _stamp(image) != _IMAGE_STAMPS.get(key, _stamp(image)):
