@@ -40,6 +40,20 @@ MAX_INPUT_ENV = "UASCOLLAB_MAX_INPUT_MB"
 PathLike = str | os.PathLike[str]
 
 
+def file_sha256(path: PathLike) -> str | None:
+    """SHA-256 of a file's bytes, read in 1 MiB blocks; ``None`` if it cannot be read."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return None
+    return digest.hexdigest()
+
+
 def scenario_path(path: PathLike, base_dir: PathLike | None) -> Path:
     """A file named in a scenario, made absolute: the ``grid.map`` rule.
 

@@ -23,7 +23,6 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -74,29 +73,18 @@ def scenario_sha256(scenario: Scenario) -> str:
     parts = _PARTS.get(id(scenario))
     if parts is not None and parts[0] is scenario and parts[3] is not None:
         return parts[3]
+    from uascollab.inputs import file_sha256
     from uascollab.scenario.inputs import referenced_files
 
     doc: dict[str, Any] = scenario_to_document(scenario)
     files = referenced_files(scenario)
     if files:
-        doc = {"scenario": doc, "file_sha256": [_file_sha256(f) for f in files]}
+        doc = {"scenario": doc, "file_sha256": [file_sha256(f) for f in files]}
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
     sha = hashlib.sha256(text.encode()).hexdigest()
     if parts is not None and parts[0] is scenario:
         _PARTS[id(scenario)] = (parts[0], parts[1], parts[2], sha)
     return sha
-
-
-def _file_sha256(path: Path) -> str | None:
-    """SHA-256 of a file's bytes, read in 1 MiB blocks; ``None`` if it cannot be read."""
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-    except OSError:
-        return None
-    return digest.hexdigest()
 
 
 #: Per-process cache of what a run builds from its (frozen) scenario: the grid, the Petri
