@@ -313,6 +313,14 @@ class RegisteredMotion(_Model):
 
     _plain = field_validator("options")(plain_options)
 
+    @field_validator("model", mode="before")
+    @classmethod
+    def _no_spaces(cls, value: object) -> object:
+        if isinstance(value, str) and value != value.strip():
+            # " paper" read as "paper" would be reported as an unknown built-in name
+            raise ValueError(f"a motion model's name has no spaces around it, got {value!r}")
+        return value
+
     @field_validator("model")
     @classmethod
     def _registered(cls, value: str) -> str:
