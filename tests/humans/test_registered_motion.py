@@ -116,6 +116,9 @@ def test_unregistered_or_builtin_shaped_blocks_are_refused(tmp_path: Path) -> No
     # " paper" was read as "paper" and reported as an unknown model named 'paper'
     with pytest.raises(ScenarioError, match="has no spaces around it, got ' paper'"):
         load_any(str(_scenario(tmp_path, {"model": " paper"})))
+    with pytest.raises(ScenarioError, match=r"motion\.options are a registered model's: "
+                                            r"name the model"):
+        load_any(str(_scenario(tmp_path, {"options": {"pause": 1}})))
     # a built-in name keeps its own fields: no options block
     with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.options: unknown key"):
         load_any(str(_scenario(tmp_path, {"model": "paper", "options": {}})))

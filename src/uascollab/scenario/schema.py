@@ -376,6 +376,9 @@ class Human(_Model):
     def _default_model(cls, value: object) -> object:
         """A motion block without ``model`` is the paper's walker."""
         if isinstance(value, dict) and "model" not in value:
+            if "options" in value:  # it was reported as "motion.options: unknown key"
+                raise ValueError("motion.options are a registered model's: name the model "
+                                 "(motion: {model: NAME, options: {...}})")
             return {"model": "paper", **value}
         return value
 
