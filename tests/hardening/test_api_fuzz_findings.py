@@ -57,12 +57,44 @@ def test_huge_finite_heat_is_refused_not_nan(name: str) -> None:
     grid = Grid(4, 4)
     p = make_planner(name, grid, (0, 0), (3, 3), PlannerParams(n_tau=3))
     heat = np.zeros((3, 4, 4))
-    heat[1, 2, 2], heat[2, 1, 1] = 1e307, -1e307
+    heat[1, 2, 2] = 1e307
     with pytest.raises(PlanningError, match=r"heat\[1, 2, 2\] = 1e\+307 is beyond"):
         p.plan(0, (0, 0), heat)
     heat[:] = 0.5
     step = p.plan(0, (0, 0), heat)
     assert step.value is None or np.isfinite(step.value)
+
+
+@pytest.mark.parametrize("name", ["mdp", "stochastic-mdp", "tdastar"])
+def test_negative_heat_is_refused(name: str) -> None:
+    """A negative occupancy made its cell a reward: with heat -1e6 on (0, 5) the UAS
+    parked there for ever (step_budget_exhausted). Eq. 22's heat is never negative."""
+    from uascollab.errors import PlanningError
+    from uascollab.planning import PlannerParams, make_planner
+    from uascollab.workplace import Grid
+
+    grid = Grid(10, 10)
+    p = make_planner(name, grid, (0, 0), (9, 9), PlannerParams(n_tau=10))
+    heat = np.zeros((10, 10, 10))
+    heat[2, 0, 5] = -1e6
+    with pytest.raises(PlanningError, match=r"heat\[2, 0, 5\] = -1e\+06 is negative"):
+        p.plan(0, (0, 0), heat)
+    heat[2, 0, 5] = 0.0
+    assert p.plan(0, (0, 0), heat).next_cell == (1, 1)  # the diagonal towards (9, 9)
+
+
+def test_planner_params_keep_the_schema_signs() -> None:
+    """PlannerParams(c0=-5) was accepted, though the scenario schema and the paper need
+    c0 > 0 (and c_g < 0, c_obs > 0)."""
+    from uascollab.config import PlannerConfig
+    from uascollab.errors import PlanningError
+    from uascollab.planning import PlannerParams
+
+    for field, bad in (("c0", -5.0), ("c0", 0.0), ("c_g", 0.0), ("c_g", 3.0), ("c_obs", -1.0)):
+        with pytest.raises(PlanningError, match=f"{field} must be"):
+            PlannerParams(**{field: bad})
+        with pytest.raises(ValueError):
+            PlannerConfig(**{field: bad})  # the same rule in the schema
 
 
 def test_grid_astar_and_planner_params_name_a_wrong_type() -> None:

@@ -80,6 +80,22 @@ def test_one_wide_corridor_head_on_is_a_reported_deadlock() -> None:
     assert any(s.stalled for s in run.steps[-6:])
 
 
+def test_a_uas_that_landed_is_not_in_the_deadlock() -> None:
+    """Two UAS head-on in a 1-wide corridor deadlock; a third, in a room of its own,
+    lands at step 3. It was reported as ``deadlock`` too (the run's end, not its own)."""
+    obs = np.ones((15, 9), dtype=bool)
+    obs[:, 1] = False  # the corridor, y = 1
+    obs[0:4, 5:9] = False  # the room
+    grid = Grid(15, 9, obstacles=obs)
+    specs = [UASSpec("a", (0, 1), (14, 1)), UASSpec("b", (14, 1), (0, 1)),
+             UASSpec("c", (0, 6), (3, 8))]
+    run = simulate_fleet(grid, specs, PlannerParams(n_tau=20, region="full"),
+                         FleetParams(), max_steps=200)
+    assert run.status == "deadlock"
+    assert run.arrival == {"a": None, "b": None, "c": 3}
+    assert run.outcome == {"a": "deadlock", "b": "deadlock", "c": "reached_goal"}
+
+
 @pytest.mark.parametrize("depth", [1, 2])
 def test_corridor_with_a_side_bay(depth: int) -> None:
     """Two UAS head-on in a 1-wide corridor with a dead-end bay off it: one cell deep, a
@@ -283,3 +299,16 @@ def test_small_campaign_prioritized_never_violates_independent_does() -> None:
     assert pri["collision"] == 0  # statuses agree with the counts
     assert ind["collision"] >= ind["runs_with_collision"]  # shared cell or segments < 0.5
     assert ind["runs_with_violation"] > 0  # the baseline really ignores the others
+
+
+def test_rule5_cells_reach_the_kernel_in_one_layout() -> None:
+    """Several Rule-5 cells came out of ``np.argwhere`` Fortran-ordered, a type numba's
+    masked solve had not seen: the first such step of a cold run compiled it again and
+    timed 6.7-9.2 s as ``planner_ms_max``, which the docs say holds no compile time."""
+    planner = FleetPlanner(Grid(6, 6), [UASSpec("a", (0, 2), (5, 2))], P)
+    for n_cells in (1, 3):
+        blocked = np.zeros((6, 6), dtype=bool)
+        blocked[1, 1 : 1 + n_cells] = True
+        cells, here = planner._rule5((0, 2), blocked)
+        assert cells.flags.c_contiguous and cells.dtype == np.int64 and not here
+        assert sorted(map(tuple, cells.tolist())) == [(1, 1 + i) for i in range(n_cells)]

@@ -32,3 +32,11 @@ def test_bench_through_the_cli_and_the_optimality_study(
     out = json.loads(capsys.readouterr().out)
     assert out["instances"] == 6 and out["violations"] == 0
     assert out["optimal"] + out["suboptimal"] + out["prioritized_failed"] == out["joint_feasible"]
+
+
+@pytest.mark.parametrize("flag", ["--campaign", "--optimality"])
+def test_bench_a_study_of_zero_runs_is_refused(
+        flag: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--campaign 0`` ran the per-step timing benchmark instead and exited 0."""
+    assert cli_main(["bench", "fleet", flag, "0"]) == 2
+    assert f"argument {flag}: expected an integer >= 1, got 0" in capsys.readouterr().err

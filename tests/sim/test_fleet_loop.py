@@ -68,6 +68,18 @@ def _problems(doc: dict) -> str:
     return str(exc.value)
 
 
+def test_a_fleet_needs_a_positive_gamma(fleet_doc):
+    """gamma 0 validated, then every run failed naming the warm-up's internal UAS 'w'
+    (and a sweep wrote a folder of failures)."""
+    doc = copy.deepcopy(fleet_doc)
+    doc["planner"] = {**doc.get("planner", {}), "gamma": 0.0}
+    msg = _problems(doc)
+    assert "planner.gamma" in msg and "gamma > 0" in msg and "(got 0.0)" in msg
+    single = scenario_to_document(load_embedded("paper"))
+    single["planner"] = {**single.get("planner", {}), "gamma": 0.0}
+    assert scenario_from_document(single).planner.gamma == 0.0  # one UAS: greedy, allowed
+
+
 def test_duplicate_names(fleet_doc):
     doc = copy.deepcopy(fleet_doc)
     doc["uas"][1]["name"] = "uas-a"

@@ -70,11 +70,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--layout", choices=("random", "ring"), default="random",
                         help="random start/goal pairs, or a ring with antipodal goals "
                              "(every route crosses the centre: dense encounters)")
-    parser.add_argument("--campaign", type=non_negative_int, default=0, metavar="K",
+    parser.add_argument("--campaign", type=positive_int, default=None, metavar="K",
                         help="run K random fleets, prioritized vs independent")
     parser.add_argument("--priority", choices=("nearest", "farthest"), default="nearest",
                         help="priority rule of the fleet (all modes)")
-    parser.add_argument("--optimality", type=non_negative_int, default=0, metavar="K",
+    parser.add_argument("--optimality", type=positive_int, default=None, metavar="K",
                         help="run the prioritized-vs-joint-optimum study on K instances")
 
 
@@ -186,10 +186,10 @@ def main(args: argparse.Namespace) -> int:
     from uascollab.errors import PlanningError
     from uascollab.resources import check_memory, planner_bytes
 
-    if args.campaign and args.optimality:
+    if args.campaign is not None and args.optimality is not None:
         raise PlanningError("--campaign and --optimality are two studies: give one (the "
                             "campaign ran alone, the study was silently skipped)")
-    if not (args.campaign or args.optimality):
+    if args.campaign is None and args.optimality is None:
         for n in args.grids:  # refuse before allocating anything (resources limit)
             for u in args.uas:
                 # the fleet's planners and the baseline's, one each per UAS, over the whole
@@ -197,7 +197,7 @@ def main(args: argparse.Namespace) -> int:
                 check_memory(2 * u * planner_bytes(int(args.n_tau), n * n, 8)
                              + 8.0 * int(args.n_tau) * n * n,
                              f"bench fleet grid {n}x{n} with {u} UAS (n_tau={args.n_tau})")
-    if args.campaign:
+    if args.campaign is not None:
         t0 = time.perf_counter()
         camp = fleet_campaign(int(args.campaign), int(args.seed), priority=args.priority)
         if args.json:
@@ -209,7 +209,7 @@ def main(args: argparse.Namespace) -> int:
             print(" | ".join([mode, *(f"{row[k]:.6g}" for k in keys)]))
         print(f"{time.perf_counter() - t0:.1f} s")
         return 0
-    if args.optimality:
+    if args.optimality is not None:
         t0 = time.perf_counter()
         study = optimality_study(int(args.optimality), int(args.seed),
                                  priority=args.priority)

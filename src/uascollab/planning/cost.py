@@ -114,8 +114,10 @@ class CostModel:
         PlanningError
             On a wrong shape, a non-real dtype, a NaN or infinite entry (naming its
             index: a NaN cell would otherwise win every ``argmin`` and steer the UAS into
-            it), or an entry beyond ±:data:`MAX_HEAT` (``c0 · heat`` summed over the
-            horizon would overflow to inf or NaN, even in float32).
+            it), a negative entry (an occupancy is a sum of probabilities; a negative
+            one would make the cell a reward and park the UAS there), or an entry beyond
+            :data:`MAX_HEAT` (``c0 · heat`` summed over the horizon would overflow to inf
+            or NaN, even in float32).
         """
         heat = np.asarray(heat)
         want = (self.n_tau, self.grid.n_x, self.grid.n_y)
@@ -124,10 +126,16 @@ class CostModel:
         if heat.dtype.kind not in "biuf":
             raise PlanningError(f"heat must hold real numbers, got dtype {heat.dtype}")
         require_finite(heat, "heat", PlanningError)
-        if heat.size and float(np.abs(heat).max()) > MAX_HEAT:
-            at = np.unravel_index(int(np.argmax(np.abs(heat))), heat.shape)
+        if not heat.size:
+            return heat
+        if float(heat.min()) < 0.0:  # Eq. 22: probability-weighted, never negative
+            at = np.unravel_index(int(np.argmin(heat)), heat.shape)
+            raise PlanningError(f"heat{list(map(int, at))} = {float(heat[at]):g} is negative "
+                                "(an occupancy of Eq. 22 is a sum of probabilities, >= 0)")
+        if float(heat.max()) > MAX_HEAT:
+            at = np.unravel_index(int(np.argmax(heat)), heat.shape)
             raise PlanningError(f"heat{list(map(int, at))} = {float(heat[at]):g} is beyond "
-                                f"±{MAX_HEAT:g} (an occupancy: the cost would overflow)")
+                                f"{MAX_HEAT:g} (an occupancy: the cost would overflow)")
         return heat
 
     def cell_cost(self, heat: NDArray[np.floating] | None, layer: int,

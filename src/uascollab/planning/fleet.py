@@ -221,7 +221,9 @@ class FleetPlanner:
         and whether it is."""
         if blocked is None:
             return np.zeros((0, 2), np.int64), False
-        cells = np.argwhere(blocked).astype(np.int64)
+        # C order: argwhere's (a transposed nonzero) is Fortran-ordered, another type
+        # to numba's masked solve, compiled again on the first step with 2+ cells
+        cells = np.ascontiguousarray(np.argwhere(blocked), dtype=np.int64)
         here = bool(blocked[cell])
         if here:
             keep = (cells[:, 0] != cell[0]) | (cells[:, 1] != cell[1])

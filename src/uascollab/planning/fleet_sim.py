@@ -296,7 +296,8 @@ def simulate_fleet(
         reached_goal=arrival[s.name] is not None,
         min_separation_m=per_dist[s.name] * grid.cell_size,
         shared_cell=per_shared[s.name] > 0, rule5_violations=0, obstacle_entries=0,
-        obstacle_ticks=0, deadlocked=ended == "deadlock") for s in specs}
+        obstacle_ticks=0,
+        deadlocked=ended == "deadlock" and arrival[s.name] is None) for s in specs}
     status = cast(RunStatus, worst_status(outcome.values()))
     done = [a for a in arrival.values() if a is not None]
     makespan = max(done) if len(done) == len(specs) else None

@@ -99,6 +99,11 @@ class PlannerParams:
         for name in ("c0", "c_g", "c_obs"):
             if not np.isfinite(getattr(self, name)):
                 raise PlanningError(f"{name} must be finite, got {getattr(self, name)}")
+        # the signs of the scenario schema (uascollab.config.PlannerConfig): a negative
+        # c0 rewards standing where humans are, a positive c_g makes the goal a cost
+        for name, sign, text in (("c0", 1, "> 0"), ("c_g", -1, "< 0"), ("c_obs", 1, "> 0")):
+            if not sign * float(getattr(self, name)) > 0.0:
+                raise PlanningError(f"{name} must be {text}, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)

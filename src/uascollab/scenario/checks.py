@@ -272,6 +272,9 @@ def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) ->
     """A fleet (``uas`` written as a list): distinct names, known workstations, the UAS
     marking equal to the starts, each goal in ``R_U(start)`` and reachable on the grid."""
     out: list[Problem] = []
+    if not s.planner.gamma > 0.0:  # fleet_mdp.MaskedMDP's rule, reported at the field
+        out.append((("planner", "gamma"), "a fleet's planner needs gamma > 0 (forbidden "
+                    "states propagate through gamma * V)", s.planner.gamma))
     dup_names = _duplicates([v.name for v in s.fleet])
     for i, v in enumerate(s.fleet):
         if v.name in dup_names:
