@@ -255,7 +255,8 @@ class SafetyConfig(StageModel):
         description="'current': the UAS may not enter a workstation while that breaks Rule 5 "
         "now; 'synthesized': the UAS-only supervisor of the Petri net (humans "
         "uncontrollable), which also holds it while humans could still break Rule 5 later; "
-        "'off': no Rule-5 supervisor (to measure what it prevents)",
+        "'off': no Rule-5 supervisor (to measure what it prevents); an unquoted off, "
+        "which YAML reads as false, is 'off'",
     )
     mns_shield: bool | None = Field(
         None,
@@ -296,6 +297,14 @@ class SafetyConfig(StageModel):
         "seen inside it (their reachable sets only once they leave it); false: reachable "
         "sets for every human"
     )
+
+    @field_validator("rule5_supervisor", mode="before")
+    @classmethod
+    def _unquoted_off(cls, value: Any) -> Any:
+        """``rule5_supervisor: off`` as the docs write it: YAML 1.1 reads ``off`` as
+        ``false``, which was then refused as "should be 'current', 'synthesized' or 'off'
+        (got False)". ``false`` is the one boolean with a meaning here."""
+        return "off" if value is False else value
 
 
 def resolve_fidelity(

@@ -100,7 +100,7 @@ def test_names_with_control_characters_are_refused(
     assert main(["run", str(path), "--no-plots", "--quiet", "--out", str(tmp_path / "o")]) == 2
     captured = capsys.readouterr()
     assert "\x1b" not in captured.out + captured.err
-    assert "name: Value error, contains the control character '\\x1b' at position 3" in \
+    assert "name: contains the control character '\\x1b' at position 3" in \
         captured.err
     assert not (tmp_path / "o").exists()
 

@@ -158,6 +158,22 @@ def test_cross_field_errors_are_all_listed() -> None:
     assert "off the 8x6 grid" in text and "R_U(U)" in text
 
 
+@pytest.mark.parametrize(("uas_marking", "expected"), [
+    ({"U": 2}, "petri.marking.uas.U: M_U(U) = 2 but 1 UAS start there"),
+    ({"U": 1, "A": 1}, "petri.marking.uas.A: M_U(A) = 1 but 0 UAS start there"),
+    ({}, "petri.marking.uas.U: M_U(U) = 0 but 1 UAS start there"),
+])
+def test_the_uas_marking_equals_the_uas_start(uas_marking: dict[str, int],
+                                              expected: str) -> None:
+    """One UAS's marking is checked as a fleet's: ``{U: 2}`` validated and ran, with a
+    phantom second UAS in every Rule-5 sum at U (``petri check`` reasoned on 2 UAS)."""
+    doc = small_doc()
+    doc["petri"]["marking"]["uas"] = uas_marking
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_document(doc, "<test>")
+    assert expected in "\n".join(info.value.messages)
+
+
 def test_unreachable_goal() -> None:
     doc = small_doc()
     doc["obstacles"]["rectangles"] = [{"x_min": 5, "y_min": 1, "x_max": 5, "y_max": 6}]
@@ -430,3 +446,40 @@ def test_scenario_export_writes_the_new_layout_with_comments(
         warnings.simplefilter("error", ScenarioFormatWarning)
         s = load_scenario(path)
     assert s.fidelity == "corrected" and s.safety.mns_shield is None
+
+
+def test_unquoted_off_and_other_booleans_in_choices(tmp_path: Path) -> None:
+    """``safety.rule5_supervisor: off``, as the docs write it, is YAML's false: it was
+    refused as "should be 'current', 'synthesized' or 'off' (got False)". It now reads
+    as 'off'; ``on`` (true) is refused with the quoting hint; and the messages of our own
+    validators lose pydantic's "Value error, " prefix."""
+    from uascollab.scenario import embedded_text, load_scenario
+
+    text = embedded_text("paper")
+    assert "rule5_supervisor: current" in text
+    off = tmp_path / "off.yaml"
+    off.write_text(text.replace("rule5_supervisor: current", "rule5_supervisor: off"))
+    assert load_scenario(off).safety.rule5_supervisor == "off"
+    on = tmp_path / "on.yaml"
+    on.write_text(text.replace("rule5_supervisor: current", "rule5_supervisor: on"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(on)
+    assert "unquoted yes, no, on, off, true or false as a boolean: quote it" in str(info.value)
+    bad = tmp_path / "model.yaml"
+    bad.write_text(text.replace("intention_model: paper", "intention_model: nope"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(bad)
+    assert "perception.intention_model: unknown intention model 'nope'" in str(info.value)
+
+
+def test_a_single_uas_as_a_fleet_of_one_keeps_its_vehicle_block() -> None:
+    """``Scenario.vehicles`` re-validated a dump of ``uas``, which drops the vehicle's
+    internal ``legacy_block`` flag: an old ``{mass: 1, inertia}`` block (the paper's
+    rotorless model, exempt from the rotor-lift rule) then failed that rule, and
+    ``validate`` crashed with exit 3 (a fuzz test found it)."""
+    doc = small_doc()
+    doc["uas"]["vehicle"] = {"mass": 1, "inertia": [1.43e-05, 1.43e-05, 2.89e-05]}
+    s = scenario_from_document(doc, "<test>")
+    (v,) = s.vehicles
+    assert v.vehicle is s.uas.vehicle and v.vehicle.legacy_block
+    assert (v.name, v.start, v.goal) == ("uas", "U", "G")

@@ -142,9 +142,7 @@ def cross_field_errors(s: Scenario) -> list[Problem]:
     if s.fleet:
         out.extend(_fleet_problems(s, net, grid, places))
         return out
-    if s.petri.marking.uas.get(s.uas.start, 0) < 1:
-        out.append((("petri", "marking", "uas"),
-                    f"the UAS starts at {s.uas.start} but M_U({s.uas.start}) = 0", None))
+    out.extend(_uas_marking_problems(s, places))
 
     cells = workstation_cells(s)
     unreachable: dict[tuple[str, str], bool] = {}  # one A* per (start, destination)
@@ -268,6 +266,19 @@ def _no_path(grid: Grid, a: tuple[int, int], b: tuple[int, int]) -> bool:
     return False
 
 
+def _uas_marking_problems(s: Scenario, places: set[str]) -> list[Problem]:
+    """``M_U(p)`` equal to the number of UAS starting at ``p``, for one UAS as for a fleet
+    (a token of no simulated UAS would count in every Rule-5 sum at its workstation)."""
+    starts = Counter(v.start for v in s.vehicles)
+    out: list[Problem] = []
+    for p in sorted(places | set(s.petri.marking.uas)):
+        m = s.petri.marking.uas.get(p, 0)
+        if m != starts.get(p, 0):
+            out.append((("petri", "marking", "uas", p),
+                        f"M_U({p}) = {m} but {starts.get(p, 0)} UAS start there", m))
+    return out
+
+
 def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) -> list[Problem]:
     """A fleet (``uas`` written as a list): distinct names, known workstations, the UAS
     marking equal to the starts, each goal in ``R_U(start)`` and reachable on the grid."""
@@ -294,12 +305,7 @@ def _fleet_problems(s: Scenario, net: PetriNet, grid: Grid, places: set[str]) ->
                 known = False
     if not known:
         return out
-    starts = Counter(v.start for v in s.fleet)
-    for p in sorted(places | set(s.petri.marking.uas)):
-        m = s.petri.marking.uas.get(p, 0)
-        if m != starts.get(p, 0):
-            out.append((("petri", "marking", "uas", p),
-                        f"M_U({p}) = {m} but {starts.get(p, 0)} UAS start there", m))
+    out.extend(_uas_marking_problems(s, places))
     cells = workstation_cells(s)
     for i, v in enumerate(s.fleet):
         r_u = net.R_U(v.start)

@@ -185,7 +185,9 @@ def _pydantic_problems(err: ValidationError, uas_list: bool = False
         value = e.get("input")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
-        elif e["type"] == "string_type" and isinstance(value, bool):
+        elif e["type"] == "value_error":
+            msg = msg.removeprefix("Value error, ")  # pydantic's, before our own message
+        elif e["type"] in ("string_type", "literal_error") and isinstance(value, bool):
             msg += " (YAML reads an unquoted yes, no, on, off, true or false as a boolean: "
             msg += "quote it)"
         elif e["type"] in ("int_type", "float_type", "int_from_float"):

@@ -544,7 +544,10 @@ class Scenario(_Model):
         """Every UAS: the fleet, or the single ``uas`` as a fleet of one named ``uas``."""
         if self.fleet:
             return self.fleet
-        return (FleetVehicleSpec.model_validate({**self.uas.model_dump(), "name": "uas"}),)
+        # the validated blocks as they are (dict(model), not a dump): a dump drops the
+        # vehicle's internal legacy_block flag, and a revalidated old {mass, inertia}
+        # block then failed the rotor-lift rule it is exempt from
+        return (FleetVehicleSpec.model_validate({**dict(self.uas), "name": "uas"}),)
 
     @property
     def is_fleet(self) -> bool:
