@@ -205,9 +205,52 @@ def test_fig8_shows_the_first_walk_only() -> None:
     from uascollab.sim.artifacts import first_walk_steps
 
     origins = ["", "", "35", "35", "35", "", "22", "22", "", "35"]
+    # the walk (steps 2-4) and its arrival (step 5); not the second walk
     assert first_walk_steps(origins, "35").tolist() == [
-        False, False, True, True, True, False, False, False, False, False]
+        False, False, True, True, True, True, False, False, False, False]
     assert not first_walk_steps(["", ""], "35").any()
+    # a walk still going at the end of the run: nothing after it to add
+    assert first_walk_steps(["", "35", "35"], "35").tolist() == [False, True, True]
+
+
+def test_fig8_dots_end_at_the_cell_the_walk_ended_in(monkeypatch: pytest.MonkeyPatch,
+                                                      tmp_path: Path) -> None:
+    """An audit: the recorded visitor walked (19,2) -> (19,4) -> (19,5) and stood at
+    (19,5) to the end, but Fig. 8(c) had dots at (19,2) and (19,4) only: the arrival
+    step is recorded as not walking and was dropped. Every human's dots now end where
+    their first walk ended."""
+    from uascollab.scenario import load_embedded
+    from uascollab.sim import artifacts, simulate
+
+    res = simulate(load_embedded("paper"), track=False, record_ticks=False)
+    drawn: list = []
+    real = figures.desired_paths_figure
+
+    def capture(obstacles, workstations, humans, **kw):  # type: ignore[no-untyped-def]
+        drawn.extend(humans)
+        return real(obstacles, workstations, humans, **kw)
+
+    monkeypatch.setattr(figures, "desired_paths_figure", capture)
+    artifacts.write_figures(res, tmp_path)
+    assert drawn
+    checked = 0
+    for hp in drawn:
+        h = [spec.name for spec in res.scenario.humans].index(hp.name)
+        origin = [row[h] for row in res.human_origin]
+        walk = np.flatnonzero([o == hp.origin for o in origin])
+        end = walk[0] + int(np.argmax(np.asarray(origin[walk[0]:]) != hp.origin))
+        if origin[end] == hp.origin:  # still walking when the run ended
+            continue
+        checked += 1
+        # the figure's dots: the walk's cells, then the cell it arrived at
+        np.testing.assert_array_equal(hp.actual, res.human_cells[walk[0]:end + 1, h])
+        np.testing.assert_array_equal(hp.actual[-1], res.human_cells[end, h])
+        # and the line Fig. 8 draws holds that last cell (1-based)
+        fig = real(res.grid.obstacles, artifacts.workstation_cells(res.scenario), [hp])
+        (dots,) = [ln for ln in fig.axes[0].lines if ln.get_linestyle() == "None"]
+        assert (dots.get_xdata()[-1], dots.get_ydata()[-1]) == tuple(
+            res.human_cells[end, h] + 1)
+    assert checked, "no human finished a walk in the paper scenario"
 
 
 def test_start_and_goal_markers_have_colours_no_human_has() -> None:

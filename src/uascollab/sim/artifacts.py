@@ -174,19 +174,26 @@ def _fig4_counts(result: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def first_walk_steps(origins: list[str], origin: str) -> NDArray[np.bool_]:
     """The steps of a human's first walk, from its per-step walk origins (``""`` while
-    not walking): the first unbroken run of steps walking from ``origin``.
+    not walking): the first unbroken run of steps walking from ``origin``, and the step
+    after it, where the walk ended.
 
     Fig. 8 draws the desired paths of the first walk only; its dots were every walking
     step, so a second walk's positions looked like strays on the way to the first goal.
+    The step after the walk is the cell the human arrived at (recorded as not walking):
+    without it the dots stopped one cell short, and a human who stood at the end of
+    their walk for the rest of the run had that cell missing from the figure.
 
     >>> first_walk_steps(["", "35", "35", "", "22", "22"], "35").tolist()
-    [False, True, True, False, False, False]
+    [False, True, True, True, False, False]
     """
     walking = np.array([o == origin for o in origins], dtype=bool)
     if walking.any():
         first = int(np.argmax(walking))
         after = np.flatnonzero(~walking[first:])
-        walking[first + (int(after[0]) if len(after) else len(walking)):] = False
+        if len(after):
+            end = first + int(after[0])  # the first step no longer walking: the arrival
+            walking[end] = True
+            walking[end + 1:] = False
     return walking
 
 
