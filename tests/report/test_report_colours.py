@@ -33,7 +33,7 @@ def test_uas_path_figure_colours_humans_and_has_a_legend() -> None:
     lines = {ln.get_label(): ln for ln in ax.lines}
     assert to_rgb(lines["ann"].get_color()) == to_rgb(human_colour(0))
     assert to_rgb(lines["bob"].get_color()) == to_rgb(human_colour(1))
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert {"obstacle", "workstation", "ann", "bob", "UAS path"} <= set(labels)
 
 

@@ -11,6 +11,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from PIL import Image
 
+from figure_checks import legend_texts, legends_over_axes
 from uascollab.errors import ReportError
 from uascollab.report import HumanPaths, figures
 from uascollab.report._style import OBSTACLE_COLOUR
@@ -94,7 +95,7 @@ def test_uas_path_line_start_goal_and_tracks() -> None:
     np.testing.assert_array_equal(uas.get_xdata(), path[:, 0] + 1)
     np.testing.assert_array_equal(uas.get_ydata(), path[:, 1] + 1)
     assert len([ln for ln in ax.lines if ln.get_linestyle() == ":"]) == len(tracks)
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = legend_texts(fig)
     assert "start WS 21" in labels and "goal WS 22" in labels
 
 
@@ -119,3 +120,60 @@ def test_map_inputs_are_checked() -> None:
                      actual=np.zeros((0, 2), np.int64))
     with pytest.raises(ReportError, match="'99'"):
         figures.desired_paths_figure(obs, ws, [bad])
+
+
+def _half_metre_site() -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    """The audit's 0.5 m hall (half.yaml): a 40 x 32 map whose obstacle block in the
+    upper right (cells 33-40 x 25-32, 1-based) Fig. 11's legend covered entirely."""
+    obs = np.zeros((40, 32), dtype=bool)
+    obs[[0, -1], :] = obs[:, [0, -1]] = True  # the walls
+    for y in (8, 16, 24):  # three shelf rows
+        obs[6:30, y:y + 2] = True
+    obs[32:, 24:] = True  # the office corner under the old legend
+    obs[34:36, 12:14] = True
+    ws = {"6": np.array([31, 5]), "7": np.array([27, 29]), "1": np.array([3, 3]),
+          "2": np.array([3, 27]), "8": np.array([37, 3]), "9": np.array([37, 17])}
+    uas = np.array([[31, 5], [30, 10], [30, 15], [30, 20], [30, 26], [27, 29]])
+    return obs, ws, uas
+
+
+def test_uas_path_legend_is_under_the_map_not_on_it() -> None:
+    """An audit: in Fig. 11 of a 0.5 m map the legend (inside the axes, upper right)
+    covered an obstacle block. It is under the map now, clear of the axes."""
+    obs, ws, uas = _half_metre_site()
+    tracks = [np.array([[3, 3], [5, 9], [19, 13]]), np.array([[3, 27], [19, 21]]),
+              np.array([[37, 3], [37, 10]])]
+    fig = figures.uas_path_figure(obs, ws, uas, "6", "7", human_tracks=tracks,
+                                  human_names=["picker", "stocker", "visitor"])
+    assert legends_over_axes(fig) == []
+    assert fig.axes[0].get_legend() is None and len(fig.legends) == 1
+    ax = fig.axes[0]
+    (legend,) = fig.legends
+    assert legend.get_window_extent().y1 <= ax.xaxis.label.get_window_extent().y0
+    assert {"obstacle", "workstation", "picker", "stocker", "visitor", "UAS path",
+            "start WS 6", "goal WS 7"} <= set(legend_texts(fig))
+    for shape in ((60, 8), (8, 60)):  # wide and tall maps
+        o = np.zeros(shape, dtype=bool)
+        o[2:4, 2:4] = True
+        w = {"a": np.array([0, 0]), "b": np.array([shape[0] - 1, shape[1] - 1])}
+        f = figures.uas_path_figure(o, w, np.array([[0, 0], [1, 1]]), "a", "b")
+        assert legends_over_axes(f) == [], shape
+
+
+def test_desired_paths_legends_are_under_their_maps() -> None:
+    """Fig. 8's legends sat inside each map ("best") and covered obstacles and
+    workstations; each is under its own map now."""
+    obs, ws, grid = scene()
+    hs = humans(grid, ws) + humans(grid, ws)[:2]  # four panels: two rows
+    fig = figures.desired_paths_figure(obs, ws, hs)
+    assert legends_over_axes(fig) == []
+    maps = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(maps) == 4 and all(ax.get_legend() is None for ax in maps)
+    for ax, panel, h in zip(maps, fig.subfigs[:4], hs, strict=True):
+        (legend,) = panel.legends
+        labels = [t.get_text() for t in legend.get_texts()]
+        assert labels[-1] == f"{h.name} actual"
+        assert {f"desired to WS {c}" for c in h.candidate_paths} <= set(labels)
+        # under its own map, not beside or under another one
+        box, frame = legend.get_window_extent(), ax.get_window_extent()
+        assert box.y1 <= frame.y0 and frame.x0 <= (box.x0 + box.x1) / 2 <= frame.x1

@@ -26,6 +26,7 @@ from uascollab.report._style import (
     draw_map,
     finish,
     human_colour,
+    legend_below,
     new_figure,
     plot_xy,
     style,
@@ -83,8 +84,10 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
     Returns
     -------
     Figure
-        One map axes per human; each holds one dashed line per candidate (labelled with the
-        candidate's workstation) and one line of black dots for the actual positions.
+        One map axes per human, each in a subfigure of its own (``fig.subfigs``) whose
+        legend (``subfig.legends[0]``) is under the map; each axes holds one dashed line per
+        candidate (labelled with the candidate's workstation) and one line of dots in the
+        human's colour for the actual positions.
     """
     obs = check_obstacles(obstacles)
     n_x, n_y = obs.shape
@@ -109,11 +112,15 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
     ncols = min(n, 3)
     nrows = -(-n // ncols)
     with style():
-        fig, axes = new_figure(nrows, ncols, width=3.5 * ncols, height=3.5 * nrows + 0.3)
+        # one subfigure per human, its legend under its map: inside the axes ("best")
+        # the legend covered obstacles and workstations of the map
+        fig = Figure(figsize=(3.5 * ncols, 4.1 * nrows + 0.3), layout="constrained")
+        panels = fig.subfigures(nrows, ncols, squeeze=False)
         long_names = figure_labels([h.name for h, _, _ in checked])
         short_names = figure_labels([h.name for h, _, _ in checked], 20)
         for i, (h, cands, actual) in enumerate(checked):
-            ax = axes[i // ncols, i % ncols]
+            panel = panels[i // ncols, i % ncols]
+            ax = panel.subplots()
             hl = {h.origin: ORIGIN_COLOUR}
             hl.update({c: CANDIDATE_COLOURS[j % len(CANDIDATE_COLOURS)]
                        for j, c in enumerate(cands)})
@@ -128,9 +135,7 @@ def desired_paths_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayL
             name = short_names[i]
             ax.set_title(f"({chr(ord('a') + i)}) {name} from {ws_label(h.origin)}"
                          if i < 26 else name)
-            ax.legend(loc="best", fontsize=6.5, framealpha=0.8)
-        for j in range(n, nrows * ncols):
-            axes[j // ncols, j % ncols].set_visible(False)
+            legend_below(panel, ax, 3.5, fontsize=6.5)
         fig.suptitle("Fig. 8: desired A* paths the UAS assumes (dashed) and actual "
                      "positions (dots)")
     return finish(fig, path)
@@ -164,7 +169,8 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
     Returns
     -------
     Figure
-        One map axes; the UAS path is the line labelled ``"UAS path"``.
+        One map axes; the UAS path is the line labelled ``"UAS path"``. The legend is a
+        figure legend under the map (``fig.legends[0]``), so it never covers the map.
     """
     obs = check_obstacles(obstacles)
     n_x, n_y = obs.shape
@@ -178,7 +184,7 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
     tracks = [check_cells(tr, f"human_tracks[{i}]", n_x, n_y).reshape(-1, 2)
               for i, tr in enumerate(human_tracks or [])]
     with style():
-        fig, axes = new_figure(1, 1, width=5.6, height=5.4)
+        fig, axes = new_figure(1, 1, width=5.6, height=5.9)
         ax = axes[0, 0]
         draw_map(ax, obs, ws, highlight={start: START_COLOUR, goal: GOAL_COLOUR})
         names = figure_labels(list(human_names)) if human_names is not None else []
@@ -194,7 +200,9 @@ def uas_path_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike],
                    label=f"start {ws_label(start)}")
         ax.scatter([gx], [gy], marker="*", s=110, color=GOAL_COLOUR, zorder=6,
                    label=f"goal {ws_label(goal)}")
-        ax.legend(loc="best", fontsize=7, framealpha=0.85)
+        # under the map, as map show's: inside the axes ("best") it covered an obstacle
+        # block of a 0.5 m map, and any place inside can cover some map's content
+        legend_below(fig, ax, 5.6)
         ax.set_title("Fig. 11: UAS path in the workplace")
     return finish(fig, path)
 
@@ -244,13 +252,9 @@ def workplace_figure(obstacles: ArrayLike, workstations: Mapping[str, ArrayLike]
                        s=70 if role == "start" else 110,
                        color=START_COLOUR if role == "start" else GOAL_COLOUR, zorder=6,
                        label=f"UAS {role} {ws_label(name)}")
-        if ax.get_legend_handles_labels()[0]:
-            # a figure legend "outside" is part of the constrained layout; an axes legend
-            # anchored beside the axes was cut at the figure's right edge on a tall map,
-            # and one outside on the right pushed the y label out of the figure there
-            handles, labels = ax.get_legend_handles_labels()
-            per_row = max(1, int(fig.get_size_inches()[0] / 1.6))  # ~1.6 in an entry
-            fig.legend(handles, labels, loc="outside lower center",
-                       ncols=min(len(labels), 4, per_row), fontsize=7, framealpha=0.85)
+        # a figure legend "outside" is part of the constrained layout; an axes legend
+        # anchored beside the axes was cut at the figure's right edge on a tall map,
+        # and one outside on the right pushed the y label out of the figure there
+        legend_below(fig, ax, fig.get_size_inches()[0])
         ax.set_title(title or f"workplace {n_x} x {n_y} cells")
     return finish(fig, path)

@@ -23,7 +23,8 @@ import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap, to_rgba
-from matplotlib.figure import Figure
+from matplotlib.figure import Figure, SubFigure
+from matplotlib.legend import Legend
 from matplotlib.patches import Rectangle
 from numpy.typing import ArrayLike, NDArray
 
@@ -85,6 +86,26 @@ def new_figure(nrows: int, ncols: int, *, width: float, height: float,
     fig = Figure(figsize=(width, height), layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False, **kwargs)
     return fig, axes
+
+
+def legend_below(container: Figure | SubFigure, ax: Axes, width: float, *,
+                 fontsize: float = 7.0) -> Legend | None:
+    """Put ``ax``'s legend under the map, outside the axes, in ``container``'s layout.
+
+    A legend inside a map's axes covers map content wherever it goes (Fig. 11's
+    ``loc="best"`` hid an obstacle block of a 0.5 m map). A figure (or subfigure)
+    legend ``"outside lower center"`` is part of the constrained layout: it sits under
+    the x label and never overlaps the axes. A row holds at most four entries, and as
+    many as ``width`` (inches, the container's) gives about 1.6 in each. Returns the
+    legend, or ``None`` when ``ax`` has nothing labelled.
+    """
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    per_row = max(1, int(width / 1.6))
+    return container.legend(handles, labels, loc="outside lower center",
+                            ncols=min(len(labels), 4, per_row), fontsize=fontsize,
+                            framealpha=0.85)
 
 
 def finish(fig: Figure, path: Path | str | None) -> Figure:
