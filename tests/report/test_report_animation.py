@@ -89,3 +89,39 @@ def test_inputs_are_checked(tmp_path: Path) -> None:
         animation.write_animation(tmp_path / "a", obs, ws, uas, hum, heat[:, :5])
     with pytest.raises(ReportError, match="uas_cells"):
         animation.write_animation(tmp_path / "a", obs, ws, uas + N, hum, heat)
+
+
+@pytest.mark.parametrize("shape", [(20, 20), (60, 8), (8, 60)])
+@pytest.mark.parametrize("n_humans", [1, 9])
+def test_legend_is_under_the_map_on_any_map(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            shape: tuple[int, int], n_humans: int) -> None:
+    """The legend was anchored at (0.5, -0.1) of the axes: on a wide map (the equal
+    aspect makes the axes short, and the offset with them) it covered the tick labels
+    and the x label. It is at the foot of the frame now, clear of the map (and the
+    colour bar) and under the x label."""
+    from matplotlib.figure import Figure
+
+    from figure_checks import all_legends, legends_over_axes
+
+    made: list[Figure] = []
+
+    class Recorded(Figure):
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+            made.append(self)
+
+    monkeypatch.setattr(animation, "Figure", Recorded)
+    obs = np.zeros(shape, dtype=bool)
+    obs[2:4, 2:4] = True
+    ws = {"1": np.array([0, 0]), "2": np.array([shape[0] - 1, shape[1] - 1])}
+    uas = np.array([[0, 0], [1, 1], [1, 2]])
+    hum = np.array([[[5, 5]] * n_humans] * 3)
+    animation.write_animation(tmp_path / "a", obs, ws, uas, hum,
+                              np.ones((3, *shape), np.float32), blit=False,
+                              start=ws["1"], goal=ws["2"])
+    (fig,) = made
+    assert legends_over_axes(fig) == []
+    (legend,) = all_legends(fig)
+    box = legend.get_window_extent()
+    assert box.y1 <= fig.axes[0].xaxis.label.get_window_extent().y0  # under the x label
+    assert box.y0 >= 0

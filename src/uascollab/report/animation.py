@@ -112,8 +112,9 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         Legend names of the humans, each drawn in their colour
         (``report._style.human_colour``); default ``human 1..n_h``.
 
-    The frame has a legend (obstacles, workstations, humans, UAS, start, goal) and a
-    colour bar of the heat map's scale.
+    The frame has a legend (obstacles, workstations, humans, UAS, start, goal) at the
+    foot of the frame, under the map and its x label (the margin grows with its rows),
+    and a colour bar of the heat map's scale.
 
     Returns
     -------
@@ -184,8 +185,14 @@ def write_animation(path_stem: Path | str, obstacles: ArrayLike,
         (uas_art,) = ax.plot([uas[0, 0] + 1], [uas[0, 1] + 1], marker="o", ms=8, ls="none",
                              color=UAS_COLOUR, markeredgecolor="black", zorder=5, label="UAS")
         title = ax.set_title("")
-        legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4,
-                           fontsize=6.5, framealpha=0.8)
+        # a figure legend in the band under the map: an axes legend anchored at
+        # (0.5, -0.1) of the axes covered the tick labels and the x label when the map
+        # was wide (the equal aspect shrinks the axes' height, and the offset with it)
+        handles, labels = ax.get_legend_handles_labels()
+        rows = -(-len(labels) // 4)
+        fig.subplots_adjust(bottom=max(0.2, 0.11 + 0.03 * rows))
+        legend = fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.01),
+                            ncol=4, fontsize=6.5, framealpha=0.8)
 
         moving: list[Artist] = [a for a in (heat_img, humans_art, trail_art, uas_art, title)
                                 if a is not None]
