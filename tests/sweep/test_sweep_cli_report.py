@@ -303,3 +303,75 @@ def test_wilson_bounds_are_exact_at_zero_and_all() -> None:
     for n in (1, 3, 7, 9, 10, 13, 24, 25, 1000):  # 7, 9, 24 and 10, 13, 25 were 1e-16 off
         assert wilson_interval(0, n)[0] == 0.0 and wilson_interval(n, n)[1] == 1.0
         assert 0.0 < wilson_interval(0, n)[1] < 1.0 and 0.0 < wilson_interval(n, n)[0] < 1.0
+
+
+def _capture_report_figure(monkeypatch: pytest.MonkeyPatch, table: pa.Table,
+                           path: Path) -> object:
+    """Run plot_report and return the Figure it saved."""
+    from matplotlib.figure import Figure
+
+    from uascollab.sweep.report import plot_report
+
+    saved: list[Figure] = []
+    real = Figure.savefig
+
+    def record(self: Figure, *args: object, **kwargs: object) -> None:
+        saved.append(self)
+        real(self, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    plot_report(table, summarise(table, collision_distance=0.5), path)
+    (fig,) = saved
+    return fig
+
+
+@pytest.mark.parametrize("n_planners", [1, 2, 4])
+def test_level_panels_show_every_series_where_rates_coincide(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, n_planners: int) -> None:
+    """An audit: 'mdp success' (green) at 100 % was drawn over 'astar collision'
+    (orange) at 100 %, so A*'s collisions vanished from the figure. No two series of a
+    per-level panel put a marker on the same point now, and no two look alike."""
+    names = ["astar", "mdp", "tdastar", "stochastic-mdp"][:n_planners]
+    rows = []
+    for p in names:
+        for value in (0.0, 0.3, 0.0, 0.3):
+            # astar always collides, every other planner always arrives: A*'s collision
+            # rate and the others' success rates coincide at 100 %, the rest at 0 %
+            status = "collision" if p == "astar" else "reached_goal"
+            rows.append((p, status, 0.01 if p == "astar" else 1.0, value))
+    cols = list(zip(*rows, strict=True))
+    table = pa.table({
+        "run_index": list(range(len(rows))), "planner": list(cols[0]),
+        "status": list(cols[1]), "min_separation_m": list(cols[2]),
+        "mns_intrusions": [0] * len(rows), "planner_ms_median": [1.0] * len(rows),
+        "planner_ms_max": [2.0] * len(rows), "error": [None] * len(rows),
+        "vary.humans.1.motion.distraction": list(cols[3]),
+    })
+    fig = _capture_report_figure(monkeypatch, table, tmp_path / "r.png")
+    panels = [ax for ax in fig.axes  # type: ignore[attr-defined]
+              if ax.get_visible() and ax.get_xlabel() == "humans.1.motion.distraction"]
+    (ax,) = panels
+    lines = [ln for ln in ax.lines if not ln.get_label().startswith("_")]
+    assert sorted(ln.get_label() for ln in lines) == sorted(
+        f"{p} {r}" for p in names for r in ("success", "collision"))
+    points = [(round(float(x), 6), float(y)) for ln in lines
+              for x, y in zip(ln.get_xdata(), ln.get_ydata(), strict=True)]
+    assert len(points) == len(set(points)), "two series put a marker on the same point"
+    by_label = {ln.get_label(): ln for ln in lines}
+    if "mdp success" in by_label:  # the audit's pair: both at 100 %, side by side
+        a, m = by_label["astar collision"], by_label["mdp success"]
+        assert list(a.get_ydata()) == list(m.get_ydata()) == [100.0, 100.0]
+        assert all(xa != xm for xa, xm in zip(a.get_xdata(), m.get_xdata(), strict=True))
+    looks = {(ln.get_color(), ln.get_marker(), ln.get_linestyle(), ln.get_markerfacecolor())
+             for ln in lines}
+    assert len(looks) == len(lines), "two series drawn alike"
+    # the level's ticks stay at the level, the series within half a level of it
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0", "0.3"]
+    for ln in lines:
+        assert np.all(np.abs(np.asarray(ln.get_xdata()) - np.arange(2)) < 0.5)
+    # one legend for the level panels, under them, not on a panel
+    (legend,) = fig.legends  # type: ignore[attr-defined]
+    fig.canvas.draw()  # type: ignore[attr-defined]
+    assert ax.get_legend() is None
+    assert not legend.get_window_extent().overlaps(ax.get_window_extent())
+    assert {t.get_text() for t in legend.get_texts()} == {ln.get_label() for ln in lines}

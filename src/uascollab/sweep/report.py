@@ -550,6 +550,66 @@ def check_figure_path(path: str | os.PathLike[str], sweep_dir: str | os.PathLike
     return p
 
 
+#: Per-level panels: each planner's marker (cycled), and each rate's line style and
+#: marker fill. A planner's colour is its colour in the histograms (``C<i>``).
+PLANNER_MARKERS = ("o", "s", "^", "D")
+RATE_STYLES = {"success": ("-", "full"), "collision": ("--", "none")}
+#: The per-level markers of all series of a panel spread over this share of the level
+#: spacing, so that equal rates stay side by side instead of on top of each other.
+DODGE_SPAN = 0.4
+
+
+def _merge_levels(sequences: Sequence[Sequence[str]]) -> list[str]:
+    """The levels of every planner in one order that keeps each planner's order (a
+    planner without runs at a level lacks it).
+
+    >>> _merge_levels([["a", "c"], ["a", "b", "c", "d"]])
+    ['a', 'b', 'c', 'd']
+    """
+    out: list[str] = []
+    for seq in sequences:
+        at = 0
+        for level in seq:
+            if level in out:
+                at = out.index(level) + 1
+            else:
+                out.insert(at, level)
+                at += 1
+    return out
+
+
+def _plot_factor_rates(ax: Any, rows: Sequence[GroupSummary], planners: Sequence[str]) -> None:
+    """Success and collision rates against one option's levels, per planner.
+
+    Every (planner, rate) series has its own horizontal offset within the level
+    (``DODGE_SPAN``), the planner's colour and marker and the rate's line style and
+    fill, so that series with equal values stay visible: 'mdp success' at 100 % was
+    drawn on top of 'astar collision' at 100 %, hiding A*'s collisions.
+    """
+    levels = _merge_levels([[str(s.level) for s in rows if s.planner == p] for p in planners])
+    at = {level: i for i, level in enumerate(levels)}
+    n_series = len(planners) * len(RATE_STYLES)
+    step = DODGE_SPAN / (n_series - 1) if n_series > 1 else 0.0
+    j = 0
+    for i, p in enumerate(planners):
+        mine = [s for s in rows if s.planner == p]
+        for rate, (ls, fill) in RATE_STYLES.items():
+            xs = np.array([at[str(s.level)] for s in mine], dtype=float)
+            xs += (j - (n_series - 1) / 2) * step
+            colour = f"C{i}"
+            ax.plot(xs, [100 * getattr(s, f"{rate}_rate") for s in mine], ls=ls,
+                    marker=PLANNER_MARKERS[i % len(PLANNER_MARKERS)], ms=6, color=colour,
+                    markerfacecolor=colour if fill == "full" else "white",
+                    markeredgecolor=colour, label=f"{p} {rate}",
+                    # dashed lines over solid ones: a solid line shows in the gaps
+                    zorder=2.5 if ls == "--" else 2.0)
+            j += 1
+    ax.set_xticks(np.arange(len(levels)), levels)
+    ax.set_xlim(-0.5, len(levels) - 0.5)
+    ax.set_ylim(-5, 105)
+    ax.tick_params(axis="x", labelrotation=30)
+
+
 def plot_report(
     table: pa.Table,
     summaries: Sequence[GroupSummary],
@@ -562,7 +622,9 @@ def plot_report(
     Panels: outcome rates per planner; histogram of minimum separation per planner
     with the collision distance marked; MNS intrusions histogram; planner time per
     step (box plot over runs); then, for each varied option, success and collision
-    rates against its levels per planner.
+    rates against its levels per planner (:func:`_plot_factor_rates`: the series are
+    side by side within a level, so equal rates never hide one another), with one
+    legend under those panels.
 
     The file is written to a temporary file in the same folder and renamed into
     place, so a failure never leaves a partial figure; ``path`` is checked first with
@@ -628,16 +690,15 @@ def plot_report(
     ax.set_title("planner time")
     for f_i, factor in enumerate(factors):
         ax = axes[1 + f_i // 4, f_i % 4]
-        for p in planners:
-            rows = [s for s in summaries if s.factor == factor and s.planner == p]
-            labels = [str(s.level) for s in rows]
-            ax.plot(labels, [100 * s.success_rate for s in rows], "o-", label=f"{p} success")
-            ax.plot(labels, [100 * s.collision_rate for s in rows], "x--",
-                    label=f"{p} collision")
+        _plot_factor_rates(ax, [s for s in summaries if s.factor == factor], planners)
         ax.set_xlabel(factor)
         ax.set_ylabel("runs (%)")
-        ax.tick_params(axis="x", labelrotation=30)
-        ax.legend(fontsize=7)
+    if factors:
+        # one legend for every factor panel (they draw the same series), under them:
+        # a column per planner, its success and collision rates
+        handles, labels = axes[1, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center",
+                   ncols=max(1, min(len(planners), 4)), fontsize=8)
     for j in range(len(factors), 4 * (n_rows - 1)):
         axes[1 + j // 4, j % 4].set_visible(False)
     try:
