@@ -4,8 +4,11 @@
 verdict of the unsupervised and of the supervised net, with a shortest counterexample,
 then the UAS-only supervisor synthesised with the humans uncontrollable
 (:func:`uascollab.petri.synthesize_uas_supervisor`).
-Exit code 0 when the unsupervised net is proven safe, 1 when it is unsafe or the
-limit stopped the exploration before safety was established, 2 on bad input.
+Exit code 0 when the unsupervised net is proven safe, 1 when it is unsafe (a violation
+found before the limit, the int16 token bound or the memory bound stopped the
+exploration is a proof) or the limit or the token bound stopped the exploration before
+safety was established, 2 on bad input (a net over the memory bound without a
+violation found included).
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from uascollab.petri import (
 )
 from uascollab.petri.memory import bytes_per_marking, default_max_bytes, format_bytes
 from uascollab.petri.pnml import DEFAULT_MAX_PNML_BYTES
-from uascollab.petri.reachability import SafetyReport
+from uascollab.petri.reachability import STOP_TEXT, SafetyReport, StoppedBy
 from uascollab.petri.supervisor import SYNTHESIS_BYTES_PER_EDGE, synthesis_bytes_per_marking
 
 __all__ = ["load_net", "register"]
@@ -183,13 +186,13 @@ def _max_input(parser: Any) -> None:
     )
 
 
-def _stop_text(report: SafetyReport) -> str:
-    """Why an exploration is partial: the limit, or the int16 token bound."""
-    return "stopped at the int16 token bound" if report.overflow else "limit reached"
+def _stop_text(stopped_by: StoppedBy | None) -> str:
+    """Why an exploration is partial: the limit, the int16 token bound or the memory."""
+    return STOP_TEXT[stopped_by] if stopped_by is not None else ""
 
 
 def _verdict_text(report: SafetyReport) -> str:
-    unknown = f"UNKNOWN ({_stop_text(report)})"
+    unknown = f"UNKNOWN ({_stop_text(report.stopped_by)})"
     return {True: "SAFE", False: "UNSAFE", None: unknown}[report.safe]
 
 
@@ -211,7 +214,8 @@ def run_check(args: argparse.Namespace) -> int:
             f"note: at least {format_bytes(per_marking)} per marking of this net: the memory "
             f"bound of {format_bytes(budget)} holds at most about "
             f"{memory['markings_that_fit_at_most']} markings, fewer than --limit "
-            f"{args.limit}; the check stops with an error if the net has more",
+            f"{args.limit}; if the net has more, the check stops there with an error "
+            "(UNSAFE instead if a Rule-5 violation was found before)",
             file=sys.stderr,
         )
     # the first exploration reserves what the synthesis will need on its graph, so a
@@ -224,8 +228,14 @@ def run_check(args: argparse.Namespace) -> int:
         reserve_per_edge=SYNTHESIS_BYTES_PER_EDGE,
     )
     assert plain.graph is not None
+    # once a violation is proven, the memory bound only leaves the later verdicts UNKNOWN
+    # (as the limit does); before, it is an error (exit 2), as for the first pass
     sup = check_safety(
-        net, limit=args.limit, supervised=True, max_bytes=max(budget - plain.graph.nbytes, 1)
+        net,
+        limit=args.limit,
+        supervised=True,
+        max_bytes=max(budget - plain.graph.nbytes, 1),
+        on_memory="stop" if plain.safe is False else "raise",
     )
     sup = dataclasses.replace(sup, graph=None)  # only its verdict is used: free the graph
     uas_sup = synthesize_uas_supervisor(
@@ -275,7 +285,8 @@ def run_check(args: argparse.Namespace) -> int:
     for label, rep in (("unsupervised", plain), ("supervised (Rule-5 supervisor)", sup)):
         console.print(
             f"{label}: {rep.n_markings} reachable marking(s)"
-            f"{f' ({_stop_text(rep)})' if rep.truncated else ''}; Rule 5: {_verdict_text(rep)}"
+            f"{f' ({_stop_text(rep.stopped_by)})' if rep.truncated else ''}; "
+            f"Rule 5: {_verdict_text(rep)}"
         )
         if rep.safe is False and rep.counterexample is not None:
             console.print(
@@ -326,13 +337,14 @@ def _steps(seq: list[tuple[str, Kind]]) -> str:
 
 def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -> None:
     """The third verdict block: the UAS-only supervisor, humans uncontrollable."""
-    verdict = {True: "EXISTS", False: "NONE EXISTS", None: "UNKNOWN (limit reached)"}
+    stop = _stop_text(sup.graph.stopped_by)
+    verdict = {True: "EXISTS", False: "NONE EXISTS", None: f"UNKNOWN ({stop})"}
     console.print(f"UAS-only supervisor (humans uncontrollable): {verdict[sup.exists]}")
     rest = sup.n_markings - sup.n_safe - sup.n_violating
     initial = {
         True: "safe",
         False: "NOT safe",
-        None: "UNDECIDED (the limit truncated the exploration: not proven either way)",
+        None: f"UNDECIDED (the exploration is partial, {stop}: not proven either way)",
     }[sup.exists]
     if sup.complete:
         console.print(
@@ -355,10 +367,7 @@ def _print_uas_supervisor(console: Console, net: PetriNet, sup: UasSupervisor) -
         )
         return
     if sup.exists is None:
-        console.print(
-            f"  the limit of {sup.graph.limit} markings stopped the exploration before the "
-            "synthesis could decide (raise --limit)"
-        )
+        console.print(f"  the synthesis could not decide: {sup.graph.stop_cause()}")
         return
     console.print(
         f"  disabled (marking, UAS transition) pairs: {sup.n_disabled} over the safe "

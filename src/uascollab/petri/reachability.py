@@ -34,10 +34,55 @@ __all__ = [
     "check_safety",
     "default_max_bytes",
     "explore",
+    "stop_cause",
 ]
 
 _DTYPE = np.int16
 _MAX_TOKENS = int(np.iinfo(_DTYPE).max)
+
+StoppedBy = Literal["limit", "token_bound", "memory"]
+
+
+def _stopped_by(truncated: bool, overflow: str, memory: str) -> StoppedBy | None:
+    """What ended a partial exploration (None when it was complete)."""
+    if not truncated:
+        return None
+    return "token_bound" if overflow else "memory" if memory else "limit"
+
+
+def stop_cause(stopped_by: StoppedBy, *, limit: int, detail: str = "", between: str = "") -> str:
+    """Why a partial exploration stopped, as a clause of verdict messages.
+
+    Parameters
+    ----------
+    stopped_by : {"limit", "token_bound", "memory"}
+        What stopped it (``ReachabilityGraph.stopped_by``).
+    limit : int
+        The ``--limit`` of the exploration.
+    detail : str, optional
+        The token-bound or memory message, given in parentheses at the end.
+    between : str, optional
+        Text put between the cause and the parenthesis (the verdict).
+
+    Returns
+    -------
+    str
+        For example ``"limit of 1000 markings reached before the exploration finished
+        (raise --limit)"``; the limit is named only when it was what stopped it.
+    """
+    if stopped_by == "limit":
+        cause = f"limit of {limit} markings reached before the exploration finished"
+        return f"{cause}{between} (raise --limit)"
+    what = "int16 token" if stopped_by == "token_bound" else "memory"
+    return f"the exploration stopped at the {what} bound{between} ({detail})"
+
+
+#: Short form of each cause, for verdict lines such as ``UNKNOWN (limit reached)``.
+STOP_TEXT: dict[StoppedBy, str] = {
+    "limit": "limit reached",
+    "token_bound": "stopped at the int16 token bound",
+    "memory": "stopped at the memory bound",
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +113,9 @@ class ReachabilityGraph:
         Empty, or why the exploration stopped short of the limit: a firing would have put
         more than 32767 tokens on a place (``explore(..., on_overflow="stop")``; then
         ``truncated`` is True too).
+    memory : str
+        Empty, or the memory-bound refusal that stopped the exploration short of the
+        limit (``explore(..., on_memory="stop")``; then ``truncated`` is True too).
     """
 
     net: PetriNet
@@ -79,11 +127,26 @@ class ReachabilityGraph:
     supervised: bool
     limit: int
     overflow: str = ""
+    memory: str = ""
 
     @property
     def n_markings(self) -> int:
         """Number of markings found."""
         return int(self.states.shape[0])
+
+    @property
+    def stopped_by(self) -> StoppedBy | None:
+        """What stopped a partial exploration: ``"limit"``, ``"token_bound"`` or
+        ``"memory"``; None when it was complete."""
+        return _stopped_by(self.truncated, self.overflow, self.memory)
+
+    def stop_cause(self) -> str:
+        """Why the exploration stopped, as a sentence (:func:`stop_cause`); empty when
+        it was complete."""
+        by = self.stopped_by
+        if by is None:
+            return ""
+        return stop_cause(by, limit=self.limit, detail=self.overflow or self.memory)
 
     @property
     def nbytes(self) -> int:
@@ -125,6 +188,7 @@ def explore(
     reserve_per_marking: int = 0,
     reserve_per_edge: int = 0,
     on_overflow: Literal["raise", "stop"] = "raise",
+    on_memory: Literal["raise", "stop"] = "raise",
 ) -> ReachabilityGraph:
     """Explore the reachable markings breadth-first.
 
@@ -158,6 +222,11 @@ def explore(
         there as at the limit (``truncated`` and ``overflow`` set; the markings found
         so far are kept). Only firings that really pass the bound count: a place
         holding 32767 tokens that no firing adds to is fine.
+    on_memory : {"raise", "stop"}, optional
+        What to do when the memory estimate passes ``max_bytes``: raise
+        :class:`PetriNetError`, or stop there as at the limit (``truncated`` set and
+        ``memory`` holding the refusal; the markings found so far, those of the firing
+        mode that passed the bound included, are kept).
 
     Returns
     -------
@@ -239,9 +308,10 @@ def explore(
             net, total, need, budget, per + transient_per + degree_bound * per_edge
         )
 
-    if on_overflow not in ("raise", "stop"):
-        raise PetriNetError(f"on_overflow must be 'raise' or 'stop', got {on_overflow!r}")
-    overflow = ""
+    for name, value in (("on_overflow", on_overflow), ("on_memory", on_memory)):
+        if value not in ("raise", "stop"):
+            raise PetriNetError(f"{name} must be 'raise' or 'stop', got {value!r}")
+    overflow = memory = ""
 
     def overflow_text(col: int, total: int) -> str:
         who = "human" if col < n else "UAS"
@@ -261,7 +331,10 @@ def explore(
         transient = frontier_n * transient_per
         need = estimate(count, 0, frontier_n, transient)
         if need > budget:
-            raise refuse(count, need)
+            if on_memory == "raise":
+                raise refuse(count, need)
+            memory, truncated = str(refuse(count, need)), True
+            break
         new_parts, parent_parts, via_parts = [], [], []
         found, level_edges = 0, 0
         out_degree = np.zeros(frontier_n, dtype=np.int32)
@@ -310,7 +383,9 @@ def explore(
             degree = max(degree, int(out_degree.max()))
             need = estimate(count + found, level_edges, frontier_n, transient)
             if need > budget:
-                raise refuse(count + found, need)
+                if on_memory == "raise":
+                    raise refuse(count + found, need)
+                memory, truncated = str(refuse(count + found, need)), True
             if truncated:
                 break
         edges += level_edges
@@ -337,6 +412,7 @@ def explore(
         supervised=supervised,
         limit=int(limit),
         overflow=overflow,
+        memory=memory,
     )
 
 
@@ -368,6 +444,10 @@ class SafetyReport:
         Empty, or why the exploration stopped before the limit: a firing would have put
         more than 32767 tokens on a place (see :func:`explore`); ``truncated`` is then
         True, and the verdict is UNSAFE if a violation was found before, else UNKNOWN.
+    memory : str
+        Empty, or the memory-bound refusal that stopped the exploration before the limit
+        (``check_safety(..., on_memory="stop")``, or a violation found before the
+        bound); ``truncated`` is then True.
     """
 
     n_markings: int
@@ -380,6 +460,13 @@ class SafetyReport:
     limit: int
     graph: ReachabilityGraph | None = field(default=None, repr=False, compare=False)
     overflow: str = ""
+    memory: str = ""
+
+    @property
+    def stopped_by(self) -> StoppedBy | None:
+        """What stopped a partial exploration: ``"limit"``, ``"token_bound"`` or
+        ``"memory"``; None when it was complete."""
+        return _stopped_by(self.truncated, self.overflow, self.memory)
 
     @property
     def message(self) -> str:
@@ -392,16 +479,15 @@ class SafetyReport:
                 f"{head}; UNSAFE: Rule 5 broken at place(s) {self.violation_places} after "
                 f"{len(self.counterexample or [])} firing(s): [{steps}]"
             )
-        if self.safe is None and self.overflow:
-            return (
-                f"{head}; the exploration stopped at the int16 token bound and no Rule-5 "
-                f"violation among them: safety UNKNOWN ({self.overflow})"
+        by = self.stopped_by
+        if self.safe is None and by is not None:
+            cause = stop_cause(
+                by,
+                limit=self.limit,
+                detail=self.overflow or self.memory,
+                between=" and no Rule-5 violation among them: safety UNKNOWN",
             )
-        if self.safe is None:
-            return (
-                f"{head}; limit of {self.limit} markings reached before the exploration "
-                "finished and no Rule-5 violation among them: safety UNKNOWN (raise --limit)"
-            )
+            return f"{head}; {cause}"
         return f"{head}; safe: no reachable marking breaks Rule 5"
 
     def as_dict(self) -> dict[str, object]:
@@ -411,7 +497,9 @@ class SafetyReport:
             "n_markings": self.n_markings,
             "truncated": self.truncated,
             "limit": self.limit,
+            "stopped_by": self.stopped_by,
             "overflow": self.overflow or None,
+            "memory": self.memory or None,
             "safe": self.safe,
             "counterexample": None
             if self.counterexample is None
@@ -428,6 +516,7 @@ def check_safety(
     max_bytes: int | None = None,
     reserve_per_marking: int = 0,
     reserve_per_edge: int = 0,
+    on_memory: Literal["raise", "stop"] = "raise",
 ) -> SafetyReport:
     """Decide whether a reachable marking breaks Rule 5 (Eq. 10).
 
@@ -441,6 +530,11 @@ def check_safety(
         Verify the net under the Rule-5 supervisor instead.
     max_bytes, reserve_per_marking, reserve_per_edge : int, optional
         Memory bound of the exploration and reserves (see :func:`explore`).
+    on_memory : {"raise", "stop"}, optional
+        When the memory bound stops the exploration before a violation was found:
+        raise :class:`PetriNetError` (the refusal of :func:`explore`), or report
+        safety UNKNOWN as at the limit (``memory`` says why). A violation found before
+        the bound is a proof of UNSAFE either way.
 
     Returns
     -------
@@ -449,8 +543,16 @@ def check_safety(
         reaches a violation first along a shortest sequence). A firing that would pass
         32767 tokens at a place stops the exploration as the limit does
         (``explore(..., on_overflow="stop")``; ``overflow`` says so): a violation found
-        before it is still a proof of UNSAFE.
+        before it is still a proof of UNSAFE; so is one found before the memory bound.
+
+    Raises
+    ------
+    PetriNetError
+        From :func:`explore`; or the memory refusal, when the bound stopped the
+        exploration before any violation and ``on_memory`` is ``"raise"``.
     """
+    if on_memory not in ("raise", "stop"):
+        raise PetriNetError(f"on_memory must be 'raise' or 'stop', got {on_memory!r}")
     graph = explore(
         net,
         limit=limit,
@@ -459,8 +561,11 @@ def check_safety(
         reserve_per_marking=reserve_per_marking,
         reserve_per_edge=reserve_per_edge,
         on_overflow="stop",
+        on_memory="stop",
     )
     bad = np.flatnonzero(graph.rule5_violating())
+    if graph.memory and not bad.size and on_memory == "raise":
+        raise PetriNetError(graph.memory)
     if bad.size:
         i = int(bad[0])
         marking = graph.marking(i)
@@ -475,6 +580,7 @@ def check_safety(
             limit=int(limit),
             graph=graph,
             overflow=graph.overflow,
+            memory=graph.memory,
         )
     return SafetyReport(
         n_markings=graph.n_markings,
@@ -487,4 +593,5 @@ def check_safety(
         limit=int(limit),
         graph=graph,
         overflow=graph.overflow,
+        memory=graph.memory,
     )

@@ -303,10 +303,7 @@ class UasSupervisor:
                 f"Rule 5 at place(s) {self.violation_places}: [{steps}]"
             )
         if self.exists is None:
-            return (
-                f"{head}; UNKNOWN: the limit of {self.graph.limit} markings stopped the "
-                "exploration (raise --limit)"
-            )
+            return f"{head}; UNKNOWN: {self.graph.stop_cause()}"
         return (
             f"{head}; EXISTS: it disables {self.n_disabled} (marking, UAS transition) "
             f"pair(s); the closed loop reaches {self.n_closed_loop} marking(s), "
@@ -318,6 +315,7 @@ class UasSupervisor:
         return {
             "exists": self.exists,
             "complete": self.complete,
+            "stopped_by": self.graph.stopped_by,
             "n_markings": self.n_markings,
             "n_violating": self.n_violating,
             "n_safe": self.n_safe,

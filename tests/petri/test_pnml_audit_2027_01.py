@@ -1,0 +1,117 @@
+"""Findings of the third outside PNML audit: verdicts at the memory and token bounds,
+TINA time intervals, file modes, a closed standard output, foreign namespaces and
+ambiguous values."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from uascollab.cli import main
+from uascollab.errors import PetriNetError
+from uascollab.petri import (
+    PetriNet,
+    check_safety,
+    synthesize_uas_supervisor,
+    write_pnml,
+)
+
+
+def _flat(text: str) -> str:
+    """Console output with rich's line wrapping undone."""
+    return " ".join(text.split())
+
+
+# ------------------------------------------------------------ 1: the memory bound
+def _crowd_net(uas_at_b: int = 1) -> PetriNet:
+    """The audit's net: two UAS move from ``a`` into ``b``, which holds ``uas_at_b``
+    more, beside a 14-place human ring with 6 tokens (8568 ring markings, so the
+    exploration is large while the violation is two firings away)."""
+    ring = [f"h{i}" for i in range(14)]
+    human = []
+    for i in range(14):
+        human += [(ring[i], f"ht{i}", 1), (f"ht{i}", ring[(i + 1) % 14], 1)]
+    return PetriNet(["a", "b", *ring], ["t"] + [f"ht{i}" for i in range(14)], human,
+                    [("a", "t", 1), ("t", "b", 1)], {"h0": 6}, {"a": 2, "b": uas_at_b})
+
+
+MEM = 1 << 20  # 1 MiB: about a thousand markings of this net, far fewer than it has
+
+
+def test_a_violation_found_before_the_memory_bound_is_still_unsafe() -> None:
+    net = _crowd_net()
+    full = check_safety(net)  # no memory pressure: the reference verdict
+    assert full.safe is False and not full.truncated
+    rep = check_safety(net, max_bytes=MEM)
+    assert rep.safe is False and rep.truncated and rep.stopped_by == "memory"
+    assert rep.n_markings < full.n_markings
+    assert rep.counterexample == full.counterexample  # a shortest one: [t, t]
+    assert [t for t, _ in rep.counterexample or []] == ["t", "t"]
+    assert "over the memory limit" in rep.memory
+    assert rep.as_dict()["stopped_by"] == "memory"
+
+
+def test_without_a_violation_the_memory_bound_is_still_an_error() -> None:
+    net = _crowd_net(uas_at_b=0)  # two UAS at b at most: Rule 5 holds
+    assert check_safety(net).safe is True
+    with pytest.raises(PetriNetError, match="over the memory limit"):
+        check_safety(net, max_bytes=MEM)
+    rep = check_safety(net, max_bytes=MEM, on_memory="stop")
+    assert rep.safe is None and rep.stopped_by == "memory"
+    assert "stopped at the memory bound" in rep.message and "limit of 1000000" not in rep.message
+
+
+def test_check_reports_unsafe_when_the_memory_bound_stops_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """It used to exit 2 ('stopped after N markings ... over the memory limit') though
+    a violation had been found: exit 1, UNSAFE, the counterexample."""
+    path = tmp_path / "mem.pnml"
+    write_pnml(_crowd_net(), path)
+    assert main(["petri", "check", str(path), "--max-memory", "1M"]) == 1
+    captured = capsys.readouterr()
+    out = _flat(captured.out)
+    assert "(stopped at the memory bound); Rule 5: UNSAFE" in out
+    assert "1. t (uas) 2. t (uas)" in out
+    assert "UAS-only supervisor (humans uncontrollable): UNKNOWN (stopped at the memory" in out
+    assert "error:" not in captured.err
+    assert main(["petri", "check", str(path), "--max-memory", "1M", "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["unsupervised"]["safe"] is False
+    assert doc["unsupervised"]["stopped_by"] == "memory"
+    assert [s["transition"] for s in doc["unsupervised"]["counterexample"]] == ["t", "t"]
+    assert doc["uas_supervisor"]["exists"] is None
+    # without a violation: the error, exit 2, as before
+    quiet = tmp_path / "quiet.pnml"
+    write_pnml(_crowd_net(uas_at_b=0), quiet)
+    assert main(["petri", "check", str(quiet), "--max-memory", "1M"]) == 2
+    assert "over the memory limit" in capsys.readouterr().err
+
+
+# ------------------------------------------------------ 3: the token bound's cause
+def _doubling() -> PetriNet:
+    """One place with 1 token; ``t`` takes 1 and returns 2 (unbounded)."""
+    return PetriNet(["a"], ["t"], [("a", "t", 1), ("t", "a", 2)], [], {"a": 1}, {})
+
+
+def test_the_supervisor_names_the_token_bound_not_the_limit(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    net = _doubling()
+    plain = check_safety(net)
+    assert plain.stopped_by == "token_bound" and plain.n_markings == 32767
+    sup = synthesize_uas_supervisor(net, graph=plain.graph)
+    assert sup.exists is None
+    assert "int16 token bound" in sup.message
+    assert "limit of 1000000" not in sup.message
+    assert sup.as_dict()["stopped_by"] == "token_bound"
+    path = tmp_path / "unb.pnml"
+    write_pnml(net, path)
+    assert main(["petri", "check", str(path)]) == 1
+    out = _flat(capsys.readouterr().out)
+    assert ("UAS-only supervisor (humans uncontrollable): UNKNOWN (stopped at the int16 "
+            "token bound)") in out
+    assert "limit reached" not in out and "limit of 1000000" not in out
+    # the limit is still named when it is what stopped it
+    small = synthesize_uas_supervisor(net, limit=100)
+    assert small.graph.stopped_by == "limit" and "limit of 100 markings reached" in small.message
