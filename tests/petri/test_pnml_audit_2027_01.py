@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from petri_test_nets import build_paper_net
 
 from uascollab.cli import main
 from uascollab.errors import PetriNetError
@@ -82,6 +83,7 @@ def test_check_reports_unsafe_when_the_memory_bound_stops_it(
     assert doc["unsupervised"]["stopped_by"] == "memory"
     assert [s["transition"] for s in doc["unsupervised"]["counterexample"]] == ["t", "t"]
     assert doc["uas_supervisor"]["exists"] is None
+    assert doc["uas_supervisor"]["verified"] is None
     # without a violation: the error, exit 2, as before
     quiet = tmp_path / "quiet.pnml"
     write_pnml(_crowd_net(uas_at_b=0), quiet)
@@ -115,3 +117,16 @@ def test_the_supervisor_names_the_token_bound_not_the_limit(
     # the limit is still named when it is what stopped it
     small = synthesize_uas_supervisor(net, limit=100)
     assert small.graph.stopped_by == "limit" and "limit of 100 markings reached" in small.message
+
+
+# ---------------------------------------------------- 4: verified without a decision
+def test_verified_is_null_when_nothing_was_decided(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "paper.pnml"
+    write_pnml(build_paper_net(), path)
+    main(["petri", "check", str(path), "--limit", "100", "--json"])
+    doc = json.loads(capsys.readouterr().out)["uas_supervisor"]
+    assert doc["exists"] is None and doc["verified"] is None and doc["stopped_by"] == "limit"
+    main(["petri", "check", str(path), "--json"])
+    doc = json.loads(capsys.readouterr().out)["uas_supervisor"]
+    assert doc["exists"] is True and doc["verified"] is True and doc["stopped_by"] is None

@@ -143,8 +143,11 @@ class UasSupervisor:
         return int(np.count_nonzero(mask))
 
     @property
-    def verified(self) -> bool:
-        """Whether the closed loop never reaches a Rule-5 violation."""
+    def verified(self) -> bool | None:
+        """Whether the closed loop never reaches a Rule-5 violation; None when
+        :attr:`exists` is None (a partial exploration decided nothing)."""
+        if self.exists is None:
+            return None
         return not bool(np.any(self.closed_loop & self.violating))
 
     # ---------------------------------------------------------------- queries
@@ -322,7 +325,7 @@ class UasSupervisor:
             "n_disabled": self.n_disabled,
             "n_closed_loop": self.n_closed_loop,
             "n_disabled_closed_loop": self.n_disabled_closed_loop,
-            "verified": self.verified,
+            "verified": self.verified,  # None when exists is None (nothing decided)
             # None when a truncated exploration leaves it undecided (never True then)
             "initial_safe": None if self.exists is None else not bool(self.bad[0]),
             "uncontrollable_path": None
