@@ -15,6 +15,7 @@ from uascollab.errors import PetriNetError
 from uascollab.petri import (
     PetriNet,
     check_safety,
+    read_pnml,
     synthesize_uas_supervisor,
     write_pnml,
 )
@@ -130,3 +131,53 @@ def test_verified_is_null_when_nothing_was_decided(
     main(["petri", "check", str(path), "--json"])
     doc = json.loads(capsys.readouterr().out)["uas_supervisor"]
     assert doc["exists"] is True and doc["verified"] is True and doc["stopped_by"] is None
+
+
+# ---------------------------------------------------------- 2: TINA time intervals
+def _tina(fast: str, slow: str) -> str:
+    """The audit's TINA net: ``fast`` and ``slow`` compete for the token of ``p0``."""
+    mathml = "http://www.w3.org/1998/Math/MathML"
+
+    def delay(interval: str) -> str:
+        return f'<delay><interval xmlns="{mathml}" {interval}</interval></delay>'
+
+    return (
+        '<?xml version="1.0"?><pnml><net id="n" '
+        'type="http://www.informatik.hu-berlin.de/top/pnml/basicPNML.rng">'
+        '<place id="p0"><initialMarking><text>1</text></initialMarking></place>'
+        '<place id="p1"/><place id="p2"/>'
+        f'<transition id="fast">{delay(fast)}</transition>'
+        f'<transition id="slow">{delay(slow)}</transition>'
+        '<arc id="a1" source="p0" target="fast"/><arc id="a2" source="fast" target="p1"/>'
+        '<arc id="a3" source="p0" target="slow"/><arc id="a4" source="slow" target="p2"/>'
+        "</net></pnml>"
+    )
+
+
+UNTIMED = 'closure="closed-open"><cn>0</cn><ci>infty</ci>'
+
+
+@pytest.mark.parametrize(("fast", "slow", "culprit", "shown"), [
+    ('closure="closed"><cn>0</cn><cn>0</cn>', UNTIMED, "fast", "[0,0]"),
+    (UNTIMED, 'closure="closed"><cn>5</cn><cn>9</cn>', "slow", "[5,9]"),
+    (UNTIMED, 'closure="closed-open"><cn>2</cn><ci>infty</ci>', "slow", "[2,infty)"),
+])
+def test_a_tina_time_interval_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        fast: str, slow: str, culprit: str, shown: str) -> None:
+    """Under TINA's time semantics ``fast`` [0,0] always fires before ``slow`` [5,9],
+    so p2 is never marked; read as untimed, it was (an impossible counterexample)."""
+    path = tmp_path / "tina.pnml"
+    path.write_text(_tina(fast, slow), encoding="utf-8")
+    with pytest.raises(PetriNetError) as err:
+        read_pnml(path)
+    msg = str(err.value)
+    assert str(path) in msg and f"transition {culprit!r}" in msg
+    assert f"<delay> {shown}" in msg and "untimed" in msg
+    assert main(["petri", "check", str(path)]) == 2
+    assert f"<delay> {shown}" in capsys.readouterr().err
+
+
+def test_tinas_untimed_interval_is_read() -> None:
+    net = read_pnml(_tina(UNTIMED, UNTIMED))
+    assert sorted(net.transitions) == ["fast", "slow"]

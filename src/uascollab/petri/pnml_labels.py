@@ -243,6 +243,55 @@ def _check_place_extras(el: ET.Element, pid: str) -> None:
         )
 
 
+#: TINA's unbounded upper end of a time interval (MathML ``<ci>infty</ci>``).
+_INFINITY = {"infty", "inf", "infinity", "\u221e", "w"}
+#: Brackets of a MathML ``<interval closure=...>`` (``closed`` by default).
+_CLOSURE = {"closed": ("[", "]"), "open": ("(", ")"), "closed-open": ("[", ")"),
+            "open-closed": ("(", "]")}
+
+
+def _delay_text(delay: ET.Element) -> tuple[str, bool]:
+    """A TINA ``<delay>`` as ``[a,b]``-style text, and whether it is ``[0,inf)``.
+
+    TINA writes a time Petri net's static interval as ``<delay><interval
+    xmlns="http://www.w3.org/1998/Math/MathML" closure="closed-open"><cn>0</cn>
+    <ci>infty</ci></interval></delay>``; only ``[0,inf)`` (TINA's default, no
+    constraint) is the untimed semantics.
+    """
+    interval = _child(delay, "interval")
+    bounds = [] if interval is None else [c for c in interval if _local(c.tag) in ("cn", "ci")]
+    if interval is None or len(bounds) != 2:
+        inner = ", ".join(f"<{_local(c.tag)[:20]}>" for c in delay) or "nothing"
+        return f"<delay> holding {inner}", False
+    closure = (interval.get("closure") or "closed").strip(XML_SPACE).lower()
+    left, right = _CLOSURE.get(closure, ("?", "?"))
+    lo, hi = ((b.text or "").strip(XML_SPACE) for b in bounds)
+    low_zero = _local(bounds[0].tag) == "cn" and _INTEGER.fullmatch(lo) is not None \
+        and int(lo) == 0
+    high_inf = _local(bounds[1].tag) == "ci" and hi.lower() in _INFINITY
+    return f"{left}{lo[:20]},{hi[:20]}{right}", low_zero and high_inf and closure in (
+        "closed-open", "open")
+
+
+def _check_transition_delay(el: ET.Element, tid: str) -> None:
+    """Refuse a TINA time interval (``<delay>``) other than ``[0,inf)``.
+
+    Under the time semantics a transition fires only inside its interval, so some
+    untimed firing sequences (and a Rule-5 counterexample among them) cannot happen;
+    TAPAAL's and PIPE's timing are refused alike.
+    """
+    delay = _child(el, "delay")
+    if delay is None:
+        return
+    shown, untimed = _delay_text(delay)
+    if not untimed:
+        raise PetriNetError(
+            f"transition {_short(tid)} has the time interval <delay> {shown} (a TINA time "
+            "Petri net); only untimed nets are supported: under the time semantics some "
+            "untimed firing sequences cannot happen"
+        )
+
+
 def _transition_timing(el: ET.Element) -> tuple[str, str] | None:
     """A transition's firing priority and timing as PIPE or TAPAAL write them.
 

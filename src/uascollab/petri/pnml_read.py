@@ -18,14 +18,16 @@ Dialects read
 * **TAPAAL**: type ``P/T net``; names, markings and weights as attributes
   (``name``, ``initialMarking``, ``weight``), arc types in a ``type`` attribute
   (untimed nets: intervals ``[0,inf)`` and invariants ``< inf`` only).
+* **TINA**: as ISO; a transition's time interval ``<delay>`` must be ``[0,inf)``
+  (untimed).
 
 Everything under ``<toolspecific>`` (but the uascollab split) and every other element
 (graphics, other tools' blocks, PIPE token classes) is ignored: only ``<place>``,
 ``<transition>``, ``<arc>``, ``<page>`` and reference nodes that are children of the
 ``<net>`` or of its pages are structure. Inhibitor, read (test) and reset arcs get their
 standard semantics (:mod:`uascollab.petri.firing`); other arc types (transport arcs,
-coloured inscriptions, timed intervals, capacities) are refused naming the arc or
-place.
+coloured inscriptions, timed intervals, capacities) and TINA time intervals are
+refused naming the arc, place or transition.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from uascollab.petri.pnml_labels import (
     XML_SPACE,
     _arc_type,
     _check_place_extras,
+    _check_transition_delay,
     _check_transition_timing,
     _child,
     _inscription,
@@ -454,6 +457,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
 
     _check_transition_timing(got.transitions)
     for tid, el in got.transitions.items():
+        _check_transition_delay(el, tid)
         guard = el.get("guard")
         if guard is not None and guard.strip(XML_SPACE).lower() != "true":  # data Petri nets
             raise PetriNetError(
