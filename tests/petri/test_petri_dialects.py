@@ -608,8 +608,11 @@ def test_export_respects_umask(tmp_path: Path) -> None:
         write_pnml(_to_net(producer_consumer()), out)
         assert stat.S_IMODE(out.stat().st_mode) == 0o644
         os.umask(0o077)
+        write_pnml(_to_net(producer_consumer()), tmp_path / "new.pnml")
+        assert stat.S_IMODE((tmp_path / "new.pnml").stat().st_mode) == 0o600
+        # a replaced file keeps its own mode, whatever the umask
         write_pnml(_to_net(producer_consumer()), out)
-        assert stat.S_IMODE(out.stat().st_mode) == 0o600
+        assert stat.S_IMODE(out.stat().st_mode) == 0o644
     finally:
         os.umask(old)
 

@@ -5,6 +5,8 @@ ambiguous values."""
 from __future__ import annotations
 
 import json
+import os
+import stat
 from pathlib import Path
 
 import pytest
@@ -181,3 +183,26 @@ def test_a_tina_time_interval_is_refused(
 def test_tinas_untimed_interval_is_read() -> None:
     net = read_pnml(_tina(UNTIMED, UNTIMED))
     assert sorted(net.transitions) == ["fast", "slow"]
+
+
+# ----------------------------------------------------- 5: a replaced file's mode
+@pytest.mark.parametrize("mode", [0o600, 0o444, 0o640])
+def test_export_force_keeps_the_replaced_files_mode(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], mode: int) -> None:
+    """``petri export -o FILE --force`` gave a 0600 or 0444 file the mode 0644 (0666
+    less the umask); it keeps its own, as every other output of the project."""
+    src = tmp_path / "net.pnml"
+    write_pnml(_doubling(), src)
+    out = tmp_path / "out.pnml"
+    out.write_text("old\n", encoding="utf-8")
+    out.chmod(mode)
+    assert main(["petri", "export", str(src), "-o", str(out), "--force"]) == 0
+    assert stat.S_IMODE(out.stat().st_mode) == mode
+    assert out.read_text(encoding="utf-8").startswith("<?xml")  # replaced
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["net.pnml", "out.pnml"]
+    # a new file gets what a plain open() gives
+    new = tmp_path / "new.pnml"
+    write_pnml(_doubling(), new)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(new.stat().st_mode) == 0o666 & ~umask

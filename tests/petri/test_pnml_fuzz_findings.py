@@ -97,7 +97,7 @@ def test_export_to_unusable_target_exits_2(
     code, out, err = _run(["petri", "export", str(valid), "-o", target, *force], capsys)
     line = _one_line_error(err)
     assert code == 2 and out == ""
-    assert ("empty" in line) if which == "empty" else (repr(target) in line)
+    assert ("empty" in line) if which == "empty" else (target in line)  # the file named
     # nothing written, no temporary file left behind
     assert (sorted(os.listdir(tmp_path)), sorted(os.listdir(folder))) == before
 

@@ -37,11 +37,11 @@ from __future__ import annotations
 
 import os
 import stat
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from uascollab.errors import PetriNetError
+from uascollab.errors import OutputDirError, PetriNetError
+from uascollab.outdir import atomic_write_text
 from uascollab.petri.marking import Kind
 from uascollab.petri.messages import short as _short
 from uascollab.petri.net import MAX_COUNT, PetriNet
@@ -100,7 +100,8 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
         file holds the totals). After: when the file cannot be written (the
         temporary file is removed).
     """
-    target = None if path is None else _output_target(path)
+    if path is not None:
+        _output_target(path)
     _check_totals(net)
     ET.register_namespace("", PNML_NS)
     q = f"{{{PNML_NS}}}"
@@ -160,8 +161,8 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
     # escapes it in attributes only, so every raw one here is in a name's text.
     body = body.replace("\r", "&#13;")
     text = '<?xml version="1.0" encoding="utf-8"?>\n' + body + "\n"
-    if target is not None and path is not None:
-        _write_atomically(target, text, path)
+    if path is not None:  # checked by _output_target before the work
+        _write_atomically(text, path)
     return text
 
 
@@ -224,33 +225,15 @@ def _output_target(path: str | os.PathLike[str]) -> Path:
     return target
 
 
-def _write_atomically(target: Path, text: str, path: str | os.PathLike[str]) -> None:
-    """Write ``text`` to a temporary file next to ``target``, then rename it over."""
-    where = f"PNML output {str(os.fspath(path))!r}"
+def _write_atomically(text: str, path: str | os.PathLike[str]) -> None:
+    """Write ``text`` to ``path`` (through links) with the project's one atomic writer.
+
+    :func:`uascollab.outdir.atomic_write_text`: a temporary sibling file, then a rename,
+    so the file keeps its old content or holds the whole text; a replaced file keeps
+    its mode (a 0600 or 0444 file stays so), a new one gets ``0o666`` less the umask.
+    Its :class:`~uascollab.errors.OutputDirError` is raised as :class:`PetriNetError`.
+    """
     try:
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:100]}.")
-    except OSError as exc:
-        raise PetriNetError(
-            f"cannot write {where}: no temporary file can be made in its folder "
-            f"{str(target.parent)!r} ({exc.strerror})"
-        ) from None
-    try:
-        # mkstemp creates the file 0600; give it the mode a plain open() would
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        try:  # checked again just before the rename: never replace a device or folder
-            now = os.lstat(target).st_mode
-        except FileNotFoundError:
-            now = stat.S_IFREG
-        if not stat.S_ISREG(now):
-            raise PetriNetError(f"{where} is no longer a regular file; it is not replaced")
-        os.replace(tmp, target)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise PetriNetError(f"cannot write {where}: {exc.strerror or exc}") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        atomic_write_text(path, text, what="PNML output", replace=True)
+    except OutputDirError as exc:
+        raise PetriNetError(str(exc)) from None
