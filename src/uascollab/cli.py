@@ -300,8 +300,9 @@ def console_main() -> int:
     :func:`gc.freeze` before the interpreter exits.
 
     Standard output and error replace the characters their encoding cannot show (``?``)
-    instead of failing. The interpreter's last cyclic garbage collection walks every
-    object still alive, and
+    instead of failing; a closed standard output (``>&-``) is refused before any work
+    (exit 2, "cannot write the output: standard output is closed"). The interpreter's
+    last cyclic garbage collection walks every object still alive, and
     scipy, scikit-learn and matplotlib leave millions: it took 1.0-1.4 s after
     ``uascollab intent-eval`` had finished (0.17 s frozen). Freezing moves them out of
     the collector's reach; ``atexit`` handlers and the flushing of open files run as
@@ -314,6 +315,13 @@ def console_main() -> int:
         reconfigure = getattr(stream, "reconfigure", None)
         if reconfigure is not None and getattr(stream, "errors", "strict") == "strict":
             reconfigure(errors="replace")
+    if sys.stdout is None:  # started with standard output closed (``>&-``)
+        # print() would drop the output silently and the flush below would fail:
+        # refuse before any work whose verdict or text would be lost
+        if sys.stderr is not None:
+            print("error: cannot write the output: standard output is closed",
+                  file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_INPUT
     code = main()
     try:
         sys.stdout.flush()  # a small output is still buffered: fail here, not at exit

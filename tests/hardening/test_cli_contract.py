@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import re
 import subprocess
 import sys
@@ -275,6 +276,19 @@ def test_a_full_disk_on_standard_output_is_exit_2(tmp_path: Path) -> None:
                              check=False)  # fmt: skip
     assert res.returncode == 2
     assert res.stderr.strip() == "error: cannot write the output: No space left on device"
+
+
+@pytest.mark.parametrize("args", [["petri", "check", "paper", "--limit", "10"],
+                                  ["scenario", "list"]])
+def test_a_closed_standard_output_is_exit_2(tmp_path: Path, args: list[str]) -> None:
+    """Started with ``>&-``, every command crashed at the final flush
+    (``AttributeError: 'NoneType' object has no attribute 'flush'``, exit 1)."""
+    res = subprocess.run([sys.executable, "-m", "uascollab", *args], cwd=tmp_path,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT / "src")},
+                         preexec_fn=lambda: os.close(1), check=False)
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.strip() == "error: cannot write the output: standard output is closed"
 
 
 def test_a_reader_that_left_gives_141_from_rich_output_too(tmp_path: Path) -> None:
