@@ -206,3 +206,36 @@ def test_export_force_keeps_the_replaced_files_mode(
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(new.stat().st_mode) == 0o666 & ~umask
+
+
+# ------------------------------------------------ 7: other XML vocabularies' elements
+PNML_2009 = "http://www.pnml.org/version-2009/grammar"
+
+
+def test_elements_of_another_namespace_are_not_net_structure() -> None:
+    """``<o:place xmlns:o="http://other">`` with 5 tokens became a place (and an
+    ``<o:arc>`` an arc); only PNML elements, in the root's namespace or none, count."""
+    text = (f'<pnml xmlns="{PNML_2009}/pnml" xmlns:o="http://other">'
+            f'<net id="n" type="{PNML_2009}/ptnet"><page id="pg">'
+            '<place id="p"><initialMarking><text>1</text></initialMarking>'
+            '<o:initialMarking><o:text>7</o:text></o:initialMarking></place>'
+            '<o:place id="q"><o:initialMarking><o:text>5</o:text></o:initialMarking></o:place>'
+            '<transition id="t"/><o:transition id="u"/>'
+            '<arc id="a" source="p" target="t"/><o:arc id="z" source="q" target="t"/>'
+            "</page></net></pnml>")
+    net = read_pnml(text)
+    assert (list(net.places), list(net.transitions)) == (["p"], ["t"])
+    assert net.initial_marking.as_dict(net.places) == {"human": {"p": 1}, "uas": {}}
+    # the PNML namespace under a prefix is PNML all the same
+    prefixed = text.replace('<place id="p">', f'<x:place xmlns:x="{PNML_2009}/pnml" id="p">')
+    prefixed = prefixed.replace("</place><o:place", "</x:place><o:place")
+    assert list(read_pnml(prefixed).places) == ["p"]
+
+
+def test_files_without_a_namespace_or_in_tapaals_are_read_as_before() -> None:
+    body = ('<net id="n" type="P/T net"><place id="p" initialMarking="2"/>'
+            '<transition id="t"/><arc id="a" source="p" target="t" weight="1"/></net>')
+    for root in ("<pnml>", '<pnml xmlns="http://www.informatik.hu-berlin.de/top/pnml/ptNetb">'):
+        net = read_pnml(root + body + "</pnml>")
+        assert list(net.places) == ["p"] and net.initial_marking.as_dict(net.places)["human"] == {
+            "p": 2}

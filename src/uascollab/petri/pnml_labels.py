@@ -26,7 +26,13 @@ _ARC_TYPE = {
 
 
 def _local(tag: object) -> str:
-    return str(tag).rsplit("}", 1)[-1]
+    """The name of a tag the reader's tree builder made.
+
+    PNML (and MathML) elements have their bare name already; an element of another XML
+    namespace keeps its ``{uri}name``, which never equals a PNML name
+    (``pnml_read._PruningBuilder``).
+    """
+    return str(tag)
 
 
 def _child(elem: ET.Element, name: str) -> ET.Element | None:

@@ -315,25 +315,48 @@ def read_pnml_bytes(
         raise PetriNetError(f"{where}: pages or labels are nested too deeply") from None
 
 
+#: MathML, in which TINA writes a transition's ``<delay>`` interval.
+MATHML_NS = "http://www.w3.org/1998/Math/MathML"
+
+
 class _PruningBuilder:
     """An ``ElementTree`` builder that never builds ``<graphics>`` or a foreign
-    ``<toolspecific>`` (below the root).
+    ``<toolspecific>`` (below the root), and that tells PNML elements from other
+    XML vocabularies.
 
     The reader ignores both, so a file padded with other tools' blocks costs memory for
     its net, not for the padding: a 50 MB file of ``<toolspecific>`` padding took
     1.3 GB as a whole tree.
+
+    Elements in the namespace of the ``<pnml>`` root (whichever PNML namespace the file
+    uses, or none), in no namespace, or in MathML (TINA's intervals) get their local
+    name as tag; an element of any other namespace keeps its ``{uri}name`` tag, so it
+    never equals a PNML name: an ``<o:place xmlns:o="http://other">`` is not a place,
+    and an ``<o:initialMarking>`` no marking.
     """
 
     def __init__(self) -> None:
         self._tree = ET.TreeBuilder()
         self._skip = 0  # depth inside a dropped subtree
         self._depth = 0
+        self._ns: str | None = None  # the root's namespace, once read
+
+    def _tag(self, tag: str) -> str:
+        if not tag.startswith("{"):
+            return tag
+        ns, local = tag[1:].split("}", 1)
+        if self._ns is None:
+            self._ns = ns
+        return local if ns in (self._ns, MATHML_NS) else tag
 
     def start(self, tag: str, attrs: dict[str, str]) -> None:
         if self._skip:
             self._skip += 1
             return
-        local = _local(tag).lower()
+        if self._ns is None and not tag.startswith("{"):
+            self._ns = ""  # a root without a namespace
+        tag = self._tag(tag)
+        local = tag.lower()
         if self._depth and (local == "graphics"
                             or (local == "toolspecific" and attrs.get("tool") != TOOL)):
             self._skip = 1
@@ -346,7 +369,7 @@ class _PruningBuilder:
             self._skip -= 1
             return
         self._depth -= 1
-        self._tree.end(tag)
+        self._tree.end(self._tag(tag))
 
     def data(self, text: str) -> None:
         if not self._skip:
