@@ -239,3 +239,44 @@ def test_files_without_a_namespace_or_in_tapaals_are_read_as_before() -> None:
         net = read_pnml(root + body + "</pnml>")
         assert list(net.places) == ["p"] and net.initial_marking.as_dict(net.places)["human"] == {
             "p": 2}
+
+
+# ------------------------------------------------------------ 8: ambiguous values
+def _one_place(place_body: str, arc_body: str = "") -> str:
+    return (f'<pnml xmlns="{PNML_2009}/pnml"><net id="n" type="{PNML_2009}/ptnet">'
+            f'<page id="pg"><place id="a">{place_body}</place><transition id="t"/>'
+            f'<arc id="x" source="a" target="t">{arc_body}</arc></page></net></pnml>')
+
+
+@pytest.mark.parametrize(("place", "arc", "expected"), [
+    ("<initialMarking><text>3</text></initialMarking>"
+     "<initialMarking><text>5</text></initialMarking>", "",
+     "place 'a' has 2 <initialMarking> elements ('3' and '5')"),
+    ("<initialMarking><text>3</text><text>5</text></initialMarking>", "",
+     "initial marking of place 'a' has 2 <text> elements ('3' and '5')"),
+    ("<initialMarking><text>3<b>4</b></text></initialMarking>", "",
+     "initial marking of place 'a': its <text> holds a <b> element beside '3' "
+     "(whole text '34')"),
+    ("<initialMarking><text>1</text></initialMarking>",
+     "<inscription><text>2</text><text>4</text></inscription>",
+     "inscription of arc 'x' has 2 <text> elements ('2' and '4')"),
+    ("<initialMarking><text>1</text></initialMarking>",
+     "<inscription><text>2</text></inscription><inscription><text>4</text></inscription>",
+     "arc 'x' has 2 <inscription> elements ('2' and '4')"),
+])
+def test_an_ambiguous_count_is_refused_with_both_values(
+        place: str, arc: str, expected: str) -> None:
+    """The first value was used silently (3 tokens, where a reader could take 5 or 34)."""
+    with pytest.raises(PetriNetError) as err:
+        read_pnml(_one_place(place, arc))
+    assert expected in str(err.value) and "ambiguous" in str(err.value)
+
+
+def test_an_empty_inscription_text_is_called_empty() -> None:
+    with pytest.raises(PetriNetError, match=r"inscription of arc 'x' is empty; it must be an "
+                                            r"integer"):
+        read_pnml(_one_place("<initialMarking><text>1</text></initialMarking>",
+                             "<inscription><text></text></inscription>"))
+    # one value, spaces around it, is not ambiguous
+    net = read_pnml(_one_place("<initialMarking><text> 3 </text></initialMarking>"))
+    assert net.initial_marking.as_dict(net.places)["human"] == {"a": 3}

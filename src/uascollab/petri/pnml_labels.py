@@ -42,6 +42,40 @@ def _child(elem: ET.Element, name: str) -> ET.Element | None:
     return None
 
 
+def _shown(elem: ET.Element) -> str:
+    """An element's whole text (its children's too), bounded, for messages."""
+    return _short("".join(elem.itertext()).strip(" \t\r\n"))
+
+
+def _only_child(elem: ET.Element, name: str, what: str) -> ET.Element | None:
+    """The one child ``<name>`` of ``elem`` (None when there is none).
+
+    Raises
+    ------
+    PetriNetError
+        When there are two or more: which one is meant is ambiguous (naming ``what``
+        and the first two values).
+    """
+    found = [c for c in elem if _local(c.tag).lower() == name.lower()]
+    if len(found) > 1:
+        raise PetriNetError(
+            f"{what} has {len(found)} <{name}> elements ({_shown(found[0])} and "
+            f"{_shown(found[1])}); which one is meant is ambiguous: keep one"
+        )
+    return found[0] if found else None
+
+
+def _plain_text(t: ET.Element, what: str) -> str | None:
+    """The text of a ``<text>``/``<value>`` that must hold no element (a number)."""
+    if len(t):
+        raise PetriNetError(
+            f"{what}: its <{_local(t.tag)}> holds a <{_local(t[0].tag)[:40]}> element "
+            f"beside {_short((t.text or '').strip(XML_SPACE))} (whole text {_shown(t)}); "
+            "which value is meant is ambiguous: a count is plain text"
+        )
+    return t.text
+
+
 #: XML's whitespace (the ``S`` production): what a PNML writer may put around a value.
 #: ``str.strip()`` would also remove a no-break space or an em space, which no tool writes
 #: around a number, and turn ``"3\u00a0"`` into ``3``.
@@ -73,7 +107,9 @@ _INTEGER = re.compile(r"[ \t\r\n]*[+-]?[0-9]+[ \t\r\n]*")
 
 def _int(value: str | None, what: str, minimum: int) -> int:
     """An integer count or weight in ``minimum..MAX_COUNT``, ASCII digits only."""
-    if value is None or not _INTEGER.fullmatch(value):
+    if value is None or not value.strip(XML_SPACE):
+        raise PetriNetError(f"{what} is empty; it must be an integer")
+    if not _INTEGER.fullmatch(value):
         raise PetriNetError(f"{what} is {_short(value)}; it must be an integer")
     digits = value.strip(XML_SPACE).lstrip("+-")
     if len(digits) > 18:
@@ -143,16 +179,17 @@ def _marking(el: ET.Element, what: str) -> int:
             total += _int(raw, f"{what} (multiplicity)", 0)
         return _int(str(total), what, 0)
     for name in ("text", "value"):
-        t = _child(el, name)
+        t = _only_child(el, name, what)
         if t is not None:
             if name == "value" and len(t):
                 _snakes_value(t, what)
                 return 1
-            if not (t.text or "").strip(XML_SPACE):
+            raw = _plain_text(t, what)
+            if not (raw or "").strip(XML_SPACE):
                 return 0  # PIPE writes an empty place as <value></value>
             if name == "text":  # ISO: a number, never PIPE's "class,n" pairs
-                return _int(t.text, what, 0)
-            return _pipe_count(t.text or "", what, 0)
+                return _int(raw, what, 0)
+            return _pipe_count(raw or "", what, 0)
     if el.text and el.text.strip(XML_SPACE):
         return _pipe_count(el.text, what, 0)
     return 0
@@ -161,14 +198,15 @@ def _marking(el: ET.Element, what: str) -> int:
 def _inscription(el: ET.Element, what: str) -> tuple[int, str | None]:
     """Weight of an ``<inscription>``, and the arc type SNAKES encodes in it."""
     for name in ("text", "value"):
-        t = _child(el, name)
+        t = _only_child(el, name, what)
         if t is not None:
             if name == "value" and len(t):
                 _snakes_value(t, what)
                 return 1, None
+            raw = _plain_text(t, what)
             if name == "text":  # ISO: a number, never PIPE's "class,n" pairs
-                return _int(t.text, what, 1), None
-            return _pipe_count(t.text or "", what, 1), None
+                return _int(raw, what, 1), None
+            return _pipe_count(raw or "", what, 1), None
     test = _child(el, "test")
     if test is not None:
         return _inscription(test, what)[0], "read"

@@ -56,6 +56,7 @@ from uascollab.petri.pnml_labels import (
     _label_text,
     _local,
     _marking,
+    _only_child,
     _short,
     _tapaal_interval,
     _uascollab,
@@ -491,7 +492,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
     for pid, el in got.places.items():
         what = f"initial marking of place {_short(pid)}"
         _check_place_extras(el, pid)
-        im = _child(el, "initialMarking")
+        im = _only_child(el, "initialMarking", f"place {_short(pid)}")
         total: int | None = None
         if im is not None:
             total = _marking(im, what)
@@ -515,7 +516,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
         tgt = _resolve(el.get("target"), got, f"{what} has unknown target")
         if (src in got.places) == (tgt in got.places):
             raise PetriNetError(f"{what} joins {_short(src)} and {_short(tgt)} of the same type")
-        ins = _child(el, "inscription")
+        ins = _only_child(el, "inscription", what)
         weight, typ = (None, None) if ins is None else _inscription(ins, f"inscription of {what}")
         if weight is None and el.get("weight") is not None:  # TAPAAL
             weight = _int(el.get("weight"), f"weight of {what}", 1)
