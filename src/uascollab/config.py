@@ -84,6 +84,11 @@ MAX_INT = 2**31 - 1
 #: are sums of weights times occupancies in [0, 1] over a horizon, kept far from float32's
 #: overflow (the same bound as ``planning.cost.MAX_HEAT``); ``c0: 1e308`` was accepted.
 MAX_COST_WEIGHT = 1.0e12
+#: Fastest tracking controller accepted, Hz (flight controllers run their inner loops at
+#: 0.5-1 kHz; each tick of a run is kept, ``uascollab.resources``). The scenario's
+#: ``uas.control_rate_hz`` bound; a wind's noise is sampled no finer than one period of
+#: it (``uascollab.vehicle.config.MIN_GUST_SAMPLE_PERIOD_S``).
+MAX_CONTROL_RATE_HZ = 10_000.0
 #: Largest Δt accepted, seconds per step (an hour: the paper uses 5 s; at walking speed a
 #: person crosses the paper's 50-m grid in under a minute).
 MAX_DT_S = 3600.0

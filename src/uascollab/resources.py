@@ -19,7 +19,8 @@ checks ``--workers`` of them together, :func:`uascollab.sweep.runner.check_paral
 - simulated walkers: their MNS offsets, ``(2 mns_degree + 1)² × 64`` each;
 - run history (:func:`scenario_memory`): one float32 heat layer per step
   (``(max_steps + 1) × n_x × n_y × 4``) and the tracking controller's ticks
-  (``max_steps × Δt × control rate × 256``).
+  (``max_steps × Δt × control rate × 256``) and the Dryden gust samples of every
+  vehicle (``max_steps × Δt / sample_period × 24``).
 """
 
 from __future__ import annotations
@@ -148,13 +149,20 @@ def scenario_memory(s: Scenario) -> dict[str, float]:
         out_degree[arc.source] = out_degree.get(arc.source, 0) + 1
     c_max = max([1, *out_degree.values()]) if s.humans else 0
     ticks = float(clock.max_steps) * float(clock.dt) * float(s.uas.control_rate_hz)
+    # Dryden gusts: one stored sample per sample_period of the flight, per vehicle
+    from uascollab.vehicle.aero import GUST_SAMPLE_BYTES
+    from uascollab.vehicle.config import DrydenWind
+
+    gusts = sum(float(clock.max_steps) * float(clock.dt) / v.vehicle.wind.sample_period
+                * GUST_SAMPLE_BYTES
+                for v in s.vehicles if isinstance(v.vehicle.wind, DrydenWind))
     walkers = sum(float(2 * getattr(h.motion, "mns_degree", 0) + 1) ** 2 * 64
                   for h in s.humans)
     return {
         "planner": planner_bytes(pp.n_tau, _box_cells(s), 8, 3),
         "walkers": walkers,
         "perception": perception_bytes(len(s.humans), c_max, pp.n_tau, pc.d, pc.N_p, n_cells),
-        "history": (clock.max_steps + 1.0) * n_cells * 4 + ticks * 256,
+        "history": (clock.max_steps + 1.0) * n_cells * 4 + ticks * 256 + gusts,
     }
 
 

@@ -336,3 +336,90 @@ def test_junk_in_quad_params_is_a_value_error_naming_where(key: str, junk: objec
         PhysicalParams.model_validate(fields)
     except ValidationError:
         pass
+
+
+# ------------------------------------------- the Dryden noise grid has a finest period
+def _scenario_with_wind(tmp_path: Path, name: str, wind: dict[str, object]) -> Path:
+    """The embedded scenario ``name`` with ``wind`` on its (first fleet) vehicle's drag."""
+    import yaml
+
+    from uascollab.scenario.embedded import embedded_text
+
+    doc = yaml.safe_load(embedded_text(name))
+    vehicle = {"model": "builtin", "params": "crazyflie", "aero": True, "wind": wind}
+    if isinstance(doc["uas"], list):
+        doc["uas"][1]["vehicle"] = vehicle
+    else:
+        doc["uas"]["vehicle"] = vehicle
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_dryden_sample_period_below_a_control_period_is_refused_at_validate(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``sample_period: 1e-9`` validated, then the run hung making 7.5e10 noise samples;
+    the finest period is one tick of the fastest controller a scenario accepts (10 kHz)."""
+    from uascollab.cli import main
+    from uascollab.vehicle.config import MIN_GUST_SAMPLE_PERIOD_S
+
+    assert MIN_GUST_SAMPLE_PERIOD_S == 1e-4
+    VehicleConfig.model_validate({"aero": True, "wind": {"model": "dryden",
+                                                         "sample_period": 1e-4}})
+    with pytest.raises(ValidationError, match="sample_period"):
+        VehicleConfig.model_validate({"aero": True, "wind": {"model": "dryden",
+                                                             "sample_period": 9.9e-5}})
+    tiny = {"model": "dryden", "sample_period": 1e-9}
+    for name, where in (("paper", "uas.vehicle.wind.sample_period"),
+                        ("paper-fleet", "uas[1].vehicle.wind.sample_period")):
+        path = _scenario_with_wind(tmp_path, name, tiny)
+        assert main(["validate", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert where in err and "1e-09" in err and "0.0001" in err and str(path) in err, err
+
+
+def test_dryden_gusts_from_python_refuse_what_validation_refuses(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A configuration built without validation, and a time whose samples exceed the
+    memory limit, are errors (they were a hang and an unbounded list)."""
+    from uascollab.errors import ResourceError, ScenarioError
+    from uascollab.vehicle.aero import DrydenGusts
+    from uascollab.vehicle.config import DrydenWind
+
+    unchecked = DrydenWind.model_construct(**{**DrydenWind().model_dump(),
+                                              "sample_period": 1e-9})
+    with pytest.raises(ScenarioError, match=r"sample_period.*1e-09"):
+        DrydenGusts(unchecked)
+    monkeypatch.setenv("UASCOLLAB_MAX_MEMORY_MB", "1")
+    gusts = DrydenGusts(DrydenWind())
+    assert gusts(10.0) == gusts(10.0)  # 1001 samples: 24 KB
+    with pytest.raises(ResourceError, match="Dryden gusts"):
+        gusts(1000.0)  # 100 001 samples of 24 bytes: more than 1 MiB
+
+
+def test_dryden_gusts_in_blocks_are_the_sample_by_sample_recursion() -> None:
+    """The compiled block recursion against a plain per-sample transcription of the
+    filter and low-pass (the module's formulas written out again), exactly."""
+    from uascollab.vehicle.aero import dryden_filter, dryden_lengths
+    from uascollab.vehicle.config import DrydenWind
+
+    cfg = DrydenWind(mean=(1.0, -1.0, 0.5), sigma=(30.0, 3.0, 1.0), tau=0.05, seed=11,
+                     sample_period=0.002)
+    fn = wind_function(cfg)
+    n = 6000  # several growth blocks
+    got = np.array([fn(k * 0.002) for k in range(n)])
+    rng = np.random.default_rng(11)
+    coef = [dryden_filter(length, s, 0.002)
+            for length, s in zip(dryden_lengths(2.0), cfg.sigma, strict=True)]
+    u1, u2, y1, y2 = [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3
+    lp: list[float] | None = None
+    for k in range(n):
+        u = rng.uniform(-1.0, 1.0, 3)
+        g = []
+        for i, ((b0, b1, b2), (a1, a2)) in enumerate(coef):
+            y = b0 * u[i] + b1 * u1[i] + b2 * u2[i] - a1 * y1[i] - a2 * y2[i]
+            u2[i], u1[i], y2[i], y1[i] = u1[i], u[i], y1[i], y
+            g.append(cfg.mean[i] + y)
+        a = 0.002 / 0.05
+        lp = g if lp is None else [(1.0 - a) * lp[i] + a * g[i] for i in range(3)]
+        assert tuple(got[k]) == tuple(lp), k

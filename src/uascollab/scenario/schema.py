@@ -30,6 +30,7 @@ from pydantic import (
 
 from uascollab.config import (
     DEFAULTS,
+    MAX_CONTROL_RATE_HZ,
     MAX_HUMAN_SPEED_M_S,
     MOVED_PLANNER_KEYS,
     ClockConfig,
@@ -63,9 +64,6 @@ MAX_PATH_CHARS = 4096
 #: Largest seed of a run (the scenario's ``seed``, ``run --seed``, ``compare``, ``sweep``
 #: and ``fleet-campaign`` seeds): an int64, as the results' seed columns store it.
 MAX_RUN_SEED = 2**63 - 1
-#: Fastest tracking controller accepted, Hz (flight controllers run their inner loops at
-#: 0.5-1 kHz; each tick of a run is kept, ``uascollab.resources``).
-MAX_CONTROL_RATE_HZ = 10_000.0
 
 # Numbers are strict: a boolean (YAML ``true``) or a text is not a number, and a float
 # is not an integer (``StrictFloat`` takes an integer).

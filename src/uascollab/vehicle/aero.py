@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import floor, pi, sin, sqrt
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -116,49 +117,112 @@ def dryden_lengths(altitude_m: float) -> tuple[float, float, float]:
     return (lx_ft / _FT_PER_M, lx_ft / _FT_PER_M, lz_ft / _FT_PER_M)
 
 
+#: Bytes a stored Dryden gust sample takes (three float64).
+GUST_SAMPLE_BYTES = 24
+
+
 class DrydenGusts:
     """The wind of a :class:`~uascollab.vehicle.config.DrydenWind`, as a :data:`WindFn`.
 
     Gusts are generated on the grid ``t_k = k · sample_period`` (``t ≥ 0``) from
     ``numpy.random.default_rng(seed)`` and extended on demand; ``w(t)`` is the sample
     at ``floor(t / sample_period)``, so the wind is a deterministic function of ``t``
-    whatever the order of the calls (both simulators see the same gusts).
+    whatever the order of the calls (both simulators see the same gusts). The samples
+    are made in blocks by the compiled recursion :func:`_dryden_block`.
+
+    Parameters
+    ----------
+    cfg : DrydenWind
+        Validated again here: a configuration built without validation
+        (``model_construct``) gets the scenario's message, not a hang.
+
+    Raises
+    ------
+    ScenarioError
+        If ``cfg`` breaks a :class:`~uascollab.vehicle.config.DrydenWind` rule (for
+        instance a ``sample_period`` below
+        :data:`~uascollab.vehicle.config.MIN_GUST_SAMPLE_PERIOD_S`).
+    ResourceError
+        From a call whose time needs more samples than the memory limit holds
+        (:func:`uascollab.resources.check_memory`).
     """
 
     def __init__(self, cfg: DrydenWind) -> None:
+        from pydantic import ValidationError
+
+        from uascollab.errors import ScenarioError
+
+        try:
+            cfg = DrydenWind.model_validate(dict(cfg))
+        except ValidationError as exc:
+            problems = "; ".join(
+                f"{'.'.join(str(x) for x in e['loc']) or 'wind'}: {e['msg']} "
+                f"(got {e.get('input')!r})" for e in exc.errors(include_url=False))
+            raise ScenarioError(f"dryden wind: {problems}") from None
         self.cfg = cfg
         self.h = float(cfg.sample_period)
         self._rng = np.random.default_rng(cfg.seed)
-        self._coef = [dryden_filter(length, s, self.h)
-                      for length, s in zip(dryden_lengths(cfg.altitude), cfg.sigma, strict=True)]
-        self._u = np.zeros((2, 3))  # u_(k-1), u_(k-2)
-        self._y = np.zeros((2, 3))  # y_(k-1), y_(k-2)
-        self._lp: NDArray[np.float64] | None = None
-        self._samples: list[tuple[float, float, float]] = []
+        coef = [dryden_filter(length, s, self.h)
+                for length, s in zip(dryden_lengths(cfg.altitude), cfg.sigma, strict=True)]
+        self._b = np.array([c[0] for c in coef], dtype=np.float64)  # (3 axes, b0 b1 b2)
+        self._a = np.array([c[1] for c in coef], dtype=np.float64)  # (3 axes, a1 a2)
+        self._mean = np.asarray(cfg.mean, dtype=np.float64)
+        self._lp_a = -1.0 if cfg.tau is None else self.h / float(cfg.tau)
+        # filter memory: u_(k-1), u_(k-2), y_(k-1), y_(k-2), the low-pass output
+        self._state = np.zeros((5, 3))
+        self._samples = np.empty((0, 3))
 
     def _extend(self, n: int) -> None:
-        mean = self.cfg.mean
-        tau = self.cfg.tau
-        while len(self._samples) < n:
-            u = self._rng.uniform(-1.0, 1.0, 3)
-            y = np.empty(3)
-            for i, ((b0, b1, b2), (a1, a2)) in enumerate(self._coef):
-                y[i] = (b0 * u[i] + b1 * self._u[0, i] + b2 * self._u[1, i]
-                        - a1 * self._y[0, i] - a2 * self._y[1, i])
-            self._u[1], self._u[0] = self._u[0], u
-            self._y[1], self._y[0] = self._y[0], y
-            gust = np.asarray(mean, dtype=float) + y
-            if tau is not None:  # DrydenGustLP: first-order low-pass of the gust wind
-                a = self.h / tau
-                gust = gust if self._lp is None else (1.0 - a) * self._lp + a * gust
-                self._lp = gust
-            self._samples.append((float(gust[0]), float(gust[1]), float(gust[2])))
+        have = len(self._samples)
+        if have >= n:
+            return
+        from uascollab.resources import check_memory
+
+        check_memory(float(n) * GUST_SAMPLE_BYTES,
+                     f"Dryden gusts up to t = {n * self.h:.6g} s ({n} samples of "
+                     f"sample_period {self.h:g} s)")
+        want = max(n, min(2 * have, n + 1_000_000), 4096)  # amortised growth
+        noise = self._rng.uniform(-1.0, 1.0, (want - have, 3))
+        block = np.empty_like(noise)
+        _dryden_block(noise, self._b, self._a, self._mean, self._lp_a, have == 0,
+                      self._state, block)
+        self._samples = np.concatenate([self._samples, block])
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """Wind at time ``t`` (s), m/s."""
         k = max(0, floor(float(t) / self.h + 1e-9))
         self._extend(k + 1)
-        return self._samples[k]
+        w = self._samples[k]
+        return (float(w[0]), float(w[1]), float(w[2]))
+
+
+@numba.njit(cache=True)
+def _dryden_block(noise: NDArray[np.float64], b: NDArray[np.float64],
+                  a: NDArray[np.float64], mean: NDArray[np.float64], lp_a: float,
+                  first: bool, state: NDArray[np.float64],
+                  out: NDArray[np.float64]) -> None:  # pragma: no cover - compiled
+    """The gusts of ``noise`` (n, 3) into ``out`` (n, 3), continuing from ``state``.
+
+    Per axis ``y_k = b0 u_k + b1 u_(k-1) + b2 u_(k-2) - a1 y_(k-1) - a2 y_(k-2)``, gust
+    ``mean + y_k``; with ``lp_a = h / τ`` (``-1``: off) the low-pass
+    ``w_k = (1 - lp_a) w_(k-1) + lp_a g_k`` (``w_0 = g_0`` on the ``first`` block).
+    ``state`` rows: ``u_(k-1), u_(k-2), y_(k-1), y_(k-2), w_(k-1)``, updated.
+    """
+    for k in range(noise.shape[0]):
+        for i in range(3):
+            u = noise[k, i]
+            y = (b[i, 0] * u + b[i, 1] * state[0, i] + b[i, 2] * state[1, i]
+                 - a[i, 0] * state[2, i] - a[i, 1] * state[3, i])
+            state[1, i] = state[0, i]
+            state[0, i] = u
+            state[3, i] = state[2, i]
+            state[2, i] = y
+            gust = mean[i] + y
+            if lp_a >= 0.0:
+                if not (first and k == 0):
+                    gust = (1.0 - lp_a) * state[4, i] + lp_a * gust
+                state[4, i] = gust
+            out[k, i] = gust
 
 
 class RotorPyWind:

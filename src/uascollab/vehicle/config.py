@@ -38,6 +38,7 @@ from pydantic import (
     model_validator,
 )
 
+from uascollab.config import MAX_CONTROL_RATE_HZ
 from uascollab.errors import short_text
 from uascollab.vehicle.params import VehicleParams
 
@@ -406,6 +407,17 @@ class LadderWind(_Model):
         return self
 
 
+#: Finest Dryden noise sample period, s: one period of the fastest tracking controller
+#: a scenario accepts (:data:`uascollab.config.MAX_CONTROL_RATE_HZ`, 10 kHz). Both
+#: vehicles read the wind once per control tick and hold it over the period, so a finer
+#: noise grid is never seen by a flight; it only costs one filter step per sample
+#: (``sample_period: 1e-9`` passed validation, then a 75-s flight asked for 7.5e10
+#: samples and the run hung).
+MIN_GUST_SAMPLE_PERIOD_S = 1.0 / MAX_CONTROL_RATE_HZ
+#: Coarsest Dryden noise sample period, s.
+MAX_GUST_SAMPLE_PERIOD_S = 0.05
+
+
 class DrydenWind(_Model):
     """Dryden turbulence about a mean wind (RotorPy's ``DrydenGust`` / ``DrydenGustLP``).
 
@@ -425,8 +437,9 @@ class DrydenWind(_Model):
     altitude: StrictFloat = Field(2.0, gt=0,
                                   description="operating altitude for the length scales, m")
     tau: StrictFloat | None = Field(None, gt=0, description="low-pass time constant, s (None: off)")
-    sample_period: StrictFloat = Field(0.01, gt=0, le=0.05,
-                                 description="noise sample period, s (RotorPy: the sim step)")
+    sample_period: StrictFloat = Field(
+        0.01, ge=MIN_GUST_SAMPLE_PERIOD_S, le=MAX_GUST_SAMPLE_PERIOD_S,
+        description="noise sample period, s (RotorPy: the sim step); 1e-4 to 0.05")
     seed: StrictInt = Field(0, ge=0, description="seed of the noise")
 
     @model_validator(mode="after")
