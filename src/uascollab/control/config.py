@@ -13,7 +13,9 @@ True
 
 from __future__ import annotations
 
+import cmath
 import math
+from collections.abc import Iterable
 from typing import Any
 
 from pydantic import (
@@ -25,6 +27,8 @@ from pydantic import (
     model_validator,
 )
 
+from uascollab.config import MAX_CONTROL_RATE_HZ
+
 
 class ControllerConfig(BaseModel):
     """Which tracking controller flies, and its options.
@@ -35,7 +39,8 @@ class ControllerConfig(BaseModel):
         A registered controller (``paper``, ``robust``, ``se3`` or a third party's);
         default ``paper`` (today's behaviour).
     position_poles : tuple of 4 floats, optional
-        Closed-loop poles of each position chain, 1/s (negative). ``paper``: default
+        Closed-loop poles of each position chain, 1/s (negative, magnitude at most
+        :data:`MAX_POLE_MAGNITUDE`; :func:`pole_problem`). ``paper``: default
         ``(-2, -2.5, -3, -3.5)``; ``robust``: default from the vehicle (outer pair = the
         two slowest, inner pair = the two fastest).
     integral, observer, drag_compensation : bool
@@ -78,12 +83,17 @@ class ControllerConfig(BaseModel):
             raise ValueError(f"unknown controller {value!r}; choose from: {', '.join(names)}")
         return value
 
+    @field_validator("position_poles")
+    @classmethod
+    def _realisable(cls, value: tuple[float, float, float, float] | None
+                    ) -> tuple[float, float, float, float] | None:
+        problem = None if value is None else pole_problem(value, "position_poles")
+        if problem is not None:
+            raise ValueError(problem)
+        return value
+
     @model_validator(mode="after")
     def _check(self) -> ControllerConfig:
-        if self.position_poles is not None and max(self.position_poles) >= 0:
-            raise ValueError(
-                f"position_poles must all be negative, got {list(self.position_poles)}"
-            )
         if self.name != "robust" and (
             self.integral or not self.observer or not self.drag_compensation
             or self.max_tilt_deg != 60.0 or self.thrust_margin != 0.9
@@ -96,6 +106,62 @@ class ControllerConfig(BaseModel):
             raise ValueError(f"options are for third-party controllers; {self.name!r} "
                              f"takes none (got {sorted(self.options)})")
         return self
+
+
+def max_pole_magnitude(control_rate_hz: float = MAX_CONTROL_RATE_HZ) -> float:
+    """Largest ``|pole|`` (1/s) a controller sampled at ``control_rate_hz`` can be given.
+
+    ``π f_c``, the Nyquist angular frequency: a controller updated ``f_c`` times a second
+    cannot realise a continuous-time pole faster than that (the zero-order hold already
+    delays by half a period, and the designs stay far below: the robust controller's
+    fastest default pole is at most ``0.8 · 2π f_c / 20``). At the fastest rate a
+    scenario accepts (:data:`~uascollab.config.MAX_CONTROL_RATE_HZ`, 10 kHz) it is
+    :data:`MAX_POLE_MAGNITUDE`. It is a bound on what can make sense, not a stability
+    proof: at 100 Hz poles of -1000/s (beyond it) ended ``singular``.
+    """
+    return math.pi * float(control_rate_hz)
+
+
+#: Largest ``|pole|`` of a controller's gains whatever its rate, 1/s (``π × 10⁴ ≈
+#: 31 416``, :func:`max_pole_magnitude` at the fastest rate). It also keeps every gain
+#: finite: the largest, the product of the four position poles, is below ``1e18``
+#: (poles of ``-1e200`` overflowed: an internal ``OverflowError`` in the robust
+#: controller, non-finite gains in the paper's).
+MAX_POLE_MAGNITUDE = max_pole_magnitude()
+
+
+def pole_problem(poles: Iterable[complex], name: str,
+                 control_rate_hz: float = MAX_CONTROL_RATE_HZ) -> str | None:
+    """Why ``poles`` (1/s) cannot be closed-loop poles of a controller at
+    ``control_rate_hz``, or ``None``.
+
+    The one statement of the rule: every pole finite, in the open left half-plane and
+    at most :func:`max_pole_magnitude` in magnitude. :class:`ControllerConfig` (the
+    scenario's ``uas.controller.position_poles``), the scenario checks (with the UAS's
+    ``control_rate_hz``), :func:`~uascollab.control.gains.pole_placement_gains` and
+    :func:`~uascollab.control.robust.gains_from_poles` ask it.
+
+    Examples
+    --------
+    >>> pole_problem([-2.0, -2.5, -3.0, -3.5], "position_poles") is None
+    True
+    >>> pole_problem([-1e200, -2.0], "position_poles")[:40]
+    'position_poles must be at most 3.142e+04'
+    """
+    vals = [complex(p) for p in poles]
+    shown = [p.real if p.imag == 0 else p for p in vals]
+    if not all(cmath.isfinite(p) and p.real < 0 for p in vals):
+        return (f"{name} must be finite and negative, in the open left half-plane (real "
+                f"parts < 0), got {shown}")
+    limit = max_pole_magnitude(control_rate_hz)
+    if max((abs(p) for p in vals), default=0.0) > limit:
+        rate = (f"{control_rate_hz:g} Hz, the fastest control rate accepted"
+                if control_rate_hz == MAX_CONTROL_RATE_HZ
+                else f"the control rate {control_rate_hz:g} Hz")
+        return (f"{name} must be at most {limit:.4g} 1/s in magnitude (pi x {rate}: a "
+                f"controller sampled at f_c realises no pole faster than pi f_c), "
+                f"got {shown}")
+    return None
 
 
 #: Fewest controller ticks per planner step. With one tick a step the flight of a step

@@ -76,8 +76,11 @@ class FeedbackLinearizationController:
         min_thrust_fraction: float = 0.05,
     ) -> None:
         k = pole_placement_gains() if gains is None else np.array(gains, dtype=float)
-        if k.shape != (4, 14) or not np.all(np.isfinite(k)):
-            raise ControlError(f"gains must be a finite (4, 14) matrix, got shape {k.shape}")
+        if k.shape != (4, 14):
+            raise ControlError(f"gains must be a (4, 14) matrix, got shape {k.shape}")
+        if not np.all(np.isfinite(k)):
+            raise ControlError(f"gains must be finite, got {int(np.sum(~np.isfinite(k)))} "
+                               "inf or NaN entries of the (4, 14) matrix")
         if not is_hurwitz(k):
             raise ControlError("gains: A_U - B_U K_U is not Hurwitz")
         if not 0.0 < max_tilt_deg < 90.0:

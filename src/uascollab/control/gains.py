@@ -14,6 +14,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.control.config import pole_problem
 from uascollab.errors import ControlError
 
 FloatArray = NDArray[np.float64]
@@ -75,15 +76,18 @@ def pole_placement_gains(
     Raises
     ------
     ControlError
-        If a pole is not in the open left half-plane or the poles cannot be placed.
+        If a pole is not finite, not in the open left half-plane or faster than
+        :data:`~uascollab.control.config.MAX_POLE_MAGNITUDE`
+        (:func:`~uascollab.control.config.pole_problem`), or the poles cannot be placed.
     """
     pp = np.asarray(position_poles, dtype=complex)
     yp = np.asarray(yaw_poles, dtype=complex)
     if pp.shape != (4,) or yp.shape != (2,):
         raise ControlError(f"need 4 position poles and 2 yaw poles, got {pp.shape} and {yp.shape}")
     for name, poles in (("position_poles", pp), ("yaw_poles", yp)):
-        if not np.all(np.isfinite(poles)) or np.any(poles.real >= 0):
-            raise ControlError(f"{name} must lie in the open left half-plane, got {poles.tolist()}")
+        problem = pole_problem(poles.tolist(), name)
+        if problem is not None:
+            raise ControlError(problem)
     # Each error chain is a chain of integrators (the Brunovsky form of Eq. 39), whose
     # pole-placing gain is the closed form K = [a_n, ..., a_1] of the desired
     # characteristic polynomial s^n + a_1 s^(n-1) + ... + a_n (Ackermann's formula for

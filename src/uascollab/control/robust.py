@@ -172,8 +172,22 @@ def gains_from_poles(
 ) -> RobustGains:
     """Gains with the given four position poles (1/s, negative): outer pair = the two
     slowest, inner pair = the two fastest, observer at the fastest; yaw from
-    :func:`default_gains`; with ``integral`` a third outer pole at half the slowest."""
-    q = sorted(-float(v) for v in position_poles)
+    :func:`default_gains`; with ``integral`` a third outer pole at half the slowest.
+
+    Raises
+    ------
+    ControlError
+        If the poles break :func:`~uascollab.control.config.pole_problem` at
+        ``control_rate_hz`` (poles of ``-1e200`` overflowed here).
+    """
+    from uascollab.control.config import pole_problem
+
+    poles = list(position_poles)
+    problem = (f"need 4 position poles, got {len(poles)}" if len(poles) != 4
+               else pole_problem(poles, "position_poles", control_rate_hz))
+    if problem is not None:
+        raise ControlError(problem)
+    q = sorted(-float(v) for v in poles)
     base = default_gains(p, control_rate_hz, integral=integral)
     o3 = 0.5 * q[0]
     kd, kp, ki = q[0] + q[1], q[0] * q[1], 0.0

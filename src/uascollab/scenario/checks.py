@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from uascollab.control.config import MIN_TICKS_PER_STEP, ticks_every_step
+from uascollab.control.config import MIN_TICKS_PER_STEP, pole_problem, ticks_every_step
 from uascollab.control.registry import controller_vehicles
 from uascollab.errors import HumanMotionError, NoPathError, PetriNetError, UascollabError
 from uascollab.humans.social_force import desired_speed, substep_count
@@ -209,6 +209,14 @@ def _controller_problems(s: Scenario) -> list[Problem]:
                         f"controller {v.controller.name!r} flies only on vehicle model(s) "
                         f"{', '.join(allowed)}, not {v.vehicle.model!r}: set "
                         f"uas.vehicle.model accordingly", v.controller.name))
+        poles = v.controller.position_poles
+        # the config bounds them at the fastest rate (pole_problem); here at this UAS's
+        problem = (None if poles is None else
+                   pole_problem(poles, "position_poles", v.control_rate_hz))
+        if poles is not None and problem is not None:
+            out.append(((*loc, "controller", "position_poles"),
+                        f"{problem}; uas.control_rate_hz is {v.control_rate_hz:g}",
+                        list(poles)))  # fmt: skip
         if v.controller.name != "robust":
             continue
         params = v.vehicle.resolved_params()
