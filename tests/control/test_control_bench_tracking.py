@@ -101,3 +101,41 @@ def test_a_failed_timed_flight_makes_the_bench_exit_1(
     assert tracking.main(_args("--no-table")) == 1
     text = capsys.readouterr().out
     assert "NOT A VALID FIGURE" in text and "rotorpy: off_track" in text
+
+
+def test_dt_and_segments_are_bounded_before_any_flight(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """--dt 1e9 was exit 3 (an internal MemoryError sampling 1.5e12 ticks); --segments 100
+    silently flew the path's 15."""
+    from uascollab.cli import main
+    from uascollab.errors import ControlError
+
+    with pytest.raises(ControlError, match=r"--dt 1e\+09: at most 3600 s .*clock\.dt"):
+        tracking.main(_args("--dt", "5", "1e9", "--no-speed"))
+    with pytest.raises(ControlError, match="--segments 100: the paper path has 15 segments"):
+        tracking.main(_args("--segments", "100", "--no-speed"))
+    with pytest.raises(ControlError, match="has 15 segments"):
+        tracking.benchmark_trajectory(5.0, 16)
+    assert tracking.benchmark_trajectory(5.0, 15).n_segments == 15
+    assert main(["bench", "tracking", "--dt", "1e9", "--no-speed"]) == 2
+    err = capsys.readouterr().err
+    assert "--dt" in err and "internal error" not in err
+
+
+def test_a_flight_too_long_for_memory_is_a_resource_error() -> None:
+    """Every flight loop samples its reference through one function, which checks the
+    ticks' memory first (1e11 ticks were a MemoryError, or a long allocation)."""
+    from uascollab.control.config import ControllerConfig
+    from uascollab.control.flight import fly_builtin, make_law
+    from uascollab.control.tracking import track
+    from uascollab.errors import ResourceError
+    from uascollab.trajectory import MinSnapTrajectory
+    from uascollab.vehicle.config import VehicleConfig
+    from uascollab.vehicle.params import VehicleParams
+
+    traj = MinSnapTrajectory([[0.0, 0.0], [1.0, 0.0]], dt=1e9, z0=1.0)
+    phys = VehicleConfig().resolved_params()
+    with pytest.raises(ResourceError, match="control ticks"):
+        fly_builtin(traj, phys, make_law(ControllerConfig(), phys, 100.0), 100.0)
+    with pytest.raises(ResourceError, match="control ticks"):
+        track(traj, params=VehicleParams.crazyflie())

@@ -75,13 +75,30 @@ CIRCLE_SECONDS = 10.0
 MINSNAP_TAIL_S = 3.0
 
 
-def benchmark_trajectory(dt: float = 5.0, segments: int | None = None) -> MinSnapTrajectory:
-    """The benchmark's trajectory: A* waypoints in metres, Δt per segment, z0 = 1 m."""
+def _paper_path() -> tuple[Grid, list[tuple[int, int]]]:
     grid = Grid(n_x=50, n_y=50, cell_size=1.0)
-    path = astar(grid, START_CELL, GOAL_CELL)
+    return grid, [tuple(c) for c in astar(grid, START_CELL, GOAL_CELL)]
+
+
+def paper_segments() -> int:
+    """Segments of the benchmark's paper path (15: the A* path from (6, 15) to (21, 6))."""
+    return len(_paper_path()[1]) - 1
+
+
+def benchmark_trajectory(dt: float = 5.0, segments: int | None = None) -> MinSnapTrajectory:
+    """The benchmark's trajectory: A* waypoints in metres, Δt per segment, z0 = 1 m.
+
+    Raises
+    ------
+    ControlError
+        If ``segments`` is not between 1 and the path's :func:`paper_segments` (``100``
+        was silently the whole 15-segment path).
+    """
+    grid, path = _paper_path()
     if segments is not None:
-        if segments < 1:
-            raise ControlError(f"segments must be >= 1, got {segments}")
+        if not 1 <= segments <= len(path) - 1:
+            raise ControlError(f"--segments {segments}: the paper path has {len(path) - 1} "
+                               f"segments; give 1 to {len(path) - 1}")
         path = path[: segments + 1]
     return MinSnapTrajectory(grid.to_metres(path), dt=dt, z0=1.0)
 
@@ -417,9 +434,15 @@ def main(args: argparse.Namespace) -> int:
     the table's target (robust at most SE3's error, no failure where SE3 completes)
     fails in some case, as ``bench petri`` exits 1 on a wrong count.
     """
+    from uascollab.config import MAX_CONTROL_RATE_HZ, MAX_DT_S
     from uascollab.control.config import MIN_TICKS_PER_STEP
-    from uascollab.scenario.schema import MAX_CONTROL_RATE_HZ
 
+    too_long = [dt for dt in args.dt if not dt <= MAX_DT_S]
+    if too_long:  # as a scenario's clock.dt (1e9 was an internal MemoryError)
+        raise ControlError(f"--dt {too_long[0]:g}: at most {MAX_DT_S:g} s per segment "
+                           "(as a scenario's clock.dt)")
+    if args.segments is not None:
+        benchmark_trajectory(5.0, args.segments)  # bad --segments: before any flight
     rate = args.control_rate_hz
     if rate > MAX_CONTROL_RATE_HZ or any(rate * dt < MIN_TICKS_PER_STEP for dt in args.dt):
         raise ControlError(

@@ -15,7 +15,6 @@ trajectory).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from math import fsum, isfinite, sqrt
 from typing import Any, Protocol
 
@@ -27,10 +26,10 @@ from uascollab.control import _fast_track
 from uascollab.control._fast_track import gain_arrays
 from uascollab.control._laws import fl_law
 from uascollab.control.config import MIN_TICKS_PER_STEP, ControllerConfig, ticks_every_step
-from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
+from uascollab.control.controller import FeedbackLinearizationController
 from uascollab.control.registry import TrackingController
 from uascollab.control.robust import RobustController
-from uascollab.control.tracking import Status, TrackingResult
+from uascollab.control.tracking import Samples, Status, TrackingResult, sample_reference
 from uascollab.errors import ControlError
 from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
 from uascollab.vehicle._compiled import NO_DRAG, rk4_step
@@ -96,31 +95,8 @@ def make_law(
     return make_controller(cfg.name, phys, control_rate_hz, cfg)
 
 
-@dataclass
-class _Samples:
-    times: FloatArray
-    ref: FlatOutput
-    z_d: FloatArray
-    w_d: FloatArray
-
-
-def _sample(reference: Reference, control_rate_hz: float, t_final: float | None) -> _Samples:
-    if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
-        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
-    t_end = reference.t_end if t_final is None else float(t_final)
-    if not (np.isfinite(t_end) and t_end >= reference.t0):
-        raise ControlError(f"t_final must be finite and >= t0 = {reference.t0}, got {t_final!r}")
-    h = 1.0 / float(control_rate_hz)
-    n_steps = int(np.floor((t_end - reference.t0) / h + 1e-9))
-    times = reference.t0 + h * np.arange(n_steps + 1, dtype=float)
-    ref = reference.evaluate(times)
-    z_d, w_d = reference_vectors(ref)
-    return _Samples(times, ref, np.ascontiguousarray(z_d, dtype=np.float64),
-                    np.ascontiguousarray(w_d, dtype=np.float64))
-
-
 def _result(
-    s: _Samples, xs: ArrayLike, us: ArrayLike, moments: FloatArray | None,
+    s: Samples, xs: ArrayLike, us: ArrayLike, moments: FloatArray | None,
     status: Status, message: str, integrator: str, plant: PhysicalParams,
 ) -> TrackingResult:
     x_hist = np.asarray(xs, dtype=float).reshape(-1, 14)
@@ -186,7 +162,7 @@ def fly_builtin(
     """
     if not divergence_m > 0:
         raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
-    s = _sample(reference, control_rate_hz, t_final)
+    s = sample_reference(reference, control_rate_hz, t_final)
     h = 1.0 / float(control_rate_hz)
     vp = plant.vehicle_params(gravity)
     m, g = vp.mass, vp.gravity
@@ -226,7 +202,7 @@ def fly_builtin(
 
 
 def _python_loop(
-    s: _Samples, x0: FloatArray, law: Law, advance: Callable[[FloatArray, FloatArray, int],
+    s: Samples, x0: FloatArray, law: Law, advance: Callable[[FloatArray, FloatArray, int],
                                                               FloatArray],
     divergence_m: float, message: str,
 ) -> tuple[list[list[float]], list[Sequence[float]], Status, str]:
@@ -443,7 +419,7 @@ def fly_rotorpy_vehicle(
     multirotor = _require("vehicles.multirotor")
     if not divergence_m > 0:
         raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
-    s = _sample(reference, control_rate_hz, t_final)
+    s = sample_reference(reference, control_rate_hz, t_final)
     h = 1.0 / float(control_rate_hz)
     qp = plant.quad_params()
     n_rot = plant.num_rotors
@@ -590,7 +566,7 @@ class SteppedVehicle:
         if not divergence_m > 0:
             raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
         check_compatible(law, self.config.model)
-        s = _sample(reference, control_rate_hz, t_final)
+        s = sample_reference(reference, control_rate_hz, t_final)
         h = 1.0 / float(control_rate_hz)
         law.reset()
         x0 = hover_state(s.ref.pos[0], float(s.ref.yaw[0]), self.params.vehicle_params())

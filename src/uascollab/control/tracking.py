@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from math import fsum, isfinite, sqrt
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,7 +22,7 @@ from uascollab.control import _fast_track
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.kernel import derivative, rk4_step
 from uascollab.errors import ControlError
-from uascollab.trajectory.minsnap import MinSnapTrajectory
+from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
 from uascollab.vehicle.params import VehicleParams
 from uascollab.vehicle.quadcopter import Quadcopter, hover_state
 
@@ -75,6 +75,75 @@ class TrackingResult:
     def error_m(self) -> FloatArray:
         """Position error ``‖r - r_d‖`` per sample, shape (N,), metres."""
         return np.linalg.norm(self.r - self.r_d, axis=-1)
+
+
+#: Bytes one control tick of a flight takes (the reference's flat outputs, ``z_d``,
+#: ``w_d``, wind, state, input and moment histories: about 70 float64, rounded up).
+FLIGHT_BYTES_PER_TICK = 640
+
+
+@dataclass
+class Samples:
+    """A reference sampled at the control ticks (:func:`sample_reference`).
+
+    Attributes
+    ----------
+    times : ndarray, shape (N,)
+        Tick times, s.
+    ref : FlatOutput
+        Flat outputs at ``times``.
+    z_d, w_d : ndarray, shapes (N, 14) and (N, 4)
+        :func:`~uascollab.control.controller.reference_vectors` of ``ref`` (C-ordered).
+    """
+
+    times: FloatArray
+    ref: FlatOutput
+    z_d: FloatArray
+    w_d: FloatArray
+
+
+class _Reference(Protocol):
+    @property
+    def t0(self) -> float: ...
+
+    @property
+    def t_end(self) -> float: ...
+
+    def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...
+
+
+def sample_reference(reference: _Reference, control_rate_hz: float,
+                     t_final: float | None) -> Samples:
+    """The ticks ``t0 + k / control_rate_hz`` up to ``t_final`` (default the reference's
+    end) and the reference there; every flight loop samples its reference so.
+
+    Raises
+    ------
+    ControlError
+        If the rate is not positive and finite or ``t_final`` is not finite and at least
+        ``t0``.
+    ResourceError
+        If the flight's ticks (:data:`FLIGHT_BYTES_PER_TICK` each) would exceed the
+        memory limit (``bench tracking --dt 1e9`` was an internal ``MemoryError``).
+    """
+    from uascollab.resources import check_memory
+
+    if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
+        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
+    t_end = reference.t_end if t_final is None else float(t_final)
+    if not (np.isfinite(t_end) and t_end >= reference.t0):
+        raise ControlError(f"t_final must be finite and >= t0 = {reference.t0}, got {t_final!r}")
+    h = 1.0 / float(control_rate_hz)
+    ticks = np.floor((t_end - reference.t0) / h + 1e-9) + 1.0
+    check_memory(ticks * FLIGHT_BYTES_PER_TICK,
+                 f"a flight of {t_end - reference.t0:.6g} s at {control_rate_hz:g} Hz "
+                 f"({ticks:.6g} control ticks)")
+    n_steps = int(ticks) - 1
+    times = reference.t0 + h * np.arange(n_steps + 1, dtype=float)
+    ref = reference.evaluate(times)
+    z_d, w_d = reference_vectors(ref)
+    return Samples(times, ref, np.ascontiguousarray(z_d, dtype=np.float64),
+                   np.ascontiguousarray(w_d, dtype=np.float64))
 
 
 def track(
@@ -136,22 +205,17 @@ def track(
             params if params is not None else VehicleParams.crazyflie()
         )
     prm = controller.params
-    if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
-        raise ControlError(f"control_rate_hz must be positive, got {control_rate_hz!r}")
     if integrator not in ("rk4", "adaptive"):
         raise ControlError(f"integrator must be 'rk4' or 'adaptive', got {integrator!r}")
     if int(rk4_substeps) != rk4_substeps or rk4_substeps < 1:
         raise ControlError(f"rk4_substeps must be a positive integer, got {rk4_substeps!r}")
     if not divergence_m > 0:
         raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
-    t_end = traj.t_end if t_final is None else float(t_final)
-    if not (np.isfinite(t_end) and t_end >= traj.t0):
-        raise ControlError(f"t_final must be finite and >= t0 = {traj.t0}, got {t_final!r}")
+    samples = sample_reference(traj, control_rate_hz, t_final)
     h = 1.0 / float(control_rate_hz)
-    n_steps = int(np.floor((t_end - traj.t0) / h + 1e-9))
-    times = traj.t0 + h * np.arange(n_steps + 1, dtype=float)
-    ref = traj.evaluate(times)
-    z_d_all, w_d_all = reference_vectors(ref)  # vectorised over all samples
+    times, ref = samples.times, samples.ref
+    n_steps = len(times) - 1
+    z_d_all, w_d_all = samples.z_d, samples.w_d  # vectorised over all samples
 
     if x0 is None:
         x_start = hover_state(ref.pos[0], float(ref.yaw[0]), prm)
