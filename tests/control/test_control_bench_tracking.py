@@ -8,6 +8,7 @@ import json
 import pytest
 
 from uascollab.bench import tracking
+from uascollab.control.tracking import TrackingResult
 
 KEYS = {
     "sim_seconds",
@@ -47,22 +48,45 @@ def test_benchmark_trajectory_is_the_astar_path() -> None:
 def test_bench_reports_a_flight_off_its_path_or_below_the_floor() -> None:
     """The bench said SE3 "ok" at 7.77 m of error on a 6 m path (an audit): its flights
     now get the closed loop's rule, with the floor only in the paper's frame."""
-    from types import SimpleNamespace
-
-    import numpy as np
-
     from uascollab.bench.tracking import _summary
 
-    def flight(z_min: float, err: float) -> SimpleNamespace:
-        r = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, z_min]])
-        return SimpleNamespace(r=r, r_d=r, status="ok", max_error_m=err, rms_error_m=err,
-                               t=np.array([0.0, 1.0]), message="")
-
-    assert _summary(flight(0.5, 0.3), 0.0)["status"] == "ok"  # type: ignore[arg-type]
-    assert _summary(flight(0.5, 7.77), 0.0)["status"] == "off_track"  # type: ignore[arg-type]
-    assert _summary(flight(-0.2, 0.3), 0.0)["status"] == "ground_contact"  # type: ignore[arg-type]
+    assert _summary(_flight(0.5, 0.3), 0.0)["status"] == "ok"
+    assert _summary(_flight(0.5, 7.77), 0.0)["status"] == "off_track"
+    assert _summary(_flight(-0.2, 0.3), 0.0)["status"] == "ground_contact"
     # RotorPy's circle is centred on z = 0 in its own frame: no floor there
-    assert _summary(flight(-0.2, 0.3), 0.0, floor=False)["status"] == "ok"  # type: ignore[arg-type]
+    assert _summary(_flight(-0.2, 0.3), 0.0, floor=False)["status"] == "ok"
+
+
+def _flight(z_min: float, err: float, off_from: int = 1, n: int = 2) -> TrackingResult:
+    """A flight of ``n`` samples 1 s apart, at z = 1 then ``z_min``, ``err`` m off its
+    reference (in x) from sample ``off_from`` on."""
+    import numpy as np
+
+    from uascollab.control.tracking import TrackingResult
+
+    r = np.zeros((n, 3))
+    r[:, 2] = 1.0
+    r[1:, 2] = z_min
+    r_d = r.copy()
+    r_d[off_from:, 0] -= err
+    x = np.zeros((n, 14))
+    x[:, :3] = r
+    return TrackingResult(
+        t=np.arange(n, dtype=float), r=r, r_d=r_d, x=x, u=np.zeros((n, 4)),
+        thrust=np.zeros(n), moments=np.zeros((n, 3)), status="ok", rms_error_m=err,
+        max_error_m=err, message="tracked", integrator="rk4")
+
+
+def test_bench_cell_gives_when_the_flight_went_off_track() -> None:
+    """'(off_track at T s)' printed the flight's end, not when it left its path."""
+    from uascollab.bench.tracking import _cell, _summary
+
+    row = _summary(_flight(0.5, 1.5, off_from=3, n=8), 0.0)  # off from t = 3 s, ends at 7
+    assert row["status"] == "off_track" and row["t_end"] == 7.0
+    assert row["t_status"] == 3.0
+    assert _cell(row).endswith("(off_track at 3.00 s)")
+    low = _summary(_flight(-0.1, 0.2, n=5), 0.0)  # below the floor from the second sample
+    assert _cell(low).endswith("(ground_contact at 1.00 s)")
 
 
 def _args(*argv: str) -> argparse.Namespace:

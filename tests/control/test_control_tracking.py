@@ -165,3 +165,83 @@ def test_both_laws_feed_back_the_wrapped_yaw_error() -> None:
     r_p = RobustController(phys, 100.0).step(x, z_plain, np.zeros(4))
     assert r_a is not None and r_p is not None
     assert r_a[3] < 0.0 and r_a == pytest.approx(r_p, rel=1e-9, abs=1e-12)
+
+
+# ------------------------------------------ a flight that did not fly, or flew badly
+@pytest.mark.parametrize(("dt", "rate"), [(1e-6, 100.0), (1.0, 1e-3), (1.0, 9.99)])
+def test_track_refuses_a_control_period_that_does_not_fit_a_segment(
+        dt: float, rate: float) -> None:
+    """A 1-µs segment at 100 Hz was one sample, "ok" with an error of 0 (and 1e-3 Hz on
+    1-s segments the same): fly_path's rule, at least 10 ticks per segment, now holds."""
+    traj = MinSnapTrajectory([[1.0, 2.0], [2.0, 2.0]], dt=dt, z0=1.0)
+    with pytest.raises(ControlError, match=r"at least 10 .*ticks per trajectory segment"):
+        track(traj, params=PARAMS, control_rate_hz=rate)
+
+
+def test_track_at_ten_ticks_per_segment_flies() -> None:
+    res = track(MinSnapTrajectory([[1.0, 2.0], [2.0, 2.0]], dt=1.0, z0=1.0), params=PARAMS,
+                control_rate_hz=10.0)
+    assert len(res.t) == 11  # flown (whether it keeps up at 10 Hz is its status)
+
+
+def test_track_status_is_the_closed_loop_rule_below_the_floor() -> None:
+    """A plant 20 % heavier than the controller's model sank from z = 1 m to -0.67 m
+    (error 1.7 m) and track said "ok"; the closed loop's rule says ground_contact from
+    the first sample below the floor."""
+    from dataclasses import replace
+
+    from uascollab.sim.outcome import flight_status
+
+    traj = MinSnapTrajectory(WP, dt=5.0, z0=1.0)
+    res = track(traj, params=PARAMS, plant=replace(PARAMS, mass=0.036))
+    z = res.r[:, 2]
+    assert z.min() < -0.6 and res.max_error_m > 1.5  # the audit's flight, flown to the end
+    assert res.t[-1] == pytest.approx(traj.t_end)
+    assert res.status == "ground_contact" == flight_status("ok", z.min(), res.max_error_m, 1.0)
+    first = int(np.flatnonzero(z < 0.0)[0])
+    assert res.status_time_s == res.t[first] and "below the floor" in res.message
+
+
+def test_track_status_off_track_uses_the_cell_given() -> None:
+    """An initial offset of 1.5 m (above the floor) is more than the default 1-m cell
+    (off_track from t = 0) and less than a 2-m cell (ok)."""
+    traj = MinSnapTrajectory(WP[:2], dt=2.0, z0=1.0)
+    x0 = hover_state(traj.evaluate(0.0).pos + np.array([1.5, 0.0, 0.0]), params=PARAMS)
+    res = track(traj, params=PARAMS, x0=x0)
+    assert res.max_error_m == pytest.approx(1.5)
+    assert res.status == "off_track" and res.status_time_s == 0.0
+    assert track(traj, params=PARAMS, x0=x0, cell_size_m=2.0).status == "ok"
+    with pytest.raises(ControlError, match="cell_size_m"):
+        track(traj, params=PARAMS, cell_size_m=0.0)
+
+
+@pytest.mark.parametrize("z0", [-3.0, 0.0])
+def test_fly_path_refuses_an_altitude_at_or_below_the_floor(z0: float) -> None:
+    """fly_path(wp, 5, -3) flew 3 m underground and said "ok"; the scenario refuses
+    uas.z0 <= 0."""
+    from uascollab.control import fly_path
+
+    with pytest.raises(ControlError, match="z0 must be above the floor"):
+        fly_path(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), 5.0, z0, None, None, 100.0)
+
+
+def test_fly_path_status_is_the_closed_loop_rule() -> None:
+    """A 4.5-kg Hummingbird (thrust to weight 1.14) flown by ``robust`` ends 1.2 m off its
+    path: fly_path's status is what the closed loop reports for it (flight_status of the
+    controller's flight), no longer "ok"."""
+    from uascollab.control import fly_path, fly_reference
+    from uascollab.control.config import ControllerConfig
+    from uascollab.sim.outcome import flight_status
+    from uascollab.vehicle.config import VehicleConfig
+
+    vc = VehicleConfig.model_validate({"model": "builtin", "aero": True,
+                                       "params": {"base": "hummingbird", "mass": 4.5}})
+    wp = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [2.0, 1.0], [2.0, 2.0]])
+    res = fly_path(wp, 1.0, 0.3, vc, ControllerConfig(name="robust"), 100.0)
+    raw = fly_reference(MinSnapTrajectory(wp, dt=1.0, z0=0.3), vc, "robust", 100.0)
+    assert raw.status == "ok" and raw.max_error_m > 1.0  # the controller's own view
+    want = flight_status(raw.status, float(raw.r[:, 2].min()), raw.max_error_m, 1.0)
+    assert want == "off_track" and res.status == want
+    assert fly_path(wp, 1.0, 0.3, vc, ControllerConfig(name="robust"), 100.0,
+                    cell_size_m=2.0).status == "ok"
+    np.testing.assert_array_equal(res.r, raw.r)

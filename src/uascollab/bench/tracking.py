@@ -46,7 +46,7 @@ from uascollab.control.flight import (
     make_law,
 )
 from uascollab.control.rotorpy_adapter import fly_rotorpy, require_rotorpy
-from uascollab.control.tracking import TrackingResult, track
+from uascollab.control.tracking import TrackingResult, track, with_flight_status
 from uascollab.errors import ControlError, short_text
 from uascollab.trajectory.minsnap import MinSnapTrajectory
 from uascollab.vehicle.aero import wind_function
@@ -201,17 +201,16 @@ BENCH_CELL_M = 1.0
 
 
 def _summary(res: TrackingResult, wall: float, *, floor: bool = True) -> dict[str, Any]:
-    from uascollab.sim.outcome import flight_status
-
     # The floor z = 0 exists in the paper's frame (its path flies at z0 = 1 m); RotorPy's
     # circle and minimum-snap references live in RotorPy's frame, which has none (the
     # circle is centred on z = 0).
-    min_z = float(np.min(res.r[:, 2])) if floor and len(res.r) else math.inf
-    status = flight_status(str(res.status), min_z, float(res.max_error_m), BENCH_CELL_M)
+    res = with_flight_status(res, BENCH_CELL_M, floor=floor)
+    t_end = float(res.t[-1]) if len(res.t) else 0.0
     return {
-        "max_m": res.max_error_m, "rms_m": res.rms_error_m, "status": status,
-        "t_end": float(res.t[-1]) if len(res.t) else 0.0, "wall_s": wall,
-        "message": res.message,
+        "max_m": res.max_error_m, "rms_m": res.rms_error_m, "status": res.status,
+        "t_end": t_end, "wall_s": wall, "message": res.message,
+        # when the status took effect: the first sample off track or below the floor
+        "t_status": res.status_time_s if res.status_time_s is not None else t_end,
     }  # fmt: skip
 
 
@@ -386,8 +385,8 @@ def _cell(r: dict[str, Any]) -> str:
     if r["status"] == "refused":
         return f"refused ({short_text(str(r['message']), 60)})"
     s = f"{r['max_m']:.4f} / {r['rms_m']:.4f}"
-    if r["status"] != "ok":
-        s += f" ({r['status']} at {r['t_end']:.2f} s)"
+    if r["status"] != "ok":  # off_track / ground_contact: from when; else: stopped at
+        s += f" ({r['status']} at {r.get('t_status', r['t_end']):.2f} s)"
     return s
 
 

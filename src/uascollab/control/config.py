@@ -175,8 +175,26 @@ def ticks_every_step(control_rate_hz: float, dt: float) -> bool:
     :data:`MIN_TICKS_PER_STEP` times per planner step.
 
     The one statement of the rule ``control_rate_hz * dt >= MIN_TICKS_PER_STEP`` (both
-    finite). The scenario checks (:mod:`uascollab.scenario.checks`) and
-    :func:`uascollab.control.flight.fly_path` both ask it.
+    finite). The scenario checks (:mod:`uascollab.scenario.checks`) ask it, and
+    :func:`require_ticks_every_step` for the flights.
     """
     return (math.isfinite(control_rate_hz) and math.isfinite(dt)
             and control_rate_hz * dt >= MIN_TICKS_PER_STEP)
+
+
+def require_ticks_every_step(control_rate_hz: float, dt: float,
+                             step: str = "planner step") -> None:
+    """Raise :class:`~uascollab.errors.ControlError` unless :func:`ticks_every_step`.
+
+    :func:`~uascollab.control.flight.fly_path` (``step`` = a planner step) and
+    :func:`~uascollab.control.tracking.track` (a trajectory segment) call it: with fewer
+    ticks a segment is one or a few control updates, and the flight says nothing (a
+    segment of 1 µs at 100 Hz was one sample, "ok" with an error of 0).
+    """
+    from uascollab.errors import ControlError
+
+    if not ticks_every_step(control_rate_hz, dt):
+        raise ControlError(
+            f"control_rate_hz * dt must be at least {MIN_TICKS_PER_STEP} (controller ticks "
+            f"per {step}), got {control_rate_hz!r} Hz * {dt!r} s"
+        )

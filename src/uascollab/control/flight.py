@@ -25,11 +25,17 @@ from scipy.spatial.transform import Rotation
 from uascollab.control import _fast_track
 from uascollab.control._fast_track import gain_arrays
 from uascollab.control._laws import fl_law
-from uascollab.control.config import MIN_TICKS_PER_STEP, ControllerConfig, ticks_every_step
+from uascollab.control.config import ControllerConfig, require_ticks_every_step
 from uascollab.control.controller import FeedbackLinearizationController
 from uascollab.control.registry import TrackingController
 from uascollab.control.robust import RobustController
-from uascollab.control.tracking import Samples, Status, TrackingResult, sample_reference
+from uascollab.control.tracking import (
+    Samples,
+    Status,
+    TrackingResult,
+    sample_reference,
+    with_flight_status,
+)
 from uascollab.errors import ControlError
 from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
 from uascollab.vehicle._compiled import NO_DRAG, rk4_step
@@ -653,6 +659,8 @@ def fly_path(
     vehicle: VehicleConfig | None = None,
     controller: ControllerConfig | None = None,
     control_rate_hz: float = 100.0,
+    *,
+    cell_size_m: float = 1.0,
 ) -> TrackingResult:
     """Fly the minimum-snap trajectory through ``waypoints_m`` (the closed loop's call).
 
@@ -669,26 +677,30 @@ def fly_path(
     controller : ControllerConfig, optional
         Default ``paper``.
     control_rate_hz : float, default 100.0
-        At least ``1 / dt`` (one controller tick per segment).
+        At least ``MIN_TICKS_PER_STEP / dt`` (10 controller ticks per segment).
+    cell_size_m : float, default 1.0
+        The grid's cell: a flight farther than this from its reference is ``off_track``
+        (:func:`~uascollab.control.tracking.with_flight_status`).
 
     Returns
     -------
     TrackingResult
-        Same fields as :func:`~uascollab.control.track`.
+        Same fields as :func:`~uascollab.control.track`; its ``status`` is the closed
+        loop's (``"ground_contact"`` below the floor ``z = 0``, ``"off_track"`` more than
+        a cell off, else the controller's).
 
     Raises
     ------
     ControlError
-        If ``control_rate_hz * dt < MIN_TICKS_PER_STEP`` (10) or either is not finite.
+        If ``control_rate_hz * dt < MIN_TICKS_PER_STEP`` (10) or either is not finite,
+        or if ``z0`` is not positive (as the scenario's ``uas.z0``: the floor is at 0).
     """
-    if not ticks_every_step(control_rate_hz, dt):
-        # Else a segment is one or a few control updates, and the flight says nothing.
-        raise ControlError(
-            f"control_rate_hz * dt must be at least {MIN_TICKS_PER_STEP} (controller ticks "
-            f"per planner step), got {control_rate_hz!r} Hz * {dt!r} s"
-        )
+    require_ticks_every_step(control_rate_hz, dt)
+    if z0 is not None and not z0 > 0:  # the scenario's uas.z0 (gt=0)
+        raise ControlError(f"z0 must be above the floor z = 0 m, got {z0!r}")
     traj = MinSnapTrajectory(np.asarray(waypoints_m, dtype=float), dt=dt, z0=z0)
-    return fly_reference(
+    res = fly_reference(
         traj, vehicle if vehicle is not None else VehicleConfig(),
         controller if controller is not None else ControllerConfig(), control_rate_hz,
     )
+    return with_flight_status(res, cell_size_m)

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.control import _fast_track
+from uascollab.control.config import require_ticks_every_step
 from uascollab.control.controller import FeedbackLinearizationController, reference_vectors
 from uascollab.control.kernel import derivative, rk4_step
 from uascollab.errors import ControlError
@@ -27,7 +28,7 @@ from uascollab.vehicle.params import VehicleParams
 from uascollab.vehicle.quadcopter import Quadcopter, hover_state
 
 FloatArray = NDArray[np.float64]
-Status = Literal["ok", "diverged", "singular"]
+Status = Literal["ok", "diverged", "singular", "ground_contact", "off_track"]
 Integrator = Literal["rk4", "adaptive"]
 
 
@@ -49,13 +50,22 @@ class TrackingResult:
         Thrust ``f``, newtons.
     moments : ndarray, shape (N, 3)
         Body moments ``M_q`` of Eq. 32, N m.
-    status : {"ok", "diverged", "singular"}
+    status : {"ok", "diverged", "singular", "ground_contact", "off_track"}
+        The controller's (``diverged``, ``singular``) or, for a flight that ran to its
+        end, the closed loop's rule (:func:`with_flight_status`): ``ground_contact``
+        below the floor ``z = 0``, ``off_track`` more than one cell from the reference.
+        :func:`track` and :func:`~uascollab.control.flight.fly_path` apply it; the
+        lower-level loops (``fly_builtin``, ``fly_reference``) report the controller's.
     rms_error_m, max_error_m : float
         RMS and maximum of ``‖r - r_d‖`` over the samples, metres.
     message : str
         Human-readable outcome.
     integrator : str
         ``"rk4"`` or ``"adaptive"``.
+    status_time_s : float or None
+        When the status took effect, s: the first sample below the floor or beyond a
+        cell (``ground_contact``, ``off_track``), the last flown sample (``singular``,
+        ``diverged``); ``None`` for ``ok`` or before the rule was applied.
     """
 
     t: FloatArray
@@ -70,11 +80,80 @@ class TrackingResult:
     max_error_m: float
     message: str
     integrator: str
+    status_time_s: float | None = None
 
     @property
     def error_m(self) -> FloatArray:
         """Position error ``‖r - r_d‖`` per sample, shape (N,), metres."""
         return np.linalg.norm(self.r - self.r_d, axis=-1)
+
+
+def with_flight_status(res: TrackingResult, cell_size_m: float, *,
+                       floor: bool = True) -> TrackingResult:
+    """``res`` with the closed loop's flight rule applied to its status.
+
+    The rule is :func:`uascollab.sim.outcome.flight_status` (a flight that ran to its end
+    but went below the floor ``z = 0`` is ``ground_contact``, one more than
+    ``cell_size_m`` from its reference ``off_track``); :func:`track`,
+    :func:`~uascollab.control.flight.fly_path` (hence the closed loop and the fleet's
+    flights) and ``uascollab bench tracking`` get their status here. Idempotent.
+
+    Parameters
+    ----------
+    res : TrackingResult
+    cell_size_m : float
+        The grid's cell, metres (positive).
+    floor : bool, default True
+        Whether ``z = 0`` is a floor (not in RotorPy's frame, where the circle is
+        centred on ``z = 0``).
+
+    Returns
+    -------
+    TrackingResult
+        The same histories; ``status``, ``message`` and ``status_time_s`` (the first
+        sample at which the new status applied) updated.
+
+    Raises
+    ------
+    ControlError
+        If ``cell_size_m`` is not positive and finite.
+    """
+    from dataclasses import replace
+
+    from uascollab.sim.outcome import flight_status
+
+    if not (isfinite(cell_size_m) and cell_size_m > 0):
+        raise ControlError(f"cell_size_m must be positive and finite, got {cell_size_m!r}")
+    n = len(res.t)
+    z = res.r[:, 2] if floor else np.full(n, np.inf)
+    err = res.error_m
+    status = flight_status(str(res.status), float(np.min(z)) if n else np.inf,
+                           float(res.max_error_m), cell_size_m)
+    if status == "ok":
+        return res
+    if status not in ("ground_contact", "off_track"):  # the controller's stop
+        t_status = res.status_time_s if res.status_time_s is not None else (
+            float(res.t[-1]) if n else None)
+        return replace(res, status_time_s=t_status)
+    if res.status == status:  # applied before
+        return res
+    # the first sample whose prefix already has this status (monotone: bisection)
+    z_run, e_run = np.minimum.accumulate(z), np.maximum.accumulate(err)
+    lo, hi = 0, n - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if flight_status("ok", float(z_run[mid]), float(e_run[mid]), cell_size_m) == status:
+            hi = mid
+        else:
+            lo = mid + 1
+    t_first = float(res.t[lo])
+    failed: Status = "ground_contact" if status == "ground_contact" else "off_track"
+    why = (f"below the floor z = 0 from t = {t_first:.3f} s (lowest z = "
+           f"{float(np.min(z)):.3f} m)" if status == "ground_contact" else
+           f"more than one cell ({cell_size_m:g} m) from the reference from t = "
+           f"{t_first:.3f} s (max error {float(res.max_error_m):.3f} m)")
+    return replace(res, status=failed, message=f"{res.message}; {status}: {why}",
+                   status_time_s=t_first)
 
 
 #: Bytes one control tick of a flight takes (the reference's flat outputs, ``z_d``,
@@ -159,6 +238,7 @@ def track(
     t_final: float | None = None,
     plant: VehicleParams | None = None,
     compiled: bool = True,
+    cell_size_m: float = 1.0,
 ) -> TrackingResult:
     """Fly ``traj`` with the feedback-linearization controller on the 14-state model.
 
@@ -190,6 +270,10 @@ def track(
         With ``integrator="rk4"``, one substep and the plain feedback-linearization
         controller, fly in the compiled kernel of :mod:`uascollab.control._fast_track`
         (same formulas, ~1 µs per tick); ``False`` keeps the Python loop.
+    cell_size_m : float, default 1.0
+        A flight more than this from its reference is ``off_track``, one below the floor
+        ``z = 0`` ``ground_contact`` (:func:`with_flight_status`, the closed loop's
+        rule; 1 m is the paper grid's cell).
 
     Returns
     -------
@@ -198,7 +282,10 @@ def track(
     Raises
     ------
     ControlError
-        On invalid arguments, or if the initial state is already singular.
+        On invalid arguments (among them a control period giving fewer than
+        :data:`~uascollab.control.config.MIN_TICKS_PER_STEP` ticks per segment, the rule
+        of :func:`~uascollab.control.flight.fly_path`), or if the initial state is
+        already singular.
     """
     if controller is None:
         controller = FeedbackLinearizationController(
@@ -211,6 +298,9 @@ def track(
         raise ControlError(f"rk4_substeps must be a positive integer, got {rk4_substeps!r}")
     if not divergence_m > 0:
         raise ControlError(f"divergence_m must be positive, got {divergence_m!r}")
+    if not (isfinite(cell_size_m) and cell_size_m > 0):
+        raise ControlError(f"cell_size_m must be positive and finite, got {cell_size_m!r}")
+    require_ticks_every_step(control_rate_hz, traj.dt, "trajectory segment")
     samples = sample_reference(traj, control_rate_hz, t_final)
     h = 1.0 / float(control_rate_hz)
     times, ref = samples.times, samples.ref
@@ -292,7 +382,7 @@ def track(
     r_d = ref.pos[:n]
     err_all = np.linalg.norm(r - r_d, axis=-1)
     model = Quadcopter(plant_prm)
-    return TrackingResult(
+    return with_flight_status(TrackingResult(
         t=times[:n],
         r=r,
         r_d=r_d,
@@ -305,7 +395,7 @@ def track(
         max_error_m=float(np.max(err_all)),
         message=message,
         integrator=integrator,
-    )
+    ), cell_size_m)
 
 
 def _advance(xa: FloatArray, ua: FloatArray, n: int, h: float, m: float, g: float

@@ -15,7 +15,6 @@ from uascollab.planning.fleet import FleetPlanner, UASSpec
 from uascollab.planning.planner import PlannerParams
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_result import UASTrack
-from uascollab.sim.outcome import flight_status
 
 
 def warm_up(params: PlannerParams) -> None:
@@ -39,12 +38,12 @@ def fly_uas(sc: Scenario, grid: Any, name: str, cells: NDArray[np.int64],
     way = cells[idx[0]: idx[-1] + 1]
     # The same flight as the single UAS's (ClosedLoop.result): this vehicle's model,
     # parameters, wind and controller (uas[i].vehicle, uas[i].controller).
-    res = fly_path(grid.to_metres(way), dt, v.z0, v.vehicle, v.controller, v.control_rate_hz)
+    # Its status carries the flight rule (sim.outcome.flight_status, applied by fly_path).
+    res = fly_path(grid.to_metres(way), dt, v.z0, v.vehicle, v.controller, v.control_rate_hz,
+                   cell_size_m=grid.cell_size)
     t_off = float(idx[0]) * dt
-    status = flight_status(str(res.status), float(np.min(res.r[:, 2])) if len(res.r)
-                           else float(v.z0), float(res.max_error_m), grid.cell_size)
     return UASTrack(name, np.asarray(res.t) + t_off, np.asarray(res.r), np.asarray(res.r_d),
-                    float(res.rms_error_m), float(res.max_error_m), status)
+                    float(res.rms_error_m), float(res.max_error_m), str(res.status))
 
 
 def continuous_distances(

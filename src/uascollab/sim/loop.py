@@ -51,7 +51,7 @@ from uascollab.sim.monitor import (
     segment_separation_m,
     step_safety,
 )
-from uascollab.sim.outcome import FLIGHT_FAILURES, StallDetector, flight_status, run_status
+from uascollab.sim.outcome import FLIGHT_FAILURES, StallDetector, run_status
 from uascollab.sim.result import HumanLeg, SimResult
 
 __all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256", "simulate"]
@@ -347,14 +347,13 @@ class ClosedLoop:
             t0 = time.perf_counter()
             res = fly_path(grid.to_metres(uas_cells), dt, scenario.uas.z0,
                            scenario.uas.vehicle, scenario.uas.controller,
-                           scenario.uas.control_rate_hz)
+                           scenario.uas.control_rate_hz, cell_size_m=grid.cell_size)
             t_track = (time.perf_counter() - t0) * 1e3
+            # the status carries the flight rule (sim.outcome.flight_status, applied once
+            # by control.tracking.with_flight_status)
             tracking = {"tracking_rms_m": float(res.rms_error_m),
                         "tracking_max_m": float(res.max_error_m),
-                        "tracking_status": flight_status(
-                            str(res.status), float(np.min(res.r[:, 2])) if len(res.r)
-                            else float(scenario.uas.z0), float(res.max_error_m),
-                            grid.cell_size)}
+                        "tracking_status": str(res.status)}
             step_t = np.arange(len(uas_cells), dtype=np.float64) * float(dt)
             sep_c = continuous_separation_m(
                 res.t, res.r[:, :2], step_t,
