@@ -73,3 +73,21 @@ def test_time_outside_segment_raises(bad: float) -> None:
 def test_nonpositive_dt_raises() -> None:
     with pytest.raises(TrajectoryError, match="dt"):
         beta_closed_form(0.0, 0.0)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 0.01, 0.1, 2e6])
+def test_pontryagin_refuses_durations_it_cannot_solve(dt: float) -> None:
+    """dt = 1e-3 raised a raw LinAlgError (Phi_12 of Eq. A10 is singular in floating
+    point), and dt = 3e-3 returned values 1e17 off without a word."""
+    with pytest.raises(TrajectoryError, match=r"from 0\.2 to 1e\+06 s"):
+        beta_pontryagin(np.linspace(0.0, dt, 5), dt)
+    beta_closed_form(np.linspace(0.0, dt, 5), dt)  # the closed form has no such limit
+
+
+@pytest.mark.parametrize("dt", [0.2, 1.0e6])
+def test_pontryagin_agrees_with_the_closed_form_across_its_range(dt: float) -> None:
+    t = np.linspace(0.0, dt, 41)
+    got, want = beta_pontryagin(t, dt), beta_closed_form(t, dt)
+    for order in range(5):
+        scale = np.max(np.abs(want[:, order]))
+        np.testing.assert_allclose(got[:, order], want[:, order], rtol=0, atol=1e-8 * scale)

@@ -30,6 +30,13 @@ BETA_COEFFS.setflags(write=False)
 
 _TIME_SLACK = 1e-12  # relative tolerance on t ∈ [0, Δt]
 
+#: Segment durations :func:`beta_pontryagin` accepts, s. ``Φ₁₂(Δt)`` of Eq. A10 grows as
+#: ``Δt⁷``: below 0.2 s its condition number passes 1e9 and the co-state loses the
+#: digits (relative error 5e-8 at 0.15 s, 1e-6 at 0.1 s, 0.12 at 0.02 s, 1e17 at 3 ms,
+#: a singular matrix at 1 ms); from 0.2 s to 1e6 s it agrees with the closed form to
+#: 1e-8 relative (measured). :func:`beta_closed_form` has no such limit.
+PONTRYAGIN_DT_RANGE_S: tuple[float, float] = (0.2, 1.0e6)
+
 
 def _check(t: ArrayLike, dt: float) -> NDArray[np.float64]:
     if not (np.isfinite(dt) and dt > 0):
@@ -120,9 +127,16 @@ def beta_pontryagin(t: ArrayLike, dt: float) -> NDArray[np.float64]:
     Raises
     ------
     TrajectoryError
-        If ``dt <= 0`` or ``t`` lies outside ``[0, dt]``.
+        If ``dt <= 0``, ``dt`` is outside :data:`PONTRYAGIN_DT_RANGE_S` (where the
+        solve of Eq. A10 is accurate; ``1e-3`` raised a raw ``LinAlgError``), or ``t``
+        lies outside ``[0, dt]``.
     """
     tt = _check(t, dt)
+    lo, hi = PONTRYAGIN_DT_RANGE_S
+    if not lo <= dt <= hi:
+        raise TrajectoryError(
+            f"beta_pontryagin needs a segment duration dt from {lo:g} to {hi:g} s (Eq. A10's "
+            f"Phi_12 is ill-conditioned below), got {dt!r}; beta_closed_form takes any dt > 0")
     a_sys = hamiltonian_matrix()
     phi_end = scipy.linalg.expm(a_sys * dt)
     x0 = np.zeros(4)
