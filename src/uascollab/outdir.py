@@ -2,7 +2,9 @@
 
 Work is written into a hidden temporary sibling folder, which replaces the target only
 when everything succeeded; on any error, on Ctrl-C (SIGINT) and on SIGTERM the
-temporary folder is removed and an existing target is left as it was.
+temporary folder is removed and an existing target is left as it was. Every output
+folder gets the file :data:`OUTPUT_MARKER`, and ``--force`` replaces only a folder that
+holds it: a folder of the user's own is never deleted.
 
 Some folders are never used as an output folder, whatever ``--force`` says, because
 replacing them would delete what the user is working in (:func:`unsafe_output_reason`):
@@ -335,7 +337,33 @@ def replace_blocker(out: PathLike) -> str | None:
     return None
 
 
-def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] = ()) -> None:
+#: The file every output folder gets (:func:`atomic_output_dir`): ``--force`` replaces
+#: only a folder that holds it, so a folder of the user's own is never deleted (an
+#: audit: ``run --out notes/ --force`` deleted a user's notes and sub-folders).
+OUTPUT_MARKER = ".uascollab-output"
+
+
+def _marker_text() -> str:
+    from uascollab import __version__
+
+    return (f"This folder was written by uascollab {__version__}. A command given it as "
+            "its output folder with --force replaces it whole; without this file it is "
+            "never replaced.\n")
+
+
+def is_output_dir(p: PathLike) -> bool:
+    """``p`` is a folder a uascollab command wrote (it holds :data:`OUTPUT_MARKER`)."""
+    return (Path(p) / OUTPUT_MARKER).is_file()
+
+
+def _not_ours(out: PathLike) -> str:
+    return (f"{out}: folder exists and was not written by uascollab (it has no "
+            f"{OUTPUT_MARKER} file): --force replaces only uascollab's own output "
+            "folders; choose a new folder, or empty this one yourself")
+
+
+def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] = (),
+                     late: bool = False) -> None:
     """Raise :class:`OutputDirError` if ``out`` cannot be (re)written.
 
     Parameters
@@ -343,22 +371,30 @@ def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] =
     out : path
         The output folder.
     force : bool
-        Whether a non-empty folder may be replaced.
+        Whether a non-empty folder may be replaced: only one a uascollab command wrote
+        (:func:`is_output_dir`).
     inputs : iterable of path
         The command's input files: a folder holding one is refused.
+    late : bool, default False
+        Whether a non-empty folder is decided later (:func:`atomic_output_dir`).
 
     Raises
     ------
     OutputDirError
         If ``out`` is a symbolic link, unsafe (:func:`unsafe_output_reason`, whatever
-        ``force`` says), a file, non-empty without ``force``, cannot be written, or
-        is an existing folder that cannot be replaced (:func:`replace_blocker`).
+        ``force`` says), a file, non-empty without ``force`` or not written by
+        uascollab, cannot be written, or is an existing folder that cannot be replaced
+        (:func:`replace_blocker`).
     """
     refuse_symlink(out)
     check_output_location(out, inputs=inputs)
     p = Path(out)
-    if p.is_dir() and any(p.iterdir()) and not force:
-        raise OutputDirError(f"{out}: folder exists and is not empty (use --force to replace it)")
+    if p.is_dir() and any(p.iterdir()):
+        if force and not is_output_dir(p):
+            raise OutputDirError(_not_ours(out))
+        if not force and not late:
+            raise OutputDirError(
+                f"{out}: folder exists and is not empty (use --force to replace it)")
     blocker = replace_blocker(p)
     if blocker is not None:
         raise OutputDirError(f"--out {out}: the existing folder cannot be replaced: "
@@ -393,7 +429,7 @@ def atomic_output_dir(
         As :func:`check_output_dir`.
     """
     inputs = list(inputs)
-    check_output_dir(out, force or late, inputs=inputs)  # late: non-empty is decided below
+    check_output_dir(out, force, inputs=inputs, late=late)  # late: non-empty decided below
     target = _resolved(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     with sigterm_raises():
@@ -404,6 +440,7 @@ def atomic_output_dir(
             umask = os.umask(0)
             os.umask(umask)
             tmp.chmod(0o777 & ~umask)
+            (tmp / OUTPUT_MARKER).write_text(_marker_text(), encoding="utf-8")
             changed = _changed_meanwhile(target, force)
             if changed is not None:
                 kept = _keep_aside(tmp, target)
@@ -430,8 +467,13 @@ def _changed_meanwhile(target: Path, force: bool) -> str | None:
     audit: a folder a user filled during a run without ``--force`` was deleted)."""
     if target.is_symlink() or (target.exists() and not target.is_dir()):
         return "something that is not a folder appeared at that path"
-    if not force and target.is_dir() and any(target.iterdir()):
-        return "the folder was filled by something else (without --force it is not replaced)"
+    if target.is_dir() and any(target.iterdir()):
+        if not force:
+            return ("the folder was filled by something else (without --force it is not "
+                    "replaced)")
+        if not is_output_dir(target):
+            return (f"the folder was filled by something else (it has no {OUTPUT_MARKER}: "
+                    "--force replaces only uascollab's own output folders)")
     return None
 
 

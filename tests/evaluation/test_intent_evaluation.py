@@ -170,7 +170,7 @@ def test_write_evaluation_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     names = {p.name for p in out.iterdir()}
     assert names == {
         "intentions.csv", "intentions.parquet", "summary.csv", "goals.csv", "reliability.csv",
-        "intent_eval.png", "meta.json",
+        "intent_eval.png", "meta.json", ".uascollab-output",
     }  # fmt: skip
     schema = pq.read_schema(out / "intentions.parquet")
     assert schema.field("label_margin_m").metadata == {b"unit": b"m"}

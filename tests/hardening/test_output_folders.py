@@ -11,6 +11,7 @@ from hardening_helpers import cli, snapshot, tiny_doc, write_yaml
 
 from uascollab.errors import OutputDirError
 from uascollab.outdir import (
+    OUTPUT_MARKER,
     Terminated,
     atomic_output_dir,
     check_output_dir,
@@ -101,7 +102,9 @@ def test_unwritable_out_refused_before_any_computation(
 
 def test_force_replaces_only_the_output_folder(workdir: Path) -> None:
     out = workdir / "results"
-    out.mkdir()
+    code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "results"])
+    assert code == 0, err
+    assert (out / OUTPUT_MARKER).is_file()
     (out / "old.txt").write_text("old")
     before = snapshot(workdir, exclude=out)
     code, _, err = cli(["run", "tiny.yaml", "--no-plots", "--quiet", "--out", "results",
@@ -111,6 +114,22 @@ def test_force_replaces_only_the_output_folder(workdir: Path) -> None:
     assert "metrics.json" in names and "old.txt" not in names  # replaced, not merged
     assert snapshot(workdir, exclude=out) == before
     assert not [p for p in workdir.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+
+
+def test_force_never_replaces_a_folder_uascollab_did_not_write(workdir: Path) -> None:
+    """``run --out notes --force`` deleted a user's folder (its files and sub-folders):
+    only folders with the output marker are replaced."""
+    out = workdir / "notes"
+    (out / "keep").mkdir(parents=True)
+    (out / "notes.txt").write_text("important")
+    (out / "keep" / "a.txt").write_text("x")
+    before = snapshot(workdir)
+    for argv in (["run", "tiny.yaml", "--no-plots", "--quiet"],
+                 ["compare", "tiny.yaml", "--seeds", "1", "--planners", "astar"]):
+        code, _, err = cli([*argv, "--out", "notes", "--force"])
+        assert code == 2, err
+        assert "was not written by uascollab" in err and OUTPUT_MARKER in err
+        assert snapshot(workdir) == before
 
 
 def test_non_empty_folder_kept_without_force(workdir: Path) -> None:
@@ -202,6 +221,7 @@ def test_an_immutable_out_is_refused_before_the_work(
     out = workdir / "locked"
     out.mkdir()
     (out / "old.txt").write_text("old")
+    (out / OUTPUT_MARKER).write_text("an earlier output")
     if not _chattr(flag, out):
         pytest.skip("chattr is not permitted here")
     try:
@@ -260,6 +280,7 @@ def test_a_folder_filled_during_the_run_is_not_replaced_without_force(
     if force:
         out.mkdir()
         (out / "old.txt").write_text("old")
+        (out / OUTPUT_MARKER).write_text("an earlier output")
     import contextlib
 
     with pytest.raises(OutputDirError) if not force else contextlib.nullcontext():
@@ -268,7 +289,7 @@ def test_a_folder_filled_during_the_run_is_not_replaced_without_force(
             out.mkdir(exist_ok=True)
             (out / "notes.txt").write_text("user notes")  # meanwhile
     if force:  # asked for: replaced
-        assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+        assert sorted(p.name for p in out.iterdir()) == [OUTPUT_MARKER, "metrics.json"]
     else:
         assert (out / "notes.txt").read_text() == "user notes"
         kept = workdir / "race-2"
