@@ -72,12 +72,19 @@ def test_info_follows_safety_gymnasium(supervised: bool) -> None:
     cs = env.scenario.grid.cell_size
     seen_cost = 0
     for _ in range(60):
+        prev = obs
         obs, _, terminated, truncated, info = env.step(_towards_nearest_human(obs))
-        # each value against the observation, computed here
+        # each value against the observations, computed here: the least distance over
+        # 2001 samples of the straight moves from the previous cells (the step's end
+        # included)
         d = obs["humans"] - obs["uas"]
-        assert info["min_separation_m"] == pytest.approx(np.hypot(*d.T).min() * cs)
+        s = np.linspace(0.0, 1.0, 2001)[:, None, None]
+        u = prev["uas"] + s[:, 0] * (obs["uas"] - prev["uas"])
+        h = prev["humans"] + s * (obs["humans"] - prev["humans"])
+        least = np.hypot(*(h - u[:, None, :]).transpose(2, 0, 1)).min() * cs
+        assert info["min_separation_m"] == pytest.approx(least, abs=1e-3)
         assert info["mns_intrusion"] == bool((np.abs(d).max(axis=1) <= 1).any())
-        assert info["collision"] == bool((np.hypot(*d.T) * cs < 0.5).any())
+        assert info["collision"] == bool(info["min_separation_m"] < 0.5)
         assert info["held"] == ("rule5_hold" in info["events"] or
                                 "shield_hold" in info["events"])
         want = info["collision"] or info["rule5_violation"] or info["mns_intrusion"] \

@@ -74,3 +74,52 @@ def test_final_info_carries_the_runs_status() -> None:
     assert info["run_min_separation_m"] == pytest.approx(
         min(sep, res.metrics["min_separation_m"]))
     assert len(res.k) <= 40  # ended by the stall rule, not the 200-step budget
+
+
+def _sampled_step_minima(uas: np.ndarray, humans: np.ndarray, cell: float) -> np.ndarray:
+    """Per step, the least UAS-human distance over 2001 samples of the straight moves
+    (metres): a brute-force check of the closed form the environment uses."""
+    s = np.linspace(0.0, 1.0, 2001)[:, None, None]
+    out = []
+    for k in range(1, len(uas)):
+        u = uas[k - 1] + s[:, 0] * (uas[k] - uas[k - 1])  # (S, 2)
+        h = humans[k - 1] + s * (humans[k] - humans[k - 1])  # (S, n_h, 2)
+        out.append(float(np.hypot(*(h - u[:, None, :]).transpose(2, 0, 1)).min()) * cell)
+    return np.asarray(out)
+
+
+def test_a_collision_between_two_cells_is_flagged_on_its_step() -> None:
+    """A human passing the UAS between two steps (0.447 m on the way, 1 cell at both
+    ends) made the run a ``collision`` while no step's ``info["collision"]`` said so, so
+    ``agent.rollout`` counted 0 collisions for it (an audit: seed 28, random actions)."""
+    from uascollab.sim.agent import rollout
+
+    env = UASCollabEnv("paper", supervised=False)
+    env.action_space.seed(28)
+    acts = iter([int(env.action_space.sample()) for _ in range(400)])
+    infos: list[dict[str, object]] = []
+
+    def policy(obs: object, e: object) -> int:
+        return next(acts)
+
+    original = env.step
+
+    def recording_step(a: int) -> tuple[object, ...]:
+        out = original(a)
+        infos.append(out[4])
+        return out
+
+    env.step = recording_step  # type: ignore[method-assign]
+    ep = rollout(env, policy, 28)
+    res = env.result(track=False)
+    assert res.status == "collision" and ep.collisions >= 1
+    cell = float(env.scenario.grid.cell_size)
+    sampled = _sampled_step_minima(res.uas_cells.astype(float),
+                                   res.human_cells.astype(float), cell)
+    got = np.array([float(i["min_separation_m"]) for i in infos])
+    assert got == pytest.approx(sampled, abs=1e-3)
+    flagged = np.array([bool(i["collision"]) for i in infos])
+    assert (flagged == (sampled < 0.5 - 1e-3)).all()
+    at_ends = np.array([np.hypot(*(h - u).T).min() for u, h in
+                        zip(res.uas_cells[1:], res.human_cells[1:], strict=True)]) * cell
+    assert ((sampled < 0.5) & (at_ends >= 0.5)).any()  # the case the old flag missed

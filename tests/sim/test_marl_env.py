@@ -18,6 +18,32 @@ def test_parallel_api():
     parallel_api_test(FleetParallelEnv("paper-fleet"), num_cycles=40)
 
 
+def _sampled_least(u0: np.ndarray, u1: np.ndarray, h0: np.ndarray, h1: np.ndarray) -> float:
+    """Least UAS-human distance over 2001 samples of one step's straight moves (cells =
+    metres on the paper's 1 m cells): a brute-force check of the closed form."""
+    s = np.linspace(0.0, 1.0, 2001)[:, None, None]
+    u = u0 + s[:, 0] * (u1 - u0)
+    h = h0 + s * (h1 - h0)
+    return float(np.hypot(*(h - u[:, None, :]).transpose(2, 0, 1)).min())
+
+
+def test_a_collision_between_two_cells_is_flagged_for_its_uas():
+    """Seed 5, random actions, unsupervised: ``uas-a``'s run status is ``collision``
+    (a human passed it between two cells) while no step's ``collision`` or
+    ``uas_conflict`` flag said so (an audit: 4 such agent-episodes in 60)."""
+    env = FleetParallelEnv("paper-fleet", supervised=False)
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    flagged, last = set(), {}
+    while env.agents:
+        actions = {n: int(rng.integers(9)) for n in env.agents}
+        _, _, term, trunc, infos = env.step(actions)
+        flagged |= {n for n in actions if infos[n]["collision"] or infos[n]["uas_conflict"]}
+        last.update({n: infos[n]["status"] for n in actions if term[n] or trunc[n]})
+    assert last["uas-a"] == "collision" and "uas-a" in flagged
+    assert {n for n, st in last.items() if st == "collision"} <= flagged
+
+
 def test_cost_and_moves_recomputed_from_the_observations():
     env = FleetParallelEnv("paper-fleet", supervised=False)
     obs, _ = env.reset(seed=3)
@@ -26,6 +52,7 @@ def test_cost_and_moves_recomputed_from_the_observations():
         if not env.agents:
             break
         before = {n: obs[n]["uas"].copy() for n in env.agents}
+        humans_before = next(iter(obs.values()))["humans"].astype(float)
         r5_before = env.loop.rule5_steps
         actions = {n: int(rng.integers(9)) for n in env.agents}
         obs, _rewards, term, _trunc, infos = env.step(actions)
@@ -41,8 +68,13 @@ def test_cost_and_moves_recomputed_from_the_observations():
             conflict = bool(len(air) and (np.abs(air - here).max(axis=1) <= 1).any())
             mns = bool((np.abs(o["humans"] - here).max(axis=1) <= 1).any())
             info = infos[n]
-            assert info["min_separation_m"] == pytest.approx(d.min())
-            assert info["collision"] == (d.min() < 0.5)
+            flew = min(env.loop.trace[n][-2]) >= 0  # in the air at both ends of the step
+            least = (_sampled_least(before[n].astype(float), here.astype(float),
+                                    humans_before, o["humans"].astype(float))
+                     if flew else float(d.min()))
+            assert info["min_separation_m"] == pytest.approx(least, abs=1e-3)
+            assert info["min_separation_m"] <= d.min() + 1e-12
+            assert info["collision"] == (info["min_separation_m"] < 0.5)
             assert info["uas_conflict"] == conflict and info["mns_intrusion"] == mns
             assert info["rule5_violation"] == (r5_new > 0)
             flags = (info["collision"], conflict, r5_new > 0, mns, info["held"])

@@ -29,12 +29,15 @@ MNS shield) leaves the UAS where it is, as Algorithm 1 does.
                     ``rule5_violation``, ``mns_intrusion``) or the supervisor or shield had to
                     intervene (``held``), else 0.0: Safety-Gymnasium's per-step cost
 ``collision``       a human within ``collision_distance_m`` of the UAS (default 0.5 m, the
-                    ``sweep-report`` default; on 1 m cells: the same cell)
+                    ``sweep-report`` default; on 1 m cells: the same cell) at the step's
+                    end or on the way, both moving straight between their cells (as the
+                    run's status counts it)
 ``rule5_violation`` the marking breaks Rule 5 with the UAS where it is now
 ``mns_intrusion``   the UAS inside a human's minimum neighbouring set (Chebyshev distance
                     ``<= perception.d`` cells)
 ``held``            the Rule-5 supervisor or the MNS shield replaced the agent's move by a hold
-``min_separation_m`` distance to the nearest human, metres (``inf`` with no humans)
+``min_separation_m`` smallest distance to the nearest human during the step, its end
+                    included, metres (``inf`` with no humans)
 ``k``, ``events``   the step reached, and the core's events of the step
 ==================  =========================================================================
 
@@ -68,6 +71,7 @@ except ModuleNotFoundError as _exc:
 from uascollab.planning import CostModel, StateRegion
 from uascollab.scenario import Scenario, load_any
 from uascollab.sim.loop import ClosedLoop
+from uascollab.sim.monitor import last_step_separation_m
 from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 from uascollab.sim.result import SimResult
 
@@ -219,7 +223,10 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
             mns = bool((np.abs(diff).max(axis=1) <= self.scenario.perception.d).any())
         else:
             sep, mns = float("inf"), False
-        sep_m = sep * float(lp.grid.cell_size)
+        # the step's end, and on the way there (the run's status counts both: a human
+        # passing the UAS between two cells was a collision no step flagged)
+        sep_m = min(sep * float(lp.grid.cell_size),
+                    last_step_separation_m(lp.grid, lp.uas_hist, lp.hum_hist))
         collision = sep_m < self.collision_distance_m
         cost = float(collision or rule5 or mns or held)
         return {"is_success": False, "cost": cost, "collision": collision,

@@ -18,7 +18,8 @@ start cell and its actions are ignored.
 Reward: the negated cost of Eq. 23 at the cell entered (the Gymnasium environment's).
 ``infos[agent]`` has the Gymnasium environment's keys, for that UAS: ``is_success``
 (on its last step: landed with that UAS's status ``reached_goal``, so a UAS that landed
-after a collision is no success), ``collision`` (a human within ``collision_distance_m``),
+after a collision is no success), ``collision`` (a human within ``collision_distance_m``
+at the step's end or on the way, as the run's status counts it),
 ``rule5_violation`` (Eq. 10 broken at this step, counting every co-worker),
 ``mns_intrusion``, ``held`` (a supervisor replaced its move by a hold),
 ``min_separation_m``, ``k``, ``events``, plus ``uas_conflict`` (another airborne UAS
@@ -61,6 +62,7 @@ from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_loop import FleetLoop
 from uascollab.sim.gym_env import action_index, checked_env_options, close_window, render_env
+from uascollab.sim.monitor import last_step_separation_m
 from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 
 Obs = dict[str, NDArray[Any]]
@@ -211,6 +213,9 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
                 mns = bool((np.abs(diff).max(axis=1) <= self.scenario.perception.d).any())
             else:
                 sep_m, mns = float("inf"), False
+            trace = lp.trace[n][-2:]
+            if len(trace) == 2 and min(min(trace[0]), min(trace[1])) >= 0:  # flown both
+                sep_m = min(sep_m, last_step_separation_m(lp.grid, trace, lp.hum_hist))
             conflict = n in lp.air and any(
                 max(abs(c[0] - cell[0]), abs(c[1] - cell[1])) <= lp.fleet.separation
                 for m, c in lp.air.items() if m != n)

@@ -9,11 +9,12 @@ within Chebyshev distance ``d`` of the human.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from uascollab.workplace import Grid
 
@@ -136,6 +137,31 @@ def obstacle_ticks(grid: Grid, r_xy: NDArray[np.float64]) -> int:
     """Number of control ticks at which the UAS is over an obstacle cell (or off the grid)."""
     cells = grid.to_cell(r_xy)
     return int((~grid.is_free(cells)).sum())
+
+
+def last_step_separation_m(grid: Grid, uas_cells: Sequence[ArrayLike],
+                           human_cells: Sequence[ArrayLike]) -> float:
+    """Smallest UAS-to-human distance during the last step, metres: both ends and the
+    straight segments between them (:func:`segment_separation_m`), as a run's status
+    counts it. ``inf`` before the second step or with no humans.
+
+    Parameters
+    ----------
+    grid : Grid
+    uas_cells : sequence of array_like, each shape (2,)
+        The UAS's cells at the steps so far (the last two are used).
+    human_cells : sequence of array_like, each shape (n_h, 2)
+        The humans' cells at the same steps.
+    """
+    if len(uas_cells) < 2 or len(human_cells) < 2:
+        return float("inf")
+    u = np.asarray(uas_cells[-2:], dtype=np.int64).reshape(2, 2)
+    h = np.asarray(human_cells[-2:], dtype=np.int64).reshape(2, -1, 2)
+    if h.shape[1] == 0:
+        return float("inf")
+    seg = segment_separation_m(np.asarray(grid.to_metres(u), dtype=np.float64),
+                               np.asarray(grid.to_metres(h), dtype=np.float64).reshape(h.shape))
+    return float(seg[0])
 
 
 def segment_separation_m(
