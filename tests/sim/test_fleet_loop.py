@@ -379,7 +379,11 @@ def test_single_uas_drivers_refuse_a_fleet(paper_fleet, tmp_path, capsys):
     with pytest.raises(UascollabError, match="is a fleet"):
         gym_env.UASCollabEnv(paper_fleet)
     code = main(["compare", "paper-fleet", "--seeds", "1", "--out", str(tmp_path / "c")])
-    assert code == 2 and "is a fleet" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and "is a fleet" in err
+    # the commands a CLI user can run instead, not a Python function
+    assert "uascollab fleet-campaign paper-fleet --runs N" in err and "fleet_loop" not in err
+    assert not (tmp_path / "c").exists()
 
 
 def test_priorities_from_the_scenario(fleet_doc):

@@ -133,6 +133,12 @@ def run(args: argparse.Namespace) -> int:
             f"--seeds {args.seeds} with {len(planners)} planner(s) is more than "
             f"{MAX_SWEEP_RUNS:,} runs (use fewer seeds, or a sweep)")
     scenario = with_fidelity(load_any(args.scenario), args.fidelity)
+    if scenario.is_fleet:
+        raise UascollabError(
+            f"compare: scenario {scenario.name!r} is a fleet ({len(scenario.vehicles)} UAS); "
+            f"compare flies one UAS per planner. For a fleet use `uascollab "
+            f"fleet-campaign {args.scenario} --runs N` (prioritized, or --coordination "
+            f"independent), `uascollab sweep` or `uascollab run`")
     out: Path = args.out if args.out is not None else default_run_dir(prefix="compare")
     # The scenario file and every file it references (map, params, recordings).
     inputs = scenario_input_files(args.scenario, scenario)
