@@ -431,7 +431,10 @@ def test_cli_intent_loso_writes_claims_and_refuses_bad_sets(
         target = tmp_path / "bad"
         code = main(["intent-loso", *map(str, bad), "--out", str(target)])
         assert code == 2, why
-        assert why in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert why in err
+        if why == "2 or more recordings":  # names what it was given and found
+            assert f"from {a}" in err and f"(found: {a})" in err
         assert not target.exists()
 
 

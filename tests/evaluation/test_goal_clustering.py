@@ -36,7 +36,20 @@ def test_clustering_errors() -> None:
     with pytest.raises(DataError, match="k_range"):
         cluster_endpoints(np.zeros((3, 2)), np.ones((3, 2)), k_range=(1, 3))
     with pytest.raises(DataError, match="distinct"):
-        cluster_endpoints(np.zeros((3, 2)), np.ones((3, 2)), k_range=(2, 4))
+        cluster_endpoints(np.zeros((3, 2)), np.ones((3, 2)), k_range=(3, 4))
+
+
+def test_exactly_k_distinct_end_points_make_k_regions() -> None:
+    """Walkers between three workstation cells start and end on exactly 3 points:
+    ``--k 3`` was refused ("cannot cluster 3 distinct start/end points"), though 16
+    samples in 3 coincident groups are 3 clusters with a silhouette of 1."""
+    a, b, c = [0.0, 0.0], [10.0, 0.0], [0.0, 10.0]
+    starts = np.array([a, b, c, a, b, c, a, b])
+    ends = np.array([b, c, a, c, a, b, b, c])
+    reg = cluster_endpoints(starts, ends, k_range=(3, 3), seed=0)
+    assert reg.k == 3 and reg.silhouette[3] == pytest.approx(1.0)
+    got = {tuple(np.round(c_, 9)) for c_ in reg.centres}
+    assert got == {tuple(a), tuple(b), tuple(c)}
 
 
 def test_top1_score_shares_ties() -> None:

@@ -330,3 +330,17 @@ def test_visits_before_the_departure_count_as_standing() -> None:
     stay, straight = 0, 1
     assert np.array_equal(after[straight], before[straight])  # untouched: no straight move
     assert after[stay][2, 1] > before[stay][2, 1]  # the offset (+1, 0) seen while waiting
+
+
+def test_perception_params_refuse_what_the_schema_refuses() -> None:
+    """From Python, ``prior_weight=inf`` made alpha inf/inf and every heat map NaN (only a
+    RuntimeWarning), ``N_p=2.5`` changed the probabilities silently and ``d=True`` was
+    taken as 1; the scenario schema refuses all three."""
+    for kwargs, text in (({"prior_weight": float("inf")}, "prior_weight must be finite"),
+                         ({"prior_weight": float("nan")}, "prior_weight must be finite"),
+                         ({"N_p": 2.5}, "N_p must be an integer"),
+                         ({"n_p": 5.0}, "n_p must be an integer"),
+                         ({"d": True}, "d must be an integer")):
+        with pytest.raises(PerceptionError, match=text):
+            PerceptionParams(**kwargs)
+    assert PerceptionParams(d=np.int64(2), N_p=3).d == 2

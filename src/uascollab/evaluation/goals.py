@@ -108,7 +108,10 @@ def cluster_endpoints(
         raise DataError(f"seed must be in 0..{MAX_SEED} (a k-means random_state), got {seed}")
     pts = np.concatenate([s, e], axis=0)
     n_distinct = len(np.unique(pts, axis=0))
-    ks = [k for k in range(lo, hi + 1) if k < n_distinct]
+    # k regions need k distinct points (one each: exactly coincident end points, as
+    # walkers between workstation cells have, are k clusters) and the silhouette needs
+    # fewer clusters than samples
+    ks = [k for k in range(lo, hi + 1) if k <= n_distinct and k < len(pts)]
     if not ks:
         raise DataError(
             f"cannot cluster {n_distinct} distinct start/end points with k in {k_range}"

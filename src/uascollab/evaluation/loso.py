@@ -68,7 +68,9 @@ def check_scenes(paths: Sequence[str | Path]) -> list[Path]:
             expanded.append(p)
     files = training_files(expanded, what="recording") if expanded else []
     if len(files) < 2:
-        raise DataError(f"leave-one-scene-out needs 2 or more recordings, got {len(files)}")
+        found = ", ".join(str(f) for f in files) or "none"
+        raise DataError(f"leave-one-scene-out needs 2 or more recordings, got {len(files)} "
+                        f"from {', '.join(str(p) for p in given)} (found: {found})")
     for i, a in enumerate(files):
         for b in files[i + 1 :]:
             if _same_recording(a, b):

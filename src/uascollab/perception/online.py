@@ -99,13 +99,18 @@ class PerceptionParams:
     window: Literal["current", "printed"] = FIDELITY_PRESETS["corrected"]["intention_window"]
 
     def __post_init__(self) -> None:
+        for name in ("d", "n_p", "N_p"):  # N_p = 2.5 changed the probabilities silently
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise PerceptionError(f"{name} must be an integer, got {v!r}")
         if self.d < 0 or self.n_p < 1 or self.N_p < 1:
             raise PerceptionError(
                 f"need d >= 0, n_p >= 1, N_p >= 1; got d={self.d}, n_p={self.n_p}, "
                 f"N_p={self.N_p}"
             )
-        if not self.prior_weight >= 0:
-            raise PerceptionError(f"prior_weight must be >= 0, got {self.prior_weight}")
+        if not 0 <= self.prior_weight < np.inf:  # inf made alpha inf/inf: a NaN heat map
+            raise PerceptionError(f"prior_weight must be finite and >= 0, got "
+                                  f"{self.prior_weight}")
         if self.window not in ("current", "printed"):
             raise PerceptionError(f"window must be 'current' or 'printed', got {self.window!r}")
         if self.missing not in ("raise", "skip"):
