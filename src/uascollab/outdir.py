@@ -359,7 +359,8 @@ def is_output_dir(p: PathLike) -> bool:
 def _not_ours(out: PathLike) -> str:
     return (f"{out}: folder exists and was not written by uascollab (it has no "
             f"{OUTPUT_MARKER} file): --force replaces only uascollab's own output "
-            "folders; choose a new folder, or empty this one yourself")
+            "folders; choose a new folder, or empty this one yourself (a folder an older "
+            f"uascollab wrote: delete it, or create an empty {OUTPUT_MARKER} in it)")
 
 
 def check_output_dir(out: PathLike, force: bool, *, inputs: Iterable[PathLike] = (),

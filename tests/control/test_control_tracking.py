@@ -245,3 +245,18 @@ def test_fly_path_status_is_the_closed_loop_rule() -> None:
     assert fly_path(wp, 1.0, 0.3, vc, ControllerConfig(name="robust"), 100.0,
                     cell_size_m=2.0).status == "ok"
     np.testing.assert_array_equal(res.r, raw.r)
+
+
+def test_track_floor_can_be_switched_off_for_a_path_at_z0_zero() -> None:
+    """A reference at z0 = 0 dips by rounding below z = 0 (-1e-6 m): with the floor on
+    it is ground_contact from its first tick, honestly; ``floor=False`` (a frame with
+    no floor at z = 0) flies it as ok, with the same histories."""
+    from uascollab.control.tracking import track
+    from uascollab.trajectory import MinSnapTrajectory
+
+    ground = MinSnapTrajectory([[0, 0], [1, 0], [2, 1]], dt=2.0, z0=0.0)
+    on, off = track(ground), track(ground, floor=False)
+    assert on.status == "ground_contact" and off.status == "ok"
+    assert float(on.r[:, 2].min()) < 0.0
+    np.testing.assert_array_equal(on.r, off.r)
+    assert off.max_error_m < 0.05  # 8 mm on this short, fast path

@@ -90,8 +90,10 @@ def test_planner_params_keep_the_schema_signs() -> None:
     from uascollab.errors import PlanningError
     from uascollab.planning import PlannerParams
 
-    for field, bad in (("c0", -5.0), ("c0", 0.0), ("c_g", 0.0), ("c_g", 3.0), ("c_obs", -1.0)):
-        with pytest.raises(PlanningError, match=f"{field} must be"):
+    for field, bad in (("c0", -5.0), ("c0", 0.0), ("c_g", 0.0), ("c_g", 3.0), ("c_obs", -1.0),
+                       ("c0", 1e300)):
+        with pytest.raises(PlanningError, match=f"{field} must be as in a scenario's "
+                                                f"planner.{field}: Input should be"):
             PlannerParams(**{field: bad})
         with pytest.raises(ValueError):
             PlannerConfig(**{field: bad})  # the same rule in the schema

@@ -180,9 +180,30 @@ def test_a_tina_time_interval_is_refused(
     assert f"<delay> {shown}" in capsys.readouterr().err
 
 
-def test_tinas_untimed_interval_is_read() -> None:
-    net = read_pnml(_tina(UNTIMED, UNTIMED))
+@pytest.mark.parametrize("interval", [
+    UNTIMED,
+    'closure="closed"><cn>0</cn><ci>infty</ci>',  # [0,infty]: refused at first (a review)
+    'closure="open"><cn>0</cn><ci>infty</ci>',
+    'closure="closed-open"><cn>0.0</cn><ci>infty</ci>',  # a decimal 0: refused at first
+])
+def test_tinas_untimed_interval_is_read(interval: str) -> None:
+    net = read_pnml(_tina(interval, UNTIMED))
     assert sorted(net.transitions) == ["fast", "slow"]
+
+
+def test_a_plain_root_with_a_net_in_the_pnml_namespace_is_read() -> None:
+    """``<pnml>`` in no namespace holding ``<net xmlns="...2009/grammar/pnml">``: the
+    first namespace fix took the root's (none) as the file's and found no ``<net>``."""
+    ns = "http://www.pnml.org/version-2009/grammar/pnml"
+    text = (f'<pnml><net xmlns="{ns}" id="n" '
+            'type="http://www.pnml.org/version-2009/grammar/ptnet"><page id="g">'
+            '<place id="a"><initialMarking><text>2</text></initialMarking></place>'
+            '<place id="b"/><transition id="t"/>'
+            '<arc id="x" source="a" target="t"/><arc id="y" source="t" target="b"/>'
+            "</page></net></pnml>")
+    net = read_pnml(text)
+    assert list(net.places) == ["a", "b"] and list(net.transitions) == ["t"]
+    assert net.initial_marking.as_dict(net.places)["human"] == {"a": 2}
 
 
 # ----------------------------------------------------- 5: a replaced file's mode

@@ -111,13 +111,14 @@ class ControllerConfig(BaseModel):
 def max_pole_magnitude(control_rate_hz: float = MAX_CONTROL_RATE_HZ) -> float:
     """Largest ``|pole|`` (1/s) a controller sampled at ``control_rate_hz`` can be given.
 
-    ``π f_c``, the Nyquist angular frequency: a controller updated ``f_c`` times a second
-    cannot realise a continuous-time pole faster than that (the zero-order hold already
-    delays by half a period, and the designs stay far below: the robust controller's
-    fastest default pole is at most ``0.8 · 2π f_c / 20``). At the fastest rate a
-    scenario accepts (:data:`~uascollab.config.MAX_CONTROL_RATE_HZ`, 10 kHz) it is
-    :data:`MAX_POLE_MAGNITUDE`. It is a bound on what can make sense, not a stability
-    proof: at 100 Hz poles of -1000/s (beyond it) ended ``singular``.
+    ``π f_c``, the Nyquist angular frequency: a generous bound, not a limit of sampling
+    as such (a real pole maps to ``z = exp(p h)`` at any magnitude). Under these laws'
+    zero-order hold flights were measured to work up to about ``f_c / 2`` and to diverge
+    or end ``singular`` from about ``f_c`` (100 and 10 Hz), which the run reports; the
+    designs stay far below (the robust controller's fastest default pole is at most
+    ``0.8 · 2π f_c / 20``). At the fastest rate a scenario accepts
+    (:data:`~uascollab.config.MAX_CONTROL_RATE_HZ`, 10 kHz) it is
+    :data:`MAX_POLE_MAGNITUDE`, which keeps every gain finite.
     """
     return math.pi * float(control_rate_hz)
 

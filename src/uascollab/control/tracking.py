@@ -239,6 +239,7 @@ def track(
     plant: VehicleParams | None = None,
     compiled: bool = True,
     cell_size_m: float = 1.0,
+    floor: bool = True,
 ) -> TrackingResult:
     """Fly ``traj`` with the feedback-linearization controller on the 14-state model.
 
@@ -274,6 +275,10 @@ def track(
         A flight more than this from its reference is ``off_track``, one below the floor
         ``z = 0`` ``ground_contact`` (:func:`with_flight_status`, the closed loop's
         rule; 1 m is the paper grid's cell).
+    floor : bool, default True
+        Whether ``z = 0`` is a floor: ``False`` for a reference at or around ``z = 0``
+        (a path flown at ``z0 = 0`` dips by rounding below it and would otherwise be
+        ``ground_contact`` from its first tick).
 
     Returns
     -------
@@ -395,7 +400,7 @@ def track(
         max_error_m=float(np.max(err_all)),
         message=message,
         integrator=integrator,
-    ), cell_size_m)
+    ), cell_size_m, floor=floor)
 
 
 def _advance(xa: FloatArray, ua: FloatArray, n: int, h: float, m: float, g: float

@@ -287,6 +287,8 @@ def _check_place_extras(el: ET.Element, pid: str) -> None:
         )
 
 
+#: A MathML ``<cn>`` decimal (``0``, ``0.0``, ``.0``, ``0e0``).
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 #: TINA's unbounded upper end of a time interval (MathML ``<ci>infty</ci>``).
 _INFINITY = {"infty", "inf", "infinity", "\u221e", "w"}
 #: Brackets of a MathML ``<interval closure=...>`` (``closed`` by default).
@@ -310,11 +312,12 @@ def _delay_text(delay: ET.Element) -> tuple[str, bool]:
     closure = (interval.get("closure") or "closed").strip(XML_SPACE).lower()
     left, right = _CLOSURE.get(closure, ("?", "?"))
     lo, hi = ((b.text or "").strip(XML_SPACE) for b in bounds)
-    low_zero = _local(bounds[0].tag) == "cn" and _INTEGER.fullmatch(lo) is not None \
-        and int(lo) == 0
+    low_zero = _local(bounds[0].tag) == "cn" and _DECIMAL.fullmatch(lo) is not None \
+        and float(lo) == 0.0
     high_inf = _local(bounds[1].tag) == "ci" and hi.lower() in _INFINITY
-    return f"{left}{lo[:20]},{hi[:20]}{right}", low_zero and high_inf and closure in (
-        "closed-open", "open")
+    # 0 to infinity, whatever the brackets ((0,inf) and [0,inf] too): every untimed
+    # firing sequence stays possible
+    return f"{left}{lo[:20]},{hi[:20]}{right}", low_zero and high_inf
 
 
 def _check_transition_delay(el: ET.Element, tid: str) -> None:

@@ -318,6 +318,8 @@ def read_pnml_bytes(
 
 #: MathML, in which TINA writes a transition's ``<delay>`` interval.
 MATHML_NS = "http://www.w3.org/1998/Math/MathML"
+#: Every namespace of the PNML standard's grammars starts so.
+PNML_NS_PREFIX = "http://www.pnml.org/"
 
 
 class _PruningBuilder:
@@ -330,10 +332,11 @@ class _PruningBuilder:
     1.3 GB as a whole tree.
 
     Elements in the namespace of the ``<pnml>`` root (whichever PNML namespace the file
-    uses, or none), in no namespace, or in MathML (TINA's intervals) get their local
-    name as tag; an element of any other namespace keeps its ``{uri}name`` tag, so it
-    never equals a PNML name: an ``<o:place xmlns:o="http://other">`` is not a place,
-    and an ``<o:initialMarking>`` no marking.
+    uses, or none), in any ``http://www.pnml.org/`` namespace, in no namespace, or in
+    MathML (TINA's intervals) get their local name as tag; an element of any other
+    namespace keeps its ``{uri}name`` tag, so it never equals a PNML name: an
+    ``<o:place xmlns:o="http://other">`` is not a place, and an ``<o:initialMarking>``
+    no marking.
     """
 
     def __init__(self) -> None:
@@ -348,7 +351,10 @@ class _PruningBuilder:
         ns, local = tag[1:].split("}", 1)
         if self._ns is None:
             self._ns = ns
-        return local if ns in (self._ns, MATHML_NS) else tag
+        # the root's namespace, any PNML one (a plain <pnml> root may hold a <net> in the
+        # 2009 namespace), MathML: PNML names; any other keeps its {uri}
+        pnml = ns in (self._ns, MATHML_NS) or ns.startswith(PNML_NS_PREFIX)
+        return local if pnml else tag
 
     def start(self, tag: str, attrs: dict[str, str]) -> None:
         if self._skip:

@@ -99,11 +99,20 @@ class PlannerParams:
         for name in ("c0", "c_g", "c_obs"):
             if not np.isfinite(getattr(self, name)):
                 raise PlanningError(f"{name} must be finite, got {getattr(self, name)}")
-        # the signs of the scenario schema (uascollab.config.PlannerConfig): a negative
+        # the cost weights' rules are the scenario schema's (uascollab.config.
+        # PlannerConfig: signs and magnitudes), asked of it, not written again: a negative
         # c0 rewards standing where humans are, a positive c_g makes the goal a cost
-        for name, sign, text in (("c0", 1, "> 0"), ("c_g", -1, "< 0"), ("c_obs", 1, "> 0")):
-            if not sign * float(getattr(self, name)) > 0.0:
-                raise PlanningError(f"{name} must be {text}, got {getattr(self, name)}")
+        from pydantic import ValidationError
+
+        from uascollab.config import PlannerConfig
+
+        try:
+            PlannerConfig(c0=float(self.c0), c_g=float(self.c_g), c_obs=float(self.c_obs))
+        except ValidationError as exc:
+            err = exc.errors(include_url=False)[0]
+            name = str(err["loc"][0])
+            raise PlanningError(f"{name} must be as in a scenario's planner.{name}: "
+                                f"{err['msg']}, got {getattr(self, name)}") from None
 
 
 @dataclass(frozen=True)
