@@ -56,32 +56,46 @@ def test_speed_cap_bounds_every_recorded_displacement(dt: float) -> None:
 
 
 @needs_data
-def test_adaptive_bound_contains_the_next_recorded_step() -> None:
-    """Once a pedestrian's speed has been seen, 1.2 x the largest speed of the last 5
-    steps bounds the next 1-s displacement in at least 99.8 % of the steps."""
+def _next_step_misses(scene: str, v_floor: float, gain: float = 1.2) -> tuple[int, int]:
+    """(misses, steps): recorded 1-s steps longer than the speed bound at that time, with
+    0.1 m for the 5-cm cells' quantisation."""
     assert DATA is not None
     dt = 1.0
     grid = Grid(800, 800, cell_size=0.05)  # 5-cm cells over 40 m: near-exact observation
-    for scene in SCENES:
-        rec = load_eth_ucy(DATA / scene)
-        n = misses = 0
-        for pid in rec:
-            _, xy = resample_track(rec[pid], dt)
-            if len(xy) < 3:
+    rec = load_eth_ucy(DATA / scene)
+    n = misses = 0
+    for pid in rec:
+        _, xy = resample_track(rec[pid], dt)
+        if len(xy) < 3:
+            continue
+        xy = xy - xy.min(axis=0) + 0.5
+        assert (xy < 39.0).all()
+        pred = ReachablePredictor(grid, 1, ReachParams(dt=dt, v_floor=v_floor, gain=gain))
+        for k in range(len(xy) - 1):
+            pred.observe(grid.to_cell(xy[k : k + 1]))
+            if k == 0:
                 continue
-            xy = xy - xy.min(axis=0) + 0.5
-            assert (xy < 39.0).all()
-            pred = ReachablePredictor(grid, 1, ReachParams(dt=dt, v_floor=2.5))
-            for k in range(len(xy) - 1):
-                pred.observe(grid.to_cell(xy[k : k + 1]))
-                if k == 0:
-                    continue
-                bound = float(pred.speed_bound()[0]) * dt
-                step = float(np.hypot(*(xy[k + 1] - xy[k])))
-                n += 1
-                misses += step > bound + 0.1  # the cells' quantisation
-        assert n > 100
-        assert misses / n <= 0.002, (scene, misses, n)
+            bound = float(pred.speed_bound()[0]) * dt
+            step = float(np.hypot(*(xy[k + 1] - xy[k])))
+            n += 1
+            misses += step > bound + 0.1
+    assert n > 100
+    return misses, n
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_adaptive_bound_contains_the_next_recorded_step(scene: str) -> None:
+    """Once a pedestrian's speed has been seen, 1.2 x the largest speed of the last 5
+    steps bounds the next 1-s displacement in about 98.6 % of the steps (measured:
+    hotel 98.6 %, zara01 98.7 %); the rest, a pedestrian speeding up, is what v_max is
+    for, which bounds every step. The test used v_floor = v_max = 2.5 m/s, so the bound
+    was the cap at every step and the 1.2 x rule was never exercised (an audit)."""
+    misses, n = _next_step_misses(scene, v_floor=0.01)  # the gain rule alone
+    assert 0.005 <= misses / n <= 0.02, (scene, misses, n)
+    slower, _ = _next_step_misses(scene, v_floor=0.01, gain=1.0)
+    assert slower > misses  # the 20 % margin does work
+    capped, _ = _next_step_misses(scene, v_floor=2.5)  # v_floor = v_max: the cap
+    assert capped == 0
 
 
 def _brute_clearance(pred: ReachablePredictor, uas: np.ndarray, t0: float = 0.0) -> np.ndarray:

@@ -105,3 +105,17 @@ def test_map_show_names_what_to_give(tmp_path: Path, capsys: pytest.CaptureFixtu
     err = capsys.readouterr().err
     assert "no such file, and no embedded scenario of that name" in err and "paper" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hall.pgm"]
+
+
+def test_map_show_of_a_missing_file_with_cell_size_says_no_such_file(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``map show site.yaml --cell-size 0.5`` on a missing file said "--cell-size
+    applies to a map file; set grid.cell_size in the scenario instead" (an audit)."""
+    from uascollab.cli import main
+
+    missing = tmp_path / "site.yaml"
+    assert main(["map", "show", str(missing), "--cell-size", "0.5"]) == 2
+    err = capsys.readouterr().err
+    assert "no such file" in err and "site.yaml" in err and "applies to" not in err
+    assert main(["map", "show", "paper", "--cell-size", "0.5"]) == 2  # a scenario: as before
+    assert "applies to a map file" in capsys.readouterr().err

@@ -248,6 +248,9 @@ def show_map(file: str, out: str | Path | None = None,
                              "(ROS map_server), which names the image, its resolution and "
                              "origin, or a Moving AI .map")
     if cell_size is not None:
+        if not src.exists() and src.suffix.lower() in (".yaml", ".yml", ".map"):
+            # a missing map file is not a scenario given --cell-size (an audit)
+            raise UascollabError(f"{short_value(str(src))}: no such file")
         raise UascollabError("--cell-size applies to a map file; set grid.cell_size in the "
                              "scenario instead")
     from uascollab.scenario import load_any, workstation_cells
