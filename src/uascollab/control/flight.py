@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from math import fsum, isfinite, sqrt
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,6 +30,7 @@ from uascollab.control.controller import FeedbackLinearizationController
 from uascollab.control.registry import TrackingController
 from uascollab.control.robust import RobustController
 from uascollab.control.tracking import (
+    Reference,
     Samples,
     Status,
     TrackingResult,
@@ -45,18 +46,6 @@ from uascollab.vehicle.euler import euler_from_rotation, euler_rates
 from uascollab.vehicle.quadcopter import Quadcopter, hover_state
 
 FloatArray = NDArray[np.float64]
-
-
-class Reference(Protocol):
-    """A desired trajectory: flat outputs at any times, over ``[t0, t_end]``."""
-
-    @property
-    def t0(self) -> float: ...
-
-    @property
-    def t_end(self) -> float: ...
-
-    def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...
 
 
 #: A control law (the controller registry's interface): ``step(x, z_d, w_d) -> u | None``

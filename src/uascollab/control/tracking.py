@@ -181,7 +181,9 @@ class Samples:
     w_d: FloatArray
 
 
-class _Reference(Protocol):
+class Reference(Protocol):
+    """A desired trajectory: flat outputs at any times, over ``[t0, t_end]``."""
+
     @property
     def t0(self) -> float: ...
 
@@ -191,7 +193,7 @@ class _Reference(Protocol):
     def evaluate(self, t: float | ArrayLike) -> FlatOutput: ...
 
 
-def sample_reference(reference: _Reference, control_rate_hz: float,
+def sample_reference(reference: Reference, control_rate_hz: float,
                      t_final: float | None) -> Samples:
     """The ticks ``t0 + k / control_rate_hz`` up to ``t_final`` (default the reference's
     end) and the reference there; every flight loop samples its reference so.
