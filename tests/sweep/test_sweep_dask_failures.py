@@ -202,5 +202,6 @@ def test_a_run_that_kills_its_worker_is_the_only_one_blamed(
     rows = {r["seed"]: r for r in read_results(tmp_path).to_pylist()}
     assert sorted(rows) == list(range(6))
     assert rows[1]["error"].startswith("KilledWorker")
-    assert all(rows[s]["error"] is None for s in (0, 2, 3, 4, 5))
+    innocent = {s: rows[s]["error"] for s in (0, 2, 3, 4, 5)}
+    assert innocent == dict.fromkeys(innocent), innocent  # which error, if one fails
     assert outcome.errors == 1 and outcome.worker_deaths == 1
