@@ -787,3 +787,57 @@ def test_frames_numbered_unlike_eth_ucy_are_said(tmp_path: Path) -> None:
         path = tmp_path / f"{name}.txt"
         path.write_text("".join(f"{frame(int(f))}\t{p}\t{x}\t{y}\n" for f, p, x, y in rows))
         assert f"a median frame step of {step} at 25 frames/s" in said(path), name
+        assert "--fps" in said(path), name  # the note says how to give the rate
+
+
+def test_fps_reads_another_frame_numbering_as_the_eth_ucy_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A recording numbered at step 2 frames of 5 frames/s is the same 0.4 s sampling as
+    ETH/UCY's step 10 of 25 frames/s: with ``fps=5`` it scores exactly as the original,
+    through the API, leave-one-scene-out and the CLI; a bad ``--fps`` exits 2 early."""
+    import warnings as _w
+
+    from uascollab.cli import main
+    from uascollab.evaluation.loso import evaluate_leave_one_out
+    from uascollab.humans.recordings import RecordingWarning
+
+    eth = _scene(tmp_path / "eth.txt")
+    other = _scene(tmp_path / "other.txt", seed=3)
+    rows = [line.split("\t") for line in eth.read_text().splitlines()]
+    step2 = tmp_path / "step2.txt"
+    step2.write_text("".join(f"{int(f) // 5}\t{q}\t{x}\t{y}\n" for f, q, x, y in rows))
+    other2 = tmp_path / "other2.txt"  # one rate for every recording of a run
+    other2.write_text("".join(f"{int(f) // 5}\t{q}\t{x}\t{y}\n" for f, q, x, y in
+                              (line.split("\t") for line in other.read_text().splitlines())))
+    models = ("heading", "ray-voronoi", "logit")
+    want = evaluate_intentions(eth, models=models, k=4, fit_on=other)
+    with _w.catch_warnings():
+        _w.simplefilter("error", RecordingWarning)  # no frame-step note at the right rate
+        got = evaluate_intentions(step2, models=models, k=4, fit_on=other2, fps=5)
+    for key in ("p_true", "top1", "n_observed"):
+        np.testing.assert_array_equal(got.table[key], want.table[key])
+    assert got.params["fps"] == 5.0 and want.params["fps"] == 25.0
+    with pytest.warns(RecordingWarning, match="--fps"):  # read at 25: five times too fast
+        fast = evaluate_intentions(step2, models=models, k=4, fit_on=other)
+    assert len(fast.table["p_true"]) != len(want.table["p_true"]) or not np.array_equal(
+        fast.table["n_observed"], want.table["n_observed"])
+    for bad in (0, -1.0, float("nan"), float("inf"), 1e7, True, "5"):
+        with pytest.raises(DataError, match=r"fps \(--fps\)"):
+            evaluate_intentions(eth, models=models, k=4, fit_on=other, fps=bad)  # type: ignore[arg-type]
+    loso = evaluate_leave_one_out([step2, other2], models=("heading",), k=4, fps=5)
+    assert loso["step2"].params["fps"] == 5.0
+    np.testing.assert_array_equal(
+        loso["step2"].table["p_true"],
+        evaluate_intentions(eth, models=("heading",), k=4, fit_on=other).table["p_true"])
+    out = tmp_path / "cli"
+    assert main(["intent-eval", str(step2), "--models", "heading", "--k", "4", "--fps", "5",
+                 "--out", str(out)]) == 0
+    assert json.loads((out / "meta.json").read_text())["fps"] == 5.0
+    capsys.readouterr()
+    for bad in ("0", "nan", "-5", "1e7", "x"):
+        for cmd in (["intent-eval", str(step2)], ["intent-loso", str(step2), str(other)]):
+            target = tmp_path / f"never-{bad}"
+            assert main([*cmd, "--fps", bad, "--out", str(target)]) == 2
+            assert "--fps" in capsys.readouterr().err
+            assert not target.exists()

@@ -254,3 +254,31 @@ def test_a_recording_under_home_is_found_with_tilde(
     file = s.humans[0].motion.file  # type: ignore[union-attr]
     assert file == "~/walk.txt"  # kept as written, as a $VARIABLE path is
     assert expand_recording_path(file) == home / "walk.txt"
+
+
+@needs_zara
+def test_a_recording_numbered_at_another_frame_rate_replays_at_its_fps(tmp_path: Path) -> None:
+    """``fps`` is the file's frame rate: zara01 renumbered at step 2 of 5 frames/s
+    replays exactly as the original at 25 frames/s; read at the default 25 it walks five
+    times too fast; a rate that is not a positive number is refused at its field."""
+    from uascollab.sim import simulate
+
+    step2 = tmp_path / "zara_step2.txt"
+    step2.write_text("".join(f"{int(float(f)) // 5}\t{p}\t{x}\t{y}\n" for f, p, x, y in
+                             (line.split() for line in ZARA.read_text().splitlines()
+                              if line.strip())))
+    want = simulate(_recorded(18), track=False).human_cells  # type: ignore[arg-type]
+
+    def replay(**extra: object) -> np.ndarray:
+        motion = {"model": "recorded", "file": str(step2), "pedestrian": 18, **extra}
+        s = apply_overrides(load_embedded("paper"), {
+            "clock.dt": 1.0, "humans.0.destination": None, "humans.0.motion": motion})
+        return simulate(s, track=False).human_cells  # type: ignore[arg-type]
+
+    np.testing.assert_array_equal(replay(fps=5), want)
+    fast = replay()
+    assert np.hypot(*np.diff(fast[:, 0], axis=0).T).max() > 2.0  # > 2 m in 1 s: too fast
+    for bad in (0, -5, "5", True, float("nan"), 1e7):
+        with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.fps"):
+            apply_overrides(load_embedded("paper"), {"humans.0.motion": {
+                "model": "recorded", "file": str(step2), "pedestrian": 18, "fps": bad}})

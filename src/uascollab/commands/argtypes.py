@@ -50,3 +50,15 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
+
+
+def frame_rate(text: str) -> float:
+    """argparse type: a recording's frame rate, frames/s, in
+    :data:`~uascollab.humans.recordings.FPS_RANGE`."""
+    from uascollab.humans.recordings import FPS_RANGE
+
+    value = positive_float(text)
+    if not FPS_RANGE[0] <= value <= FPS_RANGE[1]:
+        raise argparse.ArgumentTypeError(
+            f"expected a frame rate in {FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} frames/s, got {text!r}")
+    return value

@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from uascollab.commands.argtypes import bounded_int, positive_float
+from uascollab.commands.argtypes import bounded_int, frame_rate, positive_float
 from uascollab.commands.progress import ProgressBar
 from uascollab.errors import DataError
 from uascollab.evaluation import (
@@ -27,6 +27,7 @@ from uascollab.evaluation import (
     write_evaluation,
 )
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED
+from uascollab.humans.recordings import ETH_UCY_FPS
 from uascollab.outdir import check_output_dir
 
 #: Below this many pedestrians missed by the best baseline, no model can beat it.
@@ -90,6 +91,9 @@ def _add_scene_arguments(p: argparse.ArgumentParser, *, split: bool = True) -> N
                    help="grid cell edge in metres (default 0.5)")
     p.add_argument("--dt", type=positive_float, default=0.4, metavar="S",
                    help="planner step in seconds for resampling (default 0.4)")
+    p.add_argument("--fps", type=frame_rate, default=ETH_UCY_FPS, metavar="F",
+                   help=f"frame rate of the recordings' frame numbers, frames/s (default "
+                   f"{ETH_UCY_FPS:g}: ETH/UCY, which step 10 frames, 0.4 s)")
     regions = bounded_int(3, MAX_REGIONS)
     p.add_argument("--k-min", type=regions, default=3,
                    help=f"fewest goal regions tried (3..{MAX_REGIONS}, default 3)")
@@ -186,7 +190,7 @@ def run_loso(args: argparse.Namespace) -> int:
 
             results = evaluate_leave_one_out(
                 files, models=names, progress=advance, cell_size=args.cell_size, dt=args.dt,
-                k_range=(args.k_min, args.k_max), k=args.k, seed=args.seed,
+                fps=args.fps, k_range=(args.k_min, args.k_max), k=args.k, seed=args.seed,
             )  # fmt: skip
         for stem, res in results.items():
             write_evaluation(res, tmp / stem)
@@ -292,6 +296,7 @@ def run(args: argparse.Namespace) -> int:
             args.file,
             cell_size=args.cell_size,
             dt=args.dt,
+            fps=args.fps,
             models=_models_for(args),
             k_range=(args.k_min, args.k_max),
             k=args.k,

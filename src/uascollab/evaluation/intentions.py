@@ -67,7 +67,13 @@ from uascollab.errors import DataError
 from uascollab.evaluation.calibration import expected_calibration_error
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
-from uascollab.humans.recordings import RecordingWarning, check_gaps, frame_step_note
+from uascollab.humans.recordings import (
+    ETH_UCY_FPS,
+    RecordingWarning,
+    check_fps,
+    check_gaps,
+    frame_step_note,
+)
 from uascollab.perception.logit import DEFAULT_TRAINING
 from uascollab.workplace import Grid
 
@@ -384,9 +390,10 @@ def label_margins(ends: NDArray[np.float64], centres: NDArray[np.float64]) -> ND
 
 
 def _load_scene(
-    path: str | Path, cell_size: float, dt: float, min_steps: int, margin: int
+    path: str | Path, cell_size: float, dt: float, min_steps: int, margin: int,
+    fps: float = ETH_UCY_FPS,
 ) -> _Scene:
-    rec = load_eth_ucy(path)
+    rec = load_eth_ucy(path, fps=fps)
     _check_resampled_size(path, rec, dt)
     note = frame_step_note(rec)
     mapping = place_scene(rec, cell_size, margin=margin)
@@ -406,6 +413,11 @@ def _load_scene(
 MAX_TRACK_STEPS = 20_000
 #: Most positions all tracks of a recording may be resampled into together.
 MAX_SCENE_STEPS = 2_000_000
+
+
+def _check_fps(fps: float) -> None:
+    """Refuse a frame rate :func:`~uascollab.humans.load_eth_ucy` would refuse, early."""
+    check_fps(fps, "fps (--fps)")
 
 
 def _check_resampled_size(path: str | Path, rec: Any, dt: float) -> None:
@@ -720,6 +732,7 @@ def _recording(
     margin: int,
     k_range: tuple[int, int],
     seed: int,
+    fps: float = ETH_UCY_FPS,
 ) -> _Recording:
     """Load, cluster (all pedestrians) and cut ``path`` into legs, or take it from ``cache``.
 
@@ -732,12 +745,12 @@ def _recording(
             st = p.stat()
             key = (str(p.resolve()), st.st_size, st.st_mtime_ns, float(cell_size),
                    float(dt), int(min_steps), int(margin), int(k_range[0]), int(k_range[1]),
-                   int(seed))  # fmt: skip
+                   int(seed), float(fps))  # fmt: skip
         except OSError:
             key = None  # the loader gives the error
         if key is not None and key in cache:
             return cache[key]
-    sc = _load_scene(path, cell_size, dt, min_steps, margin)
+    sc = _load_scene(path, cell_size, dt, min_steps, margin, fps)
     regions, cells = _regions(sc, sc.pids, k_range, seed)
     rec = _Recording(sc, regions, cells, _legs(sc, sc.pids, regions, cells))
     if cache is not None and key is not None:
@@ -756,16 +769,19 @@ def fit_on_recordings(
     min_steps: int = 5,
     margin: int = 2,
     seed: int = 0,
+    fps: float = ETH_UCY_FPS,
 ) -> dict[str, dict[str, Any]]:
     """Fit the fitted models on all walkers of ``paths`` (each with its own regions).
 
     This is how ``--fit-on`` trains, on several recordings at once; it is also how the
     default weights of :class:`~uascollab.perception.logit.LogitIntention` were made.
-    Never score a model on a recording it was fitted on.
+    Never score a model on a recording it was fitted on. ``fps`` is the recordings'
+    frame rate (as in :func:`evaluate_intentions`).
     """
+    _check_fps(fps)
     scenes = []
     for path in paths:
-        rec = _recording(path, None, cell_size, dt, min_steps, margin, k_range, seed)
+        rec = _recording(path, None, cell_size, dt, min_steps, margin, k_range, seed, fps)
         scenes.append((rec.scene.mapping.grid, rec.legs))
     from threadpoolctl import threadpool_limits
 
@@ -843,6 +859,7 @@ def evaluate_intentions(
     seed: int = 0,
     progress: Progress | None = None,
     cache: RecordingCache | None = None,
+    fps: float = ETH_UCY_FPS,
 ) -> EvaluationResult:
     """Evaluate intention models and the baselines on the pedestrians of an ETH/UCY file.
 
@@ -890,6 +907,10 @@ def evaluate_intentions(
         call; :func:`~uascollab.evaluation.loso.evaluate_leave_one_out` does). Keyed by
         file (resolved path, size, modification time) and the parameters above; the
         results are identical with or without it.
+    fps : float, default 25
+        Frame rate of the recordings (the scored one and the ``fit_on`` ones), frames
+        per second: frame numbers are divided by it to give seconds. The ETH/UCY files
+        step 10 frames at 25 frames/s (0.4 s); the format does not carry its rate.
 
     Returns
     -------
@@ -931,16 +952,18 @@ def evaluate_intentions(
         raise DataError(f"min_steps must be at least 2, got {min_steps}")
     if not dt > 0:
         raise DataError(f"dt must be positive, got {dt!r}")
+    _check_fps(fps)
     train_files = training_files(fit_on)
     if split:
-        scene = _load_scene(path, cell_size, dt, min_steps, margin)
+        scene = _load_scene(path, cell_size, dt, min_steps, margin, fps)
         perm = np.random.default_rng(seed).permutation(scene.pids)
         half = len(perm) // 2
         train_pids, test_pids = np.sort(perm[:half]), np.sort(perm[half:])
         regions, region_cells = _regions(scene, train_pids, k_range, seed)
         legs = _legs(scene, test_pids, regions, region_cells)
     else:
-        scored = _recording(path, cache, cell_size, dt, min_steps, margin, k_range, seed)
+        scored = _recording(path, cache, cell_size, dt, min_steps, margin, k_range, seed,
+                            fps)
         scene, regions, region_cells, legs = scored.scene, scored.regions, scored.cells, scored.legs
         train_pids = scene.pids
     grid = scene.mapping.grid
@@ -954,8 +977,8 @@ def evaluate_intentions(
     fit_text = "none fitted"
     if to_fit:
         if train_files:
-            recs = [_recording(f, cache, cell_size, dt, min_steps, margin, k_range, seed)
-                    for f in train_files]  # fmt: skip
+            recs = [_recording(f, cache, cell_size, dt, min_steps, margin, k_range, seed,
+                               fps) for f in train_files]  # fmt: skip
             training = [(r.scene, r.regions, r.legs) for r in recs]
             try:
                 fitted = _fit_samples(to_fit,
@@ -1034,6 +1057,7 @@ def evaluate_intentions(
         params={
             "cell_size": float(cell_size),
             "dt": float(dt),
+            "fps": float(fps),
             "k_range": [int(k_range[0]), int(k_range[1])],
             "k_fixed": None if k is None else int(k),
             "split": bool(split),

@@ -8,7 +8,9 @@ is one observation per line, four whitespace-separated numbers::
 with ``x, y`` in metres in a world frame. A pedestrian's rows need not be contiguous;
 they are grouped by id and sorted by frame. Blank lines and lines starting with ``#``
 are skipped. Frames are converted to seconds with ``fps`` (25 frames/s for both shared
-scenes, whose frames advance by 10, so a pedestrian is sampled every 0.4 s).
+scenes, whose frames advance by 10, so a pedestrian is sampled every 0.4 s; the format
+does not say its frame rate, so another recording's is given: ``intent-eval --fps``, a
+recorded human's ``fps``).
 
 Resampling to the planner's step ``Δt`` (:func:`resample_track`) interpolates ``x`` and
 ``y`` linearly in time at ``t_0, t_0 + Δt, t_0 + 2Δt, ... ≤ t_end`` (``t_0`` the first
@@ -112,6 +114,9 @@ def scenario_recording_path(text: str, base_dir: str | os.PathLike[str] | None) 
 #: Frame rate of the shared ETH/UCY scenes, frames per second.
 ETH_UCY_FPS: float = 25.0
 
+#: Frame rates a recording may be read at, frames per second (``fps``, ``--fps``).
+FPS_RANGE: tuple[float, float] = (1e-6, 1e6)
+
 
 @dataclass(frozen=True, eq=False)
 class Track:
@@ -214,6 +219,17 @@ def _parse_float(token: str, what: str, where: str) -> float:
     return value
 
 
+def check_fps(fps: object, name: str = "fps") -> float:
+    """``fps`` as a float if it is a frame rate in :data:`FPS_RANGE` (a real number, not a
+    bool or a string), else :class:`~uascollab.errors.DataError` naming ``name``."""
+    ok = isinstance(fps, int | float | np.integer | np.floating) and not isinstance(fps, bool)
+    value = float(fps) if ok else math.nan  # type: ignore[arg-type]
+    if not FPS_RANGE[0] <= value <= FPS_RANGE[1]:
+        raise DataError(f"{name} must be a frame rate in {FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} "
+                        f"frames/s, got {fps!r}")
+    return value
+
+
 def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     """Read an ETH/UCY trajectory file.
 
@@ -244,8 +260,7 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     """
     # A file whose name holds a "$" is read as named; otherwise variables are expanded.
     p = expand_recording_path(path)
-    if not 1e-6 <= fps <= 1e6:
-        raise DataError(f"fps must be a frame rate in 1e-6..1e6 frames/s, got {fps!r}")
+    fps = check_fps(fps)
     if "$" in str(p) and not p.exists():
         # A $VAR left in the path: the variable is not set.
         raise DataError(f"{p}: no such file (an environment variable in the path is not "
@@ -374,13 +389,15 @@ ETH_UCY_STEP_S = 0.4
 
 
 def frame_step_note(recording: Recording) -> str | None:
-    """A note when the recording's frames are numbered unlike ETH/UCY's, else ``None``.
+    """A note when the recording's observations are not 0.2-1.0 s apart, else ``None``.
 
-    Frames are read at :data:`ETH_UCY_FPS` and the shared files step 10 frames (0.4 s)
-    between a pedestrian's observations. A file numbered frame by frame (step 1) reads
-    as walkers ten times faster, silently (an audit kept 28 of 148 walkers of such a
-    copy of zara01); one numbered at step 2 kept no walker at all, and the message did
-    not say why. The median interval over all pedestrians outside 0.2-1.0 s gets a note.
+    Frames are read at ``recording.fps`` (:data:`ETH_UCY_FPS` unless given) and the
+    shared files step 10 frames (0.4 s) between a pedestrian's observations. A file
+    numbered frame by frame (step 1) at another frame rate reads as walkers ten times
+    faster, silently (an audit kept 28 of 148 walkers of such a copy of zara01); one
+    numbered at step 2 kept no walker at all, and the message did not say why. The
+    median interval over all pedestrians outside 0.2-1.0 s gets a note naming the frame
+    rate used and how to give the right one.
     """
     steps = [np.diff(t.t) for t in recording.values() if len(t.t) > 1]
     if not steps:
@@ -388,11 +405,11 @@ def frame_step_note(recording: Recording) -> str | None:
     dt = float(np.median(np.concatenate(steps)))
     if 0.2 <= dt <= 1.0:
         return None
-    frames = dt * ETH_UCY_FPS
+    frames = dt * recording.fps
     return (f"a pedestrian is observed every {dt:.3g} s (a median frame step of {frames:.3g} "
-            f"at {ETH_UCY_FPS:g} frames/s); ETH/UCY files step 10 frames, 0.4 s: a file whose "
-            f"frames are numbered otherwise is read at the wrong speed (renumber its frames "
-            f"to step 10 at 25 frames/s)")
+            f"at {recording.fps:g} frames/s); ETH/UCY files step 10 frames at 25 frames/s, "
+            f"0.4 s: if this file's frames are numbered at another rate, give it (--fps, "
+            f"or a recorded human's fps:), else the walkers are read at the wrong speed")
 
 
 def check_gaps(track: Track, source: str | Path,

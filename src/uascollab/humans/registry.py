@@ -76,9 +76,9 @@ def _recorded(ctx: MotionContext, specs: Sequence[Any],
 
     out: list[HumanMotion] = []
     for s, start in zip(specs, ctx.starts, strict=True):
-        key = f"recording:{s.file}"
+        key = f"recording:{s.fps!r}:{s.file}"
         if key not in ctx.cache:
-            ctx.cache[key] = load_eth_ucy(s.file)
+            ctx.cache[key] = load_eth_ucy(s.file, fps=s.fps)
         out.append(RecordedWalker.placed_at(ctx.cache[key], s.pedestrian, ctx.grid, start,
                                             ctx.dt, s.offset))
     return out

@@ -352,7 +352,7 @@ def _recorded_motion_problems(
     motion = h.motion
     assert isinstance(motion, RecordedMotion)
     try:
-        recording = load_eth_ucy(motion.file)
+        recording = load_eth_ucy(motion.file, fps=motion.fps)
     except UascollabError as exc:
         msg = str(exc)
         if not os.path.isabs(os.path.expanduser(motion.file)) and "$" not in motion.file:

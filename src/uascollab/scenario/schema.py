@@ -42,6 +42,7 @@ from uascollab.config import (
     resolve_fidelity,
 )
 from uascollab.control.config import ControllerConfig
+from uascollab.humans.recordings import ETH_UCY_FPS, FPS_RANGE
 from uascollab.vehicle.config import VehicleConfig
 
 if TYPE_CHECKING:
@@ -260,6 +261,10 @@ class RecordedMotion(_Model):
     offset: tuple[StrictFloat, StrictFloat] = Field(
         (0.0, 0.0), description="metres from the start workstation's centre to the first "
         "recorded position, within that cell")
+    fps: StrictFloat | StrictInt = Field(
+        ETH_UCY_FPS, ge=FPS_RANGE[0], le=FPS_RANGE[1],
+        description="frame rate of the file's frame numbers, frames/s (ETH/UCY: 25, "
+        "frames stepping by 10, 0.4 s)")
 
     @field_validator("file")
     @classmethod
