@@ -48,6 +48,10 @@ def test_range_and_linspace_match_python_and_numpy() -> None:
         ("x=range(0,1.5)", "linspace"),
         ("x=range(0,5,0)", "step must not be 0"),
         ("x=range(5,0)", "empty"),
+        # past sys.maxsize values len(range) raised OverflowError: exit 3, not 2
+        ("x=range(0,99999999999999999999999)", "more than 100,000"),
+        ("x=range(-9223372036854775808,9223372036854775807)", "more than 100,000"),
+        ("x=range(10**30,0,-1)", "needs integers"),
         ("x=linspace(0,1,0)", "n >= 1"),
         ("x=gamma(1,2)", "unknown function 'gamma'"),
         ("x=[1,2", "unbalanced"),

@@ -234,6 +234,12 @@ def _integers(args: list[str], option: str, kind: str) -> list[int]:
     return out
 
 
+def _range_length(r: range) -> int:
+    """``len(r)`` for any bounds: ``len`` raises OverflowError past ``sys.maxsize``
+    values (``range(0, 10**23)`` was an internal error, exit 3, not a refusal)."""
+    return max(0, -((r.start - r.stop) // r.step))
+
+
 def parse_vary(option: str) -> VarySpec:
     """Parse one ``NAME=SPEC`` option (see the module docstring for SPEC).
 
@@ -290,9 +296,10 @@ def parse_vary(option: str) -> VarySpec:
         ints = _integers(args, option, "range")
         if len(ints) == 3 and ints[2] == 0:
             raise SweepError(f"--vary {_q(option)}: range step must not be 0")
-        if len(range(*ints)) > MAX_ENUMERATED_VALUES:
+        count = _range_length(range(*ints))
+        if count > MAX_ENUMERATED_VALUES:
             raise SweepError(
-                f"--vary {_q(option)}: range has {len(range(*ints)):,} values, more than "
+                f"--vary {_q(option)}: range has {count:,} values, more than "
                 f"{MAX_ENUMERATED_VALUES:,} (use uniform(a,b) or randint(a,b) to sample)"
             )
         rvalues = tuple(range(*ints))
