@@ -456,6 +456,35 @@ def test_every_listed_vary_value_is_checked_up_front(
         apply_overrides(load_embedded("paper"), {"planner.c0": -1})
 
 
+@pytest.mark.parametrize(("spec", "bad"), [("planner.c0=[1,true]", "value True"),
+                                         ("planner.n_tau=[20,20.0]", "value 20.0")])
+def test_a_value_equal_to_a_valid_one_of_another_type_is_still_checked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], spec: str, bad: str
+) -> None:
+    """``1 == 1.0 == True`` in Python: the per-process scenario cache was keyed on the
+    values alone, so ``true`` reused the ``c0 = 1`` scenario (validation refuses a
+    boolean number) and the sweep ran, its row saying ``true`` for a run made with 1."""
+    out = tmp_path / "s"
+    argv = ["sweep", "paper", "--runs", "2", "--workers", "1", "--vary", spec,
+            "--out", str(out), "--no-progress"]
+    assert main(argv) == 2
+    line = _one_error_line(capsys.readouterr().err.split("\n  ")[0])
+    assert spec in line and bad in line
+    assert not out.exists()
+
+
+def test_a_worker_does_not_reuse_the_scenario_of_an_equal_value_of_another_type() -> None:
+    """What a worker process runs: after ``c0 = 1``, a run with ``c0 = true`` is
+    refused as validation refuses it, not run with the cached ``c0 = 1`` scenario."""
+    from uascollab.sweep.plan import RunSpec
+    from uascollab.sweep.worker import check_simulation
+
+    one = check_simulation(RunSpec(0, 0, "mdp", "paper", (("planner.c0", 1),)))
+    assert one.planner.c0 == 1
+    with pytest.raises(ScenarioError, match="not a boolean"):
+        check_simulation(RunSpec(1, 1, "mdp", "paper", (("planner.c0", True),)))
+
+
 def test_choice_candidates_are_checked_up_front(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=r"value -2"):
         run_sweep("paper", tmp_path / "s", runs=2, workers=1,

@@ -104,8 +104,9 @@ MAX_NAME_BYTES = 255
 
 
 def _checked_values(spec: VarySpec) -> list[Any]:
-    """The values of an enumerated or ``choice`` option to check before the sweep."""
-    values = list(dict.fromkeys(spec.values))
+    """The values of an enumerated or ``choice`` option to check before the sweep
+    (repeats dropped by value *and* type: ``1 == True``, and only 1 passes validation)."""
+    values = list({(type(v), v): v for v in spec.values}.values())
     if spec.kind in ("range", "linspace") and len(values) > MAX_CHECKED_VALUES:
         nums = [v for v in values if isinstance(v, int | float)]
         values = list(dict.fromkeys([values[0], values[-1], min(nums), max(nums)]))

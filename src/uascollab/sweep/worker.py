@@ -52,15 +52,27 @@ def _base_scenario(source: str) -> Any:
     return load_embedded(source)
 
 
-@functools.lru_cache(maxsize=64)
 def _run_scenario(source: str, overrides: tuple[tuple[str, Any], ...]) -> Any:
     """The base scenario with a run's overrides, built once per worker process and
     distinct overrides (runs that vary only the seed share it, and so the grid, Petri
-    net and hash the loop builds from it)."""
+    net and hash the loop builds from it).
+
+    The cache key holds each value's type: ``1 == 1.0 == True`` in Python, so with the
+    values alone ``--vary 'planner.c0=[1,true]'`` reused the ``c0 = 1`` scenario for
+    ``true``, which validation refuses (a boolean is not a number), and a row recorded
+    ``true`` for a run made with 1."""
+    typed = tuple((name, type(value).__name__, value) for name, value in overrides)
+    return _run_scenario_typed(source, typed)
+
+
+@functools.lru_cache(maxsize=64)
+def _run_scenario_typed(source: str, typed: tuple[tuple[str, str, Any], ...]) -> Any:
     from uascollab.scenario import apply_overrides
 
     scenario = _base_scenario(source)
-    return apply_overrides(scenario, dict(overrides)) if overrides else scenario
+    if not typed:
+        return scenario
+    return apply_overrides(scenario, {name: value for name, _, value in typed})
 
 
 def simulate_run(spec: RunSpec) -> Mapping[str, Any]:
