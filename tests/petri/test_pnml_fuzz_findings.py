@@ -134,6 +134,24 @@ def test_export_writes_through_a_symlink_to_a_regular_file(
     assert len(root.findall(f".//{{{NS}}}place")) == 2
 
 
+@pytest.mark.parametrize("force", [[], ["--force"]])
+def test_export_refuses_a_link_to_nothing(
+    tmp_path: Path, valid: Path, capsys: pytest.CaptureFixture[str], force: list[str]
+) -> None:
+    """``-o`` a dangling link: the exists check followed the link, found nothing, and
+    the export created the file the link names (elsewhere, without --force); refused
+    now, as ``map show`` refuses it."""
+    link = tmp_path / "link.pnml"
+    link.symlink_to(tmp_path / "elsewhere" / ".." / "victim.txt")
+    (tmp_path / "elsewhere").mkdir()
+    code, out, err = _run(["petri", "export", str(valid), "-o", str(link), *force], capsys)
+    line = _one_line_error(err)
+    assert code == 2 and out == ""
+    assert "symbolic link to nothing" in line and str(link) in line
+    assert not (tmp_path / "victim.txt").exists()
+    assert os.path.islink(link)
+
+
 def test_export_refuses_to_overwrite_its_input(
     valid: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -199,7 +199,9 @@ def _output_target(path: str | os.PathLike[str]) -> Path:
 
     A symlink is followed and the file it points to is replaced (the link stays), as
     ``open()`` would write through it. Refused, with :class:`PetriNetError`: an empty
-    path, a folder, a device, pipe or socket, and a missing parent folder.
+    path, a folder, a device, pipe or socket, a missing parent folder, and a link to
+    nothing (it was written through, creating the file the link names, without
+    ``--force``).
     """
     raw = os.fspath(path)
     if not str(raw):
@@ -209,6 +211,10 @@ def _output_target(path: str | os.PathLike[str]) -> Path:
     try:
         info = target.stat()
     except FileNotFoundError:
+        if os.path.islink(raw):  # as map show: a link to nothing is no file to replace
+            raise PetriNetError(f"{where} is a symbolic link to nothing (to "
+                                f"{os.readlink(raw)!r}); give a regular file or a new "
+                                "name") from None
         info = None
     except OSError as exc:
         raise PetriNetError(f"cannot use {where}: {exc.strerror}") from None
