@@ -423,6 +423,21 @@ def test_other_sweeps_folder_and_lock_are_left_alone(
     assert _snapshot(d) == before
 
 
+def test_out_a_link_to_nothing_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """It was the bare OSError text "error: 'link': File exists" (which option? what
+    exists?), from mkdir on the link."""
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "nowhere")
+    argv = ["sweep", "paper", "--runs", "1", "--workers", "1", "--out", str(link),
+            "--no-progress"]
+    assert main(argv) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "--out" in line and "symbolic link to nothing" in line
+    assert os.path.islink(link) and not (tmp_path / "nowhere").exists()
+
+
 def test_too_long_out_name_is_refused_before_anything(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

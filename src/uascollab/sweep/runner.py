@@ -190,7 +190,8 @@ def check_parallel_memory(one_run: float, which: str, parallel: int) -> None:
 
 
 def check_out_name(out: Path) -> None:
-    """Refuse an ``--out`` with a path component longer than the file system allows.
+    """Refuse an ``--out`` with a path component longer than the file system allows,
+    or that is a symbolic link to nothing.
 
     Raises
     ------
@@ -202,6 +203,9 @@ def check_out_name(out: Path) -> None:
             raise SweepError(f"--out {short(str(out), 120)}: the name {short(part, 40)} is "
                              f"{len(os.fsencode(part))} bytes, longer than the "
                              f"{MAX_NAME_BYTES} a file system allows")
+    if out.is_symlink() and not out.exists():  # mkdir failed on it: "File exists"
+        raise SweepError(f"--out {short(str(out), 120)}: is a symbolic link to nothing "
+                         f"(to {short(os.readlink(out), 120)}); give a folder or a new name")
 
 
 def _make_folder(out: Path) -> list[Path]:
