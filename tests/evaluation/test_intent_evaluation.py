@@ -176,6 +176,9 @@ def test_write_evaluation_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     assert schema.field("label_margin_m").metadata == {b"unit": b"m"}
     assert schema.field("nll").metadata == {b"unit": b"nat"}
     assert read_metadata(schema)["units"] == {"nll": "nat", "label_margin_m": "m"}
+    # the k-means (and --split) seed is known: it was null (docs/file-formats.md:
+    # null only when unknown)
+    assert read_metadata(schema)["provenance"]["seed"] == 0
     back = pq.read_table(out / "intentions.parquet").to_pydict()
     np.testing.assert_allclose(back["p_true"], res.table["p_true"])
     csv = pacsv.read_csv(out / "intentions.csv").to_pydict()

@@ -115,7 +115,8 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
     table = _arrow(result.table, INTENTION_UNITS)
     from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 
-    prov = provenance(command=list(sys.argv), source=str(result.source))
+    prov = provenance(command=list(sys.argv), seed=result.params.get("seed"),
+                      source=str(result.source))
     meta = with_metadata(table.schema, prov, "intention estimates, one row per "
                          "(pedestrian, fraction, model)").metadata
     write_portable_parquet(table.replace_schema_metadata(meta), folder / "intentions.parquet")
