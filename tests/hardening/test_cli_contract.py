@@ -423,3 +423,13 @@ def test_a_disabled_progress_bar_writes_nothing() -> None:
     with ProgressBar(console=console, disable=True) as bar:
         bar.update(bar.add_task("x", total=3), advance=3)
     assert buffer.getvalue() == ""
+
+
+def test_no_help_text_shows_a_doubled_percent_sign() -> None:
+    """argparse %-formats argument help but not a description (unless it holds
+    ``%(prog)``): ``sweep-report --help`` printed "95%% Wilson intervals"."""
+    from uascollab.cli import _subparsers, build_parser
+
+    for parser in (build_parser(), *_subparsers(build_parser())):
+        text = parser.format_help()
+        assert "%%" not in text, (parser.prog, text[text.index("%%") - 60:][:120])

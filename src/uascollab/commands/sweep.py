@@ -91,7 +91,7 @@ def register(subparsers: Any) -> None:
         "sweep-report",
         help="summarise a sweep: outcome rates, separation, MNS intrusions, planner time",
         description=(
-            "Print and plot success, collision and deadlock rates with 95%% Wilson "
+            "Print and plot success, collision and deadlock rates with 95% Wilson "
             "intervals, minimum-separation percentiles and histogram, MNS intrusions and "
             "planner time percentiles, per planner and per varied value (continuous values "
             "binned). A run collides when its status is 'collision' or its minimum "
