@@ -96,3 +96,28 @@ def test_a_params_file_beside_the_scenario_is_found_and_named_in_errors(
 def test_vehicle_params_of_the_library_refuse_strings_and_booleans(mass: object) -> None:
     with pytest.raises(ScenarioError, match=r"vehicle\.mass must be a number"):
         VehicleParams(mass=mass, inertia=np.eye(3) * 1e-5)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml", ".toml"])
+def test_a_key_given_twice_in_a_params_file_is_refused_in_every_format(
+    tmp_path: Path, suffix: str
+) -> None:
+    """YAML and TOML refused ``mass`` given twice; JSON (``json.loads``) kept the last
+    silently, so a 5 kg typo after the real 0.5 kg was flown (or refused for another
+    reason: "the rotors cannot lift the vehicle")."""
+    body = {".json": '{"base": "hummingbird", "mass": 0.5, "mass": 5.0}\n',
+            ".yaml": "base: hummingbird\nmass: 0.5\nmass: 5.0\n",
+            ".toml": 'base = "hummingbird"\nmass = 0.5\nmass = 5.0\n'}[suffix]
+    (tmp_path / f"v{suffix}").write_text(body)
+    text = embedded_text("paper")
+    old = "  vehicle: {mass: 0.03, inertia: [1.43e-05, 1.43e-05, 2.89e-05]}"
+    scen = tmp_path / "s.yaml"
+    scen.write_text(text.replace(old, f"  vehicle: {{params: v{suffix}}}"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(scen)
+    message = str(info.value)
+    assert f"v{suffix}" in message
+    if suffix == ".toml":  # tomllib names the line, not the key
+        assert "Cannot overwrite a value (at line 3" in message, message
+    else:
+        assert "duplicate key" in message and "mass" in message, message

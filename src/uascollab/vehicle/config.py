@@ -194,6 +194,17 @@ HUMMINGBIRD: dict[str, Any] = {
 PRESETS: dict[str, dict[str, Any]] = {"crazyflie": CRAZYFLIE, "hummingbird": HUMMINGBIRD}
 
 
+def _no_repeated_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object as a dict, refusing a key given twice: ``json`` keeps the last one
+    silently, where the YAML and TOML params files refuse it."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {_short(key)!r} (JSON would keep only the last)")
+        out[key] = value
+    return out
+
+
 def _read_params_file(path: str) -> dict[str, Any]:
     """Key-value parameters from a YAML, JSON or TOML file (``base:`` may name a preset)."""
     from uascollab.errors import ScenarioError, UascollabError
@@ -212,7 +223,7 @@ def _read_params_file(path: str) -> dict[str, Any]:
         raise ValueError(str(exc)) from None
     try:
         if p.suffix == ".json":
-            data: Any = json.loads(text)
+            data: Any = json.loads(text, object_pairs_hook=_no_repeated_keys)
         else:  # YAML or TOML, with the scenario files' guards (alias bombs, depth)
             data, _ = parse_text(text, f"params file {path}", toml=p.suffix == ".toml")
     except ScenarioError as exc:
