@@ -136,3 +136,25 @@ def test_shared_files_load_and_replay() -> None:
         while not w.arrived:
             served.append(w.step())
         np.testing.assert_array_equal(served, np.rint(cells[pid]).astype(int))
+
+
+@pytest.mark.parametrize(("name", "named", "hint"), [
+    ("$UASCOLLAB_AUDIT_UNSET/x.txt", "variable UASCOLLAB_AUDIT_UNSET in the path is not", False),
+    ("${UASCOLLAB_PEDESTRIANS}/x.txt", "variable UASCOLLAB_PEDESTRIANS in the path", True),
+    ("$UASCOLLAB_AUDIT_A/$UASCOLLAB_AUDIT_B/x.txt",
+     "variables UASCOLLAB_AUDIT_A, UASCOLLAB_AUDIT_B in the path are not set", False),
+])
+def test_an_unset_variable_in_a_recording_path_is_named(
+    monkeypatch: pytest.MonkeyPatch, name: str, named: str, hint: bool
+) -> None:
+    """The message said "point UASCOLLAB_PEDESTRIANS at the folder" whatever the unset
+    variable was ($DATA/x.txt sent the user to set another variable)."""
+    from uascollab.humans.recordings import load_eth_ucy
+
+    for var in ("UASCOLLAB_PEDESTRIANS", "UASCOLLAB_AUDIT_UNSET", "UASCOLLAB_AUDIT_A",
+                "UASCOLLAB_AUDIT_B"):
+        monkeypatch.delenv(var, raising=False)
+    with pytest.raises(DataError) as info:
+        load_eth_ucy(name)
+    assert named in str(info.value)
+    assert ("point UASCOLLAB_PEDESTRIANS at" in str(info.value)) == hint

@@ -262,9 +262,16 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     p = expand_recording_path(path)
     fps = check_fps(fps)
     if "$" in str(p) and not p.exists():
-        # A $VAR left in the path: the variable is not set.
-        raise DataError(f"{p}: no such file (an environment variable in the path is not "
-                        f"set: point {PEDESTRIANS_ENV} at the folder of the ETH/UCY files)")
+        # A $VAR left in the path: the variable is not set. Name it (the message named
+        # UASCOLLAB_PEDESTRIANS whatever the variable was).
+        unset = sorted({a or b for a, b in re.findall(r"\$(\w+)|\$\{(\w+)\}", str(p))})
+        names = ", ".join(unset) or "?"
+        hint = (f": point {PEDESTRIANS_ENV} at the folder of the ETH/UCY files"
+                if PEDESTRIANS_ENV in unset else "")
+        what = "variable" if len(unset) < 2 else "variables"
+        verb = "is" if len(unset) < 2 else "are"
+        raise DataError(f"{p}: no such file (the environment {what} {names} in the path "
+                        f"{verb} not set{hint})")
     text = read_text_file(p, what="recording", error=DataError)
     text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (Windows editors)
     fast = _fast_rows(text)
