@@ -127,6 +127,9 @@ def test_ros_raw_mode_reads_occupancy_values(tmp_path: Path) -> None:
         ({"mode": "fancy"}, "mode: expected one of"),
         ({"origin": [0, 0, 0.3]}, "origin: a rotated map"),
         ({"negate": 2}, "negate: expected 0 or 1"),
+        # a YAML boolean is not a number (True == 1 passed); map_server refuses it too
+        ({"negate": True}, "negate: expected 0 or 1 (got True)"),
+        ({"negate": False}, "negate: expected 0 or 1 (got False)"),
         ({"colour": 1}, "colour: unknown field"),
         ({"image": "missing.pgm"}, "image: no such file"),
     ],

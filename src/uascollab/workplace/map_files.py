@@ -594,7 +594,7 @@ def read_ros_map(path: PathLike) -> PixelMap:
         raise MapError(f"{p}: origin: a rotated map (yaw {yaw!r}) is not supported; "
                        "rotate the image instead")
     negate = doc["negate"]
-    if isinstance(negate, float) or negate not in (0, 1):
+    if isinstance(negate, bool | float) or negate not in (0, 1):  # True == 1: refused
         raise MapError(f"{p}: negate: expected 0 or 1 (got {short_value(negate)})")
     mode = doc.get("mode", "trinary")
     if not isinstance(mode, str) or mode not in ROS_MODES:
