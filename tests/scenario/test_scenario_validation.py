@@ -298,6 +298,10 @@ n_tau = 4
     p.write_text(text.replace("n_tau = 4", "n_tau = 4\ncolour = 1"))
     with pytest.raises(ScenarioError, match=r"tiny.toml: planner.colour: unknown key"):
         load_scenario(p)
+    # a UTF-8 byte-order mark (Notepad) is skipped, as in YAML: it was "not valid TOML:
+    # Invalid statement (at line 1, column 1)"
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert load_scenario(p) == scenario_from_document(small_doc(), "<test>")
 
 
 def test_old_layout_loads_with_one_warning_naming_the_new_keys() -> None:

@@ -338,8 +338,8 @@ def parse_text(text: str, source: str, *, toml: bool = False) -> tuple[Any, yaml
         expands to more than :data:`MAX_DOCUMENT_NODES` nodes, or repeats a key.
     """
     if toml:
-        try:
-            return tomllib.loads(text), None
+        try:  # a byte-order mark (Windows editors), which YAML and recordings skip too
+            return tomllib.loads(text.removeprefix("\ufeff")), None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError([f"{source}: not valid TOML: {exc}"]) from None
         except RecursionError:
