@@ -313,3 +313,16 @@ def test_a_long_workstation_id_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=rf":{line}: humans\[0\]\.name: String should have "
                        "at most 200 characters"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize(("key", "shown"), [("~", "planner.null"), ("null", "planner.null"),
+                                            ("true", "planner.true"), ("1.5", "planner.1.5"),
+                                            ("3", "planner.3")])
+def test_a_key_that_is_not_text_is_named_on_its_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], key: str, shown: str
+) -> None:
+    """pydantic's location holds str(key), and 1 for ``true``: the message said
+    "planner.None" or "planner[1]" on the planner: line, not the key's."""
+    path, line = _variant(tmp_path, "  gamma: 0.95", f"  gamma: 0.95\n  {key}: 3")
+    err = _refused(path, tmp_path, capsys)
+    assert f"{path}:{line + 1}: {shown}: a key must be text: quote it" in err, err

@@ -56,6 +56,25 @@ def format_loc(loc: Loc) -> str:
     return out or "<document>"
 
 
+def _yaml_spelling(value: Any) -> str:
+    """A mapping key as YAML spells it: ``null``, ``true``, ``false``, else ``str``."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def _key_text(key: yaml.ScalarNode) -> str:
+    """:func:`_yaml_spelling` of the value a key node is read as (``~`` -> ``null``)."""
+    if key.tag == "tag:yaml.org,2002:str":
+        return str(key.value)
+    try:
+        return _yaml_spelling(yaml.load(key.value, Loader=SafeYamlLoader))
+    except yaml.YAMLError:
+        return str(key.value)
+
+
 def _node_line(root: yaml.Node | None, loc: Loc) -> int | None:
     """1-based line of the YAML node at ``loc`` (or of the deepest node found on the way)."""
     node = root
@@ -65,7 +84,8 @@ def _node_line(root: yaml.Node | None, loc: Loc) -> int | None:
         nxt: yaml.Node | None = None
         if isinstance(node, yaml.MappingNode):
             for key, value in node.value:
-                if isinstance(key, yaml.ScalarNode) and key.value == str(part):
+                if isinstance(key, yaml.ScalarNode) and str(part) in (key.value,
+                                                                      _key_text(key)):
                     nxt = value
                     break
         elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
@@ -185,6 +205,12 @@ def _pydantic_problems(err: ValidationError, uas_list: bool = False
         value = e.get("input")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif e["type"] == "invalid_key":
+            # pydantic's loc holds str(key), or 1 for a key true: name the key as the
+            # file reads it (it said "None: ..." on the mapping's line, "planner[1]")
+            loc = (*loc[:-1], _yaml_spelling(value))
+            msg = "a key must be text: quote it"
+            value = None
         elif e["type"] == "value_error":
             msg = msg.removeprefix("Value error, ")  # pydantic's, before our own message
         elif e["type"] in ("string_type", "literal_error") and isinstance(value, bool):
