@@ -372,6 +372,29 @@ def test_scenario_upgrade_rewrites_an_old_file(tmp_path: Path,
 
 
 
+def test_a_scenario_is_never_written_to_a_toml_name(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]
+                                                    ) -> None:
+    """``scenario upgrade old.yaml --out new.toml`` exited 0 writing YAML into new.toml,
+    which validate then refused ("not valid TOML"); save_scenario did the same."""
+    from uascollab.cli import main
+    from uascollab.scenario import save_scenario
+
+    old = small_doc()
+    old["planner"].update(old.pop("clock"))
+    path = tmp_path / "old.yaml"
+    path.write_text(yaml.safe_dump(old))
+    target = tmp_path / "new.toml"
+    assert main(["scenario", "upgrade", str(path), "--out", str(target)]) == 2
+    assert "give a .yaml" in capsys.readouterr().err
+    assert not target.exists()
+    with pytest.raises(ScenarioError, match=r"give a \.yaml"):
+        save_scenario(scenario_from_document(small_doc(), "<test>"), tmp_path / "s.TOML")
+    assert not (tmp_path / "s.TOML").exists()
+    saved = save_scenario(scenario_from_document(small_doc(), "<test>"), tmp_path / "s.yaml")
+    assert load_scenario(saved) == scenario_from_document(small_doc(), "<test>")
+
+
 def test_scenario_upgrade_reads_relative_paths_from_the_scenario_folder(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str]) -> None:

@@ -483,10 +483,26 @@ def dump_yaml(scenario: Scenario) -> str:
 
 
 def save_scenario(scenario: Scenario, path: str | Path) -> Path:
-    """Write a scenario to a YAML file; returns the path."""
+    """Write a scenario to a YAML file; returns the path.
+
+    Raises
+    ------
+    ScenarioError
+        ``path`` ends in ``.toml``: :func:`load_scenario` would read the YAML written
+        there as TOML and refuse it.
+    """
     p = Path(path)
+    _refuse_toml_target(p)
     p.write_text(dump_yaml(scenario), encoding="utf-8")
     return p
+
+
+def _refuse_toml_target(p: Path) -> None:
+    """A scenario is written as YAML (or JSON): a ``.toml`` name would hold YAML that
+    :func:`load_scenario` reads as TOML, and refuses (it was written, exit 0)."""
+    if p.suffix.lower() == ".toml":
+        raise ScenarioError([f"{p}: scenarios are written as YAML, which a .toml file "
+                             "is not read as; give a .yaml (or .json) file name"])
 
 
 #: One comment line above each stage block of a written scenario.
@@ -540,7 +556,8 @@ def upgrade_file(path: str | Path, out: str | Path | None = None, *,
     Raises
     ------
     ScenarioError
-        If the file cannot be read, is TOML, or is not a valid scenario after the move.
+        If the file cannot be read, is TOML, is not a valid scenario after the move,
+        or ``out`` ends in ``.toml`` (the YAML written would not read back).
     OutputDirError
         ``out`` exists (without ``force``), is a folder, or cannot be written; the
         target is then unchanged (the file is written to a temporary file and renamed).
@@ -564,6 +581,7 @@ def upgrade_file(path: str | Path, out: str | Path | None = None, *,
         raise ScenarioError([f"{p}: the scenario document is not a mapping"])
     new, moved = upgrade_document(doc)
     target = Path(out) if out is not None else p
+    _refuse_toml_target(target)
     in_place = out is None or _same_path(target, p)
     if not moved and in_place:
         return p, []
