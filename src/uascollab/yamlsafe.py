@@ -66,12 +66,38 @@ class SafeYamlLoader(_BaseLoader):  # type: ignore[misc, valid-type]
     """PyYAML's safe loader (libyaml's when available) with YAML 1.2-like numbers: no
     base-60 ints and floats (``1:20`` is the text ``'1:20'``, not 80), integers in plain
     decimal only (``0777``, ``0x1F``, ``1_000`` stay text: YAML 1.1 reads the first as
-    octal 511), and an exponent needs no sign or decimal point (``1e-3`` is a float)."""
+    octal 511), and an exponent needs no sign or decimal point (``1e-3`` is a float).
+    The same holds under an explicit tag: ``!!int 0777`` and ``!!float 1:20`` are text
+    (PyYAML's constructors read them as 511 and 80.0)."""
 
     yaml_implicit_resolvers: ClassVar[dict[str | None, list[tuple[str, re.Pattern[str]]]]] = {
         first: [(tag, _resolver(tag, regexp)) for tag, regexp in resolvers]
         for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
     }
+
+
+#: The float texts the loader reads as floats (YAML 1.1's without base 60, plus the
+#: YAML 1.2 exponents), from its own resolver.
+_FLOAT_TEXT = next(regexp for resolvers in SafeYamlLoader.yaml_implicit_resolvers.values()
+                   for tag, regexp in resolvers if tag == "tag:yaml.org,2002:float")
+
+
+def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> object:
+    """``!!int`` (explicit or resolved): plain decimal, or the text itself."""
+    text = str(loader.construct_scalar(node))
+    return loader.construct_yaml_int(node) if _PLAIN_DECIMAL.match(text) else text
+
+
+def _construct_float(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> object:
+    """``!!float`` (explicit or resolved): a float text or a plain decimal, else text."""
+    text = str(loader.construct_scalar(node))
+    if _FLOAT_TEXT.match(text) or _PLAIN_DECIMAL.match(text):
+        return loader.construct_yaml_float(node)
+    return text
+
+
+SafeYamlLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+SafeYamlLoader.add_constructor("tag:yaml.org,2002:float", _construct_float)
 
 
 def nesting_depth(text: str, stop_after: int = MAX_NESTING) -> int:

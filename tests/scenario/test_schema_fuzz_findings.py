@@ -245,6 +245,23 @@ def test_base_60_literals_stay_text() -> None:
     assert doc == {"a": "1:20", "b": "-1:30:00", "c": "1:20.5", "d": 190}
 
 
+def test_an_explicit_number_tag_does_not_bring_back_yaml_1_1_numbers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``!!int 024`` was octal 20 and ``!!float 3:20`` base-60 200.0 (PyYAML's
+    constructors), past the plain-decimal rule; now text, which a number field
+    refuses, while a decimal under a tag still reads as its number."""
+    doc, _ = parse_text("a: !!int 0777\nb: !!int 0x1F\nc: !!float 1:20\nd: !!int 1_000\n"
+                        "e: !!int -12\nf: !!float 7\ng: !!float 1e-3\nh: !!float .inf\n",
+                        "<tags>")
+    assert doc == {"a": "0777", "b": "0x1F", "c": "1:20", "d": "1_000", "e": -12,
+                   "f": 7.0, "g": 1e-3, "h": math.inf}
+    assert yaml.safe_load("a: !!int 0777") == {"a": 511}  # PyYAML's own loader unchanged
+    path, line = _variant(tmp_path, "n_tau: 20", "n_tau: !!int 024")
+    err = _refused(path, tmp_path, capsys)
+    assert f"{path}:{line}: planner.n_tau: Input should be a valid integer (got '024')" in err
+
+
 def test_exponents_are_floats_as_in_yaml_1_2() -> None:
     text = "a: 1e-9\nb: 1.5e3\nc: 2E+2\nd: 1.0e+9\ne: 1e\nf: 0.5\n"
     assert yaml.safe_load(text)["a"] == "1e-9"  # YAML 1.1 reads it as text
