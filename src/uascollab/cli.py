@@ -180,6 +180,7 @@ def _logging_to_stderr(level: int) -> Iterator[None]:
     Warnings of uascollab's own classes (an old scenario layout, say) go through the same
     logger, as one ``uascollab: WARNING: ...`` line: Python's default display showed the
     library's source path and line, which mean nothing to a user (``-q`` hides them).
+    Another library's warnings keep Python's display, and ``-q`` hides them too.
     """
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("uascollab: %(levelname)s: %(message)s"))
@@ -193,8 +194,10 @@ def _logging_to_stderr(level: int) -> Iterator[None]:
              file: TextIO | None = None, line: str | None = None) -> None:
         if category.__module__.split(".")[0] == "uascollab":
             log.warning("%s", printable_message(str(message)))
-        else:
+        elif level <= logging.WARNING:  # another library's (matplotlib's missing glyphs)
             show_warning(message, category, filename, lineno, file, line)
+        # else -q, errors only: matplotlib's "Glyph ... missing from font(s)" warnings
+        # (a CJK or emoji name in a figure) printed our source lines under -q
 
     warnings.showwarning = show
     try:

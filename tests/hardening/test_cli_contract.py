@@ -433,3 +433,25 @@ def test_no_help_text_shows_a_doubled_percent_sign() -> None:
     for parser in (build_parser(), *_subparsers(build_parser())):
         text = parser.format_help()
         assert "%%" not in text, (parser.prog, text[text.index("%%") - 60:][:120])
+
+
+def test_quiet_hides_other_libraries_warnings(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``-q`` is errors only on stderr, but a third-party warning (matplotlib's "Glyph
+    ... missing from font(s)" for a CJK or emoji name in a figure, eleven of them in a
+    run) was printed with the line of our source that triggered it."""
+    import logging
+    import warnings
+
+    from uascollab.cli import _logging_to_stderr
+
+    for level, shown in ((logging.ERROR, False), (logging.WARNING, True)):
+        seen: list[str] = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            # Python's display, as the CLI finds it (pytest records warnings instead)
+            monkeypatch.setattr(warnings, "showwarning",
+                                lambda message, *rest, seen=seen: seen.append(str(message)))
+            with _logging_to_stderr(level):
+                warnings.warn("Glyph 20154 missing from font(s) DejaVu Sans.", UserWarning,
+                              stacklevel=1)
+        assert (seen == ["Glyph 20154 missing from font(s) DejaVu Sans."]) == shown, level
