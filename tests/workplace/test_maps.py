@@ -272,3 +272,18 @@ def test_exported_warehouse_loads_from_another_folder(tmp_path: Path) -> None:
     s = load_scenario(tmp_path / "w.yaml")
     np.testing.assert_array_equal(s.build_grid().obstacles,
                                   load_embedded("warehouse").build_grid().obstacles)
+
+
+def test_a_map_path_that_cannot_be_followed_is_not_called_missing(tmp_path: Path) -> None:
+    """Every OSError of the map file's stat was "no such file": a link to itself (or a
+    file where a folder should be) sent the user looking for a file that is there."""
+    from uascollab.workplace.maps import load_grid_map
+
+    loop = tmp_path / "loop.yaml"
+    loop.symlink_to(loop.name)
+    with pytest.raises(MapError) as info:
+        load_grid_map(loop)
+    assert "cannot read the map file" in str(info.value)
+    assert "no such file" not in str(info.value)
+    with pytest.raises(MapError, match=r"missing\.yaml: no such file"):
+        load_grid_map(tmp_path / "missing.yaml")

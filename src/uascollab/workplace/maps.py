@@ -191,8 +191,11 @@ def load_grid_map(path: PathLike, cell_size: float | None = None) -> GridMap:
                        f"(got {cell_size!r})")
     try:
         st = p.stat()
-    except OSError:
+    except FileNotFoundError:
         raise MapError(f"{p}: no such file") from None
+    except OSError as exc:  # a link loop, a file on the way, no permission: not "missing"
+        raise MapError(f"{p}: cannot read the map file "
+                       f"({exc.strerror or type(exc).__name__})") from None
     # The map as named, its folders resolved but a link to the file kept
     # (uascollab.inputs.scenario_path): a ROS map's relative image is looked for beside
     # the link, as read_map and nav2 do, and as the output protection and the
