@@ -123,6 +123,19 @@ def test_cli_bad_options_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert not (tmp_path / "x").exists()
 
 
+def test_a_refused_sweep_prints_only_its_error_line_when_piped(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Without --no-progress, a sweep refused before its first run stopped a progress
+    bar that had never started, and rich printed an empty line on a non-terminal
+    stderr before the error (``uascollab sweep ... 2>log``)."""
+    argv = ["sweep", "paper", "--runs", "2", "--out", str(tmp_path / "x"), "--planner", "foo"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --planner 'foo'"), repr(err[:80])
+    assert not (tmp_path / "x").exists()
+
+
 def test_cli_report_on_a_non_sweep_folder(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
