@@ -199,6 +199,31 @@ def test_verdict_and_groups() -> None:
     assert heads == ["outcome", "safety", "other"]
 
 
+def test_a_fleet_verdict_says_what_collided_and_gives_the_fleet_distances() -> None:
+    """A fleet's report said "Collision with a human" when two UAS had met, and gave no
+    distance (a fleet's metrics have no ``min_separation_m``)."""
+    fleet = {"n_uas": 3, "steps": 31, "rule5_violations": 0, "human_uas_collisions": 0,
+             "uas_uas_collisions": 0, "min_human_uas_separation_m": 1.0,
+             "min_uas_uas_separation_m": 2.0}
+    line, ok = html.verdict({**fleet, "status": "reached_goal"})
+    assert line == ("Every UAS reached its goal in 31 steps; smallest human-UAS distance 1 m; "
+                    "smallest UAS-UAS distance 2 m; no Rule-5 violations.") and ok
+    line, ok = html.verdict({**fleet, "status": "collision", "min_uas_uas_separation_m": 0.3})
+    assert line.startswith("Collision: two UAS in 31 steps;") and not ok
+    line, _ = html.verdict({**fleet, "status": "collision", "human_uas_collisions": 1})
+    assert line.startswith("Collision: a UAS with a human in 31 steps;")
+    line, _ = html.verdict({**fleet, "status": "collision", "min_human_uas_separation_m": 0.41,
+                            "uas_uas_collisions": 2})
+    assert line.startswith("Collision: a UAS with a human and two UAS in 31 steps;")
+    line, _ = html.verdict({**fleet, "status": "deadlock"})
+    assert line.startswith("Not every UAS reached its goal: no progress (deadlock) in 31")
+    # a single run keeps its wording
+    line, _ = html.verdict({"status": "deadlock", "steps": 9})
+    assert line == "Did not reach the goal: no progress (deadlock) in 9 steps."
+    line, _ = html.verdict({"status": "collision", "steps": 9})
+    assert line == "Collision with a human in 9 steps."
+
+
 def test_fig8_shows_the_first_walk_only() -> None:
     """h6 walked 35 -> 22 then 22 -> 34; Fig. 8 draws the first walk's desired paths, and
     its dots included the second walk's nine cells (an audit)."""

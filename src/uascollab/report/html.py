@@ -135,6 +135,29 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
+def _finite(value: Any) -> bool:
+    return (isinstance(value, int | float) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def _fleet_collision(metrics: Mapping[str, Any]) -> str:
+    """What collided in a fleet run whose status is ``collision``: a UAS and a human,
+    two UAS, or both (closer than :data:`~uascollab.sim.outcome.COLLISION_DISTANCE_M`
+    or in one cell); a fleet's collision used to read "Collision with a human" when two
+    UAS had met."""
+    from uascollab.sim.outcome import COLLISION_DISTANCE_M
+
+    def close(count: str, distance: str) -> bool:
+        c: Any = metrics.get(count)
+        d: Any = metrics.get(distance)
+        return bool((_finite(c) and c > 0) or (_finite(d) and d < COLLISION_DISTANCE_M))
+
+    kinds = [k for k, hit in (
+        ("a UAS with a human", close("human_uas_collisions", "min_human_uas_separation_m")),
+        ("two UAS", close("uas_uas_collisions", "min_uas_uas_separation_m"))) if hit]
+    return f"Collision: {' and '.join(kinds)}" if kinds else "Collision"
+
+
 def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
     """One sentence saying what happened in a run, and whether it went well.
 
@@ -147,11 +170,13 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
     status = str(metrics.get("status", "unknown"))
     steps = metrics.get("steps")
     n = f" in {_plural(int(steps), 'step')}" if isinstance(steps, int) else ""
+    fleet = "n_uas" in metrics  # a fleet run's metrics (sim.fleet_result)
     what = {
-        "reached_goal": f"Reached the goal{n}",
+        "reached_goal": f"Every UAS reached its goal{n}" if fleet else f"Reached the goal{n}",
         "timeout": f"Did not reach the goal: step budget spent{n}",
-        "deadlock": f"Did not reach the goal: no progress (deadlock; a fleet: some UAS){n}",
-        "collision": f"Collision with a human{n}",
+        "deadlock": (f"Not every UAS reached its goal: no progress (deadlock){n}" if fleet
+                     else f"Did not reach the goal: no progress (deadlock){n}"),
+        "collision": f"{_fleet_collision(metrics) if fleet else 'Collision with a human'}{n}",
         "rule5_violation": f"Rule 5 violated{n}",
         "obstacle": f"Entered an obstacle{n}",
         # Statuses of runs recorded by older versions.
@@ -166,9 +191,13 @@ def verdict(metrics: Mapping[str, Any]) -> tuple[str, bool]:
         "completed": f"Every UAS of the fleet reached its goal{n}",
     }.get(status, f"Ended with status {status}{n}")
     parts = [what]
-    sep = metrics.get("min_separation_m")
-    if isinstance(sep, int | float) and not isinstance(sep, bool) and math.isfinite(sep):
-        parts.append(f"minimum separation {format_value(sep)} m")  # as the table shows it
+    seps = ((("min_human_uas_separation_m", "smallest human-UAS distance"),
+             ("min_uas_uas_separation_m", "smallest UAS-UAS distance")) if fleet
+            else (("min_separation_m", "minimum separation"),))
+    for key, label in seps:
+        sep = metrics.get(key)
+        if _finite(sep):
+            parts.append(f"{label} {format_value(sep)} m")  # as the table shows it
     v = metrics.get("rule5_violations")
     if isinstance(v, int) and not isinstance(v, bool):
         parts.append("no Rule-5 violations" if v == 0 else _plural(v, "Rule-5 violation"))
