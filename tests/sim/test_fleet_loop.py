@@ -258,14 +258,19 @@ def test_small_tracked_campaign(paper_fleet):
     assert ticks >= 0.5 and r.status == "reached_goal"
 
 
-def test_cli_run_fleet(tmp_path):
+def test_cli_run_fleet(tmp_path, capsys):
     out = tmp_path / "run"
+    capsys.readouterr()
     assert main(["run", "paper-fleet", "--out", str(out), "--no-plots", "--quiet"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert set(m["per_uas"]) == {"uas-a", "uas-b", "uas-c"}
     assert m["reached_goal"] == sum(v["status"] == "reached_goal"
                                     for v in m["per_uas"].values())
     assert "| uas-b |" in (out / "per_uas.md").read_text()
+    # the printed per-UAS table keeps its names, statuses and column heads whole when
+    # piped (at 80 columns every cell read "ua…", "re…")
+    printed = capsys.readouterr().out
+    assert "uas-b" in printed and "reached_goal" in printed and "tracking_status" in printed
 
 
 def test_cli_rejects_planner_on_a_fleet(tmp_path, capsys):

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.measure import Measurement
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -171,5 +172,9 @@ def run_fleet(args: argparse.Namespace, scenario: Any, console: Console) -> int:
     for n, row in result.per_uas.items():
         per.add_row(n, *[f"{row[c]:.3g}" if isinstance(row[c], float) else str(row[c])
                          for c in cols])
-    console.print(per)
+    # as wide as the table needs (to 1,000 columns): at 80 every cell read "ua…", "re…"
+    wide = Console(width=1000)
+    need = Measurement.get(wide, wide.options, per).maximum
+    Console(width=max(console.width, min(need, 1000)), markup=False,
+            highlight=False).print(per)
     return 0
