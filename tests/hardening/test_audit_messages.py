@@ -28,6 +28,22 @@ def test_bench_sweep_refuses_set_on_the_synthetic_workload() -> None:
     assert code == 2 and "--set changes the paper scenario" in err
 
 
+def test_bench_sweep_set_values_are_literals_as_in_vary() -> None:
+    """``--set planner.gamma=0.9`` was refused ("Input should be a valid number (got
+    '0.9')"): every VALUE stayed text."""
+    from uascollab.bench.sweep import _pick_workload, parse_sets
+    from uascollab.errors import SweepError
+    from uascollab.sweep.worker import simulate_run
+
+    sets = parse_sets(["planner.gamma=0.9", "safety.mode=reachable", "clock.max_steps=30"])
+    assert sets == (("planner.gamma", 0.9), ("safety.mode", "reachable"),
+                    ("clock.max_steps", 30))
+    fn, what = _pick_workload("sim", "mdp", sets)  # one run of the paper scenario with them
+    assert fn is simulate_run and "planner.gamma=0.9" in what
+    with pytest.raises(SweepError, match="--set 'gamma': expected NAME=VALUE"):
+        parse_sets(["gamma"])
+
+
 def test_intent_eval_writes_no_blank_line_to_a_log(tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     import os

@@ -30,7 +30,7 @@ import resource
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +115,26 @@ def _timed(res: dict[str, Any], key: str, fn: Callable[[], object], repeats: int
     """``res[key + "_s"]``: median wall time; ``res[key + "_cpu_s"]``: median CPU time."""
     res[f"{key}_s"] = _median_time(fn, repeats)
     res[f"{key}_cpu_s"] = statistics.median(_CPU.pop(id(fn)))
+
+
+def parse_sets(texts: Sequence[str]) -> tuple[tuple[str, Any], ...]:
+    """The ``--set NAME=VALUE`` options as overrides, each VALUE read as a literal of
+    ``--vary`` (:func:`uascollab.sweep.spec.parse_scalar`: ``0.9`` is a number, ``true`` a
+    boolean, ``reachable`` text); every VALUE used to stay text, so ``--set
+    planner.gamma=0.9`` was refused as "Input should be a valid number (got '0.9')"."""
+    from uascollab.errors import SweepError
+    from uascollab.sweep.spec import parse_scalar
+
+    overrides = []
+    for text in texts:
+        name, sep, value = text.partition("=")
+        if not sep or not name.strip():
+            raise SweepError(f"--set {text!r}: expected NAME=VALUE")
+        try:
+            overrides.append((name.strip(), parse_scalar(value, text)))
+        except SweepError as exc:
+            raise SweepError(str(exc).replace("--vary", "--set", 1)) from None
+    return tuple(overrides)
 
 
 def _pick_workload(kind: str, planner: str,
@@ -202,19 +222,12 @@ def main(args: argparse.Namespace) -> int:
         from uascollab.errors import SweepError
 
         raise SweepError(f"--runs and --repeats must be >= 1, got {args.runs}, {args.repeats}")
-    overrides = []
-    for text in args.overrides:
-        name, sep, value = text.partition("=")
-        if not sep or not name:
-            from uascollab.errors import SweepError
-
-            raise SweepError(f"--set {text!r}: expected NAME=VALUE")
-        overrides.append((name.strip(), value.strip()))
+    overrides = parse_sets(args.overrides)
     from uascollab.sweep.plan import check_planners
 
     check_planners([args.planner])
     res = measure(args.runs, args.repeats, args.planner, args.workload, dask=not args.no_dask,
-                  overrides=tuple(overrides))
+                  overrides=overrides)
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
