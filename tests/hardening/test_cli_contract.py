@@ -428,9 +428,19 @@ def test_a_disabled_progress_bar_writes_nothing() -> None:
 def test_no_help_text_shows_a_doubled_percent_sign() -> None:
     """argparse %-formats argument help but not a description (unless it holds
     ``%(prog)``): ``sweep-report --help`` printed "95%% Wilson intervals"."""
-    from uascollab.cli import _subparsers, build_parser
+    import importlib
 
-    for parser in (build_parser(), *_subparsers(build_parser())):
+    from uascollab.cli import _subparsers, build_parser
+    from uascollab.commands.bench import BENCHMARKS
+
+    parsers = [build_parser(), *_subparsers(build_parser())]
+    for name in BENCHMARKS:  # each benchmark's own parser too
+        bench = argparse.ArgumentParser(prog=f"uascollab bench {name}",
+                                        description=BENCHMARKS[name])
+        importlib.import_module(f"uascollab.bench.{name}").add_arguments(bench)
+        parsers.append(bench)
+    assert len(parsers) > 20
+    for parser in parsers:
         text = parser.format_help()
         assert "%%" not in text, (parser.prog, text[text.index("%%") - 60:][:120])
 
