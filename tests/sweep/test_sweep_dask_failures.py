@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import signal
 import socket
 import threading
 import time
@@ -205,3 +206,57 @@ def test_a_run_that_kills_its_worker_is_the_only_one_blamed(
     innocent = {s: rows[s]["error"] for s in (0, 2, 3, 4, 5)}
     assert innocent == dict.fromkeys(innocent), innocent  # which error, if one fails
     assert outcome.errors == 1 and outcome.worker_deaths == 1
+
+
+def test_a_finished_run_whose_result_is_lost_is_not_recorded_as_an_error(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run Dask has finished can lose its result before the sweep reads it: its worker
+    dies (here: killed by the test; in a sweep: killed by the next run on that worker),
+    the future turns from ``finished`` to ``lost`` and Dask computes it again. The sweep
+    read the status after the future was seen done and recorded such an innocent run as
+    a ``NoneType: None`` error (the worker-death test above failed so, about once in ten
+    CI runs and once in 72 looped runs on a loaded machine). The race is forced here:
+    every run is finished before the first is recorded, and recording the first kills
+    the workers that hold the others' results (both: a restarted worker takes a while,
+    so the results stay lost while the sweep reads them)."""
+    import dask
+
+    real_wait = distributed.wait
+    calls: list[int] = []
+
+    def wait_all_first(fs: list[Any], **kwargs: Any) -> Any:
+        calls.append(1)
+        if len(calls) == 1:  # the first pass sees all runs done at once
+            return real_wait(fs, timeout=60, return_when="ALL_COMPLETED")
+        return real_wait(fs, **kwargs)
+
+    monkeypatch.setattr(distributed, "wait", wait_all_first)
+    with backends.gc_paused(), \
+            dask.config.set({"distributed.scheduler.allowed-failures": 1}):  # fmt: skip
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        client.wait_for_workers(2, timeout=60)
+        done: list[tuple[int, str | None, int]] = []
+        lost: list[str] = []
+
+        def on_done(spec: RunSpec, outcome: Any, attempts: int) -> None:
+            done.append((spec.seed, outcome.error, attempts))
+            if len(done) > 1:
+                return
+            # the other runs are finished and not yet recorded: kill the workers
+            keys = [k for k, state in client.futures.items()
+                    if state.status == "finished" and f"-{spec.run_index}-" not in str(k)]
+            assert len(keys) == 3, keys
+            for pid in client.run(os.getpid).values():
+                os.kill(pid, signal.SIGKILL)
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and len(lost) < len(keys):
+                lost[:] = [k for k in keys if client.futures[k].status != "finished"]
+                time.sleep(0.01)
+
+        backends.run_dask(_specs(4), wl.det_run, on_done, scheduler=client,
+                          max_retries=1)
+    assert len(lost) == 3, "the results were not lost: the race was not forced"
+    assert sorted(seed for seed, _, _ in done) == [0, 1, 2, 3]
+    assert [error for _, error, _ in done] == [None] * 4, done

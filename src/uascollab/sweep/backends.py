@@ -14,8 +14,10 @@ worker died more often is recorded with an error saying so.
 scheduler reschedules the tasks of a dead worker by itself (up to its
 ``allowed-failures``: ``max_retries`` on a ``local-dask`` cluster, the scheduler's own
 setting on a remote one); a run it gives up on (``KilledWorker``) is run again alone at
-the end and recorded as failed only if its worker dies again. A scheduler that goes
-away stops the sweep with the runs recorded so far kept (resumable).
+the end and recorded as failed only if its worker dies again. A finished run whose
+result is lost with its worker before it is read is computed again by Dask and read
+when done again (never recorded as an error). A scheduler that goes away stops the
+sweep with the runs recorded so far kept (resumable).
 """
 
 from __future__ import annotations
@@ -441,9 +443,11 @@ def run_dask(
     Runs whose task Dask gave up on after worker deaths (``KilledWorker``: the scheduler
     blames every task that was on a worker that died, guilty or not) are run again
     *one at a time* at the end, so that only a run that kills its worker alone is
-    recorded as failed, as with the local pool. If the scheduler goes away (its client
-    closes), the runs recorded so far are kept and :class:`SweepError` says so: the
-    same command resumes; runs in flight then are not recorded (never as errors).
+    recorded as failed, as with the local pool. A run that had finished when its worker
+    died (its result lost before it was read) stays in flight while Dask computes it
+    again. If the scheduler goes away (its client closes), the runs recorded so far are
+    kept and :class:`SweepError` says so: the same command resumes; runs in flight then
+    are not recorded (never as errors).
 
     Returns
     -------
@@ -471,6 +475,34 @@ def run_dask(
         inflight[key] = spec
         futures[key] = fut
 
+    def settle(fut: Any) -> tuple[str, Any]:
+        """What a future seen done ended with: ``("finished", outcome)``, ``("error",
+        exception)``, ``("cancelled", None)`` or, if it is not done after all,
+        ``("pending", None)``.
+
+        The status is read once, here, and not trusted from the ``done()`` check before:
+        Dask's own thread changes it meanwhile. A finished run whose worker dies before
+        its result is read (killed by the next run on that worker) turns ``lost`` and
+        is computed again; it was recorded as a ``NoneType: None`` error (the exception
+        of a future that has none). Such a run stays in flight and is read when done.
+        """
+        status = fut.status
+        if status == "cancelled" or gone():
+            return "cancelled", None
+        if status not in ("finished", "error"):
+            return "pending", None  # "lost": Dask computes it again
+        try:
+            if status == "finished":
+                return "finished", fut.result()  # waits if its result is lost meanwhile
+            exc = fut.exception()
+        except Exception as error:  # lost meanwhile, and computing it again failed
+            exc = error
+        if fut.cancelled() or gone():
+            return "cancelled", None
+        if exc is None:  # lost and computed again since: read on the next pass
+            return "pending", None
+        return "error", exc
+
     def drain(window: int, source: deque[RunSpec], alone: bool) -> None:
         nonlocal recorded, killed
         while source and len(inflight) < window:
@@ -485,23 +517,24 @@ def run_dask(
             except Exception:  # FuturesCancelledError: the connection to the scheduler
                 lost = True    # was lost (this function never cancels a running sweep)
             for key in [k for k, f in futures.items() if f.done()]:
+                state, value = settle(futures[key])
+                if state == "pending":
+                    continue
                 fut, spec = futures.pop(key), inflight.pop(key)
-                if fut.status == "finished":
-                    on_done(spec, fut.result(), attempts[spec.key])
-                    recorded += 1
-                elif fut.status == "cancelled" or gone():
+                if state == "cancelled":
                     lost = True  # not run: never recorded, the next invocation runs it
                     continue
+                if state == "finished":
+                    on_done(spec, value, attempts[spec.key])
+                    recorded += 1
+                elif KilledWorker is not None and isinstance(value, KilledWorker) and not alone:
+                    suspects.append(spec)
                 else:
-                    exc = fut.exception()
-                    if KilledWorker is not None and isinstance(exc, KilledWorker) and not alone:
-                        suspects.append(spec)
-                    else:
-                        if KilledWorker is not None and isinstance(exc, KilledWorker):
-                            killed += 1
-                        on_done(spec, failed_outcome(f"{type(exc).__name__}: {exc}"),
-                                attempts[spec.key])
-                        recorded += 1
+                    if KilledWorker is not None and isinstance(value, KilledWorker):
+                        killed += 1
+                    on_done(spec, failed_outcome(f"{type(value).__name__}: {value}"),
+                            attempts[spec.key])
+                    recorded += 1
                 fut.release()
                 if source and not (lost or gone()):
                     submit(source.popleft())
