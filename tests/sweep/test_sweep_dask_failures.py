@@ -260,3 +260,34 @@ def test_a_finished_run_whose_result_is_lost_is_not_recorded_as_an_error(
     assert len(lost) == 3, "the results were not lost: the race was not forced"
     assert sorted(seed for seed, _, _ in done) == [0, 1, 2, 3]
     assert [error for _, error, _ in done] == [None] * 4, done
+
+
+def test_a_cluster_left_without_workers_stops_the_sweep(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Dask waits for ever for a worker: a local cluster whose nannies had all gone (seen
+    twice in looped worker-death sweeps on a loaded machine) hung the sweep. It stops
+    once the cluster has had no worker for ``NO_WORKERS_S``, with the runs recorded kept
+    and none of those in flight recorded."""
+    monkeypatch.setattr(backends, "NO_WORKERS_S", 2.0)
+    monkeypatch.setattr(backends, "WORKER_CHECK_S", 0.2)
+    monkeypatch.setenv("SWEEP_TEST_SLEEP", "0.5")
+    with backends.gc_paused():
+        cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        client.wait_for_workers(1, timeout=60)
+        done: list[Any] = []
+
+        def on_done(spec: RunSpec, outcome: Any, attempts: int) -> None:
+            done.append(outcome)
+            if len(done) == 1:  # every worker leaves, none comes back
+                cluster.scale(0)
+                deadline = time.monotonic() + 60
+                while client.nthreads() and time.monotonic() < deadline:
+                    time.sleep(0.1)
+
+        t0 = time.monotonic()
+        with pytest.raises(SweepError, match=r"no worker for 2 s with \d+ run\(s\) waiting, "
+                           r"after 1 run\(s\)"):
+            backends.run_dask(_specs(6), wl.sleepy_run, on_done, scheduler=client)
+        assert time.monotonic() - t0 < 60
+    assert len(done) == 1 and done[0].error is None

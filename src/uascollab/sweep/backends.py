@@ -28,6 +28,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import uuid
 import warnings
 from collections import deque
@@ -202,6 +203,14 @@ WORKER_WAIT_S = 60.0
 
 #: Seconds between checks, while runs are in flight, that the scheduler is still there.
 POLL_S = 1.0
+
+#: Seconds a running sweep waits for a cluster that has lost all its workers before it
+#: stops (:class:`SweepError`; the runs recorded are kept and the command resumes).
+#: Dask itself waits for ever; a local cluster's restarted workers are back in seconds.
+NO_WORKERS_S = 120.0
+
+#: Seconds between two looks at the cluster's worker count while no run finishes.
+WORKER_CHECK_S = 5.0
 
 
 def _check_address(scheduler: str) -> None:
@@ -445,9 +454,10 @@ def run_dask(
     *one at a time* at the end, so that only a run that kills its worker alone is
     recorded as failed, as with the local pool. A run that had finished when its worker
     died (its result lost before it was read) stays in flight while Dask computes it
-    again. If the scheduler goes away (its client closes), the runs recorded so far are
-    kept and :class:`SweepError` says so: the same command resumes; runs in flight then
-    are not recorded (never as errors).
+    again. If the scheduler goes away (its client closes), or the cluster has had no
+    worker for :data:`NO_WORKERS_S` while runs wait, the runs recorded so far are kept
+    and :class:`SweepError` says so: the same command resumes; runs in flight then are
+    not recorded (never as errors).
 
     Returns
     -------
@@ -503,6 +513,22 @@ def run_dask(
             return "pending", None
         return "error", exc
 
+    checked, no_workers_since = time.monotonic(), None
+
+    def without_workers() -> float:
+        """Seconds the cluster has had no worker (0 while it has one), looked up at
+        most every :data:`WORKER_CHECK_S`."""
+        nonlocal checked, no_workers_since
+        now = time.monotonic()
+        if now - checked >= WORKER_CHECK_S:
+            checked = now
+            try:
+                n_workers = len(client.nthreads())
+            except Exception:  # the scheduler is gone: the caller's other check says so
+                n_workers = 1
+            no_workers_since = (no_workers_since or now) if n_workers == 0 else None
+        return 0.0 if no_workers_since is None else now - no_workers_since
+
     def drain(window: int, source: deque[RunSpec], alone: bool) -> None:
         nonlocal recorded, killed
         while source and len(inflight) < window:
@@ -513,7 +539,13 @@ def run_dask(
                 distributed.wait(list(futures.values()), timeout=POLL_S,
                                  return_when="FIRST_COMPLETED")
             except TimeoutError:
-                pass
+                if without_workers() >= NO_WORKERS_S:
+                    raise SweepError(
+                        f"the Dask cluster has had no worker for {NO_WORKERS_S:g} s with "
+                        f"{len(inflight)} run(s) waiting, after {recorded} run(s) of this "
+                        "invocation were recorded; they are kept, and the same command "
+                        "resumes the sweep once the cluster has workers again"
+                    ) from None
             except Exception:  # FuturesCancelledError: the connection to the scheduler
                 lost = True    # was lost (this function never cancels a running sweep)
             for key in [k for k, f in futures.items() if f.done()]:
