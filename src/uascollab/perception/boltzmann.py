@@ -110,6 +110,9 @@ class DistanceFields:
     """Cost-to-go fields ``V_g`` (cells) per grid and goal, computed once and cached."""
 
     def __init__(self) -> None:
+        self._clear()
+
+    def _clear(self) -> None:
         self._graphs: weakref.WeakKeyDictionary[Grid, sparse.csr_matrix] = (
             weakref.WeakKeyDictionary()
         )
@@ -119,6 +122,16 @@ class DistanceFields:
         self._euclid: weakref.WeakKeyDictionary[
             Grid, dict[tuple[int, int], NDArray[np.float64]]
         ] = weakref.WeakKeyDictionary()
+
+    def __getstate__(self) -> dict[str, object]:
+        # Weak references cannot be pickled (a Boltzmann, heading or logit model, and a
+        # Gymnasium environment or closed loop using one, could not be sent to a worker
+        # process); the fields are a cache, rebuilt on demand, as PathCache's paths.
+        # (Not an empty dict: pickle skips __setstate__ for a false state.)
+        return {"cache": "rebuilt on demand"}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self._clear()
 
     def raw(self, grid: Grid, goal: ArrayLike) -> NDArray[np.float64]:
         """Shortest-path distance to ``goal`` from every cell, ``inf`` if unreachable.
