@@ -134,9 +134,12 @@ class ClosedLoop:
                  seed: int | None = None) -> None:
         self.wall0 = time.perf_counter()
         self.scenario = scenario
-        self.seed = scenario.seed if seed is None else int(seed)
-        if self.seed < 0:
+        # A float, a string or a bool is refused: int() would quietly run another seed
+        # (seed=1.5 flew seed 1's episode and recorded seed 1)
+        if seed is not None and (isinstance(seed, bool | np.bool_)
+                                 or not isinstance(seed, int | np.integer) or seed < 0):
             raise UascollabError(f"seed must be a non-negative integer, got {seed!r}")
+        self.seed = scenario.seed if seed is None else int(seed)
         root = np.random.SeedSequence(self.seed)
         flow_seq, *human_seqs = root.spawn(1 + len(scenario.humans))
         grid, net = scenario_parts(scenario)
