@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab import __version__
-from uascollab.errors import UascollabError
+from uascollab.errors import ScenarioError, UascollabError, short_repr
 from uascollab.humans import MotionContext, make_walkers
 from uascollab.perception import HumanPerception
 from uascollab.petri import Kind, PetriNet
@@ -105,6 +105,16 @@ def scenario_parts(scenario: Scenario) -> tuple[Grid, PetriNet]:
     return parts[1], parts[2]
 
 
+def check_scenario(scenario: object) -> None:
+    """Refuse anything but a :class:`~uascollab.scenario.Scenario` with a
+    :class:`~uascollab.errors.ScenarioError` (a name or a dict was an ``AttributeError``
+    from deep inside the loop)."""
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(
+            f"scenario must be a Scenario (uascollab.scenario.load_embedded, load_scenario "
+            f"or load_any), got {type(scenario).__name__} {short_repr(scenario)}")
+
+
 class ClosedLoop:
     """The simulated world around the :class:`~uascollab.sim.core.LoopCore`, one step at
     a time.
@@ -132,6 +142,7 @@ class ClosedLoop:
 
     def __init__(self, scenario: Scenario, planner: str | Factory | Planner | None = "mdp",
                  seed: int | None = None) -> None:
+        check_scenario(scenario)
         self.wall0 = time.perf_counter()
         self.scenario = scenario
         # A float, a string or a bool is refused: int() would quietly run another seed
@@ -467,7 +478,15 @@ def simulate(
     -------
     SimResult
         Deterministic for a given scenario, planner and seed.
+
+    Raises
+    ------
+    ScenarioError
+        If ``scenario`` is not a :class:`~uascollab.scenario.Scenario`.
+    UascollabError
+        For a fleet scenario or a seed that is not a non-negative integer.
     """
+    check_scenario(scenario)
     if scenario.is_fleet:
         raise UascollabError(
             f"scenario {scenario.name!r} is a fleet ({len(scenario.vehicles)} UAS, 'uas' is a "
