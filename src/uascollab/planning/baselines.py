@@ -78,7 +78,7 @@ class TDAStarPlanner(MDPPlanner):
         blocked: NDArray[np.bool_] | None = None,
     ) -> PlanStep:
         """Replan by time-dependent A* and return the first action."""
-        cell = _cell(uas_cell)
+        cell = _cell(uas_cell, "uas_cell")
         if not self.region.contains(cell):
             raise PlanningError(f"uas_cell {cell} is not in the planner's state set")
         b = self._check_blocked(blocked)
@@ -121,8 +121,8 @@ class AStarPlanner(BasePlanner):
         self, grid: Grid, start: Cell, goal: Cell, params: PlannerParams | None = None
     ) -> None:
         self.grid = grid
-        self.start = _cell(start)
-        self.goal = _cell(goal)
+        self.start = _cell(start, "start")
+        self.goal = _cell(goal, "goal")
         self.params = params if params is not None else PlannerParams()
         self.path = astar(grid, self.start, self.goal)  # raises NoPathError
         self._index = 0
@@ -135,7 +135,7 @@ class AStarPlanner(BasePlanner):
         blocked: NDArray[np.bool_] | None = None,
     ) -> PlanStep:
         """Next cell of the A* path (``heat`` is ignored)."""
-        cell = _cell(uas_cell)
+        cell = _cell(uas_cell, "uas_cell")
         b = self._check_blocked(blocked)
         t0 = time.perf_counter()
         here = None

@@ -228,8 +228,20 @@ class Planner(Protocol):
         ...
 
 
-def _cell(c: Cell) -> Cell:
-    return (int(c[0]), int(c[1]))
+def _cell(c: Cell, what: str = "cell") -> Cell:
+    """``c`` as a cell of two integers, or a :class:`PlanningError` naming ``what``.
+
+    A float, a bool or a third coordinate is refused: ``int()`` quietly planned from
+    cell ``(0, 0)`` for ``(0.5, 0)``.
+    """
+    try:
+        values = tuple(c)
+    except TypeError:
+        values = ()
+    if len(values) != 2 or any(isinstance(v, bool | np.bool_)
+                               or not isinstance(v, int | np.integer) for v in values):
+        raise PlanningError(f"{what} must be a cell of two integers (ix, iy), got {c!r}")
+    return (int(values[0]), int(values[1]))
 
 
 def choose(
@@ -373,8 +385,8 @@ class MDPPlanner(BasePlanner):
         self, grid: Grid, start: Cell, goal: Cell, params: PlannerParams | None = None
     ) -> None:
         self.grid = grid
-        self.start = _cell(start)
-        self.goal = _cell(goal)
+        self.start = _cell(start, "start")
+        self.goal = _cell(goal, "goal")
         self.params = params if params is not None else PlannerParams()
         p = self.params
         self.region: StateRegion = state_region(
@@ -493,7 +505,7 @@ class MDPPlanner(BasePlanner):
             Cells the UAS must not enter at this step (Rule-5 supervisor); the best
             allowed action by its Q-value is taken, ``O`` always being allowed.
         """
-        cell = _cell(uas_cell)
+        cell = _cell(uas_cell, "uas_cell")
         if not self.region.contains(cell):
             raise PlanningError(f"uas_cell {cell} is not in the planner's state set")
         b = self._check_blocked(blocked)
