@@ -170,13 +170,26 @@ def make_controller(
     ------
     RegistryError
         For an unknown name (the message lists the choices).
+    ControlError
+        If ``control_rate_hz`` is not a positive finite number.
     PartTypeError
         If the object built has no ``step`` method.
     """
     from uascollab.control.config import ControllerConfig
+    from uascollab.errors import ControlError
     from uascollab.vehicle.config import VehicleConfig
 
+    try:
+        rate = float(control_rate_hz)
+    except (TypeError, ValueError):
+        rate = float("nan")
+    # every law is checked here (the paper's and RotorPy's SE(3) took 0 Hz or NaN)
+    if isinstance(control_rate_hz, bool) or not 0 < rate < float("inf"):
+        raise ControlError(f"control_rate_hz must be a positive finite number, got "
+                           f"{control_rate_hz!r}")
     prm = params if params is not None else VehicleConfig().resolved_params()
     if config is None:
+        if isinstance(spec, str):
+            CONTROLLERS.get(spec)  # an unknown name is a RegistryError, as documented
         config = ControllerConfig(name=spec) if isinstance(spec, str) else ControllerConfig()
-    return CONTROLLERS.build(spec, "step", prm, float(control_rate_hz), config)
+    return CONTROLLERS.build(spec, "step", prm, rate, config)
