@@ -46,11 +46,20 @@ def mns_offsets(d: int) -> NDArray[np.int64]:
         ``out[a, b] = (a - d, b - d)``; ``out.reshape(-1, 2)`` lists them row-major, the
         zero offset at index ``((2d+1)² - 1) / 2``.
     """
-    if int(d) < 0:
-        raise ValueError(f"the MNS degree d must be >= 0, got {d}")
+    # int() would quietly truncate: d = 1.5 gave 4 x 4 offsets from -1 to 2, off-centre
+    if isinstance(d, bool | np.bool_) or not isinstance(d, int | np.integer) or d < 0:
+        raise ValueError(f"the MNS degree d must be an integer >= 0, got {d!r}")
     r = np.arange(-d, d + 1, dtype=np.int64)
     ii, jj = np.meshgrid(r, r, indexing="ij")
     return np.stack([ii, jj], axis=-1)
+
+
+def _cells_array(cells: ArrayLike) -> NDArray[Any]:
+    """``cells`` as an array of shape (..., 2), or a ``ValueError`` naming its shape."""
+    c = np.asarray(cells)
+    if c.ndim == 0 or c.shape[-1] != 2:
+        raise ValueError(f"cells must have shape (..., 2), got shape {c.shape}")
+    return c
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,13 +110,23 @@ class Grid:
         return ~self.obstacles
 
     def in_bounds(self, cells: ArrayLike) -> NDArray[np.bool_]:
-        """Whether each cell lies on the grid; ``cells`` has shape (..., 2)."""
-        c = np.asarray(cells)
+        """Whether each cell lies on the grid; ``cells`` has shape (..., 2).
+
+        Raises
+        ------
+        ValueError
+            If the last axis of ``cells`` is not of length 2 (``[1, 2, 3]`` read as cell
+            ``(1, 2)``).
+        """
+        c = _cells_array(cells)
         return (c[..., 0] >= 0) & (c[..., 0] < self.n_x) & (c[..., 1] >= 0) & (c[..., 1] < self.n_y)
 
     def is_free(self, cells: ArrayLike) -> NDArray[np.bool_]:
-        """Whether each cell is on the grid and not an obstacle; shape (...,)."""
-        c = np.asarray(cells, dtype=np.int64)
+        """Whether each cell is on the grid and not an obstacle; shape (...,).
+
+        ``cells`` has shape (..., 2) (else ``ValueError``, as :meth:`in_bounds`).
+        """
+        c = _cells_array(cells).astype(np.int64, copy=False)
         inside = self.in_bounds(c)
         ix = np.where(inside, c[..., 0], 0)
         iy = np.where(inside, c[..., 1], 0)
