@@ -32,7 +32,9 @@ Status = Literal["ok", "diverged", "singular", "ground_contact", "off_track"]
 Integrator = Literal["rk4", "adaptive"]
 
 
-@dataclass(frozen=True)
+# eq=False, as every result holding arrays: the generated == compared the arrays
+# element-wise and raised numpy's 'truth value of an array is ambiguous'
+@dataclass(frozen=True, eq=False)
 class TrackingResult:
     """Histories and summary of one closed-loop flight.
 

@@ -151,7 +151,9 @@ class PlanStep:
     free_cell: Cell | None = None
 
 
-@dataclass(frozen=True)
+# eq=False, as every result holding arrays: the generated == compared the arrays
+# element-wise and raised numpy's 'truth value of an array is ambiguous'
+@dataclass(frozen=True, eq=False)
 class RunResult:
     """A planner-only run driven by :meth:`BasePlanner.run`.
 

@@ -35,7 +35,9 @@ from uascollab.workplace.grid import ACTION_DELTAS
 FloatArray = NDArray[np.floating]
 
 
-@dataclass(frozen=True)
+# eq=False, as every result holding arrays: the generated == compared the arrays
+# element-wise and raised numpy's 'truth value of an array is ambiguous'
+@dataclass(frozen=True, eq=False)
 class TDAStarResult:
     """Outcome of :func:`td_astar`.
 

@@ -27,7 +27,9 @@ class HumanLeg:
     candidates: tuple[str, ...]
 
 
-@dataclass(frozen=True)
+# eq=False, as every result holding arrays: the generated == compared the arrays
+# element-wise and raised numpy's 'truth value of an array is ambiguous'
+@dataclass(frozen=True, eq=False)
 class SimResult:
     """Everything a closed-loop run produced.
 

@@ -27,7 +27,9 @@ from uascollab.trajectory.beta import BETA_COEFFS
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+# eq=False, as every result holding arrays: the generated == compared the arrays
+# element-wise and raised numpy's 'truth value of an array is ambiguous'
+@dataclass(frozen=True, eq=False)
 class FlatOutput:
     """Desired flat outputs at one or many times.
 
