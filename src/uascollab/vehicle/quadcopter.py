@@ -164,10 +164,19 @@ def hover_state(
     Returns
     -------
     ndarray, shape (14,)
+
+    Raises
+    ------
+    ControlError
+        If ``position`` is not 3 finite numbers or ``yaw`` is not a finite number.
     """
     p = np.asarray(position, dtype=float)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise ControlError(f"hover position must be 3 finite numbers, got {p!r}")
+    # a NaN yaw was taken into the state, which the position check refuses
+    if isinstance(yaw, bool | np.bool_) or not isinstance(yaw, int | float | np.number) \
+            or not np.isfinite(yaw):
+        raise ControlError(f"hover yaw must be a finite number (rad), got {yaw!r}")
     prm = params if params is not None else VehicleParams.crazyflie()
     x = np.zeros(N_STATES)
     x[POS] = p
