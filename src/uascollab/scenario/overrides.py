@@ -71,9 +71,12 @@ def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenari
     Raises
     ------
     ScenarioError
-        If a path cannot be followed, has more than :data:`MAX_PATH_PARTS` parts, or
-        the changed scenario is invalid.
+        If ``overrides`` is not a mapping, a path cannot be followed, has more than
+        :data:`MAX_PATH_PARTS` parts, or the changed scenario is invalid.
     """
+    if not isinstance(overrides, Mapping):
+        raise ScenarioError([f"overrides must be a mapping of dotted path to value, got "
+                             f"{type(overrides).__name__} {short_repr(overrides)}"])
     doc = scenario_to_document(scenario)
     for path, value in overrides.items():
         parts = [p for p in str(path).split(".") if p]
