@@ -95,6 +95,12 @@ class ObservationError(UascollabError, ValueError):
     """An observation handed to perception is invalid (NaN, off the grid, wrong shape)."""
 
 
+class WorkplaceError(UascollabError, ValueError):
+    """A grid, a cell or a map operation is given a value it cannot use (a grid size
+    that is not a positive integer, a cell that is not two integers, an MNS degree that
+    is not a non-negative integer)."""
+
+
 class PlanningError(UascollabError, ValueError):
     """The planner cannot produce an action (for example, the goal is unreachable)."""
 

@@ -4,11 +4,14 @@ gave 4 x 4 off-centre offsets through ``int()`` (-1..2), and ``Grid.in_bounds`` 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
+from uascollab.errors import UascollabError, WorkplaceError
 from uascollab.perception import prior_histogram
-from uascollab.workplace import Grid, mns_offsets
+from uascollab.workplace import Grid, astar, mns_offsets
 
 
 @pytest.mark.parametrize("d", [1.5, 1.0, True, -1, None, "1"])
@@ -45,3 +48,16 @@ def test_in_bounds_and_is_free_on_good_shapes() -> None:
     assert grid.in_bounds(cells).tolist() == [[True, False], [True, True]]
     assert grid.is_free(cells).tolist() == [[True, False], [False, True]]
     assert grid.is_free(np.zeros((0, 2), dtype=int)).shape == (0,)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: Grid(0, 3), lambda: Grid(3, 3, cell_size=float("nan")),
+    lambda: Grid(3, 3).is_free([1, 2, 3]), lambda: mns_offsets(-1),
+    lambda: astar(Grid(3, 3), (0.5, 0), (2, 2)),
+])
+def test_workplace_errors_are_the_project_s_and_still_value_errors(call: Any) -> None:
+    """CONVENTIONS: raise only uascollab.errors classes, bad values being ValueError
+    (the grid, cell and MNS checks raised the builtin ValueError)."""
+    with pytest.raises(WorkplaceError) as exc:
+        call()
+    assert isinstance(exc.value, ValueError) and isinstance(exc.value, UascollabError)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import NoPathError
+from uascollab.errors import NoPathError, WorkplaceError
 from uascollab.workplace.grid import ACTION_DELTAS, SQRT2, Grid, legal_move
 
 _DELTAS: tuple[tuple[int, int], ...] = tuple((int(dx), int(dy)) for dx, dy in ACTION_DELTAS[:8])
@@ -35,7 +35,8 @@ _MEMO_MAX = 4096
 
 
 def _cell(c: Any, what: str) -> tuple[int, int]:
-    """``c`` as a cell ``(ix, iy)`` of two integers, or a ``ValueError`` naming ``what``."""
+    """``c`` as a cell ``(ix, iy)`` of two integers, or a
+    :class:`~uascollab.errors.WorkplaceError` naming ``what``."""
     cells: tuple[Any, ...]
     try:
         cells = tuple(c)
@@ -43,7 +44,7 @@ def _cell(c: Any, what: str) -> tuple[int, int]:
         cells = ()
     if len(cells) != 2 or any(isinstance(v, bool) or not isinstance(v, int | np.integer)
                               for v in cells):
-        raise ValueError(f"{what} must be a cell of two integers (ix, iy), got {c!r}")
+        raise WorkplaceError(f"{what} must be a cell of two integers (ix, iy), got {c!r}")
     return int(cells[0]), int(cells[1])
 
 def astar(grid: Grid, start: tuple[int, int], goal: tuple[int, int]) -> NDArray[np.int64]:

@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.errors import WorkplaceError
+
 #: The nine actions of Eq. 19 in the paper's order (numbered 1..9 in Fig. 10).
 ACTIONS: tuple[str, ...] = ("E", "NE", "N", "NW", "W", "SW", "S", "SE", "O")
 
@@ -48,17 +50,18 @@ def mns_offsets(d: int) -> NDArray[np.int64]:
     """
     # int() would quietly truncate: d = 1.5 gave 4 x 4 offsets from -1 to 2, off-centre
     if isinstance(d, bool | np.bool_) or not isinstance(d, int | np.integer) or d < 0:
-        raise ValueError(f"the MNS degree d must be an integer >= 0, got {d!r}")
+        raise WorkplaceError(f"the MNS degree d must be an integer >= 0, got {d!r}")
     r = np.arange(-d, d + 1, dtype=np.int64)
     ii, jj = np.meshgrid(r, r, indexing="ij")
     return np.stack([ii, jj], axis=-1)
 
 
 def _cells_array(cells: ArrayLike) -> NDArray[Any]:
-    """``cells`` as an array of shape (..., 2), or a ``ValueError`` naming its shape."""
+    """``cells`` as an array of shape (..., 2), or a
+    :class:`~uascollab.errors.WorkplaceError` naming its shape."""
     c = np.asarray(cells)
     if c.ndim == 0 or c.shape[-1] != 2:
-        raise ValueError(f"cells must have shape (..., 2), got shape {c.shape}")
+        raise WorkplaceError(f"cells must have shape (..., 2), got shape {c.shape}")
     return c
 
 
@@ -85,17 +88,18 @@ class Grid:
         for name in ("n_x", "n_y"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer):
-                raise ValueError(f"grid {name} must be an integer, got {v!r}")
+                raise WorkplaceError(f"grid {name} must be an integer, got {v!r}")
         if self.n_x < 1 or self.n_y < 1:
-            raise ValueError(f"grid size must be positive, got {self.n_x} x {self.n_y}")
+            raise WorkplaceError(f"grid size must be positive, got {self.n_x} x {self.n_y}")
         if not 0 < self.cell_size < float("inf"):
-            raise ValueError(f"cell_size must be positive and finite, got {self.cell_size}")
+            raise WorkplaceError(f"cell_size must be positive and finite, got {self.cell_size}")
         obs = self.obstacles
         if obs is None:
             obs = np.zeros((self.n_x, self.n_y), dtype=bool)
         obs = np.array(obs, dtype=bool, copy=True)
         if obs.shape != (self.n_x, self.n_y):
-            raise ValueError(f"obstacles must have shape {(self.n_x, self.n_y)}, got {obs.shape}")
+            raise WorkplaceError(
+                f"obstacles must have shape {(self.n_x, self.n_y)}, got {obs.shape}")
         obs.setflags(write=False)
         object.__setattr__(self, "obstacles", obs)
 
@@ -114,7 +118,7 @@ class Grid:
 
         Raises
         ------
-        ValueError
+        WorkplaceError
             If the last axis of ``cells`` is not of length 2 (``[1, 2, 3]`` read as cell
             ``(1, 2)``).
         """
@@ -124,7 +128,8 @@ class Grid:
     def is_free(self, cells: ArrayLike) -> NDArray[np.bool_]:
         """Whether each cell is on the grid and not an obstacle; shape (...,).
 
-        ``cells`` has shape (..., 2) (else ``ValueError``, as :meth:`in_bounds`).
+        ``cells`` has shape (..., 2) (else :class:`~uascollab.errors.WorkplaceError`,
+        as :meth:`in_bounds`).
         """
         c = _cells_array(cells).astype(np.int64, copy=False)
         inside = self.in_bounds(c)

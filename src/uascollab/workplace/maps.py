@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.errors import WorkplaceError
 from uascollab.workplace.map_files import (
     MOVINGAI_FREE,
     ROS_FIELDS,
@@ -139,7 +140,7 @@ def aggregate(blocked: ArrayLike, factor: float) -> NDArray[np.bool_]:
     """
     b = np.asarray(blocked, dtype=bool)
     if not math.isfinite(factor) or factor < 1.0 - _EPS:
-        raise ValueError(f"factor must be finite and >= 1, got {factor}")
+        raise WorkplaceError(f"factor must be finite and >= 1, got {factor}")
     factor = pixels_per_cell(factor, 1.0)
     if factor == 1.0:  # one pixel per cell: the overlap matrices are identities
         return np.array(b, dtype=bool)
