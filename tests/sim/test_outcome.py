@@ -12,7 +12,12 @@ import numpy as np
 import pytest
 
 from uascollab.petri import Kind, PetriNet
-from uascollab.scenario import apply_overrides, load_embedded, scenario_from_document
+from uascollab.scenario import (
+    apply_overrides,
+    load_embedded,
+    scenario_from_document,
+    workstation_cells,
+)
 from uascollab.sim import simulate
 from uascollab.sim.guards import rule5_broken
 from uascollab.sim.monitor import (
@@ -220,6 +225,32 @@ def test_held_run_ends_as_deadlock_with_a_large_budget() -> None:
     assert len(res.k) < 200
     d = np.max(np.abs(res.uas_cells - np.array([8, 3])), axis=1)
     assert d[-1] >= 1 and res.metrics["rule5_holds"] > 0
+
+
+def test_a_hold_the_humans_will_release_is_not_a_deadlock() -> None:
+    # paper-rule5: h6 and h7 walk into the UAS's goal, WS 22, and dwell there, then
+    # their net sends them on to WS 34. Dwelling 20 steps, they hold the UAS (Rule 5)
+    # for more than DEADLOCK_STEPS steps with an unchanged marking; the stall rule ended
+    # the run at step 47 as a "deadlock" although both were still to leave.
+    s = apply_overrides(load_embedded("paper-rule5"),
+                        {"humans.5.dwell_steps": 20, "humans.6.dwell_steps": 20})
+    res = simulate(s, seed=1, track=False)
+    # Independent: when the last of them leaves WS 22 (from the legs), and that the UAS
+    # enters its goal only afterwards (from the trace).
+    left = max(leg.k_start for leg in res.legs if leg.origin == "22")
+    goal = np.array(workstation_cells(s)["22"])
+    first_at_goal = int(np.flatnonzero((res.uas_cells == goal).all(axis=1))[0])
+    assert left > 47 and first_at_goal > left
+    assert res.status == "reached_goal" and not res.metrics["deadlock"]
+    assert res.metrics["stalled_steps"] > 30  # more than the old rule allowed
+
+
+def test_stall_detector_does_not_count_quiet_steps_while_a_change_is_pending() -> None:
+    s = StallDetector(deadlock_steps=3, livelock_steps=7)
+    s.update(5.0, "a")
+    out = [s.update(5.0, "a", pending=True) for _ in range(7)]
+    assert out == [False] * 6 + [True]  # the livelock rule only
+    assert s.quiet == 0
 
 
 def test_closed_loop_min_separation_recomputed_from_the_trace() -> None:

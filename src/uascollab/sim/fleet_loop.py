@@ -195,11 +195,13 @@ class FleetLoop:
         for n, s in sensed.uas.items():
             self.goal_blocked[n] += int(s.rule5[self.cells[self.vehicles[n].goal]])
         self._monitor(obs.humans.astype(np.int64), obs.marking)
+        pending = self.world.flow.marking_pending()
         for n, cell in self.air.items():
             # the single loop's stall rule, per airborne UAS (e.g. held by Rule 5 at
             # its goal while the marking cannot change)
             goal = self.cells[self.vehicles[n].goal]
-            if self.stall[n].update(float(octile_distance(cell, goal)), obs.marking):
+            if self.stall[n].update(float(octile_distance(cell, goal)), obs.marking,
+                                    pending):
                 self.deadlock, self.deadlock_reason = True, "stall"
                 self.deadlock_uas.append(n)
         if self.deadlock:

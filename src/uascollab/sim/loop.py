@@ -259,7 +259,8 @@ class ClosedLoop:
             self.reached = True
         else:
             dist = float(octile_distance(self.uas, self.goal))
-            self.deadlocked = self.stall.update(dist, self.flow.marking)
+            self.deadlocked = self.stall.update(dist, self.flow.marking,
+                                                self.flow.marking_pending())
         if self.reached or self.k >= self.scenario.clock.max_steps or self.deadlocked:
             self.act_hist.append(-1)
             self.held_hist.append(False)

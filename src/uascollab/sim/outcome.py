@@ -23,8 +23,9 @@ Statuses, in priority order (the first that applies is the run's status):
 ``deadlock``
     The run was ended by the stall rule (:class:`StallDetector`): no progress toward the
     goal for :data:`DEADLOCK_STEPS` steps while the Petri marking did not change (no
-    human departed or arrived, the only events that can free a Rule-5 hold), or for
-    :data:`LIVELOCK_STEPS` steps whatever the humans did.
+    human departed, the only event that can free a Rule-5 hold) and could not change
+    on its own (no human was walking, waiting or dwelling with a next workstation to
+    go to), or for :data:`LIVELOCK_STEPS` steps whatever the humans did.
 ``timeout``
     The step budget ran out before the goal was reached.
 ``reached_goal``
@@ -201,7 +202,10 @@ class StallDetector:
     """Counts steps without progress toward the goal; says when a run is deadlocked.
 
     Progress is a new minimum of the octile distance from the UAS's cell to its goal. The
-    ``quiet`` counter also restarts whenever the Petri marking changes.
+    ``quiet`` counter also restarts whenever the Petri marking changes, and at every
+    step at which a change is still to come (``pending``: a human will fire a
+    transition to another workstation, say after its dwell): a UAS held by Rule 5 until
+    a human leaves its goal is waiting, not deadlocked.
 
     Parameters
     ----------
@@ -229,7 +233,7 @@ class StallDetector:
         self.quiet = 0
         self._marking: Hashable | None = None
 
-    def update(self, distance: float, marking: Hashable) -> bool:
+    def update(self, distance: float, marking: Hashable, pending: bool = False) -> bool:
         """Record one step; returns whether the run is now deadlocked.
 
         Parameters
@@ -238,6 +242,10 @@ class StallDetector:
             The UAS's distance to its goal at this step.
         marking : hashable
             A key of the current Petri marking.
+        pending : bool
+            The marking will still change without the UAS (a human has a next
+            workstation to go to: :meth:`~uascollab.sim.task_flow.TaskFlow.marking_pending`);
+            the quiet counter restarts, only the livelock rule counts the step.
         """
         if distance < self.best - 1e-9:
             self.best = float(distance)
@@ -245,6 +253,6 @@ class StallDetector:
             self.quiet = 0
         else:
             self.stalled += 1
-            self.quiet = 0 if marking != self._marking else self.quiet + 1
+            self.quiet = 0 if pending or marking != self._marking else self.quiet + 1
         self._marking = marking
         return self.quiet >= self.deadlock_steps or self.stalled >= self.livelock_steps

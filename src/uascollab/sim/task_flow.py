@@ -131,6 +131,20 @@ class TaskFlow:
             a.motion.start_leg(np.asarray(self.cells[a.place]), np.asarray(self.cells[dest]), k)
         return True
 
+    def marking_pending(self) -> bool:
+        """Whether the marking will still change through the humans alone: some human
+        is waiting or dwelling at a workstation with a next one to go to (``R_H`` not
+        empty), or walking to such a workstation. A recorded person, whose recording is
+        one leg, has nothing more to do once it has left. (A transition blocked by Rules
+        2-4 still counts: it is tried again at every step.)"""
+        for a in self.agents:
+            if isinstance(a.motion, RecordedWalker) and a.legs:
+                continue
+            place = a.destination if a.phase is Phase.WALKING else a.place
+            if place is not None and self.net.R_H(place):
+                return True
+        return False
+
     def begin_step(self, k: int) -> list[int]:
         """Departures at step ``k``; returns the indices of humans who departed."""
         departed = []
