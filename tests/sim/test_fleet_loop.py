@@ -175,6 +175,28 @@ def test_separations_recomputed_from_the_trace(fleet_run):
     assert r.metrics["min_human_uas_separation_m"] <= hu  # segments also checked
 
 
+def test_no_take_off_beside_a_human_at_the_pad(paper_fleet):
+    # uas-c's departure moved to step 30: h2 (seed 5) has walked to WS 12, uas-c's pad,
+    # and works there. The take-off checked only the other UAS, so uas-c entered the air
+    # in her cell: a collision the loop made itself by taking off.
+    from uascollab.scenario import apply_overrides, workstation_cells
+
+    s = apply_overrides(paper_fleet, {"uas.2.departure_step": 30, "clock.max_steps": 60})
+    res = simulate_fleet_scenario(s, seed=5, track=False)
+    pad = np.array(workstation_cells(s)["12"])
+    # Independent, from the trace: the humans near the pad at step 30 (the old take-off).
+    near = np.abs(res.human_cells[30] - pad).max(axis=1) <= 1
+    assert near.any()
+    c = res.uas_cells["uas-c"]
+    air = np.flatnonzero((c >= 0).all(axis=1))
+    for k in air[:1]:  # the take-off step, if any: nobody within one cell of the pad
+        assert (np.abs(res.human_cells[k] - pad).max(axis=1) > 1).all()
+    for k in air:
+        assert not (res.human_cells[k] == c[k]).all(axis=1).any()
+    assert res.per_uas["uas-c"]["human_shared_cells"] == 0
+    assert res.per_uas["uas-c"]["status"] != "collision"
+
+
 def test_rule5_binds_at_the_shared_goal(fleet_run):
     """uas-a lands at WS 22 first; while h4's token is at 22 (from its departure to 22
     until its departure from 22, the world's record of legs) uas-b may not land there."""

@@ -9,7 +9,8 @@ fleet planner (:class:`~uascollab.planning.fleet.FleetPlanner`, prioritized
 time-expanded MDPs) chooses every action. One discrete step ``k``:
 
 1. take-off: a UAS whose ``departure_step`` has come enters the air at its start cell
-   when no airborne UAS is within the separation of it (else it waits on the ground);
+   when no airborne UAS and no human is within the separation of it (else it waits on
+   the ground);
 2. landing: a UAS at its goal fires its Petri transition (supervised: Rule 5 was
    checked by the supervisor before it entered the goal cell) and leaves the air; its
    token now counts at the goal;
@@ -150,10 +151,14 @@ class FleetLoop:
 
     # -- one step --------------------------------------------------------------------
     def _take_off(self) -> None:
+        # Humans too: a UAS that took off beside (or onto) a human working at its pad
+        # started its flight in a collision the loop could have avoided by waiting.
+        humans = [(int(c[0]), int(c[1])) for c in self.world.flow.positions()]
         for n in list(self.pending):
             v = self.vehicles[n]
             start = self.cells[v.start]
-            clear = all(_cheb(c, start) > self.fleet.separation for c in self.air.values())
+            clear = all(_cheb(c, start) > self.fleet.separation
+                        for c in (*self.air.values(), *humans))
             if self.k >= v.departure_step and clear:
                 self.air[n] = start
                 self.pending.remove(n)
