@@ -105,6 +105,17 @@ class PlanningError(UascollabError, ValueError):
     """The planner cannot produce an action (for example, the goal is unreachable)."""
 
 
+class SimulationError(UascollabError, ValueError):
+    """A simulation or environment is asked for something it cannot do: a seed that is
+    not a non-negative integer, an action outside the action space, a render mode it
+    does not have, a fleet scenario in the single-UAS loop."""
+
+
+class LoopStateError(UascollabError, RuntimeError):
+    """A closed loop is driven out of order: a step after the run ended, a step before
+    its observation, a decision for another step."""
+
+
 class ControlError(UascollabError, RuntimeError):
     """The tracking controller cannot continue (for example, near-singular decoupling)."""
 

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import missing_extra
+from uascollab.errors import SimulationError, missing_extra
 from uascollab.sim.gym_env import UASCollabEnv
 from uascollab.workplace import ACTION_DELTAS
 from uascollab.workplace.grid import SQRT2, Grid
@@ -140,9 +140,9 @@ class LinearPolicy:
     def __init__(self, weights: Sequence[float] | NDArray[np.float64]) -> None:
         w = np.asarray(weights, dtype=np.float64).reshape(-1)
         if w.shape != (len(FEATURES),):
-            raise ValueError(f"weights must have {len(FEATURES)} entries, got {w.shape}")
+            raise SimulationError(f"weights must have {len(FEATURES)} entries, got {w.shape}")
         if not np.isfinite(w).all():
-            raise ValueError("weights must be finite")
+            raise SimulationError("weights must be finite")
         self.weights = w
         # keyed by id(scenario); the scenario is kept in the value so its id is not reused
         self._dist: dict[tuple[int, int, int], tuple[Any, NDArray[np.float64]]] = {}
@@ -264,7 +264,7 @@ def summarize(episodes: Sequence[Episode]) -> dict[str, float]:
         ``min_separation_m`` (least over all episodes).
     """
     if not episodes:
-        raise ValueError("no episodes to summarize")
+        raise SimulationError("no episodes to summarize")
     return {
         "success_rate": float(np.mean([e.success for e in episodes])),
         "mean_return": float(np.mean([e.ret for e in episodes])),
@@ -331,9 +331,9 @@ def train_cma(env: UASCollabEnv, seeds: Sequence[int], *, generations: int = 6,
         raise missing_extra(exc, "cma", "agent", "uascollab.sim.agent.train_cma") from None
 
     if not seeds:
-        raise ValueError("at least one training seed is needed")
+        raise SimulationError("at least one training seed is needed")
     if generations < 1 or popsize < 2:
-        raise ValueError("generations must be >= 1 and popsize >= 2")
+        raise SimulationError("generations must be >= 1 and popsize >= 2")
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     start = (np.asarray(x0, dtype=np.float64) if x0 is not None

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from uascollab.errors import SimulationError
 from uascollab.planning.fleet import FleetParams
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_loop import simulate_fleet_scenario
@@ -62,7 +63,7 @@ def fleet_campaign(scenario: Scenario, runs: int, *, seed: int = 0,
         that did not complete).
     """
     if runs < 1:
-        raise ValueError(f"runs must be >= 1, got {runs}")
+        raise SimulationError(f"runs must be >= 1, got {runs}")
     rows: list[dict[str, Any]] = []
     unfinished: list[dict[str, Any]] = []
     for i in range(runs):

@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import RuleViolation, UascollabError
+from uascollab.errors import LoopStateError, RuleViolation, SimulationError
 from uascollab.petri import Kind, rule5_mask
 from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
 from uascollab.scenario import Scenario
@@ -251,15 +251,17 @@ class FleetLoop:
 
         Raises
         ------
-        UascollabError
-            If the run is over, or ``actions`` misses an airborne UAS.
+        LoopStateError
+            If the run is over.
+        SimulationError
+            If ``actions`` misses an airborne UAS.
         """
         if self.done:
-            raise UascollabError("the fleet run is over; no further step")
+            raise LoopStateError("the fleet run is over; no further step")
         if actions is not None:
             missing = sorted(set(self.air) - set(actions))
             if missing:
-                raise UascollabError(f"step {self.k}: no action for airborne UAS {missing}")
+                raise SimulationError(f"step {self.k}: no action for airborne UAS {missing}")
             actions = {n: int(actions[n]) for n in self.air}
         assert self.sensed is not None  # observe() ran: not done
         # the core's planning stage: the fleet planner, or the outside actions checked

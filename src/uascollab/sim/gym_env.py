@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import UascollabError, missing_extra
+from uascollab.errors import SimulationError, missing_extra
 
 try:
     import gymnasium as gym
@@ -87,16 +87,16 @@ def action_index(action: Any, who: str = "action") -> int:
 
     Raises
     ------
-    ValueError
-        Naming ``who`` and the value.
+    SimulationError
+        (a ``ValueError``) naming ``who`` and the value.
     """
     value = action
     if isinstance(value, np.ndarray) and value.shape == ():
         value = value[()]
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
-        raise ValueError(f"{who} must be an integer in 0..8, got {action!r}")
+        raise SimulationError(f"{who} must be an integer in 0..8, got {action!r}")
     if not 0 <= int(value) < 9:
-        raise ValueError(f"{who} must be in 0..8, got {action!r}")
+        raise SimulationError(f"{who} must be in 0..8, got {action!r}")
     return int(value)
 
 class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
@@ -121,12 +121,12 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
                  render_mode: str | None = None,
                  collision_distance_m: float = COLLISION_DISTANCE_M) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
+            raise SimulationError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
         self.scenario, supervised, distance = checked_env_options(
             scenario, supervised, collision_distance_m)
         if self.scenario.is_fleet:
-            raise UascollabError(
+            raise SimulationError(
                 f"scenario {self.scenario.name!r} is a fleet ('uas' is a list): use the "
                 "PettingZoo environment uascollab.sim.marl_env.FleetParallelEnv")
         self.supervised = supervised
@@ -280,8 +280,8 @@ def checked_env_options(scenario: object, supervised: object,
         ``scenario`` is neither a :class:`Scenario` nor a name or file, ``supervised``
         is not a boolean (``"no"`` is truthy and ran supervised), the distance is not a
         number.
-    ValueError
-        The distance is not finite and positive (0, -1 or NaN switched collision
+    SimulationError
+        (a ``ValueError``) the distance is not finite and positive (0, -1 or NaN switched collision
         reporting off in the fleet environment; inf made every step a collision).
     """
     if not isinstance(scenario, Scenario | str):
@@ -295,7 +295,7 @@ def checked_env_options(scenario: object, supervised: object,
                         f"{collision_distance_m!r}")
     d = float(collision_distance_m)
     if not (np.isfinite(d) and d > 0):
-        raise ValueError(f"collision_distance_m must be a finite number > 0, got {d}")
+        raise SimulationError(f"collision_distance_m must be a finite number > 0, got {d}")
     return (load_any(scenario) if isinstance(scenario, str) else scenario, bool(supervised), d)
 
 

@@ -29,7 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab import __version__
-from uascollab.errors import ScenarioError, UascollabError, short_repr
+from uascollab.errors import (
+    LoopStateError,
+    ScenarioError,
+    SimulationError,
+    short_repr,
+)
 from uascollab.humans import MotionContext, make_walkers
 from uascollab.perception import HumanPerception
 from uascollab.petri import Kind, PetriNet
@@ -149,7 +154,7 @@ class ClosedLoop:
         # (seed=1.5 flew seed 1's episode and recorded seed 1)
         if seed is not None and (isinstance(seed, bool | np.bool_)
                                  or not isinstance(seed, int | np.integer) or seed < 0):
-            raise UascollabError(f"seed must be a non-negative integer, got {seed!r}")
+            raise SimulationError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = scenario.seed if seed is None else int(seed)
         root = np.random.SeedSequence(self.seed)
         flow_seq, *human_seqs = root.spawn(1 + len(scenario.humans))
@@ -297,13 +302,13 @@ class ClosedLoop:
 
         Raises
         ------
-        UascollabError
+        LoopStateError
             If the run is over, or :meth:`observe` was not called for this step.
         """
         if self.done:
-            raise UascollabError("the run is over; no further action is accepted")
+            raise LoopStateError("the run is over; no further action is accepted")
         if self.sensed is None or self.sensed.k != self.k:
-            raise UascollabError(f"step {self.k}: call observe() before step()")
+            raise LoopStateError(f"step {self.k}: call observe() before step()")
         decision = self.core.decide(self.sensed, action, supervised=supervised)
         self.last_move_supervised = bool(supervised)
         self.apply(decision)
@@ -312,7 +317,7 @@ class ClosedLoop:
     def apply(self, decision: Decision) -> None:
         """Move the world by a :class:`Decision` of the core for the current step."""
         if decision.k != self.k:
-            raise UascollabError(f"decision for step {decision.k} applied at step {self.k}")
+            raise LoopStateError(f"decision for step {decision.k} applied at step {self.k}")
         tm = decision.timings
         self.t_plan.append(float(tm.get("planning", 0.0)))
         self.t_cost.append(float(tm.get("cost", 0.0)))
@@ -484,12 +489,12 @@ def simulate(
     ------
     ScenarioError
         If ``scenario`` is not a :class:`~uascollab.scenario.Scenario`.
-    UascollabError
+    SimulationError
         For a fleet scenario or a seed that is not a non-negative integer.
     """
     check_scenario(scenario)
     if scenario.is_fleet:
-        raise UascollabError(
+        raise SimulationError(
             f"scenario {scenario.name!r} is a fleet ({len(scenario.vehicles)} UAS, 'uas' is a "
             "list): simulate flies one UAS; use uascollab.sim.fleet_loop."
             "simulate_fleet_scenario (uascollab run handles both)")

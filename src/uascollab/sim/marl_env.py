@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import missing_extra
+from uascollab.errors import SimulationError, missing_extra
 
 try:
     from gymnasium import spaces
@@ -89,7 +89,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
                  render_mode: str | None = None,
                  collision_distance_m: float = COLLISION_DISTANCE_M) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} "
+            raise SimulationError(f"render_mode must be one of {self.metadata['render_modes']} "
                              f"or None, got {render_mode!r}")
         self.scenario, self.supervised, distance = checked_env_options(
             scenario, supervised, collision_distance_m)
@@ -154,7 +154,7 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
               options: dict[str, Any] | None = None) -> tuple[dict[str, Obs], dict[str, dict]]:
         if seed is not None and (isinstance(seed, bool | np.bool_)
                                  or not isinstance(seed, int | np.integer) or seed < 0):
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+            raise SimulationError(f"seed must be a non-negative integer or None, got {seed!r}")
         # As the Gymnasium environment: a seeded reset seeds the generator that later
         # unseeded resets draw from, so a sequence of episodes is reproducible
         if seed is not None:
@@ -185,11 +185,11 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
                             f"{type(actions).__name__}")
         unknown = sorted(str(n) for n in actions if n not in self.possible_agents)
         if unknown:  # a typo in an agent's name was ignored: that UAS hovered
-            raise ValueError(f"actions for unknown agents {unknown}; the agents are "
+            raise SimulationError(f"actions for unknown agents {unknown}; the agents are "
                              f"{self.possible_agents}")
         for n in acting:
             if n not in actions:
-                raise ValueError(f"no action for agent {n!r}")
+                raise SimulationError(f"no action for agent {n!r}")
             action_index(actions[n], f"agent {n!r}: action")
         heat = lp.heat
         assert heat is not None

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from uascollab.errors import ObservationError, UascollabError
+from uascollab.errors import ObservationError
 from uascollab.petri import Marking
 from uascollab.planning import Planner, PlanStep
 from uascollab.registry import Factory
@@ -80,14 +80,14 @@ class OnlinePlanner:
         self._check_human(h)
         o = str(origin)
         if o not in self.cells:
-            raise UascollabError(f"unknown workstation {origin!r}")
+            raise ObservationError(f"unknown workstation {origin!r}")
         cands = [str(c) for c in candidates] if candidates is not None else list(
             self.net.R_H(o))
         if not cands:
-            raise UascollabError(f"workstation {o} has no possible next workstation (R_H)")
+            raise ObservationError(f"workstation {o} has no possible next workstation (R_H)")
         unknown = [c for c in cands if c not in self.cells]
         if unknown:
-            raise UascollabError(f"unknown candidate workstation(s) {unknown}")
+            raise ObservationError(f"unknown candidate workstation(s) {unknown}")
         self._departures.append(
             Departure(int(h), self.cells[o], tuple(self.cells[c] for c in cands)))
 
@@ -96,7 +96,7 @@ class OnlinePlanner:
         self._check_human(h)
         ws = str(workstation)
         if ws not in self.cells:
-            raise UascollabError(f"unknown workstation {workstation!r}")
+            raise ObservationError(f"unknown workstation {workstation!r}")
         self._arrivals.append((int(h), self.cells[ws]))
 
     def observed_marking(self, human_cells: ArrayLike) -> Marking:
@@ -152,4 +152,4 @@ class OnlinePlanner:
 
     def _check_human(self, h: int) -> None:
         if not 0 <= int(h) < self.n_humans:
-            raise UascollabError(f"human index {h} out of range 0..{self.n_humans - 1}")
+            raise ObservationError(f"human index {h} out of range 0..{self.n_humans - 1}")

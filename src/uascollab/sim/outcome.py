@@ -37,6 +37,8 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable, Iterable
 
+from uascollab.errors import SimulationError
+
 #: The statuses a run ends with, in priority order.
 STATUSES = (
     "numerical_failure", "collision", "tracking_failure", "rule5_violation", "obstacle",
@@ -225,7 +227,7 @@ class StallDetector:
         self, deadlock_steps: int = DEADLOCK_STEPS, livelock_steps: int = LIVELOCK_STEPS
     ) -> None:
         if deadlock_steps < 1 or livelock_steps < 1:
-            raise ValueError("deadlock_steps and livelock_steps must be >= 1")
+            raise SimulationError("deadlock_steps and livelock_steps must be >= 1")
         self.deadlock_steps = int(deadlock_steps)
         self.livelock_steps = int(livelock_steps)
         self.best = math.inf
