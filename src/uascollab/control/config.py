@@ -171,6 +171,22 @@ def pole_problem(poles: Iterable[complex], name: str,
 MIN_TICKS_PER_STEP = 10
 
 
+def checked_control_rate(control_rate_hz: object) -> float:
+    """``control_rate_hz`` as a float if it is a positive finite number of Hz (not a
+    bool), else :class:`~uascollab.errors.ControlError`: the one check of a law's rate
+    (:func:`~uascollab.control.registry.make_controller` and the robust law ask it)."""
+    from uascollab.errors import ControlError
+
+    try:
+        rate = float(control_rate_hz)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        rate = math.nan
+    if isinstance(control_rate_hz, bool) or not 0 < rate < math.inf:
+        raise ControlError(f"control_rate_hz must be a positive finite number, got "
+                           f"{control_rate_hz!r}")
+    return rate
+
+
 def ticks_every_step(control_rate_hz: float, dt: float) -> bool:
     """True if a controller at ``control_rate_hz`` ticks at least
     :data:`MIN_TICKS_PER_STEP` times per planner step.

@@ -175,18 +175,11 @@ def make_controller(
     PartTypeError
         If the object built has no ``step`` method.
     """
-    from uascollab.control.config import ControllerConfig
-    from uascollab.errors import ControlError
+    from uascollab.control.config import ControllerConfig, checked_control_rate
     from uascollab.vehicle.config import VehicleConfig
 
-    try:
-        rate = float(control_rate_hz)
-    except (TypeError, ValueError):
-        rate = float("nan")
     # every law is checked here (the paper's and RotorPy's SE(3) took 0 Hz or NaN)
-    if isinstance(control_rate_hz, bool) or not 0 < rate < float("inf"):
-        raise ControlError(f"control_rate_hz must be a positive finite number, got "
-                           f"{control_rate_hz!r}")
+    rate = checked_control_rate(control_rate_hz)
     prm = params if params is not None else VehicleConfig().resolved_params()
     if config is None:
         if isinstance(spec, str):

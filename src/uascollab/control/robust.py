@@ -277,13 +277,9 @@ class RobustController:
         self.climb_margin = float(climb_margin)
         if not integral_limit > 0:
             raise ControlError(f"integral_limit must be positive, got {integral_limit}")
-        try:
-            rate = float(control_rate_hz)
-        except (TypeError, ValueError):
-            rate = float("nan")
-        if isinstance(control_rate_hz, bool) or not 0 < rate < float("inf"):
-            raise ControlError(f"control_rate_hz must be a positive finite number, got "
-                               f"{control_rate_hz!r}")
+        from uascollab.control.config import checked_control_rate
+
+        checked_control_rate(control_rate_hz)
         self.params = params
         self.h = 1.0 / float(control_rate_hz)
         self.gains = gains if gains is not None else default_gains(
