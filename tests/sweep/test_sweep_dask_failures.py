@@ -291,3 +291,37 @@ def test_a_cluster_left_without_workers_stops_the_sweep(monkeypatch: pytest.Monk
             backends.run_dask(_specs(6), wl.sleepy_run, on_done, scheduler=client)
         assert time.monotonic() - t0 < 60
     assert len(done) == 1 and done[0].error is None
+
+
+def test_reading_a_result_lost_meanwhile_does_not_wait_for_it(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A future seen ``finished`` can turn ``lost`` before its result is read (its worker
+    died); ``result()`` without a timeout then waits for Dask to compute it again, for
+    ever if the cluster has no worker left, out of reach of the no-worker watchdog (which
+    runs only between waits). The read is bounded: a result not there within
+    ``READ_S`` leaves the run in flight, read on a later pass. Forced here: the first
+    read of a result behaves as if the result were lost and not yet computed again."""
+    real_result = distributed.Future.result
+    faked: list[str] = []
+
+    def result(self: Any, timeout: float | None = None) -> Any:
+        if not faked:
+            faked.append(str(self.key))
+            if timeout is None:  # would wait for ever with no worker to compute it again
+                raise AssertionError("result() of a lost future read without a timeout")
+            raise TimeoutError(f"lost, not computed again within {timeout} s")
+        return real_result(self, timeout=timeout)
+
+    monkeypatch.setattr(distributed.Future, "result", result)
+    with backends.gc_paused():
+        cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        client.wait_for_workers(1, timeout=60)
+        done: list[tuple[int, str | None]] = []
+        backends.run_dask(_specs(3), wl.det_run,
+                          lambda spec, outcome, attempts: done.append(
+                              (spec.seed, outcome.error)),
+                          scheduler=client)
+    assert len(faked) == 1
+    assert sorted(done) == [(0, None), (1, None), (2, None)], done

@@ -204,6 +204,10 @@ WORKER_WAIT_S = 60.0
 #: Seconds between checks, while runs are in flight, that the scheduler is still there.
 POLL_S = 1.0
 
+#: Seconds the sweep waits to read a finished run's result (a small row of metrics): one
+#: lost meanwhile with its worker is waited for only this long, then read on a later pass.
+READ_S = 30.0
+
 #: Seconds a running sweep waits for a cluster that has lost all its workers before it
 #: stops (:class:`SweepError`; the runs recorded are kept and the command resumes).
 #: Dask itself waits for ever; a local cluster's restarted workers are back in seconds.
@@ -501,10 +505,14 @@ def run_dask(
             return "cancelled", None
         if status not in ("finished", "error"):
             return "pending", None  # "lost": Dask computes it again
-        try:
+        try:  # bounded: a result lost meanwhile is waited for until Dask computes it
+            # again, for ever on a cluster left with no worker (the watchdog, which runs
+            # between waits, would never fire)
             if status == "finished":
-                return "finished", fut.result()  # waits if its result is lost meanwhile
-            exc = fut.exception()
+                return "finished", fut.result(timeout=READ_S)
+            exc = fut.exception(timeout=READ_S)
+        except TimeoutError:  # lost meanwhile, not computed again yet: read it later
+            return "pending", None
         except Exception as error:  # lost meanwhile, and computing it again failed
             exc = error
         if fut.cancelled() or gone():
