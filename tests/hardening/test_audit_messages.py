@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hardening_helpers import cli
@@ -174,3 +175,31 @@ def test_a_fleet_vehicle_is_named_as_written_and_a_start_breaking_rule5_is_refus
     two.write_text(text.replace("uas: {21: 1, 23: 1, 12: 1}", "uas: {21: 2, 12: 1}")
                    .replace("start: 23, goal: 22", "start: 21, goal: 22"))
     assert len(load_scenario(two).vehicles) == 3
+
+
+def test_bench_sweep_set_values_reach_the_sweeps_as_the_loop_runs_them(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The sweeps got ``--set`` as ``NAME=[VALUE]`` text, read again as a ``--vary``
+    list: a quoted text with a comma (``'a,b.txt'``) became two values, a quoted ``'1'``
+    the number 1, while the loop ran the one text value."""
+    import uascollab.bench.sweep as bench
+    from uascollab.sweep.spec import parse_vary
+
+    sets = bench.parse_sets(["humans.0.motion.file='a,b.txt'", "uas.goal='1'",
+                             "planner.gamma=0.9"])
+    assert [v for _, v in sets] == ["a,b.txt", "1", 0.9]
+    seen: list[Any] = []
+
+    def fake_sweep(*args: Any, vary: Any = (), **kwargs: Any) -> None:
+        seen.append([v if not isinstance(v, str) else parse_vary(v) for v in vary])
+
+    monkeypatch.setattr(bench, "run_sweep", fake_sweep)
+    monkeypatch.setattr(bench, "_pick_workload",
+                        lambda kind, planner, overrides=(): (bench.null_run, "null"))
+    bench.measure(runs=1, repeats=1, dask=False, overrides=sets)
+    swept = [s for s in seen if s]  # the null-overhead sweeps vary nothing
+    assert swept
+    for specs in swept:
+        assert [(s.name, s.values) for s in specs] == [(k, (v,)) for k, v in sets]
+        assert [type(s.values[0]) for s in specs] == [str, str, float]

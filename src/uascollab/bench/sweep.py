@@ -31,6 +31,7 @@ import statistics
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ import numpy as np
 
 from uascollab.sweep.plan import RunSpec
 from uascollab.sweep.runner import run_sweep
+from uascollab.sweep.spec import parse_vary
 from uascollab.sweep.worker import RunFn, simulate_run
 
 
@@ -171,7 +173,11 @@ def measure(
     sweeps (as one-value ``--vary`` options)."""
     fn, label = _pick_workload(workload, planner, overrides)
     specs = [RunSpec(i, i, planner, "paper", overrides) for i in range(runs)]
-    vary = [f"{k}=[{v}]" for k, v in overrides]
+    # one-value options holding the values themselves (the names checked as --vary's):
+    # as text, "NAME=[VALUE]", a quoted text was read again, 'a,b' as two values and
+    # '1' as the number 1, while the loop ran the one text value
+    vary = [replace(parse_vary(f"{k}=[0]"), values=(v,), text=f"{k}=[{v!r}]")
+            for k, v in overrides]
     res: dict[str, Any] = {"workload": label, "runs": runs, "repeats": repeats,
                            "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
     _timed(res, "loop", lambda: [fn(s) for s in specs], repeats)
