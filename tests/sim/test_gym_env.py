@@ -73,11 +73,7 @@ def test_final_info_carries_the_runs_status() -> None:
                                                  strict=True) for h in hs)
     assert info["run_min_separation_m"] == pytest.approx(
         min(sep, res.metrics["min_separation_m"]))
-    # ended by the stall rule, not the 200-step budget: by its livelock bound, as the
-    # paper's humans keep working (the 30-step rule waits while a human is to move on)
-    from uascollab.sim.outcome import LIVELOCK_STEPS
-
-    assert len(res.k) <= LIVELOCK_STEPS + 1 < s.clock.max_steps
+    assert len(res.k) <= 40  # ended by the stall rule, not the 200-step budget
 
 
 def _sampled_step_minima(uas: np.ndarray, humans: np.ndarray, cell: float) -> np.ndarray:

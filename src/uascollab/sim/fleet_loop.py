@@ -200,13 +200,13 @@ class FleetLoop:
         for n, s in sensed.uas.items():
             self.goal_blocked[n] += int(s.rule5[self.cells[self.vehicles[n].goal]])
         self._monitor(obs.humans.astype(np.int64), obs.marking)
-        pending = self.world.flow.marking_pending()
+        flow = self.world.flow
         for n, cell in self.air.items():
             # the single loop's stall rule, per airborne UAS (e.g. held by Rule 5 at
-            # its goal while the marking cannot change)
+            # its goal while the marking cannot change and no human there is to leave)
             goal = self.cells[self.vehicles[n].goal]
             if self.stall[n].update(float(octile_distance(cell, goal)), obs.marking,
-                                    pending):
+                                    flow.marking_pending(at=self.vehicles[n].goal)):
                 self.deadlock, self.deadlock_reason = True, "stall"
                 self.deadlock_uas.append(n)
         if self.deadlock:

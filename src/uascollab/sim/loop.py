@@ -265,7 +265,8 @@ class ClosedLoop:
         else:
             dist = float(octile_distance(self.uas, self.goal))
             self.deadlocked = self.stall.update(dist, self.flow.marking,
-                                                self.flow.marking_pending())
+                                                self.flow.marking_pending(
+                                                    at=self.scenario.uas.goal))
         if self.reached or self.k >= self.scenario.clock.max_steps or self.deadlocked:
             self.act_hist.append(-1)
             self.held_hist.append(False)

@@ -23,9 +23,9 @@ Statuses, in priority order (the first that applies is the run's status):
 ``deadlock``
     The run was ended by the stall rule (:class:`StallDetector`): no progress toward the
     goal for :data:`DEADLOCK_STEPS` steps while the Petri marking did not change (no
-    human departed, the only event that can free a Rule-5 hold) and could not change
-    on its own (no human was walking, waiting or dwelling with a next workstation to
-    go to), or for :data:`LIVELOCK_STEPS` steps whatever the humans did.
+    human departed, the only event that can free a Rule-5 hold) and no human at or
+    walking to the UAS's goal was still to leave it (with a next workstation to go
+    to), or for :data:`LIVELOCK_STEPS` steps whatever the humans did.
 ``timeout``
     The step budget ran out before the goal was reached.
 ``reached_goal``
@@ -205,9 +205,9 @@ class StallDetector:
 
     Progress is a new minimum of the octile distance from the UAS's cell to its goal. The
     ``quiet`` counter also restarts whenever the Petri marking changes, and at every
-    step at which a change is still to come (``pending``: a human will fire a
-    transition to another workstation, say after its dwell): a UAS held by Rule 5 until
-    a human leaves its goal is waiting, not deadlocked.
+    step at which a change that can free the UAS is still to come (``pending``: a human
+    at or walking to the UAS's goal will leave it, say after its dwell): a UAS held by
+    Rule 5 until a human leaves its goal is waiting, not deadlocked.
 
     Parameters
     ----------
@@ -245,9 +245,10 @@ class StallDetector:
         marking : hashable
             A key of the current Petri marking.
         pending : bool
-            The marking will still change without the UAS (a human has a next
-            workstation to go to: :meth:`~uascollab.sim.task_flow.TaskFlow.marking_pending`);
-            the quiet counter restarts, only the livelock rule counts the step.
+            A change that can free the UAS is still to come without it (a human at or
+            walking to the UAS's goal has a next workstation to go to:
+            :meth:`~uascollab.sim.task_flow.TaskFlow.marking_pending` with ``at`` the
+            goal); the quiet counter restarts, only the livelock rule counts the step.
         """
         if distance < self.best - 1e-9:
             self.best = float(distance)

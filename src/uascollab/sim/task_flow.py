@@ -131,17 +131,19 @@ class TaskFlow:
             a.motion.start_leg(np.asarray(self.cells[a.place]), np.asarray(self.cells[dest]), k)
         return True
 
-    def marking_pending(self) -> bool:
-        """Whether the marking will still change through the humans alone: some human
-        is waiting or dwelling at a workstation with a next one to go to (``R_H`` not
-        empty), or walking to such a workstation. A recorded person, whose recording is
-        one leg, has nothing more to do once it has left. (A transition blocked by Rules
-        2-4 still counts: it is tried again at every step.)"""
+    def marking_pending(self, at: str | None = None) -> bool:
+        """Whether a human will still fire a transition on its own: one waiting or
+        dwelling at a workstation with a next one to go to (``R_H`` not empty), or
+        walking to such a workstation; with ``at``, only humans at or walking to the
+        workstation ``at`` count (those whose departure frees a Rule-5 hold of a UAS
+        whose goal is ``at``). A recorded person, whose recording is one leg, has
+        nothing more to do once it has left. (A transition blocked by Rules 2-4 still
+        counts: it is tried again at every step.)"""
         for a in self.agents:
             if isinstance(a.motion, RecordedWalker) and a.legs:
                 continue
             place = a.destination if a.phase is Phase.WALKING else a.place
-            if place is not None and self.net.R_H(place):
+            if place is not None and (at is None or place == at) and self.net.R_H(place):
                 return True
         return False
 
