@@ -267,7 +267,6 @@ def test_a_cluster_left_without_workers_stops_the_sweep(monkeypatch: pytest.Monk
     twice in looped worker-death sweeps on a loaded machine) hung the sweep. It stops
     once the cluster has had no worker for ``NO_WORKERS_S``, with the runs recorded kept
     and none of those in flight recorded."""
-    monkeypatch.setattr(backends, "NO_WORKERS_S", 2.0)
     monkeypatch.setattr(backends, "WORKER_CHECK_S", 0.2)
     monkeypatch.setenv("SWEEP_TEST_SLEEP", "0.5")
     with backends.gc_paused():
@@ -288,7 +287,8 @@ def test_a_cluster_left_without_workers_stops_the_sweep(monkeypatch: pytest.Monk
         t0 = time.monotonic()
         with pytest.raises(SweepError, match=r"no worker for 2 s with \d+ run\(s\) waiting, "
                            r"after 1 run\(s\)"):
-            backends.run_dask(_specs(6), wl.sleepy_run, on_done, scheduler=client)
+            backends.run_dask(_specs(6), wl.sleepy_run, on_done, scheduler=client,
+                              no_workers_s=2.0)
         assert time.monotonic() - t0 < 60
     assert len(done) == 1 and done[0].error is None
 
@@ -325,3 +325,16 @@ def test_reading_a_result_lost_meanwhile_does_not_wait_for_it(
                           scheduler=client)
     assert len(faked) == 1
     assert sorted(done) == [(0, None), (1, None), (2, None)], done
+
+
+def test_only_a_local_dask_cluster_stops_for_want_of_workers_by_default() -> None:
+    """A user's own scheduler may be adaptive or wait in a batch queue: it is waited
+    for as Dask does (for ever) unless a limit is given."""
+    assert backends.no_worker_limit("local-dask") == backends.NO_WORKERS_S == 120.0
+    assert backends.no_worker_limit("tcp://127.0.0.1:8786") is None
+    assert backends.no_worker_limit(object()) is None
+    assert backends.no_worker_limit(object(), 5.0) == 5.0
+    assert backends.no_worker_limit("local-dask", None) is None
+    for bad in (0.0, -1.0, "soon"):
+        with pytest.raises(SweepError, match="no_workers_s"):
+            backends.no_worker_limit("local-dask", bad)

@@ -442,6 +442,19 @@ def _cancel_quietly(client: Any, futures: Sequence[Any]) -> None:
         pass
 
 
+def no_worker_limit(scheduler: Any, no_workers_s: float | str | None = "auto") -> float | None:
+    """Seconds :func:`run_dask` waits for a cluster left with no worker (``None``: for
+    ever); ``"auto"`` is :data:`NO_WORKERS_S` on ``local-dask`` and ``None`` otherwise."""
+    if isinstance(no_workers_s, str):
+        if no_workers_s != "auto":
+            raise SweepError(f"no_workers_s must be seconds, None or 'auto', got "
+                             f"{no_workers_s!r}")
+        return NO_WORKERS_S if scheduler == "local-dask" else None
+    if no_workers_s is not None and not no_workers_s > 0:
+        raise SweepError(f"no_workers_s must be positive seconds, got {no_workers_s!r}")
+    return no_workers_s
+
+
 def run_dask(
     specs: Sequence[RunSpec],
     run_fn: RunFn,
@@ -450,6 +463,7 @@ def run_dask(
     scheduler: Any,
     workers: int | None = None,
     max_retries: int = 2,
+    no_workers_s: float | str | None = "auto",
 ) -> int:
     """Execute runs on a Dask cluster (see :func:`dask_client` for ``scheduler``).
 
@@ -459,9 +473,17 @@ def run_dask(
     recorded as failed, as with the local pool. A run that had finished when its worker
     died (its result lost before it was read) stays in flight while Dask computes it
     again. If the scheduler goes away (its client closes), or the cluster has had no
-    worker for :data:`NO_WORKERS_S` while runs wait, the runs recorded so far are kept
-    and :class:`SweepError` says so: the same command resumes; runs in flight then are
-    not recorded (never as errors).
+    worker for ``no_workers_s`` seconds while runs wait, the runs recorded so far are
+    kept and :class:`SweepError` says so: the same command resumes; runs in flight then
+    are not recorded (never as errors).
+
+    Parameters
+    ----------
+    no_workers_s : float, None or "auto"
+        ``"auto"``: :data:`NO_WORKERS_S` on a ``local-dask`` cluster (its workers are back
+        within seconds of a death), ``None`` (wait as long as Dask does: for ever) on an
+        address or a ``Client`` of the user's, whose cluster may be adaptive or wait in
+        a batch queue.
 
     Returns
     -------
@@ -522,6 +544,7 @@ def run_dask(
         return "error", exc
 
     checked, no_workers_since = time.monotonic(), None
+    limit = no_worker_limit(scheduler, no_workers_s)
 
     def without_workers() -> float:
         """Seconds the cluster has had no worker (0 while it has one), looked up at
@@ -547,9 +570,9 @@ def run_dask(
                 distributed.wait(list(futures.values()), timeout=POLL_S,
                                  return_when="FIRST_COMPLETED")
             except TimeoutError:
-                if without_workers() >= NO_WORKERS_S:
+                if limit is not None and without_workers() >= limit:
                     raise SweepError(
-                        f"the Dask cluster has had no worker for {NO_WORKERS_S:g} s with "
+                        f"the Dask cluster has had no worker for {limit:g} s with "
                         f"{len(inflight)} run(s) waiting, after {recorded} run(s) of this "
                         "invocation were recorded; they are kept, and the same command "
                         "resumes the sweep once the cluster has workers again"
