@@ -14,6 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from extras import needs_social_force
 from uascollab.control.registry import controller_names, make_controller
 from uascollab.control.tracking import TrackingResult
 from uascollab.errors import PerceptionError, PlanningError, RegistryError, UascollabError
@@ -233,7 +234,7 @@ def _motion_spec(name: str) -> object:
             pytest.skip(f"{ZARA} not found")
         return RecordedMotion(file=str(ZARA), pedestrian=8)
     if name == "social_force":
-        pytest.importorskip("pysocialforce")
+        needs_social_force()
         return SocialForceMotion()
     pytest.skip(f"no example motion block for third-party model {name!r}")
 

@@ -8,6 +8,7 @@ import pickle
 import numpy as np
 import pytest
 
+from extras import needs_social_force
 from uascollab.sim.gym_env import UASCollabEnv
 from uascollab.sim.marl_env import FleetParallelEnv
 from uascollab.workplace import ACTION_DELTAS
@@ -37,7 +38,7 @@ def test_an_unsupervised_landing_that_breaks_rule5_is_counted_not_raised() -> No
 
 
 def test_social_force_environments_pickle_and_deep_copy() -> None:
-    pytest.importorskip("pysocialforce")
+    needs_social_force()
     env = UASCollabEnv("paper-social")
     env.reset(seed=3)
     env.step(8)

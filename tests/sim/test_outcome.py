@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from extras import needs_social_force
 from uascollab.petri import Kind, PetriNet
 from uascollab.scenario import (
     apply_overrides,
@@ -277,7 +278,7 @@ def test_closed_loop_min_separation_recomputed_from_the_trace() -> None:
 
 
 def test_paper_method_with_social_force_humans_is_not_a_success() -> None:
-    pytest.importorskip("pysocialforce")
+    needs_social_force()
     s = apply_overrides(load_embedded("paper"), {"humans.*.motion": {"model": "social_force"},
                                                  "safety.mode": "paper"})
     res = simulate(s, seed=1, track=False)

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from extras import needs_social_force
 from uascollab.errors import ScenarioError
 from uascollab.humans import load_eth_ucy, resample_track
 from uascollab.scenario import apply_overrides, load_embedded
@@ -79,7 +80,7 @@ def test_an_id_reused_after_a_long_gap_is_refused_in_a_scenario(tmp_path: Path) 
 
 
 def test_social_force_humans_in_the_closed_loop() -> None:
-    pytest.importorskip("pysocialforce")
+    needs_social_force()
     # The reachable-set layer: with the paper's method alone this run collides (see
     # tests/sim/test_outcome.py).
     s = apply_overrides(load_embedded("paper"), {"humans.*.motion": {"model": "social_force"},

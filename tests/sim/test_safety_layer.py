@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from extras import needs_social_force
 from uascollab.errors import ScenarioError
 from uascollab.perception.reachable import ReachParams
 from uascollab.scenario import apply_overrides, load_embedded
@@ -61,7 +62,7 @@ def test_boxed_in_uas_takes_the_move_of_largest_clearance() -> None:
 
 
 def test_social_force_humans_no_longer_collide_with_the_reachable_layer() -> None:
-    pytest.importorskip("pysocialforce")
+    needs_social_force()
     # The same case as tests/sim/test_outcome.py, where the paper's method collides.
     base = apply_overrides(load_embedded("paper"),
                            {"humans.*.motion": {"model": "social_force"}})

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from extras import needs_social_force
 from uascollab.perception.reachable import ReachParams, moving_box_distance
 from uascollab.scenario import apply_overrides, load_embedded
 from uascollab.sim import simulate
@@ -205,7 +206,7 @@ def test_without_the_viability_test_seed_1195_collides() -> None:
 def test_social_force_seed_193_needs_reachable_sets_for_everyone() -> None:
     """Trusting the paper's model for a social-force walker seen inside it collided on
     seed 193 (h4 left its prediction next to the UAS); paper-social trusts no model."""
-    pytest.importorskip("pysocialforce")
+    needs_social_force()
     s = load_embedded("paper-social")
     assert s.safety.trust_model is False
     res = simulate(s, seed=193)
@@ -223,7 +224,7 @@ def test_social_force_flee_ignores_the_untrusted_mns(seed: int) -> None:
     Preferring moves outside the paper's MNS shield, as a trusted model allows, sent the
     UAS of these paper-social seeds into the cell a social-force walker stepped into
     (shared cell at step 9 of seed 989); the trace is checked independently."""
-    pytest.importorskip("pysocialforce")
+    needs_social_force()
     res = simulate(load_embedded("paper-social"), seed=seed)
     sep = _separation_from_trace(res)
     assert res.status == "reached_goal"

@@ -150,6 +150,10 @@ def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(
     dask_cli = shutil.which("dask")
     if dask_cli is None:
         pytest.skip("the dask command line is not installed")
+    # as without -v: an earlier test that left logging at DEBUG (root, uascollab) made
+    # the sweep show distributed's records, as -v does, and this test failed in some
+    # orders of a long batch run (a review)
+    caplog.set_level(logging.WARNING, logger="uascollab")
     info = tmp_path / "scheduler.json"
     env = dict(os.environ)  # scheduler and worker unpickle this folder's run functions
     env["PYTHONPATH"] = os.pathsep.join(
@@ -181,9 +185,9 @@ def test_a_lost_scheduler_stops_the_sweep_and_records_no_fake_errors(
         assert 3 <= len(done) < 40
         assert [outcome.error for outcome in done] == [None] * len(done)
         # distributed's own 30-line traceback of the lost connection stays off stderr
-        loud = [r for r in caplog.records
-                if r.name.startswith("distributed") and r.levelno >= logging.ERROR]
-        assert loud == []
+        loud = [r for r in caplog.records if r.name.startswith("distributed")
+                and r.levelno >= logging.ERROR]
+        assert loud == [], [(r.name, r.getMessage()[:200]) for r in loud]
     finally:
         for proc in (worker, scheduler):
             if proc is not None and proc.poll() is None:
