@@ -282,3 +282,25 @@ def test_a_recording_numbered_at_another_frame_rate_replays_at_its_fps(tmp_path:
         with pytest.raises(ScenarioError, match=r"humans\[0\]\.motion\.fps"):
             apply_overrides(load_embedded("paper"), {"humans.0.motion": {
                 "model": "recorded", "file": str(step2), "pedestrian": 18, "fps": bad}})
+
+
+@needs_zara
+def test_the_default_frame_rate_is_left_out_of_the_document(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """A scenario written before ``fps`` existed keeps its document and its digest: the
+    ``paper-recorded`` digest is the one the code computed before (commit 2e79992, with
+    the shared zara01); a rate that is not the default is written and read back."""
+    from uascollab.scenario.loader import dump_yaml, scenario_to_document
+    from uascollab.sim.loop import scenario_sha256
+
+    monkeypatch.setenv("UASCOLLAB_PEDESTRIANS", str(DATA))
+    s = load_embedded("paper-recorded")
+    assert all("fps" not in h["motion"] for h in scenario_to_document(s)["humans"])
+    assert scenario_sha256(s) == (
+        "d331d1bb91ebf26a577141d8eb689006e0e00d9fde0e19c9a66968601e4436cb")
+    slow = apply_overrides(s, {"humans.0.motion.fps": 5})
+    path = tmp_path / "slow.yaml"
+    path.write_text(dump_yaml(slow))  # type: ignore[arg-type]
+    back = load_scenario(path)
+    assert back.humans[0].motion.fps == 5  # type: ignore[union-attr]
+    assert scenario_sha256(back) != scenario_sha256(s)

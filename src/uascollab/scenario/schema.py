@@ -266,6 +266,15 @@ class RecordedMotion(_Model):
         description="frame rate of the file's frame numbers, frames/s (ETH/UCY: 25, "
         "frames stepping by 10, 0.4 s)")
 
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # the default rate is left out: a scenario written before ``fps`` existed keeps
+        # its document, and so its ``scenario_sha256``
+        out: dict[str, Any] = handler(self)
+        if out.get("fps") == ETH_UCY_FPS:
+            out.pop("fps")
+        return out
+
     @field_validator("file")
     @classmethod
     def _beside_the_scenario(cls, value: str, info: ValidationInfo) -> str:
