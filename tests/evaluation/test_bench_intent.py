@@ -51,3 +51,30 @@ def test_bad_options_exit_2(bad: list[str], capsys: pytest.CaptureFixture[str]) 
     assert main(["bench", "intent", *bad]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.startswith("error:")
+
+
+def test_fps_reads_a_recording_numbered_at_another_rate(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The synthetic scene renumbered at step 2 of 5 frames/s is the same 0.4-s sampling:
+    with ``--fps 5`` the benchmark scores the same walkers as on the original."""
+    path = intent.synthetic_recording(tmp_path / "s.txt", n_pedestrians=40)
+    step2 = tmp_path / "step2.txt"
+    step2.write_text("".join(f"{int(f) // 5}\t{q}\t{x}\t{y}\n" for f, q, x, y in
+                             (line.split() for line in path.read_text().splitlines())))
+    parser = argparse.ArgumentParser()
+    intent.add_arguments(parser)
+    runs = {}
+    for name, extra in (("original", [str(path)]), ("step2", [str(step2), "--fps", "5"])):
+        args = parser.parse_args(["--file", *extra, "--repeat", "1", "--loop-walkers", "2",
+                                  "--json"])
+        assert intent.main(args) == 0
+        runs[name] = json.loads(capsys.readouterr().out)
+    for key in ("pedestrians", "walkers_scored"):
+        assert runs["step2"][key] == runs["original"][key]
+
+
+@pytest.mark.parametrize("bad", ["0", "nan", "-5", "1e7", "x"])
+def test_a_bad_fps_exits_2(bad: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "intent", "--fps", bad]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "argument --fps" in err

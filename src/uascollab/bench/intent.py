@@ -32,7 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
+from uascollab.commands.argtypes import frame_rate
 from uascollab.errors import DataError
+from uascollab.humans.recordings import ETH_UCY_FPS
 
 #: Issue 14's target for the whole ``intent-eval`` command on a 400-pedestrian scene.
 TARGET_S = 5.0
@@ -46,6 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeat", type=int, default=5, help="repetitions (5)")
     parser.add_argument("--loop-walkers", type=int, default=20,
                         help="walkers the per-prefix loop is timed on (20)")  # fmt: skip
+    parser.add_argument("--fps", type=frame_rate, default=ETH_UCY_FPS, metavar="F",
+                        help=f"--file's frame rate, frames/s (default {ETH_UCY_FPS:g}, "
+                             "as intent-eval --fps)")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print JSON")
 
 
@@ -92,7 +97,7 @@ def _models(path: Path) -> tuple[str, ...]:
 
 
 def scoring_times(
-    path: Path, names: tuple[str, ...], n_loop: int, repeat: int
+    path: Path, names: tuple[str, ...], n_loop: int, repeat: int, fps: float = ETH_UCY_FPS
 ) -> dict[str, float]:
     """Median seconds per walker of the per-prefix loop and of the batched scoring, on the
     first ``n_loop`` walkers scored, every default model and baseline (checked equal)."""
@@ -109,7 +114,7 @@ def scoring_times(
         UniformIntention,
     )
 
-    rec = _recording(path, None, 0.5, 0.4, 5, 2, (3, 8), 0)
+    rec = _recording(path, None, 0.5, 0.4, 5, 2, (3, 8), 0, fps)
     grid = rec.scene.mapping.grid
     models = {**_make_models(names, grid, None), "cv-heading": ConstantVelocityIntention(grid),
               "extrapolation": ExtrapolationIntention(grid), "uniform": UniformIntention(grid)}
@@ -136,18 +141,19 @@ def scoring_times(
             "pedestrians": float(rec.scene.n_tracks)}  # fmt: skip
 
 
-def evaluation_time(path: Path, names: tuple[str, ...], repeat: int) -> float:
+def evaluation_time(path: Path, names: tuple[str, ...], repeat: int,
+                    fps: float = ETH_UCY_FPS) -> float:
     """Median seconds of :func:`evaluate_intentions` on every walker (after a warm-up)."""
     from uascollab.evaluation import evaluate_intentions
 
     def run() -> object:
-        return evaluate_intentions(path, models=names)
+        return evaluate_intentions(path, models=names, fps=fps)
 
     run()
     return _median(run, repeat)
 
 
-def command_time(path: Path, repeat: int) -> float:
+def command_time(path: Path, repeat: int, fps: float = ETH_UCY_FPS) -> float:
     """Median wall seconds of ``python -m uascollab intent-eval FILE`` in a new process."""
     times = []
     with tempfile.TemporaryDirectory(prefix="uascollab-bench-intent-") as folder:
@@ -155,7 +161,7 @@ def command_time(path: Path, repeat: int) -> float:
             out = Path(folder) / f"run{i}"
             t0 = time.perf_counter()
             res = subprocess.run([sys.executable, "-m", "uascollab", "-q", "intent-eval",
-                                  str(path), "--out", str(out)],
+                                  str(path), "--fps", repr(float(fps)), "--out", str(out)],
                                  capture_output=True, text=True, check=False)  # fmt: skip
             times.append(time.perf_counter() - t0)
             if res.returncode != 0:
@@ -186,9 +192,9 @@ def main(args: argparse.Namespace) -> int:
             if not path.is_file():
                 raise DataError(f"--file {path}: not a file")
         names = _models(path)
-        s = scoring_times(path, names, args.loop_walkers, args.repeat)
-        t_eval = evaluation_time(path, names, args.repeat)
-        t_cmd = command_time(path, args.repeat)
+        s = scoring_times(path, names, args.loop_walkers, args.repeat, args.fps)
+        t_eval = evaluation_time(path, names, args.repeat, args.fps)
+        t_cmd = command_time(path, args.repeat, args.fps)
     n_w = int(s["walkers_scored"])
     t_loop_all = s["loop_per_walker_s"] * n_w
     out = sys.stdout
