@@ -50,6 +50,19 @@ def test_rotors_that_cannot_lift_are_refused_on_the_builtin_model_too() -> None:
     assert "legacy_block" not in legacy.model_dump()  # never written back
 
 
+def test_rotors_whose_slowest_thrust_exceeds_the_weight_are_refused() -> None:
+    """A Crazyflie whose rotors idle at 2400 rad/s (0.53 N > 0.294 N) was "valid", then
+    "reached_goal" on the built-in model, "diverged" upwards on RotorPy and stopped the
+    robust controller after the planning ("no roll or pitch authority")."""
+    for model in ("builtin", "rotorpy"):
+        with pytest.raises(ScenarioError, match=r"uas\.vehicle: .*the rotors cannot let the "
+                                                r"vehicle hover: min thrust 0\.5299 N"):
+            _with_vehicle({"model": model,
+                           "params": {"base": "crazyflie", "rotor_speed_min": 2400.0}})
+    ok = _with_vehicle({"params": {"base": "crazyflie", "rotor_speed_min": 1000.0}})
+    assert ok.uas.vehicle.resolved_params().rotor_speed_min == 1000.0  # type: ignore[attr-defined]
+
+
 def test_a_robust_thrust_margin_below_the_weight_names_its_field() -> None:
     """thrust-to-weight 1.04 < 1 / 0.9: refused after the planning, naming no field."""
     max_thrust = 4 * HUMMINGBIRD["k_eta"] * HUMMINGBIRD["rotor_speed_max"] ** 2

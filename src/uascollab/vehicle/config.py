@@ -108,11 +108,22 @@ class PhysicalParams(_Model):
         return self
 
     def check_lift(self) -> None:
-        """Raise ``ValueError`` if the rotors at full speed cannot carry the weight."""
+        """Raise ``ValueError`` if the rotors cannot hold the vehicle: at full speed they
+        do not carry the weight, or at their slowest they still lift more than it (the
+        vehicle can neither hover nor descend)."""
         if self.max_thrust <= self.mass * 9.81:
             raise ValueError(
                 f"the rotors cannot lift the vehicle: max thrust {self.max_thrust:.4g} N "
                 f"(num_rotors * k_eta * rotor_speed_max^2) <= m g = {self.mass * 9.81:.4g} N"
+            )
+        if self.min_thrust >= self.mass * 9.81:
+            # The built-in model has no rotor limits and flew such a vehicle to
+            # "reached_goal"; on RotorPy it climbed away ("diverged"), and the robust
+            # controller refused it only after the planning (an audit).
+            raise ValueError(
+                f"the rotors cannot let the vehicle hover: min thrust "
+                f"{self.min_thrust:.4g} N (num_rotors * k_eta * rotor_speed_min^2) >= "
+                f"m g = {self.mass * 9.81:.4g} N: lower rotor_speed_min"
             )
 
     @property
