@@ -16,7 +16,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import NoPathError, PlanningError
+from uascollab.errors import NoPathError
 from uascollab.planning.planner import (
     BasePlanner,
     Cell,
@@ -78,9 +78,7 @@ class TDAStarPlanner(MDPPlanner):
         blocked: NDArray[np.bool_] | None = None,
     ) -> PlanStep:
         """Replan by time-dependent A* and return the first action."""
-        cell = _cell(uas_cell, "uas_cell")
-        if not self.region.contains(cell):
-            raise PlanningError(f"uas_cell {cell} is not in the planner's state set")
+        cell = self._check_uas_cell(uas_cell)
         b = self._check_blocked(blocked)
         t0 = time.perf_counter()
         self.cost_model.build(heat, out=self.cost)

@@ -468,6 +468,28 @@ class MDPPlanner(BasePlanner):
         t2 = time.perf_counter()
         return (t1 - t0) * 1e3, (t2 - t1) * 1e3
 
+    def _check_uas_cell(self, uas_cell: Cell) -> Cell:
+        """``uas_cell`` as a cell of two integers inside the state set.
+
+        Parameters
+        ----------
+        uas_cell : tuple of int
+            The UAS's 0-based cell ``r̄_U(k)``.
+
+        Returns
+        -------
+        tuple of int
+
+        Raises
+        ------
+        PlanningError
+            If it is not a cell of two integers or not in :attr:`region`.
+        """
+        cell = _cell(uas_cell, "uas_cell")
+        if not self.region.contains(cell):
+            raise PlanningError(f"uas_cell {cell} is not in the planner's state set")
+        return cell
+
     def _solve_values(self) -> None:
         backward_induction(
             self.cost, self.allowed, self.params.gamma, out=self.values,
@@ -507,9 +529,7 @@ class MDPPlanner(BasePlanner):
             Cells the UAS must not enter at this step (Rule-5 supervisor); the best
             allowed action by its Q-value is taken, ``O`` always being allowed.
         """
-        cell = _cell(uas_cell, "uas_cell")
-        if not self.region.contains(cell):
-            raise PlanningError(f"uas_cell {cell} is not in the planner's state set")
+        cell = self._check_uas_cell(uas_cell)
         b = self._check_blocked(blocked)
         cost_ms, solve_ms = self.solve(heat)
         box = self.region.to_box(cell)
