@@ -27,6 +27,7 @@ import stat
 from pathlib import Path
 
 from uascollab.errors import InputFileError, UascollabError
+from uascollab.resources import env_mebibytes
 
 log = logging.getLogger(__name__)
 
@@ -125,18 +126,8 @@ def max_input_bytes() -> int:
     InputFileError
         If the environment variable is not a positive number.
     """
-    text = os.environ.get(MAX_INPUT_ENV)
-    if text is None or not text.strip():
-        return int(DEFAULT_MAX_INPUT_MB * 2**20)
-    try:
-        mb = float(text)
-    except ValueError:
-        mb = float("nan")
-    if not (mb > 0 and mb < 2**43):
-        raise InputFileError(
-            f"environment variable {MAX_INPUT_ENV}={text!r}: expected a positive number of MiB"
-        )
-    return max(1, int(mb * 2**20))
+    cap = env_mebibytes(MAX_INPUT_ENV, InputFileError)
+    return int(DEFAULT_MAX_INPUT_MB * 2**20) if cap is None else cap
 
 
 def read_bytes_file(

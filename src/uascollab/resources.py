@@ -29,7 +29,7 @@ import logging
 import os
 from typing import TYPE_CHECKING
 
-from uascollab.errors import ResourceError
+from uascollab.errors import ResourceError, UascollabError
 
 if TYPE_CHECKING:
     from uascollab.scenario.schema import Scenario
@@ -62,17 +62,35 @@ def memory_limit_bytes() -> int:
     ResourceError
         If the environment variable is not a positive number.
     """
-    text = os.environ.get(MAX_MEMORY_ENV)
+    limit = env_mebibytes(MAX_MEMORY_ENV, ResourceError)
+    return int(DEFAULT_MEMORY_FRACTION * physical_memory_bytes()) if limit is None else limit
+
+
+def env_mebibytes(variable: str, error: type[UascollabError]) -> int | None:
+    """The size an environment variable gives in MiB, in bytes (the limits' one reading).
+
+    Parameters
+    ----------
+    variable : str
+        The variable's name (``UASCOLLAB_MAX_MEMORY_MB``, ``UASCOLLAB_MAX_INPUT_MB``).
+    error : type of UascollabError
+        Raised, with one message naming the variable and its value, for a value that
+        is not a positive number below 2**43 MiB.
+
+    Returns
+    -------
+    int or None
+        The bytes, at least 1; ``None`` when the variable is unset or blank.
+    """
+    text = os.environ.get(variable)
     if text is None or not text.strip():
-        return int(DEFAULT_MEMORY_FRACTION * physical_memory_bytes())
+        return None
     try:
         mb = float(text)
     except ValueError:
         mb = float("nan")
     if not (mb > 0 and mb < 2**43):
-        raise ResourceError(
-            f"environment variable {MAX_MEMORY_ENV}={text!r}: expected a positive number of MiB"
-        )
+        raise error(f"environment variable {variable}={text!r}: expected a positive number of MiB")
     return max(1, int(mb * 2**20))
 
 
