@@ -222,12 +222,9 @@ class PerceptionConfig(StageModel):
     @classmethod
     def _known_model(cls, value: str) -> str:
         from uascollab.perception.factory import intention_model_names
+        from uascollab.registry import check_registered
 
-        names = intention_model_names()
-        if value not in names:
-            raise ValueError(f"unknown intention model {value!r}; choose from: "
-                             f"{', '.join(names)}")
-        return value
+        return check_registered(value, "intention model", intention_model_names())
 
 
 class PlannerConfig(StageModel):

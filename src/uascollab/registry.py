@@ -28,7 +28,7 @@ uascollab.errors.RegistryError: unknown widget 'fancy'; choose from: plain
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from importlib.metadata import entry_points
 from typing import Any, Generic, TypeVar
 
@@ -37,6 +37,59 @@ from uascollab.errors import PartTypeError, RegistryError, UascollabError
 T = TypeVar("T")
 
 Factory = Callable[..., Any]
+
+
+def unknown_name_message(kind: str, name: object, names: Sequence[str]) -> str:
+    """The message for a part's name that is not registered, listing the choices.
+
+    Parameters
+    ----------
+    kind : str
+        What the parts are (``"planner"``, ``"vehicle model"``).
+    name : object
+        The name given.
+    names : sequence of str
+        The registered names, in the order to list them.
+
+    Returns
+    -------
+    str
+        ``"unknown <kind> '<name>'; choose from: a, b, c"``.
+    """
+    return f"unknown {kind} {name!r}; choose from: {', '.join(names)}"
+
+
+def check_registered(name: str, kind: str, names: Sequence[str]) -> str:
+    """``name`` if it is one of ``names``; the scenario schema's check of a part's name.
+
+    Parameters
+    ----------
+    name : str
+        The name a scenario gives.
+    kind : str
+        What the parts are, for the message.
+    names : sequence of str
+        The registered names (a registry's ``names()``).
+
+    Returns
+    -------
+    str
+        ``name``, unchanged.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not registered (:func:`unknown_name_message`); pydantic reports it
+        as the field's problem.
+
+    Examples
+    --------
+    >>> check_registered("plain", "widget", ("plain",))
+    'plain'
+    """
+    if name not in names:
+        raise ValueError(unknown_name_message(kind, name, names))
+    return name
 
 
 class Registry(Generic[T]):
@@ -174,9 +227,7 @@ class Registry(Generic[T]):
         try:
             return self._table[name]
         except (KeyError, TypeError):
-            raise self.error(
-                f"unknown {self.kind} {name!r}; choose from: {', '.join(self.names())}"
-            ) from None
+            raise self.error(unknown_name_message(self.kind, name, self.names())) from None
 
     def name_of(self, part: object) -> str | None:
         """The registered name of a factory or of an instance built by one, if any."""

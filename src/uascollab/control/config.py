@@ -77,11 +77,9 @@ class ControllerConfig(BaseModel):
     @classmethod
     def _registered(cls, value: str) -> str:
         from uascollab.control.registry import controller_names
+        from uascollab.registry import check_registered
 
-        names = controller_names()
-        if value not in names:
-            raise ValueError(f"unknown controller {value!r}; choose from: {', '.join(names)}")
-        return value
+        return check_registered(value, "controller", controller_names())
 
     @field_validator("position_poles")
     @classmethod

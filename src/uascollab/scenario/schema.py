@@ -337,12 +337,12 @@ class RegisteredMotion(_Model):
     @classmethod
     def _registered(cls, value: str) -> str:
         from uascollab.humans.registry import human_motion_names
+        from uascollab.registry import check_registered, unknown_name_message
 
         names = human_motion_names()
-        if value not in names or value in BUILTIN_MOTIONS:
-            raise ValueError(f"unknown human motion model {value!r}; choose from: "
-                             f"{', '.join(names)}")
-        return value
+        if value in BUILTIN_MOTIONS:  # a built-in model has a block of its own, not this one
+            raise ValueError(unknown_name_message("human motion model", value, names))
+        return check_registered(value, "human motion model", names)
 
 
 def _motion_tag(value: object) -> str | None:

@@ -528,12 +528,10 @@ class VehicleConfig(_Model):
     @field_validator("model")
     @classmethod
     def _registered(cls, value: str) -> str:
+        from uascollab.registry import check_registered
         from uascollab.vehicle.registry import vehicle_names
 
-        names = vehicle_names()
-        if value not in names:
-            raise ValueError(f"unknown vehicle model {value!r}; choose from: {', '.join(names)}")
-        return value
+        return check_registered(value, "vehicle model", vehicle_names())
 
     @field_validator("params")
     @classmethod
