@@ -63,7 +63,7 @@ from uascollab.sim.core import Flyer, SensedFleet, planner_params
 from uascollab.sim.fleet_flight import warm_up
 from uascollab.sim.fleet_metrics import fleet_result
 from uascollab.sim.fleet_result import FleetSimResult
-from uascollab.sim.loop import ClosedLoop
+from uascollab.sim.loop import ClosedLoop, drive_to_end
 from uascollab.sim.outcome import StallDetector
 from uascollab.workplace import octile_distance
 
@@ -324,9 +324,5 @@ def simulate_fleet_scenario(
         Deterministic for a given scenario, fleet parameters and seed.
     """
     loop = FleetLoop(scenario, seed, fleet)
-    while not loop.observe():
-        k = loop.k
-        loop.step()
-        if on_step is not None:
-            on_step(k)
+    drive_to_end(loop, on_step)
     return loop.result(track=track, record_ticks=record_ticks)

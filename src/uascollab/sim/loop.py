@@ -23,7 +23,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -500,9 +500,37 @@ def simulate(
             "list): simulate flies one UAS; use uascollab.sim.fleet_loop."
             "simulate_fleet_scenario (uascollab run handles both)")
     loop = ClosedLoop(scenario, planner, seed)
+    drive_to_end(loop, on_step)
+    return loop.result(track=track, record_ticks=record_ticks)
+
+
+class SteppedLoop(Protocol):
+    """What :func:`drive_to_end` needs of a loop (:class:`ClosedLoop`, a ``FleetLoop``)."""
+
+    k: int
+
+    def observe(self) -> bool:
+        """Sense step ``k``; ``True`` when the run is over."""
+        ...
+
+    def step(self) -> object:
+        """Take step ``k`` (the loop's own planner decides)."""
+        ...
+
+
+def drive_to_end(loop: SteppedLoop, on_step: Callable[[int], None] | None = None) -> None:
+    """Step ``loop`` until its run is over, the one driver of :func:`simulate` and
+    :func:`~uascollab.sim.fleet_loop.simulate_fleet_scenario`.
+
+    Parameters
+    ----------
+    loop : ClosedLoop or FleetLoop
+        A loop just built (or part-way through its run).
+    on_step : callable, optional
+        Called with ``k`` after each discrete step ``k`` (progress bars).
+    """
     while not loop.observe():
         k = loop.k
         loop.step()
         if on_step is not None:
             on_step(k)
-    return loop.result(track=track, record_ticks=record_ticks)
