@@ -74,9 +74,63 @@ from uascollab.sim.loop import ClosedLoop
 from uascollab.sim.monitor import last_step_separation_m
 from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 from uascollab.sim.result import SimResult
+from uascollab.workplace import Grid
 
 ENV_ID = "uascollab/UASCollab-v0"
 
+
+
+def uas_observation_boxes(scenario: Scenario) -> dict[str, spaces.Space[Any]]:
+    """The observation of one UAS, the same in both environments (the fleet's adds
+    ``others``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    dict of str to gymnasium.spaces.Box
+        ``uas`` and ``goal``: 0-based cells, int64, shape (2,); ``humans``: their cells,
+        shape (n_h, 2); ``heat``: the predicted occupancy of the next step, float32,
+        shape (n_x, n_y), in ``[0, max(n_h, 1)]`` (each human's sums to at most 1 per
+        layer).
+    """
+    g = scenario.grid
+    n_h = len(scenario.humans)
+    hi = np.array([g.n_x - 1, g.n_y - 1], dtype=np.int64)
+    return {
+        "uas": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
+        "goal": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
+        "humans": spaces.Box(0, np.broadcast_to(hi, (n_h, 2)), shape=(n_h, 2),
+                             dtype=np.int64),
+        # Each human's predicted occupancy sums to at most 1 per layer.
+        "heat": spaces.Box(0.0, float(max(n_h, 1)), shape=(g.n_x, g.n_y),
+                           dtype=np.float32),
+    }
+
+
+def reward_cost_model(grid: Grid, goal: tuple[int, int], scenario: Scenario) -> CostModel:
+    """The cost of Eq. 23 over the whole grid, whose negative at the cell entered is the
+    environments' reward.
+
+    Parameters
+    ----------
+    grid : Grid
+        The loop's grid.
+    goal : tuple of int
+        The UAS's 0-based goal cell.
+    scenario : Scenario
+        Its ``planner`` block gives ``n_tau``, ``c0``, ``c_g`` and ``c_obs``.
+
+    Returns
+    -------
+    CostModel
+        On the state region of every cell of ``grid``.
+    """
+    pp = scenario.planner
+    full = StateRegion(0, grid.n_x, 0, grid.n_y, grid.free)
+    return CostModel(grid, full, goal, pp.n_tau, pp.c0, pp.c_g, pp.c_obs)
 
 
 def action_index(action: Any, who: str = "action") -> int:
@@ -133,19 +187,9 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         self.render_mode = render_mode
         self.collision_distance_m = distance
         self._window: Any = None
-        g = self.scenario.grid
-        n_h = len(self.scenario.humans)
-        hi = np.array([g.n_x - 1, g.n_y - 1], dtype=np.int64)
         self.action_space = spaces.Discrete(9)
-        self.observation_space = spaces.Dict({  # type: ignore[assignment]
-            "uas": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
-            "goal": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
-            "humans": spaces.Box(0, np.broadcast_to(hi, (n_h, 2)), shape=(n_h, 2),
-                                 dtype=np.int64),
-            # Each human's predicted occupancy sums to at most 1 per layer.
-            "heat": spaces.Box(0.0, float(max(n_h, 1)), shape=(g.n_x, g.n_y),
-                               dtype=np.float32),
-        })
+        self.observation_space = spaces.Dict(  # type: ignore[assignment]
+            uas_observation_boxes(self.scenario))
         self._loop: ClosedLoop | None = None
         self._cost: CostModel | None = None
 
@@ -173,9 +217,8 @@ class UASCollabEnv(gym.Env[dict[str, NDArray[Any]], np.int64]):
         # No planner of its own: the agent acts; the core's perception and supervisors
         # (the shield as for a human-aware planner) are the simulation's.
         self._loop = ClosedLoop(self.scenario, None, run_seed)
-        lp, pp = self._loop, self.scenario.planner
-        full = StateRegion(0, lp.grid.n_x, 0, lp.grid.n_y, lp.grid.free)
-        self._cost = CostModel(lp.grid, full, lp.goal, pp.n_tau, pp.c0, pp.c_g, pp.c_obs)
+        lp = self._loop
+        self._cost = reward_cost_model(lp.grid, lp.goal, self.scenario)
         self._loop.observe()
         info = {"k": 0, "seed": run_seed, **self._safety(held=False, rule5=False)}
         if self.render_mode == "human":

@@ -57,11 +57,18 @@ try:
 except ModuleNotFoundError as _exc:
     raise missing_extra(_exc, str(_exc.name).split(".")[0], "marl", __name__) from None
 
-from uascollab.planning import CostModel, StateRegion
+from uascollab.planning import CostModel
 from uascollab.planning.transitions import STAY
 from uascollab.scenario import Scenario
 from uascollab.sim.fleet_loop import FleetLoop
-from uascollab.sim.gym_env import action_index, checked_env_options, close_window, render_env
+from uascollab.sim.gym_env import (
+    action_index,
+    checked_env_options,
+    close_window,
+    render_env,
+    reward_cost_model,
+    uas_observation_boxes,
+)
 from uascollab.sim.monitor import last_step_separation_m
 from uascollab.sim.outcome import COLLISION_DISTANCE_M, is_success
 
@@ -106,16 +113,10 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
     @functools.cache  # noqa: B019 (PettingZoo's idiom: one space per agent)
     def observation_space(self, agent: str) -> spaces.Dict:
         g = self.scenario.grid
-        n_h = len(self.scenario.humans)
         n_o = len(self.possible_agents) - 1
         hi = np.array([g.n_x - 1, g.n_y - 1], dtype=np.int64)
         return spaces.Dict({
-            "uas": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
-            "goal": spaces.Box(0, hi, shape=(2,), dtype=np.int64),
-            "humans": spaces.Box(0, np.broadcast_to(hi, (n_h, 2)), shape=(n_h, 2),
-                                 dtype=np.int64),
-            "heat": spaces.Box(0.0, float(max(n_h, 1)), shape=(g.n_x, g.n_y),
-                               dtype=np.float32),
+            **uas_observation_boxes(self.scenario),
             "others": spaces.Box(-1, np.broadcast_to(hi, (n_o, 2)), shape=(n_o, 2),
                                  dtype=np.int64),
         })
@@ -163,10 +164,8 @@ class FleetParallelEnv(ParallelEnv[str, Obs, int]):
             self._np_random = np.random.default_rng()
         run_seed = int(self._np_random.integers(2**31)) if seed is None else int(seed)
         self._loop = lp = FleetLoop(self.scenario, run_seed)
-        pp = self.scenario.planner
-        full = StateRegion(0, lp.grid.n_x, 0, lp.grid.n_y, lp.grid.free)
-        self._costs = {n: CostModel(lp.grid, full, lp.cells[v.goal], pp.n_tau, pp.c0, pp.c_g,
-                                    pp.c_obs) for n, v in lp.vehicles.items()}
+        self._costs = {n: reward_cost_model(lp.grid, lp.cells[v.goal], self.scenario)
+                       for n, v in lp.vehicles.items()}
         lp.observe()
         self._rule5 = lp.rule5_steps
         self.agents = [n for n in self.possible_agents if n not in lp.landed]
