@@ -12,7 +12,7 @@ intention model), and the copy is re-validated like a sweep's override.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,31 @@ from uascollab.perception.factory import intention_model_names
 
 #: Metrics collected per run, from :attr:`SimResult.metrics`.
 METRICS: tuple[str, ...] = ("min_separation_m", "mns_intrusions", "steps", "reached_goal")
+
+#: The type of each column of the rows (``collision`` only in :func:`sweep_rows`).
+_COLUMN_TYPES: dict[str, Any] = {
+    "model": str, "seed": np.int64, "min_separation_m": np.float64,
+    "mns_intrusions": np.int64, "steps": np.int64, "reached_goal": bool, "collision": bool,
+}
+
+
+def _add_run(rows: dict[str, list[Any]], model: str, seed: Any,
+             metrics: Mapping[str, Any]) -> None:
+    """Append one run to ``rows``: its model, seed and :data:`METRICS` (a missing
+    separation, no humans, is NaN)."""
+    sep = metrics["min_separation_m"]
+    rows["model"].append(model)
+    rows["seed"].append(int(seed))
+    rows["min_separation_m"].append(float("nan") if sep is None else float(sep))
+    rows["mns_intrusions"].append(int(metrics["mns_intrusions"]))
+    rows["steps"].append(int(metrics["steps"]))
+    rows["reached_goal"].append(bool(metrics["reached_goal"]))
+
+
+def _as_columns(rows: dict[str, list[Any]]) -> dict[str, NDArray[Any]]:
+    """``rows`` as arrays of the types in :data:`_COLUMN_TYPES`, in the same order."""
+    return {c: np.array(v, dtype=object).astype(str) if _COLUMN_TYPES[c] is str
+            else np.array(v, dtype=_COLUMN_TYPES[c]) for c, v in rows.items()}
 
 
 def with_intention_model(scenario: Any, model: str) -> Any:
@@ -82,24 +107,11 @@ def compare_intention_models(
         sc = with_intention_model(scenario, name)
         for seed in seeds:
             m = simulate(sc, planner=planner, seed=int(seed), track=track, record_ticks=False)
-            rows["model"].append(name)
-            rows["seed"].append(int(seed))
-            sep = m.metrics["min_separation_m"]
-            rows["min_separation_m"].append(float("nan") if sep is None else float(sep))
-            rows["mns_intrusions"].append(int(m.metrics["mns_intrusions"]))
-            rows["steps"].append(int(m.metrics["steps"]))
-            rows["reached_goal"].append(bool(m.metrics["reached_goal"]))
+            _add_run(rows, name, seed, m.metrics)
             done += 1
             if progress is not None:
                 progress(done, total)
-    return {
-        "model": np.array(rows["model"], dtype=object).astype(str),
-        "seed": np.array(rows["seed"], dtype=np.int64),
-        "min_separation_m": np.array(rows["min_separation_m"], dtype=np.float64),
-        "mns_intrusions": np.array(rows["mns_intrusions"], dtype=np.int64),
-        "steps": np.array(rows["steps"], dtype=np.int64),
-        "reached_goal": np.array(rows["reached_goal"], dtype=bool),
-    }
+    return _as_columns(rows)
 
 
 def sweep_rows(folders: Sequence[str | Path]) -> dict[str, NDArray[Any]]:
@@ -118,9 +130,7 @@ def sweep_rows(folders: Sequence[str | Path]) -> dict[str, NDArray[Any]]:
     from uascollab.errors import SweepError
     from uascollab.sweep.store import read_results
 
-    cols: dict[str, list[Any]] = {c: [] for c in (
-        "model", "seed", "min_separation_m", "mns_intrusions", "steps", "reached_goal",
-        "collision")}  # fmt: skip
+    cols: dict[str, list[Any]] = {c: [] for c in ("model", "seed", *METRICS, "collision")}
     for folder in folders:
         try:
             t = read_results(folder).to_pydict()
@@ -135,23 +145,9 @@ def sweep_rows(folders: Sequence[str | Path]) -> dict[str, NDArray[Any]]:
         for i in order:
             if t["error"][i] is not None:
                 continue
-            sep = t["min_separation_m"][i]
-            cols["model"].append(str(t[col][i]))
-            cols["seed"].append(int(t["seed"][i]))
-            cols["min_separation_m"].append(float("nan") if sep is None else float(sep))
-            cols["mns_intrusions"].append(int(t["mns_intrusions"][i]))
-            cols["steps"].append(int(t["steps"][i]))
-            cols["reached_goal"].append(bool(t["reached_goal"][i]))
+            _add_run(cols, str(t[col][i]), t["seed"][i], {m: t[m][i] for m in METRICS})
             cols["collision"].append(t["status"][i] == "collision")
-    return {
-        "model": np.array(cols["model"], dtype=object).astype(str),
-        "seed": np.array(cols["seed"], dtype=np.int64),
-        "min_separation_m": np.array(cols["min_separation_m"], dtype=np.float64),
-        "mns_intrusions": np.array(cols["mns_intrusions"], dtype=np.int64),
-        "steps": np.array(cols["steps"], dtype=np.int64),
-        "reached_goal": np.array(cols["reached_goal"], dtype=bool),
-        "collision": np.array(cols["collision"], dtype=bool),
-    }
+    return _as_columns(cols)
 
 
 def summarise_runs(
