@@ -11,10 +11,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab import __version__
 from uascollab.sim.fleet_flight import continuous_distances, fly_uas
 from uascollab.sim.fleet_result import FleetSimResult, UASTrack
-from uascollab.sim.loop import scenario_sha256
+from uascollab.sim.loop import run_record
 from uascollab.sim.monitor import obstacle_ticks, segment_separation_m
 from uascollab.sim.outcome import FLIGHT_FAILURES, STATUSES, run_status, worst_status
 
@@ -201,14 +200,7 @@ def fleet_result(loop: FleetLoop, *, track: bool = True,
         "obstacle_ticks": sum(u["obstacle_ticks"] for u in per_uas.values()),
         "planner_ms_median": float(np.median(plan_ms)),
         "planner_ms_max": float(plan_ms.max()),
-        "perception_ms_total": float(np.sum(loop.t_perc)),
-        "planning_ms_total": float(np.sum(loop.t_plan)),
-        "tracking_ms_total": t_track,
-        "wall_s": time.perf_counter() - loop.wall0,
-        "seed": loop.seed,
-        "scenario": sc.name,
-        "scenario_sha256": scenario_sha256(sc),
-        "version": __version__,
+        **run_record(sc, loop.seed, loop.t_perc, loop.t_plan, t_track, loop.wall0),
         "per_uas": per_uas,
     }
     if not record_ticks:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -63,6 +63,42 @@ __all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256",
 from uascollab.sim.guards import rule5_broken
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
 from uascollab.workplace import Grid, octile_distance, path_length
+
+
+def run_record(scenario: Scenario, seed: int, t_perc: Sequence[float], t_plan: Sequence[float],
+               tracking_ms: float, wall0: float) -> dict[str, Any]:
+    """The entries that close every run's metrics (one UAS or a fleet): where the time
+    went and what ran.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seed : int
+        The run's seed.
+    t_perc, t_plan : sequence of float
+        Wall time of each step's perception and planning, milliseconds.
+    tracking_ms : float
+        Wall time of the tracking flight, milliseconds.
+    wall0 : float
+        ``time.perf_counter()`` when the run began, seconds.
+
+    Returns
+    -------
+    dict
+        ``perception_ms_total``, ``planning_ms_total``, ``tracking_ms_total``, ``wall_s``,
+        ``seed``, ``scenario``, ``scenario_sha256`` (:func:`scenario_sha256`) and
+        ``version``, in this order.
+    """
+    return {
+        "perception_ms_total": float(np.sum(t_perc)),
+        "planning_ms_total": float(np.sum(t_plan)),
+        "tracking_ms_total": tracking_ms,
+        "wall_s": time.perf_counter() - wall0,
+        "seed": seed,
+        "scenario": scenario.name,
+        "scenario_sha256": scenario_sha256(scenario),
+        "version": __version__,
+    }
 
 
 def scenario_sha256(scenario: Scenario) -> str:
@@ -430,14 +466,7 @@ class ClosedLoop:
             "shield_holds": self.shield_holds,
             "safety_mode": scenario.safety.mode,
             "shield_flees": self.core.shield_flees,
-            "perception_ms_total": float(np.sum(self.t_perc)),
-            "planning_ms_total": float(np.sum(self.t_plan)),
-            "tracking_ms_total": t_track,
-            "wall_s": time.perf_counter() - self.wall0,
-            "seed": self.seed,
-            "scenario": scenario.name,
-            "scenario_sha256": scenario_sha256(scenario),
-            "version": __version__,
+            **run_record(scenario, self.seed, self.t_perc, self.t_plan, t_track, self.wall0),
         }
         legs = [HumanLeg(a.index, k0, o, d, c) for a in agents for (k0, o, d, c) in a.legs]
         return SimResult(
