@@ -15,7 +15,6 @@ and each field with a unit also has the field metadata ``unit``. Read it back wi
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -23,6 +22,7 @@ from typing import Any
 import pyarrow as pa
 
 from uascollab import __version__
+from uascollab.jsontext import dumps_json
 
 #: Schema-metadata key holding the JSON provenance and units of a file.
 META_KEY = b"uascollab"
@@ -60,14 +60,8 @@ def with_metadata(schema: pa.Schema, prov: Mapping[str, Any],
              if f.metadata and b"unit" in f.metadata}
     doc = {"provenance": dict(prov), "description": description, "units": units}
     meta = dict(schema.metadata or {})
-    meta[META_KEY] = json.dumps(doc, default=_json_default).encode()
+    meta[META_KEY] = dumps_json(doc, default=str).encode()
     return schema.with_metadata(meta)
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return str(value)
 
 
 def read_metadata(schema: pa.Schema) -> dict[str, Any]:

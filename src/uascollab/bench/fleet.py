@@ -33,13 +33,13 @@ how much prioritized planning is suboptimal against the joint-state optimum.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from typing import Any
 
 import numpy as np
 
 from uascollab.errors import PlanningError
+from uascollab.jsontext import dumps_json
 from uascollab.planning import MDPPlanner, PlannerParams
 from uascollab.planning.fleet import FleetParams, FleetPlanner, UASSpec
 from uascollab.planning.fleet_joint import optimality_study
@@ -201,7 +201,7 @@ def main(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         camp = fleet_campaign(int(args.campaign), int(args.seed), priority=args.priority)
         if args.json:
-            print(json.dumps(camp, indent=1))
+            print(dumps_json(camp, indent=1))
             return 0
         keys = list(camp["prioritized"])
         print(" | ".join(["mode", *keys]))
@@ -215,7 +215,7 @@ def main(args: argparse.Namespace) -> int:
                                  priority=args.priority)
         study["seconds"] = time.perf_counter() - t0
         if args.json:
-            print(json.dumps(study, indent=1))
+            print(dumps_json(study, indent=1))
             return 0
         for key, v in study.items():
             print(f"{key:>20}: {v:.4g}")
@@ -223,7 +223,7 @@ def main(args: argparse.Namespace) -> int:
     rows = [measure(n, u, int(args.n_tau), int(args.steps), int(args.seed), args.layout,
                     args.priority) for n in args.grids for u in args.uas]
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(dumps_json(rows, indent=1))
         return 0
     print(" | ".join(("grid", "N", "fleet ms", "single ms", "N x single ms", "ratio",
                       "fleet cpu ms", "N x single cpu ms", "ratio cpu", "plans")))

@@ -23,7 +23,6 @@ Medians of ``--repeat`` runs.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -35,6 +34,7 @@ import numpy as np
 from uascollab.commands.argtypes import frame_rate
 from uascollab.errors import DataError
 from uascollab.humans.recordings import ETH_UCY_FPS
+from uascollab.jsontext import dumps_json
 
 #: Issue 14's target for the whole ``intent-eval`` command on a 400-pedestrian scene.
 TARGET_S = 5.0
@@ -199,7 +199,7 @@ def main(args: argparse.Namespace) -> int:
     t_loop_all = s["loop_per_walker_s"] * n_w
     out = sys.stdout
     if args.json:
-        out.write(json.dumps({
+        out.write(dumps_json({
             **s, "models": list(names), "evaluate_s": t_eval, "loop_estimate_s": t_loop_all,
             "command_s": t_cmd, "target_s": TARGET_S, "under_target": t_cmd < TARGET_S,
             "repeat": args.repeat, "file": None if args.file is None else str(args.file),

@@ -14,7 +14,6 @@ medians, rates (markings per second) and the ratios are printed.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import statistics
 import time
@@ -22,6 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 from uascollab.errors import UascollabError
+from uascollab.jsontext import dumps_json
 from uascollab.petri import Kind, PetriNet, explore
 
 __all__ = ["add_arguments", "main", "snakes_net", "snakes_reachable_count", "token_ring"]
@@ -165,7 +165,7 @@ def main(args: argparse.Namespace) -> int:
     ok = big_n == res["expected_markings"] and res.get("snakes_small_markings", small_n) == small_n
     res["counts_agree"] = ok
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(dumps_json(res, indent=2))
         return 0 if ok else 1
     print(f"Petri reachability, {res['net']} (median of {args.repeats}):")
     print(

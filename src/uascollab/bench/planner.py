@@ -19,12 +19,12 @@ moving heat map, with the full state set (Eq. 18):
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from typing import Any
 
 import numpy as np
 
+from uascollab.jsontext import dumps_json
 from uascollab.planning import MDPPlanner, PlannerParams, td_astar, value_iteration
 from uascollab.planning._kernels import HAVE_NUMBA, default_threads
 from uascollab.planning.solve import backward_induction
@@ -237,7 +237,7 @@ def main(args: argparse.Namespace) -> int:
     disagree = [f"{r['n_x']}x{r['n_y']}x{r['n_tau']} {r['dtype']}: {name}"
                 for r in rows for name, ok in r["agrees"].items() if not ok]
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(dumps_json(rows, indent=1))
         return 1 if disagree else 0
     print(f"memory bandwidth (array copy): {bw:.1f} GB/s; solver backend: {rows[0]['backend']}"
           f" (fused cost: {rows[0]['fused']}; threads per size: "

@@ -24,7 +24,6 @@ still be measured (``--workload`` forces either).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import statistics
@@ -37,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from uascollab.jsontext import dumps_json
 from uascollab.sweep.plan import RunSpec
 from uascollab.sweep.runner import run_sweep
 from uascollab.sweep.spec import parse_vary
@@ -235,7 +235,7 @@ def main(args: argparse.Namespace) -> int:
     res = measure(args.runs, args.repeats, args.planner, args.workload, dask=not args.no_dask,
                   overrides=overrides)
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(dumps_json(res, indent=2))
         return 0
     print(f"sweep benchmark: {res['runs']} runs, median of {res['repeats']} repeats")
     print(f"workload: {res['workload']}")

@@ -26,7 +26,6 @@ with RK4 vs DOP853.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import time
@@ -48,6 +47,7 @@ from uascollab.control.flight import (
 from uascollab.control.rotorpy_adapter import fly_rotorpy, require_rotorpy
 from uascollab.control.tracking import TrackingResult, track, with_flight_status
 from uascollab.errors import ControlError, short_text
+from uascollab.jsontext import dumps_json
 from uascollab.trajectory.minsnap import MinSnapTrajectory
 from uascollab.vehicle.aero import wind_function
 from uascollab.vehicle.config import VehicleConfig
@@ -476,7 +476,7 @@ def main(args: argparse.Namespace) -> int:
         out["table"] = rows
         out["target_holds"] = all(holds(r) for r in rows if {"robust", "se3"} <= set(r))
     if args.json:
-        print(json.dumps(out))
+        print(dumps_json(out))
     elif rows:
         checked = [r for r in rows if {"robust", "se3"} <= set(r)]
         if checked:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsed
 from uascollab.commands.argtypes import bounded_int
 from uascollab.commands.progress import ProgressBar
 from uascollab.errors import UascollabError
+from uascollab.jsontext import dumps_json
 from uascollab.outdir import atomic_write_text, check_output_file
 from uascollab.scenario import load_any
 from uascollab.scenario.inputs import scenario_input_files
@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
                              track=args.track,
                              on_run=lambda _: progress.advance(task))
     if args.out is not None:
-        atomic_write_text(args.out, json.dumps(out, indent=1) + "\n", inputs=inputs,
+        atomic_write_text(args.out, dumps_json(out, indent=1) + "\n", inputs=inputs,
                           replace=getattr(args, "force", False))
     s = out["summary"]
     from uascollab.cli import printable_message

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import os
 import stat
@@ -29,6 +28,7 @@ from rich.text import Text
 
 from uascollab.commands.argtypes import positive_int
 from uascollab.errors import PetriNetError
+from uascollab.jsontext import dumps_json
 from uascollab.petri import (
     Kind,
     PetriNet,
@@ -256,7 +256,7 @@ def run_check(args: argparse.Namespace) -> int:
             "final_markings": finals,
             "memory": memory,
         }
-        print(json.dumps(doc, indent=2))
+        print(dumps_json(doc, indent=2))
         return 0 if plain.safe else 1
     console = Console(highlight=False, markup=False)  # names are printed as given
     console.print(

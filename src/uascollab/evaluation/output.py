@@ -22,7 +22,6 @@ only once the new one is complete.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -34,6 +33,7 @@ from numpy.typing import NDArray
 
 from uascollab import outdir
 from uascollab.evaluation.intentions import UNIFORM, EvaluationResult
+from uascollab.jsontext import dumps_json
 from uascollab.labels import figure_label
 
 #: Units of the intention table's columns that have one (field metadata ``unit``, as in
@@ -164,7 +164,7 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
         "baselines": list(result.baselines),
         **result.params,
     }
-    (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+    (folder / "meta.json").write_text(dumps_json(meta, indent=2) + "\n")
 
 
 def check_output_dir(out_dir: str | Path, *, force: bool = False) -> Path:

@@ -10,7 +10,6 @@ provenance in their schema metadata (:func:`uascollab.sweep.schema.read_metadata
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -21,6 +20,7 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
+from uascollab.jsontext import dumps_json
 from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 from uascollab.scenario import workstation_cells
 from uascollab.sim.monitor import continuous_separation_m, step_safety
@@ -135,7 +135,7 @@ def write_run_files(result: SimResult, out: PathLike,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics_path = out / "metrics.json"
-    metrics_path.write_text(json.dumps(result.metrics, indent=2, sort_keys=True) + "\n")
+    metrics_path.write_text(dumps_json(result.metrics, indent=2, sort_keys=True) + "\n")
     prov = run_provenance(result, command)
     steps = write_parquet(steps_table(result), out / "steps.parquet", prov,
                           "one row per discrete step k")

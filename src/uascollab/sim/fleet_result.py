@@ -8,7 +8,6 @@ figure of every UAS's path and an animation, each UAS in its own colour, and
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -167,11 +166,12 @@ class FleetSimResult:
     def write(self, out: Path) -> list[Path]:
         """Write ``metrics.json``, ``fleet_steps.parquet`` (units and provenance in its
         schema metadata, docs/file-formats.md) and ``per_uas.md`` into ``out``."""
+        from uascollab.jsontext import dumps_json
         from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 
         out.mkdir(parents=True, exist_ok=True)
         m = out / "metrics.json"
-        m.write_text(json.dumps(self.metrics, indent=2, sort_keys=True) + "\n")
+        m.write_text(dumps_json(self.metrics, indent=2, sort_keys=True) + "\n")
         t = out / "fleet_steps.parquet"
         table = self.trace_table()
         fidelity = self.metrics.get("fidelity")

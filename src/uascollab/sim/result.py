@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,6 +10,7 @@ import numpy as np
 import pyarrow as pa
 from numpy.typing import NDArray
 
+from uascollab.jsontext import dumps_json
 from uascollab.metadata import write_portable_parquet
 from uascollab.scenario import Scenario
 from uascollab.workplace import ACTIONS, Grid
@@ -121,7 +121,7 @@ class SimResult:
         """Write ``metrics.json`` and ``trace.parquet`` into the folder ``out``."""
         out.mkdir(parents=True, exist_ok=True)
         metrics_path = out / "metrics.json"
-        metrics_path.write_text(json.dumps(self.metrics, indent=2, sort_keys=True) + "\n")
+        metrics_path.write_text(dumps_json(self.metrics, indent=2, sort_keys=True) + "\n")
         trace_path = out / "trace.parquet"
         write_portable_parquet(self.trace_table(), trace_path)
         return [metrics_path, trace_path]

@@ -20,12 +20,12 @@ the schema metadata key ``uascollab`` as JSON (:mod:`uascollab.metadata`): see
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import pyarrow as pa
 
+from uascollab.jsontext import dumps_json
 from uascollab.metadata import META_KEY, provenance, read_metadata, with_metadata
 from uascollab.sweep.spec import VarySpec
 
@@ -181,7 +181,7 @@ def conform_rows(rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> pa.Tab
                 v = int(v)
             if not _fits(v, f.type):
                 if pa.types.is_string(f.type) and f.name.startswith("vary."):
-                    v = json.dumps(v)
+                    v = dumps_json(v)
                 else:
                     extra[f.name] = v
                     v = None
@@ -189,6 +189,6 @@ def conform_rows(rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> pa.Tab
         for k, v in row.items():
             if k not in names:
                 extra[k] = v
-        columns[EXTRA_COLUMN].append(json.dumps(extra, default=str) if extra else None)
+        columns[EXTRA_COLUMN].append(dumps_json(extra, default=str) if extra else None)
     arrays = [pa.array(columns[f.name], type=f.type) for f in schema]
     return pa.Table.from_arrays(arrays, schema=schema)

@@ -39,6 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from uascollab.errors import SweepError, short_repr
+from uascollab.jsontext import dumps_json
 from uascollab.metadata import write_portable_parquet
 from uascollab.sweep.schema import (
     RUN_COLUMNS,
@@ -304,7 +305,7 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
                 old["extended_by"] = [*old.get("extended_by", []),
                                       {k: meta[k] for k in ("argv", "version") if k in meta}]
                 old.update({k: meta[k] for k in ("argv", "version") if k in meta})
-                _atomic_write_bytes(path, (json.dumps(old, indent=2) + "\n").encode())
+                _atomic_write_bytes(path, (dumps_json(old, indent=2) + "\n").encode())
             return True
         diffs = identity_differences(old_identity, dict(identity))
         if diffs:
@@ -322,7 +323,7 @@ def check_manifest(out: PathLike, identity: Mapping[str, Any], meta: Mapping[str
         )
     if write:
         doc = {"format": FORMAT_VERSION, "command": dict(identity), **dict(meta)}
-        _atomic_write_bytes(path, (json.dumps(doc, indent=2, sort_keys=False) + "\n").encode())
+        _atomic_write_bytes(path, (dumps_json(doc, indent=2, sort_keys=False) + "\n").encode())
     return False
 
 
@@ -348,7 +349,7 @@ def _column(values: Sequence[Any]) -> pa.Array:
     try:
         return pa.array(values)
     except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):
-        return pa.array([None if v is None else json.dumps(v) for v in values], pa.string())
+        return pa.array([None if v is None else dumps_json(v) for v in values], pa.string())
 
 
 def rows_to_table(
@@ -733,7 +734,7 @@ class ResultStore:
         self._journal = open(journal, "w", encoding="utf-8")
         if not written:  # schema not known yet: the rows stay in the journal
             for r in self._pending:
-                self._journal.write(json.dumps(r) + "\n")
+                self._journal.write(dumps_json(r) + "\n")
             self._journal.flush()
         return set(self.finished)
 
@@ -744,7 +745,7 @@ class ResultStore:
         key = _key(row)
         if key in self.finished:
             return
-        self._journal.write(json.dumps(dict(row)) + "\n")
+        self._journal.write(dumps_json(dict(row)) + "\n")
         self._journal.flush()
         self.finished.add(key)
         self._pending.append(dict(row))

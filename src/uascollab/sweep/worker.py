@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 import importlib
-import json
 import os
 import socket
 import time
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from uascollab.errors import SweepError
+from uascollab.jsontext import dumps_json
 from uascollab.sweep.plan import RunSpec, vary_column
 
 #: A function executing one run and returning its metrics.
@@ -165,7 +165,7 @@ def _scalar(value: Any) -> Any:
         value = value.item()
     if value is None or isinstance(value, bool | int | float | str):
         return value
-    return json.dumps(value, default=str)
+    return dumps_json(value, default=str)
 
 
 @dataclass(frozen=True)
