@@ -15,6 +15,7 @@ and each field with a unit also has the field metadata ``unit``. Read it back wi
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -70,13 +71,146 @@ def read_metadata(schema: pa.Schema) -> dict[str, Any]:
     return dict(json.loads(raw)) if raw else {}
 
 
+#: Schema-metadata key pandas reads its column dtypes from (both engines).
+PANDAS_KEY = b"pandas"
+
+#: pandas' nullable dtype of a nullable integer or boolean column.
+_NULLABLE_DTYPES: tuple[tuple[Any, str, str], ...] = (
+    (pa.types.is_boolean, "bool", "boolean"),
+    (pa.types.is_int64, "int64", "Int64"),
+    (pa.types.is_int32, "int32", "Int32"),
+)
+
+
+def pandas_dtypes(schema: pa.Schema) -> pa.Schema:
+    """``schema`` with pandas metadata typing each *nullable* integer or boolean column
+    with pandas' nullable dtype (``Int64``, ``boolean``).
+
+    Without it pandas reads such a column as ``int64``/``bool`` in a file where it has
+    no null and as ``float64`` (pyarrow engine; fastparquet also turns booleans into
+    ``1.0``/``0.0``) or ``object`` in a file where it has one, so the same column of two
+    runs of one command had two types. A field declared ``nullable=False`` keeps the
+    plain NumPy dtype. A schema that already has pandas metadata is returned as it is.
+    """
+    meta = dict(schema.metadata or {})
+    if PANDAS_KEY in meta:
+        return schema
+    columns = []
+    for f in schema:
+        if not f.nullable:
+            continue
+        for test, pandas_type, numpy_type in _NULLABLE_DTYPES:
+            if test(f.type):
+                columns.append({"name": f.name, "field_name": f.name,
+                                "pandas_type": pandas_type, "numpy_type": numpy_type,
+                                "metadata": None})
+    if not columns:
+        return schema
+    meta[PANDAS_KEY] = json.dumps({
+        "index_columns": [], "column_indexes": [], "columns": columns,
+        "creator": {"library": "uascollab", "version": __version__},
+    }).encode()
+    return schema.with_metadata(meta)
+
+
 def write_portable_parquet(table: pa.Table, path: str | os.PathLike[str]) -> None:
     """Write ``table`` to ``path`` as Parquet readable by every common reader.
 
     Data pages are written in version 1 (pyarrow 27 writes version 2 by default, whose
     list columns fastparquet 2026.11 cannot read: ``UnboundLocalError 'defi'``); the
-    file format version stays pyarrow's default.
+    file format version stays pyarrow's default. Nullable integer and boolean columns
+    are read by pandas with its nullable dtypes in every file (:func:`pandas_dtypes`).
+    A float column holding a ``NaN`` is written without min/max statistics
+    (:func:`statistics_columns`).
     """
     import pyarrow.parquet as pq
 
-    pq.write_table(table, path, data_page_version="1.0")
+    table = table.replace_schema_metadata(pandas_dtypes(table.schema).metadata)
+    stats = statistics_columns(table)
+    pq.write_table(table, path, data_page_version="1.0",
+                   write_statistics=True if stats is None else stats)
+
+
+def _leaves(path: str, array: pa.Array) -> list[tuple[str, pa.Array]]:
+    """The leaf columns of ``array`` by Parquet path (``name.list.element`` for a list)."""
+    typ = array.type
+    if pa.types.is_list(typ) or pa.types.is_large_list(typ):
+        return _leaves(f"{path}.list.element", array.flatten())
+    if pa.types.is_struct(typ):
+        return [leaf for i, f in enumerate(typ)
+                for leaf in _leaves(f"{path}.{f.name}", array.field(i))]
+    return [(path, array)]
+
+
+def statistics_columns(table: pa.Table) -> list[str] | None:
+    """The Parquet column paths to write min/max statistics for: every leaf except the
+    float ones that hold a ``NaN`` (``None``: every leaf).
+
+    Parquet's min/max leave ``NaN`` out, and DuckDB (2.0) folds ``isnan(x)`` to false
+    for a column whose statistics exclude it: the ticks of a diverged flight held 71
+    ``NaN`` positions, ``SELECT count(*) ... WHERE isnan(r_x_m)`` counted 0.
+    """
+    import pyarrow.compute as pc
+
+    keep: list[str] = []
+    dropped = False
+    for name, column in zip(table.column_names, table.columns, strict=True):
+        for path, leaf in _leaves(name, column.combine_chunks()):
+            if pa.types.is_floating(leaf.type) and len(leaf) and pc.any(pc.is_nan(leaf)).as_py():
+                dropped = True
+            else:
+                keep.append(path)
+    return keep if dropped else None
+
+
+def _csv_float(value: Any) -> str:
+    if value is None or not math.isfinite(value):
+        return "nan" if value is None or math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return repr(float(value))  # always with a '.' or an exponent: 1.0, never 1
+
+
+def _csv_text(value: Any) -> str:
+    if value is None:
+        return ""
+    text = value if isinstance(value, str) else dumps_json(value)
+    return '"' + text.replace('"', '""') + '"'
+
+
+def _csv_cells(column: pa.ChunkedArray | pa.Array) -> list[str]:
+    typ = column.type
+    values = column.to_pylist()
+    if pa.types.is_floating(typ):
+        return [_csv_float(v) for v in values]
+    if pa.types.is_boolean(typ):
+        return ["" if v is None else ("true" if v else "false") for v in values]
+    if pa.types.is_integer(typ):
+        return ["" if v is None else str(int(v)) for v in values]
+    if pa.types.is_null(typ):
+        return [""] * len(values)
+    return [_csv_text(v) for v in values]
+
+
+def write_portable_csv(table: pa.Table, path: str | os.PathLike[str]) -> None:
+    """Write ``table`` as CSV that every reader types the same way in every file.
+
+    The layout is pyarrow's (``pyarrow.csv.write_csv``: a quoted header, text quoted,
+    quotes doubled, ``true``/``false``, ``\\n`` line ends), except for floating-point
+    columns: pyarrow writes ``1.0`` as ``1``, so a column whose values happened to be
+    whole numbers was read as integers (pandas ``int64``, DuckDB ``BIGINT``) in one
+    file and as floats in the next. Here a float is always written with a decimal point
+    or an exponent (Python's ``repr``: ``1.0``, ``1e-05``), and a missing or ``NaN``
+    float as ``nan`` (``inf``, ``-inf`` for infinities), so a column without any value
+    is still a float column for pandas and DuckDB (an empty column is ``VARCHAR`` to
+    DuckDB). A missing text, integer or boolean is an empty field. Nested values are
+    written as JSON text (:func:`dumps_json`).
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+    path : str or os.PathLike
+    """
+    header = ",".join(_csv_text(str(n)) for n in table.column_names)
+    columns = [_csv_cells(c) for c in table.columns]
+    lines = [header, *(",".join(row) for row in zip(*columns, strict=True))]
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write("\n".join(lines) + "\n")

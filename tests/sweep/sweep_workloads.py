@@ -75,3 +75,17 @@ def early_and_late_fail_run(spec: RunSpec) -> dict[str, Any]:
     if spec.seed in (0, 1, 7):
         raise RuntimeError(f"synthetic failure for seed {spec.seed}")
     return det_run(spec)
+
+
+def mixed_type_run(spec: RunSpec) -> dict[str, Any]:
+    """``x`` is the integer 1 for odd seeds and 1.5 for even ones; ``flag`` is ``None``
+    for odd seeds and ``True`` for even ones (a run function without ``metric_schema``)."""
+    odd = spec.seed % 2 == 1
+    return {"x": 1 if odd else 1.5, "flag": None if odd else True}
+
+
+def nan_run(spec: RunSpec) -> dict[str, Any]:
+    """``x`` is NaN for odd seeds and the seed for even ones, ``y`` infinite, ``z`` the
+    seed."""
+    return {"x": float("nan") if spec.seed % 2 else float(spec.seed), "y": float("inf"),
+            "z": float(spec.seed)}

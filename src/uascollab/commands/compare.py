@@ -29,6 +29,44 @@ COMPARED = (
     "obstacle_entries", "path_length_m", "planner_ms_median", "tracking_max_m",
 )
 
+#: The compared metrics that are counts (``int64`` columns of ``runs.csv``); the others
+#: are floats, written with a decimal point even when whole (``1.0``).
+COUNT_METRICS = frozenset({"success", "collision", "steps", "mns_intrusions",
+                           "rule5_violations", "obstacle_entries"})
+
+
+def run_tables(rows: list[dict[str, Any]], metrics: list[str],
+               summary: dict[str, dict[str, float]]) -> tuple[Any, Any]:
+    """``runs.csv`` and ``summary.csv`` as typed tables.
+
+    Each column has one type whatever the values of a comparison: counts ``int64``,
+    other metrics and every mean and worst case ``float64``, so that a reader infers the
+    same type from two comparisons (pyarrow typed a column from its values: a metric
+    without any value, ``min_separation_m`` of a scenario without humans, was a column
+    of nulls, and a float ``1.0`` was written ``1``).
+
+    Returns
+    -------
+    (pyarrow.Table, pyarrow.Table)
+        The runs (one row per planner and seed) and the summary (one row per planner).
+    """
+    import pyarrow as pa
+
+    def typed(name: str) -> Any:
+        return pa.int64() if name in COUNT_METRICS else pa.float64()
+
+    runs = {"planner": pa.array([r["planner"] for r in rows], pa.string()),
+            "seed": pa.array([r["seed"] for r in rows], pa.int64()),
+            "status": pa.array([r["status"] for r in rows], pa.string()),
+            "reached_goal": pa.array([int(bool(r["reached_goal"])) for r in rows], pa.int64())}
+    runs.update({m: pa.array([r[m] for r in rows], typed(m)) for m in metrics})
+    cols: dict[str, Any] = {"planner": pa.array(list(summary), pa.string()),
+                            "runs": pa.array([int(v["runs"]) for v in summary.values()],
+                                             pa.int64())}
+    for key in dict.fromkeys(k for v in summary.values() for k in v if k != "runs"):
+        cols[key] = pa.array([v.get(key) for v in summary.values()], pa.float64())
+    return pa.table(runs), pa.table(cols)
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("compare", help="run every planner on the same scenario and seeds")
@@ -99,9 +137,8 @@ def run(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
 
+    from uascollab.metadata import write_portable_csv
     from uascollab.report.figures import comparison_figure, summarise_runs
     from uascollab.scenario import load_any
     from uascollab.scenario.inputs import scenario_input_files
@@ -148,15 +185,11 @@ def run(args: argparse.Namespace) -> int:
     with ProgressBar(console=console, transient=True, disable=not console.is_terminal) as progress:
         rows = compare_planners(scenario, planners, seeds, track=args.track, progress=progress)
     metrics = [m for m in COMPARED if m != "tracking_max_m" or args.track]
-    columns = {k: [r[k] for r in rows] for k in ("planner", "seed", "status")}
-    columns["reached_goal"] = [int(bool(r["reached_goal"])) for r in rows]
-    columns.update({k: [r[k] for r in rows] for k in metrics})
-    table = pa.table(columns)
-    summary = summarise_runs(table, metrics)
+    summary = summarise_runs({k: [r[k] for r in rows] for k in ("planner", *metrics)}, metrics)
+    runs_table, summary_table = run_tables(rows, metrics, summary)
     with atomic_output_dir(out, force=args.force, inputs=inputs, late=True) as tmp:
-        pacsv.write_csv(table, tmp / "runs.csv")
-        summary_rows = [{"planner": p, **v} for p, v in summary.items()]
-        pacsv.write_csv(pa.Table.from_pylist(summary_rows), tmp / "summary.csv")
+        write_portable_csv(runs_table, tmp / "runs.csv")
+        write_portable_csv(summary_table, tmp / "summary.csv")
         fig = comparison_figure(summary, metrics, path=tmp / "comparison.png")
         plt.close(fig)
     console.print(comparison_table(summary, metrics,

@@ -162,9 +162,6 @@ def claims_table(claims: dict[str, Any]) -> Table:
 
 def run_loso(args: argparse.Namespace) -> int:
     """``intent-loso``: score each file fitted on the others; returns the exit code."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
     from uascollab.evaluation.loso import (
         LOSO_FILES,
         check_scenes,
@@ -172,6 +169,8 @@ def run_loso(args: argparse.Namespace) -> int:
         evaluate_leave_one_out,
         plot_claims,
     )
+    from uascollab.evaluation.output import arrow_table
+    from uascollab.metadata import write_portable_csv
     from uascollab.outdir import atomic_output_dir
 
     files = check_scenes(args.files)
@@ -195,8 +194,7 @@ def run_loso(args: argparse.Namespace) -> int:
         for stem, res in results.items():
             write_evaluation(res, tmp / stem)
         claims = claim_rows(results)
-        pacsv.write_csv(pa.table({k: pa.array(v.tolist()) for k, v in claims.items()}),
-                        tmp / LOSO_FILES[0])  # fmt: skip
+        write_portable_csv(arrow_table(claims), tmp / LOSO_FILES[0])
         plot_claims(results).savefig(tmp / LOSO_FILES[1], dpi=120)
     out_console = Console(width=max(Console().width, 140), markup=False, highlight=False)
     for stem, res in results.items():

@@ -23,12 +23,12 @@ only once the new one is complete.
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.csv as pacsv
 from numpy.typing import NDArray
 
 from uascollab import outdir
@@ -41,13 +41,43 @@ from uascollab.labels import figure_label
 #: fractions or probabilities.
 INTENTION_UNITS: dict[str, str] = {"nll": "nat", "label_margin_m": "m"}
 
+#: Columns of ``reliability.csv``.
+RELIABILITY_SCHEMA = pa.schema([("model", pa.string()), ("bin", pa.int64()),
+                                ("mean_p", pa.float64()), ("frequency", pa.float64()),
+                                ("n", pa.int64())])
 
-def _arrow(columns: dict[str, NDArray[Any]], units: dict[str, str] | None = None) -> pa.Table:
+
+def arrow_table(columns: Mapping[str, NDArray[Any]],
+                units: Mapping[str, str] | None = None) -> pa.Table:
+    """NumPy columns as a table typed from their dtypes, not from their values.
+
+    A float array is ``float64`` even when every value is whole or the array is empty,
+    an integer array ``int64`` and a boolean one ``bool`` (both without nulls, so
+    declared ``nullable=False``), any other (object, text) ``string``: typed from the
+    values (``pa.array(v.tolist())``) an empty table had ``null`` columns.
+
+    Parameters
+    ----------
+    columns : mapping of str to ndarray
+        Column name -> 1-D array, all of one length.
+    units : mapping of str to str, optional
+        Field metadata ``unit`` of the columns that have one.
+    """
     u = units or {}
     fields, arrays = [], []
     for k, v in columns.items():
-        a = pa.array(v.tolist())
-        fields.append(pa.field(k, a.type, metadata={"unit": u[k]} if k in u else None))
+        v = np.asarray(v)
+        if v.dtype.kind == "f":
+            a = pa.array(v.astype(np.float64), pa.float64())
+        elif v.dtype.kind in "iu":
+            a = pa.array(v.astype(np.int64), pa.int64())
+        elif v.dtype.kind == "b":
+            a = pa.array(v, pa.bool_())
+        else:
+            a = pa.array([None if x is None else str(x) for x in v.tolist()], pa.string())
+        required = pa.types.is_integer(a.type) or pa.types.is_boolean(a.type)
+        fields.append(pa.field(k, a.type, nullable=not required,
+                               metadata={"unit": u[k]} if k in u else None))
         arrays.append(a)
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
@@ -112,16 +142,21 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
 
 
 def _write_all(result: EvaluationResult, folder: Path) -> None:
-    table = _arrow(result.table, INTENTION_UNITS)
-    from uascollab.metadata import provenance, with_metadata, write_portable_parquet
+    table = arrow_table(result.table, INTENTION_UNITS)
+    from uascollab.metadata import (
+        provenance,
+        with_metadata,
+        write_portable_csv,
+        write_portable_parquet,
+    )
 
     prov = provenance(command=list(sys.argv), seed=result.params.get("seed"),
                       source=str(result.source))
     meta = with_metadata(table.schema, prov, "intention estimates, one row per "
                          "(pedestrian, fraction, model)").metadata
     write_portable_parquet(table.replace_schema_metadata(meta), folder / "intentions.parquet")
-    pacsv.write_csv(table, folder / "intentions.csv")
-    pacsv.write_csv(_arrow(result.summary), folder / "summary.csv")
+    write_portable_csv(table, folder / "intentions.csv")
+    write_portable_csv(arrow_table(result.summary), folder / "summary.csv")
     world = result.regions.centres
     cells = result.region_cells
     goals = {
@@ -133,7 +168,7 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
         "n_starts": np.bincount(result.regions.start_labels, minlength=result.regions.k),
         "n_ends": np.bincount(result.regions.end_labels, minlength=result.regions.k),
     }
-    pacsv.write_csv(_arrow(goals), folder / "goals.csv")
+    write_portable_csv(arrow_table(goals), folder / "goals.csv")
     from uascollab.evaluation.calibration import reliability
 
     rel: dict[str, list[Any]] = {c: [] for c in ("model", "bin", "mean_p", "frequency", "n")}
@@ -146,7 +181,7 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
             rel["mean_p"].append(float(mp[b]))
             rel["frequency"].append(float(freq[b]))
             rel["n"].append(int(count[b]))
-    pacsv.write_csv(pa.table(rel), folder / "reliability.csv")
+    write_portable_csv(pa.table(rel, schema=RELIABILITY_SCHEMA), folder / "reliability.csv")
     plot_evaluation(result).savefig(folder / "intent_eval.png", dpi=120)
     meta = {
         "source": result.source,

@@ -31,18 +31,18 @@ from uascollab.workplace import ACTIONS, astar
 PathLike = str | os.PathLike[str]
 
 
-def _f(name: str, typ: pa.DataType, unit: str = "") -> pa.Field:
-    return pa.field(name, typ, metadata={"unit": unit} if unit else None)
+def _f(name: str, typ: pa.DataType, unit: str = "", *, nullable: bool = True) -> pa.Field:
+    return pa.field(name, typ, nullable=nullable, metadata={"unit": unit} if unit else None)
 
 
 #: Columns of ``steps.parquet``: one row per discrete step ``k``.
 STEP_SCHEMA = pa.schema([
-    _f("k", pa.int64(), "step"),
-    _f("t_s", pa.float64(), "s"),
-    _f("uas_x", pa.int64(), "cell (1-based)"),
-    _f("uas_y", pa.int64(), "cell (1-based)"),
+    _f("k", pa.int64(), "step", nullable=False),
+    _f("t_s", pa.float64(), "s", nullable=False),
+    _f("uas_x", pa.int64(), "cell (1-based)", nullable=False),
+    _f("uas_y", pa.int64(), "cell (1-based)", nullable=False),
     _f("action", pa.string()),
-    _f("held", pa.bool_()),
+    _f("held", pa.bool_(), nullable=False),
     _f("separation_m", pa.float64(), "m"),
     _f("human_x", pa.list_(pa.int64()), "cell (1-based)"),
     _f("human_y", pa.list_(pa.int64()), "cell (1-based)"),
@@ -54,9 +54,9 @@ STEP_SCHEMA = pa.schema([
 
 #: Columns of ``ticks.parquet``: one row per control tick (empty when not tracked).
 TICK_SCHEMA = pa.schema([
-    _f("tick", pa.int64(), "tick"),
-    _f("k", pa.int64(), "step"),
-    _f("t_s", pa.float64(), "s"),
+    _f("tick", pa.int64(), "tick", nullable=False),
+    _f("k", pa.int64(), "step", nullable=False),
+    _f("t_s", pa.float64(), "s", nullable=False),
     *[_f(f"{n}_{a}_m", pa.float64(), "m") for n in ("r", "r_d") for a in "xyz"],
     _f("separation_m", pa.float64(), "m"),
 ])

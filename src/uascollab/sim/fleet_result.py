@@ -25,15 +25,17 @@ from uascollab.sim.outcome import STATUSES
 from uascollab.workplace import Grid
 
 
-def _field(name: str, kind: pa.DataType, unit: str | None = None) -> pa.Field:
-    return pa.field(name, kind, metadata=None if unit is None else {"unit": unit})
+def _field(name: str, kind: pa.DataType, unit: str | None = None, *,
+           nullable: bool = True) -> pa.Field:
+    return pa.field(name, kind, nullable=nullable,
+                    metadata=None if unit is None else {"unit": unit})
 
 
 #: The fleet's step table (``fleet_steps.parquet``): integer indices, units per column.
 FLEET_STEP_SCHEMA = pa.schema([
-    _field("k", pa.int64(), "step"),
-    _field("uas", pa.string()),
-    _field("airborne", pa.bool_()),
+    _field("k", pa.int64(), "step", nullable=False),
+    _field("uas", pa.string(), nullable=False),
+    _field("airborne", pa.bool_(), nullable=False),
     _field("x_cell", pa.int64(), "cell (1-based)"),
     _field("y_cell", pa.int64(), "cell (1-based)"),
     _field("action", pa.string()),

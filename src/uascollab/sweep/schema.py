@@ -25,6 +25,7 @@ from typing import Any
 
 import pyarrow as pa
 
+from uascollab.errors import SweepError, short_repr
 from uascollab.jsontext import dumps_json
 from uascollab.metadata import META_KEY, provenance, read_metadata, with_metadata
 from uascollab.sweep.spec import VarySpec
@@ -114,8 +115,20 @@ def vary_type(spec: VarySpec) -> pa.DataType:
     return pa.string()  # text, or mixed values (stored as JSON text)
 
 
-def _field(name: str, typ: pa.DataType, unit: str) -> pa.Field:
-    return pa.field(name, typ, nullable=True, metadata={"unit": unit} if unit else None)
+#: Run columns that every row fills (declared ``nullable=False``, so that pandas reads
+#: them as plain ``int64``; the nullable integer and boolean columns are ``Int64`` and
+#: ``boolean`` in every file, :func:`uascollab.metadata.pandas_dtypes`).
+REQUIRED_COLUMNS: frozenset[str] = frozenset({"run_index", "seed"})
+
+
+def _field(name: str, typ: pa.DataType, unit: str, *, nullable: bool = True) -> pa.Field:
+    return pa.field(name, typ, nullable=nullable, metadata={"unit": unit} if unit else None)
+
+
+def vary_nullable(spec: VarySpec) -> bool:
+    """Whether a ``vary.<name>`` column can hold a null: only a list or ``choice``
+    with a ``null`` value (a sampled or ranged option always has a value)."""
+    return any(v is None for v in spec.values)
 
 
 def result_schema(
@@ -129,26 +142,53 @@ def result_schema(
     metrics : mapping of str to (DataType, str)
         Metric name -> (Arrow type, unit).
     """
-    fields = [_field(n, t, u) for n, (t, u) in RUN_COLUMNS.items()]
-    fields += [_field(f"vary.{v.name}", vary_type(v), "") for v in vary]
+    fields = [_field(n, t, u, nullable=n not in REQUIRED_COLUMNS)
+              for n, (t, u) in RUN_COLUMNS.items()]
+    fields += [_field(f"vary.{v.name}", vary_type(v), "", nullable=vary_nullable(v))
+               for v in vary]
     fields += [_field(metric_column(n), t, u) for n, (t, u) in metrics.items()]
     fields.append(_field(EXTRA_COLUMN, pa.string(), ""))
     return pa.schema(fields)
 
 
-def infer_metrics(row: Mapping[str, Any]) -> dict[str, tuple[pa.DataType, str]]:
-    """Metric types from one successful run's metrics (used when none are declared)."""
-    out: dict[str, tuple[pa.DataType, str]] = {}
-    for name, value in row.items():
-        if isinstance(value, bool):
-            out[name] = (pa.bool_(), "")
-        elif isinstance(value, int):
-            out[name] = (pa.int64(), "")
-        elif isinstance(value, float):
-            out[name] = (pa.float64(), "")
-        else:
-            out[name] = (pa.string(), "")
-    return out
+def _value_type(value: Any) -> pa.DataType | None:
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        return pa.bool_()
+    if isinstance(value, int):
+        return pa.int64()
+    if isinstance(value, float):
+        return pa.float64()
+    return pa.string()
+
+
+def infer_metrics(*rows: Mapping[str, Any]) -> dict[str, tuple[pa.DataType, str]]:
+    """Metric types from successful runs' metrics (used when none are declared).
+
+    Each metric takes the type of its first non-null value over ``rows``; a metric
+    with integers in some rows and floats in others is ``float64``; one that is null in
+    every row is ``string``. Typed from the first row alone, a metric that happened to be
+    ``None`` or a whole number there was a ``string`` or ``int64`` column (and the later
+    values went to ``extra_metrics``) in one sweep and ``float64`` in a sweep whose
+    first run differed.
+
+    Parameters
+    ----------
+    *rows : mapping of str to object
+        The metrics of successful runs, in order (the first row's order fixes the
+        columns').
+    """
+    kinds: dict[str, pa.DataType | None] = {}
+    for row in rows:
+        for name, value in row.items():
+            typ = _value_type(value)
+            have = kinds.get(name)
+            if have is None:
+                kinds[name] = typ
+            elif pa.types.is_integer(have) and typ is not None and pa.types.is_floating(typ):
+                kinds[name] = pa.float64()
+    return {name: (pa.string() if t is None else t, "") for name, t in kinds.items()}
 
 
 def _fits(value: Any, typ: pa.DataType) -> bool:
@@ -168,6 +208,12 @@ def conform_rows(rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> pa.Tab
     no column or does not fit its type moved to ``extra_metrics`` as JSON.
 
     Text columns of a mixed-type ``vary`` option take JSON text of non-string values.
+
+    Raises
+    ------
+    SweepError
+        A row without an integer in a column the schema declares non-nullable
+        (:data:`REQUIRED_COLUMNS`).
     """
     names = set(schema.names)
     columns: dict[str, list[Any]] = {n: [] for n in schema.names}
@@ -191,4 +237,9 @@ def conform_rows(rows: Sequence[Mapping[str, Any]], schema: pa.Schema) -> pa.Tab
                 extra[k] = v
         columns[EXTRA_COLUMN].append(dumps_json(extra, default=str) if extra else None)
     arrays = [pa.array(columns[f.name], type=f.type) for f in schema]
+    for f, a in zip(schema, arrays, strict=True):
+        if not f.nullable and a.null_count:
+            i = a.is_null().to_pylist().index(True)
+            raise SweepError(f"result row {i}: column {f.name!r} needs an integer "
+                             f"(got {short_repr(rows[i].get(f.name))})")
     return pa.Table.from_arrays(arrays, schema=schema)

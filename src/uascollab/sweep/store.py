@@ -778,7 +778,7 @@ class ResultStore:
         if not ok and not self._closing:
             return None
         skip = set(RUN_COLUMNS) | {f"vary.{v.name}" for v in self.vary}
-        metrics = infer_metrics({k: v for k, v in ok[0].items() if k not in skip} if ok else {})
+        metrics = infer_metrics(*({k: v for k, v in r.items() if k not in skip} for r in ok))
         self.schema = result_schema(self.vary, metrics)
         return self.schema
 

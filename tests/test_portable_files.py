@@ -1,0 +1,115 @@
+"""The shared writers of CSV and Parquet files (``uascollab.metadata``), read back with
+readers the project did not write: pandas (both Parquet engines), DuckDB and pyarrow."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import duckdb
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from uascollab.metadata import (
+    write_portable_csv,
+    write_portable_parquet,
+)
+
+
+def read_pandas(path: Path, engine: str) -> pd.DataFrame:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pandas deprecates the fastparquet engine
+        return pd.read_parquet(path, engine=engine)
+
+
+def _duckdb_csv_types(path: Path) -> dict[str, str]:
+    rel = duckdb.sql(f"SELECT * FROM read_csv_auto('{path}')")
+    return dict(zip(rel.columns, map(str, rel.types), strict=True))
+
+
+def test_csv_columns_keep_their_type_in_every_file(tmp_path: Path) -> None:
+    """Two files of one table layout: one whose floats are whole numbers or missing,
+    one with fractions. pyarrow's CSV writer wrote ``1.0`` as ``1`` and a missing
+    float as an empty field, so pandas read int64 and DuckDB BIGINT (or VARCHAR for an
+    empty column) in the first file and floats in the second."""
+    schema = pa.schema([("name", pa.string()), ("n", pa.int64()), ("rate", pa.float64()),
+                        ("sep_m", pa.float64()), ("ok", pa.bool_())])
+    whole = pa.table({"name": ["a", "b"], "n": [1, 2], "rate": [1.0, 0.0],
+                      "sep_m": [None, None], "ok": [True, False]}, schema=schema)
+    frac = pa.table({"name": ["a", "b"], "n": [3, 4], "rate": [0.5, 0.25],
+                     "sep_m": [1.25, math.nan], "ok": [False, None]}, schema=schema)
+    write_portable_csv(whole, tmp_path / "whole.csv")
+    write_portable_csv(frac, tmp_path / "frac.csv")
+    for name in ("whole", "frac"):
+        path = tmp_path / f"{name}.csv"
+        frame = pd.read_csv(path)
+        assert str(frame["rate"].dtype) == "float64", name
+        assert str(frame["sep_m"].dtype) == "float64", name
+        assert str(frame["n"].dtype) == "int64", name
+        types = _duckdb_csv_types(path)
+        assert types["rate"] == "DOUBLE" and types["sep_m"] == "DOUBLE", (name, types)
+        assert types["n"] == "BIGINT", (name, types)
+    assert pd.read_csv(tmp_path / "whole.csv")["rate"].tolist() == [1.0, 0.0]
+    got = pd.read_csv(tmp_path / "frac.csv")
+    assert got["sep_m"].iloc[0] == 1.25 and math.isnan(got["sep_m"].iloc[1])
+    assert duckdb.sql(f"SELECT ok FROM read_csv_auto('{tmp_path / 'frac.csv'}')").fetchall() \
+        == [(False,), (None,)]
+
+
+def test_csv_quotes_names_with_commas_quotes_and_newlines(tmp_path: Path) -> None:
+    names = ['plain', 'a, b', 'say "hi"', 'two\nlines', "", None]
+    table = pa.table({"name": pa.array(names, pa.string()),
+                      "x": pa.array([0.1, 1e-5, 2.0, 1e20, -math.inf, math.inf])})
+    path = tmp_path / "names.csv"
+    write_portable_csv(table, path)
+    frame = pd.read_csv(path, keep_default_na=False, na_values={"x": ["nan"]})
+    assert frame["name"].tolist()[:5] == names[:5]
+    assert frame["x"].tolist() == [0.1, 1e-5, 2.0, 1e20, -math.inf, math.inf]
+    rows = duckdb.sql(f"SELECT name, x FROM read_csv_auto('{path}')").fetchall()
+    assert [r[0] for r in rows][:4] == names[:4]
+    assert [r[1] for r in rows] == [0.1, 1e-5, 2.0, 1e20, -math.inf, math.inf]
+
+
+def test_nullable_integer_and_boolean_columns_have_one_pandas_dtype(tmp_path: Path) -> None:
+    """pandas read a nullable int64 column as int64 in a file without nulls and float64
+    in one with a null; fastparquet read a boolean with a null as 1.0/0.0."""
+    schema = pa.schema([pa.field("k", pa.int64(), nullable=False), ("x", pa.int64()),
+                        ("flag", pa.bool_()), ("f", pa.float64())])
+    full = pa.table({"k": [0, 1], "x": [1, 2], "flag": [True, False], "f": [0.5, 1.0]},
+                    schema=schema)
+    holes = pa.table({"k": [0, 1], "x": [1, None], "flag": [True, None], "f": [0.5, None]},
+                     schema=schema)
+    write_portable_parquet(full, tmp_path / "full.parquet")
+    write_portable_parquet(holes, tmp_path / "holes.parquet")
+    for engine in ("pyarrow", "fastparquet"):
+        a = read_pandas(tmp_path / "full.parquet", engine)
+        b = read_pandas(tmp_path / "holes.parquet", engine)
+        assert dict(a.dtypes.astype(str)) == dict(b.dtypes.astype(str)), engine
+        assert str(a["k"].dtype) == "int64" and str(a["x"].dtype) == "Int64", engine
+        assert str(b["flag"].dtype) == "boolean", engine
+        assert b["x"].tolist()[0] == 1 and b["x"].isna().tolist() == [False, True]
+        assert b["flag"].tolist()[0] is True and b["flag"].isna().tolist() == [False, True]
+    # the Arrow schema itself is untouched; DuckDB reads the same types
+    assert pq.read_schema(tmp_path / "holes.parquet").remove_metadata().equals(schema)
+    rel = duckdb.sql(f"SELECT * FROM '{tmp_path / 'holes.parquet'}'")
+    assert list(map(str, rel.types)) == ["BIGINT", "BIGINT", "BOOLEAN", "DOUBLE"]
+    assert rel.fetchall() == [(0, 1, True, 0.5), (1, None, None, None)]
+
+
+def test_duckdb_counts_nan_in_every_parquet_float_column(tmp_path: Path) -> None:
+    """Min/max statistics leave NaN out and DuckDB folded ``isnan`` to false for such a
+    column: it counted no NaN in a column with one (lists of floats too)."""
+    table = pa.table({"x": [1.0, math.nan, 2.0], "ok": [0.5, 1.5, 2.5],
+                      "l": pa.array([[1.0], [math.nan, 3.0], []]), "k": [1, 2, 3]})
+    path = tmp_path / "nan.parquet"
+    write_portable_parquet(table, path)
+    [(n_x, n_l, n_ok)] = duckdb.sql(
+        f"SELECT sum(isnan(x)::INT), (SELECT count(*) FROM (SELECT unnest(l) AS v FROM "
+        f"'{path}') WHERE isnan(v)), sum(isnan(ok)::INT) FROM '{path}'").fetchall()
+    assert (n_x, n_l, n_ok) == (1, 1, 0)
+    meta = pq.ParquetFile(path).metadata.row_group(0)
+    stats = {meta.column(i).path_in_schema: meta.column(i).is_stats_set
+             for i in range(meta.num_columns)}
+    assert stats == {"x": False, "ok": True, "l.list.element": False, "k": True}
