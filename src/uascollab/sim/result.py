@@ -27,6 +27,26 @@ class HumanLeg:
     candidates: tuple[str, ...]
 
 
+#: Columns of :meth:`SimResult.trace_table` (``trace.parquet``): typed once, so that a
+#: run without humans or without ticks has the columns of any other run (typed from the
+#: values, its empty lists were ``list<null>`` and its tick columns ``null``).
+TRACE_SCHEMA = pa.schema([
+    pa.field("record", pa.string(), nullable=False),
+    pa.field("k", pa.int64()),
+    pa.field("t", pa.float64(), nullable=False),
+    pa.field("uas_x", pa.int64()),
+    pa.field("uas_y", pa.int64()),
+    pa.field("action", pa.string()),
+    pa.field("held", pa.bool_()),
+    pa.field("human_x", pa.list_(pa.int64())),
+    pa.field("human_y", pa.list_(pa.int64())),
+    pa.field("human_origin", pa.list_(pa.string())),
+    pa.field("human_candidates", pa.list_(pa.list_(pa.string()))),
+    pa.field("intention", pa.list_(pa.list_(pa.float64()))),
+    *[pa.field(f"{n}_{a}", pa.float64()) for n in ("r", "r_d") for a in "xyz"],
+])
+
+
 # eq=False, as every result holding arrays: the generated == compared the arrays
 # element-wise and raised numpy's 'truth value of an array is ambiguous'
 @dataclass(frozen=True, eq=False)
@@ -90,7 +110,8 @@ class SimResult:
         Column ``record`` is ``"step"`` for a discrete step (UAS cell and action, every
         human's cell, origin, candidates and intention probabilities, as lists over the
         humans) and ``"tick"`` for a control tick (``t``, ``r``, ``r_d``); the columns of
-        the other kind are null. Cells are 1-based, as in scenario files.
+        the other kind are null. Cells are 1-based, as in scenario files. The columns
+        and types are :data:`TRACE_SCHEMA`'s in every run.
         """
         n_steps = len(self.k)
         n_ticks = len(self.t)
@@ -115,7 +136,7 @@ class SimResult:
         for name, arr in (("r", self.r), ("r_d", self.r_d)):
             for j, axis in enumerate("xyz"):
                 step_cols[f"{name}_{axis}"] = tick_pad + [float(v) for v in arr[:, j]]
-        return pa.table(step_cols)
+        return pa.table(step_cols, schema=TRACE_SCHEMA)
 
     def write(self, out: Path) -> list[Path]:
         """Write ``metrics.json`` and ``trace.parquet`` into the folder ``out``."""
