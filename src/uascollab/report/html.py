@@ -82,9 +82,17 @@ def data_uri(path: Path | str) -> tuple[str, str]:
     return mime, f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
 
 
+#: What the metrics table shows for a metric without a value (``None``: no human to be
+#: separated from, a goal never reached).
+NO_VALUE = "\u2014"
+
+
 def format_value(value: Any) -> str:
-    """A metric value as display text: floats with 4 significant digits, others as JSON."""
-    if isinstance(value, bool) or value is None:
+    """A metric value as display text: floats with 4 significant digits, ``NaN`` as
+    ``n/a``, no value (``None``) as a dash (:data:`NO_VALUE`), others as JSON."""
+    if value is None:
+        return NO_VALUE
+    if isinstance(value, bool):
         return json.dumps(value)
     if isinstance(value, int):
         return str(value)

@@ -8,6 +8,7 @@ figure of every UAS's path and an animation, each UAS in its own colour, and
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -160,8 +161,7 @@ class FleetSimResult:
             cells = []
             for c in PER_UAS_COLUMNS:
                 v = row.get(c)
-                cells.append(f"{v:.3g}" if isinstance(v, float) else ("-" if v is None
-                                                                      else str(v)))
+                cells.append(per_uas_cell(v, "-"))
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
@@ -188,9 +188,21 @@ class FleetSimResult:
         return [m, t, p]
 
 
+def per_uas_cell(value: Any, none: str) -> str:
+    """One cell of the per-UAS table: a float to 3 significant digits, ``NaN`` (a
+    diverged flight) as ``n/a`` (``f"{nan:.3g}"`` showed ``nan``), ``None`` as ``none``."""
+    if value is None:
+        return none
+    if isinstance(value, float):
+        return "n/a" if math.isnan(value) else f"{value:.3g}"
+    return str(value)
+
+
 def per_uas_html(result: FleetSimResult) -> str:
     """The per-UAS table as HTML (the report's)."""
     import html as _html
+
+    from uascollab.report.html import NO_VALUE
 
     head = "".join(f"<th>{_html.escape(c)}</th>" for c in ("UAS", *PER_UAS_COLUMNS))
     rows = []
@@ -198,8 +210,7 @@ def per_uas_html(result: FleetSimResult) -> str:
         cells = []
         for c in PER_UAS_COLUMNS:
             v = row.get(c)
-            cells.append(_html.escape(f"{v:.3g}" if isinstance(v, float)
-                                      else ("-" if v is None else str(v))))
+            cells.append(_html.escape(per_uas_cell(v, NO_VALUE)))
         rows.append(f"<tr><th scope=\"row\">{_html.escape(n)}</th>"
                     + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     return (f'<table class="metrics"><thead><tr>{head}</tr></thead><tbody>'
