@@ -11,7 +11,14 @@ from petri_test_nets import build_dining_philosophers, build_paper_net
 
 from uascollab.bench import petri as bench_petri
 from uascollab.cli import main
-from uascollab.petri import check_safety, read_pnml, write_pnml
+from uascollab.petri import (
+    ExtendedArc,
+    Kind,
+    PetriNet,
+    check_safety,
+    read_pnml,
+    write_pnml,
+)
 
 
 def test_check_unsafe_pnml_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -107,3 +114,24 @@ def test_bench_main_counts_agree(capsys: pytest.CaptureFixture[str]) -> None:
     assert doc["counts_agree"] is True
     if "snakes_small_markings" in doc:
         assert doc["snakes_small_markings"] == doc["small_markings"] == 21  # C(7, 2)
+
+
+def test_export_warns_about_extended_arcs_not_about_one_final_marking(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Final markings are also written in pm4py's <finalmarkings>: one is read by other
+    tools (the warning used to say they read none); several, pm4py merges into one."""
+    def export(finals: list) -> str:
+        net = PetriNet(["a", "b"], ["t"], [("a", "t", 1), ("t", "b", 1)], [], {"a": 1}, {},
+                       extended_arcs=[ExtendedArc("inhibitor", "b", "t", 1, Kind.HUMAN)],
+                       final_markings=finals)
+        write_pnml(net, tmp_path / "in.pnml")
+        assert main(["petri", "export", str(tmp_path / "in.pnml")]) == 0
+        return " ".join(capsys.readouterr().err.split())
+
+    err = export([({"b": 1}, {})])
+    assert "the net's 1 inhibitor arc is written only in uascollab's <toolspecific> block: " \
+           "other tools (pm4py, SNAKES) read the net without it" in err
+    assert "final marking" not in err
+    err = export([({"b": 1}, {}), ({"a": 1}, {})])
+    assert "the net has 2 final markings: pm4py reads a single one that merges them" in err

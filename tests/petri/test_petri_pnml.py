@@ -155,3 +155,57 @@ def test_missing_file(tmp_path: Path) -> None:
 def test_philosophers_round_trip() -> None:
     net = build_dining_philosophers(4)
     _same_net(net, read_pnml(write_pnml(net)))
+
+
+# ------------------------------------------------------------------ final markings
+def _with_finals(*finals: tuple[dict[str, int], dict[str, int]]) -> PetriNet:
+    return PetriNet(["a", "b"], ["t"], [("a", "t", 1), ("t", "b", 1)], [("b", "t", 1)],
+                    {"a": 1}, {"b": 1}, final_markings=list(finals))
+
+
+def test_final_markings_are_also_written_as_pm4py_finalmarkings() -> None:
+    """pm4py and ProM read final markings from <finalmarkings> only (pm4py saw none in
+    an export): the totals M_H + M_U go there, the split stays in the uascollab block."""
+    net = _with_finals(({"b": 2}, {"b": 1}), ({"a": 1}, {}))
+    root = ET.fromstring(write_pnml(net))
+    (finals,) = root.iter(f"{NS}finalmarkings")
+    got = [{p.get("idref"): p.findtext(f"{NS}text") for p in m} for m in finals]
+    assert got == [{"p1": "3"}, {"p0": "1"}]
+    assert read_pnml(write_pnml(net)).final_markings == net.final_markings
+    assert not list(ET.fromstring(write_pnml(_with_finals())).iter(f"{NS}finalmarkings"))
+
+
+def test_an_export_without_finalmarkings_is_still_read() -> None:
+    """Exports from before <finalmarkings> was written carry the uascollab block only."""
+    net = _with_finals(({"b": 2}, {"b": 1}))
+    old = ET.fromstring(write_pnml(net))
+    for parent in old.iter():
+        for child in [c for c in parent if c.tag == f"{NS}finalmarkings"]:
+            parent.remove(child)
+    assert read_pnml(ET.tostring(old, encoding="unicode")).final_markings == net.final_markings
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (('<text>3</text>', '<text>4</text>'),
+         "final marking 1 of place 'b' is 4 in <finalmarkings> but its uascollab "
+         "<finalMarking> has human=2 \\+ uas=1 = 3"),
+        (("</finalmarkings>", "<marking/></finalmarkings>"),
+         "<finalmarkings> holds 2 marking\\(s\\) but the uascollab block 1"),
+    ],
+)
+def test_finalmarkings_that_disagree_with_the_split_are_refused(
+    edit: tuple[str, str], message: str
+) -> None:
+    text = write_pnml(_with_finals(({"b": 2}, {"b": 1})))
+    assert text.count(edit[0]) == 1  # the total 3 is written in <finalmarkings> only
+    with pytest.raises(PetriNetError, match=message):
+        read_pnml(text.replace(*edit))
+
+
+def test_export_refuses_a_final_marking_total_over_the_bound() -> None:
+    net = _with_finals(({"b": 20_000}, {"b": 20_000}))
+    with pytest.raises(PetriNetError, match="final marking 1 puts 20000 human \\+ 20000 UAS = "
+                                            "40000 tokens on place 'b'"):
+        write_pnml(net)

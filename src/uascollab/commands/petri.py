@@ -440,23 +440,24 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def _note_uascollab_only(net: PetriNet) -> None:
-    """Say on stderr what only uascollab reads back from the exported file.
+    """Say on stderr what other tools do not read back from the exported file.
 
-    Inhibitor, read and reset arcs and final markings are written in uascollab's
-    ``<toolspecific>`` block only (a tool that ignored an ``arctype`` label would read
-    an inhibitor arc as an input arc), so pm4py or SNAKES see a net without them, with
-    other reachable markings.
+    Inhibitor, read and reset arcs are written in uascollab's ``<toolspecific>`` block
+    only (a tool that ignored an ``arctype`` label would read an inhibitor arc as an
+    input arc), so pm4py or SNAKES see a net without them, with other reachable
+    markings. Final markings are also written in pm4py's ``<finalmarkings>``, but pm4py
+    keeps one final marking: it merges several into one that is none of them (measured
+    with pm4py 2.7).
     """
-    parts = []
     if net.extended_arcs:
+        n = len(net.extended_arcs)
         kinds = sorted({a.type for a in net.extended_arcs})
-        parts.append(f"{len(net.extended_arcs)} {'/'.join(kinds)} arc"
-                     f"{'s' if len(net.extended_arcs) != 1 else ''}")
-    if net.final_markings:
-        n = len(net.final_markings)
-        parts.append(f"{n} final marking{'s' if n != 1 else ''}")
-    if parts:
-        one = len(parts) == 1 and parts[0].startswith("1 ")
-        log.warning("the net's %s %s written only in uascollab's <toolspecific> block: "
-                    "other tools (pm4py, SNAKES) read the net without %s",
-                    " and ".join(parts), "is" if one else "are", "it" if one else "them")
+        one = n == 1
+        log.warning("the net's %d %s arc%s %s written only in uascollab's <toolspecific> "
+                    "block: other tools (pm4py, SNAKES) read the net without %s",
+                    n, "/".join(kinds), "" if one else "s", "is" if one else "are",
+                    "it" if one else "them")
+    if len(net.final_markings) > 1:
+        log.warning("the net has %d final markings: pm4py reads a single one that merges "
+                    "them (each place with its count in the last marking naming it)",
+                    len(net.final_markings))

@@ -15,11 +15,14 @@ the standard lets tools ignore:
 * one ``<arc>`` per (source, target) pair; its ``<inscription>`` is the total
   weight ``W_H + W_U`` and its ``<toolspecific>`` holds ``<weights human="h" uas="u"/>``
   (an arc of one kind has 0 for the other);
-* inhibitor, read and reset arcs, which ISO P/T nets do not have, and final markings
-  go in the net's ``<toolspecific>`` only, so the file stays a valid ISO P/T net:
-  ``<extendedArc type="inhibitor" source="p0" target="t1" human="1" uas="0"/>`` and
-  ``<finalMarking><place idref="p3" human="0" uas="1"/></finalMarking>``. Another
-  tool reads the net without its extended arcs;
+* inhibitor, read and reset arcs, which ISO P/T nets do not have, go in the net's
+  ``<toolspecific>`` only, so the file stays a valid ISO P/T net:
+  ``<extendedArc type="inhibitor" source="p0" target="t1" human="1" uas="0"/>``.
+  Another tool reads the net without its extended arcs;
+* final markings go there too, split per kind
+  (``<finalMarking><place idref="p3" human="0" uas="1"/></finalMarking>``), and, as
+  totals, in pm4py's and ProM's ``<finalmarkings>`` element of the ``<net>`` (written
+  only for a net that has final markings), so pm4py reads them;
 * node ids are ``p0, p1, ...`` and ``t0, t1, ...`` (PNML ids must be XML names,
   which cannot start with a digit); our place and transition ids are the nodes'
   ``<name><text>``.
@@ -95,10 +98,10 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
     ------
     PetriNetError
         Before anything is written: when ``path`` is empty, a folder, a device, pipe
-        or socket, or in a missing folder; when a place's human plus UAS tokens, or an
-        arc's human plus UAS weight, pass :data:`~uascollab.petri.net.MAX_COUNT` (the
-        file holds the totals). After: when the file cannot be written (the
-        temporary file is removed).
+        or socket, or in a missing folder; when a place's human plus UAS tokens (in the
+        initial or a final marking), or an arc's human plus UAS weight, pass
+        :data:`~uascollab.petri.net.MAX_COUNT` (the file holds the totals). After: when
+        the file cannot be written (the temporary file is removed).
     """
     if path is not None:
         _output_target(path)
@@ -143,6 +146,7 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
                 ET.SubElement(fm, f"{q}place", idref=pid[p], human=str(h), uas=str(u))
     if not len(tool):
         net_el.remove(tool)
+    _write_pm4py_final_markings(net_el, net, pid, q)
     weights: dict[tuple[str, str], dict[Kind, int]] = {}
     for kind in (Kind.HUMAN, Kind.UAS):
         for src, tgt, w in net.arcs(kind):
@@ -166,6 +170,30 @@ def write_pnml(net: PetriNet, path: str | os.PathLike[str] | None = None) -> str
     return text
 
 
+def _write_pm4py_final_markings(
+    net_el: ET.Element, net: PetriNet, pid: dict[str, str], q: str
+) -> None:
+    """Add pm4py's and ProM's ``<finalmarkings>`` element (totals ``M_H + M_U``).
+
+    pm4py and ProM read final markings from ``<finalmarkings><marking><place idref>
+    <text>n</text></place></marking></finalmarkings>`` in the ``<net>``; without it pm4py
+    saw no final marking in an export (``pm4py.read_pnml`` gave ``None``, and its
+    importer's default guessed one from the places without output arcs). The human/UAS
+    split stays in the uascollab block, which the reader prefers (and checks against
+    these totals). Nothing is written for a net without final markings.
+    """
+    if not net.final_markings:
+        return
+    finals = ET.SubElement(net_el, f"{q}finalmarkings")
+    for final in net.final_markings:
+        marking = ET.SubElement(finals, f"{q}marking")
+        for i, p in enumerate(net.places):
+            total = int(final.human[i]) + int(final.uas[i])
+            if total:
+                place = ET.SubElement(marking, f"{q}place", idref=pid[p])
+                ET.SubElement(place, f"{q}text").text = str(total)
+
+
 def _check_totals(net: PetriNet) -> None:
     """Refuse a net whose exported totals (``M_H + M_U``, ``W_H + W_U``) pass MAX_COUNT.
 
@@ -181,6 +209,15 @@ def _check_totals(net: PetriNet) -> None:
                 f"{h} human + {u} UAS = {h + u} tokens; its <initialMarking> would pass "
                 f"{MAX_COUNT} (at most {MAX_COUNT} in total per place)"
             )
+    for n, final in enumerate(net.final_markings, start=1):
+        for i, p in enumerate(net.places):
+            h, u = int(final.human[i]), int(final.uas[i])
+            if h + u > MAX_COUNT:
+                raise PetriNetError(
+                    f"cannot export net {_short(net.name)} as PNML: final marking {n} puts "
+                    f"{h} human + {u} UAS = {h + u} tokens on place {_short(p)}; its "
+                    f"<finalmarkings> entry would pass {MAX_COUNT}"
+                )
     weights: dict[tuple[str, str], int] = {}
     for kind in (Kind.HUMAN, Kind.UAS):
         for src, tgt, w in net.arcs(kind):

@@ -544,7 +544,8 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
             if w:
                 arc_lists[k].append((label[src], label[tgt], w))
 
-    finals = [_final(m, got, label, default_kind) for m in got.finals]
+    pm4py_finals = [_final(m, got, label, default_kind) for m in got.finals]
+    finals: list[tuple[dict[str, int], dict[str, int]]] = []
     tool = _uascollab(net_el)
     for m in [] if tool is None else list(tool):
         if _local(m.tag) == "finalMarking":
@@ -560,6 +561,10 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
                 w = _int(m.get(k.value, "0"), f"{k.value} weight of {what}", 0)
                 if w:
                     extended.append(ExtendedArc(typ, label[src], label[tgt], w, k))
+    if finals:  # our export: the split, and pm4py's <finalmarkings> with the totals
+        _check_final_totals(finals, pm4py_finals)
+    else:
+        finals = pm4py_finals
     return PetriNet(
         [label[p] for p in got.places],
         [label[t] for t in got.transitions],
@@ -628,3 +633,34 @@ def _final(
         if c:
             out[default_kind][label[ref]] = c
     return out[Kind.HUMAN], out[Kind.UAS]
+
+
+def _check_final_totals(
+    split: list[tuple[dict[str, int], dict[str, int]]],
+    totals: list[tuple[dict[str, int], dict[str, int]]],
+) -> None:
+    """Check pm4py's ``<finalmarkings>`` against the uascollab split of the same markings.
+
+    Our export writes each final marking twice: per kind in the uascollab block, which is
+    read, and as totals ``M_H + M_U`` in ``<finalmarkings>``, which pm4py and ProM read.
+    A file without ``<finalmarkings>`` (an export from before they were written) is
+    read as it is; one whose two copies disagree is refused, as an ``<initialMarking>``
+    that disagrees with its split.
+    """
+    if not totals:
+        return
+    if len(totals) != len(split):
+        raise PetriNetError(
+            f"<finalmarkings> holds {len(totals)} marking(s) but the uascollab block "
+            f"{len(split)} <finalMarking>(s); they must be the same final markings"
+        )
+    for n, ((human, uas), (total_h, total_u)) in enumerate(zip(split, totals, strict=True), 1):
+        for place in sorted(set(human) | set(uas) | set(total_h) | set(total_u)):
+            ours = human.get(place, 0) + uas.get(place, 0)
+            theirs = total_h.get(place, 0) + total_u.get(place, 0)
+            if ours != theirs:
+                raise PetriNetError(
+                    f"final marking {n} of place {_short(place)} is {theirs} in "
+                    f"<finalmarkings> but its uascollab <finalMarking> has "
+                    f"human={human.get(place, 0)} + uas={uas.get(place, 0)} = {ours}"
+                )
