@@ -209,3 +209,27 @@ def test_export_refuses_a_final_marking_total_over_the_bound() -> None:
     with pytest.raises(PetriNetError, match="final marking 1 puts 20000 human \\+ 20000 UAS = "
                                             "40000 tokens on place 'b'"):
         write_pnml(net)
+
+
+@pytest.mark.parametrize(
+    ("doc", "message"),
+    [
+        ('<net id="n" type="T"><page id="n0"><place id="n0"/></page></net>',
+         "duplicate id 'n0' (a place's, and already a page's"),
+        ('<net id="p" type="T"><page id="pg"><place id="p"/></page></net>',
+         "duplicate id 'p' (a place's, and already the net's"),
+        ('<net id="n" type="T"><page id="pg"><place id="x"/><transition id="x"/></page></net>',
+         "duplicate id 'x' (a transition's, and already a place's"),
+        ('<net id="n" type="T"><page id="pg"><place id="p"/><transition id="t"/>'
+         '<arc id="t" source="p" target="t"/></page></net>',
+         "duplicate id 't' (an arc's, and already a transition's"),
+    ],
+)
+def test_a_duplicate_id_names_what_already_has_it(doc: str, message: str) -> None:
+    """pm4py writes its page as 'n0' and the net with the net's name: a place of that
+    name read as "duplicate id 'n0' (a place's ...)" with nothing else called n0."""
+    text = ('<pnml xmlns="http://www.pnml.org/version-2009/grammar/pnml">'
+            + doc.replace('type="T"', 'type="http://www.pnml.org/version-2009/grammar/ptnet"')
+            + "</pnml>")
+    with pytest.raises(PetriNetError, match=message.replace("(", "\\(")):
+        read_pnml(text)

@@ -112,13 +112,33 @@ class _Collected:
     arcs: list[ET.Element] = field(default_factory=list)
     finals: list[ET.Element] = field(default_factory=list)
     arc_ids: set[str] = field(default_factory=set)
-    other_ids: set[str] = field(default_factory=set)  # the net's and the pages'
+    other_ids: dict[str, str] = field(default_factory=dict)  # the net's and the pages'
 
-    def taken(self, ident: str) -> bool:
-        """Whether a node, arc, page or the net already has the id ``ident`` (ids are
-        unique in the whole PNML document, ISO/IEC 15909-2)."""
-        return (ident in self.places or ident in self.transitions or ident in self.refs
-                or ident in self.arc_ids or ident in self.other_ids)
+    def holder(self, ident: str) -> str | None:
+        """What already has the id ``ident`` ("a place", "the net", ...), or None.
+
+        Ids are unique in the whole PNML document (ISO/IEC 15909-2).
+        """
+        if ident in self.places:
+            return "a place"
+        if ident in self.transitions:
+            return "a transition"
+        if ident in self.refs:
+            return "a reference node"
+        if ident in self.arc_ids:
+            return "an arc"
+        return self.other_ids.get(ident)
+
+    def refuse_taken(self, ident: str, what: str) -> None:
+        """Raise naming both elements when ``ident`` is taken (``what``: "a place")."""
+        first = self.holder(ident)
+        if first is not None:
+            # pm4py names its page "n0" and its net after the net: a node of that name
+            # collides with them, which "duplicate id 'n0'" alone did not say
+            raise PetriNetError(
+                f"duplicate id {_short(ident)} ({what}'s, and already {first}'s; ids are "
+                "unique in a PNML document)"
+            )
 
 
 def _collect(container: ET.Element, out: _Collected) -> None:
@@ -141,8 +161,7 @@ def _collect(container: ET.Element, out: _Collected) -> None:
         if tag in _ARC_TAGS:
             arc_id = el.get("id")
             if arc_id:  # SNAKES and some older tools write arcs without ids
-                if out.taken(arc_id):
-                    raise PetriNetError(f"duplicate id {_short(arc_id)} (an arc's)")
+                out.refuse_taken(arc_id, "an arc")
                 out.arc_ids.add(arc_id)
             out.arcs.append(el)
             continue
@@ -153,9 +172,8 @@ def _collect(container: ET.Element, out: _Collected) -> None:
             if page_id is not None:
                 if not page_id.strip(XML_SPACE):
                     raise PetriNetError(f"a <page> has the blank id {_short(page_id)}")
-                if out.taken(page_id):
-                    raise PetriNetError(f"duplicate id {_short(page_id)} (a page's)")
-                out.other_ids.add(page_id)
+                out.refuse_taken(page_id, "a page")
+                out.other_ids[page_id] = "a page"
             _collect(el, out)
             continue
         node_id = el.get("id")
@@ -163,9 +181,7 @@ def _collect(container: ET.Element, out: _Collected) -> None:
             raise PetriNetError(f"a <{_local(el.tag)}> has no id")
         if not node_id.strip(XML_SPACE):
             raise PetriNetError(f"a <{_local(el.tag)}> has the blank id {_short(node_id)}")
-        if out.taken(node_id):
-            raise PetriNetError(f"duplicate id {_short(node_id)} (a {_local(el.tag)}'s; ids "
-                                "are unique in a PNML document)")
+        out.refuse_taken(node_id, f"a {_local(el.tag)}")
         if tag == "place":
             out.places[node_id] = el
         elif tag == "transition":
@@ -477,7 +493,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
 
     got = _Collected()
     if net_el.get("id") is not None:
-        got.other_ids.add(net_el.get("id") or "")
+        got.other_ids[net_el.get("id") or ""] = "the net"
     _collect(net_el, got)
     _refuse_high_level(net_el, got, net_type)
     nodes = {**got.places, **got.transitions}
