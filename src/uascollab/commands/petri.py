@@ -152,30 +152,25 @@ def register(sub: Any) -> None:
         f"physical memory, at most 2 GiB; here {format_bytes(default_max_bytes())})",
     )
     c.add_argument("--json", action="store_true", help="print one JSON document instead")
-    c.add_argument(
-        "--default-kind",
-        choices=[k.value for k in Kind],
-        default=Kind.HUMAN.value,
-        help="kind of the tokens of a plain PNML net without uascollab annotations",
-    )
-    _max_input(c)
+    _pnml_input_options(c)
     c.set_defaults(func=run_check)
 
     e = psub.add_parser("export", help="write the net of a scenario or PNML file as PNML")
     e.add_argument("file", help="PNML file, scenario file or embedded scenario name")
     e.add_argument("-o", "--out", help="output file (default: standard output)")
     e.add_argument("--force", action="store_true", help="replace an existing -o file")
-    e.add_argument(
+    _pnml_input_options(e)
+    e.set_defaults(func=run_export)
+
+
+def _pnml_input_options(parser: Any) -> None:
+    """The options of every command reading a PNML file: token kind and size cap."""
+    parser.add_argument(
         "--default-kind",
         choices=[k.value for k in Kind],
         default=Kind.HUMAN.value,
         help="kind of the tokens of a plain PNML net without uascollab annotations",
     )
-    _max_input(e)
-    e.set_defaults(func=run_export)
-
-
-def _max_input(parser: Any) -> None:
     parser.add_argument(
         "--max-input-size",
         type=byte_size,
