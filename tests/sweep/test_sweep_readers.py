@@ -29,7 +29,7 @@ def strict_loads(text: str) -> Any:
 def test_journal_and_extra_metrics_write_null_for_nan(tmp_path: Path) -> None:
     """``journal.jsonl`` held ``NaN`` and ``Infinity`` for such metrics, which strict
     JSON readers refuse; the rows of a sweep killed before its first part are still
-    read back (as nulls)."""
+    read back, with their NaN and infinities (named under ``__non_finite__``)."""
     store = ResultStore(tmp_path, batch_size=100)
     store.open()
     store.append({"run_index": 0, "seed": 5, "planner": "mdp", "error": None,
@@ -37,8 +37,9 @@ def test_journal_and_extra_metrics_write_null_for_nan(tmp_path: Path) -> None:
     lines = (tmp_path / JOURNAL).read_text().splitlines()
     assert [strict_loads(ln) for ln in lines] == [
         {"run_index": 0, "seed": 5, "planner": "mdp", "error": None, "x": None, "y": None,
-         "deep": [1.0, None]}]
-    assert read_results(tmp_path).to_pylist()[0]["x"] is None  # from the journal
+         "deep": [1.0, None], "__non_finite__": {"x": "nan", "y": "-inf"}}]
+    journal_row = read_results(tmp_path).to_pylist()[0]  # from the journal
+    assert math.isnan(journal_row["x"]) and journal_row["y"] == -math.inf
     store.close()
     row = read_results(tmp_path).to_pylist()[0]
     # ``deep`` is no scalar: it goes to extra_metrics as JSON text, strict too

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -148,3 +149,44 @@ def test_appending_a_recorded_run_is_ignored(tmp_path: Path) -> None:
     store.append(_row(4, planner="astar"))
     store.close()
     assert read_results(tmp_path).num_rows == 2
+
+
+def test_a_non_finite_metric_survives_the_journal(tmp_path: Path) -> None:
+    """The journal is strict JSON (NaN written as null), yet a run recovered from it
+    after a kill, or read from it while the sweep runs, has the NaN and infinities of the
+    run that was flushed from memory: the same rows, in an uninterrupted sweep and in
+    one resumed after a kill (dumps_json alone turned them into nulls there)."""
+    values = [1.5, math.nan, math.inf, -math.inf]
+    rows = [_row(i, status="reached_goal", tracking_rms_m=v) for i, v in enumerate(values)]
+
+    def same(got: list[object]) -> bool:
+        return len(got) == len(values) and all(
+            isinstance(g, float) and (g == v or (math.isnan(g) and math.isnan(v)))
+            for g, v in zip(got, values, strict=True))
+
+    def strict(word: str) -> object:
+        raise ValueError(word)
+
+    flushed = tmp_path / "flushed"
+    store = ResultStore(flushed, batch_size=100)
+    store.open()
+    for r in rows:
+        store.append(r)
+    store.close()
+    assert same(read_results(flushed)["tracking_rms_m"].to_pylist())
+
+    killed = tmp_path / "killed"
+    store = ResultStore(killed, batch_size=100)
+    store.open()
+    for r in rows:
+        store.append(r)
+    store._journal.close()  # type: ignore[union-attr]  # simulate a kill
+    for line in (killed / JOURNAL).read_text().splitlines():
+        json.loads(line, parse_constant=strict)  # still strict JSON
+    assert same(read_results(killed)["tracking_rms_m"].to_pylist())  # journal rows merged
+    again = ResultStore(killed)
+    again.open()
+    again.close()
+    table = read_results(killed)
+    assert same(table["tracking_rms_m"].to_pylist())
+    assert table["extra_metrics"].to_pylist() == [None] * len(values)

@@ -26,6 +26,7 @@ import contextlib
 import errno
 import fcntl
 import json
+import math
 import os
 import re
 import socket
@@ -498,6 +499,41 @@ def read_part(path: Path, columns: Sequence[str] | None = None) -> pa.Table:
     return table
 
 
+#: Key of a journal line naming the row's non-finite float metrics: strict JSON writes
+#: them as ``null``, and this key gives back the ``NaN`` or infinity that the Parquet
+#: part of an uninterrupted sweep holds (``{"tracking_rms_m": "nan"}``).
+NON_FINITE_KEY = "__non_finite__"
+
+_NON_FINITE_WORDS = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+
+
+def journal_line(row: Mapping[str, Any]) -> str:
+    """One journal line: the row as strict JSON, its non-finite floats under
+    :data:`NON_FINITE_KEY` (read back by :func:`_read_journal`)."""
+    special = {k: ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+               for k, v in row.items() if isinstance(v, float) and not math.isfinite(v)}
+    doc = dict(row)
+    if special and NON_FINITE_KEY not in doc:
+        doc[NON_FINITE_KEY] = special
+    return dumps_json(doc)
+
+
+def _restore_non_finite(row: dict[str, Any], where: str) -> None:
+    """Put back the non-finite floats :func:`journal_line` wrote as ``null``."""
+    special = row.pop(NON_FINITE_KEY, None)
+    if special is None:
+        return
+    if not isinstance(special, dict):
+        raise SweepError(f"{where}: field {NON_FINITE_KEY!r} is {short(special)}, expected "
+                         "an object of metric names")
+    for name, word in special.items():
+        if word not in _NON_FINITE_WORDS:
+            raise SweepError(f"{where}: field {NON_FINITE_KEY!r} gives {short(name)} the value "
+                             f"{short(word)}, expected 'nan', 'inf' or '-inf'")
+        if row.get(name) is None:
+            row[name] = _NON_FINITE_WORDS[word]
+
+
 def _read_journal(path: Path) -> list[dict[str, Any]]:
     """The rows of the journal, checked.
 
@@ -529,6 +565,7 @@ def _read_journal(path: Path) -> list[dict[str, Any]]:
             raise SweepError(f"{where} line {n}: not JSON: {short(line)}") from None
         if not isinstance(row, dict):
             raise SweepError(f"{where} line {n}: expected a JSON object, got {short(row)}")
+        _restore_non_finite(row, f"{where} line {n}")
         for name, (want, _unit) in RUN_COLUMNS.items():
             value = row.get(name)
             if name in KEY_COLUMNS and name not in row:
@@ -734,7 +771,7 @@ class ResultStore:
         self._journal = open(journal, "w", encoding="utf-8")
         if not written:  # schema not known yet: the rows stay in the journal
             for r in self._pending:
-                self._journal.write(dumps_json(r) + "\n")
+                self._journal.write(journal_line(r) + "\n")
             self._journal.flush()
         return set(self.finished)
 
@@ -745,7 +782,7 @@ class ResultStore:
         key = _key(row)
         if key in self.finished:
             return
-        self._journal.write(dumps_json(dict(row)) + "\n")
+        self._journal.write(journal_line(row) + "\n")
         self._journal.flush()
         self.finished.add(key)
         self._pending.append(dict(row))
