@@ -173,7 +173,11 @@ def test_sweep_resume_on_a_damaged_part_is_exit_2_and_changes_nothing(
         (b'{"run_index": "abc", "planner": "mdp"}\n', "field 'run_index' is 'abc'"),
         (b'{"foo": 1}\n', "field 'run_index' is missing"),
         (b'[1, 2]\n{"run_index": 0, "planner": "mdp"}\n', "expected a JSON object"),
-        (b'{"run_index": 7, "planner": 3}\n', "field 'planner' is 3"),
+        (b'{"run_index": 7, "seed": 7, "planner": 3}\n', "field 'planner' is 3"),
+        # a NOT NULL column of the parts: conform_rows refused it naming neither
+        # the file nor the line ("result row 0: column 'seed' needs an integer")
+        (b'{"run_index": 7, "planner": "mdp", "error": "x"}\n', "field 'seed' is missing"),
+        (b'{"run_index": 7, "seed": null, "planner": "mdp"}\n', "field 'seed' is None"),
     ],
 )
 def test_damaged_journal_is_exit_2_naming_line_and_field(
@@ -193,7 +197,7 @@ def test_journal_value_of_the_wrong_type_without_parts_is_refused(
 ) -> None:
     d = _copy(base_sweep, tmp_path)
     (d / PART).unlink()
-    row = {"run_index": 0, "planner": "mdp", "status": "reached_goal",
+    row = {"run_index": 0, "seed": 0, "planner": "mdp", "status": "reached_goal",
            "min_separation_m": "far"}
     (d / "journal.jsonl").write_text(json.dumps(row) + "\n")
     code, _, err = _report(capsys, str(d), "--no-plot")

@@ -43,6 +43,7 @@ from uascollab.errors import SweepError, short_repr
 from uascollab.jsontext import dumps_json
 from uascollab.metadata import write_portable_parquet
 from uascollab.sweep.schema import (
+    REQUIRED_COLUMNS,
     RUN_COLUMNS,
     conform_rows,
     infer_metrics,
@@ -538,8 +539,9 @@ def _read_journal(path: Path) -> list[dict[str, Any]]:
     """The rows of the journal, checked.
 
     A torn last line (a kill while it was written) is skipped. Any other line that is
-    not a JSON object with an integer ``run_index``, a text ``planner`` and the types of
-    the other :data:`RUN_COLUMNS` is refused.
+    not a JSON object with an integer ``run_index`` and ``seed`` (the parts' ``NOT NULL``
+    columns, :data:`~uascollab.sweep.schema.REQUIRED_COLUMNS`), a text ``planner`` and
+    the types of the other :data:`RUN_COLUMNS` is refused.
 
     Raises
     ------
@@ -568,9 +570,10 @@ def _read_journal(path: Path) -> list[dict[str, Any]]:
         _restore_non_finite(row, f"{where} line {n}")
         for name, (want, _unit) in RUN_COLUMNS.items():
             value = row.get(name)
-            if name in KEY_COLUMNS and name not in row:
+            required = name in KEY_COLUMNS or name in REQUIRED_COLUMNS
+            if required and name not in row:
                 raise SweepError(f"{where} line {n}: field {name!r} is missing")
-            if not _fits_run_column(value, want, required=name in KEY_COLUMNS):
+            if not _fits_run_column(value, want, required=required):
                 raise SweepError(f"{where} line {n}: field {name!r} is {short(value)}, "
                                  f"expected {_TYPE_WORDS.get(str(want), str(want))}")
         rows.append(row)
