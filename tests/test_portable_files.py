@@ -113,3 +113,38 @@ def test_duckdb_counts_nan_in_every_parquet_float_column(tmp_path: Path) -> None
     stats = {meta.column(i).path_in_schema: meta.column(i).is_stats_set
              for i in range(meta.num_columns)}
     assert stats == {"x": False, "ok": True, "l.list.element": False, "k": True}
+
+
+def test_csv_floats_read_back_exactly_and_text_is_laid_out_as_pyarrow_writes_it(
+    tmp_path: Path,
+) -> None:
+    """Every float64 (random bit patterns, subnormals, the extremes, -0.0, 2**53 + 1,
+    whole numbers) reads back bit for bit through pandas and DuckDB, each with a '.' or
+    an exponent; text, integer and boolean columns are byte for byte pyarrow's own
+    writer's (quoting, doubled quotes, line breaks inside quotes)."""
+    import numpy as np
+    import pyarrow.csv as pa_csv
+
+    rng = np.random.default_rng(7)
+    floats = np.concatenate([
+        np.frombuffer(rng.bytes(8 * 4000), dtype=np.float64),
+        rng.normal(size=2000) * 10.0 ** rng.integers(-30, 30, size=2000),
+        [0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 2.0**53 + 1,
+         1e16, 1e21, 1e-5, 3.0, -7.0, 123456789.0],
+    ])
+    floats = floats[np.isfinite(floats)]
+    write_portable_csv(pa.table({"x": floats}), tmp_path / "f.csv")
+    lines = (tmp_path / "f.csv").read_text().splitlines()[1:]
+    assert all(("." in t or "e" in t) for t in lines)
+    back = pd.read_csv(tmp_path / "f.csv", float_precision="round_trip")["x"].to_numpy()
+    assert np.array_equal(back.view(np.int64), floats.view(np.int64))  # -0.0 kept too
+    duck = np.array([r[0] for r in duckdb.sql(
+        f"SELECT x FROM read_csv_auto('{tmp_path / 'f.csv'}')").fetchall()])
+    assert np.array_equal(duck, floats)
+
+    texts = ["a", "b,c", 'q"uote', "new\nline", "ünï", "", None]
+    other = pa.table({"s": texts, "i": [1, None, -3, 2**62, 0, 5, 6],
+                      "b": [True, False, None, True, True, False, None]})
+    write_portable_csv(other, tmp_path / "ours.csv")
+    pa_csv.write_csv(other, tmp_path / "pyarrow.csv")
+    assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "pyarrow.csv").read_bytes()
