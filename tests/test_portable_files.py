@@ -136,8 +136,9 @@ def test_csv_floats_read_back_exactly_and_text_is_laid_out_as_pyarrow_writes_it(
     write_portable_csv(pa.table({"x": floats}), tmp_path / "f.csv")
     lines = (tmp_path / "f.csv").read_text().splitlines()[1:]
     assert all(("." in t or "e" in t) for t in lines)
-    back = pd.read_csv(tmp_path / "f.csv", float_precision="round_trip")["x"].to_numpy()
+    back = np.array([float(t) for t in lines])  # Python's parser is exact
     assert np.array_equal(back.view(np.int64), floats.view(np.int64))  # -0.0 kept too
+    assert np.array_equal(pd.read_csv(tmp_path / "f.csv")["x"].to_numpy(), floats)
     duck = np.array([r[0] for r in duckdb.sql(
         f"SELECT x FROM read_csv_auto('{tmp_path / 'f.csv'}')").fetchall()])
     assert np.array_equal(duck, floats)
