@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sklearn.metrics import adjusted_rand_score
 
 from uascollab.errors import DataError
 from uascollab.evaluation import cluster_endpoints, top1_score
+
+
+def _same_partition(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether labels ``a`` and ``b`` group the points alike (up to renaming the groups)."""
+    pairs = set(zip(a.tolist(), b.tolist(), strict=True))
+    return len(pairs) == len(set(a.tolist())) == len(set(b.tolist()))
 
 
 def test_recovers_four_known_clusters() -> None:
@@ -22,7 +27,7 @@ def test_recovers_four_known_clusters() -> None:
     assert reg.k == 4
     truth = np.r_[s_true, e_true]
     found = np.r_[reg.start_labels, reg.end_labels]
-    assert adjusted_rand_score(truth, found) == pytest.approx(1.0)
+    assert _same_partition(truth, found)
     # Each centroid is the mean of its members (k-means fixed point).
     pts = np.r_[starts, ends]
     for lab in range(4):
@@ -89,7 +94,7 @@ def test_a_large_scene_scores_its_silhouette_on_a_seeded_sample(
 ) -> None:
     """Quadratic in the points, the silhouette took minutes on a 33 000-pedestrian file;
     above SILHOUETTE_SAMPLE points it is computed on a seeded sample of that many."""
-    from sklearn.metrics import silhouette_score
+    sk_metrics = pytest.importorskip("sklearn.metrics", reason="scikit-learn is the reference")
 
     from uascollab.evaluation import goals
 
@@ -98,7 +103,7 @@ def test_a_large_scene_scores_its_silhouette_on_a_seeded_sample(
     monkeypatch.setattr(goals, "SILHOUETTE_SAMPLE", 100)
     sampled = cluster_endpoints(starts, ends, k_range=(3, 6), seed=1)
     assert sampled.k == full.k == 4
-    assert adjusted_rand_score(truth, np.r_[sampled.start_labels, sampled.end_labels]) == 1.0
+    assert _same_partition(truth, np.r_[sampled.start_labels, sampled.end_labels])
     assert sampled.silhouette != full.silhouette  # a sample, not all 600 points
     again = cluster_endpoints(starts, ends, k_range=(3, 6), seed=1)
     assert again.silhouette == sampled.silhouette  # seeded
@@ -106,4 +111,4 @@ def test_a_large_scene_scores_its_silhouette_on_a_seeded_sample(
     labels = np.r_[sampled.start_labels, sampled.end_labels]
     rel = pts - pts.mean(axis=0)
     assert sampled.silhouette[4] == pytest.approx(
-        silhouette_score(rel, labels, sample_size=100, random_state=1))
+        sk_metrics.silhouette_score(rel, labels, sample_size=100, random_state=1))

@@ -3,10 +3,12 @@
 Method
 ------
 The first and last positions of every pedestrian (``2 n`` points, metres) are pooled
-and clustered by k-means (scikit-learn ``KMeans``, ``n_init=10``, fixed
-``random_state``), for every ``k`` in ``k_range`` with ``k`` below the number of
-distinct points. The ``k`` with the highest mean silhouette coefficient
-(``sklearn.metrics.silhouette_score``, Euclidean) is kept; ties go to the smaller ``k``.
+and clustered by k-means (Lloyd's algorithm from k-means++ seeds, best of 10 restarts,
+fixed seed: :func:`uascollab.evaluation.kmeans.kmeans`, which gives exactly scikit-learn's
+``KMeans(n_clusters=k, n_init=10, random_state=seed)``), for every ``k`` in ``k_range``
+with ``k`` below the number of distinct points. The ``k`` with the highest mean
+silhouette coefficient (Euclidean; :func:`~uascollab.evaluation.kmeans.silhouette_score`,
+exactly scikit-learn's) is kept; ties go to the smaller ``k``.
 A region is identified by its label; its centre is the k-means centroid. A
 pedestrian's start region is the label of its first point, its goal region the label
 of its last point. Clustering is done in metres, so it does not depend on the cell size,
@@ -14,7 +16,9 @@ on points taken relative to their mean, so it does not depend on where the scene
 either (the silhouette's distances, from squared norms, lost every digit for a scene
 1e9 m from the origin). Above :data:`SILHOUETTE_SAMPLE` points the silhouette is the
 mean over a seeded random sample of that many (scikit-learn's ``sample_size``; it is
-quadratic in the points: 275 s and 2.9 GB for a 33 000-pedestrian file).
+quadratic in the points: 275 s and 2.9 GB for a 33 000-pedestrian file). scikit-learn
+itself is no longer imported (1.2-2 s with the ``scipy.stats`` it pulls in); the tests
+check that the regions are the same to the last bit.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import DataError
+from uascollab.evaluation.kmeans import KMeansFit, kmeans, silhouette_score
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,7 +63,7 @@ MAX_REGIONS = 50
 #: Most start/end points the silhouette of a ``k`` is computed on (a seeded sample above).
 SILHOUETTE_SAMPLE = 5000
 
-#: Largest seed of the clustering (scikit-learn's ``random_state`` is 32-bit).
+#: Largest seed of the clustering (a 32-bit :class:`numpy.random.RandomState` seed).
 MAX_SEED = 2**32 - 1
 
 
@@ -117,30 +122,19 @@ def cluster_endpoints(
             f"cannot cluster {n_distinct} distinct start/end points with k in {k_range}"
         )
     scores: dict[int, float] = {}
-    # scikit-learn is imported here, not at module level: it costs ~2 s and the CLI
-    # imports this module to build its parser.
-    from sklearn.cluster import KMeans
-    from sklearn.metrics import silhouette_score
-    from threadpoolctl import threadpool_limits
-
-    fits: dict[int, KMeans] = {}
-    # One thread: on a few hundred points OpenMP start-up dominates (20x slower when
-    # the cores are shared), and the result does not depend on the thread count.
+    fits: dict[int, KMeansFit] = {}
     mean = pts.mean(axis=0)
     rel = pts - mean
     sample = SILHOUETTE_SAMPLE if len(rel) > SILHOUETTE_SAMPLE else None
-    with threadpool_limits(limits=1):
-        for k in ks:
-            km = KMeans(n_clusters=k, n_init=10, random_state=seed).fit(rel)
-            fits[k] = km
-            scores[k] = float(silhouette_score(rel, km.labels_, sample_size=sample,
-                                               random_state=seed))  # fmt: skip
+    for k in ks:
+        fit = kmeans(rel, k, n_init=10, seed=seed)
+        fits[k] = fit
+        scores[k] = silhouette_score(rel, fit.labels, sample_size=sample, seed=seed)
     best = max(ks, key=lambda k: (scores[k], -k))
-    km = fits[best]
-    labels = km.labels_.astype(np.int64)
+    labels = fits[best].labels
     n = s.shape[0]
     return GoalRegions(
-        centres=np.asarray(km.cluster_centers_, dtype=np.float64) + mean,
+        centres=fits[best].centres + mean,
         start_labels=labels[:n],
         end_labels=labels[n:],
         silhouette=scores,

@@ -66,6 +66,7 @@ from scipy.special import logsumexp
 from uascollab.errors import DataError
 from uascollab.evaluation.calibration import expected_calibration_error
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
+from uascollab.evaluation.signtest import sign_test
 from uascollab.humans import SceneMapping, load_eth_ucy, place_scene, resampled_cells
 from uascollab.humans.recordings import (
     ETH_UCY_FPS,
@@ -226,8 +227,6 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
         pedestrians has a large ``p_value``: it says the claim could go either way on
         another recording.
     """
-    from scipy.stats import binomtest
-
     out = []
     base = [b for b in result.baselines if b != UNIFORM]
     t = result.table
@@ -244,7 +243,7 @@ def best_vs_baselines(result: EvaluationResult) -> list[dict[str, Any]]:
         at = np.isclose(t["fraction"], f)
         diff = _paired(t, at, m0) - _paired(t, at, b0)
         better, worse = int(np.count_nonzero(diff > 1e-12)), int(np.count_nonzero(diff < -1e-12))
-        p_value = 1.0 if better + worse == 0 else float(binomtest(better, better + worse).pvalue)
+        p_value = 1.0 if better + worse == 0 else sign_test(better, better + worse)
         out.append({
             "fraction": float(f),
             "model": ", ".join(m for m in result.models if acc[m] == best_m),
