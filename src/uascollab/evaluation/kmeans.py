@@ -4,8 +4,9 @@
 ``KMeans(n_clusters=k, n_init=10, random_state=seed)`` and ``silhouette_score``; importing
 them cost 1.2-2 s (``sklearn.cluster`` pulls in ``scipy.stats``) of a command meant to
 take under 5 s. This module reproduces what scikit-learn 1.9 does for dense float64 data
-with unit sample weights, the ``"lloyd"`` algorithm and one thread (the goal regions are
-clustered under ``threadpool_limits(1)``), step by step and operation by operation, so
+with unit sample weights, the ``"lloyd"`` algorithm and one OpenMP thread (as goals.py
+ran it; with more, scikit-learn's inertia is summed in another order, this module's
+never), step by step and operation by operation, so
 the labels, centres, inertia and silhouette are the same to the last bit (the tests
 compare them with scikit-learn's on the recordings and on generated point sets):
 
