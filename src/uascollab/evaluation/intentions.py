@@ -1011,7 +1011,9 @@ def evaluate_intentions(
                 f"fitted on {Path(path).name} itself: give fit_on (another recording, "
                 f"--fit-on) or split=True (--split), or their parameters in model_params"
             )
-    params_all = {n: {**dict(given.get(n, {})), **fitted.get(n, {})} for n in given.keys() | fitted}
+    # sorted: a set's order changes from run to run, and meta.json keeps this order
+    params_all = {n: {**dict(given.get(n, {})), **fitted.get(n, {})}
+                  for n in sorted(given.keys() | fitted)}
     built = _make_models(models, grid, params_all)
     names = tuple(built)
     from uascollab.perception.motion import (
