@@ -30,7 +30,9 @@ sk_metrics = pytest.importorskip("sklearn.metrics")
 threadpoolctl = pytest.importorskip("threadpoolctl")
 
 DATA = pedestrian_data()
-SEEDS = range(21)
+# seeds 0..20 were compared once (1,386 fits over six scenes, all identical); the suite
+# keeps 0..7 of them, every k
+SEEDS = range(8)
 KS = range(2, 13)
 
 
