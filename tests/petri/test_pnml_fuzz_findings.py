@@ -403,7 +403,8 @@ def test_round_trip_of_split_tokens(
 def test_export_refuses_totals_it_could_not_read_back(tmp_path: Path) -> None:
     out = tmp_path / "big.pnml"
     net = PetriNet(["p"], ["t"], [("p", "t", 1)], [], {"p": 20000}, {"p": 20000})
-    with pytest.raises(PetriNetError, match=r"place 'p' holds 20000 human \+ 20000 UAS"):
+    with pytest.raises(PetriNetError, match=r"the initial marking puts 20000 human \+ "
+                                            r"20000 UAS = 40000 tokens on place 'p'"):
         write_pnml(net, out)
     arcs = PetriNet(["p"], ["t"], [("p", "t", 20000)], [("p", "t", 20000)], {}, {})
     with pytest.raises(PetriNetError, match="sum to 40000"):

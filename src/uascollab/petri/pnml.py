@@ -200,23 +200,17 @@ def _check_totals(net: PetriNet) -> None:
     The ``<initialMarking>`` and ``<inscription>`` hold the totals, which every PNML
     reader (this one too) takes as a count of at most :data:`MAX_COUNT`.
     """
-    init = net.initial_marking
-    for i, p in enumerate(net.places):
-        h, u = int(init.human[i]), int(init.uas[i])
-        if h + u > MAX_COUNT:
-            raise PetriNetError(
-                f"cannot export net {_short(net.name)} as PNML: place {_short(p)} holds "
-                f"{h} human + {u} UAS = {h + u} tokens; its <initialMarking> would pass "
-                f"{MAX_COUNT} (at most {MAX_COUNT} in total per place)"
-            )
-    for n, final in enumerate(net.final_markings, start=1):
+    markings = [("the initial marking", "<initialMarking>", net.initial_marking)]
+    markings += [(f"final marking {n}", "<finalmarkings> entry", final)
+                 for n, final in enumerate(net.final_markings, start=1)]
+    for what, element, marking in markings:
         for i, p in enumerate(net.places):
-            h, u = int(final.human[i]), int(final.uas[i])
+            h, u = int(marking.human[i]), int(marking.uas[i])
             if h + u > MAX_COUNT:
                 raise PetriNetError(
-                    f"cannot export net {_short(net.name)} as PNML: final marking {n} puts "
-                    f"{h} human + {u} UAS = {h + u} tokens on place {_short(p)}; its "
-                    f"<finalmarkings> entry would pass {MAX_COUNT}"
+                    f"cannot export net {_short(net.name)} as PNML: {what} puts {h} human "
+                    f"+ {u} UAS = {h + u} tokens on place {_short(p)}; its {element} would "
+                    f"pass {MAX_COUNT} (at most {MAX_COUNT} in total per place)"
                 )
     weights: dict[tuple[str, str], int] = {}
     for kind in (Kind.HUMAN, Kind.UAS):
