@@ -56,6 +56,7 @@ COMMANDS: dict[str, str] = {
     "compare": "compare",
     "sweep": "sweep",
     "sweep-report": "sweep",
+    "sweep-upgrade": "sweep",
     "bench": "bench",
     "fleet-campaign": "fleet",
 }

@@ -113,7 +113,8 @@ def pandas_dtypes(schema: pa.Schema) -> pa.Schema:
     return schema.with_metadata(meta)
 
 
-def write_portable_parquet(table: pa.Table, path: str | os.PathLike[str]) -> None:
+def write_portable_parquet(table: pa.Table, path: str | os.PathLike[str], *,
+                           pandas_metadata: bool = True) -> None:
     """Write ``table`` to ``path`` as Parquet readable by every common reader.
 
     Data pages are written in version 1 (pyarrow 27 writes version 2 by default, whose
@@ -122,10 +123,23 @@ def write_portable_parquet(table: pa.Table, path: str | os.PathLike[str]) -> Non
     are read by pandas with its nullable dtypes in every file (:func:`pandas_dtypes`).
     A float column holding a ``NaN`` is written without min/max statistics
     (:func:`statistics_columns`).
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+    path : str or os.PathLike
+    pandas_metadata : bool
+        ``False`` writes no pandas metadata at all (any in ``table`` is dropped): for a
+        file joining a dataset whose files were written without it (a sweep folder of
+        an earlier version), so that every file of the dataset keeps one layout.
     """
     import pyarrow.parquet as pq
 
-    table = table.replace_schema_metadata(pandas_dtypes(table.schema).metadata)
+    if pandas_metadata:
+        table = table.replace_schema_metadata(pandas_dtypes(table.schema).metadata)
+    else:
+        meta = {k: v for k, v in (table.schema.metadata or {}).items() if k != PANDAS_KEY}
+        table = table.replace_schema_metadata(meta or None)
     stats = statistics_columns(table)
     pq.write_table(table, path, data_page_version="1.0",
                    write_statistics=True if stats is None else stats)

@@ -1,8 +1,9 @@
-"""``uascollab sweep`` and ``uascollab sweep-report``: Monte Carlo safety sweeps."""
+"""``uascollab sweep``, ``sweep-report`` and ``sweep-upgrade``: Monte Carlo safety sweeps."""
 
 from __future__ import annotations
 
 import argparse
+import shlex
 import signal
 import sys
 from collections.abc import Mapping
@@ -35,7 +36,14 @@ from uascollab.sweep.report import (
     summarise,
 )
 from uascollab.sweep.runner import run_sweep
-from uascollab.sweep.store import read_manifest, read_results, short
+from uascollab.sweep.store import (
+    RESULTS,
+    outdated_parts,
+    read_manifest,
+    read_results,
+    short,
+    upgrade_results,
+)
 from uascollab.sweep.worker import load_run_fn
 
 SPEC_HELP = (
@@ -48,7 +56,7 @@ SPEC_HELP = (
 
 
 def register(subparsers: Any) -> None:
-    """Add the ``sweep`` and ``sweep-report`` sub-commands."""
+    """Add the ``sweep``, ``sweep-report`` and ``sweep-upgrade`` sub-commands."""
     p = subparsers.add_parser(
         "sweep",
         help="run many seeded closed-loop simulations (resumable, Parquet results)",
@@ -121,6 +129,36 @@ def register(subparsers: Any) -> None:
                    "distinct non-integer values than this (default 4)")
     r.set_defaults(func=cmd_sweep_report)
 
+    u = subparsers.add_parser(
+        "sweep-upgrade",
+        help="rewrite a sweep's Parquet parts of an earlier version in the current layout",
+        description=(
+            "Rewrite the parts of DIR/results that an earlier version wrote without "
+            "pandas metadata (or, extending such a folder, with other metadata than the "
+            "folder's first part), so that every reader types the columns as in a sweep "
+            "made now: Int64/boolean for pandas, run_index and seed NOT NULL. Values, "
+            "columns and provenance are kept; the journal and manifest are not touched."
+        ),
+    )
+    u.add_argument("dir", metavar="DIR", type=Path, help="sweep folder")
+    u.add_argument("--dry-run", action="store_true",
+                   help="only list the parts that would be rewritten")
+    u.set_defaults(func=cmd_sweep_upgrade)
+
+
+def _outdated_note(out: Path) -> None:
+    """Print a note to stderr when the folder has parts not in the current layout."""
+    old = outdated_parts(out)
+    if old:
+        total = len(list((out / RESULTS).glob("part-*.parquet")))
+        print(f"note: {len(old)} of {total} parts of {short(str(out / RESULTS), 120)} are "
+              "not in the current layout (an earlier version's, or an extension of such "
+              "a folder): pandas types their integer and boolean columns otherwise than "
+              "in a sweep made now (with a null: float64 or object, not Int64/boolean); "
+              "new parts keep the layout "
+              "of the folder's first part; 'uascollab sweep-upgrade "
+              f"{shlex.quote(str(out))}' rewrites them (docs/sweep.md)", file=sys.stderr)
+
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
@@ -185,6 +223,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         f"{outcome.errors} raised, {outcome.worker_deaths} worker deaths, "
         f"{outcome.elapsed_s:.1f} s"
     )
+    _outdated_note(Path(outcome.out))
     return 0
 
 
@@ -220,11 +259,26 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     if "min_separation_m" not in table.column_names:
         print("note: the results have no min_separation_m column: collisions are counted "
               "from the status only", file=sys.stderr)
+    _outdated_note(args.dir)
     for t in tables:
         console.print(t)
     if figure is not None:
         path = plot_report(table, summaries, figure, collision_distance=args.collision_distance)
         print(f"figure: {path}")
+    return 0
+
+
+def cmd_sweep_upgrade(args: argparse.Namespace) -> int:
+    """Run the ``sweep-upgrade`` command (:func:`uascollab.sweep.store.upgrade_results`);
+    returns 0."""
+    parts = upgrade_results(args.dir, dry_run=args.dry_run)
+    where = short(str(args.dir / RESULTS), 120)
+    if not parts:
+        print(f"{where}: every part is in the current layout; nothing to do")
+    else:
+        names = ", ".join(p.name for p in parts[:5]) + (", ..." if len(parts) > 5 else "")
+        verb = "would be rewritten" if args.dry_run else "rewritten in the current layout"
+        print(f"{where}: {len(parts)} parts {verb} ({names})")
     return 0
 
 

@@ -41,7 +41,7 @@ import pyarrow.parquet as pq
 
 from uascollab.errors import SweepError, short_repr
 from uascollab.jsontext import dumps_json
-from uascollab.metadata import write_portable_parquet
+from uascollab.metadata import PANDAS_KEY, pandas_dtypes, write_portable_parquet
 from uascollab.sweep.schema import (
     REQUIRED_COLUMNS,
     RUN_COLUMNS,
@@ -50,7 +50,7 @@ from uascollab.sweep.schema import (
     result_schema,
     with_metadata,
 )
-from uascollab.sweep.spec import VarySpec
+from uascollab.sweep.spec import ENUMERATED_KINDS, SAMPLED_KINDS, VarySpec
 
 PathLike = str | os.PathLike[str]
 
@@ -686,7 +686,8 @@ class ResultStore:
     Every part has one schema: that of the folder's first part if there is one, else
     the one built from ``vary`` and ``metrics``; without ``metrics``, from the first
     successful run's metrics (rows stay in the journal until one succeeded, or until
-    :meth:`close`).
+    :meth:`close`). A first part without pandas metadata (an earlier version's) makes
+    every new part go without it too (:func:`outdated_parts`, :func:`upgrade_results`).
 
     Parameters
     ----------
@@ -724,6 +725,7 @@ class ResultStore:
         self._types: dict[str, pa.DataType] = {}
         self._next_part = 0
         self._closing = False
+        self._pandas_metadata = True
         self.finished: set[tuple[int, str]] = set()
 
     def open(self) -> set[tuple[int, str]]:
@@ -755,6 +757,11 @@ class ResultStore:
             first = schemas[0]
             if RUN_COLUMNS.keys() <= set(first.names):  # a sweep of the fixed schema
                 self.schema = first.remove_metadata()
+            # New parts keep the layout of the folder's first part, whose schema generic
+            # readers of the folder use: without its pandas metadata if it has none (a
+            # part of an earlier version), so that every part reads alike (see
+            # upgrade_results for turning such a folder into the current layout).
+            self._pandas_metadata = PANDAS_KEY in (first.metadata or {})
         if parts:
             match = _PART_RE.match(parts[-1].name)
             assert match is not None
@@ -836,15 +843,171 @@ class ResultStore:
         res = self.out / RESULTS
         final = res / f"part-{self._next_part:06d}.parquet"
         tmp = res / f".part-{self._next_part:06d}.parquet.tmp"
-        write_portable_parquet(table, tmp)
+        write_portable_parquet(table, tmp, pandas_metadata=self._pandas_metadata)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, final)
-        dir_fd = os.open(res, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
+        _fsync_dir(res)
         self._next_part += 1
         self._pending = []
         return True
+
+
+def _fsync_dir(path: Path) -> None:
+    dir_fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def _layout(schema: pa.Schema) -> tuple[Any, ...]:
+    """What generic readers type a part's columns from: each field's name, type and
+    nullability, and the dtypes of its pandas metadata (``None`` without any)."""
+    raw = (schema.metadata or {}).get(PANDAS_KEY)
+    dtypes: Any = None
+    if raw is not None:
+        try:
+            doc = json.loads(raw)
+            dtypes = tuple((c.get("name"), c.get("numpy_type")) for c in doc.get("columns", []))
+        except (ValueError, AttributeError, TypeError):
+            dtypes = ("unreadable",)
+    return tuple((f.name, str(f.type), f.nullable) for f in schema), dtypes
+
+
+#: A manifest's ``command.vary`` text: ``NAME=kind(args)`` (:meth:`VarySpec.canonical`).
+_CANONICAL_VARY = re.compile(r"^(?P<name>[^=]+)=(?P<kind>[a-z]+)\((?P<args>.*)\)$", re.DOTALL)
+
+
+def _never_null_vary(out: Path) -> set[str]:
+    """The ``vary.<name>`` columns a sweep made now declares ``NOT NULL``
+    (:func:`~uascollab.sweep.schema.vary_nullable`: all but a list or ``choice`` with a
+    ``null`` value), from the manifest's ``command.vary`` (canonical texts, whose
+    values are Python ``repr``s: a ``null`` is the argument ``None``). A text of another
+    form is left nullable."""
+    names: set[str] = set()
+    for text in read_manifest(out)["command"].get("vary", []):
+        m = _CANONICAL_VARY.match(text)
+        if m is None or m["kind"] not in (*ENUMERATED_KINDS, *SAMPLED_KINDS):
+            continue
+        if m["kind"] in ("list", "choice") and re.search(r"(?:^|,)None(?:,|$)", m["args"]):
+            continue  # may hold a null (or a text with ',None,' in it: nullable is safe)
+        names.add(f"vary.{m['name']}")
+    return names
+
+
+def _current_schema(out: Path, first: pa.Schema) -> pa.Schema:
+    """The current layout of a fixed-schema sweep's parts, from its first part's schema:
+    its columns and types, ``NOT NULL`` where a sweep made now declares it
+    (:data:`~uascollab.sweep.schema.REQUIRED_COLUMNS`, :func:`_never_null_vary`), pandas
+    metadata of the nullable integer and boolean columns
+    (:func:`uascollab.metadata.pandas_dtypes`), no other schema metadata."""
+    never_null = REQUIRED_COLUMNS | _never_null_vary(out)
+    fields = [f.with_nullable(False) if f.name in never_null else f for f in first]
+    return pandas_dtypes(pa.schema(fields))
+
+
+def outdated_parts(out: PathLike) -> list[Path]:
+    """The parts of a sweep folder not in the current layout (:func:`upgrade_results`).
+
+    A part written before the parts had pandas metadata (or by an extension of such a
+    folder) has no pandas metadata, or other pandas dtypes or nullability than a part
+    of a sweep made now; ``[]`` for a folder without parts or whose parts lack the
+    fixed schema's run columns (a sweep older than the fixed schema).
+
+    Raises
+    ------
+    SweepError
+        ``out`` is not a folder, or a part's schema cannot be read.
+    """
+    out = Path(out)
+    _manifest_path(out)  # a folder
+    paths = _part_paths(out)
+    if not paths:
+        return []
+    first = _part_schema(paths[0])
+    if not RUN_COLUMNS.keys() <= set(first.names):
+        return []
+    want = _layout(_current_schema(out, first))
+    return [p for p in paths if _layout(_part_schema(p)) != want]
+
+
+def upgrade_results(out: PathLike, *, dry_run: bool = False) -> list[Path]:
+    """Rewrite the parts of a sweep folder that are not in the current layout.
+
+    The current layout is that of a sweep made now: pandas metadata giving each
+    nullable integer or boolean column pandas' ``Int64``/``boolean`` dtype, and
+    ``run_index`` and ``seed`` declared ``NOT NULL`` (read as plain ``int64``). A folder
+    made by an earlier version has parts without pandas metadata, and an extension of it
+    by the version that introduced them (before new parts kept the folder's layout)
+    added parts with it, so readers of the folder typed its columns from whichever part
+    they met first. The values, columns, types and each part's own ``uascollab``
+    metadata are kept; only the pandas metadata and the nullability change. Every
+    rewritten part is written to a hidden temporary file first; only when all of them
+    are written are they renamed into place (under the folder's lock). The journal is
+    left as it is.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The sweep folder.
+    dry_run : bool
+        Only return the parts that would be rewritten.
+
+    Returns
+    -------
+    list of Path
+        The parts rewritten (or to rewrite, ``dry_run``), in order.
+
+    Raises
+    ------
+    SweepError
+        ``out`` is not a sweep folder, is in use by a sweep, has a damaged part, parts
+        of different columns, or a null ``run_index`` or ``seed``; parts older than the
+        fixed schema. Nothing is changed then.
+    """
+    out = Path(out)
+    read_manifest(out)  # a sweep folder, before anything is locked
+    res = out / RESULTS
+    with sweep_lock(out):
+        paths = _part_paths(out)
+        if not paths:
+            return []
+        parts = {p: read_part(p) for p in paths}
+        first = parts[paths[0]].schema
+        if not RUN_COLUMNS.keys() <= set(first.names):
+            raise SweepError(f"part {_where(paths[0])} lacks the run columns of a sweep made "
+                             "since results had one fixed schema; it cannot be upgraded")
+        read_results(out)  # every part has the first part's columns and types
+        target = _current_schema(out, first)
+        todo = [p for p in paths if _layout(parts[p].schema) != _layout(target)]
+        for p in todo:
+            for name in (f.name for f in target if not f.nullable):
+                if parts[p][name].null_count:
+                    raise SweepError(f"part {_where(p)}: column {name!r} is null in "
+                                     f"{parts[p][name].null_count} of {parts[p].num_rows} "
+                                     "rows; it cannot be upgraded")
+        if dry_run or not todo:
+            return todo
+        tmps: list[tuple[Path, Path]] = []
+        try:
+            for p in todo:
+                table = parts[p]
+                meta = {k: v for k, v in (table.schema.metadata or {}).items()
+                        if k != PANDAS_KEY}
+                table = pa.Table.from_arrays(table.columns, schema=target.with_metadata(
+                    {**meta, PANDAS_KEY: target.metadata[PANDAS_KEY]}))
+                tmp = res / f".{p.name}.tmp"
+                write_portable_parquet(table, tmp)
+                with open(tmp, "rb") as fh:
+                    os.fsync(fh.fileno())
+                tmps.append((tmp, p))
+        except BaseException:
+            for tmp, _ in tmps:
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+            raise
+        for tmp, p in tmps:
+            os.replace(tmp, p)
+        _fsync_dir(res)
+        return todo
