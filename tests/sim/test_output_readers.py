@@ -223,3 +223,31 @@ def test_compare_csv_columns_have_one_type_in_every_comparison(tmp_path: Path) -
     row = runs[runs["planner"] == "astar"].iloc[0]
     assert row["min_separation_m"] == pytest.approx(direct["min_separation_m"])
     assert int(row["steps"]) == direct["steps"]
+
+
+def test_compare_summary_of_whole_means_is_read_as_floats(tmp_path: Path) -> None:
+    """A comparison whose means and worst cases are all whole numbers (one seed each):
+    ``summary.csv`` wrote ``1.0`` as ``1``, so pandas read ``success_mean`` as int64
+    here and float64 in a comparison with a mean of 0.5 (DuckDB: BIGINT, DOUBLE). Every
+    column but ``planner`` and ``runs`` is now written with a decimal point or as
+    ``nan`` and read as float64 / DOUBLE."""
+    path = tmp_path / "s.yaml"
+    path.write_text(json.dumps(doc()))
+    out = tmp_path / "c"
+    assert main(["-q", "compare", str(path), "--seeds", "1", "--planners", "mdp,astar",
+                 "--out", str(out)]) == 0
+    runs = pd.read_csv(out / "runs.csv")
+    summary = pd.read_csv(out / "summary.csv")
+    floats = [c for c in summary.columns if c not in ("planner", "runs")]
+    assert floats and {str(summary[c].dtype) for c in floats} == {"float64"}
+    assert str(summary["runs"].dtype) == "int64"
+    assert {t for c, t in _csv_types(out / "summary.csv").items() if c in floats} == {"DOUBLE"}
+    _header, *lines = (out / "summary.csv").read_text().splitlines()
+    for line in lines:  # no quoted field holds a comma: planner names
+        for cell in line.split(",")[2:]:
+            assert "." in cell or "e" in cell or cell == "nan", line
+    for planner, row in zip(summary["planner"], summary.itertuples(), strict=True):
+        mine = runs[runs["planner"] == planner]
+        assert row.success_mean == mine["success"].mean()
+        assert row.steps_mean == float(mine["steps"].iloc[0])
+    assert summary["success_mean"].tolist() == [1.0, 1.0]  # whole: the case of the test
