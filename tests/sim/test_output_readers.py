@@ -251,3 +251,21 @@ def test_compare_summary_of_whole_means_is_read_as_floats(tmp_path: Path) -> Non
         assert row.success_mean == mine["success"].mean()
         assert row.steps_mean == float(mine["steps"].iloc[0])
     assert summary["success_mean"].tolist() == [1.0, 1.0]  # whole: the case of the test
+
+
+def test_results_write_into_a_folder_given_as_text(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """``SimResult.write("dir")`` and ``FleetSimResult.write("dir")`` raised
+    ``AttributeError: 'str' object has no attribute 'mkdir'`` (a docs audit); the other
+    writers of the API take text paths. The files written are those of a ``Path``."""
+    monkeypatch.chdir(tmp_path)
+    run = simulate(scenario_from_document(doc(), "<a>"), seed=1, track=False)
+    fleet = simulate_fleet_scenario(scenario_from_document(_fleet(0), "<f>"), seed=0,
+                                    track=False)
+    for name, result in (("single", run), ("fleet", fleet)):
+        written = result.write(name)
+        assert written and all(p.is_file() and p.parent == Path(name) for p in written)
+        by_path = result.write(tmp_path / f"{name}_path")
+        assert [p.name for p in written] == [p.name for p in by_path]
+        assert json.loads((Path(name) / "metrics.json").read_text()) == json.loads(
+            (tmp_path / f"{name}_path" / "metrics.json").read_text())

@@ -9,6 +9,7 @@ figure of every UAS's path and an animation, each UAS in its own colour, and
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -165,12 +166,13 @@ class FleetSimResult:
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
-    def write(self, out: Path) -> list[Path]:
+    def write(self, out: str | os.PathLike[str]) -> list[Path]:
         """Write ``metrics.json``, ``fleet_steps.parquet`` (units and provenance in its
         schema metadata, docs/file-formats.md) and ``per_uas.md`` into ``out``."""
         from uascollab.jsontext import dumps_json
         from uascollab.metadata import provenance, with_metadata, write_portable_parquet
 
+        out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         m = out / "metrics.json"
         m.write_text(dumps_json(self.metrics, indent=2, sort_keys=True) + "\n")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -138,8 +139,9 @@ class SimResult:
                 step_cols[f"{name}_{axis}"] = tick_pad + [float(v) for v in arr[:, j]]
         return pa.table(step_cols, schema=TRACE_SCHEMA)
 
-    def write(self, out: Path) -> list[Path]:
+    def write(self, out: str | os.PathLike[str]) -> list[Path]:
         """Write ``metrics.json`` and ``trace.parquet`` into the folder ``out``."""
+        out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         metrics_path = out / "metrics.json"
         metrics_path.write_text(dumps_json(self.metrics, indent=2, sort_keys=True) + "\n")
