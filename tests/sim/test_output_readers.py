@@ -23,7 +23,7 @@ from uascollab.scenario import scenario_from_document
 from uascollab.sim import simulate
 from uascollab.sim.artifacts import write_run_files
 from uascollab.sim.fleet_loop import simulate_fleet_scenario
-from uascollab.sim.fleet_result import per_uas_cell
+from uascollab.sim.fleet_result import per_uas_cell, write_fleet_outputs
 
 
 def strict_loads(text: str) -> Any:
@@ -269,3 +269,5 @@ def test_results_write_into_a_folder_given_as_text(tmp_path: Path,
         assert [p.name for p in written] == [p.name for p in by_path]
         assert json.loads((Path(name) / "metrics.json").read_text()) == json.loads(
             (tmp_path / f"{name}_path" / "metrics.json").read_text())
+    outputs = write_fleet_outputs(fleet, "fleet_outputs", plots=False)
+    assert {p.name for p in outputs} == {p.name for p in fleet.write(tmp_path / "f2")}

@@ -197,11 +197,12 @@ def first_walk_steps(origins: list[str], origin: str) -> NDArray[np.bool_]:
     return walking
 
 
-def write_figures(result: SimResult, out: Path,
+def write_figures(result: SimResult, out: PathLike,
                   progress: Callable[[str], None] | None = None,
                   collision_distance: float = COLLISION_DISTANCE_M) -> dict[str, Path]:
     """Write the paper's figures and the separation over time (with ``collision_distance``,
     metres, drawn) for a run; returns caption -> PNG path."""
+    out = Path(out)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -262,7 +262,8 @@ def fleet_path_figure(result: FleetSimResult) -> Any:
     return fig
 
 
-def write_fleet_animation(result: FleetSimResult, path: Path, fps: int = 4) -> Path:
+def write_fleet_animation(result: FleetSimResult, path: str | os.PathLike[str],
+                          fps: int = 4) -> Path:
     """An animated GIF of the run: the heat map, the humans (black), every airborne UAS
     in its own colour (the colours of :func:`fleet_path_figure`) with its trail."""
     import matplotlib.pyplot as plt
@@ -304,16 +305,19 @@ def write_fleet_animation(result: FleetSimResult, path: Path, fps: int = 4) -> P
         return [img, hum, title, *dots, *trails]
 
     anim = FuncAnimation(fig, frame, frames=n_t, blit=False)
+    path = Path(path)
     anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
     return path
 
 
-def write_fleet_outputs(result: FleetSimResult, out: Path, *, plots: bool = True,
+def write_fleet_outputs(result: FleetSimResult, out: str | os.PathLike[str], *,
+                        plots: bool = True,
                         progress: Callable[[str], None] | None = None) -> list[Path]:
     """Write a fleet run's folder: the files of :meth:`FleetSimResult.write` and, with
     ``plots``, ``fleet_paths.png``, ``animation.gif`` (one colour per UAS) and
     ``report.html`` (metrics and the per-UAS table)."""
+    out = Path(out)
     written = result.write(out)
     if not plots:
         return written
