@@ -95,8 +95,10 @@ EXTRA_COLUMN = "extra_metrics"
 
 
 def metric_column(name: str) -> str:
-    """Column of a metric: ``metrics.<name>`` when the name is taken by the sweep."""
-    return f"metrics.{name}" if name in RUN_COLUMNS or name.startswith("vary.") else name
+    """Column of a metric: ``metrics.<name>`` when the name is taken by the sweep (a run
+    column, :data:`EXTRA_COLUMN` or a ``vary.`` name)."""
+    taken = name in RUN_COLUMNS or name == EXTRA_COLUMN or name.startswith("vary.")
+    return f"metrics.{name}" if taken else name
 
 
 def vary_type(spec: VarySpec) -> pa.DataType:

@@ -43,6 +43,7 @@ from uascollab.errors import SweepError, short_repr
 from uascollab.jsontext import dumps_json
 from uascollab.metadata import PANDAS_KEY, pandas_dtypes, write_portable_parquet
 from uascollab.sweep.schema import (
+    EXTRA_COLUMN,
     REQUIRED_COLUMNS,
     RUN_COLUMNS,
     conform_rows,
@@ -528,7 +529,7 @@ def _restore_non_finite(row: dict[str, Any], where: str) -> None:
         raise SweepError(f"{where}: field {NON_FINITE_KEY!r} is {short(special)}, expected "
                          "an object of metric names")
     for name, word in special.items():
-        if word not in _NON_FINITE_WORDS:
+        if not isinstance(word, str) or word not in _NON_FINITE_WORDS:  # a list: unhashable
             raise SweepError(f"{where}: field {NON_FINITE_KEY!r} gives {short(name)} the value "
                              f"{short(word)}, expected 'nan', 'inf' or '-inf'")
         if row.get(name) is None:
@@ -580,14 +581,14 @@ def _read_journal(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-_TYPE_WORDS = {"int64": "an integer", "string": "a text", "double": "a number"}
+_TYPE_WORDS = {"int64": "a 64-bit integer", "string": "a text", "double": "a number"}
 
 
 def _fits_run_column(value: Any, want: pa.DataType, *, required: bool) -> bool:
     if value is None:
         return not required
-    if pa.types.is_integer(want):
-        return isinstance(value, int) and not isinstance(value, bool)
+    if pa.types.is_integer(want):  # an int64 column (a seed past it failed later, unnamed)
+        return isinstance(value, int) and not isinstance(value, bool) and -2**63 <= value < 2**63
     if pa.types.is_floating(want):
         return isinstance(value, int | float) and not isinstance(value, bool)
     return isinstance(value, str)
@@ -824,7 +825,9 @@ class ResultStore:
         ok = [r for r in self._pending if r.get("error") is None]
         if not ok and not self._closing:
             return None
-        skip = set(RUN_COLUMNS) | {f"vary.{v.name}" for v in self.vary}
+        # EXTRA_COLUMN is the schema's own (a run's metric of that name is renamed by
+        # make_row; a journal line holding it would make a second column)
+        skip = set(RUN_COLUMNS) | {EXTRA_COLUMN} | {f"vary.{v.name}" for v in self.vary}
         metrics = infer_metrics(*({k: v for k, v in r.items() if k not in skip} for r in ok))
         self.schema = result_schema(self.vary, metrics)
         return self.schema

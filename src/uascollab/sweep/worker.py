@@ -39,6 +39,7 @@ RESERVED_COLUMNS: tuple[str, ...] = (
     "wall_s",
     "worker",
     "attempts",
+    "extra_metrics",  # schema.EXTRA_COLUMN: a metric of that name made a second column
 )
 
 

@@ -1,0 +1,87 @@
+"""Hostile inputs to the features of two sessions (2026-12-25): recordings read at a
+frame rate, pm4py's ``<finalmarkings>``, the sweep journal's ``__non_finite__`` and
+the portable CSV writer. Each test is one input that was mishandled before."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+import pytest
+
+from uascollab.errors import SweepError
+from uascollab.sweep.runner import run_sweep
+from uascollab.sweep.store import read_results
+from uascollab.sweep.worker import RunSpec
+
+
+def metric_named_extra_metrics(spec: RunSpec) -> dict[str, Any]:
+    """A run function whose metric is named as the schema's own ``extra_metrics``."""
+    return {"status": "ok", "min_separation_m": 1.0, "extra_metrics": spec.seed + 10}
+
+
+def test_a_metric_named_extra_metrics_keeps_the_results_readable(tmp_path: Path) -> None:
+    # the part got two 'extra_metrics' columns: the sweep exited 0, then every reader
+    # refused the folder ("Can't unify schema with duplicate field names")
+    out = tmp_path / "sweep"
+    run_sweep("paper", out, runs=2, run_fn=metric_named_extra_metrics, workers=1)
+    names = pq.read_schema(next((out / "results").glob("part-*.parquet"))).names
+    assert len(names) == len(set(names))
+    table = read_results(out)
+    assert table["metrics.extra_metrics"].to_pylist() == [10, 11]  # seeds 0 and 1
+
+
+def _journal_only_sweep(tmp_path: Path, line: dict[str, Any]) -> Path:
+    """A sweep folder of 2 runs whose one finished run is only in the journal."""
+    out = tmp_path / "sweep"
+    run_sweep("paper", out, runs=2, run_fn=metric_named_extra_metrics, workers=1)
+    for part in (out / "results").glob("part-*.parquet"):
+        part.unlink()
+    (out / ".sweep.lock").unlink(missing_ok=True)
+    (out / "journal.jsonl").write_text(json.dumps(line) + "\n", encoding="utf-8")
+    return out
+
+
+_ROW = {"run_index": 0, "seed": 0, "planner": "mdp", "error": None, "traceback": None,
+        "wall_s": 0.1, "worker": "w", "attempts": 1, "status": "ok",
+        "min_separation_m": None}
+
+
+@pytest.mark.parametrize("word", [["nan"], {"a": 1}])
+def test_journal_non_finite_word_of_the_wrong_type_is_refused(
+    tmp_path: Path, word: object
+) -> None:
+    # an unhashable word was a TypeError (exit 3) in read_results, sweep and sweep-report
+    out = _journal_only_sweep(tmp_path, {**_ROW, "__non_finite__": {"min_separation_m": word}})
+    with pytest.raises(SweepError, match=r"journal.jsonl' line 1: field '__non_finite__' "
+                                         r"gives 'min_separation_m' the value"):
+        read_results(out)
+
+
+def test_journal_seed_beyond_int64_is_refused_naming_the_line(tmp_path: Path) -> None:
+    # passed the journal check, then "result row 0: column 'seed' needs an integer"
+    # (no file, no line) on resume, and read_results typed the seed column as text
+    out = _journal_only_sweep(tmp_path, {**_ROW, "seed": 2**64})
+    with pytest.raises(SweepError, match=r"journal.jsonl' line 1: field 'seed' is "
+                                         r"18446744073709551616, expected a 64-bit integer"):
+        read_results(out)
+    before = (out / "journal.jsonl").read_bytes()
+    with pytest.raises(SweepError, match="line 1: field 'seed'"):
+        run_sweep("paper", out, runs=2, run_fn=metric_named_extra_metrics, workers=1)
+    assert (out / "journal.jsonl").read_bytes() == before
+
+
+def test_journal_line_holding_extra_metrics_resumes_to_a_readable_folder(
+    tmp_path: Path,
+) -> None:
+    # a journal line with the schema's own column made a second 'extra_metrics' column
+    out = _journal_only_sweep(tmp_path, {**_ROW, "extra_metrics": '{"a": 1}',
+                                         "__non_finite__": {"min_separation_m": "nan"}})
+    run_sweep("paper", out, runs=2, run_fn=metric_named_extra_metrics, workers=1)
+    table = read_results(out)
+    assert table.num_rows == 2
+    assert math.isnan(table["min_separation_m"][0].as_py())
+
