@@ -85,3 +85,28 @@ def test_journal_line_holding_extra_metrics_resumes_to_a_readable_folder(
     assert table.num_rows == 2
     assert math.isnan(table["min_separation_m"][0].as_py())
 
+
+# ------------------------------------------------------------------- recordings
+
+
+def _walkers(origin: int) -> str:
+    """Two walkers, frames every 10 from ``origin`` (0.4 s at 25 frames/s), 1 m/s."""
+    rows = [f"{origin + 10 * k}\t{pid}\t{0.4 * k}\t{float(pid)}"
+            for k in range(30) for pid in (1, 2)]
+    return "\n".join(rows) + "\n"
+
+
+@pytest.mark.parametrize("origin", [2**52, -(2**52), 2**53 - 400])
+def test_frames_near_2_53_keep_their_time_steps(tmp_path: Path, origin: int) -> None:
+    # t = frames / fps rounded 2**52 / 25 s to a multiple of 1/32 s: the 0.4 s steps
+    # were 0.375 or 0.40625 s, and the resampled walk moved unevenly
+    from uascollab.humans.recordings import load_eth_ucy, resample_track
+
+    shifted = tmp_path / "shifted.txt"
+    shifted.write_text(_walkers(origin), encoding="ascii")
+    rec = load_eth_ucy(shifted)
+    for pid in (1, 2):
+        assert rec[pid].t.tolist() == [10 * k / 25 for k in range(30)]  # by hand
+        _, xy = resample_track(rec[pid], 0.4)
+        assert xy[:, 0] == pytest.approx([0.4 * k for k in range(30)], abs=1e-12)
+

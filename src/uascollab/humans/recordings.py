@@ -129,7 +129,9 @@ class Track:
     frames : ndarray of int64, shape (T,)
         Frame numbers, strictly increasing.
     t : ndarray of float64, shape (T,)
-        Times, seconds (``frames / fps``).
+        Times, seconds, from the recording's first frame: ``(frames - f0) / fps``, ``f0``
+        the smallest frame of the file (0 in the shared files, where it is
+        ``frames / fps``), so that frame numbers near ``2**53`` keep their steps.
     xy : ndarray of float64, shape (T, 2)
         Positions, metres, world frame.
     """
@@ -278,12 +280,15 @@ def load_eth_ucy(path: str | Path, *, fps: float = ETH_UCY_FPS) -> Recording:
     frames, pids, xy = fast if fast is not None else _checked_rows(text, p)
     starts = np.flatnonzero(np.r_[True, np.diff(pids) != 0])
     ends = np.r_[starts[1:], len(pids)]
+    # Times from the first frame: frames / fps rounded the times of frames near 2**52 to
+    # multiples of 1/32 s at 25 frames/s (a 0.4 s step read as 0.375 or 0.40625 s), and
+    # the scores changed with the frames' origin. A difference of two frames is exact.
+    first = int(frames.min())
     tracks: dict[int, Track] = {}
     for a, b in zip(starts, ends, strict=True):
         fr = frames[a:b].copy()
-        tracks[int(pids[a])] = Track(
-            pid=int(pids[a]), frames=fr, t=fr.astype(np.float64) / fps, xy=xy[a:b].copy()
-        )
+        t = (fr - first).astype(np.float64) / fps
+        tracks[int(pids[a])] = Track(pid=int(pids[a]), frames=fr, t=t, xy=xy[a:b].copy())
     return Recording(source=str(p), fps=float(fps), tracks=tracks)
 
 
