@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -110,3 +111,60 @@ def test_frames_near_2_53_keep_their_time_steps(tmp_path: Path, origin: int) -> 
         _, xy = resample_track(rec[pid], 0.4)
         assert xy[:, 0] == pytest.approx([0.4 * k for k in range(30)], abs=1e-12)
 
+
+# ------------------------------------------------------------ PNML <finalmarkings>
+
+
+def _exported_net() -> str:
+    """Our export of a 3-place net with final markings ``b: 2 human, c: 1 UAS`` and
+    ``c: 1 human`` (totals in <finalmarkings>, the split in the uascollab block)."""
+    from uascollab.petri.net import PetriNet
+    from uascollab.petri.pnml import write_pnml
+
+    net = PetriNet(["a", "b", "c"], ["t1", "t2"], [("a", "t1", 1), ("t1", "b", 1)],
+                   [("b", "t2", 1), ("t2", "c", 1)], {"a": 2}, {"b": 1},
+                   final_markings=[({"b": 2}, {"c": 1}), ({"c": 1}, {})])
+    return write_pnml(net)
+
+
+def _totals(text: str, new: str) -> str:
+    start, end = text.index("<finalmarkings>"), text.index("</finalmarkings>")
+    return text[:start] + new + text[end + len("</finalmarkings>"):]
+
+
+_SECOND = '<marking><place idref="p2"><text>1</text></place></marking>'
+
+
+@pytest.mark.parametrize(
+    ("finalmarkings", "reason"),
+    [
+        # read as "no <finalmarkings>" although pm4py reads an empty final marking there
+        ("<finalmarkings/>", "<finalmarkings> holds 0 marking(s) but the uascollab block 2"),
+        # the last count was taken (pm4py: the last one above 0, so 2 then 0 read 2)
+        ('<finalmarkings><marking><place idref="p1"><text>2</text></place><place idref="p2">'
+         '<text>1</text></place><place idref="p1"><text>2</text></place></marking>'
+         f"{_SECOND}</finalmarkings>", "place 'p1': the place is named twice in one <marking>"),
+        # the first <text> was taken, pm4py takes the last
+        ('<finalmarkings><marking><place idref="p1"><text>2</text><text>5</text></place>'
+         f'<place idref="p2"><text>1</text></place></marking>{_SECOND}</finalmarkings>',
+         "place 'p1' has 2 <text> elements"),
+    ],
+)
+def test_ambiguous_or_empty_finalmarkings_are_refused(finalmarkings: str, reason: str) -> None:
+    from uascollab.errors import PetriNetError
+    from uascollab.petri.pnml_read import read_pnml_bytes
+
+    text = _exported_net()
+    assert len(read_pnml_bytes(text.encode()).final_markings) == 2  # as exported
+    with pytest.raises(PetriNetError, match=re.escape(reason)):
+        read_pnml_bytes(_totals(text, finalmarkings).encode())
+
+
+def test_a_place_twice_in_our_final_marking_is_refused() -> None:
+    from uascollab.errors import PetriNetError
+    from uascollab.petri.pnml_read import read_pnml_bytes
+
+    one = '<place idref="p2" human="0" uas="1" />'
+    text = _exported_net().replace(one, one + '<place idref="p2" human="0" uas="1" />', 1)
+    with pytest.raises(PetriNetError, match="named twice in one <finalMarking>"):
+        read_pnml_bytes(text.encode())

@@ -111,6 +111,7 @@ class _Collected:
     refs: dict[str, tuple[str, str]] = field(default_factory=dict)  # id -> (tag, ref)
     arcs: list[ET.Element] = field(default_factory=list)
     finals: list[ET.Element] = field(default_factory=list)
+    has_finals: bool = False  # a <finalmarkings> element, even one without <marking>
     arc_ids: set[str] = field(default_factory=set)
     other_ids: dict[str, str] = field(default_factory=dict)  # the net's and the pages'
 
@@ -146,6 +147,7 @@ def _collect(container: ET.Element, out: _Collected) -> None:
     for el in container:
         tag = _local(el.tag).lower()
         if tag == "finalmarkings":
+            out.has_finals = True
             out.finals.extend(m for m in el if _local(m.tag).lower() == "marking")
             continue
         if tag == "net":
@@ -578,7 +580,7 @@ def _parse(data: bytes | str, default_kind: Kind) -> PetriNet:
                 if w:
                     extended.append(ExtendedArc(typ, label[src], label[tgt], w, k))
     if finals:  # our export: the split, and pm4py's <finalmarkings> with the totals
-        _check_final_totals(finals, pm4py_finals)
+        _check_final_totals(finals, pm4py_finals, got.has_finals)
     else:
         finals = pm4py_finals
     return PetriNet(
@@ -631,6 +633,7 @@ def _final(
 ) -> tuple[dict[str, int], dict[str, int]]:
     """One final marking: pm4py's ``<place idref><text>n`` or uascollab's counts."""
     out: dict[Kind, dict[str, int]] = {Kind.HUMAN: {}, Kind.UAS: {}}
+    seen: set[str] = set()
     for p in el:
         if _local(p.tag) != "place":
             continue
@@ -638,12 +641,17 @@ def _final(
         what = f"final marking of place {_short(ref)}"
         if ref not in got.places:
             raise PetriNetError(f"{what}: unknown place")
+        if ref in seen:  # the last count was taken; pm4py takes the last one above 0
+            raise PetriNetError(f"{what}: the place is named twice in one <{_local(el.tag)}>; "
+                                "which count is meant is ambiguous: keep one")
+        seen.add(ref)
         if p.get("human") is not None or p.get("uas") is not None:
             for k in (Kind.HUMAN, Kind.UAS):
                 c = _int(p.get(k.value, "0"), f"{k.value} {what}", 0)
                 if c:
                     out[k][label[ref]] = c
             continue
+        _only_child(p, "text", what)  # two <text>s: we took the first, pm4py the last
         raw = _label_text(p) if len(p) else p.text
         c = _int(raw, what, 0)
         if c:
@@ -654,6 +662,7 @@ def _final(
 def _check_final_totals(
     split: list[tuple[dict[str, int], dict[str, int]]],
     totals: list[tuple[dict[str, int], dict[str, int]]],
+    present: bool = True,
 ) -> None:
     """Check pm4py's ``<finalmarkings>`` against the uascollab split of the same markings.
 
@@ -661,9 +670,11 @@ def _check_final_totals(
     read, and as totals ``M_H + M_U`` in ``<finalmarkings>``, which pm4py and ProM read.
     A file without ``<finalmarkings>`` (an export from before they were written) is
     read as it is; one whose two copies disagree is refused, as an ``<initialMarking>``
-    that disagrees with its split.
+    that disagrees with its split. ``present``: the file has a ``<finalmarkings>``
+    element; one without any ``<marking>`` disagrees too (pm4py reads it as an empty
+    final marking).
     """
-    if not totals:
+    if not totals and not present:
         return
     if len(totals) != len(split):
         raise PetriNetError(
