@@ -25,7 +25,9 @@ def json_ready(value: Any) -> Any:
     """``value`` with every non-finite float replaced by ``None`` (JSON ``null``).
 
     Mappings, lists, tuples and NumPy arrays are walked (tuples and arrays become
-    lists); NumPy scalars are unwrapped. Anything else is returned as it is.
+    lists); NumPy scalars are unwrapped, as values and as keys. A non-finite float key
+    becomes the text ``json.dumps`` gives it (``"NaN"``, ``"Infinity"``,
+    ``"-Infinity"``; a key is a string in JSON). Anything else is returned as it is.
 
     Parameters
     ----------
@@ -42,13 +44,24 @@ def json_ready(value: Any) -> Any:
     if value is None or isinstance(value, str | int):
         return value
     if isinstance(value, Mapping):
-        return {k: json_ready(v) for k, v in value.items()}
+        return {_key(k): json_ready(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [json_ready(v) for v in value]
     tolist = getattr(value, "tolist", None)
     if callable(tolist) and type(value).__module__ == "numpy":  # scalars and arrays
         return json_ready(tolist())
     return value
+
+
+def _key(key: Any) -> Any:
+    """A mapping key that :func:`json.dumps` takes with ``allow_nan=False`` (it refused a
+    NumPy integer key with a ``TypeError`` and a ``NaN`` key with a ``ValueError``)."""
+    tolist = getattr(key, "tolist", None)
+    if callable(tolist) and type(key).__module__ == "numpy":
+        key = tolist()
+    if isinstance(key, float) and not math.isfinite(key):
+        return "NaN" if math.isnan(key) else ("Infinity" if key > 0 else "-Infinity")
+    return key
 
 
 def dumps_json(value: Any, **kwargs: Any) -> str:

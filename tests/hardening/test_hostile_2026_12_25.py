@@ -168,3 +168,40 @@ def test_a_place_twice_in_our_final_marking_is_refused() -> None:
     text = _exported_net().replace(one, one + '<place idref="p2" human="0" uas="1" />', 1)
     with pytest.raises(PetriNetError, match="named twice in one <finalMarking>"):
         read_pnml_bytes(text.encode())
+
+
+# ------------------------------------------------------------- dumps_json keys
+
+
+def test_dumps_json_takes_numpy_and_non_finite_keys() -> None:
+    # a NumPy integer key was a TypeError, a NaN key a ValueError (allow_nan=False)
+    import numpy as np
+
+    from uascollab.jsontext import dumps_json
+
+    ours = dumps_json({np.int64(3): 1, math.nan: 2, np.float32(1.5): 3,
+                       np.float64(-math.inf): math.inf, np.bool_(True): 5})
+    # the standard library's text of the same plain-Python keys (keys may be NaN there)
+    assert ours == json.dumps({3: 1, math.nan: 2, 1.5: 3, -math.inf: None, True: 5})
+    assert json.loads(ours, parse_constant=lambda c: pytest.fail(c)) == {
+        "3": 1, "NaN": 2, "1.5": 3, "-Infinity": None, "true": 5}
+
+
+def metric_with_numpy_keys(spec: RunSpec) -> dict[str, Any]:
+    """A run function returning a histogram keyed by NumPy integers (np.unique)."""
+    import numpy as np
+
+    values, counts = np.unique(np.array([spec.seed, spec.seed, 7]), return_counts=True)
+    return {"status": "ok", "min_separation_m": 1.0,
+            "hist": dict(zip(values, counts.tolist(), strict=True))}
+
+
+def test_a_metric_keyed_by_numpy_integers_is_recorded(tmp_path: Path) -> None:
+    # every such run was recorded as raised ("TypeError: keys must be str, ...") by the
+    # worker's own JSON text of the value, its metrics lost
+    out = tmp_path / "sweep"
+    run_sweep("paper", out, runs=2, run_fn=metric_with_numpy_keys, workers=1)
+    table = read_results(out)
+    assert table["error"].to_pylist() == [None, None]
+    assert [json.loads(h) for h in table["hist"].to_pylist()] == [{"0": 2, "7": 1},
+                                                                  {"1": 2, "7": 1}]
