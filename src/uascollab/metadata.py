@@ -23,6 +23,7 @@ from typing import Any
 import pyarrow as pa
 
 from uascollab import __version__
+from uascollab.errors import DataError
 from uascollab.jsontext import dumps_json
 
 #: Schema-metadata key holding the JSON provenance and units of a file.
@@ -186,11 +187,17 @@ def _csv_float(value: Any) -> str:
 def _csv_text(value: Any) -> str:
     if value is None:
         return ""
-    text = value if isinstance(value, str) else dumps_json(value)
+    # a date, decimal or bytes inside a nested value: its str() (dumps_json refused it)
+    text = value if isinstance(value, str) else dumps_json(value, default=str)
     return '"' + text.replace('"', '""') + '"'
 
 
-def _csv_cells(column: pa.ChunkedArray | pa.Array) -> pa.Array:
+def _is_binary(typ: pa.DataType) -> bool:
+    return bool(pa.types.is_binary(typ) or pa.types.is_large_binary(typ)
+                or pa.types.is_fixed_size_binary(typ))
+
+
+def _csv_cells(column: pa.ChunkedArray | pa.Array, name: str = "") -> pa.Array:
     """The CSV text of every cell of ``column`` (see :func:`write_portable_csv`).
 
     Whole columns are formatted at once by pyarrow's casts and string kernels: a
@@ -209,6 +216,17 @@ def _csv_cells(column: pa.ChunkedArray | pa.Array) -> pa.Array:
         return pc.if_else(whole, pc.binary_join_element_wise(text, pa.scalar(".0"), ""), text)
     if pa.types.is_null(typ):
         return pa.array([""] * len(col), type=pa.string())
+    if (pa.types.is_temporal(typ) and not pa.types.is_interval(typ)) or pa.types.is_decimal(typ):
+        # pyarrow's text, unquoted, as its writer ("2020-01-01", "1.50"); these were
+        # JSON text cell by cell, a TypeError ("datetime is not JSON serializable")
+        return pc.fill_null(pc.cast(col, pa.string()), "")
+    if _is_binary(typ):  # quoted text, as pyarrow's writer, if it is UTF-8
+        try:
+            col = pc.cast(col, pa.string())
+        except pa.ArrowInvalid:
+            raise DataError(f"CSV column {name!r} holds bytes that are not UTF-8 text; "
+                            "CSV has no binary values: decode or encode them first") from None
+        typ = col.type
     if pa.types.is_boolean(typ):
         cells = pc.if_else(col, pa.scalar("true"), pa.scalar("false"))
     elif pa.types.is_integer(typ):
@@ -234,19 +252,27 @@ def write_portable_csv(table: pa.Table, path: str | os.PathLike[str]) -> None:
     float as ``nan`` (``inf``, ``-inf`` for infinities), so a column without any value
     is still a float column for pandas and DuckDB (an empty column is ``VARCHAR`` to
     DuckDB). A missing text, integer or boolean is an empty field. Nested values are
-    written as JSON text (:func:`dumps_json`).
+    written as JSON text (:func:`dumps_json`; a date or decimal inside one as its
+    ``str``). Dates, times, timestamps, durations and decimals are pyarrow's text,
+    unquoted; bytes that are UTF-8 are quoted text (both as pyarrow's writer).
 
     Parameters
     ----------
     table : pyarrow.Table
     path : str or os.PathLike
+
+    Raises
+    ------
+    DataError
+        A binary column holds bytes that are not UTF-8 (nothing is written).
     """
     import pyarrow.compute as pc
 
     header = ",".join(_csv_text(str(n)) for n in table.column_names)
     rows: list[str] = []
     if table.num_columns and table.num_rows:
-        columns = [_csv_cells(c) for c in table.columns]
+        columns = [_csv_cells(c, n) for c, n in zip(table.columns, table.column_names,
+                                                       strict=True)]
         rows = pc.binary_join_element_wise(*columns, ",").to_pylist()
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write("\n".join([header, *rows]) + "\n")

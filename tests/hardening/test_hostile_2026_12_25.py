@@ -205,3 +205,39 @@ def test_a_metric_keyed_by_numpy_integers_is_recorded(tmp_path: Path) -> None:
     assert table["error"].to_pylist() == [None, None]
     assert [json.loads(h) for h in table["hist"].to_pylist()] == [{"0": 2, "7": 1},
                                                                   {"1": 2, "7": 1}]
+
+
+# ------------------------------------------------------------ portable CSV
+
+
+def test_portable_csv_writes_dates_decimals_and_bytes_as_pyarrow(tmp_path: Path) -> None:
+    # each of these columns was a TypeError ("... is not JSON serializable")
+    import datetime
+    import decimal
+
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    from uascollab.metadata import write_portable_csv
+
+    table = pa.table({
+        "dec": pa.array([decimal.Decimal("1.50"), None]),
+        "day": pa.array([datetime.date(2020, 1, 1), None]),
+        "ts": pa.array([datetime.datetime(2020, 1, 1, 12, 0, 0, 5), None]),
+        "dur": pa.array([datetime.timedelta(seconds=1), None]),
+        "raw": pa.array([b'a,"b', None]),
+    })
+    write_portable_csv(table, tmp_path / "ours.csv")
+    pcsv.write_csv(table, tmp_path / "pyarrow.csv")
+    assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "pyarrow.csv").read_bytes()
+
+
+def test_portable_csv_refuses_bytes_that_are_not_text(tmp_path: Path) -> None:
+    import pyarrow as pa
+
+    from uascollab.errors import DataError
+    from uascollab.metadata import write_portable_csv
+
+    with pytest.raises(DataError, match="CSV column 'raw' holds bytes that are not UTF-8"):
+        write_portable_csv(pa.table({"raw": pa.array([b"\xff"])}), tmp_path / "t.csv")
+    assert not (tmp_path / "t.csv").exists()
