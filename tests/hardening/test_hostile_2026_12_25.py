@@ -112,6 +112,20 @@ def test_frames_near_2_53_keep_their_time_steps(tmp_path: Path, origin: int) -> 
         assert xy[:, 0] == pytest.approx([0.4 * k for k in range(30)], abs=1e-12)
 
 
+
+@pytest.mark.parametrize("fps", [10**400, -(10**400), 10**5000],
+                         ids=["1e400", "-1e400", "1e5000"])
+def test_an_int_frame_rate_past_the_floats_is_a_data_error(tmp_path: Path, fps: int) -> None:
+    # float(10**400) was an OverflowError out of load_eth_ucy and evaluate_intentions,
+    # and 10**5000 could not even be shown (past Python's digit limit)
+    from uascollab.errors import DataError
+    from uascollab.humans.recordings import load_eth_ucy
+
+    path = tmp_path / "r.txt"
+    path.write_text(_walkers(0), encoding="ascii")
+    with pytest.raises(DataError, match=r"fps must be a frame rate in 1e-06\.\.1e\+06"):
+        load_eth_ucy(path, fps=fps)
+
 # ------------------------------------------------------------ PNML <finalmarkings>
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.errors import DataError
+from uascollab.errors import DataError, short_repr
 from uascollab.inputs import read_text_file
 from uascollab.resources import check_memory
 
@@ -225,10 +225,13 @@ def check_fps(fps: object, name: str = "fps") -> float:
     """``fps`` as a float if it is a frame rate in :data:`FPS_RANGE` (a real number, not a
     bool or a string), else :class:`~uascollab.errors.DataError` naming ``name``."""
     ok = isinstance(fps, int | float | np.integer | np.floating) and not isinstance(fps, bool)
-    value = float(fps) if ok else math.nan  # type: ignore[arg-type]
+    try:
+        value = float(fps) if ok else math.nan  # type: ignore[arg-type]
+    except OverflowError:  # an int past the floats (10**400 was an OverflowError)
+        value = math.inf
     if not FPS_RANGE[0] <= value <= FPS_RANGE[1]:
         raise DataError(f"{name} must be a frame rate in {FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} "
-                        f"frames/s, got {fps!r}")
+                        f"frames/s, got {short_repr(fps)}")
     return value
 
 
