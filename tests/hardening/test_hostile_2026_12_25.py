@@ -255,3 +255,19 @@ def test_portable_csv_refuses_bytes_that_are_not_text(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="CSV column 'raw' holds bytes that are not UTF-8"):
         write_portable_csv(pa.table({"raw": pa.array([b"\xff"])}), tmp_path / "t.csv")
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_a_metric_named_non_finite_leaves_the_journal_readable(tmp_path: Path) -> None:
+    # the journal line kept the metric under __non_finite__: after a kill the sweep's
+    # own journal was refused ("field '__non_finite__' is 1.0") and the NaN was lost
+    from uascollab.sweep.store import ResultStore
+    from uascollab.sweep.worker import RunOutcome, make_row
+
+    store = ResultStore(tmp_path / "sweep", batch_size=100)
+    store.open()
+    metrics = {"__non_finite__": 1.0, "tracking_rms_m": math.nan}
+    store.append(make_row(RunSpec(0, 0, "mdp", "paper"),
+                          RunOutcome(metrics, None, None, 0.1, "w"), 1))
+    # no flush or close: the row is only in the journal, as after a kill
+    row = read_results(tmp_path / "sweep").to_pylist()[0]
+    assert row["metrics.__non_finite__"] == 1.0 and math.isnan(row["tracking_rms_m"])

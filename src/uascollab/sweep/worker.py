@@ -40,6 +40,7 @@ RESERVED_COLUMNS: tuple[str, ...] = (
     "worker",
     "attempts",
     "extra_metrics",  # schema.EXTRA_COLUMN: a metric of that name made a second column
+    "__non_finite__",  # store.NON_FINITE_KEY: such a metric made the journal unreadable
 )
 
 
