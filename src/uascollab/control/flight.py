@@ -42,7 +42,7 @@ from uascollab.trajectory.minsnap import FlatOutput, MinSnapTrajectory
 from uascollab.vehicle._compiled import NO_DRAG, rk4_step
 from uascollab.vehicle.aero import DragModel, RotorPyWind, WindFn, wind_function
 from uascollab.vehicle.config import PhysicalParams, VehicleConfig
-from uascollab.vehicle.euler import euler_from_rotation, euler_rates
+from uascollab.vehicle.euler import _euler_from_rotation, _euler_rates
 from uascollab.vehicle.quadcopter import Quadcopter, hover_state
 
 FloatArray = NDArray[np.float64]
@@ -462,13 +462,13 @@ def fly_rotorpy_vehicle(
             status, message = "diverged", f"RotorPy state became non-finite at t = {t:.3f} s"
             break
         rot = Rotation.from_quat(state["q"]).as_matrix()
-        ang = euler_from_rotation(rot)
+        ang = _euler_from_rotation(rot)
         yaw_d = float(ref.yaw[k])
         ang[2] = yaw_d + (ang[2] - yaw_d + np.pi) % (2.0 * np.pi) - np.pi
         if abs(np.cos(ang[1])) < 0.17:  # |θ| > 80°: Γ near singular
             status, message = "singular", f"pitch {np.degrees(ang[1]):.1f} deg at t = {t:.3f} s"
             break
-        rates = euler_rates(ang, state["w"])
+        rates = _euler_rates(ang, state["w"])
         f_meas = plant.k_eta * float(np.sum(state["rotor_speeds"] ** 2))
         x = [*state["x"].tolist(), *state["v"].tolist(), *ang.tolist(), *rates.tolist(),
              f_meas, fd_int]

@@ -14,6 +14,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import real_array
 from uascollab.control.config import pole_problem
 from uascollab.errors import ControlError
 
@@ -128,9 +129,13 @@ def lqr_gains(q: ArrayLike | None = None, r: ArrayLike | None = None) -> FloatAr
 
 
 def closed_loop_poles(k: ArrayLike) -> NDArray[np.complex128]:
-    """Eigenvalues of ``A_U - B_U K_U``, shape (14,)."""
+    """Eigenvalues of ``A_U - B_U K_U``, shape (14,).
+
+    ``k`` must be real and finite of shape (4, 14) (``ControlError`` otherwise).
+    """
+    kk = real_array(k, "k", ControlError, shape=(4, 14))
     a, b = linear_system()
-    return np.linalg.eigvals(a - b @ np.asarray(k, dtype=float))
+    return np.linalg.eigvals(a - b @ np.asarray(kk, dtype=float))
 
 
 def is_hurwitz(k: ArrayLike) -> bool:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.vehicle.euler import _broadcast, vec3
 from uascollab.vehicle.params import VehicleParams
 from uascollab.vehicle.quadcopter import (
     ANG,
@@ -33,7 +34,7 @@ from uascollab.vehicle.quadcopter import (
     THRUST_RATE,
     VEL,
     _as_state,
-    thrust_direction,
+    _thrust_direction,
 )
 
 FloatArray = NDArray[np.float64]
@@ -45,7 +46,12 @@ def b3_jacobian(angles: ArrayLike) -> FloatArray:
     ``∂b₃/∂φ = [cφ sψ - sφ cψ sθ, -sφ sψ sθ - cφ cψ, -sφ cθ]``,
     ``∂b₃/∂θ = [cφ cψ cθ, cφ sψ cθ, -cφ sθ]``,
     ``∂b₃/∂ψ = [sφ cψ - cφ sψ sθ, cφ cψ sθ + sφ sψ, 0]``.
+    ``angles`` must be real and finite with last dimension 3 (``ControlError``).
     """
+    return _b3_jacobian(vec3(angles, "angles"))
+
+
+def _b3_jacobian(angles: ArrayLike) -> FloatArray:
     a = np.asarray(angles, dtype=float)
     cf, ct, cp = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
     sf, st, sp = np.sin(a[..., 0]), np.sin(a[..., 1]), np.sin(a[..., 2])
@@ -61,7 +67,14 @@ def b3_quadratic(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
     Second partials: ``∂φφ = -b₃``, ``∂θθ = [-cφ cψ sθ, -cφ sψ sθ, -cφ cθ]``,
     ``∂ψψ = -[b₃ₓ, b₃ᵧ, 0]``, ``∂φθ = [-sφ cψ cθ, -sφ sψ cθ, sφ sθ]``,
     ``∂φψ = [cφ cψ + sφ sψ sθ, cφ sψ - sφ cψ sθ, 0]``, ``∂θψ = [-cφ sψ cθ, cφ cψ cθ, 0]``.
+    ``angles`` and ``rates`` must be real and finite with last dimension 3 and broadcast
+    (``ControlError``).
     """
+    return _b3_quadratic(*_broadcast(vec3(angles, "angles"), vec3(rates, "rates"),
+                                     "angles", "rates"))
+
+
+def _b3_quadratic(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
     a = np.asarray(angles, dtype=float)
     w = np.asarray(rates, dtype=float)
     cf, ct, cp = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
@@ -89,8 +102,8 @@ def linearizing_outputs(x: ArrayLike, params: VehicleParams) -> FloatArray:
     m, g = params.mass, params.gravity
     ang, rates = xx[..., ANG], xx[..., ANG_RATE]
     f, fd = xx[..., THRUST, None], xx[..., THRUST_RATE, None]
-    b3 = thrust_direction(ang)
-    jac = b3_jacobian(ang)
+    b3 = _thrust_direction(ang)
+    jac = _b3_jacobian(ang)
     acc = f / m * b3
     acc[..., 2] -= g
     jerk = (fd * b3 + f * np.einsum("...ij,...j->...i", jac, rates)) / m
@@ -118,8 +131,8 @@ def decoupling_matrices(x: ArrayLike, params: VehicleParams) -> tuple[FloatArray
     m = params.mass
     ang, rates = xx[..., ANG], xx[..., ANG_RATE]
     f, fd = xx[..., THRUST], xx[..., THRUST_RATE]
-    jac = b3_jacobian(ang)
-    b3 = thrust_direction(ang)
+    jac = _b3_jacobian(ang)
+    b3 = _thrust_direction(ang)
     m1 = np.zeros((*xx.shape[:-1], 4, 4))
     m1[..., 0:3, 0] = b3 / m
     m1[..., 0:3, 1:4] = f[..., None, None] / m * jac
@@ -127,6 +140,6 @@ def decoupling_matrices(x: ArrayLike, params: VehicleParams) -> tuple[FloatArray
     m2 = np.zeros((*xx.shape[:-1], 4))
     m2[..., 0:3] = (
         2.0 * fd[..., None] * np.einsum("...ij,...j->...i", jac, rates)
-        + f[..., None] * b3_quadratic(ang, rates)
+        + f[..., None] * _b3_quadratic(ang, rates)
     ) / m
     return m1, m2

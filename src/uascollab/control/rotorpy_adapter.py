@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 from uascollab.control.controller import FeedbackLinearizationController
 from uascollab.errors import ControlError, MissingDependencyError
 from uascollab.trajectory.minsnap import MinSnapTrajectory
-from uascollab.vehicle.euler import euler_from_rotation, euler_rates, gamma_matrix
+from uascollab.vehicle.euler import _euler_from_rotation, _euler_rates, _gamma_matrix
 from uascollab.vehicle.params import VehicleParams
 from uascollab.vehicle.quadcopter import Quadcopter
 
@@ -182,13 +182,13 @@ class RotorPyFLController:
         ``ψ`` is unwrapped to lie within π of ``yaw_ref``.
         """
         rot = Rotation.from_quat(np.asarray(state["q"], dtype=float)).as_matrix()
-        ang = euler_from_rotation(rot)
+        ang = _euler_from_rotation(rot)
         ang[2] = yaw_ref + (ang[2] - yaw_ref + np.pi) % (2.0 * np.pi) - np.pi
         if abs(np.cos(ang[1])) < self.fl.min_cos:
             raise ControlError(
                 f"feedback linearization is singular: pitch {np.degrees(ang[1]):.1f} deg"
             )
-        rates = euler_rates(ang, np.asarray(state["w"], dtype=float))
+        rates = _euler_rates(ang, np.asarray(state["w"], dtype=float))
         x = np.empty(14)
         x[0:3] = np.asarray(state["x"], dtype=float)
         x[3:6] = np.asarray(state["v"], dtype=float)
@@ -270,7 +270,7 @@ class RotorPyFLController:
             "cmd_motor_thrusts": rotor_thrusts,
             "cmd_motor_speeds": speeds_cmd,
             "cmd_q": np.asarray(state["q"], dtype=float).copy(),
-            "cmd_w": gamma_matrix(x[6:9]) @ rates_next,
+            "cmd_w": _gamma_matrix(x[6:9]) @ rates_next,
             "cmd_v": np.asarray(flat_output.get("x_dot", zero3), dtype=float).copy(),
             "cmd_acc": np.asarray(flat_output.get("x_ddot", zero3), dtype=float)
             + np.array([0.0, 0.0, self.params.gravity]),

@@ -8,12 +8,20 @@ velocity is ``Ω = Γ Λ`` with ``Λ = [φ̇ θ̇ ψ̇]`` and, correcting the pr
 
 which satisfies ``[Ω]× = Rᵀ Ṙ``. ``Γ`` is singular at ``|θ| = 90°`` (gimbal lock).
 All functions broadcast over leading dimensions.
+
+The public functions check their arguments (:func:`uascollab.arrays.real_array`: real,
+finite, last dimension 3 or (3, 3); :class:`~uascollab.errors.ControlError` naming the
+argument otherwise) and call the unchecked ``_`` versions, which the vehicle model and
+the controllers call every step on states they have checked already.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from uascollab.arrays import real_array
+from uascollab.errors import ControlError
 
 FloatArray = NDArray[np.float64]
 
@@ -29,8 +37,21 @@ def rotation_matrix(angles: ArrayLike) -> FloatArray:
     Returns
     -------
     ndarray, shape (..., 3, 3)
+
+    Raises
+    ------
+    ControlError
+        If ``angles`` is not real and finite with last dimension 3.
     """
-    a = np.asarray(angles, dtype=float)
+    return _rotation_matrix(vec3(angles, "angles"))
+
+
+def vec3(value: ArrayLike, name: str) -> FloatArray:
+    """``value`` checked as finite real vectors of shape (..., 3) (``ControlError``)."""
+    return real_array(value, name, ControlError, shape=(3,), leading=True)
+
+
+def _rotation_matrix(a: FloatArray) -> FloatArray:
     cphi, ctheta, cpsi = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
     sphi, stheta, spsi = np.sin(a[..., 0]), np.sin(a[..., 1]), np.sin(a[..., 2])
     r = np.empty((*a.shape[:-1], 3, 3))
@@ -58,6 +79,10 @@ def gamma_matrix(angles: ArrayLike) -> FloatArray:
     -------
     ndarray, shape (..., 3, 3)
     """
+    return _gamma_matrix(vec3(angles, "angles"))
+
+
+def _gamma_matrix(angles: ArrayLike) -> FloatArray:
     a = np.asarray(angles, dtype=float)
     cphi, ctheta = np.cos(a[..., 0]), np.cos(a[..., 1])
     sphi, stheta = np.sin(a[..., 0]), np.sin(a[..., 1])
@@ -83,6 +108,22 @@ def gamma_dot(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
     -------
     ndarray, shape (..., 3, 3), 1/s
     """
+    return _gamma_dot(*_broadcast(vec3(angles, "angles"), vec3(rates, "rates"),
+                                  "angles", "rates"))
+
+
+def _broadcast(a: FloatArray, b: FloatArray, name_a: str, name_b: str
+               ) -> tuple[FloatArray, FloatArray]:
+    """``a`` and ``b`` unchanged if their leading dimensions broadcast, else ControlError."""
+    try:
+        np.broadcast_shapes(a.shape, b.shape)
+    except ValueError:
+        raise ControlError(f"{name_a} and {name_b} must broadcast, got shapes {a.shape} "
+                           f"and {b.shape}") from None
+    return a, b
+
+
+def _gamma_dot(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
     a = np.asarray(angles, dtype=float)
     w = np.asarray(rates, dtype=float)
     cphi, ctheta = np.cos(a[..., 0]), np.cos(a[..., 1])
@@ -99,7 +140,12 @@ def gamma_dot(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
 
 def body_rates(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
     """Body angular velocity ``Ω = Γ Λ`` (Eq. 30), shape (..., 3), rad/s."""
-    g = gamma_matrix(angles)
+    return _body_rates(*_broadcast(vec3(angles, "angles"), vec3(rates, "rates"),
+                                   "angles", "rates"))
+
+
+def _body_rates(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
+    g = _gamma_matrix(angles)
     return np.einsum("...ij,...j->...i", g, np.asarray(rates, dtype=float))
 
 
@@ -108,7 +154,12 @@ def euler_rates(angles: ArrayLike, omega: ArrayLike) -> FloatArray:
 
     Singular at ``|θ| = 90°``; callers check the pitch first.
     """
-    g = gamma_matrix(angles)
+    return _euler_rates(*_broadcast(vec3(angles, "angles"), vec3(omega, "omega"),
+                                    "angles", "omega"))
+
+
+def _euler_rates(angles: ArrayLike, omega: ArrayLike) -> FloatArray:
+    g = _gamma_matrix(angles)
     return np.linalg.solve(g, np.asarray(omega, dtype=float)[..., None])[..., 0]
 
 
@@ -117,6 +168,11 @@ def euler_from_rotation(rot: ArrayLike) -> FloatArray:
 
     ``θ ∈ [-90°, 90°]``, ``φ, ψ ∈ (-180°, 180°]``.
     """
+    return _euler_from_rotation(real_array(rot, "rot", ControlError, shape=(3, 3),
+                                           leading=True))
+
+
+def _euler_from_rotation(rot: ArrayLike) -> FloatArray:
     r = np.asarray(rot, dtype=float)
     theta = -np.arcsin(np.clip(r[..., 2, 0], -1.0, 1.0))
     phi = np.arctan2(r[..., 2, 1], r[..., 2, 2])

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ControlError
-from uascollab.vehicle.euler import body_rates, gamma_dot, gamma_matrix
+from uascollab.vehicle.euler import _body_rates, _gamma_dot, _gamma_matrix, vec3
 from uascollab.vehicle.params import VehicleParams
 
 FloatArray = NDArray[np.float64]
@@ -44,7 +44,12 @@ def thrust_direction(angles: ArrayLike) -> FloatArray:
     """Body z axis in the world frame ``b₃ = R e₃``, shape (..., 3).
 
     ``b₃ = [sφ sψ + cφ cψ sθ, cφ sψ sθ - sφ cψ, cφ cθ]`` (Eq. 28, rows 4-6).
+    ``angles`` must be real and finite with last dimension 3 (``ControlError``).
     """
+    return _thrust_direction(vec3(angles, "angles"))
+
+
+def _thrust_direction(angles: ArrayLike) -> FloatArray:
     a = np.asarray(angles, dtype=float)
     cphi, ctheta, cpsi = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
     sphi, stheta, spsi = np.sin(a[..., 0]), np.sin(a[..., 1]), np.sin(a[..., 2])
@@ -86,7 +91,7 @@ class Quadcopter:
         m, g = self.params.mass, self.params.gravity
         out = np.zeros_like(xx)
         out[..., POS] = xx[..., VEL]
-        out[..., VEL] = xx[..., THRUST, None] / m * thrust_direction(xx[..., ANG])
+        out[..., VEL] = xx[..., THRUST, None] / m * _thrust_direction(xx[..., ANG])
         out[..., 5] -= g
         out[..., ANG] = xx[..., ANG_RATE]
         out[..., THRUST] = xx[..., THRUST_RATE]
@@ -118,7 +123,7 @@ class Quadcopter:
     def body_rates(self, x: ArrayLike) -> FloatArray:
         """Body angular velocity ``Ω = Γ Λ`` (Eq. 30), shape (..., 3), rad/s."""
         xx = _as_state(x)
-        return body_rates(xx[..., ANG], xx[..., ANG_RATE])
+        return _body_rates(xx[..., ANG], xx[..., ANG_RATE])
 
     def moments(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
         """Body moments ``M_q`` that realise the angular inputs (Eq. 32).
@@ -138,10 +143,10 @@ class Quadcopter:
         uu = np.asarray(u, dtype=float)
         ang, lam = xx[..., ANG], xx[..., ANG_RATE]
         jq = self.params.inertia
-        gam = gamma_matrix(ang)
+        gam = _gamma_matrix(ang)
         omega = np.einsum("...ij,...j->...i", gam, lam)
         omega_dot = np.einsum("...ij,...j->...i", gam, uu[..., 1:]) + np.einsum(
-            "...ij,...j->...i", gamma_dot(ang, lam), lam
+            "...ij,...j->...i", _gamma_dot(ang, lam), lam
         )
         j_omega = omega @ jq.T
         return omega_dot @ jq.T + np.cross(omega, j_omega)
