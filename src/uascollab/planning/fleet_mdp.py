@@ -41,7 +41,7 @@ from uascollab._jitcache import refresh_when_changed
 from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.planner import Cell, MDPPlanner, PlannerParams
-from uascollab.planning.solve import backward_induction
+from uascollab.planning.solve import solve_values
 from uascollab.planning.states import StateRegion
 from uascollab.planning.transitions import STAY, move_slices
 from uascollab.workplace.grid import ACTION_DELTAS, Grid
@@ -262,8 +262,8 @@ class MaskedMDP(MDPPlanner):
         self._cost[cs.dense(self.region)] = np.inf
         self._cost_stale = False
         t1 = time.perf_counter()
-        backward_induction(self._cost, self.allowed, self.params.gamma, out=self.values,
-                           backend=self.params.backend)
+        solve_values(self._cost, self.allowed, self.params.gamma, out=self.values,
+                     backend=self.params.backend)
         return (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
 
     def value_at(self, cell: Cell) -> float:

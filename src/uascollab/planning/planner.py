@@ -21,7 +21,7 @@ from uascollab.config import DEFAULTS
 from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.cost import CostModel
-from uascollab.planning.solve import backward_induction, check_gamma, q_values
+from uascollab.planning.solve import check_gamma, q_values, solve_values
 from uascollab.planning.states import StateRegion, state_region
 from uascollab.planning.transitions import STAY, allowed_moves
 from uascollab.resources import check_memory, planner_bytes
@@ -491,7 +491,7 @@ class MDPPlanner(BasePlanner):
         return cell
 
     def _solve_values(self) -> None:
-        backward_induction(
+        solve_values(
             self.cost, self.allowed, self.params.gamma, out=self.values,
             backend=self.params.backend,
         )

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.arrays import integer, real_number, require_finite
 from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.transitions import STAY, move_slices
@@ -37,13 +38,20 @@ def check_gamma(gamma: float) -> float:
     ``γ = 1`` would make the absorbing last layer's value ``C / (1 - γ)`` infinite;
     ``γ = 0`` is the greedy one-step planner (every action ties on the current cell).
     """
-    g = float(gamma)
+    g = real_number(gamma, "gamma", PlanningError)
     if not 0.0 <= g < 1.0:
         raise PlanningError(f"gamma must lie in [0, 1) with an absorbing last layer, got {gamma}")
     return g
 
 
-def _check(cost: FloatArray, allowed: NDArray[np.bool_]) -> None:
+def check_cost_allowed(cost: FloatArray, allowed: NDArray[np.bool_]) -> None:
+    """The structure of ``cost`` and ``allowed`` (types, dtypes, shapes), O(1)."""
+    if not isinstance(cost, np.ndarray) or cost.dtype not in (np.float32, np.float64):
+        raise PlanningError("cost must be a float32 or float64 ndarray of shape (n_tau, n_x, "
+                            f"n_y), got {_described(cost)}")
+    if not isinstance(allowed, np.ndarray) or allowed.dtype != np.bool_:
+        raise PlanningError("allowed must be a bool ndarray of shape (9, n_x, n_y) (from "
+                            f"allowed_moves), got {_described(allowed)}")
     if cost.ndim != 3 or allowed.shape != (9, *cost.shape[1:]):
         raise PlanningError(
             f"cost must be (n_tau, n_x, n_y) and allowed (9, n_x, n_y); got "
@@ -51,6 +59,20 @@ def _check(cost: FloatArray, allowed: NDArray[np.bool_]) -> None:
         )
     if cost.shape[0] < 1:
         raise PlanningError(f"n_tau must be >= 1, got {cost.shape[0]}")
+
+
+def _described(value: object) -> str:
+    """``value``'s type, and dtype and shape for an array, for a message."""
+    if isinstance(value, np.ndarray):
+        return f"{value.dtype} array of shape {value.shape}"
+    return type(value).__name__
+
+
+def _check_values(values: FloatArray, cost: FloatArray) -> None:
+    if not isinstance(values, np.ndarray) or values.dtype.kind != "f" \
+            or values.shape != cost.shape:
+        raise PlanningError(f"values must be a float array of the cost's shape {cost.shape} "
+                            f"(from backward_induction), got {_described(values)}")
 
 
 class _Plan:
@@ -123,8 +145,32 @@ def backward_induction(
     -------
     ndarray, shape (n_tau, n_x, n_y), dtype of ``cost``
         ``V(r̄, τ)`` on states, ``+inf`` elsewhere.
+
+    Raises
+    ------
+    PlanningError
+        If ``cost`` or ``allowed`` is not an array of the dtype and shape above, ``cost``
+        holds a NaN or ``-inf`` (``+inf``, a cell never to be entered, is allowed),
+        ``gamma`` is not a number in [0, 1) or ``out`` does not fit.
     """
-    _check(cost, allowed)
+    check_cost_allowed(cost, allowed)
+    require_finite(cost, "cost", PlanningError, allow_posinf=True)
+    return solve_values(cost, allowed, gamma, out, backend)
+
+
+def solve_values(
+    cost: FloatArray,
+    allowed: NDArray[np.bool_],
+    gamma: float,
+    out: FloatArray | None = None,
+    backend: str = "auto",
+) -> FloatArray:
+    """:func:`backward_induction` without the scan of ``cost`` for NaN (O(1) checks only).
+
+    For the planners, which call it every replan on a cost built from a heat map they
+    have checked already.
+    """
+    check_cost_allowed(cost, allowed)
     g = check_gamma(gamma)
     if backend not in ("auto", "numpy", "numba"):
         raise PlanningError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
@@ -190,15 +236,31 @@ def q_values(
     -------
     ndarray of float64, shape (9,)
         In :data:`ACTIONS` order; on the last layer all equal ``V`` (absorbing).
+
+    Raises
+    ------
+    PlanningError
+        If the arrays are not those of :func:`backward_induction`, ``gamma`` is not in
+        [0, 1), ``cell`` is not two integers inside the grid or ``layer`` not an integer
+        in ``0..n_tau - 1``.
     """
-    x, y = int(cell[0]), int(cell[1])
-    n_tau = cost.shape[0]
+    check_cost_allowed(cost, allowed)
+    _check_values(values, cost)
+    g = check_gamma(gamma)
+    n_tau, nx, ny = cost.shape
+    try:
+        cx, cy = cell
+    except (TypeError, ValueError):
+        raise PlanningError(f"cell must be two integers (ix, iy), got {cell!r}") from None
+    x = integer(cx, "cell[0]", PlanningError, low=0, high=nx - 1)
+    y = integer(cy, "cell[1]", PlanningError, low=0, high=ny - 1)
+    layer = integer(layer, "layer", PlanningError, low=0, high=n_tau - 1)
     if layer == n_tau - 1:
         return np.full(9, float(values[layer, x, y]))
     ok = allowed[:, x, y]
     tx = np.where(ok, x + ACTION_DELTAS[:, 0], x)
     ty = np.where(ok, y + ACTION_DELTAS[:, 1], y)
-    return float(cost[layer, x, y]) + float(gamma) * values[layer + 1, tx, ty].astype(np.float64)
+    return float(cost[layer, x, y]) + g * values[layer + 1, tx, ty].astype(np.float64)
 
 
 def greedy_policy(
@@ -210,8 +272,15 @@ def greedy_policy(
     -------
     ndarray of int8, shape (n_tau, n_x, n_y)
         Action indices; ``O`` (8) on the last layer and off the state set.
+
+    Raises
+    ------
+    PlanningError
+        As :func:`q_values` (``gamma`` is checked, though the argmin does not use it).
     """
-    _check(cost, allowed)
+    check_cost_allowed(cost, allowed)
+    _check_values(values, cost)
+    check_gamma(gamma)
     n_tau, nx, ny = cost.shape
     pol = np.full((n_tau, nx, ny), STAY, dtype=np.int8)
     slices = move_slices((nx, ny))
@@ -255,10 +324,17 @@ def value_iteration(
     Raises
     ------
     PlanningError
-        If the budget is exhausted before convergence.
+        If the budget is exhausted before convergence, or an argument is unusable (as in
+        :func:`backward_induction`; ``tol`` must be positive and ``max_iter`` at least 1).
     """
-    _check(cost, allowed)
+    check_cost_allowed(cost, allowed)
+    require_finite(cost, "cost", PlanningError, allow_posinf=True)
     g = check_gamma(gamma)
+    if g == 0.0:  # the stopping threshold tol (1 - γ) / γ divided by zero
+        raise PlanningError("value_iteration needs gamma in (0, 1), got 0 (backward_induction "
+                            "solves gamma = 0)")
+    real_number(tol, "tol", PlanningError, low=0.0, low_open=True)
+    max_iter = integer(max_iter, "max_iter", PlanningError, low=1)
     states = allowed[STAY]
     _, nx, ny = cost.shape
     v = np.where(states, 0.0, np.inf).astype(cost.dtype)

@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.arrays import real_number
 from uascollab.errors import PlanningError
-from uascollab.planning.solve import check_gamma
+from uascollab.planning.solve import check_cost_allowed, check_gamma
 from uascollab.planning.transitions import STAY
 from uascollab.workplace.grid import ACTION_DELTAS
 
@@ -37,9 +38,7 @@ def slip_matrix(slip: float) -> NDArray[np.float64]:
     ndarray, shape (9, 9)
         Row-stochastic; the ``O`` row is the unit vector of ``O``.
     """
-    p = float(slip)
-    if not 0.0 <= p <= 1.0:
-        raise PlanningError(f"slip must lie in [0, 1], got {slip}")
+    p = real_number(slip, "slip", PlanningError, low=0.0, high=1.0)
     w = np.zeros((9, 9))
     for a in range(8):
         w[a, a] += 1.0 - p
@@ -98,6 +97,7 @@ def stochastic_backward_induction(
     ndarray, shape (n_tau, n_x, n_y)
         ``+inf`` off the state set.
     """
+    check_cost_allowed(cost, allowed)
     g = check_gamma(gamma)
     w = slip_matrix(slip).astype(cost.dtype)
     states, succ = table if table is not None else successor_table(allowed)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.errors import PlanningError
 from uascollab.workplace.grid import ACTION_DELTAS, legal_move
 
 #: Index of the "no motion" action ``O`` in :data:`ACTIONS`.
@@ -70,9 +71,22 @@ def allowed_moves(mask: NDArray[np.bool_], obstacles: NDArray[np.bool_]) -> NDAr
         ``allowed[a, ix, iy]`` is ``True`` when action ``a`` from a state cell lands on its
         target; ``False`` off the set and where the UAS would stay instead. The last
         entry (``O``) is ``mask`` itself.
+
+    Raises
+    ------
+    PlanningError
+        If ``mask`` or ``obstacles`` is not a 2-D array of booleans, or their shapes differ.
     """
+    for name, value in (("mask", mask), ("obstacles", obstacles)):
+        arr = np.asarray(value) if value is not None and not isinstance(value, str) else None
+        if arr is None or arr.dtype != np.bool_ or arr.ndim != 2:
+            shown = f"{arr.dtype} array of shape {arr.shape}" if arr is not None else repr(value)
+            raise PlanningError(f"{name} must be a 2-D array of booleans, got {shown}")
     mask = np.asarray(mask, dtype=bool)
     obstacles = np.asarray(obstacles, dtype=bool)
+    if mask.shape != obstacles.shape:
+        raise PlanningError(f"mask and obstacles must have the same shape, got {mask.shape} "
+                            f"and {obstacles.shape}")
     nx, ny = mask.shape
     out = np.zeros((9, nx, ny), dtype=bool)
     for a, ((sx, sy), (tx, ty)) in enumerate(move_slices((nx, ny))):
