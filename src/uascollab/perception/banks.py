@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uascollab.errors import ObservationError, PerceptionError
 from uascollab.perception.heading import goal_geometry
-from uascollab.perception.intention import normalise_log
+from uascollab.perception.intention import _normalise_log
 from uascollab.perception.motion import MIN_STEP, unit
 from uascollab.workplace import Grid
 
@@ -171,7 +171,7 @@ class _Bank:
         A human without a leg gets a row of zeros.
         """
         valid = self.valid()
-        p = normalise_log(np.where(valid, self._log_weights(), -np.inf), axis=1)
+        p = _normalise_log(np.where(valid, self._log_weights(), -np.inf), axis=1)
         return np.asarray(np.where(valid, p, 0.0))
 
     def probabilities(self, h: int) -> NDArray[np.float64]:

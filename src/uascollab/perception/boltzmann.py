@@ -46,10 +46,10 @@ from scipy.special import logsumexp
 
 from uascollab.errors import PerceptionError
 from uascollab.perception.intention import (
+    _normalise_log,
     check_goals,
     check_observed,
     checked_goal_inputs,
-    normalise_log,
 )
 from uascollab.workplace import ACTION_DELTAS, Grid
 
@@ -364,7 +364,7 @@ class BoltzmannIntention:
         gs = check_goals(goals)
         ll = self._move_loglik(obs, gs)
         log_joint = np.log(self.beta_prior)[:, None] + ll - np.log(gs.shape[0])
-        return self.betas, normalise_log(logsumexp(log_joint, axis=1))
+        return self.betas, _normalise_log(logsumexp(log_joint, axis=1))
 
     def goal_probabilities(
         self,
@@ -383,6 +383,6 @@ class BoltzmannIntention:
         if self.beta is None:
             ll = self._move_loglik(obs, gs)
             log_joint = np.log(self.beta_prior)[:, None] + ll  # (n_β, n_g)
-            return normalise_log(logsumexp(log_joint, axis=0))
+            return _normalise_log(logsumexp(log_joint, axis=0))
         v = self.cost_to_go(gs, np.stack([obs[0], obs[-1]]))  # (2, n_g)
-        return normalise_log(-self.beta * (v[1] - v[0]))
+        return _normalise_log(-self.beta * (v[1] - v[0]))

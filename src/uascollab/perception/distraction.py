@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uascollab.arrays import real_number
 from uascollab.errors import PerceptionError
 from uascollab.workplace.grid import mns_offsets
 
@@ -61,8 +62,7 @@ def prior_histogram(
     if kind == "uniform":
         w = np.ones(off.shape[:2])
     elif kind == "gaussian":
-        if not sigma > 0:
-            raise PerceptionError(f"prior_sigma must be positive, got {sigma}")
+        sigma = real_number(sigma, "prior_sigma", PerceptionError, low=0.0, low_open=True)
         w = np.exp(-np.sum(off * off, axis=-1) / (2.0 * sigma * sigma))
     else:
         raise PerceptionError(f"prior must be 'gaussian' or 'uniform', got {kind!r}")

@@ -45,7 +45,7 @@ from scipy.special import i0e
 
 from uascollab.errors import PerceptionError
 from uascollab.perception.boltzmann import DistanceFields, Metric, field_at, resolve_metric
-from uascollab.perception.intention import normalise_log
+from uascollab.perception.intention import _normalise_log
 from uascollab.perception.motion import _PrefixModel, log_sum_exp, unit
 from uascollab.workplace import Grid
 
@@ -183,7 +183,7 @@ class HeadingIntention(_PrefixModel):
         obs = np.asarray(observed, np.float64)
         gs = np.asarray(goals, np.int64)
         s = self._accumulate(self.step_loglik(obs, gs))[-1]  # (n_g, n_κ)
-        return normalise_log(log_sum_exp(self.log_prior + s, axis=0))
+        return _normalise_log(log_sum_exp(self.log_prior + s, axis=0))
 
     def last_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
@@ -192,7 +192,7 @@ class HeadingIntention(_PrefixModel):
         ll = self.step_loglik(track, goals)  # (T-1, n_g, n_κ)
         w = self.forget ** np.arange(ll.shape[0] - 1, -1, -1, dtype=np.float64)
         s = np.einsum("t,tgk->gk", w, ll)
-        return normalise_log(log_sum_exp(self.log_prior + s, axis=1))
+        return _normalise_log(log_sum_exp(self.log_prior + s, axis=1))
 
     def bank(self, n_humans: int, n_candidates: int) -> HeadingBank:
         """An online :class:`~uascollab.perception.heading_bank.HeadingBank` of this model."""
@@ -205,4 +205,4 @@ class HeadingIntention(_PrefixModel):
     ) -> NDArray[np.float64]:
         """``P(g | x_0 … x_e)`` for every prefix, shape (T, n_g) (uniform goal prior)."""
         s = self._accumulate(self.step_loglik(track, goals))  # (T, n_g, n_κ)
-        return normalise_log(log_sum_exp(self.log_prior + s, axis=2), axis=1)
+        return _normalise_log(log_sum_exp(self.log_prior + s, axis=2), axis=1)

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
+from uascollab.arrays import integer, real_array, require_finite
 from uascollab.errors import ObservationError, PerceptionError
 from uascollab.perception.paths import PathCache, stack_paths
 from uascollab.workplace import Grid
@@ -97,13 +98,30 @@ def normalise_log(logw: ArrayLike, axis: int = -1) -> NDArray[np.float64]:
     Parameters
     ----------
     logw : array_like
-        Log-weights (NaN is not allowed).
+        Log-weights, at least one dimension, not empty (NaN is not allowed).
+    axis : int, default -1
 
     Returns
     -------
     ndarray
         Same shape, non-negative, summing to 1 along ``axis``.
+
+    Raises
+    ------
+    PerceptionError
+        If ``logw`` is not real numbers (booleans are not), is 0-d or empty, holds a NaN,
+        or ``axis`` is not an integer axis of it.
     """
+    lw = real_array(logw, "logw", PerceptionError, finite=False, nonempty=True)
+    require_finite(lw, "logw", PerceptionError, allow_posinf=True, allow_neginf=True)
+    if lw.ndim == 0:
+        raise PerceptionError("logw must have at least one dimension, got a 0-d array")
+    return _normalise_log(lw, integer(axis, "axis", PerceptionError, low=-lw.ndim,
+                                      high=lw.ndim - 1))
+
+
+def _normalise_log(logw: ArrayLike, axis: int = -1) -> NDArray[np.float64]:
+    """:func:`normalise_log` unchecked, for the models' own log-weights every step."""
     lw = np.asarray(logw, dtype=np.float64)
     m = np.max(lw, axis=axis, keepdims=True)
     pos_inf = np.isposinf(m)
@@ -257,7 +275,7 @@ class _WindowedDelta:
         w = steps.shape[0]
         tiled = np.broadcast_to(paths[None], (w, *paths.shape))
         logd = self.log_delta(obs[start:], steps, tiled)  # (w, n_g)
-        return normalise_log(logsumexp(logd, axis=0))
+        return _normalise_log(logsumexp(logd, axis=0))
 
 
 class PaperIntention(_WindowedDelta):

@@ -67,7 +67,7 @@ from scipy.optimize import minimize
 from uascollab.errors import PerceptionError
 from uascollab.perception.boltzmann import DistanceFields
 from uascollab.perception.heading import Metric, goal_geometry, resolve_metric
-from uascollab.perception.intention import normalise_log
+from uascollab.perception.intention import _normalise_log
 from uascollab.perception.motion import (
     MIN_STEP,
     _PrefixModel,
@@ -503,13 +503,13 @@ class LogitIntention(_PrefixModel):
         """``P(g | x_0 … x_e)`` after the whole track only, shape (n_g,)."""
         f = logit_features(self.grid, track, origin, goals, self.metric, self.fields, True,
                            with_late=self.timed)  # fmt: skip
-        return normalise_log(self.utility(f[0]))
+        return _normalise_log(self.utility(f[0]))
 
     def prefix_probabilities(
         self, track: NDArray[np.float64], origin: NDArray[np.int64], goals: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """``P(g | x_0 … x_e)`` for every prefix, shape (T, n_g)."""
-        return normalise_log(self.utility(self.features(track, origin, goals)), axis=1)
+        return _normalise_log(self.utility(self.features(track, origin, goals)), axis=1)
 
     def bank(self, n_humans: int, n_candidates: int) -> LogitBank:
         """An online :class:`~uascollab.perception.banks.LogitBank` of this model."""

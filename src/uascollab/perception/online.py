@@ -36,8 +36,8 @@ from uascollab.errors import ObservationError, PerceptionError
 from uascollab.perception.banks import bank_of
 from uascollab.perception.distraction import VisitCounts, mns_offsets, prior_histogram
 from uascollab.perception.factory import INTENTION_MODELS, make_intention_model
-from uascollab.perception.intention import IntentionModel, _WindowedDelta, normalise_log
-from uascollab.perception.paths import DesiredPath, PathCache, speed_class, stack_paths
+from uascollab.perception.intention import IntentionModel, _normalise_log, _WindowedDelta
+from uascollab.perception.paths import DesiredPath, PathCache, _speed_class, stack_paths
 from uascollab.resources import check_memory
 from uascollab.workplace import Grid
 
@@ -393,7 +393,7 @@ class HumanPerception:
         # are the origin, so a waiting human's visit counts as "stay" (its desired
         # velocity is 0), not as the path's first move (an audit)
         nxt = self._paths[rows, :, np.clip(steps + 1, 0, self._paths.shape[2] - 1)]
-        classes = speed_class(nxt - desired)
+        classes = _speed_class(nxt - desired)
         weights = np.where(ok[:, None], self._prob, 0.0)
         cells = np.rint(okpos).astype(np.int64)
         self._visits.record(cells, desired, classes, weights)
@@ -402,7 +402,7 @@ class HumanPerception:
         """Eq. 17 over the deltas in the window buffer (uniform before any)."""
         lse = logsumexp(self._logd, axis=2)
         lse = np.where(self._nobs[:, None] == 0, 0.0, lse)
-        return normalise_log(np.where(self._valid, lse, -np.inf), axis=1)
+        return _normalise_log(np.where(self._valid, lse, -np.inf), axis=1)
 
     # --------------------------------------------------------------- outputs
 
@@ -449,7 +449,7 @@ class HumanPerception:
         rows = np.arange(active.size)[:, None]
         cidx = np.arange(paths.shape[1])[None, :]
         centre = paths[rows, cidx, j0[:, None]]  # (n, C, 2)
-        cls = speed_class(paths[rows, cidx, j1[:, None]] - centre)  # (n, C)
+        cls = _speed_class(paths[rows, cidx, j1[:, None]] - centre)  # (n, C)
         alpha = self.alpha()[active]  # (n, 3, S, S)
         kern = alpha[rows, cls] * self._prob[active][:, :, None, None]  # (n, C, S, S)
         tgt = centre[:, :, None, None, :] + self._offsets  # (n, C, S, S, 2)
@@ -488,7 +488,7 @@ class HumanPerception:
         rows = np.arange(active.size)[:, None, None]
         cidx = np.arange(paths.shape[1])[None, :, None]
         centre = paths[rows, cidx, j0[:, None, :]]  # (n, C, n_tau, 2)
-        cls = speed_class(paths[rows, cidx, j1[:, None, :]] - centre)  # (n, C, n_tau)
+        cls = _speed_class(paths[rows, cidx, j1[:, None, :]] - centre)  # (n, C, n_tau)
         alpha = self.alpha()[active]  # (n, 3, S, S)
         kern = alpha[rows, cls] * self._prob[active][:, :, None, None, None]  # (n,C,T,S,S)
         tgt = centre[:, :, :, None, None, :] + self._offsets  # (n, C, T, S, S, 2)

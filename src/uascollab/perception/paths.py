@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import real_array
+from uascollab.errors import PerceptionError
 from uascollab.workplace import Grid, astar
 
 #: Speed-class indices: ``‖v̄‖ = 0`` (stay), ``1`` (straight), ``√2`` (diagonal).
@@ -40,7 +42,24 @@ def speed_class(velocity: ArrayLike) -> NDArray[np.int64]:
     ndarray of int64, shape (...,)
         :data:`SPEED_STAY` (0) for ``(0, 0)``, :data:`SPEED_STRAIGHT` (1) for ``‖v̄‖ = 1``,
         :data:`SPEED_DIAGONAL` (2) for ``‖v̄‖ = √2``: the number of non-zero components.
+
+    Raises
+    ------
+    PerceptionError
+        If ``velocity`` is not numbers of shape (..., 2) each -1, 0 or 1.
     """
+    v = real_array(velocity, "velocity", PerceptionError, shape=(2,), leading=True,
+                   finite=False)
+    bad = ~((v == -1.0) | (v == 0.0) | (v == 1.0))
+    if bool(bad.any()):
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise PerceptionError(f"velocity{list(idx)} = {float(v[idx])!r} is not -1, 0 or 1 "
+                              "(cells per step)")
+    return _speed_class(np.asarray(velocity))
+
+
+def _speed_class(velocity: ArrayLike) -> NDArray[np.int64]:
+    """:func:`speed_class` unchecked, for the desired paths' own steps."""
     v = np.asarray(velocity)
     return ((v[..., 0] != 0).astype(np.int64) + (v[..., 1] != 0).astype(np.int64))
 
@@ -90,7 +109,7 @@ class DesiredPath:
 
     def speed_class(self, steps: ArrayLike) -> NDArray[np.int64]:
         """Speed class of ``v̄(j)`` (see :func:`speed_class`), shape (...,)."""
-        return speed_class(self.velocity(steps))
+        return _speed_class(self.velocity(steps))
 
 
 def stack_paths(paths: list[DesiredPath], length: int | None = None) -> NDArray[np.int64]:
