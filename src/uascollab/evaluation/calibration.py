@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import integer, real_array, real_number
 from uascollab.errors import DataError
 
 
@@ -40,13 +41,29 @@ def reliability(
     freq : ndarray, shape (n_bins,)
         Observed frequency of hits per bin (NaN for an empty bin).
     count : ndarray of int64, shape (n_bins,)
+
+    Raises
+    ------
+    DataError
+        If ``p`` and ``hit`` are not 1-D of equal length, ``p`` is not finite in [0, 1],
+        ``hit`` not 0 or 1 (booleans are accepted for ``hit``), or ``n_bins`` is not an
+        integer >= 1.
     """
-    pp = np.asarray(p, dtype=np.float64)
-    hh = np.asarray(hit, dtype=np.float64)
+    pp = real_array(p, "p", DataError)
+    hit_arr = np.asarray(hit) if hit is not None and not isinstance(hit, str) else None
+    hh = real_array(hit_arr.astype(np.float64) if hit_arr is not None and hit_arr.dtype == bool
+                    else hit, "hit", DataError)
     if pp.shape != hh.shape or pp.ndim != 1:
         raise DataError(f"p and hit must be 1-D of equal length, got {pp.shape}, {hh.shape}")
-    if int(n_bins) < 1:
-        raise DataError(f"n_bins must be >= 1, got {n_bins}")
+    n_bins = integer(n_bins, "n_bins", DataError, low=1)
+    bad_p = ~((pp >= 0.0) & (pp <= 1.0))
+    if bool(bad_p.any()):
+        i = int(np.flatnonzero(bad_p)[0])
+        raise DataError(f"p[{i}] = {float(pp[i])!r} is not a probability in [0, 1]")
+    bad_h = ~((hh == 0.0) | (hh == 1.0))
+    if bool(bad_h.any()):
+        i = int(np.flatnonzero(bad_h)[0])
+        raise DataError(f"hit[{i}] = {float(hh[i])!r} is not 0 or 1")
     b = np.minimum((np.clip(pp, 0.0, 1.0) * n_bins).astype(np.int64), n_bins - 1)
     count = np.bincount(b, minlength=n_bins).astype(np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -97,8 +114,9 @@ def best_uniform_mixture(
     """
     from scipy.optimize import minimize_scalar
 
-    p = np.asarray(p_true, dtype=np.float64)
-    n = np.asarray(n_goals, dtype=np.float64)
+    p = real_array(p_true, "p_true", DataError)
+    n = real_array(n_goals, "n_goals", DataError)
+    real_number(floor, "floor", DataError, low=0.0, high=1.0, low_open=True)
     if p.shape != n.shape or p.ndim != 1 or p.size == 0:
         raise DataError(f"p_true and n_goals must be equal non-empty 1-D arrays, got "
                         f"{p.shape} and {n.shape}")  # fmt: skip

@@ -63,6 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
 
+from uascollab.arrays import integer, real_array, real_number
 from uascollab.errors import DataError
 from uascollab.evaluation.calibration import expected_calibration_error
 from uascollab.evaluation.goals import MAX_REGIONS, MAX_SEED, GoalRegions, cluster_endpoints
@@ -276,30 +277,60 @@ def top1_score(probabilities: NDArray[np.float64], true_index: int, rtol: float 
     true_index : int
     rtol : float
         Relative tolerance under which two probabilities count as tied.
+
+    Raises
+    ------
+    DataError
+        If ``probabilities`` is not finite numbers of shape (n_g,) with ``n_g >= 1``,
+        ``true_index`` not an integer in ``0..n_g - 1`` or ``rtol`` not in [0, 1].
     """
-    return float(top1_scores(np.asarray(probabilities, np.float64)[None], true_index, rtol)[0])
+    p = real_array(probabilities, "probabilities", DataError, shape=(None,), nonempty=True)
+    return float(top1_scores(p[None], true_index, rtol)[0])
+
+
+def _score_rows(probabilities: object, true_index: object
+                ) -> tuple[NDArray[np.float64], int]:
+    """``probabilities`` (n, n_g) and ``true_index`` checked for the score functions."""
+    p = real_array(probabilities, "probabilities", DataError, shape=(None, None))
+    if p.shape[1] < 1:
+        raise DataError(f"probabilities must have at least one goal column, got shape {p.shape}")
+    return p, integer(true_index, "true_index", DataError, low=0, high=p.shape[1] - 1)
 
 
 def top1_scores(
     probabilities: NDArray[np.float64], true_index: int, rtol: float = 1e-9
 ) -> NDArray[np.float64]:
-    """:func:`top1_score` of every row of ``probabilities`` (shape (n, n_g)), shape (n,)."""
-    p = np.asarray(probabilities, dtype=np.float64)
+    """:func:`top1_score` of every row of ``probabilities`` (shape (n, n_g)), shape (n,).
+
+    Raises
+    ------
+    DataError
+        As :func:`top1_score`, for shape (n, n_g).
+    """
+    p, true_index = _score_rows(probabilities, true_index)
+    real_number(rtol, "rtol", DataError, low=0.0, high=1.0)
     tied = p >= p.max(axis=1, keepdims=True) * (1.0 - rtol)
     return np.asarray(np.where(tied[:, true_index], 1.0 / np.count_nonzero(tied, axis=1), 0.0))
 
 
 def brier_scores(probabilities: NDArray[np.float64], true_index: int) -> NDArray[np.float64]:
-    """Brier score ``Σ_g (p_g - [g = true])²`` of every row, shape (n,)."""
-    p = np.asarray(probabilities, dtype=np.float64)
+    """Brier score ``Σ_g (p_g - [g = true])²`` of every row, shape (n,).
+
+    ``DataError`` as :func:`top1_scores`.
+    """
+    p, true_index = _score_rows(probabilities, true_index)
     hit = np.zeros(p.shape[1])
     hit[true_index] = 1.0
     return np.asarray(np.sum((p - hit) ** 2, axis=1))
 
 
 def nll_scores(probabilities: NDArray[np.float64], true_index: int) -> NDArray[np.float64]:
-    """``-ln max(p_true, NLL_FLOOR)`` of every row, nats, shape (n,)."""
-    return np.asarray(-np.log(np.maximum(probabilities[:, true_index], NLL_FLOOR)))
+    """``-ln max(p_true, NLL_FLOOR)`` of every row, nats, shape (n,).
+
+    ``DataError`` as :func:`top1_scores`.
+    """
+    p, true_index = _score_rows(probabilities, true_index)
+    return np.asarray(-np.log(np.maximum(p[:, true_index], NLL_FLOOR)))
 
 
 def prefix_probabilities(
@@ -312,7 +343,7 @@ def prefix_probabilities(
     cost-to-go); otherwise calls ``goal_probabilities`` once per prefix.
     """
     from uascollab.perception.boltzmann import BoltzmannIntention
-    from uascollab.perception.intention import _WindowedDelta, normalise_log
+    from uascollab.perception.intention import _normalise_log, _WindowedDelta
     from uascollab.perception.paths import stack_paths
 
     t_len, n_g = track.shape[0], goals.shape[0]
@@ -327,10 +358,10 @@ def prefix_probabilities(
         w = model.window
         pad = np.concatenate([np.full((w - 1, n_g), -np.inf), logd])
         win = np.lib.stride_tricks.sliding_window_view(pad, w, axis=0)  # (T, n_g, w)
-        return normalise_log(logsumexp(win, axis=2), axis=1)
+        return _normalise_log(logsumexp(win, axis=2), axis=1)
     if isinstance(model, BoltzmannIntention) and model.beta is not None:
         v = model.cost_to_go(goals, track)  # (T, n_g)
-        return normalise_log(-model.beta * (v - v[:1]), axis=1)
+        return _normalise_log(-model.beta * (v - v[:1]), axis=1)
     return np.stack([np.asarray(model.goal_probabilities(track[: e + 1], origin, goals))
                      for e in range(t_len)])  # fmt: skip
 
