@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.errors import RuleViolation
+from uascollab.errors import PetriNetError, RuleViolation
 
 __all__ = ["KINDS", "Kind", "Marking", "rule5_mask"]
 
@@ -150,5 +150,21 @@ def rule5_mask(human: NDArray[np.integer], uas: NDArray[np.integer]) -> NDArray[
     -------
     ndarray of bool, shape (..., n_places)
         True where the place violates Rule 5.
+
+    Raises
+    ------
+    PetriNetError
+        If ``human`` or ``uas`` is not integers (booleans are not counts) or their shapes
+        do not broadcast (checks of dtype and shape only, O(1)).
     """
+    hh, uu = np.asarray(human), np.asarray(uas)
+    for name, a in (("human", hh), ("uas", uu)):
+        if a.dtype.kind not in "iu":
+            raise PetriNetError(f"{name} must be integer token counts, got {a.dtype} of "
+                                f"shape {a.shape}")
+    try:
+        np.broadcast_shapes(hh.shape, uu.shape)
+    except ValueError:
+        raise PetriNetError(f"human and uas must broadcast over places, got shapes "
+                            f"{hh.shape} and {uu.shape}") from None
     return (uas > 0) & (uas + human > 2)

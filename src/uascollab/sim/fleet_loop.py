@@ -65,7 +65,7 @@ from uascollab.sim.fleet_metrics import fleet_result
 from uascollab.sim.fleet_result import FleetSimResult
 from uascollab.sim.loop import ClosedLoop, drive_to_end
 from uascollab.sim.outcome import StallDetector
-from uascollab.workplace import octile_distance
+from uascollab.workplace.grid import _octile_distance
 
 Cell = tuple[int, int]
 
@@ -205,7 +205,7 @@ class FleetLoop:
             # the single loop's stall rule, per airborne UAS (e.g. held by Rule 5 at
             # its goal while the marking cannot change and no human there is to leave)
             goal = self.cells[self.vehicles[n].goal]
-            if self.stall[n].update(float(octile_distance(cell, goal)), obs.marking,
+            if self.stall[n].update(float(_octile_distance(cell, goal)), obs.marking,
                                     flow.marking_pending(at=self.vehicles[n].goal)):
                 self.deadlock, self.deadlock_reason = True, "stall"
                 self.deadlock_uas.append(n)

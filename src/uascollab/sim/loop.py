@@ -62,7 +62,8 @@ from uascollab.sim.result import HumanLeg, SimResult
 __all__ = ["ClosedLoop", "make_perception", "planner_params", "scenario_sha256", "simulate"]
 from uascollab.sim.guards import rule5_broken
 from uascollab.sim.task_flow import HumanAgent, Phase, TaskFlow
-from uascollab.workplace import Grid, octile_distance, path_length
+from uascollab.workplace import Grid, path_length
+from uascollab.workplace.grid import _octile_distance
 
 
 def run_record(scenario: Scenario, seed: int, t_perc: Sequence[float], t_plan: Sequence[float],
@@ -299,7 +300,7 @@ class ClosedLoop:
                 self.rule5_steps += 1
             self.reached = True
         else:
-            dist = float(octile_distance(self.uas, self.goal))
+            dist = float(_octile_distance(self.uas, self.goal))
             self.deadlocked = self.stall.update(dist, self.flow.marking,
                                                 self.flow.marking_pending(
                                                     at=self.scenario.uas.goal))

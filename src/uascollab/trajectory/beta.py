@@ -22,6 +22,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import real_array, real_number
 from uascollab.errors import TrajectoryError
 
 #: Coefficients of ``β(s)`` in powers ``s⁰ … s⁷`` (rest-to-rest minimum snap).
@@ -39,11 +40,8 @@ PONTRYAGIN_DT_RANGE_S: tuple[float, float] = (0.2, 1.0e6)
 
 
 def _check(t: ArrayLike, dt: float) -> NDArray[np.float64]:
-    if not (np.isfinite(dt) and dt > 0):
-        raise TrajectoryError(f"segment duration dt must be positive and finite, got {dt!r}")
-    tt = np.asarray(t, dtype=float)
-    if not np.all(np.isfinite(tt)):
-        raise TrajectoryError("segment time t contains NaN or inf")
+    dt = real_number(dt, "segment duration dt", TrajectoryError, low=0.0, low_open=True)
+    tt = real_array(t, "segment time t", TrajectoryError)
     slack = _TIME_SLACK * dt
     if np.any(tt < -slack) or np.any(tt > dt + slack):
         raise TrajectoryError(

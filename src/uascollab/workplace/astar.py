@@ -127,7 +127,18 @@ def _search(grid: Grid, s: tuple[int, int], g: tuple[int, int]) -> NDArray[np.in
 
 
 def path_length(path: NDArray[np.int64]) -> float:
-    """Length of a cell path in cells (1 per straight step, √2 per diagonal)."""
+    """Length of a cell path in cells (1 per straight step, √2 per diagonal).
+
+    ``path`` is cells of shape (L, 2), integers (``WorkplaceError`` otherwise); an empty
+    or one-cell path has length 0.
+    """
+    cells = np.asarray(path) if path is not None and not isinstance(path, str) else None
+    if cells is None or cells.ndim != 2 or cells.shape[1] != 2 \
+            or cells.dtype.kind not in ("iu" if cells.size else "iuf"):
+        shown = (f"{cells.dtype} array of shape {cells.shape}" if cells is not None
+                 else repr(path))
+        raise WorkplaceError(f"path must be integer cells of shape (L, 2), got {shown}")
+    path = cells
     if len(path) < 2:
         return 0.0
     steps = np.abs(np.diff(path, axis=0))

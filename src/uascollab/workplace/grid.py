@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import real_array
 from uascollab.errors import WorkplaceError
 
 #: The nine actions of Eq. 19 in the paper's order (numbered 1..9 in Fig. 10).
@@ -192,7 +193,25 @@ def octile_distance(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64] | float:
     -------
     float or ndarray, shape (...,)
         ``max(|dx|,|dy|) + (√2 - 1) * min(|dx|,|dy|)``, in cells.
+
+    Raises
+    ------
+    WorkplaceError
+        If ``a`` or ``b`` is not finite real numbers of shape (..., 2), or their leading
+        dimensions do not broadcast.
     """
+    aa = real_array(a, "a", WorkplaceError, shape=(2,), leading=True)
+    bb = real_array(b, "b", WorkplaceError, shape=(2,), leading=True)
+    try:
+        np.broadcast_shapes(aa.shape, bb.shape)
+    except ValueError:
+        raise WorkplaceError(f"a and b must broadcast, got shapes {aa.shape} and "
+                             f"{bb.shape}") from None
+    return _octile_distance(aa, bb)
+
+
+def _octile_distance(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64] | float:
+    """:func:`octile_distance` unchecked, for the simulation's own cells every step."""
     d = np.abs(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64))
     lo = np.minimum(d[..., 0], d[..., 1])
     hi = np.maximum(d[..., 0], d[..., 1])
