@@ -16,8 +16,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from uascollab.control import closed_loop_poles, is_hurwitz, pole_placement_gains
-from uascollab.control import b3_jacobian, b3_quadratic
+from uascollab.control import (
+    b3_jacobian,
+    b3_quadratic,
+    closed_loop_poles,
+    is_hurwitz,
+    pole_placement_gains,
+)
 from uascollab.errors import (
     ControlError,
     DataError,
@@ -109,7 +114,8 @@ def test_two_vectors_that_do_not_broadcast_are_named() -> None:
 
 
 def test_euler_from_rotation_needs_3x3_matrices() -> None:
-    with pytest.raises(ControlError, match=r"rot must have shape \(\.\.\., 3, 3\), got shape \(3,\)"):
+    with pytest.raises(ControlError,
+                       match=r"rot must have shape \(\.\.\., 3, 3\), got shape \(3,\)"):
         euler_from_rotation(np.zeros(3))  # was IndexError: too many indices
     with pytest.raises(ControlError, match=r"rot\[0, 0\] is NaN"):
         euler_from_rotation(np.full((3, 3), np.nan))
@@ -196,7 +202,7 @@ def test_backward_induction_names_a_bad_cost(cost: Any, says: str) -> None:
 def test_planning_helpers_name_bad_arrays_and_numbers() -> None:
     cost, allowed = _small_mdp()
     v = backward_induction(cost, allowed, 0.5, backend="numpy")
-    with pytest.raises(PlanningError, match="allowed must be a bool ndarray .* int64"):
+    with pytest.raises(PlanningError, match=r"allowed must be a bool ndarray .* int64"):
         backward_induction(cost, allowed.astype(np.int64), 0.5)
     for gamma in ("0.5", None, np.array([0.5, 0.5]), float("nan"), True):
         with pytest.raises(PlanningError, match="gamma must be a finite real number"):
@@ -222,13 +228,13 @@ def test_planning_helpers_name_bad_arrays_and_numbers() -> None:
         greedy_policy(cost, None, allowed, 0.5)  # type: ignore[arg-type]
     with pytest.raises(PlanningError, match=r"tol must lie in \(0, inf\), got -1"):
         value_iteration(cost, allowed, 0.5, tol=-1.0, max_iter=5)  # was "did not converge"
-    with pytest.raises(PlanningError, match="max_iter must be an integer, got 2.5"):
+    with pytest.raises(PlanningError, match=r"max_iter must be an integer, got 2\.5"):
         value_iteration(cost, allowed, 0.5, max_iter=2.5)  # type: ignore[arg-type]
     with pytest.raises(PlanningError, match="value_iteration needs gamma in"):
         value_iteration(cost, allowed, 0.0)  # was ZeroDivisionError
     with pytest.raises(PlanningError, match="slip must be a finite real number, got True"):
         slip_matrix(True)  # type: ignore[arg-type]  # was the matrix of slip 1.0
-    with pytest.raises(PlanningError, match="slip must be a finite real number, got '0.1'"):
+    with pytest.raises(PlanningError, match=r"slip must be a finite real number, got '0\.1'"):
         slip_matrix("0.1")  # type: ignore[arg-type]
     with pytest.raises(PlanningError, match="cost must be a float32 or float64 ndarray"):
         stochastic_backward_induction([[[1.0]]], allowed, 0.5, 0.1)  # type: ignore[arg-type]
@@ -254,7 +260,7 @@ def test_normalise_log_values_by_hand_and_bad_input() -> None:
             normalise_log(bad)
     with pytest.raises(PerceptionError, match=r"axis must lie in \[-1, 0\], got 1"):
         normalise_log([0.0, 1.0], axis=1)  # was AxisError
-    with pytest.raises(PerceptionError, match="axis must be an integer, got 0.0"):
+    with pytest.raises(PerceptionError, match=r"axis must be an integer, got 0\.0"):
         normalise_log([0.0, 1.0], axis=0.0)  # type: ignore[arg-type]
 
 
@@ -375,3 +381,48 @@ def test_beta_segment_duration_is_one_number() -> None:
         beta_closed_form([0.0, np.nan], 5.0)
     with pytest.raises(TrajectoryError, match="segment time t must be an array of numbers"):
         beta_closed_form(None, 5.0)  # type: ignore[arg-type]
+
+
+def test_build_cost_names_bad_numbers_and_goal() -> None:
+    from uascollab.planning import build_cost
+    from uascollab.workplace import Grid
+
+    g = Grid(3, 2)
+    # Eq. 23 by hand at (2, 1): ‖(2, 1) - (0, 0)‖ = √5 (no heat); the goal cell holds c_g
+    c = build_cost(g, (0, 0), None, 2, c0=1.0, c_g=-10.0, c_obs=100.0)
+    assert c.shape == (2, 3, 2) and c[0, 2, 1] == pytest.approx(math.sqrt(5.0))
+    assert c[1, 0, 0] == -10.0
+    for kwargs, says in (({"n_tau": 2.5}, "n_tau must be an integer, got 2.5"),  # was 2
+                         ({"n_tau": 0}, r"n_tau must lie in \[1, inf\], got 0"),
+                         ({"c0": float("nan")}, "c0 must be a finite real number, got nan"),
+                         ({"c_g": "-10"}, "c_g must be a finite real number, got '-10'"),
+                         ({"goal": (0.5, 0)}, r"goal\[0\] must be an integer, got 0\.5"),
+                         ({"goal": (9, 9)}, r"goal \(9, 9\) is not a cell of the 3 x 2 grid"),
+                         ({"dtype": np.int64}, "dtype must be float32 or float64")):
+        args: dict[str, Any] = {"goal": (0, 0), "n_tau": 2, "c0": 1.0, "c_g": -10.0,
+                                "c_obs": 100.0, **kwargs}
+        with pytest.raises(PlanningError, match=says):  # each was accepted silently
+            build_cost(g, args.pop("goal"), None, args.pop("n_tau"), **args)
+
+
+def test_lqr_weights_and_stacked_paths_name_the_argument() -> None:
+    from uascollab.control import lqr_gains
+    from uascollab.perception import DesiredPath, stack_paths
+
+    with pytest.raises(ControlError, match="r must be an array of numbers, got 'abc'"):
+        lqr_gains(None, "abc")  # was numpy's "could not convert string to float"
+    with pytest.raises(ControlError, match="r must hold real numbers, got booleans"):
+        lqr_gains(None, np.eye(4, dtype=bool))  # was the identity weight
+    with pytest.raises(ControlError, match=r"q\[0, 0\] is NaN"):
+        lqr_gains(np.full((14, 14), np.nan))
+    with pytest.raises(ControlError, match=r"q must have shape \(14, 14\), got shape \(3, 3\)"):
+        lqr_gains(np.eye(3))
+    with pytest.raises(PerceptionError, match=r"paths must be a non-empty list of DesiredPath"):
+        stack_paths([])  # was "max() arg is an empty sequence"
+    with pytest.raises(PerceptionError, match=r"paths\[0\] must be a DesiredPath, got ndarray"):
+        stack_paths([np.zeros((2, 2), dtype=np.int64)])  # type: ignore[list-item]
+    with pytest.raises(PerceptionError, match=r"length must be an integer, got 2\.5"):
+        stack_paths([DesiredPath(np.array([[0, 0], [1, 1]]))], 2.5)  # type: ignore[arg-type]
+    # hand: a 2-cell path padded to 4 holds its goal
+    out = stack_paths([DesiredPath(np.array([[0, 0], [1, 1]]))], 4)
+    assert out.tolist() == [[[0, 0], [1, 1], [1, 1], [1, 1]]]

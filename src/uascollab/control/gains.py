@@ -113,12 +113,16 @@ def lqr_gains(q: ArrayLike | None = None, r: ArrayLike | None = None) -> FloatAr
     Returns
     -------
     ndarray, shape (4, 14)
+
+    Raises
+    ------
+    ControlError
+        If ``q`` or ``r`` is not finite real numbers of its shape (booleans are not), ``r``
+        is not positive definite or the Riccati equation has no stabilising solution.
     """
     a, b = linear_system()
-    qq = np.eye(14) if q is None else np.asarray(q, dtype=float)
-    rr = np.eye(4) if r is None else np.asarray(r, dtype=float)
-    if qq.shape != (14, 14) or rr.shape != (4, 4):
-        raise ControlError(f"LQR weights must be 14x14 and 4x4, got {qq.shape} and {rr.shape}")
+    qq = np.eye(14) if q is None else real_array(q, "q", ControlError, shape=(14, 14))
+    rr = np.eye(4) if r is None else real_array(r, "r", ControlError, shape=(4, 4))
     if np.min(np.linalg.eigvalsh((rr + rr.T) / 2)) <= 0:
         raise ControlError("LQR input weight r must be positive definite")
     try:

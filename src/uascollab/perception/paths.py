@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.arrays import real_array
-from uascollab.errors import PerceptionError
+from uascollab.arrays import integer, real_array
+from uascollab.errors import PerceptionError, short_repr
 from uascollab.workplace import Grid, astar
 
 #: Speed-class indices: ``‖v̄‖ = 0`` (stay), ``1`` (straight), ``√2`` (diagonal).
@@ -126,7 +126,22 @@ def stack_paths(paths: list[DesiredPath], length: int | None = None) -> NDArray[
     -------
     ndarray of int64, shape (n, length, 2)
         ``out[i, j]`` is ``paths[i].position(j)`` for ``0 <= j < length``.
+
+    Raises
+    ------
+    PerceptionError
+        If ``paths`` is empty or holds something else than :class:`DesiredPath`, or
+        ``length`` is not an integer.
     """
+    if not isinstance(paths, list | tuple) or not paths:
+        raise PerceptionError(f"paths must be a non-empty list of DesiredPath, got "
+                              f"{short_repr(paths)}")
+    for i, p in enumerate(paths):
+        if not isinstance(p, DesiredPath):
+            raise PerceptionError(f"paths[{i}] must be a DesiredPath, got "
+                                  f"{type(p).__name__}")
+    if length is not None:
+        length = integer(length, "length", PerceptionError, low=0)
     lmax = max(len(p) for p in paths)
     n = lmax if length is None else max(int(length), lmax)
     j = np.arange(n)

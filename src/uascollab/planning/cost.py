@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from uascollab.arrays import require_finite
+from uascollab.arrays import integer, real_number, require_finite
 from uascollab.errors import PlanningError
 from uascollab.planning.states import StateRegion
 from uascollab.workplace.grid import Grid
@@ -45,6 +45,13 @@ class CostModel:
         Cost at obstacles (``c_obs ≫ 0``).
     dtype : dtype
         ``float32`` or ``float64``.
+
+    Raises
+    ------
+    PlanningError
+        If ``goal`` is not two integers, ``n_tau`` not an integer >= 1, a weight not a
+        finite real number or ``dtype`` neither float32 nor float64 (the weights' signs
+        are :class:`~uascollab.planning.PlannerParams`' rules).
     """
 
     def __init__(
@@ -60,9 +67,21 @@ class CostModel:
     ) -> None:
         self.grid = grid
         self.region = region
-        self.n_tau = int(n_tau)
-        self.dtype = np.dtype(dtype)
-        self.goal = (int(goal[0]), int(goal[1]))
+        self.n_tau = integer(n_tau, "n_tau", PlanningError, low=1)
+        try:
+            self.dtype = np.dtype(dtype)
+        except TypeError:
+            self.dtype = np.dtype(object)
+        if self.dtype not in (np.float32, np.float64):
+            raise PlanningError(f"dtype must be float32 or float64, got {dtype!r}")
+        try:
+            gx0, gy0 = goal
+        except (TypeError, ValueError):
+            raise PlanningError(f"goal must be two integers (ix, iy), got {goal!r}") from None
+        self.goal = (integer(gx0, "goal[0]", PlanningError),
+                     integer(gy0, "goal[1]", PlanningError))
+        for name, v in (("c0", c0), ("c_g", c_g), ("c_obs", c_obs)):
+            real_number(v, name, PlanningError)
         bx, by = region.shape
         ix = np.arange(region.x0, region.x1, dtype=np.float64)[:, None]
         iy = np.arange(region.y0, region.y1, dtype=np.float64)[None, :]
@@ -185,4 +204,8 @@ def build_cost(
     ((2, 3, 2), -10.0, 2.2361)
     """
     full = StateRegion(0, grid.n_x, 0, grid.n_y, ~grid.obstacles)
-    return CostModel(grid, full, goal, n_tau, c0, c_g, c_obs, dtype).build(heat)
+    model = CostModel(grid, full, goal, n_tau, c0, c_g, c_obs, dtype)
+    if not bool(grid.in_bounds(model.goal)):
+        raise PlanningError(f"goal {model.goal} is not a cell of the {grid.n_x} x {grid.n_y} "
+                            "grid")
+    return model.build(heat)
