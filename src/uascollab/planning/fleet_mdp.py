@@ -14,7 +14,8 @@ a conflict-free plan over the whole horizon exists.
 Two implementations give the same bits (tested):
 
 * reference: :meth:`CostModel.build`, ``cost[t, x, y] = +inf`` on the forbidden entries,
-  then :func:`~uascollab.planning.solve.backward_induction` (any backend);
+  then :func:`~uascollab.planning.solve.backward_induction` (any backend; called as
+  :func:`~uascollab.planning.solve.solve_values`, without the scan for NaN);
 * fast (numba): the fused kernel of :mod:`~uascollab.planning._kernels` (cost built on
   the fly), with the forbidden entries of layer ``t`` set to ``+inf`` right after the
   layer is computed and before layer ``t - 1`` reads it. Only the few forbidden entries
