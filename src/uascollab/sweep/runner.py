@@ -381,8 +381,9 @@ def run_sweep(
             store = ResultStore(out, batch_size=batch_size, flush_interval_s=flush_interval_s,
                                 vary=config.vary, metrics=declared, provenance=prov)
             try:
-                done_keys = store.open()
-                todo = [s for s in config.run_specs() if s.key not in done_keys]
+                specs = config.run_specs()
+                done_keys = store.open({s.key: s.seed for s in specs})
+                todo = [s for s in specs if s.key not in done_keys]
                 skipped = config.total - len(todo)
                 counts["done"] = skipped
                 if progress is not None:

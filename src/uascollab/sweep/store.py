@@ -536,13 +536,16 @@ def _restore_non_finite(row: dict[str, Any], where: str) -> None:
             row[name] = _NON_FINITE_WORDS[word]
 
 
-def _read_journal(path: Path) -> list[dict[str, Any]]:
+def _read_journal(path: Path,
+                  planned: Mapping[tuple[int, str], int] | None = None) -> list[dict[str, Any]]:
     """The rows of the journal, checked.
 
     A torn last line (a kill while it was written) is skipped. Any other line that is
     not a JSON object with an integer ``run_index`` and ``seed`` (the parts' ``NOT NULL``
     columns, :data:`~uascollab.sweep.schema.REQUIRED_COLUMNS`), a text ``planner`` and
-    the types of the other :data:`RUN_COLUMNS` is refused.
+    the types of the other :data:`RUN_COLUMNS` is refused; with ``planned`` (each run's
+    ``(run_index, planner)`` -> seed), so is a row that is not one of those runs or has
+    another seed (:func:`_check_planned`).
 
     Raises
     ------
@@ -577,8 +580,27 @@ def _read_journal(path: Path) -> list[dict[str, Any]]:
             if not _fits_run_column(value, want, required=required):
                 raise SweepError(f"{where} line {n}: field {name!r} is {short(value)}, "
                                  f"expected {_TYPE_WORDS.get(str(want), str(want))}")
+        if planned is not None:
+            _check_planned(row["run_index"], row["planner"], row["seed"], planned,
+                           f"{where} line {n}")
         rows.append(row)
     return rows
+
+
+def _check_planned(run_index: int, planner: str, seed: int,
+                   planned: Mapping[tuple[int, str], int], where: str) -> None:
+    """Refuse a recorded run that the sweep does not plan: a ``(run_index, planner)``
+    outside its runs (a report then counted more runs recorded than planned), or a
+    seed other than the one the sweep gives that run (``base seed + run_index``)."""
+    want = planned.get((run_index, planner))
+    if want is None:
+        raise SweepError(f"{where}: run_index {short(run_index)} with planner "
+                         f"{short(planner)} is not a run of this sweep (run indices 0.."
+                         f"{max(i for i, _ in planned)}, planners "
+                         f"{', '.join(sorted({p for _, p in planned}))})")
+    if seed != want:
+        raise SweepError(f"{where}: run {run_index} ({planner}) has seed {short(seed)}, "
+                         f"but this sweep gives it seed {want}")
 
 
 _TYPE_WORDS = {"int64": "a 64-bit integer", "string": "a text", "double": "a number"}
@@ -729,13 +751,15 @@ class ResultStore:
         self._pandas_metadata = True
         self.finished: set[tuple[int, str]] = set()
 
-    def open(self) -> set[tuple[int, str]]:
+    def open(self, planned: Mapping[tuple[int, str], int] | None = None
+             ) -> set[tuple[int, str]]:
         """Recover after a crash and return the keys of every finished run.
 
         Removes temporary files, compacts journal rows that are not yet in a part
         into a new part (dropping those already there) and empties the journal. Every
         part and the journal are checked (:func:`read_part`, :func:`_read_journal`)
-        before anything in the folder changes.
+        before anything in the folder changes; with ``planned`` (each planned run's
+        ``(run_index, planner)`` -> seed), so is every recorded run against the plan.
 
         Raises
         ------
@@ -745,11 +769,16 @@ class ResultStore:
         parts = _part_paths(self.out)
         schemas: list[pa.Schema] = []
         for p in parts:
-            t = read_part(p, columns=["run_index", "planner"])
-            self.finished.update(
-                zip(t["run_index"].to_pylist(), t["planner"].to_pylist(), strict=True)
-            )
             schema = _part_schema(p)
+            check = planned is not None and "seed" in schema.names
+            t = read_part(p, columns=["run_index", "planner", *(["seed"] if check else [])])
+            keys = list(zip(t["run_index"].to_pylist(), t["planner"].to_pylist(),
+                            strict=True))
+            if check:
+                assert planned is not None
+                for (i, planner), seed in zip(keys, t["seed"].to_pylist(), strict=True):
+                    _check_planned(i, planner, seed, planned, f"part {_where(p)}")
+            self.finished.update(keys)
             schemas.append(schema)
             for f in schema:
                 if not pa.types.is_null(f.type):
@@ -768,7 +797,8 @@ class ResultStore:
             assert match is not None
             self._next_part = int(match.group(1)) + 1
         journal = self.out / JOURNAL
-        leftover = [r for r in _read_journal(journal) if _key(r) not in self.finished]
+        leftover = [r for r in _read_journal(journal, planned)
+                    if _key(r) not in self.finished]
         res = self.out / RESULTS
         res.mkdir(parents=True, exist_ok=True)
         for tmp in res.glob(".part-*.tmp"):
