@@ -36,12 +36,10 @@ connected to the goal a finite penalty (largest finite value + ``n_x + n_y``).
 from __future__ import annotations
 
 import weakref
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import sparse
-from scipy.sparse import csgraph
 from scipy.special import logsumexp
 
 from uascollab.errors import PerceptionError
@@ -52,6 +50,9 @@ from uascollab.perception.intention import (
     checked_goal_inputs,
 )
 from uascollab.workplace import ACTION_DELTAS, Grid
+
+if TYPE_CHECKING:
+    from scipy import sparse
 
 _MOVES = ACTION_DELTAS[:8]
 _MOVE_COST = np.hypot(_MOVES[:, 0], _MOVES[:, 1]).astype(np.float64)
@@ -85,6 +86,8 @@ def grid_graph(grid: Grid) -> sparse.csr_matrix:
     scipy.sparse.csr_matrix, shape (n_x n_y, n_x n_y)
         ``G[i, j]`` is the cost of the move from flat cell ``i = ix * n_y + iy`` to ``j``.
     """
+    from scipy import sparse  # lazily: only walled maps need it (0.1-0.3 s to import)
+
     nx, ny = grid.shape
     ix, iy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     cells = np.stack([ix.ravel(), iy.ravel()], axis=-1)
@@ -148,6 +151,8 @@ class DistanceFields:
         if graph is None:
             graph = grid_graph(grid)
             self._graphs[grid] = graph
+        from scipy.sparse import csgraph  # lazily, as in grid_graph
+
         # Moves are symmetric, so the distance *from* g equals the cost-to-go *to* g.
         dist = csgraph.dijkstra(graph, directed=True, indices=int(g[0] * grid.n_y + g[1]))
         return np.asarray(dist, dtype=np.float64).reshape(grid.shape)

@@ -62,7 +62,6 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize
 
 from uascollab.errors import PerceptionError
 from uascollab.perception.boltzmann import DistanceFields
@@ -321,6 +320,8 @@ def _fit_padded(
         loss = float(np.mean(lse - z[rows, y]) + l2 * w @ w)
         grad = np.einsum("ng,ngj->j", p, x) / n - np.mean(x[rows, y], axis=0) + 2 * l2 * w
         return loss, grad
+
+    from scipy.optimize import minimize  # lazily: scoring never fits (0.1-0.3 s to import)
 
     res = minimize(objective, np.zeros(x.shape[2]), jac=True, method="L-BFGS-B")
     return np.asarray(res.x, dtype=np.float64)
