@@ -4,15 +4,21 @@ readers the project did not write: pandas (both Parquet engines), DuckDB and pya
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
 import duckdb
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+import pytest
 
 from uascollab.metadata import (
+    numpy_column,
+    text_column,
     write_portable_csv,
     write_portable_parquet,
 )
@@ -150,3 +156,56 @@ def test_csv_floats_read_back_exactly_and_text_is_laid_out_as_pyarrow_writes_it(
     write_portable_csv(other, tmp_path / "ours.csv")
     pa_csv.write_csv(other, tmp_path / "pyarrow.csv")
     assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "pyarrow.csv").read_bytes()
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 1000])
+def test_columns_built_from_buffers_equal_pyarrows_own(n: int) -> None:
+    """numpy_column and text_column give the arrays ``pa.array`` gives (values, nulls,
+    NaN kept as a value, bits of a boolean column whose length is no multiple of 8)."""
+    rng = np.random.default_rng(n)
+    floats = rng.normal(size=n)
+    floats[::5] = np.nan
+    ints = rng.integers(-(2**62), 2**62, size=n)
+    bools = rng.random(n) < 0.5
+    for values, typ in ((floats, pa.float64()), (floats.astype(np.float32), pa.float64()),
+                        (ints, pa.int64()), (ints.astype(np.uint16), pa.int64()),
+                        (bools, pa.bool_()), (floats[::-2], pa.float64())):
+        ours = numpy_column(values, typ)
+        ref = pa.array(values.astype(typ.to_pandas_dtype()), typ)
+        assert ours.type == typ and ours.null_count == ref.null_count == 0
+        a, b = (x.to_numpy(zero_copy_only=False) for x in (ours, ref))
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()  # NaN bits too
+    words = ["", "a", 'q"uote', "ünï,", "新", None, "x" * 70]
+    texts = [words[i % len(words)] for i in range(n)]
+    ours = text_column(texts)
+    assert ours.equals(pa.array(texts, pa.string()))
+    assert ours.null_count == texts.count(None)
+    assert ours.to_pylist() == texts
+
+
+def test_writing_tables_does_not_import_pandas(tmp_path: Path) -> None:
+    """pyarrow imports pandas the first time ``pa.array``, ``pa.scalar`` or a compute
+    function is given a Python value (0.2-0.5 s); the shared writers and
+    ``arrow_table`` never do, and write what they wrote with pyarrow's constructors."""
+    code = f"""
+import sys
+import numpy as np
+from uascollab.evaluation.output import arrow_table
+from uascollab.metadata import write_portable_csv, write_portable_parquet
+t = arrow_table({{"s": np.array(["a", 'b"', "c,d"]), "x": np.array([1.0, np.nan, 2.5]),
+                  "i": np.array([3, -4, 5]), "b": np.array([True, False, True])}},
+                {{"x": "m"}})
+write_portable_csv(t, {str(tmp_path / "t.csv")!r})
+write_portable_parquet(t, {str(tmp_path / "t.parquet")!r})
+print("pandas" in sys.modules)
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert res.stdout.strip() == "False"
+    assert (tmp_path / "t.csv").read_text() == (
+        '"s","x","i","b"\n"a",1.0,3,true\n"b""",nan,-4,false\n"c,d",2.5,5,true\n'
+    )
+    back = pq.read_table(tmp_path / "t.parquet")
+    assert back.column("x").to_pylist()[0] == 1.0 and math.isnan(back.column("x")[1].as_py())
+    assert back.schema.field("x").metadata == {b"unit": b"m"}
+    assert not back.schema.field("i").nullable and back.schema.field("s").nullable

@@ -18,9 +18,12 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
+from numpy.typing import NDArray
 
 from uascollab import __version__
 from uascollab.errors import DataError
@@ -178,6 +181,75 @@ def statistics_columns(table: pa.Table) -> list[str] | None:
     return keep if dropped else None
 
 
+# pyarrow imports pandas (0.2-0.5 s) the first time ``pa.array``, ``pa.scalar`` or
+# ``pa.table`` is given any value, or a compute function a Python value (it checks whether
+# the value is a pandas object); arrays built from their buffers never do. The writers
+# here and ``uascollab.evaluation.output`` use these, so that a command writing its
+# tables does not import pandas.
+
+#: The NumPy dtypes :func:`numpy_column` takes, by Arrow type.
+_BUFFER_TYPES: dict[pa.DataType, np.dtype[Any]] = {
+    pa.float64(): np.dtype(np.float64), pa.int64(): np.dtype(np.int64),
+}  # fmt: skip
+
+
+def numpy_column(values: NDArray[Any], typ: pa.DataType) -> pa.Array:
+    """``pa.array(values, typ)`` for a 1-D NumPy array, built from its buffer (no nulls).
+
+    ``typ`` is ``float64`` or ``int64`` (``values`` cast to it first, as ``pa.array``
+    with NumPy's ``astype``) or ``bool``; a ``NaN`` stays a value, as in ``pa.array``.
+    Unlike ``pa.array`` it never imports pandas.
+    """
+    v = np.asarray(values)
+    if v.ndim != 1:
+        raise ValueError(f"numpy_column needs a 1-D array, got shape {v.shape}")
+    if pa.types.is_boolean(typ):
+        bits = np.packbits(v.astype(np.bool_), bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), len(v), [None, pa.py_buffer(bits)])
+    dtype = _BUFFER_TYPES.get(typ)
+    if dtype is None:
+        raise ValueError(f"numpy_column takes float64, int64 or bool, got {typ}")
+    data = np.ascontiguousarray(v.astype(dtype, copy=False))
+    return pa.Array.from_buffers(typ, len(data), [None, pa.py_buffer(data)])
+
+
+def text_column(values: Sequence[str | None]) -> pa.Array:
+    """``pa.array(values, pa.string())`` (``None`` a null), built from its buffers.
+
+    Unlike ``pa.array`` it never imports pandas. Text that is not valid UTF-8 (a lone
+    surrogate) and more than 2 GiB of text are left to ``pa.array``, as before.
+    """
+    try:
+        encoded = [b"" if s is None else s.encode("utf-8") for s in values]
+    except UnicodeEncodeError:
+        return pa.array(list(values), pa.string())
+    n = len(encoded)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.fromiter(map(len, encoded), dtype=np.int64, count=n), out=offsets[1:])
+    if offsets[-1] > np.iinfo(np.int32).max:
+        return pa.array(list(values), pa.string())
+    nulls = np.fromiter((s is None for s in values), dtype=np.bool_, count=n)
+    n_null = int(np.count_nonzero(nulls))
+    validity = (pa.py_buffer(np.packbits(~nulls, bitorder="little")) if n_null else None)
+    return pa.Array.from_buffers(
+        pa.string(), n,
+        [validity, pa.py_buffer(offsets.astype(np.int32)), pa.py_buffer(b"".join(encoded))],
+        null_count=n_null,
+    )  # fmt: skip
+
+
+@lru_cache(maxsize=16)
+def _text(value: str) -> pa.Scalar:
+    """``pa.scalar(value)``, a string scalar that never imports pandas (cached)."""
+    return text_column([value])[0]
+
+
+@lru_cache(maxsize=1)
+def _nan() -> pa.Scalar:
+    """``pa.scalar(math.nan)``, a float64 scalar that never imports pandas."""
+    return numpy_column(np.array([math.nan]), pa.float64())[0]
+
+
 def _csv_float(value: Any) -> str:
     if value is None or not math.isfinite(value):
         return "nan" if value is None or math.isnan(value) else ("inf" if value > 0 else "-inf")
@@ -211,15 +283,16 @@ def _csv_cells(column: pa.ChunkedArray | pa.Array, name: str = "") -> pa.Array:
     if pa.types.is_floating(typ):
         # pyarrow's shortest round-trip text ("1", "0.00001", "1e+16", "nan", "-inf");
         # a whole number gets ".0" so that every reader types the column as floats
-        text = pc.cast(pc.fill_null(pc.cast(col, pa.float64()), math.nan), pa.string())
+        text = pc.cast(pc.fill_null(pc.cast(col, pa.float64()), _nan()), pa.string())
         whole = pc.match_substring_regex(text, r"^-?[0-9]+$")
-        return pc.if_else(whole, pc.binary_join_element_wise(text, pa.scalar(".0"), ""), text)
+        return pc.if_else(whole, pc.binary_join_element_wise(text, _text(".0"), _text("")),
+                          text)  # fmt: skip
     if pa.types.is_null(typ):
-        return pa.array([""] * len(col), type=pa.string())
+        return text_column([""] * len(col))
     if (pa.types.is_temporal(typ) and not pa.types.is_interval(typ)) or pa.types.is_decimal(typ):
         # pyarrow's text, unquoted, as its writer ("2020-01-01", "1.50"); these were
         # JSON text cell by cell, a TypeError ("datetime is not JSON serializable")
-        return pc.fill_null(pc.cast(col, pa.string()), "")
+        return pc.fill_null(pc.cast(col, pa.string()), _text(""))
     if _is_binary(typ):  # quoted text, as pyarrow's writer, if it is UTF-8
         try:
             col = pc.cast(col, pa.string())
@@ -228,15 +301,15 @@ def _csv_cells(column: pa.ChunkedArray | pa.Array, name: str = "") -> pa.Array:
                             "CSV has no binary values: decode or encode them first") from None
         typ = col.type
     if pa.types.is_boolean(typ):
-        cells = pc.if_else(col, pa.scalar("true"), pa.scalar("false"))
+        cells = pc.if_else(col, _text("true"), _text("false"))
     elif pa.types.is_integer(typ):
         cells = pc.cast(col, pa.string())
     elif pa.types.is_string(typ) or pa.types.is_large_string(typ):
         quoted = pc.replace_substring(pc.cast(col, pa.string()), '"', '""')
-        cells = pc.binary_join_element_wise(pa.scalar('"'), quoted, pa.scalar('"'), "")
+        cells = pc.binary_join_element_wise(_text('"'), quoted, _text('"'), _text(""))
     else:  # nested or other values: JSON text, one cell at a time
-        return pa.array([_csv_text(v) for v in col.to_pylist()], type=pa.string())
-    return pc.fill_null(cells, "")
+        return text_column([_csv_text(v) for v in col.to_pylist()])
+    return pc.fill_null(cells, _text(""))
 
 
 def write_portable_csv(table: pa.Table, path: str | os.PathLike[str]) -> None:
@@ -273,6 +346,6 @@ def write_portable_csv(table: pa.Table, path: str | os.PathLike[str]) -> None:
     if table.num_columns and table.num_rows:
         columns = [_csv_cells(c, n) for c, n in zip(table.columns, table.column_names,
                                                        strict=True)]
-        rows = pc.binary_join_element_wise(*columns, ",").to_pylist()
+        rows = pc.binary_join_element_wise(*columns, _text(",")).to_pylist()
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write("\n".join([header, *rows]) + "\n")

@@ -465,3 +465,26 @@ def test_quiet_hides_other_libraries_warnings(monkeypatch: pytest.MonkeyPatch) -
                 warnings.warn("Glyph 20154 missing from font(s) DejaVu Sans.", UserWarning,
                               stacklevel=1)
         assert (seen == ["Glyph 20154 missing from font(s) DejaVu Sans."]) == shown, level
+
+
+def test_intent_eval_imports_no_module_it_does_not_use(tmp_path: Path) -> None:
+    """A whole ``uascollab intent-eval`` run (scoring, tables, figure) without pandas
+    (pyarrow imported it on the first ``pa.array``: 0.2-0.5 s), scipy.optimize (only the
+    fits of ``--fit-on`` need it), scipy.sparse (walled maps only) and uascollab.config
+    with pydantic (the online estimator's defaults): each of them was loaded before."""
+    from uascollab.bench.intent import synthetic_recording
+
+    path = synthetic_recording(tmp_path / "walkers.txt", n_pedestrians=30, seed=1)
+    code = (
+        "import sys\n"
+        "from uascollab.cli import main\n"
+        f"code = main(['-q', 'intent-eval', {str(path)!r}, '--out', {str(tmp_path / 'o')!r}])\n"
+        "print(code, sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('pandas', 'pydantic') or m.startswith(('scipy.optimize', 'scipy.sparse', "
+        "'uascollab.config'))))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT, env={**os.environ, "MPLBACKEND": "agg"})
+    assert res.stdout.strip().splitlines()[-1] == "0 []"
+    assert (tmp_path / "o" / "intent_eval.png").is_file()
+    assert (tmp_path / "o" / "intentions.parquet").is_file()

@@ -63,18 +63,20 @@ def arrow_table(columns: Mapping[str, NDArray[Any]],
     units : mapping of str to str, optional
         Field metadata ``unit`` of the columns that have one.
     """
+    from uascollab.metadata import numpy_column, text_column
+
     u = units or {}
     fields, arrays = [], []
     for k, v in columns.items():
         v = np.asarray(v)
         if v.dtype.kind == "f":
-            a = pa.array(v.astype(np.float64), pa.float64())
+            a = numpy_column(v, pa.float64())
         elif v.dtype.kind in "iu":
-            a = pa.array(v.astype(np.int64), pa.int64())
+            a = numpy_column(v, pa.int64())
         elif v.dtype.kind == "b":
-            a = pa.array(v, pa.bool_())
+            a = numpy_column(v, pa.bool_())
         else:
-            a = pa.array([None if x is None else str(x) for x in v.tolist()], pa.string())
+            a = text_column([None if x is None else str(x) for x in v.tolist()])
         required = pa.types.is_integer(a.type) or pa.types.is_boolean(a.type)
         fields.append(pa.field(k, a.type, nullable=not required,
                                metadata={"unit": u[k]} if k in u else None))
@@ -144,7 +146,9 @@ def plot_evaluation(result: EvaluationResult) -> Figure:
 def _write_all(result: EvaluationResult, folder: Path) -> None:
     table = arrow_table(result.table, INTENTION_UNITS)
     from uascollab.metadata import (
+        numpy_column,
         provenance,
+        text_column,
         with_metadata,
         write_portable_csv,
         write_portable_parquet,
@@ -181,7 +185,12 @@ def _write_all(result: EvaluationResult, folder: Path) -> None:
             rel["mean_p"].append(float(mp[b]))
             rel["frequency"].append(float(freq[b]))
             rel["n"].append(int(count[b]))
-    write_portable_csv(pa.table(rel, schema=RELIABILITY_SCHEMA), folder / "reliability.csv")
+    rel_columns = [text_column(rel["model"]), numpy_column(np.array(rel["bin"]), pa.int64()),
+                   numpy_column(np.array(rel["mean_p"]), pa.float64()),
+                   numpy_column(np.array(rel["frequency"]), pa.float64()),
+                   numpy_column(np.array(rel["n"]), pa.int64())]  # fmt: skip
+    write_portable_csv(pa.Table.from_arrays(rel_columns, schema=RELIABILITY_SCHEMA),
+                       folder / "reliability.csv")  # fmt: skip
     plot_evaluation(result).savefig(folder / "intent_eval.png", dpi=120)
     meta = {
         "source": result.source,
