@@ -222,3 +222,85 @@ def test_empty_priors_and_zero_nodes_are_refused(kwargs: dict[str, object]) -> N
     with pytest.raises(PerceptionError):
         stop_mass(Grid(5, 5), np.zeros((1, 2)), np.ones((1, 2)), np.zeros(1),
                   np.zeros((1, 2, 2)), **kwargs)  # type: ignore[arg-type]
+
+
+@settings(max_examples=60, deadline=None)
+@given(problems(), st.lists(st.permutations(PRIORS), min_size=2, max_size=4))
+def test_shared_rows_give_every_prior_what_its_own_call_gives(
+    problem: dict[str, object], orders: list[list[str]]
+) -> None:
+    """``share``: calls one after the other on the same rows, each with other priors
+    (and exit_weight 1, where a row can be informative for one prior and not another),
+    give the vectorised form's mass and informative rows, and bit for bit what each
+    call gives alone; changing a returned mass does not change the next call's."""
+    kwargs = dict(problem)
+    kwargs.pop("remaining")
+    args = [kwargs.pop(k) for k in ("grid", "position", "heading", "walked", "centres")]
+    for i, order in enumerate(orders):
+        remaining = tuple(order[: 1 + i % 3])
+        mass, informative = stop_mass(*args, remaining=remaining, share=True,  # type: ignore[arg-type]
+                                      **kwargs)  # fmt: skip
+        alone, alone_informative = stop_mass(*args, remaining=remaining, **kwargs)  # type: ignore[arg-type]
+        ref, ref_informative = reference_stop_mass(*args, remaining=remaining, **kwargs)  # type: ignore[arg-type]
+        assert mass.tobytes() == alone.tobytes() and mass.shape == alone.shape
+        np.testing.assert_allclose(mass, ref, rtol=1e-12, atol=1e-13)
+        np.testing.assert_array_equal(informative, alone_informative)
+        np.testing.assert_array_equal(informative, ref_informative)
+        mass[...] = -1.0  # the caller's copy
+
+
+def test_shared_rows_are_those_of_the_same_grid_and_inputs() -> None:
+    """Another grid object (here with a wall across the ray), other positions or another
+    ``sigma`` are computed afresh, never served the previous call's mass."""
+    position, heading = np.array([[2.0, 5.0]]), np.array([[1.0, 0.0]])
+    walked, centres = np.array([2.0]), np.array([[[0.0, 5.0], [8.0, 5.0], [16.0, 5.0]]])
+    wall = np.zeros((20, 11), dtype=bool)
+    wall[10, :] = True
+    open_mass = stop_mass(Grid(20, 11), position, heading, walked, centres, share=True)[0]
+    walled = Grid(20, 11, obstacles=wall)
+    got = stop_mass(walled, position, heading, walked, centres, share=True)[0]
+    assert got[0, 0, 1] == 0.0 < open_mass[0, 0, 1]  # the wall stops the ray before 16
+    np.testing.assert_allclose(got, reference_stop_mass(walled, position, heading, walked,
+                                                        centres)[0], rtol=1e-12)  # fmt: skip
+    for changed in ({"position": position + 0.5}, {"sigma": 0.4}, {"walked": walked + 1}):
+        call = {"position": position, "heading": heading, "walked": walked,
+                "centres": centres, **changed}
+        sigma = float(call.pop("sigma", 0.15))  # type: ignore[arg-type]
+        got = stop_mass(walled, **call, sigma=sigma, share=True,  # type: ignore[arg-type]
+                        remaining=PRIORS)[0]  # fmt: skip
+        ref = reference_stop_mass(walled, **call, sigma=sigma, remaining=PRIORS)[0]  # type: ignore[arg-type]
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13)
+
+
+def test_ray_models_and_logit_walk_a_walkers_rays_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``ray-voronoi``, ``ray-voronoi-near``, ``ray-exit`` and ``logit`` on one walker's
+    prefixes, as intent-eval scores them: one pass of the quadrature (four before), each
+    model's posterior equal to the one computed with nothing shared."""
+    from uascollab.evaluation.intentions import prefix_probabilities
+    from uascollab.perception import logit, make_intention_model, voronoi
+
+    grid = Grid(40, 30)
+    t = np.arange(25.0)
+    track = np.stack([3.0 + 1.1 * t, 4.0 + 0.6 * t + 0.3 * np.sin(t)], axis=1)
+    origin = np.array([3, 4])
+    goals = np.array([[37, 20], [20, 28], [36, 3]])
+    names = ("ray-voronoi", "ray-voronoi-near", "ray-exit", "logit")
+    models = [make_intention_model(n, grid) for n in names]
+    alone = []
+    for m in models:
+        voronoi._LAST_STOPS[0] = None  # nothing to share
+        alone.append(prefix_probabilities(m, track, origin, goals))
+    kernel = voronoi._stop_mass_kernel()
+    calls: list[int] = []
+
+    def counted(*args: object) -> None:
+        calls.append(1)
+        kernel(*args)
+
+    monkeypatch.setattr(voronoi, "_stop_mass_kernel", lambda: counted)
+    voronoi._LAST_STOPS[0] = None
+    logit._LAST_FEATURES[0] = None  # computed afresh: its stop masses are the rays'
+    for m, want in zip(models, alone, strict=True):
+        got = prefix_probabilities(m, track, origin, goals)
+        assert got.tobytes() == want.tobytes()
+    assert len(calls) == 1

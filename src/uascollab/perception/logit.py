@@ -131,6 +131,7 @@ def feature_rows(
     origin: NDArray[np.float64],
     goals: NDArray[np.float64],
     valid: NDArray[np.bool_] | None = None,
+    share: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The 11 features of ``n`` independent rows (module docstring), and their lateness.
 
@@ -157,6 +158,9 @@ def feature_rows(
     goals : ndarray, shape (n, n_g, 2)
     valid : ndarray of bool, shape (n, n_g), optional
         Real candidates (others are padding: their features are meaningless).
+    share : bool, default False
+        :func:`~uascollab.perception.voronoi.stop_mass`'s ``share`` (every prefix of a
+        track: the ray models' stop masses of the same rows are reused).
 
     Returns
     -------
@@ -184,7 +188,7 @@ def feature_rows(
     # Log-probabilities of where the straight walk stops (two remaining-distance priors).
     centres = np.concatenate([origin[:, None, :], np.where(ok[..., None], goals, _FAR)], axis=1)
     mass, inf = stop_mass(grid, position, last_step, walked, centres,
-                          remaining=("uniform", "scale-free"))  # fmt: skip
+                          remaining=("uniform", "scale-free"), share=share)  # fmt: skip
     for j, m in ((7, mass[0]), (8, mass[1])):
         p = stop_probabilities(m, inf, _STOP_EPS, ok)
         f[..., j] = np.log(np.where(ok, p, 1.0))
@@ -279,7 +283,7 @@ def _features_with_late(
         grid, track[rows], u[rows], (track - back)[rows], dist[rows],
         np.broadcast_to(dist[0], (n, goals.shape[0])), np.full(n, scale), cos_mean[rows],
         walked[rows], np.broadcast_to(np.asarray(origin, np.float64), (n, 2)),
-        np.broadcast_to(g, (n, *g.shape)),
+        np.broadcast_to(g, (n, *g.shape)), share=not last_only,
     )  # fmt: skip
     return np.concatenate([f, np.broadcast_to(late[:, None, None], (*f.shape[:2], 1))], -1)
 

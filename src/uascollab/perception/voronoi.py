@@ -84,6 +84,7 @@ def stop_mass(
     n_dir: int = 7,
     n_dist: int = 64,
     exit_weight: float = 0.5,
+    share: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Where the straight walk of each of ``n`` independent rows stops (module docstring).
 
@@ -111,6 +112,14 @@ def stop_mass(
         of the grid diagonal; the ray's exit is the last of them on the grid).
     exit_weight : float, default 0.5
         ``w`` of the ``"exit"`` prior, in [0, 1].
+    share : bool, default False
+        Compute the mass of every prior of :data:`REMAINING` and keep it for the next
+        call with ``share`` on the same grid (the same object) and the same inputs and
+        parameters, whatever its ``remaining``: ``ray-voronoi``, ``ray-voronoi-near``,
+        ``ray-exit`` and ``logit`` scored one after the other on a walker's prefixes
+        (:func:`ray_voronoi`, :func:`~uascollab.perception.logit.logit_features`) walk
+        their rays once instead of four times. The results are the same bits: each
+        prior's mass is summed on its own.
 
     Any of ``position``, ``heading``, ``walked`` and ``centres`` may have one row
     instead of ``n``: it is used for every row.
@@ -144,22 +153,61 @@ def stop_mass(
     if int(n_dir) < 1 or int(n_dist) < 1:
         raise PerceptionError(f"n_dir and n_dist must be >= 1, got {n_dir}, {n_dist}")
     position, heading, walked, centres = _rows(position, heading, walked, centres)
-    z, wz = _hermite_nodes(int(n_dir))
+    params = (float(sigma), int(n_dir), int(n_dist), float(exit_weight))
+    if share:
+        key = (params, position.shape, centres.shape, position.tobytes(), heading.tobytes(),
+               walked.tobytes(), centres.tobytes())  # fmt: skip
+        memo = _LAST_STOPS[0]
+        if memo is not None and memo[0] is grid and memo[1] == key:
+            every, usable = memo[2], memo[3]
+        else:
+            every, usable = _stop_mass_rows(grid, position, heading, walked, centres,
+                                            list(range(len(REMAINING))), *params)  # fmt: skip
+            _LAST_STOPS[0] = (grid, key, every, usable)
+        mass = every[codes]  # a copy: the memo is never handed out
+    else:
+        mass, usable = _stop_mass_rows(grid, position, heading, walked, centres, codes,
+                                       *params)  # fmt: skip
+    informative = usable & (mass.sum(axis=2) > 0).all(axis=0)
+    return mass, informative
+
+
+#: The last ``(grid, inputs, mass of every prior, moving and known rows)`` of
+#: :func:`stop_mass` with ``share``.
+_LAST_STOPS: list[
+    tuple[Grid, tuple[Any, ...], NDArray[np.float64], NDArray[np.bool_]] | None
+] = [None]
+
+
+def _stop_mass_rows(
+    grid: Grid,
+    position: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    walked: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    codes: Sequence[int],
+    sigma: float,
+    n_dir: int,
+    n_dist: int,
+    exit_weight: float,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`stop_mass` of the priors ``codes`` (indices into :data:`REMAINING`) on rows
+    checked by :func:`_rows`: the mass, and which rows move and hold no NaN."""
+    z, wz = _hermite_nodes(n_dir)
     diag = float(np.hypot(*grid.shape))
-    rho = (np.arange(int(n_dist)) + 0.5) / int(n_dist) * diag  # (S,)
+    rho = (np.arange(n_dist) + 0.5) / n_dist * diag  # (S,)
     n = position.shape[0]
     mass = np.zeros((len(codes), n, centres.shape[1] - 1))
     obstacles = np.ascontiguousarray(grid.obstacles, dtype=np.bool_)
     _stop_mass_kernel()(
         position, heading, walked, centres, obstacles, bool(np.any(obstacles)), z, wz, rho,
-        float(sigma), np.asarray(codes, dtype=np.int64), float(exit_weight), mass,
+        sigma, np.asarray(codes, dtype=np.int64), exit_weight, mass,
     )  # fmt: skip
     moving = np.linalg.norm(heading, axis=1) > MIN_STEP
     # A NaN anywhere in a row leaves it uninformative (uniform), as the sums over NaN did.
     known = ~(np.isnan(position).any(axis=1) | np.isnan(heading).any(axis=1)
               | np.isnan(centres).any(axis=(1, 2)))  # fmt: skip
-    informative = moving & known & (mass.sum(axis=2) > 0).all(axis=0)
-    return mass, informative
+    return mass, moving & known
 
 
 def _rows(
@@ -307,7 +355,9 @@ def ray_voronoi(
     """Unnormalised ``P(g | x_0 … x_e)`` of every prefix, per distance prior (module doc).
 
     With ``last_only`` only the last prefix (the whole track) is computed: ``T`` below
-    is then 1. Each prefix is one row of :func:`stop_mass`.
+    is then 1. Each prefix is one row of :func:`stop_mass`; every prefix's rows are
+    shared (``share``) with the next call on the same track (another prior, or the
+    ``logit`` features).
 
     Returns
     -------
@@ -325,7 +375,7 @@ def ray_voronoi(
     rows = np.broadcast_to(centres, (track.shape[0], *centres.shape))
     return stop_mass(grid, track, track - back, walked, rows, sigma=sigma,
                      remaining=remaining, n_dir=n_dir, n_dist=n_dist,
-                     exit_weight=exit_weight)  # fmt: skip
+                     exit_weight=exit_weight, share=not last_only)  # fmt: skip
 
 
 def stop_probabilities(
