@@ -304,3 +304,22 @@ def test_ray_models_and_logit_walk_a_walkers_rays_once(monkeypatch: pytest.Monke
         got = prefix_probabilities(m, track, origin, goals)
         assert got.tobytes() == want.tobytes()
     assert len(calls) == 1
+
+
+def test_one_compiled_kernel_serves_every_layout_of_the_inputs() -> None:
+    """Rows given whole (read-only views of them reach the kernel) or as one row to
+    repeat (a copy), writeable or not: numba compiles, or loads from its cache (0.1-0.2
+    s), one kernel per combination of read-only and writeable arguments, and the ray
+    models' and the logit features' calls used to need two."""
+    from uascollab.perception import voronoi
+
+    grid = Grid(12, 9)
+    position, heading = np.array([[2.0, 3.0], [4.0, 4.0]]), np.array([[1.0, 0.2], [0.5, 1.0]])
+    walked, centres = np.array([1.0, 2.0]), np.array([[0.0, 3.0], [10.0, 8.0], [11.0, 1.0]])
+    frozen = np.broadcast_to(centres, (2, 3, 2)).copy()
+    frozen.flags.writeable = False
+    for c in (centres[None], np.broadcast_to(centres, (2, 3, 2)), frozen,
+              np.ascontiguousarray(np.broadcast_to(centres, (2, 3, 2)))):
+        for p in (position, position[:1]):
+            stop_mass(grid, p, heading, walked, c, remaining=PRIORS)
+    assert len(voronoi._stop_mass_kernel().signatures) == 1

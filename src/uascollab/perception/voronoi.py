@@ -216,8 +216,13 @@ def _rows(
     walked: NDArray[np.float64],
     centres: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`stop_mass`'s inputs as C-contiguous float64 arrays with the same number of
-    rows (one row of any of them is repeated for all, as numpy broadcasting would)."""
+    """:func:`stop_mass`'s inputs as read-only C-contiguous float64 arrays with the same
+    number of rows (one row of any of them is repeated for all, as numpy broadcasting
+    would).
+
+    Always read-only: numba compiles (or loads from its cache, 0.1-0.2 s each) one
+    kernel per combination of writeable and read-only arguments, and the rows of
+    :func:`ray_voronoi` and of the ``logit`` features differed in one."""
     arrays = [np.asarray(a, dtype=np.float64) for a in (position, heading, walked, centres)]
     trailing = ((2,), (2,), (), (None, 2))
     names = ("position", "heading", "walked", "centres")
@@ -237,6 +242,8 @@ def _rows(
     if arrays[3].shape[1] < 1:
         raise PerceptionError(f"stop_mass: centres must hold the origin, got {arrays[3].shape}")
     p, h, w, c = (np.ascontiguousarray(np.broadcast_to(a, (n, *a.shape[1:]))) for a in arrays)
+    for a in (p, h, w, c):
+        a.flags.writeable = False  # a view of the caller's array, or our own copy
     return p, h, w, c
 
 
