@@ -359,23 +359,24 @@ def test_leave_one_out_loads_and_featurises_each_recording_once(
 
     files = [_scene(tmp_path / f"{n}.txt", seed=s) for n, s in (("a", 1), ("b", 2), ("c", 3))]
     loads: list[str] = []
-    featurised: list[tuple[str, int]] = []
+    featurised: list[tuple[tuple[str, ...], int]] = []
     real_load, real_samples = intentions._load_scene, intentions._leg_samples
 
     def counting_load(path: Path, *a: Any, **k: Any) -> Any:
         loads.append(Path(path).name)
         return real_load(path, *a, **k)
 
-    def counting_samples(name: str, grid: Any, legs: Any, fractions: Any) -> Any:
-        featurised.append((name, len(legs)))
-        return real_samples(name, grid, legs, fractions)
+    def counting_samples(names: Any, grid: Any, legs: Any, fractions: Any) -> Any:
+        featurised.append((tuple(names), len(legs)))
+        return real_samples(names, grid, legs, fractions)
 
     monkeypatch.setattr(intentions, "_load_scene", counting_load)
     monkeypatch.setattr(intentions, "_leg_samples", counting_samples)
     models = ("logit", "logit-time")
     res = evaluate_leave_one_out(files, models=models, fractions=(0.3, 0.7), k=4)
     assert sorted(loads) == ["a.txt", "b.txt", "c.txt"]  # not 3 x 3
-    assert len(featurised) == 3 * len(models)  # each recording once per fitted model
+    # each recording once, for both fitted models together (their features are shared)
+    assert len(featurised) == 3 and all(n == models for n, _ in featurised)
     monkeypatch.setattr(intentions, "_leg_samples", real_samples)
     for f in files:  # the same numbers without the cache, logit-time's groups included
         alone = evaluate_intentions(f, models=models, fit_on=[g for g in files if g != f],
@@ -392,6 +393,40 @@ def test_leave_one_out_loads_and_featurises_each_recording_once(
     assert loads == ["a.txt", "a.txt"]
     fresh = evaluate_intentions(files[0], models=("heading",), k=4)
     assert changed.n_evaluated == fresh.n_evaluated
+
+
+def test_fitting_both_logits_featurises_each_training_walker_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--fit-on`` with ``logit`` and ``logit-time`` (and ``split``): the training
+    walkers' features are computed once each, not once per fitted model (logit-time's
+    are logit's and the lateness), and the fit is the one of each model alone."""
+    from uascollab.evaluation import intentions
+    from uascollab.perception import logit
+
+    train, scored = _scene(tmp_path / "train.txt", seed=4), _scene(tmp_path / "s.txt", seed=5)
+    computed: list[bytes] = []
+    real = logit._features_with_late
+
+    def counting(grid: Any, track: Any, origin: Any, goals: Any, *a: Any) -> Any:
+        computed.append(track.tobytes() + origin.tobytes() + goals.tobytes())
+        return real(grid, track, origin, goals, *a)
+
+    monkeypatch.setattr(logit, "_features_with_late", counting)
+    models = ("logit", "logit-time")
+    both = evaluate_intentions(scored, models=models, fit_on=train, fractions=(0.5,), k=4)
+    n_train = len(intentions._recording(train, None, 0.5, 0.4, 5, 2, (4, 4), 0).legs)
+    assert len(computed) == n_train + both.n_evaluated  # training once, then scoring once
+    assert len(set(computed)) == len(computed)
+    computed.clear()
+    split = evaluate_intentions(scored, models=models, split=True, fractions=(0.5,), k=4)
+    assert len(set(computed)) == len(computed) > split.n_evaluated  # the halves, once each
+    monkeypatch.setattr(logit, "_features_with_late", real)
+    for name in models:
+        alone = evaluate_intentions(scored, models=(name,), fit_on=train, fractions=(0.5,), k=4)
+        assert alone.fitted[name] == both.fitted[name]
+        alone = evaluate_intentions(scored, models=(name,), split=True, fractions=(0.5,), k=4)
+        assert alone.fitted[name] == split.fitted[name]
 
 
 def _loso_cli(tmp_path: Path) -> tuple[Path, Path, Path]:

@@ -662,20 +662,23 @@ def _fitted_class(name: str) -> type[Any]:
 
 
 def _leg_samples(
-    name: str, grid: Grid, legs: Sequence[_Leg], fractions: NDArray[np.float64]
-) -> _Samples:
-    """The training samples of ``legs`` for fitted model ``name`` (one per fraction)."""
-    model = _fitted_class(name)(grid)
-    feats: list[NDArray[np.float64]] = []
-    truth: list[int] = []
-    walker: list[int] = []
+    names: Sequence[str], grid: Grid, legs: Sequence[_Leg], fractions: NDArray[np.float64]
+) -> dict[str, _Samples]:
+    """The training samples of ``legs`` for each fitted model of ``names`` (one per leg
+    and fraction), in one pass over the legs: ``logit-time``'s features are ``logit``'s
+    and the lateness, computed once per leg (``logit_features`` keeps the last)."""
+    models = {name: _fitted_class(name)(grid) for name in names}
+    out: dict[str, _Samples] = {name: ([], [], []) for name in names}
     for i, leg in enumerate(legs):
-        f = model.features(leg.track, leg.origin, leg.goals)
-        for n in _prefix_rows(len(leg.track), fractions):
-            feats.append(f[n - 1])
-            truth.append(leg.true_index)
-            walker.append(i)
-    return feats, truth, walker
+        rows = _prefix_rows(len(leg.track), fractions)
+        for name, model in models.items():
+            f = model.features(leg.track, leg.origin, leg.goals)
+            feats, truth, walker = out[name]
+            for n in rows:
+                feats.append(f[n - 1])
+                truth.append(leg.true_index)
+                walker.append(i)
+    return out
 
 
 def _fit_samples(
@@ -728,7 +731,9 @@ def fit_parameters(
         The fitted keyword arguments per model.
     """
     fr = np.asarray(fractions, dtype=np.float64)
-    return _fit_samples(names, lambda name: [_leg_samples(name, g, lg, fr) for g, lg in scenes])
+    fitted = [name for name in FITTED if name in names]
+    per_scene = [_leg_samples(fitted, g, lg, fr) for g, lg in scenes] if fitted else []
+    return _fit_samples(names, lambda name: [samples[name] for samples in per_scene])
 
 
 @dataclass(eq=False)
@@ -743,10 +748,14 @@ class _Recording:
     samples: dict[tuple[str, tuple[float, ...]], _Samples] = field(default_factory=dict)
 
     def samples_for(self, name: str, fractions: NDArray[np.float64]) -> _Samples:
-        key = (name, tuple(float(f) for f in fractions))
-        if key not in self.samples:
-            self.samples[key] = _leg_samples(name, self.scene.mapping.grid, self.legs, fractions)
-        return self.samples[key]
+        """The samples of fitted model ``name``; a first call computes every fitted
+        model's, in one pass over the legs (their features are shared)."""
+        fr = tuple(float(f) for f in fractions)
+        if (name, fr) not in self.samples:
+            for other, samples in _leg_samples(tuple(FITTED), self.scene.mapping.grid,
+                                               self.legs, fractions).items():  # fmt: skip
+                self.samples.setdefault((other, fr), samples)
+        return self.samples[(name, fr)]
 
 
 #: A cache of :class:`_Recording` for :func:`evaluate_intentions` (``cache=``).
