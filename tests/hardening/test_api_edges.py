@@ -426,3 +426,51 @@ def test_lqr_weights_and_stacked_paths_name_the_argument() -> None:
     # hand: a 2-cell path padded to 4 holds its goal
     out = stack_paths([DesiredPath(np.array([[0, 0], [1, 1]]))], 4)
     assert out.tolist() == [[[0, 0], [1, 1], [1, 1], [1, 1]]]
+
+
+def _refuse(*args: object, **kwargs: object) -> object:
+    raise AssertionError("a per-step path called a checked public helper")
+
+
+#: Modules whose per-firing or per-step code tests Rule 5 on the net's own markings.
+RULE5_HOT_PATHS = ("uascollab.petri.net", "uascollab.petri.reachability",
+                   "uascollab.petri.messages", "uascollab.sim.guards", "uascollab.sim.fleet_loop")
+
+
+def test_rule5_per_firing_and_per_step_skips_the_argument_checks(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The supervisor's Rule-5 test of every mode, the simulation's per-step test and the
+    reachability search use the unchecked twin: ``rule5_mask``'s checks cost about 9 µs
+    a call (8 times the test itself), on the paper net 45 modes a marking."""
+    import importlib
+
+    from uascollab.petri import explore
+    from uascollab.scenario import load_any
+    from uascollab.sim.guards import rule5_broken
+    from uascollab.sim.loop import scenario_parts
+
+    for name in RULE5_HOT_PATHS:
+        monkeypatch.setattr(importlib.import_module(name), "rule5_mask", _refuse, raising=False)
+    _, net = scenario_parts(load_any("paper"))
+    m = net.initial_marking
+    assert net.enabled(m, supervised=True) == net.enabled(m)  # no firing disabled at M0
+    assert net.rule5_ok(m) and not rule5_broken(net, m, None)
+    assert len(explore(net, supervised=True).states) > 1
+
+
+def test_the_mdp_planner_step_skips_the_q_values_checks(monkeypatch: pytest.MonkeyPatch
+                                                        ) -> None:
+    """``MDPPlanner.plan`` takes the Q-values of its own arrays unchecked (``q_values``'
+    checks cost about 20 µs a step, some 5-10 % of a paper-scenario replan); the action
+    is the argmin of the checked ``q_values`` (ties: first)."""
+    import uascollab.planning.planner as planner_module
+    from uascollab.planning import MDPPlanner, PlannerParams
+    from uascollab.workplace import Grid
+
+    monkeypatch.setattr(planner_module, "q_values", _refuse, raising=False)
+    grid = Grid(6, 5)
+    p = MDPPlanner(grid, (0, 0), (5, 4), PlannerParams(n_tau=4, region="full"))
+    step = p.plan(0, (0, 0), None)
+    q = q_values(p.cost, p.values, p.allowed, p.params.gamma, p.region.to_box((0, 0)), 0)
+    assert step.action == int(np.argmin(q))
+    assert step.next_cell == (1, 1)  # the diagonal towards the goal, by hand

@@ -167,4 +167,10 @@ def rule5_mask(human: NDArray[np.integer], uas: NDArray[np.integer]) -> NDArray[
     except ValueError:
         raise PetriNetError(f"human and uas must broadcast over places, got shapes "
                             f"{hh.shape} and {uu.shape}") from None
+    return _rule5_mask(hh, uu)
+
+
+def _rule5_mask(human: NDArray[np.integer], uas: NDArray[np.integer]) -> NDArray[np.bool_]:
+    """:func:`rule5_mask` unchecked, for the net's own markings (every firing and every
+    step of a simulation, every batch of a reachability search)."""
     return (uas > 0) & (uas + human > 2)

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from uascollab.errors import short_repr
 from uascollab.petri.firing import Mode
-from uascollab.petri.marking import Kind, Marking, rule5_mask
+from uascollab.petri.marking import Kind, Marking, _rule5_mask
 
 __all__ = ["describe", "disabled_reason", "rule5_reason", "short"]
 
@@ -89,7 +89,7 @@ def rule5_reason(
 ) -> str:
     """Why the supervisor refuses a firing: the place where Rule 5 would break."""
     n = len(places)
-    bad = rule5_mask(after[:n], after[n:])
+    bad = _rule5_mask(after[:n], after[n:])
     added = (after[:n] > before[:n]) | (after[n:] > before[n:])
     p = int(np.flatnonzero(bad & added)[0])
     return (

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from uascollab.errors import PetriNetError, RuleViolation
 from uascollab.petri.firing import Mode, apply_mode
-from uascollab.petri.marking import KINDS, Kind, Marking, rule5_mask
+from uascollab.petri.marking import KINDS, Kind, Marking, _rule5_mask
 from uascollab.petri.memory import default_max_bytes, format_bytes
 from uascollab.petri.messages import describe, disabled_reason, rule5_reason
 from uascollab.petri.messages import short as _short
@@ -488,7 +488,7 @@ class PetriNet:
 
     def _breaks_rule5(self, before: NDArray[np.integer], after: NDArray[np.integer]) -> bool:
         n = self.n_places
-        bad = rule5_mask(after[:n], after[n:])
+        bad = _rule5_mask(after[:n], after[n:])
         added = (after[:n] > before[:n]) | (after[n:] > before[n:])
         return bool(np.any(bad & added))
 
@@ -558,7 +558,7 @@ class PetriNet:
     def rule5_violations(self, marking: Marking) -> list[str]:
         """Places where ``marking`` breaks Rule 5 (Eq. 10)."""
         self._check_marking(marking)
-        bad = rule5_mask(marking.human, marking.uas)
+        bad = _rule5_mask(marking.human, marking.uas)
         return [self.places[i] for i in np.flatnonzero(bad)]
 
     def rule5_ok(self, marking: Marking) -> bool:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from uascollab.errors import PetriNetError
 from uascollab.petri.firing import apply_mode
-from uascollab.petri.marking import Kind, Marking, rule5_mask
+from uascollab.petri.marking import Kind, Marking, _rule5_mask
 from uascollab.petri.memory import (
     bytes_per_marking,
     check_max_bytes,
@@ -171,7 +171,7 @@ class ReachabilityGraph:
     def rule5_violating(self) -> NDArray[np.bool_]:
         """Which markings break Rule 5, shape (n_markings,)."""
         n = self.net.n_places
-        return np.any(rule5_mask(self.states[:, :n], self.states[:, n:]), axis=1)
+        return np.any(_rule5_mask(self.states[:, :n], self.states[:, n:]), axis=1)
 
 
 def _row_keys(rows: NDArray[np.integer], row_dtype: np.dtype[np.void]) -> list[bytes]:
@@ -352,7 +352,7 @@ def explore(
                 continue
             if supervised:  # firings the supervisor disables never count, even near the bound
                 before = frontier[rows]
-                bad = rule5_mask(succ[:, :n], succ[:, n:])
+                bad = _rule5_mask(succ[:, :n], succ[:, n:])
                 added = (succ[:, :n] > before[:, :n]) | (succ[:, n:] > before[:, n:])
                 keep = ~np.any(bad & added, axis=1)
                 rows, succ = rows[keep], succ[keep]

@@ -21,7 +21,7 @@ from uascollab.config import DEFAULTS
 from uascollab.errors import PlanningError
 from uascollab.planning import _kernels
 from uascollab.planning.cost import CostModel
-from uascollab.planning.solve import check_gamma, q_values, solve_values
+from uascollab.planning.solve import _q_values, check_gamma, solve_values
 from uascollab.planning.states import StateRegion, state_region
 from uascollab.planning.transitions import STAY, allowed_moves
 from uascollab.resources import check_memory, planner_bytes
@@ -498,7 +498,7 @@ class MDPPlanner(BasePlanner):
 
     def _q(self, box: Cell) -> NDArray[np.float64]:
         if not self._cost_stale:
-            return q_values(self.cost, self.values, self.allowed, self.params.gamma, box, 0)
+            return _q_values(self.cost, self.values, self.allowed, self.params.gamma, box, 0)
         # fused solve: the cost of the one state needed, not the whole array; the same
         # arithmetic as q_values (n_tau >= 2, so layer 0 is not the absorbing one)
         c = self.cost_model.cell_cost(self._cost_heat, 0, box)

@@ -255,12 +255,19 @@ def q_values(
     x = integer(cx, "cell[0]", PlanningError, low=0, high=nx - 1)
     y = integer(cy, "cell[1]", PlanningError, low=0, high=ny - 1)
     layer = integer(layer, "layer", PlanningError, low=0, high=n_tau - 1)
-    if layer == n_tau - 1:
+    return _q_values(cost, values, allowed, g, (x, y), layer)
+
+
+def _q_values(cost: FloatArray, values: FloatArray, allowed: NDArray[np.bool_], gamma: float,
+              cell: tuple[int, int], layer: int) -> NDArray[np.float64]:
+    """:func:`q_values` unchecked, for the planners' own arrays every step."""
+    x, y = cell
+    if layer == cost.shape[0] - 1:
         return np.full(9, float(values[layer, x, y]))
     ok = allowed[:, x, y]
     tx = np.where(ok, x + ACTION_DELTAS[:, 0], x)
     ty = np.where(ok, y + ACTION_DELTAS[:, 1], y)
-    return float(cost[layer, x, y]) + g * values[layer + 1, tx, ty].astype(np.float64)
+    return float(cost[layer, x, y]) + float(gamma) * values[layer + 1, tx, ty].astype(np.float64)
 
 
 def greedy_policy(

@@ -56,7 +56,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uascollab.errors import LoopStateError, RuleViolation, SimulationError
-from uascollab.petri import Kind, rule5_mask
+from uascollab.petri import Kind
+from uascollab.petri.marking import _rule5_mask
 from uascollab.planning.fleet import FleetParams, FleetPlanner, FleetStep, UASSpec
 from uascollab.scenario import Scenario
 from uascollab.sim.core import Flyer, SensedFleet, planner_params
@@ -232,7 +233,7 @@ class FleetLoop:
             p = self._place_at.get(c)
             if p is not None and p != self.vehicles[n].start:
                 uas_count[self.net.places.index(p)] += 1
-        bad = rule5_mask(marking.human, uas_count)
+        bad = _rule5_mask(marking.human, uas_count)
         if bool(bad.any()):
             self.rule5_steps += 1
             broken = {self.net.places[i] for i in np.flatnonzero(bad)}

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from uascollab.petri import Kind, Marking, PetriNet, UasSupervisor, rule5_mask
+from uascollab.petri import Kind, Marking, PetriNet, UasSupervisor
+from uascollab.petri.marking import _rule5_mask
 from uascollab.workplace import ACTION_DELTAS, Grid
 
 #: Predicted occupancy above which the MNS shield keeps the UAS out of a cell.
@@ -54,7 +55,7 @@ def rule5_blocked_cells(
 def breaks_rule5_with_uas(marking: Marking, i: int) -> bool:
     """Whether Rule 5 (Eq. 10, :func:`~uascollab.petri.rule5_mask`) breaks at place
     ``i`` once the UAS is counted there too."""
-    return bool(rule5_mask(marking.human[i], marking.uas[i] + 1))
+    return bool(_rule5_mask(marking.human[i], marking.uas[i] + 1))
 
 
 def shield_cells(
