@@ -210,3 +210,29 @@ def test_sweep_upgrade_refusals_change_nothing(
     assert "part-000001.parquet" in err and "'seed' is null in 1 of 1 rows" in err
     assert _files(out) == before
     assert (out / LOCK).exists()
+
+
+def test_sweep_upgrade_that_fails_writing_leaves_no_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A write that fails part-way (a full disk) leaves the folder as it was: the
+    temporary file being written is removed with those written before it (it stayed)."""
+    import errno
+
+    import uascollab.sweep.store as store
+
+    out = _earlier_folder(tmp_path)
+    before = _files(out)
+    calls: list[Path] = []
+
+    def full_disk(table: pa.Table, path: Path, **kwargs: Any) -> None:
+        calls.append(path)
+        if len(calls) == 2:
+            Path(path).write_bytes(b"PAR1 half")
+            raise OSError(errno.ENOSPC, "No space left on device")
+        write_portable_parquet(table, path, **kwargs)
+
+    monkeypatch.setattr(store, "write_portable_parquet", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        store.upgrade_results(out)
+    assert len(calls) == 2
+    assert _files(out) == before

@@ -1031,10 +1031,10 @@ def upgrade_results(out: PathLike, *, dry_run: bool = False) -> list[Path]:
                 table = pa.Table.from_arrays(table.columns, schema=target.with_metadata(
                     {**meta, PANDAS_KEY: target.metadata[PANDAS_KEY]}))
                 tmp = res / f".{p.name}.tmp"
+                tmps.append((tmp, p))  # before writing: a failed write leaves no part of it
                 write_portable_parquet(table, tmp)
                 with open(tmp, "rb") as fh:
                     os.fsync(fh.fileno())
-                tmps.append((tmp, p))
         except BaseException:
             for tmp, _ in tmps:
                 with contextlib.suppress(OSError):
