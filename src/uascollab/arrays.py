@@ -139,6 +139,27 @@ def real_array(
     return out
 
 
+def broadcastable(a: NDArray[np.generic], b: NDArray[np.generic], name_a: str, name_b: str,
+                  error: type[UascollabError] = UascollabError, *, over: str = ""
+                  ) -> None:
+    """Raise ``error`` naming both arguments if the shapes of ``a`` and ``b`` do not
+    broadcast (``over``: what the dimensions run over, for the message).
+
+    Examples
+    --------
+    >>> broadcastable(np.zeros((2, 3)), np.zeros((4, 3)), "angles", "rates")
+    Traceback (most recent call last):
+    ...
+    uascollab.errors.UascollabError: angles and rates must broadcast, got shapes (2, 3) and (4, 3)
+    """
+    try:
+        np.broadcast_shapes(a.shape, b.shape)
+    except ValueError:
+        where = f" over {over}" if over else ""
+        raise error(f"{name_a} and {name_b} must broadcast{where}, got shapes {a.shape} "
+                    f"and {b.shape}") from None
+
+
 def real_number(
     value: object,
     name: str,

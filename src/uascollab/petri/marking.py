@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uascollab.arrays import broadcastable
 from uascollab.errors import PetriNetError, RuleViolation
 
 __all__ = ["KINDS", "Kind", "Marking", "rule5_mask"]
@@ -162,11 +163,7 @@ def rule5_mask(human: NDArray[np.integer], uas: NDArray[np.integer]) -> NDArray[
         if a.dtype.kind not in "iu":
             raise PetriNetError(f"{name} must be integer token counts, got {a.dtype} of "
                                 f"shape {a.shape}")
-    try:
-        np.broadcast_shapes(hh.shape, uu.shape)
-    except ValueError:
-        raise PetriNetError(f"human and uas must broadcast over places, got shapes "
-                            f"{hh.shape} and {uu.shape}") from None
+    broadcastable(hh, uu, "human", "uas", PetriNetError, over="places")
     return _rule5_mask(hh, uu)
 
 

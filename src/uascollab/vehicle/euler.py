@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.arrays import real_array
+from uascollab.arrays import broadcastable, real_array
 from uascollab.errors import ControlError
 
 FloatArray = NDArray[np.float64]
@@ -115,11 +115,7 @@ def gamma_dot(angles: ArrayLike, rates: ArrayLike) -> FloatArray:
 def _broadcast(a: FloatArray, b: FloatArray, name_a: str, name_b: str
                ) -> tuple[FloatArray, FloatArray]:
     """``a`` and ``b`` unchanged if their leading dimensions broadcast, else ControlError."""
-    try:
-        np.broadcast_shapes(a.shape, b.shape)
-    except ValueError:
-        raise ControlError(f"{name_a} and {name_b} must broadcast, got shapes {a.shape} "
-                           f"and {b.shape}") from None
+    broadcastable(a, b, name_a, name_b, ControlError)
     return a, b
 
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uascollab.arrays import real_array
+from uascollab.arrays import broadcastable, real_array
 from uascollab.errors import WorkplaceError
 
 #: The nine actions of Eq. 19 in the paper's order (numbered 1..9 in Fig. 10).
@@ -202,11 +202,7 @@ def octile_distance(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64] | float:
     """
     aa = real_array(a, "a", WorkplaceError, shape=(2,), leading=True)
     bb = real_array(b, "b", WorkplaceError, shape=(2,), leading=True)
-    try:
-        np.broadcast_shapes(aa.shape, bb.shape)
-    except ValueError:
-        raise WorkplaceError(f"a and b must broadcast, got shapes {aa.shape} and "
-                             f"{bb.shape}") from None
+    broadcastable(aa, bb, "a", "b", WorkplaceError)
     return _octile_distance(aa, bb)
 
 
