@@ -346,6 +346,7 @@ def test_octile_distance_and_path_length_by_hand_and_bad_input() -> None:
     np.testing.assert_allclose(octile_distance([[0, 0], [1, 1]], [2, 0]), [2.0, math.sqrt(2.0)])
     assert path_length(np.array([[0, 0], [1, 1], [1, 2]])) == pytest.approx(math.sqrt(2.0) + 1)
     assert path_length(np.zeros((0, 2))) == 0.0
+    assert path_length([]) == 0.0  # an empty list, as before the checks (not an error)
     for bad, says in (([0, 0, 0], r"a must have shape \(\.\.\., 2\), got shape \(3,\)"),
                       ([np.nan, 0], r"a\[0\] is NaN"),  # was a silent NaN
                       (None, "a must be an array of numbers, got None")):

@@ -133,6 +133,8 @@ def path_length(path: NDArray[np.int64]) -> float:
     or one-cell path has length 0.
     """
     cells = np.asarray(path) if path is not None and not isinstance(path, str) else None
+    if cells is not None and cells.shape == (0,):  # [] (float64 to numpy): no cell
+        return 0.0
     if cells is None or cells.ndim != 2 or cells.shape[1] != 2 \
             or cells.dtype.kind not in ("iu" if cells.size else "iuf"):
         shown = (f"{cells.dtype} array of shape {cells.shape}" if cells is not None
