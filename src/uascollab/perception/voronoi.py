@@ -198,7 +198,8 @@ def _stop_mass_rows(
     rho = (np.arange(n_dist) + 0.5) / n_dist * diag  # (S,)
     n = position.shape[0]
     mass = np.zeros((len(codes), n, centres.shape[1] - 1))
-    obstacles = np.ascontiguousarray(grid.obstacles, dtype=np.bool_)
+    obstacles = np.ascontiguousarray(grid.obstacles, dtype=np.bool_).view()
+    obstacles.flags.writeable = False  # a grid's mask is read-only or not: one kernel
     _stop_mass_kernel()(
         position, heading, walked, centres, obstacles, bool(np.any(obstacles)), z, wz, rho,
         sigma, np.asarray(codes, dtype=np.int64), exit_weight, mass,
