@@ -271,3 +271,20 @@ def test_a_metric_named_non_finite_leaves_the_journal_readable(tmp_path: Path) -
     # no flush or close: the row is only in the journal, as after a kill
     row = read_results(tmp_path / "sweep").to_pylist()[0]
     assert row["metrics.__non_finite__"] == 1.0 and math.isnan(row["tracking_rms_m"])
+
+
+def test_a_gap_from_a_wrong_frame_rate_names_the_rate(tmp_path: Path) -> None:
+    # at fps 1e-6 a walk sampled every 10 frames has gaps of 1e7 s; the message only
+    # suggested "an id used again for a later walk?" (the hostile-input audit)
+    from uascollab.errors import DataError
+    from uascollab.humans.recordings import check_gaps, load_eth_ucy
+
+    path = tmp_path / "walk.txt"
+    path.write_text("".join(f"{10 * k} 1 {0.5 * k} 0.0\n" for k in range(4)))
+    track = load_eth_ucy(path, fps=1e-6)[1]
+    with pytest.raises(DataError) as info:
+        check_gaps(track, path)
+    text = str(info.value)
+    assert "is not seen for 1e+07 s, between frames 0 and 10" in text  # 10 / 1e-6 s
+    assert "10 frames read at 1e-06 frames/s" in text and "--fps" in text
+    check_gaps(load_eth_ucy(path, fps=25.0)[1], path)  # 0.4 s steps: no gap

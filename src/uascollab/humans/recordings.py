@@ -450,11 +450,13 @@ def check_gaps(track: Track, source: str | Path,
     gaps = np.diff(track.t)
     i = int(np.argmax(gaps))
     if gaps[i] > MAX_GAP_S:
+        a, b = int(track.frames[i]), int(track.frames[i + 1])
         raise error(
             f"{source}: pedestrian {track.pid} is not seen for {gaps[i]:.6g} s, between "
-            f"frames {int(track.frames[i])} and {int(track.frames[i + 1])} (at most "
-            f"{MAX_GAP_S:g} s): an id used again for a later walk? Give each walk its own "
-            f"id"
+            f"frames {a} and {b} (at most {MAX_GAP_S:g} s; {b - a} frames read at "
+            f"{(b - a) / gaps[i]:.6g} frames/s): an id used again for a later walk? Give "
+            "each walk its own id (or, if the frame rate is wrong, give the recording's "
+            "own: fps, --fps)"
         )
 
 
