@@ -72,10 +72,13 @@ def test_a_part_row_with_another_seed_is_refused(tmp_path: Path) -> None:
     run_sweep("paper", out, runs=2, run_fn=constant_run, workers=1, seed=10)
     part = next((out / "results").glob("part-*.parquet"))
     table = pq.read_table(part)
-    seeds = table["seed"].to_pylist()
-    assert seeds == [10, 11]  # base seed + run index, computed by hand
+    by_index = dict(zip(table["run_index"].to_pylist(), table["seed"].to_pylist(),
+                        strict=True))
+    assert by_index == {0: 10, 1: 11}  # base seed + run index, computed by hand
+    seeds = [5 if r == 1 else s for r, s in zip(table["run_index"].to_pylist(),
+                                                 table["seed"].to_pylist(), strict=True)]
     i = table.schema.get_field_index("seed")
-    tampered = table.set_column(i, table.schema.field(i), pa.array([10, 5], pa.int64()))
+    tampered = table.set_column(i, table.schema.field(i), pa.array(seeds, pa.int64()))
     pq.write_table(tampered, part)
     with pytest.raises(SweepError, match=r"part .*: run 1 \(mdp\) has seed 5, but this "
                                          r"sweep gives it seed 11"):
