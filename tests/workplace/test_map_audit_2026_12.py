@@ -100,6 +100,26 @@ def test_sixteen_bit_grey_reads_all_sixteen_bits(tmp_path: Path) -> None:
     assert read_ros_map(y).blocked[:, 0].tolist() == [True, False]
 
 
+def test_sixteen_bit_grey_opened_as_mode_i_reads_all_sixteen_bits(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Pillow 10.0 opens 16-bit grey as mode "I" (newer ones as "I;16"): the full scale
+    was then the brightest pixel (6554), so 6553 read as 0.99985 (blocked), not 0.099992.
+    Here every Pillow opens the file as mode "I"."""
+    from PIL import Image
+
+    opened = Image.open
+
+    def open_as_i(*args: object, **kwargs: object) -> Image.Image:
+        with opened(*args, **kwargs) as im:  # type: ignore[arg-type]
+            return im.convert("I")
+
+    monkeypatch.setattr(Image, "open", open_as_i)
+    y = _ros(tmp_path, _png(np.array([[6554, 6553, 0]]), 16, 0), negate=1,
+             free=0.1, occupied=0.65)
+    # negate 1: occupancy = value / 65535: 0.100006 is not free, 0.099992 and 0 are
+    assert read_ros_map(y).blocked[:, 0].tolist() == [True, False, False]
+
+
 @pytest.mark.parametrize(("maxval", "value", "negate", "free"),
                          [(100, 25, 1, 0.25), (1000, 804, 0, 0.196), (255, 50, 0, 205 / 255)])
 def test_a_pixel_exactly_at_the_free_threshold_is_not_free(tmp_path: Path, maxval: int,

@@ -11,8 +11,10 @@ resolution that went through a float32 aggregates as its decimal value.
 
 from __future__ import annotations
 
+import struct
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -71,14 +73,28 @@ def test_trns_colour_key_is_transparency(tmp_path: Path, colour: str) -> None:
     assert _row(_yaml(tmp_path, "m.png")) == [1, 1, 1, 0]
 
 
+def _grey16_png(samples: list[int], key: int | None = None) -> bytes:
+    """A one-row 16-bit grey PNG, written byte by byte (Pillow 10.0 cannot save a
+    16-bit image with a ``transparency`` key: 'cannot use transparency for this mode')."""
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return (struct.pack(">I", len(body)) + kind + body
+                + struct.pack(">I", zlib.crc32(kind + body)))
+
+    row = b"\x00" + b"".join(struct.pack(">H", v) for v in samples)
+    trns = b"" if key is None else chunk(b"tRNS", struct.pack(">H", key))
+    return (b"\x89PNG\r\n\x1a\n"
+            + chunk(b"IHDR", struct.pack(">IIBBBBB", len(samples), 1, 16, 0, 0, 0, 0))
+            + trns + chunk(b"IDAT", zlib.compress(row)) + chunk(b"IEND", b""))
+
+
 def test_sixteen_bit_grey_trns_key(tmp_path: Path) -> None:
-    grey = np.array([[65535, 65535, 0, 65000]], dtype=np.uint16)
-    Image.fromarray(grey).save(tmp_path / "m.png", transparency=65535)
+    grey = [65535, 65535, 0, 65000]
+    (tmp_path / "m.png").write_bytes(_grey16_png(grey, key=65535))
     # 65000 -> 252.9 of 255, p = 0.008 free; the keyed 65535 pixels are transparent:
     # unknown in scale mode, (3 * 255 + 0) / 4 = 191.25 (p = 0.25, unknown) in trinary.
     assert _row(_yaml(tmp_path, "m.png", mode="scale")) == [1, 1, 1, 0]
     assert _row(_yaml(tmp_path, "m.png")) == [1, 1, 1, 0]
-    Image.fromarray(grey).save(tmp_path / "m.png")  # no key: white is free
+    (tmp_path / "m.png").write_bytes(_grey16_png(grey))  # no key: white is free
     assert _row(_yaml(tmp_path, "m.png", mode="scale")) == [0, 0, 1, 0]
 
 

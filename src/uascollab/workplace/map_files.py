@@ -451,7 +451,10 @@ def _read_png(path: Path, data: bytes, yaml_path: Path
                 mode = im.mode
                 if mode in ("I;16", "I;16B", "I;16L", "I"):
                     arr = np.asarray(im, dtype=np.float64)
-                    top = 65535.0 if mode.startswith("I;16") else float(max(arr.max(), 1.0))
+                    # Pillow 10.0 opens 16-bit grey as mode "I" (newer ones as I;16): the file's
+                    # bit depth, not the mode, gives the full scale
+                    sixteen = mode.startswith("I;16") or layout.bit_depth == 16
+                    top = 65535.0 if sixteen else float(max(arr.max(), 1.0))
                     key = im.info.get("transparency")
                     if isinstance(key, int):  # a 16-bit grey tRNS colour key
                         return arr, top, np.where(arr == key, 0.0, 255.0)
