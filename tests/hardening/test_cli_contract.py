@@ -475,11 +475,15 @@ def test_intent_eval_imports_no_module_it_does_not_use(tmp_path: Path) -> None:
     from uascollab.bench.intent import synthetic_recording
 
     path = synthetic_recording(tmp_path / "walkers.txt", n_pedestrians=30, seed=1)
+    # scipy.special (which intent-eval needs) loads scipy.sparse itself in scipy 1.11 (not
+    # in 1.17): what it loads alone is not counted
     code = (
         "import sys\n"
+        "import scipy.special\n"
+        "base = set(sys.modules)\n"
         "from uascollab.cli import main\n"
         f"code = main(['-q', 'intent-eval', {str(path)!r}, '--out', {str(tmp_path / 'o')!r}])\n"
-        "print(code, sorted(m for m in sys.modules if m.split('.')[0] in "
+        "print(code, sorted(m for m in set(sys.modules) - base if m.split('.')[0] in "
         "('pandas', 'pydantic') or m.startswith(('scipy.optimize', 'scipy.sparse', "
         "'uascollab.config'))))\n"
     )
