@@ -143,9 +143,15 @@ def test_non_empty_folder_kept_without_force(workdir: Path) -> None:
 def test_temporary_folder_removed_on_signal(workdir: Path, sig: signal.Signals) -> None:
     before = snapshot(workdir)
     previous = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt) as info, atomic_output_dir("fresh") as tmp:
-        (tmp / "partial.bin").write_bytes(b"x" * 100)
-        os.kill(os.getpid(), sig)
+    # Python's own SIGINT handler, also when the test run inherited SIGINT ignored (a
+    # background job of a shell without job control): the signal was then lost.
+    sigint = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt) as info, atomic_output_dir("fresh") as tmp:
+            (tmp / "partial.bin").write_bytes(b"x" * 100)
+            os.kill(os.getpid(), sig)
+    finally:
+        signal.signal(signal.SIGINT, sigint)
     assert isinstance(info.value, Terminated) == (sig == signal.SIGTERM)
     assert snapshot(workdir) == before  # no "fresh", no hidden .fresh.tmp-*
     assert signal.getsignal(signal.SIGTERM) is previous  # handler restored

@@ -38,7 +38,15 @@ def _start(out: Path, sleep: str) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
         [sys.executable, "-m", "uascollab.cli", *_argv(out)], env=env,
         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        preexec_fn=_default_sigint,
     )
+
+
+def _default_sigint() -> None:
+    """SIGINT as a terminal gives it: a test run started in the background of a shell
+    without job control inherits SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler in the sweep (the SIGINT test failed there)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _wait_rows(proc: subprocess.Popen[bytes], out: Path, rows: int) -> None:
